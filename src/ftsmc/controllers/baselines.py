@@ -1,0 +1,280 @@
+r"""The paper's comparison controllers (67)–(70) and a computed-torque PD baseline.
+
+Each uses the same nominal feed-forward ``u0 = C0 q̇ + G0 + M0 q̈d`` (42).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .. import _validate as _v
+from .base import Controller, Ref
+
+
+def _unit(x: np.ndarray) -> np.ndarray:
+    n = math.sqrt(x @ x)
+    return x / n if n > 0.0 else np.zeros_like(x)
+
+
+# --------------------------------------------------------------------------- Controller 1
+@dataclass(frozen=True)
+class Controller1Params:
+    """Parameters of Controller 1 [41], (67); defaults are the paper's.
+
+    Args:
+        kappa1: > kappa2; kappa2: in (1, 2); ell1, ell2: gains > 0;
+        a0, a1, a2: bound coefficients ≥ 0 of the uncertainty.
+    """
+
+    kappa1: float = 2.0
+    kappa2: float = 5.0 / 3.0
+    ell1: float = 1.0
+    ell2: float = 2.0
+    a0: float = 12.0
+    a1: float = 2.2
+    a2: float = 2.8
+
+    def __post_init__(self) -> None:
+        k2 = _v.open_interval("kappa2", self.kappa2, 1.0, 2.0)
+        object.__setattr__(self, "kappa2", k2)
+        object.__setattr__(self, "kappa1", _v.greater("kappa1", self.kappa1, k2, "(kappa1 > kappa2)"))
+        for n in ("ell1", "ell2"):
+            object.__setattr__(self, n, _v.positive(n, getattr(self, n)))
+        for n in ("a0", "a1", "a2"):
+            object.__setattr__(self, n, _v.nonnegative(n, getattr(self, n)))
+
+
+class Controller1(Controller):
+    r"""Controller 1 of [41], (67).
+
+    .. math::
+        s &= e + \mathrm{sig}(e)^{\kappa_1} + \mathrm{sig}(\dot e)^{\kappa_2} \\
+        u_1 &= -M_0\big[\kappa_2^{-1}(1 + \kappa_1|e|^{\kappa_1-1})\circ\mathrm{sig}(\dot e)^{2-\kappa_2}
+              + \ell_2 s + (\ell_1 + u_{aux}) s/\|s\|\big],\quad
+        u_{aux} = \|M_0^{-1}\|_2 (a_0 + a_1\|q\| + a_2\|\dot q\|^2)
+
+    SPEC decision: ``‖M0⁻¹‖`` is the induced 2-norm ``1/λmin(M0)``, so ``u_aux ≥ 0``.
+    """
+
+    kind = "controller1"
+    label = "Controller 1"
+    Params = Controller1Params
+
+    def sliding_variable(self, t, q, dq, ref: Ref, xc) -> np.ndarray:
+        p = self.params
+        e, de = q - ref[0], dq - ref[1]
+        return e + np.abs(e) ** p.kappa1 * np.sign(e) + np.abs(de) ** p.kappa2 * np.sign(de)
+
+    def __call__(self, t, q, dq, ref: Ref, xc) -> tuple[np.ndarray, np.ndarray]:
+        p = self.params
+        qd, dqd, ddqd = ref
+        e, de = q - qd, dq - dqd
+        abs_e, abs_de = np.abs(e), np.abs(de)
+        s = e + abs_e ** p.kappa1 * np.sign(e) + abs_de ** p.kappa2 * np.sign(de)
+        M0, h0 = self.nominal_terms(q, dq)
+        inv_norm = 1.0 / np.linalg.eigvalsh(M0)[0]
+        uaux = inv_norm * (p.a0 + p.a1 * math.sqrt(q @ q) + p.a2 * (dq @ dq))
+        v1 = ((1.0 + p.kappa1 * abs_e ** (p.kappa1 - 1.0)) * abs_de ** (2.0 - p.kappa2) * np.sign(de) / p.kappa2
+              + p.ell2 * s + (p.ell1 + uaux) * _unit(s))
+        return h0 + M0 @ (ddqd - v1), np.zeros(0)
+
+
+# --------------------------------------------------------------------------- Controller 2
+@dataclass(frozen=True)
+class Controller2Params:
+    """Parameters of Controller 2 [9], (68); defaults are the paper's.
+
+    Args:
+        Gamma: surface gain > 0; l: error gain > 0; nu: decay rate ν > 0 [1/s];
+        k: linear reaching gain > 0; omega0: ≥ 0; omega2: adaptation rate ≥ 0.
+    """
+
+    Gamma: float = 1.0
+    l: float = 2.0  # noqa: E741 - the paper's name
+    nu: float = 4.0
+    k: float = 2.0
+    omega0: float = 20.0
+    omega2: float = 1.0
+
+    def __post_init__(self) -> None:
+        for n in ("Gamma", "l", "nu", "k"):
+            object.__setattr__(self, n, _v.positive(n, getattr(self, n)))
+        for n in ("omega0", "omega2"):
+            object.__setattr__(self, n, _v.nonnegative(n, getattr(self, n)))
+
+
+class Controller2(Controller):
+    r"""Controller 2 of [9], (68): an integral sliding surface with a super-twisting-like term.
+
+    .. math::
+        \Omega &= \dot e + l e,\quad s = \Gamma(\Omega - \Omega(0) e^{-\nu (t - t_0)}) \\
+        u_1 &= -M_0 (l \dot e + \nu\Omega(0) e^{-\nu (t - t_0)}),\quad
+        u_2 = -M_0 (k s + \omega_0 \mathrm{sig}(s)^{0.5} + \omega_1) \\
+        \dot\omega_1 &= \omega\,\mathrm{sign}(s),\quad \dot\omega = \omega_2 \|s\|
+
+    State ``x_c = [ω1 (nv), ω, Ω(0) (nv), t0]``; ``Ω(0)`` and ``t0`` are captured by
+    :meth:`initial_state` and have zero derivative (SPEC decision: ``ω1(0) = 0, ω(0) = 0``).
+    """
+
+    kind = "controller2"
+    label = "Controller 2"
+    Params = Controller2Params
+
+    @property
+    def n_states(self) -> int:
+        return 2 * self.nv + 2
+
+    def state_names(self) -> list[str]:
+        n = self.nv
+        return [f"omega1_{i + 1}" for i in range(n)] + ["omega"] + [f"Omega0_{i + 1}" for i in range(n)] + ["t0"]
+
+    def initial_state(self, t0, q0, dq0, ref0: Ref) -> np.ndarray:
+        n = self.nv
+        xc = np.zeros(self.n_states)
+        xc[n + 1:2 * n + 1] = (dq0 - ref0[1]) + self.params.l * (q0 - ref0[0])
+        xc[2 * n + 1] = t0
+        return xc
+
+    def _decay(self, t: float, xc: np.ndarray) -> tuple[np.ndarray, float]:
+        n = self.nv
+        return xc[n + 1:2 * n + 1], math.exp(-self.params.nu * (t - xc[2 * n + 1]))
+
+    def sliding_variable(self, t, q, dq, ref: Ref, xc) -> np.ndarray:
+        p = self.params
+        Om0, dec = self._decay(t, xc)
+        return p.Gamma * ((dq - ref[1]) + p.l * (q - ref[0]) - Om0 * dec)
+
+    def __call__(self, t, q, dq, ref: Ref, xc) -> tuple[np.ndarray, np.ndarray]:
+        p = self.params
+        n = self.nv
+        qd, dqd, ddqd = ref
+        e, de = q - qd, dq - dqd
+        Om0, dec = self._decay(t, xc)
+        s = p.Gamma * (de + p.l * e - Om0 * dec)
+        omega1 = xc[:n]
+        omega = xc[n]
+        v = (p.l * de + p.nu * Om0 * dec) + (p.k * s + p.omega0 * np.sqrt(np.abs(s)) * np.sign(s) + omega1)
+        M0, h0 = self.nominal_terms(q, dq)
+        dxc = np.zeros(self.n_states)
+        dxc[:n] = omega * np.sign(s)
+        dxc[n] = p.omega2 * math.sqrt(s @ s)
+        return h0 + M0 @ (ddqd - v), dxc
+
+
+# --------------------------------------------------------------------------- Controller 3
+@dataclass(frozen=True)
+class Controller3Params:
+    """Parameters of Controller 3 [26], (69)–(70); defaults are the paper's.
+
+    Args:
+        iota1, iota2: surface gains > 0 (lost in the extraction; SPEC decision 1, 1);
+        varphi1: > varphi2; varphi2: in (1, 2); kappa: > 0; xi: ≥ 0; upsilon0..2: > 0.
+    """
+
+    iota1: float = 1.0
+    iota2: float = 1.0
+    varphi1: float = 2.0
+    varphi2: float = 5.0 / 3.0
+    kappa: float = 2.0
+    xi: float = 1.0
+    upsilon0: float = 1.0
+    upsilon1: float = 1.0
+    upsilon2: float = 1.0
+
+    def __post_init__(self) -> None:
+        for n in ("iota1", "iota2", "kappa", "upsilon0", "upsilon1", "upsilon2"):
+            object.__setattr__(self, n, _v.positive(n, getattr(self, n)))
+        p2 = _v.open_interval("varphi2", self.varphi2, 1.0, 2.0)
+        object.__setattr__(self, "varphi2", p2)
+        object.__setattr__(self, "varphi1", _v.greater("varphi1", self.varphi1, p2, "(varphi1 > varphi2)"))
+        object.__setattr__(self, "xi", _v.nonnegative("xi", self.xi))
+
+
+class Controller3(Controller):
+    r"""Controller 3 of [26], (69)–(70): adaptive nonsingular fast terminal sliding mode.
+
+    .. math::
+        s &= e + \iota_1\mathrm{sig}(e)^{\varphi_1} + \iota_2\mathrm{sig}(\dot e)^{\varphi_2} \\
+        u_1 &= -\frac{M_0}{\iota_2\varphi_2}|\dot e|^{2-\varphi_2}\circ(1 + \varphi_1\iota_1|e|^{\varphi_1-1})
+              \circ\mathrm{sign}(\dot e) \\
+        u_2 &= -M_0\big(\kappa s + (\hat a_0 + \hat a_1\|q\| + \hat a_2\|\dot q\|^2 + \xi)\,\mathrm{sign}(s)\big) \\
+        \dot{\hat a}_j &= \upsilon_j \|s\|\,\|\dot e\|^{\varphi_2-1}\cdot(1, \|q\|, \|\dot q\|^2)_j
+
+    State ``x_c = [â0, â1, â2]``, starting at 0.
+    """
+
+    kind = "controller3"
+    label = "Controller 3"
+    Params = Controller3Params
+
+    @property
+    def n_states(self) -> int:
+        return 3
+
+    def state_names(self) -> list[str]:
+        return ["a0_hat", "a1_hat", "a2_hat"]
+
+    def sliding_variable(self, t, q, dq, ref: Ref, xc) -> np.ndarray:
+        p = self.params
+        e, de = q - ref[0], dq - ref[1]
+        return e + p.iota1 * np.abs(e) ** p.varphi1 * np.sign(e) + p.iota2 * np.abs(de) ** p.varphi2 * np.sign(de)
+
+    def __call__(self, t, q, dq, ref: Ref, xc) -> tuple[np.ndarray, np.ndarray]:
+        p = self.params
+        qd, dqd, ddqd = ref
+        e, de = q - qd, dq - dqd
+        abs_e, abs_de = np.abs(e), np.abs(de)
+        sign_de = np.sign(de)
+        s = e + p.iota1 * abs_e ** p.varphi1 * np.sign(e) + p.iota2 * abs_de ** p.varphi2 * sign_de
+        nq = math.sqrt(q @ q)
+        ndq2 = dq @ dq
+        rho = xc[0] + xc[1] * nq + xc[2] * ndq2 + p.xi
+        v = (abs_de ** (2.0 - p.varphi2) * (1.0 + p.varphi1 * p.iota1 * abs_e ** (p.varphi1 - 1.0)) * sign_de
+             / (p.iota2 * p.varphi2)
+             + p.kappa * s + rho * np.sign(s))
+        M0, h0 = self.nominal_terms(q, dq)
+        w = math.sqrt(s @ s) * math.sqrt(de @ de) ** (p.varphi2 - 1.0)
+        dxc = np.array([p.upsilon0 * w, p.upsilon1 * w * nq, p.upsilon2 * w * ndq2])
+        return h0 + M0 @ (ddqd - v), dxc
+
+
+# --------------------------------------------------------------------------- computed torque
+@dataclass(frozen=True)
+class ComputedTorqueParams:
+    """Computed-torque PD gains: ``kp`` [1/s²] > 0 and ``kd`` [1/s] > 0 (default ωn = 5 rad/s, ζ = 1)."""
+
+    kp: float = 25.0
+    kd: float = 10.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kp", _v.positive("kp", self.kp))
+        object.__setattr__(self, "kd", _v.positive("kd", self.kd))
+
+
+class ComputedTorque(Controller):
+    r"""Computed torque with PD on the nominal model: :math:`u = C_0\dot q + G_0 + M_0(\ddot q_d - k_p e - k_d \dot e)`.
+
+    Its "sliding variable" is ``ė + (kp/kd) e``, for plots only.
+    """
+
+    kind = "computed_torque"
+    label = "Computed torque"
+    Params = ComputedTorqueParams
+
+    def sliding_variable(self, t, q, dq, ref: Ref, xc) -> np.ndarray:
+        p = self.params
+        return (dq - ref[1]) + (p.kp / p.kd) * (q - ref[0])
+
+    def __call__(self, t, q, dq, ref: Ref, xc) -> tuple[np.ndarray, np.ndarray]:
+        p = self.params
+        qd, dqd, ddqd = ref
+        M0, h0 = self.nominal_terms(q, dq)
+        return h0 + M0 @ (ddqd - p.kp * (q - qd) - p.kd * (dq - dqd)), np.zeros(0)
+
+
+__all__ = ["ComputedTorque", "ComputedTorqueParams", "Controller1", "Controller1Params", "Controller2",
+           "Controller2Params", "Controller3", "Controller3Params"]

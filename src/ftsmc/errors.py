@@ -1,0 +1,108 @@
+"""The toolkit's exception family.
+
+Every error ftsmc raises on purpose derives from :class:`FtsmcError`. Errors about
+bad input also derive from :class:`ValueError` or :class:`TypeError`, so that
+``except ValueError`` keeps working for callers that do not know about ftsmc.
+Each keeps the offending values as attributes and says what would be valid.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+
+class FtsmcError(Exception):
+    """Base class of every error raised by ftsmc."""
+
+
+class ParameterError(FtsmcError, ValueError):
+    """A parameter lies outside its allowed range.
+
+    Attributes:
+        name: the parameter's name.
+        allowed: the allowed range or set, as text.
+        value: the value that was given.
+    """
+
+    def __init__(self, name: str, allowed: str, value: Any, why: str = "") -> None:
+        self.name = name
+        self.allowed = allowed
+        self.value = value
+        reason = f" {why}" if why else ""
+        super().__init__(f"{name} must {allowed}{reason}; got {value!r}")
+
+
+class ShapeError(FtsmcError, ValueError):
+    """An array has the wrong shape, e.g. ``expected 6 joint positions, got 3``."""
+
+    def __init__(self, name: str, expected: Any, got: Any, what: str = "values") -> None:
+        self.name = name
+        self.expected = expected
+        self.got = got
+        super().__init__(f"{name}: expected {expected} {what}, got {got}")
+
+
+class ParameterTypeError(FtsmcError, TypeError):
+    """A parameter has the wrong type."""
+
+    def __init__(self, name: str, expected: str, value: Any) -> None:
+        self.name = name
+        self.expected = expected
+        self.value = value
+        super().__init__(f"{name} must be {expected}; got {type(value).__name__} {value!r}")
+
+
+class UnknownNameError(FtsmcError, ValueError):
+    """A name (robot, frame, controller, case, ...) is not one of the known ones."""
+
+    def __init__(self, kind: str, name: Any, choices: Sequence[str]) -> None:
+        self.kind = kind
+        self.name = name
+        self.choices = list(choices)
+        listed = ", ".join(self.choices)
+        super().__init__(f"unknown {kind} {name!r}; choose one of: {listed}")
+
+
+class RobotLoadError(FtsmcError, ValueError):
+    """A robot description could not be loaded (malformed URDF, missing mesh, ...)."""
+
+
+class SimulationDivergedError(FtsmcError, ArithmeticError):
+    """A closed-loop run blew up.
+
+    Attributes:
+        t: the time at which the state stopped being finite or bounded [s].
+        state: the last state ``[q, q̇, x_c]`` that was still finite.
+    """
+
+    def __init__(self, t: float, state: Any, reason: str, remedy: str) -> None:
+        self.t = t
+        self.state = state
+        self.reason = reason
+        self.remedy = remedy
+        super().__init__(f"simulation diverged at t = {t:.6g} s: {reason}; last finite state "
+                         f"{_short(state)}. Remedy: {remedy}")
+
+
+class ResultFileError(FtsmcError, ValueError):
+    """A result file is malformed, truncated or carries objects that would need pickle."""
+
+
+def _short(x: Any) -> str:
+    import numpy as np
+
+    arr = np.asarray(x, dtype=float).ravel()
+    with np.printoptions(precision=4, threshold=12, edgeitems=4):
+        return np.array2string(arr, separator=", ")
+
+
+__all__ = [
+    "FtsmcError",
+    "ParameterError",
+    "ParameterTypeError",
+    "ResultFileError",
+    "RobotLoadError",
+    "ShapeError",
+    "SimulationDivergedError",
+    "UnknownNameError",
+]

@@ -1,0 +1,100 @@
+r"""Performance metrics of a run: IAE, ITAE, settling and reaching times, torque measures."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from . import _validate as _v
+
+
+def _trapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Trapezoid rule along axis 0 (time-major arrays)."""
+    dt = np.diff(t)
+    return (0.5 * (y[1:] + y[:-1]) * dt.reshape((-1,) + (1,) * (y.ndim - 1))).sum(axis=0)
+
+
+def iae(t: np.ndarray, e: np.ndarray) -> np.ndarray:
+    r"""Integral of the absolute error per joint, :math:`\int |e|\,dt` [rad·s]."""
+    return _trapz(np.abs(e), t)
+
+
+def itae(t: np.ndarray, e: np.ndarray) -> np.ndarray:
+    r"""Integral of time times absolute error per joint, :math:`\int t|e|\,dt` [rad·s²]."""
+    return _trapz(t[:, None] * np.abs(e), t)
+
+
+def settling_time(t: np.ndarray, x: np.ndarray, tol: float) -> np.ndarray:
+    """Per column, the first time after which ``|x| <= tol`` holds for every later sample [s].
+
+    ``nan`` where the signal is still outside the band at the last sample.
+    """
+    tol = _v.positive("tol", tol)
+    x = np.asarray(x)
+    if x.ndim == 1:
+        x = x[:, None]
+    out = np.full(x.shape[1], np.nan)
+    outside = np.abs(x) > tol
+    for j in range(x.shape[1]):
+        idx = np.flatnonzero(outside[:, j])
+        if idx.size == 0:
+            out[j] = t[0]
+        elif idx[-1] < len(t) - 1:
+            out[j] = t[idx[-1] + 1]
+    return out
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Metrics of one run (per-joint lists; times in [s], torques in [N·m]).
+
+    Attributes:
+        iae: ∫|e|dt per joint [rad·s]; itae: ∫t|e|dt per joint [rad·s²];
+        settling_time: per joint, |e| ≤ ``error_tol`` from then on [s] (nan: not settled);
+        reaching_time: per joint, |s| ≤ ``sliding_tol`` from then on [s];
+        peak_torque: max |τ| per joint [N·m]; torque_energy: ∫τ²dt per joint [N²·m²·s].
+    """
+
+    iae: list[float]
+    itae: list[float]
+    settling_time: list[float]
+    reaching_time: list[float]
+    peak_torque: list[float]
+    torque_energy: list[float]
+    error_tol: float
+    sliding_tol: float
+
+    @property
+    def total_settling_time(self) -> float:
+        """Latest per-joint settling time (nan if any joint has not settled) [s]."""
+        return float(np.max(self.settling_time))
+
+    @property
+    def total_reaching_time(self) -> float:
+        return float(np.max(self.reaching_time))
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["total_settling_time"] = self.total_settling_time
+        d["total_reaching_time"] = self.total_reaching_time
+        return d
+
+
+def compute_metrics(t: np.ndarray, e: np.ndarray, s: np.ndarray, tau: np.ndarray,
+                    error_tol: float = 1e-2, sliding_tol: float = 1e-2) -> Metrics:
+    """All metrics from time-major arrays ``t (N,)``, ``e, s, tau (N, nv)``."""
+    return Metrics(
+        iae=iae(t, e).tolist(),
+        itae=itae(t, e).tolist(),
+        settling_time=settling_time(t, e, error_tol).tolist(),
+        reaching_time=settling_time(t, s, sliding_tol).tolist(),
+        peak_torque=np.max(np.abs(tau), axis=0).tolist(),
+        torque_energy=_trapz(tau * tau, t).tolist(),
+        error_tol=float(error_tol),
+        sliding_tol=float(sliding_tol),
+    )
+
+
+__all__ = ["Metrics", "compute_metrics", "iae", "itae", "settling_time"]

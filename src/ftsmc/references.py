@@ -1,0 +1,185 @@
+r"""Reference trajectories ``(qd, q̇d, q̈d)(t)`` with analytic derivatives.
+
+A reference is any object with ``nv`` and ``__call__(t) -> (qd, dqd, ddqd)``; the ones here
+are frozen dataclasses that also serialise with :meth:`to_dict`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from . import _validate as _v
+from .errors import ParameterError
+
+
+@runtime_checkable
+class Reference(Protocol):
+    """What the simulator needs of a reference."""
+
+    nv: int
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+
+def _as_tuple(name: str, value: Any, n: int | None = None) -> tuple[float, ...]:
+    return tuple(float(x) for x in _v.vector(name, value, n))
+
+
+@dataclass(frozen=True)
+class PaperExponential:
+    r"""The paper's reference D(k) for the two-link arm (64)–(65).
+
+    .. math:: q_{1d} = 0.5 e^{-4t} - 1.2 e^{-t} + k,\qquad q_{2d} = e^{-t} - 0.5 e^{-4t} + k
+
+    Args:
+        k: offset [rad]; D1..D4 are k = 1.25, 2, 3, 5.
+    """
+
+    k: float = 1.25
+    kind: str = field(default="paper_exponential", init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "k", _v.real("k", self.k))
+
+    @property
+    def nv(self) -> int:
+        return 2
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        a, b = math.exp(-4.0 * t), math.exp(-t)
+        qd = np.array([0.5 * a - 1.2 * b + self.k, b - 0.5 * a + self.k])
+        dqd = np.array([-2.0 * a + 1.2 * b, -b + 2.0 * a])
+        ddqd = np.array([8.0 * a - 1.2 * b, b - 8.0 * a])
+        return qd, dqd, ddqd
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "k": self.k}
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    r"""Per-joint sinusoid ``qd = offset + amplitude · sin(2π f t + phase)``.
+
+    Args:
+        offset: [rad] per joint; amplitude: [rad] per joint; frequency: [Hz] per joint
+        (scalars broadcast when ``nv`` is given); phase: [rad] per joint.
+    """
+
+    offset: tuple[float, ...]
+    amplitude: tuple[float, ...]
+    frequency: tuple[float, ...] | float = 0.5
+    phase: tuple[float, ...] | float = 0.0
+    kind: str = field(default="sinusoid", init=False)
+
+    def __post_init__(self) -> None:
+        off = _as_tuple("offset", self.offset)
+        n = len(off)
+        object.__setattr__(self, "offset", off)
+        object.__setattr__(self, "amplitude", _as_tuple("amplitude", self.amplitude, n))
+        freq = _as_tuple("frequency", self.frequency, n)
+        if any(f < 0 for f in freq):
+            raise ParameterError("frequency", "contain only values >= 0 [Hz]", list(freq))
+        object.__setattr__(self, "frequency", freq)
+        object.__setattr__(self, "phase", _as_tuple("phase", self.phase, n))
+
+    @property
+    def nv(self) -> int:
+        return len(self.offset)
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        w = 2.0 * np.pi * np.asarray(self.frequency)
+        arg = w * t + np.asarray(self.phase)
+        amp = np.asarray(self.amplitude)
+        s, c = np.sin(arg), np.cos(arg)
+        return np.asarray(self.offset) + amp * s, amp * w * c, -amp * w * w * s
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, **{k: list(v) for k, v in asdict(self).items() if k != "kind"}}
+
+
+@dataclass(frozen=True)
+class Quintic:
+    r"""Smooth point-to-point motion from ``start`` to ``goal`` over ``[t0, t0 + duration]``.
+
+    .. math:: q_d = q_s + (q_g - q_s)(10\tau^3 - 15\tau^4 + 6\tau^5),\quad \tau = (t - t_0)/T
+
+    Zero velocity and acceleration at both ends; constant outside the interval.
+
+    Args:
+        start, goal: joint positions [rad]; duration: T [s] > 0; t0: start time [s].
+    """
+
+    start: tuple[float, ...]
+    goal: tuple[float, ...]
+    duration: float = 2.0
+    t0: float = 0.0
+    kind: str = field(default="quintic", init=False)
+
+    def __post_init__(self) -> None:
+        st = _as_tuple("start", self.start)
+        object.__setattr__(self, "start", st)
+        object.__setattr__(self, "goal", _as_tuple("goal", self.goal, len(st)))
+        object.__setattr__(self, "duration", _v.positive("duration", self.duration))
+        object.__setattr__(self, "t0", _v.real("t0", self.t0))
+
+    @property
+    def nv(self) -> int:
+        return len(self.start)
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        T = self.duration
+        tau = min(max((t - self.t0) / T, 0.0), 1.0)
+        p = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+        dp = 30.0 * tau**2 * (1.0 - tau) ** 2 / T
+        ddp = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (T * T)
+        a, b = np.asarray(self.start), np.asarray(self.goal)
+        d = b - a
+        return a + d * p, d * dp, d * ddp
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "start": list(self.start), "goal": list(self.goal),
+                "duration": self.duration, "t0": self.t0}
+
+
+@dataclass(frozen=True)
+class Constant:
+    """A set point held forever."""
+
+    value: tuple[float, ...]
+    kind: str = field(default="constant", init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "value", _as_tuple("value", self.value))
+
+    @property
+    def nv(self) -> int:
+        return len(self.value)
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        z = np.zeros(self.nv)
+        return np.asarray(self.value), z, z.copy()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "value": list(self.value)}
+
+
+_KINDS = {"paper_exponential": PaperExponential, "sinusoid": Sinusoid, "quintic": Quintic,
+          "constant": Constant}
+
+
+def reference_from_dict(d: dict[str, Any]):
+    """Rebuild a reference from :meth:`to_dict` output."""
+    from .errors import UnknownNameError
+
+    d = dict(d)
+    kind = d.pop("kind", None)
+    if kind not in _KINDS:
+        raise UnknownNameError("reference kind", kind, sorted(_KINDS))
+    return _KINDS[kind](**d)
+
+
+__all__ = ["Constant", "PaperExponential", "Quintic", "Reference", "Sinusoid", "reference_from_dict"]
