@@ -93,7 +93,7 @@ def _short(x: Any) -> str:
 
     arr = np.asarray(x, dtype=float).ravel()
     with np.printoptions(precision=4, threshold=12, edgeitems=4):
-        return np.array2string(arr, separator=", ")
+        return np.array2string(arr, separator=", ", max_line_width=10**6)
 
 
 __all__ = [

@@ -12,6 +12,7 @@ import json
 import math
 import os
 import tempfile
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterator
@@ -123,7 +124,7 @@ class Result:
             if "pickle" in str(exc).lower():
                 raise ResultFileError(f"{path} holds pickled objects; ftsmc never loads pickle") from None
             raise ResultFileError(f"{path} is malformed or truncated: {exc}") from None
-        except (OSError, EOFError, KeyError) as exc:
+        except (OSError, EOFError, KeyError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
             raise ResultFileError(f"{path} is malformed or truncated: {exc}") from None
         n = arrays["t"].shape[0]
         for k in _ARRAYS[1:]:

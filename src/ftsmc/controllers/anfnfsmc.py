@@ -28,6 +28,9 @@ class ANFNFSMCParams:
         phi2: reaching low exponent in (0, 1).
         eps: ψε width in (0, 1) (not given in the paper; SPEC decision 0.01).
         boundary_layer: δ ≥ 0 in ``s̄/(‖s̄‖ + δ)``; 0 (default) is the paper's ``s̄/‖s̄‖``.
+        adaptation_rate: λ > 0 scaling the adaptive laws, ``â' = λ ‖s̄‖ (1, ‖q‖, ‖q̇‖²)``;
+            1 (default) is the paper's (45). Larger values let the bound build up faster on
+            arms whose uncertainty is large compared with their inertia.
     """
 
     alpha1: float = 1.0
@@ -40,6 +43,7 @@ class ANFNFSMCParams:
     phi2: float = 0.6
     eps: float = 0.01
     boundary_layer: float = 0.0
+    adaptation_rate: float = 1.0
 
     def __post_init__(self) -> None:
         NFNFSM(self.alpha1, self.c1, self.r1, self.phi1)  # validates alpha1, c1, r1, phi1
@@ -51,6 +55,7 @@ class ANFNFSMCParams:
         object.__setattr__(self, "phi2", _v.open_interval("phi2", self.phi2, 0.0, 1.0))
         object.__setattr__(self, "eps", _v.open_interval("eps", self.eps, 0.0, 1.0))
         object.__setattr__(self, "boundary_layer", _v.nonnegative("boundary_layer", self.boundary_layer))
+        object.__setattr__(self, "adaptation_rate", _v.positive("adaptation_rate", self.adaptation_rate))
 
     @property
     def surface(self) -> NFNFSM:
@@ -124,7 +129,8 @@ class ANFNFSMC(Controller):
         return tau, self._state_derivative(nsb, nq, ndq2)
 
     def _state_derivative(self, nsb: float, nq: float, ndq2: float) -> np.ndarray:
-        return np.array([nsb, nsb * nq, nsb * ndq2])
+        w = self.params.adaptation_rate * nsb
+        return np.array([w, w * nq, w * ndq2])
 
 
 class NFNFSMC(ANFNFSMC):

@@ -1,0 +1,97 @@
+"""ftsmc: fixed-time sliding-mode control of n-DOF robot manipulators, built on Pinocchio.
+
+Quick use::
+
+    import ftsmc
+    plant = ftsmc.paper_two_link(nominal=False)          # the true arm
+    ctrl = ftsmc.ANFNFSMC(ftsmc.paper_two_link(nominal=True))  # believes the nominal masses
+    res = ftsmc.simulate(plant, ctrl, ftsmc.PaperExponential(1.25), q0=[2.0, 0.5],
+                         T=6.0, dt=1e-4, disturbance="paper")
+    res.metrics().iae  # [rad·s] per joint
+"""
+
+from __future__ import annotations
+
+from .bounds import (SettlingBound, lemma3_tmax, remark1_bound_35, remark1_bound_40, theorem1_bound,
+                     theorem1_epsilon_term, theorem2_bound)
+from .controllers import (ANFNFSMC, CONTROLLERS, NFNFSMC, ANFNFSMCParams, ComputedTorque, ComputedTorqueParams,
+                          Controller, Controller1, Controller1Params, Controller2, Controller2Params, Controller3,
+                          Controller3Params, make_controller)
+from .disturbances import CallableDisturbance, NoDisturbance, PaperDisturbance, as_disturbance
+from .errors import (FtsmcError, ParameterError, ParameterTypeError, ResultFileError, RobotLoadError, ShapeError,
+                     SimulationDivergedError, UnknownNameError)
+from .functions import eta_exponent, gamma_exponent, lemma3_rhs, psi_eps, psi_ratio, sig
+from .metrics import Metrics, compute_metrics, iae, itae, settling_time
+from .references import Constant, PaperExponential, Quintic, Reference, Sinusoid, reference_from_dict
+from .robots import Robot, TwoLinkParameters, check_urdf, load_robot, paper_two_link, robot_names, two_link_parameters
+from .simulate import Result, simulate
+from .surfaces import FNFSM, NFNFSM, NFSM, NFNFSMTerms, sliding_motion
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ANFNFSMC",
+    "ANFNFSMCParams",
+    "CONTROLLERS",
+    "CallableDisturbance",
+    "ComputedTorque",
+    "ComputedTorqueParams",
+    "Constant",
+    "Controller",
+    "Controller1",
+    "Controller1Params",
+    "Controller2",
+    "Controller2Params",
+    "Controller3",
+    "Controller3Params",
+    "FNFSM",
+    "FtsmcError",
+    "Metrics",
+    "NFNFSM",
+    "NFNFSMC",
+    "NFNFSMTerms",
+    "NFSM",
+    "NoDisturbance",
+    "PaperDisturbance",
+    "PaperExponential",
+    "ParameterError",
+    "ParameterTypeError",
+    "Quintic",
+    "Reference",
+    "Result",
+    "ResultFileError",
+    "Robot",
+    "RobotLoadError",
+    "SettlingBound",
+    "ShapeError",
+    "SimulationDivergedError",
+    "Sinusoid",
+    "TwoLinkParameters",
+    "UnknownNameError",
+    "as_disturbance",
+    "check_urdf",
+    "compute_metrics",
+    "eta_exponent",
+    "gamma_exponent",
+    "iae",
+    "itae",
+    "lemma3_rhs",
+    "lemma3_tmax",
+    "load_robot",
+    "make_controller",
+    "paper_two_link",
+    "psi_eps",
+    "psi_ratio",
+    "reference_from_dict",
+    "remark1_bound_35",
+    "remark1_bound_40",
+    "robot_names",
+    "settling_time",
+    "sig",
+    "simulate",
+    "sliding_motion",
+    "theorem1_bound",
+    "theorem1_epsilon_term",
+    "theorem2_bound",
+    "two_link_parameters",
+]

@@ -1,0 +1,167 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import ftsmc
+from ftsmc import (ANFNFSMC, CONTROLLERS, NFNFSMC, ANFNFSMCParams, Controller1Params, Controller2Params,
+                   Controller3Params, ParameterError, PaperExponential, UnknownNameError, make_controller)
+from ftsmc.functions import psi_eps
+
+NOMINAL = ftsmc.paper_two_link(nominal=True)
+KINDS = sorted(CONTROLLERS)
+REF = PaperExponential(1.25)
+
+
+def _call(ctrl, t, q, dq, xc=None):
+    ref = REF(t)
+    if xc is None:
+        xc = ctrl.initial_state(0.0, q, dq, REF(0.0))
+    tau, dxc = ctrl(t, np.asarray(q, float), np.asarray(dq, float), ref, xc)
+    return tau, dxc
+
+
+finite = st.floats(-20, 20, allow_nan=False).map(lambda x: 0.0 if abs(x) < 1e-3 else x)
+vec2 = st.tuples(finite, finite).map(np.array)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@settings(max_examples=60, deadline=None)
+@given(q=vec2, dq=vec2, t=st.floats(0, 6), xc_scale=st.floats(0, 10))
+def test_finite_torques_on_random_states(kind, q, dq, t, xc_scale):
+    ctrl = make_controller(kind, NOMINAL)
+    xc = ctrl.initial_state(0.0, q, dq, REF(0.0)) + xc_scale * (np.arange(ctrl.n_states) % 3 == 0)
+    tau, dxc = _call(ctrl, t, q, dq, xc)
+    assert tau.shape == (2,) and np.all(np.isfinite(tau))
+    assert dxc.shape == (ctrl.n_states,) and np.all(np.isfinite(dxc))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("case", ["e=0,de!=0", "e=0,de=0", "g=0", "e=+-1"])
+def test_finite_torques_at_singular_points(kind, case):
+    ctrl = make_controller(kind, NOMINAL)
+    t = 0.7
+    qd, dqd, _ = REF(t)
+    if case == "e=0,de!=0":
+        q, dq = qd.copy(), dqd + np.array([0.3, -2.0])
+    elif case == "e=0,de=0":
+        q, dq = qd.copy(), dqd.copy()
+    elif case == "g=0":  # g = alpha1 sig(e)^gamma1 + de = 0 with e != 0
+        e = np.array([0.4, -0.2])
+        q, dq = qd + e, dqd - np.abs(e) * np.sign(e)
+    else:
+        q, dq = qd + np.array([1.0, -1.0]), dqd.copy()
+    for xc_fill in (0.0, 3.0):
+        xc = ctrl.initial_state(0.0, q, dq, REF(0.0))
+        xc[: min(3, ctrl.n_states)] += xc_fill
+        tau, dxc = ctrl(t, q, dq, REF(t), xc)
+        assert np.all(np.isfinite(tau)) and np.all(np.isfinite(dxc)), (case, tau, dxc)
+
+
+def test_anfnfsmc_at_rest_on_reference_gives_feedforward():
+    ctrl = ANFNFSMC(NOMINAL)
+    t = 1.0
+    qd, dqd, ddqd = REF(t)
+    tau, dxc = ctrl(t, qd, dqd, REF(t), np.zeros(3))
+    np.testing.assert_allclose(tau, NOMINAL.inverse_dynamics(qd, dqd, ddqd), atol=1e-12)
+    np.testing.assert_array_equal(dxc, np.zeros(3))
+
+
+def test_anfnfsmc_single_system_identity():
+    """For the double integrator (M0 = I, no C, G) the law gives ṡ = −α1|e|^(γ1−1) s − ψε(ϖ) R exactly,
+    checked by differentiating s along x2' = u with a complex-free central difference."""
+    p = ANFNFSMCParams()
+    surf = p.surface
+    rng = np.random.default_rng(3)
+    checked = 0
+    for _ in range(200):
+        x1, x2 = rng.normal(0, 2, 2)
+        T = surf.terms(x1, x2)
+        R = p.alpha2 * abs(T.s) ** p.r2 * np.sign(T.s) + p.c2 * abs(T.s) ** p.phi2 * np.sign(T.s)
+        epow = abs(x1) ** (T.gamma1 - 1)
+        k = T.eta1 / T.beta
+        ratio = ftsmc.psi_ratio(T.varpi, p.eps)
+        u = -(k * abs(T.g) ** (2 - 1 / T.eta1) * np.sign(T.g) + p.alpha1 * T.gamma1 * epow * x2
+              + p.alpha1 * T.eta1 * epow * T.g + k * ratio * R)
+        h = 1e-7
+        sp = surf.value(x1 + h * x2, x2 + h * u)
+        sm = surf.value(x1 - h * x2, x2 - h * u)
+        if (surf.terms(x1 + h * x2, x2 + h * u).eta1 != T.eta1 or surf.terms(x1 - h * x2, x2 - h * u).eta1 != T.eta1
+                or abs(abs(x1) - 1) < 1e-5):
+            continue
+        sdot = (sp - sm) / (2 * h)
+        expected = -p.alpha1 * epow * T.s - psi_eps(T.varpi, p.eps) * R
+        assert sdot == pytest.approx(expected, rel=1e-5, abs=1e-6)
+        checked += 1
+    assert checked > 150
+
+
+@pytest.mark.parametrize("params,match", [
+    (dict(phi1=0.5), r"phi1 must lie in \(0.5, 1\) so that sig\(g\)\^\(2-1/phi1\) stays bounded at g = 0; got 0.5"),
+    (dict(phi1=1.0), r"phi1 must lie in \(0.5, 1\).*got 1.0"),
+    (dict(r1=0.9), r"r1 must be > 1; got 0.9"),
+    (dict(r2=1.0), r"r2 must be > 1; got 1.0"),
+    (dict(phi2=0.0), r"phi2 must lie in \(0, 1\); got 0.0"),
+    (dict(eps=1.0), r"eps must lie in \(0, 1\); got 1.0"),
+    (dict(alpha1=0.0), r"alpha1 must be > 0; got 0.0"),
+    (dict(c2=-2), r"c2 must be > 0; got -2"),
+    (dict(alpha2=float("nan")), r"alpha2 must be finite; got nan"),
+    (dict(boundary_layer=-1), r"boundary_layer must be >= 0; got -1"),
+])
+def test_anfnfsmc_params_rejected(params, match):
+    with pytest.raises(ParameterError, match=match):
+        ANFNFSMCParams(**params)
+
+
+def test_param_types_and_baseline_ranges():
+    with pytest.raises(TypeError, match="alpha1 must be a real number; got str '1'"):
+        ANFNFSMCParams(alpha1="1")
+    with pytest.raises(ValueError, match=r"kappa2 must lie in \(1, 2\); got 2.5"):
+        Controller1Params(kappa2=2.5)
+    with pytest.raises(ValueError, match=r"kappa1 must be > 1.66667 \(kappa1 > kappa2\); got 1.2"):
+        Controller1Params(kappa1=1.2)
+    with pytest.raises(ValueError, match="nu must be > 0; got 0"):
+        Controller2Params(nu=0)
+    with pytest.raises(ValueError, match=r"varphi2 must lie in \(1, 2\); got 0.5"):
+        Controller3Params(varphi2=0.5)
+    with pytest.raises(ValueError, match=r"bound must contain only values >= 0"):
+        NFNFSMC(NOMINAL, bound=(-1, 0, 0))
+
+
+def test_params_are_immutable_and_defaults_are_the_papers():
+    p = ANFNFSMCParams()
+    with pytest.raises(AttributeError):
+        p.alpha1 = 3.0
+    assert (p.alpha1, p.c1, p.r1, p.phi1, p.alpha2, p.c2, p.r2, p.phi2) == (1, 1, 2, 0.6, 2, 2, 2.5, 0.6)
+    assert Controller1Params().a0 == 12 and Controller2Params().omega0 == 20 and Controller3Params().xi == 1
+
+
+def test_make_controller_errors():
+    with pytest.raises(UnknownNameError, match="unknown controller 'pid'; choose one of: anfnfsmc, computed_torque"):
+        make_controller("pid", NOMINAL)
+    with pytest.raises(UnknownNameError, match="unknown parameter of anfnfsmc 'alpha3'"):
+        make_controller("anfnfsmc", NOMINAL, alpha3=1)
+    c = make_controller("anfnfsmc", NOMINAL, alpha2=8, c2=8)
+    assert c.params.alpha2 == 8 and c.params.c2 == 8
+
+
+def test_controller2_initial_state_makes_s_zero():
+    c = make_controller("controller2", NOMINAL)
+    q0, dq0 = np.array([2.0, 0.5]), np.zeros(2)
+    xc = c.initial_state(0.0, q0, dq0, REF(0.0))
+    np.testing.assert_allclose(c.sliding_variable(0.0, q0, dq0, REF(0.0), xc), 0.0, atol=1e-15)
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_controllers_any_nv(name):
+    robot = ftsmc.load_robot(name)
+    n = robot.nv
+    ref = ftsmc.Sinusoid(offset=[0.2] * n, amplitude=[0.3] * n, frequency=0.5)
+    q = robot.neutral() + 0.1
+    for kind in KINDS:
+        c = make_controller(kind, robot)
+        xc = c.initial_state(0.0, q, np.zeros(n), ref(0.0))
+        tau, dxc = c(0.3, q, np.zeros(n), ref(0.3), xc)
+        assert tau.shape == (n,) and np.all(np.isfinite(tau)) and dxc.shape == (c.n_states,)

@@ -1,0 +1,150 @@
+import math
+
+import numpy as np
+import pytest
+
+import ftsmc
+from ftsmc import (ANFNFSMC, ComputedTorque, Constant, PaperExponential, ParameterError, Result, ResultFileError,
+                   ShapeError, SimulationDivergedError, simulate)
+from ftsmc.functions import psi_eps
+
+from conftest import prismatic_mass
+
+KP, KD = 4.0, 1.0  # underdamped: wn = 2, zeta = 0.25
+
+
+def _closed_form(t, x0):
+    wn, zeta = math.sqrt(KP), KD / (2 * math.sqrt(KP))
+    wd = wn * math.sqrt(1 - zeta**2)
+    return np.exp(-zeta * wn * t) * x0 * (np.cos(wd * t) + zeta * wn / wd * np.sin(wd * t))
+
+
+def test_rk4_is_fourth_order_on_a_linear_system():
+    robot = prismatic_mass(2.0)
+    ctrl = ComputedTorque(robot, kp=KP, kd=KD)  # plant = nominal: x'' = -kp x - kd x' exactly
+    errs = []
+    for dt in (0.1, 0.05, 0.025):
+        r = simulate(robot, ctrl, Constant([0.0]), [1.0], T=3.0, dt=dt)
+        errs.append(np.max(np.abs(r.q[:, 0] - _closed_form(r.t, 1.0))))
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(orders > 3.8) and np.all(orders < 4.3), (errs, orders)
+
+
+def test_same_inputs_same_arrays(plant, nominal):
+    kw = dict(T=0.3, dt=1e-3, disturbance="paper", noise_std=(1e-4, 1e-3), seed=5)
+    a = simulate(plant, ANFNFSMC(nominal), PaperExponential(), [2.0, 0.5], **kw)
+    b = simulate(plant, ANFNFSMC(nominal), PaperExponential(), [2.0, 0.5], **kw)
+    for k in ("t", "q", "dq", "s", "tau", "xc"):
+        np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
+    c = simulate(plant, ANFNFSMC(nominal), PaperExponential(), [2.0, 0.5], **{**kw, "seed": 6})
+    assert not np.array_equal(a.q, c.q)
+
+
+def test_sdot_identity_along_a_closed_loop(nominal):
+    """Plant = nominal, d = 0: ṡ = −α1|e|^(γ1−1)s − ψε(ϖ)R − ϑ(â0+â1‖q‖+â2‖q̇‖²)s̄/‖s̄‖ per joint (SPEC),
+    checked by central differences of the logged s before the reaching time."""
+    ctrl = ANFNFSMC(nominal)
+    p = ctrl.params
+    dt = 1e-5
+    r = simulate(nominal, ctrl, PaperExponential(), [2.0, 0.5], T=0.1, dt=dt)
+    e, de, s, xc = r.e, r.de, r.s, r.xc
+    T = ctrl.terms(e, de)
+    R = (p.alpha2 * np.abs(s) ** p.r2 + p.c2 * np.abs(s) ** p.phi2) * np.sign(s)
+    theta = T.beta / T.eta1 * T.varpi
+    sbar = theta * s
+    nsb = np.linalg.norm(sbar, axis=1, keepdims=True)
+    rho = xc[:, :1] + xc[:, 1:2] * np.linalg.norm(r.q, axis=1, keepdims=True) \
+        + xc[:, 2:3] * np.sum(r.dq**2, axis=1, keepdims=True)
+    expected = -p.alpha1 * np.abs(e) ** (T.gamma1 - 1) * s - psi_eps(T.varpi, p.eps) * R - theta * rho * sbar / nsb
+    sdot = (s[2:] - s[:-2]) / (2 * dt)
+    # finite differences are only valid where the law is smooth: away from switches of η1, γ1
+    # (in *any* joint, as joints couple through M0 and s̄/‖s̄‖) and from zeros of g and s
+    kink = np.zeros(len(s), bool)
+    for a in (T.eta1, T.gamma1, np.sign(T.g), np.sign(s)):
+        kink[1:] |= np.any(a[1:] != a[:-1], axis=1)
+    near = np.convolve(kink, np.ones(9), mode="same") > 0
+    smooth = ~near[1:-1]
+    assert smooth.mean() > 0.99
+    np.testing.assert_allclose(sdot[smooth], expected[1:-1][smooth], rtol=1e-4, atol=1e-6)
+    assert np.all(np.abs(s[-1]) < np.abs(s[0]))  # and it is reaching
+
+
+def test_applied_torque_is_logged_and_saturated(plant, nominal):
+    r = simulate(plant, ANFNFSMC(nominal), PaperExponential(), [2.0, 0.5], T=0.2, dt=1e-3, torque_limit=[50, 20])
+    assert np.max(np.abs(r.tau[:, 0])) == pytest.approx(50.0)
+    assert np.max(np.abs(r.tau[:, 1])) <= 20.0
+    # logged tau is what the integrator used at the sample instant: replaying the first step by hand
+    ctrl = ANFNFSMC(nominal)
+    tau0, _ = ctrl(0.0, np.array([2.0, 0.5]), np.zeros(2), PaperExponential()(0.0), np.zeros(3))
+    np.testing.assert_allclose(r.tau[0], np.clip(tau0, [-50, -20], [50, 20]))
+
+
+def test_zero_order_hold_holds_torque(plant, nominal):
+    r = simulate(plant, ANFNFSMC(nominal), PaperExponential(), [2.0, 0.5], T=0.1, dt=1e-3, control_period=5e-3,
+                 disturbance="paper")
+    # torque piecewise constant over each control period of 5 steps
+    blocks = r.tau[:-1].reshape(-1, 5, 2)
+    assert np.all(blocks == blocks[:, :1, :])
+    assert not np.all(blocks[1:, 0] == blocks[:-1, 0])
+    # controller states advance only at the control rate (forward Euler)
+    xb = r.xc[:-1].reshape(-1, 5, 3)
+    assert np.all(xb == xb[:, :1, :])
+
+
+def test_decimated_logging_keeps_every_kth(plant, nominal):
+    full = simulate(plant, ANFNFSMC(nominal), PaperExponential(), [2.0, 0.5], T=0.1, dt=1e-3)
+    dec = simulate(plant, ANFNFSMC(nominal), PaperExponential(), [2.0, 0.5], T=0.1, dt=1e-3, log_every=7)
+    idx = list(range(0, 101, 7)) + [100]
+    np.testing.assert_array_equal(dec.t, full.t[idx])
+    np.testing.assert_array_equal(dec.q, full.q[idx])
+
+
+def test_save_load_roundtrip(tmp_path, plant, nominal):
+    r = simulate(plant, ANFNFSMC(nominal), PaperExponential(), [2.0, 0.5], T=0.05, dt=1e-3, disturbance="paper")
+    path = r.save(tmp_path / "run.npz")
+    back = Result.load(path)
+    for k in ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc"):
+        np.testing.assert_array_equal(getattr(back, k), getattr(r, k))
+    assert back.meta["controller"]["params"]["alpha2"] == 2.0
+    assert back.meta["q0"] == [2.0, 0.5] and back.meta["disturbance"]["kind"] == "paper"
+    assert [p.name for p in tmp_path.iterdir()] == ["run.npz"]  # no temp file left
+
+
+def test_load_refuses_pickle_and_garbage(tmp_path):
+    p = tmp_path / "evil.npz"
+    np.savez(p, t=np.zeros(2), meta_json=np.array([{"a": 1}], dtype=object),
+             **{k: np.zeros((2, 1)) for k in ("q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")})
+    with pytest.raises(ResultFileError, match="pickled objects"):
+        Result.load(p)
+    g = tmp_path / "trunc.npz"
+    g.write_bytes(b"PK\x03\x04garbage")
+    with pytest.raises(ResultFileError, match="malformed or truncated"):
+        Result.load(g)
+    with pytest.raises(ResultFileError, match="not an ftsmc result"):
+        np.savez(tmp_path / "other.npz", x=np.zeros(3))
+        Result.load(tmp_path / "other.npz")
+
+
+def test_input_errors(plant, nominal):
+    c = ANFNFSMC(nominal)
+    ref = PaperExponential()
+    with pytest.raises(ShapeError, match="q0: expected 2 joint values, got 3"):
+        simulate(plant, c, ref, [1, 2, 3])
+    with pytest.raises(ParameterError, match="dt must be > 0; got 0"):
+        simulate(plant, c, ref, [1, 2], dt=0)
+    with pytest.raises(ParameterError, match="T must be > 0; got -1"):
+        simulate(plant, c, ref, [1, 2], T=-1)
+    with pytest.raises(ParameterError, match="control_period must be a whole multiple of dt = 0.001 s; got 0.0015"):
+        simulate(plant, c, ref, [1, 2], T=0.1, dt=1e-3, control_period=1.5e-3)
+    with pytest.raises(ParameterError, match="dt must divide T = 1 s into a whole number of steps; got 0.3"):
+        simulate(plant, c, ref, [1, 2], T=1.0, dt=0.3)
+    with pytest.raises(ShapeError, match="reference: expected 2 joints"):
+        simulate(plant, c, ftsmc.Constant([0, 0, 0]), [1, 2])
+    with pytest.raises(ParameterError, match="q0 must contain only finite numbers"):
+        simulate(plant, c, ref, [float("nan"), 2])
+
+
+def test_divergence_is_reported_with_remedy(plant, nominal):
+    # I3 (q0 = [6, 5]) with a far too large step
+    with pytest.raises(SimulationDivergedError, match=r"diverged at t = .* s: .*Remedy: use a smaller dt \(now 0.05 s\)"):
+        simulate(plant, ANFNFSMC(nominal), PaperExponential(), [6.0, 5.0], T=2.0, dt=0.05)
