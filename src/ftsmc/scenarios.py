@@ -1,0 +1,336 @@
+r"""Experiments as data: a :class:`Scenario` is a small typed spec of one closed-loop run.
+
+The CLI, the paper reproduction, the notebooks and the sweeps all build runs from a
+Scenario, so any run can be written down (TOML), shipped to another process, and re-run.
+
+Robot and uncertainty: ``robot`` is an example-robot-data name, ``"two_link"`` or a URDF
+path. The nominal model (what the controller believes) is the file as it is; the plant is
+that model with link inertias scaled by ``mass_scale`` and a ``payload`` [kg] at the end
+effector. For ``"two_link"`` the paper's masses are used: the nominal model has
+``m10 = 0.4, m20 = 1.2 kg`` and the plant starts from the true ``m1 = 0.5, m2 = 1.5 kg``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import _validate as _v
+from .controllers import CONTROLLERS, make_controller
+from .disturbances import as_disturbance
+from .errors import FtsmcError, ParameterError, ParameterTypeError, UnknownNameError
+from .references import reference_from_dict
+from .robots import TWO_LINK, Robot, load_robot, paper_two_link
+
+
+class ScenarioError(FtsmcError, ValueError):
+    """A scenario (or scenario file) is invalid; the message names the key's path."""
+
+    def __init__(self, path: str, message: str) -> None:
+        self.path = path
+        super().__init__(f"{path}: {message}" if path else message)
+
+
+_OPTIONAL = ("dq0", "control_period", "torque_limit", "noise_std")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One closed-loop run, as data.
+
+    Attributes:
+        robot: example-robot-data name, ``"two_link"`` or URDF path.
+        controller: one of :data:`ftsmc.CONTROLLERS`.
+        q0: initial joint positions [rad].
+        reference: a reference as a dict (``kind`` plus its fields).
+        params: controller parameters overriding the defaults.
+        disturbance: ``{"kind": "none"}`` or ``{"kind": "paper", "scale": 1.0}``.
+        mass_scale: plant link inertia factor(s) relative to the nominal model.
+        payload: plant payload at the end effector [kg], unknown to the controller.
+        dq0: initial velocities [rad/s] (default zeros).
+        T: horizon [s]; dt: RK4 step [s]; control_period: ZOH period [s] or None.
+        torque_limit: |τ| limit [N·m] (scalar or per joint) or None.
+        noise_std: ``[σ_q, σ_q̇]`` or None; seed: noise seed.
+        log_every: keep every k-th step in the result.
+        name: a label.
+    """
+
+    robot: str = TWO_LINK
+    controller: str = "anfnfsmc"
+    q0: tuple[float, ...] = (2.0, 0.5)
+    reference: dict[str, Any] = field(default_factory=lambda: {"kind": "paper_exponential", "k": 1.25})
+    params: dict[str, Any] = field(default_factory=dict)
+    disturbance: dict[str, Any] = field(default_factory=lambda: {"kind": "paper"})
+    mass_scale: float | tuple[float, ...] = 1.0
+    payload: float = 0.0
+    dq0: tuple[float, ...] | None = None
+    T: float = 6.0
+    dt: float = 1e-4
+    control_period: float | None = None
+    torque_limit: float | tuple[float, ...] | None = None
+    noise_std: tuple[float, float] | None = None
+    seed: int = 0
+    log_every: int = 1
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        _check_scenario(self)
+
+    # -- building -------------------------------------------------------------
+    def robots(self) -> tuple[Robot, Robot]:
+        """``(plant, nominal)``."""
+        if self.robot == TWO_LINK:
+            nominal = paper_two_link(nominal=True)
+            base = paper_two_link(nominal=False)
+        else:
+            nominal = load_robot(self.robot)
+            base = nominal
+        if self.mass_scale == 1.0 and self.payload == 0.0:
+            plant = base
+        else:
+            plant = base.perturbed(mass_scale=self.mass_scale, payload=self.payload,
+                                   name=f"{base.name} (mass x{self.mass_scale}, payload {self.payload} kg)")
+        return plant, nominal
+
+    def build(self):
+        """``(plant, controller, reference, simulate_kwargs)``."""
+        plant, nominal = self.robots()
+        ctrl = make_controller(self.controller, nominal, **dict(self.params))
+        ref = reference_from_dict(self.reference)
+        kw = dict(T=self.T, dt=self.dt, disturbance=as_disturbance(dict(self.disturbance)),
+                  control_period=self.control_period, torque_limit=self.torque_limit,
+                  noise_std=self.noise_std, seed=self.seed, log_every=self.log_every)
+        return plant, ctrl, ref, kw
+
+    def run(self, progress: Any = False):
+        """Simulate; the result's ``meta["scenario"]`` holds :meth:`to_dict`."""
+        from .simulate import simulate
+
+        plant, ctrl, ref, kw = self.build()
+        res = simulate(plant, ctrl, ref, list(self.q0), None if self.dq0 is None else list(self.dq0),
+                       progress=progress, **kw)
+        res.meta["scenario"] = self.to_dict()
+        return res
+
+    def replace(self, **changes: Any) -> "Scenario":
+        return dataclasses.replace(self, **changes)
+
+    # -- (de)serialisation ----------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        d = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if v is None:
+                continue
+            if isinstance(v, tuple):
+                v = list(v)
+            if isinstance(v, dict):
+                v = _plain(v)
+            d[f.name] = v
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], path: str = "") -> "Scenario":
+        if not isinstance(d, dict):
+            raise ScenarioError(path, f"expected a table, got {type(d).__name__}")
+        names = {f.name: f for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - set(names))
+        if unknown:
+            raise ScenarioError(_join(path, unknown[0]), f"unknown key; valid keys: {', '.join(sorted(names))}")
+        kw = {}
+        for k, v in d.items():
+            if isinstance(v, list):
+                v = tuple(v)
+            kw[k] = v
+        try:
+            return cls(**kw)
+        except ScenarioError as exc:
+            if path:
+                raise ScenarioError(_join(path, exc.path), str(exc).split(": ", 1)[-1]) from None
+            raise
+
+    def to_toml(self) -> str:
+        return dumps_toml(self.to_dict())
+
+    @classmethod
+    def from_toml(cls, text: str, path: str = "") -> "Scenario":
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ScenarioError(path, f"malformed TOML: {exc}") from None
+        return cls.from_dict(data)
+
+    @classmethod
+    def load(cls, file: str | os.PathLike) -> "Scenario":
+        p = Path(file)
+        if not p.is_file():
+            raise ScenarioError(str(p), "scenario file not found")
+        try:
+            text = p.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            raise ScenarioError(str(p), "not a UTF-8 text file") from None
+        try:
+            return cls.from_toml(text)
+        except ScenarioError as exc:
+            raise ScenarioError(f"{p}: {exc.path}" if exc.path else str(p), str(exc).split(": ", 1)[-1]
+                                if exc.path else str(exc)) from None
+
+    def save(self, file: str | os.PathLike) -> Path:
+        from ._io import atomic_write_text
+
+        return atomic_write_text(file, self.to_toml())
+
+
+def _join(a: str, b: str) -> str:
+    return f"{a}.{b}" if a and b else (a or b)
+
+
+def _plain(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
+
+
+def _wrap(key: str, fn, *args):
+    try:
+        return fn(*args)
+    except (ParameterError, ParameterTypeError) as exc:
+        raise ScenarioError(key, str(exc)) from None
+    except (ValueError, TypeError) as exc:
+        raise ScenarioError(key, str(exc)) from None
+
+
+def _num_list(key: str, v: Any, n: int | None = None) -> tuple[float, ...]:
+    if isinstance(v, (str, bytes, dict)) or not isinstance(v, (list, tuple)):
+        raise ScenarioError(key, f"expected a list of numbers, got {type(v).__name__} {v!r}")
+    for i, x in enumerate(v):
+        if isinstance(x, bool) or not isinstance(x, (int, float)):
+            raise ScenarioError(f"{key}[{i}]", f"expected a number, got {type(x).__name__} {x!r}")
+        if not math.isfinite(float(x)):
+            raise ScenarioError(f"{key}[{i}]", f"expected a finite number, got {x!r}")
+    if n is not None and len(v) != n:
+        raise ScenarioError(key, f"expected {n} values, got {len(v)}")
+    return tuple(float(x) for x in v)
+
+
+def _check_scenario(s: Scenario) -> None:
+    set_ = lambda k, v: object.__setattr__(s, k, v)  # noqa: E731
+    if not isinstance(s.robot, str) or not s.robot:
+        raise ScenarioError("robot", f"expected a robot name or URDF path, got {s.robot!r}")
+    if s.controller not in CONTROLLERS:
+        raise ScenarioError("controller", f"expected one of {', '.join(sorted(CONTROLLERS))}, got {s.controller!r}")
+    set_("q0", _num_list("q0", s.q0))
+    if s.dq0 is not None:
+        set_("dq0", _num_list("dq0", s.dq0, len(s.q0)))
+    for key in ("reference", "params", "disturbance"):
+        if not isinstance(getattr(s, key), dict):
+            raise ScenarioError(key, f"expected a table, got {type(getattr(s, key)).__name__}")
+    set_("params", dict(s.params))
+    set_("reference", dict(s.reference))
+    set_("disturbance", dict(s.disturbance))
+    for key in ("T", "dt"):
+        set_(key, _wrap(key, _v.positive, key, getattr(s, key)))
+    if s.dt > s.T:
+        raise ScenarioError("dt", f"expected dt <= T = {s.T:g} s, got {s.dt!r}")
+    if s.control_period is not None:
+        set_("control_period", _wrap("control_period", _v.positive, "control_period", s.control_period))
+    if isinstance(s.mass_scale, (list, tuple)):
+        ms = _num_list("mass_scale", s.mass_scale)
+        if any(x <= 0 for x in ms):
+            raise ScenarioError("mass_scale", f"expected factors > 0, got {list(ms)}")
+        set_("mass_scale", ms)
+    else:
+        set_("mass_scale", _wrap("mass_scale", _v.positive, "mass_scale", s.mass_scale))
+    set_("payload", _wrap("payload", _v.nonnegative, "payload", s.payload))
+    if s.torque_limit is not None:
+        if isinstance(s.torque_limit, (list, tuple)):
+            tl = _num_list("torque_limit", s.torque_limit)
+            if any(x <= 0 for x in tl):
+                raise ScenarioError("torque_limit", f"expected limits > 0 [N·m], got {list(tl)}")
+            set_("torque_limit", tl)
+        else:
+            set_("torque_limit", _wrap("torque_limit", _v.positive, "torque_limit", s.torque_limit))
+    if s.noise_std is not None:
+        ns = _num_list("noise_std", s.noise_std, 2)
+        if any(x < 0 for x in ns):
+            raise ScenarioError("noise_std", f"expected values >= 0, got {list(ns)}")
+        set_("noise_std", ns)
+    for key in ("seed", "log_every"):
+        v = getattr(s, key)
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+            raise ScenarioError(key, f"expected an integer, got {type(v).__name__} {v!r}")
+        if (key == "log_every" and v < 1) or (key == "seed" and v < 0):
+            raise ScenarioError(key, f"expected an integer >= {1 if key == 'log_every' else 0}, got {v}")
+    if not isinstance(s.name, str):
+        raise ScenarioError("name", f"expected a string, got {type(s.name).__name__}")
+    # deep checks that need no robot: controller params, reference, disturbance
+    cls = CONTROLLERS[s.controller]
+    fields = set(cls.Params.__dataclass_fields__) | ({"bound"} if s.controller == "nfnfsmc" else set())
+    for k in s.params:
+        if k not in fields:
+            raise ScenarioError(f"params.{k}", f"unknown parameter of {s.controller}; valid: {', '.join(sorted(fields))}")
+    p = {k: v for k, v in s.params.items() if k != "bound"}
+    try:
+        cls.Params(**p)
+    except (ParameterError, ParameterTypeError) as exc:
+        raise ScenarioError(f"params.{getattr(exc, 'name', '')}", str(exc)) from None
+    try:
+        ref = reference_from_dict(s.reference)
+    except UnknownNameError as exc:
+        raise ScenarioError("reference.kind", str(exc)) from None
+    except (ParameterError, ParameterTypeError) as exc:
+        raise ScenarioError(f"reference.{getattr(exc, 'name', '')}", str(exc)) from None
+    except TypeError as exc:
+        raise ScenarioError("reference", str(exc)) from None
+    if getattr(ref, "nv", len(s.q0)) != len(s.q0):
+        raise ScenarioError("reference", f"has {ref.nv} joints but q0 has {len(s.q0)} values")
+    try:
+        as_disturbance(s.disturbance)
+    except (UnknownNameError, ParameterError, ParameterTypeError, TypeError) as exc:
+        raise ScenarioError("disturbance", str(exc)) from None
+
+
+# ----------------------------------------------------------------------------- TOML writer
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v) or math.isinf(v):
+            raise ValueError("TOML cannot hold nan/inf here")
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def dumps_toml(d: dict[str, Any], _prefix: str = "") -> str:
+    """A small TOML writer for nested tables of scalars and lists."""
+    lines, tables = [], []
+    for k, v in d.items():
+        if isinstance(v, dict):
+            tables.append((k, v))
+        else:
+            lines.append(f"{k} = {_toml_value(v)}")
+    out = "\n".join(lines)
+    for k, v in tables:
+        name = f"{_prefix}{k}"
+        out += f"\n\n[{name}]\n" + dumps_toml(v, name + ".").strip()
+    return out.strip() + "\n"
+
+
+__all__ = ["Scenario", "ScenarioError", "dumps_toml"]

@@ -1,0 +1,1 @@
+"""Visualisation: matplotlib plots and meshcat replays."""

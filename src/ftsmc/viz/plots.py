@@ -1,0 +1,108 @@
+"""Matplotlib figures of runs (headless-safe: the Agg backend is used unless one is set)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Sequence
+
+import matplotlib
+
+if os.environ.get("MPLBACKEND") is None and not os.environ.get("DISPLAY"):
+    matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .._io import atomic_path  # noqa: E402
+
+_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf", "#7f7f7f"]
+
+
+def save_figure(fig, path: str | os.PathLike, dpi: int = 130) -> Path:
+    """Save atomically (the old file or the complete new one) and close the figure."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png", bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def joint_panels(runs: dict[str, Any], signal: str, ylabel: str, title: str, *,
+                 desired: bool = False, xlim: tuple[float, float] | None = None,
+                 zoom: bool = False, joints: Sequence[int] | None = None):
+    """One panel per joint of ``signal`` (an attribute of a Result: q, e, s, tau, ...) for several runs.
+
+    Args:
+        runs: label → Result.
+        signal: attribute name.
+        ylabel: axis label with units, ``{j}`` replaced by the joint number.
+        desired: also draw each run's desired signal ``qd`` (dashed, once if all agree).
+        xlim: time window [s]; with ``zoom`` the y-range is fitted to that window.
+    """
+    first = next(iter(runs.values()))
+    joints = list(range(first.nv)) if joints is None else list(joints)
+    fig, axes = plt.subplots(len(joints), 1, figsize=(7.5, 2.6 * len(joints)), sharex=True, squeeze=False)
+    for a, j in zip(axes[:, 0], joints):
+        lo, hi = np.inf, -np.inf
+        for i, (label, r) in enumerate(runs.items()):
+            y = getattr(r, signal)[:, j]
+            a.plot(r.t, y, color=_COLORS[i % len(_COLORS)], lw=1.3, label=label)
+            if xlim is not None:
+                m = (r.t >= xlim[0]) & (r.t <= xlim[1])
+                lo, hi = min(lo, y[m].min()), max(hi, y[m].max())
+        if desired:
+            qds = [r.qd[:, j] for r in runs.values()]
+            same = all(np.allclose(q, qds[0]) for q in qds)
+            for i, r in enumerate(runs.values() if not same else [first]):
+                a.plot(r.t, r.qd[:, j], "k--", lw=1.1, label="Desired signal" if i == 0 else None)
+        a.set_ylabel(ylabel.format(j=j + 1))
+        a.grid(alpha=0.3)
+        if xlim is not None:
+            a.set_xlim(*xlim)
+            if zoom and np.isfinite(lo):
+                pad = 0.1 * max(hi - lo, 1e-12)
+                a.set_ylim(lo - pad, hi + pad)
+        a.legend(loc="best", fontsize=8, ncol=2)
+    axes[-1, 0].set_xlabel("Time [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_result(result, path: str | os.PathLike | None = None, title: str = ""):
+    """The standard figure of one run: positions vs desired, errors, sliding variables, torques
+    and (if any) controller states."""
+    has_xc = result.xc.shape[1] > 0
+    rows = 5 if has_xc else 4
+    fig, axes = plt.subplots(rows, 1, figsize=(8, 2.2 * rows), sharex=True)
+    t = result.t
+    for j in range(result.nv):
+        c = _COLORS[j % len(_COLORS)]
+        axes[0].plot(t, result.q[:, j], color=c, lw=1.2, label=f"q{j + 1}")
+        axes[0].plot(t, result.qd[:, j], color=c, ls="--", lw=1.0)
+        axes[1].plot(t, result.e[:, j], color=c, lw=1.2, label=f"e{j + 1}")
+        axes[2].plot(t, result.s[:, j], color=c, lw=1.2, label=f"s{j + 1}")
+        axes[3].plot(t, result.tau[:, j], color=c, lw=1.0, label=f"τ{j + 1}")
+    axes[0].set_ylabel("q, q_d [rad]")
+    axes[1].set_ylabel("e [rad]")
+    axes[2].set_ylabel("s")
+    axes[3].set_ylabel("τ [N·m]")
+    if has_xc:
+        names = result.meta.get("state_names") or [f"x{i}" for i in range(result.xc.shape[1])]
+        for i in range(result.xc.shape[1]):
+            axes[4].plot(t, result.xc[:, i], lw=1.2, label=names[i] if i < len(names) else f"x{i}")
+        axes[4].set_ylabel("controller states")
+    for a in axes:
+        a.grid(alpha=0.3)
+        if len(a.get_lines()) <= 16:
+            a.legend(loc="upper right", fontsize=7, ncol=min(6, max(1, result.nv)))
+    axes[-1].set_xlabel("Time [s]")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    if path is not None:
+        return save_figure(fig, path)
+    return fig
+
+
+__all__ = ["joint_panels", "plot_result", "save_figure"]
