@@ -258,7 +258,13 @@ def _rel(a: float, b: float) -> float:
 def _fmt(x: Any) -> str:
     if x is None or (isinstance(x, float) and math.isnan(x)):
         return "not converged"
+    if x != 0 and abs(x) < 0.01:
+        return f"{x:.2e}"
     return f"{x:.3f}"
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ")
 
 
 def _tables_and_claims(report: PaperReport, sections: list[str]) -> None:
@@ -405,8 +411,8 @@ def claims_markdown(claims: list[dict[str, Any]]) -> str:
     lines = [f"{n} of {len(claims)} claims of Section 5 passed.", "",
              "| | claim | measured | tolerance |", "|---|---|---|---|"]
     for c in claims:
-        lines.append(f"| {'✅' if c['passed'] else '❌'} | {c['claim']} | {_measured_txt(c['measured'])} | "
-                     f"{c['tolerance']} |")
+        lines.append(f"| {'✅' if c['passed'] else '❌'} | {_cell(c['claim'])} | {_cell(_measured_txt(c['measured']))} | "
+                     f"{_cell(c['tolerance'])} |")
     return "\n".join(lines) + "\n"
 
 
@@ -423,7 +429,7 @@ def _measured_txt(m: Any) -> str:
                 parts.append(f"{k}: {inner}")
             else:
                 parts.append(f"{k}: {_fmt(v) if not isinstance(v, str) else v}")
-        return "; ".join(parts).replace("|", "/")
+        return "; ".join(parts)
     return str(m)
 
 

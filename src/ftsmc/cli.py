@@ -1,0 +1,189 @@
+"""The ``ftsmc`` command line: ``paper``, ``simulate`` (and more as they land).
+
+Errors of the toolkit are printed as one line, ``ftsmc: error: …``, with exit status 2;
+nothing is half-written (every file is replaced atomically).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import signal
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from .errors import FtsmcError
+
+
+def _positive_float(name: str):
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number; got {text!r}") from None
+        if not math.isfinite(v) or v <= 0:
+            raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0; got {text!r}")
+        return v
+
+    return parse
+
+
+def _positive_int(name: str):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer; got {text!r}") from None
+        if v < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer >= 1; got {text!r}")
+        return v
+
+    return parse
+
+
+def _floats(name: str):
+    def parse(text: str) -> list[float]:
+        try:
+            vals = [float(x) for x in text.replace(",", " ").split()]
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be numbers separated by commas; got {text!r}") from None
+        if not vals or not all(math.isfinite(v) for v in vals):
+            raise argparse.ArgumentTypeError(f"{name} must be finite numbers separated by commas; got {text!r}")
+        return vals
+
+    return parse
+
+
+def _parser() -> argparse.ArgumentParser:
+    from .paper import SECTIONS
+
+    p = argparse.ArgumentParser(prog="ftsmc", description="Fixed-time sliding-mode control of robot manipulators.")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    pp = sub.add_parser("paper", help="reproduce Section 5 of the paper: Figures 1-13, Table 1, claims")
+    pp.add_argument("--out", default="results/paper", help="output folder (default: results/paper)")
+    pp.add_argument("--only", action="append", choices=SECTIONS, metavar="SECTION",
+                    help=f"run only this section (repeatable): {', '.join(SECTIONS)}")
+    pp.add_argument("--dt", type=_positive_float("--dt"), default=1e-4, help="RK4 step [s] (default 1e-4)")
+    pp.add_argument("--T", type=_positive_float("--T"), default=6.0, help=argparse.SUPPRESS)
+    pp.add_argument("--workers", type=_positive_int("--workers"), default=None,
+                    help="processes (default: up to 2)")
+    pp.add_argument("--readme", default=None, metavar="README.md",
+                    help="also regenerate the marked results section of this README (figure copied to docs/)")
+    pp.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    ps = sub.add_parser("simulate", help="run one scenario file and write run.npz, metrics and plots")
+    ps.add_argument("scenario", nargs="?", default=None, help="scenario TOML file (default: the paper's 5.4)")
+    ps.add_argument("--out", default="results/run", help="output folder (default: results/run)")
+    ps.add_argument("--robot", help="robot name or URDF path")
+    ps.add_argument("--controller", help="controller kind")
+    ps.add_argument("--q0", type=_floats("--q0"), help="initial positions [rad], comma-separated")
+    ps.add_argument("--T", type=_positive_float("--T"), help="horizon [s]")
+    ps.add_argument("--dt", type=_positive_float("--dt"), help="RK4 step [s]")
+    ps.add_argument("--control-period", type=_positive_float("--control-period"), help="ZOH period [s]")
+    ps.add_argument("--torque-limit", type=_floats("--torque-limit"), help="|τ| limit [N·m], one or per joint")
+    ps.add_argument("--mass-scale", type=_positive_float("--mass-scale"), help="plant link inertia factor")
+    ps.add_argument("--payload", type=float, help="plant payload [kg]")
+    ps.add_argument("--seed", type=int, help="noise seed")
+    ps.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def _cmd_paper(args) -> int:
+    from .paper import reproduce, update_readme
+
+    report = reproduce(out=args.out, only=args.only, dt=args.dt, T=args.T, workers=args.workers,
+                       progress=not args.no_progress)
+    if args.readme:
+        readme = Path(args.readme)
+        fig = Path(args.out) / "fig12.png"
+        rel = "docs/paper/fig12.png"
+        if fig.is_file():
+            dest = readme.parent / rel
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(fig, dest)
+        update_readme(readme, report, rel)
+    print(report.summary())
+    return 0
+
+
+def _cmd_simulate(args) -> int:
+    from .scenarios import Scenario
+
+    scn = Scenario.load(args.scenario) if args.scenario else Scenario(name="paper 5.4")
+    changes = {}
+    for flag, key in (("robot", "robot"), ("controller", "controller"), ("T", "T"), ("dt", "dt"),
+                      ("control_period", "control_period"), ("mass_scale", "mass_scale"), ("payload", "payload"),
+                      ("seed", "seed")):
+        v = getattr(args, flag)
+        if v is not None:
+            changes[key] = v
+    if args.q0 is not None:
+        changes["q0"] = tuple(args.q0)
+    if args.torque_limit is not None:
+        changes["torque_limit"] = args.torque_limit[0] if len(args.torque_limit) == 1 else tuple(args.torque_limit)
+    if changes:
+        scn = Scenario.from_dict({**scn.to_dict(), **{k: (list(v) if isinstance(v, tuple) else v)
+                                                      for k, v in changes.items()}})
+    res = scn.run(progress=not args.no_progress)
+    out = Path(args.out)
+    path = res.save(out / "run.npz")
+    m = res.metrics()
+    from ._io import atomic_write_text
+
+    atomic_write_text(out / "metrics.json", json.dumps(_nan_none(m.to_dict()), indent=2) + "\n")
+    scn.save(out / "scenario.toml")
+    from .viz.plots import plot_result
+
+    plot_result(res, out / "run.png", title=scn.name or f"{scn.controller} on {scn.robot}")
+    print(f"wrote {path}, {out / 'metrics.json'}, {out / 'scenario.toml'}, {out / 'run.png'}")
+    print(_metrics_table(m))
+    return 0
+
+
+def _nan_none(x):
+    if isinstance(x, float) and math.isnan(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _nan_none(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_nan_none(v) for v in x]
+    return x
+
+
+def _metrics_table(m) -> str:
+    rows = ["joint      IAE [rad·s]  ITAE [rad·s²]  settling [s]  reaching [s]  peak |τ| [N·m]"]
+    for j in range(len(m.iae)):
+        rows.append(f"{j + 1:>5}  {m.iae[j]:>13.5f}  {m.itae[j]:>13.5f}  {m.settling_time[j]:>12.4f}  "
+                    f"{m.reaching_time[j]:>12.4f}  {m.peak_torque[j]:>14.3f}")
+    return "\n".join(rows)
+
+
+def _on_sigterm(signum, frame):  # turn SIGTERM into a clean exit so finally-blocks and cleanups run
+    raise SystemExit(128 + signum)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "paper":
+            return _cmd_paper(args)
+        if args.command == "simulate":
+            return _cmd_simulate(args)
+    except FtsmcError as exc:
+        print(f"ftsmc: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("ftsmc: interrupted", file=sys.stderr)
+        return 130
+    return 1  # pragma: no cover
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
