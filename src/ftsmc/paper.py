@@ -95,6 +95,7 @@ class CaseOutcome:
     metrics: dict[str, Any] | None = None
     fine: dict[str, Any] | None = None
     steady_max_error: list[float] | None = None
+    steady_rms_error: list[float] | None = None
     result: Result | None = None
     error: str | None = None
     wall_s: float = 0.0
@@ -112,6 +113,7 @@ def run_case(section: str, case: str, scenario: Scenario, plot_dt: float = 1e-3)
     fine = res.metrics(FINE_TOL, FINE_TOL)
     late = res.t >= 3.0
     steady = np.max(np.abs(res.e[late]), axis=0).tolist() if late.any() else None
+    rms = np.sqrt(np.mean(res.e[late] ** 2, axis=0)).tolist() if late.any() else None
     k = max(1, int(round(plot_dt / scenario.dt)))
     idx = np.unique(np.r_[np.arange(0, len(res.t), k), len(res.t) - 1])
     small = Result(**{a: getattr(res, a)[idx] for a in ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")},
@@ -119,7 +121,7 @@ def run_case(section: str, case: str, scenario: Scenario, plot_dt: float = 1e-3)
     small.meta["decimated_every"] = k
     return CaseOutcome(section, case, scenario, metrics=m,
                        fine={"settling_time": fine.settling_time, "reaching_time": fine.reaching_time},
-                       steady_max_error=steady, result=small, wall_s=time.perf_counter() - t0)
+                       steady_max_error=steady, steady_rms_error=rms, result=small, wall_s=time.perf_counter() - t0)
 
 
 def figure1_motions(T: float = 4.0, dt: float = 1e-4) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -362,9 +364,11 @@ def _tables_and_claims(report: PaperReport, sections: list[str]) -> None:
                 all(below(s_t["proposed"], v if not math.isnan(v) else math.inf) for k, v in s_t.items()
                     if k != "proposed"), {"settling_time_s": s_t}, tol_txt, "5.4")
             ss = {k: max(c[k].steady_max_error) for k in COMPARISON if c[k].steady_max_error}
+            rms = {k: max(c[k].steady_rms_error) for k in COMPARISON if c[k].steady_rms_error}
             add("5.4 / Fig 13: the proposed controller has the highest steady-state accuracy",
                 len(ss) == 4 and all(ss["proposed"] < v for k, v in ss.items() if k != "proposed"),
-                {"max_abs_error_t_ge_3s_rad": ss}, "max |e| over t in [3, 6] s, both joints", "5.4")
+                {"max_abs_error_t_ge_3s_rad": ss, "rms_error_t_ge_3s_rad": rms},
+                "max |e| over t in [3, 6] s, worse joint", "5.4")
         if ("proposed", 1) in rows and ("proposed", 2) in rows:
             rel = {f"{col}_joint{j}": _rel(rows[("proposed", j)][col], rows[("proposed", j)][f"paper_{col}"])
                    for col in ("iae", "itae") for j in (1, 2)}

@@ -53,9 +53,11 @@ def section_figures(outcomes: dict[str, dict[str, Any]], out: Path) -> list[Path
             files.append(save_figure(joint_panels(runs, "s", "s{j}", f"Figure {n + 2}: sliding surfaces versus time "
                                                   f"with {what}"), out / f"fig{n + 2:02d}.png"))
         else:
+            t_end = max(float(r.t[-1]) for r in runs.values())
+            window = (2.0, t_end) if t_end > 2.0 else (t_end / 3.0, t_end)
             files.append(save_figure(joint_panels(runs, "e", "e{j} [rad]",
                                                   "Figure 13: zoomed position tracking errors under four controllers "
-                                                  "(t ∈ [2, 6] s)", xlim=(2.0, 6.0), zoom=True),
+                                                  f"(t ∈ [{window[0]:g}, {window[1]:g}] s)", xlim=window, zoom=True),
                                      out / "fig13.png"))
     return files
 

@@ -49,7 +49,8 @@ def joint_panels(runs: dict[str, Any], signal: str, ylabel: str, title: str, *,
             a.plot(r.t, y, color=_COLORS[i % len(_COLORS)], lw=1.3, label=label)
             if xlim is not None:
                 m = (r.t >= xlim[0]) & (r.t <= xlim[1])
-                lo, hi = min(lo, y[m].min()), max(hi, y[m].max())
+                if m.any():
+                    lo, hi = min(lo, y[m].min()), max(hi, y[m].max())
         if desired:
             qds = [r.qd[:, j] for r in runs.values()]
             same = all(np.allclose(q, qds[0]) for q in qds)
