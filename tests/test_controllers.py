@@ -165,3 +165,46 @@ def test_controllers_any_nv(name):
         xc = c.initial_state(0.0, q, np.zeros(n), ref(0.0))
         tau, dxc = c(0.3, q, np.zeros(n), ref(0.3), xc)
         assert tau.shape == (n,) and np.all(np.isfinite(tau)) and dxc.shape == (c.n_states,)
+
+
+# ------------------------------------------------------------------ cross-checks of the fast path
+import oracle  # noqa: E402
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("robot_name", ["two_link", "panda"])
+def test_kernels_match_the_numpy_oracle(kind, robot_name):
+    robot = NOMINAL if robot_name == "two_link" else ftsmc.load_robot("panda")
+    n = robot.nv
+    ctrl = make_controller(kind, robot)
+    rng = np.random.default_rng(11)
+    ref = ftsmc.Sinusoid(offset=[0.3] * n, amplitude=[0.5] * n, frequency=0.7)
+    for _ in range(200):
+        q = rng.normal(0, 1.5, n)
+        dq = rng.normal(0, 2.0, n)
+        t = float(rng.uniform(0, 6))
+        xc = ctrl.initial_state(0.0, q, dq, ref(0.0)) + np.abs(rng.normal(0, 2, ctrl.n_states))
+        tau, dxc = ctrl(t, q, dq, ref(t), xc)
+        tau_o, dxc_o, s_o = oracle.torque(ctrl, t, q, dq, ref(t), xc)
+        scale = max(1.0, np.max(np.abs(tau_o)))
+        np.testing.assert_allclose(tau, tau_o, rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(dxc, dxc_o, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(ctrl.sliding_variable(t, q, dq, ref(t), xc), s_o, rtol=1e-12, atol=1e-12)
+        # and the two torque paths agree: one RNEA vs CRBA + nonLinearEffects
+        a_cmd, _, _ = ctrl.command(t, q, dq, ref(t), xc)
+        np.testing.assert_allclose(ctrl.torque(q, dq, a_cmd, "rnea"), ctrl.torque(q, dq, a_cmd, "crba"),
+                                   rtol=0, atol=1e-12 * scale)
+
+
+def test_compiled_kernel_equals_its_python_source():
+    from ftsmc import _kernels as K
+
+    rng = np.random.default_rng(5)
+    p = ANFNFSMC(NOMINAL)._p
+    for _ in range(100):
+        y = np.concatenate([rng.normal(0, 2, 4), np.abs(rng.normal(0, 1, 3))])
+        r = rng.normal(0, 1, (3, 2))
+        a, b = np.empty(7), np.empty(7)
+        K.anfnfsmc(0.1, y, r, p, 0.0, a)
+        K.anfnfsmc.py_func(0.1, y, r, p, 0.0, b)
+        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13)

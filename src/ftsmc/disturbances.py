@@ -17,9 +17,13 @@ class NoDisturbance:
     """``d = 0``."""
 
     kind: str = field(default="none", init=False)
+    time_only = True
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         return np.zeros_like(q)
+
+    def sample(self, t: np.ndarray, n: int) -> np.ndarray:
+        return np.zeros((np.size(t), n))
 
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind}
@@ -36,6 +40,7 @@ class PaperDisturbance:
 
     scale: float = 1.0
     kind: str = field(default="paper", init=False)
+    time_only = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scale", _v.real("scale", self.scale))
@@ -48,6 +53,15 @@ class PaperDisturbance:
             d = np.resize(d, n)
         return self.scale * d
 
+    def sample(self, t: np.ndarray, n: int) -> np.ndarray:
+        """``(len(t), n)``: d at each time (state-independent)."""
+        t = np.asarray(t, dtype=float)
+        d = np.stack([5.0 * np.cos(2.0 * t) + 2.0 * np.sin(2.0 * np.pi * t),
+                      3.0 * np.sin(2.0 * t) + 2.0 * np.sin(np.pi * t)], axis=1)
+        if n != 2:
+            d = d[:, np.arange(n) % 2]
+        return self.scale * d
+
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "scale": self.scale}
 
@@ -56,6 +70,7 @@ class CallableDisturbance:
     """Wraps any ``f(t, q, q̇) -> d`` [N·m] (not serialisable)."""
 
     kind = "callable"
+    time_only = False
 
     def __init__(self, f: Callable[[float, np.ndarray, np.ndarray], Any]) -> None:
         if not callable(f):

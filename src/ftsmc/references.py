@@ -56,6 +56,19 @@ class PaperExponential:
         ddqd = np.array([8.0 * a - 1.2 * b, b - 8.0 * a])
         return qd, dqd, ddqd
 
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        """``(len(t), 3, 2)``: qd, q̇d, q̈d at each time."""
+        t = np.asarray(t, dtype=float)
+        a, b = np.exp(-4.0 * t), np.exp(-t)
+        out = np.empty((t.size, 3, 2))
+        out[:, 0, 0] = 0.5 * a - 1.2 * b + self.k
+        out[:, 0, 1] = b - 0.5 * a + self.k
+        out[:, 1, 0] = -2.0 * a + 1.2 * b
+        out[:, 1, 1] = -b + 2.0 * a
+        out[:, 2, 0] = 8.0 * a - 1.2 * b
+        out[:, 2, 1] = b - 8.0 * a
+        return out
+
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "k": self.k}
 
@@ -96,6 +109,14 @@ class Sinusoid:
         amp = np.asarray(self.amplitude)
         s, c = np.sin(arg), np.cos(arg)
         return np.asarray(self.offset) + amp * s, amp * w * c, -amp * w * w * s
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float)[:, None]
+        w = 2.0 * np.pi * np.asarray(self.frequency)
+        arg = w * t + np.asarray(self.phase)
+        amp = np.asarray(self.amplitude)
+        s, c = np.sin(arg), np.cos(arg)
+        return np.stack([np.asarray(self.offset) + amp * s, amp * w * c, -amp * w * w * s], axis=1)
 
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, **{k: list(v) for k, v in asdict(self).items() if k != "kind"}}
@@ -140,6 +161,16 @@ class Quintic:
         d = b - a
         return a + d * p, d * dp, d * ddp
 
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        T = self.duration
+        tau = np.clip((np.asarray(t, dtype=float) - self.t0) / T, 0.0, 1.0)[:, None]
+        p = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+        dp = 30.0 * tau**2 * (1.0 - tau) ** 2 / T
+        ddp = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (T * T)
+        a, b = np.asarray(self.start), np.asarray(self.goal)
+        d = b - a
+        return np.stack([a + d * p, d * dp, d * ddp], axis=1)
+
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "start": list(self.start), "goal": list(self.goal),
                 "duration": self.duration, "t0": self.t0}
@@ -163,12 +194,29 @@ class Constant:
         z = np.zeros(self.nv)
         return np.asarray(self.value), z, z.copy()
 
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        out = np.zeros((np.size(t), 3, self.nv))
+        out[:, 0, :] = np.asarray(self.value)
+        return out
+
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "value": list(self.value)}
 
 
 _KINDS = {"paper_exponential": PaperExponential, "sinusoid": Sinusoid, "quintic": Quintic,
           "constant": Constant}
+
+
+def sample_reference(reference: Any, t: np.ndarray, nv: int) -> np.ndarray:
+    """``(len(t), 3, nv)`` samples of any reference (vectorised when it has ``sample``)."""
+    sample = getattr(reference, "sample", None)
+    if callable(sample):
+        return np.ascontiguousarray(sample(t), dtype=float)
+    out = np.empty((len(t), 3, nv))
+    for i, ti in enumerate(t):
+        qd, dqd, ddqd = reference(float(ti))
+        out[i, 0], out[i, 1], out[i, 2] = qd, dqd, ddqd
+    return out
 
 
 def reference_from_dict(d: dict[str, Any]):
@@ -182,4 +230,4 @@ def reference_from_dict(d: dict[str, Any]):
     return _KINDS[kind](**d)
 
 
-__all__ = ["Constant", "PaperExponential", "Quintic", "Reference", "Sinusoid", "reference_from_dict"]
+__all__ = ["Constant", "PaperExponential", "Quintic", "Reference", "Sinusoid", "reference_from_dict", "sample_reference"]

@@ -231,111 +231,18 @@ def simulate(plant: Robot, controller: Controller, reference: Any, q0: Any, dq0:
 
     nc = controller.n_states
     ref0 = reference(t0)
-    xc = np.asarray(controller.initial_state(t0, q0, dq0, ref0), dtype=float).copy()
-    if xc.shape != (nc,):
-        raise ShapeError("controller.initial_state", nc, xc.shape, "states")
+    xc0 = np.asarray(controller.initial_state(t0, q0, dq0, ref0), dtype=float).copy()
+    if xc0.shape != (nc,):
+        raise ShapeError("controller.initial_state", nc, xc0.shape, "states")
 
-    log_idx = list(range(0, n_steps + 1, log_every))
+    log_idx = np.arange(0, n_steps + 1, log_every)
     if log_idx[-1] != n_steps:
-        log_idx.append(n_steps)
-    n_log = len(log_idx)
-    L = {k: np.empty((n_log, nv)) for k in ("q", "dq", "qd", "dqd", "s", "tau")}
-    L_t = np.empty(n_log)
-    L_xc = np.empty((n_log, nc))
-
-    aba = plant.forward_dynamics
-
-    def clip(tau: np.ndarray) -> np.ndarray:
-        return np.clip(tau, -limit, limit) if limit is not None else tau
-
-    def measure(q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        if not noisy:
-            return q, v
-        return q + sq * rng.standard_normal(nv), v + sdq * rng.standard_normal(nv)
-
-    q, v = q0.copy(), dq0.copy()
-    bar = None
-    if progress is True:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=n_steps, unit="step", leave=False, mininterval=0.5)
-    cb = progress if callable(progress) else None
-    tick = max(1, n_steps // 200)
-    li = 0
-    held_tau = None
-    nq_noise = (q, v)
-    for k in range(n_steps + 1):
-        t = t0 + k * dt
-        # --- sample instant: what is applied now
-        if k % hold == 0:
-            nq_noise = measure(q, v)
-        qm, vm = nq_noise if noisy else (q, v)
-        ref = reference(t)
-        if hold > 1:
-            if k % hold == 0:
-                tau_c, dxc_c = controller(t, qm, vm, ref, xc)
-                held_tau = clip(np.asarray(tau_c, dtype=float))
-                held_dxc = dxc_c
-            tau1, dxc1 = held_tau, held_dxc
-        else:
-            tau_c, dxc1 = controller(t, qm, vm, ref, xc)
-            tau1 = clip(tau_c)
-        if li < n_log and log_idx[li] == k:
-            L_t[li] = t
-            L["q"][li], L["dq"][li] = q, v
-            L["qd"][li], L["dqd"][li] = ref[0], ref[1]
-            L["s"][li] = controller.sliding_variable(t, qm, vm, ref, xc)
-            L["tau"][li] = tau1
-            L_xc[li] = xc
-            li += 1
-        if k == n_steps:
-            break
-        # --- RK4 step over [q, v, (xc)]
-        a1 = aba(q, v, tau1 + dist(t, q, v))
-        if hold > 1:
-            th = t + 0.5 * dt
-            q2, v2 = q + 0.5 * dt * v, v + 0.5 * dt * a1
-            a2 = aba(q2, v2, tau1 + dist(th, q2, v2))
-            q3, v3 = q + 0.5 * dt * v2, v + 0.5 * dt * a2
-            a3 = aba(q3, v3, tau1 + dist(th, q3, v3))
-            q4, v4 = q + dt * v3, v + dt * a3
-            a4 = aba(q4, v4, tau1 + dist(t + dt, q4, v4))
-            if (k + 1) % hold == 0:
-                xc = xc + (hold * dt) * held_dxc
-        else:
-            th = t + 0.5 * dt
-            refh = reference(th)
-            q2, v2, x2 = q + 0.5 * dt * v, v + 0.5 * dt * a1, xc + 0.5 * dt * dxc1
-            tau2, dxc2 = controller(th, *_meas(noisy, q2, v2, q, v, qm, vm), refh, x2)
-            a2 = aba(q2, v2, clip(tau2) + dist(th, q2, v2))
-            q3, v3, x3 = q + 0.5 * dt * v2, v + 0.5 * dt * a2, xc + 0.5 * dt * dxc2
-            tau3, dxc3 = controller(th, *_meas(noisy, q3, v3, q, v, qm, vm), refh, x3)
-            a3 = aba(q3, v3, clip(tau3) + dist(th, q3, v3))
-            q4, v4, x4 = q + dt * v3, v + dt * a3, xc + dt * dxc3
-            ref4 = reference(t + dt)
-            tau4, dxc4 = controller(t + dt, *_meas(noisy, q4, v4, q, v, qm, vm), ref4, x4)
-            a4 = aba(q4, v4, clip(tau4) + dist(t + dt, q4, v4))
-            xc = xc + (dt / 6.0) * (dxc1 + 2.0 * dxc2 + 2.0 * dxc3 + dxc4)
-        q_new = q + (dt / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
-        v_new = v + (dt / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        big = max(np.max(np.abs(q_new)), np.max(np.abs(v_new)))
-        if not (big <= max_abs_state) or not np.all(np.isfinite(xc)):
-            if bar is not None:
-                bar.close()
-            reason = ("the state is no longer finite" if not math.isfinite(big)
-                      else f"a state component reached {big:.3g} > max_abs_state = {max_abs_state:g}")
-            raise SimulationDivergedError(
-                t + dt, np.concatenate([q, v, xc]), reason,
-                f"use a smaller dt (now {dt:g} s), set torque_limit, or start closer to the reference")
-        q, v = q_new, v_new
-        if bar is not None and k % tick == 0:
-            bar.update(tick)
-        if cb is not None and k % tick == 0:
-            cb(k, n_steps)
-    if bar is not None:
-        bar.close()
-    if cb is not None:
-        cb(n_steps, n_steps)
+        log_idx = np.append(log_idx, n_steps)
+    logs = _integrate(plant, controller, reference, dist, q0, dq0, xc0, t0, dt, n_steps, hold, limit,
+                      (sq, sdq) if noisy else None, rng, log_idx, max_abs_state, progress)
+    L_t, L_y, L_r, L_s, L_tau = logs
+    L = {"q": L_y[:, :nv], "dq": L_y[:, nv:2 * nv], "qd": L_r[:, 0], "dqd": L_r[:, 1], "s": L_s, "tau": L_tau}
+    L_xc = L_y[:, 2 * nv:]
 
     info = {
         "plant": {"name": plant.name, "source": plant.source, "nv": nv},
@@ -354,12 +261,157 @@ def simulate(plant: Robot, controller: Controller, reference: Any, q0: Any, dq0:
                   de=L["dq"] - L["dqd"], s=L["s"], tau=L["tau"], xc=L_xc, meta=info)
 
 
-def _meas(noisy: bool, qs: np.ndarray, vs: np.ndarray, q: np.ndarray, v: np.ndarray,
-          qm: np.ndarray, vm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Stage measurement: the stage state plus this step's noise sample."""
-    if not noisy:
-        return qs, vs
-    return qs + (qm - q), vs + (vm - v)
+_CHUNK = 2048
+
+
+def _integrate(plant, controller, reference, dist, q0, dq0, xc0, t0, dt, n_steps, hold, limit, noise, rng,
+               log_idx, max_abs_state, progress):
+    """The RK4 loop. State ``y = [q, q̇, x_c]``; references (and time-only disturbances) are
+    sampled in chunks ahead of the loop; the controller's compiled kernel writes
+    ``[a_cmd, s, ẋ_c]``, the nominal RNEA turns ``a_cmd`` into τ, the plant's ABA gives q̈."""
+    import pinocchio as pin
+
+    from ._kernels import axpy, rk4_combine
+    from .references import sample_reference
+
+    nv = plant.nv
+    nc = controller.n_states
+    ny = 2 * nv + nc
+    n2 = 2 * nv
+    pm, pd = plant.model, plant.data
+    nm, nd = controller.nominal.model, controller.nominal.data
+    rnea, aba = pin.rnea, pin.aba
+    evaluate = controller.evaluate
+    time_only = bool(getattr(dist, "time_only", False)) and callable(getattr(dist, "sample", None))
+    n_log = len(log_idx)
+    L_t = np.empty(n_log)
+    L_y = np.empty((n_log, ny))
+    L_r = np.empty((n_log, 3, nv))
+    L_s = np.empty((n_log, nv))
+    L_tau = np.empty((n_log, nv))
+    y = np.concatenate([q0, dq0, xc0])
+    y_new = np.empty(ny)
+    ys = np.empty(ny)
+    ym = np.empty(ny)
+    k = [np.empty(ny) for _ in range(4)]
+    out = np.empty(2 * nv + nc)
+    noise_vec = np.zeros(ny)
+    lo = -limit if limit is not None else None
+    half = 0.5 * dt
+    bar = None
+    if progress is True:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=n_steps, unit="step", leave=False, mininterval=0.5)
+    cb = progress if callable(progress) else None
+    tick = max(1, n_steps // 200)
+    li = 0
+    next_log = log_idx[0]
+    held_tau = np.zeros(nv)
+    held_dxc = np.zeros(nc)
+    s_now = np.zeros(nv)
+
+    def stage(ts, yy, r, d_s, kk, control):
+        """One RK4 stage at time ts and state yy: fills kk = [q̇, q̈, ẋ_c]; returns the applied τ."""
+        if control:
+            if noise is not None:
+                np.add(yy, noise_vec, out=ym)
+                yc = ym
+            else:
+                yc = yy
+            evaluate(ts, yc, r, out)
+            tau = rnea(nm, nd, yc[:nv], yc[nv:n2], out[:nv])
+            if lo is not None:
+                tau = np.clip(tau, lo, limit)
+            else:
+                tau = tau.copy()
+            kk[n2:] = out[n2:]
+        else:
+            tau = held_tau
+            kk[n2:] = 0.0
+        if d_s is None:
+            d_s = dist(ts, yy[:nv], yy[nv:n2])
+        kk[nv:n2] = aba(pm, pd, yy[:nv], yy[nv:n2], tau + d_s)
+        kk[:nv] = yy[nv:n2]
+        return tau
+
+    try:
+        for c0 in range(0, n_steps + 1, _CHUNK):
+            c1 = min(c0 + _CHUNK, n_steps + 1)
+            ks = np.arange(c0, c1)
+            tk = t0 + ks * dt
+            th = tk + half
+            tn = t0 + (ks + 1) * dt
+            Rk = sample_reference(reference, tk, nv)
+            Rh = sample_reference(reference, th, nv)
+            Rn = sample_reference(reference, tn, nv)
+            if time_only:
+                Dk, Dh, Dn = dist.sample(tk, nv), dist.sample(th, nv), dist.sample(tn, nv)
+            for j in range(c1 - c0):
+                step = c0 + j
+                t = tk[j]
+                sample_instant = step % hold == 0
+                if sample_instant and noise is not None:
+                    noise_vec[:nv] = noise[0] * rng.standard_normal(nv)
+                    noise_vec[nv:n2] = noise[1] * rng.standard_normal(nv)
+                d1 = Dk[j] if time_only else None
+                if hold == 1:
+                    tau1 = stage(t, y, Rk[j], d1, k[0], True)
+                    s_now = out[nv:n2].copy() if step == next_log else s_now
+                else:
+                    if sample_instant:
+                        if noise is not None:
+                            np.add(y, noise_vec, out=ym)
+                            yc = ym
+                        else:
+                            yc = y
+                        evaluate(t, yc, Rk[j], out)
+                        tau = rnea(nm, nd, yc[:nv], yc[nv:n2], out[:nv])
+                        held_tau = np.clip(tau, lo, limit) if lo is not None else tau.copy()
+                        held_dxc = out[n2:].copy()
+                        s_now = out[nv:n2].copy()
+                    tau1 = stage(t, y, Rk[j], d1, k[0], False)
+                if step == next_log:
+                    L_t[li] = t
+                    L_y[li] = y
+                    L_r[li] = Rk[j]
+                    L_s[li] = s_now
+                    L_tau[li] = tau1
+                    li += 1
+                    next_log = log_idx[li] if li < n_log else -1
+                if step == n_steps:
+                    break
+                dh = Dh[j] if time_only else None
+                ctl = hold == 1
+                axpy(y, half, k[0], ys)
+                stage(th[j], ys, Rh[j], dh, k[1], ctl)
+                axpy(y, half, k[1], ys)
+                stage(th[j], ys, Rh[j], dh, k[2], ctl)
+                axpy(y, dt, k[2], ys)
+                stage(tn[j], ys, Rn[j], Dn[j] if time_only else None, k[3], ctl)
+                big = rk4_combine(y, k[0], k[1], k[2], k[3], dt, n2, y_new)
+                if hold > 1:
+                    # sampled-data controller: states advance by forward Euler at the control rate
+                    if (step + 1) % hold == 0:
+                        y_new[n2:] = y[n2:] + (hold * dt) * held_dxc
+                if not (big <= max_abs_state):
+                    reason = ("the state is no longer finite" if math.isnan(big)
+                              else f"a state component reached {big:.3g} > max_abs_state = {max_abs_state:g}")
+                    raise SimulationDivergedError(
+                        t + dt, y.copy(), reason,
+                        f"use a smaller dt (now {dt:g} s), set torque_limit, or start closer to the reference")
+                y, y_new = y_new, y
+                if step % tick == 0:
+                    if bar is not None:
+                        bar.update(tick)
+                    if cb is not None:
+                        cb(step, n_steps)
+    finally:
+        if bar is not None:
+            bar.close()
+    if cb is not None:
+        cb(n_steps, n_steps)
+    return L_t, L_y, L_r, L_s, L_tau
 
 
 __all__ = ["Result", "simulate"]

@@ -3,16 +3,15 @@ and its non-adaptive variant with a fixed bound."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from .. import _kernels
 from .. import _validate as _v
-from ..functions import psi_ratio
 from ..surfaces import NFNFSM, NFNFSMTerms
-from .base import Controller, Ref
+from .base import Controller
 
 
 @dataclass(frozen=True)
@@ -81,6 +80,7 @@ class ANFNFSMC(Controller):
     kind = "anfnfsmc"
     label = "Proposed (ANFNFSMC)"
     Params = ANFNFSMCParams
+    kernel = staticmethod(_kernels.anfnfsmc)
 
     def __init__(self, nominal, params: Any = None, **overrides: Any) -> None:
         super().__init__(nominal, params, **overrides)
@@ -93,44 +93,14 @@ class ANFNFSMC(Controller):
     def state_names(self) -> list[str]:
         return ["a0_hat", "a1_hat", "a2_hat"]
 
-    def terms(self, e: np.ndarray, de: np.ndarray) -> NFNFSMTerms:
-        return self._surface.terms(e, de)
-
-    def sliding_variable(self, t, q, dq, ref: Ref, xc) -> np.ndarray:
-        return self._surface.terms(q - ref[0], dq - ref[1]).s
-
-    def _robust_gain(self, q: np.ndarray, dq: np.ndarray, xc: np.ndarray) -> float:
-        return xc[0] + xc[1] * math.sqrt(q @ q) + xc[2] * (dq @ dq)
-
-    def __call__(self, t, q, dq, ref: Ref, xc) -> tuple[np.ndarray, np.ndarray]:
+    def param_vector(self) -> np.ndarray:
         p = self.params
-        qd, dqd, ddqd = ref
-        e = q - qd
-        de = dq - dqd
-        gamma1, g, eta1, beta, s, varpi = self._surface.terms(e, de)
-        abs_e = np.abs(e)
-        epow = np.where(gamma1 > 1.0, abs_e ** (gamma1 - 1.0), 1.0)
-        abs_s = np.abs(s)
-        sign_s = np.sign(s)
-        R = (p.alpha2 * abs_s ** p.r2 + p.c2 * abs_s ** p.phi2) * sign_s
-        k = eta1 / beta
-        v1 = (k * np.abs(g) ** (2.0 - 1.0 / eta1) * np.sign(g)
-              + p.alpha1 * epow * (eta1 * g + gamma1 * de)
-              + k * psi_ratio(varpi, p.eps) * R)
-        sbar = (beta / eta1) * varpi * s
-        nsb = math.sqrt(sbar @ sbar)
-        nq = math.sqrt(q @ q)
-        ndq2 = dq @ dq
-        rho = self._robust_gain(q, dq, xc)
-        den = nsb + p.boundary_layer
-        unit = sbar / den if den > 0.0 else np.zeros_like(sbar)
-        M0, h0 = self.nominal_terms(q, dq)
-        tau = h0 + M0 @ (ddqd - v1 - rho * unit)
-        return tau, self._state_derivative(nsb, nq, ndq2)
+        return np.array([p.alpha1, p.c1, p.r1, p.phi1, p.alpha2, p.c2, p.r2, p.phi2, p.eps, p.boundary_layer,
+                         p.adaptation_rate, 1.0, 0.0, 0.0, 0.0])
 
-    def _state_derivative(self, nsb: float, nq: float, ndq2: float) -> np.ndarray:
-        w = self.params.adaptation_rate * nsb
-        return np.array([w, w * nq, w * ndq2])
+    def terms(self, e: np.ndarray, de: np.ndarray) -> NFNFSMTerms:
+        """The NFNFSM intermediate quantities (38) at ``(e, ė)`` (numpy, any shape)."""
+        return self._surface.terms(e, de)
 
 
 class NFNFSMC(ANFNFSMC):
@@ -145,12 +115,11 @@ class NFNFSMC(ANFNFSMC):
     label = "NFNFSMC (fixed bound)"
 
     def __init__(self, nominal, params: Any = None, bound: Any = (5.0, 1.0, 1.0), **overrides: Any) -> None:
-        super().__init__(nominal, params, **overrides)
         b = _v.vector("bound", bound, 3, "coefficients (b0, b1, b2)")
         if np.any(b < 0):
             raise _v.ParameterError("bound", "contain only values >= 0", list(b))
         self.bound = tuple(float(x) for x in b)
-        self._b = np.array(self.bound)
+        super().__init__(nominal, params, **overrides)
 
     @property
     def n_states(self) -> int:
@@ -159,12 +128,11 @@ class NFNFSMC(ANFNFSMC):
     def state_names(self) -> list[str]:
         return []
 
-    def _robust_gain(self, q, dq, xc) -> float:
-        b = self._b
-        return b[0] + b[1] * math.sqrt(q @ q) + b[2] * (dq @ dq)
-
-    def _state_derivative(self, nsb, nq, ndq2) -> np.ndarray:
-        return np.zeros(0)
+    def param_vector(self) -> np.ndarray:
+        v = super().param_vector()
+        v[11] = 0.0
+        v[12:15] = self.bound
+        return v
 
     def to_dict(self) -> dict[str, Any]:
         d = super().to_dict()

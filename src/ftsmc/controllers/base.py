@@ -10,10 +10,11 @@ One-time data captured at ``t0`` comes from :meth:`Controller.initial_state`.
 from __future__ import annotations
 
 import dataclasses
-from abc import ABC, abstractmethod
-from typing import Any, ClassVar
+from abc import ABC
+from typing import Any, Callable, ClassVar, Literal
 
 import numpy as np
+import pinocchio as pin
 
 from ..robots import Robot
 from .. import _validate as _v
@@ -24,8 +25,12 @@ Ref = tuple[np.ndarray, np.ndarray, np.ndarray]
 class Controller(ABC):
     """Base class: holds the nominal model and validated, immutable parameters.
 
-    Subclasses set :attr:`kind`, :attr:`Params` and implement :meth:`__call__` and
-    :meth:`sliding_variable`.
+    Every law has the form ``τ = C0(q, q̇) q̇ + G0(q) + M0(q) a_cmd`` (the feed-forward (42)
+    plus ``M0`` times a commanded acceleration), so a subclass only gives a compiled kernel
+    (:mod:`ftsmc._kernels`) for ``a_cmd``, ``ẋ_c`` and ``s``; the torque is then one
+    inverse-dynamics call of the nominal model, ``τ = rnea(q, q̇, a_cmd)``, which equals
+    ``C0 q̇ + G0 + M0 a_cmd`` from CRBA and nonLinearEffects (``torque_path="crba"``) to
+    rounding (checked by the tests).
 
     Args:
         nominal: the model the controller believes (``M0``, ``C0 q̇ + G0``, ``G0``).
@@ -35,6 +40,7 @@ class Controller(ABC):
     kind: ClassVar[str]
     label: ClassVar[str]
     Params: ClassVar[type]
+    kernel: ClassVar[Callable[..., None]]
 
     def __init__(self, nominal: Robot, params: Any = None, **overrides: Any) -> None:
         if not isinstance(nominal, Robot):
@@ -50,6 +56,20 @@ class Controller(ABC):
         self.nv = nominal.nv
         self._model = nominal.model
         self._data = nominal.data
+        self._p = np.ascontiguousarray(self.param_vector(), dtype=float)
+        self._kernel = type(self).kernel
+
+    def param_vector(self) -> np.ndarray:
+        """The parameters as the kernel's float vector (see :mod:`ftsmc._kernels`)."""
+        return np.array([float(v) for v in dataclasses.astuple(self.params)], dtype=float)
+
+    def aux(self, q: np.ndarray) -> float:
+        """Per-call scalar the kernel needs besides the state (0 for most laws)."""
+        return 0.0
+
+    def evaluate(self, t: float, y: np.ndarray, r: np.ndarray, out: np.ndarray) -> None:
+        """Fast path: write ``[a_cmd, s, ẋ_c]`` for ``y = [q, q̇, x_c]``, ``r = [qd; q̇d; q̈d]`` into ``out``."""
+        self._kernel(t, y, r, self._p, self.aux(y[: self.nv]), out)
 
     # -- protocol ------------------------------------------------------------
     @property
@@ -61,15 +81,35 @@ class Controller(ABC):
         """``x_c(t0)``; the default is zeros (adaptive gains start at 0, SPEC decision)."""
         return np.zeros(self.n_states)
 
-    @abstractmethod
+    def command(self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref,
+                xc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(a_cmd [rad/s²], ẋ_c, s)`` at one instant."""
+        n = self.nv
+        y = np.concatenate([np.asarray(q, dtype=float), np.asarray(dq, dtype=float),
+                            np.asarray(xc, dtype=float)])
+        r = np.array([ref[0], ref[1], ref[2]], dtype=float).reshape(3, n)
+        out = np.empty(2 * n + self.n_states)
+        self.evaluate(float(t), y, r, out)
+        return out[:n].copy(), out[2 * n:].copy(), out[n:2 * n].copy()
+
+    def torque(self, q: np.ndarray, dq: np.ndarray, a_cmd: np.ndarray,
+               torque_path: Literal["rnea", "crba"] = "rnea") -> np.ndarray:
+        """``τ = C0 q̇ + G0 + M0 a_cmd`` [N·m]: one RNEA, or CRBA + nonLinearEffects (the long way)."""
+        if torque_path == "rnea":
+            return pin.rnea(self._model, self._data, q, dq, a_cmd).copy()
+        M0, h0 = self.nominal_terms(q, dq)
+        return h0 + M0 @ a_cmd
+
     def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref,
                  xc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Torque ``τ`` [N·m] and controller-state derivative ``ẋ_c``."""
+        a_cmd, dxc, _ = self.command(t, q, dq, ref, xc)
+        return self.torque(np.asarray(q, dtype=float), np.asarray(dq, dtype=float), a_cmd), dxc
 
-    @abstractmethod
     def sliding_variable(self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref,
                          xc: np.ndarray) -> np.ndarray:
-        """The controller's sliding variable ``s`` per joint (the error itself if it has none)."""
+        """The controller's sliding variable ``s`` per joint."""
+        return self.command(t, q, dq, ref, xc)[2]
 
     def state_names(self) -> list[str]:
         return [f"x{i}" for i in range(self.n_states)]
@@ -77,8 +117,6 @@ class Controller(ABC):
     # -- nominal terms ---------------------------------------------------------
     def nominal_terms(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(M0(q), C0(q, q̇) q̇ + G0(q))`` from Pinocchio's CRBA and nonLinearEffects."""
-        import pinocchio as pin
-
         M = pin.crba(self._model, self._data, q)
         M = np.triu(M) + np.triu(M, 1).T
         h = pin.nonLinearEffects(self._model, self._data, q, dq)

@@ -10,14 +10,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from .. import _validate as _v
+from .. import _kernels
 from .base import Controller, Ref
-
-
-def _unit(x: np.ndarray) -> np.ndarray:
-    n = math.sqrt(x @ x)
-    return x / n if n > 0.0 else np.zeros_like(x)
 
 
 # --------------------------------------------------------------------------- Controller 1
@@ -63,25 +60,11 @@ class Controller1(Controller):
     kind = "controller1"
     label = "Controller 1"
     Params = Controller1Params
+    kernel = staticmethod(_kernels.controller1)
 
-    def sliding_variable(self, t, q, dq, ref: Ref, xc) -> np.ndarray:
-        p = self.params
-        e, de = q - ref[0], dq - ref[1]
-        return e + np.abs(e) ** p.kappa1 * np.sign(e) + np.abs(de) ** p.kappa2 * np.sign(de)
-
-    def __call__(self, t, q, dq, ref: Ref, xc) -> tuple[np.ndarray, np.ndarray]:
-        p = self.params
-        qd, dqd, ddqd = ref
-        e, de = q - qd, dq - dqd
-        abs_e, abs_de = np.abs(e), np.abs(de)
-        s = e + abs_e ** p.kappa1 * np.sign(e) + abs_de ** p.kappa2 * np.sign(de)
-        M0, h0 = self.nominal_terms(q, dq)
-        inv_norm = 1.0 / np.linalg.eigvalsh(M0)[0]
-        uaux = inv_norm * (p.a0 + p.a1 * math.sqrt(q @ q) + p.a2 * (dq @ dq))
-        v1 = ((1.0 + p.kappa1 * abs_e ** (p.kappa1 - 1.0)) * abs_de ** (2.0 - p.kappa2) * np.sign(de) / p.kappa2
-              + p.ell2 * s + (p.ell1 + uaux) * _unit(s))
-        return h0 + M0 @ (ddqd - v1), np.zeros(0)
-
+    def aux(self, q: np.ndarray) -> float:
+        """‖M0⁻¹(q)‖₂ = 1/λmin(M0(q)), from CRBA."""
+        return _kernels.inv_norm_spd(pin.crba(self._model, self._data, q))
 
 # --------------------------------------------------------------------------- Controller 2
 @dataclass(frozen=True)
@@ -123,6 +106,7 @@ class Controller2(Controller):
     kind = "controller2"
     label = "Controller 2"
     Params = Controller2Params
+    kernel = staticmethod(_kernels.controller2)
 
     @property
     def n_states(self) -> int:
@@ -138,32 +122,6 @@ class Controller2(Controller):
         xc[n + 1:2 * n + 1] = (dq0 - ref0[1]) + self.params.l * (q0 - ref0[0])
         xc[2 * n + 1] = t0
         return xc
-
-    def _decay(self, t: float, xc: np.ndarray) -> tuple[np.ndarray, float]:
-        n = self.nv
-        return xc[n + 1:2 * n + 1], math.exp(-self.params.nu * (t - xc[2 * n + 1]))
-
-    def sliding_variable(self, t, q, dq, ref: Ref, xc) -> np.ndarray:
-        p = self.params
-        Om0, dec = self._decay(t, xc)
-        return p.Gamma * ((dq - ref[1]) + p.l * (q - ref[0]) - Om0 * dec)
-
-    def __call__(self, t, q, dq, ref: Ref, xc) -> tuple[np.ndarray, np.ndarray]:
-        p = self.params
-        n = self.nv
-        qd, dqd, ddqd = ref
-        e, de = q - qd, dq - dqd
-        Om0, dec = self._decay(t, xc)
-        s = p.Gamma * (de + p.l * e - Om0 * dec)
-        omega1 = xc[:n]
-        omega = xc[n]
-        v = (p.l * de + p.nu * Om0 * dec) + (p.k * s + p.omega0 * np.sqrt(np.abs(s)) * np.sign(s) + omega1)
-        M0, h0 = self.nominal_terms(q, dq)
-        dxc = np.zeros(self.n_states)
-        dxc[:n] = omega * np.sign(s)
-        dxc[n] = p.omega2 * math.sqrt(s @ s)
-        return h0 + M0 @ (ddqd - v), dxc
-
 
 # --------------------------------------------------------------------------- Controller 3
 @dataclass(frozen=True)
@@ -210,6 +168,7 @@ class Controller3(Controller):
     kind = "controller3"
     label = "Controller 3"
     Params = Controller3Params
+    kernel = staticmethod(_kernels.controller3)
 
     @property
     def n_states(self) -> int:
@@ -217,30 +176,6 @@ class Controller3(Controller):
 
     def state_names(self) -> list[str]:
         return ["a0_hat", "a1_hat", "a2_hat"]
-
-    def sliding_variable(self, t, q, dq, ref: Ref, xc) -> np.ndarray:
-        p = self.params
-        e, de = q - ref[0], dq - ref[1]
-        return e + p.iota1 * np.abs(e) ** p.varphi1 * np.sign(e) + p.iota2 * np.abs(de) ** p.varphi2 * np.sign(de)
-
-    def __call__(self, t, q, dq, ref: Ref, xc) -> tuple[np.ndarray, np.ndarray]:
-        p = self.params
-        qd, dqd, ddqd = ref
-        e, de = q - qd, dq - dqd
-        abs_e, abs_de = np.abs(e), np.abs(de)
-        sign_de = np.sign(de)
-        s = e + p.iota1 * abs_e ** p.varphi1 * np.sign(e) + p.iota2 * abs_de ** p.varphi2 * sign_de
-        nq = math.sqrt(q @ q)
-        ndq2 = dq @ dq
-        rho = xc[0] + xc[1] * nq + xc[2] * ndq2 + p.xi
-        v = (abs_de ** (2.0 - p.varphi2) * (1.0 + p.varphi1 * p.iota1 * abs_e ** (p.varphi1 - 1.0)) * sign_de
-             / (p.iota2 * p.varphi2)
-             + p.kappa * s + rho * np.sign(s))
-        M0, h0 = self.nominal_terms(q, dq)
-        w = math.sqrt(s @ s) * math.sqrt(de @ de) ** (p.varphi2 - 1.0)
-        dxc = np.array([p.upsilon0 * w, p.upsilon1 * w * nq, p.upsilon2 * w * ndq2])
-        return h0 + M0 @ (ddqd - v), dxc
-
 
 # --------------------------------------------------------------------------- computed torque
 @dataclass(frozen=True)
@@ -264,17 +199,7 @@ class ComputedTorque(Controller):
     kind = "computed_torque"
     label = "Computed torque"
     Params = ComputedTorqueParams
-
-    def sliding_variable(self, t, q, dq, ref: Ref, xc) -> np.ndarray:
-        p = self.params
-        return (dq - ref[1]) + (p.kp / p.kd) * (q - ref[0])
-
-    def __call__(self, t, q, dq, ref: Ref, xc) -> tuple[np.ndarray, np.ndarray]:
-        p = self.params
-        qd, dqd, ddqd = ref
-        M0, h0 = self.nominal_terms(q, dq)
-        return h0 + M0 @ (ddqd - p.kp * (q - qd) - p.kd * (dq - dqd)), np.zeros(0)
-
+    kernel = staticmethod(_kernels.computed_torque)
 
 __all__ = ["ComputedTorque", "ComputedTorqueParams", "Controller1", "Controller1Params", "Controller2",
            "Controller2Params", "Controller3", "Controller3Params"]
