@@ -231,24 +231,68 @@ def inv_norm_spd(M):
     return 1.0 / np.linalg.eigvalsh(S)[0]
 
 
+#: kernel codes for :func:`batch_eval`
+KERNEL_CODES = {"anfnfsmc": 0, "controller1": 1, "controller2": 2, "controller3": 3, "computed_torque": 4}
+
+
 @njit(**_JIT)
-def rk4_combine(y, k1, k2, k3, k4, dt, n2, out):
-    """``out = y + dt/6 (k1 + 2 k2 + 2 k3 + k4)``; returns max |out[:n2]| (nan if any entry is not finite)."""
-    c = dt / 6.0
-    big = 0.0
-    finite = True
-    for i in range(y.shape[0]):
-        v = y[i] + c * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        out[i] = v
-        if not math.isfinite(v):
-            finite = False
-        elif i < n2 and abs(v) > big:
-            big = abs(v)
-    return big if finite else math.nan
+def batch_eval(code, t, Y, R, P, AUX, OUT):
+    """Evaluate kernel ``code`` for every run: column b of ``Y`` (ny, B) and ``OUT``, row b of ``P``."""
+    for b in range(Y.shape[1]):
+        y = Y[:, b]
+        out = OUT[:, b]
+        if code == 0:
+            anfnfsmc(t, y, R, P[b], AUX[b], out)
+        elif code == 1:
+            controller1(t, y, R, P[b], AUX[b], out)
+        elif code == 2:
+            controller2(t, y, R, P[b], AUX[b], out)
+        elif code == 3:
+            controller3(t, y, R, P[b], AUX[b], out)
+        else:
+            computed_torque(t, y, R, P[b], AUX[b], out)
+
+
+@njit(**_JIT)
+def pack_stage(Ys, ACC, OUT, nv, control, K):
+    """``K[:, b] = [q̇, q̈, ẋ_c]`` for every run (``ẋ_c = 0`` between control instants)."""
+    n2 = 2 * nv
+    ny = Ys.shape[0]
+    for b in range(Ys.shape[1]):
+        for i in range(nv):
+            K[i, b] = Ys[nv + i, b]
+            K[nv + i, b] = ACC[i, b]
+        for i in range(n2, ny):
+            K[i, b] = OUT[i, b] if control else 0.0
 
 
 @njit(**_JIT)
 def axpy(y, h, k, out):
-    """``out = y + h k``."""
-    for i in range(y.shape[0]):
-        out[i] = y[i] + h * k[i]
+    """``out = y + h k`` (2-D arrays of one shape)."""
+    for b in range(y.shape[1]):
+        for i in range(y.shape[0]):
+            out[i, b] = y[i, b] + h * k[i, b]
+
+
+@njit(**_JIT)
+def rk4_combine(Y, K1, K2, K3, K4, dt, n2, alive, OUT, BIG):
+    """``OUT = Y + dt/6 (K1 + 2 K2 + 2 K3 + K4)`` per live run (columns); ``BIG[b]`` = max
+    |OUT[:n2, b]| (nan if an entry is not finite). Dead runs keep their state."""
+    c = dt / 6.0
+    ny = Y.shape[0]
+    for b in range(Y.shape[1]):
+        if not alive[b]:
+            for i in range(ny):
+                OUT[i, b] = Y[i, b]
+            BIG[b] = 0.0
+            continue
+        big = 0.0
+        finite = True
+        for i in range(ny):
+            v = Y[i, b] + c * (K1[i, b] + 2.0 * K2[i, b] + 2.0 * K3[i, b] + K4[i, b])
+            OUT[i, b] = v
+            if not math.isfinite(v):
+                finite = False
+            elif i < n2 and abs(v) > big:
+                big = abs(v)
+        BIG[b] = big if finite else math.nan

@@ -15,7 +15,7 @@ import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -161,7 +161,7 @@ def simulate(plant: Robot, controller: Controller, reference: Any, q0: Any, dq0:
         q0: initial joint positions [rad], ``nv`` values.
         dq0: initial joint velocities [rad/s] (default zeros).
         T: horizon [s] > 0.
-        dt: RK4 step [s] > 0, at most ``T``.
+        dt: RK4 step [s] > 0, at most ``T``, dividing ``T``.
         disturbance: ``None``, ``"paper"``, or a callable ``d(t, q, q̇)`` [N·m].
         t0: start time [s].
         control_period: zero-order-hold period [s], an integer multiple of ``dt``; ``None``
@@ -170,7 +170,7 @@ def simulate(plant: Robot, controller: Controller, reference: Any, q0: Any, dq0:
         noise_std: ``(σ_q [rad], σ_q̇ [rad/s])`` of Gaussian measurement noise, seeded by ``seed``,
             drawn once per step (or per control period).
         log_every: keep every k-th step (the last instant is always kept).
-        max_abs_state: a state component beyond this counts as divergence.
+        max_abs_state: a joint position or velocity beyond this counts as divergence.
         progress: ``True`` for a tqdm bar, or a callback ``(step, n_steps)``.
         meta: extra JSON-serialisable data stored with the result.
 
@@ -182,21 +182,81 @@ def simulate(plant: Robot, controller: Controller, reference: Any, q0: Any, dq0:
         ParameterError: a bad step, horizon, period, limit or noise level.
         SimulationDivergedError: the state stopped being finite or exceeded ``max_abs_state``.
     """
+    out = simulate_batch(plant, [controller], reference, [q0], None if dq0 is None else [dq0], T=T, dt=dt,
+                         disturbance=disturbance, t0=t0, control_period=control_period,
+                         torque_limit=torque_limit, noise_std=noise_std, seeds=[seed], log_every=log_every,
+                         max_abs_state=max_abs_state, progress=progress, meta=meta, _single=True)
+    if isinstance(out[0], BaseException):
+        raise out[0]
+    return out[0]
+
+
+def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller], reference: Any, q0s: Any,
+                   dq0s: Any = None, *, T: float = 6.0, dt: float = 1e-4, disturbance: Any = None, t0: float = 0.0,
+                   control_period: float | None = None, torque_limit: Any = None,
+                   noise_std: tuple[float, float] | None = None, seeds: Sequence[int] | None = None,
+                   log_every: int = 1, max_abs_state: float = 1e6,
+                   progress: bool | Callable[[int, int], None] = False, threads: int = 1,
+                   meta: dict[str, Any] | None = None, _single: bool = False) -> list[Result | SimulationDivergedError]:
+    r"""Advance many runs together: one initial state and one controller (parameter set) per run.
+
+    All runs share the plant, the reference, the disturbance and the options of :func:`simulate`;
+    the runs' controllers must be of one kind on one nominal model. Each result is bitwise the
+    result of the same run through :func:`simulate` (the tests check it). Pinocchio's
+    ``rneaInParallel`` / ``abaInParallel`` do the dynamics of all runs in one call per stage.
+
+    Args:
+        controllers: one controller per run, or one for all runs.
+        q0s: ``(B, nv)`` initial positions [rad]; dq0s: ``(B, nv)`` velocities (default zeros).
+        seeds: noise seed per run (default ``0, 1, …``; a single run uses ``seed``).
+        threads: threads for Pinocchio's parallel dynamics.
+        Other arguments: as :func:`simulate`.
+
+    Returns:
+        one entry per run: its :class:`Result`, or the :class:`SimulationDivergedError` that
+        stopped it (the other runs go on).
+    """
     if not isinstance(plant, Robot):
         raise _v.ParameterTypeError("plant", "an ftsmc.Robot", plant)
-    if not isinstance(controller, Controller):
-        raise _v.ParameterTypeError("controller", "an ftsmc controller", controller)
     nv = plant.nv
-    if controller.nv != nv:
-        raise ShapeError("controller", f"a controller for {nv} joints (the plant's)",
-                         f"one for {controller.nv}", "")
+    Q0 = np.asarray(q0s, dtype=float) if not isinstance(q0s, np.ndarray) else q0s.astype(float)
+    if Q0.ndim != 2:
+        if _single:
+            plant.check_q(q0s[0] if len(q0s) else q0s, "q0")
+        raise ShapeError("q0s", f"an array of shape (runs, {nv})", f"shape {Q0.shape}", "")
+    B = Q0.shape[0]
+    if B < 1:
+        raise ShapeError("q0s", "at least 1", 0, "initial states")
+    for b in range(B):
+        plant.check_q(Q0[b], "q0" if _single else f"q0s[{b}]")
+    if dq0s is None:
+        DQ0 = np.zeros((B, nv))
+    else:
+        DQ0 = np.asarray(dq0s, dtype=float)
+        if DQ0.shape != (B, nv):
+            if _single:
+                plant.check_q(dq0s[0], "dq0")
+            raise ShapeError("dq0s", f"shape ({B}, {nv})", f"shape {DQ0.shape}", "")
+        for b in range(B):
+            plant.check_q(DQ0[b], "dq0" if _single else f"dq0s[{b}]")
+    if isinstance(controllers, Controller):
+        controllers = [controllers] * B
+    controllers = list(controllers)
+    if len(controllers) != B:
+        raise ShapeError("controllers", f"{B} (one per initial state)", len(controllers), "controllers")
+    for c in controllers:
+        if not isinstance(c, Controller):
+            raise _v.ParameterTypeError("controller", "an ftsmc controller", c)
+        if c.nv != nv:
+            raise ShapeError("controller", f"a controller for {nv} joints (the plant's)", f"one for {c.nv}", "")
+        if type(c) is not type(controllers[0]) or c.nominal.model is not controllers[0].nominal.model:
+            raise _v.ParameterError("controllers", "be of one kind on one nominal model (simulate_batch)",
+                                    type(c).__name__)
     ref_nv = getattr(reference, "nv", nv)
     if not callable(reference):
         raise _v.ParameterTypeError("reference", "callable as reference(t) -> (qd, dqd, ddqd)", reference)
     if ref_nv != nv:
         raise ShapeError("reference", f"{nv} joints (the plant's)", ref_nv, "joints")
-    q0 = plant.check_q(q0, "q0")
-    dq0 = np.zeros(nv) if dq0 is None else plant.check_q(dq0, "dq0")
     T = _v.positive("T", T)
     dt = _v.positive("dt", dt)
     t0 = _v.real("t0", t0)
@@ -224,79 +284,119 @@ def simulate(plant: Robot, controller: Controller, reference: Any, q0: Any, dq0:
         if np.any(ns < 0):
             raise ParameterError("noise_std", "contain only values >= 0", ns.tolist())
         sq, sdq = float(ns[0]), float(ns[1])
+    noisy = sq > 0.0 or sdq > 0.0
+    if seeds is None:
+        seeds = list(range(B))
+    seeds = list(seeds)
+    if len(seeds) != B:
+        raise ShapeError("seeds", B, len(seeds), "seeds")
+    for sd in seeds:
+        if isinstance(sd, bool) or not isinstance(sd, (int, np.integer)) or sd < 0:
+            raise ParameterError("seed", "be an integer >= 0", sd)
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+        raise ParameterError("threads", "be an integer >= 1", threads)
     max_abs_state = _v.positive("max_abs_state", max_abs_state)
     dist = as_disturbance(disturbance)
-    rng = np.random.default_rng(seed)
-    noisy = sq > 0.0 or sdq > 0.0
+    rngs = [np.random.default_rng(sd) for sd in seeds]
 
-    nc = controller.n_states
+    nc = controllers[0].n_states
     ref0 = reference(t0)
-    xc0 = np.asarray(controller.initial_state(t0, q0, dq0, ref0), dtype=float).copy()
-    if xc0.shape != (nc,):
-        raise ShapeError("controller.initial_state", nc, xc0.shape, "states")
+    XC0 = np.zeros((B, nc))
+    for b, c in enumerate(controllers):
+        xc = np.asarray(c.initial_state(t0, Q0[b], DQ0[b], ref0), dtype=float)
+        if xc.shape != (nc,):
+            raise ShapeError("controller.initial_state", nc, xc.shape, "states")
+        XC0[b] = xc
 
     log_idx = np.arange(0, n_steps + 1, log_every)
     if log_idx[-1] != n_steps:
         log_idx = np.append(log_idx, n_steps)
-    logs = _integrate(plant, controller, reference, dist, q0, dq0, xc0, t0, dt, n_steps, hold, limit,
-                      (sq, sdq) if noisy else None, rng, log_idx, max_abs_state, progress)
-    L_t, L_y, L_r, L_s, L_tau = logs
-    L = {"q": L_y[:, :nv], "dq": L_y[:, nv:2 * nv], "qd": L_r[:, 0], "dqd": L_r[:, 1], "s": L_s, "tau": L_tau}
-    L_xc = L_y[:, 2 * nv:]
+    logs = _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps, hold, limit,
+                      (sq, sdq) if noisy else None, rngs, log_idx, max_abs_state, progress, int(threads))
+    L_t, L_y, L_r, L_s, L_tau, dead = logs
 
-    info = {
-        "plant": {"name": plant.name, "source": plant.source, "nv": nv},
-        "controller": _describe(controller),
-        "nominal": {"name": controller.nominal.name, "source": controller.nominal.source},
-        "reference": _describe(reference),
-        "disturbance": _describe(dist),
-        "q0": q0.tolist(), "dq0": dq0.tolist(), "T": T, "dt": dt, "t0": t0,
-        "control_period": control_period, "torque_limit": None if limit is None else limit.tolist(),
-        "noise_std": None if noise_std is None else [sq, sdq], "seed": seed, "log_every": int(log_every),
-        "state_names": controller.state_names(),
-    }
-    if meta:
-        info["user"] = meta
-    return Result(t=L_t, q=L["q"], dq=L["dq"], qd=L["qd"], dqd=L["dqd"], e=L["q"] - L["qd"],
-                  de=L["dq"] - L["dqd"], s=L["s"], tau=L["tau"], xc=L_xc, meta=info)
+    results: list[Result | SimulationDivergedError] = []
+    for b, c in enumerate(controllers):
+        if b in dead:
+            results.append(dead[b])
+            continue
+        y = L_y[:, b]
+        info = {
+            "plant": {"name": plant.name, "source": plant.source, "nv": nv},
+            "controller": _describe(c),
+            "nominal": {"name": c.nominal.name, "source": c.nominal.source},
+            "reference": _describe(reference),
+            "disturbance": _describe(dist),
+            "q0": Q0[b].tolist(), "dq0": DQ0[b].tolist(), "T": T, "dt": dt, "t0": t0,
+            "control_period": control_period, "torque_limit": None if limit is None else limit.tolist(),
+            "noise_std": None if noise_std is None else [sq, sdq], "seed": int(seeds[b]),
+            "log_every": int(log_every), "state_names": c.state_names(),
+        }
+        if meta:
+            info["user"] = meta
+        q, dq = y[:, :nv].copy(), y[:, nv:2 * nv].copy()
+        qd, dqd = L_r[:, 0].copy(), L_r[:, 1].copy()
+        results.append(Result(t=L_t.copy(), q=q, dq=dq, qd=qd, dqd=dqd, e=q - qd, de=dq - dqd,
+                              s=L_s[:, b].copy(), tau=L_tau[:, b].copy(), xc=y[:, 2 * nv:].copy(), meta=info))
+    return results
 
 
 _CHUNK = 2048
 
 
-def _integrate(plant, controller, reference, dist, q0, dq0, xc0, t0, dt, n_steps, hold, limit, noise, rng,
-               log_idx, max_abs_state, progress):
-    """The RK4 loop. State ``y = [q, q̇, x_c]``; references (and time-only disturbances) are
-    sampled in chunks ahead of the loop; the controller's compiled kernel writes
-    ``[a_cmd, s, ẋ_c]``, the nominal RNEA turns ``a_cmd`` into τ, the plant's ABA gives q̈."""
+def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps, hold, limit, noise, rngs,
+               log_idx, max_abs_state, progress, threads):
+    """The RK4 loop over a batch of B runs.
+
+    State ``Y[b] = [q, q̇, x_c]``. References (and time-only disturbances) are sampled in chunks
+    ahead of the loop. Per stage: the controllers' compiled kernel writes ``[a_cmd, s, ẋ_c]`` for
+    every run, the nominal RNEA turns ``a_cmd`` into τ and the plant's ABA gives q̈, each as one
+    Pinocchio call over the batch (``rneaInParallel``, ``abaInParallel``, world convention).
+    """
     import pinocchio as pin
 
-    from ._kernels import axpy, rk4_combine
+    from ._kernels import KERNEL_CODES, axpy, batch_eval, pack_stage, rk4_combine
     from .references import sample_reference
 
+    B = len(controllers)
     nv = plant.nv
-    nc = controller.n_states
+    nc = XC0.shape[1]
     ny = 2 * nv + nc
     n2 = 2 * nv
-    pm, pd = plant.model, plant.data
-    nm, nd = controller.nominal.model, controller.nominal.data
-    rnea, aba = pin.rnea, pin.aba
-    evaluate = controller.evaluate
+    ctrl0 = controllers[0]
+    code = KERNEL_CODES[ctrl0.kernel_code]
+    P = np.ascontiguousarray(np.stack([c._p for c in controllers]))
+    needs_aux = type(ctrl0).aux is not Controller.aux
+    AUX = np.zeros(B)
+    plant_pool = pin.ModelPool(plant.model, threads)
+    nom_pool = pin.ModelPool(ctrl0.nominal.model, threads)
+    rnea_b, aba_b = pin.rneaInParallel, pin.abaInParallel
     time_only = bool(getattr(dist, "time_only", False)) and callable(getattr(dist, "sample", None))
     n_log = len(log_idx)
     L_t = np.empty(n_log)
-    L_y = np.empty((n_log, ny))
+    L_y = np.empty((n_log, B, ny))
     L_r = np.empty((n_log, 3, nv))
-    L_s = np.empty((n_log, nv))
-    L_tau = np.empty((n_log, nv))
-    y = np.concatenate([q0, dq0, xc0])
-    y_new = np.empty(ny)
-    ys = np.empty(ny)
-    ym = np.empty(ny)
-    k = [np.empty(ny) for _ in range(4)]
-    out = np.empty(2 * nv + nc)
-    noise_vec = np.zeros(ny)
-    lo = -limit if limit is not None else None
+    L_s = np.empty((n_log, B, nv))
+    L_tau = np.empty((n_log, B, nv))
+    # runs are columns (Fortran order): column b is run b's [q, q̇, x_c], rows :nv are q for all runs
+    Y = np.asfortranarray(np.concatenate([Q0, DQ0, XC0], axis=1).T)
+    Y_new = np.empty_like(Y, order="F")
+    Ys = np.empty_like(Y, order="F")
+    Ym = np.empty_like(Y, order="F")
+    K = [np.empty_like(Y, order="F") for _ in range(4)]
+    OUT = np.zeros((2 * nv + nc, B), order="F")
+    TAU = np.zeros((nv, B), order="F")
+    TAUD = np.zeros((nv, B), order="F")
+    ACC = np.zeros((nv, B), order="F")
+    HELD = np.zeros((nv, B), order="F")
+    HELD_DXC = np.zeros((nc, B), order="F")
+    S_NOW = np.zeros((nv, B), order="F")
+    NOISE = np.zeros((ny, B), order="F")
+    BIG = np.zeros(B)
+    alive = np.ones(B, dtype=np.bool_)
+    dead: dict[int, SimulationDivergedError] = {}
+    lo = (-limit)[:, None] if limit is not None else None
+    hi = limit[:, None] if limit is not None else None
     half = 0.5 * dt
     bar = None
     if progress is True:
@@ -307,33 +407,35 @@ def _integrate(plant, controller, reference, dist, q0, dq0, xc0, t0, dt, n_steps
     tick = max(1, n_steps // 200)
     li = 0
     next_log = log_idx[0]
-    held_tau = np.zeros(nv)
-    held_dxc = np.zeros(nc)
-    s_now = np.zeros(nv)
 
-    def stage(ts, yy, r, d_s, kk, control):
-        """One RK4 stage at time ts and state yy: fills kk = [q̇, q̈, ẋ_c]; returns the applied τ."""
-        if control:
+    def control(ts, Yc, r):
+        """Kernel + nominal RNEA (+ saturation): TAU and OUT for every run at state Yc."""
+        if needs_aux:
+            for b in range(B):
+                AUX[b] = controllers[b].aux(Yc[:nv, b])
+        batch_eval(code, ts, Yc, r, P, AUX, OUT)
+        rnea_b(threads, nom_pool, Yc[:nv], Yc[nv:n2], OUT[:nv], TAU)
+        if lo is not None:
+            np.clip(TAU, lo, hi, out=TAU)
+
+    def stage(ts, Yy, r, d_s, Kk, ctl):
+        """One RK4 stage at time ts, state Yy: fills Kk = [q̇, q̈, ẋ_c] per run."""
+        if ctl:
             if noise is not None:
-                np.add(yy, noise_vec, out=ym)
-                yc = ym
+                np.add(Yy, NOISE, out=Ym)
+                control(ts, Ym, r)
             else:
-                yc = yy
-            evaluate(ts, yc, r, out)
-            tau = rnea(nm, nd, yc[:nv], yc[nv:n2], out[:nv])
-            if lo is not None:
-                tau = np.clip(tau, lo, limit)
-            else:
-                tau = tau.copy()
-            kk[n2:] = out[n2:]
+                control(ts, Yy, r)
+            applied = TAU
         else:
-            tau = held_tau
-            kk[n2:] = 0.0
+            applied = HELD
         if d_s is None:
-            d_s = dist(ts, yy[:nv], yy[nv:n2])
-        kk[nv:n2] = aba(pm, pd, yy[:nv], yy[nv:n2], tau + d_s)
-        kk[:nv] = yy[nv:n2]
-        return tau
+            for b in range(B):
+                TAUD[:, b] = applied[:, b] + np.asarray(dist(ts, Yy[:nv, b], Yy[nv:n2, b]), dtype=float)
+        else:
+            np.add(applied, d_s[:, None], out=TAUD)
+        aba_b(threads, plant_pool, Yy[:nv], Yy[nv:n2], TAUD, ACC)
+        pack_stage(Yy, ACC, OUT, nv, ctl, Kk)
 
     try:
         for c0 in range(0, n_steps + 1, _CHUNK):
@@ -349,69 +451,79 @@ def _integrate(plant, controller, reference, dist, q0, dq0, xc0, t0, dt, n_steps
                 Dk, Dh, Dn = dist.sample(tk, nv), dist.sample(th, nv), dist.sample(tn, nv)
             for j in range(c1 - c0):
                 step = c0 + j
-                t = tk[j]
+                t = float(tk[j])
                 sample_instant = step % hold == 0
                 if sample_instant and noise is not None:
-                    noise_vec[:nv] = noise[0] * rng.standard_normal(nv)
-                    noise_vec[nv:n2] = noise[1] * rng.standard_normal(nv)
-                d1 = Dk[j] if time_only else None
+                    for b in range(B):
+                        NOISE[:nv, b] = noise[0] * rngs[b].standard_normal(nv)
+                        NOISE[nv:n2, b] = noise[1] * rngs[b].standard_normal(nv)
                 if hold == 1:
-                    tau1 = stage(t, y, Rk[j], d1, k[0], True)
-                    s_now = out[nv:n2].copy() if step == next_log else s_now
+                    stage(t, Y, Rk[j], Dk[j] if time_only else None, K[0], True)
+                    if step == next_log:
+                        S_NOW[:] = OUT[nv:n2]
+                        L_tau[li] = TAU.T
                 else:
                     if sample_instant:
                         if noise is not None:
-                            np.add(y, noise_vec, out=ym)
-                            yc = ym
+                            np.add(Y, NOISE, out=Ym)
+                            control(t, Ym, Rk[j])
                         else:
-                            yc = y
-                        evaluate(t, yc, Rk[j], out)
-                        tau = rnea(nm, nd, yc[:nv], yc[nv:n2], out[:nv])
-                        held_tau = np.clip(tau, lo, limit) if lo is not None else tau.copy()
-                        held_dxc = out[n2:].copy()
-                        s_now = out[nv:n2].copy()
-                    tau1 = stage(t, y, Rk[j], d1, k[0], False)
+                            control(t, Y, Rk[j])
+                        HELD[:] = TAU
+                        HELD_DXC[:] = OUT[n2:]
+                        S_NOW[:] = OUT[nv:n2]
+                    stage(t, Y, Rk[j], Dk[j] if time_only else None, K[0], False)
+                    if step == next_log:
+                        L_tau[li] = HELD.T
                 if step == next_log:
                     L_t[li] = t
-                    L_y[li] = y
+                    L_y[li] = Y.T
                     L_r[li] = Rk[j]
-                    L_s[li] = s_now
-                    L_tau[li] = tau1
+                    L_s[li] = S_NOW.T
                     li += 1
                     next_log = log_idx[li] if li < n_log else -1
                 if step == n_steps:
                     break
-                dh = Dh[j] if time_only else None
                 ctl = hold == 1
-                axpy(y, half, k[0], ys)
-                stage(th[j], ys, Rh[j], dh, k[1], ctl)
-                axpy(y, half, k[1], ys)
-                stage(th[j], ys, Rh[j], dh, k[2], ctl)
-                axpy(y, dt, k[2], ys)
-                stage(tn[j], ys, Rn[j], Dn[j] if time_only else None, k[3], ctl)
-                big = rk4_combine(y, k[0], k[1], k[2], k[3], dt, n2, y_new)
-                if hold > 1:
-                    # sampled-data controller: states advance by forward Euler at the control rate
-                    if (step + 1) % hold == 0:
-                        y_new[n2:] = y[n2:] + (hold * dt) * held_dxc
-                if not (big <= max_abs_state):
-                    reason = ("the state is no longer finite" if math.isnan(big)
-                              else f"a state component reached {big:.3g} > max_abs_state = {max_abs_state:g}")
-                    raise SimulationDivergedError(
-                        t + dt, y.copy(), reason,
-                        f"use a smaller dt (now {dt:g} s), set torque_limit, or start closer to the reference")
-                y, y_new = y_new, y
+                dh = Dh[j] if time_only else None
+                axpy(Y, half, K[0], Ys)
+                stage(float(th[j]), Ys, Rh[j], dh, K[1], ctl)
+                axpy(Y, half, K[1], Ys)
+                stage(float(th[j]), Ys, Rh[j], dh, K[2], ctl)
+                axpy(Y, dt, K[2], Ys)
+                stage(float(tn[j]), Ys, Rn[j], Dn[j] if time_only else None, K[3], ctl)
+                rk4_combine(Y, K[0], K[1], K[2], K[3], dt, n2, alive, Y_new, BIG)
+                if hold > 1 and (step + 1) % hold == 0:
+                    # sampled-data controller: its states advance by forward Euler at the control rate
+                    Y_new[n2:] = Y[n2:] + (hold * dt) * HELD_DXC
+                bad = ~(BIG <= max_abs_state)
+                if bad.any():
+                    for b in np.flatnonzero(bad & alive):
+                        big = BIG[b]
+                        reason = ("the state is no longer finite" if math.isnan(big)
+                                  else f"a state component reached {big:.3g} > max_abs_state = {max_abs_state:g}")
+                        dead[int(b)] = SimulationDivergedError(
+                            t + dt, Y[:, b].copy(), reason,
+                            f"use a smaller dt (now {dt:g} s), set torque_limit, or start closer to the reference")
+                        alive[b] = False
+                        Y_new[:, b] = Y[:, b]
+                    if not alive.any():
+                        raise next(iter(dead.values()))
+                Y, Y_new = Y_new, Y
                 if step % tick == 0:
                     if bar is not None:
                         bar.update(tick)
                     if cb is not None:
                         cb(step, n_steps)
+    except SimulationDivergedError:
+        if B == 1:
+            raise
     finally:
         if bar is not None:
             bar.close()
-    if cb is not None:
+    if cb is not None and len(dead) < B:
         cb(n_steps, n_steps)
-    return L_t, L_y, L_r, L_s, L_tau
+    return L_t, L_y, L_r, L_s, L_tau, dead
 
 
-__all__ = ["Result", "simulate"]
+__all__ = ["Result", "simulate", "simulate_batch"]

@@ -41,6 +41,8 @@ class Controller(ABC):
     label: ClassVar[str]
     Params: ClassVar[type]
     kernel: ClassVar[Callable[..., None]]
+    #: the kernel's name in :data:`ftsmc._kernels.KERNEL_CODES` (for batch evaluation)
+    kernel_code: ClassVar[str]
 
     def __init__(self, nominal: Robot, params: Any = None, **overrides: Any) -> None:
         if not isinstance(nominal, Robot):

@@ -61,6 +61,7 @@ class Controller1(Controller):
     label = "Controller 1"
     Params = Controller1Params
     kernel = staticmethod(_kernels.controller1)
+    kernel_code = "controller1"
 
     def aux(self, q: np.ndarray) -> float:
         """‖M0⁻¹(q)‖₂ = 1/λmin(M0(q)), from CRBA."""
@@ -107,6 +108,7 @@ class Controller2(Controller):
     label = "Controller 2"
     Params = Controller2Params
     kernel = staticmethod(_kernels.controller2)
+    kernel_code = "controller2"
 
     @property
     def n_states(self) -> int:
@@ -169,6 +171,7 @@ class Controller3(Controller):
     label = "Controller 3"
     Params = Controller3Params
     kernel = staticmethod(_kernels.controller3)
+    kernel_code = "controller3"
 
     @property
     def n_states(self) -> int:
@@ -200,6 +203,7 @@ class ComputedTorque(Controller):
     label = "Computed torque"
     Params = ComputedTorqueParams
     kernel = staticmethod(_kernels.computed_torque)
+    kernel_code = "computed_torque"
 
 __all__ = ["ComputedTorque", "ComputedTorqueParams", "Controller1", "Controller1Params", "Controller2",
            "Controller2Params", "Controller3", "Controller3Params"]
