@@ -24,7 +24,7 @@ from .functions import eta_exponent, gamma_exponent, lemma3_rhs, psi_eps, psi_ra
 from .metrics import Metrics, compute_metrics, iae, itae, settling_time
 from .references import Constant, PaperExponential, Quintic, Reference, Sinusoid, reference_from_dict
 from .robots import Robot, TwoLinkParameters, check_urdf, load_robot, paper_two_link, robot_names, two_link_parameters
-from .simulate import Result, simulate
+from .simulate import Result, simulate, simulate_batch
 from .surfaces import FNFSM, NFNFSM, NFSM, NFNFSMTerms, sliding_motion
 
 __version__ = "0.1.0"
@@ -89,6 +89,7 @@ __all__ = [
     "settling_time",
     "sig",
     "simulate",
+    "simulate_batch",
     "sliding_motion",
     "theorem1_bound",
     "theorem1_epsilon_term",

@@ -275,11 +275,13 @@ def axpy(y, h, k, out):
 
 
 @njit(**_JIT)
-def rk4_combine(Y, K1, K2, K3, K4, dt, n2, alive, OUT, BIG):
+def rk4_combine(Y, K1, K2, K3, K4, dt, n2, alive, OUT, BIG, max_abs):
     """``OUT = Y + dt/6 (K1 + 2 K2 + 2 K3 + K4)`` per live run (columns); ``BIG[b]`` = max
-    |OUT[:n2, b]| (nan if an entry is not finite). Dead runs keep their state."""
+    |OUT[:n2, b]| (nan if an entry is not finite). Dead runs keep their state. Returns the
+    number of live runs whose BIG is nan or exceeds ``max_abs``."""
     c = dt / 6.0
     ny = Y.shape[0]
+    n_bad = 0
     for b in range(Y.shape[1]):
         if not alive[b]:
             for i in range(ny):
@@ -296,3 +298,6 @@ def rk4_combine(Y, K1, K2, K3, K4, dt, n2, alive, OUT, BIG):
             elif i < n2 and abs(v) > big:
                 big = abs(v)
         BIG[b] = big if finite else math.nan
+        if not finite or big > max_abs:
+            n_bad += 1
+    return n_bad

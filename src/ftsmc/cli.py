@@ -90,6 +90,12 @@ def _parser() -> argparse.ArgumentParser:
     ps.add_argument("--payload", type=float, help="plant payload [kg]")
     ps.add_argument("--seed", type=int, help="noise seed")
     ps.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    pb = sub.add_parser("bench", help="performance figures: Pinocchio floor, controller, RK4 step, batch, memory")
+    pb.add_argument("--json", default=None, metavar="FILE", help="also write the figures as JSON")
+    pb.add_argument("--quick", action="store_true", help="fewer repeats and shorter runs (noisier figures)")
+    pb.add_argument("--readme", default=None, metavar="README.md",
+                    help="also regenerate the marked performance section of this README")
     return p
 
 
@@ -145,6 +151,20 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _cmd_bench(args) -> int:
+    from . import bench
+    from ._io import atomic_write_text
+
+    res = bench.run(quick=args.quick, progress=lambda m: print(f"measuring {m} …", file=sys.stderr))
+    print(bench.report(res))
+    if args.json:
+        atomic_write_text(args.json, json.dumps(res, indent=2) + "\n")
+        print(f"wrote {args.json}")
+    if args.readme:
+        bench.update_readme(args.readme, res, "ftsmc bench" + (" --quick" if args.quick else ""))
+    return 0
+
+
 def _nan_none(x):
     if isinstance(x, float) and math.isnan(x):
         return None
@@ -176,6 +196,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_paper(args)
         if args.command == "simulate":
             return _cmd_simulate(args)
+        if args.command == "bench":
+            return _cmd_bench(args)
     except FtsmcError as exc:
         print(f"ftsmc: error: {exc}", file=sys.stderr)
         return 2

@@ -365,10 +365,12 @@ def _tables_and_claims(report: PaperReport, sections: list[str]) -> None:
                     if k != "proposed"), {"settling_time_s": s_t}, tol_txt, "5.4")
             ss = {k: max(c[k].steady_max_error) for k in COMPARISON if c[k].steady_max_error}
             rms = {k: max(c[k].steady_rms_error) for k in COMPARISON if c[k].steady_rms_error}
-            add("5.4 / Fig 13: the proposed controller has the highest steady-state accuracy",
+            add("5.4 / Fig 13: the proposed controller has the smallest steady-state fluctuation (RMS error)",
+                len(rms) == 4 and all(rms["proposed"] < v for k, v in rms.items() if k != "proposed"),
+                {"rms_error_t_ge_3s_rad": rms}, "RMS of e over t in [3, 6] s, worse joint", "5.4")
+            add("5.4 / Fig 13: the proposed controller has the smallest steady-state peak error",
                 len(ss) == 4 and all(ss["proposed"] < v for k, v in ss.items() if k != "proposed"),
-                {"max_abs_error_t_ge_3s_rad": ss, "rms_error_t_ge_3s_rad": rms},
-                "max |e| over t in [3, 6] s, worse joint", "5.4")
+                {"max_abs_error_t_ge_3s_rad": ss}, "max |e| over t in [3, 6] s, worse joint", "5.4")
         if ("proposed", 1) in rows and ("proposed", 2) in rows:
             rel = {f"{col}_joint{j}": _rel(rows[("proposed", j)][col], rows[("proposed", j)][f"paper_{col}"])
                    for col in ("iae", "itae") for j in (1, 2)}

@@ -492,13 +492,12 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
                 stage(float(th[j]), Ys, Rh[j], dh, K[2], ctl)
                 axpy(Y, dt, K[2], Ys)
                 stage(float(tn[j]), Ys, Rn[j], Dn[j] if time_only else None, K[3], ctl)
-                rk4_combine(Y, K[0], K[1], K[2], K[3], dt, n2, alive, Y_new, BIG)
+                n_bad = rk4_combine(Y, K[0], K[1], K[2], K[3], dt, n2, alive, Y_new, BIG, max_abs_state)
                 if hold > 1 and (step + 1) % hold == 0:
                     # sampled-data controller: its states advance by forward Euler at the control rate
                     Y_new[n2:] = Y[n2:] + (hold * dt) * HELD_DXC
-                bad = ~(BIG <= max_abs_state)
-                if bad.any():
-                    for b in np.flatnonzero(bad & alive):
+                if n_bad:
+                    for b in np.flatnonzero(~(BIG <= max_abs_state) & alive):
                         big = BIG[b]
                         reason = ("the state is no longer finite" if math.isnan(big)
                                   else f"a state component reached {big:.3g} > max_abs_state = {max_abs_state:g}")

@@ -1,0 +1,292 @@
+"""Performance figures, measured in one run: ``ftsmc bench [--json FILE] [--quick]``.
+
+Everything is a median over repeats of wall-clock timings on this machine; targets are
+*ratios within one run* (closed-loop step vs the Pinocchio floor), never asserted in tests.
+"""
+
+from __future__ import annotations
+
+import gc
+import json
+import os
+import platform
+import statistics
+import time
+import tracemalloc
+from typing import Any, Callable
+
+import numpy as np
+import pinocchio as pin
+
+from .controllers import ANFNFSMC
+from .references import PaperExponential, Sinusoid
+from .robots import Robot, load_robot, paper_two_link
+from .simulate import simulate, simulate_batch
+
+ROBOTS = ("two_link", "ur5", "panda")
+
+
+def _per_call_us(f: Callable[[], Any], number: int, repeat: int) -> float:
+    f()
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        for _ in range(number):
+            f()
+        times.append((time.perf_counter() - t) / number * 1e6)
+    return statistics.median(times)
+
+
+def serial_chain(n: int, seed: int = 0) -> Robot:
+    """A file-free serial arm of ``n`` revolute joints (alternating axes, random link inertias)."""
+    rng = np.random.default_rng(seed)
+    model = pin.Model()
+    parent = 0
+    axes = [pin.JointModelRZ(), pin.JointModelRY(), pin.JointModelRX()]
+    for i in range(n):
+        place = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.15 if i else 0.0]))
+        jid = model.addJoint(parent, axes[i % 3], place, f"j{i + 1}")
+        m = float(rng.uniform(0.5, 2.0))
+        com = np.array([0.0, 0.0, 0.075])
+        I = np.diag(rng.uniform(0.005, 0.02, 3))
+        model.appendBodyToJoint(jid, pin.Inertia(m, com, I), pin.SE3.Identity())
+        model.addBodyFrame(f"link{i + 1}", jid, pin.SE3.Identity(), 0)
+        parent = jid
+    model.armature[:] = 0.01
+    return Robot(model, f"chain{n}", {"kind": "serial_chain", "n": n}, end_effector=f"link{n}")
+
+
+def _robot(name: str) -> Robot:
+    if name == "two_link":
+        return paper_two_link(nominal=True)
+    if name == "panda9":
+        return load_robot("panda", lock_joints=[])
+    if name.startswith("chain"):
+        return serial_chain(int(name[5:]))
+    return load_robot(name)
+
+
+def _state(robot: Robot, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    n = robot.nv
+    return robot.neutral() + rng.normal(0, 0.3, n), rng.normal(0, 0.5, n), rng.normal(0, 1.0, n)
+
+
+def floor(robot: Robot, number: int, repeat: int) -> dict[str, float]:
+    """µs per aba, crba, nonLinearEffects call, and ``floor_step_us = 4 (aba + crba + nle)``."""
+    m, d = robot.model, robot.data
+    q, v, tau = _state(robot, np.random.default_rng(1))
+    aba = _per_call_us(lambda: pin.aba(m, d, q, v, tau), number, repeat)
+    crba = _per_call_us(lambda: pin.crba(m, d, q), number, repeat)
+    nle = _per_call_us(lambda: pin.nonLinearEffects(m, d, q, v), number, repeat)
+    return {"aba_us": aba, "crba_us": crba, "nle_us": nle, "floor_step_us": 4.0 * (aba + crba + nle)}
+
+
+def controller_cost(robot: Robot, number: int, repeat: int) -> dict[str, float]:
+    """µs per ANFNFSMC evaluation with its nominal terms: the loop's path (kernel + one RNEA) and
+    the public call ``ctrl(t, q, q̇, ref, x_c)``."""
+    ctrl = ANFNFSMC(robot)
+    n = robot.nv
+    q, v, _ = _state(robot, np.random.default_rng(2))
+    ref = Sinusoid(offset=[0.1] * n, amplitude=[0.2] * n, frequency=0.5)
+    r = np.ascontiguousarray(np.array(ref(0.3)))
+    xc = np.array([0.5, 0.2, 0.1])
+    y = np.concatenate([q, v, xc])
+    out = np.empty(2 * n + 3)
+    m, d = robot.model, robot.data
+    ev = ctrl.evaluate
+
+    def fast():
+        ev(0.3, y, r, out)
+        return pin.rnea(m, d, q, v, out[:n])
+
+    rr = ref(0.3)
+    return {"controller_us": _per_call_us(fast, number, repeat),
+            "controller_call_us": _per_call_us(lambda: ctrl(0.3, q, v, rr, xc), number, repeat)}
+
+
+def rk4_step(robot: Robot, steps: int, repeat: int) -> float:
+    """µs per closed-loop RK4 step (ANFNFSMC on the robot, plant = nominal + 10 % mass)."""
+    n = robot.nv
+    plant = robot.perturbed(mass_scale=1.1)
+    ctrl = ANFNFSMC(robot)
+    if robot.name.startswith("two_link"):
+        ref, q0 = PaperExponential(1.25), [2.0, 0.5]
+    else:
+        q_mid = robot.neutral() + 0.2
+        ref = Sinusoid(offset=q_mid, amplitude=[0.2] * n, frequency=0.5)
+        q0 = q_mid + 0.1
+    dt = 1e-4
+    T = steps * dt
+    simulate(plant, ctrl, ref, q0, T=10 * dt, dt=dt)  # warm up (compilation)
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        simulate(plant, ctrl, ref, q0, T=T, dt=dt, disturbance="paper", log_every=max(1, steps // 10))
+        times.append((time.perf_counter() - t) / steps * 1e6)
+    return statistics.median(times)
+
+
+def paper_5_4_wall(repeat: int) -> float:
+    plant, nominal = paper_two_link(False), paper_two_link(True)
+    ctrl = ANFNFSMC(nominal)
+    simulate(plant, ctrl, PaperExponential(1.25), [2.0, 0.5], T=1e-3, dt=1e-4)
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        simulate(plant, ctrl, PaperExponential(1.25), [2.0, 0.5], T=6.0, dt=1e-4, disturbance="paper")
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def batch(B: int, steps: int, repeat: int, threads: int = 1) -> float:
+    """µs per run-step with B two-link runs advanced together."""
+    plant, nominal = paper_two_link(False), paper_two_link(True)
+    ctrl = ANFNFSMC(nominal)
+    rng = np.random.default_rng(3)
+    q0s = np.array([2.0, 0.5]) + rng.uniform(-1, 1, (B, 2))
+    dt = 1e-4
+    simulate_batch(plant, ctrl, PaperExponential(1.25), q0s, T=10 * dt, dt=dt, threads=threads)
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        simulate_batch(plant, ctrl, PaperExponential(1.25), q0s, T=steps * dt, dt=dt, disturbance="paper",
+                       log_every=max(1, steps // 10), threads=threads)
+        times.append((time.perf_counter() - t) / (steps * B) * 1e6)
+    return statistics.median(times)
+
+
+def peak_memory_mb(T: float, log_every: int) -> float:
+    """Peak traced memory [MB] of a two-link 5.4-style run of horizon T at dt = 1e-4."""
+    plant, nominal = paper_two_link(False), paper_two_link(True)
+    ctrl = ANFNFSMC(nominal)
+    simulate(plant, ctrl, PaperExponential(1.25), [2.0, 0.5], T=1e-3, dt=1e-4)
+    gc.collect()
+    tracemalloc.start()
+    try:
+        res = simulate(plant, ctrl, PaperExponential(1.25), [2.0, 0.5], T=T, dt=1e-4, disturbance="paper",
+                       log_every=log_every)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    del res
+    return peak / 1e6
+
+
+def run(quick: bool = False, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Measure everything; ``quick`` uses fewer repeats and shorter runs (figures are noisier)."""
+    say = progress or (lambda msg: None)
+    number, repeat = (2000, 3) if quick else (20000, 7)
+    steps = 1000 if quick else 5000
+    srep = 3 if quick else 5
+    out: dict[str, Any] = {
+        "machine": {"python": platform.python_version(), "pinocchio": pin.__version__, "numpy": np.__version__,
+                    "cpu_count": os.cpu_count(), "processor": platform.processor() or platform.machine(),
+                    "platform": platform.platform()},
+        "quick": quick,
+    }
+    for name in ROBOTS:
+        say(f"robot {name}")
+        robot = _robot(name)
+        f = floor(robot, number, repeat)
+        c = controller_cost(robot, number, repeat)
+        s = rk4_step(robot, steps, srep)
+        out[name] = {**f, **c, "rk4_step_us": s, "ratio_step_to_floor": s / f["floor_step_us"], "nv": robot.nv}
+    say("experiment 5.4 at dt = 1e-4")
+    out["paper_5_4_wall_s"] = paper_5_4_wall(1 if quick else 3)
+    say("batch")
+    bsteps = 200 if quick else 1000
+    out["batch"] = {str(B): batch(B, bsteps, srep) for B in (1, 16, 256)}
+    out["batch_ratio_256_to_floor"] = out["batch"]["256"] / out["two_link"]["floor_step_us"]
+    say("cost per step against joints")
+    scale = {}
+    for name in ("two_link", "ur5", "panda", "panda9", "chain12", "chain24"):
+        robot = _robot(name)
+        fl = floor(robot, number // 4, repeat)["floor_step_us"]
+        st = rk4_step(robot, steps // 2, srep)
+        scale[name] = {"nv": robot.nv, "rk4_step_us": st, "floor_step_us": fl, "ratio": st / fl}
+    out["joints"] = scale
+    say("memory")
+    horizons = (6.0, 12.0) if quick else (6.0, 60.0)
+    out["memory_mb"] = {
+        "full_log_6s": peak_memory_mb(6.0, 1),
+        **{f"log_every_1000_{int(T)}s": peak_memory_mb(T, 1000) for T in horizons},
+    }
+    out["targets"] = {
+        "rk4_step_le_4x_floor": {n: out[n]["ratio_step_to_floor"] <= 4.0 for n in ROBOTS},
+        "paper_5_4_le_2_5_s": out["paper_5_4_wall_s"] <= 2.5,
+        "controller_two_link_le_8_us": out["two_link"]["controller_us"] <= 8.0,
+        "controller_panda_le_15_us": out["panda"]["controller_us"] <= 15.0,
+        "batch_256_le_1_5x_floor": out["batch_ratio_256_to_floor"] <= 1.5,
+        "decimated_memory_flat": out["memory_mb"][f"log_every_1000_{int(horizons[1])}s"]
+        <= 1.1 * out["memory_mb"][f"log_every_1000_{int(horizons[0])}s"] + 0.5,
+    }
+    return out
+
+
+def report(res: dict[str, Any]) -> str:
+    lines = ["robot       nv  aba   crba  nle   floor/step  controller  rk4/step  ratio"]
+    for n in ROBOTS:
+        r = res[n]
+        lines.append(f"{n:<10} {r['nv']:>3} {r['aba_us']:5.2f} {r['crba_us']:5.2f} {r['nle_us']:5.2f} "
+                     f"{r['floor_step_us']:9.2f}   {r['controller_us']:8.2f}   {r['rk4_step_us']:7.2f}  "
+                     f"{r['ratio_step_to_floor']:5.2f}")
+    lines.append(f"experiment 5.4 (6 s, dt = 1e-4, 60 000 steps): {res['paper_5_4_wall_s']:.2f} s wall")
+    lines.append("batch (two-link), µs per run-step: " + ", ".join(f"B={k}: {v:.2f}" for k, v in res["batch"].items())
+                 + f"  (B=256 / floor = {res['batch_ratio_256_to_floor']:.2f})")
+    lines.append("cost per step vs joints: " + ", ".join(
+        f"{k} (nv={v['nv']}): {v['rk4_step_us']:.1f} µs = {v['ratio']:.2f} x floor" for k, v in res["joints"].items()))
+    lines.append("peak memory [MB]: " + ", ".join(f"{k} {v:.2f}" for k, v in res["memory_mb"].items()))
+    lines.append("targets: " + json.dumps(res["targets"]))
+    return "\n".join(lines)
+
+
+def readme_section(res: dict[str, Any], command: str) -> str:
+    m = res["machine"]
+    t = res["targets"]
+    ok = lambda b: "met" if b else "**not met**"  # noqa: E731
+    lines = [f"Measured by `{command}` on {m['cpu_count']} cores ({m['processor']}), Python {m['python']}, "
+             f"Pinocchio {m['pinocchio']}, NumPy {m['numpy']}. µs are medians over repeats.", "",
+             "| robot | nv | aba | crba | nle | floor_step_us = 4(aba+crba+nle) | ANFNFSMC + nominal terms | "
+             "closed-loop RK4 step | step / floor |", "|---|---|---|---|---|---|---|---|---|"]
+    for n in ROBOTS:
+        r = res[n]
+        lines.append(f"| {n} | {r['nv']} | {r['aba_us']:.2f} | {r['crba_us']:.2f} | {r['nle_us']:.2f} | "
+                     f"{r['floor_step_us']:.2f} | {r['controller_us']:.2f} | {r['rk4_step_us']:.2f} | "
+                     f"{r['ratio_step_to_floor']:.2f} |")
+    lines += ["", f"- Experiment 5.4 (6 s at dt = 1e-4, 60 000 RK4 steps): **{res['paper_5_4_wall_s']:.2f} s** wall "
+              f"(target ≤ 2.5 s: {ok(t['paper_5_4_le_2_5_s'])}).",
+              "- Batch of two-link runs advanced together, µs per run-step: "
+              + ", ".join(f"B = {k}: {v:.2f}" for k, v in res["batch"].items())
+              + f"; B = 256 is {res['batch_ratio_256_to_floor']:.2f} × floor_step_us "
+              f"(target ≤ 1.5: {ok(t['batch_256_le_1_5x_floor'])}).",
+              "- Cost per step against the number of joints: " + ", ".join(
+                  f"{k} ({v['nv']}): {v['rk4_step_us']:.1f} µs ({v['ratio']:.2f} × floor)"
+                  for k, v in res["joints"].items()) + ".",
+              "- Peak traced memory of the 5.4 run: " + ", ".join(
+                  f"{k.replace('_', ' ')}: {v:.2f} MB" for k, v in res["memory_mb"].items())
+              + f" (decimated logging flat in the horizon: {ok(t['decimated_memory_flat'])}).",
+              f"- Closed-loop step ≤ 4 × floor: "
+              + ", ".join(f"{n} {ok(v)}" for n, v in t["rk4_step_le_4x_floor"].items())
+              + f"; ANFNFSMC ≤ 8 µs on the two-link arm {ok(t['controller_two_link_le_8_us'])}, "
+              f"≤ 15 µs on Panda {ok(t['controller_panda_le_15_us'])}."]
+    return "\n".join(lines) + "\n"
+
+
+def update_readme(readme: str, res: dict[str, Any], command: str) -> None:
+    """Replace the text between ``<!-- bench:begin -->`` and ``<!-- bench:end -->``."""
+    from pathlib import Path
+
+    from ._io import atomic_write_text
+    from .errors import FtsmcError
+
+    p = Path(readme)
+    text = p.read_text(encoding="utf-8")
+    b, e = "<!-- bench:begin -->", "<!-- bench:end -->"
+    if b not in text or e not in text:
+        raise FtsmcError(f"{p} has no '{b}' … '{e}' markers to replace")
+    head, rest = text.split(b, 1)
+    _, tail = rest.split(e, 1)
+    atomic_write_text(p, head + b + "\n" + readme_section(res, command) + e + tail)
+
+
+__all__ = ["readme_section", "report", "run", "serial_chain", "update_readme"]

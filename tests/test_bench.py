@@ -1,0 +1,28 @@
+"""The benchmark code runs and reports the keys the issue names (no timing is asserted)."""
+
+import numpy as np
+
+import ftsmc
+from ftsmc import bench
+
+
+def test_serial_chain_is_a_valid_arm():
+    r = bench.serial_chain(12)
+    assert r.nv == 12
+    q = np.linspace(-1, 1, 12)
+    v = np.linspace(1, -1, 12)
+    assert np.all(np.linalg.eigvalsh(r.mass_matrix(q)) > 0)
+    tau = np.arange(12.0)
+    np.testing.assert_allclose(r.inverse_dynamics(q, v, r.forward_dynamics(q, v, tau)), tau, atol=1e-9)
+
+
+def test_bench_pieces_report_positive_figures():
+    robot = bench._robot("two_link")
+    f = bench.floor(robot, 20, 1)
+    assert set(f) == {"aba_us", "crba_us", "nle_us", "floor_step_us"} and all(v > 0 for v in f.values())
+    assert f["floor_step_us"] == 4 * (f["aba_us"] + f["crba_us"] + f["nle_us"])
+    c = bench.controller_cost(robot, 20, 1)
+    assert c["controller_us"] > 0 and c["controller_call_us"] > 0
+    assert bench.rk4_step(robot, 20, 1) > 0
+    assert bench.batch(4, 10, 1) > 0
+    assert bench.peak_memory_mb(0.01, 10) > 0
