@@ -30,3 +30,45 @@ def prismatic_mass(mass: float = 1.0) -> ftsmc.Robot:
     model.appendBodyToJoint(jid, pin.Inertia(mass, np.zeros(3), np.zeros((3, 3))), pin.SE3.Identity())
     model.addBodyFrame("mass", jid, pin.SE3.Identity(), 0)
     return ftsmc.Robot(model, "slider", {"kind": "test"}, end_effector="mass")
+
+
+# ----------------------------------------------------------------------------- leak check
+def _descendants(root: int) -> list[int]:
+    kids: dict[int, list[int]] = {}
+    for name in os.listdir("/proc"):
+        if not name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{name}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if fields[0] == "Z":
+            continue
+        kids.setdefault(int(fields[1]), []).append(int(name))
+    out, todo = [], [root]
+    while todo:
+        for c in kids.get(todo.pop(), []):
+            out.append(c)
+            todo.append(c)
+    return out
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """After the suite: no process started by it is left and none of them listens on a port."""
+    import subprocess
+    import time
+
+    me = os.getpid()
+    deadline = time.monotonic() + 10
+    left = _descendants(me)
+    while left and time.monotonic() < deadline:
+        time.sleep(0.2)
+        left = _descendants(me)
+    # the ss child of this check itself is not counted
+    listening = subprocess.run(["ss", "-ltnpH"], capture_output=True, text=True).stdout
+    ours = [line for line in listening.splitlines() if any(f"pid={p}," in line for p in left + [me])]
+    if left or ours:
+        session.config.pluginmanager.get_plugin("terminalreporter").write_line(
+            f"LEAK: processes left by the test suite: {left}; listening sockets: {ours}", red=True)
+        session.exitstatus = 1

@@ -91,6 +91,15 @@ def _parser() -> argparse.ArgumentParser:
     ps.add_argument("--seed", type=int, help="noise seed")
     ps.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+    pr = sub.add_parser("replay", help="replay a run in meshcat: a self-contained HTML file, or a live viewer")
+    pr.add_argument("run", help="a run.npz written by ftsmc simulate / ftsmc paper")
+    g = pr.add_mutually_exclusive_group(required=True)
+    g.add_argument("--html", metavar="OUT.html", help="write a self-contained recording (no server, no port)")
+    g.add_argument("--live", action="store_true", help="serve a live viewer on 127.0.0.1 until Ctrl-C")
+    pr.add_argument("--fps", type=_positive_float("--fps"), default=30.0, help="frames per second (default 30)")
+    pr.add_argument("--exit-after", type=_positive_float("--exit-after"), default=None, metavar="SECONDS",
+                    help="with --live: stop after this many seconds")
+
     pb = sub.add_parser("bench", help="performance figures: Pinocchio floor, controller, RK4 step, batch, memory")
     pb.add_argument("--json", default=None, metavar="FILE", help="also write the figures as JSON")
     pb.add_argument("--quick", action="store_true", help="fewer repeats and shorter runs (noisier figures)")
@@ -151,6 +160,29 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _cmd_replay(args) -> int:
+    from .simulate import Result
+    from .viz import meshcat as mc
+
+    res = Result.load(args.run)
+    if args.html:
+        path = mc.record(res, args.html, fps=args.fps, title=f"ftsmc replay of {Path(args.run).name}")
+        print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
+        return 0
+    import time
+
+    server, _ = mc.replay_live(res, fps=args.fps)
+    try:
+        print(f"meshcat viewer (loopback only): {server.web_url}", flush=True)
+        print("Ctrl-C to stop", flush=True)
+        t_end = None if args.exit_after is None else time.monotonic() + args.exit_after
+        while t_end is None or time.monotonic() < t_end:
+            time.sleep(0.1)
+    finally:
+        server.close()
+    return 0
+
+
 def _cmd_bench(args) -> int:
     from . import bench
     from ._io import atomic_write_text
@@ -198,6 +230,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_simulate(args)
         if args.command == "bench":
             return _cmd_bench(args)
+        if args.command == "replay":
+            return _cmd_replay(args)
     except FtsmcError as exc:
         print(f"ftsmc: error: {exc}", file=sys.stderr)
         return 2

@@ -391,6 +391,22 @@ def paper_two_link(nominal: bool = False) -> Robot:
     return Robot(model, "two_link (nominal)" if nominal else "two_link", source, extras["end_effector"])
 
 
+def robot_from_source(source: dict[str, Any]) -> Robot:
+    """Rebuild a robot's kinematics from :attr:`Robot.source` (as stored in a result file)."""
+    if not isinstance(source, dict):
+        raise RobotLoadError(f"cannot rebuild a robot from {source!r}")
+    kind = source.get("kind")
+    if kind == "two_link":
+        return paper_two_link(nominal=bool(source.get("nominal", False)))
+    if kind == "urdf" and source.get("urdf"):
+        name = source.get("name", "")
+        if name in _ERD_ROBOTS and not Path(source["urdf"]).is_file():
+            return load_robot(name, lock_joints=source.get("locked_joints"))
+        return _build_from_urdf(Path(source["urdf"]), [Path(d) for d in source.get("package_dirs", [])],
+                                source.get("locked_joints", []), name or Path(source["urdf"]).stem, None)
+    raise RobotLoadError(f"cannot rebuild a robot of kind {kind!r} (only URDF-based robots can be replayed)")
+
+
 def two_link_parameters(nominal: bool = False) -> TwoLinkParameters:
     """The closed-form parameters of :func:`paper_two_link` (true or nominal masses)."""
     extras = _two_link_extras()
@@ -399,5 +415,6 @@ def two_link_parameters(nominal: bool = False) -> TwoLinkParameters:
     return TwoLinkParameters(m1, m2, l1, l2, J1, J2, extras["gravity"])
 
 
-__all__ = ["Robot", "TwoLinkParameters", "check_urdf", "load_robot", "paper_two_link", "robot_names",
+__all__ = ["Robot", "TwoLinkParameters", "check_urdf", "load_robot", "paper_two_link", "robot_from_source",
+           "robot_names",
            "two_link_parameters"]

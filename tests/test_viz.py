@@ -1,0 +1,145 @@
+import os
+import re
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import ftsmc
+from ftsmc.viz import meshcat as mc
+from ftsmc.viz.plots import plot_result
+
+from browser import Browser, chromium_path
+
+
+@pytest.fixture(scope="module")
+def run(plant, nominal):
+    return ftsmc.simulate(plant, ftsmc.ANFNFSMC(nominal), ftsmc.PaperExponential(), [2.0, 0.5], T=2.0, dt=1e-3,
+                          disturbance="paper")
+
+
+def test_plot_result_writes_png(run, tmp_path):
+    p = plot_result(run, tmp_path / "run.png")
+    assert p.stat().st_size > 20_000
+
+
+def test_recording_is_self_contained_and_opens_no_port(run, tmp_path, monkeypatch):
+    opened = []
+    real_bind = socket.socket.bind
+
+    def spy(self, addr):
+        opened.append(addr)
+        return real_bind(self, addr)
+
+    monkeypatch.setattr(socket.socket, "bind", spy)
+    before = set(os.listdir("/proc"))
+    path = mc.record(run, tmp_path / "rec.html")
+    assert opened == []
+    html = path.read_text()
+    assert "MeshCat.Viewer" in html and "window.ftsmc" in html
+    # no network: nothing is fetched from elsewhere
+    assert not re.search(r"""(src|href)=["']https?://""", html)
+    assert "fetch(" not in html.split("<script>", 2)[2]
+    assert [p.name for p in tmp_path.iterdir()] == ["rec.html"]
+
+
+def test_recording_of_ur5_has_meshes(tmp_path):
+    nominal = ftsmc.load_robot("ur5")
+    ref = ftsmc.Quintic(start=nominal.neutral(), goal=[0.5, -1.0, 1.0, -0.5, 0.5, 0.2], duration=1.0)
+    r = ftsmc.simulate(nominal, ftsmc.ComputedTorque(nominal), ref, nominal.neutral(), T=1.0, dt=2e-3)
+    window, duration = mc.build_scene(r, fps=10)
+    assert duration == pytest.approx(1.0)
+    assert len(window.objects) >= 7 and window.animation is not None
+
+
+def test_replay_object_embeds_inline(run):
+    rep = mc.Replay(run, fps=10)
+    h = rep._repr_html_()
+    assert h.startswith("<iframe srcdoc=") and "MeshCat" in h
+
+
+def _ports_of(pid):
+    out = subprocess.run(["ss", "-ltnpH"], capture_output=True, text=True).stdout
+    return [line for line in out.splitlines() if f"pid={pid}," in line]
+
+
+def test_live_server_binds_loopback_only_and_cleans_up(run):
+    server = mc.LiveServer()
+    try:
+        mc.replay_live(run, fps=10, server=server)
+        lines = _ports_of(server.proc.pid)
+        assert len(lines) >= 2, lines
+        for line in lines:
+            local = line.split()[3]
+            assert local.startswith("127.0.0.1:"), line
+    finally:
+        server.close()
+    assert server.proc.poll() is not None
+    assert _ports_of(server.proc.pid) == []
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_live_cli_cleans_up_on_signal(tmp_path, run, sig):
+    import signal
+
+    path = run.save(tmp_path / "run.npz")
+    p = subprocess.Popen([sys.executable, "-m", "ftsmc.cli", "replay", str(path), "--live"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = ""
+        deadline = time.monotonic() + 60
+        while "loopback only" not in line:
+            line = p.stdout.readline()
+            assert line or p.poll() is None, p.stderr.read()
+            assert time.monotonic() < deadline
+        children = subprocess.run(["pgrep", "-f", f"ftsmc.viz._loopback_server {p.pid}"], capture_output=True,
+                                  text=True).stdout.split()
+        assert children
+        p.send_signal(getattr(signal, sig))
+        p.wait(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    time.sleep(0.5)
+    for c in children:
+        assert not os.path.exists(f"/proc/{c}") or open(f"/proc/{c}/stat").read().split()[2] == "Z"
+
+
+needs_browser = pytest.mark.skipif(chromium_path() is None and not os.environ.get("CI"),
+                                   reason="chromium not installed (CI installs it and never skips)")
+
+
+@needs_browser
+def test_recording_plays_in_a_real_browser(run, tmp_path):
+    path = mc.record(run, tmp_path / "rec.html", fps=30)
+    tip = """(function () { var m = []; viewer.scene.traverse(function (o) { if (o.isMesh) m.push(o); });
+             var o = m[m.length - 1]; o.updateMatrixWorld(true); return Array.from(o.matrixWorld.elements).slice(12, 15); })()"""
+    with Browser(path.as_uri()) as b:
+        b.wait_for("window.ftsmc && window.ftsmc.ready === true")
+        assert b.eval("window.ftsmc.meshes") >= 4
+        assert b.eval("window.ftsmc.duration") == pytest.approx(2.0, abs=0.05)
+        b.eval("window.ftsmc.seek(0.0)")
+        time.sleep(0.3)
+        p0 = np.array(b.eval(tip))
+        s0 = b.screenshot()
+        b.eval("window.ftsmc.seek(1.5)")
+        time.sleep(0.3)
+        p1 = np.array(b.eval(tip))
+        s1 = b.screenshot()
+    assert np.linalg.norm(p1 - p0) > 0.1, (p0, p1)
+    assert s0[:8] == b"\x89PNG\r\n\x1a\n" and s0 != s1
+    (tmp_path / "t0.png").write_bytes(s0)
+
+
+@needs_browser
+def test_url_fragment_seeks_and_pauses(run, tmp_path):
+    path = mc.record(run, tmp_path / "rec.html", fps=30)
+    with Browser(path.as_uri() + "#t=1.0") as b:
+        b.wait_for("window.ftsmc && window.ftsmc.ready === true")
+        t1 = b.eval("viewer.animator.actions[0].time")
+        time.sleep(0.5)
+        t2 = b.eval("viewer.animator.actions[0].time")
+    assert t1 == pytest.approx(1.0, abs=1e-6) and t2 == t1
