@@ -166,7 +166,7 @@ def _camera(viewer, robot: Robot) -> None:
     pin.framesForwardKinematics(m, d, pin.neutral(m))
     reach = max([np.linalg.norm(f.translation) for f in d.oMf] + [0.5])
     # three.js frame of meshcat's rotated camera: x right, y up, z towards the viewer (world −y)
-    viewer["/Cameras/default/rotated/<object>"].set_property("position", [0.3 * reach, 0.9 * reach, 2.4 * reach])
+    viewer["/Cameras/default/rotated/<object>"].set_property("position", [0.45 * reach, 0.65 * reach, 1.5 * reach])
 
 
 def build_scene(result, robot: Robot | None = None, fps: float = 30.0):

@@ -1,0 +1,45 @@
+"""The examples and notebooks run headless (shortened with FTSMC_QUICK=1)."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("script", ["paper_two_link.py", "ur5_payload.py", "panda_tracking.py"])
+def test_example_runs_and_writes_its_figures(script, tmp_path):
+    env = {**os.environ, "FTSMC_QUICK": "1", "FTSMC_EXAMPLES_OUT": str(tmp_path), "MPLBACKEND": "Agg"}
+    p = subprocess.run([sys.executable, str(ROOT / "examples" / script)], cwd=ROOT / "examples", env=env,
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    pngs = list(tmp_path.rglob("*.png"))
+    assert pngs and all(f.stat().st_size > 10_000 for f in pngs)
+    if script == "ur5_payload.py":
+        for name in ("ANFNFSMC", "Controller 1", "Controller 2", "Controller 3", "Computed torque"):
+            assert name in p.stdout
+        assert "peak |τ|" in p.stdout
+    if script == "panda_tracking.py":
+        assert (tmp_path / "panda_tracking" / "replay.html").stat().st_size > 1_000_000
+
+
+@pytest.mark.parametrize("name", ["01_paper_two_link.ipynb", "02_your_urdf.ipynb"])
+def test_notebook_executes(name, monkeypatch):
+    import nbformat
+    from nbclient import NotebookClient
+
+    monkeypatch.setenv("FTSMC_QUICK", "1")
+    nb = nbformat.read(ROOT / "notebooks" / name, as_version=4)
+    assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), "commit notebooks without outputs"
+    NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
+    assert not [o for o in outputs if o.output_type == "error"]
+    kinds = {k for o in outputs for k in o.get("data", {})}
+    assert "image/png" in kinds
+    if name == "02_your_urdf.ipynb":
+        assert any("<iframe srcdoc=" in o.get("data", {}).get("text/html", "") for o in outputs)
+    else:
+        assert any("Proposed controller" in o.get("data", {}).get("text/markdown", "") for o in outputs)
