@@ -23,6 +23,7 @@ from .errors import (FtsmcError, ParameterError, ParameterTypeError, ResultFileE
 from .functions import eta_exponent, gamma_exponent, lemma3_rhs, psi_eps, psi_ratio, sig
 from .metrics import Metrics, compute_metrics, iae, itae, settling_time
 from .references import Constant, PaperExponential, Quintic, Reference, Sinusoid, reference_from_dict
+from .scenarios import Scenario, ScenarioError
 from .robots import Robot, TwoLinkParameters, check_urdf, load_robot, paper_two_link, robot_names, two_link_parameters
 from .simulate import Result, simulate, simulate_batch
 from .surfaces import FNFSM, NFNFSM, NFSM, NFNFSMTerms, sliding_motion
@@ -62,6 +63,8 @@ __all__ = [
     "ResultFileError",
     "Robot",
     "RobotLoadError",
+    "Scenario",
+    "ScenarioError",
     "SettlingBound",
     "ShapeError",
     "SimulationDivergedError",

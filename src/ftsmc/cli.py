@@ -131,6 +131,17 @@ def _cmd_simulate(args) -> int:
 
     scn = Scenario.load(args.scenario) if args.scenario else Scenario(name="paper 5.4")
     changes = {}
+    if args.scenario is None and args.robot not in (None, "two_link"):
+        # another arm without a scenario file: a quintic from the neutral pose, started 0.1 rad off it
+        from .robots import load_robot
+
+        robot = load_robot(args.robot)
+        q_n = robot.neutral()
+        T = args.T or 3.0
+        changes.update(name=f"{args.controller or 'anfnfsmc'} on {robot.name}", T=T, dt=1e-3,
+                       q0=tuple(q_n + 0.1), disturbance={"kind": "none"},
+                       reference={"kind": "quintic", "start": q_n.tolist(), "goal": (q_n + 0.3).tolist(),
+                                  "duration": T / 2})
     for flag, key in (("robot", "robot"), ("controller", "controller"), ("T", "T"), ("dt", "dt"),
                       ("control_period", "control_period"), ("mass_scale", "mass_scale"), ("payload", "payload"),
                       ("seed", "seed")):

@@ -25,7 +25,7 @@ import numpy as np
 from . import _validate as _v
 from .controllers import CONTROLLERS, make_controller
 from .disturbances import as_disturbance
-from .errors import FtsmcError, ParameterError, ParameterTypeError, UnknownNameError
+from .errors import FtsmcError, ParameterError, ParameterTypeError, ShapeError, UnknownNameError
 from .references import reference_from_dict
 from .robots import TWO_LINK, Robot, load_robot, paper_two_link
 
@@ -228,6 +228,11 @@ def _check_scenario(s: Scenario) -> None:
     set_ = lambda k, v: object.__setattr__(s, k, v)  # noqa: E731
     if not isinstance(s.robot, str) or not s.robot:
         raise ScenarioError("robot", f"expected a robot name or URDF path, got {s.robot!r}")
+    from .robots import robot_names
+
+    if s.robot not in robot_names() and not (s.robot.lower().endswith(".urdf") and Path(s.robot).is_file()):
+        raise ScenarioError("robot", f"expected one of {', '.join(robot_names())} or the path of an existing "
+                                     f".urdf file, got {s.robot!r}")
     if s.controller not in CONTROLLERS:
         raise ScenarioError("controller", f"expected one of {', '.join(sorted(CONTROLLERS))}, got {s.controller!r}")
     set_("q0", _num_list("q0", s.q0))
@@ -283,13 +288,13 @@ def _check_scenario(s: Scenario) -> None:
     p = {k: v for k, v in s.params.items() if k != "bound"}
     try:
         cls.Params(**p)
-    except (ParameterError, ParameterTypeError) as exc:
+    except (ParameterError, ParameterTypeError, ShapeError) as exc:
         raise ScenarioError(f"params.{getattr(exc, 'name', '')}", str(exc)) from None
     try:
         ref = reference_from_dict(s.reference)
     except UnknownNameError as exc:
         raise ScenarioError("reference.kind", str(exc)) from None
-    except (ParameterError, ParameterTypeError) as exc:
+    except (ParameterError, ParameterTypeError, ShapeError) as exc:
         raise ScenarioError(f"reference.{getattr(exc, 'name', '')}", str(exc)) from None
     except TypeError as exc:
         raise ScenarioError("reference", str(exc)) from None

@@ -1,0 +1,95 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from ftsmc import Result
+from ftsmc.cli import main
+
+
+def _run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "ftsmc.cli", *args], capture_output=True, text=True, cwd=cwd,
+                          timeout=600)
+
+
+def test_simulate_writes_run_metrics_and_plots(tmp_path, capsys):
+    scn = tmp_path / "s.toml"
+    scn.write_text('robot = "two_link"\nq0 = [2.0, 0.5]\nT = 0.5\ndt = 0.001\n[reference]\nkind = "paper_exponential"\n'
+                   'k = 1.25\n[disturbance]\nkind = "paper"\n')
+    assert main(["simulate", str(scn), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "IAE [rad·s]" in out
+    r = Result.load(tmp_path / "out" / "run.npz")
+    m = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    np.testing.assert_allclose(m["iae"], r.metrics().iae)
+    assert (tmp_path / "out" / "run.png").stat().st_size > 20_000
+    assert r.meta["scenario"]["T"] == 0.5
+
+
+def test_simulate_flags_override_the_file(tmp_path):
+    assert main(["simulate", "--controller", "controller3", "--T", "0.2", "--dt", "1e-3", "--q0", "1,1",
+                 "--torque-limit", "300", "--out", str(tmp_path), "--no-progress"]) == 0
+    r = Result.load(tmp_path / "run.npz")
+    assert r.meta["controller"]["kind"] == "controller3" and r.meta["q0"] == [1.0, 1.0]
+    assert np.max(np.abs(r.tau)) <= 300
+
+
+@pytest.mark.parametrize("content,msg", [
+    ("T = -1\n", "T: T must be > 0; got -1"),
+    ("[[[", "malformed TOML"),
+    ('robot = "nowhere.urdf"\n', "robot: expected one of"),
+])
+def test_bad_scenario_file_is_one_clear_error_and_nothing_runs(tmp_path, content, msg):
+    f = tmp_path / "bad.toml"
+    f.write_text(content)
+    p = _run("simulate", str(f), "--out", str(tmp_path / "out"))
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ftsmc: error: ") and msg in lines[0], p.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_malformed_urdf_and_missing_mesh_via_cli(tmp_path):
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'></robot>")
+    p = _run("simulate", "--robot", str(bad), "--out", str(tmp_path / "o"))
+    assert p.returncode == 2 and "malformed URDF" in p.stderr and "Traceback" not in p.stderr
+    mesh = tmp_path / "mesh.urdf"
+    mesh.write_text('<robot name="m"><link name="b"><visual><geometry><mesh filename="package://x/y.stl"/>'
+                    "</geometry></visual></link></robot>")
+    p = _run("simulate", "--robot", str(mesh), "--out", str(tmp_path / "o"))
+    assert p.returncode == 2 and "cannot be found: package://x/y.stl" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_simulate_another_arm_by_name(tmp_path):
+    p = _run("simulate", "--robot", "ur5", "--T", "0.4", "--out", str(tmp_path), "--no-progress")
+    assert p.returncode == 0, p.stderr
+    assert Result.load(tmp_path / "run.npz").nv == 6
+    p = _run("simulate", "--robot", "ur55", "--out", str(tmp_path / "x"))
+    assert p.returncode == 2 and "unknown robot 'ur55'; choose one of" in p.stderr
+
+
+def test_bad_flags_exit_2(tmp_path):
+    p = _run("paper", "--dt", "-1")
+    assert p.returncode == 2 and "--dt must be a finite number > 0; got '-1'" in p.stderr
+    p = _run("paper", "--only", "9.9")
+    assert p.returncode == 2 and "invalid choice: '9.9'" in p.stderr
+    p = _run("replay", str(tmp_path / "none.npz"), "--html", str(tmp_path / "x.html"))
+    assert p.returncode == 2 and "result file not found" in p.stderr
+
+
+def test_paper_cli_short(tmp_path):
+    p = _run("paper", "--only", "fig1", "--only", "5.4", "--T", "0.3", "--dt", "1e-3", "--out", str(tmp_path),
+             "--no-progress", "--workers", "1")
+    assert p.returncode == 0, p.stderr
+    assert "claims:" in p.stdout and (tmp_path / "table1.csv").is_file() and (tmp_path / "fig01.png").is_file()
+    assert not (tmp_path / "fig02.png").exists()
+
+
+def test_replay_html_cli(tmp_path):
+    assert main(["simulate", "--T", "0.5", "--dt", "1e-3", "--out", str(tmp_path), "--no-progress"]) == 0
+    p = _run("replay", str(tmp_path / "run.npz"), "--html", str(tmp_path / "r.html"), "--fps", "10")
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "r.html").stat().st_size > 100_000

@@ -1,0 +1,60 @@
+import numpy as np
+import pytest
+
+from ftsmc import Scenario, ScenarioError
+
+
+def test_toml_roundtrip_and_run():
+    s = Scenario(q0=(2.0, 0.5), T=0.05, dt=1e-3, params={"alpha2": 3.0}, torque_limit=(500.0, 300.0),
+                 noise_std=(1e-4, 1e-3), control_period=2e-3, name="x")
+    back = Scenario.from_toml(s.to_toml())
+    assert back == s
+    r1, r2 = s.run(), back.run()
+    np.testing.assert_array_equal(r1.q, r2.q)
+    assert r1.meta["scenario"]["params"] == {"alpha2": 3.0}
+
+
+def test_shipped_scenarios_load():
+    from pathlib import Path
+
+    for f in sorted((Path(__file__).parents[1] / "examples" / "scenarios").glob("*.toml")):
+        s = Scenario.load(f)
+        assert s.name
+
+
+@pytest.mark.parametrize("text,path,msg", [
+    ("T = -1", "T", "T must be > 0; got -1"),
+    ("T = 'long'", "T", "T must be a real number; got str 'long'"),
+    ('q0 = [1, "a"]', r"q0\[1\]", "expected a number, got str 'a'"),
+    ("q0 = 3", "q0", "expected a list of numbers, got int 3"),
+    ('controller = "pid"', "controller", "expected one of anfnfsmc, computed_torque"),
+    ("[params]\nphi1 = 0.3", "params.phi1", r"phi1 must lie in \(0.5, 1\)"),
+    ("[params]\nalpha3 = 1", "params.alpha3", "unknown parameter of anfnfsmc"),
+    ("foo = 1", "foo", "unknown key; valid keys: T, control_period"),
+    ("T = ", "", "malformed TOML"),
+    ('[reference]\nkind = "x"', "reference.kind", "unknown reference kind 'x'"),
+    ('[reference]\nkind = "quintic"\nstart = [0, 0]\ngoal = [1]', "reference.goal", "goal: expected 2"),
+    ('robot = "ur55"', "robot", "expected one of double_pendulum"),
+    ("dt = 10.0", "dt", "expected dt <= T = 6 s"),
+    ("log_every = 0", "log_every", "expected an integer >= 1, got 0"),
+    ("torque_limit = [1, -1]", "torque_limit", "expected limits > 0"),
+    ('[disturbance]\nkind = "wind"', "disturbance", "unknown disturbance kind 'wind'"),
+    ("params = 3", "params", "expected a table, got int"),
+])
+def test_bad_scenarios_name_the_key(text, path, msg):
+    with pytest.raises(ScenarioError, match=msg) as info:
+        Scenario.from_toml(text)
+    assert info.value.path == path.replace("\\", "")
+    assert isinstance(info.value, ValueError)
+
+
+def test_load_names_the_file(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text("T = -1\n")
+    with pytest.raises(ScenarioError, match=r"s.toml: T: T must be > 0; got -1"):
+        Scenario.load(f)
+    with pytest.raises(ScenarioError, match="scenario file not found"):
+        Scenario.load(tmp_path / "none.toml")
+    f.write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(ScenarioError, match="not a UTF-8 text file"):
+        Scenario.load(f)
