@@ -61,10 +61,24 @@ def pytest_sessionfinish(session, exitstatus):
 
     me = os.getpid()
     deadline = time.monotonic() + 10
-    left = _descendants(me)
+
+    def ours_now():
+        # multiprocessing's resource tracker lives as long as this interpreter and exits with it;
+        # tests/run_isolated.py checks after the interpreter is gone that nothing at all is left
+        out = []
+        for p in _descendants(me):
+            try:
+                cmd = open(f"/proc/{p}/cmdline").read()
+            except OSError:
+                continue
+            if "multiprocessing.resource_tracker" not in cmd:
+                out.append(p)
+        return out
+
+    left = ours_now()
     while left and time.monotonic() < deadline:
         time.sleep(0.2)
-        left = _descendants(me)
+        left = ours_now()
     # the ss child of this check itself is not counted
     listening = subprocess.run(["ss", "-ltnpH"], capture_output=True, text=True).stdout
     ours = [line for line in listening.splitlines() if any(f"pid={p}," in line for p in left + [me])]

@@ -35,4 +35,4 @@ def test_quick_start_is_two_commands():
     quick = text.split("## Quick start", 1)[1].split("```bash\n", 1)[1].split("```", 1)[0].strip().splitlines()
     assert quick == ['pip install -e ".[dev]" && ftsmc paper', "python -m pytest -q"]
     ci = (ROOT / ".ci" / "run").read_text()
-    assert "python -m pytest -q" in ci and 'pip install -q -e ".[dev]"' in ci
+    assert "-- python -m pytest -q" in ci and 'pip install -q -e ".[dev]"' in ci

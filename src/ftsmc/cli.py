@@ -100,6 +100,15 @@ def _parser() -> argparse.ArgumentParser:
     pr.add_argument("--exit-after", type=_positive_float("--exit-after"), default=None, metavar="SECONDS",
                     help="with --live: stop after this many seconds")
 
+    pw = sub.add_parser("sweep", help="run a sweep file on a local process pool or a Dask cluster")
+    pw.add_argument("sweep_file", metavar="SWEEP.toml")
+    pw.add_argument("--out", default=None, help="output folder (default: results/sweeps/<file stem>)")
+    pw.add_argument("--workers", type=_positive_int("--workers"), default=None, help="local processes")
+    pw.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="a Dask scheduler address (tcp://host:port); needs ftsmc[dask]")
+    pw.add_argument("--retry-failed", action="store_true", help="re-run the runs recorded as failed")
+    pw.add_argument("--no-progress", action="store_true", help="no progress bar")
+
     pb = sub.add_parser("bench", help="performance figures: Pinocchio floor, controller, RK4 step, batch, memory")
     pb.add_argument("--json", default=None, metavar="FILE", help="also write the figures as JSON")
     pb.add_argument("--quick", action="store_true", help="fewer repeats and shorter runs (noisier figures)")
@@ -194,6 +203,27 @@ def _cmd_replay(args) -> int:
     return 0
 
 
+def _cmd_sweep(args) -> int:
+    from .sweep import load_sweep, sweep
+
+    grid, opts = load_sweep(args.sweep_file)
+    out = Path(args.out) if args.out else Path("results/sweeps") / Path(args.sweep_file).stem
+    if args.scheduler:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise FtsmcError("--scheduler needs Dask: pip install 'ftsmc[dask]'") from None
+        with Client(args.scheduler) as client:
+            table = sweep(grid, out, executor=client.get_executor(), progress=not args.no_progress,
+                          retry_failed=args.retry_failed, **opts)
+    else:
+        table = sweep(grid, out, workers=args.workers, progress=not args.no_progress,
+                      retry_failed=args.retry_failed, **opts)
+    n_bad = len(table.failed())
+    print(f"{len(table)} runs: {len(table) - n_bad} ok, {n_bad} failed; table in {out / 'table.csv'}")
+    return 0
+
+
 def _cmd_bench(args) -> int:
     from . import bench
     from ._io import atomic_write_text
@@ -243,6 +273,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_bench(args)
         if args.command == "replay":
             return _cmd_replay(args)
+        if args.command == "sweep":
+            return _cmd_sweep(args)
     except FtsmcError as exc:
         print(f"ftsmc: error: {exc}", file=sys.stderr)
         return 2

@@ -1,0 +1,350 @@
+r"""Sweeps: many scenarios on any ``concurrent.futures.Executor`` — a local process pool by
+default, or a Dask cluster (``dask.distributed.Client(address).get_executor()``).
+
+A sweep is a base :class:`~ftsmc.scenarios.Scenario` and axes (field paths such as
+``"params.alpha2"``, ``"q0"``, ``"seed"``, ``"mass_scale"``, or ``"e0_norm"``: the initial
+tracking-error norm along ``e0_direction``), expanded as a Cartesian grid; or any list of
+scenarios. Each run is identified by a hash of its scenario, so re-running a sweep into the
+same folder skips the runs already finished there (``results.jsonl``, appended one line per
+run); a run that diverges or raises is recorded as failed with its error and the sweep goes on.
+The result is one table (one row per run: the swept fields and the metrics), written as
+``table.csv`` (atomically) and returned as a :class:`SweepTable`.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import itertools
+import json
+import math
+import os
+import time
+import tomllib
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from ._io import atomic_write_text
+from .errors import FtsmcError, ParameterError
+from .scenarios import Scenario, ScenarioError
+
+
+def run_id(scenario: Scenario) -> str:
+    """A stable id of a scenario: the first 16 hex digits of the SHA-1 of its canonical JSON."""
+    text = json.dumps(scenario.to_dict(), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+def _set_path(d: dict[str, Any], path: str, value: Any) -> None:
+    keys = path.split(".")
+    cur = d
+    for k in keys[:-1]:
+        cur = cur.setdefault(k, {})
+        if not isinstance(cur, dict):
+            raise ScenarioError(path, f"{k} is not a table")
+    cur[keys[-1]] = list(value) if isinstance(value, tuple) else value
+
+
+def _get_path(d: dict[str, Any], path: str) -> Any:
+    cur: Any = d
+    for k in path.split("."):
+        if not isinstance(cur, dict) or k not in cur:
+            return None
+        cur = cur[k]
+    return cur
+
+
+@dataclass
+class Grid:
+    """A Cartesian grid of scenarios around ``base``.
+
+    Args:
+        base: the scenario every run starts from.
+        axes: field path → list of values. ``"e0_norm"`` sets ``q0 = qd(t0) + e0_norm · u`` with
+            ``u = e0_direction / ‖e0_direction‖`` (``e0_direction`` defaults to all ones).
+        e0_direction: direction of the initial error for ``"e0_norm"``.
+    """
+
+    base: Scenario
+    axes: dict[str, list[Any]]
+    e0_direction: Sequence[float] | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.base, Scenario):
+            raise ParameterError("base", "be an ftsmc.Scenario", type(self.base).__name__)
+        if not isinstance(self.axes, dict):
+            raise ParameterError("axes", "be a table of field path -> list of values", type(self.axes).__name__)
+        for k, v in self.axes.items():
+            if not isinstance(v, (list, tuple)) or len(v) == 0:
+                raise ScenarioError(f"grid.{k}", f"expected a non-empty list of values, got {v!r}")
+
+    @property
+    def swept(self) -> list[str]:
+        return list(self.axes)
+
+    def scenarios(self) -> list[Scenario]:
+        out = []
+        names = list(self.axes)
+        for combo in itertools.product(*(self.axes[k] for k in names)):
+            d = self.base.to_dict()
+            e0 = None
+            for k, v in zip(names, combo):
+                if k == "e0_norm":
+                    e0 = v
+                    continue
+                _set_path(d, k, v)
+            if e0 is not None:
+                from .references import reference_from_dict
+
+                if isinstance(e0, bool) or not isinstance(e0, (int, float)) or not math.isfinite(e0) or e0 < 0:
+                    raise ScenarioError("grid.e0_norm", f"expected numbers >= 0, got {e0!r}")
+                ref = reference_from_dict(d["reference"])
+                qd0 = np.asarray(ref(float(d.get("t0", 0.0)))[0])
+                u = np.ones(qd0.size) if self.e0_direction is None else np.asarray(self.e0_direction, float)
+                if u.shape != qd0.shape or not np.linalg.norm(u) > 0:
+                    raise ScenarioError("e0_direction", f"expected {qd0.size} numbers, not all zero, got {u.tolist()}")
+                d["q0"] = (qd0 + e0 * u / np.linalg.norm(u)).tolist()
+                d.setdefault("_e0_norm", e0)
+            e0n = d.pop("_e0_norm", None)
+            s = Scenario.from_dict(d, "grid")
+            if e0n is not None:
+                s = s.replace(name=(s.name + " " if s.name else "") + f"e0={e0n:g}")
+            out.append(s)
+        return out
+
+
+@dataclass
+class SweepTable:
+    """One row per run: ``run_id``, the swept fields, ``status`` (``ok`` / ``failed``), ``error``
+    and the metrics (per-joint lists flattened as ``iae_1``, ``iae_2``, …)."""
+
+    rows: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def columns(self) -> list[str]:
+        cols: list[str] = []
+        for r in self.rows:
+            for k in r:
+                if k not in cols:
+                    cols.append(k)
+        return cols
+
+    def column(self, name: str) -> np.ndarray:
+        return np.array([np.nan if r.get(name) is None else r.get(name) for r in self.rows], dtype=float)
+
+    def failed(self) -> list[dict[str, Any]]:
+        return [r for r in self.rows if r["status"] != "ok"]
+
+    def to_csv(self) -> str:
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, self.columns, lineterminator="\n")
+        w.writeheader()
+        for r in self.rows:
+            w.writerow({k: _csv_value(v) for k, v in r.items()})
+        return buf.getvalue()
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+
+def _csv_value(v: Any) -> Any:
+    if isinstance(v, float) and math.isnan(v):
+        return ""
+    if isinstance(v, (list, tuple)):
+        return json.dumps(v)
+    return v
+
+
+def _flat_metrics(m: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k in ("iae", "itae", "settling_time", "reaching_time", "peak_torque", "torque_energy"):
+        for j, v in enumerate(m[k], start=1):
+            out[f"{k}_{j}"] = None if (isinstance(v, float) and math.isnan(v)) else v
+    for k in ("total_settling_time", "total_reaching_time"):
+        v = m[k]
+        out[k] = None if (isinstance(v, float) and math.isnan(v)) else v
+    out["peak_torque_max"] = max(m["peak_torque"])
+    return out
+
+
+def run_one(spec: dict[str, Any], error_tol: float = 1e-2, sliding_tol: float = 1e-2,
+            save_path: str | None = None) -> dict[str, Any]:
+    """Run one scenario (given as a dict, so it ships to any worker); never raises for a bad run."""
+    t0 = time.perf_counter()
+    row: dict[str, Any] = {"status": "ok", "error": ""}
+    try:
+        scn = Scenario.from_dict(spec)
+        res = scn.run()
+        row.update(_flat_metrics(res.metrics(error_tol, sliding_tol).to_dict()))
+        if save_path:
+            res.save(save_path)
+    except FtsmcError as exc:
+        row.update(status="failed", error=f"{type(exc).__name__}: {exc}")
+    except Exception as exc:  # a bug in a user's callable or in ftsmc: record it, go on
+        row.update(status="failed", error=f"{type(exc).__name__}: {exc}")
+    row["_wall_s"] = time.perf_counter() - t0
+    return row
+
+
+def _swept_values(scn: Scenario, swept: list[str]) -> dict[str, Any]:
+    d = scn.to_dict()
+    out = {}
+    for k in swept:
+        if k == "e0_norm":
+            continue
+        v = _get_path(d, k)
+        out[k] = v
+    return out
+
+
+def _read_done(path: Path) -> dict[str, dict[str, Any]]:
+    done: dict[str, dict[str, Any]] = {}
+    if not path.is_file():
+        return done
+    for line in path.read_text(encoding="utf-8").splitlines():
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:  # a line cut by an interrupted run: that run is redone
+            continue
+        if isinstance(row, dict) and "run_id" in row:
+            done[row["run_id"]] = row
+    return done
+
+
+def sweep(specs: Grid | Iterable[Scenario], out: str | os.PathLike | None = None, *,
+          executor: Executor | None = None, workers: int | None = None, save_runs: bool = False,
+          error_tol: float = 1e-2, sliding_tol: float = 1e-2, progress: bool = True,
+          retry_failed: bool = False) -> SweepTable:
+    """Run every scenario of ``specs`` and return the table.
+
+    Args:
+        specs: a :class:`Grid` or any iterable of scenarios.
+        out: folder for ``results.jsonl`` (resume log), ``table.csv`` and, with ``save_runs``,
+            ``runs/<run_id>.npz``. ``None`` keeps nothing on disk (and cannot resume).
+        executor: any ``concurrent.futures.Executor`` (e.g. Dask's ``client.get_executor()``);
+            default: a local process pool of ``workers`` processes (up to 2).
+        save_runs: also write each run's ``.npz``.
+        error_tol, sliding_tol: tolerances of the settling / reaching times [rad].
+        retry_failed: re-run the runs recorded as failed in ``out``.
+    """
+    if isinstance(specs, Grid):
+        swept = specs.swept
+        scenarios = specs.scenarios()
+    else:
+        scenarios = list(specs)
+        swept = []
+        for s in scenarios:
+            if not isinstance(s, Scenario):
+                raise ParameterError("specs", "be a Grid or a list of ftsmc.Scenario", type(s).__name__)
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ParameterError("workers", "be an integer >= 1", workers)
+    ids = [run_id(s) for s in scenarios]
+    out_dir = Path(out) if out is not None else None
+    log = None
+    done: dict[str, dict[str, Any]] = {}
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        log = out_dir / "results.jsonl"
+        done = _read_done(log)
+        if retry_failed:
+            done = {k: v for k, v in done.items() if v.get("status") == "ok"}
+    todo = [(i, s) for i, s in enumerate(scenarios) if ids[i] not in done]
+    # one entry per distinct id (a grid can name the same run twice)
+    seen: set[str] = set()
+    todo = [(i, s) for i, s in todo if not (ids[i] in seen or seen.add(ids[i]))]
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(scenarios), initial=len(scenarios) - len(todo), unit="run", desc="ftsmc sweep")
+    own = None
+    results: dict[str, dict[str, Any]] = dict(done)
+    try:
+        if executor is None and todo:
+            n = workers or min(2, os.cpu_count() or 1)
+            if n > 1 and len(todo) > 1:
+                own = executor = ProcessPoolExecutor(max_workers=n)
+        futs: dict[Future, int] = {}
+        for i, s in todo:
+            save = str(out_dir / "runs" / f"{ids[i]}.npz") if (save_runs and out_dir is not None) else None
+            if executor is None:
+                row = run_one(s.to_dict(), error_tol, sliding_tol, save)
+                _record(results, log, ids[i], s, swept, row)
+                if bar is not None:
+                    bar.update(1)
+            else:
+                futs[executor.submit(run_one, s.to_dict(), error_tol, sliding_tol, save)] = i
+        if futs:
+            from concurrent.futures import as_completed
+
+            for f in as_completed(futs):
+                i = futs[f]
+                try:
+                    row = f.result()
+                except Exception as exc:  # the worker itself died
+                    row = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+                _record(results, log, ids[i], scenarios[i], swept, row)
+                if bar is not None:
+                    bar.update(1)
+    finally:
+        if own is not None:
+            own.shutdown(wait=True, cancel_futures=True)
+        if bar is not None:
+            bar.close()
+    table = SweepTable([_table_row(results[ids[i]], swept) for i in range(len(scenarios))])
+    if out_dir is not None:
+        atomic_write_text(out_dir / "table.csv", table.to_csv())
+    return table
+
+
+def _record(results, log: Path | None, rid: str, scn: Scenario, swept: list[str], row: dict[str, Any]) -> None:
+    full = {"run_id": rid, "name": scn.name, **_swept_values(scn, swept), **row}
+    results[rid] = full
+    if log is not None:
+        line = json.dumps(full, default=float) + "\n"
+        with open(log, "a", encoding="utf-8") as fh:
+            fh.write(line)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+
+def _table_row(full: dict[str, Any], swept: list[str]) -> dict[str, Any]:
+    return {k: v for k, v in full.items() if not k.startswith("_")}
+
+
+# ----------------------------------------------------------------------------- sweep files
+def load_sweep(file: str | os.PathLike) -> tuple[Grid, dict[str, Any]]:
+    """Read a sweep TOML: ``[base]`` (a scenario), ``[grid]`` (axes) and optional ``[options]``
+    (``save_runs``, ``error_tol``, ``sliding_tol``, ``e0_direction``)."""
+    p = Path(file)
+    if not p.is_file():
+        raise ScenarioError(str(p), "sweep file not found")
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError(str(p), f"malformed TOML: {exc}") from None
+    unknown = sorted(set(data) - {"base", "grid", "options"})
+    if unknown:
+        raise ScenarioError(f"{p}: {unknown[0]}", "unknown table; expected [base], [grid], [options]")
+    if "grid" not in data or not isinstance(data["grid"], dict) or not data["grid"]:
+        raise ScenarioError(f"{p}: grid", "expected a [grid] table of field path = [values]")
+    opts = data.get("options", {})
+    known = {"save_runs", "error_tol", "sliding_tol", "e0_direction"}
+    for k in opts:
+        if k not in known:
+            raise ScenarioError(f"{p}: options.{k}", f"unknown option; valid: {', '.join(sorted(known))}")
+    try:
+        base = Scenario.from_dict(data.get("base", {}), "base")
+        grid = Grid(base, dict(data["grid"]), opts.get("e0_direction"))
+        grid.scenarios()  # validate every combination before anything runs
+    except ScenarioError as exc:
+        raise ScenarioError(f"{p}: {exc.path}", str(exc).split(": ", 1)[-1]) from None
+    return grid, {k: v for k, v in opts.items() if k != "e0_direction"}
+
+
+__all__ = ["Grid", "SweepTable", "load_sweep", "run_id", "run_one", "sweep"]
