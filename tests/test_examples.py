@@ -10,7 +10,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.parametrize("script", ["paper_two_link.py", "ur5_payload.py", "panda_tracking.py"])
+@pytest.mark.parametrize("script", ["paper_two_link.py", "ur5_payload.py", "panda_tracking.py",
+                                    "fixed_time_property.py"])
 def test_example_runs_and_writes_its_figures(script, tmp_path):
     env = {**os.environ, "FTSMC_QUICK": "1", "FTSMC_EXAMPLES_OUT": str(tmp_path), "MPLBACKEND": "Agg"}
     p = subprocess.run([sys.executable, str(ROOT / "examples" / script)], cwd=ROOT / "examples", env=env,
@@ -22,6 +23,9 @@ def test_example_runs_and_writes_its_figures(script, tmp_path):
         for name in ("ANFNFSMC", "Controller 1", "Controller 2", "Controller 3", "Computed torque"):
             assert name in p.stdout
         assert "peak |τ|" in p.stdout
+    if script == "fixed_time_property.py":
+        d = tmp_path / "fixed_time_property"
+        assert (d / "fixed_time_property.json").is_file() and (d / "sweep_gains" / "table.csv").is_file()
     if script == "panda_tracking.py":
         assert (tmp_path / "panda_tracking" / "replay.html").stat().st_size > 1_000_000
 

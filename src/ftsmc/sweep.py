@@ -73,6 +73,7 @@ class Grid:
     base: Scenario
     axes: dict[str, list[Any]]
     e0_direction: Sequence[float] | None = None
+    zipped: dict[str, list[Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not isinstance(self.base, Scenario):
@@ -82,15 +83,29 @@ class Grid:
         for k, v in self.axes.items():
             if not isinstance(v, (list, tuple)) or len(v) == 0:
                 raise ScenarioError(f"grid.{k}", f"expected a non-empty list of values, got {v!r}")
+        lengths = {len(v) if isinstance(v, (list, tuple)) else -1 for v in self.zipped.values()}
+        if self.zipped and (len(lengths) != 1 or -1 in lengths or 0 in lengths):
+            raise ScenarioError("zip", "expected lists of one common, non-zero length, "
+                                f"got lengths {[len(v) if isinstance(v, (list, tuple)) else v for v in self.zipped.values()]}")
+        both = set(self.axes) & set(self.zipped)
+        if both:
+            raise ScenarioError(f"zip.{sorted(both)[0]}", "is also a [grid] axis")
 
     @property
     def swept(self) -> list[str]:
-        return list(self.axes)
+        return list(self.axes) + list(self.zipped)
+
+    def _combos(self):
+        names = list(self.axes)
+        znames = list(self.zipped)
+        zrows = list(zip(*(self.zipped[k] for k in znames))) if znames else [()]
+        for combo in itertools.product(*(self.axes[k] for k in names)):
+            for z in zrows:
+                yield names + znames, tuple(combo) + tuple(z)
 
     def scenarios(self) -> list[Scenario]:
         out = []
-        names = list(self.axes)
-        for combo in itertools.product(*(self.axes[k] for k in names)):
+        for names, combo in self._combos():
             d = self.base.to_dict()
             e0 = None
             for k, v in zip(names, combo):
@@ -196,9 +211,12 @@ def _swept_values(scn: Scenario, swept: list[str]) -> dict[str, Any]:
     out = {}
     for k in swept:
         if k == "e0_norm":
+            from .references import reference_from_dict
+
+            qd0 = np.asarray(reference_from_dict(scn.reference)(0.0)[0])
+            out[k] = float(np.linalg.norm(np.asarray(scn.q0) - qd0))
             continue
-        v = _get_path(d, k)
-        out[k] = v
+        out[k] = _get_path(d, k)
     return out
 
 
@@ -319,7 +337,8 @@ def _table_row(full: dict[str, Any], swept: list[str]) -> dict[str, Any]:
 
 # ----------------------------------------------------------------------------- sweep files
 def load_sweep(file: str | os.PathLike) -> tuple[Grid, dict[str, Any]]:
-    """Read a sweep TOML: ``[base]`` (a scenario), ``[grid]`` (axes) and optional ``[options]``
+    """Read a sweep TOML: ``[base]`` (a scenario), ``[grid]`` (axes, Cartesian), optional ``[zip]``
+    (lists of one length, taken together, crossed with the grid) and ``[options]``
     (``save_runs``, ``error_tol``, ``sliding_tol``, ``e0_direction``)."""
     p = Path(file)
     if not p.is_file():
@@ -328,9 +347,9 @@ def load_sweep(file: str | os.PathLike) -> tuple[Grid, dict[str, Any]]:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ScenarioError(str(p), f"malformed TOML: {exc}") from None
-    unknown = sorted(set(data) - {"base", "grid", "options"})
+    unknown = sorted(set(data) - {"base", "grid", "zip", "options"})
     if unknown:
-        raise ScenarioError(f"{p}: {unknown[0]}", "unknown table; expected [base], [grid], [options]")
+        raise ScenarioError(f"{p}: {unknown[0]}", "unknown table; expected [base], [grid], [zip], [options]")
     if "grid" not in data or not isinstance(data["grid"], dict) or not data["grid"]:
         raise ScenarioError(f"{p}: grid", "expected a [grid] table of field path = [values]")
     opts = data.get("options", {})
@@ -340,7 +359,7 @@ def load_sweep(file: str | os.PathLike) -> tuple[Grid, dict[str, Any]]:
             raise ScenarioError(f"{p}: options.{k}", f"unknown option; valid: {', '.join(sorted(known))}")
     try:
         base = Scenario.from_dict(data.get("base", {}), "base")
-        grid = Grid(base, dict(data["grid"]), opts.get("e0_direction"))
+        grid = Grid(base, dict(data["grid"]), opts.get("e0_direction"), dict(data.get("zip", {})))
         grid.scenarios()  # validate every combination before anything runs
     except ScenarioError as exc:
         raise ScenarioError(f"{p}: {exc.path}", str(exc).split(": ", 1)[-1]) from None
