@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ParameterError, ParameterTypeError, ShapeError
+from .errors import ParameterError, ParameterTypeError, ShapeError, UnknownNameError  # noqa: F401
 
 
 def real(name: str, value: Any) -> float:
@@ -52,9 +52,11 @@ def greater(name: str, value: Any, lo: float, why: str = "") -> float:
 
 def vector(name: str, value: Any, n: int | None = None, what: str = "values") -> np.ndarray:
     """Return ``value`` as a finite 1-D float array (of length ``n`` when given)."""
+    if isinstance(value, (str, bytes, dict)) or np.iscomplexobj(value):
+        raise ParameterTypeError(name, "an array of real numbers", value)
     try:
         arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ParameterTypeError(name, "an array of real numbers", value) from None
     if arr.ndim == 0 and n is not None:
         arr = np.full(n, float(arr))

@@ -31,7 +31,8 @@ def psi_eps(x: ArrayLike, eps: float) -> np.ndarray:
     .. math:: \psi_\varepsilon(x) = \begin{cases}\sin\frac{\pi x}{2\varepsilon} & x \le \varepsilon\\
               1 & x > \varepsilon\end{cases}
     """
-    x = np.asarray(x, dtype=float)
+    x = _nonneg("x", x)
+    eps = check_eps(eps)
     return np.where(x <= eps, np.sin(np.pi * np.minimum(x, eps) / (2.0 * eps)), 1.0)
 
 
@@ -44,7 +45,8 @@ def psi_ratio(x: ArrayLike, eps: float) -> np.ndarray:
 
     It never exceeds π/(2ε), so the control law stays bounded as ϖ → 0.
     """
-    x = np.asarray(x, dtype=float)
+    x = _nonneg("x", x)
+    eps = check_eps(eps)
     inside = x <= eps
     safe = np.where(inside, eps, x)  # avoids 1/0 in the branch that is not taken
     return np.where(inside, (np.pi / (2.0 * eps)) * np.sinc(np.minimum(x, eps) / (2.0 * eps)), 1.0 / safe)
@@ -67,6 +69,16 @@ def lemma3_rhs(z: ArrayLike, alpha: float, c: float, r: float, phi: float) -> np
     """
     z = np.asarray(z, dtype=float)
     return -alpha * sig(z, gamma_exponent(z, r)) - c * sig(z, eta_exponent(z, r, phi))
+
+
+def _nonneg(name: str, x: ArrayLike) -> np.ndarray:
+    if isinstance(x, (str, bytes)) or np.iscomplexobj(x):
+        raise _v.ParameterTypeError(name, "real numbers", x)
+    x = np.asarray(x, dtype=float)
+    if not np.all(x >= 0.0):  # also catches nan
+        raise _v.ParameterError(name, "contain only finite numbers >= 0 (ψε is defined on [0, ∞))",
+                                x.tolist() if x.size <= 8 else f"array with min {np.nanmin(x)}")
+    return x
 
 
 def check_eps(eps: float) -> float:

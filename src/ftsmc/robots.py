@@ -204,31 +204,35 @@ class Robot:
 
     def check_q(self, q: Any, name: str = "q") -> np.ndarray:
         """``q`` as a float array of length nv, or a :class:`ShapeError`."""
-        if np.ndim(q) != 1:
+        if isinstance(q, np.ndarray) and q.dtype == np.float64 and q.shape == (self.nv,) and np.isfinite(q).all():
+            return q
+        if not isinstance(q, (str, bytes)) and np.ndim(q) != 1:
             raise ShapeError(name, f"a 1-D array of {self.nv}", f"shape {np.shape(q)}", "joint values")
         return _v.vector(name, q, self.nv, "joint values")
 
     # -- dynamics ----------------------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """``M(q)`` [kg·m²] from CRBA, symmetrised (CRBA fills the upper triangle)."""
+        q = self.check_q(q)
         M = pin.crba(self.model, self.data, q)
         return np.triu(M) + np.triu(M, 1).T
 
     def nonlinear_effects(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``C(q, q̇) q̇ + G(q)`` [N·m] (``pinocchio.nonLinearEffects``)."""
-        return pin.nonLinearEffects(self.model, self.data, q, v).copy()
+        return pin.nonLinearEffects(self.model, self.data, self.check_q(q), self.check_q(v, "v")).copy()
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """``G(q)`` [N·m]."""
-        return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+        return pin.computeGeneralizedGravity(self.model, self.data, self.check_q(q)).copy()
 
     def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """``q̈ = M⁻¹ (τ − C q̇ − G)`` [rad/s²] (``pinocchio.aba``)."""
-        return pin.aba(self.model, self.data, q, v, tau).copy()
+        return pin.aba(self.model, self.data, self.check_q(q), self.check_q(v, "v"), self.check_q(tau, "tau"),
+                       pin.Convention.WORLD).copy()
 
     def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """``τ = M q̈ + C q̇ + G`` [N·m] (``pinocchio.rnea``)."""
-        return pin.rnea(self.model, self.data, q, v, a).copy()
+        return pin.rnea(self.model, self.data, self.check_q(q), self.check_q(v, "v"), self.check_q(a, "a")).copy()
 
     def neutral(self) -> np.ndarray:
         return pin.neutral(self.model)

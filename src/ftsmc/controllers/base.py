@@ -87,9 +87,16 @@ class Controller(ABC):
                 xc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(a_cmd [rad/s²], ẋ_c, s)`` at one instant."""
         n = self.nv
-        y = np.concatenate([np.asarray(q, dtype=float), np.asarray(dq, dtype=float),
-                            np.asarray(xc, dtype=float)])
-        r = np.array([ref[0], ref[1], ref[2]], dtype=float).reshape(3, n)
+        q = _v.vector("q", q, n, "joint positions")
+        dq = _v.vector("dq", dq, n, "joint velocities")
+        xc = _v.vector("xc", xc, self.n_states, "controller states") if self.n_states else np.zeros(0)
+        if np.ndim(xc) != 1 or xc.shape[0] != self.n_states:
+            raise _v.ShapeError("xc", self.n_states, np.shape(xc), "controller states")
+        if not isinstance(ref, (tuple, list)) or len(ref) != 3:
+            raise _v.ParameterTypeError("ref", "a tuple (qd, dqd, ddqd)", ref)
+        r = np.stack([_v.vector(nm, x, n, "values") for nm, x in zip(("qd", "dqd", "ddqd"), ref)])
+        t = _v.real("t", t)
+        y = np.concatenate([q, dq, xc])
         out = np.empty(2 * n + self.n_states)
         self.evaluate(float(t), y, r, out)
         return out[:n].copy(), out[2 * n:].copy(), out[n:2 * n].copy()
@@ -97,6 +104,11 @@ class Controller(ABC):
     def torque(self, q: np.ndarray, dq: np.ndarray, a_cmd: np.ndarray,
                torque_path: Literal["rnea", "crba"] = "rnea") -> np.ndarray:
         """``τ = C0 q̇ + G0 + M0 a_cmd`` [N·m]: one RNEA, or CRBA + nonLinearEffects (the long way)."""
+        n = self.nv
+        q, dq = _v.vector("q", q, n, "joint positions"), _v.vector("dq", dq, n, "joint velocities")
+        a_cmd = _v.vector("a_cmd", a_cmd, n, "accelerations")
+        if torque_path not in ("rnea", "crba"):
+            raise _v.UnknownNameError("torque_path", torque_path, ["rnea", "crba"])
         if torque_path == "rnea":
             return pin.rnea(self._model, self._data, q, dq, a_cmd).copy()
         M0, h0 = self.nominal_terms(q, dq)
@@ -106,7 +118,7 @@ class Controller(ABC):
                  xc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Torque ``τ`` [N·m] and controller-state derivative ``ẋ_c``."""
         a_cmd, dxc, _ = self.command(t, q, dq, ref, xc)
-        return self.torque(np.asarray(q, dtype=float), np.asarray(dq, dtype=float), a_cmd), dxc
+        return self.torque(q, dq, a_cmd), dxc
 
     def sliding_variable(self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref,
                          xc: np.ndarray) -> np.ndarray:
