@@ -101,14 +101,16 @@ def test_anfnfsmc_single_system_identity():
 @pytest.mark.parametrize("params,match", [
     (dict(phi1=0.5), r"phi1 must lie in \(0.5, 1\) so that sig\(g\)\^\(2-1/phi1\) stays bounded at g = 0; got 0.5"),
     (dict(phi1=1.0), r"phi1 must lie in \(0.5, 1\).*got 1.0"),
-    (dict(r1=0.9), r"r1 must be > 1; got 0.9"),
-    (dict(r2=1.0), r"r2 must be > 1; got 1.0"),
+    (dict(r1=0.9), r"r1 must lie in \(1, 10\]; got 0.9"),
+    (dict(r1=11.0), r"r1 must lie in \(1, 10\]; got 11.0"),
+    (dict(alpha2=2e6), r"alpha2 must lie in \(0, 1e\+06\]; got 2000000.0"),
+    (dict(r2=1.0), r"r2 must lie in \(1, 10\]; got 1.0"),
     (dict(phi2=0.0), r"phi2 must lie in \(0, 1\); got 0.0"),
     (dict(eps=1.0), r"eps must lie in \(0, 1\); got 1.0"),
-    (dict(alpha1=0.0), r"alpha1 must be > 0; got 0.0"),
-    (dict(c2=-2), r"c2 must be > 0; got -2"),
+    (dict(alpha1=0.0), r"alpha1 must lie in \(0, 1e\+06\]; got 0.0"),
+    (dict(c2=-2), r"c2 must lie in \(0, 1e\+06\]; got -2"),
     (dict(alpha2=float("nan")), r"alpha2 must be finite; got nan"),
-    (dict(boundary_layer=-1), r"boundary_layer must be >= 0; got -1"),
+    (dict(boundary_layer=-1), r"boundary_layer must lie in \[0, 1e\+06\]; got -1"),
 ])
 def test_anfnfsmc_params_rejected(params, match):
     with pytest.raises(ParameterError, match=match):
@@ -120,9 +122,9 @@ def test_param_types_and_baseline_ranges():
         ANFNFSMCParams(alpha1="1")
     with pytest.raises(ValueError, match=r"kappa2 must lie in \(1, 2\); got 2.5"):
         Controller1Params(kappa2=2.5)
-    with pytest.raises(ValueError, match=r"kappa1 must be > 1.66667 \(kappa1 > kappa2\); got 1.2"):
+    with pytest.raises(ValueError, match=r"kappa1 must lie in \(1.66667, 10\] \(kappa1 > kappa2\); got 1.2"):
         Controller1Params(kappa1=1.2)
-    with pytest.raises(ValueError, match="nu must be > 0; got 0"):
+    with pytest.raises(ValueError, match=r"nu must lie in \(0, 1e\+06\]; got 0"):
         Controller2Params(nu=0)
     with pytest.raises(ValueError, match=r"varphi2 must lie in \(1, 2\); got 0.5"):
         Controller3Params(varphi2=0.5)

@@ -35,7 +35,7 @@ def test_nfnfsm_rejects_phi1_at_or_below_half():
     with pytest.raises(ParameterError, match=r"phi1 must lie in \(0.5, 1\) so that sig\(g\)\^\(2-1/phi1\) "
                                              r"stays bounded at g = 0; got 0.4"):
         NFNFSM(phi1=0.4)
-    with pytest.raises(ValueError, match="r1 must be > 1; got 1.0"):
+    with pytest.raises(ValueError, match=r"r1 must lie in \(1, 10\]; got 1.0"):
         NFNFSM(r1=1.0)
 
 

@@ -72,9 +72,12 @@ def lemma3_rhs(z: ArrayLike, alpha: float, c: float, r: float, phi: float) -> np
 
 
 def _nonneg(name: str, x: ArrayLike) -> np.ndarray:
-    if isinstance(x, (str, bytes)) or np.iscomplexobj(x):
-        raise _v.ParameterTypeError(name, "real numbers", x)
-    x = np.asarray(x, dtype=float)
+    try:
+        if isinstance(x, (str, bytes)) or np.iscomplexobj(x):
+            raise TypeError
+        x = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise _v.ParameterTypeError(name, "real numbers", x) from None
     if not np.all(x >= 0.0):  # also catches nan
         raise _v.ParameterError(name, "contain only finite numbers >= 0 (ψε is defined on [0, ∞))",
                                 x.tolist() if x.size <= 8 else f"array with min {np.nanmin(x)}")

@@ -26,7 +26,7 @@ class Reference(Protocol):
 
 
 def _as_tuple(name: str, value: Any, n: int | None = None) -> tuple[float, ...]:
-    return tuple(float(x) for x in _v.vector(name, value, n))
+    return tuple(float(x) for x in _v.vector(name, value, n, broadcast=True))
 
 
 @dataclass(frozen=True)

@@ -206,7 +206,11 @@ class Robot:
         """``q`` as a float array of length nv, or a :class:`ShapeError`."""
         if isinstance(q, np.ndarray) and q.dtype == np.float64 and q.shape == (self.nv,) and np.isfinite(q).all():
             return q
-        if not isinstance(q, (str, bytes)) and np.ndim(q) != 1:
+        try:
+            ndim = np.ndim(q)
+        except (TypeError, ValueError):
+            raise _v.ParameterTypeError(name, f"an array of {self.nv} real numbers", q) from None
+        if not isinstance(q, (str, bytes)) and ndim != 1:
             raise ShapeError(name, f"a 1-D array of {self.nv}", f"shape {np.shape(q)}", "joint values")
         return _v.vector(name, q, self.nv, "joint values")
 

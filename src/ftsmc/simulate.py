@@ -219,26 +219,32 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
     if not isinstance(plant, Robot):
         raise _v.ParameterTypeError("plant", "an ftsmc.Robot", plant)
     nv = plant.nv
-    Q0 = np.asarray(q0s, dtype=float) if not isinstance(q0s, np.ndarray) else q0s.astype(float)
-    if Q0.ndim != 2:
-        if _single:
-            plant.check_q(q0s[0] if len(q0s) else q0s, "q0")
-        raise ShapeError("q0s", f"an array of shape (runs, {nv})", f"shape {Q0.shape}", "")
-    B = Q0.shape[0]
-    if B < 1:
-        raise ShapeError("q0s", "at least 1", 0, "initial states")
-    for b in range(B):
-        plant.check_q(Q0[b], "q0" if _single else f"q0s[{b}]")
-    if dq0s is None:
-        DQ0 = np.zeros((B, nv))
+    if _single:
+        Q0 = plant.check_q(q0s[0], "q0")[None, :]
+        DQ0 = np.zeros((1, nv)) if dq0s is None else plant.check_q(dq0s[0], "dq0")[None, :]
     else:
-        DQ0 = np.asarray(dq0s, dtype=float)
-        if DQ0.shape != (B, nv):
-            if _single:
-                plant.check_q(dq0s[0], "dq0")
-            raise ShapeError("dq0s", f"shape ({B}, {nv})", f"shape {DQ0.shape}", "")
-        for b in range(B):
-            plant.check_q(DQ0[b], "dq0" if _single else f"dq0s[{b}]")
+        try:
+            Q0 = np.array(q0s, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            raise _v.ParameterTypeError("q0s", f"an array of shape (runs, {nv}) of real numbers", q0s) from None
+        if Q0.ndim != 2:
+            raise ShapeError("q0s", f"an array of shape (runs, {nv})", f"shape {Q0.shape}", "")
+        if Q0.shape[0] < 1:
+            raise ShapeError("q0s", "at least 1", 0, "initial states")
+        for b in range(Q0.shape[0]):
+            plant.check_q(Q0[b], f"q0s[{b}]")
+        if dq0s is None:
+            DQ0 = np.zeros_like(Q0)
+        else:
+            try:
+                DQ0 = np.array(dq0s, dtype=float)
+            except (TypeError, ValueError, OverflowError):
+                raise _v.ParameterTypeError("dq0s", f"an array of shape (runs, {nv})", dq0s) from None
+            if DQ0.shape != Q0.shape:
+                raise ShapeError("dq0s", f"shape {Q0.shape}", f"shape {DQ0.shape}", "")
+            for b in range(DQ0.shape[0]):
+                plant.check_q(DQ0[b], f"dq0s[{b}]")
+    B = Q0.shape[0]
     if isinstance(controllers, Controller):
         controllers = [controllers] * B
     controllers = list(controllers)
@@ -275,7 +281,7 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
             raise ParameterError("control_period", f"be a whole multiple of dt = {dt:g} s", control_period)
     limit = None
     if torque_limit is not None:
-        limit = _v.vector("torque_limit", torque_limit, nv, "limits [N·m]")
+        limit = _v.vector("torque_limit", torque_limit, nv, "limits [N·m]", broadcast=True)
         if np.any(limit <= 0):
             raise ParameterError("torque_limit", "contain only limits > 0 [N·m]", limit.tolist())
     sq = sdq = 0.0

@@ -51,9 +51,10 @@ class NFNFSM:
     phi1: float = 0.6
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "alpha1", _v.positive("alpha1", self.alpha1))
-        object.__setattr__(self, "c1", _v.positive("c1", self.c1))
-        object.__setattr__(self, "r1", _v.greater("r1", self.r1, 1.0))
+        object.__setattr__(self, "alpha1", _v.positive("alpha1", self.alpha1, _v.MAX_GAIN))
+        # c1 enters as beta = c1^(-1/eta1): keep it away from 0
+        object.__setattr__(self, "c1", _v.positive("c1", self.c1, _v.MAX_GAIN, _v.MIN_GAIN))
+        object.__setattr__(self, "r1", _v.exponent_above("r1", self.r1, 1.0))
         object.__setattr__(
             self, "phi1",
             _v.open_interval("phi1", self.phi1, 0.5, 1.0,

@@ -19,11 +19,11 @@ class ANFNFSMCParams:
     r"""Gains and exponents of the ANFNFSMC; defaults are the paper's P1.
 
     Args:
-        alpha1, c1: surface gains > 0.
-        r1: surface high exponent > 1.
+        alpha1, c1: surface gains in (0, 1e6].
+        r1: surface high exponent in (1, 10].
         phi1: surface low exponent in (0.5, 1).
-        alpha2, c2: reaching-law gains > 0.
-        r2: reaching high exponent > 1.
+        alpha2, c2: reaching-law gains in (0, 1e6].
+        r2: reaching high exponent in (1, 10].
         phi2: reaching low exponent in (0, 1).
         eps: ψε width in (0, 1) (not given in the paper; SPEC decision 0.01).
         boundary_layer: δ ≥ 0 in ``s̄/(‖s̄‖ + δ)``; 0 (default) is the paper's ``s̄/‖s̄‖``.
@@ -48,13 +48,13 @@ class ANFNFSMCParams:
         NFNFSM(self.alpha1, self.c1, self.r1, self.phi1)  # validates alpha1, c1, r1, phi1
         for name in ("alpha1", "c1", "r1", "phi1"):
             object.__setattr__(self, name, float(getattr(self, name)))
-        object.__setattr__(self, "alpha2", _v.positive("alpha2", self.alpha2))
-        object.__setattr__(self, "c2", _v.positive("c2", self.c2))
-        object.__setattr__(self, "r2", _v.greater("r2", self.r2, 1.0))
+        object.__setattr__(self, "alpha2", _v.positive("alpha2", self.alpha2, _v.MAX_GAIN))
+        object.__setattr__(self, "c2", _v.positive("c2", self.c2, _v.MAX_GAIN))
+        object.__setattr__(self, "r2", _v.exponent_above("r2", self.r2, 1.0))
         object.__setattr__(self, "phi2", _v.open_interval("phi2", self.phi2, 0.0, 1.0))
         object.__setattr__(self, "eps", _v.open_interval("eps", self.eps, 0.0, 1.0))
-        object.__setattr__(self, "boundary_layer", _v.nonnegative("boundary_layer", self.boundary_layer))
-        object.__setattr__(self, "adaptation_rate", _v.positive("adaptation_rate", self.adaptation_rate))
+        object.__setattr__(self, "boundary_layer", _v.nonnegative("boundary_layer", self.boundary_layer, _v.MAX_GAIN))
+        object.__setattr__(self, "adaptation_rate", _v.positive("adaptation_rate", self.adaptation_rate, _v.MAX_GAIN))
 
     @property
     def surface(self) -> NFNFSM:

@@ -118,7 +118,12 @@ class Controller(ABC):
                  xc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Torque ``τ`` [N·m] and controller-state derivative ``ẋ_c``."""
         a_cmd, dxc, _ = self.command(t, q, dq, ref, xc)
-        return self.torque(q, dq, a_cmd), dxc
+        tau = self.torque(q, dq, a_cmd) if np.all(np.isfinite(a_cmd)) else a_cmd
+        if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(dxc))):
+            raise _v.ParameterError("q, dq", "be states at which the law stays within double precision "
+                                    "(it overflowed: a huge error raised to a high power)",
+                                    np.concatenate([np.ravel(q), np.ravel(dq)]).tolist())
+        return tau, dxc
 
     def sliding_variable(self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref,
                          xc: np.ndarray) -> np.ndarray:

@@ -38,11 +38,11 @@ class Controller1Params:
     def __post_init__(self) -> None:
         k2 = _v.open_interval("kappa2", self.kappa2, 1.0, 2.0)
         object.__setattr__(self, "kappa2", k2)
-        object.__setattr__(self, "kappa1", _v.greater("kappa1", self.kappa1, k2, "(kappa1 > kappa2)"))
+        object.__setattr__(self, "kappa1", _v.exponent_above("kappa1", self.kappa1, k2, "(kappa1 > kappa2)"))
         for n in ("ell1", "ell2"):
-            object.__setattr__(self, n, _v.positive(n, getattr(self, n)))
+            object.__setattr__(self, n, _v.positive(n, getattr(self, n), _v.MAX_GAIN))
         for n in ("a0", "a1", "a2"):
-            object.__setattr__(self, n, _v.nonnegative(n, getattr(self, n)))
+            object.__setattr__(self, n, _v.nonnegative(n, getattr(self, n), _v.MAX_GAIN))
 
 
 class Controller1(Controller):
@@ -86,9 +86,9 @@ class Controller2Params:
 
     def __post_init__(self) -> None:
         for n in ("Gamma", "l", "nu", "k"):
-            object.__setattr__(self, n, _v.positive(n, getattr(self, n)))
+            object.__setattr__(self, n, _v.positive(n, getattr(self, n), _v.MAX_GAIN))
         for n in ("omega0", "omega2"):
-            object.__setattr__(self, n, _v.nonnegative(n, getattr(self, n)))
+            object.__setattr__(self, n, _v.nonnegative(n, getattr(self, n), _v.MAX_GAIN))
 
 
 class Controller2(Controller):
@@ -146,12 +146,13 @@ class Controller3Params:
     upsilon2: float = 1.0
 
     def __post_init__(self) -> None:
-        for n in ("iota1", "iota2", "kappa", "upsilon0", "upsilon1", "upsilon2"):
-            object.__setattr__(self, n, _v.positive(n, getattr(self, n)))
+        for n in ("iota1", "kappa", "upsilon0", "upsilon1", "upsilon2"):
+            object.__setattr__(self, n, _v.positive(n, getattr(self, n), _v.MAX_GAIN))
+        object.__setattr__(self, "iota2", _v.positive("iota2", self.iota2, _v.MAX_GAIN, _v.MIN_GAIN))  # a divisor
         p2 = _v.open_interval("varphi2", self.varphi2, 1.0, 2.0)
         object.__setattr__(self, "varphi2", p2)
-        object.__setattr__(self, "varphi1", _v.greater("varphi1", self.varphi1, p2, "(varphi1 > varphi2)"))
-        object.__setattr__(self, "xi", _v.nonnegative("xi", self.xi))
+        object.__setattr__(self, "varphi1", _v.exponent_above("varphi1", self.varphi1, p2, "(varphi1 > varphi2)"))
+        object.__setattr__(self, "xi", _v.nonnegative("xi", self.xi, _v.MAX_GAIN))
 
 
 class Controller3(Controller):
@@ -189,8 +190,8 @@ class ComputedTorqueParams:
     kd: float = 10.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "kp", _v.positive("kp", self.kp))
-        object.__setattr__(self, "kd", _v.positive("kd", self.kd))
+        object.__setattr__(self, "kp", _v.positive("kp", self.kp, 1e8))
+        object.__setattr__(self, "kd", _v.positive("kd", self.kd, 1e8, _v.MIN_GAIN))  # a divisor in s
 
 
 class ComputedTorque(Controller):

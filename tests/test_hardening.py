@@ -1,0 +1,277 @@
+"""Every bad input ends in the toolkit's own error (a ValueError/TypeError subclass) naming what
+was wrong; files are checked before use and written atomically; faults are survived."""
+
+import dataclasses
+import json
+import math
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+import tracemalloc
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import ftsmc
+from ftsmc import (ANFNFSMCParams, ComputedTorqueParams, Controller1Params, Controller2Params, Controller3Params,
+                   FtsmcError, PaperExponential, Result, ResultFileError, RobotLoadError, Scenario, ScenarioError,
+                   SimulationDivergedError, simulate)
+
+PLANT = ftsmc.paper_two_link(nominal=False)
+NOMINAL = ftsmc.paper_two_link(nominal=True)
+ROOT = Path(__file__).resolve().parents[1]
+
+weird = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6), st.booleans(), st.none(),
+    st.text(max_size=5), st.lists(st.floats(-5, 5), max_size=3), st.complex_numbers(max_magnitude=5),
+    st.sampled_from([0.0, -0.0, -1.0, 1e308, -1e308, 5e-324, float("nan"), float("inf"), 0.5, 1.0, 2.0]),
+)
+
+
+def _is_toolkit_error(exc: BaseException) -> bool:
+    return isinstance(exc, FtsmcError) and isinstance(exc, (ValueError, TypeError))
+
+
+PARAM_CLASSES = [ANFNFSMCParams, Controller1Params, Controller2Params, Controller3Params, ComputedTorqueParams]
+
+
+@pytest.mark.parametrize("cls", PARAM_CLASSES, ids=lambda c: c.__name__)
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_params_accept_only_valid_values(cls, data):
+    name = data.draw(st.sampled_from([f.name for f in dataclasses.fields(cls)]))
+    value = data.draw(weird)
+    try:
+        p = cls(**{name: value})
+    except Exception as exc:
+        assert _is_toolkit_error(exc), repr(exc)
+        assert name in str(exc) and "got" in str(exc)
+        return
+    # accepted: then it is a finite real and the controller gives finite torques with it
+    v = getattr(p, name)
+    assert isinstance(v, float) and math.isfinite(v)
+    kind = {ANFNFSMCParams: ftsmc.ANFNFSMC, Controller1Params: ftsmc.Controller1, Controller2Params: ftsmc.Controller2,
+            Controller3Params: ftsmc.Controller3, ComputedTorqueParams: ftsmc.ComputedTorque}[cls]
+    c = kind(NOMINAL, p)
+    ref = PaperExponential()(0.2)
+    q, dq = np.array([1.3, 0.2]), np.array([0.1, -0.4])
+    tau, dxc = c(0.2, q, dq, ref, c.initial_state(0.0, q, dq, PaperExponential()(0.0)))
+    assert np.all(np.isfinite(tau))
+
+
+BAD_SIM_ARGS = {
+    "T": [0, -1.0, float("nan"), float("inf"), "6", None, [1.0]],
+    "dt": [0, -1e-3, float("nan"), float("inf"), "1e-3", 10.0, 0.3],
+    "q0": [[], [1.0], [1.0, 2.0, 3.0], [[1.0, 2.0]], "ab", [float("nan"), 1.0], [1.0, float("inf")], [1 + 2j, 0],
+           np.array(["a", "b"]), {"a": 1}, np.zeros((0,))],
+    "dq0": [[1.0], [float("nan"), 0.0], "xy"],
+    "log_every": [0, -1, 1.5, True, "2"],
+    "torque_limit": [0, -1.0, [1.0], [1.0, -2.0], float("nan"), "big"],
+    "noise_std": [[-1.0, 0.0], [1.0], float("nan"), "n"],
+    "control_period": [0, 1.5e-3, float("nan"), -1.0],
+    "disturbance": ["wind", {"kind": "x"}],
+    "seed": [-1, 1.5, "s"],
+    "max_abs_state": [0, -1, float("nan")],
+    "t0": [float("nan"), "0"],
+}
+CASES = [(k, v) for k, vs in BAD_SIM_ARGS.items() for v in vs]
+
+
+@pytest.mark.parametrize("name,value", CASES, ids=[f"{k}={v!r}"[:40] for k, v in CASES])
+def test_simulate_rejects_bad_arguments(name, value):
+    kw = dict(T=0.01, dt=1e-3)
+    args = {"q0": [2.0, 0.5]}
+    if name in ("q0", "dq0"):
+        args[name] = value
+    else:
+        kw[name] = value
+    with pytest.raises(FtsmcError) as info:
+        simulate(PLANT, ftsmc.ANFNFSMC(NOMINAL), PaperExponential(), args["q0"], args.get("dq0"), **kw)
+    assert _is_toolkit_error(info.value)
+    assert name.rstrip("0") in str(info.value) or name in str(info.value)
+
+
+def test_simulate_rejects_wrong_objects():
+    for plant, ctrl, ref in [("two_link", ftsmc.ANFNFSMC(NOMINAL), PaperExponential()),
+                             (PLANT, "anfnfsmc", PaperExponential()),
+                             (PLANT, ftsmc.ANFNFSMC(NOMINAL), 3.0),
+                             (PLANT, ftsmc.ANFNFSMC(ftsmc.load_robot("ur5")), PaperExponential()),
+                             (PLANT, ftsmc.ANFNFSMC(NOMINAL), ftsmc.Constant([0.0] * 3))]:
+        with pytest.raises(FtsmcError) as info:
+            simulate(plant, ctrl, ref, [2.0, 0.5], T=0.01, dt=1e-3)
+        assert _is_toolkit_error(info.value)
+
+
+@settings(max_examples=200, deadline=None)
+@given(q=st.one_of(st.lists(weird, max_size=4), weird), which=st.sampled_from(["q", "dq", "xc", "t"]))
+def test_controller_calls_reject_bad_states(q, which):
+    c = ftsmc.ANFNFSMC(NOMINAL)
+    args = {"t": 0.1, "q": np.array([1.0, 0.5]), "dq": np.zeros(2), "xc": np.zeros(3)}
+    args[which] = q
+    try:
+        tau, dxc = c(args["t"], args["q"], args["dq"], PaperExponential()(0.1), args["xc"])
+    except Exception as exc:
+        assert _is_toolkit_error(exc), repr(exc)
+        return
+    assert np.all(np.isfinite(tau)) and np.all(np.isfinite(dxc))
+
+
+@settings(max_examples=200, deadline=None)
+@given(name=st.text(max_size=30))
+def test_unknown_robot_names(name):
+    try:
+        ftsmc.load_robot(name)
+    except Exception as exc:
+        assert isinstance(exc, (ftsmc.UnknownNameError, RobotLoadError)), repr(exc)
+
+
+@settings(max_examples=60, deadline=None)
+@given(q=st.lists(weird, max_size=8))
+def test_robot_dynamics_reject_bad_q(q):
+    r = PLANT
+    for f in (r.mass_matrix, r.gravity):
+        try:
+            out = f(q)
+        except Exception as exc:
+            assert _is_toolkit_error(exc), repr(exc)
+        else:
+            assert np.all(np.isfinite(out))
+
+
+# ----------------------------------------------------------------------------- files
+URDF = (ROOT / "robots" / "two_link" / "two_link.urdf").read_text()
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(cut=st.integers(0, len(URDF) - 1), flip=st.integers(0, len(URDF) - 1))
+def test_truncated_or_corrupted_urdf(tmp_path, cut, flip):
+    for text in (URDF[:cut], URDF[:flip] + "<" + URDF[flip + 1:]):
+        p = tmp_path / "arm.urdf"
+        p.write_text(text)
+        try:
+            r = ftsmc.load_robot(p)
+        except Exception as exc:
+            assert isinstance(exc, RobotLoadError), repr(exc)
+        else:
+            assert r.nv >= 1
+
+
+SCENARIO_TOML = (ROOT / "examples" / "scenarios" / "ur5_payload.toml").read_text()
+
+
+@settings(max_examples=150, deadline=None)
+@given(cut=st.integers(0, len(SCENARIO_TOML)), junk=st.text(max_size=6))
+def test_truncated_or_corrupted_scenario_toml(cut, junk):
+    for text in (SCENARIO_TOML[:cut], SCENARIO_TOML[:cut] + junk + SCENARIO_TOML[cut:]):
+        try:
+            s = Scenario.from_toml(text)
+        except Exception as exc:
+            assert isinstance(exc, ScenarioError), repr(exc)
+        else:
+            assert isinstance(s, Scenario)
+
+
+@pytest.fixture(scope="module")
+def result_bytes(tmp_path_factory):
+    r = simulate(PLANT, ftsmc.ANFNFSMC(NOMINAL), PaperExponential(), [2.0, 0.5], T=0.05, dt=1e-3)
+    p = r.save(tmp_path_factory.mktemp("r") / "run.npz")
+    return p.read_bytes()
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(cut=st.integers(0, 30000), pos=st.integers(0, 30000), byte=st.integers(0, 255))
+def test_truncated_or_corrupted_npz(tmp_path, result_bytes, cut, pos, byte):
+    data = bytearray(result_bytes)
+    variants = [bytes(data[: cut % len(data)])]
+    data[pos % len(data)] = byte
+    variants.append(bytes(data))
+    for v in variants:
+        p = tmp_path / "x.npz"
+        p.write_bytes(v)
+        try:
+            r = Result.load(p)
+        except Exception as exc:
+            assert isinstance(exc, ResultFileError), repr(exc)
+        else:
+            assert r.q.shape[1] == 2
+
+
+def test_npz_with_pickles_or_wrong_shapes_is_refused(tmp_path):
+    base = {k: np.zeros((3, 2)) for k in ("q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")}
+    np.savez(tmp_path / "a.npz", t=np.zeros(3), meta_json=np.array("{}"), **{**base, "q": np.array([object()] * 3)})
+    with pytest.raises(ResultFileError, match="pickled objects"):
+        Result.load(tmp_path / "a.npz")
+    np.savez(tmp_path / "b.npz", t=np.zeros(3), meta_json=np.array("{}"), **{**base, "q": np.zeros((4, 2))})
+    with pytest.raises(ResultFileError, match="array q has shape"):
+        Result.load(tmp_path / "b.npz")
+    np.savez(tmp_path / "c.npz", t=np.zeros(3), meta_json=np.array("{not json"), **base)
+    with pytest.raises(ResultFileError, match="malformed"):
+        Result.load(tmp_path / "c.npz")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_interrupted_cli_leaves_old_or_complete_files(tmp_path, sig):
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "ftsmc.cli", "simulate", "--T", "0.5", "--dt", "1e-3", "--out", str(out),
+           "--no-progress"]
+    assert subprocess.run(cmd, capture_output=True, timeout=300).returncode == 0
+    rng = random.Random(1234 + int(sig))
+    kills = 0
+    for _ in range(8):
+        p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(rng.uniform(0.2, 3.0))
+        if p.poll() is None:
+            p.send_signal(sig)
+            kills += 1
+        p.wait(timeout=60)
+        Result.load(out / "run.npz")
+        json.loads((out / "metrics.json").read_text())
+        Scenario.load(out / "scenario.toml")
+        assert (out / "run.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert not [f for f in out.iterdir() if f.name.endswith(".tmp")]
+    assert kills >= 3
+
+
+# ----------------------------------------------------------------------------- numerics
+def test_stiff_case_diverges_with_remedy_and_runs_with_torque_limits():
+    with pytest.raises(SimulationDivergedError, match=r"Remedy: use a smaller dt \(now 0.001 s\), set torque_limit"):
+        simulate(PLANT, ftsmc.ANFNFSMC(NOMINAL), PaperExponential(), [6.0, 5.0], T=1.0, dt=1e-3, disturbance="paper")
+    r = simulate(PLANT, ftsmc.ANFNFSMC(NOMINAL), PaperExponential(), [6.0, 5.0], T=6.0, dt=1e-3, disturbance="paper",
+                 torque_limit=300.0)
+    assert np.max(np.abs(r.tau)) <= 300.0 and np.max(np.abs(r.e[r.t > 4])) < 1e-3
+
+
+def _peak(T):
+    tracemalloc.start()
+    try:
+        simulate(PLANT, ftsmc.ANFNFSMC(NOMINAL), PaperExponential(), [2.0, 0.5], T=T, dt=1e-3, log_every=1000)
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def test_decimated_logging_memory_is_flat_in_the_horizon():
+    _peak(0.01)
+    short, long = _peak(3.0), _peak(60.0)
+    assert long < short + 200_000, (short, long)  # + at most the decimated log itself
+
+
+def _run_in_child(spec):
+    r = Scenario.from_dict(spec).run()
+    return r.q, r.tau, r.xc
+
+
+def test_bit_identical_across_runs_and_processes():
+    s = Scenario(T=0.3, dt=1e-3, noise_std=(1e-4, 1e-3), seed=3)
+    a, b = s.run(), s.run()
+    with ProcessPoolExecutor(2) as ex:
+        q, tau, xc = ex.submit(_run_in_child, s.to_dict()).result()
+    for x, y in ((a.q, b.q), (a.q, q), (a.tau, tau), (a.xc, xc)):
+        np.testing.assert_array_equal(x, y)
