@@ -221,12 +221,14 @@ def test_interrupted_cli_leaves_old_or_complete_files(tmp_path, sig):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "ftsmc.cli", "simulate", "--T", "0.5", "--dt", "1e-3", "--out", str(out),
            "--no-progress"]
+    t0 = time.monotonic()
     assert subprocess.run(cmd, capture_output=True, timeout=300).returncode == 0
+    wall = time.monotonic() - t0
     rng = random.Random(1234 + int(sig))
     kills = 0
     for _ in range(8):
         p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        time.sleep(rng.uniform(0.2, 3.0))
+        time.sleep(rng.uniform(0.05, 0.95) * wall)  # any moment of a run, writing included
         if p.poll() is None:
             p.send_signal(sig)
             kills += 1
@@ -275,3 +277,108 @@ def test_bit_identical_across_runs_and_processes():
         q, tau, xc = ex.submit(_run_in_child, s.to_dict()).result()
     for x, y in ((a.q, b.q), (a.q, q), (a.tau, tau), (a.xc, xc)):
         np.testing.assert_array_equal(x, y)
+
+
+# ----------------------------------------------------------------------------- more entry points
+BAD_FLAG_VALUES = ["nan", "-1", "0", "abc", "inf", "", "1e400"]
+CLI_FLAGS = [("paper", "--dt"), ("paper", "--workers"), ("simulate", "--T"), ("simulate", "--dt"),
+             ("simulate", "--control-period"), ("simulate", "--mass-scale"), ("simulate", "--q0"),
+             ("simulate", "--torque-limit"), ("sweep", "--workers"), ("replay", "--fps"),
+             ("replay", "--exit-after")]
+
+
+@pytest.mark.parametrize("cmd,flag", CLI_FLAGS, ids=[f"{c} {f}" for c, f in CLI_FLAGS])
+def test_cli_bad_flag_values_exit_2(cmd, flag, tmp_path, capsys):
+    from ftsmc.cli import main
+
+    extra = {"sweep": ["x.toml"], "replay": ["x.npz", "--html", str(tmp_path / "x.html")]}.get(cmd, [])
+    for value in BAD_FLAG_VALUES:
+        if flag in ("--q0", "--torque-limit") and value in ("-1", "0"):
+            continue  # numbers: checked where the scenario is built (below)
+        with pytest.raises(SystemExit) as info:
+            main([cmd, *extra, flag, value, "--out", str(tmp_path / "o")] if cmd != "replay" else
+                 [cmd, *extra, flag, value])
+        assert info.value.code == 2
+        err = capsys.readouterr().err
+        assert "error:" in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_cli_unwritable_output_is_one_clear_error(tmp_path, capsys):
+    from ftsmc.cli import main
+
+    (tmp_path / "file").write_text("x")
+    rc = main(["simulate", "--T", "0.01", "--dt", "1e-3", "--out", str(tmp_path / "file" / "sub"), "--no-progress"])
+    assert rc == 2
+    assert capsys.readouterr().err.startswith("ftsmc: error: ")
+
+
+@settings(max_examples=150, deadline=None)
+@given(kind=st.sampled_from(["sinusoid", "quintic", "constant", "paper_exponential"]), data=st.data())
+def test_references_reject_bad_fields(kind, data):
+    fields = {"sinusoid": ["offset", "amplitude", "frequency", "phase"], "quintic": ["start", "goal", "duration", "t0"],
+              "constant": ["value"], "paper_exponential": ["k"]}[kind]
+    good = {"sinusoid": {"offset": [0.0, 1.0], "amplitude": [0.1, 0.2]}, "quintic": {"start": [0.0, 0.0],
+            "goal": [1.0, 1.0]}, "constant": {"value": [0.5, 0.5]}, "paper_exponential": {}}[kind]
+    name = data.draw(st.sampled_from(fields))
+    value = data.draw(weird)
+    try:
+        ref = ftsmc.reference_from_dict({"kind": kind, **good, name: value})
+    except Exception as exc:
+        assert _is_toolkit_error(exc), repr(exc)
+        return
+    out = ref.sample(np.linspace(0, 2, 5))
+    assert out.shape == (5, 3, ref.nv) and np.all(np.isfinite(out))
+
+
+@settings(max_examples=100, deadline=None)
+@given(fn=st.sampled_from(["lemma3_tmax", "remark1_bound_35", "remark1_bound_40"]), args=st.lists(weird, min_size=4,
+                                                                                                max_size=4))
+def test_bounds_reject_bad_parameters_fuzz(fn, args):
+    try:
+        v = getattr(ftsmc, fn)(*args)
+    except Exception as exc:
+        assert _is_toolkit_error(exc), repr(exc)
+    else:
+        assert math.isfinite(v) and v > 0
+
+
+@settings(max_examples=100, deadline=None)
+@given(x=weird, eps=weird)
+def test_psi_functions_fuzz(x, eps):
+    for f in (ftsmc.psi_eps, ftsmc.psi_ratio):
+        try:
+            y = f(x, eps)
+        except Exception as exc:
+            assert _is_toolkit_error(exc), repr(exc)
+        else:
+            assert np.all(np.isfinite(y)) or np.any(np.isinf(np.asarray(x, dtype=float)))
+
+
+@settings(max_examples=60, deadline=None)
+@given(key=st.sampled_from(["params.alpha2", "q0", "seed", "T", "nonexistent", "reference.k", "e0_norm"]),
+       values=st.one_of(st.lists(weird, min_size=1, max_size=3), weird))
+def test_sweep_grid_rejects_bad_axes(key, values):
+    from ftsmc.sweep import Grid
+
+    try:
+        g = Grid(Scenario(T=0.01, dt=1e-3), {key: values})
+        ss = g.scenarios()
+    except Exception as exc:
+        assert _is_toolkit_error(exc), repr(exc)
+    else:
+        assert all(isinstance(s, Scenario) for s in ss)
+
+
+def test_recording_rejects_bad_input(tmp_path):
+    from ftsmc.viz.meshcat import record
+
+    r = simulate(PLANT, ftsmc.ANFNFSMC(NOMINAL), PaperExponential(), [2.0, 0.5], T=0.05, dt=1e-3)
+    for fps in (0, -1, float("nan"), 1e6, "30"):
+        with pytest.raises(FtsmcError, match="fps must lie in"):
+            record(r, tmp_path / "x.html", fps=fps)
+    with pytest.raises(ResultFileError):
+        record(tmp_path / "none.npz", tmp_path / "x.html")
+    with pytest.raises(FtsmcError, match="has 6 joints but the run has 2"):
+        record(r, tmp_path / "x.html", robot=ftsmc.load_robot("ur5"))
+    assert not list(tmp_path.iterdir())

@@ -281,6 +281,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("ftsmc: interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:  # e.g. an output folder that cannot be written
+        print(f"ftsmc: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)
+        return 2
     return 1  # pragma: no cover
 
 

@@ -25,8 +25,15 @@ class Reference(Protocol):
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
 
 
-def _as_tuple(name: str, value: Any, n: int | None = None) -> tuple[float, ...]:
-    return tuple(float(x) for x in _v.vector(name, value, n, broadcast=True))
+#: joint positions and amplitudes beyond this [rad] are rejected (they only overflow)
+MAX_ANGLE = 1e6
+
+
+def _as_tuple(name: str, value: Any, n: int | None = None, limit: float = MAX_ANGLE) -> tuple[float, ...]:
+    arr = _v.vector(name, value, n, broadcast=True)
+    if np.any(np.abs(arr) > limit):
+        raise ParameterError(name, f"contain only values with |x| <= {limit:g}", arr.tolist())
+    return tuple(float(x) for x in arr)
 
 
 @dataclass(frozen=True)
@@ -43,7 +50,10 @@ class PaperExponential:
     kind: str = field(default="paper_exponential", init=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "k", _v.real("k", self.k))
+        k = _v.real("k", self.k)
+        if abs(k) > MAX_ANGLE:
+            raise ParameterError("k", f"lie in [-{MAX_ANGLE:g}, {MAX_ANGLE:g}] [rad]", self.k)
+        object.__setattr__(self, "k", k)
 
     @property
     def nv(self) -> int:
@@ -92,10 +102,10 @@ class Sinusoid:
         off = _as_tuple("offset", self.offset)
         n = len(off)
         object.__setattr__(self, "offset", off)
-        object.__setattr__(self, "amplitude", _as_tuple("amplitude", self.amplitude, n))
-        freq = _as_tuple("frequency", self.frequency, n)
+        object.__setattr__(self, "amplitude", _as_tuple("amplitude", self.amplitude, n, 1e3))
+        freq = _as_tuple("frequency", self.frequency, n, 1e3)
         if any(f < 0 for f in freq):
-            raise ParameterError("frequency", "contain only values >= 0 [Hz]", list(freq))
+            raise ParameterError("frequency", "contain only values in [0, 1000] [Hz]", list(freq))
         object.__setattr__(self, "frequency", freq)
         object.__setattr__(self, "phase", _as_tuple("phase", self.phase, n))
 
@@ -144,7 +154,7 @@ class Quintic:
         st = _as_tuple("start", self.start)
         object.__setattr__(self, "start", st)
         object.__setattr__(self, "goal", _as_tuple("goal", self.goal, len(st)))
-        object.__setattr__(self, "duration", _v.positive("duration", self.duration))
+        object.__setattr__(self, "duration", _v.positive("duration", self.duration, 1e6, 1e-3))
         object.__setattr__(self, "t0", _v.real("t0", self.t0))
 
     @property
