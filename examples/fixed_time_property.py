@@ -161,8 +161,6 @@ if args.readme:
         lines.append(f"(c) Reaching gains α2, c2 ∈ {{1, 2, 4, 8, 16}}: settling {min(r['total_settling_time'] for r in ok):.3f}"
                      f" … {max(r['total_settling_time'] for r in ok):.3f} s for peak torques "
                      f"{min(r['peak_torque_max'] for r in ok):.0f} … {max(r['peak_torque_max'] for r in ok):.0f} N·m.")
-    text = readme.read_text(encoding="utf-8")
-    b, e = "<!-- study:begin -->", "<!-- study:end -->"
-    head, rest = text.split(b, 1)
-    _, tail = rest.split(e, 1)
-    atomic_write_text(readme, head + b + "\n" + "\n".join(lines) + "\n" + e + tail)
+    from ftsmc._io import replace_marked_section
+
+    replace_marked_section(readme, "study", "\n".join(lines))

@@ -34,18 +34,12 @@ def prismatic_mass(mass: float = 1.0) -> ftsmc.Robot:
 
 # ----------------------------------------------------------------------------- leak check
 def _descendants(root: int) -> list[int]:
+    from run_isolated import proc_table
+
     kids: dict[int, list[int]] = {}
-    for name in os.listdir("/proc"):
-        if not name.isdigit():
-            continue
-        try:
-            with open(f"/proc/{name}/stat") as fh:
-                fields = fh.read().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if fields[0] == "Z":
-            continue
-        kids.setdefault(int(fields[1]), []).append(int(name))
+    for pid, (state, ppid, _sid) in proc_table().items():
+        if state != "Z":
+            kids.setdefault(ppid, []).append(pid)
     out, todo = [], [root]
     while todo:
         for c in kids.get(todo.pop(), []):

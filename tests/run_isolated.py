@@ -8,8 +8,9 @@ import sys
 import time
 
 
-def session_members(sid: int) -> list[int]:
-    out = []
+def proc_table() -> dict[int, tuple[str, int, int]]:
+    """pid -> (state, parent pid, session id) of every process, from /proc."""
+    table = {}
     for name in os.listdir("/proc"):
         if not name.isdigit():
             continue
@@ -18,9 +19,12 @@ def session_members(sid: int) -> list[int]:
                 fields = fh.read().rsplit(")", 1)[1].split()
         except OSError:
             continue
-        if fields[0] != "Z" and int(fields[3]) == sid:
-            out.append(int(name))
-    return out
+        table[int(name)] = (fields[0], int(fields[1]), int(fields[3]))
+    return table
+
+
+def session_members(sid: int) -> list[int]:
+    return [pid for pid, (state, _, s) in proc_table().items() if state != "Z" and s == sid]
 
 
 def main() -> int:

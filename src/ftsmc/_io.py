@@ -39,3 +39,17 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
     return Path(path)
+
+
+def replace_marked_section(path: str | os.PathLike, marker: str, body: str) -> Path:
+    """Replace the text between ``<!-- marker:begin -->`` and ``<!-- marker:end -->`` in ``path``."""
+    from .errors import FtsmcError
+
+    p = Path(path)
+    text = p.read_text(encoding="utf-8")
+    b, e = f"<!-- {marker}:begin -->", f"<!-- {marker}:end -->"
+    if b not in text or e not in text:
+        raise FtsmcError(f"{p} has no '{b}' … '{e}' markers to replace")
+    head, rest = text.split(b, 1)
+    _, tail = rest.split(e, 1)
+    return atomic_write_text(p, head + b + "\n" + body.rstrip("\n") + "\n" + e + tail)

@@ -274,19 +274,9 @@ def readme_section(res: dict[str, Any], command: str) -> str:
 
 def update_readme(readme: str, res: dict[str, Any], command: str) -> None:
     """Replace the text between ``<!-- bench:begin -->`` and ``<!-- bench:end -->``."""
-    from pathlib import Path
+    from ._io import replace_marked_section
 
-    from ._io import atomic_write_text
-    from .errors import FtsmcError
-
-    p = Path(readme)
-    text = p.read_text(encoding="utf-8")
-    b, e = "<!-- bench:begin -->", "<!-- bench:end -->"
-    if b not in text or e not in text:
-        raise FtsmcError(f"{p} has no '{b}' … '{e}' markers to replace")
-    head, rest = text.split(b, 1)
-    _, tail = rest.split(e, 1)
-    atomic_write_text(p, head + b + "\n" + readme_section(res, command) + e + tail)
+    replace_marked_section(readme, "bench", readme_section(res, command))
 
 
 __all__ = ["readme_section", "report", "run", "serial_chain", "update_readme"]

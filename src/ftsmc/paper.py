@@ -505,14 +505,9 @@ def _dt_of(report: PaperReport) -> float:
 
 def update_readme(readme: str | os.PathLike, report: PaperReport, figure_rel: str) -> None:
     """Replace the text between ``<!-- paper:begin -->`` and ``<!-- paper:end -->`` in ``readme``."""
-    p = Path(readme)
-    text = p.read_text(encoding="utf-8")
-    b, e = "<!-- paper:begin -->", "<!-- paper:end -->"
-    if b not in text or e not in text:
-        raise FtsmcError(f"{p} has no '{b}' … '{e}' markers to replace")
-    head, rest = text.split(b, 1)
-    _, tail = rest.split(e, 1)
-    atomic_write_text(p, head + b + "\n" + readme_section(report, figure_rel) + "\n" + e + tail)
+    from ._io import replace_marked_section
+
+    replace_marked_section(readme, "paper", readme_section(report, figure_rel))
 
 
 __all__ = ["COMPARISON", "DESIRED", "INITIAL_STATES", "PARAMETER_SETS", "SECTIONS", "TABLE1", "CaseOutcome",
