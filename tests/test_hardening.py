@@ -382,3 +382,21 @@ def test_recording_rejects_bad_input(tmp_path):
     with pytest.raises(FtsmcError, match="has 6 joints but the run has 2"):
         record(r, tmp_path / "x.html", robot=ftsmc.load_robot("ur5"))
     assert not list(tmp_path.iterdir())
+
+
+SCENARIO_FIELDS = [f.name for f in dataclasses.fields(Scenario)]
+
+
+@settings(max_examples=300, deadline=None)
+@given(key=st.sampled_from(SCENARIO_FIELDS), value=st.one_of(weird, st.dictionaries(st.text(max_size=3), weird,
+                                                                                     max_size=2)))
+def test_every_scenario_key_rejects_bad_values(key, value):
+    try:
+        s = Scenario.from_dict({**Scenario().to_dict(), key: value})
+    except Exception as exc:
+        assert isinstance(exc, ScenarioError) and isinstance(exc, ValueError), repr(exc)
+        where = exc.path.split(".")[0].split("[")[0]
+        coupled = ({"q0", "reference", "dq0"}, {"T", "dt", "control_period"})
+        assert where == key or any({where, key} <= c for c in coupled), (exc.path, key)
+    else:
+        assert isinstance(s, Scenario)

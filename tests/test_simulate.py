@@ -148,3 +148,42 @@ def test_divergence_is_reported_with_remedy(plant, nominal):
     # I3 (q0 = [6, 5]) with a far too large step
     with pytest.raises(SimulationDivergedError, match=r"diverged at t = .* s: .*Remedy: use a smaller dt \(now 0.05 s\)"):
         simulate(plant, ANFNFSMC(nominal), PaperExponential(), [6.0, 5.0], T=2.0, dt=0.05)
+
+
+def _straightforward(plant, ctrl, ref, q0, T, dt, dist):
+    """The plain way: RK4 in Python over [q, q̇, x_c], the numpy oracle law with CRBA + nonLinearEffects,
+    and Robot.forward_dynamics; no compiled code, no batching, no pre-sampled references."""
+    import oracle
+
+    n = plant.nv
+    y = np.concatenate([q0, np.zeros(n), ctrl.initial_state(0.0, q0, np.zeros(n), ref(0.0))])
+
+    def f(t, y):
+        q, v, xc = y[:n], y[n:2 * n], y[2 * n:]
+        tau, dxc, _ = oracle.torque(ctrl, t, q, v, ref(t), xc)
+        return np.concatenate([v, plant.forward_dynamics(q, v, tau + dist(t, q, v)), dxc])
+
+    out = [y]
+    for k in range(int(round(T / dt))):
+        t = k * dt
+        k1 = f(t, y)
+        k2 = f(t + dt / 2, y + dt / 2 * k1)
+        k3 = f(t + dt / 2, y + dt / 2 * k2)
+        k4 = f(t + dt, y + dt * k3)
+        y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        out.append(y)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("kind", ["anfnfsmc", "controller1", "controller2", "controller3", "computed_torque"])
+def test_fast_path_equals_the_straightforward_loop(kind, plant, nominal):
+    """Compiled kernels + RNEA + batched Pinocchio calls give the same trajectory as the plain loop
+    to 1e-12 (relative), over the reaching phase (before the switching terms chatter, where
+    rounding differences are amplified by sign changes)."""
+    ctrl = ftsmc.make_controller(kind, nominal)
+    dist = ftsmc.PaperDisturbance()
+    q0 = np.array([2.0, 0.5])
+    fast = simulate(plant, ctrl, PaperExponential(), q0, T=0.05, dt=1e-3, disturbance=dist)
+    slow = _straightforward(plant, ctrl, PaperExponential(), q0, 0.05, 1e-3, dist)
+    y = np.concatenate([fast.q, fast.dq, fast.xc], axis=1)
+    np.testing.assert_allclose(y, slow, rtol=1e-12, atol=1e-12 * np.max(np.abs(slow)))

@@ -233,9 +233,11 @@ def _check_scenario(s: Scenario) -> None:
     if s.robot not in robot_names() and not (s.robot.lower().endswith(".urdf") and Path(s.robot).is_file()):
         raise ScenarioError("robot", f"expected one of {', '.join(robot_names())} or the path of an existing "
                                      f".urdf file, got {s.robot!r}")
-    if s.controller not in CONTROLLERS:
+    if not isinstance(s.controller, str) or s.controller not in CONTROLLERS:
         raise ScenarioError("controller", f"expected one of {', '.join(sorted(CONTROLLERS))}, got {s.controller!r}")
     set_("q0", _num_list("q0", s.q0))
+    if len(s.q0) == 0:
+        raise ScenarioError("q0", "expected at least one joint position, got []")
     if s.dq0 is not None:
         set_("dq0", _num_list("dq0", s.dq0, len(s.q0)))
     for key in ("reference", "params", "disturbance"):
@@ -248,8 +250,20 @@ def _check_scenario(s: Scenario) -> None:
         set_(key, _wrap(key, _v.positive, key, getattr(s, key)))
     if s.dt > s.T:
         raise ScenarioError("dt", f"expected dt <= T = {s.T:g} s, got {s.dt!r}")
+    if s.T > 1e6 or s.dt < 1e-9:
+        raise ScenarioError("T" if s.T > 1e6 else "dt", f"expected T <= 1e6 s and dt >= 1e-9 s, got T = {s.T!r}, "
+                                                        f"dt = {s.dt!r}")
+    n_steps = round(s.T / s.dt)
+    if abs(n_steps * s.dt - s.T) > 1e-9 * max(s.T, 1.0):
+        raise ScenarioError("dt", f"expected a step that divides T = {s.T:g} s into whole steps, got {s.dt!r}")
     if s.control_period is not None:
         set_("control_period", _wrap("control_period", _v.positive, "control_period", s.control_period))
+        if s.control_period > s.T:
+            raise ScenarioError("control_period", f"expected a period <= T = {s.T:g} s, got {s.control_period!r}")
+        hold = round(s.control_period / s.dt)
+        if hold < 1 or abs(hold * s.dt - s.control_period) > 1e-9 * s.control_period:
+            raise ScenarioError("control_period", f"expected a whole multiple of dt = {s.dt:g} s, "
+                                                  f"got {s.control_period!r}")
     if isinstance(s.mass_scale, (list, tuple)):
         ms = _num_list("mass_scale", s.mass_scale)
         if any(x <= 0 for x in ms):
@@ -299,7 +313,7 @@ def _check_scenario(s: Scenario) -> None:
     except TypeError as exc:
         raise ScenarioError("reference", str(exc)) from None
     if getattr(ref, "nv", len(s.q0)) != len(s.q0):
-        raise ScenarioError("reference", f"has {ref.nv} joints but q0 has {len(s.q0)} values")
+        raise ScenarioError("q0", f"has {len(s.q0)} values but the reference has {ref.nv} joints")
     try:
         as_disturbance(s.disturbance)
     except (UnknownNameError, ParameterError, ParameterTypeError, TypeError) as exc:

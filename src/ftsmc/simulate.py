@@ -258,6 +258,8 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
     t0 = _v.real("t0", t0)
     if dt > T:
         raise ParameterError("dt", f"be <= T = {T:g} s", dt)
+    if T / dt > 1e12:
+        raise ParameterError("dt", f"give at most 1e12 steps over T = {T:g} s", dt)
     n_steps = int(round(T / dt))
     if abs(n_steps * dt - T) > 1e-9 * max(T, 1.0):
         raise ParameterError("dt", f"divide T = {T:g} s into a whole number of steps", dt)
@@ -266,6 +268,8 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
     hold = 1
     if control_period is not None:
         cp = _v.positive("control_period", control_period)
+        if cp > T:
+            raise ParameterError("control_period", f"be <= T = {T:g} s", control_period)
         hold = int(round(cp / dt))
         if hold < 1 or abs(hold * dt - cp) > 1e-9 * cp:
             raise ParameterError("control_period", f"be a whole multiple of dt = {dt:g} s", control_period)
