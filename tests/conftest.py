@@ -6,6 +6,14 @@ import pytest
 
 import ftsmc
 
+from hypothesis import settings as _hsettings
+
+# CI runs the same examples every time (a red CI then means a real regression); locally
+# FTSMC_HYPOTHESIS=thorough multiplies the examples to hunt for new failures.
+_hsettings.register_profile("ci", derandomize=True, print_blob=True)
+_hsettings.register_profile("thorough", max_examples=2000, deadline=None)
+_hsettings.load_profile(os.environ.get("FTSMC_HYPOTHESIS", "ci" if os.environ.get("CI") else "default"))
+
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("FTSMC_HEADLESS", "1")
 

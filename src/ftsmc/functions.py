@@ -85,8 +85,11 @@ def _nonneg(name: str, x: ArrayLike) -> np.ndarray:
 
 
 def check_eps(eps: float) -> float:
-    """Validate ``0 < ε < 1``."""
-    return _v.open_interval("eps", eps, 0.0, 1.0)
+    """Validate ``0 < ε < 1`` (and ε ≥ 1e-9, so that π/(2ε) stays finite)."""
+    v = _v.open_interval("eps", eps, 0.0, 1.0)
+    if v < 1e-9:
+        raise _v.ParameterError("eps", "be >= 1e-09 so that pi/(2 eps) stays finite", eps)
+    return v
 
 
 __all__ = ["eta_exponent", "gamma_exponent", "lemma3_rhs", "psi_eps", "psi_ratio", "sig"]

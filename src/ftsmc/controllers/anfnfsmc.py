@@ -52,7 +52,9 @@ class ANFNFSMCParams:
         object.__setattr__(self, "c2", _v.positive("c2", self.c2, _v.MAX_GAIN))
         object.__setattr__(self, "r2", _v.exponent_above("r2", self.r2, 1.0))
         object.__setattr__(self, "phi2", _v.open_interval("phi2", self.phi2, 0.0, 1.0))
-        object.__setattr__(self, "eps", _v.open_interval("eps", self.eps, 0.0, 1.0))
+        from ..functions import check_eps
+
+        object.__setattr__(self, "eps", check_eps(self.eps))
         object.__setattr__(self, "boundary_layer", _v.nonnegative("boundary_layer", self.boundary_layer, _v.MAX_GAIN))
         object.__setattr__(self, "adaptation_rate", _v.positive("adaptation_rate", self.adaptation_rate, _v.MAX_GAIN))
 
