@@ -73,6 +73,18 @@ class Result:
             sl = slice(0, int(np.searchsorted(self.t, t_end, side="right")))
         return compute_metrics(self.t[sl], self.e[sl], self.s[sl], self.tau[sl], error_tol, sliding_tol)
 
+    def scenario(self):
+        """The :class:`~ftsmc.scenarios.Scenario` that produced this run (runs made through a
+        Scenario: the CLI, the paper, sweeps); ``result.scenario().run()`` re-runs it bit for bit."""
+        from .errors import FtsmcError
+        from .scenarios import Scenario
+
+        spec = self.meta.get("scenario")
+        if not isinstance(spec, dict):
+            raise FtsmcError("this run was made by simulate() directly, not from a Scenario; its inputs are "
+                             "in result.meta (plant, controller, reference, disturbance, q0, T, dt, ...)")
+        return Scenario.from_dict(spec)
+
     def plot(self, **kwargs: Any):
         """Standard figure (positions, errors, sliding variables, torques); see :mod:`ftsmc.viz.plots`."""
         from .viz.plots import plot_result
