@@ -416,9 +416,19 @@ def claims_markdown(claims: list[dict[str, Any]]) -> str:
     n = sum(c["passed"] for c in claims)
     lines = [f"{n} of {len(claims)} claims of Section 5 passed.", "",
              "| | claim | measured | tolerance |", "|---|---|---|---|"]
+    fine = []
     for c in claims:
         lines.append(f"| {'✅' if c['passed'] else '❌'} | {_cell(c['claim'])} | {_cell(_measured_txt(c['measured']))} | "
                      f"{_cell(c['tolerance'])} |")
+        m = c["measured"] if isinstance(c["measured"], dict) else {}
+        for k, v in m.items():
+            if k.endswith("at_1e-3") and isinstance(v, dict):
+                what = "settling" if k.startswith("settling") else "reaching"
+                fine.append(f"- {c['section']} {what} times with the finer band {FINE_TOL:g} rad: "
+                            + ", ".join(f"{kk} {_fmt(vv)} s" for kk, vv in v.items()))
+    if fine:
+        lines += ["", "The same runs measured with a finer band (not used for pass/fail; large initial errors "
+                  "take longer to settle into it):", "", *fine]
     return "\n".join(lines) + "\n"
 
 
