@@ -4,7 +4,6 @@ was wrong; files are checked before use and written atomically; faults are survi
 import dataclasses
 import json
 import math
-import os
 import random
 import signal
 import subprocess

@@ -2,7 +2,6 @@ import csv
 import json
 import math
 
-import numpy as np
 import pytest
 
 import ftsmc.paper as P

@@ -35,7 +35,6 @@ def test_recording_is_self_contained_and_opens_no_port(run, tmp_path, monkeypatc
         return real_bind(self, addr)
 
     monkeypatch.setattr(socket.socket, "bind", spy)
-    before = set(os.listdir("/proc"))
     path = mc.record(run, tmp_path / "rec.html")
     assert opened == []
     html = path.read_text()

@@ -24,14 +24,7 @@ import math
 
 import numpy as np
 
-try:  # numba is a dependency; the fallback only keeps the package importable without it
-    from numba import njit
-except ImportError:  # pragma: no cover
-    def njit(*args, **kwargs):
-        def wrap(f):
-            f.py_func = f
-            return f
-        return wrap(args[0]) if args and callable(args[0]) else wrap
+from numba import njit
 
 _JIT = dict(cache=True, nogil=True, fastmath=False)
 
@@ -231,7 +224,7 @@ def inv_norm_spd(M):
     return 1.0 / np.linalg.eigvalsh(S)[0]
 
 
-#: kernel codes for :func:`batch_eval`
+#: kernel (by name) -> code for :func:`batch_eval`
 KERNEL_CODES = {"anfnfsmc": 0, "controller1": 1, "controller2": 2, "controller3": 3, "computed_torque": 4}
 
 

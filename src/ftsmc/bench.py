@@ -265,7 +265,7 @@ def readme_section(res: dict[str, Any], command: str) -> str:
               "- Peak traced memory of the 5.4 run: " + ", ".join(
                   f"{k.replace('_', ' ')}: {v:.2f} MB" for k, v in res["memory_mb"].items())
               + f" (decimated logging flat in the horizon: {ok(t['decimated_memory_flat'])}).",
-              f"- Closed-loop step ≤ 4 × floor: "
+              "- Closed-loop step ≤ 4 × floor: "
               + ", ".join(f"{n} {ok(v)}" for n, v in t["rk4_step_le_4x_floor"].items())
               + f"; ANFNFSMC ≤ 8 µs on the two-link arm {ok(t['controller_two_link_le_8_us'])}, "
               f"≤ 15 µs on Panda {ok(t['controller_panda_le_15_us'])}."]

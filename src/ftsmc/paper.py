@@ -14,7 +14,7 @@ import json
 import math
 import os
 import time
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Literal
@@ -22,6 +22,7 @@ from typing import Any, Iterable, Literal
 import numpy as np
 
 from ._io import atomic_write_text
+from ._pool import run_jobs
 from .bounds import theorem1_bound, theorem2_bound
 from .controllers import ANFNFSMCParams
 from .errors import FtsmcError, ParameterError, UnknownNameError
@@ -142,6 +143,8 @@ class PaperReport:
     bounds: list[dict[str, Any]] = field(default_factory=list)
     files: list[Path] = field(default_factory=list)
     wall_s: float = 0.0
+    #: Figure 1's sliding motions, label -> (t, x1), when "fig1" was run
+    fig1: dict[str, tuple[np.ndarray, np.ndarray]] | None = None
 
     @property
     def n_passed(self) -> int:
@@ -204,30 +207,18 @@ def reproduce(out: str | os.PathLike = "results/paper", only: Iterable[str] | st
         motions = figure1_motions(T=min(4.0, T), dt=dt)
         report.files.append(paper_figures.figure1(motions, out / "fig01.png"))
         report.outcomes["fig1"] = {}
-        report._fig1 = motions  # type: ignore[attr-defined]
+        report.fig1 = motions
         if bar is not None:
             bar.update(1)
-    n_workers = workers or min(2, os.cpu_count() or 1)
-    own = None
+    results = []
     try:
-        if executor is None and n_workers > 1 and len(jobs) > 1:
-            own = executor = ProcessPoolExecutor(max_workers=n_workers)
-        if executor is None:
-            results = []
-            for sec, case, sc in jobs:
-                results.append(run_case(sec, case, sc))
-                if bar is not None:
-                    bar.update(1)
-        else:
-            futs = [executor.submit(run_case, sec, case, sc) for sec, case, sc in jobs]
-            results = []
-            for f in as_completed(futs):
-                results.append(f.result())
-                if bar is not None:
-                    bar.update(1)
+        for _, oc, exc in run_jobs(run_case, jobs, executor=executor, workers=workers):
+            if exc is not None:
+                raise exc
+            results.append(oc)
+            if bar is not None:
+                bar.update(1)
     finally:
-        if own is not None:
-            own.shutdown(wait=True, cancel_futures=True)
         if bar is not None:
             bar.close()
     for oc in results:
@@ -270,7 +261,6 @@ def _cell(text: str) -> str:
 
 
 def _tables_and_claims(report: PaperReport, sections: list[str]) -> None:
-    out = report.out
     oc = report.outcomes
     claims = report.claims
 
@@ -289,9 +279,9 @@ def _tables_and_claims(report: PaperReport, sections: list[str]) -> None:
 
     tol_txt = f"|e_i| <= {ERROR_TOL:g} rad from then on; |s_i| <= {SLIDING_TOL:g} from then on"
     p1 = theorem_bounds()
-    if "fig1" in sections and hasattr(report, "_fig1"):
+    if "fig1" in sections and report.fig1 is not None:
         times = {}
-        for k, (t, x) in report._fig1.items():  # type: ignore[attr-defined]
+        for k, (t, x) in report.fig1.items():
             idx = np.flatnonzero(np.abs(x) > FIG1_TOL)
             times[k] = float(t[idx[-1] + 1]) if idx.size and idx[-1] + 1 < len(t) else (
                 float(t[0]) if not idx.size else math.nan)

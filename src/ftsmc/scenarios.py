@@ -224,6 +224,16 @@ def _num_list(key: str, v: Any, n: int | None = None) -> tuple[float, ...]:
     return tuple(float(x) for x in v)
 
 
+def _positive_or_list(key: str, v: Any, what: str) -> float | tuple[float, ...]:
+    """A number > 0, or a list of them (one per joint or body)."""
+    if isinstance(v, (list, tuple)):
+        values = _num_list(key, v)
+        if any(x <= 0 for x in values):
+            raise ScenarioError(key, f"expected {what}, got {list(values)}")
+        return values
+    return _wrap(key, _v.positive, key, v)
+
+
 def _check_scenario(s: Scenario) -> None:
     set_ = lambda k, v: object.__setattr__(s, k, v)  # noqa: E731
     if not isinstance(s.robot, str) or not s.robot:
@@ -264,22 +274,10 @@ def _check_scenario(s: Scenario) -> None:
         if hold < 1 or abs(hold * s.dt - s.control_period) > 1e-9 * s.control_period:
             raise ScenarioError("control_period", f"expected a whole multiple of dt = {s.dt:g} s, "
                                                   f"got {s.control_period!r}")
-    if isinstance(s.mass_scale, (list, tuple)):
-        ms = _num_list("mass_scale", s.mass_scale)
-        if any(x <= 0 for x in ms):
-            raise ScenarioError("mass_scale", f"expected factors > 0, got {list(ms)}")
-        set_("mass_scale", ms)
-    else:
-        set_("mass_scale", _wrap("mass_scale", _v.positive, "mass_scale", s.mass_scale))
+    set_("mass_scale", _positive_or_list("mass_scale", s.mass_scale, "factors > 0"))
     set_("payload", _wrap("payload", _v.nonnegative, "payload", s.payload))
     if s.torque_limit is not None:
-        if isinstance(s.torque_limit, (list, tuple)):
-            tl = _num_list("torque_limit", s.torque_limit)
-            if any(x <= 0 for x in tl):
-                raise ScenarioError("torque_limit", f"expected limits > 0 [N·m], got {list(tl)}")
-            set_("torque_limit", tl)
-        else:
-            set_("torque_limit", _wrap("torque_limit", _v.positive, "torque_limit", s.torque_limit))
+        set_("torque_limit", _positive_or_list("torque_limit", s.torque_limit, "limits > 0 [N·m]"))
     if s.noise_std is not None:
         ns = _num_list("noise_std", s.noise_std, 2)
         if any(x < 0 for x in ns):

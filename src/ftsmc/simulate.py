@@ -376,7 +376,7 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
     ny = 2 * nv + nc
     n2 = 2 * nv
     ctrl0 = controllers[0]
-    code = KERNEL_CODES[ctrl0.kernel_code]
+    code = KERNEL_CODES[ctrl0.kernel.__name__]
     P = np.ascontiguousarray(np.stack([c._p for c in controllers]))
     needs_aux = type(ctrl0).aux is not Controller.aux
     AUX = np.zeros(B)
@@ -420,27 +420,26 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
     li = 0
     next_log = log_idx[0]
 
-    def control(ts, Yc, r):
-        """Kernel + nominal RNEA (+ saturation): TAU and OUT for every run at state Yc."""
+    def control(ts, Yy, r):
+        """Measure (state + this sample's noise), then kernel + nominal RNEA (+ saturation):
+        TAU and OUT for every run at state Yy."""
+        if noise is not None:
+            np.add(Yy, NOISE, out=Ym)
+            Yy = Ym
         if needs_aux:
             for b in range(B):
-                AUX[b] = controllers[b].aux(Yc[:nv, b])
-        batch_eval(code, ts, Yc, r, P, AUX, OUT)
-        rnea_b(threads, nom_pool, Yc[:nv], Yc[nv:n2], OUT[:nv], TAU)
+                AUX[b] = controllers[b].aux(Yy[:nv, b])
+        batch_eval(code, ts, Yy, r, P, AUX, OUT)
+        rnea_b(threads, nom_pool, Yy[:nv], Yy[nv:n2], OUT[:nv], TAU)
         if lo is not None:
             np.clip(TAU, lo, hi, out=TAU)
 
     def stage(ts, Yy, r, d_s, Kk, ctl):
-        """One RK4 stage at time ts, state Yy: fills Kk = [q̇, q̈, ẋ_c] per run."""
+        """One RK4 stage at time ts, state Yy: fills Kk = [q̇, q̈, ẋ_c] per run; the torque is
+        evaluated here (ctl) or the one held since the last control instant."""
         if ctl:
-            if noise is not None:
-                np.add(Yy, NOISE, out=Ym)
-                control(ts, Ym, r)
-            else:
-                control(ts, Yy, r)
-            applied = TAU
-        else:
-            applied = HELD
+            control(ts, Yy, r)
+        applied = TAU if ctl else HELD
         if d_s is None:
             for b in range(B):
                 TAUD[:, b] = applied[:, b] + np.asarray(dist(ts, Yy[:nv, b], Yy[nv:n2, b]), dtype=float)
@@ -452,15 +451,13 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
     try:
         for c0 in range(0, n_steps + 1, _CHUNK):
             c1 = min(c0 + _CHUNK, n_steps + 1)
-            ks = np.arange(c0, c1)
-            tk = t0 + ks * dt
-            th = tk + half
-            tn = t0 + (ks + 1) * dt
+            # the step's start t_k, midpoint and end t_{k+1} (the next step's start: one sample more)
+            tk = t0 + np.arange(c0, c1 + 1) * dt
+            th = tk[:-1] + half
             Rk = sample_reference(reference, tk, nv)
             Rh = sample_reference(reference, th, nv)
-            Rn = sample_reference(reference, tn, nv)
             if time_only:
-                Dk, Dh, Dn = dist.sample(tk, nv), dist.sample(th, nv), dist.sample(tn, nv)
+                Dk, Dh = dist.sample(tk, nv), dist.sample(th, nv)
             for j in range(c1 - c0):
                 step = c0 + j
                 t = float(tk[j])
@@ -476,11 +473,7 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
                         L_tau[li] = TAU.T
                 else:
                     if sample_instant:
-                        if noise is not None:
-                            np.add(Y, NOISE, out=Ym)
-                            control(t, Ym, Rk[j])
-                        else:
-                            control(t, Y, Rk[j])
+                        control(t, Y, Rk[j])
                         HELD[:] = TAU
                         HELD_DXC[:] = OUT[n2:]
                         S_NOW[:] = OUT[nv:n2]
@@ -503,7 +496,7 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
                 axpy(Y, half, K[1], Ys)
                 stage(float(th[j]), Ys, Rh[j], dh, K[2], ctl)
                 axpy(Y, dt, K[2], Ys)
-                stage(float(tn[j]), Ys, Rn[j], Dn[j] if time_only else None, K[3], ctl)
+                stage(float(tk[j + 1]), Ys, Rk[j + 1], Dk[j + 1] if time_only else None, K[3], ctl)
                 n_bad = rk4_combine(Y, K[0], K[1], K[2], K[3], dt, n2, alive, Y_new, BIG, max_abs_state)
                 if hold > 1 and (step + 1) % hold == 0:
                     # sampled-data controller: its states advance by forward Euler at the control rate

@@ -71,8 +71,8 @@ class NFNFSM:
         inv_eta = 1.0 / eta1
         beta = self.c1 ** (-inv_eta)
         s = x1 + beta * absg ** inv_eta * np.sign(g)
-        # eta1 = r1 only where |g| > c1 > 0, so the negative power never meets g = 0
-        varpi = np.where(absg > 0.0, np.where(absg > 0.0, absg, 1.0) ** (inv_eta - 1.0), 0.0)
+        # eta1 = r1 (negative power 1/r1 - 1) only where |g| > c1 > 0; elsewhere the power is positive
+        varpi = absg ** (inv_eta - 1.0)
         return NFNFSMTerms(gamma1, g, eta1, beta, s, varpi)
 
     def value(self, x1: ArrayLike, x2: ArrayLike) -> np.ndarray:

@@ -22,7 +22,7 @@ import math
 import os
 import time
 import tomllib
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Sequence
@@ -30,6 +30,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from ._io import atomic_write_text
+from ._pool import run_jobs
 from .errors import FtsmcError, ParameterError
 from .scenarios import Scenario, ScenarioError
 
@@ -111,26 +112,25 @@ class Grid:
             for k, v in zip(names, combo):
                 if k == "e0_norm":
                     e0 = v
-                    continue
-                _set_path(d, k, v)
+                else:
+                    _set_path(d, k, v)
             if e0 is not None:
-                from .references import reference_from_dict
-
-                if isinstance(e0, bool) or not isinstance(e0, (int, float)) or not math.isfinite(e0) or e0 < 0:
-                    raise ScenarioError("grid.e0_norm", f"expected numbers >= 0, got {e0!r}")
-                ref = reference_from_dict(d["reference"])
-                qd0 = np.asarray(ref(float(d.get("t0", 0.0)))[0])
-                u = np.ones(qd0.size) if self.e0_direction is None else np.asarray(self.e0_direction, float)
-                if u.shape != qd0.shape or not np.linalg.norm(u) > 0:
-                    raise ScenarioError("e0_direction", f"expected {qd0.size} numbers, not all zero, got {u.tolist()}")
-                d["q0"] = (qd0 + e0 * u / np.linalg.norm(u)).tolist()
-                d.setdefault("_e0_norm", e0)
-            e0n = d.pop("_e0_norm", None)
-            s = Scenario.from_dict(d, "grid")
-            if e0n is not None:
-                s = s.replace(name=(s.name + " " if s.name else "") + f"e0={e0n:g}")
-            out.append(s)
+                d["q0"] = self._q0_at_error(d["reference"], e0)
+                d["name"] = (d.get("name", "") + " " if d.get("name") else "") + f"e0={e0:g}"
+            out.append(Scenario.from_dict(d, "grid"))
         return out
+
+    def _q0_at_error(self, reference: dict[str, Any], e0: Any) -> list[float]:
+        """``qd(0) + e0 · u``, u the unit ``e0_direction``."""
+        from .references import reference_from_dict
+
+        if isinstance(e0, bool) or not isinstance(e0, (int, float)) or not math.isfinite(e0) or e0 < 0:
+            raise ScenarioError("grid.e0_norm", f"expected numbers >= 0, got {e0!r}")
+        qd0 = np.asarray(reference_from_dict(reference)(0.0)[0])
+        u = np.ones(qd0.size) if self.e0_direction is None else np.asarray(self.e0_direction, float)
+        if u.shape != qd0.shape or not np.linalg.norm(u) > 0:
+            raise ScenarioError("e0_direction", f"expected {qd0.size} numbers, not all zero, got {u.tolist()}")
+        return (qd0 + e0 * u / np.linalg.norm(u)).tolist()
 
 
 @dataclass
@@ -280,38 +280,19 @@ def sweep(specs: Grid | Iterable[Scenario], out: str | os.PathLike | None = None
         from tqdm.auto import tqdm
 
         bar = tqdm(total=len(scenarios), initial=len(scenarios) - len(todo), unit="run", desc="ftsmc sweep")
-    own = None
     results: dict[str, dict[str, Any]] = dict(done)
+    jobs = [(s.to_dict(), error_tol, sliding_tol,
+             str(out_dir / "runs" / f"{ids[i]}.npz") if (save_runs and out_dir is not None) else None)
+            for i, s in todo]
     try:
-        if executor is None and todo:
-            n = workers or min(2, os.cpu_count() or 1)
-            if n > 1 and len(todo) > 1:
-                own = executor = ProcessPoolExecutor(max_workers=n)
-        futs: dict[Future, int] = {}
-        for i, s in todo:
-            save = str(out_dir / "runs" / f"{ids[i]}.npz") if (save_runs and out_dir is not None) else None
-            if executor is None:
-                row = run_one(s.to_dict(), error_tol, sliding_tol, save)
-                _record(results, log, ids[i], s, swept, row)
-                if bar is not None:
-                    bar.update(1)
-            else:
-                futs[executor.submit(run_one, s.to_dict(), error_tol, sliding_tol, save)] = i
-        if futs:
-            from concurrent.futures import as_completed
-
-            for f in as_completed(futs):
-                i = futs[f]
-                try:
-                    row = f.result()
-                except Exception as exc:  # the worker itself died
-                    row = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
-                _record(results, log, ids[i], scenarios[i], swept, row)
-                if bar is not None:
-                    bar.update(1)
+        for k, row, exc in run_jobs(run_one, jobs, executor=executor, workers=workers):
+            if exc is not None:  # the worker itself died
+                row = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+            i = todo[k][0]
+            _record(results, log, ids[i], scenarios[i], swept, row)
+            if bar is not None:
+                bar.update(1)
     finally:
-        if own is not None:
-            own.shutdown(wait=True, cancel_futures=True)
         if bar is not None:
             bar.close()
     table = SweepTable([_table_row(results[ids[i]], swept) for i in range(len(scenarios))])

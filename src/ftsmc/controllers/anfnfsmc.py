@@ -83,7 +83,6 @@ class ANFNFSMC(Controller):
     label = "Proposed (ANFNFSMC)"
     Params = ANFNFSMCParams
     kernel = staticmethod(_kernels.anfnfsmc)
-    kernel_code = "anfnfsmc"
 
     def __init__(self, nominal, params: Any = None, **overrides: Any) -> None:
         super().__init__(nominal, params, **overrides)

@@ -41,8 +41,6 @@ class Controller(ABC):
     label: ClassVar[str]
     Params: ClassVar[type]
     kernel: ClassVar[Callable[..., None]]
-    #: the kernel's name in :data:`ftsmc._kernels.KERNEL_CODES` (for batch evaluation)
-    kernel_code: ClassVar[str]
 
     def __init__(self, nominal: Robot, params: Any = None, **overrides: Any) -> None:
         if not isinstance(nominal, Robot):
@@ -136,10 +134,7 @@ class Controller(ABC):
     # -- nominal terms ---------------------------------------------------------
     def nominal_terms(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(M0(q), C0(q, q̇) q̇ + G0(q))`` from Pinocchio's CRBA and nonLinearEffects."""
-        M = pin.crba(self._model, self._data, q)
-        M = np.triu(M) + np.triu(M, 1).T
-        h = pin.nonLinearEffects(self._model, self._data, q, dq)
-        return M, h
+        return self.nominal.mass_matrix(q), self.nominal.nonlinear_effects(q, dq)
 
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "params": dataclasses.asdict(self.params)}

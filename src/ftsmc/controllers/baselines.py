@@ -5,9 +5,7 @@ Each uses the same nominal feed-forward ``u0 = C0 q̇ + G0 + M0 q̈d`` (42).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -61,7 +59,6 @@ class Controller1(Controller):
     label = "Controller 1"
     Params = Controller1Params
     kernel = staticmethod(_kernels.controller1)
-    kernel_code = "controller1"
 
     def aux(self, q: np.ndarray) -> float:
         """‖M0⁻¹(q)‖₂ = 1/λmin(M0(q)), from CRBA."""
@@ -108,7 +105,6 @@ class Controller2(Controller):
     label = "Controller 2"
     Params = Controller2Params
     kernel = staticmethod(_kernels.controller2)
-    kernel_code = "controller2"
 
     @property
     def n_states(self) -> int:
@@ -172,7 +168,6 @@ class Controller3(Controller):
     label = "Controller 3"
     Params = Controller3Params
     kernel = staticmethod(_kernels.controller3)
-    kernel_code = "controller3"
 
     @property
     def n_states(self) -> int:
@@ -204,7 +199,6 @@ class ComputedTorque(Controller):
     label = "Computed torque"
     Params = ComputedTorqueParams
     kernel = staticmethod(_kernels.computed_torque)
-    kernel_code = "computed_torque"
 
 __all__ = ["ComputedTorque", "ComputedTorqueParams", "Controller1", "Controller1Params", "Controller2",
            "Controller2Params", "Controller3", "Controller3Params"]

@@ -296,6 +296,7 @@ def replay_live(result, robot: Robot | None = None, fps: float = 30.0, server: L
     The animation is sent once; open ``server.web_url`` in a browser to watch it.
     """
     import meshcat
+    import umsgpack
 
     from ..simulate import Result
 
@@ -307,8 +308,6 @@ def replay_live(result, robot: Robot | None = None, fps: float = 30.0, server: L
         viewer = meshcat.Visualizer(zmq_url=server.zmq_url)
         sock = viewer.window.zmq_socket
         for packed in window.commands() + ([window.animation] if window.animation else []):
-            import umsgpack
-
             data = umsgpack.unpackb(packed)
             sock.send_multipart([data["type"].encode(), data["path"].encode(), packed])
             sock.recv()
