@@ -56,11 +56,20 @@ def test_malformed_urdf_and_missing_mesh_via_cli(tmp_path):
     bad.write_text("<robot name='x'><link name='a'></robot>")
     p = _run("simulate", "--robot", str(bad), "--out", str(tmp_path / "o"))
     assert p.returncode == 2 and "malformed URDF" in p.stderr and "Traceback" not in p.stderr
+    # a missing visual mesh does not block simulation; the replay names it and draws the rest
     mesh = tmp_path / "mesh.urdf"
     mesh.write_text('<robot name="m"><link name="b"><visual><geometry><mesh filename="package://x/y.stl"/>'
-                    "</geometry></visual></link></robot>")
-    p = _run("simulate", "--robot", str(mesh), "--out", str(tmp_path / "o"))
-    assert p.returncode == 2 and "cannot be found: package://x/y.stl" in p.stderr and "Traceback" not in p.stderr
+                    '</geometry></visual></link><link name="c"><inertial><mass value="1"/><inertia ixx="0.1" '
+                    'iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial><visual><geometry><box size="0.1 0.1 '
+                    '0.1"/></geometry></visual></link><joint name="j" type="revolute"><parent link="b"/><child '
+                    'link="c"/><axis xyz="0 0 1"/><limit effort="10" velocity="1" lower="-3" upper="3"/></joint>'
+                    "</robot>")
+    p = _run("simulate", "--robot", str(mesh), "--T", "0.2", "--out", str(tmp_path / "o"), "--no-progress")
+    assert p.returncode == 0, p.stderr
+    p = _run("replay", str(tmp_path / "o" / "run.npz"), "--html", str(tmp_path / "o" / "r.html"))
+    assert p.returncode == 0, p.stderr
+    assert "1 mesh(es) of mesh not found, drawing the rest: package://x/y.stl: package 'x' not found" in p.stderr
+    assert (tmp_path / "o" / "r.html").stat().st_size > 1000
 
 
 def test_simulate_another_arm_by_name(tmp_path):

@@ -105,7 +105,7 @@ def test_anfnfsmc_single_system_identity():
     (dict(alpha2=2e6), r"alpha2 must lie in \(0, 1e\+06\]; got 2000000.0"),
     (dict(r2=1.0), r"r2 must lie in \(1, 10\]; got 1.0"),
     (dict(phi2=0.0), r"phi2 must lie in \(0, 1\); got 0.0"),
-    (dict(eps=1.0), r"eps must lie in \(0, 1\); got 1.0"),
+    (dict(eps=1.0), r"eps must lie in \[1e-09, 1\) so that pi/\(2 eps\) stays finite; got 1.0"),
     (dict(alpha1=0.0), r"alpha1 must lie in \(0, 1e\+06\]; got 0.0"),
     (dict(c2=-2), r"c2 must lie in \(0, 1e\+06\]; got -2"),
     (dict(alpha2=float("nan")), r"alpha2 must be finite; got nan"),
@@ -127,8 +127,8 @@ def test_param_types_and_baseline_ranges():
         Controller2Params(nu=0)
     with pytest.raises(ValueError, match=r"varphi2 must lie in \(1, 2\); got 0.5"):
         Controller3Params(varphi2=0.5)
-    with pytest.raises(ValueError, match=r"bound must contain only values >= 0"):
-        NFNFSMC(NOMINAL, bound=(-1, 0, 0))
+    with pytest.raises(ValueError, match=r"b0 must lie in \[0, 1e\+06\]; got -1"):
+        NFNFSMC(NOMINAL, b0=-1)
 
 
 def test_params_are_immutable_and_defaults_are_the_papers():
@@ -198,7 +198,7 @@ def test_kernels_match_the_numpy_oracle(kind, robot_name):
 
 
 def test_compiled_kernel_equals_its_python_source():
-    from ftsmc import _kernels as K
+    from ftsmc.controllers import anfnfsmc as K
 
     rng = np.random.default_rng(5)
     p = ANFNFSMC(NOMINAL)._p
@@ -206,6 +206,6 @@ def test_compiled_kernel_equals_its_python_source():
         y = np.concatenate([rng.normal(0, 2, 4), np.abs(rng.normal(0, 1, 3))])
         r = rng.normal(0, 1, (3, 2))
         a, b = np.empty(7), np.empty(7)
-        K.anfnfsmc(0.1, y, r, p, 0.0, a)
-        K.anfnfsmc.py_func(0.1, y, r, p, 0.0, b)
+        K.anfnfsmc_kernel(0.1, y, r, p, np.empty(0), a)
+        K.anfnfsmc_kernel.py_func(0.1, y, r, p, np.empty(0), b)
         np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13)

@@ -75,8 +75,10 @@ def test_missing_mesh(tmp_path):
     p = tmp_path / "arm.urdf"
     p.write_text("""<robot name="arm"><link name="base"><visual><geometry>
       <mesh filename="package://nowhere/meshes/base.stl"/></geometry></visual></link></robot>""")
-    with pytest.raises(RobotLoadError, match=r"1 mesh file\(s\) that cannot be found: package://nowhere/meshes/base.stl"):
-        ftsmc.load_robot(p)
+    missing = ftsmc.robots.missing_meshes(p)
+    assert len(missing) == 1 and missing[0].startswith("package://nowhere/meshes/base.stl: package 'nowhere' not "
+                                                       "found (searched: ")
+    assert str(tmp_path) in missing[0]
 
 
 def test_missing_file():

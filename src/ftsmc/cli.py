@@ -58,6 +58,39 @@ def _floats(name: str):
     return parse
 
 
+def _assignment(name: str):
+    def parse(text: str) -> tuple[str, float]:
+        key, sep, val = text.partition("=")
+        try:
+            v = float(val)
+        except ValueError:
+            v = None
+        if not sep or not key.strip() or v is None or not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{name} must be NAME=NUMBER; got {text!r}")
+        return key.strip(), v
+
+    return parse
+
+
+def _lock(text: str) -> tuple[str, float]:
+    if "=" not in text:
+        if not text.strip():
+            raise argparse.ArgumentTypeError(f"--lock-joint must be NAME or NAME=ANGLE; got {text!r}")
+        return text.strip(), 0.0
+    return _assignment("--lock-joint")(text)
+
+
+def _robot_flags(p: argparse.ArgumentParser, ee: bool = True) -> None:
+    p.add_argument("--package-dir", action="append", metavar="DIR",
+                   help="a folder searched first for package:// meshes (repeatable; then ROS_PACKAGE_PATH, "
+                        "the URDF's ancestors and example-robot-data are searched)")
+    p.add_argument("--lock-joint", action="append", type=_lock, metavar="NAME[=ANGLE]",
+                   help="lock a joint at ANGLE [rad] (default 0; repeatable)")
+    if ee:
+        p.add_argument("--ee-frame", metavar="FRAME",
+                       help="frame where --payload is attached (default: the child link of the last joint)")
+
+
 def _parser() -> argparse.ArgumentParser:
     from .paper import SECTIONS
 
@@ -89,6 +122,12 @@ def _parser() -> argparse.ArgumentParser:
     ps.add_argument("--mass-scale", type=_positive_float("--mass-scale"), help="plant link inertia factor")
     ps.add_argument("--payload", type=float, help="plant payload [kg]")
     ps.add_argument("--seed", type=int, help="noise seed")
+    ps.add_argument("--param", action="append", type=_assignment("--param"), metavar="NAME=VALUE",
+                    help="a controller parameter (repeatable), checked like the scenario's [params]")
+    ps.add_argument("--plugin", action="append", metavar="FILE.py|MODULE",
+                    help="import a file or module defining your own law first (repeatable); then "
+                         "--controller KIND runs it")
+    _robot_flags(ps)
     ps.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     pr = sub.add_parser("replay", help="replay a run in meshcat: a self-contained HTML file, or a live viewer")
@@ -99,6 +138,10 @@ def _parser() -> argparse.ArgumentParser:
     pr.add_argument("--fps", type=_positive_float("--fps"), default=30.0, help="frames per second (default 30)")
     pr.add_argument("--exit-after", type=_positive_float("--exit-after"), default=None, metavar="SECONDS",
                     help="with --live: stop after this many seconds")
+    pr.add_argument("--robot", default=None, metavar="NAME_OR_PATH",
+                    help="the robot description to draw (default: the one the run names; use this when "
+                         "it moved); its joints must match the run's")
+    _robot_flags(pr, ee=False)
 
     pw = sub.add_parser("sweep", help="run a sweep file on a local process pool or a Dask cluster")
     pw.add_argument("sweep_file", metavar="SWEEP.toml")
@@ -138,13 +181,31 @@ def _cmd_paper(args) -> int:
 def _cmd_simulate(args) -> int:
     from .scenarios import Scenario
 
+    from .controllers import load_plugin
+
+    for plugin in args.plugin or ():
+        load_plugin(plugin)
     scn = Scenario.load(args.scenario) if args.scenario else Scenario(name="paper 5.4")
     changes = {}
+    if args.plugin:
+        changes["plugins"] = list(scn.plugins) + list(args.plugin)
+    robot_opts = {}
+    if args.package_dir:
+        robot_opts["package_dirs"] = [str(Path(d).resolve()) for d in args.package_dir]
+    if args.lock_joint:
+        robot_opts["lock_joints"] = dict(args.lock_joint)
+    if args.ee_frame:
+        robot_opts["ee_frame"] = args.ee_frame
+    changes.update(robot_opts)
+    if args.param:
+        changes["params"] = {**(scn.params if args.controller in (None, scn.controller) else {}),
+                             **dict(args.param)}
     if args.scenario is None and args.robot not in (None, "two_link"):
         # another arm without a scenario file: a quintic from the neutral pose, started 0.1 rad off it
         from .robots import load_robot
 
-        robot = load_robot(args.robot)
+        robot = load_robot(args.robot, package_dirs=robot_opts.get("package_dirs", ()),
+                           lock_joints=robot_opts.get("lock_joints"), end_effector=robot_opts.get("ee_frame"))
         q_n = robot.neutral()
         T = args.T or 3.0
         changes.update(name=f"{args.controller or 'anfnfsmc'} on {robot.name}", T=T, dt=1e-3,
@@ -185,13 +246,19 @@ def _cmd_replay(args) -> int:
     from .viz import meshcat as mc
 
     res = Result.load(args.run)
+    robot = mc.robot_of(res, args.robot, package_dirs=args.package_dir or (),
+                        lock_joints=dict(args.lock_joint) if args.lock_joint else None)
+    _, missing = robot.visuals()
+    if missing:
+        print(f"ftsmc: warning: {len(missing)} mesh(es) of {robot.name} not found, drawing the rest: "
+              + "; ".join(missing[:3]) + (" ..." if len(missing) > 3 else ""), file=sys.stderr)
     if args.html:
-        path = mc.record(res, args.html, fps=args.fps, title=f"ftsmc replay of {Path(args.run).name}")
+        path = mc.record(res, args.html, robot=robot, fps=args.fps, title=f"ftsmc replay of {Path(args.run).name}")
         print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
         return 0
     import time
 
-    server, _ = mc.replay_live(res, fps=args.fps)
+    server, _ = mc.replay_live(res, robot=robot, fps=args.fps)
     try:
         print(f"meshcat viewer (loopback only): {server.web_url}", flush=True)
         print("Ctrl-C to stop", flush=True)

@@ -36,7 +36,7 @@ def settling_time(t: np.ndarray, x: np.ndarray, tol: float) -> np.ndarray:
     if x.ndim == 1:
         x = x[:, None]
     out = np.full(x.shape[1], np.nan)
-    outside = np.abs(x) > tol
+    outside = ~(np.abs(x) <= tol)  # nan (no such signal, e.g. a Python law's s) is never settled
     for j in range(x.shape[1]):
         idx = np.flatnonzero(outside[:, j])
         if idx.size == 0:

@@ -70,30 +70,117 @@ def _two_link_dir() -> Path:
                          "from this installation")
 
 
-def _resolve_mesh(filename: str, base: Path, package_dirs: Sequence[Path]) -> Path | None:
-    if filename.startswith("package://"):
-        rel = filename[len("package://"):]
-        for d in package_dirs:
-            p = Path(d) / rel
-            if p.exists():
-                return p
+def _package_name(folder: Path) -> str | None:
+    """The ``<name>`` of ``folder/package.xml``, or None."""
+    xml = folder / "package.xml"
+    if not xml.is_file():
         return None
+    try:
+        el = ET.parse(xml).getroot().find("name")
+    except (ET.ParseError, OSError):
+        return None
+    return el.text.strip() if el is not None and el.text else None
+
+
+def _crawl(root: Path, name: str, depth: int = 6) -> Path | None:
+    """ROS 1 style: descend ``root`` until a ``package.xml`` naming ``name`` (not inside packages)."""
+    todo = [(root, 0)]
+    while todo:
+        d, k = todo.pop(0)
+        pname = _package_name(d)
+        if pname is not None:
+            if pname == name:
+                return d
+            continue  # do not descend into another package
+        if k >= depth:
+            continue
+        try:
+            kids = sorted(p for p in d.iterdir() if p.is_dir() and not p.name.startswith("."))
+        except OSError:
+            continue
+        todo.extend((p, k + 1) for p in kids)
+    return None
+
+
+def find_package(name: str, urdf: str | os.PathLike | None = None,
+                 package_dirs: Sequence[str | os.PathLike] = ()) -> tuple[Path | None, list[str]]:
+    """Where ``package://NAME/`` points, found the way ROS tools find it.
+
+    In order: each of ``package_dirs`` (a folder holding the package folder ``NAME``, or the
+    package itself); ``ROS_PACKAGE_PATH`` (crawled for a ``package.xml`` whose ``<name>`` is NAME);
+    ``AMENT_PREFIX_PATH`` (``PREFIX/share/NAME``); the URDF's ancestor folders, nearest first
+    (one that is the package — its ``package.xml`` names NAME, or it is called NAME — or holds
+    it as a child); example-robot-data's ``share`` folder.
+
+    Returns:
+        ``(folder or None, the places searched)``.
+    """
+    searched: list[str] = []
+
+    def named(folder: Path) -> bool:
+        pname = _package_name(folder)
+        return folder.is_dir() and (pname == name or (pname is None and folder.name == name))
+
+    for d in (Path(p) for p in package_dirs):
+        searched.append(str(d))
+        if (d / name).is_dir():
+            return d / name, searched
+        if _package_name(d) == name:
+            return d, searched
+    for var in ("ROS_PACKAGE_PATH", "AMENT_PREFIX_PATH"):
+        for entry in filter(None, os.environ.get(var, "").split(os.pathsep)):
+            d = Path(entry)
+            searched.append(f"{var}:{d}")
+            found = _crawl(d, name) if var == "ROS_PACKAGE_PATH" else (
+                d / "share" / name if (d / "share" / name).is_dir() else None)
+            if found is not None:
+                return found, searched
+    if urdf is not None:
+        for anc in Path(urdf).resolve().parents:
+            searched.append(str(anc))
+            if named(anc):
+                return anc, searched
+            if (anc / name).is_dir() and named(anc / name):
+                return anc / name, searched
+            try:
+                kids = [p for p in anc.iterdir() if p.is_dir() and _package_name(p) == name]
+            except OSError:
+                kids = []
+            if kids:
+                return sorted(kids)[0], searched
+    try:
+        share = _erd_share()
+    except RobotLoadError:  # pragma: no cover - a dependency
+        share = None
+    if share is not None:
+        searched.append(str(share))
+        if (share / name).is_dir():
+            return share / name, searched
+    return None, searched
+
+
+def resolve_mesh(filename: str, urdf: str | os.PathLike,
+                 package_dirs: Sequence[str | os.PathLike] = ()) -> tuple[Path | None, str]:
+    """The file a URDF mesh ``filename`` (``package://``, ``file://`` or a path relative to the
+    URDF) refers to, and a note saying where it looked when it is not found."""
+    base = Path(urdf).resolve().parent
+    if filename.startswith("package://"):
+        rest = filename[len("package://"):]
+        name, _, rel = rest.partition("/")
+        folder, searched = find_package(name, urdf, package_dirs)
+        if folder is None:
+            return None, f"package {name!r} not found (searched: {', '.join(searched)})"
+        p = folder / rel
+        return (p, "") if p.is_file() else (None, f"{p} does not exist (package {name!r} is {folder})")
     if filename.startswith("file://"):
         filename = filename[len("file://"):]
     p = Path(filename)
     if not p.is_absolute():
         p = base / p
-    return p if p.exists() else None
+    return (p, "") if p.is_file() else (None, f"{p} does not exist")
 
 
-def check_urdf(path: str | os.PathLike, package_dirs: Sequence[str | os.PathLike] = ()) -> None:
-    """Check that ``path`` is well-formed URDF XML whose meshes all exist.
-
-    Raises:
-        RobotLoadError: naming the file and what is wrong (XML syntax error with its line,
-            no ``<robot>`` root, or each mesh that cannot be found).
-    """
-    path = Path(path)
+def _urdf_root(path: Path) -> ET.Element:
     if not path.is_file():
         raise RobotLoadError(f"URDF file not found: {path}")
     try:
@@ -102,16 +189,67 @@ def check_urdf(path: str | os.PathLike, package_dirs: Sequence[str | os.PathLike
         raise RobotLoadError(f"malformed URDF {path}: {exc}") from None
     if root.tag != "robot":
         raise RobotLoadError(f"malformed URDF {path}: the root element is <{root.tag}>, expected <robot>")
-    dirs = [Path(d) for d in package_dirs]
+    return root
+
+
+def check_urdf(path: str | os.PathLike, lock_joints: Sequence[str] = ()) -> None:
+    """Check that ``path`` is well-formed URDF XML that ftsmc can simulate.
+
+    Meshes are not needed for that (they are only for viewing, see :meth:`Robot.visual_model`).
+
+    Raises:
+        RobotLoadError: naming the file and what is wrong: an XML syntax error with its line, no
+            ``<robot>`` root, a floating or planar joint (ftsmc simulates fixed-base arms), or a
+            mimic joint that is not locked (not supported: the simulator would treat it as an
+            independent joint).
+    """
+    path = Path(path)
+    root = _urdf_root(path)
+    for j in root.iter("joint"):
+        name, jtype = j.get("name", "?"), j.get("type", "")
+        if jtype in ("floating", "planar"):
+            raise RobotLoadError(f"URDF {path}: joint {name!r} is of type {jtype!r}; ftsmc simulates fixed-base "
+                                 "arms with revolute, continuous and prismatic joints only")
+        mimic = j.find("mimic")
+        if mimic is not None and jtype != "fixed" and name not in lock_joints:
+            raise RobotLoadError(f"URDF {path}: joint {name!r} mimics joint {mimic.get('joint')!r}; mimic joints "
+                                 f"are not supported: lock it (lock_joints = [{name!r}]) or remove the <mimic>")
+
+
+def missing_meshes(path: str | os.PathLike, package_dirs: Sequence[str | os.PathLike] = ()) -> list[str]:
+    """The visual meshes of URDF ``path`` that cannot be found, each with where it was looked for."""
+    root = _urdf_root(Path(path))
+    out = []
+    for vis in root.iter("visual"):
+        for mesh in vis.iter("mesh"):
+            fn = mesh.get("filename")
+            if fn:
+                found, why = resolve_mesh(fn, path, package_dirs)
+                if found is None:
+                    out.append(f"{fn}: {why}")
+    return sorted(set(out))
+
+
+def _visual_urdf(path: Path, package_dirs: Sequence[str | os.PathLike]) -> tuple[str, list[str]]:
+    """The URDF text with every visual mesh as an absolute path, visuals whose mesh is missing
+    removed; and the list of those missing meshes."""
+    root = _urdf_root(path)
     missing = []
-    for mesh in root.iter("mesh"):
-        fn = mesh.get("filename")
-        if fn and _resolve_mesh(fn, path.parent, dirs) is None:
-            missing.append(fn)
-    if missing:
-        shown = ", ".join(sorted(set(missing))[:5])
-        raise RobotLoadError(f"URDF {path} refers to {len(set(missing))} mesh file(s) that cannot be "
-                             f"found: {shown} (package dirs searched: {[str(d) for d in dirs]})")
+    for link in root.iter("link"):
+        for vis in list(link.findall("visual")):
+            for mesh in vis.iter("mesh"):
+                fn = mesh.get("filename")
+                if not fn:
+                    continue
+                found, why = resolve_mesh(fn, path, package_dirs)
+                if found is None:
+                    missing.append(f"{fn}: {why}")
+                    link.remove(vis)
+                else:
+                    mesh.set("filename", str(found))
+        for col in list(link.findall("collision")):
+            link.remove(col)
+    return ET.tostring(root, encoding="unicode"), sorted(set(missing))
 
 
 @dataclass(frozen=True)
@@ -158,39 +296,90 @@ class TwoLinkParameters:
 
 
 class Robot:
-    """One Pinocchio model and the dynamics calls ftsmc needs.
+    """One Pinocchio model of a fixed-base arm and the dynamics calls ftsmc needs.
+
+    Joint coordinates: every joint has one degree of freedom (revolute, continuous or
+    prismatic), and ftsmc's state, initial conditions, references and errors are the ``nv``
+    joint angles [rad] (or positions [m]). Pinocchio represents a continuous joint by
+    ``(cos θ, sin θ)`` (``nq > nv``); :meth:`configuration` maps angles to its configuration,
+    the same as ``pinocchio.integrate(model, neutral, θ)`` for these joints, and every
+    dynamics call here takes angles. Angles of continuous joints are not wrapped: a joint
+    that turned twice reads 4π.
 
     Args:
-        model: the ``pinocchio.Model``; only models with ``nq == nv`` (revolute and
-            prismatic joints) are supported.
+        model: the ``pinocchio.Model``.
         name: a label.
         source: how the model was built (kept so it can be rebuilt, e.g. with meshes).
-        end_effector: the frame at which a payload is attached.
+        end_effector: the frame at which a payload is attached (default: the child link of
+            the last joint).
 
     Attributes:
         model: the ``pinocchio.Model``.
         data: its ``pinocchio.Data`` (not shared between threads).
+
+    Raises:
+        RobotLoadError: a joint with more than one degree of freedom (a floating base, a
+            spherical or planar joint), naming it.
     """
 
     def __init__(self, model: pin.Model, name: str = "robot", source: dict[str, Any] | None = None,
                  end_effector: str | None = None) -> None:
         if not isinstance(model, pin.Model):
             raise _v.ParameterTypeError("model", "a pinocchio.Model", model)
-        if model.nq != model.nv:
-            raise RobotLoadError(f"robot {name!r} has nq = {model.nq} != nv = {model.nv} (continuous or "
-                                 "free-flyer joints); ftsmc supports fixed-base arms with revolute or "
-                                 "prismatic joints only")
         if model.nv < 1:
             raise RobotLoadError(f"robot {name!r} has no actuated joint")
+        vidx, qidx, cont = [], [], []
+        for i in range(1, model.njoints):
+            j = model.joints[i]
+            if j.nv != 1 or j.nq not in (1, 2):
+                raise RobotLoadError(f"robot {name!r}: joint {model.names[i]!r} is a {j.shortname()} (nq = {j.nq}, "
+                                     f"nv = {j.nv}); ftsmc simulates fixed-base arms with one-degree-of-freedom "
+                                     "joints (revolute, continuous, prismatic) only")
+            vidx.append(j.idx_v)
+            qidx.append(j.idx_q)
+            cont.append(j.nq == 2)
         self.model = model
         self.data = model.createData()
         self.name = name
         self.source = dict(source or {})
+        self._vidx = np.array(vidx, dtype=np.int64)
+        self._qidx = np.array(qidx, dtype=np.int64)
+        self._cont = np.array(cont, dtype=np.bool_)
         if end_effector is None:
-            end_effector = model.frames[len(model.frames) - 1].name
-        if not model.existFrame(end_effector):
+            end_effector = default_end_effector(model)
+        if not isinstance(end_effector, str) or not model.existFrame(end_effector):
             raise UnknownNameError("frame", end_effector, [f.name for f in model.frames])
         self.end_effector = end_effector
+
+    @property
+    def nq(self) -> int:
+        """Size of Pinocchio's configuration (``nv`` plus one per continuous joint)."""
+        return self.model.nq
+
+    @property
+    def continuous_joints(self) -> list[str]:
+        """Names of the continuous (unbounded revolute) joints."""
+        return [self.model.names[i + 1] for i in np.flatnonzero(self._cont)]
+
+    def configuration(self, q: Any) -> np.ndarray:
+        """Pinocchio's configuration (``nq``) at joint angles ``q`` [rad] (``nv``)."""
+        q = self.check_q(q)
+        if self.model.nq == self.model.nv:
+            return q
+        out = np.empty(self.model.nq)
+        for k in range(self._vidx.shape[0]):
+            th = q[self._vidx[k]]
+            if self._cont[k]:
+                out[self._qidx[k]] = math.cos(th)
+                out[self._qidx[k] + 1] = math.sin(th)
+            else:
+                out[self._qidx[k]] = th
+        return out
+
+    def angles(self, config: Any) -> np.ndarray:
+        """Joint angles [rad] (``nv``) of a Pinocchio configuration (``nq``), in (−π, π] for continuous joints."""
+        c = _v.vector("config", config, self.model.nq, "configuration entries")
+        return pin.difference(self.model, pin.neutral(self.model), c)
 
     # -- sizes -------------------------------------------------------------
     @property
@@ -217,29 +406,29 @@ class Robot:
     # -- dynamics ----------------------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """``M(q)`` [kg·m²] from CRBA, symmetrised (CRBA fills the upper triangle)."""
-        q = self.check_q(q)
-        M = pin.crba(self.model, self.data, q)
+        M = pin.crba(self.model, self.data, self.configuration(q))
         return np.triu(M) + np.triu(M, 1).T
 
     def nonlinear_effects(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``C(q, q̇) q̇ + G(q)`` [N·m] (``pinocchio.nonLinearEffects``)."""
-        return pin.nonLinearEffects(self.model, self.data, self.check_q(q), self.check_q(v, "v")).copy()
+        return pin.nonLinearEffects(self.model, self.data, self.configuration(q), self.check_q(v, "v")).copy()
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """``G(q)`` [N·m]."""
-        return pin.computeGeneralizedGravity(self.model, self.data, self.check_q(q)).copy()
+        return pin.computeGeneralizedGravity(self.model, self.data, self.configuration(q)).copy()
 
     def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """``q̈ = M⁻¹ (τ − C q̇ − G)`` [rad/s²] (``pinocchio.aba``)."""
-        return pin.aba(self.model, self.data, self.check_q(q), self.check_q(v, "v"), self.check_q(tau, "tau"),
+        return pin.aba(self.model, self.data, self.configuration(q), self.check_q(v, "v"), self.check_q(tau, "tau"),
                        pin.Convention.WORLD).copy()
 
     def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """``τ = M q̈ + C q̇ + G`` [N·m] (``pinocchio.rnea``)."""
-        return pin.rnea(self.model, self.data, self.check_q(q), self.check_q(v, "v"), self.check_q(a, "a")).copy()
+        return pin.rnea(self.model, self.data, self.configuration(q), self.check_q(v, "v"), self.check_q(a, "a")).copy()
 
     def neutral(self) -> np.ndarray:
-        return pin.neutral(self.model)
+        """The neutral joint angles [rad] (zeros)."""
+        return pin.neutral(self.model) if self.model.nq == self.model.nv else np.zeros(self.model.nv)
 
     # -- uncertainty -------------------------------------------------------
     def total_mass(self) -> float:
@@ -297,68 +486,125 @@ class Robot:
 
     # -- visuals -----------------------------------------------------------
     def visual_model(self) -> pin.GeometryModel:
-        """Build the visual ``pinocchio.GeometryModel`` (meshes resolved) for this robot."""
+        """The visual ``pinocchio.GeometryModel`` (meshes resolved); see :meth:`visuals`."""
+        return self.visuals()[0]
+
+    def visuals(self) -> tuple[pin.GeometryModel, list[str]]:
+        """``(visual GeometryModel, missing meshes)``: the meshes found (``package://`` resolved as
+        :func:`find_package` does), and each mesh that is not, with where it was looked for.
+        Visuals whose mesh is missing are left out; simulation never needs meshes."""
         src = self.source
         urdf = src.get("urdf")
         if not urdf:
             raise RobotLoadError(f"robot {self.name!r} was not built from a URDF; it has no visuals")
-        dirs = [str(d) for d in src.get("package_dirs", [])]
+        xml, missing = _visual_urdf(Path(urdf), [str(d) for d in src.get("package_dirs", [])])
         full = pin.buildModelFromUrdf(urdf)
-        geom = pin.buildGeomFromUrdf(full, urdf, pin.GeometryType.VISUAL, package_dirs=dirs)
-        locked = src.get("locked_joints", [])
+        geom = pin.buildGeomFromUrdfString(full, xml, pin.GeometryType.VISUAL)
+        locked = _locked_dict(src.get("locked_joints", {}))
         if locked:
-            ids = [full.getJointId(j) for j in locked]
-            _, geom = pin.buildReducedModel(full, geom, ids, pin.neutral(full))
-        return geom
+            _, geom = pin.buildReducedModel(full, geom, [full.getJointId(j) for j in locked],
+                                            _reference_config(full, locked))
+        return geom, missing
 
 
-def _build_from_urdf(urdf: Path, package_dirs: Sequence[Path], lock_joints: Sequence[str],
+def default_end_effector(model: pin.Model) -> str:
+    """The frame of the last joint's child link (the body frame that joint carries first),
+    where a payload sits by default; sensor frames (cameras, tool flanges added below it) are
+    never chosen."""
+    last = model.njoints - 1
+    for f in model.frames:
+        if f.parentJoint == last and f.type == pin.FrameType.BODY:
+            return f.name
+    return model.names[last]
+
+
+def _locked_dict(lock_joints: Any) -> dict[str, float]:
+    """``lock_joints`` as {joint: locked angle [rad]}: a list of names (locked at 0) or a mapping."""
+    if lock_joints is None:
+        return {}
+    if isinstance(lock_joints, dict):
+        out = {}
+        for k, v in lock_joints.items():
+            if not isinstance(k, str):
+                raise _v.ParameterTypeError("lock_joints", "joint names", k)
+            out[k] = _v.real(f"lock_joints[{k!r}]", v)
+        return out
+    if isinstance(lock_joints, (str, bytes)) or not isinstance(lock_joints, (list, tuple)):
+        raise _v.ParameterTypeError("lock_joints", "a list of joint names or a table {joint = angle}", lock_joints)
+    for k in lock_joints:
+        if not isinstance(k, str):
+            raise _v.ParameterTypeError("lock_joints", "joint names", k)
+    return {k: 0.0 for k in lock_joints}
+
+
+def _reference_config(model: pin.Model, locked: dict[str, float]) -> np.ndarray:
+    """The neutral configuration with each locked joint at its angle (continuous: cos, sin)."""
+    q = pin.neutral(model)
+    for name, angle in locked.items():
+        j = model.joints[model.getJointId(name)]
+        if j.nq == 2 and j.nv == 1:
+            q[j.idx_q:j.idx_q + 2] = [math.cos(angle), math.sin(angle)]
+        elif j.nq == 1:
+            q[j.idx_q] = angle
+        else:
+            raise RobotLoadError(f"joint {name!r} has {j.nq} configuration entries; only one-degree-of-freedom "
+                                 "joints can be locked at an angle")
+    return q
+
+
+def _build_from_urdf(urdf: Path, package_dirs: Sequence[Path], lock_joints: Any,
                      name: str, end_effector: str | None) -> Robot:
-    check_urdf(urdf, package_dirs)
+    locked = _locked_dict(lock_joints)
+    check_urdf(urdf, list(locked))
     try:
         model = pin.buildModelFromUrdf(str(urdf))
     except (RuntimeError, ValueError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise RobotLoadError(f"Pinocchio could not build a model from {urdf}: {first}") from None
-    locked = list(lock_joints)
     if locked:
         for j in locked:
             if not model.existJointName(j):
                 raise UnknownNameError("joint", j, [model.names[i] for i in range(1, model.njoints)])
         ids = [model.getJointId(j) for j in locked]
-        model = pin.buildReducedModel(model, ids, pin.neutral(model))
+        model = pin.buildReducedModel(model, ids, _reference_config(model, locked))
     source = {"kind": "urdf", "name": name, "urdf": str(urdf),
               "package_dirs": [str(d) for d in package_dirs], "locked_joints": locked}
     return Robot(model, name, source, end_effector)
 
 
 def load_robot(name_or_urdf_path: str | os.PathLike, *, package_dirs: Sequence[str | os.PathLike] = (),
-               lock_joints: Sequence[str] | None = None, end_effector: str | None = None) -> Robot:
+               lock_joints: Any = None, end_effector: str | None = None) -> Robot:
     """Load an arm by example-robot-data name, ``"two_link"``, or URDF path.
 
     Args:
         name_or_urdf_path: one of :func:`robot_names` or a path to a ``.urdf`` file.
-        package_dirs: folders that ``package://`` mesh URIs are resolved against (for a
-            path; the URDF's own folder and its parents are always searched).
-        lock_joints: joints to lock at their neutral value (default: the fingers of
-            grippers for named robots, none for paths).
-        end_effector: frame for payloads (default: the robot's tool frame, or the last frame).
+        package_dirs: folders searched first for ``package://`` meshes (then ``ROS_PACKAGE_PATH``,
+            ``AMENT_PREFIX_PATH``, the URDF's ancestors, example-robot-data: :func:`find_package`).
+            Meshes are only needed for viewing.
+        lock_joints: joints to lock, as a list of names (locked at 0) or a mapping
+            ``{name: angle [rad]}`` (default: the fingers of grippers for named robots, none for paths).
+        end_effector: frame for payloads (default: the robot's tool frame for named robots, the
+            child link of the last joint for paths).
 
     Returns:
-        the :class:`Robot` (nominal data as in the file).
+        the :class:`Robot` (nominal data as in the file; for ``"two_link"``, the true plant).
 
     Raises:
-        UnknownNameError: an unknown name, listing the valid ones.
-        RobotLoadError: a missing or malformed URDF, or a missing mesh.
+        UnknownNameError: an unknown name, listing the valid ones; an unknown joint or frame.
+        RobotLoadError: a missing or malformed URDF, a floating/planar/mimic joint.
     """
+    if not isinstance(name_or_urdf_path, (str, os.PathLike)):
+        raise _v.ParameterTypeError("name_or_urdf_path", "a robot name or a path to a .urdf file",
+                                    name_or_urdf_path)
     key = os.fspath(name_or_urdf_path)
     if key == TWO_LINK:
         return paper_two_link(nominal=False)
+    dirs = [Path(d) for d in package_dirs]
     if key in _ERD_ROBOTS:
         rel, locked, ee = _ERD_ROBOTS[key]
         share = _erd_share()
         urdf = share / "example-robot-data" / "robots" / rel
-        return _build_from_urdf(urdf, [share], locked if lock_joints is None else lock_joints, key,
+        return _build_from_urdf(urdf, dirs + [share], locked if lock_joints is None else lock_joints, key,
                                 end_effector or ee)
     path = Path(key)
     if path.suffix.lower() != ".urdf" and not path.exists():
@@ -366,8 +612,7 @@ def load_robot(name_or_urdf_path: str | os.PathLike, *, package_dirs: Sequence[s
     if not path.is_file():
         raise RobotLoadError(f"URDF file not found: {path}")
     path = path.resolve()
-    dirs = [Path(d) for d in package_dirs] + list(path.parents)[:4]
-    return _build_from_urdf(path, dirs, lock_joints or (), path.stem, end_effector)
+    return _build_from_urdf(path, [d.resolve() for d in dirs], lock_joints or (), path.stem, end_effector)
 
 
 def _two_link_extras() -> dict[str, Any]:
@@ -408,10 +653,14 @@ def robot_from_source(source: dict[str, Any]) -> Robot:
         return paper_two_link(nominal=bool(source.get("nominal", False)))
     if kind == "urdf" and source.get("urdf"):
         name = source.get("name", "")
+        locked = source.get("locked_joints")
         if name in _ERD_ROBOTS and not Path(source["urdf"]).is_file():
-            return load_robot(name, lock_joints=source.get("locked_joints"))
+            return load_robot(name, lock_joints=locked)
+        if not Path(source["urdf"]).is_file():
+            raise RobotLoadError(f"the run's robot description {source['urdf']} is gone (moved or renamed); "
+                                 "point to it with --robot PATH (replay(..., robot=load_robot(PATH)))")
         return _build_from_urdf(Path(source["urdf"]), [Path(d) for d in source.get("package_dirs", [])],
-                                source.get("locked_joints", []), name or Path(source["urdf"]).stem, None)
+                                locked or (), name or Path(source["urdf"]).stem, None)
     raise RobotLoadError(f"cannot rebuild a robot of kind {kind!r} (only URDF-based robots can be replayed)")
 
 
@@ -423,6 +672,6 @@ def two_link_parameters(nominal: bool = False) -> TwoLinkParameters:
     return TwoLinkParameters(m1, m2, l1, l2, J1, J2, extras["gravity"])
 
 
-__all__ = ["Robot", "TwoLinkParameters", "check_urdf", "load_robot", "paper_two_link", "robot_from_source",
-           "robot_names",
+__all__ = ["Robot", "TwoLinkParameters", "check_urdf", "default_end_effector", "find_package", "load_robot",
+           "missing_meshes", "paper_two_link", "resolve_mesh", "robot_from_source", "robot_names",
            "two_link_parameters"]

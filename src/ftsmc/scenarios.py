@@ -23,7 +23,8 @@ from typing import Any
 import numpy as np
 
 from . import _validate as _v
-from .controllers import CONTROLLERS, make_controller
+from .controllers import CONTROLLERS, PluginError, load_plugin, make_controller
+from .controllers.plugins import plugin_path
 from .disturbances import as_disturbance
 from .errors import FtsmcError, ParameterError, ParameterTypeError, ShapeError, UnknownNameError
 from .references import reference_from_dict
@@ -60,6 +61,13 @@ class Scenario:
         noise_std: ``[σ_q, σ_q̇]`` or None; seed: noise seed.
         log_every: keep every k-th step in the result.
         name: a label.
+        package_dirs: folders searched first for ``package://`` meshes (viewing only).
+        lock_joints: joints to lock: a list of names (at 0) or a table ``{joint = angle [rad]}``
+            (default: grippers' fingers for named robots, none for URDF paths).
+        ee_frame: the frame where ``payload`` is attached (default: the robot's tool frame for
+            named robots, the child link of the last joint for URDF paths).
+        plugins: Python files (or module names) imported first; they define user laws usable
+            as ``controller``.
     """
 
     robot: str = TWO_LINK
@@ -79,6 +87,10 @@ class Scenario:
     seed: int = 0
     log_every: int = 1
     name: str = ""
+    package_dirs: tuple[str, ...] = ()
+    lock_joints: tuple[str, ...] | dict[str, float] | None = None
+    ee_frame: str | None = None
+    plugins: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         _check_scenario(self)
@@ -90,7 +102,8 @@ class Scenario:
             nominal = paper_two_link(nominal=True)
             base = paper_two_link(nominal=False)
         else:
-            nominal = load_robot(self.robot)
+            nominal = load_robot(self.robot, package_dirs=self.package_dirs, lock_joints=self.lock_joints,
+                                 end_effector=self.ee_frame)
             base = nominal
         if self.mass_scale == 1.0 and self.payload == 0.0:
             plant = base
@@ -127,7 +140,7 @@ class Scenario:
         d = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if v is None:
+            if v is None or (f.name in ("package_dirs", "plugins") and not v):
                 continue
             if isinstance(v, tuple):
                 v = list(v)
@@ -234,8 +247,39 @@ def _positive_or_list(key: str, v: Any, what: str) -> float | tuple[float, ...]:
     return _wrap(key, _v.positive, key, v)
 
 
+def _str_list(key: str, v: Any) -> tuple[str, ...]:
+    if isinstance(v, (str, bytes)) or not isinstance(v, (list, tuple)):
+        raise ScenarioError(key, f"expected a list of strings, got {type(v).__name__} {v!r}")
+    for i, x in enumerate(v):
+        if not isinstance(x, str) or not x:
+            raise ScenarioError(f"{key}[{i}]", f"expected a non-empty string, got {type(x).__name__} {x!r}")
+    return tuple(v)
+
+
 def _check_scenario(s: Scenario) -> None:
     set_ = lambda k, v: object.__setattr__(s, k, v)  # noqa: E731
+    set_("plugins", tuple(plugin_path(p) for p in _str_list("plugins", s.plugins)))
+    for i, p in enumerate(s.plugins):
+        try:
+            load_plugin(p)
+        except PluginError as exc:
+            raise ScenarioError(f"plugins[{i}]", str(exc)) from None
+    set_("package_dirs", _str_list("package_dirs", s.package_dirs))
+    for i, d in enumerate(s.package_dirs):
+        if not Path(d).is_dir():
+            raise ScenarioError(f"package_dirs[{i}]", f"expected an existing folder, got {d!r}")
+    if s.lock_joints is not None:
+        if isinstance(s.lock_joints, dict):
+            locks = {}
+            for k, v in s.lock_joints.items():
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+                    raise ScenarioError(f"lock_joints.{k}", f"expected a finite angle [rad], got {v!r}")
+                locks[str(k)] = float(v)
+            set_("lock_joints", locks)
+        else:
+            set_("lock_joints", _str_list("lock_joints", s.lock_joints))
+    if s.ee_frame is not None and (not isinstance(s.ee_frame, str) or not s.ee_frame):
+        raise ScenarioError("ee_frame", f"expected a frame name, got {s.ee_frame!r}")
     if not isinstance(s.robot, str) or not s.robot:
         raise ScenarioError("robot", f"expected a robot name or URDF path, got {s.robot!r}")
     from .robots import robot_names
@@ -293,13 +337,12 @@ def _check_scenario(s: Scenario) -> None:
         raise ScenarioError("name", f"expected a string, got {type(s.name).__name__}")
     # deep checks that need no robot: controller params, reference, disturbance
     cls = CONTROLLERS[s.controller]
-    fields = set(cls.Params.__dataclass_fields__) | ({"bound"} if s.controller == "nfnfsmc" else set())
+    fields = set(cls.Params.names())
     for k in s.params:
         if k not in fields:
             raise ScenarioError(f"params.{k}", f"unknown parameter of {s.controller}; valid: {', '.join(sorted(fields))}")
-    p = {k: v for k, v in s.params.items() if k != "bound"}
     try:
-        cls.Params(**p)
+        cls.Params(**s.params)
     except (ParameterError, ParameterTypeError, ShapeError) as exc:
         raise ScenarioError(f"params.{getattr(exc, 'name', '')}", str(exc)) from None
     try:

@@ -20,6 +20,7 @@ import numpy as np
 
 from . import _validate as _v
 from .controllers.base import Controller
+from .controllers.python_law import PythonLaw
 from .disturbances import as_disturbance
 from .errors import ParameterError, ResultFileError, ShapeError, SimulationDivergedError
 from .metrics import Metrics, compute_metrics
@@ -148,7 +149,7 @@ def _describe(obj: Any) -> Any:
     return to_dict() if callable(to_dict) else repr(obj)
 
 
-def simulate(plant: Robot, controller: Controller, reference: Any, q0: Any, dq0: Any = None, *,
+def simulate(plant: Robot, controller: Any, reference: Any, q0: Any, dq0: Any = None, *,
              T: float = 6.0, dt: float = 1e-4, disturbance: Any = None, t0: float = 0.0,
              control_period: float | None = None, torque_limit: Any = None,
              noise_std: tuple[float, float] | None = None, seed: int = 0, log_every: int = 1,
@@ -158,7 +159,9 @@ def simulate(plant: Robot, controller: Controller, reference: Any, q0: Any, dq0:
 
     Args:
         plant: the true robot (integrated with ``aba``).
-        controller: any :class:`~ftsmc.controllers.Controller` (holding the nominal model).
+        controller: a compiled law (a :class:`~ftsmc.controllers.Controller`, holding the nominal
+            model), or any Python callable ``law(t, q, dq, ref) -> tau`` (a law with its own states:
+            see :class:`~ftsmc.controllers.PythonLaw`), run on the straightforward path.
         reference: callable ``t -> (qd, q̇d, q̈d)`` with ``nv`` joints.
         q0: initial joint positions [rad], ``nv`` values.
         dq0: initial joint velocities [rad/s] (default zeros).
@@ -247,19 +250,29 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
             for b in range(DQ0.shape[0]):
                 plant.check_q(DQ0[b], f"dq0s[{b}]")
     B = Q0.shape[0]
-    if isinstance(controllers, Controller):
+    if isinstance(controllers, (Controller, PythonLaw)) or (callable(controllers)
+                                                             and not isinstance(controllers, (list, tuple))):
         controllers = [controllers] * B
-    controllers = list(controllers)
+    if isinstance(controllers, (str, bytes)) or not isinstance(controllers, Sequence):
+        raise _v.ParameterTypeError("controllers", "a controller, a callable law(t, q, dq, ref) -> tau, or a "
+                                    "list of them (one per run)", controllers)
+    controllers = [c if isinstance(c, Controller) else PythonLaw.wrap(c) for c in controllers]
     if len(controllers) != B:
         raise ShapeError("controllers", f"{B} (one per initial state)", len(controllers), "controllers")
+    c0 = controllers[0]
     for c in controllers:
-        if not isinstance(c, Controller):
-            raise _v.ParameterTypeError("controller", "an ftsmc controller", c)
-        if c.nv != nv:
-            raise ShapeError("controller", f"a controller for {nv} joints (the plant's)", f"one for {c.nv}", "")
-        if type(c) is not type(controllers[0]) or c.nominal.model is not controllers[0].nominal.model:
-            raise _v.ParameterError("controllers", "be of one kind on one nominal model (simulate_batch)",
-                                    type(c).__name__)
+        if isinstance(c, Controller):
+            if c.nv != nv:
+                raise ShapeError("controller", f"a controller for {nv} joints (the plant's)", f"one for {c.nv}", "")
+            if type(c) is not type(c0) or c.nominal.model is not c0.nominal.model:
+                raise _v.ParameterError("controllers", "be of one kind on one nominal model (simulate_batch)",
+                                        type(c).__name__)
+            if c.nominal.nq != plant.nq or not np.array_equal(c.nominal._cont, plant._cont):
+                raise _v.ParameterError("controller", "hold a nominal model with the plant's joints (the same "
+                                        "continuous joints)", c.nominal.name)
+        elif not isinstance(c0, PythonLaw) or c.n_states != c0.n_states:
+            raise _v.ParameterError("controllers", "be all compiled laws of one kind, or all Python laws with "
+                                    "the same n_states (simulate_batch)", repr(c))
     ref_nv = getattr(reference, "nv", nv)
     if not callable(reference):
         raise _v.ParameterTypeError("reference", "callable as reference(t) -> (qd, dqd, ddqd)", reference)
@@ -315,7 +328,7 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
     ref0 = reference(t0)
     XC0 = np.zeros((B, nc))
     for b, c in enumerate(controllers):
-        xc = np.asarray(c.initial_state(t0, Q0[b], DQ0[b], ref0), dtype=float)
+        xc = np.asarray(c.initial_state(t0, Q0[b].copy(), DQ0[b].copy(), ref0), dtype=float)
         if xc.shape != (nc,):
             raise ShapeError("controller.initial_state", nc, xc.shape, "states")
         XC0[b] = xc
@@ -336,7 +349,9 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
         info = {
             "plant": {"name": plant.name, "source": plant.source, "nv": nv},
             "controller": _describe(c),
-            "nominal": {"name": c.nominal.name, "source": c.nominal.source},
+            "nominal": ({"name": c.nominal.name, "source": c.nominal.source} if isinstance(c, Controller)
+                        else None),
+            "joint_names": plant.joint_names,
             "reference": _describe(reference),
             "disturbance": _describe(dist),
             "q0": Q0[b].tolist(), "dq0": DQ0[b].tolist(), "T": T, "dt": dt, "t0": t0,
@@ -360,14 +375,17 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
                log_idx, max_abs_state, progress, threads):
     """The RK4 loop over a batch of B runs.
 
-    State ``Y[b] = [q, q̇, x_c]``. References (and time-only disturbances) are sampled in chunks
-    ahead of the loop. Per stage: the controllers' compiled kernel writes ``[a_cmd, s, ẋ_c]`` for
-    every run, the nominal RNEA turns ``a_cmd`` into τ and the plant's ABA gives q̈, each as one
-    Pinocchio call over the batch (``rneaInParallel``, ``abaInParallel``, world convention).
+    State ``Y[b] = [q, q̇, x_c]`` in joint angles (mapped to Pinocchio's configuration for each
+    call when the arm has continuous joints). References (and time-only disturbances) are
+    sampled in chunks ahead of the loop. Per stage: the law's compiled kernel writes
+    ``[u, s, ẋ_c]`` for every run (a single run calls it directly, a batch through its batched
+    form), an acceleration-form law's ``u`` becomes τ through the nominal RNEA, and the plant's
+    ABA gives q̈, each as one Pinocchio call over the batch (``rneaInParallel``,
+    ``abaInParallel``, world convention). A Python law is called once per run instead.
     """
     import pinocchio as pin
 
-    from ._kernels import KERNEL_CODES, axpy, batch_eval, pack_stage, rk4_combine
+    from ._kernels import angles_to_config, axpy, pack_stage, rk4_combine
     from .references import sample_reference
 
     B = len(controllers)
@@ -376,12 +394,8 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
     ny = 2 * nv + nc
     n2 = 2 * nv
     ctrl0 = controllers[0]
-    code = KERNEL_CODES[ctrl0.kernel.__name__]
-    P = np.ascontiguousarray(np.stack([c._p for c in controllers]))
-    needs_aux = type(ctrl0).aux is not Controller.aux
-    AUX = np.zeros(B)
+    python = isinstance(ctrl0, PythonLaw)
     plant_pool = pin.ModelPool(plant.model, threads)
-    nom_pool = pin.ModelPool(ctrl0.nominal.model, threads)
     rnea_b, aba_b = pin.rneaInParallel, pin.abaInParallel
     time_only = bool(getattr(dist, "time_only", False)) and callable(getattr(dist, "sample", None))
     n_log = len(log_idx)
@@ -410,6 +424,29 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
     lo = (-limit)[:, None] if limit is not None else None
     hi = limit[:, None] if limit is not None else None
     half = 0.5 * dt
+    if plant.nq != nv:  # continuous joints: Pinocchio's configuration from the angles, once per stage
+        QC = np.zeros((plant.nq, B), order="F")
+        vidx, qidx, cont = plant._vidx, plant._qidx, plant._cont
+
+        def config(Yy):
+            angles_to_config(Yy[:nv], vidx, qidx, cont, QC)
+            return QC
+    else:
+        def config(Yy):
+            return Yy[:nv]
+    if python:
+        OUT[nv:n2] = np.nan  # a Python law has no sliding variable
+    else:
+        accel = ctrl0.form == "acceleration"
+        nom_pool = pin.ModelPool(ctrl0.nominal.model, threads) if accel else None
+        P = np.ascontiguousarray(np.stack([c._p for c in controllers]))
+        MT = np.zeros((ctrl0.n_terms, B), order="F")
+        MT_views = [ctrl0.term_views(MT[:, b]) for b in range(B)]
+        kernel = type(ctrl0).kernel
+        batch = type(ctrl0).batch_kernel() if B > 1 else None
+        # a single run calls the kernel on 1-D views of its column, made once per buffer
+        col = {id(a): a[:, 0] for a in (Y, Y_new, Ys, Ym)}
+        p0, m0, out0 = P[0], MT[:, 0], OUT[:, 0]
     bar = None
     if progress is True:
         from tqdm.auto import tqdm
@@ -421,16 +458,30 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
     next_log = log_idx[0]
 
     def control(ts, Yy, r):
-        """Measure (state + this sample's noise), then kernel + nominal RNEA (+ saturation):
-        TAU and OUT for every run at state Yy."""
+        """Measure (state + this sample's noise), then the law (+ saturation): TAU and OUT for
+        every run at state Yy."""
         if noise is not None:
             np.add(Yy, NOISE, out=Ym)
             Yy = Ym
-        if needs_aux:
+        Q = config(Yy)
+        if python:
+            ref = (r[0].copy(), r[1].copy(), r[2].copy())
             for b in range(B):
-                AUX[b] = controllers[b].aux(Yy[:nv, b])
-        batch_eval(code, ts, Yy, r, P, AUX, OUT)
-        rnea_b(threads, nom_pool, Yy[:nv], Yy[nv:n2], OUT[:nv], TAU)
+                tau, dxc = controllers[b](ts, Yy[:nv, b].copy(), Yy[nv:n2, b].copy(), ref, Yy[n2:, b].copy())
+                TAU[:, b] = tau
+                OUT[n2:, b] = dxc
+        else:
+            if ctrl0.n_terms:
+                for b in range(B):
+                    ctrl0.terms_at(Q[:, b], Yy[nv:n2, b], MT_views[b])
+            if batch is None:
+                kernel(ts, col[id(Yy)], r, p0, m0, out0)
+            else:
+                batch(ts, Yy.T, r, P, MT.T, OUT.T)
+            if accel:
+                rnea_b(threads, nom_pool, Q, Yy[nv:n2], OUT[:nv], TAU)
+            else:
+                TAU[:] = OUT[:nv]
         if lo is not None:
             np.clip(TAU, lo, hi, out=TAU)
 
@@ -445,7 +496,7 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
                 TAUD[:, b] = applied[:, b] + np.asarray(dist(ts, Yy[:nv, b], Yy[nv:n2, b]), dtype=float)
         else:
             np.add(applied, d_s[:, None], out=TAUD)
-        aba_b(threads, plant_pool, Yy[:nv], Yy[nv:n2], TAUD, ACC)
+        aba_b(threads, plant_pool, config(Yy), Yy[nv:n2], TAUD, ACC)
         pack_stage(Yy, ACC, OUT, nv, ctl, Kk)
 
     try:

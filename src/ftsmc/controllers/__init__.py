@@ -1,38 +1,37 @@
 """Controllers: the proposed ANFNFSMC, its fixed-bound variant, the paper's Controllers 1–3,
-and computed torque. :func:`make_controller` builds one by kind."""
+computed torque, and any law a user defines (a :class:`Controller` subclass registers itself
+under its ``kind``; a plain callable runs as a :class:`PythonLaw`). :func:`make_controller`
+builds one by kind."""
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Any
 
 from ..errors import UnknownNameError
-from .anfnfsmc import ANFNFSMC, NFNFSMC, ANFNFSMCParams
-from .base import Controller
-from .baselines import (ComputedTorque, ComputedTorqueParams, Controller1, Controller1Params, Controller2,
-                        Controller2Params, Controller3, Controller3Params)
+from ._jit import JIT, inv_norm_spd, psi_ratio, sign
+from .anfnfsmc import ANFNFSMC, ANFNFSMCParams
+from .base import MODEL_TERMS, REGISTRY, Controller, Params, Range, Ref, gain, param
+from .computed_torque import ComputedTorque, ComputedTorqueParams
+from .controller1 import Controller1, Controller1Params
+from .controller2 import Controller2, Controller2Params
+from .controller3 import Controller3, Controller3Params
+from .nfnfsmc import NFNFSMC, NFNFSMCParams
+from .plugins import PluginError, load_plugin
+from .python_law import ControllerOutputError, PythonLaw
 
-ControllerKind = Literal["anfnfsmc", "nfnfsmc", "controller1", "controller2", "controller3", "computed_torque"]
-
-CONTROLLERS: dict[str, type[Controller]] = {
-    c.kind: c for c in (ANFNFSMC, NFNFSMC, Controller1, Controller2, Controller3, ComputedTorque)
-}
+#: the registry (kind -> class): the built-in laws and every Controller subclass defined since
+CONTROLLERS = REGISTRY
 
 
-def make_controller(kind: ControllerKind, nominal, **params: Any) -> Controller:
-    """Build a controller by ``kind`` on the ``nominal`` robot; ``params`` override the defaults."""
-    if kind not in CONTROLLERS:
-        raise UnknownNameError("controller", kind, sorted(CONTROLLERS))
-    cls = CONTROLLERS[kind]
-    if cls is NFNFSMC and "bound" in params:
-        bound = params.pop("bound")
-        return cls(nominal, None, bound=bound, **params)
-    fields = set(cls.Params.__dataclass_fields__)
-    unknown = sorted(set(params) - fields)
-    if unknown:
-        raise UnknownNameError(f"parameter of {kind}", unknown[0], sorted(fields))
-    return cls(nominal, **params)
+def make_controller(kind: str, nominal, **params: Any) -> Controller:
+    """Build a registered controller by ``kind`` on the ``nominal`` robot; ``params`` override the defaults."""
+    if kind not in REGISTRY:
+        raise UnknownNameError("controller", kind, sorted(REGISTRY))
+    return REGISTRY[kind](nominal, **params)
 
 
 __all__ = ["ANFNFSMC", "ANFNFSMCParams", "CONTROLLERS", "ComputedTorque", "ComputedTorqueParams", "Controller",
            "Controller1", "Controller1Params", "Controller2", "Controller2Params", "Controller3",
-           "Controller3Params", "ControllerKind", "NFNFSMC", "make_controller"]
+           "Controller3Params", "ControllerOutputError", "JIT", "MODEL_TERMS", "NFNFSMC", "NFNFSMCParams", "Params",
+           "PluginError", "PythonLaw", "REGISTRY", "Range", "Ref", "gain", "inv_norm_spd", "load_plugin", "make_controller", "param",
+           "psi_ratio", "sign"]

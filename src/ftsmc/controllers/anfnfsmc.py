@@ -1,66 +1,127 @@
-r"""The proposed adaptive nonsingular fast fixed-time sliding-mode controller (41)–(45),
-and its non-adaptive variant with a fixed bound."""
+r"""The proposed adaptive nonsingular fast fixed-time sliding-mode controller, ANFNFSMC (41)–(45)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import njit
 
-from .. import _kernels
 from .. import _validate as _v
 from ..surfaces import NFNFSM, NFNFSMTerms
-from .base import Controller
+from ._jit import JIT, psi_ratio, sign
+from .base import Controller, Params, gain, param
 
 
 @dataclass(frozen=True)
-class ANFNFSMCParams:
+class ANFNFSMCParams(Params):
     r"""Gains and exponents of the ANFNFSMC; defaults are the paper's P1.
 
     Args:
-        alpha1, c1: surface gains in (0, 1e6].
+        alpha1: surface gain in (0, 1e6].
+        c1: surface gain in [1e-6, 1e6] (it enters as ``c1^(-1/η1)``).
         r1: surface high exponent in (1, 10].
         phi1: surface low exponent in (0.5, 1).
         alpha2, c2: reaching-law gains in (0, 1e6].
         r2: reaching high exponent in (1, 10].
         phi2: reaching low exponent in (0, 1).
-        eps: ψε width in (0, 1) (not given in the paper; SPEC decision 0.01).
+        eps: ψε width in [1e-9, 1) (not given in the paper; SPEC decision 0.01).
         boundary_layer: δ ≥ 0 in ``s̄/(‖s̄‖ + δ)``; 0 (default) is the paper's ``s̄/‖s̄‖``.
         adaptation_rate: λ > 0 scaling the adaptive laws, ``â' = λ ‖s̄‖ (1, ‖q‖, ‖q̇‖²)``;
             1 (default) is the paper's (45). Larger values let the bound build up faster on
             arms whose uncertainty is large compared with their inertia.
     """
 
-    alpha1: float = 1.0
-    c1: float = 1.0
-    r1: float = 2.0
-    phi1: float = 0.6
-    alpha2: float = 2.0
-    c2: float = 2.0
-    r2: float = 2.5
-    phi2: float = 0.6
-    eps: float = 0.01
-    boundary_layer: float = 0.0
-    adaptation_rate: float = 1.0
-
-    def __post_init__(self) -> None:
-        NFNFSM(self.alpha1, self.c1, self.r1, self.phi1)  # validates alpha1, c1, r1, phi1
-        for name in ("alpha1", "c1", "r1", "phi1"):
-            object.__setattr__(self, name, float(getattr(self, name)))
-        object.__setattr__(self, "alpha2", _v.positive("alpha2", self.alpha2, _v.MAX_GAIN))
-        object.__setattr__(self, "c2", _v.positive("c2", self.c2, _v.MAX_GAIN))
-        object.__setattr__(self, "r2", _v.exponent_above("r2", self.r2, 1.0))
-        object.__setattr__(self, "phi2", _v.open_interval("phi2", self.phi2, 0.0, 1.0))
-        from ..functions import check_eps
-
-        object.__setattr__(self, "eps", check_eps(self.eps))
-        object.__setattr__(self, "boundary_layer", _v.nonnegative("boundary_layer", self.boundary_layer, _v.MAX_GAIN))
-        object.__setattr__(self, "adaptation_rate", _v.positive("adaptation_rate", self.adaptation_rate, _v.MAX_GAIN))
+    alpha1: float = gain(1.0)
+    c1: float = gain(1.0, _v.MIN_GAIN, lo_open=False)
+    r1: float = param(2.0, 1.0, _v.MAX_EXPONENT)
+    phi1: float = param(0.6, 0.5, 1.0, hi_open=True, why="so that sig(g)^(2-1/phi1) stays bounded at g = 0")
+    alpha2: float = gain(2.0)
+    c2: float = gain(2.0)
+    r2: float = param(2.5, 1.0, _v.MAX_EXPONENT)
+    phi2: float = param(0.6, 0.0, 1.0, hi_open=True)
+    eps: float = param(0.01, 1e-9, 1.0, lo_open=False, hi_open=True, why="so that pi/(2 eps) stays finite")
+    boundary_layer: float = gain(0.0, lo_open=False)
+    adaptation_rate: float = gain(1.0)
 
     @property
     def surface(self) -> NFNFSM:
         return NFNFSM(self.alpha1, self.c1, self.r1, self.phi1)
+
+
+@njit(**JIT)
+def nfnfsm_core(y, r, p, out, sbar):
+    """The law without its switching term: ``out[:n] = a_cmd`` of (41)–(43) before ``u2``,
+    ``out[n:2n] = s``, ``sbar = ϑ∘s``; returns ``(‖s̄‖, ‖q‖, ‖q̇‖²)``. ``p[:10]`` as ANFNFSMCParams."""
+    n = r.shape[1]
+    q, dq, qd, dqd, ddqd = y[:n], y[n:2 * n], r[0], r[1], r[2]
+    alpha1, c1, r1, phi1 = p[0], p[1], p[2], p[3]
+    alpha2, c2, r2, phi2 = p[4], p[5], p[6], p[7]
+    eps = p[8]
+    a_cmd = out[:n]
+    s_out = out[n:2 * n]
+    nsb2 = 0.0
+    nq2 = 0.0
+    ndq2 = 0.0
+    for i in range(n):
+        e = q[i] - qd[i]
+        de = dq[i] - dqd[i]
+        ae = abs(e)
+        if ae > 1.0:
+            gam = r1
+            epow = ae ** (r1 - 1.0)
+            sge = ae ** r1 * sign(e)
+        else:
+            gam = 1.0
+            epow = 1.0
+            sge = e
+        g = alpha1 * sge + de
+        ag = abs(g)
+        sgn_g = sign(g)
+        eta = r1 if ag / c1 > 1.0 else phi1
+        inv = 1.0 / eta
+        beta = c1 ** (-inv)
+        s = e + beta * ag ** inv * sgn_g
+        varpi = ag ** (inv - 1.0) if ag > 0.0 else 0.0
+        as_ = abs(s)
+        R = (alpha2 * as_ ** r2 + c2 * as_ ** phi2) * sign(s)
+        k = eta / beta
+        a_cmd[i] = ddqd[i] - (k * ag ** (2.0 - inv) * sgn_g + alpha1 * epow * (eta * g + gam * de)
+                              + k * psi_ratio(varpi, eps) * R)
+        sb = (beta / eta) * varpi * s
+        sbar[i] = sb
+        s_out[i] = s
+        nsb2 += sb * sb
+        nq2 += q[i] * q[i]
+        ndq2 += dq[i] * dq[i]
+    return math.sqrt(nsb2), math.sqrt(nq2), ndq2
+
+
+@njit(**JIT)
+def switching(out, sbar, rho, nsb, delta):
+    """``a_cmd -= ρ s̄/(‖s̄‖ + δ)`` (the term ``u2`` of (44), over ``M0``)."""
+    den = nsb + delta
+    if den > 0.0:
+        f = rho / den
+        for i in range(sbar.shape[0]):
+            out[i] -= f * sbar[i]
+
+
+@njit(**JIT)
+def anfnfsmc_kernel(t, y, r, p, m, out):
+    """ANFNFSMC (41)–(45): ``x_c = [â0, â1, â2]``, ``â' = λ‖s̄‖(1, ‖q‖, ‖q̇‖²)``."""
+    n = r.shape[1]
+    sbar = np.empty(n)
+    nsb, nq, ndq2 = nfnfsm_core(y, r, p, out, sbar)
+    xc = y[2 * n:]
+    rho = xc[0] + xc[1] * nq + xc[2] * ndq2
+    w = p[10] * nsb
+    out[2 * n] = w
+    out[2 * n + 1] = w * nq
+    out[2 * n + 2] = w * ndq2
+    switching(out, sbar, rho, nsb, p[9])
 
 
 class ANFNFSMC(Controller):
@@ -82,64 +143,19 @@ class ANFNFSMC(Controller):
     kind = "anfnfsmc"
     label = "Proposed (ANFNFSMC)"
     Params = ANFNFSMCParams
-    kernel = staticmethod(_kernels.anfnfsmc)
+    kernel = anfnfsmc_kernel
+    n_states = 3
 
     def __init__(self, nominal, params: Any = None, **overrides: Any) -> None:
         super().__init__(nominal, params, **overrides)
         self._surface = self.params.surface
 
-    @property
-    def n_states(self) -> int:
-        return 3
-
     def state_names(self) -> list[str]:
         return ["a0_hat", "a1_hat", "a2_hat"]
-
-    def param_vector(self) -> np.ndarray:
-        p = self.params
-        return np.array([p.alpha1, p.c1, p.r1, p.phi1, p.alpha2, p.c2, p.r2, p.phi2, p.eps, p.boundary_layer,
-                         p.adaptation_rate, 1.0, 0.0, 0.0, 0.0])
 
     def terms(self, e: np.ndarray, de: np.ndarray) -> NFNFSMTerms:
         """The NFNFSM intermediate quantities (38) at ``(e, ė)`` (numpy, any shape)."""
         return self._surface.terms(e, de)
 
 
-class NFNFSMC(ANFNFSMC):
-    """The non-adaptive NFNFSMC: the same law with the fixed bound ``b0 + b1‖q‖ + b2‖q̇‖²``.
-
-    Args:
-        bound: ``(b0, b1, b2)`` ≥ 0, the known bound of the lumped uncertainty [rad/s²]
-            in place of the adaptive ``(â0, â1, â2)``.
-    """
-
-    kind = "nfnfsmc"
-    label = "NFNFSMC (fixed bound)"
-
-    def __init__(self, nominal, params: Any = None, bound: Any = (5.0, 1.0, 1.0), **overrides: Any) -> None:
-        b = _v.vector("bound", bound, 3, "coefficients (b0, b1, b2)")
-        if np.any(b < 0):
-            raise _v.ParameterError("bound", "contain only values >= 0", list(b))
-        self.bound = tuple(float(x) for x in b)
-        super().__init__(nominal, params, **overrides)
-
-    @property
-    def n_states(self) -> int:
-        return 0
-
-    def state_names(self) -> list[str]:
-        return []
-
-    def param_vector(self) -> np.ndarray:
-        v = super().param_vector()
-        v[11] = 0.0
-        v[12:15] = self.bound
-        return v
-
-    def to_dict(self) -> dict[str, Any]:
-        d = super().to_dict()
-        d["bound"] = list(self.bound)
-        return d
-
-
-__all__ = ["ANFNFSMC", "ANFNFSMCParams", "NFNFSMC"]
+__all__ = ["ANFNFSMC", "ANFNFSMCParams", "anfnfsmc_kernel", "nfnfsm_core", "switching"]

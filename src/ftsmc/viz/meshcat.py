@@ -27,7 +27,7 @@ import numpy as np
 
 from .._io import atomic_write_text
 from ..errors import FtsmcError, ParameterError
-from ..robots import Robot, robot_from_source
+from ..robots import Robot, load_robot, robot_from_source
 
 
 class RecordingWindow:
@@ -149,13 +149,29 @@ def _frames(result, fps: float) -> tuple[np.ndarray, np.ndarray]:
     return tf, q
 
 
-def _robot_for(result, robot: Robot | None) -> Robot:
-    if robot is not None:
-        return robot
-    try:
-        return robot_from_source(result.meta["plant"]["source"])
-    except (KeyError, TypeError):
-        raise FtsmcError("this result does not say which robot produced it; pass robot=") from None
+def robot_of(result, robot: Robot | str | os.PathLike | None = None, package_dirs=(), lock_joints=None) -> Robot:
+    """The robot to draw ``result`` with: ``robot`` (a Robot, or a name / URDF path loaded with the
+    run's locked joints unless ``lock_joints`` is given), else the one the run names. Its joints
+    must be the run's (count and, where the run recorded them, names)."""
+    source = (result.meta.get("plant") or {}).get("source") if isinstance(result.meta.get("plant"), dict) else None
+    if robot is None:
+        if source is None:
+            raise FtsmcError("this result does not say which robot produced it; pass robot=")
+        if package_dirs and isinstance(source, dict):
+            source = dict(source, package_dirs=list(source.get("package_dirs", [])) + [str(d) for d in package_dirs])
+        robot = robot_from_source(source)
+    elif not isinstance(robot, Robot):
+        locks = lock_joints
+        if locks is None and isinstance(source, dict) and source.get("kind") == "urdf":
+            locks = source.get("locked_joints")
+        robot = load_robot(robot, package_dirs=package_dirs, lock_joints=locks)
+    nv = result.q.shape[1]
+    if robot.nv != nv:
+        raise FtsmcError(f"robot {robot.name!r} has {robot.nv} joints but the run has {nv}")
+    names = result.meta.get("joint_names")
+    if isinstance(names, list) and names != robot.joint_names:
+        raise FtsmcError(f"robot {robot.name!r} has joints {robot.joint_names} but the run's are {names}")
+    return robot
 
 
 def _camera(viewer, robot: Robot) -> None:
@@ -177,23 +193,21 @@ def build_scene(result, robot: Robot | None = None, fps: float = 30.0):
 
     if not (isinstance(fps, (int, float)) and 1 <= fps <= 240):
         raise ParameterError("fps", "lie in [1, 240] frames per second", fps)
-    robot = _robot_for(result, robot)
-    if robot.nv != result.q.shape[1]:
-        raise FtsmcError(f"robot {robot.name!r} has {robot.nv} joints but the run has {result.q.shape[1]}")
+    robot = robot_of(result, robot)
     window = RecordingWindow()
     viewer = meshcat.Visualizer(window=window)
-    geom = robot.visual_model()
+    geom, _ = robot.visuals()
     viz = MeshcatVisualizer(robot.model, geom, geom)
     viz.initViewer(viewer=viewer, open=False, loadModel=False)
     viz.loadViewerModel(rootNodeName="ftsmc")
     tf, qf = _frames(result, fps)
-    viz.display(qf[0])
+    viz.display(robot.configuration(qf[0]))
     _camera(viewer, robot)
     anim = Animation(default_framerate=fps)
     for i, q in enumerate(qf):
         with anim.at_frame(viewer, i) as frame:
             viz.viewer = frame
-            viz.display(q)
+            viz.display(robot.configuration(q))
     viz.viewer = viewer
     viewer.set_animation(anim, play=True, repetitions=1)
     return window, float(tf[-1] - tf[0])
@@ -317,4 +331,5 @@ def replay_live(result, robot: Robot | None = None, fps: float = 30.0, server: L
     return server, viewer
 
 
-__all__ = ["LiveServer", "RecordingWindow", "Replay", "build_scene", "record", "recording_html", "replay_live"]
+__all__ = ["LiveServer", "RecordingWindow", "Replay", "build_scene", "record", "recording_html", "replay_live",
+           "robot_of"]

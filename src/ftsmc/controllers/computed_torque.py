@@ -1,0 +1,46 @@
+r"""Computed torque with PD on the nominal model: the classical baseline."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from numba import njit
+
+from .. import _validate as _v
+from ._jit import JIT
+from .base import Controller, Params, param
+
+
+@dataclass(frozen=True)
+class ComputedTorqueParams(Params):
+    """Computed-torque PD gains: ``kp`` [1/s²] in (0, 1e8] and ``kd`` [1/s] in [1e-6, 1e8]
+    (default ωn = 5 rad/s, ζ = 1)."""
+
+    kp: float = param(25.0, 0.0, 1e8)
+    kd: float = param(10.0, _v.MIN_GAIN, 1e8, lo_open=False)  # a divisor in s
+
+
+@njit(**JIT)
+def computed_torque_kernel(t, y, r, p, m, out):
+    n = r.shape[1]
+    q, dq, qd, dqd, ddqd = y[:n], y[n:2 * n], r[0], r[1], r[2]
+    for i in range(n):
+        e = q[i] - qd[i]
+        de = dq[i] - dqd[i]
+        out[i] = ddqd[i] - p[0] * e - p[1] * de
+        out[n + i] = de + (p[0] / p[1]) * e
+
+
+class ComputedTorque(Controller):
+    r"""Computed torque with PD on the nominal model: :math:`u = C_0\dot q + G_0 + M_0(\ddot q_d - k_p e - k_d \dot e)`.
+
+    Its "sliding variable" is ``ė + (kp/kd) e``, for plots only.
+    """
+
+    kind = "computed_torque"
+    label = "Computed torque"
+    Params = ComputedTorqueParams
+    kernel = computed_torque_kernel
+
+
+__all__ = ["ComputedTorque", "ComputedTorqueParams", "computed_torque_kernel"]

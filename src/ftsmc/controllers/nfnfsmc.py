@@ -1,0 +1,61 @@
+r"""NFNFSMC: the proposed law with a known, fixed uncertainty bound in place of the adaptive one."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .. import _validate as _v
+from ._jit import JIT
+from .anfnfsmc import ANFNFSMC, ANFNFSMCParams, nfnfsm_core, switching
+from .base import gain
+
+
+@dataclass(frozen=True)
+class NFNFSMCParams(ANFNFSMCParams):
+    """The ANFNFSMC's parameters (its ``adaptation_rate`` unused) plus the fixed bound.
+
+    Args:
+        b0, b1, b2: ``ρ = b0 + b1‖q‖ + b2‖q̇‖²`` ≥ 0, the known bound of the lumped
+            uncertainty [rad/s²] in place of the adaptive ``(â0, â1, â2)``.
+    """
+
+    b0: float = gain(5.0, lo_open=False)
+    b1: float = gain(1.0, lo_open=False)
+    b2: float = gain(1.0, lo_open=False)
+
+
+_B0 = NFNFSMCParams.index("b0")
+
+
+@njit(**JIT)
+def nfnfsmc_kernel(t, y, r, p, m, out):
+    """NFNFSMC: (41)–(44) with ``ρ = b0 + b1‖q‖ + b2‖q̇‖²``; no controller state."""
+    n = r.shape[1]
+    sbar = np.empty(n)
+    nsb, nq, ndq2 = nfnfsm_core(y, r, p, out, sbar)
+    rho = p[_B0] + p[_B0 + 1] * nq + p[_B0 + 2] * ndq2
+    switching(out, sbar, rho, nsb, p[9])
+
+
+class NFNFSMC(ANFNFSMC):
+    """The non-adaptive NFNFSMC: the same law with the fixed bound ``b0 + b1‖q‖ + b2‖q̇‖²``."""
+
+    kind = "nfnfsmc"
+    label = "NFNFSMC (fixed bound)"
+    Params = NFNFSMCParams
+    kernel = nfnfsmc_kernel
+    n_states = 0
+
+    @property
+    def bound(self) -> tuple[float, float, float]:
+        p = self.params
+        return (p.b0, p.b1, p.b2)
+
+    def state_names(self) -> list[str]:
+        return []
+
+
+__all__ = ["NFNFSMC", "NFNFSMCParams", "nfnfsmc_kernel"]

@@ -1,0 +1,60 @@
+"""Loading a user's law from a Python file or module (``plugins`` in a scenario, ``--plugin`` on
+the command line): importing it defines its :class:`~ftsmc.controllers.Controller` subclass,
+which registers itself."""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+
+from ..errors import FtsmcError
+
+
+class PluginError(FtsmcError, ValueError):
+    """A plugin file or module could not be imported."""
+
+
+def plugin_path(spec: str) -> str:
+    """``spec`` as it is stored: a ``.py`` file as an absolute path, a module name as given."""
+    if not isinstance(spec, str) or not spec:
+        raise PluginError(f"a plugin is a .py file or a module name; got {spec!r}")
+    return str(Path(spec).resolve()) if spec.endswith(".py") else spec
+
+
+def load_plugin(spec: str) -> ModuleType:
+    """Import the law(s) in ``spec``: a ``.py`` file (by path) or an importable module name.
+
+    A file is imported once per process under a name derived from its path, so the classes
+    it defines can be sent to worker processes that load the same file.
+    """
+    spec = plugin_path(spec)
+    if not spec.endswith(".py"):
+        try:
+            return importlib.import_module(spec)
+        except ImportError as exc:
+            raise PluginError(f"plugin module {spec!r} cannot be imported: {exc}") from None
+    path = Path(spec)
+    if not path.is_file():
+        raise PluginError(f"plugin file not found: {path}")
+    name = f"ftsmc_plugin_{path.stem}_{hashlib.sha1(str(path).encode()).hexdigest()[:8]}"
+    if name in sys.modules:
+        return sys.modules[name]
+    mod_spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(mod_spec)
+    sys.modules[name] = module
+    try:
+        mod_spec.loader.exec_module(module)
+    except FtsmcError:
+        del sys.modules[name]
+        raise
+    except Exception as exc:  # the user's code: report what it raised, where
+        del sys.modules[name]
+        raise PluginError(f"plugin {path} failed to import: {type(exc).__name__}: {exc}") from exc
+    return module
+
+
+__all__ = ["PluginError", "load_plugin", "plugin_path"]

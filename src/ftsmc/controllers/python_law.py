@@ -1,0 +1,118 @@
+r"""A control law written as plain Python: any callable is a controller.
+
+:func:`ftsmc.simulate` accepts, besides the compiled laws, any callable
+
+- ``law(t, q, dq, ref) -> tau``: ``q`` joint angles [rad], ``dq`` velocities [rad/s], ``ref =
+  (qd, dqd, ddqd)``, all arrays of shape ``(nv,)``; ``tau`` joint torques [N·m], shape ``(nv,)``;
+- or, for a law with its own continuous states ``x`` (integrators, adaptive gains), a callable
+  with an integer attribute ``n_states`` (or wrapped as ``PythonLaw(f, n_states=k, x0=...)``),
+  called as ``law(t, q, dq, ref, x) -> (tau, dx)``; the simulator integrates ``x`` with the
+  same RK4 as the robot (or, under zero-order hold, by forward Euler at the control rate).
+  Its ``initial_state(t0, q0, dq0, ref0)`` method, if it has one, gives ``x(t0)``
+  (default: ``x0``, or zeros).
+
+Such a law runs on the straightforward path (one Python call per run and RK4 stage, no
+compilation) with the same RK4, zero-order hold, torque limits, noise, logging and
+:class:`~ftsmc.Result` as the compiled laws. It has no sliding variable: ``Result.s`` is
+``nan``. A return value of the wrong shape, or not finite, raises
+:class:`ControllerOutputError` naming the law.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+from ..errors import FtsmcError, ParameterError, ParameterTypeError
+
+Ref = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+class ControllerOutputError(FtsmcError, ValueError):
+    """A Python control law returned something other than finite arrays of the expected shape."""
+
+
+class PythonLaw:
+    """A Python callable as a controller (see the module's docstring for the two call forms).
+
+    Args:
+        law: the callable.
+        n_states: length of the law's own state ``x`` (0: ``law(t, q, dq, ref) -> tau``).
+        x0: ``x(t0)``, ``n_states`` values (default zeros, or ``law.initial_state(...)``).
+        name: a label (default: the callable's name).
+    """
+
+    kind = "python"
+
+    def __init__(self, law: Callable[..., Any], n_states: int = 0, x0: Any = None, name: str | None = None) -> None:
+        if not callable(law):
+            raise ParameterTypeError("law", "callable as law(t, q, dq, ref) -> tau", law)
+        if isinstance(n_states, bool) or not isinstance(n_states, (int, np.integer)) or n_states < 0:
+            raise ParameterError("n_states", "be an integer >= 0", n_states)
+        self.law = law
+        self.n_states = int(n_states)
+        self.x0 = None if x0 is None else np.asarray(x0, dtype=float)
+        if self.x0 is not None and self.x0.shape != (self.n_states,):
+            raise ParameterError("x0", f"hold n_states = {self.n_states} values", x0)
+        self.name = name or getattr(law, "__qualname__", None) or type(law).__name__
+        self.label = self.name
+
+    @classmethod
+    def wrap(cls, obj: Any) -> "PythonLaw":
+        """``obj`` itself if a PythonLaw, else a PythonLaw around the callable ``obj``."""
+        if isinstance(obj, cls):
+            return obj
+        if not callable(obj):
+            raise ParameterTypeError("controller", "an ftsmc controller or a callable law(t, q, dq, ref) -> tau",
+                                     obj)
+        return cls(obj, int(getattr(obj, "n_states", 0) or 0))
+
+    def initial_state(self, t0: float, q0: np.ndarray, dq0: np.ndarray, ref0: Ref) -> np.ndarray:
+        init = getattr(self.law, "initial_state", None)
+        if callable(init):
+            return self._array(init(t0, q0, dq0, ref0), self.n_states, "initial_state() returned", t0)
+        return np.zeros(self.n_states) if self.x0 is None else self.x0.copy()
+
+    def state_names(self) -> list[str]:
+        names = getattr(self.law, "state_names", None)
+        if isinstance(names, (list, tuple)) and len(names) == self.n_states:
+            return [str(n) for n in names]
+        return [f"x{i}" for i in range(self.n_states)]
+
+    def _array(self, value: Any, n: int, what: str, t: float) -> np.ndarray:
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ControllerOutputError(f"controller {self.name!r}: {what} {type(value).__name__} {value!r} at "
+                                        f"t = {t:.6g} s; expected an array of {n} real numbers") from None
+        if arr.shape != (n,):
+            raise ControllerOutputError(f"controller {self.name!r}: {what} an array of shape {arr.shape} at "
+                                        f"t = {t:.6g} s; expected shape ({n},)")
+        if not np.all(np.isfinite(arr)):
+            raise ControllerOutputError(f"controller {self.name!r}: {what} non-finite values {arr.tolist()} at "
+                                        f"t = {t:.6g} s")
+        return arr
+
+    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref,
+                 xc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(τ [N·m], ẋ)``, checked: shape ``(nv,)`` and ``(n_states,)``, finite."""
+        nv = q.shape[0]
+        if self.n_states:
+            out = self.law(t, q, dq, ref, xc)
+            if not (isinstance(out, (tuple, list)) and len(out) == 2):
+                raise ControllerOutputError(f"controller {self.name!r} returned {type(out).__name__} at "
+                                            f"t = {t:.6g} s; a law with n_states = {self.n_states} returns "
+                                            "(tau, dx)")
+            return (self._array(out[0], nv, "returned tau as", t),
+                    self._array(out[1], self.n_states, "returned dx as", t))
+        return self._array(self.law(t, q, dq, ref), nv, "returned tau as", t), np.zeros(0)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "name": self.name, "n_states": self.n_states}
+
+    def __repr__(self) -> str:
+        return f"PythonLaw({self.name!r}, n_states={self.n_states})"
+
+
+__all__ = ["ControllerOutputError", "PythonLaw"]
