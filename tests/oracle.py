@@ -14,6 +14,10 @@ def _unit(x):
 
 def torque(ctrl, t, q, dq, ref, xc):
     """(τ, ẋ_c, s) of controller ``ctrl`` (an ftsmc controller, used for its params and nominal)."""
+    if ctrl.kind not in KINDS:
+        raise KeyError(f"no oracle for controller kind {ctrl.kind!r}: add one to tests/oracle.py")
+    if ctrl.kind == "slotine_li":
+        return _slotine_li(ctrl, q, dq, ref)
     M0, h0 = ctrl.nominal_terms(q, dq)
     qd, dqd, ddqd = ref
     e, de = q - qd, dq - dqd
@@ -64,3 +68,33 @@ def torque(ctrl, t, q, dq, ref, xc):
     if kind == "computed_torque":
         return h0 + M0 @ (ddqd - p.kp * e - p.kd * de), np.zeros(0), de + p.kp / p.kd * e
     raise ValueError(kind)
+
+
+def _slotine_li(ctrl, q, dq, ref):
+    """examples/custom_controller.py's law: M0 q̈r + C0 q̇r + G0 − K s, with C0 from the Christoffel
+    symbols by finite differences of M0 (independent of Pinocchio's computeCoriolisMatrix)."""
+    qd, dqd, ddqd = ref
+    p = ctrl.params
+    e, de = q - qd, dq - dqd
+    dqr, ddqr, s = dqd - p.lam * e, ddqd - p.lam * de, de + p.lam * e
+    nom = ctrl.nominal
+    n = q.size
+    h = 1e-6
+    dM = [(nom.mass_matrix(q + h * np.eye(n)[k]) - nom.mass_matrix(q - h * np.eye(n)[k])) / (2 * h) for k in range(n)]
+    C = np.zeros((n, n))
+    for i in range(n):
+        for j in range(n):
+            C[i, j] = sum(0.5 * (dM[k][i, j] + dM[j][i, k] - dM[i][j, k]) * dq[k] for k in range(n))
+    tau = nom.mass_matrix(q) @ ddqr + C @ dqr + nom.gravity(q) - p.k * s
+    return tau, np.zeros(0), s
+
+
+#: every law with an oracle here; tests fail for a registered law missing from it
+KINDS = ("anfnfsmc", "nfnfsmc", "controller1", "controller2", "controller3", "computed_torque", "slotine_li")
+
+
+def builtin_kinds():
+    """The laws ftsmc ships, from the registry (never a hand-kept list)."""
+    from ftsmc import CONTROLLERS
+
+    return sorted(k for k, c in CONTROLLERS.items() if c.__module__.startswith("ftsmc."))

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import ftsmc
+import oracle
 from ftsmc import ANFNFSMC, PaperExponential, SimulationDivergedError, simulate, simulate_batch
 from ftsmc.paper import PARAMETER_SETS
 
@@ -33,7 +34,7 @@ def test_batch_of_parameter_sets_with_noise_and_threads(plant, nominal):
     assert not np.array_equal(batch[0].q, batch[3].q)
 
 
-@pytest.mark.parametrize("kind", ["controller1", "controller2", "controller3", "computed_torque", "nfnfsmc"])
+@pytest.mark.parametrize("kind", oracle.builtin_kinds())
 def test_batch_equals_single_for_every_controller(kind, plant, nominal):
     ctrl = ftsmc.make_controller(kind, nominal)
     kw = dict(T=0.1, dt=1e-3, disturbance="paper", control_period=2e-3)

@@ -10,7 +10,9 @@ from ftsmc import (ANFNFSMC, CONTROLLERS, NFNFSMC, ANFNFSMCParams, Controller1Pa
 from ftsmc.functions import psi_eps
 
 NOMINAL = ftsmc.paper_two_link(nominal=True)
-KINDS = sorted(CONTROLLERS)
+import oracle  # noqa: E402
+
+KINDS = oracle.builtin_kinds()
 REF = PaperExponential(1.25)
 
 
@@ -169,7 +171,6 @@ def test_controllers_any_nv(name):
 
 
 # ------------------------------------------------------------------ cross-checks of the fast path
-import oracle  # noqa: E402
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -209,3 +210,8 @@ def test_compiled_kernel_equals_its_python_source():
         K.anfnfsmc_kernel(0.1, y, r, p, np.empty(0), a)
         K.anfnfsmc_kernel.py_func(0.1, y, r, p, np.empty(0), b)
         np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13)
+
+
+def test_every_registered_law_has_an_oracle():
+    missing = [k for k in CONTROLLERS if k not in oracle.KINDS and not CONTROLLERS[k].__module__.startswith("test")]
+    assert not missing, f"laws without an oracle cross-check in tests/oracle.py: {missing}"

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import ftsmc
+import oracle
 from ftsmc import (ANFNFSMC, ComputedTorque, Constant, PaperExponential, ParameterError, Result, ResultFileError,
                    ShapeError, SimulationDivergedError, simulate)
 from ftsmc.functions import psi_eps
@@ -175,7 +176,7 @@ def _straightforward(plant, ctrl, ref, q0, T, dt, dist):
     return np.array(out)
 
 
-@pytest.mark.parametrize("kind", ["anfnfsmc", "controller1", "controller2", "controller3", "computed_torque"])
+@pytest.mark.parametrize("kind", oracle.builtin_kinds())
 def test_fast_path_equals_the_straightforward_loop(kind, plant, nominal):
     """Compiled kernels + RNEA + batched Pinocchio calls give the same trajectory as the plain loop
     to 1e-12 (relative), over the reaching phase (before the switching terms chatter, where

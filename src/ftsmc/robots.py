@@ -359,7 +359,7 @@ class Robot:
     @property
     def continuous_joints(self) -> list[str]:
         """Names of the continuous (unbounded revolute) joints."""
-        return [self.model.names[i + 1] for i in np.flatnonzero(self._cont)]
+        return [self.model.names[int(i) + 1] for i in np.flatnonzero(self._cont)]
 
     def configuration(self, q: Any) -> np.ndarray:
         """Pinocchio's configuration (``nq``) at joint angles ``q`` [rad] (``nv``)."""

@@ -163,7 +163,7 @@ def robot_of(result, robot: Robot | str | os.PathLike | None = None, package_dir
     elif not isinstance(robot, Robot):
         locks = lock_joints
         if locks is None and isinstance(source, dict) and source.get("kind") == "urdf":
-            locks = source.get("locked_joints")
+            locks = source.get("locked_joints") or None  # none recorded: the robot's own defaults
         robot = load_robot(robot, package_dirs=package_dirs, lock_joints=locks)
     nv = result.q.shape[1]
     if robot.nv != nv:
