@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize("script", ["paper_two_link.py", "ur5_payload.py", "panda_tracking.py",
-                                    "fixed_time_property.py"])
+                                    "fixed_time_property.py", "custom_controller.py"])
 def test_example_runs_and_writes_its_figures(script, tmp_path):
     env = {**os.environ, "FTSMC_QUICK": "1", "FTSMC_EXAMPLES_OUT": str(tmp_path), "MPLBACKEND": "Agg"}
     p = subprocess.run([sys.executable, str(ROOT / "examples" / script)], cwd=ROOT / "examples", env=env,
@@ -26,6 +26,10 @@ def test_example_runs_and_writes_its_figures(script, tmp_path):
     if script == "fixed_time_property.py":
         d = tmp_path / "fixed_time_property"
         assert (d / "fixed_time_property.json").is_file() and (d / "sweep_gains" / "table.csv").is_file()
+    if script == "custom_controller.py":
+        for name in ("ANFNFSMC", "Slotine–Li", "PD + gravity (Python)", "gain sweep (one batched integration)"):
+            assert name in p.stdout
+        assert "batched run 1 equals the single run bit for bit: True" in p.stdout
     if script == "panda_tracking.py":
         assert (tmp_path / "panda_tracking" / "replay.html").stat().st_size > 1_000_000
 

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from .._io import atomic_write_text
-from ..errors import FtsmcError, ParameterError
+from ..errors import FtsmcError, ParameterError, UnknownNameError
 from ..robots import Robot, load_robot, robot_from_source
 
 
@@ -164,7 +164,14 @@ def robot_of(result, robot: Robot | str | os.PathLike | None = None, package_dir
         locks = lock_joints
         if locks is None and isinstance(source, dict) and source.get("kind") == "urdf":
             locks = source.get("locked_joints") or None  # none recorded: the robot's own defaults
-        robot = load_robot(robot, package_dirs=package_dirs, lock_joints=locks)
+        try:
+            robot = load_robot(robot, package_dirs=package_dirs, lock_joints=locks)
+        except UnknownNameError as exc:
+            if exc.kind != "joint" or lock_joints is not None:
+                raise
+            raise FtsmcError(f"{os.fspath(robot)} has no joint {exc.name!r}, which the run locked; the run's joints "
+                             f"are {result.meta.get('joint_names')} (give --lock-joint / lock_joints for this "
+                             "description)") from None
     nv = result.q.shape[1]
     if robot.nv != nv:
         raise FtsmcError(f"robot {robot.name!r} has {robot.nv} joints but the run has {nv}")
