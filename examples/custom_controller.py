@@ -1,78 +1,32 @@
-"""Your own control law in one file, at compiled speed: Slotine–Li's passivity-based law,
-written here the way a user would (outside ftsmc), run on UR5 against ANFNFSMC with link
-masses +20 % and a 2 kg payload unknown to both. A plain Python PD law runs beside them on
-the straightforward path, and the Slotine–Li law runs again as a batch over four gain sets.
+"""Your own control law at compiled speed: Slotine–Li's law, written in one file outside ftsmc
+(``examples/slotine_li.py``), run on UR5 against ANFNFSMC with link masses +20 % and a 2 kg
+payload unknown to both. A plain Python PD law runs beside them on the straightforward path,
+and the Slotine–Li law runs again as a batch over four gain sets.
 
-The law (torque form: it needs ``M0``, ``C0`` and ``G0`` of the nominal model, not just one RNEA)::
-
-    q̇r = q̇d − Λ e,   q̈r = q̈d − Λ ė,   s = ė + Λ e
-    τ  = M0(q) q̈r + C0(q, q̇) q̇r + G0(q) − K s
-
-Everything ftsmc needs is below: a parameter dataclass (ranges declared per field), a numba
-kernel ``(t, y, r, p, m, out)`` and a ``Controller`` subclass naming them; defining the class
-registers the kind ``"slotine_li"`` (so ``Scenario(controller="slotine_li", plugins=[this file])``
-and ``ftsmc simulate --plugin examples/custom_controller.py --controller slotine_li`` work too).
-
-    python examples/custom_controller.py
+    python examples/custom_controller.py [--readme README.md]
 """
 
-from dataclasses import dataclass
-
 import numpy as np
-from numba import njit
 
 import ftsmc
-from ftsmc.controllers import JIT, Controller, Params, gain
-
-
-@dataclass(frozen=True)
-class SlotineLiParams(Params):
-    """``lam``: Λ [1/s] in (0, 1e6]; ``k``: K [N·m·s/rad] in (0, 1e6]."""
-
-    lam: float = gain(5.0)
-    k: float = gain(50.0)
-
-
-@njit(**JIT)
-def slotine_li_kernel(t, y, r, p, m, out):
-    """``out = [τ, s]``; ``m = [M0 (n·n), C0 (n·n), G0 (n)]`` row-major, as declared in model_terms."""
-    n = r.shape[1]
-    q, dq, qd, dqd, ddqd = y[:n], y[n:2 * n], r[0], r[1], r[2]
-    lam, k = p[0], p[1]
-    M = m[:n * n].reshape((n, n))
-    C = m[n * n:2 * n * n].reshape((n, n))
-    g = m[2 * n * n:]
-    dqr = np.empty(n)
-    ddqr = np.empty(n)
-    for i in range(n):
-        e = q[i] - qd[i]
-        de = dq[i] - dqd[i]
-        dqr[i] = dqd[i] - lam * e
-        ddqr[i] = ddqd[i] - lam * de
-        out[n + i] = de + lam * e
-    for i in range(n):
-        acc = g[i] - k * out[n + i]
-        for j in range(n):
-            acc += M[i, j] * ddqr[j] + C[i, j] * dqr[j]
-        out[i] = acc
-
-
-class SlotineLi(Controller):
-    """Slotine–Li (1987): adaptive-free passivity-based tracking with the nominal model."""
-
-    kind = "slotine_li"
-    label = "Slotine–Li"
-    Params = SlotineLiParams
-    kernel = slotine_li_kernel
-    form = "torque"
-    model_terms = ("M", "C", "g")
+from slotine_li import SlotineLi
 
 
 def main() -> None:
+    import argparse
     import time
 
     from _common import out_dir, quick
     from ftsmc.viz.plots import joint_panels, save_figure
+
+    ap = argparse.ArgumentParser(description="Slotine–Li (a user's law) against ANFNFSMC on UR5")
+    ap.add_argument("--readme", default=None, help="also write the printed table into this README's marked section")
+    args = ap.parse_args()
+    lines: list[str] = []
+
+    def say(text: str) -> None:
+        print(text, flush=True)
+        lines.append(text)
 
     out = out_dir("custom_controller")
     nominal = ftsmc.load_robot("ur5")
@@ -90,9 +44,9 @@ def main() -> None:
     laws = {"ANFNFSMC": ftsmc.ANFNFSMC(nominal, adaptation_rate=10.0),
             "Slotine–Li": SlotineLi(nominal),
             "PD + gravity (Python)": pd_gravity}
-    print(f"UR5, link masses x1.2, payload 2 kg, sinusoid 0.3 rad at 0.4 Hz, T = {T} s, dt = {dt} s")
-    print(f"{'controller':<24} {'IAE [rad·s]':>12} {'max|e| t>T/2 [rad]':>19} {'peak |τ| [N·m]':>15} "
-          f"{'time [s]':>9}")
+    say(f"UR5, link masses x1.2, payload 2 kg, sinusoid 0.3 rad at 0.4 Hz, T = {T} s, dt = {dt} s")
+    say(f"{'controller':<24} {'IAE [rad·s]':>12} {'max|e| t>T/2 [rad]':>19} {'peak |τ| [N·m]':>15} "
+        f"{'wall [s]':>9}")
     runs = {}
     for name, law in laws.items():
         t0 = time.perf_counter()
@@ -101,19 +55,24 @@ def main() -> None:
         runs[name] = res
         m = res.metrics()
         late = np.max(np.abs(res.e[res.t >= T / 2]))
-        print(f"{name:<24} {sum(m.iae):>12.4f} {late:>19.2e} {max(m.peak_torque):>15.1f} {wall:>9.2f}")
+        say(f"{name:<24} {sum(m.iae):>12.4f} {late:>19.2e} {max(m.peak_torque):>15.1f} {wall:>9.2f}")
     # the same law as a batch over four gain sets, in one integration
     gains = [dict(lam=5.0, k=50.0), dict(lam=10.0, k=50.0), dict(lam=5.0, k=20.0), dict(lam=10.0, k=20.0)]
     batch = ftsmc.simulate_batch(plant, [SlotineLi(nominal, **g) for g in gains], ref, [q0] * 4, T=T, dt=dt)
-    print("Slotine–Li gain sweep (one batched integration):")
+    say("Slotine–Li gain sweep (one batched integration):")
     for g, res in zip(gains, batch):
         what = f"IAE {sum(res.metrics().iae):.4f} rad·s" if isinstance(res, ftsmc.Result) else f"failed: {res}"
-        print(f"  lam = {g['lam']:>4}, k = {g['k']:>5}: {what}")
-    same = np.array_equal(batch[0].q, runs["Slotine–Li"].q) and np.array_equal(batch[0].tau, runs["Slotine–Li"].tau)
-    print(f"batched run 1 equals the single run bit for bit: {same}")
+        say(f"  lam = {g['lam']:>4}, k = {g['k']:>5}: {what}")
+    one = runs["Slotine–Li"]
+    same = np.array_equal(batch[0].q, one.q) and np.array_equal(batch[0].tau, one.tau)
+    say(f"batched run 1 equals the single run bit for bit: {same}")
     save_figure(joint_panels(runs, "e", "e{j} [rad]", "UR5 (+20 % mass, 2 kg payload): tracking errors"),
                 out / "errors.png")
     print(f"figure in {out}")
+    if args.readme:
+        from ftsmc._io import replace_marked_section
+
+        replace_marked_section(args.readme, "custom", "```text\n" + "\n".join(lines) + "\n```")
 
 
 if __name__ == "__main__":

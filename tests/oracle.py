@@ -71,7 +71,7 @@ def torque(ctrl, t, q, dq, ref, xc):
 
 
 def _slotine_li(ctrl, q, dq, ref):
-    """examples/custom_controller.py's law: M0 q̈r + C0 q̇r + G0 − K s, with C0 from the Christoffel
+    """examples/slotine_li.py's law: M0 q̈r + C0 q̇r + G0 − K s, with C0 from the Christoffel
     symbols by finite differences of M0 (independent of Pinocchio's computeCoriolisMatrix)."""
     qd, dqd, ddqd = ref
     p = ctrl.params

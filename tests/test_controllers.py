@@ -9,6 +9,7 @@ from ftsmc import (ANFNFSMC, CONTROLLERS, NFNFSMC, ANFNFSMCParams, Controller1Pa
                    Controller3Params, ParameterError, PaperExponential, UnknownNameError, make_controller)
 from ftsmc.functions import psi_eps
 
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 NOMINAL = ftsmc.paper_two_link(nominal=True)
 import oracle  # noqa: E402
 
@@ -213,5 +214,8 @@ def test_compiled_kernel_equals_its_python_source():
 
 
 def test_every_registered_law_has_an_oracle():
-    missing = [k for k in CONTROLLERS if k not in oracle.KINDS and not CONTROLLERS[k].__module__.startswith("test")]
+    """Every law ftsmc ships and the example plug-in (modules ftsmc.* and examples/slotine_li.py) has one."""
+    ftsmc.controllers.load_plugin(str(ROOT / "examples" / "slotine_li.py"))
+    ours = [k for k, c in CONTROLLERS.items() if c.__module__.startswith("ftsmc.") or c.__module__ == "slotine_li"]
+    missing = [k for k in ours if k not in oracle.KINDS]
     assert not missing, f"laws without an oracle cross-check in tests/oracle.py: {missing}"

@@ -18,7 +18,7 @@ from ftsmc.controllers import (CONTROLLERS, JIT, Controller, ControllerOutputErr
                                gain, load_plugin)
 
 ROOT = Path(__file__).resolve().parents[1]
-EXAMPLE = ROOT / "examples" / "custom_controller.py"
+EXAMPLE = ROOT / "examples" / "slotine_li.py"
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ A law is one file: its parameters (a frozen dataclass of :class:`Params` whose f
 declared with :func:`param`, ranges included), its compiled kernel, and a
 :class:`Controller` subclass naming both. Defining the subclass registers it under its
 ``kind``; nothing else in ftsmc needs editing, and a law written outside the package
-plugs in the same way (see ``examples/custom_controller.py``).
+plugs in the same way (see ``examples/slotine_li.py``).
 
 The kernel is a numba ``@njit`` function ``kernel(t, y, r, p, m, out)``:
 

@@ -28,8 +28,10 @@ def plugin_path(spec: str) -> str:
 def load_plugin(spec: str) -> ModuleType:
     """Import the law(s) in ``spec``: a ``.py`` file (by path) or an importable module name.
 
-    A file is imported once per process under a name derived from its path, so the classes
-    it defines can be sent to worker processes that load the same file.
+    A file is imported once per process under its stem as module name (``laws/my_law.py`` is
+    ``my_law``, as ``import my_law`` would name it), so that numba's on-disk cache of its kernels
+    and the pickled classes sent to worker processes refer to one module name wherever the file is
+    loaded; only when another module already holds that name is a name derived from the path used.
     """
     spec = plugin_path(spec)
     if not spec.endswith(".py"):
@@ -40,9 +42,16 @@ def load_plugin(spec: str) -> ModuleType:
     path = Path(spec)
     if not path.is_file():
         raise PluginError(f"plugin file not found: {path}")
-    name = f"ftsmc_plugin_{path.stem}_{hashlib.sha1(str(path).encode()).hexdigest()[:8]}"
-    if name in sys.modules:
-        return sys.modules[name]
+    name = path.stem
+    held = sys.modules.get(name)
+    if held is not None:
+        if Path(getattr(held, "__file__", "") or "").resolve() == path:
+            return held
+        name = f"ftsmc_plugin_{path.stem}_{hashlib.sha1(str(path).encode()).hexdigest()[:8]}"
+        if name in sys.modules:
+            return sys.modules[name]
+    elif not name.isidentifier():
+        name = f"ftsmc_plugin_{hashlib.sha1(str(path).encode()).hexdigest()[:8]}"
     mod_spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(mod_spec)
     sys.modules[name] = module
