@@ -59,8 +59,8 @@ def serial_chain(n: int, seed: int = 0) -> Robot:
 def _robot(name: str) -> Robot:
     if name == "two_link":
         return paper_two_link(nominal=True)
-    if name == "panda9":
-        return load_robot("panda", lock_joints=[])
+    if name == "panda8":  # one finger free (its mimic twin locked: mimic joints are not supported)
+        return load_robot("panda", lock_joints=["panda_finger_joint2"])
     if name.startswith("chain"):
         return serial_chain(int(name[5:]))
     return load_robot(name)
@@ -199,7 +199,7 @@ def run(quick: bool = False, progress: Callable[[str], None] | None = None) -> d
     out["batch_ratio_256_to_floor"] = out["batch"]["256"] / out["two_link"]["floor_step_us"]
     say("cost per step against joints")
     scale = {}
-    for name in ("two_link", "ur5", "panda", "panda9", "chain12", "chain24"):
+    for name in ("two_link", "ur5", "panda", "panda8", "chain12", "chain24"):
         robot = _robot(name)
         fl = floor(robot, number // 4, repeat)["floor_step_us"]
         st = rk4_step(robot, steps // 2, srep)
