@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ParameterError, ParameterTypeError, ShapeError, UnknownNameError  # noqa: F401
+from .errors import OutputError, ParameterError, ParameterTypeError, ShapeError, UnknownNameError  # noqa: F401
 
 
 def real(name: str, value: Any) -> float:
@@ -94,4 +94,58 @@ def vector(name: str, value: Any, n: int | None = None, what: str = "values",
         raise ShapeError(name, n, arr.shape[0], what)
     if not np.all(np.isfinite(arr)):
         raise ParameterError(name, "contain only finite numbers", value)
+    return arr
+
+
+#: default memory budget of one simulation's logs [bytes]; FTSMC_MEMORY_BUDGET overrides it
+DEFAULT_MEMORY_BUDGET = 2e9
+
+
+def memory_budget(budget: float | None = None) -> float:
+    """``budget`` [bytes], else ``$FTSMC_MEMORY_BUDGET``, else 2 GB."""
+    import os
+
+    if budget is None:
+        text = os.environ.get("FTSMC_MEMORY_BUDGET")
+        if text is None:
+            return DEFAULT_MEMORY_BUDGET
+        try:
+            budget = float(text)
+        except ValueError:
+            raise ParameterError("FTSMC_MEMORY_BUDGET", "be a number of bytes > 0", text) from None
+    return positive("memory_budget", budget)
+
+
+def check_log_size(n_steps: int, log_every: int, runs: int, nv: int, n_states: int,
+                   budget: float | None = None) -> int:
+    """The number of logged instants, or a :class:`ResourceError` when the logs of ``runs`` runs
+    (state, reference, sliding variable and torque at each logged instant, kept twice while the
+    results are built) would exceed the memory budget; the message gives the estimate and the remedy."""
+    from .errors import ResourceError
+
+    n_log = n_steps // log_every + 1 + (1 if n_steps % log_every else 0)
+    per_instant = runs * (2 * nv + n_states + 2 * nv) + 3 * nv + 1
+    need = 2.0 * 8.0 * n_log * per_instant
+    cap = memory_budget(budget)
+    if need > cap:
+        k = int(math.ceil(log_every * need / cap))
+        raise ResourceError(f"this job would keep {need / 1e9:.3g} GB of logs ({n_log:.3g} logged instants x {runs} "
+                            f"run(s) x {per_instant // max(runs, 1)} values), beyond the memory budget of "
+                            f"{cap / 1e9:.3g} GB: log every k-th step (log_every >= {k}), shorten T, or raise the "
+                            "budget (memory_budget=, FTSMC_MEMORY_BUDGET)")
+    return n_log
+
+
+def returned(who: str, what: str, value: Any, n: int, t: float, error: type = OutputError) -> np.ndarray:
+    """``value`` returned by a user's callable as a finite float array of shape ``(n,)``, or an
+    ``error`` naming ``who`` (e.g. ``controller 'pd'``), ``what`` it returned, the instant and the value."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise error(f"{who} returned {what} as {type(value).__name__} {value!r} at t = {t:.6g} s; expected an "
+                    f"array of {n} real numbers") from None
+    if arr.shape != (n,):
+        raise error(f"{who} returned {what} as an array of shape {arr.shape} at t = {t:.6g} s; expected shape ({n},)")
+    if not np.all(np.isfinite(arr)):
+        raise error(f"{who} returned {what} as non-finite values {arr.tolist()} at t = {t:.6g} s")
     return arr

@@ -38,7 +38,7 @@ def _per_call_us(f: Callable[[], Any], number: int, repeat: int) -> float:
 
 
 def serial_chain(n: int, seed: int = 0) -> Robot:
-    """A file-free serial arm of ``n`` revolute joints (alternating axes, random link inertias)."""
+    """A file-free serial arm of ``n`` revolute joints (alternating axes, random box-shaped links)."""
     rng = np.random.default_rng(seed)
     model = pin.Model()
     parent = 0
@@ -48,7 +48,8 @@ def serial_chain(n: int, seed: int = 0) -> Robot:
         jid = model.addJoint(parent, axes[i % 3], place, f"j{i + 1}")
         m = float(rng.uniform(0.5, 2.0))
         com = np.array([0.0, 0.0, 0.075])
-        I = np.diag(rng.uniform(0.005, 0.02, 3))
+        a, b, c = rng.uniform(0.05, 0.3, 3)  # box sides [m]: a physical inertia
+        I = m / 12.0 * np.diag([b * b + c * c, a * a + c * c, a * a + b * b])
         model.appendBodyToJoint(jid, pin.Inertia(m, com, I), pin.SE3.Identity())
         model.addBodyFrame(f"link{i + 1}", jid, pin.SE3.Identity(), 0)
         parent = jid

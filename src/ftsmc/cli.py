@@ -72,6 +72,10 @@ def _assignment(name: str):
     return parse
 
 
+def _limit_arg(text: str):
+    return "urdf" if text.strip().lower() == "urdf" else _floats("--torque-limit")(text)
+
+
 def _lock(text: str) -> tuple[str, float]:
     if "=" not in text:
         if not text.strip():
@@ -118,7 +122,8 @@ def _parser() -> argparse.ArgumentParser:
     ps.add_argument("--T", type=_positive_float("--T"), help="horizon [s]")
     ps.add_argument("--dt", type=_positive_float("--dt"), help="RK4 step [s]")
     ps.add_argument("--control-period", type=_positive_float("--control-period"), help="ZOH period [s]")
-    ps.add_argument("--torque-limit", type=_floats("--torque-limit"), help="|τ| limit [N·m], one or per joint")
+    ps.add_argument("--torque-limit", type=_limit_arg, help="|τ| limit [N·m], one or per joint, or 'urdf' (the URDF's "
+                    "effort limits)")
     ps.add_argument("--mass-scale", type=_positive_float("--mass-scale"), help="plant link inertia factor")
     ps.add_argument("--payload", type=float, help="plant payload [kg]")
     ps.add_argument("--seed", type=int, help="noise seed")
@@ -221,7 +226,8 @@ def _cmd_simulate(args) -> int:
     if args.q0 is not None:
         changes["q0"] = tuple(args.q0)
     if args.torque_limit is not None:
-        changes["torque_limit"] = args.torque_limit[0] if len(args.torque_limit) == 1 else tuple(args.torque_limit)
+        tl = args.torque_limit
+        changes["torque_limit"] = tl if tl == "urdf" else (tl[0] if len(tl) == 1 else tuple(tl))
     if changes:
         scn = Scenario.from_dict({**scn.to_dict(), **{k: (list(v) if isinstance(v, tuple) else v)
                                                       for k, v in changes.items()}})
@@ -231,13 +237,17 @@ def _cmd_simulate(args) -> int:
     m = res.metrics()
     from ._io import atomic_write_text
 
-    atomic_write_text(out / "metrics.json", json.dumps(_nan_none(m.to_dict()), indent=2) + "\n")
+    atomic_write_text(out / "metrics.json", json.dumps(_nan_none({**m.to_dict(), "warnings": res.warnings}), indent=2)
+                      + "\n")
     scn.save(out / "scenario.toml")
     from .viz.plots import plot_result
 
     plot_result(res, out / "run.png", title=scn.name or f"{scn.controller} on {scn.robot}")
     print(f"wrote {path}, {out / 'metrics.json'}, {out / 'scenario.toml'}, {out / 'run.png'}")
     print(_metrics_table(m))
+    from .verdict import format_warnings
+
+    print(format_warnings(res.warnings) if res.warnings else "no warnings: settled, within the limits")
     return 0
 
 
@@ -287,7 +297,9 @@ def _cmd_sweep(args) -> int:
         table = sweep(grid, out, workers=args.workers, progress=not args.no_progress,
                       retry_failed=args.retry_failed, **opts)
     n_bad = len(table.failed())
-    print(f"{len(table)} runs: {len(table) - n_bad} ok, {n_bad} failed; table in {out / 'table.csv'}")
+    n_warn = sum(1 for r in table.rows if r.get("warnings"))
+    print(f"{len(table)} runs: {len(table) - n_bad} ok, {n_bad} failed, {n_warn} with warnings (column 'warnings'); "
+          f"table in {out / 'table.csv'}")
     return 0
 
 
@@ -316,10 +328,13 @@ def _nan_none(x):
 
 
 def _metrics_table(m) -> str:
+    def t(v: float) -> str:
+        return f"{v:>12.4f}" if math.isfinite(v) else f"{'not settled':>12}"
+
     rows = ["joint      IAE [rad·s]  ITAE [rad·s²]  settling [s]  reaching [s]  peak |τ| [N·m]"]
     for j in range(len(m.iae)):
-        rows.append(f"{j + 1:>5}  {m.iae[j]:>13.5f}  {m.itae[j]:>13.5f}  {m.settling_time[j]:>12.4f}  "
-                    f"{m.reaching_time[j]:>12.4f}  {m.peak_torque[j]:>14.3f}")
+        rows.append(f"{j + 1:>5}  {m.iae[j]:>13.5f}  {m.itae[j]:>13.5f}  {t(m.settling_time[j])}  "
+                    f"{t(m.reaching_time[j])}  {m.peak_torque[j]:>14.3f}")
     return "\n".join(rows)
 
 

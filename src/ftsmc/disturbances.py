@@ -77,8 +77,9 @@ class CallableDisturbance:
             raise _v.ParameterTypeError("disturbance", "callable as f(t, q, dq)", f)
         self.f = f
 
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return np.asarray(self.f(t, q, v), dtype=float)
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> Any:
+        """What ``f`` returns (the simulator checks it: finite, shape (nv,))."""
+        return self.f(t, q, v)
 
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "repr": repr(self.f)}

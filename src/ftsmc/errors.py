@@ -84,6 +84,15 @@ class SimulationDivergedError(FtsmcError, ArithmeticError):
                          f"{_short(state)}. Remedy: {remedy}")
 
 
+class OutputError(FtsmcError, ValueError):
+    """A user's callable (control law, disturbance, reference) returned something other than
+    finite numbers of the expected shape; the message names it, the instant and what it returned."""
+
+
+class ResourceError(FtsmcError, ValueError):
+    """A job is larger than the memory budget; refused before it starts, with the estimate and the remedy."""
+
+
 class ResultFileError(FtsmcError, ValueError):
     """A result file is malformed, truncated or carries objects that would need pickle."""
 
@@ -98,8 +107,10 @@ def _short(x: Any) -> str:
 
 __all__ = [
     "FtsmcError",
+    "OutputError",
     "ParameterError",
     "ParameterTypeError",
+    "ResourceError",
     "ResultFileError",
     "RobotLoadError",
     "ShapeError",

@@ -28,6 +28,7 @@ from .controllers import ANFNFSMCParams
 from .errors import FtsmcError, ParameterError, UnknownNameError
 from .scenarios import Scenario
 from .simulate import Result
+from .verdict import run_warnings
 from .surfaces import FNFSM, NFNFSM, NFSM, sliding_motion
 
 Section = Literal["fig1", "5.1", "5.2", "5.3", "5.4"]
@@ -118,7 +119,7 @@ def run_case(section: str, case: str, scenario: Scenario, plot_dt: float = 1e-3)
     k = max(1, int(round(plot_dt / scenario.dt)))
     idx = np.unique(np.r_[np.arange(0, len(res.t), k), len(res.t) - 1])
     small = Result(**{a: getattr(res, a)[idx] for a in ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")},
-                   meta=res.meta)
+                   meta=res.meta, warnings=run_warnings(res, ERROR_TOL))
     small.meta["decimated_every"] = k
     return CaseOutcome(section, case, scenario, metrics=m,
                        fine={"settling_time": fine.settling_time, "reaching_time": fine.reaching_time},
@@ -155,6 +156,11 @@ class PaperReport:
                  f"claims: {self.n_passed} of {len(self.claims)} passed"]
         for c in self.claims:
             lines.append(f"  [{'PASS' if c['passed'] else 'FAIL'}] {c['claim']}")
+        runs = [o for cases in self.outcomes.values() for o in cases.values() if o.result is not None]
+        warned = [(o, w) for o in runs for w in o.result.warnings]
+        lines.append(f"warnings: {len(warned)} in {len(runs)} runs" if warned else f"warnings: none in {len(runs)} runs")
+        for o, w in warned:
+            lines.append(f"  {o.section} {o.case}: warning [{w['kind']}] {w['message']}")
         return "\n".join(lines)
 
 
@@ -238,7 +244,8 @@ def reproduce(out: str | os.PathLike = "results/paper", only: Iterable[str] | st
     report.files.append(atomic_write_text(out / "summary.json", json.dumps(
         {"wall_s": report.wall_s, "dt": dt, "T": T, "sections": sections, "claims_passed": report.n_passed,
          "claims_total": len(report.claims),
-         "runs": {f"{s} {c}": {"wall_s": oc.wall_s, "error": oc.error}
+         "runs": {f"{s} {c}": {"wall_s": oc.wall_s, "error": oc.error,
+                               "warnings": oc.result.warnings if oc.result is not None else None}
                   for s, cs in report.outcomes.items() for c, oc in cs.items()}}, indent=2) + "\n"))
     return report
 

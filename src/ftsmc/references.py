@@ -218,14 +218,31 @@ _KINDS = {"paper_exponential": PaperExponential, "sinusoid": Sinusoid, "quintic"
 
 
 def sample_reference(reference: Any, t: np.ndarray, nv: int) -> np.ndarray:
-    """``(len(t), 3, nv)`` samples of any reference (vectorised when it has ``sample``)."""
+    """``(len(t), 3, nv)`` samples of any reference (vectorised when it has ``sample``).
+
+    Raises:
+        OutputError: the reference returned something other than ``(qd, q̇d, q̈d)``, three finite
+            arrays of ``nv`` values, naming the reference, the instant and what it returned.
+    """
+    from . import _validate as _v
+    from .errors import OutputError
+
+    who = f"reference {getattr(reference, 'kind', None) or getattr(reference, '__qualname__', type(reference).__name__)!r}"
     sample = getattr(reference, "sample", None)
     if callable(sample):
-        return np.ascontiguousarray(sample(t), dtype=float)
+        out = np.ascontiguousarray(sample(t), dtype=float)
+        if not np.all(np.isfinite(out)):
+            i = int(np.flatnonzero(~np.all(np.isfinite(out.reshape(len(t), -1)), axis=1))[0])
+            raise OutputError(f"{who} returned non-finite values {out[i].tolist()} at t = {t[i]:.6g} s")
+        return out
     out = np.empty((len(t), 3, nv))
     for i, ti in enumerate(t):
-        qd, dqd, ddqd = reference(float(ti))
-        out[i, 0], out[i, 1], out[i, 2] = qd, dqd, ddqd
+        val = reference(float(ti))
+        if not isinstance(val, (tuple, list)) or len(val) != 3:
+            raise OutputError(f"{who} returned {type(val).__name__} {val!r} at t = {ti:.6g} s; expected (qd, dqd, "
+                              "ddqd), three arrays")
+        for k, name in enumerate(("qd", "dqd", "ddqd")):
+            out[i, k] = _v.returned(who, name, val[k], nv, float(ti))
     return out
 
 

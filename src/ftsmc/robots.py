@@ -192,21 +192,99 @@ def _urdf_root(path: Path) -> ET.Element:
     return root
 
 
+def _number(path: Path, where: str, what: str, text: str | None) -> float:
+    """A URDF attribute as a finite float (urdfdom turns what it cannot parse into 0, silently)."""
+    try:
+        v = float(text) if text is not None else math.nan
+    except ValueError:
+        v = None
+    if v is None or not math.isfinite(v):
+        raise RobotLoadError(f"URDF {path}: {where} has {what} = {text!r}; expected a finite number")
+    return v
+
+
+def check_inertia(where: str, mass: float, inertia: np.ndarray, source: str = "") -> None:
+    """A rigid body's mass [kg] and rotational inertia [kg·m²] about its centre of mass are
+    physical: mass finite and > 0 where the body carries inertia (a massless body has zero
+    inertia), the inertia symmetric positive semi-definite and its principal moments obeying the
+    triangle inequality ``I1 ≤ I2 + I3``.
+
+    Raises:
+        RobotLoadError: naming ``where`` (the link) and the values.
+    """
+    pre = f"{source}: " if source else ""
+    I = np.asarray(inertia, dtype=float)
+    if not (math.isfinite(mass) and np.all(np.isfinite(I))):
+        raise RobotLoadError(f"{pre}{where} has a non-finite mass or inertia (mass {mass!r})")
+    if mass < 0 or (mass == 0 and np.any(I != 0)):
+        raise RobotLoadError(f"{pre}{where} has mass {mass!r} kg; a body that carries inertia needs a mass > 0")
+    if np.max(np.abs(I - I.T)) > 1e-12 * max(np.max(np.abs(I)), 1e-300):
+        raise RobotLoadError(f"{pre}{where} has a non-symmetric inertia {I.tolist()}")
+    ev = np.linalg.eigvalsh(I)
+    tol = max(1e-9 * np.max(np.abs(ev)), 1e-15)  # rounding in the file's digits
+    if ev[0] < -tol:
+        raise RobotLoadError(f"{pre}{where} has an inertia that is not positive semi-definite: principal moments "
+                             f"{np.round(ev, 12).tolist()} kg·m²")
+    if ev[2] > ev[0] + ev[1] + tol:
+        raise RobotLoadError(f"{pre}{where} has principal moments {np.round(ev, 12).tolist()} kg·m² that violate "
+                             "the triangle inequality (the largest exceeds the sum of the other two): no rigid "
+                             "body has them")
+
+
 def check_urdf(path: str | os.PathLike, lock_joints: Sequence[str] = ()) -> None:
-    """Check that ``path`` is well-formed URDF XML that ftsmc can simulate.
+    """Check that ``path`` is well-formed URDF XML that ftsmc can simulate, reading the file
+    itself (urdfdom silently turns an unparsable mass into 0 kg).
 
     Meshes are not needed for that (they are only for viewing, see :meth:`Robot.visual_model`).
 
     Raises:
-        RobotLoadError: naming the file and what is wrong: an XML syntax error with its line, no
-            ``<robot>`` root, a floating or planar joint (ftsmc simulates fixed-base arms), or a
-            mimic joint that is not locked (not supported: the simulator would treat it as an
-            independent joint).
+        RobotLoadError: naming the file, the link or joint and what is wrong: an XML syntax error
+            with its line, no ``<robot>`` root; a mass or inertia that is not a finite number, a
+            body with inertia and no positive mass, an inertia that is not positive semi-definite
+            or breaks the triangle inequality (:func:`check_inertia`); a zero joint axis; a
+            floating or planar joint (ftsmc simulates fixed-base arms); a mimic joint that is not
+            locked (not supported: the simulator would treat it as an independent joint).
     """
     path = Path(path)
     root = _urdf_root(path)
+    # links welded to the root by fixed joints never move: they do not enter the dynamics, so
+    # their inertia is only checked for being numbers
+    children = {}
+    for j in root.iter("joint"):
+        p, c = j.find("parent"), j.find("child")
+        if p is not None and c is not None:
+            children.setdefault(p.get("link"), []).append((c.get("link"), j.get("type")))
+    child_links = {c for kids in children.values() for c, _ in kids}
+    welded = [n.get("name") for n in root.iter("link") if n.get("name") not in child_links]
+    todo = list(welded)
+    while todo:
+        for c, jtype in children.get(todo.pop(), []):
+            if jtype == "fixed":
+                welded.append(c)
+                todo.append(c)
+    for link in root.iter("link"):
+        inert = link.find("inertial")
+        if inert is None:
+            continue
+        where = f"link {link.get('name', '?')!r}"
+        m_el = inert.find("mass")
+        mass = _number(path, where, "mass value", None if m_el is None else m_el.get("value"))
+        I_el = inert.find("inertia")
+        val = {k: (0.0 if I_el is None else _number(path, where, k, I_el.get(k, "0")))
+               for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")}
+        I = np.array([[val["ixx"], val["ixy"], val["ixz"]], [val["ixy"], val["iyy"], val["iyz"]],
+                      [val["ixz"], val["iyz"], val["izz"]]])
+        if link.get("name") not in welded:
+            check_inertia(where, mass, I, f"URDF {path}")
     for j in root.iter("joint"):
         name, jtype = j.get("name", "?"), j.get("type", "")
+        axis = j.find("axis")
+        if jtype in ("revolute", "continuous", "prismatic") and axis is not None:
+            xyz = (axis.get("xyz") or "1 0 0").split()
+            vec = [_number(path, f"joint {name!r}", "axis xyz", x) for x in xyz]
+            if len(vec) != 3 or math.sqrt(sum(v * v for v in vec)) == 0.0:
+                raise RobotLoadError(f"URDF {path}: joint {name!r} has axis xyz = {axis.get('xyz')!r}; a joint "
+                                     "needs a non-zero axis of three numbers")
         if jtype in ("floating", "planar"):
             raise RobotLoadError(f"URDF {path}: joint {name!r} is of type {jtype!r}; ftsmc simulates fixed-base "
                                  "arms with revolute, continuous and prismatic joints only")
@@ -338,6 +416,10 @@ class Robot:
             vidx.append(j.idx_v)
             qidx.append(j.idx_q)
             cont.append(j.nq == 2)
+            body = model.inertias[i]
+            check_inertia(f"the body moved by joint {model.names[i]!r}", float(body.mass), body.inertia,
+                          f"robot {name!r}")
+        _check_mass_matrix(model, name)
         self.model = model
         self.data = model.createData()
         self.name = name
@@ -375,6 +457,29 @@ class Robot:
             else:
                 out[self._qidx[k]] = th
         return out
+
+    def limits(self) -> dict[str, list[float | None]]:
+        """The URDF's limits per joint: ``effort`` [N·m], ``velocity`` [rad/s], ``lower`` / ``upper``
+        [rad]; ``None`` where the description gives none (continuous joints have no position limits;
+        a zero effort or velocity limit means none)."""
+        m = self.model
+
+        def pos(k: int, arr) -> float | None:
+            if self._cont[k]:
+                return None
+            lo, hi = float(m.lowerPositionLimit[self._qidx[k]]), float(m.upperPositionLimit[self._qidx[k]])
+            if not (np.isfinite(lo) and np.isfinite(hi)) or lo >= hi or max(abs(lo), abs(hi)) > 1e10:
+                return None
+            return float(arr[self._qidx[k]])
+
+        def pos_or_none(v: float) -> float | None:
+            return float(v) if np.isfinite(v) and 0 < v < 1e10 else None
+
+        ks = range(self.nv)
+        return {"effort": [pos_or_none(m.effortLimit[self._vidx[k]]) for k in ks],
+                "velocity": [pos_or_none(m.velocityLimit[self._vidx[k]]) for k in ks],
+                "lower": [pos(k, m.lowerPositionLimit) for k in ks],
+                "upper": [pos(k, m.upperPositionLimit) for k in ks]}
 
     def angles(self, config: Any) -> np.ndarray:
         """Joint angles [rad] (``nv``) of a Pinocchio configuration (``nq``), in (−π, π] for continuous joints."""
@@ -505,6 +610,25 @@ class Robot:
             _, geom = pin.buildReducedModel(full, geom, [full.getJointId(j) for j in locked],
                                             _reference_config(full, locked))
         return geom, missing
+
+
+def _check_mass_matrix(model: pin.Model, name: str) -> None:
+    """Refuse a model whose joint-space inertia is singular at the neutral configuration (a joint
+    that moves no mass: massless or inertia-less links beyond it, or an axis through a point mass)."""
+    data = model.createData()
+    M = pin.crba(model, data, pin.neutral(model))
+    M = np.triu(M) + np.triu(M, 1).T
+    ev = np.linalg.eigvalsh(M)
+    if not np.all(np.isfinite(ev)) or ev[0] <= 1e-12 * max(ev[-1], 1e-300):
+        cond = ev[-1] / ev[0] if ev[0] > 0 else math.inf
+        d = np.diag(M)
+        idle = [model.names[i] for i in range(1, model.njoints)
+                if d[model.joints[i].idx_v] <= 1e-12 * max(float(np.max(d)), 1e-300)]
+        which = (f"joint(s) {', '.join(map(repr, idle))} move no mass (every link beyond is massless or "
+                 "inertia-less, or the axis passes through a point mass)" if idle else
+                 "some joint moves no independent mass")
+        raise RobotLoadError(f"robot {name!r}: the mass matrix is singular at the neutral configuration "
+                             f"(condition number {cond:.3g}): {which}; the dynamics are undefined")
 
 
 def default_end_effector(model: pin.Model) -> str:

@@ -57,7 +57,7 @@ class Scenario:
         payload: plant payload at the end effector [kg], unknown to the controller.
         dq0: initial velocities [rad/s] (default zeros).
         T: horizon [s]; dt: RK4 step [s]; control_period: ZOH period [s] or None.
-        torque_limit: |τ| limit [N·m] (scalar or per joint) or None.
+        torque_limit: |τ| limit [N·m] (scalar or per joint), ``"urdf"`` (the URDF's effort limits) or None.
         noise_std: ``[σ_q, σ_q̇]`` or None; seed: noise seed.
         log_every: keep every k-th step in the result.
         name: a label.
@@ -320,8 +320,8 @@ def _check_scenario(s: Scenario) -> None:
                                                   f"got {s.control_period!r}")
     set_("mass_scale", _positive_or_list("mass_scale", s.mass_scale, "factors > 0"))
     set_("payload", _wrap("payload", _v.nonnegative, "payload", s.payload))
-    if s.torque_limit is not None:
-        set_("torque_limit", _positive_or_list("torque_limit", s.torque_limit, "limits > 0 [N·m]"))
+    if s.torque_limit is not None and s.torque_limit != "urdf":
+        set_("torque_limit", _positive_or_list("torque_limit", s.torque_limit, "limits > 0 [N·m] or \"urdf\""))
     if s.noise_std is not None:
         ns = _num_list("noise_std", s.noise_std, 2)
         if any(x < 0 for x in ns):
@@ -335,6 +335,11 @@ def _check_scenario(s: Scenario) -> None:
             raise ScenarioError(key, f"expected an integer >= {1 if key == 'log_every' else 0}, got {v}")
     if not isinstance(s.name, str):
         raise ScenarioError("name", f"expected a string, got {type(s.name).__name__}")
+    nv = len(s.q0)
+    try:  # sized before it starts (the controller's states taken at their largest, 2 nv + 2)
+        _v.check_log_size(n_steps, s.log_every, 1, nv, 2 * nv + 2)
+    except FtsmcError as exc:
+        raise ScenarioError("log_every", str(exc)) from None
     # deep checks that need no robot: controller params, reference, disturbance
     cls = CONTROLLERS[s.controller]
     fields = set(cls.Params.names())

@@ -22,9 +22,10 @@ from . import _validate as _v
 from .controllers.base import Controller
 from .controllers.python_law import PythonLaw
 from .disturbances import as_disturbance
-from .errors import ParameterError, ResultFileError, ShapeError, SimulationDivergedError
+from .errors import OutputError, ParameterError, ResourceError, ResultFileError, ShapeError, SimulationDivergedError
 from .metrics import Metrics, compute_metrics
 from .robots import Robot
+from .verdict import run_warnings
 
 _ARRAYS = ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")
 FORMAT_VERSION = 1
@@ -43,7 +44,10 @@ class Result:
         tau: the torque the integrator applied at each logged instant [N·m], (N, nv)
             (after saturation; at the last instant, the torque the controller asks for).
         xc: controller states (e.g. adaptive gains), (N, n_states).
-        meta: the inputs that produced the run (JSON-serialisable).
+        meta: the inputs that produced the run (JSON-serialisable), the plant's joint names and
+            URDF limits.
+        warnings: what the run says besides its arrays (:mod:`ftsmc.verdict`): joints not settled,
+            torque saturated, effort / position / velocity limits broken; empty for a clean run.
     """
 
     t: np.ndarray
@@ -57,6 +61,7 @@ class Result:
     tau: np.ndarray
     xc: np.ndarray
     meta: dict[str, Any] = field(default_factory=dict)
+    warnings: list[dict[str, Any]] = field(default_factory=list)
 
     def __iter__(self) -> Iterator[np.ndarray]:
         """Unpacks like a tuple: ``t, q, tau = result``."""
@@ -100,6 +105,7 @@ class Result:
             path = path.with_suffix(path.suffix + ".npz") if path.suffix else path.with_suffix(".npz")
         arrays = {k: np.ascontiguousarray(getattr(self, k), dtype=float) for k in _ARRAYS}
         arrays["meta_json"] = np.array(json.dumps(self.meta, default=_json_default))
+        arrays["warnings_json"] = np.array(json.dumps(self.warnings, default=_json_default))
         arrays["format_version"] = np.array(FORMAT_VERSION)
         from ._io import atomic_path
 
@@ -121,6 +127,7 @@ class Result:
                     raise ResultFileError(f"{path} is not an ftsmc result: missing arrays {missing}")
                 arrays = {k: np.array(z[k], dtype=float) for k in _ARRAYS}
                 meta = json.loads(str(z["meta_json"][()]))
+                warnings = json.loads(str(z["warnings_json"][()])) if "warnings_json" in z.files else []
         except ResultFileError:
             raise
         except ValueError as exc:
@@ -133,7 +140,9 @@ class Result:
         for k in _ARRAYS[1:]:
             if arrays[k].ndim != 2 or arrays[k].shape[0] != n:
                 raise ResultFileError(f"{path}: array {k} has shape {arrays[k].shape}, expected ({n}, ·)")
-        return cls(**arrays, meta=meta)
+        if not isinstance(warnings, list):
+            raise ResultFileError(f"{path}: warnings_json is not a list")
+        return cls(**arrays, meta=meta, warnings=warnings)
 
 
 def _json_default(o: Any) -> Any:
@@ -154,7 +163,7 @@ def simulate(plant: Robot, controller: Any, reference: Any, q0: Any, dq0: Any = 
              control_period: float | None = None, torque_limit: Any = None,
              noise_std: tuple[float, float] | None = None, seed: int = 0, log_every: int = 1,
              max_abs_state: float = 1e6, progress: bool | Callable[[int, int], None] = False,
-             meta: dict[str, Any] | None = None) -> Result:
+             meta: dict[str, Any] | None = None, memory_budget: float | None = None) -> Result:
     r"""Run the closed loop ``M(q)q̈ + C(q,q̇)q̇ + G(q) = τ + d`` with fixed-step RK4.
 
     Args:
@@ -171,13 +180,16 @@ def simulate(plant: Robot, controller: Any, reference: Any, q0: Any, dq0: Any = 
         t0: start time [s].
         control_period: zero-order-hold period [s], an integer multiple of ``dt``; ``None``
             evaluates the controller in every RK4 stage.
-        torque_limit: symmetric saturation ``|τ| ≤ limit`` [N·m], scalar or per joint.
+        torque_limit: symmetric saturation ``|τ| ≤ limit`` [N·m], scalar or per joint, or ``"urdf"``
+            for the plant's URDF effort limits.
         noise_std: ``(σ_q [rad], σ_q̇ [rad/s])`` of Gaussian measurement noise, seeded by ``seed``,
             drawn once per step (or per control period).
         log_every: keep every k-th step (the last instant is always kept).
         max_abs_state: a joint position or velocity beyond this counts as divergence.
         progress: ``True`` for a tqdm bar, or a callback ``(step, n_steps)``.
         meta: extra JSON-serialisable data stored with the result.
+        memory_budget: the most the logs may take [bytes] (default ``$FTSMC_MEMORY_BUDGET`` or 2 GB);
+            a larger job is refused before it starts.
 
     Returns:
         the :class:`Result`.
@@ -190,7 +202,8 @@ def simulate(plant: Robot, controller: Any, reference: Any, q0: Any, dq0: Any = 
     out = simulate_batch(plant, [controller], reference, [q0], None if dq0 is None else [dq0], T=T, dt=dt,
                          disturbance=disturbance, t0=t0, control_period=control_period,
                          torque_limit=torque_limit, noise_std=noise_std, seeds=[seed], log_every=log_every,
-                         max_abs_state=max_abs_state, progress=progress, meta=meta, _single=True)
+                         max_abs_state=max_abs_state, progress=progress, meta=meta, memory_budget=memory_budget,
+                         _single=True)
     if isinstance(out[0], BaseException):
         raise out[0]
     return out[0]
@@ -202,7 +215,8 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
                    noise_std: tuple[float, float] | None = None, seeds: Sequence[int] | None = None,
                    log_every: int = 1, max_abs_state: float = 1e6,
                    progress: bool | Callable[[int, int], None] = False, threads: int = 1,
-                   meta: dict[str, Any] | None = None, _single: bool = False) -> list[Result | SimulationDivergedError]:
+                   meta: dict[str, Any] | None = None, memory_budget: float | None = None,
+                   _single: bool = False) -> list[Result | SimulationDivergedError]:
     r"""Advance many runs together: one initial state and one controller (parameter set) per run.
 
     All runs share the plant, the reference, the disturbance and the options of :func:`simulate`;
@@ -299,6 +313,13 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
         if hold < 1 or abs(hold * dt - cp) > 1e-9 * cp:
             raise ParameterError("control_period", f"be a whole multiple of dt = {dt:g} s", control_period)
     limit = None
+    if isinstance(torque_limit, str) and torque_limit == "urdf":
+        effort = plant.limits()["effort"]
+        missing = [n for n, e in zip(plant.joint_names, effort) if e is None]
+        if missing:
+            raise ParameterError("torque_limit", f"be 'urdf' only for a plant whose description gives every joint an "
+                                 f"effort limit (none for {', '.join(map(repr, missing))})", torque_limit)
+        torque_limit = effort
     if torque_limit is not None:
         limit = _v.vector("torque_limit", torque_limit, nv, "limits [N·m]", broadcast=True)
         if np.any(limit <= 0):
@@ -333,6 +354,7 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
             raise ShapeError("controller.initial_state", nc, xc.shape, "states")
         XC0[b] = xc
 
+    _v.check_log_size(n_steps, int(log_every), B, nv, nc, memory_budget)
     log_idx = np.arange(0, n_steps + 1, log_every)
     if log_idx[-1] != n_steps:
         log_idx = np.append(log_idx, n_steps)
@@ -351,7 +373,7 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
             "controller": _describe(c),
             "nominal": ({"name": c.nominal.name, "source": c.nominal.source} if isinstance(c, Controller)
                         else None),
-            "joint_names": plant.joint_names,
+            "joint_names": plant.joint_names, "limits": plant.limits(),
             "reference": _describe(reference),
             "disturbance": _describe(dist),
             "q0": Q0[b].tolist(), "dq0": DQ0[b].tolist(), "T": T, "dt": dt, "t0": t0,
@@ -363,8 +385,10 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
             info["user"] = meta
         q, dq = y[:, :nv].copy(), y[:, nv:2 * nv].copy()
         qd, dqd = L_r[:, 0].copy(), L_r[:, 1].copy()
-        results.append(Result(t=L_t.copy(), q=q, dq=dq, qd=qd, dqd=dqd, e=q - qd, de=dq - dqd,
-                              s=L_s[:, b].copy(), tau=L_tau[:, b].copy(), xc=y[:, 2 * nv:].copy(), meta=info))
+        res = Result(t=L_t.copy(), q=q, dq=dq, qd=qd, dqd=dqd, e=q - qd, de=dq - dqd,
+                     s=L_s[:, b].copy(), tau=L_tau[:, b].copy(), xc=y[:, 2 * nv:].copy(), meta=info)
+        res.warnings = run_warnings(res)
+        results.append(res)
     return results
 
 
@@ -398,6 +422,7 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
     plant_pool = pin.ModelPool(plant.model, threads)
     rnea_b, aba_b = pin.rneaInParallel, pin.abaInParallel
     time_only = bool(getattr(dist, "time_only", False)) and callable(getattr(dist, "sample", None))
+    dist_name = f"disturbance {getattr(getattr(dist, 'f', None), '__qualname__', None) or getattr(dist, 'kind', '?')!r}"
     n_log = len(log_idx)
     L_t = np.empty(n_log)
     L_y = np.empty((n_log, B, ny))
@@ -493,7 +518,7 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
         applied = TAU if ctl else HELD
         if d_s is None:
             for b in range(B):
-                TAUD[:, b] = applied[:, b] + np.asarray(dist(ts, Yy[:nv, b], Yy[nv:n2, b]), dtype=float)
+                TAUD[:, b] = applied[:, b] + _v.returned(dist_name, "d", dist(ts, Yy[:nv, b], Yy[nv:n2, b]), nv, ts)
         else:
             np.add(applied, d_s[:, None], out=TAUD)
         aba_b(threads, plant_pool, config(Yy), Yy[nv:n2], TAUD, ACC)
@@ -509,6 +534,9 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
             Rh = sample_reference(reference, th, nv)
             if time_only:
                 Dk, Dh = dist.sample(tk, nv), dist.sample(th, nv)
+                if not (np.all(np.isfinite(Dk)) and np.all(np.isfinite(Dh))):
+                    raise OutputError(f"{dist_name} returned non-finite torques between t = {tk[0]:.6g} s and "
+                                      f"{tk[-1]:.6g} s")
             for j in range(c1 - c0):
                 step = c0 + j
                 t = float(tk[j])
@@ -557,9 +585,8 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
                         big = BIG[b]
                         reason = ("the state is no longer finite" if math.isnan(big)
                                   else f"a state component reached {big:.3g} > max_abs_state = {max_abs_state:g}")
-                        dead[int(b)] = SimulationDivergedError(
-                            t + dt, Y[:, b].copy(), reason,
-                            f"use a smaller dt (now {dt:g} s), set torque_limit, or start closer to the reference")
+                        cause, remedy = _diagnose(plant, controllers[b], t, Y[:, b], Rk[j], dt)
+                        dead[int(b)] = SimulationDivergedError(t + dt, Y[:, b].copy(), f"{reason}; {cause}", remedy)
                         alive[b] = False
                         Y_new[:, b] = Y[:, b]
                     if not alive.any():
@@ -579,6 +606,36 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
     if cb is not None and len(dead) < B:
         cb(n_steps, n_steps)
     return L_t, L_y, L_r, L_s, L_tau, dead
+
+
+def _diagnose(plant: Robot, ctrl: Any, t: float, y: np.ndarray, r: np.ndarray, dt: float) -> tuple[str, str]:
+    """``(cause, remedy)`` of a divergence, judged at the last finite state ``y`` at time ``t``: an
+    ill-conditioned plant or nominal mass matrix, a control law whose output is no longer finite,
+    or else a step too large for the closed loop's fastest motion."""
+    nv = plant.nv
+    q, dq = y[:nv], y[nv:2 * nv]
+    models = [("plant", plant)] + ([("nominal model", ctrl.nominal)] if isinstance(ctrl, Controller) else [])
+    for what, robot in models:
+        ev = np.linalg.eigvalsh(robot.mass_matrix(q))
+        cond = ev[-1] / ev[0] if ev[0] > 0 else math.inf
+        if not cond < 1e12:
+            return (f"the {what}'s mass matrix is singular or ill-conditioned at q = {np.round(q, 4).tolist()} "
+                    f"(condition number {cond:.3g})",
+                    "check the robot's inertias: a (nearly) massless or inertia-less link, or a joint axis through "
+                    "a point mass, makes q̈ = M⁻¹(τ − h) blow up whatever dt")
+    if isinstance(ctrl, Controller):
+        with np.errstate(all="ignore"):
+            try:
+                tau, dxc, _ = ctrl.outputs(t, q, dq, (r[0], r[1], r[2]), y[2 * nv:])
+            except (ArithmeticError, ValueError):
+                tau = np.array([np.nan])
+        if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(dxc))):
+            return ("the controller's output is no longer finite (its law overflowed: a huge error raised to a "
+                    "high power)", "use smaller gains or exponents, set torque_limit, or start closer to the reference")
+        return (f"the controller asked for |τ| up to {np.max(np.abs(tau)):.3g} N·m, a motion too fast for RK4 at this "
+                "step", f"use a smaller dt (now {dt:g} s), set torque_limit, or start closer to the reference")
+    return ("the Python law's torques drove the state out of bounds",
+            f"use a smaller dt (now {dt:g} s), set torque_limit, or start closer to the reference")
 
 
 __all__ = ["Result", "simulate", "simulate_batch"]

@@ -32,6 +32,7 @@ import numpy as np
 from ._io import atomic_write_text
 from ._pool import run_jobs
 from .errors import FtsmcError, ParameterError
+from .verdict import run_warnings
 from .scenarios import Scenario, ScenarioError
 
 
@@ -196,6 +197,8 @@ def run_one(spec: dict[str, Any], error_tol: float = 1e-2, sliding_tol: float = 
         scn = Scenario.from_dict(spec)
         res = scn.run()
         row.update(_flat_metrics(res.metrics(error_tol, sliding_tol).to_dict()))
+        warned = run_warnings(res, error_tol)
+        row["warnings"] = "; ".join(sorted({f"{w['kind']}:{w['joint']}" for w in warned}))
         if save_path:
             res.save(save_path)
     except FtsmcError as exc:

@@ -24,12 +24,13 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..errors import FtsmcError, ParameterError, ParameterTypeError
+from .. import _validate as _v
+from ..errors import OutputError, ParameterError, ParameterTypeError
 
 Ref = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
-class ControllerOutputError(FtsmcError, ValueError):
+class ControllerOutputError(OutputError):
     """A Python control law returned something other than finite arrays of the expected shape."""
 
 
@@ -71,7 +72,7 @@ class PythonLaw:
     def initial_state(self, t0: float, q0: np.ndarray, dq0: np.ndarray, ref0: Ref) -> np.ndarray:
         init = getattr(self.law, "initial_state", None)
         if callable(init):
-            return self._array(init(t0, q0, dq0, ref0), self.n_states, "initial_state() returned", t0)
+            return self._array(init(t0, q0, dq0, ref0), self.n_states, "x0 from initial_state()", t0)
         return np.zeros(self.n_states) if self.x0 is None else self.x0.copy()
 
     def state_names(self) -> list[str]:
@@ -81,18 +82,7 @@ class PythonLaw:
         return [f"x{i}" for i in range(self.n_states)]
 
     def _array(self, value: Any, n: int, what: str, t: float) -> np.ndarray:
-        try:
-            arr = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise ControllerOutputError(f"controller {self.name!r}: {what} {type(value).__name__} {value!r} at "
-                                        f"t = {t:.6g} s; expected an array of {n} real numbers") from None
-        if arr.shape != (n,):
-            raise ControllerOutputError(f"controller {self.name!r}: {what} an array of shape {arr.shape} at "
-                                        f"t = {t:.6g} s; expected shape ({n},)")
-        if not np.all(np.isfinite(arr)):
-            raise ControllerOutputError(f"controller {self.name!r}: {what} non-finite values {arr.tolist()} at "
-                                        f"t = {t:.6g} s")
-        return arr
+        return _v.returned(f"controller {self.name!r}", what, value, n, t, ControllerOutputError)
 
     def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref,
                  xc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -104,9 +94,9 @@ class PythonLaw:
                 raise ControllerOutputError(f"controller {self.name!r} returned {type(out).__name__} at "
                                             f"t = {t:.6g} s; a law with n_states = {self.n_states} returns "
                                             "(tau, dx)")
-            return (self._array(out[0], nv, "returned tau as", t),
-                    self._array(out[1], self.n_states, "returned dx as", t))
-        return self._array(self.law(t, q, dq, ref), nv, "returned tau as", t), np.zeros(0)
+            return (self._array(out[0], nv, "tau", t),
+                    self._array(out[1], self.n_states, "dx", t))
+        return self._array(self.law(t, q, dq, ref), nv, "tau", t), np.zeros(0)
 
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "name": self.name, "n_states": self.n_states}
