@@ -95,10 +95,21 @@ def _robot_flags(p: argparse.ArgumentParser, ee: bool = True) -> None:
                        help="frame where --payload is attached (default: the child link of the last joint)")
 
 
-def _parser() -> argparse.ArgumentParser:
-    from .paper import SECTIONS
+class _Parser(argparse.ArgumentParser):
+    """argparse with ftsmc's one error format: ``ftsmc: error: …`` and exit status 2."""
 
-    p = argparse.ArgumentParser(prog="ftsmc", description="Fixed-time sliding-mode control of robot manipulators.")
+    def error(self, message: str):  # noqa: D401 - argparse's hook
+        self.exit(2, f"ftsmc: error: {message} (see {self.prog} --help)\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    from . import __version__
+    from .controllers import CONTROLLERS
+    from .paper import SECTIONS
+    from .robots import robot_names
+
+    p = _Parser(prog="ftsmc", description="Fixed-time sliding-mode control of robot manipulators.")
+    p.add_argument("--version", action="version", version=f"ftsmc {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     pp = sub.add_parser("paper", help="reproduce Section 5 of the paper: Figures 1-13, Table 1, claims")
@@ -116,11 +127,16 @@ def _parser() -> argparse.ArgumentParser:
     ps = sub.add_parser("simulate", help="run one scenario file and write run.npz, metrics and plots")
     ps.add_argument("scenario", nargs="?", default=None, help="scenario TOML file (default: the paper's 5.4)")
     ps.add_argument("--out", default="results/run", help="output folder (default: results/run)")
-    ps.add_argument("--robot", help="robot name or URDF path")
-    ps.add_argument("--controller", help="controller kind")
+    ps.add_argument("--robot", help=f"robot: {', '.join(robot_names())}, or a URDF path (default: the "
+                                    "scenario's; without a scenario the paper's two_link)")
+    ps.add_argument("--controller", type=str.lower,
+                    help=f"controller kind, any case: {', '.join(sorted(CONTROLLERS))}, or a --plugin's kind "
+                         "(default: anfnfsmc)")
     ps.add_argument("--q0", type=_floats("--q0"), help="initial positions [rad], comma-separated")
-    ps.add_argument("--T", type=_positive_float("--T"), help="horizon [s]")
-    ps.add_argument("--dt", type=_positive_float("--dt"), help="RK4 step [s]")
+    ps.add_argument("--T", type=_positive_float("--T"),
+                    help="horizon [s] (default: the scenario's; 6 for the paper's 5.4, 3 for another --robot)")
+    ps.add_argument("--dt", type=_positive_float("--dt"),
+                    help="RK4 step [s] (default: the scenario's; 1e-4 for the paper's 5.4, 1e-3 for another --robot)")
     ps.add_argument("--control-period", type=_positive_float("--control-period"), help="ZOH period [s]")
     ps.add_argument("--torque-limit", type=_limit_arg, help="|τ| limit [N·m], one or per joint, or 'urdf' (the URDF's "
                     "effort limits)")
@@ -167,6 +183,16 @@ def _parser() -> argparse.ArgumentParser:
 
 def _cmd_paper(args) -> int:
     from .paper import reproduce, update_readme
+
+    if args.readme:
+        if args.only:
+            raise FtsmcError("--readme regenerates the README's whole Section 5 block; it cannot be combined with "
+                             "--only (run all sections)")
+        readme = Path(args.readme)
+        text = readme.read_text(encoding="utf-8") if readme.is_file() else None
+        if text is None or "<!-- paper:begin -->" not in text or "<!-- paper:end -->" not in text:
+            raise FtsmcError(f"{readme} has no '<!-- paper:begin -->' … '<!-- paper:end -->' markers to replace"
+                             if text is not None else f"README not found: {readme}")
 
     report = reproduce(out=args.out, only=args.only, dt=args.dt, T=args.T, workers=args.workers,
                        progress=not args.no_progress)
@@ -233,17 +259,17 @@ def _cmd_simulate(args) -> int:
                                                       for k, v in changes.items()}})
     res = scn.run(progress=not args.no_progress)
     out = Path(args.out)
-    path = res.save(out / "run.npz")
     m = res.metrics()
-    from ._io import atomic_write_text
-
-    atomic_write_text(out / "metrics.json", json.dumps(_nan_none({**m.to_dict(), "warnings": res.warnings}), indent=2)
-                      + "\n")
-    scn.save(out / "scenario.toml")
+    from ._io import atomic_write_text, staged_folder
     from .viz.plots import plot_result
 
-    plot_result(res, out / "run.png", title=scn.name or f"{scn.controller} on {scn.robot}")
-    print(f"wrote {path}, {out / 'metrics.json'}, {out / 'scenario.toml'}, {out / 'run.png'}")
+    with staged_folder(out) as stage:  # the folder holds the old run or this one, never a mix
+        res.save(stage / "run.npz")
+        atomic_write_text(stage / "metrics.json",
+                          json.dumps(_nan_none({**m.to_dict(), "warnings": res.warnings}), indent=2) + "\n")
+        scn.save(stage / "scenario.toml")
+        plot_result(res, stage / "run.png", title=scn.name or f"{scn.controller} on {scn.robot}")
+    print(f"wrote {out / 'run.npz'}, {out / 'metrics.json'}, {out / 'scenario.toml'}, {out / 'run.png'}")
     print(_metrics_table(m))
     from .verdict import format_warnings
 
@@ -363,6 +389,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("ftsmc: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (``ftsmc … | head``): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except OSError as exc:  # e.g. an output folder that cannot be written
         print(f"ftsmc: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)
         return 2

@@ -39,7 +39,7 @@ class ShapeError(FtsmcError, ValueError):
         self.name = name
         self.expected = expected
         self.got = got
-        super().__init__(f"{name}: expected {expected} {what}, got {got}")
+        super().__init__(f"{name}: expected {expected} {what}, got {got}" if what else f"{name}: expected {expected}, got {got}")
 
 
 class ParameterTypeError(FtsmcError, TypeError):

@@ -63,6 +63,34 @@ class Result:
     meta: dict[str, Any] = field(default_factory=dict)
     warnings: list[dict[str, Any]] = field(default_factory=list)
 
+    def __repr__(self) -> str:
+        ctrl = self.meta.get("controller", {})
+        kind = ctrl.get("kind", "?") if isinstance(ctrl, dict) else "?"
+        plant = self.meta.get("plant", {})
+        name = plant.get("name", "?") if isinstance(plant, dict) else "?"
+        return (f"Result({kind} on {name!r}: {len(self.t)} samples over t = [{self.t[0]:.6g}, {self.t[-1]:.6g}] s, "
+                f"nv = {self.nv}, {len(self.warnings)} warning(s))")
+
+    def to_pandas(self):
+        """The run as a ``pandas.DataFrame`` indexed by time [s]: columns ``q_1 … q_n``, ``dq_*``,
+        ``qd_*``, ``dqd_*``, ``e_*``, ``de_*``, ``s_*``, ``tau_*`` and the controller states by name
+        (like python-control's ``TimeResponseData.to_pandas``). Needs pandas."""
+        try:
+            import pandas as pd
+        except ImportError:
+            from .errors import FtsmcError
+
+            raise FtsmcError("Result.to_pandas needs pandas: pip install pandas") from None
+        cols: dict[str, np.ndarray] = {}
+        for k in ("q", "dq", "qd", "dqd", "e", "de", "s", "tau"):
+            arr = getattr(self, k)
+            for j in range(arr.shape[1]):
+                cols[f"{k}_{j + 1}"] = arr[:, j]
+        names = self.meta.get("state_names") or [f"x{i}" for i in range(self.xc.shape[1])]
+        for i in range(self.xc.shape[1]):
+            cols[str(names[i]) if i < len(names) else f"x{i}"] = self.xc[:, i]
+        return pd.DataFrame(cols, index=pd.Index(self.t, name="t"))
+
     def __iter__(self) -> Iterator[np.ndarray]:
         """Unpacks like a tuple: ``t, q, tau = result``."""
         return iter((self.t, self.q, self.tau))
@@ -120,6 +148,14 @@ class Result:
         path = Path(path)
         if not path.is_file():
             raise ResultFileError(f"result file not found: {path}")
+        try:
+            with open(path, "rb") as fh:
+                magic = fh.read(4)
+        except OSError as exc:
+            raise ResultFileError(f"{path} cannot be read: {exc.strerror}") from None
+        if magic != b"PK\x03\x04":
+            raise ResultFileError(f"{path} is not an ftsmc result: not an .npz archive (a run.npz written by "
+                                  "ftsmc simulate, ftsmc paper or Result.save)")
         try:
             with np.load(path, allow_pickle=False) as z:
                 missing = [k for k in (*_ARRAYS, "meta_json") if k not in z.files]

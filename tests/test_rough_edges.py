@@ -1,0 +1,97 @@
+"""Rough edges a new user hits: file modes, mixed output folders, error formats, CLI conveniences."""
+
+import os
+import stat
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import ftsmc
+from ftsmc._io import replace_marked_section, staged_folder
+
+
+def _cli(*args, cwd=None, umask=None):
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    pre = (lambda: os.umask(umask)) if umask is not None else None
+    return subprocess.run([sys.executable, "-m", "ftsmc.cli", *args], capture_output=True, text=True, env=env,
+                          timeout=300, cwd=cwd, preexec_fn=pre)
+
+
+def test_output_files_respect_the_umask(tmp_path):
+    p = _cli("simulate", "--T", "0.1", "--dt", "1e-3", "--out", str(tmp_path / "run"), "--no-progress", umask=0o027)
+    assert p.returncode == 0, p.stderr
+    for name in ("run.npz", "metrics.json", "scenario.toml", "run.png"):
+        assert stat.S_IMODE((tmp_path / "run" / name).stat().st_mode) == 0o640, name
+    readme = tmp_path / "README.md"
+    readme.write_text("a\n<!-- x:begin -->\nold\n<!-- x:end -->\nb\n")
+    readme.chmod(0o644)
+    replace_marked_section(readme, "x", "new")
+    assert stat.S_IMODE(readme.stat().st_mode) == 0o644 and "new" in readme.read_text()
+
+
+def test_an_interrupted_run_leaves_the_old_outputs_whole(tmp_path):
+    out = tmp_path / "D"
+    out.mkdir()
+    (out / "run.npz").write_text("old")
+    (out / "run.png").write_text("old")
+    with pytest.raises(KeyboardInterrupt):
+        with staged_folder(out) as st:
+            (st / "run.npz").write_text("new")
+            raise KeyboardInterrupt
+    assert sorted(p.name for p in out.iterdir()) == ["run.npz", "run.png"]
+    assert (out / "run.npz").read_text() == "old" and (out / "run.png").read_text() == "old"
+    with staged_folder(out) as st:
+        (st / "run.npz").write_text("new")
+        (st / "run.png").write_text("new")
+    assert sorted(p.name for p in out.iterdir()) == ["run.npz", "run.png"]
+    assert {(out / n).read_text() for n in ("run.npz", "run.png")} == {"new"}
+
+
+def test_paper_readme_with_only_is_refused_before_any_work(tmp_path):
+    readme = tmp_path / "README.md"
+    readme.write_text("x\n<!-- paper:begin -->\nold\n<!-- paper:end -->\n")
+    t0 = time.monotonic()
+    p = _cli("paper", "--only", "fig1", "--readme", str(readme), "--out", str(tmp_path / "o"))
+    assert p.returncode == 2 and "cannot be combined with --only" in p.stderr
+    assert "old" in readme.read_text() and not (tmp_path / "o").exists()
+    (tmp_path / "plain.md").write_text("no markers\n")
+    p = _cli("paper", "--readme", str(tmp_path / "plain.md"), "--out", str(tmp_path / "o"))
+    assert p.returncode == 2 and "has no '<!-- paper:begin -->'" in p.stderr and not (tmp_path / "o").exists()
+    assert time.monotonic() - t0 < 60
+
+
+def test_replay_of_a_file_that_is_not_a_run(tmp_path):
+    png = tmp_path / "run.png"
+    png.write_bytes(b"\x89PNG\r\n\x1a\n" + b"0" * 100)
+    p = _cli("replay", str(png), "--html", str(tmp_path / "x.html"))
+    assert p.returncode == 2
+    assert p.stderr.strip() == (f"ftsmc: error: {png} is not an ftsmc result: not an .npz archive (a run.npz written "
+                                "by ftsmc simulate, ftsmc paper or Result.save)")
+
+
+def test_one_error_format_version_and_any_case_controller(tmp_path):
+    p = _cli("simulate", "--T", "x")
+    assert p.returncode == 2 and p.stderr.startswith("ftsmc: error: argument --T: --T must be a number; got 'x'")
+    p = _cli("--version")
+    assert p.returncode == 0 and p.stdout.strip() == f"ftsmc {ftsmc.__version__}"
+    p = _cli("simulate", "--controller", "ANFNFSMC", "--T", "0.1", "--dt", "1e-3", "--out", str(tmp_path), "--no-progress")
+    assert p.returncode == 0, p.stderr
+    assert "ur5" in _cli("simulate", "--help").stdout
+    p = _cli("simulate", "--out", str(tmp_path / "run.png" / "x"), "--T", "0.1", "--dt", "1e-3", "--no-progress")
+    assert p.returncode == 2 and ".tmp" not in p.stderr and "ftsmc-staging" not in p.stderr
+
+
+def test_messages_and_result_summary(plant, nominal):
+    ur5 = ftsmc.load_robot("ur5")
+    with pytest.raises(ftsmc.ShapeError, match=r"^controller: expected a controller for 2 joints \(the plant's\), got "
+                                               r"one for 6$"):
+        ftsmc.simulate(plant, ftsmc.ANFNFSMC(ur5), ftsmc.PaperExponential(), [2.0, 0.5], T=0.01, dt=1e-3)
+    res = ftsmc.simulate(plant, ftsmc.ANFNFSMC(nominal), ftsmc.PaperExponential(), [2.0, 0.5], T=0.1, dt=1e-3)
+    assert repr(res) == "Result(anfnfsmc on 'two_link': 101 samples over t = [0, 0.1] s, nv = 2, 2 warning(s))"  # not settled in 0.1 s
+    df = res.to_pandas()
+    assert df.index.name == "t" and len(df) == 101
+    assert {"q_1", "q_2", "tau_2", "a0_hat", "a2_hat"} <= set(df.columns)
+    np.testing.assert_array_equal(df["e_1"].to_numpy(), res.e[:, 0])
