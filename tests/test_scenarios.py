@@ -65,9 +65,9 @@ def test_a_saved_run_reruns_bit_for_bit(tmp_path):
 
     r = Scenario(T=0.2, dt=1e-3, noise_std=(1e-4, 1e-3), seed=4).run()
     back = Result.load(r.save(tmp_path / "run.npz"))
-    again = back.scenario().run()
+    again = Scenario.from_result(back).run()
     np.testing.assert_array_equal(again.q, r.q)
     np.testing.assert_array_equal(again.tau, r.tau)
     plain = simulate(*Scenario(T=0.05, dt=1e-3).build()[:3], [2.0, 0.5], T=0.05, dt=1e-3)
     with pytest.raises(FtsmcError, match="not from a Scenario"):
-        plain.scenario()
+        Scenario.from_result(plain)

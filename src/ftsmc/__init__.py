@@ -25,7 +25,8 @@ from .metrics import Metrics, compute_metrics, iae, itae, settling_time
 from .references import Constant, PaperExponential, Quintic, Reference, Sinusoid, reference_from_dict
 from .scenarios import Scenario, ScenarioError
 from .robots import Robot, TwoLinkParameters, check_urdf, load_robot, paper_two_link, robot_names, two_link_parameters
-from .simulate import Result, simulate, simulate_batch
+from .results import Result
+from .simulate import simulate, simulate_batch
 from .surfaces import FNFSM, NFNFSM, NFSM, NFNFSMTerms, sliding_motion
 
 __version__ = "0.1.0"

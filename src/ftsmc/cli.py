@@ -278,7 +278,7 @@ def _cmd_simulate(args) -> int:
 
 
 def _cmd_replay(args) -> int:
-    from .simulate import Result
+    from .results import Result
     from .viz import meshcat as mc
 
     res = Result.load(args.run)

@@ -27,7 +27,7 @@ from .bounds import theorem1_bound, theorem2_bound
 from .controllers import ANFNFSMCParams
 from .errors import FtsmcError, ParameterError, UnknownNameError
 from .scenarios import Scenario
-from .simulate import Result
+from .results import Result
 from .verdict import run_warnings
 from .surfaces import FNFSM, NFNFSM, NFSM, sliding_motion
 
@@ -238,7 +238,7 @@ def reproduce(out: str | os.PathLike = "results/paper", only: Iterable[str] | st
         for case, oc in cases.items():
             if oc.result is not None:
                 report.files.append(oc.result.save(runs_dir / f"{sec.replace('.', '_')}_{case}.npz"))
-    report.files += paper_figures.section_figures(report.outcomes, out)
+    report.files += paper_figures.section_figures(report.outcomes, out, COMPARISON)
     _tables_and_claims(report, sections)
     report.wall_s = time.perf_counter() - t_start
     report.files.append(atomic_write_text(out / "summary.json", json.dumps(

@@ -21,11 +21,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import tomli_w
 
 from . import _validate as _v
 from .controllers import CONTROLLERS, PluginError, load_plugin, make_controller
 from .controllers.plugins import plugin_path
 from .disturbances import as_disturbance
+from .options import RunOptions
 from .errors import FtsmcError, ParameterError, ParameterTypeError, ShapeError, UnknownNameError
 from .references import reference_from_dict
 from .robots import TWO_LINK, Robot, load_robot, paper_two_link
@@ -117,9 +119,7 @@ class Scenario:
         plant, nominal = self.robots()
         ctrl = make_controller(self.controller, nominal, **dict(self.params))
         ref = reference_from_dict(self.reference)
-        kw = dict(T=self.T, dt=self.dt, disturbance=as_disturbance(dict(self.disturbance)),
-                  control_period=self.control_period, torque_limit=self.torque_limit,
-                  noise_std=self.noise_std, seed=self.seed, log_every=self.log_every)
+        kw = dict(options=self._options, disturbance=as_disturbance(dict(self.disturbance)), seed=self.seed)
         return plant, ctrl, ref, kw
 
     def run(self, progress: Any = False):
@@ -131,6 +131,17 @@ class Scenario:
                        progress=progress, **kw)
         res.meta["scenario"] = self.to_dict()
         return res
+
+    @classmethod
+    def from_result(cls, result: Any) -> "Scenario":
+        """The Scenario that produced ``result`` (a :class:`~ftsmc.results.Result` made through a
+        Scenario: the CLI, the paper, sweeps); ``Scenario.from_result(r).run()`` re-runs it bit for bit."""
+        meta = getattr(result, "meta", None)
+        spec = meta.get("scenario") if isinstance(meta, dict) else None
+        if not isinstance(spec, dict):
+            raise FtsmcError("this run was made by simulate() directly, not from a Scenario; its inputs are "
+                             "in result.meta (plant, controller, reference, disturbance, q0, T, dt, ...)")
+        return cls.from_dict(spec)
 
     def replace(self, **changes: Any) -> "Scenario":
         return dataclasses.replace(self, **changes)
@@ -170,7 +181,7 @@ class Scenario:
             raise
 
     def to_toml(self) -> str:
-        return dumps_toml(self.to_dict())
+        return tomli_w.dumps(self.to_dict())
 
     @classmethod
     def from_toml(cls, text: str, path: str = "") -> "Scenario":
@@ -300,44 +311,23 @@ def _check_scenario(s: Scenario) -> None:
     set_("params", dict(s.params))
     set_("reference", dict(s.reference))
     set_("disturbance", dict(s.disturbance))
-    for key in ("T", "dt"):
-        set_(key, _wrap(key, _v.positive, key, getattr(s, key)))
-    if s.dt > s.T:
-        raise ScenarioError("dt", f"expected dt <= T = {s.T:g} s, got {s.dt!r}")
-    if s.T > 1e6 or s.dt < 1e-9:
-        raise ScenarioError("T" if s.T > 1e6 else "dt", f"expected T <= 1e6 s and dt >= 1e-9 s, got T = {s.T!r}, "
-                                                        f"dt = {s.dt!r}")
-    n_steps = round(s.T / s.dt)
-    if abs(n_steps * s.dt - s.T) > 1e-9 * max(s.T, 1.0):
-        raise ScenarioError("dt", f"expected a step that divides T = {s.T:g} s into whole steps, got {s.dt!r}")
-    if s.control_period is not None:
-        set_("control_period", _wrap("control_period", _v.positive, "control_period", s.control_period))
-        if s.control_period > s.T:
-            raise ScenarioError("control_period", f"expected a period <= T = {s.T:g} s, got {s.control_period!r}")
-        hold = round(s.control_period / s.dt)
-        if hold < 1 or abs(hold * s.dt - s.control_period) > 1e-9 * s.control_period:
-            raise ScenarioError("control_period", f"expected a whole multiple of dt = {s.dt:g} s, "
-                                                  f"got {s.control_period!r}")
+    try:  # the run's options: one set of checks, shared with simulate()
+        opts = RunOptions(T=s.T, dt=s.dt, control_period=s.control_period, torque_limit=s.torque_limit,
+                          noise_std=s.noise_std, log_every=s.log_every)
+    except (ParameterError, ParameterTypeError, ShapeError) as exc:
+        raise ScenarioError(exc.name, str(exc)) from None
+    for key in ("T", "dt", "control_period", "torque_limit", "noise_std", "log_every"):
+        set_(key, getattr(opts, key))
+    set_("_options", opts)
     set_("mass_scale", _positive_or_list("mass_scale", s.mass_scale, "factors > 0"))
     set_("payload", _wrap("payload", _v.nonnegative, "payload", s.payload))
-    if s.torque_limit is not None and s.torque_limit != "urdf":
-        set_("torque_limit", _positive_or_list("torque_limit", s.torque_limit, "limits > 0 [N·m] or \"urdf\""))
-    if s.noise_std is not None:
-        ns = _num_list("noise_std", s.noise_std, 2)
-        if any(x < 0 for x in ns):
-            raise ScenarioError("noise_std", f"expected values >= 0, got {list(ns)}")
-        set_("noise_std", ns)
-    for key in ("seed", "log_every"):
-        v = getattr(s, key)
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
-            raise ScenarioError(key, f"expected an integer, got {type(v).__name__} {v!r}")
-        if (key == "log_every" and v < 1) or (key == "seed" and v < 0):
-            raise ScenarioError(key, f"expected an integer >= {1 if key == 'log_every' else 0}, got {v}")
+    if isinstance(s.seed, bool) or not isinstance(s.seed, (int, np.integer)) or s.seed < 0:
+        raise ScenarioError("seed", f"expected an integer >= 0, got {type(s.seed).__name__} {s.seed!r}")
     if not isinstance(s.name, str):
         raise ScenarioError("name", f"expected a string, got {type(s.name).__name__}")
     nv = len(s.q0)
     try:  # sized before it starts (the controller's states taken at their largest, 2 nv + 2)
-        _v.check_log_size(n_steps, s.log_every, 1, nv, 2 * nv + 2)
+        _v.check_log_size(opts.n_steps, s.log_every, 1, nv, 2 * nv + 2)
     except FtsmcError as exc:
         raise ScenarioError("log_every", str(exc)) from None
     # deep checks that need no robot: controller params, reference, disturbance
@@ -366,36 +356,4 @@ def _check_scenario(s: Scenario) -> None:
         raise ScenarioError("disturbance", str(exc)) from None
 
 
-# ----------------------------------------------------------------------------- TOML writer
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v) or math.isinf(v):
-            raise ValueError("TOML cannot hold nan/inf here")
-        return repr(v)
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
-
-
-def dumps_toml(d: dict[str, Any], _prefix: str = "") -> str:
-    """A small TOML writer for nested tables of scalars and lists."""
-    lines, tables = [], []
-    for k, v in d.items():
-        if isinstance(v, dict):
-            tables.append((k, v))
-        else:
-            lines.append(f"{k} = {_toml_value(v)}")
-    out = "\n".join(lines)
-    for k, v in tables:
-        name = f"{_prefix}{k}"
-        out += f"\n\n[{name}]\n" + dumps_toml(v, name + ".").strip()
-    return out.strip() + "\n"
-
-
-__all__ = ["Scenario", "ScenarioError", "dumps_toml"]
+__all__ = ["Scenario", "ScenarioError"]

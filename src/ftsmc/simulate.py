@@ -1,4 +1,4 @@
-r"""The closed loop: fixed-step RK4 over ``[q, q̇, x_c]`` and the :class:`Result` it returns.
+r"""The closed loop: fixed-step RK4 over ``[q, q̇, x_c]``, returning a :class:`~ftsmc.results.Result`.
 
 The plant's forward dynamics come from Pinocchio's ``aba``; the controller is evaluated
 inside every RK4 stage (continuous control), or, with ``control_period``, once per period
@@ -8,13 +8,8 @@ forward Euler, as a sampled-data controller on hardware would.
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import zipfile
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -22,172 +17,11 @@ from . import _validate as _v
 from .controllers.base import Controller
 from .controllers.python_law import PythonLaw
 from .disturbances import as_disturbance
-from .errors import OutputError, ParameterError, ResourceError, ResultFileError, ShapeError, SimulationDivergedError
-from .metrics import Metrics, compute_metrics
+from .errors import OutputError, ParameterError, ShapeError, SimulationDivergedError
+from .options import RunOptions
+from .results import Result
 from .robots import Robot
 from .verdict import run_warnings
-
-_ARRAYS = ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")
-FORMAT_VERSION = 1
-
-
-@dataclass
-class Result:
-    """A closed-loop run as time-major arrays.
-
-    Attributes:
-        t: times [s], shape (N,).
-        q, dq: joint positions [rad] and velocities [rad/s], (N, nv).
-        qd, dqd: desired positions and velocities, (N, nv).
-        e, de: tracking error ``q − qd`` and its rate, (N, nv).
-        s: the controller's sliding variable, (N, nv).
-        tau: the torque the integrator applied at each logged instant [N·m], (N, nv)
-            (after saturation; at the last instant, the torque the controller asks for).
-        xc: controller states (e.g. adaptive gains), (N, n_states).
-        meta: the inputs that produced the run (JSON-serialisable), the plant's joint names and
-            URDF limits.
-        warnings: what the run says besides its arrays (:mod:`ftsmc.verdict`): joints not settled,
-            torque saturated, effort / position / velocity limits broken; empty for a clean run.
-    """
-
-    t: np.ndarray
-    q: np.ndarray
-    dq: np.ndarray
-    qd: np.ndarray
-    dqd: np.ndarray
-    e: np.ndarray
-    de: np.ndarray
-    s: np.ndarray
-    tau: np.ndarray
-    xc: np.ndarray
-    meta: dict[str, Any] = field(default_factory=dict)
-    warnings: list[dict[str, Any]] = field(default_factory=list)
-
-    def __repr__(self) -> str:
-        ctrl = self.meta.get("controller", {})
-        kind = ctrl.get("kind", "?") if isinstance(ctrl, dict) else "?"
-        plant = self.meta.get("plant", {})
-        name = plant.get("name", "?") if isinstance(plant, dict) else "?"
-        return (f"Result({kind} on {name!r}: {len(self.t)} samples over t = [{self.t[0]:.6g}, {self.t[-1]:.6g}] s, "
-                f"nv = {self.nv}, {len(self.warnings)} warning(s))")
-
-    def to_pandas(self):
-        """The run as a ``pandas.DataFrame`` indexed by time [s]: columns ``q_1 … q_n``, ``dq_*``,
-        ``qd_*``, ``dqd_*``, ``e_*``, ``de_*``, ``s_*``, ``tau_*`` and the controller states by name
-        (like python-control's ``TimeResponseData.to_pandas``). Needs pandas."""
-        try:
-            import pandas as pd
-        except ImportError:
-            from .errors import FtsmcError
-
-            raise FtsmcError("Result.to_pandas needs pandas: pip install pandas") from None
-        cols: dict[str, np.ndarray] = {}
-        for k in ("q", "dq", "qd", "dqd", "e", "de", "s", "tau"):
-            arr = getattr(self, k)
-            for j in range(arr.shape[1]):
-                cols[f"{k}_{j + 1}"] = arr[:, j]
-        names = self.meta.get("state_names") or [f"x{i}" for i in range(self.xc.shape[1])]
-        for i in range(self.xc.shape[1]):
-            cols[str(names[i]) if i < len(names) else f"x{i}"] = self.xc[:, i]
-        return pd.DataFrame(cols, index=pd.Index(self.t, name="t"))
-
-    def __iter__(self) -> Iterator[np.ndarray]:
-        """Unpacks like a tuple: ``t, q, tau = result``."""
-        return iter((self.t, self.q, self.tau))
-
-    @property
-    def nv(self) -> int:
-        return self.q.shape[1]
-
-    def metrics(self, error_tol: float = 1e-2, sliding_tol: float = 1e-2,
-                t_end: float | None = None) -> Metrics:
-        """Metrics over ``[t0, t_end]`` (default: the whole run); tolerances in [rad] and units of s."""
-        sl = slice(None)
-        if t_end is not None:
-            sl = slice(0, int(np.searchsorted(self.t, t_end, side="right")))
-        return compute_metrics(self.t[sl], self.e[sl], self.s[sl], self.tau[sl], error_tol, sliding_tol)
-
-    def scenario(self):
-        """The :class:`~ftsmc.scenarios.Scenario` that produced this run (runs made through a
-        Scenario: the CLI, the paper, sweeps); ``result.scenario().run()`` re-runs it bit for bit."""
-        from .errors import FtsmcError
-        from .scenarios import Scenario
-
-        spec = self.meta.get("scenario")
-        if not isinstance(spec, dict):
-            raise FtsmcError("this run was made by simulate() directly, not from a Scenario; its inputs are "
-                             "in result.meta (plant, controller, reference, disturbance, q0, T, dt, ...)")
-        return Scenario.from_dict(spec)
-
-    def plot(self, **kwargs: Any):
-        """Standard figure (positions, errors, sliding variables, torques); see :mod:`ftsmc.viz.plots`."""
-        from .viz.plots import plot_result
-
-        return plot_result(self, **kwargs)
-
-    # -- files -------------------------------------------------------------
-    def save(self, path: str | os.PathLike) -> Path:
-        """Write an ``.npz`` (no pickle) atomically: the old file or the complete new one."""
-        path = Path(path)
-        if path.suffix != ".npz":
-            path = path.with_suffix(path.suffix + ".npz") if path.suffix else path.with_suffix(".npz")
-        arrays = {k: np.ascontiguousarray(getattr(self, k), dtype=float) for k in _ARRAYS}
-        arrays["meta_json"] = np.array(json.dumps(self.meta, default=_json_default))
-        arrays["warnings_json"] = np.array(json.dumps(self.warnings, default=_json_default))
-        arrays["format_version"] = np.array(FORMAT_VERSION)
-        from ._io import atomic_path
-
-        with atomic_path(path) as tmp:
-            with open(tmp, "wb") as fh:
-                np.savez(fh, **arrays)
-        return path
-
-    @classmethod
-    def load(cls, path: str | os.PathLike) -> "Result":
-        """Read a file written by :meth:`save`; refuses pickled objects and malformed files."""
-        path = Path(path)
-        if not path.is_file():
-            raise ResultFileError(f"result file not found: {path}")
-        try:
-            with open(path, "rb") as fh:
-                magic = fh.read(4)
-        except OSError as exc:
-            raise ResultFileError(f"{path} cannot be read: {exc.strerror}") from None
-        if magic != b"PK\x03\x04":
-            raise ResultFileError(f"{path} is not an ftsmc result: not an .npz archive (a run.npz written by "
-                                  "ftsmc simulate, ftsmc paper or Result.save)")
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                missing = [k for k in (*_ARRAYS, "meta_json") if k not in z.files]
-                if missing:
-                    raise ResultFileError(f"{path} is not an ftsmc result: missing arrays {missing}")
-                arrays = {k: np.array(z[k], dtype=float) for k in _ARRAYS}
-                meta = json.loads(str(z["meta_json"][()]))
-                warnings = json.loads(str(z["warnings_json"][()])) if "warnings_json" in z.files else []
-        except ResultFileError:
-            raise
-        except ValueError as exc:
-            if "pickle" in str(exc).lower():
-                raise ResultFileError(f"{path} holds pickled objects; ftsmc never loads pickle") from None
-            raise ResultFileError(f"{path} is malformed or truncated: {exc}") from None
-        except (OSError, EOFError, KeyError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
-            raise ResultFileError(f"{path} is malformed or truncated: {exc}") from None
-        n = arrays["t"].shape[0]
-        for k in _ARRAYS[1:]:
-            if arrays[k].ndim != 2 or arrays[k].shape[0] != n:
-                raise ResultFileError(f"{path}: array {k} has shape {arrays[k].shape}, expected ({n}, ·)")
-        if not isinstance(warnings, list):
-            raise ResultFileError(f"{path}: warnings_json is not a list")
-        return cls(**arrays, meta=meta, warnings=warnings)
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    return repr(o)
-
 
 def _describe(obj: Any) -> Any:
     to_dict = getattr(obj, "to_dict", None)
@@ -199,7 +33,8 @@ def simulate(plant: Robot, controller: Any, reference: Any, q0: Any, dq0: Any = 
              control_period: float | None = None, torque_limit: Any = None,
              noise_std: tuple[float, float] | None = None, seed: int = 0, log_every: int = 1,
              max_abs_state: float = 1e6, progress: bool | Callable[[int, int], None] = False,
-             meta: dict[str, Any] | None = None, memory_budget: float | None = None) -> Result:
+             meta: dict[str, Any] | None = None, memory_budget: float | None = None,
+             options: RunOptions | None = None) -> Result:
     r"""Run the closed loop ``M(q)q̈ + C(q,q̇)q̇ + G(q) = τ + d`` with fixed-step RK4.
 
     Args:
@@ -226,6 +61,8 @@ def simulate(plant: Robot, controller: Any, reference: Any, q0: Any, dq0: Any = 
         meta: extra JSON-serialisable data stored with the result.
         memory_budget: the most the logs may take [bytes] (default ``$FTSMC_MEMORY_BUDGET`` or 2 GB);
             a larger job is refused before it starts.
+        options: a :class:`~ftsmc.options.RunOptions` in place of ``T, dt, t0, control_period,
+            torque_limit, noise_std, log_every, max_abs_state`` (what a Scenario passes).
 
     Returns:
         the :class:`Result`.
@@ -239,7 +76,7 @@ def simulate(plant: Robot, controller: Any, reference: Any, q0: Any, dq0: Any = 
                          disturbance=disturbance, t0=t0, control_period=control_period,
                          torque_limit=torque_limit, noise_std=noise_std, seeds=[seed], log_every=log_every,
                          max_abs_state=max_abs_state, progress=progress, meta=meta, memory_budget=memory_budget,
-                         _single=True)
+                         options=options, _single=True)
     if isinstance(out[0], BaseException):
         raise out[0]
     return out[0]
@@ -252,7 +89,7 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
                    log_every: int = 1, max_abs_state: float = 1e6,
                    progress: bool | Callable[[int, int], None] = False, threads: int = 1,
                    meta: dict[str, Any] | None = None, memory_budget: float | None = None,
-                   _single: bool = False) -> list[Result | SimulationDivergedError]:
+                   options: RunOptions | None = None, _single: bool = False) -> list[Result | SimulationDivergedError]:
     r"""Advance many runs together: one initial state and one controller (parameter set) per run.
 
     All runs share the plant, the reference, the disturbance and the options of :func:`simulate`;
@@ -328,45 +165,15 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
         raise _v.ParameterTypeError("reference", "callable as reference(t) -> (qd, dqd, ddqd)", reference)
     if ref_nv != nv:
         raise ShapeError("reference", f"{nv} joints (the plant's)", ref_nv, "joints")
-    T = _v.positive("T", T)
-    dt = _v.positive("dt", dt)
-    t0 = _v.real("t0", t0)
-    if dt > T:
-        raise ParameterError("dt", f"be <= T = {T:g} s", dt)
-    if T / dt > 1e12:
-        raise ParameterError("dt", f"give at most 1e12 steps over T = {T:g} s", dt)
-    n_steps = int(round(T / dt))
-    if abs(n_steps * dt - T) > 1e-9 * max(T, 1.0):
-        raise ParameterError("dt", f"divide T = {T:g} s into a whole number of steps", dt)
-    if isinstance(log_every, bool) or not isinstance(log_every, (int, np.integer)) or log_every < 1:
-        raise ParameterError("log_every", "be an integer >= 1", log_every)
-    hold = 1
-    if control_period is not None:
-        cp = _v.positive("control_period", control_period)
-        if cp > T:
-            raise ParameterError("control_period", f"be <= T = {T:g} s", control_period)
-        hold = int(round(cp / dt))
-        if hold < 1 or abs(hold * dt - cp) > 1e-9 * cp:
-            raise ParameterError("control_period", f"be a whole multiple of dt = {dt:g} s", control_period)
-    limit = None
-    if isinstance(torque_limit, str) and torque_limit == "urdf":
-        effort = plant.limits()["effort"]
-        missing = [n for n, e in zip(plant.joint_names, effort) if e is None]
-        if missing:
-            raise ParameterError("torque_limit", f"be 'urdf' only for a plant whose description gives every joint an "
-                                 f"effort limit (none for {', '.join(map(repr, missing))})", torque_limit)
-        torque_limit = effort
-    if torque_limit is not None:
-        limit = _v.vector("torque_limit", torque_limit, nv, "limits [N·m]", broadcast=True)
-        if np.any(limit <= 0):
-            raise ParameterError("torque_limit", "contain only limits > 0 [N·m]", limit.tolist())
-    sq = sdq = 0.0
-    if noise_std is not None:
-        ns = _v.vector("noise_std", noise_std, 2, "standard deviations (q, dq)")
-        if np.any(ns < 0):
-            raise ParameterError("noise_std", "contain only values >= 0", ns.tolist())
-        sq, sdq = float(ns[0]), float(ns[1])
-    noisy = sq > 0.0 or sdq > 0.0
+    if options is None:
+        options = RunOptions(T=T, dt=dt, t0=t0, control_period=control_period, torque_limit=torque_limit,
+                             noise_std=noise_std, log_every=log_every, max_abs_state=max_abs_state)
+    elif not isinstance(options, RunOptions):
+        raise _v.ParameterTypeError("options", "an ftsmc.RunOptions", options)
+    T, dt, t0, control_period = options.T, options.dt, options.t0, options.control_period
+    n_steps, hold, log_every, max_abs_state = options.n_steps, options.hold, options.log_every, options.max_abs_state
+    limit = options.torque_limits(plant)
+    noise = options.noise
     if seeds is None:
         seeds = list(range(B))
     seeds = list(seeds)
@@ -377,7 +184,6 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
             raise ParameterError("seed", "be an integer >= 0", sd)
     if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
         raise ParameterError("threads", "be an integer >= 1", threads)
-    max_abs_state = _v.positive("max_abs_state", max_abs_state)
     dist = as_disturbance(disturbance)
     rngs = [np.random.default_rng(sd) for sd in seeds]
 
@@ -395,7 +201,7 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
     if log_idx[-1] != n_steps:
         log_idx = np.append(log_idx, n_steps)
     logs = _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps, hold, limit,
-                      (sq, sdq) if noisy else None, rngs, log_idx, max_abs_state, progress, int(threads))
+                      noise, rngs, log_idx, max_abs_state, progress, int(threads))
     L_t, L_y, L_r, L_s, L_tau, dead = logs
 
     results: list[Result | SimulationDivergedError] = []
@@ -414,7 +220,7 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
             "disturbance": _describe(dist),
             "q0": Q0[b].tolist(), "dq0": DQ0[b].tolist(), "T": T, "dt": dt, "t0": t0,
             "control_period": control_period, "torque_limit": None if limit is None else limit.tolist(),
-            "noise_std": None if noise_std is None else [sq, sdq], "seed": int(seeds[b]),
+            "noise_std": None if options.noise_std is None else list(options.noise_std), "seed": int(seeds[b]),
             "log_every": int(log_every), "state_names": c.state_names(),
         }
         if meta:
@@ -674,4 +480,4 @@ def _diagnose(plant: Robot, ctrl: Any, t: float, y: np.ndarray, r: np.ndarray, d
             f"use a smaller dt (now {dt:g} s), set torque_limit, or start closer to the reference")
 
 
-__all__ = ["Result", "simulate", "simulate_batch"]
+__all__ = ["simulate", "simulate_batch"]

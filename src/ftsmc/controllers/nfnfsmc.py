@@ -7,7 +7,6 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .. import _validate as _v
 from ._jit import JIT
 from .anfnfsmc import ANFNFSMC, ANFNFSMCParams, nfnfsm_core, switching
 from .base import gain

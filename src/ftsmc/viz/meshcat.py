@@ -233,7 +233,7 @@ def recording_html(result, robot: Robot | None = None, fps: float = 30.0, title:
 def record(result, path: str | os.PathLike, robot: Robot | None = None, fps: float = 30.0,
            title: str = "ftsmc replay") -> Path:
     """Write :func:`recording_html` to ``path`` atomically. Needs no server and opens no port."""
-    from ..simulate import Result
+    from ..results import Result
 
     if not isinstance(result, Result):
         result = Result.load(result)
@@ -319,7 +319,7 @@ def replay_live(result, robot: Robot | None = None, fps: float = 30.0, server: L
     import meshcat
     import umsgpack
 
-    from ..simulate import Result
+    from ..results import Result
 
     if not isinstance(result, Result):
         result = Result.load(result)

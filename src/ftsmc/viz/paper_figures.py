@@ -32,13 +32,17 @@ def figure1(motions: dict[str, tuple[np.ndarray, np.ndarray]], path: Path) -> Pa
     return save_figure(fig, path)
 
 
-def section_figures(outcomes: dict[str, dict[str, Any]], out: Path) -> list[Path]:
+def section_figures(outcomes: dict[str, dict[str, Any]], out: Path,
+                    labels: dict[str, str] | None = None) -> list[Path]:
+    """Figures 2–13 from the runs of each section; ``labels`` maps a case to its legend label
+    (default: the case's name)."""
+    labels = labels or {}
     files = []
     for sec, (first, what) in _SECTIONS.items():
         cases = outcomes.get(sec)
         if not cases:
             continue
-        runs = {_label(sec, k): oc.result for k, oc in cases.items() if oc.result is not None}
+        runs = {labels.get(k, k) if sec == "5.4" else k: oc.result for k, oc in cases.items() if oc.result is not None}
         if not runs:
             continue
         n = first
@@ -60,11 +64,3 @@ def section_figures(outcomes: dict[str, dict[str, Any]], out: Path) -> list[Path
                                                   f"(t ∈ [{window[0]:g}, {window[1]:g}] s)", xlim=window, zoom=True),
                                      out / "fig13.png"))
     return files
-
-
-def _label(sec: str, case: str) -> str:
-    if sec == "5.4":
-        from ..paper import COMPARISON
-
-        return COMPARISON[case]
-    return case

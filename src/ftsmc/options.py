@@ -1,0 +1,129 @@
+"""The options of a closed-loop run, validated in one place.
+
+:class:`RunOptions` holds what :func:`ftsmc.simulate` needs besides the robot, the law, the
+reference, the disturbance and the initial state: horizon, step, start time, zero-order-hold
+period, torque limits, measurement noise, logging and the divergence bound. A
+:class:`~ftsmc.Scenario` builds one (its keys of the same names) and hands it to the simulator,
+which builds one itself from its keyword arguments when called directly; either way these
+checks run once per run and say ``NAME must …; got VALUE``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import _validate as _v
+from .errors import ParameterError
+
+
+def _limit_values(value: Any) -> float | tuple[float, ...] | str | None:
+    if value is None or (isinstance(value, str) and value == "urdf"):
+        return value
+    if np.ndim(value) == 0:
+        v = _v.real("torque_limit", value)
+        if v <= 0:
+            raise ParameterError("torque_limit", "contain only limits > 0 [N·m] (or be \"urdf\")", value)
+        return v
+    arr = _v.vector("torque_limit", value, None, "limits [N·m]")
+    if arr.size == 0 or np.any(arr <= 0):
+        raise ParameterError("torque_limit", "contain only limits > 0 [N·m] (or be \"urdf\")", arr.tolist())
+    return tuple(float(x) for x in arr)
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """Time grid, sampling, limits, noise and logging of one run.
+
+    Attributes:
+        T: horizon [s] > 0.
+        dt: RK4 step [s] > 0, at most ``T``, dividing ``T`` into whole steps (at most 1e12).
+        t0: start time [s].
+        control_period: zero-order-hold period [s], a whole multiple of ``dt``, at most ``T``;
+            ``None`` evaluates the controller in every RK4 stage.
+        torque_limit: ``|τ| ≤ limit`` [N·m], one value or one per joint, ``"urdf"`` for the
+            plant's URDF effort limits, or ``None``.
+        noise_std: ``(σ_q [rad], σ_q̇ [rad/s])`` ≥ 0 of Gaussian measurement noise, or ``None``.
+        log_every: keep every k-th step (an integer ≥ 1; the last instant is always kept).
+        max_abs_state: a joint position or velocity beyond this counts as divergence (> 0).
+    """
+
+    T: float = 6.0
+    dt: float = 1e-4
+    t0: float = 0.0
+    control_period: float | None = None
+    torque_limit: float | tuple[float, ...] | str | None = None
+    noise_std: tuple[float, float] | None = None
+    log_every: int = 1
+    max_abs_state: float = 1e6
+
+    def __post_init__(self) -> None:
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        T = _v.positive("T", self.T)
+        dt = _v.positive("dt", self.dt)
+        set_("T", T)
+        set_("dt", dt)
+        set_("t0", _v.real("t0", self.t0))
+        if dt > T:
+            raise ParameterError("dt", f"be <= T = {T:g} s", self.dt)
+        if T / dt > 1e12:
+            raise ParameterError("dt", f"give at most 1e12 steps over T = {T:g} s", self.dt)
+        n = int(round(T / dt))
+        if abs(n * dt - T) > 1e-9 * max(T, 1.0):
+            raise ParameterError("dt", f"divide T = {T:g} s into a whole number of steps", self.dt)
+        if self.control_period is not None:
+            cp = _v.positive("control_period", self.control_period)
+            if cp > T:
+                raise ParameterError("control_period", f"be <= T = {T:g} s", self.control_period)
+            hold = int(round(cp / dt))
+            if hold < 1 or abs(hold * dt - cp) > 1e-9 * cp:
+                raise ParameterError("control_period", f"be a whole multiple of dt = {dt:g} s", self.control_period)
+            set_("control_period", cp)
+        set_("torque_limit", _limit_values(self.torque_limit))
+        if self.noise_std is not None:
+            ns = _v.vector("noise_std", self.noise_std, 2, "standard deviations (q, dq)")
+            if np.any(ns < 0):
+                raise ParameterError("noise_std", "contain only values >= 0", ns.tolist())
+            set_("noise_std", (float(ns[0]), float(ns[1])))
+        le = self.log_every
+        if isinstance(le, bool) or not isinstance(le, (int, np.integer)) or le < 1:
+            raise ParameterError("log_every", "be an integer >= 1", le)
+        set_("log_every", int(le))
+        set_("max_abs_state", _v.positive("max_abs_state", self.max_abs_state))
+
+    @property
+    def n_steps(self) -> int:
+        """Number of RK4 steps, ``T / dt``."""
+        return int(round(self.T / self.dt))
+
+    @property
+    def hold(self) -> int:
+        """Steps per control period (1 without zero-order hold)."""
+        return 1 if self.control_period is None else int(round(self.control_period / self.dt))
+
+    @property
+    def noise(self) -> tuple[float, float] | None:
+        """``(σ_q, σ_q̇)`` when some noise is drawn, else ``None``."""
+        if self.noise_std is None or not (self.noise_std[0] > 0 or self.noise_std[1] > 0):
+            return None
+        return self.noise_std
+
+    def torque_limits(self, plant: Any) -> np.ndarray | None:
+        """The per-joint limits [N·m] on ``plant`` (``"urdf"`` resolved to its effort limits)."""
+        limit = self.torque_limit
+        if limit is None:
+            return None
+        if limit == "urdf":
+            effort = plant.limits()["effort"]
+            missing = [n for n, e in zip(plant.joint_names, effort) if e is None]
+            if missing:
+                raise ParameterError("torque_limit", f"be 'urdf' only for a plant whose description gives every joint "
+                                     f"an effort limit (none for {', '.join(map(repr, missing))})", limit)
+            limit = effort
+        return _v.vector("torque_limit", limit, plant.nv, "limits [N·m]", broadcast=True)
+
+
+__all__ = ["RunOptions"]

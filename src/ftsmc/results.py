@@ -1,0 +1,172 @@
+"""A closed-loop run as arrays, :class:`Result`, and its file format (``.npz``, no pickle).
+
+The file holds the arrays of :data:`ARRAYS`, the inputs that produced the run as JSON
+(``meta_json``) and the run's warnings (``warnings_json``); :meth:`Result.load` refuses
+pickled objects, other files and malformed archives. A run made from a Scenario is re-run with
+``Scenario.from_result(Result.load(path)).run()``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+from ._io import atomic_path
+from .errors import ResultFileError
+from .metrics import Metrics, compute_metrics
+
+ARRAYS = ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")
+FORMAT_VERSION = 1
+
+
+@dataclass
+class Result:
+    """A closed-loop run as time-major arrays.
+
+    Attributes:
+        t: times [s], shape (N,).
+        q, dq: joint positions [rad] and velocities [rad/s], (N, nv).
+        qd, dqd: desired positions and velocities, (N, nv).
+        e, de: tracking error ``q − qd`` and its rate, (N, nv).
+        s: the controller's sliding variable, (N, nv).
+        tau: the torque the integrator applied at each logged instant [N·m], (N, nv)
+            (after saturation; at the last instant, the torque the controller asks for).
+        xc: controller states (e.g. adaptive gains), (N, n_states).
+        meta: the inputs that produced the run (JSON-serialisable), the plant's joint names and
+            URDF limits.
+        warnings: what the run says besides its arrays (:mod:`ftsmc.verdict`): joints not settled,
+            torque saturated, effort / position / velocity limits broken; empty for a clean run.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    qd: np.ndarray
+    dqd: np.ndarray
+    e: np.ndarray
+    de: np.ndarray
+    s: np.ndarray
+    tau: np.ndarray
+    xc: np.ndarray
+    meta: dict[str, Any] = field(default_factory=dict)
+    warnings: list[dict[str, Any]] = field(default_factory=list)
+
+    def __repr__(self) -> str:
+        ctrl = self.meta.get("controller", {})
+        kind = ctrl.get("kind", "?") if isinstance(ctrl, dict) else "?"
+        plant = self.meta.get("plant", {})
+        name = plant.get("name", "?") if isinstance(plant, dict) else "?"
+        return (f"Result({kind} on {name!r}: {len(self.t)} samples over t = [{self.t[0]:.6g}, {self.t[-1]:.6g}] s, "
+                f"nv = {self.nv}, {len(self.warnings)} warning(s))")
+
+    def to_pandas(self):
+        """The run as a ``pandas.DataFrame`` indexed by time [s]: columns ``q_1 … q_n``, ``dq_*``,
+        ``qd_*``, ``dqd_*``, ``e_*``, ``de_*``, ``s_*``, ``tau_*`` and the controller states by name
+        (like python-control's ``TimeResponseData.to_pandas``). Needs pandas."""
+        try:
+            import pandas as pd
+        except ImportError:
+            from .errors import FtsmcError
+
+            raise FtsmcError("Result.to_pandas needs pandas: pip install pandas") from None
+        cols: dict[str, np.ndarray] = {}
+        for k in ("q", "dq", "qd", "dqd", "e", "de", "s", "tau"):
+            arr = getattr(self, k)
+            for j in range(arr.shape[1]):
+                cols[f"{k}_{j + 1}"] = arr[:, j]
+        names = self.meta.get("state_names") or [f"x{i}" for i in range(self.xc.shape[1])]
+        for i in range(self.xc.shape[1]):
+            cols[str(names[i]) if i < len(names) else f"x{i}"] = self.xc[:, i]
+        return pd.DataFrame(cols, index=pd.Index(self.t, name="t"))
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        """Unpacks like a tuple: ``t, q, tau = result``."""
+        return iter((self.t, self.q, self.tau))
+
+    @property
+    def nv(self) -> int:
+        return self.q.shape[1]
+
+    def metrics(self, error_tol: float = 1e-2, sliding_tol: float = 1e-2,
+                t_end: float | None = None) -> Metrics:
+        """Metrics over ``[t0, t_end]`` (default: the whole run); tolerances in [rad] and units of s."""
+        sl = slice(None)
+        if t_end is not None:
+            sl = slice(0, int(np.searchsorted(self.t, t_end, side="right")))
+        return compute_metrics(self.t[sl], self.e[sl], self.s[sl], self.tau[sl], error_tol, sliding_tol)
+
+    def plot(self, **kwargs: Any):
+        """Standard figure (positions, errors, sliding variables, torques); see :mod:`ftsmc.viz.plots`."""
+        from .viz.plots import plot_result
+
+        return plot_result(self, **kwargs)
+
+    # -- files -------------------------------------------------------------
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write an ``.npz`` (no pickle) atomically: the old file or the complete new one."""
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_suffix(path.suffix + ".npz") if path.suffix else path.with_suffix(".npz")
+        arrays = {k: np.ascontiguousarray(getattr(self, k), dtype=float) for k in ARRAYS}
+        arrays["meta_json"] = np.array(json.dumps(self.meta, default=_json_default))
+        arrays["warnings_json"] = np.array(json.dumps(self.warnings, default=_json_default))
+        arrays["format_version"] = np.array(FORMAT_VERSION)
+        with atomic_path(path) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **arrays)
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "Result":
+        """Read a file written by :meth:`save`; refuses pickled objects and malformed files."""
+        path = Path(path)
+        if not path.is_file():
+            raise ResultFileError(f"result file not found: {path}")
+        try:
+            with open(path, "rb") as fh:
+                magic = fh.read(4)
+        except OSError as exc:
+            raise ResultFileError(f"{path} cannot be read: {exc.strerror}") from None
+        if magic != b"PK\x03\x04":
+            raise ResultFileError(f"{path} is not an ftsmc result: not an .npz archive (a run.npz written by "
+                                  "ftsmc simulate, ftsmc paper or Result.save)")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                missing = [k for k in (*ARRAYS, "meta_json") if k not in z.files]
+                if missing:
+                    raise ResultFileError(f"{path} is not an ftsmc result: missing arrays {missing}")
+                arrays = {k: np.array(z[k], dtype=float) for k in ARRAYS}
+                meta = json.loads(str(z["meta_json"][()]))
+                warnings = json.loads(str(z["warnings_json"][()])) if "warnings_json" in z.files else []
+        except ResultFileError:
+            raise
+        except ValueError as exc:
+            if "pickle" in str(exc).lower():
+                raise ResultFileError(f"{path} holds pickled objects; ftsmc never loads pickle") from None
+            raise ResultFileError(f"{path} is malformed or truncated: {exc}") from None
+        except (OSError, EOFError, KeyError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+            raise ResultFileError(f"{path} is malformed or truncated: {exc}") from None
+        n = arrays["t"].shape[0]
+        for k in ARRAYS[1:]:
+            if arrays[k].ndim != 2 or arrays[k].shape[0] != n:
+                raise ResultFileError(f"{path}: array {k} has shape {arrays[k].shape}, expected ({n}, ·)")
+        if not isinstance(warnings, list):
+            raise ResultFileError(f"{path}: warnings_json is not a list")
+        return cls(**arrays, meta=meta, warnings=warnings)
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    return repr(o)
+
+
+__all__ = ["ARRAYS", "FORMAT_VERSION", "Result"]

@@ -1,0 +1,54 @@
+"""The package's layering: no import cycle, counting imports inside functions."""
+
+import ast
+from pathlib import Path
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "ftsmc"
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for p in SRC.rglob("*.py"):
+        parts = p.relative_to(SRC.parent).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        out[name] = p
+    return out
+
+
+def _edges(mods: dict[str, Path]) -> dict[str, set[str]]:
+    edges: dict[str, set[str]] = {m: set() for m in mods}
+    for m, p in mods.items():
+        pkg = m.split(".") if p.name == "__init__.py" else m.split(".")[:-1]
+        for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = ".".join(pkg[:len(pkg) - node.level + 1] + ([node.module] if node.module else []))
+                else:
+                    base = node.module or ""
+                for a in node.names:
+                    target = f"{base}.{a.name}" if f"{base}.{a.name}" in mods else base
+                    if target in mods and target != m:
+                        edges[m].add(target)
+            elif isinstance(node, ast.Import):
+                edges[m].update(a.name for a in node.names if a.name in mods and a.name != m)
+    return edges
+
+
+def test_no_import_cycles():
+    mods = _modules()
+    edges = _edges(mods)
+    assert {"ftsmc.simulate", "ftsmc.results", "ftsmc.controllers.base"} <= set(mods)
+    assert "ftsmc.results" in edges["ftsmc.simulate"] and "ftsmc.robots" in edges["ftsmc.simulate"]
+    # a module may import its own package's __init__ only through the parents above it
+    cycles = []
+    for start in mods:
+        stack, seen = [(start, [start])], set()
+        while stack:
+            node, path = stack.pop()
+            for nxt in edges[node]:
+                if nxt == start and not start.startswith(nxt + "."):
+                    cycles.append(" -> ".join(path + [nxt]))
+                elif nxt not in seen and not start.startswith(nxt + ".") and nxt != "ftsmc":
+                    seen.add(nxt)
+                    stack.append((nxt, path + [nxt]))
+    assert not cycles, "import cycles:\n" + "\n".join(sorted(set(cycles)))
