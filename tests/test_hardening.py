@@ -395,7 +395,7 @@ def test_every_scenario_key_rejects_bad_values(key, value):
     except Exception as exc:
         assert isinstance(exc, ScenarioError) and isinstance(exc, ValueError), repr(exc)
         where = exc.path.split(".")[0].split("[")[0]
-        coupled = ({"q0", "reference", "dq0"}, {"T", "dt", "control_period"})
+        coupled = ({"q0", "reference", "dq0"}, {"T", "dt", "control_period", "log_every"})  # log size: T/dt/log_every
         assert where == key or any({where, key} <= c for c in coupled), (exc.path, key)
     else:
         assert isinstance(s, Scenario)

@@ -239,3 +239,27 @@ def test_scenario_and_cli_robot_keys_and_replay_of_a_moved_description(ros_arm, 
     p = run("replay", str(out / "run.npz"), "--html", str(tmp_path / "c.html"), "--robot", "ur5", "--lock-joint",
             "wrist_3_joint")
     assert p.returncode == 2 and "has 5 joints but the run has 3" in p.stderr
+
+
+def test_a_robot_folder_with_its_sidecar(ros_arm):
+    """NAME.toml beside NAME.urdf: what URDF cannot hold, the same convention as robots/two_link/."""
+    side = ros_arm.with_suffix(".toml")
+    side.write_text('armature = [0.1, 0.2, 0.3]\ngravity = 3.7\nend_effector = "link3"\nlock_joints = {j4 = 0.5}\n'
+                    'nominal_masses = [0.8, 0.8, 0.8]\n[closed_form]\nnote = "mine"\n')
+    plant, nominal = ftsmc.load_robot(ros_arm), ftsmc.load_robot(ros_arm, nominal=True)
+    assert plant.joint_names == ["j1", "j2", "j3"] and plant.end_effector == "link3"
+    np.testing.assert_array_equal(plant.model.armature, [0.1, 0.2, 0.3])
+    assert plant.model.gravity.linear[2] == -3.7
+    assert nominal.name == "my_arm (nominal)" and nominal.total_mass() == pytest.approx(2.4)
+    assert plant.total_mass() == pytest.approx(3.3)  # links 1-3 and the tool (welded beyond the locked j4)
+    scn = ftsmc.Scenario(robot=str(ros_arm), q0=[0.0, 0.1, 0.2], reference={"kind": "constant", "value": [0, 0, 0]},
+                         disturbance={"kind": "none"}, T=0.1, dt=1e-3)
+    p, n = scn.robots()
+    assert n.total_mass() == pytest.approx(2.4) and p.total_mass() == pytest.approx(3.3)
+    side.write_text("armatur = [0.1]\n")
+    with pytest.raises(ftsmc.RobotLoadError, match=r"my_arm.toml: unknown key 'armatur'; valid keys: armature, "
+                                                   r"closed_form, end_effector, gravity, lock_joints, nominal_masses"):
+        ftsmc.load_robot(ros_arm)
+    side.write_text("armature = [0.1]\n")
+    with pytest.raises(ftsmc.RobotLoadError, match=r"my_arm.toml: armature has 1 values for 4 joints"):
+        ftsmc.load_robot(ros_arm)

@@ -35,9 +35,9 @@ def test_shipped_scenarios_load():
     ('[reference]\nkind = "x"', "reference.kind", "unknown reference kind 'x'"),
     ('[reference]\nkind = "quintic"\nstart = [0, 0]\ngoal = [1]', "reference.goal", "goal: expected 2"),
     ('robot = "ur55"', "robot", "expected one of double_pendulum"),
-    ("dt = 10.0", "dt", "expected dt <= T = 6 s"),
-    ("log_every = 0", "log_every", "expected an integer >= 1, got 0"),
-    ("torque_limit = [1, -1]", "torque_limit", "expected limits > 0"),
+    ("dt = 10.0", "dt", "dt must be <= T = 6 s; got 10.0"),
+    ("log_every = 0", "log_every", "log_every must be an integer >= 1; got 0"),
+    ("torque_limit = [1, -1]", "torque_limit", r"torque_limit must contain only limits > 0 \[N·m\] \(or be \"urdf\"\)"),
     ('[disturbance]\nkind = "wind"', "disturbance", "unknown disturbance kind 'wind'"),
     ("params = 3", "params", "expected a table, got int"),
 ])

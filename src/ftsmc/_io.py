@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator
 
 
 def _umask() -> int:
@@ -77,6 +78,35 @@ def staged_folder(out: str | os.PathLike) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise
+
+
+def json_ready(x: Any) -> Any:
+    """``x`` with every float nan replaced by None (JSON has no nan), through dicts, lists and tuples."""
+    if isinstance(x, float) and math.isnan(x):
+        return None
+    if isinstance(x, dict):
+        return {k: json_ready(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_ready(v) for v in x]
+    return x
+
+
+def csv_text(rows: list[dict[str, Any]], columns: list[str] | None = None) -> str:
+    """Rows as CSV text: a header of ``columns`` (default: every key, in first-seen order), nan and
+    None as empty cells, lists as JSON."""
+    import csv
+    import io
+    import json
+
+    if columns is None:
+        columns = list(dict.fromkeys(k for r in rows for k in r))
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, columns, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: ("" if v is None or (isinstance(v, float) and math.isnan(v)) else
+                        json.dumps(v) if isinstance(v, (list, tuple)) else v) for k, v in r.items()})
+    return buf.getvalue()
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:

@@ -260,13 +260,13 @@ def _cmd_simulate(args) -> int:
     res = scn.run(progress=not args.no_progress)
     out = Path(args.out)
     m = res.metrics()
-    from ._io import atomic_write_text, staged_folder
+    from ._io import atomic_write_text, json_ready, staged_folder
     from .viz.plots import plot_result
 
     with staged_folder(out) as stage:  # the folder holds the old run or this one, never a mix
         res.save(stage / "run.npz")
         atomic_write_text(stage / "metrics.json",
-                          json.dumps(_nan_none({**m.to_dict(), "warnings": res.warnings}), indent=2) + "\n")
+                          json.dumps(json_ready({**m.to_dict(), "warnings": res.warnings}), indent=2) + "\n")
         scn.save(stage / "scenario.toml")
         plot_result(res, stage / "run.png", title=scn.name or f"{scn.controller} on {scn.robot}")
     print(f"wrote {out / 'run.npz'}, {out / 'metrics.json'}, {out / 'scenario.toml'}, {out / 'run.png'}")
@@ -341,16 +341,6 @@ def _cmd_bench(args) -> int:
     if args.readme:
         bench.update_readme(args.readme, res, "ftsmc bench" + (" --quick" if args.quick else ""))
     return 0
-
-
-def _nan_none(x):
-    if isinstance(x, float) and math.isnan(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _nan_none(v) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_nan_none(v) for v in x]
-    return x
 
 
 def _metrics_table(m) -> str:

@@ -10,7 +10,6 @@ checks run once per run and say ``NAME must …; got VALUE``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 

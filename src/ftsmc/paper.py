@@ -21,7 +21,7 @@ from typing import Any, Iterable, Literal
 
 import numpy as np
 
-from ._io import atomic_write_text
+from ._io import atomic_write_text, csv_text, json_ready
 from ._pool import run_jobs
 from .bounds import theorem1_bound, theorem2_bound
 from .controllers import ANFNFSMCParams
@@ -389,16 +389,6 @@ def _spread(d: dict[str, float]) -> float:
     return max(v) - min(v) if v else math.nan
 
 
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, float) and math.isnan(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    return x
-
-
 def table1_markdown(rows: list[dict[str, Any]]) -> str:
     lines = ["| controller | joint | IAE | paper IAE | Δ | ITAE | paper ITAE | Δ |",
              "|---|---|---|---|---|---|---|---|"]
@@ -470,14 +460,8 @@ def _write_tables(report: PaperReport) -> None:
                                               "over t ∈ [0, 6] s; Δ is the relative difference to the paper.\n\n"
                                               + table1_markdown(report.table1)))
     if report.bounds:
-        buf = io.StringIO()
-        keys = list(report.bounds[0])
-        w = csv.DictWriter(buf, keys, lineterminator="\n")
-        w.writeheader()
-        for r in report.bounds:
-            w.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()})
-        report.files.append(atomic_write_text(out / "bounds.csv", buf.getvalue()))
-    claims = _jsonable(report.claims)
+        report.files.append(atomic_write_text(out / "bounds.csv", csv_text(report.bounds)))
+    claims = json_ready(report.claims)
     report.files.append(atomic_write_text(out / "claims.json", json.dumps(claims, indent=2, ensure_ascii=False) + "\n"))
     md = ["# Section 5 claims, checked by measurement", "",
           f"Converged means: the tracking error stays within {ERROR_TOL:g} rad and the sliding variable within "

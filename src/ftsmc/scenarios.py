@@ -4,9 +4,10 @@ The CLI, the paper reproduction, the notebooks and the sweeps all build runs fro
 Scenario, so any run can be written down (TOML), shipped to another process, and re-run.
 
 Robot and uncertainty: ``robot`` is an example-robot-data name, ``"two_link"`` or a URDF
-path. The nominal model (what the controller believes) is the file as it is; the plant is
-that model with link inertias scaled by ``mass_scale`` and a ``payload`` [kg] at the end
-effector. For ``"two_link"`` the paper's masses are used: the nominal model has
+path. The nominal model (what the controller believes) is the description as its files give
+it, with the ``nominal_masses`` of its sidecar ``NAME.toml`` where it has them; the plant is
+the description itself with link inertias scaled by ``mass_scale`` and a ``payload`` [kg] at
+the end effector. The paper's arm (``"two_link"``) is such a folder: its nominal model has
 ``m10 = 0.4, m20 = 1.2 kg`` and the plant starts from the true ``m1 = 0.5, m2 = 1.5 kg``.
 """
 
@@ -30,7 +31,7 @@ from .disturbances import as_disturbance
 from .options import RunOptions
 from .errors import FtsmcError, ParameterError, ParameterTypeError, ShapeError, UnknownNameError
 from .references import reference_from_dict
-from .robots import TWO_LINK, Robot, load_robot, paper_two_link
+from .robots import TWO_LINK, Robot, load_robot, read_sidecar
 
 
 class ScenarioError(FtsmcError, ValueError):
@@ -99,14 +100,13 @@ class Scenario:
 
     # -- building -------------------------------------------------------------
     def robots(self) -> tuple[Robot, Robot]:
-        """``(plant, nominal)``."""
-        if self.robot == TWO_LINK:
-            nominal = paper_two_link(nominal=True)
-            base = paper_two_link(nominal=False)
-        else:
-            nominal = load_robot(self.robot, package_dirs=self.package_dirs, lock_joints=self.lock_joints,
-                                 end_effector=self.ee_frame)
-            base = nominal
+        """``(plant, nominal)``: the nominal model is what the controller believes (the sidecar's
+        nominal masses where the description has them, e.g. the paper's arm); the plant is the
+        description as its files give it, with ``mass_scale`` and ``payload`` applied."""
+        opts = dict(package_dirs=self.package_dirs, lock_joints=self.lock_joints, end_effector=self.ee_frame)
+        nominal = load_robot(self.robot, nominal=True, **opts)
+        believed = "nominal_masses" in read_sidecar(nominal.source["urdf"])
+        base = load_robot(self.robot, **opts) if believed else nominal
         if self.mass_scale == 1.0 and self.payload == 0.0:
             plant = base
         else:

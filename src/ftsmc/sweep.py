@@ -13,9 +13,7 @@ The result is one table (one row per run: the swept fields and the metrics), wri
 
 from __future__ import annotations
 
-import csv
 import hashlib
-import io
 import itertools
 import json
 import math
@@ -29,7 +27,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from ._io import atomic_write_text
+from ._io import atomic_write_text, csv_text
 from ._pool import run_jobs
 from .errors import FtsmcError, ParameterError
 from .verdict import run_warnings
@@ -157,23 +155,10 @@ class SweepTable:
         return [r for r in self.rows if r["status"] != "ok"]
 
     def to_csv(self) -> str:
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, self.columns, lineterminator="\n")
-        w.writeheader()
-        for r in self.rows:
-            w.writerow({k: _csv_value(v) for k, v in r.items()})
-        return buf.getvalue()
+        return csv_text(self.rows, self.columns)
 
     def __len__(self) -> int:
         return len(self.rows)
-
-
-def _csv_value(v: Any) -> Any:
-    if isinstance(v, float) and math.isnan(v):
-        return ""
-    if isinstance(v, (list, tuple)):
-        return json.dumps(v)
-    return v
 
 
 def _flat_metrics(m: dict[str, Any]) -> dict[str, Any]:
