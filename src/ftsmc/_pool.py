@@ -3,37 +3,105 @@
 from __future__ import annotations
 
 import os
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+import threading
+import time
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from typing import Any, Callable, Iterator, Sequence
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Pool initializer: a worker whose parent is gone (``kill -9`` of the client) exits at once
+    instead of running on, re-parented, and writing files nobody will log."""
+    def watch() -> None:
+        while True:
+            if os.getppid() != parent:
+                os._exit(1)
+            time.sleep(0.5)
+
+    threading.Thread(target=watch, name="ftsmc-parent-watch", daemon=True).start()
+
+
+class Jobs:
+    """``fn(*jobs[i])`` for each job, inline, on a local process pool (``workers`` > 1, more than
+    one job; its workers exit when this process dies), or on ``executor``; at most ``window`` jobs
+    are in flight at once, and each future is released once its result is taken.
+
+    Iterating yields ``(index, result, None)`` or ``(index, None, exception)`` in completion order.
+    After an interruption, :meth:`drain` stops submitting, lets the jobs in flight finish and yields
+    those that did, so their work is not lost. A pool made here is shut down on exit.
+    """
+
+    def __init__(self, fn: Callable[..., Any], jobs: Sequence[tuple], *, executor: Executor | None = None,
+                 workers: int | None = None, window: int | None = None) -> None:
+        self.fn, self.jobs = fn, jobs
+        n = workers or min(2, os.cpu_count() or 1)
+        self.own = None
+        if executor is None and n > 1 and len(jobs) > 1:
+            self.own = executor = ProcessPoolExecutor(max_workers=n, initializer=_exit_with_parent,
+                                                      initargs=(os.getpid(),))
+        self.executor = executor
+        self.window = max(1, window or 4 * n)
+        self.pending: dict[Future, int] = {}
+        self.next = 0
+
+    def __enter__(self) -> "Jobs":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self.own is not None:
+            self.own.shutdown(wait=True, cancel_futures=True)
+            self.own = None
+
+    def _fill(self) -> None:
+        while self.next < len(self.jobs) and len(self.pending) < self.window:
+            self.pending[self.executor.submit(self.fn, *self.jobs[self.next])] = self.next
+            self.next += 1
+
+    @staticmethod
+    def _take(fut: Future, i: int) -> tuple[int, Any, BaseException | None]:
+        try:
+            return i, fut.result(), None
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller, who tells faults apart
+            if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+                raise
+            return i, None, exc
+
+    def __iter__(self) -> Iterator[tuple[int, Any, BaseException | None]]:
+        if self.executor is None:
+            for i, args in enumerate(self.jobs):
+                self.next = i + 1
+                try:
+                    yield i, self.fn(*args), None
+                except Exception as exc:
+                    yield i, None, exc
+            return
+        self._fill()
+        while self.pending:
+            done, _ = wait(list(self.pending), return_when=FIRST_COMPLETED)
+            for fut in done:
+                i = self.pending.pop(fut)
+                yield self._take(fut, i)
+            self._fill()
+
+    def drain(self) -> Iterator[tuple[int, Any, BaseException | None]]:
+        """After an interruption: cancel what has not started, wait for what has, yield what finished."""
+        self.next = len(self.jobs)  # submit nothing more
+        for fut in list(self.pending):
+            fut.cancel()
+        if self.pending:
+            wait(list(self.pending))
+        for fut, i in list(self.pending.items()):
+            self.pending.pop(fut)
+            if not fut.cancelled() and fut.exception() is None:
+                yield i, fut.result(), None
 
 
 def run_jobs(fn: Callable[..., Any], jobs: Sequence[tuple], *, executor: Executor | None = None,
              workers: int | None = None) -> Iterator[tuple[int, Any, BaseException | None]]:
     """Yield ``(index, result, None)`` or ``(index, None, exception)`` for each ``fn(*jobs[index])``,
-    in completion order.
-
-    With no ``executor``: a process pool of ``workers`` processes (default: up to 2) when there is
-    more than one job and more than one worker, else inline. A pool made here is shut down (pending
-    jobs cancelled) when the iteration ends, also early or by an exception.
-    """
-    n = workers or min(2, os.cpu_count() or 1)
-    own = None
-    try:
-        if executor is None and n > 1 and len(jobs) > 1:
-            own = executor = ProcessPoolExecutor(max_workers=n)
-        if executor is None:
-            for i, args in enumerate(jobs):
-                try:
-                    yield i, fn(*args), None
-                except Exception as exc:
-                    yield i, None, exc
-            return
-        futs = {executor.submit(fn, *args): i for i, args in enumerate(jobs)}
-        for f in as_completed(futs):
-            try:
-                yield futs[f], f.result(), None
-            except Exception as exc:
-                yield futs[f], None, exc
-    finally:
-        if own is not None:
-            own.shutdown(wait=True, cancel_futures=True)
+    in completion order (see :class:`Jobs`)."""
+    with Jobs(fn, jobs, executor=executor, workers=workers) as j:
+        yield from j

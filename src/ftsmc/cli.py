@@ -170,6 +170,13 @@ def _parser() -> argparse.ArgumentParser:
     pw.add_argument("--workers", type=_positive_int("--workers"), default=None, help="local processes")
     pw.add_argument("--scheduler", default=None, metavar="ADDRESS",
                     help="a Dask scheduler address (tcp://host:port); needs ftsmc[dask]")
+    pw.add_argument("--scheduler-file", default=None, metavar="FILE",
+                    help="a Dask scheduler file (as dask-jobqueue and dask-mpi write it)")
+    pw.add_argument("--connect-timeout", type=_positive_float("--connect-timeout"), default=5.0, metavar="SECONDS",
+                    help="how long to try to reach the scheduler (default 5)")
+    pw.add_argument("--chunk-size", type=_positive_int("--chunk-size"), default=None,
+                    help="runs per task, batched on the worker (default: about 4 tasks per worker, at most 64)")
+    pw.add_argument("--retries", type=int, default=1, help="resubmissions of a task lost to a cluster fault (default 1)")
     pw.add_argument("--retry-failed", action="store_true", help="re-run the runs recorded as failed")
     pw.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -309,24 +316,53 @@ def _cmd_replay(args) -> int:
 def _cmd_sweep(args) -> int:
     from .sweep import load_sweep, sweep
 
+    if args.workers is not None and (args.scheduler or args.scheduler_file):
+        raise FtsmcError("--workers sets a local process pool; with --scheduler / --scheduler-file the cluster's "
+                         "workers run the sweep: give one or the other")
+    if args.scheduler and args.scheduler_file:
+        raise FtsmcError("give --scheduler or --scheduler-file, not both")
     grid, opts = load_sweep(args.sweep_file)
     out = Path(args.out) if args.out else Path("results/sweeps") / Path(args.sweep_file).stem
-    if args.scheduler:
-        try:
-            from distributed import Client
-        except ImportError:
-            raise FtsmcError("--scheduler needs Dask: pip install 'ftsmc[dask]'") from None
-        with Client(args.scheduler) as client:
-            table = sweep(grid, out, executor=client.get_executor(), progress=not args.no_progress,
-                          retry_failed=args.retry_failed, **opts)
+    kw = dict(progress=not args.no_progress, retry_failed=args.retry_failed, chunk_size=args.chunk_size,
+              retries=args.retries, **opts)
+    if args.scheduler or args.scheduler_file:
+        table = _on_dask(args, lambda executor: sweep(grid, out, executor=executor, **kw))
     else:
-        table = sweep(grid, out, workers=args.workers, progress=not args.no_progress,
-                      retry_failed=args.retry_failed, **opts)
+        table = sweep(grid, out, workers=args.workers, **kw)
     n_bad = len(table.failed())
     n_warn = sum(1 for r in table.rows if r.get("warnings"))
     print(f"{len(table)} runs: {len(table) - n_bad} ok, {n_bad} failed, {n_warn} with warnings (column 'warnings'); "
           f"table in {out / 'table.csv'}")
+    if table.unfinished:
+        print(f"ftsmc: error: {table.unfinished} run(s) unfinished after cluster faults ({table.faults[-1]}); "
+              "run the same command again to finish them", file=sys.stderr)
+        return 3
+    if len(table) and n_bad == len(table):
+        print(f"ftsmc: error: every run failed; the first: {table.failed()[0]['error']}", file=sys.stderr)
+        return 1
     return 0
+
+
+def _on_dask(args, work):
+    """``work(executor)`` on the Dask cluster the arguments name; an unreachable or malformed
+    address is a one-line error."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise FtsmcError("--scheduler needs Dask: pip install 'ftsmc[dask]'") from None
+    where = args.scheduler or args.scheduler_file
+    if args.scheduler and "://" not in args.scheduler and ":" not in args.scheduler:
+        raise FtsmcError(f"--scheduler must be an address like tcp://127.0.0.1:8786; got {args.scheduler!r}")
+    if args.scheduler_file and not Path(args.scheduler_file).is_file():
+        raise FtsmcError(f"--scheduler-file not found: {args.scheduler_file}")
+    try:
+        client = (Client(args.scheduler, timeout=args.connect_timeout) if args.scheduler else
+                  Client(scheduler_file=args.scheduler_file, timeout=args.connect_timeout))
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise FtsmcError(f"cannot reach the Dask scheduler {where} within {args.connect_timeout:g} s: {msg}") from None
+    with client:
+        return work(client.get_executor())
 
 
 def _cmd_bench(args) -> int:

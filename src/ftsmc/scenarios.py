@@ -114,12 +114,17 @@ class Scenario:
                                    name=f"{base.name} (mass x{self.mass_scale}, payload {self.payload} kg)")
         return plant, nominal
 
+    def inputs(self) -> tuple[Any, dict[str, Any]]:
+        """``(reference, simulate_kwargs)``: what a run needs besides the robots and the controller
+        (the run's :class:`~ftsmc.options.RunOptions`, the disturbance, the seed)."""
+        kw = dict(options=self._options, disturbance=as_disturbance(dict(self.disturbance)), seed=self.seed)
+        return reference_from_dict(self.reference), kw
+
     def build(self):
         """``(plant, controller, reference, simulate_kwargs)``."""
         plant, nominal = self.robots()
         ctrl = make_controller(self.controller, nominal, **dict(self.params))
-        ref = reference_from_dict(self.reference)
-        kw = dict(options=self._options, disturbance=as_disturbance(dict(self.disturbance)), seed=self.seed)
+        ref, kw = self.inputs()
         return plant, ctrl, ref, kw
 
     def run(self, progress: Any = False):

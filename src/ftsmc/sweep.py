@@ -13,6 +13,7 @@ The result is one table (one row per run: the swept fields and the metrics), wri
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import json
@@ -28,7 +29,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from ._io import atomic_write_text, csv_text
-from ._pool import run_jobs
+from ._pool import Jobs
 from .errors import FtsmcError, ParameterError
 from .verdict import run_warnings
 from .scenarios import Scenario, ScenarioError
@@ -138,6 +139,10 @@ class SweepTable:
     and the metrics (per-joint lists flattened as ``iae_1``, ``iae_2``, …)."""
 
     rows: list[dict[str, Any]] = field(default_factory=list)
+    #: runs left unfinished by faults of the machinery (not in ``rows``; a rerun runs them)
+    unfinished: int = 0
+    #: the faults met (one line each)
+    faults: list[str] = field(default_factory=list)
 
     @property
     def columns(self) -> list[str]:
@@ -181,9 +186,7 @@ def run_one(spec: dict[str, Any], error_tol: float = 1e-2, sliding_tol: float = 
     try:
         scn = Scenario.from_dict(spec)
         res = scn.run()
-        row.update(_flat_metrics(res.metrics(error_tol, sliding_tol).to_dict()))
-        warned = run_warnings(res, error_tol)
-        row["warnings"] = "; ".join(sorted({f"{w['kind']}:{w['joint']}" for w in warned}))
+        row.update(_row(res, error_tol, sliding_tol))
         if save_path:
             res.save(save_path)
     except FtsmcError as exc:
@@ -192,6 +195,67 @@ def run_one(spec: dict[str, Any], error_tol: float = 1e-2, sliding_tol: float = 
         row.update(status="failed", error=f"{type(exc).__name__}: {exc}")
     row["_wall_s"] = time.perf_counter() - t0
     return row
+
+
+#: fields a run of a chunk may have of its own; all else is shared by one batched integration
+_PER_RUN = ("q0", "dq0", "seed", "params", "name")
+
+
+def chunk_key(spec: dict[str, Any]) -> str:
+    """Runs whose scenarios agree on everything but :data:`_PER_RUN` share one batched integration."""
+    return json.dumps({k: v for k, v in spec.items() if k not in _PER_RUN}, sort_keys=True, default=str)
+
+
+@functools.lru_cache(maxsize=8)
+def _robots(key: str) -> tuple[Any, Any]:
+    """(plant, nominal) of a chunk's scenario, built once per worker process and chunk key."""
+    return Scenario.from_dict(json.loads(key)).robots()
+
+
+def _row(res: Any, error_tol: float, sliding_tol: float) -> dict[str, Any]:
+    row = {"status": "ok", "error": "", **_flat_metrics(res.metrics(error_tol, sliding_tol).to_dict())}
+    row["warnings"] = "; ".join(sorted({f"{w['kind']}:{w['joint']}" for w in run_warnings(res, error_tol)}))
+    return row
+
+
+def run_chunk(specs: list[dict[str, Any]], error_tol: float = 1e-2, sliding_tol: float = 1e-2,
+              save_paths: Sequence[str | None] | None = None) -> list[dict[str, Any]]:
+    """Run scenarios that share a :func:`chunk_key` as one batch (:func:`ftsmc.simulate_batch`,
+    bitwise the runs one by one), with the robot built once per worker; one row per run, never
+    raising for a bad run (a chunk that cannot be built is run one by one, so each run's own
+    error is recorded)."""
+    from .controllers import make_controller
+    from .simulate import simulate_batch
+
+    save_paths = list(save_paths or [None] * len(specs))
+    t0 = time.perf_counter()
+    try:
+        scns = [Scenario.from_dict(s) for s in specs]
+        plant, nominal = _robots(chunk_key(scns[0].to_dict()))
+        ref, kw = scns[0].inputs()
+        ctrls = [make_controller(s.controller, nominal, **s.params) for s in scns]
+        dq0s = None if all(s.dq0 is None for s in scns) else [
+            s.dq0 if s.dq0 is not None else [0.0] * len(s.q0) for s in scns]
+        results = simulate_batch(plant, ctrls, ref, [list(s.q0) for s in scns], dq0s, seeds=[s.seed for s in scns],
+                                 options=kw["options"], disturbance=kw["disturbance"])
+    except Exception:  # noqa: BLE001 - each run then says what is wrong with it
+        return [run_one(s, error_tol, sliding_tol, p) for s, p in zip(specs, save_paths)]
+    wall = (time.perf_counter() - t0) / len(specs)
+    rows = []
+    for scn, res, path in zip(scns, results, save_paths):
+        if isinstance(res, BaseException):
+            row = {"status": "failed", "error": f"{type(res).__name__}: {res}"}
+        else:
+            res.meta["scenario"] = scn.to_dict()
+            row = _row(res, error_tol, sliding_tol)
+            if path:
+                try:
+                    res.save(path)
+                except OSError as exc:
+                    row = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+        row["_wall_s"] = wall
+        rows.append(row)
+    return rows
 
 
 def _swept_values(scn: Scenario, swept: list[str]) -> dict[str, Any]:
@@ -208,36 +272,101 @@ def _swept_values(scn: Scenario, swept: list[str]) -> dict[str, Any]:
     return out
 
 
+class SweepLockedError(FtsmcError, RuntimeError):
+    """Another sweep is writing into the same folder."""
+
+
 def _read_done(path: Path) -> dict[str, dict[str, Any]]:
+    """The runs logged in ``results.jsonl``; a last line cut by an interrupted write is removed
+    from the file (that run is redone), so the next record starts on a line of its own."""
     done: dict[str, dict[str, Any]] = {}
     if not path.is_file():
         return done
-    for line in path.read_text(encoding="utf-8").splitlines():
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        keep = data.rfind(b"\n") + 1
+        with open(path, "r+b") as fh:
+            fh.truncate(keep)
+        data = data[:keep]
+    for line in data.decode("utf-8", errors="replace").splitlines():
         try:
             row = json.loads(line)
-        except json.JSONDecodeError:  # a line cut by an interrupted run: that run is redone
+        except json.JSONDecodeError:  # a damaged line: that run is redone
             continue
         if isinstance(row, dict) and "run_id" in row:
             done[row["run_id"]] = row
     return done
 
 
+def _lock(out_dir: Path):
+    """An exclusive lock on ``out_dir/.lock`` for the sweep's life (released by the OS if it dies)."""
+    import fcntl
+
+    fh = open(out_dir / ".lock", "a+")
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        fh.seek(0)
+        holder = fh.read().strip() or "?"
+        fh.close()
+        raise SweepLockedError(f"another sweep (pid {holder}) is writing into {out_dir}; wait for it to finish or "
+                               "choose another --out") from None
+    fh.seek(0)
+    fh.truncate()
+    fh.write(str(os.getpid()))
+    fh.flush()
+    return fh
+
+
+#: exceptions of the machinery, not of a run: the run stays unfinished and is retried or resumed
+def _is_fault(exc: BaseException) -> bool:
+    from concurrent.futures import CancelledError
+    from concurrent.futures.process import BrokenProcessPool
+
+    name = type(exc).__name__
+    return isinstance(exc, (CancelledError, BrokenProcessPool, TimeoutError, ConnectionError, OSError, EOFError)) or \
+        name in ("KilledWorker", "CommClosedError", "FutureCancelledError", "WorkerError", "TimeoutError")
+
+
 def sweep(specs: Grid | Iterable[Scenario], out: str | os.PathLike | None = None, *,
           executor: Executor | None = None, workers: int | None = None, save_runs: bool = False,
           error_tol: float = 1e-2, sliding_tol: float = 1e-2, progress: bool = True,
-          retry_failed: bool = False) -> SweepTable:
+          retry_failed: bool = False, chunk_size: int | None = None, retries: int = 1,
+          window: int | None = None) -> SweepTable:
     """Run every scenario of ``specs`` and return the table.
+
+    Runs that share everything but ``q0``, ``dq0``, ``seed``, ``params`` and ``name`` are grouped
+    into chunks of up to ``chunk_size`` runs, each one batched integration on a worker (bitwise
+    the runs one by one, the robot built once per worker), at most ``window`` chunks in flight.
 
     Args:
         specs: a :class:`Grid` or any iterable of scenarios.
         out: folder for ``results.jsonl`` (resume log), ``table.csv`` and, with ``save_runs``,
-            ``runs/<run_id>.npz``. ``None`` keeps nothing on disk (and cannot resume).
+            ``runs/<run_id>.npz`` (resolved to an absolute path, so remote workers write there too).
+            Locked while the sweep runs. ``None`` keeps nothing on disk (and cannot resume).
         executor: any ``concurrent.futures.Executor`` (e.g. Dask's ``client.get_executor()``);
-            default: a local process pool of ``workers`` processes (up to 2).
+            default: a local process pool of ``workers`` processes (up to 2), whose workers exit
+            if this process dies.
         save_runs: also write each run's ``.npz``.
-        error_tol, sliding_tol: tolerances of the settling / reaching times [rad].
+        error_tol, sliding_tol: tolerances of the settling / reaching times [rad] and of the
+            ``not_settled`` warning, > 0.
         retry_failed: re-run the runs recorded as failed in ``out``.
+        chunk_size: runs per task (default: enough for about 4 tasks per worker, at most 64).
+        retries: how many times a chunk lost to the machinery (a killed worker, a lost scheduler,
+            a cancelled future) is resubmitted before its runs are left unfinished.
+        window: chunks in flight at once (default 4 per worker).
+
+    Returns:
+        the table; ``table.unfinished`` counts the runs left unfinished by faults of the machinery
+        (never recorded as failed: a rerun into ``out`` runs them).
     """
+    for name, v in (("error_tol", error_tol), ("sliding_tol", sliding_tol)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0 and math.isfinite(v)):
+            raise ParameterError(name, "be a number > 0 [rad]", v)
+    for name, v, lo in (("workers", workers, 1), ("chunk_size", chunk_size, 1), ("window", window, 1),
+                        ("retries", retries, 0)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
+            raise ParameterError(name, f"be an integer >= {lo}", v)
     if isinstance(specs, Grid):
         swept = specs.swept
         scenarios = specs.scenarios()
@@ -247,55 +376,110 @@ def sweep(specs: Grid | Iterable[Scenario], out: str | os.PathLike | None = None
         for s in scenarios:
             if not isinstance(s, Scenario):
                 raise ParameterError("specs", "be a Grid or a list of ftsmc.Scenario", type(s).__name__)
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise ParameterError("workers", "be an integer >= 1", workers)
     ids = [run_id(s) for s in scenarios]
-    out_dir = Path(out) if out is not None else None
+    out_dir = Path(out).resolve() if out is not None else None
     log = None
+    lock = None
     done: dict[str, dict[str, Any]] = {}
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
+        lock = _lock(out_dir)
         log = out_dir / "results.jsonl"
         done = _read_done(log)
         if retry_failed:
             done = {k: v for k, v in done.items() if v.get("status") == "ok"}
-    todo = [(i, s) for i, s in enumerate(scenarios) if ids[i] not in done]
-    # one entry per distinct id (a grid can name the same run twice)
-    seen: set[str] = set()
-    todo = [(i, s) for i, s in todo if not (ids[i] in seen or seen.add(ids[i]))]
+    try:
+        table = _run_sweep(scenarios, ids, swept, done, out_dir, log, executor, workers, save_runs, error_tol,
+                           sliding_tol, progress, chunk_size, retries, window)
+    finally:
+        if lock is not None:
+            lock.close()
+    return table
+
+
+def _run_sweep(scenarios, ids, swept, done, out_dir, log, executor, workers, save_runs, error_tol, sliding_tol,
+               progress, chunk_size, retries, window) -> SweepTable:
+    todo = [i for i in range(len(scenarios)) if ids[i] not in done]
+    seen: set[str] = set()  # one entry per distinct id (a grid can name the same run twice)
+    todo = [i for i in todo if not (ids[i] in seen or seen.add(ids[i]))]
+    specs = {i: scenarios[i].to_dict() for i in todo}
+    groups: dict[str, list[int]] = {}
+    for i in todo:
+        groups.setdefault(chunk_key(specs[i]), []).append(i)
+    n_workers = workers or min(2, os.cpu_count() or 1)
+    size = chunk_size or max(1, min(64, math.ceil(len(todo) / (4 * n_workers)))) if todo else 1
+    chunks = [g[k:k + size] for g in groups.values() for k in range(0, len(g), size)]
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=len(scenarios), initial=len(scenarios) - len(todo), unit="run", desc="ftsmc sweep")
     results: dict[str, dict[str, Any]] = dict(done)
-    jobs = [(s.to_dict(), error_tol, sliding_tol,
-             str(out_dir / "runs" / f"{ids[i]}.npz") if (save_runs and out_dir is not None) else None)
-            for i, s in todo]
+    faults: list[str] = []
+
+    def job(chunk):
+        paths = [str(out_dir / "runs" / f"{ids[i]}.npz") if (save_runs and out_dir is not None) else None
+                 for i in chunk]
+        return ([specs[i] for i in chunk], error_tol, sliding_tol, paths)
+
+    def take(chunk, rows):
+        _record(results, log, [(ids[i], scenarios[i], row) for i, row in zip(chunk, rows)], swept)
+        if bar is not None:
+            bar.update(len(chunk))
+
+    attempt = 0
     try:
-        for k, row, exc in run_jobs(run_one, jobs, executor=executor, workers=workers):
-            if exc is not None:  # the worker itself died
-                row = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
-            i = todo[k][0]
-            _record(results, log, ids[i], scenarios[i], swept, row)
-            if bar is not None:
-                bar.update(1)
+        while chunks:
+            lost = []
+            with Jobs(run_chunk, [job(c) for c in chunks], executor=executor, workers=workers, window=window) as jobs:
+                try:
+                    for k, rows, exc in jobs:
+                        if exc is None:
+                            take(chunks[k], rows)
+                        elif _is_fault(exc):
+                            lost.append(chunks[k])
+                            faults.append(f"{type(exc).__name__}: {exc}")
+                        else:  # not a run's own error (those come back as rows): a bug or a pickling problem
+                            take(chunks[k], [{"status": "failed", "error": f"{type(exc).__name__}: {exc}"}]
+                                 * len(chunks[k]))
+                except Exception as exc:
+                    if not _is_fault(exc):
+                        raise
+                    # the machinery itself is gone (e.g. the scheduler): keep what finished, stop
+                    faults.append(f"{type(exc).__name__}: {exc}")
+                    try:
+                        for k, rows, _ in jobs.drain():
+                            take(chunks[k], rows)
+                    except Exception:  # noqa: BLE001 - nothing more can be had from it
+                        pass
+                    break
+                except BaseException:
+                    for k, rows, _ in jobs.drain():  # interrupted: log what finished, then stop
+                        take(chunks[k], rows)
+                    raise
+            attempt += 1
+            chunks = lost if attempt <= retries else []
     finally:
         if bar is not None:
             bar.close()
-    table = SweepTable([_table_row(results[ids[i]], swept) for i in range(len(scenarios))])
+    table = SweepTable([_table_row(results[ids[i]], swept) for i in range(len(scenarios)) if ids[i] in results])
+    table.unfinished = sum(1 for i in range(len(scenarios)) if ids[i] not in results)
+    table.faults = faults
     if out_dir is not None:
         atomic_write_text(out_dir / "table.csv", table.to_csv())
     return table
 
 
-def _record(results, log: Path | None, rid: str, scn: Scenario, swept: list[str], row: dict[str, Any]) -> None:
-    full = {"run_id": rid, "name": scn.name, **_swept_values(scn, swept), **row}
-    results[rid] = full
-    if log is not None:
-        line = json.dumps(full, default=float) + "\n"
+def _record(results, log: Path | None, entries: list[tuple[str, Scenario, dict[str, Any]]], swept: list[str]) -> None:
+    """Keep and log the rows of one finished chunk: one append and one fsync for all of them."""
+    lines = []
+    for rid, scn, row in entries:
+        full = {"run_id": rid, "name": scn.name, **_swept_values(scn, swept), **row}
+        results[rid] = full
+        lines.append(json.dumps(full, default=float) + "\n")
+    if log is not None and lines:
         with open(log, "a", encoding="utf-8") as fh:
-            fh.write(line)
+            fh.write("".join(lines))
             fh.flush()
             os.fsync(fh.fileno())
 
@@ -326,6 +510,12 @@ def load_sweep(file: str | os.PathLike) -> tuple[Grid, dict[str, Any]]:
     for k in opts:
         if k not in known:
             raise ScenarioError(f"{p}: options.{k}", f"unknown option; valid: {', '.join(sorted(known))}")
+    for k in ("error_tol", "sliding_tol"):  # checked before anything runs
+        v = opts.get(k, 1e-2)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0 and math.isfinite(v)):
+            raise ScenarioError(f"{p}: options.{k}", f"expected a number > 0 [rad], got {v!r}")
+    if not isinstance(opts.get("save_runs", False), bool):
+        raise ScenarioError(f"{p}: options.save_runs", f"expected true or false, got {opts['save_runs']!r}")
     try:
         base = Scenario.from_dict(data.get("base", {}), "base")
         grid = Grid(base, dict(data["grid"]), opts.get("e0_direction"), dict(data.get("zip", {})))
