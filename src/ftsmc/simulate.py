@@ -23,6 +23,10 @@ from .results import Result
 from .robots import Robot
 from .verdict import run_warnings
 
+def _shallow(x: Any) -> Any:
+    return dict(x) if isinstance(x, dict) else x
+
+
 def _describe(obj: Any) -> Any:
     to_dict = getattr(obj, "to_dict", None)
     return to_dict() if callable(to_dict) else repr(obj)
@@ -205,6 +209,9 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
     L_t, L_y, L_r, L_s, L_tau, dead = logs
 
     results: list[Result | SimulationDivergedError] = []
+    # what every run shares, described once (each result gets its own top-level copy)
+    joint_names, limits = plant.joint_names, plant.limits()
+    ref_info, dist_info = _describe(reference), _describe(dist)
     for b, c in enumerate(controllers):
         if b in dead:
             results.append(dead[b])
@@ -215,9 +222,8 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
             "controller": _describe(c),
             "nominal": ({"name": c.nominal.name, "source": c.nominal.source} if isinstance(c, Controller)
                         else None),
-            "joint_names": plant.joint_names, "limits": plant.limits(),
-            "reference": _describe(reference),
-            "disturbance": _describe(dist),
+            "joint_names": list(joint_names), "limits": dict(limits),
+            "reference": _shallow(ref_info), "disturbance": _shallow(dist_info),
             "q0": Q0[b].tolist(), "dq0": DQ0[b].tolist(), "T": T, "dt": dt, "t0": t0,
             "control_period": control_period, "torque_limit": None if limit is None else limit.tolist(),
             "noise_std": None if options.noise_std is None else list(options.noise_std), "seed": int(seeds[b]),

@@ -51,7 +51,8 @@ def _adaptation_hint(meta: dict[str, Any]) -> str:
 
 
 def run_warnings(result, error_tol: float = 1e-2) -> list[dict[str, Any]]:
-    """The warnings of ``result`` (see the module docstring); an empty list for a clean run."""
+    """The warnings of ``result`` (see the module docstring); an empty list for a clean run.
+    Each check is one vectorised pass over the joints; dicts are built only for what it flags."""
     n = result.nv
     names = _names(result)
     meta = result.meta
@@ -64,46 +65,52 @@ def run_warnings(result, error_tol: float = 1e-2) -> list[dict[str, Any]]:
                     "message": f"{names[j]}: not settled, |e| = {final[j]:.3g} rad > {error_tol:g} rad at the end "
                                f"(t = {t[-1]:.6g} s){_adaptation_hint(meta)}"})
     tau = np.abs(result.tau)
+    peak = tau.max(axis=0)
     lim = meta.get("torque_limit")
     if lim is not None:
         lim = np.broadcast_to(np.asarray(lim, dtype=float), (n,))
-        at = tau >= lim * (1 - 1e-12)
-        for j in range(n):
-            share = float(np.mean(at[:, j]))
-            if share > 0:
-                out.append({"kind": "torque_saturated", "joint": names[j], "share": share, "limit": float(lim[j]),
-                            "message": f"{names[j]}: torque at its limit {lim[j]:g} N·m for {100 * share:.3g} % "
-                                       "of the run"})
+        for j in np.flatnonzero(peak >= lim * (1 - 1e-12)):
+            share = float(np.mean(tau[:, j] >= lim[j] * (1 - 1e-12)))
+            out.append({"kind": "torque_saturated", "joint": names[j], "share": share, "limit": float(lim[j]),
+                        "message": f"{names[j]}: torque at its limit {lim[j]:g} N·m for {100 * share:.3g} % "
+                                   "of the run"})
     limits = meta.get("limits") if isinstance(meta.get("limits"), dict) else {}
+    if not limits:
+        return out
     effort = _limit(limits, "effort", n)
-    for j in range(n):
-        if np.isfinite(effort[j]) and tau[:, j].max() > effort[j] * (1 + 1e-9):
-            share = float(np.mean(tau[:, j] > effort[j] * (1 + 1e-9)))
-            out.append({"kind": "effort_limit", "joint": names[j], "peak": float(tau[:, j].max()),
-                        "limit": float(effort[j]), "share": share,
-                        "message": f"{names[j]}: torque reached {tau[:, j].max():.4g} N·m, beyond its URDF effort "
-                                   f"limit {effort[j]:g} N·m ({100 * share:.3g} % of the run); torque_limit = "
-                                   "\"urdf\" clips it there"})
+    with np.errstate(invalid="ignore"):
+        over = peak > effort * (1 + 1e-9)
+    for j in np.flatnonzero(over):
+        share = float(np.mean(tau[:, j] > effort[j] * (1 + 1e-9)))
+        out.append({"kind": "effort_limit", "joint": names[j], "peak": float(peak[j]), "limit": float(effort[j]),
+                    "share": share,
+                    "message": f"{names[j]}: torque reached {peak[j]:.4g} N·m, beyond its URDF effort limit "
+                               f"{effort[j]:g} N·m ({100 * share:.3g} % of the run); torque_limit = \"urdf\" clips "
+                               "it there"})
     lower, upper = _limit(limits, "lower", n), _limit(limits, "upper", n)
-    for j in range(n):
-        q = result.q[:, j]
-        bad = (q < lower[j]) | (q > upper[j]) if np.isfinite(lower[j]) and np.isfinite(upper[j]) else None
-        if bad is not None and bad.any():
-            k = int(np.argmax(np.abs(q - np.clip(q, lower[j], upper[j]))))
-            out.append({"kind": "position_limit", "joint": names[j], "peak": float(q[k]),
-                        "limit": [float(lower[j]), float(upper[j])], "first_t": float(t[np.argmax(bad)]),
-                        "message": f"{names[j]}: reached {q[k]:.4g} rad, outside its limits [{lower[j]:.4g}, "
-                                   f"{upper[j]:.4g}] rad (first at t = {t[np.argmax(bad)]:.4g} s): the real arm "
-                                   "cannot take this pose"})
+    q = result.q
+    with np.errstate(invalid="ignore"):
+        outside = (q.min(axis=0) < lower) | (q.max(axis=0) > upper)
+    for j in np.flatnonzero(outside):
+        qj = q[:, j]
+        bad = (qj < lower[j]) | (qj > upper[j])
+        k = int(np.argmax(np.abs(qj - np.clip(qj, lower[j], upper[j]))))
+        first = float(t[np.argmax(bad)])
+        out.append({"kind": "position_limit", "joint": names[j], "peak": float(qj[k]),
+                    "limit": [float(lower[j]), float(upper[j])], "first_t": first,
+                    "message": f"{names[j]}: reached {qj[k]:.4g} rad, outside its limits [{lower[j]:.4g}, "
+                               f"{upper[j]:.4g}] rad (first at t = {first:.4g} s): the real arm cannot take this "
+                               "pose"})
     vel = _limit(limits, "velocity", n)
-    for j in range(n):
-        dq = np.abs(result.dq[:, j])
-        if np.isfinite(vel[j]) and dq.max() > vel[j]:
-            first = float(t[np.argmax(dq > vel[j])])
-            out.append({"kind": "velocity_limit", "joint": names[j], "peak": float(dq.max()), "limit": float(vel[j]),
-                        "first_t": first,
-                        "message": f"{names[j]}: speed reached {dq.max():.4g} rad/s, beyond its limit {vel[j]:g} "
-                                   f"rad/s (first at t = {first:.4g} s)"})
+    speed = np.abs(result.dq).max(axis=0)
+    with np.errstate(invalid="ignore"):
+        fast = speed > vel
+    for j in np.flatnonzero(fast):
+        first = float(t[np.argmax(np.abs(result.dq[:, j]) > vel[j])])
+        out.append({"kind": "velocity_limit", "joint": names[j], "peak": float(speed[j]), "limit": float(vel[j]),
+                    "first_t": first,
+                    "message": f"{names[j]}: speed reached {speed[j]:.4g} rad/s, beyond its limit {vel[j]:g} "
+                               f"rad/s (first at t = {first:.4g} s)"})
     return out
 
 
