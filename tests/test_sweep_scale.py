@@ -28,7 +28,8 @@ def test_chunks_equal_one_run_per_task(tmp_path):
     one = sweep(GRID, tmp_path / "one", workers=1, progress=False, chunk_size=1, save_runs=True)
     many = sweep(GRID, tmp_path / "many", workers=2, progress=False, chunk_size=5, save_runs=True)
     assert len(one) == 12 and _rows(one) == _rows(many)
-    for row in one.rows:
+    assert 0 < len(one.failed()) < 12  # q0 = [6, 5] diverges at this step, the others run
+    for row in (r for r in one.rows if r["status"] == "ok"):
         a = Result.load(tmp_path / "one" / "runs" / f"{row['run_id']}.npz")
         b = Result.load(tmp_path / "many" / "runs" / f"{row['run_id']}.npz")
         np.testing.assert_array_equal(a.q, b.q)
@@ -160,7 +161,9 @@ def test_kill_9_of_the_client_leaves_no_pool_worker(tmp_path):
 
 
 def test_sigint_logs_the_runs_that_finished(tmp_path):
-    f = _slow_sweep_file(tmp_path, n=6)
+    """Every run that wrote its .npz is in the log when the interrupted sweep exits; a rerun redoes none."""
+    f = _slow_sweep_file(tmp_path, n=8)
+    f.write_text(f.read_text() + "[options]\nsave_runs = true\n")
     out = tmp_path / "o"
     p = subprocess.Popen([sys.executable, "-m", "ftsmc.cli", "sweep", str(f), "--out", str(out), "--workers", "2",
                           "--chunk-size", "1", "--no-progress"], env=ENV, stdout=subprocess.PIPE,
@@ -168,15 +171,18 @@ def test_sigint_logs_the_runs_that_finished(tmp_path):
     log = out / "results.jsonl"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (log.is_file() and log.read_text().count("\n") >= 2):
-        time.sleep(0.1)
+        time.sleep(0.05)
     p.send_signal(signal.SIGINT)
-    p.communicate(timeout=120)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
     logged = [json.loads(x)["run_id"] for x in log.read_text().splitlines()]
-    assert 2 <= len(logged) < 6 and len(set(logged)) == len(logged)
+    assert len(set(logged)) == len(logged) >= 2
+    written = {p.stem for p in (out / "runs").glob("*.npz")}
+    assert written <= set(logged)  # nothing finished unlogged
     p = _cli(str(f), "--out", str(out), "--workers", "1", "--no-progress")
     assert p.returncode == 0, p.stderr
     again = [json.loads(x)["run_id"] for x in log.read_text().splitlines()]
-    assert len(again) == 6 and len(set(again)) == 6  # the logged runs were not redone
+    assert len(again) == 8 and len(set(again)) == 8 and again[:len(logged)] == logged
 
 
 def _dask(*args, log):

@@ -79,8 +79,12 @@ class Jobs:
                     yield i, None, exc
             return
         self._fill()
+        client = getattr(self.executor, "_client", None)  # a Dask ClientExecutor's client
         while self.pending:
-            done, _ = wait(list(self.pending), return_when=FIRST_COMPLETED)
+            done, _ = wait(list(self.pending), timeout=1.0, return_when=FIRST_COMPLETED)
+            if not done and client is not None and getattr(client, "status", "running") in ("closed", "closing"):
+                # the client gave up reconnecting to a lost scheduler: what is in flight will never come
+                raise ConnectionError(f"the Dask client lost its scheduler (client {client.status})")
             for fut in done:
                 i = self.pending.pop(fut)
                 yield self._take(fut, i)
@@ -91,11 +95,14 @@ class Jobs:
         self.next = len(self.jobs)  # submit nothing more
         for fut in list(self.pending):
             fut.cancel()
-        if self.pending:
-            wait(list(self.pending))
+        client = getattr(self.executor, "_client", None)
+        while self.pending:
+            _, left = wait(list(self.pending), timeout=1.0)
+            if not left or (client is not None and getattr(client, "status", "running") in ("closed", "closing")):
+                break
         for fut, i in list(self.pending.items()):
             self.pending.pop(fut)
-            if not fut.cancelled() and fut.exception() is None:
+            if fut.done() and not fut.cancelled() and fut.exception() is None:
                 yield i, fut.result(), None
 
 
