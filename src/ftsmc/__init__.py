@@ -12,6 +12,7 @@ Quick use::
 
 from __future__ import annotations
 
+from ._version import __version__
 from .bounds import (SettlingBound, lemma3_tmax, remark1_bound_35, remark1_bound_40, theorem1_bound,
                      theorem1_epsilon_term, theorem2_bound)
 from .controllers import (ANFNFSMC, CONTROLLERS, NFNFSMC, ANFNFSMCParams, ComputedTorque, ComputedTorqueParams,
@@ -29,7 +30,6 @@ from .results import Result
 from .simulate import simulate, simulate_batch
 from .surfaces import FNFSM, NFNFSM, NFSM, NFNFSMTerms, sliding_motion
 
-__version__ = "0.1.0"
 
 __all__ = [
     "ANFNFSMC",

@@ -13,7 +13,8 @@ from .errors import OutputError, ParameterError, ParameterTypeError, ShapeError,
 
 def real(name: str, value: Any) -> float:
     """Return ``value`` as a finite float or raise naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    kind = type(value)
+    if kind is not float and kind is not int and (isinstance(value, bool) or not isinstance(value, numbers.Real)):
         raise ParameterTypeError(name, "a real number", value)
     v = float(value)
     if not math.isfinite(v):

@@ -103,7 +103,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
-    from . import __version__
+    from ._version import __version__
     from .controllers import CONTROLLERS
     from .paper import SECTIONS
     from .robots import robot_names

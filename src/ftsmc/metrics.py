@@ -2,7 +2,7 @@ r"""Performance metrics of a run: IAE, ITAE, settling and reaching times, torque
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -76,7 +76,7 @@ class Metrics:
         return float(np.max(self.reaching_time))
 
     def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
+        d = {f: (list(v) if isinstance(v, list) else v) for f, v in self.__dict__.items()}
         d["total_settling_time"] = self.total_settling_time
         d["total_reaching_time"] = self.total_reaching_time
         return d

@@ -31,13 +31,15 @@ import numpy as np
 from ._io import atomic_write_text, csv_text
 from ._pool import Jobs
 from .errors import FtsmcError, ParameterError
-from .verdict import run_warnings
+from .verdict import DEFAULT_ERROR_TOL, run_warnings
 from .scenarios import Scenario, ScenarioError
 
 
-def run_id(scenario: Scenario) -> str:
-    """A stable id of a scenario: the first 16 hex digits of the SHA-1 of its canonical JSON."""
-    text = json.dumps(scenario.to_dict(), sort_keys=True, separators=(",", ":"))
+def run_id(scenario: Scenario | dict[str, Any]) -> str:
+    """A stable id of a scenario (or of its :meth:`~ftsmc.Scenario.to_dict`): the first 16 hex
+    digits of the SHA-1 of its canonical JSON."""
+    d = scenario.to_dict() if isinstance(scenario, Scenario) else scenario
+    text = json.dumps(d, sort_keys=True, separators=(",", ":"))
     return hashlib.sha1(text.encode()).hexdigest()[:16]
 
 
@@ -214,24 +216,27 @@ def _robots(key: str) -> tuple[Any, Any]:
 
 def _row(res: Any, error_tol: float, sliding_tol: float) -> dict[str, Any]:
     row = {"status": "ok", "error": "", **_flat_metrics(res.metrics(error_tol, sliding_tol).to_dict())}
-    row["warnings"] = "; ".join(sorted({f"{w['kind']}:{w['joint']}" for w in run_warnings(res, error_tol)}))
+    warned = res.warnings if error_tol == DEFAULT_ERROR_TOL else run_warnings(res, error_tol)
+    row["warnings"] = "; ".join(sorted({f"{w['kind']}:{w['joint']}" for w in warned}))
     return row
 
 
-def run_chunk(specs: list[dict[str, Any]], error_tol: float = 1e-2, sliding_tol: float = 1e-2,
+def run_chunk(scns: list[Scenario], key: str, error_tol: float = 1e-2, sliding_tol: float = 1e-2,
               save_paths: Sequence[str | None] | None = None) -> list[dict[str, Any]]:
-    """Run scenarios that share a :func:`chunk_key` as one batch (:func:`ftsmc.simulate_batch`,
-    bitwise the runs one by one), with the robot built once per worker; one row per run, never
-    raising for a bad run (a chunk that cannot be built is run one by one, so each run's own
-    error is recorded)."""
-    from .controllers import make_controller
+    """Run scenarios that share the :func:`chunk_key` ``key`` as one batch
+    (:func:`ftsmc.simulate_batch`, bitwise the runs one by one), with the robot built once per
+    worker; one row per run, never raising for a bad run (a chunk that cannot be built is run one
+    by one, so each run's own error is recorded). The scenarios come validated from the client:
+    they are not checked again, only their plugins imported."""
+    from .controllers import load_plugin, make_controller
     from .simulate import simulate_batch
 
-    save_paths = list(save_paths or [None] * len(specs))
+    save_paths = list(save_paths or [None] * len(scns))
     t0 = time.perf_counter()
     try:
-        scns = [Scenario.from_dict(s) for s in specs]
-        plant, nominal = _robots(chunk_key(scns[0].to_dict()))
+        for plugin in scns[0].plugins:
+            load_plugin(plugin)
+        plant, nominal = _robots(key)
         ref, kw = scns[0].inputs()
         ctrls = [make_controller(s.controller, nominal, **s.params) for s in scns]
         dq0s = None if all(s.dq0 is None for s in scns) else [
@@ -239,16 +244,16 @@ def run_chunk(specs: list[dict[str, Any]], error_tol: float = 1e-2, sliding_tol:
         results = simulate_batch(plant, ctrls, ref, [list(s.q0) for s in scns], dq0s, seeds=[s.seed for s in scns],
                                  options=kw["options"], disturbance=kw["disturbance"])
     except Exception:  # noqa: BLE001 - each run then says what is wrong with it
-        return [run_one(s, error_tol, sliding_tol, p) for s, p in zip(specs, save_paths)]
-    wall = (time.perf_counter() - t0) / len(specs)
+        return [run_one(s.to_dict(), error_tol, sliding_tol, p) for s, p in zip(scns, save_paths)]
+    wall = (time.perf_counter() - t0) / len(scns)
     rows = []
     for scn, res, path in zip(scns, results, save_paths):
         if isinstance(res, BaseException):
             row = {"status": "failed", "error": f"{type(res).__name__}: {res}"}
         else:
-            res.meta["scenario"] = scn.to_dict()
             row = _row(res, error_tol, sliding_tol)
             if path:
+                res.meta["scenario"] = scn.to_dict()
                 try:
                     res.save(path)
                 except OSError as exc:
@@ -258,8 +263,28 @@ def run_chunk(specs: list[dict[str, Any]], error_tol: float = 1e-2, sliding_tol:
     return rows
 
 
-def _swept_values(scn: Scenario, swept: list[str]) -> dict[str, Any]:
-    d = scn.to_dict()
+def _warm_up(scn: Scenario, key: str) -> None:
+    """Load what a chunk of ``scn``'s kind needs (plugins, robots, the compiled kernels single and
+    batched) in this process, so that the workers of a local pool forked after it inherit it
+    instead of each loading it again."""
+    from .controllers import load_plugin, make_controller
+    from .options import RunOptions
+    from .simulate import simulate_batch
+
+    try:
+        for plugin in scn.plugins:
+            load_plugin(plugin)
+        plant, nominal = _robots(key)
+        ctrl = make_controller(scn.controller, nominal, **scn.params)
+        ref, kw = scn.inputs()
+        simulate_batch(plant, [ctrl, ctrl], ref, [list(scn.q0)] * 2, options=RunOptions(T=scn.dt, dt=scn.dt),
+                       disturbance=kw["disturbance"])
+    except Exception:  # noqa: BLE001 - only a head start; the chunks say what is wrong
+        pass
+
+
+def _swept_values(scn: Scenario, swept: list[str], d: dict[str, Any] | None = None) -> dict[str, Any]:
+    d = scn.to_dict() if d is None else d
     out = {}
     for k in swept:
         if k == "e0_norm":
@@ -376,7 +401,8 @@ def sweep(specs: Grid | Iterable[Scenario], out: str | os.PathLike | None = None
         for s in scenarios:
             if not isinstance(s, Scenario):
                 raise ParameterError("specs", "be a Grid or a list of ftsmc.Scenario", type(s).__name__)
-    ids = [run_id(s) for s in scenarios]
+    dicts = [s.to_dict() for s in scenarios]
+    ids = [run_id(d) for d in dicts]
     out_dir = Path(out).resolve() if out is not None else None
     log = None
     lock = None
@@ -389,7 +415,7 @@ def sweep(specs: Grid | Iterable[Scenario], out: str | os.PathLike | None = None
         if retry_failed:
             done = {k: v for k, v in done.items() if v.get("status") == "ok"}
     try:
-        table = _run_sweep(scenarios, ids, swept, done, out_dir, log, executor, workers, save_runs, error_tol,
+        table = _run_sweep(scenarios, dicts, ids, swept, done, out_dir, log, executor, workers, save_runs, error_tol,
                            sliding_tol, progress, chunk_size, retries, window)
     finally:
         if lock is not None:
@@ -397,18 +423,17 @@ def sweep(specs: Grid | Iterable[Scenario], out: str | os.PathLike | None = None
     return table
 
 
-def _run_sweep(scenarios, ids, swept, done, out_dir, log, executor, workers, save_runs, error_tol, sliding_tol,
-               progress, chunk_size, retries, window) -> SweepTable:
+def _run_sweep(scenarios, dicts, ids, swept, done, out_dir, log, executor, workers, save_runs, error_tol,
+               sliding_tol, progress, chunk_size, retries, window) -> SweepTable:
     todo = [i for i in range(len(scenarios)) if ids[i] not in done]
     seen: set[str] = set()  # one entry per distinct id (a grid can name the same run twice)
     todo = [i for i in todo if not (ids[i] in seen or seen.add(ids[i]))]
-    specs = {i: scenarios[i].to_dict() for i in todo}
     groups: dict[str, list[int]] = {}
     for i in todo:
-        groups.setdefault(chunk_key(specs[i]), []).append(i)
+        groups.setdefault(chunk_key(dicts[i]), []).append(i)
     n_workers = workers or min(2, os.cpu_count() or 1)
     size = chunk_size or max(1, min(64, math.ceil(len(todo) / (4 * n_workers)))) if todo else 1
-    chunks = [g[k:k + size] for g in groups.values() for k in range(0, len(g), size)]
+    chunks = [(key, g[k:k + size]) for key, g in groups.items() for k in range(0, len(g), size)]
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -418,15 +443,20 @@ def _run_sweep(scenarios, ids, swept, done, out_dir, log, executor, workers, sav
     faults: list[str] = []
 
     def job(chunk):
+        key, members = chunk
         paths = [str(out_dir / "runs" / f"{ids[i]}.npz") if (save_runs and out_dir is not None) else None
-                 for i in chunk]
-        return ([specs[i] for i in chunk], error_tol, sliding_tol, paths)
+                 for i in members]
+        return ([scenarios[i] for i in members], key, error_tol, sliding_tol, paths)
 
     def take(chunk, rows):
-        _record(results, log, [(ids[i], scenarios[i], row) for i, row in zip(chunk, rows)], swept)
+        members = chunk[1]
+        _record(results, log, [(ids[i], scenarios[i], dicts[i], row) for i, row in zip(members, rows)], swept)
         if bar is not None:
-            bar.update(len(chunk))
+            bar.update(len(members))
 
+    if executor is None and n_workers > 1 and len(chunks) > 1:
+        key, members = chunks[0]
+        _warm_up(scenarios[members[0]], key)
     attempt = 0
     try:
         while chunks:
@@ -441,7 +471,7 @@ def _run_sweep(scenarios, ids, swept, done, out_dir, log, executor, workers, sav
                             faults.append(f"{type(exc).__name__}: {exc}")
                         else:  # not a run's own error (those come back as rows): a bug or a pickling problem
                             take(chunks[k], [{"status": "failed", "error": f"{type(exc).__name__}: {exc}"}]
-                                 * len(chunks[k]))
+                                 * len(chunks[k][1]))
                 except Exception as exc:
                     if not _is_fault(exc):
                         raise
@@ -470,11 +500,12 @@ def _run_sweep(scenarios, ids, swept, done, out_dir, log, executor, workers, sav
     return table
 
 
-def _record(results, log: Path | None, entries: list[tuple[str, Scenario, dict[str, Any]]], swept: list[str]) -> None:
+def _record(results, log: Path | None, entries: list[tuple[str, Scenario, dict[str, Any], dict[str, Any]]],
+            swept: list[str]) -> None:
     """Keep and log the rows of one finished chunk: one append and one fsync for all of them."""
     lines = []
-    for rid, scn, row in entries:
-        full = {"run_id": rid, "name": scn.name, **_swept_values(scn, swept), **row}
+    for rid, scn, d, row in entries:
+        full = {"run_id": rid, "name": scn.name, **_swept_values(scn, swept, d), **row}
         results[rid] = full
         lines.append(json.dumps(full, default=float) + "\n")
     if log is not None and lines:

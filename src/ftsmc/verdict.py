@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+#: the tolerance of ``not_settled`` in a result's own warnings [rad] (the metrics' default ``error_tol``)
+DEFAULT_ERROR_TOL = 1e-2
 KINDS = ("not_settled", "torque_saturated", "effort_limit", "position_limit", "velocity_limit")
 
 
@@ -50,7 +52,7 @@ def _adaptation_hint(meta: dict[str, Any]) -> str:
     return "; run longer, raise the gains, or check the reference is reachable"
 
 
-def run_warnings(result, error_tol: float = 1e-2) -> list[dict[str, Any]]:
+def run_warnings(result, error_tol: float = DEFAULT_ERROR_TOL) -> list[dict[str, Any]]:
     """The warnings of ``result`` (see the module docstring); an empty list for a clean run.
     Each check is one vectorised pass over the joints; dicts are built only for what it flags."""
     n = result.nv
@@ -119,4 +121,4 @@ def format_warnings(warnings: list[dict[str, Any]]) -> str:
     return "\n".join(f"warning [{w['kind']}] {w['message']}" for w in warnings)
 
 
-__all__ = ["KINDS", "format_warnings", "run_warnings"]
+__all__ = ["DEFAULT_ERROR_TOL", "KINDS", "format_warnings", "run_warnings"]
