@@ -297,16 +297,18 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
     lo = (-limit)[:, None] if limit is not None else None
     hi = limit[:, None] if limit is not None else None
     half = 0.5 * dt
-    if plant.nq != nv:  # continuous joints: Pinocchio's configuration from the angles, once per stage
+    # the views each stage needs of each state buffer, made once: (q, q̇, transpose, column 0)
+    VIEWS = {id(a): (a[:nv], a[nv:n2], a.T, a[:, 0]) for a in (Y, Y_new, Ys, Ym)}
+    config = None
+    if plant.nq != nv:  # continuous joints: Pinocchio's configuration from the angles, per call
         QC = np.zeros((plant.nq, B), order="F")
         vidx, qidx, cont = plant._vidx, plant._qidx, plant._cont
 
-        def config(Yy):
-            angles_to_config(Yy[:nv], vidx, qidx, cont, QC)
+        def to_config(q):
+            angles_to_config(q, vidx, qidx, cont, QC)
             return QC
-    else:
-        def config(Yy):
-            return Yy[:nv]
+
+        config = to_config
     if python:
         OUT[nv:n2] = np.nan  # a Python law has no sliding variable
     else:
@@ -317,9 +319,9 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
         MT_views = [ctrl0.term_views(MT[:, b]) for b in range(B)]
         kernel = type(ctrl0).kernel
         batch = type(ctrl0).batch_kernel() if B > 1 else None
-        # a single run calls the kernel on 1-D views of its column, made once per buffer
-        col = {id(a): a[:, 0] for a in (Y, Y_new, Ys, Ym)}
-        p0, m0, out0 = P[0], MT[:, 0], OUT[:, 0]
+        n_terms, terms_at = ctrl0.n_terms, ctrl0.terms_at
+        p0, m0, out0 = P[0], MT[:, 0], OUT[:, 0]  # a single run calls the kernel on 1-D views
+        MT_T, OUT_T, OUT_U = MT.T, OUT.T, OUT[:nv]
     bar = None
     if progress is True:
         from tqdm.auto import tqdm
@@ -336,7 +338,8 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
         if noise is not None:
             np.add(Yy, NOISE, out=Ym)
             Yy = Ym
-        Q = config(Yy)
+        q, v, yt, y0 = VIEWS[id(Yy)]
+        Q = q if config is None else config(q)
         if python:
             ref = (r[0].copy(), r[1].copy(), r[2].copy())
             for b in range(B):
@@ -344,17 +347,17 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
                 TAU[:, b] = tau
                 OUT[n2:, b] = dxc
         else:
-            if ctrl0.n_terms:
+            if n_terms:
                 for b in range(B):
-                    ctrl0.terms_at(Q[:, b], Yy[nv:n2, b], MT_views[b])
+                    terms_at(Q[:, b], v[:, b], MT_views[b])
             if batch is None:
-                kernel(ts, col[id(Yy)], r, p0, m0, out0)
+                kernel(ts, y0, r, p0, m0, out0)
             else:
-                batch(ts, Yy.T, r, P, MT.T, OUT.T)
+                batch(ts, yt, r, P, MT_T, OUT_T)
             if accel:
-                rnea_b(threads, nom_pool, Q, Yy[nv:n2], OUT[:nv], TAU)
+                rnea_b(threads, nom_pool, Q, v, OUT_U, TAU)
             else:
-                TAU[:] = OUT[:nv]
+                TAU[:] = OUT_U
         if lo is not None:
             np.clip(TAU, lo, hi, out=TAU)
 
@@ -364,12 +367,13 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
         if ctl:
             control(ts, Yy, r)
         applied = TAU if ctl else HELD
+        q, v = VIEWS[id(Yy)][:2]
         if d_s is None:
             for b in range(B):
-                TAUD[:, b] = applied[:, b] + _v.returned(dist_name, "d", dist(ts, Yy[:nv, b], Yy[nv:n2, b]), nv, ts)
+                TAUD[:, b] = applied[:, b] + _v.returned(dist_name, "d", dist(ts, q[:, b], v[:, b]), nv, ts)
         else:
             np.add(applied, d_s[:, None], out=TAUD)
-        aba_b(threads, plant_pool, config(Yy), Yy[nv:n2], TAUD, ACC)
+        aba_b(threads, plant_pool, q if config is None else config(q), v, TAUD, ACC)
         pack_stage(Yy, ACC, OUT, nv, ctl, Kk)
 
     try:
