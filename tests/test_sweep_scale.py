@@ -133,10 +133,10 @@ def _alive(pid):
         return False
 
 
-def _slow_sweep_file(tmp_path, n=8):
+def _slow_sweep_file(tmp_path, n=8, T=2.0):
     f = tmp_path / "slow.toml"
     values = ", ".join(str(2.0 + i) for i in range(n))
-    f.write_text(f'[base]\nT = 2.0\ndt = 0.0002\n[grid]\n"params.alpha2" = [{values}]\n')
+    f.write_text(f'[base]\nT = {T}\ndt = 0.0002\n[grid]\n"params.alpha2" = [{values}]\n')
     return f
 
 
@@ -162,7 +162,7 @@ def test_kill_9_of_the_client_leaves_no_pool_worker(tmp_path):
 
 def test_sigint_logs_the_runs_that_finished(tmp_path):
     """Every run that wrote its .npz is in the log when the interrupted sweep exits; a rerun redoes none."""
-    f = _slow_sweep_file(tmp_path, n=8)
+    f = _slow_sweep_file(tmp_path, n=8, T=5.0)  # about 1 s a run: the signal lands mid-sweep
     f.write_text(f.read_text() + "[options]\nsave_runs = true\n")
     out = tmp_path / "o"
     p = subprocess.Popen([sys.executable, "-m", "ftsmc.cli", "sweep", str(f), "--out", str(out), "--workers", "2",
