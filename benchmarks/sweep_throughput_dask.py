@@ -11,10 +11,10 @@ def cpu_of(pid):
 d = tempfile.mkdtemp()
 sf = os.path.join(d, "s.json")
 env = dict(os.environ)
-sched = subprocess.Popen(["dask", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", sf],
+sched = subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", sf],
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True, env=env)
 while not os.path.exists(sf): time.sleep(0.1)
-workers = [subprocess.Popen(["dask", "worker", "--scheduler-file", sf, "--nthreads", "1", "--no-nanny", "--no-dashboard",
+workers = [subprocess.Popen([sys.executable, "-m", "dask", "worker", "--scheduler-file", sf, "--nthreads", "1", "--no-nanny", "--no-dashboard",
                              "--host", "127.0.0.1"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True, env=env) for _ in range(2)]
 try:

@@ -186,7 +186,9 @@ def test_sigint_logs_the_runs_that_finished(tmp_path):
 
 
 def _dask(*args, log):
-    return subprocess.Popen(["dask", *args], stdout=log, stderr=subprocess.STDOUT, start_new_session=True, env=ENV)
+    """``dask scheduler|worker …`` through this interpreter (no reliance on a console script on PATH)."""
+    return subprocess.Popen([sys.executable, "-m", "dask", *args], stdout=log, stderr=subprocess.STDOUT,
+                            start_new_session=True, env=ENV)
 
 
 def _stop(*procs):
