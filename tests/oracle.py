@@ -35,12 +35,21 @@ def torque(ctrl, t, q, dq, ref, xc):
               + p.alpha1 * T.gamma1 * epow * de + k * psi_ratio(T.varpi, p.eps) * R)
         sbar = (T.beta / T.eta1) * T.varpi * s
         nsb = math.sqrt(sbar @ sbar)
+        lam = p.adaptation_rate
+        phi = np.array([1.0, np.linalg.norm(q), dq @ dq])
+        if kind == "anfnfsmc" and p.adaptation == "per_joint":  # one bound per joint, its own |s̄_i|
+            A = xc.reshape(-1, 3)
+            rho_i = A @ phi
+            den = np.abs(sbar) + p.boundary_layer
+            term = np.where(den > 0, rho_i * sbar / np.where(den > 0, den, 1.0), 0.0)
+            tau = h0 + M0 @ (ddqd - v1 - term)
+            dxc = (lam * np.abs(sbar)[:, None] * phi[None, :]).ravel()
+            return tau, dxc, s
         a = xc if kind == "anfnfsmc" else np.array(ctrl.bound)
         rho = a[0] + a[1] * np.linalg.norm(q) + a[2] * (dq @ dq)
         den = nsb + p.boundary_layer
         unit = sbar / den if den > 0 else np.zeros_like(sbar)
         tau = h0 + M0 @ (ddqd - v1 - rho * unit)
-        lam = p.adaptation_rate
         dxc = lam * nsb * np.array([1.0, np.linalg.norm(q), dq @ dq]) if kind == "anfnfsmc" else np.zeros(0)
         return tau, dxc, s
     if kind == "controller1":

@@ -219,3 +219,26 @@ def test_every_registered_law_has_an_oracle():
     ours = [k for k, c in CONTROLLERS.items() if c.__module__.startswith("ftsmc.") or c.__module__ == "slotine_li"]
     missing = [k for k in ours if k not in oracle.KINDS]
     assert not missing, f"laws without an oracle cross-check in tests/oracle.py: {missing}"
+
+
+@pytest.mark.parametrize("robot_name", ["two_link", "panda"])
+def test_per_joint_adaptation_matches_its_oracle(robot_name):
+    robot = NOMINAL if robot_name == "two_link" else ftsmc.load_robot("panda")
+    n = robot.nv
+    ctrl = ANFNFSMC(robot, adaptation="per_joint", adaptation_rate=3.0, boundary_layer=0.01)
+    assert ctrl.n_states == 3 * n and ctrl.state_names()[:4] == ["a0_hat_1", "a1_hat_1", "a2_hat_1", "a0_hat_2"]
+    rng = np.random.default_rng(2)
+    ref = ftsmc.Sinusoid(offset=[0.3] * n, amplitude=[0.5] * n, frequency=0.7)
+    for _ in range(100):
+        q, dq, t = rng.normal(0, 1.5, n), rng.normal(0, 2.0, n), float(rng.uniform(0, 6))
+        xc = np.abs(rng.normal(0, 2, 3 * n))
+        tau, dxc = ctrl(t, q, dq, ref(t), xc)
+        tau_o, dxc_o, _ = oracle.torque(ctrl, t, q, dq, ref(t), xc)
+        scale = max(1.0, np.max(np.abs(tau_o)))
+        np.testing.assert_allclose(tau, tau_o, rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(dxc, dxc_o, rtol=1e-12, atol=1e-12)
+    with pytest.raises(ftsmc.UnknownNameError, match=r"unknown adaptation 'joint'; choose one of: paper, per_joint"):
+        ANFNFSMCParams(adaptation="joint")
+    r = ftsmc.simulate(ftsmc.paper_two_link(), ANFNFSMC(NOMINAL, adaptation="per_joint"), PaperExponential(),
+                       [2.0, 0.5], T=6.0, dt=1e-3, disturbance="paper")
+    assert r.xc.shape[1] == 6 and r.warnings == []  # it converges on the paper's experiment too

@@ -14,7 +14,7 @@ import shutil
 import signal
 import sys
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 from .errors import FtsmcError
 
@@ -58,15 +58,16 @@ def _floats(name: str):
     return parse
 
 
-def _assignment(name: str):
-    def parse(text: str) -> tuple[str, float]:
+def _assignment(name: str, numbers_only: bool = True):
+    def parse(text: str) -> tuple[str, Any]:
         key, sep, val = text.partition("=")
         try:
-            v = float(val)
+            v: Any = float(val)
         except ValueError:
-            v = None
-        if not sep or not key.strip() or v is None or not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"{name} must be NAME=NUMBER; got {text!r}")
+            v = None if numbers_only or not val.strip() else val.strip()
+        if not sep or not key.strip() or v is None or (isinstance(v, float) and not math.isfinite(v)):
+            raise argparse.ArgumentTypeError(f"{name} must be NAME={'NUMBER' if numbers_only else 'VALUE'}; "
+                                             f"got {text!r}")
         return key.strip(), v
 
     return parse
@@ -143,7 +144,7 @@ def _parser() -> argparse.ArgumentParser:
     ps.add_argument("--mass-scale", type=_positive_float("--mass-scale"), help="plant link inertia factor")
     ps.add_argument("--payload", type=float, help="plant payload [kg]")
     ps.add_argument("--seed", type=int, help="noise seed")
-    ps.add_argument("--param", action="append", type=_assignment("--param"), metavar="NAME=VALUE",
+    ps.add_argument("--param", action="append", type=_assignment("--param", numbers_only=False), metavar="NAME=VALUE",
                     help="a controller parameter (repeatable), checked like the scenario's [params]")
     ps.add_argument("--plugin", action="append", metavar="FILE.py|MODULE",
                     help="import a file or module defining your own law first (repeatable); then "

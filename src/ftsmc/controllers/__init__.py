@@ -10,7 +10,7 @@ from typing import Any
 from ..errors import UnknownNameError
 from ._jit import JIT, inv_norm_spd, psi_ratio, sign
 from .anfnfsmc import ANFNFSMC, ANFNFSMCParams
-from .base import MODEL_TERMS, REGISTRY, Controller, Params, Range, Ref, gain, param
+from .base import MODEL_TERMS, REGISTRY, Controller, Params, Range, Ref, choice, gain, param
 from .computed_torque import ComputedTorque, ComputedTorqueParams
 from .controller1 import Controller1, Controller1Params
 from .controller2 import Controller2, Controller2Params
@@ -33,5 +33,5 @@ def make_controller(kind: str, nominal, **params: Any) -> Controller:
 __all__ = ["ANFNFSMC", "ANFNFSMCParams", "CONTROLLERS", "ComputedTorque", "ComputedTorqueParams", "Controller",
            "Controller1", "Controller1Params", "Controller2", "Controller2Params", "Controller3",
            "Controller3Params", "ControllerOutputError", "JIT", "MODEL_TERMS", "NFNFSMC", "NFNFSMCParams", "Params",
-           "PluginError", "PythonLaw", "REGISTRY", "Range", "Ref", "gain", "inv_norm_spd", "load_plugin", "make_controller", "param",
+           "PluginError", "PythonLaw", "REGISTRY", "Range", "Ref", "choice", "gain", "inv_norm_spd", "load_plugin", "make_controller", "param",
            "psi_ratio", "sign"]

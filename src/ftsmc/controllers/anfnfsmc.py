@@ -12,7 +12,7 @@ from numba import njit
 from .. import _validate as _v
 from ..surfaces import NFNFSM, NFNFSMTerms
 from ._jit import JIT, psi_ratio, sign
-from .base import Controller, Params, gain, param
+from .base import Controller, Params, choice, gain, param
 
 
 @dataclass(frozen=True)
@@ -32,6 +32,10 @@ class ANFNFSMCParams(Params):
         adaptation_rate: λ > 0 scaling the adaptive laws, ``â' = λ ‖s̄‖ (1, ‖q‖, ‖q̇‖²)``;
             1 (default) is the paper's (45). Larger values let the bound build up faster on
             arms whose uncertainty is large compared with their inertia.
+        adaptation: ``"paper"`` (default): one bound ``â`` driven by ``‖s̄‖`` and the switching
+            direction ``s̄/‖s̄‖`` (44)–(45); ``"per_joint"`` (not in the paper): one bound
+            ``â_i = (â0_i, â1_i, â2_i)`` per joint, driven by ``|s̄_i|``, and a per-joint switching
+            term ``ρ_i s̄_i/(|s̄_i| + δ)`` (see ``docs/method.md``).
     """
 
     alpha1: float = gain(1.0)
@@ -45,6 +49,7 @@ class ANFNFSMCParams(Params):
     eps: float = param(0.01, 1e-9, 1.0, lo_open=False, hi_open=True, why="so that pi/(2 eps) stays finite")
     boundary_layer: float = gain(0.0, lo_open=False)
     adaptation_rate: float = gain(1.0)
+    adaptation: str = choice("paper", ("paper", "per_joint"))
 
     @property
     def surface(self) -> NFNFSM:
@@ -116,6 +121,18 @@ def anfnfsmc_kernel(t, y, r, p, m, out):
     sbar = np.empty(n)
     nsb, nq, ndq2 = nfnfsm_core(y, r, p, out, sbar)
     xc = y[2 * n:]
+    if p[11] > 0.5:  # per joint: x_c = [â0_1, â1_1, â2_1, â0_2, …], â_i' = λ|s̄_i|(1, ‖q‖, ‖q̇‖²)
+        for i in range(n):
+            asb = abs(sbar[i])
+            rho_i = xc[3 * i] + xc[3 * i + 1] * nq + xc[3 * i + 2] * ndq2
+            w = p[10] * asb
+            out[2 * n + 3 * i] = w
+            out[2 * n + 3 * i + 1] = w * nq
+            out[2 * n + 3 * i + 2] = w * ndq2
+            den = asb + p[9]
+            if den > 0.0:
+                out[i] -= rho_i * sbar[i] / den
+        return
     rho = xc[0] + xc[1] * nq + xc[2] * ndq2
     w = p[10] * nsb
     out[2 * n] = w
@@ -144,13 +161,18 @@ class ANFNFSMC(Controller):
     label = "Proposed (ANFNFSMC)"
     Params = ANFNFSMCParams
     kernel = anfnfsmc_kernel
-    n_states = 3
 
     def __init__(self, nominal, params: Any = None, **overrides: Any) -> None:
         super().__init__(nominal, params, **overrides)
         self._surface = self.params.surface
 
+    @property
+    def n_states(self) -> int:
+        return 3 * self.nv if self.params.adaptation == "per_joint" else 3
+
     def state_names(self) -> list[str]:
+        if self.params.adaptation == "per_joint":
+            return [f"a{k}_hat_{i + 1}" for i in range(self.nv) for k in range(3)]
         return ["a0_hat", "a1_hat", "a2_hat"]
 
     def terms(self, e: np.ndarray, de: np.ndarray) -> NFNFSMTerms:

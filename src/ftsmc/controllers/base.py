@@ -92,6 +92,13 @@ def param(default: float, lo: float | str = -math.inf, hi: float | str = math.in
     return dataclasses.field(default=default, metadata={"range": Range(lo, hi, lo_open, hi_open, why)})
 
 
+def choice(default: str, options: tuple[str, ...]) -> Any:
+    """A parameter that is one of ``options`` (strings); the kernel sees its index in ``options``."""
+    if default not in options:
+        raise ValueError(f"choice default {default!r} is not one of {options}")
+    return dataclasses.field(default=default, metadata={"choices": tuple(options)})
+
+
 def gain(default: float, lo: float = 0.0, hi: float = _v.MAX_GAIN, *, lo_open: bool = True) -> Any:
     """A gain in ``(lo, hi]`` (default ``(0, 1e6]``: beyond it double precision overflows)."""
     return param(default, lo, hi, lo_open=lo_open)
@@ -112,6 +119,10 @@ class Params:
             object.__setattr__(self, name, _v.real(name, getattr(self, name)))
         for name, rng in ranges:
             object.__setattr__(self, name, rng.check(name, getattr(self, name), self))
+        for f in dataclasses.fields(self):
+            options = f.metadata.get("choices")
+            if options is not None and getattr(self, f.name) not in options:
+                raise _v.UnknownNameError(f.name, getattr(self, f.name), list(options))
         self.check()
 
     @classmethod
@@ -119,7 +130,7 @@ class Params:
         """``(field, range)`` in checking order (fields whose range names other fields last), made once per class."""
         cached = cls.__dict__.get("_ranges_cache")
         if cached is None:
-            fields = dataclasses.fields(cls)
+            fields = [f for f in dataclasses.fields(cls) if "choices" not in f.metadata]
             for f in fields:
                 if "range" not in f.metadata:
                     raise TypeError(f"{cls.__name__}.{f.name}: declare it with ftsmc.controllers.param(...)")
@@ -155,8 +166,14 @@ class Params:
         return names.index(name)
 
     def vector(self) -> np.ndarray:
-        """The kernel's parameter vector: the fields in declaration order, as float64."""
-        return np.array([float(getattr(self, n)) for n in self.names()], dtype=float)
+        """The kernel's parameter vector: the fields in declaration order, as float64 (a choice as
+        its index among its options)."""
+        out = []
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            options = f.metadata.get("choices")
+            out.append(float(options.index(v)) if options is not None else float(v))
+        return np.array(out, dtype=float)
 
 
 # ----------------------------------------------------------------------------- registry
@@ -452,4 +469,4 @@ class Controller(ABC):
         return f"{type(self).__name__}({self.nominal.name!r}, {self.params})"
 
 
-__all__ = ["Controller", "MODEL_TERMS", "Params", "REGISTRY", "Range", "Ref", "gain", "param"]
+__all__ = ["Controller", "MODEL_TERMS", "Params", "REGISTRY", "Range", "Ref", "choice", "gain", "param"]

@@ -46,7 +46,10 @@ class NFNFSMC(ANFNFSMC):
     label = "NFNFSMC (fixed bound)"
     Params = NFNFSMCParams
     kernel = nfnfsmc_kernel
-    n_states = 0
+
+    @property
+    def n_states(self) -> int:
+        return 0
 
     @property
     def bound(self) -> tuple[float, float, float]:
