@@ -237,7 +237,7 @@ def test_per_joint_adaptation_matches_its_oracle(robot_name):
         scale = max(1.0, np.max(np.abs(tau_o)))
         np.testing.assert_allclose(tau, tau_o, rtol=0, atol=1e-12 * scale)
         np.testing.assert_allclose(dxc, dxc_o, rtol=1e-12, atol=1e-12)
-    with pytest.raises(ftsmc.UnknownNameError, match=r"unknown adaptation 'joint'; choose one of: paper, per_joint"):
+    with pytest.raises(ftsmc.ParameterError, match=r"adaptation must be one of 'paper', 'per_joint'; got 'joint'"):
         ANFNFSMCParams(adaptation="joint")
     r = ftsmc.simulate(ftsmc.paper_two_link(), ANFNFSMC(NOMINAL, adaptation="per_joint"), PaperExponential(),
                        [2.0, 0.5], T=6.0, dt=1e-3, disturbance="paper")

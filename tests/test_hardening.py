@@ -53,9 +53,10 @@ def test_params_accept_only_valid_values(cls, data):
         assert _is_toolkit_error(exc), repr(exc)
         assert name in str(exc) and "got" in str(exc)
         return
-    # accepted: then it is a finite real and the controller gives finite torques with it
+    # accepted: then it is a finite real (or one of a choice's options) and the controller gives finite torques
     v = getattr(p, name)
-    assert isinstance(v, float) and math.isfinite(v)
+    options = next(f.metadata.get("choices") for f in dataclasses.fields(cls) if f.name == name)
+    assert (v in options) if options else (isinstance(v, float) and math.isfinite(v))
     kind = {ANFNFSMCParams: ftsmc.ANFNFSMC, Controller1Params: ftsmc.Controller1, Controller2Params: ftsmc.Controller2,
             Controller3Params: ftsmc.Controller3, ComputedTorqueParams: ftsmc.ComputedTorque}[cls]
     c = kind(NOMINAL, p)

@@ -121,8 +121,8 @@ class Params:
             object.__setattr__(self, name, rng.check(name, getattr(self, name), self))
         for f in dataclasses.fields(self):
             options = f.metadata.get("choices")
-            if options is not None and getattr(self, f.name) not in options:
-                raise _v.UnknownNameError(f.name, getattr(self, f.name), list(options))
+            if options is not None and not (isinstance(getattr(self, f.name), str) and getattr(self, f.name) in options):
+                raise ParameterError(f.name, "be one of " + ", ".join(repr(o) for o in options), getattr(self, f.name))
         self.check()
 
     @classmethod
