@@ -745,7 +745,8 @@ def _build_from_urdf(urdf: Path, package_dirs: Sequence[Path], lock_joints: Any,
             body = model.inertias[i]
             model.inertias[i] = pin.Inertia(float(m), body.lever.copy(), body.inertia * (float(m) / body.mass))
     source = {"kind": "urdf", "name": name, "urdf": str(urdf),
-              "package_dirs": [str(d) for d in package_dirs], "locked_joints": locked, "nominal": bool(nominal)}
+              "package_dirs": [str(d) for d in package_dirs], "locked_joints": locked,
+              "nominal": masses is not None}  # True only where the controller's model differs from the file
     label = f"{name} (nominal)" if masses is not None else name
     return Robot(model, label, source, end_effector or extras.get("end_effector"))
 

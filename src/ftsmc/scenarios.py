@@ -31,7 +31,7 @@ from .disturbances import as_disturbance
 from .options import RunOptions
 from .errors import FtsmcError, ParameterError, ParameterTypeError, ShapeError, UnknownNameError
 from .references import reference_from_dict
-from .robots import TWO_LINK, Robot, load_robot, read_sidecar
+from .robots import TWO_LINK, Robot, load_robot
 
 
 class ScenarioError(FtsmcError, ValueError):
@@ -105,8 +105,7 @@ class Scenario:
         description as its files give it, with ``mass_scale`` and ``payload`` applied."""
         opts = dict(package_dirs=self.package_dirs, lock_joints=self.lock_joints, end_effector=self.ee_frame)
         nominal = load_robot(self.robot, nominal=True, **opts)
-        believed = "nominal_masses" in read_sidecar(nominal.source["urdf"])
-        base = load_robot(self.robot, **opts) if believed else nominal
+        base = load_robot(self.robot, **opts) if nominal.source["nominal"] else nominal
         if self.mass_scale == 1.0 and self.payload == 0.0:
             plant = base
         else:

@@ -28,7 +28,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from ._io import atomic_write_text, csv_text
+from ._io import atomic_write_text, csv_text, json_ready
 from ._pool import Jobs
 from .errors import FtsmcError, ParameterError
 from .verdict import DEFAULT_ERROR_TOL, run_warnings
@@ -169,15 +169,15 @@ class SweepTable:
 
 
 def _flat_metrics(m: dict[str, Any]) -> dict[str, Any]:
+    """Per-joint lists flattened as ``iae_1``, ``iae_2``, …; nan as None (:func:`ftsmc._io.json_ready`)."""
     out: dict[str, Any] = {}
     for k in ("iae", "itae", "settling_time", "reaching_time", "peak_torque", "torque_energy"):
         for j, v in enumerate(m[k], start=1):
-            out[f"{k}_{j}"] = None if (isinstance(v, float) and math.isnan(v)) else v
+            out[f"{k}_{j}"] = v
     for k in ("total_settling_time", "total_reaching_time"):
-        v = m[k]
-        out[k] = None if (isinstance(v, float) and math.isnan(v)) else v
+        out[k] = m[k]
     out["peak_torque_max"] = max(m["peak_torque"])
-    return out
+    return json_ready(out)
 
 
 def run_one(spec: dict[str, Any], error_tol: float = 1e-2, sliding_tol: float = 1e-2,
