@@ -1,7 +1,9 @@
+import json
 
 import numpy as np
 import pytest
 
+import ftsmc
 from ftsmc import Scenario, ScenarioError
 from ftsmc.sweep import Grid, load_sweep, run_id, sweep
 
@@ -37,18 +39,18 @@ def test_sweep_local_pool_records_failures_and_resumes(tmp_path):
     failed = t1.failed()
     assert len(failed) == 2 and all("SimulationDivergedError" in r["error"] for r in failed)
     ok = [r for r in t1.rows if r["status"] == "ok"]
-    assert all(r["iae_1"] > 0 and r["peak_torque_max"] > 0 for r in ok)
+    assert all(r["iae"][0] > 0 and r["peak_torque_max"] > 0 for r in ok)
     assert len(list((tmp_path / "runs").glob("*.npz"))) == 4
-    assert (tmp_path / "table.csv").read_text().splitlines()[0].startswith("run_id,name,params.alpha2,q0,status")
+    assert (tmp_path / "table.csv").read_text().splitlines()[0].startswith("run_id,name,params.alpha2,q0_1,q0_2,status,error,warnings,iae_1,iae_2")
     lines = (tmp_path / "results.jsonl").read_text().splitlines()
-    assert len(lines) == 6
+    assert len(lines) == 7 and json.loads(lines[0])["ftsmc_version"] == ftsmc.__version__  # a header, then the runs
     # resume: nothing is run again
     t2 = sweep(GRID, tmp_path, workers=2, progress=False)
     assert _strip(t2) == _strip(t1)
-    assert len((tmp_path / "results.jsonl").read_text().splitlines()) == 6
+    assert len((tmp_path / "results.jsonl").read_text().splitlines()) == 7
     # a cut last line (interrupted writer) means that run is simply redone
     with open(tmp_path / "results.jsonl", "w") as fh:
-        fh.write("\n".join(lines[:5]) + "\n" + lines[5][: len(lines[5]) // 2])
+        fh.write("\n".join(lines[:6]) + "\n" + lines[6][: len(lines[6]) // 2])
     t3 = sweep(GRID, tmp_path, workers=1, progress=False)
     assert _strip(t3) == _strip(t1)
 

@@ -20,6 +20,11 @@ GRID = Grid(BASE, {"params.alpha2": [2.0, 8.0], "q0": [[2.0, 0.5], [1.0, 1.0], [
 ENV = {**os.environ, "MPLBACKEND": "Agg"}
 
 
+def _logged(log):
+    """The run records of a sweep's log (its header lines name the ftsmc version)."""
+    return [r for r in map(json.loads, log.read_text().splitlines()) if "run_id" in r]
+
+
 def _rows(table):
     return [{k: v for k, v in r.items() if not k.startswith("_")} for r in table.rows]
 
@@ -46,10 +51,10 @@ def test_a_cut_last_line_is_repaired_and_the_folder_locked(tmp_path):
     sweep(small, tmp_path, workers=1, progress=False)
     log = tmp_path / "results.jsonl"
     lines = log.read_text().splitlines()
-    log.write_text("\n".join(lines[:2]) + "\n" + lines[2][: len(lines[2]) // 2])  # the last record cut
+    log.write_text("\n".join(lines[:3]) + "\n" + lines[3][: len(lines[3]) // 2])  # the last record cut
     t = sweep(small, tmp_path, workers=1, progress=False)
     rows = [json.loads(x) for x in log.read_text().splitlines()]  # every line parses again
-    assert len(rows) == 3 and len(t) == 3 and t.unfinished == 0
+    assert len(rows) == 4 and "ftsmc_version" in rows[0] and len(t) == 3 and t.unfinished == 0
     held = _lock(tmp_path)
     try:
         with pytest.raises(SweepLockedError, match=rf"another sweep \(pid {os.getpid()}\) is writing into"):
@@ -86,7 +91,7 @@ def test_faults_of_the_machinery_are_not_run_failures(tmp_path):
     assert len(t) == 2 and t.unfinished == 2 and not t.failed() and "CancelledError" in t.faults[0]
     t = sweep(small, tmp_path / "b", workers=1, progress=False)  # the rerun finishes them, once each
     assert len(t) == 4 and t.unfinished == 0
-    assert len((tmp_path / "b" / "results.jsonl").read_text().splitlines()) == 4
+    assert len(_logged(tmp_path / "b" / "results.jsonl")) == 4
 
 
 def _cli(*args, timeout=300):
@@ -175,13 +180,13 @@ def test_sigint_logs_the_runs_that_finished(tmp_path):
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 130, err
-    logged = [json.loads(x)["run_id"] for x in log.read_text().splitlines()]
+    logged = [r["run_id"] for r in _logged(log)]
     assert len(set(logged)) == len(logged) >= 2
     written = {p.stem for p in (out / "runs").glob("*.npz")}
     assert written <= set(logged)  # nothing finished unlogged
     p = _cli(str(f), "--out", str(out), "--workers", "1", "--no-progress")
     assert p.returncode == 0, p.stderr
-    again = [json.loads(x)["run_id"] for x in log.read_text().splitlines()]
+    again = [r["run_id"] for r in _logged(log)]
     assert len(again) == 8 and len(set(again)) == 8 and again[:len(logged)] == logged
 
 
@@ -226,16 +231,16 @@ def test_a_real_cluster_survives_a_killed_worker_and_a_lost_scheduler(tmp_path):
                              stderr=subprocess.PIPE, text=True)
         log = out / "results.jsonl"
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and not (log.is_file() and log.read_text().count("\n") >= 3):
+        while time.monotonic() < deadline and not (log.is_file() and log.read_text().count("\n") >= 4):
             time.sleep(0.1)
         _stop(ws[0])  # a worker dies mid-sweep
-        while time.monotonic() < deadline and not (log.is_file() and log.read_text().count("\n") >= 8):
+        while time.monotonic() < deadline and not (log.is_file() and log.read_text().count("\n") >= 9):
             time.sleep(0.1)
         _stop(s)  # then the scheduler
         _, err = p.communicate(timeout=180)
         assert p.returncode == 3, err
         assert "unfinished after cluster faults" in err
-        rows = [json.loads(x) for x in log.read_text().splitlines()]
+        rows = _logged(log)
         assert all(r["status"] == "ok" for r in rows) and 8 <= len(rows) < 24
         _stop(*procs)
         s, ws = start_cluster()
@@ -243,7 +248,7 @@ def test_a_real_cluster_survives_a_killed_worker_and_a_lost_scheduler(tmp_path):
         p = subprocess.run([sys.executable, "-m", "ftsmc.cli", "sweep", *args], env=ENV, capture_output=True,
                            text=True, timeout=300)
         assert p.returncode == 0, p.stderr
-        ids = [json.loads(x)["run_id"] for x in log.read_text().splitlines()]
+        ids = [r["run_id"] for r in _logged(log)]
         assert len(ids) == 24 and len(set(ids)) == 24  # every run once
         inline = _cli(str(f), "--out", str(tmp_path / "inline"), "--workers", "1", "--no-progress")
         assert inline.returncode == 0
@@ -251,3 +256,90 @@ def test_a_real_cluster_survives_a_killed_worker_and_a_lost_scheduler(tmp_path):
     finally:
         _stop(*procs)
         logf.close()
+
+
+def test_parquet_table_typed_and_read_by_pandas(tmp_path):
+    pd = pytest.importorskip("pandas")
+    import pyarrow as pa
+
+    t = sweep(GRID, tmp_path, workers=2, progress=False)
+    df = pd.read_parquet(tmp_path / "table.parquet")
+    assert len(df) == len(t) == 12 and list(df.columns) == t.columns
+    schema = t.arrow.schema
+    assert schema.field("iae").type == pa.list_(pa.float64()) and schema.field("q0").type == pa.list_(pa.float64())
+    assert schema.field("peak_torque_max").type == pa.float64() and schema.field("status").type == pa.string()
+    assert schema.field("seed").type == pa.int64()
+    ok = df[df.status == "ok"]
+    assert len(ok) and all(len(v) == 2 and v[0] > 0 for v in ok.iae)
+    np.testing.assert_array_equal(t.column("iae")[:, 1], [r["iae"][1] if r["iae"] else np.nan for r in t.rows])
+    # the CSV flattens the lists; both tables list the runs in grid order
+    header = (tmp_path / "table.csv").read_text().splitlines()[0].split(",")
+    assert header[:7] == ["run_id", "name", "params.alpha2", "q0_1", "q0_2", "seed", "status"] and "iae_2" in header
+    assert df.run_id.tolist() == [r["run_id"] for r in t.rows]
+
+
+def test_log_names_its_version_and_another_version_is_refused(tmp_path):
+    import ftsmc
+    from ftsmc.sweep import SweepVersionError
+
+    small = Grid(BASE, {"params.alpha2": [2.0, 4.0]})
+    sweep(small, tmp_path, workers=1, progress=False)
+    log = tmp_path / "results.jsonl"
+    lines = log.read_text().splitlines()
+    assert json.loads(lines[0])["ftsmc_version"] == ftsmc.__version__
+    log.write_text("\n".join([json.dumps({"ftsmc_version": "0.0.9"})] + lines[1:]) + "\n")
+    more = Grid(BASE, {"params.alpha2": [2.0, 4.0, 8.0]})
+    with pytest.raises(SweepVersionError, match=rf"written by ftsmc 0.0.9 and this is ftsmc {ftsmc.__version__}: "
+                                                r"resuming would mix.*--allow-version-change"):
+        sweep(more, tmp_path, workers=1, progress=False)
+    assert len(log.read_text().splitlines()) == 3  # nothing ran, nothing written
+    t = sweep(more, tmp_path, workers=1, progress=False, allow_version_change=True)
+    heads = [json.loads(x) for x in log.read_text().splitlines() if "ftsmc_version" in x]
+    assert len(t) == 3 and [h["ftsmc_version"] for h in heads] == ["0.0.9", ftsmc.__version__]
+    assert len(_logged(log)) == 3  # only the new run was run
+
+
+class _Stop(BaseException):
+    pass
+
+
+def test_a_huge_grid_starts_at_once_and_a_too_large_one_is_refused(tmp_path):
+    # 10^6 points: the first task goes out after a handful of points, not after expanding the grid
+    consumed = []
+
+    class Counting(Grid):
+        def points(self):
+            for n, p in enumerate(super().points(), start=1):
+                consumed.append(n)
+                yield p
+
+    class StopAtFirst(ThreadPoolExecutor):
+        def submit(self, fn, *args, **kw):
+            raise _Stop(f"{consumed[-1]} points expanded at the first submission")
+
+    huge = Counting(BASE, {"params.alpha2": list(np.linspace(2, 8, 1000)), "seed": list(range(1000))})
+    assert len(huge) == 10 ** 6
+    with StopAtFirst(1) as ex, pytest.raises(_Stop) as got:
+        sweep(huge, tmp_path / "huge", executor=ex, progress=False)
+    assert consumed[-1] <= 64, got.value  # one chunk's worth
+    too = Grid(BASE, {"params.alpha2": list(np.linspace(2, 8, 1001)), "seed": list(range(1000))})
+    with pytest.raises(ParameterError, match=r"max_runs must be at least the grid's size to run it \(the grid has "
+                                             r"1,001,000 runs; .*; got 1000000"):
+        sweep(too, tmp_path / "too", progress=False)
+    assert not (tmp_path / "too").exists()
+    with pytest.raises(ParameterError, match=r"max_runs must be at least .*the grid has 6 runs.*got 5"):
+        sweep(Grid(BASE, {"params.alpha2": [2.0, 8.0], "seed": [0, 1, 2]}), None, max_runs=5, progress=False)
+
+
+def test_values_checked_before_anything_runs_and_a_bad_combination_is_a_failed_run(tmp_path):
+    from ftsmc import ScenarioError
+
+    with pytest.raises(ScenarioError, match=r"^grid.T\[1\]: T must be > 0; got -1.0$"):
+        sweep(Grid(BASE, {"seed": list(range(1000)), "T": [0.1, -1.0]}), tmp_path / "a", progress=False)
+    assert not (tmp_path / "a" / "results.jsonl").exists()
+    # each value valid alone, not together: that point is a failed run saying why, the others run
+    g = Grid(BASE.replace(noise_std=None), {"dt": [1e-3, 2e-3], "control_period": [1e-3, 4e-3]})
+    t = sweep(g, None, workers=1, progress=False)
+    bad = t.failed()
+    assert len(t) == 4 and len(bad) == 1 and bad[0]["dt"] == 2e-3 and bad[0]["control_period"] == 1e-3
+    assert bad[0]["error"].startswith("ScenarioError: grid.control_period: control_period must be a whole multiple")

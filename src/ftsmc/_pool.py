@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import itertools
 import os
 import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any, Callable, Iterable, Iterator
 
 
 def _exit_with_parent(parent: int) -> None:
@@ -26,23 +27,30 @@ class Jobs:
     one job; its workers exit when this process dies), or on ``executor``; at most ``window`` jobs
     are in flight at once, and each future is released once its result is taken.
 
-    Iterating yields ``(index, result, None)`` or ``(index, None, exception)`` in completion order.
+    ``jobs`` may be any iterable (a generator is consumed only as the window frees up). Iterating
+    yields ``(index, result, None)`` or ``(index, None, exception)`` in completion order, ``index``
+    counting the jobs in the order they were taken.
     After an interruption, :meth:`drain` stops submitting, lets the jobs in flight finish and yields
     those that did, so their work is not lost. A pool made here is shut down on exit.
     """
 
-    def __init__(self, fn: Callable[..., Any], jobs: Sequence[tuple], *, executor: Executor | None = None,
+    def __init__(self, fn: Callable[..., Any], jobs: Iterable[tuple], *, executor: Executor | None = None,
                  workers: int | None = None, window: int | None = None) -> None:
-        self.fn, self.jobs = fn, jobs
+        self.fn = fn
+        self.jobs = iter(jobs)  # consumed lazily: at most ``window`` are taken ahead of their results
         n = workers or min(2, os.cpu_count() or 1)
         self.own = None
-        if executor is None and n > 1 and len(jobs) > 1:
-            self.own = executor = ProcessPoolExecutor(max_workers=n, initializer=_exit_with_parent,
-                                                      initargs=(os.getpid(),))
+        self.ahead: list[tuple] = []
+        if executor is None and n > 1:
+            self.ahead = list(itertools.islice(self.jobs, 2))  # a pool only for more than one job
+            if len(self.ahead) > 1:
+                self.own = executor = ProcessPoolExecutor(max_workers=n, initializer=_exit_with_parent,
+                                                          initargs=(os.getpid(),))
         self.executor = executor
         self.window = max(1, window or 4 * n)
         self.pending: dict[Future, int] = {}
         self.next = 0
+        self.exhausted = False
 
     def __enter__(self) -> "Jobs":
         return self
@@ -55,9 +63,23 @@ class Jobs:
             self.own.shutdown(wait=True, cancel_futures=True)
             self.own = None
 
+    def _pull(self) -> tuple | None:
+        if self.ahead:
+            return self.ahead.pop(0)
+        if self.exhausted:
+            return None
+        try:
+            return next(self.jobs)
+        except StopIteration:
+            self.exhausted = True
+            return None
+
     def _fill(self) -> None:
-        while self.next < len(self.jobs) and len(self.pending) < self.window:
-            self.pending[self.executor.submit(self.fn, *self.jobs[self.next])] = self.next
+        while len(self.pending) < self.window:
+            args = self._pull()
+            if args is None:
+                return
+            self.pending[self.executor.submit(self.fn, *args)] = self.next
             self.next += 1
 
     @staticmethod
@@ -71,8 +93,9 @@ class Jobs:
 
     def __iter__(self) -> Iterator[tuple[int, Any, BaseException | None]]:
         if self.executor is None:
-            for i, args in enumerate(self.jobs):
-                self.next = i + 1
+            while (args := self._pull()) is not None:
+                i = self.next
+                self.next += 1
                 try:
                     yield i, self.fn(*args), None
                 except Exception as exc:
@@ -92,7 +115,7 @@ class Jobs:
 
     def drain(self) -> Iterator[tuple[int, Any, BaseException | None]]:
         """After an interruption: cancel what has not started, wait for what has, yield what finished."""
-        self.next = len(self.jobs)  # submit nothing more
+        self.exhausted, self.ahead = True, []  # submit nothing more
         for fut in list(self.pending):
             fut.cancel()
         client = getattr(self.executor, "_client", None)
@@ -106,7 +129,7 @@ class Jobs:
                 yield i, fut.result(), None
 
 
-def run_jobs(fn: Callable[..., Any], jobs: Sequence[tuple], *, executor: Executor | None = None,
+def run_jobs(fn: Callable[..., Any], jobs: Iterable[tuple], *, executor: Executor | None = None,
              workers: int | None = None) -> Iterator[tuple[int, Any, BaseException | None]]:
     """Yield ``(index, result, None)`` or ``(index, None, exception)`` for each ``fn(*jobs[index])``,
     in completion order (see :class:`Jobs`)."""

@@ -179,6 +179,10 @@ def _parser() -> argparse.ArgumentParser:
                     help="runs per task, batched on the worker (default: about 4 tasks per worker, at most 64)")
     pw.add_argument("--retries", type=int, default=1, help="resubmissions of a task lost to a cluster fault (default 1)")
     pw.add_argument("--retry-failed", action="store_true", help="re-run the runs recorded as failed")
+    pw.add_argument("--max-runs", type=_positive_int("--max-runs"), default=None,
+                    help="the largest grid taken (default 1,000,000); a larger one is refused before it starts")
+    pw.add_argument("--allow-version-change", action="store_true",
+                    help="resume a folder whose log another ftsmc version wrote (refused otherwise)")
     pw.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     pb = sub.add_parser("bench", help="performance figures: Pinocchio floor, controller, RK4 step, batch, memory")
@@ -325,15 +329,18 @@ def _cmd_sweep(args) -> int:
     grid, opts = load_sweep(args.sweep_file)
     out = Path(args.out) if args.out else Path("results/sweeps") / Path(args.sweep_file).stem
     kw = dict(progress=not args.no_progress, retry_failed=args.retry_failed, chunk_size=args.chunk_size,
-              retries=args.retries, **opts)
+              retries=args.retries, allow_version_change=args.allow_version_change, **opts)
+    if args.max_runs is not None:
+        kw["max_runs"] = args.max_runs
     if args.scheduler or args.scheduler_file:
         table = _on_dask(args, lambda executor: sweep(grid, out, executor=executor, **kw))
     else:
         table = sweep(grid, out, workers=args.workers, **kw)
-    n_bad = len(table.failed())
-    n_warn = sum(1 for r in table.rows if r.get("warnings"))
+    n_bad = len(table) - table.count("ok")
+    n_warn = table.count(warned=True)
+    files = [out / "table.parquet"] + ([out / "table.csv"] if (out / "table.csv").is_file() else [])
     print(f"{len(table)} runs: {len(table) - n_bad} ok, {n_bad} failed, {n_warn} with warnings (column 'warnings'); "
-          f"table in {out / 'table.csv'}")
+          f"table in {' and '.join(map(str, files))}")
     if table.unfinished:
         print(f"ftsmc: error: {table.unfinished} run(s) unfinished after cluster faults ({table.faults[-1]}); "
               "run the same command again to finish them", file=sys.stderr)

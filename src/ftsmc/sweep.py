@@ -24,12 +24,13 @@ import tomllib
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, Iterable, Iterator, Sequence
 
 import numpy as np
 
-from ._io import atomic_write_text, csv_text, json_ready
+from ._io import atomic_path, atomic_write_text, csv_text, json_ready
 from ._pool import Jobs
+from ._version import __version__
 from .errors import FtsmcError, ParameterError
 from .verdict import DEFAULT_ERROR_TOL, run_warnings
 from .scenarios import Scenario, ScenarioError
@@ -62,15 +63,21 @@ def _get_path(d: dict[str, Any], path: str) -> Any:
     return cur
 
 
+#: the most runs a sweep takes unless told otherwise (``max_runs``)
+MAX_RUNS = 1_000_000
+
+
 @dataclass
 class Grid:
-    """A Cartesian grid of scenarios around ``base``.
+    """A Cartesian grid of scenarios around ``base``, expanded lazily (:meth:`points`).
 
     Args:
         base: the scenario every run starts from.
         axes: field path → list of values. ``"e0_norm"`` sets ``q0 = qd(t0) + e0_norm · u`` with
             ``u = e0_direction / ‖e0_direction‖`` (``e0_direction`` defaults to all ones).
         e0_direction: direction of the initial error for ``"e0_norm"``.
+        zipped: field path → list of values, all of one length, taken together (one run per
+            position) and crossed with ``axes``.
     """
 
     base: Scenario
@@ -93,10 +100,15 @@ class Grid:
         both = set(self.axes) & set(self.zipped)
         if both:
             raise ScenarioError(f"zip.{sorted(both)[0]}", "is also a [grid] axis")
+        self._base_json = json.dumps(self.base.to_dict())
 
     @property
     def swept(self) -> list[str]:
         return list(self.axes) + list(self.zipped)
+
+    def __len__(self) -> int:
+        n = math.prod(len(v) for v in self.axes.values())
+        return n * (len(next(iter(self.zipped.values()))) if self.zipped else 1)
 
     def _combos(self):
         names = list(self.axes)
@@ -106,20 +118,57 @@ class Grid:
             for z in zrows:
                 yield names + znames, tuple(combo) + tuple(z)
 
-    def scenarios(self) -> list[Scenario]:
-        out = []
+    def _dict(self, names: Sequence[str], combo: Sequence[Any]) -> dict[str, Any]:
+        d = json.loads(self._base_json)
+        e0 = None
+        for k, v in zip(names, combo):
+            if k == "e0_norm":
+                e0 = v
+            else:
+                _set_path(d, k, v)
+        if e0 is not None:
+            d["q0"] = self._q0_at_error(d["reference"], e0)
+            d["name"] = (d.get("name", "") + " " if d.get("name") else "") + f"e0={e0:g}"
+        return d
+
+    def points(self) -> Iterator[tuple[dict[str, Any], dict[str, Any], Scenario | ScenarioError]]:
+        """Lazily, in grid order: ``(swept values, scenario dict, Scenario)`` per point, or the
+        :class:`ScenarioError` of a point whose combination of values is invalid."""
         for names, combo in self._combos():
-            d = self.base.to_dict()
-            e0 = None
-            for k, v in zip(names, combo):
-                if k == "e0_norm":
-                    e0 = v
-                else:
-                    _set_path(d, k, v)
-            if e0 is not None:
-                d["q0"] = self._q0_at_error(d["reference"], e0)
-                d["name"] = (d.get("name", "") + " " if d.get("name") else "") + f"e0={e0:g}"
-            out.append(Scenario.from_dict(d, "grid"))
+            values = dict(zip(names, combo))
+            try:
+                d = self._dict(names, combo)
+                yield values, d, Scenario.from_dict(d, "grid")
+            except ScenarioError as exc:
+                yield values, {"grid": values}, exc
+
+    def check(self) -> None:
+        """Every value of every axis (and every row of ``zipped``) put into ``base`` alone and
+        validated, so a bad value is refused before anything runs; costs the sum of the axes'
+        lengths, not their product. (A point whose values are each valid but not together is
+        recorded as a failed run, with its error, when the sweep reaches it.)"""
+        zrows = list(zip(*self.zipped.values())) if self.zipped else []
+        for k, values in self.axes.items():
+            for i, v in enumerate(values):
+                self._check_one([k], [v], f"grid.{k}[{i}]")
+        for i, row in enumerate(zrows):
+            self._check_one(list(self.zipped), list(row), f"zip[{i}]")
+
+    def _check_one(self, names: list[str], values: list[Any], where: str) -> None:
+        try:
+            Scenario.from_dict(self._dict(names, values))
+        except ScenarioError as exc:
+            same = exc.path in names or exc.path.split(".")[0] in names  # the axis itself: named once
+            raise ScenarioError(f"{where}: {exc.path}" if exc.path and not same else where,
+                                str(exc).split(": ", 1)[-1] if exc.path else str(exc)) from None
+
+    def scenarios(self) -> list[Scenario]:
+        """Every point's scenario (the grid expanded at once; a sweep expands it lazily)."""
+        out = []
+        for _, _, scn in self.points():
+            if isinstance(scn, ScenarioError):
+                raise scn
+            out.append(scn)
         return out
 
     def _q0_at_error(self, reference: dict[str, Any], e0: Any) -> list[float]:
@@ -135,45 +184,136 @@ class Grid:
         return (qd0 + e0 * u / np.linalg.norm(u)).tolist()
 
 
-@dataclass
-class SweepTable:
-    """One row per run: ``run_id``, the swept fields, ``status`` (``ok`` / ``failed``), ``error``
-    and the metrics (per-joint lists flattened as ``iae_1``, ``iae_2``, …)."""
+#: the metric columns of a row: per-joint lists, then scalars (None where a run failed)
+LIST_METRICS = ("iae", "itae", "settling_time", "reaching_time", "peak_torque", "torque_energy")
+SCALAR_METRICS = ("total_settling_time", "total_reaching_time", "peak_torque_max")
+#: the most rows for which ``table.csv`` is written beside ``table.parquet``
+CSV_MAX_ROWS = 10_000
+#: the largest sweep for which the client loads the compiled kernels before its local pool forks
+#: (each worker then inherits them instead of spending about a CPU-second loading them; beyond
+#: this the saving is negligible and the client stays about 60 MB smaller without LLVM)
+WARM_UP_MAX_RUNS = 20_000
 
-    rows: list[dict[str, Any]] = field(default_factory=list)
-    #: runs left unfinished by faults of the machinery (not in ``rows``; a rerun runs them)
-    unfinished: int = 0
-    #: the faults met (one line each)
-    faults: list[str] = field(default_factory=list)
+
+class SweepTable:
+    """One row per run: ``run_id``, ``name``, the swept fields, ``status`` (``ok`` / ``failed``),
+    ``error``, ``warnings`` and the metrics (per-joint lists ``iae``, ``settling_time``, … and
+    scalars), held as one typed, columnar ``pyarrow.Table`` (:attr:`arrow`)."""
+
+    def __init__(self, arrow: Any = None, unfinished: int = 0, faults: list[str] | None = None) -> None:
+        if isinstance(arrow, Path):  # a Parquet file: opened now (it stays readable if replaced), read when needed
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
+            arrow = pq.ParquetFile(pa.memory_map(str(arrow)))
+        self._arrow = arrow  # a pyarrow.Table, or an open ParquetFile
+        #: runs left unfinished by faults of the machinery (not in the table; a rerun runs them)
+        self.unfinished = unfinished
+        #: the faults met (one line each)
+        self.faults = list(faults or [])
+        self._rows: list[dict[str, Any]] | None = None
+
+    @property
+    def arrow(self):
+        """The table as a ``pyarrow.Table``."""
+        import pyarrow as pa
+
+        if self._arrow is None:
+            self._arrow = pa.table({})
+        elif not isinstance(self._arrow, pa.Table):
+            self._arrow = self._arrow.read()
+        return self._arrow
+
+    def _columns(self, names: list[str]):
+        """Just these columns (read from the file alone if the table is not loaded)."""
+        if self._arrow is not None and not hasattr(self._arrow, "select"):
+            return self._arrow.read(columns=names)
+        return self.arrow.select(names)
+
+    @property
+    def rows(self) -> list[dict[str, Any]]:
+        """The rows as dicts (lists for list columns, None for missing values)."""
+        if self._rows is None:
+            self._rows = self.arrow.to_pylist()
+        return self._rows
 
     @property
     def columns(self) -> list[str]:
-        cols: list[str] = []
-        for r in self.rows:
-            for k in r:
-                if k not in cols:
-                    cols.append(k)
-        return cols
+        if self._arrow is not None and not hasattr(self._arrow, "select"):
+            return list(self._arrow.schema_arrow.names)
+        return list(self.arrow.column_names)
 
     def column(self, name: str) -> np.ndarray:
-        return np.array([np.nan if r.get(name) is None else r.get(name) for r in self.rows], dtype=float)
+        """A column as floats (nan where missing); a list column as a 2-D array padded with nan."""
+        if name not in self.arrow.column_names:
+            raise KeyError(f"no column {name!r}; columns: {', '.join(self.columns)}")
+        values = self.arrow.column(name).to_pylist()
+        if any(isinstance(v, list) for v in values):
+            n = max((len(v) for v in values if isinstance(v, list)), default=0)
+            return np.array([[np.nan if (not isinstance(v, list) or j >= len(v) or v[j] is None) else v[j]
+                              for j in range(n)] for v in values], dtype=float)
+        return np.array([np.nan if v is None else v for v in values], dtype=float)
 
     def failed(self) -> list[dict[str, Any]]:
-        return [r for r in self.rows if r["status"] != "ok"]
+        """The rows of the runs that failed."""
+        if not len(self):
+            return []
+        import pyarrow.compute as pc
+
+        return self.arrow.filter(pc.not_equal(self.arrow.column("status"), "ok")).to_pylist()
+
+    def count(self, status: str | None = None, *, warned: bool = False) -> int:
+        """How many rows have ``status`` (any if None), and warnings if ``warned``."""
+        if not len(self):
+            return 0
+        import pyarrow.compute as pc
+
+        cols = self._columns(["status", "warnings"])
+        mask = pc.equal(cols.column("status"), status) if status else None
+        if warned:
+            w = pc.fill_null(pc.not_equal(cols.column("warnings"), ""), False)
+            mask = w if mask is None else pc.and_(mask, w)
+        return len(self) if mask is None else int(pc.sum(mask).as_py() or 0)
+
+    def to_pandas(self):
+        """The table as a ``pandas.DataFrame`` (needs pandas)."""
+        return self.arrow.to_pandas()
 
     def to_csv(self) -> str:
-        return csv_text(self.rows, self.columns)
+        """CSV text, each list column ``x`` flattened into ``x_1``, ``x_2``, …"""
+        width: dict[str, int] = {}
+        for name in self.columns:
+            lens = [len(v) for v in self.arrow.column(name).to_pylist() if isinstance(v, list)]
+            if lens:
+                width[name] = max(lens)
+        cols = [c for name in self.columns for c in
+                ([f"{name}_{j}" for j in range(1, width[name] + 1)] if name in width else [name])]
+        flat = []
+        for r in self.rows:
+            f: dict[str, Any] = {}
+            for k, v in r.items():
+                if k in width:
+                    for j in range(width[k]):
+                        f[f"{k}_{j + 1}"] = v[j] if isinstance(v, list) and j < len(v) else None
+                else:
+                    f[k] = v
+            flat.append(f)
+        return csv_text(flat, cols)
 
     def __len__(self) -> int:
-        return len(self.rows)
+        if self._arrow is not None and not hasattr(self._arrow, "select"):
+            return self._arrow.metadata.num_rows
+        return self.arrow.num_rows
+
+    def __repr__(self) -> str:
+        n_bad = len(self) - self.count("ok")
+        return (f"SweepTable({len(self)} runs: {len(self) - n_bad} ok, {n_bad} failed"
+                + (f", {self.unfinished} unfinished" if self.unfinished else "") + ")")
 
 
-def _flat_metrics(m: dict[str, Any]) -> dict[str, Any]:
-    """Per-joint lists flattened as ``iae_1``, ``iae_2``, …; nan as None (:func:`ftsmc._io.json_ready`)."""
-    out: dict[str, Any] = {}
-    for k in ("iae", "itae", "settling_time", "reaching_time", "peak_torque", "torque_energy"):
-        for j, v in enumerate(m[k], start=1):
-            out[f"{k}_{j}"] = v
+def _metric_columns(m: dict[str, Any]) -> dict[str, Any]:
+    """A run's metrics as row columns: per-joint lists, then scalars; nan as None."""
+    out: dict[str, Any] = {k: list(m[k]) for k in LIST_METRICS}
     for k in ("total_settling_time", "total_reaching_time"):
         out[k] = m[k]
     out["peak_torque_max"] = max(m["peak_torque"])
@@ -215,7 +355,7 @@ def _robots(key: str) -> tuple[Any, Any]:
 
 
 def _row(res: Any, error_tol: float, sliding_tol: float) -> dict[str, Any]:
-    row = {"status": "ok", "error": "", **_flat_metrics(res.metrics(error_tol, sliding_tol).to_dict())}
+    row = {"status": "ok", "error": "", **_metric_columns(res.metrics(error_tol, sliding_tol).to_dict())}
     warned = res.warnings if error_tol == DEFAULT_ERROR_TOL else run_warnings(res, error_tol)
     row["warnings"] = "; ".join(sorted({f"{w['kind']}:{w['joint']}" for w in warned}))
     return row
@@ -283,44 +423,103 @@ def _warm_up(scn: Scenario, key: str) -> None:
         pass
 
 
-def _swept_values(scn: Scenario, swept: list[str], d: dict[str, Any] | None = None) -> dict[str, Any]:
-    d = scn.to_dict() if d is None else d
-    out = {}
-    for k in swept:
-        if k == "e0_norm":
-            from .references import reference_from_dict
-
-            qd0 = np.asarray(reference_from_dict(scn.reference)(0.0)[0])
-            out[k] = float(np.linalg.norm(np.asarray(scn.q0) - qd0))
-            continue
-        out[k] = _get_path(d, k)
-    return out
-
-
 class SweepLockedError(FtsmcError, RuntimeError):
     """Another sweep is writing into the same folder."""
 
 
-def _read_done(path: Path) -> dict[str, dict[str, Any]]:
-    """The runs logged in ``results.jsonl``; a last line cut by an interrupted write is removed
-    from the file (that run is redone), so the next record starts on a line of its own."""
-    done: dict[str, dict[str, Any]] = {}
-    if not path.is_file():
-        return done
-    data = path.read_bytes()
-    if data and not data.endswith(b"\n"):
-        keep = data.rfind(b"\n") + 1
-        with open(path, "r+b") as fh:
-            fh.truncate(keep)
-        data = data[:keep]
-    for line in data.decode("utf-8", errors="replace").splitlines():
-        try:
-            row = json.loads(line)
-        except json.JSONDecodeError:  # a damaged line: that run is redone
-            continue
-        if isinstance(row, dict) and "run_id" in row:
-            done[row["run_id"]] = row
-    return done
+class SweepVersionError(FtsmcError, RuntimeError):
+    """The folder's log was written by another version of ftsmc."""
+
+
+class _Log:
+    """``results.jsonl``: a header line naming the ftsmc version that wrote what follows, then one
+    line per finished run, appended (and fsynced) once per chunk. Only each run's id, the byte
+    offset of its latest line and its status are kept in memory; the rows themselves are read back
+    (:meth:`row`) when the table is built."""
+
+    def __init__(self, path: Path | None, *, allow_version_change: bool = False) -> None:
+        self.path = path
+        self.latest: dict[str, int] = {}  # run id -> 2 * (byte offset of its latest line) + (1 if ok)
+        self.rows: dict[str, dict[str, Any]] = {}  # with no file: the rows themselves
+        self.size = 0
+        if path is None:
+            return
+        versions = self._read()
+        if versions and versions[-1] != __version__ and not allow_version_change:
+            raise SweepVersionError(
+                f"{path} was written by ftsmc {versions[-1]} and this is ftsmc {__version__}: resuming would "
+                "mix rows of two versions in one table; choose another --out, or resume anyway with "
+                "--allow-version-change (allow_version_change=True)")
+        if not versions or versions[-1] != __version__:
+            self._append([{"ftsmc_version": __version__, "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}])
+
+    def _read(self) -> list[str]:
+        """Read the log; a last line cut by an interrupted write is removed from the file (that run
+        is redone, and the next record starts on a line of its own), a damaged line is skipped.
+        Returns the versions its headers name."""
+        versions: list[str] = []
+        if not self.path.is_file():
+            return versions
+        offset = 0
+        with open(self.path, "rb") as fh:
+            for line in fh:
+                if not line.endswith(b"\n"):
+                    break
+                try:
+                    rec = json.loads(line)
+                except (json.JSONDecodeError, UnicodeDecodeError):
+                    rec = None
+                if isinstance(rec, dict) and "run_id" in rec:
+                    self.latest[rec["run_id"]] = 2 * offset + (rec.get("status") == "ok")
+                elif isinstance(rec, dict) and "ftsmc_version" in rec:
+                    versions.append(str(rec["ftsmc_version"]))
+                offset += len(line)
+        if offset != self.path.stat().st_size:
+            with open(self.path, "r+b") as fh:
+                fh.truncate(offset)
+        self.size = offset
+        return versions
+
+    def done(self, rid: str, retry_failed: bool) -> bool:
+        got = self.latest.get(rid)
+        return got is not None and (got & 1 == 1 or not retry_failed)
+
+    def _append(self, records: list[dict[str, Any]]) -> list[int]:
+        """Append records (one fsync); the byte offset of each."""
+        data = [(json.dumps(r, default=float) + "\n").encode() for r in records]
+        with open(self.path, "ab") as fh:
+            fh.write(b"".join(data))
+            fh.flush()
+            os.fsync(fh.fileno())
+        offsets = list(itertools.accumulate((len(x) for x in data[:-1]), initial=self.size))
+        self.size += sum(len(x) for x in data)
+        return offsets
+
+    def record(self, rows: list[dict[str, Any]]) -> None:
+        """Log the rows of one finished chunk."""
+        if self.path is None:
+            for r in rows:
+                self.latest[r["run_id"]] = int(r["status"] == "ok")
+                self.rows[r["run_id"]] = r
+            return
+        for r, off in zip(rows, self._append(rows)):
+            self.latest[r["run_id"]] = 2 * off + (r["status"] == "ok")
+
+    def reader(self):
+        """A function ``row(run_id)``: the run's latest row (None if it has none)."""
+        if self.path is None:
+            return self.rows.get
+        fh = open(self.path, "rb")
+
+        def row(rid: str) -> dict[str, Any] | None:
+            got = self.latest.get(rid)
+            if got is None:
+                return None
+            fh.seek(got >> 1)
+            return json.loads(fh.readline())
+
+        row.close = fh.close  # type: ignore[attr-defined]
+        return row
 
 
 def _lock(out_dir: Path):
@@ -357,18 +556,24 @@ def sweep(specs: Grid | Iterable[Scenario], out: str | os.PathLike | None = None
           executor: Executor | None = None, workers: int | None = None, save_runs: bool = False,
           error_tol: float = 1e-2, sliding_tol: float = 1e-2, progress: bool = True,
           retry_failed: bool = False, chunk_size: int | None = None, retries: int = 1,
-          window: int | None = None) -> SweepTable:
+          window: int | None = None, max_runs: int = MAX_RUNS, allow_version_change: bool = False) -> SweepTable:
     """Run every scenario of ``specs`` and return the table.
 
-    Runs that share everything but ``q0``, ``dq0``, ``seed``, ``params`` and ``name`` are grouped
-    into chunks of up to ``chunk_size`` runs, each one batched integration on a worker (bitwise
-    the runs one by one, the robot built once per worker), at most ``window`` chunks in flight.
+    The grid is expanded lazily, as tasks are submitted. Runs that share everything but ``q0``,
+    ``dq0``, ``seed``, ``params`` and ``name`` are grouped into chunks of up to ``chunk_size``
+    runs, each one batched integration on a worker (bitwise the runs one by one, the robot built
+    once per worker), at most ``window`` chunks in flight; each chunk's rows are logged as it
+    finishes. The client keeps only each run's id and status, so its memory hardly grows with the
+    number of runs.
 
     Args:
         specs: a :class:`Grid` or any iterable of scenarios.
-        out: folder for ``results.jsonl`` (resume log), ``table.csv`` and, with ``save_runs``,
-            ``runs/<run_id>.npz`` (resolved to an absolute path, so remote workers write there too).
-            Locked while the sweep runs. ``None`` keeps nothing on disk (and cannot resume).
+        out: folder for ``results.jsonl`` (the resume log, whose header names the ftsmc version),
+            ``table.parquet`` (typed columns, per-joint lists as list columns;
+            ``pandas.read_parquet(out / "table.parquet")``), ``table.csv`` (up to
+            :data:`CSV_MAX_ROWS` rows, lists flattened as ``iae_1``, ``iae_2``, …) and, with
+            ``save_runs``, ``runs/<run_id>.npz`` (resolved to an absolute path, so remote workers
+            write there too). Locked while the sweep runs. ``None`` keeps nothing on disk.
         executor: any ``concurrent.futures.Executor`` (e.g. Dask's ``client.get_executor()``);
             default: a local process pool of ``workers`` processes (up to 2), whose workers exit
             if this process dies.
@@ -380,6 +585,10 @@ def sweep(specs: Grid | Iterable[Scenario], out: str | os.PathLike | None = None
         retries: how many times a chunk lost to the machinery (a killed worker, a lost scheduler,
             a cancelled future) is resubmitted before its runs are left unfinished.
         window: chunks in flight at once (default 4 per worker).
+        max_runs: the largest grid taken (default :data:`MAX_RUNS`); a larger one is refused
+            with its size before anything runs.
+        allow_version_change: resume a folder whose log another ftsmc version wrote (refused
+            otherwise).
 
     Returns:
         the table; ``table.unfinished`` counts the runs left unfinished by faults of the machinery
@@ -389,134 +598,235 @@ def sweep(specs: Grid | Iterable[Scenario], out: str | os.PathLike | None = None
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0 and math.isfinite(v)):
             raise ParameterError(name, "be a number > 0 [rad]", v)
     for name, v, lo in (("workers", workers, 1), ("chunk_size", chunk_size, 1), ("window", window, 1),
-                        ("retries", retries, 0)):
+                        ("retries", retries, 0), ("max_runs", max_runs, 1)):
         if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
             raise ParameterError(name, f"be an integer >= {lo}", v)
     if isinstance(specs, Grid):
-        swept = specs.swept
-        scenarios = specs.scenarios()
+        if len(specs) > max_runs:
+            raise ParameterError("max_runs", f"be at least the grid's size to run it (the grid has {len(specs):,} "
+                                 f"runs; pass a larger max_runs / --max-runs, or split the grid)", max_runs)
+        specs.check()
+        swept, n_points, points = specs.swept, len(specs), specs.points()
     else:
         scenarios = list(specs)
-        swept = []
         for s in scenarios:
             if not isinstance(s, Scenario):
                 raise ParameterError("specs", "be a Grid or a list of ftsmc.Scenario", type(s).__name__)
-    dicts = [s.to_dict() for s in scenarios]
-    ids = [run_id(d) for d in dicts]
+        if len(scenarios) > max_runs:
+            raise ParameterError("max_runs", f"be at least the number of scenarios ({len(scenarios):,})", max_runs)
+        swept, n_points = [], len(scenarios)
+        points = (({}, s.to_dict(), s) for s in scenarios)
     out_dir = Path(out).resolve() if out is not None else None
-    log = None
     lock = None
-    done: dict[str, dict[str, Any]] = {}
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         lock = _lock(out_dir)
-        log = out_dir / "results.jsonl"
-        done = _read_done(log)
-        if retry_failed:
-            done = {k: v for k, v in done.items() if v.get("status") == "ok"}
     try:
-        table = _run_sweep(scenarios, dicts, ids, swept, done, out_dir, log, executor, workers, save_runs, error_tol,
-                           sliding_tol, progress, chunk_size, retries, window)
+        log = _Log(out_dir / "results.jsonl" if out_dir is not None else None,
+                   allow_version_change=allow_version_change)
+        schema = _schema(swept, {**specs.axes, **specs.zipped} if isinstance(specs, Grid) else {})
+        return _run_sweep(points, n_points, swept, schema, log, out_dir, executor, workers, save_runs, error_tol,
+                          sliding_tol, progress, retry_failed, chunk_size, retries, window)
     finally:
         if lock is not None:
             lock.close()
-    return table
 
 
-def _run_sweep(scenarios, dicts, ids, swept, done, out_dir, log, executor, workers, save_runs, error_tol,
-               sliding_tol, progress, chunk_size, retries, window) -> SweepTable:
-    todo = [i for i in range(len(scenarios)) if ids[i] not in done]
-    seen: set[str] = set()  # one entry per distinct id (a grid can name the same run twice)
-    todo = [i for i in todo if not (ids[i] in seen or seen.add(ids[i]))]
-    groups: dict[str, list[int]] = {}
-    for i in todo:
-        groups.setdefault(chunk_key(dicts[i]), []).append(i)
+def _full_row(rid: str, name: str, swept: list[str], values: dict[str, Any], row: dict[str, Any]) -> dict[str, Any]:
+    """A row with every column, in the table's order (None where a failed run has no value)."""
+    full = {"run_id": rid, "name": name}
+    full.update({k: values.get(k) for k in swept})
+    full.update(status=row.get("status", "failed"), error=row.get("error", ""), warnings=row.get("warnings", ""))
+    full.update({k: row.get(k) for k in LIST_METRICS + SCALAR_METRICS})
+    full["_wall_s"] = row.get("_wall_s")
+    return full
+
+
+def _run_sweep(points, n_points, swept, schema, log, out_dir, executor, workers, save_runs, error_tol, sliding_tol,
+               progress, retry_failed, chunk_size, retries, window) -> SweepTable:
     n_workers = workers or min(2, os.cpu_count() or 1)
-    size = chunk_size or max(1, min(64, math.ceil(len(todo) / (4 * n_workers)))) if todo else 1
-    chunks = [(key, g[k:k + size]) for key, g in groups.items() for k in range(0, len(g), size)]
+    todo_guess = max(1, n_points - len(log.latest))
+    size = chunk_size or max(1, min(64, math.ceil(todo_guess / (4 * n_workers))))
+    index_of: dict[str, None] = {}  # the grid's run ids, each once, in grid order
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=len(scenarios), initial=len(scenarios) - len(todo), unit="run", desc="ftsmc sweep")
-    results: dict[str, dict[str, Any]] = dict(done)
+        bar = tqdm(total=n_points, unit="run", desc="ftsmc sweep")
     faults: list[str] = []
 
-    def job(chunk):
-        key, members = chunk
-        paths = [str(out_dir / "runs" / f"{ids[i]}.npz") if (save_runs and out_dir is not None) else None
-                 for i in members]
-        return ([scenarios[i] for i in members], key, error_tol, sliding_tol, paths)
-
-    def take(chunk, rows):
-        members = chunk[1]
-        _record(results, log, [(ids[i], scenarios[i], dicts[i], row) for i, row in zip(members, rows)], swept)
+    def record(members, rows):
+        full = [_full_row(rid, scn_name, swept, values, row) for (rid, scn_name, values, _), row in zip(members, rows)]
+        log.record(full)
         if bar is not None:
             bar.update(len(members))
 
-    if executor is None and n_workers > 1 and len(chunks) > 1:
-        key, members = chunks[0]
-        _warm_up(scenarios[members[0]], key)
+    def chunks():
+        """Lazily: the grid's points not yet done, grouped by chunk key into chunks of ``size``."""
+        buckets: dict[str, list] = {}
+        held = 0
+        for values, d, scn in points:
+            rid = run_id(d)
+            if rid in index_of:  # a grid can name one run twice: it runs once
+                if bar is not None:
+                    bar.update(1)
+                continue
+            index_of[rid] = None
+            name = d.get("name", "") if isinstance(d.get("name"), str) else ""
+            if log.done(rid, retry_failed):
+                if bar is not None:
+                    bar.update(1)
+                continue
+            if isinstance(scn, ScenarioError):  # its values are each valid, not together
+                record([(rid, name, values, None)], [{"status": "failed", "error": f"ScenarioError: {scn}"}])
+                continue
+            key = chunk_key(d)
+            b = buckets.setdefault(key, [])
+            b.append((rid, name, values, scn))
+            held += 1
+            if len(b) >= size:
+                held -= len(b)
+                yield key, buckets.pop(key)
+            elif held > 64 * size:  # many keys at once: send the fullest bucket rather than hold them all
+                key = max(buckets, key=lambda k: len(buckets[k]))
+                held -= len(buckets[key])
+                yield key, buckets.pop(key)
+        yield from buckets.items()
+
+    def jobs(source, inflight):
+        for k, (key, members) in enumerate(source):  # Jobs numbers its jobs in the order it takes them
+            inflight[k] = (key, members)
+            paths = [str(out_dir / "runs" / f"{rid}.npz") if (save_runs and out_dir is not None) else None
+                     for rid, *_ in members]
+            yield [m[3] for m in members], key, error_tol, sliding_tol, paths
+
+    source = chunks_left = chunks()
+    if executor is None and n_workers > 1 and todo_guess <= WARM_UP_MAX_RUNS:
+        first = next(source, None)
+        if first is not None:
+            _warm_up(first[1][0][3], first[0])  # before the pool forks, so its workers inherit it
+            source = itertools.chain([first], source)
     attempt = 0
     try:
-        while chunks:
-            lost = []
-            with Jobs(run_chunk, [job(c) for c in chunks], executor=executor, workers=workers, window=window) as jobs:
+        while True:
+            lost: list = []
+            inflight: dict[int, tuple[str, list]] = {}
+            with Jobs(run_chunk, jobs(source, inflight), executor=executor, workers=workers, window=window) as run:
                 try:
-                    for k, rows, exc in jobs:
+                    for k, rows, exc in run:
+                        chunk = inflight.pop(k)
                         if exc is None:
-                            take(chunks[k], rows)
+                            record(chunk[1], rows)
                         elif _is_fault(exc):
-                            lost.append(chunks[k])
+                            lost.append(chunk)
                             faults.append(f"{type(exc).__name__}: {exc}")
                         else:  # not a run's own error (those come back as rows): a bug or a pickling problem
-                            take(chunks[k], [{"status": "failed", "error": f"{type(exc).__name__}: {exc}"}]
-                                 * len(chunks[k][1]))
+                            record(chunk[1], [{"status": "failed", "error": f"{type(exc).__name__}: {exc}"}]
+                                   * len(chunk[1]))
                 except Exception as exc:
                     if not _is_fault(exc):
                         raise
                     # the machinery itself is gone (e.g. the scheduler): keep what finished, stop
                     faults.append(f"{type(exc).__name__}: {exc}")
                     try:
-                        for k, rows, _ in jobs.drain():
-                            take(chunks[k], rows)
+                        for k, rows, _ in run.drain():
+                            record(inflight.pop(k)[1], rows)
                     except Exception:  # noqa: BLE001 - nothing more can be had from it
                         pass
                     break
                 except BaseException:
-                    for k, rows, _ in jobs.drain():  # interrupted: log what finished, then stop
-                        take(chunks[k], rows)
+                    for k, rows, _ in run.drain():  # interrupted: log what finished, then stop
+                        record(inflight.pop(k)[1], rows)
                     raise
             attempt += 1
-            chunks = lost if attempt <= retries else []
+            if not lost or attempt > retries:
+                break
+            source = iter(lost)
     finally:
         if bar is not None:
             bar.close()
-    table = SweepTable([_table_row(results[ids[i]], swept) for i in range(len(scenarios)) if ids[i] in results])
-    table.unfinished = sum(1 for i in range(len(scenarios)) if ids[i] not in results)
-    table.faults = faults
+    for _ in chunks_left:  # after a fault: go through the rest of the grid, so the table has every logged run
+        pass
+    unfinished = sum(1 for rid in index_of if rid not in log.latest)
+    table = SweepTable(_build_table(log, index_of, *schema, out_dir), unfinished=unfinished, faults=faults)
     if out_dir is not None:
-        atomic_write_text(out_dir / "table.csv", table.to_csv())
+        _write_csv(table, out_dir)
     return table
 
 
-def _record(results, log: Path | None, entries: list[tuple[str, Scenario, dict[str, Any], dict[str, Any]]],
-            swept: list[str]) -> None:
-    """Keep and log the rows of one finished chunk: one append and one fsync for all of them."""
-    lines = []
-    for rid, scn, d, row in entries:
-        full = {"run_id": rid, "name": scn.name, **_swept_values(scn, swept, d), **row}
-        results[rid] = full
-        lines.append(json.dumps(full, default=float) + "\n")
-    if log is not None and lines:
-        with open(log, "a", encoding="utf-8") as fh:
-            fh.write("".join(lines))
-            fh.flush()
-            os.fsync(fh.fileno())
+def _schema(swept: list[str], values: dict[str, list[Any]]):
+    """The table's columns and types: the swept fields typed from their values (JSON text where
+    one column would mix lists and numbers), then the fixed ones."""
+    import pyarrow as pa
+
+    fields = [pa.field("run_id", pa.string()), pa.field("name", pa.string())]
+    text = set()
+    for k in swept:
+        if k == "e0_norm":
+            fields.append(pa.field(k, pa.float64()))
+            continue
+        try:
+            t = pa.array(list(values.get(k, []))).type
+            if pa.types.is_null(t):
+                t = pa.float64()
+        except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError, OverflowError):
+            t = pa.string()
+            text.add(k)
+        fields.append(pa.field(k, t))
+    fields += [pa.field(k, pa.string()) for k in ("status", "error", "warnings")]
+    fields += [pa.field(k, pa.list_(pa.float64())) for k in LIST_METRICS]
+    fields += [pa.field(k, pa.float64()) for k in SCALAR_METRICS]
+    return pa.schema(fields), text
 
 
-def _table_row(full: dict[str, Any], swept: list[str]) -> dict[str, Any]:
-    return {k: v for k, v in full.items() if not k.startswith("_")}
+def _batches(ids: Iterable[str], row, schema, text: set[str], size: int = 1024):
+    """The rows of ``ids`` (in that order) as record batches of ``schema``."""
+    import pyarrow as pa
+
+    names = schema.names
+    pending: list[dict[str, Any]] = []
+    for rid in ids:
+        r = row(rid)
+        if r is None:
+            continue
+        for k in text:
+            if r.get(k) is not None and not isinstance(r[k], str):
+                r[k] = json.dumps(r[k], default=float)
+        pending.append({k: r.get(k) for k in names})
+        if len(pending) >= size:
+            yield pa.RecordBatch.from_pylist(pending, schema=schema)
+            pending = []
+    if pending:
+        yield pa.RecordBatch.from_pylist(pending, schema=schema)
+
+
+def _build_table(log: _Log, index_of: dict[str, None], schema, text: set[str], out_dir: Path | None):
+    """The grid's runs, each its latest row, in grid order: streamed batch by batch into
+    ``table.parquet`` when there is a folder (the table then reads it when first asked), so the
+    rows never sit in memory all at once; gathered in memory otherwise."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    row = log.reader()
+    try:
+        if out_dir is None:
+            return pa.Table.from_batches(list(_batches(index_of, row, schema, text)), schema=schema)
+        with atomic_path(out_dir / "table.parquet") as tmp:
+            with pq.ParquetWriter(tmp, schema) as writer:
+                for batch in _batches(index_of, row, schema, text):
+                    writer.write_batch(batch)
+        return out_dir / "table.parquet"
+    finally:
+        getattr(row, "close", lambda: None)()
+
+
+def _write_csv(table: SweepTable, out_dir: Path) -> None:
+    """``table.csv`` for up to :data:`CSV_MAX_ROWS` rows (a larger sweep removes a smaller one's,
+    which would no longer match the table)."""
+    if len(table) <= CSV_MAX_ROWS:
+        atomic_write_text(out_dir / "table.csv", table.to_csv())
+    else:
+        (out_dir / "table.csv").unlink(missing_ok=True)
 
 
 # ----------------------------------------------------------------------------- sweep files
@@ -550,10 +860,10 @@ def load_sweep(file: str | os.PathLike) -> tuple[Grid, dict[str, Any]]:
     try:
         base = Scenario.from_dict(data.get("base", {}), "base")
         grid = Grid(base, dict(data["grid"]), opts.get("e0_direction"), dict(data.get("zip", {})))
-        grid.scenarios()  # validate every combination before anything runs
+        grid.check()  # every value validated before anything runs
     except ScenarioError as exc:
         raise ScenarioError(f"{p}: {exc.path}", str(exc).split(": ", 1)[-1]) from None
     return grid, {k: v for k, v in opts.items() if k != "e0_direction"}
 
 
-__all__ = ["Grid", "SweepTable", "load_sweep", "run_id", "run_one", "sweep"]
+__all__ = ["Grid", "SweepLockedError", "SweepTable", "SweepVersionError", "load_sweep", "run_id", "run_one", "sweep"]
