@@ -12,5 +12,6 @@ with tempfile.TemporaryDirectory() as d:
     table = sweep(grid, d, workers=2, progress=False)
     wall = time.perf_counter() - t0
 ru_s, ru_c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
-cpu = ru_s.ru_utime + ru_s.ru_stime - r0.ru_utime - r0.ru_stime + ru_c.ru_utime + ru_c.ru_stime
-print(f"{len(table)} runs ({len(table.failed())} failed): wall {wall:.2f} s, CPU of the sweep {cpu:.2f} s (client + pool workers), {len(table) / cpu:.0f} runs per CPU-second, {len(table) / wall:.0f} runs/s")
+client = ru_s.ru_utime + ru_s.ru_stime - r0.ru_utime - r0.ru_stime
+cpu = client + ru_c.ru_utime + ru_c.ru_stime
+print(f"{len(table)} runs ({len(table.failed())} failed): wall {wall:.2f} s, CPU of the sweep {cpu:.2f} s (client {client:.2f} s + pool workers), {len(table) / cpu:.0f} runs per CPU-second, {len(table) / wall:.0f} runs/s")

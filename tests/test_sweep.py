@@ -1,3 +1,4 @@
+import csv
 import json
 
 import numpy as np
@@ -41,7 +42,8 @@ def test_sweep_local_pool_records_failures_and_resumes(tmp_path):
     ok = [r for r in t1.rows if r["status"] == "ok"]
     assert all(r["iae"][0] > 0 and r["peak_torque_max"] > 0 for r in ok)
     assert len(list((tmp_path / "runs").glob("*.npz"))) == 4
-    assert (tmp_path / "table.csv").read_text().splitlines()[0].startswith("run_id,name,params.alpha2,q0_1,q0_2,status,error,warnings,iae_1,iae_2")
+    header = next(csv.reader(open(tmp_path / "table.csv")))
+    assert header[:10] == ["run_id", "name", "params.alpha2", "q0_1", "q0_2", "status", "error", "warnings", "iae_1", "iae_2"]
     lines = (tmp_path / "results.jsonl").read_text().splitlines()
     assert len(lines) == 7 and json.loads(lines[0])["ftsmc_version"] == ftsmc.__version__  # a header, then the runs
     # resume: nothing is run again

@@ -273,7 +273,9 @@ def test_parquet_table_typed_and_read_by_pandas(tmp_path):
     assert len(ok) and all(len(v) == 2 and v[0] > 0 for v in ok.iae)
     np.testing.assert_array_equal(t.column("iae")[:, 1], [r["iae"][1] if r["iae"] else np.nan for r in t.rows])
     # the CSV flattens the lists; both tables list the runs in grid order
-    header = (tmp_path / "table.csv").read_text().splitlines()[0].split(",")
+    import csv
+
+    header = next(csv.reader(open(tmp_path / "table.csv")))
     assert header[:7] == ["run_id", "name", "params.alpha2", "q0_1", "q0_2", "seed", "status"] and "iae_2" in header
     assert df.run_id.tolist() == [r["run_id"] for r in t.rows]
 

@@ -35,14 +35,13 @@ def settling_time(t: np.ndarray, x: np.ndarray, tol: float) -> np.ndarray:
     x = np.asarray(x)
     if x.ndim == 1:
         x = x[:, None]
-    out = np.full(x.shape[1], np.nan)
     outside = ~(np.abs(x) <= tol)  # nan (no such signal, e.g. a Python law's s) is never settled
-    for j in range(x.shape[1]):
-        idx = np.flatnonzero(outside[:, j])
-        if idx.size == 0:
-            out[j] = t[0]
-        elif idx[-1] < len(t) - 1:
-            out[j] = t[idx[-1] + 1]
+    n = len(t)
+    last = n - 1 - np.argmax(outside[::-1], axis=0)  # the last sample outside the band, per column
+    ever = outside.any(axis=0)
+    out = np.where(ever, np.nan, t[0])
+    inside_at_end = ever & (last < n - 1)
+    out[inside_at_end] = np.asarray(t)[last[inside_at_end] + 1]
     return out
 
 

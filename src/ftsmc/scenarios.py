@@ -14,6 +14,7 @@ the end effector. The paper's arm (``"two_link"``) is such a folder: its nominal
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 import tomllib
@@ -168,8 +169,8 @@ class Scenario:
     def from_dict(cls, d: dict[str, Any], path: str = "") -> "Scenario":
         if not isinstance(d, dict):
             raise ScenarioError(path, f"expected a table, got {type(d).__name__}")
-        names = {f.name: f for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - set(names))
+        names = _field_names(cls)
+        unknown = sorted(set(d) - names)
         if unknown:
             raise ScenarioError(_join(path, unknown[0]), f"unknown key; valid keys: {', '.join(sorted(names))}")
         kw = {}
@@ -214,6 +215,11 @@ class Scenario:
         from ._io import atomic_write_text
 
         return atomic_write_text(file, self.to_toml())
+
+
+@functools.lru_cache(maxsize=None)
+def _field_names(cls) -> frozenset[str]:
+    return frozenset(f.name for f in dataclasses.fields(cls))
 
 
 def _join(a: str, b: str) -> str:

@@ -13,6 +13,7 @@ The result is one table (one row per run: the swept fields and the metrics), wri
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import itertools
@@ -28,7 +29,7 @@ from typing import Any, Iterable, Iterator, Sequence
 
 import numpy as np
 
-from ._io import atomic_path, atomic_write_text, csv_text, json_ready
+from ._io import atomic_path, atomic_write_text, csv_text
 from ._pool import Jobs
 from ._version import __version__
 from .errors import FtsmcError, ParameterError
@@ -42,25 +43,6 @@ def run_id(scenario: Scenario | dict[str, Any]) -> str:
     d = scenario.to_dict() if isinstance(scenario, Scenario) else scenario
     text = json.dumps(d, sort_keys=True, separators=(",", ":"))
     return hashlib.sha1(text.encode()).hexdigest()[:16]
-
-
-def _set_path(d: dict[str, Any], path: str, value: Any) -> None:
-    keys = path.split(".")
-    cur = d
-    for k in keys[:-1]:
-        cur = cur.setdefault(k, {})
-        if not isinstance(cur, dict):
-            raise ScenarioError(path, f"{k} is not a table")
-    cur[keys[-1]] = list(value) if isinstance(value, tuple) else value
-
-
-def _get_path(d: dict[str, Any], path: str) -> Any:
-    cur: Any = d
-    for k in path.split("."):
-        if not isinstance(cur, dict) or k not in cur:
-            return None
-        cur = cur[k]
-    return cur
 
 
 #: the most runs a sweep takes unless told otherwise (``max_runs``)
@@ -100,7 +82,7 @@ class Grid:
         both = set(self.axes) & set(self.zipped)
         if both:
             raise ScenarioError(f"zip.{sorted(both)[0]}", "is also a [grid] axis")
-        self._base_json = json.dumps(self.base.to_dict())
+        self._base_dict = json.loads(json.dumps(self.base.to_dict()))  # plain JSON values
 
     @property
     def swept(self) -> list[str]:
@@ -119,13 +101,23 @@ class Grid:
                 yield names + znames, tuple(combo) + tuple(z)
 
     def _dict(self, names: Sequence[str], combo: Sequence[Any]) -> dict[str, Any]:
-        d = json.loads(self._base_json)
+        """The base's dict with the point's values set: a shallow copy, copied further only along
+        the paths set (the rest is shared with the base and never changed)."""
+        d = dict(self._base_dict)
         e0 = None
         for k, v in zip(names, combo):
             if k == "e0_norm":
                 e0 = v
-            else:
-                _set_path(d, k, v)
+                continue
+            keys = k.split(".")
+            cur = d
+            for key in keys[:-1]:
+                nxt = cur.get(key)
+                cur[key] = nxt = dict(nxt) if isinstance(nxt, dict) else ({} if nxt is None else nxt)
+                if not isinstance(nxt, dict):
+                    raise ScenarioError(k, f"{key} is not a table")
+                cur = nxt
+            cur[keys[-1]] = list(v) if isinstance(v, tuple) else v
         if e0 is not None:
             d["q0"] = self._q0_at_error(d["reference"], e0)
             d["name"] = (d.get("name", "") + " " if d.get("name") else "") + f"e0={e0:g}"
@@ -256,40 +248,29 @@ class SweepTable:
 
     def failed(self) -> list[dict[str, Any]]:
         """The rows of the runs that failed."""
-        if not len(self):
-            return []
-        import pyarrow.compute as pc
-
-        return self.arrow.filter(pc.not_equal(self.arrow.column("status"), "ok")).to_pylist()
+        return [r for r in self.rows if r["status"] != "ok"]
 
     def count(self, status: str | None = None, *, warned: bool = False) -> int:
         """How many rows have ``status`` (any if None), and warnings if ``warned``."""
         if not len(self):
             return 0
-        import pyarrow.compute as pc
-
         cols = self._columns(["status", "warnings"])
-        mask = pc.equal(cols.column("status"), status) if status else None
-        if warned:
-            w = pc.fill_null(pc.not_equal(cols.column("warnings"), ""), False)
-            mask = w if mask is None else pc.and_(mask, w)
-        return len(self) if mask is None else int(pc.sum(mask).as_py() or 0)
+        pairs = zip(cols.column("status").to_pylist(), cols.column("warnings").to_pylist())
+        return sum(1 for st, w in pairs if (status is None or st == status) and (not warned or w))
 
     def to_pandas(self):
         """The table as a ``pandas.DataFrame`` (needs pandas)."""
         return self.arrow.to_pandas()
 
     def to_csv(self) -> str:
-        """CSV text, each list column ``x`` flattened into ``x_1``, ``x_2``, …"""
-        width: dict[str, int] = {}
-        for name in self.columns:
-            lens = [len(v) for v in self.arrow.column(name).to_pylist() if isinstance(v, list)]
-            if lens:
-                width[name] = max(lens)
-        cols = [c for name in self.columns for c in
-                ([f"{name}_{j}" for j in range(1, width[name] + 1)] if name in width else [name])]
+        """CSV text, each list column ``x`` flattened into ``x_1``, ``x_2``, … (empty cells where
+        a value is missing)."""
+        rows = self.rows
+        width = {k: max((len(r[k]) for r in rows if isinstance(r[k], list)), default=0)
+                 for k in self.columns if any(isinstance(r[k], list) for r in rows)}
+        cols = [c for k in self.columns for c in ([f"{k}_{j}" for j in range(1, width[k] + 1)] if k in width else [k])]
         flat = []
-        for r in self.rows:
+        for r in rows:
             f: dict[str, Any] = {}
             for k, v in r.items():
                 if k in width:
@@ -313,11 +294,11 @@ class SweepTable:
 
 def _metric_columns(m: dict[str, Any]) -> dict[str, Any]:
     """A run's metrics as row columns: per-joint lists, then scalars; nan as None."""
-    out: dict[str, Any] = {k: list(m[k]) for k in LIST_METRICS}
+    out: dict[str, Any] = {k: [None if v != v else v for v in m[k]] for k in LIST_METRICS}
     for k in ("total_settling_time", "total_reaching_time"):
-        out[k] = m[k]
+        out[k] = None if m[k] != m[k] else m[k]
     out["peak_torque_max"] = max(m["peak_torque"])
-    return json_ready(out)
+    return out
 
 
 def run_one(spec: dict[str, Any], error_tol: float = 1e-2, sliding_tol: float = 1e-2,
@@ -505,21 +486,24 @@ class _Log:
         for r, off in zip(rows, self._append(rows)):
             self.latest[r["run_id"]] = 2 * off + (r["status"] == "ok")
 
-    def reader(self):
-        """A function ``row(run_id)``: the run's latest row (None if it has none)."""
+    @contextlib.contextmanager
+    def lines(self):
+        """Within it, ``self.line(run_id)`` is the run's latest line as bytes (None if none)."""
         if self.path is None:
-            return self.rows.get
-        fh = open(self.path, "rb")
+            self.line = lambda rid: (json.dumps(self.rows[rid], default=float) + "\n").encode() \
+                if rid in self.rows else None
+            yield
+            return
+        with open(self.path, "rb") as fh:
+            def line(rid: str) -> bytes | None:
+                got = self.latest.get(rid)
+                if got is None:
+                    return None
+                fh.seek(got >> 1)
+                return fh.readline()
 
-        def row(rid: str) -> dict[str, Any] | None:
-            got = self.latest.get(rid)
-            if got is None:
-                return None
-            fh.seek(got >> 1)
-            return json.loads(fh.readline())
-
-        row.close = fh.close  # type: ignore[attr-defined]
-        return row
+            self.line = line
+            yield
 
 
 def _lock(out_dir: Path):
@@ -665,6 +649,9 @@ def _run_sweep(points, n_points, swept, schema, log, out_dir, executor, workers,
         """Lazily: the grid's points not yet done, grouped by chunk key into chunks of ``size``."""
         buckets: dict[str, list] = {}
         held = 0
+        # a grid sweeping only per-run fields has one chunk key: computed once
+        same_key = bool(swept) and all(k == "e0_norm" or k.split(".")[0] in _PER_RUN for k in swept)
+        one_key = None
         for values, d, scn in points:
             rid = run_id(d)
             if rid in index_of:  # a grid can name one run twice: it runs once
@@ -680,7 +667,9 @@ def _run_sweep(points, n_points, swept, schema, log, out_dir, executor, workers,
             if isinstance(scn, ScenarioError):  # its values are each valid, not together
                 record([(rid, name, values, None)], [{"status": "failed", "error": f"ScenarioError: {scn}"}])
                 continue
-            key = chunk_key(d)
+            if one_key is None or not same_key:
+                one_key = chunk_key(d)
+            key = one_key
             b = buckets.setdefault(key, [])
             b.append((rid, name, values, scn))
             held += 1
@@ -755,23 +744,31 @@ def _run_sweep(points, n_points, swept, schema, log, out_dir, executor, workers,
 
 
 def _schema(swept: list[str], values: dict[str, list[Any]]):
-    """The table's columns and types: the swept fields typed from their values (JSON text where
-    one column would mix lists and numbers), then the fixed ones."""
+    """The table's columns and types: the swept fields typed from their values by Arrow's JSON
+    reader (JSON text where one column would mix lists and numbers), then the fixed ones."""
+    import io
+
     import pyarrow as pa
+    import pyarrow.json as pj
 
     fields = [pa.field("run_id", pa.string()), pa.field("name", pa.string())]
     text = set()
     for k in swept:
-        if k == "e0_norm":
-            fields.append(pa.field(k, pa.float64()))
-            continue
-        try:
-            t = pa.array(list(values.get(k, []))).type
+        t = pa.float64()
+        if k != "e0_norm":
+            block = "".join(json.dumps({"v": v}, default=float) + "\n" for v in values.get(k, [])).encode()
+            try:
+                t = pj.read_json(io.BytesIO(block), read_options=pj.ReadOptions(use_threads=False,
+                                                                                 block_size=len(block) + 1)
+                                 ).schema.field("v").type if block else pa.float64()
+            except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError, KeyError):
+                t = pa.string()
+                text.add(k)
             if pa.types.is_null(t):
                 t = pa.float64()
-        except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError, OverflowError):
-            t = pa.string()
-            text.add(k)
+            if pa.types.is_struct(t):  # a table of values (e.g. a reference): kept as JSON text
+                t = pa.string()
+                text.add(k)
         fields.append(pa.field(k, t))
     fields += [pa.field(k, pa.string()) for k in ("status", "error", "warnings")]
     fields += [pa.field(k, pa.list_(pa.float64())) for k in LIST_METRICS]
@@ -779,25 +776,51 @@ def _schema(swept: list[str], values: dict[str, list[Any]]):
     return pa.schema(fields), text
 
 
-def _batches(ids: Iterable[str], row, schema, text: set[str], size: int = 1024):
-    """The rows of ``ids`` (in that order) as record batches of ``schema``."""
+def _batches(ids: Iterable[str], log: "_Log", schema, text: set[str], size: int = 1024):
+    """The latest rows of ``ids`` (in that order) as record batches of ``schema``: parsed by
+    Arrow's JSON reader straight from the log's lines; in Python where a column holds JSON text
+    or a block does not fit the schema."""
+    import io
+
     import pyarrow as pa
+    import pyarrow.json as pj
 
     names = schema.names
-    pending: list[dict[str, Any]] = []
+    opts = pj.ParseOptions(explicit_schema=schema, unexpected_field_behavior="ignore")
+
+    def python(lines: list[bytes]):
+        rows = []
+        for line in lines:
+            r = json.loads(line)
+            for k in text:
+                if r.get(k) is not None and not isinstance(r[k], str):
+                    r[k] = json.dumps(r[k], default=float)
+            rows.append({k: r.get(k) for k in names})
+        return pa.RecordBatch.from_pylist(rows, schema=schema)
+
+    def batch(lines: list[bytes]):
+        if text:
+            return python(lines)
+        block = b"".join(lines)
+        try:
+            t = pj.read_json(io.BytesIO(block), read_options=pj.ReadOptions(use_threads=False,
+                                                                             block_size=len(block) + 1),
+                             parse_options=opts)
+        except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
+            return python(lines)
+        return t.combine_chunks().to_batches()[0] if t.num_rows else python(lines)
+
+    pending: list[bytes] = []
     for rid in ids:
-        r = row(rid)
-        if r is None:
+        line = log.line(rid)
+        if line is None:
             continue
-        for k in text:
-            if r.get(k) is not None and not isinstance(r[k], str):
-                r[k] = json.dumps(r[k], default=float)
-        pending.append({k: r.get(k) for k in names})
+        pending.append(line)
         if len(pending) >= size:
-            yield pa.RecordBatch.from_pylist(pending, schema=schema)
+            yield batch(pending)
             pending = []
     if pending:
-        yield pa.RecordBatch.from_pylist(pending, schema=schema)
+        yield batch(pending)
 
 
 def _build_table(log: _Log, index_of: dict[str, None], schema, text: set[str], out_dir: Path | None):
@@ -807,17 +830,14 @@ def _build_table(log: _Log, index_of: dict[str, None], schema, text: set[str], o
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    row = log.reader()
-    try:
+    with log.lines():
         if out_dir is None:
-            return pa.Table.from_batches(list(_batches(index_of, row, schema, text)), schema=schema)
+            return pa.Table.from_batches(list(_batches(index_of, log, schema, text)), schema=schema)
         with atomic_path(out_dir / "table.parquet") as tmp:
             with pq.ParquetWriter(tmp, schema) as writer:
-                for batch in _batches(index_of, row, schema, text):
+                for batch in _batches(index_of, log, schema, text):
                     writer.write_batch(batch)
-        return out_dir / "table.parquet"
-    finally:
-        getattr(row, "close", lambda: None)()
+    return out_dir / "table.parquet"
 
 
 def _write_csv(table: SweepTable, out_dir: Path) -> None:

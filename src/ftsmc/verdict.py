@@ -36,10 +36,11 @@ def _names(result) -> list[str]:
 
 
 def _limit(meta_limits: dict[str, Any], key: str, n: int) -> np.ndarray:
+    """A limit per joint (nan where the description has none; None converts to nan)."""
     v = meta_limits.get(key)
     if v is None:
         return np.full(n, np.nan)
-    return np.array([np.nan if x is None else float(x) for x in v])
+    return np.asarray(v, dtype=float).reshape(n)
 
 
 def _adaptation_hint(meta: dict[str, Any]) -> str:
@@ -62,10 +63,12 @@ def run_warnings(result, error_tol: float = DEFAULT_ERROR_TOL) -> list[dict[str,
     out: list[dict[str, Any]] = []
     # not settled: |e| > tol at some sample up to and including the last one
     final = np.abs(result.e[-1])
+    hint = None
     for j in np.flatnonzero(~(final <= error_tol)):
+        hint = _adaptation_hint(meta) if hint is None else hint
         out.append({"kind": "not_settled", "joint": names[j], "final_error": float(final[j]), "tol": error_tol,
                     "message": f"{names[j]}: not settled, |e| = {final[j]:.3g} rad > {error_tol:g} rad at the end "
-                               f"(t = {t[-1]:.6g} s){_adaptation_hint(meta)}"})
+                               f"(t = {t[-1]:.6g} s){hint}"})
     tau = np.abs(result.tau)
     peak = tau.max(axis=0)
     lim = meta.get("torque_limit")
@@ -80,9 +83,8 @@ def run_warnings(result, error_tol: float = DEFAULT_ERROR_TOL) -> list[dict[str,
     if not limits:
         return out
     effort = _limit(limits, "effort", n)
-    with np.errstate(invalid="ignore"):
-        over = peak > effort * (1 + 1e-9)
-    for j in np.flatnonzero(over):
+    over = peak > effort * (1 + 1e-9)  # comparisons with nan (no limit) are False, without a warning
+    for j in (np.flatnonzero(over) if over.any() else ()):
         share = float(np.mean(tau[:, j] > effort[j] * (1 + 1e-9)))
         out.append({"kind": "effort_limit", "joint": names[j], "peak": float(peak[j]), "limit": float(effort[j]),
                     "share": share,
@@ -91,9 +93,8 @@ def run_warnings(result, error_tol: float = DEFAULT_ERROR_TOL) -> list[dict[str,
                                "it there"})
     lower, upper = _limit(limits, "lower", n), _limit(limits, "upper", n)
     q = result.q
-    with np.errstate(invalid="ignore"):
-        outside = (q.min(axis=0) < lower) | (q.max(axis=0) > upper)
-    for j in np.flatnonzero(outside):
+    outside = (q.min(axis=0) < lower) | (q.max(axis=0) > upper)
+    for j in (np.flatnonzero(outside) if outside.any() else ()):
         qj = q[:, j]
         bad = (qj < lower[j]) | (qj > upper[j])
         k = int(np.argmax(np.abs(qj - np.clip(qj, lower[j], upper[j]))))
@@ -105,9 +106,8 @@ def run_warnings(result, error_tol: float = DEFAULT_ERROR_TOL) -> list[dict[str,
                                "pose"})
     vel = _limit(limits, "velocity", n)
     speed = np.abs(result.dq).max(axis=0)
-    with np.errstate(invalid="ignore"):
-        fast = speed > vel
-    for j in np.flatnonzero(fast):
+    fast = speed > vel
+    for j in (np.flatnonzero(fast) if fast.any() else ()):
         first = float(t[np.argmax(np.abs(result.dq[:, j]) > vel[j])])
         out.append({"kind": "velocity_limit", "joint": names[j], "peak": float(speed[j]), "limit": float(vel[j]),
                     "first_t": first,

@@ -119,11 +119,19 @@ class Params:
             object.__setattr__(self, name, _v.real(name, getattr(self, name)))
         for name, rng in ranges:
             object.__setattr__(self, name, rng.check(name, getattr(self, name), self))
-        for f in dataclasses.fields(self):
-            options = f.metadata.get("choices")
-            if options is not None and not (isinstance(getattr(self, f.name), str) and getattr(self, f.name) in options):
-                raise ParameterError(f.name, "be one of " + ", ".join(repr(o) for o in options), getattr(self, f.name))
+        for name, options in type(self)._choices():
+            if not (isinstance(getattr(self, name), str) and getattr(self, name) in options):
+                raise ParameterError(name, "be one of " + ", ".join(repr(o) for o in options), getattr(self, name))
         self.check()
+
+    @classmethod
+    def _choices(cls) -> list[tuple[str, tuple[str, ...]]]:
+        """``(field, options)`` of the choice fields, made once per class."""
+        cached = cls.__dict__.get("_choices_cache")
+        if cached is None:
+            cached = [(f.name, f.metadata["choices"]) for f in dataclasses.fields(cls) if "choices" in f.metadata]
+            type.__setattr__(cls, "_choices_cache", cached)
+        return cached
 
     @classmethod
     def _ranges(cls) -> list[tuple[str, Range]]:
