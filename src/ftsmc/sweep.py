@@ -534,7 +534,8 @@ def _is_fault(exc: BaseException) -> bool:
 
     name = type(exc).__name__
     return isinstance(exc, (CancelledError, BrokenProcessPool, TimeoutError, ConnectionError, OSError, EOFError)) or \
-        name in ("KilledWorker", "CommClosedError", "FutureCancelledError", "WorkerError", "TimeoutError")
+        name in ("KilledWorker", "CommClosedError", "FutureCancelledError", "WorkerError", "TimeoutError",
+                 "ClosedClientError", "StreamClosedError")
 
 
 def sweep(specs: Grid | Iterable[Scenario], out: str | os.PathLike | None = None, *,
