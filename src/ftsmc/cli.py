@@ -152,12 +152,28 @@ def _parser() -> argparse.ArgumentParser:
     _robot_flags(ps)
     ps.add_argument("--no-progress", action="store_true", help="no progress bar")
 
-    pr = sub.add_parser("replay", help="replay a run in meshcat: a self-contained HTML file, or a live viewer")
-    pr.add_argument("run", help="a run.npz written by ftsmc simulate / ftsmc paper")
+    pr = sub.add_parser("replay", help="replay runs in meshcat: a self-contained HTML file, a video or a still "
+                                       "(rendered headless by Chromium), or a live viewer")
+    pr.add_argument("run", nargs="+", help="run.npz file(s) written by ftsmc simulate / ftsmc paper; several runs of "
+                                           "one arm are drawn together (the first opaque, the others translucent)")
     g = pr.add_mutually_exclusive_group(required=True)
     g.add_argument("--html", metavar="OUT.html", help="write a self-contained recording (no server, no port)")
+    g.add_argument("--video", metavar="OUT.mp4", help="render a video (.mp4, .webm or .gif) headless; needs chromium")
+    g.add_argument("--still", metavar="OUT.png", help="render one picture at --at SECONDS headless; needs chromium")
     g.add_argument("--live", action="store_true", help="serve a live viewer on 127.0.0.1 until Ctrl-C")
     pr.add_argument("--fps", type=_positive_float("--fps"), default=30.0, help="frames per second (default 30)")
+    pr.add_argument("--at", type=float, default=0.0, metavar="SECONDS", help="with --still: the instant shown (default 0)")
+    pr.add_argument("--size", default="800x600", metavar="WxH", help="video / still size in pixels (default 800x600)")
+    pr.add_argument("--speed", type=_positive_float("--speed"), default=1.0,
+                    help="with --video: run seconds per video second (default 1)")
+    pr.add_argument("--camera", default="iso", help="view: iso (default), front, side, top, back; framed on the motion")
+    pr.add_argument("--camera-position", default=None, metavar="X,Y,Z", help="explicit camera position [m] (world frame)")
+    pr.add_argument("--camera-target", default=None, metavar="X,Y,Z",
+                    help="with --camera-position: the point looked at [m] (default: the centre of the motion)")
+    pr.add_argument("--label", action="append", default=None, metavar="NAME",
+                    help="legend name of each run, in order (default: its controller)")
+    pr.add_argument("--antialias", action="store_true", help="with --video / --still: smoother edges, ~3x slower")
+    pr.add_argument("--no-progress", action="store_true", help="no progress bar")
     pr.add_argument("--exit-after", type=_positive_float("--exit-after"), default=None, metavar="SECONDS",
                     help="with --live: stop after this many seconds")
     pr.add_argument("--robot", default=None, metavar="NAME_OR_PATH",
@@ -289,24 +305,70 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _xyz(flag: str, text: str) -> list[float]:
+    try:
+        v = [float(x) for x in text.split(",")]
+    except ValueError:
+        v = []
+    if len(v) != 3 or not all(math.isfinite(x) for x in v):
+        raise FtsmcError(f"{flag} must be three numbers X,Y,Z [m]; got {text!r}")
+    return v
+
+
 def _cmd_replay(args) -> int:
     from .results import Result
     from .viz import meshcat as mc
 
-    res = Result.load(args.run)
-    robot = mc.robot_of(res, args.robot, package_dirs=args.package_dir or (),
+    results = [Result.load(p) for p in args.run]
+    robot = mc.robot_of(results[0], args.robot, package_dirs=args.package_dir or (),
                         lock_joints=dict(args.lock_joint) if args.lock_joint else None)
     _, missing = robot.visuals()
     if missing:
         print(f"ftsmc: warning: {len(missing)} mesh(es) of {robot.name} not found, drawing the rest: "
               + "; ".join(missing[:3]) + (" ..." if len(missing) > 3 else ""), file=sys.stderr)
+    camera: Any = args.camera
+    if args.camera_position:
+        camera = {"position": _xyz("--camera-position", args.camera_position)}
+        if args.camera_target:
+            camera["target"] = _xyz("--camera-target", args.camera_target)
+    elif args.camera_target:
+        raise FtsmcError("--camera-target needs --camera-position")
+    if args.label is not None and len(args.label) != len(results):
+        raise FtsmcError(f"--label given {len(args.label)} time(s) for {len(results)} run(s): give one per run")
+    if (args.video or args.still) is None and (args.size != "800x600" or args.speed != 1.0 or args.antialias):
+        raise FtsmcError("--size, --speed and --antialias apply to --video and --still")
+    if args.live and len(results) > 1:
+        raise FtsmcError("--live shows one run; for several, write --html or --video")
+    runs = results if len(results) > 1 else results[0]
     if args.html:
-        path = mc.record(res, args.html, robot=robot, fps=args.fps, title=f"ftsmc replay of {Path(args.run).name}")
+        path = mc.record(runs, args.html, robot=robot, fps=args.fps, camera=camera, labels=args.label,
+                         title=f"ftsmc replay of {', '.join(Path(p).name for p in args.run)}")
         print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
+        return 0
+    if args.video or args.still:
+        import time
+
+        from .viz.render import frame_times
+
+        try:
+            w, h = (int(x) for x in args.size.lower().split("x"))
+        except ValueError:
+            raise FtsmcError(f"--size must be WIDTHxHEIGHT in pixels, e.g. 800x600; got {args.size!r}") from None
+        t0 = time.perf_counter()
+        rp = mc.Replay(runs, robot=robot, fps=args.fps, camera=camera, labels=args.label)
+        if args.video:
+            path = rp.to_video(args.video, size=(w, h), fps=args.fps, speed=args.speed, progress=not args.no_progress,
+                               antialias=args.antialias)
+            n = len(frame_times(rp.t0, rp.duration, args.fps, args.speed))
+            print(f"wrote {path} ({n} frames at {args.fps:g} fps, {w}x{h}, {path.stat().st_size / 1e6:.1f} MB) "
+                  f"in {time.perf_counter() - t0:.1f} s")
+        else:
+            path = rp.still(args.still, at=args.at, size=(w, h), antialias=args.antialias)
+            print(f"wrote {path} (t = {args.at:g} s, {w}x{h}) in {time.perf_counter() - t0:.1f} s")
         return 0
     import time
 
-    server, _ = mc.replay_live(res, robot=robot, fps=args.fps)
+    server, _ = mc.replay_live(runs, robot=robot, fps=args.fps)
     try:
         print(f"meshcat viewer (loopback only): {server.web_url}", flush=True)
         print("Ctrl-C to stop", flush=True)

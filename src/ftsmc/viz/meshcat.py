@@ -95,10 +95,26 @@ def _viewer_js() -> str:
 _PAGE = """<!DOCTYPE html>
 <html>
 <head><meta charset="utf-8"><title>{title}</title>
-<style>body {{ margin: 0; }} #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}</style>
+<style>body {{ margin: 0; }} #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
+#ftsmc-legend {{ position: absolute; left: 12px; bottom: 12px; font: 14px sans-serif; color: #222;
+  background: rgba(255, 255, 255, 0.85); padding: 6px 10px; border-radius: 4px; }}
+#ftsmc-legend span {{ display: inline-block; width: 12px; height: 12px; margin-right: 6px; vertical-align: -1px; }}
+</style>
 </head>
 <body>
 <div id="meshcat-pane"></div>
+{legend}
+<script>
+// "#render" in the URL (headless stills and videos): WebGL without multisampling, 3x faster in
+// software rendering
+if (/[#&]render\b/.test(window.location.hash)) {{
+  var getContext = HTMLCanvasElement.prototype.getContext;
+  HTMLCanvasElement.prototype.getContext = function (type, attrs) {{
+    if (/webgl/.test(type)) attrs = Object.assign({{}}, attrs || {{}}, {{antialias: false}});
+    return getContext.call(this, type, attrs);
+  }};
+}}
+</script>
 <script>{viewer_js}</script>
 <script>
 (function () {{
@@ -112,9 +128,67 @@ _PAGE = """<!DOCTYPE html>
   var scene = {commands};
   var anim = {animation};
   for (var i = 0; i < scene.length; i++) viewer.handle_command_bytearray(bytes(scene[i]));
-  var api = {{ready: false, duration: {duration}, fps: {fps}, meshes: 0, title: {title_js},
-             seek: function (t) {{ viewer.animator.pause(); viewer.animator.seek(t); viewer.set_dirty(); }}}};
+  var api = {{ready: false, duration: {duration}, fps: {fps}, meshes: 0, title: {title_js}, runs: {runs},
+             view: {view},
+             seek: function (t) {{ viewer.animator.pause(); viewer.animator.seek(t); viewer.set_dirty(); }},
+             // the camera: {{position, target}} in the world frame (z up), or a direction from the
+             // centre of the swept volume, at the distance that fits its sphere in the view
+             setView: function (v) {{
+               // meshcat's scene is rotated to z up; its camera (and orbit controls) live in three.js's
+               // world, y up: (x, y, z) of ours is (x, z, -y) there
+               function three(a) {{ return [a[0], a[2], -a[1]]; }}
+               var cam = viewer.camera, c = v.target || v.center, p = v.position;
+               if (!p) {{
+                 var d = v.direction, n = Math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+                 var half = Math.PI * cam.fov / 360, aspect = Math.max(1e-3, cam.aspect || 1);
+                 var fit = Math.min(half, Math.atan(Math.tan(half) * aspect));
+                 var dist = v.radius / Math.sin(fit);
+                 p = [c[0] + dist * d[0] / n, c[1] + dist * d[1] / n, c[2] + dist * d[2] / n];
+               }}
+               var far = 0;
+               for (var i = 0; i < 3; i++) far += (p[i] - c[i]) * (p[i] - c[i]);
+               cam.near = Math.max(0.005, Math.sqrt(far) / 500);
+               cam.far = 10 * Math.sqrt(far) + 10 * (v.radius || 1);
+               var p3 = three(p), c3 = three(c);
+               cam.position.set(p3[0], p3[1], p3[2]);
+               viewer.controls.target.set(c3[0], c3[1], c3[2]);
+               viewer.controls.update();
+               cam.updateProjectionMatrix();
+               api.view = v;
+               viewer.set_dirty();
+             }}}};
+  // one frame at run time t, rendered now and read back from the canvas, the legend drawn on it
+  api.legend = {legend_js};
+  api.frame = function (t, type, quality) {{
+    api.seek(t);
+    viewer.render();
+    viewer.needs_render = false;
+    var src = viewer.renderer.domElement, c = document.createElement("canvas");
+    c.width = src.width;
+    c.height = src.height;
+    var g = c.getContext("2d");
+    g.drawImage(src, 0, 0);
+    if (api.legend.length) {{
+      g.font = "14px sans-serif";
+      var w = 0;
+      for (var i = 0; i < api.legend.length; i++) w = Math.max(w, g.measureText(api.legend[i].text).width);
+      var h = 20 * api.legend.length + 8, x = 12, y = c.height - 12 - h;
+      g.fillStyle = "rgba(255, 255, 255, 0.85)";
+      g.fillRect(x, y, w + 40, h);
+      for (var i = 0; i < api.legend.length; i++) {{
+        var it = api.legend[i], rgb = it.color.map(function (v) {{ return Math.round(255 * v); }});
+        g.globalAlpha = it.opaque ? 1.0 : 0.6;
+        g.fillStyle = "rgb(" + rgb.join(",") + ")";
+        g.fillRect(x + 10, y + 8 + 20 * i, 12, 12);
+        g.globalAlpha = 1.0;
+        g.fillStyle = "#222";
+        g.fillText(it.text, x + 28, y + 19 + 20 * i);
+      }}
+    }}
+    return c.toDataURL(type || "image/png", quality || 0.92);
+  }};
   window.ftsmc = api;
+  window.addEventListener("resize", function () {{ if (api.view) api.setView(api.view); }});
   function countMeshes() {{
     var n = 0;
     viewer.scene.traverse(function (o) {{ if (o.isMesh) n++; }});
@@ -122,6 +196,7 @@ _PAGE = """<!DOCTYPE html>
   }}
   function start() {{
     api.meshes = countMeshes();
+    if (api.view) api.setView(api.view);
     if (anim) viewer.handle_command_bytearray(bytes(anim));
     var m = /[#&]t=([0-9.eE+-]+)/.exec(window.location.hash);
     if (m) api.seek(parseFloat(m[1]));
@@ -138,15 +213,6 @@ _PAGE = """<!DOCTYPE html>
 </body>
 </html>
 """
-
-
-def _frames(result, fps: float) -> tuple[np.ndarray, np.ndarray]:
-    t = np.asarray(result.t)
-    n = max(2, int(np.floor((t[-1] - t[0]) * fps)) + 1)
-    tf = t[0] + np.arange(n) / fps
-    tf = tf[tf <= t[-1] + 1e-12]
-    q = np.stack([np.interp(tf, t, result.q[:, j]) for j in range(result.q.shape[1])], axis=1)
-    return tf, q
 
 
 def robot_of(result, robot: Robot | str | os.PathLike | None = None, package_dirs=(), lock_joints=None) -> Robot:
@@ -181,71 +247,215 @@ def robot_of(result, robot: Robot | str | os.PathLike | None = None, package_dir
     return robot
 
 
-def _camera(viewer, robot: Robot) -> None:
-    """Frame the arm: a view from the side (−y), a little above, at ~2.2 × the arm's reach."""
+#: named camera views: the direction from the centre of the swept volume to the camera (world, z up)
+VIEWS = {"iso": (1.0, -1.0, 0.8), "front": (1.0, 0.0, 0.3), "side": (0.0, -1.0, 0.3), "top": (0.0, -0.05, 1.0),
+         "back": (-1.0, 0.0, 0.3)}
+#: tints of the second, third, … runs of a comparison (RGB, drawn translucent)
+TINTS = ((1.0, 0.5, 0.05), (0.1, 0.45, 1.0), (0.1, 0.7, 0.25), (0.85, 0.15, 0.7), (0.55, 0.35, 0.2))
+_OPACITY = 0.35
+
+
+def swept_volume(robot: Robot, qs: np.ndarray) -> tuple[list[float], float]:
+    """``(centre, radius)`` of a sphere holding every frame of ``robot`` over the configurations
+    ``qs`` (joint angles, one row each; up to 120 of them sampled) and the floor beneath, with a
+    margin for the links' thickness [m]."""
     import pinocchio as pin
 
     m, d = robot.model, robot.data
-    pin.framesForwardKinematics(m, d, pin.neutral(m))
-    reach = max([np.linalg.norm(f.translation) for f in d.oMf] + [0.5])
-    # three.js frame of meshcat's rotated camera: x right, y up, z towards the viewer (world −y)
-    viewer["/Cameras/default/rotated/<object>"].set_property("position", [0.45 * reach, 0.65 * reach, 1.5 * reach])
+    rows = qs[np.unique(np.linspace(0, len(qs) - 1, min(len(qs), 120)).astype(int))]
+    pts = []
+    for q in rows:
+        pin.framesForwardKinematics(m, d, robot.configuration(q))
+        pts.extend(f.translation.copy() for f in d.oMf)
+    p = np.array(pts)
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    lo[2] = min(lo[2], 0.0)  # the floor in view
+    reach = float(np.linalg.norm(hi - lo))
+    margin = 0.06 + 0.05 * reach  # links have thickness; frames are their axes only
+    centre = (lo + hi) / 2
+    return centre.tolist(), 0.5 * reach + margin
 
 
-def build_scene(result, robot: Robot | None = None, fps: float = 30.0):
-    """``(window, duration)``: the scene of a recording, with the animation, in a RecordingWindow."""
+def _view(camera: Any, centre: list[float], radius: float) -> dict[str, Any]:
+    """The page's view: a named view, a direction ``(x, y, z)``, or ``{"position", "target"}``."""
+    if camera is None:
+        camera = "iso"
+    if isinstance(camera, str):
+        if camera not in VIEWS:
+            raise ParameterError("camera", "be one of " + ", ".join(VIEWS) + " or {'position': [x, y, z], "
+                                 "'target': [x, y, z]}", camera)
+        return {"center": centre, "radius": radius, "direction": list(VIEWS[camera])}
+    if isinstance(camera, dict):
+        unknown = sorted(set(camera) - {"position", "target"})
+        if unknown or "position" not in camera:
+            raise ParameterError("camera", "be {'position': [x, y, z], 'target': [x, y, z]} (target optional: the "
+                                 "centre of the motion) [m]", camera)
+        out = {"center": centre, "radius": radius}
+        for k in ("position", "target"):
+            if k in camera:
+                v = camera[k]
+                try:
+                    arr = np.asarray(v, dtype=float)
+                except (TypeError, ValueError):
+                    arr = np.array([])
+                if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+                    raise ParameterError(f"camera.{k}", "be three finite numbers [m]", v)
+                out[k] = arr.tolist()
+        if np.allclose(out["position"], out.get("target", centre)):
+            raise ParameterError("camera.position", "differ from the target", out["position"])
+        return out
+    raise ParameterError("camera", "be a view name (" + ", ".join(VIEWS) + ") or {'position', 'target'}", camera)
+
+
+def _arm(result) -> tuple[str, str] | None:
+    """(name, description file) of the arm a run was made with, if it says."""
+    src = (result.meta.get("plant") or {}).get("source") if isinstance(result.meta.get("plant"), dict) else None
+    if not isinstance(src, dict):
+        return None
+    return str(src.get("name", "")), str(src.get("urdf", src.get("kind", "")))
+
+
+def _label(result) -> str:
+    ctrl = result.meta.get("controller") if isinstance(result.meta.get("controller"), dict) else {}
+    kind = str(ctrl.get("kind", "run"))
+    scn = result.meta.get("scenario") if isinstance(result.meta.get("scenario"), dict) else {}
+    adapt = (ctrl.get("params") or {}).get("adaptation") if isinstance(ctrl.get("params"), dict) else None
+    name = scn.get("name") or ""
+    return kind + (f" ({adapt})" if adapt and adapt != "paper" else "") + (f": {name}" if name else "")
+
+
+def build_scene(result, robot: Robot | None = None, fps: float = 30.0, camera: Any = None,
+                labels: list[str] | None = None):
+    """``(window, duration, view, legend)``: the scene of a recording of one run, or of several
+    runs of one arm drawn together (the first opaque, the others translucent and tinted),
+    time-synchronised, with the animation, in a RecordingWindow."""
     import meshcat
     from meshcat.animation import Animation
     from pinocchio.visualize import MeshcatVisualizer
 
-    if not (isinstance(fps, (int, float)) and 1 <= fps <= 240):
+    if not (isinstance(fps, (int, float)) and not isinstance(fps, bool) and 1 <= fps <= 240):
         raise ParameterError("fps", "lie in [1, 240] frames per second", fps)
-    robot = robot_of(result, robot)
+    results = list(result) if isinstance(result, (list, tuple)) else [result]
+    if not results:
+        raise ParameterError("result", "be a run or a non-empty list of runs", result)
+    if labels is not None and len(labels) != len(results):
+        raise ParameterError("labels", f"be {len(results)} names, one per run", labels)
+    robot = robot_of(results[0], robot)
+    for k, r in enumerate(results[1:], start=2):
+        try:
+            robot_of(r, robot)
+        except FtsmcError as exc:
+            raise FtsmcError(f"run {k} cannot share a scene with run 1: {exc}") from None
+        a, b = (_arm(x) for x in (results[0], r))
+        if a and b and a != b:
+            raise FtsmcError(f"run {k} is of another arm ({b[0]}) than run 1 ({a[0]}): a comparison scene draws "
+                             "runs of one arm")
+    t0 = min(float(r.t[0]) for r in results)
+    t1 = max(float(r.t[-1]) for r in results)
+    n = max(2, int(np.floor((t1 - t0) * fps)) + 1)
+    tf = t0 + np.arange(n) / fps
+    tf = tf[tf <= t1 + 1e-12]
+    qfs = [np.stack([np.interp(tf, r.t, r.q[:, j]) for j in range(r.q.shape[1])], axis=1) for r in results]
     window = RecordingWindow()
     viewer = meshcat.Visualizer(window=window)
     geom, _ = robot.visuals()
-    viz = MeshcatVisualizer(robot.model, geom, geom)
-    viz.initViewer(viewer=viewer, open=False, loadModel=False)
-    viz.loadViewerModel(rootNodeName="ftsmc")
-    tf, qf = _frames(result, fps)
-    viz.display(robot.configuration(qf[0]))
-    _camera(viewer, robot)
+    vizs = []
+    for k in range(len(results)):
+        viz = MeshcatVisualizer(robot.model, geom, geom)
+        viz.initViewer(viewer=viewer, open=False, loadModel=False)
+        viz.loadViewerModel(rootNodeName="ftsmc" if k == 0 else f"ftsmc_run{k + 1}")
+        viz.display(robot.configuration(qfs[k][0]))
+        if k > 0:
+            viewer[viz.viewerRootNodeName].set_property("color", [*TINTS[(k - 1) % len(TINTS)], _OPACITY])
+        vizs.append(viz)
+    centre, radius = swept_volume(robot, np.concatenate(qfs))
+    view = _view(camera, centre, radius)
     anim = Animation(default_framerate=fps)
-    for i, q in enumerate(qf):
+    for i in range(len(tf)):
         with anim.at_frame(viewer, i) as frame:
-            viz.viewer = frame
-            viz.display(robot.configuration(q))
-    viz.viewer = viewer
+            for viz, qf in zip(vizs, qfs):
+                viz.viewer = frame
+                viz.display(robot.configuration(qf[i]))
+    for viz in vizs:
+        viz.viewer = viewer
     viewer.set_animation(anim, play=True, repetitions=1)
-    return window, float(tf[-1] - tf[0])
+    legend = []
+    if len(results) > 1:
+        names = labels or [_label(r) for r in results]
+        legend = [{"label": str(nm), "color": [0.6, 0.6, 0.6] if k == 0 else list(TINTS[(k - 1) % len(TINTS)]),
+                   "opaque": k == 0} for k, nm in enumerate(names)]
+    return window, float(tf[-1] - tf[0]), view, legend
 
 
-def recording_html(result, robot: Robot | None = None, fps: float = 30.0, title: str = "ftsmc replay") -> str:
-    """A self-contained HTML page that plays ``result`` (meshes inlined, no network)."""
-    window, duration = build_scene(result, robot, fps)
+def _legend_html(legend: list[dict[str, Any]]) -> str:
+    import html as _html
+
+    if not legend:
+        return ""
+    rows = []
+    for item in legend:
+        r, g, b = (int(255 * c) for c in item["color"])
+        style = f"background: rgb({r},{g},{b}); opacity: {1.0 if item['opaque'] else 0.6}"
+        rows.append(f'<div><span style="{style}"></span>{_html.escape(item["label"])}'
+                    f'{"" if item["opaque"] else " (translucent)"}</div>')
+    return '<div id="ftsmc-legend">' + "".join(rows) + "</div>"
+
+
+def recording_html(result, robot: Robot | None = None, fps: float = 30.0, title: str = "ftsmc replay",
+                   camera: Any = None, labels: list[str] | None = None) -> str:
+    """A self-contained HTML page that plays ``result`` (or several runs of one arm side by side;
+    meshes inlined, no network), framed on the motion (``camera``: a view name of :data:`VIEWS`,
+    default ``"iso"``, or ``{"position": [x, y, z], "target": [x, y, z]}`` in metres)."""
+    window, duration, view, legend = build_scene(result, robot, fps, camera, labels)
     cmds = [base64.b64encode(c).decode("ascii") for c in window.commands()]
     anim = json.dumps(base64.b64encode(window.animation).decode("ascii")) if window.animation else "null"
     return _PAGE.format(title=title.replace("<", "&lt;"), viewer_js=_viewer_js(), commands=json.dumps(cmds),
                         animation=anim, duration=json.dumps(duration), fps=json.dumps(float(fps)),
-                        title_js=json.dumps(title))
+                        title_js=json.dumps(title), view=json.dumps(view), legend=_legend_html(legend),
+                        legend_js=json.dumps([{"text": i["label"] + ("" if i["opaque"] else " (translucent)"),
+                                               "color": i["color"], "opaque": i["opaque"]} for i in legend]),
+                        runs=json.dumps(max(1, len(legend))))
+
+
+def _as_results(result) -> list:
+    from ..results import Result
+
+    items = list(result) if isinstance(result, (list, tuple)) else [result]
+    return [r if isinstance(r, Result) else Result.load(r) for r in items]
 
 
 def record(result, path: str | os.PathLike, robot: Robot | None = None, fps: float = 30.0,
-           title: str = "ftsmc replay") -> Path:
+           title: str = "ftsmc replay", camera: Any = None, labels: list[str] | None = None) -> Path:
     """Write :func:`recording_html` to ``path`` atomically. Needs no server and opens no port."""
-    from ..results import Result
-
-    if not isinstance(result, Result):
-        result = Result.load(result)
-    return atomic_write_text(path, recording_html(result, robot, fps, title))
+    results = _as_results(result)
+    return atomic_write_text(path, recording_html(results if len(results) > 1 else results[0], robot, fps, title,
+                                                  camera, labels))
 
 
 class Replay:
-    """A recording for notebooks: displays inline (an iframe holding the self-contained page)."""
+    """A recording of one run, or of several runs of one arm side by side: shown inline in a
+    notebook (an iframe holding the self-contained page), saved as HTML, or rendered headless to
+    a video (:meth:`to_video`) or a still (:meth:`still`) by Chromium.
 
-    def __init__(self, result, robot: Robot | None = None, fps: float = 30.0, height: int = 420) -> None:
-        self.html = recording_html(result, robot, fps)
+    Args:
+        result: a :class:`~ftsmc.results.Result` or a ``run.npz`` path, or a list of them (the
+            first drawn opaque, the others translucent and tinted, with a legend).
+        robot: the robot to draw (default: the one the run names).
+        fps: frames per second of the recording's animation, in [1, 240].
+        camera: a view name of :data:`VIEWS` (default ``"iso"``: the whole motion and the floor in
+            view, centred) or ``{"position": [x, y, z], "target": [x, y, z]}`` [m, world frame].
+        labels: the legend's names of the runs (default: each run's controller).
+    """
+
+    def __init__(self, result, robot: Robot | None = None, fps: float = 30.0, height: int = 420,
+                 camera: Any = None, labels: list[str] | None = None) -> None:
+        self.results = _as_results(result)
+        self.fps = fps
+        self.html = recording_html(self.results if len(self.results) > 1 else self.results[0], robot, fps,
+                                   camera=camera, labels=labels)
         self.height = int(height)
+        self.t0 = min(float(r.t[0]) for r in self.results)
+        self.duration = max(float(r.t[-1]) for r in self.results) - self.t0
 
     def _repr_html_(self) -> str:
         import html as _html
@@ -255,6 +465,63 @@ class Replay:
 
     def save(self, path: str | os.PathLike) -> Path:
         return atomic_write_text(path, self.html)
+
+    def to_video(self, path: str | os.PathLike, *, size: tuple[int, int] = (800, 600), fps: float | None = None,
+                 speed: float = 1.0, camera: Any = None, progress: bool = False, antialias: bool = False) -> Path:
+        """Render the recording to ``path`` (``.mp4``, ``.webm`` or ``.gif``) headless: frame ``k``
+        shows run time ``t0 + k · speed / fps`` exactly (the timeline is seeked, not filmed);
+        ``round(duration / speed · fps)`` frames. ``camera`` overrides the recording's view;
+        ``antialias`` renders with multisampling (about 3x slower in software WebGL)."""
+        from . import render
+
+        fps = self.fps if fps is None else fps
+        _check_rate("fps", fps, 1, 120, "frames per second")
+        _check_rate("speed", speed, 0.01, 100, "× real time")
+        suffix = Path(path).suffix.lower()
+        if suffix not in render.VIDEO_FORMATS:
+            raise ParameterError("video", f"end in one of {', '.join(render.VIDEO_FORMATS)}", str(path))
+        view = self._camera(camera)
+        times = render.frame_times(self.t0, self.duration, fps, speed)
+        return render.encode(render.render_pngs(self.html, times, size, view, progress, antialias), path, fps)
+
+    def still(self, path: str | os.PathLike, at: float = 0.0, *, size: tuple[int, int] = (800, 600),
+              camera: Any = None, antialias: bool = False) -> Path:
+        """A PNG of the recording at run time ``at`` [s] (within the run), rendered headless."""
+        from .._io import atomic_write_bytes
+        from . import render
+
+        if isinstance(at, bool) or not isinstance(at, (int, float)) or not \
+                (self.t0 - 1e-9 <= at <= self.t0 + self.duration + 1e-9):
+            raise ParameterError("at", f"lie in [{self.t0:g}, {self.t0 + self.duration:g}] s (the run)", at)
+        if Path(path).suffix.lower() != ".png":
+            raise ParameterError("still", "end in .png", str(path))
+        render.check_size(size)
+        png = next(iter(render.render_pngs(self.html, [float(at)], size, self._camera(camera), antialias=antialias)))
+        return atomic_write_bytes(path, png)
+
+    def _camera(self, camera: Any) -> dict[str, Any] | None:
+        if camera is None:
+            return None
+        view = json.loads(self.html.split("view: ", 1)[1].split(",\n", 1)[0])
+        return _view(camera, view["center"], view["radius"])
+
+
+def _check_rate(name: str, v: Any, lo: float, hi: float, unit: str) -> None:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not (lo <= v <= hi):
+        raise ParameterError(name, f"lie in [{lo:g}, {hi:g}] {unit}", v)
+
+
+def still(result, path: str | os.PathLike, at: float = 0.0, **kw: Any) -> Path:
+    """A PNG of ``result`` (a run, a ``run.npz`` path, or a list of runs of one arm) at time ``at``."""
+    opts = {k: kw.pop(k) for k in ("size", "antialias") if k in kw}
+    return Replay(result, **kw).still(path, at, **opts)
+
+
+def video(result, path: str | os.PathLike, **kw: Any) -> Path:
+    """A video of ``result`` (see :meth:`Replay.to_video`)."""
+    opts = {k: kw.pop(k) for k in ("size", "speed", "progress", "antialias") if k in kw}
+    fps = kw.pop("fps", 30.0)
+    return Replay(result, fps=fps, **kw).to_video(path, fps=fps, **opts)
 
 
 # ----------------------------------------------------------------------------- live viewer
@@ -323,7 +590,13 @@ def replay_live(result, robot: Robot | None = None, fps: float = 30.0, server: L
 
     if not isinstance(result, Result):
         result = Result.load(result)
-    window, duration = build_scene(result, robot, fps)
+    window, _, view, _ = build_scene(result, robot, fps)
+    # the page's orbit controls look at the world origin: put the camera on the view's direction
+    d = np.asarray(view["direction"], float) / np.linalg.norm(view["direction"])
+    dist = 1.08 * view["radius"] / np.sin(np.radians(37.5)) + float(np.linalg.norm(view["center"]))
+    x, y, z = (dist * d).tolist()
+    # three.js frame of meshcat's rotated camera: x right, y up (world z), z towards the viewer (world -y)
+    meshcat.Visualizer(window=window)["/Cameras/default/rotated/<object>"].set_property("position", [x, z, -y])
     server = server or LiveServer()
     try:
         viewer = meshcat.Visualizer(zmq_url=server.zmq_url)
@@ -338,5 +611,5 @@ def replay_live(result, robot: Robot | None = None, fps: float = 30.0, server: L
     return server, viewer
 
 
-__all__ = ["LiveServer", "RecordingWindow", "Replay", "build_scene", "record", "recording_html", "replay_live",
-           "robot_of"]
+__all__ = ["LiveServer", "RecordingWindow", "Replay", "TINTS", "VIEWS", "build_scene", "record", "recording_html",
+           "replay_live", "robot_of", "still", "swept_volume", "video"]
