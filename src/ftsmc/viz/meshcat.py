@@ -128,6 +128,23 @@ if (/[#&]render\b/.test(window.location.hash)) {{
   var scene = {commands};
   var anim = {animation};
   for (var i = 0; i < scene.length; i++) viewer.handle_command_bytearray(bytes(scene[i]));
+  // the second, third, ... runs of a comparison: their own copies of the materials, tinted, translucent
+  {tints}.forEach(function (tint) {{
+    viewer.scene_tree.find(tint.path).object.traverse(function (o) {{
+      if (!o.material) return;
+      var many = Array.isArray(o.material), ms = (many ? o.material : [o.material]).map(function (m) {{
+        m = m.clone();
+        if (m.color) m.color.setRGB(tint.color[0], tint.color[1], tint.color[2]);
+        if (m.map) m.map = null;
+        m.opacity = tint.opacity;
+        m.transparent = true;
+        m.depthWrite = false;
+        m.needsUpdate = true;
+        return m;
+      }});
+      o.material = many ? ms : ms[0];
+    }});
+  }});
   var api = {{ready: false, duration: {duration}, fps: {fps}, meshes: 0, title: {title_js}, runs: {runs},
              view: {view},
              seek: function (t) {{ viewer.animator.pause(); viewer.animator.seek(t); viewer.set_dirty(); }},
@@ -365,8 +382,6 @@ def build_scene(result, robot: Robot | None = None, fps: float = 30.0, camera: A
         viz.initViewer(viewer=viewer, open=False, loadModel=False)
         viz.loadViewerModel(rootNodeName="ftsmc" if k == 0 else f"ftsmc_run{k + 1}")
         viz.display(robot.configuration(qfs[k][0]))
-        if k > 0:
-            viewer[viz.viewerRootNodeName].set_property("color", [*TINTS[(k - 1) % len(TINTS)], _OPACITY])
         vizs.append(viz)
     centre, radius = swept_volume(robot, np.concatenate(qfs))
     view = _view(camera, centre, radius)
@@ -384,6 +399,8 @@ def build_scene(result, robot: Robot | None = None, fps: float = 30.0, camera: A
         names = labels or [_label(r) for r in results]
         legend = [{"label": str(nm), "color": [0.6, 0.6, 0.6] if k == 0 else list(TINTS[(k - 1) % len(TINTS)]),
                    "opaque": k == 0} for k, nm in enumerate(names)]
+    for k, viz in enumerate(vizs[1:], start=1):
+        legend[k]["path"] = ["meshcat", viz.viewerRootNodeName] if legend else None
     return window, float(tf[-1] - tf[0]), view, legend
 
 
@@ -414,7 +431,9 @@ def recording_html(result, robot: Robot | None = None, fps: float = 30.0, title:
                         title_js=json.dumps(title), view=json.dumps(view), legend=_legend_html(legend),
                         legend_js=json.dumps([{"text": i["label"] + ("" if i["opaque"] else " (translucent)"),
                                                "color": i["color"], "opaque": i["opaque"]} for i in legend]),
-                        runs=json.dumps(max(1, len(legend))))
+                        runs=json.dumps(max(1, len(legend))),
+                        tints=json.dumps([{"path": i["path"], "color": i["color"], "opacity": _OPACITY}
+                                          for i in legend if not i["opaque"]]))
 
 
 def _as_results(result) -> list:
