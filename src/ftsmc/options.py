@@ -33,6 +33,25 @@ def _limit_values(value: Any) -> float | tuple[float, ...] | str | None:
     return tuple(float(x) for x in arr)
 
 
+def _friction(f: Any) -> dict[str, Any]:
+    if not isinstance(f, dict):
+        raise ParameterError("friction", "be a table of viscous [N·m·s/rad], coulomb [N·m], smoothing [rad/s]", f)
+    unknown = sorted(set(f) - {"viscous", "coulomb", "smoothing"})
+    if unknown:
+        raise ParameterError(f"friction.{unknown[0]}", "not be given (keys: viscous, coulomb, smoothing)", f[unknown[0]])
+    out: dict[str, Any] = {}
+    for key, unit in (("viscous", "N·m·s/rad"), ("coulomb", "N·m")):
+        v = f.get(key, 0.0)
+        arr = np.atleast_1d(_v.vector(f"friction.{key}", v, None, f"coefficients [{unit}]") if np.ndim(v)
+                            else np.array([_v.real(f"friction.{key}", v)]))
+        if arr.size == 0 or np.any(arr < 0):
+            raise ParameterError(f"friction.{key}", f"contain only coefficients >= 0 [{unit}]",
+                                 arr.tolist() if arr.size != 1 else float(arr[0]))
+        out[key] = [float(x) for x in arr]
+    out["smoothing"] = _v.positive("friction.smoothing", f.get("smoothing", 1e-3))
+    return out
+
+
 @dataclass(frozen=True)
 class RunOptions:
     """Time grid, sampling, limits, noise and logging of one run.
@@ -48,6 +67,12 @@ class RunOptions:
         noise_std: ``(σ_q [rad], σ_q̇ [rad/s])`` ≥ 0 of Gaussian measurement noise, or ``None``.
         log_every: keep every k-th step (an integer ≥ 1; the last instant is always kept).
         max_abs_state: a joint position or velocity beyond this counts as divergence (> 0).
+        friction: joint friction of the plant, unknown to the controller: a table of
+            ``viscous`` [N·m·s/rad] ≥ 0 and ``coulomb`` [N·m] ≥ 0 (one number for every joint or
+            one per joint) and ``smoothing`` [rad/s] > 0 (default 1e-3), giving
+            ``τ_f = −viscous·q̇ − coulomb·tanh(q̇ / smoothing)``; or ``None``.
+        delay: the controller sees the state measured this many control periods earlier (an
+            integer ≥ 0; > 0 needs ``control_period``).
     """
 
     T: float = 6.0
@@ -58,6 +83,8 @@ class RunOptions:
     noise_std: tuple[float, float] | None = None
     log_every: int = 1
     max_abs_state: float = 1e6
+    friction: dict[str, Any] | None = None
+    delay: int = 0
 
     def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -92,6 +119,14 @@ class RunOptions:
             raise ParameterError("log_every", "be an integer >= 1", le)
         set_("log_every", int(le))
         set_("max_abs_state", _v.positive("max_abs_state", self.max_abs_state))
+        if self.friction is not None:
+            set_("friction", _friction(self.friction))
+        dl = self.delay
+        if isinstance(dl, bool) or not isinstance(dl, (int, np.integer)) or not 0 <= dl <= 10_000:
+            raise ParameterError("delay", "be an integer in [0, 10000] [control periods]", dl)
+        if dl and self.control_period is None:
+            raise ParameterError("delay", "be 0 without a control_period (the delay counts control periods)", dl)
+        set_("delay", int(dl))
 
     @property
     def n_steps(self) -> int:
@@ -109,6 +144,18 @@ class RunOptions:
         if self.noise_std is None or not (self.noise_std[0] > 0 or self.noise_std[1] > 0):
             return None
         return self.noise_std
+
+    def friction_of(self, nv: int) -> tuple[np.ndarray, np.ndarray, float] | None:
+        """``(viscous, coulomb, smoothing)`` per joint of an ``nv``-joint plant, or ``None``."""
+        if self.friction is None or not (any(self.friction["viscous"]) or any(self.friction["coulomb"])):
+            return None
+        out = []
+        for key in ("viscous", "coulomb"):
+            v = self.friction[key]
+            if len(v) not in (1, nv):
+                raise ParameterError(f"friction.{key}", f"have 1 value or one per joint ({nv})", v)
+            out.append(np.full(nv, v[0]) if len(v) == 1 else np.asarray(v, float))
+        return out[0], out[1], float(self.friction["smoothing"])
 
     def torque_limits(self, plant: Any) -> np.ndarray | None:
         """The per-joint limits [N·m] on ``plant`` (``"urdf"`` resolved to its effort limits)."""

@@ -72,6 +72,9 @@ class Scenario:
             named robots, the child link of the last joint for URDF paths).
         plugins: Python files (or module names) imported first; they define user laws usable
             as ``controller``.
+        friction: the plant's joint friction, unknown to the controller: ``{viscous = …
+            [N·m·s/rad], coulomb = … [N·m], smoothing = … [rad/s]}`` (one value or one per joint).
+        delay: measurement delay in control periods (needs ``control_period``).
     """
 
     robot: str = TWO_LINK
@@ -95,6 +98,8 @@ class Scenario:
     lock_joints: tuple[str, ...] | dict[str, float] | None = None
     ee_frame: str | None = None
     plugins: tuple[str, ...] = ()
+    friction: dict[str, Any] | None = None
+    delay: int = 0
 
     def __post_init__(self) -> None:
         _check_scenario(self)
@@ -323,10 +328,10 @@ def _check_scenario(s: Scenario) -> None:
     set_("disturbance", dict(s.disturbance))
     try:  # the run's options: one set of checks, shared with simulate()
         opts = RunOptions(T=s.T, dt=s.dt, control_period=s.control_period, torque_limit=s.torque_limit,
-                          noise_std=s.noise_std, log_every=s.log_every)
+                          noise_std=s.noise_std, log_every=s.log_every, friction=s.friction, delay=s.delay)
     except (ParameterError, ParameterTypeError, ShapeError) as exc:
         raise ScenarioError(exc.name, str(exc)) from None
-    for key in ("T", "dt", "control_period", "torque_limit", "noise_std", "log_every"):
+    for key in ("T", "dt", "control_period", "torque_limit", "noise_std", "log_every", "friction", "delay"):
         set_(key, getattr(opts, key))
     set_("_options", opts)
     set_("mass_scale", _positive_or_list("mass_scale", s.mass_scale, "factors > 0"))

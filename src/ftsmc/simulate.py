@@ -38,7 +38,7 @@ def simulate(plant: Robot, controller: Any, reference: Any, q0: Any, dq0: Any = 
              noise_std: tuple[float, float] | None = None, seed: int = 0, log_every: int = 1,
              max_abs_state: float = 1e6, progress: bool | Callable[[int, int], None] = False,
              meta: dict[str, Any] | None = None, memory_budget: float | None = None,
-             options: RunOptions | None = None) -> Result:
+             friction: dict[str, Any] | None = None, delay: int = 0, options: RunOptions | None = None) -> Result:
     r"""Run the closed loop ``M(q)q̈ + C(q,q̇)q̇ + G(q) = τ + d`` with fixed-step RK4.
 
     Args:
@@ -51,7 +51,9 @@ def simulate(plant: Robot, controller: Any, reference: Any, q0: Any, dq0: Any = 
         dq0: initial joint velocities [rad/s] (default zeros).
         T: horizon [s] > 0.
         dt: RK4 step [s] > 0, at most ``T``, dividing ``T``.
-        disturbance: ``None``, ``"paper"``, or a callable ``d(t, q, q̇)`` [N·m].
+        disturbance: ``None``, ``"paper"``, a table such as ``{"kind": "sinusoid", "amplitude":
+            [1, 0.5], "frequency": 2}`` or ``{"kind": "step", "amplitude": 5, "t0": 1, "duration":
+            0.05}`` (:mod:`ftsmc.disturbances`), or a callable ``d(t, q, q̇)`` [N·m].
         t0: start time [s].
         control_period: zero-order-hold period [s], an integer multiple of ``dt``; ``None``
             evaluates the controller in every RK4 stage.
@@ -65,8 +67,12 @@ def simulate(plant: Robot, controller: Any, reference: Any, q0: Any, dq0: Any = 
         meta: extra JSON-serialisable data stored with the result.
         memory_budget: the most the logs may take [bytes] (default ``$FTSMC_MEMORY_BUDGET`` or 2 GB);
             a larger job is refused before it starts.
+        friction: the plant's joint friction, unknown to the controller: ``{"viscous": [N·m·s/rad],
+            "coulomb": [N·m], "smoothing": [rad/s]}`` (:class:`~ftsmc.options.RunOptions`).
+        delay: the controller sees the joint state of this many control periods before (needs
+            ``control_period``).
         options: a :class:`~ftsmc.options.RunOptions` in place of ``T, dt, t0, control_period,
-            torque_limit, noise_std, log_every, max_abs_state`` (what a Scenario passes).
+            torque_limit, noise_std, log_every, max_abs_state, friction, delay`` (what a Scenario passes).
 
     Returns:
         the :class:`Result`.
@@ -80,7 +86,7 @@ def simulate(plant: Robot, controller: Any, reference: Any, q0: Any, dq0: Any = 
                          disturbance=disturbance, t0=t0, control_period=control_period,
                          torque_limit=torque_limit, noise_std=noise_std, seeds=[seed], log_every=log_every,
                          max_abs_state=max_abs_state, progress=progress, meta=meta, memory_budget=memory_budget,
-                         options=options, _single=True)
+                         friction=friction, delay=delay, options=options, _single=True)
     if isinstance(out[0], BaseException):
         raise out[0]
     return out[0]
@@ -93,6 +99,7 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
                    log_every: int = 1, max_abs_state: float = 1e6,
                    progress: bool | Callable[[int, int], None] = False, threads: int = 1,
                    meta: dict[str, Any] | None = None, memory_budget: float | None = None,
+                   friction: dict[str, Any] | None = None, delay: int = 0,
                    options: RunOptions | None = None, _single: bool = False) -> list[Result | SimulationDivergedError]:
     r"""Advance many runs together: one initial state and one controller (parameter set) per run.
 
@@ -171,7 +178,8 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
         raise ShapeError("reference", f"{nv} joints (the plant's)", ref_nv, "joints")
     if options is None:
         options = RunOptions(T=T, dt=dt, t0=t0, control_period=control_period, torque_limit=torque_limit,
-                             noise_std=noise_std, log_every=log_every, max_abs_state=max_abs_state)
+                             noise_std=noise_std, log_every=log_every, max_abs_state=max_abs_state,
+                             friction=friction, delay=delay)
     elif not isinstance(options, RunOptions):
         raise _v.ParameterTypeError("options", "an ftsmc.RunOptions", options)
     T, dt, t0, control_period = options.T, options.dt, options.t0, options.control_period
@@ -204,8 +212,9 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
     log_idx = np.arange(0, n_steps + 1, log_every)
     if log_idx[-1] != n_steps:
         log_idx = np.append(log_idx, n_steps)
+    friction = options.friction_of(nv)
     logs = _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps, hold, limit,
-                      noise, rngs, log_idx, max_abs_state, progress, int(threads))
+                      noise, rngs, log_idx, max_abs_state, progress, int(threads), friction, options.delay)
     L_t, L_y, L_r, L_s, L_tau, dead = logs
 
     results: list[Result | SimulationDivergedError] = []
@@ -228,6 +237,7 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
             "control_period": control_period, "torque_limit": None if limit is None else limit.tolist(),
             "noise_std": None if options.noise_std is None else list(options.noise_std), "seed": int(seeds[b]),
             "log_every": int(log_every), "state_names": c.state_names(),
+            "friction": None if options.friction is None else dict(options.friction), "delay": options.delay,
         }
         if meta:
             info["user"] = meta
@@ -244,7 +254,7 @@ _CHUNK = 2048
 
 
 def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps, hold, limit, noise, rngs,
-               log_idx, max_abs_state, progress, threads):
+               log_idx, max_abs_state, progress, threads, friction=None, delay=0):
     """The RK4 loop over a batch of B runs.
 
     State ``Y[b] = [q, q̇, x_c]`` in joint angles (mapped to Pinocchio's configuration for each
@@ -253,7 +263,10 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
     ``[u, s, ẋ_c]`` for every run (a single run calls it directly, a batch through its batched
     form), an acceleration-form law's ``u`` becomes τ through the nominal RNEA, and the plant's
     ABA gives q̈, each as one Pinocchio call over the batch (``rneaInParallel``,
-    ``abaInParallel``, world convention). A Python law is called once per run instead.
+    ``abaInParallel``, world convention). A Python law is called once per run instead. The
+    plant's joint friction (unknown to the law) adds to the disturbance; with a measurement
+    ``delay`` of k control periods the law, sampled at each control instant, sees the joint
+    state of k instants before (its own states are current).
     """
     import pinocchio as pin
 
@@ -298,7 +311,13 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
     hi = limit[:, None] if limit is not None else None
     half = 0.5 * dt
     # the views each stage needs of each state buffer, made once: (q, q̇, transpose, column 0)
-    VIEWS = {id(a): (a[:nv], a[nv:n2], a.T, a[:, 0]) for a in (Y, Y_new, Ys, Ym)}
+    YD = np.empty_like(Y, order="F")  # the delayed measurement the law sees
+    MEAS = np.zeros((delay + 1, n2, B))  # the joint states of the last delay + 1 control instants
+    n_samples = 0
+    zoh = hold > 1 or delay > 0
+    if friction is not None:
+        F_VISC, F_COUL, F_EPS = friction[0][:, None], friction[1][:, None], friction[2]
+    VIEWS = {id(a): (a[:nv], a[nv:n2], a.T, a[:, 0]) for a in (Y, Y_new, Ys, Ym, YD)}
     config = None
     if plant.nq != nv:  # continuous joints: Pinocchio's configuration from the angles, per call
         QC = np.zeros((plant.nq, B), order="F")
@@ -373,6 +392,8 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
                 TAUD[:, b] = applied[:, b] + _v.returned(dist_name, "d", dist(ts, q[:, b], v[:, b]), nv, ts)
         else:
             np.add(applied, d_s[:, None], out=TAUD)
+        if friction is not None:
+            np.subtract(TAUD, F_VISC * v + F_COUL * np.tanh(v / F_EPS), out=TAUD)
         aba_b(threads, plant_pool, q if config is None else config(q), v, TAUD, ACC)
         pack_stage(Yy, ACC, OUT, nv, ctl, Kk)
 
@@ -397,14 +418,21 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
                     for b in range(B):
                         NOISE[:nv, b] = noise[0] * rngs[b].standard_normal(nv)
                         NOISE[nv:n2, b] = noise[1] * rngs[b].standard_normal(nv)
-                if hold == 1:
+                if not zoh:
                     stage(t, Y, Rk[j], Dk[j] if time_only else None, K[0], True)
                     if step == next_log:
                         S_NOW[:] = OUT[nv:n2]
                         L_tau[li] = TAU.T
                 else:
                     if sample_instant:
-                        control(t, Y, Rk[j])
+                        measured = Y
+                        if delay:
+                            MEAS[n_samples % (delay + 1)] = Y[:n2]
+                            YD[:n2] = MEAS[max(0, n_samples - delay) % (delay + 1)]
+                            YD[n2:] = Y[n2:]
+                            measured = YD
+                        n_samples += 1
+                        control(t, measured, Rk[j])
                         HELD[:] = TAU
                         HELD_DXC[:] = OUT[n2:]
                         S_NOW[:] = OUT[nv:n2]
@@ -420,7 +448,7 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
                     next_log = log_idx[li] if li < n_log else -1
                 if step == n_steps:
                     break
-                ctl = hold == 1
+                ctl = not zoh
                 dh = Dh[j] if time_only else None
                 axpy(Y, half, K[0], Ys)
                 stage(float(th[j]), Ys, Rh[j], dh, K[1], ctl)
@@ -429,7 +457,7 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
                 axpy(Y, dt, K[2], Ys)
                 stage(float(tk[j + 1]), Ys, Rk[j + 1], Dk[j + 1] if time_only else None, K[3], ctl)
                 n_bad = rk4_combine(Y, K[0], K[1], K[2], K[3], dt, n2, alive, Y_new, BIG, max_abs_state)
-                if hold > 1 and (step + 1) % hold == 0:
+                if zoh and (step + 1) % hold == 0:
                     # sampled-data controller: its states advance by forward Euler at the control rate
                     Y_new[n2:] = Y[n2:] + (hold * dt) * HELD_DXC
                 if n_bad:
