@@ -97,7 +97,7 @@ def test_ros_package_tree_loads_simulates_and_records(ros_arm, tmp_path, monkeyp
     assert res.q[:, 0].min() > 3.0  # angles stay unwrapped, in rad
     geom, missing = robot.visuals()
     assert missing == [] and geom.ngeoms == 5
-    window, _ = mc.build_scene(res, robot, fps=10)
+    window = mc.build_scene(res, robot, fps=10)[0]
     assert sum(1 for p in window.objects if "ftsmc" in p) >= 5
 
 

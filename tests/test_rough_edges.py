@@ -95,3 +95,15 @@ def test_messages_and_result_summary(plant, nominal):
     assert df.index.name == "t" and len(df) == 101
     assert {"q_1", "q_2", "tau_2", "a0_hat", "a2_hat"} <= set(df.columns)
     np.testing.assert_array_equal(df["e_1"].to_numpy(), res.e[:, 0])
+
+
+def test_a_result_archive_with_an_unknown_compression_is_refused_clearly(tmp_path):
+    res = ftsmc.Scenario(T=0.01, dt=1e-3).run()
+    path = res.save(tmp_path / "run.npz")
+    data = bytearray(path.read_bytes())
+    at = data.find(b"PK\x01\x02")  # the central directory's first entry: its compression method
+    data[at + 10:at + 12] = (99).to_bytes(2, "little")
+    path.write_bytes(bytes(data))
+    with pytest.raises(ftsmc.ResultFileError, match=r"run.npz is not an ftsmc result archive: "
+                                                    r"That compression method is not supported"):
+        ftsmc.Result.load(path)

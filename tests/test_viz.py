@@ -41,7 +41,7 @@ def test_recording_is_self_contained_and_opens_no_port(run, tmp_path, monkeypatc
     assert "MeshCat.Viewer" in html and "window.ftsmc" in html
     # no network: nothing is fetched from elsewhere
     assert not re.search(r"""(src|href)=["']https?://""", html)
-    assert "fetch(" not in html.split("<script>", 2)[2]
+    assert "fetch(" not in html.rsplit("<script>", 1)[1]  # the page's own script (the last one)
     assert [p.name for p in tmp_path.iterdir()] == ["rec.html"]
 
 
@@ -49,9 +49,9 @@ def test_recording_of_ur5_has_meshes(tmp_path):
     nominal = ftsmc.load_robot("ur5")
     ref = ftsmc.Quintic(start=nominal.neutral(), goal=[0.5, -1.0, 1.0, -0.5, 0.5, 0.2], duration=1.0)
     r = ftsmc.simulate(nominal, ftsmc.ComputedTorque(nominal), ref, nominal.neutral(), T=1.0, dt=2e-3)
-    window, duration = mc.build_scene(r, fps=10)
+    window, duration, view, legend = mc.build_scene(r, fps=10)
     assert duration == pytest.approx(1.0)
-    assert len(window.objects) >= 7 and window.animation is not None
+    assert len(window.objects) >= 7 and window.animation is not None and legend == [] and view["radius"] > 0.3
 
 
 def test_replay_object_embeds_inline(run):

@@ -152,6 +152,8 @@ class Result:
             raise ResultFileError(f"{path} is malformed or truncated: {exc}") from None
         except (OSError, EOFError, KeyError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
             raise ResultFileError(f"{path} is malformed or truncated: {exc}") from None
+        except (NotImplementedError, RuntimeError) as exc:  # zipfile: an unknown compression, encryption
+            raise ResultFileError(f"{path} is not an ftsmc result archive: {exc}") from None
         n = arrays["t"].shape[0]
         for k in ARRAYS[1:]:
             if arrays[k].ndim != 2 or arrays[k].shape[0] != n:

@@ -36,6 +36,7 @@ class ANFNFSMCParams(Params):
             direction ``s̄/‖s̄‖`` (44)–(45); ``"per_joint"`` (not in the paper): one bound
             ``â_i = (â0_i, â1_i, â2_i)`` per joint, driven by ``|s̄_i|``, and a per-joint switching
             term ``ρ_i s̄_i/(|s̄_i| + δ)`` (see ``docs/method.md``).
+        initial_bound: â0(0) ≥ 0 [rad/s²], where the adaptive bound starts (the paper: 0).
     """
 
     alpha1: float = gain(1.0)
@@ -50,6 +51,9 @@ class ANFNFSMCParams(Params):
     boundary_layer: float = gain(0.0, lo_open=False)
     adaptation_rate: float = gain(1.0)
     adaptation: str = choice("paper", ("paper", "per_joint"))
+    #: â0(0): the adaptive bound's starting value [rad/s²] (the paper starts at 0; Theorem 2's
+    #: time bound assumes the bound already covers the uncertainty)
+    initial_bound: float = gain(0.0, lo_open=False)
 
     @property
     def surface(self) -> NFNFSM:
@@ -154,7 +158,7 @@ class ANFNFSMC(Controller):
         \dot{\hat a}_0 &= \|\bar s\|,\ \dot{\hat a}_1 = \|\bar s\|\|q\|,\ \dot{\hat a}_2 = \|\bar s\|\|\dot q\|^2
 
     with ``R = α2 sig(s)^r2 + c2 sig(s)^φ2`` and the NFNFSM terms of (38). The state is
-    ``x_c = [â0, â1, â2]``, starting at 0.
+    ``x_c = [â0, â1, â2]``, starting at ``[initial_bound, 0, 0]`` (the paper: 0).
     """
 
     kind = "anfnfsmc"
@@ -169,6 +173,12 @@ class ANFNFSMC(Controller):
     @property
     def n_states(self) -> int:
         return 3 * self.nv if self.params.adaptation == "per_joint" else 3
+
+    def initial_state(self, t0: float, q0: np.ndarray, dq0: np.ndarray, ref0: Any) -> np.ndarray:
+        """``[â0, â1, â2] = [initial_bound, 0, 0]`` (per joint with ``adaptation = "per_joint"``)."""
+        x = np.zeros(self.n_states)
+        x[::3] = self.params.initial_bound
+        return x
 
     def state_names(self) -> list[str]:
         if self.params.adaptation == "per_joint":
