@@ -201,6 +201,27 @@ def _parser() -> argparse.ArgumentParser:
                     help="resume a folder whose log another ftsmc version wrote (refused otherwise)")
     pw.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+    pc = sub.add_parser("compare", help="robustness benchmark: arms x cases x controllers, one gain rule, "
+                                        "a table and heat maps")
+    pc.add_argument("--out", default="results/compare", help="output folder (default: results/compare)")
+    pc.add_argument("--quick", action="store_true",
+                    help="two arms (two_link, ur5), four cases, 1 s runs at dt = 1e-3 (a smoke test)")
+    pc.add_argument("--arms", default=None, help="comma-separated robot names (default: two_link,ur5,panda,xarm7)")
+    pc.add_argument("--cases", default=None, help="semicolon-separated case names (default: all; see --list)")
+    pc.add_argument("--controller", action="append", default=None, metavar="KIND",
+                    help="also run this law (e.g. a --plugin's kind) with its default parameters (repeatable)")
+    pc.add_argument("--plugin", action="append", default=[], metavar="FILE.py|MODULE",
+                    help="import a file or module defining a law first (repeatable)")
+    pc.add_argument("--T", type=_positive_float("--T"), default=None, help="horizon [s] (default 3, 1 with --quick)")
+    pc.add_argument("--dt", type=_positive_float("--dt"), default=None,
+                    help="RK4 step [s] (default 5e-4, 1e-3 with --quick)")
+    pc.add_argument("--workers", type=_positive_int("--workers"), default=None, help="local processes")
+    pc.add_argument("--scheduler", default=None, metavar="ADDRESS", help="a Dask scheduler address")
+    pc.add_argument("--scheduler-file", default=None, metavar="FILE", help="a Dask scheduler file")
+    pc.add_argument("--connect-timeout", type=_positive_float("--connect-timeout"), default=5.0, metavar="SECONDS")
+    pc.add_argument("--list", action="store_true", help="list the arms, cases and controllers, then stop")
+    pc.add_argument("--no-progress", action="store_true", help="no progress bar")
+
     pb = sub.add_parser("bench", help="performance figures: Pinocchio floor, controller, RK4 step, batch, memory")
     pb.add_argument("--json", default=None, metavar="FILE", help="also write the figures as JSON")
     pb.add_argument("--quick", action="store_true", help="fewer repeats and shorter runs (noisier figures)")
@@ -435,6 +456,41 @@ def _on_dask(args, work):
         return work(client.get_executor())
 
 
+def _cmd_compare(args) -> int:
+    from . import compare as cmp
+    from .controllers import CONTROLLERS, load_plugin
+
+    for p in args.plugin:
+        load_plugin(p)
+    if args.list:
+        print("arms:", ", ".join(cmp.ARMS))
+        print("cases:", "; ".join(cmp.CASES))
+        print("controllers:", "; ".join(f"{k} ({v[0]} {v[1]})" for k, v in cmp.GAINS.items()))
+        return 0
+    arms = [a.strip() for a in args.arms.split(",")] if args.arms else (["two_link", "ur5"] if args.quick else list(cmp.ARMS))
+    cases = ([c.strip() for c in args.cases.split(";")] if args.cases else
+             (["nominal", "mass +15 %, 1 kg payload", "impact 30 %, 20 ms", "delay 2 ms"] if args.quick else None))
+    controllers = dict(cmp.GAINS)
+    for kind in args.controller or []:
+        if kind not in CONTROLLERS:
+            raise FtsmcError(f"--controller must be one of {', '.join(sorted(CONTROLLERS))} (or a --plugin's law); "
+                             f"got {kind!r}")
+        controllers[kind] = (kind, {})
+    T = args.T or (1.0 if args.quick else 3.0)
+    dt = args.dt or (1e-3 if args.quick else 5e-4)
+    kw = dict(arms=arms, cases=cases, controllers=controllers, T=T, dt=dt, progress=not args.no_progress,
+              plugins=args.plugin)
+    if args.scheduler or args.scheduler_file:
+        rows = _on_dask(args, lambda executor: cmp.compare(args.out, executor=executor, **kw))
+    else:
+        rows = cmp.compare(args.out, workers=args.workers, **kw)
+    print(cmp.markdown(rows))
+    bad = sum(1 for r in rows if r["status"] != "ok")
+    print(f"{len(rows)} runs ({bad} failed); wrote {Path(args.out) / 'compare.csv'}, compare.md, heatmap_*.png, "
+          "worst_*.png")
+    return 0
+
+
 def _cmd_bench(args) -> int:
     from . import bench
     from ._io import atomic_write_text
@@ -479,6 +535,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_replay(args)
         if args.command == "sweep":
             return _cmd_sweep(args)
+        if args.command == "compare":
+            return _cmd_compare(args)
     except FtsmcError as exc:
         print(f"ftsmc: error: {exc}", file=sys.stderr)
         return 2

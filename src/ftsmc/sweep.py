@@ -179,7 +179,7 @@ class Grid:
 
 #: the metric columns of a row: per-joint lists, then scalars (None where a run failed)
 LIST_METRICS = ("iae", "itae", "settling_time", "reaching_time", "peak_torque", "torque_energy")
-SCALAR_METRICS = ("total_settling_time", "total_reaching_time", "peak_torque_max")
+SCALAR_METRICS = ("total_settling_time", "total_reaching_time", "peak_torque_max", "rms_error_late", "effort_excess")
 #: the most rows for which ``table.csv`` is written beside ``table.parquet``
 CSV_MAX_ROWS = 10_000
 #: the largest sweep for which the client loads the compiled kernels before its local pool forks
@@ -336,8 +336,24 @@ def _robots(key: str) -> tuple[Any, Any]:
     return Scenario.from_dict(json.loads(key)).robots()
 
 
+def _late_and_excess(res: Any) -> dict[str, Any]:
+    """``rms_error_late``: the RMS tracking error over the second half of the run [rad];
+    ``effort_excess``: the largest ``peak |τ| / effort limit − 1`` over the joints with a limit
+    (0 within the limits, None without any)."""
+    t = np.asarray(res.t)
+    late = res.e[t >= t[0] + 0.5 * (t[-1] - t[0])]
+    rms = float(np.sqrt(np.mean(late * late))) if late.size else None
+    effort = np.array([np.nan if e is None else e for e in (res.meta.get("limits") or {}).get("effort", [])] or
+                      [np.nan] * res.nv, dtype=float)
+    peak = np.abs(res.tau).max(axis=0)
+    ok = np.isfinite(effort) & (effort > 0)
+    excess = float(max(0.0, np.max(peak[ok] / effort[ok] - 1.0))) if ok.any() else None
+    return {"rms_error_late": rms, "effort_excess": excess}
+
+
 def _row(res: Any, error_tol: float, sliding_tol: float) -> dict[str, Any]:
-    row = {"status": "ok", "error": "", **_metric_columns(res.metrics(error_tol, sliding_tol).to_dict())}
+    row = {"status": "ok", "error": "", **_metric_columns(res.metrics(error_tol, sliding_tol).to_dict()),
+           **_late_and_excess(res)}
     warned = res.warnings if error_tol == DEFAULT_ERROR_TOL else run_warnings(res, error_tol)
     row["warnings"] = "; ".join(sorted({f"{w['kind']}:{w['joint']}" for w in warned}))
     return row

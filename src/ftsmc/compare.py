@@ -1,0 +1,251 @@
+r"""A robustness benchmark beyond the paper: arms × cases × controllers, on the sweep machinery.
+
+Every arm tracks per-joint sinusoids (amplitude 0.2 rad at 0.4 Hz) about a home pose inside its
+joint limits, starting 0.05 rad off; every case changes one thing (:data:`CASES`); every
+controller runs with the gains of :data:`GAINS` on every arm and in every case.
+
+**Gain rule** (the same for every arm and case, one per controller family): the paper's
+Section 5 gains for the sliding-mode laws (the defaults of each law's parameters), adaptation
+rate 10 for the adaptive ones (the paper's 1 builds the bound too slowly on arms far lighter than
+its J = 5 kg·m² rotors), the fixed bound of NFNFSMC at its defaults, and ω_n = 5 rad/s, ζ = 1 for
+computed torque. Nothing is tuned per arm or per case.
+
+**Torque scale** of a joint: its URDF effort limit, or 50 N·m where the description has none
+(or a placeholder ≥ 1e5 N·m, as the paper's arm). Disturbances and friction are fractions of it,
+so a wrist with a 12 N·m motor is disturbed by what a 12 N·m motor would meet.
+
+The runs go through :func:`ftsmc.sweep.sweep` (a local pool or a Dask executor); the result is a
+table (one row per run: arm, case, controller, settling time, IAE, RMS error over the second half,
+peak torque, effort-limit excess, ∫τ², warnings), a heat map per arm (controllers × cases, the
+late RMS error) and the error curves of each arm's hardest case.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from ._io import atomic_path, atomic_write_text, csv_text, staged_folder
+from .errors import ParameterError
+from .robots import load_robot
+from .scenarios import Scenario
+
+#: arms of the benchmark (names of :func:`ftsmc.load_robot`)
+ARMS = ("two_link", "ur5", "panda", "xarm7")
+
+#: the controllers and their parameters (the gain rule of the module docstring)
+GAINS: dict[str, tuple[str, dict[str, Any]]] = {
+    "ANFNFSMC (paper)": ("anfnfsmc", {"adaptation_rate": 10.0}),
+    "ANFNFSMC (per joint)": ("anfnfsmc", {"adaptation_rate": 10.0, "adaptation": "per_joint"}),
+    "NFNFSMC": ("nfnfsmc", {}),
+    "Controller 1": ("controller1", {}),
+    "Controller 2": ("controller2", {}),
+    "Controller 3": ("controller3", {}),
+    "computed torque": ("computed_torque", {}),
+}
+
+#: torque scale of a joint without a usable effort limit [N·m]
+DEFAULT_TORQUE_SCALE = 50.0
+
+
+def torque_scale(robot) -> list[float]:
+    """Per joint: the URDF effort limit, or :data:`DEFAULT_TORQUE_SCALE` without one (or ≥ 1e5)."""
+    return [float(e) if e is not None and 0 < e < 1e5 else DEFAULT_TORQUE_SCALE for e in robot.limits()["effort"]]
+
+
+def home_pose(robot) -> list[float]:
+    """The neutral pose, each joint moved to the middle of its range where the neutral angle is
+    within 0.3 rad of a limit (or outside)."""
+    lim = robot.limits()
+    out = []
+    for q, lo, hi in zip(robot.neutral(), lim["lower"], lim["upper"]):
+        lo = -math.inf if lo is None else lo
+        hi = math.inf if hi is None else hi
+        out.append(float(q) if lo + 0.3 <= q <= hi - 0.3 else float((lo + hi) / 2))
+    return out
+
+
+def _cases(tau: list[float], T: float = 3.0) -> dict[str, dict[str, Any]]:
+    """Scenario changes per case, for joints of torque scale ``tau`` [N·m] and a horizon ``T`` [s]
+    (the impact comes at 0.4 T)."""
+    t = np.asarray(tau)
+    return {
+        "nominal": {},
+        "mass +15 %, 1 kg payload": {"mass_scale": 1.15, "payload": 1.0},
+        "paper's d(t)": {"disturbance": {"kind": "paper"}},
+        "sinusoid 5 %": {"disturbance": {"kind": "sinusoid", "amplitude": (0.05 * t).tolist(), "frequency": 1.0}},
+        "impact 30 %, 20 ms": {"disturbance": {"kind": "step", "amplitude": (0.3 * t).tolist(), "t0": 0.4 * T,
+                                               "duration": 0.02}},
+        "random 3 %, 5 Hz": {"disturbance": {"kind": "random", "std": (0.03 * t).tolist(), "bandwidth": 5.0,
+                                             "seed": 1}},
+        "friction": {"friction": {"viscous": (0.01 * t).tolist(), "coulomb": (0.02 * t).tolist(),
+                                  "smoothing": 0.01}},
+        "noise": {"noise_std": [1e-4, 1e-3]},
+        "ZOH 1 kHz": {"control_period": 1e-3},
+        "delay 2 ms": {"control_period": 1e-3, "delay": 2},
+    }
+
+
+#: the cases (names; their changes scale with each arm's torques, see :func:`_cases`)
+CASES = tuple(_cases([1.0]))
+
+
+def scenarios(arms: Sequence[str] = ARMS, cases: Sequence[str] | None = None,
+              controllers: dict[str, tuple[str, dict[str, Any]]] | None = None, *, T: float = 3.0,
+              dt: float = 5e-4, plugins: Sequence[str] = ()) -> list[Scenario]:
+    """The benchmark's scenarios, named ``"arm | case | controller"``."""
+    controllers = GAINS if controllers is None else controllers
+    cases = list(CASES) if cases is None else list(cases)
+    for c in cases:
+        if c not in CASES:
+            raise ParameterError("cases", "name cases of " + "; ".join(CASES), c)
+    out = []
+    for arm in arms:
+        robot = load_robot(arm)
+        home = home_pose(robot)
+        n = robot.nv
+        base = dict(robot=arm, q0=[h + 0.05 for h in home], T=T, dt=dt, disturbance={"kind": "none"},
+                    torque_limit="urdf" if all(e is not None and e < 1e5 for e in robot.limits()["effort"]) else None,
+                    reference={"kind": "sinusoid", "offset": home, "amplitude": [0.2] * n, "frequency": [0.4] * n},
+                    plugins=list(plugins))
+        table = _cases(torque_scale(robot), T)
+        for case in cases:
+            for label, (kind, params) in controllers.items():
+                d = {**base, **table[case], "controller": kind, "params": dict(params),
+                     "name": f"{arm} | {case} | {label}"}
+                out.append(Scenario.from_dict(d))
+    return out
+
+
+def compare(out: str | os.PathLike, *, arms: Sequence[str] = ARMS, cases: Sequence[str] | None = None,
+            controllers: dict[str, tuple[str, dict[str, Any]]] | None = None, T: float = 3.0, dt: float = 5e-4,
+            executor: Any = None, workers: int | None = None, progress: bool = True, plugins: Sequence[str] = (),
+            figures: bool = True):
+    """Run the benchmark into ``out``: ``runs/`` and the sweep's files, ``compare.csv`` and
+    ``compare.md`` (the table), ``heatmap_<arm>.png`` and ``worst_<arm>.png``. Returns the rows."""
+    from .sweep import sweep
+
+    arms = list(arms)
+    for a in arms:
+        if not isinstance(a, str) or not a:
+            raise ParameterError("arms", "be robot names or URDF paths", a)
+    scns = scenarios(arms, cases, controllers, T=T, dt=dt, plugins=plugins)
+    out = Path(out)
+    table = sweep(scns, out / "sweep", executor=executor, workers=workers, save_runs=figures, progress=progress)
+    rows = [_row(r) for r in table.rows]
+    with staged_folder(out) as stage:
+        cols = ["arm", "case", "controller", "status", "settling_time_s", "iae", "rms_error_late_rad",
+                "peak_torque_Nm", "effort_excess", "torque_energy", "warnings", "run_id"]
+        atomic_write_text(stage / "compare.csv", csv_text(rows, cols))
+        atomic_write_text(stage / "compare.md", markdown(rows))
+        if figures:
+            for arm in arms:
+                _heatmap(rows, arm, stage / f"heatmap_{Path(arm).stem}.png")
+                _worst(rows, arm, out / "sweep" / "runs", stage / f"worst_{Path(arm).stem}.png")
+    return rows
+
+
+def _row(r: dict[str, Any]) -> dict[str, Any]:
+    arm, case, label = (r["name"].split(" | ") + ["", "", ""])[:3]
+    ok = r["status"] == "ok"
+    return {"arm": arm, "case": case, "controller": label, "status": r["status"] if ok else
+            f"failed: {r['error'][:80]}",
+            "settling_time_s": r.get("total_settling_time"), "iae": sum(r["iae"]) if ok else None,
+            "rms_error_late_rad": r.get("rms_error_late"), "peak_torque_Nm": r.get("peak_torque_max"),
+            "effort_excess": r.get("effort_excess"), "torque_energy": sum(r["torque_energy"]) if ok else None,
+            "warnings": r.get("warnings") or "", "run_id": r["run_id"]}
+
+
+def markdown(rows: list[dict[str, Any]]) -> str:
+    """The table per arm: one row per controller, one column per case, the late RMS error [rad]
+    (``×`` a run that failed, ``!`` one with warnings of limits or saturation)."""
+    lines = []
+    for arm in dict.fromkeys(r["arm"] for r in rows):
+        mine = [r for r in rows if r["arm"] == arm]
+        cases = list(dict.fromkeys(r["case"] for r in mine))
+        ctrls = list(dict.fromkeys(r["controller"] for r in mine))
+        lines += [f"**{arm}**: RMS tracking error over the second half [rad]", "",
+                  "| controller | " + " | ".join(cases) + " |", "|---|" + "---|" * len(cases)]
+        for c in ctrls:
+            cells = []
+            for case in cases:
+                r = next(x for x in mine if x["controller"] == c and x["case"] == case)
+                if r["status"] != "ok":
+                    cells.append("×")
+                else:
+                    flag = any(k in r["warnings"] for k in ("effort_limit", "torque_saturated", "position_limit",
+                                                            "velocity_limit"))
+                    cells.append(f"{r['rms_error_late_rad']:.2e}" + (" !" if flag else ""))
+            lines.append(f"| {c} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _heatmap(rows, arm, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    mine = [r for r in rows if r["arm"] == arm]
+    cases = list(dict.fromkeys(r["case"] for r in mine))
+    ctrls = list(dict.fromkeys(r["controller"] for r in mine))
+    z = np.full((len(ctrls), len(cases)), np.nan)
+    for r in mine:
+        if r["status"] == "ok" and r["rms_error_late_rad"] is not None:
+            z[ctrls.index(r["controller"]), cases.index(r["case"])] = np.log10(max(r["rms_error_late_rad"], 1e-12))
+    fig, ax = plt.subplots(figsize=(1.0 + 0.9 * len(cases), 1.2 + 0.45 * len(ctrls)))
+    im = ax.imshow(z, cmap="viridis_r", aspect="auto")
+    ax.set_xticks(range(len(cases)), cases, rotation=35, ha="right", fontsize=8)
+    ax.set_yticks(range(len(ctrls)), ctrls, fontsize=8)
+    for i in range(len(ctrls)):
+        for j in range(len(cases)):
+            ax.text(j, i, "×" if np.isnan(z[i, j]) else f"{z[i, j]:.1f}", ha="center", va="center", fontsize=7,
+                    color="red" if np.isnan(z[i, j]) else "white")
+    fig.colorbar(im, ax=ax, label="log10 RMS error, 2nd half [rad]")
+    ax.set_title(f"{arm}: tracking error by controller and case (× failed)", fontsize=9)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+def _worst(rows, arm, runs_dir: Path, path) -> None:
+    """The error norm over time of every controller in the arm's hardest case (the largest median
+    late error among the cases)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .results import Result
+
+    mine = [r for r in rows if r["arm"] == arm]
+    by_case: dict[str, list[float]] = {}
+    for r in mine:
+        v = r["rms_error_late_rad"] if r["status"] == "ok" and r["rms_error_late_rad"] is not None else np.inf
+        by_case.setdefault(r["case"], []).append(v)
+    worst = max(by_case, key=lambda c: np.median(by_case[c]))
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    for r in (x for x in mine if x["case"] == worst):
+        f = runs_dir / f"{r['run_id']}.npz"
+        if r["status"] != "ok" or not f.is_file():
+            ax.plot([], [], label=f"{r['controller']} (failed)")
+            continue
+        res = Result.load(f)
+        ax.semilogy(res.t, np.maximum(np.linalg.norm(res.e, axis=1), 1e-12), label=r["controller"], lw=1)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("‖e‖ [rad]")
+    ax.set_title(f"{arm}, hardest case: {worst}", fontsize=9)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+__all__ = ["ARMS", "CASES", "GAINS", "compare", "home_pose", "markdown", "scenarios", "torque_scale"]

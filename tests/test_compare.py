@@ -1,0 +1,69 @@
+"""The robustness benchmark: its scenarios follow one gain rule, its table and figures come from
+the runs, and `ftsmc compare --quick` runs end to end."""
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ftsmc
+from ftsmc import compare as cmp
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_one_gain_rule_for_every_arm_and_case():
+    scns = cmp.scenarios(["two_link", "panda"], ["nominal", "friction", "delay 2 ms"])
+    assert len(scns) == 2 * 3 * len(cmp.GAINS)
+    by_ctrl = {}
+    for s in scns:
+        arm, case, label = s.name.split(" | ")
+        by_ctrl.setdefault(label, set()).add((s.controller, tuple(sorted(s.params.items()))))
+    assert all(len(v) == 1 for v in by_ctrl.values()), by_ctrl  # the same law and gains everywhere
+    panda = ftsmc.load_robot("panda")
+    home = np.array(cmp.home_pose(panda))
+    lim = panda.limits()
+    assert np.all(home - 0.25 > np.array(lim["lower"])) and np.all(home + 0.25 < np.array(lim["upper"]))
+    fric = next(s for s in scns if s.name.startswith("panda | friction"))
+    assert fric.friction["coulomb"] == pytest.approx([0.02 * e for e in lim["effort"]])  # 2 % of each motor
+    assert cmp.torque_scale(ftsmc.load_robot("two_link")) == [50.0, 50.0]  # no real effort limit: the default
+    with pytest.raises(ftsmc.ParameterError, match="cases must name cases of nominal; "):
+        cmp.scenarios(["two_link"], ["windy"])
+
+
+def test_compare_writes_a_table_and_figures_from_its_runs(tmp_path):
+    plugin = str(ROOT / "examples" / "slotine_li.py")
+    ftsmc.controllers.load_plugin(plugin)
+    ctrls = {k: cmp.GAINS[k] for k in ("ANFNFSMC (paper)", "computed torque")}
+    ctrls["slotine_li"] = ("slotine_li", {})  # a user's law beside the others
+    rows = cmp.compare(tmp_path, arms=["two_link"], cases=["nominal", "impact 30 %, 20 ms"], controllers=ctrls,
+                       T=1.0, dt=1e-3, workers=1, progress=False, plugins=[plugin])
+    assert len(rows) == 6 and all(r["status"] == "ok" for r in rows)
+    with open(tmp_path / "compare.csv") as fh:
+        table = list(csv.DictReader(fh))
+    assert [r["controller"] for r in table] == [r["controller"] for r in rows]
+    # the figures of the table are the runs' own: recompute one from its saved run
+    r = rows[0]
+    res = ftsmc.Result.load(tmp_path / "sweep" / "runs" / f"{r['run_id']}.npz")
+    late = res.e[res.t >= 0.5]
+    assert r["rms_error_late_rad"] == pytest.approx(np.sqrt(np.mean(late ** 2)), rel=1e-12)
+    assert r["iae"] == pytest.approx(sum(res.metrics().iae), rel=1e-12)
+    # the impact changes every law's error; the heat map and the hardest case's curves exist
+    hit = {x["controller"]: x["rms_error_late_rad"] for x in rows if x["case"].startswith("impact")}
+    calm = {x["controller"]: x["rms_error_late_rad"] for x in rows if x["case"] == "nominal"}
+    assert all(hit[k] != calm[k] for k in hit)
+    for name in ("heatmap_two_link.png", "worst_two_link.png"):
+        assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and (tmp_path / name).stat().st_size > 5000
+    assert "| slotine_li |" in (tmp_path / "compare.md").read_text()
+
+
+def test_compare_quick_from_the_command_line(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "ftsmc.cli", "compare", "--quick", "--out", str(tmp_path),
+                        "--no-progress"], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    assert "56 runs (0 failed)" in p.stdout and "**ur5**: RMS tracking error" in p.stdout
+    assert {f.name for f in tmp_path.iterdir()} >= {"compare.csv", "compare.md", "heatmap_ur5.png", "worst_two_link.png",
+                                                    "sweep"}
