@@ -242,3 +242,14 @@ def test_per_joint_adaptation_matches_its_oracle(robot_name):
     r = ftsmc.simulate(ftsmc.paper_two_link(), ANFNFSMC(NOMINAL, adaptation="per_joint"), PaperExponential(),
                        [2.0, 0.5], T=6.0, dt=1e-3, disturbance="paper")
     assert r.xc.shape[1] == 6 and r.warnings == []  # it converges on the paper's experiment too
+
+
+def test_the_adaptive_bound_starts_where_asked():
+    c = ftsmc.ANFNFSMC(NOMINAL, a0_init=1.5, a2_init=0.25)
+    np.testing.assert_array_equal(c.initial_state(0.0, np.zeros(2), np.zeros(2), None), [1.5, 0.0, 0.25])
+    per = ftsmc.ANFNFSMC(NOMINAL, a1_init=2.0, adaptation="per_joint")
+    np.testing.assert_array_equal(per.initial_state(0.0, np.zeros(2), np.zeros(2), None), [0, 2, 0, 0, 2, 0])
+    res = ftsmc.Scenario(T=0.01, dt=1e-3, params={"a0_init": 1.5}).run()
+    assert res.xc[0].tolist() == [1.5, 0.0, 0.0] and res.xc[-1][0] > 1.5
+    with pytest.raises(ftsmc.ScenarioError, match=r"params.a0_init: a0_init must lie in \[0, 1e\+06\]; got -1"):
+        ftsmc.Scenario(params={"a0_init": -1})

@@ -51,3 +51,12 @@ def test_notebook_executes(name, monkeypatch):
         assert any("<iframe srcdoc=" in o.get("data", {}).get("text/html", "") for o in outputs)
     else:
         assert any("Proposed controller" in o.get("data", {}).get("text/markdown", "") for o in outputs)
+
+
+def test_adaptive_start_study_runs():
+    env = {**os.environ, "FTSMC_QUICK": "1", "MPLBACKEND": "Agg"}
+    p = subprocess.run([sys.executable, str(ROOT / "examples" / "adaptive_start.py")], cwd=ROOT / "examples", env=env,
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "Theorem 2: reaching within 1.769 s, settled within 4.035 s" in p.stdout
+    assert p.stdout.count("settled ") == 4

@@ -36,7 +36,8 @@ class ANFNFSMCParams(Params):
             direction ``s̄/‖s̄‖`` (44)–(45); ``"per_joint"`` (not in the paper): one bound
             ``â_i = (â0_i, â1_i, â2_i)`` per joint, driven by ``|s̄_i|``, and a per-joint switching
             term ``ρ_i s̄_i/(|s̄_i| + δ)`` (see ``docs/method.md``).
-        initial_bound: â0(0) ≥ 0 [rad/s²], where the adaptive bound starts (the paper: 0).
+        a0_init, a1_init, a2_init: ``â(0)`` ≥ 0, where the adaptive bound starts (the paper: 0;
+            per joint, the same start for every joint).
     """
 
     alpha1: float = gain(1.0)
@@ -51,9 +52,11 @@ class ANFNFSMCParams(Params):
     boundary_layer: float = gain(0.0, lo_open=False)
     adaptation_rate: float = gain(1.0)
     adaptation: str = choice("paper", ("paper", "per_joint"))
-    #: â0(0): the adaptive bound's starting value [rad/s²] (the paper starts at 0; Theorem 2's
-    #: time bound assumes the bound already covers the uncertainty)
-    initial_bound: float = gain(0.0, lo_open=False)
+    #: â(0) = (â0, â1, â2) at t0 (the paper starts at 0; Theorem 2's time bound assumes the bound
+    #: already covers the uncertainty)
+    a0_init: float = gain(0.0, lo_open=False)
+    a1_init: float = gain(0.0, lo_open=False)
+    a2_init: float = gain(0.0, lo_open=False)
 
     @property
     def surface(self) -> NFNFSM:
@@ -158,7 +161,7 @@ class ANFNFSMC(Controller):
         \dot{\hat a}_0 &= \|\bar s\|,\ \dot{\hat a}_1 = \|\bar s\|\|q\|,\ \dot{\hat a}_2 = \|\bar s\|\|\dot q\|^2
 
     with ``R = α2 sig(s)^r2 + c2 sig(s)^φ2`` and the NFNFSM terms of (38). The state is
-    ``x_c = [â0, â1, â2]``, starting at ``[initial_bound, 0, 0]`` (the paper: 0).
+    ``x_c = [â0, â1, â2]``, starting at ``[a0_init, a1_init, a2_init]`` (the paper: 0).
     """
 
     kind = "anfnfsmc"
@@ -175,10 +178,9 @@ class ANFNFSMC(Controller):
         return 3 * self.nv if self.params.adaptation == "per_joint" else 3
 
     def initial_state(self, t0: float, q0: np.ndarray, dq0: np.ndarray, ref0: Any) -> np.ndarray:
-        """``[â0, â1, â2] = [initial_bound, 0, 0]`` (per joint with ``adaptation = "per_joint"``)."""
-        x = np.zeros(self.n_states)
-        x[::3] = self.params.initial_bound
-        return x
+        """``[â0, â1, â2] = [a0_init, a1_init, a2_init]`` (for each joint with ``adaptation = "per_joint"``)."""
+        p = self.params
+        return np.tile([p.a0_init, p.a1_init, p.a2_init], self.n_states // 3).astype(float)
 
     def state_names(self) -> list[str]:
         if self.params.adaptation == "per_joint":
