@@ -107,3 +107,31 @@ def test_a_result_archive_with_an_unknown_compression_is_refused_clearly(tmp_pat
     with pytest.raises(ftsmc.ResultFileError, match=r"run.npz is not an ftsmc result archive: "
                                                     r"That compression method is not supported"):
         ftsmc.Result.load(path)
+
+
+def test_the_run_figure_explains_itself():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from ftsmc.viz.plots import plot_result
+
+    res = ftsmc.Scenario(T=0.5, dt=1e-3, mass_scale=1.2, payload=2.0, torque_limit=[400.0, 150.0],
+                         control_period=2e-3).run()
+    fig = plot_result(res)
+    axes = fig.axes
+    title = fig._suptitle.get_text()
+    assert "anfnfsmc on two_link" in title and "mass x1.2" in title and "payload 2.0 kg" in title and "ZOH 2 ms" in title
+    for a in axes:  # legends beside the panels, never on the curves
+        leg = a.get_legend()
+        assert leg.get_bbox_to_anchor().transformed(a.transAxes.inverted()).x0 >= 1.0
+    assert "desired q_d" in [t.get_text() for t in axes[0].get_legend().get_texts()]
+    dotted = [ln for ln in axes[3].get_lines() if ln.get_linestyle() == ":" and len(ln.get_ydata()) == 2]
+    assert sorted({abs(float(ln.get_ydata()[0])) for ln in dotted}) == [150.0, 400.0] and len(dotted) == 4
+    assert [t.get_text() for t in axes[4].get_legend().get_texts()] == ["a0_hat [rad/s²]", "a1_hat [1/s²]",
+                                                                         "a2_hat [1/rad]"]
+    # a first spike does not flatten the torque panel: the range follows the rest, the peak is written
+    spiky = ftsmc.Result(**{k: getattr(res, k).copy() for k in ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau",
+                                                                "xc")}, meta=dict(res.meta))
+    spiky.tau[1, 0] = 1e5
+    a = plot_result(spiky).axes[3]
+    assert a.get_ylim()[1] < 1e4 and any("off scale" in t.get_text() and "1e+05" in t.get_text() for t in a.texts)

@@ -310,14 +310,14 @@ def _cmd_simulate(args) -> int:
     out = Path(args.out)
     m = res.metrics()
     from ._io import atomic_write_text, json_ready, staged_folder
-    from .viz.plots import plot_result
+    from .viz.plots import plot_result, run_title
 
     with staged_folder(out) as stage:  # the folder holds the old run or this one, never a mix
         res.save(stage / "run.npz")
         atomic_write_text(stage / "metrics.json",
                           json.dumps(json_ready({**m.to_dict(), "warnings": res.warnings}), indent=2) + "\n")
         scn.save(stage / "scenario.toml")
-        plot_result(res, stage / "run.png", title=scn.name or f"{scn.controller} on {scn.robot}")
+        plot_result(res, stage / "run.png", title=(f"{scn.name}: " if scn.name else "") + run_title(res))
     print(f"wrote {out / 'run.npz'}, {out / 'metrics.json'}, {out / 'scenario.toml'}, {out / 'run.png'}")
     print(_metrics_table(m))
     from .verdict import format_warnings

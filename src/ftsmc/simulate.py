@@ -237,6 +237,7 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
             "control_period": control_period, "torque_limit": None if limit is None else limit.tolist(),
             "noise_std": None if options.noise_std is None else list(options.noise_std), "seed": int(seeds[b]),
             "log_every": int(log_every), "state_names": c.state_names(),
+            "state_units": list(getattr(c, "state_units", lambda: [""] * c.n_states)()),
             "friction": None if options.friction is None else dict(options.friction), "delay": options.delay,
         }
         if meta:

@@ -182,6 +182,10 @@ class ANFNFSMC(Controller):
         p = self.params
         return np.tile([p.a0_init, p.a1_init, p.a2_init], self.n_states // 3).astype(float)
 
+    def state_units(self) -> list[str]:
+        """â0 + â1‖q‖ + â2‖q̇‖² is an acceleration bound: [rad/s²], [1/s²], [1/rad]."""
+        return ["rad/s²", "1/s²", "1/rad"] * (self.n_states // 3)
+
     def state_names(self) -> list[str]:
         if self.params.adaptation == "per_joint":
             return [f"a{k}_hat_{i + 1}" for i in range(self.nv) for k in range(3)]

@@ -367,6 +367,10 @@ class Controller(ABC):
     def state_names(self) -> list[str]:
         return [f"x{i}" for i in range(self.n_states)]
 
+    def state_units(self) -> list[str]:
+        """The unit of each controller state (empty where none is declared)."""
+        return [""] * self.n_states
+
     def model_terms_into(self, q: np.ndarray, dq: np.ndarray, out: np.ndarray) -> None:
         """Write the declared nominal terms at joint angles ``q`` [rad], velocities ``dq`` into ``out``."""
         if self.n_terms:

@@ -70,12 +70,52 @@ def joint_panels(runs: dict[str, Any], signal: str, ylabel: str, title: str, *,
     return fig
 
 
-def plot_result(result, path: str | os.PathLike | None = None, title: str = ""):
-    """The standard figure of one run: positions vs desired, errors, sliding variables, torques
-    and (if any) controller states."""
+def _robust_range(t: np.ndarray, y: np.ndarray) -> tuple[float, float] | None:
+    """A y-range for ``y`` that a short spike at the start does not flatten: the extent after
+    the first 5 % of the run, if the whole extent is more than 5 times larger (else None)."""
+    if y.size == 0 or not np.all(np.isfinite(y)):
+        return None
+    later = y[t >= t[0] + 0.05 * (t[-1] - t[0])]
+    if later.size == 0:
+        return None
+    full, rest = float(np.abs(y).max()), float(np.abs(later).max())
+    if rest <= 0 or full <= 5.0 * rest:
+        return None
+    return -1.15 * rest, 1.15 * rest
+
+
+def run_title(result) -> str:
+    meta = result.meta
+    ctrl = meta.get("controller") if isinstance(meta.get("controller"), dict) else {}
+    plant = meta.get("plant") if isinstance(meta.get("plant"), dict) else {}
+    name = str(plant.get("name", "the plant"))
+    pert = (plant.get("source") or {}).get("perturbation") if isinstance(plant.get("source"), dict) else None
+    if pert and "mass" not in name:
+        name += f" (mass x{pert.get('mass_scale')}, payload {pert.get('payload')} kg)"
+    extra = []
+    if meta.get("disturbance") and (meta["disturbance"] or {}).get("kind") not in (None, "none"):
+        extra.append(f"d: {meta['disturbance'].get('kind')}")
+    if meta.get("control_period"):
+        extra.append(f"ZOH {meta['control_period'] * 1e3:g} ms")
+    if meta.get("delay"):
+        extra.append(f"delay {meta['delay']} periods")
+    if meta.get("friction"):
+        extra.append("friction")
+    return f"{ctrl.get('kind', 'controller')} on {name}" + (f" — {', '.join(extra)}" if extra else "")
+
+
+def plot_result(result, path: str | os.PathLike | None = None, title: str | None = None):
+    """The standard figure of one run: positions (solid) against the desired ones (dashed),
+    errors, sliding variables, torques (with the torque limits applied, dotted, and a range that a
+    first spike does not flatten: its peak is written on the panel) and the controller's states
+    with their units. Legends sit beside the panels, not on the curves. The title (default) names
+    the controller, the plant with its mass scale and payload, and the disturbance, ZOH, delay or
+    friction of the run."""
+    from matplotlib.lines import Line2D
+
     has_xc = result.xc.shape[1] > 0
     rows = 5 if has_xc else 4
-    fig, axes = plt.subplots(rows, 1, figsize=(8, 2.2 * rows), sharex=True)
+    fig, axes = plt.subplots(rows, 1, figsize=(9, 2.2 * rows), sharex=True)
     t = result.t
     for j in range(result.nv):
         c = _COLORS[j % len(_COLORS)]
@@ -84,26 +124,42 @@ def plot_result(result, path: str | os.PathLike | None = None, title: str = ""):
         axes[1].plot(t, result.e[:, j], color=c, lw=1.2, label=f"e{j + 1}")
         axes[2].plot(t, result.s[:, j], color=c, lw=1.2, label=f"s{j + 1}")
         axes[3].plot(t, result.tau[:, j], color=c, lw=1.0, label=f"τ{j + 1}")
-    axes[0].set_ylabel("q, q_d [rad]")
-    axes[1].set_ylabel("e [rad]")
-    axes[2].set_ylabel("s")
+    axes[0].plot([], [], color="k", ls="--", lw=1.0, label="desired q_d")
+    axes[0].set_ylabel("q (solid), q_d (dashed) [rad]")
+    axes[1].set_ylabel("e = q − q_d [rad]")
+    axes[2].set_ylabel("s (sliding variable)")
     axes[3].set_ylabel("τ [N·m]")
+    limit = result.meta.get("torque_limit")
+    if limit is not None:
+        for j, lim in enumerate(np.broadcast_to(np.asarray(limit, float), (result.nv,))):
+            for sign in (1, -1):
+                axes[3].axhline(sign * lim, color=_COLORS[j % len(_COLORS)], ls=":", lw=0.9)
+        axes[3].add_line(Line2D([], [], color="k", ls=":", lw=0.9, label="torque limit"))
+    rng = _robust_range(t, result.tau)
+    if rng is not None:
+        k = np.unravel_index(np.argmax(np.abs(result.tau)), result.tau.shape)
+        axes[3].set_ylim(*rng)
+        axes[3].text(0.01, 0.95, f"peak |τ| = {abs(result.tau[k]):.3g} N·m at t = {t[k[0]]:.3g} s (off scale)",
+                     transform=axes[3].transAxes, fontsize=7, va="top")
     if has_xc:
         names = result.meta.get("state_names") or [f"x{i}" for i in range(result.xc.shape[1])]
+        units = result.meta.get("state_units") or [""] * result.xc.shape[1]
         for i in range(result.xc.shape[1]):
-            axes[4].plot(t, result.xc[:, i], lw=1.2, label=names[i] if i < len(names) else f"x{i}")
+            name = names[i] if i < len(names) else f"x{i}"
+            unit = units[i] if i < len(units) else ""
+            axes[4].plot(t, result.xc[:, i], lw=1.2, label=f"{name} [{unit}]" if unit else name)
         axes[4].set_ylabel("controller states")
     for a in axes:
         a.grid(alpha=0.3)
-        if len(a.get_lines()) <= 16:
-            a.legend(loc="upper right", fontsize=7, ncol=min(6, max(1, result.nv)))
+        if len(a.get_lines()) <= 24:
+            a.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, ncol=1 if result.nv <= 8 else 2,
+                     borderaxespad=0.0)
     axes[-1].set_xlabel("Time [s]")
-    if title:
-        fig.suptitle(title)
+    fig.suptitle(run_title(result) if title is None else title, fontsize=10)
     fig.tight_layout()
     if path is not None:
         return save_figure(fig, path)
     return fig
 
 
-__all__ = ["joint_panels", "plot_result", "save_figure"]
+__all__ = ["joint_panels", "plot_result", "run_title", "save_figure"]
