@@ -142,3 +142,14 @@ def test_url_fragment_seeks_and_pauses(run, tmp_path):
         time.sleep(0.5)
         t2 = b.eval("viewer.animator.actions[0].time")
     assert t1 == pytest.approx(1.0, abs=1e-6) and t2 == t1
+
+
+def test_recordings_are_compressed(tmp_path):
+    s = ftsmc.Scenario(robot="panda", q0=[0.1, -0.4, 0.1, -2.0, 0.1, 1.7, 0.7], T=3.0, dt=2e-3,
+                       reference={"kind": "constant", "value": [0.1, -0.4, 0.1, -2.0, 0.1, 1.7, 0.7]},
+                       disturbance={"kind": "none"})
+    path = mc.record(s.run(), tmp_path / "panda.html")
+    size = path.stat().st_size
+    geom, _ = ftsmc.load_robot("panda").visuals()
+    raw = sum(os.path.getsize(g.meshPath) for g in geom.geometryObjects if os.path.isfile(g.meshPath))
+    assert size < 15e6 and size < 0.7 * raw, (size, raw)  # 29 MB before the scene was gzipped

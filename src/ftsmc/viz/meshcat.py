@@ -125,11 +125,24 @@ if (/[#&]render\b/.test(window.location.hash)) {{
   }}
   var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
   window.viewer = viewer;
-  var scene = {commands};
   var anim = {animation};
-  for (var i = 0; i < scene.length; i++) viewer.handle_command_bytearray(bytes(scene[i]));
+  // the scene's commands, gzipped (meshes are most of a recording and compress well) and
+  // length-prefixed, unpacked by the browser's own DecompressionStream
+  function unpack(b64) {{
+    var stream = new Blob([bytes(b64)]).stream().pipeThrough(new DecompressionStream("gzip"));
+    return new Response(stream).arrayBuffer();
+  }}
+  function load(buf) {{
+    var v = new DataView(buf), o = 0;
+    while (o < buf.byteLength) {{
+      var n = v.getUint32(o, true);
+      viewer.handle_command_bytearray(new Uint8Array(buf.slice(o + 4, o + 4 + n)));
+      o += 4 + n;
+    }}
+    tint();
+  }}
   // the second, third, ... runs of a comparison: their own copies of the materials, tinted, translucent
-  {tints}.forEach(function (tint) {{
+  function tint() {{ {tints}.forEach(function (tint) {{
     viewer.scene_tree.find(tint.path).object.traverse(function (o) {{
       if (!o.material) return;
       var many = Array.isArray(o.material), ms = (many ? o.material : [o.material]).map(function (m) {{
@@ -144,7 +157,7 @@ if (/[#&]render\b/.test(window.location.hash)) {{
       }});
       o.material = many ? ms : ms[0];
     }});
-  }});
+  }}); }}
   var api = {{ready: false, duration: {duration}, fps: {fps}, meshes: 0, title: {title_js}, runs: {runs},
              view: {view},
              seek: function (t) {{ viewer.animator.pause(); viewer.animator.seek(t); viewer.set_dirty(); }},
@@ -220,7 +233,10 @@ if (/[#&]render\b/.test(window.location.hash)) {{
     api.ready = true;
   }}
   // geometry is parsed synchronously by handle_command; wait one frame so it is on the GPU too
-  requestAnimationFrame(function () {{ requestAnimationFrame(start); }});
+  unpack({scene}).then(function (buf) {{
+    load(buf);
+    requestAnimationFrame(function () {{ requestAnimationFrame(start); }});
+  }}, function (err) {{ api.error = String(err); }});
   window.addEventListener("hashchange", function () {{
     var m = /[#&]t=([0-9.eE+-]+)/.exec(window.location.hash);
     if (m) api.seek(parseFloat(m[1]));
@@ -342,7 +358,7 @@ def _label(result) -> str:
 
 
 def build_scene(result, robot: Robot | None = None, fps: float = 30.0, camera: Any = None,
-                labels: list[str] | None = None):
+                labels: list[str] | None = None, repetitions: int = 1):
     """``(window, duration, view, legend)``: the scene of a recording of one run, or of several
     runs of one arm drawn together (the first opaque, the others translucent and tinted),
     time-synchronised, with the animation, in a RecordingWindow."""
@@ -378,7 +394,7 @@ def build_scene(result, robot: Robot | None = None, fps: float = 30.0, camera: A
     geom, _ = robot.visuals()
     vizs = []
     for k in range(len(results)):
-        viz = MeshcatVisualizer(robot.model, geom, geom)
+        viz = MeshcatVisualizer(robot.model, None, geom)  # visuals only: the meshes once, not again as collisions
         viz.initViewer(viewer=viewer, open=False, loadModel=False)
         viz.loadViewerModel(rootNodeName="ftsmc" if k == 0 else f"ftsmc_run{k + 1}")
         viz.display(robot.configuration(qfs[k][0]))
@@ -393,7 +409,7 @@ def build_scene(result, robot: Robot | None = None, fps: float = 30.0, camera: A
                 viz.display(robot.configuration(qf[i]))
     for viz in vizs:
         viz.viewer = viewer
-    viewer.set_animation(anim, play=True, repetitions=1)
+    viewer.set_animation(anim, play=True, repetitions=repetitions)
     legend = []
     if len(results) > 1:
         names = labels or [_label(r) for r in results]
@@ -424,9 +440,13 @@ def recording_html(result, robot: Robot | None = None, fps: float = 30.0, title:
     meshes inlined, no network), framed on the motion (``camera``: a view name of :data:`VIEWS`,
     default ``"iso"``, or ``{"position": [x, y, z], "target": [x, y, z]}`` in metres)."""
     window, duration, view, legend = build_scene(result, robot, fps, camera, labels)
-    cmds = [base64.b64encode(c).decode("ascii") for c in window.commands()]
+    import gzip
+    import struct
+
+    blob = b"".join(struct.pack("<I", len(c)) + c for c in window.commands())
+    scene = json.dumps(base64.b64encode(gzip.compress(blob, compresslevel=6, mtime=0)).decode("ascii"))
     anim = json.dumps(base64.b64encode(window.animation).decode("ascii")) if window.animation else "null"
-    return _PAGE.format(title=title.replace("<", "&lt;"), viewer_js=_viewer_js(), commands=json.dumps(cmds),
+    return _PAGE.format(title=title.replace("<", "&lt;"), viewer_js=_viewer_js(), scene=scene,
                         animation=anim, duration=json.dumps(duration), fps=json.dumps(float(fps)),
                         title_js=json.dumps(title), view=json.dumps(view), legend=_legend_html(legend),
                         legend_js=json.dumps([{"text": i["label"] + ("" if i["opaque"] else " (translucent)"),
@@ -609,7 +629,8 @@ def replay_live(result, robot: Robot | None = None, fps: float = 30.0, server: L
 
     if not isinstance(result, Result):
         result = Result.load(result)
-    window, _, view, _ = build_scene(result, robot, fps)
+    # looped: a browser that connects, or loads the meshes, after the motion began still sees all of it
+    window, _, view, _ = build_scene(result, robot, fps, repetitions=1_000_000)
     # the page's orbit controls look at the world origin: put the camera on the view's direction
     d = np.asarray(view["direction"], float) / np.linalg.norm(view["direction"])
     dist = 1.08 * view["radius"] / np.sin(np.radians(37.5)) + float(np.linalg.norm(view["center"]))
