@@ -48,7 +48,8 @@ def test_short_reproduction_writes_everything(short_run):
     assert {(r[0], r[1]) for r in rows[1:]} == {(c, j) for c in P.COMPARISON for j in "12"}
     claims = json.loads((out / "claims.json").read_text())
     assert len(claims) == len(rep.claims) >= 12
-    assert all(set(c) >= {"claim", "passed", "measured"} and isinstance(c["passed"], bool) for c in claims)
+    assert all(set(c) >= {"id", "claim", "passed", "measured"} and isinstance(c["passed"], bool) for c in claims)
+    assert [c["id"] for c in claims] == [c.id for c in rep.claims] and len({c["id"] for c in claims}) == len(claims)
     assert "claims of Section 5 passed" in (out / "claims.md").read_text()
     assert "Δ" in (out / "table1.md").read_text()
     assert (out / "bounds.csv").read_text().startswith("set,measured_reaching_s")
@@ -62,8 +63,9 @@ def test_short_reproduction_measures_from_runs(short_run):
     # IAE over [0, 0.4] s from the run itself: |e| starts near |e(0)| = [1.45, 1.25]
     assert 0.4 * 1.0 < oc.metrics["iae"][0] < 0.4 * 1.46
     # 6 s claims cannot hold on a 0.4 s horizon: the checks fail rather than pass by default
-    by = {c["claim"][:12]: c for c in rep.claims}
-    assert not by["5.1: the tra"]["passed"]
+    assert not rep.claim("5.1.errors_within_2s").passed
+    with pytest.raises(KeyError, match="no claim 'nope'; claims: fig1.nfnfsm_fastest, 5.1.errors_within_2s"):
+        rep.claim("nope")
 
 
 def _fake(section, case, settle, reach, iae=(1.0, 1.0), itae=(1.0, 1.0), steady=(1e-3, 1e-3)):
@@ -74,44 +76,44 @@ def _fake(section, case, settle, reach, iae=(1.0, 1.0), itae=(1.0, 1.0), steady=
 
 def _claims(outcomes, tmp_path):
     rep = P.PaperReport(out=tmp_path, outcomes=outcomes)
-    P._tables_and_claims(rep, list(outcomes))
-    return {c["claim"]: c["passed"] for c in rep.claims}
+    P.evaluate(rep, list(outcomes))
+    return {c.id: c.passed for c in rep.claims}
 
 
 def test_claim_logic_5_3(tmp_path):
     good = {"5.3": {"P1": _fake("5.3", "P1", 1.5, 0.4), "P2": _fake("5.3", "P2", 1.4, 0.4),
                     "P3": _fake("5.3", "P3", 0.9, 0.6), "P4": _fake("5.3", "P4", 1.3, 0.2)}}
     c = _claims(good, tmp_path)
-    assert c["5.3: P3 (larger α1, c1) has the shortest total convergence time"]
-    assert c["5.3: P4 (larger α2, c2) has the shortest reaching time"]
+    assert c["5.3.p3_fastest_convergence"]
+    assert c["5.3.p4_fastest_reaching"]
     bad = {"5.3": {**good["5.3"], "P2": _fake("5.3", "P2", 0.8, 0.1)}}
     c = _claims(bad, tmp_path)
-    assert not c["5.3: P3 (larger α1, c1) has the shortest total convergence time"]
-    assert not c["5.3: P4 (larger α2, c2) has the shortest reaching time"]
+    assert not c["5.3.p3_fastest_convergence"]
+    assert not c["5.3.p4_fastest_reaching"]
     # a run that did not converge (nan) never satisfies a bound
     nan = {"5.3": {**good["5.3"], "P1": _fake("5.3", "P1", math.nan, 0.4)}}
     c = _claims(nan, tmp_path)
-    assert not c["5.3: each of P1–P4 reaches s = 0 within its Theorem 2 Tr and converges within Tr + Ts"]
+    assert not c["5.3.within_theorem2"]
 
 
 def test_claim_logic_5_1_and_5_4(tmp_path):
     ok = {"5.1": {k: _fake("5.1", k, 1.9, 0.9) for k in P.INITIAL_STATES}}
     c = _claims(ok, tmp_path)
-    assert c["5.1: the tracking errors of I1–I4 converge within 2 s"]
-    assert c["5.1: the sliding variables of I1–I4 converge within 1 s"]
+    assert c["5.1.errors_within_2s"]
+    assert c["5.1.sliding_within_1s"]
     late = {"5.1": {**ok["5.1"], "I3": _fake("5.1", "I3", 2.01, 1.01)}}
     c = _claims(late, tmp_path)
-    assert not c["5.1: the tracking errors of I1–I4 converge within 2 s"]
-    assert not c["5.1: the sliding variables of I1–I4 converge within 1 s"]
+    assert not c["5.1.errors_within_2s"]
+    assert not c["5.1.sliding_within_1s"]
     t1 = P.TABLE1
     runs = {k: _fake("5.4", k, 2.0, 0.5, iae=(t1[(k, 1)][0], t1[(k, 2)][0]), itae=(t1[(k, 1)][1], t1[(k, 2)][1]))
             for k in P.COMPARISON}
     c = _claims({"5.4": runs}, tmp_path)
-    assert c["5.4 / Table 1: the proposed controller has the smallest IAE and ITAE on both joints"]
-    assert c["5.4 / Table 1: the proposed controller's IAE and ITAE are within 10 % of the paper's"]
+    assert c["5.4.table1_smallest"]
+    assert c["5.4.table1_within_10pct"]
     runs["proposed"] = _fake("5.4", "proposed", 1.0, 0.5, iae=(0.6842 * 1.11, 0.6009), itae=(0.2555, 0.2208))
     c = _claims({"5.4": runs}, tmp_path)
-    assert not c["5.4 / Table 1: the proposed controller's IAE and ITAE are within 10 % of the paper's"]
+    assert not c["5.4.table1_within_10pct"]
 
 
 def test_bad_section_and_dt(tmp_path):
