@@ -156,6 +156,15 @@ if args.readme:
              "| ANFNFSMC | " + " | ".join(cell(by["anfnfsmc"][e]) for e in e0s) + " |",
              "| Controller 3 | " + " | ".join(cell(by["controller3"][e]) if e in by["controller3"] else "" for e in e0s)
              + " |", ""]
+    over = [e for e in e0s if by["anfnfsmc"][e]["status"] == "ok" and by["anfnfsmc"][e]["total_settling_time"] is not None
+            and by["anfnfsmc"][e]["total_settling_time"] > bound.total]
+    if over:
+        worst = max(over, key=lambda e: by["anfnfsmc"][e]["total_settling_time"])
+        lines += [f"ANFNFSMC settles beyond Theorem 2's {bound.total:.3f} s from ‖e(0)‖ ≥ {min(over):g} rad "
+                  f"({by['anfnfsmc'][worst]['total_settling_time']:.3f} s at {worst:g} rad): the theorem assumes the "
+                  "adaptive bound already covers the uncertainty, and the run starts it at zero. How much of the "
+                  "excess that explains is measured by `python examples/adaptive_start.py` (see \"Beyond the paper: "
+                  "real arms\").", ""]
     if ok:
         lines.append(f"(c) Reaching gains α2, c2 ∈ {{1, 2, 4, 8, 16}}: settling {min(r['total_settling_time'] for r in ok):.3f}"
                      f" … {max(r['total_settling_time'] for r in ok):.3f} s for peak torques "
