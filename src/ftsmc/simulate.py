@@ -411,6 +411,8 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
                 if not (np.all(np.isfinite(Dk)) and np.all(np.isfinite(Dh))):
                     raise OutputError(f"{dist_name} returned non-finite torques between t = {tk[0]:.6g} s and "
                                       f"{tk[-1]:.6g} s")
+            # one RK4 step per j: the stage at t_k (the law evaluated there, or its output held since the
+            # last control instant), two at t_k + dt/2 and one at t_{k+1}; Y <- Y + dt/6 (K1 + 2K2 + 2K3 + K4)
             for j in range(c1 - c0):
                 step = c0 + j
                 t = float(tk[j])
@@ -462,16 +464,7 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
                     # sampled-data controller: its states advance by forward Euler at the control rate
                     Y_new[n2:] = Y[n2:] + (hold * dt) * HELD_DXC
                 if n_bad:
-                    for b in np.flatnonzero(~(BIG <= max_abs_state) & alive):
-                        big = BIG[b]
-                        reason = ("the state is no longer finite" if math.isnan(big)
-                                  else f"a state component reached {big:.3g} > max_abs_state = {max_abs_state:g}")
-                        cause, remedy = _diagnose(plant, controllers[b], t, Y[:, b], Rk[j], dt)
-                        dead[int(b)] = SimulationDivergedError(t + dt, Y[:, b].copy(), f"{reason}; {cause}", remedy)
-                        alive[b] = False
-                        Y_new[:, b] = Y[:, b]
-                    if not alive.any():
-                        raise next(iter(dead.values()))
+                    _retire_diverged(plant, controllers, t, dt, Y, Y_new, Rk[j], BIG, alive, dead, max_abs_state)
                 Y, Y_new = Y_new, Y
                 if step % tick == 0:
                     if bar is not None:
@@ -487,6 +480,21 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
     if cb is not None and len(dead) < B:
         cb(n_steps, n_steps)
     return L_t, L_y, L_r, L_s, L_tau, dead
+
+
+def _retire_diverged(plant, controllers, t, dt, Y, Y_new, r, BIG, alive, dead, max_abs_state) -> None:
+    """After a step at ``t`` some runs left the finite or bounded states: record why (their last
+    finite state kept), stop advancing them; raise when no run is left."""
+    for b in np.flatnonzero(~(BIG <= max_abs_state) & alive):
+        big = BIG[b]
+        reason = ("the state is no longer finite" if math.isnan(big)
+                  else f"a state component reached {big:.3g} > max_abs_state = {max_abs_state:g}")
+        cause, remedy = _diagnose(plant, controllers[b], t, Y[:, b], r, dt)
+        dead[int(b)] = SimulationDivergedError(t + dt, Y[:, b].copy(), f"{reason}; {cause}", remedy)
+        alive[b] = False
+        Y_new[:, b] = Y[:, b]
+    if not alive.any():
+        raise next(iter(dead.values()))
 
 
 def _diagnose(plant: Robot, ctrl: Any, t: float, y: np.ndarray, r: np.ndarray, dt: float) -> tuple[str, str]:
