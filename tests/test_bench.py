@@ -18,10 +18,19 @@ def test_serial_chain_is_a_valid_arm():
 def test_bench_pieces_report_positive_figures():
     robot = bench._robot("two_link")
     f = bench.floor(robot, 20, 1)
-    assert set(f) == {"aba_us", "crba_us", "nle_us", "floor_step_us"} and all(v > 0 for v in f.values())
-    assert f["floor_step_us"] == 4 * (f["aba_us"] + f["crba_us"] + f["nle_us"])
+    assert set(f) == {"aba_us", "rnea_us", "crba_us", "nle_us", "floor_step_us", "floor_long_us"}
+    assert all(v > 0 for v in f.values())
+    assert f["floor_step_us"] == 4 * (f["aba_us"] + f["rnea_us"])  # the calls a step makes
+    fs = bench.floor_and_step(robot, 20, 20, 2)
+    assert fs["ratio_step_to_floor"] == fs["rk4_step_us"] / fs["floor_step_us"] > 0
     c = bench.controller_cost(robot, 20, 1)
-    assert c["controller_us"] > 0 and c["controller_call_us"] > 0
+    assert c["controller_us"] > 0 and c["controller_call_us"] > 0 and c["controller_step_us"] > 0
     assert bench.rk4_step(robot, 20, 1) > 0
     assert bench.batch(4, 10, 1) > 0
     assert bench.peak_memory_mb(0.01, 10) > 0
+
+
+def test_cold_start_is_measured_in_fresh_interpreters():
+    cs = bench.cold_start()
+    assert set(cs) == {"import_s_cold", "first_run_s_cold", "import_s_warm", "first_run_s_warm"}
+    assert all(v > 0 for v in cs.values())

@@ -253,3 +253,22 @@ def test_the_adaptive_bound_starts_where_asked():
     assert res.xc[0].tolist() == [1.5, 0.0, 0.0] and res.xc[-1][0] > 1.5
     with pytest.raises(ftsmc.ScenarioError, match=r"params.a0_init: a0_init must lie in \[0, 1e\+06\]; got -1"):
         ftsmc.Scenario(params={"a0_init": -1})
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_lean_step_is_the_checked_call_to_the_bit(kind):
+    robot = ftsmc.load_robot("panda")
+    ctrl = make_controller(kind, robot)
+    rng = np.random.default_rng(5)
+    ref = ftsmc.Sinusoid(offset=[0.3] * 7, amplitude=[0.5] * 7, frequency=0.7)
+    for _ in range(20):
+        q, dq, t = rng.normal(0, 1, 7), rng.normal(0, 1, 7), float(rng.uniform(0, 3))
+        xc = np.abs(rng.normal(0, 1, ctrl.n_states))
+        tau, dxc = ctrl(t, q, dq, ref(t), xc)
+        out = ctrl.step(t, np.concatenate([q, dq, xc]), np.ascontiguousarray(np.stack(ref(t))))
+        np.testing.assert_array_equal(out[:7], tau)
+        np.testing.assert_array_equal(out[14:], dxc)
+    with pytest.raises(ftsmc.ShapeError, match=r"y, r: expected float64 arrays of shapes \(\d+,\) and \(3, 7\), got"):
+        ctrl.step(0.0, np.zeros(3), np.zeros((3, 7)))
+    with pytest.raises(TypeError, match="overrides step"):
+        type("Mine", (type(ctrl),), {"step": lambda self, *a: None})

@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from .controllers import ANFNFSMC
+from .errors import FtsmcError
 from .references import PaperExponential, Sinusoid
 from .robots import Robot, load_robot, paper_two_link
 from .simulate import simulate, simulate_batch
@@ -73,13 +74,32 @@ def _state(robot: Robot, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def floor(robot: Robot, number: int, repeat: int) -> dict[str, float]:
-    """µs per aba, crba, nonLinearEffects call, and ``floor_step_us = 4 (aba + crba + nle)``."""
+    """µs per aba, rnea, crba, nonLinearEffects call. ``floor_step_us = 4 (aba + rnea)``: what
+    one RK4 step of the loop calls (per stage one nominal RNEA for the torque and one plant ABA);
+    ``floor_long_us = 4 (aba + crba + nle)`` is the long way round, for reference."""
     m, d = robot.model, robot.data
     q, v, tau = _state(robot, np.random.default_rng(1))
     aba = _per_call_us(lambda: pin.aba(m, d, q, v, tau), number, repeat)
+    rnea = _per_call_us(lambda: pin.rnea(m, d, q, v, tau), number, repeat)
     crba = _per_call_us(lambda: pin.crba(m, d, q), number, repeat)
     nle = _per_call_us(lambda: pin.nonLinearEffects(m, d, q, v), number, repeat)
-    return {"aba_us": aba, "crba_us": crba, "nle_us": nle, "floor_step_us": 4.0 * (aba + crba + nle)}
+    return {"aba_us": aba, "rnea_us": rnea, "crba_us": crba, "nle_us": nle, "floor_step_us": 4.0 * (aba + rnea),
+            "floor_long_us": 4.0 * (aba + crba + nle)}
+
+
+def floor_and_step(robot: Robot, number: int, steps: int, rounds: int) -> dict[str, float]:
+    """The floor and the closed-loop step measured in alternation (floor, step, floor, step, …),
+    so that both see the same machine load; medians over the rounds."""
+    fl: list[dict[str, float]] = []
+    st: list[float] = []
+    rk4_step(robot, 10, 1)  # compile and warm the caches before the first round
+    for _ in range(rounds):
+        fl.append(floor(robot, number, 1))
+        st.append(rk4_step(robot, steps, 1))
+    out = {k: statistics.median(f[k] for f in fl) for k in fl[0]}
+    out["rk4_step_us"] = statistics.median(st)
+    out["ratio_step_to_floor"] = out["rk4_step_us"] / out["floor_step_us"]
+    return out
 
 
 def controller_cost(robot: Robot, number: int, repeat: int) -> dict[str, float]:
@@ -102,11 +122,13 @@ def controller_cost(robot: Robot, number: int, repeat: int) -> dict[str, float]:
 
     rr = ref(0.3)
     return {"controller_us": _per_call_us(fast, number, repeat),
+            "controller_step_us": _per_call_us(lambda: ctrl.step(0.3, y, r), number, repeat),
             "controller_call_us": _per_call_us(lambda: ctrl(0.3, q, v, rr, xc), number, repeat)}
 
 
 def rk4_step(robot: Robot, steps: int, repeat: int) -> float:
-    """µs per closed-loop RK4 step (ANFNFSMC on the robot, plant = nominal + 10 % mass)."""
+    """µs per closed-loop RK4 step (ANFNFSMC on the robot, plant = nominal + 10 % mass, the
+    paper's disturbance, every step logged)."""
     n = robot.nv
     plant = robot.perturbed(mass_scale=1.1)
     ctrl = ANFNFSMC(robot)
@@ -122,7 +144,7 @@ def rk4_step(robot: Robot, steps: int, repeat: int) -> float:
     times = []
     for _ in range(repeat):
         t = time.perf_counter()
-        simulate(plant, ctrl, ref, q0, T=T, dt=dt, disturbance="paper", log_every=max(1, steps // 10))
+        simulate(plant, ctrl, ref, q0, T=T, dt=dt, disturbance="paper", log_every=1)
         times.append((time.perf_counter() - t) / steps * 1e6)
     return statistics.median(times)
 
@@ -151,9 +173,31 @@ def batch(B: int, steps: int, repeat: int, threads: int = 1) -> float:
     for _ in range(repeat):
         t = time.perf_counter()
         simulate_batch(plant, ctrl, PaperExponential(1.25), q0s, T=steps * dt, dt=dt, disturbance="paper",
-                       log_every=max(1, steps // 10), threads=threads)
+                       log_every=1, threads=threads)
         times.append((time.perf_counter() - t) / (steps * B) * 1e6)
     return statistics.median(times)
+
+
+def cold_start() -> dict[str, float]:
+    """Seconds, in fresh interpreters: ``import ftsmc``; and a first short two-link run with empty
+    compilation caches (every kernel compiled) and then with the caches that run left."""
+    import subprocess
+    import sys
+    import tempfile
+
+    code = ("import time; t = time.perf_counter(); import ftsmc; t1 = time.perf_counter(); "
+            "ftsmc.Scenario(T=0.01, dt=1e-3).run(); print(t1 - t, time.perf_counter() - t1)")
+    with tempfile.TemporaryDirectory() as d:
+        env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(d, "numba"), "FTSMC_CACHE_DIR": os.path.join(d, "ftsmc")}
+        out = {}
+        for label in ("cold", "warm"):
+            p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+            if p.returncode != 0:
+                raise FtsmcError(f"cold-start measurement failed: {p.stderr.strip()[-500:]}")
+            imp, first = (float(x) for x in p.stdout.split())
+            out[f"import_s_{label}"] = imp
+            out[f"first_run_s_{label}"] = first
+    return out
 
 
 def peak_memory_mb(T: float, log_every: int) -> float:
@@ -188,23 +232,25 @@ def run(quick: bool = False, progress: Callable[[str], None] | None = None) -> d
     for name in ROBOTS:
         say(f"robot {name}")
         robot = _robot(name)
-        f = floor(robot, number, repeat)
+        fs = floor_and_step(robot, number, steps, max(repeat, srep))
         c = controller_cost(robot, number, repeat)
-        s = rk4_step(robot, steps, srep)
-        out[name] = {**f, **c, "rk4_step_us": s, "ratio_step_to_floor": s / f["floor_step_us"], "nv": robot.nv}
+        out[name] = {**fs, **c, "nv": robot.nv}
+    say("cold start (fresh interpreters, empty compilation caches)")
+    out["cold_start"] = cold_start()
     say("experiment 5.4 at dt = 1e-4")
     out["paper_5_4_wall_s"] = paper_5_4_wall(1 if quick else 3)
     say("batch")
     bsteps = 200 if quick else 1000
     out["batch"] = {str(B): batch(B, bsteps, srep) for B in (1, 16, 256)}
     out["batch_ratio_256_to_floor"] = out["batch"]["256"] / out["two_link"]["floor_step_us"]
+    out["batch_speedup_256"] = out["batch"]["1"] / out["batch"]["256"]
     say("cost per step against joints")
     scale = {}
     for name in ("two_link", "ur5", "panda", "panda8", "chain12", "chain24"):
         robot = _robot(name)
-        fl = floor(robot, number // 4, repeat)["floor_step_us"]
-        st = rk4_step(robot, steps // 2, srep)
-        scale[name] = {"nv": robot.nv, "rk4_step_us": st, "floor_step_us": fl, "ratio": st / fl}
+        fs = floor_and_step(robot, number // 4, steps // 2, srep)
+        scale[name] = {"nv": robot.nv, "rk4_step_us": fs["rk4_step_us"], "floor_step_us": fs["floor_step_us"],
+                       "ratio": fs["ratio_step_to_floor"]}
     out["joints"] = scale
     say("memory")
     horizons = (6.0, 12.0) if quick else (6.0, 60.0)
@@ -225,12 +271,15 @@ def run(quick: bool = False, progress: Callable[[str], None] | None = None) -> d
 
 
 def report(res: dict[str, Any]) -> str:
-    lines = ["robot       nv  aba   crba  nle   floor/step  controller  rk4/step  ratio"]
+    lines = ["robot       nv  aba   rnea  floor/step  law+rnea  step()  call()  rk4/step  ratio"]
     for n in ROBOTS:
         r = res[n]
-        lines.append(f"{n:<10} {r['nv']:>3} {r['aba_us']:5.2f} {r['crba_us']:5.2f} {r['nle_us']:5.2f} "
-                     f"{r['floor_step_us']:9.2f}   {r['controller_us']:8.2f}   {r['rk4_step_us']:7.2f}  "
-                     f"{r['ratio_step_to_floor']:5.2f}")
+        lines.append(f"{n:<10} {r['nv']:>3} {r['aba_us']:5.2f} {r['rnea_us']:5.2f} {r['floor_step_us']:9.2f}   "
+                     f"{r['controller_us']:7.2f} {r['controller_step_us']:7.2f} {r['controller_call_us']:7.2f}  "
+                     f"{r['rk4_step_us']:7.2f}  {r['ratio_step_to_floor']:5.2f}")
+    cs = res["cold_start"]
+    lines.append(f"cold start: import {cs['import_s_cold']:.2f} s, first run {cs['first_run_s_cold']:.2f} s with empty "
+                 f"caches ({cs['first_run_s_warm']:.2f} s with them)")
     lines.append(f"experiment 5.4 (6 s, dt = 1e-4, 60 000 steps): {res['paper_5_4_wall_s']:.2f} s wall")
     lines.append("batch (two-link), µs per run-step: " + ", ".join(f"B={k}: {v:.2f}" for k, v in res["batch"].items())
                  + f"  (B=256 / floor = {res['batch_ratio_256_to_floor']:.2f})")
@@ -247,19 +296,27 @@ def readme_section(res: dict[str, Any], command: str) -> str:
     ok = lambda b: "met" if b else "**not met**"  # noqa: E731
     lines = [f"Measured by `{command}` on {m['cpu_count']} cores ({m['processor']}), Python {m['python']}, "
              f"Pinocchio {m['pinocchio']}, NumPy {m['numpy']}. µs are medians over repeats.", "",
-             "| robot | nv | aba | crba | nle | floor_step_us = 4(aba+crba+nle) | ANFNFSMC + nominal terms | "
-             "closed-loop RK4 step | step / floor |", "|---|---|---|---|---|---|---|---|---|"]
+             "Floor and step are measured in alternation (same load); the step logs every sample; the floor is "
+             "what a step calls: per RK4 stage one nominal RNEA and one plant ABA.", "",
+             "| robot | nv | aba | rnea | floor_step_us = 4(aba+rnea) | law + RNEA | `ctrl.step` | `ctrl(...)` | "
+             "closed-loop RK4 step | step / floor |", "|---|---|---|---|---|---|---|---|---|---|"]
     for n in ROBOTS:
         r = res[n]
-        lines.append(f"| {n} | {r['nv']} | {r['aba_us']:.2f} | {r['crba_us']:.2f} | {r['nle_us']:.2f} | "
-                     f"{r['floor_step_us']:.2f} | {r['controller_us']:.2f} | {r['rk4_step_us']:.2f} | "
-                     f"{r['ratio_step_to_floor']:.2f} |")
+        lines.append(f"| {n} | {r['nv']} | {r['aba_us']:.2f} | {r['rnea_us']:.2f} | {r['floor_step_us']:.2f} | "
+                     f"{r['controller_us']:.2f} | {r['controller_step_us']:.2f} | {r['controller_call_us']:.2f} | "
+                     f"{r['rk4_step_us']:.2f} | {r['ratio_step_to_floor']:.2f} |")
+    cs = res["cold_start"]
+    lines += ["", f"- Cold start, in a fresh interpreter: `import ftsmc` {cs['import_s_cold']:.2f} s; the first run "
+              f"{cs['first_run_s_cold']:.2f} s with empty compilation caches (the kernels compiled), "
+              f"{cs['first_run_s_warm']:.2f} s once they are cached."]
     lines += ["", f"- Experiment 5.4 (6 s at dt = 1e-4, 60 000 RK4 steps): **{res['paper_5_4_wall_s']:.2f} s** wall "
               f"(target ≤ 2.5 s: {ok(t['paper_5_4_le_2_5_s'])}).",
               "- Batch of two-link runs advanced together, µs per run-step: "
               + ", ".join(f"B = {k}: {v:.2f}" for k, v in res["batch"].items())
-              + f"; B = 256 is {res['batch_ratio_256_to_floor']:.2f} × floor_step_us "
-              f"(target ≤ 1.5: {ok(t['batch_256_le_1_5x_floor'])}).",
+              + f": B = 256 costs {1 / res['batch_speedup_256']:.2f} × a single run's step per run "
+              f"({res['batch_speedup_256']:.1f}× fewer µs per run-step), {res['batch_ratio_256_to_floor']:.2f} × one "
+              f"run's floor_step_us (a batch shares one Pinocchio call per stage among its runs; target ≤ 1.5: "
+              f"{ok(t['batch_256_le_1_5x_floor'])}).",
               "- Cost per step against the number of joints: " + ", ".join(
                   f"{k} ({v['nv']}): {v['rk4_step_us']:.1f} µs ({v['ratio']:.2f} × floor)"
                   for k, v in res["joints"].items()) + ".",

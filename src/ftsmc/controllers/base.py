@@ -40,7 +40,7 @@ import numpy as np
 import pinocchio as pin
 
 from .. import _validate as _v
-from ..errors import FtsmcError, ParameterError, UnknownNameError
+from ..errors import FtsmcError, ParameterError, ShapeError, UnknownNameError
 from ..robots import Robot
 from ._jit import symmetric_from_upper
 
@@ -188,7 +188,7 @@ class Params:
 #: kind -> Controller subclass; filled by the subclasses' definitions
 REGISTRY: dict[str, type["Controller"]] = {}
 #: methods the simulator bypasses (it calls the kernel): overriding them is refused
-_SEALED = ("__call__", "outputs", "command", "evaluate", "torque", "sliding_variable")
+_SEALED = ("__call__", "outputs", "command", "evaluate", "torque", "sliding_variable", "step")
 
 
 def _register(cls: type["Controller"]) -> None:
@@ -462,6 +462,30 @@ class Controller(ABC):
                                     "(it overflowed: a huge error raised to a high power)",
                                     np.concatenate([np.ravel(q), np.ravel(dq)]).tolist())
         return tau, dxc
+
+    def step(self, t: float, y: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """The lean call for someone else's loop (a Drake or MuJoCo simulation, a 1 kHz hardware
+        loop): the law at ``y = [q, q̇, x_c]`` (float64, ``2 nv + n_states``) and ``r = [q_d; q̇_d;
+        q̈_d]`` (float64, shape ``(3, nv)``), returning ``[τ, s, ẋ_c]`` in one array that the next
+        call overwrites (copy what you keep). Only the shapes and dtypes are checked; values are
+        taken as given (non-finite values come back non-finite). ``__call__`` is the checked form
+        of the same law: the two agree to the bit."""
+        n = self.nv
+        buf = self.__dict__.get("_step_buf")
+        if buf is None:
+            buf = self._step_buf = np.empty(2 * n + self.n_states)
+            self._step_r = (2 * n + self.n_states,), (3, n)
+        if getattr(y, "shape", None) != self._step_r[0] or getattr(r, "shape", None) != self._step_r[1] \
+                or y.dtype != np.float64 or r.dtype != np.float64:
+            raise ShapeError("y, r", f"float64 arrays of shapes {self._step_r[0]} and {self._step_r[1]}",
+                             f"{getattr(y, 'shape', type(y).__name__)} and {getattr(r, 'shape', type(r).__name__)}",
+                             "")
+        self.evaluate(t, y, r, buf)
+        if self.form == "acceleration":
+            nom = self.nominal
+            q = y[:n] if nom.nq == n else nom.configuration(y[:n])
+            buf[:n] = pin.rnea(nom.model, nom.data, q, y[n:2 * n], buf[:n])
+        return buf
 
     def sliding_variable(self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref,
                          xc: np.ndarray) -> np.ndarray:
