@@ -285,12 +285,7 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
     rnea_b, aba_b = pin.rneaInParallel, pin.abaInParallel
     time_only = bool(getattr(dist, "time_only", False)) and callable(getattr(dist, "sample", None))
     dist_name = f"disturbance {getattr(getattr(dist, 'f', None), '__qualname__', None) or getattr(dist, 'kind', '?')!r}"
-    n_log = len(log_idx)
-    L_t = np.empty(n_log)
-    L_y = np.empty((n_log, B, ny))
-    L_r = np.empty((n_log, 3, nv))
-    L_s = np.empty((n_log, B, nv))
-    L_tau = np.empty((n_log, B, nv))
+    logs = _Logs(log_idx, B, nv, ny)
     # runs are columns (Fortran order): column b is run b's [q, q̇, x_c], rows :nv are q for all runs
     Y = np.asfortranarray(np.concatenate([Q0, DQ0, XC0], axis=1).T)
     Y_new = np.empty_like(Y, order="F")
@@ -349,8 +344,6 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
         bar = tqdm(total=n_steps, unit="step", leave=False, mininterval=0.5)
     cb = progress if callable(progress) else None
     tick = max(1, n_steps // 200)
-    li = 0
-    next_log = log_idx[0]
 
     def control(ts, Yy, r):
         """Measure (state + this sample's noise), then the law (+ saturation): TAU and OUT for
@@ -418,15 +411,13 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
                 t = float(tk[j])
                 sample_instant = step % hold == 0
                 if sample_instant and noise is not None:
-                    for b in range(B):
-                        NOISE[:nv, b] = noise[0] * rngs[b].standard_normal(nv)
-                        NOISE[nv:n2, b] = noise[1] * rngs[b].standard_normal(nv)
-                if not zoh:
+                    _draw_noise(NOISE, noise, rngs, nv)
+                if not zoh:  # the law in every stage
                     stage(t, Y, Rk[j], Dk[j] if time_only else None, K[0], True)
-                    if step == next_log:
+                    applied = TAU
+                    if step == logs.next:
                         S_NOW[:] = OUT[nv:n2]
-                        L_tau[li] = TAU.T
-                else:
+                else:  # sampled: the law at control instants only, its output held in between
                     if sample_instant:
                         measured = Y
                         if delay:
@@ -440,15 +431,9 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
                         HELD_DXC[:] = OUT[n2:]
                         S_NOW[:] = OUT[nv:n2]
                     stage(t, Y, Rk[j], Dk[j] if time_only else None, K[0], False)
-                    if step == next_log:
-                        L_tau[li] = HELD.T
-                if step == next_log:
-                    L_t[li] = t
-                    L_y[li] = Y.T
-                    L_r[li] = Rk[j]
-                    L_s[li] = S_NOW.T
-                    li += 1
-                    next_log = log_idx[li] if li < n_log else -1
+                    applied = HELD
+                if step == logs.next:
+                    logs.take(t, Y, Rk[j], S_NOW, applied)
                 if step == n_steps:
                     break
                 ctl = not zoh
@@ -479,7 +464,39 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
             bar.close()
     if cb is not None and len(dead) < B:
         cb(n_steps, n_steps)
-    return L_t, L_y, L_r, L_s, L_tau, dead
+    return logs.t, logs.y, logs.r, logs.s, logs.tau, dead
+
+
+class _Logs:
+    """The samples a run keeps: the steps of ``log_idx`` (every k-th step and the last)."""
+
+    def __init__(self, log_idx: np.ndarray, B: int, nv: int, ny: int) -> None:
+        n = len(log_idx)
+        self.idx = log_idx
+        self.t = np.empty(n)
+        self.y = np.empty((n, B, ny))
+        self.r = np.empty((n, 3, nv))
+        self.s = np.empty((n, B, nv))
+        self.tau = np.empty((n, B, nv))
+        self.i = 0
+        self.next = int(log_idx[0])  # the next step to keep (-1: none left)
+
+    def take(self, t: float, Y: np.ndarray, R: np.ndarray, S: np.ndarray, TAU: np.ndarray) -> None:
+        i = self.i
+        self.t[i] = t
+        self.y[i] = Y.T
+        self.r[i] = R
+        self.s[i] = S.T
+        self.tau[i] = TAU.T
+        self.i = i + 1
+        self.next = int(self.idx[i + 1]) if i + 1 < len(self.idx) else -1
+
+
+def _draw_noise(NOISE: np.ndarray, noise: tuple[float, float], rngs, nv: int) -> None:
+    """This control instant's measurement noise for every run, from each run's own generator."""
+    for b in range(NOISE.shape[1]):
+        NOISE[:nv, b] = noise[0] * rngs[b].standard_normal(nv)
+        NOISE[nv:2 * nv, b] = noise[1] * rngs[b].standard_normal(nv)
 
 
 def _retire_diverged(plant, controllers, t, dt, Y, Y_new, r, BIG, alive, dead, max_abs_state) -> None:
