@@ -67,3 +67,17 @@ def test_compare_quick_from_the_command_line(tmp_path):
     assert "56 runs (0 failed)" in p.stdout and "**ur5**: RMS tracking error" in p.stdout
     assert {f.name for f in tmp_path.iterdir()} >= {"compare.csv", "compare.md", "heatmap_ur5.png", "worst_two_link.png",
                                                     "sweep"}
+
+
+def test_compare_runs_on_a_dask_cluster_with_the_same_rows(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    kw = dict(arms=["two_link"], cases=["nominal", "friction"],
+              controllers={k: cmp.GAINS[k] for k in ("ANFNFSMC (paper)", "Controller 3")}, T=0.5, dt=1e-3,
+              progress=False, figures=False)
+    local = cmp.compare(tmp_path / "local", workers=1, **kw)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None, silence_logs=40) as cluster, \
+            distributed.Client(cluster) as client:
+        remote = cmp.compare(tmp_path / "dask", executor=client.get_executor(), **kw)
+    assert remote == local and len(local) == 4
+    assert (tmp_path / "dask" / "compare.csv").read_text() == (tmp_path / "local" / "compare.csv").read_text()
