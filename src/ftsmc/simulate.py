@@ -271,8 +271,7 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
     """
     import pinocchio as pin
 
-    from ._kernels import angles_to_config, axpy, pack_stage, rk4_combine
-    from .references import sample_reference
+    from ._kernels import axpy, pack_stage, rk4_combine
 
     B = len(controllers)
     nv = plant.nv
@@ -314,16 +313,7 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
     if friction is not None:
         F_VISC, F_COUL, F_EPS = friction[0][:, None], friction[1][:, None], friction[2]
     VIEWS = {id(a): (a[:nv], a[nv:n2], a.T, a[:, 0]) for a in (Y, Y_new, Ys, Ym, YD)}
-    config = None
-    if plant.nq != nv:  # continuous joints: Pinocchio's configuration from the angles, per call
-        QC = np.zeros((plant.nq, B), order="F")
-        vidx, qidx, cont = plant._vidx, plant._qidx, plant._cont
-
-        def to_config(q):
-            angles_to_config(q, vidx, qidx, cont, QC)
-            return QC
-
-        config = to_config
+    config = _config_map(plant, B)  # None unless the arm has continuous joints
     if python:
         OUT[nv:n2] = np.nan  # a Python law has no sliding variable
     else:
@@ -397,13 +387,7 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
             # the step's start t_k, midpoint and end t_{k+1} (the next step's start: one sample more)
             tk = t0 + np.arange(c0, c1 + 1) * dt
             th = tk[:-1] + half
-            Rk = sample_reference(reference, tk, nv)
-            Rh = sample_reference(reference, th, nv)
-            if time_only:
-                Dk, Dh = dist.sample(tk, nv), dist.sample(th, nv)
-                if not (np.all(np.isfinite(Dk)) and np.all(np.isfinite(Dh))):
-                    raise OutputError(f"{dist_name} returned non-finite torques between t = {tk[0]:.6g} s and "
-                                      f"{tk[-1]:.6g} s")
+            Rk, Rh, Dk, Dh = _sample_chunk(reference, dist if time_only else None, tk, th, nv, dist_name)
             # one RK4 step per j: the stage at t_k (the law evaluated there, or its output held since the
             # last control instant), two at t_k + dt/2 and one at t_{k+1}; Y <- Y + dt/6 (K1 + 2K2 + 2K3 + K4)
             for j in range(c1 - c0):
@@ -465,6 +449,37 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
     if cb is not None and len(dead) < B:
         cb(n_steps, n_steps)
     return logs.t, logs.y, logs.r, logs.s, logs.tau, dead
+
+
+def _config_map(plant: Robot, B: int):
+    """For an arm with continuous joints, ``q ↦`` Pinocchio's configuration (cos, sin) of a batch of
+    joint-angle columns, into one reused array; ``None`` otherwise."""
+    if plant.nq == plant.nv:
+        return None
+    from ._kernels import angles_to_config
+
+    QC = np.zeros((plant.nq, B), order="F")
+    vidx, qidx, cont = plant._vidx, plant._qidx, plant._cont
+
+    def to_config(q):
+        angles_to_config(q, vidx, qidx, cont, QC)
+        return QC
+
+    return to_config
+
+
+def _sample_chunk(reference, dist, tk: np.ndarray, th: np.ndarray, nv: int, dist_name: str):
+    """The reference at the steps' starts ``tk`` and midpoints ``th`` of a chunk, and a time-only
+    disturbance there (``None`` for one that depends on the state: it is called per stage)."""
+    from .references import sample_reference
+
+    Rk, Rh = sample_reference(reference, tk, nv), sample_reference(reference, th, nv)
+    if dist is None:
+        return Rk, Rh, None, None
+    Dk, Dh = dist.sample(tk, nv), dist.sample(th, nv)
+    if not (np.all(np.isfinite(Dk)) and np.all(np.isfinite(Dh))):
+        raise OutputError(f"{dist_name} returned non-finite torques between t = {tk[0]:.6g} s and {tk[-1]:.6g} s")
+    return Rk, Rh, Dk, Dh
 
 
 class _Logs:
