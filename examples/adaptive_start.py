@@ -32,3 +32,20 @@ for label, a in (("â(0) = 0 (the paper)", np.zeros(3)), ("â(0) = the bound rea
     m = res.metrics(1e-4, 1e-4)
     print(f"{label:38s} â(0) = [{a[0]:.4g}, {a[1]:.4g}, {a[2]:.4g}]: reaching {m.total_reaching_time:.3f} s, "
           f"settled {m.total_settling_time:.3f} s (‖e(0)‖ = {e0:g} rad)")
+
+# Where the time goes: in the closed loop ṡ = −α1|e|^(γ1−1)∘s − ψε(ϖ)∘R − … (SPEC), the reaching law R
+# acts through ψε(ϖ), ϖ = |g|^(1/η1 − 1): far from the surface |g| is large, ϖ small and ψε(ϖ) well
+# below 1, a factor Theorem 2's Tr (with θ = 1) does not carry.
+from ftsmc.functions import psi_eps  # noqa: E402
+
+m = first.metrics(1e-4, 1e-4)
+w = np.asarray(psi_eps(p.surface.terms(first.e, first.de).varpi, p.eps)).min(axis=1)
+reach = first.t <= m.total_reaching_time
+if m.total_reaching_time <= bound.reaching:
+    print(f"reaching within Theorem 2's Tr = {bound.reaching:.3f} s: nothing to explain at this ‖e(0)‖")
+else:
+    theta = bound.reaching / m.total_reaching_time
+    tr = theorem2_bound(p.alpha1, p.c1, p.r1, p.phi1, p.alpha2, p.c2, p.r2, p.phi2, n=2, theta=theta).reaching
+    print(f"reaching phase (t ≤ {m.total_reaching_time:.3f} s): min over joints of ψε(ϖ) < 0.5 for "
+          f"{100 * np.mean(w[reach] < 0.5):.0f} % of it (smallest {w[reach].min():.2g}); Theorem 2's Tr matches "
+          f"the measured reaching time with θ = {theta:.2f} in place of 1 (Tr = {tr:.3f} s)")

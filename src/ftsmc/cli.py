@@ -220,6 +220,8 @@ def _parser() -> argparse.ArgumentParser:
     pc.add_argument("--scheduler-file", default=None, metavar="FILE", help="a Dask scheduler file")
     pc.add_argument("--connect-timeout", type=_positive_float("--connect-timeout"), default=5.0, metavar="SECONDS")
     pc.add_argument("--list", action="store_true", help="list the arms, cases and controllers, then stop")
+    pc.add_argument("--readme", default=None, metavar="README.md",
+                    help="also regenerate the README's marked compare section (and copy the figures to docs/compare/)")
     pc.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     pb = sub.add_parser("bench", help="performance figures: Pinocchio floor, controller, RK4 step, batch, memory")
@@ -480,11 +482,23 @@ def _cmd_compare(args) -> int:
     dt = args.dt or (1e-3 if args.quick else 5e-4)
     kw = dict(arms=arms, cases=cases, controllers=controllers, T=T, dt=dt, progress=not args.no_progress,
               plugins=args.plugin)
+    if args.readme:  # the markers are checked before anything runs
+        text = Path(args.readme).read_text(encoding="utf-8") if Path(args.readme).is_file() else ""
+        if "<!-- compare:begin -->" not in text or "<!-- compare:end -->" not in text:
+            raise FtsmcError(f"{args.readme} has no '<!-- compare:begin -->' … '<!-- compare:end -->' markers")
+    import time
+
+    t0 = time.perf_counter()
     if args.scheduler or args.scheduler_file:
         rows = _on_dask(args, lambda executor: cmp.compare(args.out, executor=executor, **kw))
     else:
         rows = cmp.compare(args.out, workers=args.workers, **kw)
+    wall = time.perf_counter() - t0
     print(cmp.markdown(rows))
+    if args.readme:
+        cmd = "ftsmc compare" + (" --quick" if args.quick else "") + f" --readme {Path(args.readme).name}"
+        cmp.update_readme(args.readme, rows, args.out, cmd, wall)
+        print(f"updated {args.readme} and docs/compare/")
     bad = sum(1 for r in rows if r["status"] != "ok")
     print(f"{len(rows)} runs ({bad} failed); wrote {Path(args.out) / 'compare.csv'}, compare.md, heatmap_*.png, "
           "worst_*.png")
