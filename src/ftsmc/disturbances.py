@@ -96,8 +96,18 @@ def _spread(values: tuple[float, ...], n: int, name: str) -> np.ndarray:
     return np.asarray(values)
 
 
+class _TimeOnly:
+    """A disturbance of time alone: sampled in chunks ahead of the loop (:meth:`sample`), and
+    ``d(t, q, q̇)`` the same value at one instant."""
+
+    time_only = True
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return self.sample(np.array([t]), q.shape[0])[0]
+
+
 @dataclass(frozen=True)
-class SinusoidDisturbance:
+class SinusoidDisturbance(_TimeOnly):
     r"""Per-joint sinusoids :math:`d_i(t) = o_i + A_i \sin(2\pi f_i t + \varphi_i)`.
 
     Each of ``amplitude`` [N·m], ``frequency`` [Hz] (≥ 0), ``phase`` [rad] and ``offset`` [N·m]
@@ -109,7 +119,6 @@ class SinusoidDisturbance:
     phase: Any = 0.0
     offset: Any = 0.0
     kind: str = field(default="sinusoid", init=False)
-    time_only = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "amplitude", _per_joint("amplitude", self.amplitude, "torques [N·m]"))
@@ -122,15 +131,12 @@ class SinusoidDisturbance:
         a, f, ph, o = (_spread(getattr(self, k), n, k) for k in ("amplitude", "frequency", "phase", "offset"))
         return o + a * np.sin(2.0 * np.pi * f * t + ph)
 
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return self.sample(np.array([t]), q.shape[0])[0]
-
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, **{k: list(getattr(self, k)) for k in ("amplitude", "frequency", "phase", "offset")}}
 
 
 @dataclass(frozen=True)
-class StepDisturbance:
+class StepDisturbance(_TimeOnly):
     r"""A torque ``amplitude`` [N·m] (one number or one per joint) switched on at ``t0`` [s]; with
     ``duration`` [s] > 0 it is a pulse (an impact) that ends at ``t0 + duration``."""
 
@@ -138,7 +144,6 @@ class StepDisturbance:
     t0: float = 0.0
     duration: float | None = None
     kind: str = field(default="step", init=False)
-    time_only = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "amplitude", _per_joint("amplitude", self.amplitude, "torques [N·m]"))
@@ -153,15 +158,12 @@ class StepDisturbance:
             on = on & (t < self.t0 + self.duration)
         return on * _spread(self.amplitude, n, "amplitude")
 
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return self.sample(np.array([t]), q.shape[0])[0]
-
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "amplitude": list(self.amplitude), "t0": self.t0, "duration": self.duration}
 
 
 @dataclass(frozen=True)
-class RandomDisturbance:
+class RandomDisturbance(_TimeOnly):
     r"""Band-limited random torque, seeded: per joint a sum of ``components`` sinusoids with
     frequencies drawn uniformly in (0, ``bandwidth``] [Hz] and random phases, scaled so its
     standard deviation is ``std`` [N·m] (one number or one per joint). A smooth function of time
@@ -173,7 +175,6 @@ class RandomDisturbance:
     seed: int = 0
     components: int = 64
     kind: str = field(default="random", init=False)
-    time_only = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "std", _per_joint("std", self.std, "standard deviations [N·m]", lo=0.0))
@@ -204,21 +205,17 @@ class RandomDisturbance:
             out[k:k + 512] = amp * np.sin(2.0 * np.pi * f * tt + ph).sum(axis=1)
         return out
 
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return self.sample(np.array([t]), q.shape[0])[0]
-
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "std": list(self.std), "bandwidth": self.bandwidth, "seed": int(self.seed),
                 "components": int(self.components)}
 
 
 @dataclass(frozen=True)
-class SumDisturbance:
+class SumDisturbance(_TimeOnly):
     """The sum of several time-only disturbances (``parts``: a list of their tables)."""
 
     parts: tuple = ()
     kind: str = field(default="sum", init=False)
-    time_only = True
 
     def __post_init__(self) -> None:
         if isinstance(self.parts, (str, bytes, dict)) or not isinstance(self.parts, (list, tuple)) or not self.parts:
@@ -231,9 +228,6 @@ class SumDisturbance:
 
     def sample(self, t: np.ndarray, n: int) -> np.ndarray:
         return sum(p.sample(t, n) for p in self.parts)
-
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return self.sample(np.array([t]), q.shape[0])[0]
 
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "parts": [p.to_dict() for p in self.parts]}
