@@ -26,7 +26,7 @@ import numpy as np
 import tomli_w
 
 from . import _validate as _v
-from .controllers import CONTROLLERS, PluginError, load_plugin, make_controller
+from .controllers import CONTROLLERS, PluginError, load_plugin
 from .controllers.plugins import plugin_path
 from .disturbances import as_disturbance
 from .options import RunOptions
@@ -128,7 +128,7 @@ class Scenario:
     def build(self):
         """``(plant, controller, reference, simulate_kwargs)``."""
         plant, nominal = self.robots()
-        ctrl = make_controller(self.controller, nominal, **dict(self.params))
+        ctrl = CONTROLLERS[self.controller](nominal, self._params)
         ref, kw = self.inputs()
         return plant, ctrl, ref, kw
 
@@ -352,7 +352,7 @@ def _check_scenario(s: Scenario) -> None:
         if k not in fields:
             raise ScenarioError(f"params.{k}", f"unknown parameter of {s.controller}; valid: {', '.join(sorted(fields))}")
     try:
-        cls.Params(**s.params)
+        set_("_params", cls.Params(**s.params))  # validated once: a worker builds the law from it as is
     except (ParameterError, ParameterTypeError, ShapeError) as exc:
         raise ScenarioError(f"params.{getattr(exc, 'name', '')}", str(exc)) from None
     try:

@@ -116,7 +116,11 @@ class Params:
     def __post_init__(self) -> None:
         ranges = type(self)._ranges()
         for name, _ in ranges:  # the types first, so that a range naming another field compares numbers
-            object.__setattr__(self, name, _v.real(name, getattr(self, name)))
+            v = getattr(self, name)
+            if type(v) is not float:
+                object.__setattr__(self, name, _v.real(name, v))
+            elif v - v != 0.0:  # inf or nan
+                _v.real(name, v)
         for name, rng in ranges:
             object.__setattr__(self, name, rng.check(name, getattr(self, name), self))
         for name, options in type(self)._choices():
