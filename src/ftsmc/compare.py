@@ -29,7 +29,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ._io import atomic_path, atomic_write_text, csv_text, staged_folder
+from ._io import atomic_write_text, csv_text, staged_folder
 from .errors import ParameterError
 from .robots import load_robot
 from .scenarios import Scenario
@@ -186,10 +186,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
 
 
 def _heatmap(rows, arm, path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .viz.plots import plt, save_figure
 
     mine = [r for r in rows if r["arm"] == arm]
     cases = list(dict.fromkeys(r["case"] for r in mine))
@@ -209,20 +206,14 @@ def _heatmap(rows, arm, path) -> None:
     fig.colorbar(im, ax=ax, label="log10 RMS error, 2nd half [rad]")
     ax.set_title(f"{arm}: tracking error by controller and case (× failed)", fontsize=9)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def _worst(rows, arm, runs_dir: Path, path) -> None:
     """The error norm over time of every controller in the arm's hardest case (the largest median
     late error among the cases)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from .results import Result
+    from .viz.plots import plt, save_figure
 
     mine = [r for r in rows if r["arm"] == arm]
     by_case: dict[str, list[float]] = {}
@@ -243,9 +234,7 @@ def _worst(rows, arm, runs_dir: Path, path) -> None:
     ax.set_title(f"{arm}, hardest case: {worst}", fontsize=9)
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def readme_section(rows: list[dict[str, Any]], command: str, wall_s: float, figure_rel: str, table_rel: str) -> str:

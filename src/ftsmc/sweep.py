@@ -366,7 +366,7 @@ def run_chunk(scns: list[Scenario], key: str, error_tol: float = 1e-2, sliding_t
     worker; one row per run, never raising for a bad run (a chunk that cannot be built is run one
     by one, so each run's own error is recorded). The scenarios come validated from the client:
     they are not checked again, only their plugins imported."""
-    from .controllers import REGISTRY, load_plugin
+    from .controllers import CONTROLLERS, load_plugin
     from .simulate import simulate_batch
 
     save_paths = list(save_paths or [None] * len(scns))
@@ -376,7 +376,7 @@ def run_chunk(scns: list[Scenario], key: str, error_tol: float = 1e-2, sliding_t
             load_plugin(plugin)
         plant, nominal = _robots(key)
         ref, kw = scns[0].inputs()
-        ctrls = [REGISTRY[s.controller](nominal, s._params) for s in scns]  # params validated by the client
+        ctrls = [CONTROLLERS[s.controller](nominal, s._params) for s in scns]  # params validated by the client
         dq0s = None if all(s.dq0 is None for s in scns) else [
             s.dq0 if s.dq0 is not None else [0.0] * len(s.q0) for s in scns]
         results = simulate_batch(plant, ctrls, ref, [list(s.q0) for s in scns], dq0s, seeds=[s.seed for s in scns],

@@ -277,7 +277,7 @@ def ffmpeg_exe() -> str:
     return imageio_ffmpeg.get_ffmpeg_exe()
 
 
-def _encoder_args(suffix: str, fps: float) -> list[str]:
+def _encoder_args(suffix: str) -> list[str]:
     if suffix == ".mp4":
         return ["-c:v", "libx264", "-pix_fmt", "yuv420p", "-preset", "veryfast", "-crf", "20",
                 "-movflags", "+faststart", "-f", "mp4"]
@@ -298,7 +298,7 @@ def encode(pngs: Iterator[bytes], path: str | os.PathLike, fps: float) -> Path:
     with atomic_path(path) as tmp:
         proc = subprocess.Popen([exe, "-hide_banner", "-loglevel", "error", "-y", "-f", "image2pipe",
                                  "-framerate", repr(float(fps)), "-c:v", "png", "-i", "-",
-                                 *_encoder_args(suffix, fps), str(tmp)],
+                                 *_encoder_args(suffix), str(tmp)],
                                 stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                                 start_new_session=True)
         try:
