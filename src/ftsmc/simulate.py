@@ -13,6 +13,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from . import _compiled
 from . import _validate as _v
 from .controllers.base import Controller
 from .controllers.python_law import PythonLaw
@@ -38,7 +39,8 @@ def simulate(plant: Robot, controller: Any, reference: Any, q0: Any, dq0: Any = 
              noise_std: tuple[float, float] | None = None, seed: int = 0, log_every: int = 1,
              max_abs_state: float = 1e6, progress: bool | Callable[[int, int], None] = False,
              meta: dict[str, Any] | None = None, memory_budget: float | None = None,
-             friction: dict[str, Any] | None = None, delay: int = 0, options: RunOptions | None = None) -> Result:
+             friction: dict[str, Any] | None = None, delay: int = 0, options: RunOptions | None = None,
+             engine: str = "auto") -> Result:
     r"""Run the closed loop ``M(q)q̈ + C(q,q̇)q̇ + G(q) = τ + d`` with fixed-step RK4.
 
     Args:
@@ -73,6 +75,10 @@ def simulate(plant: Robot, controller: Any, reference: Any, q0: Any, dq0: Any = 
             ``control_period``).
         options: a :class:`~ftsmc.options.RunOptions` in place of ``T, dt, t0, control_period,
             torque_limit, noise_std, log_every, max_abs_state, friction, delay`` (what a Scenario passes).
+        engine: ``"auto"`` (default): the compiled loop (:mod:`ftsmc._loop`, C++ over Pinocchio) for a
+            compiled law and a time-only disturbance, the Python loop for a Python law or a disturbance
+            that depends on the state; ``"compiled"``: the compiled loop or an error saying why not;
+            ``"python"``: the Python loop (the straightforward one; same results to the bit).
 
     Returns:
         the :class:`Result`.
@@ -86,7 +92,7 @@ def simulate(plant: Robot, controller: Any, reference: Any, q0: Any, dq0: Any = 
                          disturbance=disturbance, t0=t0, control_period=control_period,
                          torque_limit=torque_limit, noise_std=noise_std, seeds=[seed], log_every=log_every,
                          max_abs_state=max_abs_state, progress=progress, meta=meta, memory_budget=memory_budget,
-                         friction=friction, delay=delay, options=options, _single=True)
+                         friction=friction, delay=delay, options=options, engine=engine, _single=True)
     if isinstance(out[0], BaseException):
         raise out[0]
     return out[0]
@@ -100,7 +106,8 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
                    progress: bool | Callable[[int, int], None] = False, threads: int = 1,
                    meta: dict[str, Any] | None = None, memory_budget: float | None = None,
                    friction: dict[str, Any] | None = None, delay: int = 0,
-                   options: RunOptions | None = None, _single: bool = False) -> list[Result | SimulationDivergedError]:
+                   options: RunOptions | None = None, engine: str = "auto",
+                   _single: bool = False) -> list[Result | SimulationDivergedError]:
     r"""Advance many runs together: one initial state and one controller (parameter set) per run.
 
     All runs share the plant, the reference, the disturbance and the options of :func:`simulate`;
@@ -112,7 +119,8 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
         controllers: one controller per run, or one for all runs.
         q0s: ``(B, nv)`` initial positions [rad]; dq0s: ``(B, nv)`` velocities (default zeros).
         seeds: noise seed per run (default ``0, 1, …``; a single run uses ``seed``).
-        threads: threads for Pinocchio's parallel dynamics.
+        threads: threads across runs (the compiled loop) or for Pinocchio's parallel dynamics (the
+            Python loop).
         Other arguments: as :func:`simulate`.
 
     Returns:
@@ -196,7 +204,10 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
             raise ParameterError("seed", "be an integer >= 0", sd)
     if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
         raise ParameterError("threads", "be an integer >= 1", threads)
+    if engine not in ENGINES:
+        raise _v.UnknownNameError("engine", engine, list(ENGINES))
     dist = as_disturbance(disturbance)
+    compiled = _use_compiled(engine, controllers[0], dist)
     rngs = [np.random.default_rng(sd) for sd in seeds]
 
     nc = controllers[0].n_states
@@ -213,9 +224,24 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
     if log_idx[-1] != n_steps:
         log_idx = np.append(log_idx, n_steps)
     friction = options.friction_of(nv)
-    logs = _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps, hold, limit,
-                      noise, rngs, log_idx, max_abs_state, progress, int(threads), friction, options.delay)
-    L_t, L_y, L_r, L_s, L_tau, dead = logs
+    if compiled:
+        logs = _Logs(log_idx, B, nv, 2 * nv + nc)
+        dist_name = _dist_name(dist)
+
+        def sample(ref, d, tk, th):
+            return _sample_chunk(ref, d, tk, th, nv, dist_name)
+
+        def diverged(ctrl, t, y, r, big):
+            return _diverged_error(plant, ctrl, t, dt, y, r, big, max_abs_state)
+
+        dead = _compiled.integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps, hold, limit,
+                                   noise, rngs, log_idx, max_abs_state, progress, int(threads), friction,
+                                   options.delay, logs, sample, diverged, _CHUNK)
+        L_t, L_y, L_r, L_s, L_tau = logs.t, logs.y, logs.r, logs.s, logs.tau
+    else:
+        L_t, L_y, L_r, L_s, L_tau, dead = _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt,
+                                                     n_steps, hold, limit, noise, rngs, log_idx, max_abs_state,
+                                                     progress, int(threads), friction, options.delay)
 
     results: list[Result | SimulationDivergedError] = []
     # what every run shares, described once (each result gets its own top-level copy)
@@ -252,6 +278,30 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
 
 
 _CHUNK = 2048
+#: the closed-loop implementations simulate can run (see its ``engine`` argument)
+ENGINES = ("auto", "compiled", "python")
+
+
+def _use_compiled(engine: str, ctrl0: Any, dist: Any) -> bool:
+    """Whether this job runs on the compiled loop; ``engine = "compiled"`` where it cannot is an error
+    naming why, and a missing compiled module is an error unless ``engine = "python"``."""
+    if engine == "python":
+        return False
+    why = None
+    if isinstance(ctrl0, PythonLaw):
+        why = "the controller is a Python law (the compiled loop runs compiled kernels)"
+    elif not (getattr(dist, "time_only", False) and callable(getattr(dist, "sample", None))):
+        why = "the disturbance depends on the state (a callable d(t, q, dq) is called from Python in every stage)"
+    if why is not None:
+        if engine == "compiled":
+            raise _v.ParameterError("engine", f"be 'auto' or 'python' here: {why}", engine)
+        return False
+    _compiled.module()  # a missing or stale build is said, never silently replaced by the Python loop
+    return True
+
+
+def _dist_name(dist: Any) -> str:
+    return f"disturbance {getattr(getattr(dist, 'f', None), '__qualname__', None) or getattr(dist, 'kind', '?')!r}"
 
 
 def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps, hold, limit, noise, rngs,
@@ -283,7 +333,7 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
     plant_pool = pin.ModelPool(plant.model, threads)
     rnea_b, aba_b = pin.rneaInParallel, pin.abaInParallel
     time_only = bool(getattr(dist, "time_only", False)) and callable(getattr(dist, "sample", None))
-    dist_name = f"disturbance {getattr(getattr(dist, 'f', None), '__qualname__', None) or getattr(dist, 'kind', '?')!r}"
+    dist_name = _dist_name(dist)
     logs = _Logs(log_idx, B, nv, ny)
     # runs are columns (Fortran order): column b is run b's [q, q̇, x_c], rows :nv are q for all runs
     Y = np.asfortranarray(np.concatenate([Q0, DQ0, XC0], axis=1).T)
@@ -518,15 +568,19 @@ def _retire_diverged(plant, controllers, t, dt, Y, Y_new, r, BIG, alive, dead, m
     """After a step at ``t`` some runs left the finite or bounded states: record why (their last
     finite state kept), stop advancing them; raise when no run is left."""
     for b in np.flatnonzero(~(BIG <= max_abs_state) & alive):
-        big = BIG[b]
-        reason = ("the state is no longer finite" if math.isnan(big)
-                  else f"a state component reached {big:.3g} > max_abs_state = {max_abs_state:g}")
-        cause, remedy = _diagnose(plant, controllers[b], t, Y[:, b], r, dt)
-        dead[int(b)] = SimulationDivergedError(t + dt, Y[:, b].copy(), f"{reason}; {cause}", remedy)
+        dead[int(b)] = _diverged_error(plant, controllers[b], t, dt, Y[:, b].copy(), r, BIG[b], max_abs_state)
         alive[b] = False
         Y_new[:, b] = Y[:, b]
     if not alive.any():
         raise next(iter(dead.values()))
+
+
+def _diverged_error(plant, ctrl, t, dt, y, r, big, max_abs_state) -> SimulationDivergedError:
+    """The error of a run whose step from ``t`` (last finite state ``y``) left the finite or bounded states."""
+    reason = ("the state is no longer finite" if math.isnan(big)
+              else f"a state component reached {big:.3g} > max_abs_state = {max_abs_state:g}")
+    cause, remedy = _diagnose(plant, ctrl, t, y, r, dt)
+    return SimulationDivergedError(t + dt, y, f"{reason}; {cause}", remedy)
 
 
 def _diagnose(plant: Robot, ctrl: Any, t: float, y: np.ndarray, r: np.ndarray, dt: float) -> tuple[str, str]:

@@ -1,0 +1,441 @@
+// ftsmc._loop: the closed loop of ftsmc.simulate in compiled code.
+//
+// One RK4 loop per run over a chunk of steps, calling Pinocchio's C++ directly (the nominal RNEA and
+// the model terms a law declares, the plant's ABA) and the law's numba kernel through the C entry point
+// ftsmc generates for it (ftsmc.controllers.base.c_kernel): the laws stay defined once, in Python.
+// What Python samples ahead of the loop (references, time-only disturbances, measurement noise) comes
+// in as arrays; the state, the held torque and the logs are the caller's arrays, updated in place.
+// The arithmetic is that of ftsmc.simulate's Python loop (the tests compare the two to the bit).
+
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/string.h>
+
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/serialization.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace nb = nanobind;
+using namespace nb::literals;
+
+namespace {
+
+using Model = pinocchio::Model;
+using Data = pinocchio::Data;
+using VecX = Eigen::VectorXd;
+using VecMap = Eigen::Map<VecX>;
+using CVecMap = Eigen::Map<const VecX>;
+
+// the C entry point of a law: 0 on success, 1 if the kernel raised
+using Kernel = int64_t (*)(double t, double* y, double* r, double* p, double* m, double* out, int64_t nv,
+                           int64_t ny, int64_t np, int64_t nm);
+
+template <typename T>
+using Arr = nb::ndarray<T, nb::numpy, nb::c_contig, nb::device::cpu>;
+using ArrD = Arr<double>;
+
+enum Term : int64_t { TERM_M = 0, TERM_C = 1, TERM_H = 2, TERM_G = 3 };
+
+Model load_model(const std::string& text) {
+  Model m;
+  m.loadFromString(text);
+  return m;
+}
+
+// everything one call to run() shares between runs (read only)
+struct Job {
+  Kernel kernel;
+  bool accel;
+  std::vector<int64_t> terms;
+  int64_t nv, nq, nc, ny, n2, np, nm, n_chunk, c0, n_steps, hold, delay;
+  bool zoh, noise, has_dist, has_limit, has_friction;
+  double dt, max_abs, fric_eps;
+  const double *tk, *th, *Rk, *Rh, *Dk, *Dh, *NOISE, *P, *limit, *visc, *coul;
+  const int64_t *vidx, *qidx, *log_idx;
+  const uint8_t* cont;
+  int64_t n_log, log_i0, n_samples0, n_inst, B;
+  double *Y, *HELD, *HELD_DXC, *S_NOW, *MEAS, *NOISE_NOW, *L_y, *L_s, *L_tau, *dead_big, *err;
+  uint8_t* alive;
+  int64_t *dead_step, *err_step;
+};
+
+// one run's scratch, reused across its chunk
+struct Scratch {
+  Data plant, nominal;
+  VecX Ys, Ym, YD, Yn, OUT, TAU, TAUD, MT, Qc, ACC;
+  std::vector<VecX> K;
+  Scratch(const Model& pm, const Model* nm, int64_t ny, int64_t nv, int64_t nq, int64_t n_terms)
+      : plant(pm), nominal(nm ? Data(*nm) : Data(pm)), Ys(ny), Ym(ny), YD(ny), Yn(ny), OUT(ny), TAU(nv),
+        TAUD(nv), MT(std::max<int64_t>(n_terms, 1)), Qc(nq), ACC(nv), K(4, VecX(ny)) {
+    OUT.setZero();
+    TAU.setZero();
+  }
+};
+
+class Loop {
+ public:
+  Loop(const std::string& plant, const std::string& nominal, int threads)
+      : plant_(load_model(plant)), has_nominal_(!nominal.empty()), threads_(std::max(1, threads)) {
+    if (has_nominal_) nominal_ = load_model(nominal);
+  }
+
+  int64_t nv() const { return plant_.nv; }
+  int64_t nq() const { return plant_.nq; }
+
+  // Advance every live run over the steps [c0, c0 + n_chunk) of n_steps; returns the number of
+  // control samples taken so far (all runs take the same ones).
+  int64_t run(uintptr_t kernel, bool accel, Arr<int64_t> terms, int64_t c0, int64_t n_steps, int64_t hold,
+              int64_t delay, double dt, ArrD tk, ArrD th, ArrD Rk, ArrD Rh, ArrD Dk, ArrD Dh, ArrD NOISE,
+              ArrD NOISE_NOW, ArrD P, ArrD limit, ArrD friction, double fric_eps, ArrD Y, ArrD HELD,
+              ArrD HELD_DXC, ArrD S_NOW, ArrD MEAS, int64_t n_samples, Arr<uint8_t> alive,
+              Arr<int64_t> dead_step, ArrD dead_big, Arr<int64_t> log_idx, int64_t log_i, ArrD L_y, ArrD L_s,
+              ArrD L_tau, double max_abs, Arr<int64_t> vidx, Arr<int64_t> qidx, Arr<uint8_t> cont,
+              Arr<int64_t> err_step, ArrD err) {
+    Job J;
+    J.kernel = reinterpret_cast<Kernel>(kernel);
+    J.accel = accel;
+    if (accel && !has_nominal_) throw std::invalid_argument("an acceleration-form law needs the nominal model");
+    J.terms.assign(terms.data(), terms.data() + terms.size());
+    J.nv = plant_.nv;
+    J.nq = plant_.nq;
+    J.B = static_cast<int64_t>(Y.shape(0));
+    J.ny = static_cast<int64_t>(Y.shape(1));
+    J.n2 = 2 * J.nv;
+    J.nc = J.ny - J.n2;
+    J.np = static_cast<int64_t>(P.shape(1));
+    J.nm = 0;
+    for (auto t : J.terms) J.nm += (t == TERM_M || t == TERM_C) ? J.nv * J.nv : J.nv;
+    J.n_chunk = static_cast<int64_t>(th.shape(0));
+    J.c0 = c0;
+    J.n_steps = n_steps;
+    J.hold = hold;
+    J.delay = delay;
+    J.zoh = hold > 1 || delay > 0;
+    J.dt = dt;
+    J.max_abs = max_abs;
+    J.tk = tk.data();
+    J.th = th.data();
+    J.Rk = Rk.data();
+    J.Rh = Rh.data();
+    J.has_dist = Dk.size() > 0;
+    J.Dk = Dk.data();
+    J.Dh = Dh.data();
+    J.noise = NOISE.size() > 0 || NOISE_NOW.size() > 0;
+    J.NOISE = NOISE.data();
+    J.n_inst = NOISE.size() > 0 ? static_cast<int64_t>(NOISE.shape(0)) : 0;
+    J.NOISE_NOW = NOISE_NOW.data();
+    J.P = P.data();
+    J.has_limit = limit.size() > 0;
+    J.limit = limit.data();
+    J.has_friction = friction.size() > 0;
+    J.visc = friction.data();
+    J.coul = friction.data() + (J.has_friction ? J.nv : 0);
+    J.fric_eps = fric_eps;
+    J.Y = Y.data();
+    J.HELD = HELD.data();
+    J.HELD_DXC = HELD_DXC.data();
+    J.S_NOW = S_NOW.data();
+    J.MEAS = MEAS.data();
+    J.n_samples0 = n_samples;
+    J.alive = alive.data();
+    J.dead_step = dead_step.data();
+    J.dead_big = dead_big.data();
+    J.log_idx = log_idx.data();
+    J.n_log = static_cast<int64_t>(log_idx.size());
+    J.log_i0 = log_i;
+    J.L_y = L_y.data();
+    J.L_s = L_s.data();
+    J.L_tau = L_tau.data();
+    J.vidx = vidx.data();
+    J.qidx = qidx.data();
+    J.cont = cont.data();
+    J.err_step = err_step.data();
+    J.err = err.data();
+    check_shapes(J, Rk, Dk, NOISE, L_y);
+
+    int64_t samples = n_samples;
+    {
+      nb::gil_scoped_release release;
+      const int64_t n_threads = std::min<int64_t>(threads_, J.B);
+      if (n_threads <= 1) {
+        Scratch S(plant_, has_nominal_ ? &nominal_ : nullptr, J.ny, J.nv, J.nq, J.nm);
+        for (int64_t b = 0; b < J.B; ++b) samples = advance(J, S, b);
+      } else {
+        std::vector<std::thread> pool;
+        std::vector<int64_t> got(n_threads, n_samples);
+        for (int64_t w = 0; w < n_threads; ++w) {
+          pool.emplace_back([&, w] {
+            Scratch S(plant_, has_nominal_ ? &nominal_ : nullptr, J.ny, J.nv, J.nq, J.nm);
+            for (int64_t b = w; b < J.B; b += n_threads) got[w] = advance(J, S, b);
+          });
+        }
+        for (auto& t : pool) t.join();
+        samples = got[0];
+      }
+    }
+    return samples;
+  }
+
+ private:
+  Model plant_, nominal_;
+  bool has_nominal_;
+  int threads_;
+
+  void check_shapes(const Job& J, const ArrD& Rk, const ArrD& Dk, const ArrD& NOISE, const ArrD& L_y) const {
+    auto need = [](bool ok, const char* what) {
+      if (!ok) throw std::invalid_argument(std::string("ftsmc._loop.run: ") + what);
+    };
+    need(J.nq == static_cast<int64_t>(plant_.nq), "plant size");
+    need(static_cast<int64_t>(Rk.shape(0)) == J.n_chunk + 1 && Rk.shape(1) == 3 &&
+             static_cast<int64_t>(Rk.shape(2)) == J.nv, "Rk shape");
+    need(!J.has_dist || static_cast<int64_t>(Dk.shape(0)) == J.n_chunk + 1, "Dk shape");
+    need(NOISE.size() == 0 || (static_cast<int64_t>(NOISE.shape(1)) == J.B &&
+                               static_cast<int64_t>(NOISE.shape(2)) == J.n2), "NOISE shape");
+    need(static_cast<int64_t>(L_y.shape(1)) == J.B && static_cast<int64_t>(L_y.shape(2)) == J.ny, "L_y shape");
+  }
+
+  // Pinocchio's configuration of joint angles q (cos, sin for a continuous joint)
+  static const double* config(const Job& J, const double* q, VecX& Qc) {
+    if (J.nq == J.nv) return q;
+    for (int64_t k = 0; k < J.nv; ++k) {
+      const double a = q[J.vidx[k]];
+      if (J.cont[k]) {
+        Qc[J.qidx[k]] = std::cos(a);
+        Qc[J.qidx[k] + 1] = std::sin(a);
+      } else {
+        Qc[J.qidx[k]] = a;
+      }
+    }
+    return Qc.data();
+  }
+
+  void model_terms(const Job& J, Scratch& S, const double* Q, const double* v) const {
+    const int64_t n = J.nv;
+    CVecMap qm(Q, J.nq), vm(v, n);
+    double* m = S.MT.data();
+    for (auto term : J.terms) {
+      if (term == TERM_M) {
+        pinocchio::crba(nominal_, S.nominal, qm, pinocchio::Convention::LOCAL);
+        for (int64_t i = 0; i < n; ++i)
+          for (int64_t j = i; j < n; ++j) {
+            m[i * n + j] = S.nominal.M(i, j);
+            m[j * n + i] = S.nominal.M(i, j);
+          }
+        m += n * n;
+      } else if (term == TERM_C) {
+        pinocchio::computeCoriolisMatrix(nominal_, S.nominal, qm, vm);
+        for (int64_t i = 0; i < n; ++i)
+          for (int64_t j = 0; j < n; ++j) m[i * n + j] = S.nominal.C(i, j);
+        m += n * n;
+      } else if (term == TERM_H) {
+        pinocchio::nonLinearEffects(nominal_, S.nominal, qm, vm);
+        for (int64_t i = 0; i < n; ++i) m[i] = S.nominal.nle[i];
+        m += n;
+      } else {
+        pinocchio::computeGeneralizedGravity(nominal_, S.nominal, qm);
+        for (int64_t i = 0; i < n; ++i) m[i] = S.nominal.g[i];
+        m += n;
+      }
+    }
+  }
+
+  // measure (state + this sample's noise), then the law and its saturation: S.TAU and S.OUT at state y.
+  // Returns false if the kernel raised.
+  bool control(const Job& J, Scratch& S, int64_t b, double ts, const double* y, const double* r) const {
+    const int64_t nv = J.nv, ny = J.ny;
+    if (J.noise) {
+      const double* nz = J.NOISE_NOW + b * J.n2;
+      for (int64_t i = 0; i < J.n2; ++i) S.Ym[i] = y[i] + nz[i];
+      for (int64_t i = J.n2; i < ny; ++i) S.Ym[i] = y[i] + 0.0;
+      y = S.Ym.data();
+    }
+    const double* Q = config(J, y, S.Qc);
+    if (!J.terms.empty()) model_terms(J, S, Q, y + nv);
+    int64_t st = J.kernel(ts, const_cast<double*>(y), const_cast<double*>(r), const_cast<double*>(J.P + b * J.np),
+                          S.MT.data(), S.OUT.data(), nv, ny, J.np, J.nm);
+    if (st != 0) {
+      double* e = J.err + b * (1 + ny + 3 * nv);
+      e[0] = ts;
+      for (int64_t i = 0; i < ny; ++i) e[1 + i] = y[i];
+      for (int64_t i = 0; i < 3 * nv; ++i) e[1 + ny + i] = r[i];
+      return false;
+    }
+    if (J.accel) {
+      pinocchio::rnea(nominal_, S.nominal, CVecMap(Q, J.nq), CVecMap(y + nv, nv), CVecMap(S.OUT.data(), nv));
+      S.TAU = S.nominal.tau;
+    } else {
+      for (int64_t i = 0; i < nv; ++i) S.TAU[i] = S.OUT[i];
+    }
+    if (J.has_limit) {
+      for (int64_t i = 0; i < nv; ++i) {  // np.clip: nan stays nan
+        const double x = S.TAU[i], lo = -J.limit[i], hi = J.limit[i];
+        S.TAU[i] = x < lo ? lo : (x > hi ? hi : x);
+      }
+    }
+    return true;
+  }
+
+  // one RK4 stage at time ts, state y: K = [q̇, q̈, ẋ_c]; the torque evaluated here (ctl) or the held one
+  bool stage(const Job& J, Scratch& S, int64_t b, double ts, const double* y, const double* r, const double* d,
+             VecX& K, bool ctl) const {
+    const int64_t nv = J.nv, n2 = J.n2;
+    if (ctl && !control(J, S, b, ts, y, r)) return false;
+    const double* applied = ctl ? S.TAU.data() : J.HELD + b * nv;
+    const double* v = y + nv;
+    for (int64_t i = 0; i < nv; ++i) S.TAUD[i] = applied[i] + (d ? d[i] : 0.0);
+    if (J.has_friction)
+      for (int64_t i = 0; i < nv; ++i)
+        S.TAUD[i] = S.TAUD[i] - (J.visc[i] * v[i] + J.coul[i] * std::tanh(v[i] / J.fric_eps));
+    const double* Q = config(J, y, S.Qc);
+    pinocchio::aba(plant_, S.plant, CVecMap(Q, J.nq), CVecMap(v, nv), S.TAUD, pinocchio::Convention::WORLD);
+    for (int64_t i = 0; i < nv; ++i) {
+      K[i] = v[i];
+      K[nv + i] = S.plant.ddq[i];
+    }
+    for (int64_t i = n2; i < J.ny; ++i) K[i] = ctl ? S.OUT[i] : 0.0;
+    return true;
+  }
+
+  // run b over the chunk; returns the number of control samples taken by its end
+  int64_t advance(const Job& J, Scratch& S, int64_t b) const {
+    const int64_t nv = J.nv, n2 = J.n2, ny = J.ny, nc = J.nc, nn = 3 * nv;
+    int64_t ns = J.n_samples0;
+    if (!J.alive[b]) return count_samples(J, ns);
+    double* Y = J.Y + b * ny;
+    double* HELD = J.HELD + b * nv;
+    double* HELD_DXC = J.HELD_DXC + b * nc;
+    double* S_NOW = J.S_NOW + b * nv;
+    double* MEAS = J.MEAS + b * (J.delay + 1) * n2;
+    double* NOISE_NOW = J.NOISE_NOW + b * n2;
+    const double half = 0.5 * J.dt;
+    const double c = J.dt / 6.0;
+    int64_t li = J.log_i0, inst = 0;
+    int64_t next = li < J.n_log ? J.log_idx[li] : -1;
+    VecX &K0 = S.K[0], &K1 = S.K[1], &K2 = S.K[2], &K3 = S.K[3];
+    for (int64_t j = 0; j < J.n_chunk; ++j) {
+      const int64_t step = J.c0 + j;
+      const double t = J.tk[j];
+      const bool sample = step % J.hold == 0;
+      const double* rk = J.Rk + j * nn;
+      const double* dk = J.has_dist ? J.Dk + j * nv : nullptr;
+      if (sample && J.noise && inst < J.n_inst) {
+        const double* nz = J.NOISE + (inst * J.B + b) * n2;
+        for (int64_t i = 0; i < n2; ++i) NOISE_NOW[i] = nz[i];
+        ++inst;
+      }
+      const double* applied;
+      if (!J.zoh) {
+        if (!stage(J, S, b, t, Y, rk, dk, K0, true)) return fail(J, b, step, ns);
+        applied = S.TAU.data();
+        if (step == next)
+          for (int64_t i = 0; i < nv; ++i) S_NOW[i] = S.OUT[nv + i];
+      } else {
+        if (sample) {
+          const double* measured = Y;
+          if (J.delay) {
+            const int64_t d1 = J.delay + 1;
+            double* slot = MEAS + (ns % d1) * n2;
+            for (int64_t i = 0; i < n2; ++i) slot[i] = Y[i];
+            const double* old = MEAS + (std::max<int64_t>(0, ns - J.delay) % d1) * n2;
+            for (int64_t i = 0; i < n2; ++i) S.YD[i] = old[i];
+            for (int64_t i = n2; i < ny; ++i) S.YD[i] = Y[i];
+            measured = S.YD.data();
+          }
+          ++ns;
+          if (!control(J, S, b, t, measured, rk)) return fail(J, b, step, ns);
+          for (int64_t i = 0; i < nv; ++i) HELD[i] = S.TAU[i];
+          for (int64_t i = 0; i < nc; ++i) HELD_DXC[i] = S.OUT[n2 + i];
+          for (int64_t i = 0; i < nv; ++i) S_NOW[i] = S.OUT[nv + i];
+        }
+        if (!stage(J, S, b, t, Y, rk, dk, K0, false)) return fail(J, b, step, ns);
+        applied = HELD;
+      }
+      if (step == next) {
+        double* ly = J.L_y + (li * J.B + b) * ny;
+        double* ls = J.L_s + (li * J.B + b) * nv;
+        double* lt = J.L_tau + (li * J.B + b) * nv;
+        for (int64_t i = 0; i < ny; ++i) ly[i] = Y[i];
+        for (int64_t i = 0; i < nv; ++i) {
+          ls[i] = S_NOW[i];
+          lt[i] = applied[i];
+        }
+        ++li;
+        next = li < J.n_log ? J.log_idx[li] : -1;
+      }
+      if (step == J.n_steps) break;
+      const bool ctl = !J.zoh;
+      const double* rh = J.Rh + j * nn;
+      const double* dh = J.has_dist ? J.Dh + j * nv : nullptr;
+      const double th = J.th[j];
+      for (int64_t i = 0; i < ny; ++i) S.Ys[i] = Y[i] + half * K0[i];
+      if (!stage(J, S, b, th, S.Ys.data(), rh, dh, K1, ctl)) return fail(J, b, step, ns);
+      for (int64_t i = 0; i < ny; ++i) S.Ys[i] = Y[i] + half * K1[i];
+      if (!stage(J, S, b, th, S.Ys.data(), rh, dh, K2, ctl)) return fail(J, b, step, ns);
+      for (int64_t i = 0; i < ny; ++i) S.Ys[i] = Y[i] + J.dt * K2[i];
+      if (!stage(J, S, b, J.tk[j + 1], S.Ys.data(), J.Rk + (j + 1) * nn,
+                 J.has_dist ? J.Dk + (j + 1) * nv : nullptr, K3, ctl))
+        return fail(J, b, step, ns);
+      double big = 0.0;
+      bool finite = true;
+      for (int64_t i = 0; i < ny; ++i) {
+        const double v = Y[i] + c * (K0[i] + 2.0 * K1[i] + 2.0 * K2[i] + K3[i]);
+        S.Yn[i] = v;
+        if (!std::isfinite(v))
+          finite = false;
+        else if (i < n2 && std::abs(v) > big)
+          big = std::abs(v);
+      }
+      if (J.zoh && (step + 1) % J.hold == 0) {
+        const double h = static_cast<double>(J.hold) * J.dt;
+        for (int64_t i = 0; i < nc; ++i) S.Yn[n2 + i] = Y[n2 + i] + h * HELD_DXC[i];
+      }
+      if (!finite || big > J.max_abs) {  // retired: its last finite state kept for the diagnosis
+        J.alive[b] = 0;
+        J.dead_step[b] = step;
+        J.dead_big[b] = finite ? big : std::numeric_limits<double>::quiet_NaN();
+        return count_samples(J, ns, step + 1);
+      }
+      for (int64_t i = 0; i < ny; ++i) Y[i] = S.Yn[i];
+    }
+    return ns;
+  }
+
+  // the samples every run takes by the end of the chunk, for a run that stopped at step `from`
+  static int64_t count_samples(const Job& J, int64_t ns, int64_t from = -1) {
+    if (!J.zoh) return ns;
+    const int64_t start = from < 0 ? J.c0 : from;
+    const int64_t end = std::min(J.c0 + J.n_chunk, J.n_steps + 1);
+    for (int64_t s = start; s < end; ++s)
+      if (s % J.hold == 0) ++ns;
+    return ns;
+  }
+
+  static int64_t fail(const Job& J, int64_t b, int64_t step, int64_t ns) {
+    J.err_step[b] = step;
+    J.alive[b] = 0;
+    return ns;
+  }
+};
+
+}  // namespace
+
+NB_MODULE(_loop, m) {
+  m.doc() = "ftsmc's compiled closed loop (RK4 over Pinocchio's C++, the laws' numba kernels called by address)";
+  m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+  nb::class_<Loop>(m, "Loop")
+      .def(nb::init<const std::string&, const std::string&, int>(), "plant"_a, "nominal"_a, "threads"_a = 1)
+      .def_prop_ro("nv", &Loop::nv)
+      .def_prop_ro("nq", &Loop::nq)
+      .def("run", &Loop::run);
+}

@@ -1,0 +1,187 @@
+r"""The compiled closed loop: :mod:`ftsmc._loop` (C++ over Pinocchio, built when ftsmc is installed)
+driven chunk by chunk from Python.
+
+Python samples what the loop needs ahead of it, a chunk of steps at a time: the reference at the
+steps' starts and midpoints, a time-only disturbance there, and each run's measurement noise for the
+chunk's control instants (drawn from the run's own generator in the order the Python loop draws it).
+The C++ loop runs each run over the chunk — RK4 stages, zero-order hold, measurement delay, torque
+limits, friction, divergence check and logging — calling Pinocchio's C++ and the law's numba kernel
+through its C entry point (:meth:`Controller.entry_address`), so the law is still defined once.
+The results are the Python loop's (:func:`ftsmc.simulate._integrate_python`), to the bit: the tests
+compare the two for every law, single and batched, continuous and sampled.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+import numpy as np
+
+from .errors import FtsmcError
+
+#: the model terms a law may declare, as the loop's codes
+_TERM_CODES = {"M": 0, "C": 1, "h": 2, "g": 3}
+_EMPTY = np.zeros(0)
+_EMPTY_I = np.zeros(0, dtype=np.int64)
+_EMPTY_U8 = np.zeros(0, dtype=np.uint8)
+
+
+class CompiledLoopMissingError(FtsmcError):
+    """ftsmc's compiled loop is not built (or was built against another Pinocchio)."""
+
+
+_module: Any = None
+
+
+def module() -> Any:
+    """The compiled module ``ftsmc._loop``, checked against the Pinocchio that is imported."""
+    global _module
+    if _module is None:
+        import pinocchio as pin  # loads libpinocchio_default, which the compiled module links to
+
+        try:
+            mod = importlib.import_module("ftsmc._loop")
+        except ImportError as exc:
+            raise CompiledLoopMissingError(
+                f"ftsmc's compiled closed loop (ftsmc._loop) is not built or cannot be loaded ({exc}); "
+                "reinstall ftsmc with `pip install -e .` (it compiles the loop), or pass engine='python' "
+                "to run the Python loop") from None
+        if mod.PINOCCHIO_VERSION != pin.__version__:
+            raise CompiledLoopMissingError(
+                f"ftsmc's compiled loop was built against Pinocchio {mod.PINOCCHIO_VERSION}, but Pinocchio "
+                f"{pin.__version__} is installed; reinstall ftsmc (`pip install -e .`) to rebuild it")
+        _module = mod
+    return _module
+
+
+def available() -> bool:
+    """Whether the compiled loop can be loaded (no error raised)."""
+    try:
+        module()
+    except CompiledLoopMissingError:
+        return False
+    return True
+
+
+def loop_for(plant, nominal, threads: int):
+    """The compiled loop over ``plant`` (and the law's ``nominal`` model, or ``None``), made once per
+    pair of models and thread count and kept on the plant."""
+    cache = plant.__dict__.setdefault("_compiled_loops", {})
+    key = (id(nominal.model) if nominal is not None else None, threads)
+    hit = cache.get(key)
+    if hit is None or hit[1] is not (nominal.model if nominal is not None else None):
+        text = plant.model.saveToString()
+        nominal_text = "" if nominal is None else (text if nominal.model is plant.model else nominal.model.saveToString())
+        loop = module().Loop(text, nominal_text, int(threads))
+        hit = cache[key] = (loop, nominal.model if nominal is not None else None)
+    return hit[0]
+
+
+def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps, hold, limit, noise, rngs,
+              log_idx, max_abs_state, progress, threads, friction, delay, logs, sample_chunk, on_diverged,
+              chunk: int):
+    """The compiled counterpart of the Python loop: same arguments, same logs and retired runs."""
+    ctrl0 = controllers[0]
+    kind = type(ctrl0)
+    B, nv = Q0.shape
+    nc = XC0.shape[1]
+    ny, n2 = 2 * nv + nc, 2 * nv
+    accel = ctrl0.form == "acceleration"
+    needs_nominal = accel or bool(ctrl0.model_terms)
+    loop = loop_for(plant, ctrl0.nominal if needs_nominal else None, threads)
+    address = kind.entry_address()
+    terms = np.array([_TERM_CODES[t] for t in ctrl0.model_terms], dtype=np.int64)
+    P = np.ascontiguousarray(np.stack([c._p for c in controllers]))
+    Y = np.ascontiguousarray(np.concatenate([Q0, DQ0, XC0], axis=1))
+    HELD, HELD_DXC, S_NOW = np.zeros((B, nv)), np.zeros((B, nc)), np.zeros((B, nv))
+    MEAS = np.zeros((B, delay + 1, n2))
+    NOISE_NOW = np.zeros((B, n2)) if noise is not None else _EMPTY
+    alive = np.ones(B, dtype=np.uint8)
+    dead_step = np.full(B, -1, dtype=np.int64)
+    dead_big = np.zeros(B)
+    err_step = np.full(B, -1, dtype=np.int64)
+    err = np.zeros((B, 1 + ny + 3 * nv))
+    lim = _EMPTY if limit is None else np.ascontiguousarray(limit, dtype=float)
+    if friction is not None:
+        fric, fric_eps = np.ascontiguousarray(np.stack([friction[0], friction[1]])), float(friction[2])
+    else:
+        fric, fric_eps = _EMPTY, 1.0
+    cont = plant._cont.astype(np.uint8)
+    vidx, qidx = plant._vidx, plant._qidx
+    log_idx = np.ascontiguousarray(log_idx, dtype=np.int64)
+    time_only = dist is not None
+    dead: dict[int, Any] = {}
+    n_samples, log_i = 0, 0
+    bar = None
+    if progress is True:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=n_steps, unit="step", leave=False, mininterval=0.5)
+    cb = progress if callable(progress) else None
+    try:
+        for c0 in range(0, n_steps + 1, chunk):
+            c1 = min(c0 + chunk, n_steps + 1)
+            tk = t0 + np.arange(c0, c1 + 1) * dt
+            th = tk[:-1] + 0.5 * dt
+            Rk, Rh, Dk, Dh = sample_chunk(reference, dist if time_only else None, tk, th)
+            Rk, Rh = np.ascontiguousarray(Rk), np.ascontiguousarray(Rh)
+            Dk = _EMPTY if Dk is None else np.ascontiguousarray(Dk)
+            Dh = _EMPTY if Dh is None else np.ascontiguousarray(Dh)
+            NOISE = _EMPTY if noise is None else _draw_chunk(noise, rngs, nv, c0, c1, hold)
+            n_samples = loop.run(address, accel, terms, c0, n_steps, hold, delay, dt, tk, th, Rk, Rh, Dk, Dh,
+                                 NOISE, NOISE_NOW, P, lim, fric, fric_eps, Y, HELD, HELD_DXC, S_NOW, MEAS,
+                                 n_samples, alive, dead_step, dead_big, log_idx, log_i, logs.y, logs.s, logs.tau,
+                                 float(max_abs_state), vidx, qidx, cont, err_step, err)
+            # what the runs share: the logged instants and references of the chunk
+            here = np.flatnonzero((log_idx >= c0) & (log_idx < c1))
+            if here.size:
+                logs.t[here] = tk[log_idx[here] - c0]
+                logs.r[here] = Rk[log_idx[here] - c0]
+                log_i = int(here[-1]) + 1
+            if (err_step >= 0).any():
+                _raise_kernel_error(controllers, err_step, err, nv, ny)
+            new = [int(b) for b in np.flatnonzero(dead_step >= 0) if int(b) not in dead]
+            for b in sorted(new, key=lambda b: (dead_step[b], b)):
+                j = int(dead_step[b]) - c0
+                dead[b] = on_diverged(controllers[b], float(tk[j]), Y[b].copy(), Rk[j], float(dead_big[b]))
+            if len(dead) == B:
+                if B == 1:
+                    raise dead[0]
+                break
+            if bar is not None:
+                bar.update(c1 - c0)
+            if cb is not None:
+                cb(min(c1, n_steps), n_steps)
+    finally:
+        if bar is not None:
+            bar.close()
+    return dead
+
+
+def _draw_chunk(noise, rngs, nv: int, c0: int, c1: int, hold: int) -> np.ndarray:
+    """Each run's noise at the chunk's control instants, ``(instants, B, 2 nv)``: drawn from its own
+    generator as the Python loop draws it (``nv`` position values, then ``nv`` velocity values)."""
+    k = len(range(-(-c0 // hold) * hold, c1, hold))
+    out = np.empty((k, len(rngs), 2 * nv))
+    for b, rng in enumerate(rngs):
+        z = rng.standard_normal((k, 2, nv))
+        out[:, b, :nv] = noise[0] * z[:, 0]
+        out[:, b, nv:] = noise[1] * z[:, 1]
+    return out
+
+
+def _raise_kernel_error(controllers, err_step, err, nv: int, ny: int) -> None:
+    """A kernel raised inside the compiled loop: call it (the numba function itself) at the inputs it
+    was given there, so that its own exception is what the user sees."""
+    b = int(np.flatnonzero(err_step >= 0)[0])
+    ctrl = controllers[b]
+    t, y, r = float(err[b, 0]), err[b, 1:1 + ny].copy(), err[b, 1 + ny:].reshape(3, nv).copy()
+    m = np.zeros(max(ctrl.n_terms, 0))
+    ctrl.model_terms_into(y[:nv], y[nv:2 * nv], m)
+    type(ctrl).kernel(t, y, r, ctrl._p, m, np.zeros(ny))
+    raise FtsmcError(f"the {ctrl.kind} kernel failed in the compiled loop at t = {t:.6g} s (run {b}) but not when "
+                     "called again at the same inputs; run with engine='python' to see where")
+
+
+__all__ = ["CompiledLoopMissingError", "available", "integrate", "loop_for", "module"]
