@@ -31,7 +31,12 @@ find_library(PINOCCHIO_LIB pinocchio_default PATHS "${CMEEL_PREFIX}/lib" NO_DEFA
 find_library(BOOST_SER_LIB boost_serialization PATHS "${CMEEL_PREFIX}/lib" NO_DEFAULT_PATH REQUIRED)
 message(STATUS "ftsmc: Pinocchio from ${CMEEL_PREFIX}")
 
-nanobind_add_module(_loop NB_STATIC src/cpp/loop.cpp)
+option(FTSMC_NOSTRIP "keep the symbols of ftsmc._loop (for profiling)" OFF)
+if(FTSMC_NOSTRIP)
+  nanobind_add_module(_loop NB_STATIC NOMINSIZE NOSTRIP src/cpp/loop.cpp)
+else()
+  nanobind_add_module(_loop NB_STATIC NOMINSIZE src/cpp/loop.cpp)
+endif()
 target_include_directories(_loop SYSTEM PRIVATE "${CMEEL_PREFIX}/include" "${EIGEN_DIR}")
 target_compile_definitions(_loop PRIVATE PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION BOOST_MPL_LIMIT_LIST_SIZE=30
   BOOST_MPL_LIMIT_VECTOR_SIZE=30 BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS BOOST_FUSION_INVOKE_MAX_ARITY=12)
