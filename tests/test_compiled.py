@@ -1,0 +1,196 @@
+"""The compiled closed loop (ftsmc._loop) against the Python loop, the straightforward one: the same
+results to the bit for every law, single and batched, continuous and sampled, with every option."""
+
+import re
+import subprocess
+from dataclasses import dataclass
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ftsmc
+import oracle
+from ftsmc import PaperExponential, SimulationDivergedError, simulate, simulate_batch
+from ftsmc import _compiled
+from ftsmc.controllers import Controller, Params, load_plugin
+from ftsmc.controllers._jit import JIT
+from numba import njit
+
+ROOT = Path(__file__).resolve().parents[1]
+FIELDS = ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")
+OPTIONS = {
+    "continuous": dict(disturbance="paper"),
+    "sampled": dict(control_period=2e-3, torque_limit=[60.0, 30.0]),
+    "noise": dict(control_period=1e-3, noise_std=(1e-3, 1e-2), seed=4, disturbance={"kind": "sinusoid",
+                                                                                     "amplitude": [3, 1],
+                                                                                     "frequency": 2}),
+    "delay_friction": dict(control_period=1e-3, delay=3, friction={"viscous": 0.4, "coulomb": [0.3, 0.1]},
+                           disturbance={"kind": "step", "amplitude": 5.0, "t0": 0.1, "duration": 0.05}),
+    "continuous_noise": dict(noise_std=(1e-4, 1e-3), seed=2, disturbance={"kind": "random", "std": 2.0,
+                                                                          "bandwidth": 5.0}),
+}
+
+
+def _same(a, b, atol=0.0):
+    for k in FIELDS:
+        x, y = getattr(a, k), getattr(b, k)
+        if atol:
+            np.testing.assert_allclose(x, y, rtol=0, atol=atol, err_msg=k)
+        else:
+            np.testing.assert_array_equal(x, y, err_msg=k)
+    assert a.warnings == b.warnings
+
+
+def _both(*args, **kw):
+    return (simulate(*args, engine="python", **kw), simulate(*args, engine="compiled", **kw))
+
+
+@pytest.fixture(scope="module")
+def slotine():
+    return load_plugin(str(ROOT / "examples" / "slotine_li.py"))
+
+
+@pytest.mark.parametrize("case", sorted(OPTIONS))
+@pytest.mark.parametrize("kind", oracle.builtin_kinds() + ["slotine_li"])
+def test_compiled_loop_equals_python_loop(kind, case, plant, nominal, slotine):
+    ctrl = ftsmc.make_controller(kind, nominal)
+    a, b = _both(plant, ctrl, PaperExponential(), [1.2, -0.4], T=0.3, dt=5e-4, log_every=3, **OPTIONS[case])
+    # friction's tanh: numpy's and the C library's may differ in the last bit on some CPUs
+    _same(a, b, atol=1e-12 if "friction" in OPTIONS[case] else 0.0)
+    assert np.all(np.isfinite(b.q))
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_compiled_batch_equals_python_batch_and_single_runs(threads, plant, nominal):
+    """Runs of different gains, some diverging, with noise, across threads: each run is the Python
+    loop's, and the diverged ones raise the same error."""
+    ctrls = [ftsmc.ANFNFSMC(nominal, alpha2=a) for a in (1.0, 2.0, 50.0, 3.0, 2.0)]
+    q0s = [[0.5, -0.3], [1.0, 1.0], [50.0, -40.0], [0.1, 0.2], [3.0, -2.0]]
+    kw = dict(T=0.4, dt=2e-3, control_period=4e-3, noise_std=(1e-3, 1e-3), seeds=[5, 6, 7, 8, 9],
+              max_abs_state=1e3, threads=threads, disturbance="paper")
+    A = simulate_batch(plant, ctrls, PaperExponential(), q0s, engine="python", **kw)
+    B = simulate_batch(plant, ctrls, PaperExponential(), q0s, engine="compiled", **kw)
+    diverged = [i for i, a in enumerate(A) if isinstance(a, SimulationDivergedError)]
+    assert 2 in diverged and len(diverged) < 4
+    for a, b in zip(A, B):
+        if isinstance(a, SimulationDivergedError):
+            assert isinstance(b, SimulationDivergedError)
+            assert str(a) == str(b) and np.array_equal(a.state, b.state)
+        else:
+            _same(a, b)
+    done = max(set(range(5)) - set(diverged))
+    single = simulate(plant, ctrls[done], PaperExponential(), q0s[done], seed=kw["seeds"][done], engine="compiled",
+                      **{k: v for k, v in kw.items() if k not in ("seeds", "threads")})
+    _same(single, B[done])
+
+
+def test_compiled_loop_on_an_arm_with_continuous_joints():
+    """Kinova (3 continuous joints: Pinocchio's (cos, sin) configuration) with a law that reads
+    M0, C0 and g0 (the plugin) and one that reads M0 (Controller 1)."""
+    path = ftsmc.robots._erd_share() / "example-robot-data/robots/kinova_description/robots/kinova.urdf"
+    robot = ftsmc.load_robot(path)
+    n = robot.nv
+    ref = ftsmc.Sinusoid(offset=[0.5] * n, amplitude=[0.3] * n, frequency=0.5)
+    for ctrl in (ftsmc.ANFNFSMC(robot, adaptation_rate=10.0), ftsmc.ComputedTorque(robot)):
+        a, b = _both(robot.perturbed(1.1, 0.3), ctrl, ref, np.full(n, 0.6), T=0.3, dt=1e-3)
+        _same(a, b)
+
+
+def test_a_diverging_single_run_raises_the_same_error(plant, nominal):
+    errs = []
+    for engine in ("python", "compiled"):
+        with pytest.raises(SimulationDivergedError) as e:
+            simulate(plant, ftsmc.ANFNFSMC(nominal, alpha2=50.0), PaperExponential(), [50.0, -40.0], T=0.5,
+                     dt=2e-3, max_abs_state=1e3, engine=engine)
+        errs.append(e.value)
+    assert str(errs[0]) == str(errs[1]) and np.array_equal(errs[0].state, errs[1].state)
+
+
+@pytest.mark.parametrize("case", ["continuous", "sampled"])
+def test_compiled_loop_on_panda_every_step_logged(case):
+    robot = ftsmc.load_robot("panda")
+    n = robot.nv
+    ref = ftsmc.Sinusoid(offset=robot.neutral() + 0.2, amplitude=[0.2] * n, frequency=0.5)
+    a, b = _both(robot.perturbed(1.1), ftsmc.ANFNFSMC(robot), ref, robot.neutral() + 0.3, T=0.05, dt=1e-3,
+                 **OPTIONS[case] if case == "continuous" else dict(control_period=2e-3))
+    _same(a, b)
+
+
+# -- a kernel that raises: its own exception reaches the user ------------------------------------
+@njit(**JIT)
+def _raising_kernel(t, y, r, p, m, out):
+    n = r.shape[1]
+    for i in range(n):
+        out[i] = 1.0 / (y[i] - r[0, i])  # ZeroDivisionError when a joint is exactly on its reference
+        out[n + i] = 0.0
+
+
+@dataclass(frozen=True)
+class _RaisingParams(Params):
+    pass
+
+
+class _Raising(Controller):
+    kind = "test_raising_compiled"
+    Params = _RaisingParams
+    kernel = _raising_kernel
+
+
+def test_a_kernel_that_raises_in_the_compiled_loop_raises_its_own_error(plant, nominal):
+    ctrl = _Raising(nominal)
+    with pytest.raises(ZeroDivisionError):
+        simulate(plant, ctrl, ftsmc.Constant([0.3, 0.0]), [0.5, 0.0], T=0.01, dt=1e-3, engine="compiled")
+    with pytest.raises(ZeroDivisionError):
+        simulate(plant, ctrl, ftsmc.Constant([0.3, 0.0]), [0.5, 0.0], T=0.01, dt=1e-3, engine="python")
+
+
+# -- which loop runs, and the errors that say so ---------------------------------------------------
+def test_engine_choice_and_its_errors(plant, nominal):
+    ctrl = ftsmc.ANFNFSMC(nominal)
+    with pytest.raises(ftsmc.UnknownNameError, match="engine"):
+        simulate(plant, ctrl, PaperExponential(), [1, 1], T=0.01, dt=1e-3, engine="fast")
+    with pytest.raises(ftsmc.ParameterError, match=r"engine must be 'auto' or 'python' here: the disturbance "
+                                                    r"depends on the state"):
+        simulate(plant, ctrl, PaperExponential(), [1, 1], T=0.01, dt=1e-3, engine="compiled",
+                 disturbance=lambda t, q, dq: 0.1 * dq)
+    with pytest.raises(ftsmc.ParameterError, match="the controller is a Python law"):
+        simulate(plant, lambda t, q, dq, ref: -dq, PaperExponential(), [1, 1], T=0.01, dt=1e-3, engine="compiled")
+    # auto: a state-dependent disturbance runs on the Python loop, and gives what the Python loop gives
+    d = lambda t, q, dq: 0.1 * dq  # noqa: E731
+    a = simulate(plant, ctrl, PaperExponential(), [1, 1], T=0.05, dt=1e-3, disturbance=d)
+    b = simulate(plant, ctrl, PaperExponential(), [1, 1], T=0.05, dt=1e-3, disturbance=d, engine="python")
+    _same(a, b)
+
+
+def test_a_missing_compiled_module_is_said_not_replaced(tmp_path):
+    """With ftsmc._loop unloadable, a compiled run fails naming the module and the remedy; the
+    Python loop still runs when asked for."""
+    code = (
+        "import sys, importlib.abc\n"
+        "class Block(importlib.abc.MetaPathFinder):\n"
+        "    def find_spec(self, name, path, target=None):\n"
+        "        if name == 'ftsmc._loop':\n"
+        "            raise ImportError('blocked for the test')\n"
+        "sys.meta_path.insert(0, Block())\n"
+        "import ftsmc\n"
+        "try:\n"
+        "    ftsmc.Scenario(T=0.01, dt=1e-3).run()\n"
+        "except ftsmc.FtsmcError as e:\n"
+        "    print('ERR', type(e).__name__, e)\n"
+        "r = ftsmc.simulate(ftsmc.paper_two_link(), ftsmc.ANFNFSMC(ftsmc.paper_two_link(True)),\n"
+        "                   ftsmc.PaperExponential(), [1, 1], T=0.01, dt=1e-3, engine='python')\n"
+        "print('PY', r.q.shape)\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert re.search(r"ERR CompiledLoopMissingError ftsmc's compiled closed loop \(ftsmc._loop\) is not built or "
+                     r"cannot be loaded \(blocked for the test\); reinstall ftsmc with `pip install -e .`", p.stdout)
+    assert "PY (11, 2)" in p.stdout
+
+
+def test_the_compiled_module_matches_the_imported_pinocchio():
+    import pinocchio as pin
+
+    assert _compiled.available()
+    assert _compiled.module().PINOCCHIO_VERSION == pin.__version__
