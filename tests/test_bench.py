@@ -22,9 +22,13 @@ def test_bench_pieces_report_positive_figures():
     assert all(v > 0 for v in f.values())
     assert f["floor_step_us"] == 4 * (f["aba_us"] + f["rnea_us"])  # the calls a step makes
     fs = bench.floor_and_step(robot, 20, 20, 2)
-    assert fs["ratio_step_to_floor"] == fs["rk4_step_us"] / fs["floor_step_us"] > 0
+    assert fs["ratio_step_to_floor"] == fs["rk4_step_us"] / fs["compiled_floor_us"] > 0  # against what C++ calls
+    assert fs["ratio_step_to_python_floor"] == fs["rk4_step_us"] / fs["floor_step_us"]
+    assert fs["compiled_floor_us_min"] <= fs["compiled_floor_us"] <= fs["compiled_floor_us_max"]
+    assert fs["rk4_step_decimated_us"] > 0 and fs["rk4_step_python_us"] > 0
     c = bench.controller_cost(robot, 20, 1)
     assert c["controller_us"] > 0 and c["controller_call_us"] > 0 and c["controller_step_us"] > 0
+    assert c["ratio_step_call_to_rnea"] == c["controller_step_us"] / c["controller_rnea_us"]
     assert bench.rk4_step(robot, 20, 1) > 0
     assert bench.batch(4, 10, 1) > 0
     assert bench.peak_memory_mb(0.01, 10) > 0
@@ -32,5 +36,6 @@ def test_bench_pieces_report_positive_figures():
 
 def test_cold_start_is_measured_in_fresh_interpreters():
     cs = bench.cold_start()
-    assert set(cs) == {"import_s_cold", "first_run_s_cold", "import_s_warm", "first_run_s_warm"}
+    assert set(cs) == {"import_s_cold", "paper_5_4_s_cold", "import_s_warm", "paper_5_4_s_warm", "ratio_cold_to_warm"}
     assert all(v > 0 for v in cs.values())
+    assert cs["ratio_cold_to_warm"] == cs["paper_5_4_s_cold"] / cs["paper_5_4_s_warm"]

@@ -1,8 +1,8 @@
 // ftsmc._loop: the closed loop of ftsmc.simulate in compiled code.
 //
 // One RK4 loop per run over a chunk of steps, calling Pinocchio's C++ directly (the nominal RNEA and
-// the model terms a law declares, the plant's ABA) and the law's numba kernel through the C entry point
-// ftsmc generates for it (ftsmc.controllers.base.c_kernel): the laws stay defined once, in Python.
+// the model terms a law declares, the plant's ABA) and the law's numba kernel at its native address
+// (ftsmc.controllers.Controller.kernel_address): the laws stay defined once, in Python.
 // What Python samples ahead of the loop (references, time-only disturbances, measurement noise) comes
 // in as arrays; the state, the held torque and the logs are the caller's arrays, updated in place.
 // The arithmetic is that of ftsmc.simulate's Python loop (the tests compare the two to the bit).
@@ -18,6 +18,7 @@
 #include <pinocchio/serialization.hpp>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -37,9 +38,25 @@ using VecX = Eigen::VectorXd;
 using VecMap = Eigen::Map<VecX>;
 using CVecMap = Eigen::Map<const VecX>;
 
-// the C entry point of a law: 0 on success, 1 if the kernel raised
-using Kernel = int64_t (*)(double t, double* y, double* r, double* p, double* m, double* out, int64_t nv,
-                           int64_t ny, int64_t np, int64_t nm);
+// A law's numba kernel kernel(t, y, r, p, m, out), compiled for C-contiguous float64 arrays, called through
+// numba's native calling convention: status = f(retptr, excinfo, t, <each array as its members: meminfo,
+// parent, nitems, itemsize, data, shape..., strides...>); 0 is success, anything else an exception.
+#define FTSMC_ARR1 void*, void*, int64_t, int64_t, double*, int64_t, int64_t
+#define FTSMC_ARR2 void*, void*, int64_t, int64_t, double*, int64_t, int64_t, int64_t, int64_t
+using Kernel = int32_t (*)(void* ret, void** exc, double t, FTSMC_ARR1, FTSMC_ARR2, FTSMC_ARR1, FTSMC_ARR1, FTSMC_ARR1);
+#undef FTSMC_ARR1
+#undef FTSMC_ARR2
+
+inline int32_t call_kernel(Kernel k, double t, double* y, int64_t ny, double* r, int64_t nv, double* p, int64_t np,
+                           double* m, int64_t nm, double* out) {
+  alignas(16) char ret[64];
+  void* exc = nullptr;
+  const int64_t w = sizeof(double);
+  const int32_t st = k(ret, &exc, t, nullptr, nullptr, ny, w, y, ny, w, nullptr, nullptr, 3 * nv, w, r, 3, nv,
+                       nv * w, w, nullptr, nullptr, np, w, p, np, w, nullptr, nullptr, nm, w, m, nm, w, nullptr,
+                       nullptr, ny, w, out, ny, w);
+  return (st == 0 || st == -2) ? 0 : 1;  // -2: numba's "returned None"
+}
 
 template <typename T>
 using Arr = nb::ndarray<T, nb::numpy, nb::c_contig, nb::device::cpu>;
@@ -91,6 +108,30 @@ class Loop {
   }
 
   int64_t nv() const { return plant_.nv; }
+
+  // The compiled floor: µs per 4 (rnea + aba), what one RK4 step of the loop calls (per stage one
+  // nominal RNEA, or the plant's without a nominal model, and one plant ABA), timed over `number` repeats.
+  double floor_us(ArrD q, ArrD v, ArrD tau, int64_t number) {
+    if (static_cast<int64_t>(q.size()) != plant_.nq || static_cast<int64_t>(v.size()) != plant_.nv ||
+        static_cast<int64_t>(tau.size()) != plant_.nv)
+      throw std::invalid_argument("ftsmc._loop.floor_us: q, v, tau of the plant's sizes");
+    nb::gil_scoped_release release;
+    const Model& nm = has_nominal_ ? nominal_ : plant_;
+    Data dp(plant_), dn(nm);
+    CVecMap qm(q.data(), plant_.nq), vm(v.data(), plant_.nv), tm(tau.data(), plant_.nv);
+    double sink = 0.0;
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int64_t k = 0; k < number; ++k)
+      for (int s = 0; s < 4; ++s) {
+        pinocchio::rnea(nm, dn, qm, vm, tm);
+        pinocchio::aba(plant_, dp, qm, vm, dn.tau, pinocchio::Convention::WORLD);
+        sink += dp.ddq[0];
+      }
+    const auto t1 = std::chrono::steady_clock::now();
+    volatile double keep = sink;
+    (void)keep;
+    return std::chrono::duration<double, std::micro>(t1 - t0).count() / static_cast<double>(std::max<int64_t>(number, 1));
+  }
   int64_t nq() const { return plant_.nq; }
 
   // Advance every live run over the steps [c0, c0 + n_chunk) of n_steps; returns the number of
@@ -262,8 +303,8 @@ class Loop {
     }
     const double* Q = config(J, y, S.Qc);
     if (!J.terms.empty()) model_terms(J, S, Q, y + nv);
-    int64_t st = J.kernel(ts, const_cast<double*>(y), const_cast<double*>(r), const_cast<double*>(J.P + b * J.np),
-                          S.MT.data(), S.OUT.data(), nv, ny, J.np, J.nm);
+    const int32_t st = call_kernel(J.kernel, ts, const_cast<double*>(y), ny, const_cast<double*>(r), nv,
+                                   const_cast<double*>(J.P + b * J.np), J.np, S.MT.data(), J.nm, S.OUT.data());
     if (st != 0) {
       double* e = J.err + b * (1 + ny + 3 * nv);
       e[0] = ts;
@@ -437,5 +478,6 @@ NB_MODULE(_loop, m) {
       .def(nb::init<const std::string&, const std::string&, int>(), "plant"_a, "nominal"_a, "threads"_a = 1)
       .def_prop_ro("nv", &Loop::nv)
       .def_prop_ro("nq", &Loop::nq)
+      .def("floor_us", &Loop::floor_us, "q"_a, "v"_a, "tau"_a, "number"_a)
       .def("run", &Loop::run);
 }

@@ -6,7 +6,7 @@ steps' starts and midpoints, a time-only disturbance there, and each run's measu
 chunk's control instants (drawn from the run's own generator in the order the Python loop draws it).
 The C++ loop runs each run over the chunk — RK4 stages, zero-order hold, measurement delay, torque
 limits, friction, divergence check and logging — calling Pinocchio's C++ and the law's numba kernel
-through its C entry point (:meth:`Controller.entry_address`), so the law is still defined once.
+at its native address (:meth:`Controller.kernel_address`), so the law is still defined once.
 The results are the Python loop's (:func:`ftsmc.simulate._integrate_python`), to the bit: the tests
 compare the two for every law, single and batched, continuous and sampled.
 """
@@ -90,7 +90,7 @@ def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps
     accel = ctrl0.form == "acceleration"
     needs_nominal = accel or bool(ctrl0.model_terms)
     loop = loop_for(plant, ctrl0.nominal if needs_nominal else None, threads)
-    address = kind.entry_address()
+    address = kind.kernel_address()
     terms = np.array([_TERM_CODES[t] for t in ctrl0.model_terms], dtype=np.int64)
     P = np.ascontiguousarray(np.stack([c._p for c in controllers]))
     Y = np.ascontiguousarray(np.concatenate([Q0, DQ0, XC0], axis=1))

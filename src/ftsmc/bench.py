@@ -18,6 +18,7 @@ from typing import Any, Callable
 import numpy as np
 import pinocchio as pin
 
+from . import _compiled
 from .controllers import ANFNFSMC
 from .errors import FtsmcError
 from .references import PaperExponential, Sinusoid
@@ -74,11 +75,12 @@ def _state(robot: Robot, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def floor(robot: Robot, number: int, repeat: int) -> dict[str, float]:
-    """µs per aba, rnea, crba, nonLinearEffects call. ``floor_step_us = 4 (aba + rnea)``: what
-    one RK4 step of the loop calls (per stage one nominal RNEA for the torque and one plant ABA);
+    """µs per aba, rnea, crba, nonLinearEffects call from Python. ``floor_step_us = 4 (aba + rnea)``:
+    what one RK4 step of the loop calls (per stage one nominal RNEA for the torque and one plant ABA);
     ``floor_long_us = 4 (aba + crba + nle)`` is the long way round, for reference."""
     m, d = robot.model, robot.data
     q, v, tau = _state(robot, np.random.default_rng(1))
+    q = robot.configuration(q)
     aba = _per_call_us(lambda: pin.aba(m, d, q, v, tau), number, repeat)
     rnea = _per_call_us(lambda: pin.rnea(m, d, q, v, tau), number, repeat)
     crba = _per_call_us(lambda: pin.crba(m, d, q), number, repeat)
@@ -87,18 +89,31 @@ def floor(robot: Robot, number: int, repeat: int) -> dict[str, float]:
             "floor_long_us": 4.0 * (aba + crba + nle)}
 
 
+def compiled_floor(robot: Robot, number: int) -> float:
+    """µs per ``4 (rnea + aba)`` called from C++ (:mod:`ftsmc._loop`): the compiled loop's floor."""
+    q, v, tau = _state(robot, np.random.default_rng(1))
+    return _compiled.loop_for(robot, robot, 1).floor_us(robot.configuration(q), v, tau, number)
+
+
 def floor_and_step(robot: Robot, number: int, steps: int, rounds: int) -> dict[str, float]:
-    """The floor and the closed-loop step measured in alternation (floor, step, floor, step, …),
-    so that both see the same machine load; medians over the rounds."""
-    fl: list[dict[str, float]] = []
-    st: list[float] = []
+    """The floors (from Python and from C++) and the closed-loop step (every sample logged, every
+    100th, and on the Python loop) measured in alternation, round after round, so that all see the
+    same machine load; medians over the rounds, with their min and max."""
+    rows: dict[str, list[float]] = {}
     rk4_step(robot, 10, 1)  # compile and warm the caches before the first round
+    rk4_step(robot, 10, 1, engine="python")
     for _ in range(rounds):
-        fl.append(floor(robot, number, 1))
-        st.append(rk4_step(robot, steps, 1))
-    out = {k: statistics.median(f[k] for f in fl) for k in fl[0]}
-    out["rk4_step_us"] = statistics.median(st)
-    out["ratio_step_to_floor"] = out["rk4_step_us"] / out["floor_step_us"]
+        for k, v in floor(robot, number, 1).items():
+            rows.setdefault(k, []).append(v)
+        rows.setdefault("compiled_floor_us", []).append(compiled_floor(robot, number))
+        rows.setdefault("rk4_step_us", []).append(rk4_step(robot, steps, 1))
+        rows.setdefault("rk4_step_decimated_us", []).append(rk4_step(robot, steps, 1, log_every=100))
+        rows.setdefault("rk4_step_python_us", []).append(rk4_step(robot, max(steps // 5, 10), 1, engine="python"))
+    out = {k: statistics.median(v) for k, v in rows.items()}
+    for k in ("compiled_floor_us", "rk4_step_us"):
+        out[k + "_min"], out[k + "_max"] = min(rows[k]), max(rows[k])
+    out["ratio_step_to_floor"] = out["rk4_step_us"] / out["compiled_floor_us"]
+    out["ratio_step_to_python_floor"] = out["rk4_step_us"] / out["floor_step_us"]
     return out
 
 
@@ -121,14 +136,21 @@ def controller_cost(robot: Robot, number: int, repeat: int) -> dict[str, float]:
         return pin.rnea(m, d, q, v, out[:n])
 
     rr = ref(0.3)
+    qc = robot.configuration(q)
+    a = np.zeros(n)
+    step_us, rnea_us = [], []
+    for _ in range(repeat):  # ctrl.step and one pin.rnea in alternation: the target is their ratio
+        step_us.append(_per_call_us(lambda: ctrl.step(0.3, y, r), number, 1))
+        rnea_us.append(_per_call_us(lambda: pin.rnea(m, d, qc, v, a), number, 1))
     return {"controller_us": _per_call_us(fast, number, repeat),
-            "controller_step_us": _per_call_us(lambda: ctrl.step(0.3, y, r), number, repeat),
+            "controller_step_us": statistics.median(step_us), "controller_rnea_us": statistics.median(rnea_us),
+            "ratio_step_call_to_rnea": statistics.median(step_us) / statistics.median(rnea_us),
             "controller_call_us": _per_call_us(lambda: ctrl(0.3, q, v, rr, xc), number, repeat)}
 
 
-def rk4_step(robot: Robot, steps: int, repeat: int) -> float:
+def rk4_step(robot: Robot, steps: int, repeat: int, log_every: int = 1, engine: str = "auto") -> float:
     """µs per closed-loop RK4 step (ANFNFSMC on the robot, plant = nominal + 10 % mass, the
-    paper's disturbance, every step logged)."""
+    paper's disturbance, every ``log_every``-th step logged), on the compiled loop or ``engine``."""
     n = robot.nv
     plant = robot.perturbed(mass_scale=1.1)
     ctrl = ANFNFSMC(robot)
@@ -140,11 +162,11 @@ def rk4_step(robot: Robot, steps: int, repeat: int) -> float:
         q0 = q_mid + 0.1
     dt = 1e-4
     T = steps * dt
-    simulate(plant, ctrl, ref, q0, T=10 * dt, dt=dt)  # warm up (compilation)
+    simulate(plant, ctrl, ref, q0, T=10 * dt, dt=dt, engine=engine)  # warm up (compilation)
     times = []
     for _ in range(repeat):
         t = time.perf_counter()
-        simulate(plant, ctrl, ref, q0, T=T, dt=dt, disturbance="paper", log_every=1)
+        simulate(plant, ctrl, ref, q0, T=T, dt=dt, disturbance="paper", log_every=log_every, engine=engine)
         times.append((time.perf_counter() - t) / steps * 1e6)
     return statistics.median(times)
 
@@ -179,24 +201,32 @@ def batch(B: int, steps: int, repeat: int, threads: int = 1) -> float:
 
 
 def cold_start() -> dict[str, float]:
-    """Seconds, in fresh interpreters: ``import ftsmc``; and a first short two-link run with empty
-    compilation caches (every kernel compiled) and then with the caches that run left."""
+    """Seconds, each in a fresh interpreter: ``import ftsmc``; ``ftsmc paper --only 5.4`` with empty
+    compilation caches (every kernel and entry point compiled: a fresh environment) and then again with
+    the caches that run left (warm)."""
     import subprocess
     import sys
     import tempfile
 
-    code = ("import time; t = time.perf_counter(); import ftsmc; t1 = time.perf_counter(); "
-            "ftsmc.Scenario(T=0.01, dt=1e-3).run(); print(t1 - t, time.perf_counter() - t1)")
+    imp = ("import time; t = time.perf_counter(); import ftsmc; print(time.perf_counter() - t)")
+    paper = ("import sys, time; t = time.perf_counter(); from ftsmc.cli import main; "
+             "rc = main(['paper', '--only', '5.4', '--out', sys.argv[1], '--no-progress']); "
+             "print(time.perf_counter() - t); sys.exit(rc)")
     with tempfile.TemporaryDirectory() as d:
-        env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(d, "numba"), "FTSMC_CACHE_DIR": os.path.join(d, "ftsmc")}
+        env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(d, "numba"), "FTSMC_CACHE_DIR": os.path.join(d, "ftsmc"),
+               "MPLBACKEND": "Agg"}
         out = {}
         for label in ("cold", "warm"):
-            p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+            p = subprocess.run([sys.executable, "-c", imp], capture_output=True, text=True, env=env, timeout=600)
             if p.returncode != 0:
                 raise FtsmcError(f"cold-start measurement failed: {p.stderr.strip()[-500:]}")
-            imp, first = (float(x) for x in p.stdout.split())
-            out[f"import_s_{label}"] = imp
-            out[f"first_run_s_{label}"] = first
+            out[f"import_s_{label}"] = float(p.stdout.split()[-1])
+            p = subprocess.run([sys.executable, "-c", paper, os.path.join(d, f"paper_{label}")], capture_output=True,
+                               text=True, env=env, timeout=1200)
+            if p.returncode != 0:
+                raise FtsmcError(f"cold-start measurement of `ftsmc paper --only 5.4` failed: {p.stderr.strip()[-500:]}")
+            out[f"paper_5_4_s_{label}"] = float(p.stdout.split()[-1])
+    out["ratio_cold_to_warm"] = out["paper_5_4_s_cold"] / out["paper_5_4_s_warm"]
     return out
 
 
@@ -223,6 +253,7 @@ def run(quick: bool = False, progress: Callable[[str], None] | None = None) -> d
     number, repeat = (2000, 3) if quick else (20000, 7)
     steps = 1000 if quick else 5000
     srep = 3 if quick else 5
+    threads = os.cpu_count() or 1
     out: dict[str, Any] = {
         "machine": {"python": platform.python_version(), "pinocchio": pin.__version__, "numpy": np.__version__,
                     "cpu_count": os.cpu_count(), "processor": platform.processor() or platform.machine(),
@@ -241,15 +272,16 @@ def run(quick: bool = False, progress: Callable[[str], None] | None = None) -> d
     out["paper_5_4_wall_s"] = paper_5_4_wall(1 if quick else 3)
     say("batch")
     bsteps = 200 if quick else 1000
-    out["batch"] = {str(B): batch(B, bsteps, srep) for B in (1, 16, 256)}
-    out["batch_ratio_256_to_floor"] = out["batch"]["256"] / out["two_link"]["floor_step_us"]
-    out["batch_speedup_256"] = out["batch"]["1"] / out["batch"]["256"]
+    out["batch_threads"] = threads
+    out["batch"] = {str(B): batch(B, bsteps if B <= 256 else bsteps // 4, srep, threads=1 if B == 1 else threads)
+                    for B in (1, 16, 256, 1024)}
+    out["batch_ratio_1024_to_single"] = out["batch"]["1024"] / out["batch"]["1"]
     say("cost per step against joints")
     scale = {}
     for name in ("two_link", "ur5", "panda", "panda8", "chain12", "chain24"):
         robot = _robot(name)
         fs = floor_and_step(robot, number // 4, steps // 2, srep)
-        scale[name] = {"nv": robot.nv, "rk4_step_us": fs["rk4_step_us"], "floor_step_us": fs["floor_step_us"],
+        scale[name] = {"nv": robot.nv, "rk4_step_us": fs["rk4_step_us"], "compiled_floor_us": fs["compiled_floor_us"],
                        "ratio": fs["ratio_step_to_floor"]}
     out["joints"] = scale
     say("memory")
@@ -258,12 +290,13 @@ def run(quick: bool = False, progress: Callable[[str], None] | None = None) -> d
         "full_log_6s": peak_memory_mb(6.0, 1),
         **{f"log_every_1000_{int(T)}s": peak_memory_mb(T, 1000) for T in horizons},
     }
+    cs = out["cold_start"]
     out["targets"] = {
-        "rk4_step_le_4x_floor": {n: out[n]["ratio_step_to_floor"] <= 4.0 for n in ROBOTS},
-        "paper_5_4_le_2_5_s": out["paper_5_4_wall_s"] <= 2.5,
-        "controller_two_link_le_8_us": out["two_link"]["controller_us"] <= 8.0,
-        "controller_panda_le_15_us": out["panda"]["controller_us"] <= 15.0,
-        "batch_256_le_1_5x_floor": out["batch_ratio_256_to_floor"] <= 1.5,
+        "rk4_step_le_1_5x_compiled_floor": {n: out[n]["ratio_step_to_floor"] <= 1.5 for n in ROBOTS},
+        "ctrl_step_le_3x_rnea": {n: out[n]["ratio_step_call_to_rnea"] <= 3.0 for n in ROBOTS},
+        "cold_paper_5_4_le_2x_warm": cs["ratio_cold_to_warm"] <= 2.0,
+        "import_le_0_3_s": cs["import_s_warm"] <= 0.3,
+        "batch_1024_le_0_5x_single": out["batch_ratio_1024_to_single"] <= 0.5,
         "decimated_memory_flat": out["memory_mb"][f"log_every_1000_{int(horizons[1])}s"]
         <= 1.1 * out["memory_mb"][f"log_every_1000_{int(horizons[0])}s"] + 0.5,
     }
@@ -271,20 +304,25 @@ def run(quick: bool = False, progress: Callable[[str], None] | None = None) -> d
 
 
 def report(res: dict[str, Any]) -> str:
-    lines = ["robot       nv  aba   rnea  floor/step  law+rnea  step()  call()  rk4/step  ratio"]
+    lines = ["robot       nv  aba   rnea  py-floor  C++floor  rk4/step  /100-log  py-loop  step/C++floor  "
+             "law+rnea  step()  rnea  call()"]
     for n in ROBOTS:
         r = res[n]
-        lines.append(f"{n:<10} {r['nv']:>3} {r['aba_us']:5.2f} {r['rnea_us']:5.2f} {r['floor_step_us']:9.2f}   "
-                     f"{r['controller_us']:7.2f} {r['controller_step_us']:7.2f} {r['controller_call_us']:7.2f}  "
-                     f"{r['rk4_step_us']:7.2f}  {r['ratio_step_to_floor']:5.2f}")
+        lines.append(f"{n:<10} {r['nv']:>3} {r['aba_us']:5.2f} {r['rnea_us']:5.2f} {r['floor_step_us']:8.2f} "
+                     f"{r['compiled_floor_us']:9.2f} {r['rk4_step_us']:9.2f} {r['rk4_step_decimated_us']:9.2f} "
+                     f"{r['rk4_step_python_us']:8.2f} {r['ratio_step_to_floor']:13.2f}  {r['controller_us']:8.2f} "
+                     f"{r['controller_step_us']:7.2f} {r['controller_rnea_us']:5.2f} {r['controller_call_us']:7.2f}")
     cs = res["cold_start"]
-    lines.append(f"cold start: import {cs['import_s_cold']:.2f} s, first run {cs['first_run_s_cold']:.2f} s with empty "
-                 f"caches ({cs['first_run_s_warm']:.2f} s with them)")
+    lines.append(f"cold start: import {cs['import_s_cold']:.2f} s (warm {cs['import_s_warm']:.2f} s); "
+                 f"`ftsmc paper --only 5.4` {cs['paper_5_4_s_cold']:.2f} s with empty caches, "
+                 f"{cs['paper_5_4_s_warm']:.2f} s with them ({cs['ratio_cold_to_warm']:.2f}x)")
     lines.append(f"experiment 5.4 (6 s, dt = 1e-4, 60 000 steps): {res['paper_5_4_wall_s']:.2f} s wall")
-    lines.append("batch (two-link), µs per run-step: " + ", ".join(f"B={k}: {v:.2f}" for k, v in res["batch"].items())
-                 + f"  (B=256 / floor = {res['batch_ratio_256_to_floor']:.2f})")
+    lines.append(f"batch (two-link, {res['batch_threads']} threads), µs per run-step: "
+                 + ", ".join(f"B={k}: {v:.2f}" for k, v in res["batch"].items())
+                 + f"  (B=1024 / single run = {res['batch_ratio_1024_to_single']:.2f})")
     lines.append("cost per step vs joints: " + ", ".join(
-        f"{k} (nv={v['nv']}): {v['rk4_step_us']:.1f} µs = {v['ratio']:.2f} x floor" for k, v in res["joints"].items()))
+        f"{k} (nv={v['nv']}): {v['rk4_step_us']:.1f} µs = {v['ratio']:.2f} x C++ floor"
+        for k, v in res["joints"].items()))
     lines.append("peak memory [MB]: " + ", ".join(f"{k} {v:.2f}" for k, v in res["memory_mb"].items()))
     lines.append("targets: " + json.dumps(res["targets"]))
     return "\n".join(lines)
@@ -295,38 +333,44 @@ def readme_section(res: dict[str, Any], command: str) -> str:
     t = res["targets"]
     ok = lambda b: "met" if b else "**not met**"  # noqa: E731
     lines = [f"Measured by `{command}` on {m['cpu_count']} cores ({m['processor']}), Python {m['python']}, "
-             f"Pinocchio {m['pinocchio']}, NumPy {m['numpy']}. µs are medians over repeats.", "",
-             "Floor and step are measured in alternation (same load); the step logs every sample; the floor is "
-             "what a step calls: per RK4 stage one nominal RNEA and one plant ABA.", "",
-             "| robot | nv | aba | rnea | floor_step_us = 4(aba+rnea) | law + RNEA | `ctrl.step` | `ctrl(...)` | "
-             "closed-loop RK4 step | step / floor |", "|---|---|---|---|---|---|---|---|---|---|"]
+             f"Pinocchio {m['pinocchio']}, NumPy {m['numpy']}. µs are medians over rounds (min–max in brackets).", "",
+             "In each round the floors and the steps are measured one after the other (same load). The floor is "
+             "what a step calls: per RK4 stage one nominal RNEA and one plant ABA, `4 (aba + rnea)`, called from "
+             "Python and from C++. The step is ANFNFSMC's closed loop on the compiled loop with every sample "
+             "logged, with every 100th logged, and on the Python loop (`engine=\"python\"`).", "",
+             "| robot | nv | 4(aba+rnea) from Python | from C++ | RK4 step | step, 1/100 logged | step, Python loop "
+             "| step / C++ floor | `ctrl.step` | one `pin.rnea` | `ctrl(...)` |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for n in ROBOTS:
         r = res[n]
-        lines.append(f"| {n} | {r['nv']} | {r['aba_us']:.2f} | {r['rnea_us']:.2f} | {r['floor_step_us']:.2f} | "
-                     f"{r['controller_us']:.2f} | {r['controller_step_us']:.2f} | {r['controller_call_us']:.2f} | "
-                     f"{r['rk4_step_us']:.2f} | {r['ratio_step_to_floor']:.2f} |")
+        lines.append(f"| {n} | {r['nv']} | {r['floor_step_us']:.2f} | {r['compiled_floor_us']:.2f} "
+                     f"({r['compiled_floor_us_min']:.2f}–{r['compiled_floor_us_max']:.2f}) | {r['rk4_step_us']:.2f} "
+                     f"({r['rk4_step_us_min']:.2f}–{r['rk4_step_us_max']:.2f}) | {r['rk4_step_decimated_us']:.2f} | "
+                     f"{r['rk4_step_python_us']:.2f} | {r['ratio_step_to_floor']:.2f} | {r['controller_step_us']:.2f} | "
+                     f"{r['controller_rnea_us']:.2f} | {r['controller_call_us']:.2f} |")
     cs = res["cold_start"]
-    lines += ["", f"- Cold start, in a fresh interpreter: `import ftsmc` {cs['import_s_cold']:.2f} s; the first run "
-              f"{cs['first_run_s_cold']:.2f} s with empty compilation caches (the kernels compiled), "
-              f"{cs['first_run_s_warm']:.2f} s once they are cached."]
-    lines += ["", f"- Experiment 5.4 (6 s at dt = 1e-4, 60 000 RK4 steps): **{res['paper_5_4_wall_s']:.2f} s** wall "
-              f"(target ≤ 2.5 s: {ok(t['paper_5_4_le_2_5_s'])}).",
-              "- Batch of two-link runs advanced together, µs per run-step: "
+    lines += ["", f"- Closed-loop step ≤ 1.5 × the C++ floor: "
+              + ", ".join(f"{n} {ok(v)}" for n, v in t["rk4_step_le_1_5x_compiled_floor"].items())
+              + "; `ctrl.step` ≤ 3 × one `pin.rnea` from Python: "
+              + ", ".join(f"{n} {ok(v)} ({res[n]['ratio_step_call_to_rnea']:.2f}×)" for n, v in t["ctrl_step_le_3x_rnea"].items())
+              + ".",
+              f"- Cold start, each in a fresh interpreter: `import ftsmc` {cs['import_s_cold']:.2f} s the first time, "
+              f"{cs['import_s_warm']:.2f} s after (target ≤ 0.3 s: {ok(t['import_le_0_3_s'])}); `ftsmc paper --only 5.4` "
+              f"{cs['paper_5_4_s_cold']:.2f} s with empty compilation caches (a fresh environment: every kernel "
+              f"compiled) against {cs['paper_5_4_s_warm']:.2f} s warm, {cs['ratio_cold_to_warm']:.2f}× "
+              f"(target ≤ 2×: {ok(t['cold_paper_5_4_le_2x_warm'])}).",
+              f"- Experiment 5.4 (6 s at dt = 1e-4, 60 000 RK4 steps, ANFNFSMC alone): **{res['paper_5_4_wall_s']:.2f} s** "
+              "wall.",
+              f"- Batch of two-link runs, {res['batch_threads']} threads across runs, µs per run-step: "
               + ", ".join(f"B = {k}: {v:.2f}" for k, v in res["batch"].items())
-              + f": B = 256 costs {1 / res['batch_speedup_256']:.2f} × a single run's step per run "
-              f"({res['batch_speedup_256']:.1f}× fewer µs per run-step), {res['batch_ratio_256_to_floor']:.2f} × one "
-              f"run's floor_step_us (a batch shares one Pinocchio call per stage among its runs; target ≤ 1.5: "
-              f"{ok(t['batch_256_le_1_5x_floor'])}).",
+              + f"; B = 1024 is {res['batch_ratio_1024_to_single']:.2f} × the single run's compiled step (B = 1, one "
+              f"thread; target ≤ 0.5: {ok(t['batch_1024_le_0_5x_single'])}).",
               "- Cost per step against the number of joints: " + ", ".join(
-                  f"{k} ({v['nv']}): {v['rk4_step_us']:.1f} µs ({v['ratio']:.2f} × floor)"
+                  f"{k} ({v['nv']}): {v['rk4_step_us']:.1f} µs ({v['ratio']:.2f} × C++ floor)"
                   for k, v in res["joints"].items()) + ".",
               "- Peak traced memory of the 5.4 run: " + ", ".join(
                   f"{k.replace('_', ' ')}: {v:.2f} MB" for k, v in res["memory_mb"].items())
-              + f" (decimated logging flat in the horizon: {ok(t['decimated_memory_flat'])}).",
-              "- Closed-loop step ≤ 4 × floor: "
-              + ", ".join(f"{n} {ok(v)}" for n, v in t["rk4_step_le_4x_floor"].items())
-              + f"; ANFNFSMC ≤ 8 µs on the two-link arm {ok(t['controller_two_link_le_8_us'])}, "
-              f"≤ 15 µs on Panda {ok(t['controller_panda_le_15_us'])}."]
+              + f" (decimated logging flat in the horizon: {ok(t['decimated_memory_flat'])})."]
     return "\n".join(lines) + "\n"
 
 
