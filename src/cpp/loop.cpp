@@ -243,7 +243,8 @@ class Loop {
     need(!J.has_dist || static_cast<int64_t>(Dk.shape(0)) == J.n_chunk + 1, "Dk shape");
     need(NOISE.size() == 0 || (static_cast<int64_t>(NOISE.shape(1)) == J.B &&
                                static_cast<int64_t>(NOISE.shape(2)) == J.n2), "NOISE shape");
-    need(static_cast<int64_t>(L_y.shape(1)) == J.B && static_cast<int64_t>(L_y.shape(2)) == J.ny, "L_y shape");
+    need(static_cast<int64_t>(L_y.shape(0)) == J.B && static_cast<int64_t>(L_y.shape(1)) == J.n_log &&
+             static_cast<int64_t>(L_y.shape(2)) == J.ny, "L_y shape (runs, logged samples, state)");
   }
 
   // Pinocchio's configuration of joint angles q (cos, sin for a continuous joint)
@@ -403,9 +404,9 @@ class Loop {
         applied = HELD;
       }
       if (step == next) {
-        double* ly = J.L_y + (li * J.B + b) * ny;
-        double* ls = J.L_s + (li * J.B + b) * nv;
-        double* lt = J.L_tau + (li * J.B + b) * nv;
+        double* ly = J.L_y + (b * J.n_log + li) * ny;  // logs are run-major: (B, n_log, ·)
+        double* ls = J.L_s + (b * J.n_log + li) * nv;
+        double* lt = J.L_tau + (b * J.n_log + li) * nv;
         for (int64_t i = 0; i < ny; ++i) ly[i] = Y[i];
         for (int64_t i = 0; i < nv; ++i) {
           ls[i] = S_NOW[i];

@@ -78,8 +78,20 @@ def loop_for(plant, nominal, threads: int):
     return hit[0]
 
 
+class RunLogs:
+    """The samples the runs keep, run-major (each run's log contiguous, as the C++ loop writes it);
+    ``y``, ``s``, ``tau`` are (samples, runs, ·) views of it, as the Python loop's logs are."""
+
+    def __init__(self, log_idx: np.ndarray, B: int, nv: int, ny: int) -> None:
+        n = len(log_idx)
+        self.t = np.empty(n)
+        self.r = np.empty((n, 3, nv))
+        self.y_rm, self.s_rm, self.tau_rm = np.empty((B, n, ny)), np.empty((B, n, nv)), np.empty((B, n, nv))
+        self.y, self.s, self.tau = (a.transpose(1, 0, 2) for a in (self.y_rm, self.s_rm, self.tau_rm))
+
+
 def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps, hold, limit, noise, rngs,
-              log_idx, max_abs_state, progress, threads, friction, delay, logs, sample_chunk, on_diverged,
+              log_idx, max_abs_state, progress, threads, friction, delay, logs: RunLogs, sample_chunk, on_diverged,
               chunk: int):
     """The compiled counterpart of the Python loop: same arguments, same logs and retired runs."""
     ctrl0 = controllers[0]
@@ -131,7 +143,7 @@ def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps
             NOISE = _EMPTY if noise is None else _draw_chunk(noise, rngs, nv, c0, c1, hold)
             n_samples = loop.run(address, accel, terms, c0, n_steps, hold, delay, dt, tk, th, Rk, Rh, Dk, Dh,
                                  NOISE, NOISE_NOW, P, lim, fric, fric_eps, Y, HELD, HELD_DXC, S_NOW, MEAS,
-                                 n_samples, alive, dead_step, dead_big, log_idx, log_i, logs.y, logs.s, logs.tau,
+                                 n_samples, alive, dead_step, dead_big, log_idx, log_i, logs.y_rm, logs.s_rm, logs.tau_rm,
                                  float(max_abs_state), vidx, qidx, cont, err_step, err)
             # what the runs share: the logged instants and references of the chunk
             here = np.flatnonzero((log_idx >= c0) & (log_idx < c1))
@@ -184,4 +196,4 @@ def _raise_kernel_error(controllers, err_step, err, nv: int, ny: int) -> None:
                      "called again at the same inputs; run with engine='python' to see where")
 
 
-__all__ = ["CompiledLoopMissingError", "available", "integrate", "loop_for", "module"]
+__all__ = ["CompiledLoopMissingError", "RunLogs", "available", "integrate", "loop_for", "module"]

@@ -225,7 +225,7 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
         log_idx = np.append(log_idx, n_steps)
     friction = options.friction_of(nv)
     if compiled:
-        logs = _Logs(log_idx, B, nv, 2 * nv + nc)
+        logs = _compiled.RunLogs(log_idx, B, nv, 2 * nv + nc)
         dist_name = _dist_name(dist)
 
         def sample(ref, d, tk, th):
