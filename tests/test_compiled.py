@@ -194,3 +194,39 @@ def test_the_compiled_module_matches_the_imported_pinocchio():
 
     assert _compiled.available()
     assert _compiled.module().PINOCCHIO_VERSION == pin.__version__
+
+
+def test_import_ftsmc_leaves_numba_for_first_use_and_plugins_still_see_dispatchers(tmp_path):
+    """``import ftsmc`` does not import numba (the kernels compile on first use); a plugin written
+    with numba's own njit that calls ftsmc's helpers (sign, psi_ratio) compiles and runs."""
+    plugin = tmp_path / "my_law.py"
+    plugin.write_text(
+        "from dataclasses import dataclass\n"
+        "from numba import njit\n"
+        "from ftsmc.controllers import JIT, Controller, Params, gain, psi_ratio, sign\n\n"
+        "@dataclass(frozen=True)\n"
+        "class MyParams(Params):\n"
+        "    k: float = gain(5.0)\n\n"
+        "@njit(**JIT)\n"
+        "def my_kernel(t, y, r, p, m, out):\n"
+        "    n = r.shape[1]\n"
+        "    for i in range(n):\n"
+        "        e = y[i] - r[0, i]\n"
+        "        out[i] = r[2, i] - p[0] * sign(e) * psi_ratio(abs(e), 0.5) * abs(e) - 2.0 * (y[n + i] - r[1, i])\n"
+        "        out[n + i] = e\n\n"
+        "class MyLaw(Controller):\n"
+        "    kind = 'my_law_lazy_test'\n"
+        "    Params = MyParams\n"
+        "    kernel = my_kernel\n")
+    code = ("import sys, ftsmc\n"
+            "print('numba imported:', 'numba' in sys.modules)\n"
+            f"mod = ftsmc.controllers.load_plugin({str(plugin)!r})\n"
+            "nom = ftsmc.paper_two_link(True)\n"
+            "r = ftsmc.simulate(ftsmc.paper_two_link(), mod.MyLaw(nom), ftsmc.PaperExponential(), [1.0, 1.0], T=0.05,\n"
+            "                   dt=1e-3)\n"
+            "print('ran', r.q.shape, bool((abs(r.e[-1]) < abs(r.e[0])).all()))\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                       env={**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path / "nb")})
+    assert p.returncode == 0, p.stderr
+    assert "numba imported: False" in p.stdout
+    assert "ran (51, 2)" in p.stdout

@@ -7,11 +7,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from .. import _validate as _v
 from ..surfaces import NFNFSM, NFNFSMTerms
-from ._jit import JIT, psi_ratio, sign
+from ._jit import JIT, njit, psi_ratio, sign
 from .base import Controller, Params, choice, gain, param
 
 

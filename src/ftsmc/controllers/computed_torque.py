@@ -4,10 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from numba import njit
 
 from .. import _validate as _v
-from ._jit import JIT
+from ._jit import JIT, njit
 from .base import Controller, Params, param
 
 

@@ -5,10 +5,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from numba import njit
 
 from .. import _validate as _v
-from ._jit import JIT, inv_norm_spd, sign
+from ._jit import JIT, inv_norm_spd, njit, sign
 from .base import Controller, Params, gain, param
 
 

@@ -6,9 +6,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
-from ._jit import JIT, sign
+from ._jit import JIT, njit, sign
 from .base import Controller, Params, Ref, gain
 
 

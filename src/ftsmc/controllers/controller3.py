@@ -5,10 +5,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from numba import njit
 
 from .. import _validate as _v
-from ._jit import JIT, sign
+from ._jit import JIT, njit, sign
 from .base import Controller, Params, gain, param
 
 
