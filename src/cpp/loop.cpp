@@ -22,6 +22,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -108,6 +109,57 @@ class Loop {
   }
 
   int64_t nv() const { return plant_.nv; }
+
+  // the plant's joint maps (velocity index, configuration index, continuous?) for law()
+  void set_joints(Arr<int64_t> vidx, Arr<int64_t> qidx, Arr<uint8_t> cont) {
+    if (static_cast<int64_t>(vidx.size()) != plant_.nv || qidx.size() != vidx.size() || cont.size() != vidx.size())
+      throw std::invalid_argument("ftsmc._loop.set_joints: one entry per joint");
+    vidx_.assign(vidx.data(), vidx.data() + vidx.size());
+    qidx_.assign(qidx.data(), qidx.data() + qidx.size());
+    cont_.assign(cont.data(), cont.data() + cont.size());
+  }
+
+  // The law once, for someone else's loop (Controller.step): out = [τ, s, ẋ_c] at y = [q, q̇, x_c] and
+  // r = [qd; q̇d; q̈d], through the same code as a stage of the closed loop (model terms, kernel, nominal
+  // RNEA for an acceleration-form law). Returns false if the kernel raised. Not reentrant: one call at a time.
+  bool law(uintptr_t kernel, bool accel, Arr<int64_t> terms, double t, ArrD y, ArrD r, ArrD p, ArrD out) {
+    Job& J = law_job_;
+    const int64_t nv = plant_.nv, ny = static_cast<int64_t>(y.size());
+    if (r.size() != static_cast<size_t>(3 * nv) || out.size() != y.size() || ny < 2 * nv)
+      throw std::invalid_argument("ftsmc._loop.law: y, r, out of the law's sizes");
+    if (accel && !has_nominal_) throw std::invalid_argument("an acceleration-form law needs the nominal model");
+    if (vidx_.size() != static_cast<size_t>(nv)) throw std::invalid_argument("ftsmc._loop.law: set_joints first");
+    J.kernel = reinterpret_cast<Kernel>(kernel);
+    J.accel = accel;
+    if (J.terms.size() != terms.size() || !std::equal(J.terms.begin(), J.terms.end(), terms.data()))
+      J.terms.assign(terms.data(), terms.data() + terms.size());
+    J.nv = nv;
+    J.nq = plant_.nq;
+    J.ny = ny;
+    J.n2 = 2 * nv;
+    J.nc = ny - J.n2;
+    J.np = static_cast<int64_t>(p.size());
+    J.nm = 0;
+    for (auto tm : J.terms) J.nm += (tm == TERM_M || tm == TERM_C) ? nv * nv : nv;
+    J.noise = false;
+    J.has_limit = false;
+    J.P = p.data();
+    J.vidx = vidx_.data();
+    J.qidx = qidx_.data();
+    J.cont = cont_.data();
+    J.err = law_err_.data();
+    if (!law_scratch_ || law_scratch_->OUT.size() != ny || law_scratch_->MT.size() < std::max<int64_t>(J.nm, 1)) {
+      law_scratch_ = std::make_unique<Scratch>(plant_, has_nominal_ ? &nominal_ : nullptr, ny, nv, plant_.nq, J.nm);
+      law_err_.assign(1 + ny + 3 * nv, 0.0);
+      J.err = law_err_.data();
+    }
+    Scratch& S = *law_scratch_;
+    if (!control(J, S, 0, t, y.data(), r.data())) return false;
+    double* o = out.data();
+    for (int64_t i = 0; i < nv; ++i) o[i] = S.TAU[i];
+    for (int64_t i = nv; i < ny; ++i) o[i] = S.OUT[i];
+    return true;
+  }
 
   // The compiled floor: µs per 4 (rnea + aba), what one RK4 step of the loop calls (per stage one
   // nominal RNEA, or the plant's without a nominal model, and one plant ABA), timed over `number` repeats.
@@ -232,6 +284,11 @@ class Loop {
   Model plant_, nominal_;
   bool has_nominal_;
   int threads_;
+  std::vector<int64_t> vidx_, qidx_;
+  std::vector<uint8_t> cont_;
+  Job law_job_{};
+  std::unique_ptr<Scratch> law_scratch_;
+  std::vector<double> law_err_;
 
   void check_shapes(const Job& J, const ArrD& Rk, const ArrD& Dk, const ArrD& NOISE, const ArrD& L_y) const {
     auto need = [](bool ok, const char* what) {
@@ -480,5 +537,7 @@ NB_MODULE(_loop, m) {
       .def_prop_ro("nv", &Loop::nv)
       .def_prop_ro("nq", &Loop::nq)
       .def("floor_us", &Loop::floor_us, "q"_a, "v"_a, "tau"_a, "number"_a)
+      .def("set_joints", &Loop::set_joints, "vidx"_a, "qidx"_a, "cont"_a)
+      .def("law", &Loop::law)
       .def("run", &Loop::run);
 }

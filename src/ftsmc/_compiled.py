@@ -27,6 +27,11 @@ _EMPTY_I = np.zeros(0, dtype=np.int64)
 _EMPTY_U8 = np.zeros(0, dtype=np.uint8)
 
 
+def term_codes(model_terms) -> np.ndarray:
+    """A law's declared model terms as the loop's codes."""
+    return np.array([_TERM_CODES[t] for t in model_terms], dtype=np.int64)
+
+
 class CompiledLoopMissingError(FtsmcError):
     """ftsmc's compiled loop is not built (or was built against another Pinocchio)."""
 
@@ -74,6 +79,7 @@ def loop_for(plant, nominal, threads: int):
         text = plant.model.saveToString()
         nominal_text = "" if nominal is None else (text if nominal.model is plant.model else nominal.model.saveToString())
         loop = module().Loop(text, nominal_text, int(threads))
+        loop.set_joints(plant._vidx, plant._qidx, plant._cont.astype(np.uint8))
         hit = cache[key] = (loop, nominal.model if nominal is not None else None)
     return hit[0]
 
@@ -103,7 +109,7 @@ def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps
     needs_nominal = accel or bool(ctrl0.model_terms)
     loop = loop_for(plant, ctrl0.nominal if needs_nominal else None, threads)
     address = kind.kernel_address()
-    terms = np.array([_TERM_CODES[t] for t in ctrl0.model_terms], dtype=np.int64)
+    terms = term_codes(ctrl0.model_terms)
     P = np.ascontiguousarray(np.stack([c._p for c in controllers]))
     Y = np.ascontiguousarray(np.concatenate([Q0, DQ0, XC0], axis=1))
     HELD, HELD_DXC, S_NOW = np.zeros((B, nv)), np.zeros((B, nc)), np.zeros((B, nv))
@@ -196,4 +202,4 @@ def _raise_kernel_error(controllers, err_step, err, nv: int, ny: int) -> None:
                      "called again at the same inputs; run with engine='python' to see where")
 
 
-__all__ = ["CompiledLoopMissingError", "RunLogs", "available", "integrate", "loop_for", "module"]
+__all__ = ["CompiledLoopMissingError", "RunLogs", "available", "integrate", "loop_for", "module", "term_codes"]

@@ -39,6 +39,7 @@ from typing import Any, Callable, ClassVar, Literal
 import numpy as np
 import pinocchio as pin
 
+from .. import _compiled
 from .. import _validate as _v
 from ..errors import FtsmcError, ParameterError, ShapeError, UnknownNameError
 from ..robots import Robot
@@ -303,6 +304,14 @@ def _batched(kernel):
     return _generated(kernel, "batch", _BATCH_SOURCE, "batch")
 
 
+def _step_call(ctrl: "Controller"):
+    """What :meth:`Controller.step` calls: the compiled loop's ``law`` on the controller's nominal model."""
+    loop = _compiled.loop_for(ctrl.nominal, ctrl.nominal, 1)
+    terms = _compiled.term_codes(ctrl.model_terms)
+    return (loop.law, type(ctrl).kernel_address(), ctrl.form == "acceleration", terms, ctrl._p,
+            np.empty(2 * ctrl.nv + ctrl.n_states))
+
+
 def _native_address(kernel) -> int:
     """The address of ``kernel`` compiled for C-contiguous float64 arrays (numba's native function,
     not its Python wrapper): what :mod:`ftsmc._loop` calls, with numba's calling convention
@@ -502,25 +511,29 @@ class Controller(ABC):
     def step(self, t: float, y: np.ndarray, r: np.ndarray) -> np.ndarray:
         """The lean call for someone else's loop (a Drake or MuJoCo simulation, a 1 kHz hardware
         loop): the law at ``y = [q, q̇, x_c]`` (float64, ``2 nv + n_states``) and ``r = [q_d; q̇_d;
-        q̈_d]`` (float64, shape ``(3, nv)``), returning ``[τ, s, ẋ_c]`` in one array that the next
-        call overwrites (copy what you keep). Only the shapes and dtypes are checked; values are
-        taken as given (non-finite values come back non-finite). ``__call__`` is the checked form
-        of the same law: the two agree to the bit."""
-        n = self.nv
-        buf = self.__dict__.get("_step_buf")
-        if buf is None:
-            buf = self._step_buf = np.empty(2 * n + self.n_states)
-            self._step_r = (2 * n + self.n_states,), (3, n)
-        if getattr(y, "shape", None) != self._step_r[0] or getattr(r, "shape", None) != self._step_r[1] \
-                or y.dtype != np.float64 or r.dtype != np.float64:
-            raise ShapeError("y, r", f"float64 arrays of shapes {self._step_r[0]} and {self._step_r[1]}",
+        q̈_d]`` (float64, C-contiguous, shape ``(3, nv)``), returning ``[τ, s, ẋ_c]`` in one array that
+        the next call overwrites (copy what you keep). One call into the compiled loop's code (model
+        terms, the kernel at its native address, the nominal RNEA); only the shapes and dtypes are
+        checked, values are taken as given (non-finite values come back non-finite). ``__call__`` is
+        the checked form of the same law: the two agree to the bit. Not reentrant: one thread per
+        controller."""
+        fast = self.__dict__.get("_step_fast")
+        if fast is None:
+            fast = self._step_fast = _step_call(self)
+        call, address, accel, terms, p, buf = fast
+        try:
+            ok = call(address, accel, terms, t, y, r, p, buf)
+        except (TypeError, ValueError):  # nanobind's dtype/layout check, the loop's size check
+            n = self.nv
+            raise ShapeError("y, r", f"float64 arrays of shapes {(2 * n + self.n_states,)} and {(3, n)}",
                              f"{getattr(y, 'shape', type(y).__name__)} and {getattr(r, 'shape', type(r).__name__)}",
-                             "")
-        self.evaluate(t, y, r, buf)
-        if self.form == "acceleration":
-            nom = self.nominal
-            q = y[:n] if nom.nq == n else nom.configuration(y[:n])
-            buf[:n] = pin.rnea(nom.model, nom.data, q, y[n:2 * n], buf[:n])
+                             "") from None
+        if not ok:  # the kernel raised: let it raise its own error, from Python
+            m = np.zeros(self.n_terms)
+            self.model_terms_into(y[:self.nv], y[self.nv:2 * self.nv], m)
+            type(self).kernel(float(t), y, r, self._p, m, buf)
+            raise FtsmcError(f"the {self.kind} kernel failed in the compiled code at t = {t:.6g} s but not when "
+                             "called again at the same inputs")
         return buf
 
     def sliding_variable(self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref,
