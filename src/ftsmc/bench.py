@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import _compiled
-from .controllers import ANFNFSMC
+from .controllers import ANFNFSMC, make_controller
 from .errors import FtsmcError
 from .references import PaperExponential, Sinusoid
 from .robots import Robot, load_robot, paper_two_link
@@ -69,6 +69,28 @@ def _robot(name: str) -> Robot:
     return load_robot(name)
 
 
+_PLANTS: dict[int, tuple[Robot, Robot]] = {}
+
+
+def _plant(robot: Robot) -> Robot:
+    """The bench's plant for ``robot`` (nominal + 10 % mass), made once: its compiled loop is built in
+    the warm-up, not in a timed run."""
+    hit = _PLANTS.get(id(robot))
+    if hit is None or hit[0] is not robot:
+        hit = _PLANTS[id(robot)] = (robot, robot.perturbed(mass_scale=1.1))
+    return hit[1]
+
+
+_TWO_LINK: list[Robot] = []
+
+
+def _two_link_pair() -> tuple[Robot, Robot]:
+    """The paper's plant and nominal model, made once per process."""
+    if not _TWO_LINK:
+        _TWO_LINK.extend([paper_two_link(False), paper_two_link(True)])
+    return _TWO_LINK[0], _TWO_LINK[1]
+
+
 def _state(robot: Robot, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     n = robot.nv
     return robot.neutral() + rng.normal(0, 0.3, n), rng.normal(0, 0.5, n), rng.normal(0, 1.0, n)
@@ -102,6 +124,7 @@ def floor_and_step(robot: Robot, number: int, steps: int, rounds: int) -> dict[s
     rows: dict[str, list[float]] = {}
     rk4_step(robot, 10, 1)  # compile and warm the caches before the first round
     rk4_step(robot, 10, 1, engine="python")
+    rk4_step(robot, 10, 1, kind="computed_torque")
     for _ in range(rounds):
         for k, v in floor(robot, number, 1).items():
             rows.setdefault(k, []).append(v)
@@ -109,10 +132,13 @@ def floor_and_step(robot: Robot, number: int, steps: int, rounds: int) -> dict[s
         rows.setdefault("rk4_step_us", []).append(rk4_step(robot, steps, 1))
         rows.setdefault("rk4_step_decimated_us", []).append(rk4_step(robot, steps, 1, log_every=100))
         rows.setdefault("rk4_step_python_us", []).append(rk4_step(robot, max(steps // 5, 10), 1, engine="python"))
+        # the loop's own cost: the same step with the cheapest law (computed torque: no powers)
+        rows.setdefault("rk4_step_computed_torque_us", []).append(rk4_step(robot, steps, 1, kind="computed_torque"))
     out = {k: statistics.median(v) for k, v in rows.items()}
     for k in ("compiled_floor_us", "rk4_step_us"):
         out[k + "_min"], out[k + "_max"] = min(rows[k]), max(rows[k])
     out["ratio_step_to_floor"] = out["rk4_step_us"] / out["compiled_floor_us"]
+    out["ratio_computed_torque_step_to_floor"] = out["rk4_step_computed_torque_us"] / out["compiled_floor_us"]
     out["ratio_step_to_python_floor"] = out["rk4_step_us"] / out["floor_step_us"]
     return out
 
@@ -148,12 +174,13 @@ def controller_cost(robot: Robot, number: int, repeat: int) -> dict[str, float]:
             "controller_call_us": _per_call_us(lambda: ctrl(0.3, q, v, rr, xc), number, repeat)}
 
 
-def rk4_step(robot: Robot, steps: int, repeat: int, log_every: int = 1, engine: str = "auto") -> float:
-    """µs per closed-loop RK4 step (ANFNFSMC on the robot, plant = nominal + 10 % mass, the
-    paper's disturbance, every ``log_every``-th step logged), on the compiled loop or ``engine``."""
+def rk4_step(robot: Robot, steps: int, repeat: int, log_every: int = 1, engine: str = "auto",
+             kind: str = "anfnfsmc") -> float:
+    """µs per closed-loop RK4 step (ANFNFSMC, or the law ``kind``, on the robot, plant = nominal + 10 %
+    mass, the paper's disturbance, every ``log_every``-th step logged), on the compiled loop or ``engine``."""
     n = robot.nv
-    plant = robot.perturbed(mass_scale=1.1)
-    ctrl = ANFNFSMC(robot)
+    plant = _plant(robot)
+    ctrl = make_controller(kind, robot)
     if robot.name.startswith("two_link"):
         ref, q0 = PaperExponential(1.25), [2.0, 0.5]
     else:
@@ -172,7 +199,7 @@ def rk4_step(robot: Robot, steps: int, repeat: int, log_every: int = 1, engine: 
 
 
 def paper_5_4_wall(repeat: int) -> float:
-    plant, nominal = paper_two_link(False), paper_two_link(True)
+    plant, nominal = _two_link_pair()
     ctrl = ANFNFSMC(nominal)
     simulate(plant, ctrl, PaperExponential(1.25), [2.0, 0.5], T=1e-3, dt=1e-4)
     times = []
@@ -185,12 +212,11 @@ def paper_5_4_wall(repeat: int) -> float:
 
 def batch(B: int, steps: int, repeat: int, threads: int = 1) -> float:
     """µs per run-step with B two-link runs advanced together."""
-    plant, nominal = paper_two_link(False), paper_two_link(True)
+    plant, nominal = _two_link_pair()
     ctrl = ANFNFSMC(nominal)
     rng = np.random.default_rng(3)
     q0s = np.array([2.0, 0.5]) + rng.uniform(-1, 1, (B, 2))
     dt = 1e-4
-    simulate_batch(plant, ctrl, PaperExponential(1.25), q0s, T=10 * dt, dt=dt, threads=threads)
     times = []
     for _ in range(repeat):
         t = time.perf_counter()
@@ -273,8 +299,15 @@ def run(quick: bool = False, progress: Callable[[str], None] | None = None) -> d
     say("batch")
     bsteps = 200 if quick else 1000
     out["batch_threads"] = threads
-    out["batch"] = {str(B): batch(B, bsteps if B <= 256 else bsteps // 4, srep, threads=1 if B == 1 else threads)
-                    for B in (1, 16, 256, 1024)}
+    sizes = (1, 16, 256, 1024)
+    for B in sizes:  # compile and warm up
+        batch(B, 10, 1, threads=1 if B == 1 else threads)
+    rounds_b: dict[int, list[float]] = {B: [] for B in sizes}
+    for _ in range(srep):  # in alternation: every size sees the same load
+        for B in sizes:
+            rounds_b[B].append(batch(B, bsteps, 1, threads=1 if B == 1 else threads))  # runs of one length
+    out["batch"] = {str(B): statistics.median(v) for B, v in rounds_b.items()}
+    out["batch_min_max"] = {str(B): [min(v), max(v)] for B, v in rounds_b.items()}
     out["batch_ratio_1024_to_single"] = out["batch"]["1024"] / out["batch"]["1"]
     say("cost per step against joints")
     scale = {}
@@ -339,17 +372,21 @@ def readme_section(res: dict[str, Any], command: str) -> str:
              "Python and from C++. The step is ANFNFSMC's closed loop on the compiled loop with every sample "
              "logged, with every 100th logged, and on the Python loop (`engine=\"python\"`).", "",
              "| robot | nv | 4(aba+rnea) from Python | from C++ | RK4 step | step, 1/100 logged | step, Python loop "
-             "| step / C++ floor | `ctrl.step` | one `pin.rnea` | `ctrl(...)` |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| step / C++ floor | computed-torque step / C++ floor | `ctrl.step` | one `pin.rnea` | `ctrl(...)` |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for n in ROBOTS:
         r = res[n]
         lines.append(f"| {n} | {r['nv']} | {r['floor_step_us']:.2f} | {r['compiled_floor_us']:.2f} "
                      f"({r['compiled_floor_us_min']:.2f}–{r['compiled_floor_us_max']:.2f}) | {r['rk4_step_us']:.2f} "
                      f"({r['rk4_step_us_min']:.2f}–{r['rk4_step_us_max']:.2f}) | {r['rk4_step_decimated_us']:.2f} | "
-                     f"{r['rk4_step_python_us']:.2f} | {r['ratio_step_to_floor']:.2f} | {r['controller_step_us']:.2f} | "
+                     f"{r['rk4_step_python_us']:.2f} | {r['ratio_step_to_floor']:.2f} | "
+                     f"{r['ratio_computed_torque_step_to_floor']:.2f} | {r['controller_step_us']:.2f} | "
                      f"{r['controller_rnea_us']:.2f} | {r['controller_call_us']:.2f} |")
     cs = res["cold_start"]
-    lines += ["", f"- Closed-loop step ≤ 1.5 × the C++ floor: "
+    lines += ["", "- The computed-torque step (the cheapest law: no powers) is the loop's own cost over the floor; what "
+              "ANFNFSMC's step adds to it is its law (per joint and stage 6–8 `pow` of non-integer exponents, which "
+              "cannot be shared without changing its results in the last bit).",
+              f"- Closed-loop step ≤ 1.5 × the C++ floor: "
               + ", ".join(f"{n} {ok(v)}" for n, v in t["rk4_step_le_1_5x_compiled_floor"].items())
               + "; `ctrl.step` ≤ 3 × one `pin.rnea` from Python: "
               + ", ".join(f"{n} {ok(v)} ({res[n]['ratio_step_call_to_rnea']:.2f}×)" for n, v in t["ctrl_step_le_3x_rnea"].items())
@@ -361,7 +398,8 @@ def readme_section(res: dict[str, Any], command: str) -> str:
               f"(target ≤ 2×: {ok(t['cold_paper_5_4_le_2x_warm'])}).",
               f"- Experiment 5.4 (6 s at dt = 1e-4, 60 000 RK4 steps, ANFNFSMC alone): **{res['paper_5_4_wall_s']:.2f} s** "
               "wall.",
-              f"- Batch of two-link runs, {res['batch_threads']} threads across runs, µs per run-step: "
+              f"- Batch of two-link runs (each 1,000 steps, every step logged; sizes in alternation), "
+              f"{res['batch_threads']} threads across runs, µs per run-step: "
               + ", ".join(f"B = {k}: {v:.2f}" for k, v in res["batch"].items())
               + f"; B = 1024 is {res['batch_ratio_1024_to_single']:.2f} × the single run's compiled step (B = 1, one "
               f"thread; target ≤ 0.5: {ok(t['batch_1024_le_0_5x_single'])}).",
