@@ -109,6 +109,7 @@ class Loop {
   }
 
   int64_t nv() const { return plant_.nv; }
+  int64_t nq() const { return plant_.nq; }
 
   // the plant's joint maps (velocity index, configuration index, continuous?) for law()
   void set_joints(Arr<int64_t> vidx, Arr<int64_t> qidx, Arr<uint8_t> cont) {
@@ -125,8 +126,9 @@ class Loop {
   bool law(uintptr_t kernel, bool accel, Arr<int64_t> terms, double t, ArrD y, ArrD r, ArrD p, ArrD out) {
     Job& J = law_job_;
     const int64_t nv = plant_.nv, ny = static_cast<int64_t>(y.size());
-    if (r.size() != static_cast<size_t>(3 * nv) || out.size() != y.size() || ny < 2 * nv)
-      throw std::invalid_argument("ftsmc._loop.law: y, r, out of the law's sizes");
+    if (y.ndim() != 1 || out.ndim() != 1 || out.size() != y.size() || ny < 2 * nv || r.ndim() != 2 ||
+        r.shape(0) != 3 || static_cast<int64_t>(r.shape(1)) != nv)
+      throw std::invalid_argument("ftsmc._loop.law: y and out of the law's size, r of shape (3, nv)");
     if (accel && !has_nominal_) throw std::invalid_argument("an acceleration-form law needs the nominal model");
     if (vidx_.size() != static_cast<size_t>(nv)) throw std::invalid_argument("ftsmc._loop.law: set_joints first");
     J.kernel = reinterpret_cast<Kernel>(kernel);
@@ -184,7 +186,6 @@ class Loop {
     (void)keep;
     return std::chrono::duration<double, std::micro>(t1 - t0).count() / static_cast<double>(std::max<int64_t>(number, 1));
   }
-  int64_t nq() const { return plant_.nq; }
 
   // Advance every live run over the steps [c0, c0 + n_chunk) of n_steps; returns the number of
   // control samples taken so far (all runs take the same ones).
@@ -256,6 +257,28 @@ class Loop {
     J.err_step = err_step.data();
     J.err = err.data();
     check_shapes(J, Rk, Dk, NOISE, L_y);
+    {  // every buffer the loop writes or reads per run, sized for B runs (a wrong one would be read out of bounds)
+      const size_t B = static_cast<size_t>(J.B), nv = static_cast<size_t>(J.nv), n2 = static_cast<size_t>(J.n2);
+      const size_t ny = static_cast<size_t>(J.ny), nc = static_cast<size_t>(J.nc), nl = static_cast<size_t>(J.n_log);
+      const size_t nch = static_cast<size_t>(J.n_chunk);
+      auto need = [](bool ok, const char* what) {
+        if (!ok) throw std::invalid_argument(std::string("ftsmc._loop.run: wrong size of ") + what);
+      };
+      need(Y.ndim() == 2 && J.ny >= J.n2, "Y");
+      need(P.ndim() == 2 && P.shape(0) == B, "P");
+      need(tk.size() == nch + 1 && Rh.size() == nch * 3 * nv, "tk, Rh");
+      need(!J.has_dist || (Dk.size() == (nch + 1) * nv && Dh.size() == nch * nv), "Dk, Dh");
+      need(NOISE_NOW.size() == (J.noise ? B * n2 : 0), "NOISE_NOW");
+      need(HELD.size() == B * nv && HELD_DXC.size() == B * nc && S_NOW.size() == B * nv, "HELD, HELD_DXC, S_NOW");
+      need(MEAS.size() == B * static_cast<size_t>(J.delay + 1) * n2, "MEAS");
+      need(alive.size() == B && dead_step.size() == B && dead_big.size() == B && err_step.size() == B, "per-run flags");
+      need(err.size() == B * (1 + ny + 3 * nv), "err");
+      need(L_s.size() == B * nl * nv && L_tau.size() == B * nl * nv, "L_s, L_tau");
+      need(!J.has_limit || limit.size() == nv, "limit");
+      need(!J.has_friction || friction.size() == 2 * nv, "friction");
+      need(vidx.size() == nv && qidx.size() == nv && cont.size() == nv, "vidx, qidx, cont");
+      need(hold >= 1 && delay >= 0 && c0 >= 0 && log_i >= 0, "hold, delay, c0, log_i");
+    }
 
     int64_t samples = n_samples;
     {

@@ -101,14 +101,13 @@ def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps
               chunk: int):
     """The compiled counterpart of the Python loop: same arguments, same logs and retired runs."""
     ctrl0 = controllers[0]
-    kind = type(ctrl0)
     B, nv = Q0.shape
     nc = XC0.shape[1]
     ny, n2 = 2 * nv + nc, 2 * nv
     accel = ctrl0.form == "acceleration"
     needs_nominal = accel or bool(ctrl0.model_terms)
     loop = loop_for(plant, ctrl0.nominal if needs_nominal else None, threads)
-    address = kind.kernel_address()
+    address = type(ctrl0).kernel_address()
     terms = term_codes(ctrl0.model_terms)
     P = np.ascontiguousarray(np.stack([c._p for c in controllers]))
     Y = np.ascontiguousarray(np.concatenate([Q0, DQ0, XC0], axis=1))
@@ -128,7 +127,6 @@ def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps
     cont = plant._cont.astype(np.uint8)
     vidx, qidx = plant._vidx, plant._qidx
     log_idx = np.ascontiguousarray(log_idx, dtype=np.int64)
-    time_only = dist is not None
     dead: dict[int, Any] = {}
     n_samples, log_i = 0, 0
     bar = None
@@ -142,15 +140,15 @@ def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps
             c1 = min(c0 + chunk, n_steps + 1)
             tk = t0 + np.arange(c0, c1 + 1) * dt
             th = tk[:-1] + 0.5 * dt
-            Rk, Rh, Dk, Dh = sample_chunk(reference, dist if time_only else None, tk, th)
+            Rk, Rh, Dk, Dh = sample_chunk(reference, dist, tk, th)  # dist is time-only here
             Rk, Rh = np.ascontiguousarray(Rk), np.ascontiguousarray(Rh)
             Dk = _EMPTY if Dk is None else np.ascontiguousarray(Dk)
             Dh = _EMPTY if Dh is None else np.ascontiguousarray(Dh)
             NOISE = _EMPTY if noise is None else _draw_chunk(noise, rngs, nv, c0, c1, hold)
             n_samples = loop.run(address, accel, terms, c0, n_steps, hold, delay, dt, tk, th, Rk, Rh, Dk, Dh,
                                  NOISE, NOISE_NOW, P, lim, fric, fric_eps, Y, HELD, HELD_DXC, S_NOW, MEAS,
-                                 n_samples, alive, dead_step, dead_big, log_idx, log_i, logs.y_rm, logs.s_rm, logs.tau_rm,
-                                 float(max_abs_state), vidx, qidx, cont, err_step, err)
+                                 n_samples, alive, dead_step, dead_big, log_idx, log_i, logs.y_rm, logs.s_rm,
+                                 logs.tau_rm, float(max_abs_state), vidx, qidx, cont, err_step, err)
             # what the runs share: the logged instants and references of the chunk
             here = np.flatnonzero((log_idx >= c0) & (log_idx < c1))
             if here.size:

@@ -4,6 +4,10 @@ The plant's forward dynamics come from Pinocchio's ``aba``; the controller is ev
 inside every RK4 stage (continuous control), or, with ``control_period``, once per period
 with its torque held (zero-order hold) and its states advanced at the control rate by
 forward Euler, as a sampled-data controller on hardware would.
+
+Two implementations run it, with the same results to the bit: the compiled loop
+(:mod:`ftsmc._compiled`, C++ over Pinocchio's C++) and the Python loop (:func:`_integrate`), which
+also runs what only Python can evaluate (a Python law, a disturbance that depends on the state).
 """
 
 from __future__ import annotations
@@ -306,7 +310,8 @@ def _dist_name(dist: Any) -> str:
 
 def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps, hold, limit, noise, rngs,
                log_idx, max_abs_state, progress, threads, friction=None, delay=0):
-    """The RK4 loop over a batch of B runs.
+    """The Python loop: RK4 over a batch of B runs (the straightforward implementation, and the one
+    for Python laws and state-dependent disturbances).
 
     State ``Y[b] = [q, q̇, x_c]`` in joint angles (mapped to Pinocchio's configuration for each
     call when the arm has continuous joints). References (and time-only disturbances) are
