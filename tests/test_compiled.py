@@ -230,3 +230,16 @@ def test_import_ftsmc_leaves_numba_for_first_use_and_plugins_still_see_dispatche
     assert p.returncode == 0, p.stderr
     assert "numba imported: False" in p.stdout
     assert "ran (51, 2)" in p.stdout
+
+
+def test_a_model_edited_in_place_is_not_run_stale(nominal):
+    """The compiled loop copies the models; an edit of the plant's model after a run is seen by the
+    next run, as the Python loop sees it."""
+    plant = ftsmc.paper_two_link(nominal=False)
+    ctrl = ftsmc.ANFNFSMC(nominal)
+    kw = dict(T=0.05, dt=1e-3, disturbance="paper")
+    before = simulate(plant, ctrl, PaperExponential(), [1.0, 1.0], **kw)
+    plant.model.gravity.linear = plant.model.gravity.linear * 1.5
+    a, b = _both(plant, ctrl, PaperExponential(), [1.0, 1.0], **kw)
+    _same(a, b)
+    assert not np.array_equal(before.q, b.q)

@@ -70,18 +70,21 @@ def available() -> bool:
 
 
 def loop_for(plant, nominal, threads: int):
-    """The compiled loop over ``plant`` (and the law's ``nominal`` model, or ``None``), made once per
-    pair of models and thread count and kept on the plant."""
+    """The compiled loop over ``plant`` (and the law's ``nominal`` model, or ``None``): the C++ side
+    holds copies of the models (Pinocchio's serialisation, exact), made again whenever a model's
+    serialisation changed since (a model edited in place is never run stale), and kept on the plant."""
     cache = plant.__dict__.setdefault("_compiled_loops", {})
-    key = (id(nominal.model) if nominal is not None else None, threads)
-    hit = cache.get(key)
-    if hit is None or hit[1] is not (nominal.model if nominal is not None else None):
-        text = plant.model.saveToString()
-        nominal_text = "" if nominal is None else (text if nominal.model is plant.model else nominal.model.saveToString())
+    text = plant.model.saveToString()
+    nominal_text = "" if nominal is None else (text if nominal.model is plant.model else nominal.model.saveToString())
+    key = (text, nominal_text, int(threads))
+    loop = cache.get(key)
+    if loop is None:
+        if len(cache) >= 4:  # a few (nominal model, threads) pairs per plant; older ones go
+            cache.pop(next(iter(cache)))
         loop = module().Loop(text, nominal_text, int(threads))
         loop.set_joints(plant._vidx, plant._qidx, plant._cont.astype(np.uint8))
-        hit = cache[key] = (loop, nominal.model if nominal is not None else None)
-    return hit[0]
+        cache[key] = loop
+    return loop
 
 
 class RunLogs:

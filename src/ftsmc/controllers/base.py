@@ -516,7 +516,8 @@ class Controller(ABC):
         terms, the kernel at its native address, the nominal RNEA); only the shapes and dtypes are
         checked, values are taken as given (non-finite values come back non-finite). ``__call__`` is
         the checked form of the same law: the two agree to the bit. Not reentrant: one thread per
-        controller."""
+        controller. It uses a copy of the nominal model taken at the first call (a model edited in
+        place after it needs a new controller; :func:`ftsmc.simulate` always copies it afresh)."""
         fast = self.__dict__.get("_step_fast")
         if fast is None:
             fast = self._step_fast = _step_call(self)
