@@ -15,20 +15,25 @@ execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
                 OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE nanobind_ROOT)
 find_package(nanobind CONFIG REQUIRED)
 
-# the cmeel prefix holding Pinocchio (found without importing it)
+# Pinocchio's prefix (the pin wheel's cmeel.prefix) and Eigen's headers (cmeel-eigen's), as the build
+# environment's Python finds them; plain variables, not CMake's cache, so that a rebuild in a new build
+# environment (pip's isolated one is a new temporary folder every time) never reuses a path that is gone.
 execute_process(
-  COMMAND "${Python_EXECUTABLE}" -c
-    "import importlib.util, pathlib; print(pathlib.Path(importlib.util.find_spec('pinocchio').origin).parents[4])"
-  OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE CMEEL_PREFIX RESULT_VARIABLE found)
-if(NOT found EQUAL 0 OR NOT EXISTS "${CMEEL_PREFIX}/include/pinocchio")
-  message(FATAL_ERROR "ftsmc: Pinocchio's headers not found (the pin wheel's cmeel.prefix); got '${CMEEL_PREFIX}'")
+  COMMAND "${Python_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/src/cpp/find_deps.py"
+  OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE found_deps RESULT_VARIABLE found)
+if(NOT found EQUAL 0)
+  message(FATAL_ERROR "ftsmc: could not locate Pinocchio and Eigen: ${found_deps}")
 endif()
-find_path(EIGEN_DIR Eigen/Core PATHS "${CMEEL_PREFIX}/include/eigen3" NO_DEFAULT_PATH)
-if(NOT EIGEN_DIR)
-  message(FATAL_ERROR "ftsmc: Eigen's headers not found under ${CMEEL_PREFIX}/include/eigen3 (the cmeel-eigen package)")
-endif()
-find_library(PINOCCHIO_LIB pinocchio_default PATHS "${CMEEL_PREFIX}/lib" NO_DEFAULT_PATH REQUIRED)
-find_library(BOOST_SER_LIB boost_serialization PATHS "${CMEEL_PREFIX}/lib" NO_DEFAULT_PATH REQUIRED)
+list(GET found_deps 0 CMEEL_PREFIX)
+list(GET found_deps 1 EIGEN_DIR)
+foreach(need "${CMEEL_PREFIX}/include/pinocchio/multibody.hpp" "${EIGEN_DIR}/Eigen/Core"
+        "${CMEEL_PREFIX}/lib/libpinocchio_default.so" "${CMEEL_PREFIX}/lib/libboost_serialization.so")
+  if(NOT EXISTS "${need}")
+    message(FATAL_ERROR "ftsmc: ${need} not found (the pin and cmeel-eigen wheels are build requirements)")
+  endif()
+endforeach()
+set(PINOCCHIO_LIB "${CMEEL_PREFIX}/lib/libpinocchio_default.so")
+set(BOOST_SER_LIB "${CMEEL_PREFIX}/lib/libboost_serialization.so")
 message(STATUS "ftsmc: Pinocchio from ${CMEEL_PREFIX}")
 
 option(FTSMC_NOSTRIP "keep the symbols of ftsmc._loop (for profiling)" OFF)

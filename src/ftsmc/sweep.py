@@ -402,8 +402,8 @@ def run_chunk(scns: list[Scenario], key: str, error_tol: float = 1e-2, sliding_t
 
 
 def _warm_up(scn: Scenario, key: str) -> None:
-    """Load what a chunk of ``scn``'s kind needs (plugins, robots, the compiled kernels single and
-    batched) in this process, so that the workers of a local pool forked after it inherit it
+    """Load what a chunk of ``scn``'s kind needs (plugins, robots, numba and the law's compiled kernel,
+    the compiled loop) in this process, so that the workers of a local pool forked after it inherit it
     instead of each loading it again."""
     from .controllers import load_plugin, make_controller
     from .options import RunOptions

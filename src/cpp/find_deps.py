@@ -1,0 +1,24 @@
+"""Print, for CMakeLists.txt, Pinocchio's cmeel prefix and the folder holding Eigen's headers, as a
+CMake list ``PREFIX;EIGEN``: Pinocchio where the build's Python imports it from, Eigen from
+cmeel-eigen wherever it is installed on the path (the build environment's, or beside Pinocchio)."""
+
+import importlib.metadata
+import importlib.util
+import pathlib
+import sys
+
+spec = importlib.util.find_spec("pinocchio")
+if spec is None or spec.origin is None:
+    sys.exit("Pinocchio (the pin wheel) is not importable by the build's Python")
+prefix = pathlib.Path(spec.origin).resolve().parents[4]  # cmeel.prefix/lib/python3.X/site-packages/pinocchio
+candidates = [prefix / "include" / "eigen3"]
+try:
+    candidates.insert(0, pathlib.Path(importlib.metadata.distribution("cmeel-eigen").locate_file(
+        "cmeel.prefix/include/eigen3")))
+except importlib.metadata.PackageNotFoundError:
+    pass
+candidates += [pathlib.Path(p) / "cmeel.prefix" / "include" / "eigen3" for p in sys.path if p]
+eigen = next((c for c in candidates if (c / "Eigen" / "Core").is_file()), None)
+if eigen is None:
+    sys.exit("Eigen's headers (the cmeel-eigen wheel) not found on " + ", ".join(map(str, candidates[:4])))
+print(f"{prefix};{eigen.resolve()}")
