@@ -8,9 +8,11 @@ RK4 steps, every step logged) three ways, interleaved round after round on one m
   ``pin.rnea`` and one plant ``pin.aba``) and calling the law's numba kernel.
 
 Prints each round's seconds, the medians and the ratios (targets: ftsmc ≤ 1.5 × C++, ≤ 0.25 × Python),
-and how far the three final states are apart.
+and how far the three final states are apart. ``--exact`` then runs the Python loop once more with the
+reference and d(t) sampled by numpy as ftsmc samples them and ``aba`` in the world convention (ftsmc's),
+and says whether its final state is bitwise ftsmc's.
 
-Usage: python benchmarks/paper_5_4_contenders.py [ROUNDS]
+Usage: python benchmarks/paper_5_4_contenders.py [ROUNDS] [--exact]
 """
 
 from __future__ import annotations
@@ -81,8 +83,35 @@ def python_loop(plant, nominal, ctrl):
     return y
 
 
+def python_loop_exact(plant, nominal, ctrl):
+    """The Python loop with ftsmc's sampling (numpy over all step starts and midpoints) and ABA convention."""
+    ref, dist = ftsmc.PaperExponential(1.25), ftsmc.PaperDisturbance()
+    kernel, p = type(ctrl).kernel, ctrl._p
+    pm, pd, nm, nd = plant.model, plant.data, nominal.model, nominal.data
+    m, out = np.zeros(0), np.zeros(7)
+    y = np.array(Q0 + [0.0, 0.0, 0.0, 0.0, 0.0])
+    tk = np.arange(STEPS + 1) * DT
+    th = tk[:-1] + 0.5 * DT
+    Rk, Rh, Dk, Dh = ref.sample(tk), ref.sample(th), dist.sample(tk, 2), dist.sample(th, 2)
+
+    def f(t, yy, r, d):
+        kernel(t, yy, np.ascontiguousarray(r), p, m, out)
+        tau = pin.rnea(nm, nd, yy[:2], yy[2:4], out[:2])
+        return np.concatenate([yy[2:4], pin.aba(pm, pd, yy[:2], yy[2:4], tau + d, pin.Convention.WORLD), out[4:]])
+
+    for k in range(STEPS):
+        t, h = float(tk[k]), float(th[k])
+        k1 = f(t, y, Rk[k], Dk[k])
+        k2 = f(h, y + 0.5 * DT * k1, Rh[k], Dh[k])
+        k3 = f(h, y + 0.5 * DT * k2, Rh[k], Dh[k])
+        k4 = f(float(tk[k + 1]), y + DT * k3, Rk[k + 1], Dk[k + 1])
+        y = y + DT / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return y
+
+
 def main() -> int:
-    rounds = int(sys.argv[1]) if len(sys.argv) > 1 else 5
+    args = [a for a in sys.argv[1:] if a != "--exact"]
+    rounds = int(args[0]) if args else 5
     plant, nominal = ftsmc.paper_two_link(False), ftsmc.paper_two_link(True)
     ctrl = ftsmc.ANFNFSMC(nominal)
     cache = Path(os.environ.get("FTSMC_CACHE_DIR") or Path.home() / ".cache" / "ftsmc") / "bench"
@@ -116,6 +145,11 @@ def main() -> int:
     for k in ("C++", "Python"):
         diff = float(np.max(np.abs(finals[k] - finals["ftsmc"])))
         print(f"final state, {k} vs ftsmc: max |difference| = {diff:.3g}" + (" (bitwise equal)" if diff == 0 else ""))
+    if "--exact" in sys.argv[1:]:
+        y = python_loop_exact(plant, nominal, ctrl)
+        diff = float(np.max(np.abs(y - finals["ftsmc"])))
+        print(f"final state, Python loop with ftsmc's sampling and ABA convention vs ftsmc: max |difference| = "
+              f"{diff:.3g}" + (" (bitwise equal)" if np.array_equal(y, finals["ftsmc"]) else ""))
     return 0
 
 
