@@ -17,6 +17,7 @@ Usage: python benchmarks/paper_5_4_contenders.py [ROUNDS] [--exact]
 
 from __future__ import annotations
 
+import math
 import os
 import statistics
 import subprocess
@@ -146,6 +147,10 @@ def main() -> int:
         diff = float(np.max(np.abs(finals[k] - finals["ftsmc"])))
         print(f"final state, {k} vs ftsmc: max |difference| = {diff:.3g}" + (" (bitwise equal)" if diff == 0 else ""))
     if "--exact" in sys.argv[1:]:
+        tk = np.arange(STEPS + 1) * DT
+        libm = np.array([math.exp(-4.0 * t) for t in tk])
+        print(f"exp(-4 t) at the {tk.size} step starts: numpy over the array and the C library (math.exp) "
+              f"differ at {int(np.count_nonzero(np.exp(-4.0 * tk) != libm))}")
         y = python_loop_exact(plant, nominal, ctrl)
         diff = float(np.max(np.abs(y - finals["ftsmc"])))
         print(f"final state, Python loop with ftsmc's sampling and ABA convention vs ftsmc: max |difference| = "
