@@ -10,7 +10,7 @@ import numpy as np
 
 from .. import _validate as _v
 from ..surfaces import NFNFSM, NFNFSMTerms
-from ._jit import JIT, njit, psi_ratio, sign
+from ._jit import JIT, njit, psi_ratio, sign, stack_empty
 from .base import Controller, Params, choice, gain, param
 
 
@@ -124,7 +124,7 @@ def switching(out, sbar, rho, nsb, delta):
 def anfnfsmc_kernel(t, y, r, p, m, out):
     """ANFNFSMC (41)–(45): ``x_c = [â0, â1, â2]``, ``â' = λ‖s̄‖(1, ‖q‖, ‖q̇‖²)``."""
     n = r.shape[1]
-    sbar = np.empty(n)
+    sbar = stack_empty(n)
     nsb, nq, ndq2 = nfnfsm_core(y, r, p, out, sbar)
     xc = y[2 * n:]
     if p[11] > 0.5:  # per joint: x_c = [â0_1, â1_1, â2_1, â0_2, …], â_i' = λ|s̄_i|(1, ‖q‖, ‖q̇‖²)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import JIT, njit
+from ._jit import JIT, njit, stack_empty
 from .anfnfsmc import ANFNFSMC, ANFNFSMCParams, nfnfsm_core, switching
 from .base import gain
 
@@ -35,7 +35,7 @@ if NFNFSMCParams.names()[-3:] != ["b0", "b1", "b2"]:  # pragma: no cover - a gua
 def nfnfsmc_kernel(t, y, r, p, m, out):
     """NFNFSMC: (41)–(44) with ``ρ = b0 + b1‖q‖ + b2‖q̇‖²``; no controller state."""
     n = r.shape[1]
-    sbar = np.empty(n)
+    sbar = stack_empty(n)
     nsb, nq, ndq2 = nfnfsm_core(y, r, p, out, sbar)
     k = p.shape[0] - 3
     rho = p[k] + p[k + 1] * nq + p[k + 2] * ndq2
