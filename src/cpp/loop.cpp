@@ -86,6 +86,22 @@ struct Job {
   double *Y, *HELD, *HELD_DXC, *S_NOW, *MEAS, *NOISE_NOW, *L_y, *L_s, *L_tau, *dead_big, *err;
   uint8_t* alive;
   int64_t *dead_step, *err_step;
+
+  // the law and the sizes of its vectors: y = [q, q̇, x_c] of ny, p of np, the model terms' m of nm
+  void set_law(uintptr_t address, bool accelerate, const int64_t* codes, size_t n_codes, int64_t n_v, int64_t n_q,
+               int64_t n_y, int64_t n_p) {
+    kernel = reinterpret_cast<Kernel>(address);
+    accel = accelerate;
+    if (terms.size() != n_codes || !std::equal(terms.begin(), terms.end(), codes)) terms.assign(codes, codes + n_codes);
+    nv = n_v;
+    nq = n_q;
+    ny = n_y;
+    n2 = 2 * n_v;
+    nc = n_y - n2;
+    np = n_p;
+    nm = 0;
+    for (auto t : terms) nm += (t == TERM_M || t == TERM_C) ? nv * nv : nv;
+  }
 };
 
 // one run's scratch, reused across its chunk
@@ -131,18 +147,7 @@ class Loop {
       throw std::invalid_argument("ftsmc._loop.law: y and out of the law's size, r of shape (3, nv)");
     if (accel && !has_nominal_) throw std::invalid_argument("an acceleration-form law needs the nominal model");
     if (vidx_.size() != static_cast<size_t>(nv)) throw std::invalid_argument("ftsmc._loop.law: set_joints first");
-    J.kernel = reinterpret_cast<Kernel>(kernel);
-    J.accel = accel;
-    if (J.terms.size() != terms.size() || !std::equal(J.terms.begin(), J.terms.end(), terms.data()))
-      J.terms.assign(terms.data(), terms.data() + terms.size());
-    J.nv = nv;
-    J.nq = plant_.nq;
-    J.ny = ny;
-    J.n2 = 2 * nv;
-    J.nc = ny - J.n2;
-    J.np = static_cast<int64_t>(p.size());
-    J.nm = 0;
-    for (auto tm : J.terms) J.nm += (tm == TERM_M || tm == TERM_C) ? nv * nv : nv;
+    J.set_law(kernel, accel, terms.data(), terms.size(), nv, plant_.nq, ny, static_cast<int64_t>(p.size()));
     J.noise = false;
     J.has_limit = false;
     J.P = p.data();
@@ -196,20 +201,14 @@ class Loop {
               Arr<int64_t> dead_step, ArrD dead_big, Arr<int64_t> log_idx, int64_t log_i, ArrD L_y, ArrD L_s,
               ArrD L_tau, double max_abs, Arr<int64_t> vidx, Arr<int64_t> qidx, Arr<uint8_t> cont,
               Arr<int64_t> err_step, ArrD err) {
-    Job J;
-    J.kernel = reinterpret_cast<Kernel>(kernel);
-    J.accel = accel;
     if (accel && !has_nominal_) throw std::invalid_argument("an acceleration-form law needs the nominal model");
-    J.terms.assign(terms.data(), terms.data() + terms.size());
-    J.nv = plant_.nv;
-    J.nq = plant_.nq;
+    if (Y.ndim() != 2 || P.ndim() != 2 || Rk.ndim() != 3 || th.ndim() != 1 || L_y.ndim() != 3 ||
+        (NOISE.size() > 0 && NOISE.ndim() != 3))
+      throw std::invalid_argument("ftsmc._loop.run: Y, P (runs, ·), Rk (steps, 3, nv), th (steps), L_y and NOISE 3-D");
+    Job J;
+    J.set_law(kernel, accel, terms.data(), terms.size(), plant_.nv, plant_.nq, static_cast<int64_t>(Y.shape(1)),
+              static_cast<int64_t>(P.shape(1)));
     J.B = static_cast<int64_t>(Y.shape(0));
-    J.ny = static_cast<int64_t>(Y.shape(1));
-    J.n2 = 2 * J.nv;
-    J.nc = J.ny - J.n2;
-    J.np = static_cast<int64_t>(P.shape(1));
-    J.nm = 0;
-    for (auto t : J.terms) J.nm += (t == TERM_M || t == TERM_C) ? J.nv * J.nv : J.nv;
     J.n_chunk = static_cast<int64_t>(th.shape(0));
     J.c0 = c0;
     J.n_steps = n_steps;
