@@ -127,7 +127,7 @@ class Loop {
   int64_t nv() const { return plant_.nv; }
   int64_t nq() const { return plant_.nq; }
 
-  // the plant's joint maps (velocity index, configuration index, continuous?) for law()
+  // the plant's joint maps (velocity index, configuration index, continuous?), set once for run() and law()
   void set_joints(Arr<int64_t> vidx, Arr<int64_t> qidx, Arr<uint8_t> cont) {
     if (static_cast<int64_t>(vidx.size()) != plant_.nv || qidx.size() != vidx.size() || cont.size() != vidx.size())
       throw std::invalid_argument("ftsmc._loop.set_joints: one entry per joint");
@@ -199,8 +199,7 @@ class Loop {
               ArrD NOISE_NOW, ArrD P, ArrD limit, ArrD friction, double fric_eps, ArrD Y, ArrD HELD,
               ArrD HELD_DXC, ArrD S_NOW, ArrD MEAS, int64_t n_samples, Arr<uint8_t> alive,
               Arr<int64_t> dead_step, ArrD dead_big, Arr<int64_t> log_idx, int64_t log_i, ArrD L_y, ArrD L_s,
-              ArrD L_tau, double max_abs, Arr<int64_t> vidx, Arr<int64_t> qidx, Arr<uint8_t> cont,
-              Arr<int64_t> err_step, ArrD err) {
+              ArrD L_tau, double max_abs, Arr<int64_t> err_step, ArrD err) {
     if (accel && !has_nominal_) throw std::invalid_argument("an acceleration-form law needs the nominal model");
     if (Y.ndim() != 2 || P.ndim() != 2 || Rk.ndim() != 3 || th.ndim() != 1 || L_y.ndim() != 3 ||
         (NOISE.size() > 0 && NOISE.ndim() != 3))
@@ -250,9 +249,10 @@ class Loop {
     J.L_y = L_y.data();
     J.L_s = L_s.data();
     J.L_tau = L_tau.data();
-    J.vidx = vidx.data();
-    J.qidx = qidx.data();
-    J.cont = cont.data();
+    if (vidx_.size() != static_cast<size_t>(plant_.nv)) throw std::invalid_argument("ftsmc._loop.run: set_joints first");
+    J.vidx = vidx_.data();
+    J.qidx = qidx_.data();
+    J.cont = cont_.data();
     J.err_step = err_step.data();
     J.err = err.data();
     check_shapes(J, Rk, Dk, NOISE, L_y);
@@ -275,7 +275,6 @@ class Loop {
       need(L_s.size() == B * nl * nv && L_tau.size() == B * nl * nv, "L_s, L_tau");
       need(!J.has_limit || limit.size() == nv, "limit");
       need(!J.has_friction || friction.size() == 2 * nv, "friction");
-      need(vidx.size() == nv && qidx.size() == nv && cont.size() == nv, "vidx, qidx, cont");
       need(hold >= 1 && delay >= 0 && c0 >= 0 && log_i >= 0, "hold, delay, c0, log_i");
     }
 

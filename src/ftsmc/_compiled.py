@@ -127,8 +127,6 @@ def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps
         fric, fric_eps = np.ascontiguousarray(np.stack([friction[0], friction[1]])), float(friction[2])
     else:
         fric, fric_eps = _EMPTY, 1.0
-    cont = plant._cont.astype(np.uint8)
-    vidx, qidx = plant._vidx, plant._qidx
     log_idx = np.ascontiguousarray(log_idx, dtype=np.int64)
     dead: dict[int, Any] = {}
     n_samples, log_i = 0, 0
@@ -151,7 +149,7 @@ def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps
             n_samples = loop.run(address, accel, terms, c0, n_steps, hold, delay, dt, tk, th, Rk, Rh, Dk, Dh,
                                  NOISE, NOISE_NOW, P, lim, fric, fric_eps, Y, HELD, HELD_DXC, S_NOW, MEAS,
                                  n_samples, alive, dead_step, dead_big, log_idx, log_i, logs.y_rm, logs.s_rm,
-                                 logs.tau_rm, float(max_abs_state), vidx, qidx, cont, err_step, err)
+                                 logs.tau_rm, float(max_abs_state), err_step, err)
             # what the runs share: the logged instants and references of the chunk
             here = np.flatnonzero((log_idx >= c0) & (log_idx < c1))
             if here.size:

@@ -251,11 +251,15 @@ def _cache_dir() -> Path | None:
     return d if os.access(d, os.W_OK) else None
 
 
-def _generated(kernel, what: str, source: str, attr: str):
-    """A small generated module around ``kernel`` (its batched form), named by a
-    hash of the kernel's module source, ftsmc's and numba's versions, so that numba caches its
-    compiled code on disk like the kernels' own; where no cache folder can be written (or the
-    kernel's source cannot be read) it is compiled in memory, once per process."""
+def _batched(kernel):
+    """The kernel over a batch: row b of ``YT``, ``P``, ``MT`` and ``OUTT`` (C-contiguous (B, ·)
+    arrays: the transposes of the integrator's (·, B) Fortran-order buffers), so that the kernel
+    sees contiguous 1-D arrays as in a single run.
+
+    The wrapper is a small generated module (named by a hash of the kernel's module source, ftsmc's
+    and numba's versions), so numba caches its compiled code on disk like the kernels' own; where no
+    cache folder can be written (or the kernel's source cannot be read) it is compiled in memory,
+    once per process."""
     import hashlib
     import importlib.util
     import inspect
@@ -277,32 +281,25 @@ def _generated(kernel, what: str, source: str, attr: str):
     if folder is not None and src is not None:
         from .._version import __version__
 
-        digest = hashlib.sha1("\0".join([src, module, name, __version__, numba.__version__, source]).encode())
-        path = folder / f"{what}_{name}_{digest.hexdigest()[:16]}.py"
+        digest = hashlib.sha1("\0".join([src, module, name, __version__, numba.__version__]).encode())
+        path = folder / f"batch_{name}_{digest.hexdigest()[:16]}.py"
         if not path.is_file():
             from .._io import atomic_write_text
 
-            atomic_write_text(path, source.format(module=module, name=name, cache=True))
-        modname = f"ftsmc_{what}_{path.stem}"
+            atomic_write_text(path, _BATCH_SOURCE.format(module=module, name=name, cache=True))
+        modname = f"ftsmc_batch_{path.stem}"
         mod = sys.modules.get(modname)
         if mod is None:  # registered under its name: numba's cache finds the module by it
             spec = importlib.util.spec_from_file_location(modname, path)
             mod = importlib.util.module_from_spec(spec)
             sys.modules[modname] = mod
             spec.loader.exec_module(mod)
-        return getattr(mod, attr)
-    mod = types.ModuleType(f"ftsmc_{what}_{name}")
+        return mod.batch
+    mod = types.ModuleType(f"ftsmc_batch_{name}")
     mod.__dict__["_kernel"] = kernel  # compiled in memory (numba caches only code that has a file)
-    exec(compile(source.format(module=module, name=name, cache=False), f"<ftsmc {what} of {module}.{name}>",
+    exec(compile(_BATCH_SOURCE.format(module=module, name=name, cache=False), f"<ftsmc batch of {module}.{name}>",
                  "exec"), mod.__dict__)
-    return getattr(mod, attr)
-
-
-def _batched(kernel):
-    """The kernel over a batch: row b of ``YT``, ``P``, ``MT`` and ``OUTT`` (C-contiguous (B, ·)
-    arrays: the transposes of the integrator's (·, B) Fortran-order buffers), so that the kernel
-    sees contiguous 1-D arrays as in a single run."""
-    return _generated(kernel, "batch", _BATCH_SOURCE, "batch")
+    return mod.batch
 
 
 def _step_call(ctrl: "Controller"):
