@@ -71,19 +71,23 @@ def available() -> bool:
 
 def loop_for(plant, nominal, threads: int):
     """The compiled loop over ``plant`` (and the law's ``nominal`` model, or ``None``): the C++ side
-    holds copies of the models (Pinocchio's serialisation, exact), made again whenever a model's
-    serialisation changed since (a model edited in place is never run stale), and kept on the plant."""
-    cache = plant.__dict__.setdefault("_compiled_loops", {})
-    text = plant.model.saveToString()
-    nominal_text = "" if nominal is None else (text if nominal.model is plant.model else nominal.model.saveToString())
-    key = (text, nominal_text, int(threads))
-    loop = cache.get(key)
-    if loop is None:
-        if len(cache) >= 4:  # a few (nominal model, threads) pairs per plant; older ones go
-            cache.pop(next(iter(cache)))
-        loop = module().Loop(text, nominal_text, int(threads))
-        loop.set_joints(plant._vidx, plant._qidx, plant._cont.astype(np.uint8))
-        cache[key] = loop
+    holds copies of the models (made by Pinocchio's serialisation, exact), kept on the plant beside
+    Python-side copies of them; a model that no longer equals its copy (Pinocchio's ``==``, every
+    member: 1.2 µs where serialising it again took 145–430 µs) gets a new loop, so a model edited in
+    place is never run stale."""
+    cache = plant.__dict__.setdefault("_compiled_loops", [])
+    pm, nm, threads = plant.model, None if nominal is None else nominal.model, int(threads)
+    for held_plant, held_nominal, held_threads, loop in cache:
+        if held_threads == threads and held_plant == pm and (
+                held_nominal is None if nm is None else (held_nominal is not None and held_nominal == nm)):
+            return loop
+    if len(cache) >= 4:  # a few (nominal model, threads) pairs per plant; older ones go
+        cache.pop(0)
+    text = pm.saveToString()
+    nominal_text = "" if nm is None else (text if nm is pm else nm.saveToString())
+    loop = module().Loop(text, nominal_text, threads)
+    loop.set_joints(plant._vidx, plant._qidx, plant._cont.astype(np.uint8))
+    cache.append((type(pm)(pm), None if nm is None else type(nm)(nm), threads, loop))
     return loop
 
 
