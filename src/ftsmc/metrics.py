@@ -10,10 +10,13 @@ import numpy as np
 from . import _validate as _v
 
 
-def _trapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Trapezoid rule along axis 0 (time-major arrays)."""
+def _trapz(y: np.ndarray, t: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Trapezoid rule along ``axis``, the time axis (0: time-major arrays; 1: a batch ``(runs, N, ·)``)."""
     dt = np.diff(t)
-    return (0.5 * (y[1:] + y[:-1]) * dt.reshape((-1,) + (1,) * (y.ndim - 1))).sum(axis=0)
+    head = (slice(None),) * axis
+    shape = [1] * y.ndim
+    shape[axis] = -1
+    return (0.5 * (y[head + (slice(1, None),)] + y[head + (slice(None, -1),)]) * dt.reshape(shape)).sum(axis=axis)
 
 
 def iae(t: np.ndarray, e: np.ndarray) -> np.ndarray:
@@ -81,19 +84,32 @@ class Metrics:
         return d
 
 
+def batch_metrics(t: np.ndarray, e: np.ndarray, s: np.ndarray, tau: np.ndarray,
+                  error_tol: float = 1e-2, sliding_tol: float = 1e-2) -> dict[str, np.ndarray]:
+    """The metrics of many runs on one time grid at once: ``t (N,)``, ``e, s, tau (runs, N, nv)``
+    (each run's samples contiguous) give per-joint arrays ``(runs, nv)`` named as :class:`Metrics`'
+    fields. Each run's figures are bitwise those of :func:`compute_metrics` on it alone (which
+    calls this with one run; numpy sums each run's samples in the same order either way)."""
+    t = np.asarray(t)
+    B, N, n = e.shape
+    ae = np.abs(e)
+    columns = lambda x: x.transpose(1, 0, 2).reshape(N, B * n)  # (N, runs · nv), for settling_time
+    return {
+        "iae": _trapz(ae, t, 1),
+        "itae": _trapz(t[None, :, None] * ae, t, 1),
+        "settling_time": settling_time(t, columns(e), error_tol).reshape(B, n),
+        "reaching_time": settling_time(t, columns(s), sliding_tol).reshape(B, n),
+        "peak_torque": np.max(np.abs(tau), axis=1),
+        "torque_energy": _trapz(tau * tau, t, 1),
+    }
+
+
 def compute_metrics(t: np.ndarray, e: np.ndarray, s: np.ndarray, tau: np.ndarray,
                     error_tol: float = 1e-2, sliding_tol: float = 1e-2) -> Metrics:
     """All metrics from time-major arrays ``t (N,)``, ``e, s, tau (N, nv)``."""
-    return Metrics(
-        iae=iae(t, e).tolist(),
-        itae=itae(t, e).tolist(),
-        settling_time=settling_time(t, e, error_tol).tolist(),
-        reaching_time=settling_time(t, s, sliding_tol).tolist(),
-        peak_torque=np.max(np.abs(tau), axis=0).tolist(),
-        torque_energy=_trapz(tau * tau, t).tolist(),
-        error_tol=float(error_tol),
-        sliding_tol=float(sliding_tol),
-    )
+    m = batch_metrics(t, np.asarray(e)[None], np.asarray(s)[None], np.asarray(tau)[None], error_tol, sliding_tol)
+    return Metrics(**{k: v[0].tolist() for k, v in m.items()}, error_tol=float(error_tol),
+                   sliding_tol=float(sliding_tol))
 
 
-__all__ = ["Metrics", "compute_metrics", "iae", "itae", "settling_time"]
+__all__ = ["Metrics", "batch_metrics", "compute_metrics", "iae", "itae", "settling_time"]

@@ -26,7 +26,7 @@ from .errors import OutputError, ParameterError, ShapeError, SimulationDivergedE
 from .options import RunOptions
 from .results import Result
 from .robots import Robot
-from .verdict import run_warnings
+from .verdict import batch_warnings
 
 def _shallow(x: Any) -> Any:
     return dict(x) if isinstance(x, dict) else x
@@ -212,7 +212,8 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
         raise _v.UnknownNameError("engine", engine, list(ENGINES))
     dist = as_disturbance(disturbance)
     compiled = _use_compiled(engine, controllers[0], dist)
-    rngs = [np.random.default_rng(sd) for sd in seeds]
+    # each run's noise generator (made only for noise: a generator costs ~20 µs, a sweep's runs are short)
+    rngs = [np.random.default_rng(sd) for sd in seeds] if options.noise is not None else None
 
     nc = controllers[0].n_states
     ref0 = reference(t0)
@@ -276,8 +277,10 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
         qd, dqd = L_r[:, 0].copy(), L_r[:, 1].copy()
         res = Result(t=L_t.copy(), q=q, dq=dq, qd=qd, dqd=dqd, e=q - qd, de=dq - dqd,
                      s=L_s[:, b].copy(), tau=L_tau[:, b].copy(), xc=y[:, 2 * nv:].copy(), meta=info)
-        res.warnings = run_warnings(res)
         results.append(res)
+    ok = [r for r in results if isinstance(r, Result)]
+    for res, warned in zip(ok, batch_warnings(ok)):  # judged together: one vectorised pass per check
+        res.warnings = warned
     return results
 
 

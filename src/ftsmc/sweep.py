@@ -34,7 +34,8 @@ from ._io import atomic_path, atomic_write_text, csv_text
 from ._pool import Jobs
 from ._version import __version__
 from .errors import FtsmcError, ParameterError
-from .verdict import DEFAULT_ERROR_TOL, run_warnings
+from .metrics import batch_metrics
+from .verdict import DEFAULT_ERROR_TOL, batch_warnings
 from .scenarios import Scenario, ScenarioError
 
 
@@ -293,15 +294,6 @@ class SweepTable:
                 + (f", {self.unfinished} unfinished" if self.unfinished else "") + ")")
 
 
-def _metric_columns(m: dict[str, Any]) -> dict[str, Any]:
-    """A run's metrics as row columns: per-joint lists, then scalars; nan as None."""
-    out: dict[str, Any] = {k: [None if v != v else v for v in m[k]] for k in LIST_METRICS}
-    for k in ("total_settling_time", "total_reaching_time"):
-        out[k] = None if m[k] != m[k] else m[k]
-    out["peak_torque_max"] = max(m["peak_torque"])
-    return out
-
-
 def run_one(spec: dict[str, Any], error_tol: float = 1e-2, sliding_tol: float = 1e-2,
             save_path: str | None = None) -> dict[str, Any]:
     """Run one scenario (given as a dict, so it ships to any worker); never raises for a bad run."""
@@ -310,7 +302,7 @@ def run_one(spec: dict[str, Any], error_tol: float = 1e-2, sliding_tol: float = 
     try:
         scn = Scenario.from_dict(spec)
         res = scn.run()
-        row.update(_row(res, error_tol, sliding_tol))
+        row.update(_rows([res], error_tol, sliding_tol)[0])
         if save_path:
             res.save(save_path)
     except FtsmcError as exc:
@@ -336,27 +328,45 @@ def _robots(key: str) -> tuple[Any, Any]:
     return Scenario.from_dict(json.loads(key)).robots()
 
 
-def _late_and_excess(res: Any) -> dict[str, Any]:
-    """``rms_error_late``: the RMS tracking error over the second half of the run [rad];
-    ``effort_excess``: the largest ``peak |τ| / effort limit − 1`` over the joints with a limit
+def _rows(results: list[Any], error_tol: float, sliding_tol: float) -> list[dict[str, Any]]:
+    """The table's columns of results of one chunk (one plant, one time grid), computed for all runs
+    at once (:func:`~ftsmc.metrics.batch_metrics`, :func:`~ftsmc.verdict.batch_warnings`): each
+    run's are bitwise what :meth:`Result.metrics` and :func:`~ftsmc.verdict.run_warnings` give it alone.
+
+    ``rms_error_late`` is the RMS tracking error over the second half of the run [rad];
+    ``effort_excess`` the largest ``peak |τ| / effort limit − 1`` over the joints with a limit
     (0 within the limits, None without any)."""
-    t = np.asarray(res.t)
-    late = res.e[t >= t[0] + 0.5 * (t[-1] - t[0])]
-    rms = float(np.sqrt(np.mean(late * late))) if late.size else None
-    effort = np.array([np.nan if e is None else e for e in (res.meta.get("limits") or {}).get("effort", [])] or
-                      [np.nan] * res.nv, dtype=float)
-    peak = np.abs(res.tau).max(axis=0)
+    first = results[0]
+    t = np.asarray(first.t)
+    if any(len(r.t) != len(t) or not np.array_equal(r.t, t) for r in results[1:]):
+        return [_rows([r], error_tol, sliding_tol)[0] for r in results]  # not one time grid: each alone
+    one = len(results) == 1
+    E = first.e[None] if one else np.stack([r.e for r in results])
+    m = batch_metrics(t, E, first.s[None] if one else np.stack([r.s for r in results]),
+                      first.tau[None] if one else np.stack([r.tau for r in results]), error_tol, sliding_tol)
+    late = E[:, t >= t[0] + 0.5 * (t[-1] - t[0])]
+    late = (late * late).reshape(len(results), -1)  # each run's squares in one row: summed as one run's alone
+    rms = np.sqrt(np.mean(late, axis=1)) if late.shape[1] else None
+    effort = np.array([np.nan if e is None else e for e in (first.meta.get("limits") or {}).get("effort", [])] or
+                      [np.nan] * first.nv, dtype=float)
     ok = np.isfinite(effort) & (effort > 0)
-    excess = float(max(0.0, np.max(peak[ok] / effort[ok] - 1.0))) if ok.any() else None
-    return {"rms_error_late": rms, "effort_excess": excess}
-
-
-def _row(res: Any, error_tol: float, sliding_tol: float) -> dict[str, Any]:
-    row = {"status": "ok", "error": "", **_metric_columns(res.metrics(error_tol, sliding_tol).to_dict()),
-           **_late_and_excess(res)}
-    warned = res.warnings if error_tol == DEFAULT_ERROR_TOL else run_warnings(res, error_tol)
-    row["warnings"] = "; ".join(sorted({f"{w['kind']}:{w['joint']}" for w in warned}))
-    return row
+    excess = np.max(m["peak_torque"][:, ok] / effort[ok] - 1.0, axis=1).tolist() if ok.any() else None
+    warned = ([r.warnings for r in results] if error_tol == DEFAULT_ERROR_TOL
+              else batch_warnings(results, error_tol))
+    lists = {k: m[k].tolist() for k in LIST_METRICS}
+    totals = {k: np.max(m[k[len("total_"):]], axis=1).tolist() for k in ("total_settling_time", "total_reaching_time")}
+    rows = []
+    for b in range(len(results)):
+        row: dict[str, Any] = {"status": "ok", "error": ""}
+        row.update({k: [None if v != v else v for v in lists[k][b]] for k in LIST_METRICS})
+        for k, v in totals.items():
+            row[k] = None if v[b] != v[b] else v[b]
+        row["peak_torque_max"] = max(lists["peak_torque"][b])
+        row["rms_error_late"] = None if rms is None else float(rms[b])
+        row["effort_excess"] = None if excess is None else float(max(0.0, excess[b]))
+        row["warnings"] = "; ".join(sorted({f"{w['kind']}:{w['joint']}" for w in warned[b]}))
+        rows.append(row)
+    return rows
 
 
 def run_chunk(scns: list[Scenario], key: str, error_tol: float = 1e-2, sliding_tol: float = 1e-2,
@@ -383,13 +393,15 @@ def run_chunk(scns: list[Scenario], key: str, error_tol: float = 1e-2, sliding_t
                                  options=kw["options"], disturbance=kw["disturbance"])
     except Exception:  # noqa: BLE001 - each run then says what is wrong with it
         return [run_one(s.to_dict(), error_tol, sliding_tol, p) for s, p in zip(scns, save_paths)]
+    ran = [r for r in results if not isinstance(r, BaseException)]
+    done = iter(_rows(ran, error_tol, sliding_tol) if ran else [])
     wall = (time.perf_counter() - t0) / len(scns)
     rows = []
     for scn, res, path in zip(scns, results, save_paths):
         if isinstance(res, BaseException):
             row = {"status": "failed", "error": f"{type(res).__name__}: {res}"}
         else:
-            row = _row(res, error_tol, sliding_tol)
+            row = next(done)
             if path:
                 res.meta["scenario"] = scn.to_dict()
                 try:

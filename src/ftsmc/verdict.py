@@ -54,65 +54,101 @@ def _adaptation_hint(meta: dict[str, Any]) -> str:
 
 
 def run_warnings(result, error_tol: float = DEFAULT_ERROR_TOL) -> list[dict[str, Any]]:
-    """The warnings of ``result`` (see the module docstring); an empty list for a clean run.
-    Each check is one vectorised pass over the joints; dicts are built only for what it flags."""
-    n = result.nv
-    names = _names(result)
-    meta = result.meta
-    t = np.asarray(result.t)
-    out: list[dict[str, Any]] = []
+    """The warnings of ``result`` (see the module docstring); an empty list for a clean run."""
+    return batch_warnings([result], error_tol)[0]
+
+
+def batch_warnings(results, error_tol: float = DEFAULT_ERROR_TOL) -> list[list[dict[str, Any]]]:
+    """:func:`run_warnings` of each of ``results`` (runs of one plant and one set of options, e.g.
+    one :func:`ftsmc.simulate_batch`), each check one vectorised pass over all runs and joints at
+    once; dicts are built only for what it flags. Runs of different lengths are judged apart."""
+    out: list[list[dict[str, Any]]] = [[] for _ in results]
+    groups: list[list[int]] = []  # runs judged together: one shape, one plant's names and limits, one torque limit
+    for i, r in enumerate(results):
+        for g in groups:
+            head = results[g[0]]
+            if head.q.shape == r.q.shape and all(head.meta.get(k) == r.meta.get(k) for k in _SHARED):
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+    for g in groups:
+        for i, w in zip(g, _warnings([results[i] for i in g], error_tol)):
+            out[i] = w
+    return out
+
+
+#: what runs judged together share (their first run's are used for all)
+_SHARED = ("joint_names", "limits", "torque_limit")
+
+
+def _warnings(results, error_tol: float) -> list[list[dict[str, Any]]]:
+    """The warnings of runs of one shape, one plant's limits and one torque limit."""
+    first = results[0]
+    n = first.nv
+    names = _names(first)
+    meta = first.meta
+    if len(results) == 1:  # no copy for a single run
+        E_last, TAU = np.abs(first.e[-1])[None], np.abs(first.tau)[None]
+    else:
+        E_last = np.abs(np.stack([r.e[-1] for r in results]))
+        TAU = np.abs(np.stack([r.tau for r in results]))
+    out: list[list[dict[str, Any]]] = [[] for _ in results]
     # not settled: |e| > tol at some sample up to and including the last one
-    final = np.abs(result.e[-1])
-    hint = None
-    for j in np.flatnonzero(~(final <= error_tol)):
-        hint = _adaptation_hint(meta) if hint is None else hint
-        out.append({"kind": "not_settled", "joint": names[j], "final_error": float(final[j]), "tol": error_tol,
-                    "message": f"{names[j]}: not settled, |e| = {final[j]:.3g} rad > {error_tol:g} rad at the end "
-                               f"(t = {t[-1]:.6g} s){hint}"})
-    tau = np.abs(result.tau)
-    peak = tau.max(axis=0)
+    for b, j in zip(*np.nonzero(~(E_last <= error_tol))):
+        r, final = results[b], E_last[b, j]
+        t_end = float(np.asarray(r.t)[-1])
+        out[b].append({"kind": "not_settled", "joint": names[j], "final_error": float(final), "tol": error_tol,
+                       "message": f"{names[j]}: not settled, |e| = {final:.3g} rad > {error_tol:g} rad at the end "
+                                  f"(t = {t_end:.6g} s){_adaptation_hint(r.meta)}"})
+    peak = TAU.max(axis=1)
     lim = meta.get("torque_limit")
     if lim is not None:
         lim = np.broadcast_to(np.asarray(lim, dtype=float), (n,))
-        for j in np.flatnonzero(peak >= lim * (1 - 1e-12)):
-            share = float(np.mean(tau[:, j] >= lim[j] * (1 - 1e-12)))
-            out.append({"kind": "torque_saturated", "joint": names[j], "share": share, "limit": float(lim[j]),
-                        "message": f"{names[j]}: torque at its limit {lim[j]:g} N·m for {100 * share:.3g} % "
-                                   "of the run"})
+        for b, j in zip(*np.nonzero(peak >= lim * (1 - 1e-12))):
+            share = float(np.mean(TAU[b, :, j] >= lim[j] * (1 - 1e-12)))
+            out[b].append({"kind": "torque_saturated", "joint": names[j], "share": share, "limit": float(lim[j]),
+                           "message": f"{names[j]}: torque at its limit {lim[j]:g} N·m for {100 * share:.3g} % "
+                                      "of the run"})
     limits = meta.get("limits") if isinstance(meta.get("limits"), dict) else {}
     if not limits:
         return out
     effort = _limit(limits, "effort", n)
     over = peak > effort * (1 + 1e-9)  # comparisons with nan (no limit) are False, without a warning
-    for j in (np.flatnonzero(over) if over.any() else ()):
-        share = float(np.mean(tau[:, j] > effort[j] * (1 + 1e-9)))
-        out.append({"kind": "effort_limit", "joint": names[j], "peak": float(peak[j]), "limit": float(effort[j]),
-                    "share": share,
-                    "message": f"{names[j]}: torque reached {peak[j]:.4g} N·m, beyond its URDF effort limit "
-                               f"{effort[j]:g} N·m ({100 * share:.3g} % of the run); torque_limit = \"urdf\" clips "
-                               "it there"})
+    for b, j in (zip(*np.nonzero(over)) if over.any() else ()):
+        share = float(np.mean(TAU[b, :, j] > effort[j] * (1 + 1e-9)))
+        out[b].append({"kind": "effort_limit", "joint": names[j], "peak": float(peak[b, j]),
+                       "limit": float(effort[j]), "share": share,
+                       "message": f"{names[j]}: torque reached {peak[b, j]:.4g} N·m, beyond its URDF effort limit "
+                                  f"{effort[j]:g} N·m ({100 * share:.3g} % of the run); torque_limit = \"urdf\" "
+                                  "clips it there"})
     lower, upper = _limit(limits, "lower", n), _limit(limits, "upper", n)
-    q = result.q
-    outside = (q.min(axis=0) < lower) | (q.max(axis=0) > upper)
-    for j in (np.flatnonzero(outside) if outside.any() else ()):
-        qj = q[:, j]
+    has_range = np.isfinite(lower).any() or np.isfinite(upper).any()
+    vel = _limit(limits, "velocity", n)
+    Q = (first.q[None] if len(results) == 1 else np.stack([r.q for r in results])) if has_range else None
+    outside = ((Q.min(axis=1) < lower) | (Q.max(axis=1) > upper)) if has_range else np.zeros((len(results), n), bool)
+    for b, j in (zip(*np.nonzero(outside)) if outside.any() else ()):
+        t, qj = np.asarray(results[b].t), Q[b, :, j]
         bad = (qj < lower[j]) | (qj > upper[j])
         k = int(np.argmax(np.abs(qj - np.clip(qj, lower[j], upper[j]))))
-        first = float(t[np.argmax(bad)])
-        out.append({"kind": "position_limit", "joint": names[j], "peak": float(qj[k]),
-                    "limit": [float(lower[j]), float(upper[j])], "first_t": first,
-                    "message": f"{names[j]}: reached {qj[k]:.4g} rad, outside its limits [{lower[j]:.4g}, "
-                               f"{upper[j]:.4g}] rad (first at t = {first:.4g} s): the real arm cannot take this "
-                               "pose"})
-    vel = _limit(limits, "velocity", n)
-    speed = np.abs(result.dq).max(axis=0)
+        first_t = float(t[np.argmax(bad)])
+        out[b].append({"kind": "position_limit", "joint": names[j], "peak": float(qj[k]),
+                       "limit": [float(lower[j]), float(upper[j])], "first_t": first_t,
+                       "message": f"{names[j]}: reached {qj[k]:.4g} rad, outside its limits [{lower[j]:.4g}, "
+                                  f"{upper[j]:.4g}] rad (first at t = {first_t:.4g} s): the real arm cannot take "
+                                  "this pose"})
+    if not np.isfinite(vel).any():
+        return out
+    DQ = first.dq[None] if len(results) == 1 else np.stack([r.dq for r in results])
+    speed = np.abs(DQ).max(axis=1)
     fast = speed > vel
-    for j in (np.flatnonzero(fast) if fast.any() else ()):
-        first = float(t[np.argmax(np.abs(result.dq[:, j]) > vel[j])])
-        out.append({"kind": "velocity_limit", "joint": names[j], "peak": float(speed[j]), "limit": float(vel[j]),
-                    "first_t": first,
-                    "message": f"{names[j]}: speed reached {speed[j]:.4g} rad/s, beyond its limit {vel[j]:g} "
-                               f"rad/s (first at t = {first:.4g} s)"})
+    for b, j in (zip(*np.nonzero(fast)) if fast.any() else ()):
+        t = np.asarray(results[b].t)
+        first_t = float(t[np.argmax(np.abs(DQ[b, :, j]) > vel[j])])
+        out[b].append({"kind": "velocity_limit", "joint": names[j], "peak": float(speed[b, j]),
+                       "limit": float(vel[j]), "first_t": first_t,
+                       "message": f"{names[j]}: speed reached {speed[b, j]:.4g} rad/s, beyond its limit {vel[j]:g} "
+                                  f"rad/s (first at t = {first_t:.4g} s)"})
     return out
 
 
@@ -121,4 +157,4 @@ def format_warnings(warnings: list[dict[str, Any]]) -> str:
     return "\n".join(f"warning [{w['kind']}] {w['message']}" for w in warnings)
 
 
-__all__ = ["DEFAULT_ERROR_TOL", "KINDS", "format_warnings", "run_warnings"]
+__all__ = ["DEFAULT_ERROR_TOL", "KINDS", "batch_warnings", "format_warnings", "run_warnings"]

@@ -168,10 +168,6 @@ class ANFNFSMC(Controller):
     Params = ANFNFSMCParams
     kernel = anfnfsmc_kernel
 
-    def __init__(self, nominal, params: Any = None, **overrides: Any) -> None:
-        super().__init__(nominal, params, **overrides)
-        self._surface = self.params.surface
-
     @property
     def n_states(self) -> int:
         return 3 * self.nv if self.params.adaptation == "per_joint" else 3
@@ -179,7 +175,7 @@ class ANFNFSMC(Controller):
     def initial_state(self, t0: float, q0: np.ndarray, dq0: np.ndarray, ref0: Any) -> np.ndarray:
         """``[â0, â1, â2] = [a0_init, a1_init, a2_init]`` (for each joint with ``adaptation = "per_joint"``)."""
         p = self.params
-        return np.tile([p.a0_init, p.a1_init, p.a2_init], self.n_states // 3).astype(float)
+        return np.array([p.a0_init, p.a1_init, p.a2_init] * (self.n_states // 3), dtype=float)
 
     def state_units(self) -> list[str]:
         """â0 + â1‖q‖ + â2‖q̇‖² is an acceleration bound: [rad/s²], [1/s²], [1/rad]."""
@@ -192,7 +188,7 @@ class ANFNFSMC(Controller):
 
     def terms(self, e: np.ndarray, de: np.ndarray) -> NFNFSMTerms:
         """The NFNFSM intermediate quantities (38) at ``(e, ė)`` (numpy, any shape)."""
-        return self._surface.terms(e, de)
+        return self.params.surface.terms(e, de)
 
 
 __all__ = ["ANFNFSMC", "ANFNFSMCParams", "anfnfsmc_kernel", "nfnfsm_core", "switching"]

@@ -181,12 +181,12 @@ class Params:
     def vector(self) -> np.ndarray:
         """The kernel's parameter vector: the fields in declaration order, as float64 (a choice as
         its index among its options)."""
-        out = []
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            options = f.metadata.get("choices")
-            out.append(float(options.index(v)) if options is not None else float(v))
-        return np.array(out, dtype=float)
+        layout = type(self).__dict__.get("_vector_cache")
+        if layout is None:
+            layout = [(f.name, f.metadata.get("choices")) for f in dataclasses.fields(self)]
+            type.__setattr__(type(self), "_vector_cache", layout)
+        return np.array([float(options.index(getattr(self, name))) if options is not None
+                         else float(getattr(self, name)) for name, options in layout], dtype=float)
 
 
 # ----------------------------------------------------------------------------- registry
