@@ -24,6 +24,32 @@ def test_grid_expands_cartesian():
     assert len({run_id(s) for s in ss}) == 6
 
 
+@pytest.mark.parametrize("axes, bad", [
+    ({"params.alpha2": [1.0, 2.0, -1.0], "q0": [[1.0, 0.5], [2.0, 3.0], [1.0]], "seed": [0, 3], "name": ["a", "b"]},
+     20),
+    ({"e0_norm": [0.5, 1.0]}, 0),
+    ({"dq0": [[0.1, 0.2], [0.1]], "params": [{"alpha2": 3.0, "c2": 2.0}, {"alpha2": 3.0, "nope": 1.0}]}, 3),
+    ({"params.alpha2": [1.0, 2.0], "T": [0.01, 0.02]}, 0),  # a shared field swept: every point checked whole
+])
+def test_a_grid_point_is_the_scenario_from_dict_gives(axes, bad):
+    """A grid over per-run fields checks only those per point (the base's others were checked once);
+    each point is the Scenario (or the error) that Scenario.from_dict gives for its dict."""
+    base = Scenario(q0=(2.0, 0.5), T=0.01, dt=1e-3, name="s", noise_std=(1e-3, 1e-2))
+    n_errors = 0
+    grid = Grid(base, axes)
+    for values, _, scn in grid.points():
+        d = grid._dict(list(values), list(values.values()))
+        try:
+            alone = Scenario.from_dict(d, "grid")
+        except ScenarioError as exc:
+            assert isinstance(scn, ScenarioError) and str(scn) == str(exc)
+            n_errors += 1
+            continue
+        assert scn == alone and scn.to_dict() == alone.to_dict() and scn._params == alone._params
+        assert scn._options == alone._options
+    assert n_errors == bad
+
+
 def test_e0_norm_axis_sets_the_initial_error():
     g = Grid(BASE, {"e0_norm": [1e-2, 1.0, 10.0]}, e0_direction=[1.0, -1.0])
     for s, n in zip(g.scenarios(), [1e-2, 1.0, 10.0]):

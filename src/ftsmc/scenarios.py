@@ -156,6 +156,23 @@ class Scenario:
     def replace(self, **changes: Any) -> "Scenario":
         return dataclasses.replace(self, **changes)
 
+    def _vary(self, d: dict[str, Any], path: str = "") -> "Scenario":
+        """``Scenario.from_dict(d, path)`` for a ``d`` that differs from this scenario's
+        :meth:`to_dict` in :data:`PER_RUN_FIELDS` only (a grid point over per-run fields): the
+        shared fields are this scenario's, already checked; only the per-run ones are checked."""
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        for k in PER_RUN_FIELDS:
+            v = d[k] if k in d else _FIELD_DEFAULTS[k]()
+            object.__setattr__(new, k, tuple(v) if isinstance(v, list) else v)
+        try:
+            _check_per_run(new)
+        except ScenarioError as exc:
+            if path:
+                raise ScenarioError(_join(path, exc.path), str(exc).split(": ", 1)[-1]) from None
+            raise
+        return new
+
     # -- (de)serialisation ----------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         d = {}
@@ -222,6 +239,11 @@ class Scenario:
         return atomic_write_text(file, self.to_toml())
 
 
+#: a Scenario's per-run fields' defaults (what ``to_dict`` leaves out when they are None)
+_FIELD_DEFAULTS = {f.name: (f.default_factory if f.default_factory is not dataclasses.MISSING
+                            else (lambda v=f.default: v)) for f in dataclasses.fields(Scenario)}
+
+
 @functools.lru_cache(maxsize=None)
 def _field_names(cls) -> frozenset[str]:
     return frozenset(f.name for f in dataclasses.fields(cls))
@@ -282,7 +304,18 @@ def _str_list(key: str, v: Any) -> tuple[str, ...]:
     return tuple(v)
 
 
+#: the fields a run of a grid may have of its own (checked per point); all others are shared
+PER_RUN_FIELDS = ("q0", "dq0", "seed", "params", "name")
+
+
 def _check_scenario(s: Scenario) -> None:
+    _check_shared(s)
+    _check_per_run(s)
+
+
+def _check_shared(s: Scenario) -> None:
+    """The checks of every field but :data:`PER_RUN_FIELDS`; sets the normalised values, the run's
+    options (``_options``) and the reference's number of joints (``_ref_nv``)."""
     set_ = lambda k, v: object.__setattr__(s, k, v)  # noqa: E731
     set_("plugins", tuple(plugin_path(p) for p in _str_list("plugins", s.plugins)))
     for i, p in enumerate(s.plugins):
@@ -315,15 +348,9 @@ def _check_scenario(s: Scenario) -> None:
                                      f".urdf file, got {s.robot!r}")
     if not isinstance(s.controller, str) or s.controller not in CONTROLLERS:
         raise ScenarioError("controller", f"expected one of {', '.join(sorted(CONTROLLERS))}, got {s.controller!r}")
-    set_("q0", _num_list("q0", s.q0))
-    if len(s.q0) == 0:
-        raise ScenarioError("q0", "expected at least one joint position, got []")
-    if s.dq0 is not None:
-        set_("dq0", _num_list("dq0", s.dq0, len(s.q0)))
-    for key in ("reference", "params", "disturbance"):
+    for key in ("reference", "disturbance"):
         if not isinstance(getattr(s, key), dict):
             raise ScenarioError(key, f"expected a table, got {type(getattr(s, key)).__name__}")
-    set_("params", dict(s.params))
     set_("reference", dict(s.reference))
     set_("disturbance", dict(s.disturbance))
     try:  # the run's options: one set of checks, shared with simulate()
@@ -336,26 +363,7 @@ def _check_scenario(s: Scenario) -> None:
     set_("_options", opts)
     set_("mass_scale", _positive_or_list("mass_scale", s.mass_scale, "factors > 0"))
     set_("payload", _wrap("payload", _v.nonnegative, "payload", s.payload))
-    if isinstance(s.seed, bool) or not isinstance(s.seed, (int, np.integer)) or s.seed < 0:
-        raise ScenarioError("seed", f"expected an integer >= 0, got {type(s.seed).__name__} {s.seed!r}")
-    if not isinstance(s.name, str):
-        raise ScenarioError("name", f"expected a string, got {type(s.name).__name__}")
-    nv = len(s.q0)
-    try:  # sized before it starts (the controller's states taken at their largest, 2 nv + 2)
-        _v.check_log_size(opts.n_steps, s.log_every, 1, nv, 2 * nv + 2)
-    except FtsmcError as exc:
-        raise ScenarioError("log_every", str(exc)) from None
-    # deep checks that need no robot: controller params, reference, disturbance
-    cls = CONTROLLERS[s.controller]
-    fields = set(cls.Params.names())
-    for k in s.params:
-        if k not in fields:
-            raise ScenarioError(f"params.{k}", f"unknown parameter of {s.controller}; valid: {', '.join(sorted(fields))}")
-    try:
-        set_("_params", cls.Params(**s.params))  # validated once: a worker builds the law from it as is
-    except (ParameterError, ParameterTypeError, ShapeError) as exc:
-        raise ScenarioError(f"params.{getattr(exc, 'name', '')}", str(exc)) from None
-    try:
+    try:  # deep checks that need no robot: reference, disturbance
         ref = reference_from_dict(s.reference)
     except UnknownNameError as exc:
         raise ScenarioError("reference.kind", str(exc)) from None
@@ -363,12 +371,65 @@ def _check_scenario(s: Scenario) -> None:
         raise ScenarioError(f"reference.{getattr(exc, 'name', '')}", str(exc)) from None
     except TypeError as exc:
         raise ScenarioError("reference", str(exc)) from None
-    if getattr(ref, "nv", len(s.q0)) != len(s.q0):
-        raise ScenarioError("q0", f"has {len(s.q0)} values but the reference has {ref.nv} joints")
+    set_("_ref_nv", getattr(ref, "nv", None))
     try:
         as_disturbance(s.disturbance)
     except (UnknownNameError, ParameterError, ParameterTypeError, TypeError) as exc:
         raise ScenarioError("disturbance", str(exc)) from None
 
 
-__all__ = ["Scenario", "ScenarioError"]
+def _check_per_run(s: Scenario) -> None:
+    """The checks of :data:`PER_RUN_FIELDS`, and of how they fit the shared fields (already checked)."""
+    set_ = lambda k, v: object.__setattr__(s, k, v)  # noqa: E731
+    set_("q0", _num_list("q0", s.q0))
+    if len(s.q0) == 0:
+        raise ScenarioError("q0", "expected at least one joint position, got []")
+    if s.dq0 is not None:
+        set_("dq0", _num_list("dq0", s.dq0, len(s.q0)))
+    if isinstance(s.seed, bool) or not isinstance(s.seed, (int, np.integer)) or s.seed < 0:
+        raise ScenarioError("seed", f"expected an integer >= 0, got {type(s.seed).__name__} {s.seed!r}")
+    if not isinstance(s.name, str):
+        raise ScenarioError("name", f"expected a string, got {type(s.name).__name__}")
+    if not isinstance(s.params, dict):
+        raise ScenarioError("params", f"expected a table, got {type(s.params).__name__}")
+    set_("params", dict(s.params))
+    nv = len(s.q0)
+    try:  # sized before it starts (the controller's states taken at their largest, 2 nv + 2)
+        _v.check_log_size(s._options.n_steps, s.log_every, 1, nv, 2 * nv + 2)
+    except FtsmcError as exc:
+        raise ScenarioError("log_every", str(exc)) from None
+    cls = CONTROLLERS[s.controller]
+    fields = set(cls.Params.names())
+    for k in s.params:
+        if k not in fields:
+            raise ScenarioError(f"params.{k}", f"unknown parameter of {s.controller}; valid: {', '.join(sorted(fields))}")
+    set_("_params", _params_of(cls.Params, s.params))  # validated once: a worker builds the law from it as is
+    if s._ref_nv is not None and s._ref_nv != nv:
+        raise ScenarioError("q0", f"has {nv} values but the reference has {s._ref_nv} joints")
+
+
+def _params_of(cls, values: dict[str, Any]):
+    """``cls(**values)``, validated; the same values give the same (immutable) object again, so a grid
+    repeating a parameter set across its other axes validates it once."""
+    try:
+        key = (cls, tuple(sorted(values.items())))
+        hash(key)
+    except TypeError:  # a value that is not hashable (a list): validated, not kept
+        key = None
+    if key is not None and key in _PARAMS_SEEN:
+        return _PARAMS_SEEN[key]
+    try:
+        params = cls(**values)
+    except (ParameterError, ParameterTypeError, ShapeError) as exc:
+        raise ScenarioError(f"params.{getattr(exc, 'name', '')}", str(exc)) from None
+    if key is not None:
+        if len(_PARAMS_SEEN) >= 4096:
+            _PARAMS_SEEN.pop(next(iter(_PARAMS_SEEN)))
+        _PARAMS_SEEN[key] = params
+    return params
+
+
+_PARAMS_SEEN: dict[tuple, Any] = {}
+
+
+__all__ = ["PER_RUN_FIELDS", "Scenario", "ScenarioError"]

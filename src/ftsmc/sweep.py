@@ -30,13 +30,13 @@ from typing import Any, Iterable, Iterator, Sequence
 
 import numpy as np
 
-from ._io import atomic_path, atomic_write_text, csv_text
+from ._io import atomic_path, atomic_write_text
 from ._pool import Jobs
 from ._version import __version__
 from .errors import FtsmcError, ParameterError
 from .metrics import batch_metrics
 from .verdict import DEFAULT_ERROR_TOL, batch_warnings
-from .scenarios import Scenario, ScenarioError
+from .scenarios import PER_RUN_FIELDS, Scenario, ScenarioError
 
 
 def run_id(scenario: Scenario | dict[str, Any]) -> str:
@@ -128,11 +128,13 @@ class Grid:
     def points(self) -> Iterator[tuple[dict[str, Any], dict[str, Any], Scenario | ScenarioError]]:
         """Lazily, in grid order: ``(swept values, scenario dict, Scenario)`` per point, or the
         :class:`ScenarioError` of a point whose combination of values is invalid."""
+        # a grid of per-run fields only: each point checks those, the rest is the base's, checked once
+        per_run = all(k == "e0_norm" or k.split(".")[0] in PER_RUN_FIELDS for k in self.swept)
         for names, combo in self._combos():
             values = dict(zip(names, combo))
             try:
                 d = self._dict(names, combo)
-                yield values, d, Scenario.from_dict(d, "grid")
+                yield values, d, (self.base._vary(d, "grid") if per_run else Scenario.from_dict(d, "grid"))
             except ScenarioError as exc:
                 yield values, {"grid": values}, exc
 
@@ -267,21 +269,28 @@ class SweepTable:
     def to_csv(self) -> str:
         """CSV text, each list column ``x`` flattened into ``x_1``, ``x_2``, … (empty cells where
         a value is missing)."""
-        rows = self.rows
-        width = {k: max((len(r[k]) for r in rows if isinstance(r[k], list)), default=0)
-                 for k in self.columns if any(isinstance(r[k], list) for r in rows)}
-        cols = [c for k in self.columns for c in ([f"{k}_{j}" for j in range(1, width[k] + 1)] if k in width else [k])]
-        flat = []
-        for r in rows:
-            f: dict[str, Any] = {}
-            for k, v in r.items():
-                if k in width:
-                    for j in range(width[k]):
-                        f[f"{k}_{j + 1}"] = v[j] if isinstance(v, list) and j < len(v) else None
-                else:
-                    f[k] = v
-            flat.append(f)
-        return csv_text(flat, cols)
+        import csv
+        import io
+
+        arrow = self.arrow
+        header: list[str] = []
+        cells: list[list[Any]] = []  # one list of cell values per CSV column
+        for k in arrow.column_names:
+            values = arrow.column(k).to_pylist()
+            width = max((len(v) for v in values if isinstance(v, list)), default=-1)
+            if width < 0:  # not a list column
+                header.append(k)
+                cells.append(values)
+                continue
+            for j in range(width):
+                header.append(f"{k}_{j + 1}")
+                cells.append([v[j] if isinstance(v, list) and j < len(v) else None for v in values])
+        blank = lambda v: "" if v is None or (type(v) is float and v != v) else v  # noqa: E731 - nan, None: empty
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(header)
+        w.writerows([blank(v) for v in row] for row in zip(*cells))
+        return buf.getvalue()
 
     def __len__(self) -> int:
         if self._arrow is not None and not hasattr(self._arrow, "select"):
@@ -314,7 +323,7 @@ def run_one(spec: dict[str, Any], error_tol: float = 1e-2, sliding_tol: float = 
 
 
 #: fields a run of a chunk may have of its own; all else is shared by one batched integration
-_PER_RUN = ("q0", "dq0", "seed", "params", "name")
+_PER_RUN = PER_RUN_FIELDS
 
 
 def chunk_key(spec: dict[str, Any]) -> str:
