@@ -86,6 +86,26 @@ def test_compiled_batch_equals_python_batch_and_single_runs(threads, plant, nomi
     _same(single, B[done])
 
 
+@pytest.mark.parametrize("case", ["continuous", "noise", "delay_friction"])
+def test_results_do_not_depend_on_the_chunk_length(case, plant, nominal, monkeypatch):
+    """Runs cut into chunks of 7 steps (so that chunks end between control instants and between
+    logged samples) equal the same runs in one chunk, on both loops, single and batched."""
+    ctrl = ftsmc.ANFNFSMC(nominal)
+    kw = dict(T=0.1, dt=5e-4, log_every=3, **{k: v for k, v in OPTIONS[case].items() if k != "seed"})
+    q0s = [[1.2, -0.4], [0.5, 0.5]]
+    whole = simulate_batch(plant, ctrl, PaperExponential(), q0s, seeds=[4, 5], **kw)
+    alone = simulate(plant, ctrl, PaperExponential(), q0s[1], seed=5, **kw)
+    sim = sys.modules["ftsmc.simulate"]
+    monkeypatch.setattr(sim, "_CHUNK_MAX", 7)
+    monkeypatch.setattr(sim, "_CHUNK_MIN", 7)
+    assert sim._chunk_steps(2, 2, True, 1) == 7
+    for engine in ("compiled", "python"):
+        cut = simulate_batch(plant, ctrl, PaperExponential(), q0s, seeds=[4, 5], engine=engine, **kw)
+        for a, b in zip(whole, cut):
+            _same(a, b)
+        _same(alone, simulate(plant, ctrl, PaperExponential(), q0s[1], seed=5, engine=engine, **kw))
+
+
 def test_compiled_loop_on_an_arm_with_continuous_joints():
     """Kinova (3 continuous joints: Pinocchio's (cos, sin) configuration) with a law that reads
     M0, C0 and g0 (the plugin) and one that reads M0 (Controller 1)."""

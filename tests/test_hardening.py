@@ -261,8 +261,10 @@ def _peak(T):
 
 def test_decimated_logging_memory_is_flat_in_the_horizon():
     _peak(0.01)
-    short, long = _peak(3.0), _peak(60.0)
+    # both longer than a chunk of the loop (at most 8,192 steps sampled ahead): then flat
+    short, long = _peak(10.0), _peak(60.0)
     assert long < short + 200_000, (short, long)  # + at most the decimated log itself
+    assert short < 8e6, short  # a chunk's samples and their temporaries: bounded
 
 
 def _run_in_child(spec):

@@ -198,7 +198,8 @@ def test_builtin_parameter_errors_are_one_line(nominal):
     with pytest.raises(ftsmc.ScenarioError, match=r"params.bound: unknown parameter of nfnfsmc; valid: .*b0, b1, b2"):
         ftsmc.Scenario(controller="nfnfsmc", params={"bound": [-1, 0, 0]})
     p = ftsmc.controllers.NFNFSMCParams(b0=2.0)
-    assert list(p.vector()[-3:]) == [2.0, 1.0, 1.0] and p.names()[-3:] == ["b0", "b1", "b2"]
+    assert list(p.vector()[-5:-2]) == [2.0, 1.0, 1.0] and p.names()[-3:] == ["b0", "b1", "b2"]
+    assert list(p.vector()[-2:]) == [p.c1 ** (-1.0 / p.r1), p.c1 ** (-1.0 / p.phi1)]  # β, computed once
 
 
 def test_plugin_errors(tmp_path):

@@ -143,6 +143,7 @@ def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps
     try:
         for c0 in range(0, n_steps + 1, chunk):
             c1 = min(c0 + chunk, n_steps + 1)
+            Rk = Rh = Dk = Dh = NOISE = None  # the last chunk's samples go before this one's are made
             tk = t0 + np.arange(c0, c1 + 1) * dt
             th = tk[:-1] + 0.5 * dt
             Rk, Rh, Dk, Dh = sample_chunk(reference, dist, tk, th)  # dist is time-only here
@@ -154,12 +155,18 @@ def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps
                                  NOISE, NOISE_NOW, P, lim, fric, fric_eps, Y, HELD, HELD_DXC, S_NOW, MEAS,
                                  n_samples, alive, dead_step, dead_big, log_idx, log_i, logs.y_rm, logs.s_rm,
                                  logs.tau_rm, float(max_abs_state), err_step, err)
-            # what the runs share: the logged instants and references of the chunk
-            here = np.flatnonzero((log_idx >= c0) & (log_idx < c1))
-            if here.size:
-                logs.t[here] = tk[log_idx[here] - c0]
-                logs.r[here] = Rk[log_idx[here] - c0]
-                log_i = int(here[-1]) + 1
+            # what the runs share: the logged instants and references of the chunk (log_idx is sorted)
+            i0, i1 = log_i, int(np.searchsorted(log_idx, c1))
+            if i1 > i0:
+                at = log_idx[i0:i1] - c0
+                step = int(at[1] - at[0]) if i1 - i0 > 1 else 1
+                if step > 0 and (i1 - i0 < 3 or bool((np.diff(at) == step).all())):  # every k-th step: slices
+                    logs.t[i0:i1] = tk[at[0]:at[-1] + 1:step]
+                    logs.r[i0:i1] = Rk[at[0]:at[-1] + 1:step]
+                else:
+                    logs.t[i0:i1] = tk[at]
+                    logs.r[i0:i1] = Rk[at]
+                log_i = i1
             if (err_step >= 0).any():
                 _raise_kernel_error(controllers, err_step, err, nv, ny)
             new = [int(b) for b in np.flatnonzero(dead_step >= 0) if int(b) not in dead]

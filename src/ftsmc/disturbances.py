@@ -70,7 +70,7 @@ class PaperDisturbance:
                       3.0 * np.sin(2.0 * t) + 2.0 * np.sin(np.pi * t)], axis=1)
         if n != 2:
             d = d[:, np.arange(n) % 2]
-        return self.scale * d
+        return d if self.scale == 1.0 else self.scale * d  # 1.0 · d is d, to the bit
 
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "scale": self.scale}

@@ -70,14 +70,15 @@ class PaperExponential:
         """``(len(t), 3, 2)``: qd, q̇d, q̈d at each time."""
         t = np.asarray(t, dtype=float)
         a, b = np.exp(-4.0 * t), np.exp(-t)
-        out = np.empty((t.size, 3, 2))
-        out[:, 0, 0] = 0.5 * a - 1.2 * b + self.k
-        out[:, 0, 1] = b - 0.5 * a + self.k
-        out[:, 1, 0] = -2.0 * a + 1.2 * b
-        out[:, 1, 1] = -b + 2.0 * a
-        out[:, 2, 0] = 8.0 * a - 1.2 * b
-        out[:, 2, 1] = b - 8.0 * a
-        return out
+        ha, tb, da, ea = 0.5 * a, 1.2 * b, 2.0 * a, 8.0 * a  # each product once (the same values)
+        out = np.empty((3, 2, t.size))  # component-major: contiguous writes, one transposition at the end
+        np.add(ha - tb, self.k, out=out[0, 0])
+        np.add(b - ha, self.k, out=out[0, 1])
+        np.add(-da, tb, out=out[1, 0])
+        np.add(-b, da, out=out[1, 1])
+        np.subtract(ea, tb, out=out[2, 0])
+        np.subtract(b, ea, out=out[2, 1])
+        return out.transpose(2, 0, 1)
 
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "k": self.k}
@@ -231,7 +232,7 @@ def sample_reference(reference: Any, t: np.ndarray, nv: int) -> np.ndarray:
     sample = getattr(reference, "sample", None)
     if callable(sample):
         out = np.ascontiguousarray(sample(t), dtype=float)
-        if not np.all(np.isfinite(out)):
+        if not (math.isfinite(out.sum()) or np.all(np.isfinite(out))):  # a finite sum: every value finite
             i = int(np.flatnonzero(~np.all(np.isfinite(out.reshape(len(t), -1)), axis=1))[0])
             raise OutputError(f"{who} returned non-finite values {out[i].tolist()} at t = {t[i]:.6g} s")
         return out

@@ -241,7 +241,7 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
 
         dead = _compiled.integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps, hold, limit,
                                    noise, rngs, log_idx, max_abs_state, progress, int(threads), friction,
-                                   options.delay, logs, sample, diverged, _CHUNK)
+                                   options.delay, logs, sample, diverged, _chunk_steps(B, nv, noise is not None, hold))
         L_t, L_y, L_r, L_s, L_tau = logs.t, logs.y, logs.r, logs.s, logs.tau
     else:
         L_t, L_y, L_r, L_s, L_tau, dead = _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt,
@@ -284,7 +284,16 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
     return results
 
 
-_CHUNK = 2048
+def _chunk_steps(B: int, nv: int, noise: bool, hold: int) -> int:
+    """Steps per chunk: what is sampled ahead of the loop (the reference and a time-only disturbance
+    at each step's start and midpoint, each run's noise at each control instant) for at most
+    :data:`_CHUNK_BYTES`, and at most :data:`_CHUNK_MAX` steps (each chunk costs a pass through
+    Python: long chunks for a few runs, shorter ones for a large batch with noise)."""
+    per_step = 8 * (2 * 3 * nv + 2 * nv) + (8 * B * 2 * nv / hold if noise else 0)
+    return int(min(_CHUNK_MAX, max(_CHUNK_MIN, _CHUNK_BYTES // per_step)))
+
+
+_CHUNK_MAX, _CHUNK_MIN, _CHUNK_BYTES = 8192, 256, 16 << 20
 #: the closed-loop implementations simulate can run (see its ``engine`` argument)
 ENGINES = ("auto", "compiled", "python")
 
@@ -440,9 +449,11 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
         pack_stage(Yy, ACC, OUT, nv, ctl, Kk)
 
     try:
-        for c0 in range(0, n_steps + 1, _CHUNK):
-            c1 = min(c0 + _CHUNK, n_steps + 1)
+        chunk = _chunk_steps(B, nv, noise is not None, hold)
+        for c0 in range(0, n_steps + 1, chunk):
+            c1 = min(c0 + chunk, n_steps + 1)
             # the step's start t_k, midpoint and end t_{k+1} (the next step's start: one sample more)
+            Rk = Rh = Dk = Dh = None  # the last chunk's samples go before this one's are made
             tk = t0 + np.arange(c0, c1 + 1) * dt
             th = tk[:-1] + half
             Rk, Rh, Dk, Dh = _sample_chunk(reference, dist if time_only else None, tk, th, nv, dist_name)
@@ -535,7 +546,7 @@ def _sample_chunk(reference, dist, tk: np.ndarray, th: np.ndarray, nv: int, dist
     if dist is None:
         return Rk, Rh, None, None
     Dk, Dh = dist.sample(tk, nv), dist.sample(th, nv)
-    if not (np.all(np.isfinite(Dk)) and np.all(np.isfinite(Dh))):
+    if not (math.isfinite(Dk.sum() + Dh.sum()) or (np.all(np.isfinite(Dk)) and np.all(np.isfinite(Dh)))):
         raise OutputError(f"{dist_name} returned non-finite torques between t = {tk[0]:.6g} s and {tk[-1]:.6g} s")
     return Rk, Rh, Dk, Dh
 

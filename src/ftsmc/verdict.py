@@ -82,6 +82,13 @@ def batch_warnings(results, error_tol: float = DEFAULT_ERROR_TOL) -> list[list[d
 _SHARED = ("joint_names", "limits", "torque_limit")
 
 
+def _over_time(reduce, X: np.ndarray) -> np.ndarray:
+    """``reduce(X, axis=1)`` of ``X (runs, N, nv)``, each run's joint reduced along its own
+    contiguous samples (a copy first: numpy reduces the time axis of this layout 16× slower, a few
+    joints at a time); for max and min, exact in any order."""
+    return reduce(np.ascontiguousarray(X.transpose(0, 2, 1)), axis=2)
+
+
 def _warnings(results, error_tol: float) -> list[list[dict[str, Any]]]:
     """The warnings of runs of one shape, one plant's limits and one torque limit."""
     first = results[0]
@@ -101,7 +108,7 @@ def _warnings(results, error_tol: float) -> list[list[dict[str, Any]]]:
         out[b].append({"kind": "not_settled", "joint": names[j], "final_error": float(final), "tol": error_tol,
                        "message": f"{names[j]}: not settled, |e| = {final:.3g} rad > {error_tol:g} rad at the end "
                                   f"(t = {t_end:.6g} s){_adaptation_hint(r.meta)}"})
-    peak = TAU.max(axis=1)
+    peak = _over_time(np.max, TAU)
     lim = meta.get("torque_limit")
     if lim is not None:
         lim = np.broadcast_to(np.asarray(lim, dtype=float), (n,))
@@ -126,7 +133,8 @@ def _warnings(results, error_tol: float) -> list[list[dict[str, Any]]]:
     has_range = np.isfinite(lower).any() or np.isfinite(upper).any()
     vel = _limit(limits, "velocity", n)
     Q = (first.q[None] if len(results) == 1 else np.stack([r.q for r in results])) if has_range else None
-    outside = ((Q.min(axis=1) < lower) | (Q.max(axis=1) > upper)) if has_range else np.zeros((len(results), n), bool)
+    outside = ((_over_time(np.min, Q) < lower) | (_over_time(np.max, Q) > upper)) if has_range \
+        else np.zeros((len(results), n), bool)
     for b, j in (zip(*np.nonzero(outside)) if outside.any() else ()):
         t, qj = np.asarray(results[b].t), Q[b, :, j]
         bad = (qj < lower[j]) | (qj > upper[j])
@@ -140,7 +148,7 @@ def _warnings(results, error_tol: float) -> list[list[dict[str, Any]]]:
     if not np.isfinite(vel).any():
         return out
     DQ = first.dq[None] if len(results) == 1 else np.stack([r.dq for r in results])
-    speed = np.abs(DQ).max(axis=1)
+    speed = _over_time(np.max, np.abs(DQ))
     fast = speed > vel
     for b, j in (zip(*np.nonzero(fast)) if fast.any() else ()):
         t = np.asarray(results[b].t)

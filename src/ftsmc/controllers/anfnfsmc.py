@@ -57,6 +57,13 @@ class ANFNFSMCParams(Params):
     a1_init: float = gain(0.0, lo_open=False)
     a2_init: float = gain(0.0, lo_open=False)
 
+    def vector(self) -> np.ndarray:
+        """The fields (:meth:`Params.vector`), then ``β = c1^(-1/η1)`` for ``η1 = r1`` and for
+        ``η1 = φ1``: the two values the kernel's ``β`` takes, computed once here (the same power
+        of the same numbers as in the kernel, so the same bits) instead of in every call."""
+        c1, r1, phi1 = float(self.c1), float(self.r1), float(self.phi1)
+        return np.append(super().vector(), [c1 ** (-(1.0 / r1)), c1 ** (-(1.0 / phi1))])
+
     @property
     def surface(self) -> NFNFSM:
         return NFNFSM(self.alpha1, self.c1, self.r1, self.phi1)
@@ -65,7 +72,8 @@ class ANFNFSMCParams(Params):
 @njit(**JIT)
 def nfnfsm_core(y, r, p, out, sbar):
     """The law without its switching term: ``out[:n] = a_cmd`` of (41)–(43) before ``u2``,
-    ``out[n:2n] = s``, ``sbar = ϑ∘s``; returns ``(‖s̄‖, ‖q‖, ‖q̇‖²)``. ``p[:10]`` as ANFNFSMCParams."""
+    ``out[n:2n] = s``, ``sbar = ϑ∘s``; returns ``(‖s̄‖, ‖q‖, ‖q̇‖²)``. ``p[:10]`` as ANFNFSMCParams,
+    ``p[-2:]`` the two values of ``β`` (:meth:`ANFNFSMCParams.vector`)."""
     n = r.shape[1]
     q, dq, qd, dqd, ddqd = y[:n], y[n:2 * n], r[0], r[1], r[2]
     alpha1, c1, r1, phi1 = p[0], p[1], p[2], p[3]
@@ -91,9 +99,10 @@ def nfnfsm_core(y, r, p, out, sbar):
         g = alpha1 * sge + de
         ag = abs(g)
         sgn_g = sign(g)
-        eta = r1 if ag / c1 > 1.0 else phi1
+        high = ag / c1 > 1.0
+        eta = r1 if high else phi1
         inv = 1.0 / eta
-        beta = c1 ** (-inv)
+        beta = p[p.shape[0] - 2] if high else p[p.shape[0] - 1]  # c1 ** (-inv), computed once
         s = e + beta * ag ** inv * sgn_g
         varpi = ag ** (inv - 1.0) if ag > 0.0 else 0.0
         as_ = abs(s)

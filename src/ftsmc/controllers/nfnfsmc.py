@@ -25,8 +25,9 @@ class NFNFSMCParams(ANFNFSMCParams):
     b2: float = gain(1.0, lo_open=False)
 
 
-# b0, b1, b2 are the last three entries of the parameter vector (read from its end, so the kernel
-# never holds an index of the ANFNFSMC's layout, which a cached compilation would keep)
+# b0, b1, b2 are the last three fields, before the two values of β the vector ends with (read from
+# its end, so the kernel never holds an index of the ANFNFSMC's layout, which a cached compilation
+# would keep)
 if NFNFSMCParams.names()[-3:] != ["b0", "b1", "b2"]:  # pragma: no cover - a guard for whoever edits the fields
     raise TypeError("NFNFSMCParams: b0, b1, b2 must be its last fields")
 
@@ -37,7 +38,7 @@ def nfnfsmc_kernel(t, y, r, p, m, out):
     n = r.shape[1]
     sbar = stack_empty(n)
     nsb, nq, ndq2 = nfnfsm_core(y, r, p, out, sbar)
-    k = p.shape[0] - 3
+    k = p.shape[0] - 5
     rho = p[k] + p[k + 1] * nq + p[k + 2] * ndq2
     switching(out, sbar, rho, nsb, p[9])
 
