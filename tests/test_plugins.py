@@ -198,8 +198,9 @@ def test_builtin_parameter_errors_are_one_line(nominal):
     with pytest.raises(ftsmc.ScenarioError, match=r"params.bound: unknown parameter of nfnfsmc; valid: .*b0, b1, b2"):
         ftsmc.Scenario(controller="nfnfsmc", params={"bound": [-1, 0, 0]})
     p = ftsmc.controllers.NFNFSMCParams(b0=2.0)
-    assert list(p.vector()[-5:-2]) == [2.0, 1.0, 1.0] and p.names()[-3:] == ["b0", "b1", "b2"]
-    assert list(p.vector()[-2:]) == [p.c1 ** (-1.0 / p.r1), p.c1 ** (-1.0 / p.phi1)]  # β, computed once
+    assert list(p.vector()[-11:-8]) == [2.0, 1.0, 1.0] and p.names()[-3:] == ["b0", "b1", "b2"]
+    beta = p.c1 ** (-1.0 / p.r1)
+    assert list(p.vector()[-8:-4]) == [1.0 / p.r1, beta, p.r1 / beta, beta / p.r1]  # computed once, per η1
 
 
 def test_plugin_errors(tmp_path):

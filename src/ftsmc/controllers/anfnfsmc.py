@@ -58,35 +58,43 @@ class ANFNFSMCParams(Params):
     a2_init: float = gain(0.0, lo_open=False)
 
     def vector(self) -> np.ndarray:
-        """The fields (:meth:`Params.vector`), then ``β = c1^(-1/η1)`` for ``η1 = r1`` and for
-        ``η1 = φ1``: the two values the kernel's ``β`` takes, computed once here (the same power
-        of the same numbers as in the kernel, so the same bits) instead of in every call."""
-        c1, r1, phi1 = float(self.c1), float(self.r1), float(self.phi1)
-        return np.append(super().vector(), [c1 ** (-(1.0 / r1)), c1 ** (-(1.0 / phi1))])
+        """The fields (:meth:`Params.vector`), then, for ``η1 = r1`` and for ``η1 = φ1``, what the
+        kernel needs of η1 alone: ``1/η1``, ``β = c1^(-1/η1)``, ``η1/β`` and ``β/η1`` (:data:`N_ETA`
+        values), computed once here with the same operations as the kernel did in every call, so
+        the same bits."""
+        c1 = float(self.c1)
+        derived = []
+        for eta in (float(self.r1), float(self.phi1)):
+            inv = 1.0 / eta
+            beta = c1 ** (-inv)
+            derived += [inv, beta, eta / beta, beta / eta]
+        return np.append(super().vector(), derived)
 
     @property
     def surface(self) -> NFNFSM:
         return NFNFSM(self.alpha1, self.c1, self.r1, self.phi1)
 
 
-@njit(**JIT)
+#: the values :meth:`ANFNFSMCParams.vector` appends per value of η1 (the vector's last 2 · N_ETA)
+N_ETA = 4
+
+
+@njit(**JIT, inline="always")
 def nfnfsm_core(y, r, p, out, sbar):
     """The law without its switching term: ``out[:n] = a_cmd`` of (41)–(43) before ``u2``,
     ``out[n:2n] = s``, ``sbar = ϑ∘s``; returns ``(‖s̄‖, ‖q‖, ‖q̇‖²)``. ``p[:10]`` as ANFNFSMCParams,
-    ``p[-2:]`` the two values of ``β`` (:meth:`ANFNFSMCParams.vector`)."""
+    ``p[-8:]`` what depends on η1 alone, for η1 = r1 then φ1 (:meth:`ANFNFSMCParams.vector`)."""
     n = r.shape[1]
-    q, dq, qd, dqd, ddqd = y[:n], y[n:2 * n], r[0], r[1], r[2]
     alpha1, c1, r1, phi1 = p[0], p[1], p[2], p[3]
     alpha2, c2, r2, phi2 = p[4], p[5], p[6], p[7]
     eps = p[8]
-    a_cmd = out[:n]
-    s_out = out[n:2 * n]
     nsb2 = 0.0
     nq2 = 0.0
     ndq2 = 0.0
-    for i in range(n):
-        e = q[i] - qd[i]
-        de = dq[i] - dqd[i]
+    for i in range(n):  # y = [q, q̇, …], r = [qd; q̇d; q̈d], out = [a_cmd, s, …], indexed in place (no views)
+        qi, dqi = y[i], y[n + i]
+        e = qi - r[0, i]
+        de = dqi - r[1, i]
         ae = abs(e)
         if ae > 1.0:
             gam = r1
@@ -101,25 +109,24 @@ def nfnfsm_core(y, r, p, out, sbar):
         sgn_g = sign(g)
         high = ag / c1 > 1.0
         eta = r1 if high else phi1
-        inv = 1.0 / eta
-        beta = p[p.shape[0] - 2] if high else p[p.shape[0] - 1]  # c1 ** (-inv), computed once
+        at = p.shape[0] - (2 * N_ETA if high else N_ETA)  # 1/η1, c1^(-1/η1), η1/β, β/η1: computed once
+        inv, beta, k, b_eta = p[at], p[at + 1], p[at + 2], p[at + 3]
         s = e + beta * ag ** inv * sgn_g
         varpi = ag ** (inv - 1.0) if ag > 0.0 else 0.0
         as_ = abs(s)
         R = (alpha2 * as_ ** r2 + c2 * as_ ** phi2) * sign(s)
-        k = eta / beta
-        a_cmd[i] = ddqd[i] - (k * ag ** (2.0 - inv) * sgn_g + alpha1 * epow * (eta * g + gam * de)
-                              + k * psi_ratio(varpi, eps) * R)
-        sb = (beta / eta) * varpi * s
+        out[i] = r[2, i] - (k * ag ** (2.0 - inv) * sgn_g + alpha1 * epow * (eta * g + gam * de)
+                            + k * psi_ratio(varpi, eps) * R)
+        sb = b_eta * varpi * s
         sbar[i] = sb
-        s_out[i] = s
+        out[n + i] = s
         nsb2 += sb * sb
-        nq2 += q[i] * q[i]
-        ndq2 += dq[i] * dq[i]
+        nq2 += qi * qi
+        ndq2 += dqi * dqi
     return math.sqrt(nsb2), math.sqrt(nq2), ndq2
 
 
-@njit(**JIT)
+@njit(**JIT, inline="always")
 def switching(out, sbar, rho, nsb, delta):
     """``a_cmd -= ρ s̄/(‖s̄‖ + δ)`` (the term ``u2`` of (44), over ``M0``)."""
     den = nsb + delta
@@ -135,11 +142,11 @@ def anfnfsmc_kernel(t, y, r, p, m, out):
     n = r.shape[1]
     sbar = stack_empty(n)
     nsb, nq, ndq2 = nfnfsm_core(y, r, p, out, sbar)
-    xc = y[2 * n:]
+    c = 2 * n  # x_c = y[2n:]
     if p[11] > 0.5:  # per joint: x_c = [â0_1, â1_1, â2_1, â0_2, …], â_i' = λ|s̄_i|(1, ‖q‖, ‖q̇‖²)
         for i in range(n):
             asb = abs(sbar[i])
-            rho_i = xc[3 * i] + xc[3 * i + 1] * nq + xc[3 * i + 2] * ndq2
+            rho_i = y[c + 3 * i] + y[c + 3 * i + 1] * nq + y[c + 3 * i + 2] * ndq2
             w = p[10] * asb
             out[2 * n + 3 * i] = w
             out[2 * n + 3 * i + 1] = w * nq
@@ -148,7 +155,7 @@ def anfnfsmc_kernel(t, y, r, p, m, out):
             if den > 0.0:
                 out[i] -= rho_i * sbar[i] / den
         return
-    rho = xc[0] + xc[1] * nq + xc[2] * ndq2
+    rho = y[c] + y[c + 1] * nq + y[c + 2] * ndq2
     w = p[10] * nsb
     out[2 * n] = w
     out[2 * n + 1] = w * nq

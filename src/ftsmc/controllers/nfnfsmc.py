@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._jit import JIT, njit, stack_empty
-from .anfnfsmc import ANFNFSMC, ANFNFSMCParams, nfnfsm_core, switching
+from .anfnfsmc import N_ETA, ANFNFSMC, ANFNFSMCParams, nfnfsm_core, switching
 from .base import gain
 
 
@@ -25,7 +25,7 @@ class NFNFSMCParams(ANFNFSMCParams):
     b2: float = gain(1.0, lo_open=False)
 
 
-# b0, b1, b2 are the last three fields, before the two values of β the vector ends with (read from
+# b0, b1, b2 are the last three fields, before the 2 N_ETA values the vector ends with (read from
 # its end, so the kernel never holds an index of the ANFNFSMC's layout, which a cached compilation
 # would keep)
 if NFNFSMCParams.names()[-3:] != ["b0", "b1", "b2"]:  # pragma: no cover - a guard for whoever edits the fields
@@ -38,7 +38,7 @@ def nfnfsmc_kernel(t, y, r, p, m, out):
     n = r.shape[1]
     sbar = stack_empty(n)
     nsb, nq, ndq2 = nfnfsm_core(y, r, p, out, sbar)
-    k = p.shape[0] - 5
+    k = p.shape[0] - 3 - 2 * N_ETA
     rho = p[k] + p[k + 1] * nq + p[k + 2] * ndq2
     switching(out, sbar, rho, nsb, p[9])
 
