@@ -108,7 +108,7 @@ def materialize(target: Any = None) -> Any:
     return target.dispatcher if type(target) is LazyJit else target
 
 
-@njit(**JIT)
+@njit(**JIT, inline="always")  # numba's own inlining: each kernel is its own LLVM module, not inlined across
 def sign(x: float) -> float:
     if x > 0.0:
         return 1.0
@@ -117,7 +117,7 @@ def sign(x: float) -> float:
     return 0.0
 
 
-@njit(**JIT)
+@njit(**JIT, inline="always")
 def psi_ratio(x: float, eps: float) -> float:
     """ψε(x)/x for x >= 0, π/(2ε) at 0."""
     if x <= eps:
