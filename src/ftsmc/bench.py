@@ -129,7 +129,9 @@ def floor_and_step(robot: Robot, number: int, steps: int, rounds: int) -> dict[s
         for k, v in floor(robot, number, 1).items():
             rows.setdefault(k, []).append(v)
         rows.setdefault("compiled_floor_us", []).append(compiled_floor(robot, number))
-        rows.setdefault("rk4_step_us", []).append(rk4_step(robot, steps, 1))
+        step_us, loop_us = step_and_loop(robot, steps)
+        rows.setdefault("rk4_step_us", []).append(step_us)
+        rows.setdefault("rk4_step_loop_us", []).append(loop_us)
         rows.setdefault("rk4_step_decimated_us", []).append(rk4_step(robot, steps, 1, log_every=100))
         rows.setdefault("rk4_step_python_us", []).append(rk4_step(robot, max(steps // 5, 10), 1, engine="python"))
         # the loop's own cost: the same step with the cheapest law (computed torque: no powers)
@@ -138,6 +140,7 @@ def floor_and_step(robot: Robot, number: int, steps: int, rounds: int) -> dict[s
     for k in ("compiled_floor_us", "rk4_step_us"):
         out[k + "_min"], out[k + "_max"] = min(rows[k]), max(rows[k])
     out["ratio_step_to_floor"] = out["rk4_step_us"] / out["compiled_floor_us"]
+    out["ratio_loop_step_to_floor"] = out["rk4_step_loop_us"] / out["compiled_floor_us"]
     out["ratio_computed_torque_step_to_floor"] = out["rk4_step_computed_torque_us"] / out["compiled_floor_us"]
     out["ratio_step_to_python_floor"] = out["rk4_step_us"] / out["floor_step_us"]
     return out
@@ -174,8 +177,39 @@ def controller_cost(robot: Robot, number: int, repeat: int) -> dict[str, float]:
             "controller_call_us": _per_call_us(lambda: ctrl(0.3, q, v, rr, xc), number, repeat)}
 
 
+class _TimedLoop:
+    """A compiled loop whose ``run`` calls (each a chunk of steps in C++) are timed into ``spent``."""
+
+    def __init__(self, loop: Any, spent: list[float]) -> None:
+        self._loop, self._spent = loop, spent
+
+    def run(self, *args: Any) -> Any:
+        t = time.perf_counter()
+        try:
+            return self._loop.run(*args)
+        finally:
+            self._spent[0] += time.perf_counter() - t
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._loop, name)
+
+
+def step_and_loop(robot: Robot, steps: int, **kw: Any) -> tuple[float, float]:
+    """µs per step of :func:`rk4_step` (the whole ``simulate``) and of the time spent in the compiled
+    loop itself (``ftsmc._loop``'s ``run``: the C++ closed loop, without Python's sampling of the
+    reference and the disturbance per chunk and its building of the result), in the same runs."""
+    spent = [0.0]
+    loop_for = _compiled.loop_for
+    _compiled.loop_for = lambda *a: _TimedLoop(loop_for(*a), spent)
+    try:
+        simulate_us = rk4_step(robot, steps, 1, loop_spent=spent, **kw)
+    finally:
+        _compiled.loop_for = loop_for
+    return simulate_us, spent[0] / steps * 1e6
+
+
 def rk4_step(robot: Robot, steps: int, repeat: int, log_every: int = 1, engine: str = "auto",
-             kind: str = "anfnfsmc") -> float:
+             kind: str = "anfnfsmc", loop_spent: list[float] | None = None) -> float:
     """µs per closed-loop RK4 step (ANFNFSMC, or the law ``kind``, on the robot, plant = nominal + 10 %
     mass, the paper's disturbance, every ``log_every``-th step logged), on the compiled loop or ``engine``."""
     n = robot.nv
@@ -190,6 +224,8 @@ def rk4_step(robot: Robot, steps: int, repeat: int, log_every: int = 1, engine: 
     dt = 1e-4
     T = steps * dt
     simulate(plant, ctrl, ref, q0, T=10 * dt, dt=dt, engine=engine)  # warm up (compilation)
+    if loop_spent is not None:
+        loop_spent[0] = 0.0  # the compiled loop's time in the timed runs only
     times = []
     for _ in range(repeat):
         t = time.perf_counter()
@@ -284,7 +320,7 @@ def run(quick: bool = False, progress: Callable[[str], None] | None = None) -> d
         "machine": {"python": platform.python_version(), "pinocchio": pin.__version__, "numpy": np.__version__,
                     "cpu_count": os.cpu_count(), "processor": platform.processor() or platform.machine(),
                     "platform": platform.platform()},
-        "quick": quick,
+        "quick": quick, "steps": steps,
     }
     for name in ROBOTS:
         say(f"robot {name}")
@@ -337,13 +373,14 @@ def run(quick: bool = False, progress: Callable[[str], None] | None = None) -> d
 
 
 def report(res: dict[str, Any]) -> str:
-    lines = ["robot       nv  aba   rnea  py-floor  C++floor  rk4/step  /100-log  py-loop  step/C++floor  "
-             "law+rnea  step()  rnea  call()"]
+    lines = ["robot       nv  aba   rnea  py-floor  C++floor  rk4/step  in-loop  /100-log  py-loop  step/C++floor  "
+             "loop/C++floor  law+rnea  step()  rnea  call()"]
     for n in ROBOTS:
         r = res[n]
         lines.append(f"{n:<10} {r['nv']:>3} {r['aba_us']:5.2f} {r['rnea_us']:5.2f} {r['floor_step_us']:8.2f} "
-                     f"{r['compiled_floor_us']:9.2f} {r['rk4_step_us']:9.2f} {r['rk4_step_decimated_us']:9.2f} "
-                     f"{r['rk4_step_python_us']:8.2f} {r['ratio_step_to_floor']:13.2f}  {r['controller_us']:8.2f} "
+                     f"{r['compiled_floor_us']:9.2f} {r['rk4_step_us']:9.2f} {r['rk4_step_loop_us']:8.2f} "
+                     f"{r['rk4_step_decimated_us']:9.2f} {r['rk4_step_python_us']:8.2f} {r['ratio_step_to_floor']:13.2f} "
+                     f"{r['ratio_loop_step_to_floor']:14.2f}  {r['controller_us']:8.2f} "
                      f"{r['controller_step_us']:7.2f} {r['controller_rnea_us']:5.2f} {r['controller_call_us']:7.2f}")
     cs = res["cold_start"]
     lines.append(f"cold start: import {cs['import_s_cold']:.2f} s (warm {cs['import_s_warm']:.2f} s); "
@@ -370,16 +407,21 @@ def readme_section(res: dict[str, Any], command: str) -> str:
              "In each round the floors and the steps are measured one after the other (same load). The floor is "
              "what a step calls: per RK4 stage one nominal RNEA and one plant ABA, `4 (aba + rnea)`, called from "
              "Python and from C++. The step is ANFNFSMC's closed loop on the compiled loop with every sample "
-             "logged, with every 100th logged, and on the Python loop (`engine=\"python\"`).", "",
-             "| robot | nv | 4(aba+rnea) from Python | from C++ | RK4 step | step, 1/100 logged | step, Python loop "
-             "| step / C++ floor | computed-torque step / C++ floor | `ctrl.step` | one `pin.rnea` | `ctrl(...)` |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "logged, with every 100th logged, and on the Python loop (`engine=\"python\"`), each a run of "
+             f"{res.get('steps', 5000):,} steps timed whole (`simulate`: the per-chunk sampling of the reference and "
+             "the disturbance, and the result, included); the time of those runs spent in the compiled loop itself "
+             "is beside it.", "",
+             "| robot | nv | 4(aba+rnea) from Python | from C++ | RK4 step | of which in the compiled loop | step, 1/100 "
+             "logged | step, Python loop | step / C++ floor | compiled loop / C++ floor | computed-torque step / C++ "
+             "floor | `ctrl.step` | one `pin.rnea` | `ctrl(...)` |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for n in ROBOTS:
         r = res[n]
         lines.append(f"| {n} | {r['nv']} | {r['floor_step_us']:.2f} | {r['compiled_floor_us']:.2f} "
                      f"({r['compiled_floor_us_min']:.2f}–{r['compiled_floor_us_max']:.2f}) | {r['rk4_step_us']:.2f} "
-                     f"({r['rk4_step_us_min']:.2f}–{r['rk4_step_us_max']:.2f}) | {r['rk4_step_decimated_us']:.2f} | "
-                     f"{r['rk4_step_python_us']:.2f} | {r['ratio_step_to_floor']:.2f} | "
+                     f"({r['rk4_step_us_min']:.2f}–{r['rk4_step_us_max']:.2f}) | {r['rk4_step_loop_us']:.2f} | "
+                     f"{r['rk4_step_decimated_us']:.2f} | {r['rk4_step_python_us']:.2f} | {r['ratio_step_to_floor']:.2f} | "
+                     f"{r['ratio_loop_step_to_floor']:.2f} | "
                      f"{r['ratio_computed_torque_step_to_floor']:.2f} | {r['controller_step_us']:.2f} | "
                      f"{r['controller_rnea_us']:.2f} | {r['controller_call_us']:.2f} |")
     cs = res["cold_start"]
