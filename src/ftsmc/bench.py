@@ -264,8 +264,10 @@ def batch(B: int, steps: int, repeat: int, threads: int = 1) -> float:
 
 def cold_start() -> dict[str, float]:
     """Seconds, each in a fresh interpreter: ``import ftsmc``; ``ftsmc paper --only 5.4`` with empty
-    compilation caches (every kernel and entry point compiled: a fresh environment) and then again with
-    the caches that run left (warm)."""
+    compilation caches (every kernel and entry point compiled, as in a fresh environment, where the
+    installed packages' bytecode exists but nothing of ftsmc's is cached: ``PYTHONDONTWRITEBYTECODE``
+    set, so no run writes any) and then warm: with the numba caches the cold run left and every
+    module's bytecode cached (under a temporary ``PYTHONPYCACHEPREFIX``, filled by one untimed run)."""
     import subprocess
     import sys
     import tempfile
@@ -275,19 +277,23 @@ def cold_start() -> dict[str, float]:
              "rc = main(['paper', '--only', '5.4', '--out', sys.argv[1], '--no-progress']); "
              "print(time.perf_counter() - t); sys.exit(rc)")
     with tempfile.TemporaryDirectory() as d:
-        env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(d, "numba"), "FTSMC_CACHE_DIR": os.path.join(d, "ftsmc"),
-               "MPLBACKEND": "Agg"}
-        out = {}
-        for label in ("cold", "warm"):
-            p = subprocess.run([sys.executable, "-c", imp], capture_output=True, text=True, env=env, timeout=600)
+        cold = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(d, "numba"), "FTSMC_CACHE_DIR": os.path.join(d, "ftsmc"),
+                "MPLBACKEND": "Agg", "PYTHONDONTWRITEBYTECODE": "1"}
+        warm = {**cold, "PYTHONPYCACHEPREFIX": os.path.join(d, "pycache")}
+        warm.pop("PYTHONDONTWRITEBYTECODE")
+
+        def seconds(code: str, env: dict[str, str], *args: str) -> float:
+            p = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, env=env,
+                               timeout=1200)
             if p.returncode != 0:
                 raise FtsmcError(f"cold-start measurement failed: {p.stderr.strip()[-500:]}")
-            out[f"import_s_{label}"] = float(p.stdout.split()[-1])
-            p = subprocess.run([sys.executable, "-c", paper, os.path.join(d, f"paper_{label}")], capture_output=True,
-                               text=True, env=env, timeout=1200)
-            if p.returncode != 0:
-                raise FtsmcError(f"cold-start measurement of `ftsmc paper --only 5.4` failed: {p.stderr.strip()[-500:]}")
-            out[f"paper_5_4_s_{label}"] = float(p.stdout.split()[-1])
+            return float(p.stdout.split()[-1])
+
+        out = {"import_s_cold": seconds(imp, cold),
+               "paper_5_4_s_cold": seconds(paper, cold, os.path.join(d, "paper_cold"))}
+        seconds(paper, warm, os.path.join(d, "paper_prime"))  # fills the bytecode cache (untimed)
+        out["import_s_warm"] = seconds(imp, warm)
+        out["paper_5_4_s_warm"] = seconds(paper, warm, os.path.join(d, "paper_warm"))
     out["ratio_cold_to_warm"] = out["paper_5_4_s_cold"] / out["paper_5_4_s_warm"]
     return out
 
