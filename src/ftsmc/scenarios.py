@@ -239,7 +239,7 @@ class Scenario:
         return atomic_write_text(file, self.to_toml())
 
 
-#: a Scenario's per-run fields' defaults (what ``to_dict`` leaves out when they are None)
+#: each field's default (a grid point's per-run fields that its dict leaves out, as ``to_dict`` drops None)
 _FIELD_DEFAULTS = {f.name: (f.default_factory if f.default_factory is not dataclasses.MISSING
                             else (lambda v=f.default: v)) for f in dataclasses.fields(Scenario)}
 

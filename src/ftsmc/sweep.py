@@ -322,13 +322,10 @@ def run_one(spec: dict[str, Any], error_tol: float = 1e-2, sliding_tol: float = 
     return row
 
 
-#: fields a run of a chunk may have of its own; all else is shared by one batched integration
-_PER_RUN = PER_RUN_FIELDS
-
-
 def chunk_key(spec: dict[str, Any]) -> str:
-    """Runs whose scenarios agree on everything but :data:`_PER_RUN` share one batched integration."""
-    return json.dumps({k: v for k, v in spec.items() if k not in _PER_RUN}, sort_keys=True, default=str)
+    """Runs whose scenarios agree on everything but :data:`~ftsmc.scenarios.PER_RUN_FIELDS` (the fields a
+    run of a chunk may have of its own) share one batched integration."""
+    return json.dumps({k: v for k, v in spec.items() if k not in PER_RUN_FIELDS}, sort_keys=True, default=str)
 
 
 @functools.lru_cache(maxsize=8)
@@ -689,7 +686,7 @@ def _run_sweep(points, n_points, swept, schema, log, out_dir, executor, workers,
         buckets: dict[str, list] = {}
         held = 0
         # a grid sweeping only per-run fields has one chunk key: computed once
-        same_key = bool(swept) and all(k == "e0_norm" or k.split(".")[0] in _PER_RUN for k in swept)
+        same_key = bool(swept) and all(k == "e0_norm" or k.split(".")[0] in PER_RUN_FIELDS for k in swept)
         one_key = None
         for values, d, scn in points:
             rid = run_id(d)
