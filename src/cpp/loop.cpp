@@ -146,14 +146,11 @@ class Loop {
         r.shape(0) != 3 || static_cast<int64_t>(r.shape(1)) != nv)
       throw std::invalid_argument("ftsmc._loop.law: y and out of the law's size, r of shape (3, nv)");
     if (accel && !has_nominal_) throw std::invalid_argument("an acceleration-form law needs the nominal model");
-    if (vidx_.size() != static_cast<size_t>(nv)) throw std::invalid_argument("ftsmc._loop.law: set_joints first");
+    bind_joints(J, "ftsmc._loop.law");
     J.set_law(kernel, accel, terms.data(), terms.size(), nv, plant_.nq, ny, static_cast<int64_t>(p.size()));
     J.noise = false;
     J.has_limit = false;
     J.P = p.data();
-    J.vidx = vidx_.data();
-    J.qidx = qidx_.data();
-    J.cont = cont_.data();
     J.err = law_err_.data();
     if (!law_scratch_ || law_scratch_->OUT.size() != ny || law_scratch_->MT.size() < std::max<int64_t>(J.nm, 1)) {
       law_scratch_ = std::make_unique<Scratch>(plant_, has_nominal_ ? &nominal_ : nullptr, ny, nv, plant_.nq, J.nm);
@@ -249,10 +246,7 @@ class Loop {
     J.L_y = L_y.data();
     J.L_s = L_s.data();
     J.L_tau = L_tau.data();
-    if (vidx_.size() != static_cast<size_t>(plant_.nv)) throw std::invalid_argument("ftsmc._loop.run: set_joints first");
-    J.vidx = vidx_.data();
-    J.qidx = qidx_.data();
-    J.cont = cont_.data();
+    bind_joints(J, "ftsmc._loop.run");
     J.err_step = err_step.data();
     J.err = err.data();
     check_shapes(J, Rk, Dk, NOISE, L_y);
@@ -310,6 +304,14 @@ class Loop {
   Job law_job_{};
   std::unique_ptr<Scratch> law_scratch_;
   std::vector<double> law_err_;
+
+  // the joint maps set_joints stored, for a Job of law() or run()
+  void bind_joints(Job& J, const char* who) const {
+    if (vidx_.size() != static_cast<size_t>(plant_.nv)) throw std::invalid_argument(std::string(who) + ": set_joints first");
+    J.vidx = vidx_.data();
+    J.qidx = qidx_.data();
+    J.cont = cont_.data();
+  }
 
   void check_shapes(const Job& J, const ArrD& Rk, const ArrD& Dk, const ArrD& NOISE, const ArrD& L_y) const {
     auto need = [](bool ok, const char* what) {
