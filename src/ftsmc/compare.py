@@ -94,6 +94,33 @@ def _cases(tau: list[float], T: float = 3.0) -> dict[str, dict[str, Any]]:
 CASES = tuple(_cases([1.0]))
 
 
+def _heldout_cases(tau: list[float], T: float, home: list[float]) -> dict[str, dict[str, Any]]:
+    """Cases that no tuning sees (``ftsmc tune`` validates on them): other amplitudes, frequencies,
+    instants and seeds than :func:`_cases`, a faster reference and combinations of changes."""
+    t = np.asarray(tau)
+    n = len(home)
+    return {
+        "sinusoid 8 %, 2.5 Hz": {"disturbance": {"kind": "sinusoid", "amplitude": (0.08 * t).tolist(),
+                                                 "frequency": 2.5, "phase": 1.0}},
+        "random 5 %, 8 Hz, seed 7": {"disturbance": {"kind": "random", "std": (0.05 * t).tolist(), "bandwidth": 8.0,
+                                                     "seed": 7}},
+        "impact 40 %, 10 ms, late": {"disturbance": {"kind": "step", "amplitude": (-0.4 * t).tolist(),
+                                                     "t0": 0.3 * T, "duration": 0.01}},
+        "mass +25 %, 2 kg payload": {"mass_scale": 1.25, "payload": 2.0},
+        "faster reference 0.6 Hz": {"reference": {"kind": "sinusoid", "offset": list(home), "amplitude": [0.15] * n,
+                                                  "frequency": [0.6] * n}},
+        "friction + ZOH 1 kHz": {"control_period": 1e-3,
+                                 "friction": {"viscous": (0.02 * t).tolist(), "coulomb": (0.01 * t).tolist(),
+                                              "smoothing": 0.01}},
+    }
+
+
+#: the held-out cases (see :func:`_heldout_cases`)
+HELDOUT_CASES = tuple(_heldout_cases([1.0], 3.0, [0.0]))
+#: a run whose late RMS error exceeds this flails: its figure is chaotic, the table says "flails" [rad]
+FLAIL_RAD = 1.0
+
+
 def scenarios(arms: Sequence[str] = ARMS, cases: Sequence[str] | None = None,
               controllers: dict[str, tuple[str, dict[str, Any]]] | None = None, *, T: float = 3.0,
               dt: float = 5e-4, plugins: Sequence[str] = ()) -> list[Scenario]:
@@ -101,8 +128,8 @@ def scenarios(arms: Sequence[str] = ARMS, cases: Sequence[str] | None = None,
     controllers = GAINS if controllers is None else controllers
     cases = list(CASES) if cases is None else list(cases)
     for c in cases:
-        if c not in CASES:
-            raise ParameterError("cases", "name cases of " + "; ".join(CASES), c)
+        if c not in CASES and c not in HELDOUT_CASES:
+            raise ParameterError("cases", "name cases of " + "; ".join(CASES + HELDOUT_CASES), c)
     out = []
     for arm in arms:
         robot = load_robot(arm)
@@ -112,7 +139,7 @@ def scenarios(arms: Sequence[str] = ARMS, cases: Sequence[str] | None = None,
                     torque_limit="urdf" if all(e is not None and e < 1e5 for e in robot.limits()["effort"]) else None,
                     reference={"kind": "sinusoid", "offset": home, "amplitude": [0.2] * n, "frequency": [0.4] * n},
                     plugins=list(plugins))
-        table = _cases(torque_scale(robot), T)
+        table = {**_cases(torque_scale(robot), T), **_heldout_cases(torque_scale(robot), T, home)}
         for case in cases:
             for label, (kind, params) in controllers.items():
                 d = {**base, **table[case], "controller": kind, "params": dict(params),
@@ -139,7 +166,8 @@ def compare(out: str | os.PathLike, *, arms: Sequence[str] = ARMS, cases: Sequen
     rows = [_row(r) for r in table.rows]
     with staged_folder(out) as stage:
         cols = ["arm", "case", "controller", "status", "settling_time_s", "iae", "rms_error_late_rad",
-                "peak_torque_Nm", "effort_excess", "torque_energy", "warnings", "run_id"]
+                "peak_torque_Nm", "effort_excess", "torque_energy", "torque_variation_Nm_s", "torque_hf_share",
+                "warnings", "run_id"]
         atomic_write_text(stage / "compare.csv", csv_text(rows, cols))
         atomic_write_text(stage / "compare.md", markdown(rows))
         if figures:
@@ -157,12 +185,29 @@ def _row(r: dict[str, Any]) -> dict[str, Any]:
             "settling_time_s": r.get("total_settling_time"), "iae": sum(r["iae"]) if ok else None,
             "rms_error_late_rad": r.get("rms_error_late"), "peak_torque_Nm": r.get("peak_torque_max"),
             "effort_excess": r.get("effort_excess"), "torque_energy": sum(r["torque_energy"]) if ok else None,
+            "torque_variation_Nm_s": r.get("worst_torque_variation"), "torque_hf_share": r.get("worst_torque_hf_share"),
             "warnings": r.get("warnings") or "", "run_id": r["run_id"]}
 
 
+#: warnings that earn a cell its ``!``
+LIMIT_WARNINGS = ("effort_limit", "torque_saturated", "position_limit", "velocity_limit", "adaptive_runaway")
+
+
+def cell(r: dict[str, Any]) -> str:
+    """A table cell of a row: its late RMS error [rad]; ``flails`` above :data:`FLAIL_RAD` (the
+    figure of a run thrashing at its limits is chaotic, not a measurement); ``×`` a failed run; a
+    trailing ``!`` a run that broke or sat at a limit (:data:`LIMIT_WARNINGS`), ``~`` one that chatters."""
+    if r["status"] != "ok":
+        return "×"
+    v = r["rms_error_late_rad"]
+    text = "flails" if v is None or not v <= FLAIL_RAD else f"{v:.2e}"
+    warned = r.get("warnings") or ""
+    return (text + (" !" if any(k in warned for k in LIMIT_WARNINGS) else "")
+            + (" ~" if "chattering" in warned else ""))
+
+
 def markdown(rows: list[dict[str, Any]]) -> str:
-    """The table per arm: one row per controller, one column per case, the late RMS error [rad]
-    (``×`` a run that failed, ``!`` one with warnings of limits or saturation)."""
+    """The table per arm: one row per controller, one column per case, each a :func:`cell`."""
     lines = []
     for arm in dict.fromkeys(r["arm"] for r in rows):
         mine = [r for r in rows if r["arm"] == arm]
@@ -171,17 +216,12 @@ def markdown(rows: list[dict[str, Any]]) -> str:
         lines += [f"**{arm}**: RMS tracking error over the second half [rad]", "",
                   "| controller | " + " | ".join(cases) + " |", "|---|" + "---|" * len(cases)]
         for c in ctrls:
-            cells = []
-            for case in cases:
-                r = next(x for x in mine if x["controller"] == c and x["case"] == case)
-                if r["status"] != "ok":
-                    cells.append("×")
-                else:
-                    flag = any(k in r["warnings"] for k in ("effort_limit", "torque_saturated", "position_limit",
-                                                            "velocity_limit"))
-                    cells.append(f"{r['rms_error_late_rad']:.2e}" + (" !" if flag else ""))
+            cells = [cell(next(x for x in mine if x["controller"] == c and x["case"] == case)) for case in cases]
             lines.append(f"| {c} | " + " | ".join(cells) + " |")
         lines.append("")
+    lines += [f"`flails`: late RMS error above {FLAIL_RAD:g} rad (the run thrashes; its figure is not a "
+              "measurement); `×`: the run failed; `!`: a torque, position or speed limit was reached or broken, "
+              "or an adaptive gain ran away; `~`: the torque chatters (`ftsmc.verdict`).", ""]
     return "\n".join(lines)
 
 
@@ -295,5 +335,6 @@ def update_readme(readme: str | os.PathLike, rows: list[dict[str, Any]], out: st
                                                              "docs/compare/compare.md"))
 
 
-__all__ = ["ARMS", "CASES", "GAINS", "compare", "home_pose", "markdown", "readme_section", "scenarios",
+__all__ = ["ARMS", "CASES", "FLAIL_RAD", "GAINS", "HELDOUT_CASES", "LIMIT_WARNINGS", "cell", "compare", "home_pose",
+           "markdown", "readme_section", "scenarios",
            "torque_scale", "update_readme"]

@@ -1,4 +1,16 @@
-r"""Performance metrics of a run: IAE, ITAE, settling and reaching times, torque measures."""
+r"""Performance metrics of a run: IAE, ITAE, settling and reaching times, torque measures, chattering.
+
+**Chattering** is measured on the second half of the analysed window (the *late* part, where a
+run that has converged only holds the reference), per joint:
+
+- ``torque_variation``: the total variation of the logged torque per second,
+  :math:`\frac{1}{t_1 - t_h}\sum_k |\tau_{k+1} - \tau_k|` [N·m/s];
+- ``torque_hf_share``: the share of the torque's power above :data:`CHATTER_CUTOFF_HZ`, from the
+  periodogram of the mean-removed, Hann-windowed late samples (in [0, 1]; nan where the samples
+  are too few, or too sparse to see that frequency: a sample rate ≤ twice the cutoff).
+
+Both read the logged samples: with ``log_every`` > 1 they see less of the torque than was applied
+(lower bounds)."""
 
 from __future__ import annotations
 
@@ -8,6 +20,9 @@ from typing import Any
 import numpy as np
 
 from . import _validate as _v
+
+#: the frequency above which torque power counts as chattering [Hz]
+CHATTER_CUTOFF_HZ = 50.0
 
 
 def _trapz(y: np.ndarray, t: np.ndarray, axis: int = 0) -> np.ndarray:
@@ -56,7 +71,10 @@ class Metrics:
         iae: ∫|e|dt per joint [rad·s]; itae: ∫t|e|dt per joint [rad·s²];
         settling_time: per joint, |e| ≤ ``error_tol`` from then on [s] (nan: not settled);
         reaching_time: per joint, |s| ≤ ``sliding_tol`` from then on [s];
-        peak_torque: max |τ| per joint [N·m]; torque_energy: ∫τ²dt per joint [N²·m²·s].
+        peak_torque: max |τ| per joint [N·m]; torque_energy: ∫τ²dt per joint [N²·m²·s];
+        torque_variation: total variation of τ per second over the second half, per joint [N·m/s];
+        torque_hf_share: share of τ's power above :data:`CHATTER_CUTOFF_HZ` over the second half,
+            per joint (nan: too few samples).
     """
 
     iae: list[float]
@@ -65,6 +83,8 @@ class Metrics:
     reaching_time: list[float]
     peak_torque: list[float]
     torque_energy: list[float]
+    torque_variation: list[float]
+    torque_hf_share: list[float]
     error_tol: float
     sliding_tol: float
 
@@ -77,11 +97,57 @@ class Metrics:
     def total_reaching_time(self) -> float:
         return float(np.max(self.reaching_time))
 
+    @property
+    def worst_torque_variation(self) -> float:
+        """The largest per-joint torque variation over the second half [N·m/s]."""
+        return float(np.max(self.torque_variation))
+
+    @property
+    def worst_torque_hf_share(self) -> float:
+        """The largest per-joint share of torque power above the cutoff (nan if not measurable)."""
+        v = np.asarray(self.torque_hf_share, dtype=float)
+        return float(np.max(v)) if np.isfinite(v).all() else float("nan")
+
     def to_dict(self) -> dict[str, Any]:
         d = {f: (list(v) if isinstance(v, list) else v) for f, v in self.__dict__.items()}
         d["total_settling_time"] = self.total_settling_time
         d["total_reaching_time"] = self.total_reaching_time
+        d["worst_torque_variation"] = self.worst_torque_variation
+        d["worst_torque_hf_share"] = self.worst_torque_hf_share
         return d
+
+
+def late_start(t: np.ndarray) -> int:
+    """The index of the first sample of the second half of ``t`` (the *late* window)."""
+    t = np.asarray(t)
+    return int(np.searchsorted(t, t[0] + 0.5 * (t[-1] - t[0]), side="left"))
+
+
+def chattering(t: np.ndarray, tau: np.ndarray, cutoff: float = CHATTER_CUTOFF_HZ) -> tuple[np.ndarray, np.ndarray]:
+    """``(torque_variation, torque_hf_share)`` of runs ``tau (runs, N, nv)`` on ``t (N,)`` over its
+    second half, each ``(runs, nv)`` (see the module docstring)."""
+    t = np.asarray(t)
+    B, N, n = tau.shape
+    k0 = late_start(t)
+    late = tau[:, k0:]
+    span = float(t[-1] - t[k0]) if N else 0.0
+    if late.shape[1] < 2 or not span > 0:
+        nan = np.full((B, n), np.nan)
+        return nan, nan.copy()
+    tv = np.abs(np.diff(late, axis=1)).sum(axis=1) / span
+    m = late.shape[1]
+    rate = (m - 1) / span  # samples per second (a uniform grid: fixed steps, logged every k-th)
+    share = np.full((B, n), np.nan)
+    if m >= 8 and rate > 2.0 * cutoff:
+        x = late - late.mean(axis=1, keepdims=True)
+        x = x * np.hanning(m)[None, :, None]
+        power = np.abs(np.fft.rfft(x, axis=1)) ** 2
+        freq = np.fft.rfftfreq(m, d=1.0 / rate)
+        total = power[:, 1:].sum(axis=1)
+        high = power[:, freq > cutoff].sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            share = np.where(total > 0, high / np.where(total > 0, total, 1.0), 0.0)
+    return tv, share
 
 
 def batch_metrics(t: np.ndarray, e: np.ndarray, s: np.ndarray, tau: np.ndarray,
@@ -101,6 +167,7 @@ def batch_metrics(t: np.ndarray, e: np.ndarray, s: np.ndarray, tau: np.ndarray,
         "reaching_time": settling_time(t, columns(s), sliding_tol).reshape(B, n),
         "peak_torque": np.max(np.abs(tau), axis=1),
         "torque_energy": _trapz(tau * tau, t, 1),
+        **dict(zip(("torque_variation", "torque_hf_share"), chattering(t, tau))),
     }
 
 
@@ -112,4 +179,5 @@ def compute_metrics(t: np.ndarray, e: np.ndarray, s: np.ndarray, tau: np.ndarray
                    sliding_tol=float(sliding_tol))
 
 
-__all__ = ["Metrics", "batch_metrics", "compute_metrics", "iae", "itae", "settling_time"]
+__all__ = ["CHATTER_CUTOFF_HZ", "Metrics", "batch_metrics", "chattering", "compute_metrics", "iae", "itae",
+           "late_start", "settling_time"]

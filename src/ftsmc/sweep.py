@@ -23,6 +23,7 @@ import math
 import os
 import time
 import tomllib
+import weakref
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,7 +35,7 @@ from ._io import atomic_path, atomic_write_text
 from ._pool import Jobs
 from ._version import __version__
 from .errors import FtsmcError, ParameterError
-from .metrics import batch_metrics
+from .metrics import batch_metrics, late_start
 from .verdict import DEFAULT_ERROR_TOL, batch_warnings
 from .scenarios import PER_RUN_FIELDS, Scenario, ScenarioError
 
@@ -181,8 +182,10 @@ class Grid:
 
 
 #: the metric columns of a row: per-joint lists, then scalars (None where a run failed)
-LIST_METRICS = ("iae", "itae", "settling_time", "reaching_time", "peak_torque", "torque_energy")
-SCALAR_METRICS = ("total_settling_time", "total_reaching_time", "peak_torque_max", "rms_error_late", "effort_excess")
+LIST_METRICS = ("iae", "itae", "settling_time", "reaching_time", "peak_torque", "torque_energy", "torque_variation",
+                "torque_hf_share")
+SCALAR_METRICS = ("total_settling_time", "total_reaching_time", "peak_torque_max", "rms_error_late", "effort_excess",
+                  "effort_ratio_late", "worst_torque_variation", "worst_torque_hf_share")
 #: the most rows for which ``table.csv`` is written beside ``table.parquet``
 CSV_MAX_ROWS = 10_000
 #: the largest sweep for which the client loads the compiled kernels before its local pool forks
@@ -341,22 +344,31 @@ def _rows(results: list[Any], error_tol: float, sliding_tol: float) -> list[dict
 
     ``rms_error_late`` is the RMS tracking error over the second half of the run [rad];
     ``effort_excess`` the largest ``peak |τ| / effort limit − 1`` over the joints with a limit
-    (0 within the limits, None without any)."""
+    (0 within the limits, None without any); ``effort_ratio_late`` the largest ``|τ| / effort limit``
+    over the second half (1 where a clipped torque sat at its limit, None without limits);
+    ``worst_torque_variation`` and ``worst_torque_hf_share`` the largest per-joint chattering
+    figures (:mod:`ftsmc.metrics`)."""
     first = results[0]
     t = np.asarray(first.t)
     if any(len(r.t) != len(t) or not np.array_equal(r.t, t) for r in results[1:]):
         return [_rows([r], error_tol, sliding_tol)[0] for r in results]  # not one time grid: each alone
     one = len(results) == 1
     E = first.e[None] if one else np.stack([r.e for r in results])
-    m = batch_metrics(t, E, first.s[None] if one else np.stack([r.s for r in results]),
-                      first.tau[None] if one else np.stack([r.tau for r in results]), error_tol, sliding_tol)
-    late = E[:, t >= t[0] + 0.5 * (t[-1] - t[0])]
+    TAU = first.tau[None] if one else np.stack([r.tau for r in results])
+    m = batch_metrics(t, E, first.s[None] if one else np.stack([r.s for r in results]), TAU, error_tol, sliding_tol)
+    k0 = late_start(t)
+    late = E[:, k0:]
     late = (late * late).reshape(len(results), -1)  # each run's squares in one row: summed as one run's alone
     rms = np.sqrt(np.mean(late, axis=1)) if late.shape[1] else None
     effort = np.array([np.nan if e is None else e for e in (first.meta.get("limits") or {}).get("effort", [])] or
                       [np.nan] * first.nv, dtype=float)
     ok = np.isfinite(effort) & (effort > 0)
     excess = np.max(m["peak_torque"][:, ok] / effort[ok] - 1.0, axis=1).tolist() if ok.any() else None
+    late_ratio = (np.max(np.abs(TAU[:, k0:, ok]).max(axis=1) / effort[ok], axis=1).tolist()
+                  if ok.any() and TAU.shape[1] > k0 else None)
+    hf = m["torque_hf_share"]
+    worst_hf = np.where(np.isfinite(hf).all(axis=1), np.max(hf, axis=1), np.nan).tolist()
+    worst_tv = np.max(m["torque_variation"], axis=1).tolist()
     warned = ([r.warnings for r in results] if error_tol == DEFAULT_ERROR_TOL
               else batch_warnings(results, error_tol))
     lists = {k: m[k].tolist() for k in LIST_METRICS}
@@ -370,6 +382,9 @@ def _rows(results: list[Any], error_tol: float, sliding_tol: float) -> list[dict
         row["peak_torque_max"] = max(lists["peak_torque"][b])
         row["rms_error_late"] = None if rms is None else float(rms[b])
         row["effort_excess"] = None if excess is None else float(max(0.0, excess[b]))
+        row["effort_ratio_late"] = None if late_ratio is None else float(late_ratio[b])
+        row["worst_torque_variation"] = None if worst_tv[b] != worst_tv[b] else float(worst_tv[b])
+        row["worst_torque_hf_share"] = None if worst_hf[b] != worst_hf[b] else float(worst_hf[b])
         row["warnings"] = "; ".join(sorted({f"{w['kind']}:{w['joint']}" for w in warned[b]}))
         rows.append(row)
     return rows
@@ -541,8 +556,27 @@ class _Log:
             yield
 
 
+#: the lock files this process holds open (their locks are not a forked child's: see _lock)
+_HELD_LOCKS: "weakref.WeakSet[Any]" = weakref.WeakSet()
+
+
+def _drop_inherited_locks() -> None:
+    """In a forked child (a pool's worker started during a sweep): close the lock files it inherited,
+    so that the lock is released when the sweep that took it ends, not when the worker does."""
+    for fh in list(_HELD_LOCKS):
+        try:
+            fh.close()
+        except OSError:
+            pass
+    _HELD_LOCKS.clear()
+
+
+os.register_at_fork(after_in_child=_drop_inherited_locks)
+
+
 def _lock(out_dir: Path):
-    """An exclusive lock on ``out_dir/.lock`` for the sweep's life (released by the OS if it dies)."""
+    """An exclusive lock on ``out_dir/.lock`` for the sweep's life (released by the OS if it dies;
+    never held by the processes it forks)."""
     import fcntl
 
     fh = open(out_dir / ".lock", "a+")
@@ -558,6 +592,7 @@ def _lock(out_dir: Path):
     fh.truncate()
     fh.write(str(os.getpid()))
     fh.flush()
+    _HELD_LOCKS.add(fh)
     return fh
 
 

@@ -10,7 +10,18 @@ Each warning is a plain dict with at least ``kind``, ``joint`` (where it applies
 - ``effort_limit``: a joint's torque went beyond its URDF effort limit without being clipped
   (``peak`` and ``limit`` [N·m], ``share``);
 - ``position_limit``, ``velocity_limit``: a joint left its URDF position range [rad] or exceeded
-  its velocity limit [rad/s] (``peak``, ``limit``, ``first_t`` [s]).
+  its velocity limit [rad/s] (``peak``, ``limit``, ``first_t`` [s]);
+- ``chattering``: over the second half of the run, at least :data:`CHATTER_SHARE` of a joint's
+  torque power lies above :data:`~ftsmc.metrics.CHATTER_CUTOFF_HZ` *and* its total variation per
+  second is at least that of a swing of :data:`CHATTER_AMPLITUDE` of its late peak torque at the
+  cutoff, ``4 · cutoff · CHATTER_AMPLITUDE · peak`` (so that round-off on a held torque is not
+  chattering) (``share``, ``variation`` [N·m/s]);
+- ``adaptive_runaway``: an adaptive gain (a controller state whose name contains ``_hat``) ended
+  :data:`RUNAWAY_GROWTH` times or more above what it was when the torque was first clipped (and
+  above 1 in its own units) while the torque sat at its limit for at least :data:`RUNAWAY_CLIPPED`
+  of the run: the law asks for ever more than the motors give (``state``, ``start``, ``end``,
+  ``share``). The remedies: smaller adaptation rate or gains (``ftsmc tune``), or a bound that
+  cannot wind up.
 
 Limits are checked on the logged samples (every step unless ``log_every`` > 1). They come from
 ``Result.meta["limits"]``, written by the simulator from the plant, so a saved run is judged
@@ -23,9 +34,19 @@ from typing import Any
 
 import numpy as np
 
+from .metrics import CHATTER_CUTOFF_HZ, chattering, late_start
+
 #: the tolerance of ``not_settled`` in a result's own warnings [rad] (the metrics' default ``error_tol``)
 DEFAULT_ERROR_TOL = 1e-2
-KINDS = ("not_settled", "torque_saturated", "effort_limit", "position_limit", "velocity_limit")
+KINDS = ("not_settled", "torque_saturated", "effort_limit", "position_limit", "velocity_limit", "chattering",
+         "adaptive_runaway")
+#: ``chattering``: the least share of late torque power above the cutoff
+CHATTER_SHARE = 0.5
+#: ``chattering``: the least swing at the cutoff, as a share of the joint's late peak torque
+CHATTER_AMPLITUDE = 0.01
+#: ``adaptive_runaway``: the least growth of an adaptive gain while clipped, and the least clipped share
+RUNAWAY_GROWTH = 100.0
+RUNAWAY_CLIPPED = 0.05
 
 
 def _names(result) -> list[str]:
@@ -117,6 +138,8 @@ def _warnings(results, error_tol: float) -> list[list[dict[str, Any]]]:
             out[b].append({"kind": "torque_saturated", "joint": names[j], "share": share, "limit": float(lim[j]),
                            "message": f"{names[j]}: torque at its limit {lim[j]:g} N·m for {100 * share:.3g} % "
                                       "of the run"})
+        _runaway(results, TAU, lim, out)
+    _chattering(results, names, out)
     limits = meta.get("limits") if isinstance(meta.get("limits"), dict) else {}
     if not limits:
         return out
@@ -160,9 +183,57 @@ def _warnings(results, error_tol: float) -> list[list[dict[str, Any]]]:
     return out
 
 
+def _chattering(results, names: list[str], out: list[list[dict[str, Any]]]) -> None:
+    """``chattering`` warnings (see the module docstring)."""
+    t = np.asarray(results[0].t)
+    TAU = results[0].tau[None] if len(results) == 1 else np.stack([r.tau for r in results])
+    tv, share = chattering(t, TAU)
+    k0 = late_start(t)
+    if TAU.shape[1] - k0 < 2:
+        return
+    late_peak = _over_time(np.max, np.abs(TAU[:, k0:]))
+    with np.errstate(invalid="ignore"):
+        flagged = (share >= CHATTER_SHARE) & (tv >= 4 * CHATTER_CUTOFF_HZ * CHATTER_AMPLITUDE * late_peak) \
+            & (late_peak > 0)
+    for b, j in (zip(*np.nonzero(flagged)) if flagged.any() else ()):
+        out[b].append({"kind": "chattering", "joint": names[j], "share": float(share[b, j]),
+                       "variation": float(tv[b, j]),
+                       "message": f"{names[j]}: the torque chatters, {100 * share[b, j]:.3g} % of its power above "
+                                  f"{CHATTER_CUTOFF_HZ:g} Hz over the second half, total variation "
+                                  f"{tv[b, j]:.3g} N·m/s; a boundary layer (boundary_layer, eps) or smaller "
+                                  "switching gains smooth it"})
+
+
+def _runaway(results, TAU: np.ndarray, lim: np.ndarray, out: list[list[dict[str, Any]]]) -> None:
+    """``adaptive_runaway`` warnings (see the module docstring)."""
+    names = results[0].meta.get("state_names")
+    if not isinstance(names, list):
+        return
+    hats = [i for i, nm in enumerate(names) if isinstance(nm, str) and "_hat" in nm]
+    if not hats:
+        return
+    clipped = (TAU >= lim * (1 - 1e-12)).any(axis=2)  # (runs, N): some joint at its limit
+    for b, r in enumerate(results):
+        if r.xc.shape[1] != len(names) or not clipped[b].any():
+            continue
+        share = float(np.mean(clipped[b]))
+        if share < RUNAWAY_CLIPPED:
+            continue
+        k = int(np.argmax(clipped[b]))
+        for i in hats:
+            start, end = float(abs(r.xc[k, i])), float(abs(r.xc[-1, i]))
+            if end >= RUNAWAY_GROWTH * max(start, 1.0):
+                out[b].append({"kind": "adaptive_runaway", "joint": names[i], "state": names[i], "start": start,
+                               "end": end, "share": share,
+                               "message": f"{names[i]} ran away while the torque was clipped: {start:.3g} → "
+                                          f"{end:.3g} ({100 * share:.3g} % of the run at the torque limit); lower "
+                                          "adaptation_rate or the gains (ftsmc tune finds gains within the motors' "
+                                          "limits)"})
+
+
 def format_warnings(warnings: list[dict[str, Any]]) -> str:
     """One line per warning: ``warning [kind] message``."""
     return "\n".join(f"warning [{w['kind']}] {w['message']}" for w in warnings)
 
 
-__all__ = ["DEFAULT_ERROR_TOL", "KINDS", "batch_warnings", "format_warnings", "run_warnings"]
+__all__ = ["CHATTER_AMPLITUDE", "CHATTER_SHARE", "DEFAULT_ERROR_TOL", "KINDS", "RUNAWAY_CLIPPED", "RUNAWAY_GROWTH", "batch_warnings", "format_warnings", "run_warnings"]

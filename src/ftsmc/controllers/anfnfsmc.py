@@ -39,21 +39,22 @@ class ANFNFSMCParams(Params):
             per joint, the same start for every joint).
     """
 
-    alpha1: float = gain(1.0)
-    c1: float = gain(1.0, _v.MIN_GAIN, lo_open=False)
+    alpha1: float = gain(1.0, search=(0.1, 30.0))
+    c1: float = gain(1.0, _v.MIN_GAIN, lo_open=False, search=(0.1, 30.0))
     r1: float = param(2.0, 1.0, _v.MAX_EXPONENT)
     phi1: float = param(0.6, 0.5, 1.0, hi_open=True, why="so that sig(g)^(2-1/phi1) stays bounded at g = 0")
-    alpha2: float = gain(2.0)
-    c2: float = gain(2.0)
+    alpha2: float = gain(2.0, search=(0.1, 100.0))
+    c2: float = gain(2.0, search=(0.1, 100.0))
     r2: float = param(2.5, 1.0, _v.MAX_EXPONENT)
     phi2: float = param(0.6, 0.0, 1.0, hi_open=True)
-    eps: float = param(0.01, 1e-9, 1.0, lo_open=False, hi_open=True, why="so that pi/(2 eps) stays finite")
-    boundary_layer: float = gain(0.0, lo_open=False)
-    adaptation_rate: float = gain(1.0)
+    eps: float = param(0.01, 1e-9, 1.0, lo_open=False, hi_open=True, why="so that pi/(2 eps) stays finite",
+                       search=(1e-4, 0.5))
+    boundary_layer: float = gain(0.0, lo_open=False, search=(1e-6, 1.0))
+    adaptation_rate: float = gain(1.0, search=(0.1, 1000.0))
     adaptation: str = choice("paper", ("paper", "per_joint"))
     #: â(0) = (â0, â1, â2) at t0 (the paper starts at 0; Theorem 2's time bound assumes the bound
     #: already covers the uncertainty)
-    a0_init: float = gain(0.0, lo_open=False)
+    a0_init: float = gain(0.0, lo_open=False, search=(1e-2, 3e3))
     a1_init: float = gain(0.0, lo_open=False)
     a2_init: float = gain(0.0, lo_open=False)
 

@@ -63,6 +63,9 @@ class Range:
     lo_open: bool = True
     hi_open: bool = False
     why: str = ""
+    #: where ``ftsmc tune`` searches this parameter by default, ``(lo, hi)`` inside the range (None:
+    #: not tuned unless asked for)
+    search: tuple[float, float] | None = None
 
     def check(self, name: str, value: Any, params: Any) -> float:
         v = value if type(value) is float else _v.real(name, value)
@@ -83,14 +86,23 @@ class Range:
 
 
 def param(default: float, lo: float | str = -math.inf, hi: float | str = math.inf, *, lo_open: bool = True,
-          hi_open: bool = False, why: str = "") -> Any:
+          hi_open: bool = False, why: str = "", search: tuple[float, float] | None = None) -> Any:
     """A parameter field with its allowed range, declared once (checked by :class:`Params`).
 
     ``param(1.0, 0, 1e6)`` is ``(0, 1e6]``; ``lo_open`` / ``hi_open`` choose the ends; an end may
     name another field (``param(2.0, "kappa2", 10)``: ``kappa2 < kappa1 ≤ 10``); ``why`` is added
-    to the error message.
+    to the error message; ``search = (lo, hi)`` is where ``ftsmc tune`` looks for it by default
+    (on a log scale where ``hi / lo >= 10``).
     """
-    return dataclasses.field(default=default, metadata={"range": Range(lo, hi, lo_open, hi_open, why)})
+    if search is not None:
+        if not (isinstance(search, tuple) and len(search) == 2 and all(isinstance(x, (int, float)) for x in search)
+                and math.isfinite(search[0]) and math.isfinite(search[1]) and search[0] < search[1]):
+            raise TypeError(f"param(search=...) must be a tuple (lo, hi) of finite numbers with lo < hi; got {search!r}")
+        for x, end, bad in ((search[0], lo, lambda a, b: a < b), (search[1], hi, lambda a, b: a > b)):
+            if not isinstance(end, str) and bad(x, end):
+                raise TypeError(f"param(search={search!r}) must lie inside the parameter's range [{lo}, {hi}]")
+        search = (float(search[0]), float(search[1]))
+    return dataclasses.field(default=default, metadata={"range": Range(lo, hi, lo_open, hi_open, why, search)})
 
 
 def choice(default: str, options: tuple[str, ...]) -> Any:
@@ -100,9 +112,11 @@ def choice(default: str, options: tuple[str, ...]) -> Any:
     return dataclasses.field(default=default, metadata={"choices": tuple(options)})
 
 
-def gain(default: float, lo: float = 0.0, hi: float = _v.MAX_GAIN, *, lo_open: bool = True) -> Any:
-    """A gain in ``(lo, hi]`` (default ``(0, 1e6]``: beyond it double precision overflows)."""
-    return param(default, lo, hi, lo_open=lo_open)
+def gain(default: float, lo: float = 0.0, hi: float = _v.MAX_GAIN, *, lo_open: bool = True,
+         search: tuple[float, float] | None = None) -> Any:
+    """A gain in ``(lo, hi]`` (default ``(0, 1e6]``: beyond it double precision overflows);
+    ``search`` as in :func:`param`."""
+    return param(default, lo, hi, lo_open=lo_open, search=search)
 
 
 class Params:
@@ -113,6 +127,9 @@ class Params:
     refused with ``NAME must lie in (lo, hi]; got VALUE``. Subclasses may add cross-field
     checks in :meth:`check`.
     """
+
+    #: fields a subclass inherits with a ``search`` interval but does not use (never tuned)
+    untuned: ClassVar[tuple[str, ...]] = ()
 
     def __post_init__(self) -> None:
         ranges = type(self)._ranges()
@@ -156,6 +173,13 @@ class Params:
 
     def check(self) -> None:
         """Extra cross-field checks (none by default)."""
+
+    @classmethod
+    def search_space(cls) -> dict[str, tuple[float, float]]:
+        """The parameters ``ftsmc tune`` searches by default and where: ``{field: (lo, hi)}`` of the
+        fields declared with ``search=``, in declaration order."""
+        return {f.name: f.metadata["range"].search for f in dataclasses.fields(cls)
+                if "range" in f.metadata and f.metadata["range"].search is not None and f.name not in cls.untuned}
 
     @classmethod
     def names(cls) -> list[str]:

@@ -15,8 +15,8 @@ class ComputedTorqueParams(Params):
     """Computed-torque PD gains: ``kp`` [1/s²] in (0, 1e8] and ``kd`` [1/s] in [1e-6, 1e8]
     (default ωn = 5 rad/s, ζ = 1)."""
 
-    kp: float = param(25.0, 0.0, 1e8)
-    kd: float = param(10.0, _v.MIN_GAIN, 1e8, lo_open=False)  # a divisor in s
+    kp: float = param(25.0, 0.0, 1e8, search=(1.0, 1e4))
+    kd: float = param(10.0, _v.MIN_GAIN, 1e8, lo_open=False, search=(0.5, 500.0))  # a divisor in s
 
 
 @njit(**JIT)

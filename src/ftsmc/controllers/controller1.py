@@ -22,11 +22,11 @@ class Controller1Params(Params):
 
     kappa1: float = param(2.0, "kappa2", _v.MAX_EXPONENT, why="(kappa1 > kappa2)")
     kappa2: float = param(5.0 / 3.0, 1.0, 2.0, hi_open=True)
-    ell1: float = gain(1.0)
-    ell2: float = gain(2.0)
-    a0: float = gain(12.0, lo_open=False)
-    a1: float = gain(2.2, lo_open=False)
-    a2: float = gain(2.8, lo_open=False)
+    ell1: float = gain(1.0, search=(0.03333, 30))
+    ell2: float = gain(2.0, search=(0.06667, 60))
+    a0: float = gain(12.0, lo_open=False, search=(0.4, 360))
+    a1: float = gain(2.2, lo_open=False, search=(0.07333, 66))
+    a2: float = gain(2.8, lo_open=False, search=(0.09333, 84))
 
 
 @njit(**JIT)

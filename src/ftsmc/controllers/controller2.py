@@ -20,12 +20,12 @@ class Controller2Params(Params):
         k: linear reaching gain in (0, 1e6]; omega0: in [0, 1e6]; omega2: adaptation rate in [0, 1e6].
     """
 
-    Gamma: float = gain(1.0)
-    l: float = gain(2.0)  # noqa: E741 - the paper's name
-    nu: float = gain(4.0)
-    k: float = gain(2.0)
-    omega0: float = gain(20.0, lo_open=False)
-    omega2: float = gain(1.0, lo_open=False)
+    Gamma: float = gain(1.0, search=(0.03333, 30))
+    l: float = gain(2.0, search=(0.06667, 60))  # noqa: E741 - the paper's name
+    nu: float = gain(4.0, search=(0.1333, 120))
+    k: float = gain(2.0, search=(0.06667, 60))
+    omega0: float = gain(20.0, lo_open=False, search=(0.6667, 600))
+    omega2: float = gain(1.0, lo_open=False, search=(0.03333, 30))
 
 
 @njit(**JIT)

@@ -21,15 +21,15 @@ class Controller3Params(Params):
         kappa: in (0, 1e6]; xi: in [0, 1e6]; upsilon0..2: in (0, 1e6].
     """
 
-    iota1: float = gain(1.0)
-    iota2: float = gain(1.0, _v.MIN_GAIN, lo_open=False)
+    iota1: float = gain(1.0, search=(0.03333, 30))
+    iota2: float = gain(1.0, _v.MIN_GAIN, lo_open=False, search=(0.03333, 30))
     varphi1: float = param(2.0, "varphi2", _v.MAX_EXPONENT, why="(varphi1 > varphi2)")
     varphi2: float = param(5.0 / 3.0, 1.0, 2.0, hi_open=True)
-    kappa: float = gain(2.0)
-    xi: float = gain(1.0, lo_open=False)
-    upsilon0: float = gain(1.0)
-    upsilon1: float = gain(1.0)
-    upsilon2: float = gain(1.0)
+    kappa: float = gain(2.0, search=(0.06667, 60))
+    xi: float = gain(1.0, lo_open=False, search=(0.03333, 30))
+    upsilon0: float = gain(1.0, search=(0.03333, 30))
+    upsilon1: float = gain(1.0, search=(0.03333, 30))
+    upsilon2: float = gain(1.0, search=(0.03333, 30))
 
 
 @njit(**JIT)

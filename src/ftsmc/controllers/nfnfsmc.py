@@ -20,9 +20,11 @@ class NFNFSMCParams(ANFNFSMCParams):
             uncertainty [rad/s²] in place of the adaptive ``(â0, â1, â2)``.
     """
 
-    b0: float = gain(5.0, lo_open=False)
-    b1: float = gain(1.0, lo_open=False)
-    b2: float = gain(1.0, lo_open=False)
+    untuned = ("adaptation_rate", "adaptation", "a0_init", "a1_init", "a2_init")
+
+    b0: float = gain(5.0, lo_open=False, search=(0.1667, 150))
+    b1: float = gain(1.0, lo_open=False, search=(0.03333, 30))
+    b2: float = gain(1.0, lo_open=False, search=(0.03333, 30))
 
 
 # b0, b1, b2 are the last three fields, before the 2 N_ETA values the vector ends with (read from

@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import atexit
 import base64
+import html as _html
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -145,7 +147,14 @@ if (/[#&]render\b/.test(window.location.hash)) {{
   function tint() {{ {tints}.forEach(function (tint) {{
     viewer.scene_tree.find(tint.path).object.traverse(function (o) {{
       if (!o.material) return;
-      var many = Array.isArray(o.material), ms = (many ? o.material : [o.material]).map(function (m) {{
+      // a Collada mesh of several materials may hold a multi-material (its .materials) or entries
+      // that are not three.js materials: those are tinted through their parts or left as they are
+      function tinted(m) {{
+        if (m && typeof m.clone !== "function" && Array.isArray(m.materials)) {{
+          m.materials = m.materials.map(tinted);
+          return m;
+        }}
+        if (!m || typeof m.clone !== "function") return m;
         m = m.clone();
         if (m.color) m.color.setRGB(tint.color[0], tint.color[1], tint.color[2]);
         if (m.map) m.map = null;
@@ -154,7 +163,8 @@ if (/[#&]render\b/.test(window.location.hash)) {{
         m.depthWrite = false;
         m.needsUpdate = true;
         return m;
-      }});
+      }}
+      var many = Array.isArray(o.material), ms = (many ? o.material : [o.material]).map(tinted);
       o.material = many ? ms : ms[0];
     }});
   }}); }}
@@ -420,9 +430,20 @@ def build_scene(result, robot: Robot | None = None, fps: float = 30.0, camera: A
     return window, float(tf[-1] - tf[0]), view, legend
 
 
-def _legend_html(legend: list[dict[str, Any]]) -> str:
-    import html as _html
+#: what a JSON value embedded in a ``<script>`` element must not contain literally: ``</script>``
+#: (or ``<!--``) ends or breaks the element, ``&`` matters in XHTML, U+2028/2029 end a line in
+#: older JavaScript; each becomes its JSON ``\\uXXXX`` escape, which decodes to the same string
+_SCRIPT_UNSAFE = {"<": "\\u003c", ">": "\\u003e", "&": "\\u0026", "\u2028": "\\u2028", "\u2029": "\\u2029"}
+_SCRIPT_UNSAFE_RE = re.compile("[<>&\u2028\u2029]")
 
+
+def _script_json(value: Any) -> str:
+    """``value`` as JSON safe to place inside a ``<script>`` element: labels and scenario names come
+    from files a user may have been sent (untrusted), and ``json.dumps`` alone keeps ``</script>``."""
+    return _SCRIPT_UNSAFE_RE.sub(lambda m: _SCRIPT_UNSAFE[m.group(0)], json.dumps(value))
+
+
+def _legend_html(legend: list[dict[str, Any]]) -> str:
     if not legend:
         return ""
     rows = []
@@ -444,16 +465,16 @@ def recording_html(result, robot: Robot | None = None, fps: float = 30.0, title:
     import struct
 
     blob = b"".join(struct.pack("<I", len(c)) + c for c in window.commands())
-    scene = json.dumps(base64.b64encode(gzip.compress(blob, compresslevel=6, mtime=0)).decode("ascii"))
-    anim = json.dumps(base64.b64encode(window.animation).decode("ascii")) if window.animation else "null"
-    return _PAGE.format(title=title.replace("<", "&lt;"), viewer_js=_viewer_js(), scene=scene,
-                        animation=anim, duration=json.dumps(duration), fps=json.dumps(float(fps)),
-                        title_js=json.dumps(title), view=json.dumps(view), legend=_legend_html(legend),
-                        legend_js=json.dumps([{"text": i["label"] + ("" if i["opaque"] else " (translucent)"),
-                                               "color": i["color"], "opaque": i["opaque"]} for i in legend]),
-                        runs=json.dumps(max(1, len(legend))),
-                        tints=json.dumps([{"path": i["path"], "color": i["color"], "opacity": _OPACITY}
-                                          for i in legend if not i["opaque"]]))
+    scene = _script_json(base64.b64encode(gzip.compress(blob, compresslevel=6, mtime=0)).decode("ascii"))
+    anim = _script_json(base64.b64encode(window.animation).decode("ascii")) if window.animation else "null"
+    return _PAGE.format(title=_html.escape(title), viewer_js=_viewer_js(), scene=scene,
+                        animation=anim, duration=_script_json(duration), fps=_script_json(float(fps)),
+                        title_js=_script_json(title), view=_script_json(view), legend=_legend_html(legend),
+                        legend_js=_script_json([{"text": i["label"] + ("" if i["opaque"] else " (translucent)"),
+                                                 "color": i["color"], "opaque": i["opaque"]} for i in legend]),
+                        runs=_script_json(max(1, len(legend))),
+                        tints=_script_json([{"path": i["path"], "color": i["color"], "opacity": _OPACITY}
+                                            for i in legend if not i["opaque"]]))
 
 
 def _as_results(result) -> list:
@@ -497,8 +518,6 @@ class Replay:
         self.duration = max(float(r.t[-1]) for r in self.results) - self.t0
 
     def _repr_html_(self) -> str:
-        import html as _html
-
         return (f'<iframe srcdoc="{_html.escape(self.html, quote=True)}" style="width: 100%; '
                 f'height: {self.height}px; border: none"></iframe>')
 

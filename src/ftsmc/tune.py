@@ -1,0 +1,587 @@
+r"""Gains for your arm: a robust, saturation-aware gain search over a set of cases.
+
+``tune(controller, arm, out)`` looks for the parameters of one law (built-in or plug-in) that
+track well on one arm in every case of a **robustness set** (default: :data:`ftsmc.compare.CASES`,
+the benchmark's ten cases scaled to the arm's motors, with its reference, horizon and step), then
+checks them on **held-out cases** the search never saw (default: :data:`ftsmc.compare.HELDOUT_CASES`).
+
+**Objective** (minimised), of a candidate's runs over the search cases :math:`c = 1 … K`:
+
+.. math::
+
+    J = \frac{1}{K} \sum_c \log_{10} \max(\mathrm{RMS}_c, e_\text{floor})
+
+with :math:`\mathrm{RMS}_c` the RMS tracking error over the second half of case :math:`c` [rad],
+:data:`ERROR_FLOOR` = 1e-5 rad (below it a case counts as tracked), and a failed or diverged run
+counted as :data:`FAILED_RAD` = 100 rad.
+
+**Constraints**, per case; a candidate that breaks any is *infeasible*:
+
+- no flailing: :math:`\mathrm{RMS}_c \le` :data:`ftsmc.compare.FLAIL_RAD` (1 rad), and the run did
+  not fail;
+- the motors' limits: over the second half, :math:`|\tau_j| <` the joint's effort limit (the runs
+  clip the torque at the URDF limits; sitting at the limit after the start-up transient breaks it);
+- chattering: the worst joint's torque variation per second over the second half
+  (:mod:`ftsmc.metrics`) at most ``chattering_factor`` (default 3) times that of the reference
+  gains in the same case.
+
+An infeasible candidate is scored :math:`1 + \max(J, 0) + \sum v`, its violations :math:`v`
+(how far over each limit, in decades or shares) summed, so every infeasible candidate ranks below
+every feasible one (:math:`J \le 0` there) and the search still sees which is closer to feasible.
+
+The **reference gains** are the benchmark's gain rule for the law (:data:`ftsmc.compare.GAINS`:
+the paper's gains, adaptation rate 10), or the law's defaults; they are the first candidate.
+
+**Search**: the law's declared search intervals (``param(..., search=(lo, hi))``, on a log
+scale where ``hi/lo ≥ 10``), overridable; Optuna's CMA-ES sampler (``cmaes``) after
+``startup`` random candidates, warm-started from them; each generation of candidates ×
+cases runs as batched sweep chunks (:func:`ftsmc.sweep.sweep`) on a local pool or any executor
+(Dask's included). The study lives in ``out/study.journal`` (Optuna's file journal) and every run
+in the sweep log ``out/evals/results.jsonl``, so a tune killed at any point resumes from ``out``
+with no run lost or repeated; with one ``seed``, the same budget gives the same best anywhere.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from . import compare as cmp
+from ._io import atomic_write_text, json_ready
+from .controllers import CONTROLLERS, load_plugin
+from .errors import FtsmcError, ParameterError, UnknownNameError
+from .scenarios import Scenario
+from .sweep import _warm_up, chunk_key, run_id, sweep
+
+#: below this late RMS error a case counts as tracked [rad]
+ERROR_FLOOR = 1e-5
+#: the late RMS error a failed or diverged run counts as [rad]
+FAILED_RAD = 100.0
+#: the default chattering limit: times the reference gains' torque variation in the same case
+CHATTERING_FACTOR = 3.0
+#: the version of the tune folder's layout and objective (a folder of another is not resumed)
+FORMAT = 1
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """One searched parameter: ``lo ≤ value ≤ hi``, sampled on a log scale if ``log``."""
+
+    name: str
+    lo: float
+    hi: float
+    log: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def reference_params(kind: str) -> dict[str, Any]:
+    """The reference gains of law ``kind``: the benchmark's gain rule (its first entry of that kind in
+    :data:`ftsmc.compare.GAINS`), else the law's defaults (an empty override)."""
+    for k, params in cmp.GAINS.values():
+        if k == kind:
+            return dict(params)
+    return {}
+
+
+def search_space(kind: str, space: dict[str, tuple[float, float]] | None = None,
+                 fixed: dict[str, Any] | None = None) -> list[Dimension]:
+    """The searched parameters of law ``kind``: its declared search intervals, with ``space``
+    adding or replacing intervals and ``fixed`` removing parameters (held at the given value).
+
+    Raises:
+        ParameterError: a name that is not a numeric parameter of the law, or an interval that is
+            not ``lo < hi`` inside the parameter's allowed range.
+    """
+    if kind not in CONTROLLERS:
+        raise UnknownNameError("controller", kind, sorted(CONTROLLERS))
+    P = CONTROLLERS[kind].Params
+    ranges = dict(P._ranges())
+    out = dict(P.search_space())
+    for name, iv in (space or {}).items():
+        if name not in ranges:
+            raise ParameterError("space", f"name numeric parameters of {kind} ({', '.join(sorted(ranges))})", name)
+        if not (isinstance(iv, (tuple, list)) and len(iv) == 2
+                and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in iv)
+                and iv[0] < iv[1]):
+            raise ParameterError(f"space[{name}]", "be an interval (lo, hi) of finite numbers with lo < hi", iv)
+        rng = ranges[name]
+        for x in iv:
+            try:
+                rng.check(name, float(x), P())
+            except ParameterError as exc:
+                raise ParameterError(f"space[{name}]", f"lie inside the parameter's range ({exc})", list(iv)) from None
+        out[name] = (float(iv[0]), float(iv[1]))
+    for name in fixed or {}:
+        out.pop(name, None)
+    if not out:
+        raise ParameterError("space", f"name at least one parameter to search ({kind} declares none, or all are "
+                             "fixed)", space)
+    return [Dimension(n, lo, hi, lo > 0 and hi / lo >= 10) for n, (lo, hi) in out.items()]
+
+
+# ----------------------------------------------------------------------------- judging
+@dataclass(frozen=True)
+class Verdict:
+    """A candidate judged on its cases: ``value`` (minimised), ``objective`` (J), ``feasible`` and
+    the reasons it is not (``violations``: one line each)."""
+
+    value: float
+    objective: float
+    feasible: bool
+    violations: tuple[str, ...]
+    #: mean over the cases of log10(torque variation / the reference gains'), nan without reference
+    chattering: float = float("nan")
+    #: the largest |τ| / effort limit over the second halves (nan without limits)
+    effort_ratio: float = float("nan")
+
+
+def judge(rows: Sequence[dict[str, Any]], reference: Sequence[dict[str, Any] | None] | None = None,
+          chattering_factor: float = CHATTERING_FACTOR, names: Sequence[str] | None = None) -> Verdict:
+    """The objective and constraints (module docstring) of one candidate's sweep rows, one per case;
+    ``reference`` the reference gains' rows of the same cases (for the chattering limit; None: no
+    chattering limit)."""
+    if not rows:
+        raise ParameterError("rows", "hold one sweep row per case", rows)
+    names = list(names) if names is not None else [str(r.get("name", k)) for k, r in enumerate(rows)]
+    logs, viol, why, chat, effort = [], 0.0, [], [], []
+    for k, r in enumerate(rows):
+        ok = r.get("status") == "ok"
+        rms = r.get("rms_error_late") if ok else None
+        rms = FAILED_RAD if rms is None or not math.isfinite(rms) else float(rms)
+        logs.append(math.log10(max(rms, ERROR_FLOOR)))
+        if not ok:
+            viol += 2.0
+            why.append(f"{names[k]}: failed ({str(r.get('error', ''))[:120]})")
+            continue
+        if rms > cmp.FLAIL_RAD:
+            viol += 1.0 + math.log10(rms / cmp.FLAIL_RAD)
+            why.append(f"{names[k]}: flails, late RMS error {rms:.3g} rad > {cmp.FLAIL_RAD:g} rad")
+        ratio = r.get("effort_ratio_late")
+        if ratio is not None:
+            effort.append(float(ratio))
+        if ratio is not None and ratio >= 1.0 - 1e-9:
+            viol += 1.0 + (ratio - 1.0)
+            why.append(f"{names[k]}: torque at or beyond the effort limit after the start-up transient "
+                       f"(|τ|/limit = {ratio:.3g} over the second half)")
+        ref = reference[k] if reference is not None else None
+        tv, tv_ref = r.get("worst_torque_variation"), (ref or {}).get("worst_torque_variation")
+        if tv is not None and tv_ref is not None and tv > 0 and tv_ref > 0:
+            chat.append(math.log10(tv / tv_ref))
+        if tv is not None and tv_ref is not None and tv_ref > 0 and tv > chattering_factor * tv_ref:
+            viol += math.log10(tv / (chattering_factor * tv_ref))
+            why.append(f"{names[k]}: chatters, torque variation {tv:.3g} N·m/s > {chattering_factor:g} × the "
+                       f"reference gains' {tv_ref:.3g}")
+    J = float(np.mean(logs))
+    extra = dict(chattering=float(np.mean(chat)) if chat else float("nan"),
+                 effort_ratio=float(max(effort)) if effort else float("nan"))
+    if why:
+        return Verdict(1.0 + max(J, 0.0) + viol, J, False, tuple(why), **extra)
+    return Verdict(J, J, True, (), **extra)
+
+
+# ----------------------------------------------------------------------------- the study
+def _optuna():
+    try:
+        import optuna
+    except ImportError:  # pragma: no cover - a dependency of ftsmc
+        raise FtsmcError("ftsmc tune needs Optuna and cmaes: pip install optuna cmaes") from None
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return optuna
+
+
+def _storage(path: Path):
+    optuna = _optuna()
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    return JournalStorage(JournalFileBackend(str(path)))
+
+
+def _distributions(dims: Sequence[Dimension]):
+    from optuna.distributions import FloatDistribution
+
+    return {d.name: FloatDistribution(d.lo, d.hi, log=d.log) for d in dims}
+
+
+@dataclass
+class TuneResult:
+    """What :func:`tune` found: the best parameters (``params``: the searched ones with the fixed
+    ones, as ``best.toml`` holds them), its :class:`Verdict` on the search cases, the held-out
+    rows of the best and of the reference gains, and the number of trials."""
+
+    params: dict[str, Any]
+    verdict: Verdict
+    trials: int
+    out: Path
+    cases: list[str]
+    heldout: list[str]
+    rows: dict[str, list[dict[str, Any]]]
+
+
+def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300, seed: int = 0,
+         cases: Sequence[str] | None = None, heldout: Sequence[str] | None = None,
+         space: dict[str, tuple[float, float]] | None = None, fixed: dict[str, Any] | None = None,
+         T: float = 3.0, dt: float = 5e-4, population: int | None = None, startup: int | None = None,
+         chattering_factor: float = CHATTERING_FACTOR, time_budget: float | None = None,
+         executor: Any = None, workers: int | None = None, progress: bool = True,
+         plugins: Sequence[str] = ()) -> TuneResult:
+    """Tune the parameters of law ``controller`` on ``arm`` (module docstring) into ``out``.
+
+    Args:
+        controller: a law's kind (built-in, or a plug-in's with ``plugins``).
+        arm: a robot name or URDF path (as :func:`ftsmc.load_robot`).
+        out: the tune's folder: ``best.toml`` (``controller`` and a ``[params]`` table, which a
+            scenario file, ``ftsmc simulate --params-file``, ``ftsmc compare --gains`` and a sweep's
+            ``[base]`` take as they are), ``trials.parquet`` (every trial), ``progress.png``,
+            ``pareto.png``, ``report.md``, ``tune.json`` (the settings), ``study.journal`` and
+            ``evals/`` (the resumable state). An existing folder of the same settings is resumed;
+            one of other settings is refused.
+        budget: candidate gain sets (trials), each run on every search case, ≥ 1.
+        seed: the sampler's seed (the same best for the same seed, budget and settings).
+        cases, heldout: the search and validation case names (defaults: :data:`ftsmc.compare.CASES`
+            and :data:`ftsmc.compare.HELDOUT_CASES`); no case may be in both.
+        space: ``{param: (lo, hi)}`` intervals added to or replacing the law's declared ones.
+        fixed: ``{param: value}`` held (not searched), on top of the reference gains.
+        T, dt: horizon and step of every run [s].
+        population: candidates per CMA-ES generation (default: CMA-ES's ``4 + 3 ln n``).
+        startup: random candidates before CMA-ES (default: ``min(35, budget // 5)``).
+        chattering_factor: the chattering limit, times the reference gains' variation, > 0.
+        time_budget: stop asking for new candidates after this many seconds [s] (None: no limit).
+        executor: any ``concurrent.futures.Executor`` (e.g. Dask's); default a local pool of
+            ``workers`` processes.
+        progress: a progress bar with the best value so far.
+        plugins: plug-in files or modules (trusted code: they run when loaded).
+    """
+    optuna = _optuna()
+    for p in plugins:
+        load_plugin(p)
+    if controller not in CONTROLLERS:
+        raise UnknownNameError("controller", controller, sorted(CONTROLLERS))
+    for name, v, lo in (("budget", budget, 1), ("seed", seed, 0), ("population", population, 2),
+                        ("startup", startup, 0), ("workers", workers, 1)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
+            raise ParameterError(name, f"be an integer >= {lo}", v)
+    for name, v in (("chattering_factor", chattering_factor), ("time_budget", time_budget)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0 and
+                                                                                           math.isfinite(v))):
+            raise ParameterError(name, "be a number > 0", v)
+    cases = list(cmp.CASES if cases is None else cases)
+    heldout = list(cmp.HELDOUT_CASES if heldout is None else heldout)
+    if not cases:
+        raise ParameterError("cases", "name at least one case", cases)
+    both = sorted(set(cases) & set(heldout))
+    if both:
+        raise ParameterError("heldout", "name cases the search does not use (held out)", both)
+    fixed = dict(fixed or {})
+    ref_params = {**reference_params(controller), **fixed}
+    P = CONTROLLERS[controller].Params
+    try:
+        ref_obj = P(**ref_params)
+    except TypeError as exc:
+        raise ParameterError("fixed", f"name parameters of {controller} ({', '.join(P.names())})",
+                             sorted(fixed)) from exc
+    dims = search_space(controller, space, fixed)
+    startup = min(35, budget // 5) if startup is None else startup
+    n_dim = len(dims)
+    popsize = population or 4 + int(math.floor(3 * math.log(n_dim)))
+
+    out = Path(out)
+    settings = json_ready({"format": FORMAT, "controller": controller, "arm": arm, "cases": cases,
+                           "heldout": heldout, "dims": [d.to_dict() for d in dims], "fixed": fixed,
+                           "reference": ref_params, "T": T, "dt": dt, "seed": seed, "population": popsize,
+                           "startup": startup, "chattering_factor": chattering_factor,
+                           "plugins": list(plugins)})
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = out / "tune.json"
+    if cfg.is_file():
+        try:
+            old = json.loads(cfg.read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError):
+            old = None
+        if old != settings:
+            changed = sorted(k for k in settings if not isinstance(old, dict) or old.get(k) != settings[k])
+            raise FtsmcError(f"{out} holds a tune of other settings ({', '.join(changed) or 'unreadable tune.json'} "
+                             "differ); resume it with the same settings or tune into another --out")
+    else:
+        atomic_write_text(cfg, json.dumps(settings, indent=2) + "\n")
+
+    # the cases as scenarios, built once; a candidate is each with other params
+    base = cmp.scenarios([arm], cases + heldout, {"tune": (controller, ref_params)}, T=T, dt=dt, plugins=plugins)
+    by_case = {s.name.split(" | ")[1]: s for s in base}
+    search_base = [by_case[c] for c in cases]
+    held_base = [by_case[c] for c in heldout]
+
+    def scenarios_of(params: dict[str, Any], which: list[Scenario]) -> list[Scenario]:
+        """The cases ``which`` with the reference gains overridden by ``params`` (a run's id is its
+        scenario's hash: the same gains in the same case are the same logged run)."""
+        full = {**ref_params, **params}
+        return [s._vary({**s.to_dict(), "params": full}) for s in which]
+
+    evals = out / "evals"
+    pool, own = executor, None
+    if executor is None and (workers or min(2, os.cpu_count() or 1)) > 1:
+        own = pool = _local_pool(workers, search_base[0])
+
+    def run(scns: list[Scenario]) -> list[dict[str, Any]]:
+        """Every scenario's row (the sweep log keeps each run once: a resumed tune re-reads them)."""
+        table = sweep(scns, evals, executor=pool, workers=1 if pool is None else None, progress=False)
+        got = {r["run_id"]: r for r in table.rows}
+        return [got[run_id(s)] for s in scns]
+
+    try:
+        ref_rows = run(scenarios_of({}, search_base + held_base))
+        ref_search, ref_held = ref_rows[:len(cases)], ref_rows[len(cases):]
+
+        def evaluate(params_list: list[dict[str, Any]]) -> list[tuple[Verdict, list[dict[str, Any]]]]:
+            scns, spans, verdicts = [], [], []
+            for params in params_list:
+                try:
+                    P(**{**ref_params, **params})  # a candidate the law refuses is infeasible, not a crash
+                    s = scenarios_of(params, search_base)
+                except FtsmcError as exc:
+                    spans.append(exc)
+                    continue
+                spans.append((len(scns), len(scns) + len(s)))
+                scns += s
+            rows = run(scns) if scns else []
+            for sp in spans:
+                if isinstance(sp, BaseException):
+                    verdicts.append((Verdict(1.0 + 2.0 + 2.0 * len(cases), 2.0, False,
+                                             (f"refused by the law: {sp}",)), []))
+                    continue
+                rs = rows[sp[0]:sp[1]]
+                verdicts.append((judge(rs, ref_search, chattering_factor, cases), rs))
+            return verdicts
+
+        storage = _storage(out / "study.journal")
+        study = optuna.create_study(study_name="ftsmc-tune", storage=storage, direction="minimize",
+                                    load_if_exists=True, sampler=optuna.samplers.RandomSampler(seed=seed))
+        dists = _distributions(dims)
+        start = _clip_to(dims, {**{n: getattr(ref_obj, n) for n in P.names()}, **ref_params})
+        t0 = time.monotonic()
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=budget, unit="trial", desc=f"ftsmc tune {controller} on {Path(arm).stem}")
+
+        def tell(trials, verdicts):
+            for tr, (v, rs) in zip(trials, verdicts):
+                tr_id = tr if isinstance(tr, int) else tr.number
+                study.tell(tr_id, v.value)
+            if bar is not None:
+                bar.update(len(trials))
+                b = _best(study)
+                if b is not None:
+                    bar.set_postfix_str(f"best {b.value:.3f}")
+
+        # a tune killed between ask and tell left trials running: finish them (their runs are logged)
+        running = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.RUNNING]
+        if running:
+            tell([t.number for t in running], evaluate([dict(t.params) for t in running]))
+        done = lambda: len([t for t in study.get_trials(deepcopy=False) if t.state.is_finished()])  # noqa: E731
+        if bar is not None:
+            bar.update(done())
+        if not study.get_trials(deepcopy=False):
+            study.enqueue_trial(start)
+        while done() < budget:
+            if time_budget is not None and time.monotonic() - t0 > time_budget:
+                break
+            n_done = done()
+            if n_done >= max(startup, 1) and not isinstance(study.sampler, optuna.samplers.CmaEsSampler):
+                study.sampler = _cma(optuna, study, dims, startup, seed, popsize)
+            k = min(popsize if n_done >= startup else max(1, min(popsize, startup - n_done)), budget - n_done)
+            trials = [study.ask(dists) for _ in range(k)]
+            tell(trials, evaluate([dict(t.params) for t in trials]))
+        if bar is not None:
+            bar.close()
+
+        best = _best(study)
+        if best is None:
+            raise FtsmcError("the tune finished no trial")
+        best_params = {**ref_params, **{d.name: float(best.params[d.name]) for d in dims}}
+        P(**best_params)  # re-validated by the law's own ranges
+        best_rows = run(scenarios_of({d.name: best_params[d.name] for d in dims}, search_base + held_base))
+        verdict = judge(best_rows[:len(cases)], ref_search, chattering_factor, cases)
+        rows = {"best": best_rows, "reference": ref_search + ref_held}
+        result = TuneResult(best_params, verdict, done(), out, cases, heldout, rows)
+        finished = sorted((t for t in study.get_trials(deepcopy=False) if t.state.is_finished()),
+                          key=lambda t: t.number)
+        judged = evaluate([dict(t.params) for t in finished])  # every run is in the log: nothing runs again
+        _write_outputs(result, finished, [v for v, _ in judged], dims, controller, arm, settings)
+        return result
+    finally:
+        if own is not None:
+            own.shutdown(wait=True, cancel_futures=True)
+
+
+def _clip_to(dims: Sequence[Dimension], params: dict[str, Any]) -> dict[str, float]:
+    """``params``' values of the searched names, moved into the search box (the reference gains as
+    the first candidate; a value outside the box is moved to its nearest end)."""
+    return {d.name: min(max(float(params[d.name]), d.lo), d.hi) for d in dims}
+
+
+def _best(study):
+    import optuna
+
+    done = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE]
+    return min(done, key=lambda t: (t.value, t.number)) if done else None
+
+
+def _cma(optuna, study, dims: Sequence[Dimension], startup: int, seed: int, popsize: int):
+    """CMA-ES warm-started from the first ``startup`` trials (the random phase; ``cmaes``'
+    ``get_warm_start_mgd`` through Optuna's ``source_trials``: the same on every resume, those
+    trials are stored, and it takes the best tenth of them); with fewer than 10, CMA-ES starts from
+    the centre of the box."""
+    first = sorted((t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE),
+                   key=lambda t: t.number)[:startup]
+    import warnings
+
+    with warnings.catch_warnings():  # source_trials is marked experimental (the documented warm start)
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        return optuna.samplers.CmaEsSampler(source_trials=first if len(first) >= 10 else None, seed=seed,
+                                            popsize=popsize, n_startup_trials=0,
+                                            independent_sampler=optuna.samplers.RandomSampler(seed=seed + 1),
+                                            warn_independent_sampling=False)
+
+
+def _local_pool(workers: int | None, scn: Scenario):
+    """A process pool for the whole tune (its workers load numba, the robot and the law once)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from ._pool import _exit_with_parent
+
+    _warm_up(scn, chunk_key(scn.to_dict()))  # before the pool forks, so its workers inherit it
+    n = workers or min(2, os.cpu_count() or 1)
+    return ProcessPoolExecutor(max_workers=n, initializer=_exit_with_parent, initargs=(os.getpid(),))
+
+
+# ----------------------------------------------------------------------------- outputs
+def _write_outputs(result: TuneResult, trials, verdicts: list[Verdict], dims, controller: str, arm: str,
+                   settings: dict[str, Any]) -> None:
+    import tomli_w
+
+    out = result.out
+    head = (f"# ftsmc tune: {controller} on {arm}, {result.trials} trials over {len(result.cases)} cases "
+            f"(seed {settings['seed']}); best objective {result.verdict.objective:.4f} "
+            f"({'feasible' if result.verdict.feasible else 'INFEASIBLE: ' + '; '.join(result.verdict.violations)})\n")
+    atomic_write_text(out / "best.toml", head + tomli_w.dumps({"controller": controller,
+                                                               "params": json_ready(result.params)}))
+    _trials_table(trials, verdicts, dims, out / "trials.parquet")
+    _figures(trials, verdicts, out)
+    atomic_write_text(out / "report.md", report(result, controller, arm, settings))
+
+
+def _trials_table(trials, verdicts: list[Verdict], dims, path: Path) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from ._io import atomic_path
+
+    rows = []
+    for t, v in zip(trials, verdicts):
+        rows.append({"number": t.number, "state": t.state.name, "value": t.value, "objective": v.objective,
+                     "feasible": v.feasible, "chattering": v.chattering, "effort_ratio": v.effort_ratio,
+                     "violations": "; ".join(v.violations),
+                     **{f"param_{d.name}": t.params.get(d.name) for d in dims}})
+    with atomic_path(path) as tmp:
+        pq.write_table(pa.Table.from_pylist(rows), tmp)
+
+
+def pareto_front(points: np.ndarray) -> np.ndarray:
+    """A mask of the non-dominated rows of ``points (n, k)`` (every column minimised; nan rows never
+    on the front)."""
+    pts = np.asarray(points, dtype=float)
+    ok = np.isfinite(pts).all(axis=1)
+    front = np.zeros(len(pts), bool)
+    for i in np.nonzero(ok)[0]:
+        others = pts[ok]
+        dominated = np.any(np.all(others <= pts[i], axis=1) & np.any(others < pts[i], axis=1))
+        front[i] = not dominated
+    return front
+
+
+def _figures(trials, verdicts: list[Verdict], out: Path) -> None:
+    from .viz.plots import plt, save_figure
+
+    n = np.array([t.number for t in trials])
+    v = np.array([x.value for x in verdicts])
+    feas = np.array([x.feasible for x in verdicts], bool)
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    ax.scatter(n[feas], v[feas], s=8, label="feasible")
+    ax.scatter(n[~feas], v[~feas], s=8, marker="x", color="tab:red", label="infeasible")
+    ax.plot(n, np.minimum.accumulate(v), color="k", lw=1.2, label="best so far")
+    ax.set_xlabel("trial")
+    ax.set_ylabel("value (mean log10 late RMS [rad];\n> 1: infeasible)")
+    ax.legend(fontsize=8)
+    ax.set_title("ftsmc tune: the objective's progress", fontsize=9)
+    fig.tight_layout()
+    save_figure(fig, out / "progress.png", dpi=110)
+
+    J = np.array([x.objective for x in verdicts])
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    for ax, key, label in ((axes[0], "chattering", "mean log10(torque variation / reference gains')"),
+                           (axes[1], "effort_ratio", "largest late |τ| / effort limit")):
+        c = np.array([getattr(x, key) for x in verdicts])
+        pts = np.stack([J, c], axis=1)
+        pts[~feas] = np.nan
+        front = pareto_front(pts)
+        ax.scatter(c[~feas], J[~feas], s=8, marker="x", color="tab:red", alpha=0.5, label="infeasible")
+        ax.scatter(c[feas & ~front], J[feas & ~front], s=8, color="tab:blue", label="feasible")
+        order = np.argsort(c[front])
+        ax.plot(c[front][order], J[front][order], "o-", color="k", ms=4, lw=1, label="Pareto front (feasible)")
+        ax.set_xlabel(label, fontsize=8)
+        ax.set_ylabel("mean log10 late RMS error [rad]", fontsize=8)
+        ax.legend(fontsize=7)
+    fig.suptitle("ftsmc tune: tracking error against chattering and peak torque, every trial", fontsize=9)
+    fig.tight_layout()
+    save_figure(fig, out / "pareto.png", dpi=110)
+
+
+def report(result: TuneResult, controller: str, arm: str, settings: dict[str, Any]) -> str:
+    """``report.md``: the best gains against the reference gains, on every search and held-out case."""
+    best, ref = result.rows["best"], result.rows["reference"]
+    names = result.cases + result.heldout
+    lines = [f"# ftsmc tune: {controller} on {arm}", "",
+             f"{result.trials} trials (seed {settings['seed']}, CMA-ES after {settings['startup']} random, "
+             f"{settings['population']} a generation), {len(result.cases)} search cases, "
+             f"{len(result.heldout)} held-out cases; T = {settings['T']:g} s, dt = {settings['dt']:g} s.", "",
+             f"Best objective (mean log10 late RMS over the search cases): {result.verdict.objective:.4f}; "
+             + ("feasible." if result.verdict.feasible else "**infeasible**: " + "; ".join(result.verdict.violations)),
+             "", "| parameter | reference | tuned |", "|---|---|---|"]
+    refp = {**{n: getattr(CONTROLLERS[controller].Params(**settings["reference"]), n)
+               for n in CONTROLLERS[controller].Params.names()}}
+    for k, v in result.params.items():
+        lines.append(f"| {k} | {refp.get(k)} | {v:.6g} |" if isinstance(v, float) else f"| {k} | {refp.get(k)} | {v} |")
+    lines += ["", "Per case: late RMS error [rad] (second half), worst joint's torque variation [N·m/s], "
+                  "largest |τ|/effort limit over the second half; held-out cases were never seen by the search.", "",
+              "| case | set | reference RMS | tuned RMS | reference variation | tuned variation | tuned |τ|/limit |",
+              "|---|---|---|---|---|---|---|"]
+
+    def f(r, k, fmt):
+        v = r.get(k) if r.get("status") == "ok" else None
+        return "×" if v is None else format(v, fmt)
+
+    for i, name in enumerate(names):
+        b, r = best[i], ref[i]
+        lines.append(f"| {name} | {'search' if i < len(result.cases) else 'held out'} | "
+                     f"{cmp.cell({'status': r['status'], 'rms_error_late_rad': r.get('rms_error_late'), 'warnings': r.get('warnings')})} | "
+                     f"{cmp.cell({'status': b['status'], 'rms_error_late_rad': b.get('rms_error_late'), 'warnings': b.get('warnings')})} | "
+                     f"{f(r, 'worst_torque_variation', '.3g')} | {f(b, 'worst_torque_variation', '.3g')} | "
+                     f"{f(b, 'effort_ratio_late', '.3f')} |")
+    lines += ["", "Cells as in `ftsmc compare`: `flails` above 1 rad, `!` a limit reached, `~` chattering.", ""]
+    return "\n".join(lines)
+
+
+__all__ = ["CHATTERING_FACTOR", "Dimension", "ERROR_FLOOR", "FAILED_RAD", "TuneResult", "Verdict", "judge",
+           "pareto_front", "reference_params", "report", "search_space", "tune"]
