@@ -1,4 +1,4 @@
-"""The ``ftsmc`` command line: ``paper``, ``simulate`` (and more as they land).
+"""The ``ftsmc`` command line: ``paper``, ``simulate``, ``replay``, ``sweep``, ``compare``, ``tune``, ``bench``.
 
 Errors of the toolkit are printed as one line, ``ftsmc: error: …``, with exit status 2;
 nothing is half-written (every file is replaced atomically).
@@ -144,6 +144,9 @@ def _parser() -> argparse.ArgumentParser:
     ps.add_argument("--mass-scale", type=_positive_float("--mass-scale"), help="plant link inertia factor")
     ps.add_argument("--payload", type=float, help="plant payload [kg]")
     ps.add_argument("--seed", type=int, help="noise seed")
+    ps.add_argument("--params-file", default=None, metavar="BEST.toml",
+                    help="controller parameters from a TOML's [params] table (ftsmc tune's best.toml); --param "
+                         "overrides single values")
     ps.add_argument("--param", action="append", type=_assignment("--param", numbers_only=False), metavar="NAME=VALUE",
                     help="a controller parameter (repeatable), checked like the scenario's [params]")
     ps.add_argument("--plugin", action="append", metavar="FILE.py|MODULE",
@@ -199,6 +202,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="the largest grid taken (default 1,000,000); a larger one is refused before it starts")
     pw.add_argument("--allow-version-change", action="store_true",
                     help="resume a folder whose log another ftsmc version wrote (refused otherwise)")
+    pw.add_argument("--params-file", default=None, metavar="BEST.toml",
+                    help="the base scenario's controller parameters from a TOML's [params] table (ftsmc tune's "
+                         "best.toml)")
     pw.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     pc = sub.add_parser("compare", help="robustness benchmark: arms x cases x controllers, one gain rule, "
@@ -219,10 +225,52 @@ def _parser() -> argparse.ArgumentParser:
     pc.add_argument("--scheduler", default=None, metavar="ADDRESS", help="a Dask scheduler address")
     pc.add_argument("--scheduler-file", default=None, metavar="FILE", help="a Dask scheduler file")
     pc.add_argument("--connect-timeout", type=_positive_float("--connect-timeout"), default=5.0, metavar="SECONDS")
+    pc.add_argument("--gains", default=None, metavar="DIR",
+                    help="also run every law with the gains ftsmc tune wrote for it in DIR/<arm>/<law>/best.toml, "
+                         "as 'LAW (tuned)' beside the fixed gain rule")
+    pc.add_argument("--tuned", action="store_true",
+                    help="like --gains (DIR default results/tune), first tuning every law on every arm with the "
+                         "same --budget and protocol where DIR holds no finished tune")
+    pc.add_argument("--budget", type=_positive_int("--budget"), default=300,
+                    help="with --tuned: trials per tune (default 300)")
     pc.add_argument("--list", action="store_true", help="list the arms, cases and controllers, then stop")
     pc.add_argument("--readme", default=None, metavar="README.md",
                     help="also regenerate the README's marked compare section (and copy the figures to docs/compare/)")
     pc.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    pt = sub.add_parser("tune", help="gains for one law on one arm: robust over a set of cases, within the motors' "
+                                     "limits and a chattering limit (Optuna CMA-ES, resumable)")
+    pt.add_argument("--arm", required=True, help=f"robot: {', '.join(robot_names())}, or a URDF path")
+    pt.add_argument("--controller", required=True, type=str.lower, help="the law's kind (a --plugin's included)")
+    pt.add_argument("--out", default=None,
+                    help="output folder (default: results/tune/<arm>/<controller>; an unfinished tune there resumes)")
+    pt.add_argument("--budget", type=_positive_int("--budget"), default=300,
+                    help="candidate gain sets (trials), each run on every search case (default 300)")
+    pt.add_argument("--seconds", type=_positive_float("--seconds"), default=None,
+                    help="a wall-time budget [s]: ask for no new candidates after it")
+    pt.add_argument("--seed", type=int, default=0, help="the sampler's seed (default 0)")
+    pt.add_argument("--cases", default=None, help="semicolon-separated search cases (default: compare's ten)")
+    pt.add_argument("--heldout", default=None, help="semicolon-separated held-out cases (default: the held-out set)")
+    pt.add_argument("--cases-file", default=None, metavar="CASES.toml",
+                    help="cases of your own: [cases.NAME] tables of scenario fields (absolute values) searched, "
+                         "[heldout.NAME] tables held out")
+    pt.add_argument("--space", action="append", default=[], metavar="NAME=LO:HI",
+                    help="search NAME in [LO, HI] (log scale if HI/LO >= 10); repeatable")
+    pt.add_argument("--fix", action="append", type=_assignment("--fix", numbers_only=False), default=[],
+                    metavar="NAME=VALUE", help="hold a parameter (not searched); repeatable")
+    pt.add_argument("--T", type=_positive_float("--T"), default=3.0, help="horizon of every run [s] (default 3)")
+    pt.add_argument("--dt", type=_positive_float("--dt"), default=5e-4, help="RK4 step [s] (default 5e-4)")
+    pt.add_argument("--population", type=_positive_int("--population"), default=None,
+                    help="candidates per CMA-ES generation (default 4 + 3 ln n)")
+    pt.add_argument("--chattering-factor", type=_positive_float("--chattering-factor"), default=3.0,
+                    help="torque variation allowed, times the reference gains' in the same case (default 3)")
+    pt.add_argument("--plugin", action="append", default=[], metavar="FILE.py|MODULE",
+                    help="import a file or module defining a law first (trusted code: it runs; repeatable)")
+    pt.add_argument("--workers", type=_positive_int("--workers"), default=None, help="local processes")
+    pt.add_argument("--scheduler", default=None, metavar="ADDRESS", help="a Dask scheduler address")
+    pt.add_argument("--scheduler-file", default=None, metavar="FILE", help="a Dask scheduler file")
+    pt.add_argument("--connect-timeout", type=_positive_float("--connect-timeout"), default=5.0, metavar="SECONDS")
+    pt.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     pb = sub.add_parser("bench", help="performance figures: Pinocchio floor, controller, RK4 step, batch, memory")
     pb.add_argument("--json", default=None, metavar="FILE", help="also write the figures as JSON")
@@ -279,8 +327,11 @@ def _cmd_simulate(args) -> int:
     if args.ee_frame:
         robot_opts["ee_frame"] = args.ee_frame
     changes.update(robot_opts)
+    if args.params_file:
+        changes.update(_params_file(args.params_file, args.controller or scn.controller, "--params-file"))
     if args.param:
-        changes["params"] = {**(scn.params if args.controller in (None, scn.controller) else {}),
+        changes["params"] = {**(changes.get("params") or
+                                (scn.params if args.controller in (None, scn.controller) else {})),
                              **dict(args.param)}
     if args.scenario is None and args.robot not in (None, "two_link"):
         # another arm without a scenario file: a quintic from the neutral pose, started 0.1 rad off it
@@ -412,6 +463,13 @@ def _cmd_sweep(args) -> int:
     if args.scheduler and args.scheduler_file:
         raise FtsmcError("give --scheduler or --scheduler-file, not both")
     grid, opts = load_sweep(args.sweep_file)
+    if args.params_file:
+        import dataclasses
+
+        from .scenarios import Scenario
+
+        changes = _params_file(args.params_file, grid.base.controller, "--params-file")
+        grid = dataclasses.replace(grid, base=Scenario.from_dict({**grid.base.to_dict(), **changes}))
     out = Path(args.out) if args.out else Path("results/sweeps") / Path(args.sweep_file).stem
     kw = dict(progress=not args.no_progress, retry_failed=args.retry_failed, chunk_size=args.chunk_size,
               retries=args.retries, allow_version_change=args.allow_version_change, **opts)
@@ -482,6 +540,17 @@ def _cmd_compare(args) -> int:
     dt = args.dt or (1e-3 if args.quick else 5e-4)
     kw = dict(arms=arms, cases=cases, controllers=controllers, T=T, dt=dt, progress=not args.no_progress,
               plugins=args.plugin)
+    if args.tuned or args.gains:
+        root = Path(args.gains or "results/tune")
+        per_arm, missing = cmp.tuned_gains(root, arms, controllers)
+        if missing and args.tuned:
+            _tune_missing(args, root, arms, controllers, T, dt)
+            per_arm, missing = cmp.tuned_gains(root, arms, controllers)
+        if missing:
+            print(f"ftsmc: {len(missing)} law(s) have no tune in {root} and run with the fixed gain rule only: "
+                  + ", ".join(missing[:6]) + (" …" if len(missing) > 6 else "")
+                  + " (ftsmc compare --tuned tunes them)", file=sys.stderr)
+        kw["per_arm"] = per_arm
     if args.readme:  # the markers are checked before anything runs
         text = Path(args.readme).read_text(encoding="utf-8") if Path(args.readme).is_file() else ""
         if "<!-- compare:begin -->" not in text or "<!-- compare:end -->" not in text:
@@ -496,13 +565,134 @@ def _cmd_compare(args) -> int:
     wall = time.perf_counter() - t0
     print(cmp.markdown(rows))
     if args.readme:
-        cmd = "ftsmc compare" + (" --quick" if args.quick else "") + f" --readme {Path(args.readme).name}"
+        cmd = ("ftsmc compare" + (" --quick" if args.quick else "") + (" --tuned" if args.tuned else "")
+               + (f" --budget {args.budget}" if args.tuned and args.budget != 300 else "")
+               + (f" --gains {args.gains}" if args.gains else "") + f" --readme {Path(args.readme).name}")
         cmp.update_readme(args.readme, rows, args.out, cmd, wall)
         print(f"updated {args.readme} and docs/compare/")
     bad = sum(1 for r in rows if r["status"] != "ok")
     print(f"{len(rows)} runs ({bad} failed); wrote {Path(args.out) / 'compare.csv'}, compare.md, heatmap_*.png, "
           "worst_*.png")
     return 0
+
+
+def _params_file(path: str, controller: str, flag: str) -> dict[str, Any]:
+    """``{"params": …}`` (and ``controller``) of a parameters file for a scenario of ``controller``."""
+    from .scenarios import load_params_file
+
+    kind, params = load_params_file(path)
+    if kind is not None and kind != controller:
+        raise FtsmcError(f"{flag} {path} holds parameters of {kind!r}, not of the scenario's controller "
+                         f"{controller!r}; pass --controller {kind} or another file")
+    return {"params": params}
+
+
+def _space(items: list[str]) -> dict[str, tuple[float, float]]:
+    out = {}
+    for text in items:
+        name, sep, rng = text.partition("=")
+        lo, sep2, hi = rng.partition(":")
+        try:
+            iv = (float(lo), float(hi))
+        except ValueError:
+            iv = None
+        if not (sep and sep2 and name.strip() and iv):
+            raise FtsmcError(f"--space must be NAME=LO:HI; got {text!r}")
+        out[name.strip()] = iv
+    return out
+
+
+def _cases_file(path: str | None) -> tuple[dict[str, dict[str, Any]], list[str], list[str]]:
+    """``(custom cases, searched names, held-out names)`` of a ``--cases-file``."""
+    import tomllib
+
+    if path is None:
+        return {}, [], []
+    p = Path(path)
+    if not p.is_file():
+        raise FtsmcError(f"--cases-file not found: {path}")
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise FtsmcError(f"{path}: malformed TOML: {exc}") from None
+    unknown = sorted(set(data) - {"cases", "heldout"})
+    if unknown:
+        raise FtsmcError(f"{path}: {unknown[0]}: unknown table; expected [cases.NAME] and [heldout.NAME]")
+    custom, names = {}, {"cases": [], "heldout": []}
+    for table in ("cases", "heldout"):
+        entries = data.get(table, {})
+        if not isinstance(entries, dict):
+            raise FtsmcError(f"{path}: {table}: expected tables [{table}.NAME] of scenario fields")
+        for name, changes in entries.items():
+            if not isinstance(changes, dict):
+                raise FtsmcError(f"{path}: {table}.{name}: expected a table of scenario fields")
+            custom[name] = changes
+            names[table].append(name)
+    return custom, names["cases"], names["heldout"]
+
+
+def _split(text: str | None) -> list[str] | None:
+    return None if text is None else [c.strip() for c in text.split(";") if c.strip()]
+
+
+def _cmd_tune(args) -> int:
+    from . import compare as cmp
+    from . import tune as tn
+    from .controllers import CONTROLLERS, load_plugin
+
+    for p in args.plugin:
+        load_plugin(p)
+    if args.controller not in CONTROLLERS:
+        raise FtsmcError(f"--controller must be one of {', '.join(sorted(CONTROLLERS))} (or a --plugin's law); "
+                         f"got {args.controller!r}")
+    if args.workers is not None and (args.scheduler or args.scheduler_file):
+        raise FtsmcError("--workers sets a local process pool; with --scheduler / --scheduler-file the cluster's "
+                         "workers run the tune: give one or the other")
+    custom, own_cases, own_held = _cases_file(args.cases_file)
+    cases = _split(args.cases) or (own_cases or None)
+    heldout = _split(args.heldout) or (own_held or None)
+    label = next((lb for lb, (k, _) in cmp.GAINS.items() if k == args.controller), args.controller)
+    out = Path(args.out) if args.out else cmp.tune_dir("results/tune", args.arm, label)
+    kw = dict(budget=args.budget, seed=args.seed, cases=cases, heldout=heldout, custom_cases=custom or None,
+              space=_space(args.space), fixed=dict(args.fix), T=args.T, dt=args.dt, population=args.population,
+              chattering_factor=args.chattering_factor, time_budget=args.seconds, progress=not args.no_progress,
+              plugins=args.plugin)
+    import time
+
+    t0 = time.perf_counter()
+    if args.scheduler or args.scheduler_file:
+        res = _on_dask(args, lambda executor: tn.tune(args.controller, args.arm, out, executor=executor, **kw))
+    else:
+        res = tn.tune(args.controller, args.arm, out, workers=args.workers, **kw)
+    print((out / "report.md").read_text(encoding="utf-8"))
+    print(f"{res.trials} trials in {time.perf_counter() - t0:.0f} s; wrote {out / 'best.toml'}, trials.parquet, "
+          "report.md, progress.png, pareto.png")
+    if not res.verdict.feasible:
+        print("ftsmc: warning: no candidate met every constraint; best.toml holds the least infeasible: "
+              + "; ".join(res.verdict.violations[:4]), file=sys.stderr)
+        return 1
+    return 0
+
+
+def _tune_missing(args, root: Path, arms, controllers, T: float, dt: float) -> None:
+    """``compare --tuned``: tune every (arm, law) that has no finished tune under ``root``, with one
+    budget and protocol (the search cases are compare's ten at the comparison's T and dt)."""
+    from . import compare as cmp
+    from . import tune as tn
+
+    for arm in arms:
+        for label, (kind, params) in controllers.items():
+            d = cmp.tune_dir(root, arm, label)
+            if (d / "best.toml").is_file():
+                continue
+            print(f"ftsmc compare --tuned: tuning {label} on {arm} into {d}", file=sys.stderr)
+            work = lambda executor=None, arm=arm, kind=kind, params=params, d=d: tn.tune(  # noqa: E731
+                kind, arm, d, budget=args.budget, reference=params, T=T, dt=dt, executor=executor,
+                workers=None if executor else args.workers, progress=not args.no_progress, plugins=args.plugin)
+            if args.scheduler or args.scheduler_file:
+                _on_dask(args, work)
+            else:
+                work()
 
 
 def _cmd_bench(args) -> int:
@@ -551,6 +741,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_sweep(args)
         if args.command == "compare":
             return _cmd_compare(args)
+        if args.command == "tune":
+            return _cmd_tune(args)
     except FtsmcError as exc:
         print(f"ftsmc: error: {exc}", file=sys.stderr)
         return 2

@@ -123,13 +123,22 @@ FLAIL_RAD = 1.0
 
 def scenarios(arms: Sequence[str] = ARMS, cases: Sequence[str] | None = None,
               controllers: dict[str, tuple[str, dict[str, Any]]] | None = None, *, T: float = 3.0,
-              dt: float = 5e-4, plugins: Sequence[str] = ()) -> list[Scenario]:
-    """The benchmark's scenarios, named ``"arm | case | controller"``."""
+              dt: float = 5e-4, plugins: Sequence[str] = (),
+              custom: dict[str, dict[str, Any]] | None = None,
+              per_arm: dict[str, dict[str, tuple[str, dict[str, Any]]]] | None = None) -> list[Scenario]:
+    """The benchmark's scenarios, named ``"arm | case | controller"``; ``custom`` adds cases of
+    one's own, ``{name: scenario changes}`` (absolute values, the same on every arm), which
+    ``cases`` may then name; ``per_arm`` adds controllers to one arm only (``{arm: {label: (kind,
+    params)}}``, e.g. gains tuned for it)."""
     controllers = GAINS if controllers is None else controllers
+    custom = dict(custom or {})
     cases = list(CASES) if cases is None else list(cases)
     for c in cases:
-        if c not in CASES and c not in HELDOUT_CASES:
-            raise ParameterError("cases", "name cases of " + "; ".join(CASES + HELDOUT_CASES), c)
+        if c not in CASES and c not in HELDOUT_CASES and c not in custom:
+            raise ParameterError("cases", "name cases of " + "; ".join(CASES + HELDOUT_CASES + tuple(custom)), c)
+    for name, changes in custom.items():
+        if not isinstance(changes, dict) or "|" in name:
+            raise ParameterError(f"case {name!r}", "be a table of scenario fields, its name without '|'", changes)
     out = []
     for arm in arms:
         robot = load_robot(arm)
@@ -139,9 +148,10 @@ def scenarios(arms: Sequence[str] = ARMS, cases: Sequence[str] | None = None,
                     torque_limit="urdf" if all(e is not None and e < 1e5 for e in robot.limits()["effort"]) else None,
                     reference={"kind": "sinusoid", "offset": home, "amplitude": [0.2] * n, "frequency": [0.4] * n},
                     plugins=list(plugins))
-        table = {**_cases(torque_scale(robot), T), **_heldout_cases(torque_scale(robot), T, home)}
+        table = {**_cases(torque_scale(robot), T), **_heldout_cases(torque_scale(robot), T, home), **custom}
+        mine = {**controllers, **(per_arm or {}).get(arm, {})}
         for case in cases:
-            for label, (kind, params) in controllers.items():
+            for label, (kind, params) in mine.items():
                 d = {**base, **table[case], "controller": kind, "params": dict(params),
                      "name": f"{arm} | {case} | {label}"}
                 out.append(Scenario.from_dict(d))
@@ -151,16 +161,17 @@ def scenarios(arms: Sequence[str] = ARMS, cases: Sequence[str] | None = None,
 def compare(out: str | os.PathLike, *, arms: Sequence[str] = ARMS, cases: Sequence[str] | None = None,
             controllers: dict[str, tuple[str, dict[str, Any]]] | None = None, T: float = 3.0, dt: float = 5e-4,
             executor: Any = None, workers: int | None = None, progress: bool = True, plugins: Sequence[str] = (),
-            figures: bool = True):
+            figures: bool = True, per_arm: dict[str, dict[str, tuple[str, dict[str, Any]]]] | None = None):
     """Run the benchmark into ``out``: ``runs/`` and the sweep's files, ``compare.csv`` and
-    ``compare.md`` (the table), ``heatmap_<arm>.png`` and ``worst_<arm>.png``. Returns the rows."""
+    ``compare.md`` (the table), ``heatmap_<arm>.png`` and ``worst_<arm>.png``. Returns the rows.
+    ``per_arm``: controllers of one arm only (:func:`scenarios`; :func:`tuned_gains`)."""
     from .sweep import sweep
 
     arms = list(arms)
     for a in arms:
         if not isinstance(a, str) or not a:
             raise ParameterError("arms", "be robot names or URDF paths", a)
-    scns = scenarios(arms, cases, controllers, T=T, dt=dt, plugins=plugins)
+    scns = scenarios(arms, cases, controllers, T=T, dt=dt, plugins=plugins, per_arm=per_arm)
     out = Path(out)
     table = sweep(scns, out / "sweep", executor=executor, workers=workers, save_runs=figures, progress=progress)
     rows = [_row(r) for r in table.rows]
@@ -175,6 +186,39 @@ def compare(out: str | os.PathLike, *, arms: Sequence[str] = ARMS, cases: Sequen
                 _heatmap(rows, arm, stage / f"heatmap_{Path(arm).stem}.png")
                 _worst(rows, arm, out / "sweep" / "runs", stage / f"worst_{Path(arm).stem}.png")
     return rows
+
+
+TUNED = " (tuned)"
+
+
+def tuned_gains(root: str | os.PathLike, arms: Sequence[str],
+                controllers: dict[str, tuple[str, dict[str, Any]]]) -> tuple[dict[str, dict[str, Any]], list[str]]:
+    """``(per_arm, missing)``: for each arm and law label, the gains of ``ftsmc tune``'s
+    ``best.toml`` in :func:`tune_dir` as a controller ``"LABEL (tuned)"``, and the
+    folders that hold none."""
+    from .scenarios import load_params_file
+
+    per_arm: dict[str, dict[str, Any]] = {}
+    missing = []
+    for arm in arms:
+        for label, (kind, _) in controllers.items():
+            d = tune_dir(root, arm, label)
+            if not (d / "best.toml").is_file():
+                missing.append(str(d))
+                continue
+            k, params = load_params_file(d / "best.toml")
+            if k is not None and k != kind:
+                raise ParameterError(f"{d / 'best.toml'}: controller", f"be {kind!r} (the law of {label!r})", k)
+            per_arm.setdefault(arm, {})[label + TUNED] = (kind, params)
+    return per_arm, missing
+
+
+def tune_dir(root: str | os.PathLike, arm: str, label: str) -> Path:
+    """Where ``ftsmc tune`` puts (and ``ftsmc compare --gains ROOT`` looks for) the tune of the law
+    labelled ``label`` on ``arm``: ``ROOT/<arm stem>/<label in lower case, words joined by ->``
+    (``"ANFNFSMC (per joint)"`` → ``anfnfsmc-per-joint``)."""
+    name = "".join(c.lower() if c.isalnum() else "-" for c in label)
+    return Path(root) / Path(arm).stem / ("-".join(p for p in name.split("-") if p) or "law")
 
 
 def _row(r: dict[str, Any]) -> dict[str, Any]:
@@ -335,6 +379,6 @@ def update_readme(readme: str | os.PathLike, rows: list[dict[str, Any]], out: st
                                                              "docs/compare/compare.md"))
 
 
-__all__ = ["ARMS", "CASES", "FLAIL_RAD", "GAINS", "HELDOUT_CASES", "LIMIT_WARNINGS", "cell", "compare", "home_pose",
-           "markdown", "readme_section", "scenarios",
-           "torque_scale", "update_readme"]
+__all__ = ["ARMS", "CASES", "FLAIL_RAD", "GAINS", "HELDOUT_CASES", "LIMIT_WARNINGS", "TUNED", "cell", "compare",
+           "home_pose", "markdown", "readme_section", "scenarios", "torque_scale", "tune_dir", "tuned_gains",
+           "update_readme"]

@@ -6,8 +6,9 @@ run that has converged only holds the reference), per joint:
 - ``torque_variation``: the total variation of the logged torque per second,
   :math:`\frac{1}{t_1 - t_h}\sum_k |\tau_{k+1} - \tau_k|` [N·m/s];
 - ``torque_hf_share``: the share of the torque's power above :data:`CHATTER_CUTOFF_HZ`, from the
-  periodogram of the mean-removed, Hann-windowed late samples (in [0, 1]; nan where the samples
-  are too few, or too sparse to see that frequency: a sample rate ≤ twice the cutoff).
+  periodogram of the late samples with their least-squares line removed, Hann-windowed (in [0, 1];
+  nan where the window is shorter than 10 periods of the cutoff, or the samples too sparse to see
+  that frequency: a sample rate ≤ twice the cutoff).
 
 Both read the logged samples: with ``log_every`` > 1 they see less of the torque than was applied
 (lower bounds)."""
@@ -134,19 +135,26 @@ def chattering(t: np.ndarray, tau: np.ndarray, cutoff: float = CHATTER_CUTOFF_HZ
     if late.shape[1] < 2 or not span > 0:
         nan = np.full((B, n), np.nan)
         return nan, nan.copy()
-    tv = np.abs(np.diff(late, axis=1)).sum(axis=1) / span
     m = late.shape[1]
     rate = (m - 1) / span  # samples per second (a uniform grid: fixed steps, logged every k-th)
+    tv = np.empty((B, n))
     share = np.full((B, n), np.nan)
-    if m >= 8 and rate > 2.0 * cutoff:
-        x = late - late.mean(axis=1, keepdims=True)
-        x = x * np.hanning(m)[None, :, None]
-        power = np.abs(np.fft.rfft(x, axis=1)) ** 2
-        freq = np.fft.rfftfreq(m, d=1.0 / rate)
-        total = power[:, 1:].sum(axis=1)
-        high = power[:, freq > cutoff].sum(axis=1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            share = np.where(total > 0, high / np.where(total > 0, total, 1.0), 0.0)
+    # a spectrum needs samples past the cutoff's Nyquist rate and a window of 10 of its periods
+    window = np.hanning(m)[:, None] if m >= 8 and rate > 2.0 * cutoff and span >= 10.0 / cutoff else None
+    if window is not None:  # the least-squares line through the samples, removed (a ramp is not chattering)
+        s_ = np.linspace(-1.0, 1.0, m)[:, None]
+        s_norm = float((s_ * s_).sum())
+    high_bins = np.fft.rfftfreq(m, d=1.0 / rate) > cutoff if window is not None else None
+    for b in range(B):  # run by run: each run's figures bitwise what it gets alone
+        x = late[b]
+        tv[b] = np.abs(np.diff(x, axis=0)).sum(axis=0) / span
+        if window is not None:
+            c = x - x.mean(axis=0)
+            c = c - s_ * ((s_ * c).sum(axis=0) / s_norm)
+            power = np.abs(np.fft.rfft(c * window, axis=0)) ** 2
+            total = power[1:].sum(axis=0)
+            high = power[high_bins].sum(axis=0)
+            share[b] = np.where(total > 0, np.minimum(high / np.where(total > 0, total, 1.0), 1.0), 0.0)
     return tv, share
 
 

@@ -239,6 +239,30 @@ class Scenario:
         return atomic_write_text(file, self.to_toml())
 
 
+def load_params_file(file: str | os.PathLike) -> tuple[str | None, dict[str, Any]]:
+    """``(controller, params)`` of a parameters file: a TOML with a ``[params]`` table and, optionally,
+    the ``controller`` they belong to (``best.toml`` of ``ftsmc tune`` is one; so is any scenario
+    file: its other keys are ignored). The parameters are checked when a scenario takes them.
+
+    Raises:
+        ScenarioError: the file is missing, not TOML, or has no ``[params]`` table.
+    """
+    p = Path(file)
+    if not p.is_file():
+        raise ScenarioError(str(p), "parameters file not found")
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError(str(p), f"malformed TOML: {exc}") from None
+    params = data.get("params")
+    if not isinstance(params, dict) or not params:
+        raise ScenarioError(f"{p}: params", "expected a [params] table of NAME = VALUE (as ftsmc tune's best.toml)")
+    kind = data.get("controller")
+    if kind is not None and not isinstance(kind, str):
+        raise ScenarioError(f"{p}: controller", f"expected a controller name, got {kind!r}")
+    return kind, dict(params)
+
+
 #: each field's default (a grid point's per-run fields that its dict leaves out, as ``to_dict`` drops None)
 _FIELD_DEFAULTS = {f.name: (f.default_factory if f.default_factory is not dataclasses.MISSING
                             else (lambda v=f.default: v)) for f in dataclasses.fields(Scenario)}
@@ -432,4 +456,4 @@ def _params_of(cls, values: dict[str, Any]):
 _PARAMS_SEEN: dict[tuple, Any] = {}
 
 
-__all__ = ["PER_RUN_FIELDS", "Scenario", "ScenarioError"]
+__all__ = ["PER_RUN_FIELDS", "Scenario", "ScenarioError", "load_params_file"]

@@ -115,6 +115,10 @@ def search_space(kind: str, space: dict[str, tuple[float, float]] | None = None,
                 and iv[0] < iv[1]):
             raise ParameterError(f"space[{name}]", "be an interval (lo, hi) of finite numbers with lo < hi", iv)
         rng = ranges[name]
+        # an end naming another field (kappa2 < kappa1) is checked per candidate: one the law refuses
+        # is an infeasible trial
+        rng = dataclasses.replace(rng, lo=-math.inf if isinstance(rng.lo, str) else rng.lo,
+                                  hi=math.inf if isinstance(rng.hi, str) else rng.hi)
         for x in iv:
             try:
                 rng.check(name, float(x), P())
@@ -230,6 +234,7 @@ class TuneResult:
 
 def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300, seed: int = 0,
          cases: Sequence[str] | None = None, heldout: Sequence[str] | None = None,
+         custom_cases: dict[str, dict[str, Any]] | None = None, reference: dict[str, Any] | None = None,
          space: dict[str, tuple[float, float]] | None = None, fixed: dict[str, Any] | None = None,
          T: float = 3.0, dt: float = 5e-4, population: int | None = None, startup: int | None = None,
          chattering_factor: float = CHATTERING_FACTOR, time_budget: float | None = None,
@@ -250,6 +255,10 @@ def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300
         seed: the sampler's seed (the same best for the same seed, budget and settings).
         cases, heldout: the search and validation case names (defaults: :data:`ftsmc.compare.CASES`
             and :data:`ftsmc.compare.HELDOUT_CASES`); no case may be in both.
+        custom_cases: cases of one's own, ``{name: scenario changes}`` (e.g. ``{"payload 5 kg":
+            {"payload": 5.0}}``), which ``cases`` and ``heldout`` may name.
+        reference: the reference gains (default :func:`reference_params`); the searched ones start
+            there, the others are held.
         space: ``{param: (lo, hi)}`` intervals added to or replacing the law's declared ones.
         fixed: ``{param: value}`` held (not searched), on top of the reference gains.
         T, dt: horizon and step of every run [s].
@@ -283,7 +292,7 @@ def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300
     if both:
         raise ParameterError("heldout", "name cases the search does not use (held out)", both)
     fixed = dict(fixed or {})
-    ref_params = {**reference_params(controller), **fixed}
+    ref_params = {**(reference_params(controller) if reference is None else dict(reference)), **fixed}
     P = CONTROLLERS[controller].Params
     try:
         ref_obj = P(**ref_params)
@@ -295,11 +304,20 @@ def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300
     n_dim = len(dims)
     popsize = population or 4 + int(math.floor(3 * math.log(n_dim)))
 
+    # the cases as scenarios, built once (checks the arm and the case names); a candidate is each
+    # with other params
+    base = cmp.scenarios([arm], cases + heldout, {"tune": (controller, ref_params)}, T=T, dt=dt, plugins=plugins,
+                         custom=custom_cases)
+    by_case = {s.name.split(" | ")[1]: s for s in base}
+    search_base = [by_case[c] for c in cases]
+    held_base = [by_case[c] for c in heldout]
+
     out = Path(out)
     settings = json_ready({"format": FORMAT, "controller": controller, "arm": arm, "cases": cases,
                            "heldout": heldout, "dims": [d.to_dict() for d in dims], "fixed": fixed,
                            "reference": ref_params, "T": T, "dt": dt, "seed": seed, "population": popsize,
                            "startup": startup, "chattering_factor": chattering_factor,
+                           "custom_cases": custom_cases or {},
                            "plugins": list(plugins)})
     out.mkdir(parents=True, exist_ok=True)
     cfg = out / "tune.json"
@@ -315,11 +333,6 @@ def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300
     else:
         atomic_write_text(cfg, json.dumps(settings, indent=2) + "\n")
 
-    # the cases as scenarios, built once; a candidate is each with other params
-    base = cmp.scenarios([arm], cases + heldout, {"tune": (controller, ref_params)}, T=T, dt=dt, plugins=plugins)
-    by_case = {s.name.split(" | ")[1]: s for s in base}
-    search_base = [by_case[c] for c in cases]
-    held_base = [by_case[c] for c in heldout]
 
     def scenarios_of(params: dict[str, Any], which: list[Scenario]) -> list[Scenario]:
         """The cases ``which`` with the reference gains overridden by ``params`` (a run's id is its

@@ -11,11 +11,9 @@ Each warning is a plain dict with at least ``kind``, ``joint`` (where it applies
   (``peak`` and ``limit`` [N·m], ``share``);
 - ``position_limit``, ``velocity_limit``: a joint left its URDF position range [rad] or exceeded
   its velocity limit [rad/s] (``peak``, ``limit``, ``first_t`` [s]);
-- ``chattering``: over the second half of the run, at least :data:`CHATTER_SHARE` of a joint's
-  torque power lies above :data:`~ftsmc.metrics.CHATTER_CUTOFF_HZ` *and* its total variation per
-  second is at least that of a swing of :data:`CHATTER_AMPLITUDE` of its late peak torque at the
-  cutoff, ``4 · cutoff · CHATTER_AMPLITUDE · peak`` (so that round-off on a held torque is not
-  chattering) (``share``, ``variation`` [N·m/s]);
+- ``chattering``: over the second half of the run, the RMS of a joint's torque content above
+  :data:`~ftsmc.metrics.CHATTER_CUTOFF_HZ` (``sqrt(torque_hf_share · variance)``) is at least
+  :data:`CHATTER_RIPPLE` of its late peak |τ| (``share``, ``ripple`` [N·m], ``variation`` [N·m/s]);
 - ``adaptive_runaway``: an adaptive gain (a controller state whose name contains ``_hat``) ended
   :data:`RUNAWAY_GROWTH` times or more above what it was when the torque was first clipped (and
   above 1 in its own units) while the torque sat at its limit for at least :data:`RUNAWAY_CLIPPED`
@@ -40,10 +38,8 @@ from .metrics import CHATTER_CUTOFF_HZ, chattering, late_start
 DEFAULT_ERROR_TOL = 1e-2
 KINDS = ("not_settled", "torque_saturated", "effort_limit", "position_limit", "velocity_limit", "chattering",
          "adaptive_runaway")
-#: ``chattering``: the least share of late torque power above the cutoff
-CHATTER_SHARE = 0.5
-#: ``chattering``: the least swing at the cutoff, as a share of the joint's late peak torque
-CHATTER_AMPLITUDE = 0.01
+#: ``chattering``: the least RMS ripple above the cutoff, as a share of the joint's late peak torque
+CHATTER_RIPPLE = 0.02
 #: ``adaptive_runaway``: the least growth of an adaptive gain while clipped, and the least clipped share
 RUNAWAY_GROWTH = 100.0
 RUNAWAY_CLIPPED = 0.05
@@ -191,15 +187,17 @@ def _chattering(results, names: list[str], out: list[list[dict[str, Any]]]) -> N
     k0 = late_start(t)
     if TAU.shape[1] - k0 < 2:
         return
-    late_peak = _over_time(np.max, np.abs(TAU[:, k0:]))
+    late = np.ascontiguousarray(TAU[:, k0:].transpose(0, 2, 1))  # (runs, nv, samples)
+    late_peak = np.abs(late).max(axis=2)
     with np.errstate(invalid="ignore"):
-        flagged = (share >= CHATTER_SHARE) & (tv >= 4 * CHATTER_CUTOFF_HZ * CHATTER_AMPLITUDE * late_peak) \
-            & (late_peak > 0)
+        ripple = np.sqrt(share * late.var(axis=2))
+        flagged = (ripple >= CHATTER_RIPPLE * late_peak) & (late_peak > 0)
     for b, j in (zip(*np.nonzero(flagged)) if flagged.any() else ()):
         out[b].append({"kind": "chattering", "joint": names[j], "share": float(share[b, j]),
-                       "variation": float(tv[b, j]),
-                       "message": f"{names[j]}: the torque chatters, {100 * share[b, j]:.3g} % of its power above "
-                                  f"{CHATTER_CUTOFF_HZ:g} Hz over the second half, total variation "
+                       "ripple": float(ripple[b, j]), "variation": float(tv[b, j]),
+                       "message": f"{names[j]}: the torque chatters: a ripple of {ripple[b, j]:.3g} N·m RMS above "
+                                  f"{CHATTER_CUTOFF_HZ:g} Hz over the second half ({100 * ripple[b, j] / late_peak[b, j]:.3g} "
+                                  f"% of its peak, {100 * share[b, j]:.3g} % of its power), total variation "
                                   f"{tv[b, j]:.3g} N·m/s; a boundary layer (boundary_layer, eps) or smaller "
                                   "switching gains smooth it"})
 
@@ -236,4 +234,4 @@ def format_warnings(warnings: list[dict[str, Any]]) -> str:
     return "\n".join(f"warning [{w['kind']}] {w['message']}" for w in warnings)
 
 
-__all__ = ["CHATTER_AMPLITUDE", "CHATTER_SHARE", "DEFAULT_ERROR_TOL", "KINDS", "RUNAWAY_CLIPPED", "RUNAWAY_GROWTH", "batch_warnings", "format_warnings", "run_warnings"]
+__all__ = ["CHATTER_RIPPLE", "DEFAULT_ERROR_TOL", "KINDS", "RUNAWAY_CLIPPED", "RUNAWAY_GROWTH", "batch_warnings", "format_warnings", "run_warnings"]

@@ -1,0 +1,210 @@
+"""ftsmc tune: the objective and constraints, the search space, and tunes end to end (CLI, resume,
+pool and Dask)."""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import ftsmc
+from ftsmc import tune as tn
+from ftsmc.cli import main
+from ftsmc.errors import ParameterError
+from ftsmc.scenarios import load_params_file
+
+CASES = ["nominal", "impact 30 %, 20 ms"]
+HELD = ["sinusoid 8 %, 2.5 Hz"]
+TINY = dict(T=0.6, dt=2e-3, cases=CASES, heldout=HELD, progress=False)
+
+
+def row(rms, tv=100.0, ratio=0.5, status="ok"):
+    return {"status": status, "error": "" if status == "ok" else "SimulationDivergedError: boom",
+            "rms_error_late": rms, "worst_torque_variation": tv, "effort_ratio_late": ratio}
+
+
+# ----------------------------------------------------------------------------- judging
+def test_objective_is_the_mean_log_of_the_late_errors_with_a_floor():
+    v = tn.judge([row(1e-3), row(1e-2), row(1e-9)], [row(1e-1)] * 3)
+    assert v.feasible and v.violations == ()
+    assert v.value == v.objective == pytest.approx((-3 - 2 + math.log10(tn.ERROR_FLOOR)) / 3)
+
+
+def test_a_flailing_run_is_infeasible_and_ranks_below_every_feasible_one():
+    good = tn.judge([row(0.9), row(0.9)], [row(1.0)] * 2)
+    flail = tn.judge([row(1e-6), row(16.6)], [row(1.0)] * 2, names=["nominal", "impact"])
+    assert good.feasible and not flail.feasible
+    assert flail.value > 1.0 > 0.0 >= good.value
+    assert "impact: flails" in flail.violations[0] and "16.6 rad" in flail.violations[0]
+
+
+def test_a_failed_run_counts_as_the_failure_error_and_is_infeasible():
+    v = tn.judge([row(None, status="failed"), row(1e-3)], [row(1e-3)] * 2, names=["a", "b"])
+    assert not v.feasible and v.objective == pytest.approx((math.log10(tn.FAILED_RAD) - 3) / 2)
+    assert v.violations[0].startswith("a: failed (SimulationDivergedError")
+
+
+def test_a_chattering_run_is_penalised_by_how_far_it_is_over_the_limit():
+    ref = [row(1e-2, tv=1000.0)] * 2
+    ok = tn.judge([row(1e-4, tv=2900.0)] * 2, ref)
+    some = tn.judge([row(1e-4, tv=6000.0), row(1e-4, tv=2000.0)], ref, names=["noise", "nominal"])
+    more = tn.judge([row(1e-4, tv=60000.0), row(1e-4, tv=2000.0)], ref)
+    assert ok.feasible and not some.feasible and not more.feasible
+    assert "noise: chatters" in some.violations[0] and "3 × the reference" in some.violations[0]
+    assert more.value - some.value == pytest.approx(1.0)  # one decade further over the limit
+    assert tn.judge([row(1e-4, tv=6000.0)] * 2, ref, chattering_factor=10.0).feasible
+
+
+def test_a_torque_at_its_limit_after_the_transient_is_infeasible():
+    v = tn.judge([row(1e-4, ratio=1.0)], [row(1e-3)], names=["nominal"])
+    assert not v.feasible and "effort limit" in v.violations[0]
+    assert tn.judge([row(1e-4, ratio=0.999)], [row(1e-3)]).feasible
+    assert tn.judge([row(1e-4, ratio=None)], [row(1e-3)]).feasible  # no limits: no constraint
+
+
+def test_judge_on_rows_of_real_runs(plant, nominal):
+    """The sweep's rows of a clipped, flailing run and of a tracking run, judged."""
+    from ftsmc.sweep import run_one
+
+    base = ftsmc.Scenario(T=0.5, dt=1e-3, disturbance={"kind": "none"})
+    good = run_one(base.to_dict())
+    clipped = run_one(base.replace(torque_limit=1.0).to_dict())  # far below what the arm needs
+    assert good["rms_error_late"] < 1.0 and clipped["effort_ratio_late"] == pytest.approx(1.0)
+    assert not tn.judge([clipped], [good]).feasible
+
+
+# ----------------------------------------------------------------------------- the space
+def test_search_space_from_the_laws_declarations_overridable():
+    dims = {d.name: d for d in tn.search_space("anfnfsmc")}
+    assert set(dims) == {"alpha1", "c1", "alpha2", "c2", "eps", "boundary_layer", "adaptation_rate", "a0_init"}
+    assert dims["adaptation_rate"].log and (dims["adaptation_rate"].lo, dims["adaptation_rate"].hi) == (0.1, 1000.0)
+    dims = {d.name: d for d in tn.search_space("anfnfsmc", {"phi1": (0.55, 0.9)}, {"eps": 0.01})}
+    assert "eps" not in dims and not dims["phi1"].log
+    # NFNFSMC does not search the adaptive law it does not have
+    assert not {"adaptation_rate", "a0_init"} & {d.name for d in tn.search_space("nfnfsmc")}
+    for kind in ftsmc.CONTROLLERS:
+        assert tn.search_space(kind)  # every built-in law declares where to search
+
+
+def test_search_space_errors_name_the_parameter_and_the_range():
+    with pytest.raises(ParameterError, match=r"space\[phi1\] must lie inside the parameter's range .*0\.5, 1.*"
+                                             r"got \[0\.2, 0\.9\]"):
+        tn.search_space("anfnfsmc", {"phi1": (0.2, 0.9)})
+    with pytest.raises(ParameterError, match=r"space must name numeric parameters of anfnfsmc .*; got 'nope'"):
+        tn.search_space("anfnfsmc", {"nope": (1, 2)})
+    with pytest.raises(ParameterError, match=r"space\[alpha1\] must be an interval"):
+        tn.search_space("anfnfsmc", {"alpha1": (3, 1)})
+
+
+def test_pareto_front():
+    pts = np.array([[1, 5], [2, 2], [3, 3], [5, 1], [np.nan, 0], [2, 2]])
+    assert tn.pareto_front(pts).tolist() == [True, True, False, True, False, True]
+
+
+# ----------------------------------------------------------------------------- tunes
+def test_tiny_tune_from_the_cli_writes_gains_every_command_takes(tmp_path, capsys):
+    out = tmp_path / "t"
+    assert main(["tune", "--arm", "two_link", "--controller", "anfnfsmc", "--budget", "6", "--T", "0.6",
+                 "--dt", "2e-3", "--cases", ";".join(CASES), "--heldout", HELD[0], "--out", str(out),
+                 "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert "6 trials" in text and "held out" in text
+    for f in ("best.toml", "trials.parquet", "report.md", "progress.png", "pareto.png", "tune.json"):
+        assert (out / f).is_file(), f
+    kind, params = load_params_file(out / "best.toml")
+    assert kind == "anfnfsmc" and set(params) >= {"alpha1", "adaptation_rate"}
+    ftsmc.controllers.ANFNFSMC.Params(**params)  # the law's own ranges accept them
+    scn = ftsmc.Scenario.load(out / "best.toml")  # a scenario file as is
+    assert scn.params == params
+    import pyarrow.parquet as pq
+
+    trials = pq.read_table(out / "trials.parquet").to_pylist()
+    assert [t["number"] for t in trials] == list(range(6)) and all(t["state"] == "COMPLETE" for t in trials)
+    # the first trial is the reference gains (compare's gain rule)
+    assert trials[0]["param_adaptation_rate"] == 10.0 and trials[0]["param_alpha1"] == 1.0
+    best = min(trials, key=lambda t: (t["value"], t["number"]))
+    assert best["param_alpha1"] == pytest.approx(params["alpha1"])
+    # ftsmc simulate --params-file takes it; another law's file is refused by name
+    assert main(["simulate", "--params-file", str(out / "best.toml"), "--T", "0.2", "--out", str(tmp_path / "s"),
+                 "--no-progress"]) == 0
+    assert json.loads((tmp_path / "s" / "metrics.json").read_text())
+    assert ftsmc.Scenario.load(tmp_path / "s" / "scenario.toml").params == params
+    assert main(["simulate", "--params-file", str(out / "best.toml"), "--controller", "controller1",
+                 "--out", str(tmp_path / "s2")]) == 2
+    assert "holds parameters of 'anfnfsmc', not of the scenario's controller 'controller1'" in capsys.readouterr().err
+
+
+def test_a_tune_of_other_settings_is_refused_and_a_longer_budget_resumes(tmp_path):
+    out = tmp_path / "t"
+    tn.tune("anfnfsmc", "two_link", out, budget=4, **TINY)
+    with pytest.raises(ftsmc.FtsmcError, match=r"holds a tune of other settings \(seed differ\)"):
+        tn.tune("anfnfsmc", "two_link", out, budget=4, seed=1, **TINY)
+    r = tn.tune("anfnfsmc", "two_link", out, budget=7, **TINY)
+    assert r.trials == 7
+    once = tn.tune("anfnfsmc", "two_link", tmp_path / "once", budget=7, **TINY)
+    assert r.params == once.params  # resumed or not, the same best
+    ids = [json.loads(x)["run_id"] for x in (out / "evals" / "results.jsonl").read_text().splitlines()[1:]]
+    assert len(ids) == len(set(ids))  # every run logged once
+
+
+def test_a_killed_tune_resumes_with_no_run_lost_or_repeated(tmp_path):
+    out = tmp_path / "t"
+    cmd = [sys.executable, "-m", "ftsmc.cli", "tune", "--arm", "two_link", "--controller", "anfnfsmc",
+           "--budget", "40", "--population", "6", "--T", "0.6", "--dt", "2e-3", "--cases", ";".join(CASES),
+           "--heldout", HELD[0], "--out", str(out), "--no-progress", "--workers", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    log = out / "evals" / "results.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if log.is_file() and len(log.read_text().splitlines()) > 30:
+            break
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (out / "best.toml").exists()  # killed before the end
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=300)
+    import pyarrow.parquet as pq
+
+    trials = pq.read_table(out / "trials.parquet").to_pylist()
+    assert len(trials) == 40 and all(t["state"] == "COMPLETE" for t in trials)
+    ids = [json.loads(x)["run_id"] for x in log.read_text().splitlines()[1:]]
+    assert len(ids) == len(set(ids))
+    once = tn.tune("anfnfsmc", "two_link", tmp_path / "once", budget=40, population=6, workers=1, **TINY)
+    assert load_params_file(out / "best.toml")[1] == once.params
+
+
+def test_pool_and_dask_give_the_same_best(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    pool = tn.tune("anfnfsmc", "two_link", tmp_path / "pool", budget=8, workers=2, **TINY)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None, silence_logs=40) as cluster, \
+            distributed.Client(cluster) as client:
+        dask = tn.tune("anfnfsmc", "two_link", tmp_path / "dask", budget=8, executor=client.get_executor(), **TINY)
+    assert pool.params == dask.params and pool.verdict == dask.verdict
+
+
+def test_a_candidate_the_law_refuses_is_an_infeasible_trial(tmp_path):
+    """Controller 1 requires kappa1 > kappa2: searching both can propose a pair the law refuses."""
+    r = tn.tune("controller1", "two_link", tmp_path / "c1", budget=8, space={"kappa1": (1.05, 3.0),
+                                                                            "kappa2": (1.05, 1.9)}, **TINY)
+    import pyarrow.parquet as pq
+
+    trials = pq.read_table(tmp_path / "c1" / "trials.parquet").to_pylist()
+    refused = [t for t in trials if "refused by the law" in t["violations"]]
+    assert refused and all(not t["feasible"] for t in refused)
+    assert r.params["kappa1"] > r.params["kappa2"]
+
+
+def test_tune_arguments_are_checked_before_anything_runs(tmp_path):
+    with pytest.raises(ParameterError, match="budget must be an integer >= 1; got 0"):
+        tn.tune("anfnfsmc", "two_link", tmp_path / "x", budget=0)
+    with pytest.raises(ParameterError, match=r"heldout must name cases the search does not use .*\['nominal'\]"):
+        tn.tune("anfnfsmc", "two_link", tmp_path / "x", cases=["nominal"], heldout=["nominal"])
+    with pytest.raises(ftsmc.FtsmcError, match="controller"):
+        tn.tune("nope", "two_link", tmp_path / "x")
+    assert not (tmp_path / "x").exists()
