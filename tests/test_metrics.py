@@ -86,3 +86,10 @@ def test_metrics_and_the_simulate_cli_report_chattering(plant, nominal):
     clean = ftsmc.simulate(plant, ftsmc.ANFNFSMC(nominal), ftsmc.PaperExponential(), [2.0, 0.5], T=1.0, dt=1e-3)
     assert clean.metrics().worst_torque_variation < 0.2 * m.worst_torque_variation  # noise makes it chatter
     assert CHATTER_CUTOFF_HZ == 50.0
+
+
+def test_isolated_torque_steps_are_not_chattering():
+    t = np.arange(0, 2.0 + 1e-12, 5e-4)
+    tau = _torque(t, [(5.0, 1.0)])
+    tau[(t > 1.5) & (t < 1.6), 0] += 2.0  # one 100 ms step of 40 % of the peak: broadband, but no switching
+    assert run_warnings(_result(t, tau)) == []

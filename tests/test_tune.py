@@ -20,7 +20,7 @@ from ftsmc.scenarios import load_params_file
 
 CASES = ["nominal", "impact 30 %, 20 ms"]
 HELD = ["sinusoid 8 %, 2.5 Hz"]
-TINY = dict(T=0.6, dt=2e-3, cases=CASES, heldout=HELD, progress=False)
+TINY = dict(T=0.6, dt=2e-3, validate_dt=1e-3, cases=CASES, heldout=HELD, progress=False)
 
 
 def row(rms, tv=100.0, ratio=0.5, status="ok"):
@@ -29,10 +29,14 @@ def row(rms, tv=100.0, ratio=0.5, status="ok"):
 
 
 # ----------------------------------------------------------------------------- judging
-def test_objective_is_the_mean_log_of_the_late_errors_with_a_floor():
+def test_objective_is_the_mean_and_worst_log_of_the_late_errors_with_a_floor():
     v = tn.judge([row(1e-3), row(1e-2), row(1e-9)], [row(1e-1)] * 3)
     assert v.feasible and v.violations == ()
-    assert v.value == v.objective == pytest.approx((-3 - 2 + math.log10(tn.ERROR_FLOOR)) / 3)
+    mean = (-3 - 2 + math.log10(tn.ERROR_FLOOR)) / 3
+    assert v.value == v.objective == pytest.approx(0.5 * (mean - 2))
+    # all cases a little worse beats one case drifting
+    assert tn.judge([row(2e-3)] * 3, [row(1.0)] * 3).value < tn.judge([row(1e-4), row(1e-4), row(5e-2)],
+                                                                         [row(1.0)] * 3).value
 
 
 def test_a_flailing_run_is_infeasible_and_ranks_below_every_feasible_one():
@@ -45,7 +49,7 @@ def test_a_flailing_run_is_infeasible_and_ranks_below_every_feasible_one():
 
 def test_a_failed_run_counts_as_the_failure_error_and_is_infeasible():
     v = tn.judge([row(None, status="failed"), row(1e-3)], [row(1e-3)] * 2, names=["a", "b"])
-    assert not v.feasible and v.objective == pytest.approx((math.log10(tn.FAILED_RAD) - 3) / 2)
+    assert not v.feasible and v.objective == pytest.approx(0.5 * ((math.log10(tn.FAILED_RAD) - 3) / 2 + 2))
     assert v.violations[0].startswith("a: failed (SimulationDivergedError")
 
 
@@ -110,7 +114,7 @@ def test_pareto_front():
 def test_tiny_tune_from_the_cli_writes_gains_every_command_takes(tmp_path, capsys):
     out = tmp_path / "t"
     assert main(["tune", "--arm", "two_link", "--controller", "anfnfsmc", "--budget", "6", "--T", "0.6",
-                 "--dt", "2e-3", "--cases", ";".join(CASES), "--heldout", HELD[0], "--out", str(out),
+                 "--dt", "2e-3", "--validate-dt", "1e-3", "--cases", ";".join(CASES), "--heldout", HELD[0], "--out", str(out),
                  "--no-progress"]) == 0
     text = capsys.readouterr().out
     assert "6 trials" in text and "held out" in text
@@ -155,7 +159,8 @@ def test_a_tune_of_other_settings_is_refused_and_a_longer_budget_resumes(tmp_pat
 def test_a_killed_tune_resumes_with_no_run_lost_or_repeated(tmp_path):
     out = tmp_path / "t"
     cmd = [sys.executable, "-m", "ftsmc.cli", "tune", "--arm", "two_link", "--controller", "anfnfsmc",
-           "--budget", "40", "--population", "6", "--T", "0.6", "--dt", "2e-3", "--cases", ";".join(CASES),
+           "--budget", "40", "--population", "6", "--T", "0.6", "--dt", "2e-3", "--validate-dt", "1e-3",
+           "--cases", ";".join(CASES),
            "--heldout", HELD[0], "--out", str(out), "--no-progress", "--workers", "1"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     log = out / "evals" / "results.jsonl"

@@ -259,7 +259,11 @@ def _parser() -> argparse.ArgumentParser:
     pt.add_argument("--fix", action="append", type=_assignment("--fix", numbers_only=False), default=[],
                     metavar="NAME=VALUE", help="hold a parameter (not searched); repeatable")
     pt.add_argument("--T", type=_positive_float("--T"), default=3.0, help="horizon of every run [s] (default 3)")
-    pt.add_argument("--dt", type=_positive_float("--dt"), default=5e-4, help="RK4 step [s] (default 5e-4)")
+    pt.add_argument("--dt", type=_positive_float("--dt"), default=1e-3,
+                    help="RK4 step of the search's runs [s] (default 1e-3)")
+    pt.add_argument("--validate-dt", type=_positive_float("--validate-dt"), default=5e-4,
+                    help="RK4 step at which the best and the reference gains are validated on every case [s] "
+                         "(default 5e-4, compare's)")
     pt.add_argument("--population", type=_positive_int("--population"), default=None,
                     help="candidates per CMA-ES generation (default 4 + 3 ln n)")
     pt.add_argument("--chattering-factor", type=_positive_float("--chattering-factor"), default=3.0,
@@ -270,6 +274,9 @@ def _parser() -> argparse.ArgumentParser:
     pt.add_argument("--scheduler", default=None, metavar="ADDRESS", help="a Dask scheduler address")
     pt.add_argument("--scheduler-file", default=None, metavar="FILE", help="a Dask scheduler file")
     pt.add_argument("--connect-timeout", type=_positive_float("--connect-timeout"), default=5.0, metavar="SECONDS")
+    pt.add_argument("--readme", default=None, metavar="README.md",
+                    help="also regenerate the README's <!-- tune-ARM:begin --> … <!-- tune-ARM:end --> block "
+                         "with the report's table")
     pt.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     pb = sub.add_parser("bench", help="performance figures: Pinocchio floor, controller, RK4 step, batch, memory")
@@ -654,9 +661,15 @@ def _cmd_tune(args) -> int:
     label = next((lb for lb, (k, _) in cmp.GAINS.items() if k == args.controller), args.controller)
     out = Path(args.out) if args.out else cmp.tune_dir("results/tune", args.arm, label)
     kw = dict(budget=args.budget, seed=args.seed, cases=cases, heldout=heldout, custom_cases=custom or None,
-              space=_space(args.space), fixed=dict(args.fix), T=args.T, dt=args.dt, population=args.population,
+              space=_space(args.space), fixed=dict(args.fix), T=args.T, dt=args.dt, validate_dt=args.validate_dt,
+              population=args.population,
               chattering_factor=args.chattering_factor, time_budget=args.seconds, progress=not args.no_progress,
               plugins=args.plugin)
+    marker = f"tune-{Path(args.arm).stem}"
+    if args.readme:  # the markers are checked before anything runs
+        text = Path(args.readme).read_text(encoding="utf-8") if Path(args.readme).is_file() else ""
+        if f"<!-- {marker}:begin -->" not in text or f"<!-- {marker}:end -->" not in text:
+            raise FtsmcError(f"{args.readme} has no '<!-- {marker}:begin -->' … '<!-- {marker}:end -->' markers")
     import time
 
     t0 = time.perf_counter()
@@ -664,12 +677,20 @@ def _cmd_tune(args) -> int:
         res = _on_dask(args, lambda executor: tn.tune(args.controller, args.arm, out, executor=executor, **kw))
     else:
         res = tn.tune(args.controller, args.arm, out, workers=args.workers, **kw)
+    wall = time.perf_counter() - t0
     print((out / "report.md").read_text(encoding="utf-8"))
-    print(f"{res.trials} trials in {time.perf_counter() - t0:.0f} s; wrote {out / 'best.toml'}, trials.parquet, "
+    print(f"{res.trials} trials in {wall:.0f} s; wrote {out / 'best.toml'}, trials.parquet, "
           "report.md, progress.png, pareto.png")
+    if args.readme:
+        from ._io import replace_marked_section
+
+        argv = " ".join(a if " " not in a and ";" not in a else f'"{a}"' for a in sys.argv[1:])
+        replace_marked_section(args.readme, marker, f"`ftsmc {argv}` ({res.trials} trials in {wall / 60:.1f} min "
+                               f"on {os.cpu_count()} cores):\n\n" + tn.report(res, title=False))
+        print(f"updated {args.readme}")
     if not res.verdict.feasible:
-        print("ftsmc: warning: no candidate met every constraint; best.toml holds the least infeasible: "
-              + "; ".join(res.verdict.violations[:4]), file=sys.stderr)
+        print("ftsmc: warning: the best gains break a constraint on the search cases at the validation step; "
+              "best.toml holds them anyway: " + "; ".join(res.verdict.violations[:4]), file=sys.stderr)
         return 1
     return 0
 
@@ -687,7 +708,7 @@ def _tune_missing(args, root: Path, arms, controllers, T: float, dt: float) -> N
                 continue
             print(f"ftsmc compare --tuned: tuning {label} on {arm} into {d}", file=sys.stderr)
             work = lambda executor=None, arm=arm, kind=kind, params=params, d=d: tn.tune(  # noqa: E731
-                kind, arm, d, budget=args.budget, reference=params, T=T, dt=dt, executor=executor,
+                kind, arm, d, budget=args.budget, reference=params, T=T, validate_dt=dt, executor=executor,
                 workers=None if executor else args.workers, progress=not args.no_progress, plugins=args.plugin)
             if args.scheduler or args.scheduler_file:
                 _on_dask(args, work)

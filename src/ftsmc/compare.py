@@ -119,6 +119,9 @@ def _heldout_cases(tau: list[float], T: float, home: list[float]) -> dict[str, d
 HELDOUT_CASES = tuple(_heldout_cases([1.0], 3.0, [0.0]))
 #: a run whose late RMS error exceeds this flails: its figure is chaotic, the table says "flails" [rad]
 FLAIL_RAD = 1.0
+#: a run whose torque sat at its limit for more than this share of its samples is "saturated": its
+#: error is a property of the clipping (deterministic, but chaotic in the inputs), not of the law
+SATURATED_SHARE = 0.5
 
 
 def scenarios(arms: Sequence[str] = ARMS, cases: Sequence[str] | None = None,
@@ -178,7 +181,7 @@ def compare(out: str | os.PathLike, *, arms: Sequence[str] = ARMS, cases: Sequen
     with staged_folder(out) as stage:
         cols = ["arm", "case", "controller", "status", "settling_time_s", "iae", "rms_error_late_rad",
                 "peak_torque_Nm", "effort_excess", "torque_energy", "torque_variation_Nm_s", "torque_hf_share",
-                "warnings", "run_id"]
+                "saturated_share", "warnings", "run_id"]
         atomic_write_text(stage / "compare.csv", csv_text(rows, cols))
         atomic_write_text(stage / "compare.md", markdown(rows))
         if figures:
@@ -230,6 +233,7 @@ def _row(r: dict[str, Any]) -> dict[str, Any]:
             "rms_error_late_rad": r.get("rms_error_late"), "peak_torque_Nm": r.get("peak_torque_max"),
             "effort_excess": r.get("effort_excess"), "torque_energy": sum(r["torque_energy"]) if ok else None,
             "torque_variation_Nm_s": r.get("worst_torque_variation"), "torque_hf_share": r.get("worst_torque_hf_share"),
+            "saturated_share": r.get("saturated_share"),
             "warnings": r.get("warnings") or "", "run_id": r["run_id"]}
 
 
@@ -239,12 +243,15 @@ LIMIT_WARNINGS = ("effort_limit", "torque_saturated", "position_limit", "velocit
 
 def cell(r: dict[str, Any]) -> str:
     """A table cell of a row: its late RMS error [rad]; ``flails`` above :data:`FLAIL_RAD` (the
-    figure of a run thrashing at its limits is chaotic, not a measurement); ``×`` a failed run; a
+    figure of a run thrashing at its limits is chaotic, not a measurement), ``saturated`` where the
+    torque sat at its limit for more than :data:`SATURATED_SHARE` of the run; ``×`` a failed run; a
     trailing ``!`` a run that broke or sat at a limit (:data:`LIMIT_WARNINGS`), ``~`` one that chatters."""
     if r["status"] != "ok":
         return "×"
-    v = r["rms_error_late_rad"]
-    text = "flails" if v is None or not v <= FLAIL_RAD else f"{v:.2e}"
+    v = r["rms_error_late_rad"] if "rms_error_late_rad" in r else r.get("rms_error_late")  # a table's or a sweep's row
+    sat = r.get("saturated_share")
+    text = ("flails" if v is None or not v <= FLAIL_RAD else
+            "saturated" if sat is not None and sat > SATURATED_SHARE else f"{v:.2e}")
     warned = r.get("warnings") or ""
     return (text + (" !" if any(k in warned for k in LIMIT_WARNINGS) else "")
             + (" ~" if "chattering" in warned else ""))
@@ -264,7 +271,8 @@ def markdown(rows: list[dict[str, Any]]) -> str:
             lines.append(f"| {c} | " + " | ".join(cells) + " |")
         lines.append("")
     lines += [f"`flails`: late RMS error above {FLAIL_RAD:g} rad (the run thrashes; its figure is not a "
-              "measurement); `×`: the run failed; `!`: a torque, position or speed limit was reached or broken, "
+              f"measurement); `saturated`: the torque sat at its limit for more than {100 * SATURATED_SHARE:g} % of "
+              "the run (its error is the clipping's, chaotic in the inputs); `×`: the run failed; `!`: a torque, position or speed limit was reached or broken, "
               "or an adaptive gain ran away; `~`: the torque chatters (`ftsmc.verdict`).", ""]
     return "\n".join(lines)
 
@@ -379,6 +387,6 @@ def update_readme(readme: str | os.PathLike, rows: list[dict[str, Any]], out: st
                                                              "docs/compare/compare.md"))
 
 
-__all__ = ["ARMS", "CASES", "FLAIL_RAD", "GAINS", "HELDOUT_CASES", "LIMIT_WARNINGS", "TUNED", "cell", "compare",
+__all__ = ["ARMS", "CASES", "FLAIL_RAD", "GAINS", "HELDOUT_CASES", "LIMIT_WARNINGS", "SATURATED_SHARE", "TUNED", "cell", "compare",
            "home_pose", "markdown", "readme_section", "scenarios", "torque_scale", "tune_dir", "tuned_gains",
            "update_readme"]

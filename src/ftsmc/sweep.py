@@ -185,7 +185,7 @@ class Grid:
 LIST_METRICS = ("iae", "itae", "settling_time", "reaching_time", "peak_torque", "torque_energy", "torque_variation",
                 "torque_hf_share")
 SCALAR_METRICS = ("total_settling_time", "total_reaching_time", "peak_torque_max", "rms_error_late", "effort_excess",
-                  "effort_ratio_late", "worst_torque_variation", "worst_torque_hf_share")
+                  "effort_ratio_late", "saturated_share", "worst_torque_variation", "worst_torque_hf_share")
 #: the most rows for which ``table.csv`` is written beside ``table.parquet``
 CSV_MAX_ROWS = 10_000
 #: the largest sweep for which the client loads the compiled kernels before its local pool forks
@@ -331,10 +331,20 @@ def chunk_key(spec: dict[str, Any]) -> str:
     return json.dumps({k: v for k, v in spec.items() if k not in PER_RUN_FIELDS}, sort_keys=True, default=str)
 
 
-@functools.lru_cache(maxsize=8)
-def _robots(key: str) -> tuple[Any, Any]:
-    """(plant, nominal) of a chunk's scenario, built once per worker process and chunk key."""
-    return Scenario.from_dict(json.loads(key)).robots()
+#: (plant, nominal) per chunk key, built once per worker process (the 8 latest keys)
+_ROBOTS: dict[str, tuple[Any, Any]] = {}
+
+
+def _robots(key: str, scn: Scenario) -> tuple[Any, Any]:
+    """(plant, nominal) of a chunk's scenarios (``scn`` any of them: they share what builds the
+    robots), built once per worker process and chunk key."""
+    got = _ROBOTS.get(key)
+    if got is None:
+        got = scn.robots()
+        if len(_ROBOTS) >= 8:
+            _ROBOTS.pop(next(iter(_ROBOTS)))
+        _ROBOTS[key] = got
+    return got
 
 
 def _rows(results: list[Any], error_tol: float, sliding_tol: float) -> list[dict[str, Any]]:
@@ -346,6 +356,8 @@ def _rows(results: list[Any], error_tol: float, sliding_tol: float) -> list[dict
     ``effort_excess`` the largest ``peak |τ| / effort limit − 1`` over the joints with a limit
     (0 within the limits, None without any); ``effort_ratio_late`` the largest ``|τ| / effort limit``
     over the second half (1 where a clipped torque sat at its limit, None without limits);
+    ``saturated_share`` the share of samples where some joint's torque sat at the run's
+    ``torque_limit`` (None without one);
     ``worst_torque_variation`` and ``worst_torque_hf_share`` the largest per-joint chattering
     figures (:mod:`ftsmc.metrics`)."""
     first = results[0]
@@ -366,6 +378,10 @@ def _rows(results: list[Any], error_tol: float, sliding_tol: float) -> list[dict
     excess = np.max(m["peak_torque"][:, ok] / effort[ok] - 1.0, axis=1).tolist() if ok.any() else None
     late_ratio = (np.max(np.abs(TAU[:, k0:, ok]).max(axis=1) / effort[ok], axis=1).tolist()
                   if ok.any() and TAU.shape[1] > k0 else None)
+    lim = first.meta.get("torque_limit")
+    saturated = (None if lim is None else
+                 np.mean((np.abs(TAU) >= np.broadcast_to(np.asarray(lim, dtype=float), (first.nv,)) * (1 - 1e-12))
+                         .any(axis=2), axis=1).tolist())
     hf = m["torque_hf_share"]
     worst_hf = np.where(np.isfinite(hf).all(axis=1), np.max(hf, axis=1), np.nan).tolist()
     worst_tv = np.max(m["torque_variation"], axis=1).tolist()
@@ -383,6 +399,7 @@ def _rows(results: list[Any], error_tol: float, sliding_tol: float) -> list[dict
         row["rms_error_late"] = None if rms is None else float(rms[b])
         row["effort_excess"] = None if excess is None else float(max(0.0, excess[b]))
         row["effort_ratio_late"] = None if late_ratio is None else float(late_ratio[b])
+        row["saturated_share"] = None if saturated is None else float(saturated[b])
         row["worst_torque_variation"] = None if worst_tv[b] != worst_tv[b] else float(worst_tv[b])
         row["worst_torque_hf_share"] = None if worst_hf[b] != worst_hf[b] else float(worst_hf[b])
         row["warnings"] = "; ".join(sorted({f"{w['kind']}:{w['joint']}" for w in warned[b]}))
@@ -405,7 +422,7 @@ def run_chunk(scns: list[Scenario], key: str, error_tol: float = 1e-2, sliding_t
     try:
         for plugin in scns[0].plugins:
             load_plugin(plugin)
-        plant, nominal = _robots(key)
+        plant, nominal = _robots(key, scns[0])
         ref, kw = scns[0].inputs()
         ctrls = [CONTROLLERS[s.controller](nominal, s._params) for s in scns]  # params validated by the client
         dq0s = None if all(s.dq0 is None for s in scns) else [
@@ -445,7 +462,7 @@ def _warm_up(scn: Scenario, key: str) -> None:
     try:
         for plugin in scn.plugins:
             load_plugin(plugin)
-        plant, nominal = _robots(key)
+        plant, nominal = _robots(key, scn)
         ctrl = make_controller(scn.controller, nominal, **scn.params)
         ref, kw = scn.inputs()
         simulate_batch(plant, [ctrl, ctrl], ref, [list(scn.q0)] * 2, options=RunOptions(T=scn.dt, dt=scn.dt),

@@ -9,11 +9,14 @@ checks them on **held-out cases** the search never saw (default: :data:`ftsmc.co
 
 .. math::
 
-    J = \frac{1}{K} \sum_c \log_{10} \max(\mathrm{RMS}_c, e_\text{floor})
+    \ell_c = \log_{10} \max(\mathrm{RMS}_c, e_\text{floor}), \qquad
+    J = \tfrac12 \Big( \frac{1}{K} \sum_c \ell_c + \max_c \ell_c \Big)
 
 with :math:`\mathrm{RMS}_c` the RMS tracking error over the second half of case :math:`c` [rad],
-:data:`ERROR_FLOOR` = 1e-5 rad (below it a case counts as tracked), and a failed or diverged run
-counted as :data:`FAILED_RAD` = 100 rad.
+:data:`ERROR_FLOOR` = 1e-4 rad (below it a case counts as tracked: the search gains nothing by
+pushing an easy case further while a hard one lags), and a failed or diverged run counted as
+:data:`FAILED_RAD` = 100 rad. The mean rewards every case, the worst-case term robustness: a set
+that tracks nine cases and lets one drift is worse than one that tracks all ten a little less.
 
 **Constraints**, per case; a candidate that breaks any is *infeasible*:
 
@@ -62,13 +65,15 @@ from .scenarios import Scenario
 from .sweep import _warm_up, chunk_key, run_id, sweep
 
 #: below this late RMS error a case counts as tracked [rad]
-ERROR_FLOOR = 1e-5
+ERROR_FLOOR = 1e-4
 #: the late RMS error a failed or diverged run counts as [rad]
 FAILED_RAD = 100.0
 #: the default chattering limit: times the reference gains' torque variation in the same case
 CHATTERING_FACTOR = 3.0
+#: the step at which the best gains are validated by default: ``ftsmc compare``'s [s]
+VALIDATE_DT = 5e-4
 #: the version of the tune folder's layout and objective (a folder of another is not resumed)
-FORMAT = 1
+FORMAT = 2
 
 
 @dataclass(frozen=True)
@@ -185,7 +190,7 @@ def judge(rows: Sequence[dict[str, Any]], reference: Sequence[dict[str, Any] | N
             viol += math.log10(tv / (chattering_factor * tv_ref))
             why.append(f"{names[k]}: chatters, torque variation {tv:.3g} N·m/s > {chattering_factor:g} × the "
                        f"reference gains' {tv_ref:.3g}")
-    J = float(np.mean(logs))
+    J = 0.5 * (float(np.mean(logs)) + float(np.max(logs)))
     extra = dict(chattering=float(np.mean(chat)) if chat else float("nan"),
                  effort_ratio=float(max(effort)) if effort else float("nan"))
     if why:
@@ -220,23 +225,29 @@ def _distributions(dims: Sequence[Dimension]):
 @dataclass
 class TuneResult:
     """What :func:`tune` found: the best parameters (``params``: the searched ones with the fixed
-    ones, as ``best.toml`` holds them), its :class:`Verdict` on the search cases, the held-out
-    rows of the best and of the reference gains, and the number of trials."""
+    ones, as ``best.toml`` holds them); its :class:`Verdict` on the search cases (``verdict``) and
+    on the held-out cases (``heldout_verdict``, None without any), both run at ``validate_dt``; the
+    best trial's value in the search (``search_value``, at the search's ``dt``); the rows of the best
+    and of the reference gains on every case at ``validate_dt``; the number of trials."""
 
     params: dict[str, Any]
     verdict: Verdict
+    heldout_verdict: Verdict | None
+    search_value: float
     trials: int
     out: Path
     cases: list[str]
     heldout: list[str]
     rows: dict[str, list[dict[str, Any]]]
+    settings: dict[str, Any]
 
 
 def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300, seed: int = 0,
          cases: Sequence[str] | None = None, heldout: Sequence[str] | None = None,
          custom_cases: dict[str, dict[str, Any]] | None = None, reference: dict[str, Any] | None = None,
          space: dict[str, tuple[float, float]] | None = None, fixed: dict[str, Any] | None = None,
-         T: float = 3.0, dt: float = 5e-4, population: int | None = None, startup: int | None = None,
+         T: float = 3.0, dt: float = 1e-3, validate_dt: float | None = VALIDATE_DT,
+         population: int | None = None, startup: int | None = None,
          chattering_factor: float = CHATTERING_FACTOR, time_budget: float | None = None,
          executor: Any = None, workers: int | None = None, progress: bool = True,
          plugins: Sequence[str] = ()) -> TuneResult:
@@ -261,7 +272,11 @@ def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300
             there, the others are held.
         space: ``{param: (lo, hi)}`` intervals added to or replacing the law's declared ones.
         fixed: ``{param: value}`` held (not searched), on top of the reference gains.
-        T, dt: horizon and step of every run [s].
+        T: horizon of every run [s].
+        dt: the RK4 step of the search's runs [s] (default 1e-3: half the cost of compare's 5e-4).
+        validate_dt: the step at which the best and the reference gains are then run on every search
+            and held-out case for the report, ``best.toml``'s verdict and the table [s] (default
+            compare's 5e-4; None: the search's ``dt``).
         population: candidates per CMA-ES generation (default: CMA-ES's ``4 + 3 ln n``).
         startup: random candidates before CMA-ES (default: ``min(35, budget // 5)``).
         chattering_factor: the chattering limit, times the reference gains' variation, > 0.
@@ -306,16 +321,22 @@ def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300
 
     # the cases as scenarios, built once (checks the arm and the case names); a candidate is each
     # with other params
-    base = cmp.scenarios([arm], cases + heldout, {"tune": (controller, ref_params)}, T=T, dt=dt, plugins=plugins,
+    validate_dt = dt if validate_dt is None else validate_dt
+    for name, v in (("dt", dt), ("validate_dt", validate_dt)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v <= T and math.isfinite(v)):
+            raise ParameterError(name, f"be a step in (0, T = {T:g}] [s]", v)
+    base = cmp.scenarios([arm], cases, {"tune": (controller, ref_params)}, T=T, dt=dt, plugins=plugins,
                          custom=custom_cases)
     by_case = {s.name.split(" | ")[1]: s for s in base}
     search_base = [by_case[c] for c in cases]
-    held_base = [by_case[c] for c in heldout]
+    val_base = cmp.scenarios([arm], cases + heldout, {"tune": (controller, ref_params)}, T=T, dt=validate_dt,
+                             plugins=plugins, custom=custom_cases)
 
     out = Path(out)
     settings = json_ready({"format": FORMAT, "controller": controller, "arm": arm, "cases": cases,
                            "heldout": heldout, "dims": [d.to_dict() for d in dims], "fixed": fixed,
-                           "reference": ref_params, "T": T, "dt": dt, "seed": seed, "population": popsize,
+                           "reference": ref_params, "T": T, "dt": dt, "validate_dt": validate_dt, "seed": seed,
+                           "population": popsize,
                            "startup": startup, "chattering_factor": chattering_factor,
                            "custom_cases": custom_cases or {},
                            "plugins": list(plugins)})
@@ -352,8 +373,7 @@ def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300
         return [got[run_id(s)] for s in scns]
 
     try:
-        ref_rows = run(scenarios_of({}, search_base + held_base))
-        ref_search, ref_held = ref_rows[:len(cases)], ref_rows[len(cases):]
+        ref_search = run(scenarios_of({}, search_base))
 
         def evaluate(params_list: list[dict[str, Any]]) -> list[tuple[Verdict, list[dict[str, Any]]]]:
             scns, spans, verdicts = [], [], []
@@ -424,14 +444,19 @@ def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300
             raise FtsmcError("the tune finished no trial")
         best_params = {**ref_params, **{d.name: float(best.params[d.name]) for d in dims}}
         P(**best_params)  # re-validated by the law's own ranges
-        best_rows = run(scenarios_of({d.name: best_params[d.name] for d in dims}, search_base + held_base))
-        verdict = judge(best_rows[:len(cases)], ref_search, chattering_factor, cases)
-        rows = {"best": best_rows, "reference": ref_search + ref_held}
-        result = TuneResult(best_params, verdict, done(), out, cases, heldout, rows)
+        # validation: the best and the reference gains on every case at validate_dt
+        ref_val = run(scenarios_of({}, val_base))
+        best_val = run(scenarios_of({d.name: best_params[d.name] for d in dims}, val_base))
+        k = len(cases)
+        verdict = judge(best_val[:k], ref_val[:k], chattering_factor, cases)
+        held = judge(best_val[k:], ref_val[k:], chattering_factor, heldout) if heldout else None
+        rows = {"best": best_val, "reference": ref_val}
+        result = TuneResult(best_params, verdict, held, float(best.value), done(), out, cases, heldout, rows,
+                            settings)
         finished = sorted((t for t in study.get_trials(deepcopy=False) if t.state.is_finished()),
                           key=lambda t: t.number)
         judged = evaluate([dict(t.params) for t in finished])  # every run is in the log: nothing runs again
-        _write_outputs(result, finished, [v for v, _ in judged], dims, controller, arm, settings)
+        _write_outputs(result, finished, [v for v, _ in judged], dims)
         return result
     finally:
         if own is not None:
@@ -480,19 +505,20 @@ def _local_pool(workers: int | None, scn: Scenario):
 
 
 # ----------------------------------------------------------------------------- outputs
-def _write_outputs(result: TuneResult, trials, verdicts: list[Verdict], dims, controller: str, arm: str,
-                   settings: dict[str, Any]) -> None:
+def _write_outputs(result: TuneResult, trials, verdicts: list[Verdict], dims) -> None:
     import tomli_w
 
-    out = result.out
+    out, settings = result.out, result.settings
+    controller, arm = settings["controller"], settings["arm"]
     head = (f"# ftsmc tune: {controller} on {arm}, {result.trials} trials over {len(result.cases)} cases "
-            f"(seed {settings['seed']}); best objective {result.verdict.objective:.4f} "
+            f"(seed {settings['seed']});\n# validated at dt = {settings['validate_dt']:g} s: objective "
+            f"{result.verdict.objective:.4f} "
             f"({'feasible' if result.verdict.feasible else 'INFEASIBLE: ' + '; '.join(result.verdict.violations)})\n")
     atomic_write_text(out / "best.toml", head + tomli_w.dumps({"controller": controller,
                                                                "params": json_ready(result.params)}))
     _trials_table(trials, verdicts, dims, out / "trials.parquet")
     _figures(trials, verdicts, out)
-    atomic_write_text(out / "report.md", report(result, controller, arm, settings))
+    atomic_write_text(out / "report.md", report(result))
 
 
 def _trials_table(trials, verdicts: list[Verdict], dims, path: Path) -> None:
@@ -561,25 +587,41 @@ def _figures(trials, verdicts: list[Verdict], out: Path) -> None:
     save_figure(fig, out / "pareto.png", dpi=110)
 
 
-def report(result: TuneResult, controller: str, arm: str, settings: dict[str, Any]) -> str:
-    """``report.md``: the best gains against the reference gains, on every search and held-out case."""
-    best, ref = result.rows["best"], result.rows["reference"]
-    names = result.cases + result.heldout
-    lines = [f"# ftsmc tune: {controller} on {arm}", "",
+def report(result: TuneResult, title: bool = True) -> str:
+    """``report.md``: the best gains against the reference gains, on every search and held-out case
+    (``title``: with its ``#`` heading)."""
+    settings = result.settings
+    controller, arm = settings["controller"], settings["arm"]
+    lines = ([f"# ftsmc tune: {controller} on {arm}", ""] if title else []) + [
              f"{result.trials} trials (seed {settings['seed']}, CMA-ES after {settings['startup']} random, "
-             f"{settings['population']} a generation), {len(result.cases)} search cases, "
-             f"{len(result.heldout)} held-out cases; T = {settings['T']:g} s, dt = {settings['dt']:g} s.", "",
-             f"Best objective (mean log10 late RMS over the search cases): {result.verdict.objective:.4f}; "
-             + ("feasible." if result.verdict.feasible else "**infeasible**: " + "; ".join(result.verdict.violations)),
-             "", "| parameter | reference | tuned |", "|---|---|---|"]
+             f"{settings['population']} a generation), {len(result.cases)} search cases at dt = {settings['dt']:g} s "
+             f"(best value {result.search_value:.4f}), validated at dt = {settings['validate_dt']:g} s on those and "
+             f"{len(result.heldout)} held-out cases; T = {settings['T']:g} s.", "",
+             "Objective ½ (mean + worst) of log10 late RMS [rad], validated: search cases "
+             + _verdict_text(result.verdict)
+             + ("" if result.heldout_verdict is None else "; held-out cases " + _verdict_text(result.heldout_verdict))
+             + ".", "", "| parameter | reference | tuned |", "|---|---|---|"]
     refp = {**{n: getattr(CONTROLLERS[controller].Params(**settings["reference"]), n)
                for n in CONTROLLERS[controller].Params.names()}}
     for k, v in result.params.items():
         lines.append(f"| {k} | {refp.get(k)} | {v:.6g} |" if isinstance(v, float) else f"| {k} | {refp.get(k)} | {v} |")
-    lines += ["", "Per case: late RMS error [rad] (second half), worst joint's torque variation [N·m/s], "
-                  "largest |τ|/effort limit over the second half; held-out cases were never seen by the search.", "",
-              "| case | set | reference RMS | tuned RMS | reference variation | tuned variation | tuned |τ|/limit |",
-              "|---|---|---|---|---|---|---|"]
+    lines += ["", report_table(result)]
+    return "\n".join(lines)
+
+
+def _verdict_text(v: Verdict) -> str:
+    return f"{v.objective:.4f}, " + ("feasible" if v.feasible else "**infeasible**: " + "; ".join(v.violations))
+
+
+def report_table(result: TuneResult) -> str:
+    """The per-case table of a tune: the reference and the tuned gains on every search and held-out case."""
+    best, ref = result.rows["best"], result.rows["reference"]
+    names = result.cases + result.heldout
+    lines = [f"Per case at dt = {result.settings['validate_dt']:g} s: late RMS error [rad] (second half), worst "
+             "joint's torque variation [N·m/s] over the second half, largest |τ|/effort limit over the second half; "
+             "held-out cases were never seen by the search.", "",
+             "| case | set | reference RMS | tuned RMS | reference variation | tuned variation | tuned |τ|/limit |",
+             "|---|---|---|---|---|---|---|"]
 
     def f(r, k, fmt):
         v = r.get(k) if r.get("status") == "ok" else None
@@ -588,13 +630,14 @@ def report(result: TuneResult, controller: str, arm: str, settings: dict[str, An
     for i, name in enumerate(names):
         b, r = best[i], ref[i]
         lines.append(f"| {name} | {'search' if i < len(result.cases) else 'held out'} | "
-                     f"{cmp.cell({'status': r['status'], 'rms_error_late_rad': r.get('rms_error_late'), 'warnings': r.get('warnings')})} | "
-                     f"{cmp.cell({'status': b['status'], 'rms_error_late_rad': b.get('rms_error_late'), 'warnings': b.get('warnings')})} | "
+                     f"{cmp.cell(r)} | {cmp.cell(b)} | "
                      f"{f(r, 'worst_torque_variation', '.3g')} | {f(b, 'worst_torque_variation', '.3g')} | "
                      f"{f(b, 'effort_ratio_late', '.3f')} |")
-    lines += ["", "Cells as in `ftsmc compare`: `flails` above 1 rad, `!` a limit reached, `~` chattering.", ""]
+    lines += ["", "Cells as in `ftsmc compare`: `flails` above 1 rad, `saturated` at the torque limit more than half "
+                  "the run, `×` failed, `!` a limit reached (or an adaptive gain ran away), `~` chattering.", ""]
     return "\n".join(lines)
 
 
-__all__ = ["CHATTERING_FACTOR", "Dimension", "ERROR_FLOOR", "FAILED_RAD", "TuneResult", "Verdict", "judge",
-           "pareto_front", "reference_params", "report", "search_space", "tune"]
+__all__ = ["CHATTERING_FACTOR", "Dimension", "ERROR_FLOOR", "FAILED_RAD", "TuneResult", "VALIDATE_DT", "Verdict",
+           "judge",
+           "pareto_front", "reference_params", "report", "report_table", "search_space", "tune"]

@@ -12,8 +12,11 @@ Each warning is a plain dict with at least ``kind``, ``joint`` (where it applies
 - ``position_limit``, ``velocity_limit``: a joint left its URDF position range [rad] or exceeded
   its velocity limit [rad/s] (``peak``, ``limit``, ``first_t`` [s]);
 - ``chattering``: over the second half of the run, the RMS of a joint's torque content above
-  :data:`~ftsmc.metrics.CHATTER_CUTOFF_HZ` (``sqrt(torque_hf_share · variance)``) is at least
-  :data:`CHATTER_RIPPLE` of its late peak |τ| (``share``, ``ripple`` [N·m], ``variation`` [N·m/s]);
+  :data:`~ftsmc.metrics.CHATTER_CUTOFF_HZ` (the ripple, ``sqrt(torque_hf_share · variance)``) is at
+  least :data:`CHATTER_RIPPLE` of its late peak |τ|, and sustained: the torque's total variation per
+  second is at least ``2 · cutoff · ripple``, a quarter of that of a sine of that RMS at the cutoff
+  (a few isolated steps carry high-frequency power too, but little variation) (``share``,
+  ``ripple`` [N·m], ``variation`` [N·m/s]);
 - ``adaptive_runaway``: an adaptive gain (a controller state whose name contains ``_hat``) ended
   :data:`RUNAWAY_GROWTH` times or more above what it was when the torque was first clipped (and
   above 1 in its own units) while the torque sat at its limit for at least :data:`RUNAWAY_CLIPPED`
@@ -191,7 +194,7 @@ def _chattering(results, names: list[str], out: list[list[dict[str, Any]]]) -> N
     late_peak = np.abs(late).max(axis=2)
     with np.errstate(invalid="ignore"):
         ripple = np.sqrt(share * late.var(axis=2))
-        flagged = (ripple >= CHATTER_RIPPLE * late_peak) & (late_peak > 0)
+        flagged = (ripple >= CHATTER_RIPPLE * late_peak) & (late_peak > 0) & (tv >= 2 * CHATTER_CUTOFF_HZ * ripple)
     for b, j in (zip(*np.nonzero(flagged)) if flagged.any() else ()):
         out[b].append({"kind": "chattering", "joint": names[j], "share": float(share[b, j]),
                        "ripple": float(ripple[b, j]), "variation": float(tv[b, j]),
