@@ -12,8 +12,11 @@ import time
 import numpy as np
 import pytest
 
+import importlib
+
 import ftsmc
-from ftsmc import tune as tn
+
+tn = importlib.import_module("ftsmc.tune")  # the module (ftsmc.tune is the function)
 from ftsmc.cli import main
 from ftsmc.errors import ParameterError
 from ftsmc.scenarios import load_params_file

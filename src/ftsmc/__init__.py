@@ -29,6 +29,7 @@ from .robots import Robot, TwoLinkParameters, check_urdf, load_robot, paper_two_
 from .results import Result
 from .simulate import simulate, simulate_batch
 from .surfaces import FNFSM, NFNFSM, NFSM, NFNFSMTerms, sliding_motion
+from .tune import TuneResult, tune
 
 
 __all__ = [
@@ -70,6 +71,7 @@ __all__ = [
     "ShapeError",
     "SimulationDivergedError",
     "Sinusoid",
+    "TuneResult",
     "TwoLinkParameters",
     "UnknownNameError",
     "as_disturbance",
@@ -98,5 +100,6 @@ __all__ = [
     "theorem1_bound",
     "theorem1_epsilon_term",
     "theorem2_bound",
+    "tune",
     "two_link_parameters",
 ]

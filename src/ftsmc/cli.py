@@ -644,8 +644,8 @@ def _split(text: str | None) -> list[str] | None:
 
 def _cmd_tune(args) -> int:
     from . import compare as cmp
-    from . import tune as tn
     from .controllers import CONTROLLERS, load_plugin
+    from .tune import report, tune
 
     for p in args.plugin:
         load_plugin(p)
@@ -674,9 +674,9 @@ def _cmd_tune(args) -> int:
 
     t0 = time.perf_counter()
     if args.scheduler or args.scheduler_file:
-        res = _on_dask(args, lambda executor: tn.tune(args.controller, args.arm, out, executor=executor, **kw))
+        res = _on_dask(args, lambda executor: tune(args.controller, args.arm, out, executor=executor, **kw))
     else:
-        res = tn.tune(args.controller, args.arm, out, workers=args.workers, **kw)
+        res = tune(args.controller, args.arm, out, workers=args.workers, **kw)
     wall = time.perf_counter() - t0
     print((out / "report.md").read_text(encoding="utf-8"))
     print(f"{res.trials} trials in {wall:.0f} s; wrote {out / 'best.toml'}, trials.parquet, "
@@ -686,7 +686,7 @@ def _cmd_tune(args) -> int:
 
         argv = " ".join(a if " " not in a and ";" not in a else f'"{a}"' for a in sys.argv[1:])
         replace_marked_section(args.readme, marker, f"`ftsmc {argv}` ({res.trials} trials in {wall / 60:.1f} min "
-                               f"on {os.cpu_count()} cores):\n\n" + tn.report(res, title=False))
+                               f"on {os.cpu_count()} cores):\n\n" + report(res, title=False))
         print(f"updated {args.readme}")
     if not res.verdict.feasible:
         print("ftsmc: warning: the best gains break a constraint on the search cases at the validation step; "
@@ -699,7 +699,7 @@ def _tune_missing(args, root: Path, arms, controllers, T: float, dt: float) -> N
     """``compare --tuned``: tune every (arm, law) that has no finished tune under ``root``, with one
     budget and protocol (the search cases are compare's ten at the comparison's T and dt)."""
     from . import compare as cmp
-    from . import tune as tn
+    from .tune import tune
 
     for arm in arms:
         for label, (kind, params) in controllers.items():
@@ -707,7 +707,7 @@ def _tune_missing(args, root: Path, arms, controllers, T: float, dt: float) -> N
             if (d / "best.toml").is_file():
                 continue
             print(f"ftsmc compare --tuned: tuning {label} on {arm} into {d}", file=sys.stderr)
-            work = lambda executor=None, arm=arm, kind=kind, params=params, d=d: tn.tune(  # noqa: E731
+            work = lambda executor=None, arm=arm, kind=kind, params=params, d=d: tune(  # noqa: E731
                 kind, arm, d, budget=args.budget, reference=params, T=T, validate_dt=dt, executor=executor,
                 workers=None if executor else args.workers, progress=not args.no_progress, plugins=args.plugin)
             if args.scheduler or args.scheduler_file:

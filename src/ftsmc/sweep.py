@@ -354,8 +354,9 @@ def _rows(results: list[Any], error_tol: float, sliding_tol: float) -> list[dict
 
     ``rms_error_late`` is the RMS tracking error over the second half of the run [rad];
     ``effort_excess`` the largest ``peak |τ| / effort limit − 1`` over the joints with a limit
-    (0 within the limits, None without any); ``effort_ratio_late`` the largest ``|τ| / effort limit``
-    over the second half (1 where a clipped torque sat at its limit, None without limits);
+    (0 within the limits, None without any); ``effort_ratio_late`` the largest ``|τ| / limit`` over
+    the second half, the limit being the run's ``torque_limit`` where it has one, else the joint's
+    URDF effort limit (1 where a clipped torque sat at its limit; None without limits);
     ``saturated_share`` the share of samples where some joint's torque sat at the run's
     ``torque_limit`` (None without one);
     ``worst_torque_variation`` and ``worst_torque_hf_share`` the largest per-joint chattering
@@ -376,9 +377,11 @@ def _rows(results: list[Any], error_tol: float, sliding_tol: float) -> list[dict
                       [np.nan] * first.nv, dtype=float)
     ok = np.isfinite(effort) & (effort > 0)
     excess = np.max(m["peak_torque"][:, ok] / effort[ok] - 1.0, axis=1).tolist() if ok.any() else None
-    late_ratio = (np.max(np.abs(TAU[:, k0:, ok]).max(axis=1) / effort[ok], axis=1).tolist()
-                  if ok.any() and TAU.shape[1] > k0 else None)
     lim = first.meta.get("torque_limit")
+    bound = effort if lim is None else np.broadcast_to(np.asarray(lim, dtype=float), (first.nv,))
+    has = np.isfinite(bound) & (bound > 0)
+    late_ratio = (np.max(np.abs(TAU[:, k0:, has]).max(axis=1) / bound[has], axis=1).tolist()
+                  if has.any() and TAU.shape[1] > k0 else None)
     saturated = (None if lim is None else
                  np.mean((np.abs(TAU) >= np.broadcast_to(np.asarray(lim, dtype=float), (first.nv,)) * (1 - 1e-12))
                          .any(axis=2), axis=1).tolist())

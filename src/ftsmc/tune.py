@@ -68,6 +68,8 @@ from .sweep import _warm_up, chunk_key, run_id, sweep
 ERROR_FLOOR = 1e-4
 #: the late RMS error a failed or diverged run counts as [rad]
 FAILED_RAD = 100.0
+#: random candidates before CMA-ES by default (the reference gains the first of them)
+STARTUP = 35
 #: the default chattering limit: times the reference gains' torque variation in the same case
 CHATTERING_FACTOR = 3.0
 #: the step at which the best gains are validated by default: ``ftsmc compare``'s [s]
@@ -278,7 +280,8 @@ def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300
             and held-out case for the report, ``best.toml``'s verdict and the table [s] (default
             compare's 5e-4; None: the search's ``dt``).
         population: candidates per CMA-ES generation (default: CMA-ES's ``4 + 3 ln n``).
-        startup: random candidates before CMA-ES (default: ``min(35, budget // 5)``).
+        startup: random candidates before CMA-ES (default :data:`STARTUP`; a budget up to it is all
+            random). Not part of the budget's choice, so that a longer budget resumes a tune.
         chattering_factor: the chattering limit, times the reference gains' variation, > 0.
         time_budget: stop asking for new candidates after this many seconds [s] (None: no limit).
         executor: any ``concurrent.futures.Executor`` (e.g. Dask's); default a local pool of
@@ -315,7 +318,7 @@ def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300
         raise ParameterError("fixed", f"name parameters of {controller} ({', '.join(P.names())})",
                              sorted(fixed)) from exc
     dims = search_space(controller, space, fixed)
-    startup = min(35, budget // 5) if startup is None else startup
+    startup = STARTUP if startup is None else startup
     n_dim = len(dims)
     popsize = population or 4 + int(math.floor(3 * math.log(n_dim)))
 
@@ -638,6 +641,5 @@ def report_table(result: TuneResult) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["CHATTERING_FACTOR", "Dimension", "ERROR_FLOOR", "FAILED_RAD", "TuneResult", "VALIDATE_DT", "Verdict",
-           "judge",
-           "pareto_front", "reference_params", "report", "report_table", "search_space", "tune"]
+__all__ = ["CHATTERING_FACTOR", "Dimension", "ERROR_FLOOR", "FAILED_RAD", "STARTUP", "TuneResult", "VALIDATE_DT",
+           "Verdict", "judge", "pareto_front", "reference_params", "report", "report_table", "search_space", "tune"]
