@@ -4,6 +4,7 @@ import json
 import os
 import re
 
+import numpy as np
 import pytest
 
 import ftsmc
@@ -57,3 +58,108 @@ def test_hostile_recording_runs_no_script_in_a_real_browser(two_runs, tmp_path):
                                                    ".replace(/\\u2028/g, '')")
         assert b.eval("window.ftsmc.legend[0].text") == EVIL
         assert b.eval("window.ftsmc.runs") == 2
+
+
+def test_a_compiled_laws_nan_is_named_like_a_python_laws_not_blamed_on_dt(plant, nominal):
+    from dataclasses import dataclass
+
+    from ftsmc.controllers import CONTROLLERS, Controller, Params, gain
+    from ftsmc.controllers._jit import JIT, njit
+
+    @dataclass(frozen=True)
+    class _NP(Params):
+        kp: float = gain(10.0)
+
+    @njit(**JIT)
+    def _nan_later(t, y, r, p, m, out):
+        n = r.shape[1]
+        for i in range(n):
+            out[i] = -p[0] * (y[i] - r[0, i])
+            out[n + i] = y[i] - r[0, i]
+        if t > 0.02:
+            out[1] = np.nan
+
+    class NanLater(Controller):
+        kind = "test_nan_later"
+        Params = _NP
+        kernel = _nan_later
+
+    try:
+        with pytest.raises(ftsmc.SimulationDivergedError) as err:
+            ftsmc.simulate(plant, NanLater(nominal), ftsmc.PaperExponential(), [2.0, 0.5], T=0.1, dt=1e-3)
+        msg = str(err.value)
+        assert "the law 'test_nan_later' returned τ of " in msg and "= nan at t = 0.02" in msg
+        assert "smaller dt" not in msg and "overflow" not in msg
+    finally:
+        CONTROLLERS.pop("test_nan_later")
+
+
+def test_a_frame_name_shared_by_a_fixed_joint_and_its_link_resolves_to_the_link(tmp_path):
+    """ROS files often name a fixed joint and its child link alike (Sawyer's right_hand): the name
+    is resolved once, at load, by frame type, and a payload there works from the CLI too."""
+    from pathlib import Path
+
+    from ftsmc.cli import main
+
+    src = (Path(ftsmc.robots.__file__).resolve().parents[2] / "robots" / "two_link" / "two_link.urdf").read_text()
+    urdf = src.replace('<joint name="tip_joint" type="fixed">', '<joint name="hand" type="fixed">') \
+              .replace('<link name="tip"/>', '<link name="hand"/>').replace('link="tip"', 'link="hand"')
+    (tmp_path / "arm.urdf").write_text(urdf)
+    robot = ftsmc.load_robot(tmp_path / "arm.urdf", end_effector="hand")
+    f = robot.model.frames[robot.end_effector_id]
+    assert f.name == "hand" and str(f.type).endswith("BODY")
+    heavy = robot.perturbed(payload=2.0)
+    assert heavy.model.inertias[2].mass == pytest.approx(robot.model.inertias[2].mass + 2.0)
+    (tmp_path / "s.toml").write_text(f'robot = "arm.urdf"\nee_frame = "hand"\npayload = 1.0\nT = 0.02\ndt = 0.001\n'
+                                     'disturbance = {kind = "none"}\n')
+    assert main(["simulate", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+
+
+@pytest.mark.parametrize("tamper, message", [
+    (lambda a: a.update(t=a["t"][::-1].copy()), "the time axis t is not finite and strictly increasing"),
+    (lambda a: a["t"].__setitem__(3, np.nan), "the time axis t is not finite and strictly increasing"),
+    (lambda a: a.update(t=np.zeros(len(a["t"]))), "the time axis t is not finite and strictly increasing"),
+    (lambda a: a.update(format_version=np.array(99)), "format_version 99; this ftsmc reads version 1"),
+    (lambda a: a.update(meta_json=np.array("[1, 2]")), "meta_json is a list, not a table"),
+    (lambda a: a.update(q=a["q"].astype(complex)), "array q holds complex128 values, not real numbers"),
+    (lambda a: a.update(**{k: a[k][:0] for k in ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")}),
+     r"expected \(N,\) with N >= 1 samples"),
+    (lambda a: a.update(tau=a["tau"][:, :1]), "array tau has 1 columns, q has 2"),
+])
+def test_result_load_validates_what_it_reads(two_runs, tmp_path, tamper, message):
+    good = two_runs[0].save(tmp_path / "good.npz")
+    with np.load(good) as z:
+        arrays = {k: z[k] for k in z.files}
+    tamper(arrays)
+    np.savez(tmp_path / "bad.npz", **arrays)
+    with pytest.raises(ftsmc.ResultFileError, match=message):
+        ftsmc.Result.load(tmp_path / "bad.npz")
+
+
+def test_metrics_window_is_checked(two_runs):
+    r = two_runs[0]
+    for bad in (float("nan"), -1.0, 0.0, "1"):
+        with pytest.raises(ftsmc.ParameterError, match=r"t_end must be a time after the run's start t0 = 0 s"):
+            r.metrics(t_end=bad)
+    assert r.metrics(t_end=0.25).iae != r.metrics().iae
+
+
+def test_simulate_keeps_a_files_mode_and_removes_a_killed_runs_staging(tmp_path):
+    import os
+    import stat
+
+    from ftsmc.cli import main
+
+    out = tmp_path / "run"
+    args = ["simulate", "--T", "0.02", "--out", str(out), "--no-progress"]
+    assert main(args) == 0
+    os.chmod(out / "run.npz", 0o600)
+    os.chmod(out / "metrics.json", 0o600)
+    (out / ".ftsmc-staging-999999999-dead").mkdir()  # what a SIGKILL of pid 999999999 left
+    (out / ".ftsmc-staging-999999999-dead" / "run.npz").write_bytes(b"partial")
+    mine = out / f".ftsmc-staging-{os.getpid()}-live"  # a live process's: not touched
+    mine.mkdir()
+    assert main(args) == 0
+    assert stat.S_IMODE((out / "run.npz").stat().st_mode) == 0o600
+    assert stat.S_IMODE((out / "metrics.json").stat().st_mode) == 0o600
+    assert not (out / ".ftsmc-staging-999999999-dead").exists() and mine.is_dir()

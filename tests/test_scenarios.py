@@ -1,6 +1,8 @@
 import numpy as np
 import pytest
 
+import ftsmc
+
 from ftsmc import Scenario, ScenarioError
 
 
@@ -71,3 +73,28 @@ def test_a_saved_run_reruns_bit_for_bit(tmp_path):
     plain = simulate(*Scenario(T=0.05, dt=1e-3).build()[:3], [2.0, 0.5], T=0.05, dt=1e-3)
     with pytest.raises(FtsmcError, match="not from a Scenario"):
         Scenario.from_result(plain)
+
+
+def test_relative_paths_in_a_scenario_file_are_its_folders(tmp_path, monkeypatch):
+    """A scenario (or sweep) names its plug-ins and robot files relative to its own folder, whatever
+    the current folder."""
+    import shutil
+    from pathlib import Path
+
+    d = tmp_path / "study"
+    d.mkdir()
+    shutil.copy(Path(__file__).resolve().parents[1] / "examples" / "slotine_li.py", d / "my_law.py")
+    urdf = Path(ftsmc.robots.__file__).resolve().parents[2] / "robots" / "two_link"
+    shutil.copytree(urdf, d / "arm")
+    (d / "scn.toml").write_text('robot = "arm/two_link.urdf"\nplugins = ["my_law.py"]\ncontroller = "slotine_li"\n'
+                                'T = 0.05\ndt = 0.001\n')
+    monkeypatch.chdir(tmp_path)  # the file's parent, as the issue's user ran it
+    scn = ftsmc.Scenario.load("study/scn.toml")
+    assert [Path(p).resolve() for p in scn.plugins] == [(d / "my_law.py").resolve()]
+    assert Path(scn.robot).resolve() == (d / "arm" / "two_link.urdf").resolve()
+    assert scn.run().q.shape[1] == 2
+    (d / "sw.toml").write_text('[base]\nrobot = "arm/two_link.urdf"\nT = 0.05\ndt = 0.001\n[grid]\nseed = [0, 1]\n')
+    from ftsmc.sweep import load_sweep
+
+    grid, _ = load_sweep("study/sw.toml")
+    assert Path(grid.base.robot).resolve() == (d / "arm" / "two_link.urdf").resolve()

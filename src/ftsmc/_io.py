@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import stat
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -69,15 +70,43 @@ def staged_folder(out: str | os.PathLike) -> Iterator[Path]:
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=".ftsmc-staging-", dir=out))
+    remove_stale_staging(out)
+    stage = Path(tempfile.mkdtemp(prefix=f".ftsmc-staging-{os.getpid()}-", dir=out))
     try:
         yield stage
         for f in sorted(stage.iterdir()):
-            os.replace(f, out / f.name)
+            old = out / f.name
+            try:  # a file replaced keeps its mode (a chmod 600 run.npz stays 600)
+                os.chmod(f, stat.S_IMODE(old.stat().st_mode))
+            except FileNotFoundError:
+                pass
+            os.replace(f, old)
         stage.rmdir()
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale_staging(out: Path) -> None:
+    """Remove the staging folders in ``out`` that a killed process left (``.ftsmc-staging-<pid>-*``
+    whose process is gone); those of a live process are its own."""
+    import shutil
+
+    for d in out.glob(".ftsmc-staging-*"):
+        parts = d.name.split("-")
+        pid = int(parts[2]) if len(parts) > 3 and parts[2].isdigit() else None
+        if d.is_dir() and (pid is None or not _alive(pid)):
+            shutil.rmtree(d, ignore_errors=True)
 
 
 def json_ready(x: Any) -> Any:

@@ -9,6 +9,7 @@ pickled objects, other files and malformed archives. A run made from a Scenario 
 from __future__ import annotations
 
 import json
+import math
 import os
 import zipfile
 from dataclasses import dataclass, field
@@ -18,7 +19,7 @@ from typing import Any, Iterator
 import numpy as np
 
 from ._io import atomic_path
-from .errors import ResultFileError
+from .errors import ParameterError, ResultFileError
 from .metrics import Metrics, compute_metrics
 
 ARRAYS = ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")
@@ -98,6 +99,10 @@ class Result:
         """Metrics over ``[t0, t_end]`` (default: the whole run); tolerances in [rad] and units of s."""
         sl = slice(None)
         if t_end is not None:
+            t0 = float(self.t[0])
+            if isinstance(t_end, bool) or not isinstance(t_end, (int, float)) or not (math.isfinite(t_end)
+                                                                                    and t_end > t0):
+                raise ParameterError("t_end", f"be a time after the run's start t0 = {t0:g} s [s]", t_end)
             sl = slice(0, int(np.searchsorted(self.t, t_end, side="right")))
         return compute_metrics(self.t[sl], self.e[sl], self.s[sl], self.tau[sl], error_tol, sliding_tol)
 
@@ -141,8 +146,13 @@ class Result:
                 missing = [k for k in (*ARRAYS, "meta_json") if k not in z.files]
                 if missing:
                     raise ResultFileError(f"{path} is not an ftsmc result: missing arrays {missing}")
-                arrays = {k: np.array(z[k], dtype=float) for k in ARRAYS}
+                raw = {k: np.asarray(z[k]) for k in ARRAYS}
+                bad = [k for k, v in raw.items() if v.dtype.kind not in "fiu"]
+                if bad:
+                    raise ResultFileError(f"{path}: array {bad[0]} holds {raw[bad[0]].dtype} values, not real numbers")
+                arrays = {k: v.astype(float) for k, v in raw.items()}
                 meta = json.loads(str(z["meta_json"][()]))
+                version = int(z["format_version"][()]) if "format_version" in z.files else FORMAT_VERSION
                 warnings = json.loads(str(z["warnings_json"][()])) if "warnings_json" in z.files else []
         except ResultFileError:
             raise
@@ -154,13 +164,36 @@ class Result:
             raise ResultFileError(f"{path} is malformed or truncated: {exc}") from None
         except (NotImplementedError, RuntimeError) as exc:  # zipfile: an unknown compression, encryption
             raise ResultFileError(f"{path} is not an ftsmc result archive: {exc}") from None
-        n = arrays["t"].shape[0]
-        for k in ARRAYS[1:]:
-            if arrays[k].ndim != 2 or arrays[k].shape[0] != n:
-                raise ResultFileError(f"{path}: array {k} has shape {arrays[k].shape}, expected ({n}, ·)")
-        if not isinstance(warnings, list):
-            raise ResultFileError(f"{path}: warnings_json is not a list")
+        _check_loaded(path, arrays, meta, warnings, version)
         return cls(**arrays, meta=meta, warnings=warnings)
+
+
+def _check_loaded(path: Path, arrays: dict[str, np.ndarray], meta: Any, warnings: Any, version: int) -> None:
+    """What :meth:`Result.load` read is a run: a known format version, a finite, strictly increasing
+    time axis of at least one sample, arrays of matching lengths and joint counts, finite
+    positions and velocities, meta a table and warnings a list of tables (a file is untrusted input)."""
+    if version != FORMAT_VERSION:
+        raise ResultFileError(f"{path}: format_version {version}; this ftsmc reads version {FORMAT_VERSION}")
+    t = arrays["t"]
+    if t.ndim != 1 or t.shape[0] < 1:
+        raise ResultFileError(f"{path}: the time axis t has shape {t.shape}, expected (N,) with N >= 1 samples")
+    if not np.all(np.isfinite(t)) or (t.shape[0] > 1 and not np.all(np.diff(t) > 0)):
+        raise ResultFileError(f"{path}: the time axis t is not finite and strictly increasing")
+    n = t.shape[0]
+    for k in ARRAYS[1:]:
+        if arrays[k].ndim != 2 or arrays[k].shape[0] != n:
+            raise ResultFileError(f"{path}: array {k} has shape {arrays[k].shape}, expected ({n}, ·)")
+    nv = arrays["q"].shape[1]
+    for k in ("dq", "qd", "dqd", "e", "de", "s", "tau"):
+        if arrays[k].shape[1] != nv:
+            raise ResultFileError(f"{path}: array {k} has {arrays[k].shape[1]} columns, q has {nv} (one per joint)")
+    for k in ("q", "dq"):
+        if not np.all(np.isfinite(arrays[k])):
+            raise ResultFileError(f"{path}: array {k} holds non-finite values")
+    if not isinstance(meta, dict):
+        raise ResultFileError(f"{path}: meta_json is a {type(meta).__name__}, not a table")
+    if not isinstance(warnings, list) or not all(isinstance(w, dict) for w in warnings):
+        raise ResultFileError(f"{path}: warnings_json is not a list of tables")
 
 
 def _json_default(o: Any) -> Any:

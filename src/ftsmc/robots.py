@@ -432,6 +432,7 @@ class Robot:
         if not isinstance(end_effector, str) or not model.existFrame(end_effector):
             raise UnknownNameError("frame", end_effector, [f.name for f in model.frames])
         self.end_effector = end_effector
+        self.end_effector_id = frame_id(model, end_effector)
 
     @property
     def nq(self) -> int:
@@ -564,8 +565,7 @@ class Robot:
             I = model.inertias[i]
             model.inertias[i] = pin.Inertia(I.mass * scales[i - 1], I.lever.copy(), I.inertia * scales[i - 1])
         if payload > 0.0:
-            fid = model.getFrameId(self.end_effector)
-            frame = model.frames[fid]
+            frame = model.frames[self.end_effector_id]
             lever = frame.placement.translation.copy()
             model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + pin.Inertia(
                 payload, lever, np.zeros((3, 3)))
@@ -667,6 +667,21 @@ def read_sidecar(urdf: str | os.PathLike) -> dict[str, Any]:
         if not ok:
             raise RobotLoadError(f"{path}: {key} must be {SIDECAR_KEYS[key]}; got {value!r}")
     return data
+
+
+#: which of several frames of one name a frame name means: a link first (ROS files often give a
+#: fixed joint and its child link one name), then a fixed joint, an operational frame, a joint
+_FRAME_PREFERENCE = ("BODY", "FIXED_JOINT", "OP_FRAME", "JOINT", "SENSOR")
+
+
+def frame_id(model: pin.Model, name: str) -> int:
+    """The id of the frame called ``name``, resolved by frame type where several frames share the
+    name (:data:`_FRAME_PREFERENCE`); Pinocchio's ``getFrameId`` refuses such a name."""
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    if not ids:
+        raise UnknownNameError("frame", name, [f.name for f in model.frames])
+    rank = {k: r for r, k in enumerate(_FRAME_PREFERENCE)}
+    return min(ids, key=lambda i: (rank.get(str(model.frames[i].type).rsplit(".", 1)[-1], len(rank)), i))
 
 
 def default_end_effector(model: pin.Model) -> str:
@@ -848,6 +863,6 @@ def two_link_parameters(nominal: bool = False) -> TwoLinkParameters:
     return TwoLinkParameters(m1, m2, l1, l2, J1, J2, extras["gravity"])
 
 
-__all__ = ["Robot", "SIDECAR_KEYS", "TwoLinkParameters", "check_inertia", "check_urdf", "read_sidecar", "default_end_effector", "find_package", "load_robot",
+__all__ = ["Robot", "SIDECAR_KEYS", "TwoLinkParameters", "check_inertia", "check_urdf", "read_sidecar", "default_end_effector", "find_package", "frame_id", "load_robot",
            "missing_meshes", "paper_two_link", "resolve_mesh", "robot_from_source", "robot_names",
            "two_link_parameters"]

@@ -220,6 +220,9 @@ class Scenario:
 
     @classmethod
     def load(cls, file: str | os.PathLike) -> "Scenario":
+        """Read a scenario TOML. Relative paths in it (``robot`` when it names a file, ``plugins``
+        files, ``package_dirs``) are the file's folder's, as in any configuration file. Plug-ins it
+        names are trusted code: they are imported (run) when the scenario is built."""
         p = Path(file)
         if not p.is_file():
             raise ScenarioError(str(p), "scenario file not found")
@@ -228,7 +231,11 @@ class Scenario:
         except UnicodeDecodeError:
             raise ScenarioError(str(p), "not a UTF-8 text file") from None
         try:
-            return cls.from_toml(text)
+            try:
+                data = tomllib.loads(text)
+            except tomllib.TOMLDecodeError as exc:
+                raise ScenarioError("", f"malformed TOML: {exc}") from None
+            return cls.from_dict(resolve_paths(data, p.parent.resolve()))
         except ScenarioError as exc:
             raise ScenarioError(f"{p}: {exc.path}" if exc.path else str(p), str(exc).split(": ", 1)[-1]
                                 if exc.path else str(exc)) from None
@@ -237,6 +244,30 @@ class Scenario:
         from ._io import atomic_write_text
 
         return atomic_write_text(file, self.to_toml())
+
+
+def _is_file_path(v: str) -> bool:
+    """A robot or plug-in given as a file rather than a name (``robot = "arm.urdf"``, ``"../x.py"``)."""
+    return v.endswith((".urdf", ".xml", ".py")) or "/" in v or os.sep in v
+
+
+def resolve_paths(data: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """``data`` (a scenario's table read from a file in ``folder``) with its relative file paths made
+    the folder's: ``robot`` when it names a file, ``plugins`` that are files, ``package_dirs``."""
+    if not isinstance(data, dict):
+        return data
+    out = dict(data)
+
+    def fix(v: Any) -> Any:
+        return str(folder / v) if isinstance(v, str) and v and not os.path.isabs(v) else v
+
+    if isinstance(out.get("robot"), str) and _is_file_path(out["robot"]):
+        out["robot"] = fix(out["robot"])
+    if isinstance(out.get("plugins"), list):
+        out["plugins"] = [fix(v) if isinstance(v, str) and _is_file_path(v) else v for v in out["plugins"]]
+    if isinstance(out.get("package_dirs"), list):
+        out["package_dirs"] = [fix(v) for v in out["package_dirs"]]
+    return out
 
 
 def load_params_file(file: str | os.PathLike) -> tuple[str | None, dict[str, Any]]:
@@ -456,4 +487,4 @@ def _params_of(cls, values: dict[str, Any]):
 _PARAMS_SEEN: dict[tuple, Any] = {}
 
 
-__all__ = ["PER_RUN_FIELDS", "Scenario", "ScenarioError", "load_params_file"]
+__all__ = ["PER_RUN_FIELDS", "Scenario", "ScenarioError", "load_params_file", "resolve_paths"]

@@ -618,14 +618,32 @@ def _diagnose(plant: Robot, ctrl: Any, t: float, y: np.ndarray, r: np.ndarray, d
                     "check the robot's inertias: a (nearly) massless or inertia-less link, or a joint axis through "
                     "a point mass, makes q̈ = M⁻¹(τ − h) blow up whatever dt")
     if isinstance(ctrl, Controller):
-        with np.errstate(all="ignore"):
-            try:
-                tau, dxc, _ = ctrl.outputs(t, q, dq, (r[0], r[1], r[2]), y[2 * nv:])
-            except (ArithmeticError, ValueError):
-                tau = np.array([np.nan])
-        if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(dxc))):
-            return ("the controller's output is no longer finite (its law overflowed: a huge error raised to a "
-                    "high power)", "use smaller gains or exponents, set torque_limit, or start closer to the reference")
+        # the law at the step's stage instants, from the last finite state: a non-finite output named
+        # like a Python law's (law, instant, joint, value) before any advice on dt
+        names = plant.joint_names if len(plant.joint_names) == nv else [f"joint {j + 1}" for j in range(nv)]
+        states = ctrl.state_names()
+        for tt in (t, t + 0.5 * dt, t + dt):
+            with np.errstate(all="ignore"):
+                try:
+                    tau, dxc, _ = ctrl.outputs(tt, q, dq, (r[0], r[1], r[2]), y[2 * nv:])
+                except (ArithmeticError, ValueError) as exc:
+                    return (f"the law {ctrl.kind!r} raised {type(exc).__name__}: {exc} at t = {tt:.6g} s from a finite "
+                            "state", "fix the law (or its parameters) for this state")
+            out = np.concatenate([np.ravel(tau), np.ravel(dxc)])
+            bad = np.flatnonzero(~np.isfinite(out))
+            if bad.size:
+                i = int(bad[0])
+                what = (f"τ of {names[i]}" if i < nv else
+                        f"ẋ_c of {states[i - nv] if i - nv < len(states) else f'state {i - nv}'}")
+                big = float(np.max(np.abs(np.concatenate([q, dq, y[2 * nv:]]))))
+                if math.isnan(out[i]):
+                    return (f"the law {ctrl.kind!r} returned {what} = nan at t = {tt:.6g} s from a finite state "
+                            f"(largest |state| {big:.3g})",
+                            "fix the law's kernel (a 0/0, a log or a fractional power of a negative number, …) "
+                            "or its parameters")
+                return (f"the law {ctrl.kind!r} returned {what} = {out[i]} at t = {tt:.6g} s: it overflowed (a huge "
+                        f"error raised to a high power; largest |state| {big:.3g})",
+                        "use smaller gains or exponents, set torque_limit, or start closer to the reference")
         return (f"the controller asked for |τ| up to {np.max(np.abs(tau)):.3g} N·m, a motion too fast for RK4 at this "
                 "step", f"use a smaller dt (now {dt:g} s), set torque_limit, or start closer to the reference")
     return ("the Python law's torques drove the state out of bounds",

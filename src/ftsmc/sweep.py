@@ -37,7 +37,7 @@ from ._version import __version__
 from .errors import FtsmcError, ParameterError
 from .metrics import batch_metrics, late_start
 from .verdict import DEFAULT_ERROR_TOL, batch_warnings
-from .scenarios import PER_RUN_FIELDS, Scenario, ScenarioError
+from .scenarios import PER_RUN_FIELDS, Scenario, ScenarioError, resolve_paths
 
 
 def run_id(scenario: Scenario | dict[str, Any]) -> str:
@@ -969,7 +969,7 @@ def load_sweep(file: str | os.PathLike) -> tuple[Grid, dict[str, Any]]:
     if not isinstance(opts.get("save_runs", False), bool):
         raise ScenarioError(f"{p}: options.save_runs", f"expected true or false, got {opts['save_runs']!r}")
     try:
-        base = Scenario.from_dict(data.get("base", {}), "base")
+        base = Scenario.from_dict(resolve_paths(data.get("base", {}), p.parent.resolve()), "base")
         grid = Grid(base, dict(data["grid"]), opts.get("e0_direction"), dict(data.get("zip", {})))
         grid.check()  # every value validated before anything runs
     except ScenarioError as exc:
