@@ -94,7 +94,9 @@ def test_search_space_from_the_laws_declarations_overridable():
     assert "eps" not in dims and not dims["phi1"].log
     # NFNFSMC does not search the adaptive law it does not have
     assert not {"adaptation_rate", "a0_init"} & {d.name for d in tn.search_space("nfnfsmc")}
-    for kind in ftsmc.CONTROLLERS:
+    import oracle
+
+    for kind in oracle.builtin_kinds():
         assert tn.search_space(kind)  # every built-in law declares where to search
 
 

@@ -135,9 +135,13 @@ def test_warnings_of_a_run_in_data(tmp_path):
     assert n == 7
 
 
-def test_a_converged_paper_run_has_no_warnings():
+def test_a_converged_paper_run_warns_only_that_it_chatters():
+    """Experiment 5.4 settles within every limit; its switching term s̄/‖s̄‖ (δ = 0, the paper's)
+    switches at the step rate, which the chattering measure sees (a ripple of ~20 % of the torque)."""
     res = ftsmc.Scenario(name="paper 5.4", dt=1e-3).run()
-    assert res.warnings == []
+    assert {w["kind"] for w in res.warnings} == {"chattering"}
+    smooth = ftsmc.Scenario(name="paper 5.4", dt=1e-3, params={"boundary_layer": 0.05}).run()
+    assert smooth.warnings == []  # a boundary layer removes it
 
 
 def test_torque_limit_urdf_needs_effort_limits(nominal):
