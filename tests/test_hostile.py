@@ -163,3 +163,38 @@ def test_simulate_keeps_a_files_mode_and_removes_a_killed_runs_staging(tmp_path)
     assert stat.S_IMODE((out / "run.npz").stat().st_mode) == 0o600
     assert stat.S_IMODE((out / "metrics.json").stat().st_mode) == 0o600
     assert not (out / ".ftsmc-staging-999999999-dead").exists() and mine.is_dir()
+
+
+@pytest.mark.parametrize("out, message", [
+    (lambda n: np.full(n, 1 + 2j), r"returned tau as complex numbers \[\(1\+2j\), \(1\+2j\)\] at t = 0 s"),
+    (lambda n: None, r"returned None for tau at t = 0 s; expected an array of 2 real numbers"),
+    (lambda n: [10 ** 400] * n, r"returned tau as list \[1000.* … at t = 0 s; expected an array of 2 real numbers"),
+])
+def test_a_python_laws_wrong_output_is_named(plant, out, message):
+    with pytest.raises(ftsmc.errors.OutputError, match=message):
+        ftsmc.simulate(plant, lambda t, q, dq, ref: out(2), ftsmc.PaperExponential(), [2.0, 0.5], T=0.01, dt=1e-3)
+
+
+def test_a_boolean_gain_is_refused_even_after_the_same_number_was_accepted():
+    ftsmc.Scenario(params={"alpha1": 1})
+    with pytest.raises(ftsmc.ScenarioError, match=r"params.alpha1: alpha1 must be a real number; got bool True"):
+        ftsmc.Scenario(params={"alpha1": True})
+
+
+def test_a_plugin_cannot_exit_the_interpreter_or_shadow_an_installed_module(tmp_path, capsys):
+    import sys
+
+    from ftsmc.cli import main
+    from ftsmc.controllers import PluginError, load_plugin
+
+    (tmp_path / "quitter.py").write_text("import sys\nsys.exit(0)\n")
+    with pytest.raises(PluginError, match=r"tried to exit the interpreter while it was imported \(SystemExit\(0\)\)"):
+        load_plugin(str(tmp_path / "quitter.py"))
+    assert main(["simulate", "--plugin", str(tmp_path / "quitter.py"), "--out", str(tmp_path / "o")]) == 2
+    assert "tried to exit the interpreter" in capsys.readouterr().err and not (tmp_path / "o").exists()
+    (tmp_path / "tqdm.py").write_text("X = 1\n")
+    mod = load_plugin(str(tmp_path / "tqdm.py"))
+    assert mod.X == 1 and mod.__name__ != "tqdm"
+    import tqdm
+
+    assert hasattr(tqdm, "tqdm") and sys.modules["tqdm"] is not mod

@@ -140,11 +140,20 @@ def check_log_size(n_steps: int, log_every: int, runs: int, nv: int, n_states: i
 def returned(who: str, what: str, value: Any, n: int, t: float, error: type = OutputError) -> np.ndarray:
     """``value`` returned by a user's callable as a finite float array of shape ``(n,)``, or an
     ``error`` naming ``who`` (e.g. ``controller 'pd'``), ``what`` it returned, the instant and the value."""
+    if value is None:
+        raise error(f"{who} returned None for {what} at t = {t:.6g} s; expected an array of {n} real numbers "
+                    "(a missing return statement?)")
+    kind = getattr(np.asarray(value) if not isinstance(value, np.ndarray) else value, "dtype", None)
+    if kind is not None and kind.kind == "c":
+        raise error(f"{who} returned {what} as complex numbers {np.asarray(value).tolist()} at t = {t:.6g} s; "
+                    f"expected {n} real numbers")
     try:
         arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise error(f"{who} returned {what} as {type(value).__name__} {value!r} at t = {t:.6g} s; expected an "
-                    f"array of {n} real numbers") from None
+    except (TypeError, ValueError, OverflowError):
+        shown = repr(value)
+        shown = shown if len(shown) <= 160 else shown[:160] + " …"
+        raise error(f"{who} returned {what} as {type(value).__name__} {shown} at t = {t:.6g} s; expected an "
+                    f"array of {n} real numbers (finite floats)") from None
     if arr.shape != (n,):
         raise error(f"{who} returned {what} as an array of shape {arr.shape} at t = {t:.6g} s; expected shape ({n},)")
     if not np.all(np.isfinite(arr)):

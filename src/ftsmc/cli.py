@@ -126,7 +126,7 @@ def _parser() -> argparse.ArgumentParser:
     pp.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     ps = sub.add_parser("simulate", help="run one scenario file and write run.npz, metrics and plots")
-    ps.add_argument("scenario", nargs="?", default=None, help="scenario TOML file (default: the paper's 5.4)")
+    ps.add_argument("scenario", nargs="?", default=None, help="scenario TOML file (default: the paper's 5.4); plug-ins it names are trusted code and run")
     ps.add_argument("--out", default="results/run", help="output folder (default: results/run)")
     ps.add_argument("--robot", help=f"robot: {', '.join(robot_names())}, or a URDF path (default: the "
                                     "scenario's; without a scenario the paper's two_link)")
@@ -150,8 +150,8 @@ def _parser() -> argparse.ArgumentParser:
     ps.add_argument("--param", action="append", type=_assignment("--param", numbers_only=False), metavar="NAME=VALUE",
                     help="a controller parameter (repeatable), checked like the scenario's [params]")
     ps.add_argument("--plugin", action="append", metavar="FILE.py|MODULE",
-                    help="import a file or module defining your own law first (repeatable); then "
-                         "--controller KIND runs it")
+                    help="import a file or module defining your own law first (trusted code: importing it runs "
+                         "it, as does a scenario naming it; repeatable); then --controller KIND runs it")
     _robot_flags(ps)
     ps.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -217,7 +217,7 @@ def _parser() -> argparse.ArgumentParser:
     pc.add_argument("--controller", action="append", default=None, metavar="KIND",
                     help="also run this law (e.g. a --plugin's kind) with its default parameters (repeatable)")
     pc.add_argument("--plugin", action="append", default=[], metavar="FILE.py|MODULE",
-                    help="import a file or module defining a law first (repeatable)")
+                    help="import a file or module defining a law first (trusted code: it runs; repeatable)")
     pc.add_argument("--T", type=_positive_float("--T"), default=None, help="horizon [s] (default 3, 1 with --quick)")
     pc.add_argument("--dt", type=_positive_float("--dt"), default=None,
                     help="RK4 step [s] (default 5e-4, 1e-3 with --quick)")

@@ -467,7 +467,7 @@ def _params_of(cls, values: dict[str, Any]):
     """``cls(**values)``, validated; the same values give the same (immutable) object again, so a grid
     repeating a parameter set across its other axes validates it once."""
     try:
-        key = (cls, tuple(sorted(values.items())))
+        key = (cls, tuple(sorted((k, type(v).__name__, v) for k, v in values.items())))  # True is not 1
         hash(key)
     except TypeError:  # a value that is not hashable (a list): validated, not kept
         key = None

@@ -1,6 +1,11 @@
 """Loading a user's law from a Python file or module (``plugins`` in a scenario, ``--plugin`` on
 the command line): importing it defines its :class:`~ftsmc.controllers.Controller` subclass,
-which registers itself."""
+which registers itself.
+
+**A plug-in is trusted code**: loading it runs it, with your rights. So does loading a scenario, a
+sweep file or a run file (``.npz``) that names plug-ins (``Scenario.load``, ``Scenario.from_result``,
+``ftsmc simulate``, ``sweep``, ``compare``, ``tune``): load only those you would run as a script.
+"""
 
 from __future__ import annotations
 
@@ -44,7 +49,13 @@ def load_plugin(spec: str) -> ModuleType:
         raise PluginError(f"plugin file not found: {path}")
     name = path.stem
     held = sys.modules.get(name)
-    if held is not None:
+    if held is None and name.isidentifier() and _installed(name):
+        # a plug-in named like an installed module (tqdm.py) must not take that module's name
+        name = f"ftsmc_plugin_{path.stem}_{hashlib.sha1(str(path).encode()).hexdigest()[:8]}"
+        held = sys.modules.get(name)
+        if held is not None:
+            return held
+    elif held is not None:
         if Path(getattr(held, "__file__", "") or "").resolve() == path:
             return held
         name = f"ftsmc_plugin_{path.stem}_{hashlib.sha1(str(path).encode()).hexdigest()[:8]}"
@@ -63,7 +74,19 @@ def load_plugin(spec: str) -> ModuleType:
     except Exception as exc:  # the user's code: report what it raised, where
         del sys.modules[name]
         raise PluginError(f"plugin {path} failed to import: {type(exc).__name__}: {exc}") from exc
+    except SystemExit as exc:  # sys.exit() in a plug-in must not end ftsmc quietly, as if it had succeeded
+        del sys.modules[name]
+        raise PluginError(f"plugin {path} tried to exit the interpreter while it was imported "
+                          f"(SystemExit({exc.code!r})); a plug-in defines laws, it does not run a program") from None
     return module
+
+
+def _installed(name: str) -> bool:
+    """Whether ``name`` is importable as something else than a plug-in (an installed package or module)."""
+    try:
+        return importlib.util.find_spec(name) is not None
+    except (ImportError, ValueError):
+        return False
 
 
 __all__ = ["PluginError", "load_plugin", "plugin_path"]
