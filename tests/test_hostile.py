@@ -198,3 +198,31 @@ def test_a_plugin_cannot_exit_the_interpreter_or_shadow_an_installed_module(tmp_
     import tqdm
 
     assert hasattr(tqdm, "tqdm") and sys.modules["tqdm"] is not mod
+
+
+def test_the_package_crawl_is_cycle_safe_and_bounded(tmp_path, monkeypatch):
+    import time
+
+    from ftsmc.robots import MAX_CRAWL, find_package
+
+    loop = tmp_path / "ws"
+    loop.mkdir()
+    for i in range(10):  # 10 links back to the folder: 10^6 paths within depth 6, 1 folder
+        (loop / f"l{i}").symlink_to(loop)
+    (loop / "l0" / "pkgdir").mkdir()
+    (loop / "pkgdir" / "package.xml").write_text("<package><name>mypkg</name></package>")
+    monkeypatch.setenv("ROS_PACKAGE_PATH", str(loop))
+    t0 = time.monotonic()
+    found, _ = find_package("mypkg")
+    assert found is not None and found.resolve() == (loop / "pkgdir").resolve()
+    assert find_package("nothere")[0] is None and time.monotonic() - t0 < 5
+    assert MAX_CRAWL <= 5000
+
+
+def test_a_recordings_frames_are_sized_before_any_work(two_runs):
+    import dataclasses
+
+    r = two_runs[0]
+    long = dataclasses.replace(r, t=r.t * 2e7)  # a tampered time axis spanning 1e7 s
+    with pytest.raises(ftsmc.ParameterError, match=r"fps must give at most 18,000 frames over the run's 1e\+07 s"):
+        mc.recording_html(long)

@@ -82,11 +82,29 @@ def _package_name(folder: Path) -> str | None:
     return el.text.strip() if el is not None and el.text else None
 
 
+#: the most folders one ``ROS_PACKAGE_PATH`` entry's crawl visits (a crawl of ``/`` stops there)
+MAX_CRAWL = 5_000
+#: pseudo file systems a crawl never enters
+_NO_CRAWL = ("/proc", "/sys", "/dev", "/run")
+
+
 def _crawl(root: Path, name: str, depth: int = 6) -> Path | None:
-    """ROS 1 style: descend ``root`` until a ``package.xml`` naming ``name`` (not inside packages)."""
-    todo = [(root, 0)]
-    while todo:
-        d, k = todo.pop(0)
+    """ROS 1 style: descend ``root`` until a ``package.xml`` naming ``name`` (not inside packages);
+    each folder once (a symlink cycle is not followed round), never into /proc, /sys, /dev or /run,
+    at most :data:`MAX_CRAWL` folders."""
+    import collections
+
+    todo = collections.deque([(root, 0)])
+    seen: set[tuple[int, int]] = set()
+    while todo and len(seen) < MAX_CRAWL:
+        d, k = todo.popleft()
+        try:
+            st = d.stat()
+        except OSError:
+            continue
+        if (st.st_dev, st.st_ino) in seen or str(d).startswith(_NO_CRAWL) and str(d) != str(root):
+            continue
+        seen.add((st.st_dev, st.st_ino))
         pname = _package_name(d)
         if pname is not None:
             if pname == name:

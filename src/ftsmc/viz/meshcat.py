@@ -367,6 +367,10 @@ def _label(result) -> str:
     return kind + (f" ({adapt})" if adapt and adapt != "paper" else "") + (f": {name}" if name else "")
 
 
+#: the most frames a recording, video or still's scene holds (10 minutes at 30 fps)
+MAX_FRAMES = 18_000
+
+
 def build_scene(result, robot: Robot | None = None, fps: float = 30.0, camera: Any = None,
                 labels: list[str] | None = None, repetitions: int = 1):
     """``(window, duration, view, legend)``: the scene of a recording of one run, or of several
@@ -395,7 +399,12 @@ def build_scene(result, robot: Robot | None = None, fps: float = 30.0, camera: A
                              "runs of one arm")
     t0 = min(float(r.t[0]) for r in results)
     t1 = max(float(r.t[-1]) for r in results)
-    n = max(2, int(np.floor((t1 - t0) * fps)) + 1)
+    frames = (t1 - t0) * fps
+    if not frames <= MAX_FRAMES:  # sized before any work: a 20,000 s run at 30 fps is 600,000 frames
+        raise ParameterError("fps", f"give at most {MAX_FRAMES:,} frames over the run's {t1 - t0:.6g} s (it would "
+                             f"take {frames:,.0f}): lower it to {MAX_FRAMES / (t1 - t0):.3g} or less, or replay a "
+                             "shorter run", fps)
+    n = max(2, int(np.floor(frames)) + 1)
     tf = t0 + np.arange(n) / fps
     tf = tf[tf <= t1 + 1e-12]
     qfs = [np.stack([np.interp(tf, r.t, r.q[:, j]) for j in range(r.q.shape[1])], axis=1) for r in results]
