@@ -226,3 +226,53 @@ def test_a_recordings_frames_are_sized_before_any_work(two_runs):
     long = dataclasses.replace(r, t=r.t * 2e7)  # a tampered time axis spanning 1e7 s
     with pytest.raises(ftsmc.ParameterError, match=r"fps must give at most 18,000 frames over the run's 1e\+07 s"):
         mc.recording_html(long)
+
+
+def _contract_case(case):
+    """A plug-in law class broken in one way (the issue's 11 cases, by kind)."""
+    from dataclasses import dataclass
+
+    from ftsmc.controllers import Controller, Params, gain, param
+    from ftsmc.controllers._jit import JIT, njit
+
+    @njit(**JIT)
+    def k6(t, y, r, p, m, out):
+        out[0] = 0.0
+
+    @njit(**JIT)
+    def k5(t, y, r, p, out):
+        out[0] = 0.0
+
+    fields = {"kp": gain(1.0)}
+    if case == "bare field":
+        fields = {"kp": 1.0}
+    if case == "range names a missing field":
+        fields = {"kp": param(2.0, "nothere", 10.0)}
+    ns = {"__annotations__": {k: float for k in fields}, **fields}
+    if case == "check raises ValueError":
+        def check(self):
+            raise ValueError("no")
+        ns["check"] = check
+    P = dataclass(frozen=True)(type("P", (Params,), ns))
+    body = {"kind": f"test_contract_{abs(hash(case))}", "Params": P, "kernel": k5 if case == "arity" else k6}
+    if case.startswith("n_states"):
+        body["n_states"] = {"n_states -1": -1, "n_states 1.5": 1.5, "n_states '2'": "2"}[case]
+    return type("Broken", (Controller,), body)
+
+
+@pytest.mark.parametrize("case, message", [
+    ("bare field", r"Params: .*kp: declare it with ftsmc.controllers.param"),
+    ("range names a missing field", r"Params.kp: its range names 'nothere', which is not a field"),
+    ("check raises ValueError", r"Params: constructing it with its defaults raised ValueError: no"),
+    ("n_states -1", r"n_states must be an integer >= 0 \(or a property\); got -1"),
+    ("n_states 1.5", r"n_states must be an integer >= 0 \(or a property\); got 1.5"),
+    ("n_states '2'", r"n_states must be an integer >= 0 \(or a property\); got '2'"),
+    ("arity", r"kernel takes 5 arguments; a kernel is kernel\(t, y, r, p, m, out\)"),
+])
+def test_the_plugin_contract_is_checked_when_the_class_is_defined(case, message):
+    from ftsmc.controllers import CONTROLLERS
+
+    before = set(CONTROLLERS)
+    with pytest.raises(TypeError, match=message):
+        _contract_case(case)
+    assert set(CONTROLLERS) == before  # nothing half-registered
