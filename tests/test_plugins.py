@@ -114,7 +114,7 @@ def test_plain_callable_without_states(plant, nominal):
     (lambda n: np.zeros(n + 1), r"controller 'bad' returned tau as an array of shape \(3,\) at t = 0 s; expected shape \(2,\)"),
     (lambda n: np.full(n, np.nan), r"controller 'bad' returned tau as non-finite values \[nan, nan\] at t = 0 s"),
     (lambda n: "x", r"controller 'bad' returned tau as str 'x' at t = 0 s; expected an array of 2 real numbers"),
-    (lambda n: None, r"controller 'bad' returned tau as an array of shape \(\) at t = 0 s"),
+    (lambda n: None, r"controller 'bad' returned None for tau at t = 0 s; expected an array of 2 real numbers"),
 ])
 def test_python_law_bad_output_names_the_law(plant, ret, match):
     law = PythonLaw(lambda t, q, dq, r: ret(q.size), name="bad")
