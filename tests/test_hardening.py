@@ -205,13 +205,13 @@ def test_truncated_or_corrupted_npz(tmp_path, result_bytes, cut, pos, byte):
 
 def test_npz_with_pickles_or_wrong_shapes_is_refused(tmp_path):
     base = {k: np.zeros((3, 2)) for k in ("q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")}
-    np.savez(tmp_path / "a.npz", t=np.zeros(3), meta_json=np.array("{}"), **{**base, "q": np.array([object()] * 3)})
+    np.savez(tmp_path / "a.npz", t=np.arange(3.0), meta_json=np.array("{}"), **{**base, "q": np.array([object()] * 3)})
     with pytest.raises(ResultFileError, match="pickled objects"):
         Result.load(tmp_path / "a.npz")
-    np.savez(tmp_path / "b.npz", t=np.zeros(3), meta_json=np.array("{}"), **{**base, "q": np.zeros((4, 2))})
+    np.savez(tmp_path / "b.npz", t=np.arange(3.0), meta_json=np.array("{}"), **{**base, "q": np.zeros((4, 2))})
     with pytest.raises(ResultFileError, match="array q has shape"):
         Result.load(tmp_path / "b.npz")
-    np.savez(tmp_path / "c.npz", t=np.zeros(3), meta_json=np.array("{not json"), **base)
+    np.savez(tmp_path / "c.npz", t=np.arange(3.0), meta_json=np.array("{not json"), **base)
     with pytest.raises(ResultFileError, match="malformed"):
         Result.load(tmp_path / "c.npz")
 

@@ -98,3 +98,18 @@ def test_relative_paths_in_a_scenario_file_are_its_folders(tmp_path, monkeypatch
 
     grid, _ = load_sweep("study/sw.toml")
     assert Path(grid.base.robot).resolve() == (d / "arm" / "two_link.urdf").resolve()
+
+
+def test_a_scenario_without_a_disturbance_has_none_and_says_what_it_inherited(tmp_path, capsys):
+    from ftsmc.cli import main
+
+    assert ftsmc.Scenario().disturbance == {"kind": "none"}  # as simulate(disturbance=None)
+    f = tmp_path / "s.toml"
+    f.write_text("T = 0.02\ndt = 0.001\n")
+    assert main(["simulate", str(f), "--out", str(tmp_path / "o"), "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert "leaves out robot, controller, q0, reference, disturbance: the defaults robot = two_link" in err
+    assert "disturbance = none" in err
+    # the CLI's default run is still the paper's 5.4, which names its d(t)
+    assert main(["simulate", "--T", "0.02", "--out", str(tmp_path / "p"), "--no-progress"]) == 0
+    assert ftsmc.Scenario.load(tmp_path / "p" / "scenario.toml").disturbance["kind"] == "paper"

@@ -64,7 +64,7 @@ def test_a_valid_arm_loads_and_model_level_checks(tmp_path):
 
 @pytest.mark.parametrize("d,match", [
     (lambda t, q, v: np.full(2, np.nan), r"disturbance '.*<lambda>' returned d as non-finite values \[nan, nan\] at t = 0 s"),
-    (lambda t, q, v: None, r"disturbance '.*<lambda>' returned d as an array of shape \(\) at t = 0 s; expected shape \(2,\)"),
+    (lambda t, q, v: None, r"disturbance '.*<lambda>' returned None for d at t = 0 s; expected an array of 2 real numbers"),
     (lambda t, q, v: "x", r"disturbance '.*<lambda>' returned d as str 'x' at t = 0 s; expected an array of 2 real"),
     (lambda t, q, v: np.zeros(3), r"returned d as an array of shape \(3,\) at t = 0 s; expected shape \(2,\)"),
 ])

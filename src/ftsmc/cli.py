@@ -322,7 +322,10 @@ def _cmd_simulate(args) -> int:
 
     for plugin in args.plugin or ():
         load_plugin(plugin)
-    scn = Scenario.load(args.scenario) if args.scenario else Scenario(name="paper 5.4")
+    scn = (Scenario.load(args.scenario) if args.scenario else
+           Scenario(name="paper 5.4", disturbance={"kind": "paper"}))  # the paper's 5.4 names its d(t)
+    if args.scenario:
+        _say_inherited(args.scenario, scn)
     changes = {}
     if args.plugin:
         changes["plugins"] = list(scn.plugins) + list(args.plugin)
@@ -581,6 +584,33 @@ def _cmd_compare(args) -> int:
     print(f"{len(rows)} runs ({bad} failed); wrote {Path(args.out) / 'compare.csv'}, compare.md, heatmap_*.png, "
           "worst_*.png")
     return 0
+
+
+#: the fields whose defaults change what a run is; a scenario file leaving them out is told what it took
+_SAID = ("robot", "controller", "q0", "reference", "disturbance", "T", "dt")
+
+
+def _say_inherited(path: str, scn) -> None:
+    """One line naming the defaults a scenario file took for the fields it left out."""
+    import tomllib
+
+    try:
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return
+    left = [k for k in _SAID if k not in data]
+    if not left:
+        return
+
+    def show(k: str) -> str:
+        v = getattr(scn, k)
+        if isinstance(v, dict):
+            return f"{k} = {v.get('kind', v)}"
+        if isinstance(v, tuple):
+            return f"{k} = {list(v)}"
+        return f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
+
+    print(f"{path} leaves out {', '.join(left)}: the defaults " + ", ".join(show(k) for k in left), file=sys.stderr)
 
 
 def _params_file(path: str, controller: str, flag: str) -> dict[str, Any]:

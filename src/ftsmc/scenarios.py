@@ -56,7 +56,8 @@ class Scenario:
         q0: initial joint positions [rad].
         reference: a reference as a dict (``kind`` plus its fields).
         params: controller parameters overriding the defaults.
-        disturbance: ``{"kind": "none"}`` or ``{"kind": "paper", "scale": 1.0}``.
+        disturbance: the torque disturbance of the plant (default ``{"kind": "none"}``, as in
+            :func:`ftsmc.simulate`; the paper's experiments name theirs, ``{"kind": "paper"}``).
         mass_scale: plant link inertia factor(s) relative to the nominal model.
         payload: plant payload at the end effector [kg], unknown to the controller.
         dq0: initial velocities [rad/s] (default zeros).
@@ -82,7 +83,7 @@ class Scenario:
     q0: tuple[float, ...] = (2.0, 0.5)
     reference: dict[str, Any] = field(default_factory=lambda: {"kind": "paper_exponential", "k": 1.25})
     params: dict[str, Any] = field(default_factory=dict)
-    disturbance: dict[str, Any] = field(default_factory=lambda: {"kind": "paper"})
+    disturbance: dict[str, Any] = field(default_factory=lambda: {"kind": "none"})
     mass_scale: float | tuple[float, ...] = 1.0
     payload: float = 0.0
     dq0: tuple[float, ...] | None = None
