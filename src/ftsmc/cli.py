@@ -96,6 +96,17 @@ def _robot_flags(p: argparse.ArgumentParser, ee: bool = True) -> None:
                        help="frame where --payload is attached (default: the child link of the last joint)")
 
 
+def _executor_flags(p: argparse.ArgumentParser) -> None:
+    """Where a study's runs go: a local pool or a Dask cluster (sweep, compare, tune)."""
+    p.add_argument("--workers", type=_positive_int("--workers"), default=None, help="local processes")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="a Dask scheduler address (tcp://host:port); needs ftsmc[dask]")
+    p.add_argument("--scheduler-file", default=None, metavar="FILE",
+                   help="a Dask scheduler file (as dask-jobqueue and dask-mpi write it)")
+    p.add_argument("--connect-timeout", type=_positive_float("--connect-timeout"), default=5.0, metavar="SECONDS",
+                   help="how long to try to reach the scheduler (default 5)")
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with ftsmc's one error format: ``ftsmc: error: …`` and exit status 2."""
 
@@ -187,13 +198,7 @@ def _parser() -> argparse.ArgumentParser:
     pw = sub.add_parser("sweep", help="run a sweep file on a local process pool or a Dask cluster")
     pw.add_argument("sweep_file", metavar="SWEEP.toml")
     pw.add_argument("--out", default=None, help="output folder (default: results/sweeps/<file stem>)")
-    pw.add_argument("--workers", type=_positive_int("--workers"), default=None, help="local processes")
-    pw.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                    help="a Dask scheduler address (tcp://host:port); needs ftsmc[dask]")
-    pw.add_argument("--scheduler-file", default=None, metavar="FILE",
-                    help="a Dask scheduler file (as dask-jobqueue and dask-mpi write it)")
-    pw.add_argument("--connect-timeout", type=_positive_float("--connect-timeout"), default=5.0, metavar="SECONDS",
-                    help="how long to try to reach the scheduler (default 5)")
+    _executor_flags(pw)
     pw.add_argument("--chunk-size", type=_positive_int("--chunk-size"), default=None,
                     help="runs per task, batched on the worker (default: about 4 tasks per worker, at most 64)")
     pw.add_argument("--retries", type=int, default=1, help="resubmissions of a task lost to a cluster fault (default 1)")
@@ -221,10 +226,7 @@ def _parser() -> argparse.ArgumentParser:
     pc.add_argument("--T", type=_positive_float("--T"), default=None, help="horizon [s] (default 3, 1 with --quick)")
     pc.add_argument("--dt", type=_positive_float("--dt"), default=None,
                     help="RK4 step [s] (default 5e-4, 1e-3 with --quick)")
-    pc.add_argument("--workers", type=_positive_int("--workers"), default=None, help="local processes")
-    pc.add_argument("--scheduler", default=None, metavar="ADDRESS", help="a Dask scheduler address")
-    pc.add_argument("--scheduler-file", default=None, metavar="FILE", help="a Dask scheduler file")
-    pc.add_argument("--connect-timeout", type=_positive_float("--connect-timeout"), default=5.0, metavar="SECONDS")
+    _executor_flags(pc)
     pc.add_argument("--gains", default=None, metavar="DIR",
                     help="also run every law with the gains ftsmc tune wrote for it in DIR/<arm>/<law>/best.toml, "
                          "as 'LAW (tuned)' beside the fixed gain rule")
@@ -270,10 +272,7 @@ def _parser() -> argparse.ArgumentParser:
                     help="torque variation allowed, times the reference gains' in the same case (default 3)")
     pt.add_argument("--plugin", action="append", default=[], metavar="FILE.py|MODULE",
                     help="import a file or module defining a law first (trusted code: it runs; repeatable)")
-    pt.add_argument("--workers", type=_positive_int("--workers"), default=None, help="local processes")
-    pt.add_argument("--scheduler", default=None, metavar="ADDRESS", help="a Dask scheduler address")
-    pt.add_argument("--scheduler-file", default=None, metavar="FILE", help="a Dask scheduler file")
-    pt.add_argument("--connect-timeout", type=_positive_float("--connect-timeout"), default=5.0, metavar="SECONDS")
+    _executor_flags(pt)
     pt.add_argument("--readme", default=None, metavar="README.md",
                     help="also regenerate the README's <!-- tune-ARM:begin --> … <!-- tune-ARM:end --> block "
                          "with the report's table")

@@ -271,6 +271,18 @@ def resolve_paths(data: dict[str, Any], folder: Path) -> dict[str, Any]:
     return out
 
 
+def read_toml(file: str | os.PathLike, what: str) -> tuple[Path, dict[str, Any]]:
+    """``(path, table)`` of a TOML file, or a :class:`ScenarioError` naming the file (``what`` it
+    should be: "sweep file", …) when it is missing or not TOML."""
+    p = Path(file)
+    if not p.is_file():
+        raise ScenarioError(str(p), f"{what} not found")
+    try:
+        return p, tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError(str(p), f"malformed TOML: {exc}") from None
+
+
 def load_params_file(file: str | os.PathLike) -> tuple[str | None, dict[str, Any]]:
     """``(controller, params)`` of a parameters file: a TOML with a ``[params]`` table and, optionally,
     the ``controller`` they belong to (``best.toml`` of ``ftsmc tune`` is one; so is any scenario
@@ -279,13 +291,7 @@ def load_params_file(file: str | os.PathLike) -> tuple[str | None, dict[str, Any
     Raises:
         ScenarioError: the file is missing, not TOML, or has no ``[params]`` table.
     """
-    p = Path(file)
-    if not p.is_file():
-        raise ScenarioError(str(p), "parameters file not found")
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ScenarioError(str(p), f"malformed TOML: {exc}") from None
+    p, data = read_toml(file, "parameters file")
     params = data.get("params")
     if not isinstance(params, dict) or not params:
         raise ScenarioError(f"{p}: params", "expected a [params] table of NAME = VALUE (as ftsmc tune's best.toml)")
@@ -488,4 +494,4 @@ def _params_of(cls, values: dict[str, Any]):
 _PARAMS_SEEN: dict[tuple, Any] = {}
 
 
-__all__ = ["PER_RUN_FIELDS", "Scenario", "ScenarioError", "load_params_file", "resolve_paths"]
+__all__ = ["PER_RUN_FIELDS", "Scenario", "ScenarioError", "load_params_file", "read_toml", "resolve_paths"]

@@ -22,7 +22,6 @@ import json
 import math
 import os
 import time
-import tomllib
 import weakref
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
@@ -37,7 +36,7 @@ from ._version import __version__
 from .errors import FtsmcError, ParameterError
 from .metrics import batch_metrics, late_start
 from .verdict import DEFAULT_ERROR_TOL, batch_warnings
-from .scenarios import PER_RUN_FIELDS, Scenario, ScenarioError, resolve_paths
+from .scenarios import PER_RUN_FIELDS, Scenario, ScenarioError, read_toml, resolve_paths
 
 
 def run_id(scenario: Scenario | dict[str, Any]) -> str:
@@ -945,13 +944,7 @@ def load_sweep(file: str | os.PathLike) -> tuple[Grid, dict[str, Any]]:
     """Read a sweep TOML: ``[base]`` (a scenario), ``[grid]`` (axes, Cartesian), optional ``[zip]``
     (lists of one length, taken together, crossed with the grid) and ``[options]``
     (``save_runs``, ``error_tol``, ``sliding_tol``, ``e0_direction``)."""
-    p = Path(file)
-    if not p.is_file():
-        raise ScenarioError(str(p), "sweep file not found")
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ScenarioError(str(p), f"malformed TOML: {exc}") from None
+    p, data = read_toml(file, "sweep file")
     unknown = sorted(set(data) - {"base", "grid", "zip", "options"})
     if unknown:
         raise ScenarioError(f"{p}: {unknown[0]}", "unknown table; expected [base], [grid], [zip], [options]")
