@@ -362,8 +362,31 @@ def readme_section(rows: list[dict[str, Any]], command: str, wall_s: float, figu
         lines.append(f"- **{arm}**: smallest median error: {best}; the paper's law is 10× or more behind the best "
                      f"in " + (", ".join(loses) if loses else "no case") + "; "
                      + (f"{len(failed)} run(s) failed ({'; '.join(failed[:4])}{' …' if len(failed) > 4 else ''})"
-                        if failed else "no run failed") + ".")
+                        if failed else "no run failed") + "."
+                     + _tuned_summary(mine, by))
     return "\n".join(lines) + "\n"
+
+
+def _tuned_summary(mine: list[dict[str, Any]], by: dict[str, list[float]]) -> str:
+    """Among the tuned laws of one arm: the best by median late error, the paper's law's rank, and
+    the cases each tuned law is best in."""
+    tuned = [c for c in by if c.endswith(TUNED)]
+    if not tuned:
+        return ""
+    med = {c: float(np.median(by[c])) for c in tuned}
+    order = sorted(tuned, key=lambda c: med[c])
+    paper = "ANFNFSMC (paper)" + TUNED
+    wins: dict[str, int] = {}
+    for case in dict.fromkeys(r["case"] for r in mine):
+        here = [r for r in mine if r["case"] == case and r["controller"] in tuned and r["status"] == "ok"
+                and r["rms_error_late_rad"] is not None]
+        if here:
+            w = min(here, key=lambda r: r["rms_error_late_rad"])["controller"]
+            wins[w] = wins.get(w, 0) + 1
+    rank = f"; the paper's law tuned ranks {order.index(paper) + 1} of {len(order)}" if paper in order else ""
+    return (f" Tuned, each law with the same budget: smallest median error {order[0]} ({med[order[0]]:.1e} rad)"
+            f"{rank}; best per case: " + ", ".join(f"{c} {n}" for c, n in sorted(wins.items(), key=lambda x: -x[1]))
+            + ".")
 
 
 def update_readme(readme: str | os.PathLike, rows: list[dict[str, Any]], out: str | os.PathLike, command: str,
