@@ -379,9 +379,10 @@ def _cmd_simulate(args) -> int:
         atomic_write_text(stage / "metrics.json",
                           json.dumps(json_ready({**m.to_dict(), "warnings": res.warnings}), indent=2) + "\n")
         scn.save(stage / "scenario.toml")
-        plot_result(res, stage / "run.png", title=(f"{scn.name}: " if scn.name else "") + run_title(res))
+        auto = run_title(res)  # the scenario's name only where it says more than the title does
+        plot_result(res, stage / "run.png", title=(f"{scn.name}: " if scn.name and scn.name not in auto else "") + auto)
     print(f"wrote {out / 'run.npz'}, {out / 'metrics.json'}, {out / 'scenario.toml'}, {out / 'run.png'}")
-    print(_metrics_table(m))
+    print(_metrics_table(m, res.meta.get("joint_names")))
     from .verdict import format_warnings
 
     print(format_warnings(res.warnings) if res.warnings else "no warnings: settled, within the limits")
@@ -759,14 +760,19 @@ def _cmd_bench(args) -> int:
     return 0
 
 
-def _metrics_table(m) -> str:
+def _metrics_table(m, names: Any = None) -> str:
+    """The metrics per joint, each row named as the warnings name it (the plant's joint names)."""
     def t(v: float) -> str:
         return f"{v:>12.4f}" if math.isfinite(v) else f"{'not settled':>12}"
 
-    rows = ["joint      IAE [rad·s]  ITAE [rad·s²]  settling [s]  reaching [s]  peak |τ| [N·m]"]
-    for j in range(len(m.iae)):
-        rows.append(f"{j + 1:>5}  {m.iae[j]:>13.5f}  {m.itae[j]:>13.5f}  {t(m.settling_time[j])}  "
-                    f"{t(m.reaching_time[j])}  {m.peak_torque[j]:>14.3f}")
+    n = len(m.iae)
+    names = [str(x) for x in names] if isinstance(names, list) and len(names) == n else [str(j + 1) for j in range(n)]
+    w = max(5, *(len(x) for x in names))
+    rows = [f"{'joint':<{w}}  IAE [rad·s]  ITAE [rad·s²]  settling [s]  reaching [s]  peak |τ| [N·m]  "
+            "variation [N·m/s]"]
+    for j in range(n):
+        rows.append(f"{names[j]:<{w}}  {m.iae[j]:>11.5f}  {m.itae[j]:>13.5f}  {t(m.settling_time[j])}  "
+                    f"{t(m.reaching_time[j])}  {m.peak_torque[j]:>14.3f}  {m.torque_variation[j]:>17.4g}")
     return "\n".join(rows)
 
 
