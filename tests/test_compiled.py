@@ -159,11 +159,13 @@ class _Raising(Controller):
 
 
 def test_a_kernel_that_raises_in_the_compiled_loop_raises_its_own_error(plant, nominal):
+    """Its own exception, chained under one error naming the law and the instant, on both engines."""
     ctrl = _Raising(nominal)
-    with pytest.raises(ZeroDivisionError):
-        simulate(plant, ctrl, ftsmc.Constant([0.3, 0.0]), [0.5, 0.0], T=0.01, dt=1e-3, engine="compiled")
-    with pytest.raises(ZeroDivisionError):
-        simulate(plant, ctrl, ftsmc.Constant([0.3, 0.0]), [0.5, 0.0], T=0.01, dt=1e-3, engine="python")
+    for engine in ("compiled", "python"):
+        with pytest.raises(ftsmc.errors.KernelError,
+                           match=r"^the law 'test_raising_compiled' raised ZeroDivisionError: .* at t = 0 s$") as err:
+            simulate(plant, ctrl, ftsmc.Constant([0.3, 0.0]), [0.5, 0.0], T=0.01, dt=1e-3, engine=engine)
+        assert isinstance(err.value.__cause__, ZeroDivisionError)
 
 
 # -- which loop runs, and the errors that say so ---------------------------------------------------

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import FtsmcError
+from .errors import FtsmcError, KernelError
 
 #: the model terms a law may declare, as the loop's codes
 _TERM_CODES = {"M": 0, "C": 1, "h": 2, "g": 3}
@@ -207,7 +207,11 @@ def _raise_kernel_error(controllers, err_step, err, nv: int, ny: int) -> None:
     t, y, r = float(err[b, 0]), err[b, 1:1 + ny].copy(), err[b, 1 + ny:].reshape(3, nv).copy()
     m = np.zeros(max(ctrl.n_terms, 0))
     ctrl.model_terms_into(y[:nv], y[nv:2 * nv], m)
-    type(ctrl).kernel(t, y, r, ctrl._p, m, np.zeros(ny))
+    try:
+        type(ctrl).kernel(t, y, r, ctrl._p, m, np.zeros(ny))
+    except Exception as exc:  # the law's own error, named like any law's (law, instant), the original chained
+        raise KernelError(f"the law {ctrl.kind!r} raised {type(exc).__name__}: {exc} at t = {t:.6g} s"
+                          + (f" (run {b})" if len(controllers) > 1 else "")) from exc
     raise FtsmcError(f"the {ctrl.kind} kernel failed in the compiled loop at t = {t:.6g} s (run {b}) but not when "
                      "called again at the same inputs; run with engine='python' to see where")
 

@@ -84,6 +84,11 @@ class SimulationDivergedError(FtsmcError, ArithmeticError):
                          f"{_short(state)}. Remedy: {remedy}")
 
 
+class KernelError(FtsmcError, RuntimeError):
+    """A law's compiled kernel raised; the message names the law, the instant and its exception
+    (chained as ``__cause__``)."""
+
+
 class OutputError(FtsmcError, ValueError):
     """A user's callable (control law, disturbance, reference) returned something other than
     finite numbers of the expected shape; the message names it, the instant and what it returned."""
@@ -107,6 +112,7 @@ def _short(x: Any) -> str:
 
 __all__ = [
     "FtsmcError",
+    "KernelError",
     "OutputError",
     "ParameterError",
     "ParameterTypeError",

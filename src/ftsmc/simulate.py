@@ -22,7 +22,7 @@ from . import _validate as _v
 from .controllers.base import Controller
 from .controllers.python_law import PythonLaw
 from .disturbances import as_disturbance
-from .errors import OutputError, ParameterError, ShapeError, SimulationDivergedError
+from .errors import KernelError, OutputError, ParameterError, ShapeError, SimulationDivergedError
 from .options import RunOptions
 from .results import Result
 from .robots import Robot
@@ -420,10 +420,14 @@ def _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_step
             if n_terms:
                 for b in range(B):
                     terms_at(Q[:, b], v[:, b], MT_views[b])
-            if batch is None:
-                kernel(ts, y0, r, p0, m0, out0)
-            else:
-                batch(ts, yt, r, P, MT_T, OUT_T)
+            try:
+                if batch is None:
+                    kernel(ts, y0, r, p0, m0, out0)
+                else:
+                    batch(ts, yt, r, P, MT_T, OUT_T)
+            except Exception as exc:  # the law's own error, named as the compiled loop names it
+                raise KernelError(f"the law {ctrl0.kind!r} raised {type(exc).__name__}: {exc} at t = {ts:.6g} s") \
+                    from exc
             if accel:
                 rnea_b(threads, nom_pool, Q, v, OUT_U, TAU)
             else:
