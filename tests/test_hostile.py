@@ -276,3 +276,20 @@ def test_the_plugin_contract_is_checked_when_the_class_is_defined(case, message)
     with pytest.raises(TypeError, match=message):
         _contract_case(case)
     assert set(CONTROLLERS) == before  # nothing half-registered
+
+
+@pytest.mark.parametrize("command", [["bench", "--quick"], ["paper"], ["compare", "--quick"],
+                                     ["tune", "--arm", "two_link", "--controller", "anfnfsmc"]])
+def test_readme_markers_in_reverse_are_refused_before_anything_runs(tmp_path, capsys, command):
+    import time
+
+    from ftsmc.cli import main
+
+    marker = {"bench": "bench", "paper": "paper", "compare": "compare", "tune": "tune-two_link"}[command[0]]
+    readme = tmp_path / "README.md"
+    readme.write_text(f"x\n<!-- {marker}:end -->\nold\n<!-- {marker}:begin -->\n")
+    t0 = time.monotonic()
+    assert main([*command, "--readme", str(readme), "--out", str(tmp_path / "o")] if command[0] != "bench"
+                else [*command, "--readme", str(readme)]) == 2
+    assert time.monotonic() - t0 < 5 and not (tmp_path / "o").exists()
+    assert f"has '<!-- {marker}:end -->' before '<!-- {marker}:begin -->'" in capsys.readouterr().err

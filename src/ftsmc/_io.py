@@ -150,15 +150,31 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     return Path(path)
 
 
-def replace_marked_section(path: str | os.PathLike, marker: str, body: str) -> Path:
-    """Replace the text between ``<!-- marker:begin -->`` and ``<!-- marker:end -->`` in ``path``."""
+def check_markers(path: str | os.PathLike, marker: str) -> str:
+    """The text of ``path`` if it holds ``<!-- marker:begin -->`` then ``<!-- marker:end -->``, each
+    once and in that order; else an :class:`~ftsmc.errors.FtsmcError` saying what is wrong (checked
+    before a long run, so that its end does not fail on the README)."""
     from .errors import FtsmcError
 
     p = Path(path)
+    if not p.is_file():
+        raise FtsmcError(f"README not found: {p}")
     text = p.read_text(encoding="utf-8")
     b, e = f"<!-- {marker}:begin -->", f"<!-- {marker}:end -->"
-    if b not in text or e not in text:
+    nb, ne = text.count(b), text.count(e)
+    if nb == 0 or ne == 0:
         raise FtsmcError(f"{p} has no '{b}' … '{e}' markers to replace")
+    if nb > 1 or ne > 1:
+        raise FtsmcError(f"{p} has '{b}' {nb} times and '{e}' {ne} times; each must appear once")
+    if text.index(b) > text.index(e):
+        raise FtsmcError(f"{p} has '{e}' before '{b}'; put the begin marker first")
+    return text
+
+
+def replace_marked_section(path: str | os.PathLike, marker: str, body: str) -> Path:
+    """Replace the text between ``<!-- marker:begin -->`` and ``<!-- marker:end -->`` in ``path``."""
+    text = check_markers(path, marker)
+    b, e = f"<!-- {marker}:begin -->", f"<!-- {marker}:end -->"
     head, rest = text.split(b, 1)
     _, tail = rest.split(e, 1)
-    return atomic_write_text(p, head + b + "\n" + body.rstrip("\n") + "\n" + e + tail)
+    return atomic_write_text(path, head + b + "\n" + body.rstrip("\n") + "\n" + e + tail)

@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
+from ._io import check_markers
 from .errors import FtsmcError
 
 
@@ -293,11 +294,7 @@ def _cmd_paper(args) -> int:
         if args.only:
             raise FtsmcError("--readme regenerates the README's whole Section 5 block; it cannot be combined with "
                              "--only (run all sections)")
-        readme = Path(args.readme)
-        text = readme.read_text(encoding="utf-8") if readme.is_file() else None
-        if text is None or "<!-- paper:begin -->" not in text or "<!-- paper:end -->" not in text:
-            raise FtsmcError(f"{readme} has no '<!-- paper:begin -->' … '<!-- paper:end -->' markers to replace"
-                             if text is not None else f"README not found: {readme}")
+        check_markers(args.readme, "paper")
 
     report = reproduce(out=args.out, only=args.only, dt=args.dt, T=args.T, workers=args.workers,
                        progress=not args.no_progress)
@@ -562,9 +559,7 @@ def _cmd_compare(args) -> int:
                   + " (ftsmc compare --tuned tunes them)", file=sys.stderr)
         kw["per_arm"] = per_arm
     if args.readme:  # the markers are checked before anything runs
-        text = Path(args.readme).read_text(encoding="utf-8") if Path(args.readme).is_file() else ""
-        if "<!-- compare:begin -->" not in text or "<!-- compare:end -->" not in text:
-            raise FtsmcError(f"{args.readme} has no '<!-- compare:begin -->' … '<!-- compare:end -->' markers")
+        check_markers(args.readme, "compare")
     import time
 
     t0 = time.perf_counter()
@@ -697,9 +692,7 @@ def _cmd_tune(args) -> int:
               plugins=args.plugin)
     marker = f"tune-{Path(args.arm).stem}"
     if args.readme:  # the markers are checked before anything runs
-        text = Path(args.readme).read_text(encoding="utf-8") if Path(args.readme).is_file() else ""
-        if f"<!-- {marker}:begin -->" not in text or f"<!-- {marker}:end -->" not in text:
-            raise FtsmcError(f"{args.readme} has no '<!-- {marker}:begin -->' … '<!-- {marker}:end -->' markers")
+        check_markers(args.readme, marker)
     import time
 
     t0 = time.perf_counter()
@@ -750,6 +743,8 @@ def _cmd_bench(args) -> int:
     from . import bench
     from ._io import atomic_write_text
 
+    if args.readme:  # before 46 s of benchmarking
+        check_markers(args.readme, "bench")
     res = bench.run(quick=args.quick, progress=lambda m: print(f"measuring {m} …", file=sys.stderr))
     print(bench.report(res))
     if args.json:
