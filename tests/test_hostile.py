@@ -293,3 +293,34 @@ def test_readme_markers_in_reverse_are_refused_before_anything_runs(tmp_path, ca
                 else [*command, "--readme", str(readme)]) == 2
     assert time.monotonic() - t0 < 5 and not (tmp_path / "o").exists()
     assert f"has '<!-- {marker}:end -->' before '<!-- {marker}:begin -->'" in capsys.readouterr().err
+
+
+def test_a_resume_log_line_of_the_wrong_type_is_redone_not_fatal(tmp_path):
+    import json as _json
+
+    from ftsmc.sweep import Grid, sweep
+
+    grid = Grid(ftsmc.Scenario(T=0.02, dt=1e-3), {"seed": [0, 1, 2]})
+    first = sweep(grid, tmp_path, workers=1, progress=False)
+    log = tmp_path / "results.jsonl"
+    lines = log.read_text().splitlines()
+    rec = _json.loads(lines[2])
+    rec["iae"] = "x"
+    lines[2] = _json.dumps(rec)
+    log.write_text("\n".join(lines) + "\n")
+    again = sweep(grid, tmp_path, workers=1, progress=False)  # no ArrowInvalid: that run is run again
+    assert [r["iae"] for r in again.rows] == [r["iae"] for r in first.rows]
+
+
+def test_a_scheduler_file_that_is_not_json_is_a_one_line_error(tmp_path, capsys):
+    from ftsmc.cli import main
+
+    f = tmp_path / "sched.json"
+    f.write_text("{not json")
+    sw = tmp_path / "sw.toml"
+    sw.write_text("[base]\nT = 0.02\ndt = 0.001\n[grid]\nseed = [0, 1]\n")
+    assert main(["sweep", str(sw), "--scheduler-file", str(f), "--out", str(tmp_path / "o")]) == 2
+    assert "is not a Dask scheduler file (JSON)" in capsys.readouterr().err
+    f.write_text("[1, 2]")
+    assert main(["sweep", str(sw), "--scheduler-file", str(f), "--out", str(tmp_path / "o")]) == 2
+    assert "names no scheduler address" in capsys.readouterr().err

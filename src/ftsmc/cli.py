@@ -513,6 +513,15 @@ def _on_dask(args, work):
         raise FtsmcError(f"--scheduler must be an address like tcp://127.0.0.1:8786; got {args.scheduler!r}")
     if args.scheduler_file and not Path(args.scheduler_file).is_file():
         raise FtsmcError(f"--scheduler-file not found: {args.scheduler_file}")
+    if args.scheduler_file:
+        try:
+            info = json.loads(Path(args.scheduler_file).read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise FtsmcError(f"--scheduler-file {args.scheduler_file} is not a Dask scheduler file (JSON): {exc}") \
+                from None
+        if not (isinstance(info, dict) and isinstance(info.get("address"), str)):
+            raise FtsmcError(f"--scheduler-file {args.scheduler_file} names no scheduler address (a JSON table "
+                             "with \"address\", as dask scheduler --scheduler-file writes)")
     try:
         client = (Client(args.scheduler, timeout=args.connect_timeout) if args.scheduler else
                   Client(scheduler_file=args.scheduler_file, timeout=args.connect_timeout))

@@ -481,6 +481,25 @@ class SweepVersionError(FtsmcError, RuntimeError):
     """The folder's log was written by another version of ftsmc."""
 
 
+_NUMBER = (int, float)
+
+
+def _well_typed(rec: dict[str, Any]) -> bool:
+    """A log line's run id, status and metrics have the table's types (numbers or null, lists of them)."""
+    if not isinstance(rec["run_id"], str) or not isinstance(rec.get("status"), str):
+        return False
+    for k in LIST_METRICS:
+        v = rec.get(k)
+        if v is not None and not (isinstance(v, list) and all(x is None or (isinstance(x, _NUMBER)
+                                                                            and not isinstance(x, bool)) for x in v)):
+            return False
+    for k in SCALAR_METRICS:
+        v = rec.get(k)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, _NUMBER)):
+            return False
+    return True
+
+
 class _Log:
     """``results.jsonl``: a header line naming the ftsmc version that wrote what follows, then one
     line per finished run, appended (and fsynced) once per chunk. Only each run's id, the byte
@@ -505,7 +524,8 @@ class _Log:
 
     def _read(self) -> list[str]:
         """Read the log; a last line cut by an interrupted write is removed from the file (that run
-        is redone, and the next record starts on a line of its own), a damaged line is skipped.
+        is redone, and the next record starts on a line of its own), a damaged or ill-typed line is
+        skipped (its run is redone).
         Returns the versions its headers name."""
         versions: list[str] = []
         if not self.path.is_file():
@@ -520,7 +540,8 @@ class _Log:
                 except (json.JSONDecodeError, UnicodeDecodeError):
                     rec = None
                 if isinstance(rec, dict) and "run_id" in rec:
-                    self.latest[rec["run_id"]] = 2 * offset + (rec.get("status") == "ok")
+                    if _well_typed(rec):  # a hand-edited line of the wrong types is skipped: its run is redone
+                        self.latest[rec["run_id"]] = 2 * offset + (rec.get("status") == "ok")
                 elif isinstance(rec, dict) and "ftsmc_version" in rec:
                     versions.append(str(rec["ftsmc_version"]))
                 offset += len(line)
