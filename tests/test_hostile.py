@@ -324,3 +324,53 @@ def test_a_scheduler_file_that_is_not_json_is_a_one_line_error(tmp_path, capsys)
     f.write_text("[1, 2]")
     assert main(["sweep", str(sw), "--scheduler-file", str(f), "--out", str(tmp_path / "o")]) == 2
     assert "names no scheduler address" in capsys.readouterr().err
+
+
+def _two_link_urdf() -> str:
+    from pathlib import Path
+
+    return (Path(ftsmc.robots.__file__).resolve().parents[2] / "robots" / "two_link" / "two_link.urdf").read_text()
+
+
+_DUMMY = ('<joint name="{n}_joint" type="fixed"><parent link="{p}"/><child link="{n}"/>'
+          '<origin xyz="0.1 0 0" rpy="0 0 0.3"/></joint>'
+          '<link name="{n}"><inertial><mass value="1e-8"/><origin xyz="0 0 0"/>'
+          '<inertia ixx="1e-8" iyy="1e-8" izz="1e-8" ixy="1e-8" ixz="1e-8" iyz="1e-8"/></inertial></link>')
+
+
+def test_placeholder_links_fixed_to_a_moving_link_are_merged_before_they_are_judged(tmp_path):
+    """Sawyer's dummy links (1e-8 kg, all six inertia entries 1e-8: no rigid body has them) are
+    harmless once merged into their parent body, as Pinocchio merges them: the file loads."""
+    import re
+
+    real = '<inertia ixx="0.01" iyy="0.012" izz="0.008" ixy="0" ixz="0" iyz="0"/>'  # links of a real arm
+    urdf = re.sub(r"<inertia [^>]*/>", real, _two_link_urdf())
+    urdf = urdf.replace("</robot>", _DUMMY.format(n="right_hand", p="link2")
+                        + _DUMMY.format(n="right_l1_2", p="link1") + "</robot>")
+    (tmp_path / "arm.urdf").write_text(urdf)
+    robot = ftsmc.load_robot(tmp_path / "arm.urdf")
+    assert robot.nv == 2
+
+
+def test_every_body_no_rigid_body_can_be_is_reported_at_once(tmp_path):
+    bad = '<inertia ixx="1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/>'  # 1 > 0.1 + 0.1
+    src = _two_link_urdf()
+    import re
+
+    urdf = re.sub(r"<inertia [^>]*/>", bad, src)
+    (tmp_path / "arm.urdf").write_text(urdf)
+    with pytest.raises(ftsmc.RobotLoadError, match=r"2 bodies no rigid body can be: link 'link1' .*; link 'link2'"):
+        ftsmc.load_robot(tmp_path / "arm.urdf")
+
+
+@pytest.mark.parametrize("origin", ['xyz="nan 0 0"', 'xyz="0 0"', 'rpy="a b c"'])
+def test_an_unparsable_inertial_origin_is_refused_not_dropped(tmp_path, origin):
+    """urdfdom drops the whole <inertial> when it cannot parse its origin: the link would load
+    massless and the run go on."""
+    import re
+
+    src = _two_link_urdf()
+    urdf = re.sub(r"(<inertial>\s*)(<origin [^>]*/>)?", lambda m: m.group(1) + f"<origin {origin}/>", src, count=1)
+    (tmp_path / "arm.urdf").write_text(urdf)
+    with pytest.raises(ftsmc.RobotLoadError, match=r"link '.*' <inertial> has origin (xyz|rpy)"):
+        ftsmc.load_robot(tmp_path / "arm.urdf")

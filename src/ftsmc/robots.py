@@ -249,6 +249,57 @@ def check_inertia(where: str, mass: float, inertia: np.ndarray, source: str = ""
                              "body has them")
 
 
+def _rpy(r: float, p: float, y: float) -> np.ndarray:
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def _origin(path: Path, where: str, el: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(R, xyz) of an ``<origin>``: three finite numbers each, or the file is refused (urdfdom
+    drops the whole element it belongs to when it cannot parse one: a link would load massless)."""
+    if el is None:
+        return np.eye(3), np.zeros(3)
+    out = []
+    for key in ("xyz", "rpy"):
+        text = el.get(key)
+        parts = (text or "0 0 0").split()
+        if len(parts) != 3:
+            raise RobotLoadError(f"URDF {path}: {where} has origin {key} = {text!r}; expected three finite numbers")
+        out.append([_number(path, where, f"origin {key}", x) for x in parts])
+    return _rpy(*out[1]), np.array(out[0])
+
+
+def _bodies(path: Path, root: Any, children: dict[str, list[tuple[str, str, Any]]],
+            child_links: set[str]) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
+    """The moving rigid bodies: the child link of each moving joint, with every link fixed to it,
+    each link's placement (R, xyz) in the body's frame."""
+    out: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
+
+    def walk(link: str, body: str | None, R: np.ndarray, x: np.ndarray) -> None:
+        if body is not None:
+            out.setdefault(body, {})[link] = (R, x)
+        for c, jtype, j in children.get(link, []):
+            if jtype == "fixed" and body is not None:
+                Rj, xj = _origin(path, f"joint {j.get('name', '?')!r}", j.find("origin"))
+                walk(c, body, R @ Rj, x + R @ xj)
+            elif jtype == "fixed":  # still welded to the root
+                walk(c, None, np.eye(3), np.zeros(3))
+            else:
+                walk(c, c, np.eye(3), np.zeros(3))
+
+    for r in (n.get("name") for n in root.iter("link") if n.get("name") not in child_links):
+        walk(r, None, np.eye(3), np.zeros(3))
+    return out
+
+
+def _placed(inertia: tuple[float, np.ndarray, np.ndarray], R: np.ndarray, x: np.ndarray):
+    """A link's (mass, com, I about com) expressed in its body's frame."""
+    m, com, I = inertia
+    return m, x + R @ com, R @ I @ R.T
+
+
 def check_urdf(path: str | os.PathLike, lock_joints: Sequence[str] = ()) -> None:
     """Check that ``path`` is well-formed URDF XML that ftsmc can simulate, reading the file
     itself (urdfdom silently turns an unparsable mass into 0 kg).
@@ -266,20 +317,16 @@ def check_urdf(path: str | os.PathLike, lock_joints: Sequence[str] = ()) -> None
     path = Path(path)
     root = _urdf_root(path)
     # links welded to the root by fixed joints never move: they do not enter the dynamics, so
-    # their inertia is only checked for being numbers
-    children = {}
+    # their inertia is only checked for being numbers. Links fixed to a moving link are one rigid
+    # body with it (as Pinocchio merges them): the body is checked, not each placeholder link
+    children: dict[str, list[tuple[str, str, Any]]] = {}
     for j in root.iter("joint"):
         p, c = j.find("parent"), j.find("child")
         if p is not None and c is not None:
-            children.setdefault(p.get("link"), []).append((c.get("link"), j.get("type")))
-    child_links = {c for kids in children.values() for c, _ in kids}
-    welded = [n.get("name") for n in root.iter("link") if n.get("name") not in child_links]
-    todo = list(welded)
-    while todo:
-        for c, jtype in children.get(todo.pop(), []):
-            if jtype == "fixed":
-                welded.append(c)
-                todo.append(c)
+            children.setdefault(p.get("link"), []).append((c.get("link"), j.get("type"), j))
+    child_links = {c for kids in children.values() for c, _, _ in kids}
+    # each link's inertia (mass, com, I about com) in its own frame, every number checked
+    inertial: dict[str, tuple[float, np.ndarray, np.ndarray]] = {}
     for link in root.iter("link"):
         inert = link.find("inertial")
         if inert is None:
@@ -292,8 +339,32 @@ def check_urdf(path: str | os.PathLike, lock_joints: Sequence[str] = ()) -> None
                for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")}
         I = np.array([[val["ixx"], val["ixy"], val["ixz"]], [val["ixy"], val["iyy"], val["iyz"]],
                       [val["ixz"], val["iyz"], val["izz"]]])
-        if link.get("name") not in welded:
-            check_inertia(where, mass, I, f"URDF {path}")
+        R, xyz = _origin(path, f"{where} <inertial>", inert.find("origin"))
+        inertial[link.get("name")] = (mass, xyz, R @ I @ R.T)
+    problems: list[str] = []
+    for body, members in _bodies(path, root, children, child_links).items():
+        got = [(n, *_placed(inertial[n], R, x)) for n, (R, x) in members.items() if n in inertial]
+        if not got:
+            continue
+        names = [n for n, *_ in got]
+        if len(got) == 1:
+            where = f"link {names[0]!r}"
+            mass, com, I = got[0][1], got[0][2], got[0][3]
+        else:
+            where = f"the body of link {body!r} (links {', '.join(repr(n) for n in names)} merged by fixed joints)"
+            mass = sum(m for _, m, _, _ in got)
+            com = sum(m * c for _, m, c, _ in got) / mass if mass > 0 else np.zeros(3)
+            I = np.zeros((3, 3))
+            for _, m, c, Ic in got:  # parallel axes, about the body's centre of mass
+                d = c - com
+                I = I + Ic + m * (float(d @ d) * np.eye(3) - np.outer(d, d))
+        try:
+            check_inertia(where, mass, I)
+        except RobotLoadError as exc:
+            problems.append(str(exc))
+    if problems:
+        raise RobotLoadError(f"URDF {path}: " + ("; ".join(problems) if len(problems) == 1 else
+                                                 f"{len(problems)} bodies no rigid body can be: " + "; ".join(problems)))
     for j in root.iter("joint"):
         name, jtype = j.get("name", "?"), j.get("type", "")
         axis = j.find("axis")
