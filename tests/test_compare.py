@@ -102,3 +102,14 @@ def test_the_readme_block_is_regenerated_from_the_rows(tmp_path):
                         "--readme", str(bad)], capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and "has no '<!-- compare:begin -->' … '<!-- compare:end -->' markers" in p.stderr
     assert not (tmp_path / "o2").exists()
+
+
+def test_a_urdf_arm_is_labelled_by_its_name_not_its_path():
+    from pathlib import Path
+
+    import ftsmc
+    from ftsmc import compare as cmp
+
+    urdf = str(Path(ftsmc.robots.__file__).resolve().parents[2] / "robots" / "two_link" / "two_link.urdf")
+    s = cmp.scenarios([urdf], ["nominal"], {"x": ("anfnfsmc", {})})[0]
+    assert s.name == "two_link | nominal | x" and cmp.arm_label("panda") == "panda"

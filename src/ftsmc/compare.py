@@ -52,6 +52,12 @@ GAINS: dict[str, tuple[str, dict[str, Any]]] = {
 DEFAULT_TORQUE_SCALE = 50.0
 
 
+def arm_label(arm: str) -> str:
+    """An arm's name in tables and file names: a robot name as given, a URDF path by its file's stem
+    (not the whole path)."""
+    return Path(arm).stem if arm.endswith((".urdf", ".xml")) or "/" in arm or os.sep in arm else arm
+
+
 def torque_scale(robot) -> list[float]:
     """Per joint: the URDF effort limit, or :data:`DEFAULT_TORQUE_SCALE` without one (or ≥ 1e5)."""
     return [float(e) if e is not None and 0 < e < 1e5 else DEFAULT_TORQUE_SCALE for e in robot.limits()["effort"]]
@@ -156,7 +162,7 @@ def scenarios(arms: Sequence[str] = ARMS, cases: Sequence[str] | None = None,
         for case in cases:
             for label, (kind, params) in mine.items():
                 d = {**base, **table[case], "controller": kind, "params": dict(params),
-                     "name": f"{arm} | {case} | {label}"}
+                     "name": f"{arm_label(arm)} | {case} | {label}"}
                 out.append(Scenario.from_dict(d))
     return out
 
@@ -185,9 +191,9 @@ def compare(out: str | os.PathLike, *, arms: Sequence[str] = ARMS, cases: Sequen
         atomic_write_text(stage / "compare.csv", csv_text(rows, cols))
         atomic_write_text(stage / "compare.md", markdown(rows))
         if figures:
-            for arm in arms:
-                _heatmap(rows, arm, stage / f"heatmap_{Path(arm).stem}.png")
-                _worst(rows, arm, out / "sweep" / "runs", stage / f"worst_{Path(arm).stem}.png")
+            for arm in map(arm_label, arms):
+                _heatmap(rows, arm, stage / f"heatmap_{arm}.png")
+                _worst(rows, arm, out / "sweep" / "runs", stage / f"worst_{arm}.png")
     return rows
 
 
@@ -410,6 +416,6 @@ def update_readme(readme: str | os.PathLike, rows: list[dict[str, Any]], out: st
                                                              "docs/compare/compare.md"))
 
 
-__all__ = ["ARMS", "CASES", "FLAIL_RAD", "GAINS", "HELDOUT_CASES", "LIMIT_WARNINGS", "SATURATED_SHARE", "TUNED", "cell", "compare",
-           "home_pose", "markdown", "readme_section", "scenarios", "torque_scale", "tune_dir", "tuned_gains",
-           "update_readme"]
+__all__ = ["ARMS", "CASES", "FLAIL_RAD", "GAINS", "HELDOUT_CASES", "LIMIT_WARNINGS", "SATURATED_SHARE", "TUNED",
+           "arm_label", "cell", "compare", "home_pose", "markdown", "readme_section", "scenarios", "torque_scale",
+           "tune_dir", "tuned_gains", "update_readme"]
