@@ -374,3 +374,22 @@ def test_an_unparsable_inertial_origin_is_refused_not_dropped(tmp_path, origin):
     (tmp_path / "arm.urdf").write_text(urdf)
     with pytest.raises(ftsmc.RobotLoadError, match=r"link '.*' <inertial> has origin (xyz|rpy)"):
         ftsmc.load_robot(tmp_path / "arm.urdf")
+
+
+def test_an_interrupted_paper_leaves_the_old_outputs_whole(tmp_path, monkeypatch):
+    from ftsmc.paper import run as paper_run
+
+    out = tmp_path / "paper"
+    paper_run.reproduce(out, only="5.1", T=0.3, dt=1e-3, workers=1, progress=False)
+    before = {p.name: p.read_bytes() for p in (out / "runs").iterdir()}
+    summary = (out / "summary.json").read_text()
+
+    def interrupted(report):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(paper_run, "write_tables", interrupted)  # Ctrl-C while the new set is written
+    with pytest.raises(KeyboardInterrupt):
+        paper_run.reproduce(out, only="5.1", T=0.3, dt=5e-4, workers=1, progress=False)
+    assert {p.name: p.read_bytes() for p in (out / "runs").iterdir()} == before
+    assert (out / "summary.json").read_text() == summary
+    assert not list(out.glob(".ftsmc-staging-*"))

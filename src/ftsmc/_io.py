@@ -74,17 +74,28 @@ def staged_folder(out: str | os.PathLike) -> Iterator[Path]:
     stage = Path(tempfile.mkdtemp(prefix=f".ftsmc-staging-{os.getpid()}-", dir=out))
     try:
         yield stage
-        for f in sorted(stage.iterdir()):
-            old = out / f.name
-            try:  # a file replaced keeps its mode (a chmod 600 run.npz stays 600)
-                os.chmod(f, stat.S_IMODE(old.stat().st_mode))
-            except FileNotFoundError:
-                pass
-            os.replace(f, old)
+        _commit(stage, out)
         stage.rmdir()
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise
+
+
+def _commit(stage: Path, out: Path) -> None:
+    """Move every file of ``stage`` onto its namesake in ``out`` (one rename each), into sub-folders
+    too; a file replaced keeps its mode (a chmod 600 run.npz stays 600)."""
+    for f in sorted(stage.iterdir()):
+        old = out / f.name
+        if f.is_dir() and not f.is_symlink():
+            old.mkdir(exist_ok=True)
+            _commit(f, old)
+            f.rmdir()
+            continue
+        try:
+            os.chmod(f, stat.S_IMODE(old.stat().st_mode))
+        except FileNotFoundError:
+            pass
+        os.replace(f, old)
 
 
 def _alive(pid: int) -> bool:

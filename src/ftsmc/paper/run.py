@@ -12,7 +12,7 @@ from typing import Iterable
 
 import numpy as np
 
-from .._io import atomic_write_text
+from .._io import atomic_write_text, staged_folder
 from .._pool import run_jobs
 from ..errors import FtsmcError, ParameterError, UnknownNameError
 from ..results import Result
@@ -71,8 +71,6 @@ def reproduce(out: str | os.PathLike = "results/paper", only: Iterable[str] | st
         executor: any ``concurrent.futures.Executor`` to use instead.
         progress: show a progress bar.
     """
-    from ..viz import paper_figures
-
     sections = _check_only(only)
     if not (isinstance(dt, (int, float)) and not isinstance(dt, bool) and math.isfinite(dt) and 0 < dt <= 0.01):
         raise ParameterError("dt", "lie in (0, 0.01] [s]", dt)
@@ -81,7 +79,17 @@ def reproduce(out: str | os.PathLike = "results/paper", only: Iterable[str] | st
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise ParameterError("workers", "be an integer >= 1", workers)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    with staged_folder(out) as stage:  # any kill leaves the old set of outputs or the new one, never a mix
+        report = _reproduce(stage, sections, dt, T, workers, executor, progress)
+    report.files = [out / Path(f).relative_to(stage) for f in report.files]
+    report.out = out
+    return report
+
+
+def _reproduce(out: Path, sections, dt: float, T: float, workers, executor, progress) -> PaperReport:
+    """:func:`reproduce`'s work, every file written into ``out`` (the staging folder)."""
+    from ..viz import paper_figures
+
     t_start = time.perf_counter()
     report = PaperReport(out=out)
     exps = experiments(dt=dt, T=T)
