@@ -393,3 +393,24 @@ def test_an_interrupted_paper_leaves_the_old_outputs_whole(tmp_path, monkeypatch
     assert {p.name: p.read_bytes() for p in (out / "runs").iterdir()} == before
     assert (out / "summary.json").read_text() == summary
     assert not list(out.glob(".ftsmc-staging-*"))
+
+
+def test_unclear_inputs_get_clear_errors(tmp_path, capsys):
+    import re
+
+    from ftsmc.cli import main
+
+    with pytest.raises(ftsmc.ParameterError, match=r"value must hold one value per joint \(at least one\)"):
+        ftsmc.Constant(value=[])
+    assert main(["compare", "--arms", "", "--out", str(tmp_path / "c")]) == 2
+    assert "--arms must name at least one robot" in capsys.readouterr().err
+    src = _two_link_urdf()
+    heavy = re.sub(r'<mass value="[^"]*"/>', '<mass value="1e300"/>', src, count=1)
+    (tmp_path / "heavy.urdf").write_text(heavy)
+    with pytest.raises(ftsmc.RobotLoadError, match=r"has mass 1e\+300 kg .* a manipulator's link has at most"):
+        ftsmc.load_robot(tmp_path / "heavy.urdf")
+    two = src.replace("</robot>", '<joint name="again" type="fixed"><parent link="base"/><child link="link2"/>'
+                                  "</joint></robot>")
+    (tmp_path / "two.urdf").write_text(two)
+    with pytest.raises(ftsmc.RobotLoadError, match=r"link 'link2' is the child of two joints \('joint2' and 'again'\)"):
+        ftsmc.load_robot(tmp_path / "two.urdf")

@@ -543,8 +543,13 @@ def _cmd_compare(args) -> int:
         print("cases:", "; ".join(cmp.CASES))
         print("controllers:", "; ".join(f"{k} ({v[0]} {v[1]})" for k, v in cmp.GAINS.items()))
         return 0
-    arms = [a.strip() for a in args.arms.split(",")] if args.arms else (["two_link", "ur5"] if args.quick else list(cmp.ARMS))
-    cases = ([c.strip() for c in args.cases.split(";")] if args.cases else
+    if args.arms is not None and not [a for a in args.arms.split(",") if a.strip()]:
+        raise FtsmcError(f"--arms must name at least one robot (comma-separated); got {args.arms!r}")
+    if args.cases is not None and not [c for c in args.cases.split(";") if c.strip()]:
+        raise FtsmcError(f"--cases must name at least one case (semicolon-separated); got {args.cases!r}")
+    arms = ([a.strip() for a in args.arms.split(",") if a.strip()] if args.arms is not None else
+            (["two_link", "ur5"] if args.quick else list(cmp.ARMS)))
+    cases = ([c.strip() for c in args.cases.split(";") if c.strip()] if args.cases is not None else
              (["nominal", "mass +15 %, 1 kg payload", "impact 30 %, 20 ms", "delay 2 ms"] if args.quick else None))
     controllers = dict(cmp.GAINS)
     for kind in args.controller or []:

@@ -31,6 +31,8 @@ MAX_ANGLE = 1e6
 
 def _as_tuple(name: str, value: Any, n: int | None = None, limit: float = MAX_ANGLE) -> tuple[float, ...]:
     arr = _v.vector(name, value, n, broadcast=True)
+    if arr.size == 0:
+        raise ParameterError(name, "hold one value per joint (at least one)", arr.tolist())
     if np.any(np.abs(arr) > limit):
         raise ParameterError(name, f"contain only values with |x| <= {limit:g}", arr.tolist())
     return tuple(float(x) for x in arr)

@@ -221,6 +221,12 @@ def _number(path: Path, where: str, what: str, text: str | None) -> float:
     return v
 
 
+#: the heaviest link and the largest inertia a manipulator's description may give (beyond them the
+#: file has a unit or digit wrong: 1e300 kg is not a link) [kg], [kg·m²]
+MAX_LINK_MASS = 1e5
+MAX_LINK_INERTIA = 1e5
+
+
 def check_inertia(where: str, mass: float, inertia: np.ndarray, source: str = "") -> None:
     """A rigid body's mass [kg] and rotational inertia [kg·m²] about its centre of mass are
     physical: mass finite and > 0 where the body carries inertia (a massless body has zero
@@ -236,6 +242,10 @@ def check_inertia(where: str, mass: float, inertia: np.ndarray, source: str = ""
         raise RobotLoadError(f"{pre}{where} has a non-finite mass or inertia (mass {mass!r})")
     if mass < 0 or (mass == 0 and np.any(I != 0)):
         raise RobotLoadError(f"{pre}{where} has mass {mass!r} kg; a body that carries inertia needs a mass > 0")
+    if mass > MAX_LINK_MASS or np.max(np.abs(I)) > MAX_LINK_INERTIA:
+        raise RobotLoadError(f"{pre}{where} has mass {mass:g} kg and inertia up to {np.max(np.abs(I)):g} kg·m²; a "
+                             f"manipulator's link has at most {MAX_LINK_MASS:g} kg and {MAX_LINK_INERTIA:g} kg·m² "
+                             "(check the file's units and digits)")
     if np.max(np.abs(I - I.T)) > 1e-12 * max(np.max(np.abs(I)), 1e-300):
         raise RobotLoadError(f"{pre}{where} has a non-symmetric inertia {I.tolist()}")
     ev = np.linalg.eigvalsh(I)
@@ -320,10 +330,16 @@ def check_urdf(path: str | os.PathLike, lock_joints: Sequence[str] = ()) -> None
     # their inertia is only checked for being numbers. Links fixed to a moving link are one rigid
     # body with it (as Pinocchio merges them): the body is checked, not each placeholder link
     children: dict[str, list[tuple[str, str, Any]]] = {}
+    parent_of: dict[str, str] = {}
     for j in root.iter("joint"):
         p, c = j.find("parent"), j.find("child")
         if p is not None and c is not None:
-            children.setdefault(p.get("link"), []).append((c.get("link"), j.get("type"), j))
+            child = c.get("link")
+            if child in parent_of:
+                raise RobotLoadError(f"URDF {path}: link {child!r} is the child of two joints ({parent_of[child]!r} "
+                                     f"and {j.get('name', '?')!r}); a URDF is a tree, each link with one parent joint")
+            parent_of[child] = j.get("name", "?")
+            children.setdefault(p.get("link"), []).append((child, j.get("type"), j))
     child_links = {c for kids in children.values() for c, _, _ in kids}
     # each link's inertia (mass, com, I about com) in its own frame, every number checked
     inertial: dict[str, tuple[float, np.ndarray, np.ndarray]] = {}
@@ -746,7 +762,8 @@ def read_sidecar(urdf: str | os.PathLike) -> dict[str, Any]:
     for key, value in data.items():
         if key not in SIDECAR_KEYS:
             raise RobotLoadError(f"{path}: unknown key {key!r}; valid keys: {', '.join(sorted(SIDECAR_KEYS))}")
-        ok = {"armature": lambda v: isinstance(v, list) and all(isinstance(x, (int, float)) and x >= 0 for x in v),
+        ok = {"armature": lambda v: isinstance(v, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                              and 0 <= x < math.inf for x in v),
               "gravity": lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v),
               "end_effector": lambda v: isinstance(v, str) and bool(v),
               "lock_joints": lambda v: isinstance(v, (list, dict)),
