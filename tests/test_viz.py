@@ -153,3 +153,18 @@ def test_recordings_are_compressed(tmp_path):
     geom, _ = ftsmc.load_robot("panda").visuals()
     raw = sum(os.path.getsize(g.meshPath) for g in geom.geometryObjects if os.path.isfile(g.meshPath))
     assert size < 15e6 and size < 0.7 * raw, (size, raw)  # 29 MB before the scene was gzipped
+
+
+@needs_browser
+def test_a_comparison_of_two_ur5_runs_draws_both_arms(tmp_path):
+    """The UR5's Collada meshes hold several materials: the second, tinted arm must be drawn too."""
+    s = ftsmc.Scenario(robot="ur5", q0=[0.1] * 6, T=0.3, dt=1e-3, reference={"kind": "constant", "value": [0.3] * 6})
+    a, b = s.run(), s.replace(params={"alpha1": 3.0}).run()
+    path = mc.record([a, b], tmp_path / "pair.html", fps=10)
+    count = """(function () { var n = 0, t = 0; viewer.scene.traverse(function (o) { if (!o.isMesh) return; n++;
+                 var ms = Array.isArray(o.material) ? o.material : [o.material];
+                 if (ms.some(function (m) { return m && m.transparent; })) t++; }); return [n, t]; })()"""
+    with Browser(path.as_uri()) as br:
+        br.wait_for("window.ftsmc && window.ftsmc.ready === true", timeout=60)
+        n, tinted = br.eval(count)
+    assert n >= 12 and tinted == n // 2  # every mesh of the second arm translucent and tinted
