@@ -414,3 +414,38 @@ def test_unclear_inputs_get_clear_errors(tmp_path, capsys):
     (tmp_path / "two.urdf").write_text(two)
     with pytest.raises(ftsmc.RobotLoadError, match=r"link 'link2' is the child of two joints \('joint2' and 'again'\)"):
         ftsmc.load_robot(tmp_path / "two.urdf")
+
+
+def test_an_interrupted_sweep_stops_promptly_and_keeps_what_finished(tmp_path):
+    """Ctrl-C on a sweep: what finished is logged, the chunks in flight are stopped after a short
+    grace (not waited for: 38–44 s before), and a second Ctrl-C does not lose what was logged."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    f = tmp_path / "sw.toml"
+    f.write_text("[base]\ndt = 1e-5\n[grid]\nseed = [0]\n[zip]\nT = [0.05, 30.0, 30.0, 30.0]\n")  # 1 quick, 3 long
+    out = tmp_path / "o"
+    env = {**os.environ, "FTSMC_HEADLESS": "1"}
+    p = subprocess.Popen([sys.executable, "-m", "ftsmc.cli", "sweep", str(f), "--out", str(out), "--workers", "2",
+                          "--chunk-size", "1", "--no-progress"], env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+    log = out / "results.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (log.is_file() and log.read_text().count("\n") >= 2):
+        time.sleep(0.05)
+    time.sleep(0.5)  # the long runs are in flight
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    time.sleep(0.3)
+    p.send_signal(signal.SIGINT)  # a second Ctrl-C during the grace
+    _, err = p.communicate(timeout=60)
+    took = time.monotonic() - t0
+    assert p.returncode == 130, err
+    assert took < 6, took
+    import json as _json
+
+    logged = [_json.loads(x) for x in log.read_text().splitlines()[1:]]
+    assert len(logged) == 1 and logged[0]["status"] == "ok"  # the quick run, logged once

@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import itertools
+import multiprocessing
 import os
 import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from typing import Any, Callable, Iterable, Iterator
+
+
+#: how long an interrupted run of jobs waits for the jobs in flight before it stops them [s]
+DRAIN_GRACE = 2.0
 
 
 def _exit_with_parent(parent: int) -> None:
@@ -30,8 +35,10 @@ class Jobs:
     ``jobs`` may be any iterable (a generator is consumed only as the window frees up). Iterating
     yields ``(index, result, None)`` or ``(index, None, exception)`` in completion order, ``index``
     counting the jobs in the order they were taken.
-    After an interruption, :meth:`drain` stops submitting, lets the jobs in flight finish and yields
-    those that did, so their work is not lost. A pool made here is shut down on exit.
+    After an interruption, :meth:`drain` stops submitting, gives the jobs in flight :data:`DRAIN_GRACE`
+    seconds and yields each as it finishes (so that the caller logs it at once, even if a second
+    interruption follows); a pool made here is shut down on exit, its workers terminated at once if
+    the exit is an interruption (what they were running was not finished, so nothing finished is lost).
     """
 
     def __init__(self, fn: Callable[..., Any], jobs: Iterable[tuple], *, executor: Executor | None = None,
@@ -44,6 +51,7 @@ class Jobs:
         if executor is None and n > 1:
             self.ahead = list(itertools.islice(self.jobs, 2))  # a pool only for more than one job
             if len(self.ahead) > 1:
+                self._before = set(multiprocessing.active_children())
                 self.own = executor = ProcessPoolExecutor(max_workers=n, initializer=_exit_with_parent,
                                                           initargs=(os.getpid(),))
         self.executor = executor
@@ -55,8 +63,22 @@ class Jobs:
     def __enter__(self) -> "Jobs":
         return self
 
-    def __exit__(self, *exc: Any) -> None:
+    def __exit__(self, exc_type: Any, *exc: Any) -> None:
+        if exc_type is not None and not issubclass(exc_type, Exception) and self.own is not None:
+            self.kill()  # interrupted (Ctrl-C, SIGTERM): do not wait for the chunks in flight
         self.close()
+
+    def kill(self) -> None:
+        """Stop a pool made here now: cancel what has not started, terminate its workers."""
+        own, self.own = self.own, None
+        if own is None:
+            return
+        mine = [p for p in multiprocessing.active_children() if p not in self._before]
+        own.shutdown(wait=False, cancel_futures=True)
+        for p in mine:
+            p.terminate()
+        for p in mine:
+            p.join(timeout=5)
 
     def close(self) -> None:
         if self.own is not None:
@@ -113,20 +135,25 @@ class Jobs:
                 yield self._take(fut, i)
             self._fill()
 
-    def drain(self) -> Iterator[tuple[int, Any, BaseException | None]]:
-        """After an interruption: cancel what has not started, wait for what has, yield what finished."""
+    def drain(self, grace: float | None = None) -> Iterator[tuple[int, Any, BaseException | None]]:
+        """After an interruption: cancel what has not started, give what has ``grace`` seconds
+        (default :data:`DRAIN_GRACE`), yield each as it finishes (what finished before, first)."""
         self.exhausted, self.ahead = True, []  # submit nothing more
         for fut in list(self.pending):
             fut.cancel()
+        deadline = time.monotonic() + (DRAIN_GRACE if grace is None else grace)
         client = getattr(self.executor, "_client", None)
         while self.pending:
-            _, left = wait(list(self.pending), timeout=1.0)
-            if not left or (client is not None and getattr(client, "status", "running") in ("closed", "closing")):
+            for fut in [f for f in self.pending if f.done()]:
+                i = self.pending.pop(fut)
+                if not fut.cancelled() and fut.exception() is None:
+                    yield i, fut.result(), None
+            left = deadline - time.monotonic()
+            if not self.pending or left <= 0 or (client is not None and
+                                                 getattr(client, "status", "running") in ("closed", "closing")):
                 break
-        for fut, i in list(self.pending.items()):
-            self.pending.pop(fut)
-            if fut.done() and not fut.cancelled() and fut.exception() is None:
-                yield i, fut.result(), None
+            wait(list(self.pending), timeout=min(left, 0.5), return_when=FIRST_COMPLETED)
+        self.pending.clear()
 
 
 def run_jobs(fn: Callable[..., Any], jobs: Iterable[tuple], *, executor: Executor | None = None,

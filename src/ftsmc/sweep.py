@@ -835,8 +835,15 @@ def _run_sweep(points, n_points, swept, schema, log, out_dir, executor, workers,
                         pass
                     break
                 except BaseException:
-                    for k, rows, _ in run.drain():  # interrupted: log what finished, then stop
-                        record(inflight.pop(k)[1], rows)
+                    try:  # interrupted: log what finishes within the grace, each at once, then stop
+                        for k, rows, _ in run.drain():
+                            record(inflight.pop(k)[1], rows)
+                    finally:  # even on a second interrupt: stop the pool now, drop what it did not finish
+                        run.kill()
+                        if save_runs and out_dir is not None:
+                            for _, members in inflight.values():
+                                for rid, *_ in members:
+                                    (out_dir / "runs" / f"{rid}.npz").unlink(missing_ok=True)
                     raise
             attempt += 1
             if not lost or attempt > retries:
