@@ -449,3 +449,16 @@ def test_an_interrupted_sweep_stops_promptly_and_keeps_what_finished(tmp_path):
 
     logged = [_json.loads(x) for x in log.read_text().splitlines()[1:]]
     assert len(logged) == 1 and logged[0]["status"] == "ok"  # the quick run, logged once
+
+
+def test_a_killed_writers_temporary_files_are_removed_by_the_next_write(tmp_path):
+    import os
+
+    from ftsmc._io import atomic_write_text
+
+    dead = tmp_path / ".fig12.png.999999999-abc.tmp"  # what a SIGKILL of pid 999999999 left
+    dead.write_bytes(b"partial")
+    live = tmp_path / f".fig12.png.{os.getpid()}-xyz.tmp"  # another write of this process, in progress
+    live.write_bytes(b"mine")
+    atomic_write_text(tmp_path / "fig12.png", "new")
+    assert not dead.exists() and live.exists() and (tmp_path / "fig12.png").read_text() == "new"

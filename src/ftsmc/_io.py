@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import glob
 import math
 import os
 import stat
@@ -36,7 +37,8 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     tmp_path: Path | None = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        remove_stale(path.parent, f".{path.name}.")
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}-", suffix=".tmp", dir=path.parent)
         tmp_path = Path(tmp)
         os.close(fd)
         yield tmp_path
@@ -108,16 +110,25 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def remove_stale_staging(out: Path) -> None:
-    """Remove the staging folders in ``out`` that a killed process left (``.ftsmc-staging-<pid>-*``
-    whose process is gone); those of a live process are its own."""
+def remove_stale(folder: Path, prefix: str) -> None:
+    """Remove what a killed process left in ``folder`` under ``prefix`` (``<prefix><pid>-…``: a
+    staging folder, a temporary file) whose process is gone; a live process's are its own."""
     import shutil
 
-    for d in out.glob(".ftsmc-staging-*"):
-        parts = d.name.split("-")
-        pid = int(parts[2]) if len(parts) > 3 and parts[2].isdigit() else None
-        if d.is_dir() and (pid is None or not _alive(pid)):
+    for d in folder.glob(glob.escape(prefix) + "*"):
+        head = d.name[len(prefix):].split("-", 1)[0]
+        if not head.isdigit() or _alive(int(head)):
+            continue
+        if d.is_dir() and not d.is_symlink():
             shutil.rmtree(d, ignore_errors=True)
+        else:
+            d.unlink(missing_ok=True)
+
+
+def remove_stale_staging(out: Path) -> None:
+    """Remove the staging folders in ``out`` that a killed process left (``.ftsmc-staging-<pid>-*``
+    whose process is gone)."""
+    remove_stale(out, ".ftsmc-staging-")
 
 
 def json_ready(x: Any) -> Any:

@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
-from .._io import atomic_path
+from .._io import atomic_path, remove_stale
 from ..errors import FtsmcError, ParameterError
 
 #: what ``--video`` can write, by file extension
@@ -75,7 +75,8 @@ class Chromium:
     def __init__(self, size: tuple[int, int] = (800, 600), timeout: float = 60.0) -> None:
         exe = find_chromium()
         self.timeout = timeout
-        self.profile = tempfile.mkdtemp(prefix="ftsmc-chromium-")
+        remove_stale(Path(tempfile.gettempdir()), "ftsmc-chromium-")  # what a killed render left
+        self.profile = tempfile.mkdtemp(prefix=f"ftsmc-chromium-{os.getpid()}-")
         cmd_r, cmd_w = os.pipe()  # we write commands, chromium reads fd 3
         res_r, res_w = os.pipe()  # chromium writes fd 4, we read
         _die_with_parent.fds = (cmd_r, res_w)  # type: ignore[attr-defined]
@@ -219,7 +220,8 @@ def render_pngs(html: str, times: Sequence[float], size: tuple[int, int], camera
     times = [float(t) for t in times]
     if browsers is None:
         browsers = 1  # SwiftShader already spreads one frame over the cores: a second browser gains little
-    with tempfile.TemporaryDirectory(prefix="ftsmc-render-") as d:
+    remove_stale(Path(tempfile.gettempdir()), "ftsmc-render-")
+    with tempfile.TemporaryDirectory(prefix=f"ftsmc-render-{os.getpid()}-") as d:
         page = Path(d) / "recording.html"
         page.write_text(html, encoding="utf-8")
         url = page.as_uri() + ("" if antialias else "#render")
