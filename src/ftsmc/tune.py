@@ -339,10 +339,8 @@ def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300
     settings = json_ready({"format": FORMAT, "controller": controller, "arm": arm, "cases": cases,
                            "heldout": heldout, "dims": [d.to_dict() for d in dims], "fixed": fixed,
                            "reference": ref_params, "T": T, "dt": dt, "validate_dt": validate_dt, "seed": seed,
-                           "population": popsize,
-                           "startup": startup, "chattering_factor": chattering_factor,
-                           "custom_cases": custom_cases or {},
-                           "plugins": list(plugins)})
+                           "population": popsize, "startup": startup, "chattering_factor": chattering_factor,
+                           "custom_cases": custom_cases or {}, "plugins": list(plugins)})
     out.mkdir(parents=True, exist_ok=True)
     cfg = out / "tune.json"
     if cfg.is_file():
@@ -356,7 +354,6 @@ def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300
                              "differ); resume it with the same settings or tune into another --out")
     else:
         atomic_write_text(cfg, json.dumps(settings, indent=2) + "\n")
-
 
     def scenarios_of(params: dict[str, Any], which: list[Scenario]) -> list[Scenario]:
         """The cases ``which`` with the reference gains overridden by ``params`` (a run's id is its
