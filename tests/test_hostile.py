@@ -462,3 +462,15 @@ def test_a_killed_writers_temporary_files_are_removed_by_the_next_write(tmp_path
     live.write_bytes(b"mine")
     atomic_write_text(tmp_path / "fig12.png", "new")
     assert not dead.exists() and live.exists() and (tmp_path / "fig12.png").read_text() == "new"
+
+
+@needs_browser
+def test_a_pages_own_error_is_named_when_it_does_not_become_ready(tmp_path):
+    from ftsmc.viz.render import BrowserError, Chromium
+
+    page = tmp_path / "p.html"
+    page.write_text("<script>function tint(m) { m.clone(); } tint({});</script>")
+    with Chromium((200, 100), timeout=3) as b:
+        with pytest.raises(BrowserError, match=r"did not become ready within 3 s; the page raised: TypeError: "
+                                                r"m.clone is not a function"):
+            b.open(page.as_uri(), "window.ftsmc && window.ftsmc.ready === true", timeout=3)

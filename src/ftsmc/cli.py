@@ -188,6 +188,8 @@ def _parser() -> argparse.ArgumentParser:
     pr.add_argument("--label", action="append", default=None, metavar="NAME",
                     help="legend name of each run, in order (default: its controller)")
     pr.add_argument("--antialias", action="store_true", help="with --video / --still: smoother edges, ~3x slower")
+    pr.add_argument("--render-timeout", type=_positive_float("--render-timeout"), default=60.0, metavar="SECONDS",
+                    help="with --video / --still: how long to wait for the page and each frame (default 60)")
     pr.add_argument("--no-progress", action="store_true", help="no progress bar")
     pr.add_argument("--exit-after", type=_positive_float("--exit-after"), default=None, metavar="SECONDS",
                     help="with --live: stop after this many seconds")
@@ -439,12 +441,12 @@ def _cmd_replay(args) -> int:
         rp = mc.Replay(runs, robot=robot, fps=args.fps, camera=camera, labels=args.label)
         if args.video:
             path = rp.to_video(args.video, size=(w, h), fps=args.fps, speed=args.speed, progress=not args.no_progress,
-                               antialias=args.antialias)
+                               antialias=args.antialias, timeout=args.render_timeout)
             n = len(frame_times(rp.t0, rp.duration, args.fps, args.speed))
             print(f"wrote {path} ({n} frames at {args.fps:g} fps, {w}x{h}, {path.stat().st_size / 1e6:.1f} MB) "
                   f"in {time.perf_counter() - t0:.1f} s")
         else:
-            path = rp.still(args.still, at=args.at, size=(w, h), antialias=args.antialias)
+            path = rp.still(args.still, at=args.at, size=(w, h), antialias=args.antialias, timeout=args.render_timeout)
             print(f"wrote {path} (t = {args.at:g} s, {w}x{h}) in {time.perf_counter() - t0:.1f} s")
         return 0
     import time

@@ -534,7 +534,8 @@ class Replay:
         return atomic_write_text(path, self.html)
 
     def to_video(self, path: str | os.PathLike, *, size: tuple[int, int] = (800, 600), fps: float | None = None,
-                 speed: float = 1.0, camera: Any = None, progress: bool = False, antialias: bool = False) -> Path:
+                 speed: float = 1.0, camera: Any = None, progress: bool = False, antialias: bool = False,
+                 timeout: float = 60.0) -> Path:
         """Render the recording to ``path`` (``.mp4``, ``.webm`` or ``.gif``) headless: frame ``k``
         shows run time ``t0 + k · speed / fps`` exactly (the timeline is seeked, not filmed);
         ``round(duration / speed · fps)`` frames. ``camera`` overrides the recording's view;
@@ -549,10 +550,12 @@ class Replay:
             raise ParameterError("video", f"end in one of {', '.join(render.VIDEO_FORMATS)}", str(path))
         view = self._camera(camera)
         times = render.frame_times(self.t0, self.duration, fps, speed)
-        return render.encode(render.render_pngs(self.html, times, size, view, progress, antialias), path, fps)
+        _check_rate("timeout", timeout, 1, 86400, "s")
+        return render.encode(render.render_pngs(self.html, times, size, view, progress, antialias, timeout=timeout),
+                             path, fps)
 
     def still(self, path: str | os.PathLike, at: float = 0.0, *, size: tuple[int, int] = (800, 600),
-              camera: Any = None, antialias: bool = False) -> Path:
+              camera: Any = None, antialias: bool = False, timeout: float = 60.0) -> Path:
         """A PNG of the recording at run time ``at`` [s] (within the run), rendered headless."""
         from .._io import atomic_write_bytes
         from . import render
@@ -563,7 +566,9 @@ class Replay:
         if Path(path).suffix.lower() != ".png":
             raise ParameterError("still", "end in .png", str(path))
         render.check_size(size)
-        png = next(iter(render.render_pngs(self.html, [float(at)], size, self._camera(camera), antialias=antialias)))
+        _check_rate("timeout", timeout, 1, 86400, "s")
+        png = next(iter(render.render_pngs(self.html, [float(at)], size, self._camera(camera), antialias=antialias,
+                                           timeout=timeout)))
         return atomic_write_bytes(path, png)
 
     def _camera(self, camera: Any) -> dict[str, Any] | None:

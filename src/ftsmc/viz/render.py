@@ -73,6 +73,7 @@ class Chromium:
     """One headless Chromium page, spoken to over the DevTools pipe. Use as a context manager."""
 
     def __init__(self, size: tuple[int, int] = (800, 600), timeout: float = 60.0) -> None:
+        self.page_errors: list[str] = []
         exe = find_chromium()
         self.timeout = timeout
         remove_stale(Path(tempfile.gettempdir()), "ftsmc-chromium-")  # what a killed render left
@@ -99,6 +100,7 @@ class Chromium:
             page = next(t for t in targets if t.get("type") == "page")
             self.session = self.call("Target.attachToTarget", targetId=page["targetId"], flatten=True)["sessionId"]
             self.call("Page.enable")
+            self.call("Runtime.enable")  # the page's own exceptions (Runtime.exceptionThrown) are kept
             self.call("Emulation.setDeviceMetricsOverride", width=int(size[0]), height=int(size[1]),
                       deviceScaleFactor=1, mobile=False)
         except BaseException:
@@ -132,6 +134,10 @@ class Chromium:
         deadline = time.monotonic() + self.timeout
         while True:
             reply = self._read_message(deadline)
+            if reply.get("method") == "Runtime.exceptionThrown":
+                d = reply.get("params", {}).get("exceptionDetails", {})
+                self.page_errors.append(str((d.get("exception") or {}).get("description") or d.get("text"))
+                                        .splitlines()[0])
             if reply.get("id") == self._id:
                 if "error" in reply:
                     raise BrowserError(f"Chromium refused {method}: {reply['error'].get('message', reply['error'])}")
@@ -150,7 +156,9 @@ class Chromium:
         deadline = time.monotonic() + (timeout or self.timeout)
         while not self.eval(ready):
             if time.monotonic() > deadline:
-                raise BrowserError(f"the page did not become ready within {timeout or self.timeout:g} s")
+                raise BrowserError(f"the page did not become ready within {timeout or self.timeout:g} s"
+                                   + (f"; the page raised: {self.page_errors[0]}" if self.page_errors else
+                                      " (raise it with --render-timeout)"))
             time.sleep(0.05)
 
     def screenshot(self) -> bytes:
@@ -208,11 +216,12 @@ _READY = "window.ftsmc && window.ftsmc.ready === true"
 
 
 def render_pngs(html: str, times: Sequence[float], size: tuple[int, int], camera: dict[str, Any] | None = None,
-                progress: Any = False, antialias: bool = False, browsers: int | None = None) -> Iterator[bytes]:
+                progress: Any = False, antialias: bool = False, browsers: int | None = None,
+                timeout: float = 60.0) -> Iterator[bytes]:
     """PNG frames of the recording page ``html`` at the run times ``times``, in order, each
     rendered at its instant and read back from the canvas. ``browsers`` Chromium processes share
     the frames (default 1: software WebGL already uses every core); ``antialias`` renders with
-    multisampling (about 3x slower)."""
+    multisampling (about 3x slower); ``timeout`` bounds each wait on the browser [s]."""
     import queue
     import threading
 
@@ -230,7 +239,7 @@ def render_pngs(html: str, times: Sequence[float], size: tuple[int, int], camera
 
         def work(k: int) -> None:
             try:
-                with Chromium(size) as browser:
+                with Chromium(size, timeout=timeout) as browser:
                     browser.open(url, _READY)
                     browser.eval("document.querySelectorAll('.dg').forEach(function (e) { e.style.display = 'none'; })")
                     if camera is not None:
