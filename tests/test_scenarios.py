@@ -83,11 +83,18 @@ def test_relative_paths_in_a_scenario_file_are_its_folders(tmp_path, monkeypatch
 
     d = tmp_path / "study"
     d.mkdir()
-    shutil.copy(Path(__file__).resolve().parents[1] / "examples" / "slotine_li.py", d / "my_law.py")
+    (d / "my_law.py").write_text(  # a law of its own kind (another test registers the examples' laws)
+        "from dataclasses import dataclass\n"
+        "from ftsmc.controllers import Controller, Params, gain\n"
+        "from ftsmc.controllers._jit import JIT, njit\n\n"
+        "@dataclass(frozen=True)\nclass P(Params):\n    kp: float = gain(10.0)\n\n"
+        "@njit(**JIT)\ndef k(t, y, r, p, m, out):\n    n = r.shape[1]\n    for i in range(n):\n"
+        "        out[i] = -p[0] * (y[i] - r[0, i])\n        out[n + i] = y[i] - r[0, i]\n\n"
+        "class RelPathLaw(Controller):\n    kind = 'test_relpath_law'\n    Params = P\n    kernel = k\n")
     urdf = Path(ftsmc.robots.__file__).resolve().parents[2] / "robots" / "two_link"
     shutil.copytree(urdf, d / "arm")
-    (d / "scn.toml").write_text('robot = "arm/two_link.urdf"\nplugins = ["my_law.py"]\ncontroller = "slotine_li"\n'
-                                'T = 0.05\ndt = 0.001\n')
+    (d / "scn.toml").write_text('robot = "arm/two_link.urdf"\nplugins = ["my_law.py"]\n'
+                                'controller = "test_relpath_law"\nT = 0.05\ndt = 0.001\n')
     monkeypatch.chdir(tmp_path)  # the file's parent, as the issue's user ran it
     scn = ftsmc.Scenario.load("study/scn.toml")
     assert [Path(p).resolve() for p in scn.plugins] == [(d / "my_law.py").resolve()]
