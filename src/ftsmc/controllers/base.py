@@ -21,6 +21,9 @@ The kernel is a numba ``@njit`` function ``kernel(t, y, r, p, m, out)``:
 - ``m`` the nominal-model terms the law declares in :attr:`Controller.model_terms`, in that
   order, flattened row-major: ``"M"`` (``M0(q)``, nv·nv), ``"C"`` (Coriolis matrix
   ``C0(q, q̇)``, nv·nv), ``"h"`` (``C0 q̇ + G0``, nv), ``"g"`` (``G0(q)``, nv); empty if none,
+- ``y``, ``r``, ``p`` and ``m`` are read-only: the loop hands the kernel its own state, reference and
+  parameter arrays without a copy (a copy per call would cost more than most laws), so a kernel that
+  writes into them changes the run and its logs. This is not checked.
 - ``out = [u, s, ẋ_c]``, written by the kernel: ``s`` the sliding variable per joint and,
   with ``form = "acceleration"``, ``u = a_cmd`` and the torque is one nominal RNEA,
   ``τ = rnea0(q, q̇, a_cmd) = C0 q̇ + G0 + M0 a_cmd``; with ``form = "torque"``, ``u = τ`` itself.
