@@ -144,14 +144,19 @@ def chattering(t: np.ndarray, tau: np.ndarray, cutoff: float = CHATTER_CUTOFF_HZ
     if window is not None:  # the least-squares line through the samples, removed (a ramp is not chattering)
         s_ = np.linspace(-1.0, 1.0, m)[:, None]
         s_norm = float((s_ * s_).sum())
-    high_bins = np.fft.rfftfreq(m, d=1.0 / rate) > cutoff if window is not None else None
+    # zero-padded to a length FFTPACK factors well (30,001 late samples: 12 ms → 0.9 ms); the window
+    # tapers the samples to zero at both ends, so the padding only interpolates the spectrum
+    from scipy.fft import next_fast_len  # here: scipy.fft is not needed to import ftsmc
+
+    n_fft = next_fast_len(m, real=True)
+    high_bins = np.fft.rfftfreq(n_fft, d=1.0 / rate) > cutoff if window is not None else None
     for b in range(B):  # run by run: each run's figures bitwise what it gets alone
         x = late[b]
         tv[b] = np.abs(np.diff(x, axis=0)).sum(axis=0) / span
         if window is not None:
             c = x - x.mean(axis=0)
             c = c - s_ * ((s_ * c).sum(axis=0) / s_norm)
-            power = np.abs(np.fft.rfft(c * window, axis=0)) ** 2
+            power = np.abs(np.fft.rfft(c * window, n=n_fft, axis=0)) ** 2
             total = power[1:].sum(axis=0)
             high = power[high_bins].sum(axis=0)
             share[b] = np.where(total > 0, np.minimum(high / np.where(total > 0, total, 1.0), 1.0), 0.0)
