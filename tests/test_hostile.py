@@ -474,3 +474,19 @@ def test_a_pages_own_error_is_named_when_it_does_not_become_ready(tmp_path):
         with pytest.raises(BrowserError, match=r"did not become ready within 3 s; the page raised: TypeError: "
                                                 r"m.clone is not a function"):
             b.open(page.as_uri(), "window.ftsmc && window.ftsmc.ready === true", timeout=3)
+
+
+def test_an_unreadable_mesh_is_left_out_and_named_not_a_traceback(tmp_path):
+    (tmp_path / "zeros.stl").write_bytes(bytes(4096))
+    (tmp_path / "text.dae").write_text("root:x:0:0:root:/root:/bin/bash\n")
+    urdf = _two_link_urdf().replace(
+        '<link name="link1">', '<link name="link1"><visual><geometry><mesh filename="zeros.stl"/></geometry></visual>'
+        '<visual><geometry><mesh filename="text.dae"/></geometry></visual>', 1)
+    (tmp_path / "arm.urdf").write_text(urdf)
+    robot = ftsmc.load_robot(tmp_path / "arm.urdf")
+    geom, missing = robot.visuals()
+    assert {m.split(":")[0] for m in missing} == {str(tmp_path / "zeros.stl"), str(tmp_path / "text.dae")}
+    assert all("unreadable" in m for m in missing)
+    res = ftsmc.simulate(robot, ftsmc.ComputedTorque(robot), ftsmc.Constant([0.1, 0.1]), [0.0, 0.0], T=0.05, dt=1e-3)
+    page = mc.recording_html(res, robot)
+    assert "root:x:0:0" not in page  # nothing of the file is embedded

@@ -17,6 +17,7 @@ import copy
 import importlib.metadata
 import math
 import os
+import re
 import tomllib
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -413,6 +414,16 @@ def missing_meshes(path: str | os.PathLike, package_dirs: Sequence[str | os.Path
     return sorted(set(out))
 
 
+def _drop_mesh(xml: str, filename: str) -> str:
+    """The URDF text without the visuals whose mesh is ``filename``."""
+    root = ET.fromstring(xml)
+    for link in root.iter("link"):
+        for vis in list(link.findall("visual")):
+            if any(m.get("filename") == filename for m in vis.iter("mesh")):
+                link.remove(vis)
+    return ET.tostring(root, encoding="unicode")
+
+
 def _visual_urdf(path: Path, package_dirs: Sequence[str | os.PathLike]) -> tuple[str, list[str]]:
     """The URDF text with every visual mesh as an absolute path, visuals whose mesh is missing
     removed; and the list of those missing meshes."""
@@ -709,7 +720,18 @@ class Robot:
             raise RobotLoadError(f"robot {self.name!r} was not built from a URDF; it has no visuals")
         xml, missing = _visual_urdf(Path(urdf), [str(d) for d in src.get("package_dirs", [])])
         full = pin.buildModelFromUrdf(urdf)
-        geom = pin.buildGeomFromUrdfString(full, xml, pin.GeometryType.VISUAL)
+        while True:  # a mesh assimp cannot read is left out like a missing one, named with its reason
+            try:
+                geom = pin.buildGeomFromUrdfString(full, xml, pin.GeometryType.VISUAL)
+                break
+            except ValueError as exc:
+                bad = re.search(r"Could not load resource (\S+)", str(exc))
+                if bad is None or bad.group(1) not in xml:
+                    raise RobotLoadError(f"{urdf}: its visual meshes cannot be loaded: "
+                                         f"{str(exc).strip().splitlines()[-1]}") from None
+                why = [ln for ln in str(exc).splitlines() if ln.strip() and "Hint" not in ln][-1].strip()
+                missing.append(f"{bad.group(1)}: unreadable ({why})")
+                xml = _drop_mesh(xml, bad.group(1))
         locked = _locked_dict(src.get("locked_joints", {}))
         if locked:
             _, geom = pin.buildReducedModel(full, geom, [full.getJointId(j) for j in locked],
