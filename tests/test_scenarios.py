@@ -120,3 +120,10 @@ def test_a_scenario_without_a_disturbance_has_none_and_says_what_it_inherited(tm
     # the CLI's default run is still the paper's 5.4, which names its d(t)
     assert main(["simulate", "--T", "0.02", "--out", str(tmp_path / "p"), "--no-progress"]) == 0
     assert ftsmc.Scenario.load(tmp_path / "p" / "scenario.toml").disturbance["kind"] == "paper"
+
+
+def test_a_q0_for_another_arm_without_a_reference_says_what_to_add():
+    with pytest.raises(ScenarioError, match=r"q0: has 7 values but the reference has 2 joints; the default reference "
+                                            r"\(the paper's D1\) is for the two-link arm only: give the scenario a "
+                                            r"\[reference\]"):
+        Scenario(robot="panda", q0=[0.0] * 7)

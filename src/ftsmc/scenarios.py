@@ -467,7 +467,10 @@ def _check_per_run(s: Scenario) -> None:
             raise ScenarioError(f"params.{k}", f"unknown parameter of {s.controller}; valid: {', '.join(sorted(fields))}")
     set_("_params", _params_of(cls.Params, s.params))  # validated once: a worker builds the law from it as is
     if s._ref_nv is not None and s._ref_nv != nv:
-        raise ScenarioError("q0", f"has {nv} values but the reference has {s._ref_nv} joints")
+        default = s.reference == _FIELD_DEFAULTS["reference"]()
+        raise ScenarioError("q0", f"has {nv} values but the reference has {s._ref_nv} joints"
+                            + ("; the default reference (the paper's D1) is for the two-link arm only: give the "
+                               "scenario a [reference] for this robot (docs/file-formats.md)" if default else ""))
 
 
 def _params_of(cls, values: dict[str, Any]):
