@@ -72,7 +72,7 @@ def staged_folder(out: str | os.PathLike) -> Iterator[Path]:
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    remove_stale_staging(out)
+    remove_stale(out, ".ftsmc-staging-")  # what a killed run left
     stage = Path(tempfile.mkdtemp(prefix=f".ftsmc-staging-{os.getpid()}-", dir=out))
     try:
         yield stage
@@ -124,11 +124,6 @@ def remove_stale(folder: Path, prefix: str) -> None:
         else:
             d.unlink(missing_ok=True)
 
-
-def remove_stale_staging(out: Path) -> None:
-    """Remove the staging folders in ``out`` that a killed process left (``.ftsmc-staging-<pid>-*``
-    whose process is gone)."""
-    remove_stale(out, ".ftsmc-staging-")
 
 
 def json_ready(x: Any) -> Any:

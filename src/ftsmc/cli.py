@@ -603,11 +603,11 @@ _SAID = ("robot", "controller", "q0", "reference", "disturbance", "T", "dt")
 
 def _say_inherited(path: str, scn) -> None:
     """One line naming the defaults a scenario file took for the fields it left out."""
-    import tomllib
+    from .scenarios import ScenarioError, read_toml
 
     try:
-        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        _, data = read_toml(path, "scenario file")
+    except ScenarioError:
         return
     left = [k for k in _SAID if k not in data]
     if not left:

@@ -15,7 +15,6 @@ is one table (one row per run: the swept fields, status, warnings and the metric
 from __future__ import annotations
 
 import contextlib
-import functools
 import hashlib
 import itertools
 import json

@@ -53,7 +53,7 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -211,7 +211,6 @@ def _optuna():
 
 
 def _storage(path: Path):
-    optuna = _optuna()
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
@@ -601,8 +600,7 @@ def report(result: TuneResult, title: bool = True) -> str:
              + _verdict_text(result.verdict)
              + ("" if result.heldout_verdict is None else "; held-out cases " + _verdict_text(result.heldout_verdict))
              + ".", "", "| parameter | reference | tuned |", "|---|---|---|"]
-    refp = {**{n: getattr(CONTROLLERS[controller].Params(**settings["reference"]), n)
-               for n in CONTROLLERS[controller].Params.names()}}
+    refp = CONTROLLERS[controller].Params(**settings["reference"]).to_dict()
     for k, v in result.params.items():
         lines.append(f"| {k} | {refp.get(k)} | {v:.6g} |" if isinstance(v, float) else f"| {k} | {refp.get(k)} | {v} |")
     lines += ["", report_table(result)]
