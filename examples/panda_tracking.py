@@ -8,6 +8,7 @@ and a self-contained meshcat recording (open it in any browser, no server needed
 import numpy as np
 
 import ftsmc
+from ftsmc.viz.plots import plot_result
 from _common import out_dir, quick
 from ftsmc.viz.meshcat import record
 
@@ -26,6 +27,6 @@ print("IAE per joint [rad·s]:", np.round(m.iae, 4))
 print("peak |τ| per joint [N·m]:", np.round(m.peak_torque, 1))
 print("max |e| over the last second [rad]:", float(np.max(np.abs(r.e[r.t > T - 1.0]))))
 r.save(out / "run.npz")
-r.plot(path=out / "run.png", title="Panda under ANFNFSMC (1 kHz ZOH, torque limits)")
+plot_result(r, path=out / "run.png", title="Panda under ANFNFSMC (1 kHz ZOH, torque limits)")
 rec = record(r, out / "replay.html", fps=30)
 print(f"wrote {out / 'run.png'} and {rec} ({rec.stat().st_size / 1e6:.1f} MB)")

@@ -52,3 +52,42 @@ def test_no_import_cycles():
                     seen.add(nxt)
                     stack.append((nxt, path + [nxt]))
     assert not cycles, "import cycles:\n" + "\n".join(sorted(set(cycles)))
+
+
+#: the layers, lowest first: a module imports only from its own layer or below (data flows one way:
+#: robot → controller → simulate → Result → metrics / plots / replay → the studies → the CLI)
+LAYERS = [
+    ["ftsmc.errors", "ftsmc._version", "ftsmc._validate", "ftsmc._io", "ftsmc._pool", "ftsmc.functions",
+     "ftsmc.controllers._jit", "ftsmc.viz._loopback_server"],
+    ["ftsmc.surfaces", "ftsmc.bounds", "ftsmc.references", "ftsmc.disturbances", "ftsmc.options", "ftsmc.robots",
+     "ftsmc.metrics"],
+    ["ftsmc._compiled", "ftsmc.controllers"],
+    ["ftsmc.verdict", "ftsmc.results"],
+    ["ftsmc.simulate"],
+    ["ftsmc.scenarios"],
+    ["ftsmc.viz"],
+    ["ftsmc.sweep"],
+    ["ftsmc.compare", "ftsmc.paper"],
+    ["ftsmc.tune", "ftsmc.bench"],
+    ["ftsmc.cli"],
+]
+
+
+def _layer(module: str) -> int:
+    """The layer of a module: that of the longest prefix listed (a package's modules share its layer)."""
+    best, at = "", -1
+    for i, names in enumerate(LAYERS):
+        for n in names:
+            if (module == n or module.startswith(n + ".")) and len(n) > len(best):
+                best, at = n, i
+    return at
+
+
+def test_no_arrow_up_the_layers():
+    mods = _modules()
+    edges = _edges(mods)
+    unplaced = sorted(m for m in mods if m != "ftsmc" and _layer(m) < 0)
+    assert not unplaced, f"modules in no layer (add them to LAYERS): {unplaced}"
+    up = sorted(f"{m} (layer {_layer(m)}) -> {n} (layer {_layer(n)})" for m in mods if m != "ftsmc"
+                for n in edges[m] if n != "ftsmc" and _layer(n) > _layer(m))
+    assert not up, "imports up the layers:\n" + "\n".join(up)

@@ -1,5 +1,6 @@
-"""The compiled closed loop (ftsmc._loop) against the Python loop, the straightforward one: the same
-results to the bit for every law, single and batched, continuous and sampled, with every option."""
+"""The closed loop (ftsmc._loop, the only integrator) against the reference loop of
+tests/reference_loop.py, written plainly in Python: the same results to the bit for every law (compiled
+and Python), single and batched, continuous and sampled, with every option."""
 
 import re
 import subprocess
@@ -12,6 +13,7 @@ import pytest
 
 import ftsmc
 import oracle
+import reference_loop
 from ftsmc import PaperExponential, SimulationDivergedError, simulate, simulate_batch
 from ftsmc import _compiled
 from ftsmc.controllers import Controller, Params, load_plugin
@@ -43,8 +45,21 @@ def _same(a, b, atol=0.0):
     assert a.warnings == b.warnings
 
 
+SIM = sys.modules["ftsmc.simulate"]
+
+
+def on_reference(f, *args, **kw):
+    """``f(*args, **kw)`` (simulate or simulate_batch) run on the reference loop."""
+    old = SIM._integrate
+    SIM._integrate = reference_loop.integrate
+    try:
+        return f(*args, **kw)
+    finally:
+        SIM._integrate = old
+
+
 def _both(*args, **kw):
-    return (simulate(*args, engine="python", **kw), simulate(*args, engine="compiled", **kw))
+    return on_reference(simulate, *args, **kw), simulate(*args, **kw)
 
 
 @pytest.fixture(scope="module")
@@ -54,24 +69,55 @@ def slotine():
 
 @pytest.mark.parametrize("case", sorted(OPTIONS))
 @pytest.mark.parametrize("kind", oracle.builtin_kinds() + ["slotine_li"])
-def test_compiled_loop_equals_python_loop(kind, case, plant, nominal, slotine):
+def test_the_loop_equals_the_reference_loop(kind, case, plant, nominal, slotine):
     ctrl = ftsmc.make_controller(kind, nominal)
     a, b = _both(plant, ctrl, PaperExponential(), [1.2, -0.4], T=0.3, dt=5e-4, log_every=3, **OPTIONS[case])
-    # friction's tanh: numpy's and the C library's may differ in the last bit on some CPUs
-    _same(a, b, atol=1e-12 if "friction" in OPTIONS[case] else 0.0)
+    _same(a, b)
     assert np.all(np.isfinite(b.q))
 
 
+def _pd(t, q, dq, ref):
+    return 40.0 * (ref[0] - q) + 9.0 * (ref[1] - dq)
+
+
+class _Integral:
+    """A Python law with a state of its own (the integral of the error)."""
+    n_states = 2
+
+    def __call__(self, t, q, dq, ref, x):
+        e = ref[0] - q
+        return 40.0 * e + 9.0 * (ref[1] - dq) + 5.0 * x, e
+
+
+@pytest.mark.parametrize("case", sorted(OPTIONS))
+@pytest.mark.parametrize("law", [_pd, _Integral()], ids=["pd", "integral"])
+def test_a_python_law_on_the_loop_equals_the_reference_loop(law, case, plant):
+    a, b = _both(plant, law, PaperExponential(), [1.2, -0.4], T=0.2, dt=5e-4, log_every=3, **OPTIONS[case])
+    _same(a, b)
+    assert np.all(np.isnan(b.s)) and np.all(np.isfinite(b.q))
+
+
+def test_a_disturbance_of_the_state_on_the_loop_equals_the_reference_loop(plant, nominal):
+    """Called back from the loop in every RK4 stage, with a compiled law and a Python one, batched."""
+    d = lambda t, q, dq: 0.5 * np.sin(q) - 0.2 * dq  # noqa: E731
+    for law in (ftsmc.ANFNFSMC(nominal), _pd):
+        kw = dict(T=0.2, dt=1e-3, disturbance=d, control_period=2e-3, noise_std=(1e-4, 1e-3), seeds=[1, 2])
+        A = on_reference(simulate_batch, plant, law, PaperExponential(), [[1.2, -0.4], [0.3, 0.2]], **kw)
+        B = simulate_batch(plant, law, PaperExponential(), [[1.2, -0.4], [0.3, 0.2]], **kw)
+        for a, b in zip(A, B):
+            _same(a, b)
+
+
 @pytest.mark.parametrize("threads", [1, 2])
-def test_compiled_batch_equals_python_batch_and_single_runs(threads, plant, nominal):
-    """Runs of different gains, some diverging, with noise, across threads: each run is the Python
+def test_a_batch_equals_the_reference_batch_and_single_runs(threads, plant, nominal):
+    """Runs of different gains, some diverging, with noise, across threads: each run is the reference
     loop's, and the diverged ones raise the same error."""
     ctrls = [ftsmc.ANFNFSMC(nominal, alpha2=a) for a in (1.0, 2.0, 50.0, 3.0, 2.0)]
     q0s = [[0.5, -0.3], [1.0, 1.0], [50.0, -40.0], [0.1, 0.2], [3.0, -2.0]]
     kw = dict(T=0.4, dt=2e-3, control_period=4e-3, noise_std=(1e-3, 1e-3), seeds=[5, 6, 7, 8, 9],
               max_abs_state=1e3, threads=threads, disturbance="paper")
-    A = simulate_batch(plant, ctrls, PaperExponential(), q0s, engine="python", **kw)
-    B = simulate_batch(plant, ctrls, PaperExponential(), q0s, engine="compiled", **kw)
+    A = on_reference(simulate_batch, plant, ctrls, PaperExponential(), q0s, **kw)
+    B = simulate_batch(plant, ctrls, PaperExponential(), q0s, **kw)
     diverged = [i for i, a in enumerate(A) if isinstance(a, SimulationDivergedError)]
     assert 2 in diverged and len(diverged) < 4
     for a, b in zip(A, B):
@@ -81,7 +127,7 @@ def test_compiled_batch_equals_python_batch_and_single_runs(threads, plant, nomi
         else:
             _same(a, b)
     done = max(set(range(5)) - set(diverged))
-    single = simulate(plant, ctrls[done], PaperExponential(), q0s[done], seed=kw["seeds"][done], engine="compiled",
+    single = simulate(plant, ctrls[done], PaperExponential(), q0s[done], seed=kw["seeds"][done],
                       **{k: v for k, v in kw.items() if k not in ("seeds", "threads")})
     _same(single, B[done])
 
@@ -95,15 +141,14 @@ def test_results_do_not_depend_on_the_chunk_length(case, plant, nominal, monkeyp
     q0s = [[1.2, -0.4], [0.5, 0.5]]
     whole = simulate_batch(plant, ctrl, PaperExponential(), q0s, seeds=[4, 5], **kw)
     alone = simulate(plant, ctrl, PaperExponential(), q0s[1], seed=5, **kw)
-    sim = sys.modules["ftsmc.simulate"]
-    monkeypatch.setattr(sim, "_CHUNK_MAX", 7)
-    monkeypatch.setattr(sim, "_CHUNK_MIN", 7)
-    assert sim._chunk_steps(2, 2, True, 1) == 7
-    for engine in ("compiled", "python"):
-        cut = simulate_batch(plant, ctrl, PaperExponential(), q0s, seeds=[4, 5], engine=engine, **kw)
+    monkeypatch.setattr(_compiled, "CHUNK_MAX", 7)
+    monkeypatch.setattr(_compiled, "CHUNK_MIN", 7)
+    assert _compiled.chunk_steps(2, 2, True, 1) == 7
+    for run in (lambda f, *a, **k: f(*a, **k), on_reference):
+        cut = run(simulate_batch, plant, ctrl, PaperExponential(), q0s, seeds=[4, 5], **kw)
         for a, b in zip(whole, cut):
             _same(a, b)
-        _same(alone, simulate(plant, ctrl, PaperExponential(), q0s[1], seed=5, engine=engine, **kw))
+        _same(alone, run(simulate, plant, ctrl, PaperExponential(), q0s[1], seed=5, **kw))
 
 
 def test_compiled_loop_on_an_arm_with_continuous_joints():
@@ -120,10 +165,10 @@ def test_compiled_loop_on_an_arm_with_continuous_joints():
 
 def test_a_diverging_single_run_raises_the_same_error(plant, nominal):
     errs = []
-    for engine in ("python", "compiled"):
+    for run in (lambda f, *a, **k: f(*a, **k), on_reference):
         with pytest.raises(SimulationDivergedError) as e:
-            simulate(plant, ftsmc.ANFNFSMC(nominal, alpha2=50.0), PaperExponential(), [50.0, -40.0], T=0.5,
-                     dt=2e-3, max_abs_state=1e3, engine=engine)
+            run(simulate, plant, ftsmc.ANFNFSMC(nominal, alpha2=50.0), PaperExponential(), [50.0, -40.0], T=0.5,
+                dt=2e-3, max_abs_state=1e3)
         errs.append(e.value)
     assert str(errs[0]) == str(errs[1]) and np.array_equal(errs[0].state, errs[1].state)
 
@@ -159,36 +204,34 @@ class _Raising(Controller):
 
 
 def test_a_kernel_that_raises_in_the_compiled_loop_raises_its_own_error(plant, nominal):
-    """Its own exception, chained under one error naming the law and the instant, on both engines."""
+    """Its own exception, chained under one error naming the law and the instant."""
     ctrl = _Raising(nominal)
-    for engine in ("compiled", "python"):
-        with pytest.raises(ftsmc.errors.KernelError,
-                           match=r"^the law 'test_raising_compiled' raised ZeroDivisionError: .* at t = 0 s$") as err:
-            simulate(plant, ctrl, ftsmc.Constant([0.3, 0.0]), [0.5, 0.0], T=0.01, dt=1e-3, engine=engine)
-        assert isinstance(err.value.__cause__, ZeroDivisionError)
+    with pytest.raises(ftsmc.errors.KernelError,
+                       match=r"^the law 'test_raising_compiled' raised ZeroDivisionError: .* at t = 0 s$") as err:
+        simulate(plant, ctrl, ftsmc.Constant([0.3, 0.0]), [0.5, 0.0], T=0.01, dt=1e-3)
+    assert isinstance(err.value.__cause__, ZeroDivisionError)
 
 
-# -- which loop runs, and the errors that say so ---------------------------------------------------
-def test_engine_choice_and_its_errors(plant, nominal):
-    ctrl = ftsmc.ANFNFSMC(nominal)
-    with pytest.raises(ftsmc.UnknownNameError, match="engine"):
-        simulate(plant, ctrl, PaperExponential(), [1, 1], T=0.01, dt=1e-3, engine="fast")
-    with pytest.raises(ftsmc.ParameterError, match=r"engine must be 'auto' or 'python' here: the disturbance "
-                                                    r"depends on the state"):
-        simulate(plant, ctrl, PaperExponential(), [1, 1], T=0.01, dt=1e-3, engine="compiled",
-                 disturbance=lambda t, q, dq: 0.1 * dq)
-    with pytest.raises(ftsmc.ParameterError, match="the controller is a Python law"):
-        simulate(plant, lambda t, q, dq, ref: -dq, PaperExponential(), [1, 1], T=0.01, dt=1e-3, engine="compiled")
-    # auto: a state-dependent disturbance runs on the Python loop, and gives what the Python loop gives
-    d = lambda t, q, dq: 0.1 * dq  # noqa: E731
-    a = simulate(plant, ctrl, PaperExponential(), [1, 1], T=0.05, dt=1e-3, disturbance=d)
-    b = simulate(plant, ctrl, PaperExponential(), [1, 1], T=0.05, dt=1e-3, disturbance=d, engine="python")
-    _same(a, b)
+def test_a_python_law_that_raises_or_returns_nan_is_named(plant):
+    """Its exception comes through the loop as itself; a non-finite torque is named (law, instant)."""
+    def boom(t, q, dq, ref):
+        if t > 0.004:
+            raise RuntimeError("my law broke")
+        return -dq
+
+    with pytest.raises(RuntimeError, match="my law broke"):
+        simulate(plant, boom, PaperExponential(), [1, 1], T=0.01, dt=1e-3)
+    with pytest.raises(ftsmc.controllers.ControllerOutputError, match=r"controller '.*nan_law' returned tau as "
+                                                                      r"non-finite values \[nan, 0.0\] at t = 0 s"):
+        def nan_law(t, q, dq, ref):
+            return np.array([np.nan, 0.0])
+
+        simulate(plant, nan_law, PaperExponential(), [1, 1], T=0.01, dt=1e-3)
 
 
 def test_a_missing_compiled_module_is_said_not_replaced(tmp_path):
-    """With ftsmc._loop unloadable, a compiled run fails naming the module and the remedy; the
-    Python loop still runs when asked for."""
+    """With ftsmc._loop unloadable, a run (compiled law or Python law) fails naming the module and
+    the remedy."""
     code = (
         "import sys, importlib.abc\n"
         "class Block(importlib.abc.MetaPathFinder):\n"
@@ -201,14 +244,16 @@ def test_a_missing_compiled_module_is_said_not_replaced(tmp_path):
         "    ftsmc.Scenario(T=0.01, dt=1e-3).run()\n"
         "except ftsmc.FtsmcError as e:\n"
         "    print('ERR', type(e).__name__, e)\n"
-        "r = ftsmc.simulate(ftsmc.paper_two_link(), ftsmc.ANFNFSMC(ftsmc.paper_two_link(True)),\n"
-        "                   ftsmc.PaperExponential(), [1, 1], T=0.01, dt=1e-3, engine='python')\n"
-        "print('PY', r.q.shape)\n")
+        "try:\n"
+        "    ftsmc.simulate(ftsmc.paper_two_link(), lambda t, q, dq, r: -dq, ftsmc.PaperExponential(), [1, 1],\n"
+        "                   T=0.01, dt=1e-3)\n"
+        "except ftsmc.FtsmcError as e:\n"
+        "    print('PY', type(e).__name__)\n")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     assert re.search(r"ERR CompiledLoopMissingError ftsmc's compiled closed loop \(ftsmc._loop\) is not built or "
                      r"cannot be loaded \(blocked for the test\); reinstall ftsmc with `pip install -e .`", p.stdout)
-    assert "PY (11, 2)" in p.stdout
+    assert "PY CompiledLoopMissingError" in p.stdout
 
 
 def test_the_compiled_module_matches_the_imported_pinocchio():
@@ -256,7 +301,7 @@ def test_import_ftsmc_leaves_numba_for_first_use_and_plugins_still_see_dispatche
 
 def test_a_model_edited_in_place_is_not_run_stale(nominal):
     """The compiled loop copies the models; an edit of the plant's model after a run is seen by the
-    next run, as the Python loop sees it."""
+    next run, as the reference loop sees it."""
     plant = ftsmc.paper_two_link(nominal=False)
     ctrl = ftsmc.ANFNFSMC(nominal)
     kw = dict(T=0.05, dt=1e-3, disturbance="paper")

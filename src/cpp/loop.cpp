@@ -1,15 +1,19 @@
-// ftsmc._loop: the closed loop of ftsmc.simulate in compiled code.
+// ftsmc._loop: the closed loop of ftsmc.simulate, the only integrator ftsmc has.
 //
 // One RK4 loop per run over a chunk of steps, calling Pinocchio's C++ directly (the nominal RNEA and
-// the model terms a law declares, the plant's ABA) and the law's numba kernel at its native address
-// (ftsmc.controllers.Controller.kernel_address): the laws stay defined once, in Python.
-// What Python samples ahead of the loop (references, time-only disturbances, measurement noise) comes
-// in as arrays; the state, the held torque and the logs are the caller's arrays, updated in place.
-// The arithmetic is that of ftsmc.simulate's Python loop (the tests compare the two to the bit).
+// the model terms a law declares, the plant's ABA) and the law: a compiled law's kernel through numba's
+// public C ABI (a @cfunc generated from the kernel, called at its .address), or a Python law and a
+// disturbance that depends on the state through callbacks into Python (the GIL held), as user callbacks
+// enter MuJoCo. What Python samples ahead of the loop (references, time-only disturbances, measurement
+// noise) comes in as arrays; the state, the held torque and the logs are the caller's arrays, updated in
+// place. What a run does is set once in two typed objects: Options (mirroring ftsmc.RunOptions) and
+// Job (the law, the buffers, the chunk). The reference loop in tests/reference_loop.py is the second
+// implementation, written plainly in Python: the tests compare the two to the bit.
 
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/string.h>
+#include <nanobind/stl/vector.h>
 
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/aba.hpp>
@@ -21,6 +25,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <memory>
 #include <stdexcept>
@@ -39,24 +44,15 @@ using VecX = Eigen::VectorXd;
 using VecMap = Eigen::Map<VecX>;
 using CVecMap = Eigen::Map<const VecX>;
 
-// A law's numba kernel kernel(t, y, r, p, m, out), compiled for C-contiguous float64 arrays, called through
-// numba's native calling convention: status = f(retptr, excinfo, t, <each array as its members: meminfo,
-// parent, nitems, itemsize, data, shape..., strides...>); 0 is success, anything else an exception.
-#define FTSMC_ARR1 void*, void*, int64_t, int64_t, double*, int64_t, int64_t
-#define FTSMC_ARR2 void*, void*, int64_t, int64_t, double*, int64_t, int64_t, int64_t, int64_t
-using Kernel = int32_t (*)(void* ret, void** exc, double t, FTSMC_ARR1, FTSMC_ARR2, FTSMC_ARR1, FTSMC_ARR1, FTSMC_ARR1);
-#undef FTSMC_ARR1
-#undef FTSMC_ARR2
+// A law's kernel kernel(t, y, r, p, m, out) behind numba's public C ABI: a @cfunc of signature
+// int32(float64 t, float64* y, float64* r, float64* p, float64* m, float64* out, int64 nv, int64 ny,
+// int64 np, int64 nm) (ftsmc.controllers.base._entry); 0 is success, 1 that the kernel raised.
+using Kernel = int32_t (*)(double t, double* y, double* r, double* p, double* m, double* out, int64_t nv, int64_t ny,
+                           int64_t np, int64_t nm);
 
 inline int32_t call_kernel(Kernel k, double t, double* y, int64_t ny, double* r, int64_t nv, double* p, int64_t np,
                            double* m, int64_t nm, double* out) {
-  alignas(16) char ret[64];
-  void* exc = nullptr;
-  const int64_t w = sizeof(double);
-  const int32_t st = k(ret, &exc, t, nullptr, nullptr, ny, w, y, ny, w, nullptr, nullptr, 3 * nv, w, r, 3, nv,
-                       nv * w, w, nullptr, nullptr, np, w, p, np, w, nullptr, nullptr, nm, w, m, nm, w, nullptr,
-                       nullptr, ny, w, out, ny, w);
-  return (st == 0 || st == -2) ? 0 : 1;  // -2: numba's "returned None"
+  return k(t, y, r, p, m, out, nv, ny, np, nm) == 0 ? 0 : 1;
 }
 
 template <typename T>
@@ -71,8 +67,45 @@ Model load_model(const std::string& text) {
   return m;
 }
 
-// everything one call to run() shares between runs (read only)
+// What ftsmc.RunOptions says about the loop, bound as ftsmc._loop.Options: a new run option is a field
+// here, its use in the loop below, and its line in tests/reference_loop.py.
+struct Options {
+  int64_t n_steps = 0;                // RK4 steps of dt after t0
+  int64_t hold = 1;                   // control period in steps (1: the law in every RK4 stage)
+  int64_t delay = 0;                  // measurement delay in control periods
+  double dt = 0.0;                    // the RK4 step [s]
+  double max_abs_state = 1e6;         // a joint position or velocity beyond it is divergence
+  std::vector<double> torque_limit;   // |tau_i| <= limit_i [N m]; empty: none
+  std::vector<double> viscous;        // plant friction [N m s/rad]; empty: none
+  std::vector<double> coulomb;        // [N m]
+  double smoothing = 1.0;             // Coulomb friction's tanh(v / smoothing) [rad/s]
+};
+
+// The law, the runs' buffers and the chunk of one call to Loop.run, bound as ftsmc._loop.Job
+// (set by ftsmc._compiled, read here; every array C-contiguous, sized for the runs).
 struct Job {
+  // the law: a kernel's cfunc address, or a Python callback law(t, b) that reads law_y, law_r and
+  // writes law_out = [tau, (unused), x_c dot] (or returns tau: law_check(tau, t, b) converts what is not
+  // a float64 vector); a Python disturbance(t, b) reads dist_q, dist_v and writes dist_d
+  uintptr_t kernel = 0;
+  bool accel = false;
+  std::vector<int64_t> terms;
+  nb::object law, law_check, disturbance;
+  ArrD law_y, law_r, law_out, dist_q, dist_v, dist_d;
+  // the runs: parameters (B, np), state (B, ny), held torque and states, the measurements of a delay,
+  // the noise of the current instant, retirement, errors; counters carried between chunks
+  ArrD P, Y, HELD, HELD_DXC, S_NOW, MEAS, NOISE_NOW, dead_big, err;
+  Arr<uint8_t> alive;
+  Arr<int64_t> dead_step, err_step, log_idx;
+  ArrD L_y, L_s, L_tau;  // logs, run-major (B, logged samples, .)
+  int64_t n_samples = 0, log_i = 0;
+  // the chunk: steps [c0, c0 + len(th)), its instants and samples
+  int64_t c0 = 0;
+  ArrD tk, th, Rk, Rh, Dk, Dh, NOISE;
+};
+
+// everything one call to run() shares between runs (read only), as raw pointers
+struct Run {
   Kernel kernel;
   bool accel;
   std::vector<int64_t> terms;
@@ -86,6 +119,9 @@ struct Job {
   double *Y, *HELD, *HELD_DXC, *S_NOW, *MEAS, *NOISE_NOW, *L_y, *L_s, *L_tau, *dead_big, *err;
   uint8_t* alive;
   int64_t *dead_step, *err_step;
+  PyObject *py_law = nullptr, *py_check = nullptr, *py_dist = nullptr;  // callbacks (borrowed from the Job)
+  double *law_y = nullptr, *law_r = nullptr, *law_out = nullptr, *dist_q = nullptr, *dist_v = nullptr,
+         *dist_d = nullptr;
 
   // the law and the sizes of its vectors: y = [q, q̇, x_c] of ny, p of np, the model terms' m of nm
   void set_law(uintptr_t address, bool accelerate, const int64_t* codes, size_t n_codes, int64_t n_v, int64_t n_q,
@@ -140,7 +176,7 @@ class Loop {
   // r = [qd; q̇d; q̈d], through the same code as a stage of the closed loop (model terms, kernel, nominal
   // RNEA for an acceleration-form law). Returns false if the kernel raised. Not reentrant: one call at a time.
   bool law(uintptr_t kernel, bool accel, Arr<int64_t> terms, double t, ArrD y, ArrD r, ArrD p, ArrD out) {
-    Job& J = law_job_;
+    Run& J = law_job_;
     const int64_t nv = plant_.nv, ny = static_cast<int64_t>(y.size());
     if (y.ndim() != 1 || out.ndim() != 1 || out.size() != y.size() || ny < 2 * nv || r.ndim() != 2 ||
         r.shape(0) != 3 || static_cast<int64_t>(r.shape(1)) != nv)
@@ -189,90 +225,126 @@ class Loop {
     return std::chrono::duration<double, std::micro>(t1 - t0).count() / static_cast<double>(std::max<int64_t>(number, 1));
   }
 
-  // Advance every live run over the steps [c0, c0 + n_chunk) of n_steps; returns the number of
-  // control samples taken so far (all runs take the same ones).
-  int64_t run(uintptr_t kernel, bool accel, Arr<int64_t> terms, int64_t c0, int64_t n_steps, int64_t hold,
-              int64_t delay, double dt, ArrD tk, ArrD th, ArrD Rk, ArrD Rh, ArrD Dk, ArrD Dh, ArrD NOISE,
-              ArrD NOISE_NOW, ArrD P, ArrD limit, ArrD friction, double fric_eps, ArrD Y, ArrD HELD,
-              ArrD HELD_DXC, ArrD S_NOW, ArrD MEAS, int64_t n_samples, Arr<uint8_t> alive,
-              Arr<int64_t> dead_step, ArrD dead_big, Arr<int64_t> log_idx, int64_t log_i, ArrD L_y, ArrD L_s,
-              ArrD L_tau, double max_abs, Arr<int64_t> err_step, ArrD err) {
-    if (accel && !has_nominal_) throw std::invalid_argument("an acceleration-form law needs the nominal model");
-    if (Y.ndim() != 2 || P.ndim() != 2 || Rk.ndim() != 3 || th.ndim() != 1 || L_y.ndim() != 3 ||
-        (NOISE.size() > 0 && NOISE.ndim() != 3))
-      throw std::invalid_argument("ftsmc._loop.run: Y, P (runs, ·), Rk (steps, 3, nv), th (steps), L_y and NOISE 3-D");
-    Job J;
-    J.set_law(kernel, accel, terms.data(), terms.size(), plant_.nv, plant_.nq, static_cast<int64_t>(Y.shape(1)),
-              static_cast<int64_t>(P.shape(1)));
+  // Advance every live run over the steps [c0, c0 + len(th)) of opt.n_steps; returns the number of
+  // control samples taken so far (all runs take the same ones). A Python law or disturbance runs with
+  // the GIL held, on one thread; a compiled law releases it and runs on the loop's threads.
+  int64_t run(const Options& opt, Job& job) {
+    auto need = [](bool ok, const char* what) {
+      if (!ok) throw std::invalid_argument(std::string("ftsmc._loop.run: ") + what);
+    };
+    for (const ArrD* a : {&job.P, &job.Y, &job.HELD, &job.HELD_DXC, &job.S_NOW, &job.MEAS, &job.NOISE_NOW,
+                          &job.dead_big, &job.err, &job.L_y, &job.L_s, &job.L_tau, &job.tk, &job.th, &job.Rk,
+                          &job.Rh, &job.Dk, &job.Dh, &job.NOISE})
+      need(a->is_valid(), "every array of the Job must be set (zero-size where unused)");
+    need(job.alive.is_valid() && job.dead_step.is_valid() && job.err_step.is_valid() && job.log_idx.is_valid(),
+         "alive, dead_step, err_step, log_idx must be set");
+    const bool python_law = job.law.is_valid() && !job.law.is_none();
+    const bool python_dist = job.disturbance.is_valid() && !job.disturbance.is_none();
+    need(python_law || job.kernel != 0, "a kernel address or a Python law");
+    need(!(job.accel && !has_nominal_), "an acceleration-form law needs the nominal model");
+    const ArrD &Y = job.Y, &P = job.P, &Rk = job.Rk, &th = job.th, &L_y = job.L_y, &NOISE = job.NOISE;
+    need(Y.ndim() == 2 && P.ndim() == 2 && Rk.ndim() == 3 && th.ndim() == 1 && L_y.ndim() == 3 &&
+             (NOISE.size() == 0 || NOISE.ndim() == 3),
+         "Y, P (runs, .), Rk (steps, 3, nv), th (steps), L_y and NOISE 3-D");
+    Run J;
+    J.set_law(job.kernel, job.accel, job.terms.data(), job.terms.size(), plant_.nv, plant_.nq,
+              static_cast<int64_t>(Y.shape(1)), static_cast<int64_t>(P.shape(1)));
     J.B = static_cast<int64_t>(Y.shape(0));
     J.n_chunk = static_cast<int64_t>(th.shape(0));
-    J.c0 = c0;
-    J.n_steps = n_steps;
-    J.hold = hold;
-    J.delay = delay;
-    J.zoh = hold > 1 || delay > 0;
-    J.dt = dt;
-    J.max_abs = max_abs;
-    J.tk = tk.data();
+    J.c0 = job.c0;
+    J.n_steps = opt.n_steps;
+    J.hold = opt.hold;
+    J.delay = opt.delay;
+    J.zoh = opt.hold > 1 || opt.delay > 0;
+    J.dt = opt.dt;
+    J.max_abs = opt.max_abs_state;
+    J.tk = job.tk.data();
     J.th = th.data();
     J.Rk = Rk.data();
-    J.Rh = Rh.data();
-    J.has_dist = Dk.size() > 0;
-    J.Dk = Dk.data();
-    J.Dh = Dh.data();
-    J.noise = NOISE.size() > 0 || NOISE_NOW.size() > 0;
+    J.Rh = job.Rh.data();
+    J.has_dist = job.Dk.size() > 0;
+    J.Dk = job.Dk.data();
+    J.Dh = job.Dh.data();
+    J.noise = NOISE.size() > 0 || job.NOISE_NOW.size() > 0;
     J.NOISE = NOISE.data();
     J.n_inst = NOISE.size() > 0 ? static_cast<int64_t>(NOISE.shape(0)) : 0;
-    J.NOISE_NOW = NOISE_NOW.data();
+    J.NOISE_NOW = job.NOISE_NOW.data();
     J.P = P.data();
-    J.has_limit = limit.size() > 0;
-    J.limit = limit.data();
-    J.has_friction = friction.size() > 0;
-    J.visc = friction.data();
-    J.coul = friction.data() + (J.has_friction ? J.nv : 0);
-    J.fric_eps = fric_eps;
+    J.has_limit = !opt.torque_limit.empty();
+    J.limit = opt.torque_limit.data();
+    J.has_friction = !opt.viscous.empty();
+    J.visc = opt.viscous.data();
+    J.coul = opt.coulomb.data();
+    J.fric_eps = opt.smoothing;
     J.Y = Y.data();
-    J.HELD = HELD.data();
-    J.HELD_DXC = HELD_DXC.data();
-    J.S_NOW = S_NOW.data();
-    J.MEAS = MEAS.data();
-    J.n_samples0 = n_samples;
-    J.alive = alive.data();
-    J.dead_step = dead_step.data();
-    J.dead_big = dead_big.data();
-    J.log_idx = log_idx.data();
-    J.n_log = static_cast<int64_t>(log_idx.size());
-    J.log_i0 = log_i;
+    J.HELD = job.HELD.data();
+    J.HELD_DXC = job.HELD_DXC.data();
+    J.S_NOW = job.S_NOW.data();
+    J.MEAS = job.MEAS.data();
+    J.n_samples0 = job.n_samples;
+    J.alive = job.alive.data();
+    J.dead_step = job.dead_step.data();
+    J.dead_big = job.dead_big.data();
+    J.log_idx = job.log_idx.data();
+    J.n_log = static_cast<int64_t>(job.log_idx.size());
+    J.log_i0 = job.log_i;
     J.L_y = L_y.data();
-    J.L_s = L_s.data();
-    J.L_tau = L_tau.data();
+    J.L_s = job.L_s.data();
+    J.L_tau = job.L_tau.data();
     bind_joints(J, "ftsmc._loop.run");
-    J.err_step = err_step.data();
-    J.err = err.data();
-    check_shapes(J, Rk, Dk, NOISE, L_y);
+    J.err_step = job.err_step.data();
+    J.err = job.err.data();
+    check_shapes(J, Rk, job.Dk, NOISE, L_y);
     {  // every buffer the loop writes or reads per run, sized for B runs (a wrong one would be read out of bounds)
       const size_t B = static_cast<size_t>(J.B), nv = static_cast<size_t>(J.nv), n2 = static_cast<size_t>(J.n2);
       const size_t ny = static_cast<size_t>(J.ny), nc = static_cast<size_t>(J.nc), nl = static_cast<size_t>(J.n_log);
       const size_t nch = static_cast<size_t>(J.n_chunk);
-      auto need = [](bool ok, const char* what) {
+      auto size = [&](bool ok, const char* what) {
         if (!ok) throw std::invalid_argument(std::string("ftsmc._loop.run: wrong size of ") + what);
       };
-      need(Y.ndim() == 2 && J.ny >= J.n2, "Y");
-      need(P.ndim() == 2 && P.shape(0) == B, "P");
-      need(tk.size() == nch + 1 && Rh.size() == nch * 3 * nv, "tk, Rh");
-      need(!J.has_dist || (Dk.size() == (nch + 1) * nv && Dh.size() == nch * nv), "Dk, Dh");
-      need(NOISE_NOW.size() == (J.noise ? B * n2 : 0), "NOISE_NOW");
-      need(HELD.size() == B * nv && HELD_DXC.size() == B * nc && S_NOW.size() == B * nv, "HELD, HELD_DXC, S_NOW");
-      need(MEAS.size() == B * static_cast<size_t>(J.delay + 1) * n2, "MEAS");
-      need(alive.size() == B && dead_step.size() == B && dead_big.size() == B && err_step.size() == B, "per-run flags");
-      need(err.size() == B * (1 + ny + 3 * nv), "err");
-      need(L_s.size() == B * nl * nv && L_tau.size() == B * nl * nv, "L_s, L_tau");
-      need(!J.has_limit || limit.size() == nv, "limit");
-      need(!J.has_friction || friction.size() == 2 * nv, "friction");
-      need(hold >= 1 && delay >= 0 && c0 >= 0 && log_i >= 0, "hold, delay, c0, log_i");
+      size(J.ny >= J.n2, "Y");
+      size(P.shape(0) == B, "P");
+      size(job.tk.size() == nch + 1 && job.Rh.size() == nch * 3 * nv, "tk, Rh");
+      size(!J.has_dist || (job.Dk.size() == (nch + 1) * nv && job.Dh.size() == nch * nv), "Dk, Dh");
+      size(job.NOISE_NOW.size() == (J.noise ? B * n2 : 0), "NOISE_NOW");
+      size(job.HELD.size() == B * nv && job.HELD_DXC.size() == B * nc && job.S_NOW.size() == B * nv,
+           "HELD, HELD_DXC, S_NOW");
+      size(opt.delay >= 0 && job.MEAS.size() == B * static_cast<size_t>(opt.delay + 1) * n2, "MEAS");
+      size(job.alive.size() == B && job.dead_step.size() == B && job.dead_big.size() == B && job.err_step.size() == B,
+           "per-run flags");
+      size(job.err.size() == B * (1 + ny + 3 * nv), "err");
+      size(job.L_s.size() == B * nl * nv && job.L_tau.size() == B * nl * nv, "L_s, L_tau");
+      size(!J.has_limit || opt.torque_limit.size() == nv, "Options.torque_limit");
+      size(!J.has_friction || (opt.viscous.size() == nv && opt.coulomb.size() == nv), "Options.viscous, coulomb");
+      size(opt.hold >= 1 && opt.n_steps >= 0 && job.c0 >= 0 && job.log_i >= 0, "hold, n_steps, c0, log_i");
+      if (python_law) {
+        size(job.law_y.is_valid() && job.law_y.size() == ny && job.law_r.is_valid() && job.law_r.size() == 3 * nv &&
+                 job.law_out.is_valid() && job.law_out.size() == ny,
+             "law_y, law_r, law_out");
+        size(job.law_check.is_valid() && !job.law_check.is_none(), "law_check");
+        J.py_law = job.law.ptr();
+        J.py_check = job.law_check.ptr();
+        J.law_y = job.law_y.data();
+        J.law_r = job.law_r.data();
+        J.law_out = job.law_out.data();
+      }
+      if (python_dist) {
+        size(job.dist_q.is_valid() && job.dist_q.size() == nv && job.dist_v.is_valid() && job.dist_v.size() == nv &&
+                 job.dist_d.is_valid() && job.dist_d.size() == nv,
+             "dist_q, dist_v, dist_d");
+        J.py_dist = job.disturbance.ptr();
+        J.dist_q = job.dist_q.data();
+        J.dist_v = job.dist_v.data();
+        J.dist_d = job.dist_d.data();
+      }
     }
 
-    int64_t samples = n_samples;
+    int64_t samples = job.n_samples;
+    if (python_law || python_dist) {  // calls into Python: the GIL stays held, one thread
+      Scratch S(plant_, has_nominal_ ? &nominal_ : nullptr, J.ny, J.nv, J.nq, J.nm);
+      for (int64_t b = 0; b < J.B; ++b) samples = advance(J, S, b);
+      return samples;
+    }
     {
       nb::gil_scoped_release release;
       const int64_t n_threads = std::min<int64_t>(threads_, J.B);
@@ -281,7 +353,7 @@ class Loop {
         for (int64_t b = 0; b < J.B; ++b) samples = advance(J, S, b);
       } else {
         std::vector<std::thread> pool;
-        std::vector<int64_t> got(n_threads, n_samples);
+        std::vector<int64_t> got(n_threads, job.n_samples);
         for (int64_t w = 0; w < n_threads; ++w) {
           pool.emplace_back([&, w] {
             Scratch S(plant_, has_nominal_ ? &nominal_ : nullptr, J.ny, J.nv, J.nq, J.nm);
@@ -301,19 +373,19 @@ class Loop {
   int threads_;
   std::vector<int64_t> vidx_, qidx_;
   std::vector<uint8_t> cont_;
-  Job law_job_{};
+  Run law_job_{};
   std::unique_ptr<Scratch> law_scratch_;
   std::vector<double> law_err_;
 
   // the joint maps set_joints stored, for a Job of law() or run()
-  void bind_joints(Job& J, const char* who) const {
+  void bind_joints(Run& J, const char* who) const {
     if (vidx_.size() != static_cast<size_t>(plant_.nv)) throw std::invalid_argument(std::string(who) + ": set_joints first");
     J.vidx = vidx_.data();
     J.qidx = qidx_.data();
     J.cont = cont_.data();
   }
 
-  void check_shapes(const Job& J, const ArrD& Rk, const ArrD& Dk, const ArrD& NOISE, const ArrD& L_y) const {
+  void check_shapes(const Run& J, const ArrD& Rk, const ArrD& Dk, const ArrD& NOISE, const ArrD& L_y) const {
     auto need = [](bool ok, const char* what) {
       if (!ok) throw std::invalid_argument(std::string("ftsmc._loop.run: ") + what);
     };
@@ -328,7 +400,7 @@ class Loop {
   }
 
   // Pinocchio's configuration of joint angles q (cos, sin for a continuous joint)
-  static const double* config(const Job& J, const double* q, VecX& Qc) {
+  static const double* config(const Run& J, const double* q, VecX& Qc) {
     if (J.nq == J.nv) return q;
     for (int64_t k = 0; k < J.nv; ++k) {
       const double a = q[J.vidx[k]];
@@ -342,7 +414,7 @@ class Loop {
     return Qc.data();
   }
 
-  void model_terms(const Job& J, Scratch& S, const double* Q, const double* v) const {
+  void model_terms(const Run& J, Scratch& S, const double* Q, const double* v) const {
     const int64_t n = J.nv;
     CVecMap qm(Q, J.nq), vm(v, n);
     double* m = S.MT.data();
@@ -372,9 +444,102 @@ class Loop {
     }
   }
 
+  // f(t, b) in Python (the GIL is held); its exception propagates as itself
+  static void call_back(PyObject* f, double ts, int64_t b) {
+    PyObject* args[2] = {PyFloat_FromDouble(ts), PyLong_FromLongLong(static_cast<long long>(b))};
+    PyObject* res = (args[0] && args[1]) ? PyObject_Vectorcall(f, args, 2, nullptr) : nullptr;
+    Py_XDECREF(args[0]);
+    Py_XDECREF(args[1]);
+    if (!res) throw nb::python_error();
+    Py_DECREF(res);
+  }
+
+  // The Python law's callback: it returns None having written law_out, or the law's torque itself (a
+  // law without states), read here through the buffer protocol when it is a float64 vector of nv values
+  // and otherwise handed to the checker (J.py_check(tau, t, b)), which converts it or raises naming the law.
+  static void call_law(const Run& J, double ts, int64_t b) {
+    PyObject* args[2] = {PyFloat_FromDouble(ts), PyLong_FromLongLong(static_cast<long long>(b))};
+    PyObject* res = (args[0] && args[1]) ? PyObject_Vectorcall(J.py_law, args, 2, nullptr) : nullptr;
+    if (res && res != Py_None && !read_vector(res, J.nv, J.law_out)) {
+      PyObject* fixed = PyObject_CallFunctionObjArgs(J.py_check, res, args[0], args[1], nullptr);
+      Py_DECREF(res);
+      res = fixed;
+      if (res && res != Py_None && !read_vector(res, J.nv, J.law_out)) {
+        Py_DECREF(res);
+        res = nullptr;
+        PyErr_SetString(PyExc_TypeError, "ftsmc._loop: the law checker returned no float64 vector");
+      }
+    }
+    Py_XDECREF(args[0]);
+    Py_XDECREF(args[1]);
+    if (!res) throw nb::python_error();
+    Py_DECREF(res);
+  }
+
+  // a float64 vector of n values (any stride) into out; false (no Python error set) if it is not one
+  static bool read_vector(PyObject* obj, int64_t n, double* out) {
+    Py_buffer v;
+    if (PyObject_GetBuffer(obj, &v, PyBUF_RECORDS_RO) != 0) {
+      PyErr_Clear();
+      return false;
+    }
+    const bool ok = v.ndim == 1 && v.shape[0] == n && v.itemsize == 8 && v.format && std::string(v.format) == "d";
+    if (ok)
+      for (int64_t i = 0; i < n; ++i) std::memcpy(out + i, static_cast<const char*>(v.buf) + i * v.strides[0], 8);
+    PyBuffer_Release(&v);
+    return ok;
+  }
+
+  // the inputs at which a law failed, for Python to call it again there and say why; returns false
+  static bool record_error(const Run& J, int64_t b, double ts, const double* y, const double* r) {
+    const int64_t nv = J.nv, ny = J.ny;
+    double* e = J.err + b * (1 + ny + 3 * nv);
+    e[0] = ts;
+    for (int64_t i = 0; i < ny; ++i) e[1 + i] = y[i];
+    for (int64_t i = 0; i < 3 * nv; ++i) e[1 + ny + i] = r[i];
+    return false;
+  }
+
+  // a Python law: its inputs into the callback's buffers, the callback (which writes law_out), then the
+  // torque, no sliding variable (nan) and the law's state derivatives; a non-finite output is an error
+  // Python names (it calls the checked law again at these inputs). A Python exception propagates.
+  static bool python_law(const Run& J, Scratch& S, int64_t b, double ts, const double* y, const double* r) {
+    const int64_t nv = J.nv, ny = J.ny, n2 = J.n2;
+    std::copy(y, y + ny, J.law_y);
+    std::copy(r, r + 3 * nv, J.law_r);
+    call_law(J, ts, b);
+    bool finite = true;
+    for (int64_t i = 0; i < nv; ++i) {
+      S.OUT[i] = J.law_out[i];
+      S.OUT[nv + i] = std::numeric_limits<double>::quiet_NaN();
+      finite = finite && std::isfinite(J.law_out[i]);
+    }
+    for (int64_t i = n2; i < ny; ++i) {
+      S.OUT[i] = J.law_out[i];
+      finite = finite && std::isfinite(J.law_out[i]);
+    }
+    if (!finite) return record_error(J, b, ts, y, r);
+    for (int64_t i = 0; i < nv; ++i) S.TAU[i] = S.OUT[i];
+    if (J.has_limit) {
+      for (int64_t i = 0; i < nv; ++i) {
+        const double x = S.TAU[i], lo = -J.limit[i], hi = J.limit[i];
+        S.TAU[i] = x < lo ? lo : (x > hi ? hi : x);
+      }
+    }
+    return true;
+  }
+
+  // a disturbance that depends on the state, from Python: d(t, q, v) into dist_d (checked there)
+  static const double* python_disturbance(const Run& J, double ts, const double* y, int64_t b) {
+    std::copy(y, y + J.nv, J.dist_q);
+    std::copy(y + J.nv, y + J.n2, J.dist_v);
+    call_back(J.py_dist, ts, b);
+    return J.dist_d;
+  }
+
   // measure (state + this sample's noise), then the law and its saturation: S.TAU and S.OUT at state y.
   // Returns false if the kernel raised.
-  bool control(const Job& J, Scratch& S, int64_t b, double ts, const double* y, const double* r) const {
+  bool control(const Run& J, Scratch& S, int64_t b, double ts, const double* y, const double* r) const {
     const int64_t nv = J.nv, ny = J.ny;
     if (J.noise) {
       const double* nz = J.NOISE_NOW + b * J.n2;
@@ -382,17 +547,12 @@ class Loop {
       for (int64_t i = J.n2; i < ny; ++i) S.Ym[i] = y[i] + 0.0;
       y = S.Ym.data();
     }
+    if (J.py_law) return python_law(J, S, b, ts, y, r);
     const double* Q = config(J, y, S.Qc);
     if (!J.terms.empty()) model_terms(J, S, Q, y + nv);
     const int32_t st = call_kernel(J.kernel, ts, const_cast<double*>(y), ny, const_cast<double*>(r), nv,
                                    const_cast<double*>(J.P + b * J.np), J.np, S.MT.data(), J.nm, S.OUT.data());
-    if (st != 0) {
-      double* e = J.err + b * (1 + ny + 3 * nv);
-      e[0] = ts;
-      for (int64_t i = 0; i < ny; ++i) e[1 + i] = y[i];
-      for (int64_t i = 0; i < 3 * nv; ++i) e[1 + ny + i] = r[i];
-      return false;
-    }
+    if (st != 0) return record_error(J, b, ts, y, r);
     if (J.accel) {
       pinocchio::rnea(nominal_, S.nominal, CVecMap(Q, J.nq), CVecMap(y + nv, nv), CVecMap(S.OUT.data(), nv));
       S.TAU = S.nominal.tau;
@@ -409,12 +569,13 @@ class Loop {
   }
 
   // one RK4 stage at time ts, state y: K = [q̇, q̈, ẋ_c]; the torque evaluated here (ctl) or the held one
-  bool stage(const Job& J, Scratch& S, int64_t b, double ts, const double* y, const double* r, const double* d,
+  bool stage(const Run& J, Scratch& S, int64_t b, double ts, const double* y, const double* r, const double* d,
              VecX& K, bool ctl) const {
     const int64_t nv = J.nv, n2 = J.n2;
     if (ctl && !control(J, S, b, ts, y, r)) return false;
     const double* applied = ctl ? S.TAU.data() : J.HELD + b * nv;
     const double* v = y + nv;
+    if (J.py_dist) d = python_disturbance(J, ts, y, b);
     for (int64_t i = 0; i < nv; ++i) S.TAUD[i] = applied[i] + (d ? d[i] : 0.0);
     if (J.has_friction)
       for (int64_t i = 0; i < nv; ++i)
@@ -430,7 +591,7 @@ class Loop {
   }
 
   // run b over the chunk; returns the number of control samples taken by its end
-  int64_t advance(const Job& J, Scratch& S, int64_t b) const {
+  int64_t advance(const Run& J, Scratch& S, int64_t b) const {
     const int64_t nv = J.nv, n2 = J.n2, ny = J.ny, nc = J.nc, nn = 3 * nv;
     int64_t ns = J.n_samples0;
     if (!J.alive[b]) return count_samples(J, ns);
@@ -534,7 +695,7 @@ class Loop {
   }
 
   // the samples every run takes by the end of the chunk, for a run that stopped at step `from`
-  static int64_t count_samples(const Job& J, int64_t ns, int64_t from = -1) {
+  static int64_t count_samples(const Run& J, int64_t ns, int64_t from = -1) {
     if (!J.zoh) return ns;
     const int64_t start = from < 0 ? J.c0 : from;
     const int64_t end = std::min(J.c0 + J.n_chunk, J.n_steps + 1);
@@ -543,7 +704,7 @@ class Loop {
     return ns;
   }
 
-  static int64_t fail(const Job& J, int64_t b, int64_t step, int64_t ns) {
+  static int64_t fail(const Run& J, int64_t b, int64_t step, int64_t ns) {
     J.err_step[b] = step;
     J.alive[b] = 0;
     return ns;
@@ -553,8 +714,59 @@ class Loop {
 }  // namespace
 
 NB_MODULE(_loop, m) {
-  m.doc() = "ftsmc's compiled closed loop (RK4 over Pinocchio's C++, the laws' numba kernels called by address)";
+  m.doc() = "ftsmc's closed loop (RK4 over Pinocchio's C++; a law's numba cfunc by address, or a Python callback)";
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+  nb::class_<Options>(m, "Options", "What ftsmc.RunOptions says about the loop (ftsmc._compiled.loop_options).")
+      .def(nb::init<>())
+      .def_rw("n_steps", &Options::n_steps)
+      .def_rw("hold", &Options::hold)
+      .def_rw("delay", &Options::delay)
+      .def_rw("dt", &Options::dt)
+      .def_rw("max_abs_state", &Options::max_abs_state)
+      .def_rw("torque_limit", &Options::torque_limit)
+      .def_rw("viscous", &Options::viscous)
+      .def_rw("coulomb", &Options::coulomb)
+      .def_rw("smoothing", &Options::smoothing);
+  nb::class_<Job>(m, "Job", "The law, the runs' buffers and the current chunk of one simulate call.")
+      .def(nb::init<>())
+      .def_rw("kernel", &Job::kernel)
+      .def_rw("accel", &Job::accel)
+      .def_rw("terms", &Job::terms)
+      .def_rw("law", &Job::law, nb::arg("law").none())
+      .def_rw("law_check", &Job::law_check, nb::arg("law_check").none())
+      .def_rw("disturbance", &Job::disturbance, nb::arg("disturbance").none())
+      .def_rw("law_y", &Job::law_y)
+      .def_rw("law_r", &Job::law_r)
+      .def_rw("law_out", &Job::law_out)
+      .def_rw("dist_q", &Job::dist_q)
+      .def_rw("dist_v", &Job::dist_v)
+      .def_rw("dist_d", &Job::dist_d)
+      .def_rw("P", &Job::P)
+      .def_rw("Y", &Job::Y)
+      .def_rw("HELD", &Job::HELD)
+      .def_rw("HELD_DXC", &Job::HELD_DXC)
+      .def_rw("S_NOW", &Job::S_NOW)
+      .def_rw("MEAS", &Job::MEAS)
+      .def_rw("NOISE_NOW", &Job::NOISE_NOW)
+      .def_rw("dead_big", &Job::dead_big)
+      .def_rw("err", &Job::err)
+      .def_rw("alive", &Job::alive)
+      .def_rw("dead_step", &Job::dead_step)
+      .def_rw("err_step", &Job::err_step)
+      .def_rw("log_idx", &Job::log_idx)
+      .def_rw("L_y", &Job::L_y)
+      .def_rw("L_s", &Job::L_s)
+      .def_rw("L_tau", &Job::L_tau)
+      .def_rw("n_samples", &Job::n_samples)
+      .def_rw("log_i", &Job::log_i)
+      .def_rw("c0", &Job::c0)
+      .def_rw("tk", &Job::tk)
+      .def_rw("th", &Job::th)
+      .def_rw("Rk", &Job::Rk)
+      .def_rw("Rh", &Job::Rh)
+      .def_rw("Dk", &Job::Dk)
+      .def_rw("Dh", &Job::Dh)
+      .def_rw("NOISE", &Job::NOISE);
   nb::class_<Loop>(m, "Loop")
       .def(nb::init<const std::string&, const std::string&, int>(), "plant"_a, "nominal"_a, "threads"_a = 1)
       .def_prop_ro("nv", &Loop::nv)
@@ -562,5 +774,5 @@ NB_MODULE(_loop, m) {
       .def("floor_us", &Loop::floor_us, "q"_a, "v"_a, "tau"_a, "number"_a)
       .def("set_joints", &Loop::set_joints, "vidx"_a, "qidx"_a, "cont"_a)
       .def("law", &Loop::law)
-      .def("run", &Loop::run);
+      .def("run", &Loop::run, "options"_a, "job"_a);
 }

@@ -1,24 +1,26 @@
-r"""The compiled closed loop: :mod:`ftsmc._loop` (C++ over Pinocchio, built when ftsmc is installed)
-driven chunk by chunk from Python.
+r"""The closed loop: :mod:`ftsmc._loop` (C++ over Pinocchio, built when ftsmc is installed), the only
+integrator ftsmc has, driven chunk by chunk from Python.
 
 Python samples what the loop needs ahead of it, a chunk of steps at a time: the reference at the
 steps' starts and midpoints, a time-only disturbance there, and each run's measurement noise for the
-chunk's control instants (drawn from the run's own generator in the order the Python loop draws it).
-The C++ loop runs each run over the chunk — RK4 stages, zero-order hold, measurement delay, torque
-limits, friction, divergence check and logging — calling Pinocchio's C++ and the law's numba kernel
-at its native address (:meth:`Controller.kernel_address`), so the law is still defined once.
-The results are the Python loop's (:func:`ftsmc.simulate._integrate_python`), to the bit: the tests
-compare the two for every law, single and batched, continuous and sampled.
+chunk's control instants. The C++ loop runs each run over the chunk — RK4 stages, zero-order hold,
+measurement delay, torque limits, friction, divergence check and logging — calling Pinocchio's C++
+and the law: a compiled law's numba kernel through its public C entry (a ``@cfunc``,
+:meth:`Controller.kernel_address`), a Python law or a disturbance that depends on the state through a
+callback into Python. The tests check it against a second implementation written plainly in Python
+(``tests/reference_loop.py``), to the bit, for every law, single and batched, continuous and sampled.
 """
 
 from __future__ import annotations
 
 import importlib
+import math
 from typing import Any
 
 import numpy as np
 
-from .errors import FtsmcError, KernelError
+from .errors import CompiledLoopMissingError, FtsmcError, KernelError, OutputError
+from .references import sample_reference
 
 #: the model terms a law may declare, as the loop's codes
 _TERM_CODES = {"M": 0, "C": 1, "h": 2, "g": 3}
@@ -30,10 +32,6 @@ _EMPTY_U8 = np.zeros(0, dtype=np.uint8)
 def term_codes(model_terms) -> np.ndarray:
     """A law's declared model terms as the loop's codes."""
     return np.array([_TERM_CODES[t] for t in model_terms], dtype=np.int64)
-
-
-class CompiledLoopMissingError(FtsmcError):
-    """ftsmc's compiled loop is not built (or was built against another Pinocchio)."""
 
 
 _module: Any = None
@@ -50,8 +48,7 @@ def module() -> Any:
         except ImportError as exc:
             raise CompiledLoopMissingError(
                 f"ftsmc's compiled closed loop (ftsmc._loop) is not built or cannot be loaded ({exc}); "
-                "reinstall ftsmc with `pip install -e .` (it compiles the loop), or pass engine='python' "
-                "to run the Python loop") from None
+                "reinstall ftsmc with `pip install -e .` (it compiles the loop)") from None
         if mod.PINOCCHIO_VERSION != pin.__version__:
             raise CompiledLoopMissingError(
                 f"ftsmc's compiled loop was built against Pinocchio {mod.PINOCCHIO_VERSION}, but Pinocchio "
@@ -93,7 +90,7 @@ def loop_for(plant, nominal, threads: int):
 
 class RunLogs:
     """The samples the runs keep, run-major (each run's log contiguous, as the C++ loop writes it);
-    ``y``, ``s``, ``tau`` are (samples, runs, ·) views of it, as the Python loop's logs are."""
+    ``y``, ``s``, ``tau`` are (samples, runs, ·) views of it."""
 
     def __init__(self, log_idx: np.ndarray, B: int, nv: int, ny: int) -> None:
         n = len(log_idx)
@@ -103,60 +100,165 @@ class RunLogs:
         self.y, self.s, self.tau = (a.transpose(1, 0, 2) for a in (self.y_rm, self.s_rm, self.tau_rm))
 
 
-def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps, hold, limit, noise, rngs,
-              log_idx, max_abs_state, progress, threads, friction, delay, logs: RunLogs, sample_chunk, on_diverged,
-              chunk: int):
-    """The compiled counterpart of the Python loop: same arguments, same logs and retired runs."""
+def loop_options(options, limit, friction) -> Any:
+    """``options`` (a :class:`~ftsmc.options.RunOptions`) as the loop's typed ``Options``, with the
+    plant's resolved torque limits and friction (``(viscous, coulomb, smoothing)`` or ``None``)."""
+    o = module().Options()
+    o.n_steps, o.hold, o.delay = int(options.n_steps), int(options.hold), int(options.delay)
+    o.dt, o.max_abs_state = float(options.dt), float(options.max_abs_state)
+    o.torque_limit = [] if limit is None else [float(x) for x in limit]
+    if friction is not None:
+        o.viscous, o.coulomb = [float(x) for x in friction[0]], [float(x) for x in friction[1]]
+        o.smoothing = float(friction[2])
+    return o
+
+
+def _python_law(job, controllers, nv: int, ny: int) -> None:
+    """Python laws as the loop's callback ``law(t, b)``: run b's law at the state and reference the loop
+    wrote into ``job.law_y`` and ``job.law_r`` (each call gets arrays of its own, views of one fresh
+    copy). A law without states returns its torque to the loop, which reads a float64 vector of ``nv``
+    values as it is and hands anything else to ``job.law_check``; a law with states has its torque and
+    state derivatives checked here and written into ``job.law_out``. The checks are
+    :class:`~ftsmc.PythonLaw`'s; the loop checks that the values are finite (a non-finite value is
+    named by the checked call at the same inputs)."""
+    n2 = 2 * nv
+    buf, out = np.zeros(ny + 3 * nv), np.zeros(ny)
+    y, r = buf[:ny], buf[ny:].reshape(3, nv)
+    tau_out, dx_out = out[:nv], out[n2:]
+    nc = ny - n2
+    f64, tau_shape, dx_shape = np.dtype(np.float64), (nv,), (nc,)
+    laws = [c.law for c in controllers]
+    ndarray = np.ndarray
+    r0, r1, r2 = ny, ny + nv, ny + 2 * nv
+
+    if nc == 0:
+        def law(t: float, b: int) -> Any:
+            c = buf.copy()
+            tau = laws[b](t, c[:nv], c[nv:n2], (c[r0:r1], c[r1:r2], c[r2:]))
+            return tau if tau is not None else check(tau, t, b)  # None means "law_out written" to the loop
+    else:
+        def law(t: float, b: int) -> Any:
+            c = buf.copy()
+            res = laws[b](t, c[:nv], c[nv:n2], (c[r0:r1], c[r1:r2], c[r2:]), c[n2:ny])
+            if (type(res) is tuple and len(res) == 2 and type(res[0]) is ndarray and type(res[1]) is ndarray
+                    and res[0].dtype == f64 and res[1].dtype == f64 and res[0].shape == tau_shape
+                    and res[1].shape == dx_shape):
+                tau_out[:], dx_out[:] = res
+            else:
+                tau_out[:], dx_out[:] = controllers[b].checked(res, nv, t)
+            return None
+
+    def check(tau: Any, t: float, b: int) -> np.ndarray:
+        return controllers[b].checked(tau, nv, t)[0]
+
+    job.law, job.law_check, job.law_y, job.law_r, job.law_out = law, check, y, r, out
+
+
+def _python_disturbance(job, dist, nv: int, name: str) -> None:
+    """A disturbance that depends on the state as the loop's callback ``disturbance(t, b)``: ``d(t, q, q̇)``
+    at the state the loop wrote into ``job.dist_q``, ``job.dist_v``, checked, into ``job.dist_d``."""
+    from ._validate import returned
+
+    q, v, d = np.zeros(nv), np.zeros(nv), np.zeros(nv)
+
+    def disturbance(t: float, b: int) -> None:
+        d[:] = returned(name, "d", dist(t, q.copy(), v.copy()), nv, t)
+
+    job.disturbance, job.dist_q, job.dist_v, job.dist_d = disturbance, q, v, d
+
+
+def sample_chunk(reference, dist, tk: np.ndarray, th: np.ndarray, nv: int, dist_name: str):
+    """The reference at the steps' starts ``tk`` and midpoints ``th`` of a chunk, and a time-only
+    disturbance there (``None`` for none or one that depends on the state: it is called per stage)."""
+    Rk, Rh = sample_reference(reference, tk, nv), sample_reference(reference, th, nv)
+    if dist is None:
+        return Rk, Rh, None, None
+    Dk, Dh = dist.sample(tk, nv), dist.sample(th, nv)
+    if not (math.isfinite(Dk.sum() + Dh.sum()) or (np.all(np.isfinite(Dk)) and np.all(np.isfinite(Dh)))):
+        raise OutputError(f"{dist_name} returned non-finite torques between t = {tk[0]:.6g} s and {tk[-1]:.6g} s")
+    return Rk, Rh, Dk, Dh
+
+
+def time_only(dist) -> bool:
+    """Whether a disturbance depends on time alone (sampled ahead of the loop) rather than on the state."""
+    return bool(getattr(dist, "time_only", False)) and callable(getattr(dist, "sample", None))
+
+
+def dist_name(dist) -> str:
+    return f"disturbance {getattr(getattr(dist, 'f', None), '__qualname__', None) or getattr(dist, 'kind', '?')!r}"
+
+
+def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, options, limit, friction, rngs, log_idx, progress,
+              threads, on_diverged):
+    """The closed loop over a batch of runs: ``(t, y, r, s, tau, dead)``, the logs as (samples, runs, ·)
+    arrays and the runs that diverged (run → its error, from ``on_diverged(ctrl, t, y, r, big)``).
+
+    A compiled law runs through its kernel's C entry (:meth:`Controller.kernel_address`); a Python law
+    (:class:`~ftsmc.PythonLaw`) and a disturbance that depends on the state through callbacks. Python
+    samples what the loop needs ahead of it, a chunk of steps at a time: the reference at the steps'
+    starts and midpoints, a time-only disturbance there, and each run's measurement noise for the
+    chunk's control instants (from the run's own generator: ``nv`` position values, then ``nv``
+    velocity values per instant)."""
     ctrl0 = controllers[0]
     B, nv = Q0.shape
     nc = XC0.shape[1]
     ny, n2 = 2 * nv + nc, 2 * nv
-    accel = ctrl0.form == "acceleration"
-    needs_nominal = accel or bool(ctrl0.model_terms)
-    loop = loop_for(plant, ctrl0.nominal if needs_nominal else None, threads)
-    address = type(ctrl0).kernel_address()
-    terms = term_codes(ctrl0.model_terms)
-    P = np.ascontiguousarray(np.stack([c._p for c in controllers]))
-    Y = np.ascontiguousarray(np.concatenate([Q0, DQ0, XC0], axis=1))
-    HELD, HELD_DXC, S_NOW = np.zeros((B, nv)), np.zeros((B, nc)), np.zeros((B, nv))
-    MEAS = np.zeros((B, delay + 1, n2))
-    NOISE_NOW = np.zeros((B, n2)) if noise is not None else _EMPTY
-    alive = np.ones(B, dtype=np.uint8)
-    dead_step = np.full(B, -1, dtype=np.int64)
-    dead_big = np.zeros(B)
-    err_step = np.full(B, -1, dtype=np.int64)
-    err = np.zeros((B, 1 + ny + 3 * nv))
-    lim = _EMPTY if limit is None else np.ascontiguousarray(limit, dtype=float)
-    if friction is not None:
-        fric, fric_eps = np.ascontiguousarray(np.stack([friction[0], friction[1]])), float(friction[2])
+    n_steps, dt, t0, hold, delay = options.n_steps, options.dt, options.t0, options.hold, options.delay
+    noise = options.noise
+    compiled = hasattr(ctrl0, "kernel_address")  # a Controller (a compiled law), else a PythonLaw
+    opt = loop_options(options, limit, friction)
+    job = module().Job()
+    if compiled:
+        accel = ctrl0.form == "acceleration"
+        needs_nominal = accel or bool(ctrl0.model_terms)
+        loop = loop_for(plant, ctrl0.nominal if needs_nominal else None, threads)
+        job.kernel, job.accel = type(ctrl0).kernel_address(), accel
+        job.terms = [int(c) for c in term_codes(ctrl0.model_terms)]
+        job.P = np.ascontiguousarray(np.stack([c._p for c in controllers]))
     else:
-        fric, fric_eps = _EMPTY, 1.0
-    log_idx = np.ascontiguousarray(log_idx, dtype=np.int64)
+        loop = loop_for(plant, None, 1)
+        _python_law(job, controllers, nv, ny)
+        job.P = np.zeros((B, 0))
+    name = dist_name(dist)
+    sampled = time_only(dist)
+    if dist is not None and not sampled:
+        _python_disturbance(job, dist, nv, name)
+    logs = RunLogs(log_idx, B, nv, ny)
+    job.Y = Y = np.ascontiguousarray(np.concatenate([Q0, DQ0, XC0], axis=1))
+    job.HELD, job.HELD_DXC, job.S_NOW = np.zeros((B, nv)), np.zeros((B, nc)), np.zeros((B, nv))
+    job.MEAS = np.zeros((B, delay + 1, n2))
+    job.NOISE_NOW = np.zeros((B, n2)) if noise is not None else _EMPTY
+    job.alive = np.ones(B, dtype=np.uint8)
+    job.dead_step = dead_step = np.full(B, -1, dtype=np.int64)
+    job.dead_big = dead_big = np.zeros(B)
+    job.err_step = err_step = np.full(B, -1, dtype=np.int64)
+    job.err = err = np.zeros((B, 1 + ny + 3 * nv))
+    job.log_idx = log_idx = np.ascontiguousarray(log_idx, dtype=np.int64)
+    job.L_y, job.L_s, job.L_tau = logs.y_rm, logs.s_rm, logs.tau_rm
     dead: dict[int, Any] = {}
-    n_samples, log_i = 0, 0
     bar = None
     if progress is True:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=n_steps, unit="step", leave=False, mininterval=0.5)
     cb = progress if callable(progress) else None
+    chunk = chunk_steps(B, nv, noise is not None, hold)
     try:
         for c0 in range(0, n_steps + 1, chunk):
             c1 = min(c0 + chunk, n_steps + 1)
-            Rk = Rh = Dk = Dh = NOISE = None  # the last chunk's samples go before this one's are made
+            job.Rk = job.Rh = job.Dk = job.Dh = job.NOISE = _EMPTY  # the last chunk's samples go first
+            Rk = Rh = Dk = Dh = tk = th = None
             tk = t0 + np.arange(c0, c1 + 1) * dt
             th = tk[:-1] + 0.5 * dt
-            Rk, Rh, Dk, Dh = sample_chunk(reference, dist, tk, th)  # dist is time-only here
-            Rk, Rh = np.ascontiguousarray(Rk), np.ascontiguousarray(Rh)
-            Dk = _EMPTY if Dk is None else np.ascontiguousarray(Dk)
-            Dh = _EMPTY if Dh is None else np.ascontiguousarray(Dh)
-            NOISE = _EMPTY if noise is None else _draw_chunk(noise, rngs, nv, c0, c1, hold)
-            n_samples = loop.run(address, accel, terms, c0, n_steps, hold, delay, dt, tk, th, Rk, Rh, Dk, Dh,
-                                 NOISE, NOISE_NOW, P, lim, fric, fric_eps, Y, HELD, HELD_DXC, S_NOW, MEAS,
-                                 n_samples, alive, dead_step, dead_big, log_idx, log_i, logs.y_rm, logs.s_rm,
-                                 logs.tau_rm, float(max_abs_state), err_step, err)
+            Rk, Rh, Dk, Dh = sample_chunk(reference, dist if sampled else None, tk, th, nv, name)
+            job.c0, job.tk, job.th = c0, tk, th
+            job.Rk, job.Rh = np.ascontiguousarray(Rk), np.ascontiguousarray(Rh)
+            job.Dk = _EMPTY if Dk is None else np.ascontiguousarray(Dk)
+            job.Dh = _EMPTY if Dh is None else np.ascontiguousarray(Dh)
+            job.NOISE = _EMPTY if noise is None else _draw_chunk(noise, rngs, nv, c0, c1, hold)
+            job.n_samples = loop.run(opt, job)
             # what the runs share: the logged instants and references of the chunk (log_idx is sorted)
-            i0, i1 = log_i, int(np.searchsorted(log_idx, c1))
+            i0, i1 = job.log_i, int(np.searchsorted(log_idx, c1))
             if i1 > i0:
                 at = log_idx[i0:i1] - c0
                 step = int(at[1] - at[0]) if i1 - i0 > 1 else 1
@@ -166,7 +268,7 @@ def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps
                 else:
                     logs.t[i0:i1] = tk[at]
                     logs.r[i0:i1] = Rk[at]
-                log_i = i1
+                job.log_i = i1
             if (err_step >= 0).any():
                 _raise_kernel_error(controllers, err_step, err, nv, ny)
             new = [int(b) for b in np.flatnonzero(dead_step >= 0) if int(b) not in dead]
@@ -184,7 +286,19 @@ def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, t0, dt, n_steps
     finally:
         if bar is not None:
             bar.close()
-    return dead
+    return logs.t, logs.y, logs.r, logs.s, logs.tau, dead
+
+
+def chunk_steps(B: int, nv: int, noise: bool, hold: int) -> int:
+    """Steps per chunk: what is sampled ahead of the loop (the reference and a time-only disturbance
+    at each step's start and midpoint, each run's noise at each control instant) for at most
+    :data:`CHUNK_BYTES`, and at most :data:`CHUNK_MAX` steps (each chunk costs a pass through
+    Python: long chunks for a few runs, shorter ones for a large batch with noise)."""
+    per_step = 8 * (2 * 3 * nv + 2 * nv) + (8 * B * 2 * nv / hold if noise else 0)
+    return int(min(CHUNK_MAX, max(CHUNK_MIN, CHUNK_BYTES // per_step)))
+
+
+CHUNK_MAX, CHUNK_MIN, CHUNK_BYTES = 8192, 256, 16 << 20
 
 
 def _draw_chunk(noise, rngs, nv: int, c0: int, c1: int, hold: int) -> np.ndarray:
@@ -205,6 +319,10 @@ def _raise_kernel_error(controllers, err_step, err, nv: int, ny: int) -> None:
     b = int(np.flatnonzero(err_step >= 0)[0])
     ctrl = controllers[b]
     t, y, r = float(err[b, 0]), err[b, 1:1 + ny].copy(), err[b, 1 + ny:].reshape(3, nv).copy()
+    if not hasattr(ctrl, "kernel"):  # a Python law returned non-finite values: its checked call says which
+        ctrl(t, y[:nv].copy(), y[nv:2 * nv].copy(), (r[0].copy(), r[1].copy(), r[2].copy()), y[2 * nv:].copy())
+        raise FtsmcError(f"the Python law {getattr(ctrl, 'name', ctrl)!r} returned non-finite values at t = {t:.6g} s "
+                         f"(run {b}) but not when called again at the same inputs")
     m = np.zeros(max(ctrl.n_terms, 0))
     ctrl.model_terms_into(y[:nv], y[nv:2 * nv], m)
     try:
@@ -213,7 +331,8 @@ def _raise_kernel_error(controllers, err_step, err, nv: int, ny: int) -> None:
         raise KernelError(f"the law {ctrl.kind!r} raised {type(exc).__name__}: {exc} at t = {t:.6g} s"
                           + (f" (run {b})" if len(controllers) > 1 else "")) from exc
     raise FtsmcError(f"the {ctrl.kind} kernel failed in the compiled loop at t = {t:.6g} s (run {b}) but not when "
-                     "called again at the same inputs; run with engine='python' to see where")
+                     "called again at the same inputs")
 
 
-__all__ = ["CompiledLoopMissingError", "RunLogs", "available", "integrate", "loop_for", "module", "term_codes"]
+__all__ = ["CompiledLoopMissingError", "RunLogs", "available", "chunk_steps", "dist_name", "integrate", "loop_for",
+           "loop_options", "module", "sample_chunk", "term_codes", "time_only"]

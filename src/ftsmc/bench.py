@@ -119,11 +119,11 @@ def compiled_floor(robot: Robot, number: int) -> float:
 
 def floor_and_step(robot: Robot, number: int, steps: int, rounds: int) -> dict[str, float]:
     """The floors (from Python and from C++) and the closed-loop step (every sample logged, every
-    100th, and on the Python loop) measured in alternation, round after round, so that all see the
+    100th, and with a Python law called back from the loop) measured in alternation, round after round, so that all see the
     same machine load; medians over the rounds, with their min and max."""
     rows: dict[str, list[float]] = {}
     rk4_step(robot, 10, 1)  # compile and warm the caches before the first round
-    rk4_step(robot, 10, 1, engine="python")
+    rk4_step(robot, 10, 1, kind="python")
     rk4_step(robot, 10, 1, kind="computed_torque")
     for _ in range(rounds):
         for k, v in floor(robot, number, 1).items():
@@ -133,7 +133,7 @@ def floor_and_step(robot: Robot, number: int, steps: int, rounds: int) -> dict[s
         rows.setdefault("rk4_step_us", []).append(step_us)
         rows.setdefault("rk4_step_loop_us", []).append(loop_us)
         rows.setdefault("rk4_step_decimated_us", []).append(rk4_step(robot, steps, 1, log_every=100))
-        rows.setdefault("rk4_step_python_us", []).append(rk4_step(robot, max(steps // 5, 10), 1, engine="python"))
+        rows.setdefault("rk4_step_python_law_us", []).append(rk4_step(robot, max(steps // 5, 10), 1, kind="python"))
         # the loop's own cost: the same step with the cheapest law (computed torque: no powers)
         rows.setdefault("rk4_step_computed_torque_us", []).append(rk4_step(robot, steps, 1, kind="computed_torque"))
     out = {k: statistics.median(v) for k, v in rows.items()}
@@ -208,13 +208,22 @@ def step_and_loop(robot: Robot, steps: int, **kw: Any) -> tuple[float, float]:
     return simulate_us, spent[0] / steps * 1e6
 
 
-def rk4_step(robot: Robot, steps: int, repeat: int, log_every: int = 1, engine: str = "auto",
-             kind: str = "anfnfsmc", loop_spent: list[float] | None = None) -> float:
+def rk4_step(robot: Robot, steps: int, repeat: int, log_every: int = 1, kind: str = "anfnfsmc",
+             loop_spent: list[float] | None = None) -> float:
     """µs per closed-loop RK4 step (ANFNFSMC, or the law ``kind``, on the robot, plant = nominal + 10 %
-    mass, the paper's disturbance, every ``log_every``-th step logged), on the compiled loop or ``engine``."""
+    mass, the paper's disturbance, every ``log_every``-th step logged); ``kind = "python"`` is a Python
+    law (PD + the nominal gravity from Pinocchio's Python call), called back from the loop."""
     n = robot.nv
     plant = _plant(robot)
-    ctrl = make_controller(kind, robot)
+    ctrl: Any
+    if kind == "python":
+        model, data = robot.model, robot.model.createData()
+
+        def ctrl(t: float, q: np.ndarray, dq: np.ndarray, ref: Any) -> np.ndarray:
+            qc = robot.configuration(q) if robot.nq != robot.nv else q
+            return 100.0 * (ref[0] - q) + 20.0 * (ref[1] - dq) + pin.computeGeneralizedGravity(model, data, qc)
+    else:
+        ctrl = make_controller(kind, robot)
     if robot.name.startswith("two_link"):
         ref, q0 = PaperExponential(1.25), [2.0, 0.5]
     else:
@@ -223,13 +232,13 @@ def rk4_step(robot: Robot, steps: int, repeat: int, log_every: int = 1, engine: 
         q0 = q_mid + 0.1
     dt = 1e-4
     T = steps * dt
-    simulate(plant, ctrl, ref, q0, T=10 * dt, dt=dt, engine=engine)  # warm up (compilation)
+    simulate(plant, ctrl, ref, q0, T=10 * dt, dt=dt)  # warm up (compilation)
     if loop_spent is not None:
         loop_spent[0] = 0.0  # the compiled loop's time in the timed runs only
     times = []
     for _ in range(repeat):
         t = time.perf_counter()
-        simulate(plant, ctrl, ref, q0, T=T, dt=dt, disturbance="paper", log_every=log_every, engine=engine)
+        simulate(plant, ctrl, ref, q0, T=T, dt=dt, disturbance="paper", log_every=log_every)
         times.append((time.perf_counter() - t) / steps * 1e6)
     return statistics.median(times)
 
@@ -379,13 +388,13 @@ def run(quick: bool = False, progress: Callable[[str], None] | None = None) -> d
 
 
 def report(res: dict[str, Any]) -> str:
-    lines = ["robot       nv  aba   rnea  py-floor  C++floor  rk4/step  in-loop  /100-log  py-loop  step/C++floor  "
+    lines = ["robot       nv  aba   rnea  py-floor  C++floor  rk4/step  in-loop  /100-log  py-law   step/C++floor  "
              "loop/C++floor  law+rnea  step()  rnea  call()"]
     for n in ROBOTS:
         r = res[n]
         lines.append(f"{n:<10} {r['nv']:>3} {r['aba_us']:5.2f} {r['rnea_us']:5.2f} {r['floor_step_us']:8.2f} "
                      f"{r['compiled_floor_us']:9.2f} {r['rk4_step_us']:9.2f} {r['rk4_step_loop_us']:8.2f} "
-                     f"{r['rk4_step_decimated_us']:9.2f} {r['rk4_step_python_us']:8.2f} {r['ratio_step_to_floor']:13.2f} "
+                     f"{r['rk4_step_decimated_us']:9.2f} {r['rk4_step_python_law_us']:8.2f} {r['ratio_step_to_floor']:13.2f} "
                      f"{r['ratio_loop_step_to_floor']:14.2f}  {r['controller_us']:8.2f} "
                      f"{r['controller_step_us']:7.2f} {r['controller_rnea_us']:5.2f} {r['controller_call_us']:7.2f}")
     cs = res["cold_start"]
@@ -413,12 +422,12 @@ def readme_section(res: dict[str, Any], command: str) -> str:
              "In each round the floors and the steps are measured one after the other (same load). The floor is "
              "what a step calls: per RK4 stage one nominal RNEA and one plant ABA, `4 (aba + rnea)`, called from "
              "Python and from C++. The step is ANFNFSMC's closed loop on the compiled loop with every sample "
-             "logged, with every 100th logged, and on the Python loop (`engine=\"python\"`), each a run of "
+             "logged, with every 100th logged, and with a Python law (PD + gravity, called back from the loop), each a run of "
              f"{res.get('steps', 5000):,} steps timed whole (`simulate`: the per-chunk sampling of the reference and "
              "the disturbance, and the result, included); the time of those runs spent in the compiled loop itself "
              "is beside it.", "",
              "| robot | nv | 4(aba+rnea) from Python | from C++ | RK4 step | of which in the compiled loop | step, 1/100 "
-             "logged | step, Python loop | step / C++ floor | compiled loop / C++ floor | computed-torque step / C++ "
+             "logged | step, Python law | step / C++ floor | compiled loop / C++ floor | computed-torque step / C++ "
              "floor | `ctrl.step` | one `pin.rnea` | `ctrl(...)` |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for n in ROBOTS:
@@ -426,7 +435,7 @@ def readme_section(res: dict[str, Any], command: str) -> str:
         lines.append(f"| {n} | {r['nv']} | {r['floor_step_us']:.2f} | {r['compiled_floor_us']:.2f} "
                      f"({r['compiled_floor_us_min']:.2f}–{r['compiled_floor_us_max']:.2f}) | {r['rk4_step_us']:.2f} "
                      f"({r['rk4_step_us_min']:.2f}–{r['rk4_step_us_max']:.2f}) | {r['rk4_step_loop_us']:.2f} | "
-                     f"{r['rk4_step_decimated_us']:.2f} | {r['rk4_step_python_us']:.2f} | {r['ratio_step_to_floor']:.2f} | "
+                     f"{r['rk4_step_decimated_us']:.2f} | {r['rk4_step_python_law_us']:.2f} | {r['ratio_step_to_floor']:.2f} | "
                      f"{r['ratio_loop_step_to_floor']:.2f} | "
                      f"{r['ratio_computed_torque_step_to_floor']:.2f} | {r['controller_step_us']:.2f} | "
                      f"{r['controller_rnea_us']:.2f} | {r['controller_call_us']:.2f} |")

@@ -102,6 +102,38 @@ class ResultFileError(FtsmcError, ValueError):
     """A result file is malformed, truncated or carries objects that would need pickle."""
 
 
+class PluginError(FtsmcError, ValueError):
+    """A plugin file or module could not be imported."""
+
+
+class ControllerOutputError(OutputError):
+    """A Python control law returned something other than finite arrays of the expected shape."""
+
+
+class BrowserError(FtsmcError, RuntimeError):
+    """Chromium is missing, or failed while rendering."""
+
+
+class SweepLockedError(FtsmcError, RuntimeError):
+    """Another sweep is writing into the same folder."""
+
+
+class SweepVersionError(FtsmcError, RuntimeError):
+    """The folder's log was written by another version of ftsmc."""
+
+
+class CompiledLoopMissingError(FtsmcError):
+    """ftsmc's compiled loop is not built (or was built against another Pinocchio)."""
+
+
+class ScenarioError(FtsmcError, ValueError):
+    """A scenario (or scenario file) is invalid; the message names the key's path."""
+
+    def __init__(self, path: str, message: str) -> None:
+        self.path = path
+        super().__init__(f"{path}: {message}" if path else message)
+
+
 def _short(x: Any) -> str:
     import numpy as np
 
@@ -111,15 +143,22 @@ def _short(x: Any) -> str:
 
 
 __all__ = [
+    "BrowserError",
+    "CompiledLoopMissingError",
+    "ControllerOutputError",
     "FtsmcError",
     "KernelError",
     "OutputError",
     "ParameterError",
     "ParameterTypeError",
+    "PluginError",
     "ResourceError",
     "ResultFileError",
     "RobotLoadError",
+    "ScenarioError",
     "ShapeError",
     "SimulationDivergedError",
+    "SweepLockedError",
+    "SweepVersionError",
     "UnknownNameError",
 ]

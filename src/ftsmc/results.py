@@ -106,12 +106,6 @@ class Result:
             sl = slice(0, int(np.searchsorted(self.t, t_end, side="right")))
         return compute_metrics(self.t[sl], self.e[sl], self.s[sl], self.tau[sl], error_tol, sliding_tol)
 
-    def plot(self, **kwargs: Any):
-        """Standard figure (positions, errors, sliding variables, torques); see :mod:`ftsmc.viz.plots`."""
-        from .viz.plots import plot_result
-
-        return plot_result(self, **kwargs)
-
     # -- files -------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> Path:
         """Write an ``.npz`` (no pickle) atomically: the old file or the complete new one."""

@@ -30,17 +30,9 @@ from .controllers import CONTROLLERS, PluginError, load_plugin
 from .controllers.plugins import plugin_path
 from .disturbances import as_disturbance
 from .options import RunOptions
-from .errors import FtsmcError, ParameterError, ParameterTypeError, ShapeError, UnknownNameError
+from .errors import FtsmcError, ParameterError, ParameterTypeError, ScenarioError, ShapeError, UnknownNameError
 from .references import reference_from_dict
 from .robots import TWO_LINK, Robot, load_robot
-
-
-class ScenarioError(FtsmcError, ValueError):
-    """A scenario (or scenario file) is invalid; the message names the key's path."""
-
-    def __init__(self, path: str, message: str) -> None:
-        self.path = path
-        super().__init__(f"{path}: {message}" if path else message)
 
 
 _OPTIONAL = ("dq0", "control_period", "torque_limit", "noise_std")

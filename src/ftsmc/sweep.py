@@ -32,7 +32,7 @@ import numpy as np
 from ._io import atomic_path, atomic_write_text
 from ._pool import Jobs
 from ._version import __version__
-from .errors import FtsmcError, ParameterError
+from .errors import FtsmcError, ParameterError, SweepLockedError, SweepVersionError
 from .metrics import batch_metrics, late_start
 from .verdict import DEFAULT_ERROR_TOL, batch_warnings
 from .scenarios import PER_RUN_FIELDS, Scenario, ScenarioError, read_toml, resolve_paths
@@ -470,14 +470,6 @@ def _warm_up(scn: Scenario, key: str) -> None:
                        disturbance=kw["disturbance"])
     except Exception:  # noqa: BLE001 - only a head start; the chunks say what is wrong
         pass
-
-
-class SweepLockedError(FtsmcError, RuntimeError):
-    """Another sweep is writing into the same folder."""
-
-
-class SweepVersionError(FtsmcError, RuntimeError):
-    """The folder's log was written by another version of ftsmc."""
 
 
 _NUMBER = (int, float)

@@ -58,11 +58,13 @@ class ANFNFSMCParams(Params):
     a1_init: float = gain(0.0, lo_open=False)
     a2_init: float = gain(0.0, lo_open=False)
 
+    #: for ``η1 = r1`` and for ``η1 = φ1``, what the kernel needs of η1 alone: ``1/η1``,
+    #: ``β = c1^(-1/η1)``, ``η1/β`` and ``β/η1``
+    derived = ("inv_r1", "beta_r1", "k_r1", "b_r1", "inv_phi1", "beta_phi1", "k_phi1", "b_phi1")
+
     def vector(self) -> np.ndarray:
-        """The fields (:meth:`Params.vector`), then, for ``η1 = r1`` and for ``η1 = φ1``, what the
-        kernel needs of η1 alone: ``1/η1``, ``β = c1^(-1/η1)``, ``η1/β`` and ``β/η1`` (:data:`N_ETA`
-        values), computed once here with the same operations as the kernel did in every call, so
-        the same bits."""
+        """The fields (:meth:`Params.vector`), then :attr:`derived`, computed once here with the same
+        operations as the kernel did in every call, so the same bits."""
         c1 = float(self.c1)
         derived = []
         for eta in (float(self.r1), float(self.phi1)):
@@ -76,19 +78,21 @@ class ANFNFSMCParams(Params):
         return NFNFSM(self.alpha1, self.c1, self.r1, self.phi1)
 
 
-#: the values :meth:`ANFNFSMCParams.vector` appends per value of η1 (the vector's last 2 · N_ETA)
-N_ETA = 4
+P = ANFNFSMCParams.slots()
+#: ``adaptation = "per_joint"`` as the kernel reads it (a choice is its index among its options)
+PER_JOINT = float(dict(ANFNFSMCParams._choices())["adaptation"].index("per_joint"))
 
 
 @njit(**JIT, inline="always")
-def nfnfsm_core(y, r, p, out, sbar):
+def nfnfsm_core(y, r, p, out, sbar, at_r1, at_phi1):
     """The law without its switching term: ``out[:n] = a_cmd`` of (41)–(43) before ``u2``,
-    ``out[n:2n] = s``, ``sbar = ϑ∘s``; returns ``(‖s̄‖, ‖q‖, ‖q̇‖²)``. ``p[:10]`` as ANFNFSMCParams,
-    ``p[-8:]`` what depends on η1 alone, for η1 = r1 then φ1 (:meth:`ANFNFSMCParams.vector`)."""
+    ``out[n:2n] = s``, ``sbar = ϑ∘s``; returns ``(‖s̄‖, ‖q‖, ‖q̇‖²)``. ``p`` as ANFNFSMCParams's
+    vector (or a subclass's: its fields come first, at the same places), the values derived for
+    η1 = r1 at ``at_r1`` and for η1 = φ1 at ``at_phi1`` (the caller's slots of ``inv_r1``, ``inv_phi1``)."""
     n = r.shape[1]
-    alpha1, c1, r1, phi1 = p[0], p[1], p[2], p[3]
-    alpha2, c2, r2, phi2 = p[4], p[5], p[6], p[7]
-    eps = p[8]
+    alpha1, c1, r1, phi1 = p[P.alpha1], p[P.c1], p[P.r1], p[P.phi1]
+    alpha2, c2, r2, phi2 = p[P.alpha2], p[P.c2], p[P.r2], p[P.phi2]
+    eps = p[P.eps]
     nsb2 = 0.0
     nq2 = 0.0
     ndq2 = 0.0
@@ -110,7 +114,7 @@ def nfnfsm_core(y, r, p, out, sbar):
         sgn_g = sign(g)
         high = ag / c1 > 1.0
         eta = r1 if high else phi1
-        at = p.shape[0] - (2 * N_ETA if high else N_ETA)  # 1/η1, c1^(-1/η1), η1/β, β/η1: computed once
+        at = at_r1 if high else at_phi1  # 1/η1, c1^(-1/η1), η1/β, β/η1: computed once
         inv, beta, k, b_eta = p[at], p[at + 1], p[at + 2], p[at + 3]
         s = e + beta * ag ** inv * sgn_g
         varpi = ag ** (inv - 1.0) if ag > 0.0 else 0.0
@@ -142,26 +146,27 @@ def anfnfsmc_kernel(t, y, r, p, m, out):
     """ANFNFSMC (41)–(45): ``x_c = [â0, â1, â2]``, ``â' = λ‖s̄‖(1, ‖q‖, ‖q̇‖²)``."""
     n = r.shape[1]
     sbar = stack_empty(n)
-    nsb, nq, ndq2 = nfnfsm_core(y, r, p, out, sbar)
+    nsb, nq, ndq2 = nfnfsm_core(y, r, p, out, sbar, P.inv_r1, P.inv_phi1)
     c = 2 * n  # x_c = y[2n:]
-    if p[11] > 0.5:  # per joint: x_c = [â0_1, â1_1, â2_1, â0_2, …], â_i' = λ|s̄_i|(1, ‖q‖, ‖q̇‖²)
+    lam, delta = p[P.adaptation_rate], p[P.boundary_layer]
+    if p[P.adaptation] == PER_JOINT:  # per joint: x_c = [â0_1, â1_1, â2_1, â0_2, …], â_i' = λ|s̄_i|(1, ‖q‖, ‖q̇‖²)
         for i in range(n):
             asb = abs(sbar[i])
             rho_i = y[c + 3 * i] + y[c + 3 * i + 1] * nq + y[c + 3 * i + 2] * ndq2
-            w = p[10] * asb
+            w = lam * asb
             out[2 * n + 3 * i] = w
             out[2 * n + 3 * i + 1] = w * nq
             out[2 * n + 3 * i + 2] = w * ndq2
-            den = asb + p[9]
+            den = asb + delta
             if den > 0.0:
                 out[i] -= rho_i * sbar[i] / den
         return
     rho = y[c] + y[c + 1] * nq + y[c + 2] * ndq2
-    w = p[10] * nsb
+    w = lam * nsb
     out[2 * n] = w
     out[2 * n + 1] = w * nq
     out[2 * n + 2] = w * ndq2
-    switching(out, sbar, rho, nsb, p[9])
+    switching(out, sbar, rho, nsb, delta)
 
 
 class ANFNFSMC(Controller):

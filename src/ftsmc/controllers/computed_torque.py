@@ -19,15 +19,19 @@ class ComputedTorqueParams(Params):
     kd: float = param(10.0, _v.MIN_GAIN, 1e8, lo_open=False, search=(0.5, 500.0))  # a divisor in s
 
 
+P = ComputedTorqueParams.slots()
+
+
 @njit(**JIT)
 def computed_torque_kernel(t, y, r, p, m, out):
     n = r.shape[1]
     q, dq, qd, dqd, ddqd = y[:n], y[n:2 * n], r[0], r[1], r[2]
+    kp, kd = p[P.kp], p[P.kd]
     for i in range(n):
         e = q[i] - qd[i]
         de = dq[i] - dqd[i]
-        out[i] = ddqd[i] - p[0] * e - p[1] * de
-        out[n + i] = de + (p[0] / p[1]) * e
+        out[i] = ddqd[i] - kp * e - kd * de
+        out[n + i] = de + (kp / kd) * e
 
 
 class ComputedTorque(Controller):

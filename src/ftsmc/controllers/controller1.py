@@ -29,13 +29,16 @@ class Controller1Params(Params):
     a2: float = gain(2.8, lo_open=False, search=(0.09333, 84))
 
 
+P = Controller1Params.slots()
+
+
 @njit(**JIT)
 def controller1_kernel(t, y, r, p, m, out):
     """Controller 1 (67); ``m`` holds ``M0(q)``, whose ``‖M0⁻¹‖₂ = 1/λmin`` scales ``u_aux``."""
     n = r.shape[1]
     q, dq, qd, dqd, ddqd = y[:n], y[n:2 * n], r[0], r[1], r[2]
     inv_norm = inv_norm_spd(m[:n * n].reshape((n, n)))
-    kappa1, kappa2, ell1, ell2, a0, a1, a2 = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+    kappa1, kappa2, ell1, ell2, a0, a1, a2 = p[P.kappa1], p[P.kappa2], p[P.ell1], p[P.ell2], p[P.a0], p[P.a1], p[P.a2]
     a_cmd = out[:n]
     s = out[n:2 * n]
     ns2 = 0.0

@@ -28,12 +28,15 @@ class Controller2Params(Params):
     omega2: float = gain(1.0, lo_open=False, search=(0.03333, 30))
 
 
+P = Controller2Params.slots()
+
+
 @njit(**JIT)
 def controller2_kernel(t, y, r, p, m, out):
     """Controller 2 (68); ``xc = [ω1 (n), ω, Ω(0) (n), t0]``."""
     n = r.shape[1]
     q, dq, xc, qd, dqd, ddqd = y[:n], y[n:2 * n], y[2 * n:], r[0], r[1], r[2]
-    Gamma, l, nu, k, omega0, omega2 = p[0], p[1], p[2], p[3], p[4], p[5]
+    Gamma, l, nu, k, omega0, omega2 = p[P.Gamma], p[P.l], p[P.nu], p[P.k], p[P.omega0], p[P.omega2]  # noqa: E741
     dec = math.exp(-nu * (t - xc[2 * n + 1]))
     omega = xc[n]
     a_cmd = out[:n]

@@ -32,12 +32,16 @@ class Controller3Params(Params):
     upsilon2: float = gain(1.0, search=(0.03333, 30))
 
 
+P = Controller3Params.slots()
+
+
 @njit(**JIT)
 def controller3_kernel(t, y, r, p, m, out):
     """Controller 3 (69)–(70); ``xc = [â0, â1, â2]``."""
     n = r.shape[1]
     q, dq, xc, qd, dqd, ddqd = y[:n], y[n:2 * n], y[2 * n:], r[0], r[1], r[2]
-    iota1, iota2, vp1, vp2, kappa, xi, u0, u1, u2 = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8]
+    iota1, iota2, vp1, vp2, kappa, xi = p[P.iota1], p[P.iota2], p[P.varphi1], p[P.varphi2], p[P.kappa], p[P.xi]
+    u0, u1, u2 = p[P.upsilon0], p[P.upsilon1], p[P.upsilon2]
     a_cmd = out[:n]
     s = out[n:2 * n]
     nq2 = 0.0

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
 
 from ._jit import JIT, njit, stack_empty
-from .anfnfsmc import N_ETA, ANFNFSMC, ANFNFSMCParams, nfnfsm_core, switching
+from .anfnfsmc import ANFNFSMC, ANFNFSMCParams, nfnfsm_core, switching
 from .base import gain
 
 
@@ -27,11 +26,7 @@ class NFNFSMCParams(ANFNFSMCParams):
     b2: float = gain(1.0, lo_open=False, search=(0.03333, 30))
 
 
-# b0, b1, b2 are the last three fields, before the 2 N_ETA values the vector ends with (read from
-# its end, so the kernel never holds an index of the ANFNFSMC's layout, which a cached compilation
-# would keep)
-if NFNFSMCParams.names()[-3:] != ["b0", "b1", "b2"]:  # pragma: no cover - a guard for whoever edits the fields
-    raise TypeError("NFNFSMCParams: b0, b1, b2 must be its last fields")
+P = NFNFSMCParams.slots()
 
 
 @njit(**JIT)
@@ -39,10 +34,9 @@ def nfnfsmc_kernel(t, y, r, p, m, out):
     """NFNFSMC: (41)–(44) with ``ρ = b0 + b1‖q‖ + b2‖q̇‖²``; no controller state."""
     n = r.shape[1]
     sbar = stack_empty(n)
-    nsb, nq, ndq2 = nfnfsm_core(y, r, p, out, sbar)
-    k = p.shape[0] - 3 - 2 * N_ETA
-    rho = p[k] + p[k + 1] * nq + p[k + 2] * ndq2
-    switching(out, sbar, rho, nsb, p[9])
+    nsb, nq, ndq2 = nfnfsm_core(y, r, p, out, sbar, P.inv_r1, P.inv_phi1)
+    rho = p[P.b0] + p[P.b1] * nq + p[P.b2] * ndq2
+    switching(out, sbar, rho, nsb, p[P.boundary_layer])
 
 
 class NFNFSMC(ANFNFSMC):

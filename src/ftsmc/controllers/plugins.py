@@ -16,11 +16,7 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
-from ..errors import FtsmcError
-
-
-class PluginError(FtsmcError, ValueError):
-    """A plugin file or module could not be imported."""
+from ..errors import FtsmcError, PluginError
 
 
 def plugin_path(spec: str) -> str:

@@ -25,13 +25,9 @@ from typing import Any, Callable
 import numpy as np
 
 from .. import _validate as _v
-from ..errors import OutputError, ParameterError, ParameterTypeError
+from ..errors import ControllerOutputError, ParameterError, ParameterTypeError
 
 Ref = tuple[np.ndarray, np.ndarray, np.ndarray]
-
-
-class ControllerOutputError(OutputError):
-    """A Python control law returned something other than finite arrays of the expected shape."""
 
 
 class PythonLaw:
@@ -87,16 +83,20 @@ class PythonLaw:
     def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref,
                  xc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(τ [N·m], ẋ)``, checked: shape ``(nv,)`` and ``(n_states,)``, finite."""
-        nv = q.shape[0]
         if self.n_states:
-            out = self.law(t, q, dq, ref, xc)
+            return self.checked(self.law(t, q, dq, ref, xc), q.shape[0], t)
+        return self.checked(self.law(t, q, dq, ref), q.shape[0], t)
+
+    def checked(self, out: Any, nv: int, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """What the law returned at ``t`` (``tau``, or ``(tau, dx)`` with states) as ``(τ, ẋ)``, checked."""
+        if self.n_states:
             if not (isinstance(out, (tuple, list)) and len(out) == 2):
                 raise ControllerOutputError(f"controller {self.name!r} returned {type(out).__name__} at "
                                             f"t = {t:.6g} s; a law with n_states = {self.n_states} returns "
                                             "(tau, dx)")
             return (self._array(out[0], nv, "tau", t),
                     self._array(out[1], self.n_states, "dx", t))
-        return self._array(self.law(t, q, dq, ref), nv, "tau", t), np.zeros(0)
+        return self._array(out, nv, "tau", t), np.zeros(0)
 
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "name": self.name, "n_states": self.n_states}

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any, Iterator, Sequence
 
 from .._io import atomic_path, remove_stale
-from ..errors import FtsmcError, ParameterError
+from ..errors import BrowserError, FtsmcError, ParameterError
 
 #: what ``--video`` can write, by file extension
 VIDEO_FORMATS = (".mp4", ".webm", ".gif")
@@ -33,10 +33,6 @@ _FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no
           "--disable-background-networking", "--disable-component-update", "--disable-sync",
           "--enable-unsafe-swiftshader", "--hide-scrollbars", "--mute-audio", "--disable-extensions",
           "--remote-debugging-pipe"]
-
-
-class BrowserError(FtsmcError, RuntimeError):
-    """Chromium is missing, or failed while rendering."""
 
 
 def find_chromium() -> str:
