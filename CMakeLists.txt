@@ -32,6 +32,12 @@ foreach(need "${CMEEL_PREFIX}/include/pinocchio/multibody.hpp" "${EIGEN_DIR}/Eig
     message(FATAL_ERROR "ftsmc: ${need} not found (the pin and cmeel-eigen wheels are build requirements)")
   endif()
 endforeach()
+# numpy's headers (its C API makes the arrays a Python law is called with)
+execute_process(COMMAND "${Python_EXECUTABLE}" -c "import numpy; print(numpy.get_include())"
+                OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE NUMPY_INCLUDE RESULT_VARIABLE numpy_found)
+if(NOT numpy_found EQUAL 0)
+  message(FATAL_ERROR "ftsmc: numpy's headers not found (numpy is a build requirement)")
+endif()
 set(PINOCCHIO_LIB "${CMEEL_PREFIX}/lib/libpinocchio_default.so")
 set(BOOST_SER_LIB "${CMEEL_PREFIX}/lib/libboost_serialization.so")
 message(STATUS "ftsmc: Pinocchio from ${CMEEL_PREFIX}")
@@ -42,7 +48,7 @@ if(FTSMC_NOSTRIP)
 else()
   nanobind_add_module(_loop NB_STATIC NOMINSIZE src/cpp/loop.cpp)
 endif()
-target_include_directories(_loop SYSTEM PRIVATE "${CMEEL_PREFIX}/include" "${EIGEN_DIR}")
+target_include_directories(_loop SYSTEM PRIVATE "${CMEEL_PREFIX}/include" "${EIGEN_DIR}" "${NUMPY_INCLUDE}")
 target_compile_definitions(_loop PRIVATE PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION BOOST_MPL_LIMIT_LIST_SIZE=30
   BOOST_MPL_LIMIT_VECTOR_SIZE=30 BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS BOOST_FUSION_INVOKE_MAX_ARITY=12)
 # strict IEEE arithmetic, as the numba kernels (fastmath=False): the loop's results match the Python loop's to the bit

@@ -9,8 +9,14 @@ import glob
 
 import ftsmc
 
-KINDS = (("mimic", "mimic joints"), ("triangle", "impossible inertia"), ("semi-definite", "impossible inertia"),
-         ("needs a mass", "impossible inertia"), ("no actuated joint", "no joint"), ("singular", "singular mass matrix"))
+KINDS = (
+    ("mimic", "mimic joints"),
+    ("triangle", "impossible inertia"),
+    ("semi-definite", "impossible inertia"),
+    ("needs a mass", "impossible inertia"),
+    ("no actuated joint", "no joint"),
+    ("singular", "singular mass matrix"),
+)
 
 
 def main() -> None:

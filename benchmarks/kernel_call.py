@@ -3,6 +3,7 @@
 
     python benchmarks/kernel_call.py
 """
+
 import time
 
 import numba
@@ -31,6 +32,8 @@ for kind in ("anfnfsmc", "nfnfsmc", "controller1", "controller2", "controller3",
     ctrl.model_terms_into(y[:2], y[2:4], m)
     out = np.empty(len(y))
     calls(10, y, r, ctrl._p, m, out)
-    best = min((lambda t: (calls(300_000, y, r, ctrl._p, m, out), time.perf_counter() - t)[1])(time.perf_counter())
-               for _ in range(7))
+    best = min(
+        (lambda t: (calls(300_000, y, r, ctrl._p, m, out), time.perf_counter() - t)[1])(time.perf_counter())
+        for _ in range(7)
+    )
     print(f"{kind:16s} {best / 300_000 * 1e9:7.1f} ns per call")

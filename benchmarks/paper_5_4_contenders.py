@@ -43,11 +43,29 @@ def build_contender(out_dir: Path) -> Path:
     if exe.exists():
         return exe
     prefix = Path(pin.__file__).parents[4]
-    cmd = ["g++", "-O3", "-DNDEBUG", "-std=c++17", "-ffp-contract=off", "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
-           "-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30", "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
-           "-DBOOST_FUSION_INVOKE_MAX_ARITY=12", "-isystem", str(prefix / "include"),
-           "-isystem", str(prefix / "include" / "eigen3"), str(src), "-o", str(exe), f"-L{prefix / 'lib'}",
-           f"-Wl,-rpath,{prefix / 'lib'}", "-lpinocchio_default", "-lboost_serialization"]
+    cmd = [
+        "g++",
+        "-O3",
+        "-DNDEBUG",
+        "-std=c++17",
+        "-ffp-contract=off",
+        "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
+        "-DBOOST_MPL_LIMIT_LIST_SIZE=30",
+        "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+        "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
+        "-DBOOST_FUSION_INVOKE_MAX_ARITY=12",
+        "-isystem",
+        str(prefix / "include"),
+        "-isystem",
+        str(prefix / "include" / "eigen3"),
+        str(src),
+        "-o",
+        str(exe),
+        f"-L{prefix / 'lib'}",
+        f"-Wl,-rpath,{prefix / 'lib'}",
+        "-lpinocchio_default",
+        "-lboost_serialization",
+    ]
     t = time.perf_counter()
     subprocess.run(cmd, check=True)
     print(f"compiled the C++ contender in {time.perf_counter() - t:.0f} s", flush=True)
@@ -130,8 +148,9 @@ def main() -> int:
             res = ftsmc.simulate(plant, ctrl, ftsmc.PaperExponential(1.25), Q0, T=T, dt=DT, disturbance="paper")
             rows["ftsmc"].append(time.perf_counter() - t)
             finals["ftsmc"] = np.concatenate([res.q[-1], res.dq[-1], res.xc[-1]])
-            p = subprocess.run([str(exe), str(pf), str(nf), str(STEPS), repr(DT)], capture_output=True, text=True,
-                               check=True)
+            p = subprocess.run(
+                [str(exe), str(pf), str(nf), str(STEPS), repr(DT)], capture_output=True, text=True, check=True
+            )
             vals = p.stdout.split()
             rows["C++"].append(float(vals[0]))
             finals["C++"] = np.array([float(v) for v in vals[1:]])
@@ -141,20 +160,26 @@ def main() -> int:
             print(f"round {i + 1}: " + ", ".join(f"{k} {v[-1]:.3f} s" for k, v in rows.items()), flush=True)
     med = {k: statistics.median(v) for k, v in rows.items()}
     print("medians: " + ", ".join(f"{k} {v:.3f} s ({min(rows[k]):.3f}–{max(rows[k]):.3f})" for k, v in med.items()))
-    print(f"ftsmc / C++ = {med['ftsmc'] / med['C++']:.2f} (target ≤ 1.5); "
-          f"ftsmc / Python = {med['ftsmc'] / med['Python']:.3f} (target ≤ 0.25)")
+    print(
+        f"ftsmc / C++ = {med['ftsmc'] / med['C++']:.2f} (target ≤ 1.5); "
+        f"ftsmc / Python = {med['ftsmc'] / med['Python']:.3f} (target ≤ 0.25)"
+    )
     for k in ("C++", "Python"):
         diff = float(np.max(np.abs(finals[k] - finals["ftsmc"])))
         print(f"final state, {k} vs ftsmc: max |difference| = {diff:.3g}" + (" (bitwise equal)" if diff == 0 else ""))
     if "--exact" in sys.argv[1:]:
         tk = np.arange(STEPS + 1) * DT
         libm = np.array([math.exp(-4.0 * t) for t in tk])
-        print(f"exp(-4 t) at the {tk.size} step starts: numpy over the array and the C library (math.exp) "
-              f"differ at {int(np.count_nonzero(np.exp(-4.0 * tk) != libm))}")
+        print(
+            f"exp(-4 t) at the {tk.size} step starts: numpy over the array and the C library (math.exp) "
+            f"differ at {int(np.count_nonzero(np.exp(-4.0 * tk) != libm))}"
+        )
         y = python_loop_exact(plant, nominal, ctrl)
         diff = float(np.max(np.abs(y - finals["ftsmc"])))
-        print(f"final state, Python loop with ftsmc's sampling and ABA convention vs ftsmc: max |difference| = "
-              f"{diff:.3g}" + (" (bitwise equal)" if np.array_equal(y, finals["ftsmc"]) else ""))
+        print(
+            f"final state, Python loop with ftsmc's sampling and ABA convention vs ftsmc: max |difference| = "
+            f"{diff:.3g}" + (" (bitwise equal)" if np.array_equal(y, finals["ftsmc"]) else "")
+        )
     return 0
 
 

@@ -13,9 +13,9 @@ import ftsmc
 
 nominal = ftsmc.load_robot("panda")
 plant = nominal.perturbed(mass_scale=1.15, payload=1.0)
-q_mid = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])                  # [rad]
+q_mid = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])  # [rad]
 ref = ftsmc.Sinusoid(offset=q_mid, amplitude=[0.3, 0.2, 0.3, 0.2, 0.3, 0.2, 0.3], frequency=0.4)
-dist = ftsmc.PaperDisturbance(scale=0.1)                                    # at most 0.7 N·m
+dist = ftsmc.PaperDisturbance(scale=0.1)  # at most 0.7 N·m
 for mode in ("paper", "per_joint"):
     ctrl = ftsmc.ANFNFSMC(nominal, adaptation_rate=10.0, adaptation=mode)
     r = ftsmc.simulate(plant, ctrl, ref, q_mid, T=3.0, dt=1e-4, control_period=1e-3, disturbance=dist, log_every=10)

@@ -1,10 +1,11 @@
 """A plain Python law through ftsmc.simulate against a minimal hand-written RK4 loop making the same
 law calls and the same plant ABA calls (UR5, PD + gravity, 1 s at dt 1e-3), alternated, medians
-of the rounds, the ratio (target: ftsmc <= 0.6 x the hand-written loop) and how far the final
+(and minima) of the rounds, the ratio (target: ftsmc <= 0.6 x the hand-written loop) and how far the final
 states are apart (target: <= 1e-9).
 
     python benchmarks/python_law.py [--rounds 7]
 """
+
 import argparse
 import statistics
 import time
@@ -71,6 +72,10 @@ for i in range(args.rounds):
             theirs = out
     print(f"round {i + 1}: ftsmc {times['ftsmc'][-1]:.3f} s, by hand {times['by hand'][-1]:.3f} s")
 med = {k: statistics.median(v) for k, v in times.items()}
+best = {k: min(v) for k, v in times.items()}
 gap = max(np.max(np.abs(mine[0] - theirs[0])), np.max(np.abs(mine[1] - theirs[1])))
-print(f"median: ftsmc {med['ftsmc']:.3f} s, by hand {med['by hand']:.3f} s; "
-      f"ratio {med['ftsmc'] / med['by hand']:.2f} (target <= 0.6); final states apart by {gap:.2e} (target <= 1e-9)")
+print(
+    f"median: ftsmc {med['ftsmc']:.3f} s, by hand {med['by hand']:.3f} s; "
+    f"ratio {med['ftsmc'] / med['by hand']:.2f} (target <= 0.6); best of each: ratio "
+    f"{best['ftsmc'] / best['by hand']:.2f}; final states apart by {gap:.2e} (target <= 1e-9)"
+)

@@ -8,6 +8,7 @@
 
     python benchmarks/sweep_scale.py [N]
 """
+
 import resource
 import sys
 import tempfile
@@ -54,12 +55,17 @@ finally:
 print(f"10^6-point grid ({len(huge):,} runs): first task submitted {first:.2f} s after sweep() was called")
 
 # 1. client memory for n runs
-grid = Grid(base, {"params.alpha2": list(np.linspace(1.0, 9.0, n // 20)), "q0": [[1.0 + 0.05 * i, 0.5] for i in range(20)]})
+grid = Grid(
+    base, {"params.alpha2": list(np.linspace(1.0, 9.0, n // 20)), "q0": [[1.0 + 0.05 * i, 0.5] for i in range(20)]}
+)
 with tempfile.TemporaryDirectory() as d:
     before = rss_mb()
     t0 = time.perf_counter()
     table = sweep(grid, d, workers=2, progress=False)
     wall = time.perf_counter() - t0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-print(f"{len(table):,} runs ({len(table) - table.count('ok')} failed) in {wall:.0f} s: client RSS {before:.0f} MB before, "
-      f"peak {peak:.0f} MB ({(peak - before) * 1024 / len(table):.2f} kB per run above the start)")
+print(
+    f"{len(table):,} runs ({len(table) - table.count('ok')} failed) in {wall:.0f} s: "
+    f"client RSS {before:.0f} MB before, "
+    f"peak {peak:.0f} MB ({(peak - before) * 1024 / len(table):.2f} kB per run above the start)"
+)

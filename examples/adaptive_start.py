@@ -8,6 +8,7 @@ as Theorem 2 assumes), and with twice that.
 
     python examples/adaptive_start.py          # ~1 min on 2 cores; FTSMC_QUICK=1: e0 = 1 rad, dt = 1e-4
 """
+
 import os
 
 import numpy as np
@@ -18,20 +19,26 @@ from ftsmc.sweep import Grid
 
 quick = os.environ.get("FTSMC_QUICK") == "1"
 e0, dt = (1.0, 1e-4) if quick else (10.0, 1e-5)
-base = Scenario(robot="two_link", T=6.0, dt=dt, reference={"kind": "paper_exponential", "k": 1.25},
-                disturbance={"kind": "paper"})
+base = Scenario(
+    robot="two_link", T=6.0, dt=dt, reference={"kind": "paper_exponential", "k": 1.25}, disturbance={"kind": "paper"}
+)
 scn = Grid(base, {"e0_norm": [e0]}, e0_direction=[1.0, -1.0]).scenarios()[0]
 p = ANFNFSMCParams()
 bound = theorem2_bound(p.alpha1, p.c1, p.r1, p.phi1, p.alpha2, p.c2, p.r2, p.phi2, n=2)
 print(f"Theorem 2: reaching within {bound.reaching:.3f} s, settled within {bound.total:.3f} s")
 first = scn.run()
 a_end = first.xc[-1]
-for label, a in (("â(0) = 0 (the paper)", np.zeros(3)), ("â(0) = the bound reached at the end", a_end),
-                 ("â(0) = twice that", 2 * a_end)):
+for label, a in (
+    ("â(0) = 0 (the paper)", np.zeros(3)),
+    ("â(0) = the bound reached at the end", a_end),
+    ("â(0) = twice that", 2 * a_end),
+):
     res = first if not a.any() else scn.replace(params={"a0_init": a[0], "a1_init": a[1], "a2_init": a[2]}).run()
     m = res.metrics(1e-4, 1e-4)
-    print(f"{label:38s} â(0) = [{a[0]:.4g}, {a[1]:.4g}, {a[2]:.4g}]: reaching {m.total_reaching_time:.3f} s, "
-          f"settled {m.total_settling_time:.3f} s (‖e(0)‖ = {e0:g} rad)")
+    print(
+        f"{label:38s} â(0) = [{a[0]:.4g}, {a[1]:.4g}, {a[2]:.4g}]: reaching {m.total_reaching_time:.3f} s, "
+        f"settled {m.total_settling_time:.3f} s (‖e(0)‖ = {e0:g} rad)"
+    )
 
 # Where the time goes: in the closed loop ṡ = −α1|e|^(γ1−1)∘s − ψε(ϖ)∘R − … (SPEC), the reaching law R
 # acts through ψε(ϖ), ϖ = |g|^(1/η1 − 1): far from the surface |g| is large, ϖ small and ψε(ϖ) well
@@ -46,6 +53,8 @@ if m.total_reaching_time <= bound.reaching:
 else:
     theta = bound.reaching / m.total_reaching_time
     tr = theorem2_bound(p.alpha1, p.c1, p.r1, p.phi1, p.alpha2, p.c2, p.r2, p.phi2, n=2, theta=theta).reaching
-    print(f"reaching phase (t ≤ {m.total_reaching_time:.3f} s): min over joints of ψε(ϖ) < 0.5 for "
-          f"{100 * np.mean(w[reach] < 0.5):.0f} % of it (smallest {w[reach].min():.2g}); Theorem 2's Tr matches "
-          f"the measured reaching time with θ = {theta:.2f} in place of 1 (Tr = {tr:.3f} s)")
+    print(
+        f"reaching phase (t ≤ {m.total_reaching_time:.3f} s): min over joints of ψε(ϖ) < 0.5 for "
+        f"{100 * np.mean(w[reach] < 0.5):.0f} % of it (smallest {w[reach].min():.2g}); Theorem 2's Tr matches "
+        f"the measured reaching time with θ = {theta:.2f} in place of 1 (Tr = {tr:.3f} s)"
+    )

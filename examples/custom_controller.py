@@ -3,13 +3,13 @@
 payload unknown to both. A plain Python PD law runs beside them on the straightforward path,
 and the Slotine–Li law runs again as a batch over four gain sets.
 
-    python examples/custom_controller.py [--readme README.md]
+    python examples/custom_controller.py [--readme docs/your-law.md]
 """
 
 import numpy as np
+from slotine_li import SlotineLi
 
 import ftsmc
-from slotine_li import SlotineLi
 
 
 def main() -> None:
@@ -17,10 +17,11 @@ def main() -> None:
     import time
 
     from _common import out_dir, quick
+
     from ftsmc.viz.plots import joint_panels, save_figure
 
     ap = argparse.ArgumentParser(description="Slotine–Li (a user's law) against ANFNFSMC on UR5")
-    ap.add_argument("--readme", default=None, help="also write the printed table into this README's marked section")
+    ap.add_argument("--readme", default=None, help="also write the printed table into this page's marked section (docs/your-law.md)")
     args = ap.parse_args()
     lines: list[str] = []
 
@@ -30,10 +31,10 @@ def main() -> None:
 
     out = out_dir("custom_controller")
     nominal = ftsmc.load_robot("ur5")
-    plant = nominal.perturbed(mass_scale=1.2, payload=2.0)            # +20 % link masses, 2 kg at tool0
-    q_mid = np.array([0.0, -1.2, 1.2, -1.5, -1.5, 0.0])               # [rad]
+    plant = nominal.perturbed(mass_scale=1.2, payload=2.0)  # +20 % link masses, 2 kg at tool0
+    q_mid = np.array([0.0, -1.2, 1.2, -1.5, -1.5, 0.0])  # [rad]
     ref = ftsmc.Sinusoid(offset=q_mid, amplitude=[0.3] * 6, frequency=0.4)
-    q0 = q_mid + 0.1                                                   # start 0.1 rad off [rad]
+    q0 = q_mid + 0.1  # start 0.1 rad off [rad]
     T, dt = (1.0, 1e-3) if quick() else (4.0, 1e-3)
     kp, kd = 400.0, 40.0
 
@@ -41,12 +42,13 @@ def main() -> None:
         """A plain Python law: PD plus the nominal gravity, τ = G0(q) − Kp e − Kd ė [N·m]."""
         return nominal.gravity(q) - kp * (q - r[0]) - kd * (dq - r[1])
 
-    laws = {"ANFNFSMC": ftsmc.ANFNFSMC(nominal, adaptation_rate=10.0),
-            "Slotine–Li": SlotineLi(nominal),
-            "PD + gravity (Python)": pd_gravity}
+    laws = {
+        "ANFNFSMC": ftsmc.ANFNFSMC(nominal, adaptation_rate=10.0),
+        "Slotine–Li": SlotineLi(nominal),
+        "PD + gravity (Python)": pd_gravity,
+    }
     say(f"UR5, link masses x1.2, payload 2 kg, sinusoid 0.3 rad at 0.4 Hz, T = {T} s, dt = {dt} s")
-    say(f"{'controller':<24} {'IAE [rad·s]':>12} {'max|e| t>T/2 [rad]':>19} {'peak |τ| [N·m]':>15} "
-        f"{'wall [s]':>9}")
+    say(f"{'controller':<24} {'IAE [rad·s]':>12} {'max|e| t>T/2 [rad]':>19} {'peak |τ| [N·m]':>15} {'wall [s]':>9}")
     runs = {}
     for name, law in laws.items():
         t0 = time.perf_counter()
@@ -66,8 +68,9 @@ def main() -> None:
     one = runs["Slotine–Li"]
     same = np.array_equal(batch[0].q, one.q) and np.array_equal(batch[0].tau, one.tau)
     say(f"batched run 1 equals the single run bit for bit: {same}")
-    save_figure(joint_panels(runs, "e", "e{j} [rad]", "UR5 (+20 % mass, 2 kg payload): tracking errors"),
-                out / "errors.png")
+    save_figure(
+        joint_panels(runs, "e", "e{j} [rad]", "UR5 (+20 % mass, 2 kg payload): tracking errors"), out / "errors.png"
+    )
     print(f"figure in {out}")
     if args.readme:
         from ftsmc._io import replace_marked_section

@@ -12,19 +12,18 @@ finished runs) and writes fixed_time_property.png and fixed_time_property.json.
     python examples/fixed_time_property.py
 """
 
+import argparse  # noqa: E402
 import json
 import math
 from pathlib import Path
 
 import numpy as np
+from _common import out_dir, quick
 from scipy.integrate import quad
 
 import ftsmc
-from _common import out_dir, quick
 from ftsmc.sweep import Grid, load_sweep, sweep
 from ftsmc.viz.plots import plt, save_figure
-
-import argparse  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -46,18 +45,27 @@ def t_fixed(z0):
     return t + ((1 - z0 ** (1 - r)) / ((alpha + c) * (r - 1)) if z0 > 1 else 0.0)
 
 
-lemma = {"z0": z0s.tolist(), "fixed_time_s": [t_fixed(z) for z in z0s],
-         "finite_time_s": (z0s ** (1 - phi) / (c * (1 - phi))).tolist(), "tmax_s": tmax}
+lemma = {
+    "z0": z0s.tolist(),
+    "fixed_time_s": [t_fixed(z) for z in z0s],
+    "finite_time_s": (z0s ** (1 - phi) / (c * (1 - phi))).tolist(),
+    "tmax_s": tmax,
+}
 
 # (b) two-link arm, settling time against ‖e(0)‖
 grid, opts = load_sweep(HERE / "sweeps" / "fixed_time.toml")
 if quick():
-    grid = Grid(grid.base.replace(T=2.0), grid.axes, [1.0, -1.0],
-                {"e0_norm": [1e-3, 1e-1, 1.0], "dt": [1e-3, 1e-3, 1e-3]})
+    grid = Grid(
+        grid.base.replace(T=2.0), grid.axes, [1.0, -1.0], {"e0_norm": [1e-3, 1e-1, 1.0], "dt": [1e-3, 1e-3, 1e-3]}
+    )
 ft = sweep(grid, out / "sweep_fixed_time", workers=workers, **opts)
 bound = ftsmc.theorem2_bound(1, 1, 2, 0.6, 2, 2, 2.5, 0.6, n=2)
-arm = {"rows": ft.rows, "theorem2_total_s": bound.total, "theorem2_reaching_s": bound.reaching,
-       "tolerance_rad": opts["error_tol"]}
+arm = {
+    "rows": ft.rows,
+    "theorem2_total_s": bound.total,
+    "theorem2_reaching_s": bound.reaching,
+    "tolerance_rad": opts["error_tol"],
+}
 
 # (c) gain trade-off
 ggrid, gopts = load_sweep(HERE / "sweeps" / "gains.toml")
@@ -82,8 +90,10 @@ b = axes[1]
 for kind, label, style in (("anfnfsmc", "ANFNFSMC (proposed)", "o-"), ("controller3", "Controller 3 [26]", "s--")):
     rows = sorted([row for row in ft.rows if row["controller"] == kind], key=lambda row: row["e0_norm"])
     e0 = [row["e0_norm"] for row in rows]
-    st = [row["total_settling_time"] if row["status"] == "ok" and row["total_settling_time"] is not None
-          else math.nan for row in rows]
+    st = [
+        row["total_settling_time"] if row["status"] == "ok" and row["total_settling_time"] is not None else math.nan
+        for row in rows
+    ]
     b.semilogx(e0, st, style, label=label)
     for row in rows:
         if row["status"] != "ok":
@@ -96,9 +106,13 @@ b.legend(fontsize=8)
 b.grid(alpha=0.3, which="both")
 cax = axes[2]
 ok = [row for row in gt.rows if row["status"] == "ok" and row["total_settling_time"] is not None]
-sc = cax.scatter([row["peak_torque_max"] for row in ok], [row["total_settling_time"] for row in ok],
-                 c=[math.log2(row["params.alpha2"]) for row in ok], s=[20 + 10 * math.log2(row["params.c2"] * 2) ** 2 for row in ok],
-                 cmap="viridis")
+sc = cax.scatter(
+    [row["peak_torque_max"] for row in ok],
+    [row["total_settling_time"] for row in ok],
+    c=[math.log2(row["params.alpha2"]) for row in ok],
+    s=[20 + 10 * math.log2(row["params.c2"] * 2) ** 2 for row in ok],
+    cmap="viridis",
+)
 cb = fig.colorbar(sc, ax=cax)
 cb.set_label("log2 α2  (marker size: c2)")
 cax.set_xscale("log")
@@ -110,29 +124,43 @@ fig.tight_layout()
 save_figure(fig, out / "fixed_time_property.png")
 from ftsmc._io import atomic_write_text  # noqa: E402
 
-atomic_write_text(out / "fixed_time_property.json",
-                  json.dumps({"lemma3": lemma, "two_link": arm, "gains": gains}, indent=1, default=float) + "\n")
+atomic_write_text(
+    out / "fixed_time_property.json",
+    json.dumps({"lemma3": lemma, "two_link": arm, "gains": gains}, indent=1, default=float) + "\n",
+)
 
-print(f"Lemma 3: settling time from |z0| = 1e-3 … 1e6 in [{min(lemma['fixed_time_s']):.3f}, "
-      f"{max(lemma['fixed_time_s']):.3f}] s, Tmax = {tmax:.3f} s; finite-time system up to "
-      f"{max(lemma['finite_time_s']):.0f} s")
+print(
+    f"Lemma 3: settling time from |z0| = 1e-3 … 1e6 in [{min(lemma['fixed_time_s']):.3f}, "
+    f"{max(lemma['fixed_time_s']):.3f}] s, Tmax = {tmax:.3f} s; finite-time system up to "
+    f"{max(lemma['finite_time_s']):.0f} s"
+)
 for kind in ("anfnfsmc", "controller3"):
     rows = sorted([row for row in ft.rows if row["controller"] == kind], key=lambda row: row["e0_norm"])
-    txt = ", ".join(f"{row['e0_norm']:g}: " + (row["status"] if row["status"] != "ok" else
-                                              "not settled" if row["total_settling_time"] is None else
-                                              f"{row['total_settling_time']:.3f}") for row in rows)
+    txt = ", ".join(
+        f"{row['e0_norm']:g}: "
+        + (
+            row["status"]
+            if row["status"] != "ok"
+            else "not settled"
+            if row["total_settling_time"] is None
+            else f"{row['total_settling_time']:.3f}"
+        )
+        for row in rows
+    )
     print(f"two-link {kind}: ‖e0‖ [rad]: settling [s] = {txt}  (Theorem 2 bound {bound.total:.3f} s)")
 if ok:
-    print(f"gains: {len(ok)} of {len(gt.rows)} runs settled, settling {min(r['total_settling_time'] for r in ok):.3f}"
-          f" … {max(r['total_settling_time'] for r in ok):.3f} s, peak torque "
-          f"{min(r['peak_torque_max'] for r in ok):.0f} … {max(r['peak_torque_max'] for r in ok):.0f} N·m")
+    print(
+        f"gains: {len(ok)} of {len(gt.rows)} runs settled, settling {min(r['total_settling_time'] for r in ok):.3f}"
+        f" … {max(r['total_settling_time'] for r in ok):.3f} s, peak torque "
+        f"{min(r['peak_torque_max'] for r in ok):.0f} … {max(r['peak_torque_max'] for r in ok):.0f} N·m"
+    )
 print(f"wrote {out / 'fixed_time_property.png'} and {out / 'fixed_time_property.json'}")
 
 if args.readme:
     import shutil
 
     readme = Path(args.readme)
-    dest = readme.parent / "docs" / "study" / "fixed_time_property.png"
+    dest = readme.parent / "study" / "fixed_time_property.png"  # beside the page (docs/sweeps.md: docs/study/)
     dest.parent.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(out / "fixed_time_property.png", dest)
 
@@ -143,32 +171,50 @@ if args.readme:
 
     by = {k: {row["e0_norm"]: row for row in ft.rows if row["controller"] == k} for k in ("anfnfsmc", "controller3")}
     e0s = sorted(by["anfnfsmc"])
-    lines = ["Regenerated by `python examples/fixed_time_property.py --readme README.md`.", "",
-             "![fixed-time property](docs/study/fixed_time_property.png)", "",
-             f"(a) Lemma 3's system settles within Tmax = {tmax:.3f} s from every |z0| in 1e-3 … 1e6 (exact "
-             f"integral: {min(lemma['fixed_time_s']):.3f} … {max(lemma['fixed_time_s']):.3f} s); the finite-time "
-             f"system needs up to {max(lemma['finite_time_s']):.0f} s.", "",
-             f"(b) Two-link arm (true vs nominal masses, the paper's d(t)), settling time [s] to "
-             f"|e| ≤ {opts['error_tol']:g} rad against ‖e(0)‖ (Theorem 2 bound {bound.total:.3f} s; dt as in "
-             "`examples/sweeps/fixed_time.toml`):", "",
-             "| ‖e(0)‖ [rad] | " + " | ".join(f"{e:g}" for e in e0s) + " |",
-             "|---|" + "---|" * len(e0s),
-             "| ANFNFSMC | " + " | ".join(cell(by["anfnfsmc"][e]) for e in e0s) + " |",
-             "| Controller 3 | " + " | ".join(cell(by["controller3"][e]) if e in by["controller3"] else "" for e in e0s)
-             + " |", ""]
-    over = [e for e in e0s if by["anfnfsmc"][e]["status"] == "ok" and by["anfnfsmc"][e]["total_settling_time"] is not None
-            and by["anfnfsmc"][e]["total_settling_time"] > bound.total]
+    lines = [
+        "Regenerated by `python examples/fixed_time_property.py --readme docs/sweeps.md`.",
+        "",
+        "![fixed-time property](study/fixed_time_property.png)",
+        "",
+        f"(a) Lemma 3's system settles within Tmax = {tmax:.3f} s from every |z0| in 1e-3 … 1e6 (exact "
+        f"integral: {min(lemma['fixed_time_s']):.3f} … {max(lemma['fixed_time_s']):.3f} s); the finite-time "
+        f"system needs up to {max(lemma['finite_time_s']):.0f} s.",
+        "",
+        f"(b) Two-link arm (true vs nominal masses, the paper's d(t)), settling time [s] to "
+        f"|e| ≤ {opts['error_tol']:g} rad against ‖e(0)‖ (Theorem 2 bound {bound.total:.3f} s; dt as in "
+        "`examples/sweeps/fixed_time.toml`):",
+        "",
+        "| ‖e(0)‖ [rad] | " + " | ".join(f"{e:g}" for e in e0s) + " |",
+        "|---|" + "---|" * len(e0s),
+        "| ANFNFSMC | " + " | ".join(cell(by["anfnfsmc"][e]) for e in e0s) + " |",
+        "| Controller 3 | "
+        + " | ".join(cell(by["controller3"][e]) if e in by["controller3"] else "" for e in e0s)
+        + " |",
+        "",
+    ]
+    over = [
+        e
+        for e in e0s
+        if by["anfnfsmc"][e]["status"] == "ok"
+        and by["anfnfsmc"][e]["total_settling_time"] is not None
+        and by["anfnfsmc"][e]["total_settling_time"] > bound.total
+    ]
     if over:
         worst = max(over, key=lambda e: by["anfnfsmc"][e]["total_settling_time"])
-        lines += [f"ANFNFSMC settles beyond Theorem 2's {bound.total:.3f} s from ‖e(0)‖ ≥ {min(over):g} rad "
-                  f"({by['anfnfsmc'][worst]['total_settling_time']:.3f} s at {worst:g} rad): the theorem assumes the "
-                  "adaptive bound already covers the uncertainty, and the run starts it at zero. How much of the "
-                  "excess that explains is measured by `python examples/adaptive_start.py` (see \"Beyond the paper: "
-                  "real arms\").", ""]
+        lines += [
+            f"ANFNFSMC settles beyond Theorem 2's {bound.total:.3f} s from ‖e(0)‖ ≥ {min(over):g} rad "
+            f"({by['anfnfsmc'][worst]['total_settling_time']:.3f} s at {worst:g} rad): the theorem assumes the "
+            "adaptive bound already covers the uncertainty, and the run starts it at zero. How much of the "
+            'excess that explains is measured by `python examples/adaptive_start.py` (see "Beyond the paper: '
+            'real arms").',
+            "",
+        ]
     if ok:
-        lines.append(f"(c) Reaching gains α2, c2 ∈ {{1, 2, 4, 8, 16}}: settling {min(r['total_settling_time'] for r in ok):.3f}"
-                     f" … {max(r['total_settling_time'] for r in ok):.3f} s for peak torques "
-                     f"{min(r['peak_torque_max'] for r in ok):.0f} … {max(r['peak_torque_max'] for r in ok):.0f} N·m.")
+        lines.append(
+            f"(c) Reaching gains α2, c2 ∈ {{1, 2, 4, 8, 16}}: settling {min(r['total_settling_time'] for r in ok):.3f}"
+            f" … {max(r['total_settling_time'] for r in ok):.3f} s for peak torques "
+            f"{min(r['peak_torque_max'] for r in ok):.0f} … {max(r['peak_torque_max'] for r in ok):.0f} N·m."
+        )
     from ftsmc._io import replace_marked_section
 
     replace_marked_section(readme, "study", "\n".join(lines))

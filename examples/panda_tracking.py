@@ -6,22 +6,30 @@ and a self-contained meshcat recording (open it in any browser, no server needed
 """
 
 import numpy as np
+from _common import out_dir, quick
 
 import ftsmc
-from ftsmc.viz.plots import plot_result
-from _common import out_dir, quick
 from ftsmc.viz.meshcat import record
+from ftsmc.viz.plots import plot_result
 
 out = out_dir("panda_tracking")
 nominal = ftsmc.load_robot("panda")
-plant = nominal.perturbed(mass_scale=1.15, payload=1.0)                  # +15 %, 1 kg [kg]
-q_mid = np.array([0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8])                  # [rad]
+plant = nominal.perturbed(mass_scale=1.15, payload=1.0)  # +15 %, 1 kg [kg]
+q_mid = np.array([0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8])  # [rad]
 ref = ftsmc.Sinusoid(offset=q_mid, amplitude=[0.4, 0.3, 0.4, 0.3, 0.5, 0.3, 0.5], frequency=0.3)  # [rad], [Hz]
-q0 = ref(0.0)[0] + 0.2                                                   # [rad]
-limits = [87, 87, 87, 87, 12, 12, 12]                                    # Panda's torque limits [N·m]
+q0 = ref(0.0)[0] + 0.2  # [rad]
+limits = [87, 87, 87, 87, 12, 12, 12]  # Panda's torque limits [N·m]
 T = 1.5 if quick() else 5.0
-r = ftsmc.simulate(plant, ftsmc.ANFNFSMC(nominal, adaptation_rate=10.0), ref, q0, T=T, dt=2e-4,
-                   control_period=1e-3, torque_limit=limits)
+r = ftsmc.simulate(
+    plant,
+    ftsmc.ANFNFSMC(nominal, adaptation_rate=10.0),
+    ref,
+    q0,
+    T=T,
+    dt=2e-4,
+    control_period=1e-3,
+    torque_limit=limits,
+)
 m = r.metrics()
 print("IAE per joint [rad·s]:", np.round(m.iae, 4))
 print("peak |τ| per joint [N·m]:", np.round(m.peak_torque, 1))

@@ -34,11 +34,11 @@ P = SlotineLiParams.slots()  # where each parameter is in the kernel's p, by nam
 def slotine_li_kernel(t, y, r, p, m, out):
     """``out = [τ, s]``; ``m = [M0 (n·n), C0 (n·n), G0 (n)]`` row-major, as declared in model_terms."""
     n = r.shape[1]
-    q, dq, qd, dqd, ddqd = y[:n], y[n:2 * n], r[0], r[1], r[2]
+    q, dq, qd, dqd, ddqd = y[:n], y[n : 2 * n], r[0], r[1], r[2]
     lam, k = p[P.lam], p[P.k]
-    M = m[:n * n].reshape((n, n))
-    C = m[n * n:2 * n * n].reshape((n, n))
-    g = m[2 * n * n:]
+    M = m[: n * n].reshape((n, n))
+    C = m[n * n : 2 * n * n].reshape((n, n))
+    g = m[2 * n * n :]
     dqr = np.empty(n)
     ddqr = np.empty(n)
     for i in range(n):

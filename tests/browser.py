@@ -14,9 +14,19 @@ import urllib.request
 
 import websocket
 
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         "--enable-unsafe-swiftshader", "--hide-scrollbars", "--window-size=900,600"]
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--enable-unsafe-swiftshader",
+    "--hide-scrollbars",
+    "--window-size=900,600",
+]
 
 
 def chromium_path() -> str | None:
@@ -30,9 +40,19 @@ def chromium_path() -> str | None:
 class Browser:
     def __init__(self, url: str, timeout: float = 30.0) -> None:
         self.profile = tempfile.mkdtemp(prefix="ftsmc-chromium-")
-        self.proc = subprocess.Popen([chromium_path(), *FLAGS, f"--user-data-dir={self.profile}",
-                                      "--remote-debugging-address=127.0.0.1", "--remote-debugging-port=0", url],
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        self.proc = subprocess.Popen(
+            [
+                chromium_path(),
+                *FLAGS,
+                f"--user-data-dir={self.profile}",
+                "--remote-debugging-address=127.0.0.1",
+                "--remote-debugging-port=0",
+                url,
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
         self.ws = None
         self._id = 0
         try:
@@ -51,8 +71,9 @@ class Browser:
                 if time.monotonic() > deadline:
                     raise TimeoutError("no page target")
                 time.sleep(0.05)
-            self.ws = websocket.create_connection(pages[0]["webSocketDebuggerUrl"], timeout=timeout,
-                                                  suppress_origin=True)
+            self.ws = websocket.create_connection(
+                pages[0]["webSocketDebuggerUrl"], timeout=timeout, suppress_origin=True
+            )
         except BaseException:
             self.close()
             raise

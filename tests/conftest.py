@@ -3,10 +3,9 @@ import os
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import settings as _hsettings
 
 import ftsmc
-
-from hypothesis import settings as _hsettings
 
 # CI runs the same examples every time (a red CI then means a real regression); locally
 # FTSMC_HYPOTHESIS=thorough multiplies the examples to hunt for new failures.
@@ -86,5 +85,6 @@ def pytest_sessionfinish(session, exitstatus):
     ours = [line for line in listening.splitlines() if any(f"pid={p}," in line for p in left + [me])]
     if left or ours:
         session.config.pluginmanager.get_plugin("terminalreporter").write_line(
-            f"LEAK: processes left by the test suite: {left}; listening sockets: {ours}", red=True)
+            f"LEAK: processes left by the test suite: {left}; listening sockets: {ours}", red=True
+        )
         session.exitstatus = 1

@@ -31,8 +31,12 @@ def torque(ctrl, t, q, dq, ref, xc):
         k = T.eta1 / T.beta
         from ftsmc.functions import psi_ratio
 
-        v1 = (k * np.abs(T.g) ** (2.0 - 1.0 / T.eta1) * np.sign(T.g) + p.alpha1 * T.eta1 * epow * T.g
-              + p.alpha1 * T.gamma1 * epow * de + k * psi_ratio(T.varpi, p.eps) * R)
+        v1 = (
+            k * np.abs(T.g) ** (2.0 - 1.0 / T.eta1) * np.sign(T.g)
+            + p.alpha1 * T.eta1 * epow * T.g
+            + p.alpha1 * T.gamma1 * epow * de
+            + k * psi_ratio(T.varpi, p.eps) * R
+        )
         sbar = (T.beta / T.eta1) * T.varpi * s
         nsb = math.sqrt(sbar @ sbar)
         lam = p.adaptation_rate
@@ -55,12 +59,15 @@ def torque(ctrl, t, q, dq, ref, xc):
     if kind == "controller1":
         s = e + np.abs(e) ** p.kappa1 * np.sign(e) + np.abs(de) ** p.kappa2 * np.sign(de)
         uaux = np.linalg.norm(np.linalg.inv(M0), 2) * (p.a0 + p.a1 * np.linalg.norm(q) + p.a2 * (dq @ dq))
-        v1 = ((1.0 + p.kappa1 * np.abs(e) ** (p.kappa1 - 1.0)) * np.abs(de) ** (2.0 - p.kappa2) * np.sign(de)
-              / p.kappa2 + p.ell2 * s + (p.ell1 + uaux) * _unit(s))
+        v1 = (
+            (1.0 + p.kappa1 * np.abs(e) ** (p.kappa1 - 1.0)) * np.abs(de) ** (2.0 - p.kappa2) * np.sign(de) / p.kappa2
+            + p.ell2 * s
+            + (p.ell1 + uaux) * _unit(s)
+        )
         return h0 + M0 @ (ddqd - v1), np.zeros(0), s
     if kind == "controller2":
         n = q.size
-        om1, om, Om0, t0 = xc[:n], xc[n], xc[n + 1:2 * n + 1], xc[2 * n + 1]
+        om1, om, Om0, t0 = xc[:n], xc[n], xc[n + 1 : 2 * n + 1], xc[2 * n + 1]
         dec = math.exp(-p.nu * (t - t0))
         s = p.Gamma * (de + p.l * e - Om0 * dec)
         v = p.l * de + p.nu * Om0 * dec + p.k * s + p.omega0 * np.sqrt(np.abs(s)) * np.sign(s) + om1
@@ -69,8 +76,14 @@ def torque(ctrl, t, q, dq, ref, xc):
     if kind == "controller3":
         s = e + p.iota1 * np.abs(e) ** p.varphi1 * np.sign(e) + p.iota2 * np.abs(de) ** p.varphi2 * np.sign(de)
         rho = xc[0] + xc[1] * np.linalg.norm(q) + xc[2] * (dq @ dq) + p.xi
-        v = (np.abs(de) ** (2 - p.varphi2) * (1 + p.varphi1 * p.iota1 * np.abs(e) ** (p.varphi1 - 1))
-             * np.sign(de) / (p.iota2 * p.varphi2) + p.kappa * s + rho * np.sign(s))
+        v = (
+            np.abs(de) ** (2 - p.varphi2)
+            * (1 + p.varphi1 * p.iota1 * np.abs(e) ** (p.varphi1 - 1))
+            * np.sign(de)
+            / (p.iota2 * p.varphi2)
+            + p.kappa * s
+            + rho * np.sign(s)
+        )
         w = np.linalg.norm(s) * np.linalg.norm(de) ** (p.varphi2 - 1)
         dxc = w * np.array([p.upsilon0, p.upsilon1 * np.linalg.norm(q), p.upsilon2 * (dq @ dq)])
         return h0 + M0 @ (ddqd - v), dxc, s

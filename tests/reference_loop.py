@@ -61,7 +61,7 @@ class _Run:
     def draw_noise(self):
         nv = self.nv
         self.noise_now[:nv] = self.noise[0] * self.rng.standard_normal(nv)
-        self.noise_now[nv:self.n2] = self.noise[1] * self.rng.standard_normal(nv)
+        self.noise_now[nv : self.n2] = self.noise[1] * self.rng.standard_normal(nv)
 
     def control(self, t, y, r):
         """The law at the measured state y (+ this instant's noise): self.tau and self.out."""
@@ -100,13 +100,27 @@ class _Run:
         if self.friction is not None:
             visc, coul, eps = self.friction
             taud = taud - (visc * v + coul * np.array([math.tanh(x / eps) for x in v]))
-        acc = pin.aba(self.plant.model, self.data, _config(self.plant, y[:nv]), v.copy(), taud,
-                      pin.Convention.WORLD)
+        acc = pin.aba(self.plant.model, self.data, _config(self.plant, y[:nv]), v.copy(), taud, pin.Convention.WORLD)
         return np.concatenate([v, acc, self.out[n2:] if ctl else np.zeros(self.ny - n2)])
 
 
-def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, options, limit, friction, rngs, log_idx, progress,
-              threads, on_diverged):
+def integrate(
+    plant,
+    controllers,
+    reference,
+    dist,
+    Q0,
+    DQ0,
+    XC0,
+    options,
+    limit,
+    friction,
+    rngs,
+    log_idx,
+    progress,
+    threads,
+    on_diverged,
+):
     """What ``ftsmc._compiled.integrate`` returns, ``(t, y, r, s, tau, dead)``, computed plainly."""
     B, nv = Q0.shape
     n2 = 2 * nv
@@ -118,8 +132,19 @@ def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, options, limit,
     n = len(log_idx)
     L_t, L_r = np.empty(n), np.empty((n, 3, nv))
     L_y, L_s, L_tau = np.empty((n, B, ny)), np.empty((n, B, nv)), np.empty((n, B, nv))
-    runs = [_Run(plant, controllers[b], np.concatenate([Q0[b], DQ0[b], XC0[b]]), None if rngs is None else rngs[b],
-                 options, limit, friction, None if sampled else dist) for b in range(B)]
+    runs = [
+        _Run(
+            plant,
+            controllers[b],
+            np.concatenate([Q0[b], DQ0[b], XC0[b]]),
+            None if rngs is None else rngs[b],
+            options,
+            limit,
+            friction,
+            None if sampled else dist,
+        )
+        for b in range(B)
+    ]
     meas = [[None] * (delay + 1) for _ in range(B)]
     samples = [0] * B
     alive = [True] * B

@@ -28,7 +28,7 @@ def session_members(sid: int) -> list[int]:
 
 
 def main() -> int:
-    cmd = sys.argv[sys.argv.index("--") + 1:]
+    cmd = sys.argv[sys.argv.index("--") + 1 :]
     p = subprocess.Popen(cmd, start_new_session=True)
     rc = p.wait()
     sid = p.pid

@@ -22,7 +22,7 @@ def _edges(mods: dict[str, Path]) -> dict[str, set[str]]:
         for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
             if isinstance(node, ast.ImportFrom):
                 if node.level:
-                    base = ".".join(pkg[:len(pkg) - node.level + 1] + ([node.module] if node.module else []))
+                    base = ".".join(pkg[: len(pkg) - node.level + 1] + ([node.module] if node.module else []))
                 else:
                     base = node.module or ""
                 for a in node.names:
@@ -57,10 +57,25 @@ def test_no_import_cycles():
 #: the layers, lowest first: a module imports only from its own layer or below (data flows one way:
 #: robot → controller → simulate → Result → metrics / plots / replay → the studies → the CLI)
 LAYERS = [
-    ["ftsmc.errors", "ftsmc._version", "ftsmc._validate", "ftsmc._io", "ftsmc._pool", "ftsmc.functions",
-     "ftsmc.controllers._jit", "ftsmc.viz._loopback_server"],
-    ["ftsmc.surfaces", "ftsmc.bounds", "ftsmc.references", "ftsmc.disturbances", "ftsmc.options", "ftsmc.robots",
-     "ftsmc.metrics"],
+    [
+        "ftsmc.errors",
+        "ftsmc._version",
+        "ftsmc._validate",
+        "ftsmc._io",
+        "ftsmc._pool",
+        "ftsmc.functions",
+        "ftsmc.controllers._jit",
+        "ftsmc.viz._loopback_server",
+    ],
+    [
+        "ftsmc.surfaces",
+        "ftsmc.bounds",
+        "ftsmc.references",
+        "ftsmc.disturbances",
+        "ftsmc.options",
+        "ftsmc.robots",
+        "ftsmc.metrics",
+    ],
     ["ftsmc._compiled", "ftsmc.controllers"],
     ["ftsmc.verdict", "ftsmc.results"],
     ["ftsmc.simulate"],
@@ -88,6 +103,11 @@ def test_no_arrow_up_the_layers():
     edges = _edges(mods)
     unplaced = sorted(m for m in mods if m != "ftsmc" and _layer(m) < 0)
     assert not unplaced, f"modules in no layer (add them to LAYERS): {unplaced}"
-    up = sorted(f"{m} (layer {_layer(m)}) -> {n} (layer {_layer(n)})" for m in mods if m != "ftsmc"
-                for n in edges[m] if n != "ftsmc" and _layer(n) > _layer(m))
+    up = sorted(
+        f"{m} (layer {_layer(m)}) -> {n} (layer {_layer(n)})"
+        for m in mods
+        if m != "ftsmc"
+        for n in edges[m]
+        if n != "ftsmc" and _layer(n) > _layer(m)
+    )
     assert not up, "imports up the layers:\n" + "\n".join(up)

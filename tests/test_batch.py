@@ -1,12 +1,12 @@
 """The batch API: each run of a batch is bitwise the same run through simulate()."""
 
 import numpy as np
+import oracle
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import ftsmc
-import oracle
 from ftsmc import ANFNFSMC, PaperExponential, SimulationDivergedError, simulate, simulate_batch
 from ftsmc.metrics import batch_metrics, compute_metrics
 from ftsmc.paper import PARAMETER_SETS
@@ -57,8 +57,9 @@ def test_batch_metrics_are_each_runs_metrics_alone(nv, n, runs, seed):
             np.testing.assert_array_equal(v[b], alone[k], err_msg=k)
         w = np.diff(t)[:, None]
         np.testing.assert_allclose(alone["iae"], (0.5 * w * (abs(E[b][1:]) + abs(E[b][:-1]))).sum(0), rtol=1e-12)
-        np.testing.assert_allclose(alone["torque_energy"], (0.5 * w * (TAU[b][1:] ** 2 + TAU[b][:-1] ** 2)).sum(0),
-                                   rtol=1e-12)
+        np.testing.assert_allclose(
+            alone["torque_energy"], (0.5 * w * (TAU[b][1:] ** 2 + TAU[b][:-1] ** 2)).sum(0), rtol=1e-12
+        )
 
 
 @pytest.mark.parametrize("kind", oracle.builtin_kinds())

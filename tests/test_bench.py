@@ -25,7 +25,9 @@ def test_bench_pieces_report_positive_figures():
     assert fs["ratio_step_to_floor"] == fs["rk4_step_us"] / fs["compiled_floor_us"] > 0  # against what C++ calls
     assert fs["ratio_step_to_python_floor"] == fs["rk4_step_us"] / fs["floor_step_us"]
     assert fs["compiled_floor_us_min"] <= fs["compiled_floor_us"] <= fs["compiled_floor_us_max"]
-    assert fs["rk4_step_decimated_us"] > 0 and fs["rk4_step_python_law_us"] > 0 and fs["rk4_step_computed_torque_us"] > 0
+    assert (
+        fs["rk4_step_decimated_us"] > 0 and fs["rk4_step_python_law_us"] > 0 and fs["rk4_step_computed_torque_us"] > 0
+    )
     c = bench.controller_cost(robot, 20, 1)
     assert c["controller_us"] > 0 and c["controller_call_us"] > 0 and c["controller_step_us"] > 0
     assert c["ratio_step_call_to_rnea"] == c["controller_step_us"] / c["controller_rnea_us"]

@@ -3,8 +3,15 @@ import math
 import pytest
 from scipy.integrate import quad, solve_ivp
 
-from ftsmc import (ParameterError, lemma3_rhs, lemma3_tmax, remark1_bound_35, remark1_bound_40, theorem1_bound,
-                   theorem2_bound)
+from ftsmc import (
+    ParameterError,
+    lemma3_rhs,
+    lemma3_tmax,
+    remark1_bound_35,
+    remark1_bound_40,
+    theorem1_bound,
+    theorem2_bound,
+)
 
 PARAMS = [(1.0, 1.0, 2.0, 0.6), (2.0, 0.5, 3.0, 0.55), (0.5, 4.0, 1.5, 0.8)]
 
@@ -18,8 +25,15 @@ def test_lemma3_settles_before_tmax(alpha, c, r, phi, z0):
         return abs(z[0]) - 1e-12
 
     hit.terminal = True
-    sol = solve_ivp(lambda t, z: lemma3_rhs(z, alpha, c, r, phi), (0.0, 2 * tmax), [z0], events=hit,
-                    rtol=1e-10, atol=1e-14, method="LSODA")
+    sol = solve_ivp(
+        lambda t, z: lemma3_rhs(z, alpha, c, r, phi),
+        (0.0, 2 * tmax),
+        [z0],
+        events=hit,
+        rtol=1e-10,
+        atol=1e-14,
+        method="LSODA",
+    )
     assert sol.t_events[0].size == 1, "did not reach zero"
     assert sol.t_events[0][0] < tmax
     # and the exact settling time ∫ dz / |f(z)| is below the bound too
@@ -51,8 +65,8 @@ def test_theorem_bounds_values():
     assert b1.reaching == pytest.approx(1 / (2 * 1.5) + 1 / (2 * 0.4))
     assert b1.sliding == pytest.approx(lemma3_tmax(1, 1, 2, 0.6))
     b2 = theorem2_bound(1, 1, 2, 0.6, 2, 2, 2.5, 0.6, n=2)
-    tr = 1 / (2 ** 0.75 * 2 ** (-0.75) * 2 * 1.5) + 1 / (2 ** (-0.2) * 2 * 0.4)
-    ts = 1 / (2 ** 0.5 * 2 * 1) + math.log(1 + 1 / 2 ** (-0.2)) / 0.4
+    tr = 1 / (2**0.75 * 2 ** (-0.75) * 2 * 1.5) + 1 / (2 ** (-0.2) * 2 * 0.4)
+    ts = 1 / (2**0.5 * 2 * 1) + math.log(1 + 1 / 2 ** (-0.2)) / 0.4
     assert b2.reaching == pytest.approx(tr) and b2.sliding == pytest.approx(ts)
     assert b2.total == pytest.approx(tr + ts)
     # larger alpha2, c2 shorten the reaching bound; larger alpha1, c1 the sliding bound (P4, P3)

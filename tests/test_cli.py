@@ -10,14 +10,17 @@ from ftsmc.cli import main
 
 
 def _run(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "ftsmc.cli", *args], capture_output=True, text=True, cwd=cwd,
-                          timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "ftsmc.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=600
+    )
 
 
 def test_simulate_writes_run_metrics_and_plots(tmp_path, capsys):
     scn = tmp_path / "s.toml"
-    scn.write_text('robot = "two_link"\nq0 = [2.0, 0.5]\nT = 0.5\ndt = 0.001\n[reference]\nkind = "paper_exponential"\n'
-                   'k = 1.25\n[disturbance]\nkind = "paper"\n')
+    scn.write_text(
+        'robot = "two_link"\nq0 = [2.0, 0.5]\nT = 0.5\ndt = 0.001\n[reference]\nkind = "paper_exponential"\n'
+        'k = 1.25\n[disturbance]\nkind = "paper"\n'
+    )
     assert main(["simulate", str(scn), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
     out = capsys.readouterr().out
     assert "IAE [rad·s]" in out
@@ -29,18 +32,40 @@ def test_simulate_writes_run_metrics_and_plots(tmp_path, capsys):
 
 
 def test_simulate_flags_override_the_file(tmp_path):
-    assert main(["simulate", "--controller", "controller3", "--T", "0.2", "--dt", "1e-3", "--q0", "1,1",
-                 "--torque-limit", "300", "--out", str(tmp_path), "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--controller",
+                "controller3",
+                "--T",
+                "0.2",
+                "--dt",
+                "1e-3",
+                "--q0",
+                "1,1",
+                "--torque-limit",
+                "300",
+                "--out",
+                str(tmp_path),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     r = Result.load(tmp_path / "run.npz")
     assert r.meta["controller"]["kind"] == "controller3" and r.meta["q0"] == [1.0, 1.0]
     assert np.max(np.abs(r.tau)) <= 300
 
 
-@pytest.mark.parametrize("content,msg", [
-    ("T = -1\n", "T: T must be > 0; got -1"),
-    ("[[[", "malformed TOML"),
-    ('robot = "nowhere.urdf"\n', "robot: expected one of"),
-])
+@pytest.mark.parametrize(
+    "content,msg",
+    [
+        ("T = -1\n", "T: T must be > 0; got -1"),
+        ("[[[", "malformed TOML"),
+        ('robot = "nowhere.urdf"\n', "robot: expected one of"),
+    ],
+)
 def test_bad_scenario_file_is_one_clear_error_and_nothing_runs(tmp_path, content, msg):
     f = tmp_path / "bad.toml"
     f.write_text(content)
@@ -58,12 +83,14 @@ def test_malformed_urdf_and_missing_mesh_via_cli(tmp_path):
     assert p.returncode == 2 and "malformed URDF" in p.stderr and "Traceback" not in p.stderr
     # a missing visual mesh does not block simulation; the replay names it and draws the rest
     mesh = tmp_path / "mesh.urdf"
-    mesh.write_text('<robot name="m"><link name="b"><visual><geometry><mesh filename="package://x/y.stl"/>'
-                    '</geometry></visual></link><link name="c"><inertial><mass value="1"/><inertia ixx="0.1" '
-                    'iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial><visual><geometry><box size="0.1 0.1 '
-                    '0.1"/></geometry></visual></link><joint name="j" type="revolute"><parent link="b"/><child '
-                    'link="c"/><axis xyz="0 0 1"/><limit effort="10" velocity="1" lower="-3" upper="3"/></joint>'
-                    "</robot>")
+    mesh.write_text(
+        '<robot name="m"><link name="b"><visual><geometry><mesh filename="package://x/y.stl"/>'
+        '</geometry></visual></link><link name="c"><inertial><mass value="1"/><inertia ixx="0.1" '
+        'iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial><visual><geometry><box size="0.1 0.1 '
+        '0.1"/></geometry></visual></link><joint name="j" type="revolute"><parent link="b"/><child '
+        'link="c"/><axis xyz="0 0 1"/><limit effort="10" velocity="1" lower="-3" upper="3"/></joint>'
+        "</robot>"
+    )
     p = _run("simulate", "--robot", str(mesh), "--T", "0.2", "--out", str(tmp_path / "o"), "--no-progress")
     assert p.returncode == 0, p.stderr
     p = _run("replay", str(tmp_path / "o" / "run.npz"), "--html", str(tmp_path / "o" / "r.html"))
@@ -90,8 +117,22 @@ def test_bad_flags_exit_2(tmp_path):
 
 
 def test_paper_cli_short(tmp_path):
-    p = _run("paper", "--only", "fig1", "--only", "5.4", "--T", "0.3", "--dt", "1e-3", "--out", str(tmp_path),
-             "--no-progress", "--workers", "1")
+    p = _run(
+        "paper",
+        "--only",
+        "fig1",
+        "--only",
+        "5.4",
+        "--T",
+        "0.3",
+        "--dt",
+        "1e-3",
+        "--out",
+        str(tmp_path),
+        "--no-progress",
+        "--workers",
+        "1",
+    )
     assert p.returncode == 0, p.stderr
     assert "claims:" in p.stdout and (tmp_path / "table1.csv").is_file() and (tmp_path / "fig01.png").is_file()
     assert not (tmp_path / "fig02.png").exists()

@@ -4,34 +4,41 @@ and Python), single and batched, continuous and sampled, with every option."""
 
 import re
 import subprocess
-from dataclasses import dataclass
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import oracle
 import pytest
+import reference_loop
+from numba import njit
 
 import ftsmc
-import oracle
-import reference_loop
-from ftsmc import PaperExponential, SimulationDivergedError, simulate, simulate_batch
-from ftsmc import _compiled
+from ftsmc import PaperExponential, SimulationDivergedError, _compiled, simulate, simulate_batch
 from ftsmc.controllers import Controller, Params, load_plugin
 from ftsmc.controllers._jit import JIT
-from numba import njit
 
 ROOT = Path(__file__).resolve().parents[1]
 FIELDS = ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")
 OPTIONS = {
     "continuous": dict(disturbance="paper"),
     "sampled": dict(control_period=2e-3, torque_limit=[60.0, 30.0]),
-    "noise": dict(control_period=1e-3, noise_std=(1e-3, 1e-2), seed=4, disturbance={"kind": "sinusoid",
-                                                                                     "amplitude": [3, 1],
-                                                                                     "frequency": 2}),
-    "delay_friction": dict(control_period=1e-3, delay=3, friction={"viscous": 0.4, "coulomb": [0.3, 0.1]},
-                           disturbance={"kind": "step", "amplitude": 5.0, "t0": 0.1, "duration": 0.05}),
-    "continuous_noise": dict(noise_std=(1e-4, 1e-3), seed=2, disturbance={"kind": "random", "std": 2.0,
-                                                                          "bandwidth": 5.0}),
+    "noise": dict(
+        control_period=1e-3,
+        noise_std=(1e-3, 1e-2),
+        seed=4,
+        disturbance={"kind": "sinusoid", "amplitude": [3, 1], "frequency": 2},
+    ),
+    "delay_friction": dict(
+        control_period=1e-3,
+        delay=3,
+        friction={"viscous": 0.4, "coulomb": [0.3, 0.1]},
+        disturbance={"kind": "step", "amplitude": 5.0, "t0": 0.1, "duration": 0.05},
+    ),
+    "continuous_noise": dict(
+        noise_std=(1e-4, 1e-3), seed=2, disturbance={"kind": "random", "std": 2.0, "bandwidth": 5.0}
+    ),
 }
 
 
@@ -82,6 +89,7 @@ def _pd(t, q, dq, ref):
 
 class _Integral:
     """A Python law with a state of its own (the integral of the error)."""
+
     n_states = 2
 
     def __call__(self, t, q, dq, ref, x):
@@ -114,8 +122,16 @@ def test_a_batch_equals_the_reference_batch_and_single_runs(threads, plant, nomi
     loop's, and the diverged ones raise the same error."""
     ctrls = [ftsmc.ANFNFSMC(nominal, alpha2=a) for a in (1.0, 2.0, 50.0, 3.0, 2.0)]
     q0s = [[0.5, -0.3], [1.0, 1.0], [50.0, -40.0], [0.1, 0.2], [3.0, -2.0]]
-    kw = dict(T=0.4, dt=2e-3, control_period=4e-3, noise_std=(1e-3, 1e-3), seeds=[5, 6, 7, 8, 9],
-              max_abs_state=1e3, threads=threads, disturbance="paper")
+    kw = dict(
+        T=0.4,
+        dt=2e-3,
+        control_period=4e-3,
+        noise_std=(1e-3, 1e-3),
+        seeds=[5, 6, 7, 8, 9],
+        max_abs_state=1e3,
+        threads=threads,
+        disturbance="paper",
+    )
     A = on_reference(simulate_batch, plant, ctrls, PaperExponential(), q0s, **kw)
     B = simulate_batch(plant, ctrls, PaperExponential(), q0s, **kw)
     diverged = [i for i, a in enumerate(A) if isinstance(a, SimulationDivergedError)]
@@ -127,8 +143,14 @@ def test_a_batch_equals_the_reference_batch_and_single_runs(threads, plant, nomi
         else:
             _same(a, b)
     done = max(set(range(5)) - set(diverged))
-    single = simulate(plant, ctrls[done], PaperExponential(), q0s[done], seed=kw["seeds"][done],
-                      **{k: v for k, v in kw.items() if k not in ("seeds", "threads")})
+    single = simulate(
+        plant,
+        ctrls[done],
+        PaperExponential(),
+        q0s[done],
+        seed=kw["seeds"][done],
+        **{k: v for k, v in kw.items() if k not in ("seeds", "threads")},
+    )
     _same(single, B[done])
 
 
@@ -167,8 +189,16 @@ def test_a_diverging_single_run_raises_the_same_error(plant, nominal):
     errs = []
     for run in (lambda f, *a, **k: f(*a, **k), on_reference):
         with pytest.raises(SimulationDivergedError) as e:
-            run(simulate, plant, ftsmc.ANFNFSMC(nominal, alpha2=50.0), PaperExponential(), [50.0, -40.0], T=0.5,
-                dt=2e-3, max_abs_state=1e3)
+            run(
+                simulate,
+                plant,
+                ftsmc.ANFNFSMC(nominal, alpha2=50.0),
+                PaperExponential(),
+                [50.0, -40.0],
+                T=0.5,
+                dt=2e-3,
+                max_abs_state=1e3,
+            )
         errs.append(e.value)
     assert str(errs[0]) == str(errs[1]) and np.array_equal(errs[0].state, errs[1].state)
 
@@ -178,8 +208,15 @@ def test_compiled_loop_on_panda_every_step_logged(case):
     robot = ftsmc.load_robot("panda")
     n = robot.nv
     ref = ftsmc.Sinusoid(offset=robot.neutral() + 0.2, amplitude=[0.2] * n, frequency=0.5)
-    a, b = _both(robot.perturbed(1.1), ftsmc.ANFNFSMC(robot), ref, robot.neutral() + 0.3, T=0.05, dt=1e-3,
-                 **OPTIONS[case] if case == "continuous" else dict(control_period=2e-3))
+    a, b = _both(
+        robot.perturbed(1.1),
+        ftsmc.ANFNFSMC(robot),
+        ref,
+        robot.neutral() + 0.3,
+        T=0.05,
+        dt=1e-3,
+        **OPTIONS[case] if case == "continuous" else dict(control_period=2e-3),
+    )
     _same(a, b)
 
 
@@ -206,14 +243,16 @@ class _Raising(Controller):
 def test_a_kernel_that_raises_in_the_compiled_loop_raises_its_own_error(plant, nominal):
     """Its own exception, chained under one error naming the law and the instant."""
     ctrl = _Raising(nominal)
-    with pytest.raises(ftsmc.errors.KernelError,
-                       match=r"^the law 'test_raising_compiled' raised ZeroDivisionError: .* at t = 0 s$") as err:
+    with pytest.raises(
+        ftsmc.errors.KernelError, match=r"^the law 'test_raising_compiled' raised ZeroDivisionError: .* at t = 0 s$"
+    ) as err:
         simulate(plant, ctrl, ftsmc.Constant([0.3, 0.0]), [0.5, 0.0], T=0.01, dt=1e-3)
     assert isinstance(err.value.__cause__, ZeroDivisionError)
 
 
 def test_a_python_law_that_raises_or_returns_nan_is_named(plant):
     """Its exception comes through the loop as itself; a non-finite torque is named (law, instant)."""
+
     def boom(t, q, dq, ref):
         if t > 0.004:
             raise RuntimeError("my law broke")
@@ -221,8 +260,12 @@ def test_a_python_law_that_raises_or_returns_nan_is_named(plant):
 
     with pytest.raises(RuntimeError, match="my law broke"):
         simulate(plant, boom, PaperExponential(), [1, 1], T=0.01, dt=1e-3)
-    with pytest.raises(ftsmc.controllers.ControllerOutputError, match=r"controller '.*nan_law' returned tau as "
-                                                                      r"non-finite values \[nan, 0.0\] at t = 0 s"):
+    with pytest.raises(
+        ftsmc.controllers.ControllerOutputError,
+        match=r"controller '.*nan_law' returned tau as "
+        r"non-finite values \[nan, 0.0\] at t = 0 s",
+    ):
+
         def nan_law(t, q, dq, ref):
             return np.array([np.nan, 0.0])
 
@@ -248,11 +291,15 @@ def test_a_missing_compiled_module_is_said_not_replaced(tmp_path):
         "    ftsmc.simulate(ftsmc.paper_two_link(), lambda t, q, dq, r: -dq, ftsmc.PaperExponential(), [1, 1],\n"
         "                   T=0.01, dt=1e-3)\n"
         "except ftsmc.FtsmcError as e:\n"
-        "    print('PY', type(e).__name__)\n")
+        "    print('PY', type(e).__name__)\n"
+    )
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
-    assert re.search(r"ERR CompiledLoopMissingError ftsmc's compiled closed loop \(ftsmc._loop\) is not built or "
-                     r"cannot be loaded \(blocked for the test\); reinstall ftsmc with `pip install -e .`", p.stdout)
+    assert re.search(
+        r"ERR CompiledLoopMissingError ftsmc's compiled closed loop \(ftsmc._loop\) is not built or "
+        r"cannot be loaded \(blocked for the test\); reinstall ftsmc with `pip install -e .`",
+        p.stdout,
+    )
     assert "PY CompiledLoopMissingError" in p.stdout
 
 
@@ -284,16 +331,24 @@ def test_import_ftsmc_leaves_numba_for_first_use_and_plugins_still_see_dispatche
         "class MyLaw(Controller):\n"
         "    kind = 'my_law_lazy_test'\n"
         "    Params = MyParams\n"
-        "    kernel = my_kernel\n")
-    code = ("import sys, ftsmc\n"
-            "print('numba imported:', 'numba' in sys.modules)\n"
-            f"mod = ftsmc.controllers.load_plugin({str(plugin)!r})\n"
-            "nom = ftsmc.paper_two_link(True)\n"
-            "r = ftsmc.simulate(ftsmc.paper_two_link(), mod.MyLaw(nom), ftsmc.PaperExponential(), [1.0, 1.0], T=0.05,\n"
-            "                   dt=1e-3)\n"
-            "print('ran', r.q.shape, bool((abs(r.e[-1]) < abs(r.e[0])).all()))\n")
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
-                       env={**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path / "nb")})
+        "    kernel = my_kernel\n"
+    )
+    code = (
+        "import sys, ftsmc\n"
+        "print('numba imported:', 'numba' in sys.modules)\n"
+        f"mod = ftsmc.controllers.load_plugin({str(plugin)!r})\n"
+        "nom = ftsmc.paper_two_link(True)\n"
+        "r = ftsmc.simulate(ftsmc.paper_two_link(), mod.MyLaw(nom), ftsmc.PaperExponential(), [1.0, 1.0], T=0.05,\n"
+        "                   dt=1e-3)\n"
+        "print('ran', r.q.shape, bool((abs(r.e[-1]) < abs(r.e[0])).all()))\n"
+    )
+    p = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path / "nb")},
+    )
     assert p.returncode == 0, p.stderr
     assert "numba imported: False" in p.stdout
     assert "ran (51, 2)" in p.stdout

@@ -1,12 +1,22 @@
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import ftsmc
-from ftsmc import (ANFNFSMC, CONTROLLERS, NFNFSMC, ANFNFSMCParams, Controller1Params, Controller2Params,
-                   Controller3Params, ParameterError, PaperExponential, UnknownNameError, make_controller)
+from ftsmc import (
+    ANFNFSMC,
+    CONTROLLERS,
+    NFNFSMC,
+    ANFNFSMCParams,
+    Controller1Params,
+    Controller2Params,
+    Controller3Params,
+    PaperExponential,
+    ParameterError,
+    UnknownNameError,
+    make_controller,
+)
 from ftsmc.functions import psi_eps
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
@@ -85,13 +95,20 @@ def test_anfnfsmc_single_system_identity():
         epow = abs(x1) ** (T.gamma1 - 1)
         k = T.eta1 / T.beta
         ratio = ftsmc.psi_ratio(T.varpi, p.eps)
-        u = -(k * abs(T.g) ** (2 - 1 / T.eta1) * np.sign(T.g) + p.alpha1 * T.gamma1 * epow * x2
-              + p.alpha1 * T.eta1 * epow * T.g + k * ratio * R)
+        u = -(
+            k * abs(T.g) ** (2 - 1 / T.eta1) * np.sign(T.g)
+            + p.alpha1 * T.gamma1 * epow * x2
+            + p.alpha1 * T.eta1 * epow * T.g
+            + k * ratio * R
+        )
         h = 1e-7
         sp = surf.value(x1 + h * x2, x2 + h * u)
         sm = surf.value(x1 - h * x2, x2 - h * u)
-        if (surf.terms(x1 + h * x2, x2 + h * u).eta1 != T.eta1 or surf.terms(x1 - h * x2, x2 - h * u).eta1 != T.eta1
-                or abs(abs(x1) - 1) < 1e-5):
+        if (
+            surf.terms(x1 + h * x2, x2 + h * u).eta1 != T.eta1
+            or surf.terms(x1 - h * x2, x2 - h * u).eta1 != T.eta1
+            or abs(abs(x1) - 1) < 1e-5
+        ):
             continue
         sdot = (sp - sm) / (2 * h)
         expected = -p.alpha1 * epow * T.s - psi_eps(T.varpi, p.eps) * R
@@ -100,20 +117,23 @@ def test_anfnfsmc_single_system_identity():
     assert checked > 150
 
 
-@pytest.mark.parametrize("params,match", [
-    (dict(phi1=0.5), r"phi1 must lie in \(0.5, 1\) so that sig\(g\)\^\(2-1/phi1\) stays bounded at g = 0; got 0.5"),
-    (dict(phi1=1.0), r"phi1 must lie in \(0.5, 1\).*got 1.0"),
-    (dict(r1=0.9), r"r1 must lie in \(1, 10\]; got 0.9"),
-    (dict(r1=11.0), r"r1 must lie in \(1, 10\]; got 11.0"),
-    (dict(alpha2=2e6), r"alpha2 must lie in \(0, 1e\+06\]; got 2000000.0"),
-    (dict(r2=1.0), r"r2 must lie in \(1, 10\]; got 1.0"),
-    (dict(phi2=0.0), r"phi2 must lie in \(0, 1\); got 0.0"),
-    (dict(eps=1.0), r"eps must lie in \[1e-09, 1\) so that pi/\(2 eps\) stays finite; got 1.0"),
-    (dict(alpha1=0.0), r"alpha1 must lie in \(0, 1e\+06\]; got 0.0"),
-    (dict(c2=-2), r"c2 must lie in \(0, 1e\+06\]; got -2"),
-    (dict(alpha2=float("nan")), r"alpha2 must be finite; got nan"),
-    (dict(boundary_layer=-1), r"boundary_layer must lie in \[0, 1e\+06\]; got -1"),
-])
+@pytest.mark.parametrize(
+    "params,match",
+    [
+        (dict(phi1=0.5), r"phi1 must lie in \(0.5, 1\) so that sig\(g\)\^\(2-1/phi1\) stays bounded at g = 0; got 0.5"),
+        (dict(phi1=1.0), r"phi1 must lie in \(0.5, 1\).*got 1.0"),
+        (dict(r1=0.9), r"r1 must lie in \(1, 10\]; got 0.9"),
+        (dict(r1=11.0), r"r1 must lie in \(1, 10\]; got 11.0"),
+        (dict(alpha2=2e6), r"alpha2 must lie in \(0, 1e\+06\]; got 2000000.0"),
+        (dict(r2=1.0), r"r2 must lie in \(1, 10\]; got 1.0"),
+        (dict(phi2=0.0), r"phi2 must lie in \(0, 1\); got 0.0"),
+        (dict(eps=1.0), r"eps must lie in \[1e-09, 1\) so that pi/\(2 eps\) stays finite; got 1.0"),
+        (dict(alpha1=0.0), r"alpha1 must lie in \(0, 1e\+06\]; got 0.0"),
+        (dict(c2=-2), r"c2 must lie in \(0, 1e\+06\]; got -2"),
+        (dict(alpha2=float("nan")), r"alpha2 must be finite; got nan"),
+        (dict(boundary_layer=-1), r"boundary_layer must lie in \[0, 1e\+06\]; got -1"),
+    ],
+)
 def test_anfnfsmc_params_rejected(params, match):
     with pytest.raises(ParameterError, match=match):
         ANFNFSMCParams(**params)
@@ -195,8 +215,9 @@ def test_kernels_match_the_numpy_oracle(kind, robot_name):
         np.testing.assert_allclose(ctrl.sliding_variable(t, q, dq, ref(t), xc), s_o, rtol=1e-12, atol=1e-12)
         # and the two torque paths agree: one RNEA vs CRBA + nonLinearEffects
         a_cmd, _, _ = ctrl.command(t, q, dq, ref(t), xc)
-        np.testing.assert_allclose(ctrl.torque(q, dq, a_cmd, "rnea"), ctrl.torque(q, dq, a_cmd, "crba"),
-                                   rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(
+            ctrl.torque(q, dq, a_cmd, "rnea"), ctrl.torque(q, dq, a_cmd, "crba"), rtol=0, atol=1e-12 * scale
+        )
 
 
 def test_compiled_kernel_equals_its_python_source():
@@ -239,8 +260,15 @@ def test_per_joint_adaptation_matches_its_oracle(robot_name):
         np.testing.assert_allclose(dxc, dxc_o, rtol=1e-12, atol=1e-12)
     with pytest.raises(ftsmc.ParameterError, match=r"adaptation must be one of 'paper', 'per_joint'; got 'joint'"):
         ANFNFSMCParams(adaptation="joint")
-    r = ftsmc.simulate(ftsmc.paper_two_link(), ANFNFSMC(NOMINAL, adaptation="per_joint"), PaperExponential(),
-                       [2.0, 0.5], T=6.0, dt=1e-3, disturbance="paper")
+    r = ftsmc.simulate(
+        ftsmc.paper_two_link(),
+        ANFNFSMC(NOMINAL, adaptation="per_joint"),
+        PaperExponential(),
+        [2.0, 0.5],
+        T=6.0,
+        dt=1e-3,
+        disturbance="paper",
+    )
     # it converges on the paper's experiment too (its switching chatters, as the paper's law's does)
     assert r.xc.shape[1] == 6 and {w["kind"] for w in r.warnings} <= {"chattering"}
 

@@ -13,8 +13,9 @@ from ftsmc.sweep import Grid, sweep
 
 def test_sinusoid_step_pulse_and_sum_are_their_formulas():
     t = np.linspace(0.0, 3.0, 301)
-    d = as_disturbance({"kind": "sinusoid", "amplitude": [2.0, 0.5], "frequency": [1.0, 3.0], "phase": [0.0, 1.0],
-                        "offset": 0.25})
+    d = as_disturbance(
+        {"kind": "sinusoid", "amplitude": [2.0, 0.5], "frequency": [1.0, 3.0], "phase": [0.0, 1.0], "offset": 0.25}
+    )
     expect = 0.25 + np.array([2.0, 0.5]) * np.sin(2 * np.pi * np.array([1.0, 3.0]) * t[:, None] + [0.0, 1.0])
     np.testing.assert_allclose(d.sample(t, 2), expect, rtol=0, atol=1e-15)
     step = as_disturbance({"kind": "step", "amplitude": [4.0, -1.0], "t0": 1.0})
@@ -41,14 +42,20 @@ def test_random_torque_has_its_std_bandwidth_and_seed():
     assert not np.allclose(x, as_disturbance({**d.to_dict(), "seed": 8}).sample(t, 2))
 
 
-@pytest.mark.parametrize("bad, message", [
-    ({"kind": "step", "amplitud": 1.0}, r"amplitud must be a key of a 'step' disturbance \(amplitude, t0, duration\)"),
-    ({"kind": "random", "std": -1.0}, r"std must contain only standard deviations \[N·m\] >= 0; got -1.0"),
-    ({"kind": "sinusoid", "frequency": [1.0, -2.0]}, r"frequency must contain only frequencies \[Hz\] >= 0"),
-    ({"kind": "step", "duration": 0.0}, r"duration must be > 0; got 0"),
-    ({"kind": "random", "seed": -3}, r"seed must be an integer >= 0; got -3"),
-    ({"kind": "wave"}, r"unknown disturbance kind 'wave'; choose one of: none, paper, sinusoid, step, random, sum"),
-])
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        (
+            {"kind": "step", "amplitud": 1.0},
+            r"amplitud must be a key of a 'step' disturbance \(amplitude, t0, duration\)",
+        ),
+        ({"kind": "random", "std": -1.0}, r"std must contain only standard deviations \[N·m\] >= 0; got -1.0"),
+        ({"kind": "sinusoid", "frequency": [1.0, -2.0]}, r"frequency must contain only frequencies \[Hz\] >= 0"),
+        ({"kind": "step", "duration": 0.0}, r"duration must be > 0; got 0"),
+        ({"kind": "random", "seed": -3}, r"seed must be an integer >= 0; got -3"),
+        ({"kind": "wave"}, r"unknown disturbance kind 'wave'; choose one of: none, paper, sinusoid, step, random, sum"),
+    ],
+)
 def test_bad_disturbances_are_refused(bad, message):
     with pytest.raises(ftsmc.FtsmcError, match=message):
         as_disturbance(bad)
@@ -62,8 +69,14 @@ def test_friction_is_the_plant_torque_it_is_said_to_be(plant, nominal):
     ctrl = ftsmc.ANFNFSMC(nominal)
     ref = ftsmc.PaperExponential()
     kw = dict(T=1.0, dt=1e-3)
-    a = ftsmc.simulate(plant, ctrl, ref, [2.0, 0.5], friction={"viscous": visc.tolist(), "coulomb": coul.tolist(),
-                                                                "smoothing": eps}, **kw)
+    a = ftsmc.simulate(
+        plant,
+        ctrl,
+        ref,
+        [2.0, 0.5],
+        friction={"viscous": visc.tolist(), "coulomb": coul.tolist(), "smoothing": eps},
+        **kw,
+    )
 
     def d(t, q, v):
         return -(visc * v + coul * np.tanh(v / eps))
@@ -92,16 +105,28 @@ def test_a_delayed_law_sees_the_state_k_periods_before(plant, nominal):
 
 
 def test_the_vocabulary_in_scenarios_toml_and_sweeps(tmp_path):
-    base = Scenario(T=0.3, dt=1e-3, control_period=2e-3, friction={"viscous": 1.0, "coulomb": [2.0, 1.0]},
-                    disturbance={"kind": "sum", "parts": [{"kind": "step", "amplitude": [20.0, 5.0], "t0": 0.1,
-                                                           "duration": 0.02},
-                                                          {"kind": "random", "std": 2.0, "bandwidth": 8.0}]})
+    base = Scenario(
+        T=0.3,
+        dt=1e-3,
+        control_period=2e-3,
+        friction={"viscous": 1.0, "coulomb": [2.0, 1.0]},
+        disturbance={
+            "kind": "sum",
+            "parts": [
+                {"kind": "step", "amplitude": [20.0, 5.0], "t0": 0.1, "duration": 0.02},
+                {"kind": "random", "std": 2.0, "bandwidth": 8.0},
+            ],
+        },
+    )
     again = Scenario.from_toml(base.to_toml())
     assert again == base
     np.testing.assert_array_equal(again.run().q, base.run().q)
-    t = sweep(Grid(base, {"delay": [0, 2], "disturbance.parts": [base.disturbance["parts"][:1],
-                                                                 base.disturbance["parts"]]}), tmp_path,
-              workers=1, progress=False)
+    t = sweep(
+        Grid(base, {"delay": [0, 2], "disturbance.parts": [base.disturbance["parts"][:1], base.disturbance["parts"]]}),
+        tmp_path,
+        workers=1,
+        progress=False,
+    )
     assert len(t) == 4 and not t.failed() and sorted(r["delay"] for r in t.rows) == [0, 0, 2, 2]
     iae = {(r["delay"], len(r["disturbance.parts"])): r["iae"][0] for r in t.rows}
     assert iae[(2, 2)] != iae[(0, 2)] and iae[(0, 1)] != iae[(0, 2)]

@@ -10,12 +10,20 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.parametrize("script", ["paper_two_link.py", "ur5_payload.py", "panda_tracking.py",
-                                    "fixed_time_property.py", "custom_controller.py"])
+@pytest.mark.parametrize(
+    "script",
+    ["paper_two_link.py", "ur5_payload.py", "panda_tracking.py", "fixed_time_property.py", "custom_controller.py"],
+)
 def test_example_runs_and_writes_its_figures(script, tmp_path):
     env = {**os.environ, "FTSMC_QUICK": "1", "FTSMC_EXAMPLES_OUT": str(tmp_path), "MPLBACKEND": "Agg"}
-    p = subprocess.run([sys.executable, str(ROOT / "examples" / script)], cwd=ROOT / "examples", env=env,
-                       capture_output=True, text=True, timeout=600)
+    p = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / script)],
+        cwd=ROOT / "examples",
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert p.returncode == 0, p.stderr[-3000:]
     pngs = list(tmp_path.rglob("*.png"))
     assert pngs and all(f.stat().st_size > 10_000 for f in pngs)
@@ -42,7 +50,9 @@ def test_notebook_executes(name, monkeypatch):
     monkeypatch.setenv("FTSMC_QUICK", "1")
     nb = nbformat.read(ROOT / "notebooks" / name, as_version=4)
     assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), "commit notebooks without outputs"
-    NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()
+    NotebookClient(
+        nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(ROOT / "notebooks")}}
+    ).execute()
     outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
     assert not [o for o in outputs if o.output_type == "error"]
     kinds = {k for o in outputs for k in o.get("data", {})}
@@ -55,8 +65,14 @@ def test_notebook_executes(name, monkeypatch):
 
 def test_adaptive_start_study_runs():
     env = {**os.environ, "FTSMC_QUICK": "1", "MPLBACKEND": "Agg"}
-    p = subprocess.run([sys.executable, str(ROOT / "examples" / "adaptive_start.py")], cwd=ROOT / "examples", env=env,
-                       capture_output=True, text=True, timeout=600)
+    p = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "adaptive_start.py")],
+        cwd=ROOT / "examples",
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert p.returncode == 0, p.stderr[-3000:]
     assert "Theorem 2: reaching within 1.769 s, settled within 4.035 s" in p.stdout
     assert p.stdout.count("settled ") == 4

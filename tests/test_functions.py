@@ -51,7 +51,7 @@ def test_piecewise_exponents_meet_at_one(z, r, phi):
     else:
         assert g == 1.0 and e == phi
     # at |z| = 1 both branches give |z|^exponent = 1, so the choice is immaterial
-    assert 1.0 ** r == 1.0 ** 1.0 == 1.0 ** phi
+    assert 1.0**r == 1.0**1.0 == 1.0**phi
 
 
 def test_lemma3_rhs_sign_and_zero():

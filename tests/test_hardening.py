@@ -19,17 +19,35 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import ftsmc
-from ftsmc import (ANFNFSMCParams, ComputedTorqueParams, Controller1Params, Controller2Params, Controller3Params,
-                   FtsmcError, PaperExponential, Result, ResultFileError, RobotLoadError, Scenario, ScenarioError,
-                   SimulationDivergedError, simulate)
+from ftsmc import (
+    ANFNFSMCParams,
+    ComputedTorqueParams,
+    Controller1Params,
+    Controller2Params,
+    Controller3Params,
+    FtsmcError,
+    PaperExponential,
+    Result,
+    ResultFileError,
+    RobotLoadError,
+    Scenario,
+    ScenarioError,
+    SimulationDivergedError,
+    simulate,
+)
 
 PLANT = ftsmc.paper_two_link(nominal=False)
 NOMINAL = ftsmc.paper_two_link(nominal=True)
 ROOT = Path(__file__).resolve().parents[1]
 
 weird = st.one_of(
-    st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6), st.booleans(), st.none(),
-    st.text(max_size=5), st.lists(st.floats(-5, 5), max_size=3), st.complex_numbers(max_magnitude=5),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(10**6), 10**6),
+    st.booleans(),
+    st.none(),
+    st.text(max_size=5),
+    st.lists(st.floats(-5, 5), max_size=3),
+    st.complex_numbers(max_magnitude=5),
     st.sampled_from([0.0, -0.0, -1.0, 1e308, -1e308, 5e-324, float("nan"), float("inf"), 0.5, 1.0, 2.0]),
 )
 
@@ -57,8 +75,13 @@ def test_params_accept_only_valid_values(cls, data):
     v = getattr(p, name)
     options = next(f.metadata.get("choices") for f in dataclasses.fields(cls) if f.name == name)
     assert (v in options) if options else (isinstance(v, float) and math.isfinite(v))
-    kind = {ANFNFSMCParams: ftsmc.ANFNFSMC, Controller1Params: ftsmc.Controller1, Controller2Params: ftsmc.Controller2,
-            Controller3Params: ftsmc.Controller3, ComputedTorqueParams: ftsmc.ComputedTorque}[cls]
+    kind = {
+        ANFNFSMCParams: ftsmc.ANFNFSMC,
+        Controller1Params: ftsmc.Controller1,
+        Controller2Params: ftsmc.Controller2,
+        Controller3Params: ftsmc.Controller3,
+        ComputedTorqueParams: ftsmc.ComputedTorque,
+    }[cls]
     c = kind(NOMINAL, p)
     ref = PaperExponential()(0.2)
     q, dq = np.array([1.3, 0.2]), np.array([0.1, -0.4])
@@ -69,8 +92,19 @@ def test_params_accept_only_valid_values(cls, data):
 BAD_SIM_ARGS = {
     "T": [0, -1.0, float("nan"), float("inf"), "6", None, [1.0]],
     "dt": [0, -1e-3, float("nan"), float("inf"), "1e-3", 10.0, 0.3],
-    "q0": [[], [1.0], [1.0, 2.0, 3.0], [[1.0, 2.0]], "ab", [float("nan"), 1.0], [1.0, float("inf")], [1 + 2j, 0],
-           np.array(["a", "b"]), {"a": 1}, np.zeros((0,))],
+    "q0": [
+        [],
+        [1.0],
+        [1.0, 2.0, 3.0],
+        [[1.0, 2.0]],
+        "ab",
+        [float("nan"), 1.0],
+        [1.0, float("inf")],
+        [1 + 2j, 0],
+        np.array(["a", "b"]),
+        {"a": 1},
+        np.zeros((0,)),
+    ],
     "dq0": [[1.0], [float("nan"), 0.0], "xy"],
     "log_every": [0, -1, 1.5, True, "2"],
     "torque_limit": [0, -1.0, [1.0], [1.0, -2.0], float("nan"), "big"],
@@ -99,11 +133,13 @@ def test_simulate_rejects_bad_arguments(name, value):
 
 
 def test_simulate_rejects_wrong_objects():
-    for plant, ctrl, ref in [("two_link", ftsmc.ANFNFSMC(NOMINAL), PaperExponential()),
-                             (PLANT, "anfnfsmc", PaperExponential()),
-                             (PLANT, ftsmc.ANFNFSMC(NOMINAL), 3.0),
-                             (PLANT, ftsmc.ANFNFSMC(ftsmc.load_robot("ur5")), PaperExponential()),
-                             (PLANT, ftsmc.ANFNFSMC(NOMINAL), ftsmc.Constant([0.0] * 3))]:
+    for plant, ctrl, ref in [
+        ("two_link", ftsmc.ANFNFSMC(NOMINAL), PaperExponential()),
+        (PLANT, "anfnfsmc", PaperExponential()),
+        (PLANT, ftsmc.ANFNFSMC(NOMINAL), 3.0),
+        (PLANT, ftsmc.ANFNFSMC(ftsmc.load_robot("ur5")), PaperExponential()),
+        (PLANT, ftsmc.ANFNFSMC(NOMINAL), ftsmc.Constant([0.0] * 3)),
+    ]:
         with pytest.raises(FtsmcError) as info:
             simulate(plant, ctrl, ref, [2.0, 0.5], T=0.01, dt=1e-3)
         assert _is_toolkit_error(info.value)
@@ -152,7 +188,7 @@ URDF = (ROOT / "robots" / "two_link" / "two_link.urdf").read_text()
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(cut=st.integers(0, len(URDF) - 1), flip=st.integers(0, len(URDF) - 1))
 def test_truncated_or_corrupted_urdf(tmp_path, cut, flip):
-    for text in (URDF[:cut], URDF[:flip] + "<" + URDF[flip + 1:]):
+    for text in (URDF[:cut], URDF[:flip] + "<" + URDF[flip + 1 :]):
         p = tmp_path / "arm.urdf"
         p.write_text(text)
         try:
@@ -219,8 +255,19 @@ def test_npz_with_pickles_or_wrong_shapes_is_refused(tmp_path):
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_interrupted_cli_leaves_old_or_complete_files(tmp_path, sig):
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "ftsmc.cli", "simulate", "--T", "0.5", "--dt", "1e-3", "--out", str(out),
-           "--no-progress"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "ftsmc.cli",
+        "simulate",
+        "--T",
+        "0.5",
+        "--dt",
+        "1e-3",
+        "--out",
+        str(out),
+        "--no-progress",
+    ]
     t0 = time.monotonic()
     assert subprocess.run(cmd, capture_output=True, timeout=300).returncode == 0
     wall = time.monotonic() - t0
@@ -245,8 +292,16 @@ def test_interrupted_cli_leaves_old_or_complete_files(tmp_path, sig):
 def test_stiff_case_diverges_with_remedy_and_runs_with_torque_limits():
     with pytest.raises(SimulationDivergedError, match=r"Remedy: use a smaller dt \(now 0.001 s\), set torque_limit"):
         simulate(PLANT, ftsmc.ANFNFSMC(NOMINAL), PaperExponential(), [6.0, 5.0], T=1.0, dt=1e-3, disturbance="paper")
-    r = simulate(PLANT, ftsmc.ANFNFSMC(NOMINAL), PaperExponential(), [6.0, 5.0], T=6.0, dt=1e-3, disturbance="paper",
-                 torque_limit=300.0)
+    r = simulate(
+        PLANT,
+        ftsmc.ANFNFSMC(NOMINAL),
+        PaperExponential(),
+        [6.0, 5.0],
+        T=6.0,
+        dt=1e-3,
+        disturbance="paper",
+        torque_limit=300.0,
+    )
     assert np.max(np.abs(r.tau)) <= 300.0 and np.max(np.abs(r.e[r.t > 4])) < 1e-3
 
 
@@ -283,10 +338,19 @@ def test_bit_identical_across_runs_and_processes():
 
 # ----------------------------------------------------------------------------- more entry points
 BAD_FLAG_VALUES = ["nan", "-1", "0", "abc", "inf", "", "1e400"]
-CLI_FLAGS = [("paper", "--dt"), ("paper", "--workers"), ("simulate", "--T"), ("simulate", "--dt"),
-             ("simulate", "--control-period"), ("simulate", "--mass-scale"), ("simulate", "--q0"),
-             ("simulate", "--torque-limit"), ("sweep", "--workers"), ("replay", "--fps"),
-             ("replay", "--exit-after")]
+CLI_FLAGS = [
+    ("paper", "--dt"),
+    ("paper", "--workers"),
+    ("simulate", "--T"),
+    ("simulate", "--dt"),
+    ("simulate", "--control-period"),
+    ("simulate", "--mass-scale"),
+    ("simulate", "--q0"),
+    ("simulate", "--torque-limit"),
+    ("sweep", "--workers"),
+    ("replay", "--fps"),
+    ("replay", "--exit-after"),
+]
 
 
 @pytest.mark.parametrize("cmd,flag", CLI_FLAGS, ids=[f"{c} {f}" for c, f in CLI_FLAGS])
@@ -298,8 +362,11 @@ def test_cli_bad_flag_values_exit_2(cmd, flag, tmp_path, capsys):
         if flag in ("--q0", "--torque-limit") and value in ("-1", "0"):
             continue  # numbers: checked where the scenario is built (below)
         with pytest.raises(SystemExit) as info:
-            main([cmd, *extra, flag, value, "--out", str(tmp_path / "o")] if cmd != "replay" else
-                 [cmd, *extra, flag, value])
+            main(
+                [cmd, *extra, flag, value, "--out", str(tmp_path / "o")]
+                if cmd != "replay"
+                else [cmd, *extra, flag, value]
+            )
         assert info.value.code == 2
         err = capsys.readouterr().err
         assert "error:" in err and "Traceback" not in err
@@ -318,10 +385,18 @@ def test_cli_unwritable_output_is_one_clear_error(tmp_path, capsys):
 @settings(max_examples=150, deadline=None)
 @given(kind=st.sampled_from(["sinusoid", "quintic", "constant", "paper_exponential"]), data=st.data())
 def test_references_reject_bad_fields(kind, data):
-    fields = {"sinusoid": ["offset", "amplitude", "frequency", "phase"], "quintic": ["start", "goal", "duration", "t0"],
-              "constant": ["value"], "paper_exponential": ["k"]}[kind]
-    good = {"sinusoid": {"offset": [0.0, 1.0], "amplitude": [0.1, 0.2]}, "quintic": {"start": [0.0, 0.0],
-            "goal": [1.0, 1.0]}, "constant": {"value": [0.5, 0.5]}, "paper_exponential": {}}[kind]
+    fields = {
+        "sinusoid": ["offset", "amplitude", "frequency", "phase"],
+        "quintic": ["start", "goal", "duration", "t0"],
+        "constant": ["value"],
+        "paper_exponential": ["k"],
+    }[kind]
+    good = {
+        "sinusoid": {"offset": [0.0, 1.0], "amplitude": [0.1, 0.2]},
+        "quintic": {"start": [0.0, 0.0], "goal": [1.0, 1.0]},
+        "constant": {"value": [0.5, 0.5]},
+        "paper_exponential": {},
+    }[kind]
     name = data.draw(st.sampled_from(fields))
     value = data.draw(weird)
     try:
@@ -334,8 +409,10 @@ def test_references_reject_bad_fields(kind, data):
 
 
 @settings(max_examples=100, deadline=None)
-@given(fn=st.sampled_from(["lemma3_tmax", "remark1_bound_35", "remark1_bound_40"]), args=st.lists(weird, min_size=4,
-                                                                                                max_size=4))
+@given(
+    fn=st.sampled_from(["lemma3_tmax", "remark1_bound_35", "remark1_bound_40"]),
+    args=st.lists(weird, min_size=4, max_size=4),
+)
 def test_bounds_reject_bad_parameters_fuzz(fn, args):
     try:
         v = getattr(ftsmc, fn)(*args)
@@ -358,8 +435,10 @@ def test_psi_functions_fuzz(x, eps):
 
 
 @settings(max_examples=60, deadline=None)
-@given(key=st.sampled_from(["params.alpha2", "q0", "seed", "T", "nonexistent", "reference.k", "e0_norm"]),
-       values=st.one_of(st.lists(weird, min_size=1, max_size=3), weird))
+@given(
+    key=st.sampled_from(["params.alpha2", "q0", "seed", "T", "nonexistent", "reference.k", "e0_norm"]),
+    values=st.one_of(st.lists(weird, min_size=1, max_size=3), weird),
+)
 def test_sweep_grid_rejects_bad_axes(key, values):
     from ftsmc.sweep import Grid
 
@@ -390,8 +469,10 @@ SCENARIO_FIELDS = [f.name for f in dataclasses.fields(Scenario)]
 
 
 @settings(max_examples=300, deadline=None)
-@given(key=st.sampled_from(SCENARIO_FIELDS), value=st.one_of(weird, st.dictionaries(st.text(max_size=3), weird,
-                                                                                     max_size=2)))
+@given(
+    key=st.sampled_from(SCENARIO_FIELDS),
+    value=st.one_of(weird, st.dictionaries(st.text(max_size=3), weird, max_size=2)),
+)
 def test_every_scenario_key_rejects_bad_values(key, value):
     try:
         s = Scenario.from_dict({**Scenario().to_dict(), key: value})

@@ -6,14 +6,15 @@ import re
 
 import numpy as np
 import pytest
+from browser import Browser, chromium_path
 
 import ftsmc
 from ftsmc.viz import meshcat as mc
 
-from browser import Browser, chromium_path
-
-needs_browser = pytest.mark.skipif(chromium_path() is None and not os.environ.get("CI"),
-                                   reason="chromium not installed (CI installs it and never skips)")
+needs_browser = pytest.mark.skipif(
+    chromium_path() is None and not os.environ.get("CI"),
+    reason="chromium not installed (CI installs it and never skips)",
+)
 
 EVIL = "a</script><script>window.PWNED=1</script><!--\u2028&amp;"
 
@@ -24,8 +25,9 @@ def two_runs(plant, nominal):
     a ``.npz`` someone sent would hold)."""
     runs = []
     for rate in (1.0, 5.0):
-        r = ftsmc.simulate(plant, ftsmc.ANFNFSMC(nominal, adaptation_rate=rate), ftsmc.PaperExponential(),
-                           [2.0, 0.5], T=0.5, dt=1e-3)
+        r = ftsmc.simulate(
+            plant, ftsmc.ANFNFSMC(nominal, adaptation_rate=rate), ftsmc.PaperExponential(), [2.0, 0.5], T=0.5, dt=1e-3
+        )
         runs.append(r)
     runs[1].meta["scenario"] = {"name": EVIL}
     return runs
@@ -54,8 +56,9 @@ def test_hostile_recording_runs_no_script_in_a_real_browser(two_runs, tmp_path):
         b.wait_for("window.ftsmc && window.ftsmc.ready === true")
         assert b.eval("typeof window.PWNED") == "undefined"
         assert "PWNED" in b.eval("document.title")
-        assert EVIL.replace("\u2028", "") in b.eval("document.getElementById('ftsmc-legend').textContent"
-                                                   ".replace(/\\u2028/g, '')")
+        assert EVIL.replace("\u2028", "") in b.eval(
+            "document.getElementById('ftsmc-legend').textContent.replace(/\\u2028/g, '')"
+        )
         assert b.eval("window.ftsmc.legend[0].text") == EVIL
         assert b.eval("window.ftsmc.runs") == 2
 
@@ -102,30 +105,39 @@ def test_a_frame_name_shared_by_a_fixed_joint_and_its_link_resolves_to_the_link(
     from ftsmc.cli import main
 
     src = (Path(ftsmc.robots.__file__).resolve().parents[2] / "robots" / "two_link" / "two_link.urdf").read_text()
-    urdf = src.replace('<joint name="tip_joint" type="fixed">', '<joint name="hand" type="fixed">') \
-              .replace('<link name="tip"/>', '<link name="hand"/>').replace('link="tip"', 'link="hand"')
+    urdf = (
+        src.replace('<joint name="tip_joint" type="fixed">', '<joint name="hand" type="fixed">')
+        .replace('<link name="tip"/>', '<link name="hand"/>')
+        .replace('link="tip"', 'link="hand"')
+    )
     (tmp_path / "arm.urdf").write_text(urdf)
     robot = ftsmc.load_robot(tmp_path / "arm.urdf", end_effector="hand")
     f = robot.model.frames[robot.end_effector_id]
     assert f.name == "hand" and str(f.type).endswith("BODY")
     heavy = robot.perturbed(payload=2.0)
     assert heavy.model.inertias[2].mass == pytest.approx(robot.model.inertias[2].mass + 2.0)
-    (tmp_path / "s.toml").write_text(f'robot = "arm.urdf"\nee_frame = "hand"\npayload = 1.0\nT = 0.02\ndt = 0.001\n'
-                                     'disturbance = {kind = "none"}\n')
+    (tmp_path / "s.toml").write_text(
+        'robot = "arm.urdf"\nee_frame = "hand"\npayload = 1.0\nT = 0.02\ndt = 0.001\ndisturbance = {kind = "none"}\n'
+    )
     assert main(["simulate", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
 
 
-@pytest.mark.parametrize("tamper, message", [
-    (lambda a: a.update(t=a["t"][::-1].copy()), "the time axis t is not finite and strictly increasing"),
-    (lambda a: a["t"].__setitem__(3, np.nan), "the time axis t is not finite and strictly increasing"),
-    (lambda a: a.update(t=np.zeros(len(a["t"]))), "the time axis t is not finite and strictly increasing"),
-    (lambda a: a.update(format_version=np.array(99)), "format_version 99; this ftsmc reads version 1"),
-    (lambda a: a.update(meta_json=np.array("[1, 2]")), "meta_json is a list, not a table"),
-    (lambda a: a.update(q=a["q"].astype(complex)), "array q holds complex128 values, not real numbers"),
-    (lambda a: a.update(**{k: a[k][:0] for k in ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")}),
-     r"expected \(N,\) with N >= 1 samples"),
-    (lambda a: a.update(tau=a["tau"][:, :1]), "array tau has 1 columns, q has 2"),
-])
+@pytest.mark.parametrize(
+    "tamper, message",
+    [
+        (lambda a: a.update(t=a["t"][::-1].copy()), "the time axis t is not finite and strictly increasing"),
+        (lambda a: a["t"].__setitem__(3, np.nan), "the time axis t is not finite and strictly increasing"),
+        (lambda a: a.update(t=np.zeros(len(a["t"]))), "the time axis t is not finite and strictly increasing"),
+        (lambda a: a.update(format_version=np.array(99)), "format_version 99; this ftsmc reads version 1"),
+        (lambda a: a.update(meta_json=np.array("[1, 2]")), "meta_json is a list, not a table"),
+        (lambda a: a.update(q=a["q"].astype(complex)), "array q holds complex128 values, not real numbers"),
+        (
+            lambda a: a.update(**{k: a[k][:0] for k in ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")}),
+            r"expected \(N,\) with N >= 1 samples",
+        ),
+        (lambda a: a.update(tau=a["tau"][:, :1]), "array tau has 1 columns, q has 2"),
+    ],
+)
 def test_result_load_validates_what_it_reads(two_runs, tmp_path, tamper, message):
     good = two_runs[0].save(tmp_path / "good.npz")
     with np.load(good) as z:
@@ -165,11 +177,14 @@ def test_simulate_keeps_a_files_mode_and_removes_a_killed_runs_staging(tmp_path)
     assert not (out / ".ftsmc-staging-999999999-dead").exists() and mine.is_dir()
 
 
-@pytest.mark.parametrize("out, message", [
-    (lambda n: np.full(n, 1 + 2j), r"returned tau as complex numbers \[\(1\+2j\), \(1\+2j\)\] at t = 0 s"),
-    (lambda n: None, r"returned None for tau at t = 0 s; expected an array of 2 real numbers"),
-    (lambda n: [10 ** 400] * n, r"returned tau as list \[1000.* … at t = 0 s; expected an array of 2 real numbers"),
-])
+@pytest.mark.parametrize(
+    "out, message",
+    [
+        (lambda n: np.full(n, 1 + 2j), r"returned tau as complex numbers \[\(1\+2j\), \(1\+2j\)\] at t = 0 s"),
+        (lambda n: None, r"returned None for tau at t = 0 s; expected an array of 2 real numbers"),
+        (lambda n: [10**400] * n, r"returned tau as list \[1000.* … at t = 0 s; expected an array of 2 real numbers"),
+    ],
+)
 def test_a_python_laws_wrong_output_is_named(plant, out, message):
     with pytest.raises(ftsmc.errors.OutputError, match=message):
         ftsmc.simulate(plant, lambda t, q, dq, ref: out(2), ftsmc.PaperExponential(), [2.0, 0.5], T=0.01, dt=1e-3)
@@ -250,8 +265,10 @@ def _contract_case(case):
         fields = {"kp": param(2.0, "nothere", 10.0)}
     ns = {"__annotations__": {k: float for k in fields}, **fields}
     if case == "check raises ValueError":
+
         def check(self):
             raise ValueError("no")
+
         ns["check"] = check
     P = dataclass(frozen=True)(type("P", (Params,), ns))
     body = {"kind": f"test_contract_{abs(hash(case))}", "Params": P, "kernel": k5 if case == "arity" else k6}
@@ -260,15 +277,18 @@ def _contract_case(case):
     return type("Broken", (Controller,), body)
 
 
-@pytest.mark.parametrize("case, message", [
-    ("bare field", r"Params: .*kp: declare it with ftsmc.controllers.param"),
-    ("range names a missing field", r"Params.kp: its range names 'nothere', which is not a field"),
-    ("check raises ValueError", r"Params: constructing it with its defaults raised ValueError: no"),
-    ("n_states -1", r"n_states must be an integer >= 0 \(or a property\); got -1"),
-    ("n_states 1.5", r"n_states must be an integer >= 0 \(or a property\); got 1.5"),
-    ("n_states '2'", r"n_states must be an integer >= 0 \(or a property\); got '2'"),
-    ("arity", r"kernel takes 5 arguments; a kernel is kernel\(t, y, r, p, m, out\)"),
-])
+@pytest.mark.parametrize(
+    "case, message",
+    [
+        ("bare field", r"Params: .*kp: declare it with ftsmc.controllers.param"),
+        ("range names a missing field", r"Params.kp: its range names 'nothere', which is not a field"),
+        ("check raises ValueError", r"Params: constructing it with its defaults raised ValueError: no"),
+        ("n_states -1", r"n_states must be an integer >= 0 \(or a property\); got -1"),
+        ("n_states 1.5", r"n_states must be an integer >= 0 \(or a property\); got 1.5"),
+        ("n_states '2'", r"n_states must be an integer >= 0 \(or a property\); got '2'"),
+        ("arity", r"kernel takes 5 arguments; a kernel is kernel\(t, y, r, p, m, out\)"),
+    ],
+)
 def test_the_plugin_contract_is_checked_when_the_class_is_defined(case, message):
     from ftsmc.controllers import CONTROLLERS
 
@@ -278,8 +298,15 @@ def test_the_plugin_contract_is_checked_when_the_class_is_defined(case, message)
     assert set(CONTROLLERS) == before  # nothing half-registered
 
 
-@pytest.mark.parametrize("command", [["bench", "--quick"], ["paper"], ["compare", "--quick"],
-                                     ["tune", "--arm", "two_link", "--controller", "anfnfsmc"]])
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["bench", "--quick"],
+        ["paper"],
+        ["compare", "--quick"],
+        ["tune", "--arm", "two_link", "--controller", "anfnfsmc"],
+    ],
+)
 def test_readme_markers_in_reverse_are_refused_before_anything_runs(tmp_path, capsys, command):
     import time
 
@@ -289,8 +316,14 @@ def test_readme_markers_in_reverse_are_refused_before_anything_runs(tmp_path, ca
     readme = tmp_path / "README.md"
     readme.write_text(f"x\n<!-- {marker}:end -->\nold\n<!-- {marker}:begin -->\n")
     t0 = time.monotonic()
-    assert main([*command, "--readme", str(readme), "--out", str(tmp_path / "o")] if command[0] != "bench"
-                else [*command, "--readme", str(readme)]) == 2
+    assert (
+        main(
+            [*command, "--readme", str(readme), "--out", str(tmp_path / "o")]
+            if command[0] != "bench"
+            else [*command, "--readme", str(readme)]
+        )
+        == 2
+    )
     assert time.monotonic() - t0 < 5 and not (tmp_path / "o").exists()
     assert f"has '<!-- {marker}:end -->' before '<!-- {marker}:begin -->'" in capsys.readouterr().err
 
@@ -332,10 +365,12 @@ def _two_link_urdf() -> str:
     return (Path(ftsmc.robots.__file__).resolve().parents[2] / "robots" / "two_link" / "two_link.urdf").read_text()
 
 
-_DUMMY = ('<joint name="{n}_joint" type="fixed"><parent link="{p}"/><child link="{n}"/>'
-          '<origin xyz="0.1 0 0" rpy="0 0 0.3"/></joint>'
-          '<link name="{n}"><inertial><mass value="1e-8"/><origin xyz="0 0 0"/>'
-          '<inertia ixx="1e-8" iyy="1e-8" izz="1e-8" ixy="1e-8" ixz="1e-8" iyz="1e-8"/></inertial></link>')
+_DUMMY = (
+    '<joint name="{n}_joint" type="fixed"><parent link="{p}"/><child link="{n}"/>'
+    '<origin xyz="0.1 0 0" rpy="0 0 0.3"/></joint>'
+    '<link name="{n}"><inertial><mass value="1e-8"/><origin xyz="0 0 0"/>'
+    '<inertia ixx="1e-8" iyy="1e-8" izz="1e-8" ixy="1e-8" ixz="1e-8" iyz="1e-8"/></inertial></link>'
+)
 
 
 def test_placeholder_links_fixed_to_a_moving_link_are_merged_before_they_are_judged(tmp_path):
@@ -345,8 +380,9 @@ def test_placeholder_links_fixed_to_a_moving_link_are_merged_before_they_are_jud
 
     real = '<inertia ixx="0.01" iyy="0.012" izz="0.008" ixy="0" ixz="0" iyz="0"/>'  # links of a real arm
     urdf = re.sub(r"<inertia [^>]*/>", real, _two_link_urdf())
-    urdf = urdf.replace("</robot>", _DUMMY.format(n="right_hand", p="link2")
-                        + _DUMMY.format(n="right_l1_2", p="link1") + "</robot>")
+    urdf = urdf.replace(
+        "</robot>", _DUMMY.format(n="right_hand", p="link2") + _DUMMY.format(n="right_l1_2", p="link1") + "</robot>"
+    )
     (tmp_path / "arm.urdf").write_text(urdf)
     robot = ftsmc.load_robot(tmp_path / "arm.urdf")
     assert robot.nv == 2
@@ -409,8 +445,9 @@ def test_unclear_inputs_get_clear_errors(tmp_path, capsys):
     (tmp_path / "heavy.urdf").write_text(heavy)
     with pytest.raises(ftsmc.RobotLoadError, match=r"has mass 1e\+300 kg .* a manipulator's link has at most"):
         ftsmc.load_robot(tmp_path / "heavy.urdf")
-    two = src.replace("</robot>", '<joint name="again" type="fixed"><parent link="base"/><child link="link2"/>'
-                                  "</joint></robot>")
+    two = src.replace(
+        "</robot>", '<joint name="again" type="fixed"><parent link="base"/><child link="link2"/></joint></robot>'
+    )
     (tmp_path / "two.urdf").write_text(two)
     with pytest.raises(ftsmc.RobotLoadError, match=r"link 'link2' is the child of two joints \('joint2' and 'again'\)"):
         ftsmc.load_robot(tmp_path / "two.urdf")
@@ -429,9 +466,27 @@ def test_an_interrupted_sweep_stops_promptly_and_keeps_what_finished(tmp_path):
     f.write_text("[base]\ndt = 1e-5\n[grid]\nseed = [0]\n[zip]\nT = [0.05, 30.0, 30.0, 30.0]\n")  # 1 quick, 3 long
     out = tmp_path / "o"
     env = {**os.environ, "FTSMC_HEADLESS": "1"}
-    p = subprocess.Popen([sys.executable, "-m", "ftsmc.cli", "sweep", str(f), "--out", str(out), "--workers", "2",
-                          "--chunk-size", "1", "--no-progress"], env=env, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "ftsmc.cli",
+            "sweep",
+            str(f),
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+            "--chunk-size",
+            "1",
+            "--no-progress",
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     log = out / "results.jsonl"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (log.is_file() and log.read_text().count("\n") >= 2):
@@ -471,8 +526,11 @@ def test_a_pages_own_error_is_named_when_it_does_not_become_ready(tmp_path):
     page = tmp_path / "p.html"
     page.write_text("<script>function tint(m) { m.clone(); } tint({});</script>")
     with Chromium((200, 100), timeout=3) as b:
-        with pytest.raises(BrowserError, match=r"did not become ready within 3 s; the page raised: TypeError: "
-                                                r"m.clone is not a function"):
+        with pytest.raises(
+            BrowserError,
+            match=r"did not become ready within 3 s; the page raised: TypeError: "
+            r"m.clone is not a function",
+        ):
             b.open(page.as_uri(), "window.ftsmc && window.ftsmc.ready === true", timeout=3)
 
 
@@ -480,8 +538,11 @@ def test_an_unreadable_mesh_is_left_out_and_named_not_a_traceback(tmp_path):
     (tmp_path / "zeros.stl").write_bytes(bytes(4096))
     (tmp_path / "text.dae").write_text("root:x:0:0:root:/root:/bin/bash\n")
     urdf = _two_link_urdf().replace(
-        '<link name="link1">', '<link name="link1"><visual><geometry><mesh filename="zeros.stl"/></geometry></visual>'
-        '<visual><geometry><mesh filename="text.dae"/></geometry></visual>', 1)
+        '<link name="link1">',
+        '<link name="link1"><visual><geometry><mesh filename="zeros.stl"/></geometry></visual>'
+        '<visual><geometry><mesh filename="text.dae"/></geometry></visual>',
+        1,
+    )
     (tmp_path / "arm.urdf").write_text(urdf)
     robot = ftsmc.load_robot(tmp_path / "arm.urdf")
     geom, missing = robot.visuals()

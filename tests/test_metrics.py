@@ -45,10 +45,20 @@ def test_late_window_is_the_second_half():
 
 
 def _result(t, tau, xc=None, meta=None):
-    n = tau.shape[1]
     z = np.zeros_like(tau)
-    return Result(t=t, q=z, dq=z, qd=z, dqd=z, e=z, de=z, s=z, tau=tau, xc=np.zeros((len(t), 0)) if xc is None
-                  else xc, meta=meta or {})
+    return Result(
+        t=t,
+        q=z,
+        dq=z,
+        qd=z,
+        dqd=z,
+        e=z,
+        de=z,
+        s=z,
+        tau=tau,
+        xc=np.zeros((len(t), 0)) if xc is None else xc,
+        meta=meta or {},
+    )
 
 
 def test_chattering_warning_names_the_joint_and_its_figures():
@@ -76,8 +86,16 @@ def test_adaptive_runaway_warning_names_the_term():
 
 
 def test_metrics_and_the_simulate_cli_report_chattering(plant, nominal):
-    res = ftsmc.simulate(plant, ftsmc.ANFNFSMC(nominal), ftsmc.PaperExponential(), [2.0, 0.5], T=1.0, dt=1e-3,
-                         noise_std=[1e-3, 1e-2], seed=1)
+    res = ftsmc.simulate(
+        plant,
+        ftsmc.ANFNFSMC(nominal),
+        ftsmc.PaperExponential(),
+        [2.0, 0.5],
+        T=1.0,
+        dt=1e-3,
+        noise_std=[1e-3, 1e-2],
+        seed=1,
+    )
     m = res.metrics()
     assert len(m.torque_variation) == 2 and len(m.torque_hf_share) == 2
     d = m.to_dict()

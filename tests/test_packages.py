@@ -28,8 +28,10 @@ def _stl(path: Path, size: float = 0.05) -> None:
             fh.write(struct.pack("<3f", 0, 0, 0) + b"".join(struct.pack("<3f", *v[i]) for i in f) + b"\0\0")
 
 
-_INERTIAL = ('<inertial><origin xyz="0 0 {z}"/><mass value="{m}"/><inertia ixx="{i}" iyy="{i}" izz="{i}" '
-             'ixy="0" ixz="0" iyz="0"/></inertial>')
+_INERTIAL = (
+    '<inertial><origin xyz="0 0 {z}"/><mass value="{m}"/><inertia ixx="{i}" iyy="{i}" izz="{i}" '
+    'ixy="0" ixz="0" iyz="0"/></inertial>'
+)
 
 
 def _link(name, mesh=None, m=1.0, z=0.15):
@@ -39,8 +41,10 @@ def _link(name, mesh=None, m=1.0, z=0.15):
 
 def _joint(name, jtype, parent, child, axis="0 0 1", z=0.3, extra=""):
     lim = '<limit effort="50" velocity="3" lower="-2.8" upper="2.8"/>' if jtype in ("revolute", "prismatic") else ""
-    return (f'<joint name="{name}" type="{jtype}"><parent link="{parent}"/><child link="{child}"/>'
-            f'<origin xyz="0 0 {z}"/><axis xyz="{axis}"/>{lim}{extra}</joint>')
+    return (
+        f'<joint name="{name}" type="{jtype}"><parent link="{parent}"/><child link="{child}"/>'
+        f'<origin xyz="0 0 {z}"/><axis xyz="{axis}"/>{lim}{extra}</joint>'
+    )
 
 
 def make_ros_tree(root: Path) -> Path:
@@ -51,8 +55,9 @@ def make_ros_tree(root: Path) -> Path:
     src = root / "ws" / "src"
     arm = src / "my_arm_description-main"
     (arm / "package.xml").parent.mkdir(parents=True)
-    (arm / "package.xml").write_text("<package format='2'><name>my_arm_description</name><version>1.0.0"
-                                     "</version></package>")
+    (arm / "package.xml").write_text(
+        "<package format='2'><name>my_arm_description</name><version>1.0.0</version></package>"
+    )
     grip = src / "my_gripper"
     grip.mkdir()
     (grip / "package.xml").write_text("<package><name>my_gripper</name></package>")
@@ -63,13 +68,14 @@ def make_ros_tree(root: Path) -> Path:
     urdf.parent.mkdir(parents=True)
     links = [_link("base_link", "package://my_arm_description/meshes/link0.STL", z=0.0)]
     links += [_link(f"link{i}", f"package://my_arm_description/meshes/link{i}.STL") for i in range(1, 4)]
-    links += [_link("tool_link", "package://my_gripper/meshes/finger.stl", m=0.3, z=0.05),
-              '<link name="camera_link"/>']
-    joints = [_joint("j1", "continuous", "base_link", "link1", z=0.1),
-              _joint("j2", "revolute", "link1", "link2", axis="0 1 0"),
-              _joint("j3", "continuous", "link2", "link3", axis="0 1 0"),
-              _joint("j4", "revolute", "link3", "tool_link", axis="0 0 1"),
-              _joint("camera_joint", "fixed", "tool_link", "camera_link", z=0.05)]
+    links += [_link("tool_link", "package://my_gripper/meshes/finger.stl", m=0.3, z=0.05), '<link name="camera_link"/>']
+    joints = [
+        _joint("j1", "continuous", "base_link", "link1", z=0.1),
+        _joint("j2", "revolute", "link1", "link2", axis="0 1 0"),
+        _joint("j3", "continuous", "link2", "link3", axis="0 1 0"),
+        _joint("j4", "revolute", "link3", "tool_link", axis="0 0 1"),
+        _joint("camera_joint", "fixed", "tool_link", "camera_link", z=0.05),
+    ]
     urdf.write_text(f'<?xml version="1.0"?><robot name="my_arm">{"".join(links)}{"".join(joints)}</robot>')
     return urdf
 
@@ -91,8 +97,7 @@ def test_ros_package_tree_loads_simulates_and_records(ros_arm, tmp_path, monkeyp
     assert find_package("my_gripper", ros_arm)[0].name == "my_gripper"  # a sibling package
     plant = robot.perturbed(mass_scale=1.2, payload=0.5)
     ref = ftsmc.Sinusoid(offset=[3.5, 0.2, -0.3, 0.1], amplitude=[0.3] * 4, frequency=0.5)
-    res = ftsmc.simulate(plant, ftsmc.ANFNFSMC(robot, adaptation_rate=10.0), ref, [3.7, 0.3, -0.2, 0.0],
-                         T=1.0, dt=1e-3)
+    res = ftsmc.simulate(plant, ftsmc.ANFNFSMC(robot, adaptation_rate=10.0), ref, [3.7, 0.3, -0.2, 0.0], T=1.0, dt=1e-3)
     assert res.q.shape == (1001, 4) and np.abs(res.e[-1]).max() < 0.05
     assert res.q[:, 0].min() > 3.0  # angles stay unwrapped, in rad
     geom, missing = robot.visuals()
@@ -106,8 +111,11 @@ def test_continuous_joints_equal_revolute_ones(tmp_path):
     share = ftsmc.robots._erd_share()
     cont = share / "example-robot-data/robots/double_pendulum_description/urdf/double_pendulum_continuous.urdf"
     text = cont.read_text()
-    rev = re.sub(r'(<joint[^>]*)type="continuous"([^>]*>)',
-                 r'\1type="revolute"\2<limit lower="-100" upper="100" effort="100" velocity="100"/>', text)
+    rev = re.sub(
+        r'(<joint[^>]*)type="continuous"([^>]*>)',
+        r'\1type="revolute"\2<limit lower="-100" upper="100" effort="100" velocity="100"/>',
+        text,
+    )
     (tmp_path / "rev.urdf").write_text(rev)
     a, b = ftsmc.load_robot(cont), ftsmc.load_robot(tmp_path / "rev.urdf")
     assert (a.nq, a.nv, b.nq, b.nv) == (4, 2, 2, 2)
@@ -127,9 +135,14 @@ def test_erd_kinova_by_path_with_continuous_joints(tmp_path):
     robot = ftsmc.load_robot(path)
     assert (robot.nq, robot.nv) == (9, 6) and len(robot.continuous_joints) == 3
     n = robot.nv
-    res = ftsmc.simulate(robot.perturbed(1.1, 0.3), ftsmc.ANFNFSMC(robot, adaptation_rate=10.0),
-                         ftsmc.Sinusoid(offset=[0.5] * n, amplitude=[0.3] * n, frequency=0.5),
-                         np.full(n, 0.6), T=0.5, dt=1e-3)
+    res = ftsmc.simulate(
+        robot.perturbed(1.1, 0.3),
+        ftsmc.ANFNFSMC(robot, adaptation_rate=10.0),
+        ftsmc.Sinusoid(offset=[0.5] * n, amplitude=[0.3] * n, frequency=0.5),
+        np.full(n, 0.6),
+        T=0.5,
+        dt=1e-3,
+    )
     assert np.all(np.isfinite(res.q)) and res.meta["joint_names"] == robot.joint_names
     assert mc.robot_of(res).nq == 9
 
@@ -143,8 +156,11 @@ def test_package_search_order_and_errors(ros_arm, tmp_path, monkeypatch):
     monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
     miss = missing_meshes(lone)
     assert len(miss) == 5
-    assert re.match(r"package://my_arm_description/meshes/link0.STL: package 'my_arm_description' not found "
-                    r"\(searched: .*elsewhere, ", miss[0])
+    assert re.match(
+        r"package://my_arm_description/meshes/link0.STL: package 'my_arm_description' not found "
+        r"\(searched: .*elsewhere, ",
+        miss[0],
+    )
     monkeypatch.setenv("ROS_PACKAGE_PATH", str(tmp_path / "ws" / "src"))
     assert missing_meshes(lone) == []
     # explicit package_dirs come first: a second copy of the package there wins
@@ -180,10 +196,16 @@ def test_floating_planar_and_mimic_joints_are_refused_by_name(tmp_path):
     p = _joint_urdf(tmp_path, _joint("free", "floating", "a", "b") + _joint("j", "revolute", "b", "c"))
     with pytest.raises(ftsmc.RobotLoadError, match=r"joint 'free' is of type 'floating'; ftsmc simulates fixed-base"):
         ftsmc.load_robot(p)
-    p = _joint_urdf(tmp_path, _joint("j1", "revolute", "a", "b")
-                    + _joint("j2", "revolute", "b", "c", extra='<mimic joint="j1" multiplier="1"/>'))
-    with pytest.raises(ftsmc.RobotLoadError, match=r"joint 'j2' mimics joint 'j1'; mimic joints are not supported: "
-                                                   r"lock it \(lock_joints = \['j2'\]\)"):
+    p = _joint_urdf(
+        tmp_path,
+        _joint("j1", "revolute", "a", "b")
+        + _joint("j2", "revolute", "b", "c", extra='<mimic joint="j1" multiplier="1"/>'),
+    )
+    with pytest.raises(
+        ftsmc.RobotLoadError,
+        match=r"joint 'j2' mimics joint 'j1'; mimic joints are not supported: "
+        r"lock it \(lock_joints = \['j2'\]\)",
+    ):
         ftsmc.load_robot(p)
     assert ftsmc.load_robot(p, lock_joints=["j2"]).nv == 1
     model = pin.Model()
@@ -203,9 +225,17 @@ def test_lock_joints_at_an_angle(ros_arm):
 
 
 def test_scenario_and_cli_robot_keys_and_replay_of_a_moved_description(ros_arm, tmp_path):
-    scn = ftsmc.Scenario(robot=str(ros_arm), q0=[0.1, 0.2], lock_joints={"j1": 0.5, "j3": 0.0}, ee_frame="link2",
-                         reference={"kind": "constant", "value": [0.2, 0.1]}, disturbance={"kind": "none"},
-                         payload=0.5, T=0.2, dt=1e-3)
+    scn = ftsmc.Scenario(
+        robot=str(ros_arm),
+        q0=[0.1, 0.2],
+        lock_joints={"j1": 0.5, "j3": 0.0},
+        ee_frame="link2",
+        reference={"kind": "constant", "value": [0.2, 0.1]},
+        disturbance={"kind": "none"},
+        payload=0.5,
+        T=0.2,
+        dt=1e-3,
+    )
     back = ftsmc.Scenario.from_toml(scn.to_toml())
     assert back == scn and back.robots()[0].end_effector == "link2"
     with pytest.raises(ftsmc.ScenarioError, match=r"lock_joints.j1: expected a finite angle \[rad\], got 'x'"):
@@ -216,12 +246,27 @@ def test_scenario_and_cli_robot_keys_and_replay_of_a_moved_description(ros_arm, 
     env.pop("ROS_PACKAGE_PATH", None)
 
     def run(*args):
-        return subprocess.run([sys.executable, "-m", "ftsmc.cli", *args], capture_output=True, text=True, env=env,
-                              timeout=300)
+        return subprocess.run(
+            [sys.executable, "-m", "ftsmc.cli", *args], capture_output=True, text=True, env=env, timeout=300
+        )
 
     out = tmp_path / "run"
-    p = run("simulate", "--robot", str(ros_arm), "--lock-joint", "j2=0.3", "--ee-frame", "link3", "--payload", "0.2",
-            "--T", "0.3", "--out", str(out), "--no-progress")
+    p = run(
+        "simulate",
+        "--robot",
+        str(ros_arm),
+        "--lock-joint",
+        "j2=0.3",
+        "--ee-frame",
+        "link3",
+        "--payload",
+        "0.2",
+        "--T",
+        "0.3",
+        "--out",
+        str(out),
+        "--no-progress",
+    )
     assert p.returncode == 0, p.stderr
     res = ftsmc.Result.load(out / "run.npz")
     assert res.nv == 3 and res.meta["joint_names"] == ["j1", "j3", "j4"]
@@ -235,30 +280,52 @@ def test_scenario_and_cli_robot_keys_and_replay_of_a_moved_description(ros_arm, 
     assert p.returncode == 0, p.stderr
     assert (tmp_path / "b.html").stat().st_size > 100_000 and "warning" not in p.stderr
     p = run("replay", str(out / "run.npz"), "--html", str(tmp_path / "c.html"), "--robot", "ur5")
-    assert p.returncode == 2 and "ur5 has no joint 'j2', which the run locked; the run's joints are ['j1', 'j3', 'j4']" in p.stderr
-    p = run("replay", str(out / "run.npz"), "--html", str(tmp_path / "c.html"), "--robot", "ur5", "--lock-joint",
-            "wrist_3_joint")
+    assert (
+        p.returncode == 2
+        and "ur5 has no joint 'j2', which the run locked; the run's joints are ['j1', 'j3', 'j4']" in p.stderr
+    )
+    p = run(
+        "replay",
+        str(out / "run.npz"),
+        "--html",
+        str(tmp_path / "c.html"),
+        "--robot",
+        "ur5",
+        "--lock-joint",
+        "wrist_3_joint",
+    )
     assert p.returncode == 2 and "has 5 joints but the run has 3" in p.stderr
 
 
 def test_a_robot_folder_with_its_sidecar(ros_arm):
     """NAME.toml beside NAME.urdf: what URDF cannot hold, the same convention as robots/two_link/."""
     side = ros_arm.with_suffix(".toml")
-    side.write_text('armature = [0.1, 0.2, 0.3]\ngravity = 3.7\nend_effector = "link3"\nlock_joints = {j4 = 0.5}\n'
-                    'nominal_masses = [0.8, 0.8, 0.8]\n[closed_form]\nnote = "mine"\n')
+    side.write_text(
+        'armature = [0.1, 0.2, 0.3]\ngravity = 3.7\nend_effector = "link3"\nlock_joints = {j4 = 0.5}\n'
+        'nominal_masses = [0.8, 0.8, 0.8]\n[closed_form]\nnote = "mine"\n'
+    )
     plant, nominal = ftsmc.load_robot(ros_arm), ftsmc.load_robot(ros_arm, nominal=True)
     assert plant.joint_names == ["j1", "j2", "j3"] and plant.end_effector == "link3"
     np.testing.assert_array_equal(plant.model.armature, [0.1, 0.2, 0.3])
     assert plant.model.gravity.linear[2] == -3.7
     assert nominal.name == "my_arm (nominal)" and nominal.total_mass() == pytest.approx(2.4)
     assert plant.total_mass() == pytest.approx(3.3)  # links 1-3 and the tool (welded beyond the locked j4)
-    scn = ftsmc.Scenario(robot=str(ros_arm), q0=[0.0, 0.1, 0.2], reference={"kind": "constant", "value": [0, 0, 0]},
-                         disturbance={"kind": "none"}, T=0.1, dt=1e-3)
+    scn = ftsmc.Scenario(
+        robot=str(ros_arm),
+        q0=[0.0, 0.1, 0.2],
+        reference={"kind": "constant", "value": [0, 0, 0]},
+        disturbance={"kind": "none"},
+        T=0.1,
+        dt=1e-3,
+    )
     p, n = scn.robots()
     assert n.total_mass() == pytest.approx(2.4) and p.total_mass() == pytest.approx(3.3)
     side.write_text("armatur = [0.1]\n")
-    with pytest.raises(ftsmc.RobotLoadError, match=r"my_arm.toml: unknown key 'armatur'; valid keys: armature, "
-                                                   r"closed_form, end_effector, gravity, lock_joints, nominal_masses"):
+    with pytest.raises(
+        ftsmc.RobotLoadError,
+        match=r"my_arm.toml: unknown key 'armatur'; valid keys: armature, "
+        r"closed_form, end_effector, gravity, lock_joints, nominal_masses",
+    ):
         ftsmc.load_robot(ros_arm)
     side.write_text("armature = [0.1]\n")
     with pytest.raises(ftsmc.RobotLoadError, match=r"my_arm.toml: armature has 1 values for 4 joints"):

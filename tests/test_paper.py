@@ -70,8 +70,14 @@ def test_short_reproduction_measures_from_runs(short_run):
 
 def _fake(section, case, settle, reach, iae=(1.0, 1.0), itae=(1.0, 1.0), steady=(1e-3, 1e-3)):
     m = {"total_settling_time": settle, "total_reaching_time": reach, "iae": list(iae), "itae": list(itae)}
-    return P.CaseOutcome(section, case, Scenario(), metrics=m, fine={"settling_time": [settle], "reaching_time": [reach]},
-                         steady_max_error=list(steady))
+    return P.CaseOutcome(
+        section,
+        case,
+        Scenario(),
+        metrics=m,
+        fine={"settling_time": [settle], "reaching_time": [reach]},
+        steady_max_error=list(steady),
+    )
 
 
 def _claims(outcomes, tmp_path):
@@ -81,8 +87,14 @@ def _claims(outcomes, tmp_path):
 
 
 def test_claim_logic_5_3(tmp_path):
-    good = {"5.3": {"P1": _fake("5.3", "P1", 1.5, 0.4), "P2": _fake("5.3", "P2", 1.4, 0.4),
-                    "P3": _fake("5.3", "P3", 0.9, 0.6), "P4": _fake("5.3", "P4", 1.3, 0.2)}}
+    good = {
+        "5.3": {
+            "P1": _fake("5.3", "P1", 1.5, 0.4),
+            "P2": _fake("5.3", "P2", 1.4, 0.4),
+            "P3": _fake("5.3", "P3", 0.9, 0.6),
+            "P4": _fake("5.3", "P4", 1.3, 0.2),
+        }
+    }
     c = _claims(good, tmp_path)
     assert c["5.3.p3_fastest_convergence"]
     assert c["5.3.p4_fastest_reaching"]
@@ -106,8 +118,10 @@ def test_claim_logic_5_1_and_5_4(tmp_path):
     assert not c["5.1.errors_within_2s"]
     assert not c["5.1.sliding_within_1s"]
     t1 = P.TABLE1
-    runs = {k: _fake("5.4", k, 2.0, 0.5, iae=(t1[(k, 1)][0], t1[(k, 2)][0]), itae=(t1[(k, 1)][1], t1[(k, 2)][1]))
-            for k in P.COMPARISON}
+    runs = {
+        k: _fake("5.4", k, 2.0, 0.5, iae=(t1[(k, 1)][0], t1[(k, 2)][0]), itae=(t1[(k, 1)][1], t1[(k, 2)][1]))
+        for k in P.COMPARISON
+    }
     c = _claims({"5.4": runs}, tmp_path)
     assert c["5.4.table1_smallest"]
     assert c["5.4.table1_within_10pct"]
@@ -127,7 +141,7 @@ def test_readme_section_is_regenerated(short_run, tmp_path):
     out, rep = short_run
     readme = tmp_path / "README.md"
     readme.write_text("intro\n<!-- paper:begin -->\nold\n<!-- paper:end -->\noutro\n")
-    P.update_readme(readme, rep, "docs/paper/fig12.png")
+    P.update_readme(readme, rep, "paper/fig12.png")
     text = readme.read_text()
     assert text.startswith("intro\n<!-- paper:begin -->\nReproduced by `ftsmc paper`") and text.endswith("outro\n")
     assert "| Proposed controller | 1 |" in text and "old" not in text

@@ -8,14 +8,23 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import oracle
 import pytest
 from numba import njit
 
 import ftsmc
-import oracle
 from ftsmc import PaperExponential, simulate, simulate_batch
-from ftsmc.controllers import (CONTROLLERS, JIT, Controller, ControllerOutputError, Params, PluginError, PythonLaw,
-                               gain, load_plugin)
+from ftsmc.controllers import (
+    CONTROLLERS,
+    JIT,
+    Controller,
+    ControllerOutputError,
+    Params,
+    PluginError,
+    PythonLaw,
+    gain,
+    load_plugin,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "slotine_li.py"
@@ -60,10 +69,17 @@ def test_plugin_registers_where_defined_and_runs_single_and_batched(slotine):
         np.testing.assert_array_equal(res.tau, one.tau)
     assert not np.array_equal(batch[0].q, batch[2].q)
     # the scenario path: by kind, with the plugin named, parameters checked by the declared ranges
-    scn = ftsmc.Scenario(robot="ur5", controller="slotine_li", plugins=[str(EXAMPLE)], q0=list(q0),
-                         reference={"kind": "sinusoid", "offset": [0.3] * 6, "amplitude": [0.4] * 6,
-                                    "frequency": 0.6}, disturbance={"kind": "none"}, params={"lam": 4.0, "k": 5.0},
-                         T=0.05, dt=1e-3)
+    scn = ftsmc.Scenario(
+        robot="ur5",
+        controller="slotine_li",
+        plugins=[str(EXAMPLE)],
+        q0=list(q0),
+        reference={"kind": "sinusoid", "offset": [0.3] * 6, "amplitude": [0.4] * 6, "frequency": 0.6},
+        disturbance={"kind": "none"},
+        params={"lam": 4.0, "k": 5.0},
+        T=0.05,
+        dt=1e-3,
+    )
     assert ftsmc.Scenario.from_toml(scn.to_toml()) == scn
     assert scn.run().meta["controller"] == {"kind": "slotine_li", "params": {"lam": 4.0, "k": 5.0}}
     with pytest.raises(ftsmc.ScenarioError, match=r"params.lam: lam must lie in \(0, 1e\+06\]; got -1"):
@@ -92,7 +108,9 @@ def test_a_python_law_equals_the_compiled_law(plant, nominal):
             slow = simulate(plant, Law(), PaperExponential(), [2.0, 0.5], T=0.05, dt=1e-3, disturbance="paper", **kw)
             for k in ("q", "dq", "tau", "xc"):
                 a, b = getattr(fast, k), getattr(slow, k)
-                np.testing.assert_allclose(b, a, rtol=1e-11, atol=1e-11 * np.max(np.abs(a), initial=1.0), err_msg=(kind, k))
+                np.testing.assert_allclose(
+                    b, a, rtol=1e-11, atol=1e-11 * np.max(np.abs(a), initial=1.0), err_msg=(kind, k)
+                )
             assert np.isnan(slow.s).all() and np.isnan(slow.metrics().reaching_time).all()
             assert slow.meta["controller"]["kind"] == "python"
 
@@ -110,12 +128,18 @@ def test_plain_callable_without_states(plant, nominal):
     np.testing.assert_allclose(r.xc[-1], np.array([1.0, 2.0]) * np.exp(-0.1), rtol=1e-10)
 
 
-@pytest.mark.parametrize("ret,match", [
-    (lambda n: np.zeros(n + 1), r"controller 'bad' returned tau as an array of shape \(3,\) at t = 0 s; expected shape \(2,\)"),
-    (lambda n: np.full(n, np.nan), r"controller 'bad' returned tau as non-finite values \[nan, nan\] at t = 0 s"),
-    (lambda n: "x", r"controller 'bad' returned tau as str 'x' at t = 0 s; expected an array of 2 real numbers"),
-    (lambda n: None, r"controller 'bad' returned None for tau at t = 0 s; expected an array of 2 real numbers"),
-])
+@pytest.mark.parametrize(
+    "ret,match",
+    [
+        (
+            lambda n: np.zeros(n + 1),
+            r"controller 'bad' returned tau as an array of shape \(3,\) at t = 0 s; expected shape \(2,\)",
+        ),
+        (lambda n: np.full(n, np.nan), r"controller 'bad' returned tau as non-finite values \[nan, nan\] at t = 0 s"),
+        (lambda n: "x", r"controller 'bad' returned tau as str 'x' at t = 0 s; expected an array of 2 real numbers"),
+        (lambda n: None, r"controller 'bad' returned None for tau at t = 0 s; expected an array of 2 real numbers"),
+    ],
+)
 def test_python_law_bad_output_names_the_law(plant, ret, match):
     law = PythonLaw(lambda t, q, dq, r: ret(q.size), name="bad")
     with pytest.raises(ControllerOutputError, match=match):
@@ -124,8 +148,11 @@ def test_python_law_bad_output_names_the_law(plant, ret, match):
 
 def test_python_law_with_states_must_return_a_pair(plant):
     law = PythonLaw(lambda t, q, dq, r, x: np.zeros(2), n_states=1, name="half")
-    with pytest.raises(ControllerOutputError, match=r"controller 'half' returned ndarray at t = 0 s; a law with "
-                                                    r"n_states = 1 returns \(tau, dx\)"):
+    with pytest.raises(
+        ControllerOutputError,
+        match=r"controller 'half' returned ndarray at t = 0 s; a law with "
+        r"n_states = 1 returns \(tau, dx\)",
+    ):
         simulate(plant, law, PaperExponential(), [2.0, 0.5], T=0.01, dt=1e-3)
     with pytest.raises(ftsmc.ParameterTypeError, match="controller must be an ftsmc controller or a callable"):
         simulate(plant, 3.0, PaperExponential(), [2.0, 0.5], T=0.01, dt=1e-3)
@@ -146,6 +173,7 @@ def _k(t, y, r, p, m, out):
 
 def test_overriding_what_the_simulator_bypasses_is_refused():
     with pytest.raises(TypeError, match=r"overrides __call__, which the simulator never calls \(it runs the kernel\)"):
+
         class _Bad(Controller):
             kind = "test_bad_call"
             Params = _P
@@ -153,19 +181,28 @@ def test_overriding_what_the_simulator_bypasses_is_refused():
 
             def __call__(self, *a):
                 return None
+
     assert "test_bad_call" not in CONTROLLERS
     with pytest.raises(TypeError, match=r"kernel must be a numba @njit function kernel\(t, y, r, p, m, out\)"):
+
         class _NoJit(Controller):
             kind = "test_nojit"
             Params = _P
             kernel = _k.py_func
-    with pytest.raises(ValueError, match=r"controller kind 'anfnfsmc' is already registered by "
-                                         r"ftsmc.controllers.anfnfsmc.ANFNFSMC"):
+
+    with pytest.raises(
+        ValueError,
+        match=r"controller kind 'anfnfsmc' is already registered by "
+        r"ftsmc.controllers.anfnfsmc.ANFNFSMC",
+    ):
+
         class _Dup(Controller):
             kind = "anfnfsmc"
             Params = _P
             kernel = _k
+
     with pytest.raises(TypeError, match=r"model_terms must be distinct names from \['C', 'M', 'g', 'h'\]"):
+
         class _Terms(Controller):
             kind = "test_terms"
             Params = _P
@@ -216,13 +253,51 @@ def test_plugin_errors(tmp_path):
 
 def test_cli_runs_a_plugin_law(tmp_path):
     env = {**os.environ, "MPLBACKEND": "Agg"}
-    p = subprocess.run([sys.executable, "-m", "ftsmc.cli", "simulate", "--plugin", str(EXAMPLE), "--controller",
-                        "slotine_li", "--param", "lam=8", "--param", "k=4", "--T", "0.2", "--out", str(tmp_path),
-                        "--no-progress"], capture_output=True, text=True, env=env, timeout=300)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ftsmc.cli",
+            "simulate",
+            "--plugin",
+            str(EXAMPLE),
+            "--controller",
+            "slotine_li",
+            "--param",
+            "lam=8",
+            "--param",
+            "k=4",
+            "--T",
+            "0.2",
+            "--out",
+            str(tmp_path),
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
     assert p.returncode == 0, p.stderr
     res = ftsmc.Result.load(tmp_path / "run.npz")
     assert res.meta["controller"] == {"kind": "slotine_li", "params": {"lam": 8.0, "k": 4.0}}
     assert "slotine_li" in (tmp_path / "scenario.toml").read_text()
-    p = subprocess.run([sys.executable, "-m", "ftsmc.cli", "simulate", "--param", "alpha1=-2", "--T", "0.2",
-                        "--out", str(tmp_path / "x")], capture_output=True, text=True, env=env, timeout=300)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ftsmc.cli",
+            "simulate",
+            "--param",
+            "alpha1=-2",
+            "--T",
+            "0.2",
+            "--out",
+            str(tmp_path / "x"),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
     assert p.returncode == 2 and "params.alpha1: alpha1 must lie in (0, 1e+06]; got -2.0" in p.stderr

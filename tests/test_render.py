@@ -9,16 +9,17 @@ import time
 
 import numpy as np
 import pytest
+from browser import Browser, chromium_path
 
 import ftsmc
 from ftsmc import FtsmcError, ParameterError
 from ftsmc.viz import meshcat as mc
 from ftsmc.viz import render
 
-from browser import Browser, chromium_path
-
-needs_browser = pytest.mark.skipif(chromium_path() is None and not os.environ.get("CI"),
-                                   reason="chromium not installed (CI installs it and never skips)")
+needs_browser = pytest.mark.skipif(
+    chromium_path() is None and not os.environ.get("CI"),
+    reason="chromium not installed (CI installs it and never skips)",
+)
 ENV = {**os.environ, "MPLBACKEND": "Agg"}
 
 
@@ -59,8 +60,9 @@ def _frames(path):
 def runs(plant, nominal):
     ref = ftsmc.PaperExponential()
     a = ftsmc.simulate(plant, ftsmc.ANFNFSMC(nominal), ref, [2.0, 0.5], T=2.0, dt=1e-3, disturbance="paper")
-    b = ftsmc.simulate(plant, ftsmc.make_controller("controller3", nominal), ref, [2.0, 0.5], T=2.0, dt=1e-3,
-                       disturbance="paper")
+    b = ftsmc.simulate(
+        plant, ftsmc.make_controller("controller3", nominal), ref, [2.0, 0.5], T=2.0, dt=1e-3, disturbance="paper"
+    )
     return a, b
 
 
@@ -115,9 +117,19 @@ def test_still_shows_the_pose_of_the_recording_seeked_there(runs, tmp_path):
 
 @needs_browser
 def test_default_framing_holds_the_whole_motion_and_the_floor():
-    s = ftsmc.Scenario(robot="panda", q0=[0.2, -0.5, 0.1, -2.0, 0.1, 1.6, 0.7], T=1.5, dt=2e-3,
-                       reference={"kind": "sinusoid", "amplitude": [0.3] * 7, "frequency": [0.4] * 7,
-                                  "offset": [0.0, -0.3, 0.0, -1.8, 0.0, 1.6, 0.8]}, disturbance={"kind": "none"})
+    s = ftsmc.Scenario(
+        robot="panda",
+        q0=[0.2, -0.5, 0.1, -2.0, 0.1, 1.6, 0.7],
+        T=1.5,
+        dt=2e-3,
+        reference={
+            "kind": "sinusoid",
+            "amplitude": [0.3] * 7,
+            "frequency": [0.4] * 7,
+            "offset": [0.0, -0.3, 0.0, -1.8, 0.0, 1.6, 0.8],
+        },
+        disturbance={"kind": "none"},
+    )
     rp = mc.Replay(s.run())
     # every mesh's bounding box, at several instants, projected by the page's camera: inside the picture
     js = """(function (t) { window.ftsmc.seek(t); viewer.render(); var out = [], cam = viewer.camera;
@@ -163,13 +175,21 @@ def test_comparison_scene_holds_one_robot_per_run_and_refuses_another_arm(runs, 
             counts.append(b.eval("window.ftsmc.meshes"))
             if p == two:  # the second arm is tinted and translucent, the first untouched
                 alpha = b.eval("""(function () { var a = [];
-                    viewer.scene.traverse(function (o) { if (o.isMesh && o.material.transparent) a.push(o.material.opacity); });
+                    viewer.scene.traverse(function (o) {
+                      if (o.isMesh && o.material.transparent) a.push(o.material.opacity); });
                     return a; })()""")
     assert counts[1] == 2 * counts[0] and len(alpha) == counts[0] and set(alpha) == {0.35}
-    ur5 = ftsmc.Scenario(robot="ur5", q0=[0.1] * 6, reference={"kind": "constant", "value": [0.0] * 6}, T=0.05,
-                         dt=1e-3, disturbance={"kind": "none"}).run()
-    with pytest.raises(FtsmcError, match="run 2 cannot share a scene with run 1: robot 'two_link' has 2 joints but "
-                                         "the run has 6"):
+    ur5 = ftsmc.Scenario(
+        robot="ur5",
+        q0=[0.1] * 6,
+        reference={"kind": "constant", "value": [0.0] * 6},
+        T=0.05,
+        dt=1e-3,
+        disturbance={"kind": "none"},
+    ).run()
+    with pytest.raises(
+        FtsmcError, match="run 2 cannot share a scene with run 1: robot 'two_link' has 2 joints but the run has 6"
+    ):
         mc.record([runs[0], ur5], tmp_path / "x.html")
     with pytest.raises(ParameterError, match=r"labels must be 2 names, one per run"):
         mc.record(list(runs), tmp_path / "x.html", labels=["a"])
@@ -177,8 +197,11 @@ def test_comparison_scene_holds_one_robot_per_run_and_refuses_another_arm(runs, 
 
 def test_bad_render_options_are_refused(runs, tmp_path):
     rp = mc.Replay(runs[0])
-    with pytest.raises(ParameterError, match=r"size must be \(width, height\), even numbers of pixels in "
-                                             r"\[64, 3840\]; got \(801, 600\)"):
+    with pytest.raises(
+        ParameterError,
+        match=r"size must be \(width, height\), even numbers of pixels in "
+        r"\[64, 3840\]; got \(801, 600\)",
+    ):
         rp.still(tmp_path / "s.png", size=(801, 600))
     with pytest.raises(ParameterError, match=r"at must lie in \[0, 2\] s \(the run\); got 5"):
         rp.still(tmp_path / "s.png", at=5)
@@ -196,12 +219,18 @@ def test_missing_chromium_is_one_clear_line(runs, tmp_path):
     runs[0].save(path)
     env = {**ENV, "PATH": "/nonexistent"}
     env.pop("FTSMC_CHROMIUM", None)
-    p = subprocess.run([sys.executable, "-m", "ftsmc.cli", "replay", str(path), "--still", str(tmp_path / "s.png")],
-                       capture_output=True, text=True, env=env, timeout=120)
+    p = subprocess.run(
+        [sys.executable, "-m", "ftsmc.cli", "replay", str(path), "--still", str(tmp_path / "s.png")],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     assert p.returncode == 2
     assert p.stderr.strip().splitlines() == [
         "ftsmc: error: rendering a video or a still needs Chromium, and none is on PATH: install it (Debian/Ubuntu: "
-        "apt-get install chromium) or set FTSMC_CHROMIUM to its executable"]
+        "apt-get install chromium) or set FTSMC_CHROMIUM to its executable"
+    ]
     assert not (tmp_path / "s.png").exists()
 
 
@@ -217,9 +246,25 @@ def test_no_chromium_left_after_an_error_or_sigint(runs, tmp_path, monkeypatch):
     monkeypatch.undo()
     path = tmp_path / "run.npz"
     runs[0].save(path)
-    p = subprocess.Popen([sys.executable, "-m", "ftsmc.cli", "replay", str(path), "--video", str(tmp_path / "v.mp4"),
-                          "--fps", "60", "--antialias", "--no-progress"], env=ENV, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "ftsmc.cli",
+            "replay",
+            str(path),
+            "--video",
+            str(tmp_path / "v.mp4"),
+            "--fps",
+            "60",
+            "--antialias",
+            "--no-progress",
+        ],
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + 60
         while not _ours() and time.monotonic() < deadline:

@@ -21,8 +21,9 @@ def test_two_link_matches_closed_form(nominal):
         np.testing.assert_allclose(robot.nonlinear_effects(q, v) - robot.gravity(q), cf.Cv(q, v), atol=1e-10, rtol=0)
         # and the forward dynamics agree with M^-1 (tau - Cv - G)
         tau = rng.normal(0, 10, 2)
-        np.testing.assert_allclose(robot.forward_dynamics(q, v, tau),
-                                   np.linalg.solve(cf.M(q), tau - cf.Cv(q, v) - cf.G(q)), atol=1e-10)
+        np.testing.assert_allclose(
+            robot.forward_dynamics(q, v, tau), np.linalg.solve(cf.M(q), tau - cf.Cv(q, v) - cf.G(q)), atol=1e-10
+        )
 
 
 def test_two_link_masses_and_armature():
@@ -76,8 +77,9 @@ def test_missing_mesh(tmp_path):
     p.write_text("""<robot name="arm"><link name="base"><visual><geometry>
       <mesh filename="package://nowhere/meshes/base.stl"/></geometry></visual></link></robot>""")
     missing = ftsmc.robots.missing_meshes(p)
-    assert len(missing) == 1 and missing[0].startswith("package://nowhere/meshes/base.stl: package 'nowhere' not "
-                                                       "found (searched: ")
+    assert len(missing) == 1 and missing[0].startswith(
+        "package://nowhere/meshes/base.stl: package 'nowhere' not found (searched: "
+    )
     assert str(tmp_path) in missing[0]
 
 

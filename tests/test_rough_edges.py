@@ -16,8 +16,15 @@ from ftsmc._io import replace_marked_section, staged_folder
 def _cli(*args, cwd=None, umask=None):
     env = {**os.environ, "MPLBACKEND": "Agg"}
     pre = (lambda: os.umask(umask)) if umask is not None else None
-    return subprocess.run([sys.executable, "-m", "ftsmc.cli", *args], capture_output=True, text=True, env=env,
-                          timeout=300, cwd=cwd, preexec_fn=pre)
+    return subprocess.run(
+        [sys.executable, "-m", "ftsmc.cli", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+        cwd=cwd,
+        preexec_fn=pre,
+    )
 
 
 def test_output_files_respect_the_umask(tmp_path):
@@ -68,8 +75,10 @@ def test_replay_of_a_file_that_is_not_a_run(tmp_path):
     png.write_bytes(b"\x89PNG\r\n\x1a\n" + b"0" * 100)
     p = _cli("replay", str(png), "--html", str(tmp_path / "x.html"))
     assert p.returncode == 2
-    assert p.stderr.strip() == (f"ftsmc: error: {png} is not an ftsmc result: not an .npz archive (a run.npz written "
-                                "by ftsmc simulate, ftsmc paper or Result.save)")
+    assert p.stderr.strip() == (
+        f"ftsmc: error: {png} is not an ftsmc result: not an .npz archive (a run.npz written "
+        "by ftsmc simulate, ftsmc paper or Result.save)"
+    )
 
 
 def test_one_error_format_version_and_any_case_controller(tmp_path):
@@ -77,7 +86,9 @@ def test_one_error_format_version_and_any_case_controller(tmp_path):
     assert p.returncode == 2 and p.stderr.startswith("ftsmc: error: argument --T: --T must be a number; got 'x'")
     p = _cli("--version")
     assert p.returncode == 0 and p.stdout.strip() == f"ftsmc {ftsmc.__version__}"
-    p = _cli("simulate", "--controller", "ANFNFSMC", "--T", "0.1", "--dt", "1e-3", "--out", str(tmp_path), "--no-progress")
+    p = _cli(
+        "simulate", "--controller", "ANFNFSMC", "--T", "0.1", "--dt", "1e-3", "--out", str(tmp_path), "--no-progress"
+    )
     assert p.returncode == 0, p.stderr
     assert "ur5" in _cli("simulate", "--help").stdout
     p = _cli("simulate", "--out", str(tmp_path / "run.png" / "x"), "--T", "0.1", "--dt", "1e-3", "--no-progress")
@@ -86,11 +97,16 @@ def test_one_error_format_version_and_any_case_controller(tmp_path):
 
 def test_messages_and_result_summary(plant, nominal):
     ur5 = ftsmc.load_robot("ur5")
-    with pytest.raises(ftsmc.ShapeError, match=r"^controller: expected a controller for 2 joints \(the plant's\), got "
-                                               r"one for 6$"):
+    with pytest.raises(
+        ftsmc.ShapeError,
+        match=r"^controller: expected a controller for 2 joints \(the plant's\), got "
+        r"one for 6$",
+    ):
         ftsmc.simulate(plant, ftsmc.ANFNFSMC(ur5), ftsmc.PaperExponential(), [2.0, 0.5], T=0.01, dt=1e-3)
     res = ftsmc.simulate(plant, ftsmc.ANFNFSMC(nominal), ftsmc.PaperExponential(), [2.0, 0.5], T=0.1, dt=1e-3)
-    assert repr(res) == "Result(anfnfsmc on 'two_link': 101 samples over t = [0, 0.1] s, nv = 2, 2 warning(s))"  # not settled in 0.1 s
+    assert (
+        repr(res) == "Result(anfnfsmc on 'two_link': 101 samples over t = [0, 0.1] s, nv = 2, 2 warning(s))"
+    )  # not settled in 0.1 s
     df = res.to_pandas()
     assert df.index.name == "t" and len(df) == 101
     assert {"q_1", "q_2", "tau_2", "a0_hat", "a2_hat"} <= set(df.columns)
@@ -102,10 +118,13 @@ def test_a_result_archive_with_an_unknown_compression_is_refused_clearly(tmp_pat
     path = res.save(tmp_path / "run.npz")
     data = bytearray(path.read_bytes())
     at = data.find(b"PK\x01\x02")  # the central directory's first entry: its compression method
-    data[at + 10:at + 12] = (99).to_bytes(2, "little")
+    data[at + 10 : at + 12] = (99).to_bytes(2, "little")
     path.write_bytes(bytes(data))
-    with pytest.raises(ftsmc.ResultFileError, match=r"run.npz is not an ftsmc result archive: "
-                                                    r"That compression method is not supported"):
+    with pytest.raises(
+        ftsmc.ResultFileError,
+        match=r"run.npz is not an ftsmc result archive: "
+        r"That compression method is not supported",
+    ):
         ftsmc.Result.load(path)
 
 
@@ -115,23 +134,31 @@ def test_the_run_figure_explains_itself():
     matplotlib.use("Agg")
     from ftsmc.viz.plots import plot_result
 
-    res = ftsmc.Scenario(T=0.5, dt=1e-3, mass_scale=1.2, payload=2.0, torque_limit=[400.0, 150.0],
-                         control_period=2e-3).run()
+    res = ftsmc.Scenario(
+        T=0.5, dt=1e-3, mass_scale=1.2, payload=2.0, torque_limit=[400.0, 150.0], control_period=2e-3
+    ).run()
     fig = plot_result(res)
     axes = fig.axes
     title = fig._suptitle.get_text()
-    assert "anfnfsmc on two_link" in title and "mass x1.2" in title and "payload 2.0 kg" in title and "ZOH 2 ms" in title
+    assert (
+        "anfnfsmc on two_link" in title and "mass x1.2" in title and "payload 2.0 kg" in title and "ZOH 2 ms" in title
+    )
     for a in axes:  # legends beside the panels, never on the curves
         leg = a.get_legend()
         assert leg.get_bbox_to_anchor().transformed(a.transAxes.inverted()).x0 >= 1.0
     assert "desired q_d" in [t.get_text() for t in axes[0].get_legend().get_texts()]
     dotted = [ln for ln in axes[3].get_lines() if ln.get_linestyle() == ":" and len(ln.get_ydata()) == 2]
     assert sorted({abs(float(ln.get_ydata()[0])) for ln in dotted}) == [150.0, 400.0] and len(dotted) == 4
-    assert [t.get_text() for t in axes[4].get_legend().get_texts()] == ["a0_hat [rad/s²]", "a1_hat [1/s²]",
-                                                                         "a2_hat [1/rad]"]
+    assert [t.get_text() for t in axes[4].get_legend().get_texts()] == [
+        "a0_hat [rad/s²]",
+        "a1_hat [1/s²]",
+        "a2_hat [1/rad]",
+    ]
     # a first spike does not flatten the torque panel: the range follows the rest, the peak is written
-    spiky = ftsmc.Result(**{k: getattr(res, k).copy() for k in ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau",
-                                                                "xc")}, meta=dict(res.meta))
+    spiky = ftsmc.Result(
+        **{k: getattr(res, k).copy() for k in ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")},
+        meta=dict(res.meta),
+    )
     spiky.tau[1, 0] = 1e5
     a = plot_result(spiky).axes[3]
     assert a.get_ylim()[1] < 1e4 and any("off scale" in t.get_text() and "1e+05" in t.get_text() for t in a.texts)

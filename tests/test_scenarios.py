@@ -2,13 +2,20 @@ import numpy as np
 import pytest
 
 import ftsmc
-
 from ftsmc import Scenario, ScenarioError
 
 
 def test_toml_roundtrip_and_run():
-    s = Scenario(q0=(2.0, 0.5), T=0.05, dt=1e-3, params={"alpha2": 3.0}, torque_limit=(500.0, 300.0),
-                 noise_std=(1e-4, 1e-3), control_period=2e-3, name="x")
+    s = Scenario(
+        q0=(2.0, 0.5),
+        T=0.05,
+        dt=1e-3,
+        params={"alpha2": 3.0},
+        torque_limit=(500.0, 300.0),
+        noise_std=(1e-4, 1e-3),
+        control_period=2e-3,
+        name="x",
+    )
     back = Scenario.from_toml(s.to_toml())
     assert back == s
     r1, r2 = s.run(), back.run()
@@ -24,25 +31,32 @@ def test_shipped_scenarios_load():
         assert s.name
 
 
-@pytest.mark.parametrize("text,path,msg", [
-    ("T = -1", "T", "T must be > 0; got -1"),
-    ("T = 'long'", "T", "T must be a real number; got str 'long'"),
-    ('q0 = [1, "a"]', r"q0\[1\]", "expected a number, got str 'a'"),
-    ("q0 = 3", "q0", "expected a list of numbers, got int 3"),
-    ('controller = "pid"', "controller", "expected one of anfnfsmc, computed_torque"),
-    ("[params]\nphi1 = 0.3", "params.phi1", r"phi1 must lie in \(0.5, 1\)"),
-    ("[params]\nalpha3 = 1", "params.alpha3", "unknown parameter of anfnfsmc"),
-    ("foo = 1", "foo", "unknown key; valid keys: T, control_period"),
-    ("T = ", "", "malformed TOML"),
-    ('[reference]\nkind = "x"', "reference.kind", "unknown reference kind 'x'"),
-    ('[reference]\nkind = "quintic"\nstart = [0, 0]\ngoal = [1]', "reference.goal", "goal: expected 2"),
-    ('robot = "ur55"', "robot", "expected one of double_pendulum"),
-    ("dt = 10.0", "dt", "dt must be <= T = 6 s; got 10.0"),
-    ("log_every = 0", "log_every", "log_every must be an integer >= 1; got 0"),
-    ("torque_limit = [1, -1]", "torque_limit", r"torque_limit must contain only limits > 0 \[N·m\] \(or be \"urdf\"\)"),
-    ('[disturbance]\nkind = "wind"', "disturbance", "unknown disturbance kind 'wind'"),
-    ("params = 3", "params", "expected a table, got int"),
-])
+@pytest.mark.parametrize(
+    "text,path,msg",
+    [
+        ("T = -1", "T", "T must be > 0; got -1"),
+        ("T = 'long'", "T", "T must be a real number; got str 'long'"),
+        ('q0 = [1, "a"]', r"q0\[1\]", "expected a number, got str 'a'"),
+        ("q0 = 3", "q0", "expected a list of numbers, got int 3"),
+        ('controller = "pid"', "controller", "expected one of anfnfsmc, computed_torque"),
+        ("[params]\nphi1 = 0.3", "params.phi1", r"phi1 must lie in \(0.5, 1\)"),
+        ("[params]\nalpha3 = 1", "params.alpha3", "unknown parameter of anfnfsmc"),
+        ("foo = 1", "foo", "unknown key; valid keys: T, control_period"),
+        ("T = ", "", "malformed TOML"),
+        ('[reference]\nkind = "x"', "reference.kind", "unknown reference kind 'x'"),
+        ('[reference]\nkind = "quintic"\nstart = [0, 0]\ngoal = [1]', "reference.goal", "goal: expected 2"),
+        ('robot = "ur55"', "robot", "expected one of double_pendulum"),
+        ("dt = 10.0", "dt", "dt must be <= T = 6 s; got 10.0"),
+        ("log_every = 0", "log_every", "log_every must be an integer >= 1; got 0"),
+        (
+            "torque_limit = [1, -1]",
+            "torque_limit",
+            r"torque_limit must contain only limits > 0 \[N·m\] \(or be \"urdf\"\)",
+        ),
+        ('[disturbance]\nkind = "wind"', "disturbance", "unknown disturbance kind 'wind'"),
+        ("params = 3", "params", "expected a table, got int"),
+    ],
+)
 def test_bad_scenarios_name_the_key(text, path, msg):
     with pytest.raises(ScenarioError, match=msg) as info:
         Scenario.from_toml(text)
@@ -90,11 +104,13 @@ def test_relative_paths_in_a_scenario_file_are_its_folders(tmp_path, monkeypatch
         "@dataclass(frozen=True)\nclass P(Params):\n    kp: float = gain(10.0)\n\n"
         "@njit(**JIT)\ndef k(t, y, r, p, m, out):\n    n = r.shape[1]\n    for i in range(n):\n"
         "        out[i] = -p[0] * (y[i] - r[0, i])\n        out[n + i] = y[i] - r[0, i]\n\n"
-        "class RelPathLaw(Controller):\n    kind = 'test_relpath_law'\n    Params = P\n    kernel = k\n")
+        "class RelPathLaw(Controller):\n    kind = 'test_relpath_law'\n    Params = P\n    kernel = k\n"
+    )
     urdf = Path(ftsmc.robots.__file__).resolve().parents[2] / "robots" / "two_link"
     shutil.copytree(urdf, d / "arm")
-    (d / "scn.toml").write_text('robot = "arm/two_link.urdf"\nplugins = ["my_law.py"]\n'
-                                'controller = "test_relpath_law"\nT = 0.05\ndt = 0.001\n')
+    (d / "scn.toml").write_text(
+        'robot = "arm/two_link.urdf"\nplugins = ["my_law.py"]\ncontroller = "test_relpath_law"\nT = 0.05\ndt = 0.001\n'
+    )
     monkeypatch.chdir(tmp_path)  # the file's parent, as the user ran it
     scn = ftsmc.Scenario.load("study/scn.toml")
     assert [Path(p).resolve() for p in scn.plugins] == [(d / "my_law.py").resolve()]
@@ -123,7 +139,10 @@ def test_a_scenario_without_a_disturbance_has_none_and_says_what_it_inherited(tm
 
 
 def test_a_q0_for_another_arm_without_a_reference_says_what_to_add():
-    with pytest.raises(ScenarioError, match=r"q0: has 7 values but the reference has 2 joints; the default reference "
-                                            r"\(the paper's D1\) is for the two-link arm only: give the scenario a "
-                                            r"\[reference\]"):
+    with pytest.raises(
+        ScenarioError,
+        match=r"q0: has 7 values but the reference has 2 joints; the default reference "
+        r"\(the paper's D1\) is for the two-link arm only: give the scenario a "
+        r"\[reference\]",
+    ):
         Scenario(robot="panda", q0=[0.0] * 7)

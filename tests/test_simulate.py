@@ -1,15 +1,24 @@
 import math
 
 import numpy as np
+import oracle
 import pytest
+from conftest import prismatic_mass
 
 import ftsmc
-import oracle
-from ftsmc import (ANFNFSMC, ComputedTorque, Constant, PaperExponential, ParameterError, Result, ResultFileError,
-                   ShapeError, SimulationDivergedError, simulate)
+from ftsmc import (
+    ANFNFSMC,
+    ComputedTorque,
+    Constant,
+    PaperExponential,
+    ParameterError,
+    Result,
+    ResultFileError,
+    ShapeError,
+    SimulationDivergedError,
+    simulate,
+)
 from ftsmc.functions import psi_eps
-
-from conftest import prismatic_mass
 
 KP, KD = 4.0, 1.0  # underdamped: wn = 2, zeta = 0.25
 
@@ -54,8 +63,11 @@ def test_sdot_identity_along_a_closed_loop(nominal):
     theta = T.beta / T.eta1 * T.varpi
     sbar = theta * s
     nsb = np.linalg.norm(sbar, axis=1, keepdims=True)
-    rho = xc[:, :1] + xc[:, 1:2] * np.linalg.norm(r.q, axis=1, keepdims=True) \
+    rho = (
+        xc[:, :1]
+        + xc[:, 1:2] * np.linalg.norm(r.q, axis=1, keepdims=True)
         + xc[:, 2:3] * np.sum(r.dq**2, axis=1, keepdims=True)
+    )
     expected = -p.alpha1 * np.abs(e) ** (T.gamma1 - 1) * s - psi_eps(T.varpi, p.eps) * R - theta * rho * sbar / nsb
     sdot = (s[2:] - s[:-2]) / (2 * dt)
     # finite differences are only valid where the law is smooth: away from switches of η1, γ1
@@ -81,8 +93,16 @@ def test_applied_torque_is_logged_and_saturated(plant, nominal):
 
 
 def test_zero_order_hold_holds_torque(plant, nominal):
-    r = simulate(plant, ANFNFSMC(nominal), PaperExponential(), [2.0, 0.5], T=0.1, dt=1e-3, control_period=5e-3,
-                 disturbance="paper")
+    r = simulate(
+        plant,
+        ANFNFSMC(nominal),
+        PaperExponential(),
+        [2.0, 0.5],
+        T=0.1,
+        dt=1e-3,
+        control_period=5e-3,
+        disturbance="paper",
+    )
     # torque piecewise constant over each control period of 5 steps
     blocks = r.tau[:-1].reshape(-1, 5, 2)
     assert np.all(blocks == blocks[:, :1, :])
@@ -113,8 +133,12 @@ def test_save_load_roundtrip(tmp_path, plant, nominal):
 
 def test_load_refuses_pickle_and_garbage(tmp_path):
     p = tmp_path / "evil.npz"
-    np.savez(p, t=np.zeros(2), meta_json=np.array([{"a": 1}], dtype=object),
-             **{k: np.zeros((2, 1)) for k in ("q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")})
+    np.savez(
+        p,
+        t=np.zeros(2),
+        meta_json=np.array([{"a": 1}], dtype=object),
+        **{k: np.zeros((2, 1)) for k in ("q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")},
+    )
     with pytest.raises(ResultFileError, match="pickled objects"):
         Result.load(p)
     g = tmp_path / "trunc.npz"
@@ -147,7 +171,9 @@ def test_input_errors(plant, nominal):
 
 def test_divergence_is_reported_with_remedy(plant, nominal):
     # I3 (q0 = [6, 5]) with a far too large step
-    with pytest.raises(SimulationDivergedError, match=r"diverged at t = .* s: .*Remedy: use a smaller dt \(now 0.05 s\)"):
+    with pytest.raises(
+        SimulationDivergedError, match=r"diverged at t = .* s: .*Remedy: use a smaller dt \(now 0.05 s\)"
+    ):
         simulate(plant, ANFNFSMC(nominal), PaperExponential(), [6.0, 5.0], T=2.0, dt=0.05)
 
 
@@ -160,7 +186,7 @@ def _straightforward(plant, ctrl, ref, q0, T, dt, dist):
     y = np.concatenate([q0, np.zeros(n), ctrl.initial_state(0.0, q0, np.zeros(n), ref(0.0))])
 
     def f(t, y):
-        q, v, xc = y[:n], y[n:2 * n], y[2 * n:]
+        q, v, xc = y[:n], y[n : 2 * n], y[2 * n :]
         tau, dxc, _ = oracle.torque(ctrl, t, q, v, ref(t), xc)
         return np.concatenate([v, plant.forward_dynamics(q, v, tau + dist(t, q, v)), dxc])
 

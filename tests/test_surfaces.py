@@ -32,8 +32,11 @@ def test_nfnfsm_terms_continuous_where_eta_switches():
 
 
 def test_nfnfsm_rejects_phi1_at_or_below_half():
-    with pytest.raises(ParameterError, match=r"phi1 must lie in \(0.5, 1\) so that sig\(g\)\^\(2-1/phi1\) "
-                                             r"stays bounded at g = 0; got 0.4"):
+    with pytest.raises(
+        ParameterError,
+        match=r"phi1 must lie in \(0.5, 1\) so that sig\(g\)\^\(2-1/phi1\) "
+        r"stays bounded at g = 0; got 0.4",
+    ):
         NFNFSM(phi1=0.4)
     with pytest.raises(ValueError, match=r"r1 must lie in \(1, 10\]; got 1.0"):
         NFNFSM(r1=1.0)
@@ -41,8 +44,11 @@ def test_nfnfsm_rejects_phi1_at_or_below_half():
 
 def test_figure1_nfnfsm_converges_fastest():
     times = {}
-    for name, surf in {"NFNFSM": NFNFSM(1, 1, 2, 0.6), "NFSM": NFSM(1, 1, 2, 0.6),
-                       "FNFSM": FNFSM(1, 1, 2, 0.6, 0.01)}.items():
+    for name, surf in {
+        "NFNFSM": NFNFSM(1, 1, 2, 0.6),
+        "NFSM": NFSM(1, 1, 2, 0.6),
+        "FNFSM": FNFSM(1, 1, 2, 0.6, 0.01),
+    }.items():
         t, x = sliding_motion(surf, 5.0, T=4.0, dt=1e-3)
         assert x[0] == 5.0 and np.all(np.diff(x) <= 1e-12)  # monotone decrease
         times[name] = t[np.argmax(np.abs(x) < 1e-3)]

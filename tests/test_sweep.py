@@ -19,18 +19,29 @@ def _strip(table):
 def test_grid_expands_cartesian():
     ss = GRID.scenarios()
     assert len(ss) == 6
-    assert {(s.params["alpha2"], s.q0) for s in ss} == {(a, tuple(q)) for a in (2.0, 8.0)
-                                                        for q in ([2.0, 0.5], [1.0, 1.0], [6.0, 5.0])}
+    assert {(s.params["alpha2"], s.q0) for s in ss} == {
+        (a, tuple(q)) for a in (2.0, 8.0) for q in ([2.0, 0.5], [1.0, 1.0], [6.0, 5.0])
+    }
     assert len({run_id(s) for s in ss}) == 6
 
 
-@pytest.mark.parametrize("axes, bad", [
-    ({"params.alpha2": [1.0, 2.0, -1.0], "q0": [[1.0, 0.5], [2.0, 3.0], [1.0]], "seed": [0, 3], "name": ["a", "b"]},
-     20),
-    ({"e0_norm": [0.5, 1.0]}, 0),
-    ({"dq0": [[0.1, 0.2], [0.1]], "params": [{"alpha2": 3.0, "c2": 2.0}, {"alpha2": 3.0, "nope": 1.0}]}, 3),
-    ({"params.alpha2": [1.0, 2.0], "T": [0.01, 0.02]}, 0),  # a shared field swept: every point checked whole
-])
+@pytest.mark.parametrize(
+    "axes, bad",
+    [
+        (
+            {
+                "params.alpha2": [1.0, 2.0, -1.0],
+                "q0": [[1.0, 0.5], [2.0, 3.0], [1.0]],
+                "seed": [0, 3],
+                "name": ["a", "b"],
+            },
+            20,
+        ),
+        ({"e0_norm": [0.5, 1.0]}, 0),
+        ({"dq0": [[0.1, 0.2], [0.1]], "params": [{"alpha2": 3.0, "c2": 2.0}, {"alpha2": 3.0, "nope": 1.0}]}, 3),
+        ({"params.alpha2": [1.0, 2.0], "T": [0.01, 0.02]}, 0),  # a shared field swept: every point checked whole
+    ],
+)
 def test_a_grid_point_is_the_scenario_from_dict_gives(axes, bad):
     """A grid over per-run fields checks only those per point (the base's others were checked once);
     each point is the Scenario (or the error) that Scenario.from_dict gives for its dict."""
@@ -69,7 +80,18 @@ def test_sweep_local_pool_records_failures_and_resumes(tmp_path):
     assert all(r["iae"][0] > 0 and r["peak_torque_max"] > 0 for r in ok)
     assert len(list((tmp_path / "runs").glob("*.npz"))) == 4
     header = next(csv.reader(open(tmp_path / "table.csv")))
-    assert header[:10] == ["run_id", "name", "params.alpha2", "q0_1", "q0_2", "status", "error", "warnings", "iae_1", "iae_2"]
+    assert header[:10] == [
+        "run_id",
+        "name",
+        "params.alpha2",
+        "q0_1",
+        "q0_2",
+        "status",
+        "error",
+        "warnings",
+        "iae_1",
+        "iae_2",
+    ]
     lines = (tmp_path / "results.jsonl").read_text().splitlines()
     assert len(lines) == 7 and json.loads(lines[0])["ftsmc_version"] == ftsmc.__version__  # a header, then the runs
     # resume: nothing is run again
@@ -88,9 +110,12 @@ def test_sweep_same_table_inline_pool_and_dask(tmp_path):
     small = Grid(BASE, {"params.c2": [2.0, 4.0], "seed": [0, 1]})
     inline = sweep(small, None, workers=1, progress=False)
     pool = sweep(small, None, workers=2, progress=False)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None, silence_logs=40) as cluster, \
-            distributed.Client(cluster) as client:
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None, silence_logs=40
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
         dask = sweep(small, None, executor=client.get_executor(), progress=False)
     assert _strip(inline) == _strip(pool) == _strip(dask)
 
@@ -106,7 +131,7 @@ def test_sweep_file(tmp_path):
     f.write_text('[base]\nT = 1\n[grid]\n"params.phi1" = [0.7, 0.2]\n')
     with pytest.raises(ScenarioError, match=r"params.phi1.*phi1 must lie in \(0.5, 1\)"):
         load_sweep(f)
-    f.write_text('[grid]\nq0 = 3\n')
+    f.write_text("[grid]\nq0 = 3\n")
     with pytest.raises(ScenarioError, match="grid.q0: expected a non-empty list"):
         load_sweep(f)
 
@@ -117,7 +142,22 @@ def test_sweep_cli(tmp_path):
 
     f = tmp_path / "sw.toml"
     f.write_text('[base]\nT = 0.2\ndt = 0.001\n[grid]\n"params.alpha2" = [2.0, 4.0]\n')
-    p = subprocess.run([sys.executable, "-m", "ftsmc.cli", "sweep", str(f), "--out", str(tmp_path / "o"),
-                        "--workers", "1", "--no-progress"], capture_output=True, text=True, timeout=300)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ftsmc.cli",
+            "sweep",
+            str(f),
+            "--out",
+            str(tmp_path / "o"),
+            "--workers",
+            "1",
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert p.returncode == 0, p.stderr
     assert "2 runs: 2 ok, 0 failed" in p.stdout and (tmp_path / "o" / "table.csv").is_file()

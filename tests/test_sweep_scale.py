@@ -95,8 +95,9 @@ def test_faults_of_the_machinery_are_not_run_failures(tmp_path):
 
 
 def _cli(*args, timeout=300):
-    return subprocess.run([sys.executable, "-m", "ftsmc.cli", "sweep", *args], capture_output=True, text=True,
-                          env=ENV, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "ftsmc.cli", "sweep", *args], capture_output=True, text=True, env=ENV, timeout=timeout
+    )
 
 
 def test_cli_exit_codes_and_cluster_options(tmp_path):
@@ -147,9 +148,25 @@ def _slow_sweep_file(tmp_path, n=8, T=2.0):
 
 def test_kill_9_of_the_client_leaves_no_pool_worker(tmp_path):
     f = _slow_sweep_file(tmp_path)
-    p = subprocess.Popen([sys.executable, "-m", "ftsmc.cli", "sweep", str(f), "--out", str(tmp_path / "o"),
-                          "--workers", "2", "--chunk-size", "1", "--no-progress"], env=ENV,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "ftsmc.cli",
+            "sweep",
+            str(f),
+            "--out",
+            str(tmp_path / "o"),
+            "--workers",
+            "2",
+            "--chunk-size",
+            "1",
+            "--no-progress",
+        ],
+        env=ENV,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.monotonic() + 60
     kids = []
     while time.monotonic() < deadline and len(kids) < 2:
@@ -170,9 +187,26 @@ def test_sigint_logs_the_runs_that_finished(tmp_path):
     f = _slow_sweep_file(tmp_path, n=8, T=5.0)  # about 1 s a run: the signal lands mid-sweep
     f.write_text(f.read_text() + "[options]\nsave_runs = true\n")
     out = tmp_path / "o"
-    p = subprocess.Popen([sys.executable, "-m", "ftsmc.cli", "sweep", str(f), "--out", str(out), "--workers", "2",
-                          "--chunk-size", "1", "--no-progress"], env=ENV, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "ftsmc.cli",
+            "sweep",
+            str(f),
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+            "--chunk-size",
+            "1",
+            "--no-progress",
+        ],
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     log = out / "results.jsonl"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (log.is_file() and log.read_text().count("\n") >= 2):
@@ -187,13 +221,14 @@ def test_sigint_logs_the_runs_that_finished(tmp_path):
     p = _cli(str(f), "--out", str(out), "--workers", "1", "--no-progress")
     assert p.returncode == 0, p.stderr
     again = [r["run_id"] for r in _logged(log)]
-    assert len(again) == 8 and len(set(again)) == 8 and again[:len(logged)] == logged
+    assert len(again) == 8 and len(set(again)) == 8 and again[: len(logged)] == logged
 
 
 def _dask(*args, log):
     """``dask scheduler|worker …`` through this interpreter (no reliance on a console script on PATH)."""
-    return subprocess.Popen([sys.executable, "-m", "dask", *args], stdout=log, stderr=subprocess.STDOUT,
-                            start_new_session=True, env=ENV)
+    return subprocess.Popen(
+        [sys.executable, "-m", "dask", *args], stdout=log, stderr=subprocess.STDOUT, start_new_session=True, env=ENV
+    )
 
 
 def _stop(*procs):
@@ -212,23 +247,52 @@ def test_a_real_cluster_survives_a_killed_worker_and_a_lost_scheduler(tmp_path):
     f.write_text(f'[base]\nT = 0.6\ndt = 0.0002\n[grid]\n"params.alpha2" = [{values}]\n')
     procs = []
     try:
+
         def start_cluster():
             sched_file.unlink(missing_ok=True)
-            s = _dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file",
-                      str(sched_file), log=logf)
+            s = _dask(
+                "scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                "0",
+                "--no-dashboard",
+                "--scheduler-file",
+                str(sched_file),
+                log=logf,
+            )
             deadline = time.monotonic() + 60
             while time.monotonic() < deadline and not sched_file.is_file():
                 time.sleep(0.2)
-            ws = [_dask("worker", "--scheduler-file", str(sched_file), "--nthreads", "1", "--nworkers", "1",
-                        "--no-dashboard", "--host", "127.0.0.1", log=logf) for _ in range(2)]
+            ws = [
+                _dask(
+                    "worker",
+                    "--scheduler-file",
+                    str(sched_file),
+                    "--nthreads",
+                    "1",
+                    "--nworkers",
+                    "1",
+                    "--no-dashboard",
+                    "--host",
+                    "127.0.0.1",
+                    log=logf,
+                )
+                for _ in range(2)
+            ]
             return s, ws
 
         s, ws = start_cluster()
         procs += [s, *ws]
         out = tmp_path / "o"
         args = [str(f), "--out", str(out), "--scheduler-file", str(sched_file), "--chunk-size", "1", "--no-progress"]
-        p = subprocess.Popen([sys.executable, "-m", "ftsmc.cli", "sweep", *args], env=ENV, stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True)
+        p = subprocess.Popen(
+            [sys.executable, "-m", "ftsmc.cli", "sweep", *args],
+            env=ENV,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         log = out / "results.jsonl"
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and not (log.is_file() and log.read_text().count("\n") >= 4):
@@ -245,8 +309,9 @@ def test_a_real_cluster_survives_a_killed_worker_and_a_lost_scheduler(tmp_path):
         _stop(*procs)
         s, ws = start_cluster()
         procs += [s, *ws]
-        p = subprocess.run([sys.executable, "-m", "ftsmc.cli", "sweep", *args], env=ENV, capture_output=True,
-                           text=True, timeout=300)
+        p = subprocess.run(
+            [sys.executable, "-m", "ftsmc.cli", "sweep", *args], env=ENV, capture_output=True, text=True, timeout=300
+        )
         assert p.returncode == 0, p.stderr
         ids = [r["run_id"] for r in _logged(log)]
         assert len(ids) == 24 and len(set(ids)) == 24  # every run once
@@ -291,8 +356,11 @@ def test_log_names_its_version_and_another_version_is_refused(tmp_path):
     assert json.loads(lines[0])["ftsmc_version"] == ftsmc.__version__
     log.write_text("\n".join([json.dumps({"ftsmc_version": "0.0.9"})] + lines[1:]) + "\n")
     more = Grid(BASE, {"params.alpha2": [2.0, 4.0, 8.0]})
-    with pytest.raises(SweepVersionError, match=rf"written by ftsmc 0.0.9 and this is ftsmc {ftsmc.__version__}: "
-                                                r"resuming would mix.*--allow-version-change"):
+    with pytest.raises(
+        SweepVersionError,
+        match=rf"written by ftsmc 0.0.9 and this is ftsmc {ftsmc.__version__}: "
+        r"resuming would mix.*--allow-version-change",
+    ):
         sweep(more, tmp_path, workers=1, progress=False)
     assert len(log.read_text().splitlines()) == 3  # nothing ran, nothing written
     t = sweep(more, tmp_path, workers=1, progress=False, allow_version_change=True)
@@ -320,13 +388,16 @@ def test_a_huge_grid_starts_at_once_and_a_too_large_one_is_refused(tmp_path):
             raise _Stop(f"{consumed[-1]} points expanded at the first submission")
 
     huge = Counting(BASE, {"params.alpha2": list(np.linspace(2, 8, 1000)), "seed": list(range(1000))})
-    assert len(huge) == 10 ** 6
+    assert len(huge) == 10**6
     with StopAtFirst(1) as ex, pytest.raises(_Stop) as got:
         sweep(huge, tmp_path / "huge", executor=ex, progress=False)
     assert consumed[-1] <= 64, got.value  # one chunk's worth
     too = Grid(BASE, {"params.alpha2": list(np.linspace(2, 8, 1001)), "seed": list(range(1000))})
-    with pytest.raises(ParameterError, match=r"max_runs must be at least the grid's size to run it \(the grid has "
-                                             r"1,001,000 runs; .*; got 1000000"):
+    with pytest.raises(
+        ParameterError,
+        match=r"max_runs must be at least the grid's size to run it \(the grid has "
+        r"1,001,000 runs; .*; got 1000000",
+    ):
         sweep(too, tmp_path / "too", progress=False)
     assert not (tmp_path / "too").exists()
     with pytest.raises(ParameterError, match=r"max_runs must be at least .*the grid has 6 runs.*got 5"):

@@ -1,6 +1,7 @@
 """ftsmc tune: the objective and constraints, the search space, and tunes end to end (CLI, resume,
 pool and Dask)."""
 
+import importlib
 import json
 import math
 import os
@@ -11,8 +12,6 @@ import time
 
 import numpy as np
 import pytest
-
-import importlib
 
 import ftsmc
 
@@ -27,8 +26,13 @@ TINY = dict(T=0.6, dt=2e-3, validate_dt=1e-3, cases=CASES, heldout=HELD, progres
 
 
 def row(rms, tv=100.0, ratio=0.5, status="ok"):
-    return {"status": status, "error": "" if status == "ok" else "SimulationDivergedError: boom",
-            "rms_error_late": rms, "worst_torque_variation": tv, "effort_ratio_late": ratio}
+    return {
+        "status": status,
+        "error": "" if status == "ok" else "SimulationDivergedError: boom",
+        "rms_error_late": rms,
+        "worst_torque_variation": tv,
+        "effort_ratio_late": ratio,
+    }
 
 
 # ----------------------------------------------------------------------------- judging
@@ -38,8 +42,10 @@ def test_objective_is_the_mean_and_worst_log_of_the_late_errors_with_a_floor():
     mean = (-3 - 2 + math.log10(tn.ERROR_FLOOR)) / 3
     assert v.value == v.objective == pytest.approx(0.5 * (mean - 2))
     # all cases a little worse beats one case drifting
-    assert tn.judge([row(2e-3)] * 3, [row(1.0)] * 3).value < tn.judge([row(1e-4), row(1e-4), row(5e-2)],
-                                                                         [row(1.0)] * 3).value
+    assert (
+        tn.judge([row(2e-3)] * 3, [row(1.0)] * 3).value
+        < tn.judge([row(1e-4), row(1e-4), row(5e-2)], [row(1.0)] * 3).value
+    )
 
 
 def test_a_flailing_run_is_infeasible_and_ranks_below_every_feasible_one():
@@ -101,8 +107,11 @@ def test_search_space_from_the_laws_declarations_overridable():
 
 
 def test_search_space_errors_name_the_parameter_and_the_range():
-    with pytest.raises(ParameterError, match=r"space\[phi1\] must lie inside the parameter's range .*0\.5, 1.*"
-                                             r"got \[0\.2, 0\.9\]"):
+    with pytest.raises(
+        ParameterError,
+        match=r"space\[phi1\] must lie inside the parameter's range .*0\.5, 1.*"
+        r"got \[0\.2, 0\.9\]",
+    ):
         tn.search_space("anfnfsmc", {"phi1": (0.2, 0.9)})
     with pytest.raises(ParameterError, match=r"space must name numeric parameters of anfnfsmc .*; got 'nope'"):
         tn.search_space("anfnfsmc", {"nope": (1, 2)})
@@ -118,9 +127,33 @@ def test_pareto_front():
 # ----------------------------------------------------------------------------- tunes
 def test_tiny_tune_from_the_cli_writes_gains_every_command_takes(tmp_path, capsys):
     out = tmp_path / "t"
-    assert main(["tune", "--arm", "two_link", "--controller", "anfnfsmc", "--budget", "6", "--T", "0.6",
-                 "--dt", "2e-3", "--validate-dt", "1e-3", "--cases", ";".join(CASES), "--heldout", HELD[0], "--out", str(out),
-                 "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "tune",
+                "--arm",
+                "two_link",
+                "--controller",
+                "anfnfsmc",
+                "--budget",
+                "6",
+                "--T",
+                "0.6",
+                "--dt",
+                "2e-3",
+                "--validate-dt",
+                "1e-3",
+                "--cases",
+                ";".join(CASES),
+                "--heldout",
+                HELD[0],
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "6 trials" in text and "held out" in text
     for f in ("best.toml", "trials.parquet", "report.md", "progress.png", "pareto.png", "tune.json"):
@@ -139,12 +172,37 @@ def test_tiny_tune_from_the_cli_writes_gains_every_command_takes(tmp_path, capsy
     best = min(trials, key=lambda t: (t["value"], t["number"]))
     assert best["param_alpha1"] == pytest.approx(params["alpha1"])
     # ftsmc simulate --params-file takes it; another law's file is refused by name
-    assert main(["simulate", "--params-file", str(out / "best.toml"), "--T", "0.2", "--out", str(tmp_path / "s"),
-                 "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--params-file",
+                str(out / "best.toml"),
+                "--T",
+                "0.2",
+                "--out",
+                str(tmp_path / "s"),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     assert json.loads((tmp_path / "s" / "metrics.json").read_text())
     assert ftsmc.Scenario.load(tmp_path / "s" / "scenario.toml").params == params
-    assert main(["simulate", "--params-file", str(out / "best.toml"), "--controller", "controller1",
-                 "--out", str(tmp_path / "s2")]) == 2
+    assert (
+        main(
+            [
+                "simulate",
+                "--params-file",
+                str(out / "best.toml"),
+                "--controller",
+                "controller1",
+                "--out",
+                str(tmp_path / "s2"),
+            ]
+        )
+        == 2
+    )
     assert "holds parameters of 'anfnfsmc', not of the scenario's controller 'controller1'" in capsys.readouterr().err
 
 
@@ -163,10 +221,35 @@ def test_a_tune_of_other_settings_is_refused_and_a_longer_budget_resumes(tmp_pat
 
 def test_a_killed_tune_resumes_with_no_run_lost_or_repeated(tmp_path):
     out = tmp_path / "t"
-    cmd = [sys.executable, "-m", "ftsmc.cli", "tune", "--arm", "two_link", "--controller", "anfnfsmc",
-           "--budget", "40", "--population", "6", "--T", "0.6", "--dt", "2e-3", "--validate-dt", "1e-3",
-           "--cases", ";".join(CASES),
-           "--heldout", HELD[0], "--out", str(out), "--no-progress", "--workers", "1"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "ftsmc.cli",
+        "tune",
+        "--arm",
+        "two_link",
+        "--controller",
+        "anfnfsmc",
+        "--budget",
+        "40",
+        "--population",
+        "6",
+        "--T",
+        "0.6",
+        "--dt",
+        "2e-3",
+        "--validate-dt",
+        "1e-3",
+        "--cases",
+        ";".join(CASES),
+        "--heldout",
+        HELD[0],
+        "--out",
+        str(out),
+        "--no-progress",
+        "--workers",
+        "1",
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     log = out / "evals" / "results.jsonl"
     deadline = time.monotonic() + 120
@@ -191,17 +274,26 @@ def test_a_killed_tune_resumes_with_no_run_lost_or_repeated(tmp_path):
 def test_pool_and_dask_give_the_same_best(tmp_path):
     distributed = pytest.importorskip("distributed")
     pool = tn.tune("anfnfsmc", "two_link", tmp_path / "pool", budget=8, workers=2, **TINY)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None, silence_logs=40) as cluster, \
-            distributed.Client(cluster) as client:
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None, silence_logs=40
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
         dask = tn.tune("anfnfsmc", "two_link", tmp_path / "dask", budget=8, executor=client.get_executor(), **TINY)
     assert pool.params == dask.params and pool.verdict == dask.verdict
 
 
 def test_a_candidate_the_law_refuses_is_an_infeasible_trial(tmp_path):
     """Controller 1 requires kappa1 > kappa2: searching both can propose a pair the law refuses."""
-    r = tn.tune("controller1", "two_link", tmp_path / "c1", budget=8, space={"kappa1": (1.05, 3.0),
-                                                                            "kappa2": (1.05, 1.9)}, **TINY)
+    r = tn.tune(
+        "controller1",
+        "two_link",
+        tmp_path / "c1",
+        budget=8,
+        space={"kappa1": (1.05, 3.0), "kappa2": (1.05, 1.9)},
+        **TINY,
+    )
     import pyarrow.parquet as pq
 
     trials = pq.read_table(tmp_path / "c1" / "trials.parquet").to_pylist()

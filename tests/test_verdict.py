@@ -19,32 +19,52 @@ INERTIA = '<inertia ixx="{ixx}" iyy="{iyy}" izz="{izz}" ixy="0" ixz="0" iyz="0"/
 
 def _arm(tmp_path, mass="1.0", ixx="0.01", iyy="0.01", izz="0.01", axis="0 1 0", m2="1.0", i2="0.01"):
     """Two links on revolute joints; the first link's inertial from the arguments."""
-    def link(name, m, i):
-        return (f'<link name="{name}"><inertial><origin xyz="0.5 0 0"/><mass value="{m}"/>'
-                f'{INERTIA.format(**i)}</inertial></link>')
 
-    body = ('<link name="base"/>' + link("upper", mass, dict(ixx=ixx, iyy=iyy, izz=izz))
-            + link("fore", m2, dict(ixx=i2, iyy=i2, izz=i2)))
-    joints = (f'<joint name="shoulder" type="revolute"><parent link="base"/><child link="upper"/><axis xyz="{axis}"/>'
-              '<limit effort="100" velocity="2" lower="-2" upper="2"/></joint>'
-              '<joint name="elbow" type="revolute"><parent link="upper"/><child link="fore"/><origin xyz="1 0 0"/>'
-              '<axis xyz="0 1 0"/><limit effort="100" velocity="2" lower="-2" upper="2"/></joint>')
+    def link(name, m, i):
+        return (
+            f'<link name="{name}"><inertial><origin xyz="0.5 0 0"/><mass value="{m}"/>'
+            f"{INERTIA.format(**i)}</inertial></link>"
+        )
+
+    body = (
+        '<link name="base"/>'
+        + link("upper", mass, dict(ixx=ixx, iyy=iyy, izz=izz))
+        + link("fore", m2, dict(ixx=i2, iyy=i2, izz=i2))
+    )
+    joints = (
+        f'<joint name="shoulder" type="revolute"><parent link="base"/><child link="upper"/><axis xyz="{axis}"/>'
+        '<limit effort="100" velocity="2" lower="-2" upper="2"/></joint>'
+        '<joint name="elbow" type="revolute"><parent link="upper"/><child link="fore"/><origin xyz="1 0 0"/>'
+        '<axis xyz="0 1 0"/><limit effort="100" velocity="2" lower="-2" upper="2"/></joint>'
+    )
     p = tmp_path / "arm.urdf"
     p.write_text(f'<robot name="arm">{body}{joints}</robot>')
     return p
 
 
-@pytest.mark.parametrize("kw,match", [
-    (dict(mass="-1"), r"link 'upper' has mass -1.0 kg; a body that carries inertia needs a mass > 0"),
-    (dict(mass="nan"), r"link 'upper' has mass value = 'nan'; expected a finite number"),
-    (dict(mass="heavy"), r"link 'upper' has mass value = 'heavy'; expected a finite number"),
-    (dict(ixx="-1"), r"link 'upper' has an inertia that is not positive semi-definite: principal moments \[-1.0, 0.01, 0.01\]"),
-    (dict(ixx="0.01", iyy="0.01", izz="0.05"), r"link 'upper' has principal moments \[0.01, 0.01, 0.05\] kg·m² that "
-                                                r"violate the triangle inequality"),
-    (dict(axis="0 0 0"), r"joint 'shoulder' has axis xyz = '0 0 0'; a joint needs a non-zero axis"),
-    (dict(m2="0", i2="0", mass="0", ixx="0", iyy="0", izz="0"), r"the mass matrix is singular at the neutral configuration "
-                                                       r"\(condition number inf\): joint\(s\) 'shoulder', 'elbow' move no mass"),
-])
+@pytest.mark.parametrize(
+    "kw,match",
+    [
+        (dict(mass="-1"), r"link 'upper' has mass -1.0 kg; a body that carries inertia needs a mass > 0"),
+        (dict(mass="nan"), r"link 'upper' has mass value = 'nan'; expected a finite number"),
+        (dict(mass="heavy"), r"link 'upper' has mass value = 'heavy'; expected a finite number"),
+        (
+            dict(ixx="-1"),
+            r"link 'upper' has an inertia that is not positive semi-definite: principal moments \[-1.0, 0.01, 0.01\]",
+        ),
+        (
+            dict(ixx="0.01", iyy="0.01", izz="0.05"),
+            r"link 'upper' has principal moments \[0.01, 0.01, 0.05\] kg·m² that "
+            r"violate the triangle inequality",
+        ),
+        (dict(axis="0 0 0"), r"joint 'shoulder' has axis xyz = '0 0 0'; a joint needs a non-zero axis"),
+        (
+            dict(m2="0", i2="0", mass="0", ixx="0", iyy="0", izz="0"),
+            r"the mass matrix is singular at the neutral configuration "
+            r"\(condition number inf\): joint\(s\) 'shoulder', 'elbow' move no mass",
+        ),
+    ],
+)
 def test_physically_impossible_models_are_refused_by_name(tmp_path, kw, match):
     with pytest.raises(RobotLoadError, match=match):
         ftsmc.load_robot(_arm(tmp_path, **kw))
@@ -57,17 +77,31 @@ def test_a_valid_arm_loads_and_model_level_checks(tmp_path):
     model.appendBodyToJoint(j, pin.Inertia(-2.0, np.array([0.5, 0, 0]), np.eye(3) * 0.01), pin.SE3.Identity())
     with pytest.raises(RobotLoadError, match=r"robot 'bad': the body moved by joint 'j' has mass -2.0 kg"):
         ftsmc.Robot(model, "bad")
-    with pytest.raises(ftsmc.ParameterTypeError, match="name_or_urdf_path must be a robot name or a path to a .urdf "
-                                                       "file; got NoneType None"):
+    with pytest.raises(
+        ftsmc.ParameterTypeError,
+        match="name_or_urdf_path must be a robot name or a path to a .urdf file; got NoneType None",
+    ):
         ftsmc.load_robot(None)
 
 
-@pytest.mark.parametrize("d,match", [
-    (lambda t, q, v: np.full(2, np.nan), r"disturbance '.*<lambda>' returned d as non-finite values \[nan, nan\] at t = 0 s"),
-    (lambda t, q, v: None, r"disturbance '.*<lambda>' returned None for d at t = 0 s; expected an array of 2 real numbers"),
-    (lambda t, q, v: "x", r"disturbance '.*<lambda>' returned d as str 'x' at t = 0 s; expected an array of 2 real"),
-    (lambda t, q, v: np.zeros(3), r"returned d as an array of shape \(3,\) at t = 0 s; expected shape \(2,\)"),
-])
+@pytest.mark.parametrize(
+    "d,match",
+    [
+        (
+            lambda t, q, v: np.full(2, np.nan),
+            r"disturbance '.*<lambda>' returned d as non-finite values \[nan, nan\] at t = 0 s",
+        ),
+        (
+            lambda t, q, v: None,
+            r"disturbance '.*<lambda>' returned None for d at t = 0 s; expected an array of 2 real numbers",
+        ),
+        (
+            lambda t, q, v: "x",
+            r"disturbance '.*<lambda>' returned d as str 'x' at t = 0 s; expected an array of 2 real",
+        ),
+        (lambda t, q, v: np.zeros(3), r"returned d as an array of shape \(3,\) at t = 0 s; expected shape \(2,\)"),
+    ],
+)
 def test_bad_disturbances_name_themselves(plant, nominal, d, match):
     with pytest.raises(OutputError, match=match):
         simulate(plant, ftsmc.ANFNFSMC(nominal), PaperExponential(), [2.0, 0.5], T=0.01, dt=1e-3, disturbance=d)
@@ -80,7 +114,9 @@ def test_bad_references_name_themselves(plant, nominal):
         def __call__(self, t):
             return (np.full(2, np.nan if t > 0.004 else 0.0), np.zeros(2), np.zeros(2))
 
-    with pytest.raises(OutputError, match=r"reference 'Late' returned qd as non-finite values \[nan, nan\] at t = 0.005 s"):
+    with pytest.raises(
+        OutputError, match=r"reference 'Late' returned qd as non-finite values \[nan, nan\] at t = 0.005 s"
+    ):
         simulate(plant, ftsmc.ANFNFSMC(nominal), Late(), [2.0, 0.5], T=0.01, dt=1e-3)
     with pytest.raises(OutputError, match=r"returned int 3 at t = 0 s; expected \(qd, dqd, ddqd\), three arrays"):
         simulate(plant, ftsmc.ANFNFSMC(nominal), lambda t: 3, [2.0, 0.5], T=0.01, dt=1e-3)
@@ -95,11 +131,15 @@ def test_divergence_names_a_singular_plant_not_dt():
     model.addBodyFrame("tip", j2, pin.SE3.Identity(), 0)
     model.gravity.linear[:] = 0.0
     robot = ftsmc.Robot(model, "on-axis", end_effector="tip")
+
     def push(t, q, dq, ref):  # a constant torque on joint 1, joint 2 driven onto the axis [N·m]
         return np.array([0.1, -100.0 * (q[1] + np.pi / 2) - 20.0 * dq[1]])
 
-    with pytest.raises(ftsmc.SimulationDivergedError, match=r"the plant's mass matrix is singular or ill-conditioned "
-                                                            r"at q = .*Remedy: check the robot's inertias"):
+    with pytest.raises(
+        ftsmc.SimulationDivergedError,
+        match=r"the plant's mass matrix is singular or ill-conditioned "
+        r"at q = .*Remedy: check the robot's inertias",
+    ):
         simulate(robot, push, ftsmc.Constant([0.0, 0.0]), [0.0, -np.pi / 2], T=1.0, dt=1e-3)
 
 
@@ -109,16 +149,26 @@ def test_warnings_of_a_run_in_data(tmp_path):
     ref = ftsmc.Quintic(start=nominal.neutral(), goal=(nominal.neutral() + 0.3).tolist(), duration=1.5)
     res = simulate(plant, ftsmc.ANFNFSMC(nominal), ref, nominal.neutral() + 0.1, T=3.0, dt=1e-3)
     kinds = {(w["kind"], w["joint"]) for w in res.warnings}
-    assert {("not_settled", "shoulder_lift_joint"), ("not_settled", "wrist_1_joint"),
-            ("effort_limit", "shoulder_lift_joint")} <= kinds
+    assert {
+        ("not_settled", "shoulder_lift_joint"),
+        ("not_settled", "wrist_1_joint"),
+        ("effort_limit", "shoulder_lift_joint"),
+    } <= kinds
     w = next(w for w in res.warnings if w["kind"] == "effort_limit")
-    assert w["limit"] == 150.0 and w["peak"] > 150.0 and "torque_limit = \"urdf\" clips it there" in w["message"]
+    assert w["limit"] == 150.0 and w["peak"] > 150.0 and 'torque_limit = "urdf" clips it there' in w["message"]
     assert "raise adaptation_rate (now 1" in next(w for w in res.warnings if w["kind"] == "not_settled")["message"]
     back = ftsmc.Result.load(res.save(tmp_path / "r.npz"))
     assert back.warnings == json.loads(json.dumps(res.warnings))
     # clipped at the URDF's effort limits: no effort warning, saturation reported instead
-    clip = simulate(plant, ftsmc.ANFNFSMC(nominal, adaptation_rate=10.0), ref, nominal.neutral() + 0.1, T=3.0, dt=1e-3,
-                    torque_limit="urdf")
+    clip = simulate(
+        plant,
+        ftsmc.ANFNFSMC(nominal, adaptation_rate=10.0),
+        ref,
+        nominal.neutral() + 0.1,
+        T=3.0,
+        dt=1e-3,
+        torque_limit="urdf",
+    )
     assert clip.meta["torque_limit"] == [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]
     assert not [w for w in clip.warnings if w["kind"] in ("effort_limit", "not_settled")]
     assert any(w["kind"] == "torque_saturated" for w in clip.warnings)
@@ -146,12 +196,23 @@ def test_a_converged_paper_run_warns_only_that_it_chatters():
 
 def test_torque_limit_urdf_needs_effort_limits(nominal):
     share = ftsmc.robots._erd_share()
-    cont = ftsmc.load_robot(share / "example-robot-data/robots/double_pendulum_description/urdf/"
-                            "double_pendulum_continuous.urdf")
-    with pytest.raises(ftsmc.ParameterError, match=r"torque_limit must be 'urdf' only for a plant whose description "
-                                                   r"gives every joint an effort limit \(none for 'joint1', 'joint2'\)"):
-        simulate(cont, ftsmc.ComputedTorque(cont), ftsmc.Constant([0.1, 0.1]), [0.0, 0.0], T=0.01, dt=1e-3,
-                 torque_limit="urdf")
+    cont = ftsmc.load_robot(
+        share / "example-robot-data/robots/double_pendulum_description/urdf/double_pendulum_continuous.urdf"
+    )
+    with pytest.raises(
+        ftsmc.ParameterError,
+        match=r"torque_limit must be 'urdf' only for a plant whose description "
+        r"gives every joint an effort limit \(none for 'joint1', 'joint2'\)",
+    ):
+        simulate(
+            cont,
+            ftsmc.ComputedTorque(cont),
+            ftsmc.Constant([0.1, 0.1]),
+            [0.0, 0.0],
+            T=0.01,
+            dt=1e-3,
+            torque_limit="urdf",
+        )
     scn = ftsmc.Scenario(torque_limit="urdf", dt=1e-3, T=0.1)
     assert ftsmc.Scenario.from_toml(scn.to_toml()).torque_limit == "urdf"
     with pytest.raises(ftsmc.ScenarioError, match=r"torque_limit: torque_limit must be a real number; got str 'urd'"):
@@ -159,9 +220,12 @@ def test_torque_limit_urdf_needs_effort_limits(nominal):
 
 
 def test_work_is_sized_before_it_starts(plant, nominal):
-    with pytest.raises(ResourceError, match=r"this job would keep 2.88e\+04 GB of logs \(1e\+11 logged instants x 1 "
-                                            r"run\(s\) x 18 values\), beyond the memory budget of 2 GB: log every "
-                                            r"k-th step \(log_every >= 14401\)"):
+    with pytest.raises(
+        ResourceError,
+        match=r"this job would keep 2.88e\+04 GB of logs \(1e\+11 logged instants x 1 "
+        r"run\(s\) x 18 values\), beyond the memory budget of 2 GB: log every "
+        r"k-th step \(log_every >= 14401\)",
+    ):
         simulate(plant, ftsmc.ANFNFSMC(nominal), PaperExponential(), [2.0, 0.5], T=1e7, dt=1e-4)
     with pytest.raises(ftsmc.ScenarioError, match=r"log_every: this job would keep 336 GB of logs"):
         ftsmc.Scenario(T=1e6, dt=1e-3)
@@ -171,19 +235,61 @@ def test_work_is_sized_before_it_starts(plant, nominal):
 
 def test_cli_prints_warnings_and_writes_them(tmp_path):
     env = {**os.environ, "MPLBACKEND": "Agg"}
-    p = subprocess.run([sys.executable, "-m", "ftsmc.cli", "simulate", "--robot", "ur5", "--mass-scale", "1.2",
-                        "--payload", "1", "--out", str(tmp_path), "--no-progress"], capture_output=True, text=True,
-                       env=env, timeout=300)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ftsmc.cli",
+            "simulate",
+            "--robot",
+            "ur5",
+            "--mass-scale",
+            "1.2",
+            "--payload",
+            "1",
+            "--out",
+            str(tmp_path),
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
     assert p.returncode == 0, p.stderr
     assert "not settled" in p.stdout and "nan" not in p.stdout
     lines = [x for x in p.stdout.splitlines() if x.startswith("warning [")]
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert len(lines) == len(m["warnings"]) >= 5
     assert sorted(w["joint"] for w in m["warnings"] if w["kind"] == "not_settled") == [
-        "elbow_joint", "shoulder_lift_joint", "wrist_1_joint", "wrist_2_joint"]
+        "elbow_joint",
+        "shoulder_lift_joint",
+        "wrist_1_joint",
+        "wrist_2_joint",
+    ]
     assert [w["joint"] for w in m["warnings"] if w["kind"] == "effort_limit"] == ["shoulder_lift_joint"]
-    p = subprocess.run([sys.executable, "-m", "ftsmc.cli", "simulate", "--robot", "ur5", "--torque-limit", "urdf",
-                        "--param", "adaptation_rate=10", "--out", str(tmp_path / "b"), "--no-progress"],
-                       capture_output=True, text=True, env=env, timeout=300)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "ftsmc.cli",
+            "simulate",
+            "--robot",
+            "ur5",
+            "--torque-limit",
+            "urdf",
+            "--param",
+            "adaptation_rate=10",
+            "--out",
+            str(tmp_path / "b"),
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
     assert p.returncode == 0, p.stderr
-    assert json.loads((tmp_path / "b" / "scenario.toml").read_text().split("torque_limit = ")[1].split("\n")[0]) == "urdf"
+    assert (
+        json.loads((tmp_path / "b" / "scenario.toml").read_text().split("torque_limit = ")[1].split("\n")[0]) == "urdf"
+    )

@@ -7,18 +7,18 @@ import time
 
 import numpy as np
 import pytest
+from browser import Browser, chromium_path
 
 import ftsmc
 from ftsmc.viz import meshcat as mc
 from ftsmc.viz.plots import plot_result
 
-from browser import Browser, chromium_path
-
 
 @pytest.fixture(scope="module")
 def run(plant, nominal):
-    return ftsmc.simulate(plant, ftsmc.ANFNFSMC(nominal), ftsmc.PaperExponential(), [2.0, 0.5], T=2.0, dt=1e-3,
-                          disturbance="paper")
+    return ftsmc.simulate(
+        plant, ftsmc.ANFNFSMC(nominal), ftsmc.PaperExponential(), [2.0, 0.5], T=2.0, dt=1e-3, disturbance="paper"
+    )
 
 
 def test_plot_result_writes_png(run, tmp_path):
@@ -85,8 +85,12 @@ def test_live_cli_cleans_up_on_signal(tmp_path, run, sig):
     import signal
 
     path = run.save(tmp_path / "run.npz")
-    p = subprocess.Popen([sys.executable, "-m", "ftsmc.cli", "replay", str(path), "--live"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "ftsmc.cli", "replay", str(path), "--live"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         line = ""
         deadline = time.monotonic() + 60
@@ -94,8 +98,9 @@ def test_live_cli_cleans_up_on_signal(tmp_path, run, sig):
             line = p.stdout.readline()
             assert line or p.poll() is None, p.stderr.read()
             assert time.monotonic() < deadline
-        children = subprocess.run(["pgrep", "-f", f"ftsmc.viz._loopback_server {p.pid}"], capture_output=True,
-                                  text=True).stdout.split()
+        children = subprocess.run(
+            ["pgrep", "-f", f"ftsmc.viz._loopback_server {p.pid}"], capture_output=True, text=True
+        ).stdout.split()
         assert children
         p.send_signal(getattr(signal, sig))
         p.wait(timeout=30)
@@ -107,15 +112,18 @@ def test_live_cli_cleans_up_on_signal(tmp_path, run, sig):
         assert not os.path.exists(f"/proc/{c}") or open(f"/proc/{c}/stat").read().split()[2] == "Z"
 
 
-needs_browser = pytest.mark.skipif(chromium_path() is None and not os.environ.get("CI"),
-                                   reason="chromium not installed (CI installs it and never skips)")
+needs_browser = pytest.mark.skipif(
+    chromium_path() is None and not os.environ.get("CI"),
+    reason="chromium not installed (CI installs it and never skips)",
+)
 
 
 @needs_browser
 def test_recording_plays_in_a_real_browser(run, tmp_path):
     path = mc.record(run, tmp_path / "rec.html", fps=30)
     tip = """(function () { var m = []; viewer.scene.traverse(function (o) { if (o.isMesh) m.push(o); });
-             var o = m[m.length - 1]; o.updateMatrixWorld(true); return Array.from(o.matrixWorld.elements).slice(12, 15); })()"""
+             var o = m[m.length - 1]; o.updateMatrixWorld(true);
+             return Array.from(o.matrixWorld.elements).slice(12, 15); })()"""
     with Browser(path.as_uri()) as b:
         b.wait_for("window.ftsmc && window.ftsmc.ready === true")
         assert b.eval("window.ftsmc.meshes") >= 4
@@ -145,9 +153,14 @@ def test_url_fragment_seeks_and_pauses(run, tmp_path):
 
 
 def test_recordings_are_compressed(tmp_path):
-    s = ftsmc.Scenario(robot="panda", q0=[0.1, -0.4, 0.1, -2.0, 0.1, 1.7, 0.7], T=3.0, dt=2e-3,
-                       reference={"kind": "constant", "value": [0.1, -0.4, 0.1, -2.0, 0.1, 1.7, 0.7]},
-                       disturbance={"kind": "none"})
+    s = ftsmc.Scenario(
+        robot="panda",
+        q0=[0.1, -0.4, 0.1, -2.0, 0.1, 1.7, 0.7],
+        T=3.0,
+        dt=2e-3,
+        reference={"kind": "constant", "value": [0.1, -0.4, 0.1, -2.0, 0.1, 1.7, 0.7]},
+        disturbance={"kind": "none"},
+    )
     path = mc.record(s.run(), tmp_path / "panda.html")
     size = path.stat().st_size
     geom, _ = ftsmc.load_robot("panda").visuals()

@@ -13,8 +13,9 @@ if spec is None or spec.origin is None:
 prefix = pathlib.Path(spec.origin).resolve().parents[4]  # cmeel.prefix/lib/python3.X/site-packages/pinocchio
 candidates = [prefix / "include" / "eigen3"]
 try:
-    candidates.insert(0, pathlib.Path(importlib.metadata.distribution("cmeel-eigen").locate_file(
-        "cmeel.prefix/include/eigen3")))
+    candidates.insert(
+        0, pathlib.Path(importlib.metadata.distribution("cmeel-eigen").locate_file("cmeel.prefix/include/eigen3"))
+    )
 except importlib.metadata.PackageNotFoundError:
     pass
 candidates += [pathlib.Path(p) / "cmeel.prefix" / "include" / "eigen3" for p in sys.path if p]

@@ -15,6 +15,10 @@
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
+// numpy's C API: a Python law gets fresh arrays made here (the cheapest way to hand it q, q̇ and the reference)
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
+
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/crba.hpp>
@@ -84,13 +88,15 @@ struct Options {
 // The law, the runs' buffers and the chunk of one call to Loop.run, bound as ftsmc._loop.Job
 // (set by ftsmc._compiled, read here; every array C-contiguous, sized for the runs).
 struct Job {
-  // the law: a kernel's cfunc address, or a Python callback law(t, b) that reads law_y, law_r and
-  // writes law_out = [tau, (unused), x_c dot] (or returns tau: law_check(tau, t, b) converts what is not
-  // a float64 vector); a Python disturbance(t, b) reads dist_q, dist_v and writes dist_d
+  // the law: a kernel's cfunc address; or Python laws without states, one per run (laws[b](t, q, dq,
+  // (qd, dqd, ddqd)) called here with fresh arrays, returning tau); or a Python callback law(t, b) that
+  // reads law_y, law_r and writes law_out = [tau, (unused), x_c dot] (a law with states). What is not a
+  // float64 vector of nv values goes to law_check(tau, t, b), which converts it or raises naming the
+  // law. A Python disturbance(t, b) reads dist_q, dist_v and writes dist_d.
   uintptr_t kernel = 0;
   bool accel = false;
   std::vector<int64_t> terms;
-  nb::object law, law_check, disturbance;
+  nb::object law, laws, law_check, disturbance;
   ArrD law_y, law_r, law_out, dist_q, dist_v, dist_d;
   // the runs: parameters (B, np), state (B, ny), held torque and states, the measurements of a delay,
   // the noise of the current instant, retirement, errors; counters carried between chunks
@@ -119,7 +125,7 @@ struct Run {
   double *Y, *HELD, *HELD_DXC, *S_NOW, *MEAS, *NOISE_NOW, *L_y, *L_s, *L_tau, *dead_big, *err;
   uint8_t* alive;
   int64_t *dead_step, *err_step;
-  PyObject *py_law = nullptr, *py_check = nullptr, *py_dist = nullptr;  // callbacks (borrowed from the Job)
+  PyObject *py_law = nullptr, *py_laws = nullptr, *py_check = nullptr, *py_dist = nullptr;  // borrowed from the Job
   double *law_y = nullptr, *law_r = nullptr, *law_out = nullptr, *dist_q = nullptr, *dist_v = nullptr,
          *dist_d = nullptr;
 
@@ -238,7 +244,8 @@ class Loop {
       need(a->is_valid(), "every array of the Job must be set (zero-size where unused)");
     need(job.alive.is_valid() && job.dead_step.is_valid() && job.err_step.is_valid() && job.log_idx.is_valid(),
          "alive, dead_step, err_step, log_idx must be set");
-    const bool python_law = job.law.is_valid() && !job.law.is_none();
+    const bool direct_laws = job.laws.is_valid() && !job.laws.is_none();
+    const bool python_law = direct_laws || (job.law.is_valid() && !job.law.is_none());
     const bool python_dist = job.disturbance.is_valid() && !job.disturbance.is_none();
     need(python_law || job.kernel != 0, "a kernel address or a Python law");
     need(!(job.accel && !has_nominal_), "an acceleration-form law needs the nominal model");
@@ -322,7 +329,13 @@ class Loop {
                  job.law_out.is_valid() && job.law_out.size() == ny,
              "law_y, law_r, law_out");
         size(job.law_check.is_valid() && !job.law_check.is_none(), "law_check");
-        J.py_law = job.law.ptr();
+        if (direct_laws) {
+          size(PyList_Check(job.laws.ptr()) && PyList_GET_SIZE(job.laws.ptr()) == static_cast<Py_ssize_t>(B) &&
+                   J.ny == J.n2,
+               "laws (a list of one law without states per run)");
+          J.py_laws = job.laws.ptr();
+        }
+        J.py_law = direct_laws ? nullptr : job.law.ptr();
         J.py_check = job.law_check.ptr();
         J.law_y = job.law_y.data();
         J.law_r = job.law_r.data();
@@ -476,6 +489,53 @@ class Loop {
     Py_DECREF(res);
   }
 
+  // a fresh float64 numpy vector holding src[0:n] (a new reference, or nullptr with the error set)
+  static PyObject* new_vector(const double* src, int64_t n) {
+    npy_intp dims[1] = {static_cast<npy_intp>(n)};
+    PyObject* a = PyArray_SimpleNew(1, dims, NPY_DOUBLE);
+    if (a) std::memcpy(PyArray_DATA(reinterpret_cast<PyArrayObject*>(a)), src, static_cast<size_t>(n) * sizeof(double));
+    return a;
+  }
+
+  // run b's law without states, called from here: tau = laws[b](t, q, dq, (qd, dqd, ddqd)) on fresh arrays;
+  // tau into law_out (through the checker when it is not a float64 vector of nv values)
+  static void call_direct(const Run& J, double ts, int64_t b, const double* y, const double* r) {
+    const int64_t nv = J.nv;
+    PyObject* t = PyFloat_FromDouble(ts);
+    PyObject* q = new_vector(y, nv);
+    PyObject* dq = new_vector(y + nv, nv);
+    PyObject* qd = new_vector(r, nv);
+    PyObject* dqd = new_vector(r + nv, nv);
+    PyObject* ddqd = new_vector(r + 2 * nv, nv);
+    PyObject* ref = (qd && dqd && ddqd) ? PyTuple_Pack(3, qd, dqd, ddqd) : nullptr;
+    PyObject* res = nullptr;
+    if (t && q && dq && ref) {
+      PyObject* args[4] = {t, q, dq, ref};
+      res = PyObject_Vectorcall(PyList_GET_ITEM(J.py_laws, b), args, 4, nullptr);
+    }
+    Py_XDECREF(q);
+    Py_XDECREF(dq);
+    Py_XDECREF(qd);
+    Py_XDECREF(dqd);
+    Py_XDECREF(ddqd);
+    Py_XDECREF(ref);
+    if (res && !read_vector(res, nv, J.law_out)) {
+      PyObject* bi = PyLong_FromLongLong(static_cast<long long>(b));
+      PyObject* fixed = bi ? PyObject_CallFunctionObjArgs(J.py_check, res, t, bi, nullptr) : nullptr;
+      Py_XDECREF(bi);
+      Py_DECREF(res);
+      res = fixed;
+      if (res && !read_vector(res, nv, J.law_out)) {
+        Py_DECREF(res);
+        res = nullptr;
+        PyErr_SetString(PyExc_TypeError, "ftsmc._loop: the law checker returned no float64 vector");
+      }
+    }
+    Py_XDECREF(t);
+    if (!res) throw nb::python_error();
+    Py_DECREF(res);
+  }
+
   // a float64 vector of n values (any stride) into out; false (no Python error set) if it is not one
   static bool read_vector(PyObject* obj, int64_t n, double* out) {
     Py_buffer v;
@@ -505,9 +565,13 @@ class Loop {
   // Python names (it calls the checked law again at these inputs). A Python exception propagates.
   static bool python_law(const Run& J, Scratch& S, int64_t b, double ts, const double* y, const double* r) {
     const int64_t nv = J.nv, ny = J.ny, n2 = J.n2;
-    std::copy(y, y + ny, J.law_y);
-    std::copy(r, r + 3 * nv, J.law_r);
-    call_law(J, ts, b);
+    if (J.py_laws) {
+      call_direct(J, ts, b, y, r);
+    } else {
+      std::copy(y, y + ny, J.law_y);
+      std::copy(r, r + 3 * nv, J.law_r);
+      call_law(J, ts, b);
+    }
     bool finite = true;
     for (int64_t i = 0; i < nv; ++i) {
       S.OUT[i] = J.law_out[i];
@@ -547,7 +611,7 @@ class Loop {
       for (int64_t i = J.n2; i < ny; ++i) S.Ym[i] = y[i] + 0.0;
       y = S.Ym.data();
     }
-    if (J.py_law) return python_law(J, S, b, ts, y, r);
+    if (J.py_law || J.py_laws) return python_law(J, S, b, ts, y, r);
     const double* Q = config(J, y, S.Qc);
     if (!J.terms.empty()) model_terms(J, S, Q, y + nv);
     const int32_t st = call_kernel(J.kernel, ts, const_cast<double*>(y), ny, const_cast<double*>(r), nv,
@@ -716,6 +780,7 @@ class Loop {
 NB_MODULE(_loop, m) {
   m.doc() = "ftsmc's closed loop (RK4 over Pinocchio's C++; a law's numba cfunc by address, or a Python callback)";
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+  if (_import_array() < 0) throw nb::python_error();  // numpy's C API, for the arrays handed to Python laws
   nb::class_<Options>(m, "Options", "What ftsmc.RunOptions says about the loop (ftsmc._compiled.loop_options).")
       .def(nb::init<>())
       .def_rw("n_steps", &Options::n_steps)
@@ -733,6 +798,7 @@ NB_MODULE(_loop, m) {
       .def_rw("accel", &Job::accel)
       .def_rw("terms", &Job::terms)
       .def_rw("law", &Job::law, nb::arg("law").none())
+      .def_rw("laws", &Job::laws, nb::arg("laws").none())
       .def_rw("law_check", &Job::law_check, nb::arg("law_check").none())
       .def_rw("disturbance", &Job::disturbance, nb::arg("disturbance").none())
       .def_rw("law_y", &Job::law_y)

@@ -12,25 +12,52 @@ Quick use::
 
 from __future__ import annotations
 
-from ._version import __version__
-from .bounds import (SettlingBound, lemma3_tmax, remark1_bound_35, remark1_bound_40, theorem1_bound,
-                     theorem1_epsilon_term, theorem2_bound)
-from .controllers import (ANFNFSMC, CONTROLLERS, NFNFSMC, ANFNFSMCParams, ComputedTorque, ComputedTorqueParams,
-                          Controller, Controller1, Controller1Params, Controller2, Controller2Params, Controller3,
-                          Controller3Params, make_controller)
+from ._version import __version__ as __version__
+from .bounds import (
+    SettlingBound,
+    lemma3_tmax,
+    remark1_bound_35,
+    remark1_bound_40,
+    theorem1_bound,
+    theorem1_epsilon_term,
+    theorem2_bound,
+)
+from .controllers import (
+    ANFNFSMC,
+    CONTROLLERS,
+    NFNFSMC,
+    ANFNFSMCParams,
+    ComputedTorque,
+    ComputedTorqueParams,
+    Controller,
+    Controller1,
+    Controller1Params,
+    Controller2,
+    Controller2Params,
+    Controller3,
+    Controller3Params,
+    make_controller,
+)
 from .disturbances import CallableDisturbance, NoDisturbance, PaperDisturbance, as_disturbance
-from .errors import (FtsmcError, ParameterError, ParameterTypeError, ResultFileError, RobotLoadError, ShapeError,
-                     SimulationDivergedError, UnknownNameError)
+from .errors import (
+    FtsmcError,
+    ParameterError,
+    ParameterTypeError,
+    ResultFileError,
+    RobotLoadError,
+    ShapeError,
+    SimulationDivergedError,
+    UnknownNameError,
+)
 from .functions import eta_exponent, gamma_exponent, lemma3_rhs, psi_eps, psi_ratio, sig
 from .metrics import Metrics, compute_metrics, iae, itae, settling_time
 from .references import Constant, PaperExponential, Quintic, Reference, Sinusoid, reference_from_dict
-from .scenarios import Scenario, ScenarioError
-from .robots import Robot, TwoLinkParameters, check_urdf, load_robot, paper_two_link, robot_names, two_link_parameters
 from .results import Result
+from .robots import Robot, TwoLinkParameters, check_urdf, load_robot, paper_two_link, robot_names, two_link_parameters
+from .scenarios import Scenario, ScenarioError
 from .simulate import simulate, simulate_batch
 from .surfaces import FNFSM, NFNFSM, NFSM, NFNFSMTerms, sliding_motion
 from .tune import TuneResult, tune
-
 
 __all__ = [
     "ANFNFSMC",

@@ -48,11 +48,13 @@ def module() -> Any:
         except ImportError as exc:
             raise CompiledLoopMissingError(
                 f"ftsmc's compiled closed loop (ftsmc._loop) is not built or cannot be loaded ({exc}); "
-                "reinstall ftsmc with `pip install -e .` (it compiles the loop)") from None
+                "reinstall ftsmc with `pip install -e .` (it compiles the loop)"
+            ) from None
         if mod.PINOCCHIO_VERSION != pin.__version__:
             raise CompiledLoopMissingError(
                 f"ftsmc's compiled loop was built against Pinocchio {mod.PINOCCHIO_VERSION}, but Pinocchio "
-                f"{pin.__version__} is installed; reinstall ftsmc (`pip install -e .`) to rebuild it")
+                f"{pin.__version__} is installed; reinstall ftsmc (`pip install -e .`) to rebuild it"
+            )
         _module = mod
     return _module
 
@@ -75,8 +77,11 @@ def loop_for(plant, nominal, threads: int):
     cache = plant.__dict__.setdefault("_compiled_loops", [])
     pm, nm, threads = plant.model, None if nominal is None else nominal.model, int(threads)
     for held_plant, held_nominal, held_threads, loop in cache:
-        if held_threads == threads and held_plant == pm and (
-                held_nominal is None if nm is None else (held_nominal is not None and held_nominal == nm)):
+        if (
+            held_threads == threads
+            and held_plant == pm
+            and (held_nominal is None if nm is None else (held_nominal is not None and held_nominal == nm))
+        ):
             return loop
     if len(cache) >= 4:  # a few (nominal model, threads) pairs per plant; older ones go
         cache.pop(0)
@@ -114,13 +119,13 @@ def loop_options(options, limit, friction) -> Any:
 
 
 def _python_law(job, controllers, nv: int, ny: int) -> None:
-    """Python laws as the loop's callback ``law(t, b)``: run b's law at the state and reference the loop
-    wrote into ``job.law_y`` and ``job.law_r`` (each call gets arrays of its own, views of one fresh
-    copy). A law without states returns its torque to the loop, which reads a float64 vector of ``nv``
-    values as it is and hands anything else to ``job.law_check``; a law with states has its torque and
-    state derivatives checked here and written into ``job.law_out``. The checks are
-    :class:`~ftsmc.PythonLaw`'s; the loop checks that the values are finite (a non-finite value is
-    named by the checked call at the same inputs)."""
+    """Python laws for the loop. Laws without states (``job.laws``, one per run) the loop calls itself,
+    with fresh arrays it makes, and reads the torque they return (a float64 vector of ``nv`` values as
+    it is, anything else through ``job.law_check``). A law with states goes through the callback
+    ``law(t, b)``: run b's law at the state and reference the loop wrote into ``job.law_y`` and
+    ``job.law_r`` (views of a fresh copy), its torque and state derivatives checked here and written
+    into ``job.law_out``. The checks are :class:`~ftsmc.PythonLaw`'s; the loop checks that the
+    values are finite (a non-finite value is named by the checked call at the same inputs)."""
     n2 = 2 * nv
     buf, out = np.zeros(ny + 3 * nv), np.zeros(ny)
     y, r = buf[:ny], buf[ny:].reshape(3, nv)
@@ -131,18 +136,24 @@ def _python_law(job, controllers, nv: int, ny: int) -> None:
     ndarray = np.ndarray
     r0, r1, r2 = ny, ny + nv, ny + 2 * nv
 
-    if nc == 0:
-        def law(t: float, b: int) -> Any:
-            c = buf.copy()
-            tau = laws[b](t, c[:nv], c[nv:n2], (c[r0:r1], c[r1:r2], c[r2:]))
-            return tau if tau is not None else check(tau, t, b)  # None means "law_out written" to the loop
+    if nc == 0:  # called by the loop itself, with arrays it makes
+        job.laws = laws
+        law = None
     else:
+
         def law(t: float, b: int) -> Any:
             c = buf.copy()
             res = laws[b](t, c[:nv], c[nv:n2], (c[r0:r1], c[r1:r2], c[r2:]), c[n2:ny])
-            if (type(res) is tuple and len(res) == 2 and type(res[0]) is ndarray and type(res[1]) is ndarray
-                    and res[0].dtype == f64 and res[1].dtype == f64 and res[0].shape == tau_shape
-                    and res[1].shape == dx_shape):
+            if (
+                type(res) is tuple
+                and len(res) == 2
+                and type(res[0]) is ndarray
+                and type(res[1]) is ndarray
+                and res[0].dtype == f64
+                and res[1].dtype == f64
+                and res[0].shape == tau_shape
+                and res[1].shape == dx_shape
+            ):
                 tau_out[:], dx_out[:] = res
             else:
                 tau_out[:], dx_out[:] = controllers[b].checked(res, nv, t)
@@ -188,8 +199,23 @@ def dist_name(dist) -> str:
     return f"disturbance {getattr(getattr(dist, 'f', None), '__qualname__', None) or getattr(dist, 'kind', '?')!r}"
 
 
-def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, options, limit, friction, rngs, log_idx, progress,
-              threads, on_diverged):
+def integrate(
+    plant,
+    controllers,
+    reference,
+    dist,
+    Q0,
+    DQ0,
+    XC0,
+    options,
+    limit,
+    friction,
+    rngs,
+    log_idx,
+    progress,
+    threads,
+    on_diverged,
+):
     """The closed loop over a batch of runs: ``(t, y, r, s, tau, dead)``, the logs as (samples, runs, ·)
     arrays and the runs that diverged (run → its error, from ``on_diverged(ctrl, t, y, r, big)``).
 
@@ -263,8 +289,8 @@ def integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, options, limit,
                 at = log_idx[i0:i1] - c0
                 step = int(at[1] - at[0]) if i1 - i0 > 1 else 1
                 if step > 0 and (i1 - i0 < 3 or bool((np.diff(at) == step).all())):  # every k-th step: slices
-                    logs.t[i0:i1] = tk[at[0]:at[-1] + 1:step]
-                    logs.r[i0:i1] = Rk[at[0]:at[-1] + 1:step]
+                    logs.t[i0:i1] = tk[at[0] : at[-1] + 1 : step]
+                    logs.r[i0:i1] = Rk[at[0] : at[-1] + 1 : step]
                 else:
                     logs.t[i0:i1] = tk[at]
                     logs.r[i0:i1] = Rk[at]
@@ -318,21 +344,39 @@ def _raise_kernel_error(controllers, err_step, err, nv: int, ny: int) -> None:
     was given there, so that its own exception is what the user sees."""
     b = int(np.flatnonzero(err_step >= 0)[0])
     ctrl = controllers[b]
-    t, y, r = float(err[b, 0]), err[b, 1:1 + ny].copy(), err[b, 1 + ny:].reshape(3, nv).copy()
+    t, y, r = float(err[b, 0]), err[b, 1 : 1 + ny].copy(), err[b, 1 + ny :].reshape(3, nv).copy()
     if not hasattr(ctrl, "kernel"):  # a Python law returned non-finite values: its checked call says which
-        ctrl(t, y[:nv].copy(), y[nv:2 * nv].copy(), (r[0].copy(), r[1].copy(), r[2].copy()), y[2 * nv:].copy())
-        raise FtsmcError(f"the Python law {getattr(ctrl, 'name', ctrl)!r} returned non-finite values at t = {t:.6g} s "
-                         f"(run {b}) but not when called again at the same inputs")
+        ctrl(t, y[:nv].copy(), y[nv : 2 * nv].copy(), (r[0].copy(), r[1].copy(), r[2].copy()), y[2 * nv :].copy())
+        raise FtsmcError(
+            f"the Python law {getattr(ctrl, 'name', ctrl)!r} returned non-finite values at t = {t:.6g} s "
+            f"(run {b}) but not when called again at the same inputs"
+        )
     m = np.zeros(max(ctrl.n_terms, 0))
-    ctrl.model_terms_into(y[:nv], y[nv:2 * nv], m)
+    ctrl.model_terms_into(y[:nv], y[nv : 2 * nv], m)
     try:
         type(ctrl).kernel(t, y, r, ctrl._p, m, np.zeros(ny))
     except Exception as exc:  # the law's own error, named like any law's (law, instant), the original chained
-        raise KernelError(f"the law {ctrl.kind!r} raised {type(exc).__name__}: {exc} at t = {t:.6g} s"
-                          + (f" (run {b})" if len(controllers) > 1 else "")) from exc
-    raise FtsmcError(f"the {ctrl.kind} kernel failed in the compiled loop at t = {t:.6g} s (run {b}) but not when "
-                     "called again at the same inputs")
+        raise KernelError(
+            f"the law {ctrl.kind!r} raised {type(exc).__name__}: {exc} at t = {t:.6g} s"
+            + (f" (run {b})" if len(controllers) > 1 else "")
+        ) from exc
+    raise FtsmcError(
+        f"the {ctrl.kind} kernel failed in the compiled loop at t = {t:.6g} s (run {b}) but not when "
+        "called again at the same inputs"
+    )
 
 
-__all__ = ["CompiledLoopMissingError", "RunLogs", "available", "chunk_steps", "dist_name", "integrate", "loop_for",
-           "loop_options", "module", "sample_chunk", "term_codes", "time_only"]
+__all__ = [
+    "CompiledLoopMissingError",
+    "RunLogs",
+    "available",
+    "chunk_steps",
+    "dist_name",
+    "integrate",
+    "loop_for",
+    "loop_options",
+    "module",
+    "sample_chunk",
+    "term_codes",
+    "time_only",
+]

@@ -116,14 +116,13 @@ def remove_stale(folder: Path, prefix: str) -> None:
     import shutil
 
     for d in folder.glob(glob.escape(prefix) + "*"):
-        head = d.name[len(prefix):].split("-", 1)[0]
+        head = d.name[len(prefix) :].split("-", 1)[0]
         if not head.isdigit() or _alive(int(head)):
             continue
         if d.is_dir() and not d.is_symlink():
             shutil.rmtree(d, ignore_errors=True)
         else:
             d.unlink(missing_ok=True)
-
 
 
 def json_ready(x: Any) -> Any:
@@ -150,8 +149,18 @@ def csv_text(rows: list[dict[str, Any]], columns: list[str] | None = None) -> st
     w = csv.DictWriter(buf, columns, lineterminator="\n")
     w.writeheader()
     for r in rows:
-        w.writerow({k: ("" if v is None or (isinstance(v, float) and math.isnan(v)) else
-                        json.dumps(v) if isinstance(v, (list, tuple)) else v) for k, v in r.items()})
+        w.writerow(
+            {
+                k: (
+                    ""
+                    if v is None or (isinstance(v, float) and math.isnan(v))
+                    else json.dumps(v)
+                    if isinstance(v, (list, tuple))
+                    else v
+                )
+                for k, v in r.items()
+            }
+        )
     return buf.getvalue()
 
 

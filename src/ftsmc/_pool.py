@@ -10,7 +10,6 @@ import time
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from typing import Any, Callable, Iterable, Iterator
 
-
 #: how long an interrupted run of jobs waits for the jobs in flight before it stops them [s]
 DRAIN_GRACE = 2.0
 
@@ -18,6 +17,7 @@ DRAIN_GRACE = 2.0
 def _exit_with_parent(parent: int) -> None:
     """Pool initializer: a worker whose parent is gone (``kill -9`` of the client) exits at once
     instead of running on, re-parented, and writing files nobody will log."""
+
     def watch() -> None:
         while True:
             if os.getppid() != parent:
@@ -41,8 +41,15 @@ class Jobs:
     the exit is an interruption (what they were running was not finished, so nothing finished is lost).
     """
 
-    def __init__(self, fn: Callable[..., Any], jobs: Iterable[tuple], *, executor: Executor | None = None,
-                 workers: int | None = None, window: int | None = None) -> None:
+    def __init__(
+        self,
+        fn: Callable[..., Any],
+        jobs: Iterable[tuple],
+        *,
+        executor: Executor | None = None,
+        workers: int | None = None,
+        window: int | None = None,
+    ) -> None:
         self.fn = fn
         self.jobs = iter(jobs)  # consumed lazily: at most ``window`` are taken ahead of their results
         n = workers or min(2, os.cpu_count() or 1)
@@ -52,8 +59,9 @@ class Jobs:
             self.ahead = list(itertools.islice(self.jobs, 2))  # a pool only for more than one job
             if len(self.ahead) > 1:
                 self._before = set(multiprocessing.active_children())
-                self.own = executor = ProcessPoolExecutor(max_workers=n, initializer=_exit_with_parent,
-                                                          initargs=(os.getpid(),))
+                self.own = executor = ProcessPoolExecutor(
+                    max_workers=n, initializer=_exit_with_parent, initargs=(os.getpid(),)
+                )
         self.executor = executor
         self.window = max(1, window or 4 * n)
         self.pending: dict[Future, int] = {}
@@ -101,7 +109,7 @@ class Jobs:
             args = self._pull()
             if args is None:
                 return
-            self.pending[self.executor.submit(self.fn, *args)] = self.next
+            self.pending[self.executor.submit(self.fn, *args)] = self.next  # type: ignore[union-attr]
             self.next += 1
 
     @staticmethod
@@ -149,15 +157,19 @@ class Jobs:
                 if not fut.cancelled() and fut.exception() is None:
                     yield i, fut.result(), None
             left = deadline - time.monotonic()
-            if not self.pending or left <= 0 or (client is not None and
-                                                 getattr(client, "status", "running") in ("closed", "closing")):
+            if (
+                not self.pending
+                or left <= 0
+                or (client is not None and getattr(client, "status", "running") in ("closed", "closing"))
+            ):
                 break
             wait(list(self.pending), timeout=min(left, 0.5), return_when=FIRST_COMPLETED)
         self.pending.clear()
 
 
-def run_jobs(fn: Callable[..., Any], jobs: Iterable[tuple], *, executor: Executor | None = None,
-             workers: int | None = None) -> Iterator[tuple[int, Any, BaseException | None]]:
+def run_jobs(
+    fn: Callable[..., Any], jobs: Iterable[tuple], *, executor: Executor | None = None, workers: int | None = None
+) -> Iterator[tuple[int, Any, BaseException | None]]:
     """Yield ``(index, result, None)`` or ``(index, None, exception)`` for each ``fn(*jobs[index])``,
     in completion order (see :class:`Jobs`)."""
     with Jobs(fn, jobs, executor=executor, workers=workers) as j:

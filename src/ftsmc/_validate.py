@@ -36,8 +36,9 @@ def positive(name: str, value: Any, upper: float | None = None, lower: float | N
     v = real(name, value)
     if lower is not None:
         if not lower <= v <= (upper if upper is not None else math.inf):
-            raise ParameterError(name, f"lie in [{lower:g}, {upper:g}]" if upper is not None else f"be >= {lower:g}",
-                                 value)
+            raise ParameterError(
+                name, f"lie in [{lower:g}, {upper:g}]" if upper is not None else f"be >= {lower:g}", value
+            )
         return v
     if v <= 0.0 or (upper is not None and v > upper):
         raise ParameterError(name, "be > 0" if upper is None else f"lie in (0, {upper:g}]", value)
@@ -74,8 +75,7 @@ def greater(name: str, value: Any, lo: float, why: str = "") -> float:
     return v
 
 
-def vector(name: str, value: Any, n: int | None = None, what: str = "values",
-           broadcast: bool = False) -> np.ndarray:
+def vector(name: str, value: Any, n: int | None = None, what: str = "values", broadcast: bool = False) -> np.ndarray:
     """Return ``value`` as a finite 1-D float array (of length ``n`` when given; a scalar is
     repeated ``n`` times only with ``broadcast``)."""
     if isinstance(value, (str, bytes, dict)):
@@ -89,8 +89,7 @@ def vector(name: str, value: Any, n: int | None = None, what: str = "values",
     if arr.ndim == 0 and n is not None and broadcast:
         arr = np.full(n, float(arr))
     if arr.ndim != 1:
-        raise ShapeError(name, f"a 1-D array of {n if n is not None else 'some'}", f"shape {arr.shape}",
-                         what)
+        raise ShapeError(name, f"a 1-D array of {n if n is not None else 'some'}", f"shape {arr.shape}", what)
     if n is not None and arr.shape[0] != n:
         raise ShapeError(name, n, arr.shape[0], what)
     if not np.all(np.isfinite(arr)):
@@ -117,8 +116,7 @@ def memory_budget(budget: float | None = None) -> float:
     return positive("memory_budget", budget)
 
 
-def check_log_size(n_steps: int, log_every: int, runs: int, nv: int, n_states: int,
-                   budget: float | None = None) -> int:
+def check_log_size(n_steps: int, log_every: int, runs: int, nv: int, n_states: int, budget: float | None = None) -> int:
     """The number of logged instants, or a :class:`ResourceError` when the logs of ``runs`` runs
     (state, reference, sliding variable and torque at each logged instant, kept twice while the
     results are built) would exceed the memory budget; the message gives the estimate and the remedy."""
@@ -130,10 +128,12 @@ def check_log_size(n_steps: int, log_every: int, runs: int, nv: int, n_states: i
     cap = memory_budget(budget)
     if need > cap:
         k = int(math.ceil(log_every * need / cap))
-        raise ResourceError(f"this job would keep {need / 1e9:.3g} GB of logs ({n_log:.3g} logged instants x {runs} "
-                            f"run(s) x {per_instant // max(runs, 1)} values), beyond the memory budget of "
-                            f"{cap / 1e9:.3g} GB: log every k-th step (log_every >= {k}), shorten T, or raise the "
-                            "budget (memory_budget=, FTSMC_MEMORY_BUDGET)")
+        raise ResourceError(
+            f"this job would keep {need / 1e9:.3g} GB of logs ({n_log:.3g} logged instants x {runs} "
+            f"run(s) x {per_instant // max(runs, 1)} values), beyond the memory budget of "
+            f"{cap / 1e9:.3g} GB: log every k-th step (log_every >= {k}), shorten T, or raise the "
+            "budget (memory_budget=, FTSMC_MEMORY_BUDGET)"
+        )
     return n_log
 
 
@@ -141,19 +141,25 @@ def returned(who: str, what: str, value: Any, n: int, t: float, error: type = Ou
     """``value`` returned by a user's callable as a finite float array of shape ``(n,)``, or an
     ``error`` naming ``who`` (e.g. ``controller 'pd'``), ``what`` it returned, the instant and the value."""
     if value is None:
-        raise error(f"{who} returned None for {what} at t = {t:.6g} s; expected an array of {n} real numbers "
-                    "(a missing return statement?)")
+        raise error(
+            f"{who} returned None for {what} at t = {t:.6g} s; expected an array of {n} real numbers "
+            "(a missing return statement?)"
+        )
     kind = getattr(np.asarray(value) if not isinstance(value, np.ndarray) else value, "dtype", None)
     if kind is not None and kind.kind == "c":
-        raise error(f"{who} returned {what} as complex numbers {np.asarray(value).tolist()} at t = {t:.6g} s; "
-                    f"expected {n} real numbers")
+        raise error(
+            f"{who} returned {what} as complex numbers {np.asarray(value).tolist()} at t = {t:.6g} s; "
+            f"expected {n} real numbers"
+        )
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError, OverflowError):
         shown = repr(value)
         shown = shown if len(shown) <= 160 else shown[:160] + " …"
-        raise error(f"{who} returned {what} as {type(value).__name__} {shown} at t = {t:.6g} s; expected an "
-                    f"array of {n} real numbers (finite floats)") from None
+        raise error(
+            f"{who} returned {what} as {type(value).__name__} {shown} at t = {t:.6g} s; expected an "
+            f"array of {n} real numbers (finite floats)"
+        ) from None
     if arr.shape != (n,):
         raise error(f"{who} returned {what} as an array of shape {arr.shape} at t = {t:.6g} s; expected shape ({n},)")
     if not np.all(np.isfinite(arr)):

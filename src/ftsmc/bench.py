@@ -107,8 +107,14 @@ def floor(robot: Robot, number: int, repeat: int) -> dict[str, float]:
     rnea = _per_call_us(lambda: pin.rnea(m, d, q, v, tau), number, repeat)
     crba = _per_call_us(lambda: pin.crba(m, d, q), number, repeat)
     nle = _per_call_us(lambda: pin.nonLinearEffects(m, d, q, v), number, repeat)
-    return {"aba_us": aba, "rnea_us": rnea, "crba_us": crba, "nle_us": nle, "floor_step_us": 4.0 * (aba + rnea),
-            "floor_long_us": 4.0 * (aba + crba + nle)}
+    return {
+        "aba_us": aba,
+        "rnea_us": rnea,
+        "crba_us": crba,
+        "nle_us": nle,
+        "floor_step_us": 4.0 * (aba + rnea),
+        "floor_long_us": 4.0 * (aba + crba + nle),
+    }
 
 
 def compiled_floor(robot: Robot, number: int) -> float:
@@ -119,7 +125,8 @@ def compiled_floor(robot: Robot, number: int) -> float:
 
 def floor_and_step(robot: Robot, number: int, steps: int, rounds: int) -> dict[str, float]:
     """The floors (from Python and from C++) and the closed-loop step (every sample logged, every
-    100th, and with a Python law called back from the loop) measured in alternation, round after round, so that all see the
+    100th, and with a Python law called back from the loop) measured in alternation, round after round, so
+    that all see the
     same machine load; medians over the rounds, with their min and max."""
     rows: dict[str, list[float]] = {}
     rk4_step(robot, 10, 1)  # compile and warm the caches before the first round
@@ -152,7 +159,7 @@ def controller_cost(robot: Robot, number: int, repeat: int) -> dict[str, float]:
     ctrl = ANFNFSMC(robot)
     n = robot.nv
     q, v, _ = _state(robot, np.random.default_rng(2))
-    ref = Sinusoid(offset=[0.1] * n, amplitude=[0.2] * n, frequency=0.5)
+    ref = Sinusoid(offset=[0.1] * n, amplitude=[0.2] * n, frequency=0.5)  # type: ignore[arg-type]
     r = np.ascontiguousarray(np.array(ref(0.3)))
     xc = np.array([0.5, 0.2, 0.1])
     y = np.concatenate([q, v, xc])
@@ -171,10 +178,13 @@ def controller_cost(robot: Robot, number: int, repeat: int) -> dict[str, float]:
     for _ in range(repeat):  # ctrl.step and one pin.rnea in alternation: the target is their ratio
         step_us.append(_per_call_us(lambda: ctrl.step(0.3, y, r), number, 1))
         rnea_us.append(_per_call_us(lambda: pin.rnea(m, d, qc, v, a), number, 1))
-    return {"controller_us": _per_call_us(fast, number, repeat),
-            "controller_step_us": statistics.median(step_us), "controller_rnea_us": statistics.median(rnea_us),
-            "ratio_step_call_to_rnea": statistics.median(step_us) / statistics.median(rnea_us),
-            "controller_call_us": _per_call_us(lambda: ctrl(0.3, q, v, rr, xc), number, repeat)}
+    return {
+        "controller_us": _per_call_us(fast, number, repeat),
+        "controller_step_us": statistics.median(step_us),
+        "controller_rnea_us": statistics.median(rnea_us),
+        "ratio_step_call_to_rnea": statistics.median(step_us) / statistics.median(rnea_us),
+        "controller_call_us": _per_call_us(lambda: ctrl(0.3, q, v, rr, xc), number, repeat),
+    }
 
 
 class _TimedLoop:
@@ -208,8 +218,14 @@ def step_and_loop(robot: Robot, steps: int, **kw: Any) -> tuple[float, float]:
     return simulate_us, spent[0] / steps * 1e6
 
 
-def rk4_step(robot: Robot, steps: int, repeat: int, log_every: int = 1, kind: str = "anfnfsmc",
-             loop_spent: list[float] | None = None) -> float:
+def rk4_step(
+    robot: Robot,
+    steps: int,
+    repeat: int,
+    log_every: int = 1,
+    kind: str = "anfnfsmc",
+    loop_spent: list[float] | None = None,
+) -> float:
     """µs per closed-loop RK4 step (ANFNFSMC, or the law ``kind``, on the robot, plant = nominal + 10 %
     mass, the paper's disturbance, every ``log_every``-th step logged); ``kind = "python"`` is a Python
     law (PD + the nominal gravity from Pinocchio's Python call), called back from the loop."""
@@ -228,8 +244,8 @@ def rk4_step(robot: Robot, steps: int, repeat: int, log_every: int = 1, kind: st
         ref, q0 = PaperExponential(1.25), [2.0, 0.5]
     else:
         q_mid = robot.neutral() + 0.2
-        ref = Sinusoid(offset=q_mid, amplitude=[0.2] * n, frequency=0.5)
-        q0 = q_mid + 0.1
+        ref = Sinusoid(offset=q_mid, amplitude=[0.2] * n, frequency=0.5)  # type: ignore[arg-type, assignment]
+        q0 = q_mid + 0.1  # type: ignore[assignment]
     dt = 1e-4
     T = steps * dt
     simulate(plant, ctrl, ref, q0, T=10 * dt, dt=dt)  # warm up (compilation)
@@ -265,8 +281,17 @@ def batch(B: int, steps: int, repeat: int, threads: int = 1) -> float:
     times = []
     for _ in range(repeat):
         t = time.perf_counter()
-        simulate_batch(plant, ctrl, PaperExponential(1.25), q0s, T=steps * dt, dt=dt, disturbance="paper",
-                       log_every=1, threads=threads)
+        simulate_batch(
+            plant,
+            ctrl,
+            PaperExponential(1.25),
+            q0s,
+            T=steps * dt,
+            dt=dt,
+            disturbance="paper",
+            log_every=1,
+            threads=threads,
+        )
         times.append((time.perf_counter() - t) / (steps * B) * 1e6)
     return statistics.median(times)
 
@@ -281,25 +306,35 @@ def cold_start() -> dict[str, float]:
     import sys
     import tempfile
 
-    imp = ("import time; t = time.perf_counter(); import ftsmc; print(time.perf_counter() - t)")
-    paper = ("import sys, time; t = time.perf_counter(); from ftsmc.cli import main; "
-             "rc = main(['paper', '--only', '5.4', '--out', sys.argv[1], '--no-progress']); "
-             "print(time.perf_counter() - t); sys.exit(rc)")
+    imp = "import time; t = time.perf_counter(); import ftsmc; print(time.perf_counter() - t)"
+    paper = (
+        "import sys, time; t = time.perf_counter(); from ftsmc.cli import main; "
+        "rc = main(['paper', '--only', '5.4', '--out', sys.argv[1], '--no-progress']); "
+        "print(time.perf_counter() - t); sys.exit(rc)"
+    )
     with tempfile.TemporaryDirectory() as d:
-        cold = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(d, "numba"), "FTSMC_CACHE_DIR": os.path.join(d, "ftsmc"),
-                "MPLBACKEND": "Agg", "PYTHONDONTWRITEBYTECODE": "1"}
+        cold = {
+            **os.environ,
+            "NUMBA_CACHE_DIR": os.path.join(d, "numba"),
+            "FTSMC_CACHE_DIR": os.path.join(d, "ftsmc"),
+            "MPLBACKEND": "Agg",
+            "PYTHONDONTWRITEBYTECODE": "1",
+        }
         warm = {**cold, "PYTHONPYCACHEPREFIX": os.path.join(d, "pycache")}
         warm.pop("PYTHONDONTWRITEBYTECODE")
 
         def seconds(code: str, env: dict[str, str], *args: str) -> float:
-            p = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, env=env,
-                               timeout=1200)
+            p = subprocess.run(
+                [sys.executable, "-c", code, *args], capture_output=True, text=True, env=env, timeout=1200
+            )
             if p.returncode != 0:
                 raise FtsmcError(f"cold-start measurement failed: {p.stderr.strip()[-500:]}")
             return float(p.stdout.split()[-1])
 
-        out = {"import_s_cold": seconds(imp, cold),
-               "paper_5_4_s_cold": seconds(paper, cold, os.path.join(d, "paper_cold"))}
+        out = {
+            "import_s_cold": seconds(imp, cold),
+            "paper_5_4_s_cold": seconds(paper, cold, os.path.join(d, "paper_cold")),
+        }
         seconds(paper, warm, os.path.join(d, "paper_prime"))  # fills the bytecode cache (untimed)
         out["import_s_warm"] = seconds(imp, warm)
         out["paper_5_4_s_warm"] = seconds(paper, warm, os.path.join(d, "paper_warm"))
@@ -315,8 +350,9 @@ def peak_memory_mb(T: float, log_every: int) -> float:
     gc.collect()
     tracemalloc.start()
     try:
-        res = simulate(plant, ctrl, PaperExponential(1.25), [2.0, 0.5], T=T, dt=1e-4, disturbance="paper",
-                       log_every=log_every)
+        res = simulate(
+            plant, ctrl, PaperExponential(1.25), [2.0, 0.5], T=T, dt=1e-4, disturbance="paper", log_every=log_every
+        )
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
@@ -332,10 +368,16 @@ def run(quick: bool = False, progress: Callable[[str], None] | None = None) -> d
     srep = 3 if quick else 5
     threads = os.cpu_count() or 1
     out: dict[str, Any] = {
-        "machine": {"python": platform.python_version(), "pinocchio": pin.__version__, "numpy": np.__version__,
-                    "cpu_count": os.cpu_count(), "processor": platform.processor() or platform.machine(),
-                    "platform": platform.platform()},
-        "quick": quick, "steps": steps,
+        "machine": {
+            "python": platform.python_version(),
+            "pinocchio": pin.__version__,
+            "numpy": np.__version__,
+            "cpu_count": os.cpu_count(),
+            "processor": platform.processor() or platform.machine(),
+            "platform": platform.platform(),
+        },
+        "quick": quick,
+        "steps": steps,
     }
     for name in ROBOTS:
         say(f"robot {name}")
@@ -365,8 +407,12 @@ def run(quick: bool = False, progress: Callable[[str], None] | None = None) -> d
     for name in ("two_link", "ur5", "panda", "panda8", "chain12", "chain24"):
         robot = _robot(name)
         fs = floor_and_step(robot, number // 4, steps // 2, srep)
-        scale[name] = {"nv": robot.nv, "rk4_step_us": fs["rk4_step_us"], "compiled_floor_us": fs["compiled_floor_us"],
-                       "ratio": fs["ratio_step_to_floor"]}
+        scale[name] = {
+            "nv": robot.nv,
+            "rk4_step_us": fs["rk4_step_us"],
+            "compiled_floor_us": fs["compiled_floor_us"],
+            "ratio": fs["ratio_step_to_floor"],
+        }
     out["joints"] = scale
     say("memory")
     horizons = (6.0, 12.0) if quick else (6.0, 60.0)
@@ -388,26 +434,38 @@ def run(quick: bool = False, progress: Callable[[str], None] | None = None) -> d
 
 
 def report(res: dict[str, Any]) -> str:
-    lines = ["robot       nv  aba   rnea  py-floor  C++floor  rk4/step  in-loop  /100-log  py-law   step/C++floor  "
-             "loop/C++floor  law+rnea  step()  rnea  call()"]
+    lines = [
+        "robot       nv  aba   rnea  py-floor  C++floor  rk4/step  in-loop  /100-log  py-law   step/C++floor  "
+        "loop/C++floor  law+rnea  step()  rnea  call()"
+    ]
     for n in ROBOTS:
         r = res[n]
-        lines.append(f"{n:<10} {r['nv']:>3} {r['aba_us']:5.2f} {r['rnea_us']:5.2f} {r['floor_step_us']:8.2f} "
-                     f"{r['compiled_floor_us']:9.2f} {r['rk4_step_us']:9.2f} {r['rk4_step_loop_us']:8.2f} "
-                     f"{r['rk4_step_decimated_us']:9.2f} {r['rk4_step_python_law_us']:8.2f} {r['ratio_step_to_floor']:13.2f} "
-                     f"{r['ratio_loop_step_to_floor']:14.2f}  {r['controller_us']:8.2f} "
-                     f"{r['controller_step_us']:7.2f} {r['controller_rnea_us']:5.2f} {r['controller_call_us']:7.2f}")
+        lines.append(
+            f"{n:<10} {r['nv']:>3} {r['aba_us']:5.2f} {r['rnea_us']:5.2f} {r['floor_step_us']:8.2f} "
+            f"{r['compiled_floor_us']:9.2f} {r['rk4_step_us']:9.2f} {r['rk4_step_loop_us']:8.2f} "
+            f"{r['rk4_step_decimated_us']:9.2f} {r['rk4_step_python_law_us']:8.2f} {r['ratio_step_to_floor']:13.2f} "
+            f"{r['ratio_loop_step_to_floor']:14.2f}  {r['controller_us']:8.2f} "
+            f"{r['controller_step_us']:7.2f} {r['controller_rnea_us']:5.2f} {r['controller_call_us']:7.2f}"
+        )
     cs = res["cold_start"]
-    lines.append(f"cold start: import {cs['import_s_cold']:.2f} s (warm {cs['import_s_warm']:.2f} s); "
-                 f"`ftsmc paper --only 5.4` {cs['paper_5_4_s_cold']:.2f} s with empty caches, "
-                 f"{cs['paper_5_4_s_warm']:.2f} s with them ({cs['ratio_cold_to_warm']:.2f}x)")
+    lines.append(
+        f"cold start: import {cs['import_s_cold']:.2f} s (warm {cs['import_s_warm']:.2f} s); "
+        f"`ftsmc paper --only 5.4` {cs['paper_5_4_s_cold']:.2f} s with empty caches, "
+        f"{cs['paper_5_4_s_warm']:.2f} s with them ({cs['ratio_cold_to_warm']:.2f}x)"
+    )
     lines.append(f"experiment 5.4 (6 s, dt = 1e-4, 60 000 steps): {res['paper_5_4_wall_s']:.2f} s wall")
-    lines.append(f"batch (two-link, {res['batch_threads']} threads), µs per run-step: "
-                 + ", ".join(f"B={k}: {v:.2f}" for k, v in res["batch"].items())
-                 + f"  (B=1024 / single run = {res['batch_ratio_1024_to_single']:.2f})")
-    lines.append("cost per step vs joints: " + ", ".join(
-        f"{k} (nv={v['nv']}): {v['rk4_step_us']:.1f} µs = {v['ratio']:.2f} x C++ floor"
-        for k, v in res["joints"].items()))
+    lines.append(
+        f"batch (two-link, {res['batch_threads']} threads), µs per run-step: "
+        + ", ".join(f"B={k}: {v:.2f}" for k, v in res["batch"].items())
+        + f"  (B=1024 / single run = {res['batch_ratio_1024_to_single']:.2f})"
+    )
+    lines.append(
+        "cost per step vs joints: "
+        + ", ".join(
+            f"{k} (nv={v['nv']}): {v['rk4_step_us']:.1f} µs = {v['ratio']:.2f} x C++ floor"
+            for k, v in res["joints"].items()
+        )
+    )
     lines.append("peak memory [MB]: " + ", ".join(f"{k} {v:.2f}" for k, v in res["memory_mb"].items()))
     lines.append("targets: " + json.dumps(res["targets"]))
     return "\n".join(lines)
@@ -417,55 +475,70 @@ def readme_section(res: dict[str, Any], command: str) -> str:
     m = res["machine"]
     t = res["targets"]
     ok = lambda b: "met" if b else "**not met**"  # noqa: E731
-    lines = [f"Measured by `{command}` on {m['cpu_count']} cores ({m['processor']}), Python {m['python']}, "
-             f"Pinocchio {m['pinocchio']}, NumPy {m['numpy']}. µs are medians over rounds (min–max in brackets).", "",
-             "In each round the floors and the steps are measured one after the other (same load). The floor is "
-             "what a step calls: per RK4 stage one nominal RNEA and one plant ABA, `4 (aba + rnea)`, called from "
-             "Python and from C++. The step is ANFNFSMC's closed loop on the compiled loop with every sample "
-             "logged, with every 100th logged, and with a Python law (PD + gravity, called back from the loop), each a run of "
-             f"{res.get('steps', 5000):,} steps timed whole (`simulate`: the per-chunk sampling of the reference and "
-             "the disturbance, and the result, included); the time of those runs spent in the compiled loop itself "
-             "is beside it.", "",
-             "| robot | nv | 4(aba+rnea) from Python | from C++ | RK4 step | of which in the compiled loop | step, 1/100 "
-             "logged | step, Python law | step / C++ floor | compiled loop / C++ floor | computed-torque step / C++ "
-             "floor | `ctrl.step` | one `pin.rnea` | `ctrl(...)` |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"Measured by `{command}` on {m['cpu_count']} cores ({m['processor']}), Python {m['python']}, "
+        f"Pinocchio {m['pinocchio']}, NumPy {m['numpy']}. µs are medians over rounds (min–max in brackets).",
+        "",
+        "In each round the floors and the steps are measured one after the other (same load). The floor is "
+        "what a step calls: per RK4 stage one nominal RNEA and one plant ABA, `4 (aba + rnea)`, called from "
+        "Python and from C++. The step is ANFNFSMC's closed loop on the compiled loop with every sample "
+        "logged, with every 100th logged, and with a Python law (PD + gravity, called back from the loop), "
+        "each a run of "
+        f"{res.get('steps', 5000):,} steps timed whole (`simulate`: the per-chunk sampling of the reference and "
+        "the disturbance, and the result, included); the time of those runs spent in the compiled loop itself "
+        "is beside it.",
+        "",
+        "| robot | nv | 4(aba+rnea) from Python | from C++ | RK4 step | of which in the compiled loop | step, 1/100 "
+        "logged | step, Python law | step / C++ floor | compiled loop / C++ floor | computed-torque step / C++ "
+        "floor | `ctrl.step` | one `pin.rnea` | `ctrl(...)` |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for n in ROBOTS:
         r = res[n]
-        lines.append(f"| {n} | {r['nv']} | {r['floor_step_us']:.2f} | {r['compiled_floor_us']:.2f} "
-                     f"({r['compiled_floor_us_min']:.2f}–{r['compiled_floor_us_max']:.2f}) | {r['rk4_step_us']:.2f} "
-                     f"({r['rk4_step_us_min']:.2f}–{r['rk4_step_us_max']:.2f}) | {r['rk4_step_loop_us']:.2f} | "
-                     f"{r['rk4_step_decimated_us']:.2f} | {r['rk4_step_python_law_us']:.2f} | {r['ratio_step_to_floor']:.2f} | "
-                     f"{r['ratio_loop_step_to_floor']:.2f} | "
-                     f"{r['ratio_computed_torque_step_to_floor']:.2f} | {r['controller_step_us']:.2f} | "
-                     f"{r['controller_rnea_us']:.2f} | {r['controller_call_us']:.2f} |")
+        lines.append(
+            f"| {n} | {r['nv']} | {r['floor_step_us']:.2f} | {r['compiled_floor_us']:.2f} "
+            f"({r['compiled_floor_us_min']:.2f}–{r['compiled_floor_us_max']:.2f}) | {r['rk4_step_us']:.2f} "
+            f"({r['rk4_step_us_min']:.2f}–{r['rk4_step_us_max']:.2f}) | {r['rk4_step_loop_us']:.2f} | "
+            f"{r['rk4_step_decimated_us']:.2f} | {r['rk4_step_python_law_us']:.2f} | {r['ratio_step_to_floor']:.2f} | "
+            f"{r['ratio_loop_step_to_floor']:.2f} | "
+            f"{r['ratio_computed_torque_step_to_floor']:.2f} | {r['controller_step_us']:.2f} | "
+            f"{r['controller_rnea_us']:.2f} | {r['controller_call_us']:.2f} |"
+        )
     cs = res["cold_start"]
-    lines += ["", "- The computed-torque step (the cheapest law: no powers) is the loop's own cost over the floor; what "
-              "ANFNFSMC's step adds to it is its law (per joint and stage 6–8 `pow` of non-integer exponents, which "
-              "cannot be shared without changing its results in the last bit).",
-              f"- Closed-loop step ≤ 1.5 × the C++ floor: "
-              + ", ".join(f"{n} {ok(v)}" for n, v in t["rk4_step_le_1_5x_compiled_floor"].items())
-              + "; `ctrl.step` ≤ 3 × one `pin.rnea` from Python: "
-              + ", ".join(f"{n} {ok(v)} ({res[n]['ratio_step_call_to_rnea']:.2f}×)" for n, v in t["ctrl_step_le_3x_rnea"].items())
-              + ".",
-              f"- Cold start, each in a fresh interpreter: `import ftsmc` {cs['import_s_cold']:.2f} s the first time, "
-              f"{cs['import_s_warm']:.2f} s after (target ≤ 0.3 s: {ok(t['import_le_0_3_s'])}); `ftsmc paper --only 5.4` "
-              f"{cs['paper_5_4_s_cold']:.2f} s with empty compilation caches (a fresh environment: every kernel "
-              f"compiled) against {cs['paper_5_4_s_warm']:.2f} s warm, {cs['ratio_cold_to_warm']:.2f}× "
-              f"(target ≤ 2×: {ok(t['cold_paper_5_4_le_2x_warm'])}).",
-              f"- Experiment 5.4 (6 s at dt = 1e-4, 60 000 RK4 steps, ANFNFSMC alone): **{res['paper_5_4_wall_s']:.2f} s** "
-              "wall.",
-              f"- Batch of two-link runs (each 1,000 steps, every step logged; sizes in alternation), "
-              f"{res['batch_threads']} threads across runs, µs per run-step: "
-              + ", ".join(f"B = {k}: {v:.2f}" for k, v in res["batch"].items())
-              + f"; B = 1024 is {res['batch_ratio_1024_to_single']:.2f} × the single run's compiled step (B = 1, one "
-              f"thread; target ≤ 0.5: {ok(t['batch_1024_le_0_5x_single'])}).",
-              "- Cost per step against the number of joints: " + ", ".join(
-                  f"{k} ({v['nv']}): {v['rk4_step_us']:.1f} µs ({v['ratio']:.2f} × C++ floor)"
-                  for k, v in res["joints"].items()) + ".",
-              "- Peak traced memory of the 5.4 run: " + ", ".join(
-                  f"{k.replace('_', ' ')}: {v:.2f} MB" for k, v in res["memory_mb"].items())
-              + f" (decimated logging flat in the horizon: {ok(t['decimated_memory_flat'])})."]
+    lines += [
+        "",
+        "- The computed-torque step (the cheapest law: no powers) is the loop's own cost over the floor; what "
+        "ANFNFSMC's step adds to it is its law (per joint and stage 6–8 `pow` of non-integer exponents, which "
+        "cannot be shared without changing its results in the last bit).",
+        "- Closed-loop step ≤ 1.5 × the C++ floor: "
+        + ", ".join(f"{n} {ok(v)}" for n, v in t["rk4_step_le_1_5x_compiled_floor"].items())
+        + "; `ctrl.step` ≤ 3 × one `pin.rnea` from Python: "
+        + ", ".join(
+            f"{n} {ok(v)} ({res[n]['ratio_step_call_to_rnea']:.2f}×)" for n, v in t["ctrl_step_le_3x_rnea"].items()
+        )
+        + ".",
+        f"- Cold start, each in a fresh interpreter: `import ftsmc` {cs['import_s_cold']:.2f} s the first time, "
+        f"{cs['import_s_warm']:.2f} s after (target ≤ 0.3 s: {ok(t['import_le_0_3_s'])}); `ftsmc paper --only 5.4` "
+        f"{cs['paper_5_4_s_cold']:.2f} s with empty compilation caches (a fresh environment: every kernel "
+        f"compiled) against {cs['paper_5_4_s_warm']:.2f} s warm, {cs['ratio_cold_to_warm']:.2f}× "
+        f"(target ≤ 2×: {ok(t['cold_paper_5_4_le_2x_warm'])}).",
+        f"- Experiment 5.4 (6 s at dt = 1e-4, 60 000 RK4 steps, ANFNFSMC alone): **{res['paper_5_4_wall_s']:.2f} s** "
+        "wall.",
+        f"- Batch of two-link runs (each 1,000 steps, every step logged; sizes in alternation), "
+        f"{res['batch_threads']} threads across runs, µs per run-step: "
+        + ", ".join(f"B = {k}: {v:.2f}" for k, v in res["batch"].items())
+        + f"; B = 1024 is {res['batch_ratio_1024_to_single']:.2f} × the single run's compiled step (B = 1, one "
+        f"thread; target ≤ 0.5: {ok(t['batch_1024_le_0_5x_single'])}).",
+        "- Cost per step against the number of joints: "
+        + ", ".join(
+            f"{k} ({v['nv']}): {v['rk4_step_us']:.1f} µs ({v['ratio']:.2f} × C++ floor)"
+            for k, v in res["joints"].items()
+        )
+        + ".",
+        "- Peak traced memory of the 5.4 run: "
+        + ", ".join(f"{k.replace('_', ' ')}: {v:.2f} MB" for k, v in res["memory_mb"].items())
+        + f" (decimated logging flat in the horizon: {ok(t['decimated_memory_flat'])}).",
+    ]
     return "\n".join(lines) + "\n"
 
 

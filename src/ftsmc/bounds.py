@@ -13,8 +13,12 @@ from . import _validate as _v
 
 
 def _check(alpha: float, c: float, r: float, phi: float, names: tuple[str, str, str, str]) -> tuple:
-    return (_v.positive(names[0], alpha), _v.positive(names[1], c), _v.greater(names[2], r, 1.0),
-            _v.open_interval(names[3], phi, 0.0, 1.0))
+    return (
+        _v.positive(names[0], alpha),
+        _v.positive(names[1], c),
+        _v.greater(names[2], r, 1.0),
+        _v.open_interval(names[3], phi, 0.0, 1.0),
+    )
 
 
 def lemma3_tmax(alpha: float, c: float, r: float, phi: float) -> float:
@@ -36,7 +40,8 @@ def remark1_bound_40(alpha: float, c: float, r: float, phi: float) -> float:
 
 
 def remark1_bound_35(alpha: float, c: float, r: float, phi: float) -> float:
-    r"""Bound of the fixed-time system of [35] (Remark 1): :math:`\frac{1}{\alpha(r-1)} + \frac{\ln(1+\alpha/c)}{\alpha(1-\phi)}`."""
+    r"""Bound of the fixed-time system of [35] (Remark 1):
+    :math:`\frac{1}{\alpha(r-1)} + \frac{\ln(1+\alpha/c)}{\alpha(1-\phi)}`."""
     alpha, c, r, phi = _check(alpha, c, r, phi, ("alpha", "c", "r", "phi"))
     return 1.0 / (alpha * (r - 1.0)) + math.log1p(alpha / c) / (alpha * (1.0 - phi))
 
@@ -53,8 +58,9 @@ class SettlingBound(NamedTuple):
         return self.reaching + self.sliding
 
 
-def theorem1_bound(alpha1: float, c1: float, r1: float, phi1: float,
-                   alpha2: float, c2: float, r2: float, phi2: float) -> SettlingBound:
+def theorem1_bound(
+    alpha1: float, c1: float, r1: float, phi1: float, alpha2: float, c2: float, r2: float, phi2: float
+) -> SettlingBound:
     r"""Theorem 1 (27)–(28) for the single second-order system, without the ε term ϕ(ε).
 
     .. math::
@@ -66,11 +72,14 @@ def theorem1_bound(alpha1: float, c1: float, r1: float, phi1: float,
     return SettlingBound(t1, lemma3_tmax(alpha1, c1, r1, phi1))
 
 
-def theorem1_epsilon_term(eps: float, beta: float, eta1: float, alpha2: float, c2: float,
-                          r2: float, phi2: float, x1: float) -> float:
+def theorem1_epsilon_term(
+    eps: float, beta: float, eta1: float, alpha2: float, c2: float, r2: float, phi2: float, x1: float
+) -> float:
     r"""The estimate (35) of the extra time ϕ(ε) spent where ψε < 1.
 
-    .. math:: \phi(\varepsilon) = \frac{4\beta\varepsilon^{1/(1-\eta_1)}}{\pi\eta_1(\alpha_2|x_1|^{r_2} + c_2|x_1|^{\phi_2})}
+    .. math::
+        \phi(\varepsilon) = \frac{4\beta\varepsilon^{1/(1-\eta_1)}}
+        {\pi\eta_1(\alpha_2|x_1|^{r_2} + c_2|x_1|^{\phi_2})}
     """
     eps = _v.open_interval("eps", eps, 0.0, 1.0)
     eta1 = _v.open_interval("eta1", eta1, 0.0, 1.0)
@@ -80,9 +89,18 @@ def theorem1_epsilon_term(eps: float, beta: float, eta1: float, alpha2: float, c
     return 4.0 * beta * eps ** (1.0 / (1.0 - eta1)) / den
 
 
-def theorem2_bound(alpha1: float, c1: float, r1: float, phi1: float,
-                   alpha2: float, c2: float, r2: float, phi2: float,
-                   n: int, theta: float = 1.0) -> SettlingBound:
+def theorem2_bound(
+    alpha1: float,
+    c1: float,
+    r1: float,
+    phi1: float,
+    alpha2: float,
+    c2: float,
+    r2: float,
+    phi2: float,
+    n: int,
+    theta: float = 1.0,
+) -> SettlingBound:
     r"""Theorem 2 (40), (53), (61) for an ``n``-joint manipulator under ANFNFSMC.
 
     .. math::
@@ -102,12 +120,21 @@ def theorem2_bound(alpha1: float, c1: float, r1: float, phi1: float,
     theta = _v.real("theta", theta)
     if not 0.0 < theta <= 1.0:
         raise _v.ParameterError("theta", "lie in (0, 1]", theta)
-    tr = (1.0 / (2.0 ** ((r2 - 1.0) / 2.0) * n ** ((1.0 - r2) / 2.0) * a2 * theta * (r2 - 1.0))
-          + 1.0 / (2.0 ** ((p2 - 1.0) / 2.0) * c2 * theta * (1.0 - p2)))
-    ts = (1.0 / (2.0 ** ((r1 - 1.0) / 2.0) * (a1 + c1) * (r1 - 1.0))
-          + math.log1p(a1 / (2.0 ** ((p1 - 1.0) / 2.0) * c1)) / (a1 * (1.0 - p1)))
+    tr = 1.0 / (2.0 ** ((r2 - 1.0) / 2.0) * n ** ((1.0 - r2) / 2.0) * a2 * theta * (r2 - 1.0)) + 1.0 / (
+        2.0 ** ((p2 - 1.0) / 2.0) * c2 * theta * (1.0 - p2)
+    )
+    ts = 1.0 / (2.0 ** ((r1 - 1.0) / 2.0) * (a1 + c1) * (r1 - 1.0)) + math.log1p(
+        a1 / (2.0 ** ((p1 - 1.0) / 2.0) * c1)
+    ) / (a1 * (1.0 - p1))
     return SettlingBound(tr, ts)
 
 
-__all__ = ["SettlingBound", "lemma3_tmax", "remark1_bound_35", "remark1_bound_40",
-           "theorem1_bound", "theorem1_epsilon_term", "theorem2_bound"]
+__all__ = [
+    "SettlingBound",
+    "lemma3_tmax",
+    "remark1_bound_35",
+    "remark1_bound_40",
+    "theorem1_bound",
+    "theorem1_epsilon_term",
+    "theorem2_bound",
+]

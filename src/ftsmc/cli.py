@@ -67,8 +67,9 @@ def _assignment(name: str, numbers_only: bool = True):
         except ValueError:
             v = None if numbers_only or not val.strip() else val.strip()
         if not sep or not key.strip() or v is None or (isinstance(v, float) and not math.isfinite(v)):
-            raise argparse.ArgumentTypeError(f"{name} must be NAME={'NUMBER' if numbers_only else 'VALUE'}; "
-                                             f"got {text!r}")
+            raise argparse.ArgumentTypeError(
+                f"{name} must be NAME={'NUMBER' if numbers_only else 'VALUE'}; got {text!r}"
+            )
         return key.strip(), v
 
     return parse
@@ -87,25 +88,50 @@ def _lock(text: str) -> tuple[str, float]:
 
 
 def _robot_flags(p: argparse.ArgumentParser, ee: bool = True) -> None:
-    p.add_argument("--package-dir", action="append", metavar="DIR",
-                   help="a folder searched first for package:// meshes (repeatable; then ROS_PACKAGE_PATH, "
-                        "the URDF's ancestors and example-robot-data are searched)")
-    p.add_argument("--lock-joint", action="append", type=_lock, metavar="NAME[=ANGLE]",
-                   help="lock a joint at ANGLE [rad] (default 0; repeatable)")
+    p.add_argument(
+        "--package-dir",
+        action="append",
+        metavar="DIR",
+        help="a folder searched first for package:// meshes (repeatable; then ROS_PACKAGE_PATH, "
+        "the URDF's ancestors and example-robot-data are searched)",
+    )
+    p.add_argument(
+        "--lock-joint",
+        action="append",
+        type=_lock,
+        metavar="NAME[=ANGLE]",
+        help="lock a joint at ANGLE [rad] (default 0; repeatable)",
+    )
     if ee:
-        p.add_argument("--ee-frame", metavar="FRAME",
-                       help="frame where --payload is attached (default: the child link of the last joint)")
+        p.add_argument(
+            "--ee-frame",
+            metavar="FRAME",
+            help="frame where --payload is attached (default: the child link of the last joint)",
+        )
 
 
 def _executor_flags(p: argparse.ArgumentParser) -> None:
     """Where a study's runs go: a local pool or a Dask cluster (sweep, compare, tune)."""
     p.add_argument("--workers", type=_positive_int("--workers"), default=None, help="local processes")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="a Dask scheduler address (tcp://host:port); needs ftsmc[dask]")
-    p.add_argument("--scheduler-file", default=None, metavar="FILE",
-                   help="a Dask scheduler file (as dask-jobqueue and dask-mpi write it)")
-    p.add_argument("--connect-timeout", type=_positive_float("--connect-timeout"), default=5.0, metavar="SECONDS",
-                   help="how long to try to reach the scheduler (default 5)")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="a Dask scheduler address (tcp://host:port); needs ftsmc[dask]",
+    )
+    p.add_argument(
+        "--scheduler-file",
+        default=None,
+        metavar="FILE",
+        help="a Dask scheduler file (as dask-jobqueue and dask-mpi write it)",
+    )
+    p.add_argument(
+        "--connect-timeout",
+        type=_positive_float("--connect-timeout"),
+        default=5.0,
+        metavar="SECONDS",
+        help="how long to try to reach the scheduler (default 5)",
+    )
 
 
 class _Parser(argparse.ArgumentParser):
@@ -127,165 +153,341 @@ def _parser() -> argparse.ArgumentParser:
 
     pp = sub.add_parser("paper", help="reproduce Section 5 of the paper: Figures 1-13, Table 1, claims")
     pp.add_argument("--out", default="results/paper", help="output folder (default: results/paper)")
-    pp.add_argument("--only", action="append", choices=SECTIONS, metavar="SECTION",
-                    help=f"run only this section (repeatable): {', '.join(SECTIONS)}")
+    pp.add_argument(
+        "--only",
+        action="append",
+        choices=SECTIONS,
+        metavar="SECTION",
+        help=f"run only this section (repeatable): {', '.join(SECTIONS)}",
+    )
     pp.add_argument("--dt", type=_positive_float("--dt"), default=1e-4, help="RK4 step [s] (default 1e-4)")
     pp.add_argument("--T", type=_positive_float("--T"), default=6.0, help=argparse.SUPPRESS)
-    pp.add_argument("--workers", type=_positive_int("--workers"), default=None,
-                    help="processes (default: up to 2)")
-    pp.add_argument("--readme", default=None, metavar="README.md",
-                    help="also regenerate the marked results section of this README (figure copied to docs/)")
+    pp.add_argument("--workers", type=_positive_int("--workers"), default=None, help="processes (default: up to 2)")
+    pp.add_argument(
+        "--readme",
+        default=None,
+        metavar="PAGE.md",
+        help="also regenerate the marked results section of this page (docs/paper.md; Figure 12 copied to paper/ beside it)",
+    )
     pp.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     ps = sub.add_parser("simulate", help="run one scenario file and write run.npz, metrics and plots")
-    ps.add_argument("scenario", nargs="?", default=None, help="scenario TOML file (default: the paper's 5.4); plug-ins it names are trusted code and run")
+    ps.add_argument(
+        "scenario",
+        nargs="?",
+        default=None,
+        help="scenario TOML file (default: the paper's 5.4); plug-ins it names are trusted code and run",
+    )
     ps.add_argument("--out", default="results/run", help="output folder (default: results/run)")
-    ps.add_argument("--robot", help=f"robot: {', '.join(robot_names())}, or a URDF path (default: the "
-                                    "scenario's; without a scenario the paper's two_link)")
-    ps.add_argument("--controller", type=str.lower,
-                    help=f"controller kind, any case: {', '.join(sorted(CONTROLLERS))}, or a --plugin's kind "
-                         "(default: anfnfsmc)")
+    ps.add_argument(
+        "--robot",
+        help=f"robot: {', '.join(robot_names())}, or a URDF path (default: the "
+        "scenario's; without a scenario the paper's two_link)",
+    )
+    ps.add_argument(
+        "--controller",
+        type=str.lower,
+        help=f"controller kind, any case: {', '.join(sorted(CONTROLLERS))}, or a --plugin's kind (default: anfnfsmc)",
+    )
     ps.add_argument("--q0", type=_floats("--q0"), help="initial positions [rad], comma-separated")
-    ps.add_argument("--T", type=_positive_float("--T"),
-                    help="horizon [s] (default: the scenario's; 6 for the paper's 5.4, 3 for another --robot)")
-    ps.add_argument("--dt", type=_positive_float("--dt"),
-                    help="RK4 step [s] (default: the scenario's; 1e-4 for the paper's 5.4, 1e-3 for another --robot)")
+    ps.add_argument(
+        "--T",
+        type=_positive_float("--T"),
+        help="horizon [s] (default: the scenario's; 6 for the paper's 5.4, 3 for another --robot)",
+    )
+    ps.add_argument(
+        "--dt",
+        type=_positive_float("--dt"),
+        help="RK4 step [s] (default: the scenario's; 1e-4 for the paper's 5.4, 1e-3 for another --robot)",
+    )
     ps.add_argument("--control-period", type=_positive_float("--control-period"), help="ZOH period [s]")
-    ps.add_argument("--torque-limit", type=_limit_arg, help="|τ| limit [N·m], one or per joint, or 'urdf' (the URDF's "
-                    "effort limits)")
+    ps.add_argument(
+        "--torque-limit",
+        type=_limit_arg,
+        help="|τ| limit [N·m], one or per joint, or 'urdf' (the URDF's effort limits)",
+    )
     ps.add_argument("--mass-scale", type=_positive_float("--mass-scale"), help="plant link inertia factor")
     ps.add_argument("--payload", type=float, help="plant payload [kg]")
     ps.add_argument("--seed", type=int, help="noise seed")
-    ps.add_argument("--params-file", default=None, metavar="BEST.toml",
-                    help="controller parameters from a TOML's [params] table (ftsmc tune's best.toml); --param "
-                         "overrides single values")
-    ps.add_argument("--param", action="append", type=_assignment("--param", numbers_only=False), metavar="NAME=VALUE",
-                    help="a controller parameter (repeatable), checked like the scenario's [params]")
-    ps.add_argument("--plugin", action="append", metavar="FILE.py|MODULE",
-                    help="import a file or module defining your own law first (trusted code: importing it runs "
-                         "it, as does a scenario naming it; repeatable); then --controller KIND runs it")
+    ps.add_argument(
+        "--params-file",
+        default=None,
+        metavar="BEST.toml",
+        help="controller parameters from a TOML's [params] table (ftsmc tune's best.toml); --param "
+        "overrides single values",
+    )
+    ps.add_argument(
+        "--param",
+        action="append",
+        type=_assignment("--param", numbers_only=False),
+        metavar="NAME=VALUE",
+        help="a controller parameter (repeatable), checked like the scenario's [params]",
+    )
+    ps.add_argument(
+        "--plugin",
+        action="append",
+        metavar="FILE.py|MODULE",
+        help="import a file or module defining your own law first (trusted code: importing it runs "
+        "it, as does a scenario naming it; repeatable); then --controller KIND runs it",
+    )
     _robot_flags(ps)
     ps.add_argument("--no-progress", action="store_true", help="no progress bar")
 
-    pr = sub.add_parser("replay", help="replay runs in meshcat: a self-contained HTML file, a video or a still "
-                                       "(rendered headless by Chromium), or a live viewer")
-    pr.add_argument("run", nargs="+", help="run.npz file(s) written by ftsmc simulate / ftsmc paper; several runs of "
-                                           "one arm are drawn together (the first opaque, the others translucent)")
+    pr = sub.add_parser(
+        "replay",
+        help="replay runs in meshcat: a self-contained HTML file, a video or a still "
+        "(rendered headless by Chromium), or a live viewer",
+    )
+    pr.add_argument(
+        "run",
+        nargs="+",
+        help="run.npz file(s) written by ftsmc simulate / ftsmc paper; several runs of "
+        "one arm are drawn together (the first opaque, the others translucent)",
+    )
     g = pr.add_mutually_exclusive_group(required=True)
     g.add_argument("--html", metavar="OUT.html", help="write a self-contained recording (no server, no port)")
     g.add_argument("--video", metavar="OUT.mp4", help="render a video (.mp4, .webm or .gif) headless; needs chromium")
     g.add_argument("--still", metavar="OUT.png", help="render one picture at --at SECONDS headless; needs chromium")
     g.add_argument("--live", action="store_true", help="serve a live viewer on 127.0.0.1 until Ctrl-C")
     pr.add_argument("--fps", type=_positive_float("--fps"), default=30.0, help="frames per second (default 30)")
-    pr.add_argument("--at", type=float, default=0.0, metavar="SECONDS", help="with --still: the instant shown (default 0)")
+    pr.add_argument(
+        "--at", type=float, default=0.0, metavar="SECONDS", help="with --still: the instant shown (default 0)"
+    )
     pr.add_argument("--size", default="800x600", metavar="WxH", help="video / still size in pixels (default 800x600)")
-    pr.add_argument("--speed", type=_positive_float("--speed"), default=1.0,
-                    help="with --video: run seconds per video second (default 1)")
+    pr.add_argument(
+        "--speed",
+        type=_positive_float("--speed"),
+        default=1.0,
+        help="with --video: run seconds per video second (default 1)",
+    )
     pr.add_argument("--camera", default="iso", help="view: iso (default), front, side, top, back; framed on the motion")
-    pr.add_argument("--camera-position", default=None, metavar="X,Y,Z", help="explicit camera position [m] (world frame)")
-    pr.add_argument("--camera-target", default=None, metavar="X,Y,Z",
-                    help="with --camera-position: the point looked at [m] (default: the centre of the motion)")
-    pr.add_argument("--label", action="append", default=None, metavar="NAME",
-                    help="legend name of each run, in order (default: its controller)")
+    pr.add_argument(
+        "--camera-position", default=None, metavar="X,Y,Z", help="explicit camera position [m] (world frame)"
+    )
+    pr.add_argument(
+        "--camera-target",
+        default=None,
+        metavar="X,Y,Z",
+        help="with --camera-position: the point looked at [m] (default: the centre of the motion)",
+    )
+    pr.add_argument(
+        "--label",
+        action="append",
+        default=None,
+        metavar="NAME",
+        help="legend name of each run, in order (default: its controller)",
+    )
     pr.add_argument("--antialias", action="store_true", help="with --video / --still: smoother edges, ~3x slower")
-    pr.add_argument("--render-timeout", type=_positive_float("--render-timeout"), default=60.0, metavar="SECONDS",
-                    help="with --video / --still: how long to wait for the page and each frame (default 60)")
+    pr.add_argument(
+        "--render-timeout",
+        type=_positive_float("--render-timeout"),
+        default=60.0,
+        metavar="SECONDS",
+        help="with --video / --still: how long to wait for the page and each frame (default 60)",
+    )
     pr.add_argument("--no-progress", action="store_true", help="no progress bar")
-    pr.add_argument("--exit-after", type=_positive_float("--exit-after"), default=None, metavar="SECONDS",
-                    help="with --live: stop after this many seconds")
-    pr.add_argument("--robot", default=None, metavar="NAME_OR_PATH",
-                    help="the robot description to draw (default: the one the run names; use this when "
-                         "it moved); its joints must match the run's")
+    pr.add_argument(
+        "--exit-after",
+        type=_positive_float("--exit-after"),
+        default=None,
+        metavar="SECONDS",
+        help="with --live: stop after this many seconds",
+    )
+    pr.add_argument(
+        "--robot",
+        default=None,
+        metavar="NAME_OR_PATH",
+        help="the robot description to draw (default: the one the run names; use this when "
+        "it moved); its joints must match the run's",
+    )
     _robot_flags(pr, ee=False)
 
     pw = sub.add_parser("sweep", help="run a sweep file on a local process pool or a Dask cluster")
     pw.add_argument("sweep_file", metavar="SWEEP.toml")
     pw.add_argument("--out", default=None, help="output folder (default: results/sweeps/<file stem>)")
     _executor_flags(pw)
-    pw.add_argument("--chunk-size", type=_positive_int("--chunk-size"), default=None,
-                    help="runs per task, batched on the worker (default: about 4 tasks per worker, at most 64)")
-    pw.add_argument("--retries", type=int, default=1, help="resubmissions of a task lost to a cluster fault (default 1)")
+    pw.add_argument(
+        "--chunk-size",
+        type=_positive_int("--chunk-size"),
+        default=None,
+        help="runs per task, batched on the worker (default: about 4 tasks per worker, at most 64)",
+    )
+    pw.add_argument(
+        "--retries", type=int, default=1, help="resubmissions of a task lost to a cluster fault (default 1)"
+    )
     pw.add_argument("--retry-failed", action="store_true", help="re-run the runs recorded as failed")
-    pw.add_argument("--max-runs", type=_positive_int("--max-runs"), default=None,
-                    help="the largest grid taken (default 1,000,000); a larger one is refused before it starts")
-    pw.add_argument("--allow-version-change", action="store_true",
-                    help="resume a folder whose log another ftsmc version wrote (refused otherwise)")
-    pw.add_argument("--params-file", default=None, metavar="BEST.toml",
-                    help="the base scenario's controller parameters from a TOML's [params] table (ftsmc tune's "
-                         "best.toml)")
+    pw.add_argument(
+        "--max-runs",
+        type=_positive_int("--max-runs"),
+        default=None,
+        help="the largest grid taken (default 1,000,000); a larger one is refused before it starts",
+    )
+    pw.add_argument(
+        "--allow-version-change",
+        action="store_true",
+        help="resume a folder whose log another ftsmc version wrote (refused otherwise)",
+    )
+    pw.add_argument(
+        "--params-file",
+        default=None,
+        metavar="BEST.toml",
+        help="the base scenario's controller parameters from a TOML's [params] table (ftsmc tune's best.toml)",
+    )
     pw.add_argument("--no-progress", action="store_true", help="no progress bar")
 
-    pc = sub.add_parser("compare", help="robustness benchmark: arms x cases x controllers, one gain rule, "
-                                        "a table and heat maps")
+    pc = sub.add_parser(
+        "compare", help="robustness benchmark: arms x cases x controllers, one gain rule, a table and heat maps"
+    )
     pc.add_argument("--out", default="results/compare", help="output folder (default: results/compare)")
-    pc.add_argument("--quick", action="store_true",
-                    help="two arms (two_link, ur5), four cases, 1 s runs at dt = 1e-3 (a smoke test)")
+    pc.add_argument(
+        "--quick",
+        action="store_true",
+        help="two arms (two_link, ur5), four cases, 1 s runs at dt = 1e-3 (a smoke test)",
+    )
     pc.add_argument("--arms", default=None, help="comma-separated robot names (default: two_link,ur5,panda,xarm7)")
     pc.add_argument("--cases", default=None, help="semicolon-separated case names (default: all; see --list)")
-    pc.add_argument("--controller", action="append", default=None, metavar="KIND",
-                    help="also run this law (e.g. a --plugin's kind) with its default parameters (repeatable)")
-    pc.add_argument("--plugin", action="append", default=[], metavar="FILE.py|MODULE",
-                    help="import a file or module defining a law first (trusted code: it runs; repeatable)")
+    pc.add_argument(
+        "--controller",
+        action="append",
+        default=None,
+        metavar="KIND",
+        help="also run this law (e.g. a --plugin's kind) with its default parameters (repeatable)",
+    )
+    pc.add_argument(
+        "--plugin",
+        action="append",
+        default=[],
+        metavar="FILE.py|MODULE",
+        help="import a file or module defining a law first (trusted code: it runs; repeatable)",
+    )
     pc.add_argument("--T", type=_positive_float("--T"), default=None, help="horizon [s] (default 3, 1 with --quick)")
-    pc.add_argument("--dt", type=_positive_float("--dt"), default=None,
-                    help="RK4 step [s] (default 5e-4, 1e-3 with --quick)")
+    pc.add_argument(
+        "--dt", type=_positive_float("--dt"), default=None, help="RK4 step [s] (default 5e-4, 1e-3 with --quick)"
+    )
     _executor_flags(pc)
-    pc.add_argument("--gains", default=None, metavar="DIR",
-                    help="also run every law with the gains ftsmc tune wrote for it in DIR/<arm>/<law>/best.toml, "
-                         "as 'LAW (tuned)' beside the fixed gain rule")
-    pc.add_argument("--tuned", action="store_true",
-                    help="like --gains (DIR default results/tune), first tuning every law on every arm with the "
-                         "same --budget and protocol where DIR holds no finished tune")
-    pc.add_argument("--budget", type=_positive_int("--budget"), default=300,
-                    help="with --tuned: trials per tune (default 300)")
+    pc.add_argument(
+        "--gains",
+        default=None,
+        metavar="DIR",
+        help="also run every law with the gains ftsmc tune wrote for it in DIR/<arm>/<law>/best.toml, "
+        "as 'LAW (tuned)' beside the fixed gain rule",
+    )
+    pc.add_argument(
+        "--tuned",
+        action="store_true",
+        help="like --gains (DIR default results/tune), first tuning every law on every arm with the "
+        "same --budget and protocol where DIR holds no finished tune",
+    )
+    pc.add_argument(
+        "--budget", type=_positive_int("--budget"), default=300, help="with --tuned: trials per tune (default 300)"
+    )
     pc.add_argument("--list", action="store_true", help="list the arms, cases and controllers, then stop")
-    pc.add_argument("--readme", default=None, metavar="README.md",
-                    help="also regenerate the README's marked compare section (and copy the figures to docs/compare/)")
+    pc.add_argument(
+        "--readme",
+        default=None,
+        metavar="PAGE.md",
+        help="also regenerate this page's marked compare section (docs/real-arms.md; the figures go to compare/ beside it)",
+    )
     pc.add_argument("--no-progress", action="store_true", help="no progress bar")
 
-    pt = sub.add_parser("tune", help="gains for one law on one arm: robust over a set of cases, within the motors' "
-                                     "limits and a chattering limit (Optuna CMA-ES, resumable)")
+    pt = sub.add_parser(
+        "tune",
+        help="gains for one law on one arm: robust over a set of cases, within the motors' "
+        "limits and a chattering limit (Optuna CMA-ES, resumable)",
+    )
     pt.add_argument("--arm", required=True, help=f"robot: {', '.join(robot_names())}, or a URDF path")
     pt.add_argument("--controller", required=True, type=str.lower, help="the law's kind (a --plugin's included)")
-    pt.add_argument("--out", default=None,
-                    help="output folder (default: results/tune/<arm>/<controller>; an unfinished tune there resumes)")
-    pt.add_argument("--budget", type=_positive_int("--budget"), default=300,
-                    help="candidate gain sets (trials), each run on every search case (default 300)")
-    pt.add_argument("--seconds", type=_positive_float("--seconds"), default=None,
-                    help="a wall-time budget [s]: ask for no new candidates after it")
+    pt.add_argument(
+        "--out",
+        default=None,
+        help="output folder (default: results/tune/<arm>/<controller>; an unfinished tune there resumes)",
+    )
+    pt.add_argument(
+        "--budget",
+        type=_positive_int("--budget"),
+        default=300,
+        help="candidate gain sets (trials), each run on every search case (default 300)",
+    )
+    pt.add_argument(
+        "--seconds",
+        type=_positive_float("--seconds"),
+        default=None,
+        help="a wall-time budget [s]: ask for no new candidates after it",
+    )
     pt.add_argument("--seed", type=int, default=0, help="the sampler's seed (default 0)")
     pt.add_argument("--cases", default=None, help="semicolon-separated search cases (default: compare's ten)")
     pt.add_argument("--heldout", default=None, help="semicolon-separated held-out cases (default: the held-out set)")
-    pt.add_argument("--cases-file", default=None, metavar="CASES.toml",
-                    help="cases of your own: [cases.NAME] tables of scenario fields (absolute values) searched, "
-                         "[heldout.NAME] tables held out")
-    pt.add_argument("--space", action="append", default=[], metavar="NAME=LO:HI",
-                    help="search NAME in [LO, HI] (log scale if HI/LO >= 10); repeatable")
-    pt.add_argument("--fix", action="append", type=_assignment("--fix", numbers_only=False), default=[],
-                    metavar="NAME=VALUE", help="hold a parameter (not searched); repeatable")
+    pt.add_argument(
+        "--cases-file",
+        default=None,
+        metavar="CASES.toml",
+        help="cases of your own: [cases.NAME] tables of scenario fields (absolute values) searched, "
+        "[heldout.NAME] tables held out",
+    )
+    pt.add_argument(
+        "--space",
+        action="append",
+        default=[],
+        metavar="NAME=LO:HI",
+        help="search NAME in [LO, HI] (log scale if HI/LO >= 10); repeatable",
+    )
+    pt.add_argument(
+        "--fix",
+        action="append",
+        type=_assignment("--fix", numbers_only=False),
+        default=[],
+        metavar="NAME=VALUE",
+        help="hold a parameter (not searched); repeatable",
+    )
     pt.add_argument("--T", type=_positive_float("--T"), default=3.0, help="horizon of every run [s] (default 3)")
-    pt.add_argument("--dt", type=_positive_float("--dt"), default=1e-3,
-                    help="RK4 step of the search's runs [s] (default 1e-3)")
-    pt.add_argument("--validate-dt", type=_positive_float("--validate-dt"), default=5e-4,
-                    help="RK4 step at which the best and the reference gains are validated on every case [s] "
-                         "(default 5e-4, compare's)")
-    pt.add_argument("--population", type=_positive_int("--population"), default=None,
-                    help="candidates per CMA-ES generation (default 4 + 3 ln n)")
-    pt.add_argument("--chattering-factor", type=_positive_float("--chattering-factor"), default=3.0,
-                    help="torque variation allowed, times the reference gains' in the same case (default 3)")
-    pt.add_argument("--plugin", action="append", default=[], metavar="FILE.py|MODULE",
-                    help="import a file or module defining a law first (trusted code: it runs; repeatable)")
+    pt.add_argument(
+        "--dt", type=_positive_float("--dt"), default=1e-3, help="RK4 step of the search's runs [s] (default 1e-3)"
+    )
+    pt.add_argument(
+        "--validate-dt",
+        type=_positive_float("--validate-dt"),
+        default=5e-4,
+        help="RK4 step at which the best and the reference gains are validated on every case [s] "
+        "(default 5e-4, compare's)",
+    )
+    pt.add_argument(
+        "--population",
+        type=_positive_int("--population"),
+        default=None,
+        help="candidates per CMA-ES generation (default 4 + 3 ln n)",
+    )
+    pt.add_argument(
+        "--chattering-factor",
+        type=_positive_float("--chattering-factor"),
+        default=3.0,
+        help="torque variation allowed, times the reference gains' in the same case (default 3)",
+    )
+    pt.add_argument(
+        "--plugin",
+        action="append",
+        default=[],
+        metavar="FILE.py|MODULE",
+        help="import a file or module defining a law first (trusted code: it runs; repeatable)",
+    )
     _executor_flags(pt)
-    pt.add_argument("--readme", default=None, metavar="README.md",
-                    help="also regenerate the README's <!-- tune-ARM:begin --> … <!-- tune-ARM:end --> block "
-                         "with the report's table")
+    pt.add_argument(
+        "--readme",
+        default=None,
+        metavar="PAGE.md",
+        help="also regenerate this page's <!-- tune-ARM:begin --> … <!-- tune-ARM:end --> block (docs/tune.md) "
+        "with the report's table",
+    )
     pt.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     pb = sub.add_parser("bench", help="performance figures: Pinocchio floor, controller, RK4 step, batch, memory")
     pb.add_argument("--json", default=None, metavar="FILE", help="also write the figures as JSON")
     pb.add_argument("--quick", action="store_true", help="fewer repeats and shorter runs (noisier figures)")
-    pb.add_argument("--readme", default=None, metavar="README.md",
-                    help="also regenerate the marked performance section of this README")
+    pb.add_argument(
+        "--readme",
+        default=None,
+        metavar="PAGE.md",
+        help="also regenerate the marked performance section of this page (docs/performance.md)",
+    )
     return p
 
 
@@ -294,16 +496,19 @@ def _cmd_paper(args) -> int:
 
     if args.readme:
         if args.only:
-            raise FtsmcError("--readme regenerates the README's whole Section 5 block; it cannot be combined with "
-                             "--only (run all sections)")
+            raise FtsmcError(
+                "--readme regenerates the page's whole Section 5 block; it cannot be combined with "
+                "--only (run all sections)"
+            )
         check_markers(args.readme, "paper")
 
-    report = reproduce(out=args.out, only=args.only, dt=args.dt, T=args.T, workers=args.workers,
-                       progress=not args.no_progress)
+    report = reproduce(
+        out=args.out, only=args.only, dt=args.dt, T=args.T, workers=args.workers, progress=not args.no_progress
+    )
     if args.readme:
         readme = Path(args.readme)
         fig = Path(args.out) / "fig12.png"
-        rel = "docs/paper/fig12.png"
+        rel = "paper/fig12.png"  # beside the page (docs/paper.md: docs/paper/)
         if fig.is_file():
             dest = readme.parent / rel
             dest.parent.mkdir(parents=True, exist_ok=True)
@@ -314,14 +519,14 @@ def _cmd_paper(args) -> int:
 
 
 def _cmd_simulate(args) -> int:
-    from .scenarios import Scenario
-
     from .controllers import load_plugin
+    from .scenarios import Scenario
 
     for plugin in args.plugin or ():
         load_plugin(plugin)
-    scn = (Scenario.load(args.scenario) if args.scenario else
-           Scenario(name="paper 5.4", disturbance={"kind": "paper"}))  # the paper's 5.4 names its d(t)
+    scn = (
+        Scenario.load(args.scenario) if args.scenario else Scenario(name="paper 5.4", disturbance={"kind": "paper"})
+    )  # the paper's 5.4 names its d(t)
     if args.scenario:
         _say_inherited(args.scenario, scn)
     changes = {}
@@ -331,42 +536,59 @@ def _cmd_simulate(args) -> int:
     if args.package_dir:
         robot_opts["package_dirs"] = [str(Path(d).resolve()) for d in args.package_dir]
     if args.lock_joint:
-        robot_opts["lock_joints"] = dict(args.lock_joint)
+        robot_opts["lock_joints"] = dict(args.lock_joint)  # type: ignore[assignment]
     if args.ee_frame:
         robot_opts["ee_frame"] = args.ee_frame
     changes.update(robot_opts)
     if args.params_file:
         changes.update(_params_file(args.params_file, args.controller or scn.controller, "--params-file"))
     if args.param:
-        changes["params"] = {**(changes.get("params") or
-                                (scn.params if args.controller in (None, scn.controller) else {})),
-                             **dict(args.param)}
+        changes["params"] = {  # type: ignore[assignment]
+            **(changes.get("params") or (scn.params if args.controller in (None, scn.controller) else {})),  # type: ignore[dict-item]
+            **dict(args.param),
+        }
     if args.scenario is None and args.robot not in (None, "two_link"):
         # another arm without a scenario file: a quintic from the neutral pose, started 0.1 rad off it
         from .robots import load_robot
 
-        robot = load_robot(args.robot, package_dirs=robot_opts.get("package_dirs", ()),
-                           lock_joints=robot_opts.get("lock_joints"), end_effector=robot_opts.get("ee_frame"))
+        robot = load_robot(
+            args.robot,
+            package_dirs=robot_opts.get("package_dirs", ()),
+            lock_joints=robot_opts.get("lock_joints"),
+            end_effector=robot_opts.get("ee_frame"),  # type: ignore[arg-type]
+        )
         q_n = robot.neutral()
         T = args.T or 3.0
-        changes.update(name=f"{args.controller or 'anfnfsmc'} on {robot.name}", T=T, dt=1e-3,
-                       q0=tuple(q_n + 0.1), disturbance={"kind": "none"},
-                       reference={"kind": "quintic", "start": q_n.tolist(), "goal": (q_n + 0.3).tolist(),
-                                  "duration": T / 2})
-    for flag, key in (("robot", "robot"), ("controller", "controller"), ("T", "T"), ("dt", "dt"),
-                      ("control_period", "control_period"), ("mass_scale", "mass_scale"), ("payload", "payload"),
-                      ("seed", "seed")):
+        changes.update(  # type: ignore[call-overload]
+            name=f"{args.controller or 'anfnfsmc'} on {robot.name}",
+            T=T,
+            dt=1e-3,
+            q0=tuple(q_n + 0.1),
+            disturbance={"kind": "none"},
+            reference={"kind": "quintic", "start": q_n.tolist(), "goal": (q_n + 0.3).tolist(), "duration": T / 2},
+        )
+    for flag, key in (
+        ("robot", "robot"),
+        ("controller", "controller"),
+        ("T", "T"),
+        ("dt", "dt"),
+        ("control_period", "control_period"),
+        ("mass_scale", "mass_scale"),
+        ("payload", "payload"),
+        ("seed", "seed"),
+    ):
         v = getattr(args, flag)
         if v is not None:
             changes[key] = v
     if args.q0 is not None:
-        changes["q0"] = tuple(args.q0)
+        changes["q0"] = tuple(args.q0)  # type: ignore[assignment]
     if args.torque_limit is not None:
         tl = args.torque_limit
-        changes["torque_limit"] = tl if tl == "urdf" else (tl[0] if len(tl) == 1 else tuple(tl))
+        changes["torque_limit"] = tl if tl == "urdf" else (tl[0] if len(tl) == 1 else tuple(tl))  # type: ignore[assignment]
     if changes:
-        scn = Scenario.from_dict({**scn.to_dict(), **{k: (list(v) if isinstance(v, tuple) else v)
-                                                      for k, v in changes.items()}})
+        scn = Scenario.from_dict(
+            {**scn.to_dict(), **{k: (list(v) if isinstance(v, tuple) else v) for k, v in changes.items()}}
+        )
     res = scn.run(progress=not args.no_progress)
     out = Path(args.out)
     m = res.metrics()
@@ -375,8 +597,9 @@ def _cmd_simulate(args) -> int:
 
     with staged_folder(out) as stage:  # the folder holds the old run or this one, never a mix
         res.save(stage / "run.npz")
-        atomic_write_text(stage / "metrics.json",
-                          json.dumps(json_ready({**m.to_dict(), "warnings": res.warnings}), indent=2) + "\n")
+        atomic_write_text(
+            stage / "metrics.json", json.dumps(json_ready({**m.to_dict(), "warnings": res.warnings}), indent=2) + "\n"
+        )
         scn.save(stage / "scenario.toml")
         auto = run_title(res)  # the scenario's name only where it says more than the title does
         plot_result(res, stage / "run.png", title=(f"{scn.name}: " if scn.name and scn.name not in auto else "") + auto)
@@ -403,12 +626,20 @@ def _cmd_replay(args) -> int:
     from .viz import meshcat as mc
 
     results = [Result.load(p) for p in args.run]
-    robot = mc.robot_of(results[0], args.robot, package_dirs=args.package_dir or (),
-                        lock_joints=dict(args.lock_joint) if args.lock_joint else None)
+    robot = mc.robot_of(
+        results[0],
+        args.robot,
+        package_dirs=args.package_dir or (),
+        lock_joints=dict(args.lock_joint) if args.lock_joint else None,
+    )
     _, missing = robot.visuals()
     if missing:
-        print(f"ftsmc: warning: {len(missing)} mesh(es) of {robot.name} not found, drawing the rest: "
-              + "; ".join(missing[:3]) + (" ..." if len(missing) > 3 else ""), file=sys.stderr)
+        print(
+            f"ftsmc: warning: {len(missing)} mesh(es) of {robot.name} not found, drawing the rest: "
+            + "; ".join(missing[:3])
+            + (" ..." if len(missing) > 3 else ""),
+            file=sys.stderr,
+        )
     camera: Any = args.camera
     if args.camera_position:
         camera = {"position": _xyz("--camera-position", args.camera_position)}
@@ -424,8 +655,15 @@ def _cmd_replay(args) -> int:
         raise FtsmcError("--live shows one run; for several, write --html or --video")
     runs = results if len(results) > 1 else results[0]
     if args.html:
-        path = mc.record(runs, args.html, robot=robot, fps=args.fps, camera=camera, labels=args.label,
-                         title=f"ftsmc replay of {', '.join(Path(p).name for p in args.run)}")
+        path = mc.record(
+            runs,
+            args.html,
+            robot=robot,
+            fps=args.fps,
+            camera=camera,
+            labels=args.label,
+            title=f"ftsmc replay of {', '.join(Path(p).name for p in args.run)}",
+        )
         print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
         return 0
     if args.video or args.still:
@@ -440,11 +678,20 @@ def _cmd_replay(args) -> int:
         t0 = time.perf_counter()
         rp = mc.Replay(runs, robot=robot, fps=args.fps, camera=camera, labels=args.label)
         if args.video:
-            path = rp.to_video(args.video, size=(w, h), fps=args.fps, speed=args.speed, progress=not args.no_progress,
-                               antialias=args.antialias, timeout=args.render_timeout)
+            path = rp.to_video(
+                args.video,
+                size=(w, h),
+                fps=args.fps,
+                speed=args.speed,
+                progress=not args.no_progress,
+                antialias=args.antialias,
+                timeout=args.render_timeout,
+            )
             n = len(frame_times(rp.t0, rp.duration, args.fps, args.speed))
-            print(f"wrote {path} ({n} frames at {args.fps:g} fps, {w}x{h}, {path.stat().st_size / 1e6:.1f} MB) "
-                  f"in {time.perf_counter() - t0:.1f} s")
+            print(
+                f"wrote {path} ({n} frames at {args.fps:g} fps, {w}x{h}, {path.stat().st_size / 1e6:.1f} MB) "
+                f"in {time.perf_counter() - t0:.1f} s"
+            )
         else:
             path = rp.still(args.still, at=args.at, size=(w, h), antialias=args.antialias, timeout=args.render_timeout)
             print(f"wrote {path} (t = {args.at:g} s, {w}x{h}) in {time.perf_counter() - t0:.1f} s")
@@ -467,8 +714,10 @@ def _cmd_sweep(args) -> int:
     from .sweep import load_sweep, sweep
 
     if args.workers is not None and (args.scheduler or args.scheduler_file):
-        raise FtsmcError("--workers sets a local process pool; with --scheduler / --scheduler-file the cluster's "
-                         "workers run the sweep: give one or the other")
+        raise FtsmcError(
+            "--workers sets a local process pool; with --scheduler / --scheduler-file the cluster's "
+            "workers run the sweep: give one or the other"
+        )
     if args.scheduler and args.scheduler_file:
         raise FtsmcError("give --scheduler or --scheduler-file, not both")
     grid, opts = load_sweep(args.sweep_file)
@@ -480,8 +729,14 @@ def _cmd_sweep(args) -> int:
         changes = _params_file(args.params_file, grid.base.controller, "--params-file")
         grid = dataclasses.replace(grid, base=Scenario.from_dict({**grid.base.to_dict(), **changes}))
     out = Path(args.out) if args.out else Path("results/sweeps") / Path(args.sweep_file).stem
-    kw = dict(progress=not args.no_progress, retry_failed=args.retry_failed, chunk_size=args.chunk_size,
-              retries=args.retries, allow_version_change=args.allow_version_change, **opts)
+    kw = dict(
+        progress=not args.no_progress,
+        retry_failed=args.retry_failed,
+        chunk_size=args.chunk_size,
+        retries=args.retries,
+        allow_version_change=args.allow_version_change,
+        **opts,
+    )
     if args.max_runs is not None:
         kw["max_runs"] = args.max_runs
     if args.scheduler or args.scheduler_file:
@@ -491,11 +746,16 @@ def _cmd_sweep(args) -> int:
     n_bad = len(table) - table.count("ok")
     n_warn = table.count(warned=True)
     files = [out / "table.parquet"] + ([out / "table.csv"] if (out / "table.csv").is_file() else [])
-    print(f"{len(table)} runs: {len(table) - n_bad} ok, {n_bad} failed, {n_warn} with warnings (column 'warnings'); "
-          f"table in {' and '.join(map(str, files))}")
+    print(
+        f"{len(table)} runs: {len(table) - n_bad} ok, {n_bad} failed, {n_warn} with warnings (column 'warnings'); "
+        f"table in {' and '.join(map(str, files))}"
+    )
     if table.unfinished:
-        print(f"ftsmc: error: {table.unfinished} run(s) unfinished after cluster faults ({table.faults[-1]}); "
-              "run the same command again to finish them", file=sys.stderr)
+        print(
+            f"ftsmc: error: {table.unfinished} run(s) unfinished after cluster faults ({table.faults[-1]}); "
+            "run the same command again to finish them",
+            file=sys.stderr,
+        )
         return 3
     if len(table) and n_bad == len(table):
         print(f"ftsmc: error: every run failed; the first: {table.failed()[0]['error']}", file=sys.stderr)
@@ -519,14 +779,20 @@ def _on_dask(args, work):
         try:
             info = json.loads(Path(args.scheduler_file).read_text(encoding="utf-8"))
         except (OSError, UnicodeDecodeError, ValueError) as exc:
-            raise FtsmcError(f"--scheduler-file {args.scheduler_file} is not a Dask scheduler file (JSON): {exc}") \
-                from None
+            raise FtsmcError(
+                f"--scheduler-file {args.scheduler_file} is not a Dask scheduler file (JSON): {exc}"
+            ) from None
         if not (isinstance(info, dict) and isinstance(info.get("address"), str)):
-            raise FtsmcError(f"--scheduler-file {args.scheduler_file} names no scheduler address (a JSON table "
-                             "with \"address\", as dask scheduler --scheduler-file writes)")
+            raise FtsmcError(
+                f"--scheduler-file {args.scheduler_file} names no scheduler address (a JSON table "
+                'with "address", as dask scheduler --scheduler-file writes)'
+            )
     try:
-        client = (Client(args.scheduler, timeout=args.connect_timeout) if args.scheduler else
-                  Client(scheduler_file=args.scheduler_file, timeout=args.connect_timeout))
+        client = (
+            Client(args.scheduler, timeout=args.connect_timeout)
+            if args.scheduler
+            else Client(scheduler_file=args.scheduler_file, timeout=args.connect_timeout)
+        )
     except (OSError, TimeoutError, ValueError, TypeError) as exc:
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise FtsmcError(f"cannot reach the Dask scheduler {where} within {args.connect_timeout:g} s: {msg}") from None
@@ -549,20 +815,28 @@ def _cmd_compare(args) -> int:
         raise FtsmcError(f"--arms must name at least one robot (comma-separated); got {args.arms!r}")
     if args.cases is not None and not [c for c in args.cases.split(";") if c.strip()]:
         raise FtsmcError(f"--cases must name at least one case (semicolon-separated); got {args.cases!r}")
-    arms = ([a.strip() for a in args.arms.split(",") if a.strip()] if args.arms is not None else
-            (["two_link", "ur5"] if args.quick else list(cmp.ARMS)))
-    cases = ([c.strip() for c in args.cases.split(";") if c.strip()] if args.cases is not None else
-             (["nominal", "mass +15 %, 1 kg payload", "impact 30 %, 20 ms", "delay 2 ms"] if args.quick else None))
+    arms = (
+        [a.strip() for a in args.arms.split(",") if a.strip()]
+        if args.arms is not None
+        else (["two_link", "ur5"] if args.quick else list(cmp.ARMS))
+    )
+    cases = (
+        [c.strip() for c in args.cases.split(";") if c.strip()]
+        if args.cases is not None
+        else (["nominal", "mass +15 %, 1 kg payload", "impact 30 %, 20 ms", "delay 2 ms"] if args.quick else None)
+    )
     controllers = dict(cmp.GAINS)
     for kind in args.controller or []:
         if kind not in CONTROLLERS:
-            raise FtsmcError(f"--controller must be one of {', '.join(sorted(CONTROLLERS))} (or a --plugin's law); "
-                             f"got {kind!r}")
+            raise FtsmcError(
+                f"--controller must be one of {', '.join(sorted(CONTROLLERS))} (or a --plugin's law); got {kind!r}"
+            )
         controllers[kind] = (kind, {})
     T = args.T or (1.0 if args.quick else 3.0)
     dt = args.dt or (1e-3 if args.quick else 5e-4)
-    kw = dict(arms=arms, cases=cases, controllers=controllers, T=T, dt=dt, progress=not args.no_progress,
-              plugins=args.plugin)
+    kw = dict(
+        arms=arms, cases=cases, controllers=controllers, T=T, dt=dt, progress=not args.no_progress, plugins=args.plugin
+    )
     if args.tuned or args.gains:
         root = Path(args.gains or "results/tune")
         per_arm, missing = cmp.tuned_gains(root, arms, controllers)
@@ -570,9 +844,13 @@ def _cmd_compare(args) -> int:
             _tune_missing(args, root, arms, controllers, T, dt)
             per_arm, missing = cmp.tuned_gains(root, arms, controllers)
         if missing:
-            print(f"ftsmc: {len(missing)} law(s) have no tune in {root} and run with the fixed gain rule only: "
-                  + ", ".join(missing[:6]) + (" …" if len(missing) > 6 else "")
-                  + " (ftsmc compare --tuned tunes them)", file=sys.stderr)
+            print(
+                f"ftsmc: {len(missing)} law(s) have no tune in {root} and run with the fixed gain rule only: "
+                + ", ".join(missing[:6])
+                + (" …" if len(missing) > 6 else "")
+                + " (ftsmc compare --tuned tunes them)",
+                file=sys.stderr,
+            )
         kw["per_arm"] = per_arm
     if args.readme:  # the markers are checked before anything runs
         check_markers(args.readme, "compare")
@@ -586,14 +864,21 @@ def _cmd_compare(args) -> int:
     wall = time.perf_counter() - t0
     print(cmp.markdown(rows))
     if args.readme:
-        cmd = ("ftsmc compare" + (" --quick" if args.quick else "") + (" --tuned" if args.tuned else "")
-               + (f" --budget {args.budget}" if args.tuned and args.budget != 300 else "")
-               + (f" --gains {args.gains}" if args.gains else "") + f" --readme {Path(args.readme).name}")
+        cmd = (
+            "ftsmc compare"
+            + (" --quick" if args.quick else "")
+            + (" --tuned" if args.tuned else "")
+            + (f" --budget {args.budget}" if args.tuned and args.budget != 300 else "")
+            + (f" --gains {args.gains}" if args.gains else "")
+            + f" --readme {Path(args.readme).name}"
+        )
         cmp.update_readme(args.readme, rows, args.out, cmd, wall)
-        print(f"updated {args.readme} and docs/compare/")
+        print(f"updated {args.readme} and {Path(args.readme).parent / 'compare'}/")
     bad = sum(1 for r in rows if r["status"] != "ok")
-    print(f"{len(rows)} runs ({bad} failed); wrote {Path(args.out) / 'compare.csv'}, compare.md, heatmap_*.png, "
-          "worst_*.png")
+    print(
+        f"{len(rows)} runs ({bad} failed); wrote {Path(args.out) / 'compare.csv'}, compare.md, heatmap_*.png, "
+        "worst_*.png"
+    )
     return 0
 
 
@@ -630,8 +915,10 @@ def _params_file(path: str, controller: str, flag: str) -> dict[str, Any]:
 
     kind, params = load_params_file(path)
     if kind is not None and kind != controller:
-        raise FtsmcError(f"{flag} {path} holds parameters of {kind!r}, not of the scenario's controller "
-                         f"{controller!r}; pass --controller {kind} or another file")
+        raise FtsmcError(
+            f"{flag} {path} holds parameters of {kind!r}, not of the scenario's controller "
+            f"{controller!r}; pass --controller {kind} or another file"
+        )
     return {"params": params}
 
 
@@ -666,7 +953,8 @@ def _cases_file(path: str | None) -> tuple[dict[str, dict[str, Any]], list[str],
     unknown = sorted(set(data) - {"cases", "heldout"})
     if unknown:
         raise FtsmcError(f"{path}: {unknown[0]}: unknown table; expected [cases.NAME] and [heldout.NAME]")
-    custom, names = {}, {"cases": [], "heldout": []}
+    custom: dict[str, Any] = {}
+    names: dict[str, list[str]] = {"cases": [], "heldout": []}
     for table in ("cases", "heldout"):
         entries = data.get(table, {})
         if not isinstance(entries, dict):
@@ -691,21 +979,37 @@ def _cmd_tune(args) -> int:
     for p in args.plugin:
         load_plugin(p)
     if args.controller not in CONTROLLERS:
-        raise FtsmcError(f"--controller must be one of {', '.join(sorted(CONTROLLERS))} (or a --plugin's law); "
-                         f"got {args.controller!r}")
+        raise FtsmcError(
+            f"--controller must be one of {', '.join(sorted(CONTROLLERS))} (or a --plugin's law); "
+            f"got {args.controller!r}"
+        )
     if args.workers is not None and (args.scheduler or args.scheduler_file):
-        raise FtsmcError("--workers sets a local process pool; with --scheduler / --scheduler-file the cluster's "
-                         "workers run the tune: give one or the other")
+        raise FtsmcError(
+            "--workers sets a local process pool; with --scheduler / --scheduler-file the cluster's "
+            "workers run the tune: give one or the other"
+        )
     custom, own_cases, own_held = _cases_file(args.cases_file)
     cases = _split(args.cases) or (own_cases or None)
     heldout = _split(args.heldout) or (own_held or None)
     label = next((lb for lb, (k, _) in cmp.GAINS.items() if k == args.controller), args.controller)
     out = Path(args.out) if args.out else cmp.tune_dir("results/tune", args.arm, label)
-    kw = dict(budget=args.budget, seed=args.seed, cases=cases, heldout=heldout, custom_cases=custom or None,
-              space=_space(args.space), fixed=dict(args.fix), T=args.T, dt=args.dt, validate_dt=args.validate_dt,
-              population=args.population,
-              chattering_factor=args.chattering_factor, time_budget=args.seconds, progress=not args.no_progress,
-              plugins=args.plugin)
+    kw = dict(
+        budget=args.budget,
+        seed=args.seed,
+        cases=cases,
+        heldout=heldout,
+        custom_cases=custom or None,
+        space=_space(args.space),
+        fixed=dict(args.fix),
+        T=args.T,
+        dt=args.dt,
+        validate_dt=args.validate_dt,
+        population=args.population,
+        chattering_factor=args.chattering_factor,
+        time_budget=args.seconds,
+        progress=not args.no_progress,
+        plugins=args.plugin,
+    )
     marker = f"tune-{Path(args.arm).stem}"
     if args.readme:  # the markers are checked before anything runs
         check_markers(args.readme, marker)
@@ -718,18 +1022,27 @@ def _cmd_tune(args) -> int:
         res = tune(args.controller, args.arm, out, workers=args.workers, **kw)
     wall = time.perf_counter() - t0
     print((out / "report.md").read_text(encoding="utf-8"))
-    print(f"{res.trials} trials in {wall:.0f} s; wrote {out / 'best.toml'}, trials.parquet, "
-          "report.md, progress.png, pareto.png")
+    print(
+        f"{res.trials} trials in {wall:.0f} s; wrote {out / 'best.toml'}, trials.parquet, "
+        "report.md, progress.png, pareto.png"
+    )
     if args.readme:
         from ._io import replace_marked_section
 
         argv = " ".join(a if " " not in a and ";" not in a else f'"{a}"' for a in sys.argv[1:])
-        replace_marked_section(args.readme, marker, f"`ftsmc {argv}` ({res.trials} trials in {wall / 60:.1f} min "
-                               f"on {os.cpu_count()} cores):\n\n" + report(res, title=False))
+        replace_marked_section(
+            args.readme,
+            marker,
+            f"`ftsmc {argv}` ({res.trials} trials in {wall / 60:.1f} min "
+            f"on {os.cpu_count()} cores):\n\n" + report(res, title=False),
+        )
         print(f"updated {args.readme}")
     if not res.verdict.feasible:
-        print("ftsmc: warning: the best gains break a constraint on the search cases at the validation step; "
-              "best.toml holds them anyway: " + "; ".join(res.verdict.violations[:4]), file=sys.stderr)
+        print(
+            "ftsmc: warning: the best gains break a constraint on the search cases at the validation step; "
+            "best.toml holds them anyway: " + "; ".join(res.verdict.violations[:4]),
+            file=sys.stderr,
+        )
         return 1
     return 0
 
@@ -747,8 +1060,18 @@ def _tune_missing(args, root: Path, arms, controllers, T: float, dt: float) -> N
                 continue
             print(f"ftsmc compare --tuned: tuning {label} on {arm} into {d}", file=sys.stderr)
             work = lambda executor=None, arm=arm, kind=kind, params=params, d=d: tune(  # noqa: E731
-                kind, arm, d, budget=args.budget, reference=params, T=T, validate_dt=dt, executor=executor,
-                workers=None if executor else args.workers, progress=not args.no_progress, plugins=args.plugin)
+                kind,
+                arm,
+                d,
+                budget=args.budget,
+                reference=params,
+                T=T,
+                validate_dt=dt,
+                executor=executor,
+                workers=None if executor else args.workers,
+                progress=not args.no_progress,
+                plugins=args.plugin,
+            )
             if args.scheduler or args.scheduler_file:
                 _on_dask(args, work)
             else:
@@ -773,17 +1096,21 @@ def _cmd_bench(args) -> int:
 
 def _metrics_table(m, names: Any = None) -> str:
     """The metrics per joint, each row named as the warnings name it (the plant's joint names)."""
+
     def t(v: float) -> str:
         return f"{v:>12.4f}" if math.isfinite(v) else f"{'not settled':>12}"
 
     n = len(m.iae)
     names = [str(x) for x in names] if isinstance(names, list) and len(names) == n else [str(j + 1) for j in range(n)]
     w = max(5, *(len(x) for x in names))
-    rows = [f"{'joint':<{w}}  IAE [rad·s]  ITAE [rad·s²]  settling [s]  reaching [s]  peak |τ| [N·m]  "
-            "variation [N·m/s]"]
+    rows = [
+        f"{'joint':<{w}}  IAE [rad·s]  ITAE [rad·s²]  settling [s]  reaching [s]  peak |τ| [N·m]  variation [N·m/s]"
+    ]
     for j in range(n):
-        rows.append(f"{names[j]:<{w}}  {m.iae[j]:>11.5f}  {m.itae[j]:>13.5f}  {t(m.settling_time[j])}  "
-                    f"{t(m.reaching_time[j])}  {m.peak_torque[j]:>14.3f}  {m.torque_variation[j]:>17.4g}")
+        rows.append(
+            f"{names[j]:<{w}}  {m.iae[j]:>11.5f}  {m.itae[j]:>13.5f}  {t(m.settling_time[j])}  "
+            f"{t(m.reaching_time[j])}  {m.peak_torque[j]:>14.3f}  {m.torque_variation[j]:>17.4g}"
+        )
     return "\n".join(rows)
 
 

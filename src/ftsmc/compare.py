@@ -84,12 +84,13 @@ def _cases(tau: list[float], T: float = 3.0) -> dict[str, dict[str, Any]]:
         "mass +15 %, 1 kg payload": {"mass_scale": 1.15, "payload": 1.0},
         "paper's d(t)": {"disturbance": {"kind": "paper"}},
         "sinusoid 5 %": {"disturbance": {"kind": "sinusoid", "amplitude": (0.05 * t).tolist(), "frequency": 1.0}},
-        "impact 30 %, 20 ms": {"disturbance": {"kind": "step", "amplitude": (0.3 * t).tolist(), "t0": 0.4 * T,
-                                               "duration": 0.02}},
-        "random 3 %, 5 Hz": {"disturbance": {"kind": "random", "std": (0.03 * t).tolist(), "bandwidth": 5.0,
-                                             "seed": 1}},
-        "friction": {"friction": {"viscous": (0.01 * t).tolist(), "coulomb": (0.02 * t).tolist(),
-                                  "smoothing": 0.01}},
+        "impact 30 %, 20 ms": {
+            "disturbance": {"kind": "step", "amplitude": (0.3 * t).tolist(), "t0": 0.4 * T, "duration": 0.02}
+        },
+        "random 3 %, 5 Hz": {
+            "disturbance": {"kind": "random", "std": (0.03 * t).tolist(), "bandwidth": 5.0, "seed": 1}
+        },
+        "friction": {"friction": {"viscous": (0.01 * t).tolist(), "coulomb": (0.02 * t).tolist(), "smoothing": 0.01}},
         "noise": {"noise_std": [1e-4, 1e-3]},
         "ZOH 1 kHz": {"control_period": 1e-3},
         "delay 2 ms": {"control_period": 1e-3, "delay": 2},
@@ -106,18 +107,23 @@ def _heldout_cases(tau: list[float], T: float, home: list[float]) -> dict[str, d
     t = np.asarray(tau)
     n = len(home)
     return {
-        "sinusoid 8 %, 2.5 Hz": {"disturbance": {"kind": "sinusoid", "amplitude": (0.08 * t).tolist(),
-                                                 "frequency": 2.5, "phase": 1.0}},
-        "random 5 %, 8 Hz, seed 7": {"disturbance": {"kind": "random", "std": (0.05 * t).tolist(), "bandwidth": 8.0,
-                                                     "seed": 7}},
-        "impact 40 %, 10 ms, late": {"disturbance": {"kind": "step", "amplitude": (-0.4 * t).tolist(),
-                                                     "t0": 0.3 * T, "duration": 0.01}},
+        "sinusoid 8 %, 2.5 Hz": {
+            "disturbance": {"kind": "sinusoid", "amplitude": (0.08 * t).tolist(), "frequency": 2.5, "phase": 1.0}
+        },
+        "random 5 %, 8 Hz, seed 7": {
+            "disturbance": {"kind": "random", "std": (0.05 * t).tolist(), "bandwidth": 8.0, "seed": 7}
+        },
+        "impact 40 %, 10 ms, late": {
+            "disturbance": {"kind": "step", "amplitude": (-0.4 * t).tolist(), "t0": 0.3 * T, "duration": 0.01}
+        },
         "mass +25 %, 2 kg payload": {"mass_scale": 1.25, "payload": 2.0},
-        "faster reference 0.6 Hz": {"reference": {"kind": "sinusoid", "offset": list(home), "amplitude": [0.15] * n,
-                                                  "frequency": [0.6] * n}},
-        "friction + ZOH 1 kHz": {"control_period": 1e-3,
-                                 "friction": {"viscous": (0.02 * t).tolist(), "coulomb": (0.01 * t).tolist(),
-                                              "smoothing": 0.01}},
+        "faster reference 0.6 Hz": {
+            "reference": {"kind": "sinusoid", "offset": list(home), "amplitude": [0.15] * n, "frequency": [0.6] * n}
+        },
+        "friction + ZOH 1 kHz": {
+            "control_period": 1e-3,
+            "friction": {"viscous": (0.02 * t).tolist(), "coulomb": (0.01 * t).tolist(), "smoothing": 0.01},
+        },
     }
 
 
@@ -130,11 +136,17 @@ FLAIL_RAD = 1.0
 SATURATED_SHARE = 0.5
 
 
-def scenarios(arms: Sequence[str] = ARMS, cases: Sequence[str] | None = None,
-              controllers: dict[str, tuple[str, dict[str, Any]]] | None = None, *, T: float = 3.0,
-              dt: float = 5e-4, plugins: Sequence[str] = (),
-              custom: dict[str, dict[str, Any]] | None = None,
-              per_arm: dict[str, dict[str, tuple[str, dict[str, Any]]]] | None = None) -> list[Scenario]:
+def scenarios(
+    arms: Sequence[str] = ARMS,
+    cases: Sequence[str] | None = None,
+    controllers: dict[str, tuple[str, dict[str, Any]]] | None = None,
+    *,
+    T: float = 3.0,
+    dt: float = 5e-4,
+    plugins: Sequence[str] = (),
+    custom: dict[str, dict[str, Any]] | None = None,
+    per_arm: dict[str, dict[str, tuple[str, dict[str, Any]]]] | None = None,
+) -> list[Scenario]:
     """The benchmark's scenarios, named ``"arm | case | controller"``; ``custom`` adds cases of
     one's own, ``{name: scenario changes}`` (absolute values, the same on every arm), which
     ``cases`` may then name; ``per_arm`` adds controllers to one arm only (``{arm: {label: (kind,
@@ -153,24 +165,46 @@ def scenarios(arms: Sequence[str] = ARMS, cases: Sequence[str] | None = None,
         robot = load_robot(arm)
         home = home_pose(robot)
         n = robot.nv
-        base = dict(robot=arm, q0=[h + 0.05 for h in home], T=T, dt=dt, disturbance={"kind": "none"},
-                    torque_limit="urdf" if all(e is not None and e < 1e5 for e in robot.limits()["effort"]) else None,
-                    reference={"kind": "sinusoid", "offset": home, "amplitude": [0.2] * n, "frequency": [0.4] * n},
-                    plugins=list(plugins))
+        base = dict(
+            robot=arm,
+            q0=[h + 0.05 for h in home],
+            T=T,
+            dt=dt,
+            disturbance={"kind": "none"},
+            torque_limit="urdf" if all(e is not None and e < 1e5 for e in robot.limits()["effort"]) else None,
+            reference={"kind": "sinusoid", "offset": home, "amplitude": [0.2] * n, "frequency": [0.4] * n},
+            plugins=list(plugins),
+        )
         table = {**_cases(torque_scale(robot), T), **_heldout_cases(torque_scale(robot), T, home), **custom}
         mine = {**controllers, **(per_arm or {}).get(arm, {})}
         for case in cases:
             for label, (kind, params) in mine.items():
-                d = {**base, **table[case], "controller": kind, "params": dict(params),
-                     "name": f"{arm_label(arm)} | {case} | {label}"}
+                d = {
+                    **base,
+                    **table[case],
+                    "controller": kind,
+                    "params": dict(params),
+                    "name": f"{arm_label(arm)} | {case} | {label}",
+                }
                 out.append(Scenario.from_dict(d))
     return out
 
 
-def compare(out: str | os.PathLike, *, arms: Sequence[str] = ARMS, cases: Sequence[str] | None = None,
-            controllers: dict[str, tuple[str, dict[str, Any]]] | None = None, T: float = 3.0, dt: float = 5e-4,
-            executor: Any = None, workers: int | None = None, progress: bool = True, plugins: Sequence[str] = (),
-            figures: bool = True, per_arm: dict[str, dict[str, tuple[str, dict[str, Any]]]] | None = None):
+def compare(
+    out: str | os.PathLike,
+    *,
+    arms: Sequence[str] = ARMS,
+    cases: Sequence[str] | None = None,
+    controllers: dict[str, tuple[str, dict[str, Any]]] | None = None,
+    T: float = 3.0,
+    dt: float = 5e-4,
+    executor: Any = None,
+    workers: int | None = None,
+    progress: bool = True,
+    plugins: Sequence[str] = (),
+    figures: bool = True,
+    per_arm: dict[str, dict[str, tuple[str, dict[str, Any]]]] | None = None,
+):
     """Run the benchmark into ``out``: ``runs/`` and the sweep's files, ``compare.csv`` and
     ``compare.md`` (the table), ``heatmap_<arm>.png`` and ``worst_<arm>.png``. Returns the rows.
     ``per_arm``: controllers of one arm only (:func:`scenarios`; :func:`tuned_gains`)."""
@@ -185,9 +219,23 @@ def compare(out: str | os.PathLike, *, arms: Sequence[str] = ARMS, cases: Sequen
     table = sweep(scns, out / "sweep", executor=executor, workers=workers, save_runs=figures, progress=progress)
     rows = [_row(r) for r in table.rows]
     with staged_folder(out) as stage:
-        cols = ["arm", "case", "controller", "status", "settling_time_s", "iae", "rms_error_late_rad",
-                "peak_torque_Nm", "effort_excess", "torque_energy", "torque_variation_Nm_s", "torque_hf_share",
-                "saturated_share", "warnings", "run_id"]
+        cols = [
+            "arm",
+            "case",
+            "controller",
+            "status",
+            "settling_time_s",
+            "iae",
+            "rms_error_late_rad",
+            "peak_torque_Nm",
+            "effort_excess",
+            "torque_energy",
+            "torque_variation_Nm_s",
+            "torque_hf_share",
+            "saturated_share",
+            "warnings",
+            "run_id",
+        ]
         atomic_write_text(stage / "compare.csv", csv_text(rows, cols))
         atomic_write_text(stage / "compare.md", markdown(rows))
         if figures:
@@ -200,8 +248,9 @@ def compare(out: str | os.PathLike, *, arms: Sequence[str] = ARMS, cases: Sequen
 TUNED = " (tuned)"
 
 
-def tuned_gains(root: str | os.PathLike, arms: Sequence[str],
-                controllers: dict[str, tuple[str, dict[str, Any]]]) -> tuple[dict[str, dict[str, Any]], list[str]]:
+def tuned_gains(
+    root: str | os.PathLike, arms: Sequence[str], controllers: dict[str, tuple[str, dict[str, Any]]]
+) -> tuple[dict[str, dict[str, Any]], list[str]]:
     """``(per_arm, missing)``: for each arm and law label, the gains of ``ftsmc tune``'s
     ``best.toml`` in :func:`tune_dir` as a controller ``"LABEL (tuned)"``, and the
     folders that hold none."""
@@ -233,14 +282,23 @@ def tune_dir(root: str | os.PathLike, arm: str, label: str) -> Path:
 def _row(r: dict[str, Any]) -> dict[str, Any]:
     arm, case, label = (r["name"].split(" | ") + ["", "", ""])[:3]
     ok = r["status"] == "ok"
-    return {"arm": arm, "case": case, "controller": label, "status": r["status"] if ok else
-            f"failed: {r['error'][:80]}",
-            "settling_time_s": r.get("total_settling_time"), "iae": sum(r["iae"]) if ok else None,
-            "rms_error_late_rad": r.get("rms_error_late"), "peak_torque_Nm": r.get("peak_torque_max"),
-            "effort_excess": r.get("effort_excess"), "torque_energy": sum(r["torque_energy"]) if ok else None,
-            "torque_variation_Nm_s": r.get("worst_torque_variation"), "torque_hf_share": r.get("worst_torque_hf_share"),
-            "saturated_share": r.get("saturated_share"),
-            "warnings": r.get("warnings") or "", "run_id": r["run_id"]}
+    return {
+        "arm": arm,
+        "case": case,
+        "controller": label,
+        "status": r["status"] if ok else f"failed: {r['error'][:80]}",
+        "settling_time_s": r.get("total_settling_time"),
+        "iae": sum(r["iae"]) if ok else None,
+        "rms_error_late_rad": r.get("rms_error_late"),
+        "peak_torque_Nm": r.get("peak_torque_max"),
+        "effort_excess": r.get("effort_excess"),
+        "torque_energy": sum(r["torque_energy"]) if ok else None,
+        "torque_variation_Nm_s": r.get("worst_torque_variation"),
+        "torque_hf_share": r.get("worst_torque_hf_share"),
+        "saturated_share": r.get("saturated_share"),
+        "warnings": r.get("warnings") or "",
+        "run_id": r["run_id"],
+    }
 
 
 #: warnings that earn a cell its ``!``
@@ -256,11 +314,15 @@ def cell(r: dict[str, Any]) -> str:
         return "×"
     v = r["rms_error_late_rad"] if "rms_error_late_rad" in r else r.get("rms_error_late")  # a table's or a sweep's row
     sat = r.get("saturated_share")
-    text = ("flails" if v is None or not v <= FLAIL_RAD else
-            "saturated" if sat is not None and sat > SATURATED_SHARE else f"{v:.2e}")
+    text = (
+        "flails"
+        if v is None or not v <= FLAIL_RAD
+        else "saturated"
+        if sat is not None and sat > SATURATED_SHARE
+        else f"{v:.2e}"
+    )
     warned = r.get("warnings") or ""
-    return (text + (" !" if any(k in warned for k in LIMIT_WARNINGS) else "")
-            + (" ~" if "chattering" in warned else ""))
+    return text + (" !" if any(k in warned for k in LIMIT_WARNINGS) else "") + (" ~" if "chattering" in warned else "")
 
 
 def markdown(rows: list[dict[str, Any]]) -> str:
@@ -270,16 +332,24 @@ def markdown(rows: list[dict[str, Any]]) -> str:
         mine = [r for r in rows if r["arm"] == arm]
         cases = list(dict.fromkeys(r["case"] for r in mine))
         ctrls = list(dict.fromkeys(r["controller"] for r in mine))
-        lines += [f"**{arm}**: RMS tracking error over the second half [rad]", "",
-                  "| controller | " + " | ".join(cases) + " |", "|---|" + "---|" * len(cases)]
+        lines += [
+            f"**{arm}**: RMS tracking error over the second half [rad]",
+            "",
+            "| controller | " + " | ".join(cases) + " |",
+            "|---|" + "---|" * len(cases),
+        ]
         for c in ctrls:
             cells = [cell(next(x for x in mine if x["controller"] == c and x["case"] == case)) for case in cases]
             lines.append(f"| {c} | " + " | ".join(cells) + " |")
         lines.append("")
-    lines += [f"`flails`: late RMS error above {FLAIL_RAD:g} rad (the run thrashes; its figure is not a "
-              f"measurement); `saturated`: the torque sat at its limit for more than {100 * SATURATED_SHARE:g} % of "
-              "the run (its error is the clipping's, chaotic in the inputs); `×`: the run failed; `!`: a torque, position or speed limit was reached or broken, "
-              "or an adaptive gain ran away; `~`: the torque chatters (`ftsmc.verdict`).", ""]
+    lines += [
+        f"`flails`: late RMS error above {FLAIL_RAD:g} rad (the run thrashes; its figure is not a "
+        f"measurement); `saturated`: the torque sat at its limit for more than {100 * SATURATED_SHARE:g} % of "
+        "the run (its error is the clipping's, chaotic in the inputs); `×`: the run failed; `!`: a torque, position "
+        "or speed limit was reached or broken, "
+        "or an adaptive gain ran away; `~`: the torque chatters (`ftsmc.verdict`).",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -299,8 +369,15 @@ def _heatmap(rows, arm, path) -> None:
     ax.set_yticks(range(len(ctrls)), ctrls, fontsize=8)
     for i in range(len(ctrls)):
         for j in range(len(cases)):
-            ax.text(j, i, "×" if np.isnan(z[i, j]) else f"{z[i, j]:.1f}", ha="center", va="center", fontsize=7,
-                    color="red" if np.isnan(z[i, j]) else "white")
+            ax.text(
+                j,
+                i,
+                "×" if np.isnan(z[i, j]) else f"{z[i, j]:.1f}",
+                ha="center",
+                va="center",
+                fontsize=7,
+                color="red" if np.isnan(z[i, j]) else "white",
+            )
     fig.colorbar(im, ax=ax, label="log10 RMS error, 2nd half [rad]")
     ax.set_title(f"{arm}: tracking error by controller and case (× failed)", fontsize=9)
     fig.tight_layout()
@@ -340,11 +417,19 @@ def readme_section(rows: list[dict[str, Any]], command: str, wall_s: float, figu
     the table shows, computed from the rows: the best law per arm, and where the paper's law loses."""
     arms = list(dict.fromkeys(r["arm"] for r in rows))
     paper = "ANFNFSMC (paper)"
-    lines = [f"Regenerated by `{command}` ({len(rows)} runs in {wall_s / 60:.1f} min on {os.cpu_count()} cores); "
-             f"every arm's table in [`{table_rel}`]({table_rel}).", ""]
+    lines = [
+        f"Regenerated by `{command}` ({len(rows)} runs in {wall_s / 60:.1f} min on {os.cpu_count()} cores); "
+        f"every arm's table in [`{table_rel}`]({table_rel}).",
+        "",
+    ]
     show = "panda" if "panda" in arms else arms[-1]
-    lines += [markdown([r for r in rows if r["arm"] == show]), f"![{show}: log10 RMS tracking error by controller "
-              f"and case]({figure_rel})", "", "What it shows (computed from the table):", ""]
+    lines += [
+        markdown([r for r in rows if r["arm"] == show]),
+        f"![{show}: log10 RMS tracking error by controller and case]({figure_rel})",
+        "",
+        "What it shows (computed from the table):",
+        "",
+    ]
     for arm in arms:
         mine = [r for r in rows if r["arm"] == arm]
         ok = [r for r in mine if r["status"] == "ok" and r["rms_error_late_rad"] is not None]
@@ -363,13 +448,23 @@ def readme_section(rows: list[dict[str, Any]], command: str, wall_s: float, figu
             if p["status"] != "ok":
                 loses.append(f"“{case}” (it fails)")
             elif p["rms_error_late_rad"] > 10 * low["rms_error_late_rad"]:
-                loses.append(f"“{case}” ({p['rms_error_late_rad']:.1e} rad vs {low['controller']}'s "
-                             f"{low['rms_error_late_rad']:.1e})")
-        lines.append(f"- **{arm}**: smallest median error: {best}; the paper's law is 10× or more behind the best "
-                     f"in " + (", ".join(loses) if loses else "no case") + "; "
-                     + (f"{len(failed)} run(s) failed ({'; '.join(failed[:4])}{' …' if len(failed) > 4 else ''})"
-                        if failed else "no run failed") + "."
-                     + _tuned_summary(mine, by))
+                loses.append(
+                    f"“{case}” ({p['rms_error_late_rad']:.1e} rad vs {low['controller']}'s "
+                    f"{low['rms_error_late_rad']:.1e})"
+                )
+        lines.append(
+            f"- **{arm}**: smallest median error: {best}; the paper's law is 10× or more behind the best "
+            f"in "
+            + (", ".join(loses) if loses else "no case")
+            + "; "
+            + (
+                f"{len(failed)} run(s) failed ({'; '.join(failed[:4])}{' …' if len(failed) > 4 else ''})"
+                if failed
+                else "no run failed"
+            )
+            + "."
+            + _tuned_summary(mine, by)
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -384,38 +479,66 @@ def _tuned_summary(mine: list[dict[str, Any]], by: dict[str, list[float]]) -> st
     paper = "ANFNFSMC (paper)" + TUNED
     wins: dict[str, int] = {}
     for case in dict.fromkeys(r["case"] for r in mine):
-        here = [r for r in mine if r["case"] == case and r["controller"] in tuned and r["status"] == "ok"
-                and r["rms_error_late_rad"] is not None]
+        here = [
+            r
+            for r in mine
+            if r["case"] == case
+            and r["controller"] in tuned
+            and r["status"] == "ok"
+            and r["rms_error_late_rad"] is not None
+        ]
         if here:
             w = min(here, key=lambda r: r["rms_error_late_rad"])["controller"]
             wins[w] = wins.get(w, 0) + 1
     rank = f"; the paper's law tuned ranks {order.index(paper) + 1} of {len(order)}" if paper in order else ""
-    return (f" Tuned, each law with the same budget: smallest median error {order[0]} ({med[order[0]]:.1e} rad)"
-            f"{rank}; best per case: " + ", ".join(f"{c} {n}" for c, n in sorted(wins.items(), key=lambda x: -x[1]))
-            + ".")
+    return (
+        f" Tuned, each law with the same budget: smallest median error {order[0]} ({med[order[0]]:.1e} rad)"
+        f"{rank}; best per case: " + ", ".join(f"{c} {n}" for c, n in sorted(wins.items(), key=lambda x: -x[1])) + "."
+    )
 
 
-def update_readme(readme: str | os.PathLike, rows: list[dict[str, Any]], out: str | os.PathLike, command: str,
-                  wall_s: float) -> None:
-    """Copy the table and figures into ``docs/compare/`` beside ``readme`` and regenerate its
-    ``<!-- compare:begin -->`` … ``<!-- compare:end -->`` block."""
+def update_readme(
+    readme: str | os.PathLike, rows: list[dict[str, Any]], out: str | os.PathLike, command: str, wall_s: float
+) -> None:
+    """Copy the table and figures into ``compare/`` beside the page ``readme`` (for ``docs/real-arms.md``:
+    ``docs/compare/``) and regenerate its ``<!-- compare:begin -->`` … ``<!-- compare:end -->`` block."""
     import shutil
 
     from ._io import replace_marked_section
 
     readme = Path(readme)
-    docs = readme.parent / "docs" / "compare"
+    docs = readme.parent / "compare"
     docs.mkdir(parents=True, exist_ok=True)
     for f in Path(out).iterdir():
         if f.suffix in (".png", ".md") or f.name == "compare.csv":
             shutil.copyfile(f, docs / f.name)
     arms = list(dict.fromkeys(r["arm"] for r in rows))
     show = "panda" if "panda" in arms else arms[-1]
-    replace_marked_section(readme, "compare", readme_section(rows, command, wall_s,
-                                                             f"docs/compare/heatmap_{Path(show).stem}.png",
-                                                             "docs/compare/compare.md"))
+    replace_marked_section(
+        readme,
+        "compare",
+        readme_section(rows, command, wall_s, f"compare/heatmap_{Path(show).stem}.png", "compare/compare.md"),
+    )
 
 
-__all__ = ["ARMS", "CASES", "FLAIL_RAD", "GAINS", "HELDOUT_CASES", "LIMIT_WARNINGS", "SATURATED_SHARE", "TUNED",
-           "arm_label", "cell", "compare", "home_pose", "markdown", "readme_section", "scenarios", "torque_scale",
-           "tune_dir", "tuned_gains", "update_readme"]
+__all__ = [
+    "ARMS",
+    "CASES",
+    "FLAIL_RAD",
+    "GAINS",
+    "HELDOUT_CASES",
+    "LIMIT_WARNINGS",
+    "SATURATED_SHARE",
+    "TUNED",
+    "arm_label",
+    "cell",
+    "compare",
+    "home_pose",
+    "markdown",
+    "readme_section",
+    "scenarios",
+    "torque_scale",
+    "tune_dir",
+    "tuned_gains",
+    "update_readme",
+]

@@ -56,8 +56,12 @@ class PaperDisturbance:
         object.__setattr__(self, "scale", _v.real("scale", self.scale))
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        d = np.array([5.0 * math.cos(2.0 * t) + 2.0 * math.sin(2.0 * math.pi * t),
-                      3.0 * math.sin(2.0 * t) + 2.0 * math.sin(math.pi * t)])
+        d = np.array(
+            [
+                5.0 * math.cos(2.0 * t) + 2.0 * math.sin(2.0 * math.pi * t),
+                3.0 * math.sin(2.0 * t) + 2.0 * math.sin(math.pi * t),
+            ]
+        )
         n = q.shape[0]
         if n != 2:
             d = np.resize(d, n)
@@ -66,8 +70,10 @@ class PaperDisturbance:
     def sample(self, t: np.ndarray, n: int) -> np.ndarray:
         """``(len(t), n)``: d at each time (state-independent)."""
         t = np.asarray(t, dtype=float)
-        d = np.stack([5.0 * np.cos(2.0 * t) + 2.0 * np.sin(2.0 * np.pi * t),
-                      3.0 * np.sin(2.0 * t) + 2.0 * np.sin(np.pi * t)], axis=1)
+        d = np.stack(
+            [5.0 * np.cos(2.0 * t) + 2.0 * np.sin(2.0 * np.pi * t), 3.0 * np.sin(2.0 * t) + 2.0 * np.sin(np.pi * t)],
+            axis=1,
+        )
         if n != 2:
             d = d[:, np.arange(n) % 2]
         return d if self.scale == 1.0 else self.scale * d  # 1.0 · d is d, to the bit
@@ -82,8 +88,11 @@ def _per_joint(name: str, v: Any, what: str, *, lo: float | None = None, lo_open
     if arr.size == 0:
         raise _v.ParameterError(name, f"be a number or a list of {what}", v)
     if lo is not None and (np.any(arr <= lo) if lo_open else np.any(arr < lo)):
-        raise _v.ParameterError(name, f"contain only {what} {'>' if lo_open else '>='} {lo:g}",
-                                arr.tolist() if arr.size > 1 else float(arr[0]))
+        raise _v.ParameterError(
+            name,
+            f"contain only {what} {'>' if lo_open else '>='} {lo:g}",
+            arr.tolist() if arr.size > 1 else float(arr[0]),
+        )
     return tuple(float(x) for x in arr)
 
 
@@ -103,7 +112,7 @@ class _TimeOnly:
     time_only = True
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return self.sample(np.array([t]), q.shape[0])[0]
+        return self.sample(np.array([t]), q.shape[0])[0]  # type: ignore[attr-defined]
 
 
 @dataclass(frozen=True)
@@ -181,19 +190,26 @@ class RandomDisturbance(_TimeOnly):
         object.__setattr__(self, "bandwidth", _v.positive("bandwidth", self.bandwidth))
         for name, lo in (("seed", 0), ("components", 1)):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo or (name == "components" and v > 4096):
-                raise _v.ParameterError(name, f"be an integer >= {lo}" + (" and <= 4096" if name == "components" else ""), v)
+            if (
+                isinstance(v, bool)
+                or not isinstance(v, (int, np.integer))
+                or v < lo
+                or (name == "components" and v > 4096)
+            ):
+                raise _v.ParameterError(
+                    name, f"be an integer >= {lo}" + (" and <= 4096" if name == "components" else ""), v
+                )
         object.__setattr__(self, "_tables", {})
 
     def _table(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        tab = self._tables.get(n)
+        tab = self._tables.get(n)  # type: ignore[attr-defined]
         if tab is None:
             rng = np.random.default_rng(self.seed)
             f = rng.uniform(0.0, self.bandwidth, (self.components, n))
             f = np.where(f == 0.0, self.bandwidth, f)
             ph = rng.uniform(0.0, 2.0 * np.pi, (self.components, n))
             amp = _spread(self.std, n, "std") * np.sqrt(2.0 / self.components)
-            tab = self._tables[n] = (f, ph, amp)
+            tab = self._tables[n] = (f, ph, amp)  # type: ignore[attr-defined]
         return tab
 
     def sample(self, t: np.ndarray, n: int) -> np.ndarray:
@@ -201,13 +217,18 @@ class RandomDisturbance(_TimeOnly):
         t = np.atleast_1d(np.asarray(t, dtype=float))
         out = np.empty((t.size, n))
         for k in range(0, t.size, 512):  # (times, components, joints) a block at a time
-            tt = t[k:k + 512, None, None]
-            out[k:k + 512] = amp * np.sin(2.0 * np.pi * f * tt + ph).sum(axis=1)
+            tt = t[k : k + 512, None, None]
+            out[k : k + 512] = amp * np.sin(2.0 * np.pi * f * tt + ph).sum(axis=1)
         return out
 
     def to_dict(self) -> dict[str, Any]:
-        return {"kind": self.kind, "std": list(self.std), "bandwidth": self.bandwidth, "seed": int(self.seed),
-                "components": int(self.components)}
+        return {
+            "kind": self.kind,
+            "std": list(self.std),
+            "bandwidth": self.bandwidth,
+            "seed": int(self.seed),
+            "components": int(self.components),
+        }
 
 
 @dataclass(frozen=True)
@@ -234,8 +255,14 @@ class SumDisturbance(_TimeOnly):
 
 
 #: disturbances a table (TOML, a scenario, a sweep) can name by ``kind``
-KINDS = {"none": NoDisturbance, "paper": PaperDisturbance, "sinusoid": SinusoidDisturbance, "step": StepDisturbance,
-         "random": RandomDisturbance, "sum": SumDisturbance}
+KINDS = {
+    "none": NoDisturbance,
+    "paper": PaperDisturbance,
+    "sinusoid": SinusoidDisturbance,
+    "step": StepDisturbance,
+    "random": RandomDisturbance,
+    "sum": SumDisturbance,
+}
 
 
 class CallableDisturbance:
@@ -275,16 +302,38 @@ def as_disturbance(d: Any):
         names = [f.name for f in dataclasses.fields(cls) if f.init]
         unknown = sorted(set(dd) - set(names))
         if unknown:
-            raise _v.ParameterError(unknown[0], f"be a key of a {kind!r} disturbance ("
-                                    + (", ".join(names) if names else "none") + ")", dd[unknown[0]])
+            raise _v.ParameterError(
+                unknown[0],
+                f"be a key of a {kind!r} disturbance (" + (", ".join(names) if names else "none") + ")",
+                dd[unknown[0]],
+            )
         if kind == "sum":
-            dd["parts"] = tuple(dd.get("parts", ()) if isinstance(dd.get("parts"), (list, tuple)) else dd.get("parts"))
+            dd["parts"] = tuple(dd.get("parts", ()) if isinstance(dd.get("parts"), (list, tuple)) else dd.get("parts"))  # type: ignore[arg-type]
         return cls(**dd)
-    if isinstance(d, (NoDisturbance, PaperDisturbance, SinusoidDisturbance, StepDisturbance, RandomDisturbance,
-                      SumDisturbance, CallableDisturbance)):
+    if isinstance(
+        d,
+        (
+            NoDisturbance,
+            PaperDisturbance,
+            SinusoidDisturbance,
+            StepDisturbance,
+            RandomDisturbance,
+            SumDisturbance,
+            CallableDisturbance,
+        ),
+    ):
         return d
     return CallableDisturbance(d)
 
 
-__all__ = ["CallableDisturbance", "KINDS", "NoDisturbance", "PaperDisturbance", "RandomDisturbance", "SinusoidDisturbance",
-           "StepDisturbance", "SumDisturbance", "as_disturbance"]
+__all__ = [
+    "CallableDisturbance",
+    "KINDS",
+    "NoDisturbance",
+    "PaperDisturbance",
+    "RandomDisturbance",
+    "SinusoidDisturbance",
+    "StepDisturbance",
+    "SumDisturbance",
+    "as_disturbance",
+]

@@ -39,7 +39,9 @@ class ShapeError(FtsmcError, ValueError):
         self.name = name
         self.expected = expected
         self.got = got
-        super().__init__(f"{name}: expected {expected} {what}, got {got}" if what else f"{name}: expected {expected}, got {got}")
+        super().__init__(
+            f"{name}: expected {expected} {what}, got {got}" if what else f"{name}: expected {expected}, got {got}"
+        )
 
 
 class ParameterTypeError(FtsmcError, TypeError):
@@ -80,8 +82,9 @@ class SimulationDivergedError(FtsmcError, ArithmeticError):
         self.state = state
         self.reason = reason
         self.remedy = remedy
-        super().__init__(f"simulation diverged at t = {t:.6g} s: {reason}; last finite state "
-                         f"{_short(state)}. Remedy: {remedy}")
+        super().__init__(
+            f"simulation diverged at t = {t:.6g} s: {reason}; last finite state {_short(state)}. Remedy: {remedy}"
+        )
 
 
 class KernelError(FtsmcError, RuntimeError):

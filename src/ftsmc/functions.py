@@ -79,8 +79,11 @@ def _nonneg(name: str, x: ArrayLike) -> np.ndarray:
     except (TypeError, ValueError):
         raise _v.ParameterTypeError(name, "real numbers", x) from None
     if not np.all(x >= 0.0):  # also catches nan
-        raise _v.ParameterError(name, "contain only finite numbers >= 0 (ψε is defined on [0, ∞))",
-                                x.tolist() if x.size <= 8 else f"array with min {np.nanmin(x)}")
+        raise _v.ParameterError(
+            name,
+            "contain only finite numbers >= 0 (ψε is defined on [0, ∞))",
+            x.tolist() if x.size <= 8 else f"array with min {np.nanmin(x)}",
+        )
     return x
 
 

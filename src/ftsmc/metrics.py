@@ -69,10 +69,10 @@ class Metrics:
     """Metrics of one run (per-joint lists; times in [s], torques in [N·m]).
 
     Attributes:
-        iae: ∫|e|dt per joint [rad·s]; itae: ∫t|e|dt per joint [rad·s²];
-        settling_time: per joint, |e| ≤ ``error_tol`` from then on [s] (nan: not settled);
-        reaching_time: per joint, |s| ≤ ``sliding_tol`` from then on [s];
-        peak_torque: max |τ| per joint [N·m]; torque_energy: ∫τ²dt per joint [N²·m²·s];
+        iae: ``∫|e|dt`` per joint [rad·s]; itae: ``∫t|e|dt`` per joint [rad·s²];
+        settling_time: per joint, ``|e| ≤ error_tol`` from then on [s] (nan: not settled);
+        reaching_time: per joint, ``|s| ≤ sliding_tol`` from then on [s];
+        peak_torque: ``max |τ|`` per joint [N·m]; torque_energy: ``∫τ²dt`` per joint [N²·m²·s];
         torque_variation: total variation of τ per second over the second half, per joint [N·m/s];
         torque_hf_share: share of τ's power above :data:`CHATTER_CUTOFF_HZ` over the second half,
             per joint (nan: too few samples).
@@ -163,8 +163,9 @@ def chattering(t: np.ndarray, tau: np.ndarray, cutoff: float = CHATTER_CUTOFF_HZ
     return tv, share
 
 
-def batch_metrics(t: np.ndarray, e: np.ndarray, s: np.ndarray, tau: np.ndarray,
-                  error_tol: float = 1e-2, sliding_tol: float = 1e-2) -> dict[str, np.ndarray]:
+def batch_metrics(
+    t: np.ndarray, e: np.ndarray, s: np.ndarray, tau: np.ndarray, error_tol: float = 1e-2, sliding_tol: float = 1e-2
+) -> dict[str, np.ndarray]:
     """The metrics of many runs on one time grid at once: ``t (N,)``, ``e, s, tau (runs, N, nv)``
     (each run's samples contiguous) give per-joint arrays ``(runs, nv)`` named as :class:`Metrics`'
     fields. Each run's figures are bitwise those of :func:`compute_metrics` on it alone (which
@@ -172,7 +173,10 @@ def batch_metrics(t: np.ndarray, e: np.ndarray, s: np.ndarray, tau: np.ndarray,
     t = np.asarray(t)
     B, N, n = e.shape
     ae = np.abs(e)
-    columns = lambda x: x.transpose(1, 0, 2).reshape(N, B * n)  # (N, runs · nv), for settling_time
+
+    def columns(x):  # (N, runs · nv), for settling_time
+        return x.transpose(1, 0, 2).reshape(N, B * n)
+
     return {
         "iae": _trapz(ae, t, 1),
         "itae": _trapz(t[None, :, None] * ae, t, 1),
@@ -184,13 +188,24 @@ def batch_metrics(t: np.ndarray, e: np.ndarray, s: np.ndarray, tau: np.ndarray,
     }
 
 
-def compute_metrics(t: np.ndarray, e: np.ndarray, s: np.ndarray, tau: np.ndarray,
-                    error_tol: float = 1e-2, sliding_tol: float = 1e-2) -> Metrics:
+def compute_metrics(
+    t: np.ndarray, e: np.ndarray, s: np.ndarray, tau: np.ndarray, error_tol: float = 1e-2, sliding_tol: float = 1e-2
+) -> Metrics:
     """All metrics from time-major arrays ``t (N,)``, ``e, s, tau (N, nv)``."""
     m = batch_metrics(t, np.asarray(e)[None], np.asarray(s)[None], np.asarray(tau)[None], error_tol, sliding_tol)
-    return Metrics(**{k: v[0].tolist() for k, v in m.items()}, error_tol=float(error_tol),
-                   sliding_tol=float(sliding_tol))
+    return Metrics(
+        **{k: v[0].tolist() for k, v in m.items()}, error_tol=float(error_tol), sliding_tol=float(sliding_tol)
+    )
 
 
-__all__ = ["CHATTER_CUTOFF_HZ", "Metrics", "batch_metrics", "chattering", "compute_metrics", "iae", "itae",
-           "late_start", "settling_time"]
+__all__ = [
+    "CHATTER_CUTOFF_HZ",
+    "Metrics",
+    "batch_metrics",
+    "chattering",
+    "compute_metrics",
+    "iae",
+    "itae",
+    "late_start",
+    "settling_time",
+]

@@ -25,11 +25,11 @@ def _limit_values(value: Any) -> float | tuple[float, ...] | str | None:
     if np.ndim(value) == 0:
         v = _v.real("torque_limit", value)
         if v <= 0:
-            raise ParameterError("torque_limit", "contain only limits > 0 [N·m] (or be \"urdf\")", value)
+            raise ParameterError("torque_limit", 'contain only limits > 0 [N·m] (or be "urdf")', value)
         return v
     arr = _v.vector("torque_limit", value, None, "limits [N·m]")
     if arr.size == 0 or np.any(arr <= 0):
-        raise ParameterError("torque_limit", "contain only limits > 0 [N·m] (or be \"urdf\")", arr.tolist())
+        raise ParameterError("torque_limit", 'contain only limits > 0 [N·m] (or be "urdf")', arr.tolist())
     return tuple(float(x) for x in arr)
 
 
@@ -38,15 +38,23 @@ def _friction(f: Any) -> dict[str, Any]:
         raise ParameterError("friction", "be a table of viscous [N·m·s/rad], coulomb [N·m], smoothing [rad/s]", f)
     unknown = sorted(set(f) - {"viscous", "coulomb", "smoothing"})
     if unknown:
-        raise ParameterError(f"friction.{unknown[0]}", "not be given (keys: viscous, coulomb, smoothing)", f[unknown[0]])
+        raise ParameterError(
+            f"friction.{unknown[0]}", "not be given (keys: viscous, coulomb, smoothing)", f[unknown[0]]
+        )
     out: dict[str, Any] = {}
     for key, unit in (("viscous", "N·m·s/rad"), ("coulomb", "N·m")):
         v = f.get(key, 0.0)
-        arr = np.atleast_1d(_v.vector(f"friction.{key}", v, None, f"coefficients [{unit}]") if np.ndim(v)
-                            else np.array([_v.real(f"friction.{key}", v)]))
+        arr = np.atleast_1d(
+            _v.vector(f"friction.{key}", v, None, f"coefficients [{unit}]")
+            if np.ndim(v)
+            else np.array([_v.real(f"friction.{key}", v)])
+        )
         if arr.size == 0 or np.any(arr < 0):
-            raise ParameterError(f"friction.{key}", f"contain only coefficients >= 0 [{unit}]",
-                                 arr.tolist() if arr.size != 1 else float(arr[0]))
+            raise ParameterError(
+                f"friction.{key}",
+                f"contain only coefficients >= 0 [{unit}]",
+                arr.tolist() if arr.size != 1 else float(arr[0]),
+            )
         out[key] = [float(x) for x in arr]
     out["smoothing"] = _v.positive("friction.smoothing", f.get("smoothing", 1e-3))
     return out
@@ -166,8 +174,12 @@ class RunOptions:
             effort = plant.limits()["effort"]
             missing = [n for n, e in zip(plant.joint_names, effort) if e is None]
             if missing:
-                raise ParameterError("torque_limit", f"be 'urdf' only for a plant whose description gives every joint "
-                                     f"an effort limit (none for {', '.join(map(repr, missing))})", limit)
+                raise ParameterError(
+                    "torque_limit",
+                    f"be 'urdf' only for a plant whose description gives every joint "
+                    f"an effort limit (none for {', '.join(map(repr, missing))})",
+                    limit,
+                )
             limit = effort
         return _v.vector("torque_limit", limit, plant.nv, "limits [N·m]", broadcast=True)
 

@@ -185,8 +185,13 @@ class Quintic:
         return np.stack([a + d * p, d * dp, d * ddp], axis=1)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"kind": self.kind, "start": list(self.start), "goal": list(self.goal),
-                "duration": self.duration, "t0": self.t0}
+        return {
+            "kind": self.kind,
+            "start": list(self.start),
+            "goal": list(self.goal),
+            "duration": self.duration,
+            "t0": self.t0,
+        }
 
 
 @dataclass(frozen=True)
@@ -216,8 +221,7 @@ class Constant:
         return {"kind": self.kind, "value": list(self.value)}
 
 
-_KINDS = {"paper_exponential": PaperExponential, "sinusoid": Sinusoid, "quintic": Quintic,
-          "constant": Constant}
+_KINDS = {"paper_exponential": PaperExponential, "sinusoid": Sinusoid, "quintic": Quintic, "constant": Constant}
 
 
 def sample_reference(reference: Any, t: np.ndarray, nv: int) -> np.ndarray:
@@ -230,7 +234,8 @@ def sample_reference(reference: Any, t: np.ndarray, nv: int) -> np.ndarray:
     from . import _validate as _v
     from .errors import OutputError
 
-    who = f"reference {getattr(reference, 'kind', None) or getattr(reference, '__qualname__', type(reference).__name__)!r}"
+    name = getattr(reference, "kind", None) or getattr(reference, "__qualname__", type(reference).__name__)
+    who = f"reference {name!r}"
     sample = getattr(reference, "sample", None)
     if callable(sample):
         out = np.ascontiguousarray(sample(t), dtype=float)
@@ -242,8 +247,9 @@ def sample_reference(reference: Any, t: np.ndarray, nv: int) -> np.ndarray:
     for i, ti in enumerate(t):
         val = reference(float(ti))
         if not isinstance(val, (tuple, list)) or len(val) != 3:
-            raise OutputError(f"{who} returned {type(val).__name__} {val!r} at t = {ti:.6g} s; expected (qd, dqd, "
-                              "ddqd), three arrays")
+            raise OutputError(
+                f"{who} returned {type(val).__name__} {val!r} at t = {ti:.6g} s; expected (qd, dqd, ddqd), three arrays"
+            )
         for k, name in enumerate(("qd", "dqd", "ddqd")):
             out[i, k] = _v.returned(who, name, val[k], nv, float(ti))
     return out
@@ -260,4 +266,12 @@ def reference_from_dict(d: dict[str, Any]):
     return _KINDS[kind](**d)
 
 
-__all__ = ["Constant", "PaperExponential", "Quintic", "Reference", "Sinusoid", "reference_from_dict", "sample_reference"]
+__all__ = [
+    "Constant",
+    "PaperExponential",
+    "Quintic",
+    "Reference",
+    "Sinusoid",
+    "reference_from_dict",
+    "sample_reference",
+]

@@ -63,8 +63,10 @@ class Result:
         kind = ctrl.get("kind", "?") if isinstance(ctrl, dict) else "?"
         plant = self.meta.get("plant", {})
         name = plant.get("name", "?") if isinstance(plant, dict) else "?"
-        return (f"Result({kind} on {name!r}: {len(self.t)} samples over t = [{self.t[0]:.6g}, {self.t[-1]:.6g}] s, "
-                f"nv = {self.nv}, {len(self.warnings)} warning(s))")
+        return (
+            f"Result({kind} on {name!r}: {len(self.t)} samples over t = [{self.t[0]:.6g}, {self.t[-1]:.6g}] s, "
+            f"nv = {self.nv}, {len(self.warnings)} warning(s))"
+        )
 
     def to_pandas(self):
         """The run as a ``pandas.DataFrame`` indexed by time [s]: columns ``q_1 … q_n``, ``dq_*``,
@@ -94,14 +96,16 @@ class Result:
     def nv(self) -> int:
         return self.q.shape[1]
 
-    def metrics(self, error_tol: float = 1e-2, sliding_tol: float = 1e-2,
-                t_end: float | None = None) -> Metrics:
+    def metrics(self, error_tol: float = 1e-2, sliding_tol: float = 1e-2, t_end: float | None = None) -> Metrics:
         """Metrics over ``[t0, t_end]`` (default: the whole run); tolerances in [rad] and units of s."""
         sl = slice(None)
         if t_end is not None:
             t0 = float(self.t[0])
-            if isinstance(t_end, bool) or not isinstance(t_end, (int, float)) or not (math.isfinite(t_end)
-                                                                                    and t_end > t0):
+            if (
+                isinstance(t_end, bool)
+                or not isinstance(t_end, (int, float))
+                or not (math.isfinite(t_end) and t_end > t0)
+            ):
                 raise ParameterError("t_end", f"be a time after the run's start t0 = {t0:g} s [s]", t_end)
             sl = slice(0, int(np.searchsorted(self.t, t_end, side="right")))
         return compute_metrics(self.t[sl], self.e[sl], self.s[sl], self.tau[sl], error_tol, sliding_tol)
@@ -118,7 +122,7 @@ class Result:
         arrays["format_version"] = np.array(FORMAT_VERSION)
         with atomic_path(path) as tmp:
             with open(tmp, "wb") as fh:
-                np.savez(fh, **arrays)
+                np.savez(fh, **arrays)  # type: ignore[arg-type]
         return path
 
     @classmethod
@@ -133,8 +137,10 @@ class Result:
         except OSError as exc:
             raise ResultFileError(f"{path} cannot be read: {exc.strerror}") from None
         if magic != b"PK\x03\x04":
-            raise ResultFileError(f"{path} is not an ftsmc result: not an .npz archive (a run.npz written by "
-                                  "ftsmc simulate, ftsmc paper or Result.save)")
+            raise ResultFileError(
+                f"{path} is not an ftsmc result: not an .npz archive (a run.npz written by "
+                "ftsmc simulate, ftsmc paper or Result.save)"
+            )
         try:
             with np.load(path, allow_pickle=False) as z:
                 missing = [k for k in (*ARRAYS, "meta_json") if k not in z.files]

@@ -33,8 +33,7 @@ from .errors import ParameterError, RobotLoadError, ShapeError, UnknownNameError
 # name -> (URDF path under example-robot-data's robots/, joints to lock, end-effector frame)
 _ERD_ROBOTS: dict[str, tuple[str, tuple[str, ...], str]] = {
     "double_pendulum": ("double_pendulum_description/urdf/double_pendulum_simple.urdf", (), "link2"),
-    "panda": ("panda_description/urdf/panda.urdf", ("panda_finger_joint1", "panda_finger_joint2"),
-              "panda_hand"),
+    "panda": ("panda_description/urdf/panda.urdf", ("panda_finger_joint1", "panda_finger_joint2"), "panda_hand"),
     "ur3": ("ur_description/urdf/ur3_robot.urdf", (), "tool0"),
     "ur5": ("ur_description/urdf/ur5_robot.urdf", (), "tool0"),
     "ur10": ("ur_description/urdf/ur10_robot.urdf", (), "tool0"),
@@ -67,8 +66,7 @@ def _two_link_dir() -> Path:
     for cand in (here / "_robots" / "two_link", here.parents[1] / "robots" / "two_link"):
         if (cand / "two_link.urdf").is_file():
             return cand
-    raise RobotLoadError("the paper's two-link arm (robots/two_link/two_link.urdf) is missing "
-                         "from this installation")
+    raise RobotLoadError("the paper's two-link arm (robots/two_link/two_link.urdf) is missing from this installation")
 
 
 def _package_name(folder: Path) -> str | None:
@@ -121,8 +119,9 @@ def _crawl(root: Path, name: str, depth: int = 6) -> Path | None:
     return None
 
 
-def find_package(name: str, urdf: str | os.PathLike | None = None,
-                 package_dirs: Sequence[str | os.PathLike] = ()) -> tuple[Path | None, list[str]]:
+def find_package(
+    name: str, urdf: str | os.PathLike | None = None, package_dirs: Sequence[str | os.PathLike] = ()
+) -> tuple[Path | None, list[str]]:
     """Where ``package://NAME/`` points, found the way ROS tools find it.
 
     In order: each of ``package_dirs`` (a folder holding the package folder ``NAME``, or the
@@ -150,8 +149,11 @@ def find_package(name: str, urdf: str | os.PathLike | None = None,
         for entry in filter(None, os.environ.get(var, "").split(os.pathsep)):
             d = Path(entry)
             searched.append(f"{var}:{d}")
-            found = _crawl(d, name) if var == "ROS_PACKAGE_PATH" else (
-                d / "share" / name if (d / "share" / name).is_dir() else None)
+            found = (
+                _crawl(d, name)
+                if var == "ROS_PACKAGE_PATH"
+                else (d / "share" / name if (d / "share" / name).is_dir() else None)
+            )
             if found is not None:
                 return found, searched
     if urdf is not None:
@@ -178,13 +180,14 @@ def find_package(name: str, urdf: str | os.PathLike | None = None,
     return None, searched
 
 
-def resolve_mesh(filename: str, urdf: str | os.PathLike,
-                 package_dirs: Sequence[str | os.PathLike] = ()) -> tuple[Path | None, str]:
+def resolve_mesh(
+    filename: str, urdf: str | os.PathLike, package_dirs: Sequence[str | os.PathLike] = ()
+) -> tuple[Path | None, str]:
     """The file a URDF mesh ``filename`` (``package://``, ``file://`` or a path relative to the
     URDF) refers to, and a note saying where it looked when it is not found."""
     base = Path(urdf).resolve().parent
     if filename.startswith("package://"):
-        rest = filename[len("package://"):]
+        rest = filename[len("package://") :]
         name, _, rel = rest.partition("/")
         folder, searched = find_package(name, urdf, package_dirs)
         if folder is None:
@@ -192,7 +195,7 @@ def resolve_mesh(filename: str, urdf: str | os.PathLike,
         p = folder / rel
         return (p, "") if p.is_file() else (None, f"{p} does not exist (package {name!r} is {folder})")
     if filename.startswith("file://"):
-        filename = filename[len("file://"):]
+        filename = filename[len("file://") :]
     p = Path(filename)
     if not p.is_absolute():
         p = base / p
@@ -244,27 +247,37 @@ def check_inertia(where: str, mass: float, inertia: np.ndarray, source: str = ""
     if mass < 0 or (mass == 0 and np.any(I != 0)):
         raise RobotLoadError(f"{pre}{where} has mass {mass!r} kg; a body that carries inertia needs a mass > 0")
     if mass > MAX_LINK_MASS or np.max(np.abs(I)) > MAX_LINK_INERTIA:
-        raise RobotLoadError(f"{pre}{where} has mass {mass:g} kg and inertia up to {np.max(np.abs(I)):g} kg·m²; a "
-                             f"manipulator's link has at most {MAX_LINK_MASS:g} kg and {MAX_LINK_INERTIA:g} kg·m² "
-                             "(check the file's units and digits)")
+        raise RobotLoadError(
+            f"{pre}{where} has mass {mass:g} kg and inertia up to {np.max(np.abs(I)):g} kg·m²; a "
+            f"manipulator's link has at most {MAX_LINK_MASS:g} kg and {MAX_LINK_INERTIA:g} kg·m² "
+            "(check the file's units and digits)"
+        )
     if np.max(np.abs(I - I.T)) > 1e-12 * max(np.max(np.abs(I)), 1e-300):
         raise RobotLoadError(f"{pre}{where} has a non-symmetric inertia {I.tolist()}")
     ev = np.linalg.eigvalsh(I)
     tol = max(1e-9 * np.max(np.abs(ev)), 1e-15)  # rounding in the file's digits
     if ev[0] < -tol:
-        raise RobotLoadError(f"{pre}{where} has an inertia that is not positive semi-definite: principal moments "
-                             f"{np.round(ev, 12).tolist()} kg·m²")
+        raise RobotLoadError(
+            f"{pre}{where} has an inertia that is not positive semi-definite: principal moments "
+            f"{np.round(ev, 12).tolist()} kg·m²"
+        )
     if ev[2] > ev[0] + ev[1] + tol:
-        raise RobotLoadError(f"{pre}{where} has principal moments {np.round(ev, 12).tolist()} kg·m² that violate "
-                             "the triangle inequality (the largest exceeds the sum of the other two): no rigid "
-                             "body has them")
+        raise RobotLoadError(
+            f"{pre}{where} has principal moments {np.round(ev, 12).tolist()} kg·m² that violate "
+            "the triangle inequality (the largest exceeds the sum of the other two): no rigid "
+            "body has them"
+        )
 
 
 def _rpy(r: float, p: float, y: float) -> np.ndarray:
     cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
 def _origin(path: Path, where: str, el: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -282,8 +295,9 @@ def _origin(path: Path, where: str, el: Any) -> tuple[np.ndarray, np.ndarray]:
     return _rpy(*out[1]), np.array(out[0])
 
 
-def _bodies(path: Path, root: Any, children: dict[str, list[tuple[str, str, Any]]],
-            child_links: set[str]) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
+def _bodies(
+    path: Path, root: Any, children: dict[str, list[tuple[str, str, Any]]], child_links: set[str]
+) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
     """The moving rigid bodies: the child link of each moving joint, with every link fixed to it,
     each link's placement (R, xyz) in the body's frame."""
     out: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
@@ -337,10 +351,12 @@ def check_urdf(path: str | os.PathLike, lock_joints: Sequence[str] = ()) -> None
         if p is not None and c is not None:
             child = c.get("link")
             if child in parent_of:
-                raise RobotLoadError(f"URDF {path}: link {child!r} is the child of two joints ({parent_of[child]!r} "
-                                     f"and {j.get('name', '?')!r}); a URDF is a tree, each link with one parent joint")
-            parent_of[child] = j.get("name", "?")
-            children.setdefault(p.get("link"), []).append((child, j.get("type"), j))
+                raise RobotLoadError(
+                    f"URDF {path}: link {child!r} is the child of two joints ({parent_of[child]!r} "
+                    f"and {j.get('name', '?')!r}); a URDF is a tree, each link with one parent joint"
+                )
+            parent_of[child] = j.get("name", "?")  # type: ignore[index]
+            children.setdefault(p.get("link"), []).append((child, j.get("type"), j))  # type: ignore[arg-type]
     child_links = {c for kids in children.values() for c, _, _ in kids}
     # each link's inertia (mass, com, I about com) in its own frame, every number checked
     inertial: dict[str, tuple[float, np.ndarray, np.ndarray]] = {}
@@ -352,12 +368,19 @@ def check_urdf(path: str | os.PathLike, lock_joints: Sequence[str] = ()) -> None
         m_el = inert.find("mass")
         mass = _number(path, where, "mass value", None if m_el is None else m_el.get("value"))
         I_el = inert.find("inertia")
-        val = {k: (0.0 if I_el is None else _number(path, where, k, I_el.get(k, "0")))
-               for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")}
-        I = np.array([[val["ixx"], val["ixy"], val["ixz"]], [val["ixy"], val["iyy"], val["iyz"]],
-                      [val["ixz"], val["iyz"], val["izz"]]])
+        val = {
+            k: (0.0 if I_el is None else _number(path, where, k, I_el.get(k, "0")))
+            for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
+        }
+        I = np.array(
+            [
+                [val["ixx"], val["ixy"], val["ixz"]],
+                [val["ixy"], val["iyy"], val["iyz"]],
+                [val["ixz"], val["iyz"], val["izz"]],
+            ]
+        )
         R, xyz = _origin(path, f"{where} <inertial>", inert.find("origin"))
-        inertial[link.get("name")] = (mass, xyz, R @ I @ R.T)
+        inertial[link.get("name")] = (mass, xyz, R @ I @ R.T)  # type: ignore[index]
     problems: list[str] = []
     for body, members in _bodies(path, root, children, child_links).items():
         got = [(n, *_placed(inertial[n], R, x)) for n, (R, x) in members.items() if n in inertial]
@@ -380,24 +403,36 @@ def check_urdf(path: str | os.PathLike, lock_joints: Sequence[str] = ()) -> None
         except RobotLoadError as exc:
             problems.append(str(exc))
     if problems:
-        raise RobotLoadError(f"URDF {path}: " + ("; ".join(problems) if len(problems) == 1 else
-                                                 f"{len(problems)} bodies no rigid body can be: " + "; ".join(problems)))
+        raise RobotLoadError(
+            f"URDF {path}: "
+            + (
+                "; ".join(problems)
+                if len(problems) == 1
+                else f"{len(problems)} bodies no rigid body can be: " + "; ".join(problems)
+            )
+        )
     for j in root.iter("joint"):
         name, jtype = j.get("name", "?"), j.get("type", "")
         axis = j.find("axis")
         if jtype in ("revolute", "continuous", "prismatic") and axis is not None:
-            xyz = (axis.get("xyz") or "1 0 0").split()
+            xyz = (axis.get("xyz") or "1 0 0").split()  # type: ignore[assignment]
             vec = [_number(path, f"joint {name!r}", "axis xyz", x) for x in xyz]
             if len(vec) != 3 or math.sqrt(sum(v * v for v in vec)) == 0.0:
-                raise RobotLoadError(f"URDF {path}: joint {name!r} has axis xyz = {axis.get('xyz')!r}; a joint "
-                                     "needs a non-zero axis of three numbers")
+                raise RobotLoadError(
+                    f"URDF {path}: joint {name!r} has axis xyz = {axis.get('xyz')!r}; a joint "
+                    "needs a non-zero axis of three numbers"
+                )
         if jtype in ("floating", "planar"):
-            raise RobotLoadError(f"URDF {path}: joint {name!r} is of type {jtype!r}; ftsmc simulates fixed-base "
-                                 "arms with revolute, continuous and prismatic joints only")
+            raise RobotLoadError(
+                f"URDF {path}: joint {name!r} is of type {jtype!r}; ftsmc simulates fixed-base "
+                "arms with revolute, continuous and prismatic joints only"
+            )
         mimic = j.find("mimic")
         if mimic is not None and jtype != "fixed" and name not in lock_joints:
-            raise RobotLoadError(f"URDF {path}: joint {name!r} mimics joint {mimic.get('joint')!r}; mimic joints "
-                                 f"are not supported: lock it (lock_joints = [{name!r}]) or remove the <mimic>")
+            raise RobotLoadError(
+                f"URDF {path}: joint {name!r} mimics joint {mimic.get('joint')!r}; mimic joints "
+                f"are not supported: lock it (lock_joints = [{name!r}]) or remove the <mimic>"
+            )
 
 
 def missing_meshes(path: str | os.PathLike, package_dirs: Sequence[str | os.PathLike] = ()) -> list[str]:
@@ -468,8 +503,14 @@ class TwoLinkParameters:
         """``(N1, …, N6)`` of (63)."""
         m1, m2, l1, l2 = self.m1, self.m2, self.l1, self.l2
         n3 = m2 * l2**2
-        return ((m1 + m2) * l1**2 + m2 * l2**2 + self.J1, m2 * l1 * l2, n3, n3 + self.J2,
-                (m1 + m2) * self.g * l1, m2 * self.g * l2)
+        return (
+            (m1 + m2) * l1**2 + m2 * l2**2 + self.J1,
+            m2 * l1 * l2,
+            n3,
+            n3 + self.J2,
+            (m1 + m2) * self.g * l1,
+            m2 * self.g * l2,
+        )
 
     def M(self, q: np.ndarray) -> np.ndarray:
         """Inertia matrix (62) [kg·m²]."""
@@ -516,8 +557,13 @@ class Robot:
             spherical or planar joint), naming it.
     """
 
-    def __init__(self, model: pin.Model, name: str = "robot", source: dict[str, Any] | None = None,
-                 end_effector: str | None = None) -> None:
+    def __init__(
+        self,
+        model: pin.Model,
+        name: str = "robot",
+        source: dict[str, Any] | None = None,
+        end_effector: str | None = None,
+    ) -> None:
         if not isinstance(model, pin.Model):
             raise _v.ParameterTypeError("model", "a pinocchio.Model", model)
         if model.nv < 1:
@@ -526,15 +572,18 @@ class Robot:
         for i in range(1, model.njoints):
             j = model.joints[i]
             if j.nv != 1 or j.nq not in (1, 2):
-                raise RobotLoadError(f"robot {name!r}: joint {model.names[i]!r} is a {j.shortname()} (nq = {j.nq}, "
-                                     f"nv = {j.nv}); ftsmc simulates fixed-base arms with one-degree-of-freedom "
-                                     "joints (revolute, continuous, prismatic) only")
+                raise RobotLoadError(
+                    f"robot {name!r}: joint {model.names[i]!r} is a {j.shortname()} (nq = {j.nq}, "
+                    f"nv = {j.nv}); ftsmc simulates fixed-base arms with one-degree-of-freedom "
+                    "joints (revolute, continuous, prismatic) only"
+                )
             vidx.append(j.idx_v)
             qidx.append(j.idx_q)
             cont.append(j.nq == 2)
             body = model.inertias[i]
-            check_inertia(f"the body moved by joint {model.names[i]!r}", float(body.mass), body.inertia,
-                          f"robot {name!r}")
+            check_inertia(
+                f"the body moved by joint {model.names[i]!r}", float(body.mass), body.inertia, f"robot {name!r}"
+            )
         _check_mass_matrix(model, name)
         self.model = model
         self.data = model.createData()
@@ -593,10 +642,12 @@ class Robot:
             return float(v) if np.isfinite(v) and 0 < v < 1e10 else None
 
         ks = range(self.nv)
-        return {"effort": [pos_or_none(m.effortLimit[self._vidx[k]]) for k in ks],
-                "velocity": [pos_or_none(m.velocityLimit[self._vidx[k]]) for k in ks],
-                "lower": [pos(k, m.lowerPositionLimit) for k in ks],
-                "upper": [pos(k, m.upperPositionLimit) for k in ks]}
+        return {
+            "effort": [pos_or_none(m.effortLimit[self._vidx[k]]) for k in ks],
+            "velocity": [pos_or_none(m.velocityLimit[self._vidx[k]]) for k in ks],
+            "lower": [pos(k, m.lowerPositionLimit) for k in ks],
+            "upper": [pos(k, m.upperPositionLimit) for k in ks],
+        }
 
     def angles(self, config: Any) -> np.ndarray:
         """Joint angles [rad] (``nv``) of a Pinocchio configuration (``nq``), in (−π, π] for continuous joints."""
@@ -641,8 +692,14 @@ class Robot:
 
     def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """``q̈ = M⁻¹ (τ − C q̇ − G)`` [rad/s²] (``pinocchio.aba``)."""
-        return pin.aba(self.model, self.data, self.configuration(q), self.check_q(v, "v"), self.check_q(tau, "tau"),
-                       pin.Convention.WORLD).copy()
+        return pin.aba(
+            self.model,
+            self.data,
+            self.configuration(q),
+            self.check_q(v, "v"),
+            self.check_q(tau, "tau"),
+            pin.Convention.WORLD,
+        ).copy()
 
     def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """``τ = M q̈ + C q̇ + G`` [N·m] (``pinocchio.rnea``)."""
@@ -656,8 +713,9 @@ class Robot:
     def total_mass(self) -> float:
         return float(sum(self.model.inertias[i].mass for i in range(1, self.model.njoints)))
 
-    def perturbed(self, mass_scale: float | Sequence[float] = 1.0, payload: float = 0.0,
-                  name: str | None = None) -> "Robot":
+    def perturbed(
+        self, mass_scale: float | Sequence[float] = 1.0, payload: float = 0.0, name: str | None = None
+    ) -> "Robot":
         """A copy with scaled link inertias and a point payload at :attr:`end_effector`.
 
         Args:
@@ -684,7 +742,8 @@ class Robot:
             frame = model.frames[self.end_effector_id]
             lever = frame.placement.translation.copy()
             model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + pin.Inertia(
-                payload, lever, np.zeros((3, 3)))
+                payload, lever, np.zeros((3, 3))
+            )
         src = dict(self.source)
         src["perturbation"] = {"mass_scale": scales.tolist(), "payload": payload}
         return Robot(model, name or f"{self.name} (perturbed)", src, self.end_effector)
@@ -727,15 +786,17 @@ class Robot:
             except ValueError as exc:
                 bad = re.search(r"Could not load resource (\S+)", str(exc))
                 if bad is None or bad.group(1) not in xml:
-                    raise RobotLoadError(f"{urdf}: its visual meshes cannot be loaded: "
-                                         f"{str(exc).strip().splitlines()[-1]}") from None
+                    raise RobotLoadError(
+                        f"{urdf}: its visual meshes cannot be loaded: {str(exc).strip().splitlines()[-1]}"
+                    ) from None
                 why = [ln for ln in str(exc).splitlines() if ln.strip() and "Hint" not in ln][-1].strip()
                 missing.append(f"{bad.group(1)}: unreadable ({why})")
                 xml = _drop_mesh(xml, bad.group(1))
         locked = _locked_dict(src.get("locked_joints", {}))
         if locked:
-            _, geom = pin.buildReducedModel(full, geom, [full.getJointId(j) for j in locked],
-                                            _reference_config(full, locked))
+            _, geom = pin.buildReducedModel(
+                full, geom, [full.getJointId(j) for j in locked], _reference_config(full, locked)
+            )
         return geom, missing
 
 
@@ -749,22 +810,32 @@ def _check_mass_matrix(model: pin.Model, name: str) -> None:
     if not np.all(np.isfinite(ev)) or ev[0] <= 1e-12 * max(ev[-1], 1e-300):
         cond = ev[-1] / ev[0] if ev[0] > 0 else math.inf
         d = np.diag(M)
-        idle = [model.names[i] for i in range(1, model.njoints)
-                if d[model.joints[i].idx_v] <= 1e-12 * max(float(np.max(d)), 1e-300)]
-        which = (f"joint(s) {', '.join(map(repr, idle))} move no mass (every link beyond is massless or "
-                 "inertia-less, or the axis passes through a point mass)" if idle else
-                 "some joint moves no independent mass")
-        raise RobotLoadError(f"robot {name!r}: the mass matrix is singular at the neutral configuration "
-                             f"(condition number {cond:.3g}): {which}; the dynamics are undefined")
+        idle = [
+            model.names[i]
+            for i in range(1, model.njoints)
+            if d[model.joints[i].idx_v] <= 1e-12 * max(float(np.max(d)), 1e-300)
+        ]
+        which = (
+            f"joint(s) {', '.join(map(repr, idle))} move no mass (every link beyond is massless or "
+            "inertia-less, or the axis passes through a point mass)"
+            if idle
+            else "some joint moves no independent mass"
+        )
+        raise RobotLoadError(
+            f"robot {name!r}: the mass matrix is singular at the neutral configuration "
+            f"(condition number {cond:.3g}): {which}; the dynamics are undefined"
+        )
 
 
 #: keys of a robot's sidecar file ``NAME.toml`` beside ``NAME.urdf``
-SIDECAR_KEYS = {"armature": "rotor inertias per joint [kg·m²] (Pinocchio's armature)",
-                "gravity": "gravity magnitude along −z [m/s²]",
-                "end_effector": "the payload frame",
-                "lock_joints": "joints to lock: a list of names or a table {joint = angle [rad]}",
-                "nominal_masses": "per-body masses [kg] a controller believes (load_robot(..., nominal=True))",
-                "closed_form": "a table for the user's own use (not read by the loader)"}
+SIDECAR_KEYS = {
+    "armature": "rotor inertias per joint [kg·m²] (Pinocchio's armature)",
+    "gravity": "gravity magnitude along −z [m/s²]",
+    "end_effector": "the payload frame",
+    "lock_joints": "joints to lock: a list of names or a table {joint = angle [rad]}",
+    "nominal_masses": "per-body masses [kg] a controller believes (load_robot(..., nominal=True))",
+    "closed_form": "a table for the user's own use (not read by the loader)",
+}
 
 
 def read_sidecar(urdf: str | os.PathLike) -> dict[str, Any]:
@@ -784,14 +855,17 @@ def read_sidecar(urdf: str | os.PathLike) -> dict[str, Any]:
     for key, value in data.items():
         if key not in SIDECAR_KEYS:
             raise RobotLoadError(f"{path}: unknown key {key!r}; valid keys: {', '.join(sorted(SIDECAR_KEYS))}")
-        ok = {"armature": lambda v: isinstance(v, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                              and 0 <= x < math.inf for x in v),
-              "gravity": lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v),
-              "end_effector": lambda v: isinstance(v, str) and bool(v),
-              "lock_joints": lambda v: isinstance(v, (list, dict)),
-              "nominal_masses": lambda v: isinstance(v, list) and all(isinstance(x, (int, float)) and x > 0
-                                                                      for x in v),
-              "closed_form": lambda v: isinstance(v, dict)}[key](value)
+        ok = {
+            "armature": lambda v: (
+                isinstance(v, list)
+                and all(isinstance(x, (int, float)) and not isinstance(x, bool) and 0 <= x < math.inf for x in v)
+            ),
+            "gravity": lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v),
+            "end_effector": lambda v: isinstance(v, str) and bool(v),
+            "lock_joints": lambda v: isinstance(v, (list, dict)),
+            "nominal_masses": lambda v: isinstance(v, list) and all(isinstance(x, (int, float)) and x > 0 for x in v),
+            "closed_form": lambda v: isinstance(v, dict),
+        }[key](value)
         if not ok:
             raise RobotLoadError(f"{path}: {key} must be {SIDECAR_KEYS[key]}; got {value!r}")
     return data
@@ -848,17 +922,25 @@ def _reference_config(model: pin.Model, locked: dict[str, float]) -> np.ndarray:
     for name, angle in locked.items():
         j = model.joints[model.getJointId(name)]
         if j.nq == 2 and j.nv == 1:
-            q[j.idx_q:j.idx_q + 2] = [math.cos(angle), math.sin(angle)]
+            q[j.idx_q : j.idx_q + 2] = [math.cos(angle), math.sin(angle)]
         elif j.nq == 1:
             q[j.idx_q] = angle
         else:
-            raise RobotLoadError(f"joint {name!r} has {j.nq} configuration entries; only one-degree-of-freedom "
-                                 "joints can be locked at an angle")
+            raise RobotLoadError(
+                f"joint {name!r} has {j.nq} configuration entries; only one-degree-of-freedom "
+                "joints can be locked at an angle"
+            )
     return q
 
 
-def _build_from_urdf(urdf: Path, package_dirs: Sequence[Path], lock_joints: Any,
-                     name: str, end_effector: str | None, nominal: bool = False) -> Robot:
+def _build_from_urdf(
+    urdf: Path,
+    package_dirs: Sequence[Path],
+    lock_joints: Any,
+    name: str,
+    end_effector: str | None,
+    nominal: bool = False,
+) -> Robot:
     extras = read_sidecar(urdf)
     locked = _locked_dict(extras.get("lock_joints") if lock_joints is None else lock_joints)
     check_urdf(urdf, list(locked))
@@ -887,15 +969,26 @@ def _build_from_urdf(urdf: Path, package_dirs: Sequence[Path], lock_joints: Any,
         for i, m in enumerate(masses, start=1):
             body = model.inertias[i]
             model.inertias[i] = pin.Inertia(float(m), body.lever.copy(), body.inertia * (float(m) / body.mass))
-    source = {"kind": "urdf", "name": name, "urdf": str(urdf),
-              "package_dirs": [str(d) for d in package_dirs], "locked_joints": locked,
-              "nominal": masses is not None}  # True only where the controller's model differs from the file
+    source = {
+        "kind": "urdf",
+        "name": name,
+        "urdf": str(urdf),
+        "package_dirs": [str(d) for d in package_dirs],
+        "locked_joints": locked,
+        "nominal": masses is not None,
+    }  # True only where the controller's model differs from the file
     label = f"{name} (nominal)" if masses is not None else name
     return Robot(model, label, source, end_effector or extras.get("end_effector"))
 
 
-def load_robot(name_or_urdf_path: str | os.PathLike, *, package_dirs: Sequence[str | os.PathLike] = (),
-               lock_joints: Any = None, end_effector: str | None = None, nominal: bool = False) -> Robot:
+def load_robot(
+    name_or_urdf_path: str | os.PathLike,
+    *,
+    package_dirs: Sequence[str | os.PathLike] = (),
+    lock_joints: Any = None,
+    end_effector: str | None = None,
+    nominal: bool = False,
+) -> Robot:
     """Load an arm by name (example-robot-data's, or ``"two_link"``, the paper's) or URDF path.
 
     A description may carry a sidecar ``NAME.toml`` beside ``NAME.urdf`` with what URDF cannot
@@ -925,20 +1018,19 @@ def load_robot(name_or_urdf_path: str | os.PathLike, *, package_dirs: Sequence[s
             impossible inertia.
     """
     if not isinstance(name_or_urdf_path, (str, os.PathLike)):
-        raise _v.ParameterTypeError("name_or_urdf_path", "a robot name or a path to a .urdf file",
-                                    name_or_urdf_path)
+        raise _v.ParameterTypeError("name_or_urdf_path", "a robot name or a path to a .urdf file", name_or_urdf_path)
     key = os.fspath(name_or_urdf_path)
     dirs = [Path(d) for d in package_dirs]
     if key == TWO_LINK:
         folder = _two_link_dir()
-        return _build_from_urdf(folder / "two_link.urdf", dirs + [folder], lock_joints, TWO_LINK, end_effector,
-                                nominal)
+        return _build_from_urdf(folder / "two_link.urdf", dirs + [folder], lock_joints, TWO_LINK, end_effector, nominal)
     if key in _ERD_ROBOTS:
         rel, locked, ee = _ERD_ROBOTS[key]
         share = _erd_share()
         urdf = share / "example-robot-data" / "robots" / rel
-        return _build_from_urdf(urdf, dirs + [share], locked if lock_joints is None else lock_joints, key,
-                                end_effector or ee, nominal)
+        return _build_from_urdf(
+            urdf, dirs + [share], locked if lock_joints is None else lock_joints, key, end_effector or ee, nominal
+        )
     path = Path(key)
     if path.suffix.lower() != ".urdf" and not path.exists():
         raise UnknownNameError("robot", key, robot_names() + ["<path to a .urdf file>"])
@@ -975,10 +1067,18 @@ def robot_from_source(source: dict[str, Any]) -> Robot:
         if name in (*_ERD_ROBOTS, TWO_LINK) and not Path(source["urdf"]).is_file():
             return load_robot(name, lock_joints=locked, nominal=nominal)
         if not Path(source["urdf"]).is_file():
-            raise RobotLoadError(f"the run's robot description {source['urdf']} is gone (moved or renamed); "
-                                 "point to it with --robot PATH (replay(..., robot=load_robot(PATH)))")
-        return _build_from_urdf(Path(source["urdf"]), [Path(d) for d in source.get("package_dirs", [])],
-                                locked, name or Path(source["urdf"]).stem, None, nominal)
+            raise RobotLoadError(
+                f"the run's robot description {source['urdf']} is gone (moved or renamed); "
+                "point to it with --robot PATH (replay(..., robot=load_robot(PATH)))"
+            )
+        return _build_from_urdf(
+            Path(source["urdf"]),
+            [Path(d) for d in source.get("package_dirs", [])],
+            locked,
+            name or Path(source["urdf"]).stem,
+            None,
+            nominal,
+        )
     raise RobotLoadError(f"cannot rebuild a robot of kind {kind!r} (only URDF-based robots can be replayed)")
 
 
@@ -991,6 +1091,21 @@ def two_link_parameters(nominal: bool = False) -> TwoLinkParameters:
     return TwoLinkParameters(m1, m2, l1, l2, J1, J2, extras["gravity"])
 
 
-__all__ = ["Robot", "SIDECAR_KEYS", "TwoLinkParameters", "check_inertia", "check_urdf", "read_sidecar", "default_end_effector", "find_package", "frame_id", "load_robot",
-           "missing_meshes", "paper_two_link", "resolve_mesh", "robot_from_source", "robot_names",
-           "two_link_parameters"]
+__all__ = [
+    "Robot",
+    "SIDECAR_KEYS",
+    "TwoLinkParameters",
+    "check_inertia",
+    "check_urdf",
+    "read_sidecar",
+    "default_end_effector",
+    "find_package",
+    "frame_id",
+    "load_robot",
+    "missing_meshes",
+    "paper_two_link",
+    "resolve_mesh",
+    "robot_from_source",
+    "robot_names",
+    "two_link_parameters",
+]

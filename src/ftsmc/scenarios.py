@@ -29,11 +29,10 @@ from . import _validate as _v
 from .controllers import CONTROLLERS, PluginError, load_plugin
 from .controllers.plugins import plugin_path
 from .disturbances import as_disturbance
-from .options import RunOptions
 from .errors import FtsmcError, ParameterError, ParameterTypeError, ScenarioError, ShapeError, UnknownNameError
+from .options import RunOptions
 from .references import reference_from_dict
 from .robots import TWO_LINK, Robot, load_robot
-
 
 _OPTIONAL = ("dq0", "control_period", "torque_limit", "noise_std")
 
@@ -54,7 +53,7 @@ class Scenario:
         payload: plant payload at the end effector [kg], unknown to the controller.
         dq0: initial velocities [rad/s] (default zeros).
         T: horizon [s]; dt: RK4 step [s]; control_period: ZOH period [s] or None.
-        torque_limit: |τ| limit [N·m] (scalar or per joint), ``"urdf"`` (the URDF's effort limits) or None.
+        torque_limit: ``|τ|`` limit [N·m] (scalar or per joint), ``"urdf"`` (the URDF's effort limits) or None.
         noise_std: ``[σ_q, σ_q̇]`` or None; seed: noise seed.
         log_every: keep every k-th step in the result.
         name: a label.
@@ -103,19 +102,22 @@ class Scenario:
         nominal masses where the description has them, e.g. the paper's arm); the plant is the
         description as its files give it, with ``mass_scale`` and ``payload`` applied."""
         opts = dict(package_dirs=self.package_dirs, lock_joints=self.lock_joints, end_effector=self.ee_frame)
-        nominal = load_robot(self.robot, nominal=True, **opts)
-        base = load_robot(self.robot, **opts) if nominal.source["nominal"] else nominal
+        nominal = load_robot(self.robot, nominal=True, **opts)  # type: ignore[arg-type]
+        base = load_robot(self.robot, **opts) if nominal.source["nominal"] else nominal  # type: ignore[arg-type]
         if self.mass_scale == 1.0 and self.payload == 0.0:
             plant = base
         else:
-            plant = base.perturbed(mass_scale=self.mass_scale, payload=self.payload,
-                                   name=f"{base.name} (mass x{self.mass_scale}, payload {self.payload} kg)")
+            plant = base.perturbed(
+                mass_scale=self.mass_scale,
+                payload=self.payload,
+                name=f"{base.name} (mass x{self.mass_scale}, payload {self.payload} kg)",
+            )
         return plant, nominal
 
     def inputs(self) -> tuple[Any, dict[str, Any]]:
         """``(reference, simulate_kwargs)``: what a run needs besides the robots and the controller
         (the run's :class:`~ftsmc.options.RunOptions`, the disturbance, the seed)."""
-        kw = dict(options=self._options, disturbance=as_disturbance(dict(self.disturbance)), seed=self.seed)
+        kw = dict(options=self._options, disturbance=as_disturbance(dict(self.disturbance)), seed=self.seed)  # type: ignore[attr-defined]
         return reference_from_dict(self.reference), kw
 
     def build(self):
@@ -130,8 +132,9 @@ class Scenario:
         from .simulate import simulate
 
         plant, ctrl, ref, kw = self.build()
-        res = simulate(plant, ctrl, ref, list(self.q0), None if self.dq0 is None else list(self.dq0),
-                       progress=progress, **kw)
+        res = simulate(
+            plant, ctrl, ref, list(self.q0), None if self.dq0 is None else list(self.dq0), progress=progress, **kw
+        )
         res.meta["scenario"] = self.to_dict()
         return res
 
@@ -142,8 +145,10 @@ class Scenario:
         meta = getattr(result, "meta", None)
         spec = meta.get("scenario") if isinstance(meta, dict) else None
         if not isinstance(spec, dict):
-            raise FtsmcError("this run was made by simulate() directly, not from a Scenario; its inputs are "
-                             "in result.meta (plant, controller, reference, disturbance, q0, T, dt, ...)")
+            raise FtsmcError(
+                "this run was made by simulate() directly, not from a Scenario; its inputs are "
+                "in result.meta (plant, controller, reference, disturbance, q0, T, dt, ...)"
+            )
         return cls.from_dict(spec)
 
     def replace(self, **changes: Any) -> "Scenario":
@@ -184,7 +189,7 @@ class Scenario:
     def from_dict(cls, d: dict[str, Any], path: str = "") -> "Scenario":
         if not isinstance(d, dict):
             raise ScenarioError(path, f"expected a table, got {type(d).__name__}")
-        names = _field_names(cls)
+        names = _field_names(cls)  # type: ignore[arg-type]
         unknown = sorted(set(d) - names)
         if unknown:
             raise ScenarioError(_join(path, unknown[0]), f"unknown key; valid keys: {', '.join(sorted(names))}")
@@ -230,8 +235,9 @@ class Scenario:
                 raise ScenarioError("", f"malformed TOML: {exc}") from None
             return cls.from_dict(resolve_paths(data, p.parent.resolve()))
         except ScenarioError as exc:
-            raise ScenarioError(f"{p}: {exc.path}" if exc.path else str(p), str(exc).split(": ", 1)[-1]
-                                if exc.path else str(exc)) from None
+            raise ScenarioError(
+                f"{p}: {exc.path}" if exc.path else str(p), str(exc).split(": ", 1)[-1] if exc.path else str(exc)
+            ) from None
 
     def save(self, file: str | os.PathLike) -> Path:
         from ._io import atomic_write_text
@@ -294,8 +300,10 @@ def load_params_file(file: str | os.PathLike) -> tuple[str | None, dict[str, Any
 
 
 #: each field's default (a grid point's per-run fields that its dict leaves out, as ``to_dict`` drops None)
-_FIELD_DEFAULTS = {f.name: (f.default_factory if f.default_factory is not dataclasses.MISSING
-                            else (lambda v=f.default: v)) for f in dataclasses.fields(Scenario)}
+_FIELD_DEFAULTS = {
+    f.name: (f.default_factory if f.default_factory is not dataclasses.MISSING else (lambda v=f.default: v))
+    for f in dataclasses.fields(Scenario)
+}
 
 
 @functools.lru_cache(maxsize=None)
@@ -398,8 +406,10 @@ def _check_shared(s: Scenario) -> None:
     from .robots import robot_names
 
     if s.robot not in robot_names() and not (s.robot.lower().endswith(".urdf") and Path(s.robot).is_file()):
-        raise ScenarioError("robot", f"expected one of {', '.join(robot_names())} or the path of an existing "
-                                     f".urdf file, got {s.robot!r}")
+        raise ScenarioError(
+            "robot",
+            f"expected one of {', '.join(robot_names())} or the path of an existing .urdf file, got {s.robot!r}",
+        )
     if not isinstance(s.controller, str) or s.controller not in CONTROLLERS:
         raise ScenarioError("controller", f"expected one of {', '.join(sorted(CONTROLLERS))}, got {s.controller!r}")
     for key in ("reference", "disturbance"):
@@ -408,8 +418,16 @@ def _check_shared(s: Scenario) -> None:
     set_("reference", dict(s.reference))
     set_("disturbance", dict(s.disturbance))
     try:  # the run's options: one set of checks, shared with simulate()
-        opts = RunOptions(T=s.T, dt=s.dt, control_period=s.control_period, torque_limit=s.torque_limit,
-                          noise_std=s.noise_std, log_every=s.log_every, friction=s.friction, delay=s.delay)
+        opts = RunOptions(
+            T=s.T,
+            dt=s.dt,
+            control_period=s.control_period,
+            torque_limit=s.torque_limit,
+            noise_std=s.noise_std,
+            log_every=s.log_every,
+            friction=s.friction,
+            delay=s.delay,
+        )
     except (ParameterError, ParameterTypeError, ShapeError) as exc:
         raise ScenarioError(exc.name, str(exc)) from None
     for key in ("T", "dt", "control_period", "torque_limit", "noise_std", "log_every", "friction", "delay"):
@@ -449,20 +467,29 @@ def _check_per_run(s: Scenario) -> None:
     set_("params", dict(s.params))
     nv = len(s.q0)
     try:  # sized before it starts (the controller's states taken at their largest, 2 nv + 2)
-        _v.check_log_size(s._options.n_steps, s.log_every, 1, nv, 2 * nv + 2)
+        _v.check_log_size(s._options.n_steps, s.log_every, 1, nv, 2 * nv + 2)  # type: ignore[attr-defined]
     except FtsmcError as exc:
         raise ScenarioError("log_every", str(exc)) from None
     cls = CONTROLLERS[s.controller]
     fields = set(cls.Params.names())
     for k in s.params:
         if k not in fields:
-            raise ScenarioError(f"params.{k}", f"unknown parameter of {s.controller}; valid: {', '.join(sorted(fields))}")
+            raise ScenarioError(
+                f"params.{k}", f"unknown parameter of {s.controller}; valid: {', '.join(sorted(fields))}"
+            )
     set_("_params", _params_of(cls.Params, s.params))  # validated once: a worker builds the law from it as is
-    if s._ref_nv is not None and s._ref_nv != nv:
+    if s._ref_nv is not None and s._ref_nv != nv:  # type: ignore[attr-defined]
         default = s.reference == _FIELD_DEFAULTS["reference"]()
-        raise ScenarioError("q0", f"has {nv} values but the reference has {s._ref_nv} joints"
-                            + ("; the default reference (the paper's D1) is for the two-link arm only: give the "
-                               "scenario a [reference] for this robot (docs/file-formats.md)" if default else ""))
+        raise ScenarioError(
+            "q0",
+            f"has {nv} values but the reference has {s._ref_nv} joints"  # type: ignore[attr-defined]
+            + (
+                "; the default reference (the paper's D1) is for the two-link arm only: give the "
+                "scenario a [reference] for this robot (docs/file-formats.md)"
+                if default
+                else ""
+            ),
+        )
 
 
 def _params_of(cls, values: dict[str, Any]):

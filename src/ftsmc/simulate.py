@@ -29,6 +29,7 @@ from .results import Result
 from .robots import Robot
 from .verdict import batch_warnings
 
+
 def _shallow(x: Any) -> Any:
     return dict(x) if isinstance(x, dict) else x
 
@@ -38,13 +39,30 @@ def _describe(obj: Any) -> Any:
     return to_dict() if callable(to_dict) else repr(obj)
 
 
-def simulate(plant: Robot, controller: Any, reference: Any, q0: Any, dq0: Any = None, *,
-             T: float = 6.0, dt: float = 1e-4, disturbance: Any = None, t0: float = 0.0,
-             control_period: float | None = None, torque_limit: Any = None,
-             noise_std: tuple[float, float] | None = None, seed: int = 0, log_every: int = 1,
-             max_abs_state: float = 1e6, progress: bool | Callable[[int, int], None] = False,
-             meta: dict[str, Any] | None = None, memory_budget: float | None = None,
-             friction: dict[str, Any] | None = None, delay: int = 0, options: RunOptions | None = None) -> Result:
+def simulate(
+    plant: Robot,
+    controller: Any,
+    reference: Any,
+    q0: Any,
+    dq0: Any = None,
+    *,
+    T: float = 6.0,
+    dt: float = 1e-4,
+    disturbance: Any = None,
+    t0: float = 0.0,
+    control_period: float | None = None,
+    torque_limit: Any = None,
+    noise_std: tuple[float, float] | None = None,
+    seed: int = 0,
+    log_every: int = 1,
+    max_abs_state: float = 1e6,
+    progress: bool | Callable[[int, int], None] = False,
+    meta: dict[str, Any] | None = None,
+    memory_budget: float | None = None,
+    friction: dict[str, Any] | None = None,
+    delay: int = 0,
+    options: RunOptions | None = None,
+) -> Result:
     r"""Run the closed loop ``M(q)q̈ + C(q,q̇)q̇ + G(q) = τ + d`` with fixed-step RK4.
 
     Args:
@@ -88,25 +106,61 @@ def simulate(plant: Robot, controller: Any, reference: Any, q0: Any, dq0: Any = 
         ParameterError: a bad step, horizon, period, limit or noise level.
         SimulationDivergedError: the state stopped being finite or exceeded ``max_abs_state``.
     """
-    out = simulate_batch(plant, [controller], reference, [q0], None if dq0 is None else [dq0], T=T, dt=dt,
-                         disturbance=disturbance, t0=t0, control_period=control_period,
-                         torque_limit=torque_limit, noise_std=noise_std, seeds=[seed], log_every=log_every,
-                         max_abs_state=max_abs_state, progress=progress, meta=meta, memory_budget=memory_budget,
-                         friction=friction, delay=delay, options=options, _single=True)
+    out = simulate_batch(
+        plant,
+        [controller],
+        reference,
+        [q0],
+        None if dq0 is None else [dq0],
+        T=T,
+        dt=dt,
+        disturbance=disturbance,
+        t0=t0,
+        control_period=control_period,
+        torque_limit=torque_limit,
+        noise_std=noise_std,
+        seeds=[seed],
+        log_every=log_every,
+        max_abs_state=max_abs_state,
+        progress=progress,
+        meta=meta,
+        memory_budget=memory_budget,
+        friction=friction,
+        delay=delay,
+        options=options,
+        _single=True,
+    )
     if isinstance(out[0], BaseException):
         raise out[0]
     return out[0]
 
 
-def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller], reference: Any, q0s: Any,
-                   dq0s: Any = None, *, T: float = 6.0, dt: float = 1e-4, disturbance: Any = None, t0: float = 0.0,
-                   control_period: float | None = None, torque_limit: Any = None,
-                   noise_std: tuple[float, float] | None = None, seeds: Sequence[int] | None = None,
-                   log_every: int = 1, max_abs_state: float = 1e6,
-                   progress: bool | Callable[[int, int], None] = False, threads: int = 1,
-                   meta: dict[str, Any] | None = None, memory_budget: float | None = None,
-                   friction: dict[str, Any] | None = None, delay: int = 0,
-                   options: RunOptions | None = None, _single: bool = False) -> list[Result | SimulationDivergedError]:
+def simulate_batch(
+    plant: Robot,
+    controllers: Controller | Sequence[Controller],
+    reference: Any,
+    q0s: Any,
+    dq0s: Any = None,
+    *,
+    T: float = 6.0,
+    dt: float = 1e-4,
+    disturbance: Any = None,
+    t0: float = 0.0,
+    control_period: float | None = None,
+    torque_limit: Any = None,
+    noise_std: tuple[float, float] | None = None,
+    seeds: Sequence[int] | None = None,
+    log_every: int = 1,
+    max_abs_state: float = 1e6,
+    progress: bool | Callable[[int, int], None] = False,
+    threads: int = 1,
+    meta: dict[str, Any] | None = None,
+    memory_budget: float | None = None,
+    friction: dict[str, Any] | None = None,
+    delay: int = 0,
+    options: RunOptions | None = None,
+    _single: bool = False,
+) -> list[Result | SimulationDivergedError]:
     r"""Advance many runs together: one initial state and one controller (parameter set) per run.
 
     All runs share the plant, the reference, the disturbance and the options of :func:`simulate`;
@@ -154,12 +208,16 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
             for b in range(DQ0.shape[0]):
                 plant.check_q(DQ0[b], f"dq0s[{b}]")
     B = Q0.shape[0]
-    if isinstance(controllers, (Controller, PythonLaw)) or (callable(controllers)
-                                                             and not isinstance(controllers, (list, tuple))):
-        controllers = [controllers] * B
+    if isinstance(controllers, (Controller, PythonLaw)) or (
+        callable(controllers) and not isinstance(controllers, (list, tuple))
+    ):
+        controllers = [controllers] * B  # type: ignore[list-item]
     if isinstance(controllers, (str, bytes)) or not isinstance(controllers, Sequence):
-        raise _v.ParameterTypeError("controllers", "a controller, a callable law(t, q, dq, ref) -> tau, or a "
-                                    "list of them (one per run)", controllers)
+        raise _v.ParameterTypeError(
+            "controllers",
+            "a controller, a callable law(t, q, dq, ref) -> tau, or a list of them (one per run)",
+            controllers,
+        )
     controllers = [c if isinstance(c, Controller) else PythonLaw.wrap(c) for c in controllers]
     if len(controllers) != B:
         raise ShapeError("controllers", f"{B} (one per initial state)", len(controllers), "controllers")
@@ -169,29 +227,44 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
             if c.nv != nv:
                 raise ShapeError("controller", f"a controller for {nv} joints (the plant's)", f"one for {c.nv}", "")
             if type(c) is not type(c0) or c.nominal.model is not c0.nominal.model:
-                raise _v.ParameterError("controllers", "be of one kind on one nominal model (simulate_batch)",
-                                        type(c).__name__)
+                raise _v.ParameterError(
+                    "controllers", "be of one kind on one nominal model (simulate_batch)", type(c).__name__
+                )
             if c.nominal.nq != plant.nq or not np.array_equal(c.nominal._cont, plant._cont):
-                raise _v.ParameterError("controller", "hold a nominal model with the plant's joints (the same "
-                                        "continuous joints)", c.nominal.name)
+                raise _v.ParameterError(
+                    "controller",
+                    "hold a nominal model with the plant's joints (the same continuous joints)",
+                    c.nominal.name,
+                )
         elif not isinstance(c0, PythonLaw) or c.n_states != c0.n_states:
-            raise _v.ParameterError("controllers", "be all compiled laws of one kind, or all Python laws with "
-                                    "the same n_states (simulate_batch)", repr(c))
+            raise _v.ParameterError(
+                "controllers",
+                "be all compiled laws of one kind, or all Python laws with the same n_states (simulate_batch)",
+                repr(c),
+            )
     ref_nv = getattr(reference, "nv", nv)
     if not callable(reference):
         raise _v.ParameterTypeError("reference", "callable as reference(t) -> (qd, dqd, ddqd)", reference)
     if ref_nv != nv:
         raise ShapeError("reference", f"{nv} joints (the plant's)", ref_nv, "joints")
     if options is None:
-        options = RunOptions(T=T, dt=dt, t0=t0, control_period=control_period, torque_limit=torque_limit,
-                             noise_std=noise_std, log_every=log_every, max_abs_state=max_abs_state,
-                             friction=friction, delay=delay)
+        options = RunOptions(
+            T=T,
+            dt=dt,
+            t0=t0,
+            control_period=control_period,
+            torque_limit=torque_limit,
+            noise_std=noise_std,
+            log_every=log_every,
+            max_abs_state=max_abs_state,
+            friction=friction,
+            delay=delay,
+        )
     elif not isinstance(options, RunOptions):
         raise _v.ParameterTypeError("options", "an ftsmc.RunOptions", options)
     T, dt, t0, control_period = options.T, options.dt, options.t0, options.control_period
-    n_steps, hold, log_every, max_abs_state = options.n_steps, options.hold, options.log_every, options.max_abs_state
+    n_steps, log_every, max_abs_state = options.n_steps, options.log_every, options.max_abs_state
     limit = options.torque_limits(plant)
-    noise = options.noise
     if seeds is None:
         seeds = list(range(B))
     seeds = list(seeds)
@@ -220,13 +293,28 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
     log_idx = np.arange(0, n_steps + 1, log_every)
     if log_idx[-1] != n_steps:
         log_idx = np.append(log_idx, n_steps)
-    friction = options.friction_of(nv)
+    friction = options.friction_of(nv)  # type: ignore[assignment]
 
     def diverged(ctrl, t, y, r, big):
         return _diverged_error(plant, ctrl, t, dt, y, r, big, max_abs_state)
 
-    L_t, L_y, L_r, L_s, L_tau, dead = _integrate(plant, controllers, reference, dist, Q0, DQ0, XC0, options, limit,
-                                                 friction, rngs, log_idx, progress, int(threads), diverged)
+    L_t, L_y, L_r, L_s, L_tau, dead = _integrate(
+        plant,
+        controllers,
+        reference,
+        dist,
+        Q0,
+        DQ0,
+        XC0,
+        options,
+        limit,
+        friction,
+        rngs,
+        log_idx,
+        progress,
+        int(threads),
+        diverged,
+    )
 
     results: list[Result | SimulationDivergedError] = []
     # what every run shares, described once (each result gets its own top-level copy)
@@ -240,23 +328,43 @@ def simulate_batch(plant: Robot, controllers: Controller | Sequence[Controller],
         info = {
             "plant": {"name": plant.name, "source": plant.source, "nv": nv},
             "controller": _describe(c),
-            "nominal": ({"name": c.nominal.name, "source": c.nominal.source} if isinstance(c, Controller)
-                        else None),
-            "joint_names": list(joint_names), "limits": dict(limits),
-            "reference": _shallow(ref_info), "disturbance": _shallow(dist_info),
-            "q0": Q0[b].tolist(), "dq0": DQ0[b].tolist(), "T": T, "dt": dt, "t0": t0,
-            "control_period": control_period, "torque_limit": None if limit is None else limit.tolist(),
-            "noise_std": None if options.noise_std is None else list(options.noise_std), "seed": int(seeds[b]),
-            "log_every": int(log_every), "state_names": c.state_names(),
+            "nominal": ({"name": c.nominal.name, "source": c.nominal.source} if isinstance(c, Controller) else None),
+            "joint_names": list(joint_names),
+            "limits": dict(limits),
+            "reference": _shallow(ref_info),
+            "disturbance": _shallow(dist_info),
+            "q0": Q0[b].tolist(),
+            "dq0": DQ0[b].tolist(),
+            "T": T,
+            "dt": dt,
+            "t0": t0,
+            "control_period": control_period,
+            "torque_limit": None if limit is None else limit.tolist(),
+            "noise_std": None if options.noise_std is None else list(options.noise_std),
+            "seed": int(seeds[b]),
+            "log_every": int(log_every),
+            "state_names": c.state_names(),
             "state_units": list(getattr(c, "state_units", lambda: [""] * c.n_states)()),
-            "friction": None if options.friction is None else dict(options.friction), "delay": options.delay,
+            "friction": None if options.friction is None else dict(options.friction),
+            "delay": options.delay,
         }
         if meta:
             info["user"] = meta
-        q, dq = y[:, :nv].copy(), y[:, nv:2 * nv].copy()
+        q, dq = y[:, :nv].copy(), y[:, nv : 2 * nv].copy()
         qd, dqd = L_r[:, 0].copy(), L_r[:, 1].copy()
-        res = Result(t=L_t.copy(), q=q, dq=dq, qd=qd, dqd=dqd, e=q - qd, de=dq - dqd,
-                     s=L_s[:, b].copy(), tau=L_tau[:, b].copy(), xc=y[:, 2 * nv:].copy(), meta=info)
+        res = Result(
+            t=L_t.copy(),
+            q=q,
+            dq=dq,
+            qd=qd,
+            dqd=dqd,
+            e=q - qd,
+            de=dq - dqd,
+            s=L_s[:, b].copy(),
+            tau=L_tau[:, b].copy(),
+            xc=y[:, 2 * nv :].copy(),
+            meta=info,
+        )
         results.append(res)
     ok = [r for r in results if isinstance(r, Result)]
     for res, warned in zip(ok, batch_warnings(ok)):  # judged together: one vectorised pass per check
@@ -270,8 +378,11 @@ _integrate = _compiled.integrate
 
 def _diverged_error(plant, ctrl, t, dt, y, r, big, max_abs_state) -> SimulationDivergedError:
     """The error of a run whose step from ``t`` (last finite state ``y``) left the finite or bounded states."""
-    reason = ("the state is no longer finite" if math.isnan(big)
-              else f"a state component reached {big:.3g} > max_abs_state = {max_abs_state:g}")
+    reason = (
+        "the state is no longer finite"
+        if math.isnan(big)
+        else f"a state component reached {big:.3g} > max_abs_state = {max_abs_state:g}"
+    )
     cause, remedy = _diagnose(plant, ctrl, t, y, r, dt)
     return SimulationDivergedError(t + dt, y, f"{reason}; {cause}", remedy)
 
@@ -281,16 +392,18 @@ def _diagnose(plant: Robot, ctrl: Any, t: float, y: np.ndarray, r: np.ndarray, d
     ill-conditioned plant or nominal mass matrix, a control law whose output is no longer finite,
     or else a step too large for the closed loop's fastest motion."""
     nv = plant.nv
-    q, dq = y[:nv], y[nv:2 * nv]
+    q, dq = y[:nv], y[nv : 2 * nv]
     models = [("plant", plant)] + ([("nominal model", ctrl.nominal)] if isinstance(ctrl, Controller) else [])
     for what, robot in models:
         ev = np.linalg.eigvalsh(robot.mass_matrix(q))
         cond = ev[-1] / ev[0] if ev[0] > 0 else math.inf
         if not cond < 1e12:
-            return (f"the {what}'s mass matrix is singular or ill-conditioned at q = {np.round(q, 4).tolist()} "
-                    f"(condition number {cond:.3g})",
-                    "check the robot's inertias: a (nearly) massless or inertia-less link, or a joint axis through "
-                    "a point mass, makes q̈ = M⁻¹(τ − h) blow up whatever dt")
+            return (
+                f"the {what}'s mass matrix is singular or ill-conditioned at q = {np.round(q, 4).tolist()} "
+                f"(condition number {cond:.3g})",
+                "check the robot's inertias: a (nearly) massless or inertia-less link, or a joint axis through "
+                "a point mass, makes q̈ = M⁻¹(τ − h) blow up whatever dt",
+            )
     if isinstance(ctrl, Controller):
         # the law at the step's stage instants, from the last finite state: a non-finite output named
         # like a Python law's (law, instant, joint, value) before any advice on dt
@@ -299,29 +412,43 @@ def _diagnose(plant: Robot, ctrl: Any, t: float, y: np.ndarray, r: np.ndarray, d
         for tt in (t, t + 0.5 * dt, t + dt):
             with np.errstate(all="ignore"):
                 try:
-                    tau, dxc, _ = ctrl.outputs(tt, q, dq, (r[0], r[1], r[2]), y[2 * nv:])
+                    tau, dxc, _ = ctrl.outputs(tt, q, dq, (r[0], r[1], r[2]), y[2 * nv :])
                 except (ArithmeticError, ValueError) as exc:
-                    return (f"the law {ctrl.kind!r} raised {type(exc).__name__}: {exc} at t = {tt:.6g} s from a finite "
-                            "state", "fix the law (or its parameters) for this state")
+                    return (
+                        f"the law {ctrl.kind!r} raised {type(exc).__name__}: {exc} at t = {tt:.6g} s from a finite "
+                        "state",
+                        "fix the law (or its parameters) for this state",
+                    )
             out = np.concatenate([np.ravel(tau), np.ravel(dxc)])
             bad = np.flatnonzero(~np.isfinite(out))
             if bad.size:
                 i = int(bad[0])
-                what = (f"τ of {names[i]}" if i < nv else
-                        f"ẋ_c of {states[i - nv] if i - nv < len(states) else f'state {i - nv}'}")
-                big = float(np.max(np.abs(np.concatenate([q, dq, y[2 * nv:]]))))
+                what = (
+                    f"τ of {names[i]}"
+                    if i < nv
+                    else f"ẋ_c of {states[i - nv] if i - nv < len(states) else f'state {i - nv}'}"
+                )
+                big = float(np.max(np.abs(np.concatenate([q, dq, y[2 * nv :]]))))
                 if math.isnan(out[i]):
-                    return (f"the law {ctrl.kind!r} returned {what} = nan at t = {tt:.6g} s from a finite state "
-                            f"(largest |state| {big:.3g})",
-                            "fix the law's kernel (a 0/0, a log or a fractional power of a negative number, …) "
-                            "or its parameters")
-                return (f"the law {ctrl.kind!r} returned {what} = {out[i]} at t = {tt:.6g} s: it overflowed (a huge "
-                        f"error raised to a high power; largest |state| {big:.3g})",
-                        "use smaller gains or exponents, set torque_limit, or start closer to the reference")
-        return (f"the controller asked for |τ| up to {np.max(np.abs(tau)):.3g} N·m, a motion too fast for RK4 at this "
-                "step", f"use a smaller dt (now {dt:g} s), set torque_limit, or start closer to the reference")
-    return ("the Python law's torques drove the state out of bounds",
-            f"use a smaller dt (now {dt:g} s), set torque_limit, or start closer to the reference")
+                    return (
+                        f"the law {ctrl.kind!r} returned {what} = nan at t = {tt:.6g} s from a finite state "
+                        f"(largest |state| {big:.3g})",
+                        "fix the law's kernel (a 0/0, a log or a fractional power of a negative number, …) "
+                        "or its parameters",
+                    )
+                return (
+                    f"the law {ctrl.kind!r} returned {what} = {out[i]} at t = {tt:.6g} s: it overflowed (a huge "
+                    f"error raised to a high power; largest |state| {big:.3g})",
+                    "use smaller gains or exponents, set torque_limit, or start closer to the reference",
+                )
+        return (
+            f"the controller asked for |τ| up to {np.max(np.abs(tau)):.3g} N·m, a motion too fast for RK4 at this step",
+            f"use a smaller dt (now {dt:g} s), set torque_limit, or start closer to the reference",
+        )
+    return (
+        "the Python law's torques drove the state out of bounds",
+        f"use a smaller dt (now {dt:g} s), set torque_limit, or start closer to the reference",
+    )
 
 
 __all__ = ["simulate", "simulate_batch"]

@@ -22,10 +22,10 @@ class NFNFSMTerms(NamedTuple):
 
     gamma1: np.ndarray  #: exponent γ1 = γ(x1)
     g: np.ndarray  #: g = α1 sig(x1)^γ1 + x2
-    eta1: np.ndarray  #: exponent η1 = r1 if |g|/c1 > 1 else φ1
+    eta1: np.ndarray  #: exponent ``η1 = r1 if |g|/c1 > 1 else φ1``
     beta: np.ndarray  #: β = c1^(-1/η1)
     s: np.ndarray  #: surface value s = x1 + β sig(g)^(1/η1)
-    varpi: np.ndarray  #: ϖ = |g|^(1/η1 - 1)
+    varpi: np.ndarray  #: ``ϖ = |g|^(1/η1 - 1)``
 
 
 @dataclass(frozen=True)
@@ -56,9 +56,10 @@ class NFNFSM:
         object.__setattr__(self, "c1", _v.positive("c1", self.c1, _v.MAX_GAIN, _v.MIN_GAIN))
         object.__setattr__(self, "r1", _v.exponent_above("r1", self.r1, 1.0))
         object.__setattr__(
-            self, "phi1",
-            _v.open_interval("phi1", self.phi1, 0.5, 1.0,
-                             "so that sig(g)^(2-1/phi1) stays bounded at g = 0"))
+            self,
+            "phi1",
+            _v.open_interval("phi1", self.phi1, 0.5, 1.0, "so that sig(g)^(2-1/phi1) stays bounded at g = 0"),
+        )
 
     def terms(self, x1: ArrayLike, x2: ArrayLike) -> NFNFSMTerms:
         """All intermediate quantities at ``(x1, x2)``."""
@@ -70,7 +71,7 @@ class NFNFSM:
         eta1 = np.where(absg / self.c1 > 1.0, self.r1, self.phi1)
         inv_eta = 1.0 / eta1
         beta = self.c1 ** (-inv_eta)
-        s = x1 + beta * absg ** inv_eta * np.sign(g)
+        s = x1 + beta * absg**inv_eta * np.sign(g)
         # eta1 = r1 (negative power 1/r1 - 1) only where |g| > c1 > 0; elsewhere the power is positive
         varpi = absg ** (inv_eta - 1.0)
         return NFNFSMTerms(gamma1, g, eta1, beta, s, varpi)
@@ -82,8 +83,9 @@ class NFNFSM:
     def sliding_velocity(self, x1: ArrayLike) -> np.ndarray:
         r"""``x2`` on ``s = 0``: :math:`-\alpha_1 \mathrm{sig}(x_1)^{\gamma_1} - c_1 \mathrm{sig}(x_1)^{\eta_1}`."""
         x1 = np.asarray(x1, dtype=float)
-        return (-self.alpha1 * sig(x1, gamma_exponent(x1, self.r1))
-                - self.c1 * sig(x1, eta_exponent(x1, self.r1, self.phi1)))
+        return -self.alpha1 * sig(x1, gamma_exponent(x1, self.r1)) - self.c1 * sig(
+            x1, eta_exponent(x1, self.r1, self.phi1)
+        )
 
 
 @dataclass(frozen=True)
@@ -158,8 +160,9 @@ class FNFSM:
         return -self.alpha1 * sig(x1, gamma_exponent(x1, self.r)) - self.c1 * self.mu(x1)
 
 
-def sliding_motion(surface: NFNFSM | NFSM | FNFSM, x10: float, T: float = 4.0,
-                   dt: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
+def sliding_motion(
+    surface: NFNFSM | NFSM | FNFSM, x10: float, T: float = 4.0, dt: float = 1e-4
+) -> tuple[np.ndarray, np.ndarray]:
     """Integrate ``ẋ1 = x2(x1)`` on ``s = 0`` with fixed-step RK4 (Figure 1).
 
     Args:

@@ -34,8 +34,8 @@ from ._pool import Jobs
 from ._version import __version__
 from .errors import FtsmcError, ParameterError, SweepLockedError, SweepVersionError
 from .metrics import batch_metrics, late_start
-from .verdict import DEFAULT_ERROR_TOL, batch_warnings
 from .scenarios import PER_RUN_FIELDS, Scenario, ScenarioError, read_toml, resolve_paths
+from .verdict import DEFAULT_ERROR_TOL, batch_warnings
 
 
 def run_id(scenario: Scenario | dict[str, Any]) -> str:
@@ -78,8 +78,11 @@ class Grid:
                 raise ScenarioError(f"grid.{k}", f"expected a non-empty list of values, got {v!r}")
         lengths = {len(v) if isinstance(v, (list, tuple)) else -1 for v in self.zipped.values()}
         if self.zipped and (len(lengths) != 1 or -1 in lengths or 0 in lengths):
-            raise ScenarioError("zip", "expected lists of one common, non-zero length, "
-                                f"got lengths {[len(v) if isinstance(v, (list, tuple)) else v for v in self.zipped.values()]}")
+            raise ScenarioError(
+                "zip",
+                "expected lists of one common, non-zero length, "
+                f"got lengths {[len(v) if isinstance(v, (list, tuple)) else v for v in self.zipped.values()]}",
+            )
         both = set(self.axes) & set(self.zipped)
         if both:
             raise ScenarioError(f"zip.{sorted(both)[0]}", "is also a [grid] axis")
@@ -154,8 +157,10 @@ class Grid:
             Scenario.from_dict(self._dict(names, values))
         except ScenarioError as exc:
             same = exc.path in names or exc.path.split(".")[0] in names  # the axis itself: named once
-            raise ScenarioError(f"{where}: {exc.path}" if exc.path and not same else where,
-                                str(exc).split(": ", 1)[-1] if exc.path else str(exc)) from None
+            raise ScenarioError(
+                f"{where}: {exc.path}" if exc.path and not same else where,
+                str(exc).split(": ", 1)[-1] if exc.path else str(exc),
+            ) from None
 
     def scenarios(self) -> list[Scenario]:
         """Every point's scenario (the grid expanded at once; a sweep expands it lazily)."""
@@ -180,10 +185,27 @@ class Grid:
 
 
 #: the metric columns of a row: per-joint lists, then scalars (None where a run failed)
-LIST_METRICS = ("iae", "itae", "settling_time", "reaching_time", "peak_torque", "torque_energy", "torque_variation",
-                "torque_hf_share")
-SCALAR_METRICS = ("total_settling_time", "total_reaching_time", "peak_torque_max", "rms_error_late", "effort_excess",
-                  "effort_ratio_late", "saturated_share", "worst_torque_variation", "worst_torque_hf_share")
+LIST_METRICS = (
+    "iae",
+    "itae",
+    "settling_time",
+    "reaching_time",
+    "peak_torque",
+    "torque_energy",
+    "torque_variation",
+    "torque_hf_share",
+)
+SCALAR_METRICS = (
+    "total_settling_time",
+    "total_reaching_time",
+    "peak_torque_max",
+    "rms_error_late",
+    "effort_excess",
+    "effort_ratio_late",
+    "saturated_share",
+    "worst_torque_variation",
+    "worst_torque_hf_share",
+)
 #: the most rows for which ``table.csv`` is written beside ``table.parquet``
 CSV_MAX_ROWS = 10_000
 #: the largest sweep for which the client loads the compiled kernels before its local pool forks
@@ -247,8 +269,13 @@ class SweepTable:
         values = self.arrow.column(name).to_pylist()
         if any(isinstance(v, list) for v in values):
             n = max((len(v) for v in values if isinstance(v, list)), default=0)
-            return np.array([[np.nan if (not isinstance(v, list) or j >= len(v) or v[j] is None) else v[j]
-                              for j in range(n)] for v in values], dtype=float)
+            return np.array(
+                [
+                    [np.nan if (not isinstance(v, list) or j >= len(v) or v[j] is None) else v[j] for j in range(n)]
+                    for v in values
+                ],
+                dtype=float,
+            )
         return np.array([np.nan if v is None else v for v in values], dtype=float)
 
     def failed(self) -> list[dict[str, Any]]:
@@ -300,12 +327,16 @@ class SweepTable:
 
     def __repr__(self) -> str:
         n_bad = len(self) - self.count("ok")
-        return (f"SweepTable({len(self)} runs: {len(self) - n_bad} ok, {n_bad} failed"
-                + (f", {self.unfinished} unfinished" if self.unfinished else "") + ")")
+        return (
+            f"SweepTable({len(self)} runs: {len(self) - n_bad} ok, {n_bad} failed"
+            + (f", {self.unfinished} unfinished" if self.unfinished else "")
+            + ")"
+        )
 
 
-def run_one(spec: dict[str, Any], error_tol: float = 1e-2, sliding_tol: float = 1e-2,
-            save_path: str | None = None) -> dict[str, Any]:
+def run_one(
+    spec: dict[str, Any], error_tol: float = 1e-2, sliding_tol: float = 1e-2, save_path: str | None = None
+) -> dict[str, Any]:
     """Run one scenario (given as a dict, so it ships to any worker); never raises for a bad run."""
     t0 = time.perf_counter()
     row: dict[str, Any] = {"status": "ok", "error": ""}
@@ -371,25 +402,34 @@ def _rows(results: list[Any], error_tol: float, sliding_tol: float) -> list[dict
     late = E[:, k0:]
     late = (late * late).reshape(len(results), -1)  # each run's squares in one row: summed as one run's alone
     rms = np.sqrt(np.mean(late, axis=1)) if late.shape[1] else None
-    effort = np.array([np.nan if e is None else e for e in (first.meta.get("limits") or {}).get("effort", [])] or
-                      [np.nan] * first.nv, dtype=float)
+    effort = np.array(
+        [np.nan if e is None else e for e in (first.meta.get("limits") or {}).get("effort", [])] or [np.nan] * first.nv,
+        dtype=float,
+    )
     ok = np.isfinite(effort) & (effort > 0)
     excess = np.max(m["peak_torque"][:, ok] / effort[ok] - 1.0, axis=1).tolist() if ok.any() else None
     lim = first.meta.get("torque_limit")
     bound = effort if lim is None else np.broadcast_to(np.asarray(lim, dtype=float), (first.nv,))
     has = np.isfinite(bound) & (bound > 0)
-    late_ratio = (np.max(np.abs(TAU[:, k0:, has]).max(axis=1) / bound[has], axis=1).tolist()
-                  if has.any() and TAU.shape[1] > k0 else None)
-    saturated = (None if lim is None else
-                 np.mean((np.abs(TAU) >= np.broadcast_to(np.asarray(lim, dtype=float), (first.nv,)) * (1 - 1e-12))
-                         .any(axis=2), axis=1).tolist())
+    late_ratio = (
+        np.max(np.abs(TAU[:, k0:, has]).max(axis=1) / bound[has], axis=1).tolist()
+        if has.any() and TAU.shape[1] > k0
+        else None
+    )
+    saturated = (
+        None
+        if lim is None
+        else np.mean(
+            (np.abs(TAU) >= np.broadcast_to(np.asarray(lim, dtype=float), (first.nv,)) * (1 - 1e-12)).any(axis=2),
+            axis=1,
+        ).tolist()
+    )
     hf = m["torque_hf_share"]
     worst_hf = np.where(np.isfinite(hf).all(axis=1), np.max(hf, axis=1), np.nan).tolist()
     worst_tv = np.max(m["torque_variation"], axis=1).tolist()
-    warned = ([r.warnings for r in results] if error_tol == DEFAULT_ERROR_TOL
-              else batch_warnings(results, error_tol))
+    warned = [r.warnings for r in results] if error_tol == DEFAULT_ERROR_TOL else batch_warnings(results, error_tol)
     lists = {k: m[k].tolist() for k in LIST_METRICS}
-    totals = {k: np.max(m[k[len("total_"):]], axis=1).tolist() for k in ("total_settling_time", "total_reaching_time")}
+    totals = {k: np.max(m[k[len("total_") :]], axis=1).tolist() for k in ("total_settling_time", "total_reaching_time")}
     rows = []
     for b in range(len(results)):
         row: dict[str, Any] = {"status": "ok", "error": ""}
@@ -408,8 +448,13 @@ def _rows(results: list[Any], error_tol: float, sliding_tol: float) -> list[dict
     return rows
 
 
-def run_chunk(scns: list[Scenario], key: str, error_tol: float = 1e-2, sliding_tol: float = 1e-2,
-              save_paths: Sequence[str | None] | None = None) -> list[dict[str, Any]]:
+def run_chunk(
+    scns: list[Scenario],
+    key: str,
+    error_tol: float = 1e-2,
+    sliding_tol: float = 1e-2,
+    save_paths: Sequence[str | None] | None = None,
+) -> list[dict[str, Any]]:
     """Run scenarios that share the :func:`chunk_key` ``key`` as one batch
     (:func:`ftsmc.simulate_batch`, bitwise the runs one by one), with the robot built once per
     worker; one row per run, never raising for a bad run (a chunk that cannot be built is run one
@@ -425,11 +470,22 @@ def run_chunk(scns: list[Scenario], key: str, error_tol: float = 1e-2, sliding_t
             load_plugin(plugin)
         plant, nominal = _robots(key, scns[0])
         ref, kw = scns[0].inputs()
-        ctrls = [CONTROLLERS[s.controller](nominal, s._params) for s in scns]  # params validated by the client
-        dq0s = None if all(s.dq0 is None for s in scns) else [
-            s.dq0 if s.dq0 is not None else [0.0] * len(s.q0) for s in scns]
-        results = simulate_batch(plant, ctrls, ref, [list(s.q0) for s in scns], dq0s, seeds=[s.seed for s in scns],
-                                 options=kw["options"], disturbance=kw["disturbance"])
+        ctrls = [CONTROLLERS[s.controller](nominal, s._params) for s in scns]  # type: ignore[attr-defined]  # params validated by the client
+        dq0s = (
+            None
+            if all(s.dq0 is None for s in scns)
+            else [s.dq0 if s.dq0 is not None else [0.0] * len(s.q0) for s in scns]
+        )
+        results = simulate_batch(
+            plant,
+            ctrls,
+            ref,
+            [list(s.q0) for s in scns],
+            dq0s,
+            seeds=[s.seed for s in scns],
+            options=kw["options"],
+            disturbance=kw["disturbance"],
+        )
     except Exception:  # noqa: BLE001 - each run then says what is wrong with it
         return [run_one(s.to_dict(), error_tol, sliding_tol, p) for s, p in zip(scns, save_paths)]
     ran = [r for r in results if not isinstance(r, BaseException)]
@@ -447,7 +503,7 @@ def run_chunk(scns: list[Scenario], key: str, error_tol: float = 1e-2, sliding_t
                     res.save(path)
                 except OSError as exc:
                     row = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
-        row["_wall_s"] = wall
+        row["_wall_s"] = wall  # type: ignore[assignment]
         rows.append(row)
     return rows
 
@@ -466,8 +522,14 @@ def _warm_up(scn: Scenario, key: str) -> None:
         plant, nominal = _robots(key, scn)
         ctrl = make_controller(scn.controller, nominal, **scn.params)
         ref, kw = scn.inputs()
-        simulate_batch(plant, [ctrl, ctrl], ref, [list(scn.q0)] * 2, options=RunOptions(T=scn.dt, dt=scn.dt),
-                       disturbance=kw["disturbance"])
+        simulate_batch(
+            plant,
+            [ctrl, ctrl],
+            ref,
+            [list(scn.q0)] * 2,
+            options=RunOptions(T=scn.dt, dt=scn.dt),
+            disturbance=kw["disturbance"],
+        )
     except Exception:  # noqa: BLE001 - only a head start; the chunks say what is wrong
         pass
 
@@ -481,8 +543,9 @@ def _well_typed(rec: dict[str, Any]) -> bool:
         return False
     for k in LIST_METRICS:
         v = rec.get(k)
-        if v is not None and not (isinstance(v, list) and all(x is None or (isinstance(x, _NUMBER)
-                                                                            and not isinstance(x, bool)) for x in v)):
+        if v is not None and not (
+            isinstance(v, list) and all(x is None or (isinstance(x, _NUMBER) and not isinstance(x, bool)) for x in v)
+        ):
             return False
     for k in SCALAR_METRICS:
         v = rec.get(k)
@@ -509,7 +572,8 @@ class _Log:
             raise SweepVersionError(
                 f"{path} was written by ftsmc {versions[-1]} and this is ftsmc {__version__}: resuming would "
                 "mix rows of two versions in one table; choose another --out, or resume anyway with "
-                "--allow-version-change (allow_version_change=True)")
+                "--allow-version-change (allow_version_change=True)"
+            )
         if not versions or versions[-1] != __version__:
             self._append([{"ftsmc_version": __version__, "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}])
 
@@ -519,10 +583,10 @@ class _Log:
         skipped (its run is redone).
         Returns the versions its headers name."""
         versions: list[str] = []
-        if not self.path.is_file():
+        if not self.path.is_file():  # type: ignore[union-attr]
             return versions
         offset = 0
-        with open(self.path, "rb") as fh:
+        with open(self.path, "rb") as fh:  # type: ignore[arg-type]
             for line in fh:
                 if not line.endswith(b"\n"):
                     break
@@ -536,8 +600,8 @@ class _Log:
                 elif isinstance(rec, dict) and "ftsmc_version" in rec:
                     versions.append(str(rec["ftsmc_version"]))
                 offset += len(line)
-        if offset != self.path.stat().st_size:
-            with open(self.path, "r+b") as fh:
+        if offset != self.path.stat().st_size:  # type: ignore[union-attr]
+            with open(self.path, "r+b") as fh:  # type: ignore[arg-type]
                 fh.truncate(offset)
         self.size = offset
         return versions
@@ -549,7 +613,7 @@ class _Log:
     def _append(self, records: list[dict[str, Any]]) -> list[int]:
         """Append records (one fsync); the byte offset of each."""
         data = [(json.dumps(r, default=float) + "\n").encode() for r in records]
-        with open(self.path, "ab") as fh:
+        with open(self.path, "ab") as fh:  # type: ignore[arg-type]
             fh.write(b"".join(data))
             fh.flush()
             os.fsync(fh.fileno())
@@ -571,11 +635,13 @@ class _Log:
     def lines(self):
         """Within it, ``self.line(run_id)`` is the run's latest line as bytes (None if none)."""
         if self.path is None:
-            self.line = lambda rid: (json.dumps(self.rows[rid], default=float) + "\n").encode() \
-                if rid in self.rows else None
+            self.line = lambda rid: (
+                (json.dumps(self.rows[rid], default=float) + "\n").encode() if rid in self.rows else None
+            )
             yield
             return
         with open(self.path, "rb") as fh:
+
             def line(rid: str) -> bytes | None:
                 got = self.latest.get(rid)
                 if got is None:
@@ -617,8 +683,9 @@ def _lock(out_dir: Path):
         fh.seek(0)
         holder = fh.read().strip() or "?"
         fh.close()
-        raise SweepLockedError(f"another sweep (pid {holder}) is writing into {out_dir}; wait for it to finish or "
-                               "choose another --out") from None
+        raise SweepLockedError(
+            f"another sweep (pid {holder}) is writing into {out_dir}; wait for it to finish or choose another --out"
+        ) from None
     fh.seek(0)
     fh.truncate()
     fh.write(str(os.getpid()))
@@ -633,16 +700,36 @@ def _is_fault(exc: BaseException) -> bool:
     from concurrent.futures.process import BrokenProcessPool
 
     name = type(exc).__name__
-    return isinstance(exc, (CancelledError, BrokenProcessPool, TimeoutError, ConnectionError, OSError, EOFError)) or \
-        name in ("KilledWorker", "CommClosedError", "FutureCancelledError", "WorkerError", "TimeoutError",
-                 "ClosedClientError", "StreamClosedError")
+    return isinstance(
+        exc, (CancelledError, BrokenProcessPool, TimeoutError, ConnectionError, OSError, EOFError)
+    ) or name in (
+        "KilledWorker",
+        "CommClosedError",
+        "FutureCancelledError",
+        "WorkerError",
+        "TimeoutError",
+        "ClosedClientError",
+        "StreamClosedError",
+    )
 
 
-def sweep(specs: Grid | Iterable[Scenario], out: str | os.PathLike | None = None, *,
-          executor: Executor | None = None, workers: int | None = None, save_runs: bool = False,
-          error_tol: float = 1e-2, sliding_tol: float = 1e-2, progress: bool = True,
-          retry_failed: bool = False, chunk_size: int | None = None, retries: int = 1,
-          window: int | None = None, max_runs: int = MAX_RUNS, allow_version_change: bool = False) -> SweepTable:
+def sweep(
+    specs: Grid | Iterable[Scenario],
+    out: str | os.PathLike | None = None,
+    *,
+    executor: Executor | None = None,
+    workers: int | None = None,
+    save_runs: bool = False,
+    error_tol: float = 1e-2,
+    sliding_tol: float = 1e-2,
+    progress: bool = True,
+    retry_failed: bool = False,
+    chunk_size: int | None = None,
+    retries: int = 1,
+    window: int | None = None,
+    max_runs: int = MAX_RUNS,
+    allow_version_change: bool = False,
+) -> SweepTable:
     """Run every scenario of ``specs`` and return the table.
 
     The grid is expanded lazily, as tasks are submitted. Runs that share everything but ``q0``,
@@ -683,14 +770,23 @@ def sweep(specs: Grid | Iterable[Scenario], out: str | os.PathLike | None = None
     for name, v in (("error_tol", error_tol), ("sliding_tol", sliding_tol)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0 and math.isfinite(v)):
             raise ParameterError(name, "be a number > 0 [rad]", v)
-    for name, v, lo in (("workers", workers, 1), ("chunk_size", chunk_size, 1), ("window", window, 1),
-                        ("retries", retries, 0), ("max_runs", max_runs, 1)):
+    for name, v, lo in (  # type: ignore[assignment]
+        ("workers", workers, 1),
+        ("chunk_size", chunk_size, 1),
+        ("window", window, 1),
+        ("retries", retries, 0),
+        ("max_runs", max_runs, 1),
+    ):
         if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
             raise ParameterError(name, f"be an integer >= {lo}", v)
     if isinstance(specs, Grid):
         if len(specs) > max_runs:
-            raise ParameterError("max_runs", f"be at least the grid's size to run it (the grid has {len(specs):,} "
-                                 f"runs; pass a larger max_runs / --max-runs, or split the grid)", max_runs)
+            raise ParameterError(
+                "max_runs",
+                f"be at least the grid's size to run it (the grid has {len(specs):,} "
+                f"runs; pass a larger max_runs / --max-runs, or split the grid)",
+                max_runs,
+            )
         specs.check()
         swept, n_points, points = specs.swept, len(specs), specs.points()
     else:
@@ -708,11 +804,28 @@ def sweep(specs: Grid | Iterable[Scenario], out: str | os.PathLike | None = None
         out_dir.mkdir(parents=True, exist_ok=True)
         lock = _lock(out_dir)
     try:
-        log = _Log(out_dir / "results.jsonl" if out_dir is not None else None,
-                   allow_version_change=allow_version_change)
+        log = _Log(
+            out_dir / "results.jsonl" if out_dir is not None else None, allow_version_change=allow_version_change
+        )
         schema = _schema(swept, {**specs.axes, **specs.zipped} if isinstance(specs, Grid) else {})
-        return _run_sweep(points, n_points, swept, schema, log, out_dir, executor, workers, save_runs, error_tol,
-                          sliding_tol, progress, retry_failed, chunk_size, retries, window)
+        return _run_sweep(
+            points,
+            n_points,
+            swept,
+            schema,
+            log,
+            out_dir,
+            executor,
+            workers,
+            save_runs,
+            error_tol,
+            sliding_tol,
+            progress,
+            retry_failed,
+            chunk_size,
+            retries,
+            window,
+        )
     finally:
         if lock is not None:
             lock.close()
@@ -721,15 +834,31 @@ def sweep(specs: Grid | Iterable[Scenario], out: str | os.PathLike | None = None
 def _full_row(rid: str, name: str, swept: list[str], values: dict[str, Any], row: dict[str, Any]) -> dict[str, Any]:
     """A row with every column, in the table's order (None where a failed run has no value)."""
     full = {"run_id": rid, "name": name}
-    full.update({k: values.get(k) for k in swept})
+    full.update({k: values.get(k) for k in swept})  # type: ignore[misc]
     full.update(status=row.get("status", "failed"), error=row.get("error", ""), warnings=row.get("warnings", ""))
-    full.update({k: row.get(k) for k in LIST_METRICS + SCALAR_METRICS})
-    full["_wall_s"] = row.get("_wall_s")
+    full.update({k: row.get(k) for k in LIST_METRICS + SCALAR_METRICS})  # type: ignore[misc]
+    full["_wall_s"] = row.get("_wall_s")  # type: ignore[assignment]
     return full
 
 
-def _run_sweep(points, n_points, swept, schema, log, out_dir, executor, workers, save_runs, error_tol, sliding_tol,
-               progress, retry_failed, chunk_size, retries, window) -> SweepTable:
+def _run_sweep(
+    points,
+    n_points,
+    swept,
+    schema,
+    log,
+    out_dir,
+    executor,
+    workers,
+    save_runs,
+    error_tol,
+    sliding_tol,
+    progress,
+    retry_failed,
+    chunk_size,
+    retries,
+    window,
+) -> SweepTable:
     n_workers = workers or min(2, os.cpu_count() or 1)
     todo_guess = max(1, n_points - len(log.latest))
     size = chunk_size or max(1, min(64, math.ceil(todo_guess / (4 * n_workers))))
@@ -787,8 +916,10 @@ def _run_sweep(points, n_points, swept, schema, log, out_dir, executor, workers,
     def jobs(source, inflight):
         for k, (key, members) in enumerate(source):  # Jobs numbers its jobs in the order it takes them
             inflight[k] = (key, members)
-            paths = [str(out_dir / "runs" / f"{rid}.npz") if (save_runs and out_dir is not None) else None
-                     for rid, *_ in members]
+            paths = [
+                str(out_dir / "runs" / f"{rid}.npz") if (save_runs and out_dir is not None) else None
+                for rid, *_ in members
+            ]
             yield [m[3] for m in members], key, error_tol, sliding_tol, paths
 
     source = chunks_left = chunks()
@@ -812,8 +943,10 @@ def _run_sweep(points, n_points, swept, schema, log, out_dir, executor, workers,
                             lost.append(chunk)
                             faults.append(f"{type(exc).__name__}: {exc}")
                         else:  # not a run's own error (those come back as rows): a bug or a pickling problem
-                            record(chunk[1], [{"status": "failed", "error": f"{type(exc).__name__}: {exc}"}]
-                                   * len(chunk[1]))
+                            record(
+                                chunk[1],
+                                [{"status": "failed", "error": f"{type(exc).__name__}: {exc}"}] * len(chunk[1]),
+                            )
                 except Exception as exc:
                     if not _is_fault(exc):
                         raise
@@ -846,7 +979,7 @@ def _run_sweep(points, n_points, swept, schema, log, out_dir, executor, workers,
     for _ in chunks_left:  # after a fault: go through the rest of the grid, so the table has every logged run
         pass
     unfinished = sum(1 for rid in index_of if rid not in log.latest)
-    table = SweepTable(_build_table(log, index_of, *schema, out_dir), unfinished=unfinished, faults=faults)
+    table = SweepTable(_build_table(log, index_of, *schema, out_dir), unfinished=unfinished, faults=faults)  # type: ignore[call-arg]
     if out_dir is not None:
         _write_csv(table, out_dir)
     return table
@@ -867,9 +1000,15 @@ def _schema(swept: list[str], values: dict[str, list[Any]]):
         if k != "e0_norm":
             block = "".join(json.dumps({"v": v}, default=float) + "\n" for v in values.get(k, [])).encode()
             try:
-                t = pj.read_json(io.BytesIO(block), read_options=pj.ReadOptions(use_threads=False,
-                                                                                 block_size=len(block) + 1)
-                                 ).schema.field("v").type if block else pa.float64()
+                t = (
+                    pj.read_json(
+                        io.BytesIO(block), read_options=pj.ReadOptions(use_threads=False, block_size=len(block) + 1)
+                    )
+                    .schema.field("v")
+                    .type
+                    if block
+                    else pa.float64()
+                )
             except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError, KeyError):
                 t = pa.string()
                 text.add(k)
@@ -912,9 +1051,11 @@ def _batches(ids: Iterable[str], log: "_Log", schema, text: set[str], size: int 
             return python(lines)
         block = b"".join(lines)
         try:
-            t = pj.read_json(io.BytesIO(block), read_options=pj.ReadOptions(use_threads=False,
-                                                                             block_size=len(block) + 1),
-                             parse_options=opts)
+            t = pj.read_json(
+                io.BytesIO(block),
+                read_options=pj.ReadOptions(use_threads=False, block_size=len(block) + 1),
+                parse_options=opts,
+            )
         except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
             return python(lines)
         return t.combine_chunks().to_batches()[0] if t.num_rows else python(lines)

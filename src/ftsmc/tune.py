@@ -100,8 +100,9 @@ def reference_params(kind: str) -> dict[str, Any]:
     return {}
 
 
-def search_space(kind: str, space: dict[str, tuple[float, float]] | None = None,
-                 fixed: dict[str, Any] | None = None) -> list[Dimension]:
+def search_space(
+    kind: str, space: dict[str, tuple[float, float]] | None = None, fixed: dict[str, Any] | None = None
+) -> list[Dimension]:
     """The searched parameters of law ``kind``: its declared search intervals, with ``space``
     adding or replacing intervals and ``fixed`` removing parameters (held at the given value).
 
@@ -117,15 +118,19 @@ def search_space(kind: str, space: dict[str, tuple[float, float]] | None = None,
     for name, iv in (space or {}).items():
         if name not in ranges:
             raise ParameterError("space", f"name numeric parameters of {kind} ({', '.join(sorted(ranges))})", name)
-        if not (isinstance(iv, (tuple, list)) and len(iv) == 2
-                and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in iv)
-                and iv[0] < iv[1]):
+        if not (
+            isinstance(iv, (tuple, list))
+            and len(iv) == 2
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in iv)
+            and iv[0] < iv[1]
+        ):
             raise ParameterError(f"space[{name}]", "be an interval (lo, hi) of finite numbers with lo < hi", iv)
         rng = ranges[name]
         # an end naming another field (kappa2 < kappa1) is checked per candidate: one the law refuses
         # is an infeasible trial
-        rng = dataclasses.replace(rng, lo=-math.inf if isinstance(rng.lo, str) else rng.lo,
-                                  hi=math.inf if isinstance(rng.hi, str) else rng.hi)
+        rng = dataclasses.replace(
+            rng, lo=-math.inf if isinstance(rng.lo, str) else rng.lo, hi=math.inf if isinstance(rng.hi, str) else rng.hi
+        )
         for x in iv:
             try:
                 rng.check(name, float(x), P())
@@ -135,8 +140,9 @@ def search_space(kind: str, space: dict[str, tuple[float, float]] | None = None,
     for name in fixed or {}:
         out.pop(name, None)
     if not out:
-        raise ParameterError("space", f"name at least one parameter to search ({kind} declares none, or all are "
-                             "fixed)", space)
+        raise ParameterError(
+            "space", f"name at least one parameter to search ({kind} declares none, or all are fixed)", space
+        )
     return [Dimension(n, lo, hi, lo > 0 and hi / lo >= 10) for n, (lo, hi) in out.items()]
 
 
@@ -156,8 +162,12 @@ class Verdict:
     effort_ratio: float = float("nan")
 
 
-def judge(rows: Sequence[dict[str, Any]], reference: Sequence[dict[str, Any] | None] | None = None,
-          chattering_factor: float = CHATTERING_FACTOR, names: Sequence[str] | None = None) -> Verdict:
+def judge(
+    rows: Sequence[dict[str, Any]],
+    reference: Sequence[dict[str, Any] | None] | None = None,
+    chattering_factor: float = CHATTERING_FACTOR,
+    names: Sequence[str] | None = None,
+) -> Verdict:
     """The objective and constraints (module docstring) of one candidate's sweep rows, one per case;
     ``reference`` the reference gains' rows of the same cases (for the chattering limit; None: no
     chattering limit)."""
@@ -182,19 +192,25 @@ def judge(rows: Sequence[dict[str, Any]], reference: Sequence[dict[str, Any] | N
             effort.append(float(ratio))
         if ratio is not None and ratio >= 1.0 - 1e-9:
             viol += 1.0 + (ratio - 1.0)
-            why.append(f"{names[k]}: torque at or beyond the effort limit after the start-up transient "
-                       f"(|τ|/limit = {ratio:.3g} over the second half)")
+            why.append(
+                f"{names[k]}: torque at or beyond the effort limit after the start-up transient "
+                f"(|τ|/limit = {ratio:.3g} over the second half)"
+            )
         ref = reference[k] if reference is not None else None
         tv, tv_ref = r.get("worst_torque_variation"), (ref or {}).get("worst_torque_variation")
         if tv is not None and tv_ref is not None and tv > 0 and tv_ref > 0:
             chat.append(math.log10(tv / tv_ref))
         if tv is not None and tv_ref is not None and tv_ref > 0 and tv > chattering_factor * tv_ref:
             viol += math.log10(tv / (chattering_factor * tv_ref))
-            why.append(f"{names[k]}: chatters, torque variation {tv:.3g} N·m/s > {chattering_factor:g} × the "
-                       f"reference gains' {tv_ref:.3g}")
+            why.append(
+                f"{names[k]}: chatters, torque variation {tv:.3g} N·m/s > {chattering_factor:g} × the "
+                f"reference gains' {tv_ref:.3g}"
+            )
     J = 0.5 * (float(np.mean(logs)) + float(np.max(logs)))
-    extra = dict(chattering=float(np.mean(chat)) if chat else float("nan"),
-                 effort_ratio=float(max(effort)) if effort else float("nan"))
+    extra = dict(
+        chattering=float(np.mean(chat)) if chat else float("nan"),
+        effort_ratio=float(max(effort)) if effort else float("nan"),
+    )
     if why:
         return Verdict(1.0 + max(J, 0.0) + viol, J, False, tuple(why), **extra)
     return Verdict(J, J, True, (), **extra)
@@ -243,15 +259,31 @@ class TuneResult:
     settings: dict[str, Any]
 
 
-def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300, seed: int = 0,
-         cases: Sequence[str] | None = None, heldout: Sequence[str] | None = None,
-         custom_cases: dict[str, dict[str, Any]] | None = None, reference: dict[str, Any] | None = None,
-         space: dict[str, tuple[float, float]] | None = None, fixed: dict[str, Any] | None = None,
-         T: float = 3.0, dt: float = 1e-3, validate_dt: float | None = VALIDATE_DT,
-         population: int | None = None, startup: int | None = None,
-         chattering_factor: float = CHATTERING_FACTOR, time_budget: float | None = None,
-         executor: Any = None, workers: int | None = None, progress: bool = True,
-         plugins: Sequence[str] = ()) -> TuneResult:
+def tune(
+    controller: str,
+    arm: str,
+    out: str | os.PathLike,
+    *,
+    budget: int = 300,
+    seed: int = 0,
+    cases: Sequence[str] | None = None,
+    heldout: Sequence[str] | None = None,
+    custom_cases: dict[str, dict[str, Any]] | None = None,
+    reference: dict[str, Any] | None = None,
+    space: dict[str, tuple[float, float]] | None = None,
+    fixed: dict[str, Any] | None = None,
+    T: float = 3.0,
+    dt: float = 1e-3,
+    validate_dt: float | None = VALIDATE_DT,
+    population: int | None = None,
+    startup: int | None = None,
+    chattering_factor: float = CHATTERING_FACTOR,
+    time_budget: float | None = None,
+    executor: Any = None,
+    workers: int | None = None,
+    progress: bool = True,
+    plugins: Sequence[str] = (),
+) -> TuneResult:
     """Tune the parameters of law ``controller`` on ``arm`` (module docstring) into ``out``.
 
     Args:
@@ -293,13 +325,19 @@ def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300
         load_plugin(p)
     if controller not in CONTROLLERS:
         raise UnknownNameError("controller", controller, sorted(CONTROLLERS))
-    for name, v, lo in (("budget", budget, 1), ("seed", seed, 0), ("population", population, 2),
-                        ("startup", startup, 0), ("workers", workers, 1)):
+    for name, v, lo in (
+        ("budget", budget, 1),
+        ("seed", seed, 0),
+        ("population", population, 2),
+        ("startup", startup, 0),
+        ("workers", workers, 1),
+    ):
         if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
             raise ParameterError(name, f"be an integer >= {lo}", v)
-    for name, v in (("chattering_factor", chattering_factor), ("time_budget", time_budget)):
-        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0 and
-                                                                                           math.isfinite(v))):
+    for name, v in (("chattering_factor", chattering_factor), ("time_budget", time_budget)):  # type: ignore[assignment]
+        if v is not None and (
+            isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0 and math.isfinite(v))
+        ):
             raise ParameterError(name, "be a number > 0", v)
     cases = list(cmp.CASES if cases is None else cases)
     heldout = list(cmp.HELDOUT_CASES if heldout is None else heldout)
@@ -314,8 +352,9 @@ def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300
     try:
         ref_obj = P(**ref_params)
     except TypeError as exc:
-        raise ParameterError("fixed", f"name parameters of {controller} ({', '.join(P.names())})",
-                             sorted(fixed)) from exc
+        raise ParameterError(
+            "fixed", f"name parameters of {controller} ({', '.join(P.names())})", sorted(fixed)
+        ) from exc
     dims = search_space(controller, space, fixed)
     startup = STARTUP if startup is None else startup
     n_dim = len(dims)
@@ -324,22 +363,46 @@ def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300
     # the cases as scenarios, built once (checks the arm and the case names); a candidate is each
     # with other params
     validate_dt = dt if validate_dt is None else validate_dt
-    for name, v in (("dt", dt), ("validate_dt", validate_dt)):
+    for name, v in (("dt", dt), ("validate_dt", validate_dt)):  # type: ignore[assignment]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v <= T and math.isfinite(v)):
             raise ParameterError(name, f"be a step in (0, T = {T:g}] [s]", v)
-    base = cmp.scenarios([arm], cases, {"tune": (controller, ref_params)}, T=T, dt=dt, plugins=plugins,
-                         custom=custom_cases)
+    base = cmp.scenarios(
+        [arm], cases, {"tune": (controller, ref_params)}, T=T, dt=dt, plugins=plugins, custom=custom_cases
+    )
     by_case = {s.name.split(" | ")[1]: s for s in base}
     search_base = [by_case[c] for c in cases]
-    val_base = cmp.scenarios([arm], cases + heldout, {"tune": (controller, ref_params)}, T=T, dt=validate_dt,
-                             plugins=plugins, custom=custom_cases)
+    val_base = cmp.scenarios(
+        [arm],
+        cases + heldout,
+        {"tune": (controller, ref_params)},
+        T=T,
+        dt=validate_dt,
+        plugins=plugins,
+        custom=custom_cases,
+    )
 
     out = Path(out)
-    settings = json_ready({"format": FORMAT, "controller": controller, "arm": arm, "cases": cases,
-                           "heldout": heldout, "dims": [d.to_dict() for d in dims], "fixed": fixed,
-                           "reference": ref_params, "T": T, "dt": dt, "validate_dt": validate_dt, "seed": seed,
-                           "population": popsize, "startup": startup, "chattering_factor": chattering_factor,
-                           "custom_cases": custom_cases or {}, "plugins": list(plugins)})
+    settings = json_ready(
+        {
+            "format": FORMAT,
+            "controller": controller,
+            "arm": arm,
+            "cases": cases,
+            "heldout": heldout,
+            "dims": [d.to_dict() for d in dims],
+            "fixed": fixed,
+            "reference": ref_params,
+            "T": T,
+            "dt": dt,
+            "validate_dt": validate_dt,
+            "seed": seed,
+            "population": popsize,
+            "startup": startup,
+            "chattering_factor": chattering_factor,
+            "custom_cases": custom_cases or {},
+            "plugins": list(plugins),
+        }
+    )
     out.mkdir(parents=True, exist_ok=True)
     cfg = out / "tune.json"
     if cfg.is_file():
@@ -349,8 +412,10 @@ def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300
             old = None
         if old != settings:
             changed = sorted(k for k in settings if not isinstance(old, dict) or old.get(k) != settings[k])
-            raise FtsmcError(f"{out} holds a tune of other settings ({', '.join(changed) or 'unreadable tune.json'} "
-                             "differ); resume it with the same settings or tune into another --out")
+            raise FtsmcError(
+                f"{out} holds a tune of other settings ({', '.join(changed) or 'unreadable tune.json'} "
+                "differ); resume it with the same settings or tune into another --out"
+            )
     else:
         atomic_write_text(cfg, json.dumps(settings, indent=2) + "\n")
 
@@ -375,29 +440,37 @@ def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300
         ref_search = run(scenarios_of({}, search_base))
 
         def evaluate(params_list: list[dict[str, Any]]) -> list[tuple[Verdict, list[dict[str, Any]]]]:
-            scns, spans, verdicts = [], [], []
+            scns: list[Any] = []
+            spans: list[tuple[int, int]] = []
+            verdicts: list[Any] = []
             for params in params_list:
                 try:
                     P(**{**ref_params, **params})  # a candidate the law refuses is infeasible, not a crash
                     s = scenarios_of(params, search_base)
                 except FtsmcError as exc:
-                    spans.append(exc)
+                    spans.append(exc)  # type: ignore[arg-type]
                     continue
                 spans.append((len(scns), len(scns) + len(s)))
                 scns += s
             rows = run(scns) if scns else []
             for sp in spans:
                 if isinstance(sp, BaseException):
-                    verdicts.append((Verdict(1.0 + 2.0 + 2.0 * len(cases), 2.0, False,
-                                             (f"refused by the law: {sp}",)), []))
+                    verdicts.append(
+                        (Verdict(1.0 + 2.0 + 2.0 * len(cases), 2.0, False, (f"refused by the law: {sp}",)), [])
+                    )
                     continue
-                rs = rows[sp[0]:sp[1]]
+                rs = rows[sp[0] : sp[1]]
                 verdicts.append((judge(rs, ref_search, chattering_factor, cases), rs))
             return verdicts
 
         storage = _storage(out / "study.journal")
-        study = optuna.create_study(study_name="ftsmc-tune", storage=storage, direction="minimize",
-                                    load_if_exists=True, sampler=optuna.samplers.RandomSampler(seed=seed))
+        study = optuna.create_study(
+            study_name="ftsmc-tune",
+            storage=storage,
+            direction="minimize",
+            load_if_exists=True,
+            sampler=optuna.samplers.RandomSampler(seed=seed),
+        )
         dists = _distributions(dims)
         start = _clip_to(dims, {**{n: getattr(ref_obj, n) for n in P.names()}, **ref_params})
         t0 = time.monotonic()
@@ -450,10 +523,10 @@ def tune(controller: str, arm: str, out: str | os.PathLike, *, budget: int = 300
         verdict = judge(best_val[:k], ref_val[:k], chattering_factor, cases)
         held = judge(best_val[k:], ref_val[k:], chattering_factor, heldout) if heldout else None
         rows = {"best": best_val, "reference": ref_val}
-        result = TuneResult(best_params, verdict, held, float(best.value), done(), out, cases, heldout, rows,
-                            settings)
-        finished = sorted((t for t in study.get_trials(deepcopy=False) if t.state.is_finished()),
-                          key=lambda t: t.number)
+        result = TuneResult(best_params, verdict, held, float(best.value), done(), out, cases, heldout, rows, settings)
+        finished = sorted(
+            (t for t in study.get_trials(deepcopy=False) if t.state.is_finished()), key=lambda t: t.number
+        )
         judged = evaluate([dict(t.params) for t in finished])  # every run is in the log: nothing runs again
         _write_outputs(result, finished, [v for v, _ in judged], dims)
         return result
@@ -480,16 +553,22 @@ def _cma(optuna, study, dims: Sequence[Dimension], startup: int, seed: int, pops
     ``get_warm_start_mgd`` through Optuna's ``source_trials``: the same on every resume, those
     trials are stored, and it takes the best tenth of them); with fewer than 10, CMA-ES starts from
     the centre of the box."""
-    first = sorted((t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE),
-                   key=lambda t: t.number)[:startup]
+    first = sorted(
+        (t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE),
+        key=lambda t: t.number,
+    )[:startup]
     import warnings
 
     with warnings.catch_warnings():  # source_trials is marked experimental (the documented warm start)
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        return optuna.samplers.CmaEsSampler(source_trials=first if len(first) >= 10 else None, seed=seed,
-                                            popsize=popsize, n_startup_trials=0,
-                                            independent_sampler=optuna.samplers.RandomSampler(seed=seed + 1),
-                                            warn_independent_sampling=False)
+        return optuna.samplers.CmaEsSampler(
+            source_trials=first if len(first) >= 10 else None,
+            seed=seed,
+            popsize=popsize,
+            n_startup_trials=0,
+            independent_sampler=optuna.samplers.RandomSampler(seed=seed + 1),
+            warn_independent_sampling=False,
+        )
 
 
 def _local_pool(workers: int | None, scn: Scenario):
@@ -509,12 +588,15 @@ def _write_outputs(result: TuneResult, trials, verdicts: list[Verdict], dims) ->
 
     out, settings = result.out, result.settings
     controller, arm = settings["controller"], settings["arm"]
-    head = (f"# ftsmc tune: {controller} on {arm}, {result.trials} trials over {len(result.cases)} cases "
-            f"(seed {settings['seed']});\n# validated at dt = {settings['validate_dt']:g} s: objective "
-            f"{result.verdict.objective:.4f} "
-            f"({'feasible' if result.verdict.feasible else 'INFEASIBLE: ' + '; '.join(result.verdict.violations)})\n")
-    atomic_write_text(out / "best.toml", head + tomli_w.dumps({"controller": controller,
-                                                               "params": json_ready(result.params)}))
+    head = (
+        f"# ftsmc tune: {controller} on {arm}, {result.trials} trials over {len(result.cases)} cases "
+        f"(seed {settings['seed']});\n# validated at dt = {settings['validate_dt']:g} s: objective "
+        f"{result.verdict.objective:.4f} "
+        f"({'feasible' if result.verdict.feasible else 'INFEASIBLE: ' + '; '.join(result.verdict.violations)})\n"
+    )
+    atomic_write_text(
+        out / "best.toml", head + tomli_w.dumps({"controller": controller, "params": json_ready(result.params)})
+    )
     _trials_table(trials, verdicts, dims, out / "trials.parquet")
     _figures(trials, verdicts, out)
     atomic_write_text(out / "report.md", report(result))
@@ -528,10 +610,19 @@ def _trials_table(trials, verdicts: list[Verdict], dims, path: Path) -> None:
 
     rows = []
     for t, v in zip(trials, verdicts):
-        rows.append({"number": t.number, "state": t.state.name, "value": t.value, "objective": v.objective,
-                     "feasible": v.feasible, "chattering": v.chattering, "effort_ratio": v.effort_ratio,
-                     "violations": "; ".join(v.violations),
-                     **{f"param_{d.name}": t.params.get(d.name) for d in dims}})
+        rows.append(
+            {
+                "number": t.number,
+                "state": t.state.name,
+                "value": t.value,
+                "objective": v.objective,
+                "feasible": v.feasible,
+                "chattering": v.chattering,
+                "effort_ratio": v.effort_ratio,
+                "violations": "; ".join(v.violations),
+                **{f"param_{d.name}": t.params.get(d.name) for d in dims},
+            }
+        )
     with atomic_path(path) as tmp:
         pq.write_table(pa.Table.from_pylist(rows), tmp)
 
@@ -568,8 +659,10 @@ def _figures(trials, verdicts: list[Verdict], out: Path) -> None:
 
     J = np.array([x.objective for x in verdicts])
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
-    for ax, key, label in ((axes[0], "chattering", "mean log10(torque variation / reference gains')"),
-                           (axes[1], "effort_ratio", "largest late |τ| / effort limit")):
+    for ax, key, label in (
+        (axes[0], "chattering", "mean log10(torque variation / reference gains')"),
+        (axes[1], "effort_ratio", "largest late |τ| / effort limit"),
+    ):
         c = np.array([getattr(x, key) for x in verdicts])
         pts = np.stack([J, c], axis=1)
         pts[~feas] = np.nan
@@ -592,14 +685,19 @@ def report(result: TuneResult, title: bool = True) -> str:
     settings = result.settings
     controller, arm = settings["controller"], settings["arm"]
     lines = ([f"# ftsmc tune: {controller} on {arm}", ""] if title else []) + [
-             f"{result.trials} trials (seed {settings['seed']}, CMA-ES after {settings['startup']} random, "
-             f"{settings['population']} a generation), {len(result.cases)} search cases at dt = {settings['dt']:g} s "
-             f"(best value {result.search_value:.4f}), validated at dt = {settings['validate_dt']:g} s on those and "
-             f"{len(result.heldout)} held-out cases; T = {settings['T']:g} s.", "",
-             "Objective ½ (mean + worst) of log10 late RMS [rad], validated: search cases "
-             + _verdict_text(result.verdict)
-             + ("" if result.heldout_verdict is None else "; held-out cases " + _verdict_text(result.heldout_verdict))
-             + ".", "", "| parameter | reference | tuned |", "|---|---|---|"]
+        f"{result.trials} trials (seed {settings['seed']}, CMA-ES after {settings['startup']} random, "
+        f"{settings['population']} a generation), {len(result.cases)} search cases at dt = {settings['dt']:g} s "
+        f"(best value {result.search_value:.4f}), validated at dt = {settings['validate_dt']:g} s on those and "
+        f"{len(result.heldout)} held-out cases; T = {settings['T']:g} s.",
+        "",
+        "Objective ½ (mean + worst) of log10 late RMS [rad], validated: search cases "
+        + _verdict_text(result.verdict)
+        + ("" if result.heldout_verdict is None else "; held-out cases " + _verdict_text(result.heldout_verdict))
+        + ".",
+        "",
+        "| parameter | reference | tuned |",
+        "|---|---|---|",
+    ]
     refp = CONTROLLERS[controller].Params(**settings["reference"]).to_dict()
     for k, v in result.params.items():
         lines.append(f"| {k} | {refp.get(k)} | {v:.6g} |" if isinstance(v, float) else f"| {k} | {refp.get(k)} | {v} |")
@@ -615,11 +713,14 @@ def report_table(result: TuneResult) -> str:
     """The per-case table of a tune: the reference and the tuned gains on every search and held-out case."""
     best, ref = result.rows["best"], result.rows["reference"]
     names = result.cases + result.heldout
-    lines = [f"Per case at dt = {result.settings['validate_dt']:g} s: late RMS error [rad] (second half), worst "
-             "joint's torque variation [N·m/s] over the second half, largest |τ|/effort limit over the second half; "
-             "held-out cases were never seen by the search.", "",
-             "| case | set | reference RMS | tuned RMS | reference variation | tuned variation | tuned |τ|/limit |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        f"Per case at dt = {result.settings['validate_dt']:g} s: late RMS error [rad] (second half), worst "
+        "joint's torque variation [N·m/s] over the second half, largest |τ|/effort limit over the second half; "
+        "held-out cases were never seen by the search.",
+        "",
+        "| case | set | reference RMS | tuned RMS | reference variation | tuned variation | tuned |τ|/limit |",
+        "|---|---|---|---|---|---|---|",
+    ]
 
     def f(r, k, fmt):
         v = r.get(k) if r.get("status") == "ok" else None
@@ -627,14 +728,35 @@ def report_table(result: TuneResult) -> str:
 
     for i, name in enumerate(names):
         b, r = best[i], ref[i]
-        lines.append(f"| {name} | {'search' if i < len(result.cases) else 'held out'} | "
-                     f"{cmp.cell(r)} | {cmp.cell(b)} | "
-                     f"{f(r, 'worst_torque_variation', '.3g')} | {f(b, 'worst_torque_variation', '.3g')} | "
-                     f"{f(b, 'effort_ratio_late', '.3f')} |")
-    lines += ["", "Cells as in `ftsmc compare`: `flails` above 1 rad, `saturated` at the torque limit more than half "
-                  "the run, `×` failed, `!` a limit reached (or an adaptive gain ran away), `~` chattering.", ""]
+        lines.append(
+            f"| {name} | {'search' if i < len(result.cases) else 'held out'} | "
+            f"{cmp.cell(r)} | {cmp.cell(b)} | "
+            f"{f(r, 'worst_torque_variation', '.3g')} | {f(b, 'worst_torque_variation', '.3g')} | "
+            f"{f(b, 'effort_ratio_late', '.3f')} |"
+        )
+    lines += [
+        "",
+        "Cells as in `ftsmc compare`: `flails` above 1 rad, `saturated` at the torque limit more than half "
+        "the run, `×` failed, `!` a limit reached (or an adaptive gain ran away), `~` chattering.",
+        "",
+    ]
     return "\n".join(lines)
 
 
-__all__ = ["CHATTERING_FACTOR", "Dimension", "ERROR_FLOOR", "FAILED_RAD", "STARTUP", "TuneResult", "VALIDATE_DT",
-           "Verdict", "judge", "pareto_front", "reference_params", "report", "report_table", "search_space", "tune"]
+__all__ = [
+    "CHATTERING_FACTOR",
+    "Dimension",
+    "ERROR_FLOOR",
+    "FAILED_RAD",
+    "STARTUP",
+    "TuneResult",
+    "VALIDATE_DT",
+    "Verdict",
+    "judge",
+    "pareto_front",
+    "reference_params",
+    "report",
+    "report_table",
+    "search_space",
+    "tune",
+]

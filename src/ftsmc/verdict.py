@@ -13,7 +13,7 @@ Each warning is a plain dict with at least ``kind``, ``joint`` (where it applies
   its velocity limit [rad/s] (``peak``, ``limit``, ``first_t`` [s]);
 - ``chattering``: over the second half of the run, the RMS of a joint's torque content above
   :data:`~ftsmc.metrics.CHATTER_CUTOFF_HZ` (the ripple, ``sqrt(torque_hf_share · variance)``) is at
-  least :data:`CHATTER_RIPPLE` of its late peak |τ|, and sustained: the torque's total variation per
+  least :data:`CHATTER_RIPPLE` of its late peak ``|τ|``, and sustained: the torque's total variation per
   second is at least ``2 · cutoff · ripple``, a quarter of that of a sine of that RMS at the cutoff
   (a few isolated steps carry high-frequency power too, but little variation) (``share``,
   ``ripple`` [N·m], ``variation`` [N·m/s]);
@@ -39,8 +39,15 @@ from .metrics import CHATTER_CUTOFF_HZ, chattering, late_start
 
 #: the tolerance of ``not_settled`` in a result's own warnings [rad] (the metrics' default ``error_tol``)
 DEFAULT_ERROR_TOL = 1e-2
-KINDS = ("not_settled", "torque_saturated", "effort_limit", "position_limit", "velocity_limit", "chattering",
-         "adaptive_runaway")
+KINDS = (
+    "not_settled",
+    "torque_saturated",
+    "effort_limit",
+    "position_limit",
+    "velocity_limit",
+    "chattering",
+    "adaptive_runaway",
+)
 #: ``chattering``: the least RMS ripple above the cutoff, as a share of the joint's late peak torque
 CHATTER_RIPPLE = 0.02
 #: ``adaptive_runaway``: the least growth of an adaptive gain while clipped, and the least clipped share
@@ -65,11 +72,13 @@ def _limit(meta_limits: dict[str, Any], key: str, n: int) -> np.ndarray:
 
 def _adaptation_hint(meta: dict[str, Any]) -> str:
     ctrl = meta.get("controller") if isinstance(meta.get("controller"), dict) else {}
-    params = ctrl.get("params") if isinstance(ctrl.get("params"), dict) else {}
-    rate = params.get("adaptation_rate")
+    params = ctrl.get("params") if isinstance(ctrl.get("params"), dict) else {}  # type: ignore[union-attr]
+    rate = params.get("adaptation_rate")  # type: ignore[union-attr]
     if rate is not None:
-        return (f"; the adaptive bound may build up too slowly: raise adaptation_rate (now {rate:g}; e.g. "
-                f"--param adaptation_rate={max(10.0, 10 * float(rate)):g}) or run longer")
+        return (
+            f"; the adaptive bound may build up too slowly: raise adaptation_rate (now {rate:g}; e.g. "
+            f"--param adaptation_rate={max(10.0, 10 * float(rate)):g}) or run longer"
+        )
     return "; run longer, raise the gains, or check the reference is reachable"
 
 
@@ -125,18 +134,31 @@ def _warnings(results, error_tol: float) -> list[list[dict[str, Any]]]:
     for b, j in zip(*np.nonzero(~(E_last <= error_tol))):
         r, final = results[b], E_last[b, j]
         t_end = float(np.asarray(r.t)[-1])
-        out[b].append({"kind": "not_settled", "joint": names[j], "final_error": float(final), "tol": error_tol,
-                       "message": f"{names[j]}: not settled, |e| = {final:.3g} rad > {error_tol:g} rad at the end "
-                                  f"(t = {t_end:.6g} s){_adaptation_hint(r.meta)}"})
+        out[b].append(
+            {
+                "kind": "not_settled",
+                "joint": names[j],
+                "final_error": float(final),
+                "tol": error_tol,
+                "message": f"{names[j]}: not settled, |e| = {final:.3g} rad > {error_tol:g} rad at the end "
+                f"(t = {t_end:.6g} s){_adaptation_hint(r.meta)}",
+            }
+        )
     peak = _over_time(np.max, TAU)
     lim = meta.get("torque_limit")
     if lim is not None:
         lim = np.broadcast_to(np.asarray(lim, dtype=float), (n,))
         for b, j in zip(*np.nonzero(peak >= lim * (1 - 1e-12))):
             share = float(np.mean(TAU[b, :, j] >= lim[j] * (1 - 1e-12)))
-            out[b].append({"kind": "torque_saturated", "joint": names[j], "share": share, "limit": float(lim[j]),
-                           "message": f"{names[j]}: torque at its limit {lim[j]:g} N·m for {100 * share:.3g} % "
-                                      "of the run"})
+            out[b].append(
+                {
+                    "kind": "torque_saturated",
+                    "joint": names[j],
+                    "share": share,
+                    "limit": float(lim[j]),
+                    "message": f"{names[j]}: torque at its limit {lim[j]:g} N·m for {100 * share:.3g} % of the run",
+                }
+            )
         _runaway(results, TAU, lim, out)
     _chattering(results, names, out)
     limits = meta.get("limits") if isinstance(meta.get("limits"), dict) else {}
@@ -144,41 +166,65 @@ def _warnings(results, error_tol: float) -> list[list[dict[str, Any]]]:
         return out
     effort = _limit(limits, "effort", n)
     over = peak > effort * (1 + 1e-9)  # comparisons with nan (no limit) are False, without a warning
-    for b, j in (zip(*np.nonzero(over)) if over.any() else ()):
+    for b, j in zip(*np.nonzero(over)) if over.any() else ():
         share = float(np.mean(TAU[b, :, j] > effort[j] * (1 + 1e-9)))
-        out[b].append({"kind": "effort_limit", "joint": names[j], "peak": float(peak[b, j]),
-                       "limit": float(effort[j]), "share": share,
-                       "message": f"{names[j]}: torque reached {peak[b, j]:.4g} N·m, beyond its URDF effort limit "
-                                  f"{effort[j]:g} N·m ({100 * share:.3g} % of the run); torque_limit = \"urdf\" "
-                                  "clips it there"})
+        out[b].append(
+            {
+                "kind": "effort_limit",
+                "joint": names[j],
+                "peak": float(peak[b, j]),
+                "limit": float(effort[j]),
+                "share": share,
+                "message": f"{names[j]}: torque reached {peak[b, j]:.4g} N·m, beyond its URDF effort limit "
+                f'{effort[j]:g} N·m ({100 * share:.3g} % of the run); torque_limit = "urdf" '
+                "clips it there",
+            }
+        )
     lower, upper = _limit(limits, "lower", n), _limit(limits, "upper", n)
     has_range = np.isfinite(lower).any() or np.isfinite(upper).any()
     vel = _limit(limits, "velocity", n)
     Q = (first.q[None] if len(results) == 1 else np.stack([r.q for r in results])) if has_range else None
-    outside = ((_over_time(np.min, Q) < lower) | (_over_time(np.max, Q) > upper)) if has_range \
+    outside = (
+        ((_over_time(np.min, Q) < lower) | (_over_time(np.max, Q) > upper))  # type: ignore[arg-type]
+        if has_range
         else np.zeros((len(results), n), bool)
-    for b, j in (zip(*np.nonzero(outside)) if outside.any() else ()):
-        t, qj = np.asarray(results[b].t), Q[b, :, j]
+    )
+    for b, j in zip(*np.nonzero(outside)) if outside.any() else ():
+        t, qj = np.asarray(results[b].t), Q[b, :, j]  # type: ignore[index]
         bad = (qj < lower[j]) | (qj > upper[j])
         k = int(np.argmax(np.abs(qj - np.clip(qj, lower[j], upper[j]))))
         first_t = float(t[np.argmax(bad)])
-        out[b].append({"kind": "position_limit", "joint": names[j], "peak": float(qj[k]),
-                       "limit": [float(lower[j]), float(upper[j])], "first_t": first_t,
-                       "message": f"{names[j]}: reached {qj[k]:.4g} rad, outside its limits [{lower[j]:.4g}, "
-                                  f"{upper[j]:.4g}] rad (first at t = {first_t:.4g} s): the real arm cannot take "
-                                  "this pose"})
+        out[b].append(
+            {
+                "kind": "position_limit",
+                "joint": names[j],
+                "peak": float(qj[k]),
+                "limit": [float(lower[j]), float(upper[j])],
+                "first_t": first_t,
+                "message": f"{names[j]}: reached {qj[k]:.4g} rad, outside its limits [{lower[j]:.4g}, "
+                f"{upper[j]:.4g}] rad (first at t = {first_t:.4g} s): the real arm cannot take "
+                "this pose",
+            }
+        )
     if not np.isfinite(vel).any():
         return out
     DQ = first.dq[None] if len(results) == 1 else np.stack([r.dq for r in results])
     speed = _over_time(np.max, np.abs(DQ))
     fast = speed > vel
-    for b, j in (zip(*np.nonzero(fast)) if fast.any() else ()):
+    for b, j in zip(*np.nonzero(fast)) if fast.any() else ():
         t = np.asarray(results[b].t)
         first_t = float(t[np.argmax(np.abs(DQ[b, :, j]) > vel[j])])
-        out[b].append({"kind": "velocity_limit", "joint": names[j], "peak": float(speed[b, j]),
-                       "limit": float(vel[j]), "first_t": first_t,
-                       "message": f"{names[j]}: speed reached {speed[b, j]:.4g} rad/s, beyond its limit {vel[j]:g} "
-                                  f"rad/s (first at t = {first_t:.4g} s)"})
+        out[b].append(
+            {
+                "kind": "velocity_limit",
+                "joint": names[j],
+                "peak": float(speed[b, j]),
+                "limit": float(vel[j]),
+                "first_t": first_t,
+                "message": f"{names[j]}: speed reached {speed[b, j]:.4g} rad/s, beyond its limit {vel[j]:g} "
+                f"rad/s (first at t = {first_t:.4g} s)",
+            }
+        )
     return out
 
 
@@ -195,14 +241,21 @@ def _chattering(results, names: list[str], out: list[list[dict[str, Any]]]) -> N
     with np.errstate(invalid="ignore"):
         ripple = np.sqrt(share * late.var(axis=2))
         flagged = (ripple >= CHATTER_RIPPLE * late_peak) & (late_peak > 0) & (tv >= 2 * CHATTER_CUTOFF_HZ * ripple)
-    for b, j in (zip(*np.nonzero(flagged)) if flagged.any() else ()):
-        out[b].append({"kind": "chattering", "joint": names[j], "share": float(share[b, j]),
-                       "ripple": float(ripple[b, j]), "variation": float(tv[b, j]),
-                       "message": f"{names[j]}: the torque chatters: a ripple of {ripple[b, j]:.3g} N·m RMS above "
-                                  f"{CHATTER_CUTOFF_HZ:g} Hz over the second half ({100 * ripple[b, j] / late_peak[b, j]:.3g} "
-                                  f"% of its peak, {100 * share[b, j]:.3g} % of its power), total variation "
-                                  f"{tv[b, j]:.3g} N·m/s; a boundary layer (boundary_layer, eps) or smaller "
-                                  "switching gains smooth it"})
+    for b, j in zip(*np.nonzero(flagged)) if flagged.any() else ():
+        out[b].append(
+            {
+                "kind": "chattering",
+                "joint": names[j],
+                "share": float(share[b, j]),
+                "ripple": float(ripple[b, j]),
+                "variation": float(tv[b, j]),
+                "message": f"{names[j]}: the torque chatters: a ripple of {ripple[b, j]:.3g} N·m RMS above "
+                f"{CHATTER_CUTOFF_HZ:g} Hz over the second half ({100 * ripple[b, j] / late_peak[b, j]:.3g} "
+                f"% of its peak, {100 * share[b, j]:.3g} % of its power), total variation "
+                f"{tv[b, j]:.3g} N·m/s; a boundary layer (boundary_layer, eps) or smaller "
+                "switching gains smooth it",
+            }
+        )
 
 
 def _runaway(results, TAU: np.ndarray, lim: np.ndarray, out: list[list[dict[str, Any]]]) -> None:
@@ -215,21 +268,29 @@ def _runaway(results, TAU: np.ndarray, lim: np.ndarray, out: list[list[dict[str,
         return
     clipped = (TAU >= lim * (1 - 1e-12)).any(axis=2)  # (runs, N): some joint at its limit
     for b, r in enumerate(results):
-        if r.xc.shape[1] != len(names) or not clipped[b].any():
+        if r.xc.shape[1] != len(names) or not clipped[b].any():  # type: ignore[index]
             continue
-        share = float(np.mean(clipped[b]))
+        share = float(np.mean(clipped[b]))  # type: ignore[index]
         if share < RUNAWAY_CLIPPED:
             continue
-        k = int(np.argmax(clipped[b]))
+        k = int(np.argmax(clipped[b]))  # type: ignore[index]
         for i in hats:
             start, end = float(abs(r.xc[k, i])), float(abs(r.xc[-1, i]))
             if end >= RUNAWAY_GROWTH * max(start, 1.0):
-                out[b].append({"kind": "adaptive_runaway", "joint": names[i], "state": names[i], "start": start,
-                               "end": end, "share": share,
-                               "message": f"{names[i]} ran away while the torque was clipped: {start:.3g} → "
-                                          f"{end:.3g} ({100 * share:.3g} % of the run at the torque limit); lower "
-                                          "adaptation_rate or the gains (ftsmc tune finds gains within the motors' "
-                                          "limits)"})
+                out[b].append(
+                    {
+                        "kind": "adaptive_runaway",
+                        "joint": names[i],
+                        "state": names[i],
+                        "start": start,
+                        "end": end,
+                        "share": share,
+                        "message": f"{names[i]} ran away while the torque was clipped: {start:.3g} → "
+                        f"{end:.3g} ({100 * share:.3g} % of the run at the torque limit); lower "
+                        "adaptation_rate or the gains (ftsmc tune finds gains within the motors' "
+                        "limits)",
+                    }
+                )
 
 
 def format_warnings(warnings: list[dict[str, Any]]) -> str:
@@ -237,4 +298,13 @@ def format_warnings(warnings: list[dict[str, Any]]) -> str:
     return "\n".join(f"warning [{w['kind']}] {w['message']}" for w in warnings)
 
 
-__all__ = ["CHATTER_RIPPLE", "DEFAULT_ERROR_TOL", "KINDS", "RUNAWAY_CLIPPED", "RUNAWAY_GROWTH", "batch_warnings", "format_warnings", "run_warnings"]
+__all__ = [
+    "CHATTER_RIPPLE",
+    "DEFAULT_ERROR_TOL",
+    "KINDS",
+    "RUNAWAY_CLIPPED",
+    "RUNAWAY_GROWTH",
+    "batch_warnings",
+    "format_warnings",
+    "run_warnings",
+]

@@ -91,7 +91,7 @@ def materialize(target: Any = None) -> Any:
         if not getattr(LazyJit, "_typed", False):  # a reference not replaced below still types as its dispatcher
             typeof_impl.register(LazyJit)(lambda val, c: typeof_impl(materialize(val), c))
             _register_stack_empty()
-            LazyJit._typed = True
+            LazyJit._typed = True  # type: ignore[attr-defined]
         for lz in pending:
             lz.dispatcher = numba.njit(**lz.options)(lz.py_func)
         for mod in list(sys.modules.values()):
@@ -149,5 +149,14 @@ def symmetric_from_upper(M, out):
             out[j, i] = M[i, j]
 
 
-__all__ = ["JIT", "LazyJit", "inv_norm_spd", "materialize", "njit", "psi_ratio", "sign", "stack_empty",
-           "symmetric_from_upper"]
+__all__ = [
+    "JIT",
+    "LazyJit",
+    "inv_norm_spd",
+    "materialize",
+    "njit",
+    "psi_ratio",
+    "sign",
+    "stack_empty",
+    "symmetric_from_upper",
+]

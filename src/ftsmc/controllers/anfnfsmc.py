@@ -47,8 +47,9 @@ class ANFNFSMCParams(Params):
     c2: float = gain(2.0, search=(0.1, 100.0))
     r2: float = param(2.5, 1.0, _v.MAX_EXPONENT)
     phi2: float = param(0.6, 0.0, 1.0, hi_open=True)
-    eps: float = param(0.01, 1e-9, 1.0, lo_open=False, hi_open=True, why="so that pi/(2 eps) stays finite",
-                       search=(1e-4, 0.5))
+    eps: float = param(
+        0.01, 1e-9, 1.0, lo_open=False, hi_open=True, why="so that pi/(2 eps) stays finite", search=(1e-4, 0.5)
+    )
     boundary_layer: float = gain(0.0, lo_open=False, search=(1e-6, 1.0))
     adaptation_rate: float = gain(1.0, search=(0.1, 1000.0))
     adaptation: str = choice("paper", ("paper", "per_joint"))
@@ -104,7 +105,7 @@ def nfnfsm_core(y, r, p, out, sbar, at_r1, at_phi1):
         if ae > 1.0:
             gam = r1
             epow = ae ** (r1 - 1.0)
-            sge = ae ** r1 * sign(e)
+            sge = ae**r1 * sign(e)
         else:
             gam = 1.0
             epow = 1.0
@@ -116,12 +117,13 @@ def nfnfsm_core(y, r, p, out, sbar, at_r1, at_phi1):
         eta = r1 if high else phi1
         at = at_r1 if high else at_phi1  # 1/η1, c1^(-1/η1), η1/β, β/η1: computed once
         inv, beta, k, b_eta = p[at], p[at + 1], p[at + 2], p[at + 3]
-        s = e + beta * ag ** inv * sgn_g
+        s = e + beta * ag**inv * sgn_g
         varpi = ag ** (inv - 1.0) if ag > 0.0 else 0.0
         as_ = abs(s)
-        R = (alpha2 * as_ ** r2 + c2 * as_ ** phi2) * sign(s)
-        out[i] = r[2, i] - (k * ag ** (2.0 - inv) * sgn_g + alpha1 * epow * (eta * g + gam * de)
-                            + k * psi_ratio(varpi, eps) * R)
+        R = (alpha2 * as_**r2 + c2 * as_**phi2) * sign(s)
+        out[i] = r[2, i] - (
+            k * ag ** (2.0 - inv) * sgn_g + alpha1 * epow * (eta * g + gam * de) + k * psi_ratio(varpi, eps) * R
+        )
         sb = b_eta * varpi * s
         sbar[i] = sb
         out[n + i] = s
@@ -191,7 +193,7 @@ class ANFNFSMC(Controller):
     kernel = anfnfsmc_kernel
 
     @property
-    def n_states(self) -> int:
+    def n_states(self) -> int:  # type: ignore[override]
         return 3 * self.nv if self.params.adaptation == "per_joint" else 3
 
     def initial_state(self, t0: float, q0: np.ndarray, dq0: np.ndarray, ref0: Any) -> np.ndarray:

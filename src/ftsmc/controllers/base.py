@@ -52,8 +52,12 @@ from ._jit import LazyJit, materialize, symmetric_from_upper
 Ref = tuple[np.ndarray, np.ndarray, np.ndarray]
 Form = Literal["acceleration", "torque"]
 #: nominal-model terms a kernel may ask for, with their size as a function of nv
-MODEL_TERMS: dict[str, Callable[[int], int]] = {"M": lambda n: n * n, "C": lambda n: n * n,
-                                                "h": lambda n: n, "g": lambda n: n}
+MODEL_TERMS: dict[str, Callable[[int], int]] = {
+    "M": lambda n: n * n,
+    "C": lambda n: n * n,
+    "h": lambda n: n,
+    "g": lambda n: n,
+}
 
 
 # ----------------------------------------------------------------------------- parameters
@@ -89,8 +93,16 @@ class Range:
         return f"lie in {'(' if self.lo_open else '['}{lo:g}, {hi:g}{')' if self.hi_open else ']'}"
 
 
-def param(default: float, lo: float | str = -math.inf, hi: float | str = math.inf, *, lo_open: bool = True,
-          hi_open: bool = False, why: str = "", search: tuple[float, float] | None = None) -> Any:
+def param(
+    default: float,
+    lo: float | str = -math.inf,
+    hi: float | str = math.inf,
+    *,
+    lo_open: bool = True,
+    hi_open: bool = False,
+    why: str = "",
+    search: tuple[float, float] | None = None,
+) -> Any:
     """A parameter field with its allowed range, declared once (checked by :class:`Params`).
 
     ``param(1.0, 0, 1e6)`` is ``(0, 1e6]``; ``lo_open`` / ``hi_open`` choose the ends; an end may
@@ -99,9 +111,17 @@ def param(default: float, lo: float | str = -math.inf, hi: float | str = math.in
     (on a log scale where ``hi / lo >= 10``).
     """
     if search is not None:
-        if not (isinstance(search, tuple) and len(search) == 2 and all(isinstance(x, (int, float)) for x in search)
-                and math.isfinite(search[0]) and math.isfinite(search[1]) and search[0] < search[1]):
-            raise TypeError(f"param(search=...) must be a tuple (lo, hi) of finite numbers with lo < hi; got {search!r}")
+        if not (
+            isinstance(search, tuple)
+            and len(search) == 2
+            and all(isinstance(x, (int, float)) for x in search)
+            and math.isfinite(search[0])
+            and math.isfinite(search[1])
+            and search[0] < search[1]
+        ):
+            raise TypeError(
+                f"param(search=...) must be a tuple (lo, hi) of finite numbers with lo < hi; got {search!r}"
+            )
         for x, end, bad in ((search[0], lo, lambda a, b: a < b), (search[1], hi, lambda a, b: a > b)):
             if not isinstance(end, str) and bad(x, end):
                 raise TypeError(f"param(search={search!r}) must lie inside the parameter's range [{lo}, {hi}]")
@@ -116,8 +136,14 @@ def choice(default: str, options: tuple[str, ...]) -> Any:
     return dataclasses.field(default=default, metadata={"choices": tuple(options)})
 
 
-def gain(default: float, lo: float = 0.0, hi: float = _v.MAX_GAIN, *, lo_open: bool = True,
-         search: tuple[float, float] | None = None) -> Any:
+def gain(
+    default: float,
+    lo: float = 0.0,
+    hi: float = _v.MAX_GAIN,
+    *,
+    lo_open: bool = True,
+    search: tuple[float, float] | None = None,
+) -> Any:
     """A gain in ``(lo, hi]`` (default ``(0, 1e6]``: beyond it double precision overflows);
     ``search`` as in :func:`param`."""
     return param(default, lo, hi, lo_open=lo_open, search=search)
@@ -157,7 +183,7 @@ class Params:
         """``(field, options)`` of the choice fields, made once per class."""
         cached = cls.__dict__.get("_choices_cache")
         if cached is None:
-            cached = [(f.name, f.metadata["choices"]) for f in dataclasses.fields(cls) if "choices" in f.metadata]
+            cached = [(f.name, f.metadata["choices"]) for f in dataclasses.fields(cls) if "choices" in f.metadata]  # type: ignore[arg-type]
             type.__setattr__(cls, "_choices_cache", cached)
         return cached
 
@@ -166,12 +192,15 @@ class Params:
         """``(field, range)`` in checking order (fields whose range names other fields last), made once per class."""
         cached = cls.__dict__.get("_ranges_cache")
         if cached is None:
-            fields = [f for f in dataclasses.fields(cls) if "choices" not in f.metadata]
+            fields = [f for f in dataclasses.fields(cls) if "choices" not in f.metadata]  # type: ignore[arg-type]
             for f in fields:
                 if "range" not in f.metadata:
                     raise TypeError(f"{cls.__name__}.{f.name}: declare it with ftsmc.controllers.param(...)")
-            plain = [(f.name, f.metadata["range"]) for f in fields
-                     if not isinstance(f.metadata["range"].lo, str) and not isinstance(f.metadata["range"].hi, str)]
+            plain = [
+                (f.name, f.metadata["range"])
+                for f in fields
+                if not isinstance(f.metadata["range"].lo, str) and not isinstance(f.metadata["range"].hi, str)
+            ]
             rest = [(f.name, f.metadata["range"]) for f in fields if (f.name, f.metadata["range"]) not in plain]
             cached = plain + rest
             type.__setattr__(cls, "_ranges_cache", cached)
@@ -184,15 +213,18 @@ class Params:
     def search_space(cls) -> dict[str, tuple[float, float]]:
         """The parameters ``ftsmc tune`` searches by default and where: ``{field: (lo, hi)}`` of the
         fields declared with ``search=``, in declaration order."""
-        return {f.name: f.metadata["range"].search for f in dataclasses.fields(cls)
-                if "range" in f.metadata and f.metadata["range"].search is not None and f.name not in cls.untuned}
+        return {
+            f.name: f.metadata["range"].search
+            for f in dataclasses.fields(cls)  # type: ignore[arg-type]
+            if "range" in f.metadata and f.metadata["range"].search is not None and f.name not in cls.untuned
+        }
 
     @classmethod
     def names(cls) -> list[str]:
         """Field names, in the order of :meth:`vector`."""
         cached = cls.__dict__.get("_names_cache")
         if cached is None:
-            cached = [f.name for f in dataclasses.fields(cls)]
+            cached = [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
             type.__setattr__(cls, "_names_cache", cached)
         return list(cached)
 
@@ -225,10 +257,15 @@ class Params:
         its index among its options), then what a subclass derives from them (:attr:`derived`)."""
         layout = type(self).__dict__.get("_vector_cache")
         if layout is None:
-            layout = [(f.name, f.metadata.get("choices")) for f in dataclasses.fields(self)]
+            layout = [(f.name, f.metadata.get("choices")) for f in dataclasses.fields(self)]  # type: ignore[arg-type]
             type.__setattr__(type(self), "_vector_cache", layout)
-        return np.array([float(options.index(getattr(self, name))) if options is not None
-                         else float(getattr(self, name)) for name, options in layout], dtype=float)
+        return np.array(
+            [
+                float(options.index(getattr(self, name))) if options is not None else float(getattr(self, name))
+                for name, options in layout
+            ],
+            dtype=float,
+        )
 
 
 # ----------------------------------------------------------------------------- registry
@@ -248,19 +285,24 @@ def _register(cls: type["Controller"]) -> None:
         raise TypeError(f"{where}.Params must be a @dataclass(frozen=True) subclass of ftsmc.controllers.Params")
     kernel = getattr(cls, "kernel", None)
     if not callable(getattr(kernel, "py_func", None)):
-        raise TypeError(f"{where}.kernel must be a numba @njit function kernel(t, y, r, p, m, out) "
-                        f"(see ftsmc.controllers.base); got {kernel!r}")
+        raise TypeError(
+            f"{where}.kernel must be a numba @njit function kernel(t, y, r, p, m, out) "
+            f"(see ftsmc.controllers.base); got {kernel!r}"
+        )
     if cls.form not in ("acceleration", "torque"):
         raise TypeError(f"{where}.form must be 'acceleration' or 'torque'; got {cls.form!r}")
     bad = [t for t in cls.model_terms if t not in MODEL_TERMS]
     if bad or len(set(cls.model_terms)) != len(cls.model_terms):
-        raise TypeError(f"{where}.model_terms must be distinct names from {sorted(MODEL_TERMS)}; "
-                        f"got {cls.model_terms!r}")
+        raise TypeError(
+            f"{where}.model_terms must be distinct names from {sorted(MODEL_TERMS)}; got {cls.model_terms!r}"
+        )
     _check_contract(cls, where, Pcls, kernel)
     old = REGISTRY.get(kind)
     if old is not None and (old.__module__, old.__qualname__) != (cls.__module__, cls.__qualname__):
-        raise ValueError(f"controller kind {kind!r} is already registered by {old.__module__}.{old.__qualname__}; "
-                         f"choose another kind for {where}")
+        raise ValueError(
+            f"controller kind {kind!r} is already registered by {old.__module__}.{old.__qualname__}; "
+            f"choose another kind for {where}"
+        )
     cls._native = None
     REGISTRY[kind] = cls  # a re-definition of the same class (a reloaded module) replaces it
     if type(kernel) is not LazyJit:  # a law written with numba's own njit: numba is imported already, and
@@ -275,22 +317,26 @@ def _check_contract(cls: type, where: str, Pcls: type, kernel: Any) -> None:
     import inspect
 
     try:
-        ranges = Pcls._ranges()
+        ranges = Pcls._ranges()  # type: ignore[attr-defined]
     except TypeError as exc:
         raise TypeError(f"{where}.Params: {exc}") from None
-    names = set(Pcls.names())
+    names = set(Pcls.names())  # type: ignore[attr-defined]
     for name, rng in ranges:
         for end in (rng.lo, rng.hi):
             if isinstance(end, str) and end not in names:
-                raise TypeError(f"{where}.Params.{name}: its range names {end!r}, which is not a field of "
-                                f"{Pcls.__name__} ({', '.join(sorted(names))})")
+                raise TypeError(
+                    f"{where}.Params.{name}: its range names {end!r}, which is not a field of "
+                    f"{Pcls.__name__} ({', '.join(sorted(names))})"
+                )
     try:
         Pcls()
     except FtsmcError as exc:
         raise TypeError(f"{where}.Params: its defaults are refused by its own checks: {exc}") from None
     except Exception as exc:  # noqa: BLE001 - a check() that raises something else is a broken contract
-        raise TypeError(f"{where}.Params: constructing it with its defaults raised {type(exc).__name__}: {exc}; "
-                        "Params.check() must raise ftsmc's ParameterError for a bad value") from None
+        raise TypeError(
+            f"{where}.Params: constructing it with its defaults raised {type(exc).__name__}: {exc}; "
+            "Params.check() must raise ftsmc's ParameterError for a bad value"
+        ) from None
     n = cls.__dict__.get("n_states", getattr(cls, "n_states", 0))
     if not isinstance(n, property) and (isinstance(n, bool) or not isinstance(n, int) or n < 0):
         raise TypeError(f"{where}.n_states must be an integer >= 0 (or a property); got {n!r}")
@@ -374,14 +420,18 @@ def _entry(kernel) -> Any:
         mod = sys.modules.get(modname)
         if mod is None:  # registered under its name: numba's cache finds the module by it
             spec = importlib.util.spec_from_file_location(modname, path)
-            mod = importlib.util.module_from_spec(spec)
+            mod = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
             sys.modules[modname] = mod
-            spec.loader.exec_module(mod)
+            spec.loader.exec_module(mod)  # type: ignore[union-attr]
         return mod.entry
     mod = types.ModuleType(f"ftsmc_entry_{name}")
     mod.__dict__["_kernel"] = kernel  # compiled in memory (numba caches only code that has a file)
-    exec(compile(_ENTRY_SOURCE.format(module=module, name=name, cache=False), f"<ftsmc entry of {module}.{name}>",
-                 "exec"), mod.__dict__)
+    exec(
+        compile(
+            _ENTRY_SOURCE.format(module=module, name=name, cache=False), f"<ftsmc entry of {module}.{name}>", "exec"
+        ),
+        mod.__dict__,
+    )
     return mod.entry
 
 
@@ -389,8 +439,14 @@ def _step_call(ctrl: "Controller"):
     """What :meth:`Controller.step` calls: the compiled loop's ``law`` on the controller's nominal model."""
     loop = _compiled.loop_for(ctrl.nominal, ctrl.nominal, 1)
     terms = _compiled.term_codes(ctrl.model_terms)
-    return (loop.law, type(ctrl).kernel_address(), ctrl.form == "acceleration", terms, ctrl._p,
-            np.empty(2 * ctrl.nv + ctrl.n_states))
+    return (
+        loop.law,
+        type(ctrl).kernel_address(),
+        ctrl.form == "acceleration",
+        terms,
+        ctrl._p,
+        np.empty(2 * ctrl.nv + ctrl.n_states),
+    )
 
 
 # ----------------------------------------------------------------------------- controller
@@ -423,9 +479,11 @@ class Controller(ABC):
         super().__init_subclass__(**kwargs)
         sealed = [m for m in _SEALED if m in cls.__dict__]
         if sealed:
-            raise TypeError(f"{cls.__module__}.{cls.__qualname__} overrides {', '.join(sealed)}, which the "
-                            "simulator never calls (it runs the kernel); put the law in the kernel, or pass a "
-                            "plain callable law(t, q, dq, ref) -> tau to ftsmc.simulate")
+            raise TypeError(
+                f"{cls.__module__}.{cls.__qualname__} overrides {', '.join(sealed)}, which the "
+                "simulator never calls (it runs the kernel); put the law in the kernel, or pass a "
+                "plain callable law(t, q, dq, ref) -> tau to ftsmc.simulate"
+            )
         if "kernel" in cls.__dict__ and not isinstance(cls.__dict__["kernel"], staticmethod):
             cls.kernel = staticmethod(cls.__dict__["kernel"])
         if not cls.__dict__.get("label") and "kind" in cls.__dict__:
@@ -445,7 +503,7 @@ class Controller(ABC):
         elif not isinstance(params, self.Params):
             raise _v.ParameterTypeError("params", f"{self.Params.__name__}", params)
         elif overrides:
-            params = dataclasses.replace(params, **overrides)
+            params = dataclasses.replace(params, **overrides)  # type: ignore[type-var]
         self.nominal = nominal
         self.params = params
         self.nv = nominal.nv
@@ -462,7 +520,7 @@ class Controller(ABC):
             entry = _entry(cls.kernel)
             cls._entry_keep = entry  # the cfunc owns the code at the address: kept as long as the class
             cls._native = int(entry.address)
-        return cls._native
+        return cls._native  # type: ignore[return-value]
 
     # -- protocol ------------------------------------------------------------
     def initial_state(self, t0: float, q0: np.ndarray, dq0: np.ndarray, ref0: Ref) -> np.ndarray:
@@ -486,7 +544,7 @@ class Controller(ABC):
         n, i, views = self.nv, 0, []
         for term in self.model_terms:
             size = MODEL_TERMS[term](n)
-            seg = buf[i:i + size]
+            seg = buf[i : i + size]
             views.append(seg.reshape((n, n)) if size == n * n else seg)
             i += size
         return views
@@ -507,7 +565,7 @@ class Controller(ABC):
     def evaluate(self, t: float, y: np.ndarray, r: np.ndarray, out: np.ndarray) -> None:
         """Fast path: write ``[u, s, ẋ_c]`` for ``y = [q, q̇, x_c]``, ``r = [qd; q̇d; q̈d]`` into ``out``."""
         n = self.nv
-        self.model_terms_into(y[:n], y[n:2 * n], self._m)
+        self.model_terms_into(y[:n], y[n : 2 * n], self._m)
         self.kernel(t, y, r, self._p, self._m, out)
 
     def _checked(self, t, q, dq, ref, xc):
@@ -526,27 +584,30 @@ class Controller(ABC):
         self.evaluate(t, np.concatenate([q, dq, xc]), r, out)
         return q, dq, out, r
 
-    def outputs(self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref,
-                xc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def outputs(
+        self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref, xc: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(τ [N·m], ẋ_c, s)`` at one instant."""
         n = self.nv
         q, dq, out, _ = self._raw(t, q, dq, ref, xc)
         u = out[:n].copy()
         if self.form == "acceleration" and np.all(np.isfinite(u)):
             u = pin.rnea(self.nominal.model, self.nominal.data, self.nominal.configuration(q), dq, u).copy()
-        return u, out[2 * n:].copy(), out[n:2 * n].copy()
+        return u, out[2 * n :].copy(), out[n : 2 * n].copy()
 
-    def command(self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref,
-                xc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def command(
+        self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref, xc: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(a_cmd [rad/s²], ẋ_c, s)`` at one instant (acceleration-form laws)."""
         if self.form != "acceleration":
             raise FtsmcError(f"{self.kind} is a torque-form law: it has no commanded acceleration; use outputs()")
         n = self.nv
         _, _, out, _ = self._raw(t, q, dq, ref, xc)
-        return out[:n].copy(), out[2 * n:].copy(), out[n:2 * n].copy()
+        return out[:n].copy(), out[2 * n :].copy(), out[n : 2 * n].copy()
 
-    def torque(self, q: np.ndarray, dq: np.ndarray, a_cmd: np.ndarray,
-               torque_path: Literal["rnea", "crba"] = "rnea") -> np.ndarray:
+    def torque(
+        self, q: np.ndarray, dq: np.ndarray, a_cmd: np.ndarray, torque_path: Literal["rnea", "crba"] = "rnea"
+    ) -> np.ndarray:
         """``τ = C0 q̇ + G0 + M0 a_cmd`` [N·m]: one RNEA, or CRBA + nonLinearEffects (the long way)."""
         n = self.nv
         q, dq = _v.vector("q", q, n, "joint positions"), _v.vector("dq", dq, n, "joint velocities")
@@ -558,14 +619,18 @@ class Controller(ABC):
         M0, h0 = self.nominal_terms(q, dq)
         return h0 + M0 @ a_cmd
 
-    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref,
-                 xc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(
+        self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref, xc: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Torque ``τ`` [N·m] and controller-state derivative ``ẋ_c``."""
         tau, dxc, _ = self.outputs(t, q, dq, ref, xc)
         if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(dxc))):
-            raise _v.ParameterError("q, dq", "be states at which the law stays within double precision "
-                                    "(it overflowed: a huge error raised to a high power)",
-                                    np.concatenate([np.ravel(q), np.ravel(dq)]).tolist())
+            raise _v.ParameterError(
+                "q, dq",
+                "be states at which the law stays within double precision "
+                "(it overflowed: a huge error raised to a high power)",
+                np.concatenate([np.ravel(q), np.ravel(dq)]).tolist(),
+            )
         return tau, dxc
 
     def step(self, t: float, y: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -586,22 +651,26 @@ class Controller(ABC):
             ok = call(address, accel, terms, t, y, r, p, buf)
         except (TypeError, ValueError):  # nanobind's dtype/layout check, the loop's size check
             n = self.nv
-            raise ShapeError("y, r", f"float64 arrays of shapes {(2 * n + self.n_states,)} and {(3, n)}",
-                             f"{getattr(y, 'shape', type(y).__name__)} and {getattr(r, 'shape', type(r).__name__)}",
-                             "") from None
+            raise ShapeError(
+                "y, r",
+                f"float64 arrays of shapes {(2 * n + self.n_states,)} and {(3, n)}",
+                f"{getattr(y, 'shape', type(y).__name__)} and {getattr(r, 'shape', type(r).__name__)}",
+                "",
+            ) from None
         if not ok:  # the kernel raised: let it raise its own error, from Python
             m = np.zeros(self.n_terms)
-            self.model_terms_into(y[:self.nv], y[self.nv:2 * self.nv], m)
+            self.model_terms_into(y[: self.nv], y[self.nv : 2 * self.nv], m)
             type(self).kernel(float(t), y, r, self._p, m, buf)
-            raise FtsmcError(f"the {self.kind} kernel failed in the compiled code at t = {t:.6g} s but not when "
-                             "called again at the same inputs")
+            raise FtsmcError(
+                f"the {self.kind} kernel failed in the compiled code at t = {t:.6g} s but not when "
+                "called again at the same inputs"
+            )
         return buf
 
-    def sliding_variable(self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref,
-                         xc: np.ndarray) -> np.ndarray:
+    def sliding_variable(self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref, xc: np.ndarray) -> np.ndarray:
         """The controller's sliding variable ``s`` per joint."""
         _, _, out, _ = self._raw(t, q, dq, ref, xc)
-        return out[self.nv:2 * self.nv].copy()
+        return out[self.nv : 2 * self.nv].copy()
 
     # -- nominal terms ---------------------------------------------------------
     def nominal_terms(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-
 from .. import _validate as _v
 from ._jit import JIT, njit
 from .base import Controller, Params, param
@@ -25,7 +24,7 @@ P = ComputedTorqueParams.slots()
 @njit(**JIT)
 def computed_torque_kernel(t, y, r, p, m, out):
     n = r.shape[1]
-    q, dq, qd, dqd, ddqd = y[:n], y[n:2 * n], r[0], r[1], r[2]
+    q, dq, qd, dqd, ddqd = y[:n], y[n : 2 * n], r[0], r[1], r[2]
     kp, kd = p[P.kp], p[P.kd]
     for i in range(n):
         e = q[i] - qd[i]

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-
 from .. import _validate as _v
 from ._jit import JIT, inv_norm_spd, njit, sign
 from .base import Controller, Params, gain, param
@@ -36,11 +35,11 @@ P = Controller1Params.slots()
 def controller1_kernel(t, y, r, p, m, out):
     """Controller 1 (67); ``m`` holds ``M0(q)``, whose ``‖M0⁻¹‖₂ = 1/λmin`` scales ``u_aux``."""
     n = r.shape[1]
-    q, dq, qd, dqd, ddqd = y[:n], y[n:2 * n], r[0], r[1], r[2]
-    inv_norm = inv_norm_spd(m[:n * n].reshape((n, n)))
+    q, dq, qd, dqd, ddqd = y[:n], y[n : 2 * n], r[0], r[1], r[2]
+    inv_norm = inv_norm_spd(m[: n * n].reshape((n, n)))
     kappa1, kappa2, ell1, ell2, a0, a1, a2 = p[P.kappa1], p[P.kappa2], p[P.ell1], p[P.ell2], p[P.a0], p[P.a1], p[P.a2]
     a_cmd = out[:n]
-    s = out[n:2 * n]
+    s = out[n : 2 * n]
     ns2 = 0.0
     nq2 = 0.0
     ndq2 = 0.0
@@ -48,12 +47,13 @@ def controller1_kernel(t, y, r, p, m, out):
         e = q[i] - qd[i]
         de = dq[i] - dqd[i]
         ae, ade = abs(e), abs(de)
-        s[i] = e + ae ** kappa1 * sign(e) + ade ** kappa2 * sign(de)
+        s[i] = e + ae**kappa1 * sign(e) + ade**kappa2 * sign(de)
         ns2 += s[i] * s[i]
         nq2 += q[i] * q[i]
         ndq2 += dq[i] * dq[i]
-        a_cmd[i] = ddqd[i] - ((1.0 + kappa1 * ae ** (kappa1 - 1.0)) * ade ** (2.0 - kappa2) * sign(de) / kappa2
-                              + ell2 * s[i])
+        a_cmd[i] = ddqd[i] - (
+            (1.0 + kappa1 * ae ** (kappa1 - 1.0)) * ade ** (2.0 - kappa2) * sign(de) / kappa2 + ell2 * s[i]
+        )
     uaux = inv_norm * (a0 + a1 * math.sqrt(nq2) + a2 * ndq2)
     ns = math.sqrt(ns2)
     if ns > 0.0:

@@ -35,13 +35,13 @@ P = Controller2Params.slots()
 def controller2_kernel(t, y, r, p, m, out):
     """Controller 2 (68); ``xc = [ω1 (n), ω, Ω(0) (n), t0]``."""
     n = r.shape[1]
-    q, dq, xc, qd, dqd, ddqd = y[:n], y[n:2 * n], y[2 * n:], r[0], r[1], r[2]
+    q, dq, xc, qd, dqd, ddqd = y[:n], y[n : 2 * n], y[2 * n :], r[0], r[1], r[2]
     Gamma, l, nu, k, omega0, omega2 = p[P.Gamma], p[P.l], p[P.nu], p[P.k], p[P.omega0], p[P.omega2]  # noqa: E741
     dec = math.exp(-nu * (t - xc[2 * n + 1]))
     omega = xc[n]
     a_cmd = out[:n]
-    s = out[n:2 * n]
-    dxc = out[2 * n:]
+    s = out[n : 2 * n]
+    dxc = out[2 * n :]
     ns2 = 0.0
     for i in range(n):
         e = q[i] - qd[i]
@@ -50,8 +50,7 @@ def controller2_kernel(t, y, r, p, m, out):
         si = Gamma * (de + l * e - om0 * dec)
         s[i] = si
         ns2 += si * si
-        a_cmd[i] = ddqd[i] - ((l * de + nu * om0 * dec)
-                              + (k * si + omega0 * math.sqrt(abs(si)) * sign(si) + xc[i]))
+        a_cmd[i] = ddqd[i] - ((l * de + nu * om0 * dec) + (k * si + omega0 * math.sqrt(abs(si)) * sign(si) + xc[i]))
         dxc[i] = omega * sign(si)
     dxc[n] = omega2 * math.sqrt(ns2)
     for i in range(n + 1, 2 * n + 2):
@@ -77,7 +76,7 @@ class Controller2(Controller):
     kernel = controller2_kernel
 
     @property
-    def n_states(self) -> int:
+    def n_states(self) -> int:  # type: ignore[override]
         return 2 * self.nv + 2
 
     def state_names(self) -> list[str]:
@@ -87,7 +86,7 @@ class Controller2(Controller):
     def initial_state(self, t0, q0, dq0, ref0: Ref) -> np.ndarray:
         n = self.nv
         xc = np.zeros(self.n_states)
-        xc[n + 1:2 * n + 1] = (dq0 - ref0[1]) + self.params.l * (q0 - ref0[0])
+        xc[n + 1 : 2 * n + 1] = (dq0 - ref0[1]) + self.params.l * (q0 - ref0[0])
         xc[2 * n + 1] = t0
         return xc
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-
 from .. import _validate as _v
 from ._jit import JIT, njit, sign
 from .base import Controller, Params, gain, param
@@ -39,11 +38,11 @@ P = Controller3Params.slots()
 def controller3_kernel(t, y, r, p, m, out):
     """Controller 3 (69)–(70); ``xc = [â0, â1, â2]``."""
     n = r.shape[1]
-    q, dq, xc, qd, dqd, ddqd = y[:n], y[n:2 * n], y[2 * n:], r[0], r[1], r[2]
+    q, dq, xc, qd, dqd, ddqd = y[:n], y[n : 2 * n], y[2 * n :], r[0], r[1], r[2]
     iota1, iota2, vp1, vp2, kappa, xi = p[P.iota1], p[P.iota2], p[P.varphi1], p[P.varphi2], p[P.kappa], p[P.xi]
     u0, u1, u2 = p[P.upsilon0], p[P.upsilon1], p[P.upsilon2]
     a_cmd = out[:n]
-    s = out[n:2 * n]
+    s = out[n : 2 * n]
     nq2 = 0.0
     ndq2 = 0.0
     ns2 = 0.0
@@ -58,12 +57,15 @@ def controller3_kernel(t, y, r, p, m, out):
         de = dq[i] - dqd[i]
         ae, ade = abs(e), abs(de)
         sde = sign(de)
-        si = e + iota1 * ae ** vp1 * sign(e) + iota2 * ade ** vp2 * sde
+        si = e + iota1 * ae**vp1 * sign(e) + iota2 * ade**vp2 * sde
         s[i] = si
         ns2 += si * si
         nde2 += de * de
-        a_cmd[i] = ddqd[i] - (ade ** (2.0 - vp2) * (1.0 + vp1 * iota1 * ae ** (vp1 - 1.0)) * sde / (iota2 * vp2)
-                              + kappa * si + rho * sign(si))
+        a_cmd[i] = ddqd[i] - (
+            ade ** (2.0 - vp2) * (1.0 + vp1 * iota1 * ae ** (vp1 - 1.0)) * sde / (iota2 * vp2)
+            + kappa * si
+            + rho * sign(si)
+        )
     w = math.sqrt(ns2) * math.sqrt(nde2) ** (vp2 - 1.0)
     out[2 * n] = u0 * w
     out[2 * n + 1] = u1 * w * nq

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-
 from ._jit import JIT, njit, stack_empty
 from .anfnfsmc import ANFNFSMC, ANFNFSMCParams, nfnfsm_core, switching
 from .base import gain
@@ -48,7 +47,7 @@ class NFNFSMC(ANFNFSMC):
     kernel = nfnfsmc_kernel
 
     @property
-    def n_states(self) -> int:
+    def n_states(self) -> int:  # type: ignore[override]
         return 0
 
     @property

@@ -60,10 +60,10 @@ def load_plugin(spec: str) -> ModuleType:
     elif not name.isidentifier():
         name = f"ftsmc_plugin_{hashlib.sha1(str(path).encode()).hexdigest()[:8]}"
     mod_spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(mod_spec)
+    module = importlib.util.module_from_spec(mod_spec)  # type: ignore[arg-type]
     sys.modules[name] = module
     try:
-        mod_spec.loader.exec_module(module)
+        mod_spec.loader.exec_module(module)  # type: ignore[union-attr]
     except FtsmcError:
         del sys.modules[name]
         raise
@@ -72,8 +72,10 @@ def load_plugin(spec: str) -> ModuleType:
         raise PluginError(f"plugin {path} failed to import: {type(exc).__name__}: {exc}") from exc
     except SystemExit as exc:  # sys.exit() in a plug-in must not end ftsmc quietly, as if it had succeeded
         del sys.modules[name]
-        raise PluginError(f"plugin {path} tried to exit the interpreter while it was imported "
-                          f"(SystemExit({exc.code!r})); a plug-in defines laws, it does not run a program") from None
+        raise PluginError(
+            f"plugin {path} tried to exit the interpreter while it was imported "
+            f"(SystemExit({exc.code!r})); a plug-in defines laws, it does not run a program"
+        ) from None
     return module
 
 

@@ -61,8 +61,7 @@ class PythonLaw:
         if isinstance(obj, cls):
             return obj
         if not callable(obj):
-            raise ParameterTypeError("controller", "an ftsmc controller or a callable law(t, q, dq, ref) -> tau",
-                                     obj)
+            raise ParameterTypeError("controller", "an ftsmc controller or a callable law(t, q, dq, ref) -> tau", obj)
         return cls(obj, int(getattr(obj, "n_states", 0) or 0))
 
     def initial_state(self, t0: float, q0: np.ndarray, dq0: np.ndarray, ref0: Ref) -> np.ndarray:
@@ -80,8 +79,9 @@ class PythonLaw:
     def _array(self, value: Any, n: int, what: str, t: float) -> np.ndarray:
         return _v.returned(f"controller {self.name!r}", what, value, n, t, ControllerOutputError)
 
-    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref,
-                 xc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(
+        self, t: float, q: np.ndarray, dq: np.ndarray, ref: Ref, xc: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """``(τ [N·m], ẋ)``, checked: shape ``(nv,)`` and ``(n_states,)``, finite."""
         if self.n_states:
             return self.checked(self.law(t, q, dq, ref, xc), q.shape[0], t)
@@ -91,11 +91,12 @@ class PythonLaw:
         """What the law returned at ``t`` (``tau``, or ``(tau, dx)`` with states) as ``(τ, ẋ)``, checked."""
         if self.n_states:
             if not (isinstance(out, (tuple, list)) and len(out) == 2):
-                raise ControllerOutputError(f"controller {self.name!r} returned {type(out).__name__} at "
-                                            f"t = {t:.6g} s; a law with n_states = {self.n_states} returns "
-                                            "(tau, dx)")
-            return (self._array(out[0], nv, "tau", t),
-                    self._array(out[1], self.n_states, "dx", t))
+                raise ControllerOutputError(
+                    f"controller {self.name!r} returned {type(out).__name__} at "
+                    f"t = {t:.6g} s; a law with n_states = {self.n_states} returns "
+                    "(tau, dx)"
+                )
+            return (self._array(out[0], nv, "tau", t), self._array(out[1], self.n_states, "dx", t))
         return self._array(out, nv, "tau", t), np.zeros(0)
 
     def to_dict(self) -> dict[str, Any]:

@@ -8,13 +8,51 @@ checks each claim (a :class:`Claim` with a stable id) against the measurements;
 """
 
 from .claims import evaluate
-from .experiments import (COMPARISON, DESIRED, ERROR_TOL, FIG1_TOL, FINE_TOL, INITIAL_STATES, PARAMETER_SETS, SECTIONS,
-                          SLIDING_TOL, TABLE1, TABLE1_RTOL, experiments, figure1_motions, theorem_bounds)
+from .experiments import (
+    COMPARISON,
+    DESIRED,
+    ERROR_TOL,
+    FIG1_TOL,
+    FINE_TOL,
+    INITIAL_STATES,
+    PARAMETER_SETS,
+    SECTIONS,
+    SLIDING_TOL,
+    TABLE1,
+    TABLE1_RTOL,
+    experiments,
+    figure1_motions,
+    theorem_bounds,
+)
 from .records import CaseOutcome, Claim, PaperReport
 from .report import bounds_markdown, claims_markdown, readme_section, table1_markdown, update_readme, write_tables
 from .run import reproduce, run_case
 
-__all__ = ["COMPARISON", "DESIRED", "ERROR_TOL", "FIG1_TOL", "FINE_TOL", "INITIAL_STATES", "PARAMETER_SETS",
-           "SECTIONS", "SLIDING_TOL", "TABLE1", "TABLE1_RTOL", "CaseOutcome", "Claim", "PaperReport",
-           "bounds_markdown", "claims_markdown", "evaluate", "experiments", "figure1_motions", "readme_section",
-           "reproduce", "run_case", "table1_markdown", "theorem_bounds", "update_readme", "write_tables"]
+__all__ = [
+    "COMPARISON",
+    "DESIRED",
+    "ERROR_TOL",
+    "FIG1_TOL",
+    "FINE_TOL",
+    "INITIAL_STATES",
+    "PARAMETER_SETS",
+    "SECTIONS",
+    "SLIDING_TOL",
+    "TABLE1",
+    "TABLE1_RTOL",
+    "CaseOutcome",
+    "Claim",
+    "PaperReport",
+    "bounds_markdown",
+    "claims_markdown",
+    "evaluate",
+    "experiments",
+    "figure1_motions",
+    "readme_section",
+    "reproduce",
+    "run_case",
+    "table1_markdown",
+    "theorem_bounds",
+    "update_readme",
+    "write_tables",
+]

@@ -26,8 +26,14 @@ class Claim:
     tolerance: str
 
     def to_dict(self) -> dict[str, Any]:
-        return {"id": self.id, "claim": self.text, "passed": self.passed, "measured": self.measured,
-                "tolerance": self.tolerance, "section": self.section}
+        return {
+            "id": self.id,
+            "claim": self.text,
+            "passed": self.passed,
+            "measured": self.measured,
+            "tolerance": self.tolerance,
+            "section": self.section,
+        }
 
 
 @dataclass
@@ -72,13 +78,17 @@ class PaperReport:
         return sum(1 for c in self.claims if c.passed)
 
     def summary(self) -> str:
-        lines = [f"ftsmc paper: wrote {len(self.files)} files to {self.out} in {self.wall_s:.0f} s",
-                 f"claims: {self.n_passed} of {len(self.claims)} passed"]
+        lines = [
+            f"ftsmc paper: wrote {len(self.files)} files to {self.out} in {self.wall_s:.0f} s",
+            f"claims: {self.n_passed} of {len(self.claims)} passed",
+        ]
         for c in self.claims:
             lines.append(f"  [{'PASS' if c.passed else 'FAIL'}] {c.text}")
         runs = [o for cases in self.outcomes.values() for o in cases.values() if o.result is not None]
-        warned = [(o, w) for o in runs for w in o.result.warnings]
-        lines.append(f"warnings: {len(warned)} in {len(runs)} runs" if warned else f"warnings: none in {len(runs)} runs")
+        warned = [(o, w) for o in runs for w in o.result.warnings]  # type: ignore[union-attr]
+        lines.append(
+            f"warnings: {len(warned)} in {len(runs)} runs" if warned else f"warnings: none in {len(runs)} runs"
+        )
         for o, w in warned:
             lines.append(f"  {o.section} {o.case}: warning [{w['kind']}] {w['message']}")
         return "\n".join(lines)

@@ -29,32 +29,49 @@ def _cell(text: str) -> str:
 
 
 def table1_markdown(rows: list[dict[str, Any]]) -> str:
-    lines = ["| controller | joint | IAE | paper IAE | Δ | ITAE | paper ITAE | Δ |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| controller | joint | IAE | paper IAE | Δ | ITAE | paper ITAE | Δ |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
-        lines.append(f"| {COMPARISON[r['controller']]} | {r['joint']} | {r['iae']:.4f} | {r['paper_iae']:.4f} | "
-                     f"{_rel(r['iae'], r['paper_iae']):+.1%} | {r['itae']:.4f} | {r['paper_itae']:.4f} | "
-                     f"{_rel(r['itae'], r['paper_itae']):+.1%} |")
+        lines.append(
+            f"| {COMPARISON[r['controller']]} | {r['joint']} | {r['iae']:.4f} | {r['paper_iae']:.4f} | "
+            f"{_rel(r['iae'], r['paper_iae']):+.1%} | {r['itae']:.4f} | {r['paper_itae']:.4f} | "
+            f"{_rel(r['itae'], r['paper_itae']):+.1%} |"
+        )
     return "\n".join(lines) + "\n"
 
 
 def claims_markdown(claims: list[Claim]) -> str:
     n = sum(c.passed for c in claims)
-    lines = [f"{n} of {len(claims)} claims of Section 5 passed.", "",
-             "| | claim | measured | tolerance |", "|---|---|---|---|"]
+    lines = [
+        f"{n} of {len(claims)} claims of Section 5 passed.",
+        "",
+        "| | claim | measured | tolerance |",
+        "|---|---|---|---|",
+    ]
     fine = []
     for c in claims:
-        lines.append(f"| {'✅' if c.passed else '❌'} | {_cell(c.text)} | {_cell(_measured_txt(c.measured))} | "
-                     f"{_cell(c.tolerance)} |")
+        lines.append(
+            f"| {'✅' if c.passed else '❌'} | {_cell(c.text)} | {_cell(_measured_txt(c.measured))} | "
+            f"{_cell(c.tolerance)} |"
+        )
         m = c.measured if isinstance(c.measured, dict) else {}
         for k, v in m.items():
             if k.endswith("at_1e-3") and isinstance(v, dict):
                 what = "settling" if k.startswith("settling") else "reaching"
-                fine.append(f"- {c.section} {what} times with the finer band {FINE_TOL:g} rad: "
-                            + ", ".join(f"{kk} {_fmt(vv)} s" for kk, vv in v.items()))
+                fine.append(
+                    f"- {c.section} {what} times with the finer band {FINE_TOL:g} rad: "
+                    + ", ".join(f"{kk} {_fmt(vv)} s" for kk, vv in v.items())
+                )
     if fine:
-        lines += ["", "The same runs measured with a finer band (not used for pass/fail; large initial errors "
-                  "take longer to settle into it):", "", *fine]
+        lines += [
+            "",
+            "The same runs measured with a finer band (not used for pass/fail; large initial errors "
+            "take longer to settle into it):",
+            "",
+            *fine,
+        ]
     return "\n".join(lines) + "\n"
 
 
@@ -76,11 +93,15 @@ def _measured_txt(m: Any) -> str:
 
 
 def bounds_markdown(rows: list[dict[str, Any]]) -> str:
-    lines = ["| set | measured reaching [s] | Thm 2 Tr [s] | measured convergence [s] | Thm 2 Tr+Ts [s] | "
-             "Thm 1 T1+T2 [s] |", "|---|---|---|---|---|---|"]
+    lines = [
+        "| set | measured reaching [s] | Thm 2 Tr [s] | measured convergence [s] | Thm 2 Tr+Ts [s] | Thm 1 T1+T2 [s] |",
+        "|---|---|---|---|---|---|",
+    ]
     for r in rows:
-        lines.append(f"| {r['set']} | {_fmt(r['measured_reaching_s'])} | {r['thm2_reaching']:.3f} | "
-                     f"{_fmt(r['measured_settling_s'])} | {r['thm2_total']:.3f} | {r['thm1_total']:.3f} |")
+        lines.append(
+            f"| {r['set']} | {_fmt(r['measured_reaching_s'])} | {r['thm2_reaching']:.3f} | "
+            f"{_fmt(r['measured_settling_s'])} | {r['thm2_total']:.3f} | {r['thm1_total']:.3f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -92,36 +113,61 @@ def write_tables(report: PaperReport) -> None:
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(["controller", "joint", "iae", "itae", "paper_iae", "paper_itae"])
         for r in report.table1:
-            w.writerow([r["controller"], r["joint"], f"{r['iae']:.6f}", f"{r['itae']:.6f}", r["paper_iae"],
-                        r["paper_itae"]])
+            w.writerow(
+                [r["controller"], r["joint"], f"{r['iae']:.6f}", f"{r['itae']:.6f}", r["paper_iae"], r["paper_itae"]]
+            )
         report.files.append(atomic_write_text(out / "table1.csv", buf.getvalue()))
-        report.files.append(atomic_write_text(out / "table1.md", "# Table 1, reproduced\n\n"
-                                              "Experiment 5.4, IAE = ∫|e|dt [rad·s] and ITAE = ∫t|e|dt [rad·s²] "
-                                              "over t ∈ [0, 6] s; Δ is the relative difference to the paper.\n\n"
-                                              + table1_markdown(report.table1)))
+        report.files.append(
+            atomic_write_text(
+                out / "table1.md",
+                "# Table 1, reproduced\n\n"
+                "Experiment 5.4, IAE = ∫|e|dt [rad·s] and ITAE = ∫t|e|dt [rad·s²] "
+                "over t ∈ [0, 6] s; Δ is the relative difference to the paper.\n\n" + table1_markdown(report.table1),
+            )
+        )
     if report.bounds:
         report.files.append(atomic_write_text(out / "bounds.csv", csv_text(report.bounds)))
     claims = json_ready([c.to_dict() for c in report.claims])
     report.files.append(atomic_write_text(out / "claims.json", json.dumps(claims, indent=2, ensure_ascii=False) + "\n"))
-    md = ["# Section 5 claims, checked by measurement", "",
-          f"Converged means: the tracking error stays within {ERROR_TOL:g} rad and the sliding variable within "
-          f"{SLIDING_TOL:g} from then on (both joints); Figure 1 uses |x1| <= {FIG1_TOL:g}. "
-          "Bounds use θ = 1 in Theorem 2.", "", claims_markdown(report.claims)]
+    md = [
+        "# Section 5 claims, checked by measurement",
+        "",
+        f"Converged means: the tracking error stays within {ERROR_TOL:g} rad and the sliding variable within "
+        f"{SLIDING_TOL:g} from then on (both joints); Figure 1 uses |x1| <= {FIG1_TOL:g}. "
+        "Bounds use θ = 1 in Theorem 2.",
+        "",
+        claims_markdown(report.claims),
+    ]
     if report.bounds:
-        md += ["", "## Theorem 1 and 2 bounds beside the measured times (Section 5.3)", "",
-               bounds_markdown(report.bounds)]
+        md += [
+            "",
+            "## Theorem 1 and 2 bounds beside the measured times (Section 5.3)",
+            "",
+            bounds_markdown(report.bounds),
+        ]
     report.files.append(atomic_write_text(out / "claims.md", "\n".join(md)))
 
 
 def readme_section(report: PaperReport, figure_rel: str) -> str:
     """The README block regenerated by ``ftsmc paper --readme``."""
-    parts = [f"Reproduced by `ftsmc paper` in {report.wall_s:.0f} s (dt = {_dt_of(report):g} s). "
-             f"{report.n_passed} of {len(report.claims)} claims passed.", ""]
+    parts = [
+        f"Reproduced by `ftsmc paper` in {report.wall_s:.0f} s (dt = {_dt_of(report):g} s). "
+        f"{report.n_passed} of {len(report.claims)} claims passed.",
+        "",
+    ]
     if report.table1:
-        parts += ["**Table 1** (experiment 5.4, IAE [rad·s] and ITAE [rad·s²] over 6 s):", "",
-                  table1_markdown(report.table1)]
-    parts += [f"![Figure 12: tracking errors under the four controllers]({figure_rel})", "",
-              "**Claims of Section 5**:", "", claims_markdown(report.claims)]
+        parts += [
+            "**Table 1** (experiment 5.4, IAE [rad·s] and ITAE [rad·s²] over 6 s):",
+            "",
+            table1_markdown(report.table1),
+        ]
+    parts += [
+        f"![Figure 12: tracking errors under the four controllers]({figure_rel})",
+        "",
+        "**Claims of Section 5**:",
+        "",
+        claims_markdown(report.claims),
+    ]
     if report.bounds:
         parts += ["**Bounds vs measured (5.3)**:", "", bounds_markdown(report.bounds)]
     return "\n".join(parts)

@@ -30,8 +30,9 @@ def run_case(section: str, case: str, scenario: Scenario, plot_dt: float = 1e-3)
     try:
         res = scenario.run()
     except FtsmcError as exc:
-        return CaseOutcome(section, case, scenario, error=f"{type(exc).__name__}: {exc}",
-                           wall_s=time.perf_counter() - t0)
+        return CaseOutcome(
+            section, case, scenario, error=f"{type(exc).__name__}: {exc}", wall_s=time.perf_counter() - t0
+        )
     m = res.metrics(ERROR_TOL, SLIDING_TOL).to_dict()
     fine = res.metrics(FINE_TOL, FINE_TOL)
     late = res.t >= 3.0
@@ -39,12 +40,23 @@ def run_case(section: str, case: str, scenario: Scenario, plot_dt: float = 1e-3)
     rms = np.sqrt(np.mean(res.e[late] ** 2, axis=0)).tolist() if late.any() else None
     k = max(1, int(round(plot_dt / scenario.dt)))
     idx = np.unique(np.r_[np.arange(0, len(res.t), k), len(res.t) - 1])
-    small = Result(**{a: getattr(res, a)[idx] for a in ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")},
-                   meta=res.meta, warnings=run_warnings(res, ERROR_TOL))
+    small = Result(
+        **{a: getattr(res, a)[idx] for a in ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")},
+        meta=res.meta,
+        warnings=run_warnings(res, ERROR_TOL),
+    )
     small.meta["decimated_every"] = k
-    return CaseOutcome(section, case, scenario, metrics=m,
-                       fine={"settling_time": fine.settling_time, "reaching_time": fine.reaching_time},
-                       steady_max_error=steady, steady_rms_error=rms, result=small, wall_s=time.perf_counter() - t0)
+    return CaseOutcome(
+        section,
+        case,
+        scenario,
+        metrics=m,
+        fine={"settling_time": fine.settling_time, "reaching_time": fine.reaching_time},
+        steady_max_error=steady,
+        steady_rms_error=rms,
+        result=small,
+        wall_s=time.perf_counter() - t0,
+    )
 
 
 def _check_only(only: Iterable[str] | str | None) -> list[str]:
@@ -57,9 +69,15 @@ def _check_only(only: Iterable[str] | str | None) -> list[str]:
     return [s for s in SECTIONS if s in items]
 
 
-def reproduce(out: str | os.PathLike = "results/paper", only: Iterable[str] | str | None = None,
-              dt: float = 1e-4, T: float = 6.0, workers: int | None = None,
-              executor: Executor | None = None, progress: bool = True) -> PaperReport:
+def reproduce(
+    out: str | os.PathLike = "results/paper",
+    only: Iterable[str] | str | None = None,
+    dt: float = 1e-4,
+    T: float = 6.0,
+    workers: int | None = None,
+    executor: Executor | None = None,
+    progress: bool = True,
+) -> PaperReport:
     """Run Section 5 and write its figures, Table 1, claims and bounds into ``out``.
 
     Args:
@@ -133,10 +151,30 @@ def _reproduce(out: Path, sections, dt: float, T: float, workers, executor, prog
     evaluate(report, sections)
     write_tables(report)
     report.wall_s = time.perf_counter() - t_start
-    report.files.append(atomic_write_text(out / "summary.json", json.dumps(
-        {"wall_s": report.wall_s, "dt": dt, "T": T, "sections": sections, "claims_passed": report.n_passed,
-         "claims_total": len(report.claims),
-         "runs": {f"{s} {c}": {"wall_s": oc.wall_s, "error": oc.error,
-                               "warnings": oc.result.warnings if oc.result is not None else None}
-                  for s, cs in report.outcomes.items() for c, oc in cs.items()}}, indent=2) + "\n"))
+    report.files.append(
+        atomic_write_text(
+            out / "summary.json",
+            json.dumps(
+                {
+                    "wall_s": report.wall_s,
+                    "dt": dt,
+                    "T": T,
+                    "sections": sections,
+                    "claims_passed": report.n_passed,
+                    "claims_total": len(report.claims),
+                    "runs": {
+                        f"{s} {c}": {
+                            "wall_s": oc.wall_s,
+                            "error": oc.error,
+                            "warnings": oc.result.warnings if oc.result is not None else None,
+                        }
+                        for s, cs in report.outcomes.items()
+                        for c, oc in cs.items()
+                    },
+                },
+                indent=2,
+            )
+            + "\n",
+        )
+    )
     return report

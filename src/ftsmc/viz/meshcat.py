@@ -278,9 +278,11 @@ def robot_of(result, robot: Robot | str | os.PathLike | None = None, package_dir
         except UnknownNameError as exc:
             if exc.kind != "joint" or lock_joints is not None:
                 raise
-            raise FtsmcError(f"{os.fspath(robot)} has no joint {exc.name!r}, which the run locked; the run's joints "
-                             f"are {result.meta.get('joint_names')} (give --lock-joint / lock_joints for this "
-                             "description)") from None
+            raise FtsmcError(
+                f"{os.fspath(robot)} has no joint {exc.name!r}, which the run locked; the run's joints "  # type: ignore[arg-type]
+                f"are {result.meta.get('joint_names')} (give --lock-joint / lock_joints for this "
+                "description)"
+            ) from None
     nv = result.q.shape[1]
     if robot.nv != nv:
         raise FtsmcError(f"robot {robot.name!r} has {robot.nv} joints but the run has {nv}")
@@ -291,8 +293,13 @@ def robot_of(result, robot: Robot | str | os.PathLike | None = None, package_dir
 
 
 #: named camera views: the direction from the centre of the swept volume to the camera (world, z up)
-VIEWS = {"iso": (1.0, -1.0, 0.8), "front": (1.0, 0.0, 0.3), "side": (0.0, -1.0, 0.3), "top": (0.0, -0.05, 1.0),
-         "back": (-1.0, 0.0, 0.3)}
+VIEWS = {
+    "iso": (1.0, -1.0, 0.8),
+    "front": (1.0, 0.0, 0.3),
+    "side": (0.0, -1.0, 0.3),
+    "top": (0.0, -0.05, 1.0),
+    "back": (-1.0, 0.0, 0.3),
+}
 #: tints of the second, third, … runs of a comparison (RGB, drawn translucent)
 TINTS = ((1.0, 0.5, 0.05), (0.1, 0.45, 1.0), (0.1, 0.7, 0.25), (0.85, 0.15, 0.7), (0.55, 0.35, 0.2))
 _OPACITY = 0.35
@@ -306,7 +313,7 @@ def swept_volume(robot: Robot, qs: np.ndarray) -> tuple[list[float], float]:
 
     m, d = robot.model, robot.data
     rows = qs[np.unique(np.linspace(0, len(qs) - 1, min(len(qs), 120)).astype(int))]
-    pts = []
+    pts: list[Any] = []
     for q in rows:
         pin.framesForwardKinematics(m, d, robot.configuration(q))
         pts.extend(f.translation.copy() for f in d.oMf)
@@ -325,14 +332,18 @@ def _view(camera: Any, centre: list[float], radius: float) -> dict[str, Any]:
         camera = "iso"
     if isinstance(camera, str):
         if camera not in VIEWS:
-            raise ParameterError("camera", "be one of " + ", ".join(VIEWS) + " or {'position': [x, y, z], "
-                                 "'target': [x, y, z]}", camera)
+            raise ParameterError(
+                "camera", "be one of " + ", ".join(VIEWS) + " or {'position': [x, y, z], 'target': [x, y, z]}", camera
+            )
         return {"center": centre, "radius": radius, "direction": list(VIEWS[camera])}
     if isinstance(camera, dict):
         unknown = sorted(set(camera) - {"position", "target"})
         if unknown or "position" not in camera:
-            raise ParameterError("camera", "be {'position': [x, y, z], 'target': [x, y, z]} (target optional: the "
-                                 "centre of the motion) [m]", camera)
+            raise ParameterError(
+                "camera",
+                "be {'position': [x, y, z], 'target': [x, y, z]} (target optional: the centre of the motion) [m]",
+                camera,
+            )
         out = {"center": centre, "radius": radius}
         for k in ("position", "target"):
             if k in camera:
@@ -344,7 +355,7 @@ def _view(camera: Any, centre: list[float], radius: float) -> dict[str, Any]:
                 if arr.shape != (3,) or not np.all(np.isfinite(arr)):
                     raise ParameterError(f"camera.{k}", "be three finite numbers [m]", v)
                 out[k] = arr.tolist()
-        if np.allclose(out["position"], out.get("target", centre)):
+        if np.allclose(out["position"], out.get("target", centre)):  # type: ignore[arg-type]
             raise ParameterError("camera.position", "differ from the target", out["position"])
         return out
     raise ParameterError("camera", "be a view name (" + ", ".join(VIEWS) + ") or {'position', 'target'}", camera)
@@ -371,8 +382,14 @@ def _label(result) -> str:
 MAX_FRAMES = 18_000
 
 
-def build_scene(result, robot: Robot | None = None, fps: float = 30.0, camera: Any = None,
-                labels: list[str] | None = None, repetitions: int = 1):
+def build_scene(
+    result,
+    robot: Robot | None = None,
+    fps: float = 30.0,
+    camera: Any = None,
+    labels: list[str] | None = None,
+    repetitions: int = 1,
+):
     """``(window, duration, view, legend)``: the scene of a recording of one run, or of several
     runs of one arm drawn together (the first opaque, the others translucent and tinted),
     time-synchronised, with the animation, in a RecordingWindow."""
@@ -395,15 +412,20 @@ def build_scene(result, robot: Robot | None = None, fps: float = 30.0, camera: A
             raise FtsmcError(f"run {k} cannot share a scene with run 1: {exc}") from None
         a, b = (_arm(x) for x in (results[0], r))
         if a and b and a != b:
-            raise FtsmcError(f"run {k} is of another arm ({b[0]}) than run 1 ({a[0]}): a comparison scene draws "
-                             "runs of one arm")
+            raise FtsmcError(
+                f"run {k} is of another arm ({b[0]}) than run 1 ({a[0]}): a comparison scene draws runs of one arm"
+            )
     t0 = min(float(r.t[0]) for r in results)
     t1 = max(float(r.t[-1]) for r in results)
     frames = (t1 - t0) * fps
     if not frames <= MAX_FRAMES:  # sized before any work: a 20,000 s run at 30 fps is 600,000 frames
-        raise ParameterError("fps", f"give at most {MAX_FRAMES:,} frames over the run's {t1 - t0:.6g} s (it would "
-                             f"take {frames:,.0f}): lower it to {MAX_FRAMES / (t1 - t0):.3g} or less, or replay a "
-                             "shorter run", fps)
+        raise ParameterError(
+            "fps",
+            f"give at most {MAX_FRAMES:,} frames over the run's {t1 - t0:.6g} s (it would "
+            f"take {frames:,.0f}): lower it to {MAX_FRAMES / (t1 - t0):.3g} or less, or replay a "
+            "shorter run",
+            fps,
+        )
     n = max(2, int(np.floor(frames)) + 1)
     tf = t0 + np.arange(n) / fps
     tf = tf[tf <= t1 + 1e-12]
@@ -432,8 +454,14 @@ def build_scene(result, robot: Robot | None = None, fps: float = 30.0, camera: A
     legend = []
     if len(results) > 1:
         names = labels or [_label(r) for r in results]
-        legend = [{"label": str(nm), "color": [0.6, 0.6, 0.6] if k == 0 else list(TINTS[(k - 1) % len(TINTS)]),
-                   "opaque": k == 0} for k, nm in enumerate(names)]
+        legend = [
+            {
+                "label": str(nm),
+                "color": [0.6, 0.6, 0.6] if k == 0 else list(TINTS[(k - 1) % len(TINTS)]),
+                "opaque": k == 0,
+            }
+            for k, nm in enumerate(names)
+        ]
     for k, viz in enumerate(vizs[1:], start=1):
         legend[k]["path"] = ["meshcat", viz.viewerRootNodeName] if legend else None
     return window, float(tf[-1] - tf[0]), view, legend
@@ -459,13 +487,21 @@ def _legend_html(legend: list[dict[str, Any]]) -> str:
     for item in legend:
         r, g, b = (int(255 * c) for c in item["color"])
         style = f"background: rgb({r},{g},{b}); opacity: {1.0 if item['opaque'] else 0.6}"
-        rows.append(f'<div><span style="{style}"></span>{_html.escape(item["label"])}'
-                    f'{"" if item["opaque"] else " (translucent)"}</div>')
+        rows.append(
+            f'<div><span style="{style}"></span>{_html.escape(item["label"])}'
+            f"{'' if item['opaque'] else ' (translucent)'}</div>"
+        )
     return '<div id="ftsmc-legend">' + "".join(rows) + "</div>"
 
 
-def recording_html(result, robot: Robot | None = None, fps: float = 30.0, title: str = "ftsmc replay",
-                   camera: Any = None, labels: list[str] | None = None) -> str:
+def recording_html(
+    result,
+    robot: Robot | None = None,
+    fps: float = 30.0,
+    title: str = "ftsmc replay",
+    camera: Any = None,
+    labels: list[str] | None = None,
+) -> str:
     """A self-contained HTML page that plays ``result`` (or several runs of one arm side by side;
     meshes inlined, no network), framed on the motion (``camera``: a view name of :data:`VIEWS`,
     default ``"iso"``, or ``{"position": [x, y, z], "target": [x, y, z]}`` in metres)."""
@@ -476,14 +512,31 @@ def recording_html(result, robot: Robot | None = None, fps: float = 30.0, title:
     blob = b"".join(struct.pack("<I", len(c)) + c for c in window.commands())
     scene = _script_json(base64.b64encode(gzip.compress(blob, compresslevel=6, mtime=0)).decode("ascii"))
     anim = _script_json(base64.b64encode(window.animation).decode("ascii")) if window.animation else "null"
-    return _PAGE.format(title=_html.escape(title), viewer_js=_viewer_js(), scene=scene,
-                        animation=anim, duration=_script_json(duration), fps=_script_json(float(fps)),
-                        title_js=_script_json(title), view=_script_json(view), legend=_legend_html(legend),
-                        legend_js=_script_json([{"text": i["label"] + ("" if i["opaque"] else " (translucent)"),
-                                                 "color": i["color"], "opaque": i["opaque"]} for i in legend]),
-                        runs=_script_json(max(1, len(legend))),
-                        tints=_script_json([{"path": i["path"], "color": i["color"], "opacity": _OPACITY}
-                                            for i in legend if not i["opaque"]]))
+    return _PAGE.format(
+        title=_html.escape(title),
+        viewer_js=_viewer_js(),
+        scene=scene,
+        animation=anim,
+        duration=_script_json(duration),
+        fps=_script_json(float(fps)),
+        title_js=_script_json(title),
+        view=_script_json(view),
+        legend=_legend_html(legend),
+        legend_js=_script_json(
+            [
+                {
+                    "text": i["label"] + ("" if i["opaque"] else " (translucent)"),
+                    "color": i["color"],
+                    "opaque": i["opaque"],
+                }
+                for i in legend
+            ]
+        ),
+        runs=_script_json(max(1, len(legend))),
+        tints=_script_json(
+            [{"path": i["path"], "color": i["color"], "opacity": _OPACITY} for i in legend if not i["opaque"]]
+        ),
+    )
 
 
 def _as_results(result) -> list:
@@ -493,12 +546,20 @@ def _as_results(result) -> list:
     return [r if isinstance(r, Result) else Result.load(r) for r in items]
 
 
-def record(result, path: str | os.PathLike, robot: Robot | None = None, fps: float = 30.0,
-           title: str = "ftsmc replay", camera: Any = None, labels: list[str] | None = None) -> Path:
+def record(
+    result,
+    path: str | os.PathLike,
+    robot: Robot | None = None,
+    fps: float = 30.0,
+    title: str = "ftsmc replay",
+    camera: Any = None,
+    labels: list[str] | None = None,
+) -> Path:
     """Write :func:`recording_html` to ``path`` atomically. Needs no server and opens no port."""
     results = _as_results(result)
-    return atomic_write_text(path, recording_html(results if len(results) > 1 else results[0], robot, fps, title,
-                                                  camera, labels))
+    return atomic_write_text(
+        path, recording_html(results if len(results) > 1 else results[0], robot, fps, title, camera, labels)
+    )
 
 
 class Replay:
@@ -516,26 +577,45 @@ class Replay:
         labels: the legend's names of the runs (default: each run's controller).
     """
 
-    def __init__(self, result, robot: Robot | None = None, fps: float = 30.0, height: int = 420,
-                 camera: Any = None, labels: list[str] | None = None) -> None:
+    def __init__(
+        self,
+        result,
+        robot: Robot | None = None,
+        fps: float = 30.0,
+        height: int = 420,
+        camera: Any = None,
+        labels: list[str] | None = None,
+    ) -> None:
         self.results = _as_results(result)
         self.fps = fps
-        self.html = recording_html(self.results if len(self.results) > 1 else self.results[0], robot, fps,
-                                   camera=camera, labels=labels)
+        self.html = recording_html(
+            self.results if len(self.results) > 1 else self.results[0], robot, fps, camera=camera, labels=labels
+        )
         self.height = int(height)
         self.t0 = min(float(r.t[0]) for r in self.results)
         self.duration = max(float(r.t[-1]) for r in self.results) - self.t0
 
     def _repr_html_(self) -> str:
-        return (f'<iframe srcdoc="{_html.escape(self.html, quote=True)}" style="width: 100%; '
-                f'height: {self.height}px; border: none"></iframe>')
+        return (
+            f'<iframe srcdoc="{_html.escape(self.html, quote=True)}" style="width: 100%; '
+            f'height: {self.height}px; border: none"></iframe>'
+        )
 
     def save(self, path: str | os.PathLike) -> Path:
         return atomic_write_text(path, self.html)
 
-    def to_video(self, path: str | os.PathLike, *, size: tuple[int, int] = (800, 600), fps: float | None = None,
-                 speed: float = 1.0, camera: Any = None, progress: bool = False, antialias: bool = False,
-                 timeout: float = 60.0) -> Path:
+    def to_video(
+        self,
+        path: str | os.PathLike,
+        *,
+        size: tuple[int, int] = (800, 600),
+        fps: float | None = None,
+        speed: float = 1.0,
+        camera: Any = None,
+        progress: bool = False,
+        antialias: bool = False,
+        timeout: float = 60.0,
+    ) -> Path:
         """Render the recording to ``path`` (``.mp4``, ``.webm`` or ``.gif``) headless: frame ``k``
         shows run time ``t0 + k · speed / fps`` exactly (the timeline is seeked, not filmed);
         ``round(duration / speed · fps)`` frames. ``camera`` overrides the recording's view;
@@ -551,24 +631,41 @@ class Replay:
         view = self._camera(camera)
         times = render.frame_times(self.t0, self.duration, fps, speed)
         _check_rate("timeout", timeout, 1, 86400, "s")
-        return render.encode(render.render_pngs(self.html, times, size, view, progress, antialias, timeout=timeout),
-                             path, fps)
+        return render.encode(
+            render.render_pngs(self.html, times, size, view, progress, antialias, timeout=timeout), path, fps
+        )
 
-    def still(self, path: str | os.PathLike, at: float = 0.0, *, size: tuple[int, int] = (800, 600),
-              camera: Any = None, antialias: bool = False, timeout: float = 60.0) -> Path:
+    def still(
+        self,
+        path: str | os.PathLike,
+        at: float = 0.0,
+        *,
+        size: tuple[int, int] = (800, 600),
+        camera: Any = None,
+        antialias: bool = False,
+        timeout: float = 60.0,
+    ) -> Path:
         """A PNG of the recording at run time ``at`` [s] (within the run), rendered headless."""
         from .._io import atomic_write_bytes
         from . import render
 
-        if isinstance(at, bool) or not isinstance(at, (int, float)) or not \
-                (self.t0 - 1e-9 <= at <= self.t0 + self.duration + 1e-9):
+        if (
+            isinstance(at, bool)
+            or not isinstance(at, (int, float))
+            or not (self.t0 - 1e-9 <= at <= self.t0 + self.duration + 1e-9)
+        ):
             raise ParameterError("at", f"lie in [{self.t0:g}, {self.t0 + self.duration:g}] s (the run)", at)
         if Path(path).suffix.lower() != ".png":
             raise ParameterError("still", "end in .png", str(path))
         render.check_size(size)
         _check_rate("timeout", timeout, 1, 86400, "s")
-        png = next(iter(render.render_pngs(self.html, [float(at)], size, self._camera(camera), antialias=antialias,
-                                           timeout=timeout)))
+        png = next(
+            iter(
+                render.render_pngs(
+                    self.html, [float(at)], size, self._camera(camera), antialias=antialias, timeout=timeout
+                )
+            )
+        )
         return atomic_write_bytes(path, png)
 
     def _camera(self, camera: Any) -> dict[str, Any] | None:
@@ -605,15 +702,19 @@ class LiveServer:
     """
 
     def __init__(self, timeout: float = 20.0) -> None:
-        self.proc = subprocess.Popen([sys.executable, "-m", "ftsmc.viz._loopback_server", str(os.getpid())],
-                                     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, start_new_session=True,
-                                     text=True)
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "ftsmc.viz._loopback_server", str(os.getpid())],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+            text=True,
+        )
         atexit.register(self.close)
         self.zmq_url = self.web_url = None
         deadline = time.monotonic() + timeout
         try:
             while time.monotonic() < deadline and (self.zmq_url is None or self.web_url is None):
-                line = self.proc.stdout.readline()
+                line = self.proc.stdout.readline()  # type: ignore[union-attr]
                 if not line:
                     break
                 if line.startswith("zmq_url="):
@@ -684,5 +785,18 @@ def replay_live(result, robot: Robot | None = None, fps: float = 30.0, server: L
     return server, viewer
 
 
-__all__ = ["LiveServer", "RecordingWindow", "Replay", "TINTS", "VIEWS", "build_scene", "record", "recording_html",
-           "replay_live", "robot_of", "still", "swept_volume", "video"]
+__all__ = [
+    "LiveServer",
+    "RecordingWindow",
+    "Replay",
+    "TINTS",
+    "VIEWS",
+    "build_scene",
+    "record",
+    "recording_html",
+    "replay_live",
+    "robot_of",
+    "still",
+    "swept_volume",
+    "video",
+]

@@ -32,8 +32,7 @@ def figure1(motions: dict[str, tuple[np.ndarray, np.ndarray]], path: Path) -> Pa
     return save_figure(fig, path)
 
 
-def section_figures(outcomes: dict[str, dict[str, Any]], out: Path,
-                    labels: dict[str, str] | None = None) -> list[Path]:
+def section_figures(outcomes: dict[str, dict[str, Any]], out: Path, labels: dict[str, str] | None = None) -> list[Path]:
     """Figures 2–13 from the runs of each section; ``labels`` maps a case to its legend label
     (default: the case's name)."""
     labels = labels or {}
@@ -46,21 +45,54 @@ def section_figures(outcomes: dict[str, dict[str, Any]], out: Path,
         if not runs:
             continue
         n = first
-        files.append(save_figure(joint_panels(runs, "q", "q{j} [rad]", f"Figure {n}: position tracking performance "
-                                              f"with {what}" if sec != "5.4" else
-                                              f"Figure {n}: position tracking performance under {what}",
-                                              desired=True), out / f"fig{n:02d}.png"))
-        files.append(save_figure(joint_panels(runs, "e", "e{j} [rad]", f"Figure {n + 1}: position tracking errors "
-                                              + (f"with {what}" if sec != "5.4" else f"under {what}")),
-                                 out / f"fig{n + 1:02d}.png"))
+        files.append(
+            save_figure(
+                joint_panels(
+                    runs,
+                    "q",
+                    "q{j} [rad]",
+                    f"Figure {n}: position tracking performance with {what}"
+                    if sec != "5.4"
+                    else f"Figure {n}: position tracking performance under {what}",
+                    desired=True,
+                ),
+                out / f"fig{n:02d}.png",
+            )
+        )
+        files.append(
+            save_figure(
+                joint_panels(
+                    runs,
+                    "e",
+                    "e{j} [rad]",
+                    f"Figure {n + 1}: position tracking errors "
+                    + (f"with {what}" if sec != "5.4" else f"under {what}"),
+                ),
+                out / f"fig{n + 1:02d}.png",
+            )
+        )
         if sec != "5.4":
-            files.append(save_figure(joint_panels(runs, "s", "s{j}", f"Figure {n + 2}: sliding surfaces versus time "
-                                                  f"with {what}"), out / f"fig{n + 2:02d}.png"))
+            files.append(
+                save_figure(
+                    joint_panels(runs, "s", "s{j}", f"Figure {n + 2}: sliding surfaces versus time with {what}"),
+                    out / f"fig{n + 2:02d}.png",
+                )
+            )
         else:
             t_end = max(float(r.t[-1]) for r in runs.values())
             window = (2.0, t_end) if t_end > 2.0 else (t_end / 3.0, t_end)
-            files.append(save_figure(joint_panels(runs, "e", "e{j} [rad]",
-                                                  "Figure 13: zoomed position tracking errors under four controllers "
-                                                  f"(t ∈ [{window[0]:g}, {window[1]:g}] s)", xlim=window, zoom=True),
-                                     out / "fig13.png"))
+            files.append(
+                save_figure(
+                    joint_panels(
+                        runs,
+                        "e",
+                        "e{j} [rad]",
+                        "Figure 13: zoomed position tracking errors under four controllers "
+                        f"(t ∈ [{window[0]:g}, {window[1]:g}] s)",
+                        xlim=window,
+                        zoom=True,
+                    ),
+                    out / "fig13.png",
+                )
+            )
     return files

@@ -27,9 +27,17 @@ def save_figure(fig, path: str | os.PathLike, dpi: int = 130) -> Path:
     return path
 
 
-def joint_panels(runs: dict[str, Any], signal: str, ylabel: str, title: str, *,
-                 desired: bool = False, xlim: tuple[float, float] | None = None,
-                 zoom: bool = False, joints: Sequence[int] | None = None):
+def joint_panels(
+    runs: dict[str, Any],
+    signal: str,
+    ylabel: str,
+    title: str,
+    *,
+    desired: bool = False,
+    xlim: tuple[float, float] | None = None,
+    zoom: bool = False,
+    joints: Sequence[int] | None = None,
+):
     """One panel per joint of ``signal`` (an attribute of a Result: q, e, s, tau, ...) for several runs.
 
     Args:
@@ -139,8 +147,14 @@ def plot_result(result, path: str | os.PathLike | None = None, title: str | None
     if rng is not None:
         k = np.unravel_index(np.argmax(np.abs(result.tau)), result.tau.shape)
         axes[3].set_ylim(*rng)
-        axes[3].text(0.01, 0.95, f"peak |τ| = {abs(result.tau[k]):.3g} N·m at t = {t[k[0]]:.3g} s (off scale)",
-                     transform=axes[3].transAxes, fontsize=7, va="top")
+        axes[3].text(
+            0.01,
+            0.95,
+            f"peak |τ| = {abs(result.tau[k]):.3g} N·m at t = {t[k[0]]:.3g} s (off scale)",
+            transform=axes[3].transAxes,
+            fontsize=7,
+            va="top",
+        )
     if has_xc:
         names = result.meta.get("state_names") or [f"x{i}" for i in range(result.xc.shape[1])]
         units = result.meta.get("state_units") or [""] * result.xc.shape[1]
@@ -152,8 +166,13 @@ def plot_result(result, path: str | os.PathLike | None = None, title: str | None
     for a in axes:
         a.grid(alpha=0.3)
         if len(a.get_lines()) <= 24:
-            a.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, ncol=1 if result.nv <= 8 else 2,
-                     borderaxespad=0.0)
+            a.legend(
+                loc="upper left",
+                bbox_to_anchor=(1.01, 1.0),
+                fontsize=7,
+                ncol=1 if result.nv <= 8 else 2,
+                borderaxespad=0.0,
+            )
     axes[-1].set_xlabel("Time [s]")
     fig.suptitle(run_title(result) if title is None else title, fontsize=10)
     fig.tight_layout()

@@ -29,10 +29,21 @@ from ..errors import BrowserError, FtsmcError, ParameterError
 #: what ``--video`` can write, by file extension
 VIDEO_FORMATS = (".mp4", ".webm", ".gif")
 
-_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-          "--disable-background-networking", "--disable-component-update", "--disable-sync",
-          "--enable-unsafe-swiftshader", "--hide-scrollbars", "--mute-audio", "--disable-extensions",
-          "--remote-debugging-pipe"]
+_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--enable-unsafe-swiftshader",
+    "--hide-scrollbars",
+    "--mute-audio",
+    "--disable-extensions",
+    "--remote-debugging-pipe",
+]
 
 
 def find_chromium() -> str:
@@ -47,8 +58,10 @@ def find_chromium() -> str:
         p = shutil.which(name)
         if p:
             return p
-    raise BrowserError("rendering a video or a still needs Chromium, and none is on PATH: install it "
-                       "(Debian/Ubuntu: apt-get install chromium) or set FTSMC_CHROMIUM to its executable")
+    raise BrowserError(
+        "rendering a video or a still needs Chromium, and none is on PATH: install it "
+        "(Debian/Ubuntu: apt-get install chromium) or set FTSMC_CHROMIUM to its executable"
+    )
 
 
 def _die_with_parent() -> None:  # runs in the child between fork and exec
@@ -81,8 +94,13 @@ class Chromium:
         try:
             self.proc = subprocess.Popen(
                 [exe, *_FLAGS, f"--window-size={size[0]},{size[1]}", f"--user-data-dir={self.profile}", "about:blank"],
-                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                close_fds=False, preexec_fn=_die_with_parent, start_new_session=True)  # fds 3, 4 set up there
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                close_fds=False,
+                preexec_fn=_die_with_parent,
+                start_new_session=True,
+            )  # fds 3, 4 set up there
         finally:
             os.close(cmd_r)
             os.close(res_w)
@@ -97,8 +115,13 @@ class Chromium:
             self.session = self.call("Target.attachToTarget", targetId=page["targetId"], flatten=True)["sessionId"]
             self.call("Page.enable")
             self.call("Runtime.enable")  # the page's own exceptions (Runtime.exceptionThrown) are kept
-            self.call("Emulation.setDeviceMetricsOverride", width=int(size[0]), height=int(size[1]),
-                      deviceScaleFactor=1, mobile=False)
+            self.call(
+                "Emulation.setDeviceMetricsOverride",
+                width=int(size[0]),
+                height=int(size[1]),
+                deviceScaleFactor=1,
+                mobile=False,
+            )
         except BaseException:
             self.close()
             raise
@@ -115,8 +138,10 @@ class Chromium:
             if ready:
                 chunk = os.read(self._r.fileno(), 1 << 20)
                 if not chunk:
-                    raise BrowserError("Chromium exited while rendering"
-                                       + (f" (exit code {self.proc.poll()})" if self.proc.poll() is not None else ""))
+                    raise BrowserError(
+                        "Chromium exited while rendering"
+                        + (f" (exit code {self.proc.poll()})" if self.proc.poll() is not None else "")  # type: ignore[union-attr]
+                    )
                 self._buf += chunk
         msg, self._buf = self._buf.split(b"\0", 1)
         return json.loads(msg)
@@ -132,8 +157,9 @@ class Chromium:
             reply = self._read_message(deadline)
             if reply.get("method") == "Runtime.exceptionThrown":
                 d = reply.get("params", {}).get("exceptionDetails", {})
-                self.page_errors.append(str((d.get("exception") or {}).get("description") or d.get("text"))
-                                        .splitlines()[0])
+                self.page_errors.append(
+                    str((d.get("exception") or {}).get("description") or d.get("text")).splitlines()[0]
+                )
             if reply.get("id") == self._id:
                 if "error" in reply:
                     raise BrowserError(f"Chromium refused {method}: {reply['error'].get('message', reply['error'])}")
@@ -143,7 +169,9 @@ class Chromium:
         r = self.call("Runtime.evaluate", expression=expr, returnByValue=True, awaitPromise=True)
         if "exceptionDetails" in r:
             detail = r["exceptionDetails"]
-            raise BrowserError(f"the page failed: {detail.get('exception', {}).get('description') or detail.get('text')}")
+            raise BrowserError(
+                f"the page failed: {detail.get('exception', {}).get('description') or detail.get('text')}"
+            )
         return r["result"].get("value")
 
     def open(self, url: str, ready: str, timeout: float | None = None) -> None:
@@ -152,9 +180,14 @@ class Chromium:
         deadline = time.monotonic() + (timeout or self.timeout)
         while not self.eval(ready):
             if time.monotonic() > deadline:
-                raise BrowserError(f"the page did not become ready within {timeout or self.timeout:g} s"
-                                   + (f"; the page raised: {self.page_errors[0]}" if self.page_errors else
-                                      " (raise it with --render-timeout)"))
+                raise BrowserError(
+                    f"the page did not become ready within {timeout or self.timeout:g} s"
+                    + (
+                        f"; the page raised: {self.page_errors[0]}"
+                        if self.page_errors
+                        else " (raise it with --render-timeout)"
+                    )
+                )
             time.sleep(0.05)
 
     def screenshot(self) -> bytes:
@@ -211,9 +244,16 @@ def frame_times(t0: float, duration: float, fps: float, speed: float) -> list[fl
 _READY = "window.ftsmc && window.ftsmc.ready === true"
 
 
-def render_pngs(html: str, times: Sequence[float], size: tuple[int, int], camera: dict[str, Any] | None = None,
-                progress: Any = False, antialias: bool = False, browsers: int | None = None,
-                timeout: float = 60.0) -> Iterator[bytes]:
+def render_pngs(
+    html: str,
+    times: Sequence[float],
+    size: tuple[int, int],
+    camera: dict[str, Any] | None = None,
+    progress: Any = False,
+    antialias: bool = False,
+    browsers: int | None = None,
+    timeout: float = 60.0,
+) -> Iterator[bytes]:
     """PNG frames of the recording page ``html`` at the run times ``times``, in order, each
     rendered at its instant and read back from the canvas. ``browsers`` Chromium processes share
     the frames (default 1: software WebGL already uses every core); ``antialias`` renders with
@@ -248,8 +288,9 @@ def render_pngs(html: str, times: Sequence[float], size: tuple[int, int], camera
             except BaseException as exc:  # noqa: BLE001 - handed to the caller
                 done.put((-1, exc))
 
-        threads = [threading.Thread(target=work, args=(k,), daemon=True, name=f"ftsmc-render-{k}")
-                   for k in range(browsers)]
+        threads = [
+            threading.Thread(target=work, args=(k,), daemon=True, name=f"ftsmc-render-{k}") for k in range(browsers)
+        ]
         bar = None
         if progress and len(times) > 1:
             from tqdm.auto import tqdm
@@ -286,13 +327,45 @@ def ffmpeg_exe() -> str:
 
 def _encoder_args(suffix: str) -> list[str]:
     if suffix == ".mp4":
-        return ["-c:v", "libx264", "-pix_fmt", "yuv420p", "-preset", "veryfast", "-crf", "20",
-                "-movflags", "+faststart", "-f", "mp4"]
+        return [
+            "-c:v",
+            "libx264",
+            "-pix_fmt",
+            "yuv420p",
+            "-preset",
+            "veryfast",
+            "-crf",
+            "20",
+            "-movflags",
+            "+faststart",
+            "-f",
+            "mp4",
+        ]
     if suffix == ".webm":
-        return ["-c:v", "libvpx-vp9", "-pix_fmt", "yuv420p", "-b:v", "0", "-crf", "32", "-deadline", "realtime",
-                "-cpu-used", "8", "-f", "webm"]
-    return ["-filter_complex", "[0:v]split[a][b];[a]palettegen=stats_mode=diff[p];[b][p]paletteuse", "-loop", "0",
-            "-f", "gif"]
+        return [
+            "-c:v",
+            "libvpx-vp9",
+            "-pix_fmt",
+            "yuv420p",
+            "-b:v",
+            "0",
+            "-crf",
+            "32",
+            "-deadline",
+            "realtime",
+            "-cpu-used",
+            "8",
+            "-f",
+            "webm",
+        ]
+    return [
+        "-filter_complex",
+        "[0:v]split[a][b];[a]palettegen=stats_mode=diff[p];[b][p]paletteuse",
+        "-loop",
+        "0",
+        "-f",
+        "gif",
+    ]
 
 
 def encode(pngs: Iterator[bytes], path: str | os.PathLike, fps: float) -> Path:
@@ -303,16 +376,34 @@ def encode(pngs: Iterator[bytes], path: str | os.PathLike, fps: float) -> Path:
         raise ParameterError("video", f"end in one of {', '.join(VIDEO_FORMATS)}", str(path))
     exe = ffmpeg_exe()
     with atomic_path(path) as tmp:
-        proc = subprocess.Popen([exe, "-hide_banner", "-loglevel", "error", "-y", "-f", "image2pipe",
-                                 "-framerate", repr(float(fps)), "-c:v", "png", "-i", "-",
-                                 *_encoder_args(suffix), str(tmp)],
-                                stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                start_new_session=True)
+        proc = subprocess.Popen(
+            [
+                exe,
+                "-hide_banner",
+                "-loglevel",
+                "error",
+                "-y",
+                "-f",
+                "image2pipe",
+                "-framerate",
+                repr(float(fps)),
+                "-c:v",
+                "png",
+                "-i",
+                "-",
+                *_encoder_args(suffix),
+                str(tmp),
+            ],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            start_new_session=True,
+        )
         try:
             for png in pngs:
-                proc.stdin.write(png)
-            proc.stdin.close()
-            err = proc.stderr.read().decode(errors="replace")
+                proc.stdin.write(png)  # type: ignore[union-attr]
+            proc.stdin.close()  # type: ignore[union-attr]
+            err = proc.stderr.read().decode(errors="replace")  # type: ignore[union-attr]
             if proc.wait() != 0:
                 raise FtsmcError(f"ffmpeg could not write {path}: {err.strip() or f'exit code {proc.returncode}'}")
         except BaseException:
@@ -323,11 +414,19 @@ def encode(pngs: Iterator[bytes], path: str | os.PathLike, fps: float) -> Path:
         finally:
             for fh in (proc.stdin, proc.stderr):
                 try:
-                    fh.close()
+                    fh.close()  # type: ignore[union-attr]
                 except (OSError, ValueError):
                     pass
     return path
 
 
-__all__ = ["BrowserError", "Chromium", "VIDEO_FORMATS", "check_size", "encode", "find_chromium", "frame_times",
-           "render_pngs"]
+__all__ = [
+    "BrowserError",
+    "Chromium",
+    "VIDEO_FORMATS",
+    "check_size",
+    "encode",
+    "find_chromium",
+    "frame_times",
+    "render_pngs",
+]
