@@ -111,3 +111,18 @@ def test_no_arrow_up_the_layers():
         if n != "ftsmc" and _layer(n) > _layer(m)
     )
     assert not up, "imports up the layers:\n" + "\n".join(up)
+
+
+def test_every_relative_import_names_a_module_of_the_package():
+    """Imports inside functions too: a module moved into a subpackage keeps no import of a sibling
+    that is not there (which only fails when the function runs)."""
+    mods = _modules()
+    bad = []
+    for m, p in mods.items():
+        pkg = m.split(".") if p.name == "__init__.py" else m.split(".")[:-1]
+        for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.level:
+                base = ".".join(pkg[: len(pkg) - node.level + 1] + ([node.module] if node.module else []))
+                if base not in mods:
+                    bad.append(f"{m}:{node.lineno} imports {base}")
+    assert not bad, "\n".join(bad)

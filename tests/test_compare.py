@@ -149,6 +149,6 @@ def test_a_urdf_arm_is_labelled_by_its_name_not_its_path():
     import ftsmc
     from ftsmc import compare as cmp
 
-    urdf = str(Path(ftsmc.robots.__file__).resolve().parents[2] / "robots" / "two_link" / "two_link.urdf")
+    urdf = str(Path(ftsmc.robots.__file__).resolve().parents[3] / "robots" / "two_link" / "two_link.urdf")
     s = cmp.scenarios([urdf], ["nominal"], {"x": ("anfnfsmc", {})})[0]
     assert s.name == "two_link | nominal | x" and cmp.arm_label("panda") == "panda"

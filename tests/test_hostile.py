@@ -104,7 +104,7 @@ def test_a_frame_name_shared_by_a_fixed_joint_and_its_link_resolves_to_the_link(
 
     from ftsmc.cli import main
 
-    src = (Path(ftsmc.robots.__file__).resolve().parents[2] / "robots" / "two_link" / "two_link.urdf").read_text()
+    src = (Path(ftsmc.robots.__file__).resolve().parents[3] / "robots" / "two_link" / "two_link.urdf").read_text()
     urdf = (
         src.replace('<joint name="tip_joint" type="fixed">', '<joint name="hand" type="fixed">')
         .replace('<link name="tip"/>', '<link name="hand"/>')
@@ -362,7 +362,7 @@ def test_a_scheduler_file_that_is_not_json_is_a_one_line_error(tmp_path, capsys)
 def _two_link_urdf() -> str:
     from pathlib import Path
 
-    return (Path(ftsmc.robots.__file__).resolve().parents[2] / "robots" / "two_link" / "two_link.urdf").read_text()
+    return (Path(ftsmc.robots.__file__).resolve().parents[3] / "robots" / "two_link" / "two_link.urdf").read_text()
 
 
 _DUMMY = (

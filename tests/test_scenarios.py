@@ -106,7 +106,7 @@ def test_relative_paths_in_a_scenario_file_are_its_folders(tmp_path, monkeypatch
         "        out[i] = -p[0] * (y[i] - r[0, i])\n        out[n + i] = y[i] - r[0, i]\n\n"
         "class RelPathLaw(Controller):\n    kind = 'test_relpath_law'\n    Params = P\n    kernel = k\n"
     )
-    urdf = Path(ftsmc.robots.__file__).resolve().parents[2] / "robots" / "two_link"
+    urdf = Path(ftsmc.robots.__file__).resolve().parents[3] / "robots" / "two_link"
     shutil.copytree(urdf, d / "arm")
     (d / "scn.toml").write_text(
         'robot = "arm/two_link.urdf"\nplugins = ["my_law.py"]\ncontroller = "test_relpath_law"\nT = 0.05\ndt = 0.001\n'

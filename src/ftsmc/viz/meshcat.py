@@ -94,168 +94,16 @@ def _viewer_js() -> str:
     return path.read_text(encoding="utf-8")
 
 
-_PAGE = """<!DOCTYPE html>
-<html>
-<head><meta charset="utf-8"><title>{title}</title>
-<style>body {{ margin: 0; }} #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
-#ftsmc-legend {{ position: absolute; left: 12px; bottom: 12px; font: 14px sans-serif; color: #222;
-  background: rgba(255, 255, 255, 0.85); padding: 6px 10px; border-radius: 4px; }}
-#ftsmc-legend span {{ display: inline-block; width: 12px; height: 12px; margin-right: 6px; vertical-align: -1px; }}
-</style>
-</head>
-<body>
-<div id="meshcat-pane"></div>
-{legend}
-<script>
-// "#render" in the URL (headless stills and videos): WebGL without multisampling, 3x faster in
-// software rendering
-if (/[#&]render\b/.test(window.location.hash)) {{
-  var getContext = HTMLCanvasElement.prototype.getContext;
-  HTMLCanvasElement.prototype.getContext = function (type, attrs) {{
-    if (/webgl/.test(type)) attrs = Object.assign({{}}, attrs || {{}}, {{antialias: false}});
-    return getContext.call(this, type, attrs);
-  }};
-}}
-</script>
-<script>{viewer_js}</script>
-<script>
-(function () {{
-  function bytes(b64) {{
-    var s = atob(b64), a = new Uint8Array(s.length);
-    for (var i = 0; i < s.length; i++) a[i] = s.charCodeAt(i);
-    return a;
-  }}
-  var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
-  window.viewer = viewer;
-  var anim = {animation};
-  // the scene's commands, gzipped (meshes are most of a recording and compress well) and
-  // length-prefixed, unpacked by the browser's own DecompressionStream
-  function unpack(b64) {{
-    var stream = new Blob([bytes(b64)]).stream().pipeThrough(new DecompressionStream("gzip"));
-    return new Response(stream).arrayBuffer();
-  }}
-  function load(buf) {{
-    var v = new DataView(buf), o = 0;
-    while (o < buf.byteLength) {{
-      var n = v.getUint32(o, true);
-      viewer.handle_command_bytearray(new Uint8Array(buf.slice(o + 4, o + 4 + n)));
-      o += 4 + n;
-    }}
-    tint();
-  }}
-  // the second, third, ... runs of a comparison: their own copies of the materials, tinted, translucent
-  function tint() {{ {tints}.forEach(function (tint) {{
-    viewer.scene_tree.find(tint.path).object.traverse(function (o) {{
-      if (!o.material) return;
-      // a Collada mesh of several materials may hold a multi-material (its .materials) or entries
-      // that are not three.js materials: those are tinted through their parts or left as they are
-      function tinted(m) {{
-        if (m && typeof m.clone !== "function" && Array.isArray(m.materials)) {{
-          m.materials = m.materials.map(tinted);
-          return m;
-        }}
-        if (!m || typeof m.clone !== "function") return m;
-        m = m.clone();
-        if (m.color) m.color.setRGB(tint.color[0], tint.color[1], tint.color[2]);
-        if (m.map) m.map = null;
-        m.opacity = tint.opacity;
-        m.transparent = true;
-        m.depthWrite = false;
-        m.needsUpdate = true;
-        return m;
-      }}
-      var many = Array.isArray(o.material), ms = (many ? o.material : [o.material]).map(tinted);
-      o.material = many ? ms : ms[0];
-    }});
-  }}); }}
-  var api = {{ready: false, duration: {duration}, fps: {fps}, meshes: 0, title: {title_js}, runs: {runs},
-             view: {view},
-             seek: function (t) {{ viewer.animator.pause(); viewer.animator.seek(t); viewer.set_dirty(); }},
-             // the camera: {{position, target}} in the world frame (z up), or a direction from the
-             // centre of the swept volume, at the distance that fits its sphere in the view
-             setView: function (v) {{
-               // meshcat's scene is rotated to z up; its camera (and orbit controls) live in three.js's
-               // world, y up: (x, y, z) of ours is (x, z, -y) there
-               function three(a) {{ return [a[0], a[2], -a[1]]; }}
-               var cam = viewer.camera, c = v.target || v.center, p = v.position;
-               if (!p) {{
-                 var d = v.direction, n = Math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-                 var half = Math.PI * cam.fov / 360, aspect = Math.max(1e-3, cam.aspect || 1);
-                 var fit = Math.min(half, Math.atan(Math.tan(half) * aspect));
-                 var dist = v.radius / Math.sin(fit);
-                 p = [c[0] + dist * d[0] / n, c[1] + dist * d[1] / n, c[2] + dist * d[2] / n];
-               }}
-               var far = 0;
-               for (var i = 0; i < 3; i++) far += (p[i] - c[i]) * (p[i] - c[i]);
-               cam.near = Math.max(0.005, Math.sqrt(far) / 500);
-               cam.far = 10 * Math.sqrt(far) + 10 * (v.radius || 1);
-               var p3 = three(p), c3 = three(c);
-               cam.position.set(p3[0], p3[1], p3[2]);
-               viewer.controls.target.set(c3[0], c3[1], c3[2]);
-               viewer.controls.update();
-               cam.updateProjectionMatrix();
-               api.view = v;
-               viewer.set_dirty();
-             }}}};
-  // one frame at run time t, rendered now and read back from the canvas, the legend drawn on it
-  api.legend = {legend_js};
-  api.frame = function (t, type, quality) {{
-    api.seek(t);
-    viewer.render();
-    viewer.needs_render = false;
-    var src = viewer.renderer.domElement, c = document.createElement("canvas");
-    c.width = src.width;
-    c.height = src.height;
-    var g = c.getContext("2d");
-    g.drawImage(src, 0, 0);
-    if (api.legend.length) {{
-      g.font = "14px sans-serif";
-      var w = 0;
-      for (var i = 0; i < api.legend.length; i++) w = Math.max(w, g.measureText(api.legend[i].text).width);
-      var h = 20 * api.legend.length + 8, x = 12, y = c.height - 12 - h;
-      g.fillStyle = "rgba(255, 255, 255, 0.85)";
-      g.fillRect(x, y, w + 40, h);
-      for (var i = 0; i < api.legend.length; i++) {{
-        var it = api.legend[i], rgb = it.color.map(function (v) {{ return Math.round(255 * v); }});
-        g.globalAlpha = it.opaque ? 1.0 : 0.6;
-        g.fillStyle = "rgb(" + rgb.join(",") + ")";
-        g.fillRect(x + 10, y + 8 + 20 * i, 12, 12);
-        g.globalAlpha = 1.0;
-        g.fillStyle = "#222";
-        g.fillText(it.text, x + 28, y + 19 + 20 * i);
-      }}
-    }}
-    return c.toDataURL(type || "image/png", quality || 0.92);
-  }};
-  window.ftsmc = api;
-  window.addEventListener("resize", function () {{ if (api.view) api.setView(api.view); }});
-  function countMeshes() {{
-    var n = 0;
-    viewer.scene.traverse(function (o) {{ if (o.isMesh) n++; }});
-    return n;
-  }}
-  function start() {{
-    api.meshes = countMeshes();
-    if (api.view) api.setView(api.view);
-    if (anim) viewer.handle_command_bytearray(bytes(anim));
-    var m = /[#&]t=([0-9.eE+-]+)/.exec(window.location.hash);
-    if (m) api.seek(parseFloat(m[1]));
-    api.ready = true;
-  }}
-  // geometry is parsed synchronously by handle_command; wait one frame so it is on the GPU too
-  unpack({scene}).then(function (buf) {{
-    load(buf);
-    requestAnimationFrame(function () {{ requestAnimationFrame(start); }});
-  }}, function (err) {{ api.error = String(err); }});
-  window.addEventListener("hashchange", function () {{
-    var m = /[#&]t=([0-9.eE+-]+)/.exec(window.location.hash);
-    if (m) api.seek(parseFloat(m[1]));
-  }});
-}})();
-</script>
-</body>
-</html>
-"""
+def _page() -> str:
+    """The player page (``player.html`` beside this module, package data): a ``str.format`` template,
+    its literal braces doubled."""
+    global _PAGE
+    if _PAGE is None:
+        _PAGE = Path(__file__).with_name("player.html").read_text(encoding="utf-8")
+    return _PAGE
+
+
+_PAGE: str | None = None
 
 
 def robot_of(result, robot: Robot | str | os.PathLike | None = None, package_dirs=(), lock_joints=None) -> Robot:
@@ -512,7 +360,7 @@ def recording_html(
     blob = b"".join(struct.pack("<I", len(c)) + c for c in window.commands())
     scene = _script_json(base64.b64encode(gzip.compress(blob, compresslevel=6, mtime=0)).decode("ascii"))
     anim = _script_json(base64.b64encode(window.animation).decode("ascii")) if window.animation else "null"
-    return _PAGE.format(
+    return _page().format(
         title=_html.escape(title),
         viewer_js=_viewer_js(),
         scene=scene,
