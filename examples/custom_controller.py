@@ -21,7 +21,11 @@ def main() -> None:
     from ftsmc.viz.plots import joint_panels, save_figure
 
     ap = argparse.ArgumentParser(description="Slotine–Li (a user's law) against ANFNFSMC on UR5")
-    ap.add_argument("--readme", default=None, help="also write the printed table into this page's marked section (docs/your-law.md)")
+    ap.add_argument(
+        "--readme",
+        default=None,
+        help="also write the printed table into this page's marked section (docs/your-law.md)",
+    )
     args = ap.parse_args()
     lines: list[str] = []
 

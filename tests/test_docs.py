@@ -30,8 +30,16 @@ def test_the_readme_is_the_front_door():
     lines = (ROOT / "README.md").read_text(encoding="utf-8").splitlines()
     assert len(lines) <= 250, len(lines)
     text = "\n".join(lines)
-    for page in ("docs/method.md", "docs/paper.md", "docs/your-arm.md", "docs/your-law.md", "docs/tune.md",
-                 "docs/sweeps.md", "docs/videos.md", "docs/tests.md"):
+    for page in (
+        "docs/method.md",
+        "docs/paper.md",
+        "docs/your-arm.md",
+        "docs/your-law.md",
+        "docs/tune.md",
+        "docs/sweeps.md",
+        "docs/videos.md",
+        "docs/tests.md",
+    ):
         assert f"]({page})" in text, page
 
 

@@ -167,7 +167,8 @@ def _parser() -> argparse.ArgumentParser:
         "--readme",
         default=None,
         metavar="PAGE.md",
-        help="also regenerate the marked results section of this page (docs/paper.md; Figure 12 copied to paper/ beside it)",
+        help="also regenerate the marked results section of this page (docs/paper.md; Figure 12 goes to paper/ "
+        "beside it)",
     )
     pp.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -386,7 +387,8 @@ def _parser() -> argparse.ArgumentParser:
         "--readme",
         default=None,
         metavar="PAGE.md",
-        help="also regenerate this page's marked compare section (docs/real-arms.md; the figures go to compare/ beside it)",
+        help="also regenerate this page's marked compare section (docs/real-arms.md; the figures go to compare/ "
+        "beside it)",
     )
     pc.add_argument("--no-progress", action="store_true", help="no progress bar")
 
