@@ -214,3 +214,20 @@ def test_fast_path_equals_the_straightforward_loop(kind, plant, nominal):
     slow = _straightforward(plant, ctrl, PaperExponential(), q0, 0.05, 1e-3, dist)
     y = np.concatenate([fast.q, fast.dq, fast.xc], axis=1)
     np.testing.assert_allclose(y, slow, rtol=1e-12, atol=1e-12 * np.max(np.abs(slow)))
+
+
+def test_options_and_keyword_overrides_are_not_mixed_silently():
+    """An options object holds a run's options; a keyword that would change one of them beside it is an
+    error naming it, not silently ignored."""
+    import ftsmc
+
+    plant, ctrl = ftsmc.paper_two_link(), ftsmc.ANFNFSMC(ftsmc.paper_two_link(True))
+    opts = ftsmc.options.RunOptions(T=0.01, dt=1e-3)
+    res = ftsmc.simulate(plant, ctrl, ftsmc.PaperExponential(), [1, 1], options=opts)
+    assert res.t[-1] == pytest.approx(0.01) and len(res.t) == 11
+    with pytest.raises(
+        ftsmc.ParameterError,
+        match=r"^options must be given alone .*; also given: dt, delay; pass "
+        r"options=dataclasses.replace\(options, ...\)",
+    ):
+        ftsmc.simulate(plant, ctrl, ftsmc.PaperExponential(), [1, 1], options=opts, dt=5e-4, delay=2)

@@ -247,21 +247,22 @@ def simulate_batch(
         raise _v.ParameterTypeError("reference", "callable as reference(t) -> (qd, dqd, ddqd)", reference)
     if ref_nv != nv:
         raise ShapeError("reference", f"{nv} joints (the plant's)", ref_nv, "joints")
+    given = dict(T=T, dt=dt, t0=t0, control_period=control_period, torque_limit=torque_limit, noise_std=noise_std,
+                 log_every=log_every, max_abs_state=max_abs_state, friction=friction, delay=delay)
     if options is None:
-        options = RunOptions(
-            T=T,
-            dt=dt,
-            t0=t0,
-            control_period=control_period,
-            torque_limit=torque_limit,
-            noise_std=noise_std,
-            log_every=log_every,
-            max_abs_state=max_abs_state,
-            friction=friction,
-            delay=delay,
-        )
+        options = RunOptions(**given)
     elif not isinstance(options, RunOptions):
         raise _v.ParameterTypeError("options", "an ftsmc.RunOptions", options)
+    else:  # one source of a run's options: an options object, or the keywords, never both silently
+        both = [k for k, v in given.items() if not _is_default(v, _RUN_DEFAULTS[k])]
+        if both:
+            raise _v.ParameterError(
+                "options",
+                "be given alone (it holds T, dt, t0, control_period, torque_limit, noise_std, log_every, "
+                f"max_abs_state, friction and delay); also given: {', '.join(both)}; pass "
+                "options=dataclasses.replace(options, ...) to change a field",
+                type(options).__name__,
+            )
     T, dt, t0, control_period = options.T, options.dt, options.t0, options.control_period
     n_steps, log_every, max_abs_state = options.n_steps, options.log_every, options.max_abs_state
     limit = options.torque_limits(plant)
@@ -370,6 +371,15 @@ def simulate_batch(
     for res, warned in zip(ok, batch_warnings(ok)):  # judged together: one vectorised pass per check
         res.warnings = warned
     return results
+
+
+#: the defaults of the run options simulate takes as keywords (an ``options=`` object replaces them all)
+_RUN_DEFAULTS = dict(T=6.0, dt=1e-4, t0=0.0, control_period=None, torque_limit=None, noise_std=None, log_every=1,
+                     max_abs_state=1e6, friction=None, delay=0)
+
+
+def _is_default(value: Any, default: Any) -> bool:
+    return value is default or (type(value) is type(default) and value == default)
 
 
 #: the integrator (the tests put their reference loop here to compare the two)
