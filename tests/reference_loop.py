@@ -49,6 +49,7 @@ class _Run:
         self.Y = y0.copy()
         self.limit, self.friction, self.dist = limit, friction, dist
         self.noise = options.noise
+        self.encoder_step = options.encoder_step
         self.noise_now = np.zeros(self.ny)
         self.held, self.held_dxc = np.zeros(nv), np.zeros(self.ny - self.n2)
         self.s_now = np.zeros(nv)
@@ -68,6 +69,9 @@ class _Run:
         nv, n2 = self.nv, self.n2
         if self.noise is not None:
             y = y + self.noise_now
+        if self.encoder_step > 0:  # encoders: each angle rounded to the nearest count (ties to even)
+            y = y.copy()
+            y[:nv] = self.encoder_step * np.rint(y[:nv] / self.encoder_step)
         ctrl = self.ctrl
         if self.compiled:
             Q = _config(self.plant, y[:nv])

@@ -36,6 +36,8 @@ OPTIONS = {
         friction={"viscous": 0.4, "coulomb": [0.3, 0.1]},
         disturbance={"kind": "step", "amplitude": 5.0, "t0": 0.1, "duration": 0.05},
     ),
+    "encoder": dict(control_period=1e-3, sensing={"encoder_counts": 4096}, noise_std=(1e-4, 1e-3), seed=3),
+    "continuous_encoder": dict(sensing={"encoder_counts": 65536}, disturbance="paper"),
     "continuous_noise": dict(
         noise_std=(1e-4, 1e-3), seed=2, disturbance={"kind": "random", "std": 2.0, "bandwidth": 5.0}
     ),

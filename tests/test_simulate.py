@@ -231,3 +231,59 @@ def test_options_and_keyword_overrides_are_not_mixed_silently():
         r"options=dataclasses.replace\(options, ...\)",
     ):
         ftsmc.simulate(plant, ctrl, ftsmc.PaperExponential(), [1, 1], options=opts, dt=5e-4, delay=2)
+
+
+def test_encoders_quantise_what_the_law_reads_not_the_state():
+    """``sensing = {encoder_counts = N}``: every joint angle the law reads is a whole number of counts
+    of 2π/N rad (rounded to the nearest), its velocities are untouched, and the logged state is the
+    true one; bad counts are refused naming the key."""
+    import ftsmc
+
+    plant = ftsmc.paper_two_link()
+    n = 1024
+    step = 2 * math.pi / n
+    seen = []
+
+    def law(t, q, dq, ref):
+        seen.append((q.copy(), dq.copy()))
+        return 40.0 * (ref[0] - q) - 9.0 * dq
+
+    res = ftsmc.simulate(
+        plant,
+        law,
+        ftsmc.Constant([0.3, -0.2]),
+        [1.0, 0.5],
+        T=0.05,
+        dt=1e-3,
+        control_period=2e-3,
+        sensing={"encoder_counts": n},
+    )
+    qs = np.array([q for q, _ in seen])
+    np.testing.assert_allclose(qs / step, np.rint(qs / step), rtol=0, atol=1e-9)
+    assert np.any(np.abs(res.q[1:] / step - np.rint(res.q[1:] / step)) > 1e-3)  # the state is not quantised
+    assert res.meta["sensing"] == {"encoder_counts": n}
+    for bad in (3, 2.5, True, 2**41):
+        with pytest.raises(
+            ftsmc.ParameterError,
+            match=r"^sensing.encoder_counts must be an integer in \[4, 2\^40\] "
+            r"\[counts per revolution\]; got ",
+        ):
+            ftsmc.simulate(
+                plant, law, ftsmc.Constant([0.3, -0.2]), [1.0, 0.5], T=0.01, dt=1e-3, sensing={"encoder_counts": bad}
+            )
+    with pytest.raises(ftsmc.ParameterError, match=r"^sensing.velocity must not be given \(keys: encoder_counts\)"):
+        ftsmc.simulate(
+            plant, law, ftsmc.Constant([0.3, -0.2]), [1.0, 0.5], T=0.01, dt=1e-3, sensing={"velocity": "none"}
+        )
+
+
+def test_a_scenario_reads_its_sensing_table():
+    import ftsmc
+
+    scn = ftsmc.Scenario.from_toml('controller = "anfnfsmc"\nT = 0.02\ndt = 1e-3\n[sensing]\nencoder_counts = 16384\n')
+    assert ftsmc.Scenario.from_toml(scn.to_toml()) == scn
+    assert scn.sensing == {"encoder_counts": 16384}
+    res = scn.run()
+    assert res.meta["sensing"] == {"encoder_counts": 16384}
+    with pytest.raises(ftsmc.ScenarioError, match=r"sensing.encoder_counts"):
+        ftsmc.Scenario.from_dict({"sensing": {"encoder_counts": 0}})

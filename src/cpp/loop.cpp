@@ -83,6 +83,7 @@ struct Options {
   std::vector<double> viscous;        // plant friction [N m s/rad]; empty: none
   std::vector<double> coulomb;        // [N m]
   double smoothing = 1.0;             // Coulomb friction's tanh(v / smoothing) [rad/s]
+  double encoder_step = 0.0;          // the law reads q rounded to multiples of it [rad]; 0: not quantised
 };
 
 // The law, the runs' buffers and the chunk of one call to Loop.run, bound as ftsmc._loop.Job
@@ -117,7 +118,7 @@ struct Run {
   std::vector<int64_t> terms;
   int64_t nv, nq, nc, ny, n2, np, nm, n_chunk, c0, n_steps, hold, delay;
   bool zoh, noise, has_dist, has_limit, has_friction;
-  double dt, max_abs, fric_eps;
+  double dt, max_abs, fric_eps, encoder_step = 0.0;
   const double *tk, *th, *Rk, *Rh, *Dk, *Dh, *NOISE, *P, *limit, *visc, *coul;
   const int64_t *vidx, *qidx, *log_idx;
   const uint8_t* cont;
@@ -283,6 +284,7 @@ class Loop {
     J.visc = opt.viscous.data();
     J.coul = opt.coulomb.data();
     J.fric_eps = opt.smoothing;
+    J.encoder_step = opt.encoder_step;
     J.Y = Y.data();
     J.HELD = job.HELD.data();
     J.HELD_DXC = job.HELD_DXC.data();
@@ -611,6 +613,12 @@ class Loop {
       for (int64_t i = J.n2; i < ny; ++i) S.Ym[i] = y[i] + 0.0;
       y = S.Ym.data();
     }
+    if (J.encoder_step > 0.0) {  // encoders: each angle rounded to the nearest count (ties to even)
+      if (y != S.Ym.data())
+        for (int64_t i = 0; i < ny; ++i) S.Ym[i] = y[i];
+      for (int64_t i = 0; i < nv; ++i) S.Ym[i] = J.encoder_step * std::nearbyint(S.Ym[i] / J.encoder_step);
+      y = S.Ym.data();
+    }
     if (J.py_law || J.py_laws) return python_law(J, S, b, ts, y, r);
     const double* Q = config(J, y, S.Qc);
     if (!J.terms.empty()) model_terms(J, S, Q, y + nv);
@@ -791,7 +799,8 @@ NB_MODULE(_loop, m) {
       .def_rw("torque_limit", &Options::torque_limit)
       .def_rw("viscous", &Options::viscous)
       .def_rw("coulomb", &Options::coulomb)
-      .def_rw("smoothing", &Options::smoothing);
+      .def_rw("smoothing", &Options::smoothing)
+      .def_rw("encoder_step", &Options::encoder_step);
   nb::class_<Job>(m, "Job", "The law, the runs' buffers and the current chunk of one simulate call.")
       .def(nb::init<>())
       .def_rw("kernel", &Job::kernel)

@@ -112,6 +112,7 @@ def loop_options(options, limit, friction) -> Any:
     o.n_steps, o.hold, o.delay = int(options.n_steps), int(options.hold), int(options.delay)
     o.dt, o.max_abs_state = float(options.dt), float(options.max_abs_state)
     o.torque_limit = [] if limit is None else [float(x) for x in limit]
+    o.encoder_step = float(options.encoder_step)
     if friction is not None:
         o.viscous, o.coulomb = [float(x) for x in friction[0]], [float(x) for x in friction[1]]
         o.smoothing = float(friction[2])

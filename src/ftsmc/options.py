@@ -10,6 +10,7 @@ checks run once per run and say ``NAME must …; got VALUE``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -60,6 +61,25 @@ def _friction(f: Any) -> dict[str, Any]:
     return out
 
 
+#: the most counts per revolution an encoder may have (2^40: 5.7e-12 rad per count)
+MAX_ENCODER_COUNTS = 2**40
+
+
+def _sensing(s: Any) -> dict[str, Any]:
+    if not isinstance(s, dict):
+        raise ParameterError("sensing", "be a table (keys: encoder_counts)", s)
+    unknown = sorted(set(s) - {"encoder_counts"})
+    if unknown:
+        raise ParameterError(f"sensing.{unknown[0]}", "not be given (keys: encoder_counts)", s[unknown[0]])
+    out: dict[str, Any] = {}
+    if "encoder_counts" in s:
+        c = s["encoder_counts"]
+        if isinstance(c, bool) or not isinstance(c, (int, np.integer)) or not 4 <= c <= MAX_ENCODER_COUNTS:
+            raise ParameterError("sensing.encoder_counts", "be an integer in [4, 2^40] [counts per revolution]", c)
+        out["encoder_counts"] = int(c)
+    return out
+
+
 @dataclass(frozen=True)
 class RunOptions:
     """Time grid, sampling, limits, noise and logging of one run.
@@ -81,6 +101,10 @@ class RunOptions:
             ``τ_f = −viscous·q̇ − coulomb·tanh(q̇ / smoothing)``; or ``None``.
         delay: the controller sees the state measured this many control periods earlier (an
             integer ≥ 0; > 0 needs ``control_period``).
+        sensing: what the law measures, or ``None`` (the state itself): a table with
+            ``encoder_counts``, the joint encoders' counts per revolution (an integer in [4, 2^40]):
+            the law reads each joint angle quantised to ``2π / encoder_counts`` rad (rounded to the
+            nearest count, after any noise; the logged state is the true one).
     """
 
     T: float = 6.0
@@ -93,6 +117,7 @@ class RunOptions:
     max_abs_state: float = 1e6
     friction: dict[str, Any] | None = None
     delay: int = 0
+    sensing: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -135,6 +160,14 @@ class RunOptions:
         if dl and self.control_period is None:
             raise ParameterError("delay", "be 0 without a control_period (the delay counts control periods)", dl)
         set_("delay", int(dl))
+        if self.sensing is not None:
+            set_("sensing", _sensing(self.sensing))
+
+    @property
+    def encoder_step(self) -> float:
+        """The encoders' resolution ``2π / encoder_counts`` [rad], 0 for no quantisation."""
+        counts = (self.sensing or {}).get("encoder_counts")
+        return 0.0 if counts is None else 2.0 * math.pi / counts
 
     @property
     def n_steps(self) -> int:

@@ -67,6 +67,8 @@ class Scenario:
         friction: the plant's joint friction, unknown to the controller: ``{viscous = …
             [N·m·s/rad], coulomb = … [N·m], smoothing = … [rad/s]}`` (one value or one per joint).
         delay: measurement delay in control periods (needs ``control_period``).
+        sensing: what the law measures: ``{encoder_counts = N}`` quantises the joint angles it reads
+            to ``2π/N`` rad (:class:`~ftsmc.options.RunOptions`); none by default.
     """
 
     robot: str = TWO_LINK
@@ -91,6 +93,7 @@ class Scenario:
     ee_frame: str | None = None
     plugins: tuple[str, ...] = ()
     friction: dict[str, Any] | None = None
+    sensing: dict[str, Any] | None = None
     delay: int = 0
 
     def __post_init__(self) -> None:
@@ -427,10 +430,11 @@ def _check_shared(s: Scenario) -> None:
             log_every=s.log_every,
             friction=s.friction,
             delay=s.delay,
+            sensing=s.sensing,
         )
     except (ParameterError, ParameterTypeError, ShapeError) as exc:
         raise ScenarioError(exc.name, str(exc)) from None
-    for key in ("T", "dt", "control_period", "torque_limit", "noise_std", "log_every", "friction", "delay"):
+    for key in ("T", "dt", "control_period", "torque_limit", "noise_std", "log_every", "friction", "delay", "sensing"):
         set_(key, getattr(opts, key))
     set_("_options", opts)
     set_("mass_scale", _positive_or_list("mass_scale", s.mass_scale, "factors > 0"))

@@ -61,6 +61,7 @@ def simulate(
     memory_budget: float | None = None,
     friction: dict[str, Any] | None = None,
     delay: int = 0,
+    sensing: dict[str, Any] | None = None,
     options: RunOptions | None = None,
 ) -> Result:
     r"""Run the closed loop ``M(q)q̈ + C(q,q̇)q̇ + G(q) = τ + d`` with fixed-step RK4.
@@ -95,6 +96,8 @@ def simulate(
             "coulomb": [N·m], "smoothing": [rad/s]}`` (:class:`~ftsmc.options.RunOptions`).
         delay: the controller sees the joint state of this many control periods before (needs
             ``control_period``).
+        sensing: what the law measures: ``{"encoder_counts": N}`` quantises the joint angles it reads
+            to ``2π/N`` rad (:class:`~ftsmc.options.RunOptions`).
         options: a :class:`~ftsmc.options.RunOptions` in place of ``T, dt, t0, control_period,
             torque_limit, noise_std, log_every, max_abs_state, friction, delay`` (what a Scenario passes).
 
@@ -127,6 +130,7 @@ def simulate(
         memory_budget=memory_budget,
         friction=friction,
         delay=delay,
+        sensing=sensing,
         options=options,
         _single=True,
     )
@@ -158,6 +162,7 @@ def simulate_batch(
     memory_budget: float | None = None,
     friction: dict[str, Any] | None = None,
     delay: int = 0,
+    sensing: dict[str, Any] | None = None,
     options: RunOptions | None = None,
     _single: bool = False,
 ) -> list[Result | SimulationDivergedError]:
@@ -247,8 +252,19 @@ def simulate_batch(
         raise _v.ParameterTypeError("reference", "callable as reference(t) -> (qd, dqd, ddqd)", reference)
     if ref_nv != nv:
         raise ShapeError("reference", f"{nv} joints (the plant's)", ref_nv, "joints")
-    given = dict(T=T, dt=dt, t0=t0, control_period=control_period, torque_limit=torque_limit, noise_std=noise_std,
-                 log_every=log_every, max_abs_state=max_abs_state, friction=friction, delay=delay)
+    given = dict(
+        T=T,
+        dt=dt,
+        t0=t0,
+        control_period=control_period,
+        torque_limit=torque_limit,
+        noise_std=noise_std,
+        log_every=log_every,
+        max_abs_state=max_abs_state,
+        friction=friction,
+        delay=delay,
+        sensing=sensing,
+    )
     if options is None:
         options = RunOptions(**given)
     elif not isinstance(options, RunOptions):
@@ -259,7 +275,7 @@ def simulate_batch(
             raise _v.ParameterError(
                 "options",
                 "be given alone (it holds T, dt, t0, control_period, torque_limit, noise_std, log_every, "
-                f"max_abs_state, friction and delay); also given: {', '.join(both)}; pass "
+                f"max_abs_state, friction, delay and sensing); also given: {', '.join(both)}; pass "
                 "options=dataclasses.replace(options, ...) to change a field",
                 type(options).__name__,
             )
@@ -347,6 +363,7 @@ def simulate_batch(
             "state_names": c.state_names(),
             "state_units": list(getattr(c, "state_units", lambda: [""] * c.n_states)()),
             "friction": None if options.friction is None else dict(options.friction),
+            "sensing": None if options.sensing is None else dict(options.sensing),
             "delay": options.delay,
         }
         if meta:
@@ -374,8 +391,19 @@ def simulate_batch(
 
 
 #: the defaults of the run options simulate takes as keywords (an ``options=`` object replaces them all)
-_RUN_DEFAULTS = dict(T=6.0, dt=1e-4, t0=0.0, control_period=None, torque_limit=None, noise_std=None, log_every=1,
-                     max_abs_state=1e6, friction=None, delay=0)
+_RUN_DEFAULTS = dict(
+    T=6.0,
+    dt=1e-4,
+    t0=0.0,
+    control_period=None,
+    torque_limit=None,
+    noise_std=None,
+    log_every=1,
+    max_abs_state=1e6,
+    friction=None,
+    delay=0,
+    sensing=None,
+)
 
 
 def _is_default(value: Any, default: Any) -> bool:
