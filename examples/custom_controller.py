@@ -1,6 +1,6 @@
 """Your own control law at compiled speed: Slotine–Li's law, written in one file outside ftsmc
 (``examples/slotine_li.py``), run on UR5 against ANFNFSMC with link masses +20 % and a 2 kg
-payload unknown to both. A plain Python PD law runs beside them on the straightforward path,
+payload unknown to both. A plain Python PD law runs beside them on the same loop (called back from it),
 and the Slotine–Li law runs again as a batch over four gain sets.
 
     python examples/custom_controller.py [--readme docs/your-law.md]

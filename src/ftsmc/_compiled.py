@@ -330,7 +330,7 @@ CHUNK_MAX, CHUNK_MIN, CHUNK_BYTES = 8192, 256, 16 << 20
 
 def _draw_chunk(noise, rngs, nv: int, c0: int, c1: int, hold: int) -> np.ndarray:
     """Each run's noise at the chunk's control instants, ``(instants, B, 2 nv)``: drawn from its own
-    generator as the Python loop draws it (``nv`` position values, then ``nv`` velocity values)."""
+    generator (``nv`` position values, then ``nv`` velocity values per instant, as the reference loop draws them)."""
     k = len(range(-(-c0 // hold) * hold, c1, hold))
     out = np.empty((k, len(rngs), 2 * nv))
     for b, rng in enumerate(rngs):

@@ -11,7 +11,7 @@ r"""A control law written as plain Python: any callable is a controller.
   Its ``initial_state(t0, q0, dq0, ref0)`` method, if it has one, gives ``x(t0)``
   (default: ``x0``, or zeros).
 
-Such a law runs on the straightforward path (one Python call per run and RK4 stage, no
+Such a law runs on the same loop as the compiled laws (one Python call per run and RK4 stage, no
 compilation) with the same RK4, zero-order hold, torque limits, noise, logging and
 :class:`~ftsmc.Result` as the compiled laws. It has no sliding variable: ``Result.s`` is
 ``nan``. A return value of the wrong shape, or not finite, raises
