@@ -13,6 +13,8 @@ makes the results.
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import math
 from typing import Any, Callable, Sequence
 
@@ -274,8 +276,7 @@ def simulate_batch(
         if both:
             raise _v.ParameterError(
                 "options",
-                "be given alone (it holds T, dt, t0, control_period, torque_limit, noise_std, log_every, "
-                f"max_abs_state, friction, delay and sensing); also given: {', '.join(both)}; pass "
+                f"be given alone (it holds {', '.join(_RUN_DEFAULTS)}); also given: {', '.join(both)}; pass "
                 "options=dataclasses.replace(options, ...) to change a field",
                 type(options).__name__,
             )
@@ -390,24 +391,15 @@ def simulate_batch(
     return results
 
 
-#: the defaults of the run options simulate takes as keywords (an ``options=`` object replaces them all)
-_RUN_DEFAULTS = dict(
-    T=6.0,
-    dt=1e-4,
-    t0=0.0,
-    control_period=None,
-    torque_limit=None,
-    noise_std=None,
-    log_every=1,
-    max_abs_state=1e6,
-    friction=None,
-    delay=0,
-    sensing=None,
-)
-
-
 def _is_default(value: Any, default: Any) -> bool:
     return value is default or (type(value) is type(default) and value == default)
+
+
+#: the defaults of the run options simulate takes as keywords (an ``options=`` object replaces them all),
+#: read off simulate_batch's signature: its keywords named as RunOptions' fields
+_RUN_DEFAULTS = {
+    f.name: inspect.signature(simulate_batch).parameters[f.name].default for f in dataclasses.fields(RunOptions)
+}
 
 
 #: the integrator (the tests put their reference loop here to compare the two)

@@ -472,8 +472,7 @@ class Controller(ABC):
     form: ClassVar[Form] = "acceleration"
     model_terms: ClassVar[tuple[str, ...]] = ()
     n_states: ClassVar[int] = 0
-    _native: ClassVar[int | None] = None
-    _entry_keep: ClassVar[Any] = None
+    _native: ClassVar[Any] = None
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -516,11 +515,9 @@ class Controller(ABC):
     def kernel_address(cls) -> int:
         """The address of the law's kernel behind numba's public C ABI (a ``@cfunc``, :func:`_entry`),
         for the compiled loop (compiled, or loaded from numba's cache, on first use)."""
-        if cls.__dict__.get("_native") is None:
-            entry = _entry(cls.kernel)
-            cls._entry_keep = entry  # the cfunc owns the code at the address: kept as long as the class
-            cls._native = int(entry.address)
-        return cls._native  # type: ignore[return-value]
+        if cls.__dict__.get("_native") is None:  # the cfunc, which owns the code at the address, held with it
+            cls._native = _entry(cls.kernel)
+        return int(cls._native.address)
 
     # -- protocol ------------------------------------------------------------
     def initial_state(self, t0: float, q0: np.ndarray, dq0: np.ndarray, ref0: Ref) -> np.ndarray:
