@@ -10,7 +10,8 @@ What it shares with the compiled loop is only what is sampled ahead of the loop 
 time-only disturbance, in the same chunks, by the same function), so that the comparison checks the
 integration: RK4 stages, zero-order hold, measurement delay, measurement noise (each run's own
 generator, ``nv`` position values then ``nv`` velocity values per control instant), torque limits,
-friction, a disturbance that depends on the state, the law's states, divergence and logging.
+friction, a disturbance that depends on the state, the law's states, divergence and logging, the
+velocity estimators and the motors (:mod:`ftsmc.sensing`, written here from their definitions).
 """
 
 import math
@@ -20,6 +21,41 @@ import pinocchio as pin
 
 from ftsmc import _compiled
 from ftsmc.controllers.base import Controller
+from ftsmc.sensing import ESTIMATORS
+
+
+def _sign(x):
+    return float((x > 0.0) - (x < 0.0))
+
+
+def estimate(sensing, h, est, first, q):
+    """One sample of the velocity estimator ``sensing`` names, at sample period h, on the measured
+    angles q; est = [z0 (list), z1 (list)] updated in place; returns the velocity estimate."""
+    nv = len(q)
+    z0, z1 = est
+    name = sensing["velocity"]
+    for i in range(nv):
+        if first:
+            z0[i], z1[i] = float(q[i]), 0.0
+        if name == "difference":
+            T = 1.0 / (2.0 * math.pi * sensing["cutoff"])
+            alpha = h / (h + T)
+            raw = (float(q[i]) - z0[i]) * (1.0 / h)
+            z1[i] = z1[i] + alpha * (raw - z1[i])
+            z0[i] = float(q[i])
+        else:
+            L = sensing["lipschitz"]
+            k1, k2 = sensing["lambda1"] * math.sqrt(L), 2.0 * sensing["lambda0"] * L
+            beta = sensing.get("beta", 0.0)
+            e = z0[i] - float(q[i])
+            ae, se = abs(e), _sign(e)
+            rt = math.sqrt(ae)
+            phi1 = (rt + beta * ae * rt) * se
+            phi2 = 0.5 * se + 2.0 * beta * e + 1.5 * beta * beta * (ae * ae) * se
+            z0n = z0[i] + h * (z1[i] - k1 * phi1)
+            z1[i] = z1[i] + h * (-k2 * phi2)
+            z0[i] = z0n
+    return np.array(z1)
 
 
 def _config(plant, q):
@@ -50,6 +86,11 @@ class _Run:
         self.limit, self.friction, self.dist = limit, friction, dist
         self.noise = options.noise
         self.encoder_step = options.encoder_step
+        self.sensing = options.sensing if (options.sensing or {}).get("velocity", "measured") in ESTIMATORS else None
+        self.h = options.hold * options.dt
+        self.est = [[0.0] * nv, [0.0] * nv]
+        self.first_sample = True
+        self.v_now = np.zeros(nv)
         self.noise_now = np.zeros(self.ny)
         self.held, self.held_dxc = np.zeros(nv), np.zeros(self.ny - self.n2)
         self.s_now = np.zeros(nv)
@@ -64,14 +105,20 @@ class _Run:
         self.noise_now[:nv] = self.noise[0] * self.rng.standard_normal(nv)
         self.noise_now[nv : self.n2] = self.noise[1] * self.rng.standard_normal(nv)
 
-    def control(self, t, y, r):
-        """The law at the measured state y (+ this instant's noise): self.tau and self.out."""
+    def control(self, t, y, r, sample=False):
+        """The law at the measured state y (+ this instant's noise; the velocity estimator's sample
+        when `sample`): self.tau and self.out."""
         nv, n2 = self.nv, self.n2
         if self.noise is not None:
             y = y + self.noise_now
         if self.encoder_step > 0:  # encoders: each angle rounded to the nearest count (ties to even)
             y = y.copy()
             y[:nv] = self.encoder_step * np.rint(y[:nv] / self.encoder_step)
+        if sample and self.sensing is not None:
+            y = y.copy()
+            self.v_now = estimate(self.sensing, self.h, self.est, self.first_sample, y[:nv])
+            self.first_sample = False
+            y[nv:n2] = self.v_now
         ctrl = self.ctrl
         if self.compiled:
             Q = _config(self.plant, y[:nv])
@@ -91,12 +138,25 @@ class _Run:
         if self.limit is not None:
             self.tau = np.clip(self.tau, -self.limit, self.limit)
 
-    def stage(self, t, y, r, d, ctl):
-        """K = [q̇, q̈, ẋ_c] at state y: the torque evaluated here (ctl) or the one held."""
+    def motor(self, cmd, first, slew, lag_half, lag_full):
+        """The motors over one step from the held command: the torques at the step's start, middle, end."""
+        if first:
+            self.motor_u, self.motor_tau = cmd.copy(), cmd.copy()
+        elif slew:
+            self.motor_u = np.array([u + min(max(c - u, -s), s) for u, c, s in zip(self.motor_u, cmd, slew)])
+        else:
+            self.motor_u = cmd.copy()
+        if lag_half:
+            u, m = self.motor_u, self.motor_tau
+            return m.copy(), u + (m - u) * np.array(lag_half), u + (m - u) * np.array(lag_full)
+        return self.motor_u.copy(), self.motor_u.copy(), self.motor_u.copy()
+
+    def stage(self, t, y, r, d, ctl, held=None):
+        """K = [q̇, q̈, ẋ_c] at state y: the torque evaluated here (ctl) or the one held (or `held`)."""
         nv, n2 = self.nv, self.n2
         if ctl:
             self.control(t, y, r)
-        applied = self.tau if ctl else self.held
+        applied = self.tau if ctl else (self.held if held is None else held)
         v = y[nv:n2]
         if self.dist is not None and d is None:  # a disturbance that depends on the state
             d = np.asarray(self.dist(t, y[:nv].copy(), v.copy()), dtype=float)
@@ -125,17 +185,29 @@ def integrate(
     threads,
     on_diverged,
 ):
-    """What ``ftsmc._compiled.integrate`` returns, ``(t, y, r, s, tau, dead)``, computed plainly."""
+    """What ``ftsmc._compiled.integrate`` returns, ``(t, y, r, s, tau, v, dead)``, computed plainly."""
     B, nv = Q0.shape
     n2 = 2 * nv
     ny = n2 + XC0.shape[1]
     n_steps, dt, t0, hold, delay = options.n_steps, options.dt, options.t0, options.hold, options.delay
-    zoh = hold > 1 or delay > 0
+    zoh = hold > 1 or delay > 0 or options.actuator is not None
+    estimated = (options.sensing or {}).get("velocity", "measured") in ESTIMATORS
+    zoh = zoh or estimated
+    act = options.actuator or {}
+
+    def joints(key):
+        v = act.get(key)
+        return [] if v is None else (list(v) * nv if len(v) == 1 else list(v))
+
+    slew = [x * dt for x in joints("slew_rate")]
+    lag_half = [math.exp(-math.pi * f * dt) for f in joints("bandwidth")]
+    lag_full = [math.exp(-2.0 * math.pi * f * dt) for f in joints("bandwidth")]
     sampled = _compiled.time_only(dist)
     name = _compiled.dist_name(dist)
     n = len(log_idx)
     L_t, L_r = np.empty(n), np.empty((n, 3, nv))
     L_y, L_s, L_tau = np.empty((n, B, ny)), np.empty((n, B, nv)), np.empty((n, B, nv))
+    L_v = np.empty((n, B, nv)) if estimated else None
     runs = [
         _Run(
             plant,
@@ -183,21 +255,33 @@ def integrate(
                             meas[b][samples[b] % (delay + 1)] = Y[:n2].copy()
                             measured = np.concatenate([meas[b][max(0, samples[b] - delay) % (delay + 1)], Y[n2:]])
                         samples[b] += 1
-                        run.control(t, measured, Rk[j])
+                        run.control(t, measured, Rk[j], sample=True)
                         run.held, run.held_dxc = run.tau.copy(), run.out[n2:].copy()
                         run.s_now = run.out[nv:n2].copy()
-                    K0 = run.stage(t, Y, Rk[j], dk, False)
-                    applied = run.held
+                    a0 = ah = a1 = run.held
+                    if options.actuator is not None:
+                        a0, ah, a1 = run.motor(run.held, step == 0, slew, lag_half, lag_full)
+                    K0 = run.stage(t, Y, Rk[j], dk, False, a0)
+                    applied = a0
                 if logged:
                     L_y[li, b], L_s[li, b], L_tau[li, b] = Y, run.s_now, applied
+                    if L_v is not None:
+                        L_v[li, b] = run.v_now
                 if step == n_steps:
                     continue
                 ctl = not zoh
                 dh = None if Dh is None else Dh[j]
                 half = 0.5 * dt
-                K1 = run.stage(float(th[j]), Y + half * K0, Rh[j], dh, ctl)
-                K2 = run.stage(float(th[j]), Y + half * K1, Rh[j], dh, ctl)
-                K3 = run.stage(float(tk[j + 1]), Y + dt * K2, Rk[j + 1], None if Dk is None else Dk[j + 1], ctl)
+                K1 = run.stage(float(th[j]), Y + half * K0, Rh[j], dh, ctl, None if ctl else ah)
+                K2 = run.stage(float(th[j]), Y + half * K1, Rh[j], dh, ctl, None if ctl else ah)
+                K3 = run.stage(
+                    float(tk[j + 1]),
+                    Y + dt * K2,
+                    Rk[j + 1],
+                    None if Dk is None else Dk[j + 1],
+                    ctl,
+                    None if ctl else a1,
+                )
                 Yn = Y + (dt / 6.0) * (K0 + 2.0 * K1 + 2.0 * K2 + K3)
                 finite = bool(np.all(np.isfinite(Yn)))
                 big = float(np.max(np.abs(Yn[:n2]))) if finite else math.nan
@@ -208,6 +292,8 @@ def integrate(
                     dead[b] = on_diverged(controllers[b], t, Y.copy(), Rk[j], big)
                     continue
                 run.Y = Yn
+                if zoh and lag_half:
+                    run.motor_tau = a1.copy()
             if logged:
                 L_t[li], L_r[li] = t, Rk[j]
                 li += 1
@@ -217,4 +303,4 @@ def integrate(
             break
     if callable(progress):
         progress(n_steps, n_steps)
-    return L_t, L_y, L_r, L_s, L_tau, dead
+    return L_t, L_y, L_r, L_s, L_tau, L_v, dead

@@ -20,7 +20,7 @@ from ftsmc.controllers import Controller, Params, load_plugin
 from ftsmc.controllers._jit import JIT
 
 ROOT = Path(__file__).resolve().parents[1]
-FIELDS = ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")
+FIELDS = ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc", "dq_est")
 OPTIONS = {
     "continuous": dict(disturbance="paper"),
     "sampled": dict(control_period=2e-3, torque_limit=[60.0, 30.0]),
@@ -41,12 +41,32 @@ OPTIONS = {
     "continuous_noise": dict(
         noise_std=(1e-4, 1e-3), seed=2, disturbance={"kind": "random", "std": 2.0, "bandwidth": 5.0}
     ),
+    "levant": dict(
+        control_period=1e-3,
+        sensing={"encoder_counts": 16384, "velocity": "levant", "lipschitz": 200.0},
+        noise_std=(1e-4, 0.0),
+        seed=5,
+    ),
+    "fixed_time_every_step": dict(
+        sensing={"velocity": "fixed_time", "lipschitz": 100.0, "beta": 2.0}, disturbance="paper"
+    ),
+    "difference_delay": dict(
+        control_period=2e-3, delay=1, sensing={"encoder_counts": 65536, "velocity": "difference", "cutoff": 80.0}
+    ),
+    "motor": dict(
+        control_period=1e-3, torque_limit=[60.0, 30.0], actuator={"bandwidth": [50.0, 80.0], "slew_rate": 2000.0}
+    ),
+    "motor_lag_every_step": dict(actuator={"bandwidth": 40.0}, disturbance="paper"),
+    "slew": dict(control_period=2e-3, actuator={"slew_rate": [3000.0, 1000.0]}),
 }
 
 
 def _same(a, b, atol=0.0):
     for k in FIELDS:
         x, y = getattr(a, k), getattr(b, k)
+        if x is None or y is None:
+            assert x is None and y is None, k
+            continue
         if atol:
             np.testing.assert_allclose(x, y, rtol=0, atol=atol, err_msg=k)
         else:

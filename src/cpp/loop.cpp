@@ -84,6 +84,12 @@ struct Options {
   std::vector<double> coulomb;        // [N m]
   double smoothing = 1.0;             // Coulomb friction's tanh(v / smoothing) [rad/s]
   double encoder_step = 0.0;          // the law reads q rounded to multiples of it [rad]; 0: not quantised
+  bool zoh = false;                   // the law at control samples, its torque held (RunOptions.zero_order_hold)
+  int64_t estimator = 0;              // q̇ the law reads: 0 measured, 1 filtered difference, 2/3 differentiator
+  std::vector<double> estimator_p;    // ftsmc.sensing.estimator_vector: [α, 1/h] or [h, k1, k2, β]
+  std::vector<double> slew_step;      // the motor's command moves at most this per RK4 step [N m]; empty: none
+  std::vector<double> lag_half;       // exp(-2π bandwidth dt/2) of the motor's first-order lag; empty: none
+  std::vector<double> lag_full;       // exp(-2π bandwidth dt)
 };
 
 // The law, the runs' buffers and the chunk of one call to Loop.run, bound as ftsmc._loop.Job
@@ -101,10 +107,12 @@ struct Job {
   ArrD law_y, law_r, law_out, dist_q, dist_v, dist_d;
   // the runs: parameters (B, np), state (B, ny), held torque and states, the measurements of a delay,
   // the noise of the current instant, retirement, errors; counters carried between chunks
-  ArrD P, Y, HELD, HELD_DXC, S_NOW, MEAS, NOISE_NOW, dead_big, err;
+  // the estimator's state (B, 2 nv) [z0 (last angle), z1 (velocity estimate)] and the motors' (B, 2 nv)
+  // [u (slew-limited command), τ_m (torque)], zero-size where unused
+  ArrD P, Y, HELD, HELD_DXC, S_NOW, MEAS, NOISE_NOW, dead_big, err, EST, ACT;
   Arr<uint8_t> alive;
   Arr<int64_t> dead_step, err_step, log_idx;
-  ArrD L_y, L_s, L_tau;  // logs, run-major (B, logged samples, .)
+  ArrD L_y, L_s, L_tau, L_v;  // logs, run-major (B, logged samples, .); L_v the velocity estimate (or zero-size)
   int64_t n_samples = 0, log_i = 0;
   // the chunk: steps [c0, c0 + len(th)), its instants and samples
   int64_t c0 = 0;
@@ -119,11 +127,16 @@ struct Run {
   int64_t nv, nq, nc, ny, n2, np, nm, n_chunk, c0, n_steps, hold, delay;
   bool zoh, noise, has_dist, has_limit, has_friction;
   double dt, max_abs, fric_eps, encoder_step = 0.0;
+  int64_t estimator = 0;
+  const double* est_p = nullptr;
+  const double *slew = nullptr, *lag_half = nullptr, *lag_full = nullptr;
+  bool actuator = false;
   const double *tk, *th, *Rk, *Rh, *Dk, *Dh, *NOISE, *P, *limit, *visc, *coul;
   const int64_t *vidx, *qidx, *log_idx;
   const uint8_t* cont;
   int64_t n_log, log_i0, n_samples0, n_inst, B;
   double *Y, *HELD, *HELD_DXC, *S_NOW, *MEAS, *NOISE_NOW, *L_y, *L_s, *L_tau, *dead_big, *err;
+  double *EST = nullptr, *ACT = nullptr, *L_v = nullptr;
   uint8_t* alive;
   int64_t *dead_step, *err_step;
   PyObject *py_law = nullptr, *py_laws = nullptr, *py_check = nullptr, *py_dist = nullptr;  // borrowed from the Job
@@ -147,14 +160,46 @@ struct Run {
   }
 };
 
+inline double sgn(double x) { return static_cast<double>((x > 0.0) - (x < 0.0)); }
+
+// One sample of the velocity estimator (ftsmc.sensing) on the measured angles q: its state est =
+// [z0, z1] updated (started at the first angle and zero velocity when `first`), z1 into v.
+// Differentiators by explicit Euler over h: e = z0 - q, z0 += h (z1 - k1 φ1(e)), z1 += h (-k2 φ2(e)),
+// φ1 = (|e|^½ + β|e|^{3/2}) sign e, φ2 = ½ sign e + 2βe + (3/2)β²|e|² sign e (Levant's: β = 0).
+void estimate(const Run& J, double* est, bool first, const double* q, double* v) {
+  const int64_t nv = J.nv;
+  double *z0 = est, *z1 = est + nv;
+  const double* p = J.est_p;
+  for (int64_t i = 0; i < nv; ++i) {
+    if (first) {
+      z0[i] = q[i];
+      z1[i] = 0.0;
+    }
+    if (J.estimator == 1) {  // filtered difference: v += α ((q - q_prev)/h - v)
+      const double raw = (q[i] - z0[i]) * p[1];
+      z1[i] = z1[i] + p[0] * (raw - z1[i]);
+      z0[i] = q[i];
+    } else {
+      const double h = p[0], k1 = p[1], k2 = p[2], beta = p[3];
+      const double e = z0[i] - q[i], ae = std::abs(e), se = sgn(e), rt = std::sqrt(ae);
+      const double phi1 = (rt + beta * ae * rt) * se;
+      const double phi2 = 0.5 * se + 2.0 * beta * e + 1.5 * beta * beta * (ae * ae) * se;
+      const double z0n = z0[i] + h * (z1[i] - k1 * phi1);
+      z1[i] = z1[i] + h * (-k2 * phi2);
+      z0[i] = z0n;
+    }
+    v[i] = z1[i];
+  }
+}
+
 // one run's scratch, reused across its chunk
 struct Scratch {
   Data plant, nominal;
-  VecX Ys, Ym, YD, Yn, OUT, TAU, TAUD, MT, Qc, ACC;
+  VecX Ys, Ym, YD, Yn, OUT, TAU, TAUD, MT, Qc, ACC, A0, AH, A1;
   std::vector<VecX> K;
   Scratch(const Model& pm, const Model* nm, int64_t ny, int64_t nv, int64_t nq, int64_t n_terms)
       : plant(pm), nominal(nm ? Data(*nm) : Data(pm)), Ys(ny), Ym(ny), YD(ny), Yn(ny), OUT(ny), TAU(nv),
-        TAUD(nv), MT(std::max<int64_t>(n_terms, 1)), Qc(nq), ACC(nv), K(4, VecX(ny)) {
+        TAUD(nv), MT(std::max<int64_t>(n_terms, 1)), Qc(nq), ACC(nv), A0(nv), AH(nv), A1(nv), K(4, VecX(ny)) {
     OUT.setZero();
     TAU.setZero();
   }
@@ -240,8 +285,8 @@ class Loop {
       if (!ok) throw std::invalid_argument(std::string("ftsmc._loop.run: ") + what);
     };
     for (const ArrD* a : {&job.P, &job.Y, &job.HELD, &job.HELD_DXC, &job.S_NOW, &job.MEAS, &job.NOISE_NOW,
-                          &job.dead_big, &job.err, &job.L_y, &job.L_s, &job.L_tau, &job.tk, &job.th, &job.Rk,
-                          &job.Rh, &job.Dk, &job.Dh, &job.NOISE})
+                          &job.dead_big, &job.err, &job.EST, &job.ACT, &job.L_y, &job.L_s, &job.L_tau, &job.L_v,
+                          &job.tk, &job.th, &job.Rk, &job.Rh, &job.Dk, &job.Dh, &job.NOISE})
       need(a->is_valid(), "every array of the Job must be set (zero-size where unused)");
     need(job.alive.is_valid() && job.dead_step.is_valid() && job.err_step.is_valid() && job.log_idx.is_valid(),
          "alive, dead_step, err_step, log_idx must be set");
@@ -263,7 +308,7 @@ class Loop {
     J.n_steps = opt.n_steps;
     J.hold = opt.hold;
     J.delay = opt.delay;
-    J.zoh = opt.hold > 1 || opt.delay > 0;
+    J.zoh = opt.zoh;
     J.dt = opt.dt;
     J.max_abs = opt.max_abs_state;
     J.tk = job.tk.data();
@@ -285,6 +330,15 @@ class Loop {
     J.coul = opt.coulomb.data();
     J.fric_eps = opt.smoothing;
     J.encoder_step = opt.encoder_step;
+    J.estimator = opt.estimator;
+    J.est_p = opt.estimator_p.data();
+    J.actuator = !opt.slew_step.empty() || !opt.lag_half.empty();
+    J.slew = opt.slew_step.empty() ? nullptr : opt.slew_step.data();
+    J.lag_half = opt.lag_half.empty() ? nullptr : opt.lag_half.data();
+    J.lag_full = opt.lag_full.empty() ? nullptr : opt.lag_full.data();
+    J.EST = job.EST.data();
+    J.ACT = job.ACT.data();
+    J.L_v = job.L_v.data();
     J.Y = Y.data();
     J.HELD = job.HELD.data();
     J.HELD_DXC = job.HELD_DXC.data();
@@ -326,6 +380,16 @@ class Loop {
       size(!J.has_limit || opt.torque_limit.size() == nv, "Options.torque_limit");
       size(!J.has_friction || (opt.viscous.size() == nv && opt.coulomb.size() == nv), "Options.viscous, coulomb");
       size(opt.hold >= 1 && opt.n_steps >= 0 && job.c0 >= 0 && job.log_i >= 0, "hold, n_steps, c0, log_i");
+      size(opt.zoh || !(opt.hold > 1 || opt.delay > 0 || opt.estimator != 0 || J.actuator),
+           "Options.zoh (a control period, delay, estimator or actuator holds the torque)");
+      size(opt.estimator >= 0 && opt.estimator <= 3 &&
+               opt.estimator_p.size() == (opt.estimator == 0 ? 0 : (opt.estimator == 1 ? 2 : 4)),
+           "Options.estimator, estimator_p");
+      size(job.EST.size() == (opt.estimator ? B * n2 : 0) && job.L_v.size() == (opt.estimator ? B * nl * nv : 0),
+           "EST, L_v");
+      size((opt.slew_step.empty() || opt.slew_step.size() == nv) && opt.lag_half.size() == opt.lag_full.size() &&
+               (opt.lag_half.empty() || opt.lag_half.size() == nv) && job.ACT.size() == (J.actuator ? B * n2 : 0),
+           "Options.slew_step, lag_half, lag_full, ACT");
       if (python_law) {
         size(job.law_y.is_valid() && job.law_y.size() == ny && job.law_r.is_valid() && job.law_r.size() == 3 * nv &&
                  job.law_out.is_valid() && job.law_out.size() == ny,
@@ -603,9 +667,10 @@ class Loop {
     return J.dist_d;
   }
 
-  // measure (state + this sample's noise), then the law and its saturation: S.TAU and S.OUT at state y.
-  // Returns false if the kernel raised.
-  bool control(const Run& J, Scratch& S, int64_t b, double ts, const double* y, const double* r) const {
+  // measure (state + this sample's noise, encoders, the velocity estimator's sample when est is given),
+  // then the law and its saturation: S.TAU and S.OUT at state y. Returns false if the kernel raised.
+  bool control(const Run& J, Scratch& S, int64_t b, double ts, const double* y, const double* r,
+               double* est = nullptr, bool first = false) const {
     const int64_t nv = J.nv, ny = J.ny;
     if (J.noise) {
       const double* nz = J.NOISE_NOW + b * J.n2;
@@ -617,6 +682,12 @@ class Loop {
       if (y != S.Ym.data())
         for (int64_t i = 0; i < ny; ++i) S.Ym[i] = y[i];
       for (int64_t i = 0; i < nv; ++i) S.Ym[i] = J.encoder_step * std::nearbyint(S.Ym[i] / J.encoder_step);
+      y = S.Ym.data();
+    }
+    if (est) {  // q̇ estimated from the measured angles
+      if (y != S.Ym.data())
+        for (int64_t i = 0; i < ny; ++i) S.Ym[i] = y[i];
+      estimate(J, est, first, S.Ym.data(), S.Ym.data() + nv);
       y = S.Ym.data();
     }
     if (J.py_law || J.py_laws) return python_law(J, S, b, ts, y, r);
@@ -640,12 +711,13 @@ class Loop {
     return true;
   }
 
-  // one RK4 stage at time ts, state y: K = [q̇, q̈, ẋ_c]; the torque evaluated here (ctl) or the held one
+  // one RK4 stage at time ts, state y: K = [q̇, q̈, ẋ_c]; the torque evaluated here (ctl) or `held`
+  // (the held command or the motor's torque at this stage)
   bool stage(const Run& J, Scratch& S, int64_t b, double ts, const double* y, const double* r, const double* d,
-             VecX& K, bool ctl) const {
+             VecX& K, bool ctl, const double* held) const {
     const int64_t nv = J.nv, n2 = J.n2;
     if (ctl && !control(J, S, b, ts, y, r)) return false;
-    const double* applied = ctl ? S.TAU.data() : J.HELD + b * nv;
+    const double* applied = ctl ? S.TAU.data() : held;
     const double* v = y + nv;
     if (J.py_dist) d = python_disturbance(J, ts, y, b);
     for (int64_t i = 0; i < nv; ++i) S.TAUD[i] = applied[i] + (d ? d[i] : 0.0);
@@ -673,6 +745,8 @@ class Loop {
     double* S_NOW = J.S_NOW + b * nv;
     double* MEAS = J.MEAS + b * (J.delay + 1) * n2;
     double* NOISE_NOW = J.NOISE_NOW + b * n2;
+    double* EST = J.estimator ? J.EST + b * n2 : nullptr;
+    double* ACT = J.actuator ? J.ACT + b * n2 : nullptr;
     const double half = 0.5 * J.dt;
     const double c = J.dt / 6.0;
     int64_t li = J.log_i0, inst = 0;
@@ -690,8 +764,9 @@ class Loop {
         ++inst;
       }
       const double* applied;
+      const double *held_h = HELD, *held_1 = HELD;
       if (!J.zoh) {
-        if (!stage(J, S, b, t, Y, rk, dk, K0, true)) return fail(J, b, step, ns);
+        if (!stage(J, S, b, t, Y, rk, dk, K0, true, HELD)) return fail(J, b, step, ns);
         applied = S.TAU.data();
         if (step == next)
           for (int64_t i = 0; i < nv; ++i) S_NOW[i] = S.OUT[nv + i];
@@ -707,14 +782,21 @@ class Loop {
             for (int64_t i = n2; i < ny; ++i) S.YD[i] = Y[i];
             measured = S.YD.data();
           }
+          const bool first = ns == 0;
           ++ns;
-          if (!control(J, S, b, t, measured, rk)) return fail(J, b, step, ns);
+          if (!control(J, S, b, t, measured, rk, EST, first)) return fail(J, b, step, ns);
           for (int64_t i = 0; i < nv; ++i) HELD[i] = S.TAU[i];
           for (int64_t i = 0; i < nc; ++i) HELD_DXC[i] = S.OUT[n2 + i];
           for (int64_t i = 0; i < nv; ++i) S_NOW[i] = S.OUT[nv + i];
         }
-        if (!stage(J, S, b, t, Y, rk, dk, K0, false)) return fail(J, b, step, ns);
         applied = HELD;
+        if (ACT) {  // the motors between the held command and the plant, over this step
+          motor(J, S, ACT, HELD, step == 0);
+          applied = S.A0.data();
+          held_h = S.AH.data();
+          held_1 = S.A1.data();
+        }
+        if (!stage(J, S, b, t, Y, rk, dk, K0, false, applied)) return fail(J, b, step, ns);
       }
       if (step == next) {
         double* ly = J.L_y + (b * J.n_log + li) * ny;  // logs are run-major: (B, n_log, ·)
@@ -725,6 +807,10 @@ class Loop {
           ls[i] = S_NOW[i];
           lt[i] = applied[i];
         }
+        if (EST) {
+          double* lv = J.L_v + (b * J.n_log + li) * nv;
+          for (int64_t i = 0; i < nv; ++i) lv[i] = EST[nv + i];
+        }
         ++li;
         next = li < J.n_log ? J.log_idx[li] : -1;
       }
@@ -734,12 +820,12 @@ class Loop {
       const double* dh = J.has_dist ? J.Dh + j * nv : nullptr;
       const double th = J.th[j];
       for (int64_t i = 0; i < ny; ++i) S.Ys[i] = Y[i] + half * K0[i];
-      if (!stage(J, S, b, th, S.Ys.data(), rh, dh, K1, ctl)) return fail(J, b, step, ns);
+      if (!stage(J, S, b, th, S.Ys.data(), rh, dh, K1, ctl, held_h)) return fail(J, b, step, ns);
       for (int64_t i = 0; i < ny; ++i) S.Ys[i] = Y[i] + half * K1[i];
-      if (!stage(J, S, b, th, S.Ys.data(), rh, dh, K2, ctl)) return fail(J, b, step, ns);
+      if (!stage(J, S, b, th, S.Ys.data(), rh, dh, K2, ctl, held_h)) return fail(J, b, step, ns);
       for (int64_t i = 0; i < ny; ++i) S.Ys[i] = Y[i] + J.dt * K2[i];
       if (!stage(J, S, b, J.tk[j + 1], S.Ys.data(), J.Rk + (j + 1) * nn,
-                 J.has_dist ? J.Dk + (j + 1) * nv : nullptr, K3, ctl))
+                 J.has_dist ? J.Dk + (j + 1) * nv : nullptr, K3, ctl, held_1))
         return fail(J, b, step, ns);
       double big = 0.0;
       bool finite = true;
@@ -762,8 +848,38 @@ class Loop {
         return count_samples(J, ns, step + 1);
       }
       for (int64_t i = 0; i < ny; ++i) Y[i] = S.Yn[i];
+      if (ACT && J.lag_full)
+        for (int64_t i = 0; i < nv; ++i) ACT[nv + i] = S.A1[i];  // the motor's torque at the step's end
     }
     return ns;
+  }
+
+  // The motors over one RK4 step from the held command cmd: u moves toward it by at most slew_step
+  // (u = cmd without a slew limit), the torque τ_m lags u, τ_m(s) = u + (τ_m0 - u) e^(-2π bandwidth s),
+  // into S.A0, S.AH, S.A1 at s = 0, dt/2, dt (u itself without a lag); both start at the first command.
+  static void motor(const Run& J, Scratch& S, double* act, const double* cmd, bool first) {
+    const int64_t nv = J.nv;
+    double *u = act, *m = act + nv;
+    for (int64_t i = 0; i < nv; ++i) {
+      if (first) {
+        u[i] = cmd[i];
+        m[i] = cmd[i];
+      } else if (J.slew) {
+        const double d = cmd[i] - u[i], lim = J.slew[i];
+        u[i] = u[i] + (d < -lim ? -lim : (d > lim ? lim : d));
+      } else {
+        u[i] = cmd[i];
+      }
+      if (J.lag_half) {
+        S.A0[i] = m[i];
+        S.AH[i] = u[i] + (m[i] - u[i]) * J.lag_half[i];
+        S.A1[i] = u[i] + (m[i] - u[i]) * J.lag_full[i];
+      } else {
+        S.A0[i] = u[i];
+        S.AH[i] = u[i];
+        S.A1[i] = u[i];
+      }
+    }
   }
 
   // the samples every run takes by the end of the chunk, for a run that stopped at step `from`
@@ -800,7 +916,13 @@ NB_MODULE(_loop, m) {
       .def_rw("viscous", &Options::viscous)
       .def_rw("coulomb", &Options::coulomb)
       .def_rw("smoothing", &Options::smoothing)
-      .def_rw("encoder_step", &Options::encoder_step);
+      .def_rw("encoder_step", &Options::encoder_step)
+      .def_rw("zoh", &Options::zoh)
+      .def_rw("estimator", &Options::estimator)
+      .def_rw("estimator_p", &Options::estimator_p)
+      .def_rw("slew_step", &Options::slew_step)
+      .def_rw("lag_half", &Options::lag_half)
+      .def_rw("lag_full", &Options::lag_full);
   nb::class_<Job>(m, "Job", "The law, the runs' buffers and the current chunk of one simulate call.")
       .def(nb::init<>())
       .def_rw("kernel", &Job::kernel)
@@ -825,6 +947,9 @@ NB_MODULE(_loop, m) {
       .def_rw("NOISE_NOW", &Job::NOISE_NOW)
       .def_rw("dead_big", &Job::dead_big)
       .def_rw("err", &Job::err)
+      .def_rw("EST", &Job::EST)
+      .def_rw("ACT", &Job::ACT)
+      .def_rw("L_v", &Job::L_v)
       .def_rw("alive", &Job::alive)
       .def_rw("dead_step", &Job::dead_step)
       .def_rw("err_step", &Job::err_step)
@@ -842,6 +967,27 @@ NB_MODULE(_loop, m) {
       .def_rw("Dk", &Job::Dk)
       .def_rw("Dh", &Job::Dh)
       .def_rw("NOISE", &Job::NOISE);
+  m.def(
+      "differentiate",
+      [](int64_t estimator, std::vector<double> p, ArrD q) {
+        if (q.ndim() != 2 || estimator < 1 || estimator > 3 || p.size() != (estimator == 1 ? 2u : 4u))
+          throw std::invalid_argument("ftsmc._loop.differentiate: q of shape (samples, signals), an estimator code 1-3 and its parameters");
+        const int64_t n = static_cast<int64_t>(q.shape(0)), k = static_cast<int64_t>(q.shape(1));
+        Run J;
+        J.nv = k;
+        J.estimator = estimator;
+        J.est_p = p.data();
+        std::vector<double> est(2 * k, 0.0), v(k);
+        auto* out = new double[std::max<int64_t>(n * k, 1)];
+        for (int64_t j = 0; j < n; ++j) {
+          estimate(J, est.data(), j == 0, q.data() + j * k, v.data());
+          for (int64_t i = 0; i < k; ++i) out[j * k + i] = v[i];
+        }
+        nb::capsule owner(out, [](void* ptr) noexcept { delete[] static_cast<double*>(ptr); });
+        return ArrD(out, {static_cast<size_t>(n), static_cast<size_t>(k)}, owner);
+      },
+      "estimator"_a, "p"_a, "q"_a,
+      "The velocity estimate at each sample of the angles q (samples, signals), by the loop's estimator code.");
   nb::class_<Loop>(m, "Loop")
       .def(nb::init<const std::string&, const std::string&, int>(), "plant"_a, "nominal"_a, "threads"_a = 1)
       .def_prop_ro("nv", &Loop::nv)

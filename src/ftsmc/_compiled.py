@@ -19,8 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from .errors import CompiledLoopMissingError, FtsmcError, KernelError, OutputError
+from . import _validate as _v
+from .errors import CompiledLoopMissingError, FtsmcError, KernelError, OutputError, ParameterError
+from .options import RunOptions
 from .references import sample_reference
+from .sensing import ESTIMATORS, actuator_vectors
 
 #: the model terms a law may declare, as the loop's codes
 _TERM_CODES = {"M": 0, "C": 1, "h": 2, "g": 3}
@@ -95,24 +98,31 @@ def loop_for(plant, nominal, threads: int):
 
 class RunLogs:
     """The samples the runs keep, run-major (each run's log contiguous, as the C++ loop writes it);
-    ``y``, ``s``, ``tau`` are (samples, runs, ·) views of it."""
+    ``y``, ``s``, ``tau`` (and ``v``, the velocity estimate, with ``estimated``) are (samples, runs, ·)
+    views of it."""
 
-    def __init__(self, log_idx: np.ndarray, B: int, nv: int, ny: int) -> None:
+    def __init__(self, log_idx: np.ndarray, B: int, nv: int, ny: int, estimated: bool = False) -> None:
         n = len(log_idx)
         self.t = np.empty(n)
         self.r = np.empty((n, 3, nv))
         self.y_rm, self.s_rm, self.tau_rm = np.empty((B, n, ny)), np.empty((B, n, nv)), np.empty((B, n, nv))
         self.y, self.s, self.tau = (a.transpose(1, 0, 2) for a in (self.y_rm, self.s_rm, self.tau_rm))
+        self.v_rm = np.empty((B, n, nv)) if estimated else _EMPTY
+        self.v = self.v_rm.transpose(1, 0, 2) if estimated else None
 
 
-def loop_options(options, limit, friction) -> Any:
-    """``options`` (a :class:`~ftsmc.options.RunOptions`) as the loop's typed ``Options``, with the
-    plant's resolved torque limits and friction (``(viscous, coulomb, smoothing)`` or ``None``)."""
+def loop_options(options, limit, friction, nv: int) -> Any:
+    """``options`` (a :class:`~ftsmc.options.RunOptions`) as the loop's typed ``Options`` for an
+    ``nv``-joint plant, with its resolved torque limits and friction (``(viscous, coulomb, smoothing)``
+    or ``None``)."""
     o = module().Options()
     o.n_steps, o.hold, o.delay = int(options.n_steps), int(options.hold), int(options.delay)
     o.dt, o.max_abs_state = float(options.dt), float(options.max_abs_state)
     o.torque_limit = [] if limit is None else [float(x) for x in limit]
     o.encoder_step = float(options.encoder_step)
+    o.zoh = bool(options.zero_order_hold)
+    o.estimator, o.estimator_p = options.velocity_estimator
+    o.slew_step, o.lag_half, o.lag_full = actuator_vectors(options.actuator, nv, float(options.dt))
     if friction is not None:
         o.viscous, o.coulomb = [float(x) for x in friction[0]], [float(x) for x in friction[1]]
         o.smoothing = float(friction[2])
@@ -217,8 +227,9 @@ def integrate(
     threads,
     on_diverged,
 ):
-    """The closed loop over a batch of runs: ``(t, y, r, s, tau, dead)``, the logs as (samples, runs, ·)
-    arrays and the runs that diverged (run → its error, from ``on_diverged(ctrl, t, y, r, big)``).
+    """The closed loop over a batch of runs: ``(t, y, r, s, tau, v, dead)``, the logs as (samples, runs, ·)
+    arrays (``v`` the velocity estimate the law read, ``None`` for measured q̇) and the runs that
+    diverged (run → its error, from ``on_diverged(ctrl, t, y, r, big)``).
 
     A compiled law runs through its kernel's C entry (:meth:`Controller.kernel_address`); a Python law
     (:class:`~ftsmc.PythonLaw`) and a disturbance that depends on the state through callbacks. Python
@@ -233,7 +244,8 @@ def integrate(
     n_steps, dt, t0, hold, delay = options.n_steps, options.dt, options.t0, options.hold, options.delay
     noise = options.noise
     compiled = hasattr(ctrl0, "kernel_address")  # a Controller (a compiled law), else a PythonLaw
-    opt = loop_options(options, limit, friction)
+    opt = loop_options(options, limit, friction, nv)
+    estimated = opt.estimator != 0
     job = module().Job()
     if compiled:
         accel = ctrl0.form == "acceleration"
@@ -250,7 +262,7 @@ def integrate(
     sampled = time_only(dist)
     if dist is not None and not sampled:
         _python_disturbance(job, dist, nv, name)
-    logs = RunLogs(log_idx, B, nv, ny)
+    logs = RunLogs(log_idx, B, nv, ny, estimated)
     job.Y = Y = np.ascontiguousarray(np.concatenate([Q0, DQ0, XC0], axis=1))
     job.HELD, job.HELD_DXC, job.S_NOW = np.zeros((B, nv)), np.zeros((B, nc)), np.zeros((B, nv))
     job.MEAS = np.zeros((B, delay + 1, n2))
@@ -260,8 +272,10 @@ def integrate(
     job.dead_big = dead_big = np.zeros(B)
     job.err_step = err_step = np.full(B, -1, dtype=np.int64)
     job.err = err = np.zeros((B, 1 + ny + 3 * nv))
+    job.EST = np.zeros((B, n2)) if estimated else _EMPTY
+    job.ACT = np.zeros((B, n2)) if opt.slew_step or opt.lag_half else _EMPTY
     job.log_idx = log_idx = np.ascontiguousarray(log_idx, dtype=np.int64)
-    job.L_y, job.L_s, job.L_tau = logs.y_rm, logs.s_rm, logs.tau_rm
+    job.L_y, job.L_s, job.L_tau, job.L_v = logs.y_rm, logs.s_rm, logs.tau_rm, logs.v_rm
     dead: dict[int, Any] = {}
     bar = None
     if progress is True:
@@ -313,7 +327,23 @@ def integrate(
     finally:
         if bar is not None:
             bar.close()
-    return logs.t, logs.y, logs.r, logs.s, logs.tau, dead
+    return logs.t, logs.y, logs.r, logs.s, logs.tau, logs.v, dead
+
+
+def differentiate(q, sample_period: float, velocity: str, **params) -> np.ndarray:
+    """The velocity estimate at each sample of angles ``q`` (samples, or samples × signals) taken
+    every ``sample_period`` [s], by the loop's own estimator ``velocity`` (:data:`ftsmc.sensing.ESTIMATORS`)
+    with its parameters (checked as in ``RunOptions.sensing``), as the closed loop feeds it to a law."""
+    if not isinstance(velocity, str) or velocity not in ESTIMATORS:
+        raise ParameterError("velocity", f"be one of {', '.join(map(repr, ESTIMATORS))}", velocity)
+    h = _v.positive("sample_period", sample_period)
+    options = RunOptions(T=h, dt=h, sensing={"velocity": velocity, **params})
+    arr = np.asarray(q, dtype=float)
+    if arr.ndim not in (1, 2) or arr.shape[0] < 1 or not np.all(np.isfinite(arr)):
+        raise ParameterError("q", "be a finite array of angles, (samples,) or (samples, signals)", f"shape {arr.shape}")
+    code, p = options.velocity_estimator
+    out = module().differentiate(code, p, np.ascontiguousarray(arr.reshape(arr.shape[0], -1)))
+    return np.asarray(out).reshape(arr.shape)
 
 
 def chunk_steps(B: int, nv: int, noise: bool, hold: int) -> int:
@@ -372,6 +402,7 @@ __all__ = [
     "RunLogs",
     "available",
     "chunk_steps",
+    "differentiate",
     "dist_name",
     "integrate",
     "loop_for",

@@ -146,6 +146,7 @@ def _parser() -> argparse.ArgumentParser:
     from .controllers import CONTROLLERS
     from .paper import SECTIONS
     from .robots import robot_names
+    from .sensing import VELOCITY_SOURCES
 
     p = _Parser(prog="ftsmc", description="Fixed-time sliding-mode control of robot manipulators.")
     p.add_argument("--version", action="version", version=f"ftsmc {__version__}")
@@ -202,6 +203,28 @@ def _parser() -> argparse.ArgumentParser:
         help="RK4 step [s] (default: the scenario's; 1e-4 for the paper's 5.4, 1e-3 for another --robot)",
     )
     ps.add_argument("--control-period", type=_positive_float("--control-period"), help="ZOH period [s]")
+    ps.add_argument(
+        "--encoder-counts", type=_positive_int("--encoder-counts"), help="encoders' counts per revolution (q quantised)"
+    )
+    ps.add_argument(
+        "--velocity",
+        choices=VELOCITY_SOURCES,
+        help="the law's q̇: measured (default) or estimated from the measured angles",
+    )
+    ps.add_argument(
+        "--sensing",
+        action="append",
+        type=_assignment("--sensing"),
+        metavar="NAME=NUMBER",
+        help="a velocity estimator's parameter (repeatable): cutoff [Hz]; lipschitz [rad/s²], lambda1, lambda0, beta",
+    )
+    ps.add_argument(
+        "--actuator",
+        action="append",
+        type=_assignment("--actuator"),
+        metavar="NAME=NUMBER",
+        help="the motors (repeatable; every joint): bandwidth [Hz] of a first-order torque lag, slew_rate [N·m/s]",
+    )
     ps.add_argument(
         "--torque-limit",
         type=_limit_arg,
@@ -584,6 +607,18 @@ def _cmd_simulate(args) -> int:
             changes[key] = v
     if args.q0 is not None:
         changes["q0"] = tuple(args.q0)  # type: ignore[assignment]
+    sensing = dict(scn.sensing or {})
+    if args.encoder_counts is not None:
+        sensing["encoder_counts"] = args.encoder_counts
+    if args.velocity is not None:
+        if args.velocity != sensing.get("velocity", "measured"):  # another estimator: the scenario's parameters go
+            sensing = {k: v for k, v in sensing.items() if k == "encoder_counts"}
+        sensing["velocity"] = args.velocity
+    sensing.update(dict(args.sensing or ()))
+    if sensing != dict(scn.sensing or {}):
+        changes["sensing"] = sensing  # type: ignore[assignment]
+    if args.actuator:
+        changes["actuator"] = {**(scn.actuator or {}), **dict(args.actuator)}  # type: ignore[assignment]
     if args.torque_limit is not None:
         tl = args.torque_limit
         changes["torque_limit"] = tl if tl == "urdf" else (tl[0] if len(tl) == 1 else tuple(tl))  # type: ignore[assignment]

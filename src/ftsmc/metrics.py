@@ -76,6 +76,9 @@ class Metrics:
         torque_variation: total variation of τ per second over the second half, per joint [N·m/s];
         torque_hf_share: share of τ's power above :data:`CHATTER_CUTOFF_HZ` over the second half,
             per joint (nan: too few samples).
+        velocity_error_rms: with a velocity estimator, the RMS over time of the estimate's error
+            ``q̇_est − q̇`` per joint [rad/s] (``velocity_error_late_rms``: over the second half);
+            ``None`` for measured q̇.
     """
 
     iae: list[float]
@@ -88,6 +91,8 @@ class Metrics:
     torque_hf_share: list[float]
     error_tol: float
     sliding_tol: float
+    velocity_error_rms: list[float] | None = None
+    velocity_error_late_rms: list[float] | None = None
 
     @property
     def total_settling_time(self) -> float:
@@ -188,13 +193,38 @@ def batch_metrics(
     }
 
 
+def rms(t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    r"""Per column, the root mean square over time, :math:`\sqrt{\frac{1}{t_1 - t_0}\int x^2 dt}`
+    (the sample RMS for a single sample)."""
+    t, x = np.asarray(t), np.asarray(x)
+    span = float(t[-1] - t[0]) if len(t) else 0.0
+    if len(t) < 2 or not span > 0:
+        return np.sqrt(np.mean(x * x, axis=0))
+    return np.sqrt(_trapz(x * x, t) / span)
+
+
 def compute_metrics(
-    t: np.ndarray, e: np.ndarray, s: np.ndarray, tau: np.ndarray, error_tol: float = 1e-2, sliding_tol: float = 1e-2
+    t: np.ndarray,
+    e: np.ndarray,
+    s: np.ndarray,
+    tau: np.ndarray,
+    error_tol: float = 1e-2,
+    sliding_tol: float = 1e-2,
+    velocity_error: np.ndarray | None = None,
 ) -> Metrics:
-    """All metrics from time-major arrays ``t (N,)``, ``e, s, tau (N, nv)``."""
+    """All metrics from time-major arrays ``t (N,)``, ``e, s, tau (N, nv)`` (and the velocity
+    estimate's error ``q̇_est − q̇ (N, nv)`` of a run that estimated it)."""
     m = batch_metrics(t, np.asarray(e)[None], np.asarray(s)[None], np.asarray(tau)[None], error_tol, sliding_tol)
+    extra: dict[str, Any] = {}
+    if velocity_error is not None:
+        k0 = late_start(t)
+        extra["velocity_error_rms"] = rms(t, velocity_error).tolist()
+        extra["velocity_error_late_rms"] = rms(np.asarray(t)[k0:], np.asarray(velocity_error)[k0:]).tolist()
     return Metrics(
-        **{k: v[0].tolist() for k, v in m.items()}, error_tol=float(error_tol), sliding_tol=float(sliding_tol)
+        **{k: v[0].tolist() for k, v in m.items()},
+        error_tol=float(error_tol),
+        sliding_tol=float(sliding_tol),
+        **extra,
     )
 
 
@@ -207,5 +237,6 @@ __all__ = [
     "iae",
     "itae",
     "late_start",
+    "rms",
     "settling_time",
 ]

@@ -18,6 +18,7 @@ import numpy as np
 
 from . import _validate as _v
 from .errors import ParameterError
+from .sensing import actuator_table, check_sample_rate, estimator_vector, sensing_table
 
 
 def _limit_values(value: Any) -> float | tuple[float, ...] | str | None:
@@ -61,25 +62,6 @@ def _friction(f: Any) -> dict[str, Any]:
     return out
 
 
-#: the most counts per revolution an encoder may have (2^40: 5.7e-12 rad per count)
-MAX_ENCODER_COUNTS = 2**40
-
-
-def _sensing(s: Any) -> dict[str, Any]:
-    if not isinstance(s, dict):
-        raise ParameterError("sensing", "be a table (keys: encoder_counts)", s)
-    unknown = sorted(set(s) - {"encoder_counts"})
-    if unknown:
-        raise ParameterError(f"sensing.{unknown[0]}", "not be given (keys: encoder_counts)", s[unknown[0]])
-    out: dict[str, Any] = {}
-    if "encoder_counts" in s:
-        c = s["encoder_counts"]
-        if isinstance(c, bool) or not isinstance(c, (int, np.integer)) or not 4 <= c <= MAX_ENCODER_COUNTS:
-            raise ParameterError("sensing.encoder_counts", "be an integer in [4, 2^40] [counts per revolution]", c)
-        out["encoder_counts"] = int(c)
-    return out
-
-
 @dataclass(frozen=True)
 class RunOptions:
     """Time grid, sampling, limits, noise and logging of one run.
@@ -104,7 +86,13 @@ class RunOptions:
         sensing: what the law measures, or ``None`` (the state itself): a table with
             ``encoder_counts``, the joint encoders' counts per revolution (an integer in [4, 2^40]):
             the law reads each joint angle quantised to ``2π / encoder_counts`` rad (rounded to the
-            nearest count, after any noise; the logged state is the true one).
+            nearest count, after any noise; the logged state is the true one); ``velocity``:
+            ``"measured"`` (default) or a velocity estimator fed the measured angles
+            (``"difference"``, ``"levant"``, ``"fixed_time"``) with its parameters beside it
+            (:mod:`ftsmc.sensing`).
+        actuator: the motors, unknown to the law, or ``None`` (the torque applied as commanded):
+            ``bandwidth`` [Hz] of a first-order torque lag and ``slew_rate`` [N·m/s], one value or
+            one per joint (:mod:`ftsmc.sensing`).
     """
 
     T: float = 6.0
@@ -118,6 +106,7 @@ class RunOptions:
     friction: dict[str, Any] | None = None
     delay: int = 0
     sensing: dict[str, Any] | None = None
+    actuator: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -161,7 +150,27 @@ class RunOptions:
             raise ParameterError("delay", "be 0 without a control_period (the delay counts control periods)", dl)
         set_("delay", int(dl))
         if self.sensing is not None:
-            set_("sensing", _sensing(self.sensing))
+            set_("sensing", sensing_table(self.sensing))
+            check_sample_rate(self.sensing, self.sample_period)
+        if self.actuator is not None:
+            set_("actuator", actuator_table(self.actuator) or None)
+
+    @property
+    def sample_period(self) -> float:
+        """The law's sample period [s]: ``control_period``, or ``dt`` without one."""
+        return self.hold * self.dt
+
+    @property
+    def velocity_estimator(self) -> tuple[int, list[float]]:
+        """The loop's ``(code, parameters)`` of the velocity estimator (``(0, [])``: q̇ measured)."""
+        return estimator_vector(self.sensing, self.sample_period)
+
+    @property
+    def zero_order_hold(self) -> bool:
+        """Whether the law runs at the control rate, its torque held between samples: with a
+        control period longer than ``dt``, a delay, a velocity estimator or an actuator model
+        (otherwise it is evaluated in every RK4 stage)."""
+        return self.hold > 1 or self.delay > 0 or self.velocity_estimator[0] != 0 or self.actuator is not None
 
     @property
     def encoder_step(self) -> float:

@@ -23,6 +23,8 @@ from .errors import ParameterError, ResultFileError
 from .metrics import Metrics, compute_metrics
 
 ARRAYS = ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")
+#: arrays a run holds only when it made them (a velocity estimate: ``sensing.velocity``)
+OPTIONAL_ARRAYS = ("dq_est",)
 FORMAT_VERSION = 1
 
 
@@ -39,6 +41,8 @@ class Result:
         tau: the torque the integrator applied at each logged instant [N·m], (N, nv)
             (after saturation; at the last instant, the torque the controller asks for).
         xc: controller states (e.g. adaptive gains), (N, n_states).
+        dq_est: the velocity estimate the law read [rad/s], (N, nv), with a velocity estimator
+            (``sensing.velocity``; the estimate of the last control sample), else ``None``.
         meta: the inputs that produced the run (JSON-serialisable), the plant's joint names and
             URDF limits.
         warnings: what the run says besides its arrays (:mod:`ftsmc.verdict`): joints not settled,
@@ -55,6 +59,7 @@ class Result:
     s: np.ndarray
     tau: np.ndarray
     xc: np.ndarray
+    dq_est: np.ndarray | None = None
     meta: dict[str, Any] = field(default_factory=dict)
     warnings: list[dict[str, Any]] = field(default_factory=list)
 
@@ -79,8 +84,10 @@ class Result:
 
             raise FtsmcError("Result.to_pandas needs pandas: pip install pandas") from None
         cols: dict[str, np.ndarray] = {}
-        for k in ("q", "dq", "qd", "dqd", "e", "de", "s", "tau"):
+        for k in ("q", "dq", "qd", "dqd", "e", "de", "s", "tau", "dq_est"):
             arr = getattr(self, k)
+            if arr is None:
+                continue
             for j in range(arr.shape[1]):
                 cols[f"{k}_{j + 1}"] = arr[:, j]
         names = self.meta.get("state_names") or [f"x{i}" for i in range(self.xc.shape[1])]
@@ -108,7 +115,8 @@ class Result:
             ):
                 raise ParameterError("t_end", f"be a time after the run's start t0 = {t0:g} s [s]", t_end)
             sl = slice(0, int(np.searchsorted(self.t, t_end, side="right")))
-        return compute_metrics(self.t[sl], self.e[sl], self.s[sl], self.tau[sl], error_tol, sliding_tol)
+        dv = None if self.dq_est is None else self.dq_est[sl] - self.dq[sl]
+        return compute_metrics(self.t[sl], self.e[sl], self.s[sl], self.tau[sl], error_tol, sliding_tol, dv)
 
     # -- files -------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> Path:
@@ -117,6 +125,9 @@ class Result:
         if path.suffix != ".npz":
             path = path.with_suffix(path.suffix + ".npz") if path.suffix else path.with_suffix(".npz")
         arrays = {k: np.ascontiguousarray(getattr(self, k), dtype=float) for k in ARRAYS}
+        for k in OPTIONAL_ARRAYS:
+            if getattr(self, k) is not None:
+                arrays[k] = np.ascontiguousarray(getattr(self, k), dtype=float)
         arrays["meta_json"] = np.array(json.dumps(self.meta, default=_json_default))
         arrays["warnings_json"] = np.array(json.dumps(self.warnings, default=_json_default))
         arrays["format_version"] = np.array(FORMAT_VERSION)
@@ -146,7 +157,7 @@ class Result:
                 missing = [k for k in (*ARRAYS, "meta_json") if k not in z.files]
                 if missing:
                     raise ResultFileError(f"{path} is not an ftsmc result: missing arrays {missing}")
-                raw = {k: np.asarray(z[k]) for k in ARRAYS}
+                raw = {k: np.asarray(z[k]) for k in (*ARRAYS, *OPTIONAL_ARRAYS) if k in z.files}
                 bad = [k for k, v in raw.items() if v.dtype.kind not in "fiu"]
                 if bad:
                     raise ResultFileError(f"{path}: array {bad[0]} holds {raw[bad[0]].dtype} values, not real numbers")
@@ -184,7 +195,10 @@ def _check_loaded(path: Path, arrays: dict[str, np.ndarray], meta: Any, warnings
         if arrays[k].ndim != 2 or arrays[k].shape[0] != n:
             raise ResultFileError(f"{path}: array {k} has shape {arrays[k].shape}, expected ({n}, ·)")
     nv = arrays["q"].shape[1]
-    for k in ("dq", "qd", "dqd", "e", "de", "s", "tau"):
+    for k in OPTIONAL_ARRAYS:
+        if k in arrays and (arrays[k].ndim != 2 or arrays[k].shape[0] != n):
+            raise ResultFileError(f"{path}: array {k} has shape {arrays[k].shape}, expected ({n}, ·)")
+    for k in ("dq", "qd", "dqd", "e", "de", "s", "tau", *(k for k in OPTIONAL_ARRAYS if k in arrays)):
         if arrays[k].shape[1] != nv:
             raise ResultFileError(f"{path}: array {k} has {arrays[k].shape[1]} columns, q has {nv} (one per joint)")
     for k in ("q", "dq"):
@@ -204,4 +218,4 @@ def _json_default(o: Any) -> Any:
     return repr(o)
 
 
-__all__ = ["ARRAYS", "FORMAT_VERSION", "Result"]
+__all__ = ["ARRAYS", "FORMAT_VERSION", "OPTIONAL_ARRAYS", "Result"]

@@ -68,7 +68,10 @@ class Scenario:
             [N·m·s/rad], coulomb = … [N·m], smoothing = … [rad/s]}`` (one value or one per joint).
         delay: measurement delay in control periods (needs ``control_period``).
         sensing: what the law measures: ``{encoder_counts = N}`` quantises the joint angles it reads
-            to ``2π/N`` rad (:class:`~ftsmc.options.RunOptions`); none by default.
+            to ``2π/N`` rad; ``velocity = "difference" | "levant" | "fixed_time"`` feeds it a velocity
+            estimated from them, the estimator's parameters beside it (:mod:`ftsmc.sensing`); none by default.
+        actuator: the motors, unknown to the law: ``{bandwidth = Hz, slew_rate = N·m/s}`` (one value
+            or one per joint; :mod:`ftsmc.sensing`); none by default.
     """
 
     robot: str = TWO_LINK
@@ -94,6 +97,7 @@ class Scenario:
     plugins: tuple[str, ...] = ()
     friction: dict[str, Any] | None = None
     sensing: dict[str, Any] | None = None
+    actuator: dict[str, Any] | None = None
     delay: int = 0
 
     def __post_init__(self) -> None:
@@ -373,6 +377,12 @@ def _str_list(key: str, v: Any) -> tuple[str, ...]:
 PER_RUN_FIELDS = ("q0", "dq0", "seed", "params", "name")
 
 
+#: the run options a Scenario holds (its fields named as RunOptions'), validated by RunOptions
+_RUN_KEYS = tuple(
+    f.name for f in dataclasses.fields(RunOptions) if f.name in {g.name for g in dataclasses.fields(Scenario)}
+)
+
+
 def _check_scenario(s: Scenario) -> None:
     _check_shared(s)
     _check_per_run(s)
@@ -421,20 +431,10 @@ def _check_shared(s: Scenario) -> None:
     set_("reference", dict(s.reference))
     set_("disturbance", dict(s.disturbance))
     try:  # the run's options: one set of checks, shared with simulate()
-        opts = RunOptions(
-            T=s.T,
-            dt=s.dt,
-            control_period=s.control_period,
-            torque_limit=s.torque_limit,
-            noise_std=s.noise_std,
-            log_every=s.log_every,
-            friction=s.friction,
-            delay=s.delay,
-            sensing=s.sensing,
-        )
+        opts = RunOptions(**{key: getattr(s, key) for key in _RUN_KEYS})
     except (ParameterError, ParameterTypeError, ShapeError) as exc:
         raise ScenarioError(exc.name, str(exc)) from None
-    for key in ("T", "dt", "control_period", "torque_limit", "noise_std", "log_every", "friction", "delay", "sensing"):
+    for key in _RUN_KEYS:
         set_(key, getattr(opts, key))
     set_("_options", opts)
     set_("mass_scale", _positive_or_list("mass_scale", s.mass_scale, "factors > 0"))

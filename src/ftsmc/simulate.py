@@ -64,6 +64,7 @@ def simulate(
     friction: dict[str, Any] | None = None,
     delay: int = 0,
     sensing: dict[str, Any] | None = None,
+    actuator: dict[str, Any] | None = None,
     options: RunOptions | None = None,
 ) -> Result:
     r"""Run the closed loop ``M(q)q̈ + C(q,q̇)q̇ + G(q) = τ + d`` with fixed-step RK4.
@@ -99,7 +100,10 @@ def simulate(
         delay: the controller sees the joint state of this many control periods before (needs
             ``control_period``).
         sensing: what the law measures: ``{"encoder_counts": N}`` quantises the joint angles it reads
-            to ``2π/N`` rad (:class:`~ftsmc.options.RunOptions`).
+            to ``2π/N`` rad; ``{"velocity": "fixed_time", "lipschitz": L}`` (or ``"difference"``,
+            ``"levant"``) feeds it a velocity estimated from those angles (:mod:`ftsmc.sensing`).
+        actuator: the motors, unknown to the law: ``{"bandwidth": Hz, "slew_rate": N·m/s}``
+            (:mod:`ftsmc.sensing`).
         options: a :class:`~ftsmc.options.RunOptions` in place of ``T, dt, t0, control_period,
             torque_limit, noise_std, log_every, max_abs_state, friction, delay`` (what a Scenario passes).
 
@@ -133,6 +137,7 @@ def simulate(
         friction=friction,
         delay=delay,
         sensing=sensing,
+        actuator=actuator,
         options=options,
         _single=True,
     )
@@ -165,6 +170,7 @@ def simulate_batch(
     friction: dict[str, Any] | None = None,
     delay: int = 0,
     sensing: dict[str, Any] | None = None,
+    actuator: dict[str, Any] | None = None,
     options: RunOptions | None = None,
     _single: bool = False,
 ) -> list[Result | SimulationDivergedError]:
@@ -266,6 +272,7 @@ def simulate_batch(
         friction=friction,
         delay=delay,
         sensing=sensing,
+        actuator=actuator,
     )
     if options is None:
         options = RunOptions(**given)
@@ -316,7 +323,7 @@ def simulate_batch(
     def diverged(ctrl, t, y, r, big):
         return _diverged_error(plant, ctrl, t, dt, y, r, big, max_abs_state)
 
-    L_t, L_y, L_r, L_s, L_tau, dead = _integrate(
+    L_t, L_y, L_r, L_s, L_tau, L_v, dead = _integrate(
         plant,
         controllers,
         reference,
@@ -365,6 +372,7 @@ def simulate_batch(
             "state_units": list(getattr(c, "state_units", lambda: [""] * c.n_states)()),
             "friction": None if options.friction is None else dict(options.friction),
             "sensing": None if options.sensing is None else dict(options.sensing),
+            "actuator": None if options.actuator is None else dict(options.actuator),
             "delay": options.delay,
         }
         if meta:
@@ -382,6 +390,7 @@ def simulate_batch(
             s=L_s[:, b].copy(),
             tau=L_tau[:, b].copy(),
             xc=y[:, 2 * nv :].copy(),
+            dq_est=None if L_v is None else L_v[:, b].copy(),
             meta=info,
         )
         results.append(res)

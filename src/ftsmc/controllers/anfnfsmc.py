@@ -37,6 +37,12 @@ class ANFNFSMCParams(Params):
             term ``ρ_i s̄_i/(|s̄_i| + δ)`` (see ``docs/method.md``).
         a0_init, a1_init, a2_init: ``â(0)`` ≥ 0, where the adaptive bound starts (the paper: 0;
             per joint, the same start for every joint).
+        bound_cap: the largest switching gain ``ρ = â0 + â1‖q‖ + â2‖q̇‖²`` the law applies
+            [rad/s²] (each joint's ``ρ_i`` per joint); 0 (default, the paper's) caps nothing. The
+            adaptive states still follow (45): the cap bounds what the law asks for, not what it learns.
+        velocity_term: ``"on"`` (default, the paper's) or ``"off"``: the bound without its
+            ``â2‖q̇‖²`` term (``â2`` not adapted), which under torque clipping grows with the
+            velocity the clipping lets build up (not in the paper; see ``docs/method.md``).
     """
 
     alpha1: float = gain(1.0, search=(0.1, 30.0))
@@ -58,6 +64,8 @@ class ANFNFSMCParams(Params):
     a0_init: float = gain(0.0, lo_open=False, search=(1e-2, 3e3))
     a1_init: float = gain(0.0, lo_open=False)
     a2_init: float = gain(0.0, lo_open=False)
+    bound_cap: float = gain(0.0, lo_open=False)
+    velocity_term: str = choice("on", ("on", "off"))
 
     #: for ``η1 = r1`` and for ``η1 = φ1``, what the kernel needs of η1 alone: ``1/η1``,
     #: ``β = c1^(-1/η1)``, ``η1/β`` and ``β/η1``
@@ -80,8 +88,10 @@ class ANFNFSMCParams(Params):
 
 
 P = ANFNFSMCParams.slots()
-#: ``adaptation = "per_joint"`` as the kernel reads it (a choice is its index among its options)
+#: ``adaptation = "per_joint"`` and ``velocity_term = "off"`` as the kernel reads them (a choice is its
+#: index among its options)
 PER_JOINT = float(dict(ANFNFSMCParams._choices())["adaptation"].index("per_joint"))
+VELOCITY_OFF = float(dict(ANFNFSMCParams._choices())["velocity_term"].index("off"))
 
 
 @njit(**JIT, inline="always")
@@ -143,18 +153,27 @@ def switching(out, sbar, rho, nsb, delta):
             out[i] -= f * sbar[i]
 
 
+@njit(**JIT, inline="always")
+def capped(rho, cap):
+    """``min(ρ, cap)``, ``ρ`` itself for ``cap = 0`` (no cap)."""
+    return rho if cap <= 0.0 or rho <= cap else cap
+
+
 @njit(**JIT)
 def anfnfsmc_kernel(t, y, r, p, m, out):
-    """ANFNFSMC (41)–(45): ``x_c = [â0, â1, â2]``, ``â' = λ‖s̄‖(1, ‖q‖, ‖q̇‖²)``."""
+    """ANFNFSMC (41)–(45): ``x_c = [â0, â1, â2]``, ``â' = λ‖s̄‖(1, ‖q‖, ‖q̇‖²)``; the bound variants
+    ``bound_cap`` (ρ capped) and ``velocity_term = "off"`` (no ``â2‖q̇‖²``)."""
     n = r.shape[1]
     sbar = stack_empty(n)
     nsb, nq, ndq2 = nfnfsm_core(y, r, p, out, sbar, P.inv_r1, P.inv_phi1)
     c = 2 * n  # x_c = y[2n:]
-    lam, delta = p[P.adaptation_rate], p[P.boundary_layer]
+    lam, delta, cap = p[P.adaptation_rate], p[P.boundary_layer], p[P.bound_cap]
+    if p[P.velocity_term] == VELOCITY_OFF:
+        ndq2 = 0.0
     if p[P.adaptation] == PER_JOINT:  # per joint: x_c = [â0_1, â1_1, â2_1, â0_2, …], â_i' = λ|s̄_i|(1, ‖q‖, ‖q̇‖²)
         for i in range(n):
             asb = abs(sbar[i])
-            rho_i = y[c + 3 * i] + y[c + 3 * i + 1] * nq + y[c + 3 * i + 2] * ndq2
+            rho_i = capped(y[c + 3 * i] + y[c + 3 * i + 1] * nq + y[c + 3 * i + 2] * ndq2, cap)
             w = lam * asb
             out[2 * n + 3 * i] = w
             out[2 * n + 3 * i + 1] = w * nq
@@ -163,7 +182,7 @@ def anfnfsmc_kernel(t, y, r, p, m, out):
             if den > 0.0:
                 out[i] -= rho_i * sbar[i] / den
         return
-    rho = y[c] + y[c + 1] * nq + y[c + 2] * ndq2
+    rho = capped(y[c] + y[c + 1] * nq + y[c + 2] * ndq2, cap)
     w = lam * nsb
     out[2 * n] = w
     out[2 * n + 1] = w * nq
@@ -215,4 +234,4 @@ class ANFNFSMC(Controller):
         return self.params.surface.terms(e, de)
 
 
-__all__ = ["ANFNFSMC", "ANFNFSMCParams", "anfnfsmc_kernel", "nfnfsm_core", "switching"]
+__all__ = ["ANFNFSMC", "ANFNFSMCParams", "anfnfsmc_kernel", "capped", "nfnfsm_core", "switching"]

@@ -11,14 +11,15 @@ from .base import gain
 
 @dataclass(frozen=True)
 class NFNFSMCParams(ANFNFSMCParams):
-    """The ANFNFSMC's parameters (its ``adaptation_rate`` unused) plus the fixed bound.
+    """The ANFNFSMC's parameters (its adaptive law's unused: ``adaptation_rate``, ``adaptation``,
+    ``a*_init``, ``bound_cap``, ``velocity_term``) plus the fixed bound.
 
     Args:
         b0, b1, b2: ``ρ = b0 + b1‖q‖ + b2‖q̇‖²`` ≥ 0, the known bound of the lumped
             uncertainty [rad/s²] in place of the adaptive ``(â0, â1, â2)``.
     """
 
-    untuned = ("adaptation_rate", "adaptation", "a0_init", "a1_init", "a2_init")
+    untuned = ("adaptation_rate", "adaptation", "a0_init", "a1_init", "a2_init", "bound_cap", "velocity_term")
 
     b0: float = gain(5.0, lo_open=False, search=(0.1667, 150))
     b1: float = gain(1.0, lo_open=False, search=(0.03333, 30))
