@@ -73,6 +73,7 @@ LAYERS = [
         "ftsmc.references",
         "ftsmc.disturbances",
         "ftsmc.options",
+        "ftsmc.sensing",
         "ftsmc.robots",
         "ftsmc.metrics",
     ],

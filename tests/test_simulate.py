@@ -271,7 +271,7 @@ def test_encoders_quantise_what_the_law_reads_not_the_state():
             ftsmc.simulate(
                 plant, law, ftsmc.Constant([0.3, -0.2]), [1.0, 0.5], T=0.01, dt=1e-3, sensing={"encoder_counts": bad}
             )
-    with pytest.raises(ftsmc.ParameterError, match=r"^sensing.velocity must not be given \(keys: encoder_counts\)"):
+    with pytest.raises(ftsmc.ParameterError, match=r"^sensing.velocity must be one of 'measured', 'difference', "):
         ftsmc.simulate(
             plant, law, ftsmc.Constant([0.3, -0.2]), [1.0, 0.5], T=0.01, dt=1e-3, sensing={"velocity": "none"}
         )

@@ -845,7 +845,7 @@ def _cmd_compare(args) -> int:
         load_plugin(p)
     if args.list:
         print("arms:", ", ".join(cmp.ARMS))
-        print("cases:", "; ".join(cmp.CASES))
+        print("cases:", "; ".join(cmp.CASES + cmp.SENSING_CASES))
         print("controllers:", "; ".join(f"{k} ({v[0]} {v[1]})" for k, v in cmp.GAINS.items()))
         return 0
     if args.arms is not None and not [a for a in args.arms.split(",") if a.strip()]:

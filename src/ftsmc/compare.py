@@ -129,6 +129,25 @@ def _heldout_cases(tau: list[float], T: float, home: list[float]) -> dict[str, d
 
 #: the held-out cases (see :func:`_heldout_cases`)
 HELDOUT_CASES = tuple(_heldout_cases([1.0], 3.0, [0.0]))
+
+
+def _sensing_cases() -> dict[str, dict[str, Any]]:
+    """Cases of real sensors and motors (:mod:`ftsmc.sensing`), the same on every arm: 14-bit encoders
+    with the velocity estimated by the fixed-time differentiator at 1 kHz (L = 100 rad/s²); motors
+    lagging at 50 Hz; a torque slew limit of 5 kN·m/s."""
+    return {
+        "encoder 14 bit, velocity estimated": {
+            "control_period": 1e-3,
+            "sensing": {"encoder_counts": 16384, "velocity": "fixed_time", "lipschitz": 100.0},
+        },
+        "motor 50 Hz": {"actuator": {"bandwidth": 50.0}},
+        "slew 5 kN·m/s": {"actuator": {"slew_rate": 5000.0}},
+    }
+
+
+#: the sensing and actuator cases (see :func:`_sensing_cases`): compared by default, not in tune's
+#: default robustness set (name them with ``--cases``)
+SENSING_CASES = tuple(_sensing_cases())
 #: a run whose late RMS error exceeds this flails: its figure is chaotic, the table says "flails" [rad]
 FLAIL_RAD = 1.0
 #: a run whose torque sat at its limit for more than this share of its samples is "saturated": its
@@ -153,10 +172,11 @@ def scenarios(
     params)}}``, e.g. gains tuned for it)."""
     controllers = GAINS if controllers is None else controllers
     custom = dict(custom or {})
-    cases = list(CASES) if cases is None else list(cases)
+    cases = list(CASES + SENSING_CASES) if cases is None else list(cases)
+    known = CASES + SENSING_CASES + HELDOUT_CASES
     for c in cases:
-        if c not in CASES and c not in HELDOUT_CASES and c not in custom:
-            raise ParameterError("cases", "name cases of " + "; ".join(CASES + HELDOUT_CASES + tuple(custom)), c)
+        if c not in known and c not in custom:
+            raise ParameterError("cases", "name cases of " + "; ".join(known + tuple(custom)), c)
     for name, changes in custom.items():
         if not isinstance(changes, dict) or "|" in name:
             raise ParameterError(f"case {name!r}", "be a table of scenario fields, its name without '|'", changes)
@@ -175,7 +195,12 @@ def scenarios(
             reference={"kind": "sinusoid", "offset": home, "amplitude": [0.2] * n, "frequency": [0.4] * n},
             plugins=list(plugins),
         )
-        table = {**_cases(torque_scale(robot), T), **_heldout_cases(torque_scale(robot), T, home), **custom}
+        table = {
+            **_cases(torque_scale(robot), T),
+            **_sensing_cases(),
+            **_heldout_cases(torque_scale(robot), T, home),
+            **custom,
+        }
         mine = {**controllers, **(per_arm or {}).get(arm, {})}
         for case in cases:
             for label, (kind, params) in mine.items():
@@ -527,6 +552,7 @@ __all__ = [
     "FLAIL_RAD",
     "GAINS",
     "HELDOUT_CASES",
+    "SENSING_CASES",
     "LIMIT_WARNINGS",
     "SATURATED_SHARE",
     "TUNED",

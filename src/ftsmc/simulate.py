@@ -243,6 +243,12 @@ def simulate_batch(
                 raise _v.ParameterError(
                     "controllers", "be of one kind on one nominal model (simulate_batch)", type(c).__name__
                 )
+            if c.model_terms != c0.model_terms or c._p.size != c0._p.size:
+                raise _v.ParameterError(
+                    "controllers",
+                    "need the same model terms and parameter vector (e.g. one adaptation mode) in one batch",
+                    f"{c.params!r}",
+                )
             if c.nominal.nq != plant.nq or not np.array_equal(c.nominal._cont, plant._cont):
                 raise _v.ParameterError(
                     "controller",

@@ -288,7 +288,9 @@ def _runaway(results, TAU: np.ndarray, lim: np.ndarray, out: list[list[dict[str,
                         "message": f"{names[i]} ran away while the torque was clipped: {start:.3g} → "
                         f"{end:.3g} ({100 * share:.3g} % of the run at the torque limit); lower "
                         "adaptation_rate or the gains (ftsmc tune finds gains within the motors' "
-                        "limits)",
+                        "limits), or bound the adaptive law (the ANFNFSMC's variants: "
+                        'adaptation = "torque", a per-joint bound in N·m capped at each motor; '
+                        'velocity_term = "off"; bound_cap; docs/method.md)',
                     }
                 )
 

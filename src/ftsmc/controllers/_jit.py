@@ -139,6 +139,36 @@ def inv_norm_spd(M):
     return 1.0 / np.linalg.eigvalsh(S)[0]
 
 
+@njit(**JIT, inline="always")
+def solve_spd(m, n, b, L, x):
+    """``x = M⁻¹ b`` for a symmetric positive-definite ``M`` given row-major in ``m[:n*n]``, by Cholesky
+    (``L``: n·n scratch); returns False (x untouched) if ``M`` is not positive definite."""
+    for j in range(n):
+        d = m[j * n + j]
+        for k in range(j):
+            d -= L[j * n + k] * L[j * n + k]
+        if not d > 0.0:
+            return False
+        d = math.sqrt(d)
+        L[j * n + j] = d
+        for i in range(j + 1, n):
+            v = m[i * n + j]
+            for k in range(j):
+                v -= L[i * n + k] * L[j * n + k]
+            L[i * n + j] = v / d
+    for i in range(n):  # L z = b
+        v = b[i]
+        for k in range(i):
+            v -= L[i * n + k] * x[k]
+        x[i] = v / L[i * n + i]
+    for i in range(n - 1, -1, -1):  # Lᵀ x = z
+        v = x[i]
+        for k in range(i + 1, n):
+            v -= L[k * n + i] * x[k]
+        x[i] = v / L[i * n + i]
+    return True
+
+
 @njit(**JIT)
 def symmetric_from_upper(M, out):
     """``out`` = the symmetric matrix whose upper triangle is ``M``'s."""
@@ -157,6 +187,7 @@ __all__ = [
     "njit",
     "psi_ratio",
     "sign",
+    "solve_spd",
     "stack_empty",
     "symmetric_from_upper",
 ]

@@ -10,7 +10,7 @@ import numpy as np
 
 from .. import _validate as _v
 from ..surfaces import NFNFSM, NFNFSMTerms
-from ._jit import JIT, njit, psi_ratio, sign, stack_empty
+from ._jit import JIT, njit, psi_ratio, sign, solve_spd, stack_empty
 from .base import Controller, Params, choice, gain, param
 
 
@@ -34,7 +34,11 @@ class ANFNFSMCParams(Params):
         adaptation: ``"paper"`` (default): one bound ``â`` driven by ``‖s̄‖`` and the switching
             direction ``s̄/‖s̄‖`` (44)–(45); ``"per_joint"`` (not in the paper): one bound
             ``â_i = (â0_i, â1_i, â2_i)`` per joint, driven by ``|s̄_i|``, and a per-joint switching
-            term ``ρ_i s̄_i/(|s̄_i| + δ)`` (see ``docs/method.md``).
+            term ``ρ_i s̄_i/(|s̄_i| + δ)`` (see ``docs/method.md``); ``"torque"`` (not in the
+            paper): the same per joint, but each bound ``ρ_i`` in torque units [N·m], capped at
+            ``torque_cap`` times the joint's motor limit (the nominal model's effort limit), and the
+            switching term a torque, ``τ = rnea0(q, q̇, a) − [ρ_i s̄_i/(|s̄_i| + δ)]_i`` (so it is
+            not multiplied by ``M0``).
         a0_init, a1_init, a2_init: ``â(0)`` ≥ 0, where the adaptive bound starts (the paper: 0;
             per joint, the same start for every joint).
         bound_cap: the largest switching gain ``ρ = â0 + â1‖q‖ + â2‖q̇‖²`` the law applies
@@ -58,7 +62,7 @@ class ANFNFSMCParams(Params):
     )
     boundary_layer: float = gain(0.0, lo_open=False, search=(1e-6, 1.0))
     adaptation_rate: float = gain(1.0, search=(0.1, 1000.0))
-    adaptation: str = choice("paper", ("paper", "per_joint"))
+    adaptation: str = choice("paper", ("paper", "per_joint", "torque"))
     #: â(0) = (â0, â1, â2) at t0 (the paper starts at 0; Theorem 2's time bound assumes the bound
     #: already covers the uncertainty)
     a0_init: float = gain(0.0, lo_open=False, search=(1e-2, 3e3))
@@ -66,6 +70,9 @@ class ANFNFSMCParams(Params):
     a2_init: float = gain(0.0, lo_open=False)
     bound_cap: float = gain(0.0, lo_open=False)
     velocity_term: str = choice("on", ("on", "off"))
+    #: with ``adaptation = "torque"``: each joint's bound capped at this share of its motor's effort
+    #: limit (a joint without one is not capped)
+    torque_cap: float = param(1.0, 0.0, 10.0)
 
     #: for ``η1 = r1`` and for ``η1 = φ1``, what the kernel needs of η1 alone: ``1/η1``,
     #: ``β = c1^(-1/η1)``, ``η1/β`` and ``β/η1``
@@ -91,6 +98,9 @@ P = ANFNFSMCParams.slots()
 #: ``adaptation = "per_joint"`` and ``velocity_term = "off"`` as the kernel reads them (a choice is its
 #: index among its options)
 PER_JOINT = float(dict(ANFNFSMCParams._choices())["adaptation"].index("per_joint"))
+TORQUE = float(dict(ANFNFSMCParams._choices())["adaptation"].index("torque"))
+#: where the kernel finds the joints' motor limits (:meth:`ANFNFSMC.joint_values`): after the vector
+EFFORT = len(ANFNFSMCParams().vector())
 VELOCITY_OFF = float(dict(ANFNFSMCParams._choices())["velocity_term"].index("off"))
 
 
@@ -170,6 +180,28 @@ def anfnfsmc_kernel(t, y, r, p, m, out):
     lam, delta, cap = p[P.adaptation_rate], p[P.boundary_layer], p[P.bound_cap]
     if p[P.velocity_term] == VELOCITY_OFF:
         ndq2 = 0.0
+    if p[P.adaptation] == TORQUE:  # per joint in N·m, capped at the motors; the switching torque as M0⁻¹ τ_sw
+        tsw = stack_empty(n)
+        acc = stack_empty(n)
+        L = stack_empty(n * n)
+        share = p[P.torque_cap]
+        for i in range(n):
+            asb = abs(sbar[i])
+            rho_i = y[c + 3 * i] + y[c + 3 * i + 1] * nq + y[c + 3 * i + 2] * ndq2
+            limit = share * p[EFFORT + i]
+            if limit > 0.0 and rho_i > limit:
+                rho_i = limit
+            w = lam * asb
+            out[2 * n + 3 * i] = w
+            out[2 * n + 3 * i + 1] = w * nq
+            out[2 * n + 3 * i + 2] = w * ndq2
+            den = asb + delta
+            tsw[i] = rho_i * sbar[i] / den if den > 0.0 else 0.0
+        if not solve_spd(m, n, tsw, L, acc):
+            raise ValueError("the nominal mass matrix is not positive definite")
+        for i in range(n):
+            out[i] -= acc[i]
+        return
     if p[P.adaptation] == PER_JOINT:  # per joint: x_c = [â0_1, â1_1, â2_1, â0_2, …], â_i' = λ|s̄_i|(1, ‖q‖, ‖q̇‖²)
         for i in range(n):
             asb = abs(sbar[i])
@@ -213,7 +245,19 @@ class ANFNFSMC(Controller):
 
     @property
     def n_states(self) -> int:  # type: ignore[override]
-        return 3 * self.nv if self.params.adaptation == "per_joint" else 3
+        return 3 if self.params.adaptation == "paper" else 3 * self.nv
+
+    @property
+    def model_terms(self) -> tuple[str, ...]:  # type: ignore[override]
+        """``("M",)`` for ``adaptation = "torque"`` (the switching torque as an acceleration), else none."""
+        return ("M",) if self.params.adaptation == "torque" else ()
+
+    def joint_values(self) -> np.ndarray:
+        """With ``adaptation = "torque"``: each joint's motor limit [N·m] (the nominal model's URDF effort
+        limit; 0, no cap, where it has none)."""
+        if self.params.adaptation != "torque":
+            return np.zeros(0)
+        return np.array([0.0 if e is None or not e > 0 else float(e) for e in self.nominal.limits()["effort"]])
 
     def initial_state(self, t0: float, q0: np.ndarray, dq0: np.ndarray, ref0: Any) -> np.ndarray:
         """``[â0, â1, â2] = [a0_init, a1_init, a2_init]`` (for each joint with ``adaptation = "per_joint"``)."""
@@ -221,11 +265,14 @@ class ANFNFSMC(Controller):
         return np.array([p.a0_init, p.a1_init, p.a2_init] * (self.n_states // 3), dtype=float)
 
     def state_units(self) -> list[str]:
-        """â0 + â1‖q‖ + â2‖q̇‖² is an acceleration bound: [rad/s²], [1/s²], [1/rad]."""
+        """â0 + â1‖q‖ + â2‖q̇‖² is an acceleration bound: [rad/s²], [1/s²], [1/rad] (a torque bound
+        with ``adaptation = "torque"``: [N·m], [N·m/rad], [N·m·s²/rad²])."""
+        if self.params.adaptation == "torque":
+            return ["N·m", "N·m/rad", "N·m·s²/rad²"] * self.nv
         return ["rad/s²", "1/s²", "1/rad"] * (self.n_states // 3)
 
     def state_names(self) -> list[str]:
-        if self.params.adaptation == "per_joint":
+        if self.params.adaptation != "paper":
             return [f"a{k}_hat_{i + 1}" for i in range(self.nv) for k in range(3)]
         return ["a0_hat", "a1_hat", "a2_hat"]
 

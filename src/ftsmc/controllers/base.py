@@ -291,11 +291,8 @@ def _register(cls: type["Controller"]) -> None:
         )
     if cls.form not in ("acceleration", "torque"):
         raise TypeError(f"{where}.form must be 'acceleration' or 'torque'; got {cls.form!r}")
-    bad = [t for t in cls.model_terms if t not in MODEL_TERMS]
-    if bad or len(set(cls.model_terms)) != len(cls.model_terms):
-        raise TypeError(
-            f"{where}.model_terms must be distinct names from {sorted(MODEL_TERMS)}; got {cls.model_terms!r}"
-        )
+    if not isinstance(getattr(cls, "model_terms", ()), property):  # a property: checked per instance
+        _check_terms(cls.model_terms, where)
     _check_contract(cls, where, Pcls, kernel)
     old = REGISTRY.get(kind)
     if old is not None and (old.__module__, old.__qualname__) != (cls.__module__, cls.__qualname__):
@@ -307,6 +304,12 @@ def _register(cls: type["Controller"]) -> None:
     REGISTRY[kind] = cls  # a re-definition of the same class (a reloaded module) replaces it
     if type(kernel) is not LazyJit:  # a law written with numba's own njit: numba is imported already, and
         materialize()  # its kernel may call ftsmc's helpers (sign, psi_ratio): dispatchers from now on
+
+
+def _check_terms(terms: Any, where: str) -> None:
+    bad = [t for t in terms if t not in MODEL_TERMS]
+    if bad or len(set(terms)) != len(terms):
+        raise TypeError(f"{where}.model_terms must be distinct names from {sorted(MODEL_TERMS)}; got {terms!r}")
 
 
 def _check_contract(cls: type, where: str, Pcls: type, kernel: Any) -> None:
@@ -454,8 +457,9 @@ class Controller(ABC):
     """Base class of the compiled laws: holds the nominal model and validated, immutable parameters.
 
     A subclass defines ``kind`` (its registry name), ``label``, ``Params``, ``kernel`` and, when
-    they differ from the defaults, ``form``, ``model_terms``, ``n_states``, :meth:`initial_state`
-    and :meth:`state_names`. The evaluation methods (``__call__``, :meth:`outputs`, ...) are
+    they differ from the defaults, ``form``, ``model_terms``, ``n_states`` (either may be a
+    property of the parameters), :meth:`joint_values`, :meth:`initial_state` and
+    :meth:`state_names`. The evaluation methods (``__call__``, :meth:`outputs`, ...) are
     the kernel's and cannot be overridden: a law written as Python code is a plain callable
     ``law(t, q, dq, ref) -> tau`` passed to :func:`ftsmc.simulate` (see :class:`PythonLaw`).
 
@@ -507,7 +511,9 @@ class Controller(ABC):
         self.params = params
         self.nv = nominal.nv
         materialize()  # the kernels become numba dispatchers (numba imported) with the first controller
-        self._p = np.ascontiguousarray(params.vector())
+        self._p = np.ascontiguousarray(np.append(params.vector(), self.joint_values()))
+        if isinstance(getattr(type(self), "model_terms", ()), property):
+            _check_terms(self.model_terms, f"{type(self).__module__}.{type(self).__qualname__}")
         self.n_terms = sum(MODEL_TERMS[t](self.nv) for t in self.model_terms)
         self._m = np.zeros(self.n_terms)
 
@@ -520,6 +526,11 @@ class Controller(ABC):
         return int(cls._native.address)
 
     # -- protocol ------------------------------------------------------------
+    def joint_values(self) -> np.ndarray:
+        """Values per joint of the nominal model the kernel reads after the parameters' vector
+        (``p[len(Params.vector()):]``); none by default."""
+        return np.zeros(0)
+
     def initial_state(self, t0: float, q0: np.ndarray, dq0: np.ndarray, ref0: Ref) -> np.ndarray:
         """``x_c(t0)``; the default is zeros (adaptive gains start at 0, SPEC decision)."""
         return np.zeros(self.n_states)

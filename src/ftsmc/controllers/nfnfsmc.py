@@ -19,7 +19,16 @@ class NFNFSMCParams(ANFNFSMCParams):
             uncertainty [rad/s²] in place of the adaptive ``(â0, â1, â2)``.
     """
 
-    untuned = ("adaptation_rate", "adaptation", "a0_init", "a1_init", "a2_init", "bound_cap", "velocity_term")
+    untuned = (
+        "adaptation_rate",
+        "adaptation",
+        "a0_init",
+        "a1_init",
+        "a2_init",
+        "bound_cap",
+        "velocity_term",
+        "torque_cap",
+    )
 
     b0: float = gain(5.0, lo_open=False, search=(0.1667, 150))
     b1: float = gain(1.0, lo_open=False, search=(0.03333, 30))

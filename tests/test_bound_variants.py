@@ -1,0 +1,97 @@
+"""The ANFNFSMC's bound variants (not in the paper): bound_cap, velocity_term = "off", and the
+per-joint bound in torque units (adaptation = "torque"), each checked against its definition at
+one instant, and in a closed loop against the reference loop."""
+
+import numpy as np
+import pytest
+
+import ftsmc
+from ftsmc.controllers.anfnfsmc import ANFNFSMC
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return ftsmc.load_robot("panda")
+
+
+def _at(robot):
+    rng = np.random.default_rng(3)
+    n = robot.nv
+    q = robot.neutral() + 0.1 * rng.standard_normal(n)
+    dq = 0.5 * rng.standard_normal(n)
+    ref = (q + 0.05 * rng.standard_normal(n), dq + 0.2 * rng.standard_normal(n), rng.standard_normal(n))
+    return q, dq, ref
+
+
+def test_the_torque_bound_is_a_torque_per_joint_capped_at_each_motor(panda):
+    """τ(x_c) − τ(0) = −[min(ρ_i, cap·τmax_i) s̄_i/(|s̄_i| + δ)]_i in N·m, ρ_i = â0_i + â1_i‖q‖ + â2_i‖q̇‖²,
+    |s̄_i| read off â0_i' = λ|s̄_i|, s̄_i of the sign of s_i."""
+    n, lam, delta, share = panda.nv, 10.0, 1e-3, 0.5
+    ctrl = ANFNFSMC(panda, adaptation="torque", adaptation_rate=lam, boundary_layer=delta, torque_cap=share)
+    assert ctrl.model_terms == ("M",) and ctrl.n_states == 3 * n
+    q, dq, ref = _at(panda)
+    xc = np.abs(np.random.default_rng(4).standard_normal(3 * n)) * np.array([5.0, 1.0, 0.5] * n)
+    xc[:3] = [500.0, 0.0, 0.0]  # joint 1's bound beyond its motor: capped
+    tau, dxc, s = ctrl.outputs(0.1, q, dq, ref, xc)
+    tau0, _, _ = ctrl.outputs(0.1, q, dq, ref, np.zeros(3 * n))
+    asb = dxc[0::3] / lam
+    sbar = asb * np.sign(s)
+    rho = xc[0::3] + xc[1::3] * np.linalg.norm(q) + xc[2::3] * np.dot(dq, dq)
+    effort = np.array(panda.limits()["effort"], dtype=float)
+    rho = np.minimum(rho, share * effort)
+    assert rho[0] == share * effort[0]
+    np.testing.assert_allclose(tau - tau0, -rho * sbar / (asb + delta), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(dxc[1::3], lam * asb * np.linalg.norm(q), rtol=1e-12)
+
+
+def test_the_cap_bounds_the_switching_gain_and_the_velocity_term_can_be_off(plant, nominal):
+    q, dq, ref = np.array([1.0, -0.3]), np.array([2.0, -1.5]), (np.array([0.8, 0.1]), np.array([0.5, 0.2]), np.zeros(2))
+    big = np.array([100.0, 50.0, 20.0])
+    capped = ANFNFSMC(nominal, bound_cap=40.0)
+    paper = ANFNFSMC(nominal)
+    # ρ = 100 + 50‖q‖ + 20‖q̇‖² > 40: the capped law asks what the paper's asks at ρ = 40 exactly
+    np.testing.assert_allclose(
+        capped.outputs(0.0, q, dq, ref, big)[0],
+        paper.outputs(0.0, q, dq, ref, np.array([40.0, 0.0, 0.0]))[0],
+        rtol=1e-12,
+    )
+    off = ANFNFSMC(nominal, velocity_term="off")
+    tau_a, dxc, _ = off.outputs(0.0, q, dq, ref, big)
+    tau_b, _, _ = off.outputs(0.0, q, dq, ref, np.array([100.0, 50.0, 0.0]))
+    np.testing.assert_array_equal(tau_a, tau_b)  # â2 does not enter
+    assert dxc[2] == 0.0 and dxc[0] > 0  # nor is it adapted
+
+
+def test_a_batch_refuses_mixed_adaptation_modes(plant, nominal):
+    a, b = ANFNFSMC(nominal), ANFNFSMC(nominal, adaptation="torque")
+    with pytest.raises(ftsmc.ParameterError, match="controllers must"):
+        ftsmc.simulate_batch(plant, [a, b], ftsmc.PaperExponential(), [[1.0, 0.0], [1.0, 0.0]], T=0.01, dt=1e-3)
+
+
+@pytest.mark.parametrize(
+    "params",
+    [
+        {"adaptation": "torque", "adaptation_rate": 10.0, "boundary_layer": 1e-3, "torque_cap": 0.3},
+        {"velocity_term": "off", "bound_cap": 5.0, "adaptation_rate": 10.0},
+    ],
+    ids=["torque", "capped_no_velocity_term"],
+)
+def test_the_variants_on_the_loop_equal_the_reference_loop(params, panda):
+    import reference_loop
+    from test_compiled import _same, on_reference
+
+    ctrl = ANFNFSMC(panda, **params)
+    q0 = panda.neutral() + 0.05
+    ref = ftsmc.reference_from_dict(
+        {"kind": "sinusoid", "offset": panda.neutral().tolist(), "amplitude": [0.2] * 7, "frequency": [0.4] * 7}
+    )
+    kw = dict(
+        T=0.06,
+        dt=1e-3,
+        torque_limit="urdf",
+        disturbance={"kind": "step", "amplitude": 20.0, "t0": 0.02, "duration": 0.01},
+    )
+    a = on_reference(ftsmc.simulate, panda, ctrl, ref, q0, **kw)
+    b = ftsmc.simulate(panda, ctrl, ref, q0, **kw)
+    _same(a, b)
+    assert reference_loop is not None and np.all(np.isfinite(b.q))
