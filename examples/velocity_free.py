@@ -58,7 +58,8 @@ for label, sensing in CASES.items():
 full = rows[0]["iae"]
 print(f"experiment 5.4, ANFNFSMC, 14-bit encoders, 1 kHz, T = {T:g} s")
 print(
-    "| q̇ the law reads | IAE joint 1, 2 [rad·s] | vs full state | q̇ error RMS [rad/s] | late RMS e [rad] | torque variation [N·m/s] |"
+    "| q̇ the law reads | IAE joint 1, 2 [rad·s] | vs full state | q̇ error RMS [rad/s] | late RMS e [rad] "
+    "| torque variation [N·m/s] |"
 )
 print("|---|---|---|---|---|---|")
 for r in rows:
