@@ -12,7 +12,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.mark.parametrize(
     "script",
-    ["paper_two_link.py", "ur5_payload.py", "panda_tracking.py", "fixed_time_property.py", "custom_controller.py"],
+    [
+        "paper_two_link.py",
+        "ur5_payload.py",
+        "panda_tracking.py",
+        "fixed_time_property.py",
+        "custom_controller.py",
+        "velocity_free.py",
+    ],
 )
 def test_example_runs_and_writes_its_figures(script, tmp_path):
     env = {**os.environ, "FTSMC_QUICK": "1", "FTSMC_EXAMPLES_OUT": str(tmp_path), "MPLBACKEND": "Agg"}
@@ -34,6 +41,9 @@ def test_example_runs_and_writes_its_figures(script, tmp_path):
     if script == "fixed_time_property.py":
         d = tmp_path / "fixed_time_property"
         assert (d / "fixed_time_property.json").is_file() and (d / "sweep_gains" / "table.csv").is_file()
+    if script == "velocity_free.py":
+        for name in ("measured q̇ (full state)", "filtered difference", "Levant", "fixed time (URED)"):
+            assert name in p.stdout
     if script == "custom_controller.py":
         for name in ("ANFNFSMC", "Slotine–Li", "PD + gravity (Python)", "gain sweep (one batched integration)"):
             assert name in p.stdout

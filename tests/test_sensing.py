@@ -2,6 +2,7 @@
 step and ramp responses, the options' checks, the estimate in the Result and its metric."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from ftsmc.errors import ParameterError, ScenarioError
 from ftsmc.options import RunOptions
 
 differentiate = _compiled.differentiate
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_the_filtered_difference_is_its_transfer_function():
@@ -235,3 +237,15 @@ slew_rate = 5000.0
     with pytest.raises(ScenarioError, match="sensing.beta"):
         ftsmc.Scenario.from_dict({**scn.to_dict(), "sensing": {"velocity": "fixed_time", "lipschitz": 1.0, "beta": -2}})
     assert ftsmc.Scenario.from_dict(scn.to_dict()).to_dict() == scn.to_dict()
+
+
+def test_experiment_5_4_velocity_free_tracks_as_well_as_the_full_state_law():
+    """The issue's bar, on the shipped scenario: 14-bit encoders, no velocity measurement, 1 kHz: the
+    IAE of the law fed by the fixed-time differentiator within 10 % of the full-state law's (the same
+    scenario without sensing, sampled at 1 kHz too)."""
+    free = ftsmc.Scenario.load(ROOT / "examples" / "scenarios" / "paper_5_4_velocity_free.toml")
+    assert free.sensing["velocity"] == "fixed_time" and free.control_period == 1e-3
+    full = free.replace(sensing=None).run().metrics()
+    m = free.run().metrics()
+    assert np.all(np.abs(np.array(m.iae) / np.array(full.iae) - 1.0) < 0.10), (m.iae, full.iae)
+    assert max(m.velocity_error_rms) < 0.3
