@@ -157,7 +157,7 @@ class RunOptions:
 
     @property
     def sample_period(self) -> float:
-        """The law's sample period [s]: ``control_period``, or ``dt`` without one."""
+        """The law's sample period, ``control_period`` (or ``dt`` without one), in seconds."""
         return self.hold * self.dt
 
     @property
