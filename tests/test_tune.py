@@ -310,3 +310,70 @@ def test_tune_arguments_are_checked_before_anything_runs(tmp_path):
     with pytest.raises(ftsmc.FtsmcError, match="controller"):
         tn.tune("nope", "two_link", tmp_path / "x")
     assert not (tmp_path / "x").exists()
+
+
+def test_tune_searches_the_velocity_estimators_parameters_with_the_laws(tmp_path):
+    """``sensing.NAME`` in ``space`` searches the estimator of the cases that estimate q̇; best.toml's
+    [sensing] holds the best values and ``ftsmc simulate --params-file`` applies them."""
+    sens = {"encoder_counts": 16384, "velocity": "fixed_time", "lipschitz": 100.0}
+    custom = {"real sensors": {"control_period": 2e-3, "sensing": sens}, "plain": {}}
+    out = tmp_path / "t"
+    r = tn.tune(
+        "anfnfsmc",
+        "two_link",
+        out,
+        budget=6,
+        custom_cases=custom,
+        **{**TINY, "cases": ["real sensors", "plain"], "heldout": []},
+        space={"sensing.lipschitz": (20.0, 2000.0)},
+        fixed={"sensing.beta": 2.0},
+    )
+    import tomllib
+
+    import pyarrow.parquet as pq
+
+    best = tomllib.loads((out / "best.toml").read_text())
+    assert best["sensing"] == {"lipschitz": r.sensing["lipschitz"], "beta": 2.0}
+    assert 20.0 <= r.sensing["lipschitz"] <= 2000.0 and "sensing.lipschitz" not in best["params"]
+    tried = {t["param_sensing.lipschitz"] for t in pq.read_table(out / "trials.parquet").to_pylist()}
+    assert len(tried) == 6 and 100.0 in tried  # the cases' value is the start
+    from ftsmc.cli import main
+
+    scn = tmp_path / "scn.toml"
+    ftsmc.Scenario(T=0.05, dt=1e-3, control_period=2e-3, sensing=sens).save(scn)
+    assert (
+        main(
+            [
+                "simulate",
+                str(scn),
+                "--params-file",
+                str(out / "best.toml"),
+                "--out",
+                str(tmp_path / "run"),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    meta = ftsmc.Result.load(tmp_path / "run" / "run.npz").meta
+    assert meta["sensing"]["lipschitz"] == r.sensing["lipschitz"] and meta["sensing"]["beta"] == 2.0
+
+
+def test_estimator_parameters_need_cases_that_estimate_the_velocity(tmp_path):
+    with pytest.raises(ParameterError, match=r"^space must name sensing.\* parameters only for search cases that"):
+        tn.tune("anfnfsmc", "two_link", tmp_path / "x", budget=2, space={"sensing.lipschitz": (1.0, 10.0)}, **TINY)
+    custom = {"s": {"control_period": 2e-3, "sensing": {"velocity": "difference"}}}
+    with pytest.raises(
+        ParameterError,
+        match=r"^space must name parameters of the 'difference' estimator \(sensing.cutoff\); got 'sensing.lipschitz'",
+    ):
+        tn.tune(
+            "anfnfsmc",
+            "two_link",
+            tmp_path / "x",
+            budget=2,
+            custom_cases=custom,
+            **{**TINY, "cases": ["s"], "heldout": []},
+            space={"sensing.lipschitz": (1.0, 10.0)},
+        )
+    assert not (tmp_path / "x").exists()

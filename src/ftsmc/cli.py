@@ -454,7 +454,8 @@ def _parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="NAME=LO:HI",
-        help="search NAME in [LO, HI] (log scale if HI/LO >= 10); repeatable",
+        help="search NAME in [LO, HI] (log scale if HI/LO >= 10; sensing.NAME: the velocity estimator's, "
+        "e.g. sensing.lipschitz=20:2000); repeatable",
     )
     pt.add_argument(
         "--fix",
@@ -608,6 +609,16 @@ def _cmd_simulate(args) -> int:
     if args.q0 is not None:
         changes["q0"] = tuple(args.q0)  # type: ignore[assignment]
     sensing = dict(scn.sensing or {})
+    tuned = _params_file_sensing(args.params_file) if args.params_file else {}
+    if tuned:  # a tune's estimator parameters (best.toml's [sensing]), for a run that estimates q̇ too
+        if sensing.get("velocity", "measured") == "measured" and args.velocity in (None, "measured"):
+            print(
+                f"ftsmc: note: {args.params_file} holds estimator parameters ([sensing]) but this run "
+                "measures q̇; they are not used",
+                file=sys.stderr,
+            )
+        else:
+            sensing.update(tuned)
     if args.encoder_counts is not None:
         sensing["encoder_counts"] = args.encoder_counts
     if args.velocity is not None:
@@ -944,6 +955,19 @@ def _say_inherited(path: str, scn) -> None:
         return f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
 
     print(f"{path} leaves out {', '.join(left)}: the defaults " + ", ".join(show(k) for k in left), file=sys.stderr)
+
+
+def _params_file_sensing(path: str) -> dict[str, Any]:
+    """A parameters file's ``[sensing]`` table (a tune's estimator parameters), or ``{}``."""
+    from .scenarios import read_toml
+
+    _, data = read_toml(path, "parameters file")
+    table = data.get("sensing")
+    if table is None:
+        return {}
+    if not isinstance(table, dict):
+        raise FtsmcError(f"{path}: sensing must be a table of the estimator's parameters; got {table!r}")
+    return dict(table)
 
 
 def _params_file(path: str, controller: str, flag: str) -> dict[str, Any]:

@@ -62,6 +62,7 @@ from ._io import atomic_write_text, json_ready
 from .controllers import CONTROLLERS, load_plugin
 from .errors import FtsmcError, ParameterError, UnknownNameError
 from .scenarios import Scenario
+from .sensing import ESTIMATORS
 from .sweep import _warm_up, chunk_key, run_id, sweep
 
 #: below this late RMS error a case counts as tracked [rad]
@@ -98,6 +99,66 @@ def reference_params(kind: str) -> dict[str, Any]:
         if k == kind:
             return dict(params)
     return {}
+
+
+#: a searched or held name of the velocity estimator's, not the law's: ``sensing.lipschitz``
+SENSING = "sensing."
+
+
+def _split(params: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``(law's, estimator's)`` of a candidate's or a ``fixed`` table's names (``sensing.NAME`` → ``NAME``)."""
+    law = {k: v for k, v in params.items() if not k.startswith(SENSING)}
+    return law, {k[len(SENSING) :]: v for k, v in params.items() if k.startswith(SENSING)}
+
+
+def estimator_of(scenarios: Sequence[Scenario]) -> str | None:
+    """The velocity estimator the cases use (``sensing.velocity``), ``None`` if none does; cases of two
+    estimators are refused (their parameters differ)."""
+    names = {(s.sensing or {}).get("velocity") for s in scenarios} & set(ESTIMATORS)
+    if len(names) > 1:
+        raise ParameterError(
+            "cases", "estimate the velocity with one estimator (to search its parameters)", sorted(names)
+        )
+    return next(iter(names), None)
+
+
+def sensing_space(
+    estimator: str | None, space: dict[str, tuple[float, float]], fixed: dict[str, Any]
+) -> list[Dimension]:
+    """The searched estimator parameters (``space``'s ``sensing.NAME`` intervals, minus ``fixed``'s):
+    parameters of the cases' ``estimator``, inside their ranges."""
+    if not space and not fixed:
+        return []
+    if estimator is None:
+        name = next(iter(space or fixed))
+        raise ParameterError(
+            "space" if space else "fixed",
+            "name sensing.* parameters only for search cases that estimate the velocity (sensing.velocity)",
+            SENSING + name,
+        )
+    params = {p.name: p for p in ESTIMATORS[estimator].params}
+    out = []
+    for name in {**space, **fixed}:
+        if name not in params:
+            raise ParameterError(
+                "space" if name in space else "fixed",
+                f"name parameters of the {estimator!r} estimator (sensing.{', sensing.'.join(params)})",
+                SENSING + name,
+            )
+    for name, iv in space.items():
+        if name in fixed:
+            continue
+        p = params[name]
+        if not (
+            isinstance(iv, (tuple, list))
+            and len(iv) == 2
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in iv)
+            and p.lo < iv[0] < iv[1] <= p.hi
+        ):
+            raise ParameterError(f"space[sensing.{name}]", f"be an interval lo < hi inside ({p.lo:g}, {p.hi:g}]", iv)
+        lo, hi = float(iv[0]), float(iv[1])
+        out.append(Dimension(SENSING + name, lo, hi, lo > 0 and hi / lo >= 10))
+    return out
 
 
 def search_space(
@@ -257,6 +318,9 @@ class TuneResult:
     heldout: list[str]
     rows: dict[str, list[dict[str, Any]]]
     settings: dict[str, Any]
+    #: the velocity estimator's parameters searched or held with the law's (``space`` / ``fixed``
+    #: names ``sensing.NAME``), as ``best.toml``'s ``[sensing]`` table holds them; empty without
+    sensing: dict[str, Any] = dataclasses.field(default_factory=dict)
 
 
 def tune(
@@ -303,8 +367,12 @@ def tune(
             {"payload": 5.0}}``), which ``cases`` and ``heldout`` may name.
         reference: the reference gains (default :func:`reference_params`); the searched ones start
             there, the others are held.
-        space: ``{param: (lo, hi)}`` intervals added to or replacing the law's declared ones.
-        fixed: ``{param: value}`` held (not searched), on top of the reference gains.
+        space: ``{param: (lo, hi)}`` intervals added to or replacing the law's declared ones; a
+            name ``sensing.NAME`` searches the velocity estimator's parameter NAME (``lipschitz``,
+            ``beta``, ``cutoff``, …) with the law's, in the cases that estimate q̇ (one estimator).
+        fixed: ``{param: value}`` held (not searched), on top of the reference gains (``sensing.NAME``:
+            the estimator's, in those cases). The estimator's best values go to ``best.toml``'s
+            ``[sensing]`` table (and :attr:`TuneResult.sensing`).
         T: horizon of every run [s].
         dt: the RK4 step of the search's runs [s] (default 1e-3: half the cost of compare's 5e-4).
         validate_dt: the step at which the best and the reference gains are then run on every search
@@ -346,7 +414,8 @@ def tune(
     both = sorted(set(cases) & set(heldout))
     if both:
         raise ParameterError("heldout", "name cases the search does not use (held out)", both)
-    fixed = dict(fixed or {})
+    fixed, sens_fixed = _split(dict(fixed or {}))
+    space, sens_space = _split(dict(space or {}))
     ref_params = {**(reference_params(controller) if reference is None else dict(reference)), **fixed}
     P = CONTROLLERS[controller].Params
     try:
@@ -355,13 +424,8 @@ def tune(
         raise ParameterError(
             "fixed", f"name parameters of {controller} ({', '.join(P.names())})", sorted(fixed)
         ) from exc
-    dims = search_space(controller, space, fixed)
-    startup = STARTUP if startup is None else startup
-    n_dim = len(dims)
-    popsize = population or 4 + int(math.floor(3 * math.log(n_dim)))
-
     # the cases as scenarios, built once (checks the arm and the case names); a candidate is each
-    # with other params
+    # with other params (and estimator parameters)
     validate_dt = dt if validate_dt is None else validate_dt
     for name, v in (("dt", dt), ("validate_dt", validate_dt)):  # type: ignore[assignment]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v <= T and math.isfinite(v)):
@@ -371,6 +435,20 @@ def tune(
     )
     by_case = {s.name.split(" | ")[1]: s for s in base}
     search_base = [by_case[c] for c in cases]
+    estimator = estimator_of(search_base)
+    sens_dims = sensing_space(estimator, sens_space, sens_fixed)
+    try:
+        law_dims = search_space(controller, space, fixed)
+    except ParameterError:
+        if space or not sens_dims:  # only the estimator's searched: the law's may all be held
+            raise
+        law_dims = []
+    dims = law_dims + sens_dims
+    #: the estimator's parameters in the first case that uses it (the search's start)
+    case_sensing = next((dict(s.sensing) for s in search_base if (s.sensing or {}).get("velocity") == estimator), {})
+    startup = STARTUP if startup is None else startup
+    n_dim = len(dims)
+    popsize = population or 4 + int(math.floor(3 * math.log(max(n_dim, 1))))
     val_base = cmp.scenarios(
         [arm],
         cases + heldout,
@@ -390,7 +468,7 @@ def tune(
             "cases": cases,
             "heldout": heldout,
             "dims": [d.to_dict() for d in dims],
-            "fixed": fixed,
+            "fixed": {**fixed, **{SENSING + k: v for k, v in sens_fixed.items()}},
             "reference": ref_params,
             "T": T,
             "dt": dt,
@@ -421,9 +499,17 @@ def tune(
 
     def scenarios_of(params: dict[str, Any], which: list[Scenario]) -> list[Scenario]:
         """The cases ``which`` with the reference gains overridden by ``params`` (a run's id is its
-        scenario's hash: the same gains in the same case are the same logged run)."""
-        full = {**ref_params, **params}
-        return [s._vary({**s.to_dict(), "params": full}) for s in which]
+        scenario's hash: the same gains in the same case are the same logged run), and the
+        estimator's parameters (``sensing.NAME``) in the cases that estimate the velocity."""
+        law, sens = _split(params)
+        full, sens = {**ref_params, **law}, {**sens_fixed, **sens}
+        out = []
+        for s in which:
+            d = {**s.to_dict(), "params": full}
+            if sens and (s.sensing or {}).get("velocity") == estimator:
+                d["sensing"] = {**s.sensing, **sens}
+            out.append(s._vary(d))
+        return out
 
     evals = out / "evals"
     pool, own = executor, None
@@ -445,7 +531,7 @@ def tune(
             verdicts: list[Any] = []
             for params in params_list:
                 try:
-                    P(**{**ref_params, **params})  # a candidate the law refuses is infeasible, not a crash
+                    P(**{**ref_params, **_split(params)[0]})  # a candidate the law refuses is infeasible
                     s = scenarios_of(params, search_base)
                 except FtsmcError as exc:
                     spans.append(exc)  # type: ignore[arg-type]
@@ -472,7 +558,14 @@ def tune(
             sampler=optuna.samplers.RandomSampler(seed=seed),
         )
         dists = _distributions(dims)
-        start = _clip_to(dims, {**{n: getattr(ref_obj, n) for n in P.names()}, **ref_params})
+        start = _clip_to(
+            dims,
+            {
+                **{n: getattr(ref_obj, n) for n in P.names()},
+                **ref_params,
+                **{SENSING + k: v for k, v in case_sensing.items() if isinstance(v, (int, float))},
+            },
+        )
         t0 = time.monotonic()
         bar = None
         if progress:
@@ -514,16 +607,20 @@ def tune(
         best = _best(study)
         if best is None:
             raise FtsmcError("the tune finished no trial")
-        best_params = {**ref_params, **{d.name: float(best.params[d.name]) for d in dims}}
+        tuned = {d.name: float(best.params[d.name]) for d in dims}
+        best_params = {**ref_params, **_split(tuned)[0]}
+        best_sensing = {**sens_fixed, **_split(tuned)[1]}
         P(**best_params)  # re-validated by the law's own ranges
         # validation: the best and the reference gains on every case at validate_dt
         ref_val = run(scenarios_of({}, val_base))
-        best_val = run(scenarios_of({d.name: best_params[d.name] for d in dims}, val_base))
+        best_val = run(scenarios_of(tuned, val_base))
         k = len(cases)
         verdict = judge(best_val[:k], ref_val[:k], chattering_factor, cases)
         held = judge(best_val[k:], ref_val[k:], chattering_factor, heldout) if heldout else None
         rows = {"best": best_val, "reference": ref_val}
-        result = TuneResult(best_params, verdict, held, float(best.value), done(), out, cases, heldout, rows, settings)
+        result = TuneResult(
+            best_params, verdict, held, float(best.value), done(), out, cases, heldout, rows, settings, best_sensing
+        )
         finished = sorted(
             (t for t in study.get_trials(deepcopy=False) if t.state.is_finished()), key=lambda t: t.number
         )
@@ -594,9 +691,10 @@ def _write_outputs(result: TuneResult, trials, verdicts: list[Verdict], dims) ->
         f"{result.verdict.objective:.4f} "
         f"({'feasible' if result.verdict.feasible else 'INFEASIBLE: ' + '; '.join(result.verdict.violations)})\n"
     )
-    atomic_write_text(
-        out / "best.toml", head + tomli_w.dumps({"controller": controller, "params": json_ready(result.params)})
-    )
+    table: dict[str, Any] = {"controller": controller, "params": json_ready(result.params)}
+    if result.sensing:  # the estimator's, for a scenario's [sensing] table (ftsmc simulate --params-file applies it)
+        table["sensing"] = json_ready(result.sensing)
+    atomic_write_text(out / "best.toml", head + tomli_w.dumps(table))
     _trials_table(trials, verdicts, dims, out / "trials.parquet")
     _figures(trials, verdicts, out)
     atomic_write_text(out / "report.md", report(result))
@@ -701,6 +799,8 @@ def report(result: TuneResult, title: bool = True) -> str:
     refp = CONTROLLERS[controller].Params(**settings["reference"]).to_dict()
     for k, v in result.params.items():
         lines.append(f"| {k} | {refp.get(k)} | {v:.6g} |" if isinstance(v, float) else f"| {k} | {refp.get(k)} | {v} |")
+    for k, v in result.sensing.items():
+        lines.append(f"| sensing.{k} | the cases' | {v:.6g} |")
     lines += ["", report_table(result)]
     return "\n".join(lines)
 
