@@ -14,7 +14,7 @@ prefix = pathlib.Path(spec.origin).resolve().parents[4]  # cmeel.prefix/lib/pyth
 candidates = [prefix / "include" / "eigen3"]
 try:
     candidates.insert(
-        0, pathlib.Path(importlib.metadata.distribution("cmeel-eigen").locate_file("cmeel.prefix/include/eigen3"))
+        0, pathlib.Path(str(importlib.metadata.distribution("cmeel-eigen").locate_file("cmeel.prefix/include/eigen3")))
     )
 except importlib.metadata.PackageNotFoundError:
     pass

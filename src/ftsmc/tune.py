@@ -445,7 +445,9 @@ def tune(
         law_dims = []
     dims = law_dims + sens_dims
     #: the estimator's parameters in the first case that uses it (the search's start)
-    case_sensing = next((dict(s.sensing) for s in search_base if (s.sensing or {}).get("velocity") == estimator), {})
+    case_sensing = next(
+        (dict(s.sensing or {}) for s in search_base if (s.sensing or {}).get("velocity") == estimator), {}
+    )
     startup = STARTUP if startup is None else startup
     n_dim = len(dims)
     popsize = population or 4 + int(math.floor(3 * math.log(max(n_dim, 1))))
@@ -507,7 +509,7 @@ def tune(
         for s in which:
             d = {**s.to_dict(), "params": full}
             if sens and (s.sensing or {}).get("velocity") == estimator:
-                d["sensing"] = {**s.sensing, **sens}
+                d["sensing"] = {**(s.sensing or {}), **sens}
             out.append(s._vary(d))
         return out
 
