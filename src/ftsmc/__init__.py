@@ -12,6 +12,7 @@ Quick use::
 
 from __future__ import annotations
 
+from ._compiled import differentiate
 from ._version import __version__ as __version__
 from .bounds import (
     SettlingBound,
@@ -60,6 +61,7 @@ from .surfaces import FNFSM, NFNFSM, NFSM, NFNFSMTerms, sliding_motion
 from .tune import TuneResult, tune
 
 __all__ = [
+    "differentiate",
     "ANFNFSMC",
     "ANFNFSMCParams",
     "CONTROLLERS",
