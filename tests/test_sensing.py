@@ -249,3 +249,23 @@ def test_experiment_5_4_velocity_free_tracks_as_well_as_the_full_state_law():
     m = free.run().metrics()
     assert np.all(np.abs(np.array(m.iae) / np.array(full.iae) - 1.0) < 0.10), (m.iae, full.iae)
     assert max(m.velocity_error_rms) < 0.3
+
+
+def test_a_sweep_over_estimator_and_motor_axes_tabulates_the_estimates_error(tmp_path):
+    from ftsmc.sweep import sweep
+
+    base = ftsmc.Scenario(
+        T=0.2, dt=1e-4, control_period=1e-3, sensing={"encoder_counts": 16384, "velocity": "levant", "lipschitz": 1.0}
+    )
+    scns = [
+        base.replace(sensing={**base.sensing, "lipschitz": L}, actuator={"bandwidth": bw})
+        for L in (50.0, 200.0)
+        for bw in (20.0, 80.0)
+    ] + [base.replace(sensing=None)]
+    table = sweep(scns, tmp_path / "sw", workers=1, progress=False)
+    got = {r["run_id"]: r["velocity_error_rms_max"] for r in table.rows}
+    from ftsmc.sweep import run_id
+
+    for s in scns[:-1]:
+        assert got[run_id(s)] == pytest.approx(max(s.run().metrics().velocity_error_rms), rel=1e-12)
+    assert got[run_id(scns[-1])] is None

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..errors import FtsmcError
 from ..metrics import batch_metrics, late_start
+from ..metrics import rms as rms_over_time
 from ..scenarios import PER_RUN_FIELDS, Scenario
 from ..verdict import DEFAULT_ERROR_TOL, batch_warnings
 from .table import LIST_METRICS
@@ -73,7 +74,8 @@ def _rows(results: list[Any], error_tol: float, sliding_tol: float) -> list[dict
     ``saturated_share`` the share of samples where some joint's torque sat at the run's
     ``torque_limit`` (None without one);
     ``worst_torque_variation`` and ``worst_torque_hf_share`` the largest per-joint chattering
-    figures (:mod:`ftsmc.metrics`)."""
+    figures (:mod:`ftsmc.metrics`); ``velocity_error_rms_max`` the largest per-joint RMS error of the
+    velocity estimate (``Metrics.velocity_error_rms``; None for measured q̇)."""
     first = results[0]
     t = np.asarray(first.t)
     if any(len(r.t) != len(t) or not np.array_equal(r.t, t) for r in results[1:]):
@@ -127,6 +129,8 @@ def _rows(results: list[Any], error_tol: float, sliding_tol: float) -> list[dict
         row["saturated_share"] = None if saturated is None else float(saturated[b])
         row["worst_torque_variation"] = None if worst_tv[b] != worst_tv[b] else float(worst_tv[b])
         row["worst_torque_hf_share"] = None if worst_hf[b] != worst_hf[b] else float(worst_hf[b])
+        est = results[b].dq_est
+        row["velocity_error_rms_max"] = None if est is None else float(np.max(rms_over_time(t, est - results[b].dq)))
         row["warnings"] = "; ".join(sorted({f"{w['kind']}:{w['joint']}" for w in warned[b]}))
         rows.append(row)
     return rows

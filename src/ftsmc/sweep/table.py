@@ -33,6 +33,7 @@ SCALAR_METRICS = (
     "saturated_share",
     "worst_torque_variation",
     "worst_torque_hf_share",
+    "velocity_error_rms_max",
 )
 #: the most rows for which ``table.csv`` is written beside ``table.parquet``
 CSV_MAX_ROWS = 10_000
