@@ -269,3 +269,23 @@ def test_a_sweep_over_estimator_and_motor_axes_tabulates_the_estimates_error(tmp
     for s in scns[:-1]:
         assert got[run_id(s)] == pytest.approx(max(s.run().metrics().velocity_error_rms), rel=1e-12)
     assert got[run_id(scns[-1])] is None
+
+
+def test_a_run_with_motors_or_estimates_that_does_not_settle_names_them(plant, nominal):
+    res = ftsmc.simulate(
+        plant,
+        ftsmc.ANFNFSMC(nominal),
+        ftsmc.PaperExponential(),
+        [2.0, 0.5],
+        T=0.3,
+        dt=1e-4,
+        control_period=1e-3,
+        actuator={"bandwidth": 50.0},
+        sensing={"velocity": "difference"},
+    )
+    ns = [w for w in res.warnings if w["kind"] == "not_settled"]
+    assert ns and all(
+        "with motors lagging at 50 Hz and velocities estimated (difference) the law also sees a plant it was not "
+        "designed for" in w["message"]
+        for w in ns
+    )

@@ -70,7 +70,31 @@ def _limit(meta_limits: dict[str, Any], key: str, n: int) -> np.ndarray:
     return np.asarray(v, dtype=float).reshape(n)
 
 
+def _plant_hint(meta: dict[str, Any]) -> str:
+    """What the run's motors and sensors change for the law (it was designed for instant torque and
+    measured velocities), as the first part of a remedy; empty without them."""
+    parts = []
+    act = meta.get("actuator") if isinstance(meta.get("actuator"), dict) else {}
+    sens = meta.get("sensing") if isinstance(meta.get("sensing"), dict) else {}
+    if act.get("bandwidth"):  # type: ignore[union-attr]
+        parts.append(f"motors lagging at {', '.join(f'{x:g}' for x in act['bandwidth'])} Hz")  # type: ignore[index]
+    if act.get("slew_rate"):  # type: ignore[union-attr]
+        parts.append(f"a torque slew limit of {', '.join(f'{x:g}' for x in act['slew_rate'])} N·m/s")  # type: ignore[index]
+    if sens.get("velocity", "measured") != "measured":  # type: ignore[union-attr]
+        parts.append(f"velocities estimated ({sens['velocity']})")  # type: ignore[index]
+    if not parts:
+        return ""
+    return (
+        f"; with {' and '.join(parts)} the law also sees a plant it was not designed for: a run without "
+        "them tells their effect; ftsmc tune --cases-file with these tables tunes for them"
+    )
+
+
 def _adaptation_hint(meta: dict[str, Any]) -> str:
+    return _rate_hint(meta) + _plant_hint(meta)
+
+
+def _rate_hint(meta: dict[str, Any]) -> str:
     ctrl = meta.get("controller") if isinstance(meta.get("controller"), dict) else {}
     params = ctrl.get("params") if isinstance(ctrl.get("params"), dict) else {}  # type: ignore[union-attr]
     rate = params.get("adaptation_rate")  # type: ignore[union-attr]
