@@ -918,7 +918,8 @@ def _cmd_compare(args) -> int:
             + (" --tuned" if args.tuned else "")
             + (f" --budget {args.budget}" if args.tuned and args.budget != 300 else "")
             + (f" --gains {args.gains}" if args.gains else "")
-            + f" --readme {Path(args.readme).name}"
+            + (f" --out {args.out}" if args.out != "results/compare" else "")
+            + f" --readme {args.readme}"
         )
         cmp.update_readme(args.readme, rows, args.out, cmd, wall)
         print(f"updated {args.readme} and {Path(args.readme).parent / 'compare'}/")
