@@ -551,3 +551,146 @@ def test_an_unreadable_mesh_is_left_out_and_named_not_a_traceback(tmp_path):
     res = ftsmc.simulate(robot, ftsmc.ComputedTorque(robot), ftsmc.Constant([0.1, 0.1]), [0.0, 0.0], T=0.05, dt=1e-3)
     page = mc.recording_html(res, robot)
     assert "root:x:0:0" not in page  # nothing of the file is embedded
+
+
+_SCRIBBLER = """
+from dataclasses import dataclass
+
+from numba import njit
+
+from ftsmc.controllers import JIT, Controller, Params, gain
+
+
+@dataclass(frozen=True)
+class ScribbleParams(Params):
+    kp: float = gain(40.0)
+    kd: float = gain(9.0)
+
+
+@njit(**JIT)
+def scribble_kernel(t, y, r, p, m, out):
+    n = r.shape[1]
+    for i in range(n):
+        out[i] = r[2, i] + p[0] * (r[0, i] - y[i]) + p[1] * (r[1, i] - y[n + i])
+        out[n + i] = 0.0
+    if SCRIBBLE:
+        r[0, 0] = 99.0  # the law writes into its inputs: the reference, the state, its parameters
+        y[0] = 5.0
+        y[n] = -3.0
+        p[0] = -1.0
+
+
+class Scribble(Controller):
+    kind = KIND
+    Params = ScribbleParams
+    kernel = scribble_kernel
+"""
+
+
+def test_a_kernel_that_writes_into_its_inputs_changes_nothing_outside_its_call(tmp_path, plant, nominal):
+    """Issue 26 #3: the compiled loop hands a kernel copies of y, r and p: a law scribbling over them
+    runs exactly as the same law that does not (the logged reference, the state, the parameters)."""
+    from ftsmc.controllers import load_plugin
+
+    laws = {}
+    for name, scribble in (("scribbler", True), ("tidy", False)):
+        f = tmp_path / f"{name}_law.py"
+        f.write_text(_SCRIBBLER.replace("SCRIBBLE:", f"{scribble}:").replace("KIND", repr(f"test_{name}_law")))
+        mod = load_plugin(str(f))
+        laws[name] = mod.Scribble(nominal)
+    ref = ftsmc.PaperExponential()
+    for kw in ({}, {"control_period": 2e-3}):
+        a = ftsmc.simulate(plant, laws["scribbler"], ref, [1.2, -0.4], T=0.2, dt=1e-3, **kw)
+        b = ftsmc.simulate(plant, laws["tidy"], ref, [1.2, -0.4], T=0.2, dt=1e-3, **kw)
+        for k in ("t", "q", "dq", "qd", "tau"):
+            np.testing.assert_array_equal(getattr(a, k), getattr(b, k), err_msg=k)
+        assert np.all(np.abs(a.qd) < 3.0)  # the reference is the reference's, never 99 rad
+    assert laws["scribbler"].params.kp == 40.0 and laws["scribbler"]._p[0] == 40.0
+    q = np.array([1.0, 0.5])
+    tau = laws["scribbler"](0.0, q, np.zeros(2), (np.zeros(2), np.zeros(2), np.zeros(2)), np.zeros(0))
+    np.testing.assert_array_equal(q, [1.0, 0.5])  # nor the caller's arrays, called once
+    assert np.all(np.isfinite(tau))
+
+
+_OUT_OF_BOUNDS = """
+from dataclasses import dataclass
+
+from numba import njit
+
+from ftsmc.controllers import JIT, Controller, Params, gain
+
+
+@dataclass(frozen=True)
+class OobParams(Params):
+    kp: float = gain(40.0)
+
+
+@njit(**JIT)
+def oob_kernel(t, y, r, p, m, out):
+    n = r.shape[1]
+    for i in range(n):
+        out[i] = p[0] * (r[0, i] - y[i])
+    out[y.shape[0] + 100000] = 1.0  # far out of bounds
+
+
+class Oob(Controller):
+    kind = "test_oob_law"
+    Params = OobParams
+    kernel = oob_kernel
+"""
+
+
+def test_a_plugin_kernel_writing_out_of_bounds_is_an_error_naming_the_law_not_a_crash(tmp_path, plant, nominal):
+    """Issue 26 #11: a plug-in's first call runs bounds-checked, in the process that asked for the run
+    (a sweep's client too): an IndexError named as the law's, and the process lives on."""
+    import subprocess
+    import sys
+
+    f = tmp_path / "oob_law.py"
+    f.write_text(_OUT_OF_BOUNDS)
+    code = (
+        "import ftsmc\n"
+        "from ftsmc.controllers import load_plugin\n"
+        f"mod = load_plugin({str(f)!r})\n"
+        "try:\n"
+        "    ftsmc.simulate(ftsmc.paper_two_link(nominal=False), mod.Oob(ftsmc.paper_two_link(nominal=True)),\n"
+        "                   ftsmc.PaperExponential(), [1.0, 0.0], T=0.01, dt=1e-3)\n"
+        "except ftsmc.errors.KernelError as exc:\n"
+        "    print('KernelError:', exc)\n"
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "the law 'test_oob_law' (oob_law.Oob) indexes an array out of bounds at its first call (t = 0 s)" in p.stdout
+    assert "writes out of 4" in p.stdout
+    sweep_file = tmp_path / "sw.toml"
+    sweep_file.write_text(
+        f'[base]\nrobot = "two_link"\ncontroller = "test_oob_law"\nplugins = [{str(f)!r}]\nq0 = [1.0, 0.0]\n'
+        'T = 0.01\ndt = 1e-3\n[grid]\n"params.kp" = [1.0, 2.0]\n'
+    )
+    p = subprocess.run(
+        [sys.executable, "-m", "ftsmc.cli", "sweep", str(sweep_file), "--out", str(tmp_path / "out"), "--workers", "2"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert p.returncode == 1 and "2 runs: 0 ok, 2 failed" in p.stdout, (p.stdout, p.stderr[-2000:])
+    assert "KernelError: the law 'test_oob_law' (oob_law.Oob) indexes an array out of bounds" in p.stderr
+
+
+def test_a_run_of_a_trillion_steps_is_refused_with_its_estimated_duration(plant, nominal, monkeypatch):
+    """Issue 26 #15: a job beyond the time budget (default one day, FTSMC_TIME_BUDGET) is refused
+    before it starts, with the estimate from this machine's floor and the remedy."""
+    ctrl = ftsmc.ANFNFSMC(nominal)
+    with pytest.raises(
+        ftsmc.errors.ResourceError,
+        match=r"^this job would take about .* days here \(1e\+12 RK4 steps x 1 run\(s\) at ~",
+    ):
+        ftsmc.simulate(plant, ctrl, ftsmc.PaperExponential(), [1.0, 0.0], T=1e9, dt=1e-3, log_every=10**9)
+    monkeypatch.setenv("FTSMC_TIME_BUDGET", "0.001")
+    with pytest.raises(
+        ftsmc.errors.ResourceError, match=r"beyond the time budget of 0.001 s: shorten T, raise dt, or raise"
+    ):
+        ftsmc.simulate(plant, ctrl, ftsmc.PaperExponential(), [1.0, 0.0], T=5e4, dt=1e-3, log_every=10**6)
+    monkeypatch.setenv("FTSMC_TIME_BUDGET", "soon")
+    with pytest.raises(ftsmc.ParameterError, match="FTSMC_TIME_BUDGET must be a number of seconds > 0; got 'soon'"):
+        ftsmc.simulate(plant, ctrl, ftsmc.PaperExponential(), [1.0, 0.0], T=5e4, dt=1e-3, log_every=10**6)

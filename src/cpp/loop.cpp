@@ -197,6 +197,7 @@ struct Scratch {
   Data plant, nominal;
   VecX Ys, Ym, YD, Yn, OUT, TAU, TAUD, MT, Qc, ACC, A0, AH, A1;
   std::vector<VecX> K;
+  std::vector<double> KY, KR, KP;  // the kernel's copies of y, r, p: what it writes into them stays there
   Scratch(const Model& pm, const Model* nm, int64_t ny, int64_t nv, int64_t nq, int64_t n_terms)
       : plant(pm), nominal(nm ? Data(*nm) : Data(pm)), Ys(ny), Ym(ny), YD(ny), Yn(ny), OUT(ny), TAU(nv),
         TAUD(nv), MT(std::max<int64_t>(n_terms, 1)), Qc(nq), ACC(nv), A0(nv), AH(nv), A1(nv), K(4, VecX(ny)) {
@@ -693,8 +694,13 @@ class Loop {
     if (J.py_law || J.py_laws) return python_law(J, S, b, ts, y, r);
     const double* Q = config(J, y, S.Qc);
     if (!J.terms.empty()) model_terms(J, S, Q, y + nv);
-    const int32_t st = call_kernel(J.kernel, ts, const_cast<double*>(y), ny, const_cast<double*>(r), nv,
-                                   const_cast<double*>(J.P + b * J.np), J.np, S.MT.data(), J.nm, S.OUT.data());
+    // the kernel gets copies of its inputs (a law that writes into y, r or p changes neither the state,
+    // the reference of the chunk nor its parameters; 3 nv + ny + np doubles a call)
+    S.KY.assign(y, y + ny);
+    S.KR.assign(r, r + 3 * nv);
+    S.KP.assign(J.P + b * J.np, J.P + (b + 1) * J.np);
+    const int32_t st = call_kernel(J.kernel, ts, S.KY.data(), ny, S.KR.data(), nv, J.np ? S.KP.data() : S.KR.data(),
+                                   J.np, S.MT.data(), J.nm, S.OUT.data());
     if (st != 0) return record_error(J, b, ts, y, r);
     if (J.accel) {
       pinocchio::rnea(nominal_, S.nominal, CVecMap(Q, J.nq), CVecMap(y + nv, nv), CVecMap(S.OUT.data(), nv));

@@ -137,6 +137,48 @@ def check_log_size(n_steps: int, log_every: int, runs: int, nv: int, n_states: i
     return n_log
 
 
+#: default time budget of one simulation [s]; FTSMC_TIME_BUDGET overrides it
+DEFAULT_TIME_BUDGET = 24 * 3600.0
+#: run-steps below which a job's duration is not estimated (well under a minute on any machine)
+ESTIMATE_FROM_STEPS = 5e7
+
+
+def time_budget(budget: float | None = None) -> float:
+    """``budget`` [s], else ``$FTSMC_TIME_BUDGET``, else one day."""
+    import os
+
+    if budget is None:
+        text = os.environ.get("FTSMC_TIME_BUDGET")
+        if text is None:
+            return DEFAULT_TIME_BUDGET
+        try:
+            budget = float(text)
+        except ValueError:
+            raise ParameterError("FTSMC_TIME_BUDGET", "be a number of seconds > 0", text) from None
+    return positive("time_budget", budget)
+
+
+def check_duration(n_steps: int, runs: int, threads: int, step_us: float, budget: float | None = None) -> float:
+    """The estimated wall time [s] of ``runs`` runs of ``n_steps`` RK4 steps at ``step_us`` µs a step
+    (the machine's measured floor, times the loop's overhead), spread over ``threads``; a
+    :class:`ResourceError` when it exceeds the time budget, with the estimate and the remedy."""
+    from .errors import ResourceError
+
+    wall = n_steps * runs * step_us * 1e-6 / max(1, min(threads, runs))
+    cap = time_budget(budget)
+    if wall > cap:
+
+        def human(x: float) -> str:
+            return f"{x / 86400:.3g} days" if x >= 86400 else f"{x / 3600:.3g} h" if x >= 3600 else f"{x:.3g} s"
+
+        raise ResourceError(
+            f"this job would take about {human(wall)} here ({n_steps:.3g} RK4 steps x {runs} run(s) at "
+            f"~{step_us:.3g} µs a step), beyond the time budget of {human(cap)}: shorten T, raise dt, or "
+            "raise the budget (FTSMC_TIME_BUDGET=seconds)"
+        )
+    return wall
+
+
 def returned(who: str, what: str, value: Any, n: int, t: float, error: type = OutputError) -> np.ndarray:
     """``value`` returned by a user's callable as a finite float array of shape ``(n,)``, or an
     ``error`` naming ``who`` (e.g. ``controller 'pd'``), ``what`` it returned, the instant and the value."""

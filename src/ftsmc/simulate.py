@@ -22,11 +22,12 @@ import numpy as np
 
 from . import _compiled
 from . import _validate as _v
-from .controllers.base import Controller
+from .controllers.base import Controller, guarded_first_call
 from .controllers.python_law import PythonLaw
 from .disturbances import as_disturbance
 from .errors import ParameterError, ShapeError, SimulationDivergedError
 from .options import RunOptions
+from .references import sample_reference
 from .results import Result
 from .robots import Robot
 from .verdict import batch_warnings
@@ -320,7 +321,16 @@ def simulate_batch(
             raise ShapeError("controller.initial_state", nc, xc.shape, "states")
         XC0[b] = xc
 
+    if isinstance(controllers[0], Controller):  # a plug-in's kernel once with bounds checks, before the loop
+        r0 = sample_reference(reference, np.array([t0]), nv)[0]
+        guarded_first_call(controllers[0], t0, np.concatenate([Q0[0], DQ0[0], XC0[0]]), r0)
     _v.check_log_size(n_steps, int(log_every), B, nv, nc, memory_budget)
+    if n_steps * B >= _v.ESTIMATE_FROM_STEPS:  # a long job: its duration estimated from this machine's floor
+        floor = _compiled.loop_for(plant, None, 1).floor_us(
+            np.ascontiguousarray(plant.configuration(Q0[0])), np.zeros(nv), np.zeros(nv), 200
+        )
+        # the loop's step over the floor: ~1.5 for a compiled law, ~12 for a Python law (ftsmc bench)
+        _v.check_duration(n_steps, B, int(threads), (1.5 if isinstance(controllers[0], Controller) else 12.0) * floor)
     log_idx = np.arange(0, n_steps + 1, log_every)
     if log_idx[-1] != n_steps:
         log_idx = np.append(log_idx, n_steps)
