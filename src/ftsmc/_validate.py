@@ -169,7 +169,9 @@ def check_duration(n_steps: int, runs: int, threads: int, step_us: float, budget
     if wall > cap:
 
         def human(x: float) -> str:
-            return f"{x / 86400:.3g} days" if x >= 86400 else f"{x / 3600:.3g} h" if x >= 3600 else f"{x:.3g} s"
+            if x >= 86400:
+                return f"{x / 86400:.3g} day" + ("" if f"{x / 86400:.3g}" == "1" else "s")
+            return f"{x / 3600:.3g} h" if x >= 3600 else f"{x:.3g} s"
 
         raise ResourceError(
             f"this job would take about {human(wall)} here ({n_steps:.3g} RK4 steps x {runs} run(s) at "
