@@ -258,7 +258,9 @@ def test_per_joint_adaptation_matches_its_oracle(robot_name):
         scale = max(1.0, np.max(np.abs(tau_o)))
         np.testing.assert_allclose(tau, tau_o, rtol=0, atol=1e-12 * scale)
         np.testing.assert_allclose(dxc, dxc_o, rtol=1e-12, atol=1e-12)
-    with pytest.raises(ftsmc.ParameterError, match=r"adaptation must be one of 'paper', 'per_joint', 'torque'; got 'joint'"):
+    with pytest.raises(
+        ftsmc.ParameterError, match=r"adaptation must be one of 'paper', 'per_joint', 'torque'; got 'joint'"
+    ):
         ANFNFSMCParams(adaptation="joint")
     r = ftsmc.simulate(
         ftsmc.paper_two_link(),
