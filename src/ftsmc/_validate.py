@@ -101,19 +101,24 @@ def vector(name: str, value: Any, n: int | None = None, what: str = "values", br
 DEFAULT_MEMORY_BUDGET = 2e9
 
 
-def memory_budget(budget: float | None = None) -> float:
-    """``budget`` [bytes], else ``$FTSMC_MEMORY_BUDGET``, else 2 GB."""
+def _budget(name: str, env: str, unit: str, default: float, budget: float | None) -> float:
+    """``budget``, else the environment variable ``env`` (a number of ``unit`` > 0), else ``default``."""
     import os
 
     if budget is None:
-        text = os.environ.get("FTSMC_MEMORY_BUDGET")
+        text = os.environ.get(env)
         if text is None:
-            return DEFAULT_MEMORY_BUDGET
+            return default
         try:
             budget = float(text)
         except ValueError:
-            raise ParameterError("FTSMC_MEMORY_BUDGET", "be a number of bytes > 0", text) from None
-    return positive("memory_budget", budget)
+            raise ParameterError(env, f"be a number of {unit} > 0", text) from None
+    return positive(name, budget)
+
+
+def memory_budget(budget: float | None = None) -> float:
+    """``budget`` [bytes], else ``$FTSMC_MEMORY_BUDGET``, else 2 GB."""
+    return _budget("memory_budget", "FTSMC_MEMORY_BUDGET", "bytes", DEFAULT_MEMORY_BUDGET, budget)
 
 
 def check_log_size(n_steps: int, log_every: int, runs: int, nv: int, n_states: int, budget: float | None = None) -> int:
@@ -145,17 +150,7 @@ ESTIMATE_FROM_STEPS = 5e7
 
 def time_budget(budget: float | None = None) -> float:
     """``budget`` [s], else ``$FTSMC_TIME_BUDGET``, else one day."""
-    import os
-
-    if budget is None:
-        text = os.environ.get("FTSMC_TIME_BUDGET")
-        if text is None:
-            return DEFAULT_TIME_BUDGET
-        try:
-            budget = float(text)
-        except ValueError:
-            raise ParameterError("FTSMC_TIME_BUDGET", "be a number of seconds > 0", text) from None
-    return positive("time_budget", budget)
+    return _budget("time_budget", "FTSMC_TIME_BUDGET", "seconds", DEFAULT_TIME_BUDGET, budget)
 
 
 def check_duration(n_steps: int, runs: int, threads: int, step_us: float, budget: float | None = None) -> float:
