@@ -190,9 +190,8 @@ def integrate(
     n2 = 2 * nv
     ny = n2 + XC0.shape[1]
     n_steps, dt, t0, hold, delay = options.n_steps, options.dt, options.t0, options.hold, options.delay
-    zoh = hold > 1 or delay > 0 or options.actuator is not None
     estimated = (options.sensing or {}).get("velocity", "measured") in ESTIMATORS
-    zoh = zoh or estimated
+    zoh = hold > 1 or delay > 0 or estimated or options.actuator is not None
     act = options.actuator or {}
 
     def joints(key):

@@ -149,23 +149,32 @@ def sensing_space(
         if name in fixed:
             continue
         p = params[name]
-        if not (
-            isinstance(iv, (tuple, list))
-            and len(iv) == 2
-            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in iv)
-            and p.lo < iv[0] < iv[1] <= p.hi
-        ):
+        if not (_is_interval(iv) and p.lo < iv[0] and iv[1] <= p.hi):
             raise ParameterError(f"space[sensing.{name}]", f"be an interval lo < hi inside ({p.lo:g}, {p.hi:g}]", iv)
         lo, hi = float(iv[0]), float(iv[1])
         out.append(Dimension(SENSING + name, lo, hi, lo > 0 and hi / lo >= 10))
     return out
 
 
+def _is_interval(iv: Any) -> bool:
+    """``(lo, hi)`` of finite real numbers with ``lo < hi``."""
+    return (
+        isinstance(iv, (tuple, list))
+        and len(iv) == 2
+        and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in iv)
+        and iv[0] < iv[1]
+    )
+
+
 def search_space(
-    kind: str, space: dict[str, tuple[float, float]] | None = None, fixed: dict[str, Any] | None = None
+    kind: str,
+    space: dict[str, tuple[float, float]] | None = None,
+    fixed: dict[str, Any] | None = None,
+    allow_empty: bool = False,
 ) -> list[Dimension]:
     """The searched parameters of law ``kind``: its declared search intervals, with ``space``
-    adding or replacing intervals and ``fixed`` removing parameters (held at the given value).
+    adding or replacing intervals and ``fixed`` removing parameters (held at the given value);
+    none at all only with ``allow_empty`` (the estimator's parameters searched alone).
 
     Raises:
         ParameterError: a name that is not a numeric parameter of the law, or an interval that is
@@ -179,12 +188,7 @@ def search_space(
     for name, iv in (space or {}).items():
         if name not in ranges:
             raise ParameterError("space", f"name numeric parameters of {kind} ({', '.join(sorted(ranges))})", name)
-        if not (
-            isinstance(iv, (tuple, list))
-            and len(iv) == 2
-            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in iv)
-            and iv[0] < iv[1]
-        ):
+        if not _is_interval(iv):
             raise ParameterError(f"space[{name}]", "be an interval (lo, hi) of finite numbers with lo < hi", iv)
         rng = ranges[name]
         # an end naming another field (kappa2 < kappa1) is checked per candidate: one the law refuses
@@ -200,7 +204,7 @@ def search_space(
         out[name] = (float(iv[0]), float(iv[1]))
     for name in fixed or {}:
         out.pop(name, None)
-    if not out:
+    if not out and not allow_empty:
         raise ParameterError(
             "space", f"name at least one parameter to search ({kind} declares none, or all are fixed)", space
         )
@@ -437,13 +441,7 @@ def tune(
     search_base = [by_case[c] for c in cases]
     estimator = estimator_of(search_base)
     sens_dims = sensing_space(estimator, sens_space, sens_fixed)
-    try:
-        law_dims = search_space(controller, space, fixed)
-    except ParameterError:
-        if space or not sens_dims:  # only the estimator's searched: the law's may all be held
-            raise
-        law_dims = []
-    dims = law_dims + sens_dims
+    dims = search_space(controller, space, fixed, allow_empty=bool(sens_dims)) + sens_dims
     #: the estimator's parameters in the first case that uses it (the search's start)
     case_sensing = next(
         (dict(s.sensing or {}) for s in search_base if (s.sensing or {}).get("velocity") == estimator), {}

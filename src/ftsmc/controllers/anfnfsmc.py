@@ -180,39 +180,37 @@ def anfnfsmc_kernel(t, y, r, p, m, out):
     lam, delta, cap = p[P.adaptation_rate], p[P.boundary_layer], p[P.bound_cap]
     if p[P.velocity_term] == VELOCITY_OFF:
         ndq2 = 0.0
-    if p[P.adaptation] == TORQUE:  # per joint in N·m, capped at the motors; the switching torque as M0⁻¹ τ_sw
-        tsw = stack_empty(n)
-        acc = stack_empty(n)
-        L = stack_empty(n * n)
+    torque = p[P.adaptation] == TORQUE
+    if torque or p[P.adaptation] == PER_JOINT:
+        # per joint: x_c = [â0_1, â1_1, â2_1, â0_2, …], â_i' = λ|s̄_i|(1, ‖q‖, ‖q̇‖²), the switching term
+        # ρ_i s̄_i/(|s̄_i| + δ) per joint; "torque": ρ_i in N·m, capped at the motors, a torque (M0⁻¹ τ_sw)
+        sw = stack_empty(n)
         share = p[P.torque_cap]
         for i in range(n):
             asb = abs(sbar[i])
             rho_i = y[c + 3 * i] + y[c + 3 * i + 1] * nq + y[c + 3 * i + 2] * ndq2
-            limit = share * p[EFFORT + i]
-            if limit > 0.0 and rho_i > limit:
-                rho_i = limit
+            if torque:
+                limit = share * p[EFFORT + i]
+                if limit > 0.0 and rho_i > limit:
+                    rho_i = limit
+            else:
+                rho_i = capped(rho_i, cap)
             w = lam * asb
             out[2 * n + 3 * i] = w
             out[2 * n + 3 * i + 1] = w * nq
             out[2 * n + 3 * i + 2] = w * ndq2
             den = asb + delta
-            tsw[i] = rho_i * sbar[i] / den if den > 0.0 else 0.0
-        if not solve_spd(m, n, tsw, L, acc):
-            raise ValueError("the nominal mass matrix is not positive definite")
-        for i in range(n):
-            out[i] -= acc[i]
-        return
-    if p[P.adaptation] == PER_JOINT:  # per joint: x_c = [â0_1, â1_1, â2_1, â0_2, …], â_i' = λ|s̄_i|(1, ‖q‖, ‖q̇‖²)
-        for i in range(n):
-            asb = abs(sbar[i])
-            rho_i = capped(y[c + 3 * i] + y[c + 3 * i + 1] * nq + y[c + 3 * i + 2] * ndq2, cap)
-            w = lam * asb
-            out[2 * n + 3 * i] = w
-            out[2 * n + 3 * i + 1] = w * nq
-            out[2 * n + 3 * i + 2] = w * ndq2
-            den = asb + delta
-            if den > 0.0:
-                out[i] -= rho_i * sbar[i] / den
+            sw[i] = rho_i * sbar[i] / den if den > 0.0 else 0.0
+        if torque:
+            acc = stack_empty(n)
+            L = stack_empty(n * n)
+            if not solve_spd(m, n, sw, L, acc):
+                raise ValueError("the nominal mass matrix is not positive definite")
+            for i in range(n):
+                out[i] -= acc[i]
+        else:
+            for i in range(n):
+                out[i] -= sw[i]
         return
     rho = capped(y[c] + y[c + 1] * nq + y[c + 2] * ndq2, cap)
     w = lam * nsb
