@@ -243,7 +243,7 @@ def _run_sweep(
             with Jobs(run_chunk, jobs(source, inflight), executor=executor, workers=workers, window=window) as run:
                 try:
                     for k, rows, exc in run:
-                        chunk = inflight.pop(k)
+                        chunk = inflight[k]  # popped once recorded: an interrupt in between leaves it in flight
                         if exc is None:
                             record(chunk[1], rows)
                         elif _is_fault(exc):
@@ -254,6 +254,7 @@ def _run_sweep(
                                 chunk[1],
                                 [{"status": "failed", "error": f"{type(exc).__name__}: {exc}"}] * len(chunk[1]),
                             )
+                        del inflight[k]
                 except Exception as exc:
                     if not _is_fault(exc):
                         raise
@@ -268,13 +269,15 @@ def _run_sweep(
                 except BaseException:
                     try:  # interrupted: log what finishes within the grace, each at once, then stop
                         for k, rows, _ in run.drain():
-                            record(inflight.pop(k)[1], rows)
+                            record(inflight[k][1], rows)
+                            del inflight[k]
                     finally:  # even on a second interrupt: stop the pool now, drop what it did not finish
                         run.kill()
-                        if save_runs and out_dir is not None:
+                        if save_runs and out_dir is not None:  # a run file is kept only with its log line
                             for _, members in inflight.values():
                                 for rid, *_ in members:
-                                    (out_dir / "runs" / f"{rid}.npz").unlink(missing_ok=True)
+                                    if rid not in log.latest:
+                                        (out_dir / "runs" / f"{rid}.npz").unlink(missing_ok=True)
                     raise
             attempt += 1
             if not lost or attempt > retries:
