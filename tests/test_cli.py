@@ -104,7 +104,11 @@ def test_simulate_another_arm_by_name(tmp_path):
     assert p.returncode == 0, p.stderr
     assert Result.load(tmp_path / "run.npz").nv == 6
     p = _run("simulate", "--robot", "ur55", "--out", str(tmp_path / "x"))
-    assert p.returncode == 2 and "unknown robot 'ur55'; choose one of" in p.stderr
+    assert (
+        p.returncode == 2
+        and "robot: expected one of double_pendulum, panda, two_link" in p.stderr
+        and "got 'ur55'" in p.stderr
+    )
 
 
 def test_bad_flags_exit_2(tmp_path):

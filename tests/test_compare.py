@@ -24,7 +24,7 @@ def test_one_gain_rule_for_every_arm_and_case():
         by_ctrl.setdefault(label, set()).add((s.controller, tuple(sorted(s.params.items()))))
     assert all(len(v) == 1 for v in by_ctrl.values()), by_ctrl  # the same law and gains everywhere
     panda = ftsmc.load_robot("panda")
-    home = np.array(cmp.home_pose(panda))
+    home = panda.home()
     lim = panda.limits()
     assert np.all(home - 0.25 > np.array(lim["lower"])) and np.all(home + 0.25 < np.array(lim["upper"]))
     fric = next(s for s in scns if s.name.startswith("panda | friction"))

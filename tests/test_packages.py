@@ -182,7 +182,11 @@ def test_missing_meshes_never_block_simulation(ros_arm):
     res = ftsmc.simulate(robot, ftsmc.ComputedTorque(robot), ftsmc.Constant([0.1] * 4), [0.0] * 4, T=0.1, dt=1e-3)
     geom, missing = robot.visuals()
     assert geom.ngeoms == 3 and len(missing) == 2 and "link1.STL does not exist" in missing[0]
-    assert len(mc.build_scene(res, robot, fps=10)[0].objects) > 0
+    with pytest.warns(ftsmc.MissingMeshWarning, match=r"2 mesh\(es\) of .* not found, drawing the rest: .*link1.STL"):
+        assert len(mc.build_scene(res, robot, fps=10)[0].objects) > 0
+    with pytest.warns(ftsmc.MissingMeshWarning) as seen:  # in Python (the notebooks) as on the CLI
+        mc.Replay(res, robot=robot, fps=10)
+    assert seen[0].filename == __file__  # pointing at the caller's line
 
 
 def _joint_urdf(tmp_path, joints_xml, links=("a", "b", "c")):

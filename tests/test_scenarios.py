@@ -138,11 +138,44 @@ def test_a_scenario_without_a_disturbance_has_none_and_says_what_it_inherited(tm
     assert ftsmc.Scenario.load(tmp_path / "p" / "scenario.toml").disturbance["kind"] == "paper"
 
 
-def test_a_q0_for_another_arm_without_a_reference_says_what_to_add():
-    with pytest.raises(
-        ScenarioError,
-        match=r"q0: has 7 values but the reference has 2 joints; the default reference "
-        r"\(the paper's D1\) is for the two-link arm only: give the scenario a "
-        r"\[reference\]",
-    ):
-        Scenario(robot="panda", q0=[0.0] * 7)
+def test_defaults_fit_the_robot_q0_and_reference_in_its_limits():
+    """A scenario naming only a robot runs: a quintic about the robot's home pose, inside its
+    limits, over half the horizon, and q0 0.1 rad off its start (the paper's 5.4 on its own arm)."""
+    assert (Scenario().q0, Scenario().reference) == ((2.0, 0.5), {"kind": "paper_exponential", "k": 1.25})
+    panda = ftsmc.load_robot("panda")
+    s = Scenario(robot="panda", T=2.0)
+    lim = panda.limits()
+    lo, hi = np.array(lim["lower"]), np.array(lim["upper"])
+    ref = s.reference
+    assert ref["kind"] == "quintic" and ref["duration"] == 1.0
+    assert np.allclose(ref["start"], panda.home()) and np.allclose(s.q0, np.array(ref["start"]) + 0.1)
+    for v in (ref["start"], ref["goal"], s.q0):
+        assert np.all(np.array(v) >= lo + 0.05 - 1e-12) and np.all(np.array(v) <= hi - 0.05 + 1e-12)
+    # the neutral pose of the Panda's joint 4 (0) is outside its range [-3.07, -0.07]: the home moves it
+    assert lo[3] < ref["start"][3] < hi[3]
+    # fitted again where the robot or T change; kept where given
+    assert len(s.replace(robot="ur5").q0) == 6 and s.replace(T=4.0).reference["duration"] == 2.0
+    given = Scenario(robot="panda", q0=[0.0] * 7).replace(T=4.0)
+    assert given.q0 == (0.0,) * 7
+    # a given reference without q0: q0 is its start, moved 0.1 rad
+    c = Scenario(robot="ur5", reference={"kind": "constant", "value": [0.2] * 6})
+    assert c.q0 == pytest.approx((0.3,) * 6)
+    # a saved scenario holds the values it took and reloads to the same run
+    again = Scenario.from_toml(s.to_toml())
+    assert (again.q0, again.reference) == (s.q0, s.reference)
+    with pytest.raises(ScenarioError, match=r"q0: no default fits: the reference does not have the robot's 7 joints"):
+        Scenario(robot="panda", reference={"kind": "paper_exponential", "k": 1.25})
+    res = Scenario(robot="ur5", T=0.2, dt=1e-3).run()
+    assert res.q.shape[1] == 6 and np.all(np.isfinite(res.q))
+
+
+def test_a_sweep_of_another_arm_without_q0_takes_the_fitted_default(tmp_path):
+    from ftsmc.sweep import load_sweep
+
+    f = tmp_path / "s.toml"
+    f.write_text('[base]\nrobot = "ur5"\nT = 0.1\ndt = 0.001\n[grid]\n"params.alpha1" = [1.5, 2.0]\n')
+    scns = load_sweep(f)[0].scenarios()
+    assert [len(s.q0) for s in scns] == [6, 6] and scns[0].reference == Scenario(robot="ur5", T=0.1).reference
+    # an axis over robots fits each point to its robot
+    f.write_text('[base]\nT = 0.1\ndt = 0.001\n[grid]\nrobot = ["two_link", "ur5", "panda"]\n')
+    assert [len(s.q0) for s in load_sweep(f)[0].scenarios()] == [2, 6, 7]

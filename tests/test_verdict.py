@@ -243,6 +243,8 @@ def test_cli_prints_warnings_and_writes_them(tmp_path):
             "simulate",
             "--robot",
             "ur5",
+            "--T",
+            "3",
             "--mass-scale",
             "1.2",
             "--payload",
@@ -267,7 +269,10 @@ def test_cli_prints_warnings_and_writes_them(tmp_path):
         "wrist_1_joint",
         "wrist_2_joint",
     ]
-    assert [w["joint"] for w in m["warnings"] if w["kind"] == "effort_limit"] == ["shoulder_lift_joint"]
+    assert [w["joint"] for w in m["warnings"] if w["kind"] == "effort_limit"] == [
+        "shoulder_pan_joint",
+        "shoulder_lift_joint",
+    ]
     p = subprocess.run(
         [
             sys.executable,

@@ -42,6 +42,7 @@ from .controllers import (
 from .disturbances import CallableDisturbance, NoDisturbance, PaperDisturbance, as_disturbance
 from .errors import (
     FtsmcError,
+    MissingMeshWarning,
     ParameterError,
     ParameterTypeError,
     ResultFileError,
@@ -79,6 +80,7 @@ __all__ = [
     "FNFSM",
     "FtsmcError",
     "Metrics",
+    "MissingMeshWarning",
     "NFNFSM",
     "NFNFSMC",
     "NFNFSMTerms",

@@ -13,11 +13,12 @@ import os
 import shutil
 import signal
 import sys
+import warnings
 from pathlib import Path
 from typing import Any, Sequence
 
 from ._io import check_markers
-from .errors import FtsmcError
+from .errors import FtsmcError, MissingMeshWarning
 
 
 def _positive_float(name: str):
@@ -184,7 +185,8 @@ def _parser() -> argparse.ArgumentParser:
     ps.add_argument(
         "--robot",
         help=f"robot: {', '.join(robot_names())}, or a URDF path (default: the "
-        "scenario's; without a scenario the paper's two_link)",
+        "scenario's; without a scenario the paper's two_link and its 5.4; another robot without a "
+        "scenario takes the scenario defaults: no disturbance, a motion fitted to it)",
     )
     ps.add_argument(
         "--controller",
@@ -195,12 +197,12 @@ def _parser() -> argparse.ArgumentParser:
     ps.add_argument(
         "--T",
         type=_positive_float("--T"),
-        help="horizon [s] (default: the scenario's; 6 for the paper's 5.4, 3 for another --robot)",
+        help="horizon [s] (default: the scenario's, 6)",
     )
     ps.add_argument(
         "--dt",
         type=_positive_float("--dt"),
-        help="RK4 step [s] (default: the scenario's; 1e-4 for the paper's 5.4, 1e-3 for another --robot)",
+        help="RK4 step [s] (default: the scenario's, 1e-4)",
     )
     ps.add_argument("--control-period", type=_positive_float("--control-period"), help="ZOH period [s]")
     ps.add_argument(
@@ -550,9 +552,12 @@ def _cmd_simulate(args) -> int:
 
     for plugin in args.plugin or ():
         load_plugin(plugin)
-    scn = (
-        Scenario.load(args.scenario) if args.scenario else Scenario(name="paper 5.4", disturbance={"kind": "paper"})
-    )  # the paper's 5.4 names its d(t)
+    if args.scenario:
+        scn = Scenario.load(args.scenario)
+    elif args.robot not in (None, "two_link"):  # another arm: the scenario defaults (no d(t), a motion that fits it)
+        scn = Scenario(robot=args.robot, name=f"{args.controller or 'anfnfsmc'} on {Path(args.robot).stem}")
+    else:
+        scn = Scenario(name="paper 5.4", disturbance={"kind": "paper"})  # the paper's 5.4 names its d(t)
     if args.scenario:
         _say_inherited(args.scenario, scn)
     changes = {}
@@ -573,26 +578,6 @@ def _cmd_simulate(args) -> int:
             **(changes.get("params") or (scn.params if args.controller in (None, scn.controller) else {})),  # type: ignore[dict-item]
             **dict(args.param),
         }
-    if args.scenario is None and args.robot not in (None, "two_link"):
-        # another arm without a scenario file: a quintic from the neutral pose, started 0.1 rad off it
-        from .robots import load_robot
-
-        robot = load_robot(
-            args.robot,
-            package_dirs=robot_opts.get("package_dirs", ()),
-            lock_joints=robot_opts.get("lock_joints"),
-            end_effector=robot_opts.get("ee_frame"),  # type: ignore[arg-type]
-        )
-        q_n = robot.neutral()
-        T = args.T or 3.0
-        changes.update(  # type: ignore[call-overload]
-            name=f"{args.controller or 'anfnfsmc'} on {robot.name}",
-            T=T,
-            dt=1e-3,
-            q0=tuple(q_n + 0.1),
-            disturbance={"kind": "none"},
-            reference={"kind": "quintic", "start": q_n.tolist(), "goal": (q_n + 0.3).tolist(), "duration": T / 2},
-        )
     for flag, key in (
         ("robot", "robot"),
         ("controller", "controller"),
@@ -633,10 +618,8 @@ def _cmd_simulate(args) -> int:
     if args.torque_limit is not None:
         tl = args.torque_limit
         changes["torque_limit"] = tl if tl == "urdf" else (tl[0] if len(tl) == 1 else tuple(tl))  # type: ignore[assignment]
-    if changes:
-        scn = Scenario.from_dict(
-            {**scn.to_dict(), **{k: (list(v) if isinstance(v, tuple) else v) for k, v in changes.items()}}
-        )
+    if changes:  # q0 and reference the scenario took by default are fitted again (robot, T)
+        scn = scn.replace(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in changes.items()})
     res = scn.run(progress=not args.no_progress)
     out = Path(args.out)
     m = res.metrics()
@@ -680,14 +663,6 @@ def _cmd_replay(args) -> int:
         package_dirs=args.package_dir or (),
         lock_joints=dict(args.lock_joint) if args.lock_joint else None,
     )
-    _, missing = robot.visuals()
-    if missing:
-        print(
-            f"ftsmc: warning: {len(missing)} mesh(es) of {robot.name} not found, drawing the rest: "
-            + "; ".join(missing[:3])
-            + (" ..." if len(missing) > 3 else ""),
-            file=sys.stderr,
-        )
     camera: Any = args.camera
     if args.camera_position:
         camera = {"position": _xyz("--camera-position", args.camera_position)}
@@ -1180,10 +1155,19 @@ def _on_sigterm(signum, frame):  # turn SIGTERM into a clean exit so finally-blo
     raise SystemExit(128 + signum)
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """ftsmc's own warnings as one line (``ftsmc: warning: …``); others as Python prints them."""
+    if issubclass(category, MissingMeshWarning):
+        print(f"ftsmc: warning: {message}", file=sys.stderr)
+    else:
+        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("MPLBACKEND", "Agg")
     signal.signal(signal.SIGTERM, _on_sigterm)
     args = _parser().parse_args(argv)
+    warnings.showwarning = _show_warning
     try:
         if args.command == "paper":
             return _cmd_paper(args)

@@ -63,18 +63,6 @@ def torque_scale(robot) -> list[float]:
     return [float(e) if e is not None and 0 < e < 1e5 else DEFAULT_TORQUE_SCALE for e in robot.limits()["effort"]]
 
 
-def home_pose(robot) -> list[float]:
-    """The neutral pose, each joint moved to the middle of its range where the neutral angle is
-    within 0.3 rad of a limit (or outside)."""
-    lim = robot.limits()
-    out = []
-    for q, lo, hi in zip(robot.neutral(), lim["lower"], lim["upper"]):
-        lo = -math.inf if lo is None else lo
-        hi = math.inf if hi is None else hi
-        out.append(float(q) if lo + 0.3 <= q <= hi - 0.3 else float((lo + hi) / 2))
-    return out
-
-
 def _cases(tau: list[float], T: float = 3.0) -> dict[str, dict[str, Any]]:
     """Scenario changes per case, for joints of torque scale ``tau`` [N·m] and a horizon ``T`` [s]
     (the impact comes at 0.4 T)."""
@@ -183,7 +171,7 @@ def scenarios(
     out = []
     for arm in arms:
         robot = load_robot(arm)
-        home = home_pose(robot)
+        home = robot.home().tolist()
         n = robot.nv
         base = dict(
             robot=arm,
@@ -559,7 +547,6 @@ __all__ = [
     "arm_label",
     "cell",
     "compare",
-    "home_pose",
     "markdown",
     "readme_section",
     "scenarios",

@@ -44,8 +44,13 @@ class Scenario:
     Attributes:
         robot: example-robot-data name, ``"two_link"`` or URDF path.
         controller: one of :data:`ftsmc.CONTROLLERS`.
-        q0: initial joint positions [rad].
-        reference: a reference as a dict (``kind`` plus its fields).
+        q0: initial joint positions [rad] (default: on the paper's arm, experiment 5.4's
+            ``[2.0, 0.5]``; on another robot, the reference's start moved 0.1 rad on every joint,
+            kept 0.05 rad inside the joint limits: :func:`default_motion`).
+        reference: a reference as a dict (``kind`` plus its fields; default: on the paper's arm,
+            its D1, ``{"kind": "paper_exponential", "k": 1.25}``; on another robot, a quintic from
+            its home pose (:meth:`~ftsmc.robots.Robot.home`) to 0.3 rad further on every joint,
+            inside the limits, over the first half of ``T``).
         params: controller parameters overriding the defaults.
         disturbance: the torque disturbance of the plant (default ``{"kind": "none"}``, as in
             :func:`ftsmc.simulate`; the paper's experiments name theirs, ``{"kind": "paper"}``).
@@ -76,8 +81,9 @@ class Scenario:
 
     robot: str = TWO_LINK
     controller: str = "anfnfsmc"
-    q0: tuple[float, ...] = (2.0, 0.5)
-    reference: dict[str, Any] = field(default_factory=lambda: {"kind": "paper_exponential", "k": 1.25})
+    # None: fitted to the robot when the scenario is built (after which they always hold values)
+    q0: tuple[float, ...] = None  # type: ignore[assignment]
+    reference: dict[str, Any] = None  # type: ignore[assignment]
     params: dict[str, Any] = field(default_factory=dict)
     disturbance: dict[str, Any] = field(default_factory=lambda: {"kind": "none"})
     mass_scale: float | tuple[float, ...] = 1.0
@@ -159,7 +165,10 @@ class Scenario:
         return cls.from_dict(spec)
 
     def replace(self, **changes: Any) -> "Scenario":
-        return dataclasses.replace(self, **changes)
+        """A copy with ``changes``; ``q0`` and ``reference`` that this scenario took by default are
+        fitted again (to a new ``robot`` or ``T``) unless given."""
+        fitted: dict[str, Any] = {k: None for k in self._defaulted if k not in changes}  # type: ignore[attr-defined]
+        return dataclasses.replace(self, **{**fitted, **changes})
 
     def _vary(self, d: dict[str, Any], path: str = "") -> "Scenario":
         """``Scenario.from_dict(d, path)`` for a ``d`` that differs from this scenario's
@@ -426,9 +435,10 @@ def _check_shared(s: Scenario) -> None:
     if not isinstance(s.controller, str) or s.controller not in CONTROLLERS:
         raise ScenarioError("controller", f"expected one of {', '.join(sorted(CONTROLLERS))}, got {s.controller!r}")
     for key in ("reference", "disturbance"):
-        if not isinstance(getattr(s, key), dict):
+        if getattr(s, key) is not None and not isinstance(getattr(s, key), dict):
             raise ScenarioError(key, f"expected a table, got {type(getattr(s, key)).__name__}")
-    set_("reference", dict(s.reference))
+    if s.disturbance is None:
+        raise ScenarioError("disturbance", 'expected a table, got None (no disturbance is {kind = "none"})')
     set_("disturbance", dict(s.disturbance))
     try:  # the run's options: one set of checks, shared with simulate()
         opts = RunOptions(**{key: getattr(s, key) for key in _RUN_KEYS})
@@ -439,6 +449,11 @@ def _check_shared(s: Scenario) -> None:
     set_("_options", opts)
     set_("mass_scale", _positive_or_list("mass_scale", s.mass_scale, "factors > 0"))
     set_("payload", _wrap("payload", _v.nonnegative, "payload", s.payload))
+    set_("_defaulted", frozenset(k for k in ("q0", "reference") if getattr(s, k) is None))
+    set_("_fit", None)
+    if s.reference is None:
+        set_("reference", _fitted(s)[1])
+    set_("reference", dict(s.reference))
     try:  # deep checks that need no robot: reference, disturbance
         ref = reference_from_dict(s.reference)
     except UnknownNameError as exc:
@@ -457,6 +472,8 @@ def _check_shared(s: Scenario) -> None:
 def _check_per_run(s: Scenario) -> None:
     """The checks of :data:`PER_RUN_FIELDS`, and of how they fit the shared fields (already checked)."""
     set_ = lambda k, v: object.__setattr__(s, k, v)  # noqa: E731
+    if s.q0 is None:
+        set_("q0", _fitted(s)[0])
     set_("q0", _num_list("q0", s.q0))
     if len(s.q0) == 0:
         raise ScenarioError("q0", "expected at least one joint position, got []")
@@ -483,17 +500,58 @@ def _check_per_run(s: Scenario) -> None:
             )
     set_("_params", _params_of(cls.Params, s.params))  # validated once: a worker builds the law from it as is
     if s._ref_nv is not None and s._ref_nv != nv:  # type: ignore[attr-defined]
-        default = s.reference == _FIELD_DEFAULTS["reference"]()
-        raise ScenarioError(
-            "q0",
-            f"has {nv} values but the reference has {s._ref_nv} joints"  # type: ignore[attr-defined]
-            + (
-                "; the default reference (the paper's D1) is for the two-link arm only: give the "
-                "scenario a [reference] for this robot (docs/file-formats.md)"
-                if default
-                else ""
-            ),
-        )
+        raise ScenarioError("q0", f"has {nv} values but the reference has {s._ref_nv} joints")  # type: ignore[attr-defined]
+
+
+#: the paper's experiment 5.4 on its arm: what a two-link scenario starts from when it gives no q0
+_PAPER_Q0 = (2.0, 0.5)
+#: ... and no reference (the paper's D1)
+_PAPER_REFERENCE = {"kind": "paper_exponential", "k": 1.25}
+
+
+def default_motion(robot: Robot, T: float, reference: dict[str, Any] | None = None):
+    """``(q0, reference)`` a scenario on ``robot`` of horizon ``T`` [s] takes when it gives neither
+    (or only ``reference``): a quintic from the robot's home pose (:meth:`Robot.home`) to 0.3 rad
+    further on every joint, over ``T / 2``, and ``q0`` the reference's start moved 0.1 rad on every
+    joint, both kept 0.05 rad inside the joint limits."""
+    if reference is None:
+        home = robot.home()
+        reference = {
+            "kind": "quintic",
+            "start": home.tolist(),
+            "goal": robot.within_limits(home + 0.3).tolist(),
+            "duration": T / 2,
+        }
+        start = home
+    else:
+        ref = reference_from_dict(reference)
+        start = np.asarray(ref(0.0)[0], dtype=float)
+        if start.shape != (robot.nv,):
+            return None, reference  # q0 then says that the reference does not fit the robot
+    return tuple(float(x) for x in robot.within_limits(start + 0.1)), reference
+
+
+def _fitted(s: Scenario) -> tuple[tuple[float, ...], dict[str, Any]]:
+    """``(q0, reference)`` that ``s`` takes by default (computed once per scenario, shared by the
+    points of a grid): experiment 5.4's on the paper's arm, else :func:`default_motion`."""
+    fit = s._fit  # type: ignore[attr-defined]
+    if fit is None:
+        if s.robot == TWO_LINK:
+            fit = (_PAPER_Q0, dict(s.reference if s.reference is not None else _PAPER_REFERENCE))
+        else:
+            try:
+                robot = load_robot(
+                    s.robot, package_dirs=s.package_dirs, lock_joints=s.lock_joints, end_effector=s.ee_frame
+                )
+            except FtsmcError as exc:
+                raise ScenarioError("robot", str(exc)) from None
+            fit = default_motion(robot, s.T, None if "reference" in s._defaulted else s.reference)  # type: ignore[attr-defined]
+            if fit[0] is None:
+                raise ScenarioError(
+                    "q0", f"no default fits: the reference does not have the robot's {robot.nv} joints; give q0"
+                )
+        object.__setattr__(s, "_fit", fit)
+    return fit
 
 
 def _params_of(cls, values: dict[str, Any]):
@@ -520,4 +578,12 @@ def _params_of(cls, values: dict[str, Any]):
 _PARAMS_SEEN: dict[tuple, Any] = {}
 
 
-__all__ = ["PER_RUN_FIELDS", "Scenario", "ScenarioError", "load_params_file", "read_toml", "resolve_paths"]
+__all__ = [
+    "PER_RUN_FIELDS",
+    "Scenario",
+    "ScenarioError",
+    "default_motion",
+    "load_params_file",
+    "read_toml",
+    "resolve_paths",
+]

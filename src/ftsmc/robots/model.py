@@ -197,6 +197,28 @@ class Robot:
         """The neutral joint angles [rad] (zeros)."""
         return pin.neutral(self.model) if self.model.nq == self.model.nv else np.zeros(self.model.nv)
 
+    def home(self) -> np.ndarray:
+        """A pose to work around [rad]: the neutral pose, each joint moved to the middle of its range
+        where the neutral angle is within 0.3 rad of a limit (or outside it)."""
+        lim = self.limits()
+        out = []
+        for q, lo, hi in zip(self.neutral(), lim["lower"], lim["upper"]):
+            lo = -math.inf if lo is None else lo
+            hi = math.inf if hi is None else hi
+            out.append(float(q) if lo + 0.3 <= q <= hi - 0.3 else float((lo + hi) / 2))
+        return np.array(out)
+
+    def within_limits(self, q: Sequence[float] | np.ndarray, margin: float = 0.05) -> np.ndarray:
+        """``q`` [rad] clipped into each joint's range, ``margin`` [rad] (or a quarter of a narrow
+        range) inside its limits; joints without limits are left as they are."""
+        lim = self.limits()
+        out = np.array(q, dtype=float)
+        for k, (lo, hi) in enumerate(zip(lim["lower"], lim["upper"])):
+            if lo is not None and hi is not None:
+                m = min(margin, (hi - lo) / 4)
+                out[k] = min(max(out[k], lo + m), hi - m)
+        return out
+
     # -- uncertainty -------------------------------------------------------
     def total_mass(self) -> float:
         return float(sum(self.model.inertias[i].mass for i in range(1, self.model.njoints)))

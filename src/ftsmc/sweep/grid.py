@@ -66,7 +66,13 @@ class Grid:
         both = set(self.axes) & set(self.zipped)
         if both:
             raise ScenarioError(f"zip.{sorted(both)[0]}", "is also a [grid] axis")
-        self._base_dict = json.loads(json.dumps(self.base.to_dict()))  # plain JSON values
+        # plain JSON values; without the q0 and reference the base took by default, so that each
+        # point fits them to its own robot and horizon
+        self._base_dict = {
+            k: v
+            for k, v in json.loads(json.dumps(self.base.to_dict())).items()
+            if k not in self.base._defaulted  # type: ignore[attr-defined]
+        }
 
     @property
     def swept(self) -> list[str]:
@@ -103,7 +109,7 @@ class Grid:
                 cur = nxt
             cur[keys[-1]] = list(v) if isinstance(v, tuple) else v
         if e0 is not None:
-            d["q0"] = self._q0_at_error(d["reference"], e0)
+            d["q0"] = self._q0_at_error(d.get("reference", self.base.reference), e0)
             d["name"] = (d.get("name", "") + " " if d.get("name") else "") + f"e0={e0:g}"
         return d
 
@@ -151,7 +157,7 @@ class Grid:
             out.append(scn)
         return out
 
-    def _q0_at_error(self, reference: dict[str, Any], e0: Any) -> list[float]:
+    def _q0_at_error(self, reference: Any, e0: Any) -> list[float]:
         """``qd(0) + e0 · u``, u the unit ``e0_direction``."""
         from ..references import reference_from_dict
 

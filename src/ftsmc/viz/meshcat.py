@@ -22,13 +22,14 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .._io import atomic_write_text
-from ..errors import FtsmcError, ParameterError, UnknownNameError
+from ..errors import FtsmcError, MissingMeshWarning, ParameterError, UnknownNameError, missing_meshes_message
 from ..robots import Robot, load_robot, robot_from_source
 
 
@@ -280,7 +281,9 @@ def build_scene(
     qfs = [np.stack([np.interp(tf, r.t, r.q[:, j]) for j in range(r.q.shape[1])], axis=1) for r in results]
     window = RecordingWindow()
     viewer = meshcat.Visualizer(window=window)
-    geom, _ = robot.visuals()
+    geom, missing = robot.visuals()
+    if missing:  # in Python and the notebooks as on the CLI (which prints it as its one warning line)
+        warnings.warn(missing_meshes_message(robot.name, missing), MissingMeshWarning, stacklevel=4)
     vizs = []
     for k in range(len(results)):
         viz = MeshcatVisualizer(robot.model, None, geom)  # visuals only: the meshes once, not again as collisions
