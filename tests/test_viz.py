@@ -181,3 +181,35 @@ def test_a_comparison_of_two_ur5_runs_draws_both_arms(tmp_path):
         br.wait_for("window.ftsmc && window.ftsmc.ready === true", timeout=60)
         n, tinted = br.eval(count)
     assert n >= 12 and tinted == n // 2  # every mesh of the second arm translucent and tinted
+
+
+def test_a_pedestal_arm_stands_on_the_floor_beneath_its_pedestal(tmp_path):
+    """An arm mounted on a stand (a visual fixed to the world reaching 0.9 m below the mount, as
+    Sawyer's pedestal): the floor is drawn at the stand's foot, not at the mount, and the view holds
+    the stand."""
+    inertial = (
+        '<inertial><mass value="1"/><inertia ixx="0.02" iyy="0.02" izz="0.02" ixy="0" ixz="0" iyz="0"/></inertial>'
+    )
+    urdf = tmp_path / "on_a_stand.urdf"
+    urdf.write_text(
+        '<robot name="on_a_stand"><link name="base"><visual><origin xyz="0 0 -0.45"/><geometry>'
+        '<box size="0.3 0.3 0.9"/></geometry></visual></link>'
+        f'<link name="arm">{inertial}<visual><origin xyz="0 0 0.2"/><geometry><box size="0.05 0.05 0.4"/>'
+        '</geometry></visual></link><joint name="j" type="revolute"><parent link="base"/><child link="arm"/>'
+        '<axis xyz="1 0 0"/><limit effort="50" velocity="3" lower="-2" upper="2"/></joint></robot>'
+    )
+    robot = ftsmc.load_robot(urdf)
+    res = ftsmc.simulate(robot, ftsmc.ComputedTorque(robot), ftsmc.Constant([0.2]), [0.0], T=0.2, dt=1e-3)
+    geom, _ = robot.visuals()
+    assert mc.floor_height(robot, geom) == pytest.approx(-0.9)
+    _, _, view, _ = mc.build_scene(res, robot, fps=10)
+    assert view["center"][2] - view["radius"] < -0.9  # the stand in view
+    path = mc.record(res, tmp_path / "stand.html", robot=robot, fps=10)
+    with Browser(path.as_uri()) as br:
+        br.wait_for("window.ftsmc && window.ftsmc.ready === true", timeout=60)
+        z = br.eval('viewer.scene_tree.find(["Grid"]).object.matrix.elements[14]')
+    assert z == pytest.approx(-0.9)
+    # an arm without a stand keeps its floor at the mount
+    assert mc.floor_height(ftsmc.load_robot("ur5"), ftsmc.load_robot("ur5").visuals()[0]) == pytest.approx(
+        0.0, abs=0.02
+    )

@@ -154,10 +154,37 @@ TINTS = ((1.0, 0.5, 0.05), (0.1, 0.45, 1.0), (0.1, 0.7, 0.25), (0.85, 0.15, 0.7)
 _OPACITY = 0.35
 
 
-def swept_volume(robot: Robot, qs: np.ndarray) -> tuple[list[float], float]:
+def floor_height(robot: Robot, geom) -> float:
+    """The height of the floor an arm stands on [m]: the lowest point of the visuals fixed to the
+    world (a pedestal, a stand) where they reach below the arm's mount, else 0 (the mount)."""
+    import itertools
+
+    import pinocchio as pin
+
+    gd = pin.GeometryData(geom)
+    pin.updateGeometryPlacements(robot.model, robot.data, geom, gd, robot.configuration(robot.neutral()))
+    low = 0.0
+    for go, place in zip(geom.geometryObjects, gd.oMg):
+        if go.parentJoint != 0:
+            continue
+        shape = go.geometry
+        try:
+            shape.computeLocalAABB()
+            box = shape.aabb_local
+            lo, hi = np.asarray(box.min_, float), np.asarray(box.max_, float)
+        except (AttributeError, RuntimeError):
+            continue
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            continue
+        corners = np.array(list(itertools.product(*zip(lo, hi))))
+        low = min(low, float((corners @ place.rotation.T + place.translation)[:, 2].min()))
+    return low if low > -1e3 else 0.0
+
+
+def swept_volume(robot: Robot, qs: np.ndarray, floor: float = 0.0) -> tuple[list[float], float]:
     """``(centre, radius)`` of a sphere holding every frame of ``robot`` over the configurations
-    ``qs`` (joint angles, one row each; up to 120 of them sampled) and the floor beneath, with a
-    margin for the links' thickness [m]."""
+    ``qs`` (joint angles, one row each; up to 120 of them sampled) and the floor beneath (at height
+    ``floor`` [m]), with a margin for the links' thickness [m]."""
     import pinocchio as pin
 
     m, d = robot.model, robot.data
@@ -168,7 +195,7 @@ def swept_volume(robot: Robot, qs: np.ndarray) -> tuple[list[float], float]:
         pts.extend(f.translation.copy() for f in d.oMf)
     p = np.array(pts)
     lo, hi = p.min(axis=0), p.max(axis=0)
-    lo[2] = min(lo[2], 0.0)  # the floor in view
+    lo[2] = min(lo[2], floor)  # the floor in view
     reach = float(np.linalg.norm(hi - lo))
     margin = 0.06 + 0.05 * reach  # links have thickness; frames are their axes only
     centre = (lo + hi) / 2
@@ -291,7 +318,10 @@ def build_scene(
         viz.loadViewerModel(rootNodeName="ftsmc" if k == 0 else f"ftsmc_run{k + 1}")
         viz.display(robot.configuration(qfs[k][0]))
         vizs.append(viz)
-    centre, radius = swept_volume(robot, np.concatenate(qfs))
+    floor = floor_height(robot, geom)
+    if floor < 0.0:  # an arm on a pedestal: the floor beneath the pedestal, not at the mount
+        viewer["/Grid"].set_transform(meshcat.transformations.translation_matrix([0.0, 0.0, floor]))
+    centre, radius = swept_volume(robot, np.concatenate(qfs), floor)
     view = _view(camera, centre, radius)
     anim = Animation(default_framerate=fps)
     for i in range(len(tf)):
@@ -648,6 +678,7 @@ __all__ = [
     "replay_live",
     "robot_of",
     "still",
+    "floor_height",
     "swept_volume",
     "video",
 ]
