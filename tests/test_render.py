@@ -2,6 +2,7 @@
 scenes, and no Chromium left behind."""
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -23,15 +24,32 @@ needs_browser = pytest.mark.skipif(
 ENV = {**os.environ, "MPLBACKEND": "Agg"}
 
 
-def _ours() -> list[int]:
-    """Chromium processes started by ftsmc (their profile folders are named ftsmc-chromium-…)."""
-    out = subprocess.run(["pgrep", "-f", "user-data-dir=.*ftsmc-chromium-"], capture_output=True, text=True).stdout
-    return [int(x) for x in out.split() if int(x) != os.getpid()]
+def _ours(*owners: int) -> list[int]:
+    """Chromium processes started by this test process (or by ``owners``, processes it started):
+    ftsmc names each profile folder ``ftsmc-chromium-<pid of the ftsmc process>-…``, so renders that
+    other work runs on the machine at the same time are not counted."""
+    pids = (os.getpid(), *owners)
+    pattern = re.compile(r"user-data-dir=\S*ftsmc-chromium-(\d+)-")
+    out = []
+    for name in os.listdir("/proc"):
+        if not name.isdigit() or int(name) == os.getpid():
+            continue
+        try:
+            with open(f"/proc/{name}/cmdline", "rb") as fh:
+                cmd = fh.read().replace(b"\0", b" ").decode(errors="replace")
+            with open(f"/proc/{name}/stat") as fh:
+                state = fh.read().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        m = pattern.search(cmd)
+        if m and int(m.group(1)) in pids and state != "Z":
+            out.append(int(name))
+    return out
 
 
-def _gone(timeout=10.0) -> bool:
+def _gone(timeout=10.0, *owners: int) -> bool:
     deadline = time.monotonic() + timeout
-    while _ours():
+    while _ours(*owners):
         if time.monotonic() > deadline:
             return False
         time.sleep(0.1)
@@ -267,9 +285,9 @@ def test_no_chromium_left_after_an_error_or_sigint(runs, tmp_path, monkeypatch):
     )
     try:
         deadline = time.monotonic() + 60
-        while not _ours() and time.monotonic() < deadline:
+        while not _ours(p.pid) and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert _ours(), "chromium never started"
+        assert _ours(p.pid), "chromium never started"
         time.sleep(1.0)
         p.send_signal(signal.SIGINT)
         _, err = p.communicate(timeout=60)
@@ -277,5 +295,5 @@ def test_no_chromium_left_after_an_error_or_sigint(runs, tmp_path, monkeypatch):
         if p.poll() is None:
             p.kill()
     assert p.returncode == 130, err
-    assert _gone(), _ours()
+    assert _gone(10.0, p.pid), _ours(p.pid)
     assert not (tmp_path / "v.mp4").exists() and not list(tmp_path.glob(".v.mp4*"))
