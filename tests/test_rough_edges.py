@@ -103,6 +103,23 @@ def test_messages_and_result_summary(plant, nominal):
         r"one for 6$",
     ):
         ftsmc.simulate(plant, ftsmc.ANFNFSMC(ur5), ftsmc.PaperExponential(), [2.0, 0.5], T=0.01, dt=1e-3)
+    with pytest.raises(ftsmc.ShapeError, match=r"^reference: expected 2 joints \(the plant's\), got one of 6$"):
+        ftsmc.simulate(plant, ftsmc.ANFNFSMC(nominal), ftsmc.Constant([0.1] * 6), [2.0, 0.5], T=0.01, dt=1e-3)
+    # a Python law of the wrong form is named, with the form it must have, before anything runs
+    with pytest.raises(
+        ftsmc.ParameterError,
+        match=r"^law must be callable as law\(t, q, dq, ref\) -> tau, ref = \(qd, dqd, ddqd\); got .*<lambda>\(t, q, dq\)$",
+    ):
+        ftsmc.simulate(plant, lambda t, q, dq: -q, ftsmc.PaperExponential(), [2.0, 0.5], T=0.01, dt=1e-3)
+
+    def with_state(t, q, dq, ref):
+        return -q
+
+    with_state.n_states = 1
+    with pytest.raises(ftsmc.ParameterError, match=r"law\(t, q, dq, ref, x\) -> \(tau, dx\).*as its n_states = 1 says"):
+        ftsmc.simulate(plant, with_state, ftsmc.PaperExponential(), [2.0, 0.5], T=0.01, dt=1e-3)
+    # *args laws and builtins are let through
+    ftsmc.simulate(plant, lambda *a: -a[1], ftsmc.PaperExponential(), [2.0, 0.5], T=0.01, dt=1e-3)
     res = ftsmc.simulate(plant, ftsmc.ANFNFSMC(nominal), ftsmc.PaperExponential(), [2.0, 0.5], T=0.1, dt=1e-3)
     assert (
         repr(res) == "Result(anfnfsmc on 'two_link': 101 samples over t = [0, 0.1] s, nv = 2, 2 warning(s))"
@@ -162,3 +179,18 @@ def test_the_run_figure_explains_itself():
     spiky.tau[1, 0] = 1e5
     a = plot_result(spiky).axes[3]
     assert a.get_ylim()[1] < 1e4 and any("off scale" in t.get_text() and "1e+05" in t.get_text() for t in a.texts)
+
+
+def test_cli_numbers_and_replay_names_are_checked_before_any_work(tmp_path):
+    p = _cli("simulate", "--param", "alpha1=nan", "--out", str(tmp_path / "o"))
+    assert p.returncode == 2 and "--param alpha1: expected a finite number, got 'nan'" in p.stderr
+    p = _cli("simulate", "--T", "0.05", "--dt", "1e-3", "--out", str(tmp_path / "r"), "--no-progress")
+    assert p.returncode == 0, p.stderr
+    run = str(tmp_path / "r" / "run.npz")
+    for args, message in (
+        (["--still", str(tmp_path / "x.jpg")], "still must end in .png; got"),
+        (["--still", str(tmp_path / "x.png"), "--at", "99"], "at must lie in [0, 0.05] s (the run); got 99.0"),
+        (["--video", str(tmp_path / "x.avi")], "video must end in one of .mp4, .webm, .gif"),
+    ):
+        p = _cli("replay", run, *args)
+        assert p.returncode == 2 and message in p.stderr and "Traceback" not in p.stderr, p.stderr

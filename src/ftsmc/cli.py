@@ -67,10 +67,12 @@ def _assignment(name: str, numbers_only: bool = True):
             v: Any = float(val)
         except ValueError:
             v = None if numbers_only or not val.strip() else val.strip()
-        if not sep or not key.strip() or v is None or (isinstance(v, float) and not math.isfinite(v)):
+        if not sep or not key.strip() or v is None:
             raise argparse.ArgumentTypeError(
                 f"{name} must be NAME={'NUMBER' if numbers_only else 'VALUE'}; got {text!r}"
             )
+        if isinstance(v, float) and not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{name} {key.strip()}: expected a finite number, got {val.strip()!r}")
         return key.strip(), v
 
     return parse
@@ -657,6 +659,10 @@ def _cmd_replay(args) -> int:
     from .viz import meshcat as mc
 
     results = [Result.load(p) for p in args.run]
+    if args.still:  # the names and the instant checked before any mesh is loaded
+        mc.check_still(args.still, args.at, min(r.t[0] for r in results), max(r.t[-1] for r in results))
+    if args.video:
+        mc.check_video(args.video)
     robot = mc.robot_of(
         results[0],
         args.robot,

@@ -266,7 +266,7 @@ def simulate_batch(
     if not callable(reference):
         raise _v.ParameterTypeError("reference", "callable as reference(t) -> (qd, dqd, ddqd)", reference)
     if ref_nv != nv:
-        raise ShapeError("reference", f"{nv} joints (the plant's)", ref_nv, "joints")
+        raise ShapeError("reference", f"{nv} joints (the plant's)", f"one of {ref_nv}", "")
     given = dict(
         T=T,
         dt=dt,

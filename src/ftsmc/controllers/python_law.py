@@ -30,6 +30,13 @@ from ..errors import ControllerOutputError, ParameterError, ParameterTypeError
 Ref = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
+class _Shown(str):
+    """A text shown as it is in an error's ``got …`` (a signature, not a quoted string)."""
+
+    def __repr__(self) -> str:
+        return str(self)
+
+
 class PythonLaw:
     """A Python callable as a controller (see the module's docstring for the two call forms).
 
@@ -54,6 +61,28 @@ class PythonLaw:
             raise ParameterError("x0", f"hold n_states = {self.n_states} values", x0)
         self.name = name or getattr(law, "__qualname__", None) or type(law).__name__
         self.label = self.name
+        self._check_signature()
+
+    def _check_signature(self) -> None:
+        """A law that cannot be called with the simulator's arguments is refused here, naming it and
+        the form it must have (a callable whose signature Python cannot tell is let through)."""
+        import inspect
+
+        try:
+            sig = inspect.signature(self.law)
+        except (TypeError, ValueError):
+            return
+        args = ["t", "q", "dq", "ref"] + (["x"] if self.n_states else [])
+        try:
+            sig.bind(*args)
+        except TypeError:
+            form = "law(t, q, dq, ref, x) -> (tau, dx)" if self.n_states else "law(t, q, dq, ref) -> tau"
+            raise ParameterError(
+                "law",
+                f"be callable as {form}, ref = (qd, dqd, ddqd)"
+                + (f", as its n_states = {self.n_states} says" if self.n_states else ""),
+                _Shown(f"{self.name}{sig}"),
+            ) from None
 
     @classmethod
     def wrap(cls, obj: Any) -> "PythonLaw":

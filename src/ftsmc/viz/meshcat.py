@@ -506,9 +506,7 @@ class Replay:
         fps = self.fps if fps is None else fps
         _check_rate("fps", fps, 1, 120, "frames per second")
         _check_rate("speed", speed, 0.01, 100, "× real time")
-        suffix = Path(path).suffix.lower()
-        if suffix not in render.VIDEO_FORMATS:
-            raise ParameterError("video", f"end in one of {', '.join(render.VIDEO_FORMATS)}", str(path))
+        check_video(path)
         view = self._camera(camera)
         times = render.frame_times(self.t0, self.duration, fps, speed)
         _check_rate("timeout", timeout, 1, 86400, "s")
@@ -530,14 +528,7 @@ class Replay:
         from .._io import atomic_write_bytes
         from . import render
 
-        if (
-            isinstance(at, bool)
-            or not isinstance(at, (int, float))
-            or not (self.t0 - 1e-9 <= at <= self.t0 + self.duration + 1e-9)
-        ):
-            raise ParameterError("at", f"lie in [{self.t0:g}, {self.t0 + self.duration:g}] s (the run)", at)
-        if Path(path).suffix.lower() != ".png":
-            raise ParameterError("still", "end in .png", str(path))
+        check_still(path, at, self.t0, self.t0 + self.duration)
         render.check_size(size)
         _check_rate("timeout", timeout, 1, 86400, "s")
         png = next(
@@ -554,6 +545,23 @@ class Replay:
             return None
         view = json.loads(self.html.split("view: ", 1)[1].split(",\n", 1)[0])
         return _view(camera, view["center"], view["radius"])
+
+
+def check_still(path: str | os.PathLike, at: Any, t0: float, t1: float) -> None:
+    """A still's file name (``.png``) and instant (within the run, ``[t0, t1]`` [s]), checked before
+    anything is built."""
+    if isinstance(at, bool) or not isinstance(at, (int, float)) or not (t0 - 1e-9 <= at <= t1 + 1e-9):
+        raise ParameterError("at", f"lie in [{t0:g}, {t1:g}] s (the run)", at)
+    if Path(path).suffix.lower() != ".png":
+        raise ParameterError("still", "end in .png", str(path))
+
+
+def check_video(path: str | os.PathLike) -> None:
+    """A video's file name: one of the formats :mod:`ftsmc.viz.render` encodes."""
+    from . import render
+
+    if Path(path).suffix.lower() not in render.VIDEO_FORMATS:
+        raise ParameterError("video", f"end in one of {', '.join(render.VIDEO_FORMATS)}", str(path))
 
 
 def _check_rate(name: str, v: Any, lo: float, hi: float, unit: str) -> None:
@@ -678,6 +686,8 @@ __all__ = [
     "replay_live",
     "robot_of",
     "still",
+    "check_still",
+    "check_video",
     "floor_height",
     "swept_volume",
     "video",
