@@ -108,7 +108,8 @@ def test_messages_and_result_summary(plant, nominal):
     # a Python law of the wrong form is named, with the form it must have, before anything runs
     with pytest.raises(
         ftsmc.ParameterError,
-        match=r"^law must be callable as law\(t, q, dq, ref\) -> tau, ref = \(qd, dqd, ddqd\); got .*<lambda>\(t, q, dq\)$",
+        match=r"^law must be callable as law\(t, q, dq, ref\) -> tau, ref = \(qd, dqd, ddqd\); "
+        r"got .*<lambda>\(t, q, dq\)$",
     ):
         ftsmc.simulate(plant, lambda t, q, dq: -q, ftsmc.PaperExponential(), [2.0, 0.5], T=0.01, dt=1e-3)
 
