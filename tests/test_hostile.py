@@ -693,3 +693,38 @@ def test_a_run_of_a_trillion_steps_is_refused_with_its_estimated_duration(plant,
     monkeypatch.setenv("FTSMC_TIME_BUDGET", "soon")
     with pytest.raises(ftsmc.ParameterError, match="FTSMC_TIME_BUDGET must be a number of seconds > 0; got 'soon'"):
         ftsmc.simulate(plant, ctrl, ftsmc.PaperExponential(), [1.0, 0.0], T=5e4, dt=1e-3, log_every=10**6)
+
+
+def test_the_remaining_unclear_cases_name_their_cause(tmp_path, monkeypatch, capsys):
+    """Round 3, #22: a joint 1e200 m from its parent, an output folder with a file in the way, and an
+    encoder's error naming the temporary file beside the user's."""
+    import re
+
+    from ftsmc.cli import main
+    from ftsmc.viz import render
+
+    far = re.sub(
+        r'(<joint name="joint2".*?<origin[^>]*xyz=")[^"]*(")', r"\g<1>1e200 0 0\2", _two_link_urdf(), flags=re.S
+    )
+    (tmp_path / "far.urdf").write_text(far)
+    with pytest.raises(
+        ftsmc.RobotLoadError, match=r"joint 'joint2' has origin xyz = '1e200 0 0' m; a manipulator's joint or centre"
+    ):
+        ftsmc.load_robot(tmp_path / "far.urdf")
+    # a file where the output folder should be: refused before the run, not after it
+    (tmp_path / "taken").write_text("x")
+    assert main(["simulate", "--T", "1", "--out", str(tmp_path / "taken" / "run"), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert f"--out: cannot make the folder {tmp_path / 'taken' / 'run'}: {tmp_path / 'taken'} is a file" in err
+    assert "%" not in err  # no progress bar: nothing ran
+    # an encoder that fails naming its output: the message names the user's file
+    fake = tmp_path / "ffmpeg"
+    fake.write_text('#!/bin/sh\nfor a; do last="$a"; done\necho "$last: No space left on device" >&2\nexit 1\n')
+    fake.chmod(0o755)
+    monkeypatch.setattr(render, "ffmpeg_exe", lambda: str(fake))
+    with pytest.raises(ftsmc.FtsmcError) as exc:
+        render.encode(iter([b"png"]), tmp_path / "v.mp4", 10)
+    assert (
+        str(exc.value) == f"ffmpeg could not write {tmp_path / 'v.mp4'}: {tmp_path / 'v.mp4'}: No space left on device"
+    )
+    assert not list(tmp_path.glob(".v.mp4*"))

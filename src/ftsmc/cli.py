@@ -1169,12 +1169,26 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
         sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
 
 
+def _check_outputs(args) -> None:
+    """Every output folder the command will write can be made: a file in the way is an error before
+    any work is done (not after the run, its results thrown away)."""
+    places = [("--out", Path(args.out))] if getattr(args, "out", None) else []
+    for flag in ("html", "video", "still", "readme"):
+        if getattr(args, flag, None):
+            places.append((f"--{flag}", Path(getattr(args, flag)).parent))
+    for flag, folder in places:
+        blocker = next((p for p in [folder, *folder.parents] if p.exists() and not p.is_dir()), None)
+        if blocker is not None:
+            raise FtsmcError(f"{flag}: cannot make the folder {folder}: {blocker} is a file")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("MPLBACKEND", "Agg")
     signal.signal(signal.SIGTERM, _on_sigterm)
     args = _parser().parse_args(argv)
     warnings.showwarning = _show_warning
     try:
+        _check_outputs(args)
         if args.command == "paper":
             return _cmd_paper(args)
         if args.command == "simulate":

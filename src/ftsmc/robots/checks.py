@@ -44,6 +44,8 @@ def _number(path: Path, where: str, what: str, text: str | None) -> float:
 #: file has a unit or digit wrong: 1e300 kg is not a link) [kg], [kg·m²]
 MAX_LINK_MASS = 1e5
 MAX_LINK_INERTIA = 1e5
+#: the farthest a joint or a centre of mass may lie from its parent frame [m]
+MAX_OFFSET = 1e3
 
 
 def check_inertia(where: str, mass: float, inertia: np.ndarray, source: str = "") -> None:
@@ -107,7 +109,13 @@ def _origin(path: Path, where: str, el: Any) -> tuple[np.ndarray, np.ndarray]:
         if len(parts) != 3:
             raise RobotLoadError(f"URDF {path}: {where} has origin {key} = {text!r}; expected three finite numbers")
         out.append([_number(path, where, f"origin {key}", x) for x in parts])
-    return _rpy(*out[1]), np.array(out[0])
+    xyz = np.array(out[0])
+    if np.max(np.abs(xyz)) > MAX_OFFSET:
+        raise RobotLoadError(
+            f"URDF {path}: {where} has origin xyz = {el.get('xyz')!r} m; a manipulator's joint or "
+            f"centre of mass lies within {MAX_OFFSET:g} m of its parent frame (a unit error? URDF lengths are in m)"
+        )
+    return _rpy(*out[1]), xyz
 
 
 def _bodies(
@@ -228,6 +236,7 @@ def check_urdf(path: str | os.PathLike, lock_joints: Sequence[str] = ()) -> None
         )
     for j in root.iter("joint"):
         name, jtype = j.get("name", "?"), j.get("type", "")
+        _origin(path, f"joint {name!r}", j.find("origin"))
         axis = j.find("axis")
         if jtype in ("revolute", "continuous", "prismatic") and axis is not None:
             xyz = (axis.get("xyz") or "1 0 0").split()  # type: ignore[assignment]
@@ -326,4 +335,4 @@ def _check_mass_matrix(model: pin.Model, name: str) -> None:
 #: keys of a robot's sidecar file ``NAME.toml`` beside ``NAME.urdf``
 
 
-__all__ = ["MAX_LINK_INERTIA", "MAX_LINK_MASS", "check_inertia", "check_urdf", "missing_meshes"]
+__all__ = ["MAX_LINK_INERTIA", "MAX_LINK_MASS", "MAX_OFFSET", "check_inertia", "check_urdf", "missing_meshes"]

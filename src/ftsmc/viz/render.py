@@ -404,7 +404,8 @@ def encode(pngs: Iterator[bytes], path: str | os.PathLike, fps: float) -> Path:
                 proc.stdin.write(png)  # type: ignore[union-attr]
             proc.stdin.close()  # type: ignore[union-attr]
             err = proc.stderr.read().decode(errors="replace")  # type: ignore[union-attr]
-            if proc.wait() != 0:
+            if proc.wait() != 0:  # its message names the user's file, not the temporary one beside it
+                err = err.replace(str(tmp), str(path)).replace(tmp.name, path.name)
                 raise FtsmcError(f"ffmpeg could not write {path}: {err.strip() or f'exit code {proc.returncode}'}")
         except BaseException:
             if proc.poll() is None:
