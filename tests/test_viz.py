@@ -213,3 +213,16 @@ def test_a_pedestal_arm_stands_on_the_floor_beneath_its_pedestal(tmp_path):
     assert mc.floor_height(ftsmc.load_robot("ur5"), ftsmc.load_robot("ur5").visuals()[0]) == pytest.approx(
         0.0, abs=0.02
     )
+
+
+def test_a_comparisons_legend_names_each_run_once():
+    from types import SimpleNamespace
+
+    def run(kind, name, adaptation=None):
+        params = {"adaptation": adaptation} if adaptation else {}
+        return SimpleNamespace(meta={"controller": {"kind": kind, "params": params}, "scenario": {"name": name}})
+
+    assert mc._label(run("anfnfsmc", "anfnfsmc on ur5")) == "anfnfsmc on ur5"  # not "anfnfsmc: anfnfsmc on ur5"
+    assert mc._label(run("anfnfsmc", "paper 5.4")) == "anfnfsmc: paper 5.4"
+    assert mc._label(run("anfnfsmc", "anfnfsmc on ur5", "torque")) == "anfnfsmc (torque): anfnfsmc on ur5"
+    assert mc._label(run("computed_torque", "")) == "computed_torque"

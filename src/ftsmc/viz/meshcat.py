@@ -250,8 +250,11 @@ def _label(result) -> str:
     kind = str(ctrl.get("kind", "run"))
     scn = result.meta.get("scenario") if isinstance(result.meta.get("scenario"), dict) else {}
     adapt = (ctrl.get("params") or {}).get("adaptation") if isinstance(ctrl.get("params"), dict) else None
-    name = scn.get("name") or ""
-    return kind + (f" ({adapt})" if adapt and adapt != "paper" else "") + (f": {name}" if name else "")
+    name = str(scn.get("name") or "")
+    head = kind + (f" ({adapt})" if adapt and adapt != "paper" else "")
+    if name and (name == kind or name.startswith(f"{kind} ")):  # "anfnfsmc on ur5": the name says it all
+        return name if head == kind else f"{head}: {name}"
+    return head + (f": {name}" if name else "")
 
 
 #: the most frames a recording, video or still's scene holds (10 minutes at 30 fps)
