@@ -239,8 +239,16 @@ def test_a_recordings_frames_are_sized_before_any_work(two_runs):
 
     r = two_runs[0]
     long = dataclasses.replace(r, t=r.t * 2e7)  # a tampered time axis spanning 1e7 s
-    with pytest.raises(ftsmc.ParameterError, match=r"fps must give at most 18,000 frames over the run's 1e\+07 s"):
+    with pytest.raises(
+        ftsmc.ParameterError,
+        match=r"fps must give at most 18,000 frames over the 1e\+07 s replayed \(it would take 300,000,000\): a "
+        r"recording holds at most 18,000 s at 1 frame per second: replay a part of it \(span=\(start, end\)",
+    ):
         mc.recording_html(long)
+    # a part of it records; a still of one instant needs only the second around it
+    assert "ftsmc" in mc.recording_html(long, fps=10, span=(1e6, 1e6 + 60))
+    assert mc.still_span([long], 5e6, 30.0) == (5e6 - 0.5, 5e6 + 0.5)
+    assert mc.still_span([r], 1.0, 30.0) is None  # a short run: the whole of it
 
 
 def _contract_case(case):

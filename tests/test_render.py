@@ -297,3 +297,18 @@ def test_no_chromium_left_after_an_error_or_sigint(runs, tmp_path, monkeypatch):
     assert p.returncode == 130, err
     assert _gone(10.0, p.pid), _ours(p.pid)
     assert not (tmp_path / "v.mp4").exists() and not list(tmp_path.glob(".v.mp4*"))
+
+
+@needs_browser
+def test_a_part_of_a_run_recorded_alone_shows_the_same_instant(runs, tmp_path):
+    """A span's recording seeks run time: its still at t equals the whole run's (same camera)."""
+    cam = {"position": [1.5, -2.5, 1.5], "target": [0.0, 0.0, 0.3]}
+    whole = _png(mc.Replay(runs[0], camera=cam).still(tmp_path / "w.png", at=1.3, size=(320, 240)).read_bytes())
+    part = mc.Replay(runs[0], camera=cam, span=(1.0, 1.6))
+    assert (part.t0, part.duration) == (1.0, pytest.approx(0.6))
+    cut = _png(part.still(tmp_path / "p.png", at=1.3, size=(320, 240)).read_bytes())
+    other = _png(mc.Replay(runs[0], camera=cam).still(tmp_path / "o.png", at=0.4, size=(320, 240)).read_bytes())
+    assert np.abs(whole.astype(int) - cut.astype(int)).max() <= 2  # the same pose
+    assert np.abs(whole.astype(int) - other.astype(int)).max() > 50  # another instant looks different
+    with pytest.raises(ftsmc.ParameterError, match=r"span must be \(start, end\) with 0 <= start < end <= 2 s"):
+        mc.Replay(runs[0], span=(1.0, 3.0))

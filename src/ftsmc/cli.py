@@ -307,6 +307,13 @@ def _parser() -> argparse.ArgumentParser:
     )
     pr.add_argument("--antialias", action="store_true", help="with --video / --still: smoother edges, ~3x slower")
     pr.add_argument(
+        "--span",
+        type=_floats("--span"),
+        metavar="START,END",
+        help="replay this part of the run only [s] (a recording holds at most 18,000 frames; a --still "
+        "of a longer run records the second around --at by itself)",
+    )
+    pr.add_argument(
         "--render-timeout",
         type=_positive_float("--render-timeout"),
         default=60.0,
@@ -659,8 +666,13 @@ def _cmd_replay(args) -> int:
     from .viz import meshcat as mc
 
     results = [Result.load(p) for p in args.run]
+    if args.span is not None and len(args.span) != 2:
+        raise FtsmcError(f"--span must be START,END [s]; got {len(args.span)} number(s)")
+    span = mc.run_span(results, None if args.span is None else tuple(args.span))  # checked before any work
+    span_arg = None if args.span is None else span
     if args.still:  # the names and the instant checked before any mesh is loaded
-        mc.check_still(args.still, args.at, min(r.t[0] for r in results), max(r.t[-1] for r in results))
+        mc.check_still(args.still, args.at, *span)
+        span_arg = span_arg or mc.still_span(results, args.at, args.fps)
     if args.video:
         mc.check_video(args.video)
     robot = mc.robot_of(
@@ -692,6 +704,7 @@ def _cmd_replay(args) -> int:
             camera=camera,
             labels=args.label,
             title=f"ftsmc replay of {', '.join(Path(p).name for p in args.run)}",
+            span=span_arg,
         )
         print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
         return 0
@@ -705,7 +718,7 @@ def _cmd_replay(args) -> int:
         except ValueError:
             raise FtsmcError(f"--size must be WIDTHxHEIGHT in pixels, e.g. 800x600; got {args.size!r}") from None
         t0 = time.perf_counter()
-        rp = mc.Replay(runs, robot=robot, fps=args.fps, camera=camera, labels=args.label)
+        rp = mc.Replay(runs, robot=robot, fps=args.fps, camera=camera, labels=args.label, span=span_arg)
         if args.video:
             path = rp.to_video(
                 args.video,
@@ -727,7 +740,7 @@ def _cmd_replay(args) -> int:
         return 0
     import time
 
-    server, _ = mc.replay_live(runs, robot=robot, fps=args.fps)
+    server, _ = mc.replay_live(runs, robot=robot, fps=args.fps, span=span_arg)
     try:
         print(f"meshcat viewer (loopback only): {server.web_url}", flush=True)
         print("Ctrl-C to stop", flush=True)

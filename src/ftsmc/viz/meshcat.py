@@ -261,6 +261,30 @@ def _label(result) -> str:
 MAX_FRAMES = 18_000
 
 
+def run_span(results: list, span: Any = None) -> tuple[float, float]:
+    """``(start, end)`` [s] a recording of ``results`` animates: the runs' whole time, or ``span``,
+    checked to be an interval within it."""
+    t0 = min(float(r.t[0]) for r in results)
+    t1 = max(float(r.t[-1]) for r in results)
+    if span is None:
+        return t0, t1
+    ok = isinstance(span, (list, tuple)) and len(span) == 2
+    ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in span)
+    if not ok or not (t0 - 1e-9 <= span[0] < span[1] <= t1 + 1e-9):
+        raise ParameterError("span", f"be (start, end) with {t0:g} <= start < end <= {t1:g} s (the run)", span)
+    return float(span[0]), float(span[1])
+
+
+def still_span(results: list, at: float, fps: float) -> tuple[float, float] | None:
+    """The part of the runs a still at ``at`` [s] needs: all of them when their frames fit in
+    :data:`MAX_FRAMES` (``None``), else the second around ``at``."""
+    t0, t1 = run_span(results)
+    if (t1 - t0) * fps <= MAX_FRAMES:
+        return None
+    a = min(max(t0, at - 0.5), max(t0, t1 - 1.0))
+    return a, min(t1, a + 1.0)
+
+
 def build_scene(
     result,
     robot: Robot | None = None,
@@ -268,10 +292,12 @@ def build_scene(
     camera: Any = None,
     labels: list[str] | None = None,
     repetitions: int = 1,
+    span: tuple[float, float] | None = None,
 ):
     """``(window, duration, view, legend)``: the scene of a recording of one run, or of several
     runs of one arm drawn together (the first opaque, the others translucent and tinted),
-    time-synchronised, with the animation, in a RecordingWindow."""
+    time-synchronised, with the animation, in a RecordingWindow. ``span = (start, end)`` [s]
+    animates that part of the run only (:func:`run_span`); the view still frames the whole motion."""
     import meshcat
     from meshcat.animation import Animation
     from pinocchio.visualize import MeshcatVisualizer
@@ -294,15 +320,19 @@ def build_scene(
             raise FtsmcError(
                 f"run {k} is of another arm ({b[0]}) than run 1 ({a[0]}): a comparison scene draws runs of one arm"
             )
-    t0 = min(float(r.t[0]) for r in results)
-    t1 = max(float(r.t[-1]) for r in results)
+    t0, t1 = run_span(results, span)
     frames = (t1 - t0) * fps
     if not frames <= MAX_FRAMES:  # sized before any work: a 20,000 s run at 30 fps is 600,000 frames
+        part = "replay a part of it (span=(start, end); --span START,END on the command line)"
         raise ParameterError(
             "fps",
-            f"give at most {MAX_FRAMES:,} frames over the run's {t1 - t0:.6g} s (it would "
-            f"take {frames:,.0f}): lower it to {MAX_FRAMES / (t1 - t0):.3g} or less, or replay a "
-            "shorter run",
+            f"give at most {MAX_FRAMES:,} frames over the {t1 - t0:.6g} s replayed (it would take "
+            f"{frames:,.0f}): "
+            + (
+                f"lower it to {MAX_FRAMES / (t1 - t0):.3g} or less, or {part}"
+                if MAX_FRAMES / (t1 - t0) >= 1
+                else f"a recording holds at most {MAX_FRAMES:,} s at 1 frame per second: {part}"
+            ),
             fps,
         )
     n = max(2, int(np.floor(frames)) + 1)
@@ -324,7 +354,8 @@ def build_scene(
     floor = floor_height(robot, geom)
     if floor < 0.0:  # an arm on a pedestal: the floor beneath the pedestal, not at the mount
         viewer["/Grid"].set_transform(meshcat.transformations.translation_matrix([0.0, 0.0, floor]))
-    centre, radius = swept_volume(robot, np.concatenate(qfs), floor)
+    motion = np.concatenate(qfs) if span is None else np.concatenate([r.q for r in results])
+    centre, radius = swept_volume(robot, motion, floor)
     view = _view(camera, centre, radius)
     anim = Animation(default_framerate=fps)
     for i in range(len(tf)):
@@ -385,11 +416,14 @@ def recording_html(
     title: str = "ftsmc replay",
     camera: Any = None,
     labels: list[str] | None = None,
+    span: tuple[float, float] | None = None,
 ) -> str:
     """A self-contained HTML page that plays ``result`` (or several runs of one arm side by side;
     meshes inlined, no network), framed on the motion (``camera``: a view name of :data:`VIEWS`,
-    default ``"iso"``, or ``{"position": [x, y, z], "target": [x, y, z]}`` in metres)."""
-    window, duration, view, legend = build_scene(result, robot, fps, camera, labels)
+    default ``"iso"``, or ``{"position": [x, y, z], "target": [x, y, z]}`` in metres); ``span =
+    (start, end)`` [s] plays that part of the run only."""
+    window, duration, view, legend = build_scene(result, robot, fps, camera, labels, span=span)
+    t_start = run_span(list(result) if isinstance(result, (list, tuple)) else [result], span)[0]
     import gzip
     import struct
 
@@ -402,6 +436,7 @@ def recording_html(
         scene=scene,
         animation=anim,
         duration=_script_json(duration),
+        t0=_script_json(t_start),
         fps=_script_json(float(fps)),
         title_js=_script_json(title),
         view=_script_json(view),
@@ -438,11 +473,12 @@ def record(
     title: str = "ftsmc replay",
     camera: Any = None,
     labels: list[str] | None = None,
+    span: tuple[float, float] | None = None,
 ) -> Path:
     """Write :func:`recording_html` to ``path`` atomically. Needs no server and opens no port."""
     results = _as_results(result)
     return atomic_write_text(
-        path, recording_html(results if len(results) > 1 else results[0], robot, fps, title, camera, labels)
+        path, recording_html(results if len(results) > 1 else results[0], robot, fps, title, camera, labels, span)
     )
 
 
@@ -459,6 +495,8 @@ class Replay:
         camera: a view name of :data:`VIEWS` (default ``"iso"``: the whole motion and the floor in
             view, centred) or ``{"position": [x, y, z], "target": [x, y, z]}`` [m, world frame].
         labels: the legend's names of the runs (default: each run's controller).
+        span: ``(start, end)`` [s]: record that part of the runs only (a long run's frames are capped
+            at :data:`MAX_FRAMES`); the view still frames the whole motion.
     """
 
     def __init__(
@@ -469,15 +507,21 @@ class Replay:
         height: int = 420,
         camera: Any = None,
         labels: list[str] | None = None,
+        span: tuple[float, float] | None = None,
     ) -> None:
         self.results = _as_results(result)
         self.fps = fps
         self.html = recording_html(
-            self.results if len(self.results) > 1 else self.results[0], robot, fps, camera=camera, labels=labels
+            self.results if len(self.results) > 1 else self.results[0],
+            robot,
+            fps,
+            camera=camera,
+            labels=labels,
+            span=span,
         )
         self.height = int(height)
-        self.t0 = min(float(r.t[0]) for r in self.results)
-        self.duration = max(float(r.t[-1]) for r in self.results) - self.t0
+        self.t0, t1 = run_span(self.results, span)
+        self.duration = t1 - self.t0
 
     def _repr_html_(self) -> str:
         return (
@@ -573,9 +617,13 @@ def _check_rate(name: str, v: Any, lo: float, hi: float, unit: str) -> None:
 
 
 def still(result, path: str | os.PathLike, at: float = 0.0, **kw: Any) -> Path:
-    """A PNG of ``result`` (a run, a ``run.npz`` path, or a list of runs of one arm) at time ``at``."""
-    opts = {k: kw.pop(k) for k in ("size", "antialias") if k in kw}
-    return Replay(result, **kw).still(path, at, **opts)
+    """A PNG of ``result`` (a run, a ``run.npz`` path, or a list of runs of one arm) at time ``at``;
+    of a long run, only the second around ``at`` is recorded (:func:`still_span`)."""
+    opts = {k: kw.pop(k) for k in ("size", "antialias", "timeout") if k in kw}
+    results = _as_results(result)
+    check_still(path, at, *run_span(results))
+    kw.setdefault("span", still_span(results, at, kw.get("fps", 30.0)))
+    return Replay(results, **kw).still(path, at, **opts)
 
 
 def video(result, path: str | os.PathLike, **kw: Any) -> Path:
@@ -643,8 +691,15 @@ class LiveServer:
         self.close()
 
 
-def replay_live(result, robot: Robot | None = None, fps: float = 30.0, server: LiveServer | None = None):
-    """Show ``result`` in a live meshcat viewer on loopback; returns ``(server, viewer)``.
+def replay_live(
+    result,
+    robot: Robot | None = None,
+    fps: float = 30.0,
+    server: LiveServer | None = None,
+    span: tuple[float, float] | None = None,
+):
+    """Show ``result`` in a live meshcat viewer on loopback; returns ``(server, viewer)``
+    (``span = (start, end)`` [s]: that part of the run only).
 
     The animation is sent once; open ``server.web_url`` in a browser to watch it.
     """
@@ -656,7 +711,7 @@ def replay_live(result, robot: Robot | None = None, fps: float = 30.0, server: L
     if not isinstance(result, Result):
         result = Result.load(result)
     # looped: a browser that connects, or loads the meshes, after the motion began still sees all of it
-    window, _, view, _ = build_scene(result, robot, fps, repetitions=1_000_000)
+    window, _, view, _ = build_scene(result, robot, fps, repetitions=1_000_000, span=span)
     # the page's orbit controls look at the world origin: put the camera on the view's direction
     d = np.asarray(view["direction"], float) / np.linalg.norm(view["direction"])
     dist = 1.08 * view["radius"] / np.sin(np.radians(37.5)) + float(np.linalg.norm(view["center"]))
@@ -692,6 +747,8 @@ __all__ = [
     "check_still",
     "check_video",
     "floor_height",
+    "run_span",
+    "still_span",
     "swept_volume",
     "video",
 ]
