@@ -1199,7 +1199,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("MPLBACKEND", "Agg")
     signal.signal(signal.SIGTERM, _on_sigterm)
     args = _parser().parse_args(argv)
-    warnings.showwarning = _show_warning
+    shown, warnings.showwarning = warnings.showwarning, _show_warning
     try:
         _check_outputs(args)
         if args.command == "paper":
@@ -1228,6 +1228,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:  # e.g. an output folder that cannot be written
         print(f"ftsmc: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)
         return 2
+    finally:
+        warnings.showwarning = shown
     return 1  # pragma: no cover
 
 

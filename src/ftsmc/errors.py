@@ -141,15 +141,6 @@ class MissingMeshWarning(UserWarning):
     """Some of a robot's meshes were not found or not readable: a replay draws the others."""
 
 
-def missing_meshes_message(robot_name: str, missing: list[str]) -> str:
-    """The one line that says which meshes a replay of ``robot_name`` leaves out."""
-    return (
-        f"{len(missing)} mesh(es) of {robot_name} not found, drawing the rest: "
-        + "; ".join(missing[:3])
-        + (" ..." if len(missing) > 3 else "")
-    )
-
-
 def _short(x: Any) -> str:
     import numpy as np
 

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from .._io import atomic_write_text
-from ..errors import FtsmcError, MissingMeshWarning, ParameterError, UnknownNameError, missing_meshes_message
+from ..errors import FtsmcError, MissingMeshWarning, ParameterError, UnknownNameError
 from ..robots import Robot, load_robot, robot_from_source
 
 
@@ -343,7 +343,8 @@ def build_scene(
     viewer = meshcat.Visualizer(window=window)
     geom, missing = robot.visuals()
     if missing:  # in Python and the notebooks as on the CLI (which prints it as its one warning line)
-        warnings.warn(missing_meshes_message(robot.name, missing), MissingMeshWarning, stacklevel=4)
+        message = f"{len(missing)} mesh(es) of {robot.name} not found, drawing the rest: " + "; ".join(missing[:3])
+        warnings.warn(message + (" ..." if len(missing) > 3 else ""), MissingMeshWarning, stacklevel=4)
     vizs = []
     for k in range(len(results)):
         viz = MeshcatVisualizer(robot.model, None, geom)  # visuals only: the meshes once, not again as collisions
