@@ -719,6 +719,11 @@ def test_the_remaining_unclear_cases_name_their_cause(tmp_path, monkeypatch, cap
         ftsmc.RobotLoadError, match=r"joint 'joint2' has origin xyz = '1e200 0 0' m; a manipulator's joint or centre"
     ):
         ftsmc.load_robot(tmp_path / "far.urdf")
+    # a sidecar's infinite rotor inertia is named (was "moves no mass")
+    (tmp_path / "two_link.urdf").write_text(_two_link_urdf())
+    (tmp_path / "two_link.toml").write_text("armature = [inf, 0.0]\n")
+    with pytest.raises(ftsmc.RobotLoadError, match=r"two_link.toml: armature must be rotor inertias per joint"):
+        ftsmc.load_robot(tmp_path / "two_link.urdf")
     # a file where the output folder should be: refused before the run, not after it
     (tmp_path / "taken").write_text("x")
     assert main(["simulate", "--T", "1", "--out", str(tmp_path / "taken" / "run"), "--no-progress"]) == 2
