@@ -735,9 +735,10 @@ def test_the_remaining_unclear_cases_name_their_cause(tmp_path, monkeypatch, cap
     fake.write_text('#!/bin/sh\nfor a; do last="$a"; done\necho "$last: No space left on device" >&2\nexit 1\n')
     fake.chmod(0o755)
     monkeypatch.setattr(render, "ffmpeg_exe", lambda: str(fake))
-    with pytest.raises(ftsmc.FtsmcError) as exc:
-        render.encode(iter([b"png"]), tmp_path / "v.mp4", 10)
-    assert (
-        str(exc.value) == f"ffmpeg could not write {tmp_path / 'v.mp4'}: {tmp_path / 'v.mp4'}: No space left on device"
-    )
-    assert not list(tmp_path.glob(".v.mp4*"))
+    for frames in ([b"png"], [b"x" * 100_000] * 20):  # it exits before reading: after one frame, or mid-stream
+        with pytest.raises(ftsmc.FtsmcError) as exc:  # (a broken pipe there is its error, not ours)
+            render.encode(iter(frames), tmp_path / "v.mp4", 10)
+        assert str(exc.value) == (
+            f"ffmpeg could not write {tmp_path / 'v.mp4'}: {tmp_path / 'v.mp4'}: No space left on device"
+        )
+        assert not list(tmp_path.glob(".v.mp4*"))

@@ -400,13 +400,18 @@ def encode(pngs: Iterator[bytes], path: str | os.PathLike, fps: float) -> Path:
             start_new_session=True,
         )
         try:
-            for png in pngs:
-                proc.stdin.write(png)  # type: ignore[union-attr]
-            proc.stdin.close()  # type: ignore[union-attr]
+            broken = False
+            try:
+                for png in pngs:
+                    proc.stdin.write(png)  # type: ignore[union-attr]
+                proc.stdin.close()  # type: ignore[union-attr]
+            except BrokenPipeError:  # ffmpeg stopped reading: its exit code and its message say why
+                broken = True
             err = proc.stderr.read().decode(errors="replace")  # type: ignore[union-attr]
-            if proc.wait() != 0:  # its message names the user's file, not the temporary one beside it
+            if proc.wait() != 0 or broken:  # its message names the user's file, not the temporary one beside it
                 err = err.replace(str(tmp), str(path)).replace(tmp.name, path.name)
-                raise FtsmcError(f"ffmpeg could not write {path}: {err.strip() or f'exit code {proc.returncode}'}")
+                why = err.strip() or f"exit code {proc.returncode}" + (", before it read every frame" if broken else "")
+                raise FtsmcError(f"ffmpeg could not write {path}: {why}")
         except BaseException:
             if proc.poll() is None:
                 proc.kill()
