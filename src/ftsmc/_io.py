@@ -27,12 +27,18 @@ def _umask() -> int:
     return old
 
 
+def file_in_the_way(folder: str | os.PathLike) -> Path | None:
+    """The file (not a folder) at ``folder`` or one of its parents, which would stop it being made."""
+    folder = Path(folder)
+    return next((p for p in [folder, *folder.parents] if p.exists() and not p.is_dir()), None)
+
+
 def _make_folder(folder: Path) -> None:
     """``folder`` and its parents created; a file in the way is named as such."""
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except (FileExistsError, NotADirectoryError):
-        blocker = next((p for p in [folder, *folder.parents] if p.exists() and not p.is_dir()), folder)
+        blocker = file_in_the_way(folder) or folder
         raise NotADirectoryError(errno.ENOTDIR, f"cannot make the folder {folder}: {blocker} is a file") from None
 
 

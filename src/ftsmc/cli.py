@@ -17,7 +17,7 @@ import warnings
 from pathlib import Path
 from typing import Any, Sequence
 
-from ._io import check_markers
+from ._io import check_markers, file_in_the_way
 from .errors import FtsmcError, MissingMeshWarning
 
 
@@ -1190,7 +1190,7 @@ def _check_outputs(args) -> None:
         if getattr(args, flag, None):
             places.append((f"--{flag}", Path(getattr(args, flag)).parent))
     for flag, folder in places:
-        blocker = next((p for p in [folder, *folder.parents] if p.exists() and not p.is_dir()), None)
+        blocker = file_in_the_way(folder)
         if blocker is not None:
             raise FtsmcError(f"{flag}: cannot make the folder {folder}: {blocker} is a file")
 

@@ -20,6 +20,7 @@ compilation) with the same RK4, zero-order hold, torque limits, noise, logging a
 
 from __future__ import annotations
 
+import inspect
 from typing import Any, Callable
 
 import numpy as np
@@ -66,8 +67,6 @@ class PythonLaw:
     def _check_signature(self) -> None:
         """A law that cannot be called with the simulator's arguments is refused here, naming it and
         the form it must have (a callable whose signature Python cannot tell is let through)."""
-        import inspect
-
         try:
             sig = inspect.signature(self.law)
         except (TypeError, ValueError):
