@@ -130,3 +130,55 @@ def test_the_vocabulary_in_scenarios_toml_and_sweeps(tmp_path):
     assert len(t) == 4 and not t.failed() and sorted(r["delay"] for r in t.rows) == [0, 0, 2, 2]
     iae = {(r["delay"], len(r["disturbance.parts"])): r["iae"][0] for r in t.rows}
     assert iae[(2, 2)] != iae[(0, 2)] and iae[(0, 1)] != iae[(0, 2)]
+
+
+def test_the_built_in_references_and_the_paper_disturbance_sample_what_they_return_at_each_instant():
+    """What the loop is fed ahead of it (``sample``, in its contiguous (samples, 3, nv) layout) is what
+    each returns called at one instant (to an ulp: a vector's exp or sin may round otherwise than a
+    scalar's), and to the bit what the straightforward broadcast formula gives."""
+    from ftsmc.references import PaperExponential, Quintic, Sinusoid
+
+    rng = np.random.default_rng(4)
+    t = np.concatenate([[0.0], np.sort(rng.uniform(-1.0, 8.0, 400))])
+    n = 7
+    refs = [
+        PaperExponential(1.25),
+        Sinusoid(
+            offset=rng.normal(size=n).tolist(),
+            amplitude=rng.uniform(0, 1, n).tolist(),
+            frequency=rng.uniform(0, 3, n).tolist(),
+            phase=rng.normal(size=n).tolist(),
+        ),
+        Quintic(start=rng.normal(size=n).tolist(), goal=rng.normal(size=n).tolist(), duration=3.0, t0=0.5),
+    ]
+    for ref in refs:
+        out = ref.sample(t)
+        assert out.shape == (t.size, 3, ref.nv) and out.flags.c_contiguous
+        for i in (0, 1, 57, 400):
+            np.testing.assert_allclose(out[i], np.stack(ref(float(t[i]))), rtol=1e-15, atol=1e-15)
+    s = refs[1]
+    w, amp = 2.0 * np.pi * np.asarray(s.frequency), np.asarray(s.amplitude)
+    arg = w * t[:, None] + np.asarray(s.phase)
+    broadcast = np.stack(
+        [np.asarray(s.offset) + amp * np.sin(arg), amp * w * np.cos(arg), -amp * w * w * np.sin(arg)], 1
+    )
+    np.testing.assert_array_equal(s.sample(t), broadcast)
+    q = refs[2]
+    tau = np.clip((t - q.t0) / q.duration, 0.0, 1.0)[:, None]
+    a, dd, T = np.asarray(q.start), np.asarray(q.goal) - np.asarray(q.start), q.duration
+    p, dp = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau), 30.0 * tau**2 * (1.0 - tau) ** 2 / T
+    ddp = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (T * T)
+    np.testing.assert_array_equal(q.sample(t), np.stack([a + dd * p, dd * dp, dd * ddp], 1))
+    for scale in (1.0, 0.3):
+        d = as_disturbance({"kind": "paper", "scale": scale})
+        for joints in (1, 2, 7):
+            got = d.sample(t, joints)
+            assert got.shape == (t.size, joints)
+            for i in (0, 99, 400):
+                want = d(float(t[i]), np.zeros(joints), np.zeros(joints))
+                np.testing.assert_allclose(got[i], want, rtol=1e-15, atol=1e-14)
+            pattern = np.stack(
+                [5 * np.cos(2 * t) + 2 * np.sin(2 * np.pi * t), 3 * np.sin(2 * t) + 2 * np.sin(np.pi * t)], 1
+            )
+            expect = pattern[:, np.arange(joints) % 2]
+            np.testing.assert_array_equal(got, expect if scale == 1.0 else scale * expect)

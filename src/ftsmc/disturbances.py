@@ -69,13 +69,13 @@ class PaperDisturbance:
 
     def sample(self, t: np.ndarray, n: int) -> np.ndarray:
         """``(len(t), n)``: d at each time (state-independent)."""
-        t = np.asarray(t, dtype=float)
-        d = np.stack(
-            [5.0 * np.cos(2.0 * t) + 2.0 * np.sin(2.0 * np.pi * t), 3.0 * np.sin(2.0 * t) + 2.0 * np.sin(np.pi * t)],
-            axis=1,
-        )
-        if n != 2:
-            d = d[:, np.arange(n) % 2]
+        t = np.asarray(t, dtype=float).ravel()
+        d = np.empty((t.size, n))  # the pattern over the joints, each column written in place
+        np.add(5.0 * np.cos(2.0 * t), 2.0 * np.sin(2.0 * np.pi * t), out=d[:, 0])
+        if n > 1:
+            np.add(3.0 * np.sin(2.0 * t), 2.0 * np.sin(np.pi * t), out=d[:, 1])
+        for j in range(2, n):
+            d[:, j] = d[:, j % 2]
         return d if self.scale == 1.0 else self.scale * d  # 1.0 · d is d, to the bit
 
     def to_dict(self) -> dict[str, Any]:
