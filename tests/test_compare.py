@@ -77,7 +77,7 @@ def test_compare_quick_from_the_command_line(tmp_path):
         timeout=600,
     )
     assert p.returncode == 0, p.stderr
-    assert "56 runs (0 failed)" in p.stdout and "**ur5**: RMS tracking error" in p.stdout
+    assert f"{2 * 4 * len(cmp.GAINS)} runs (0 failed)" in p.stdout and "**ur5**: RMS tracking error" in p.stdout
     assert {f.name for f in tmp_path.iterdir()} >= {
         "compare.csv",
         "compare.md",

@@ -125,6 +125,13 @@ def test_pareto_front():
 
 
 # ----------------------------------------------------------------------------- tunes
+def test_a_tune_holds_what_the_law_asks_unless_told_otherwise():
+    # ANFNFSMC asks for its torque-unit bound (the paper's winds up under the motors' limits)
+    assert tn.reference_params("anfnfsmc") == {"adaptation_rate": 10.0, "adaptation": "torque"}
+    assert tn.reference_params("nfnfsmc") == {} and tn.reference_params("controller1") == {}
+    assert "adaptation" not in {d.name for d in tn.search_space("anfnfsmc")}  # held, never searched
+
+
 def test_tiny_tune_from_the_cli_writes_gains_every_command_takes(tmp_path, capsys):
     out = tmp_path / "t"
     assert (
@@ -160,6 +167,8 @@ def test_tiny_tune_from_the_cli_writes_gains_every_command_takes(tmp_path, capsy
         assert (out / f).is_file(), f
     kind, params = load_params_file(out / "best.toml")
     assert kind == "anfnfsmc" and set(params) >= {"alpha1", "adaptation_rate"}
+    # the law's tune default: the per-joint bound in torque units, held (not searched), in the gains
+    assert params["adaptation"] == "torque" and "| adaptation | torque | torque |" in text
     ftsmc.controllers.ANFNFSMC.Params(**params)  # the law's own ranges accept them
     scn = ftsmc.Scenario.load(out / "best.toml")  # a scenario file as is
     assert scn.params == params
@@ -213,6 +222,10 @@ def test_a_tune_of_other_settings_is_refused_and_a_longer_budget_resumes(tmp_pat
         tn.tune("anfnfsmc", "two_link", out, budget=4, seed=1, **TINY)
     r = tn.tune("anfnfsmc", "two_link", out, budget=7, **TINY)
     assert r.trials == 7
+    with pytest.raises(ftsmc.FtsmcError, match=r"other settings \(fixed, reference differ\)"):
+        tn.tune("anfnfsmc", "two_link", out, budget=7, fixed={"adaptation": "paper"}, **TINY)
+    paper = tn.tune("anfnfsmc", "two_link", tmp_path / "paper", budget=2, fixed={"adaptation": "paper"}, **TINY)
+    assert paper.params["adaptation"] == "paper" and r.params["adaptation"] == "torque"  # --fix overrides it
     once = tn.tune("anfnfsmc", "two_link", tmp_path / "once", budget=7, **TINY)
     assert r.params == once.params  # resumed or not, the same best
     ids = [json.loads(x)["run_id"] for x in (out / "evals" / "results.jsonl").read_text().splitlines()[1:]]

@@ -1030,7 +1030,7 @@ def _split(text: str | None) -> list[str] | None:
 def _cmd_tune(args) -> int:
     from . import compare as cmp
     from .controllers import CONTROLLERS, load_plugin
-    from .tune import report, tune
+    from .tune import reference_params, report, tune
 
     for p in args.plugin:
         load_plugin(p)
@@ -1047,7 +1047,12 @@ def _cmd_tune(args) -> int:
     custom, own_cases, own_held = _cases_file(args.cases_file)
     cases = _split(args.cases) or (own_cases or None)
     heldout = _split(args.heldout) or (own_held or None)
-    label = next((lb for lb, (k, _) in cmp.GAINS.items() if k == args.controller), args.controller)
+    # the folder of compare's label for these reference gains (ANFNFSMC's tune default: "ANFNFSMC (torque)")
+    ref = {**reference_params(args.controller), **dict(args.fix)}
+    label = next(
+        (lb for lb, (k, p) in cmp.GAINS.items() if k == args.controller and p == ref),
+        next((lb for lb, (k, _) in cmp.GAINS.items() if k == args.controller), args.controller),
+    )
     out = Path(args.out) if args.out else cmp.tune_dir("results/tune", args.arm, label)
     kw = dict(
         budget=args.budget,

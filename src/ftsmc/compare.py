@@ -41,6 +41,8 @@ ARMS = ("two_link", "ur5", "panda", "xarm7")
 GAINS: dict[str, tuple[str, dict[str, Any]]] = {
     "ANFNFSMC (paper)": ("anfnfsmc", {"adaptation_rate": 10.0}),
     "ANFNFSMC (per joint)": ("anfnfsmc", {"adaptation_rate": 10.0, "adaptation": "per_joint"}),
+    # the per-joint bound in N·m capped at each motor (what ftsmc tune holds for ANFNFSMC by default)
+    "ANFNFSMC (torque)": ("anfnfsmc", {"adaptation_rate": 10.0, "adaptation": "torque"}),
     "NFNFSMC": ("nfnfsmc", {}),
     "Controller 1": ("controller1", {}),
     "Controller 2": ("controller2", {}),

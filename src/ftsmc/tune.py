@@ -94,11 +94,13 @@ class Dimension:
 
 def reference_params(kind: str) -> dict[str, Any]:
     """The reference gains of law ``kind``: the benchmark's gain rule (its first entry of that kind in
-    :data:`ftsmc.compare.GAINS`), else the law's defaults (an empty override)."""
+    :data:`ftsmc.compare.GAINS`), else the law's defaults (an empty override), with what the law asks a
+    tune to hold (its ``Params.tune_defaults``: ANFNFSMC's ``adaptation = "torque"``)."""
+    held = dict(CONTROLLERS[kind].Params.tune_defaults) if kind in CONTROLLERS else {}
     for k, params in cmp.GAINS.values():
         if k == kind:
-            return dict(params)
-    return {}
+            return {**params, **held}
+    return held
 
 
 #: a searched or held name of the velocity estimator's, not the law's: ``sensing.lipschitz``

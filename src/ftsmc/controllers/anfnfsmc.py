@@ -74,6 +74,11 @@ class ANFNFSMCParams(Params):
     #: limit (a joint without one is not capped)
     torque_cap: float = param(1.0, 0.0, 10.0)
 
+    #: a tune holds the per-joint bound in torque units, capped at each motor: under the torque limits of
+    #: a real arm the paper's one bound in rad/s² winds up while the torque is clipped (Section 5.3's
+    #: saturation remark; docs/tune.md: 300 trials found no Panda gains within the limits with it)
+    tune_defaults = {"adaptation": "torque"}
+
     #: for ``η1 = r1`` and for ``η1 = φ1``, what the kernel needs of η1 alone: ``1/η1``,
     #: ``β = c1^(-1/η1)``, ``η1/β`` and ``β/η1``
     derived = ("inv_r1", "beta_r1", "k_r1", "b_r1", "inv_phi1", "beta_phi1", "k_phi1", "b_phi1")

@@ -162,6 +162,9 @@ class Params:
     untuned: ClassVar[tuple[str, ...]] = ()
     #: names of the values :meth:`vector` appends after the fields (computed from them once)
     derived: ClassVar[tuple[str, ...]] = ()
+    #: what ``ftsmc tune`` holds unless told otherwise (``--fix`` or ``reference``), on top of the
+    #: benchmark's reference gains: a variant of the law that a tune on a real arm needs
+    tune_defaults: ClassVar[dict[str, Any]] = {}
 
     def __post_init__(self) -> None:
         ranges = type(self)._ranges()

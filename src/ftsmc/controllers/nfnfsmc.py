@@ -29,6 +29,7 @@ class NFNFSMCParams(ANFNFSMCParams):
         "velocity_term",
         "torque_cap",
     )
+    tune_defaults = {}  # no adaptive bound to choose
 
     b0: float = gain(5.0, lo_open=False, search=(0.1667, 150))
     b1: float = gain(1.0, lo_open=False, search=(0.03333, 30))
