@@ -3,6 +3,7 @@ import math
 import pytest
 from scipy.integrate import quad, solve_ivp
 
+import ftsmc
 from ftsmc import (
     ParameterError,
     lemma3_rhs,
@@ -83,3 +84,13 @@ def test_bounds_reject_bad_parameters():
         theorem2_bound(1, 1, 2, 0.6, 2, 2, 2.5, 0.6, n=0)
     with pytest.raises(ParameterError, match="alpha2 must be > 0; got -1"):
         theorem1_bound(1, 1, 2, 0.6, -1, 2, 2.5, 0.6)
+
+
+def test_a_bound_that_overflows_is_refused_naming_its_parameters():
+    # a subnormal gain passes "> 0" but 1/(c (1 - phi)) underflows to a division by zero or overflows
+    want = r"alpha, c, r, phi must give a finite bound .*; got \[1.0, 5e-324, 2.0, 0.5\]"
+    for f in (ftsmc.lemma3_tmax, ftsmc.remark1_bound_35, ftsmc.remark1_bound_40):
+        with pytest.raises(ftsmc.ParameterError, match=want):
+            f(1.0, 5e-324, 2.0, 0.5)
+    with pytest.raises(ftsmc.ParameterError, match=r"alpha2, c2, r2, phi2, theta must give a finite bound"):
+        ftsmc.theorem2_bound(1.0, 1.0, 2.0, 0.5, 1.0, 5e-324, 2.0, 0.5, n=2)

@@ -21,6 +21,22 @@ def _check(alpha: float, c: float, r: float, phi: float, names: tuple[str, str, 
     )
 
 
+def _finite(compute, names: tuple[str, ...], values: tuple[float, ...]) -> float:
+    """``compute()``, refused when it is not a finite number: gains, ``r − 1`` or ``1 − φ`` so small
+    (a subnormal gain, say) that the bound overflows or divides by an underflowed zero."""
+    try:
+        v = compute()
+    except (ZeroDivisionError, OverflowError):
+        v = math.inf
+    if not math.isfinite(v):
+        raise _v.ParameterError(
+            ", ".join(names),
+            "give a finite bound (each gain, r - 1 and 1 - phi large enough that no term overflows)",
+            list(values),
+        )
+    return v
+
+
 def lemma3_tmax(alpha: float, c: float, r: float, phi: float) -> float:
     r"""Settling-time bound of the fast fixed-time system (9), Lemma 3.
 
@@ -29,21 +45,24 @@ def lemma3_tmax(alpha: float, c: float, r: float, phi: float) -> float:
     Returns:
         the bound [s].
     """
-    alpha, c, r, phi = _check(alpha, c, r, phi, ("alpha", "c", "r", "phi"))
-    return 1.0 / ((alpha + c) * (r - 1.0)) + math.log1p(alpha / c) / (alpha * (1.0 - phi))
+    names = ("alpha", "c", "r", "phi")
+    alpha, c, r, phi = v = _check(alpha, c, r, phi, names)
+    return _finite(lambda: 1.0 / ((alpha + c) * (r - 1.0)) + math.log1p(alpha / c) / (alpha * (1.0 - phi)), names, v)
 
 
 def remark1_bound_40(alpha: float, c: float, r: float, phi: float) -> float:
     r"""Bound of the fixed-time system of [40] (Remark 1): :math:`\frac{1}{\alpha(r-1)} + \frac{1}{c(1-\phi)}`."""
-    alpha, c, r, phi = _check(alpha, c, r, phi, ("alpha", "c", "r", "phi"))
-    return 1.0 / (alpha * (r - 1.0)) + 1.0 / (c * (1.0 - phi))
+    names = ("alpha", "c", "r", "phi")
+    alpha, c, r, phi = v = _check(alpha, c, r, phi, names)
+    return _finite(lambda: 1.0 / (alpha * (r - 1.0)) + 1.0 / (c * (1.0 - phi)), names, v)
 
 
 def remark1_bound_35(alpha: float, c: float, r: float, phi: float) -> float:
     r"""Bound of the fixed-time system of [35] (Remark 1):
     :math:`\frac{1}{\alpha(r-1)} + \frac{\ln(1+\alpha/c)}{\alpha(1-\phi)}`."""
-    alpha, c, r, phi = _check(alpha, c, r, phi, ("alpha", "c", "r", "phi"))
-    return 1.0 / (alpha * (r - 1.0)) + math.log1p(alpha / c) / (alpha * (1.0 - phi))
+    names = ("alpha", "c", "r", "phi")
+    alpha, c, r, phi = v = _check(alpha, c, r, phi, names)
+    return _finite(lambda: 1.0 / (alpha * (r - 1.0)) + math.log1p(alpha / c) / (alpha * (1.0 - phi)), names, v)
 
 
 class SettlingBound(NamedTuple):
@@ -67,8 +86,9 @@ def theorem1_bound(
         T_1 = \frac{1}{\alpha_2(r_2-1)} + \frac{1}{c_2(1-\phi_2)},\quad
         T_2 = \frac{1}{(\alpha_1+c_1)(r_1-1)} + \frac{\ln(1+\alpha_1/c_1)}{\alpha_1(1-\phi_1)}
     """
-    a2, c2, r2, p2 = _check(alpha2, c2, r2, phi2, ("alpha2", "c2", "r2", "phi2"))
-    t1 = 1.0 / (a2 * (r2 - 1.0)) + 1.0 / (c2 * (1.0 - p2))
+    names = ("alpha2", "c2", "r2", "phi2")
+    a2, c2, r2, p2 = v = _check(alpha2, c2, r2, phi2, names)
+    t1 = _finite(lambda: 1.0 / (a2 * (r2 - 1.0)) + 1.0 / (c2 * (1.0 - p2)), names, v)
     return SettlingBound(t1, lemma3_tmax(alpha1, c1, r1, phi1))
 
 
@@ -120,12 +140,22 @@ def theorem2_bound(
     theta = _v.real("theta", theta)
     if not 0.0 < theta <= 1.0:
         raise _v.ParameterError("theta", "lie in (0, 1]", theta)
-    tr = 1.0 / (2.0 ** ((r2 - 1.0) / 2.0) * n ** ((1.0 - r2) / 2.0) * a2 * theta * (r2 - 1.0)) + 1.0 / (
-        2.0 ** ((p2 - 1.0) / 2.0) * c2 * theta * (1.0 - p2)
+    tr = _finite(
+        lambda: (
+            1.0 / (2.0 ** ((r2 - 1.0) / 2.0) * n ** ((1.0 - r2) / 2.0) * a2 * theta * (r2 - 1.0))
+            + 1.0 / (2.0 ** ((p2 - 1.0) / 2.0) * c2 * theta * (1.0 - p2))
+        ),
+        ("alpha2", "c2", "r2", "phi2", "theta"),
+        (a2, c2, r2, p2, theta),
     )
-    ts = 1.0 / (2.0 ** ((r1 - 1.0) / 2.0) * (a1 + c1) * (r1 - 1.0)) + math.log1p(
-        a1 / (2.0 ** ((p1 - 1.0) / 2.0) * c1)
-    ) / (a1 * (1.0 - p1))
+    ts = _finite(
+        lambda: (
+            1.0 / (2.0 ** ((r1 - 1.0) / 2.0) * (a1 + c1) * (r1 - 1.0))
+            + math.log1p(a1 / (2.0 ** ((p1 - 1.0) / 2.0) * c1)) / (a1 * (1.0 - p1))
+        ),
+        ("alpha1", "c1", "r1", "phi1"),
+        (a1, c1, r1, p1),
+    )
     return SettlingBound(tr, ts)
 
 
