@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
 import math
 import os
 import tomllib
@@ -126,6 +127,13 @@ class Scenario:
                 name=f"{base.name} (mass x{self.mass_scale}, payload {self.payload} kg)",
             )
         return plant, nominal
+
+    def robots_key(self) -> str:
+        """What :meth:`robots` builds from (the robot, its loading options, ``mass_scale`` and
+        ``payload``): scenarios with one key have the same robots (a sweep's workers build them once)."""
+        lock = self.lock_joints
+        fields = [self.robot, list(self.package_dirs), sorted(lock.items()) if isinstance(lock, dict) else lock]
+        return json.dumps([*fields, self.ee_frame, self.mass_scale, self.payload], default=str)
 
     def inputs(self) -> tuple[Any, dict[str, Any]]:
         """``(reference, simulate_kwargs)``: what a run needs besides the robots and the controller

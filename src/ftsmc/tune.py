@@ -63,7 +63,7 @@ from .controllers import CONTROLLERS, load_plugin
 from .errors import FtsmcError, ParameterError, UnknownNameError
 from .scenarios import Scenario
 from .sensing import ESTIMATORS
-from .sweep import _warm_up, chunk_key, run_id, sweep
+from .sweep import _warm_up, run_id, sweep
 
 #: below this late RMS error a case counts as tracked [rad]
 ERROR_FLOOR = 1e-4
@@ -676,7 +676,7 @@ def _local_pool(workers: int | None, scn: Scenario):
 
     from ._pool import _exit_with_parent
 
-    _warm_up(scn, chunk_key(scn.to_dict()))  # before the pool forks, so its workers inherit it
+    _warm_up(scn)  # before the pool forks, so its workers inherit it
     n = workers or min(2, os.cpu_count() or 1)
     return ProcessPoolExecutor(max_workers=n, initializer=_exit_with_parent, initargs=(os.getpid(),))
 

@@ -45,19 +45,21 @@ def chunk_key(spec: dict[str, Any]) -> str:
     return json.dumps({k: v for k, v in spec.items() if k not in PER_RUN_FIELDS}, sort_keys=True, default=str)
 
 
-#: (plant, nominal) per chunk key, built once per worker process (the 8 latest keys)
+#: (plant, nominal) per :meth:`Scenario.robots_key`, built once per worker process (the 8 latest keys:
+#: a tune's ten cases share two, where their chunk keys are ten)
 _ROBOTS: dict[str, tuple[Any, Any]] = {}
 
 
-def _robots(key: str, scn: Scenario) -> tuple[Any, Any]:
+def _robots(scn: Scenario) -> tuple[Any, Any]:
     """(plant, nominal) of a chunk's scenarios (``scn`` any of them: they share what builds the
-    robots), built once per worker process and chunk key."""
-    got = _ROBOTS.get(key)
+    robots), built once per worker process and robots key."""
+    rkey = scn.robots_key()
+    got = _ROBOTS.pop(rkey, None)
     if got is None:
         got = scn.robots()
         if len(_ROBOTS) >= 8:
             _ROBOTS.pop(next(iter(_ROBOTS)))
-        _ROBOTS[key] = got
+    _ROBOTS[rkey] = got  # the latest used last
     return got
 
 
@@ -156,7 +158,7 @@ def run_chunk(
     try:
         for plugin in scns[0].plugins:
             load_plugin(plugin)
-        plant, nominal = _robots(key, scns[0])
+        plant, nominal = _robots(scns[0])
         ref, kw = scns[0].inputs()
         ctrls = [CONTROLLERS[s.controller](nominal, s._params) for s in scns]  # type: ignore[attr-defined]  # params validated by the client
         dq0s = (
@@ -196,7 +198,7 @@ def run_chunk(
     return rows
 
 
-def _warm_up(scn: Scenario, key: str) -> None:
+def _warm_up(scn: Scenario) -> None:
     """Load what a chunk of ``scn``'s kind needs (plugins, robots, numba and the law's compiled kernel,
     the compiled loop) in this process, so that the workers of a local pool forked after it inherit it
     instead of each loading it again."""
@@ -207,7 +209,7 @@ def _warm_up(scn: Scenario, key: str) -> None:
     try:
         for plugin in scn.plugins:
             load_plugin(plugin)
-        plant, nominal = _robots(key, scn)
+        plant, nominal = _robots(scn)
         ctrl = make_controller(scn.controller, nominal, **scn.params)
         ref, kw = scn.inputs()
         simulate_batch(

@@ -233,7 +233,7 @@ def _run_sweep(
     if executor is None and n_workers > 1 and todo_guess <= WARM_UP_MAX_RUNS:
         first = next(source, None)
         if first is not None:
-            _warm_up(first[1][0][3], first[0])  # before the pool forks, so its workers inherit it
+            _warm_up(first[1][0][3])  # before the pool forks, so its workers inherit it
             source = itertools.chain([first], source)
     attempt = 0
     try:
