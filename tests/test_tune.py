@@ -16,6 +16,7 @@ import pytest
 import ftsmc
 
 tn = importlib.import_module("ftsmc.tune")  # the module (ftsmc.tune is the function)
+from ftsmc import compare as cmp
 from ftsmc.cli import main
 from ftsmc.errors import ParameterError
 from ftsmc.scenarios import load_params_file
@@ -390,3 +391,19 @@ def test_estimator_parameters_need_cases_that_estimate_the_velocity(tmp_path):
             space={"sensing.lipschitz": (1.0, 10.0)},
         )
     assert not (tmp_path / "x").exists()
+
+
+def test_a_tune_goes_to_compares_folder_for_its_reference_gains(tmp_path, monkeypatch):
+    # ANFNFSMC's default (the torque-unit bound) is compare's "ANFNFSMC (torque)"; --fix adaptation=paper
+    # the paper's row; compare --gains reads each back under its own label
+    monkeypatch.chdir(tmp_path)
+    tiny = ["--budget", "1", "--T", "0.3", "--dt", "2e-3", "--validate-dt", "2e-3", "--cases", "nominal"]
+    tiny += ["--heldout", HELD[0], "--workers", "1", "--no-progress"]
+    for extra in ([], ["--fix", "adaptation=paper"]):
+        main(["tune", "--arm", "two_link", "--controller", "anfnfsmc", *tiny, *extra])
+    root = tmp_path / "results" / "tune"
+    assert load_params_file(root / "two_link" / "anfnfsmc-torque" / "best.toml")[1]["adaptation"] == "torque"
+    assert load_params_file(root / "two_link" / "anfnfsmc-paper" / "best.toml")[1]["adaptation"] == "paper"
+    per_arm, missing = cmp.tuned_gains(root, ["two_link"], cmp.GAINS)
+    assert per_arm["two_link"]["ANFNFSMC (torque) (tuned)"][1]["adaptation"] == "torque"
+    assert per_arm["two_link"]["ANFNFSMC (paper) (tuned)"][1]["adaptation"] == "paper"
