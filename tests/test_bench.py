@@ -22,8 +22,10 @@ def test_bench_pieces_report_positive_figures():
     assert all(v > 0 for v in f.values())
     assert f["floor_step_us"] == 4 * (f["aba_us"] + f["rnea_us"])  # the calls a step makes
     fs = bench.floor_and_step(robot, 20, 20, 2)
-    assert fs["ratio_step_to_floor"] == fs["rk4_step_us"] / fs["compiled_floor_us"] > 0  # against what C++ calls
-    assert fs["ratio_step_to_python_floor"] == fs["rk4_step_us"] / fs["floor_step_us"]
+    for name in ("ratio_step_to_floor", "ratio_loop_step_to_floor", "ratio_step_to_python_floor"):
+        # a median of per-round ratios: inside their range, and the loop's share of a step below the step
+        assert 0 < fs[name + "_min"] <= fs[name] <= fs[name + "_max"], name
+    assert fs["ratio_loop_step_to_floor_min"] <= fs["ratio_step_to_floor_max"]
     assert fs["compiled_floor_us_min"] <= fs["compiled_floor_us"] <= fs["compiled_floor_us_max"]
     assert (
         fs["rk4_step_decimated_us"] > 0 and fs["rk4_step_python_law_us"] > 0 and fs["rk4_step_computed_torque_us"] > 0

@@ -146,10 +146,18 @@ def floor_and_step(robot: Robot, number: int, steps: int, rounds: int) -> dict[s
     out = {k: statistics.median(v) for k, v in rows.items()}
     for k in ("compiled_floor_us", "rk4_step_us"):
         out[k + "_min"], out[k + "_max"] = min(rows[k]), max(rows[k])
-    out["ratio_step_to_floor"] = out["rk4_step_us"] / out["compiled_floor_us"]
-    out["ratio_loop_step_to_floor"] = out["rk4_step_loop_us"] / out["compiled_floor_us"]
-    out["ratio_computed_torque_step_to_floor"] = out["rk4_step_computed_torque_us"] / out["compiled_floor_us"]
-    out["ratio_step_to_python_floor"] = out["rk4_step_us"] / out["floor_step_us"]
+    # each ratio round by round (the step over the floor measured just before it, under the same load),
+    # then the median over the rounds: this machine's speed drifts by ±20 % between rounds, which a
+    # ratio of the two medians (of different rounds) carries into the figure
+    for name, num, den in (
+        ("ratio_step_to_floor", "rk4_step_us", "compiled_floor_us"),
+        ("ratio_loop_step_to_floor", "rk4_step_loop_us", "compiled_floor_us"),
+        ("ratio_computed_torque_step_to_floor", "rk4_step_computed_torque_us", "compiled_floor_us"),
+        ("ratio_step_to_python_floor", "rk4_step_us", "floor_step_us"),
+    ):
+        per_round = [a / b for a, b in zip(rows[num], rows[den])]
+        out[name] = statistics.median(per_round)
+        out[name + "_min"], out[name + "_max"] = min(per_round), max(per_round)
     return out
 
 
@@ -479,7 +487,8 @@ def readme_section(res: dict[str, Any], command: str) -> str:
         f"Measured by `{command}` on {m['cpu_count']} cores ({m['processor']}), Python {m['python']}, "
         f"Pinocchio {m['pinocchio']}, NumPy {m['numpy']}. µs are medians over rounds (min–max in brackets).",
         "",
-        "In each round the floors and the steps are measured one after the other (same load). The floor is "
+        "In each round the floors and the steps are measured one after the other (same load); each ratio is "
+        "taken round by round, its median over the rounds shown (min–max in brackets). The floor is "
         "what a step calls: per RK4 stage one nominal RNEA and one plant ABA, `4 (aba + rnea)`, called from "
         "Python and from C++. The step is ANFNFSMC's closed loop on the compiled loop with every sample "
         "logged, with every 100th logged, and with a Python law (PD + gravity, called back from the loop), "
@@ -499,7 +508,8 @@ def readme_section(res: dict[str, Any], command: str) -> str:
             f"| {n} | {r['nv']} | {r['floor_step_us']:.2f} | {r['compiled_floor_us']:.2f} "
             f"({r['compiled_floor_us_min']:.2f}–{r['compiled_floor_us_max']:.2f}) | {r['rk4_step_us']:.2f} "
             f"({r['rk4_step_us_min']:.2f}–{r['rk4_step_us_max']:.2f}) | {r['rk4_step_loop_us']:.2f} | "
-            f"{r['rk4_step_decimated_us']:.2f} | {r['rk4_step_python_law_us']:.2f} | {r['ratio_step_to_floor']:.2f} | "
+            f"{r['rk4_step_decimated_us']:.2f} | {r['rk4_step_python_law_us']:.2f} | {r['ratio_step_to_floor']:.2f} "
+            f"({r['ratio_step_to_floor_min']:.2f}–{r['ratio_step_to_floor_max']:.2f}) | "
             f"{r['ratio_loop_step_to_floor']:.2f} | "
             f"{r['ratio_computed_torque_step_to_floor']:.2f} | {r['controller_step_us']:.2f} | "
             f"{r['controller_rnea_us']:.2f} | {r['controller_call_us']:.2f} |"
