@@ -33,7 +33,9 @@ An infeasible candidate is scored :math:`1 + \max(J, 0) + \sum v`, its violation
 every feasible one (:math:`J \le 0` there) and the search still sees which is closer to feasible.
 
 The **reference gains** are the benchmark's gain rule for the law (:data:`ftsmc.compare.GAINS`:
-the paper's gains, adaptation rate 10), or the law's defaults; they are the first candidate.
+the paper's gains, adaptation rate 10), or the law's defaults, with what the law asks a tune to hold
+(``Params.tune_defaults``: ANFNFSMC's per-joint bound in N·m, ``adaptation = "torque"``; ``fixed``
+overrides it); they are the first candidate.
 
 **Search**: the law's declared search intervals (``param(..., search=(lo, hi))``, on a log
 scale where ``hi/lo ≥ 10``), overridable; Optuna's CMA-ES sampler (``cmaes``) after
