@@ -161,3 +161,25 @@ def test_sweep_cli(tmp_path):
     )
     assert p.returncode == 0, p.stderr
     assert "2 runs: 2 ok, 0 failed" in p.stdout and (tmp_path / "o" / "table.csv").is_file()
+
+
+def test_chunks_of_other_disturbances_on_one_arm_build_its_robots_once(tmp_path, monkeypatch):
+    """A worker builds a chunk's (plant, nominal) once per Scenario.robots_key (the robot, its loading
+    options, mass scale and payload), however many chunk keys share it: ten cases of a tune are ten
+    chunks but two robots."""
+    import importlib
+
+    execution = importlib.import_module("ftsmc.sweep.execution")
+    monkeypatch.setattr(execution, "_ROBOTS", {})
+    built = []
+    real = Scenario.robots
+    monkeypatch.setattr(Scenario, "robots", lambda self: built.append(self.robots_key()) or real(self))
+    base = Scenario(T=0.01, dt=1e-3)
+    scns = [base.replace(name=f"d{k}", disturbance={"kind": "paper", "scale": 0.1 * k}) for k in range(10)]
+    scns += [
+        base.replace(name=f"m{k}", mass_scale=1.1, disturbance={"kind": "paper", "scale": 0.1 * k}) for k in (1, 2)
+    ]
+    table = sweep(scns, tmp_path / "s", workers=1, progress=False)
+    assert len(table.rows) == 12 and all(r["status"] == "ok" for r in table.rows)
+    assert len({run_id(s) for s in scns}) == 12  # twelve runs in their own chunks
+    assert sorted(set(built)) == sorted({base.robots_key(), scns[-1].robots_key()}) and len(built) == 2
