@@ -21,6 +21,10 @@ def _check(alpha: float, c: float, r: float, phi: float, names: tuple[str, str, 
     )
 
 
+#: the parameters of Lemma 3 and Remark 1, as their errors name them
+_NAMES = ("alpha", "c", "r", "phi")
+
+
 def _finite(compute, names: tuple[str, ...], values: tuple[float, ...]) -> float:
     """``compute()``, refused when it is not a finite number: gains, ``r − 1`` or ``1 − φ`` so small
     (a subnormal gain, say) that the bound overflows or divides by an underflowed zero."""
@@ -45,24 +49,21 @@ def lemma3_tmax(alpha: float, c: float, r: float, phi: float) -> float:
     Returns:
         the bound [s].
     """
-    names = ("alpha", "c", "r", "phi")
-    alpha, c, r, phi = v = _check(alpha, c, r, phi, names)
-    return _finite(lambda: 1.0 / ((alpha + c) * (r - 1.0)) + math.log1p(alpha / c) / (alpha * (1.0 - phi)), names, v)
+    alpha, c, r, phi = v = _check(alpha, c, r, phi, _NAMES)
+    return _finite(lambda: 1.0 / ((alpha + c) * (r - 1.0)) + math.log1p(alpha / c) / (alpha * (1.0 - phi)), _NAMES, v)
 
 
 def remark1_bound_40(alpha: float, c: float, r: float, phi: float) -> float:
     r"""Bound of the fixed-time system of [40] (Remark 1): :math:`\frac{1}{\alpha(r-1)} + \frac{1}{c(1-\phi)}`."""
-    names = ("alpha", "c", "r", "phi")
-    alpha, c, r, phi = v = _check(alpha, c, r, phi, names)
-    return _finite(lambda: 1.0 / (alpha * (r - 1.0)) + 1.0 / (c * (1.0 - phi)), names, v)
+    alpha, c, r, phi = v = _check(alpha, c, r, phi, _NAMES)
+    return _finite(lambda: 1.0 / (alpha * (r - 1.0)) + 1.0 / (c * (1.0 - phi)), _NAMES, v)
 
 
 def remark1_bound_35(alpha: float, c: float, r: float, phi: float) -> float:
     r"""Bound of the fixed-time system of [35] (Remark 1):
     :math:`\frac{1}{\alpha(r-1)} + \frac{\ln(1+\alpha/c)}{\alpha(1-\phi)}`."""
-    names = ("alpha", "c", "r", "phi")
-    alpha, c, r, phi = v = _check(alpha, c, r, phi, names)
-    return _finite(lambda: 1.0 / (alpha * (r - 1.0)) + math.log1p(alpha / c) / (alpha * (1.0 - phi)), names, v)
+    alpha, c, r, phi = v = _check(alpha, c, r, phi, _NAMES)
+    return _finite(lambda: 1.0 / (alpha * (r - 1.0)) + math.log1p(alpha / c) / (alpha * (1.0 - phi)), _NAMES, v)
 
 
 class SettlingBound(NamedTuple):

@@ -1048,11 +1048,7 @@ def _cmd_tune(args) -> int:
     cases = _split(args.cases) or (own_cases or None)
     heldout = _split(args.heldout) or (own_held or None)
     # the folder of compare's label for these reference gains (ANFNFSMC's tune default: "ANFNFSMC (torque)")
-    ref = {**reference_params(args.controller), **dict(args.fix)}
-    label = next(
-        (lb for lb, (k, p) in cmp.GAINS.items() if k == args.controller and p == ref),
-        next((lb for lb, (k, _) in cmp.GAINS.items() if k == args.controller), args.controller),
-    )
+    label = cmp.gains_label(args.controller, {**reference_params(args.controller), **dict(args.fix)})
     out = Path(args.out) if args.out else cmp.tune_dir("results/tune", args.arm, label)
     kw = dict(
         budget=args.budget,

@@ -54,6 +54,13 @@ GAINS: dict[str, tuple[str, dict[str, Any]]] = {
 DEFAULT_TORQUE_SCALE = 50.0
 
 
+def gains_label(kind: str, params: dict[str, Any]) -> str:
+    """The label of :data:`GAINS` for law ``kind`` with reference gains ``params``: the entry with exactly
+    these parameters, else the law's first entry, else ``kind`` (a plug-in's law)."""
+    mine = [(label, p) for label, (k, p) in GAINS.items() if k == kind]
+    return next((label for label, p in mine if p == params), mine[0][0] if mine else kind)
+
+
 def arm_label(arm: str) -> str:
     """An arm's name in tables and file names: a robot name as given, a URDF path by its file's stem
     (not the whole path)."""
@@ -547,6 +554,7 @@ __all__ = [
     "SATURATED_SHARE",
     "TUNED",
     "arm_label",
+    "gains_label",
     "cell",
     "compare",
     "markdown",

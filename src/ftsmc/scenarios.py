@@ -115,9 +115,9 @@ class Scenario:
         """``(plant, nominal)``: the nominal model is what the controller believes (the sidecar's
         nominal masses where the description has them, e.g. the paper's arm); the plant is the
         description as its files give it, with ``mass_scale`` and ``payload`` applied."""
-        opts = dict(package_dirs=self.package_dirs, lock_joints=self.lock_joints, end_effector=self.ee_frame)
-        nominal = load_robot(self.robot, nominal=True, **opts)  # type: ignore[arg-type]
-        base = load_robot(self.robot, **opts) if nominal.source["nominal"] else nominal  # type: ignore[arg-type]
+        opts = self._robot_options()
+        nominal = load_robot(self.robot, nominal=True, **opts)
+        base = load_robot(self.robot, **opts) if nominal.source["nominal"] else nominal
         if self.mass_scale == 1.0 and self.payload == 0.0:
             plant = base
         else:
@@ -128,12 +128,16 @@ class Scenario:
             )
         return plant, nominal
 
+    def _robot_options(self) -> dict[str, Any]:
+        """How :meth:`robots` loads the robot (besides its name, ``mass_scale`` and ``payload``)."""
+        return dict(package_dirs=self.package_dirs, lock_joints=self.lock_joints, end_effector=self.ee_frame)
+
     def robots_key(self) -> str:
         """What :meth:`robots` builds from (the robot, its loading options, ``mass_scale`` and
         ``payload``): scenarios with one key have the same robots (a sweep's workers build them once)."""
-        lock = self.lock_joints
-        fields = [self.robot, list(self.package_dirs), sorted(lock.items()) if isinstance(lock, dict) else lock]
-        return json.dumps([*fields, self.ee_frame, self.mass_scale, self.payload], default=str)
+        return json.dumps(
+            [self.robot, self._robot_options(), self.mass_scale, self.payload], sort_keys=True, default=str
+        )
 
     def inputs(self) -> tuple[Any, dict[str, Any]]:
         """``(reference, simulate_kwargs)``: what a run needs besides the robots and the controller
