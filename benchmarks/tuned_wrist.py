@@ -57,6 +57,7 @@ for case in args.cases.split(";"):
         effort = np.asarray(r.meta["limits"]["effort"], dtype=float)
         ratio = float((np.abs(r.tau[k:]) / effort).max())
         p = {**best, **change}
-        rho = r.xc[-1, 0::3] + r.xc[-1, 1::3] * np.linalg.norm(r.q[-1]) + r.xc[-1, 2::3] * float(r.dq[-1] @ r.dq[-1])
+        a = r.xc[-1, : 3 * r.q.shape[1]]  # the bounds (an integral, integral_rate > 0, follows them)
+        rho = a[0::3] + a[1::3] * np.linalg.norm(r.q[-1]) + a[2::3] * float(r.dq[-1] @ r.dq[-1])
         rho = np.minimum(rho, p.get("torque_cap", 1.0) * effort)
         print(f"{label:<44} late RMS {rms}  worst variation {tv.max():.3g}  |τ|/limit {ratio:.3f}  ρ end {rho}")

@@ -1,6 +1,7 @@
-"""The ANFNFSMC's bound variants (not in the paper): bound_cap, velocity_term = "off", and the
-per-joint bound in torque units (adaptation = "torque"), each checked against its definition at
-one instant, and in a closed loop against the reference loop."""
+"""The ANFNFSMC's bound variants (not in the paper): bound_cap, velocity_term = "off", the
+per-joint bound in torque units (adaptation = "torque") and the switching term's integral
+(integral_rate), each checked against its definition at one instant, and in a closed loop against
+the reference loop; the integral removes the offset a constant disturbance leaves."""
 
 import numpy as np
 import pytest
@@ -44,6 +45,71 @@ def test_the_torque_bound_is_a_torque_per_joint_capped_at_each_motor(panda):
     np.testing.assert_allclose(dxc[1::3], lam * asb * np.linalg.norm(q), rtol=1e-12)
 
 
+def test_the_integral_is_added_to_the_torque_and_integrates_the_switching_torque(panda):
+    """adaptation = "torque", κ > 0: x_c = [bounds, v]; τ(v) − τ(0) = −v [N·m]; v' = κ τ_sw, with
+    τ_sw = ρ_i s̄_i/(|s̄_i| + δ) as above; held at ±torque_cap·τmax_i when pushed further, free when
+    pulled back."""
+    n, lam, delta, share, kap = panda.nv, 10.0, 1e-3, 0.5, 40.0
+    ctrl = ANFNFSMC(
+        panda, adaptation="torque", adaptation_rate=lam, boundary_layer=delta, torque_cap=share, integral_rate=kap
+    )
+    assert ctrl.n_states == 4 * n and ctrl.state_names()[3 * n :] == [f"v_{i + 1}" for i in range(n)]
+    assert ctrl.state_units()[3 * n :] == ["N·m"] * n
+    np.testing.assert_array_equal(ctrl.initial_state(0.0, panda.neutral(), np.zeros(n), None)[3 * n :], 0.0)
+    q, dq, ref = _at(panda)
+    bounds = np.abs(np.random.default_rng(4).standard_normal(3 * n)) * np.array([5.0, 1.0, 0.5] * n)
+    effort = np.array(panda.limits()["effort"], dtype=float)
+    v = np.random.default_rng(5).uniform(-1.0, 1.0, n) * 0.3 * share * effort
+    tau_v, dxc, s = ctrl.outputs(0.1, q, dq, ref, np.concatenate([bounds, v]))
+    tau_0, dxc0, _ = ctrl.outputs(0.1, q, dq, ref, np.concatenate([bounds, np.zeros(n)]))
+    np.testing.assert_allclose(tau_v - tau_0, -v, rtol=1e-9, atol=1e-9)
+    asb = dxc[0 : 3 * n : 3] / lam
+    rho = np.minimum(bounds[0::3] + bounds[1::3] * np.linalg.norm(q) + bounds[2::3] * np.dot(dq, dq), share * effort)
+    tau_sw = rho * asb * np.sign(s) / (asb + delta)
+    np.testing.assert_allclose(dxc[3 * n :], kap * tau_sw, rtol=1e-12)
+    np.testing.assert_array_equal(dxc0[3 * n :], dxc[3 * n :])  # v' does not depend on v
+    at_limit = share * effort * np.sign(tau_sw)  # every v_i at its limit, on the side τ_sw pushes to
+    _, held, _ = ctrl.outputs(0.1, q, dq, ref, np.concatenate([bounds, at_limit]))
+    np.testing.assert_array_equal(held[3 * n :], 0.0)
+    _, back, _ = ctrl.outputs(0.1, q, dq, ref, np.concatenate([bounds, -at_limit]))
+    np.testing.assert_allclose(back[3 * n :], kap * tau_sw, rtol=1e-12)
+
+
+def test_the_integral_of_the_papers_switching_term_is_an_acceleration(plant, nominal):
+    """adaptation = "paper", κ > 0: x_c = [â0, â1, â2, v]; τ(v) − τ(0) = −M0 v; v' = κ ρ s̄/(‖s̄‖ + δ),
+    held at ±bound_cap."""
+    q, dq, ref = np.array([1.0, -0.3]), np.array([2.0, -1.5]), (np.array([0.8, 0.1]), np.array([0.5, 0.2]), np.zeros(2))
+    kap, delta = 7.0, 0.05
+    ctrl = ANFNFSMC(nominal, integral_rate=kap, boundary_layer=delta, bound_cap=30.0)
+    assert ctrl.n_states == 5 and ctrl.state_units()[3:] == ["rad/s²"] * 2
+    a = np.array([2.0, 1.0, 0.5])
+    v = np.array([3.0, -2.0])
+    tau_v, dxc, _ = ctrl.outputs(0.0, q, dq, ref, np.concatenate([a, v]))
+    tau_0, _, _ = ctrl.outputs(0.0, q, dq, ref, np.concatenate([a, np.zeros(2)]))
+    M0 = nominal.mass_matrix(q)
+    np.testing.assert_allclose(tau_v - tau_0, -M0 @ v, rtol=1e-9)
+    paper = ANFNFSMC(nominal, boundary_layer=delta, bound_cap=30.0)
+    u_sw = np.linalg.solve(M0, paper.outputs(0.0, q, dq, ref, np.zeros(3))[0] - paper.outputs(0.0, q, dq, ref, a)[0])
+    np.testing.assert_allclose(dxc[3:], kap * u_sw, rtol=1e-7, atol=1e-9)
+    _, held, _ = ctrl.outputs(0.0, q, dq, ref, np.concatenate([a, 30.0 * np.sign(dxc[3:])]))
+    np.testing.assert_array_equal(held[3:], 0.0)
+
+
+def test_the_integral_removes_the_offset_of_a_constant_disturbance(plant, nominal):
+    """A constant torque the law does not know: with a boundary layer the bound alone leaves an offset
+    (its switching term is continuous); the integral takes it out."""
+    kw = dict(T=6.0, dt=1e-3, disturbance={"kind": "step", "amplitude": [8.0, -5.0], "t0": 0.0, "duration": 10.0})
+    ref = ftsmc.PaperExponential()
+    gains = dict(adaptation="torque", adaptation_rate=5.0, boundary_layer=0.5, torque_cap=1.0)
+    late = {}
+    for kap in (0.0, 5.0):
+        r = ftsmc.simulate(plant, ANFNFSMC(nominal, integral_rate=kap, **gains), ref, [1.0, 0.0], **kw)
+        k = r.t >= 4.0
+        late[kap] = float(np.sqrt((r.e[k] ** 2).mean()))
+    assert late[0.0] > 1e-3  # the offset
+    assert late[5.0] < late[0.0] / 100
+
+
 def test_the_cap_bounds_the_switching_gain_and_the_velocity_term_can_be_off(plant, nominal):
     q, dq, ref = np.array([1.0, -0.3]), np.array([2.0, -1.5]), (np.array([0.8, 0.1]), np.array([0.5, 0.2]), np.zeros(2))
     big = np.array([100.0, 50.0, 20.0])
@@ -73,8 +139,10 @@ def test_a_batch_refuses_mixed_adaptation_modes(plant, nominal):
     [
         {"adaptation": "torque", "adaptation_rate": 10.0, "boundary_layer": 1e-3, "torque_cap": 0.3},
         {"velocity_term": "off", "bound_cap": 5.0, "adaptation_rate": 10.0},
+        {"adaptation": "torque", "adaptation_rate": 10.0, "boundary_layer": 1e-2, "integral_rate": 50.0},
+        {"integral_rate": 20.0, "bound_cap": 5.0, "adaptation_rate": 10.0, "boundary_layer": 1e-2},
     ],
-    ids=["torque", "capped_no_velocity_term"],
+    ids=["torque", "capped_no_velocity_term", "torque_integral", "paper_integral"],
 )
 def test_the_variants_on_the_loop_equal_the_reference_loop(params, panda):
     import reference_loop

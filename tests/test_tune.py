@@ -95,12 +95,22 @@ def test_judge_on_rows_of_real_runs(plant, nominal):
 # ----------------------------------------------------------------------------- the space
 def test_search_space_from_the_laws_declarations_overridable():
     dims = {d.name: d for d in tn.search_space("anfnfsmc")}
-    assert set(dims) == {"alpha1", "c1", "alpha2", "c2", "eps", "boundary_layer", "adaptation_rate", "a0_init"}
+    assert set(dims) == {
+        "alpha1",
+        "c1",
+        "alpha2",
+        "c2",
+        "eps",
+        "boundary_layer",
+        "adaptation_rate",
+        "a0_init",
+        "integral_rate",
+    }
     assert dims["adaptation_rate"].log and (dims["adaptation_rate"].lo, dims["adaptation_rate"].hi) == (0.1, 1000.0)
     dims = {d.name: d for d in tn.search_space("anfnfsmc", {"phi1": (0.55, 0.9)}, {"eps": 0.01})}
     assert "eps" not in dims and not dims["phi1"].log
     # NFNFSMC does not search the adaptive law it does not have
-    assert not {"adaptation_rate", "a0_init"} & {d.name for d in tn.search_space("nfnfsmc")}
+    assert not {"adaptation_rate", "a0_init", "integral_rate"} & {d.name for d in tn.search_space("nfnfsmc")}
     import oracle
 
     for kind in oracle.builtin_kinds():

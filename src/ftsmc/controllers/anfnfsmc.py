@@ -47,6 +47,11 @@ class ANFNFSMCParams(Params):
         velocity_term: ``"on"`` (default, the paper's) or ``"off"``: the bound without its
             ``â2‖q̇‖²`` term (``â2`` not adapted), which under torque clipping grows with the
             velocity the clipping lets build up (not in the paper; see ``docs/method.md``).
+        integral_rate: κ ≥ 0 [1/s]; κ > 0 (not in the paper) adds the switching term's integral per
+            joint, ``v_i' = κ u_sw,i``, to the switching term (integral action against a slowly varying
+            or constant uncertainty, which the boundary layer alone leaves as an offset); ``v`` is held
+            at ``torque_cap`` times each motor's limit (``adaptation = "torque"``, [N·m]) or at
+            ``bound_cap`` (otherwise, [rad/s²]; no hold where that is 0). 0 (default, the paper's): none.
     """
 
     alpha1: float = gain(1.0, search=(0.1, 30.0))
@@ -73,6 +78,8 @@ class ANFNFSMCParams(Params):
     #: with ``adaptation = "torque"``: each joint's bound capped at this share of its motor's effort
     #: limit (a joint without one is not capped)
     torque_cap: float = param(1.0, 0.0, 10.0)
+    #: κ of the switching term's integral ``v' = κ u_sw`` (0: none, the paper's)
+    integral_rate: float = gain(0.0, lo_open=False, search=(0.1, 1000.0))
 
     #: a tune holds the per-joint bound in torque units, capped at each motor: under the torque limits of
     #: a real arm the paper's one bound in rad/s² winds up while the torque is clipped (Section 5.3's
@@ -174,10 +181,27 @@ def capped(rho, cap):
     return rho if cap <= 0.0 or rho <= cap else cap
 
 
+@njit(**JIT, inline="always")
+def integral_term(y, out, sw, k, kap, p, torque, share, cap):
+    """The switching term's integral (``integral_rate = κ > 0``): ``v_i' = κ sw_i``, held while ``|v_i|``
+    is at its limit and ``sw_i`` pushes it further (``torque_cap`` times joint i's motor limit with
+    ``torque``, else ``bound_cap``; none where that is 0), then ``sw += v``. ``v`` is ``y[k:k + n]``,
+    its derivative goes to ``out[k:k + n]``."""
+    for i in range(sw.shape[0]):
+        v = y[k + i]
+        dv = kap * sw[i]
+        lim = share * p[EFFORT + i] if torque else cap
+        if lim > 0.0 and ((v >= lim and dv > 0.0) or (v <= -lim and dv < 0.0)):
+            dv = 0.0
+        out[k + i] = dv
+        sw[i] += v
+
+
 @njit(**JIT)
 def anfnfsmc_kernel(t, y, r, p, m, out):
     """ANFNFSMC (41)–(45): ``x_c = [â0, â1, â2]``, ``â' = λ‖s̄‖(1, ‖q‖, ‖q̇‖²)``; the bound variants
-    ``bound_cap`` (ρ capped) and ``velocity_term = "off"`` (no ``â2‖q̇‖²``)."""
+    ``bound_cap`` (ρ capped) and ``velocity_term = "off"`` (no ``â2‖q̇‖²``), and with ``integral_rate > 0``
+    the switching term's integral ``v`` after the bounds in ``x_c``."""
     n = r.shape[1]
     sbar = stack_empty(n)
     nsb, nq, ndq2 = nfnfsm_core(y, r, p, out, sbar, P.inv_r1, P.inv_phi1)
@@ -186,6 +210,7 @@ def anfnfsmc_kernel(t, y, r, p, m, out):
     if p[P.velocity_term] == VELOCITY_OFF:
         ndq2 = 0.0
     torque = p[P.adaptation] == TORQUE
+    kap = p[P.integral_rate]
     if torque or p[P.adaptation] == PER_JOINT:
         # per joint: x_c = [â0_1, â1_1, â2_1, â0_2, …], â_i' = λ|s̄_i|(1, ‖q‖, ‖q̇‖²), the switching term
         # ρ_i s̄_i/(|s̄_i| + δ) per joint; "torque": ρ_i in N·m, capped at the motors, a torque (M0⁻¹ τ_sw)
@@ -206,6 +231,8 @@ def anfnfsmc_kernel(t, y, r, p, m, out):
             out[2 * n + 3 * i + 2] = w * ndq2
             den = asb + delta
             sw[i] = rho_i * sbar[i] / den if den > 0.0 else 0.0
+        if kap > 0.0:
+            integral_term(y, out, sw, c + 3 * n, kap, p, torque, share, cap)
         if torque:
             acc = stack_empty(n)
             L = stack_empty(n * n)
@@ -222,6 +249,16 @@ def anfnfsmc_kernel(t, y, r, p, m, out):
     out[2 * n] = w
     out[2 * n + 1] = w * nq
     out[2 * n + 2] = w * ndq2
+    if kap > 0.0:
+        sw = stack_empty(n)
+        den = nsb + delta
+        f = rho / den if den > 0.0 else 0.0
+        for i in range(n):
+            sw[i] = f * sbar[i]
+        integral_term(y, out, sw, c + 3, kap, p, False, 0.0, cap)
+        for i in range(n):
+            out[i] -= sw[i]
+        return
     switching(out, sbar, rho, nsb, delta)
 
 
@@ -248,7 +285,8 @@ class ANFNFSMC(Controller):
 
     @property
     def n_states(self) -> int:  # type: ignore[override]
-        return 3 if self.params.adaptation == "paper" else 3 * self.nv
+        bounds = 3 if self.params.adaptation == "paper" else 3 * self.nv
+        return bounds + (self.nv if self.params.integral_rate > 0 else 0)
 
     @property
     def model_terms(self) -> tuple[str, ...]:  # type: ignore[override]
@@ -263,21 +301,26 @@ class ANFNFSMC(Controller):
         return np.array([0.0 if e is None or not e > 0 else float(e) for e in self.nominal.limits()["effort"]])
 
     def initial_state(self, t0: float, q0: np.ndarray, dq0: np.ndarray, ref0: Any) -> np.ndarray:
-        """``[â0, â1, â2] = [a0_init, a1_init, a2_init]`` (for each joint with ``adaptation = "per_joint"``)."""
+        """``[â0, â1, â2] = [a0_init, a1_init, a2_init]`` (for each joint with ``adaptation = "per_joint"``
+        or ``"torque"``), then the integral ``v = 0`` (with ``integral_rate > 0``)."""
         p = self.params
-        return np.array([p.a0_init, p.a1_init, p.a2_init] * (self.n_states // 3), dtype=float)
+        extra = self.nv if p.integral_rate > 0 and self.n_states else 0
+        bounds = [p.a0_init, p.a1_init, p.a2_init] * ((self.n_states - extra) // 3)
+        return np.array(bounds + [0.0] * extra, dtype=float)
 
     def state_units(self) -> list[str]:
         """â0 + â1‖q‖ + â2‖q̇‖² is an acceleration bound: [rad/s²], [1/s²], [1/rad] (a torque bound
         with ``adaptation = "torque"``: [N·m], [N·m/rad], [N·m·s²/rad²])."""
+        extra = self.nv if self.params.integral_rate > 0 and self.n_states else 0
         if self.params.adaptation == "torque":
-            return ["N·m", "N·m/rad", "N·m·s²/rad²"] * self.nv
-        return ["rad/s²", "1/s²", "1/rad"] * (self.n_states // 3)
+            return ["N·m", "N·m/rad", "N·m·s²/rad²"] * self.nv + ["N·m"] * extra
+        return ["rad/s²", "1/s²", "1/rad"] * ((self.n_states - extra) // 3) + ["rad/s²"] * extra
 
     def state_names(self) -> list[str]:
+        v = [f"v_{i + 1}" for i in range(self.nv)] if self.params.integral_rate > 0 else []
         if self.params.adaptation != "paper":
-            return [f"a{k}_hat_{i + 1}" for i in range(self.nv) for k in range(3)]
-        return ["a0_hat", "a1_hat", "a2_hat"]
+            return [f"a{k}_hat_{i + 1}" for i in range(self.nv) for k in range(3)] + v
+        return ["a0_hat", "a1_hat", "a2_hat"] + v
 
     def terms(self, e: np.ndarray, de: np.ndarray) -> NFNFSMTerms:
         """The NFNFSM intermediate quantities (38) at ``(e, ė)`` (numpy, any shape)."""
