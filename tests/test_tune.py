@@ -383,6 +383,23 @@ def test_tune_searches_the_velocity_estimators_parameters_with_the_laws(tmp_path
     assert meta["sensing"]["lipschitz"] == r.sensing["lipschitz"] and meta["sensing"]["beta"] == 2.0
 
 
+def test_a_candidates_estimator_parameters_reach_its_runs():
+    """The scenarios a candidate runs carry its sensing.NAME values (and its gains) in the cases that
+    estimate q̇ with that estimator, the cases' own elsewhere; the ids of two candidates differing only
+    there differ (the sweep log would otherwise hand one candidate the other's run)."""
+    sens = {"encoder_counts": 16384, "velocity": "difference", "cutoff": 50.0}
+    real, plain = ftsmc.Scenario(T=0.05, dt=1e-3, control_period=2e-3, sensing=sens), ftsmc.Scenario(T=0.05, dt=1e-3)
+    held = {"alpha1": 2.0, "sensing.cutoff": 50.0}
+    a = tn.candidate_scenarios([real, plain], held, {"c1": 3.0, "sensing.cutoff": 17.5}, "difference")
+    b = tn.candidate_scenarios([real, plain], held, {"c1": 3.0}, "difference")
+    assert a[0].sensing == {**sens, "cutoff": 17.5} and b[0].sensing == sens and a[1].sensing == plain.sensing
+    assert a[0].params == {"alpha1": 2.0, "c1": 3.0} == a[1].params
+    from ftsmc.sweep import run_id
+
+    assert run_id(a[0]) != run_id(b[0]) and run_id(a[1]) == run_id(b[1])
+    assert a[0].run().meta["sensing"]["cutoff"] == 17.5
+
+
 def test_estimator_parameters_need_cases_that_estimate_the_velocity(tmp_path):
     with pytest.raises(ParameterError, match=r"^space must name sensing.\* parameters only for search cases that"):
         tn.tune("anfnfsmc", "two_link", tmp_path / "x", budget=2, space={"sensing.lipschitz": (1.0, 10.0)}, **TINY)

@@ -126,6 +126,23 @@ def estimator_of(scenarios: Sequence[Scenario]) -> str | None:
     return next(iter(names), None)
 
 
+def candidate_scenarios(
+    which: list[Scenario], held: dict[str, Any], params: dict[str, Any], estimator: str | None
+) -> list[Scenario]:
+    """The cases ``which`` with the values ``held`` (the reference gains and the ``fixed`` table) then a
+    candidate's ``params`` on top: the law's parameters, and the estimator's (``sensing.NAME``) in the
+    cases that estimate the velocity with ``estimator``. A run's id is its scenario's hash: the same
+    gains in the same case are the same logged run."""
+    law, sens = _split({**held, **params})
+    out = []
+    for s in which:
+        v = s._vary({**s.to_dict(), "params": law})  # params is a per-run field: only it is checked again
+        if sens and (s.sensing or {}).get("velocity") == estimator:
+            v = v.replace(sensing={**(s.sensing or {}), **sens})  # not per-run: checked as a new scenario
+        out.append(v)
+    return out
+
+
 def sensing_space(
     estimator: str | None, space: dict[str, tuple[float, float]], fixed: dict[str, Any]
 ) -> list[Dimension]:
@@ -501,19 +518,10 @@ def tune(
     else:
         atomic_write_text(cfg, json.dumps(settings, indent=2) + "\n")
 
+    sens_fixed_named = {SENSING + k: v for k, v in sens_fixed.items()}
+
     def scenarios_of(params: dict[str, Any], which: list[Scenario]) -> list[Scenario]:
-        """The cases ``which`` with the reference gains overridden by ``params`` (a run's id is its
-        scenario's hash: the same gains in the same case are the same logged run), and the
-        estimator's parameters (``sensing.NAME``) in the cases that estimate the velocity."""
-        law, sens = _split(params)
-        full, sens = {**ref_params, **law}, {**sens_fixed, **sens}
-        out = []
-        for s in which:
-            d = {**s.to_dict(), "params": full}
-            if sens and (s.sensing or {}).get("velocity") == estimator:
-                d["sensing"] = {**(s.sensing or {}), **sens}
-            out.append(s._vary(d))
-        return out
+        return candidate_scenarios(which, {**ref_params, **sens_fixed_named}, params, estimator)
 
     evals = out / "evals"
     pool, own = executor, None
