@@ -98,6 +98,7 @@ def test_search_space_from_the_laws_declarations_overridable():
     assert set(dims) == {
         "alpha1",
         "c1",
+        "phi1",
         "alpha2",
         "c2",
         "eps",

@@ -57,7 +57,9 @@ class ANFNFSMCParams(Params):
     alpha1: float = gain(1.0, search=(0.1, 30.0))
     c1: float = gain(1.0, _v.MIN_GAIN, lo_open=False, search=(0.1, 30.0))
     r1: float = param(2.0, 1.0, _v.MAX_EXPONENT)
-    phi1: float = param(0.6, 0.5, 1.0, hi_open=True, why="so that sig(g)^(2-1/phi1) stays bounded at g = 0")
+    phi1: float = param(
+        0.6, 0.5, 1.0, hi_open=True, why="so that sig(g)^(2-1/phi1) stays bounded at g = 0", search=(0.55, 0.95)
+    )
     alpha2: float = gain(2.0, search=(0.1, 100.0))
     c2: float = gain(2.0, search=(0.1, 100.0))
     r2: float = param(2.5, 1.0, _v.MAX_EXPONENT)
