@@ -298,3 +298,26 @@ def test_cli_prints_warnings_and_writes_them(tmp_path):
     assert (
         json.loads((tmp_path / "b" / "scenario.toml").read_text().split("torque_limit = ")[1].split("\n")[0]) == "urdf"
     )
+
+
+def test_friction_stiffer_than_the_step_is_flagged_with_its_rate(plant, nominal):
+    """stiff_friction: (viscous + coulomb/smoothing) (M⁻¹(q0))_ii dt above RK4's limit, per joint, with
+    the rate and the step that would resolve it; not at a step that does; judged again from a saved run."""
+    from ftsmc.controllers import ANFNFSMC
+    from ftsmc.verdict import RK4_STABILITY, run_warnings
+
+    fr = {"viscous": [0.0, 0.0], "coulomb": [50.0, 0.01], "smoothing": 1e-4}
+    q0 = np.array([1.0, 0.0])
+    rate = np.array([50.0, 0.01]) / 1e-4 * np.diag(np.linalg.inv(plant.mass_matrix(q0)))
+    r = simulate(plant, ANFNFSMC(nominal), PaperExponential(), q0, T=0.01, dt=1e-3, friction=fr)
+    np.testing.assert_allclose(r.meta["friction_step"][0], rate[0] * 1e-3, rtol=1e-12)
+    assert rate[0] * 1e-3 > RK4_STABILITY > rate[1] * 1e-3
+    (w,) = [w for w in r.warnings if w["kind"] == "stiff_friction"]
+    assert w["joint"] == plant.joint_names[0] and w["rate"] == pytest.approx(rate[0], rel=1e-12)
+    assert w["message"].startswith(f"{plant.joint_names[0]}: the friction is stiffer than the step resolves: ")
+    assert f"check with dt <= {RK4_STABILITY / rate[0]:.2g} s or a larger friction.smoothing" in w["message"]
+    assert run_warnings(r) == r.warnings  # from the run's meta alone
+    dt = 1e-6
+    assert rate.max() * dt < RK4_STABILITY
+    fine = simulate(plant, ANFNFSMC(nominal), PaperExponential(), q0, T=100 * dt, dt=dt, friction=fr)
+    assert not [w for w in fine.warnings if w["kind"] == "stiff_friction"]

@@ -334,7 +334,9 @@ def simulate_batch(
     log_idx = np.arange(0, n_steps + 1, log_every)
     if log_idx[-1] != n_steps:
         log_idx = np.append(log_idx, n_steps)
-    friction = options.friction_of(nv)  # type: ignore[assignment]
+    joint_friction = options.friction_of(nv)
+    friction = joint_friction  # type: ignore[assignment]
+    friction_step = None if joint_friction is None else _friction_step(plant, joint_friction, Q0, dt)
 
     def diverged(ctrl, t, y, r, big):
         return _diverged_error(plant, ctrl, t, dt, y, r, big, max_abs_state)
@@ -387,6 +389,7 @@ def simulate_batch(
             "state_names": c.state_names(),
             "state_units": list(getattr(c, "state_units", lambda: [""] * c.n_states)()),
             "friction": None if options.friction is None else dict(options.friction),
+            "friction_step": None if friction_step is None else friction_step[b].tolist(),
             "sensing": None if options.sensing is None else dict(options.sensing),
             "actuator": None if options.actuator is None else dict(options.actuator),
             "delay": options.delay,
@@ -414,6 +417,20 @@ def simulate_batch(
     for res, warned in zip(ok, batch_warnings(ok)):  # judged together: one vectorised pass per check
         res.warnings = warned
     return results
+
+
+def _friction_step(
+    plant: Robot, friction: tuple[np.ndarray, np.ndarray, float], Q0: np.ndarray, dt: float
+) -> np.ndarray:
+    """Per run and joint, the friction's steepest slope over the joint's inertia times the step,
+    ``(viscous + coulomb/smoothing) (M⁻¹(q0))_ii dt``: above RK4's stability limit on the real axis the
+    step does not resolve the friction near zero velocity (the verdict's ``stiff_friction``)."""
+    viscous, coulomb, smoothing = friction
+    slope = np.asarray(viscous, dtype=float) + np.asarray(coulomb, dtype=float) / smoothing
+    out = np.empty(Q0.shape)
+    for b, q in enumerate(Q0):
+        out[b] = slope * np.diag(np.linalg.inv(plant.mass_matrix(q))) * dt
+    return out
 
 
 def _is_default(value: Any, default: Any) -> bool:

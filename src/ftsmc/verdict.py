@@ -23,6 +23,11 @@ Each warning is a plain dict with at least ``kind``, ``joint`` (where it applies
   of the run: the law asks for ever more than the motors give (``state``, ``start``, ``end``,
   ``share``). The remedies: smaller adaptation rate or gains (``ftsmc tune``), or a bound that
   cannot wind up.
+- ``stiff_friction``: the plant's friction on a joint is stiffer than the RK4 step resolves: its
+  steepest slope (``viscous + coulomb/smoothing``, at zero velocity) times the joint's inverse inertia
+  ``(M⁻¹(q0))_ii`` times ``dt`` exceeds :data:`RK4_STABILITY`, RK4's stability limit on the real axis:
+  near zero velocity the step does not resolve the friction, and the run may depend on the step
+  (``ratio``, ``rate`` [1/s], ``dt`` [s]).
 
 Limits are checked on the logged samples (every step unless ``log_every`` > 1). They come from
 ``Result.meta["limits"]``, written by the simulator from the plant, so a saved run is judged
@@ -47,12 +52,15 @@ KINDS = (
     "velocity_limit",
     "chattering",
     "adaptive_runaway",
+    "stiff_friction",
 )
 #: ``chattering``: the least RMS ripple above the cutoff, as a share of the joint's late peak torque
 CHATTER_RIPPLE = 0.02
 #: ``adaptive_runaway``: the least growth of an adaptive gain while clipped, and the least clipped share
 RUNAWAY_GROWTH = 100.0
 RUNAWAY_CLIPPED = 0.05
+#: ``stiff_friction``: where RK4's stability region meets the negative real axis (λ dt ≈ −2.785)
+RK4_STABILITY = 2.785
 
 
 def _names(result) -> list[str]:
@@ -185,6 +193,7 @@ def _warnings(results, error_tol: float) -> list[list[dict[str, Any]]]:
             )
         _runaway(results, TAU, lim, out)
     _chattering(results, names, out)
+    _stiff_friction(results, names, out)
     limits = meta.get("limits") if isinstance(meta.get("limits"), dict) else {}
     if not limits:
         return out
@@ -319,6 +328,31 @@ def _runaway(results, TAU: np.ndarray, lim: np.ndarray, out: list[list[dict[str,
                 )
 
 
+def _stiff_friction(results, names: list[str], out: list[list[dict[str, Any]]]) -> None:
+    """``stiff_friction`` warnings (see the module docstring), from ``meta["friction_step"]``."""
+    for b, r in enumerate(results):
+        ratios, dt = r.meta.get("friction_step"), r.meta.get("dt")
+        if not isinstance(ratios, list) or len(ratios) != len(names) or not dt:
+            continue
+        for j, ratio in enumerate(ratios):
+            if ratio > RK4_STABILITY:
+                rate = ratio / dt
+                out[b].append(
+                    {
+                        "kind": "stiff_friction",
+                        "joint": names[j],
+                        "ratio": float(ratio),
+                        "rate": float(rate),
+                        "dt": float(dt),
+                        "message": f"{names[j]}: the friction is stiffer than the step resolves: its slope over "
+                        f"the joint's inertia, {rate:.3g} 1/s, times dt = {dt:g} s is {ratio:.3g} > "
+                        f"{RK4_STABILITY:g} (RK4's stability limit): near zero velocity the step does not resolve "
+                        f"it and the run may depend on dt; check with dt <= {RK4_STABILITY / rate:.2g} s "
+                        "or a larger friction.smoothing",
+                    }
+                )
+
+
 def format_warnings(warnings: list[dict[str, Any]]) -> str:
     """One line per warning: ``warning [kind] message``."""
     return "\n".join(f"warning [{w['kind']}] {w['message']}" for w in warnings)
@@ -328,6 +362,7 @@ __all__ = [
     "CHATTER_RIPPLE",
     "DEFAULT_ERROR_TOL",
     "KINDS",
+    "RK4_STABILITY",
     "RUNAWAY_CLIPPED",
     "RUNAWAY_GROWTH",
     "batch_warnings",
