@@ -335,7 +335,6 @@ def simulate_batch(
     if log_idx[-1] != n_steps:
         log_idx = np.append(log_idx, n_steps)
     joint_friction = options.friction_of(nv)
-    friction = joint_friction  # type: ignore[assignment]
     friction_step = None if joint_friction is None else _friction_step(plant, joint_friction, Q0, dt)
 
     def diverged(ctrl, t, y, r, big):
@@ -351,7 +350,7 @@ def simulate_batch(
         XC0,
         options,
         limit,
-        friction,
+        joint_friction,
         rngs,
         log_idx,
         progress,

@@ -306,20 +306,25 @@ class ANFNFSMC(Controller):
         """``[â0, â1, â2] = [a0_init, a1_init, a2_init]`` (for each joint with ``adaptation = "per_joint"``
         or ``"torque"``), then the integral ``v = 0`` (with ``integral_rate > 0``)."""
         p = self.params
-        extra = self.nv if p.integral_rate > 0 and self.n_states else 0
+        extra = self._integral_states()
         bounds = [p.a0_init, p.a1_init, p.a2_init] * ((self.n_states - extra) // 3)
         return np.array(bounds + [0.0] * extra, dtype=float)
+
+    def _integral_states(self) -> int:
+        """How many of :attr:`n_states` are the integral ``v`` (after the bounds): one per joint with
+        ``integral_rate > 0``, none for a law without states (NFNFSMC)."""
+        return self.nv if self.params.integral_rate > 0 and self.n_states else 0
 
     def state_units(self) -> list[str]:
         """â0 + â1‖q‖ + â2‖q̇‖² is an acceleration bound: [rad/s²], [1/s²], [1/rad] (a torque bound
         with ``adaptation = "torque"``: [N·m], [N·m/rad], [N·m·s²/rad²])."""
-        extra = self.nv if self.params.integral_rate > 0 and self.n_states else 0
+        extra = self._integral_states()
         if self.params.adaptation == "torque":
             return ["N·m", "N·m/rad", "N·m·s²/rad²"] * self.nv + ["N·m"] * extra
         return ["rad/s²", "1/s²", "1/rad"] * ((self.n_states - extra) // 3) + ["rad/s²"] * extra
 
     def state_names(self) -> list[str]:
-        v = [f"v_{i + 1}" for i in range(self.nv)] if self.params.integral_rate > 0 else []
+        v = [f"v_{i + 1}" for i in range(self._integral_states())]
         if self.params.adaptation != "paper":
             return [f"a{k}_hat_{i + 1}" for i in range(self.nv) for k in range(3)] + v
         return ["a0_hat", "a1_hat", "a2_hat"] + v
