@@ -268,17 +268,25 @@ def test_interrupted_cli_leaves_old_or_complete_files(tmp_path, sig):
         str(out),
         "--no-progress",
     ]
-    t0 = time.monotonic()
-    assert subprocess.run(cmd, capture_output=True, timeout=300).returncode == 0
-    wall = time.monotonic() - t0
+    # The first run may compile (a cold numba cache); time a warm one, and keep the shortest
+    # run seen, so the signal lands inside a run however fast this machine is today.
+    wall = float("inf")
+    for _ in range(2):
+        t0 = time.monotonic()
+        assert subprocess.run(cmd, capture_output=True, timeout=300).returncode == 0
+        wall = min(wall, time.monotonic() - t0)
     rng = random.Random(1234 + int(sig))
-    kills = 0
-    for _ in range(8):
+    kills = tries = 0
+    while tries < 8 or (kills < 3 and tries < 30):
+        tries += 1
+        t0 = time.monotonic()
         p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         time.sleep(rng.uniform(0.05, 0.95) * wall)  # any moment of a run, writing included
         if p.poll() is None:
             p.send_signal(sig)
             kills += 1
+        else:
+            wall = min(wall, time.monotonic() - t0)
         p.wait(timeout=60)
         Result.load(out / "run.npz")
         json.loads((out / "metrics.json").read_text())
