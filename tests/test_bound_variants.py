@@ -141,8 +141,16 @@ def test_a_batch_refuses_mixed_adaptation_modes(plant, nominal):
         {"velocity_term": "off", "bound_cap": 5.0, "adaptation_rate": 10.0},
         {"adaptation": "torque", "adaptation_rate": 10.0, "boundary_layer": 1e-2, "integral_rate": 50.0},
         {"integral_rate": 20.0, "bound_cap": 5.0, "adaptation_rate": 10.0, "boundary_layer": 1e-2},
+        {
+            "adaptation": "torque",
+            "switching_on": "s",
+            "adaptation_rate": 10.0,
+            "boundary_layer": 1e-2,
+            "integral_rate": 50.0,
+        },
+        {"switching_on": "s", "adaptation_rate": 10.0, "boundary_layer": 1e-2},
     ],
-    ids=["torque", "capped_no_velocity_term", "torque_integral", "paper_integral"],
+    ids=["torque", "capped_no_velocity_term", "torque_integral", "paper_integral", "torque_on_s", "paper_on_s"],
 )
 def test_the_variants_on_the_loop_equal_the_reference_loop(params, panda):
     import reference_loop
@@ -163,3 +171,56 @@ def test_the_variants_on_the_loop_equal_the_reference_loop(params, panda):
     b = ftsmc.simulate(panda, ctrl, ref, q0, **kw)
     _same(a, b)
     assert reference_loop is not None and np.all(np.isfinite(b.q))
+
+
+def test_the_switching_term_on_s_reads_the_sliding_variable_per_joint(panda):
+    """switching_on = "s", adaptation = "torque": τ(x_c) − τ(0) = −[min(ρ_i, cap·τmax_i) s_i/(|s_i| + δ)]_i,
+    â0_i' = λ|s_i|; with δ = 0 the term is the one on s̄ (the same sign, each of magnitude ρ_i)."""
+    n, lam, delta, share = panda.nv, 10.0, 0.05, 0.5
+    q, dq, ref = _at(panda)
+    xc = np.abs(np.random.default_rng(4).standard_normal(3 * n)) * np.array([5.0, 1.0, 0.5] * n)
+    effort = np.array(panda.limits()["effort"], dtype=float)
+    rho = np.minimum(xc[0::3] + xc[1::3] * np.linalg.norm(q) + xc[2::3] * np.dot(dq, dq), share * effort)
+    kw = dict(adaptation="torque", adaptation_rate=lam, torque_cap=share)
+    on_s = ANFNFSMC(panda, switching_on="s", boundary_layer=delta, **kw)
+    tau, dxc, s = on_s.outputs(0.1, q, dq, ref, xc)
+    tau0, _, s0 = on_s.outputs(0.1, q, dq, ref, np.zeros(3 * n))
+    np.testing.assert_array_equal(s, s0)
+    np.testing.assert_allclose(dxc[0::3], lam * np.abs(s), rtol=1e-15)
+    np.testing.assert_allclose(tau - tau0, -rho * s / (np.abs(s) + delta), rtol=1e-9, atol=1e-9)
+    on_sbar = ANFNFSMC(panda, boundary_layer=delta, **kw)
+    tau_b, dxc_b, _ = on_sbar.outputs(0.1, q, dq, ref, xc)
+    assert np.all(dxc_b[0::3] < dxc[0::3])  # |s̄_i| = ϑ_i |s_i| < |s_i| here: the layer's gain on s̄ is smaller
+    hard = [ANFNFSMC(panda, switching_on=v, boundary_layer=0.0, **kw) for v in ("s", "sbar")]
+    np.testing.assert_allclose(
+        hard[0].outputs(0.1, q, dq, ref, xc)[0], hard[1].outputs(0.1, q, dq, ref, xc)[0], rtol=1e-12
+    )
+
+
+def test_the_papers_switching_term_on_s_is_an_acceleration_over_the_norm_of_s(plant, nominal):
+    """adaptation = "paper", switching_on = "s": τ(â) − τ(0) = −M0 ρ s/(‖s‖ + δ), â' = λ‖s‖(1, ‖q‖, ‖q̇‖²)."""
+    q, dq, ref = np.array([1.0, -0.3]), np.array([2.0, -1.5]), (np.array([0.8, 0.1]), np.array([0.5, 0.2]), np.zeros(2))
+    lam, delta = 3.0, 0.02
+    ctrl = ANFNFSMC(nominal, switching_on="s", adaptation_rate=lam, boundary_layer=delta)
+    a = np.array([2.0, 1.0, 0.5])
+    tau, dxc, s = ctrl.outputs(0.0, q, dq, ref, a)
+    tau0, _, _ = ctrl.outputs(0.0, q, dq, ref, np.zeros(3))
+    rho = a[0] + a[1] * np.linalg.norm(q) + a[2] * np.dot(dq, dq)
+    ns = np.linalg.norm(s)
+    np.testing.assert_allclose(tau - tau0, -nominal.mass_matrix(q) @ (rho * s / (ns + delta)), rtol=1e-9)
+    np.testing.assert_allclose(dxc, lam * ns * np.array([1.0, np.linalg.norm(q), np.dot(dq, dq)]), rtol=1e-12)
+
+
+def test_a_layer_on_s_leaves_a_smaller_offset_than_one_on_sbar(plant, nominal):
+    """A constant torque the law does not know and no integral: inside the boundary layer the switching
+    torque on s̄ = ϑ∘s is weaker (ϑ shrinks with g), so the offset it leaves is larger than on s."""
+    kw = dict(T=6.0, dt=1e-3, disturbance={"kind": "step", "amplitude": [8.0, -5.0], "t0": 0.0, "duration": 10.0})
+    gains = dict(adaptation="torque", adaptation_rate=1e-9, a0_init=20.0, boundary_layer=0.01)  # ρ_i = 20 N·m
+    late = {}
+    for on in ("sbar", "s"):
+        r = ftsmc.simulate(
+            plant, ANFNFSMC(nominal, switching_on=on, **gains), ftsmc.PaperExponential(), [1.0, 0.0], **kw
+        )
+        k = r.t >= 4.0
+        late[on] = float(np.sqrt((r.e[k] ** 2).mean()))
+    assert late["s"] < late["sbar"] / 2.5  # 8.0e-4 against 2.6e-3 rad

@@ -139,7 +139,10 @@ def test_pareto_front():
 # ----------------------------------------------------------------------------- tunes
 def test_a_tune_holds_what_the_law_asks_unless_told_otherwise():
     # ANFNFSMC asks for its torque-unit bound (the paper's winds up under the motors' limits)
-    assert tn.reference_params("anfnfsmc") == {"adaptation_rate": 10.0, "adaptation": "torque"}
+    assert tn.reference_params("anfnfsmc") == {"adaptation_rate": 10.0, "adaptation": "torque", "switching_on": "s"}
+    # the variant is held as a whole: fixing one of its fields holds none of it (the paper's law)
+    assert tn.reference_params("anfnfsmc", {"adaptation": "paper"}) == {"adaptation_rate": 10.0}
+    assert tn.reference_params("anfnfsmc", {"alpha1": 2.0})["switching_on"] == "s"
     assert tn.reference_params("nfnfsmc") == {} and tn.reference_params("controller1") == {}
     assert "adaptation" not in {d.name for d in tn.search_space("anfnfsmc")}  # held, never searched
 
@@ -431,7 +434,9 @@ def test_a_tune_goes_to_compares_folder_for_its_reference_gains(tmp_path, monkey
         main(["tune", "--arm", "two_link", "--controller", "anfnfsmc", *tiny, *extra])
     root = tmp_path / "results" / "tune"
     assert load_params_file(root / "two_link" / "anfnfsmc-torque" / "best.toml")[1]["adaptation"] == "torque"
-    assert load_params_file(root / "two_link" / "anfnfsmc-paper" / "best.toml")[1]["adaptation"] == "paper"
+    paper = load_params_file(root / "two_link" / "anfnfsmc-paper" / "best.toml")[1]
+    assert paper["adaptation"] == "paper" and paper.get("switching_on", "sbar") == "sbar"
+    assert load_params_file(root / "two_link" / "anfnfsmc-torque" / "best.toml")[1]["switching_on"] == "s"
     per_arm, missing = cmp.tuned_gains(root, ["two_link"], cmp.GAINS)
     assert per_arm["two_link"]["ANFNFSMC (torque) (tuned)"][1]["adaptation"] == "torque"
     assert per_arm["two_link"]["ANFNFSMC (paper) (tuned)"][1]["adaptation"] == "paper"

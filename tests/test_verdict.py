@@ -1,6 +1,7 @@
 """Trust what a run says: physically impossible models refused on load, causes of failures named,
 URDF limits used and checked, and every run's verdict (warnings) in data and on screen."""
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -321,3 +322,45 @@ def test_friction_stiffer_than_the_step_is_flagged_with_its_rate(plant, nominal)
     assert rate.max() * dt < RK4_STABILITY
     fine = simulate(plant, ANFNFSMC(nominal), PaperExponential(), q0, T=100 * dt, dt=dt, friction=fr)
     assert not [w for w in fine.warnings if w["kind"] == "stiff_friction"]
+
+
+def test_a_loop_stiffer_than_the_step_is_flagged_unresolved_and_not_at_a_step_that_resolves_it():
+    """unresolved_step: a stiff PD on the xArm7's light wrist (M77 ≈ 1.4e-4 kg·m², ω = √(K/M) ≈ 2.7e3
+    rad/s) held by the motors' limits: at dt = 1e-3 the logged velocity is not the rate of the angle,
+    at 1e-5 it is; a hand-made run whose velocity is the angle's derivative is not flagged, one whose
+    velocity is off is, with the figures; judged again from a saved run."""
+    from ftsmc.verdict import UNRESOLVED_SHARE, run_warnings
+
+    plant = ftsmc.load_robot("xarm7")
+    n, eff = plant.nv, np.array(plant.limits()["effort"], dtype=float)
+
+    def law(t, q, dq, ref):
+        return np.clip(-1e3 * (q - ref[0]) - 0.5 * (dq - ref[1]), -eff, eff)
+
+    ref = ftsmc.reference_from_dict({"kind": "sinusoid", "offset": [0.0] * n, "amplitude": [0.2] * n, "frequency": 0.4})
+    coarse = simulate(plant, law, ref, [0.05] * n, T=0.1, dt=1e-3, torque_limit="urdf")
+    (w,) = [w for w in coarse.warnings if w["kind"] == "unresolved_step"]
+    assert w["joint"] == "joint7" and w["mismatch"] > UNRESOLVED_SHARE * w["velocity"] and w["dt"] == 1e-3
+    assert "the step does not resolve the closed loop" in w["message"] and "smaller dt (now 0.001 s)" in w["message"]
+    assert run_warnings(coarse) == coarse.warnings
+    fine = simulate(plant, law, ref, [0.05] * n, T=0.1, dt=1e-5, torque_limit="urdf")
+    assert not [w for w in fine.warnings if w["kind"] == "unresolved_step"]
+    # the check itself on hand-made logs: q = sin(ωt) with q̇ its derivative, then q̇ off by a constant
+    t = np.linspace(0.0, 1.0, 1001)
+    good = ftsmc.Result(
+        t=t,
+        q=np.sin(5 * t)[:, None],
+        dq=5 * np.cos(5 * t)[:, None],
+        qd=np.zeros((t.size, 1)),
+        dqd=np.zeros((t.size, 1)),
+        e=np.sin(5 * t)[:, None],
+        de=5 * np.cos(5 * t)[:, None],
+        s=np.zeros((t.size, 1)),
+        tau=np.zeros((t.size, 1)),
+        xc=np.zeros((t.size, 0)),
+        meta={"log_every": 1, "dt": 1e-3},
+    )
+    assert not [w for w in run_warnings(good) if w["kind"] == "unresolved_step"]
+    bad = dataclasses.replace(good, dq=good.dq + 10.0)
+    (w,) = [w for w in run_warnings(bad) if w["kind"] == "unresolved_step"]
+    assert w["mismatch"] == pytest.approx(10.0, rel=1e-6)

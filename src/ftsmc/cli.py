@@ -1048,7 +1048,7 @@ def _cmd_tune(args) -> int:
     cases = _split(args.cases) or (own_cases or None)
     heldout = _split(args.heldout) or (own_held or None)
     # the folder of compare's label for these reference gains (ANFNFSMC's tune default: "ANFNFSMC (torque)")
-    label = cmp.gains_label(args.controller, {**reference_params(args.controller), **dict(args.fix)})
+    label = cmp.gains_label(args.controller, {**reference_params(args.controller, dict(args.fix)), **dict(args.fix)})
     out = Path(args.out) if args.out else cmp.tune_dir("results/tune", args.arm, label)
     kw = dict(
         budget=args.budget,

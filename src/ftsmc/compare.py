@@ -41,8 +41,9 @@ ARMS = ("two_link", "ur5", "panda", "xarm7")
 GAINS: dict[str, tuple[str, dict[str, Any]]] = {
     "ANFNFSMC (paper)": ("anfnfsmc", {"adaptation_rate": 10.0}),
     "ANFNFSMC (per joint)": ("anfnfsmc", {"adaptation_rate": 10.0, "adaptation": "per_joint"}),
-    # the per-joint bound in N·m capped at each motor (what ftsmc tune holds for ANFNFSMC by default)
-    "ANFNFSMC (torque)": ("anfnfsmc", {"adaptation_rate": 10.0, "adaptation": "torque"}),
+    # the per-joint bound in N·m capped at each motor, its switching term on s (what ftsmc tune holds for
+    # ANFNFSMC by default)
+    "ANFNFSMC (torque)": ("anfnfsmc", {"adaptation_rate": 10.0, "adaptation": "torque", "switching_on": "s"}),
     "NFNFSMC": ("nfnfsmc", {}),
     "Controller 1": ("controller1", {}),
     "Controller 2": ("controller2", {}),
@@ -330,20 +331,24 @@ LIMIT_WARNINGS = ("effort_limit", "torque_saturated", "position_limit", "velocit
 def cell(r: dict[str, Any]) -> str:
     """A table cell of a row: its late RMS error [rad]; ``flails`` above :data:`FLAIL_RAD` (the
     figure of a run thrashing at its limits is chaotic, not a measurement), ``saturated`` where the
-    torque sat at its limit for more than :data:`SATURATED_SHARE` of the run; ``×`` a failed run; a
-    trailing ``!`` a run that broke or sat at a limit (:data:`LIMIT_WARNINGS`), ``~`` one that chatters."""
+    torque sat at its limit for more than :data:`SATURATED_SHARE` of the run, ``unresolved`` where the
+    step did not resolve the closed loop (the verdict's ``unresolved_step``: the figure is the
+    integrator's); ``×`` a failed run; a trailing ``!`` a run that broke or sat at a limit
+    (:data:`LIMIT_WARNINGS`), ``~`` one that chatters."""
     if r["status"] != "ok":
         return "×"
     v = r["rms_error_late_rad"] if "rms_error_late_rad" in r else r.get("rms_error_late")  # a table's or a sweep's row
     sat = r.get("saturated_share")
+    warned = r.get("warnings") or ""
     text = (
         "flails"
         if v is None or not v <= FLAIL_RAD
         else "saturated"
         if sat is not None and sat > SATURATED_SHARE
+        else "unresolved"
+        if "unresolved_step" in warned
         else f"{v:.2e}"
     )
-    warned = r.get("warnings") or ""
     return text + (" !" if any(k in warned for k in LIMIT_WARNINGS) else "") + (" ~" if "chattering" in warned else "")
 
 
@@ -367,7 +372,8 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     lines += [
         f"`flails`: late RMS error above {FLAIL_RAD:g} rad (the run thrashes; its figure is not a "
         f"measurement); `saturated`: the torque sat at its limit for more than {100 * SATURATED_SHARE:g} % of "
-        "the run (its error is the clipping's, chaotic in the inputs); `×`: the run failed; `!`: a torque, position "
+        "the run (its error is the clipping's, chaotic in the inputs); `unresolved`: the RK4 step did not resolve "
+        "the closed loop (its figure is the integrator's); `×`: the run failed; `!`: a torque, position "
         "or speed limit was reached or broken, "
         "or an adaptive gain ran away; `~`: the torque chatters (`ftsmc.verdict`).",
         "",

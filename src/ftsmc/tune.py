@@ -26,7 +26,10 @@ that tracks nine cases and lets one drift is worse than one that tracks all ten 
   clip the torque at the URDF limits; sitting at the limit after the start-up transient breaks it);
 - chattering: the worst joint's torque variation per second over the second half
   (:mod:`ftsmc.metrics`) at most ``chattering_factor`` (default 3) times that of the reference
-  gains in the same case.
+  gains in the same case;
+- a resolved run: the verdict's ``unresolved_step`` (the logged velocity of a joint is not the rate
+  of its angle, :mod:`ftsmc.verdict`) makes the case's figures the integrator's, not the gains';
+  gains that only track through an artefact of the step are not gains for the arm.
 
 An infeasible candidate is scored :math:`1 + \max(J, 0) + \sum v`, its violations :math:`v`
 (how far over each limit, in decades or shares) summed, so every infeasible candidate ranks below
@@ -34,7 +37,8 @@ every feasible one (:math:`J \le 0` there) and the search still sees which is cl
 
 The **reference gains** are the benchmark's gain rule for the law (:data:`ftsmc.compare.GAINS`:
 the paper's gains, adaptation rate 10), or the law's defaults, with what the law asks a tune to hold
-(``Params.tune_defaults``: ANFNFSMC's per-joint bound in N·m, ``adaptation = "torque"``; ``fixed``
+(``Params.tune_defaults``: ANFNFSMC's per-joint bound in N·m, ``adaptation = "torque"``, its switching
+term on ``s``, ``switching_on = "s"``; ``fixed``
 overrides it); they are the first candidate.
 
 **Search**: the law's declared search intervals (``param(..., search=(lo, hi))``, on a log
@@ -94,11 +98,16 @@ class Dimension:
         return dataclasses.asdict(self)
 
 
-def reference_params(kind: str) -> dict[str, Any]:
+def reference_params(kind: str, fixed: dict[str, Any] | None = None) -> dict[str, Any]:
     """The reference gains of law ``kind``: the benchmark's gain rule (its first entry of that kind in
     :data:`ftsmc.compare.GAINS`), else the law's defaults (an empty override), with what the law asks a
-    tune to hold (its ``Params.tune_defaults``: ANFNFSMC's ``adaptation = "torque"``)."""
+    tune to hold (its ``Params.tune_defaults``: ANFNFSMC's ``adaptation = "torque"``, ``switching_on = "s"``).
+    That variant is held as a whole: where ``fixed`` names any of its fields, none of it is held (the
+    others keep the law's defaults unless ``fixed`` names them too: ``adaptation = "paper"`` alone is the
+    paper's law)."""
     held = dict(CONTROLLERS[kind].Params.tune_defaults) if kind in CONTROLLERS else {}
+    if set(held) & set(fixed or {}):
+        held = {}
     for k, params in cmp.GAINS.values():
         if k == kind:
             return {**params, **held}
@@ -273,6 +282,12 @@ def judge(
         if rms > cmp.FLAIL_RAD:
             viol += 1.0 + math.log10(rms / cmp.FLAIL_RAD)
             why.append(f"{names[k]}: flails, late RMS error {rms:.3g} rad > {cmp.FLAIL_RAD:g} rad")
+        unresolved = sorted(
+            w.split(":", 1)[1] for w in str(r.get("warnings") or "").split("; ") if w.startswith("unresolved_step:")
+        )
+        if unresolved:  # its figures are the integrator's: not a measurement of the gains
+            viol += 1.0
+            why.append(f"{names[k]}: the step does not resolve the closed loop ({', '.join(unresolved)})")
         ratio = r.get("effort_ratio_late")
         if ratio is not None:
             effort.append(float(ratio))
@@ -441,7 +456,7 @@ def tune(
         raise ParameterError("heldout", "name cases the search does not use (held out)", both)
     fixed, sens_fixed = _split(dict(fixed or {}))
     space, sens_space = _split(dict(space or {}))
-    ref_params = {**(reference_params(controller) if reference is None else dict(reference)), **fixed}
+    ref_params = {**(reference_params(controller, fixed) if reference is None else dict(reference)), **fixed}
     P = CONTROLLERS[controller].Params
     try:
         ref_obj = P(**ref_params)
@@ -849,7 +864,7 @@ def report_table(result: TuneResult) -> str:
     lines += [
         "",
         "Cells as in `ftsmc compare`: `flails` above 1 rad, `saturated` at the torque limit more than half "
-        "the run, `×` failed, `!` a limit reached (or an adaptive gain ran away), `~` chattering.",
+        "the run, `unresolved` the step did not resolve the closed loop, `×` failed, `!` a limit reached (or an adaptive gain ran away), `~` chattering.",
         "",
     ]
     return "\n".join(lines)

@@ -28,6 +28,14 @@ Each warning is a plain dict with at least ``kind``, ``joint`` (where it applies
   ``(M⁻¹(q0))_ii`` times ``dt`` exceeds :data:`RK4_STABILITY`, RK4's stability limit on the real axis:
   near zero velocity the step does not resolve the friction, and the run may depend on the step
   (``ratio``, ``rate`` [1/s], ``dt`` [s]).
+- ``unresolved_step``: the logged velocity of a joint is not the rate of its logged angle: over the
+  run, the RMS of ``(q_{k+1} − q_k)/h − (q̇_k + q̇_{k+1})/2`` (each step's mean velocity against the
+  trapezoid of the velocities at its ends) exceeds :data:`UNRESOLVED_SHARE` of the RMS velocity (and
+  :data:`UNRESOLVED_FLOOR`). For a motion the step resolves the two agree to ``(ωh)²/8``; a closed loop
+  stiffer than RK4 at this ``dt`` resolves (a gain beyond the step's stability region, bounded by a
+  saturation) can settle in a state whose velocity at the steps' starts says nothing of the motion,
+  and the run's figures are the integrator's, not the arm's (``mismatch`` [rad/s], ``velocity``
+  [rad/s], ``dt`` [s]). Checked on runs logged at every step (``log_every = 1``).
 
 Limits are checked on the logged samples (every step unless ``log_every`` > 1). They come from
 ``Result.meta["limits"]``, written by the simulator from the plant, so a saved run is judged
@@ -53,6 +61,7 @@ KINDS = (
     "chattering",
     "adaptive_runaway",
     "stiff_friction",
+    "unresolved_step",
 )
 #: ``chattering``: the least RMS ripple above the cutoff, as a share of the joint's late peak torque
 CHATTER_RIPPLE = 0.02
@@ -61,6 +70,10 @@ RUNAWAY_GROWTH = 100.0
 RUNAWAY_CLIPPED = 0.05
 #: ``stiff_friction``: where RK4's stability region meets the negative real axis (λ dt ≈ −2.785)
 RK4_STABILITY = 2.785
+#: ``unresolved_step``: the least mismatch, as a share of the RMS velocity (a sine sampled at ω h ≈ 1.7
+#: reaches it), and in rad/s
+UNRESOLVED_SHARE = 0.25
+UNRESOLVED_FLOOR = 1e-3
 
 
 def _names(result) -> list[str]:
@@ -194,6 +207,7 @@ def _warnings(results, error_tol: float) -> list[list[dict[str, Any]]]:
         _runaway(results, TAU, lim, out)
     _chattering(results, names, out)
     _stiff_friction(results, names, out)
+    _unresolved(results, names, out)
     limits = meta.get("limits") if isinstance(meta.get("limits"), dict) else {}
     if not limits:
         return out
@@ -351,6 +365,36 @@ def _stiff_friction(results, names: list[str], out: list[list[dict[str, Any]]]) 
                         "or a larger friction.smoothing",
                     }
                 )
+
+
+def _unresolved(results, names: list[str], out: list[list[dict[str, Any]]]) -> None:
+    """``unresolved_step`` warnings (see the module docstring)."""
+    first = results[0]
+    t = np.asarray(first.t)
+    if len(t) < 3 or first.meta.get("log_every", 1) != 1:
+        return
+    h = np.diff(t)[None, :, None]
+    Q = first.q[None] if len(results) == 1 else np.stack([r.q for r in results])
+    V = first.dq[None] if len(results) == 1 else np.stack([r.dq for r in results])
+    trap = 0.5 * (V[:, 1:] + V[:, :-1])
+    mismatch = np.sqrt(_over_time(np.mean, (np.diff(Q, axis=1) / h - trap) ** 2))
+    velocity = np.sqrt(_over_time(np.mean, trap * trap))
+    flagged = (mismatch > UNRESOLVED_SHARE * velocity) & (mismatch > UNRESOLVED_FLOOR)
+    for b, j in zip(*np.nonzero(flagged)) if flagged.any() else ():
+        dt = results[b].meta.get("dt")
+        out[b].append(
+            {
+                "kind": "unresolved_step",
+                "joint": names[j],
+                "mismatch": float(mismatch[b, j]),
+                "velocity": float(velocity[b, j]),
+                "dt": None if dt is None else float(dt),
+                "message": f"{names[j]}: the step does not resolve the closed loop: the logged velocity is off "
+                f"the rate of the logged angle by {mismatch[b, j]:.3g} rad/s RMS (the velocity's RMS "
+                f"{velocity[b, j]:.3g} rad/s); the run's figures are the integrator's, not the arm's: use a "
+                f"smaller dt{'' if dt is None else f' (now {float(dt):g} s)'} or softer gains",
+            }
+        )
 
 
 def format_warnings(warnings: list[dict[str, Any]]) -> str:

@@ -52,6 +52,13 @@ class ANFNFSMCParams(Params):
             or constant uncertainty, which the boundary layer alone leaves as an offset); ``v`` is held
             at ``torque_cap`` times each motor's limit (``adaptation = "torque"``, [N·m]) or at
             ``bound_cap`` (otherwise, [rad/s²]; no hold where that is 0). 0 (default, the paper's): none.
+        switching_on: what the switching term and the adaptation read: ``"sbar"`` (default, the
+            paper's) ``s̄ = ϑ∘s``; ``"s"`` (not in the paper) the sliding variable itself: ``ρ s/(‖s‖ + δ)``
+            and ``â' = λ‖s‖(…)`` (per joint ``ρ_i s_i/(|s_i| + δ)``, ``â_i' = λ|s_i|(…)``). Per joint
+            both have the sign of ``s_i`` where ``ϑ_i > 0``, so with ``δ = 0`` the per-joint switching
+            term is the same; inside a boundary layer the gain on ``s̄_i`` vanishes with
+            ``ϑ_i ∝ |g_i|^(1/η1 − 1)`` near ``g = 0``, where tracking happens, the gain on ``s_i`` does
+            not (a layer ``δ`` in rad; see ``docs/method.md``).
     """
 
     alpha1: float = gain(1.0, search=(0.1, 30.0))
@@ -82,11 +89,12 @@ class ANFNFSMCParams(Params):
     torque_cap: float = param(1.0, 0.0, 10.0)
     #: κ of the switching term's integral ``v' = κ u_sw`` (0: none, the paper's)
     integral_rate: float = gain(0.0, lo_open=False, search=(0.1, 1000.0))
+    switching_on: str = choice("sbar", ("sbar", "s"))
 
     #: a tune holds the per-joint bound in torque units, capped at each motor: under the torque limits of
     #: a real arm the paper's one bound in rad/s² winds up while the torque is clipped (Section 5.3's
     #: saturation remark; docs/tune.md: 300 trials found no Panda gains within the limits with it)
-    tune_defaults = {"adaptation": "torque"}
+    tune_defaults = {"adaptation": "torque", "switching_on": "s"}
 
     #: for ``η1 = r1`` and for ``η1 = φ1``, what the kernel needs of η1 alone: ``1/η1``,
     #: ``β = c1^(-1/η1)``, ``η1/β`` and ``β/η1``
@@ -116,6 +124,7 @@ TORQUE = float(dict(ANFNFSMCParams._choices())["adaptation"].index("torque"))
 #: where the kernel finds the joints' motor limits (:meth:`ANFNFSMC.joint_values`): after the vector
 EFFORT = len(ANFNFSMCParams().vector())
 VELOCITY_OFF = float(dict(ANFNFSMCParams._choices())["velocity_term"].index("off"))
+ON_S = float(dict(ANFNFSMCParams._choices())["switching_on"].index("s"))
 
 
 @njit(**JIT, inline="always")
@@ -207,6 +216,12 @@ def anfnfsmc_kernel(t, y, r, p, m, out):
     n = r.shape[1]
     sbar = stack_empty(n)
     nsb, nq, ndq2 = nfnfsm_core(y, r, p, out, sbar, P.inv_r1, P.inv_phi1)
+    if p[P.switching_on] == ON_S:  # the switching term and the adaptation read s itself (in place of s̄)
+        ns2 = 0.0
+        for i in range(n):
+            sbar[i] = out[n + i]
+            ns2 += sbar[i] * sbar[i]
+        nsb = math.sqrt(ns2)
     c = 2 * n  # x_c = y[2n:]
     lam, delta, cap = p[P.adaptation_rate], p[P.boundary_layer], p[P.bound_cap]
     if p[P.velocity_term] == VELOCITY_OFF:
