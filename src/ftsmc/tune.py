@@ -864,7 +864,8 @@ def report_table(result: TuneResult) -> str:
     lines += [
         "",
         "Cells as in `ftsmc compare`: `flails` above 1 rad, `saturated` at the torque limit more than half "
-        "the run, `unresolved` the step did not resolve the closed loop, `×` failed, `!` a limit reached (or an adaptive gain ran away), `~` chattering.",
+        "the run, `unresolved` the step did not resolve the closed loop, `×` failed, `!` a limit reached (or an "
+        "adaptive gain ran away), `~` chattering.",
         "",
     ]
     return "\n".join(lines)

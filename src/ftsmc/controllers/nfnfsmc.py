@@ -12,7 +12,8 @@ from .base import gain
 @dataclass(frozen=True)
 class NFNFSMCParams(ANFNFSMCParams):
     """The ANFNFSMC's parameters (its adaptive law's unused: ``adaptation_rate``, ``adaptation``,
-    ``a*_init``, ``bound_cap``, ``velocity_term``, ``torque_cap``, ``integral_rate``, ``switching_on``) plus the fixed bound.
+    ``a*_init``, ``bound_cap``, ``velocity_term``, ``torque_cap``, ``integral_rate``, ``switching_on``) plus
+    the fixed bound.
 
     Args:
         b0, b1, b2: ``ρ = b0 + b1‖q‖ + b2‖q̇‖²`` ≥ 0, the known bound of the lumped
