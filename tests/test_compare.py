@@ -34,6 +34,28 @@ def test_one_gain_rule_for_every_arm_and_case():
         cmp.scenarios(["two_link"], ["windy"])
 
 
+def test_the_friction_cases_are_smoothed_where_the_step_would_not_resolve_them():
+    """The friction's smoothing is 0.01 rad/s, or wider where a joint needs it for RK4 at compare's step:
+    each joint's slope over its inertia times dt at most half of RK4's limit (0.9 of it where the viscous
+    part takes half), the verdict's stiff_friction silent; the xArm7's wrist (1.4e-4 kg·m²) needs it,
+    the two-link arm does not."""
+    from ftsmc.verdict import RK4_STABILITY
+
+    for arm, widened in (("two_link", False), ("xarm7", True)):
+        for case in ("friction", "friction + ZOH 1 kHz"):
+            (s,) = cmp.scenarios([arm], [case], {"ct": ("computed_torque", {})})
+            sm = s.friction["smoothing"]
+            assert sm >= cmp.FRICTION_SMOOTHING
+            r = s.replace(T=10 * s.dt).run()
+            ratio = np.array(r.meta["friction_step"])
+            assert ratio.max() <= 0.9 * RK4_STABILITY * (1 + 1e-9)
+            assert not [w for w in r.warnings if w["kind"] == "stiff_friction"]
+            if case == "friction":
+                assert (sm > cmp.FRICTION_SMOOTHING) == widened
+                if widened:  # the joint that asked for it sits at the bound
+                    assert ratio.max() == pytest.approx(0.5 * RK4_STABILITY, rel=1e-9)
+
+
 def test_compare_writes_a_table_and_figures_from_its_runs(tmp_path):
     plugin = str(ROOT / "examples" / "slotine_li.py")
     ftsmc.controllers.load_plugin(plugin)

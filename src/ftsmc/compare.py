@@ -73,10 +73,34 @@ def torque_scale(robot) -> list[float]:
     return [float(e) if e is not None and 0 < e < 1e5 else DEFAULT_TORQUE_SCALE for e in robot.limits()["effort"]]
 
 
-def _cases(tau: list[float], T: float = 3.0) -> dict[str, dict[str, Any]]:
+def friction_smoothing(viscous: Any, coulomb: Any, inv_inertia: Any, dt: float) -> float:
+    """The friction cases' ``smoothing`` [rad/s]: :data:`FRICTION_SMOOTHING`, or wider where a joint
+    needs it for the RK4 step to resolve the friction: its steepest slope over the joint's inertia,
+    ``(viscous + coulomb/smoothing) (M⁻¹)_ii dt``, at most half of RK4's stability limit (at most
+    0.9 of it where the viscous part alone takes half; the verdict's ``stiff_friction``: a light wrist
+    otherwise makes the case the integrator's, not the law's). ``inv_inertia`` is ``(M⁻¹(q0))_ii``
+    per joint."""
+    from .verdict import RK4_STABILITY
+
+    need = FRICTION_SMOOTHING
+    for v, c, m in zip(np.asarray(viscous, float), np.asarray(coulomb, float), np.asarray(inv_inertia, float)):
+        share = 0.5 if v * m * dt < 0.5 * RK4_STABILITY else 0.9
+        room = share * RK4_STABILITY / (m * dt) - v  # what the Coulomb slope may take
+        if c > 0 and room > 0:
+            need = max(need, c / room)
+    return float(need)
+
+
+#: the friction cases' smoothing where the step resolves it [rad/s] (see :func:`friction_smoothing`)
+FRICTION_SMOOTHING = 0.01
+
+
+def _cases(tau: list[float], T: float = 3.0, smoothing: Any = FRICTION_SMOOTHING) -> dict[str, dict[str, Any]]:
     """Scenario changes per case, for joints of torque scale ``tau`` [N·m] and a horizon ``T`` [s]
-    (the impact comes at 0.4 T)."""
+    (the impact comes at 0.4 T); ``smoothing(viscous, coulomb)`` the friction's smoothing [rad/s] (a
+    number: the same for any friction)."""
     t = np.asarray(tau)
+    sm = smoothing if callable(smoothing) else (lambda v, c: smoothing)
     return {
         "nominal": {},
         "mass +15 %, 1 kg payload": {"mass_scale": 1.15, "payload": 1.0},
@@ -88,7 +112,13 @@ def _cases(tau: list[float], T: float = 3.0) -> dict[str, dict[str, Any]]:
         "random 3 %, 5 Hz": {
             "disturbance": {"kind": "random", "std": (0.03 * t).tolist(), "bandwidth": 5.0, "seed": 1}
         },
-        "friction": {"friction": {"viscous": (0.01 * t).tolist(), "coulomb": (0.02 * t).tolist(), "smoothing": 0.01}},
+        "friction": {
+            "friction": {
+                "viscous": (0.01 * t).tolist(),
+                "coulomb": (0.02 * t).tolist(),
+                "smoothing": sm(0.01 * t, 0.02 * t),
+            }
+        },
         "noise": {"noise_std": [1e-4, 1e-3]},
         "ZOH 1 kHz": {"control_period": 1e-3},
         "delay 2 ms": {"control_period": 1e-3, "delay": 2},
@@ -99,10 +129,13 @@ def _cases(tau: list[float], T: float = 3.0) -> dict[str, dict[str, Any]]:
 CASES = tuple(_cases([1.0]))
 
 
-def _heldout_cases(tau: list[float], T: float, home: list[float]) -> dict[str, dict[str, Any]]:
+def _heldout_cases(
+    tau: list[float], T: float, home: list[float], smoothing: Any = FRICTION_SMOOTHING
+) -> dict[str, dict[str, Any]]:
     """Cases that no tuning sees (``ftsmc tune`` validates on them): other amplitudes, frequencies,
     instants and seeds than :func:`_cases`, a faster reference and combinations of changes."""
     t = np.asarray(tau)
+    sm = smoothing if callable(smoothing) else (lambda v, c: smoothing)
     n = len(home)
     return {
         "sinusoid 8 %, 2.5 Hz": {
@@ -120,7 +153,11 @@ def _heldout_cases(tau: list[float], T: float, home: list[float]) -> dict[str, d
         },
         "friction + ZOH 1 kHz": {
             "control_period": 1e-3,
-            "friction": {"viscous": (0.02 * t).tolist(), "coulomb": (0.01 * t).tolist(), "smoothing": 0.01},
+            "friction": {
+                "viscous": (0.02 * t).tolist(),
+                "coulomb": (0.01 * t).tolist(),
+                "smoothing": sm(0.02 * t, 0.01 * t),
+            },
         },
     }
 
@@ -193,10 +230,13 @@ def scenarios(
             reference={"kind": "sinusoid", "offset": home, "amplitude": [0.2] * n, "frequency": [0.4] * n},
             plugins=list(plugins),
         )
+        q0 = np.array(base["q0"])
+        inv_m = np.diag(np.linalg.inv(robot.mass_matrix(q0)))  # at the runs' start, as the verdict judges it
+        smoothing = lambda v, c, inv_m=inv_m: friction_smoothing(v, c, inv_m, dt)  # noqa: E731
         table = {
-            **_cases(torque_scale(robot), T),
+            **_cases(torque_scale(robot), T, smoothing),
             **_sensing_cases(),
-            **_heldout_cases(torque_scale(robot), T, home),
+            **_heldout_cases(torque_scale(robot), T, home, smoothing),
             **custom,
         }
         mine = {**controllers, **(per_arm or {}).get(arm, {})}

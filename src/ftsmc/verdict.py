@@ -29,7 +29,7 @@ Each warning is a plain dict with at least ``kind``, ``joint`` (where it applies
   near zero velocity the step does not resolve the friction, and the run may depend on the step
   (``ratio``, ``rate`` [1/s], ``dt`` [s]).
 - ``unresolved_step``: the logged velocity of a joint is not the rate of its logged angle: over the
-  run, the RMS of ``(q_{k+1} − q_k)/h − (q̇_k + q̇_{k+1})/2`` (each step's mean velocity against the
+  second half of the run (what the late figures measure; a start-up transient is not judged), the RMS of ``(q_{k+1} − q_k)/h − (q̇_k + q̇_{k+1})/2`` (each step's mean velocity against the
   trapezoid of the velocities at its ends) exceeds :data:`UNRESOLVED_SHARE` of the RMS velocity (and
   :data:`UNRESOLVED_FLOOR`). For a motion the step resolves the two agree to ``(ωh)²/8``; a closed loop
   stiffer than RK4 at this ``dt`` resolves (a gain beyond the step's stability region, bounded by a
@@ -371,11 +371,12 @@ def _unresolved(results, names: list[str], out: list[list[dict[str, Any]]]) -> N
     """``unresolved_step`` warnings (see the module docstring)."""
     first = results[0]
     t = np.asarray(first.t)
-    if len(t) < 3 or first.meta.get("log_every", 1) != 1:
+    k0 = late_start(t)
+    if len(t) - k0 < 3 or first.meta.get("log_every", 1) != 1:
         return
-    h = np.diff(t)[None, :, None]
-    Q = first.q[None] if len(results) == 1 else np.stack([r.q for r in results])
-    V = first.dq[None] if len(results) == 1 else np.stack([r.dq for r in results])
+    h = np.diff(t[k0:])[None, :, None]
+    Q = first.q[None, k0:] if len(results) == 1 else np.stack([r.q[k0:] for r in results])
+    V = first.dq[None, k0:] if len(results) == 1 else np.stack([r.dq[k0:] for r in results])
     trap = 0.5 * (V[:, 1:] + V[:, :-1])
     mismatch = np.sqrt(_over_time(np.mean, (np.diff(Q, axis=1) / h - trap) ** 2))
     velocity = np.sqrt(_over_time(np.mean, trap * trap))
@@ -389,8 +390,8 @@ def _unresolved(results, names: list[str], out: list[list[dict[str, Any]]]) -> N
                 "mismatch": float(mismatch[b, j]),
                 "velocity": float(velocity[b, j]),
                 "dt": None if dt is None else float(dt),
-                "message": f"{names[j]}: the step does not resolve the closed loop: the logged velocity is off "
-                f"the rate of the logged angle by {mismatch[b, j]:.3g} rad/s RMS (the velocity's RMS "
+                "message": f"{names[j]}: the step does not resolve the closed loop: over the second half the "
+                f"logged velocity is off the rate of the logged angle by {mismatch[b, j]:.3g} rad/s RMS (the velocity's RMS "
                 f"{velocity[b, j]:.3g} rad/s); the run's figures are the integrator's, not the arm's: use a "
                 f"smaller dt{'' if dt is None else f' (now {float(dt):g} s)'} or softer gains",
             }
