@@ -440,3 +440,16 @@ def test_a_tune_goes_to_compares_folder_for_its_reference_gains(tmp_path, monkey
     per_arm, missing = cmp.tuned_gains(root, ["two_link"], cmp.GAINS)
     assert per_arm["two_link"]["ANFNFSMC (torque) (tuned)"][1]["adaptation"] == "torque"
     assert per_arm["two_link"]["ANFNFSMC (paper) (tuned)"][1]["adaptation"] == "paper"
+
+
+def test_the_tune_keeps_the_finalist_best_at_the_validation_step(tmp_path, monkeypatch):
+    """The search's best few are run on the search cases at validate_dt; the one that is best there is
+    the tune's, never worse there than the search's best alone (FINALISTS = 1, the same study)."""
+    kw = dict(TINY, budget=12, startup=6, workers=1)
+    one = tn.tune("anfnfsmc", "two_link", tmp_path / "t", **kw)
+    assert one.finalists == 5 and 1 <= one.search_rank <= 5 and one.trial >= 0
+    assert f"(trial {one.trial}, the search's " in (tmp_path / "t" / "report.md").read_text()
+    monkeypatch.setattr(tn, "FINALISTS", 1)
+    alone = tn.tune("anfnfsmc", "two_link", tmp_path / "t", **kw)  # the same folder: the study resumes, nothing runs
+    assert alone.finalists == 1 and alone.search_rank == 1
+    assert one.verdict.value <= alone.verdict.value

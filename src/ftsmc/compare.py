@@ -12,7 +12,10 @@ computed torque. Nothing is tuned per arm or per case.
 
 **Torque scale** of a joint: its URDF effort limit, or 50 N·m where the description has none
 (or a placeholder ≥ 1e5 N·m, as the paper's arm). Disturbances and friction are fractions of it,
-so a wrist with a 12 N·m motor is disturbed by what a 12 N·m motor would meet.
+so a wrist with a 12 N·m motor is disturbed by what a 12 N·m motor would meet. The friction's
+Coulomb part is smoothed over 0.01 rad/s, or wider where the arm's lightest joint needs it for RK4 at
+the comparison's step to resolve it (:func:`friction_smoothing`; the xArm7's wrist, 1.4e-4 kg·m²,
+at dt = 5e-4: 2.2 rad/s), so that the case measures the law, not the integrator.
 
 The runs go through :func:`ftsmc.sweep.sweep` (a local pool or a Dask executor); the result is a
 table (one row per run: arm, case, controller, settling time, IAE, RMS error over the second half,

@@ -81,6 +81,10 @@ STARTUP = 35
 CHATTERING_FACTOR = 3.0
 #: the step at which the best gains are validated by default: ``ftsmc compare``'s [s]
 VALIDATE_DT = 5e-4
+#: how many of the search's best trials are run on the search cases at the validation step, the best
+#: there chosen (the search's step can flatter a candidate: a torque that chatters at the step's
+#: Nyquist rate varies twice as much per second at half the step)
+FINALISTS = 5
 #: the version of the tune folder's layout and objective (a folder of another is not resumed)
 FORMAT = 2
 
@@ -361,6 +365,11 @@ class TuneResult:
     #: the velocity estimator's parameters searched or held with the law's (``space`` / ``fixed``
     #: names ``sensing.NAME``), as ``best.toml``'s ``[sensing]`` table holds them; empty without
     sensing: dict[str, Any] = dataclasses.field(default_factory=dict)
+    #: the chosen trial's number, its rank in the search (1: the search's best) and how many of the
+    #: search's best were validated (:data:`FINALISTS`)
+    trial: int = -1
+    search_rank: int = 1
+    finalists: int = 1
 
 
 def tune(
@@ -415,9 +424,10 @@ def tune(
             ``[sensing]`` table (and :attr:`TuneResult.sensing`).
         T: horizon of every run [s].
         dt: the RK4 step of the search's runs [s] (default 1e-3: half the cost of compare's 5e-4).
-        validate_dt: the step at which the best and the reference gains are then run on every search
-            and held-out case for the report, ``best.toml``'s verdict and the table [s] (default
-            compare's 5e-4; None: the search's ``dt``).
+        validate_dt: the step at which the search's :data:`FINALISTS` best and the reference gains are
+            then run on every search case, the best there chosen, and it on the held-out cases, for the
+            report, ``best.toml``'s verdict and the table [s] (default compare's 5e-4; None: the
+            search's ``dt``).
         population: candidates per CMA-ES generation (default: CMA-ES's ``4 + 3 ln n``).
         startup: random candidates before CMA-ES (default :data:`STARTUP`; a budget up to it is all
             random). Not part of the budget's choice, so that a longer budget resumes a tune.
@@ -631,22 +641,42 @@ def tune(
         if bar is not None:
             bar.close()
 
-        best = _best(study)
-        if best is None:
+        finalists = _finalists(study, FINALISTS)
+        if not finalists:
             raise FtsmcError("the tune finished no trial")
-        tuned = {d.name: float(best.params[d.name]) for d in dims}
+        # validation: the search's best few and the reference gains on the search cases at validate_dt;
+        # the best of those there is the tune's (the search's step can flatter a candidate the finer step
+        # does not); then it alone on the held-out cases, which choose nothing
+        k = len(cases)
+        ref_val = run(scenarios_of({}, val_base))
+        tuned_of = [{d.name: float(t.params[d.name]) for d in dims} for t in finalists]
+        on_search = run([s for tu in tuned_of for s in scenarios_of(tu, val_base[:k])])
+        judged_val = [
+            judge(on_search[i * k : (i + 1) * k], ref_val[:k], chattering_factor, cases) for i in range(len(finalists))
+        ]
+        pick = min(range(len(finalists)), key=lambda i: (judged_val[i].value, i))
+        best, tuned, verdict = finalists[pick], tuned_of[pick], judged_val[pick]
         best_params = {**ref_params, **_split(tuned)[0]}
         best_sensing = {**sens_fixed, **_split(tuned)[1]}
         P(**best_params)  # re-validated by the law's own ranges
-        # validation: the best and the reference gains on every case at validate_dt
-        ref_val = run(scenarios_of({}, val_base))
-        best_val = run(scenarios_of(tuned, val_base))
-        k = len(cases)
-        verdict = judge(best_val[:k], ref_val[:k], chattering_factor, cases)
+        best_val = on_search[pick * k : (pick + 1) * k] + (run(scenarios_of(tuned, val_base[k:])) if heldout else [])
         held = judge(best_val[k:], ref_val[k:], chattering_factor, heldout) if heldout else None
         rows = {"best": best_val, "reference": ref_val}
         result = TuneResult(
-            best_params, verdict, held, float(best.value), done(), out, cases, heldout, rows, settings, best_sensing
+            best_params,
+            verdict,
+            held,
+            float(best.value),
+            done(),
+            out,
+            cases,
+            heldout,
+            rows,
+            settings,
+            best_sensing,
+            trial=best.number,
+            search_rank=pick + 1,
+            finalists=len(finalists),
         )
         finished = sorted(
             (t for t in study.get_trials(deepcopy=False) if t.state.is_finished()), key=lambda t: t.number
@@ -657,6 +687,22 @@ def tune(
     finally:
         if own is not None:
             own.shutdown(wait=True, cancel_futures=True)
+
+
+def _finalists(study, n: int) -> list[Any]:
+    """The ``n`` best finished trials by their search value (distinct parameters; ties by number)."""
+    import optuna
+
+    done = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE]
+    out, seen = [], set()
+    for t in sorted(done, key=lambda t: (t.value, t.number)):
+        key = tuple(sorted(t.params.items()))
+        if key not in seen:
+            seen.add(key)
+            out.append(t)
+        if len(out) == n:
+            break
+    return out
 
 
 def _clip_to(dims: Sequence[Dimension], params: dict[str, Any]) -> dict[str, float]:
@@ -813,7 +859,9 @@ def report(result: TuneResult, title: bool = True) -> str:
         f"{result.trials} trials (seed {settings['seed']}, CMA-ES after {settings['startup']} random, "
         f"{settings['population']} a generation), {len(result.cases)} search cases at dt = {settings['dt']:g} s "
         f"(best value {result.search_value:.4f}), validated at dt = {settings['validate_dt']:g} s on those and "
-        f"{len(result.heldout)} held-out cases; T = {settings['T']:g} s.",
+        f"{len(result.heldout)} held-out cases; T = {settings['T']:g} s. The search's {result.finalists} best were "
+        f"run on the search cases at the validation step; the best there is the tune's (trial {result.trial}, "
+        f"the search's {_ordinal(result.search_rank)}).",
         "",
         "Objective ½ (mean + worst) of log10 late RMS [rad], validated: search cases "
         + _verdict_text(result.verdict)
@@ -830,6 +878,10 @@ def report(result: TuneResult, title: bool = True) -> str:
         lines.append(f"| sensing.{k} | the cases' | {v:.6g} |")
     lines += ["", report_table(result)]
     return "\n".join(lines)
+
+
+def _ordinal(k: int) -> str:
+    return "best" if k == 1 else f"{k}{'nd' if k == 2 else 'rd' if k == 3 else 'th'} best"
 
 
 def _verdict_text(v: Verdict) -> str:
