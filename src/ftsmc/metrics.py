@@ -15,6 +15,7 @@ Both read the logged samples: with ``log_every`` > 1 they see less of the torque
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -135,37 +136,45 @@ def chattering(t: np.ndarray, tau: np.ndarray, cutoff: float = CHATTER_CUTOFF_HZ
     t = np.asarray(t)
     B, N, n = tau.shape
     k0 = late_start(t)
-    late = tau[:, k0:]
+    m = N - k0
     span = float(t[-1] - t[k0]) if N else 0.0
-    if late.shape[1] < 2 or not span > 0:
+    if m < 2 or not span > 0:
         nan = np.full((B, n), np.nan)
         return nan, nan.copy()
-    m = late.shape[1]
     rate = (m - 1) / span  # samples per second (a uniform grid: fixed steps, logged every k-th)
     tv = np.empty((B, n))
     share = np.full((B, n), np.nan)
     # a spectrum needs samples past the cutoff's Nyquist rate and a window of 10 of its periods
-    window = np.hanning(m)[:, None] if m >= 8 and rate > 2.0 * cutoff and span >= 10.0 / cutoff else None
-    if window is not None:  # the least-squares line through the samples, removed (a ramp is not chattering)
-        s_ = np.linspace(-1.0, 1.0, m)[:, None]
-        s_norm = float((s_ * s_).sum())
-    # zero-padded to a length FFTPACK factors well (30,001 late samples: 12 ms → 0.9 ms); the window
-    # tapers the samples to zero at both ends, so the padding only interpolates the spectrum
+    spectrum = m >= 8 and rate > 2.0 * cutoff and span >= 10.0 / cutoff
+    if spectrum:
+        window, s_, s_norm, high_bins, n_fft = _spectrum_grid(m, rate, cutoff)
+    for b in range(B):  # run by run: each run's figures bitwise what it gets alone
+        x = np.ascontiguousarray(tau[b, k0:].T)  # (nv, m): each joint's samples contiguous, reduced fast
+        tv[b] = np.abs(np.diff(x, axis=1)).sum(axis=1) / span
+        if spectrum:  # the least-squares line through the samples removed (a ramp is not chattering)
+            c = x - x.mean(axis=1, keepdims=True)
+            c = c - ((c * s_).sum(axis=1) / s_norm)[:, None] * s_
+            power = np.abs(np.fft.rfft(c * window, n=n_fft, axis=1)) ** 2
+            total = power[:, 1:].sum(axis=1)
+            high = power[:, high_bins].sum(axis=1)
+            share[b] = np.where(total > 0, np.minimum(high / np.where(total > 0, total, 1.0), 1.0), 0.0)
+    return tv, share
+
+
+@functools.lru_cache(maxsize=16)
+def _spectrum_grid(m: int, rate: float, cutoff: float) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, int]:
+    """The Hann window of ``m`` samples, the line ``s`` over them (and ``Σ s²``), the bins above
+    ``cutoff`` and the FFT length: zero-padded to a length FFTPACK factors well (30,001 late samples:
+    12 ms → 0.9 ms; the window tapers the samples to zero at both ends, so the padding only
+    interpolates the spectrum). Made once per grid, read-only."""
     from scipy.fft import next_fast_len  # here: scipy.fft is not needed to import ftsmc
 
     n_fft = next_fast_len(m, real=True)
-    high_bins = np.fft.rfftfreq(n_fft, d=1.0 / rate) > cutoff if window is not None else None
-    for b in range(B):  # run by run: each run's figures bitwise what it gets alone
-        x = late[b]
-        tv[b] = np.abs(np.diff(x, axis=0)).sum(axis=0) / span
-        if window is not None:
-            c = x - x.mean(axis=0)
-            c = c - s_ * ((s_ * c).sum(axis=0) / s_norm)
-            power = np.abs(np.fft.rfft(c * window, n=n_fft, axis=0)) ** 2
-            total = power[1:].sum(axis=0)
-            high = power[high_bins].sum(axis=0)
-            share[b] = np.where(total > 0, np.minimum(high / np.where(total > 0, total, 1.0), 1.0), 0.0)
-    return tv, share
+    window, s_ = np.hanning(m), np.linspace(-1.0, 1.0, m)
+    high = np.fft.rfftfreq(n_fft, d=1.0 / rate) > cutoff
+    for a in (window, s_, high):
+        a.flags.writeable = False
+    return window, s_, float((s_ * s_).sum()), high, n_fft
 
 
 def batch_metrics(
