@@ -425,7 +425,7 @@ def test_estimator_parameters_need_cases_that_estimate_the_velocity(tmp_path):
 
 
 def test_a_tune_goes_to_compares_folder_for_its_reference_gains(tmp_path, monkeypatch):
-    # ANFNFSMC's default (the torque-unit bound) is compare's "ANFNFSMC (torque)"; --fix adaptation=paper
+    # ANFNFSMC's default (the torque-unit bound on s) is compare's "ANFNFSMC (torque, on s)"; --fix adaptation=paper
     # the paper's row; compare --gains reads each back under its own label
     monkeypatch.chdir(tmp_path)
     tiny = ["--budget", "1", "--T", "0.3", "--dt", "2e-3", "--validate-dt", "2e-3", "--cases", "nominal"]
@@ -433,12 +433,12 @@ def test_a_tune_goes_to_compares_folder_for_its_reference_gains(tmp_path, monkey
     for extra in ([], ["--fix", "adaptation=paper"]):
         main(["tune", "--arm", "two_link", "--controller", "anfnfsmc", *tiny, *extra])
     root = tmp_path / "results" / "tune"
-    assert load_params_file(root / "two_link" / "anfnfsmc-torque" / "best.toml")[1]["adaptation"] == "torque"
+    assert load_params_file(root / "two_link" / "anfnfsmc-torque-on-s" / "best.toml")[1]["adaptation"] == "torque"
     paper = load_params_file(root / "two_link" / "anfnfsmc-paper" / "best.toml")[1]
     assert paper["adaptation"] == "paper" and paper.get("switching_on", "sbar") == "sbar"
-    assert load_params_file(root / "two_link" / "anfnfsmc-torque" / "best.toml")[1]["switching_on"] == "s"
+    assert load_params_file(root / "two_link" / "anfnfsmc-torque-on-s" / "best.toml")[1]["switching_on"] == "s"
     per_arm, missing = cmp.tuned_gains(root, ["two_link"], cmp.GAINS)
-    assert per_arm["two_link"]["ANFNFSMC (torque) (tuned)"][1]["adaptation"] == "torque"
+    assert per_arm["two_link"]["ANFNFSMC (torque, on s) (tuned)"][1]["switching_on"] == "s"
     assert per_arm["two_link"]["ANFNFSMC (paper) (tuned)"][1]["adaptation"] == "paper"
 
 

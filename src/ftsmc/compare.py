@@ -44,9 +44,10 @@ ARMS = ("two_link", "ur5", "panda", "xarm7")
 GAINS: dict[str, tuple[str, dict[str, Any]]] = {
     "ANFNFSMC (paper)": ("anfnfsmc", {"adaptation_rate": 10.0}),
     "ANFNFSMC (per joint)": ("anfnfsmc", {"adaptation_rate": 10.0, "adaptation": "per_joint"}),
-    # the per-joint bound in N·m capped at each motor, its switching term on s (what ftsmc tune holds for
-    # ANFNFSMC by default)
-    "ANFNFSMC (torque)": ("anfnfsmc", {"adaptation_rate": 10.0, "adaptation": "torque", "switching_on": "s"}),
+    # the per-joint bound in N·m capped at each motor; then the same with its switching term on s (what
+    # ftsmc tune holds for ANFNFSMC by default)
+    "ANFNFSMC (torque)": ("anfnfsmc", {"adaptation_rate": 10.0, "adaptation": "torque"}),
+    "ANFNFSMC (torque, on s)": ("anfnfsmc", {"adaptation_rate": 10.0, "adaptation": "torque", "switching_on": "s"}),
     "NFNFSMC": ("nfnfsmc", {}),
     "Controller 1": ("controller1", {}),
     "Controller 2": ("controller2", {}),
