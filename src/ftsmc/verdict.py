@@ -29,8 +29,9 @@ Each warning is a plain dict with at least ``kind``, ``joint`` (where it applies
   near zero velocity the step does not resolve the friction, and the run may depend on the step
   (``ratio``, ``rate`` [1/s], ``dt`` [s]).
 - ``unresolved_step``: the logged velocity of a joint is not the rate of its logged angle: over the
-  second half of the run (what the late figures measure; a start-up transient is not judged), the RMS of ``(q_{k+1} − q_k)/h − (q̇_k + q̇_{k+1})/2`` (each step's mean velocity against the
-  trapezoid of the velocities at its ends) exceeds :data:`UNRESOLVED_SHARE` of the RMS velocity (and
+  second half of the run (what the late figures measure; a start-up transient is not judged), the
+  RMS of ``(q_{k+1} − q_k)/h − (q̇_k + q̇_{k+1})/2`` (each step's mean velocity against the trapezoid
+  of the velocities at its ends) exceeds :data:`UNRESOLVED_SHARE` of the RMS velocity (and
   :data:`UNRESOLVED_FLOOR`). For a motion the step resolves the two agree to ``(ωh)²/8``; a closed loop
   stiffer than RK4 at this ``dt`` resolves (a gain beyond the step's stability region, bounded by a
   saturation) can settle in a state whose velocity at the steps' starts says nothing of the motion,
@@ -391,9 +392,9 @@ def _unresolved(results, names: list[str], out: list[list[dict[str, Any]]]) -> N
                 "velocity": float(velocity[b, j]),
                 "dt": None if dt is None else float(dt),
                 "message": f"{names[j]}: the step does not resolve the closed loop: over the second half the "
-                f"logged velocity is off the rate of the logged angle by {mismatch[b, j]:.3g} rad/s RMS (the velocity's RMS "
-                f"{velocity[b, j]:.3g} rad/s); the run's figures are the integrator's, not the arm's: use a "
-                f"smaller dt{'' if dt is None else f' (now {float(dt):g} s)'} or softer gains",
+                f"logged velocity is off the rate of the logged angle by {mismatch[b, j]:.3g} rad/s RMS (the "
+                f"velocity's RMS {velocity[b, j]:.3g} rad/s); the run's figures are the integrator's, not the "
+                f"arm's: use a smaller dt{'' if dt is None else f' (now {float(dt):g} s)'} or softer gains",
             }
         )
 
