@@ -1047,7 +1047,7 @@ def _cmd_tune(args) -> int:
     custom, own_cases, own_held = _cases_file(args.cases_file)
     cases = _split(args.cases) or (own_cases or None)
     heldout = _split(args.heldout) or (own_held or None)
-    # the folder of compare's label for these reference gains (ANFNFSMC's tune default: "ANFNFSMC (torque)")
+    # the folder of compare's label for these reference gains (ANFNFSMC's tune default: "ANFNFSMC (torque, on s)")
     label = cmp.gains_label(args.controller, {**reference_params(args.controller, dict(args.fix)), **dict(args.fix)})
     out = Path(args.out) if args.out else cmp.tune_dir("results/tune", args.arm, label)
     kw = dict(

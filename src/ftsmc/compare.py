@@ -99,12 +99,15 @@ def friction_smoothing(viscous: Any, coulomb: Any, inv_inertia: Any, dt: float) 
 FRICTION_SMOOTHING = 0.01
 
 
-def _cases(tau: list[float], T: float = 3.0, smoothing: Any = FRICTION_SMOOTHING) -> dict[str, dict[str, Any]]:
+def _fixed_smoothing(viscous: Any, coulomb: Any) -> float:
+    """:data:`FRICTION_SMOOTHING` for any friction (the case tables' names, read off no arm)."""
+    return FRICTION_SMOOTHING
+
+
+def _cases(tau: list[float], T: float = 3.0, sm: Any = _fixed_smoothing) -> dict[str, dict[str, Any]]:
     """Scenario changes per case, for joints of torque scale ``tau`` [N·m] and a horizon ``T`` [s]
-    (the impact comes at 0.4 T); ``smoothing(viscous, coulomb)`` the friction's smoothing [rad/s] (a
-    number: the same for any friction)."""
+    (the impact comes at 0.4 T); ``sm(viscous, coulomb)`` the friction's smoothing [rad/s]."""
     t = np.asarray(tau)
-    sm = smoothing if callable(smoothing) else (lambda v, c: smoothing)
     return {
         "nominal": {},
         "mass +15 %, 1 kg payload": {"mass_scale": 1.15, "payload": 1.0},
@@ -134,12 +137,12 @@ CASES = tuple(_cases([1.0]))
 
 
 def _heldout_cases(
-    tau: list[float], T: float, home: list[float], smoothing: Any = FRICTION_SMOOTHING
+    tau: list[float], T: float, home: list[float], sm: Any = _fixed_smoothing
 ) -> dict[str, dict[str, Any]]:
     """Cases that no tuning sees (``ftsmc tune`` validates on them): other amplitudes, frequencies,
-    instants and seeds than :func:`_cases`, a faster reference and combinations of changes."""
+    instants and seeds than :func:`_cases`, a faster reference and combinations of changes
+    (``sm`` as in :func:`_cases`)."""
     t = np.asarray(tau)
-    sm = smoothing if callable(smoothing) else (lambda v, c: smoothing)
     n = len(home)
     return {
         "sinusoid 8 %, 2.5 Hz": {

@@ -616,9 +616,9 @@ def tune(
                 study.tell(tr_id, v.value)
             if bar is not None:
                 bar.update(len(trials))
-                b = _best(study)
-                if b is not None:
-                    bar.set_postfix_str(f"best {b.value:.3f}")
+                b = _finalists(study, 1)
+                if b:
+                    bar.set_postfix_str(f"best {b[0].value:.3f}")
 
         # a tune killed between ask and tell left trials running: finish them (their runs are logged)
         running = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.RUNNING]
@@ -709,13 +709,6 @@ def _clip_to(dims: Sequence[Dimension], params: dict[str, Any]) -> dict[str, flo
     """``params``' values of the searched names, moved into the search box (the reference gains as
     the first candidate; a value outside the box is moved to its nearest end)."""
     return {d.name: min(max(float(params[d.name]), d.lo), d.hi) for d in dims}
-
-
-def _best(study):
-    import optuna
-
-    done = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE]
-    return min(done, key=lambda t: (t.value, t.number)) if done else None
 
 
 def _cma(optuna, study, dims: Sequence[Dimension], startup: int, seed: int, popsize: int):
