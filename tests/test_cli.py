@@ -111,6 +111,24 @@ def test_simulate_another_arm_by_name(tmp_path):
     )
 
 
+def test_a_robot_file_given_by_a_relative_path_is_saved_so_the_run_reruns_from_anywhere(tmp_path, monkeypatch):
+    """``--robot arms/ARM.toml`` (an arm file, relative to the current folder) runs that arm, and the
+    run's scenario.toml names it so that ``ftsmc simulate OUT/scenario.toml`` from another folder
+    (where a scenario's relative paths are its own folder's) runs it again, to the bit."""
+    (tmp_path / "arms").mkdir()
+    (tmp_path / "arms" / "ur5_rotors.toml").write_text('urdf = "ur5"\narmature = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1]\n')
+    monkeypatch.chdir(tmp_path)
+    assert main(["simulate", "--robot", "arms/ur5_rotors.toml", "--T", "0.02", "--out", "out", "--no-progress"]) == 0
+    first = Result.load(tmp_path / "out" / "run.npz")
+    assert first.meta["plant"]["name"] == "ur5_rotors"
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    assert main(["simulate", str(tmp_path / "out" / "scenario.toml"), "--out", "again", "--no-progress"]) == 0
+    again = Result.load(tmp_path / "elsewhere" / "again" / "run.npz")
+    np.testing.assert_array_equal(first.q, again.q)
+    np.testing.assert_array_equal(first.tau, again.tau)
+
+
 def test_bad_flags_exit_2(tmp_path):
     p = _run("paper", "--dt", "-1")
     assert p.returncode == 2 and "--dt must be a finite number > 0; got '-1'" in p.stderr

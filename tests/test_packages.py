@@ -334,3 +334,63 @@ def test_a_robot_folder_with_its_sidecar(ros_arm):
     side.write_text("armature = [0.1]\n")
     with pytest.raises(ftsmc.RobotLoadError, match=r"my_arm.toml: armature has 1 values for 4 joints"):
         ftsmc.load_robot(ros_arm)
+
+
+def test_an_arm_file_adds_what_a_description_it_cannot_write_beside_lacks(ros_arm, tmp_path):
+    """ARM.toml names a URDF (relative to itself) or a robot and holds sidecar keys: its keys replace
+    the URDF's own sidecar's one by one; the robot is named after the file, rebuilt from its source,
+    and a scenario and compare's arm label take the file as they take a URDF."""
+    ros_arm.with_suffix(".toml").write_text("gravity = 3.7\narmature = [1.0, 1.0, 1.0, 1.0]\n")
+    folder = tmp_path / "arms"
+    folder.mkdir()
+    arm = folder / "heavy_rotors.toml"
+    arm.write_text(f'urdf = "{os.path.relpath(ros_arm, folder)}"\narmature = [0.5, 0.25, 0.125, 0.0625]\n')
+    bare = ftsmc.load_robot(ros_arm)
+    robot = ftsmc.load_robot(arm)
+    assert robot.name == "heavy_rotors" and robot.source["arm_file"] == str(arm.resolve())
+    np.testing.assert_array_equal(robot.model.armature, [0.5, 0.25, 0.125, 0.0625])  # the file's
+    assert robot.model.gravity.linear[2] == -3.7  # the sidecar's key the file does not replace
+    q = np.array([0.3, -0.2, 0.4, 0.1])
+    np.testing.assert_allclose(
+        np.diag(robot.mass_matrix(q)) - np.diag(bare.mass_matrix(q)), [-0.5, -0.75, -0.875, -0.9375], atol=1e-12
+    )
+    rebuilt = ftsmc.robots.robot_from_source(robot.source)
+    np.testing.assert_array_equal(rebuilt.model.armature, robot.model.armature)
+    # a named robot: its own locked joints and tool frame, the rotor inertia on M's diagonal
+    named = tmp_path / "ur5_rotors.toml"
+    named.write_text('urdf = "ur5"\narmature = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1]\n')
+    ur5, ur5r = ftsmc.load_robot("ur5"), ftsmc.load_robot(named)
+    assert ur5r.end_effector == ur5.end_effector and ur5r.joint_names == ur5.joint_names
+    h = ur5.home()
+    np.testing.assert_allclose(ur5r.mass_matrix(h) - ur5.mass_matrix(h), 0.1 * np.eye(6), atol=1e-12)
+    panda = tmp_path / "panda_rotors.toml"
+    panda.write_text('urdf = "panda"\narmature = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]\n')
+    assert ftsmc.load_robot(panda).joint_names == ftsmc.load_robot("panda").joint_names  # fingers locked
+    scn = ftsmc.Scenario(robot=str(named), reference={"kind": "constant", "value": list(h)}, T=0.01, dt=1e-3)
+    plant, nominal = scn.robots()
+    np.testing.assert_array_equal(plant.model.armature, [0.1] * 6)
+    np.testing.assert_array_equal(nominal.model.armature, [0.1] * 6)
+    assert ftsmc.compare.arm_label(str(named)) == "ur5_rotors"
+    # what is wrong with the file, named with the file
+    keys = "armature, closed_form, end_effector, gravity, lock_joints, nominal_masses, urdf"
+    for text, message in (
+        (
+            "armature = [0.1]\n",
+            r"ur5_rotors.toml: an arm file needs urdf = a robot name \(.*\) or a path to a .urdf file$",
+        ),
+        ('urdf = "nowhere.urdf"\n', r"ur5_rotors.toml: its URDF .*nowhere.urdf is not found"),
+        ('urdf = "ur5.xml"\n', r"ur5_rotors.toml: urdf must name a robot or a .urdf file; got 'ur5.xml'"),
+        ('urdf = "ur5"\nrotors = 1\n', rf"ur5_rotors.toml: unknown key 'rotors'; valid keys: {keys}$"),
+        ('urdf = "ur5"\narmature = [0.1, 0.1]\n', r"ur5_rotors.toml: armature has 2 values for 6 joints"),
+        ('urdf = "ur5"\narmature = [-0.1, 0, 0, 0, 0, 0]\n', r"ur5_rotors.toml: armature must be rotor inertias"),
+        ("urdf = [\n", r"malformed robot extras .*ur5_rotors.toml"),
+    ):
+        named.write_text(text)
+        with pytest.raises(ftsmc.RobotLoadError, match=message):
+            ftsmc.load_robot(named)
+    with pytest.raises(ftsmc.RobotLoadError, match=r"arm file not found: .*absent.toml"):
+        ftsmc.load_robot(tmp_path / "absent.toml")
+    # the one the docs use: the xArm7 with MuJoCo Menagerie's rotor inertia
+    xarm = ftsmc.load_robot(Path(__file__).parents[1] / "examples" / "arms" / "xarm7_rotor_inertia.toml")
+    assert xarm.joint_names == ftsmc.load_robot("xarm7").joint_names
+    np.testing.assert_array_equal(xarm.model.armature, [0.1] * 7)

@@ -82,6 +82,17 @@ def _limit_arg(text: str):
     return "urdf" if text.strip().lower() == "urdf" else _floats("--torque-limit")(text)
 
 
+def _robot_arg(text: str | None) -> str | None:
+    """A robot given on the command line: a name as given, a file (a URDF, an arm file) as its
+    absolute path, so that the scenarios a command writes (``scenario.toml``, a sweep's log) name it
+    from any folder (a scenario file's relative paths are its own folder's)."""
+    from .robots import robot_names
+
+    if text is None or text in robot_names() or not Path(text).is_file():
+        return text
+    return str(Path(text).resolve())
+
+
 def _lock(text: str) -> tuple[str, float]:
     if "=" not in text:
         if not text.strip():
@@ -186,7 +197,7 @@ def _parser() -> argparse.ArgumentParser:
     ps.add_argument("--out", default="results/run", help="output folder (default: results/run)")
     ps.add_argument(
         "--robot",
-        help=f"robot: {', '.join(robot_names())}, or a URDF path (default: the "
+        help=f"robot: {', '.join(robot_names())}, a URDF path or an arm file ARM.toml (default: the "
         "scenario's; without a scenario the paper's two_link and its 5.4; another robot without a "
         "scenario takes the scenario defaults: no disturbance, a motion fitted to it)",
     )
@@ -379,7 +390,11 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="two arms (two_link, ur5), four cases, 1 s runs at dt = 1e-3 (a smoke test)",
     )
-    pc.add_argument("--arms", default=None, help="comma-separated robot names (default: two_link,ur5,panda,xarm7)")
+    pc.add_argument(
+        "--arms",
+        default=None,
+        help="comma-separated robot names, URDF paths or arm files (default: two_link,ur5,panda,xarm7)",
+    )
     pc.add_argument("--cases", default=None, help="semicolon-separated case names (default: all; see --list)")
     pc.add_argument(
         "--controller",
@@ -431,7 +446,9 @@ def _parser() -> argparse.ArgumentParser:
         help="gains for one law on one arm: robust over a set of cases, within the motors' "
         "limits and a chattering limit (Optuna CMA-ES, resumable)",
     )
-    pt.add_argument("--arm", required=True, help=f"robot: {', '.join(robot_names())}, or a URDF path")
+    pt.add_argument(
+        "--arm", required=True, help=f"robot: {', '.join(robot_names())}, a URDF path or an arm file ARM.toml"
+    )
     pt.add_argument("--controller", required=True, type=str.lower, help="the law's kind (a --plugin's included)")
     pt.add_argument(
         "--out",
@@ -561,6 +578,7 @@ def _cmd_simulate(args) -> int:
 
     for plugin in args.plugin or ():
         load_plugin(plugin)
+    args.robot = _robot_arg(args.robot)
     if args.scenario:
         scn = Scenario.load(args.scenario)
     elif args.robot not in (None, "two_link"):  # another arm: the scenario defaults (no d(t), a motion that fits it)
@@ -858,7 +876,7 @@ def _cmd_compare(args) -> int:
     if args.cases is not None and not [c for c in args.cases.split(";") if c.strip()]:
         raise FtsmcError(f"--cases must name at least one case (semicolon-separated); got {args.cases!r}")
     arms = (
-        [a.strip() for a in args.arms.split(",") if a.strip()]
+        [_robot_arg(a.strip()) or a for a in args.arms.split(",") if a.strip()]
         if args.arms is not None
         else (["two_link", "ur5"] if args.quick else list(cmp.ARMS))
     )
@@ -1044,6 +1062,7 @@ def _cmd_tune(args) -> int:
             "--workers sets a local process pool; with --scheduler / --scheduler-file the cluster's "
             "workers run the tune: give one or the other"
         )
+    args.arm = _robot_arg(args.arm)
     custom, own_cases, own_held = _cases_file(args.cases_file)
     cases = _split(args.cases) or (own_cases or None)
     heldout = _split(args.heldout) or (own_held or None)

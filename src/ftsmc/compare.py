@@ -67,9 +67,9 @@ def gains_label(kind: str, params: dict[str, Any]) -> str:
 
 
 def arm_label(arm: str) -> str:
-    """An arm's name in tables and file names: a robot name as given, a URDF path by its file's stem
-    (not the whole path)."""
-    return Path(arm).stem if arm.endswith((".urdf", ".xml")) or "/" in arm or os.sep in arm else arm
+    """An arm's name in tables and file names: a robot name as given, a URDF path or an arm file by
+    its file's stem (not the whole path)."""
+    return Path(arm).stem if arm.endswith((".urdf", ".toml", ".xml")) or "/" in arm or os.sep in arm else arm
 
 
 def torque_scale(robot) -> list[float]:
@@ -283,7 +283,7 @@ def compare(
     arms = list(arms)
     for a in arms:
         if not isinstance(a, str) or not a:
-            raise ParameterError("arms", "be robot names or URDF paths", a)
+            raise ParameterError("arms", "be robot names, URDF paths or arm files", a)
     scns = scenarios(arms, cases, controllers, T=T, dt=dt, plugins=plugins, per_arm=per_arm)
     out = Path(out)
     table = sweep(scns, out / "sweep", executor=executor, workers=workers, save_runs=figures, progress=progress)

@@ -43,7 +43,7 @@ class Scenario:
     """One closed-loop run, as data.
 
     Attributes:
-        robot: example-robot-data name, ``"two_link"`` or URDF path.
+        robot: example-robot-data name, ``"two_link"``, a URDF path or an arm file (:func:`ftsmc.load_robot`).
         controller: one of :data:`ftsmc.CONTROLLERS`.
         q0: initial joint positions [rad] (default: on the paper's arm, experiment 5.4's
             ``[2.0, 0.5]``; on another robot, the reference's start moved 0.1 rad on every joint,
@@ -274,8 +274,9 @@ class Scenario:
 
 
 def _is_file_path(v: str) -> bool:
-    """A robot or plug-in given as a file rather than a name (``robot = "arm.urdf"``, ``"../x.py"``)."""
-    return v.endswith((".urdf", ".xml", ".py")) or "/" in v or os.sep in v
+    """A robot or plug-in given as a file rather than a name (``robot = "arm.urdf"``, ``"arm.toml"``,
+    ``"../x.py"``)."""
+    return v.endswith((".urdf", ".toml", ".xml", ".py")) or "/" in v or os.sep in v
 
 
 def resolve_paths(data: dict[str, Any], folder: Path) -> dict[str, Any]:
@@ -436,13 +437,14 @@ def _check_shared(s: Scenario) -> None:
     if s.ee_frame is not None and (not isinstance(s.ee_frame, str) or not s.ee_frame):
         raise ScenarioError("ee_frame", f"expected a frame name, got {s.ee_frame!r}")
     if not isinstance(s.robot, str) or not s.robot:
-        raise ScenarioError("robot", f"expected a robot name or URDF path, got {s.robot!r}")
+        raise ScenarioError("robot", f"expected a robot name, a URDF path or an arm file, got {s.robot!r}")
     from .robots import robot_names
 
-    if s.robot not in robot_names() and not (s.robot.lower().endswith(".urdf") and Path(s.robot).is_file()):
+    if s.robot not in robot_names() and not (s.robot.lower().endswith((".urdf", ".toml")) and Path(s.robot).is_file()):
         raise ScenarioError(
             "robot",
-            f"expected one of {', '.join(robot_names())} or the path of an existing .urdf file, got {s.robot!r}",
+            f"expected one of {', '.join(robot_names())}, the path of an existing .urdf file or of an arm file "
+            f"(ARM.toml), got {s.robot!r}",
         )
     if not isinstance(s.controller, str) or s.controller not in CONTROLLERS:
         raise ScenarioError("controller", f"expected one of {', '.join(sorted(CONTROLLERS))}, got {s.controller!r}")

@@ -401,7 +401,7 @@ def tune(
 
     Args:
         controller: a law's kind (built-in, or a plug-in's with ``plugins``).
-        arm: a robot name or URDF path (as :func:`ftsmc.load_robot`).
+        arm: a robot name, a URDF path or an arm file (as :func:`ftsmc.load_robot`).
         out: the tune's folder: ``best.toml`` (``controller`` and a ``[params]`` table, which a
             scenario file, ``ftsmc simulate --params-file``, ``ftsmc compare --gains`` and a sweep's
             ``[base]`` take as they are), ``trials.parquet`` (every trial), ``progress.png``,

@@ -38,14 +38,27 @@ def read_sidecar(urdf: str | os.PathLike) -> dict[str, Any]:
     path = Path(urdf).with_suffix(".toml")
     if not path.is_file():
         return {}
+    return _checked_extras(_read_toml(path), path)
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
     try:
         with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+            return tomllib.load(fh)
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise RobotLoadError(f"malformed robot extras {path}: {exc}") from None
+    except OSError as exc:
+        raise RobotLoadError(f"cannot read {path}: {exc.strerror or exc}") from None
+
+
+def _checked_extras(data: dict[str, Any], path: Path, also: tuple[str, ...] = ()) -> dict[str, Any]:
+    """``data`` (a sidecar's or an arm file's table, read from ``path``) with each key checked."""
     for key, value in data.items():
+        if key in also:
+            continue
         if key not in SIDECAR_KEYS:
-            raise RobotLoadError(f"{path}: unknown key {key!r}; valid keys: {', '.join(sorted(SIDECAR_KEYS))}")
+            valid = ", ".join(sorted((*SIDECAR_KEYS, *also)))
+            raise RobotLoadError(f"{path}: unknown key {key!r}; valid keys: {valid}")
         ok = {
             "armature": lambda v: (
                 isinstance(v, list)
@@ -62,6 +75,32 @@ def read_sidecar(urdf: str | os.PathLike) -> dict[str, Any]:
     return data
 
 
+def read_arm_file(path: str | os.PathLike) -> tuple[str, dict[str, Any]]:
+    """An arm file ``ARM.toml``: ``urdf`` (a robot name, or a URDF path relative to the file) and
+    what URDF cannot hold (:data:`SIDECAR_KEYS`), which replace the URDF's own sidecar's keys one by
+    one. Returns ``(urdf, extras)``, ``urdf`` a name or an absolute path. It lets a description that
+    cannot be written to (a ROS package, example-robot-data) gain e.g. the rotor inertias its URDF
+    leaves out, without a copy of it."""
+    file = Path(path)
+    data = _checked_extras(_read_toml(file), file, also=("urdf",))
+    urdf = data.pop("urdf", None)
+    if not isinstance(urdf, str) or not urdf:
+        raise RobotLoadError(
+            f"{file}: an arm file needs urdf = a robot name ({', '.join(robot_names())}) or a path to a .urdf file"
+            + ("" if urdf is None else f"; got {urdf!r}")
+        )
+    if urdf not in (*_ERD_ROBOTS, TWO_LINK):
+        target = Path(urdf)
+        if not target.is_absolute():
+            target = file.resolve().parent / target
+        if target.suffix.lower() != ".urdf":
+            raise RobotLoadError(f"{file}: urdf must name a robot or a .urdf file; got {urdf!r}")
+        if not target.is_file():
+            raise RobotLoadError(f"{file}: its URDF {target} is not found")
+        urdf = str(target.resolve())
+    return urdf, data
+
+
 #: which of several frames of one name a frame name means: a link first (ROS files often give a
 #: fixed joint and its child link one name), then a fixed joint, an operational frame, a joint
 
@@ -73,8 +112,10 @@ def _build_from_urdf(
     name: str,
     end_effector: str | None,
     nominal: bool = False,
+    arm_file: Path | None = None,
+    overrides: dict[str, Any] | None = None,
 ) -> Robot:
-    extras = read_sidecar(urdf)
+    extras = {**read_sidecar(urdf), **(overrides or {})}
     locked = _locked_dict(extras.get("lock_joints") if lock_joints is None else lock_joints)
     check_urdf(urdf, list(locked))
     try:
@@ -88,17 +129,24 @@ def _build_from_urdf(
                 raise UnknownNameError("joint", j, [model.names[i] for i in range(1, model.njoints)])
         ids = [model.getJointId(j) for j in locked]
         model = pin.buildReducedModel(model, ids, _reference_config(model, locked))
-    sidecar = Path(urdf).with_suffix(".toml")
+
+    def where(key: str) -> Path:  # the file a key came from
+        return arm_file if arm_file is not None and key in (overrides or {}) else Path(urdf).with_suffix(".toml")
+
     if "armature" in extras:
         if len(extras["armature"]) != model.nv:
-            raise RobotLoadError(f"{sidecar}: armature has {len(extras['armature'])} values for {model.nv} joints")
+            raise RobotLoadError(
+                f"{where('armature')}: armature has {len(extras['armature'])} values for {model.nv} joints"
+            )
         model.armature[:] = np.asarray(extras["armature"], dtype=float)
     if "gravity" in extras:
         model.gravity.linear[:] = [0.0, 0.0, -float(extras["gravity"])]
     masses = extras.get("nominal_masses") if nominal else None
     if masses is not None:
         if len(masses) != model.njoints - 1:
-            raise RobotLoadError(f"{sidecar}: nominal_masses has {len(masses)} values for {model.njoints - 1} bodies")
+            raise RobotLoadError(
+                f"{where('nominal_masses')}: nominal_masses has {len(masses)} values for {model.njoints - 1} bodies"
+            )
         for i, m in enumerate(masses, start=1):
             body = model.inertias[i]
             model.inertias[i] = pin.Inertia(float(m), body.lever.copy(), body.inertia * (float(m) / body.mass))
@@ -110,6 +158,8 @@ def _build_from_urdf(
         "locked_joints": locked,
         "nominal": masses is not None,
     }  # True only where the controller's model differs from the file
+    if arm_file is not None:
+        source["arm_file"] = str(arm_file)
     label = f"{name} (nominal)" if masses is not None else name
     return Robot(model, label, source, end_effector or extras.get("end_effector"))
 
@@ -122,14 +172,17 @@ def load_robot(
     end_effector: str | None = None,
     nominal: bool = False,
 ) -> Robot:
-    """Load an arm by name (example-robot-data's, or ``"two_link"``, the paper's) or URDF path.
+    """Load an arm by name (example-robot-data's, or ``"two_link"``, the paper's), URDF path or arm file.
 
     A description may carry a sidecar ``NAME.toml`` beside ``NAME.urdf`` with what URDF cannot
     hold (:data:`SIDECAR_KEYS`: armature, gravity, payload frame, joints to lock, and the masses a
-    controller believes); the paper's arm is such a folder, ``robots/two_link/``.
+    controller believes); the paper's arm is such a folder, ``robots/two_link/``. An arm file
+    ``ARM.toml`` (:func:`read_arm_file`) names a URDF (or a robot) and holds such keys itself, for a
+    description one cannot write beside; the robot is named after the file.
 
     Args:
-        name_or_urdf_path: one of :func:`robot_names` or a path to a ``.urdf`` file.
+        name_or_urdf_path: one of :func:`robot_names`, a path to a ``.urdf`` file or to an arm
+            file ``.toml``.
         package_dirs: folders searched first for ``package://`` meshes (then ``ROS_PACKAGE_PATH``,
             ``AMENT_PREFIX_PATH``, the URDF's ancestors, example-robot-data: :func:`find_package`).
             Meshes are only needed for viewing.
@@ -147,11 +200,13 @@ def load_robot(
 
     Raises:
         UnknownNameError: an unknown name, listing the valid ones; an unknown joint or frame.
-        RobotLoadError: a missing or malformed URDF or sidecar, a floating/planar/mimic joint, an
-            impossible inertia.
+        RobotLoadError: a missing or malformed URDF, sidecar or arm file, a floating/planar/mimic
+            joint, an impossible inertia.
     """
     if not isinstance(name_or_urdf_path, (str, os.PathLike)):
-        raise _v.ParameterTypeError("name_or_urdf_path", "a robot name or a path to a .urdf file", name_or_urdf_path)
+        raise _v.ParameterTypeError(
+            "name_or_urdf_path", "a robot name, a path to a .urdf file or to an arm file ARM.toml", name_or_urdf_path
+        )
     key = os.fspath(name_or_urdf_path)
     dirs = [Path(d) for d in package_dirs]
     if key == TWO_LINK:
@@ -165,12 +220,38 @@ def load_robot(
             urdf, dirs + [share], locked if lock_joints is None else lock_joints, key, end_effector or ee, nominal
         )
     path = Path(key)
+    if path.suffix.lower() == ".toml":
+        if not path.is_file():
+            raise RobotLoadError(f"arm file not found: {path}")
+        return _build_from_arm_file(path.resolve(), dirs, lock_joints, end_effector, nominal)
     if path.suffix.lower() != ".urdf" and not path.exists():
-        raise UnknownNameError("robot", key, robot_names() + ["<path to a .urdf file>"])
+        raise UnknownNameError(
+            "robot", key, robot_names() + ["<path to a .urdf file>", "<path to an arm file ARM.toml>"]
+        )
     if not path.is_file():
         raise RobotLoadError(f"URDF file not found: {path}")
     path = path.resolve()
     return _build_from_urdf(path, [d.resolve() for d in dirs], lock_joints, path.stem, end_effector, nominal)
+
+
+def _build_from_arm_file(
+    file: Path, dirs: list[Path], lock_joints: Any, end_effector: str | None, nominal: bool
+) -> Robot:
+    """The robot an arm file describes (:func:`read_arm_file`), named after the file."""
+    urdf, extras = read_arm_file(file)
+    if lock_joints is None and "lock_joints" not in extras:
+        lock_joints = _ERD_ROBOTS[urdf][1] if urdf in _ERD_ROBOTS else None
+    if urdf == TWO_LINK:
+        folder = _two_link_dir()
+        path, dirs = folder / "two_link.urdf", dirs + [folder]
+    elif urdf in _ERD_ROBOTS:
+        rel, _, ee = _ERD_ROBOTS[urdf]
+        share = _erd_share()
+        path, dirs = share / "example-robot-data" / "robots" / rel, dirs + [share]
+        end_effector = end_effector or extras.get("end_effector") or ee
+    else:
+        path, dirs = Path(urdf), [d.resolve() for d in dirs]
+    return _build_from_urdf(path, dirs, lock_joints, file.stem, end_effector, nominal, file, extras)
 
 
 def robot_from_source(source: dict[str, Any]) -> Robot:
@@ -184,6 +265,9 @@ def robot_from_source(source: dict[str, Any]) -> Robot:
     if kind == "urdf" and source.get("urdf"):
         name = source.get("name", "")
         locked = source.get("locked_joints")
+        arm_file = source.get("arm_file")
+        if isinstance(arm_file, str) and Path(arm_file).is_file():
+            return load_robot(arm_file, lock_joints=locked, nominal=nominal)
         if name in (*_ERD_ROBOTS, TWO_LINK) and not Path(source["urdf"]).is_file():
             return load_robot(name, lock_joints=locked, nominal=nominal)
         if not Path(source["urdf"]).is_file():
@@ -202,4 +286,4 @@ def robot_from_source(source: dict[str, Any]) -> Robot:
     raise RobotLoadError(f"cannot rebuild a robot of kind {kind!r} (only URDF-based robots can be replayed)")
 
 
-__all__ = ["SIDECAR_KEYS", "load_robot", "read_sidecar", "robot_from_source"]
+__all__ = ["SIDECAR_KEYS", "load_robot", "read_arm_file", "read_sidecar", "robot_from_source"]
