@@ -371,6 +371,9 @@ def test_an_arm_file_adds_what_a_description_it_cannot_write_beside_lacks(ros_ar
     np.testing.assert_array_equal(plant.model.armature, [0.1] * 6)
     np.testing.assert_array_equal(nominal.model.armature, [0.1] * 6)
     assert ftsmc.compare.arm_label(str(named)) == "ur5_rotors"
+    (case,) = ftsmc.compare.scenarios([str(named)], ["nominal"], {"ANFNFSMC": ("anfnfsmc", {})})
+    assert case.name == "ur5_rotors | nominal | ANFNFSMC" and case.torque_limit == "urdf"
+    np.testing.assert_array_equal(case.robots()[0].model.armature, [0.1] * 6)
     # what is wrong with the file, named with the file
     keys = "armature, closed_form, end_effector, gravity, lock_joints, nominal_masses, urdf"
     for text, message in (
