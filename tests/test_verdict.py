@@ -80,7 +80,8 @@ def test_a_valid_arm_loads_and_model_level_checks(tmp_path):
         ftsmc.Robot(model, "bad")
     with pytest.raises(
         ftsmc.ParameterTypeError,
-        match="name_or_urdf_path must be a robot name, a path to a .urdf file or to an arm file ARM.toml; got NoneType None",
+        match="name_or_urdf_path must be a robot name, a path to a .urdf file or to an arm file ARM.toml; "
+        "got NoneType None",
     ):
         ftsmc.load_robot(None)
 
