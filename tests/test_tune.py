@@ -247,6 +247,33 @@ def test_a_tune_of_other_settings_is_refused_and_a_longer_budget_resumes(tmp_pat
     assert len(ids) == len(set(ids))  # every run logged once
 
 
+def test_a_tune_killed_inside_ask_resumes(tmp_path):
+    """A kill between Optuna creating a trial and storing its parameters leaves a running trial
+    without a candidate (seen in CI: the resume then crashed in CMA-ES's warm start, the empty
+    trial shrinking the search space). It counts for nothing: the budget's trials all complete,
+    the empty one is marked failed and left out of trials.parquet, and the best is as without it."""
+    import optuna
+    import pyarrow.parquet as pq
+
+    out = tmp_path / "t"
+    tn.tune("anfnfsmc", "two_link", out, budget=4, **TINY)
+    study = optuna.load_study(study_name="ftsmc-tune", storage=tn._storage(out / "study.journal"))
+    study.ask()  # what the killed process left: a running trial, no parameter drawn
+    r = tn.tune("anfnfsmc", "two_link", out, budget=7, **TINY)
+    states = [t.state for t in study.get_trials(deepcopy=False)]
+    assert r.trials == 7 and states.count(optuna.trial.TrialState.COMPLETE) == 7
+    assert states[4] == optuna.trial.TrialState.FAIL and len(states) == 8
+    trials = pq.read_table(out / "trials.parquet").to_pylist()
+    assert len(trials) == 7 and all(t["state"] == "COMPLETE" for t in trials) and 4 not in [t["number"] for t in trials]
+    # killed inside the very first ask: the reference gains are still the first candidate
+    first = tmp_path / "first"
+    first.mkdir()
+    optuna.create_study(study_name="ftsmc-tune", storage=tn._storage(first / "study.journal")).ask()
+    r0 = tn.tune("anfnfsmc", "two_link", first, budget=2, **TINY)
+    ref = tn.tune("anfnfsmc", "two_link", tmp_path / "ref", budget=2, **TINY)
+    assert r0.params == ref.params and r0.trials == 2
+
+
 def test_a_killed_tune_resumes_with_no_run_lost_or_repeated(tmp_path):
     out = tmp_path / "t"
     cmd = [

@@ -620,14 +620,21 @@ def tune(
                 if b:
                     bar.set_postfix_str(f"best {b[0].value:.3f}")
 
-        # a tune killed between ask and tell left trials running: finish them (their runs are logged)
+        # a tune killed between ask and tell left trials running: finish those whose candidate was drawn
+        # (their runs are logged); one killed inside ask, before all its parameters were stored, has no
+        # candidate to evaluate: it is marked failed, counts for nothing, and the next ask draws again
+        complete = optuna.trial.TrialState.COMPLETE
         running = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.RUNNING]
-        if running:
-            tell([t.number for t in running], evaluate([dict(t.params) for t in running]))
-        done = lambda: len([t for t in study.get_trials(deepcopy=False) if t.state.is_finished()])  # noqa: E731
+        drawn = [t for t in running if set(t.params) >= set(dists)]
+        for t in running:
+            if t not in drawn:
+                study.tell(t.number, state=optuna.trial.TrialState.FAIL)
+        if drawn:
+            tell([t.number for t in drawn], evaluate([dict(t.params) for t in drawn]))
+        done = lambda: len([t for t in study.get_trials(deepcopy=False) if t.state == complete])  # noqa: E731
         if bar is not None:
             bar.update(done())
-        if not study.get_trials(deepcopy=False):
+        if not [t for t in study.get_trials(deepcopy=False) if t.state != optuna.trial.TrialState.FAIL]:
             study.enqueue_trial(start)
         while done() < budget:
             if time_budget is not None and time.monotonic() - t0 > time_budget:
@@ -679,7 +686,8 @@ def tune(
             finalists=len(finalists),
         )
         finished = sorted(
-            (t for t in study.get_trials(deepcopy=False) if t.state.is_finished()), key=lambda t: t.number
+            (t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE),
+            key=lambda t: t.number,
         )
         judged = evaluate([dict(t.params) for t in finished])  # every run is in the log: nothing runs again
         _write_outputs(result, finished, [v for v, _ in judged], dims)
