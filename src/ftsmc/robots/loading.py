@@ -209,15 +209,10 @@ def load_robot(
         )
     key = os.fspath(name_or_urdf_path)
     dirs = [Path(d) for d in package_dirs]
-    if key == TWO_LINK:
-        folder = _two_link_dir()
-        return _build_from_urdf(folder / "two_link.urdf", dirs + [folder], lock_joints, TWO_LINK, end_effector, nominal)
-    if key in _ERD_ROBOTS:
-        rel, locked, ee = _ERD_ROBOTS[key]
-        share = _erd_share()
-        urdf = share / "example-robot-data" / "robots" / rel
+    if key in (TWO_LINK, *_ERD_ROBOTS):
+        urdf, more, locked, ee = _named(key)
         return _build_from_urdf(
-            urdf, dirs + [share], locked if lock_joints is None else lock_joints, key, end_effector or ee, nominal
+            urdf, dirs + more, locked if lock_joints is None else lock_joints, key, end_effector or ee, nominal
         )
     path = Path(key)
     if path.suffix.lower() == ".toml":
@@ -234,20 +229,28 @@ def load_robot(
     return _build_from_urdf(path, [d.resolve() for d in dirs], lock_joints, path.stem, end_effector, nominal)
 
 
+def _named(name: str) -> tuple[Path, list[Path], Any, str | None]:
+    """A named robot's URDF, the folders its meshes are found in, its joints locked by default and
+    its tool frame."""
+    if name == TWO_LINK:
+        folder = _two_link_dir()
+        return folder / "two_link.urdf", [folder], None, None
+    rel, locked, ee = _ERD_ROBOTS[name]
+    share = _erd_share()
+    return share / "example-robot-data" / "robots" / rel, [share], locked, ee
+
+
 def _build_from_arm_file(
     file: Path, dirs: list[Path], lock_joints: Any, end_effector: str | None, nominal: bool
 ) -> Robot:
-    """The robot an arm file describes (:func:`read_arm_file`), named after the file."""
+    """The robot an arm file describes (:func:`read_arm_file`), named after the file: a named
+    robot's defaults (locked joints, tool frame) where the file and the caller give none."""
     urdf, extras = read_arm_file(file)
-    if lock_joints is None and "lock_joints" not in extras:
-        lock_joints = _ERD_ROBOTS[urdf][1] if urdf in _ERD_ROBOTS else None
-    if urdf == TWO_LINK:
-        folder = _two_link_dir()
-        path, dirs = folder / "two_link.urdf", dirs + [folder]
-    elif urdf in _ERD_ROBOTS:
-        rel, _, ee = _ERD_ROBOTS[urdf]
-        share = _erd_share()
-        path, dirs = share / "example-robot-data" / "robots" / rel, dirs + [share]
+    if urdf in (TWO_LINK, *_ERD_ROBOTS):
+        path, more, locked, ee = _named(urdf)
+        dirs = dirs + more
+        if lock_joints is None and "lock_joints" not in extras:
+            lock_joints = locked
         end_effector = end_effector or extras.get("end_effector") or ee
     else:
         path, dirs = Path(urdf), [d.resolve() for d in dirs]
