@@ -36,6 +36,7 @@ from ._io import atomic_write_text, csv_text, staged_folder
 from .errors import ParameterError
 from .robots import load_robot
 from .scenarios import Scenario
+from .verdict import RK4_STABILITY
 
 #: arms of the benchmark (names of :func:`ftsmc.load_robot`)
 ARMS = ("two_link", "ur5", "panda", "xarm7")
@@ -84,8 +85,6 @@ def friction_smoothing(viscous: Any, coulomb: Any, inv_inertia: Any, dt: float) 
     0.9 of it where the viscous part alone takes half; the verdict's ``stiff_friction``: a light wrist
     otherwise makes the case the integrator's, not the law's). ``inv_inertia`` is ``(M⁻¹(q0))_ii``
     per joint."""
-    from .verdict import RK4_STABILITY
-
     need = FRICTION_SMOOTHING
     for v, c, m in zip(np.asarray(viscous, float), np.asarray(coulomb, float), np.asarray(inv_inertia, float)):
         share = 0.5 if v * m * dt < 0.5 * RK4_STABILITY else 0.9

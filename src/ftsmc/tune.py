@@ -623,18 +623,18 @@ def tune(
         # a tune killed between ask and tell left trials running: finish those whose candidate was drawn
         # (their runs are logged); one killed inside ask, before all its parameters were stored, has no
         # candidate to evaluate: it is marked failed, counts for nothing, and the next ask draws again
-        complete = optuna.trial.TrialState.COMPLETE
+        complete, failed = optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.FAIL
         running = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.RUNNING]
         drawn = [t for t in running if set(t.params) >= set(dists)]
         for t in running:
             if t not in drawn:
-                study.tell(t.number, state=optuna.trial.TrialState.FAIL)
+                study.tell(t.number, state=failed)
         if drawn:
             tell([t.number for t in drawn], evaluate([dict(t.params) for t in drawn]))
         done = lambda: len([t for t in study.get_trials(deepcopy=False) if t.state == complete])  # noqa: E731
         if bar is not None:
             bar.update(done())
-        if not [t for t in study.get_trials(deepcopy=False) if t.state != optuna.trial.TrialState.FAIL]:
+        if not [t for t in study.get_trials(deepcopy=False) if t.state != failed]:
             study.enqueue_trial(start)
         while done() < budget:
             if time_budget is not None and time.monotonic() - t0 > time_budget:
@@ -685,10 +685,7 @@ def tune(
             search_rank=pick + 1,
             finalists=len(finalists),
         )
-        finished = sorted(
-            (t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE),
-            key=lambda t: t.number,
-        )
+        finished = sorted((t for t in study.get_trials(deepcopy=False) if t.state == complete), key=lambda t: t.number)
         judged = evaluate([dict(t.params) for t in finished])  # every run is in the log: nothing runs again
         _write_outputs(result, finished, [v for v, _ in judged], dims)
         return result
