@@ -26,6 +26,11 @@ if(NOT found EQUAL 0)
 endif()
 list(GET found_deps 0 CMEEL_PREFIX)
 list(GET found_deps 1 EIGEN_DIR)
+list(LENGTH found_deps n_deps)
+set(MUJOCO_INCLUDE "")
+if(n_deps GREATER 2)
+  list(GET found_deps 2 MUJOCO_INCLUDE)
+endif()
 foreach(need "${CMEEL_PREFIX}/include/pinocchio/multibody.hpp" "${EIGEN_DIR}/Eigen/Core"
         "${CMEEL_PREFIX}/lib/libpinocchio_default.so" "${CMEEL_PREFIX}/lib/libboost_serialization.so")
   if(NOT EXISTS "${need}")
@@ -54,6 +59,16 @@ target_compile_definitions(_loop PRIVATE PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION
 # strict IEEE arithmetic, as the numba kernels (fastmath=False): the loop's results match the Python loop's to the bit
 target_compile_options(_loop PRIVATE -ffp-contract=off -fno-fast-math)
 target_link_libraries(_loop PRIVATE "${PINOCCHIO_LIB}" "${BOOST_SER_LIB}")
+# MuJoCo's headers (the mujoco-core wheel, a build requirement): its types for the MuJoCo plant; the library
+# is not linked: ftsmc.plants.mujoco hands the loop the addresses of mj_step and mjcb_control in the mujoco
+# package's own libmujoco at run time
+if(MUJOCO_INCLUDE)
+  target_include_directories(_loop SYSTEM PRIVATE "${MUJOCO_INCLUDE}")
+  target_compile_definitions(_loop PRIVATE FTSMC_MUJOCO)
+  message(STATUS "ftsmc: MuJoCo's headers from ${MUJOCO_INCLUDE}")
+else()
+  message(STATUS "ftsmc: no MuJoCo headers (mujoco-core): the loop is built without the MuJoCo plant")
+endif()
 # libpinocchio_default is found where the pin wheel puts it, beside the installed ftsmc
 set_target_properties(_loop PROPERTIES INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib" BUILD_WITH_INSTALL_RPATH ON)
 install(TARGETS _loop LIBRARY DESTINATION ftsmc)

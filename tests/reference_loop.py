@@ -162,8 +162,10 @@ class _Run:
             d = np.asarray(self.dist(t, y[:nv].copy(), v.copy()), dtype=float)
         taud = applied + (d if d is not None else 0.0)
         if self.friction is not None:
-            visc, coul, eps = self.friction
+            visc, coul, eps, coul2, eps2 = self.friction
             taud = taud - (visc * v + coul * np.array([math.tanh(x / eps) for x in v]))
+            if coul2 is not None:  # the description's Coulomb friction, smoothed per joint
+                taud = taud - coul2 * np.array([math.tanh(x / e) for x, e in zip(v, eps2)])
         acc = pin.aba(self.plant.model, self.data, _config(self.plant, y[:nv]), v.copy(), taud, pin.Convention.WORLD)
         return np.concatenate([v, acc, self.out[n2:] if ctl else np.zeros(self.ny - n2)])
 

@@ -78,7 +78,7 @@ LAYERS = [
         "ftsmc.metrics",
     ],
     ["ftsmc._compiled", "ftsmc.controllers"],
-    ["ftsmc.verdict", "ftsmc.results"],
+    ["ftsmc.verdict", "ftsmc.results", "ftsmc.plants"],
     ["ftsmc.simulate"],
     ["ftsmc.scenarios"],
     ["ftsmc.viz"],

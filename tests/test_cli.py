@@ -106,7 +106,7 @@ def test_simulate_another_arm_by_name(tmp_path):
     p = _run("simulate", "--robot", "ur55", "--out", str(tmp_path / "x"))
     assert (
         p.returncode == 2
-        and "robot: expected one of double_pendulum, panda, two_link" in p.stderr
+        and "robot: expected one of double_pendulum, panda, panda_bare, two_link" in p.stderr
         and "got 'ur55'" in p.stderr
     )
 

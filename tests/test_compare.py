@@ -37,11 +37,11 @@ def test_one_gain_rule_for_every_arm_and_case():
 def test_the_friction_cases_are_smoothed_where_the_step_would_not_resolve_them():
     """The friction's smoothing is 0.01 rad/s, or wider where a joint needs it for RK4 at compare's step:
     each joint's slope over its inertia times dt at most half of RK4's limit (0.9 of it where the viscous
-    part takes half), the verdict's stiff_friction silent; the xArm7's wrist (1.4e-4 kg·m²) needs it,
-    the two-link arm does not."""
+    part takes half), the verdict's stiff_friction silent; the bare xArm7's wrist (1.4e-4 kg·m², no rotor
+    inertia) needs it, the two-link arm and the xArm7 with its motors do not."""
     from ftsmc.verdict import RK4_STABILITY
 
-    for arm, widened in (("two_link", False), ("xarm7", True)):
+    for arm, widened in (("two_link", False), ("xarm7_bare", True), ("xarm7", False)):
         for case in ("friction", "friction + ZOH 1 kHz"):
             (s,) = cmp.scenarios([arm], [case], {"ct": ("computed_torque", {})})
             sm = s.friction["smoothing"]
@@ -174,3 +174,17 @@ def test_a_urdf_arm_is_labelled_by_its_name_not_its_path():
     urdf = str(Path(ftsmc.robots.__file__).resolve().parents[3] / "robots" / "two_link" / "two_link.urdf")
     s = cmp.scenarios([urdf], ["nominal"], {"x": ("anfnfsmc", {})})[0]
     assert s.name == "two_link | nominal | x" and cmp.arm_label("panda") == "panda"
+
+
+def test_a_heat_map_of_one_case_lays_out_without_a_warning(tmp_path):
+    """Issue 36, 7: compare --cases nominal printed matplotlib's 'Tight layout not applied'."""
+    import warnings
+
+    rows = [
+        {"arm": "ur5", "case": "nominal", "controller": label, "status": "ok", "rms_error_late_rad": 1e-3}
+        for label in cmp.GAINS
+    ]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cmp._heatmap(rows, "ur5", tmp_path / "h.png")
+    assert (tmp_path / "h.png").stat().st_size > 1000

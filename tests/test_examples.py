@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+import ftsmc
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -52,12 +54,27 @@ def test_example_runs_and_writes_its_figures(script, tmp_path):
         assert (tmp_path / "panda_tracking" / "replay.html").stat().st_size > 1_000_000
 
 
-@pytest.mark.parametrize("name", ["01_paper_two_link.ipynb", "02_your_urdf.ipynb"])
-def test_notebook_executes(name, monkeypatch):
+def _kinova() -> str:
+    """example-robot-data's Kinova arm: two of its six joints continuous (no position limits)."""
+    import importlib.metadata
+
+    share = importlib.metadata.distribution("example-robot-data").locate_file("cmeel.prefix/share")
+    return f"{share}/example-robot-data/robots/kinova_description/robots/kinova.urdf"
+
+
+@pytest.mark.parametrize(
+    "name, arm", [("01_paper_two_link.ipynb", None), ("02_your_urdf.ipynb", None), ("02_your_urdf.ipynb", "kinova")]
+)
+def test_notebook_executes(name, arm, monkeypatch):
+    """The notebooks run headless; the URDF notebook takes its arm from FTSMC_ARM, and runs on an arm with
+    continuous joints (issue 36, 1: their None limits became nan and failed its check of the goal)."""
     import nbformat
     from nbclient import NotebookClient
 
     monkeypatch.setenv("FTSMC_QUICK", "1")
+    if arm == "kinova":
+        monkeypatch.setenv("FTSMC_ARM", _kinova())
+        assert ftsmc.load_robot(_kinova()).continuous_joints
     nb = nbformat.read(ROOT / "notebooks" / name, as_version=4)
     assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), "commit notebooks without outputs"
     NotebookClient(

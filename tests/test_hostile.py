@@ -722,7 +722,9 @@ def test_the_remaining_unclear_cases_name_their_cause(tmp_path, monkeypatch, cap
     # a sidecar's infinite rotor inertia is named (was "moves no mass")
     (tmp_path / "two_link.urdf").write_text(_two_link_urdf())
     (tmp_path / "two_link.toml").write_text("armature = [inf, 0.0]\n")
-    with pytest.raises(ftsmc.RobotLoadError, match=r"two_link.toml: armature must be rotor inertias per joint"):
+    with pytest.raises(
+        ftsmc.RobotLoadError, match=r"two_link.toml: armature must be rotor inertias \[kg·m²\] in \[0, 1e6\)"
+    ):
         ftsmc.load_robot(tmp_path / "two_link.urdf")
     # a file where the output folder should be: refused before the run, not after it
     (tmp_path / "taken").write_text("x")
@@ -742,3 +744,270 @@ def test_the_remaining_unclear_cases_name_their_cause(tmp_path, monkeypatch, cap
             f"ffmpeg could not write {tmp_path / 'v.mp4'}: {tmp_path / 'v.mp4'}: No space left on device"
         )
         assert not list(tmp_path.glob(".v.mp4*"))
+
+
+def test_a_commit_interrupted_or_killed_halfway_is_finished_never_mixed(tmp_path):
+    """Issue 38, 6 and 7: a Ctrl-C during a staged folder's renames no longer removes the files not yet
+    moved (the renames finish, the interrupt comes after them); what a SIGKILL halfway left is finished by
+    the next run into the folder; a staging folder whose PID now belongs to another live process is debris
+    all the same (its name holds its process's start time)."""
+    import signal
+
+    from ftsmc import _io
+
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("a.txt", "b.txt", "c.txt"):
+        (out / name).write_text("old")
+    moved = []
+    real = os.replace
+
+    def replace_then_interrupt(src, dst):  # a Ctrl-C arrives after the first rename
+        real(src, dst)
+        moved.append(dst)
+        if len(moved) == 1:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(KeyboardInterrupt):
+        with _io.staged_folder(out) as stage:
+            for name in ("a.txt", "b.txt", "c.txt"):
+                (stage / name).write_text("new")
+            os.replace = replace_then_interrupt
+        os.replace = real
+    os.replace = real
+    assert [(out / n).read_text() for n in ("a.txt", "b.txt", "c.txt")] == ["new"] * 3
+    assert not list(out.glob(".ftsmc-staging-*"))
+    # a kill halfway: the marker is there, one file moved, two not; the next run finishes the commit
+    dead = out / ".ftsmc-staging-999999999-t1-x"
+    dead.mkdir()
+    (dead / _io.COMMITTING).touch()
+    (dead / "b.txt").write_text("newer")
+    (dead / "c.txt").write_text("newer")
+    (out / "a.txt").write_text("newer")
+    with _io.staged_folder(out):
+        pass
+    assert [(out / n).read_text() for n in ("a.txt", "b.txt", "c.txt")] == ["newer"] * 3 and not dead.exists()
+    # a PID reused by a live process (this one) with another start time: debris, removed
+    reused = out / f".ftsmc-staging-{os.getpid()}-t1-y"
+    reused.mkdir()
+    (reused / "a.txt").write_text("partial")
+    mine = out / f".ftsmc-staging-{_io.process_token()}-z"  # this process's own: kept
+    mine.mkdir()
+    with _io.staged_folder(out):
+        pass
+    assert not reused.exists() and mine.is_dir() and (out / "a.txt").read_text() == "newer"
+
+
+@pytest.mark.parametrize(
+    "kw, message",
+    [
+        (
+            dict(fixed={"alpha1": "abc"}),
+            r"^fixed\.alpha1 must be a value anfnfsmc takes \(alpha1 must be a real number",
+        ),
+        (dict(fixed={"alpha1": True}), r"^fixed\.alpha1 must be a value anfnfsmc takes .*got bool True"),
+        (dict(reference={"nope": 1}), r"^reference must name parameters of anfnfsmc \(alpha1, .*got \['nope'\]"),
+        (
+            dict(space={"alpha1": (1.0, 2.0)}, fixed={"alpha1": 3.0}),
+            r"^space must not name a parameter that fixed holds",
+        ),
+        (dict(cases="nominal"), r"^cases must be a list of case names; got 'nominal'"),
+        (dict(heldout="nominal"), r"^heldout must be a list of case names"),
+        (dict(T="3"), r"^T must be a horizon > 0 \[s\]; got '3'"),
+        (dict(T=float("nan")), r"^T must be a horizon > 0 \[s\]; got nan"),
+        (dict(out=None), r"^out must be the tune's folder \(a path\); got None"),
+    ],
+)
+def test_tune_arguments_name_what_is_wrong(tmp_path, kw, message):
+    """Issue 38, 12 and 14: each bad argument of tune() named, with the value given, before anything runs."""
+    import importlib
+
+    tn = importlib.import_module("ftsmc.tune")
+    kw = {"out": tmp_path / "t", **kw}
+    with pytest.raises(ftsmc.ParameterError, match=message):
+        tn.tune("anfnfsmc", "two_link", budget=1, **kw)
+    assert not (tmp_path / "t").exists()
+
+
+def test_differentiate_refuses_complex_angles():
+    """Issue 38, 5: complex angles lost their imaginary part with only a numpy warning."""
+    with pytest.raises(ftsmc.ParameterError, match=r"^q must be real angles \[rad\]; got 'complex numbers'"):
+        ftsmc.differentiate(np.array([0.0, 1j, 2.0]), 1e-3, "difference")
+
+
+@pytest.mark.parametrize("n", [2.5, "2", -1])
+def test_a_python_laws_n_states_must_be_a_whole_number(n):
+    """Issue 38, 19: n_states = 2.5 was truncated to 2 and '2' accepted."""
+
+    class Law:
+        n_states = n
+
+        def __call__(self, t, q, dq, ref, x):
+            return np.zeros(2), np.zeros(2)
+
+    with pytest.raises(
+        ftsmc.ParameterError, match=r"^n_states must be an integer >= 0 \(the length of the law's own state; on Law\)"
+    ):
+        ftsmc.simulate(ftsmc.paper_two_link(), Law(), ftsmc.PaperExponential(), [2.0, 0.5], T=0.01, dt=1e-3)
+
+
+def test_a_ctrl_c_inside_an_import_is_an_interrupt(monkeypatch, capsys):
+    """Issue 38, 13: a Ctrl-C during matplotlib's import ended in 'ImportError: initialization failed'."""
+    from ftsmc import cli
+
+    def interrupted_import(args):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            raise ImportError("initialization failed")  # what importlib raises when an import is interrupted
+
+    monkeypatch.setattr(cli, "_cmd_simulate", interrupted_import)
+    assert cli.main(["simulate"]) == 130
+    assert capsys.readouterr().err.strip() == "ftsmc: interrupted"
+
+
+def test_empty_case_lists_are_refused_and_none_means_no_held_out_case(tmp_path, capsys):
+    """Issue 38, 15: --cases '', --cases ';;' and --heldout '' silently took the defaults, and a tune could
+    not go without held-out cases from the command line (--heldout none now does)."""
+    from ftsmc.cli import main
+
+    base = ["tune", "--arm", "two_link", "--controller", "anfnfsmc", "--budget", "1", "--no-progress", "--T", "0.3",
+            "--dt", "2e-3", "--validate-dt", "2e-3", "--workers", "1"]  # fmt: skip
+    for flag, text in (("--cases", ""), ("--cases", ";;"), ("--heldout", "")):
+        assert main([*base, flag, text, "--out", str(tmp_path / "x")]) == 2
+        assert f"{flag} must name at least one case" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+    assert main([*base, "--cases", "nominal", "--heldout", "none", "--out", str(tmp_path / "t")]) == 0
+    import json
+
+    assert json.loads((tmp_path / "t" / "tune.json").read_text())["heldout"] == []
+
+
+def test_metrics_name_an_empty_mismatched_or_reversed_grid():
+    """Issue 38, 12: compute_metrics on 0 samples, on t and e of different lengths, on a reversed t, and
+    chattering / late_start on empty input raised numpy's own errors (or returned nonsense)."""
+    from ftsmc.metrics import chattering, compute_metrics, late_start
+
+    z = np.zeros((3, 2))
+    with pytest.raises(ftsmc.ParameterError, match=r"^t must hold at least 2 sample\(s\); got '0'"):
+        compute_metrics(np.zeros(0), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros((0, 2)))
+    with pytest.raises(ftsmc.ShapeError, match=r"^e: expected an array of shape \(3, joints\), one row per instant"):
+        compute_metrics(np.arange(3.0), np.zeros((2, 2)), z, z)
+    with pytest.raises(ftsmc.ParameterError, match=r"^t must be finite and increasing \[s\]"):
+        compute_metrics(np.arange(3.0)[::-1], z, z, z)
+    with pytest.raises(ftsmc.ParameterError, match=r"^t must hold at least 1 sample"):
+        late_start([])
+    with pytest.raises(ftsmc.ParameterError, match=r"^t must hold at least 1 sample"):
+        chattering(np.zeros(0), np.zeros((1, 0, 2)))
+
+
+def test_a_mimic_joint_locked_on_the_command_line_loads(tmp_path):
+    """Issue 38, 19 (a regression): simulate --robot mimic.urdf --lock-joint j1 was refused with 'lock it
+    (lock_joints=['j1'])', which is what the command did: the default scenario was built before the flag."""
+    from ftsmc.cli import main
+
+    link = '<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>'
+    lim = '<axis xyz="0 0 1"/><limit effort="10" velocity="1" lower="-1" upper="1"/>'
+    urdf = tmp_path / "mimic.urdf"
+    urdf.write_text(
+        f'<robot name="m"><link name="base"/><link name="a">{link}</link><link name="b">{link}</link>'
+        f'<link name="c">{link}</link><joint name="j0" type="revolute"><parent link="base"/><child link="a"/>{lim}'
+        f'</joint><joint name="j1" type="revolute"><parent link="a"/><child link="b"/><origin xyz="0.1 0 0"/>{lim}'
+        f'<mimic joint="j0"/></joint><joint name="j2" type="revolute"><parent link="b"/><child link="c"/>'
+        f'<origin xyz="0.1 0 0"/>{lim}</joint></robot>'
+    )
+    out = tmp_path / "r"
+    args = ["simulate", "--robot", str(urdf), "--T", "0.1", "--dt", "1e-3", "--out", str(out), "--no-progress"]
+    assert main([*args, "--lock-joint", "j1"]) == 0
+    assert ftsmc.Result.load(out / "run.npz").meta["joint_names"] == ["j0", "j2"]
+
+
+def test_an_edited_plugin_gets_new_run_ids(tmp_path):
+    """Issue 38, 4: run ids hashed a plug-in's path, so an edited law resumed on the old law's runs."""
+    import shutil
+    import time
+    from pathlib import Path
+
+    from ftsmc.sweep import run_id
+
+    plugin = tmp_path / "law.py"
+    shutil.copyfile(Path(__file__).resolve().parents[1] / "examples" / "slotine_li.py", plugin)
+    # a scenario's table (a Scenario would import the copy, whose kind another test may have registered)
+    scn = {**ftsmc.Scenario(T=0.01, dt=1e-3).to_dict(), "plugins": [str(plugin)], "controller": "slotine_li"}
+    before = run_id(scn)
+    assert run_id(scn) == before  # stable while the file is unchanged
+    plugin.write_text(plugin.read_text() + "\n# edited: a gain changed\n")
+    os.utime(plugin, ns=(time.time_ns(), time.time_ns() + 1_000_000))
+    assert run_id(scn) != before
+
+
+def test_a_joint_whose_lower_limit_is_above_its_upper_is_refused(tmp_path):
+    """Issue 38, 17: lower 1 > upper -1 was taken as an unlimited joint."""
+    urdf = tmp_path / "flipped.urdf"
+    urdf.write_text(
+        '<robot name="f"><link name="base"/><link name="a"><inertial><mass value="1"/><inertia ixx="0.01" '
+        'iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link><joint name="j" type="revolute">'
+        '<parent link="base"/><child link="a"/><axis xyz="0 0 1"/><limit effort="10" velocity="1" lower="1" '
+        'upper="-1"/></joint></robot>'
+    )
+    with pytest.raises(ftsmc.RobotLoadError, match=r"joint 'j' has limit lower = 1 > upper = -1; a joint's range"):
+        ftsmc.load_robot(urdf)
+
+
+def test_judge_a_plugins_tune_defaults_and_a_tuned_best_toml_name_what_is_wrong(tmp_path, monkeypatch):
+    """Issue 38, 12 and 18: tune.judge with fewer reference rows, a plug-in whose Params.tune_defaults is not
+    a table, and compare --gains with an out-of-range best.toml (which did not name the file)."""
+    import importlib
+    import json as _json
+
+    from ftsmc import compare as cmp
+    from ftsmc.controllers import CONTROLLERS
+
+    tn = importlib.import_module("ftsmc.tune")
+    row = {"status": "ok", "rms_error_late": 1e-3, "worst_torque_variation": 1.0, "effort_ratio_late": 0.5}
+    with pytest.raises(ftsmc.ParameterError, match=r"^reference must hold one row per case, as rows do \(2\)"):
+        tn.judge([row, row], [row])
+    P = CONTROLLERS["computed_torque"].Params
+    monkeypatch.setattr(P, "tune_defaults", ["kp"], raising=False)
+    with pytest.raises(ftsmc.ParameterError, match=r"^computed_torque.Params.tune_defaults must be a table"):
+        tn.reference_params("computed_torque")
+    monkeypatch.undo()
+    d = tmp_path / "root" / "two_link" / "computed-torque"
+    d.mkdir(parents=True)
+    (d / "best.toml").write_text('controller = "computed_torque"\n[params]\nkp = -5.0\n')
+    (d / "tune.json").write_text(_json.dumps({"arm": "two_link", "arm_model": cmp.arm_identity("two_link")}))
+    with pytest.raises(
+        ftsmc.ParameterError, match=r"computed-torque/best.toml: params must be gains computed_torque takes"
+    ):
+        cmp.tuned_gains(tmp_path / "root", ["two_link"], {"computed torque": ("computed_torque", {})})
+
+
+def test_a_tampered_log_line_without_metrics_is_not_a_finished_run(tmp_path):
+    """Issue 38, 19: a hand-made {run_id, status: ok} line in a sweep's log was taken as a finished run with
+    empty metrics; now it is skipped and its run done again."""
+    import json as _json
+
+    from ftsmc.sweep import sweep
+
+    scns = [ftsmc.Scenario(T=0.02, dt=1e-3, seed=k, name=f"r{k}") for k in range(2)]
+    out = tmp_path / "s"
+    first = sweep(scns, out, workers=1, progress=False)
+    log = out / "results.jsonl"
+    lines = log.read_text().splitlines()
+    victim = _json.loads(lines[1])["run_id"]
+    kept = [ln for ln in lines if not ln.startswith("{") or _json.loads(ln).get("run_id") != victim]
+    log.write_text("\n".join(kept + [_json.dumps({"run_id": victim, "status": "ok"})]) + "\n")
+    again = sweep(scns, out, workers=1, progress=False)
+    row = {r["run_id"]: r for r in again.rows}[victim]
+    assert row["status"] == "ok" and row["iae"] == {r["run_id"]: r for r in first.rows}[victim]["iae"]
+
+
+def test_an_arm_files_urdf_that_links_back_to_it_is_named(tmp_path):
+    """Issue 38, 17: a urdf that is a symbolic link to the arm file itself said "unknown key 'urdf'"."""
+    arm = tmp_path / "arm.toml"
+    arm.write_text('urdf = "self.urdf"\n')
+    (tmp_path / "self.urdf").symlink_to(arm)
+    with pytest.raises(
+        ftsmc.RobotLoadError, match=r"arm.toml: its urdf .*self.urdf leads to .*arm.toml, not a .urdf file"
+    ):
+        ftsmc.load_robot(arm)

@@ -195,3 +195,33 @@ def test_cli_numbers_and_replay_names_are_checked_before_any_work(tmp_path):
     ):
         p = _cli("replay", run, *args)
         assert p.returncode == 2 and message in p.stderr and "Traceback" not in p.stderr, p.stderr
+
+
+def test_a_params_files_sensing_reaches_the_run_and_a_flag_over_it_says_so(tmp_path):
+    """Issue 36, 4: --params-file BEST --velocity fixed_time errored 'sensing.lipschitz must be given' though
+    best.toml's [sensing] held it (the estimator switch dropped it); --sensing lipschitz=100 replaced the
+    tuned value without a word."""
+    best = tmp_path / "best.toml"
+    best.write_text('controller = "anfnfsmc"\n[params]\nadaptation_rate = 10.0\n[sensing]\nlipschitz = 340.18\n')
+    base = ["simulate", "--T", "0.02", "--dt", "1e-3", "--control-period", "1e-3", "--velocity", "fixed_time",
+            "--params-file", str(best), "--no-progress"]  # fmt: skip
+    p = _cli(*base, "--out", str(tmp_path / "a"))
+    assert p.returncode == 0, p.stderr
+    assert ftsmc.Result.load(tmp_path / "a" / "run.npz").meta["sensing"]["lipschitz"] == 340.18
+    p = _cli(*base, "--sensing", "lipschitz=100", "--out", str(tmp_path / "b"))
+    assert p.returncode == 0, p.stderr
+    assert "--sensing lipschitz=100.0 overrides the tuned lipschitz = 340.18 of" in p.stderr
+    assert ftsmc.Result.load(tmp_path / "b" / "run.npz").meta["sensing"]["lipschitz"] == 100.0
+
+
+def test_simulate_takes_a_disturbance(tmp_path):
+    """Issue 36, 7: simulate had no --disturbance."""
+    p = _cli("simulate", "--robot", "ur5", "--T", "0.3", "--dt", "1e-3", "--disturbance",
+             "step:amplitude=5,t0=0.1,duration=0.05", "--out", str(tmp_path / "r"), "--no-progress")  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    d = ftsmc.Result.load(tmp_path / "r" / "run.npz").meta["disturbance"]
+    assert d["kind"] == "step" and d["t0"] == 0.1
+    p = _cli(
+        "simulate", "--robot", "ur5", "--T", "0.3", "--disturbance", "step:amplitude", "--out", str(tmp_path / "x")
+    )
+    assert p.returncode == 2 and "--disturbance fields must be NAME=NUMBER" in p.stderr

@@ -41,7 +41,7 @@ def test_shipped_scenarios_load():
         ('controller = "pid"', "controller", "expected one of anfnfsmc, computed_torque"),
         ("[params]\nphi1 = 0.3", "params.phi1", r"phi1 must lie in \(0.5, 1\)"),
         ("[params]\nalpha3 = 1", "params.alpha3", "unknown parameter of anfnfsmc"),
-        ("foo = 1", "foo", "unknown key; valid keys: T, actuator, control_period"),
+        ("foo = 1", "foo", "unknown key; valid keys: T, actuator, armature, armature_scale, control_period"),
         ("T = ", "", "malformed TOML"),
         ('[reference]\nkind = "x"', "reference.kind", "unknown reference kind 'x'"),
         ('[reference]\nkind = "quintic"\nstart = [0, 0]\ngoal = [1]', "reference.goal", "goal: expected 2"),

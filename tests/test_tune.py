@@ -247,6 +247,49 @@ def test_a_tune_of_other_settings_is_refused_and_a_longer_budget_resumes(tmp_pat
     assert len(ids) == len(set(ids))  # every run logged once
 
 
+def _candidates(out):
+    import pyarrow.parquet as pq
+
+    rows = sorted(pq.read_table(out / "trials.parquet").to_pylist(), key=lambda t: t["number"])
+    return [{k: v for k, v in t.items() if k.startswith("param_") or k in ("value",)} for t in rows]
+
+
+@pytest.mark.parametrize("startup", [35, 4])
+def test_an_interrupted_tune_draws_the_candidates_an_uninterrupted_one_draws(tmp_path, startup):
+    """Issue 38: a tune's trials are a function of (seed, trial number, settings): a 12-trial tune stopped
+    at five random points and resumed each time (a longer budget resumes a tune, as a restart after an
+    interrupt does) has the same 12 candidates and the same best as the tune run at once, in the random
+    phase (startup 35) and in CMA-ES's (startup 4, generations of 4)."""
+    kw = dict(TINY, population=4, startup=startup, workers=1)
+    once = tn.tune("anfnfsmc", "two_link", tmp_path / "once", budget=12, **kw)
+    stops = sorted(np.random.default_rng(startup).choice(np.arange(1, 12), size=5, replace=False).tolist())
+    out = tmp_path / "resumed"
+    for b in stops + [12]:
+        resumed = tn.tune("anfnfsmc", "two_link", out, budget=b, **kw)
+    a, b = _candidates(tmp_path / "once"), _candidates(out)
+    assert len(a) == len(b) == 12
+    assert a == b
+    assert len({json.dumps(t, sort_keys=True) for t in a}) == 12  # no candidate drawn twice
+    assert resumed.params == once.params
+
+
+def test_candidates_are_a_function_of_the_seed_and_the_index():
+    dims = [tn.Dimension("a", 1e-2, 1e2, True), tn.Dimension("b", 0.5, 0.9, False)]
+    c = tn.Candidates(dims, {"a": 1.0, "b": 0.6}, seed=3, startup=6, popsize=4)
+    assert c.random(0) == {"a": 1.0, "b": 0.6}
+    assert c.random(4) == tn.Candidates(dims, {"a": 1.0, "b": 0.6}, seed=3, startup=6, popsize=4).random(4)
+    assert c.random(4) != tn.Candidates(dims, {"a": 1.0, "b": 0.6}, seed=4, startup=6, popsize=4).random(4)
+    for k in range(1, 6):
+        p = c.random(k)
+        assert 1e-2 <= p["a"] <= 1e2 and 0.5 <= p["b"] <= 0.9
+    hist = [(c.random(k), float(k % 3)) for k in range(6)]
+    gen = c.next(hist, 10)
+    assert len(gen) == 4 and gen == c.next(hist, 10)  # one CMA-ES generation, the same each time
+    assert c.next(hist + [(gen[0], 0.5)], 10) == gen[1:]  # the rest of the generation after a resume
+    nxt = c.next(hist + [(g, 1.0) for g in gen], 10)
+    assert len(nxt) == 4 and nxt != gen
+
+
 def test_a_tune_killed_inside_ask_resumes(tmp_path):
     """A kill between Optuna creating a trial and storing its parameters leaves a running trial
     without a candidate (seen in CI: the resume then crashed in CMA-ES's warm start, the empty
@@ -395,7 +438,7 @@ def test_tune_searches_the_velocity_estimators_parameters_with_the_laws(tmp_path
     from ftsmc.cli import main
 
     scn = tmp_path / "scn.toml"
-    ftsmc.Scenario(T=0.05, dt=1e-3, control_period=2e-3, sensing=sens).save(scn)
+    ftsmc.Scenario(T=0.02, dt=1e-3, control_period=2e-3, sensing=sens).save(scn)  # the tiny tune's gains, briefly
     assert (
         main(
             [
@@ -480,3 +523,123 @@ def test_the_tune_keeps_the_finalist_best_at_the_validation_step(tmp_path, monke
     alone = tn.tune("anfnfsmc", "two_link", tmp_path / "t", **kw)  # the same folder: the study resumes, nothing runs
     assert alone.finalists == 1 and alone.search_rank == 1
     assert one.verdict.value <= alone.verdict.value
+
+
+def test_compare_gains_checks_the_arm_a_tune_was_made_on(tmp_path, monkeypatch):
+    """Issue 38, 2 and issue 36, 3: tune folders are keyed by the arm file's stem, so compare --gains checks
+    tune.json's arm identity (a hash of the models) against the arm it runs: a tune of a Panda arm file
+    named ur5.toml is refused for the real UR5, as is the same file edited; two arms of one stem are refused;
+    a tune's own folder, its best.toml, or a folder holding no tune is refused, not run without gains."""
+    monkeypatch.chdir(tmp_path)
+    arms = tmp_path / "some" / "dir"
+    arms.mkdir(parents=True)
+    (arms / "two_link.toml").write_text('urdf = "two_link"\narmature = [1.0, 1.0]\n')  # not the paper's 5 kg·m²
+    tiny = ["--budget", "1", "--T", "0.3", "--dt", "2e-3", "--validate-dt", "2e-3", "--cases", "nominal"]
+    tiny += ["--heldout", HELD[0], "--workers", "1", "--no-progress"]
+    assert main(["tune", "--arm", str(arms / "two_link.toml"), "--controller", "anfnfsmc", *tiny]) == 0
+    root = tmp_path / "results" / "tune"
+    made = json.loads((root / "two_link" / "anfnfsmc-torque-on-s" / "tune.json").read_text())
+    assert made["arm_model"] == cmp.arm_identity(str(arms / "two_link.toml")) != cmp.arm_identity("two_link")
+    with pytest.raises(ParameterError, match=r"anfnfsmc-torque-on-s must hold a tune of 'two_link' \(its model"):
+        cmp.tuned_gains(root, ["two_link"], cmp.GAINS)
+    per_arm, _ = cmp.tuned_gains(root, [str(arms / "two_link.toml")], cmp.GAINS)
+    assert "ANFNFSMC (torque, on s) (tuned)" in per_arm[str(arms / "two_link.toml")]
+    (arms / "two_link.toml").write_text('urdf = "two_link"\narmature = [2.0, 1.0]\n')  # the file edited since
+    with pytest.raises(ParameterError, match=r"another arm, or this arm's files changed since"):
+        cmp.tuned_gains(root, [str(arms / "two_link.toml")], cmp.GAINS)
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "two_link.toml").write_text('urdf = "two_link"\n')
+    with pytest.raises(ParameterError, match=r"arms must have distinct names: .* are both labelled 'two_link'"):
+        cmp.compare(tmp_path / "c", arms=["two_link", str(tmp_path / "sub" / "two_link.toml")], cases=["nominal"])
+    tune_folder = root / "two_link" / "anfnfsmc-torque-on-s"
+    for wrong in (tune_folder, tune_folder / "best.toml"):
+        with pytest.raises(ParameterError, match=r"gains must be the folder holding ARM/LAW/ tunes"):
+            cmp.tuned_gains(wrong, ["two_link"], cmp.GAINS)
+    assert main(["compare", "--arms", "ur5", "--cases", "nominal", "--gains", str(tmp_path / "empty"),
+                 "--no-progress", "--out", str(tmp_path / "c2")]) == 2  # fmt: skip
+
+
+def test_a_case_may_not_override_the_tunes_own_settings(tmp_path, capsys):
+    """Issue 38, 3 and 15: a case with dt, T, robot or [params] ran the tune at other settings than its
+    report said (or dropped the table); now refused, naming the file, the case and the key; an empty cases
+    file is refused rather than taken for the defaults."""
+    with pytest.raises(ParameterError, match=r"case 'fine' must not set dt: a case changes the plant"):
+        tn.tune("anfnfsmc", "two_link", tmp_path / "t", budget=1, custom_cases={"fine": {"dt": 0.01}},
+                **{**TINY, "cases": ["fine"], "heldout": []})  # fmt: skip
+    assert not (tmp_path / "t").exists()
+    cases = tmp_path / "cases.toml"
+    base = ["tune", "--arm", "two_link", "--controller", "anfnfsmc", "--budget", "1", "--no-progress"]
+    for text, message in (
+        ("[cases.long]\nT = 2.0\n", r"cases.long: T is the tune's own setting"),
+        ('[heldout.other]\nrobot = "ur5"\n', r"heldout.other: robot is the tune's own setting"),
+        ("[cases.gains]\nparams = { alpha1 = 2.0 }\n", r"cases.gains: params is the tune's own setting"),
+        ("", r"cases.toml: holds no case"),
+    ):
+        cases.write_text(text)
+        assert main([*base, "--cases-file", str(cases), "--out", str(tmp_path / "o")]) == 2
+        import re
+
+        assert re.search(message, capsys.readouterr().err), message
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_seed_beyond_32_bits_is_refused_before_anything_is_written(tmp_path):
+    """Issue 38, 10: 2**32 crashed in numpy after tune.json, study.journal and evals/ were written; 2**32 − 1
+    crashed when CMA-ES started (seeded seed + 1), on every resume."""
+    for seed in (2**32 - 1, 2**32, 10**30):
+        with pytest.raises(ParameterError, match=r"^seed must be an integer in \[0, 4294967294\]"):
+            tn.tune("anfnfsmc", "two_link", tmp_path / "t", budget=1, seed=seed, **TINY)
+    assert not (tmp_path / "t").exists()
+    r = tn.tune("anfnfsmc", "two_link", tmp_path / "ok", budget=2, seed=np.int64(2**32 - 2), startup=1, **TINY)
+    assert r.trials == 2
+
+
+def test_a_tune_folders_journal_survives_a_cut_and_refuses_garbage_or_a_foreign_study(tmp_path):
+    """Issue 38, 9 and 16: a journal cut in its last record (a kill or a full disk mid-write) is repaired
+    and the tune resumes; garbage, or another law's study with tune.json gone, is refused in one line; a
+    garbage or list tune.json is called unreadable, not "of other settings"."""
+    out = tmp_path / "t"
+    tn.tune("anfnfsmc", "two_link", out, budget=2, **TINY)
+    journal = out / "study.journal"
+    journal.write_bytes(journal.read_bytes()[:-25])  # the last record cut short
+    r = tn.tune("anfnfsmc", "two_link", out, budget=3, **TINY)
+    assert r.trials == 3 and journal.read_bytes().endswith(b"\n")
+    once = tn.tune("anfnfsmc", "two_link", tmp_path / "once", budget=3, **TINY)
+    assert r.params == once.params
+    other = tmp_path / "other"
+    tn.tune("computed_torque", "two_link", other, budget=1, **TINY)
+    (other / "tune.json").unlink()
+    (other / "study.journal").write_bytes(journal.read_bytes())  # an ANFNFSMC study in a computed-torque folder
+    with pytest.raises(
+        ftsmc.FtsmcError, match=r"study.journal: holds a study of another search space \(parameter 'alpha1'"
+    ):
+        tn.tune("computed_torque", "two_link", other, budget=2, **TINY)
+    (other / "tune.json").unlink()
+    (other / "study.journal").write_bytes(b"\xff\xfe not a journal\n")
+    with pytest.raises(ftsmc.FtsmcError, match=r"study.journal: record 1 is not an Optuna journal record"):
+        tn.tune("computed_torque", "two_link", other, budget=2, **TINY)
+    for text in ("[1, 2]", "{not json"):
+        (other / "tune.json").write_text(text)
+        with pytest.raises(ftsmc.FtsmcError, match=r"tune.json is unreadable \(not a JSON table"):
+            tn.tune("computed_torque", "two_link", other, budget=2, **TINY)
+
+
+def test_a_stale_journal_lock_is_cleared_and_a_live_tune_is_not_joined(tmp_path, monkeypatch):
+    """Issue 38, 8: SIGKILL while Optuna writes its journal leaves study.journal.lock, a dangling link when
+    --out is relative: every resume waited forever. A tune holds its folder (flock, dropped by the kernel
+    when the process ends), so a lock found then is stale and removed; a folder a live tune holds is refused."""
+    import fcntl
+
+    monkeypatch.chdir(tmp_path)
+    tn.tune("anfnfsmc", "two_link", "out/kil", budget=1, **TINY)
+    os.symlink("out/kil/study.journal", tmp_path / "out" / "kil" / "study.journal.lock")  # dangling from there
+    cmd = [sys.executable, "-m", "ftsmc.cli", "tune", "--arm", "two_link", "--controller", "anfnfsmc", "--budget",
+           "2", "--T", "0.6", "--dt", "2e-3", "--validate-dt", "1e-3", "--cases", ";".join(CASES), "--heldout",
+           HELD[0], "--out", "out/kil", "--no-progress", "--workers", "1"]  # fmt: skip
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
+    assert done.returncode == 0, done.stderr
+    assert not os.path.lexists(tmp_path / "out" / "kil" / "study.journal.lock")
+    with open(tmp_path / "out" / "kil" / ".tune.lock", "a+") as fh:  # a live tune holds the folder
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        with pytest.raises(ftsmc.FtsmcError, match=r"another ftsmc tune is running in out/kil"):
+            tn.tune("anfnfsmc", "two_link", "out/kil", budget=3, **TINY)

@@ -326,13 +326,13 @@ def test_friction_stiffer_than_the_step_is_flagged_with_its_rate(plant, nominal)
 
 
 def test_a_loop_stiffer_than_the_step_is_flagged_unresolved_and_not_at_a_step_that_resolves_it():
-    """unresolved_step: a stiff PD on the xArm7's light wrist (M77 ≈ 1.4e-4 kg·m², ω = √(K/M) ≈ 2.7e3
+    """unresolved_step: a stiff PD on the bare xArm7's light wrist (M77 ≈ 1.4e-4 kg·m², ω = √(K/M) ≈ 2.7e3
     rad/s) held by the motors' limits: at dt = 1e-3 the logged velocity is not the rate of the angle,
     at 1e-5 it is; a hand-made run whose velocity is the angle's derivative is not flagged, one whose
     velocity is off is, with the figures; judged again from a saved run."""
     from ftsmc.verdict import UNRESOLVED_SHARE, run_warnings
 
-    plant = ftsmc.load_robot("xarm7")
+    plant = ftsmc.load_robot("xarm7_bare")
     n, eff = plant.nv, np.array(plant.limits()["effort"], dtype=float)
 
     def law(t, q, dq, ref):

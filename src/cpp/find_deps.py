@@ -1,6 +1,8 @@
-"""Print, for CMakeLists.txt, Pinocchio's cmeel prefix and the folder holding Eigen's headers, as a
-CMake list ``PREFIX;EIGEN``: Pinocchio where the build's Python imports it from, Eigen from
-cmeel-eigen wherever it is installed on the path (the build environment's, or beside Pinocchio)."""
+"""Print, for CMakeLists.txt, Pinocchio's cmeel prefix, the folder holding Eigen's headers and the one
+holding MuJoCo's, as a CMake list ``PREFIX;EIGEN;MUJOCO``: Pinocchio where the build's Python imports it
+from, Eigen from cmeel-eigen wherever it is installed on the path (the build environment's, or beside
+Pinocchio), MuJoCo's C headers from the mujoco-core wheel (``mujoco/include``; empty when it is absent:
+the loop is then built without the MuJoCo plant)."""
 
 import importlib.metadata
 import importlib.util
@@ -22,4 +24,12 @@ candidates += [pathlib.Path(p) / "cmeel.prefix" / "include" / "eigen3" for p in 
 eigen = next((c for c in candidates if (c / "Eigen" / "Core").is_file()), None)
 if eigen is None:
     sys.exit("Eigen's headers (the cmeel-eigen wheel) not found on " + ", ".join(map(str, candidates[:4])))
-print(f"{prefix};{eigen.resolve()}")
+mujoco = next(
+    (
+        pathlib.Path(p) / "mujoco" / "include"
+        for p in sys.path
+        if p and (pathlib.Path(p) / "mujoco" / "include" / "mujoco" / "mujoco.h").is_file()
+    ),
+    None,
+)
+print(f"{prefix};{eigen.resolve()};{'' if mujoco is None else mujoco.resolve()}")

@@ -25,11 +25,18 @@
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/serialization.hpp>
 
+#ifdef FTSMC_MUJOCO
+// MuJoCo's C API, for its types only: the functions are called at the addresses ftsmc.plants.mujoco reads off
+// the mujoco package's own libmujoco (ctypes), so that ftsmc._loop neither links nor loads MuJoCo itself
+#include <mujoco/mujoco.h>
+#endif
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <exception>
 #include <limits>
 #include <memory>
 #include <stdexcept>
@@ -83,6 +90,8 @@ struct Options {
   std::vector<double> viscous;        // plant friction [N m s/rad]; empty: none
   std::vector<double> coulomb;        // [N m]
   double smoothing = 1.0;             // Coulomb friction's tanh(v / smoothing) [rad/s]
+  std::vector<double> coulomb2;       // a second Coulomb term per joint (the description's) [N m]; empty: none
+  std::vector<double> smoothing2;     // its tanh(v / smoothing2_i) per joint [rad/s]
   double encoder_step = 0.0;          // the law reads q rounded to multiples of it [rad]; 0: not quantised
   bool zoh = false;                   // the law at control samples, its torque held (RunOptions.zero_order_hold)
   int64_t estimator = 0;              // q̇ the law reads: 0 measured, 1 filtered difference, 2/3 differentiator
@@ -117,6 +126,13 @@ struct Job {
   // the chunk: steps [c0, c0 + len(th)), its instants and samples
   int64_t c0 = 0;
   ArrD tk, th, Rk, Rh, Dk, Dh, NOISE;
+  // MuJoCo as the plant (ftsmc.plants.mujoco; mj_model = 0: Pinocchio's ABA): its mjModel, one mjData per
+  // thread, the C API's mj_step and the address of its process-global mjcb_control (read off the mujoco
+  // package's libmujoco by ctypes), each joint's qpos and dof address, whether the integrator is RK4
+  uintptr_t mj_model = 0, mj_step = 0, mj_control = 0;
+  std::vector<uintptr_t> mj_data;
+  std::vector<int64_t> mj_qadr, mj_dadr;
+  bool mj_rk4 = true;
 };
 
 // everything one call to run() shares between runs (read only), as raw pointers
@@ -132,6 +148,11 @@ struct Run {
   const double *slew = nullptr, *lag_half = nullptr, *lag_full = nullptr;
   bool actuator = false;
   const double *tk, *th, *Rk, *Rh, *Dk, *Dh, *NOISE, *P, *limit, *visc, *coul;
+  const double *coul2 = nullptr, *eps2 = nullptr;
+  // MuJoCo as the plant: its model and mj_step (0: Pinocchio), the joints' addresses in its qpos and qvel
+  uintptr_t mj_model = 0, mj_step = 0;
+  const int64_t *mj_qadr = nullptr, *mj_dadr = nullptr;
+  bool mj = false, mj_rk4 = true;
   const int64_t *vidx, *qidx, *log_idx;
   const uint8_t* cont;
   int64_t n_log, log_i0, n_samples0, n_inst, B;
@@ -194,6 +215,7 @@ void estimate(const Run& J, double* est, bool first, const double* q, double* v)
 
 // one run's scratch, reused across its chunk
 struct Scratch {
+  void* mjd = nullptr;  // MuJoCo's mjData of this thread (a MuJoCo plant)
   Data plant, nominal;
   VecX Ys, Ym, YD, Yn, OUT, TAU, TAUD, MT, Qc, ACC, A0, AH, A1;
   std::vector<VecX> K;
@@ -205,6 +227,9 @@ struct Scratch {
     TAU.setZero();
   }
 };
+
+// the run whose MuJoCo step is under way on this thread (MuJoCo's control callback is process-global)
+thread_local void* tl_mj_step = nullptr;
 
 class Loop {
  public:
@@ -330,6 +355,8 @@ class Loop {
     J.visc = opt.viscous.data();
     J.coul = opt.coulomb.data();
     J.fric_eps = opt.smoothing;
+    J.coul2 = opt.coulomb2.empty() ? nullptr : opt.coulomb2.data();
+    J.eps2 = opt.smoothing2.empty() ? nullptr : opt.smoothing2.data();
     J.encoder_step = opt.encoder_step;
     J.estimator = opt.estimator;
     J.est_p = opt.estimator_p.data();
@@ -337,6 +364,12 @@ class Loop {
     J.slew = opt.slew_step.empty() ? nullptr : opt.slew_step.data();
     J.lag_half = opt.lag_half.empty() ? nullptr : opt.lag_half.data();
     J.lag_full = opt.lag_full.empty() ? nullptr : opt.lag_full.data();
+    J.mj = job.mj_model != 0;
+    J.mj_model = job.mj_model;
+    J.mj_step = job.mj_step;
+    J.mj_rk4 = job.mj_rk4;
+    J.mj_qadr = job.mj_qadr.data();
+    J.mj_dadr = job.mj_dadr.data();
     J.EST = job.EST.data();
     J.ACT = job.ACT.data();
     J.L_v = job.L_v.data();
@@ -380,7 +413,13 @@ class Loop {
       size(job.L_s.size() == B * nl * nv && job.L_tau.size() == B * nl * nv, "L_s, L_tau");
       size(!J.has_limit || opt.torque_limit.size() == nv, "Options.torque_limit");
       size(!J.has_friction || (opt.viscous.size() == nv && opt.coulomb.size() == nv), "Options.viscous, coulomb");
+      size((opt.coulomb2.empty() || (J.has_friction && opt.coulomb2.size() == nv)) &&
+               opt.smoothing2.size() == opt.coulomb2.size(),
+           "Options.coulomb2, smoothing2 (one per joint, with viscous and coulomb)");
       size(opt.hold >= 1 && opt.n_steps >= 0 && job.c0 >= 0 && job.log_i >= 0, "hold, n_steps, c0, log_i");
+      size(!J.mj || (job.mj_step != 0 && job.mj_control != 0 && job.mj_qadr.size() == nv && job.mj_dadr.size() == nv &&
+                     static_cast<int64_t>(job.mj_data.size()) >= std::min<int64_t>(threads_, J.B)),
+           "mj_step, mj_control, mj_qadr, mj_dadr, mj_data (MuJoCo: one mjData per thread)");
       size(opt.zoh || !(opt.hold > 1 || opt.delay > 0 || opt.estimator != 0 || J.actuator),
            "Options.zoh (a control period, delay, estimator or actuator holds the torque)");
       size(opt.estimator >= 0 && opt.estimator <= 3 &&
@@ -420,8 +459,11 @@ class Loop {
     }
 
     int64_t samples = job.n_samples;
+    MjCallback guard(J.mj ? job.mj_control : 0);  // MuJoCo's control callback is ftsmc's for this call
+    auto data_of = [&](int64_t w) { return J.mj ? reinterpret_cast<void*>(job.mj_data[static_cast<size_t>(w)]) : nullptr; };
     if (python_law || python_dist) {  // calls into Python: the GIL stays held, one thread
       Scratch S(plant_, has_nominal_ ? &nominal_ : nullptr, J.ny, J.nv, J.nq, J.nm);
+      S.mjd = data_of(0);
       for (int64_t b = 0; b < J.B; ++b) samples = advance(J, S, b);
       return samples;
     }
@@ -430,17 +472,26 @@ class Loop {
       const int64_t n_threads = std::min<int64_t>(threads_, J.B);
       if (n_threads <= 1) {
         Scratch S(plant_, has_nominal_ ? &nominal_ : nullptr, J.ny, J.nv, J.nq, J.nm);
+        S.mjd = data_of(0);
         for (int64_t b = 0; b < J.B; ++b) samples = advance(J, S, b);
       } else {
         std::vector<std::thread> pool;
         std::vector<int64_t> got(n_threads, job.n_samples);
+        std::vector<std::exception_ptr> errors(n_threads);
         for (int64_t w = 0; w < n_threads; ++w) {
           pool.emplace_back([&, w] {
-            Scratch S(plant_, has_nominal_ ? &nominal_ : nullptr, J.ny, J.nv, J.nq, J.nm);
-            for (int64_t b = w; b < J.B; b += n_threads) got[w] = advance(J, S, b);
+            try {
+              Scratch S(plant_, has_nominal_ ? &nominal_ : nullptr, J.ny, J.nv, J.nq, J.nm);
+              S.mjd = data_of(w);
+              for (int64_t b = w; b < J.B; b += n_threads) got[w] = advance(J, S, b);
+            } catch (...) {
+              errors[w] = std::current_exception();
+            }
           });
         }
         for (auto& t : pool) t.join();
+        for (auto& e : errors)
+          if (e) std::rethrow_exception(e);
         samples = got[0];
       }
     }
@@ -448,6 +499,142 @@ class Loop {
   }
 
  private:
+  // sets MuJoCo's process-global mjcb_control (at address `slot`, 0: none) to ftsmc's for its lifetime
+  struct MjCallback {
+    uintptr_t slot;
+    uintptr_t old = 0;
+    explicit MjCallback(uintptr_t s) : slot(s) {
+#ifdef FTSMC_MUJOCO
+      if (slot) {
+        auto* p = reinterpret_cast<mjfGeneric*>(slot);
+        old = reinterpret_cast<uintptr_t>(*p);
+        *p = &Loop::mj_callback;
+      }
+#endif
+    }
+    ~MjCallback() {
+#ifdef FTSMC_MUJOCO
+      if (slot) *reinterpret_cast<mjfGeneric*>(slot) = reinterpret_cast<mjfGeneric>(old);
+#endif
+    }
+  };
+
+  // one MuJoCo step of run b under way: the stages' instants, references, time-only disturbances and held
+  // torques (stage 0 at the step's start, 1 and 2 at its midpoint, 3 at its end: MuJoCo's RK4 calls the
+  // control callback once per stage; its other integrators once, at stage 0)
+  struct MjStep {
+    const Loop* loop;
+    const Run* J;
+    Scratch* S;
+    int64_t b;
+    int stage;
+    double ts[4];
+    const double* r[4];
+    const double* d[4];
+    const double* held[4];
+    bool failed;
+    std::exception_ptr err;
+  };
+
+#ifdef FTSMC_MUJOCO
+  static void mj_callback(const mjModel*, mjData* d) {
+    auto* c = static_cast<MjStep*>(tl_mj_step);
+    if (c) c->loop->mj_stage(*c, d);  // nullptr: another MuJoCo user's step on this thread; nothing of ftsmc's
+  }
+
+  // a stage of MuJoCo's step: the generalised forces (the disturbance, the Coulomb friction: the viscous part
+  // is MuJoCo's own joint damping) into qfrc_applied; the torque into the motors' ctrl (held, or the law at
+  // this stage: at stage 0 the one computed before the step, at the same state), the law's state derivatives
+  // into the state actuators' ctrl (MuJoCo integrates them as activations). Nothing thrown into MuJoCo.
+  void mj_stage(MjStep& c, mjData* d) const {
+    const Run& J = *c.J;
+    Scratch& S = *c.S;
+    const int64_t nv = J.nv, n2 = J.n2, nc = J.nc;
+    const int s = std::min(c.stage, 3);
+    c.stage = J.mj_rk4 ? c.stage + 1 : 0;
+    double* y = S.Ys.data();
+    for (int64_t i = 0; i < nv; ++i) {
+      y[i] = d->qpos[J.mj_qadr[i]];
+      y[nv + i] = d->qvel[J.mj_dadr[i]];
+    }
+    for (int64_t i = 0; i < nc; ++i) y[n2 + i] = d->act[i];
+    try {
+      const double* dist = c.d[s];
+      if (J.py_dist) dist = python_disturbance(J, c.ts[s], y, c.b);
+      for (int64_t i = 0; i < nv; ++i) {
+        double f = dist ? dist[i] : 0.0;
+        if (J.has_friction) f = f - J.coul[i] * std::tanh(y[nv + i] / J.fric_eps);
+        if (J.coul2) f = f - J.coul2[i] * std::tanh(y[nv + i] / J.eps2[i]);
+        d->qfrc_applied[J.mj_dadr[i]] = f;
+      }
+      if (J.zoh) {
+        for (int64_t i = 0; i < nv; ++i) d->ctrl[i] = c.held[s][i];
+        for (int64_t i = 0; i < nc; ++i) d->ctrl[nv + i] = 0.0;
+        return;
+      }
+      if (s > 0 && !control(J, S, c.b, c.ts[s], y, c.r[s])) {
+        c.failed = true;
+        for (int64_t i = 0; i < nv + nc; ++i) d->ctrl[i] = 0.0;
+        return;
+      }
+      for (int64_t i = 0; i < nv; ++i) d->ctrl[i] = S.TAU[i];
+      for (int64_t i = 0; i < nc; ++i) d->ctrl[nv + i] = S.OUT[n2 + i];
+    } catch (...) {
+      if (!c.err) c.err = std::current_exception();
+      for (int64_t i = 0; i < nv + nc; ++i) d->ctrl[i] = 0.0;
+    }
+  }
+#endif
+
+  // MuJoCo's step of run b from state Y over step j of the chunk into S.Yn: 0, or 1 (the law's kernel
+  // failed), or 2 (MuJoCo found the step unstable: a non-finite or huge acceleration or control, which it
+  // would have reset or zeroed)
+  int mj_integrate(const Run& J, Scratch& S, int64_t b, int64_t j, const double* Y, const double* held0,
+                   const double* heldh, const double* held1) const {
+#ifdef FTSMC_MUJOCO
+    const int64_t nv = J.nv, n2 = J.n2, nc = J.nc, nn = 3 * nv;
+    const mjModel* m = reinterpret_cast<const mjModel*>(J.mj_model);
+    mjData* d = static_cast<mjData*>(S.mjd);
+    for (int64_t i = 0; i < nv; ++i) {
+      d->qpos[J.mj_qadr[i]] = Y[i];
+      d->qvel[J.mj_dadr[i]] = Y[nv + i];
+    }
+    for (int64_t i = 0; i < nc; ++i) d->act[i] = Y[n2 + i];
+    d->time = J.tk[j];
+    const double* dk = J.has_dist ? J.Dk + j * nv : nullptr;
+    const double* dh = J.has_dist ? J.Dh + j * nv : nullptr;
+    const double* dk1 = J.has_dist ? J.Dk + (j + 1) * nv : nullptr;
+    const double* rh = J.Rh + j * nn;
+    MjStep c{this,
+             &J,
+             &S,
+             b,
+             0,
+             {J.tk[j], J.th[j], J.th[j], J.tk[j + 1]},
+             {J.Rk + j * nn, rh, rh, J.Rk + (j + 1) * nn},
+             {dk, dh, dh, dk1},
+             {held0, heldh, heldh, held1},
+             false,
+             nullptr};
+    const int bad_acc = d->warning[mjWARN_BADQACC].number, bad_ctrl = d->warning[mjWARN_BADCTRL].number;
+    tl_mj_step = &c;
+    reinterpret_cast<void (*)(const mjModel*, mjData*)>(J.mj_step)(m, d);
+    tl_mj_step = nullptr;
+    if (c.err) std::rethrow_exception(c.err);
+    if (c.failed) return 1;
+    if (d->warning[mjWARN_BADQACC].number != bad_acc || d->warning[mjWARN_BADCTRL].number != bad_ctrl) return 2;
+    for (int64_t i = 0; i < nv; ++i) {
+      S.Yn[i] = d->qpos[J.mj_qadr[i]];
+      S.Yn[nv + i] = d->qvel[J.mj_dadr[i]];
+    }
+    for (int64_t i = 0; i < nc; ++i) S.Yn[n2 + i] = d->act[i];
+    return 0;
+#else
+    (void)J, (void)S, (void)b, (void)j, (void)Y, (void)held0, (void)heldh, (void)held1;
+    throw std::invalid_argument("ftsmc._loop was built without MuJoCo's headers (mujoco-core at build time)");
+#endif
+  }
+
   Model plant_, nominal_;
   bool has_nominal_;
   int threads_;
@@ -730,6 +917,8 @@ class Loop {
     if (J.has_friction)
       for (int64_t i = 0; i < nv; ++i)
         S.TAUD[i] = S.TAUD[i] - (J.visc[i] * v[i] + J.coul[i] * std::tanh(v[i] / J.fric_eps));
+    if (J.coul2)
+      for (int64_t i = 0; i < nv; ++i) S.TAUD[i] = S.TAUD[i] - J.coul2[i] * std::tanh(v[i] / J.eps2[i]);
     const double* Q = config(J, y, S.Qc);
     pinocchio::aba(plant_, S.plant, CVecMap(Q, J.nq), CVecMap(v, nv), S.TAUD, pinocchio::Convention::WORLD);
     for (int64_t i = 0; i < nv; ++i) {
@@ -771,8 +960,9 @@ class Loop {
       }
       const double* applied;
       const double *held_h = HELD, *held_1 = HELD;
-      if (!J.zoh) {
-        if (!stage(J, S, b, t, Y, rk, dk, K0, true, HELD)) return fail(J, b, step, ns);
+      if (!J.zoh) {  // the law at the step's start (MuJoCo's step uses it at its first stage)
+        if (J.mj ? !control(J, S, b, t, Y, rk) : !stage(J, S, b, t, Y, rk, dk, K0, true, HELD))
+          return fail(J, b, step, ns);
         applied = S.TAU.data();
         if (step == next)
           for (int64_t i = 0; i < nv; ++i) S_NOW[i] = S.OUT[nv + i];
@@ -802,7 +992,7 @@ class Loop {
           held_h = S.AH.data();
           held_1 = S.A1.data();
         }
-        if (!stage(J, S, b, t, Y, rk, dk, K0, false, applied)) return fail(J, b, step, ns);
+        if (!J.mj && !stage(J, S, b, t, Y, rk, dk, K0, false, applied)) return fail(J, b, step, ns);
       }
       if (step == next) {
         double* ly = J.L_y + (b * J.n_log + li) * ny;  // logs are run-major: (B, n_log, ·)
@@ -821,27 +1011,40 @@ class Loop {
         next = li < J.n_log ? J.log_idx[li] : -1;
       }
       if (step == J.n_steps) break;
-      const bool ctl = !J.zoh;
-      const double* rh = J.Rh + j * nn;
-      const double* dh = J.has_dist ? J.Dh + j * nv : nullptr;
-      const double th = J.th[j];
-      for (int64_t i = 0; i < ny; ++i) S.Ys[i] = Y[i] + half * K0[i];
-      if (!stage(J, S, b, th, S.Ys.data(), rh, dh, K1, ctl, held_h)) return fail(J, b, step, ns);
-      for (int64_t i = 0; i < ny; ++i) S.Ys[i] = Y[i] + half * K1[i];
-      if (!stage(J, S, b, th, S.Ys.data(), rh, dh, K2, ctl, held_h)) return fail(J, b, step, ns);
-      for (int64_t i = 0; i < ny; ++i) S.Ys[i] = Y[i] + J.dt * K2[i];
-      if (!stage(J, S, b, J.tk[j + 1], S.Ys.data(), J.Rk + (j + 1) * nn,
-                 J.has_dist ? J.Dk + (j + 1) * nv : nullptr, K3, ctl, held_1))
-        return fail(J, b, step, ns);
       double big = 0.0;
       bool finite = true;
-      for (int64_t i = 0; i < ny; ++i) {
-        const double v = Y[i] + c * (K0[i] + 2.0 * K1[i] + 2.0 * K2[i] + K3[i]);
-        S.Yn[i] = v;
-        if (!std::isfinite(v))
-          finite = false;
-        else if (i < n2 && std::abs(v) > big)
-          big = std::abs(v);
+      if (J.mj) {  // MuJoCo's step (its integrator), the law or the held torque at each of its stages
+        const int st = mj_integrate(J, S, b, j, Y, applied, held_h, held_1);
+        if (st == 1) return fail(J, b, step, ns);
+        finite = st == 0;
+        for (int64_t i = 0; finite && i < ny; ++i) {
+          const double v = S.Yn[i];
+          if (!std::isfinite(v))
+            finite = false;
+          else if (i < n2 && std::abs(v) > big)
+            big = std::abs(v);
+        }
+      } else {
+        const bool ctl = !J.zoh;
+        const double* rh = J.Rh + j * nn;
+        const double* dh = J.has_dist ? J.Dh + j * nv : nullptr;
+        const double th = J.th[j];
+        for (int64_t i = 0; i < ny; ++i) S.Ys[i] = Y[i] + half * K0[i];
+        if (!stage(J, S, b, th, S.Ys.data(), rh, dh, K1, ctl, held_h)) return fail(J, b, step, ns);
+        for (int64_t i = 0; i < ny; ++i) S.Ys[i] = Y[i] + half * K1[i];
+        if (!stage(J, S, b, th, S.Ys.data(), rh, dh, K2, ctl, held_h)) return fail(J, b, step, ns);
+        for (int64_t i = 0; i < ny; ++i) S.Ys[i] = Y[i] + J.dt * K2[i];
+        if (!stage(J, S, b, J.tk[j + 1], S.Ys.data(), J.Rk + (j + 1) * nn,
+                   J.has_dist ? J.Dk + (j + 1) * nv : nullptr, K3, ctl, held_1))
+          return fail(J, b, step, ns);
+        for (int64_t i = 0; i < ny; ++i) {
+          const double v = Y[i] + c * (K0[i] + 2.0 * K1[i] + 2.0 * K2[i] + K3[i]);
+          S.Yn[i] = v;
+          if (!std::isfinite(v))
+            finite = false;
+          else if (i < n2 && std::abs(v) > big)
+            big = std::abs(v);
+        }
       }
       if (J.zoh && (step + 1) % J.hold == 0) {
         const double h = static_cast<double>(J.hold) * J.dt;
@@ -910,6 +1113,11 @@ class Loop {
 NB_MODULE(_loop, m) {
   m.doc() = "ftsmc's closed loop (RK4 over Pinocchio's C++; a law's numba cfunc by address, or a Python callback)";
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+#ifdef FTSMC_MUJOCO
+  m.attr("MUJOCO_VERSION") = mjVERSION_HEADER;  // the headers' (mj_version() of the library must equal it)
+#else
+  m.attr("MUJOCO_VERSION") = nb::none();
+#endif
   if (_import_array() < 0) throw nb::python_error();  // numpy's C API, for the arrays handed to Python laws
   nb::class_<Options>(m, "Options", "What ftsmc.RunOptions says about the loop (ftsmc._compiled.loop_options).")
       .def(nb::init<>())
@@ -922,6 +1130,8 @@ NB_MODULE(_loop, m) {
       .def_rw("viscous", &Options::viscous)
       .def_rw("coulomb", &Options::coulomb)
       .def_rw("smoothing", &Options::smoothing)
+      .def_rw("coulomb2", &Options::coulomb2)
+      .def_rw("smoothing2", &Options::smoothing2)
       .def_rw("encoder_step", &Options::encoder_step)
       .def_rw("zoh", &Options::zoh)
       .def_rw("estimator", &Options::estimator)
@@ -972,7 +1182,14 @@ NB_MODULE(_loop, m) {
       .def_rw("Rh", &Job::Rh)
       .def_rw("Dk", &Job::Dk)
       .def_rw("Dh", &Job::Dh)
-      .def_rw("NOISE", &Job::NOISE);
+      .def_rw("NOISE", &Job::NOISE)
+      .def_rw("mj_model", &Job::mj_model)
+      .def_rw("mj_step", &Job::mj_step)
+      .def_rw("mj_control", &Job::mj_control)
+      .def_rw("mj_data", &Job::mj_data)
+      .def_rw("mj_qadr", &Job::mj_qadr)
+      .def_rw("mj_dadr", &Job::mj_dadr)
+      .def_rw("mj_rk4", &Job::mj_rk4);
   m.def(
       "differentiate",
       [](int64_t estimator, std::vector<double> p, ArrD q) {

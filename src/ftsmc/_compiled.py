@@ -113,8 +113,8 @@ class RunLogs:
 
 def loop_options(options, limit, friction, nv: int) -> Any:
     """``options`` (a :class:`~ftsmc.options.RunOptions`) as the loop's typed ``Options`` for an
-    ``nv``-joint plant, with its resolved torque limits and friction (``(viscous, coulomb, smoothing)``
-    or ``None``)."""
+    ``nv``-joint plant, with its resolved torque limits and friction (``(viscous, coulomb, smoothing,
+    coulomb2, smoothing2)``, the last two per joint or ``None``; or ``None``)."""
     o = module().Options()
     o.n_steps, o.hold, o.delay = int(options.n_steps), int(options.hold), int(options.delay)
     o.dt, o.max_abs_state = float(options.dt), float(options.max_abs_state)
@@ -126,6 +126,8 @@ def loop_options(options, limit, friction, nv: int) -> Any:
     if friction is not None:
         o.viscous, o.coulomb = [float(x) for x in friction[0]], [float(x) for x in friction[1]]
         o.smoothing = float(friction[2])
+        if friction[3] is not None:
+            o.coulomb2, o.smoothing2 = [float(x) for x in friction[3]], [float(x) for x in friction[4]]
     return o
 
 
@@ -226,6 +228,7 @@ def integrate(
     progress,
     threads,
     on_diverged,
+    mujoco: dict[str, Any] | None = None,
 ):
     """The closed loop over a batch of runs: ``(t, y, r, s, tau, v, dead)``, the logs as (samples, runs, ·)
     arrays (``v`` the velocity estimate the law read, ``None`` for measured q̇) and the runs that
@@ -236,7 +239,9 @@ def integrate(
     samples what the loop needs ahead of it, a chunk of steps at a time: the reference at the steps'
     starts and midpoints, a time-only disturbance there, and each run's measurement noise for the
     chunk's control instants (from the run's own generator: ``nv`` position values, then ``nv``
-    velocity values per instant)."""
+    velocity values per instant). ``mujoco``: MuJoCo as the plant (:func:`ftsmc.plants.mujoco.integrate`
+    makes it: its model's and data's addresses, ``mj_step``'s and ``mjcb_control``'s, the joints'
+    addresses, whether its integrator is RK4), else Pinocchio's ABA."""
     ctrl0 = controllers[0]
     B, nv = Q0.shape
     nc = XC0.shape[1]
@@ -276,6 +281,12 @@ def integrate(
     job.ACT = np.zeros((B, n2)) if opt.slew_step or opt.lag_half else _EMPTY
     job.log_idx = log_idx = np.ascontiguousarray(log_idx, dtype=np.int64)
     job.L_y, job.L_s, job.L_tau, job.L_v = logs.y_rm, logs.s_rm, logs.tau_rm, logs.v_rm
+    if mujoco is not None:
+        job.mj_model, job.mj_step, job.mj_control = mujoco["model"], mujoco["step"], mujoco["control"]
+        job.mj_data = list(mujoco["data"])
+        job.mj_qadr = [int(x) for x in mujoco["qadr"]]
+        job.mj_dadr = [int(x) for x in mujoco["dadr"]]
+        job.mj_rk4 = bool(mujoco["rk4"])
     dead: dict[int, Any] = {}
     bar = None
     if progress is True:
@@ -338,6 +349,8 @@ def differentiate(q, sample_period: float, velocity: str, **params) -> np.ndarra
         raise ParameterError("velocity", f"be one of {', '.join(map(repr, ESTIMATORS))}", velocity)
     h = _v.positive("sample_period", sample_period)
     options = RunOptions(T=h, dt=h, sensing={"velocity": velocity, **params})
+    if np.iscomplexobj(q):
+        raise ParameterError("q", "be real angles [rad]", "complex numbers")
     arr = np.asarray(q, dtype=float)
     if arr.ndim not in (1, 2) or arr.shape[0] < 1 or not np.all(np.isfinite(arr)):
         raise ParameterError("q", "be a finite array of angles, (samples,) or (samples, signals)", f"shape {arr.shape}")

@@ -54,7 +54,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     try:
         _make_folder(path.parent)
         remove_stale(path.parent, f".{path.name}.")
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}-", suffix=".tmp", dir=path.parent)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{process_token()}-", suffix=".tmp", dir=path.parent)
         tmp_path = Path(tmp)
         os.close(fd)
         yield tmp_path
@@ -88,21 +88,54 @@ def staged_folder(out: str | os.PathLike) -> Iterator[Path]:
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    remove_stale(out, ".ftsmc-staging-")  # what a killed run left
-    stage = Path(tempfile.mkdtemp(prefix=f".ftsmc-staging-{os.getpid()}-", dir=out))
+    remove_stale(out, ".ftsmc-staging-")  # what a killed run left (a commit it began is finished)
+    stage = Path(tempfile.mkdtemp(prefix=f".ftsmc-staging-{process_token()}-", dir=out))
     try:
         yield stage
-        _commit(stage, out)
-        stage.rmdir()
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise
+    with _signals_held():  # the renames are not interrupted by Ctrl-C or SIGTERM (delivered after them)
+        (stage / COMMITTING).touch()  # a kill from here on: the next staged_folder of out finishes the commit
+        _commit(stage, out)
+        (stage / COMMITTING).unlink()
+        stage.rmdir()
+
+
+#: the marker of a staging folder whose renames began (:func:`staged_folder`): finished, never removed
+COMMITTING = ".committing"
+
+
+@contextmanager
+def _signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM held back until the block ends (then delivered, to the handlers they had), in the
+    main thread; elsewhere nothing is held (Python runs signal handlers in the main thread only)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got: list[int] = []
+    old = {
+        sig: signal.signal(sig, lambda signum, frame: got.append(int(signum)))
+        for sig in (signal.SIGINT, signal.SIGTERM)
+    }
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+        for signum in dict.fromkeys(got):  # each signal once, as the process would have had it
+            os.kill(os.getpid(), signum)
 
 
 def _commit(stage: Path, out: Path) -> None:
     """Move every file of ``stage`` onto its namesake in ``out`` (one rename each), into sub-folders
     too; a file replaced keeps its mode (a chmod 600 run.npz stays 600)."""
     for f in sorted(stage.iterdir()):
+        if f.name == COMMITTING:
+            continue
         old = out / f.name
         if f.is_dir() and not f.is_symlink():
             old.mkdir(exist_ok=True)
@@ -126,16 +159,51 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def _start_time(pid: int) -> str | None:
+    """When process ``pid`` started (its clock ticks since boot, ``/proc/PID/stat``), or None where unknown."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            text = fh.read().decode("ascii", "replace")
+    except OSError:
+        return None
+    fields = text.rsplit(")", 1)[-1].split()
+    return fields[19] if len(fields) > 19 and fields[19].isdigit() else None
+
+
+def process_token() -> str:
+    """This process as debris names it: ``PID-tSTART`` (its start time where known), so that what it leaves
+    is told from a live process's even once its PID is another process's (:func:`remove_stale`)."""
+    start = _start_time(os.getpid())
+    return f"{os.getpid()}" + (f"-t{start}" if start else "")
+
+
+def _owner_alive(rest: str) -> bool:
+    """Whether the process named by ``rest`` (``PID[-tSTART]-…``) is alive: its PID is, and started then."""
+    parts = rest.split("-")
+    if not parts[0].isdigit():
+        return True  # not debris of ours: left alone
+    pid = int(parts[0])
+    if not _alive(pid):
+        return False
+    if len(parts) > 1 and parts[1].startswith("t") and parts[1][1:].isdigit():
+        now = _start_time(pid)
+        return now is None or now == parts[1][1:]
+    return True
+
+
 def remove_stale(folder: Path, prefix: str) -> None:
-    """Remove what a killed process left in ``folder`` under ``prefix`` (``<prefix><pid>-…``: a
-    staging folder, a temporary file) whose process is gone; a live process's are its own."""
+    """Remove what a killed process left in ``folder`` under ``prefix`` (``<prefix><pid>[-tSTART]-…``: a
+    staging folder, a temporary file) whose process is gone (or whose PID another process now holds); a
+    live process's are its own. A staging folder whose renames had begun (:data:`COMMITTING`) is finished
+    instead: its files replace their namesakes, so the folder never mixes two runs."""
     import shutil
 
     for d in folder.glob(glob.escape(prefix) + "*"):
-        head = d.name[len(prefix) :].split("-", 1)[0]
-        if not head.isdigit() or _alive(int(head)):
+        if _owner_alive(d.name[len(prefix) :]):
             continue
         if d.is_dir() and not d.is_symlink():
+            if (d / COMMITTING).is_file():
+                _commit(d, folder)
             shutil.rmtree(d, ignore_errors=True)
         else:
             d.unlink(missing_ok=True)

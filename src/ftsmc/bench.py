@@ -233,6 +233,7 @@ def rk4_step(
     log_every: int = 1,
     kind: str = "anfnfsmc",
     loop_spent: list[float] | None = None,
+    engine: str = "pinocchio",
 ) -> float:
     """µs per closed-loop RK4 step (ANFNFSMC, or the law ``kind``, on the robot, plant = nominal + 10 %
     mass, the paper's disturbance, every ``log_every``-th step logged); ``kind = "python"`` is a Python
@@ -256,15 +257,39 @@ def rk4_step(
         q0 = q_mid + 0.1  # type: ignore[assignment]
     dt = 1e-4
     T = steps * dt
-    simulate(plant, ctrl, ref, q0, T=10 * dt, dt=dt)  # warm up (compilation)
+    simulate(plant, ctrl, ref, q0, T=10 * dt, dt=dt, engine=engine)  # warm up (compilation)
     if loop_spent is not None:
         loop_spent[0] = 0.0  # the compiled loop's time in the timed runs only
     times = []
     for _ in range(repeat):
         t = time.perf_counter()
-        simulate(plant, ctrl, ref, q0, T=T, dt=dt, disturbance="paper", log_every=log_every)
+        simulate(plant, ctrl, ref, q0, T=T, dt=dt, disturbance="paper", log_every=log_every, engine=engine)
         times.append((time.perf_counter() - t) / steps * 1e6)
     return statistics.median(times)
+
+
+def engine_steps(robot: Robot, steps: int, rounds: int) -> dict[str, float]:
+    """µs per closed-loop step (:func:`rk4_step`: ANFNFSMC in every RK4 stage) with ftsmc's plant and with
+    MuJoCo's (``engine = "mujoco"``, RK4), measured in alternation round by round; the ratio per round, its
+    median; ``{}`` without MuJoCo."""
+    try:
+        import mujoco  # noqa: F401  (the optional extra)
+    except ImportError:
+        return {}
+    rows: dict[str, list[float]] = {"pinocchio": [], "mujoco": []}
+    for engine in rows:
+        rk4_step(robot, 10, 1, engine=engine)
+    for _ in range(rounds):
+        for engine in rows:
+            rows[engine].append(rk4_step(robot, steps, 1, engine=engine))
+    ratios = [b / a for a, b in zip(rows["pinocchio"], rows["mujoco"])]
+    return {
+        "step_us": statistics.median(rows["pinocchio"]),
+        "mujoco_step_us": statistics.median(rows["mujoco"]),
+        "ratio_mujoco_to_ftsmc": statistics.median(ratios),
+        "ratio_min": min(ratios),
+        "ratio_max": max(ratios),
+    }
 
 
 def paper_5_4_wall(repeat: int) -> float:
@@ -393,6 +418,8 @@ def run(quick: bool = False, progress: Callable[[str], None] | None = None) -> d
         fs = floor_and_step(robot, number, steps, max(repeat, srep))
         c = controller_cost(robot, number, repeat)
         out[name] = {**fs, **c, "nv": robot.nv}
+    say("MuJoCo's plant against ftsmc's")
+    out["engines"] = {n: engine_steps(_robot(n), steps, max(repeat, srep)) for n in ("ur5", "panda")}
     say("cold start (fresh interpreters, empty compilation caches)")
     out["cold_start"] = cold_start()
     say("experiment 5.4 at dt = 1e-4")
@@ -435,6 +462,9 @@ def run(quick: bool = False, progress: Callable[[str], None] | None = None) -> d
         "cold_paper_5_4_le_2x_warm": cs["ratio_cold_to_warm"] <= 2.0,
         "import_le_0_3_s": cs["import_s_warm"] <= 0.3,
         "batch_1024_le_0_5x_single": out["batch_ratio_1024_to_single"] <= 0.5,
+        "mujoco_step_le_1_5x_ftsmc_step": {
+            n: e["ratio_mujoco_to_ftsmc"] <= 1.5 for n, e in out["engines"].items() if e
+        },
         "decimated_memory_flat": out["memory_mb"][f"log_every_1000_{int(horizons[1])}s"]
         <= 1.1 * out["memory_mb"][f"log_every_1000_{int(horizons[0])}s"] + 0.5,
     }
@@ -475,6 +505,14 @@ def report(res: dict[str, Any]) -> str:
         )
     )
     lines.append("peak memory [MB]: " + ", ".join(f"{k} {v:.2f}" for k, v in res["memory_mb"].items()))
+    lines.append(
+        "MuJoCo's plant (RK4, ANFNFSMC in every stage) against ftsmc's, µs per step: "
+        + ", ".join(
+            f"{n}: {e['mujoco_step_us']:.1f} against {e['step_us']:.1f} ({e['ratio_mujoco_to_ftsmc']:.2f}x)"
+            for n, e in res.get("engines", {}).items()
+            if e
+        )
+    )
     lines.append("targets: " + json.dumps(res["targets"]))
     return "\n".join(lines)
 
@@ -534,6 +572,23 @@ def readme_section(res: dict[str, Any], command: str) -> str:
         f"(target ≤ 2×: {ok(t['cold_paper_5_4_le_2x_warm'])}).",
         f"- Experiment 5.4 (6 s at dt = 1e-4, 60 000 RK4 steps, ANFNFSMC alone): **{res['paper_5_4_wall_s']:.2f} s** "
         "wall.",
+        *(
+            [
+                '- MuJoCo as the plant (`engine = "mujoco"`: `mj_step` with RK4, the law in each of its stages) '
+                "against ftsmc's plant, the same run, in alternation, µs per step: "
+                + ", ".join(
+                    f"{n} {e['mujoco_step_us']:.2f} against {e['step_us']:.2f}, {e['ratio_mujoco_to_ftsmc']:.2f}× "
+                    f"({e['ratio_min']:.2f}–{e['ratio_max']:.2f})"
+                    for n, e in res.get("engines", {}).items()
+                    if e
+                )
+                + " (target ≤ 1.5×: "
+                + ", ".join(f"{n} {ok(v)}" for n, v in t.get("mujoco_step_le_1_5x_ftsmc_step", {}).items())
+                + ")."
+            ]
+            if any(res.get("engines", {}).values())
+            else []
+        ),
         f"- Batch of two-link runs (each 1,000 steps, every step logged; sizes in alternation), "
         f"{res['batch_threads']} threads across runs, µs per run-step: "
         + ", ".join(f"B = {k}: {v:.2f}" for k, v in res["batch"].items())

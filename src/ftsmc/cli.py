@@ -247,6 +247,13 @@ def _parser() -> argparse.ArgumentParser:
     )
     ps.add_argument("--mass-scale", type=_positive_float("--mass-scale"), help="plant link inertia factor")
     ps.add_argument("--payload", type=float, help="plant payload [kg]")
+    ps.add_argument(
+        "--disturbance",
+        metavar="KIND[:NAME=NUMBER,…]",
+        help="the torque disturbance [N·m]: none, paper, or a kind with its fields, e.g. "
+        "sinusoid:amplitude=2,frequency=1 or step:amplitude=5,t0=1,duration=0.05 (as the scenario's [disturbance])",
+    )
+    _engine_flags(ps)
     ps.add_argument("--seed", type=int, help="noise seed")
     ps.add_argument(
         "--params-file",
@@ -397,6 +404,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     pc.add_argument("--cases", default=None, help="semicolon-separated case names (default: all; see --list)")
     pc.add_argument(
+        "--engine",
+        choices=("pinocchio", "mujoco"),
+        default="pinocchio",
+        help="the plants' engine: pinocchio (ftsmc's, default) or mujoco (MuJoCo's step; ftsmc[mujoco])",
+    )
+    pc.add_argument(
         "--controller",
         action="append",
         default=None,
@@ -469,7 +482,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     pt.add_argument("--seed", type=int, default=0, help="the sampler's seed (default 0)")
     pt.add_argument("--cases", default=None, help="semicolon-separated search cases (default: compare's ten)")
-    pt.add_argument("--heldout", default=None, help="semicolon-separated held-out cases (default: the held-out set)")
+    pt.add_argument(
+        "--heldout",
+        default=None,
+        help="semicolon-separated held-out cases (default: the held-out set; none: no held-out case)",
+    )
     pt.add_argument(
         "--cases-file",
         default=None,
@@ -503,6 +520,13 @@ def _parser() -> argparse.ArgumentParser:
         default=5e-4,
         help="RK4 step at which the best and the reference gains are validated on every case [s] "
         "(default 5e-4, compare's)",
+    )
+    pt.add_argument(
+        "--validate-engine",
+        choices=("pinocchio", "mujoco"),
+        default="pinocchio",
+        help="the plants' engine of the validation (the finalists, the reference gains, the held-out cases): "
+        "pinocchio (default, the search's) or mujoco",
     )
     pt.add_argument(
         "--population",
@@ -572,6 +596,100 @@ def _cmd_paper(args) -> int:
     return 0
 
 
+def _engine_flags(p) -> None:
+    """``--engine``, ``--integrator``, ``--mjcf``: the plant's engine (a scenario's engine and mujoco)."""
+    from .options import ENGINE_NAMES, MUJOCO_INTEGRATORS
+
+    p.add_argument(
+        "--engine",
+        choices=ENGINE_NAMES,
+        help="the plant's engine: pinocchio (ftsmc's loop, default) or mujoco (needs ftsmc[mujoco])",
+    )
+    p.add_argument(
+        "--integrator", choices=MUJOCO_INTEGRATORS, help="with --engine mujoco: MuJoCo's integrator (default rk4)"
+    )
+    p.add_argument(
+        "--mjcf",
+        metavar="ARM.xml",
+        help="with --engine mujoco: an MJCF file as the plant (its joints matched to the robot's; servos "
+        "replaced by torque motors)",
+    )
+
+
+def _engine_changes(args, scn) -> dict[str, Any]:
+    """The scenario fields ``--engine``, ``--integrator`` and ``--mjcf`` change."""
+    changes: dict[str, Any] = {}
+    if args.engine is not None:
+        changes["engine"] = args.engine
+    table = dict(scn.mujoco or {})
+    if args.integrator is not None:
+        table["integrator"] = args.integrator
+    if args.mjcf is not None:
+        table["mjcf"] = str(Path(args.mjcf).resolve())
+    if table != dict(scn.mujoco or {}):
+        if (args.engine or scn.engine) != "mujoco":
+            raise FtsmcError("--integrator and --mjcf apply to --engine mujoco")
+        changes["mujoco"] = table
+    return changes
+
+
+def _interrupted(exc: BaseException) -> bool:
+    """Whether ``exc`` was raised while handling a KeyboardInterrupt (its context or cause chain holds one)."""
+    todo: list[BaseException] = [exc]
+    seen: set[int] = set()
+    while todo:
+        e = todo.pop()
+        if id(e) in seen:
+            continue
+        seen.add(id(e))
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        todo += [c for c in (e.__cause__, e.__context__) if c is not None]
+    return False
+
+
+def _disturbance_arg(text: str) -> dict[str, Any]:
+    """``KIND[:NAME=NUMBER,…]`` as a scenario's disturbance table (checked by the scenario)."""
+    kind, _, rest = text.partition(":")
+    out: dict[str, Any] = {"kind": kind.strip()}
+    for item in filter(None, (x.strip() for x in rest.split(","))):
+        name, sep, value = item.partition("=")
+        try:
+            number = float(value)
+        except ValueError:
+            number = None
+        if not sep or not name.strip() or number is None or not math.isfinite(number):
+            raise FtsmcError(f"--disturbance fields must be NAME=NUMBER (e.g. step:amplitude=5,t0=1); got {item!r}")
+        out[name.strip()] = number
+    return out
+
+
+def _plant_line(res) -> str:
+    """What the plant applied, in one line: its engine and its joints' dynamics, each with its source."""
+    jd = res.meta.get("joint_dynamics") or {}
+    sources = jd.get("sources") or {}
+    parts = []
+    for key, unit in (("armature", "kg·m²"), ("damping", "N·m·s/rad"), ("friction", "N·m")):
+        values = [float(x) for x in jd.get(key) or []]
+        if any(values):
+            lo, hi = min(values), max(values)
+            where = " + ".join(_short_source(s) for s in str(sources.get(key, "")).split(" + ") if s)
+            parts.append(
+                f"{key} {lo:.3g}" + ("" if lo == hi else f"–{hi:.3g}") + f" {unit}" + (f" ({where})" if where else "")
+            )
+    engine = res.meta.get("engine", "pinocchio")
+    if engine == "mujoco":
+        mj = res.meta.get("mujoco") or {}
+        engine += f" ({mj.get('integrator', 'rk4')}" + (f", {Path(mj['mjcf']).name}" if mj.get("mjcf") else "") + ")"
+    return f"plant: {engine}; joint dynamics: " + ("; ".join(parts) if parts else "none (rigid bodies only)")
+
+
+def _short_source(source: str) -> str:
+    """``/long/path/urdf/arm.urdf <dynamics damping>`` as ``urdf/arm.urdf <dynamics damping>``."""
+    path, _, tag = source.partition(" <")
+    return f"{Path(path).parent.name}/{Path(path).name}" + (f" <{tag}" if tag else "")
+
+
 def _cmd_simulate(args) -> int:
     from .controllers import load_plugin
     from .scenarios import Scenario
@@ -579,30 +697,36 @@ def _cmd_simulate(args) -> int:
     for plugin in args.plugin or ():
         load_plugin(plugin)
     args.robot = _robot_arg(args.robot)
+    robot_opts: dict[str, Any] = {}
+    if args.package_dir:
+        robot_opts["package_dirs"] = [str(Path(d).resolve()) for d in args.package_dir]
+    if args.lock_joint:
+        robot_opts["lock_joints"] = dict(args.lock_joint)
+    if args.ee_frame:
+        robot_opts["ee_frame"] = args.ee_frame
     if args.scenario:
         scn = Scenario.load(args.scenario)
     elif args.robot not in (None, "two_link"):  # another arm: the scenario defaults (no d(t), a motion that fits it)
-        scn = Scenario(robot=args.robot, name=f"{args.controller or 'anfnfsmc'} on {Path(args.robot).stem}")
+        # built with its loading options at once: a description that loads only with a joint locked (a mimic
+        # joint) was refused before --lock-joint reached it (issue 38, 19)
+        scn = Scenario(
+            robot=args.robot,
+            name=f"{args.controller or 'anfnfsmc'} on {Path(args.robot).stem}",
+            **{k: (tuple(v) if isinstance(v, list) else v) for k, v in robot_opts.items()},  # type: ignore[arg-type]
+        )
     else:
         scn = Scenario(name="paper 5.4", disturbance={"kind": "paper"})  # the paper's 5.4 names its d(t)
     if args.scenario:
         _say_inherited(args.scenario, scn)
-    changes = {}
+    changes: dict[str, Any] = {}
     if args.plugin:
         changes["plugins"] = list(scn.plugins) + list(args.plugin)
-    robot_opts = {}
-    if args.package_dir:
-        robot_opts["package_dirs"] = [str(Path(d).resolve()) for d in args.package_dir]
-    if args.lock_joint:
-        robot_opts["lock_joints"] = dict(args.lock_joint)  # type: ignore[assignment]
-    if args.ee_frame:
-        robot_opts["ee_frame"] = args.ee_frame
     changes.update(robot_opts)
     if args.params_file:
         changes.update(_params_file(args.params_file, args.controller or scn.controller, "--params-file"))
     if args.param:
-        changes["params"] = {  # type: ignore[assignment]
-            **(changes.get("params") or (scn.params if args.controller in (None, scn.controller) else {})),  # type: ignore[dict-item]
+        changes["params"] = {
+            **(changes.get("params") or (scn.params if args.controller in (None, scn.controller) else {})),
             **dict(args.param),
         }
     for flag, key in (
@@ -619,11 +743,18 @@ def _cmd_simulate(args) -> int:
         if v is not None:
             changes[key] = v
     if args.q0 is not None:
-        changes["q0"] = tuple(args.q0)  # type: ignore[assignment]
+        changes["q0"] = tuple(args.q0)
+    changes.update(_engine_changes(args, scn))
+    if args.disturbance is not None:
+        changes["disturbance"] = _disturbance_arg(args.disturbance)
     sensing = dict(scn.sensing or {})
+    if args.velocity is not None:
+        if args.velocity != sensing.get("velocity", "measured"):  # another estimator: the scenario's parameters go
+            sensing = {k: v for k, v in sensing.items() if k == "encoder_counts"}
+        sensing["velocity"] = args.velocity
     tuned = _params_file_sensing(args.params_file) if args.params_file else {}
     if tuned:  # a tune's estimator parameters (best.toml's [sensing]), for a run that estimates q̇ too
-        if sensing.get("velocity", "measured") == "measured" and args.velocity in (None, "measured"):
+        if sensing.get("velocity", "measured") == "measured":
             print(
                 f"ftsmc: note: {args.params_file} holds estimator parameters ([sensing]) but this run "
                 "measures q̇; they are not used",
@@ -631,20 +762,23 @@ def _cmd_simulate(args) -> int:
             )
         else:
             sensing.update(tuned)
+    explicit = dict(args.sensing or ())
     if args.encoder_counts is not None:
-        sensing["encoder_counts"] = args.encoder_counts
-    if args.velocity is not None:
-        if args.velocity != sensing.get("velocity", "measured"):  # another estimator: the scenario's parameters go
-            sensing = {k: v for k, v in sensing.items() if k == "encoder_counts"}
-        sensing["velocity"] = args.velocity
-    sensing.update(dict(args.sensing or ()))
+        explicit["encoder_counts"] = args.encoder_counts
+    for key, value in explicit.items():  # a flag over a tuned value: said, never silent
+        if key in tuned and sensing.get("velocity", "measured") != "measured" and tuned[key] != value:
+            print(
+                f"ftsmc: note: --sensing {key}={value} overrides the tuned {key} = {tuned[key]} of {args.params_file}",
+                file=sys.stderr,
+            )
+    sensing.update(explicit)
     if sensing != dict(scn.sensing or {}):
-        changes["sensing"] = sensing  # type: ignore[assignment]
+        changes["sensing"] = sensing
     if args.actuator:
-        changes["actuator"] = {**(scn.actuator or {}), **dict(args.actuator)}  # type: ignore[assignment]
+        changes["actuator"] = {**(scn.actuator or {}), **dict(args.actuator)}
     if args.torque_limit is not None:
         tl = args.torque_limit
-        changes["torque_limit"] = tl if tl == "urdf" else (tl[0] if len(tl) == 1 else tuple(tl))  # type: ignore[assignment]
+        changes["torque_limit"] = tl if tl == "urdf" else (tl[0] if len(tl) == 1 else tuple(tl))
     if changes:  # q0 and reference the scenario took by default are fitted again (robot, T)
         scn = scn.replace(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in changes.items()})
     res = scn.run(progress=not args.no_progress)
@@ -662,6 +796,7 @@ def _cmd_simulate(args) -> int:
         auto = run_title(res)  # the scenario's name only where it says more than the title does
         plot_result(res, stage / "run.png", title=(f"{scn.name}: " if scn.name and scn.name not in auto else "") + auto)
     print(f"wrote {out / 'run.npz'}, {out / 'metrics.json'}, {out / 'scenario.toml'}, {out / 'run.png'}")
+    print(_plant_line(res))
     print(_metrics_table(m, res.meta.get("joint_names")))
     from .verdict import format_warnings
 
@@ -895,14 +1030,28 @@ def _cmd_compare(args) -> int:
     T = args.T or (1.0 if args.quick else 3.0)
     dt = args.dt or (1e-3 if args.quick else 5e-4)
     kw = dict(
-        arms=arms, cases=cases, controllers=controllers, T=T, dt=dt, progress=not args.no_progress, plugins=args.plugin
+        arms=arms,
+        cases=cases,
+        controllers=controllers,
+        T=T,
+        dt=dt,
+        progress=not args.no_progress,
+        plugins=args.plugin,
+        engine=args.engine,
     )
+
     if args.tuned or args.gains:
         root = Path(args.gains or "results/tune")
         per_arm, missing = cmp.tuned_gains(root, arms, controllers)
         if missing and args.tuned:
             _tune_missing(args, root, arms, controllers, T, dt)
             per_arm, missing = cmp.tuned_gains(root, arms, controllers)
+        if missing and not per_arm:
+            raise FtsmcError(
+                f"--gains {root} holds no tune of these arms and laws (looked for {missing[0]}/best.toml and "
+                f"{len(missing) - 1} more); it takes the folder holding ARM/LAW/best.toml (ftsmc tune's default "
+                "results/tune), or --tuned tunes them"
+            )
         if missing:
             print(
                 f"ftsmc: {len(missing)} law(s) have no tune in {root} and run with the fixed gain rule only: "
@@ -1015,6 +1164,8 @@ def _cases_file(path: str | None) -> tuple[dict[str, dict[str, Any]], list[str],
     """``(custom cases, searched names, held-out names)`` of a ``--cases-file``."""
     import tomllib
 
+    from . import compare as cmp
+
     if path is None:
         return {}, [], []
     p = Path(path)
@@ -1036,8 +1187,17 @@ def _cases_file(path: str | None) -> tuple[dict[str, dict[str, Any]], list[str],
         for name, changes in entries.items():
             if not isinstance(changes, dict):
                 raise FtsmcError(f"{path}: {table}.{name}: expected a table of scenario fields")
+            own = sorted(set(changes) & set(cmp.STUDY_FIELDS))
+            if own:
+                raise FtsmcError(
+                    f"{path}: {table}.{name}: {own[0]} is the tune's own setting (--T, --dt, --arm, --controller, "
+                    f"its gains); a case may change the plant, the disturbance, the reference, the start or the "
+                    f"sensing, not {', '.join(cmp.STUDY_FIELDS)}"
+                )
             custom[name] = changes
             names[table].append(name)
+    if not custom:
+        raise FtsmcError(f"{path}: holds no case; expected [cases.NAME] and [heldout.NAME] tables of scenario fields")
     return custom, names["cases"], names["heldout"]
 
 
@@ -1064,8 +1224,16 @@ def _cmd_tune(args) -> int:
         )
     args.arm = _robot_arg(args.arm)
     custom, own_cases, own_held = _cases_file(args.cases_file)
+    for flag, text in (("--cases", args.cases), ("--heldout", args.heldout)):
+        if text is not None and not _split(text):
+            raise FtsmcError(
+                f"{flag} must name at least one case (semicolon-separated; see ftsmc compare --list)"
+                + ("; --heldout none tunes without held-out cases" if flag == "--heldout" else "")
+                + f"; got {text!r}"
+            )
     cases = _split(args.cases) or (own_cases or None)
-    heldout = _split(args.heldout) or (own_held or None)
+    heldout: list[str] | None = [] if (args.heldout or "").strip().lower() == "none" else _split(args.heldout)
+    heldout = heldout if heldout is not None and (heldout or args.heldout is not None) else (own_held or None)
     # the folder of compare's label for these reference gains (ANFNFSMC's tune default: "ANFNFSMC (torque, on s)")
     label = cmp.gains_label(args.controller, {**reference_params(args.controller, dict(args.fix)), **dict(args.fix)})
     out = Path(args.out) if args.out else cmp.tune_dir("results/tune", args.arm, label)
@@ -1080,6 +1248,7 @@ def _cmd_tune(args) -> int:
         T=args.T,
         dt=args.dt,
         validate_dt=args.validate_dt,
+        validate_engine=args.validate_engine,
         population=args.population,
         chattering_factor=args.chattering_factor,
         time_budget=args.seconds,
@@ -1248,6 +1417,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:  # e.g. an output folder that cannot be written
         print(f"ftsmc: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)
         return 2
+    except ImportError as exc:  # a Ctrl-C inside a module's import surfaces as the import failing
+        if _interrupted(exc):
+            print("ftsmc: interrupted", file=sys.stderr)
+            return 130
+        raise
     finally:
         warnings.showwarning = shown
     return 1  # pragma: no cover

@@ -25,6 +25,8 @@ late RMS error) and the error curves of each arm's hardest case.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import os
 from pathlib import Path
@@ -33,6 +35,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ._io import atomic_write_text, csv_text, staged_folder
+from .controllers import CONTROLLERS
 from .errors import ParameterError
 from .robots import load_robot
 from .scenarios import Scenario
@@ -71,6 +74,30 @@ def arm_label(arm: str) -> str:
     """An arm's name in tables and file names: a robot name as given, a URDF path or an arm file by
     its file's stem (not the whole path)."""
     return Path(arm).stem if arm.endswith((".urdf", ".toml", ".xml")) or "/" in arm or os.sep in arm else arm
+
+
+def arm_identity(arm: str) -> str:
+    """What a tune was made on, beyond the arm's name or path: a hash (SHA-256, 16 hex digits) of the
+    plant's and the nominal model's every member (Pinocchio's serialisation), so that a folder keyed by a
+    file's stem is never taken for another arm of the same stem, nor for the same file edited."""
+    plant, nominal = load_robot(arm), load_robot(arm, nominal=True)
+    digest = hashlib.sha256(plant.model.saveToString().encode() + b"|" + nominal.model.saveToString().encode())
+    return digest.hexdigest()[:16]
+
+
+def check_labels(arms: Sequence[str]) -> None:
+    """Arms of one comparison need distinct labels (:func:`arm_label`: a file's stem): two files of one
+    stem would share a table row, a heat map and a tune folder."""
+    seen: dict[str, str] = {}
+    for a in arms:
+        label = arm_label(a)
+        if label in seen and seen[label] != a:
+            raise ParameterError(
+                "arms",
+                f"have distinct names: {seen[label]!r} and {a!r} are both labelled {label!r} (rename one file)",
+                list(arms),
+            )
+        seen[label] = a
 
 
 def torque_scale(robot) -> list[float]:
@@ -196,6 +223,10 @@ FLAIL_RAD = 1.0
 SATURATED_SHARE = 0.5
 
 
+#: the scenario fields a comparison or a tune sets itself, which a case may not change
+STUDY_FIELDS = ("robot", "controller", "params", "T", "dt", "name", "plugins", "engine", "mujoco", "log_every")
+
+
 def scenarios(
     arms: Sequence[str] = ARMS,
     cases: Sequence[str] | None = None,
@@ -206,11 +237,12 @@ def scenarios(
     plugins: Sequence[str] = (),
     custom: dict[str, dict[str, Any]] | None = None,
     per_arm: dict[str, dict[str, tuple[str, dict[str, Any]]]] | None = None,
+    engine: str = "pinocchio",
 ) -> list[Scenario]:
     """The benchmark's scenarios, named ``"arm | case | controller"``; ``custom`` adds cases of
     one's own, ``{name: scenario changes}`` (absolute values, the same on every arm), which
     ``cases`` may then name; ``per_arm`` adds controllers to one arm only (``{arm: {label: (kind,
-    params)}}``, e.g. gains tuned for it)."""
+    params)}}``, e.g. gains tuned for it); ``engine`` the plants' (``"pinocchio"`` or ``"mujoco"``)."""
     controllers = GAINS if controllers is None else controllers
     custom = dict(custom or {})
     cases = list(CASES + SENSING_CASES) if cases is None else list(cases)
@@ -221,6 +253,15 @@ def scenarios(
     for name, changes in custom.items():
         if not isinstance(changes, dict) or "|" in name:
             raise ParameterError(f"case {name!r}", "be a table of scenario fields, its name without '|'", changes)
+        own = sorted(set(changes) & set(STUDY_FIELDS))
+        if own:
+            raise ParameterError(
+                f"case {name!r}",
+                f"not set {', '.join(own)}: a case changes the plant, the disturbance, the reference, the start or the "
+                f"sensing; {', '.join(STUDY_FIELDS)} are the study's own settings (its --arm, --controller, "
+                "--T, --dt …)",
+                {k: changes[k] for k in own},
+            )
     out = []
     for arm in arms:
         robot = load_robot(arm)
@@ -255,6 +296,8 @@ def scenarios(
                     "params": dict(params),
                     "name": f"{arm_label(arm)} | {case} | {label}",
                 }
+                if engine != "pinocchio":
+                    d["engine"] = engine
                 out.append(Scenario.from_dict(d))
     return out
 
@@ -273,6 +316,7 @@ def compare(
     plugins: Sequence[str] = (),
     figures: bool = True,
     per_arm: dict[str, dict[str, tuple[str, dict[str, Any]]]] | None = None,
+    engine: str = "pinocchio",
 ):
     """Run the benchmark into ``out``: ``runs/`` and the sweep's files, ``compare.csv`` and
     ``compare.md`` (the table), ``heatmap_<arm>.png`` and ``worst_<arm>.png``. Returns the rows.
@@ -283,7 +327,8 @@ def compare(
     for a in arms:
         if not isinstance(a, str) or not a:
             raise ParameterError("arms", "be robot names, URDF paths or arm files", a)
-    scns = scenarios(arms, cases, controllers, T=T, dt=dt, plugins=plugins, per_arm=per_arm)
+    check_labels(arms)
+    scns = scenarios(arms, cases, controllers, T=T, dt=dt, plugins=plugins, per_arm=per_arm, engine=engine)
     out = Path(out)
     table = sweep(scns, out / "sweep", executor=executor, workers=workers, save_runs=figures, progress=progress)
     rows = [_row(r) for r in table.rows]
@@ -327,13 +372,47 @@ def tuned_gains(
 
     per_arm: dict[str, dict[str, Any]] = {}
     missing = []
+    root = Path(root)
+    if root.is_file() or (root / "tune.json").is_file():
+        raise ParameterError(
+            "gains",
+            "be the folder holding ARM/LAW/ tunes (ftsmc tune's default results/tune), not one tune's folder or "
+            "its best.toml; for one tune pass --params-file to ftsmc simulate, or tune into ROOT/{arm}/{law}",
+            str(root),
+        )
+    check_labels(arms)
     for arm in arms:
+        identity = None
         for label, (kind, _) in controllers.items():
             d = tune_dir(root, arm, label)
             if not (d / "best.toml").is_file():
                 missing.append(str(d))
                 continue
+            try:
+                made = json.loads((d / "tune.json").read_text(encoding="utf-8"))
+            except (OSError, ValueError, UnicodeDecodeError):
+                made = None
+            if not isinstance(made, dict) or not isinstance(made.get("arm_model"), str):
+                raise ParameterError(
+                    f"{d / 'tune.json'}",
+                    "hold the tune's settings with its arm's identity (arm_model; a tune of ftsmc 2026-12-22 or "
+                    "later); tune this arm again",
+                    "missing or unreadable",
+                )
+            identity = identity or arm_identity(arm)
+            if made["arm_model"] != identity:
+                raise ParameterError(
+                    f"{d}",
+                    f"hold a tune of {arm!r} (its model {identity}); it holds one of {made.get('arm')!r} (model "
+                    f"{made['arm_model']}): another arm, or this arm's files changed since; tune it again or "
+                    "point --gains elsewhere",
+                    str(d),
+                )
             k, params = load_params_file(d / "best.toml")
+            try:  # the gains checked here, naming the file (a run would name only the scenario)
+                CONTROLLERS[kind].Params(**params)
+            except (TypeError, ValueError) as exc:
+                raise ParameterError(f"{d / 'best.toml'}: params", f"be gains {kind} takes ({exc})", params) from None
             if k is not None and k != kind:
                 raise ParameterError(f"{d / 'best.toml'}: controller", f"be {kind!r} (the law of {label!r})", k)
             per_arm.setdefault(arm, {})[label + TUNED] = (kind, params)
@@ -437,7 +516,9 @@ def _heatmap(rows, arm, path) -> None:
     for r in mine:
         if r["status"] == "ok" and r["rms_error_late_rad"] is not None:
             z[ctrls.index(r["controller"]), cases.index(r["case"])] = np.log10(max(r["rms_error_late_rad"], 1e-12))
-    fig, ax = plt.subplots(figsize=(1.0 + 0.9 * len(cases), 1.2 + 0.45 * len(ctrls)))
+    # wide enough for the controllers' names and the colour bar beside even one case (issue 36, 7: one case
+    # left no room, and matplotlib said "Tight layout not applied")
+    fig, ax = plt.subplots(figsize=(max(6.0, 1.0 + 0.9 * len(cases)), 1.2 + 0.45 * len(ctrls)))
     im = ax.imshow(z, cmap="viridis_r", aspect="auto")
     ax.set_xticks(range(len(cases)), cases, rotation=35, ha="right", fontsize=8)
     ax.set_yticks(range(len(ctrls)), ctrls, fontsize=8)

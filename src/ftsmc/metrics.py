@@ -124,16 +124,41 @@ class Metrics:
         return d
 
 
+def _instants(t: Any, least: int = 1) -> np.ndarray:
+    """``t`` as increasing, finite sample instants [s] (at least ``least`` of them), or an error naming it."""
+    arr = np.asarray(t)
+    if arr.ndim != 1 or arr.dtype.kind not in "fiu":
+        raise _v.ParameterError("t", "be a 1-D array of sample instants [s]", f"shape {arr.shape}, {arr.dtype}")
+    if arr.size < least:
+        raise _v.ParameterError("t", f"hold at least {least} sample(s)", f"{arr.size}")
+    if not np.all(np.isfinite(arr)) or (arr.size > 1 and not np.all(np.diff(arr) > 0)):
+        raise _v.ParameterError("t", "be finite and increasing [s]", f"{arr[:3].tolist()} …")
+    return arr
+
+
+def _samples(name: str, x: Any, n: int) -> np.ndarray:
+    """``x`` as a (samples, joints) array of ``n`` samples (one per instant of ``t``)."""
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim != 2 or arr.shape[0] != n:
+        raise _v.ShapeError(
+            name, f"an array of shape ({n}, joints), one row per instant of t", f"shape {arr.shape}", ""
+        )
+    return arr
+
+
 def late_start(t: np.ndarray) -> int:
     """The index of the first sample of the second half of ``t`` (the *late* window)."""
-    t = np.asarray(t)
+    t = _instants(t)
     return int(np.searchsorted(t, t[0] + 0.5 * (t[-1] - t[0]), side="left"))
 
 
 def chattering(t: np.ndarray, tau: np.ndarray, cutoff: float = CHATTER_CUTOFF_HZ) -> tuple[np.ndarray, np.ndarray]:
     """``(torque_variation, torque_hf_share)`` of runs ``tau (runs, N, nv)`` on ``t (N,)`` over its
     second half, each ``(runs, nv)`` (see the module docstring)."""
-    t = np.asarray(t)
+    t = _instants(t)
+    tau = np.asarray(tau, dtype=float)
+    if tau.ndim != 3 or tau.shape[1] != t.size:
+        raise _v.ShapeError("tau", f"an array of shape (runs, {t.size}, joints)", f"shape {tau.shape}", "")
     B, N, n = tau.shape
     k0 = late_start(t)
     m = N - k0
@@ -223,7 +248,9 @@ def compute_metrics(
 ) -> Metrics:
     """All metrics from time-major arrays ``t (N,)``, ``e, s, tau (N, nv)`` (and the velocity
     estimate's error ``q̇_est − q̇ (N, nv)`` of a run that estimated it)."""
-    m = batch_metrics(t, np.asarray(e)[None], np.asarray(s)[None], np.asarray(tau)[None], error_tol, sliding_tol)
+    t = _instants(t, 2)
+    e, s, tau = (_samples(name, x, t.size) for name, x in (("e", e), ("s", s), ("tau", tau)))
+    m = batch_metrics(t, e[None], s[None], tau[None], error_tol, sliding_tol)
     extra: dict[str, Any] = {}
     if velocity_error is not None:
         k0 = late_start(t)

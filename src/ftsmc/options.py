@@ -12,13 +12,49 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from pathlib import Path
+from typing import Any, Literal
 
 import numpy as np
 
 from . import _validate as _v
 from .errors import ParameterError
 from .sensing import actuator_table, check_sample_rate, estimator_vector, sensing_table
+
+#: the plants' engines a run can name (:mod:`ftsmc.plants`)
+ENGINE_NAMES = ("pinocchio", "mujoco")
+#: MuJoCo's integrators by the names a run gives them
+MUJOCO_INTEGRATORS = ("rk4", "implicitfast", "implicit", "euler")
+#: the keys of ``RunOptions.mujoco``
+MUJOCO_KEYS = {
+    "integrator": f"one of {', '.join(MUJOCO_INTEGRATORS)} (default rk4)",
+    "mjcf": "an MJCF file to use as the plant in place of the robot's own model",
+    "frictionloss": "true: the description's Coulomb friction as MuJoCo's frictionloss (default false)",
+    "contacts": "true: MuJoCo's contacts on (default false)",
+}
+
+
+def _mujoco_options(table: Any) -> dict[str, Any]:
+    """``RunOptions.mujoco`` checked: a table of :data:`MUJOCO_KEYS`."""
+    if table is None:
+        return {}
+    if not isinstance(table, dict):
+        raise ParameterError("mujoco", f"be a table of {', '.join(MUJOCO_KEYS)}", table)
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        if key not in MUJOCO_KEYS:
+            raise ParameterError(f"mujoco.{key}", f"not be given (keys: {', '.join(MUJOCO_KEYS)})", value)
+        if key == "integrator":
+            if value not in MUJOCO_INTEGRATORS:
+                raise ParameterError("mujoco.integrator", f"be one of {', '.join(MUJOCO_INTEGRATORS)}", value)
+        elif key == "mjcf":
+            if not isinstance(value, str) or not value.lower().endswith(".xml") or not Path(value).is_file():
+                raise ParameterError("mujoco.mjcf", "be the path of an existing MJCF file (.xml)", value)
+            value = str(Path(value).resolve())
+        elif not isinstance(value, bool):
+            raise ParameterError(f"mujoco.{key}", "be true or false", value)
+        out[key] = value
+    return out
 
 
 def _limit_values(value: Any) -> float | tuple[float, ...] | str | None:
@@ -93,6 +129,11 @@ class RunOptions:
         actuator: the motors, unknown to the law, or ``None`` (the torque applied as commanded):
             ``bandwidth`` [Hz] of a first-order torque lag and ``slew_rate`` [N·m/s], one value or
             one per joint (:mod:`ftsmc.sensing`).
+        engine: the plant's engine: ``"pinocchio"`` (ftsmc's compiled loop over Pinocchio's ABA) or
+            ``"mujoco"`` (MuJoCo's ``mj_step``, :mod:`ftsmc.plants.mujoco`; the extra ``ftsmc[mujoco]``).
+        mujoco: the MuJoCo engine's options, or ``None``: ``integrator`` (``"rk4"`` default,
+            ``"implicitfast"``, ``"implicit"``, ``"euler"``), ``mjcf`` (an MJCF file as the plant),
+            ``frictionloss`` (the description's Coulomb friction as MuJoCo's), ``contacts``.
     """
 
     T: float = 6.0
@@ -107,6 +148,8 @@ class RunOptions:
     delay: int = 0
     sensing: dict[str, Any] | None = None
     actuator: dict[str, Any] | None = None
+    engine: Literal["pinocchio", "mujoco"] = "pinocchio"
+    mujoco: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -154,6 +197,12 @@ class RunOptions:
             check_sample_rate(self.sensing, self.sample_period)
         if self.actuator is not None:
             set_("actuator", actuator_table(self.actuator) or None)
+        if self.engine not in ENGINE_NAMES:
+            raise ParameterError("engine", f"be one of {', '.join(map(repr, ENGINE_NAMES))}", self.engine)
+        if self.mujoco is not None:
+            if self.engine != "mujoco":
+                raise ParameterError("mujoco", 'be given only with engine = "mujoco"', self.mujoco)
+            set_("mujoco", _mujoco_options(self.mujoco) or None)
 
     @property
     def sample_period(self) -> float:
@@ -226,4 +275,4 @@ class RunOptions:
         return _v.vector("torque_limit", limit, plant.nv, "limits [N·m]", broadcast=True)
 
 
-__all__ = ["RunOptions"]
+__all__ = ["ENGINE_NAMES", "MUJOCO_INTEGRATORS", "MUJOCO_KEYS", "RunOptions"]

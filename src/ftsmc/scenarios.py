@@ -78,6 +78,13 @@ class Scenario:
             estimated from them, the estimator's parameters beside it (:mod:`ftsmc.sensing`); none by default.
         actuator: the motors, unknown to the law: ``{bandwidth = Hz, slew_rate = N·m/s}`` (one value
             or one per joint; :mod:`ftsmc.sensing`); none by default.
+        armature: the plant's rotor inertia per joint [kg·m²] in place of its description's (model
+            error: the law's nominal model keeps the description's); none by default.
+        armature_scale, damping_scale, friction_scale: factors >= 0 (one, or one per joint) on the
+            plant's rotor inertia, joint damping and Coulomb friction, unknown to the law.
+        engine: the plant's engine, ``"pinocchio"`` (default) or ``"mujoco"`` (:mod:`ftsmc.plants.mujoco`).
+        mujoco: the MuJoCo engine's options: ``{integrator = "rk4" | "implicitfast" | …, mjcf = "arm.xml",
+            frictionloss = false, contacts = false}``.
     """
 
     robot: str = TWO_LINK
@@ -106,6 +113,12 @@ class Scenario:
     sensing: dict[str, Any] | None = None
     actuator: dict[str, Any] | None = None
     delay: int = 0
+    armature: tuple[float, ...] | None = None
+    armature_scale: float | tuple[float, ...] = 1.0
+    damping_scale: float | tuple[float, ...] = 1.0
+    friction_scale: float | tuple[float, ...] = 1.0
+    engine: str = "pinocchio"
+    mujoco: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         _check_scenario(self)
@@ -118,14 +131,25 @@ class Scenario:
         opts = self._robot_options()
         nominal = load_robot(self.robot, nominal=True, **opts)
         base = load_robot(self.robot, **opts) if nominal.source["nominal"] else nominal
-        if self.mass_scale == 1.0 and self.payload == 0.0:
+        joint = {
+            k: getattr(self, k)
+            for k in ("armature_scale", "damping_scale", "friction_scale")
+            if getattr(self, k) != 1.0
+        }
+        if self.armature is not None:
+            joint["armature"] = self.armature
+        if self.mass_scale == 1.0 and self.payload == 0.0 and not joint:
             plant = base
         else:
-            plant = base.perturbed(
-                mass_scale=self.mass_scale,
-                payload=self.payload,
-                name=f"{base.name} (mass x{self.mass_scale}, payload {self.payload} kg)",
+            label = f"mass x{self.mass_scale}, payload {self.payload} kg" + "".join(
+                f", {k} {list(v) if isinstance(v, tuple) else v}" for k, v in joint.items()
             )
+            try:
+                plant = base.perturbed(
+                    mass_scale=self.mass_scale, payload=self.payload, name=f"{base.name} ({label})", **joint
+                )
+            except (ParameterError, ShapeError) as exc:
+                raise ScenarioError(exc.name, str(exc)) from None
         return plant, nominal
 
     def _robot_options(self) -> dict[str, Any]:
@@ -136,7 +160,18 @@ class Scenario:
         """What :meth:`robots` builds from (the robot, its loading options, ``mass_scale`` and
         ``payload``): scenarios with one key have the same robots (a sweep's workers build them once)."""
         return json.dumps(
-            [self.robot, self._robot_options(), self.mass_scale, self.payload], sort_keys=True, default=str
+            [
+                self.robot,
+                self._robot_options(),
+                self.mass_scale,
+                self.payload,
+                self.armature,
+                self.armature_scale,
+                self.damping_scale,
+                self.friction_scale,
+            ],
+            sort_keys=True,
+            default=str,
         )
 
     def inputs(self) -> tuple[Any, dict[str, Any]]:
@@ -295,6 +330,8 @@ def resolve_paths(data: dict[str, Any], folder: Path) -> dict[str, Any]:
         out["plugins"] = [fix(v) if isinstance(v, str) and _is_file_path(v) else v for v in out["plugins"]]
     if isinstance(out.get("package_dirs"), list):
         out["package_dirs"] = [fix(v) for v in out["package_dirs"]]
+    if isinstance(out.get("mujoco"), dict) and isinstance(out["mujoco"].get("mjcf"), str):
+        out["mujoco"] = {**out["mujoco"], "mjcf": fix(out["mujoco"]["mjcf"])}
     return out
 
 
@@ -386,6 +423,19 @@ def _positive_or_list(key: str, v: Any, what: str) -> float | tuple[float, ...]:
     return _wrap(key, _v.positive, key, v)
 
 
+def _nonnegative_or_list(key: str, v: Any, what: str) -> float | tuple[float, ...]:
+    """A number >= 0 (below 1e6), or a list of them (one per joint)."""
+    if isinstance(v, (list, tuple)):
+        values = _num_list(key, v)
+        if any(not 0 <= x < 1e6 for x in values):
+            raise ScenarioError(key, f"expected {what}, each below 1e6, got {list(values)}")
+        return values
+    x = _wrap(key, _v.nonnegative, key, v)
+    if x >= 1e6:
+        raise ScenarioError(key, f"expected {what} below 1e6, got {v!r}")
+    return x
+
+
 def _str_list(key: str, v: Any) -> tuple[str, ...]:
     if isinstance(v, (str, bytes)) or not isinstance(v, (list, tuple)):
         raise ScenarioError(key, f"expected a list of strings, got {type(v).__name__} {v!r}")
@@ -463,6 +513,12 @@ def _check_shared(s: Scenario) -> None:
     set_("_options", opts)
     set_("mass_scale", _positive_or_list("mass_scale", s.mass_scale, "factors > 0"))
     set_("payload", _wrap("payload", _v.nonnegative, "payload", s.payload))
+    for key in ("armature_scale", "damping_scale", "friction_scale"):
+        set_(key, _nonnegative_or_list(key, getattr(s, key), "factors >= 0"))
+    if s.armature is not None:
+        if not isinstance(s.armature, (list, tuple)):
+            raise ScenarioError("armature", f"expected a list of rotor inertias [kg·m²], got {s.armature!r}")
+        set_("armature", _nonnegative_or_list("armature", s.armature, "rotor inertias >= 0 [kg·m²]"))
     set_("_defaulted", frozenset(k for k in ("q0", "reference") if getattr(s, k) is None))
     set_("_fit", None)
     if s.reference is None:

@@ -27,10 +27,11 @@ from .controllers.python_law import PythonLaw
 from .disturbances import as_disturbance
 from .errors import ParameterError, ShapeError, SimulationDivergedError
 from .options import RunOptions
+from .plants import mujoco as mujoco_plant
 from .references import sample_reference
 from .results import Result
 from .robots import Robot
-from .verdict import batch_warnings
+from .verdict import RK4_STABILITY, batch_warnings
 
 
 def _shallow(x: Any) -> Any:
@@ -66,6 +67,8 @@ def simulate(
     delay: int = 0,
     sensing: dict[str, Any] | None = None,
     actuator: dict[str, Any] | None = None,
+    engine: str = "pinocchio",
+    mujoco: dict[str, Any] | None = None,
     options: RunOptions | None = None,
 ) -> Result:
     r"""Run the closed loop ``M(q)q̈ + C(q,q̇)q̇ + G(q) = τ + d`` with fixed-step RK4.
@@ -105,6 +108,10 @@ def simulate(
             ``"levant"``) feeds it a velocity estimated from those angles (:mod:`ftsmc.sensing`).
         actuator: the motors, unknown to the law: ``{"bandwidth": Hz, "slew_rate": N·m/s}``
             (:mod:`ftsmc.sensing`).
+        engine: the plant's engine, ``"pinocchio"`` (ftsmc's compiled loop) or ``"mujoco"``
+            (:mod:`ftsmc.plants.mujoco`, needs ``ftsmc[mujoco]``).
+        mujoco: the MuJoCo engine's options (``integrator``, ``mjcf``, ``frictionloss``, ``contacts``;
+            :class:`~ftsmc.options.RunOptions`).
         options: a :class:`~ftsmc.options.RunOptions` in place of ``T, dt, t0, control_period,
             torque_limit, noise_std, log_every, max_abs_state, friction, delay`` (what a Scenario passes).
 
@@ -139,6 +146,8 @@ def simulate(
         delay=delay,
         sensing=sensing,
         actuator=actuator,
+        engine=engine,
+        mujoco=mujoco,
         options=options,
         _single=True,
     )
@@ -172,6 +181,8 @@ def simulate_batch(
     delay: int = 0,
     sensing: dict[str, Any] | None = None,
     actuator: dict[str, Any] | None = None,
+    engine: str = "pinocchio",
+    mujoco: dict[str, Any] | None = None,
     options: RunOptions | None = None,
     _single: bool = False,
 ) -> list[Result | SimulationDivergedError]:
@@ -280,6 +291,8 @@ def simulate_batch(
         delay=delay,
         sensing=sensing,
         actuator=actuator,
+        engine=engine,
+        mujoco=mujoco,
     )
     if options is None:
         options = RunOptions(**given)
@@ -334,13 +347,18 @@ def simulate_batch(
     log_idx = np.arange(0, n_steps + 1, log_every)
     if log_idx[-1] != n_steps:
         log_idx = np.append(log_idx, n_steps)
-    joint_friction = options.friction_of(nv)
-    friction_step = None if joint_friction is None else _friction_step(plant, joint_friction, Q0, dt)
+    option_friction = options.friction_of(nv)
+    friction_step = None if option_friction is None else _friction_step(plant, option_friction, Q0, dt)
+    joint_dynamics = plant.joint_dynamics()  # the description's, its friction's smoothing computed once
+    smoothing = np.asarray(joint_dynamics["friction_smoothing"])
+    _check_joint_damping(plant, smoothing, Q0, dt)
+    joint_friction = _run_friction(plant, smoothing, option_friction)
 
     def diverged(ctrl, t, y, r, big):
         return _diverged_error(plant, ctrl, t, dt, y, r, big, max_abs_state)
 
-    L_t, L_y, L_r, L_s, L_tau, L_v, dead = _integrate(
+    integrate = _integrate if options.engine == "pinocchio" else mujoco_plant.integrate
+    L_t, L_y, L_r, L_s, L_tau, L_v, dead = integrate(
         plant,
         controllers,
         reference,
@@ -389,6 +407,9 @@ def simulate_batch(
             "state_units": list(getattr(c, "state_units", lambda: [""] * c.n_states)()),
             "friction": None if options.friction is None else dict(options.friction),
             "friction_step": None if friction_step is None else friction_step[b].tolist(),
+            "joint_dynamics": _shallow(joint_dynamics),
+            "engine": options.engine,
+            "mujoco": None if options.mujoco is None else dict(options.mujoco),
             "sensing": None if options.sensing is None else dict(options.sensing),
             "actuator": None if options.actuator is None else dict(options.actuator),
             "delay": options.delay,
@@ -416,6 +437,56 @@ def simulate_batch(
     for res, warned in zip(ok, batch_warnings(ok)):  # judged together: one vectorised pass per check
         res.warnings = warned
     return results
+
+
+def _run_friction(
+    plant: Robot, smoothing2: np.ndarray, option: tuple[np.ndarray, np.ndarray, float] | None
+) -> tuple[np.ndarray, np.ndarray, float, np.ndarray | None, np.ndarray | None] | None:
+    """The friction the loop applies, ``(viscous, coulomb, smoothing, coulomb2, smoothing2)`` per joint, or
+    ``None``: the run option's friction (``RunOptions.friction``) plus the plant's description — its
+    joints' viscous damping added to the viscous part, its Coulomb friction as a second term smoothed per
+    joint (``smoothing2``, :meth:`Robot.friction_smoothing`)."""
+    D, F = plant.damping, plant.coulomb_friction
+    if option is None and not (np.any(D > 0) or np.any(F > 0)):
+        return None
+    nv = plant.nv
+    viscous = D + (option[0] if option is not None else 0.0)
+    coulomb = option[1] if option is not None else np.zeros(nv)
+    smoothing = option[2] if option is not None else 1.0
+    if np.any(F > 0):
+        return viscous, coulomb, smoothing, F, smoothing2
+    return viscous, coulomb, smoothing, None, None
+
+
+def _check_joint_damping(plant: Robot, smoothing: np.ndarray, Q0: np.ndarray, dt: float) -> None:
+    """Refuse a step that RK4 cannot take through the plant's own joint damping and smoothed friction:
+    the fastest decay rate ``λ`` of ``M⁻¹ (D + F/ε)`` at each start, with ``λ dt`` beyond RK4's
+    stability limit on the real axis (a light joint with a stiff bearing: the xArm7's wrist without its
+    rotor inertia), named with the joint and the step that resolves it."""
+    D, F = plant.damping, plant.coulomb_friction
+    G = D + np.where(F > 0, F / smoothing, 0.0)
+    if not np.any(G > 0):
+        return
+    g = np.sqrt(G)
+    worst = (0.0, 0, 0.0)
+    for q in np.unique(Q0, axis=0)[:64]:
+        M = plant.mass_matrix(q)
+        A = g[:, None] * np.linalg.inv(M) * g[None, :]
+        rates, vec = np.linalg.eigh(0.5 * (A + A.T))
+        if rates[-1] > worst[0]:
+            k = int(np.argmax(np.abs(vec[:, -1])))
+            worst = (float(rates[-1]), k, float(M[k, k]))
+    lam, j, inertia = worst
+    if lam * dt > RK4_STABILITY:
+        name = plant.joint_names[j] if len(plant.joint_names) == plant.nv else f"joint {j + 1}"
+        raise ParameterError(
+            "dt",
+            f"be <= {RK4_STABILITY / lam:.3g} s for RK4 to step through the plant's joint damping: {name} has "
+            f"{D[j]:g} N·m·s/rad (and {F[j]:g} N·m of friction) on an inertia of {inertia:.3g} kg·m² (rotor "
+            f"{plant.armature[j]:g}), a decay rate of {lam:.3g} 1/s; use a smaller dt, or give the joint its "
+            "rotor inertia (armature, in an arm file or a sidecar)",
+            dt,
+        )
 
 
 def _friction_step(

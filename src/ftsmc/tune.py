@@ -85,8 +85,10 @@ VALIDATE_DT = 5e-4
 #: there chosen (the search's step can flatter a candidate: a torque that chatters at the step's
 #: Nyquist rate varies twice as much per second at half the step)
 FINALISTS = 5
+#: the largest seed (CMA-ES is seeded ``seed + 1``, which numpy takes below 2**32)
+MAX_SEED = 2**32 - 2
 #: the version of the tune folder's layout and objective (a folder of another is not resumed)
-FORMAT = 2
+FORMAT = 3
 
 
 @dataclass(frozen=True)
@@ -109,7 +111,12 @@ def reference_params(kind: str, fixed: dict[str, Any] | None = None) -> dict[str
     That variant is held as a whole: where ``fixed`` names any of its fields, none of it is held (the
     others keep the law's defaults unless ``fixed`` names them too: ``adaptation = "paper"`` alone is the
     paper's law)."""
-    held = dict(CONTROLLERS[kind].Params.tune_defaults) if kind in CONTROLLERS else {}
+    defaults = getattr(CONTROLLERS[kind].Params, "tune_defaults", {}) if kind in CONTROLLERS else {}
+    if not isinstance(defaults, dict) or not all(isinstance(k, str) for k in defaults):
+        raise ParameterError(
+            f"{kind}.Params.tune_defaults", "be a table {parameter: value} the law asks a tune to hold", defaults
+        )
+    held = dict(defaults)
     if set(held) & set(fixed or {}):
         held = {}
     for k, params in cmp.GAINS.values():
@@ -272,6 +279,10 @@ def judge(
     chattering limit)."""
     if not rows:
         raise ParameterError("rows", "hold one sweep row per case", rows)
+    if reference is not None and len(reference) != len(rows):
+        raise ParameterError("reference", f"hold one row per case, as rows do ({len(rows)})", f"{len(reference)} rows")
+    if names is not None and len(names) != len(rows):
+        raise ParameterError("names", f"name each case of rows ({len(rows)})", list(names))
     names = list(names) if names is not None else [str(r.get("name", k)) for k, r in enumerate(rows)]
     logs, viol, why, chat, effort = [], 0.0, [], [], []
     for k, r in enumerate(rows):
@@ -335,7 +346,8 @@ def _storage(path: Path):
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
-    return JournalStorage(JournalFileBackend(str(path)))
+    # an absolute path: Optuna's lock is a symbolic link to the journal, dangling if relative to elsewhere
+    return JournalStorage(JournalFileBackend(str(Path(path).resolve())))
 
 
 def _distributions(dims: Sequence[Dimension]):
@@ -396,6 +408,7 @@ def tune(
     workers: int | None = None,
     progress: bool = True,
     plugins: Sequence[str] = (),
+    validate_engine: str = "pinocchio",
 ) -> TuneResult:
     """Tune the parameters of law ``controller`` on ``arm`` (module docstring) into ``out``.
 
@@ -437,6 +450,9 @@ def tune(
             ``workers`` processes.
         progress: a progress bar with the best value so far.
         plugins: plug-in files or modules (trusted code: they run when loaded).
+        validate_engine: the plants' engine of the validation (the finalists, the reference gains and the
+            held-out cases): ``"pinocchio"`` (ftsmc's, the search's) or ``"mujoco"`` (MuJoCo's step: the
+            gains checked on a plant ftsmc did not write).
     """
     optuna = _optuna()
     for p in plugins:
@@ -450,13 +466,27 @@ def tune(
         ("startup", startup, 0),
         ("workers", workers, 1),
     ):
-        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo):
             raise ParameterError(name, f"be an integer >= {lo}", v)
+    if seed > MAX_SEED:  # CMA-ES is seeded seed + 1, a 32-bit seed
+        raise ParameterError("seed", f"be an integer in [0, {MAX_SEED}]", seed)
+    budget, seed = int(budget), int(seed)
     for name, v in (("chattering_factor", chattering_factor), ("time_budget", time_budget)):  # type: ignore[assignment]
         if v is not None and (
             isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0 and math.isfinite(v))
         ):
             raise ParameterError(name, "be a number > 0", v)
+    if isinstance(out, bool) or not isinstance(out, (str, os.PathLike)) or not os.fspath(out):
+        raise ParameterError("out", "be the tune's folder (a path)", out)
+    if isinstance(T, bool) or not isinstance(T, (int, float, np.floating)) or not (T > 0 and math.isfinite(T)):
+        raise ParameterError("T", "be a horizon > 0 [s]", T)
+    for name, given in (("cases", cases), ("heldout", heldout)):
+        if given is not None and (
+            isinstance(given, (str, bytes))
+            or not isinstance(given, (list, tuple))
+            or not all(isinstance(c, str) for c in given)
+        ):
+            raise ParameterError(name, "be a list of case names", given)
     cases = list(cmp.CASES if cases is None else cases)
     heldout = list(cmp.HELDOUT_CASES if heldout is None else heldout)
     if not cases:
@@ -466,14 +496,27 @@ def tune(
         raise ParameterError("heldout", "name cases the search does not use (held out)", both)
     fixed, sens_fixed = _split(dict(fixed or {}))
     space, sens_space = _split(dict(space or {}))
-    ref_params = {**(reference_params(controller, fixed) if reference is None else dict(reference)), **fixed}
     P = CONTROLLERS[controller].Params
+    names = list(P.names())
+    for what, table in (("fixed", fixed), ("reference", reference or {})):
+        unknown = sorted(k for k in table if k not in names)
+        if unknown:
+            raise ParameterError(what, f"name parameters of {controller} ({', '.join(names)})", unknown)
+    both_ways = sorted(set(space) & set(fixed)) + sorted(set(sens_space) & set(sens_fixed))
+    if both_ways:
+        raise ParameterError(
+            "space", f"not name a parameter that fixed holds ({', '.join(both_ways)}: search it or fix it)", both_ways
+        )
+    ref_params = {**(reference_params(controller, fixed) if reference is None else dict(reference)), **fixed}
     try:
         ref_obj = P(**ref_params)
-    except TypeError as exc:
+    except (TypeError, ValueError) as exc:  # a value the law refuses: its own message, the key named
+        bad = next((k for k in fixed if k in str(exc)), None)
         raise ParameterError(
-            "fixed", f"name parameters of {controller} ({', '.join(P.names())})", sorted(fixed)
-        ) from exc
+            f"fixed.{bad}" if bad else ("reference" if reference is not None else "fixed"),
+            f"be a value {controller} takes ({str(exc).strip()})",
+            fixed.get(bad) if bad else ref_params,
+        ) from None
     # the cases as scenarios, built once (checks the arm and the case names); a candidate is each
     # with other params (and estimator parameters)
     validate_dt = dt if validate_dt is None else validate_dt
@@ -504,6 +547,10 @@ def tune(
         plugins=plugins,
         custom=custom_cases,
     )
+    if validate_engine not in ("pinocchio", "mujoco"):
+        raise ParameterError("validate_engine", "be 'pinocchio' or 'mujoco'", validate_engine)
+    if validate_engine != "pinocchio":
+        val_base = [s.replace(engine=validate_engine) for s in val_base]
 
     out = Path(out)
     settings = json_ready(
@@ -511,6 +558,7 @@ def tune(
             "format": FORMAT,
             "controller": controller,
             "arm": arm,
+            "arm_model": cmp.arm_identity(arm),
             "cases": cases,
             "heldout": heldout,
             "dims": [d.to_dict() for d in dims],
@@ -525,16 +573,25 @@ def tune(
             "chattering_factor": chattering_factor,
             "custom_cases": custom_cases or {},
             "plugins": list(plugins),
+            **({} if validate_engine == "pinocchio" else {"validate_engine": validate_engine}),
         }
     )
     out.mkdir(parents=True, exist_ok=True)
+    folder_lock = _hold_folder(out)  # one tune at a time in a folder: a lock a dead tune left is then stale
     cfg = out / "tune.json"
     if cfg.is_file():
         try:
             old = json.loads(cfg.read_text(encoding="utf-8"))
         except (ValueError, UnicodeDecodeError):
             old = None
+        if not isinstance(old, dict):
+            folder_lock.close()
+            raise FtsmcError(
+                f"{cfg} is unreadable (not a JSON table of a tune's settings); remove the folder's tune.json, "
+                "study.journal and evals/ to start again, or tune into another --out"
+            )
         if old != settings:
+            folder_lock.close()
             changed = sorted(k for k in settings if not isinstance(old, dict) or old.get(k) != settings[k])
             raise FtsmcError(
                 f"{out} holds a tune of other settings ({', '.join(changed) or 'unreadable tune.json'} "
@@ -550,8 +607,13 @@ def tune(
 
     evals = out / "evals"
     pool, own = executor, None
-    if executor is None and (workers or min(2, os.cpu_count() or 1)) > 1:
-        own = pool = _local_pool(workers, search_base[0])
+    try:
+        _repair_journal(out / "study.journal", dims)
+        if executor is None and (workers or min(2, os.cpu_count() or 1)) > 1:
+            own = pool = _local_pool(workers, search_base[0])
+    except BaseException:
+        folder_lock.close()
+        raise
 
     def run(scns: list[Scenario]) -> list[dict[str, Any]]:
         """Every scenario's row (the sweep log keeps each run once: a resumed tune re-reads them)."""
@@ -587,12 +649,9 @@ def tune(
             return verdicts
 
         storage = _storage(out / "study.journal")
+        given = _given_sampler()  # hands Optuna the candidates the tune computes (Candidates)
         study = optuna.create_study(
-            study_name="ftsmc-tune",
-            storage=storage,
-            direction="minimize",
-            load_if_exists=True,
-            sampler=optuna.samplers.RandomSampler(seed=seed),
+            study_name="ftsmc-tune", storage=storage, direction="minimize", load_if_exists=True, sampler=given
         )
         dists = _distributions(dims)
         start = _clip_to(
@@ -634,16 +693,19 @@ def tune(
         done = lambda: len([t for t in study.get_trials(deepcopy=False) if t.state == complete])  # noqa: E731
         if bar is not None:
             bar.update(done())
-        if not [t for t in study.get_trials(deepcopy=False) if t.state != failed]:
-            study.enqueue_trial(start)
+        candidates = Candidates(dims, start, seed, startup, popsize)
         while done() < budget:
             if time_budget is not None and time.monotonic() - t0 > time_budget:
                 break
-            n_done = done()
-            if n_done >= max(startup, 1) and not isinstance(study.sampler, optuna.samplers.CmaEsSampler):
-                study.sampler = _cma(optuna, study, dims, startup, seed, popsize)
-            k = min(popsize if n_done >= startup else max(1, min(popsize, startup - n_done)), budget - n_done)
-            trials = [study.ask(dists) for _ in range(k)]
+            history = [
+                (dict(t.params), float(t.value))
+                for t in sorted(study.get_trials(deepcopy=False), key=lambda t: t.number)
+                if t.state == complete
+            ]
+            trials = []
+            for params in candidates.next(history, budget - len(history)):
+                given.params = params
+                trials.append(study.ask(dists))
             tell(trials, evaluate([dict(t.params) for t in trials]))
         if bar is not None:
             bar.close()
@@ -692,6 +754,63 @@ def tune(
     finally:
         if own is not None:
             own.shutdown(wait=True, cancel_futures=True)
+        folder_lock.close()
+
+
+def _hold_folder(out: Path):
+    """An open file holding an exclusive lock on ``out/.tune.lock`` (``flock``: the kernel drops it when
+    the process ends, however it ends), or an error naming the folder when another live tune holds it.
+    Holding it, this tune is the journal's only writer: a ``study.journal.lock`` already there is what a
+    killed tune left, and is removed (Optuna would wait on it forever where its link is relative)."""
+    import fcntl
+
+    fh = open(out / ".tune.lock", "a+")
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        fh.close()
+        raise FtsmcError(
+            f"another ftsmc tune is running in {out} (it holds {out / '.tune.lock'}); wait for it to "
+            "end, or tune into another --out"
+        ) from None
+    for stale in (out / "study.journal.lock",):
+        if stale.is_symlink() or stale.exists():
+            stale.unlink()
+    return fh
+
+
+def _repair_journal(path: Path, dims: Sequence[Dimension]) -> None:
+    """The study's journal as Optuna can read it: a last record cut short (a kill or a full disk mid-write)
+    is dropped, as the sweep log drops a cut line; a journal that is not one (garbage, another format) or
+    that holds trials of another search space (another law's) is refused with one line naming it."""
+    if not path.is_file():
+        return
+    data = path.read_bytes()
+    if not data:
+        return
+    lines = data.split(b"\n")
+    cut = lines[-1] != b""  # no newline after the last record: cut short
+    complete = lines[:-1]
+    names = {d.name for d in dims}
+    for i, raw in enumerate(complete, start=1):
+        try:
+            rec = json.loads(raw.decode("utf-8"))
+        except (ValueError, UnicodeDecodeError):
+            rec = None
+        if not isinstance(rec, dict) or "op_code" not in rec:
+            raise FtsmcError(
+                f"{path}: record {i} is not an Optuna journal record; this folder's study is damaged: remove "
+                "study.journal (its runs stay in evals/ and are not run again) or tune into another --out"
+            )
+        param = rec.get("param_name")
+        if isinstance(param, str) and param not in names:
+            raise FtsmcError(
+                f"{path}: holds a study of another search space (parameter {param!r}, not of this tune's "
+                f"{', '.join(sorted(names))}); tune into another --out"
+            )
+    if cut:
+        with open(path, "r+b") as fh:
+            fh.truncate(len(data) - len(lines[-1]))
 
 
 def _finalists(study, n: int) -> list[Any]:
@@ -716,27 +835,104 @@ def _clip_to(dims: Sequence[Dimension], params: dict[str, Any]) -> dict[str, flo
     return {d.name: min(max(float(params[d.name]), d.lo), d.hi) for d in dims}
 
 
-def _cma(optuna, study, dims: Sequence[Dimension], startup: int, seed: int, popsize: int):
-    """CMA-ES warm-started from the first ``startup`` trials (the random phase; ``cmaes``'
-    ``get_warm_start_mgd`` through Optuna's ``source_trials``: the same on every resume, those
-    trials are stored, and it takes the best tenth of them); with fewer than 10, CMA-ES starts from
-    the centre of the box."""
-    first = sorted(
-        (t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE),
-        key=lambda t: t.number,
-    )[:startup]
-    import warnings
+class Candidates:
+    """The tune's candidates, each a function of the seed, its index among the tune's trials (failed ones
+    not counted) and the values of the trials before it — never of the process that draws it — so that a
+    tune interrupted, resumed or extended draws exactly the candidates an uninterrupted one draws:
 
-    with warnings.catch_warnings():  # source_trials is marked experimental (the documented warm start)
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        return optuna.samplers.CmaEsSampler(
-            source_trials=first if len(first) >= 10 else None,
-            seed=seed,
-            popsize=popsize,
-            n_startup_trials=0,
-            independent_sampler=optuna.samplers.RandomSampler(seed=seed + 1),
-            warn_independent_sampling=False,
-        )
+    - index 0: the reference gains (``start``);
+    - indices 1 … ``startup`` − 1: uniform in the box (on a log scale for log dimensions), each from a
+      generator seeded with ``(seed, index)``;
+    - then CMA-ES (``cmaes.CMA``, seeded ``seed + 1``) in generations of ``popsize`` over the box (log
+      dimensions on a log scale), warm-started from the random phase (``cmaes.get_warm_start_mgd``: the
+      best tenth of its candidates, when there are 10 or more; else from the box's centre with σ a
+      sixth of its narrowest side); replayed from the start on every call, each finished generation told
+      its trials' values, so that the next generation is what an uninterrupted tune would ask.
+    """
+
+    def __init__(self, dims: Sequence[Dimension], start: dict[str, float], seed: int, startup: int, popsize: int):
+        self.dims, self.start, self.seed = list(dims), dict(start), int(seed)
+        self.startup, self.popsize = int(startup), int(popsize)
+        self.first_cma = max(self.startup, 1)
+        self.lo = np.array([math.log(d.lo) if d.log else d.lo for d in self.dims])
+        self.hi = np.array([math.log(d.hi) if d.log else d.hi for d in self.dims])
+
+    def _params(self, x: np.ndarray) -> dict[str, float]:
+        x = np.clip(x, self.lo, self.hi)
+        return {d.name: float(min(max(math.exp(v) if d.log else v, d.lo), d.hi)) for d, v in zip(self.dims, x)}
+
+    def _x(self, params: dict[str, float]) -> np.ndarray:
+        return np.array([math.log(params[d.name]) if d.log else params[d.name] for d in self.dims])
+
+    def random(self, k: int) -> dict[str, float]:
+        """Candidate ``k`` of the random phase (0: the reference gains)."""
+        if k == 0:
+            return dict(self.start)
+        u = np.random.default_rng([self.seed, k]).random(len(self.dims))
+        return self._params(self.lo + u * (self.hi - self.lo))
+
+    def next(self, history: Sequence[tuple[dict[str, float], float]], room: int) -> list[dict[str, float]]:
+        """The next candidates after the finished trials ``history`` (their parameters and values, in
+        order): the rest of the random phase's batch (at most ``popsize``) or of CMA-ES's generation, at
+        most ``room``."""
+        k0 = len(history)
+        if room <= 0:
+            return []
+        if k0 < self.first_cma:
+            n = min(room, max(1, min(self.popsize, self.startup - k0)))
+            return [self.random(k) for k in range(k0, k0 + n)]
+        from cmaes import CMA, get_warm_start_mgd
+
+        values = np.array([v for _, v in history], dtype=float)
+        worst = float(np.max(values[np.isfinite(values)])) if np.isfinite(values).any() else 1e6
+        value = lambda v: v if math.isfinite(v) else worst + 1.0  # noqa: E731
+        bounds = np.stack([self.lo, self.hi], axis=1)
+        source = [(self._x(p), value(v)) for p, v in history[: self.startup]]
+        if len(source) >= 10:
+            mean, sigma, cov = get_warm_start_mgd(source, gamma=0.1, alpha=0.1)
+            opt = CMA(
+                mean=np.clip(mean, self.lo, self.hi),
+                sigma=sigma,
+                cov=cov,
+                bounds=bounds,
+                seed=self.seed + 1,
+                population_size=self.popsize,
+            )
+        else:
+            opt = CMA(
+                mean=(self.lo + self.hi) / 2,
+                sigma=float(np.min(self.hi - self.lo)) / 6,
+                bounds=bounds,
+                seed=self.seed + 1,
+                population_size=self.popsize,
+            )
+        done = k0 - self.first_cma
+        for g in range(done // self.popsize):  # the finished generations, told again
+            at = self.first_cma + g * self.popsize
+            opt.tell([(opt.ask(), value(history[at + i][1])) for i in range(self.popsize)])
+        generation = [opt.ask() for _ in range(self.popsize)]
+        offset = done % self.popsize
+        return [self._params(x) for x in generation[offset : offset + room]]
+
+
+def _given_sampler():
+    """An Optuna sampler that proposes what it is handed (``.params``): the tune computes its candidates
+    itself (:class:`Candidates`) and Optuna stores them (the study's journal, ask and tell)."""
+    import optuna
+
+    class Given(optuna.samplers.BaseSampler):
+        params: dict[str, float] = {}
+
+        def infer_relative_search_space(self, study, trial):
+            return {}
+
+        def sample_relative(self, study, trial, search_space):
+            return {}
+
+        def sample_independent(self, study, trial, param_name, param_distribution):
+            return self.params[param_name]
+
+    return Given()
 
 
 def _local_pool(workers: int | None, scn: Scenario):
@@ -856,7 +1052,9 @@ def report(result: TuneResult, title: bool = True) -> str:
     lines = ([f"# ftsmc tune: {controller} on {arm}", ""] if title else []) + [
         f"{result.trials} trials (seed {settings['seed']}, CMA-ES after {settings['startup']} random, "
         f"{settings['population']} a generation), {len(result.cases)} search cases at dt = {settings['dt']:g} s "
-        f"(best value {result.search_value:.4f}), validated at dt = {settings['validate_dt']:g} s on those and "
+        f"(best value {result.search_value:.4f}), validated at dt = {settings['validate_dt']:g} s"
+        + ("" if settings.get("validate_engine", "pinocchio") == "pinocchio" else f" on {settings['validate_engine']}")
+        + " on those and "
         f"{len(result.heldout)} held-out cases; T = {settings['T']:g} s. The search's {result.finalists} best were "
         f"run on the search cases at the validation step; the best there is the tune's (trial {result.trial}, "
         f"the search's {_ordinal(result.search_rank)}).",

@@ -90,7 +90,14 @@ class PythonLaw:
             return obj
         if not callable(obj):
             raise ParameterTypeError("controller", "an ftsmc controller or a callable law(t, q, dq, ref) -> tau", obj)
-        return cls(obj, int(getattr(obj, "n_states", 0) or 0))
+        n = getattr(obj, "n_states", 0)
+        if n is None:
+            n = 0
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:  # 2.5 was truncated, "2" taken
+            raise ParameterError(
+                "n_states", f"be an integer >= 0 (the length of the law's own state; on {type(obj).__name__})", n
+            )
+        return cls(obj, int(n))
 
     def initial_state(self, t0: float, q0: np.ndarray, dq0: np.ndarray, ref0: Ref) -> np.ndarray:
         init = getattr(self.law, "initial_state", None)

@@ -246,6 +246,15 @@ def check_urdf(path: str | os.PathLike, lock_joints: Sequence[str] = ()) -> None
                     f"URDF {path}: joint {name!r} has axis xyz = {axis.get('xyz')!r}; a joint "
                     "needs a non-zero axis of three numbers"
                 )
+        limit = j.find("limit")
+        if jtype in ("revolute", "prismatic") and limit is not None and limit.get("lower") and limit.get("upper"):
+            lo = _number(path, f"joint {name!r}", "limit lower", limit.get("lower"))
+            hi = _number(path, f"joint {name!r}", "limit upper", limit.get("upper"))
+            if lo > hi:  # taken as unlimited before (issue 38, 17)
+                raise RobotLoadError(
+                    f"URDF {path}: joint {name!r} has limit lower = {lo:g} > upper = {hi:g}; a joint's range "
+                    "needs lower <= upper [rad or m]"
+                )
         if jtype in ("floating", "planar"):
             raise RobotLoadError(
                 f"URDF {path}: joint {name!r} is of type {jtype!r}; ftsmc simulates fixed-base "

@@ -17,14 +17,18 @@ from .. import _validate as _v
 from ..errors import RobotLoadError, UnknownNameError
 from .checks import check_urdf
 from .model import Robot, _locked_dict, _reference_config
-from .packages import _ERD_ROBOTS, TWO_LINK, _erd_share, _two_link_dir, robot_names
+from .packages import _ERD_ROBOTS, BARE, TWO_LINK, _erd_share, _motor_robots, _robots_dir, _two_link_dir, robot_names
 
 SIDECAR_KEYS = {
-    "armature": "rotor inertias per joint [kg·m²] (Pinocchio's armature)",
+    "armature": (
+        "rotor inertias [kg·m²] in [0, 1e6) (Pinocchio's armature): one per joint, or a table "
+        "{joint = inertia}, added to an SRDF's rotor parameters"
+    ),
+    "srdf": "an SRDF file whose <rotor_params> give rotor inertias and gear ratios (a path relative to this file)",
     "gravity": "gravity magnitude along −z [m/s²]",
     "end_effector": "the payload frame",
     "lock_joints": "joints to lock: a list of names or a table {joint = angle [rad]}",
-    "nominal_masses": "per-body masses [kg] a controller believes (load_robot(..., nominal=True))",
+    "nominal_masses": "per-body masses [kg] in (0, 1e6] a controller believes (load_robot(..., nominal=True))",
     "closed_form": "a table for the user's own use (not read by the loader)",
 }
 
@@ -61,13 +65,20 @@ def _checked_extras(data: dict[str, Any], path: Path, also: tuple[str, ...] = ()
             raise RobotLoadError(f"{path}: unknown key {key!r}; valid keys: {valid}")
         ok = {
             "armature": lambda v: (
-                isinstance(v, list)
-                and all(isinstance(x, (int, float)) and not isinstance(x, bool) and 0 <= x < math.inf for x in v)
+                isinstance(v, (list, dict))
+                and all(
+                    isinstance(x, (int, float)) and not isinstance(x, bool) and 0 <= x < 1e6
+                    for x in (v.values() if isinstance(v, dict) else v)
+                )
             ),
+            "srdf": lambda v: isinstance(v, str) and v.lower().endswith(".srdf"),
             "gravity": lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v),
             "end_effector": lambda v: isinstance(v, str) and bool(v),
             "lock_joints": lambda v: isinstance(v, (list, dict)),
-            "nominal_masses": lambda v: isinstance(v, list) and all(isinstance(x, (int, float)) and x > 0 for x in v),
+            "nominal_masses": lambda v: (
+                isinstance(v, list)
+                and all(isinstance(x, (int, float)) and not isinstance(x, bool) and 0 < x <= 1e6 for x in v)
+            ),
             "closed_form": lambda v: isinstance(v, dict),
         }[key](value)
         if not ok:
@@ -89,7 +100,7 @@ def read_arm_file(path: str | os.PathLike) -> tuple[str, dict[str, Any]]:
             f"{file}: an arm file needs urdf = a robot name ({', '.join(robot_names())}) or a path to a .urdf file"
             + ("" if urdf is None else f"; got {urdf!r}")
         )
-    if urdf not in (*_ERD_ROBOTS, TWO_LINK):
+    if urdf not in robot_names():
         target = Path(urdf)
         if not target.is_absolute():
             target = file.resolve().parent / target
@@ -97,7 +108,10 @@ def read_arm_file(path: str | os.PathLike) -> tuple[str, dict[str, Any]]:
             raise RobotLoadError(f"{file}: urdf must name a robot or a .urdf file; got {urdf!r}")
         if not target.is_file():
             raise RobotLoadError(f"{file}: its URDF {target} is not found")
-        urdf = str(target.resolve())
+        real = target.resolve()
+        if real.suffix.lower() != ".urdf" or real == file.resolve():  # a link to the arm file itself, say
+            raise RobotLoadError(f"{file}: its urdf {target} leads to {real}, not a .urdf file")
+        urdf = str(real)
     return urdf, data
 
 
@@ -114,8 +128,15 @@ def _build_from_urdf(
     nominal: bool = False,
     arm_file: Path | None = None,
     overrides: dict[str, Any] | None = None,
+    bare: bool = False,
+    motors: dict[str, Any] | None = None,
 ) -> Robot:
-    extras = {**read_sidecar(urdf), **(overrides or {})}
+    """The robot of ``urdf``: its sidecar's keys, then a named robot's ``motors`` (ftsmc's file of its
+    rotor inertias), then an arm file's ``overrides``, each replacing the keys before it; ``bare``: the
+    description as ftsmc simulated it before it read joint dynamics (no URDF damping or friction, no SRDF
+    rotor parameters, no motors file; a sidecar's or arm file's armature still counts)."""
+    sidecar = read_sidecar(urdf)
+    extras = {**sidecar, **(motors or {}), **(overrides or {})}
     locked = _locked_dict(extras.get("lock_joints") if lock_joints is None else lock_joints)
     check_urdf(urdf, list(locked))
     try:
@@ -123,22 +144,47 @@ def _build_from_urdf(
     except (RuntimeError, ValueError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise RobotLoadError(f"Pinocchio could not build a model from {urdf}: {first}") from None
+
+    def where(key: str) -> Path:  # the file a key came from
+        if arm_file is not None and key in (overrides or {}):
+            return arm_file
+        if motors is not None and key in motors:
+            return Path(str(motors.get("_file", "ftsmc's motors file")))
+        return Path(urdf).with_suffix(".toml")
+
+    sources: dict[str, str] = {}
+    model.armature[:] = 0.0
+    if bare:  # as ftsmc simulated every arm before it read joint dynamics: the URDF's ignored
+        model.damping = np.zeros(model.nv)
+        model.friction = np.zeros(model.nv)
+    else:
+        _check_joint_dynamics(model, urdf)
+        if np.any(np.asarray(model.damping) != 0):
+            sources["damping"] = f"{urdf} <dynamics damping>"
+        if np.any(np.asarray(model.friction) != 0):
+            sources["friction"] = f"{urdf} <dynamics friction>"
+        srdf = _srdf_of(urdf, extras.get("srdf"), where("srdf") if "srdf" in extras else None)
+        if srdf is not None and _rotor_params(model, srdf):
+            pin.loadRotorParameters(model, str(srdf), False)  # armature += rotor inertia × gear ratio²
+            sources["armature"] = f"{srdf} <rotor_params>"
+    if "armature" in extras:
+        model.armature[:] = np.asarray(model.armature, dtype=float) + _armature_values(
+            model, extras["armature"], where("armature"), locked
+        )
+        sources["armature"] = " + ".join(
+            [*([sources["armature"]] if "armature" in sources else []), str(where("armature"))]
+        )
     if locked:
         for j in locked:
             if not model.existJointName(j):
                 raise UnknownNameError("joint", j, [model.names[i] for i in range(1, model.njoints)])
+        if len(locked) >= model.njoints - 1:
+            raise RobotLoadError(
+                f"{urdf}: locking {', '.join(map(repr, locked))} leaves no joint to move "
+                "(lock_joints locks every joint)"
+            )
         ids = [model.getJointId(j) for j in locked]
         model = pin.buildReducedModel(model, ids, _reference_config(model, locked))
-
-    def where(key: str) -> Path:  # the file a key came from
-        return arm_file if arm_file is not None and key in (overrides or {}) else Path(urdf).with_suffix(".toml")
-
-    if "armature" in extras:
-        if len(extras["armature"]) != model.nv:
-            raise RobotLoadError(
-                f"{where('armature')}: armature has {len(extras['armature'])} values for {model.nv} joints"
-            )
-        model.armature[:] = np.asarray(extras["armature"], dtype=float)
     if "gravity" in extras:
         model.gravity.linear[:] = [0.0, 0.0, -float(extras["gravity"])]
     masses = extras.get("nominal_masses") if nominal else None
@@ -160,8 +206,110 @@ def _build_from_urdf(
     }  # True only where the controller's model differs from the file
     if arm_file is not None:
         source["arm_file"] = str(arm_file)
+    if bare:
+        source["bare"] = True
+    source["joint_dynamics"] = sources
     label = f"{name} (nominal)" if masses is not None else name
     return Robot(model, label, source, end_effector or extras.get("end_effector"))
+
+
+def _check_joint_dynamics(model: pin.Model, urdf: Path) -> None:
+    """The URDF's ``<dynamics damping friction>``: finite, >= 0 and below 1e6, else an error naming the joint."""
+    for field, unit in (("damping", "N·m·s/rad"), ("friction", "N·m")):
+        values = np.asarray(getattr(model, field), dtype=float)
+        for i in range(1, model.njoints):
+            j = model.joints[i]
+            for k in range(j.idx_v, j.idx_v + j.nv):
+                v = values[k]
+                if not (0.0 <= v < 1e6):
+                    raise RobotLoadError(
+                        f'{urdf}: joint {model.names[i]!r} has <dynamics {field}="{v:g}"/>; it must lie in '
+                        f"[0, 1e6) [{unit}]"
+                    )
+
+
+def _srdf_of(urdf: Path, given: str | None, file: Path | None) -> Path | None:
+    """The SRDF whose rotor parameters a description carries: the sidecar's or arm file's ``srdf``
+    (relative to that file), else ``NAME.srdf`` beside ``NAME.urdf`` or in ``../srdf/`` (the ROS
+    layout example-robot-data follows), else none."""
+    if given is not None:
+        path = Path(given)
+        if not path.is_absolute() and file is not None:
+            path = file.resolve().parent / path
+        if not path.is_file():
+            raise RobotLoadError(f"{file}: its srdf {path} is not found")
+        return path
+    for cand in (urdf.with_suffix(".srdf"), urdf.parent.parent / "srdf" / (urdf.stem + ".srdf")):
+        if cand.is_file():
+            return cand
+    return None
+
+
+def _rotor_params(model: pin.Model, srdf: Path) -> bool:
+    """Whether ``srdf`` has ``<rotor_params>``; each of its joints checked (a joint of the model, a rotor
+    inertia ``mass`` >= 0 and a ``gear_ratio`` > 0, finite), as Pinocchio's loader does not."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(srdf).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise RobotLoadError(f"malformed SRDF {srdf}: {exc}") from None
+    blocks = root.findall("rotor_params")
+    if not blocks:
+        return False
+    names = [model.names[i] for i in range(1, model.njoints)]
+    for block in blocks:
+        for el in block.findall("joint"):
+            joint = el.get("name")
+            if joint not in names:
+                raise RobotLoadError(
+                    f"{srdf}: <rotor_params> names joint {joint!r}, which the URDF does not have; "
+                    f"joints: {', '.join(names)}"
+                )
+            for attr, ok, allowed in (
+                ("mass", lambda x: 0 <= x < 1e6, "a rotor inertia in [0, 1e6) [kg·m²]"),
+                ("gear_ratio", lambda x: 0 < x < 1e6, "a gear ratio in (0, 1e6)"),
+            ):
+                raw = el.get(attr)
+                try:
+                    value = float(raw) if raw is not None else math.nan
+                except ValueError:
+                    value = math.nan
+                if not ok(value):
+                    raise RobotLoadError(f"{srdf}: joint {joint!r}: {attr} must be {allowed}; got {raw!r}")
+    return True
+
+
+def _armature_values(model: pin.Model, given: Any, file: Path, locked: dict[str, float]) -> np.ndarray:
+    """A sidecar's or arm file's ``armature`` as one value per joint of the full ``model``: a table by joint
+    name, one value per joint of the URDF, or one per joint left moving once ``locked`` are locked."""
+    names = [model.names[i] for i in range(1, model.njoints)]
+    vidx = [model.joints[i].idx_v for i in range(1, model.njoints)]
+    out = np.zeros(model.nv)
+    if isinstance(given, dict):
+        for joint, value in given.items():
+            if joint not in names:
+                raise RobotLoadError(
+                    f"{file}: armature names joint {joint!r}, which the URDF does not have; joints: {', '.join(names)}"
+                )
+            out[vidx[names.index(joint)]] = float(value)
+        return out
+    moving = [n for n in names if n not in locked]
+    if len(given) == len(names):
+        targets = names
+    elif len(given) == len(moving):
+        targets = moving
+    else:
+        counts = f"{len(names)} (one per joint of the URDF)" + (
+            f" or {len(moving)} (one per joint left moving)" if locked else ""
+        )
+        raise RobotLoadError(
+            f"{file}: armature has {len(given)} values for {len(moving)} joints; give {counts}, or a table "
+            "{joint = inertia}"
+        )
+    for joint, value in zip(targets, given):
+        out[vidx[names.index(joint)]] = float(value)
+    return out
 
 
 def load_robot(
@@ -209,11 +357,20 @@ def load_robot(
         )
     key = os.fspath(name_or_urdf_path)
     dirs = [Path(d) for d in package_dirs]
-    if key in (TWO_LINK, *_ERD_ROBOTS):
-        urdf, more, locked, ee = _named(key)
-        return _build_from_urdf(
-            urdf, dirs + more, locked if lock_joints is None else lock_joints, key, end_effector or ee, nominal
+    if key in robot_names():
+        urdf, more, locked, ee, motors, bare = _named(key)
+        robot = _build_from_urdf(
+            urdf,
+            dirs + more,
+            locked if lock_joints is None else lock_joints,
+            key,
+            end_effector or ee,
+            nominal,
+            bare=bare,
+            motors=motors,
         )
+        robot.source["named"] = key
+        return robot
     path = Path(key)
     if path.suffix.lower() == ".toml":
         if not path.is_file():
@@ -229,15 +386,22 @@ def load_robot(
     return _build_from_urdf(path, [d.resolve() for d in dirs], lock_joints, path.stem, end_effector, nominal)
 
 
-def _named(name: str) -> tuple[Path, list[Path], Any, str | None]:
-    """A named robot's URDF, the folders its meshes are found in, its joints locked by default and
-    its tool frame."""
+def _named(name: str) -> tuple[Path, list[Path], Any, str | None, dict[str, Any] | None, bool]:
+    """A named robot's URDF, the folders its meshes are found in, its joints locked by default, its
+    tool frame, ftsmc's motors file's keys (``None`` without one) and whether it is the bare variant
+    (``NAME_bare``: the description without its joint dynamics)."""
     if name == TWO_LINK:
         folder = _two_link_dir()
-        return folder / "two_link.urdf", [folder], None, None
-    rel, locked, ee = _ERD_ROBOTS[name]
+        return folder / "two_link.urdf", [folder], None, None, None, False
+    bare = name.endswith(BARE) and name[: -len(BARE)] in _ERD_ROBOTS
+    base = name[: -len(BARE)] if bare else name
+    rel, locked, ee = _ERD_ROBOTS[base]
     share = _erd_share()
-    return share / "example-robot-data" / "robots" / rel, [share], locked, ee
+    motors = None
+    if not bare and base in _motor_robots():
+        file = _robots_dir() / "motors" / f"{base}.toml"
+        motors = {**_checked_extras(_read_toml(file), file), "_file": str(file)}
+    return share / "example-robot-data" / "robots" / rel, [share], locked, ee, motors, bare
 
 
 def _build_from_arm_file(
@@ -246,15 +410,16 @@ def _build_from_arm_file(
     """The robot an arm file describes (:func:`read_arm_file`), named after the file: a named
     robot's defaults (locked joints, tool frame) where the file and the caller give none."""
     urdf, extras = read_arm_file(file)
-    if urdf in (TWO_LINK, *_ERD_ROBOTS):
-        path, more, locked, ee = _named(urdf)
+    motors, bare = None, False
+    if urdf in robot_names():
+        path, more, locked, ee, motors, bare = _named(urdf)
         dirs = dirs + more
         if lock_joints is None and "lock_joints" not in extras:
             lock_joints = locked
         end_effector = end_effector or extras.get("end_effector") or ee
     else:
         path, dirs = Path(urdf), [d.resolve() for d in dirs]
-    return _build_from_urdf(path, dirs, lock_joints, file.stem, end_effector, nominal, file, extras)
+    return _build_from_urdf(path, dirs, lock_joints, file.stem, end_effector, nominal, file, extras, bare, motors)
 
 
 def robot_from_source(source: dict[str, Any]) -> Robot:
@@ -271,7 +436,10 @@ def robot_from_source(source: dict[str, Any]) -> Robot:
         arm_file = source.get("arm_file")
         if isinstance(arm_file, str) and Path(arm_file).is_file():
             return load_robot(arm_file, lock_joints=locked, nominal=nominal)
-        if name in (*_ERD_ROBOTS, TWO_LINK) and not Path(source["urdf"]).is_file():
+        named = source.get("named")
+        if isinstance(named, str) and named in robot_names():  # rebuilt by its name (its motors file included)
+            return load_robot(named, lock_joints=locked, nominal=nominal)
+        if name in robot_names() and not Path(source["urdf"]).is_file():
             return load_robot(name, lock_joints=locked, nominal=nominal)
         if not Path(source["urdf"]).is_file():
             raise RobotLoadError(
@@ -285,6 +453,7 @@ def robot_from_source(source: dict[str, Any]) -> Robot:
             name or Path(source["urdf"]).stem,
             None,
             nominal,
+            bare=bool(source.get("bare", False)),
         )
     raise RobotLoadError(f"cannot rebuild a robot of kind {kind!r} (only URDF-based robots can be replayed)")
 

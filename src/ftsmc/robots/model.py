@@ -17,9 +17,19 @@ from .. import _validate as _v
 from ..errors import ParameterError, RobotLoadError, ShapeError, UnknownNameError
 from .checks import _check_mass_matrix, _drop_mesh, _visual_urdf, check_inertia
 
+#: the time constant [s] with which a description's Coulomb friction, smoothed, stops a joint near rest
+#: (:meth:`Robot.friction_smoothing`; MuJoCo's default constraint time constant, ``solref`` 0.02 s)
+FRICTION_TIME_CONSTANT = 0.02
+
 
 class Robot:
     """One Pinocchio model of a fixed-base arm and the dynamics calls ftsmc needs.
+
+    The plant is the description: besides its rigid bodies, the joints' rotor inertia
+    (Pinocchio's ``armature``, from an SRDF's ``<rotor_params>``, a sidecar or an arm file), viscous
+    damping and Coulomb friction (the URDF's ``<dynamics damping friction>``) act when the robot is
+    simulated as a plant (:attr:`armature`, :attr:`damping`, :attr:`coulomb_friction`); the
+    damping and friction are unknown to a law (its model terms are ``M``, ``C``, ``G``).
 
     Joint coordinates: every joint has one degree of freedom (revolute, continuous or
     prismatic), and ftsmc's state, initial conditions, references and errors are the ``nv``
@@ -91,6 +101,47 @@ class Robot:
     def nq(self) -> int:
         """Size of Pinocchio's configuration (``nv`` plus one per continuous joint)."""
         return self.model.nq
+
+    # -- what the joints' motors and bearings add (the description's joint dynamics) ---------------
+    @property
+    def armature(self) -> np.ndarray:
+        """Rotor inertia per joint [kg·m²] (Pinocchio's ``armature``: added to the diagonal of ``M``)."""
+        return np.asarray(self.model.armature, dtype=float)[self._vidx].copy()
+
+    @property
+    def damping(self) -> np.ndarray:
+        """Viscous joint damping per joint [N·m·s/rad] (the URDF's ``<dynamics damping>``)."""
+        return np.asarray(self.model.damping, dtype=float)[self._vidx].copy()
+
+    @property
+    def coulomb_friction(self) -> np.ndarray:
+        """Coulomb (dry) joint friction per joint [N·m] (the URDF's ``<dynamics friction>``)."""
+        return np.asarray(self.model.friction, dtype=float)[self._vidx].copy()
+
+    def friction_smoothing(self) -> np.ndarray:
+        r"""Per joint, the velocity ``ε_i`` [rad/s] of the smoothed Coulomb friction the plant applies,
+        ``τ_f,i = −F_i tanh(q̇_i / ε_i)``: ``ε_i = F_i T_f / M_ii`` with ``M_ii`` the joint's inertia
+        (rotor included) at :meth:`home` and ``T_f`` = :data:`FRICTION_TIME_CONSTANT`, so that near
+        rest the friction stops the joint with the time constant ``T_f`` (a step of 1 ms resolves it),
+        as a soft constraint does in MuJoCo; 1 where a joint has no friction."""
+        F = self.coulomb_friction
+        out = np.ones(self.nv)
+        if np.any(F > 0):
+            Mii = np.diag(self.mass_matrix(self.home()))
+            out = np.where(F > 0, F * FRICTION_TIME_CONSTANT / np.maximum(Mii, 1e-300), 1.0)
+        return out
+
+    def joint_dynamics(self) -> dict[str, Any]:
+        """What the joints add to the rigid bodies, as a plain table: ``armature`` [kg·m²], ``damping``
+        [N·m·s/rad], ``friction`` [N·m] and ``friction_smoothing`` [rad/s] per joint, and where each
+        came from (``sources``)."""
+        return {
+            "armature": self.armature.tolist(),
+            "damping": self.damping.tolist(),
+            "friction": self.coulomb_friction.tolist(),
+            "friction_smoothing": self.friction_smoothing().tolist(),
+            "sources": dict(self.source.get("joint_dynamics", {})),
+        }
 
     @property
     def continuous_joints(self) -> list[str]:
@@ -224,14 +275,27 @@ class Robot:
         return float(sum(self.model.inertias[i].mass for i in range(1, self.model.njoints)))
 
     def perturbed(
-        self, mass_scale: float | Sequence[float] = 1.0, payload: float = 0.0, name: str | None = None
+        self,
+        mass_scale: float | Sequence[float] = 1.0,
+        payload: float = 0.0,
+        name: str | None = None,
+        *,
+        armature_scale: float | Sequence[float] = 1.0,
+        armature: Sequence[float] | None = None,
+        damping_scale: float | Sequence[float] = 1.0,
+        friction_scale: float | Sequence[float] = 1.0,
     ) -> "Robot":
-        """A copy with scaled link inertias and a point payload at :attr:`end_effector`.
+        """A copy with scaled link inertias, a point payload at :attr:`end_effector` and scaled joint
+        dynamics (model error a law does not know of).
 
         Args:
             mass_scale: factor on each link's mass and rotational inertia (the centre of
                 mass stays); a scalar or one factor per body (``njoints - 1`` values), each > 0.
             payload: point mass at the end-effector frame [kg], ≥ 0.
+            armature: rotor inertia per joint [kg·m²] ≥ 0 in place of the description's.
+            armature_scale: factor ≥ 0 on the (given or described) rotor inertia, one or per joint.
+            damping_scale: factor ≥ 0 on the joints' viscous damping, one or per joint.
+            friction_scale: factor ≥ 0 on the joints' Coulomb friction, one or per joint.
 
         Returns:
             a new :class:`Robot` (e.g. the plant, when ``self`` is the nominal model).
@@ -254,8 +318,26 @@ class Robot:
             model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + pin.Inertia(
                 payload, lever, np.zeros((3, 3))
             )
+        joint = {}
+        if armature is not None:
+            arm = _v.vector("armature", armature, self.nv, "rotor inertias [kg·m²]")
+            if np.any(arm < 0):
+                raise ParameterError("armature", "contain only rotor inertias >= 0 [kg·m²]", arm.tolist())
+            model.armature[self._vidx] = arm
+            joint["armature"] = arm.tolist()
+        for key, field, value in (
+            ("armature_scale", "armature", armature_scale),
+            ("damping_scale", "damping", damping_scale),
+            ("friction_scale", "friction", friction_scale),
+        ):
+            f = _joint_factors(key, value, self.nv)
+            if np.any(f != 1.0):
+                arr = np.asarray(getattr(model, field), dtype=float).copy()
+                arr[self._vidx] = arr[self._vidx] * f
+                setattr(model, field, arr)
+                joint[key] = f.tolist()
         src = dict(self.source)
-        src["perturbation"] = {"mass_scale": scales.tolist(), "payload": payload}
+        src["perturbation"] = {"mass_scale": scales.tolist(), "payload": payload, **joint}
         return Robot(model, name or f"{self.name} (perturbed)", src, self.end_effector)
 
     # -- pickling (pinocchio.Data is rebuilt) -------------------------------
@@ -272,7 +354,16 @@ class Robot:
         return Robot(self.model.copy(), self.name, copy.deepcopy(self.source, memo), self.end_effector)
 
     def __repr__(self) -> str:
-        return f"Robot({self.name!r}, nv={self.nv}, mass={self.total_mass():.4g} kg)"
+        extra = ""
+        for label, values, unit in (
+            ("armature", self.armature, "kg·m²"),
+            ("damping", self.damping, "N·m·s/rad"),
+            ("friction", self.coulomb_friction, "N·m"),
+        ):
+            if np.any(values != 0):
+                lo, hi = float(values.min()), float(values.max())
+                extra += f", {label} {lo:.3g} {unit}" if lo == hi else f", {label} {lo:.3g}–{hi:.3g} {unit}"
+        return f"Robot({self.name!r}, nv={self.nv}, mass={self.total_mass():.4g} kg{extra})"
 
     # -- visuals -----------------------------------------------------------
     def visual_model(self) -> pin.GeometryModel:
@@ -308,6 +399,19 @@ class Robot:
                 full, geom, [full.getJointId(j) for j in locked], _reference_config(full, locked)
             )
         return geom, missing
+
+
+def _joint_factors(name: str, value: Any, nv: int) -> np.ndarray:
+    """A factor >= 0 for every joint, or one per joint, as ``nv`` values."""
+    if np.ndim(value) == 0:
+        v = _v.real(name, value)
+        if v < 0:
+            raise ParameterError(name, "be a factor >= 0 (one, or one per joint)", value)
+        return np.full(nv, v)
+    arr = _v.vector(name, value, nv, "per-joint factors")
+    if np.any(arr < 0):
+        raise ParameterError(name, "contain only factors >= 0", arr.tolist())
+    return arr
 
 
 _FRAME_PREFERENCE = ("BODY", "FIXED_JOINT", "OP_FRAME", "JOINT", "SENSOR")
@@ -370,4 +474,4 @@ def _reference_config(model: pin.Model, locked: dict[str, float]) -> np.ndarray:
     return q
 
 
-__all__ = ["Robot", "default_end_effector", "frame_id"]
+__all__ = ["FRICTION_TIME_CONSTANT", "Robot", "default_end_effector", "frame_id"]

@@ -25,9 +25,20 @@ _ERD_ROBOTS: dict[str, tuple[str, tuple[str, ...], str]] = {
 TWO_LINK = "two_link"
 
 
+#: a named robot with this suffix is its description as ftsmc simulated it before it read joint dynamics
+BARE = "_bare"
+
+
+def _motor_robots() -> list[str]:
+    """The named robots for which ftsmc ships a motors file (``robots/motors/NAME.toml``)."""
+    folder = _robots_dir() / "motors"
+    return sorted(n for n in _ERD_ROBOTS if (folder / f"{n}.toml").is_file())
+
+
 def robot_names() -> list[str]:
-    """Names accepted by :func:`load_robot` (besides URDF paths)."""
-    return sorted([*_ERD_ROBOTS, TWO_LINK])
+    """Names accepted by :func:`load_robot` (besides URDF paths): example-robot-data's, the paper's
+    two-link arm, and ``NAME_bare`` for each robot that carries ftsmc's motors file."""
+    return sorted([*_ERD_ROBOTS, TWO_LINK, *(n + BARE for n in _motor_robots())])
 
 
 def _erd_share() -> Path:
@@ -42,13 +53,18 @@ def _erd_share() -> Path:
     return share
 
 
-def _two_link_dir() -> Path:
-    """``robots/two_link`` in a wheel (``ftsmc/_robots``) or in the source tree."""
+def _robots_dir() -> Path:
+    """ftsmc's ``robots/`` folder: in a wheel (``ftsmc/_robots``) or in the source tree."""
     here = Path(__file__).resolve().parents[1]  # the ftsmc package
-    for cand in (here / "_robots" / "two_link", here.parents[1] / "robots" / "two_link"):
-        if (cand / "two_link.urdf").is_file():
+    for cand in (here / "_robots", here.parents[1] / "robots"):
+        if (cand / "two_link" / "two_link.urdf").is_file():
             return cand
     raise RobotLoadError("the paper's two-link arm (robots/two_link/two_link.urdf) is missing from this installation")
+
+
+def _two_link_dir() -> Path:
+    """``robots/two_link`` in a wheel (``ftsmc/_robots``) or in the source tree."""
+    return _robots_dir() / "two_link"
 
 
 def _package_name(folder: Path) -> str | None:
@@ -184,4 +200,4 @@ def resolve_mesh(
     return (p, "") if p.is_file() else (None, f"{p} does not exist")
 
 
-__all__ = ["MAX_CRAWL", "TWO_LINK", "find_package", "resolve_mesh", "robot_names"]
+__all__ = ["BARE", "MAX_CRAWL", "TWO_LINK", "find_package", "resolve_mesh", "robot_names"]

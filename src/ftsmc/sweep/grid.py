@@ -4,6 +4,7 @@ scenarios, and sweep files (``load_sweep``).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import json
@@ -20,10 +21,34 @@ from ..scenarios import PER_RUN_FIELDS, Scenario, ScenarioError, read_toml, reso
 
 def run_id(scenario: Scenario | dict[str, Any]) -> str:
     """A stable id of a scenario (or of its :meth:`~ftsmc.Scenario.to_dict`): the first 16 hex
-    digits of the SHA-1 of its canonical JSON."""
+    digits of the SHA-1 of its canonical JSON, with the code of each plug-in file it names (so that an
+    edited law is never resumed on the old law's runs; issue 38, 4)."""
     d = scenario.to_dict() if isinstance(scenario, Scenario) else scenario
+    plugins = d.get("plugins") if isinstance(d, dict) else None
+    if plugins:
+        d = {**d, "plugin_code": [_code_hash(str(p)) for p in plugins]}
     text = json.dumps(d, sort_keys=True, separators=(",", ":"))
     return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+def _code_hash(plugin: str) -> str:
+    """A plug-in file's content hash ("" for a module name or a file that is not there: its path is the id)."""
+    try:
+        st = os.stat(plugin)
+    except OSError:
+        return ""
+    return _file_hash(plugin, st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=256)
+def _file_hash(path: str, mtime_ns: int, size: int) -> str:
+    """SHA-1 of a file's bytes, cached per (path, modification time, size): a sweep of many runs reads each
+    plug-in once."""
+    try:
+        with open(path, "rb") as fh:
+            return hashlib.sha1(fh.read()).hexdigest()[:16]
+    except OSError:
+        return ""
 
 
 #: the most runs a sweep takes unless told otherwise (``max_runs``)

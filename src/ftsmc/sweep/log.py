@@ -24,6 +24,8 @@ def _well_typed(rec: dict[str, Any]) -> bool:
     """A log line's run id, status and metrics have the table's types (numbers or null, lists of them)."""
     if not isinstance(rec["run_id"], str) or not isinstance(rec.get("status"), str):
         return False
+    if rec["status"] == "ok" and not all(isinstance(rec.get(k), list) for k in ("iae", "itae", "peak_torque")):
+        return False  # a finished run has its metrics: a line without them is not one (issue 38, 19)
     for k in LIST_METRICS:
         v = rec.get(k)
         if v is not None and not (

@@ -1,0 +1,404 @@
+r"""MuJoCo as the plant: the same runs as ftsmc's compiled loop, stepped by ``mujoco.mj_step``.
+
+The MuJoCo model is built one of two ways:
+
+- **from ftsmc's own robot** (the default): each Pinocchio joint becomes a MuJoCo body at the joint's
+  placement carrying the joint's body inertia (a URDF's fixed links already merged into it), a hinge or
+  slide about the joint's axis, its rotor inertia as ``armature`` and its viscous damping (the
+  description's plus the run's ``friction.viscous``) as ``damping``; gravity as the model's. Both
+  engines therefore hold the same plant by construction — after locked joints, a sidecar or arm file,
+  and the scenario's model error (``mass_scale``, ``payload``, ``armature_scale`` …) — which a second
+  parse of the URDF would not. Meshes are never needed.
+- **from a user's MJCF** (``mujoco = {mjcf = "…/panda.xml"}``, e.g. a MuJoCo Menagerie model): its own
+  bodies, armature, damping and frictionloss are the plant; its joints are matched to the robot's by
+  name (exactly, or one name ending with the other: ``joint1`` ↔ ``panda_joint1``), else by order; an
+  MJCF joint the robot does not have is locked at its reference pose (its joint removed); its actuators
+  (position servos) are replaced by one torque motor per joint, each keeping its servo's force range.
+
+The law enters MuJoCo's loop as it enters ftsmc's, because it is ftsmc's loop: the compiled loop
+(:mod:`ftsmc._compiled`) runs everything but the plant's step — the law (a compiled kernel at its native
+address, a Python law through its callback), sensing, delay, noise, the motors, torque limits, logging,
+divergence — and calls ``mj_step`` (MuJoCo's C API, at the address the mujoco package's libmujoco gives
+it) in place of its own RK4 over Pinocchio's ABA. Continuous (``control_period`` unset): the law in each
+of the stages MuJoCo's RK4 calls ``mjcb_control`` at (the stage's time and state), its states ``x_c``
+integrated by MuJoCo beside the joints as the activations of "integrator" actuators (``ȧct = ctrl``, no
+force); sampled: the torque (or the motors' response to it) held over the control period and ``x_c``
+advanced by forward Euler at its end, as on ftsmc's plant. The disturbance (at the steps' starts and
+midpoints, as ftsmc's loop samples it) and the smoothed Coulomb friction enter each stage as generalised
+forces (``qfrc_applied``), or the description's friction as MuJoCo's own ``frictionloss`` (``frictionloss
+= true``: a soft constraint, not the same model; compared separately); the viscous damping is MuJoCo's
+joint ``damping``. Contacts are off unless ``contacts = true``. MuJoCo's control callback is
+process-global: ftsmc sets it for the duration of a run and restores it, and one thread's step never
+calls another's law (the loop's threads each step their own ``mjData``). A step MuJoCo finds unstable (a
+non-finite or huge acceleration or control, which MuJoCo would reset or zero) ends the run as diverged.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from .. import _compiled
+from ..errors import FtsmcError, ParameterError, RobotLoadError
+from ..options import MUJOCO_INTEGRATORS as INTEGRATORS
+
+#: the rotational inertia [kg·m²] per axis MuJoCo's body gets where ftsmc's has (nearly) none, e.g. the paper's
+#: point masses: MuJoCo refuses inertias without positive eigenvalues
+POINT_INERTIA = 1e-12
+
+
+def mujoco_module() -> Any:
+    """The ``mujoco`` package, or a clear error naming the extra that installs it."""
+    try:
+        import mujoco
+    except ImportError as exc:
+        raise FtsmcError(
+            f"the MuJoCo engine needs the mujoco package ({exc}); install it with pip install 'ftsmc[mujoco]'"
+        ) from None
+    major = int(str(mujoco.__version__).split(".")[0])
+    if major < 4:
+        raise FtsmcError(f"the MuJoCo engine needs MuJoCo 4.x; mujoco {mujoco.__version__} is installed")
+    return mujoco
+
+
+# -- the model -------------------------------------------------------------------------------------
+def _axis(model: pin.Model, i: int) -> tuple[str, np.ndarray]:
+    """``("hinge" | "slide", axis)`` of joint ``i`` in its own frame, from its motion subspace."""
+    j = model.joints[i]
+    jd = j.createData()
+    j.calc(jd, pin.neutral(model)[j.idx_q : j.idx_q + j.nq])
+    S = np.asarray(jd.S).reshape(6)
+    lin, ang = S[:3], S[3:]
+    if np.linalg.norm(ang) > 1e-12 and np.linalg.norm(lin) < 1e-12:
+        return "hinge", ang / np.linalg.norm(ang)
+    if np.linalg.norm(lin) > 1e-12 and np.linalg.norm(ang) < 1e-12:
+        return "slide", lin / np.linalg.norm(lin)
+    raise RobotLoadError(f"joint {model.names[i]!r} ({j.shortname()}) is neither a pure rotation nor a translation")
+
+
+def _quat(R: np.ndarray) -> list[float]:
+    q = pin.Quaternion(np.asarray(R))
+    return [float(q.w), float(q.x), float(q.y), float(q.z)]
+
+
+def spec_from_robot(plant: Any, viscous: np.ndarray, frictionloss: np.ndarray | None) -> Any:
+    """An ``MjSpec`` holding ``plant`` (an ftsmc Robot): bodies, joints, armature, ``viscous`` damping per
+    joint [N·m·s/rad] and ``frictionloss`` per joint [N·m] (or none)."""
+    mujoco = mujoco_module()
+    model = plant.model
+    spec = mujoco.MjSpec()
+    spec.modelname = "ftsmc"
+    bodies = {0: spec.worldbody}
+    arm = np.asarray(model.armature, dtype=float)
+    for i in range(1, model.njoints):
+        M = model.jointPlacements[i]
+        inertia = model.inertias[i]
+        body = bodies[model.parents[i]].add_body(
+            name=f"body_{model.names[i]}", pos=M.translation.tolist(), quat=_quat(M.rotation)
+        )
+        I = np.asarray(inertia.inertia, dtype=float)
+        if np.linalg.eigvalsh(I)[0] < POINT_INERTIA:  # MuJoCo refuses a singular inertia (a point mass)
+            I = I + POINT_INERTIA * np.eye(3)
+        body.mass = float(inertia.mass)
+        body.ipos = np.asarray(inertia.lever).tolist()
+        body.fullinertia = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
+        body.explicitinertial = True
+        kind, axis = _axis(model, i)
+        k = model.joints[i].idx_v
+        joint = body.add_joint(
+            name=model.names[i],
+            type=mujoco.mjtJoint.mjJNT_HINGE if kind == "hinge" else mujoco.mjtJoint.mjJNT_SLIDE,
+            axis=axis.tolist(),
+            armature=float(arm[k]),
+            damping=float(viscous[k]),
+        )
+        joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+        if frictionloss is not None:
+            joint.frictionloss = float(frictionloss[k])
+        bodies[i] = body
+    spec.option.gravity = np.asarray(model.gravity.linear, dtype=float).tolist()
+    return spec
+
+
+def _match(names: list[str], mj_names: list[str], path: Path) -> list[int]:
+    """For each of the robot's joint ``names``, the index of its MJCF joint (by name, by suffix, else by order)."""
+    out = []
+    for n in names:
+        exact = [k for k, m in enumerate(mj_names) if m == n]
+        suffix = [k for k, m in enumerate(mj_names) if m and (n.endswith(m) or m.endswith(n))]
+        pick = exact or suffix
+        if len(pick) != 1:
+            break
+        out.append(pick[0])
+    else:
+        if len(set(out)) == len(out):
+            return out
+    if len(mj_names) == len(names):  # by order
+        return list(range(len(names)))
+    raise RobotLoadError(
+        f"{path}: its joints ({', '.join(mj_names) or 'none'}) do not match the robot's "
+        f"({', '.join(names)}) by name, and there are {len(mj_names)} of them for {len(names)}: "
+        "name the MJCF's joints as the robot's (or give an MJCF of the same arm)"
+    )
+
+
+def spec_from_mjcf(path: Path, joint_names: list[str]) -> tuple[Any, list[str], list[str], list[list[float] | None]]:
+    """The user's MJCF as an ``MjSpec`` whose joints are the robot's: ``(spec, mjcf joint per robot
+    joint, joints locked, force range per joint)``; servos replaced by motors later (:func:`_add_motors`)."""
+    mujoco = mujoco_module()
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+    except Exception as exc:  # MuJoCo's own parse error, one line
+        raise RobotLoadError(f"MuJoCo cannot read {path}: {str(exc).strip().splitlines()[0]}") from None
+    joints = [j for j in spec.joints]
+    for j in joints:
+        if j.type not in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
+            raise RobotLoadError(
+                f"{path}: joint {j.name!r} is a {str(j.type).rsplit('_', 1)[-1].lower()} joint; ftsmc's arms "
+                "have hinge and slide joints only (a fixed base)"
+            )
+    mj_names = [j.name for j in joints]
+    try:
+        picked = _match(joint_names, mj_names, path)
+    except RobotLoadError:
+        if len(mj_names) > len(joint_names):  # the arm first, then a gripper's joints: match the first ones
+            picked = _match(joint_names, mj_names[: len(joint_names)], path)
+        else:
+            raise
+    matched = [mj_names[k] for k in picked]
+    locked = [name for k, name in enumerate(mj_names) if k not in picked]
+    ranges: dict[str, list[float] | None] = {n: None for n in matched}
+    for act in list(spec.actuators):
+        target = act.target
+        if target in ranges and act.forcelimited != mujoco.mjtLimited.mjLIMITED_FALSE:
+            lo, hi = float(act.forcerange[0]), float(act.forcerange[1])
+            if hi > lo:
+                ranges[target] = [lo, hi]
+        spec.delete(act)
+    for eq in list(spec.equalities):
+        spec.delete(eq)
+    for tendon in list(spec.tendons):
+        spec.delete(tendon)
+    for j in joints:
+        if j.name in locked:
+            spec.delete(j)
+    return spec, matched, locked, [ranges[n] for n in matched]
+
+
+class Plant:
+    """One compiled MuJoCo model for a job: the joints' addresses, the law's state actuators (the loop makes
+    an ``mjData`` per thread)."""
+
+    def __init__(self, plant: Any, options: Any, friction: Any, n_states: int) -> None:
+        mujoco = mujoco_module()
+        self.mujoco = mujoco
+        opts = dict(options.mujoco or {})
+        nv = plant.nv
+        viscous = np.zeros(nv) if friction is None else np.asarray(friction[0], dtype=float)
+        self.coulomb = None if friction is None or not np.any(friction[1]) else np.asarray(friction[1], dtype=float)
+        self.smoothing = 1.0 if friction is None else float(friction[2])
+        self.coulomb2 = None if friction is None or friction[3] is None else np.asarray(friction[3], dtype=float)
+        self.smoothing2 = None if self.coulomb2 is None else np.asarray(friction[4], dtype=float)
+        self.source: dict[str, Any]
+        force_ranges: list[list[float] | None] = [None] * nv
+        if "mjcf" in opts:
+            path = Path(opts["mjcf"])
+            error = (plant.source.get("perturbation") or {}) if isinstance(plant.source, dict) else {}
+            if error:  # the MJCF is the plant: a model error of ftsmc's robot would silently not act on it
+                raise ParameterError(
+                    "mujoco.mjcf",
+                    "not be combined with model error of the plant (mass_scale, payload, armature, *_scale): the "
+                    f"MJCF file is the plant; edit it instead ({path.name})",
+                    error,
+                )
+            spec, matched, locked, force_ranges = spec_from_mjcf(path, plant.joint_names)
+            names = matched
+            # the run's own friction option acts on the MJCF's plant too; the robot's description does not
+            self.coulomb2 = self.smoothing2 = None
+            extra_viscous = np.zeros(nv) if friction is None else np.asarray(friction[0], dtype=float) - plant.damping
+            for n, v in zip(names, extra_viscous):
+                if v:
+                    damping = np.atleast_1d(np.asarray(spec.joint(n).damping, dtype=float)).copy()
+                    damping[0] += float(v)  # MuJoCo 4's joint damping is a vector: its linear term first
+                    spec.joint(n).damping = damping if damping.size > 1 else float(damping[0])
+            self.source = {
+                "kind": "mjcf",
+                "mjcf": str(path),
+                "joints": matched,
+                "locked": locked,
+                "force_ranges": force_ranges,
+            }
+        else:
+            frictionloss = None
+            if opts.get("frictionloss") and self.coulomb2 is not None:
+                frictionloss, self.coulomb2, self.smoothing2 = self.coulomb2, None, None
+            spec = spec_from_robot(plant, viscous, frictionloss)
+            names = list(plant.joint_names)
+            self.source = {"kind": "robot", "frictionloss": frictionloss is not None}
+
+        def plain(act: Any, gain: float, dyntype: Any) -> None:  # no default class's servo left in it
+            act.dyntype, act.gaintype, act.biastype = dyntype, mujoco.mjtGain.mjGAIN_FIXED, mujoco.mjtBias.mjBIAS_NONE
+            act.gainprm = [gain] + [0.0] * (len(act.gainprm) - 1)
+            act.biasprm = [0.0] * len(act.biasprm)
+            act.dynprm = [1.0] + [0.0] * (len(act.dynprm) - 1)
+            act.gear = [1.0 if gain else 0.0] + [0.0] * 5
+            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+
+        for k, n in enumerate(names):  # one torque motor per joint (its servo's force range, if any)
+            act = spec.add_actuator(name=f"motor_{k}", target=n, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+            plain(act, 1.0, mujoco.mjtDyn.mjDYN_NONE)
+            if force_ranges[k] is not None:
+                act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+                act.forcerange = force_ranges[k]
+            else:
+                act.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        for i in range(n_states):  # the law's states: activations integrated by MuJoCo, no force
+            act = spec.add_actuator(name=f"law_state_{i}", target=names[0], trntype=mujoco.mjtTrn.mjTRN_JOINT)
+            plain(act, 0.0, mujoco.mjtDyn.mjDYN_INTEGRATOR)
+            act.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
+            act.actlimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        integrator = opts.get("integrator", "rk4")
+        spec.option.integrator = {
+            "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+            "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+            "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+            "euler": mujoco.mjtIntegrator.mjINT_EULER,
+        }[integrator]
+        spec.option.timestep = float(options.dt)
+        if not opts.get("contacts", False):
+            spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        # no warm start of the constraint solver (frictionloss, contacts): a run's result never depends
+        # on the run stepped before it in the same mjData
+        spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_WARMSTART)
+        if self.source["kind"] == "robot" and not self.source["frictionloss"] and not opts.get("contacts", False):
+            # ftsmc's robot has no constraint (no joint limits, no frictionloss, no contact): none computed
+            spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+        try:
+            self.model = spec.compile()
+        except Exception as exc:
+            raise RobotLoadError(f"MuJoCo cannot compile the plant: {str(exc).strip().splitlines()[0]}") from None
+        m = self.model
+        jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in names]
+        self.qadr = np.array([m.jnt_qposadr[j] for j in jid], dtype=np.int64)
+        self.dadr = np.array([m.jnt_dofadr[j] for j in jid], dtype=np.int64)
+        self.integrator = integrator
+        self.source.update(
+            {
+                "integrator": integrator,
+                "contacts": bool(opts.get("contacts", False)),
+                "version": str(mujoco.__version__),
+            }
+        )
+
+
+def _c_api() -> tuple[int, int]:
+    """The addresses of ``mj_step`` and of the global ``mjcb_control`` in the libmujoco the mujoco package
+    loaded (MuJoCo's documented C API), for ftsmc's compiled loop, which calls the one and sets the other."""
+    import ctypes
+
+    mujoco = mujoco_module()
+    folder = Path(mujoco.__file__).resolve().parent
+    libs = sorted(folder.glob("libmujoco.so*")) or sorted(folder.glob("libmujoco*.dylib"))
+    if not libs:
+        raise FtsmcError(f"the mujoco package at {folder} holds no libmujoco shared library")
+    lib = ctypes.CDLL(str(libs[0]))  # the library the package already loaded: the same handle
+    step = ctypes.cast(lib.mj_step, ctypes.c_void_p).value
+    control = ctypes.addressof(ctypes.c_void_p.in_dll(lib, "mjcb_control"))
+    return int(step or 0), int(control)
+
+
+def _check_build() -> None:
+    """The compiled loop holds the MuJoCo plant, built against this MuJoCo's headers."""
+    mujoco = mujoco_module()
+    built = _compiled.module().MUJOCO_VERSION
+    if built is None:
+        raise FtsmcError(
+            "ftsmc's compiled loop was built without MuJoCo's headers (the mujoco-core wheel); reinstall ftsmc "
+            "(pip install -e '.[mujoco]') to build the MuJoCo plant"
+        )
+    if int(built) != int(mujoco.mj_version()):
+        raise FtsmcError(
+            f"ftsmc's compiled loop was built against MuJoCo's headers {built}, but MuJoCo {mujoco.__version__} "
+            f"(mj_version {mujoco.mj_version()}) is installed; reinstall ftsmc (pip install -e .) to rebuild it"
+        )
+
+
+def integrate(
+    plant,
+    controllers,
+    reference,
+    dist,
+    Q0,
+    DQ0,
+    XC0,
+    options,
+    limit,
+    friction,
+    rngs,
+    log_idx,
+    progress,
+    threads,
+    on_diverged,
+):
+    """The closed loop with MuJoCo as the plant: ftsmc's compiled loop (:func:`ftsmc._compiled.integrate`,
+    everything but the plant's step: the law, sensing, motors, logs, divergence) with ``mj_step`` in place
+    of its RK4 over Pinocchio's ABA; what it returns."""
+    mujoco = mujoco_module()
+    _check_build()
+    B, nv = Q0.shape
+    nc = XC0.shape[1]
+    P = Plant(plant, options, friction, nc)
+    if P.source["kind"] == "mjcf":
+        for c in controllers:
+            if getattr(c, "nominal", None) is not None and c.nominal.nv != nv:
+                raise ParameterError("controller", "hold a nominal model of the MJCF's joints", c.nominal.name)
+    n_data = max(1, min(int(threads), B))
+    datas = [mujoco.MjData(P.model) for _ in range(n_data)]
+    step, control = _c_api()
+    # the friction the loop applies as generalised forces: the Coulomb parts (MuJoCo's joint damping holds
+    # the viscous part; with frictionloss, MuJoCo's own holds the description's Coulomb friction)
+    loop_friction = None
+    if P.coulomb is not None or P.coulomb2 is not None:
+        loop_friction = (
+            np.zeros(nv),
+            np.zeros(nv) if P.coulomb is None else P.coulomb,
+            P.smoothing,
+            P.coulomb2,
+            P.smoothing2,
+        )
+    mj = {
+        "model": P.model._address,
+        "data": [d._address for d in datas],
+        "step": step,
+        "control": control,
+        "qadr": P.qadr,
+        "dadr": P.dadr,
+        "rk4": P.integrator == "rk4",
+    }
+    try:
+        return _compiled.integrate(
+            plant,
+            controllers,
+            reference,
+            dist,
+            Q0,
+            DQ0,
+            XC0,
+            options,
+            limit,
+            loop_friction,
+            rngs,
+            log_idx,
+            progress,
+            threads,
+            on_diverged,
+            mujoco=mj,
+        )
+    finally:
+        del datas  # the loop is done with them (the model lives on P until here)
+
+
+__all__ = ["INTEGRATORS", "Plant", "integrate", "mujoco_module", "spec_from_mjcf", "spec_from_robot"]
