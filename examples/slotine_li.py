@@ -13,10 +13,9 @@ Use it with ``import slotine_li`` (this folder on the path), ``ftsmc.controllers
 
 from dataclasses import dataclass
 
-import numpy as np
 from numba import njit
 
-from ftsmc.controllers import JIT, Controller, Params, gain
+from ftsmc.controllers import JIT, Controller, Params, gain, stack_empty
 
 
 @dataclass(frozen=True)
@@ -32,15 +31,17 @@ P = SlotineLiParams.slots()  # where each parameter is in the kernel's p, by nam
 
 @njit(**JIT)
 def slotine_li_kernel(t, y, r, p, m, out):
-    """``out = [τ, s]``; ``m = [M0 (n·n), C0 (n·n), G0 (n)]`` row-major, as declared in model_terms."""
+    """``out = [τ, s]``; ``m = [M0 (n·n), C0 (n·n), G0 (n)]`` row-major, as declared in model_terms.
+
+    Written to be exportable (``ftsmc export``): scratch on the kernel's stack (``stack_empty``, not
+    ``np.empty``) and the matrices read by flat index (no ``reshape``), so that its compiled code needs
+    neither numba's heap nor its helpers, and runs without Python."""
     n = r.shape[1]
     q, dq, qd, dqd, ddqd = y[:n], y[n : 2 * n], r[0], r[1], r[2]
     lam, k = p[P.lam], p[P.k]
-    M = m[: n * n].reshape((n, n))
-    C = m[n * n : 2 * n * n].reshape((n, n))
-    g = m[2 * n * n :]
-    dqr = np.empty(n)
-    ddqr = np.empty(n)
+    nn = n * n
+    dqr = stack_empty(n)
+    ddqr = stack_empty(n)
     for i in range(n):
         e = q[i] - qd[i]
         de = dq[i] - dqd[i]
@@ -48,9 +49,9 @@ def slotine_li_kernel(t, y, r, p, m, out):
         ddqr[i] = ddqd[i] - lam * de
         out[n + i] = de + lam * e
     for i in range(n):
-        acc = g[i] - k * out[n + i]
+        acc = m[2 * nn + i] - k * out[n + i]
         for j in range(n):
-            acc += M[i, j] * ddqr[j] + C[i, j] * dqr[j]
+            acc += m[i * n + j] * ddqr[j] + m[nn + i * n + j] * dqr[j]
         out[i] = acc
 
 

@@ -25,6 +25,8 @@
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/serialization.hpp>
 
+#include "law.hpp"
+
 #ifdef FTSMC_MUJOCO
 // MuJoCo's C API, for its types only: the functions are called at the addresses ftsmc.plants.mujoco reads off
 // the mujoco package's own libmujoco (ctypes), so that ftsmc._loop neither links nor loads MuJoCo itself
@@ -55,22 +57,12 @@ using VecX = Eigen::VectorXd;
 using VecMap = Eigen::Map<VecX>;
 using CVecMap = Eigen::Map<const VecX>;
 
-// A law's kernel kernel(t, y, r, p, m, out) behind numba's public C ABI: a @cfunc of signature
-// int32(float64 t, float64* y, float64* r, float64* p, float64* m, float64* out, int64 nv, int64 ny,
-// int64 np, int64 nm) (ftsmc.controllers.base._entry); 0 is success, 1 that the kernel raised.
-using Kernel = int32_t (*)(double t, double* y, double* r, double* p, double* m, double* out, int64_t nv, int64_t ny,
-                           int64_t np, int64_t nm);
-
-inline int32_t call_kernel(Kernel k, double t, double* y, int64_t ny, double* r, int64_t nv, double* p, int64_t np,
-                           double* m, int64_t nm, double* out) {
-  return k(t, y, r, p, m, out, nv, ny, np, nm) == 0 ? 0 : 1;
-}
+using ftsmc_law_core::Kernel;
+using namespace ftsmc_law_core;  // TERM_*, call_kernel, configuration, model_terms, evaluate
 
 template <typename T>
 using Arr = nb::ndarray<T, nb::numpy, nb::c_contig, nb::device::cpu>;
 using ArrD = Arr<double>;
-
-enum Term : int64_t { TERM_M = 0, TERM_C = 1, TERM_H = 2, TERM_G = 3 };
 
 Model load_model(const std::string& text) {
   Model m;
@@ -176,8 +168,7 @@ struct Run {
     n2 = 2 * n_v;
     nc = n_y - n2;
     np = n_p;
-    nm = 0;
-    for (auto t : terms) nm += (t == TERM_M || t == TERM_C) ? nv * nv : nv;
+    nm = terms_size(terms.data(), terms.size(), nv);
   }
 };
 
@@ -668,47 +659,7 @@ class Loop {
 
   // Pinocchio's configuration of joint angles q (cos, sin for a continuous joint)
   static const double* config(const Run& J, const double* q, VecX& Qc) {
-    if (J.nq == J.nv) return q;
-    for (int64_t k = 0; k < J.nv; ++k) {
-      const double a = q[J.vidx[k]];
-      if (J.cont[k]) {
-        Qc[J.qidx[k]] = std::cos(a);
-        Qc[J.qidx[k] + 1] = std::sin(a);
-      } else {
-        Qc[J.qidx[k]] = a;
-      }
-    }
-    return Qc.data();
-  }
-
-  void model_terms(const Run& J, Scratch& S, const double* Q, const double* v) const {
-    const int64_t n = J.nv;
-    CVecMap qm(Q, J.nq), vm(v, n);
-    double* m = S.MT.data();
-    for (auto term : J.terms) {
-      if (term == TERM_M) {
-        pinocchio::crba(nominal_, S.nominal, qm, pinocchio::Convention::LOCAL);
-        for (int64_t i = 0; i < n; ++i)
-          for (int64_t j = i; j < n; ++j) {
-            m[i * n + j] = S.nominal.M(i, j);
-            m[j * n + i] = S.nominal.M(i, j);
-          }
-        m += n * n;
-      } else if (term == TERM_C) {
-        pinocchio::computeCoriolisMatrix(nominal_, S.nominal, qm, vm);
-        for (int64_t i = 0; i < n; ++i)
-          for (int64_t j = 0; j < n; ++j) m[i * n + j] = S.nominal.C(i, j);
-        m += n * n;
-      } else if (term == TERM_H) {
-        pinocchio::nonLinearEffects(nominal_, S.nominal, qm, vm);
-        for (int64_t i = 0; i < n; ++i) m[i] = S.nominal.nle[i];
-        m += n;
-      } else {
-        pinocchio::computeGeneralizedGravity(nominal_, S.nominal, qm);
-        for (int64_t i = 0; i < n; ++i) m[i] = S.nominal.g[i];
-        m += n;
-      }
-    }
+    return configuration(J.nv, J.nq, J.vidx, J.qidx, J.cont, q, Qc.data());
   }
 
   // f(t, b) in Python (the GIL is held); its exception propagates as itself
@@ -880,21 +831,15 @@ class Loop {
     }
     if (J.py_law || J.py_laws) return python_law(J, S, b, ts, y, r);
     const double* Q = config(J, y, S.Qc);
-    if (!J.terms.empty()) model_terms(J, S, Q, y + nv);
     // the kernel gets copies of its inputs (a law that writes into y, r or p changes neither the state,
     // the reference of the chunk nor its parameters; 3 nv + ny + np doubles a call)
-    S.KY.assign(y, y + ny);
-    S.KR.assign(r, r + 3 * nv);
-    S.KP.assign(J.P + b * J.np, J.P + (b + 1) * J.np);
-    const int32_t st = call_kernel(J.kernel, ts, S.KY.data(), ny, S.KR.data(), nv, J.np ? S.KP.data() : S.KR.data(),
-                                   J.np, S.MT.data(), J.nm, S.OUT.data());
-    if (st != 0) return record_error(J, b, ts, y, r);
-    if (J.accel) {
-      pinocchio::rnea(nominal_, S.nominal, CVecMap(Q, J.nq), CVecMap(y + nv, nv), CVecMap(S.OUT.data(), nv));
-      S.TAU = S.nominal.tau;
-    } else {
-      for (int64_t i = 0; i < nv; ++i) S.TAU[i] = S.OUT[i];
-    }
+    if (static_cast<int64_t>(S.KY.size()) < ny) S.KY.resize(ny);
+    if (static_cast<int64_t>(S.KR.size()) < 3 * nv) S.KR.resize(3 * nv);
+    if (static_cast<int64_t>(S.KP.size()) < J.np) S.KP.resize(J.np);
+    if (evaluate(J.kernel, J.accel, has_nominal_ ? nominal_ : plant_, S.nominal, J.terms.data(),
+                 J.terms.size(), ts, Q, y, ny, r, J.P + b * J.np, J.np, S.MT.data(), J.nm, S.KY.data(), S.KR.data(),
+                 S.KP.data(), S.OUT.data(), S.TAU.data()) != 0)
+      return record_error(J, b, ts, y, r);
     if (J.has_limit) {
       for (int64_t i = 0; i < nv; ++i) {  // np.clip: nan stays nan
         const double x = S.TAU[i], lo = -J.limit[i], hi = J.limit[i];

@@ -557,6 +557,59 @@ def _parser() -> argparse.ArgumentParser:
     )
     pt.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+    px = sub.add_parser(
+        "export",
+        help="a law and its gains as a C library that runs without Python (header, shared library, "
+        "CMake package, C example, manifest)",
+    )
+    px.add_argument("--controller", required=True, type=str.lower, help="the law's kind (a --plugin's included)")
+    px.add_argument(
+        "--arm",
+        default="two_link",
+        help=f"the nominal model: {', '.join(robot_names())}, a URDF path or an arm file ARM.toml (default two_link)",
+    )
+    px.add_argument("--out", required=True, help="the export folder (an earlier export there is replaced)")
+    px.add_argument(
+        "--params-file",
+        default=None,
+        metavar="BEST.toml",
+        help="the law's parameters from a TOML's [params] table (ftsmc tune's best.toml)",
+    )
+    px.add_argument(
+        "--param",
+        action="append",
+        type=_assignment("--param", numbers_only=False),
+        metavar="NAME=VALUE",
+        help="a parameter (repeatable; overrides --params-file's)",
+    )
+    px.add_argument(
+        "--plugin",
+        action="append",
+        default=[],
+        metavar="FILE.py|MODULE",
+        help="import a file or module defining a law first (trusted code: it runs; repeatable)",
+    )
+    px.add_argument(
+        "--target",
+        default="host",
+        help="the CPU the law's code is compiled for: host (this machine's, default), x86-64, x86-64-v2, "
+        "x86-64-v3 or x86-64-v4; the manifest names it",
+    )
+    px.add_argument(
+        "--period",
+        type=_positive_float("--period"),
+        default=1e-3,
+        metavar="SECONDS",
+        help="the control period the library runs at (default 1e-3; the first step's torque-rate limit)",
+    )
+    px.add_argument(
+        "--rate-limit",
+        type=float,
+        default=0.0,
+        metavar="NM_PER_S",
+        help="the safety layer's torque-rate limit per joint [N·m/s] (default 0: none; libfranka's is 1000)",
+    )
+
     pb = sub.add_parser("bench", help="performance figures: Pinocchio floor, controller, RK4 step, batch, memory")
     pb.add_argument("--json", default=None, metavar="FILE", help="also write the figures as JSON")
     pb.add_argument("--quick", action="store_true", help="fewer repeats and shorter runs (noisier figures)")
@@ -1339,6 +1392,38 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _cmd_export(args) -> int:
+    import time
+
+    from .export import export
+
+    t0 = time.perf_counter()
+    params = dict(args.param or [])
+    manifest = export(
+        args.controller,
+        args.out,
+        arm=args.arm,
+        params=params,
+        params_file=args.params_file,
+        plugins=args.plugin,
+        target=args.target,
+        period=args.period,
+        rate_limit=args.rate_limit,
+    )
+    chk = manifest["checks"]["against_controller_step"]
+    tgt = manifest["target"]
+    print(
+        f"exported {manifest['law']['label']} on {manifest['arm']['name']} ({manifest['arm']['nv']} joints) to "
+        f"{args.out} in {time.perf_counter() - t0:.1f} s: lib/libftsmc_law.so, include/ftsmc_law.h, model.txt, "
+        f"example/, manifest.json"
+    )
+    print(
+        f"target {tgt['triple']} ({tgt['cpu']}); checked against Controller.step on {chk['states']} random "
+        f"states: largest relative difference {chk['max_rel_diff']:.2g}"
+    )
+    return 0
+
+
 def _metrics_table(m, names: Any = None) -> str:
     """The metrics per joint, each row named as the warnings name it (the plant's joint names)."""
 
@@ -1405,6 +1490,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_compare(args)
         if args.command == "tune":
             return _cmd_tune(args)
+        if args.command == "export":
+            return _cmd_export(args)
     except FtsmcError as exc:
         print(f"ftsmc: error: {exc}", file=sys.stderr)
         return 2

@@ -8,7 +8,7 @@ from __future__ import annotations
 from typing import Any
 
 from ..errors import UnknownNameError
-from ._jit import JIT, inv_norm_spd, psi_ratio, sign
+from ._jit import JIT, inv_norm_spd, inv_norm_spd_flat, psi_ratio, sign, stack_empty
 from .anfnfsmc import ANFNFSMC, ANFNFSMCParams
 from .base import MODEL_TERMS, REGISTRY, Controller, Params, Range, Ref, choice, gain, param
 from .computed_torque import ComputedTorque, ComputedTorqueParams
@@ -57,9 +57,11 @@ __all__ = [
     "choice",
     "gain",
     "inv_norm_spd",
+    "inv_norm_spd_flat",
     "load_plugin",
     "make_controller",
     "param",
     "psi_ratio",
     "sign",
+    "stack_empty",
 ]

@@ -127,16 +127,72 @@ def psi_ratio(x: float, eps: float) -> float:
     return 1.0 / x
 
 
+@njit(**JIT, inline="always")
+def _min_eig_jacobi(A, n):
+    """The smallest eigenvalue of the symmetric matrix in ``A[:n*n]`` (row-major, both triangles; destroyed),
+    by cyclic Jacobi rotations (Rutishauser's formulas) until the off-diagonal part is below one rounding of
+    the diagonal. No heap allocation and no LAPACK, so that a kernel using it can be exported as native code
+    (``ftsmc export``); agrees with LAPACK's ``eigvalsh`` to a few roundings (``tests/test_functions.py``)."""
+    for _sweep in range(64):
+        off = 0.0
+        diag = 0.0
+        for i in range(n):
+            diag += A[i * n + i] * A[i * n + i]
+            for j in range(i + 1, n):
+                off += A[i * n + j] * A[i * n + j]
+        if off <= 1e-34 * diag or off == 0.0:
+            break
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                apq = A[p * n + q]
+                if apq == 0.0:
+                    continue
+                theta = (A[q * n + q] - A[p * n + p]) / (2.0 * apq)
+                t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                if theta < 0.0:
+                    t = -t
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                tau = s / (1.0 + c)
+                A[p * n + p] -= t * apq
+                A[q * n + q] += t * apq
+                A[p * n + q] = 0.0
+                A[q * n + p] = 0.0
+                for k in range(n):
+                    if k != p and k != q:
+                        akp = A[k * n + p]
+                        akq = A[k * n + q]
+                        A[k * n + p] = akp - s * (akq + tau * akp)
+                        A[p * n + k] = A[k * n + p]
+                        A[k * n + q] = akq + s * (akp - tau * akq)
+                        A[q * n + k] = A[k * n + q]
+    lo = A[0]
+    for i in range(1, n):
+        lo = min(lo, A[i * n + i])
+    return lo
+
+
 @njit(**JIT)
 def inv_norm_spd(M):
     """‖M⁻¹‖₂ = 1/λmin for a symmetric positive-definite M (upper triangle read)."""
     n = M.shape[0]
-    S = np.empty((n, n))
+    A = stack_empty(n * n)
     for i in range(n):
         for j in range(i, n):
-            S[i, j] = M[i, j]
-            S[j, i] = M[i, j]
-    return 1.0 / np.linalg.eigvalsh(S)[0]
+            A[i * n + j] = M[i, j]
+            A[j * n + i] = M[i, j]
+    return 1.0 / _min_eig_jacobi(A, n)
+
+
+@njit(**JIT)
+def inv_norm_spd_flat(m, n):
+    """:func:`inv_norm_spd` of the n×n matrix given row-major in ``m[:n*n]`` (a law's ``"M"`` term)."""
+    A = stack_empty(n * n)
+    for i in range(n):
+        for j in range(i, n):
+            A[i * n + j] = m[i * n + j]
+            A[j * n + i] = m[i * n + j]
+    return 1.0 / _min_eig_jacobi(A, n)
 
 
 @njit(**JIT, inline="always")
@@ -183,6 +239,7 @@ __all__ = [
     "JIT",
     "LazyJit",
     "inv_norm_spd",
+    "inv_norm_spd_flat",
     "materialize",
     "njit",
     "psi_ratio",

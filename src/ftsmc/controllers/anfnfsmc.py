@@ -325,6 +325,22 @@ class ANFNFSMC(Controller):
         bounds = [p.a0_init, p.a1_init, p.a2_init] * ((self.n_states - extra) // 3)
         return np.array(bounds + [0.0] * extra, dtype=float)
 
+    def state_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The adaptive bounds never fall (``â' ≥ 0`` from ``â(0) ≥ 0``): ``[0, ∞)``; the integral ``v``
+        within ``±torque_cap`` times each motor's limit (``"torque"``) or ``±bound_cap`` (none where 0)."""
+        extra = self._integral_states()
+        lo = np.zeros(self.n_states)
+        hi = np.full(self.n_states, math.inf)
+        if extra:
+            p = self.params
+            if p.adaptation == "torque":
+                caps = p.torque_cap * self.joint_values()
+            else:
+                caps = np.full(extra, p.bound_cap)
+            caps = np.where(caps > 0, caps, math.inf)
+            lo[-extra:], hi[-extra:] = -caps, caps
+        return lo, hi
+
     def _integral_states(self) -> int:
         """How many of :attr:`n_states` are the integral ``v`` (after the bounds): one per joint with
         ``integral_rate > 0``, none for a law without states (NFNFSMC)."""

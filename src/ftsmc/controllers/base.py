@@ -463,6 +463,17 @@ def _entry(kernel) -> Any:
             sys.modules[modname] = mod
             spec.loader.exec_module(mod)  # type: ignore[union-attr]
         return mod.entry
+    return _fresh_entry(kernel)
+
+
+def _fresh_entry(kernel) -> Any:
+    """:func:`_entry` compiled in memory, never taken from numba's on-disk cache: numba's LLVM IR of it
+    (``inspect_llvm()``, what ``ftsmc export`` compiles) exists only for code compiled in this process."""
+    import types
+
+    kernel = materialize(kernel)
+    py = getattr(kernel, "py_func", kernel)
+    module, name = py.__module__, py.__name__
     mod = types.ModuleType(f"ftsmc_entry_{name}")
     mod.__dict__["_kernel"] = kernel  # compiled in memory (numba caches only code that has a file)
     exec(
@@ -573,6 +584,11 @@ class Controller(ABC):
 
     def state_names(self) -> list[str]:
         return [f"x{i}" for i in range(self.n_states)]
+
+    def state_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lower, upper)`` per controller state: the values the law's states keep to (an exported law's
+        safety layer holds them there, ``ftsmc export``); unbounded by default."""
+        return np.full(self.n_states, -math.inf), np.full(self.n_states, math.inf)
 
     def state_units(self) -> list[str]:
         """The unit of each controller state (empty where none is declared)."""

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 
 from .. import _validate as _v
-from ._jit import JIT, inv_norm_spd, njit, sign
+from ._jit import JIT, inv_norm_spd_flat, njit, sign
 from .base import Controller, Params, gain, param
 
 
@@ -36,7 +36,7 @@ def controller1_kernel(t, y, r, p, m, out):
     """Controller 1 (67); ``m`` holds ``M0(q)``, whose ``‖M0⁻¹‖₂ = 1/λmin`` scales ``u_aux``."""
     n = r.shape[1]
     q, dq, qd, dqd, ddqd = y[:n], y[n : 2 * n], r[0], r[1], r[2]
-    inv_norm = inv_norm_spd(m[: n * n].reshape((n, n)))
+    inv_norm = inv_norm_spd_flat(m, n)
     kappa1, kappa2, ell1, ell2, a0, a1, a2 = p[P.kappa1], p[P.kappa2], p[P.ell1], p[P.ell2], p[P.a0], p[P.a1], p[P.a2]
     a_cmd = out[:n]
     s = out[n : 2 * n]

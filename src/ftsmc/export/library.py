@@ -1,0 +1,203 @@
+"""An exported law back in ftsmc: :class:`ExportedLaw` loads the library ``ftsmc export`` wrote (ctypes, its C
+ABI ``ftsmc_law.h``) and is a controller wherever one is taken: :func:`ftsmc.simulate`, batches and sweeps run
+the exported code itself (a law with states, called back from the closed loop), so that what ships is what
+was simulated and compared."""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import _validate as _v
+from ..errors import ParameterError, ShapeError
+from .native import ExportError
+
+#: the ABI this ftsmc reads (FTSMC_LAW_ABI_VERSION of ftsmc_law.h)
+ABI_VERSION = 1
+LIBRARY = "lib/libftsmc_law.so"
+_f64p = ctypes.POINTER(ctypes.c_double)
+FLAGS = {1: "torque_clipped", 2: "rate_limited", 4: "state_held", 8: "safe_torque"}
+
+
+def _ptr(a: np.ndarray) -> Any:
+    return a.ctypes.data_as(_f64p)
+
+
+class ExportedLaw:
+    """The law of an export folder ``path`` (``ftsmc export --out path``), through its shared library.
+
+    Args:
+        path: the export folder (holding ``manifest.json``, ``model.txt`` and ``lib/libftsmc_law.so``).
+
+    Attributes:
+        kind, nv, n_states, manifest (the export's ``manifest.json``), params (its gains by name).
+
+    As a controller it is a law with states (``n_states``, :meth:`initial_state`, ``law(t, q, dq, ref, x) ->
+    (tau, dx)``); :meth:`step` is :meth:`ftsmc.Controller.step`'s call and result (``[τ, s, ẋ_c]``), and
+    :meth:`control` the library's fixed-rate step with its states held inside and the safety layer on.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path).resolve()
+        manifest = self.path / "manifest.json"
+        if not manifest.is_file():
+            raise ExportError(f"{self.path} is not an export folder of ftsmc (no manifest.json): ftsmc export --out DIR")
+        try:
+            self.manifest = json.loads(manifest.read_text())
+        except (OSError, ValueError) as exc:
+            raise ExportError(f"{manifest}: unreadable ({exc})") from None
+        lib_path = self.path / LIBRARY
+        try:
+            lib = ctypes.CDLL(str(lib_path))
+        except OSError as exc:
+            raise ExportError(f"{lib_path} cannot be loaded: {exc}") from None
+        self._lib = lib
+        if lib.ftsmc_law_abi_version() != ABI_VERSION:
+            raise ExportError(
+                f"{lib_path} has C ABI {lib.ftsmc_law_abi_version()}; this ftsmc reads ABI {ABI_VERSION}: export again"
+            )
+        lib.ftsmc_law_create.argtypes = [ctypes.c_char_p, ctypes.POINTER(ctypes.c_void_p)]
+        lib.ftsmc_law_destroy.argtypes = [ctypes.c_void_p]
+        lib.ftsmc_law_destroy.restype = None
+        lib.ftsmc_law_eval.argtypes = [ctypes.c_void_p, ctypes.c_double, _f64p, _f64p, _f64p]
+        lib.ftsmc_law_step.argtypes = [ctypes.c_void_p, ctypes.c_double] + [_f64p] * 6
+        lib.ftsmc_law_initial_state.argtypes = [ctypes.c_void_p, ctypes.c_double] + [_f64p] * 6
+        lib.ftsmc_law_flags.argtypes = [ctypes.c_void_p]
+        lib.ftsmc_law_reset.argtypes = [ctypes.c_void_p]
+        lib.ftsmc_law_get_state.argtypes = [ctypes.c_void_p, _f64p, _f64p]
+        lib.ftsmc_law_set_param.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_double]
+        lib.ftsmc_law_set_rate_limit.argtypes = [ctypes.c_void_p, ctypes.c_double]
+        lib.ftsmc_law_status_string.restype = ctypes.c_char_p
+        lib.ftsmc_law_describe.restype = ctypes.c_char_p
+        handle = ctypes.c_void_p()
+        status = lib.ftsmc_law_create(str(self.path / "model.txt").encode(), ctypes.byref(handle))
+        if status != 0:
+            raise ExportError(f"{self.path}: ftsmc_law_create: {self._status(status)}")
+        self._h = handle
+        law = self.manifest["law"]
+        self.kind = law["kind"]
+        self.name = law.get("label", self.kind)
+        self.label = f"{self.name} (exported)"
+        self.nv = int(self.manifest["arm"]["nv"])
+        self.n_states = int(law["n_states"])
+        self.params = dict(law["params"])
+        self._names = list(law.get("state_names", [f"x{i}" for i in range(self.n_states)]))
+        n, ny = self.nv, 2 * self.nv + self.n_states
+        self._out = np.empty(ny)
+        self._y = np.empty(ny)
+        self._tau = np.empty(n)
+
+    def _status(self, status: int) -> str:
+        return f"status {status}, {self._lib.ftsmc_law_status_string(status).decode()}"
+
+    def __reduce__(self) -> Any:  # to a worker process: the folder, loaded there
+        return (ExportedLaw, (str(self.path),))
+
+    def __del__(self) -> None:
+        h = self.__dict__.get("_h")
+        if h is not None and h.value:
+            self._lib.ftsmc_law_destroy(h)
+            self._h = None
+
+    def __repr__(self) -> str:
+        return f"ExportedLaw({str(self.path)!r}, kind={self.kind!r})"
+
+    # -- the law ---------------------------------------------------------------
+    def step(self, t: float, y: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """:meth:`ftsmc.Controller.step` through the library (``ftsmc_law_eval``): ``[τ, s, ẋ_c]`` at ``y =
+        [q, q̇, x_c]``, ``r = [q_d; q̇_d; q̈_d]`` (float64, C-contiguous), into an array the next call overwrites."""
+        n, ny = self.nv, self._out.size
+        if not (
+            isinstance(y, np.ndarray) and isinstance(r, np.ndarray) and y.dtype == np.float64 and r.dtype == np.float64
+            and y.shape == (ny,) and r.shape == (3, n) and y.flags.c_contiguous and r.flags.c_contiguous
+        ):  # fmt: skip
+            raise ShapeError(
+                "y, r",
+                f"float64 C-contiguous arrays of shapes {(ny,)} and {(3, n)}",
+                f"{getattr(y, 'shape', type(y).__name__)} and {getattr(r, 'shape', type(r).__name__)}",
+                "",
+            )
+        status = self._lib.ftsmc_law_eval(self._h, float(t), _ptr(y), _ptr(r), _ptr(self._out))
+        if status != 0:
+            raise ExportError(f"the exported {self.kind} failed at t = {t:.6g} s: {self._status(status)}")
+        return self._out
+
+    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, ref: Any, x: np.ndarray | None = None) -> Any:
+        """The law as :func:`ftsmc.simulate` calls a Python law: ``(τ, ẋ_c)`` with states given, or ``τ`` for a
+        law without states (``n_states = 0``)."""
+        n = self.nv
+        y = self._y
+        y[:n], y[n : 2 * n] = q, dq
+        if self.n_states:
+            y[2 * n :] = x
+        out = self.step(t, y, np.ascontiguousarray(np.stack(ref), dtype=float))
+        if not self.n_states:
+            return out[:n].copy()
+        return out[:n].copy(), out[2 * n :].copy()
+
+    def initial_state(self, t0: float, q0: np.ndarray, dq0: np.ndarray, ref0: Any) -> np.ndarray:
+        """``x_c(t0)`` as the library starts it (``ftsmc_law_initial_state``)."""
+        n = self.nv
+        arrs = [np.ascontiguousarray(a, dtype=float).reshape(n) for a in (q0, dq0, *ref0)]
+        x = np.empty(max(self.n_states, 1))
+        status = self._lib.ftsmc_law_initial_state(self._h, float(t0), *map(_ptr, arrs), _ptr(x))
+        if status != 0:
+            raise ExportError(f"the exported {self.kind}: ftsmc_law_initial_state: {self._status(status)}")
+        return x[: self.n_states].copy()
+
+    def state_names(self) -> list[str]:
+        return list(self._names)
+
+    # -- the library's fixed-rate step -----------------------------------------
+    def control(
+        self, t: float, q: Any, dq: Any, qd: Any, dqd: Any, ddqd: Any
+    ) -> tuple[np.ndarray, int, list[str]]:
+        """The library's ``ftsmc_law_step``: ``(τ to apply, status, what the safety layer did)``; its states
+        live in the library (:meth:`state`, :meth:`reset`)."""
+        n = self.nv
+        arrs = []
+        for nm, a in zip(("q", "dq", "qd", "dqd", "ddqd"), (q, dq, qd, dqd, ddqd)):
+            arr = np.ascontiguousarray(a, dtype=float)
+            if arr.shape != (n,):  # values as given: a non-finite one is the library's to answer (status 4)
+                raise ShapeError(nm, n, arr.shape, "values")
+            arrs.append(arr)
+        status = self._lib.ftsmc_law_step(self._h, float(t), *map(_ptr, arrs), _ptr(self._tau))
+        flags = self._lib.ftsmc_law_flags(self._h)
+        return self._tau.copy(), int(status), [name for bit, name in FLAGS.items() if flags & bit]
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(x_c, s)`` of the library's last :meth:`control` step."""
+        x, s = np.empty(max(self.n_states, 1)), np.empty(self.nv)
+        self._lib.ftsmc_law_get_state(self._h, _ptr(x), _ptr(s))
+        return x[: self.n_states].copy(), s
+
+    def reset(self) -> None:
+        self._lib.ftsmc_law_reset(self._h)
+
+    def set_rate_limit(self, rate: float) -> None:
+        """The safety layer's torque-rate limit [N·m/s] (0: none)."""
+        rate = _v.real("rate", rate)
+        if not (rate >= 0.0 and math.isfinite(rate)):
+            raise ParameterError("rate", "be a finite torque rate >= 0 [N·m/s] (0: no limit)", rate)
+        self._lib.ftsmc_law_set_rate_limit(self._h, rate)
+
+    def set_param(self, name: str, value: float) -> None:
+        """Set a gain in the library (one the manifest lists as settable, within its range)."""
+        settable = self.manifest["law"].get("settable", [])
+        if name not in settable:
+            raise ParameterError(
+                "name", f"be a parameter that can be set after export ({', '.join(settable) or 'none'})", name
+            )
+        status = self._lib.ftsmc_law_set_param(self._h, name.encode(), _v.real(name, value))
+        if status != 0:
+            lo, hi = self.manifest["law"]["ranges"][name]
+            raise ParameterError(name, f"lie within its range [{lo:g}, {hi:g}] (ends as the law declares)", value)
+        self.params[name] = float(value)
+
+
+__all__ = ["ABI_VERSION", "ExportedLaw"]
