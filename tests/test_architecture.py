@@ -66,6 +66,7 @@ LAYERS = [
         "ftsmc.functions",
         "ftsmc.controllers._jit",
         "ftsmc.viz._loopback_server",
+        "ftsmc.tomlfiles",
     ],
     [
         "ftsmc.surfaces",
@@ -78,7 +79,7 @@ LAYERS = [
         "ftsmc.metrics",
     ],
     ["ftsmc._compiled", "ftsmc.controllers"],
-    ["ftsmc.verdict", "ftsmc.results", "ftsmc.plants"],
+    ["ftsmc.verdict", "ftsmc.results", "ftsmc.plants", "ftsmc.export"],
     ["ftsmc.simulate"],
     ["ftsmc.scenarios"],
     ["ftsmc.viz"],

@@ -148,8 +148,13 @@ def test_no_heap_call_during_1e5_steps(exported, driver, tmp_path):
     subprocess.run([_cc(), "-shared", "-fPIC", "-O2", str(DATA / "count_alloc.c"), "-o", str(shim)], check=True)
     env = _no_python_env() | {"LD_PRELOAD": str(shim)}
     out = json.loads(
-        subprocess.run([str(exe), "steps", str(folder / "model.txt"), "100000"], capture_output=True, text=True,
-                       env=env, check=True).stdout  # fmt: skip
+        subprocess.run(
+            [str(exe), "steps", str(folder / "model.txt"), "100000"],
+            capture_output=True,
+            text=True,
+            env=env,
+            check=True,
+        ).stdout  # fmt: skip
     )
     assert out["counted"] == 1 and out["steps"] == 100_000 and out["errors"] == 0
     assert out["alloc_calls"] == 0
@@ -166,6 +171,15 @@ def test_the_shipped_c_example_builds_and_runs_without_python(exported, tmp_path
     assert line["law"]["law"]["kind"] == "anfnfsmc" and line["steps"] == 2000 and line["errors"] == 0
     assert 0 < line["latency_us"]["p50"] <= line["latency_us"]["p99"] <= line["latency_us"]["max"]
     assert len(line["tau_last"]) == 6 and all(np.isfinite(line["tau_last"]))
+    # paced at 1 kHz: 200 steps take at least 0.2 s (each waits for its deadline); overruns are counted
+    import time
+
+    t0 = time.perf_counter()
+    paced = subprocess.run([str(exe), str(folder / "model.txt"), "200", "1e-3", "paced"], capture_output=True,
+                           text=True, env=_no_python_env(), check=True)  # fmt: skip
+    assert time.perf_counter() - t0 >= 0.199
+    line = json.loads(paced.stdout)
+    assert line["paced"] is True and 0 <= line["overruns"] <= 200 and line["errors"] == 0
 
 
 @pytest.mark.skipif(shutil.which("cmake") is None, reason="no cmake")
@@ -243,6 +257,16 @@ def test_states_are_held_and_integrated_at_the_call_period(exported):
     assert np.allclose(x1, x0 + 2e-3 * out[4:], rtol=1e-15, atol=1e-15)
     lo, hi = ctrl.state_bounds()
     assert np.all(lo == 0) and np.all(np.isinf(hi))
+    # states set by the caller: the next step (at any t) evaluates at them, the one after advances from there
+    law.set_state([1.0, 2.0, 3.0])
+    law.control(0.5, q, dq, *ref)
+    x2, _ = law.state()
+    assert np.array_equal(x2, [1.0, 2.0, 3.0])
+    rates = ctrl.step(0.5, np.concatenate([q, dq, x2]), np.stack(ref)).copy()[4:]
+    law.control(0.501, q, dq, *ref)
+    assert np.allclose(law.state()[0], x2 + 1e-3 * rates, rtol=1e-14, atol=1e-15)
+    with pytest.raises(ParameterError, match="state bounds"):
+        law.set_state([-1.0, 0.0, 0.0])  # an adaptive bound below 0
 
 
 def test_set_param_only_where_no_value_is_derived(exported):
@@ -284,7 +308,8 @@ def test_a_kernel_that_allocates_is_refused_naming_what_it_calls(tmp_path):
         "from ftsmc.controllers import JIT, Controller, Params, gain\n\n"
         "@dataclass(frozen=True)\nclass HeapParams(Params):\n    k: float = gain(5.0)\n\n"
         "@njit(**JIT)\ndef heap_kernel(t, y, r, p, m, out):\n    n = r.shape[1]\n    e = np.empty(n)\n"
-        "    for i in range(n):\n        e[i] = y[i] - r[0, i]\n        out[i] = -p[0] * e[i]\n        out[n + i] = e[i]\n\n"
+        "    for i in range(n):\n        e[i] = y[i] - r[0, i]\n        out[i] = -p[0] * e[i]\n"
+        "        out[n + i] = e[i]\n\n"
         "class HeapLaw(Controller):\n    kind = 'heap_law'\n    Params = HeapParams\n    kernel = heap_kernel\n"
         "    form = 'torque'\n"
     )
@@ -325,3 +350,22 @@ def test_cli_export_from_a_tune_best_toml(tmp_path):
         capture_output=True, text=True, check=False,
     )  # fmt: skip
     assert proc.returncode == 2 and "target" in proc.stderr and "x86-64-v3" in proc.stderr
+
+
+def test_a_scenario_runs_an_export_folder_checked_against_its_robot(exported, tmp_path):
+    folder = exported("anfnfsmc", "two_link")
+    shutil.copytree(folder, tmp_path / "law")
+    (tmp_path / "s.toml").write_text('export = "law"\nT = 0.2\ndt = 1e-3\n')
+    scn = ftsmc.Scenario.load(tmp_path / "s.toml")
+    assert scn.export == str(tmp_path / "law")
+    a = scn.run()
+    b = ftsmc.Scenario(T=0.2, dt=1e-3).run()
+    assert np.max(np.abs(a.q - b.q)) <= 1e-9
+    with pytest.raises(ftsmc.ScenarioError, match=r"exported for 'two_link'.*robot 'ur5'"):
+        ftsmc.Scenario(export=str(tmp_path / "law"), robot="ur5", T=0.2, dt=1e-3).build()
+    with pytest.raises(ftsmc.ScenarioError, match="holds a 'anfnfsmc' law; set controller"):
+        ftsmc.Scenario(export=str(tmp_path / "law"), controller="controller1")
+    with pytest.raises(ftsmc.ScenarioError, match="gains are its library's"):
+        ftsmc.Scenario(export=str(tmp_path / "law"), params={"alpha1": 2.0})
+    with pytest.raises(ftsmc.ScenarioError, match="not an export folder"):
+        ftsmc.Scenario(export=str(tmp_path))

@@ -58,3 +58,23 @@ def test_lemma3_rhs_sign_and_zero():
     assert lemma3_rhs(0.0, 1, 1, 2, 0.5) == 0.0
     assert lemma3_rhs(3.0, 1, 1, 2, 0.5) == pytest.approx(-18.0)
     assert lemma3_rhs(-0.25, 1, 1, 2, 0.5) == pytest.approx(0.25 + 0.5)
+
+
+def test_inverse_norm_of_an_spd_matrix_by_jacobi_agrees_with_lapack():
+    """Controller 1's ‖M0⁻¹‖₂ = 1/λmin, by Jacobi rotations (no heap, no LAPACK: exportable), against numpy's
+    eigvalsh on random SPD matrices of 1–12 rows, condition numbers up to 1e7: within a few roundings × cond."""
+    from ftsmc.controllers import inv_norm_spd, inv_norm_spd_flat
+
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    for n in (1, 2, 3, 6, 7, 12):
+        for k in range(60):
+            Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+            M = Q @ np.diag(10 ** rng.uniform(-4, 3, n)) @ Q.T
+            M = (M + M.T) / 2
+            got = inv_norm_spd(M)
+            assert inv_norm_spd_flat(np.ascontiguousarray(M.ravel()), n) == got
+            want = 1 / np.linalg.eigvalsh(M)[0]
+            worst = max(worst, abs(got - want) / want / np.linalg.cond(M))
+    assert worst < 1e-14
+    assert inv_norm_spd(np.diag([2.0, 4.0, 8.0])) == 0.5

@@ -51,6 +51,7 @@ from .errors import (
     SimulationDivergedError,
     UnknownNameError,
 )
+from .export import ExportedLaw
 from .functions import eta_exponent, gamma_exponent, lemma3_rhs, psi_eps, psi_ratio, sig
 from .metrics import Metrics, compute_metrics, iae, itae, settling_time
 from .references import Constant, PaperExponential, Quintic, Reference, Sinusoid, reference_from_dict
@@ -77,6 +78,7 @@ __all__ = [
     "Controller2Params",
     "Controller3",
     "Controller3Params",
+    "ExportedLaw",
     "FNFSM",
     "FtsmcError",
     "Metrics",

@@ -206,8 +206,55 @@ def _check_loaded(path: Path, arrays: dict[str, np.ndarray], meta: Any, warnings
             raise ResultFileError(f"{path}: array {k} holds non-finite values")
     if not isinstance(meta, dict):
         raise ResultFileError(f"{path}: meta_json is a {type(meta).__name__}, not a table")
+    _check_meta(path, meta, nv)
     if not isinstance(warnings, list) or not all(isinstance(w, dict) for w in warnings):
         raise ResultFileError(f"{path}: warnings_json is not a list of tables")
+
+
+def _number(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _numbers(x: Any, n: int, none_ok: bool) -> bool:
+    """A list of n numbers (None allowed where ``none_ok``), or n = None for any length."""
+    return isinstance(x, list) and len(x) == n and all(_number(v) or (none_ok and v is None) for v in x)
+
+
+def _check_meta(path: Path, meta: dict[str, Any], nv: int) -> None:
+    """The entries of ``meta`` that a run's judgement reads as numbers or names (``ftsmc.verdict``), checked
+    when present: a loaded run with a string where a number belongs is a malformed file, named as such, not
+    a crash in the judgement."""
+
+    def bad(key: str, expected: str) -> ResultFileError:
+        return ResultFileError(f"{path}: meta {key} is {meta[key]!r}, expected {expected}")
+
+    for key in ("dt", "t0"):
+        if key in meta and not (_number(meta[key]) and math.isfinite(meta[key])):
+            raise bad(key, "a finite number [s]")
+    if "log_every" in meta and not (isinstance(meta["log_every"], int) and not isinstance(meta["log_every"], bool)
+                                    and meta["log_every"] >= 1):  # fmt: skip
+        raise bad("log_every", "an integer >= 1")
+    if meta.get("torque_limit") is not None and not _numbers(meta["torque_limit"], nv, False):
+        raise bad("torque_limit", f"none or {nv} limits [N·m]")
+    if meta.get("friction_step") is not None and not _numbers(meta["friction_step"], nv, False):
+        raise bad("friction_step", f"none or {nv} numbers")
+    for key in ("joint_names", "state_names"):
+        if key in meta and not (isinstance(meta[key], list) and all(isinstance(v, str) for v in meta[key])):
+            raise bad(key, "a list of names")
+    if "joint_names" in meta and len(meta["joint_names"]) != nv:
+        raise bad("joint_names", f"{nv} names (one per joint)")
+    limits = meta.get("limits")
+    if limits is not None:
+        if not isinstance(limits, dict):
+            raise bad("limits", "a table of limits per joint")
+        for k, v in limits.items():
+            if v is not None and not _numbers(v, nv, True):
+                raise ResultFileError(
+                    f"{path}: meta limits.{k} is {v!r}, expected {nv} numbers or nulls (one per joint)"
+                )
+    for key in ("controller", "sensing", "actuator"):
+        if meta.get(key) is not None and not isinstance(meta[key], dict):
+            raise bad(key, "a table")
 
 
 def _json_default(o: Any) -> Any:

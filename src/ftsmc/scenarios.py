@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import hashlib
 import json
 import math
 import os
@@ -31,9 +32,11 @@ from .controllers import CONTROLLERS, PluginError, load_plugin
 from .controllers.plugins import plugin_path
 from .disturbances import as_disturbance
 from .errors import FtsmcError, ParameterError, ParameterTypeError, ScenarioError, ShapeError, UnknownNameError
+from .export.library import ExportedLaw
 from .options import RunOptions
 from .references import reference_from_dict
 from .robots import TWO_LINK, Robot, load_robot
+from .tomlfiles import load_params_file, read_toml
 
 _OPTIONAL = ("dq0", "control_period", "torque_limit", "noise_std")
 
@@ -85,6 +88,10 @@ class Scenario:
         engine: the plant's engine, ``"pinocchio"`` (default) or ``"mujoco"`` (:mod:`ftsmc.plants.mujoco`).
         mujoco: the MuJoCo engine's options: ``{integrator = "rk4" | "implicitfast" | …, mjcf = "arm.xml",
             frictionloss = false, contacts = false}``.
+        export: an export folder (``ftsmc export --out DIR``): the run's law is that library
+            (:class:`~ftsmc.export.ExportedLaw`) with its own gains (``params`` then empty, ``controller`` its
+            law's kind), on the nominal model it was exported for (checked against the scenario's robot).
+            **Trusted code**: its shared library is loaded (native code runs) when the scenario is built.
     """
 
     robot: str = TWO_LINK
@@ -119,6 +126,7 @@ class Scenario:
     friction_scale: float | tuple[float, ...] = 1.0
     engine: str = "pinocchio"
     mujoco: dict[str, Any] | None = None
+    export: str | None = None
 
     def __post_init__(self) -> None:
         _check_scenario(self)
@@ -183,7 +191,18 @@ class Scenario:
     def build(self):
         """``(plant, controller, reference, simulate_kwargs)``."""
         plant, nominal = self.robots()
-        ctrl = CONTROLLERS[self.controller](nominal, self._params)
+        if self.export is not None:
+            ctrl = ExportedLaw(self.export)
+            made_for = ctrl.manifest["arm"]
+            if hashlib.sha256(nominal.model.saveToString().encode()).hexdigest() != made_for["model_sha256"]:
+                raise ScenarioError(
+                    "export",
+                    f"{self.export} was exported for {made_for['source']!r} (nominal model sha256 "
+                    f"{made_for['model_sha256'][:16]}…), not for this scenario's robot {self.robot!r}: export the "
+                    "law for this arm",
+                )
+        else:
+            ctrl = CONTROLLERS[self.controller](nominal, self._params)
         ref, kw = self.inputs()
         return plant, ctrl, ref, kw
 
@@ -330,39 +349,11 @@ def resolve_paths(data: dict[str, Any], folder: Path) -> dict[str, Any]:
         out["plugins"] = [fix(v) if isinstance(v, str) and _is_file_path(v) else v for v in out["plugins"]]
     if isinstance(out.get("package_dirs"), list):
         out["package_dirs"] = [fix(v) for v in out["package_dirs"]]
+    if isinstance(out.get("export"), str):
+        out["export"] = fix(out["export"])
     if isinstance(out.get("mujoco"), dict) and isinstance(out["mujoco"].get("mjcf"), str):
         out["mujoco"] = {**out["mujoco"], "mjcf": fix(out["mujoco"]["mjcf"])}
     return out
-
-
-def read_toml(file: str | os.PathLike, what: str) -> tuple[Path, dict[str, Any]]:
-    """``(path, table)`` of a TOML file, or a :class:`ScenarioError` naming the file (``what`` it
-    should be: "sweep file", …) when it is missing or not TOML."""
-    p = Path(file)
-    if not p.is_file():
-        raise ScenarioError(str(p), f"{what} not found")
-    try:
-        return p, tomllib.loads(p.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ScenarioError(str(p), f"malformed TOML: {exc}") from None
-
-
-def load_params_file(file: str | os.PathLike) -> tuple[str | None, dict[str, Any]]:
-    """``(controller, params)`` of a parameters file: a TOML with a ``[params]`` table and, optionally,
-    the ``controller`` they belong to (``best.toml`` of ``ftsmc tune`` is one; so is any scenario
-    file: its other keys are ignored). The parameters are checked when a scenario takes them.
-
-    Raises:
-        ScenarioError: the file is missing, not TOML, or has no ``[params]`` table.
-    """
-    p, data = read_toml(file, "parameters file")
-    params = data.get("params")
-    if not isinstance(params, dict) or not params:
-        raise ScenarioError(f"{p}: params", "expected a [params] table of NAME = VALUE (as ftsmc tune's best.toml)")
-    kind = data.get("controller")
-    if kind is not None and not isinstance(kind, str):
-        raise ScenarioError(f"{p}: controller", f"expected a controller name, got {kind!r}")
-    return kind, dict(params)
 
 
 #: each field's default (a grid point's per-run fields that its dict leaves out, as ``to_dict`` drops None)
@@ -561,6 +552,8 @@ def _check_per_run(s: Scenario) -> None:
         _v.check_log_size(s._options.n_steps, s.log_every, 1, nv, 2 * nv + 2)  # type: ignore[attr-defined]
     except FtsmcError as exc:
         raise ScenarioError("log_every", str(exc)) from None
+    if s.export is not None:
+        _check_export(s)
     cls = CONTROLLERS[s.controller]
     fields = set(cls.Params.names())
     for k in s.params:
@@ -571,6 +564,30 @@ def _check_per_run(s: Scenario) -> None:
     set_("_params", _params_of(cls.Params, s.params))  # validated once: a worker builds the law from it as is
     if s._ref_nv is not None and s._ref_nv != nv:  # type: ignore[attr-defined]
         raise ScenarioError("q0", f"has {nv} values but the reference has {s._ref_nv} joints")  # type: ignore[attr-defined]
+
+
+def _check_export(s: Scenario) -> None:
+    """An export folder: its manifest read (untrusted JSON: checked here), its law the scenario's controller,
+    no ``params`` (the gains are the library's)."""
+    if not isinstance(s.export, str) or not s.export:
+        raise ScenarioError("export", f"expected an export folder (ftsmc export --out DIR), got {s.export!r}")
+    manifest = Path(s.export) / "manifest.json"
+    try:
+        data = json.loads(manifest.read_text(encoding="utf-8"))
+        kind = data["law"]["kind"]
+        if data.get("format") != "ftsmc-export" or not isinstance(kind, str):
+            raise ValueError("not an ftsmc export manifest")
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ScenarioError("export", f"{s.export} is not an export folder of ftsmc ({manifest}: {exc})") from None
+    if kind != s.controller:
+        raise ScenarioError(
+            "controller",
+            f"is {s.controller!r} but the export {s.export} holds a {kind!r} law; set controller = {kind!r}",
+        )
+    if s.params:
+        raise ScenarioError(
+            "params", f"an exported law's gains are its library's ({s.export}); give none (or export again)"
+        )
 
 
 #: the paper's experiment 5.4 on its arm: what a two-link scenario starts from when it gives no q0

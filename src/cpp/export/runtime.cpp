@@ -64,7 +64,8 @@ struct ftsmc_law {
   pinocchio::Data data;
   int64_t nv, ny, nm;
   std::vector<double> p, y, r, out, m, ky, kr, kp, Qc, tau, tau_last, xdot, xhold, s;
-  bool started = false;
+  bool started = false;    // the states are set (started by a step, or by ftsmc_law_set_state)
+  bool have_time = false;  // t_last and xdot are a step's (the next step advances the states over t - t_last)
   double t_last = 0.0, rate = 0.0;
   int flags = 0;
 
@@ -164,7 +165,7 @@ int ftsmc_law_step(ftsmc_law* h, double t, const double* q, const double* dq, co
   if (!std::isfinite(t) || !finite(q, nv) || !finite(dq, nv) || !finite(qd, nv) || !finite(dqd, nv) ||
       !finite(ddqd, nv))
     return safe(FTSMC_LAW_E_INPUT_NONFINITE);
-  if (h->started && !(t > h->t_last)) return safe(FTSMC_LAW_E_TIME);
+  if (h->have_time && !(t > h->t_last)) return safe(FTSMC_LAW_E_TIME);
   double* y = h->y.data();
   double* r = h->r.data();
   std::memcpy(y, q, nv * sizeof(double));
@@ -173,7 +174,7 @@ int ftsmc_law_step(ftsmc_law* h, double t, const double* q, const double* dq, co
   std::memcpy(r + nv, dqd, nv * sizeof(double));
   std::memcpy(r + n2, ddqd, nv * sizeof(double));
   int flags = 0;
-  const double dt = h->started ? t - h->t_last : C.period;
+  const double dt = h->have_time ? t - h->t_last : C.period;
   // the states: started here from the inputs, or advanced over dt at the last step's rates, then held at
   // their bounds; the states before this step are kept in xhold until the law has succeeded
   double* xc = y + n2;
@@ -184,8 +185,10 @@ int ftsmc_law_step(ftsmc_law* h, double t, const double* q, const double* dq, co
     if (!h->started) {
       const double* parts[5] = {q, dq, qd, dqd, ddqd};
       x = start_state(k, t, parts);
-    } else {
+    } else if (h->have_time) {
       x = xc[k] + dt * h->xdot[k];
+    } else {  // states set by the caller: taken as they are
+      x = xc[k];
     }
     if (x < C.x_lo[k]) {
       x = C.x_lo[k];
@@ -233,6 +236,7 @@ int ftsmc_law_step(ftsmc_law* h, double t, const double* q, const double* dq, co
   }
   for (int64_t k = 0; k < ns; ++k) h->xdot[k] = h->out[n2 + k];
   h->started = true;
+  h->have_time = true;
   h->t_last = t;
   h->flags = flags;
   return FTSMC_LAW_OK;
@@ -251,6 +255,7 @@ int ftsmc_law_flags(const ftsmc_law* h) { return h ? h->flags : 0; }
 int ftsmc_law_reset(ftsmc_law* h) {
   if (!h) return FTSMC_LAW_E_ARGUMENT;
   h->started = false;
+  h->have_time = false;
   h->t_last = 0.0;
   h->flags = 0;
   std::fill(h->tau_last.begin(), h->tau_last.end(), 0.0);
@@ -273,11 +278,10 @@ int ftsmc_law_set_state(ftsmc_law* h, const double* x_c) {
   for (int64_t k = 0; k < C.n_states; ++k)
     if (!(x_c[k] >= C.x_lo[k] && x_c[k] <= C.x_hi[k])) return FTSMC_LAW_E_ARGUMENT;
   for (int64_t k = 0; k < C.n_states; ++k) h->y[2 * h->nv + k] = x_c[k];
+  // a start chosen by the caller: the next step evaluates the law at these states (advances nothing), at any t
   std::fill(h->xdot.begin(), h->xdot.end(), 0.0);
-  if (!h->started) {  // a start chosen by the caller: the next step advances nothing (no rate yet), at any t
-    h->started = true;
-    h->t_last = -std::numeric_limits<double>::infinity();
-  }
+  h->started = true;
+  h->have_time = false;
   return FTSMC_LAW_OK;
 }
 

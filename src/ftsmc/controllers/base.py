@@ -432,7 +432,6 @@ def _entry(kernel) -> Any:
     import importlib.util
     import inspect
     import sys
-    import types
 
     import numba
 

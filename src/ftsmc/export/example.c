@@ -7,12 +7,16 @@
  * last torque and the per-call latency (p50, p99, p99.9, max) in µs as one JSON line.
  *
  *   cc example.c -I ../include -L ../lib -lftsmc_law -Wl,-rpath,"$PWD/../lib" -lm -o example
- *   ./example ../model.txt [steps] [period_s]
+ *   ./example ../model.txt [steps] [period_s] [paced]
+ *
+ * Back to back by default (the latency of each call); with "paced" as the fourth argument each step starts at
+ * its period's deadline (clock_nanosleep to an absolute time, as a real-time loop waits for its tick) and the
+ * steps that started late (a deadline missed by more than a period) are counted as overruns.
  *
  * A real loop passes the robot's measured q, q' and sends the torque to the robot; it calls
  * ftsmc_law_step once per period from its real-time thread (no allocation happens there) and sends tau.
  */
-#define _POSIX_C_SOURCE 199309L
+#define _POSIX_C_SOURCE 200112L
 #include "ftsmc_law.h"
 
 #include <math.h>
@@ -36,8 +40,9 @@ int main(int argc, char** argv) {
   const char* model = argc > 1 ? argv[1] : "model.txt";
   const long steps = argc > 2 ? atol(argv[2]) : 10000;
   const double period = argc > 3 ? atof(argv[3]) : 1e-3;
-  if (steps < 1 || !(period > 0.0)) {
-    fprintf(stderr, "usage: %s MODEL.txt [steps >= 1] [period_s > 0]\n", argv[0]);
+  const int paced = argc > 4 && strcmp(argv[4], "paced") == 0;
+  if (steps < 1 || !(period > 0.0) || (argc > 4 && !paced)) {
+    fprintf(stderr, "usage: %s MODEL.txt [steps >= 1] [period_s > 0] [paced]\n", argv[0]);
     return 2;
   }
   if (ftsmc_law_abi_version() != FTSMC_LAW_ABI_VERSION) {
@@ -58,8 +63,24 @@ int main(int argc, char** argv) {
   if (!buf || !lat) return 1;
   double *q = buf, *dq = buf + nv, *qd = buf + 2 * nv, *dqd = buf + 3 * nv, *ddqd = buf + 4 * nv, *tau = buf + 5 * nv;
   int flags_seen = 0, errors = 0;
+  long overruns = 0;
+  struct timespec tick;
+  clock_gettime(CLOCK_MONOTONIC, &tick);
+  const long period_ns = (long)(period * 1e9);
   for (long k = 0; k < steps; ++k) {
     const double t = k * period;
+    if (paced) { /* wait for this step's deadline; a deadline already past by a period is an overrun */
+      tick.tv_nsec += period_ns;
+      while (tick.tv_nsec >= 1000000000L) {
+        tick.tv_nsec -= 1000000000L;
+        tick.tv_sec += 1;
+      }
+      struct timespec now;
+      clock_gettime(CLOCK_MONOTONIC, &now);
+      const double late_ns = (double)(now.tv_sec - tick.tv_sec) * 1e9 + (double)(now.tv_nsec - tick.tv_nsec);
+      if (late_ns > (double)period_ns) ++overruns;
+      clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &tick, NULL);
+    }
     for (int64_t i = 0; i < nv; ++i) {
       const double w = 0.5 + 0.1 * (double)i;
       qd[i] = 0.2 * sin(w * t);
@@ -76,8 +97,9 @@ int main(int argc, char** argv) {
   }
   qsort(lat, (size_t)steps, sizeof(double), cmp);
 #define PCT(p) lat[(size_t)((double)(steps - 1) * (p))]
-  printf("{\"law\": %s, \"steps\": %ld, \"errors\": %d, \"flags_seen\": %d, \"tau_last\": [", ftsmc_law_describe(),
-         steps, errors, flags_seen);
+  printf("{\"law\": %s, \"steps\": %ld, \"paced\": %s, \"overruns\": %ld, \"errors\": %d, \"flags_seen\": %d, "
+         "\"tau_last\": [",
+         ftsmc_law_describe(), steps, paced ? "true" : "false", overruns, errors, flags_seen);
   for (int64_t i = 0; i < nv; ++i) printf("%s%.17g", i ? ", " : "", tau[i]);
   printf("], \"latency_us\": {\"p50\": %.4f, \"p99\": %.4f, \"p999\": %.4f, \"max\": %.4f}}\n", PCT(0.5), PCT(0.99),
          PCT(0.999), lat[steps - 1]);

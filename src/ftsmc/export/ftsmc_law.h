@@ -117,7 +117,7 @@ FTSMC_LAW_API int ftsmc_law_reset(ftsmc_law* h);
 FTSMC_LAW_API int ftsmc_law_get_state(const ftsmc_law* h, double* x_c, double* s);
 
 /* Set the controller states (n_states values, each within the bounds the law declares, else
- * FTSMC_LAW_E_ARGUMENT); the law counts as started. */
+ * FTSMC_LAW_E_ARGUMENT): the next step evaluates the law at them, at any t, and advances from there. */
 FTSMC_LAW_API int ftsmc_law_set_state(ftsmc_law* h, const double* x_c);
 
 /* Number, names and values of the parameters (in the order of the law's parameter fields). */

@@ -31,6 +31,9 @@ def _ptr(a: np.ndarray) -> Any:
 class ExportedLaw:
     """The law of an export folder ``path`` (``ftsmc export --out path``), through its shared library.
 
+    **An export folder is trusted code**: loading it loads its shared library, native code that runs in this
+    process with your rights (as a plug-in does); load only exports you made or trust.
+
     Args:
         path: the export folder (holding ``manifest.json``, ``model.txt`` and ``lib/libftsmc_law.so``).
 
@@ -46,7 +49,9 @@ class ExportedLaw:
         self.path = Path(path).resolve()
         manifest = self.path / "manifest.json"
         if not manifest.is_file():
-            raise ExportError(f"{self.path} is not an export folder of ftsmc (no manifest.json): ftsmc export --out DIR")
+            raise ExportError(
+                f"{self.path} is not an export folder of ftsmc (no manifest.json): ftsmc export --out DIR"
+            )
         try:
             self.manifest = json.loads(manifest.read_text())
         except (OSError, ValueError) as exc:
@@ -65,16 +70,18 @@ class ExportedLaw:
         lib.ftsmc_law_destroy.argtypes = [ctypes.c_void_p]
         lib.ftsmc_law_destroy.restype = None
         lib.ftsmc_law_eval.argtypes = [ctypes.c_void_p, ctypes.c_double, _f64p, _f64p, _f64p]
-        lib.ftsmc_law_step.argtypes = [ctypes.c_void_p, ctypes.c_double] + [_f64p] * 6
-        lib.ftsmc_law_initial_state.argtypes = [ctypes.c_void_p, ctypes.c_double] + [_f64p] * 6
+        six: list[Any] = [_f64p] * 6
+        lib.ftsmc_law_step.argtypes = [ctypes.c_void_p, ctypes.c_double, *six]
+        lib.ftsmc_law_initial_state.argtypes = [ctypes.c_void_p, ctypes.c_double, *six]
         lib.ftsmc_law_flags.argtypes = [ctypes.c_void_p]
         lib.ftsmc_law_reset.argtypes = [ctypes.c_void_p]
         lib.ftsmc_law_get_state.argtypes = [ctypes.c_void_p, _f64p, _f64p]
+        lib.ftsmc_law_set_state.argtypes = [ctypes.c_void_p, _f64p]
         lib.ftsmc_law_set_param.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_double]
         lib.ftsmc_law_set_rate_limit.argtypes = [ctypes.c_void_p, ctypes.c_double]
         lib.ftsmc_law_status_string.restype = ctypes.c_char_p
         lib.ftsmc_law_describe.restype = ctypes.c_char_p
-        handle = ctypes.c_void_p()
+        handle: Any = ctypes.c_void_p()
         status = lib.ftsmc_law_create(str(self.path / "model.txt").encode(), ctypes.byref(handle))
         if status != 0:
             raise ExportError(f"{self.path}: ftsmc_law_create: {self._status(status)}")
@@ -154,9 +161,7 @@ class ExportedLaw:
         return list(self._names)
 
     # -- the library's fixed-rate step -----------------------------------------
-    def control(
-        self, t: float, q: Any, dq: Any, qd: Any, dqd: Any, ddqd: Any
-    ) -> tuple[np.ndarray, int, list[str]]:
+    def control(self, t: float, q: Any, dq: Any, qd: Any, dqd: Any, ddqd: Any) -> tuple[np.ndarray, int, list[str]]:
         """The library's ``ftsmc_law_step``: ``(τ to apply, status, what the safety layer did)``; its states
         live in the library (:meth:`state`, :meth:`reset`)."""
         n = self.nv
@@ -175,6 +180,14 @@ class ExportedLaw:
         x, s = np.empty(max(self.n_states, 1)), np.empty(self.nv)
         self._lib.ftsmc_law_get_state(self._h, _ptr(x), _ptr(s))
         return x[: self.n_states].copy(), s
+
+    def set_state(self, x: Any) -> None:
+        """Set the library's controller states (each within the law's bounds): the next :meth:`control`
+        evaluates the law at them."""
+        x = np.ascontiguousarray(_v.vector("x", x, self.n_states, "controller states"), dtype=float)
+        if self._lib.ftsmc_law_set_state(self._h, _ptr(x if x.size else np.zeros(1))) != 0:
+            lo_hi = self.manifest["law"]["state_bounds"]
+            raise ParameterError("x", f"lie within the law's state bounds {lo_hi}", x.tolist())
 
     def reset(self) -> None:
         self._lib.ftsmc_law_reset(self._h)

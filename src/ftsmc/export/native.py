@@ -15,14 +15,22 @@ one JSON line: the symbols the object needs, the target triple, CPU and features
 from __future__ import annotations
 
 import hashlib
+import importlib.metadata
+import inspect
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 from typing import Any
 
+from .._version import __version__
+from ..controllers import REGISTRY
+from ..controllers._jit import materialize
+from ..controllers.base import _fresh_entry
+from ..controllers.plugins import load_plugin
 from ..errors import FtsmcError
 
 #: what an exported kernel may call outside itself: libc's memory functions and libm
@@ -50,12 +58,7 @@ class ExportError(FtsmcError):
 
 def _emit(kind: str, out: str, cpu: str, plugins: list[str]) -> dict[str, Any]:
     """In the child: import the law, compile its entry afresh, emit the object; what it needs, as a dict."""
-    import llvmlite.binding as llvm
-
-    from ..controllers import REGISTRY
-    from ..controllers._jit import materialize
-    from ..controllers.base import _fresh_entry
-    from ..controllers.plugins import load_plugin
+    import llvmlite.binding as llvm  # the child's only: numba's own LLVM binding
 
     for p in plugins:
         load_plugin(p)
@@ -84,10 +87,6 @@ def kernel_object(kind: str, kernel_module: str, out: Path, cpu: str, plugins: l
     :data:`TARGETS`), compiled in a child process with its own numba cache; cached by the kernel's module
     source, numba's and llvmlite's versions and the CPU in ``$FTSMC_CACHE_DIR/export``. Raises
     :class:`ExportError` if the code calls anything outside :data:`ALLOWED_SYMBOLS`."""
-    import importlib.metadata
-    import inspect
-    import shutil
-
     src = ""
     mod = sys.modules.get(kernel_module)
     if mod is not None:
@@ -95,8 +94,6 @@ def kernel_object(kind: str, kernel_module: str, out: Path, cpu: str, plugins: l
             src = inspect.getsource(mod)
         except (OSError, TypeError):
             src = ""
-    from .._version import __version__
-
     versions = [importlib.metadata.version(d) for d in ("numba", "llvmlite")]
     key = hashlib.sha256("\0".join([kind, kernel_module, src, __version__, cpu, *versions, *plugins]).encode())
     cache = _cache_dir()

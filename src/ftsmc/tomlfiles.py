@@ -1,0 +1,45 @@
+"""Reading TOML files a user hands ftsmc: :func:`read_toml` (any of them, with the error naming the file) and
+:func:`load_params_file` (a ``[params]`` table, as ``ftsmc tune``'s ``best.toml``). Untrusted input: checked
+here as read; the parameters themselves are checked by the law that takes them."""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from .errors import ScenarioError
+
+
+def read_toml(file: str | os.PathLike, what: str) -> tuple[Path, dict[str, Any]]:
+    """``(path, table)`` of a TOML file, or a :class:`ScenarioError` naming the file (``what`` it
+    should be: "sweep file", …) when it is missing or not TOML."""
+    p = Path(file)
+    if not p.is_file():
+        raise ScenarioError(str(p), f"{what} not found")
+    try:
+        return p, tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError(str(p), f"malformed TOML: {exc}") from None
+
+
+def load_params_file(file: str | os.PathLike) -> tuple[str | None, dict[str, Any]]:
+    """``(controller, params)`` of a parameters file: a TOML with a ``[params]`` table and, optionally,
+    the ``controller`` they belong to (``best.toml`` of ``ftsmc tune`` is one; so is any scenario
+    file: its other keys are ignored). The parameters are checked when a scenario takes them.
+
+    Raises:
+        ScenarioError: the file is missing, not TOML, or has no ``[params]`` table.
+    """
+    p, data = read_toml(file, "parameters file")
+    params = data.get("params")
+    if not isinstance(params, dict) or not params:
+        raise ScenarioError(f"{p}: params", "expected a [params] table of NAME = VALUE (as ftsmc tune's best.toml)")
+    kind = data.get("controller")
+    if kind is not None and not isinstance(kind, str):
+        raise ScenarioError(f"{p}: controller", f"expected a controller name, got {kind!r}")
+    return kind, dict(params)
+
+
+__all__ = ["load_params_file", "read_toml"]
