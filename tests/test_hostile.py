@@ -122,6 +122,12 @@ def test_a_frame_name_shared_by_a_fixed_joint_and_its_link_resolves_to_the_link(
     assert main(["simulate", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
 
 
+def _edit_meta(arrays, **entries):
+    meta = json.loads(str(arrays["meta_json"]))
+    meta.update(entries)
+    arrays["meta_json"] = np.array(json.dumps(meta))
+
+
 @pytest.mark.parametrize(
     "tamper, message",
     [
@@ -136,6 +142,17 @@ def test_a_frame_name_shared_by_a_fixed_joint_and_its_link_resolves_to_the_link(
             r"expected \(N,\) with N >= 1 samples",
         ),
         (lambda a: a.update(tau=a["tau"][:, :1]), "array tau has 1 columns, q has 2"),
+        # meta holding strings where the judgement reads numbers or names (issue 38, item 12: run_warnings on
+        # such a run crashed deep in ftsmc.verdict)
+        (lambda a: _edit_meta(a, dt="1e-3"), r"meta dt is '1e-3', expected a finite number \[s\]"),
+        (lambda a: _edit_meta(a, log_every=0), "meta log_every is 0, expected an integer >= 1"),
+        (
+            lambda a: _edit_meta(a, torque_limit=["50", "50"]),
+            r"meta torque_limit is \['50', '50'\], expected none or 2",
+        ),
+        (lambda a: _edit_meta(a, joint_names=["j1"]), r"meta joint_names is \['j1'\], expected 2 names"),
+        (lambda a: _edit_meta(a, limits={"velocity": [1.0, "x"]}), "meta limits.velocity is"),
+        (lambda a: _edit_meta(a, controller="anfnfsmc"), "meta controller is 'anfnfsmc', expected a table"),
     ],
 )
 def test_result_load_validates_what_it_reads(two_runs, tmp_path, tamper, message):
@@ -1011,3 +1028,16 @@ def test_an_arm_files_urdf_that_links_back_to_it_is_named(tmp_path):
         ftsmc.RobotLoadError, match=r"arm.toml: its urdf .*self.urdf leads to .*arm.toml, not a .urdf file"
     ):
         ftsmc.load_robot(arm)
+
+
+@pytest.mark.parametrize("target", ["/proc/bench.json", "/proc/x.png"])
+def test_a_write_that_cannot_start_names_the_users_file_not_the_temporary(target):
+    """Issue 38, 19: an error writing into a folder that takes no new files (``/proc`` here: refused even
+    to root) named the temporary ``/proc/.bench.json.PID-XXXX.tmp``, never the file the user asked for."""
+    from ftsmc._io import atomic_path
+
+    with pytest.raises(OSError) as info:
+        with atomic_path(target) as tmp:
+            tmp.write_text("{}")
+    assert info.value.filename == target, info.value
+    assert ".tmp" not in str(info.value)

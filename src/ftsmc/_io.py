@@ -69,13 +69,19 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     except OSError as exc:
         if tmp_path is not None:
             tmp_path.unlink(missing_ok=True)
-        if exc.filename is not None and tmp_path is not None and Path(exc.filename) == tmp_path:
+        if exc.filename is not None and _is_temporary_of(Path(exc.filename), path):
             raise OSError(exc.errno, exc.strerror, str(path)) from None
         raise
     except BaseException:
         if tmp_path is not None:
             tmp_path.unlink(missing_ok=True)
         raise
+
+
+def _is_temporary_of(name: Path, path: Path) -> bool:
+    """Whether ``name`` is a temporary file :func:`atomic_path` makes (or tried to make) for ``path``: an error
+    on it (mkstemp in a read-only folder, a full disk while writing) is reported on ``path``."""
+    return name.parent == path.parent and name.name.startswith(f".{path.name}.") and name.name.endswith(".tmp")
 
 
 @contextmanager
