@@ -225,3 +225,29 @@ def test_simulate_takes_a_disturbance(tmp_path):
         "simulate", "--robot", "ur5", "--T", "0.3", "--disturbance", "step:amplitude", "--out", str(tmp_path / "x")
     )
     assert p.returncode == 2 and "--disturbance fields must be NAME=NUMBER" in p.stderr
+
+
+@pytest.mark.parametrize("arm", ["panda", "ur5"])
+def test_a_short_runs_default_move_keeps_within_the_arms_limits(arm):
+    """Issue 36, 6: simulate --robot ARM --T 0.1 squeezed the default 0.3 rad move into 0.05 s (1259 N·m on a
+    39 N·m joint). The move is shortened until the quintic keeps half the velocity limits and a quarter of the
+    effort limits beyond gravity; the default 6 s run's move is the 0.3 rad it was."""
+    from ftsmc.scenarios import MOVE_EFFORT_SHARE, MOVE_VELOCITY_SHARE, default_motion
+
+    robot = ftsmc.load_robot(arm)
+    lim = robot.limits()
+    _, long = default_motion(robot, 6.0)
+    assert np.allclose(np.subtract(long["goal"], long["start"]), 0.3)
+    q0, short = default_motion(robot, 0.1)
+    ref = ftsmc.reference_from_dict(short)
+    step = np.subtract(short["goal"], short["start"])
+    assert np.all(step > 0) and np.all(step < 0.3)
+    worst_v, worst_tau = 0.0, 0.0
+    for t in np.linspace(0.0, 0.05, 201):
+        q, dq, ddq = ref(t)
+        worst_v = max(worst_v, float(np.max(np.abs(dq) / np.array(lim["velocity"]))))
+        extra = robot.inverse_dynamics(q, dq, ddq) - robot.gravity(q)
+        worst_tau = max(worst_tau, float(np.max(np.abs(extra) / np.array(lim["effort"]))))
+    assert worst_v <= MOVE_VELOCITY_SHARE * 1.001 and worst_tau <= MOVE_EFFORT_SHARE * 1.001
+    # shortened no more than one 0.8 step beyond what fits
+    assert worst_v > 0.8 * 0.8 * MOVE_VELOCITY_SHARE or worst_tau > 0.8 * 0.8 * MOVE_EFFORT_SHARE

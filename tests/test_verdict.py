@@ -365,3 +365,38 @@ def test_a_loop_stiffer_than_the_step_is_flagged_unresolved_and_not_at_a_step_th
     bad = dataclasses.replace(good, dq=good.dq + 10.0)
     (w,) = [w for w in run_warnings(bad) if w["kind"] == "unresolved_step"]
     assert w["mismatch"] == pytest.approx(10.0, rel=1e-6)
+
+
+def test_a_ripple_below_a_thousandth_of_the_motor_is_not_chattering():
+    """Issue 36, 5: a 0.84 mN·m ripple on a 39 N·m motor (2e-5 of it) was reported as chattering: the
+    threshold was relative to the joint's own late peak only. The floor is CHATTER_FLOOR of the motor limit
+    where the run has motors (its torque_limit); without one, or with a URDF effort limit alone (a placeholder
+    such as the two-link arm's 1e6 N·m), the relative test alone."""
+    from ftsmc.verdict import CHATTER_FLOOR, run_warnings
+
+    t = np.linspace(0.0, 1.0, 2001)
+    ripple = 0.84e-3 * np.sign(np.sin(2 * np.pi * 500 * t + 0.1))  # 0.84 mN·m RMS at 500 Hz
+    tau = (0.01 + ripple)[:, None]  # a joint holding 10 mN·m: the ripple is far above 2 % of that
+    run = ftsmc.Result(
+        t=t,
+        q=np.zeros((t.size, 1)),
+        dq=np.zeros((t.size, 1)),
+        qd=np.zeros((t.size, 1)),
+        dqd=np.zeros((t.size, 1)),
+        e=np.zeros((t.size, 1)),
+        de=np.zeros((t.size, 1)),
+        s=np.zeros((t.size, 1)),
+        tau=tau,
+        xc=np.zeros((t.size, 0)),
+        meta={"log_every": 1, "dt": 5e-4},
+    )
+    for meta in ({}, {"limits": {"effort": [39.0]}}):  # no motors: the relative test alone
+        (w,) = [
+            w for w in run_warnings(dataclasses.replace(run, meta={**run.meta, **meta})) if w["kind"] == "chattering"
+        ]
+        assert w["ripple"] == pytest.approx(0.84e-3, rel=0.05)
+    quiet = dataclasses.replace(run, meta={**run.meta, "torque_limit": [39.0]})
+    assert not [w for w in run_warnings(quiet) if w["kind"] == "chattering"]
+    # the same ripple on a motor 1000 times smaller than 1/CHATTER_FLOOR of it is chattering again
+    small = dataclasses.replace(run, meta={**run.meta, "torque_limit": [0.5e-3 / CHATTER_FLOOR]})
+    assert [w for w in run_warnings(small) if w["kind"] == "chattering"]

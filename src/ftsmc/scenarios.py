@@ -600,13 +600,14 @@ def default_motion(robot: Robot, T: float, reference: dict[str, Any] | None = No
     """``(q0, reference)`` a scenario on ``robot`` of horizon ``T`` [s] takes when it gives neither
     (or only ``reference``): a quintic from the robot's home pose (:meth:`Robot.home`) to 0.3 rad
     further on every joint, over ``T / 2``, and ``q0`` the reference's start moved 0.1 rad on every
-    joint, both kept 0.05 rad inside the joint limits."""
+    joint, both kept 0.05 rad inside the joint limits. The move is shorter where a short ``T`` would make
+    it more than the arm's limits take (:func:`_move_within_limits`)."""
     if reference is None:
         home = robot.home()
         reference = {
             "kind": "quintic",
             "start": home.tolist(),
-            "goal": robot.within_limits(home + 0.3).tolist(),
+            "goal": _move_within_limits(robot, home, 0.3, T / 2).tolist(),
             "duration": T / 2,
         }
         start = home
@@ -616,6 +617,43 @@ def default_motion(robot: Robot, T: float, reference: dict[str, Any] | None = No
         if start.shape != (robot.nv,):
             return None, reference  # q0 then says that the reference does not fit the robot
     return tuple(float(x) for x in robot.within_limits(start + 0.1)), reference
+
+
+#: the default move keeps its speed within this share of each joint's velocity limit ...
+MOVE_VELOCITY_SHARE = 0.5
+#: ... and the torque it takes beyond gravity's (``M q̈ + C q̇``) within this share of its effort limit
+MOVE_EFFORT_SHARE = 0.25
+
+
+def _move_within_limits(robot: Robot, home: np.ndarray, step: float, duration: float) -> np.ndarray:
+    """The goal of the default move: ``home + step`` on every joint (within the joint limits), the step
+    shortened (by 0.8 at a time, to at most 1e-3 of it) until the quintic over ``duration`` [s] keeps every
+    joint's speed within :data:`MOVE_VELOCITY_SHARE` of its velocity limit and the torque the motion takes
+    beyond gravity's within :data:`MOVE_EFFORT_SHARE` of its effort limit (joints without a limit are not
+    judged). Issue 36, 6: ``simulate --robot ARM --T 0.1`` squeezed 0.3 rad into 0.05 s, 1259 N·m on a
+    39 N·m joint; a long run's move is the 0.3 rad it always was."""
+    lim = robot.limits()
+    vel = np.array([np.inf if v is None else v for v in lim["velocity"]], dtype=float)
+    effort = np.array([np.inf if v is None else v for v in lim["effort"]], dtype=float)
+    tau = np.linspace(0.0, 1.0, 41)
+    p = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+    dp = 30.0 * tau**2 * (1.0 - tau) ** 2 / duration
+    ddp = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (duration * duration)
+    goal = robot.within_limits(home + step)
+    for _ in range(31):  # 0.8**31 ≈ 1e-3
+        d = goal - home
+        fits = bool(np.all(np.abs(d) * dp.max() <= MOVE_VELOCITY_SHARE * vel))
+        for k in range(tau.size) if fits else ():
+            q = home + d * p[k]
+            extra = robot.inverse_dynamics(q, d * dp[k], d * ddp[k]) - robot.gravity(q)
+            if np.any(np.abs(extra) > MOVE_EFFORT_SHARE * effort):
+                fits = False
+                break
+        if fits:
+            return goal
+        step *= 0.8
+        goal = robot.within_limits(home + step)
+    return goal
 
 
 def _fitted(s: Scenario) -> tuple[tuple[float, ...], dict[str, Any]]:

@@ -15,7 +15,11 @@ Each warning is a plain dict with at least ``kind``, ``joint`` (where it applies
   :data:`~ftsmc.metrics.CHATTER_CUTOFF_HZ` (the ripple, ``sqrt(torque_hf_share · variance)``) is at
   least :data:`CHATTER_RIPPLE` of its late peak ``|τ|``, and sustained: the torque's total variation per
   second is at least ``2 · cutoff · ripple``, a quarter of that of a sine of that RMS at the cutoff
-  (a few isolated steps carry high-frequency power too, but little variation) (``share``,
+  (a few isolated steps carry high-frequency power too, but little variation), and at least
+  :data:`CHATTER_FLOOR` of the joint's motor limit where the run has motors (its ``torque_limit``: a
+  ripple of a thousandth of what the motor gives is below what a motor's current loop resolves, not
+  chattering a user should act on; a URDF's effort limit alone is not taken for a motor, as
+  descriptions without motors write placeholders such as the two-link arm's 1e6 N·m) (``share``,
   ``ripple`` [N·m], ``variation`` [N·m/s]);
 - ``adaptive_runaway``: an adaptive gain (a controller state whose name contains ``_hat``) ended
   :data:`RUNAWAY_GROWTH` times or more above what it was when the torque was first clipped (and
@@ -66,6 +70,8 @@ KINDS = (
 )
 #: ``chattering``: the least RMS ripple above the cutoff, as a share of the joint's late peak torque
 CHATTER_RIPPLE = 0.02
+#: ``chattering``: the least RMS ripple as a share of the joint's motor limit (where the run has one)
+CHATTER_FLOOR = 1e-3
 #: ``adaptive_runaway``: the least growth of an adaptive gain while clipped, and the least clipped share
 RUNAWAY_GROWTH = 100.0
 RUNAWAY_CLIPPED = 0.05
@@ -276,6 +282,16 @@ def _warnings(results, error_tol: float) -> list[list[dict[str, Any]]]:
     return out
 
 
+def _motor_limit(meta: dict[str, Any], n: int) -> np.ndarray:
+    """Each joint's motor limit [N·m]: the run's ``torque_limit``; nan without one."""
+    lim = meta.get("torque_limit")
+    if lim is None:
+        return np.full(n, np.nan)
+    out = np.broadcast_to(np.asarray(lim, dtype=float), (n,)).copy()
+    out[~(out > 0)] = np.nan
+    return out
+
+
 def _chattering(results, names: list[str], out: list[list[dict[str, Any]]]) -> None:
     """``chattering`` warnings (see the module docstring)."""
     t = np.asarray(results[0].t)
@@ -289,6 +305,8 @@ def _chattering(results, names: list[str], out: list[list[dict[str, Any]]]) -> N
     with np.errstate(invalid="ignore"):
         ripple = np.sqrt(share * late.var(axis=2))
         flagged = (ripple >= CHATTER_RIPPLE * late_peak) & (late_peak > 0) & (tv >= 2 * CHATTER_CUTOFF_HZ * ripple)
+        floor = CHATTER_FLOOR * _motor_limit(results[0].meta, TAU.shape[2])
+        flagged &= ~(ripple < floor)  # no floor (nan) where the joint has no limit
     for b, j in zip(*np.nonzero(flagged)) if flagged.any() else ():
         out[b].append(
             {
@@ -406,6 +424,7 @@ def format_warnings(warnings: list[dict[str, Any]]) -> str:
 
 __all__ = [
     "CHATTER_RIPPLE",
+    "CHATTER_FLOOR",
     "DEFAULT_ERROR_TOL",
     "KINDS",
     "RK4_STABILITY",
