@@ -188,3 +188,37 @@ def test_a_heat_map_of_one_case_lays_out_without_a_warning(tmp_path):
         warnings.simplefilter("error")
         cmp._heatmap(rows, "ur5", tmp_path / "h.png")
     assert (tmp_path / "h.png").stat().st_size > 1000
+
+
+def test_a_cells_mark_names_the_limit_and_the_joint():
+    """Issue 36: a cell's `!` did not say which limit; it now names each limit by letter and the joint by number
+    (the arm's joint order), with a legend under the table, and compare.csv holds the marks."""
+    joints = ["joint_1", "joint_2", "joint_7"]
+    warned = "chattering:joint_1; torque_saturated:joint_2; velocity_limit:joint_7; not_settled:joint_1"
+    assert cmp.limit_marks(warned, joints) == "!e2,v3"
+    assert cmp.limit_marks("position_limit:j; adaptive_runaway:joint_1", joints) == "!q" + "j,a1"
+    assert cmp.limit_marks("chattering:joint_1; not_settled:joint_2", joints) == ""
+    row = {"status": "ok", "rms_error_late_rad": 1.234e-4, "saturated_share": 0.0, "warnings": warned}
+    assert cmp.cell(row, joints) == "1.23e-04 !e2,v3 ~"
+    assert cmp.cell({**row, "limits": "!v7"}) == "1.23e-04 !v7 ~"  # compare's rows carry their marks
+    rows = [{"arm": "a", "case": "nominal", "controller": "x", **row, "limits": "!e2,v3"}]
+    md = cmp.markdown(rows)
+    assert "| x | 1.23e-04 !e2,v3 ~ |" in md and cmp.LIMIT_LEGEND in md
+
+
+def test_compare_csv_names_each_runs_limits(tmp_path):
+    rows = cmp.compare(
+        tmp_path,
+        arms=["ur5"],
+        cases=["nominal"],
+        controllers={"computed torque": cmp.GAINS["computed torque"]},
+        T=0.3,
+        dt=1e-3,
+        workers=1,
+        progress=False,
+        figures=False,
+    )
+    (r,) = rows
+    with open(tmp_path / "compare.csv") as fh:
+        (saved,) = list(csv.DictReader(fh))
+    assert saved["limits"] == r["limits"] == cmp.limit_marks(r["warnings"], ftsmc.load_robot("ur5").joint_names)

@@ -251,3 +251,29 @@ def test_a_short_runs_default_move_keeps_within_the_arms_limits(arm):
     assert worst_v <= MOVE_VELOCITY_SHARE * 1.001 and worst_tau <= MOVE_EFFORT_SHARE * 1.001
     # shortened no more than one 0.8 step beyond what fits
     assert worst_v > 0.8 * 0.8 * MOVE_VELOCITY_SHARE or worst_tau > 0.8 * 0.8 * MOVE_EFFORT_SHARE
+
+
+def test_full_state_gains_under_an_estimated_velocity_are_named(tmp_path):
+    """Issue 36: the Gen3's best.toml run with --velocity fixed_time ended 37 rad off and nothing said its
+    gains were tuned for measured velocities. best.toml records [tuned_for]; simulate warns."""
+    from ftsmc.tomlfiles import load_tuned_for
+
+    best = tmp_path / "best.toml"
+    best.write_text(
+        'controller = "anfnfsmc"\n[params]\nadaptation_rate = 10.0\n'
+        '[tuned_for]\nvelocity = "measured"\nestimating_cases = 0\ncases = 10\n'
+    )
+    assert ftsmc.Scenario.load(best).params == {"adaptation_rate": 10.0}  # still a scenario file as is
+    base = ["simulate", "--T", "0.02", "--dt", "1e-3", "--params-file", str(best), "--no-progress"]
+    p = _cli(*base, "--control-period", "1e-3", "--velocity", "fixed_time", "--sensing", "lipschitz=100",
+             "--out", str(tmp_path / "a"))  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    assert (
+        f"ftsmc: warning: {best} holds gains tuned with measured velocities (none of its 10 search cases "
+        "estimated q̇); this run estimates q̇ (fixed_time)" in p.stderr
+    )
+    p = _cli(*base, "--out", str(tmp_path / "b"))  # measured q̇: nothing to say
+    assert p.returncode == 0 and "warning: " + str(best) not in p.stderr, p.stderr
+    best.write_text(best.read_text().replace('velocity = "measured"', 'velocity = "sometimes"'))
+    with pytest.raises(ftsmc.ScenarioError, match=r"tuned_for.velocity: expected measured, estimated or mixed"):
+        load_tuned_for(best)

@@ -26,13 +26,14 @@ HELD = ["sinusoid 8 %, 2.5 Hz"]
 TINY = dict(T=0.6, dt=2e-3, validate_dt=1e-3, cases=CASES, heldout=HELD, progress=False)
 
 
-def row(rms, tv=100.0, ratio=0.5, status="ok"):
+def row(rms, tv=100.0, ratio=0.5, status="ok", **limits):
     return {
         "status": status,
         "error": "" if status == "ok" else "SimulationDivergedError: boom",
         "rms_error_late": rms,
         "worst_torque_variation": tv,
         "effort_ratio_late": ratio,
+        **limits,
     }
 
 
@@ -69,16 +70,33 @@ def test_a_chattering_run_is_penalised_by_how_far_it_is_over_the_limit():
     some = tn.judge([row(1e-4, tv=6000.0), row(1e-4, tv=2000.0)], ref, names=["noise", "nominal"])
     more = tn.judge([row(1e-4, tv=60000.0), row(1e-4, tv=2000.0)], ref)
     assert ok.feasible and not some.feasible and not more.feasible
-    assert "noise: chatters" in some.violations[0] and "3 × the reference" in some.violations[0]
+    assert "noise: chatters" in some.violations[0] and "3 × the starting gains'" in some.violations[0]
     assert more.value - some.value == pytest.approx(1.0)  # one decade further over the limit
     assert tn.judge([row(1e-4, tv=6000.0)] * 2, ref, chattering_factor=10.0).feasible
 
 
-def test_a_torque_at_its_limit_after_the_transient_is_infeasible():
-    v = tn.judge([row(1e-4, ratio=1.0)], [row(1e-3)], names=["nominal"])
-    assert not v.feasible and "effort limit" in v.violations[0]
-    assert tn.judge([row(1e-4, ratio=0.999)], [row(1e-3)]).feasible
+def test_every_limit_over_the_whole_run_start_included_names_the_joint():
+    """Issue 36: feasibility judged only the torque, only over the second half; the Gen3's tuned gains broke
+    joint 7's velocity limit at t = 3 ms and were reported feasible."""
+    sat = dict(effort_ratio=1.0, effort_until=0.01, warnings="torque_saturated:joint_2")
+    v = tn.judge([row(1e-4, **sat)], [row(1e-3)], names=["nominal"])
+    assert not v.feasible
+    assert v.violations == ("nominal: joint_2 at or beyond the effort limit (|τ|/limit = 1; last at t = 0.01 s)",)
+    assert tn.judge([row(1e-4, **sat)], [row(1e-3)], allow_startup=0.02).feasible  # within the allowance
+    late = tn.judge([row(1e-4, **{**sat, "effort_until": 0.03})], [row(1e-3)], names=["d"], allow_startup=0.02)
+    assert not late.feasible and "after the first 0.02 s, last at t = 0.03 s" in late.violations[0]
+    fast = dict(velocity_ratio=1.69, velocity_until=0.003, warnings="velocity_limit:joint_7")
+    (why,) = tn.judge([row(1e-4, **fast)], [row(1e-3)], names=["nominal"]).violations
+    assert why == "nominal: joint_7 beyond the velocity limit (1.69× it; last at t = 0.003 s)"
+    out = dict(position_excess=0.02, position_until=1.5, warnings="position_limit:j1; velocity_limit:j2")
+    (why,) = tn.judge([row(1e-4, **out)], [row(1e-3)], names=["c"]).violations
+    assert why == "c: j1 left the position range by 0.02 rad (last at t = 1.5 s)"
+    within = dict(effort_ratio=0.7, velocity_ratio=0.9, position_excess=0.0)  # never reached: *_until None
+    assert tn.judge([row(1e-4, ratio=0.999, **within)], [row(1e-3)]).feasible
     assert tn.judge([row(1e-4, ratio=None)], [row(1e-3)]).feasible  # no limits: no constraint
+    # further over a limit ranks worse
+    worse = tn.judge([row(1e-4, **{**fast, "velocity_ratio": 7.8})], [row(1e-3)])
+    assert worse.value > tn.judge([row(1e-4, **fast)], [row(1e-3)]).value
 
 
 def test_judge_on_rows_of_real_runs(plant, nominal):
@@ -90,6 +108,15 @@ def test_judge_on_rows_of_real_runs(plant, nominal):
     clipped = run_one(base.replace(torque_limit=1.0).to_dict())  # far below what the arm needs
     assert good["rms_error_late"] < 1.0 and clipped["effort_ratio_late"] == pytest.approx(1.0)
     assert not tn.judge([clipped], [good]).feasible
+    # the whole-run figures against the run itself
+    res = ftsmc.Scenario(**{**base.to_dict(), "torque_limit": 1.0}).run()
+    tau_ratio = np.max(np.abs(res.tau) / 1.0)
+    assert clipped["effort_ratio"] == pytest.approx(tau_ratio) and clipped["effort_until"] == pytest.approx(
+        res.t[np.nonzero((np.abs(res.tau) >= 1.0 - 1e-9).any(axis=1))[0][-1]] - res.t[0]
+    )
+    lim = res.meta["limits"]
+    assert clipped["velocity_ratio"] == pytest.approx(np.max(np.abs(res.dq) / np.array(lim["velocity"])))
+    assert clipped["velocity_until"] is None and good["position_excess"] == 0.0 and good["position_until"] is None
 
 
 # ----------------------------------------------------------------------------- the space
@@ -182,6 +209,11 @@ def test_tiny_tune_from_the_cli_writes_gains_every_command_takes(tmp_path, capsy
         assert (out / f).is_file(), f
     kind, params = load_params_file(out / "best.toml")
     assert kind == "anfnfsmc" and set(params) >= {"alpha1", "adaptation_rate"}
+    from ftsmc.tomlfiles import load_tuned_for
+
+    made = load_tuned_for(out / "best.toml")  # the sensing it was tuned under (issue 36)
+    assert made is not None and made["cases"] >= 1 and made["velocity"] in ("measured", "mixed", "estimated")
+    assert (made["velocity"] == "measured") == (made["estimating_cases"] == 0)
     # the law's tune default: the per-joint bound in torque units, held (not searched), in the gains
     assert params["adaptation"] == "torque" and "| adaptation | torque | torque |" in text
     ftsmc.controllers.ANFNFSMC.Params(**params)  # the law's own ranges accept them

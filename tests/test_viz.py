@@ -183,6 +183,7 @@ def test_a_comparison_of_two_ur5_runs_draws_both_arms(tmp_path):
     assert n >= 12 and tinted == n // 2  # every mesh of the second arm translucent and tinted
 
 
+@needs_browser
 def test_a_pedestal_arm_stands_on_the_floor_beneath_its_pedestal(tmp_path):
     """An arm mounted on a stand (a visual fixed to the world reaching 0.9 m below the mount, as
     Sawyer's pedestal): the floor is drawn at the stand's foot, not at the mount, and the view holds

@@ -541,6 +541,14 @@ def _parser() -> argparse.ArgumentParser:
         help="torque variation allowed, times the reference gains' in the same case (default 3)",
     )
     pt.add_argument(
+        "--allow-startup",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="a start-up allowance [s]: a limit reached only in the first S seconds of a case is allowed "
+        "(default 0: the effort, velocity and position limits are judged over the whole run)",
+    )
+    pt.add_argument(
         "--plugin",
         action="append",
         default=[],
@@ -825,6 +833,8 @@ def _cmd_simulate(args) -> int:
                 file=sys.stderr,
             )
     sensing.update(explicit)
+    if args.params_file:
+        _say_tuned_for(args.params_file, sensing.get("velocity", "measured"))
     if sensing != dict(scn.sensing or {}):
         changes["sensing"] = sensing
     if args.actuator:
@@ -1172,6 +1182,29 @@ def _say_inherited(path: str, scn) -> None:
     print(f"{path} leaves out {', '.join(left)}: the defaults " + ", ".join(show(k) for k in left), file=sys.stderr)
 
 
+def _say_tuned_for(path: str, velocity: str) -> None:
+    """A warning where a run estimates q̇ (``velocity``) with gains a tune found for measured velocities, or
+    for another estimator (``best.toml``'s ``[tuned_for]``; issue 36: full-state gains under an estimate
+    left the Gen3 37 rad off, and nothing said the gains were tuned for measured velocities)."""
+    from .tomlfiles import load_tuned_for
+
+    made = load_tuned_for(path)
+    if made is None or velocity == "measured":
+        return
+    if made["velocity"] == "measured":
+        why = f"with measured velocities (none of its {made['cases']} search cases estimated q̇)"
+    elif made.get("estimator") not in (None, velocity):
+        why = f"with q̇ estimated by {made['estimator']}, not {velocity}"
+    else:
+        return
+    print(
+        f"ftsmc: warning: {path} holds gains tuned {why}; this run estimates q̇ ({velocity}): the estimate's "
+        "error meets gains never tried with it (tune with a case that estimates q̇, e.g. --cases naming "
+        "'encoder 14 bit, velocity estimated')",
+        file=sys.stderr,
+    )
+
+
 def _params_file_sensing(path: str) -> dict[str, Any]:
     """A parameters file's ``[sensing]`` table (a tune's estimator parameters), or ``{}``."""
     from .scenarios import read_toml
@@ -1304,6 +1337,7 @@ def _cmd_tune(args) -> int:
         validate_engine=args.validate_engine,
         population=args.population,
         chattering_factor=args.chattering_factor,
+        allow_startup=args.allow_startup,
         time_budget=args.seconds,
         progress=not args.no_progress,
         plugins=args.plugin,

@@ -332,6 +332,9 @@ def compare(
     out = Path(out)
     table = sweep(scns, out / "sweep", executor=executor, workers=workers, save_runs=figures, progress=progress)
     rows = [_row(r) for r in table.rows]
+    joints = {arm_label(a): load_robot(a).joint_names for a in arms}  # numbering the joints of a cell's !
+    for r in rows:
+        r["limits"] = limit_marks(r["warnings"], joints.get(r["arm"]))
     with staged_folder(out) as stage:
         cols = [
             "arm",
@@ -348,6 +351,7 @@ def compare(
             "torque_hf_share",
             "saturated_share",
             "warnings",
+            "limits",
             "run_id",
         ]
         atomic_write_text(stage / "compare.csv", csv_text(rows, cols))
@@ -451,15 +455,44 @@ def _row(r: dict[str, Any]) -> dict[str, Any]:
 
 #: warnings that earn a cell its ``!``
 LIMIT_WARNINGS = ("effort_limit", "torque_saturated", "position_limit", "velocity_limit", "adaptive_runaway")
+#: the letter of each limit in a cell's ``!`` (``!v7``: joint 7's velocity limit)
+LIMIT_CODES = {
+    "effort_limit": "e",
+    "torque_saturated": "e",
+    "velocity_limit": "v",
+    "position_limit": "q",
+    "adaptive_runaway": "a",
+}
 
 
-def cell(r: dict[str, Any]) -> str:
+def limit_marks(warned: str, joints: Sequence[str] | None = None) -> str:
+    """The ``!`` of a row's warnings (``"kind:joint; …"``): ``!`` and, for each limit reached or broken, its
+    letter (:data:`LIMIT_CODES`) and the joint's number (1-based in ``joints``; its name where ``joints``
+    does not hold it), e.g. ``!e2,v7``; empty where no limit was reached."""
+    index = {j: str(k + 1) for k, j in enumerate(joints or ())}
+    marks = []
+    for w in str(warned or "").split("; "):
+        kind, _, joint = w.partition(":")
+        if kind in LIMIT_CODES:
+            marks.append(LIMIT_CODES[kind] + index.get(joint, joint))
+    return "!" + ",".join(dict.fromkeys(sorted(marks, key=lambda m: ("evqa".index(m[0]), m)))) if marks else ""
+
+
+#: the legend of :func:`limit_marks`
+LIMIT_LEGEND = (
+    "`!`: a limit was reached or broken, its letter and joint number after it: `e` the torque at or beyond the "
+    "effort limit, `v` the velocity limit, `q` the position range, `a` an adaptive gain ran away (e.g. `!v7`: "
+    "joint 7 beyond its velocity limit)"
+)
+
+
+def cell(r: dict[str, Any], joints: Sequence[str] | None = None) -> str:
     """A table cell of a row: its late RMS error [rad]; ``flails`` above :data:`FLAIL_RAD` (the
     figure of a run thrashing at its limits is chaotic, not a measurement), ``saturated`` where the
     torque sat at its limit for more than :data:`SATURATED_SHARE` of the run, ``unresolved`` where the
     step did not resolve the closed loop (the verdict's ``unresolved_step``: the figure is the
-    integrator's); ``×`` a failed run; a trailing ``!`` a run that broke or sat at a limit
-    (:data:`LIMIT_WARNINGS`), ``~`` one that chatters."""
+    integrator's); ``×`` a failed run; a trailing ``!`` a run that broke or sat at a limit, naming
+    the limits and joints (:func:`limit_marks`, joint numbers from ``joints``), ``~`` one that chatters."""
     if r["status"] != "ok":
         return "×"
     v = r["rms_error_late_rad"] if "rms_error_late_rad" in r else r.get("rms_error_late")  # a table's or a sweep's row
@@ -474,7 +507,8 @@ def cell(r: dict[str, Any]) -> str:
         if "unresolved_step" in warned
         else f"{v:.2e}"
     )
-    return text + (" !" if any(k in warned for k in LIMIT_WARNINGS) else "") + (" ~" if "chattering" in warned else "")
+    marks = r["limits"] if "limits" in r else limit_marks(warned, joints)
+    return text + (f" {marks}" if marks else "") + (" ~" if "chattering" in warned else "")
 
 
 def markdown(rows: list[dict[str, Any]]) -> str:
@@ -498,9 +532,8 @@ def markdown(rows: list[dict[str, Any]]) -> str:
         f"`flails`: late RMS error above {FLAIL_RAD:g} rad (the run thrashes; its figure is not a "
         f"measurement); `saturated`: the torque sat at its limit for more than {100 * SATURATED_SHARE:g} % of "
         "the run (its error is the clipping's, chaotic in the inputs); `unresolved`: the RK4 step did not resolve "
-        "the closed loop (its figure is the integrator's); `×`: the run failed; `!`: a torque, position "
-        "or speed limit was reached or broken, "
-        "or an adaptive gain ran away; `~`: the torque chatters (`ftsmc.verdict`).",
+        "the closed loop (its figure is the integrator's); `×`: the run failed; " + LIMIT_LEGEND + "; `~`: the "
+        "torque chatters (`ftsmc.verdict`).",
         "",
     ]
     return "\n".join(lines)
@@ -683,7 +716,10 @@ __all__ = [
     "GAINS",
     "HELDOUT_CASES",
     "SENSING_CASES",
+    "LIMIT_CODES",
+    "LIMIT_LEGEND",
     "LIMIT_WARNINGS",
+    "limit_marks",
     "SATURATED_SHARE",
     "TUNED",
     "arm_label",

@@ -36,7 +36,7 @@ from .export.library import ExportedLaw
 from .options import RunOptions
 from .references import reference_from_dict
 from .robots import TWO_LINK, Robot, load_robot
-from .tomlfiles import load_params_file, read_toml
+from .tomlfiles import load_params_file, load_tuned_for, read_toml
 
 _OPTIONAL = ("dq0", "control_period", "torque_limit", "noise_std")
 
@@ -315,6 +315,9 @@ class Scenario:
                 data = tomllib.loads(text)
             except tomllib.TOMLDecodeError as exc:
                 raise ScenarioError("", f"malformed TOML: {exc}") from None
+            if "tuned_for" in data:  # a tune's best.toml: its record of the sensing it was tuned under
+                load_tuned_for(p)  # checked, then not a scenario's
+                data = {k: v for k, v in data.items() if k != "tuned_for"}
             return cls.from_dict(resolve_paths(data, p.parent.resolve()))
         except ScenarioError as exc:
             raise ScenarioError(

@@ -42,4 +42,31 @@ def load_params_file(file: str | os.PathLike) -> tuple[str | None, dict[str, Any
     return kind, dict(params)
 
 
-__all__ = ["load_params_file", "read_toml"]
+def load_tuned_for(file: str | os.PathLike) -> dict[str, Any] | None:
+    """A parameters file's ``[tuned_for]`` table (``ftsmc tune``'s record of the sensing its gains were tuned
+    under: ``velocity`` one of ``measured``, ``estimated``, ``mixed``; ``estimating_cases`` and ``cases``
+    counts; optionally ``estimator``), or None where it has none (a hand-written file).
+
+    Raises:
+        ScenarioError: the table is malformed, naming the file and the key.
+    """
+    p, data = read_toml(file, "parameters file")
+    table = data.get("tuned_for")
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{p}: tuned_for", f"expected a table (as ftsmc tune writes it), got {table!r}")
+    if table.get("velocity") not in ("measured", "estimated", "mixed"):
+        raise ScenarioError(
+            f"{p}: tuned_for.velocity", f"expected measured, estimated or mixed, got {table.get('velocity')!r}"
+        )
+    for key in ("estimating_cases", "cases"):
+        v = table.get(key)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise ScenarioError(f"{p}: tuned_for.{key}", f"expected a count >= 0, got {v!r}")
+    if "estimator" in table and not isinstance(table["estimator"], str):
+        raise ScenarioError(f"{p}: tuned_for.estimator", f"expected an estimator's name, got {table['estimator']!r}")
+    return dict(table)
+
+
+__all__ = ["load_params_file", "load_tuned_for", "read_toml"]

@@ -22,8 +22,11 @@ that tracks nine cases and lets one drift is worse than one that tracks all ten 
 
 - no flailing: :math:`\mathrm{RMS}_c \le` :data:`ftsmc.compare.FLAIL_RAD` (1 rad), and the run did
   not fail;
-- the motors' limits: over the second half, :math:`|\tau_j| <` the joint's effort limit (the runs
-  clip the torque at the URDF limits; sitting at the limit after the start-up transient breaks it);
+- the arm's limits, over the **whole run**, the start included: every joint's :math:`|\tau_j| <` its
+  effort limit (the runs clip the torque at the URDF limits: reaching the limit breaks it), its
+  :math:`|\dot q_j| \le` its velocity limit and :math:`q_j` within its position range, as the URDF
+  gives them (``allow_startup`` [s], ``--allow-startup``: a limit reached only within the first
+  seconds of a case is allowed, where the user asks for it); each violation names the joints;
 - chattering: the worst joint's torque variation per second over the second half
   (:mod:`ftsmc.metrics`) at most ``chattering_factor`` (default 3) times that of the reference
   gains in the same case;
@@ -67,6 +70,7 @@ from . import compare as cmp
 from ._io import atomic_write_text, json_ready
 from .controllers import CONTROLLERS, load_plugin
 from .errors import FtsmcError, ParameterError, UnknownNameError
+from .robots import load_robot
 from .scenarios import Scenario
 from .sensing import ESTIMATORS
 from .sweep import _warm_up, run_id, sweep
@@ -88,7 +92,7 @@ FINALISTS = 5
 #: the largest seed (CMA-ES is seeded ``seed + 1``, which numpy takes below 2**32)
 MAX_SEED = 2**32 - 2
 #: the version of the tune folder's layout and objective (a folder of another is not resumed)
-FORMAT = 3
+FORMAT = 4
 
 
 @dataclass(frozen=True)
@@ -133,6 +137,17 @@ def _split(params: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
     """``(law's, estimator's)`` of a candidate's or a ``fixed`` table's names (``sensing.NAME`` → ``NAME``)."""
     law = {k: v for k, v in params.items() if not k.startswith(SENSING)}
     return law, {k[len(SENSING) :]: v for k, v in params.items() if k.startswith(SENSING)}
+
+
+def tuned_for(scenarios: Sequence[Scenario]) -> dict[str, Any]:
+    """The sensing of a tune's search cases, as :attr:`TuneResult.tuned_for` and ``best.toml`` hold it."""
+    estimating = sum(1 for s in scenarios if (s.sensing or {}).get("velocity", "measured") != "measured")
+    velocity = "measured" if estimating == 0 else "estimated" if estimating == len(scenarios) else "mixed"
+    out: dict[str, Any] = {"velocity": velocity, "estimating_cases": estimating, "cases": len(scenarios)}
+    estimator = estimator_of(scenarios)
+    if estimator is not None:
+        out["estimator"] = estimator
+    return out
 
 
 def estimator_of(scenarios: Sequence[Scenario]) -> str | None:
@@ -273,10 +288,12 @@ def judge(
     reference: Sequence[dict[str, Any] | None] | None = None,
     chattering_factor: float = CHATTERING_FACTOR,
     names: Sequence[str] | None = None,
+    allow_startup: float = 0.0,
 ) -> Verdict:
     """The objective and constraints (module docstring) of one candidate's sweep rows, one per case;
     ``reference`` the reference gains' rows of the same cases (for the chattering limit; None: no
-    chattering limit)."""
+    chattering limit); ``allow_startup`` [s] the start-up transient within which a limit may be reached
+    (0: none, the whole run is judged)."""
     if not rows:
         raise ParameterError("rows", "hold one sweep row per case", rows)
     if reference is not None and len(reference) != len(rows):
@@ -306,12 +323,9 @@ def judge(
         ratio = r.get("effort_ratio_late")
         if ratio is not None:
             effort.append(float(ratio))
-        if ratio is not None and ratio >= 1.0 - 1e-9:
-            viol += 1.0 + (ratio - 1.0)
-            why.append(
-                f"{names[k]}: torque at or beyond the effort limit after the start-up transient "
-                f"(|τ|/limit = {ratio:.3g} over the second half)"
-            )
+        for v, text in _limits_broken(r, allow_startup):
+            viol += v
+            why.append(f"{names[k]}: {text}")
         ref = reference[k] if reference is not None else None
         tv, tv_ref = r.get("worst_torque_variation"), (ref or {}).get("worst_torque_variation")
         if tv is not None and tv_ref is not None and tv > 0 and tv_ref > 0:
@@ -320,7 +334,7 @@ def judge(
             viol += math.log10(tv / (chattering_factor * tv_ref))
             why.append(
                 f"{names[k]}: chatters, torque variation {tv:.3g} N·m/s > {chattering_factor:g} × the "
-                f"reference gains' {tv_ref:.3g}"
+                f"starting gains' {tv_ref:.3g}"
             )
     J = 0.5 * (float(np.mean(logs)) + float(np.max(logs)))
     extra = dict(
@@ -330,6 +344,48 @@ def judge(
     if why:
         return Verdict(1.0 + max(J, 0.0) + viol, J, False, tuple(why), **extra)
     return Verdict(J, J, True, (), **extra)
+
+
+#: the limits a tune judges over the whole run: (code, the row's figure, its last time, the warnings naming
+#: the joints, what the limit is)
+LIMITS = (
+    ("e", "effort_ratio", "effort_until", ("torque_saturated", "effort_limit"), "effort"),
+    ("v", "velocity_ratio", "velocity_until", ("velocity_limit",), "velocity"),
+    ("q", "position_excess", "position_until", ("position_limit",), "position"),
+)
+
+
+def _limits_broken(r: dict[str, Any], allow_startup: float) -> list[tuple[float, str]]:
+    """``(violation, text)`` for each URDF limit (effort, velocity, position) that the run of row ``r``
+    reached or broke after its first ``allow_startup`` seconds (module docstring), naming the joints (the
+    row's warnings)."""
+    out = []
+    warned = [w.split(":", 1) for w in str(r.get("warnings") or "").split("; ") if ":" in w]
+    for _, figure, until, kinds, what in LIMITS:
+        x, last = r.get(figure), r.get(until)
+        if x is None or last is None or last <= allow_startup:
+            continue
+        joints = ", ".join(dict.fromkeys(j for k, j in warned if k in kinds)) or "a joint"
+        since = f"after the first {allow_startup:g} s, " if allow_startup > 0 else ""
+        if what == "position":
+            out.append(
+                (1.0 + x / 0.1, f"{joints} left the position range by {x:.3g} rad ({since}last at t = {last:.3g} s)")
+            )
+        elif what == "velocity":
+            out.append(
+                (
+                    1.0 + math.log10(max(x, 1.0)) * 4.0,
+                    f"{joints} beyond the velocity limit ({x:.3g}× it; {since}last at t = {last:.3g} s)",
+                )
+            )
+        else:
+            out.append(
+                (
+                    1.0 + (x - 1.0),
+                    f"{joints} at or beyond the effort limit (|τ|/limit = {x:.3g}; {since}last at t = {last:.3g} s)",
+                )
+            )
+    return out
 
 
 # ----------------------------------------------------------------------------- the study
@@ -382,6 +438,10 @@ class TuneResult:
     trial: int = -1
     search_rank: int = 1
     finalists: int = 1
+    #: the sensing the gains were tuned under (``best.toml``'s ``[tuned_for]``): ``velocity`` (``"measured"``:
+    #: no search case estimated q̇; ``"estimated"``: every one; ``"mixed"``), ``estimating_cases`` of
+    #: ``cases``, and the ``estimator`` where one was used
+    tuned_for: dict[str, Any] = dataclasses.field(default_factory=dict)
 
 
 def tune(
@@ -403,6 +463,7 @@ def tune(
     population: int | None = None,
     startup: int | None = None,
     chattering_factor: float = CHATTERING_FACTOR,
+    allow_startup: float = 0.0,
     time_budget: float | None = None,
     executor: Any = None,
     workers: int | None = None,
@@ -445,6 +506,9 @@ def tune(
         startup: random candidates before CMA-ES (default :data:`STARTUP`; a budget up to it is all
             random). Not part of the budget's choice, so that a longer budget resumes a tune.
         chattering_factor: the chattering limit, times the reference gains' variation, > 0.
+        allow_startup: a start-up allowance [s], in [0, T): a limit reached only within the first
+            ``allow_startup`` seconds of a case does not make it infeasible (default 0: every limit over
+            the whole run, the start included).
         time_budget: stop asking for new candidates after this many seconds [s] (None: no limit).
         executor: any ``concurrent.futures.Executor`` (e.g. Dask's); default a local pool of
             ``workers`` processes.
@@ -523,6 +587,9 @@ def tune(
     for name, v in (("dt", dt), ("validate_dt", validate_dt)):  # type: ignore[assignment]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v <= T and math.isfinite(v)):
             raise ParameterError(name, f"be a step in (0, T = {T:g}] [s]", v)
+    if isinstance(allow_startup, bool) or not isinstance(allow_startup, (int, float)) or not (0 <= allow_startup < T):
+        raise ParameterError("allow_startup", f"be a time in [0, T = {T:g}) [s]", allow_startup)
+    allow_startup = float(allow_startup)
     base = cmp.scenarios(
         [arm], cases, {"tune": (controller, ref_params)}, T=T, dt=dt, plugins=plugins, custom=custom_cases
     )
@@ -559,6 +626,7 @@ def tune(
             "controller": controller,
             "arm": arm,
             "arm_model": cmp.arm_identity(arm),
+            "joint_names": load_robot(arm).joint_names,
             "cases": cases,
             "heldout": heldout,
             "dims": [d.to_dict() for d in dims],
@@ -571,6 +639,7 @@ def tune(
             "population": popsize,
             "startup": startup,
             "chattering_factor": chattering_factor,
+            "allow_startup": allow_startup,
             "custom_cases": custom_cases or {},
             "plugins": list(plugins),
             **({} if validate_engine == "pinocchio" else {"validate_engine": validate_engine}),
@@ -645,7 +714,7 @@ def tune(
                     )
                     continue
                 rs = rows[sp[0] : sp[1]]
-                verdicts.append((judge(rs, ref_search, chattering_factor, cases), rs))
+                verdicts.append((judge(rs, ref_search, chattering_factor, cases, allow_startup), rs))
             return verdicts
 
         storage = _storage(out / "study.journal")
@@ -721,7 +790,8 @@ def tune(
         tuned_of = [{d.name: float(t.params[d.name]) for d in dims} for t in finalists]
         on_search = run([s for tu in tuned_of for s in scenarios_of(tu, val_base[:k])])
         judged_val = [
-            judge(on_search[i * k : (i + 1) * k], ref_val[:k], chattering_factor, cases) for i in range(len(finalists))
+            judge(on_search[i * k : (i + 1) * k], ref_val[:k], chattering_factor, cases, allow_startup)
+            for i in range(len(finalists))
         ]
         pick = min(range(len(finalists)), key=lambda i: (judged_val[i].value, i))
         best, tuned, verdict = finalists[pick], tuned_of[pick], judged_val[pick]
@@ -729,7 +799,7 @@ def tune(
         best_sensing = {**sens_fixed, **_split(tuned)[1]}
         P(**best_params)  # re-validated by the law's own ranges
         best_val = on_search[pick * k : (pick + 1) * k] + (run(scenarios_of(tuned, val_base[k:])) if heldout else [])
-        held = judge(best_val[k:], ref_val[k:], chattering_factor, heldout) if heldout else None
+        held = judge(best_val[k:], ref_val[k:], chattering_factor, heldout, allow_startup) if heldout else None
         rows = {"best": best_val, "reference": ref_val}
         result = TuneResult(
             best_params,
@@ -746,6 +816,7 @@ def tune(
             trial=best.number,
             search_rank=pick + 1,
             finalists=len(finalists),
+            tuned_for=tuned_for(search_base),
         )
         finished = sorted((t for t in study.get_trials(deepcopy=False) if t.state == complete), key=lambda t: t.number)
         judged = evaluate([dict(t.params) for t in finished])  # every run is in the log: nothing runs again
@@ -961,6 +1032,8 @@ def _write_outputs(result: TuneResult, trials, verdicts: list[Verdict], dims) ->
     table: dict[str, Any] = {"controller": controller, "params": json_ready(result.params)}
     if result.sensing:  # the estimator's, for a scenario's [sensing] table (ftsmc simulate --params-file applies it)
         table["sensing"] = json_ready(result.sensing)
+    if result.tuned_for:  # what the gains were tuned under: a run that estimates q̇ with full-state gains is told
+        table["tuned_for"] = json_ready(result.tuned_for)
     atomic_write_text(out / "best.toml", head + tomli_w.dumps(table))
     _trials_table(trials, verdicts, dims, out / "trials.parquet")
     _figures(trials, verdicts, out)
@@ -1064,7 +1137,7 @@ def report(result: TuneResult, title: bool = True) -> str:
         + ("" if result.heldout_verdict is None else "; held-out cases " + _verdict_text(result.heldout_verdict))
         + ".",
         "",
-        "| parameter | reference | tuned |",
+        "| parameter | starting gains | tuned |",
         "|---|---|---|",
     ]
     refp = CONTROLLERS[controller].Params(**settings["reference"]).to_dict()
@@ -1088,13 +1161,18 @@ def report_table(result: TuneResult) -> str:
     """The per-case table of a tune: the reference and the tuned gains on every search and held-out case."""
     best, ref = result.rows["best"], result.rows["reference"]
     names = result.cases + result.heldout
+    joints = result.settings.get("joint_names")
     lines = [
         f"Per case at dt = {result.settings['validate_dt']:g} s: late RMS error [rad] (second half), worst "
-        "joint's torque variation [N·m/s] over the second half, largest |τ|/effort limit over the second half; "
-        "held-out cases were never seen by the search.",
+        "joint's torque variation [N·m/s] over the second half, the largest |τ|/effort limit and |q̇|/velocity "
+        "limit over the whole run; held-out cases were never seen by the search. The starting gains are the "
+        "search's first candidate: the benchmark's gain rule for the law (`ftsmc.compare.GAINS`, the paper's "
+        "gains) with what the tune holds (the law's `tune_defaults` and `--fix`): a variant of the paper's law, "
+        "not the paper's law itself.",
         "",
-        "| case | set | reference RMS | tuned RMS | reference variation | tuned variation | tuned |τ|/limit |",
-        "|---|---|---|---|---|---|---|",
+        "| case | set | starting gains RMS | tuned RMS | starting variation | tuned variation | tuned |τ|/limit "
+        "| tuned |q̇|/limit |",
+        "|---|---|---|---|---|---|---|---|",
     ]
 
     def f(r, k, fmt):
@@ -1105,15 +1183,15 @@ def report_table(result: TuneResult) -> str:
         b, r = best[i], ref[i]
         lines.append(
             f"| {name} | {'search' if i < len(result.cases) else 'held out'} | "
-            f"{cmp.cell(r)} | {cmp.cell(b)} | "
+            f"{cmp.cell(r, joints)} | {cmp.cell(b, joints)} | "
             f"{f(r, 'worst_torque_variation', '.3g')} | {f(b, 'worst_torque_variation', '.3g')} | "
-            f"{f(b, 'effort_ratio_late', '.3f')} |"
+            f"{f(b, 'effort_ratio', '.3f')} | {f(b, 'velocity_ratio', '.3f')} |"
         )
     lines += [
         "",
         "Cells as in `ftsmc compare`: `flails` above 1 rad, `saturated` at the torque limit more than half "
-        "the run, `unresolved` the step did not resolve the closed loop, `×` failed, `!` a limit reached (or an "
-        "adaptive gain ran away), `~` chattering.",
+        "the run, `unresolved` the step did not resolve the closed loop, `×` failed, " + cmp.LIMIT_LEGEND + ", "
+        "`~` chattering.",
         "",
     ]
     return "\n".join(lines)

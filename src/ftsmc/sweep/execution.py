@@ -77,7 +77,15 @@ def _rows(results: list[Any], error_tol: float, sliding_tol: float) -> list[dict
     ``torque_limit`` (None without one);
     ``worst_torque_variation`` and ``worst_torque_hf_share`` the largest per-joint chattering
     figures (:mod:`ftsmc.metrics`); ``velocity_error_rms_max`` the largest per-joint RMS error of the
-    velocity estimate (``Metrics.velocity_error_rms``; None for measured q̇)."""
+    velocity estimate (``Metrics.velocity_error_rms``; None for measured q̇).
+
+    The limits over the **whole run** (every logged sample, the start included), each None where no joint
+    has that limit: ``effort_ratio`` the largest ``|τ| / limit`` (the limit as for ``effort_ratio_late``;
+    1 where a clipped torque reached it), ``velocity_ratio`` the largest ``|q̇| / velocity limit``,
+    ``position_excess`` the farthest a joint went outside its position range [rad] (0 within); and
+    ``effort_until``, ``velocity_until``, ``position_until`` the last time [s, from the run's start] at
+    which some joint was at or beyond that limit (None: never), so that a judge can allow a start-up
+    transient (``ftsmc tune --allow-startup``). Which joints: the run's warnings."""
     first = results[0]
     t = np.asarray(first.t)
     if any(len(r.t) != len(t) or not np.array_equal(r.t, t) for r in results[1:]):
@@ -104,6 +112,7 @@ def _rows(results: list[Any], error_tol: float, sliding_tol: float) -> list[dict
         if has.any() and TAU.shape[1] > k0
         else None
     )
+    whole = _whole_run_limits(results, t, TAU, bound, has)
     saturated = (
         None
         if lim is None
@@ -133,9 +142,55 @@ def _rows(results: list[Any], error_tol: float, sliding_tol: float) -> list[dict
         row["worst_torque_hf_share"] = None if worst_hf[b] != worst_hf[b] else float(worst_hf[b])
         est = results[b].dq_est
         row["velocity_error_rms_max"] = None if est is None else float(np.max(rms_over_time(t, est - results[b].dq)))
+        row.update({k: v[b] for k, v in whole.items()})
         row["warnings"] = "; ".join(sorted({f"{w['kind']}:{w['joint']}" for w in warned[b]}))
         rows.append(row)
     return rows
+
+
+def _whole_run_limits(results, t: np.ndarray, TAU: np.ndarray, bound: np.ndarray, has: np.ndarray):
+    """The whole-run limit columns of :func:`_rows` (its docstring), one list per column, a value per run."""
+    n = len(results)
+    rel = t - t[0]
+    out: dict[str, list[Any]] = {}
+
+    def last_time(mask: np.ndarray) -> list[Any]:  # mask (runs, samples): the last sample flagged, per run
+        any_ = mask.any(axis=1)
+        last = mask.shape[1] - 1 - np.argmax(mask[:, ::-1], axis=1)
+        return [float(rel[last[b]]) if any_[b] else None for b in range(n)]
+
+    if has.any():
+        ratio = np.abs(TAU[:, :, has]) / bound[has]
+        out["effort_ratio"] = ratio.max(axis=(1, 2)).tolist()
+        out["effort_until"] = last_time((ratio >= 1.0 - 1e-9).any(axis=2))
+    else:
+        out["effort_ratio"] = out["effort_until"] = [None] * n
+    limits = results[0].meta.get("limits") or {}
+
+    def per_joint(key: str, missing: float) -> np.ndarray:
+        v = limits.get(key)
+        return np.array([missing if x is None else x for x in (v or [None] * results[0].nv)], dtype=float)
+
+    vel = per_joint("velocity", np.inf)
+    fin = np.isfinite(vel) & (vel > 0)
+    if fin.any():
+        DQ = results[0].dq[None] if n == 1 else np.stack([r.dq for r in results])
+        speed = np.abs(DQ[:, :, fin]) / vel[fin]
+        out["velocity_ratio"] = speed.max(axis=(1, 2)).tolist()
+        out["velocity_until"] = last_time((speed > 1.0).any(axis=2))
+    else:
+        out["velocity_ratio"] = out["velocity_until"] = [None] * n
+    lower, upper = per_joint("lower", -np.inf), per_joint("upper", np.inf)
+    ranged = np.isfinite(lower) | np.isfinite(upper)
+    if ranged.any():
+        Q = results[0].q[None] if n == 1 else np.stack([r.q for r in results])
+        Q = Q[:, :, ranged]
+        excess = np.maximum(np.maximum(lower[ranged] - Q, Q - upper[ranged]), 0.0)
+        out["position_excess"] = excess.max(axis=(1, 2)).tolist()
+        out["position_until"] = last_time((excess > 0).any(axis=2))
+    else:
+        out["position_excess"] = out["position_until"] = [None] * n
+    return out
 
 
 def run_chunk(

@@ -34,6 +34,12 @@ SCALAR_METRICS = (
     "worst_torque_variation",
     "worst_torque_hf_share",
     "velocity_error_rms_max",
+    "effort_ratio",
+    "effort_until",
+    "velocity_ratio",
+    "velocity_until",
+    "position_excess",
+    "position_until",
 )
 #: the most rows for which ``table.csv`` is written beside ``table.parquet``
 CSV_MAX_ROWS = 10_000
