@@ -222,3 +222,27 @@ def test_compare_csv_names_each_runs_limits(tmp_path):
     with open(tmp_path / "compare.csv") as fh:
         (saved,) = list(csv.DictReader(fh))
     assert saved["limits"] == r["limits"] == cmp.limit_marks(r["warnings"], ftsmc.load_robot("ur5").joint_names)
+
+
+def test_the_robustness_set_holds_the_start_and_the_model():
+    """Issue 36: gains were tuned from one start 0.05 rad off and for one exact plant. The tune's default
+    robustness set gains a start 0.3 rad off and the plant's rotor inertia ×0.5 and ×2 and damping ×2 (the
+    plant's alone: the nominal model keeps the description's), its held-out set three more."""
+    scns = {
+        s.name.split(" | ")[1]: s
+        for s in cmp.scenarios(
+            ["panda"], list(cmp.ROBUSTNESS_CASES + cmp.HELDOUT_ROBUSTNESS_CASES), {"ct": cmp.GAINS["computed torque"]}
+        )
+    }
+    robot = ftsmc.load_robot("panda")
+    home = robot.home()
+    assert np.allclose(scns["start 0.3 rad off"].q0, robot.within_limits(home + 0.3))
+    assert np.allclose(scns["start 0.2 rad below"].q0, robot.within_limits(home - 0.2))
+    for case, scale in (("rotor inertia × 0.5", 0.5), ("rotor inertia × 2", 2.0)):
+        plant, nominal = scns[case].robots()
+        assert np.allclose(plant.armature, scale * robot.armature) and np.allclose(nominal.armature, robot.armature)
+    plant, nominal = scns["damping × 2"].robots()
+    assert np.allclose(plant.damping, 2 * robot.damping) and np.allclose(nominal.damping, robot.damping)
+    plant, _ = scns["friction × 2, 1 kg payload"].robots()
+    assert np.allclose(plant.coulomb_friction, 2 * robot.coulomb_friction)
+    assert plant.total_mass() == pytest.approx(robot.total_mass() + 1.0)

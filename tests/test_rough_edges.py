@@ -277,3 +277,49 @@ def test_full_state_gains_under_an_estimated_velocity_are_named(tmp_path):
     best.write_text(best.read_text().replace('velocity = "measured"', 'velocity = "sometimes"'))
     with pytest.raises(ftsmc.ScenarioError, match=r"tuned_for.velocity: expected measured, estimated or mixed"):
         load_tuned_for(best)
+
+
+def test_ftsmc_plot_draws_runs_against_their_limits(tmp_path):
+    """Issue 36: plots across runs. Two runs of the UR5 (one with gains that break its velocity limit) in one
+    figure: a panel per joint and signal, the limits drawn, the broken one marked; bad input named."""
+    from ftsmc.viz.plots import plot_runs
+
+    robot = ftsmc.load_robot("ur5")
+    ref = ftsmc.Quintic(start=robot.home(), goal=robot.home() + 0.2, duration=0.2)
+    runs = {}
+    for label, kp in (("soft $gains$", 100.0), ("stiff", 1e5)):
+        law = ftsmc.ComputedTorque(robot, kp=kp, kd=2 * kp**0.5)
+        res = ftsmc.simulate(robot, law, ref, robot.home() + 0.3, T=0.3, dt=5e-4, torque_limit="urdf")
+        runs[label] = res
+        res.save(tmp_path / f"{label.split()[0]}.npz")
+    fig = plot_runs(runs)
+    axes = fig.axes
+    assert len(axes) == 4 * robot.nv
+    texts = [t.get_text() for a in axes for t in a.texts]
+    fast = [w for w in runs["stiff"].warnings if w["kind"] == "velocity_limit"]
+    assert fast and any(t.startswith("peak ") and "> limit" in t for t in texts)  # the broken limit marked
+    dotted = [ln for ln in axes[3 * robot.nv - robot.nv].get_lines() if ln.get_linestyle() == ":"]
+    assert len(dotted) == 2  # the torque panel's ±limit
+    assert axes[0].get_legend().get_texts()[0].get_text() == r"soft \$gains\$"  # shown as written
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    out = tmp_path / "figs" / "both.png"
+    p = _cli("plot", str(tmp_path / "soft.npz"), str(tmp_path / "stiff.npz"), "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    p = _cli("plot", str(tmp_path / "soft.npz"), "--out", str(out))  # overwrites its own figure
+    assert p.returncode == 0, p.stderr
+    for args, message in (
+        ([str(tmp_path / "soft.npz"), "--out", str(tmp_path / "x.txt")], "--out must end in .png, .svg, .pdf"),
+        ([str(tmp_path / "soft.npz"), "--label", "a", "--label", "b", "--out", str(out)], "--label given 2 time"),
+        ([str(tmp_path / "missing.npz"), "--out", str(out)], "missing.npz"),
+    ):
+        p = _cli("plot", *args)
+        assert p.returncode == 2 and message in p.stderr and "Traceback" not in p.stderr, p.stderr
+    two = ftsmc.simulate(
+        ftsmc.load_robot("two_link"), lambda t, q, dq, r: -q, ftsmc.Constant([0.0, 0.0]), [0.1, 0.1], T=0.01, dt=1e-3
+    )
+    two.save(tmp_path / "two.npz")
+    p = _cli("plot", str(tmp_path / "soft.npz"), str(tmp_path / "two.npz"), "--out", str(out))
+    assert p.returncode == 2 and "has 2 joints" in p.stderr and "plot runs of one arm together" in p.stderr

@@ -355,6 +355,17 @@ def _parser() -> argparse.ArgumentParser:
     )
     _robot_flags(pr, ee=False)
 
+    pl = sub.add_parser(
+        "plot",
+        help="plot runs side by side: positions against the reference, errors, torques and velocities "
+        "against their limits",
+    )
+    pl.add_argument("run", nargs="+", help="run.npz file(s) of one arm (ftsmc simulate, sweep, compare, paper)")
+    pl.add_argument("--out", required=True, metavar="FIG.png", help="the figure (.png, .svg or .pdf)")
+    pl.add_argument(
+        "--label", action="append", metavar="TEXT", help="a run's name in the legend, once per run (default: its file)"
+    )
+    pl.add_argument("--title", default=None, help="the figure's title")
     pw = sub.add_parser("sweep", help="run a sweep file on a local process pool or a Dask cluster")
     pw.add_argument("sweep_file", metavar="SWEEP.toml")
     pw.add_argument("--out", default=None, help="output folder (default: results/sweeps/<file stem>)")
@@ -877,6 +888,40 @@ def _xyz(flag: str, text: str) -> list[float]:
     return v
 
 
+#: the figure formats ``ftsmc plot`` writes
+PLOT_FORMATS = (".png", ".svg", ".pdf")
+
+
+def _cmd_plot(args) -> int:
+    from .results import Result
+    from .viz.plots import plot_runs
+
+    if Path(args.out).suffix.lower() not in PLOT_FORMATS:
+        raise FtsmcError(f"--out must end in {', '.join(PLOT_FORMATS)}; got {args.out!r}")
+    if args.label is not None and len(args.label) != len(args.run):
+        raise FtsmcError(f"--label given {len(args.label)} time(s) for {len(args.run)} run(s): give one per run")
+    results = [Result.load(p) for p in args.run]
+    for p, r in zip(args.run[1:], results[1:]):
+        if r.nv != results[0].nv:
+            raise FtsmcError(f"{p} has {r.nv} joints, {args.run[0]} has {results[0].nv}: plot runs of one arm together")
+    labels = list(args.label) if args.label else _run_labels(args.run)
+    if len(set(labels)) != len(labels):
+        raise FtsmcError(f"--label names two runs alike ({', '.join(labels)}): give each its own")
+    path = plot_runs(dict(zip(labels, results)), args.out, title=args.title)
+    print(f"wrote {path}")
+    return 0
+
+
+def _run_labels(paths: Sequence[str]) -> list[str]:
+    """Each run's legend name: its file's stem, with its folders where two stems are alike (``a/run``)."""
+    parts = [Path(p).resolve().with_suffix("").parts for p in paths]
+    for k in range(1, max(len(q) for q in parts) + 1):
+        labels = ["/".join(q[-k:]) for q in parts]
+        if len(set(labels)) == len(labels):
+            return labels
+    return [str(p) for p in paths]
+
+
 def _cmd_replay(args) -> int:
     from .results import Result
     from .viz import meshcat as mc
@@ -1067,6 +1112,10 @@ def _cmd_compare(args) -> int:
     if args.list:
         print("arms:", ", ".join(cmp.ARMS))
         print("cases:", "; ".join(cmp.CASES + cmp.SENSING_CASES))
+        print("more cases (tune's default robustness set; name them with --cases):", "; ".join(cmp.ROBUSTNESS_CASES))
+        print(
+            "held-out cases (tune's): " + "; ".join(cmp.HELDOUT_CASES + cmp.HELDOUT_ROBUSTNESS_CASES),
+        )
         print("controllers:", "; ".join(f"{k} ({v[0]} {v[1]})" for k, v in cmp.GAINS.items()))
         return 0
     if args.arms is not None and not [a for a in args.arms.split(",") if a.strip()]:
@@ -1493,7 +1542,9 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 def _check_outputs(args) -> None:
     """Every output folder the command will write can be made: a file in the way is an error before
     any work is done (not after the run, its results thrown away)."""
-    places = [("--out", Path(args.out))] if getattr(args, "out", None) else []
+    places = []
+    if getattr(args, "out", None):  # a folder, but ftsmc plot's is a figure: its folder then
+        places.append(("--out", Path(args.out).parent if args.command == "plot" else Path(args.out)))
     for flag in ("html", "video", "still", "readme"):
         if getattr(args, flag, None):
             places.append((f"--{flag}", Path(getattr(args, flag)).parent))
@@ -1518,6 +1569,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_bench(args)
         if args.command == "replay":
             return _cmd_replay(args)
+        if args.command == "plot":
+            return _cmd_plot(args)
         if args.command == "sweep":
             return _cmd_sweep(args)
         if args.command == "compare":

@@ -199,6 +199,40 @@ def _heldout_cases(
 HELDOUT_CASES = tuple(_heldout_cases([1.0], 3.0, [0.0]))
 
 
+def _robustness_cases(home: Sequence[float], within: Any = np.asarray) -> dict[str, dict[str, Any]]:
+    """Cases of the start and of the model (issue 36): ``ftsmc tune``'s default robustness set holds them
+    beside :data:`CASES`, so that gains are never tuned for one start and one exact plant. A start 0.3 rad
+    off the reference on every joint (at rest, ``within(q)`` keeping it inside the joint limits), and the
+    plant's rotor inertia halved and doubled and its damping doubled — the plant's alone: the law's nominal
+    model keeps the description's (an arm without rotor inertia or damping runs them as the nominal case)."""
+    h = np.asarray(home, dtype=float)
+    return {
+        "start 0.3 rad off": {"q0": np.asarray(within(h + 0.3), dtype=float).tolist()},
+        "rotor inertia × 0.5": {"armature_scale": 0.5},
+        "rotor inertia × 2": {"armature_scale": 2.0},
+        "damping × 2": {"damping_scale": 2.0},
+    }
+
+
+def _heldout_robustness_cases(home: Sequence[float], within: Any = np.asarray) -> dict[str, dict[str, Any]]:
+    """The held-out cases of the start and of the model (as :func:`_robustness_cases`, other values): a start
+    0.2 rad the other way, the rotor inertia at 0.3 of the description's with half its damping, and the
+    friction doubled with a 1 kg payload."""
+    h = np.asarray(home, dtype=float)
+    return {
+        "start 0.2 rad below": {"q0": np.asarray(within(h - 0.2), dtype=float).tolist()},
+        "rotor inertia × 0.3, damping × 0.5": {"armature_scale": 0.3, "damping_scale": 0.5},
+        "friction × 2, 1 kg payload": {"friction_scale": 2.0, "payload": 1.0},
+    }
+
+
+#: the cases of the start and of the model in ``ftsmc tune``'s default robustness set (see
+#: :func:`_robustness_cases`); ``ftsmc compare`` runs them when named
+ROBUSTNESS_CASES = tuple(_robustness_cases([0.0]))
+#: ... and in its default held-out cases (see :func:`_heldout_robustness_cases`)
+HELDOUT_ROBUSTNESS_CASES = tuple(_heldout_robustness_cases([0.0]))
+
+
 def _sensing_cases() -> dict[str, dict[str, Any]]:
     """Cases of real sensors and motors (:mod:`ftsmc.sensing`), the same on every arm: 14-bit encoders
     with the velocity estimated by the fixed-time differentiator at 1 kHz (L = 100 rad/s²); motors
@@ -246,7 +280,7 @@ def scenarios(
     controllers = GAINS if controllers is None else controllers
     custom = dict(custom or {})
     cases = list(CASES + SENSING_CASES) if cases is None else list(cases)
-    known = CASES + SENSING_CASES + HELDOUT_CASES
+    known = CASES + SENSING_CASES + HELDOUT_CASES + ROBUSTNESS_CASES + HELDOUT_ROBUSTNESS_CASES
     for c in cases:
         if c not in known and c not in custom:
             raise ParameterError("cases", "name cases of " + "; ".join(known + tuple(custom)), c)
@@ -284,6 +318,8 @@ def scenarios(
             **_cases(torque_scale(robot), T, smoothing),
             **_sensing_cases(),
             **_heldout_cases(torque_scale(robot), T, home, smoothing),
+            **_robustness_cases(home, robot.within_limits),
+            **_heldout_robustness_cases(home, robot.within_limits),
             **custom,
         }
         mine = {**controllers, **(per_arm or {}).get(arm, {})}
@@ -715,6 +751,8 @@ __all__ = [
     "FLAIL_RAD",
     "GAINS",
     "HELDOUT_CASES",
+    "HELDOUT_ROBUSTNESS_CASES",
+    "ROBUSTNESS_CASES",
     "SENSING_CASES",
     "LIMIT_CODES",
     "LIMIT_LEGEND",

@@ -2,8 +2,10 @@ r"""Gains for your arm: a robust, saturation-aware gain search over a set of cas
 
 ``tune(controller, arm, out)`` looks for the parameters of one law (built-in or plug-in) that
 track well on one arm in every case of a **robustness set** (default: :data:`ftsmc.compare.CASES`,
-the benchmark's ten cases scaled to the arm's motors, with its reference, horizon and step), then
-checks them on **held-out cases** the search never saw (default: :data:`ftsmc.compare.HELDOUT_CASES`).
+the benchmark's ten cases scaled to the arm's motors, with its reference, horizon and step, and
+:data:`ftsmc.compare.ROBUSTNESS_CASES`: a start 0.3 rad off, the plant's rotor inertia halved and doubled,
+its damping doubled), then checks them on **held-out cases** the search never saw (default:
+:data:`ftsmc.compare.HELDOUT_CASES` and :data:`ftsmc.compare.HELDOUT_ROBUSTNESS_CASES`).
 
 **Objective** (minimised), of a candidate's runs over the search cases :math:`c = 1 … K`:
 
@@ -484,8 +486,10 @@ def tune(
             one of other settings is refused.
         budget: candidate gain sets (trials), each run on every search case, ≥ 1.
         seed: the sampler's seed (the same best for the same seed, budget and settings).
-        cases, heldout: the search and validation case names (defaults: :data:`ftsmc.compare.CASES`
-            and :data:`ftsmc.compare.HELDOUT_CASES`); no case may be in both.
+        cases, heldout: the search and validation case names (defaults: :data:`ftsmc.compare.CASES` with
+            :data:`ftsmc.compare.ROBUSTNESS_CASES`, the start 0.3 rad off and the plant's rotor inertia and
+            damping changed; :data:`ftsmc.compare.HELDOUT_CASES` with
+            :data:`ftsmc.compare.HELDOUT_ROBUSTNESS_CASES`); no case may be in both.
         custom_cases: cases of one's own, ``{name: scenario changes}`` (e.g. ``{"payload 5 kg":
             {"payload": 5.0}}``), which ``cases`` and ``heldout`` may name.
         reference: the reference gains (default :func:`reference_params`); the searched ones start
@@ -551,8 +555,8 @@ def tune(
             or not all(isinstance(c, str) for c in given)
         ):
             raise ParameterError(name, "be a list of case names", given)
-    cases = list(cmp.CASES if cases is None else cases)
-    heldout = list(cmp.HELDOUT_CASES if heldout is None else heldout)
+    cases = list(cmp.CASES + cmp.ROBUSTNESS_CASES if cases is None else cases)
+    heldout = list(cmp.HELDOUT_CASES + cmp.HELDOUT_ROBUSTNESS_CASES if heldout is None else heldout)
     if not cases:
         raise ParameterError("cases", "name at least one case", cases)
     both = sorted(set(cases) & set(heldout))

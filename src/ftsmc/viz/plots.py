@@ -181,4 +181,72 @@ def plot_result(result, path: str | os.PathLike | None = None, title: str | None
     return fig
 
 
-__all__ = ["joint_panels", "plot_result", "run_title", "save_figure"]
+def _plain_text(label: str) -> str:
+    """A label shown as written: matplotlib reads ``$…$`` as mathematics (a user's label is untrusted
+    input, escaped for the page it lands on)."""
+    return str(label).replace("$", r"\$")
+
+
+def plot_runs(runs: dict[str, Any], path: str | os.PathLike | None = None, title: str | None = None):
+    """Runs of one arm side by side, a column per joint: positions against the reference (dashed, once
+    where the runs share it), errors, torques against the joint's limit (the run's ``torque_limit``, else
+    its URDF effort limit; dotted) and velocities against the URDF velocity limit (dotted), each run one
+    colour, named by its label. A limit a run broke is marked on the panel (its peak, in red).
+
+    Args:
+        runs: label → :class:`~ftsmc.Result`, all with the same joints (``nv``).
+        path: where to save the figure (``.png``, ``.svg``, ``.pdf``), or None to return it.
+    """
+    items = [(_plain_text(k), r) for k, r in runs.items()]
+    first = items[0][1]
+    n = first.nv
+    names = first.meta.get("joint_names") or [f"joint {j + 1}" for j in range(n)]
+    fig, axes = plt.subplots(4, n, figsize=(max(6.0, 2.7 * n), 8.6), sharex=True, squeeze=False)
+    same_ref = all(r.qd.shape == first.qd.shape and np.allclose(r.qd, first.qd) for _, r in items)
+
+    def limit_of(r, key: str) -> np.ndarray:
+        if key == "effort" and r.meta.get("torque_limit") is not None:
+            return np.broadcast_to(np.asarray(r.meta["torque_limit"], dtype=float), (n,))
+        lim = (r.meta.get("limits") or {}).get(key) or [None] * n
+        return np.array([np.nan if v is None else v for v in lim], dtype=float)
+
+    for j in range(n):
+        col = axes[:, j]
+        for i, (label, r) in enumerate(items):
+            c = _COLORS[i % len(_COLORS)]
+            col[0].plot(r.t, r.q[:, j], color=c, lw=1.2, label=label)
+            if not same_ref:
+                col[0].plot(r.t, r.qd[:, j], color=c, ls="--", lw=0.9)
+            col[1].plot(r.t, r.e[:, j], color=c, lw=1.1)
+            col[2].plot(r.t, r.tau[:, j], color=c, lw=0.9)
+            col[3].plot(r.t, r.dq[:, j], color=c, lw=1.0)
+        if same_ref:
+            col[0].plot(first.t, first.qd[:, j], "k--", lw=1.0, label="reference q_d")
+        for row, key, signal in ((2, "effort", "tau"), (3, "velocity", "dq")):
+            lims = {float(limit_of(r, key)[j]) for _, r in items} - {float("nan")}
+            lims = {v for v in lims if np.isfinite(v) and v < 1e5}  # a placeholder (1e6) is no motor
+            for v in lims:
+                for sign in (1, -1):
+                    col[row].axhline(sign * v, color="k", ls=":", lw=0.9)
+            peak = max(float(np.max(np.abs(getattr(r, signal)[:, j]))) for _, r in items)
+            if lims and peak > min(lims) * (1 + 1e-9):
+                col[row].text(0.02, 0.95, f"peak {peak:.3g} > limit {min(lims):.3g}", color="tab:red", fontsize=7,
+                              transform=col[row].transAxes, va="top")  # fmt: skip
+            if lims:  # keep the limits in view, a spike beyond them written on the panel instead
+                top = max(max(lims), float(np.max([np.abs(getattr(r, signal)[:, j]).max() for _, r in items])))
+                col[row].set_ylim(-1.1 * min(top, 3 * max(lims)), 1.1 * min(top, 3 * max(lims)))
+        col[0].set_title(_plain_text(names[j]), fontsize=9)
+        for a in col:
+            a.grid(alpha=0.3)
+        col[-1].set_xlabel("Time [s]")
+    for row, text in enumerate(("q [rad]", "e = q − q_d [rad]", "τ [N·m] (limit dotted)", "q̇ [rad/s] (limit dotted)")):
+        axes[row, 0].set_ylabel(text)
+    axes[0, 0].legend(loc="upper left", bbox_to_anchor=(0.0, -0.0), fontsize=7)
+    fig.suptitle(_plain_text(title) if title is not None else f"{len(items)} run(s): " + run_title(first), fontsize=10)
+    fig.tight_layout()
+    if path is not None:
+        return save_figure(fig, path)
+    return fig
+
+
+__all__ = ["joint_panels", "plot_result", "plot_runs", "run_title", "save_figure"]
