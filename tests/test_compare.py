@@ -236,8 +236,10 @@ def test_the_robustness_set_holds_the_start_and_the_model():
     }
     robot = ftsmc.load_robot("panda")
     home = robot.home()
-    assert np.allclose(scns["start 0.3 rad off"].q0, robot.within_limits(home + 0.3))
-    assert np.allclose(scns["start 0.2 rad below"].q0, robot.within_limits(home - 0.2))
+    assert np.allclose(scns["start 0.3 rad above"].q0, robot.within_limits(home + 0.3))
+    assert np.allclose(scns["start 0.3 rad below"].q0, robot.within_limits(home - 0.3))
+    alternating = robot.within_limits(home + 0.2 * np.array([1, -1, 1, -1, 1, -1, 1]))
+    assert np.allclose(scns["start 0.2 rad, alternating"].q0, alternating)
     for case, scale in (("rotor inertia × 0.5", 0.5), ("rotor inertia × 2", 2.0)):
         plant, nominal = scns[case].robots()
         assert np.allclose(plant.armature, scale * robot.armature) and np.allclose(nominal.armature, robot.armature)

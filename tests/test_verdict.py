@@ -400,3 +400,40 @@ def test_a_ripple_below_a_thousandth_of_the_motor_is_not_chattering():
     # the same ripple on a motor 1000 times smaller than 1/CHATTER_FLOOR of it is chattering again
     small = dataclasses.replace(run, meta={**run.meta, "torque_limit": [0.5e-3 / CHATTER_FLOOR]})
     assert [w for w in run_warnings(small) if w["kind"] == "chattering"]
+
+
+def test_one_runs_remedies_agree_and_never_offer_what_it_uses():
+    """Issue 36: one run's not_settled said to raise adaptation_rate 10× while its adaptive_runaway said to lower
+    it, and suggested adaptation = "torque", which the run already used. With the torque at its limit the
+    unsettled joints are told the motors are the cause; the runaway names only the variants not in use."""
+    scn = ftsmc.Scenario(
+        robot="panda", T=1.0, dt=1e-3, torque_limit=5.0, params={"adaptation_rate": 100.0, "adaptation": "torque"}
+    )
+    res = scn.run()
+    kinds = {w["kind"] for w in res.warnings}
+    assert {"not_settled", "adaptive_runaway", "torque_saturated"} <= kinds
+    for w in res.warnings:
+        if w["kind"] == "not_settled":
+            assert "raise adaptation_rate" not in w["message"]
+            assert (
+                "the torque sat at its limit" in w["message"] and "a faster adaptation would not help" in w["message"]
+            )
+        if w["kind"] == "adaptive_runaway":
+            assert "lower adaptation_rate" in w["message"] and 'adaptation = "torque"' not in w["message"]
+            assert 'velocity_term = "off"' in w["message"]
+    assert ftsmc.verdict.run_warnings(res) == res.warnings  # a saved run is judged the same way
+    paper = ftsmc.Scenario(robot="panda", T=1.0, dt=1e-3, torque_limit=5.0, params={"adaptation_rate": 100.0}).run()
+    (w, *_) = [w for w in paper.warnings if w["kind"] == "adaptive_runaway"]
+    assert 'adaptation = "torque", a per-joint bound' in w["message"]  # not in use: offered
+    # an unclipped run that does not settle keeps the adaptation hint; with q̇ estimated the estimate is named
+    slow = ftsmc.Scenario(
+        robot="two_link",
+        T=0.2,
+        dt=1e-3,
+        control_period=1e-3,
+        sensing={"velocity": "difference", "cutoff": 50.0},
+        params={"adaptation_rate": 1.0},
+    ).run()
+    (w, *_) = [w for w in slow.warnings if w["kind"] == "not_settled"]
+    assert "raise adaptation_rate (now 1" in w["message"]
+    assert "q̇ was estimated (difference), its RMS error up to" in w["message"] and "rad/s (joint" in w["message"]

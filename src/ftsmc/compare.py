@@ -202,12 +202,14 @@ HELDOUT_CASES = tuple(_heldout_cases([1.0], 3.0, [0.0]))
 def _robustness_cases(home: Sequence[float], within: Any = np.asarray) -> dict[str, dict[str, Any]]:
     """Cases of the start and of the model (issue 36): ``ftsmc tune``'s default robustness set holds them
     beside :data:`CASES`, so that gains are never tuned for one start and one exact plant. A start 0.3 rad
-    off the reference on every joint (at rest, ``within(q)`` keeping it inside the joint limits), and the
+    above and one 0.3 rad below the reference on every joint (at rest, ``within(q)`` keeping it inside the
+    joint limits; gravity makes the two directions differ), and the
     plant's rotor inertia halved and doubled and its damping doubled — the plant's alone: the law's nominal
     model keeps the description's (an arm without rotor inertia or damping runs them as the nominal case)."""
     h = np.asarray(home, dtype=float)
     return {
-        "start 0.3 rad off": {"q0": np.asarray(within(h + 0.3), dtype=float).tolist()},
+        "start 0.3 rad above": {"q0": np.asarray(within(h + 0.3), dtype=float).tolist()},
+        "start 0.3 rad below": {"q0": np.asarray(within(h - 0.3), dtype=float).tolist()},
         "rotor inertia × 0.5": {"armature_scale": 0.5},
         "rotor inertia × 2": {"armature_scale": 2.0},
         "damping × 2": {"damping_scale": 2.0},
@@ -216,11 +218,12 @@ def _robustness_cases(home: Sequence[float], within: Any = np.asarray) -> dict[s
 
 def _heldout_robustness_cases(home: Sequence[float], within: Any = np.asarray) -> dict[str, dict[str, Any]]:
     """The held-out cases of the start and of the model (as :func:`_robustness_cases`, other values): a start
-    0.2 rad the other way, the rotor inertia at 0.3 of the description's with half its damping, and the
-    friction doubled with a 1 kg payload."""
+    0.2 rad off with the sign alternating from joint to joint, the rotor inertia at 0.3 of the description's
+    with half its damping, and the friction doubled with a 1 kg payload."""
     h = np.asarray(home, dtype=float)
+    signs = np.where(np.arange(h.size) % 2 == 0, 1.0, -1.0)
     return {
-        "start 0.2 rad below": {"q0": np.asarray(within(h - 0.2), dtype=float).tolist()},
+        "start 0.2 rad, alternating": {"q0": np.asarray(within(h + 0.2 * signs), dtype=float).tolist()},
         "rotor inertia × 0.3, damping × 0.5": {"armature_scale": 0.3, "damping_scale": 0.5},
         "friction × 2, 1 kg payload": {"friction_scale": 2.0, "payload": 1.0},
     }

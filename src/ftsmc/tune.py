@@ -3,7 +3,7 @@ r"""Gains for your arm: a robust, saturation-aware gain search over a set of cas
 ``tune(controller, arm, out)`` looks for the parameters of one law (built-in or plug-in) that
 track well on one arm in every case of a **robustness set** (default: :data:`ftsmc.compare.CASES`,
 the benchmark's ten cases scaled to the arm's motors, with its reference, horizon and step, and
-:data:`ftsmc.compare.ROBUSTNESS_CASES`: a start 0.3 rad off, the plant's rotor inertia halved and doubled,
+:data:`ftsmc.compare.ROBUSTNESS_CASES`: a start 0.3 rad above and below, the plant's rotor inertia halved and doubled,
 its damping doubled), then checks them on **held-out cases** the search never saw (default:
 :data:`ftsmc.compare.HELDOUT_CASES` and :data:`ftsmc.compare.HELDOUT_ROBUSTNESS_CASES`).
 
@@ -487,7 +487,7 @@ def tune(
         budget: candidate gain sets (trials), each run on every search case, ≥ 1.
         seed: the sampler's seed (the same best for the same seed, budget and settings).
         cases, heldout: the search and validation case names (defaults: :data:`ftsmc.compare.CASES` with
-            :data:`ftsmc.compare.ROBUSTNESS_CASES`, the start 0.3 rad off and the plant's rotor inertia and
+            :data:`ftsmc.compare.ROBUSTNESS_CASES`, the start 0.3 rad above and below and the plant's rotor inertia and
             damping changed; :data:`ftsmc.compare.HELDOUT_CASES` with
             :data:`ftsmc.compare.HELDOUT_ROBUSTNESS_CASES`); no case may be in both.
         custom_cases: cases of one's own, ``{name: scenario changes}`` (e.g. ``{"payload 5 kg":

@@ -155,8 +155,45 @@ def batch_warnings(results, error_tol: float = DEFAULT_ERROR_TOL) -> list[list[d
             groups.append([i])
     for g in groups:
         for i, w in zip(g, _warnings([results[i] for i in g], error_tol)):
-            out[i] = w
+            out[i] = _reconcile(results[i], w)
     return out
+
+
+def _reconcile(result, warned: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One run's remedies made to agree (issue 36: ``not_settled`` said to raise ``adaptation_rate`` 10×
+    while ``adaptive_runaway`` said to lower it). Where the torque sat at its limit (``torque_saturated``
+    for :data:`RUNAWAY_CLIPPED` of the run or more) or an adaptive gain ran away, a joint that did not
+    settle is told the motors' limit is the cause, not a slow adaptation; where q̇ was estimated, the
+    estimate's error is named beside it."""
+    clipped = any(
+        w["kind"] == "adaptive_runaway" or (w["kind"] == "torque_saturated" and w["share"] >= RUNAWAY_CLIPPED)
+        for w in warned
+    )
+    estimate = ""
+    if result.dq_est is not None:
+        err = np.sqrt(np.mean((np.asarray(result.dq_est) - np.asarray(result.dq)) ** 2, axis=0))
+        j = int(np.argmax(err))
+        estimate = (
+            f"; q̇ was estimated ({(result.meta.get('sensing') or {}).get('velocity', 'estimated')}), its RMS error "
+            f"up to {err[j]:.3g} rad/s ({_names(result)[j]}): the law acts on that error (a finer encoder, "
+            "another estimator or its parameters, --sensing)"
+        )
+    if not clipped and not estimate:
+        return warned
+    for w in warned:
+        if w["kind"] != "not_settled":
+            continue
+        base = w["message"].split("; ", 1)[0]
+        if clipped:
+            base += (
+                "; the torque sat at its limit (torque_saturated, adaptive_runaway): the motors do not give "
+                "what the motion asks, and a faster adaptation would not help: a gentler reference or start, "
+                "or gains tuned within the limits (ftsmc tune)"
+            )
+        else:
+            base += _rate_hint(result.meta)
+        w["message"] = base + estimate
+    return warned
 
 
 #: what runs judged together share (their first run's are used for all)
@@ -354,11 +391,30 @@ def _runaway(results, TAU: np.ndarray, lim: np.ndarray, out: list[list[dict[str,
                         "message": f"{names[i]} ran away while the torque was clipped: {start:.3g} → "
                         f"{end:.3g} ({100 * share:.3g} % of the run at the torque limit); lower "
                         "adaptation_rate or the gains (ftsmc tune finds gains within the motors' "
-                        "limits), or bound the adaptive law (the ANFNFSMC's variants: "
-                        'adaptation = "torque", a per-joint bound in N·m capped at each motor; '
-                        'velocity_term = "off"; bound_cap; docs/method.md)',
+                        "limits)" + _bounding_hint(r.meta),
                     }
                 )
+
+
+def _bounding_hint(meta: dict[str, Any]) -> str:
+    """The ANFNFSMC's variants that bound its adaptive law, less those the run already uses."""
+    ctrl = meta.get("controller") if isinstance(meta.get("controller"), dict) else {}
+    params = ctrl.get("params") if isinstance(ctrl.get("params"), dict) else {}  # type: ignore[union-attr]
+    if ctrl.get("kind") != "anfnfsmc":  # type: ignore[union-attr]
+        return ""
+    get = params.get  # type: ignore[union-attr]
+    left = [
+        text
+        for used, text in (
+            (get("adaptation") == "torque", 'adaptation = "torque", a per-joint bound in N·m capped at each motor'),
+            (get("velocity_term") == "off", 'velocity_term = "off"'),
+            (bool(get("bound_cap")), "bound_cap"),
+        )
+        if not used
+    ]
+    if not left:
+        return ""
+    return f", or bound the adaptive law (the ANFNFSMC's variants: {'; '.join(left)}; docs/method.md)"
 
 
 def _stiff_friction(results, names: list[str], out: list[list[dict[str, Any]]]) -> None:
