@@ -227,3 +227,26 @@ def test_a_comparisons_legend_names_each_run_once():
     assert mc._label(run("anfnfsmc", "paper 5.4")) == "anfnfsmc: paper 5.4"
     assert mc._label(run("anfnfsmc", "anfnfsmc on ur5", "torque")) == "anfnfsmc (torque): anfnfsmc on ur5"
     assert mc._label(run("computed_torque", "")) == "computed_torque"
+
+
+def test_a_replay_draws_the_reference_as_a_ghost_arm(tmp_path):
+    """Issue 36: replays draw the reference as a ghost arm (an option): one more arm, translucent and tinted,
+    animated along q_d(t) and named in the legend; from the command line --ghost-reference."""
+    nominal = ftsmc.load_robot("ur5")
+    ref = ftsmc.Quintic(start=nominal.neutral(), goal=[0.5, -1.0, 1.0, -0.5, 0.5, 0.2], duration=1.0)
+    law = ftsmc.ComputedTorque(nominal, kp=4.0, kd=4.0)
+    r = ftsmc.simulate(nominal, law, ref, nominal.neutral() + 0.2, T=1.0, dt=2e-3)
+    runs, labels = mc.with_reference([r])
+    assert labels == [mc._label(r), mc.REFERENCE_LABEL] and np.array_equal(runs[1].q, r.qd)
+    assert not np.allclose(runs[1].q, r.q)  # a soft law from a start off: the ghost is elsewhere
+    window, _, _, legend = mc.build_scene(runs, fps=10, labels=labels)
+    assert [i["label"] for i in legend] == labels and legend[1]["opaque"] is False
+    assert legend[1]["path"] == ["meshcat", "ftsmc_run2"]
+    html = mc.recording_html(runs, fps=10, labels=labels)
+    assert "reference q_d (translucent)" in html
+    r.save(tmp_path / "run.npz")
+    from ftsmc.cli import main
+
+    assert main(["replay", str(tmp_path / "run.npz"), "--html", str(tmp_path / "g.html"), "--ghost-reference"]) == 0
+    assert "reference q_d (translucent)" in (tmp_path / "g.html").read_text()
+    assert main(["replay", str(tmp_path / "run.npz"), "--live", "--ghost-reference"]) == 2

@@ -297,6 +297,11 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--live", action="store_true", help="serve a live viewer on 127.0.0.1 until Ctrl-C")
     pr.add_argument("--fps", type=_positive_float("--fps"), default=30.0, help="frames per second (default 30)")
     pr.add_argument(
+        "--ghost-reference",
+        action="store_true",
+        help="also draw the first run's reference q_d(t) as a ghost arm (translucent, in the legend)",
+    )
+    pr.add_argument(
         "--at", type=float, default=0.0, metavar="SECONDS", help="with --still: the instant shown (default 0)"
     )
     pr.add_argument("--size", default="800x600", metavar="WxH", help="video / still size in pixels (default 800x600)")
@@ -955,6 +960,10 @@ def _cmd_replay(args) -> int:
         raise FtsmcError("--size, --speed and --antialias apply to --video and --still")
     if args.live and len(results) > 1:
         raise FtsmcError("--live shows one run; for several, write --html or --video")
+    if args.ghost_reference:
+        if args.live:
+            raise FtsmcError("--ghost-reference applies to --html, --video and --still")
+        results, args.label = mc.with_reference(results, args.label)
     runs = results if len(results) > 1 else results[0]
     if args.html:
         path = mc.record(
@@ -1418,6 +1427,13 @@ def _cmd_tune(args) -> int:
             f"on {os.cpu_count()} cores):\n\n" + report(res, title=False),
         )
         print(f"updated {args.readme}")
+    held = res.heldout_verdict
+    if held is not None and not held.feasible:  # the validation's finding, said on screen as in report.md
+        print(
+            "ftsmc: warning: the best gains break a constraint on held-out cases (never seen by the search): "
+            + "; ".join(held.violations[:4]),
+            file=sys.stderr,
+        )
     if not res.verdict.feasible:
         print(
             "ftsmc: warning: the best gains break a constraint on the search cases at the validation step; "

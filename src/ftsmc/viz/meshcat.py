@@ -459,6 +459,24 @@ def recording_html(
     )
 
 
+#: the legend's name of the reference drawn as a ghost arm (:func:`with_reference`)
+REFERENCE_LABEL = "reference q_d"
+
+
+def with_reference(results: list, labels: list[str] | None = None) -> tuple[list, list[str]]:
+    """``(runs, labels)`` with the first run's reference ``q_d(t)`` added as one more run, drawn as a ghost
+    arm (translucent and tinted, as the second and later runs of a comparison are), named
+    :data:`REFERENCE_LABEL` in the legend: where the arm should be beside where it is."""
+    import dataclasses
+
+    if not results:
+        raise ParameterError("result", "be a run or a non-empty list of runs", results)
+    first = results[0]
+    ghost = dataclasses.replace(first, q=np.array(first.qd, copy=True), dq=np.array(first.dqd, copy=True))
+    names = list(labels) if labels is not None else [_label(r) for r in results]
+    return [*results, ghost], [*names, REFERENCE_LABEL]
+
+
 def _as_results(result) -> list:
     from ..results import Result
 
@@ -475,9 +493,13 @@ def record(
     camera: Any = None,
     labels: list[str] | None = None,
     span: tuple[float, float] | None = None,
+    reference: bool = False,
 ) -> Path:
-    """Write :func:`recording_html` to ``path`` atomically. Needs no server and opens no port."""
+    """Write :func:`recording_html` to ``path`` atomically. Needs no server and opens no port.
+    ``reference``: draw the first run's reference as a ghost arm (:func:`with_reference`)."""
     results = _as_results(result)
+    if reference:
+        results, labels = with_reference(results, labels)
     return atomic_write_text(
         path, recording_html(results if len(results) > 1 else results[0], robot, fps, title, camera, labels, span)
     )
@@ -498,6 +520,7 @@ class Replay:
         labels: the legend's names of the runs (default: each run's controller).
         span: ``(start, end)`` [s]: record that part of the runs only (a long run's frames are capped
             at :data:`MAX_FRAMES`); the view still frames the whole motion.
+        reference: also draw the first run's reference ``q_d(t)`` as a ghost arm (:func:`with_reference`).
     """
 
     def __init__(
@@ -509,8 +532,11 @@ class Replay:
         camera: Any = None,
         labels: list[str] | None = None,
         span: tuple[float, float] | None = None,
+        reference: bool = False,
     ) -> None:
         self.results = _as_results(result)
+        if reference:
+            self.results, labels = with_reference(self.results, labels)
         self.fps = fps
         self.html = recording_html(
             self.results if len(self.results) > 1 else self.results[0],
@@ -752,4 +778,6 @@ __all__ = [
     "still_span",
     "swept_volume",
     "video",
+    "with_reference",
+    "REFERENCE_LABEL",
 ]
