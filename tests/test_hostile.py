@@ -1041,3 +1041,35 @@ def test_a_write_that_cannot_start_names_the_users_file_not_the_temporary(target
             tmp.write_text("{}")
     assert info.value.filename == target, info.value
     assert ".tmp" not in str(info.value)
+
+
+@pytest.mark.parametrize("masses", ["[inf, 1.0]", "[1e308, 1e308]", "[true, true]"])
+def test_an_arm_files_impossible_nominal_masses_are_named(tmp_path, masses):
+    """Issue 38, 11 and 17: nominal_masses = [inf, 1.0] or [1e308, 1e308] crashed in Pinocchio ("The 3d inertia
+    should be symmetric"); [true, true] was taken as 1 kg."""
+    (tmp_path / "a.toml").write_text(f'urdf = "two_link"\nnominal_masses = {masses}\n')
+    with pytest.raises(
+        ftsmc.RobotLoadError, match=r"a.toml: nominal_masses must be per-body masses \[kg\] in \(0, 1e6\]"
+    ):
+        ftsmc.load_robot(tmp_path / "a.toml", nominal=True)
+
+
+@pytest.mark.parametrize(
+    "kw, message",
+    [
+        (dict(fixed={"alpha1": "abc"}), r"^fixed.alpha1 must be a value anfnfsmc takes \(alpha1 must be a real number"),
+        (dict(reference={"nope": 1}), r"^reference must name parameters of anfnfsmc \(alpha1, "),
+        (
+            dict(space={"alpha1": (1.0, 2.0)}, fixed={"alpha1": 3.0}),
+            r"^space must not name a parameter that fixed holds",
+        ),
+        (dict(cases="nominal"), r"^cases must be a list of case names; got 'nominal'"),
+        (dict(T=float("nan")), r"^T must be a horizon > 0 \[s\]; got nan"),
+    ],
+)
+def test_a_tunes_settings_name_the_value_at_fault(tmp_path, kw, message):
+    """Issue 38, 14: --fix alpha1=abc blamed the name, reference={'nope': 1} named nothing, --space and --fix of
+    one parameter dropped the space, cases='nominal' iterated characters, T = nan blamed dt."""
+    with pytest.raises(ftsmc.ParameterError, match=message):
+        ftsmc.tune("anfnfsmc", "two_link", tmp_path / "t", budget=1, progress=False, **kw)
+    assert not (tmp_path / "t").exists()

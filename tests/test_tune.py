@@ -675,3 +675,24 @@ def test_a_stale_journal_lock_is_cleared_and_a_live_tune_is_not_joined(tmp_path,
         fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
         with pytest.raises(ftsmc.FtsmcError, match=r"another ftsmc tune is running in out/kil"):
             tn.tune("anfnfsmc", "two_link", "out/kil", budget=3, **TINY)
+
+
+def test_tuned_gains_hold_every_limit_from_other_starts_and_plants():
+    """Issue 36, done when: a tuned best.toml run with the plant's rotor inertia ×0.5 and ×2, and from a start
+    0.3 rad off, stays within every limit. tests/data/tuned/panda_anfnfsmc.toml is `ftsmc tune --arm panda
+    --controller anfnfsmc --budget 300` (seed 0, 2026-12-22): each of these runs, at compare's step, keeps the
+    Panda's effort, velocity and position limits over the whole run and tracks."""
+    from pathlib import Path
+
+    kind, params = load_params_file(Path(__file__).parent / "data" / "tuned" / "panda_anfnfsmc.toml")
+    cases = ["rotor inertia × 0.5", "rotor inertia × 2", "start 0.3 rad above", "start 0.3 rad below"]
+    scns = cmp.scenarios(["panda"], cases, {"tuned": (kind, params)}, T=3.0, dt=5e-4)
+    for s in scns:
+        res = s.run()
+        broken = [w["message"] for w in res.warnings if w["kind"] in cmp.LIMIT_WARNINGS]
+        assert not broken, (s.name, broken)
+        late = res.e[res.t >= 1.5]
+        assert np.sqrt(np.mean(late**2)) < 5e-3, s.name
+        lim = res.meta["limits"]
+        assert np.max(np.abs(res.dq) / np.array(lim["velocity"])) < 1.0
+        assert np.max(np.abs(res.tau) / np.array(lim["effort"])) < 1.0
