@@ -1446,7 +1446,7 @@ def _cmd_tune(args) -> int:
 
 def _tune_missing(args, root: Path, arms, controllers, T: float, dt: float) -> None:
     """``compare --tuned``: tune every (arm, law) that has no finished tune under ``root``, with one
-    budget and protocol (the search cases are compare's ten at the comparison's T and dt)."""
+    budget and protocol (the tune's default robustness and held-out sets at the comparison's T and dt)."""
     from . import compare as cmp
     from .tune import tune
 
