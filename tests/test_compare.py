@@ -196,7 +196,7 @@ def test_a_cells_mark_names_the_limit_and_the_joint():
     joints = ["joint_1", "joint_2", "joint_7"]
     warned = "chattering:joint_1; torque_saturated:joint_2; velocity_limit:joint_7; not_settled:joint_1"
     assert cmp.limit_marks(warned, joints) == "!e2,v3"
-    assert cmp.limit_marks("position_limit:j; adaptive_runaway:joint_1", joints) == "!q" + "j,a1"
+    assert cmp.limit_marks("position_limit:j; adaptive_runaway:a0_hat; adaptive_runaway:a1_hat_2", joints) == "!qj,a"
     assert cmp.limit_marks("chattering:joint_1; not_settled:joint_2", joints) == ""
     row = {"status": "ok", "rms_error_late_rad": 1.234e-4, "saturated_share": 0.0, "warnings": warned}
     assert cmp.cell(row, joints) == "1.23e-04 !e2,v3 ~"

@@ -696,3 +696,24 @@ def test_tuned_gains_hold_every_limit_from_other_starts_and_plants():
         lim = res.meta["limits"]
         assert np.max(np.abs(res.dq) / np.array(lim["velocity"])) < 1.0
         assert np.max(np.abs(res.tau) / np.array(lim["effort"])) < 1.0
+
+
+def test_a_tune_with_no_feasible_candidate_says_so_and_what_binds(tmp_path, capsys):
+    """Issue 36, done when: a tune on an arm whose limits no candidate keeps (the Gen3's velocity limits) says
+    plainly that no candidate did and which limit binds."""
+    lines = [
+        "nominal: joint_7 beyond the velocity limit (2.06× it; last at t = 0.003 s)",
+        "paper's d(t): joint_7 beyond the velocity limit (7.8× it; last at t = 0.2 s)",
+        "paper's d(t): joint_2 at or beyond the effort limit (|τ|/limit = 1; last at t = 0.1 s)",
+        "noise: chatters, torque variation 5 N·m/s > 3 × the starting gains' 1",
+    ]
+    assert tn.binding(lines) == "velocity limit (2 cases), effort limit (1 case), chattering (1 case)"
+    cases = tmp_path / "cases.toml"
+    cases.write_text("[cases.weak]\ntorque_limit = 0.01\n")  # far below what the arm needs: every run clips
+    args = ["tune", "--arm", "two_link", "--controller", "anfnfsmc", "--budget", "3", "--T", "0.4", "--dt", "2e-3",
+            "--validate-dt", "2e-3", "--cases-file", str(cases), "--heldout", "none", "--out", str(tmp_path / "t"),
+            "--no-progress"]  # fmt: skip
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert "ftsmc: warning: none of the 3 candidates kept every constraint on the search cases; binding: effort " in err
+    assert "binding: effort limit (1 case); best.toml holds the closest anyway: weak: " in err

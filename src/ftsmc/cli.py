@@ -1435,9 +1435,16 @@ def _cmd_tune(args) -> int:
             file=sys.stderr,
         )
     if not res.verdict.feasible:
+        from .tune import binding
+
+        what = (
+            f"none of the {res.trials} candidates kept every constraint on the search cases"
+            if res.feasible_trials == 0
+            else "the best gains break a constraint on the search cases at the validation step"
+        )
         print(
-            "ftsmc: warning: the best gains break a constraint on the search cases at the validation step; "
-            "best.toml holds them anyway: " + "; ".join(res.verdict.violations[:4]),
+            f"ftsmc: warning: {what}; binding: {binding(res.verdict.violations)}; best.toml holds the closest "
+            "anyway: " + "; ".join(res.verdict.violations[:4]),
             file=sys.stderr,
         )
         return 1

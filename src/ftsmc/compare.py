@@ -512,7 +512,9 @@ def limit_marks(warned: str, joints: Sequence[str] | None = None) -> str:
     marks = []
     for w in str(warned or "").split("; "):
         kind, _, joint = w.partition(":")
-        if kind in LIMIT_CODES:
+        if kind == "adaptive_runaway":  # its "joint" is the state that ran away: the letter alone
+            marks.append("a")
+        elif kind in LIMIT_CODES:
             marks.append(LIMIT_CODES[kind] + index.get(joint, joint))
     return "!" + ",".join(dict.fromkeys(sorted(marks, key=lambda m: ("evqa".index(m[0]), m)))) if marks else ""
 
@@ -520,8 +522,8 @@ def limit_marks(warned: str, joints: Sequence[str] | None = None) -> str:
 #: the legend of :func:`limit_marks`
 LIMIT_LEGEND = (
     "`!`: a limit was reached or broken, its letter and joint number after it: `e` the torque at or beyond the "
-    "effort limit, `v` the velocity limit, `q` the position range, `a` an adaptive gain ran away (e.g. `!v7`: "
-    "joint 7 beyond its velocity limit)"
+    "effort limit, `v` the velocity limit, `q` the position range (each with the joint's number), `a` an adaptive "
+    "gain ran away (e.g. `!v7`: joint 7 beyond its velocity limit)"
 )
 
 

@@ -444,6 +444,8 @@ class TuneResult:
     #: no search case estimated q̇; ``"estimated"``: every one; ``"mixed"``), ``estimating_cases`` of
     #: ``cases``, and the ``estimator`` where one was used
     tuned_for: dict[str, Any] = dataclasses.field(default_factory=dict)
+    #: how many of the search's candidates were feasible on the search cases (at the search's ``dt``)
+    feasible_trials: int = 0
 
 
 def tune(
@@ -824,6 +826,7 @@ def tune(
         )
         finished = sorted((t for t in study.get_trials(deepcopy=False) if t.state == complete), key=lambda t: t.number)
         judged = evaluate([dict(t.params) for t in finished])  # every run is in the log: nothing runs again
+        result.feasible_trials = sum(1 for v, _ in judged if v.feasible)
         _write_outputs(result, finished, [v for v, _ in judged], dims)
         return result
     finally:
@@ -1151,6 +1154,30 @@ def report(result: TuneResult, title: bool = True) -> str:
         lines.append(f"| sensing.{k} | the cases' | {v:.6g} |")
     lines += ["", report_table(result)]
     return "\n".join(lines)
+
+
+#: what each kind of violation says, for :func:`binding` (a phrase of the judge's lines → its name)
+_BINDING = (
+    ("beyond the velocity limit", "velocity limit"),
+    ("at or beyond the effort limit", "effort limit"),
+    ("left the position range", "position range"),
+    (": flails", "flailing"),
+    (": failed", "failed runs"),
+    (": chatters", "chattering"),
+    ("does not resolve", "unresolved step"),
+)
+
+
+def binding(violations: Sequence[str]) -> str:
+    """What binds, from a verdict's violation lines: each constraint broken and in how many cases, the most
+    broken first (e.g. ``"velocity limit (9 cases), effort limit (4 cases)"``)."""
+    cases: dict[str, set[str]] = {}
+    for line in violations:
+        for phrase, name in _BINDING:
+            if phrase in line:
+                cases.setdefault(name, set()).add(line.split(": ", 1)[0])
+    ranked = sorted(cases.items(), key=lambda kv: -len(kv[1]))
+    return ", ".join(f"{name} ({len(c)} case{'s' if len(c) != 1 else ''})" for name, c in ranked)
 
 
 def _ordinal(k: int) -> str:
