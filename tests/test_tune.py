@@ -717,3 +717,24 @@ def test_a_tune_with_no_feasible_candidate_says_so_and_what_binds(tmp_path, caps
     err = capsys.readouterr().err
     assert "ftsmc: warning: none of the 3 candidates kept every constraint on the search cases; binding: effort " in err
     assert "binding: effort limit (1 case); best.toml holds the closest anyway: weak: " in err
+
+
+def test_the_report_says_how_sensitive_the_gains_are_to_the_model(tmp_path):
+    """Issue 36: a law tuned where the plant's rotor inertia is unknown should say how sensitive it is: report.md
+    holds a table of the cases whose plant is not the law's model, each against the nominal case."""
+    r = tn.tune(
+        "anfnfsmc",
+        "two_link",
+        tmp_path / "t",
+        budget=2,
+        startup=1,
+        **{**TINY, "cases": ["nominal", "mass +15 %, 1 kg payload"], "heldout": ["friction × 2, 1 kg payload"]},
+    )
+    assert r.model_cases == ["mass +15 %, 1 kg payload", "friction × 2, 1 kg payload"]
+    text = (tmp_path / "t" / "report.md").read_text()
+    assert "Sensitivity to the model" in text
+    rows = dict(zip(r.cases + r.heldout, r.rows["best"]))
+    heavy = rows["mass +15 %, 1 kg payload"]["rms_error_late"]
+    ratio = heavy / rows["nominal"]["rms_error_late"]
+    assert f"| mass +15 %, 1 kg payload | search | {heavy:.3g} | {ratio:.3g} |" in text
+    assert "| friction × 2, 1 kg payload | held out |" in text

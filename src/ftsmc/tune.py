@@ -152,6 +152,17 @@ def tuned_for(scenarios: Sequence[Scenario]) -> dict[str, Any]:
     return out
 
 
+def _changes_the_model(s: Scenario) -> bool:
+    """Whether a case's plant differs from the description the law's model is: its masses, payload, rotor
+    inertia, damping or friction."""
+    return (
+        s.mass_scale != 1.0
+        or s.payload != 0.0
+        or s.armature is not None
+        or any(getattr(s, k) != 1.0 for k in ("armature_scale", "damping_scale", "friction_scale"))
+    )
+
+
 def estimator_of(scenarios: Sequence[Scenario]) -> str | None:
     """The velocity estimator the cases use (``sensing.velocity``), ``None`` if none does; cases of two
     estimators are refused (their parameters differ)."""
@@ -446,6 +457,9 @@ class TuneResult:
     tuned_for: dict[str, Any] = dataclasses.field(default_factory=dict)
     #: how many of the search's candidates were feasible on the search cases (at the search's ``dt``)
     feasible_trials: int = 0
+    #: the cases (search and held out) whose plant differs from the law's model: mass, payload, rotor
+    #: inertia, damping, friction of the description (``report.md``'s sensitivity table)
+    model_cases: list[str] = dataclasses.field(default_factory=list)
 
 
 def tune(
@@ -823,6 +837,7 @@ def tune(
             search_rank=pick + 1,
             finalists=len(finalists),
             tuned_for=tuned_for(search_base),
+            model_cases=[s.name.split(" | ")[1] for s in val_base if _changes_the_model(s)],
         )
         finished = sorted((t for t in study.get_trials(deepcopy=False) if t.state == complete), key=lambda t: t.number)
         judged = evaluate([dict(t.params) for t in finished])  # every run is in the log: nothing runs again
@@ -1152,8 +1167,43 @@ def report(result: TuneResult, title: bool = True) -> str:
         lines.append(f"| {k} | {refp.get(k)} | {v:.6g} |" if isinstance(v, float) else f"| {k} | {refp.get(k)} | {v} |")
     for k, v in result.sensing.items():
         lines.append(f"| sensing.{k} | the cases' | {v:.6g} |")
-    lines += ["", report_table(result)]
+    lines += ["", report_table(result), *model_table(result)]
     return "\n".join(lines)
+
+
+def model_table(result: TuneResult) -> list[str]:
+    """``report.md``'s sensitivity to the model: the tuned gains on each case whose plant is not the law's model
+    (rotor inertia, damping, friction, masses, payload), their late RMS error against the nominal case's and
+    their whole-run limit figures; empty without such cases."""
+    names = result.cases + result.heldout
+    rows = dict(zip(names, result.rows["best"]))
+    mine = [c for c in result.model_cases if c in rows]
+    if not mine:
+        return []
+    nominal = rows.get("nominal", {}).get("rms_error_late") if rows.get("nominal", {}).get("status") == "ok" else None
+
+    def f(r, k, fmt):
+        v = r.get(k) if r.get("status") == "ok" else None
+        return "×" if v is None else format(v, fmt)
+
+    out = [
+        "Sensitivity to the model: the tuned gains where the plant is not the law's model (the law keeps the "
+        "description's), late RMS error against the nominal case's"
+        + ("" if nominal else " (no nominal case ran)")
+        + ", and the whole run's largest |τ|/limit and |q̇|/limit.",
+        "",
+        "| case | set | tuned RMS | × nominal | |τ|/limit | |q̇|/limit |",
+        "|---|---|---|---|---|---|",
+    ]
+    for c in mine:
+        r = rows[c]
+        rms = r.get("rms_error_late") if r.get("status") == "ok" else None
+        ratio = "×" if rms is None or not nominal else f"{rms / nominal:.3g}"
+        out.append(
+            f"| {c} | {'search' if c in result.cases else 'held out'} | {f(r, 'rms_error_late', '.3g')} | {ratio} | "
+            f"{f(r, 'effort_ratio', '.3f')} | {f(r, 'velocity_ratio', '.3f')} |"
+        )
+    return [*out, ""]
 
 
 #: what each kind of violation says, for :func:`binding` (a phrase of the judge's lines → its name)
