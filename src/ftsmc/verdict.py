@@ -192,7 +192,7 @@ def _reconcile(result, warned: list[dict[str, Any]]) -> list[dict[str, Any]]:
             )
         else:
             base += _rate_hint(result.meta)
-        w["message"] = base + estimate
+        w["message"] = base + _plant_hint(result.meta) + estimate
     return warned
 
 
