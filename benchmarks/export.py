@@ -9,7 +9,9 @@ the nominal mass matrix), rounds alternate between
 
 and prints p50 / p99 / p99.9 / max per call in µs (medians over the rounds) and the ratios exported/step
 (the issue's goal: p50 ≤ 0.8, p99.9 ≤ 0.5). These machines are shared and not real-time: the tail figures
-measure this machine under its load, not a deadline.
+measure this machine under its load, not a deadline. A third contender, in the same rounds, is the
+machine's own floor: a C loop timing a fixed busy wait of about the exported step's median (no law, no
+memory traffic), whose tail is what the machine's interrupts and scheduling add to any call of that length.
 
     python benchmarks/export.py [--rounds 3] [--calls 100000]
 """
@@ -48,6 +50,42 @@ def python_step(ctrl: ftsmc.Controller, calls: int) -> dict[str, float]:
     return {name: float(lat[int((calls - 1) * p)]) / 1e3 for name, p in PCTS}
 
 
+FLOOR_C = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+static double now(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return t.tv_sec * 1e9 + t.tv_nsec;
+}
+static int cmp(const void *a, const void *b) {
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+int main(int argc, char **argv) {
+    int n = atoi(argv[1]), spin = atoi(argv[2]);
+    double *lat = malloc(n * sizeof(double));
+    volatile double s = 0;
+    for (int k = 0; k < n; k++) {
+        double t0 = now();
+        for (int i = 0; i < spin; i++) s += i * 1e-9;
+        lat[k] = (now() - t0) / 1e3;
+    }
+    qsort(lat, n, sizeof(double), cmp);
+    printf("{\"p50\": %g, \"p99\": %g, \"p999\": %g, \"max\": %g}\n", lat[(n - 1) / 2],
+           lat[(int)((n - 1) * 0.99)], lat[(int)((n - 1) * 0.999)], lat[n - 1]);
+    return 0;
+}
+"""
+
+
+def floor_step(exe: Path, calls: int, spin: int) -> dict[str, float]:
+    return json.loads(
+        subprocess.run([str(exe), str(calls), str(spin)], capture_output=True, text=True, check=True).stdout
+    )
+
+
 def c_step(exe: Path, model: Path, calls: int) -> dict[str, float]:
     out = subprocess.run([str(exe), str(model), str(calls)], capture_output=True, text=True, check=True).stdout
     return json.loads(out)["latency_us"]
@@ -61,6 +99,9 @@ def main() -> None:
     nominal = ftsmc.load_robot("panda", nominal=True)
     print("law (Panda)            contender          p50 [µs]  p99 [µs]  p99.9 [µs]  max [µs]")
     with tempfile.TemporaryDirectory() as tmp:
+        floor = Path(tmp) / "floor"
+        (Path(tmp) / "floor.c").write_text(FLOOR_C)
+        subprocess.run(["cc", "-O2", str(Path(tmp) / "floor.c"), "-o", str(floor)], check=True)
         for label, params in (("ANFNFSMC (paper)", {}), ("ANFNFSMC (torque)", {"adaptation": "torque"})):
             folder = Path(tmp) / label.split()[1].strip("()")
             export("anfnfsmc", folder, arm="panda", params=params, checks=100)
@@ -72,10 +113,17 @@ def main() -> None:
             )  # fmt: skip
             ctrl = ftsmc.ANFNFSMC(nominal, **params)
             python_step(ctrl, 1000)  # compile and warm up
-            rounds: dict[str, list[dict[str, float]]] = {"Controller.step": [], "exported step (C)": []}
+            rounds: dict[str, list[dict[str, float]]] = {
+                "Controller.step": [],
+                "exported step (C)": [],
+                "machine floor (C)": [],
+            }
+            first = c_step(exe, folder / "model.txt", 10_000)["p50"]  # the busy wait sized to the step's median
+            spin = max(1, int(600 * first / floor_step(floor, 10_000, 600)["p50"]))
             for _ in range(args.rounds):
                 rounds["Controller.step"].append(python_step(ctrl, args.calls))
                 rounds["exported step (C)"].append(c_step(exe, folder / "model.txt", args.calls))
+                rounds["machine floor (C)"].append(floor_step(floor, args.calls, spin))
             med = {who: {k: statistics.median(r[k] for r in rs) for k, _ in PCTS} for who, rs in rounds.items()}
             for who, m in med.items():
                 print(f"{label:<22} {who:<18} {m['p50']:>8.2f}  {m['p99']:>8.2f}  {m['p999']:>10.2f}  {m['max']:>8.1f}")
