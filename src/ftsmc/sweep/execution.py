@@ -155,7 +155,7 @@ def _whole_run_limits(results, t: np.ndarray, TAU: np.ndarray, bound: np.ndarray
     out: dict[str, list[Any]] = {}
 
     def last_time(mask: np.ndarray) -> list[Any]:  # mask (runs, samples): the last sample flagged, per run
-        any_ = mask.any(axis=1)
+        any_ = np.asarray(mask.any(axis=1))
         last = mask.shape[1] - 1 - np.argmax(mask[:, ::-1], axis=1)
         return [float(rel[last[b]]) if any_[b] else None for b in range(n)]
 
