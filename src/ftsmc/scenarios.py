@@ -34,9 +34,9 @@ from .disturbances import as_disturbance
 from .errors import FtsmcError, ParameterError, ParameterTypeError, ScenarioError, ShapeError, UnknownNameError
 from .export.library import ExportedLaw
 from .options import RunOptions
-from .references import reference_from_dict
+from .references import Quintic, reference_from_dict
 from .robots import TWO_LINK, Robot, load_robot
-from .tomlfiles import load_params_file, load_tuned_for, read_toml
+from .tomlfiles import check_tuned_for, load_params_file, read_toml
 
 _OPTIONAL = ("dq0", "control_period", "torque_limit", "noise_std")
 
@@ -316,7 +316,7 @@ class Scenario:
             except tomllib.TOMLDecodeError as exc:
                 raise ScenarioError("", f"malformed TOML: {exc}") from None
             if "tuned_for" in data:  # a tune's best.toml: its record of the sensing it was tuned under
-                load_tuned_for(p)  # checked, then not a scenario's
+                check_tuned_for(data["tuned_for"], p)  # checked, then not a scenario's
                 data = {k: v for k, v in data.items() if k != "tuned_for"}
             return cls.from_dict(resolve_paths(data, p.parent.resolve()))
         except ScenarioError as exc:
@@ -638,24 +638,19 @@ def _move_within_limits(robot: Robot, home: np.ndarray, step: float, duration: f
     lim = robot.limits()
     vel = np.array([np.inf if v is None else v for v in lim["velocity"]], dtype=float)
     effort = np.array([np.inf if v is None else v for v in lim["effort"]], dtype=float)
-    tau = np.linspace(0.0, 1.0, 41)
-    p = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
-    dp = 30.0 * tau**2 * (1.0 - tau) ** 2 / duration
-    ddp = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (duration * duration)
-    goal = robot.within_limits(home + step)
-    for _ in range(31):  # 0.8**31 ≈ 1e-3
-        d = goal - home
-        fits = bool(np.all(np.abs(d) * dp.max() <= MOVE_VELOCITY_SHARE * vel))
-        for k in range(tau.size) if fits else ():
-            q = home + d * p[k]
-            extra = robot.inverse_dynamics(q, d * dp[k], d * ddp[k]) - robot.gravity(q)
+    t = np.linspace(0.0, duration, 41)
+    for _ in range(32):  # the step shortened by 0.8 at most 31 times (0.8**31 ≈ 1e-3)
+        goal = robot.within_limits(home + step)
+        path = Quintic(start=tuple(home), goal=tuple(goal), duration=duration).sample(t)  # (samples, 3, nv)
+        fits = bool(np.all(np.abs(path[:, 1]).max(axis=0) <= MOVE_VELOCITY_SHARE * vel))
+        for q, dq, ddq in path if fits else ():
+            extra = robot.inverse_dynamics(q, dq, ddq) - robot.gravity(q)
             if np.any(np.abs(extra) > MOVE_EFFORT_SHARE * effort):
                 fits = False
                 break
         if fits:
-            return goal
+            break
         step *= 0.8
-        goal = robot.within_limits(home + step)
     return goal
 
 

@@ -51,9 +51,11 @@ def load_tuned_for(file: str | os.PathLike) -> dict[str, Any] | None:
         ScenarioError: the table is malformed, naming the file and the key.
     """
     p, data = read_toml(file, "parameters file")
-    table = data.get("tuned_for")
-    if table is None:
-        return None
+    return None if data.get("tuned_for") is None else check_tuned_for(data["tuned_for"], p)
+
+
+def check_tuned_for(table: Any, p: Path) -> dict[str, Any]:
+    """A ``[tuned_for]`` table read from the file ``p`` (:func:`load_tuned_for`), checked."""
     if not isinstance(table, dict):
         raise ScenarioError(f"{p}: tuned_for", f"expected a table (as ftsmc tune writes it), got {table!r}")
     if table.get("velocity") not in ("measured", "estimated", "mixed"):
@@ -69,4 +71,4 @@ def load_tuned_for(file: str | os.PathLike) -> dict[str, Any] | None:
     return dict(table)
 
 
-__all__ = ["load_params_file", "load_tuned_for", "read_toml"]
+__all__ = ["check_tuned_for", "load_params_file", "load_tuned_for", "read_toml"]

@@ -1182,10 +1182,6 @@ def model_table(result: TuneResult) -> list[str]:
         return []
     nominal = rows.get("nominal", {}).get("rms_error_late") if rows.get("nominal", {}).get("status") == "ok" else None
 
-    def f(r, k, fmt):
-        v = r.get(k) if r.get("status") == "ok" else None
-        return "×" if v is None else format(v, fmt)
-
     out = [
         "Sensitivity to the model: the tuned gains where the plant is not the law's model (the law keeps the "
         "description's), late RMS error against the nominal case's"
@@ -1200,8 +1196,9 @@ def model_table(result: TuneResult) -> list[str]:
         rms = r.get("rms_error_late") if r.get("status") == "ok" else None
         ratio = "×" if rms is None or not nominal else f"{rms / nominal:.3g}"
         out.append(
-            f"| {c} | {'search' if c in result.cases else 'held out'} | {f(r, 'rms_error_late', '.3g')} | {ratio} | "
-            f"{f(r, 'effort_ratio', '.3f')} | {f(r, 'velocity_ratio', '.3f')} |"
+            f"| {c} | {'search' if c in result.cases else 'held out'} | "
+            f"{_figure(r, 'rms_error_late', '.3g')} | {ratio} | "
+            f"{_figure(r, 'effort_ratio', '.3f')} | {_figure(r, 'velocity_ratio', '.3f')} |"
         )
     return [*out, ""]
 
@@ -1238,6 +1235,12 @@ def _verdict_text(v: Verdict) -> str:
     return f"{v.objective:.4f}, " + ("feasible" if v.feasible else "**infeasible**: " + "; ".join(v.violations))
 
 
+def _figure(r: dict[str, Any], k: str, fmt: str) -> str:
+    """A row's figure ``k`` in ``fmt``, ``×`` where the run failed or has none."""
+    v = r.get(k) if r.get("status") == "ok" else None
+    return "×" if v is None else format(v, fmt)
+
+
 def report_table(result: TuneResult) -> str:
     """The per-case table of a tune: the reference and the tuned gains on every search and held-out case."""
     best, ref = result.rows["best"], result.rows["reference"]
@@ -1256,17 +1259,13 @@ def report_table(result: TuneResult) -> str:
         "|---|---|---|---|---|---|---|---|",
     ]
 
-    def f(r, k, fmt):
-        v = r.get(k) if r.get("status") == "ok" else None
-        return "×" if v is None else format(v, fmt)
-
     for i, name in enumerate(names):
         b, r = best[i], ref[i]
         lines.append(
             f"| {name} | {'search' if i < len(result.cases) else 'held out'} | "
             f"{cmp.cell(r, joints)} | {cmp.cell(b, joints)} | "
-            f"{f(r, 'worst_torque_variation', '.3g')} | {f(b, 'worst_torque_variation', '.3g')} | "
-            f"{f(b, 'effort_ratio', '.3f')} | {f(b, 'velocity_ratio', '.3f')} |"
+            f"{_figure(r, 'worst_torque_variation', '.3g')} | {_figure(b, 'worst_torque_variation', '.3g')} | "
+            f"{_figure(b, 'effort_ratio', '.3f')} | {_figure(b, 'velocity_ratio', '.3f')} |"
         )
     lines += [
         "",

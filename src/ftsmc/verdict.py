@@ -90,10 +90,12 @@ def _names(result) -> list[str]:
     return [f"joint {j + 1}" for j in range(result.nv)]
 
 
-def _limit(meta_limits: dict[str, Any], key: str, n: int) -> np.ndarray:
-    """A limit per joint (nan where the description has none; None converts to nan)."""
-    v = meta_limits.get(key)
-    if v is None:
+def joint_limits(meta: dict[str, Any], key: str, n: int) -> np.ndarray:
+    """A run's URDF limit ``key`` (``effort``, ``velocity``, ``lower``, ``upper``) per joint, from its
+    ``meta["limits"]``: nan where the description gives none (a None, or no such limit at all)."""
+    limits = meta.get("limits")
+    v = limits.get(key) if isinstance(limits, dict) else None
+    if not v:
         return np.full(n, np.nan)
     return np.asarray(v, dtype=float).reshape(n)
 
@@ -255,7 +257,7 @@ def _warnings(results, error_tol: float) -> list[list[dict[str, Any]]]:
     limits = meta.get("limits") if isinstance(meta.get("limits"), dict) else {}
     if not limits:
         return out
-    effort = _limit(limits, "effort", n)
+    effort = joint_limits(meta, "effort", n)
     over = peak > effort * (1 + 1e-9)  # comparisons with nan (no limit) are False, without a warning
     for b, j in zip(*np.nonzero(over)) if over.any() else ():
         share = float(np.mean(TAU[b, :, j] > effort[j] * (1 + 1e-9)))
@@ -271,9 +273,9 @@ def _warnings(results, error_tol: float) -> list[list[dict[str, Any]]]:
                 "clips it there",
             }
         )
-    lower, upper = _limit(limits, "lower", n), _limit(limits, "upper", n)
+    lower, upper = joint_limits(meta, "lower", n), joint_limits(meta, "upper", n)
     has_range = np.isfinite(lower).any() or np.isfinite(upper).any()
-    vel = _limit(limits, "velocity", n)
+    vel = joint_limits(meta, "velocity", n)
     Q = (first.q[None] if len(results) == 1 else np.stack([r.q for r in results])) if has_range else None
     outside = (
         ((_over_time(np.min, Q) < lower) | (_over_time(np.max, Q) > upper))  # type: ignore[arg-type]
@@ -488,5 +490,6 @@ __all__ = [
     "RUNAWAY_GROWTH",
     "batch_warnings",
     "format_warnings",
+    "joint_limits",
     "run_warnings",
 ]

@@ -15,7 +15,7 @@ from ..errors import FtsmcError
 from ..metrics import batch_metrics, late_start
 from ..metrics import rms as rms_over_time
 from ..scenarios import PER_RUN_FIELDS, Scenario
-from ..verdict import DEFAULT_ERROR_TOL, batch_warnings
+from ..verdict import DEFAULT_ERROR_TOL, batch_warnings, joint_limits
 from .table import LIST_METRICS
 
 
@@ -98,10 +98,7 @@ def _rows(results: list[Any], error_tol: float, sliding_tol: float) -> list[dict
     late = E[:, k0:]
     late = (late * late).reshape(len(results), -1)  # each run's squares in one row: summed as one run's alone
     rms = np.sqrt(np.mean(late, axis=1)) if late.shape[1] else None
-    effort = np.array(
-        [np.nan if e is None else e for e in (first.meta.get("limits") or {}).get("effort", [])] or [np.nan] * first.nv,
-        dtype=float,
-    )
+    effort = joint_limits(first.meta, "effort", first.nv)
     ok = np.isfinite(effort) & (effort > 0)
     excess = np.max(m["peak_torque"][:, ok] / effort[ok] - 1.0, axis=1).tolist() if ok.any() else None
     lim = first.meta.get("torque_limit")
@@ -165,13 +162,8 @@ def _whole_run_limits(results, t: np.ndarray, TAU: np.ndarray, bound: np.ndarray
         out["effort_until"] = last_time((ratio >= 1.0 - 1e-9).any(axis=2))
     else:
         out["effort_ratio"] = out["effort_until"] = [None] * n
-    limits = results[0].meta.get("limits") or {}
-
-    def per_joint(key: str, missing: float) -> np.ndarray:
-        v = limits.get(key)
-        return np.array([missing if x is None else x for x in (v or [None] * results[0].nv)], dtype=float)
-
-    vel = per_joint("velocity", np.inf)
+    meta, nv = results[0].meta, results[0].nv
+    vel = joint_limits(meta, "velocity", nv)
     fin = np.isfinite(vel) & (vel > 0)
     if fin.any():
         DQ = results[0].dq[None] if n == 1 else np.stack([r.dq for r in results])
@@ -180,8 +172,9 @@ def _whole_run_limits(results, t: np.ndarray, TAU: np.ndarray, bound: np.ndarray
         out["velocity_until"] = last_time((speed > 1.0).any(axis=2))
     else:
         out["velocity_ratio"] = out["velocity_until"] = [None] * n
-    lower, upper = per_joint("lower", -np.inf), per_joint("upper", np.inf)
+    lower, upper = joint_limits(meta, "lower", nv), joint_limits(meta, "upper", nv)
     ranged = np.isfinite(lower) | np.isfinite(upper)
+    lower, upper = np.where(np.isnan(lower), -np.inf, lower), np.where(np.isnan(upper), np.inf, upper)
     if ranged.any():
         Q = results[0].q[None] if n == 1 else np.stack([r.q for r in results])
         Q = Q[:, :, ranged]

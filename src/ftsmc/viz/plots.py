@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .._io import atomic_path  # noqa: E402
+from ..verdict import joint_limits  # noqa: E402
 
 _COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf", "#7f7f7f"]
 
@@ -204,11 +205,10 @@ def plot_runs(runs: dict[str, Any], path: str | os.PathLike | None = None, title
     fig, axes = plt.subplots(4, n, figsize=(max(6.0, 2.7 * n), 8.6), sharex=True, squeeze=False)
     same_ref = all(r.qd.shape == first.qd.shape and np.allclose(r.qd, first.qd) for _, r in items)
 
-    def limit_of(r, key: str) -> np.ndarray:
+    def limit_of(r, key: str) -> np.ndarray:  # the torque's: the run's torque_limit where it clips, else the URDF's
         if key == "effort" and r.meta.get("torque_limit") is not None:
             return np.broadcast_to(np.asarray(r.meta["torque_limit"], dtype=float), (n,))
-        lim = (r.meta.get("limits") or {}).get(key) or [None] * n
-        return np.array([np.nan if v is None else v for v in lim], dtype=float)
+        return joint_limits(r.meta, key, n)
 
     for j in range(n):
         col = axes[:, j]
@@ -223,8 +223,8 @@ def plot_runs(runs: dict[str, Any], path: str | os.PathLike | None = None, title
         if same_ref:
             col[0].plot(first.t, first.qd[:, j], "k--", lw=1.0, label="reference q_d")
         for row, key, signal in ((2, "effort", "tau"), (3, "velocity", "dq")):
-            lims = {float(limit_of(r, key)[j]) for _, r in items} - {float("nan")}
-            lims = {v for v in lims if np.isfinite(v) and v < 1e5}  # a placeholder (1e6) is no motor
+            lims = {float(v) for v in (limit_of(r, key)[j] for _, r in items) if np.isfinite(v) and v < 1e5}
+            # (nan: no limit; 1e5 or more: a placeholder such as the two-link arm's 1e6, no motor)
             for v in lims:
                 for sign in (1, -1):
                     col[row].axhline(sign * v, color="k", ls=":", lw=0.9)
@@ -233,8 +233,8 @@ def plot_runs(runs: dict[str, Any], path: str | os.PathLike | None = None, title
                 col[row].text(0.02, 0.95, f"peak {peak:.3g} > limit {min(lims):.3g}", color="tab:red", fontsize=7,
                               transform=col[row].transAxes, va="top")  # fmt: skip
             if lims:  # keep the limits in view, a spike beyond them written on the panel instead
-                top = max(max(lims), float(np.max([np.abs(getattr(r, signal)[:, j]).max() for _, r in items])))
-                col[row].set_ylim(-1.1 * min(top, 3 * max(lims)), 1.1 * min(top, 3 * max(lims)))
+                span = 1.1 * min(max(max(lims), peak), 3 * max(lims))
+                col[row].set_ylim(-span, span)
         col[0].set_title(_plain_text(names[j]), fontsize=9)
         for a in col:
             a.grid(alpha=0.3)
