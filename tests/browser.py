@@ -11,8 +11,11 @@ import subprocess
 import tempfile
 import time
 import urllib.request
+from pathlib import Path
 
 import websocket
+
+from ftsmc.viz.render import remove_profile
 
 FLAGS = [
     "--headless",
@@ -115,7 +118,7 @@ class Browser:
         except ProcessLookupError:
             pass
         self.proc.wait(timeout=10)
-        shutil.rmtree(self.profile, ignore_errors=True)
+        remove_profile(Path(self.profile))  # and chromium's scratch folder in $TMPDIR
 
     def __enter__(self):
         return self

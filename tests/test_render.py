@@ -3,10 +3,13 @@ scenes, and no Chromium left behind."""
 
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -297,6 +300,40 @@ def test_no_chromium_left_after_an_error_or_sigint(runs, tmp_path, monkeypatch):
     assert p.returncode == 130, err
     assert _gone(10.0, p.pid), _ours(p.pid)
     assert not (tmp_path / "v.mp4").exists() and not list(tmp_path.glob(".v.mp4*"))
+
+
+@needs_browser
+def test_a_render_leaves_nothing_in_the_temporary_folder(runs, tmp_path, request):
+    """Chromium's own scratch (``org.chromium.Chromium.*``, its singleton socket) goes inside the
+    profile ftsmc removes, finished or interrupted; before, every render left a folder in ``$TMPDIR``.
+    (A short ``$TMPDIR``: the socket's path must fit a Unix socket address.)"""
+    path = tmp_path / "run.npz"
+    runs[0].save(path)
+    scratch = Path(tempfile.mkdtemp(prefix="ft-"))
+    request.addfinalizer(lambda: shutil.rmtree(scratch, ignore_errors=True))
+    env = {**ENV, "TMPDIR": str(scratch)}
+    cmd = [sys.executable, "-m", "ftsmc.cli", "replay", str(path), "--no-progress"]
+    done = subprocess.run(
+        [*cmd, "--still", str(tmp_path / "s.png"), "--at", "1.0"], env=env, capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "s.png").stat().st_size > 0
+    assert sorted(p.name for p in scratch.iterdir()) == []
+    p = subprocess.Popen([*cmd, "--video", str(tmp_path / "v.mp4")], env=env, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not _ours(p.pid) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert _ours(p.pid), "chromium never started"
+        time.sleep(1.0)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130, err
+    assert _gone(10.0, p.pid)
+    assert sorted(p.name for p in scratch.iterdir()) == []
 
 
 @needs_browser

@@ -10,7 +10,7 @@ import stat
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
 
 def _umask() -> int:
@@ -197,11 +197,12 @@ def _owner_alive(rest: str) -> bool:
     return True
 
 
-def remove_stale(folder: Path, prefix: str) -> None:
+def remove_stale(folder: Path, prefix: str, remove: Callable[[Path], None] | None = None) -> None:
     """Remove what a killed process left in ``folder`` under ``prefix`` (``<prefix><pid>[-tSTART]-…``: a
     staging folder, a temporary file) whose process is gone (or whose PID another process now holds); a
     live process's are its own. A staging folder whose renames had begun (:data:`COMMITTING`) is finished
-    instead: its files replace their namesakes, so the folder never mixes two runs."""
+    instead: its files replace their namesakes, so the folder never mixes two runs. ``remove`` removes a
+    stale folder when it holds more than its tree (default: :func:`shutil.rmtree`)."""
     import shutil
 
     for d in folder.glob(glob.escape(prefix) + "*"):
@@ -210,7 +211,10 @@ def remove_stale(folder: Path, prefix: str) -> None:
         if d.is_dir() and not d.is_symlink():
             if (d / COMMITTING).is_file():
                 _commit(d, folder)
-            shutil.rmtree(d, ignore_errors=True)
+            if remove is not None:
+                remove(d)
+            else:
+                shutil.rmtree(d, ignore_errors=True)
         else:
             d.unlink(missing_ok=True)
 

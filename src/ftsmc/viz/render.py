@@ -78,6 +78,19 @@ def _die_with_parent() -> None:  # runs in the child between fork and exec
         pass
 
 
+def remove_profile(profile: Path) -> None:
+    """Remove a Chromium profile folder and the scratch folder Chromium made for it in ``$TMPDIR``
+    (``org.chromium.Chromium.*``, holding the profile's singleton socket, which its ``SingletonSocket``
+    link names): Chromium removes that folder only when it exits on its own, never when it is killed."""
+    try:
+        scratch = Path(os.readlink(profile / "SingletonSocket")).parent
+    except OSError:
+        scratch = None
+    if scratch is not None and scratch.name.startswith("org.chromium.Chromium."):
+        shutil.rmtree(scratch, ignore_errors=True)
+    shutil.rmtree(profile, ignore_errors=True)
+
+
 class Chromium:
     """One headless Chromium page, spoken to over the DevTools pipe. Use as a context manager."""
 
@@ -85,7 +98,7 @@ class Chromium:
         self.page_errors: list[str] = []
         exe = find_chromium()
         self.timeout = timeout
-        remove_stale(Path(tempfile.gettempdir()), "ftsmc-chromium-")  # what a killed render left
+        remove_stale(Path(tempfile.gettempdir()), "ftsmc-chromium-", remove_profile)  # what a killed render left
         self.profile = tempfile.mkdtemp(prefix=f"ftsmc-chromium-{os.getpid()}-")
         cmd_r, cmd_w = os.pipe()  # we write commands, chromium reads fd 3
         res_r, res_w = os.pipe()  # chromium writes fd 4, we read
@@ -211,7 +224,7 @@ class Chromium:
                 self.proc.wait(timeout=10)
             except subprocess.TimeoutExpired:  # pragma: no cover
                 pass
-        shutil.rmtree(self.profile, ignore_errors=True)
+        remove_profile(Path(self.profile))
 
     def __enter__(self) -> "Chromium":
         return self
