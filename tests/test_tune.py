@@ -88,9 +88,13 @@ def test_every_limit_over_the_whole_run_start_included_names_the_joint():
     fast = dict(velocity_ratio=1.69, velocity_until=0.003, warnings="velocity_limit:joint_7")
     (why,) = tn.judge([row(1e-4, **fast)], [row(1e-3)], names=["nominal"]).violations
     assert why == "nominal: joint_7 beyond the velocity limit (1.69× it; last at t = 0.003 s)"
+    # the allowance is the effort limit's alone: a velocity or position breach trips a real arm at any time
+    (why,) = tn.judge([row(1e-4, **fast)], [row(1e-3)], names=["nominal"], allow_startup=0.02).violations
+    assert why == "nominal: joint_7 beyond the velocity limit (1.69× it; last at t = 0.003 s)"
     out = dict(position_excess=0.02, position_until=1.5, warnings="position_limit:j1; velocity_limit:j2")
     (why,) = tn.judge([row(1e-4, **out)], [row(1e-3)], names=["c"]).violations
     assert why == "c: j1 left the position range by 0.02 rad (last at t = 1.5 s)"
+    assert not tn.judge([row(1e-4, **out)], [row(1e-3)], allow_startup=2.0).feasible
     within = dict(effort_ratio=0.7, velocity_ratio=0.9, position_excess=0.0)  # never reached: *_until None
     assert tn.judge([row(1e-4, ratio=0.999, **within)], [row(1e-3)]).feasible
     assert tn.judge([row(1e-4, ratio=None)], [row(1e-3)]).feasible  # no limits: no constraint
@@ -738,3 +742,62 @@ def test_the_report_says_how_sensitive_the_gains_are_to_the_model(tmp_path):
     ratio = heavy / rows["nominal"]["rms_error_late"]
     assert f"| mass +15 %, 1 kg payload | search | {heavy:.3g} | {ratio:.3g} |" in text
     assert "| friction × 2, 1 kg payload | held out |" in text
+
+
+def test_a_model_case_the_arm_cannot_have_is_left_out_and_said(tmp_path):
+    """A case scaling what the description leaves at zero runs the nominal plant: on the UR5 (no rotor inertia,
+    no damping) "rotor inertia × 2" was its nominal case again, tuned and reported as a robustness it never
+    tested. The tune leaves such cases out and the report says which and why."""
+    every = list(cmp.ROBUSTNESS_CASES + cmp.HELDOUT_ROBUSTNESS_CASES)
+    assert cmp.nominal_plant_cases("ur5", every) == {
+        "rotor inertia × 0.5": "the arm's description has no rotor inertia to scale",
+        "rotor inertia × 2": "the arm's description has no rotor inertia to scale",
+        "damping × 2": "the arm's description has no damping to scale",
+        "rotor inertia × 0.3, damping × 0.5": "the arm's description has no rotor inertia or damping to scale",
+    }
+    assert cmp.nominal_plant_cases("panda", every) == {}  # its motors file and URDF damping
+    # the paper's arm has rotor inertia (J = 5 kg·m²) but no damping; a case of one's own counts too
+    custom = {"damping × 3": {"damping_scale": 3.0}, "heavier": {"payload": 1.0, "damping_scale": 2.0}}
+    r = tn.tune(
+        "anfnfsmc",
+        "two_link",
+        tmp_path / "t",
+        budget=2,
+        startup=1,
+        custom_cases=custom,
+        **{**TINY, "cases": ["nominal", "damping × 2", "rotor inertia × 2"], "heldout": ["damping × 3", "heavier"]},
+    )
+    assert (r.cases, r.heldout) == (["nominal", "rotor inertia × 2"], ["heavier"])
+    assert r.settings["left_out"] == {
+        "damping × 2": "the arm's description has no damping to scale",
+        "damping × 3": "the arm's description has no damping to scale",
+    }
+    text = (tmp_path / "t" / "report.md").read_text()
+    assert (
+        "Left out, as they would run the nominal plant: damping × 2 (the arm's description has no damping to scale); "
+        "damping × 3 (the arm's description has no damping to scale)." in text
+    )
+    with pytest.raises(ftsmc.ParameterError, match=r"cases must name at least one case that is not the arm's nominal"):
+        tn.tune("anfnfsmc", "two_link", tmp_path / "u", budget=2, **{**TINY, "cases": ["damping × 2"], "heldout": []})
+
+
+def test_a_tune_with_a_startup_allowance_writes_its_own_block(tmp_path, capsys):
+    """`--readme` with `--allow-startup S` fills the page's tune-ARM-allow-startup-S block, leaving the
+    whole-run tune's tune-ARM block as it was: the two are verdicts of different judges."""
+    page = tmp_path / "page.md"
+    page.write_text(
+        "<!-- tune-two_link:begin -->\nkept\n<!-- tune-two_link:end -->\n"
+        "<!-- tune-two_link-allow-startup-0.1:begin -->\nSTALE-BLOCK\n<!-- tune-two_link-allow-startup-0.1:end -->\n"
+    )
+    args = ["tune", "--arm", "two_link", "--controller", "anfnfsmc", "--budget", "2", "--T", "0.6", "--dt", "2e-3",
+            "--validate-dt", "1e-3", "--cases", "nominal", "--heldout", "none", "--allow-startup", "0.1",
+            "--out", str(tmp_path / "t"), "--no-progress", "--readme", str(page)]  # fmt: skip
+    assert main(args) == 0
+    text = page.read_text()
+    assert "<!-- tune-two_link:begin -->\nkept\n<!-- tune-two_link:end -->" in text
+    block = text.split("<!-- tune-two_link-allow-startup-0.1:begin -->")[1].split("allow-startup-0.1:end")[0]
+    assert "STALE-BLOCK" not in block and "--allow-startup 0.1" in block and "| nominal | search |" in block
+    page.write_text("<!-- tune-two_link:begin -->\n<!-- tune-two_link:end -->\n")
+    capsys.readouterr()
+    assert main(args) != 0  # checked before anything runs
+    assert "has no '<!-- tune-two_link-allow-startup-0.1:begin -->'" in capsys.readouterr().err

@@ -561,8 +561,9 @@ def _parser() -> argparse.ArgumentParser:
         type=float,
         default=0.0,
         metavar="S",
-        help="a start-up allowance [s]: a limit reached only in the first S seconds of a case is allowed "
-        "(default 0: the effort, velocity and position limits are judged over the whole run)",
+        help="a start-up allowance [s]: the effort limit reached only in the first S seconds of a case is "
+        "allowed (default 0: the effort, velocity and position limits are judged over the whole run; the "
+        "velocity and position limits always are)",
     )
     pt.add_argument(
         "--plugin",
@@ -577,7 +578,7 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         metavar="PAGE.md",
         help="also regenerate this page's <!-- tune-ARM:begin --> … <!-- tune-ARM:end --> block (docs/tune.md) "
-        "with the report's table",
+        "with the report's table (with --allow-startup S: the tune-ARM-allow-startup-S block)",
     )
     pt.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -1400,7 +1401,8 @@ def _cmd_tune(args) -> int:
         progress=not args.no_progress,
         plugins=args.plugin,
     )
-    marker = f"tune-{Path(args.arm).stem}"
+    # a tune with a start-up allowance has its own block: its verdicts are of another judge
+    marker = f"tune-{Path(args.arm).stem}" + (f"-allow-startup-{args.allow_startup:g}" if args.allow_startup else "")
     if args.readme:  # the markers are checked before anything runs
         check_markers(args.readme, marker)
     import time
@@ -1419,7 +1421,7 @@ def _cmd_tune(args) -> int:
     if args.readme:
         from ._io import replace_marked_section
 
-        argv = " ".join(a if " " not in a and ";" not in a else f'"{a}"' for a in sys.argv[1:])
+        argv = " ".join(a if " " not in a and ";" not in a else f'"{a}"' for a in args.argv)
         replace_marked_section(
             args.readme,
             marker,
@@ -1581,6 +1583,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("MPLBACKEND", "Agg")
     signal.signal(signal.SIGTERM, _on_sigterm)
     args = _parser().parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # the command as given, for a page's block
     shown, warnings.showwarning = warnings.showwarning, _show_warning
     try:
         _check_outputs(args)

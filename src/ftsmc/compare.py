@@ -229,6 +229,35 @@ def _heldout_robustness_cases(home: Sequence[float], within: Any = np.asarray) -
     }
 
 
+#: the model-error scales of a case and what each multiplies (the robot's attribute, its name in words)
+MODEL_SCALES = {
+    "armature_scale": ("armature", "rotor inertia"),
+    "damping_scale": ("damping", "damping"),
+    "friction_scale": ("coulomb_friction", "Coulomb friction"),
+}
+
+
+def nominal_plant_cases(
+    arm: str, cases: Sequence[str], custom: dict[str, dict[str, Any]] | None = None
+) -> dict[str, str]:
+    """The cases of ``cases`` that would run ``arm``'s nominal plant, each with why: a case whose every change
+    scales a model quantity (:data:`MODEL_SCALES`) the arm's description leaves at zero (the UR5 has no
+    rotor inertia or damping: "rotor inertia × 2" is its nominal case). A tune leaves them out and says so,
+    rather than claim a robustness it never tested."""
+    robot = load_robot(arm)
+    home = np.zeros(robot.nv)
+    table = {**_robustness_cases(home), **_heldout_robustness_cases(home), **(custom or {})}
+    out = {}
+    for case in cases:
+        changes = table.get(case)
+        if not isinstance(changes, dict) or not changes or any(k not in MODEL_SCALES for k in changes):
+            continue
+        zero = [MODEL_SCALES[k][1] for k in changes if not np.any(getattr(robot, MODEL_SCALES[k][0]))]
+        if len(zero) == len(changes):
+            out[case] = f"the arm's description has no {' or '.join(zero)} to scale"
+    return out
+
+
 #: the cases of the start and of the model in ``ftsmc tune``'s default robustness set (see
 #: :func:`_robustness_cases`); ``ftsmc compare`` runs them when named
 ROBUSTNESS_CASES = tuple(_robustness_cases([0.0]))
@@ -757,12 +786,14 @@ __all__ = [
     "GAINS",
     "HELDOUT_CASES",
     "HELDOUT_ROBUSTNESS_CASES",
+    "MODEL_SCALES",
     "ROBUSTNESS_CASES",
     "SENSING_CASES",
     "LIMIT_CODES",
     "LIMIT_LEGEND",
     "LIMIT_WARNINGS",
     "limit_marks",
+    "nominal_plant_cases",
     "SATURATED_SHARE",
     "TUNED",
     "arm_label",

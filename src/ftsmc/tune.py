@@ -27,8 +27,10 @@ that tracks nine cases and lets one drift is worse than one that tracks all ten 
 - the arm's limits, over the **whole run**, the start included: every joint's :math:`|\tau_j| <` its
   effort limit (the runs clip the torque at the URDF limits: reaching the limit breaks it), its
   :math:`|\dot q_j| \le` its velocity limit and :math:`q_j` within its position range, as the URDF
-  gives them (``allow_startup`` [s], ``--allow-startup``: a limit reached only within the first
-  seconds of a case is allowed, where the user asks for it); each violation names the joints;
+  gives them (``allow_startup`` [s], ``--allow-startup``: the effort limit reached only within the
+  first seconds of a case is allowed, where the user asks for it — a drive clipping its torque at the
+  start is what the runs simulate, while a velocity or position breach trips a real arm's safety stop,
+  so those two are judged over the whole run regardless); each violation names the joints;
 - chattering: the worst joint's torque variation per second over the second half
   (:mod:`ftsmc.metrics`) at most ``chattering_factor`` (default 3) times that of the reference
   gains in the same case;
@@ -305,8 +307,8 @@ def judge(
 ) -> Verdict:
     """The objective and constraints (module docstring) of one candidate's sweep rows, one per case;
     ``reference`` the reference gains' rows of the same cases (for the chattering limit; None: no
-    chattering limit); ``allow_startup`` [s] the start-up transient within which a limit may be reached
-    (0: none, the whole run is judged)."""
+    chattering limit); ``allow_startup`` [s] the start-up transient within which the effort limit may be
+    reached (0: none; the velocity and position limits are always judged over the whole run)."""
     if not rows:
         raise ParameterError("rows", "hold one sweep row per case", rows)
     if reference is not None and len(reference) != len(rows):
@@ -370,16 +372,17 @@ LIMITS = (
 
 def _limits_broken(r: dict[str, Any], allow_startup: float) -> list[tuple[float, str]]:
     """``(violation, text)`` for each URDF limit (effort, velocity, position) that the run of row ``r``
-    reached or broke after its first ``allow_startup`` seconds (module docstring), naming the joints (the
-    row's warnings)."""
+    reached or broke (the effort limit: after the run's first ``allow_startup`` seconds; module docstring),
+    naming the joints (the row's warnings)."""
     out = []
     warned = [w.split(":", 1) for w in str(r.get("warnings") or "").split("; ") if ":" in w]
     for _, figure, until, kinds, what in LIMITS:
         x, last = r.get(figure), r.get(until)
-        if x is None or last is None or last <= allow_startup:
+        startup = allow_startup if what == "effort" else 0.0  # a drive clips; a velocity or range breach trips it
+        if x is None or last is None or last <= startup:
             continue
         joints = ", ".join(dict.fromkeys(j for k, j in warned if k in kinds)) or "a joint"
-        since = f"after the first {allow_startup:g} s, " if allow_startup > 0 else ""
+        since = f"after the first {startup:g} s, " if startup > 0 else ""
         if what == "position":
             out.append(
                 (1.0 + x / 0.1, f"{joints} left the position range by {x:.3g} rad ({since}last at t = {last:.3g} s)")
@@ -526,9 +529,10 @@ def tune(
         startup: random candidates before CMA-ES (default :data:`STARTUP`; a budget up to it is all
             random). Not part of the budget's choice, so that a longer budget resumes a tune.
         chattering_factor: the chattering limit, times the reference gains' variation, > 0.
-        allow_startup: a start-up allowance [s], in [0, T): a limit reached only within the first
-            ``allow_startup`` seconds of a case does not make it infeasible (default 0: every limit over
-            the whole run, the start included).
+        allow_startup: a start-up allowance [s], in [0, T): the effort limit reached only within the
+            first ``allow_startup`` seconds of a case does not make it infeasible (default 0: every limit
+            over the whole run, the start included); the velocity and position limits are judged over
+            the whole run whatever it is.
         time_budget: stop asking for new candidates after this many seconds [s] (None: no limit).
         executor: any ``concurrent.futures.Executor`` (e.g. Dask's); default a local pool of
             ``workers`` processes.
@@ -575,6 +579,12 @@ def tune(
     heldout = list(cmp.HELDOUT_CASES + cmp.HELDOUT_ROBUSTNESS_CASES if heldout is None else heldout)
     if not cases:
         raise ParameterError("cases", "name at least one case", cases)
+    # a model-error case that scales what the arm does not have would be its nominal case again
+    left_out = cmp.nominal_plant_cases(arm, cases + heldout, custom_cases)
+    cases = [c for c in cases if c not in left_out]
+    heldout = [c for c in heldout if c not in left_out]
+    if not cases:
+        raise ParameterError("cases", "name at least one case that is not the arm's nominal plant", left_out)
     both = sorted(set(cases) & set(heldout))
     if both:
         raise ParameterError("heldout", "name cases the search does not use (held out)", both)
@@ -661,6 +671,7 @@ def tune(
             "chattering_factor": chattering_factor,
             "allow_startup": allow_startup,
             "custom_cases": custom_cases or {},
+            **({"left_out": left_out} if left_out else {}),
             "plugins": list(plugins),
             **({} if validate_engine == "pinocchio" else {"validate_engine": validate_engine}),
         }
@@ -1153,6 +1164,17 @@ def report(result: TuneResult, title: bool = True) -> str:
         f"{len(result.heldout)} held-out cases; T = {settings['T']:g} s. The search's {result.finalists} best were "
         f"run on the search cases at the validation step; the best there is the tune's (trial {result.trial}, "
         f"the search's {_ordinal(result.search_rank)}).",
+        *(
+            [
+                "",
+                "Left out, as they would run the nominal plant: "
+                + "; ".join(f"{c} ({why})" for c, why in settings["left_out"].items())
+                + ". To tune against their error, give the arm's rotor inertia (an arm file's `armature`) or "
+                "damping (the URDF's `<dynamics damping>`).",
+            ]
+            if settings.get("left_out")
+            else []
+        ),
         "",
         "Objective ½ (mean + worst) of log10 late RMS [rad], validated: search cases "
         + _verdict_text(result.verdict)
