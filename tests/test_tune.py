@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -681,16 +682,27 @@ def test_a_stale_journal_lock_is_cleared_and_a_live_tune_is_not_joined(tmp_path,
             tn.tune("anfnfsmc", "two_link", "out/kil", budget=3, **TINY)
 
 
-def test_tuned_gains_hold_every_limit_from_other_starts_and_plants():
-    """Issue 36, done when: a tuned best.toml run with the plant's rotor inertia ×0.5 and ×2, and from a start
-    0.3 rad off, stays within every limit. tests/data/tuned/panda_anfnfsmc.toml is `ftsmc tune --arm panda
-    --controller anfnfsmc --budget 300` (seed 0, 2026-12-22): each of these runs, at compare's step, keeps the
-    Panda's effort, velocity and position limits over the whole run and tracks."""
-    from pathlib import Path
+TUNED = Path(__file__).parent / "data" / "tuned"
 
-    kind, params = load_params_file(Path(__file__).parent / "data" / "tuned" / "panda_anfnfsmc.toml")
+
+@pytest.mark.parametrize(
+    "arm, best",
+    [
+        ("panda", TUNED / "panda_anfnfsmc.toml"),
+        (str(TUNED / "two_link_limited" / "two_link_limited.urdf"), TUNED / "two_link_limited" / "best.toml"),
+    ],
+    ids=["panda", "two_link"],
+)
+def test_tuned_gains_hold_every_limit_from_other_starts_and_plants(arm, best):
+    """Issue 36, done when: a tuned best.toml run with the plant's rotor inertia ×0.5 and ×2, and from a start
+    0.3 rad off, stays within every limit (the two-link arm and the Panda). Each best.toml is `ftsmc tune --arm
+    ARM --controller anfnfsmc --budget 300` (seed 0, 2026-12-22): the Panda as named, the paper's two-link arm
+    (J = 5 kg·m² rotor inertia) with motors' limits in place of its URDF's 1e6 placeholders (400 and 250 N·m,
+    1.5 rad/s: two_link_limited.urdf). Each run, at compare's step, keeps the arm's effort, velocity and
+    position limits over the whole run and tracks."""
+    kind, params = load_params_file(best)
     cases = ["rotor inertia × 0.5", "rotor inertia × 2", "start 0.3 rad above", "start 0.3 rad below"]
-    scns = cmp.scenarios(["panda"], cases, {"tuned": (kind, params)}, T=3.0, dt=5e-4)
+    scns = cmp.scenarios([arm], cases, {"tuned": (kind, params)}, T=3.0, dt=5e-4)
     for s in scns:
         res = s.run()
         broken = [w["message"] for w in res.warnings if w["kind"] in cmp.LIMIT_WARNINGS]
