@@ -334,6 +334,15 @@ def test_a_render_leaves_nothing_in_the_temporary_folder(runs, tmp_path, request
     assert p.returncode == 130, err
     assert _gone(10.0, p.pid)
     assert sorted(p.name for p in scratch.iterdir()) == []
+    # a $TMPDIR too long for Chromium's socket under it made Chromium abort ("exited while rendering (exit
+    # code -6)"), leaving its folder there: its scratch goes to /tmp instead
+    long = tmp_path / ("x" * (render.SOCKET_PATH_MAX - len(str(tmp_path))))
+    long.mkdir()
+    done = subprocess.run(
+        [*cmd, "--still", str(tmp_path / "l.png")], env={**ENV, "TMPDIR": str(long)}, capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    assert sorted(p.name for p in long.iterdir()) == []
 
 
 @needs_browser

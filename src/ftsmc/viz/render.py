@@ -78,6 +78,25 @@ def _die_with_parent() -> None:  # runs in the child between fork and exec
         pass
 
 
+#: Chromium puts its singleton socket at ``$TMPDIR/org.chromium.Chromium.XXXXXX/SingletonSocket``; a Unix
+#: socket's path holds at most 107 bytes, so a longer ``$TMPDIR`` makes Chromium abort at start
+SOCKET_PATH_MAX = 107
+_SOCKET_TAIL = len("/org.chromium.Chromium.XXXXXX/SingletonSocket")
+
+
+def scratch_root() -> str:
+    """The folder Chromium's own scratch goes in: the temporary folder (``$TMPDIR``), or ``/tmp`` where
+    that one's path is too long for Chromium's socket under it (:data:`SOCKET_PATH_MAX`)."""
+    for root in (tempfile.gettempdir(), "/tmp"):
+        if len(os.fsencode(root)) + _SOCKET_TAIL <= SOCKET_PATH_MAX and os.access(root, os.W_OK | os.X_OK):
+            return root
+    raise BrowserError(
+        f"the temporary folder {tempfile.gettempdir()} is {len(os.fsencode(tempfile.gettempdir()))} bytes long "
+        f"and /tmp is not writable: Chromium's socket under it would exceed a Unix socket's "
+        f"{SOCKET_PATH_MAX} bytes; set TMPDIR to a folder of at most {SOCKET_PATH_MAX - _SOCKET_TAIL} bytes"
+    )
+
+
 def remove_profile(profile: Path) -> None:
     """Remove a Chromium profile folder and the scratch folder Chromium made for it in ``$TMPDIR``
     (``org.chromium.Chromium.*``, holding the profile's singleton socket, which its ``SingletonSocket``
@@ -99,6 +118,7 @@ class Chromium:
         exe = find_chromium()
         self.timeout = timeout
         remove_stale(Path(tempfile.gettempdir()), "ftsmc-chromium-", remove_profile)  # what a killed render left
+        env = {**os.environ, "TMPDIR": scratch_root()}  # a $TMPDIR too long for its socket aborts it
         self.profile = tempfile.mkdtemp(prefix=f"ftsmc-chromium-{os.getpid()}-")
         cmd_r, cmd_w = os.pipe()  # we write commands, chromium reads fd 3
         res_r, res_w = os.pipe()  # chromium writes fd 4, we read
@@ -113,6 +133,7 @@ class Chromium:
                 close_fds=False,
                 preexec_fn=_die_with_parent,
                 start_new_session=True,
+                env=env,
             )  # fds 3, 4 set up there
         finally:
             os.close(cmd_r)
