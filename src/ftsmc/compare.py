@@ -245,7 +245,7 @@ def nominal_plant_cases(
     rotor inertia or damping: "rotor inertia × 2" is its nominal case). A tune leaves them out and says so,
     rather than claim a robustness it never tested."""
     robot = load_robot(arm)
-    home = np.zeros(robot.nv)
+    home = [0.0] * robot.nv
     table = {**_robustness_cases(home), **_heldout_robustness_cases(home), **(custom or {})}
     out = {}
     for case in cases:
