@@ -813,3 +813,27 @@ def test_a_tune_with_a_startup_allowance_writes_its_own_block(tmp_path, capsys):
     capsys.readouterr()
     assert main(args) != 0  # checked before anything runs
     assert "has no '<!-- tune-two_link-allow-startup-0.1:begin -->'" in capsys.readouterr().err
+
+
+def test_a_tune_broken_only_by_clipping_at_the_start_is_told_of_the_allowance(tmp_path, capsys):
+    """Where every breach is the effort limit within the first tenth of the run, the infeasible tune names the
+    start-up allowance that would accept it (it judges the velocity and position limits regardless); given
+    that allowance, the same tune is feasible. A breach of any other kind gets no such note."""
+    sat = dict(effort_ratio=1.0, effort_until=0.2, warnings="torque_saturated:j1")
+    assert tn.judge([row(1e-4, **sat)], [row(1e-3)]).effort_only_until == pytest.approx(0.2)
+    fast = dict(velocity_ratio=1.5, velocity_until=0.1, warnings="velocity_limit:j2")
+    assert math.isnan(tn.judge([row(1e-4, **sat, **{k: fast[k] for k in ("velocity_ratio", "velocity_until")})],
+                               [row(1e-3)]).effort_only_until)  # fmt: skip
+    assert math.isnan(tn.judge([row(1e-4)], [row(1e-3)]).effort_only_until)  # feasible: nothing to allow
+    cases = tmp_path / "cases.toml"
+    cases.write_text("[cases.weak]\ntorque_limit = 140.0\nq0 = [-0.3, -0.3]\n")  # clips reaching the reference
+    args = ["tune", "--arm", "two_link", "--controller", "anfnfsmc", "--budget", "1", "--T", "4", "--dt", "2e-3",
+            "--validate-dt", "2e-3", "--cases-file", str(cases), "--heldout", "none", "--no-progress"]  # fmt: skip
+    assert main([*args, "--out", str(tmp_path / "a")]) == 1
+    err = capsys.readouterr().err
+    assert "binding: effort limit (1 case)" in err
+    assert (
+        "ftsmc: note: every breach is the effort limit, the last at t = 0.332 s: a start-up transient. "
+        "--allow-startup 0.34 allows the drive to clip there" in err
+    )
+    assert main([*args, "--out", str(tmp_path / "b"), "--allow-startup", "0.34"]) == 0

@@ -20,6 +20,9 @@ from typing import Any, Sequence
 from ._io import check_markers, file_in_the_way
 from .errors import FtsmcError, MissingMeshWarning
 
+#: a tune whose only breaches are the effort limit, all within this share of T, is told of --allow-startup
+STARTUP_HINT = 0.1
+
 
 def _positive_float(name: str):
     def parse(text: str) -> float:
@@ -1449,6 +1452,14 @@ def _cmd_tune(args) -> int:
             "anyway: " + "; ".join(res.verdict.violations[:4]),
             file=sys.stderr,
         )
+        until = res.verdict.effort_only_until
+        if until <= STARTUP_HINT * args.T:  # nan compares False: another constraint broken too
+            print(
+                f"ftsmc: note: every breach is the effort limit, the last at t = {until:.3g} s: a start-up transient. "
+                f"--allow-startup {math.ceil(until * 100) / 100:g} allows the drive to clip there (velocity and "
+                "position limits are judged over the whole run regardless)",
+                file=sys.stderr,
+            )
         return 1
     return 0
 

@@ -296,6 +296,9 @@ class Verdict:
     chattering: float = float("nan")
     #: the largest |τ| / effort limit over the second halves (nan without limits)
     effort_ratio: float = float("nan")
+    #: where every violation is the effort limit reached, the last time it was [s] (what ``allow_startup``
+    #: would have to exceed); nan where any other constraint is broken, or none
+    effort_only_until: float = float("nan")
 
 
 def judge(
@@ -317,6 +320,7 @@ def judge(
         raise ParameterError("names", f"name each case of rows ({len(rows)})", list(names))
     names = list(names) if names is not None else [str(r.get("name", k)) for k, r in enumerate(rows)]
     logs, viol, why, chat, effort = [], 0.0, [], [], []
+    effort_until, other = 0.0, False  # the last effort-limit breach; any other constraint broken
     for k, r in enumerate(rows):
         ok = r.get("status") == "ok"
         rms = r.get("rms_error_late") if ok else None
@@ -324,9 +328,11 @@ def judge(
         logs.append(math.log10(max(rms, ERROR_FLOOR)))
         if not ok:
             viol += 2.0
+            other = True
             why.append(f"{names[k]}: failed ({str(r.get('error', ''))[:120]})")
             continue
         if rms > cmp.FLAIL_RAD:
+            other = True
             viol += 1.0 + math.log10(rms / cmp.FLAIL_RAD)
             why.append(f"{names[k]}: flails, late RMS error {rms:.3g} rad > {cmp.FLAIL_RAD:g} rad")
         unresolved = sorted(
@@ -334,19 +340,25 @@ def judge(
         )
         if unresolved:  # its figures are the integrator's: not a measurement of the gains
             viol += 1.0
+            other = True
             why.append(f"{names[k]}: the step does not resolve the closed loop ({', '.join(unresolved)})")
         ratio = r.get("effort_ratio_late")
         if ratio is not None:
             effort.append(float(ratio))
-        for v, text in _limits_broken(r, allow_startup):
+        for v, text, what, last in _limits_broken(r, allow_startup):
             viol += v
             why.append(f"{names[k]}: {text}")
+            if what == "effort":
+                effort_until = max(effort_until, last)
+            else:
+                other = True
         ref = reference[k] if reference is not None else None
         tv, tv_ref = r.get("worst_torque_variation"), (ref or {}).get("worst_torque_variation")
         if tv is not None and tv_ref is not None and tv > 0 and tv_ref > 0:
             chat.append(math.log10(tv / tv_ref))
         if tv is not None and tv_ref is not None and tv_ref > 0 and tv > chattering_factor * tv_ref:
             viol += math.log10(tv / (chattering_factor * tv_ref))
+            other = True
             why.append(
                 f"{names[k]}: chatters, torque variation {tv:.3g} N·m/s > {chattering_factor:g} × the "
                 f"starting gains' {tv_ref:.3g}"
@@ -355,6 +367,7 @@ def judge(
     extra = dict(
         chattering=float(np.mean(chat)) if chat else float("nan"),
         effort_ratio=float(max(effort)) if effort else float("nan"),
+        effort_only_until=effort_until if why and not other else float("nan"),
     )
     if why:
         return Verdict(1.0 + max(J, 0.0) + viol, J, False, tuple(why), **extra)
@@ -370,10 +383,10 @@ LIMITS = (
 )
 
 
-def _limits_broken(r: dict[str, Any], allow_startup: float) -> list[tuple[float, str]]:
-    """``(violation, text)`` for each URDF limit (effort, velocity, position) that the run of row ``r``
-    reached or broke (the effort limit: after the run's first ``allow_startup`` seconds; module docstring),
-    naming the joints (the row's warnings)."""
+def _limits_broken(r: dict[str, Any], allow_startup: float) -> list[tuple[float, str, str, float]]:
+    """``(violation, text, limit, last time)`` for each URDF limit (effort, velocity, position) that the run of
+    row ``r`` reached or broke (the effort limit: after the run's first ``allow_startup`` seconds; module
+    docstring), naming the joints (the row's warnings)."""
     out = []
     warned = [w.split(":", 1) for w in str(r.get("warnings") or "").split("; ") if ":" in w]
     for _, figure, until, kinds, what in LIMITS:
@@ -381,17 +394,25 @@ def _limits_broken(r: dict[str, Any], allow_startup: float) -> list[tuple[float,
         startup = allow_startup if what == "effort" else 0.0  # a drive clips; a velocity or range breach trips it
         if x is None or last is None or last <= startup:
             continue
+        last = float(last)
         joints = ", ".join(dict.fromkeys(j for k, j in warned if k in kinds)) or "a joint"
         since = f"after the first {startup:g} s, " if startup > 0 else ""
         if what == "position":
             out.append(
-                (1.0 + x / 0.1, f"{joints} left the position range by {x:.3g} rad ({since}last at t = {last:.3g} s)")
+                (
+                    1.0 + x / 0.1,
+                    f"{joints} left the position range by {x:.3g} rad ({since}last at t = {last:.3g} s)",
+                    what,
+                    last,
+                )
             )
         elif what == "velocity":
             out.append(
                 (
                     1.0 + math.log10(max(x, 1.0)) * 4.0,
                     f"{joints} beyond the velocity limit ({x:.3g}× it; {since}last at t = {last:.3g} s)",
+                    what,
+                    last,
                 )
             )
         else:
@@ -399,6 +420,8 @@ def _limits_broken(r: dict[str, Any], allow_startup: float) -> list[tuple[float,
                 (
                     1.0 + (x - 1.0),
                     f"{joints} at or beyond the effort limit (|τ|/limit = {x:.3g}; {since}last at t = {last:.3g} s)",
+                    what,
+                    last,
                 )
             )
     return out
