@@ -822,9 +822,9 @@ def test_a_tune_broken_only_by_clipping_at_the_start_is_told_of_the_allowance(tm
     sat = dict(effort_ratio=1.0, effort_until=0.2, warnings="torque_saturated:j1")
     assert tn.judge([row(1e-4, **sat)], [row(1e-3)]).effort_only_until == pytest.approx(0.2)
     fast = dict(velocity_ratio=1.5, velocity_until=0.1, warnings="velocity_limit:j2")
-    assert math.isnan(tn.judge([row(1e-4, **sat, **{k: fast[k] for k in ("velocity_ratio", "velocity_until")})],
-                               [row(1e-3)]).effort_only_until)  # fmt: skip
-    assert math.isnan(tn.judge([row(1e-4)], [row(1e-3)]).effort_only_until)  # feasible: nothing to allow
+    both = {**sat, "velocity_ratio": fast["velocity_ratio"], "velocity_until": fast["velocity_until"]}
+    assert tn.judge([row(1e-4, **both)], [row(1e-3)]).effort_only_until is None
+    assert tn.judge([row(1e-4)], [row(1e-3)]).effort_only_until is None  # feasible: nothing to allow
     cases = tmp_path / "cases.toml"
     cases.write_text("[cases.weak]\ntorque_limit = 140.0\nq0 = [-0.3, -0.3]\n")  # clips reaching the reference
     args = ["tune", "--arm", "two_link", "--controller", "anfnfsmc", "--budget", "1", "--T", "4", "--dt", "2e-3",

@@ -1453,7 +1453,7 @@ def _cmd_tune(args) -> int:
             file=sys.stderr,
         )
         until = res.verdict.effort_only_until
-        if until <= STARTUP_HINT * args.T:  # nan compares False: another constraint broken too
+        if until is not None and until <= STARTUP_HINT * args.T:  # None: another constraint broken too
             print(
                 f"ftsmc: note: every breach is the effort limit, the last at t = {until:.3g} s: a start-up transient. "
                 f"--allow-startup {math.ceil(until * 100) / 100:g} allows the drive to clip there (velocity and "

@@ -297,8 +297,8 @@ class Verdict:
     #: the largest |τ| / effort limit over the second halves (nan without limits)
     effort_ratio: float = float("nan")
     #: where every violation is the effort limit reached, the last time it was [s] (what ``allow_startup``
-    #: would have to exceed); nan where any other constraint is broken, or none
-    effort_only_until: float = float("nan")
+    #: would have to exceed); None where any other constraint is broken, or none
+    effort_only_until: float | None = None
 
 
 def judge(
@@ -367,10 +367,10 @@ def judge(
     extra = dict(
         chattering=float(np.mean(chat)) if chat else float("nan"),
         effort_ratio=float(max(effort)) if effort else float("nan"),
-        effort_only_until=effort_until if why and not other else float("nan"),
     )
     if why:
-        return Verdict(1.0 + max(J, 0.0) + viol, J, False, tuple(why), **extra)
+        until = effort_until if not other else None
+        return Verdict(1.0 + max(J, 0.0) + viol, J, False, tuple(why), **extra, effort_only_until=until)
     return Verdict(J, J, True, (), **extra)
 
 
