@@ -809,6 +809,8 @@ def test_a_tune_with_a_startup_allowance_writes_its_own_block(tmp_path, capsys):
     assert "<!-- tune-two_link:begin -->\nkept\n<!-- tune-two_link:end -->" in text
     block = text.split("<!-- tune-two_link-allow-startup-0.1:begin -->")[1].split("allow-startup-0.1:end")[0]
     assert "STALE-BLOCK" not in block and "--allow-startup 0.1" in block and "| nominal | search |" in block
+    said = "Start-up allowance (--allow-startup 0.1): the effort limit reached in a case's first 0.1 s does not"
+    assert said in block and said in (tmp_path / "t" / "best.toml").read_text()  # the gains say what judged them
     page.write_text("<!-- tune-two_link:begin -->\n<!-- tune-two_link:end -->\n")
     capsys.readouterr()
     assert main(args) != 0  # checked before anything runs

@@ -1084,6 +1084,7 @@ def _write_outputs(result: TuneResult, trials, verdicts: list[Verdict], dims) ->
         f"(seed {settings['seed']});\n# validated at dt = {settings['validate_dt']:g} s: objective "
         f"{result.verdict.objective:.4f} "
         f"({'feasible' if result.verdict.feasible else 'INFEASIBLE: ' + '; '.join(result.verdict.violations)})\n"
+        + (f"# {_allowance_text(settings['allow_startup'])}\n" if settings.get("allow_startup") else "")
     )
     table: dict[str, Any] = {"controller": controller, "params": json_ready(result.params)}
     if result.sensing:  # the estimator's, for a scenario's [sensing] table (ftsmc simulate --params-file applies it)
@@ -1187,6 +1188,7 @@ def report(result: TuneResult, title: bool = True) -> str:
         f"{len(result.heldout)} held-out cases; T = {settings['T']:g} s. The search's {result.finalists} best were "
         f"run on the search cases at the validation step; the best there is the tune's (trial {result.trial}, "
         f"the search's {_ordinal(result.search_rank)}).",
+        *(["", _allowance_text(settings["allow_startup"]) + "."] if settings.get("allow_startup") else []),
         *(
             [
                 "",
@@ -1270,6 +1272,14 @@ def binding(violations: Sequence[str]) -> str:
                 cases.setdefault(name, set()).add(line.split(": ", 1)[0])
     ranked = sorted(cases.items(), key=lambda kv: -len(kv[1]))
     return ", ".join(f"{name} ({len(c)} case{'s' if len(c) != 1 else ''})" for name, c in ranked)
+
+
+def _allowance_text(s: float) -> str:
+    """What a tune with a start-up allowance judged differently, said in its report and ``best.toml``."""
+    return (
+        f"Start-up allowance (--allow-startup {s:g}): the effort limit reached in a case's first {s:g} s does not "
+        "make it infeasible; the velocity and position limits are judged over the whole run"
+    )
 
 
 def _ordinal(k: int) -> str:
