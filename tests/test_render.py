@@ -59,6 +59,24 @@ def _gone(timeout=10.0, *owners: int) -> bool:
     return True
 
 
+def _interrupted(cmd: list[str], env: dict[str, str]) -> tuple[int, str, int]:
+    """Start the render ``cmd``, wait for its Chromium, send it SIGINT a second later: ``(exit code, stderr,
+    pid)``."""
+    p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not _ours(p.pid) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert _ours(p.pid), "chromium never started"
+        time.sleep(1.0)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    return p.returncode, err, p.pid
+
+
 def _png(data: bytes) -> np.ndarray:
     import io
 
@@ -267,38 +285,10 @@ def test_no_chromium_left_after_an_error_or_sigint(runs, tmp_path, monkeypatch):
     monkeypatch.undo()
     path = tmp_path / "run.npz"
     runs[0].save(path)
-    p = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "ftsmc.cli",
-            "replay",
-            str(path),
-            "--video",
-            str(tmp_path / "v.mp4"),
-            "--fps",
-            "60",
-            "--antialias",
-            "--no-progress",
-        ],
-        env=ENV,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        deadline = time.monotonic() + 60
-        while not _ours(p.pid) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert _ours(p.pid), "chromium never started"
-        time.sleep(1.0)
-        p.send_signal(signal.SIGINT)
-        _, err = p.communicate(timeout=60)
-    finally:
-        if p.poll() is None:
-            p.kill()
-    assert p.returncode == 130, err
-    assert _gone(10.0, p.pid), _ours(p.pid)
+    cmd = [sys.executable, "-m", "ftsmc.cli", "replay", str(path), "--video", str(tmp_path / "v.mp4")]
+    code, err, pid = _interrupted([*cmd, "--fps", "60", "--antialias", "--no-progress"], ENV)
+    assert code == 130, err
+    assert _gone(10.0, pid), _ours(pid)
     assert not (tmp_path / "v.mp4").exists() and not list(tmp_path.glob(".v.mp4*"))
 
 
@@ -319,20 +309,9 @@ def test_a_render_leaves_nothing_in_the_temporary_folder(runs, tmp_path, request
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "s.png").stat().st_size > 0
     assert sorted(p.name for p in scratch.iterdir()) == []
-    p = subprocess.Popen([*cmd, "--video", str(tmp_path / "v.mp4")], env=env, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + 60
-        while not _ours(p.pid) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert _ours(p.pid), "chromium never started"
-        time.sleep(1.0)
-        p.send_signal(signal.SIGINT)
-        _, err = p.communicate(timeout=60)
-    finally:
-        if p.poll() is None:
-            p.kill()
-    assert p.returncode == 130, err
-    assert _gone(10.0, p.pid)
+    code, err, pid = _interrupted([*cmd, "--video", str(tmp_path / "v.mp4")], env)
+    assert code == 130, err
+    assert _gone(10.0, pid)
     assert sorted(p.name for p in scratch.iterdir()) == []
     # a $TMPDIR too long for Chromium's socket under it made Chromium abort ("exited while rendering (exit
     # code -6)"), leaving its folder there: its scratch goes to /tmp instead

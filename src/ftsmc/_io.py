@@ -219,6 +219,18 @@ def remove_stale(folder: Path, prefix: str, remove: Callable[[Path], None] | Non
             d.unlink(missing_ok=True)
 
 
+def cache_dir(name: str) -> Path | None:
+    """ftsmc's cache folder ``name`` (``$FTSMC_CACHE_DIR/name``, else ``~/.cache/ftsmc/name``), made if need
+    be; None where it cannot be made or written (the caller then works without a cache)."""
+    root = os.environ.get("FTSMC_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "ftsmc")
+    d = Path(root) / name
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    return d if os.access(d, os.W_OK) else None
+
+
 def json_ready(x: Any) -> Any:
     """``x`` with every float nan replaced by None (JSON has no nan), through dicts, lists and tuples."""
     if isinstance(x, float) and math.isnan(x):

@@ -20,9 +20,6 @@ from typing import Any, Sequence
 from ._io import check_markers, file_in_the_way
 from .errors import FtsmcError, MissingMeshWarning
 
-#: a tune whose only breaches are the effort limit, all within this share of T, is told of --allow-startup
-STARTUP_HINT = 0.1
-
 
 def _positive_float(name: str):
     def parse(text: str) -> float:
@@ -258,27 +255,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     _engine_flags(ps)
     ps.add_argument("--seed", type=int, help="noise seed")
-    ps.add_argument(
-        "--params-file",
-        default=None,
-        metavar="BEST.toml",
-        help="controller parameters from a TOML's [params] table (ftsmc tune's best.toml); --param "
-        "overrides single values",
-    )
-    ps.add_argument(
-        "--param",
-        action="append",
-        type=_assignment("--param", numbers_only=False),
-        metavar="NAME=VALUE",
-        help="a controller parameter (repeatable), checked like the scenario's [params]",
-    )
-    ps.add_argument(
-        "--plugin",
-        action="append",
-        metavar="FILE.py|MODULE",
-        help="import a file or module defining your own law first (trusted code: importing it runs "
-        "it, as does a scenario naming it; repeatable); then --controller KIND runs it",
-    )
+    _params_flags(ps)
+    _plugin_flag(ps, "; then --controller KIND runs it")
     _robot_flags(ps)
     ps.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -435,13 +413,7 @@ def _parser() -> argparse.ArgumentParser:
         metavar="KIND",
         help="also run this law (e.g. a --plugin's kind) with its default parameters (repeatable)",
     )
-    pc.add_argument(
-        "--plugin",
-        action="append",
-        default=[],
-        metavar="FILE.py|MODULE",
-        help="import a file or module defining a law first (trusted code: it runs; repeatable)",
-    )
+    _plugin_flag(pc)
     pc.add_argument("--T", type=_positive_float("--T"), default=None, help="horizon [s] (default 3, 1 with --quick)")
     pc.add_argument(
         "--dt", type=_positive_float("--dt"), default=None, help="RK4 step [s] (default 5e-4, 1e-3 with --quick)"
@@ -568,13 +540,7 @@ def _parser() -> argparse.ArgumentParser:
         "allowed (default 0: the effort, velocity and position limits are judged over the whole run; the "
         "velocity and position limits always are)",
     )
-    pt.add_argument(
-        "--plugin",
-        action="append",
-        default=[],
-        metavar="FILE.py|MODULE",
-        help="import a file or module defining a law first (trusted code: it runs; repeatable)",
-    )
+    _plugin_flag(pt)
     _executor_flags(pt)
     pt.add_argument(
         "--readme",
@@ -597,26 +563,8 @@ def _parser() -> argparse.ArgumentParser:
         help=f"the nominal model: {', '.join(robot_names())}, a URDF path or an arm file ARM.toml (default two_link)",
     )
     px.add_argument("--out", required=True, help="the export folder (an earlier export there is replaced)")
-    px.add_argument(
-        "--params-file",
-        default=None,
-        metavar="BEST.toml",
-        help="the law's parameters from a TOML's [params] table (ftsmc tune's best.toml)",
-    )
-    px.add_argument(
-        "--param",
-        action="append",
-        type=_assignment("--param", numbers_only=False),
-        metavar="NAME=VALUE",
-        help="a parameter (repeatable; overrides --params-file's)",
-    )
-    px.add_argument(
-        "--plugin",
-        action="append",
-        default=[],
-        metavar="FILE.py|MODULE",
-        help="import a file or module defining a law first (trusted code: it runs; repeatable)",
-    )
+    _params_flags(px)
+    _plugin_flag(px)
     px.add_argument(
         "--target",
         default="host",
@@ -675,6 +623,36 @@ def _cmd_paper(args) -> int:
         update_readme(readme, report, rel)
     print(report.summary())
     return 0
+
+
+def _params_flags(p: argparse.ArgumentParser) -> None:
+    """A law's parameters: ``--params-file`` (a best.toml) and ``--param NAME=VALUE`` over it."""
+    p.add_argument(
+        "--params-file",
+        default=None,
+        metavar="BEST.toml",
+        help="the law's parameters from a TOML's [params] table (ftsmc tune's best.toml); --param "
+        "overrides single values",
+    )
+    p.add_argument(
+        "--param",
+        action="append",
+        type=_assignment("--param", numbers_only=False),
+        metavar="NAME=VALUE",
+        help="a parameter of the law (repeatable), checked like a scenario's [params]",
+    )
+
+
+def _plugin_flag(p: argparse.ArgumentParser, then: str = "") -> None:
+    """``--plugin``: a file or module defining a law, imported first (trusted code)."""
+    p.add_argument(
+        "--plugin",
+        action="append",
+        default=[],
+        metavar="FILE.py|MODULE",
+        help="import a file or module defining a law first (trusted code: importing it runs it, as does a "
+        f"scenario naming it; repeatable){then}",
+    )
 
 
 def _engine_flags(p) -> None:
@@ -1440,7 +1418,7 @@ def _cmd_tune(args) -> int:
             file=sys.stderr,
         )
     if not res.verdict.feasible:
-        from .tune import binding
+        from .tune import binding, startup_hint
 
         what = (
             f"none of the {res.trials} candidates kept every constraint on the search cases"
@@ -1452,14 +1430,9 @@ def _cmd_tune(args) -> int:
             "anyway: " + "; ".join(res.verdict.violations[:4]),
             file=sys.stderr,
         )
-        until = res.verdict.effort_only_until
-        if until is not None and until <= STARTUP_HINT * args.T:  # None: another constraint broken too
-            print(
-                f"ftsmc: note: every breach is the effort limit, the last at t = {until:.3g} s: a start-up transient. "
-                f"--allow-startup {math.ceil(until * 100) / 100:g} allows the drive to clip there (velocity and "
-                "position limits are judged over the whole run regardless)",
-                file=sys.stderr,
-            )
+        hint = startup_hint(res.verdict, args.T)
+        if hint:
+            print(f"ftsmc: note: {hint}", file=sys.stderr)
         return 1
     return 0
 

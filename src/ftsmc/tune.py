@@ -320,7 +320,7 @@ def judge(
         raise ParameterError("names", f"name each case of rows ({len(rows)})", list(names))
     names = list(names) if names is not None else [str(r.get("name", k)) for k, r in enumerate(rows)]
     logs, viol, why, chat, effort = [], 0.0, [], [], []
-    effort_until, other = 0.0, False  # the last effort-limit breach; any other constraint broken
+    effort_lasts: list[float] = []  # when each effort-limit breach of ``why`` was last
     for k, r in enumerate(rows):
         ok = r.get("status") == "ok"
         rms = r.get("rms_error_late") if ok else None
@@ -328,11 +328,9 @@ def judge(
         logs.append(math.log10(max(rms, ERROR_FLOOR)))
         if not ok:
             viol += 2.0
-            other = True
             why.append(f"{names[k]}: failed ({str(r.get('error', ''))[:120]})")
             continue
         if rms > cmp.FLAIL_RAD:
-            other = True
             viol += 1.0 + math.log10(rms / cmp.FLAIL_RAD)
             why.append(f"{names[k]}: flails, late RMS error {rms:.3g} rad > {cmp.FLAIL_RAD:g} rad")
         unresolved = sorted(
@@ -340,7 +338,6 @@ def judge(
         )
         if unresolved:  # its figures are the integrator's: not a measurement of the gains
             viol += 1.0
-            other = True
             why.append(f"{names[k]}: the step does not resolve the closed loop ({', '.join(unresolved)})")
         ratio = r.get("effort_ratio_late")
         if ratio is not None:
@@ -349,16 +346,13 @@ def judge(
             viol += v
             why.append(f"{names[k]}: {text}")
             if what == "effort":
-                effort_until = max(effort_until, last)
-            else:
-                other = True
+                effort_lasts.append(last)
         ref = reference[k] if reference is not None else None
         tv, tv_ref = r.get("worst_torque_variation"), (ref or {}).get("worst_torque_variation")
         if tv is not None and tv_ref is not None and tv > 0 and tv_ref > 0:
             chat.append(math.log10(tv / tv_ref))
         if tv is not None and tv_ref is not None and tv_ref > 0 and tv > chattering_factor * tv_ref:
             viol += math.log10(tv / (chattering_factor * tv_ref))
-            other = True
             why.append(
                 f"{names[k]}: chatters, torque variation {tv:.3g} N·m/s > {chattering_factor:g} × the "
                 f"starting gains' {tv_ref:.3g}"
@@ -369,7 +363,7 @@ def judge(
         effort_ratio=float(max(effort)) if effort else float("nan"),
     )
     if why:
-        until = effort_until if not other else None
+        until = max(effort_lasts) if len(effort_lasts) == len(why) else None  # nothing but the effort limit
         return Verdict(1.0 + max(J, 0.0) + viol, J, False, tuple(why), **extra, effort_only_until=until)
     return Verdict(J, J, True, (), **extra)
 
@@ -1274,6 +1268,24 @@ def binding(violations: Sequence[str]) -> str:
     return ", ".join(f"{name} ({len(c)} case{'s' if len(c) != 1 else ''})" for name, c in ranked)
 
 
+#: an infeasible tune whose only breaches are the effort limit, all within this share of T, is told of the
+#: start-up allowance (:func:`startup_hint`)
+STARTUP_HINT = 0.1
+
+
+def startup_hint(verdict: Verdict, T: float) -> str | None:
+    """The start-up allowance that would accept ``verdict``, where its only breaches are the effort limit
+    within the first :data:`STARTUP_HINT` of the runs' horizon ``T``; else None."""
+    until = verdict.effort_only_until
+    if until is None or until > STARTUP_HINT * T:
+        return None
+    return (
+        f"every breach is the effort limit, the last at t = {until:.3g} s: a start-up transient. --allow-startup "
+        f"{math.ceil(until * 100) / 100:g} allows the drive to clip there (velocity and position limits are judged "
+        "over the whole run regardless)"
+    )
+
+
 def _allowance_text(s: float) -> str:
     """What a tune with a start-up allowance judged differently, said in its report and ``best.toml``."""
     return (
@@ -1338,6 +1350,7 @@ __all__ = [
     "ERROR_FLOOR",
     "FAILED_RAD",
     "STARTUP",
+    "STARTUP_HINT",
     "TuneResult",
     "VALIDATE_DT",
     "Verdict",
@@ -1347,5 +1360,6 @@ __all__ = [
     "report",
     "report_table",
     "search_space",
+    "startup_hint",
     "tune",
 ]

@@ -34,10 +34,8 @@ from __future__ import annotations
 import collections
 import dataclasses
 import math
-import os
 from abc import ABC
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Callable, ClassVar, Literal
 
 import numpy as np
@@ -45,6 +43,7 @@ import pinocchio as pin
 
 from .. import _compiled
 from .. import _validate as _v
+from .._io import cache_dir
 from ..errors import FtsmcError, KernelError, ParameterError, ShapeError, UnknownNameError
 from ..robots import Robot
 from ._jit import LazyJit, materialize, symmetric_from_upper
@@ -407,17 +406,6 @@ def entry(t, y, r, p, m, out, nv, ny, np_, nm):
 """
 
 
-def _cache_dir() -> Path | None:
-    """Where generated entries live: ``$FTSMC_CACHE_DIR``, else ``~/.cache/ftsmc``."""
-    root = os.environ.get("FTSMC_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "ftsmc")
-    d = Path(root) / "entry"
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-    except OSError:
-        return None
-    return d if os.access(d, os.W_OK) else None
-
-
 def _entry(kernel) -> Any:
     """The kernel behind numba's public C ABI: a ``@cfunc`` of signature ``int32(float64 t, float64* y,
     float64* r, float64* p, float64* m, float64* out, int64 nv, int64 ny, int64 np, int64 nm)`` that
@@ -438,7 +426,7 @@ def _entry(kernel) -> Any:
     kernel = materialize(kernel)
     py = getattr(kernel, "py_func", kernel)
     module, name = py.__module__, py.__name__
-    folder = _cache_dir()
+    folder = cache_dir("entry")  # where generated entries live
     src = None
     if module in sys.modules and getattr(sys.modules[module], name, None) is kernel:
         try:

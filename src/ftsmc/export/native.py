@@ -26,6 +26,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from .._io import cache_dir
 from .._version import __version__
 from ..controllers import REGISTRY
 from ..controllers._jit import materialize
@@ -96,7 +97,7 @@ def kernel_object(kind: str, kernel_module: str, out: Path, cpu: str, plugins: l
             src = ""
     versions = [importlib.metadata.version(d) for d in ("numba", "llvmlite")]
     key = hashlib.sha256("\0".join([kind, kernel_module, src, __version__, cpu, *versions, *plugins]).encode())
-    cache = _cache_dir()
+    cache = cache_dir("export")
     cached = cache / f"{kind}-{key.hexdigest()[:20]}" if (cache is not None and src) else None
     if cached is not None and (cached / "kernel.o").is_file() and (cached / "kernel.json").is_file():
         info = json.loads((cached / "kernel.json").read_text())
@@ -143,16 +144,6 @@ def _checked(kind: str, info: dict[str, Any]) -> dict[str, Any]:
             "An exported law runs without Python and without heap allocation after create"
         )
     return info
-
-
-def _cache_dir() -> Path | None:
-    root = os.environ.get("FTSMC_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "ftsmc")
-    d = Path(root) / "export"
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-    except OSError:
-        return None
-    return d if os.access(d, os.W_OK) else None
 
 
 def main(argv: list[str]) -> int:
