@@ -157,7 +157,11 @@ def test_warnings_of_a_run_in_data(tmp_path):
         ("effort_limit", "shoulder_lift_joint"),
     } <= kinds
     w = next(w for w in res.warnings if w["kind"] == "effort_limit")
-    assert w["limit"] == 150.0 and w["peak"] > 150.0 and 'torque_limit = "urdf" clips it there' in w["message"]
+    assert (
+        w["limit"] == 150.0
+        and w["peak"] > 150.0
+        and 'this run does not clip it (torque_limit = "urdf" would)' in w["message"]
+    )
     assert "raise adaptation_rate (now 1" in next(w for w in res.warnings if w["kind"] == "not_settled")["message"]
     back = ftsmc.Result.load(res.save(tmp_path / "r.npz"))
     assert back.warnings == json.loads(json.dumps(res.warnings))

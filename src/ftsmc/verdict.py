@@ -269,8 +269,8 @@ def _warnings(results, error_tol: float) -> list[list[dict[str, Any]]]:
                 "limit": float(effort[j]),
                 "share": share,
                 "message": f"{names[j]}: torque reached {peak[b, j]:.4g} N·m, beyond its URDF effort limit "
-                f'{effort[j]:g} N·m ({100 * share:.3g} % of the run); torque_limit = "urdf" '
-                "clips it there",
+                f'{effort[j]:g} N·m ({100 * share:.3g} % of the run); this run does not clip it (torque_limit = "urdf" '
+                "would)",
             }
         )
     lower, upper = joint_limits(meta, "lower", n), joint_limits(meta, "upper", n)
