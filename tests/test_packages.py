@@ -328,7 +328,7 @@ def test_a_robot_folder_with_its_sidecar(ros_arm):
     with pytest.raises(
         ftsmc.RobotLoadError,
         match=r"my_arm.toml: unknown key 'armatur'; valid keys: armature, "
-        r"closed_form, end_effector, gravity, lock_joints, nominal_masses",
+        r"closed_form, damping, end_effector, friction, gravity, identified, lock_joints, mjcf, nominal_masses",
     ):
         ftsmc.load_robot(ros_arm)
     side.write_text("armature = [0.1]\n")
@@ -375,7 +375,7 @@ def test_an_arm_file_adds_what_a_description_it_cannot_write_beside_lacks(ros_ar
     assert case.name == "ur5_rotors | nominal | ANFNFSMC" and case.torque_limit == "urdf"
     np.testing.assert_array_equal(case.robots()[0].model.armature, [0.1] * 6)
     # what is wrong with the file, named with the file
-    keys = "armature, closed_form, end_effector, gravity, lock_joints, nominal_masses, srdf, urdf"
+    keys = "armature, closed_form, damping, end_effector, friction, gravity, identified, lock_joints, mjcf, nominal_masses, srdf, urdf"
     for text, message in (
         (
             "armature = [0.1]\n",

@@ -16,6 +16,7 @@ import pinocchio as pin
 from .. import _validate as _v
 from ..errors import RobotLoadError, UnknownNameError
 from .checks import check_urdf
+from .mjcf import mjcf_joint_dynamics
 from .model import Robot, _locked_dict, _reference_config
 from .packages import _ERD_ROBOTS, BARE, TWO_LINK, _erd_share, _motor_robots, _robots_dir, _two_link_dir, robot_names
 
@@ -24,6 +25,22 @@ SIDECAR_KEYS = {
         "rotor inertias [kg·m²] in [0, 1e6) (Pinocchio's armature): one per joint, or a table "
         "{joint = inertia}, added to an SRDF's rotor parameters"
     ),
+    "damping": (
+        "viscous joint damping [N·m·s/rad] in [0, 1e6): one per joint, or a table {joint = damping}, in place "
+        "of the description's"
+    ),
+    "friction": (
+        "Coulomb joint friction [N·m] in [0, 1e6): one per joint, or a table {joint = friction}, in place of "
+        "the description's"
+    ),
+    "identified": (
+        "a table of armature, damping and friction, each a table {joint = value}, measured by ftsmc identify: "
+        "in place of every other source's values"
+    ),
+    "mjcf": (
+        "an MJCF file of the same arm (a path relative to this file) whose joints' armature, damping and "
+        "frictionloss replace the URDF's and SRDF's (needs the mujoco package)"
+    ),
     "srdf": "an SRDF file whose <rotor_params> give rotor inertias and gear ratios (a path relative to this file)",
     "gravity": "gravity magnitude along −z [m/s²]",
     "end_effector": "the payload frame",
@@ -31,6 +48,18 @@ SIDECAR_KEYS = {
     "nominal_masses": "per-body masses [kg] in (0, 1e6] a controller believes (load_robot(..., nominal=True))",
     "closed_form": "a table for the user's own use (not read by the loader)",
 }
+
+
+#: the joint dynamics a description's files may hold, each the model's field it fills and its unit
+JOINT_FIELDS = {"armature": ("armature", "kg·m²"), "damping": ("damping", "N·m·s/rad"), "friction": ("friction", "N·m")}
+
+
+def _joint_table_ok(v: Any) -> bool:
+    """One value in [0, 1e6) per joint (a list) or a table {joint = value}."""
+    return isinstance(v, (list, dict)) and all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) and 0 <= x < 1e6
+        for x in (v.values() if isinstance(v, dict) else v)
+    )
 
 
 def read_sidecar(urdf: str | os.PathLike) -> dict[str, Any]:
@@ -64,13 +93,15 @@ def _checked_extras(data: dict[str, Any], path: Path, also: tuple[str, ...] = ()
             valid = ", ".join(sorted((*SIDECAR_KEYS, *also)))
             raise RobotLoadError(f"{path}: unknown key {key!r}; valid keys: {valid}")
         ok = {
-            "armature": lambda v: (
-                isinstance(v, (list, dict))
-                and all(
-                    isinstance(x, (int, float)) and not isinstance(x, bool) and 0 <= x < 1e6
-                    for x in (v.values() if isinstance(v, dict) else v)
-                )
+            "armature": _joint_table_ok,
+            "damping": _joint_table_ok,
+            "friction": _joint_table_ok,
+            "identified": lambda v: (
+                isinstance(v, dict)
+                and set(v) <= set(JOINT_FIELDS)
+                and all(isinstance(x, dict) and _joint_table_ok(x) for x in v.values())
             ),
+            "mjcf": lambda v: isinstance(v, str) and v.lower().endswith(".xml"),
             "srdf": lambda v: isinstance(v, str) and v.lower().endswith(".srdf"),
             "gravity": lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v),
             "end_effector": lambda v: isinstance(v, str) and bool(v),
@@ -152,28 +183,62 @@ def _build_from_urdf(
             return Path(str(motors.get("_file", "ftsmc's motors file")))
         return Path(urdf).with_suffix(".toml")
 
-    sources: dict[str, str] = {}
+    names = [model.names[i] for i in range(1, model.njoints)]
+    vidx = [model.joints[i].idx_v for i in range(1, model.njoints)]
+    # per joint (by name), where each of its numbers came from: the rule of JOINT_DYNAMICS_RULE
+    by_joint: dict[str, dict[str, str]] = {f: {} for f in JOINT_FIELDS}
+
+    def put(field: str, values: dict[str, float], label: str, add: bool = False) -> None:
+        arr = np.asarray(getattr(model, JOINT_FIELDS[field][0]), dtype=float).copy()
+        for joint, value in values.items():
+            k = vidx[names.index(joint)]
+            arr[k] = arr[k] + value if add else value
+            before = by_joint[field].get(joint)
+            by_joint[field][joint] = f"{before} + {label}" if add and before else label
+        setattr(model, JOINT_FIELDS[field][0], arr)
+
     model.armature[:] = 0.0
     if bare:  # as ftsmc simulated every arm before it read joint dynamics: the URDF's ignored
         model.damping = np.zeros(model.nv)
         model.friction = np.zeros(model.nv)
     else:
         _check_joint_dynamics(model, urdf)
-        if np.any(np.asarray(model.damping) != 0):
-            sources["damping"] = f"{urdf} <dynamics damping>"
-        if np.any(np.asarray(model.friction) != 0):
-            sources["friction"] = f"{urdf} <dynamics friction>"
+        for field, tag in (("damping", "<dynamics damping>"), ("friction", "<dynamics friction>")):
+            values = np.asarray(getattr(model, field), dtype=float)
+            for n, k in zip(names, vidx):
+                if values[k] != 0:
+                    by_joint[field][n] = f"{urdf} {tag}"
+        put("armature", _transmission_armature(urdf, names), f"{urdf} <transmission> drake:rotor_inertia")
         srdf = _srdf_of(urdf, extras.get("srdf"), where("srdf") if "srdf" in extras else None)
-        if srdf is not None and _rotor_params(model, srdf):
-            pin.loadRotorParameters(model, str(srdf), False)  # armature += rotor inertia × gear ratio²
-            sources["armature"] = f"{srdf} <rotor_params>"
-    if "armature" in extras:
-        model.armature[:] = np.asarray(model.armature, dtype=float) + _armature_values(
-            model, extras["armature"], where("armature"), locked
-        )
-        sources["armature"] = " + ".join(
-            [*([sources["armature"]] if "armature" in sources else []), str(where("armature"))]
-        )
+        rotor_joints = _rotor_params(model, srdf) if srdf is not None else []
+        if rotor_joints:
+            kept = np.asarray(model.armature, dtype=float).copy()
+            model.armature[:] = 0.0
+            pin.loadRotorParameters(model, str(srdf), False)  # armature = rotor inertia × gear ratio²
+            rotor = np.asarray(model.armature, dtype=float).copy()
+            model.armature = kept
+            put("armature", {j: float(rotor[vidx[names.index(j)]]) for j in rotor_joints}, f"{srdf} <rotor_params>")
+        if "mjcf" in extras:
+            file = where("mjcf")
+            path = Path(extras["mjcf"])
+            if not path.is_absolute():
+                path = file.resolve().parent / path
+            kinds = ["slide" if "Prismatic" in model.joints[i].shortname() else "hinge" for i in range(1, model.njoints)]
+            for field, values in mjcf_joint_dynamics(path, names, kinds, locked).items():
+                put(field, values, f"{path} <joint {'frictionloss' if field == 'friction' else field}>")
+    for field in ("damping", "friction"):
+        if field in extras:
+            put(field, _joint_values(model, field, extras[field], where(field), locked), str(where(field)))
+    if "armature" in extras:  # rotor inertias added to the description's (an SRDF's rotor parameters)
+        put("armature", _joint_values(model, "armature", extras["armature"], where("armature"), locked),
+            str(where("armature")), add=True)  # fmt: skip
+    for field, table in (extras.get("identified") or {}).items():
+        put(field, _joint_values(model, field, table, where("identified"), locked), f"{where('identified')} [identified]")
+    sources = {  # every file a field's numbers came from, in the order of the rule
+        field: " + ".join(dict.fromkeys(a for label in by_joint[field].values() for a in label.split(" + ")))
+        for field in JOINT_FIELDS
+    }
+    sources = {field: text for field, text in sources.items() if text}
     if locked:
         for j in locked:
             if not model.existJointName(j):
@@ -209,6 +274,9 @@ def _build_from_urdf(
     if bare:
         source["bare"] = True
     source["joint_dynamics"] = sources
+    source["joint_dynamics_by_joint"] = {
+        field: {j: src for j, src in table.items() if j not in locked} for field, table in by_joint.items()
+    }
     label = f"{name} (nominal)" if masses is not None else name
     return Robot(model, label, source, end_effector or extras.get("end_effector"))
 
@@ -245,8 +313,8 @@ def _srdf_of(urdf: Path, given: str | None, file: Path | None) -> Path | None:
     return None
 
 
-def _rotor_params(model: pin.Model, srdf: Path) -> bool:
-    """Whether ``srdf`` has ``<rotor_params>``; each of its joints checked (a joint of the model, a rotor
+def _rotor_params(model: pin.Model, srdf: Path) -> list[str]:
+    """The joints ``srdf``'s ``<rotor_params>`` name (none without them); each checked (a joint of the model, a rotor
     inertia ``mass`` >= 0 and a ``gear_ratio`` > 0, finite), as Pinocchio's loader does not."""
     import xml.etree.ElementTree as ET
 
@@ -255,8 +323,7 @@ def _rotor_params(model: pin.Model, srdf: Path) -> bool:
     except (ET.ParseError, OSError) as exc:
         raise RobotLoadError(f"malformed SRDF {srdf}: {exc}") from None
     blocks = root.findall("rotor_params")
-    if not blocks:
-        return False
+    named: list[str] = []
     names = [model.names[i] for i in range(1, model.njoints)]
     for block in blocks:
         for el in block.findall("joint"):
@@ -277,23 +344,67 @@ def _rotor_params(model: pin.Model, srdf: Path) -> bool:
                     value = math.nan
                 if not ok(value):
                     raise RobotLoadError(f"{srdf}: joint {joint!r}: {attr} must be {allowed}; got {raw!r}")
-    return True
+            named.append(str(joint))
+    return named
 
 
-def _armature_values(model: pin.Model, given: Any, file: Path, locked: dict[str, float]) -> np.ndarray:
-    """A sidecar's or arm file's ``armature`` as one value per joint of the full ``model``: a table by joint
-    name, one value per joint of the URDF, or one per joint left moving once ``locked`` are locked."""
+def _transmission_armature(urdf: Path, names: list[str]) -> dict[str, float]:
+    """Drake's URDF dialect: each ``<transmission>`` whose ``<actuator>`` carries ``<drake:rotor_inertia
+    value=…/>`` (and ``<drake:gear_ratio value=…/>``, 1 without it) gives its joint the reflected rotor
+    inertia ``rotor_inertia × gear_ratio²`` [kg·m²], the rule of an SRDF's ``<rotor_params>``; each value
+    checked (a joint of the URDF, a rotor inertia in [0, 1e6), a gear ratio in (0, 1e6))."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(urdf).getroot()  # check_urdf parsed it already: well formed
+    out: dict[str, float] = {}
+
+    def local(tag: Any) -> str:
+        return tag.rsplit("}", 1)[-1] if isinstance(tag, str) else ""
+
+    for tr in root.iter("transmission"):
+        joint_el, actuator = tr.find("joint"), tr.find("actuator")
+        if actuator is None:
+            continue
+        found = {local(el.tag): el for el in actuator if local(el.tag) in ("rotor_inertia", "gear_ratio")}
+        if "rotor_inertia" not in found:
+            continue
+        joint = joint_el.get("name") if joint_el is not None else None
+        if joint not in names:
+            raise RobotLoadError(
+                f"{urdf}: <transmission name={tr.get('name')!r}> gives a rotor inertia to joint {joint!r}, which the "
+                f"URDF does not have; joints: {', '.join(names)}"
+            )
+        values = {}
+        for attr, ok, allowed, default in (
+            ("rotor_inertia", lambda x: 0 <= x < 1e6, "a rotor inertia in [0, 1e6) [kg·m²]", None),
+            ("gear_ratio", lambda x: 0 < x < 1e6, "a gear ratio in (0, 1e6)", "1"),
+        ):
+            raw = found[attr].get("value") if attr in found else default
+            try:
+                value = float(raw) if raw is not None else math.nan
+            except ValueError:
+                value = math.nan
+            if not ok(value):
+                raise RobotLoadError(
+                    f"{urdf}: <transmission> of joint {joint!r}: drake:{attr} value must be {allowed}; got {raw!r}"
+                )
+            values[attr] = value
+        out[str(joint)] = values["rotor_inertia"] * values["gear_ratio"] ** 2
+    return out
+
+
+def _joint_values(model: pin.Model, key: str, given: Any, file: Path, locked: dict[str, float]) -> dict[str, float]:
+    """A sidecar's or arm file's ``key`` (armature, damping, friction) as ``{joint: value}`` over the full
+    ``model``'s joints: a table by joint name, one value per joint of the URDF, or one per joint left moving
+    once ``locked`` are locked."""
     names = [model.names[i] for i in range(1, model.njoints)]
-    vidx = [model.joints[i].idx_v for i in range(1, model.njoints)]
-    out = np.zeros(model.nv)
     if isinstance(given, dict):
-        for joint, value in given.items():
+        for joint in given:
             if joint not in names:
                 raise RobotLoadError(
-                    f"{file}: armature names joint {joint!r}, which the URDF does not have; joints: {', '.join(names)}"
+                    f"{file}: {key} names joint {joint!r}, which the URDF does not have; joints: {', '.join(names)}"
                 )
-            out[vidx[names.index(joint)]] = float(value)
-        return out
+        return {j: float(v) for j, v in given.items()}
     moving = [n for n in names if n not in locked]
     if len(given) == len(names):
         targets = names
@@ -304,12 +415,10 @@ def _armature_values(model: pin.Model, given: Any, file: Path, locked: dict[str,
             f" or {len(moving)} (one per joint left moving)" if locked else ""
         )
         raise RobotLoadError(
-            f"{file}: armature has {len(given)} values for {len(moving)} joints; give {counts}, or a table "
-            "{joint = inertia}"
+            f"{file}: {key} has {len(given)} values for {len(moving)} joints; give {counts}, or a table "
+            f"{{joint = {key}}}"
         )
-    for joint, value in zip(targets, given):
-        out[vidx[names.index(joint)]] = float(value)
-    return out
+    return {joint: float(value) for joint, value in zip(targets, given)}
 
 
 def load_robot(
