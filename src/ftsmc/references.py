@@ -233,7 +233,80 @@ class Constant:
         return {"kind": self.kind, "value": list(self.value)}
 
 
-_KINDS = {"paper_exponential": PaperExponential, "sinusoid": Sinusoid, "quintic": Quintic, "constant": Constant}
+@dataclass(frozen=True)
+class Fourier:
+    r"""A finite Fourier series per joint (Swevers et al., "Optimal robot excitation and identification",
+    IEEE Trans. Robotics and Automation 13(5), 1997), the excitation ``ftsmc excite`` designs:
+
+    .. math:: q_{d,j}(t) = o_j + \sum_{l=1}^{L} \frac{a_{jl}}{ω_f l}\sin(ω_f l t)
+              - \frac{b_{jl}}{ω_f l}\cos(ω_f l t),\qquad ω_f = 2π f_b
+
+    periodic with period ``1 / f_b``; with ``Σ_l a_jl = 0`` and ``Σ_l l b_jl = 0`` (as ``ftsmc excite``
+    writes it) it starts and ends each period at rest with zero acceleration.
+
+    Args:
+        base_frequency: ``f_b`` [Hz] in (0, 1000].
+        offset: ``o_j`` [rad] per joint.
+        a, b: the coefficients [rad/s], one row of ``L`` harmonics per joint.
+    """
+
+    base_frequency: float
+    offset: tuple[float, ...]
+    a: tuple[tuple[float, ...], ...]
+    b: tuple[tuple[float, ...], ...]
+    kind: str = field(default="fourier", init=False)
+
+    def __post_init__(self) -> None:
+        f = _v.positive("base_frequency", self.base_frequency, upper=1e3)
+        off = _as_tuple("offset", self.offset)
+        object.__setattr__(self, "base_frequency", f)
+        object.__setattr__(self, "offset", off)
+        for key in ("a", "b"):
+            raw = getattr(self, key)
+            try:
+                arr = np.array(raw, dtype=float)
+            except (TypeError, ValueError):
+                raise ParameterError(key, f"be {len(off)} rows (one per joint) of harmonics' coefficients", raw) from None
+            if arr.ndim != 2 or arr.shape[0] != len(off) or arr.shape[1] < 1:
+                raise ParameterError(key, f"be {len(off)} rows (one per joint) of at least one coefficient", raw)
+            if not np.all(np.isfinite(arr)) or np.any(np.abs(arr) > MAX_ANGLE):
+                raise ParameterError(key, f"hold finite coefficients with |x| <= {MAX_ANGLE:g} [rad/s]", raw)
+            object.__setattr__(self, key, tuple(tuple(float(x) for x in row) for row in arr))
+        if len(self.a[0]) != len(self.b[0]):
+            raise ParameterError("b", f"have as many harmonics as a ({len(self.a[0])})", [len(r) for r in self.b])
+
+    @property
+    def nv(self) -> int:
+        return len(self.offset)
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        out = self.sample(np.array([float(t)]))[0]
+        return out[0], out[1], out[2]
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float).ravel()
+        w = 2.0 * np.pi * self.base_frequency
+        a, b = np.asarray(self.a), np.asarray(self.b)
+        L = a.shape[1]
+        wl = w * np.arange(1, L + 1)  # (L,)
+        s, c = np.sin(np.outer(t, wl)), np.cos(np.outer(t, wl))  # (N, L)
+        out = np.empty((t.size, 3, self.nv))
+        out[:, 0, :] = np.asarray(self.offset) + s @ (a / wl).T - c @ (b / wl).T
+        out[:, 1, :] = c @ a.T + s @ b.T
+        out[:, 2, :] = -s @ (a * wl).T + c @ (b * wl).T
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "kind": self.kind,
+            "base_frequency": self.base_frequency,
+            "offset": list(self.offset),
+            "a": [list(r) for r in self.a],
+            "b": [list(r) for r in self.b],
+        }
+
+
+_KINDS = {"fourier": Fourier, "paper_exponential": PaperExponential, "sinusoid": Sinusoid, "quintic": Quintic, "constant": Constant}
 
 
 def sample_reference(reference: Any, t: np.ndarray, nv: int) -> np.ndarray:
@@ -280,6 +353,7 @@ def reference_from_dict(d: dict[str, Any]):
 
 __all__ = [
     "Constant",
+    "Fourier",
     "PaperExponential",
     "Quintic",
     "Reference",
