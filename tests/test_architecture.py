@@ -81,7 +81,7 @@ LAYERS = [
     ["ftsmc._compiled", "ftsmc.controllers"],
     ["ftsmc.verdict", "ftsmc.results", "ftsmc.plants", "ftsmc.export"],
     ["ftsmc.simulate"],
-    ["ftsmc.scenarios"],
+    ["ftsmc.scenarios", "ftsmc.identification"],
     ["ftsmc.viz"],
     ["ftsmc.sweep"],
     ["ftsmc.compare", "ftsmc.paper"],

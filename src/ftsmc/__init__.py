@@ -53,8 +53,9 @@ from .errors import (
 )
 from .export import ExportedLaw
 from .functions import eta_exponent, gamma_exponent, lemma3_rhs, psi_eps, psi_ratio, sig
+from .identification import Identification, identify
 from .metrics import Metrics, compute_metrics, iae, itae, settling_time
-from .references import Constant, PaperExponential, Quintic, Reference, Sinusoid, reference_from_dict
+from .references import Constant, Fourier, PaperExponential, Quintic, Reference, Sinusoid, reference_from_dict
 from .results import Result
 from .robots import Robot, TwoLinkParameters, check_urdf, load_robot, paper_two_link, robot_names, two_link_parameters
 from .scenarios import Scenario, ScenarioError
@@ -80,8 +81,10 @@ __all__ = [
     "Controller3Params",
     "ExportedLaw",
     "FNFSM",
+    "Fourier",
     "FtsmcError",
     "Metrics",
+    "Identification",
     "MissingMeshWarning",
     "NFNFSM",
     "NFNFSMC",
@@ -113,6 +116,7 @@ __all__ = [
     "eta_exponent",
     "gamma_exponent",
     "iae",
+    "identify",
     "itae",
     "lemma3_rhs",
     "lemma3_tmax",

@@ -259,6 +259,19 @@ def _parser() -> argparse.ArgumentParser:
     _plugin_flag(ps, "; then --controller KIND runs it")
     _robot_flags(ps)
     ps.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ps.add_argument(
+        "--log-encoder-counts",
+        type=_positive_int("--log-encoder-counts"),
+        metavar="COUNTS",
+        help="also write log.npz, the run as an arm's sensors would log it (ftsmc identify reads it): angles "
+        "rounded to COUNTS per revolution (e.g. 1048576, 20 bit), no velocity column",
+    )
+    ps.add_argument(
+        "--log-torque-noise",
+        type=float,
+        metavar="NM",
+        help="with log.npz: Gaussian noise [N·m] on its logged torques (default 0; seeded by --seed)",
+    )
 
     pr = sub.add_parser(
         "replay",
@@ -586,6 +599,62 @@ def _parser() -> argparse.ArgumentParser:
         help="the safety layer's torque-rate limit per joint [N·m/s] (default 0: none; libfranka's is 1000)",
     )
 
+    pi = sub.add_parser(
+        "identify",
+        help="measure the arm's rotor inertia, damping and friction from its logs; write an arm file",
+    )
+    pi.add_argument(
+        "--arm", required=True, help=f"the arm: {', '.join(robot_names())}, a URDF path or an arm file ARM.toml"
+    )
+    pi.add_argument(
+        "--log",
+        action="append",
+        required=True,
+        metavar="LOG",
+        help="a log (repeatable): .npz (t, q, tau, joint_names; or an ftsmc run.npz), .csv / .parquet (columns t, "
+        "q.<joint>, tau.<joint>, optional v.<joint>), a ROS 2 bag (folder, .db3, .mcap) or a ROS 1 .bag",
+    )
+    pi.add_argument(
+        "--topic", default="/joint_states", help="a bag's sensor_msgs/msg/JointState topic (default /joint_states)"
+    )
+    pi.add_argument("--out", required=True, help="the output folder: arm.toml, report.md, fit.png, identified.json")
+    pi.add_argument(
+        "--cutoff", type=_positive_float("--cutoff"), metavar="HZ", help="the low-pass cutoff (default: from the data)"
+    )
+    pi.add_argument(
+        "--velocity-threshold",
+        type=float,
+        default=0.05,
+        metavar="RAD_PER_S",
+        help="samples slower than this are left out of a joint's fit (default 0.05)",
+    )
+    pi.add_argument(
+        "--validate", action="append", metavar="LOG", help="a held-out log: print the prediction error on it"
+    )
+    pe = sub.add_parser(
+        "excite",
+        help="design a Fourier excitation within the arm's limits: a scenario and a trajectory CSV for identify",
+    )
+    pe.add_argument(
+        "--arm", required=True, help=f"the arm: {', '.join(robot_names())}, a URDF path or an arm file ARM.toml"
+    )
+    pe.add_argument("--T", type=_positive_float("--T"), default=30.0, help="the log's length [s] (default 30)")
+    pe.add_argument("--out", required=True, help="the output folder: excitation.toml, trajectory.csv")
+    pe.add_argument(
+        "--rate", type=_positive_float("--rate"), default=1000.0, help="the CSV's sample rate [Hz] (default 1000)"
+    )
+    pe.add_argument(
+        "--base-frequency", type=_positive_float("--base-frequency"), default=0.1, help="[Hz] (default 0.1)"
+    )
+    pe.add_argument("--harmonics", type=_positive_int("--harmonics"), default=5, help="per joint (default 5)")
+    pe.add_argument(
+        "--speed-fraction",
+        type=_positive_float("--speed-fraction"),
+        default=0.5,
+        help="of the velocity limits (default 0.5)",
+    )
+    pe.add_argument("--seed", type=int, default=0, help="the optimiser's seed (default 0)")
+
     pb = sub.add_parser("bench", help="performance figures: Pinocchio floor, controller, RK4 step, batch, memory")
     pb.add_argument("--json", default=None, metavar="FILE", help="also write the figures as JSON")
     pb.add_argument("--quick", action="store_true", help="fewer repeats and shorter runs (noisier figures)")
@@ -842,9 +911,18 @@ def _cmd_simulate(args) -> int:
         changes["torque_limit"] = tl if tl == "urdf" else (tl[0] if len(tl) == 1 else tuple(tl))
     if changes:  # q0 and reference the scenario took by default are fitted again (robot, T)
         scn = scn.replace(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in changes.items()})
+    if args.log_torque_noise is not None and args.log_encoder_counts is None:
+        raise FtsmcError("--log-torque-noise needs --log-encoder-counts (the log.npz it adds noise to)")
+    if args.log_torque_noise is not None and not (math.isfinite(args.log_torque_noise) and args.log_torque_noise >= 0):
+        raise FtsmcError(f"--log-torque-noise must be a noise level >= 0 [N·m]; got {args.log_torque_noise!r}")
     res = scn.run(progress=not args.no_progress)
     out = Path(args.out)
     m = res.metrics()
+    log = None
+    if args.log_encoder_counts is not None:
+        from .identification import measured
+
+        log = measured(res, args.log_encoder_counts, args.log_torque_noise or 0.0, seed=scn.seed)
     from ._io import atomic_write_text, json_ready, staged_folder
     from .viz.plots import plot_result, run_title
 
@@ -854,9 +932,14 @@ def _cmd_simulate(args) -> int:
             stage / "metrics.json", json.dumps(json_ready({**m.to_dict(), "warnings": res.warnings}), indent=2) + "\n"
         )
         scn.save(stage / "scenario.toml")
+        if log is not None:
+            log.save(stage / "log.npz")
         auto = run_title(res)  # the scenario's name only where it says more than the title does
         plot_result(res, stage / "run.png", title=(f"{scn.name}: " if scn.name and scn.name not in auto else "") + auto)
-    print(f"wrote {out / 'run.npz'}, {out / 'metrics.json'}, {out / 'scenario.toml'}, {out / 'run.png'}")
+    print(
+        f"wrote {out / 'run.npz'}, {out / 'metrics.json'}, {out / 'scenario.toml'}, {out / 'run.png'}"
+        + (f", {out / 'log.npz'}" if log is not None else "")
+    )
     print(_plant_line(res))
     print(_metrics_table(m, res.meta.get("joint_names")))
     from .verdict import format_warnings
@@ -1484,6 +1567,85 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _cmd_identify(args) -> int:
+    import time
+
+    from .identification import identify, read_log, write_outputs
+    from .robots import load_robot
+
+    t0 = time.perf_counter()
+    robot = load_robot(_robot_arg(args.arm))
+    logs = [read_log(p, topic=args.topic) for p in args.log]
+    held = [read_log(p, topic=args.topic) for p in args.validate or ()]
+    ident = identify(robot, logs, cutoff=args.cutoff, velocity_threshold=args.velocity_threshold)
+    validation = [ident.validate(g) for g in held]
+    out = write_outputs(ident, args.out, validation)
+    el = time.perf_counter() - t0
+    print(
+        f"identified {robot.name} from {len(logs)} log(s) in {el:.1f} s (cutoff {ident.cutoff:.3g} Hz): wrote "
+        f"{out / 'arm.toml'}, {out / 'report.md'}, {out / 'fit.png'}, {out / 'identified.json'}"
+    )
+    w = max(5, *(len(n) for n in ident.joint_names))
+    print(
+        f"{'joint':<{w}}  {'armature [kg·m²]':>22}  {'damping [N·m·s/rad]':>22}  {'friction [N·m]':>22}  residual [N·m]"
+    )
+    for j, name in enumerate(ident.joint_names):
+        cells = [
+            f"{ident.estimate[k][j]:.5g} ± {ident.interval[k][j]:.2g}" for k in ("armature", "damping", "friction")
+        ]
+        print(f"{name:<{w}}  " + "  ".join(f"{c:>22}" for c in cells) + f"  {ident.residual_rms[j]:.3g}")
+    for val in validation:
+        rel = ", ".join(f"{100 * r:.2f} %" for r in val["relative"])
+        print(f"held-out {val['log']['name']}: RMS torque error per joint {rel} of the torque's RMS")
+    for msg in ident.warnings:
+        print(f"ftsmc: warning: {msg}", file=sys.stderr)
+    return 0
+
+
+def _cmd_excite(args) -> int:
+    import tomli_w
+
+    from ._io import staged_folder
+    from .identification import excite, scenario_table
+    from .robots import load_robot, robot_names
+
+    arm = _robot_arg(args.arm)
+    robot = load_robot(arm)
+    ex = excite(
+        robot,
+        args.T,
+        base_frequency=args.base_frequency,
+        harmonics=args.harmonics,
+        speed_fraction=args.speed_fraction,
+        seed=args.seed,
+    )
+    arm_ref = arm if arm in robot_names() else str(Path(arm).resolve())
+    rows = ex.samples(args.rate)
+    n = robot.nv
+    header = ["t"] + [f"{k}.{j}" for k in ("q", "v", "a") for j in robot.joint_names]
+    out = Path(args.out)
+    with staged_folder(out) as stage:
+        text = (
+            f"# An excitation of {robot.name} for ftsmc identify (ftsmc excite); ftsmc simulate runs it\n"
+            + tomli_w.dumps(scenario_table(ex, arm_ref))
+        )
+        (stage / "excitation.toml").write_text(text, encoding="utf-8")
+        with open(stage / "trajectory.csv", "w", encoding="utf-8") as fh:
+            fh.write(",".join(header) + "\n")
+            for r in rows:
+                fh.write(",".join(f"{x:.10g}" for x in r) + "\n")
+    use = ex.usage
+    print(
+        f"wrote {out / 'excitation.toml'}, {out / 'trajectory.csv'} ({rows.shape[0]} rows at {args.rate:g} Hz, {n} joints)"
+    )
+    for j, name in enumerate(robot.joint_names):
+        print(
+            f"{name}: condition {ex.condition[j]:.3g}; uses {100 * use['position_range'][j]:.0f} % of its range, "
+            f"{100 * use['velocity'][j]:.0f} % of its velocity limit, {100 * use['effort'][j]:.0f} % of its effort limit"
+        )
+    return 0
+
+
 def _cmd_export(args) -> int:
     import time
 
@@ -1589,6 +1751,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_tune(args)
         if args.command == "export":
             return _cmd_export(args)
+        if args.command == "identify":
+            return _cmd_identify(args)
+        if args.command == "excite":
+            return _cmd_excite(args)
     except FtsmcError as exc:
         print(f"ftsmc: error: {exc}", file=sys.stderr)
         return 2

@@ -266,7 +266,9 @@ class Fourier:
             try:
                 arr = np.array(raw, dtype=float)
             except (TypeError, ValueError):
-                raise ParameterError(key, f"be {len(off)} rows (one per joint) of harmonics' coefficients", raw) from None
+                raise ParameterError(
+                    key, f"be {len(off)} rows (one per joint) of harmonics' coefficients", raw
+                ) from None
             if arr.ndim != 2 or arr.shape[0] != len(off) or arr.shape[1] < 1:
                 raise ParameterError(key, f"be {len(off)} rows (one per joint) of at least one coefficient", raw)
             if not np.all(np.isfinite(arr)) or np.any(np.abs(arr) > MAX_ANGLE):
@@ -306,7 +308,13 @@ class Fourier:
         }
 
 
-_KINDS = {"fourier": Fourier, "paper_exponential": PaperExponential, "sinusoid": Sinusoid, "quintic": Quintic, "constant": Constant}
+_KINDS = {
+    "fourier": Fourier,
+    "paper_exponential": PaperExponential,
+    "sinusoid": Sinusoid,
+    "quintic": Quintic,
+    "constant": Constant,
+}
 
 
 def sample_reference(reference: Any, t: np.ndarray, nv: int) -> np.ndarray:

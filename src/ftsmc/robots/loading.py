@@ -223,7 +223,9 @@ def _build_from_urdf(
             path = Path(extras["mjcf"])
             if not path.is_absolute():
                 path = file.resolve().parent / path
-            kinds = ["slide" if "Prismatic" in model.joints[i].shortname() else "hinge" for i in range(1, model.njoints)]
+            kinds = [
+                "slide" if "Prismatic" in model.joints[i].shortname() else "hinge" for i in range(1, model.njoints)
+            ]
             for field, values in mjcf_joint_dynamics(path, names, kinds, locked).items():
                 put(field, values, f"{path} <joint {'frictionloss' if field == 'friction' else field}>")
     for field in ("damping", "friction"):
@@ -233,7 +235,11 @@ def _build_from_urdf(
         put("armature", _joint_values(model, "armature", extras["armature"], where("armature"), locked),
             str(where("armature")), add=True)  # fmt: skip
     for field, table in (extras.get("identified") or {}).items():
-        put(field, _joint_values(model, field, table, where("identified"), locked), f"{where('identified')} [identified]")
+        put(
+            field,
+            _joint_values(model, field, table, where("identified"), locked),
+            f"{where('identified')} [identified]",
+        )
     sources = {  # every file a field's numbers came from, in the order of the rule
         field: " + ".join(dict.fromkeys(a for label in by_joint[field].values() for a in label.split(" + ")))
         for field in JOINT_FIELDS

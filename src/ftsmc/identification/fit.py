@@ -220,9 +220,12 @@ def _uniform(log: Log, cols: list[int]) -> tuple[np.ndarray, np.ndarray, np.ndar
 
 
 def choose_cutoff(log: Log, cols: list[int] | None = None) -> float:
-    """A low-pass cutoff [Hz] from the data: ten times the frequency below which 99 % of the joints' velocity
-    power lies (the motion's bandwidth), within [2 Hz, 0.2 × the sample rate]: well above the motion, well
-    below the encoders' and torque sensors' noise."""
+    """A low-pass cutoff [Hz] from the data: forty times the frequency below which 99 % of the joints' velocity
+    power lies (the motion's bandwidth), within [10 Hz, a tenth of the sample rate] (a tenth of it where that
+    is below 10 Hz): far enough above the motion that filtering τ and RNEA(filtered q) stay alike although the
+    rigid body's dynamics are nonlinear, well below the encoders' and torque sensors' noise. (Measured on a
+    Panda in MuJoCo, 20-bit encoders, 0.05 N·m noise, motion up to 0.5 Hz: 5 Hz biased the shoulder's
+    armature by 2.3 %; 10, 20 and 30 Hz kept every estimate within 1.04 %.)"""
     cols = list(range(log.q.shape[1])) if cols is None else cols
     t = log.t - log.t[0]
     dt = float(np.median(np.diff(t)))
@@ -233,7 +236,7 @@ def choose_cutoff(log: Log, cols: list[int] | None = None) -> float:
     total = spec.sum(axis=1)
     cum = np.cumsum(total) / max(float(total.sum()), 1e-300)
     f99 = float(freqs[min(int(np.searchsorted(cum, 0.99)), freqs.size - 1)])
-    return float(min(max(10.0 * f99, 2.0), 0.2 * fs))
+    return float(min(max(40.0 * f99, min(10.0, 0.1 * fs)), 0.1 * fs))
 
 
 def _prepare(robot: Robot, log: Log, cutoff: float) -> _Prepared:
@@ -243,7 +246,9 @@ def _prepare(robot: Robot, log: Log, cutoff: float) -> _Prepared:
     t, q, tau, v, dt = _uniform(log, cols)
     fs = 1.0 / dt
     if not (0 < cutoff < 0.5 * fs):
-        raise LogError(f"{log.name}: cutoff must lie in (0, {0.5 * fs:g}) Hz (half its sample rate {fs:g} Hz); got {cutoff:g}")
+        raise LogError(
+            f"{log.name}: cutoff must lie in (0, {0.5 * fs:g}) Hz (half its sample rate {fs:g} Hz); got {cutoff:g}"
+        )
     trim = int(math.ceil(2.0 * fs / cutoff))
     sos = butter(FILTER_ORDER, cutoff, fs=fs, output="sos")
     need = max(3 * (2 * sos.shape[0] + 1), 2 * trim + 20)
@@ -366,7 +371,9 @@ def identify(
         raise _v.ParameterTypeError("robot", "an ftsmc Robot (ftsmc.load_robot)", robot)
     logs = list(logs)
     if not logs or not all(isinstance(g, Log) for g in logs):
-        raise _v.ParameterTypeError("logs", "one or more ftsmc.identify.Log (ftsmc.identify.read_log)", logs)
+        raise _v.ParameterTypeError(
+            "logs", "one or more ftsmc.identification.Log (ftsmc.identification.read_log)", logs
+        )
     vth = _v.nonnegative("velocity_threshold", velocity_threshold, upper=1e3)
     for g in logs:
         match_joints(robot, g)
@@ -462,4 +469,12 @@ def identify(
     return ident
 
 
-__all__ = ["FILTER_ORDER", "Identification", "PARAMETERS", "VELOCITY_THRESHOLD", "choose_cutoff", "identify", "rigid_body"]
+__all__ = [
+    "FILTER_ORDER",
+    "Identification",
+    "PARAMETERS",
+    "VELOCITY_THRESHOLD",
+    "choose_cutoff",
+    "identify",
+    "rigid_body",
+]

@@ -286,7 +286,9 @@ def _from_columns(p: Path, cols: dict[str, np.ndarray]) -> Log:
         raise LogError(f"{p}: no column {missing[0]} (torque [N·m]) for joint {missing[0][4:]!r}")
     has_v = [j for j in joints if f"v.{j}" in cols]
     if has_v and len(has_v) != len(joints):
-        raise LogError(f"{p}: column v.{next(j for j in joints if j not in has_v)} is missing (v is given for some joints)")
+        raise LogError(
+            f"{p}: column v.{next(j for j in joints if j not in has_v)} is missing (v is given for some joints)"
+        )
     stack = lambda kind: np.column_stack([cols[f"{kind}.{j}"] for j in joints])  # noqa: E731
     return Log(cols["t"], stack("q"), stack("tau"), joints, v=stack("v") if has_v else None, name=p.name)
 
@@ -296,7 +298,11 @@ def _read_bag(p: Path, topic: str) -> Log:
         from rosbags.highlevel import AnyReader
     except ImportError as exc:  # a dependency of ftsmc: only a broken install lacks it
         raise FtsmcError(f"reading a bag needs rosbags ({exc}): pip install rosbags") from None
-    bag = p.parent if p.is_file() and p.suffix.lower() in (".db3", ".mcap") and (p.parent / "metadata.yaml").is_file() else p
+    bag = (
+        p.parent
+        if p.is_file() and p.suffix.lower() in (".db3", ".mcap") and (p.parent / "metadata.yaml").is_file()
+        else p
+    )
     try:
         reader_cm = AnyReader([bag])
         reader = reader_cm.__enter__()
@@ -323,7 +329,11 @@ def _read_bag(p: Path, topic: str) -> Log:
                 )
             row = stamps.setdefault(stamp, {})
             for k, name in enumerate(msg.name):
-                row[str(name)] = (float(pos[k]), float(vel[k]) if len(vel) == len(msg.name) else math.nan, float(eff[k]))
+                row[str(name)] = (
+                    float(pos[k]),
+                    float(vel[k]) if len(vel) == len(msg.name) else math.nan,
+                    float(eff[k]),
+                )
     finally:
         reader_cm.__exit__(None, None, None)
     if not stamps:
