@@ -1574,7 +1574,7 @@ def _cmd_identify(args) -> int:
     from .robots import load_robot
 
     t0 = time.perf_counter()
-    robot = load_robot(_robot_arg(args.arm))
+    robot = load_robot(_robot_arg(args.arm) or args.arm)
     logs = [read_log(p, topic=args.topic) for p in args.log]
     held = [read_log(p, topic=args.topic) for p in args.validate or ()]
     ident = identify(robot, logs, cutoff=args.cutoff, velocity_threshold=args.velocity_threshold)
@@ -1597,6 +1597,8 @@ def _cmd_identify(args) -> int:
     for val in validation:
         rel = ", ".join(f"{100 * r:.2f} %" for r in val["relative"])
         print(f"held-out {val['log']['name']}: RMS torque error per joint {rel} of the torque's RMS")
+    for msg in ident.notes:
+        print(f"ftsmc: note: {msg}", file=sys.stderr)
     for msg in ident.warnings:
         print(f"ftsmc: warning: {msg}", file=sys.stderr)
     return 0
@@ -1609,7 +1611,7 @@ def _cmd_excite(args) -> int:
     from .identification import excite, scenario_table
     from .robots import load_robot, robot_names
 
-    arm = _robot_arg(args.arm)
+    arm = _robot_arg(args.arm) or args.arm
     robot = load_robot(arm)
     ex = excite(
         robot,
@@ -1636,12 +1638,14 @@ def _cmd_excite(args) -> int:
                 fh.write(",".join(f"{x:.10g}" for x in r) + "\n")
     use = ex.usage
     print(
-        f"wrote {out / 'excitation.toml'}, {out / 'trajectory.csv'} ({rows.shape[0]} rows at {args.rate:g} Hz, {n} joints)"
+        f"wrote {out / 'excitation.toml'}, {out / 'trajectory.csv'} ({rows.shape[0]} rows at {args.rate:g} Hz, "
+        f"{n} joints)"
     )
     for j, name in enumerate(robot.joint_names):
         print(
             f"{name}: condition {ex.condition[j]:.3g}; uses {100 * use['position_range'][j]:.0f} % of its range, "
-            f"{100 * use['velocity'][j]:.0f} % of its velocity limit, {100 * use['effort'][j]:.0f} % of its effort limit"
+            f"{100 * use['velocity'][j]:.0f} % of its velocity limit, "
+            f"{100 * use['effort'][j]:.0f} % of its effort limit"
         )
     return 0
 

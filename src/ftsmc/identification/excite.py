@@ -28,9 +28,10 @@ from ..errors import FtsmcError
 from ..references import Fourier
 from ..robots import Robot
 
-
 #: the instants of one period the design is evaluated at
 SAMPLES = 100
+#: ... and the instants of one period its limits are checked at last
+FINE = 2000
 
 
 @dataclass
@@ -77,7 +78,7 @@ def excite(
     *,
     base_frequency: float = 0.1,
     harmonics: int = 5,
-    speed_fraction: float = 0.5,
+    speed_fraction: float = 0.8,
     effort_fraction: float = 0.8,
     margin: float = 0.1,
     starts: int = 2,
@@ -125,7 +126,7 @@ def excite(
         b[:, -1] = -(b[:, :-1] * np.arange(1, L)).sum(axis=1) / L
         return a, b
 
-    def motion(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def motion(x: np.ndarray, S=S, C=C) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         a, b = coeffs(x)
         q = S @ (a / wl).T - C @ (b / wl).T
         q = q - q[0] + home
@@ -186,10 +187,20 @@ def excite(
             f"{sf:g}, effort_fraction {ef:g}, margin {margin:g} rad): raise the fractions, lower base_frequency, "
             "or try more starts"
         )
+    # the limits checked on a fine grid (FINE instants a period), the design scaled down to keep them there too
+    tf = np.linspace(0.0, 1.0 / f0, FINE, endpoint=False)
+    Sf, Cf = np.sin(np.outer(tf, wl)), np.cos(np.outer(tf, wl))
+    scale_f = 1.0
+    for _ in range(40):
+        q, v, acc = motion(scale_f * best, Sf, Cf)
+        if float(np.max(breaches(q, v, torques(q, v, acc)))) <= 0.0:
+            break
+        scale_f *= 0.995
+    best = scale_f * best
     a, b = coeffs(best)
     offset = home - (-(b / wl).sum(axis=1))  # q(0) = offset − Σ_l b_jl/(ω l) = home
-    ref = Fourier(f0, tuple(offset), a, b)
-    q, v, acc = motion(best)
+    ref = Fourier(f0, tuple(offset.tolist()), tuple(map(tuple, a.tolist())), tuple(map(tuple, b.tolist())))
+    q, v, acc = motion(best, Sf, Cf)
     tau = torques(q, v, acc)
     cond = np.array([
         np.linalg.cond((X := np.column_stack([acc[:, j], v[:, j], np.sign(v[:, j])])) / np.sqrt(np.mean(X**2, axis=0)))
@@ -197,12 +208,12 @@ def excite(
     ])  # fmt: skip
     lim = robot.limits()
     rng_q = np.array(
-        [np.nan if lo_ is None else (hi_ - lo_) for lo_, hi_ in zip(lim["lower"], lim["upper"])], dtype=float
+        [math.nan if lo_ is None or hi_ is None else hi_ - lo_ for lo_, hi_ in zip(lim["lower"], lim["upper"])]
     )
     usage = {
         "position_range": np.ptp(q, axis=0) / rng_q,
-        "velocity": np.abs(v).max(0) / np.array([np.nan if x is None else x for x in lim["velocity"]], dtype=float),
-        "effort": np.abs(tau).max(0) / np.array([np.nan if x is None else x for x in lim["effort"]], dtype=float),
+        "velocity": np.abs(v).max(0) / np.array([math.nan if x is None else x for x in lim["velocity"]]),
+        "effort": np.abs(tau).max(0) / np.array([math.nan if x is None else x for x in lim["effort"]]),
     }
     return Excitation(ref, T, ref.sample(np.array([0.0]))[0, 0].copy(), cond, usage)
 
@@ -216,7 +227,7 @@ def scenario_table(ex: Excitation, arm: str, dt: float = 1e-3) -> dict[str, Any]
         "q0": ex.q0.tolist(),
         "T": ex.T,
         "dt": dt,
-        "params": {"kp": 400.0, "kd": 40.0},
+        "params": {"kp": 2500.0, "kd": 100.0},
         "reference": ex.reference.to_dict(),
     }
 

@@ -18,7 +18,8 @@ written to the arm file). The steps:
 3. ``q̇`` and ``q̈`` by central differences of the filtered signals (``numpy.gradient``), the filter's
    edges (two cutoff periods at each end) left out;
 4. ``y_j = τ_j − RNEA_j`` and, per joint, least squares on ``[q̈_j, q̇_j, tanh(q̇_j/ε_j), 1]`` over the samples
-   with ``|q̇_j| ≥ velocity_threshold``: near rest a joint's dry friction (a real joint's stiction, MuJoCo's
+   with ``|q̇_j|`` at least ``velocity_threshold`` and five times the friction's smoothing ``ε_j`` (or the median
+   ``|q̇_j|``, where that is less): near rest a joint's dry friction (a real joint's stiction, MuJoCo's
    ``frictionloss`` constraint) is not a function of ``q̇``, and those samples would bias the fit; armature,
    damping and friction bounded to ≥ 0 (``scipy.optimize.lsq_linear``), ``ε_j`` updated from the estimate
    and the fit repeated until it settles;
@@ -75,7 +76,8 @@ class Identification:
         samples: per joint, the samples fitted.
         cutoff: the low-pass cutoff [Hz]; velocity_threshold: [rad/s].
         logs: each log's name, hash, samples, duration and notes.
-        warnings: parameters the logs do not excite, and what reading the logs noted.
+        warnings: parameters the logs do not excite (each with the motion that would).
+        notes: what reading the logs did besides (joints left out, stamps merged or resampled).
         fits: per log, ``(t, measured τ, predicted τ)`` over the fitted span, for plots.
     """
 
@@ -91,6 +93,7 @@ class Identification:
     velocity_threshold: float
     logs: list[dict[str, Any]]
     warnings: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
     fits: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=list, repr=False)
 
     @property
@@ -149,6 +152,7 @@ class Identification:
             "friction_time_constant": FRICTION_TIME_CONSTANT,
             "logs": self.logs,
             "warnings": self.warnings,
+            "notes": self.notes,
         }
 
 
@@ -186,7 +190,8 @@ def match_joints(robot: Robot, log: Log) -> list[int]:
     unknown = [n for n in log.joint_names if n not in robot.joint_names and n not in locked]
     if unknown:
         raise LogError(
-            f"{log.name}: joint {unknown[0]!r} is not a joint of {robot.name}; its joints: {', '.join(robot.joint_names)}"
+            f"{log.name}: joint {unknown[0]!r} is not a joint of {robot.name}; its joints: "
+            + ", ".join(robot.joint_names)
         )
     missing = [n for n in robot.joint_names if n not in log.joint_names]
     if missing:
@@ -294,7 +299,7 @@ def _newey_west(X: np.ndarray, e: np.ndarray, lags: int) -> np.ndarray:
         w = 1.0 - lag / (lags + 1.0)
         G = g[lag:].T @ g[:-lag]
         S += w * (G + G.T)
-    XtX_inv = np.linalg.inv(X.T @ X)
+    XtX_inv = np.linalg.pinv(X.T @ X)
     return XtX_inv @ S @ XtX_inv
 
 
@@ -302,6 +307,9 @@ KEYS = (*PARAMETERS, "offset")
 #: a joint's samples slower than this many times its friction's smoothing velocity ε are left out (tanh(5) =
 #: 0.99991: the friction has saturated beyond it, on ftsmc's plant and, near enough, on MuJoCo's soft constraint)
 SATURATION = 5.0
+#: a joint's regressor (columns scaled to unit norm) conditioned worse than this does not tell its parameters
+#: apart: their intervals are infinite
+MAX_CONDITION = 1e6
 #: the blocks of the block jackknife, and Student's t at 95 % (two-sided) for its K − 1 degrees of freedom
 JACKKNIFE_BLOCKS = 10
 T95_JACKKNIFE = 2.2621571627409915
@@ -326,9 +334,14 @@ def _fit(
     Y = np.vstack([p.tau - p.rnea for p in preps])
     est = {k: np.zeros(n) for k in KEYS}
     eps = np.full(n, 1e-3)
+    median = np.median(np.abs(V), axis=0)  # the threshold never leaves out more than half a joint's samples
+
+    def threshold(eps: np.ndarray) -> np.ndarray:
+        return np.maximum(vth, np.minimum(saturation * eps, median))
+
     masks = np.abs(V) >= vth
     for _ in range(8):
-        masks = np.abs(V) >= np.maximum(vth, saturation * eps)
+        masks = np.abs(V) >= threshold(eps)
         if drop is not None:
             masks &= ~drop[:, None]
         for j in range(n):
@@ -345,7 +358,10 @@ def _fit(
         eps = new
         if settled:
             break
-    return est, eps, np.abs(V) >= np.maximum(vth, saturation * eps)
+    masks = np.abs(V) >= threshold(eps)
+    if drop is not None:
+        masks &= ~drop[:, None]
+    return est, eps, masks
 
 
 def identify(
@@ -395,7 +411,7 @@ def identify(
     for j in range(n):  # the data must hold the motion the fit needs
         if masks[:, j].sum() < 50:
             raise LogError(
-                f"joint {names[j]!r} moves faster than its velocity threshold ({max(vth, SATURATION * eps[j]):.3g} rad/s) "
+                f"joint {names[j]!r} moves faster than the velocity threshold {vth:.3g} rad/s "
                 f"in {int(masks[:, j].sum())} samples: too few to identify it from (ftsmc excite designs such a motion)"
             )
     # the method's own uncertainty: the estimate's spread over other filters and thresholds the data allows
@@ -430,15 +446,17 @@ def identify(
         X = _columns(A[m, j], V[m, j], eps[j])
         theta = np.array([est[k][j] for k in KEYS])
         e = Y[m, j] - X @ theta
-        scale = np.linalg.norm(X, axis=0)
+        scale = np.maximum(np.linalg.norm(X, axis=0), 1e-300)
         cov = _newey_west(X / scale, e, lags) / np.outer(scale, scale)
+        cond[j] = float(np.linalg.cond(X / scale))
+        if not cond[j] < MAX_CONDITION:  # columns the motion does not tell apart (one direction only, say)
+            cov = np.full_like(cov, np.inf)
         K = JACKKNIFE_BLOCKS
-        for k, key in enumerate(KEYS):
+        for i, key in enumerate(KEYS):
             values = np.array([jk[key][j] for jk in jack])
             jack_se = math.sqrt((K - 1) / K * float(np.sum((values - values.mean()) ** 2)))
-            stat[key][j] = max(Z95 * math.sqrt(max(cov[k, k], 0.0)), T95_JACKKNIFE * jack_se)
+            stat[key][j] = max(Z95 * math.sqrt(max(float(cov[i, i]), 0.0)), T95_JACKKNIFE * jack_se)
             half[key][j] = math.hypot(stat[key][j], spread[key][j])
-        cond[j] = float(np.linalg.cond(X / scale))
         rms[j] = float(np.sqrt(np.mean(e**2)))
         trms[j] = float(np.sqrt(np.mean(TAU[m, j] ** 2)))
         used[j] = int(m.sum())
@@ -448,8 +466,7 @@ def identify(
                     f"{key} of {names[j]} is not excited: ±{half[key][j]:.3g} {unit} (95 %) is wider than the value "
                     f"{est[key][j]:.3g} {unit}; a log with {motion} on {names[j]} would measure it"
                 )
-    for g in logs:
-        warnings.extend(f"{g.name}: {note}" for note in g.notes)
+    notes = [f"{g.name}: {note}" for g in logs for note in g.notes]
     ident = Identification(
         robot=robot,
         joint_names=names,
@@ -463,6 +480,7 @@ def identify(
         velocity_threshold=vth,
         logs=[log_to_json(g) for g in logs],
         warnings=warnings,
+        notes=notes,
     )
     for p in preps:
         ident.fits.append((p.t, p.tau, p.rnea + _joint_terms(robot, est, p.v, p.a) + est["offset"]))

@@ -131,14 +131,15 @@ def check_log(log: Log) -> None:
         if bad.any():
             row = int(np.flatnonzero(bad.reshape(arr.shape[0], -1).any(axis=1))[0])
             col = "" if arr.ndim == 1 else f".{log.joint_names[int(np.flatnonzero(bad[row])[0])]}"
-            raise LogError(f"{who}: column {key}{col} holds a non-finite value ({arr[row] if arr.ndim == 1 else arr[row][np.flatnonzero(bad[row])[0]]}) at row {row}")  # fmt: skip
+            value = arr[row] if arr.ndim == 1 else arr[row][np.flatnonzero(bad[row])[0]]
+            raise LogError(f"{who}: column {key}{col} holds a non-finite value ({value}) at row {row}")
     dt = np.diff(t)
     if np.any(dt <= 0):
         row = int(np.flatnonzero(dt <= 0)[0]) + 1
         what = "duplicated" if dt[row - 1] == 0 else "goes back in time"
         raise LogError(
-            f"{who}: the time stamp at row {row} (t = {t[row]:.9g} s) is {what} (row {row - 1}: t = {t[row - 1]:.9g} s); "
-            "time stamps must be strictly increasing"
+            f"{who}: the time stamp at row {row} (t = {t[row]:.9g} s) is {what} (row {row - 1}: "
+            f"t = {t[row - 1]:.9g} s); time stamps must be strictly increasing"
         )
 
 
@@ -318,7 +319,7 @@ def _read_bag(p: Path, topic: str) -> Log:
             raise LogError(f"{p}: topic {topic!r} carries {', '.join(sorted(kinds))}, not sensor_msgs/msg/JointState")
         stamps: dict[int, dict[str, tuple[float, float, float]]] = {}
         for conn, ns, raw in reader.messages(connections=conns):
-            msg = reader.deserialize(raw, conn.msgtype)
+            msg: Any = reader.deserialize(raw, conn.msgtype)
             stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
             stamp = stamp or int(ns)
             pos, vel, eff = list(msg.position), list(msg.velocity), list(msg.effort)

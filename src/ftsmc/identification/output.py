@@ -48,7 +48,8 @@ def arm_file_text(ident: Identification) -> str:
     head = [
         f"# {ident.robot.name}'s joint dynamics, identified by ftsmc identify on {date} from:",
         *(
-            f"#   {g['name']}  sha256 {g['sha256'] or '(made in memory)'}  ({g['samples']} samples, {g['duration_s']:.6g} s)"
+            f"#   {g['name']}  sha256 {g['sha256'] or '(made in memory)'}  "
+            f"({g['samples']} samples, {g['duration_s']:.6g} s)"
             for g in ident.logs
         ),  # fmt: skip
         f"# low-pass cutoff {ident.cutoff:.4g} Hz; the [identified] values replace every other source's "
@@ -94,7 +95,9 @@ def report_text(ident: Identification, validation: list[dict[str, Any]] | None =
                     f"{100 * val['relative'][j]:.2f} % |"
                 )
         lines.append("")
-    lines += ["## Warnings", ""] + ([f"- {w}" for w in ident.warnings] or ["None."]) + [""]
+    lines += ["## Warnings", ""] + ([f"- {w}" for w in ident.warnings] or ["None: every parameter is excited."]) + [""]
+    if ident.notes:
+        lines += ["## Notes", ""] + [f"- {w}" for w in ident.notes] + [""]
     return "\n".join(lines)
 
 

@@ -218,16 +218,14 @@ def _build_from_urdf(
             rotor = np.asarray(model.armature, dtype=float).copy()
             model.armature = kept
             put("armature", {j: float(rotor[vidx[names.index(j)]]) for j in rotor_joints}, f"{srdf} <rotor_params>")
-        if "mjcf" in extras:
-            file = where("mjcf")
-            path = Path(extras["mjcf"])
-            if not path.is_absolute():
-                path = file.resolve().parent / path
-            kinds = [
-                "slide" if "Prismatic" in model.joints[i].shortname() else "hinge" for i in range(1, model.njoints)
-            ]
-            for field, values in mjcf_joint_dynamics(path, names, kinds, locked).items():
-                put(field, values, f"{path} <joint {'frictionloss' if field == 'friction' else field}>")
+    if "mjcf" in extras:  # named by a sidecar or arm file: read on a bare variant too, as its armature is
+        file = where("mjcf")
+        path = Path(extras["mjcf"])
+        if not path.is_absolute():
+            path = file.resolve().parent / path
+        kinds = ["slide" if "Prismatic" in model.joints[i].shortname() else "hinge" for i in range(1, model.njoints)]
+        for field, table in mjcf_joint_dynamics(path, names, kinds, locked).items():
+            put(field, table, f"{path} <joint {'frictionloss' if field == 'friction' else field}>")
     for field in ("damping", "friction"):
         if field in extras:
             put(field, _joint_values(model, field, extras[field], where(field), locked), str(where(field)))
