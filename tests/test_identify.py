@@ -428,3 +428,49 @@ def test_one_rule_for_which_source_wins(tmp_path):
     arm.write_text('urdf = "arm.urdf"\nfriction = [0.1, -0.2, 0.3]\n')
     with pytest.raises(RobotLoadError, match=r"friction must be Coulomb joint friction \[N·m\] in \[0, 1e6\)"):
         ftsmc.load_robot(arm)
+
+
+def test_a_payload_is_fitted_with_the_joints_and_its_arm_file_carries_it(arm_log, tmp_path, capsys):
+    """A 1 kg point mass 5 cm along x of the arm's tool frame, unknown to the identifying side: its mass and
+    centre come out within their intervals, the joints' values still within the bars, and the arm file's
+    [identified.payload] gives the loaded robot the payload's mass."""
+    tmp, nominal, plant, ex, res, log = arm_log
+    frame = nominal.end_effector
+    model = plant.model.copy()
+    f = model.frames[nominal.end_effector_id]
+    import pinocchio as pin
+
+    model.inertias[f.parentJoint] = model.inertias[f.parentJoint] + f.placement.act(
+        pin.Inertia(1.0, np.array([0.05, 0.0, 0.0]), np.zeros((3, 3)))
+    )
+    loaded = ftsmc.Robot(model, "loaded", dict(plant.source), plant.end_effector)
+    run = ftsmc.simulate(
+        loaded, ftsmc.ComputedTorque(nominal, kp=2500.0, kd=100.0), ex.reference, ex.q0, T=20.0, dt=1e-3
+    )
+    path = measured(run, torque_noise=0.02, seed=8).save(tmp_path / "loaded.npz")
+    out = tmp_path / "ident"
+    assert main(["identify", "--arm", str(tmp / "bare" / "arm.urdf"), "--log", str(path), "--out", str(out),
+                 "--fit", "payload"]) == 0  # fmt: skip
+    assert f"payload at {frame}: " in capsys.readouterr().out
+    data = json.loads((out / "identified.json").read_text())
+    pl = data["payload"]
+    assert abs(pl["mass"] - 1.0) <= max(pl["mass_interval95"], 0.0) + 0.005 and abs(pl["mass"] - 1.0) < 0.02
+    assert np.all(np.abs(np.array(pl["com"]) - [0.05, 0.0, 0.0]) < 0.005)
+    for key, bar in BARS.items():
+        est = np.array(data["estimate"][key])
+        assert np.all(np.abs(est - TRUE[key]) / TRUE[key] <= bar), key
+    robot = ftsmc.load_robot(out / "arm.toml")
+    assert robot.total_mass() == pytest.approx(nominal.total_mass() + pl["mass"])
+    assert robot.joint_dynamics()["sources"]["payload"] == f"{out / 'arm.toml'} [identified.payload]"
+    # no payload where the frame carries none: the mass comes out ≈ 0 or is refused, never invented
+    code = main(["identify", "--arm", str(tmp / "bare" / "arm.urdf"), "--log", str(log.save(tmp_path / "plain.npz")),
+                 "--out", str(tmp_path / "none"), "--fit", "payload"])  # fmt: skip
+    if code == 0:
+        m = json.loads((tmp_path / "none" / "identified.json").read_text())["payload"]
+        assert m["mass"] < 0.01
+    else:
+        assert "the logs do not show one there" in capsys.readouterr().err
+    assert (
+        main(["identify", "--arm", str(ARM), "--log", str(path), "--out", str(tmp_path / "x"), "--frame", frame]) == 2
+    )
+    assert "--frame names the payload's frame: give it with --fit payload" in capsys.readouterr().err

@@ -631,6 +631,16 @@ def _parser() -> argparse.ArgumentParser:
     pi.add_argument(
         "--validate", action="append", metavar="LOG", help="a held-out log: print the prediction error on it"
     )
+    pi.add_argument(
+        "--fit",
+        choices=("joints", "payload"),
+        default="joints",
+        help="joints: each joint's armature, damping, friction (default); payload: also a point-mass payload's mass "
+        "and centre at --frame",
+    )
+    pi.add_argument(
+        "--frame", help="with --fit payload: the frame the payload is fixed at (default: the arm's tool frame)"
+    )
     pe = sub.add_parser(
         "excite",
         help="design a Fourier excitation within the arm's limits: a scenario and a trajectory CSV for identify",
@@ -1577,7 +1587,10 @@ def _cmd_identify(args) -> int:
     robot = load_robot(_robot_arg(args.arm) or args.arm)
     logs = [read_log(p, topic=args.topic) for p in args.log]
     held = [read_log(p, topic=args.topic) for p in args.validate or ()]
-    ident = identify(robot, logs, cutoff=args.cutoff, velocity_threshold=args.velocity_threshold)
+    if args.frame is not None and args.fit != "payload":
+        raise FtsmcError("--frame names the payload's frame: give it with --fit payload")
+    frame = (args.frame or robot.end_effector) if args.fit == "payload" else None
+    ident = identify(robot, logs, cutoff=args.cutoff, velocity_threshold=args.velocity_threshold, payload_frame=frame)
     validation = [ident.validate(g) for g in held]
     out = write_outputs(ident, args.out, validation)
     el = time.perf_counter() - t0
@@ -1594,6 +1607,10 @@ def _cmd_identify(args) -> int:
             f"{ident.estimate[k][j]:.5g} ± {ident.interval[k][j]:.2g}" for k in ("armature", "damping", "friction")
         ]
         print(f"{name:<{w}}  " + "  ".join(f"{c:>22}" for c in cells) + f"  {ident.residual_rms[j]:.3g}")
+    if ident.payload is not None:
+        pl = ident.payload
+        com = ", ".join(f"{c:.4g} ± {h:.2g}" for c, h in zip(pl.com, pl.com_interval))
+        print(f"payload at {pl.frame}: {pl.mass:.5g} ± {pl.mass_interval:.2g} kg, centre ({com}) m")
     for val in validation:
         rel = ", ".join(f"{100 * r:.2f} %" for r in val["relative"])
         print(f"held-out {val['log']['name']}: RMS torque error per joint {rel} of the torque's RMS")

@@ -1188,8 +1188,9 @@ def report(result: TuneResult, title: bool = True) -> str:
                 "",
                 "Left out, as they would run the nominal plant: "
                 + "; ".join(f"{c} ({why})" for c, why in settings["left_out"].items())
-                + ". To tune against their error, give the arm's rotor inertia (an arm file's `armature`) or "
-                "damping (the URDF's `<dynamics damping>`).",
+                + ". To tune against their error, give the arm's rotor inertia (an arm file's `armature`, an SRDF's "
+                "`<rotor_params>`, a URDF's `drake:rotor_inertia`, an MJCF's `armature`) or damping (the URDF's "
+                "`<dynamics damping>`), or measure them: `ftsmc identify`.",
             ]
             if settings.get("left_out")
             else []

@@ -43,8 +43,10 @@ import pinocchio as pin
 
 from .. import _validate as _v
 from ..robots import Robot
-from ..robots.model import FRICTION_TIME_CONSTANT
+from ..robots.model import FRICTION_TIME_CONSTANT, frame_id
+from . import payload as _payload
 from .logs import Log, LogError, log_to_json
+from .payload import Payload
 
 #: the parameters identified per joint, their units, and the motion that excites each
 PARAMETERS = {
@@ -78,6 +80,8 @@ class Identification:
         logs: each log's name, hash, samples, duration and notes.
         warnings: parameters the logs do not excite (each with the motion that would).
         notes: what reading the logs did besides (joints left out, stamps merged or resampled).
+        payload: the payload fitted at a frame (``payload_frame``), or ``None``.
+        fit_robot: the rigid body the fit subtracted (the robot, with the payload where one was fitted).
         fits: per log, ``(t, measured τ, predicted τ)`` over the fitted span, for plots.
     """
 
@@ -94,6 +98,8 @@ class Identification:
     logs: list[dict[str, Any]]
     warnings: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    payload: Payload | None = None
+    fit_robot: Robot | None = field(default=None, repr=False)
     fits: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=list, repr=False)
 
     @property
@@ -108,18 +114,23 @@ class Identification:
     def friction(self) -> np.ndarray:
         return self.estimate["friction"]
 
-    def table(self) -> dict[str, dict[str, float]]:
-        """The identified values as the arm file's ``[identified]`` table: ``{parameter: {joint: value}}``."""
-        return {p: {j: float(v) for j, v in zip(self.joint_names, self.estimate[p])} for p in PARAMETERS}
+    def table(self) -> dict[str, Any]:
+        """The identified values as the arm file's ``[identified]`` table: ``{parameter: {joint: value}}`` and
+        the payload's table (:meth:`Payload.table`) where one was fitted."""
+        out: dict[str, Any] = {p: {j: float(v) for j, v in zip(self.joint_names, self.estimate[p])} for p in PARAMETERS}
+        if self.payload is not None:
+            out["payload"] = self.payload.table()
+        return out
 
     def identified_robot(self) -> Robot:
         """The arm with the identified values in place of its description's (the plant identify believes in)."""
-        return _with_values(self.robot, self.estimate)
+        return _with_values(self.fit_robot or self.robot, self.estimate)
 
     def predict(self, log: Log) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(t, measured τ, predicted τ)`` over ``log`` filtered as the fit filtered its logs."""
-        prep = _prepare(self.robot, log, self.cutoff)
-        tau_hat = prep.rnea + _joint_terms(self.robot, self.estimate, prep.v, prep.a) + self.estimate["offset"]
+        rb = self.fit_robot or self.robot
+        prep = _prepare(rb, log, self.cutoff)
+        tau_hat = prep.rnea + _joint_terms(rb, self.estimate, prep.v, prep.a) + self.estimate["offset"]
         return prep.t, prep.tau, tau_hat
 
     def validate(self, log: Log) -> dict[str, Any]:
@@ -153,6 +164,7 @@ class Identification:
             "logs": self.logs,
             "warnings": self.warnings,
             "notes": self.notes,
+            "payload": None if self.payload is None else self.payload.to_json(),
         }
 
 
@@ -364,12 +376,73 @@ def _fit(
     return est, eps, masks
 
 
+def _fit_payload(
+    robot: Robot, preps: list[_Prepared], vth: float, frame: str
+) -> tuple[Payload, Robot, dict[str, np.ndarray]]:
+    """The payload at ``frame`` fitted jointly with the joints' parameters (:mod:`ftsmc.identification.payload`);
+    the robot carrying it; the jackknife's 95 % half-widths of the joints' parameters in that joint fit."""
+    fid = frame_id(robot.model, frame)
+    joint = int(robot.model.frames[fid].parentJoint)
+    placement = robot.model.frames[fid].placement
+    rb = rigid_body(robot)
+    est, eps, masks = _fit(robot, preps, vth, SATURATION)
+    Ypay = np.concatenate([_payload.regressor(rb, joint, p.q, p.v, p.a) for p in preps])
+    V = np.vstack([p.v for p in preps])
+    A = np.vstack([p.a for p in preps])
+    Y = np.vstack([p.tau - p.rnea for p in preps])
+    n = robot.nv
+    total = Y.shape[0]
+
+    def pieces(keep: np.ndarray):
+        rows = [masks[:, j] & keep for j in range(n)]
+        return (
+            [Ypay[m, j, :] for j, m in enumerate(rows)],
+            [_columns(A[m, j], V[m, j], eps[j]) for j, m in enumerate(rows)],
+            [Y[m, j] for j, m in enumerate(rows)],
+        )
+
+    everything = np.ones(total, dtype=bool)
+    Yp, Xj, y = pieces(everything)
+    w = np.ones(n)
+    com = np.zeros(3)
+    for _ in range(2):  # weights: each joint's residual RMS of the last fit
+        mass, com, joint_x = _payload.solve(placement, Yp, Xj, y, w, com)
+        u = _payload.unit_parameters(placement, com)
+        w = np.array([1.0 / max(float(np.sqrt(np.mean((y[j] - mass * (Yp[j] @ u) - Xj[j] @ joint_x[j]) ** 2))), 1e-12)
+                      for j in range(n)])  # fmt: skip
+    if not mass > 0:
+        raise LogError(
+            f"the payload at {frame!r} comes out with mass {mass:.3g} kg: the logs do not show one there (a payload "
+            "needs mass > 0; fit without --fit payload, or log motion that carries it)"
+        )
+    edges = np.linspace(0, total, JACKKNIFE_BLOCKS + 1).astype(int)
+    jack, jack_joints = [], []
+    for b in range(JACKKNIFE_BLOCKS):
+        keep = everything.copy()
+        keep[edges[b] : edges[b + 1]] = False
+        Yb, Xb, yb = pieces(keep)
+        m_b, c_b, x_b = _payload.solve(placement, Yb, Xb, yb, w, com)
+        jack.append(np.array([m_b, *c_b]))
+        jack_joints.append(np.array(x_b))  # (n, 4)
+    half = _payload.jackknife_interval(np.array(jack), JACKKNIFE_BLOCKS, T95_JACKKNIFE)
+    jh = _payload.jackknife_interval(np.array(jack_joints), JACKKNIFE_BLOCKS, T95_JACKKNIFE)  # (n, 4)
+    model = robot.model.copy()
+    model.inertias[joint] = model.inertias[joint] + _payload.point_mass(robot, frame, mass, com)
+    carrying = Robot(model, robot.name, dict(robot.source), robot.end_effector)
+    return (
+        Payload(frame, mass, float(half[0]), com, half[1:]),
+        carrying,
+        {key: jh[:, k] for k, key in enumerate(KEYS)},
+    )
+
+
 def identify(
     robot: Robot,
     logs: Sequence[Log],
     *,
     cutoff: float | None = None,
     velocity_threshold: float = VELOCITY_THRESHOLD,
+    payload_frame: str | None = None,
 ) -> Identification:
     """Identify each joint's armature, viscous damping and Coulomb friction from ``logs`` (the method of
     this module's docstring).
@@ -379,6 +452,7 @@ def identify(
         logs: one or more :class:`Log` of it, joints matched by name.
         cutoff: the low-pass cutoff [Hz] (default: :func:`choose_cutoff` of the first log).
         velocity_threshold: samples with ``|q̇_j|`` below it [rad/s] are left out of joint j's fit (≥ 0).
+        payload_frame: also fit a payload fixed at this frame (:mod:`ftsmc.identification.payload`).
 
     Raises:
         LogError: a log not of this arm, too short for the filter, or a joint that does not move.
@@ -407,6 +481,14 @@ def identify(
                 )
     fs = 1.0 / float(np.median(np.diff(preps[0].t)))
     lags = int(math.ceil(2.0 * fs / fc))
+    payload = None
+    fit_robot = robot
+    joint_fit_half: dict[str, np.ndarray] | None = None
+    if payload_frame is not None:
+        payload, fit_robot, joint_fit_half = _fit_payload(robot, preps, vth, payload_frame)
+        preps = [_prepare(fit_robot, g, fc) for g in logs]  # the payload's torque known from here on
+    robot_in = robot
+    robot = fit_robot
     est, eps, masks = _fit(robot, preps, vth, SATURATION)
     for j in range(n):  # the data must hold the motion the fit needs
         if masks[:, j].sum() < 50:
@@ -457,6 +539,8 @@ def identify(
             jack_se = math.sqrt((K - 1) / K * float(np.sum((values - values.mean()) ** 2)))
             stat[key][j] = max(Z95 * math.sqrt(max(float(cov[i, i]), 0.0)), T95_JACKKNIFE * jack_se)
             half[key][j] = math.hypot(stat[key][j], spread[key][j])
+            if joint_fit_half is not None:  # the joint fit with the payload: its own spread counts too
+                half[key][j] = max(half[key][j], float(joint_fit_half[key][j]))
         rms[j] = float(np.sqrt(np.mean(e**2)))
         trms[j] = float(np.sqrt(np.mean(TAU[m, j] ** 2)))
         used[j] = int(m.sum())
@@ -468,7 +552,7 @@ def identify(
                 )
     notes = [f"{g.name}: {note}" for g in logs for note in g.notes]
     ident = Identification(
-        robot=robot,
+        robot=robot_in,
         joint_names=names,
         estimate=est,
         interval=half,
@@ -481,6 +565,8 @@ def identify(
         logs=[log_to_json(g) for g in logs],
         warnings=warnings,
         notes=notes,
+        payload=payload,
+        fit_robot=fit_robot,
     )
     for p in preps:
         ident.fits.append((p.t, p.tau, p.rnea + _joint_terms(robot, est, p.v, p.a) + est["offset"]))

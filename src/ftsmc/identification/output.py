@@ -80,6 +80,11 @@ def report_text(ident: Identification, validation: list[dict[str, Any]] | None =
             f"| {name} | " + " | ".join(cells) + f" | {ident.condition[j]:.3g} | {ident.residual_rms[j]:.3g} | "
             f"{ident.torque_rms[j]:.3g} | {int(ident.samples[j])} |"
         )
+    if ident.payload is not None:
+        pl = ident.payload
+        com = ", ".join(f"{c:.4g} ± {h:.2g}" for c, h in zip(pl.com, pl.com_interval))
+        text = f"Payload at `{pl.frame}` (a point mass): {pl.mass:.5g} ± {pl.mass_interval:.2g} kg, centre ({com}) m"
+        lines += ["", text + " in the frame."]
     lines += ["", "![measured and predicted torque](fit.png)", ""]
     if validation:
         lines += [

@@ -17,7 +17,7 @@ from .. import _validate as _v
 from ..errors import RobotLoadError, UnknownNameError
 from .checks import check_urdf
 from .mjcf import mjcf_joint_dynamics
-from .model import Robot, _locked_dict, _reference_config
+from .model import Robot, _locked_dict, _reference_config, frame_id
 from .packages import _ERD_ROBOTS, BARE, TWO_LINK, _erd_share, _motor_robots, _robots_dir, _two_link_dir, robot_names
 
 SIDECAR_KEYS = {
@@ -35,7 +35,8 @@ SIDECAR_KEYS = {
     ),
     "identified": (
         "a table of armature, damping and friction, each a table {joint = value}, measured by ftsmc identify: "
-        "in place of every other source's values"
+        "in place of every other source's values; and payload = {frame, mass [kg] in (0, 1e6), com [m], three "
+        "numbers}, a point mass the arm carries"
     ),
     "mjcf": (
         "an MJCF file of the same arm (a path relative to this file) whose joints' armature, damping and "
@@ -98,8 +99,25 @@ def _checked_extras(data: dict[str, Any], path: Path, also: tuple[str, ...] = ()
             "friction": _joint_table_ok,
             "identified": lambda v: (
                 isinstance(v, dict)
-                and set(v) <= set(JOINT_FIELDS)
-                and all(isinstance(x, dict) and _joint_table_ok(x) for x in v.values())
+                and set(v) <= {*JOINT_FIELDS, "payload"}
+                and all(isinstance(x, dict) and _joint_table_ok(x) for k, x in v.items() if k != "payload")
+                and (
+                    "payload" not in v
+                    or (
+                        isinstance(v["payload"], dict)
+                        and set(v["payload"]) == {"frame", "mass", "com"}
+                        and isinstance(v["payload"]["frame"], str)
+                        and isinstance(v["payload"]["mass"], (int, float))
+                        and not isinstance(v["payload"]["mass"], bool)
+                        and 0 < v["payload"]["mass"] < 1e6
+                        and isinstance(v["payload"]["com"], list)
+                        and len(v["payload"]["com"]) == 3
+                        and all(
+                            isinstance(x, (int, float)) and math.isfinite(x) and abs(x) < 1e3
+                            for x in v["payload"]["com"]
+                        )
+                    )
+                )
             ),
             "mjcf": lambda v: isinstance(v, str) and v.lower().endswith(".xml"),
             "srdf": lambda v: isinstance(v, str) and v.lower().endswith(".srdf"),
@@ -187,6 +205,7 @@ def _build_from_urdf(
     vidx = [model.joints[i].idx_v for i in range(1, model.njoints)]
     # per joint (by name), where each of its numbers came from: the rule of JOINT_DYNAMICS_RULE
     by_joint: dict[str, dict[str, str]] = {f: {} for f in JOINT_FIELDS}
+    sources: dict[str, str] = {}
 
     def put(field: str, values: dict[str, float], label: str, add: bool = False) -> None:
         arr = np.asarray(getattr(model, JOINT_FIELDS[field][0]), dtype=float).copy()
@@ -233,15 +252,29 @@ def _build_from_urdf(
         put("armature", _joint_values(model, "armature", extras["armature"], where("armature"), locked),
             str(where("armature")), add=True)  # fmt: skip
     for field, table in (extras.get("identified") or {}).items():
+        if field == "payload":
+            frames = [f.name for f in model.frames]
+            if table["frame"] not in frames:
+                raise RobotLoadError(
+                    f"{where('identified')}: [identified.payload] names frame {table['frame']!r}, which the URDF "
+                    f"does not have; frames: {', '.join(frames)}"
+                )
+            f = model.frames[frame_id(model, table["frame"])]
+            body = pin.Inertia(float(table["mass"]), np.asarray(table["com"], dtype=float), np.zeros((3, 3)))
+            model.inertias[f.parentJoint] = model.inertias[f.parentJoint] + f.placement.act(body)
+            sources["payload"] = f"{where('identified')} [identified.payload]"
+            continue
         put(
             field,
             _joint_values(model, field, table, where("identified"), locked),
             f"{where('identified')} [identified]",
         )
-    sources = {  # every file a field's numbers came from, in the order of the rule
-        field: " + ".join(dict.fromkeys(a for label in by_joint[field].values() for a in label.split(" + ")))
-        for field in JOINT_FIELDS
-    }
+    sources.update(
+        {  # every file a field's numbers came from, in the order of the rule
+            field: " + ".join(dict.fromkeys(a for label in by_joint[field].values() for a in label.split(" + ")))
+            for field in JOINT_FIELDS
+        }
+    )
     sources = {field: text for field, text in sources.items() if text}
     if locked:
         for j in locked:
