@@ -37,15 +37,20 @@ TRUE = {
 }
 
 
-def run(cmd: list[str], shown: list[str], blocks: list[str], tail: int | None = None) -> str:
-    """Run an ftsmc command, keep its output (its last ``tail`` lines) for the page."""
+def run(cmd: list[str], shown: list[str], blocks: list[str], tail: int | None = None, keep=None, strip=()) -> str:
+    """Run an ftsmc command, keep its output (its last ``tail`` lines, or the lines ``keep`` accepts) for the
+    page, each folder of ``strip`` written relative."""
     t0 = time.perf_counter()
     p = subprocess.run([sys.executable, "-m", "ftsmc.cli", *cmd], capture_output=True, text=True, env={
         **os.environ, "MPLBACKEND": "Agg"})  # fmt: skip
     el = time.perf_counter() - t0
     if p.returncode != 0:
         raise SystemExit(f"{shlex.join(['ftsmc', *cmd])} failed:\n{p.stderr}")
-    out = (p.stdout + p.stderr).strip().splitlines()
+    text = p.stdout + p.stderr
+    for folder in strip:
+        text = text.replace(f"{folder}/", "")
+    out = text.strip().splitlines()
+    out = [ln for ln in out if keep(ln)] if keep else out
     out = out[-tail:] if tail else out
     blocks.append(f"```console\n$ {shlex.join(['ftsmc', *shown])}\n" + "\n".join(out) + f"\n```\n({el:.0f} s)\n")
     return p.stdout
@@ -65,31 +70,39 @@ def main() -> None:
         w = Path(tmp)
         for seed, name in ((0, "excite"), (7, "excite_heldout")):
             cmd = ["excite", "--arm", "panda_bare", "--T", "30", "--seed", str(seed), "--out", str(w / name)]
-            run(cmd, [*cmd[:-1], name], blocks if seed == 0 else [])
+            run(cmd, [*cmd[:-1], name], blocks if seed == 0 else [], strip=(w,))
         for name, ex in (("run", "excite"), ("run_heldout", "excite_heldout")):
             cmd = ["simulate", str(w / ex / "excitation.toml"), "--engine", "mujoco", "--mjcf", str(secret),
                    "--log-encoder-counts", "1048576", "--log-torque-noise", "0.05", "--no-progress",
                    "--out", str(w / name)]  # fmt: skip
             shown = ["simulate", f"{ex}/excitation.toml", "--engine", "mujoco", "--mjcf", "secret_panda.xml",
                      "--log-encoder-counts", "1048576", "--log-torque-noise", "0.05", "--out", name]  # fmt: skip
-            run(cmd, shown, blocks if name == "run" else [], tail=4)
+            run(cmd, shown, blocks if name == "run" else [], strip=(w, HERE),
+                keep=lambda ln: ln.startswith(("wrote", "plant", "warning", "engine")))  # fmt: skip
         cmd = ["identify", "--arm", "panda_bare", "--log", str(w / "run" / "log.npz"), "--validate",
                str(w / "run_heldout" / "log.npz"), "--out", str(result)]  # fmt: skip
         run(cmd, ["identify", "--arm", "panda_bare", "--log", "run/log.npz", "--validate", "run_heldout/log.npz",
-                  "--out", "result"], blocks)  # fmt: skip
+                  "--out", "result"], blocks, strip=(w, HERE))  # fmt: skip
         cmd = ["tune", "--arm", str(result / "arm.toml"), "--controller", "anfnfsmc", "--budget", "40", "--T", "1",
                "--seed", "1", "--workers", "2", "--no-progress", "--out", str(w / "tune")]  # fmt: skip
-        run(cmd, [*cmd[:2], "result/arm.toml", *cmd[3:-1], "tune"], blocks, tail=12)
+        run(cmd, [*cmd[:2], "result/arm.toml", *cmd[3:-1], "tune"], blocks, tail=12, strip=(w, HERE))
         cmd = ["export", "--controller", "anfnfsmc", "--arm", str(result / "arm.toml"), "--params-file",
                str(w / "tune" / "best.toml"), "--out", str(w / "export")]  # fmt: skip
         run(cmd, ["export", "--controller", "anfnfsmc", "--arm", "result/arm.toml", "--params-file", "tune/best.toml",
-                  "--out", "export"], blocks)  # fmt: skip
+                  "--out", "export"], blocks, strip=(w, HERE))  # fmt: skip
     ident = ftsmc.load_robot(result / "arm.toml")
-    rows = ["| joint | armature true / identified [kg·m²] | damping [N·m·s/rad] | friction [N·m] |", "|---|---|---|---|"]
+    rows = [
+        "| joint | armature true / identified [kg·m²] | damping [N·m·s/rad] | friction [N·m] |",
+        "|---|---|---|---|",
+    ]
     errs = {k: [] for k in TRUE}
     for j, name in enumerate(ident.joint_names):
         cells = []
-        for key, got in (("armature", ident.armature), ("damping", ident.damping), ("friction", ident.coulomb_friction)):
+        for key, got in (
+            ("armature", ident.armature),
+            ("damping", ident.damping),
+            ("friction", ident.coulomb_friction),
+        ):
             errs[key].append(abs(got[j] - TRUE[key][j]) / TRUE[key][j])
             cells.append(f"{TRUE[key][j]:g} / {got[j]:.4g}")
         rows.append(f"| {name} | " + " | ".join(cells) + " |")

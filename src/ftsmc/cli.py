@@ -660,8 +660,8 @@ def _parser() -> argparse.ArgumentParser:
     pe.add_argument(
         "--speed-fraction",
         type=_positive_float("--speed-fraction"),
-        default=0.5,
-        help="of the velocity limits (default 0.5)",
+        default=0.8,
+        help="of the velocity limits (default 0.8)",
     )
     pe.add_argument("--seed", type=int, default=0, help="the optimiser's seed (default 0)")
 
