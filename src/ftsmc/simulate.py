@@ -28,7 +28,7 @@ from .disturbances import as_disturbance
 from .errors import ParameterError, ShapeError, SimulationDivergedError
 from .options import RunOptions
 from .plants import mujoco as mujoco_plant
-from .references import sample_reference
+from .references import is_plan, plan_reference, sample_reference
 from .results import Result
 from .robots import Robot
 from .verdict import RK4_STABILITY, batch_warnings
@@ -274,7 +274,7 @@ def simulate_batch(
                 repr(c),
             )
     ref_nv = getattr(reference, "nv", nv)
-    if not callable(reference):
+    if not callable(reference) and not is_plan(reference):
         raise _v.ParameterTypeError("reference", "callable as reference(t) -> (qd, dqd, ddqd)", reference)
     if ref_nv != nv:
         raise ShapeError("reference", f"{nv} joints (the plant's)", f"one of {ref_nv}", "")
@@ -310,6 +310,16 @@ def simulate_batch(
     T, dt, t0, control_period = options.T, options.dt, options.t0, options.control_period
     n_steps, log_every, max_abs_state = options.n_steps, options.log_every, options.max_abs_state
     limit = options.torque_limits(plant)
+    if is_plan(reference):  # waypoints, a Cartesian path: planned from the runs' own start
+        if not (np.all(Q0 == Q0[0]) and np.all(DQ0 == DQ0[0])):
+            raise _v.ParameterError(
+                "reference",
+                f"be planned from one start: a {getattr(reference, 'kind', 'planned')} reference starts from the run's "
+                "q0 and dq0, and these runs start from different ones (run them one by one)",
+                getattr(reference, "kind", type(reference).__name__),
+            )
+        planner = controllers[0].nominal if isinstance(controllers[0], Controller) else plant
+        reference = plan_reference(reference, planner, Q0[0], DQ0[0], t0)
     if seeds is None:
         seeds = list(range(B))
     seeds = list(seeds)

@@ -1,7 +1,10 @@
-r"""Reference trajectories ``(qd, q̇d, q̈d)(t)`` with analytic derivatives.
+r"""Reference trajectories ``(qd, q̇d, q̈d)(t)``: closed forms with analytic derivatives (here), joint waypoints
+planned within the arm's limits (:mod:`ftsmc.references.waypoints`) and end-effector paths through inverse
+kinematics (:mod:`ftsmc.references.cartesian`).
 
 A reference is any object with ``nv`` and ``__call__(t) -> (qd, dqd, ddqd)``; the ones here
-are frozen dataclasses that also serialise with :meth:`to_dict`.
+are frozen dataclasses that also serialise with :meth:`to_dict`. A *plan* (``Waypoints``, ``Cartesian``) has
+``plan(robot, q0, dq0)`` instead, which :func:`ftsmc.simulate` calls with the run's start.
 """
 
 from __future__ import annotations
@@ -12,8 +15,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from . import _validate as _v
-from .errors import ParameterError
+from .. import _validate as _v
+from ..errors import ParameterError
 
 
 @runtime_checkable
@@ -324,8 +327,8 @@ def sample_reference(reference: Any, t: np.ndarray, nv: int) -> np.ndarray:
         OutputError: the reference returned something other than ``(qd, q̇d, q̈d)``, three finite
             arrays of ``nv`` values, naming the reference, the instant and what it returned.
     """
-    from . import _validate as _v
-    from .errors import OutputError
+    from .. import _validate as _v
+    from ..errors import OutputError
 
     name = getattr(reference, "kind", None) or getattr(reference, "__qualname__", type(reference).__name__)
     who = f"reference {name!r}"
@@ -350,7 +353,7 @@ def sample_reference(reference: Any, t: np.ndarray, nv: int) -> np.ndarray:
 
 def reference_from_dict(d: dict[str, Any]):
     """Rebuild a reference from :meth:`to_dict` output."""
-    from .errors import UnknownNameError
+    from ..errors import UnknownNameError
 
     d = dict(d)
     kind = d.pop("kind", None)
@@ -359,7 +362,15 @@ def reference_from_dict(d: dict[str, Any]):
     return _KINDS[kind](**d)
 
 
+from .waypoints import PlannedWaypoints, Waypoints, is_plan, plan_reference  # noqa: E402  (registered below)
+
+_KINDS["waypoints"] = Waypoints
+
 __all__ = [
+    "PlannedWaypoints",
+    "Waypoints",
+    "is_plan",
+    "plan_reference",
     "Constant",
     "Fourier",
     "PaperExponential",
