@@ -260,6 +260,19 @@ def _parser() -> argparse.ArgumentParser:
     _robot_flags(ps)
     ps.add_argument("--no-progress", action="store_true", help="no progress bar")
     ps.add_argument(
+        "--waypoints",
+        metavar="FILE.csv",
+        help="the reference: joint waypoints [rad], one row each (a first row of joint names matches columns by "
+        "name), planned from the run's start within half the velocity limits (the scenario's reference = "
+        '{kind = "waypoints", …})',
+    )
+    ps.add_argument(
+        "--goal",
+        type=_floats("--goal"),
+        metavar="Q1,…",
+        help="the reference: one waypoint [rad], reached from the run's start within the limits",
+    )
+    ps.add_argument(
         "--log-encoder-counts",
         type=_positive_int("--log-encoder-counts"),
         metavar="COUNTS",
@@ -882,6 +895,15 @@ def _cmd_simulate(args) -> int:
             changes[key] = v
     if args.q0 is not None:
         changes["q0"] = tuple(args.q0)
+    if args.waypoints is not None and args.goal is not None:
+        raise FtsmcError("--waypoints and --goal each give the reference: give one")
+    if args.waypoints is not None:
+        changes["reference"] = {
+            "kind": "waypoints",
+            "points": _waypoints_csv(args.waypoints, changes.get("robot") or scn.robot),
+        }
+    elif args.goal is not None:
+        changes["reference"] = {"kind": "waypoints", "points": [list(args.goal)]}
     changes.update(_engine_changes(args, scn))
     if args.disturbance is not None:
         changes["disturbance"] = _disturbance_arg(args.disturbance)
@@ -933,13 +955,26 @@ def _cmd_simulate(args) -> int:
         from .identification import measured
 
         log = measured(res, args.log_encoder_counts, args.log_torque_noise or 0.0, seed=scn.seed)
+    frame_error = None
+    if (res.meta.get("reference") or {}).get("kind") == "cartesian":  # the frame's path error, in metrics.json too
+        from .references import frame_errors
+
+        fe = frame_errors(res, scn.robots()[0], (res.meta.get("reference_plan") or {}).get("frame"))
+        frame_error = {k: v for k, v in fe.items() if k not in ("t", "position", "orientation")}
     from ._io import atomic_write_text, json_ready, staged_folder
     from .viz.plots import plot_result, run_title
 
     with staged_folder(out) as stage:  # the folder holds the old run or this one, never a mix
         res.save(stage / "run.npz")
         atomic_write_text(
-            stage / "metrics.json", json.dumps(json_ready({**m.to_dict(), "warnings": res.warnings}), indent=2) + "\n"
+            stage / "metrics.json",
+            json.dumps(
+                json_ready(
+                    {**m.to_dict(), "warnings": res.warnings, **({"frame_error": frame_error} if frame_error else {})}
+                ),
+                indent=2,
+            )
+            + "\n",
         )
         scn.save(stage / "scenario.toml")
         if log is not None:
@@ -951,11 +986,69 @@ def _cmd_simulate(args) -> int:
         + (f", {out / 'log.npz'}" if log is not None else "")
     )
     print(_plant_line(res))
+    if frame_error:
+        print(
+            f"{frame_error['frame']}: path error max {frame_error['position_max']:.3g} m (RMS "
+            f"{frame_error['position_rms']:.3g}), orientation max {frame_error['orientation_max']:.3g} rad (RMS "
+            f"{frame_error['orientation_rms']:.3g})"
+        )
+    plan = res.meta.get("reference_plan") or {}
+    for note in plan.get("notes", []):
+        print(f"ftsmc: note: the reference: {note}", file=sys.stderr)
+    if plan.get("passing_times"):
+        print(
+            "the reference passes its waypoints at t = " + ", ".join(f"{x:.4g}" for x in plan["passing_times"]) + " s"
+        )
     print(_metrics_table(m, res.meta.get("joint_names")))
     from .verdict import format_warnings
 
     print(format_warnings(res.warnings) if res.warnings else "no warnings: settled, within the limits")
     return 0
+
+
+def _waypoints_csv(path: str, robot: Any) -> list[list[float]]:
+    """``--waypoints FILE.csv``: one row per waypoint [rad]; a first row of joint names orders the columns as the
+    robot's joints (each named once), else the columns are the robot's joints in order."""
+    import csv
+
+    from .robots import load_robot
+
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+    except OSError as exc:
+        raise FtsmcError(f"--waypoints: cannot read {path}: {exc.strerror or exc}") from None
+    if not rows:
+        raise FtsmcError(f"--waypoints: {path} holds no waypoint")
+    names = load_robot(robot).joint_names if isinstance(robot, str) else robot.joint_names
+    order = list(range(len(names)))
+    try:
+        [float(x) for x in rows[0]]
+    except ValueError:
+        header = [h.strip() for h in rows[0]]
+        unknown = [h for h in header if h not in names]
+        missing = [n for n in names if n not in header]
+        if unknown or missing:
+            raise FtsmcError(
+                f"--waypoints: {path}'s header names "
+                + (
+                    f"joint {unknown[0]!r}, which the robot does not have"
+                    if unknown
+                    else f"no column for joint {missing[0]!r}"
+                )
+                + f"; the robot's joints: {', '.join(names)}"
+            ) from None
+        order = [header.index(n) for n in names]
+        rows = rows[1:]
+    out = []
+    for i, r in enumerate(rows, start=1):
+        if len(r) != len(order):
+            raise FtsmcError(f"--waypoints: {path} row {i} has {len(r)} values for {len(names)} joints")
+        try:
+            out.append([float(r[k]) for k in order])
+        except ValueError:
+            raise FtsmcError(f"--waypoints: {path} row {i} holds {r!r}, not numbers [rad]") from None
+    return out
 
 
 def _xyz(flag: str, text: str) -> list[float]:

@@ -34,7 +34,7 @@ from .disturbances import as_disturbance
 from .errors import FtsmcError, ParameterError, ParameterTypeError, ScenarioError, ShapeError, UnknownNameError
 from .export.library import ExportedLaw
 from .options import RunOptions
-from .references import Quintic, reference_from_dict
+from .references import Quintic, is_plan, reference_from_dict
 from .robots import TWO_LINK, Robot, load_robot
 from .tomlfiles import check_tuned_for, load_params_file, read_toml
 
@@ -603,7 +603,8 @@ def default_motion(robot: Robot, T: float, reference: dict[str, Any] | None = No
     """``(q0, reference)`` a scenario on ``robot`` of horizon ``T`` [s] takes when it gives neither
     (or only ``reference``): a quintic from the robot's home pose (:meth:`Robot.home`) to 0.3 rad
     further on every joint, over ``T / 2``, and ``q0`` the reference's start moved 0.1 rad on every
-    joint, both kept 0.05 rad inside the joint limits. The move is shorter where a short ``T`` would make
+    joint, both kept 0.05 rad inside the joint limits (a reference planned from the run's start — waypoints, a
+    Cartesian path — starts at the home pose). The move is shorter where a short ``T`` would make
     it more than the arm's limits take (:func:`_move_within_limits`)."""
     if reference is None:
         home = robot.home()
@@ -616,6 +617,8 @@ def default_motion(robot: Robot, T: float, reference: dict[str, Any] | None = No
         start = home
     else:
         ref = reference_from_dict(reference)
+        if is_plan(ref):  # waypoints, a Cartesian path: planned from wherever the run starts, the home pose
+            return tuple(float(x) for x in robot.home()), reference
         start = np.asarray(ref(0.0)[0], dtype=float)
         if start.shape != (robot.nv,):
             return None, reference  # q0 then says that the reference does not fit the robot

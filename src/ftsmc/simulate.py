@@ -276,7 +276,7 @@ def simulate_batch(
     ref_nv = getattr(reference, "nv", nv)
     if not callable(reference) and not is_plan(reference):
         raise _v.ParameterTypeError("reference", "callable as reference(t) -> (qd, dqd, ddqd)", reference)
-    if ref_nv != nv:
+    if ref_nv != nv and ref_nv is not None:
         raise ShapeError("reference", f"{nv} joints (the plant's)", f"one of {ref_nv}", "")
     given = dict(
         T=T,
@@ -424,6 +424,8 @@ def simulate_batch(
             "actuator": None if options.actuator is None else dict(options.actuator),
             "delay": options.delay,
         }
+        if callable(getattr(reference, "plan_info", None)):  # a planned reference: what the plan came to
+            info["reference_plan"] = reference.plan_info()
         if meta:
             info["user"] = meta
         q, dq = y[:, :nv].copy(), y[:, nv : 2 * nv].copy()

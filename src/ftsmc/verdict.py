@@ -19,7 +19,8 @@ Each warning is a plain dict with at least ``kind``, ``joint`` (where it applies
   :data:`CHATTER_FLOOR` of the joint's motor limit where the run has motors (its ``torque_limit``: a
   ripple of a thousandth of what the motor gives is below what a motor's current loop resolves, not
   chattering a user should act on; a URDF's effort limit alone is not taken for a motor, as
-  descriptions without motors write placeholders such as the two-link arm's 1e6 N·m) (``share``,
+  descriptions without motors write placeholders such as the two-link arm's 1e6 N·m), and at least
+  :data:`CHATTER_NUMERICAL` of the largest torque the run applies on any joint (``share``,
   ``ripple`` [N·m], ``variation`` [N·m/s]);
 - ``adaptive_runaway``: an adaptive gain (a controller state whose name contains ``_hat``) ended
   :data:`RUNAWAY_GROWTH` times or more above what it was when the torque was first clipped (and
@@ -72,6 +73,9 @@ KINDS = (
 CHATTER_RIPPLE = 0.02
 #: ``chattering``: the least RMS ripple as a share of the joint's motor limit (where the run has one)
 CHATTER_FLOOR = 1e-3
+#: ``chattering``: the least RMS ripple as a share of the largest torque the run applies on any joint (below it,
+#: a joint with next to no load, e.g. a wrist at rest, ripples by rounding: 2.5e-19 N·m was called chattering)
+CHATTER_NUMERICAL = 1e-6
 #: ``adaptive_runaway``: the least growth of an adaptive gain while clipped, and the least clipped share
 RUNAWAY_GROWTH = 100.0
 RUNAWAY_CLIPPED = 0.05
@@ -346,6 +350,8 @@ def _chattering(results, names: list[str], out: list[list[dict[str, Any]]]) -> N
         flagged = (ripple >= CHATTER_RIPPLE * late_peak) & (late_peak > 0) & (tv >= 2 * CHATTER_CUTOFF_HZ * ripple)
         floor = CHATTER_FLOOR * _motor_limit(results[0].meta, TAU.shape[2])
         flagged &= ~(ripple < floor)  # no floor (nan) where the joint has no limit
+        # a ripple a millionth of the largest torque the run applies on any joint is rounding, not a motor's motion
+        flagged &= ~(ripple < CHATTER_NUMERICAL * np.abs(TAU).max(axis=(1, 2))[:, None])
     for b, j in zip(*np.nonzero(flagged)) if flagged.any() else ():
         out[b].append(
             {

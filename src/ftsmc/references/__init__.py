@@ -362,11 +362,16 @@ def reference_from_dict(d: dict[str, Any]):
     return _KINDS[kind](**d)
 
 
-from .waypoints import PlannedWaypoints, Waypoints, is_plan, plan_reference  # noqa: E402  (registered below)
+from .cartesian import Cartesian, PlannedCartesian, frame_errors  # noqa: E402  (registered below)
+from .waypoints import PlannedWaypoints, Waypoints, is_plan, plan_reference  # noqa: E402
 
 _KINDS["waypoints"] = Waypoints
+_KINDS["cartesian"] = Cartesian
 
 __all__ = [
+    "Cartesian",
+    "PlannedCartesian",
+    "frame_errors",
     "PlannedWaypoints",
     "Waypoints",
     "is_plan",

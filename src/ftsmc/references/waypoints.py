@@ -247,6 +247,14 @@ class PlannedWaypoints:
     def to_dict(self) -> dict[str, Any]:
         return self.spec.to_dict()
 
+    def plan_info(self) -> dict[str, Any]:
+        """What the plan came to: each point's passing time [s] and the limits it kept."""
+        return {
+            "passing_times": self.passing_times().tolist(),
+            "limits": {k: v.tolist() for k, v in self.limits.items()},
+            "notes": [],
+        }
+
     def __repr__(self) -> str:
         return f"PlannedWaypoints({len(self._trajs)} segments, {self.end:.4g} s)"
 
