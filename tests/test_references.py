@@ -154,3 +154,19 @@ def test_the_cli_takes_waypoints_from_a_csv_and_a_goal(tmp_path, capsys):
     assert main(["simulate", "--robot", "ur5", "--goal", "0.1,0.2,0.3,0.1,0.1,0.1", "--T", "2", "--dt", "1e-3",
                  "--out", str(tmp_path / "c"), "--no-progress"]) == 0  # fmt: skip
     assert not (tmp_path / "b").exists()
+
+
+def test_a_reference_that_starts_elsewhere_is_reached_without_a_step_when_asked():
+    """A sinusoid starting at speed from a resting arm: its start-up transient (issue 42: 1.1e-2 rad on the UR5)
+    is gone under kind = "reaching", which plans the reach first and delays the sinusoid by it."""
+    ur5 = ftsmc.load_robot("ur5")
+    sine = {"kind": "sinusoid", "offset": UR5_BENT.tolist(), "amplitude": [0.2] * 6, "frequency": 0.5}
+    law = ftsmc.ANFNFSMC(ur5, adaptation="torque", switching_on="s")
+    plain = ftsmc.simulate(ur5, law, ftsmc.reference_from_dict(sine), UR5_BENT, T=3.0, dt=1e-3)
+    reached = ftsmc.simulate(ur5, law, ftsmc.reference_from_dict({"kind": "reaching", "reference": sine}), UR5_BENT,
+                             T=3.0, dt=1e-3)  # fmt: skip
+    assert np.abs(plain.e).max() > 1e-2 and np.abs(reached.e).max() < 1e-6
+    tau = reached.meta["reference_plan"]["reach_duration"]
+    k = int(round((tau + 1.0) / 1e-3))
+    ref = ftsmc.reference_from_dict(sine)
+    np.testing.assert_allclose(reached.qd[k], ref(reached.t[k] - tau)[0], atol=1e-12)  # then the sinusoid, delayed

@@ -363,16 +363,19 @@ def reference_from_dict(d: dict[str, Any]):
 
 
 from .cartesian import Cartesian, PlannedCartesian, frame_errors  # noqa: E402  (registered below)
-from .waypoints import PlannedWaypoints, Waypoints, is_plan, plan_reference  # noqa: E402
+from .waypoints import PlannedReaching, PlannedWaypoints, Reaching, Waypoints, is_plan, plan_reference  # noqa: E402
 
 _KINDS["waypoints"] = Waypoints
+_KINDS["reaching"] = Reaching
 _KINDS["cartesian"] = Cartesian
 
 __all__ = [
     "Cartesian",
     "PlannedCartesian",
     "frame_errors",
+    "PlannedReaching",
     "PlannedWaypoints",
+    "Reaching",
     "Waypoints",
     "is_plan",
     "plan_reference",

@@ -259,6 +259,113 @@ class PlannedWaypoints:
         return f"PlannedWaypoints({len(self._trajs)} segments, {self.end:.4g} s)"
 
 
+@dataclass(frozen=True)
+class Reaching:
+    """Another reference, reached first from wherever the run starts: a jerk-limited ruckig segment from the
+    run's ``(q0, q̇0)`` at rest in acceleration to the reference's own state at the run's start ``(q_d, q̇_d,
+    q̈_d)(t0)``, within the limits :class:`Waypoints` keeps, then the reference delayed by that segment's
+    duration. ``reference = {kind = "reaching", reference = {kind = "sinusoid", …}}`` in a scenario: the opt-in
+    that keeps a reference which starts elsewhere than ``q0`` (or moving) from stepping.
+
+    Args:
+        reference: the reference to reach (a closed form: a table with its ``kind``, or the object).
+        velocity_fraction, max_velocity, max_acceleration, max_jerk: as :class:`Waypoints`'.
+    """
+
+    reference: Any
+    velocity_fraction: float = 0.5
+    max_velocity: tuple[float, ...] | float | None = None
+    max_acceleration: tuple[float, ...] | float | None = None
+    max_jerk: tuple[float, ...] | float | None = None
+    kind: str = field(default="reaching", init=False)
+
+    def __post_init__(self) -> None:
+        from . import reference_from_dict
+
+        inner = reference_from_dict(self.reference) if isinstance(self.reference, dict) else self.reference
+        if not callable(inner) or not hasattr(inner, "to_dict"):
+            raise ParameterError(
+                "reference", "be a closed-form reference to reach (a table with its kind)", self.reference
+            )
+        object.__setattr__(self, "reference", inner)
+        limits = Waypoints(((0.0,) * inner.nv,), self.velocity_fraction, self.max_velocity, self.max_acceleration,
+                           self.max_jerk)  # fmt: skip
+        for key in ("velocity_fraction", "max_velocity", "max_acceleration", "max_jerk"):
+            object.__setattr__(self, key, getattr(limits, key))
+
+    @property
+    def nv(self) -> int:
+        return int(self.reference.nv)
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"kind": self.kind, "reference": self.reference.to_dict()}
+        out["velocity_fraction"] = self.velocity_fraction
+        for key in ("max_velocity", "max_acceleration", "max_jerk"):
+            if getattr(self, key) is not None:
+                out[key] = list(getattr(self, key))
+        return out
+
+    def plan(self, robot: Robot, q0: Any, dq0: Any = None, t0: float = 0.0) -> "PlannedReaching":
+        from ruckig import InputParameter, Result, Ruckig, Trajectory
+
+        n = robot.nv
+        q0 = robot.check_q(q0, "q0")
+        dq0 = np.zeros(n) if dq0 is None else robot.check_q(dq0, "dq0")
+        spec = Waypoints(((0.0,) * n,), self.velocity_fraction, self.max_velocity, self.max_acceleration, self.max_jerk)
+        vmax, amax, jmax = spec.limits(robot)
+        qd, dqd, ddqd = (np.asarray(x, dtype=float) for x in self.reference(float(t0)))
+        inp = InputParameter(n)
+        inp.current_position, inp.current_velocity, inp.current_acceleration = list(q0), list(dq0), [0.0] * n
+        inp.target_position, inp.target_velocity, inp.target_acceleration = list(qd), list(dqd), list(ddqd)
+        inp.max_velocity, inp.max_acceleration, inp.max_jerk = list(vmax), list(amax), list(jmax)
+        traj = Trajectory(n)
+        res = Ruckig(n).calculate(inp, traj)
+        if res not in (Result.Working, Result.Finished):
+            raise FtsmcError(
+                f"ruckig could not plan the reach of the {self.reference.kind} reference from the run's start ({res}): "
+                "its start state is beyond the limits (velocity or acceleration), or give max_velocity/max_acceleration"
+            )
+        return PlannedReaching(self, float(t0), traj)
+
+
+class PlannedReaching:
+    """A planned :class:`Reaching`: its ruckig segment, then the reference delayed by the segment's duration."""
+
+    def __init__(self, spec: Reaching, t0: float, traj: Any) -> None:
+        self.spec, self.kind, self.t0 = spec, spec.kind, t0
+        self._traj = traj
+        self.duration = float(traj.duration)
+
+    @property
+    def nv(self) -> int:
+        return self.spec.nv
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        out = self.sample(np.array([float(t)]))[0]
+        return out[0], out[1], out[2]
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        from . import sample_reference
+
+        t = np.asarray(t, dtype=float).ravel()
+        out = np.empty((t.size, 3, self.nv))
+        early = t < self.t0 + self.duration
+        for k in np.flatnonzero(early):
+            out[k] = np.array(self._traj.at_time(max(t[k] - self.t0, 0.0)))
+        if np.any(~early):
+            out[~early] = sample_reference(self.spec.reference, t[~early] - self.duration, self.nv)
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return self.spec.to_dict()
+
+    def plan_info(self) -> dict[str, Any]:
+        return {
+            "reach_duration": self.duration,
+            "notes": [f"the reference reached from the run's start in {self.duration:.4g} s, then delayed by it"],
+        }
+
+
 def is_plan(reference: Any) -> bool:
     """Whether ``reference`` is a plan (it has ``plan`` and is not itself callable)."""
     return callable(getattr(reference, "plan", None)) and not callable(reference)
@@ -269,4 +376,4 @@ def plan_reference(reference: Any, robot: Robot, q0: Any, dq0: Any = None, t0: f
     return reference.plan(robot, q0, dq0, t0) if is_plan(reference) else reference
 
 
-__all__ = ["PlannedWaypoints", "Waypoints", "is_plan", "plan_reference"]
+__all__ = ["PlannedReaching", "PlannedWaypoints", "Reaching", "Waypoints", "is_plan", "plan_reference"]
