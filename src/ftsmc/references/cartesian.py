@@ -43,6 +43,7 @@ from .. import _validate as _v
 from ..errors import FtsmcError, ParameterError, UnknownNameError
 from ..robots import Robot
 from ..robots.model import frame_id
+from .closed_form import KINDS
 
 #: the IK's tolerance on the pose error (m and rad) and its iteration cap per instant
 IK_TOLERANCE = 1e-10
@@ -418,3 +419,5 @@ def frame_errors(result: Any, robot: Robot, frame: str | None = None) -> dict[st
 
 
 __all__ = ["Cartesian", "PlannedCartesian", "frame_errors"]
+
+KINDS["cartesian"] = Cartesian

@@ -31,6 +31,7 @@ import numpy as np
 from .. import _validate as _v
 from ..errors import FtsmcError, ParameterError
 from ..robots import Robot
+from .closed_form import KINDS, reference_from_dict, sample_reference
 
 #: the acceleration limit [rad/s²] of a joint without an effort limit, and the cap of the derived ones
 DEFAULT_ACCELERATION = 3.0
@@ -280,8 +281,6 @@ class Reaching:
     kind: str = field(default="reaching", init=False)
 
     def __post_init__(self) -> None:
-        from . import reference_from_dict
-
         inner = reference_from_dict(self.reference) if isinstance(self.reference, dict) else self.reference
         if not callable(inner) or not hasattr(inner, "to_dict"):
             raise ParameterError(
@@ -345,8 +344,6 @@ class PlannedReaching:
         return out[0], out[1], out[2]
 
     def sample(self, t: np.ndarray) -> np.ndarray:
-        from . import sample_reference
-
         t = np.asarray(t, dtype=float).ravel()
         out = np.empty((t.size, 3, self.nv))
         early = t < self.t0 + self.duration
@@ -377,3 +374,6 @@ def plan_reference(reference: Any, robot: Robot, q0: Any, dq0: Any = None, t0: f
 
 
 __all__ = ["PlannedReaching", "PlannedWaypoints", "Reaching", "Waypoints", "is_plan", "plan_reference"]
+
+KINDS["waypoints"] = Waypoints
+KINDS["reaching"] = Reaching
