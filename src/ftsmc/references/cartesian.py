@@ -394,8 +394,8 @@ class PlannedCartesian:
 
 
 def frame_errors(result: Any, robot: Robot, frame: str | None = None) -> dict[str, Any]:
-    """The frame's path error of a run: per logged instant, the position error |p(q) − p(q_d)| [m] and the
-    orientation error |log₃(R(q_d)ᵀ R(q))| [rad] between where the frame is and where the reference puts it, and
+    """The frame's path error of a run: per logged instant, the position error ``‖p(q) − p(q_d)‖`` [m] and the
+    orientation error ``‖log₃(R(q_d)ᵀ R(q))‖`` [rad] between where the frame is and where the reference puts it, and
     their maxima and RMS (``position_max``, ``position_rms``, ``orientation_max``, ``orientation_rms``)."""
     frame = frame or robot.end_effector
     fid = frame_id(robot.model, frame)
