@@ -316,8 +316,8 @@ def test_a_mismatched_mjcf_is_refused_with_both_joint_lists(tmp_path):
     ref = ftsmc.Quintic(start=robot.home(), goal=robot.home() + 0.3, duration=0.3)
     with pytest.raises(
         RobotLoadError,
-        match=r"other\.xml: its joints \(a, b\) do not match the robot's \(arm_shoulder_pan, arm_shoulder_lift, "
-        r"arm_elbow\) by name, and there are 2 of them for 3",
+        match=r"other\.xml: its 2 joints \(a, b\) cannot stand for the robot's 3 \(arm_shoulder_pan, "
+        r"arm_shoulder_lift, arm_elbow\): no joint pairs by name, and there are fewer of them",
     ):
         ftsmc.simulate(
             robot,

@@ -832,7 +832,13 @@ def _plant_line(res) -> str:
     if engine == "mujoco":
         mj = res.meta.get("mujoco") or {}
         engine += f" ({mj.get('integrator', 'rk4')}" + (f", {Path(mj['mjcf']).name}" if mj.get("mjcf") else "") + ")"
-    return f"plant: {engine}; joint dynamics: " + ("; ".join(parts) if parts else "none (rigid bodies only)")
+    mj_plant = res.meta.get("mjcf_plant") or {}
+    pairing = ""
+    if mj_plant.get("pairing") == "order":  # never silent: the MJCF's joints stand for the robot's by position
+        pairing = "; joints paired by order: " + ", ".join(
+            f"{a} ↔ {b}" for a, b in zip(res.meta.get("joint_names") or [], mj_plant.get("joints") or [])
+        )
+    return f"plant: {engine}; joint dynamics: " + ("; ".join(parts) if parts else "none (rigid bodies only)") + pairing
 
 
 def _short_source(source: str) -> str:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
+from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -310,6 +311,14 @@ def simulate_batch(
     T, dt, t0, control_period = options.T, options.dt, options.t0, options.control_period
     n_steps, log_every, max_abs_state = options.n_steps, options.log_every, options.max_abs_state
     limit = options.torque_limits(plant)
+    mjcf_plant = None
+    if options.engine == "mujoco" and (options.mujoco or {}).get("mjcf"):
+        # the user's MJCF is the plant: its actuators' limits are the run's (the loop clips and logs there), its
+        # joints' dynamics are what the record says
+        mjcf_plant = mujoco_plant.read_mjcf(Path(options.mujoco["mjcf"]), plant)  # type: ignore[index]
+        mj_limit = np.array([np.inf if x is None else x for x in mjcf_plant.torque_limit], dtype=float)
+        if np.any(np.isfinite(mj_limit)):
+            limit = mj_limit if limit is None else np.minimum(limit, mj_limit)
     if is_plan(reference):  # waypoints, a Cartesian path: planned from the runs' own start
         if not (np.all(Q0 == Q0[0]) and np.all(DQ0 == DQ0[0])):
             raise _v.ParameterError(
@@ -417,13 +426,20 @@ def simulate_batch(
             "state_units": list(getattr(c, "state_units", lambda: [""] * c.n_states)()),
             "friction": None if options.friction is None else dict(options.friction),
             "friction_step": None if friction_step is None else friction_step[b].tolist(),
-            "joint_dynamics": _shallow(joint_dynamics),
+            "joint_dynamics": _shallow(joint_dynamics if mjcf_plant is None else mjcf_plant.joint_dynamics),
             "engine": options.engine,
             "mujoco": None if options.mujoco is None else dict(options.mujoco),
             "sensing": None if options.sensing is None else dict(options.sensing),
             "actuator": None if options.actuator is None else dict(options.actuator),
             "delay": options.delay,
         }
+        if mjcf_plant is not None:  # how the MJCF's joints stand for the robot's, and what was left out
+            info["mjcf_plant"] = {
+                "joints": list(mjcf_plant.matched),
+                "pairing": mjcf_plant.pairing,
+                "locked": list(mjcf_plant.locked),
+                "notes": list(mjcf_plant.notes),
+            }
         if callable(getattr(reference, "plan_info", None)):  # a planned reference: what the plan came to
             info["reference_plan"] = reference.plan_info()
         if meta:

@@ -331,7 +331,7 @@ def _motor_limit(meta: dict[str, Any], n: int) -> np.ndarray:
     if lim is None:
         return np.full(n, np.nan)
     out = np.broadcast_to(np.asarray(lim, dtype=float), (n,)).copy()
-    out[~(out > 0)] = np.nan
+    out[~((out > 0) & np.isfinite(out))] = np.nan  # an MJCF joint without an actuator's limit: inf
     return out
 
 

@@ -35,6 +35,9 @@ non-finite or huge acceleration or control, which MuJoCo would reset or zero) en
 
 from __future__ import annotations
 
+import math
+import threading
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +47,7 @@ import pinocchio as pin
 from .. import _compiled
 from ..errors import FtsmcError, ParameterError, RobotLoadError
 from ..options import MUJOCO_INTEGRATORS as INTEGRATORS
+from ..robots.mjcf import joint_kinds, pair_joints
 
 #: the rotational inertia [kg·m²] per axis MuJoCo's body gets where ftsmc's has (nearly) none, e.g. the paper's
 #: point masses: MuJoCo refuses inertias without positive eigenvalues
@@ -123,69 +127,196 @@ def spec_from_robot(plant: Any, viscous: np.ndarray, frictionloss: np.ndarray | 
     return spec
 
 
-def _match(names: list[str], mj_names: list[str], path: Path) -> list[int]:
-    """For each of the robot's joint ``names``, the index of its MJCF joint (by name, by suffix, else by order)."""
-    out = []
-    for n in names:
-        exact = [k for k, m in enumerate(mj_names) if m == n]
-        suffix = [k for k, m in enumerate(mj_names) if m and (n.endswith(m) or m.endswith(n))]
-        pick = exact or suffix
-        if len(pick) != 1:
-            break
-        out.append(pick[0])
-    else:
-        if len(set(out)) == len(out):
-            return out
-    if len(mj_names) == len(names):  # by order
-        return list(range(len(names)))
-    raise RobotLoadError(
-        f"{path}: its joints ({', '.join(mj_names) or 'none'}) do not match the robot's "
-        f"({', '.join(names)}) by name, and there are {len(mj_names)} of them for {len(names)}: "
-        "name the MJCF's joints as the robot's (or give an MJCF of the same arm)"
+@dataclass
+class MjcfPlant:
+    """A user's MJCF read as the plant of a robot (:func:`read_mjcf`).
+
+    Attributes:
+        spec: the ``MjSpec``: the arm's joints only (the rest locked: removed), no actuator, no constraint.
+        matched: the MJCF joint of each of the robot's joints; pairing: ``"name"`` or ``"order"`` (said).
+        locked: the MJCF's joints the robot does not have (a gripper's), held at their reference pose.
+        torque_limit: per robot joint, the largest torque its actuator applies at the joint [N·m] (gear × force
+            range, or gear × gain × control range for a motor), or ``None``; the loop clips there, and logs it.
+        joint_dynamics: the plant's own joint dynamics as :meth:`ftsmc.Robot.joint_dynamics` gives them
+            (the MJCF's armature, damping and frictionloss), each with its source.
+        notes: what was left out and why (a gripper's actuators, tendons and equalities).
+    """
+
+    spec: Any
+    matched: list[str]
+    locked: list[str]
+    pairing: str
+    torque_limit: list[float | None]
+    joint_dynamics: dict[str, Any]
+    notes: list[str]
+
+
+def _kind(mujoco: Any, jtype: int) -> str:
+    return {int(mujoco.mjtJoint.mjJNT_HINGE): "hinge", int(mujoco.mjtJoint.mjJNT_SLIDE): "slide"}.get(
+        int(jtype), "ball or free"
     )
 
 
-def spec_from_mjcf(path: Path, joint_names: list[str]) -> tuple[Any, list[str], list[str], list[list[float] | None]]:
-    """The user's MJCF as an ``MjSpec`` whose joints are the robot's: ``(spec, mjcf joint per robot
-    joint, joints locked, force range per joint)``; servos replaced by motors later (:func:`_add_motors`)."""
+def read_mjcf(path: Path, robot: Any) -> MjcfPlant:
+    """The user's MJCF as ``robot``'s plant (see the module docstring), every element it cannot hold refused by
+    name: joints paired with the robot's by name (or, where none pairs by name, by order, and said:
+    :func:`ftsmc.robots.mjcf.pair_joints`), a joint of another kind, an actuator on a tendon, site or body of the
+    arm, an asymmetric force range, an equality or tendon that couples the arm's joints, a non-physical body
+    (mass or inertia negative, not finite, or an arm's moving body of no mass) or joint (armature, damping,
+    frictionloss negative or not finite)."""
     mujoco = mujoco_module()
     try:
         spec = mujoco.MjSpec.from_file(str(path))
-    except Exception as exc:  # MuJoCo's own parse error, one line
+        m0 = spec.compile()
+    except Exception as exc:  # MuJoCo's own parse or compile error, one line
         raise RobotLoadError(f"MuJoCo cannot read {path}: {str(exc).strip().splitlines()[0]}") from None
-    joints = [j for j in spec.joints]
-    for j in joints:
-        if j.type not in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
+    spec = mujoco.MjSpec.from_file(str(path))  # compile() fills defaults in; start again from the file
+    name = lambda obj, i: mujoco.mj_id2name(m0, obj, i) or f"#{i}"  # noqa: E731
+    mj_names = [name(mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m0.njnt)]
+    for j in range(m0.njnt):
+        if _kind(mujoco, m0.jnt_type[j]) == "ball or free":
             raise RobotLoadError(
-                f"{path}: joint {j.name!r} is a {str(j.type).rsplit('_', 1)[-1].lower()} joint; ftsmc's arms "
-                "have hinge and slide joints only (a fixed base)"
+                f"{path}: joint {mj_names[j]!r} is a ball or free joint; ftsmc's arms have hinge and slide joints "
+                "only (a fixed base)"
             )
-    mj_names = [j.name for j in joints]
-    try:
-        picked = _match(joint_names, mj_names, path)
-    except RobotLoadError:
-        if len(mj_names) > len(joint_names):  # the arm first, then a gripper's joints: match the first ones
-            picked = _match(joint_names, mj_names[: len(joint_names)], path)
+    pairs, how = pair_joints(
+        robot.joint_names, joint_kinds(robot.model), mj_names, [_kind(mujoco, t) for t in m0.jnt_type], path,
+        by_order=True,
+    )  # fmt: skip
+    arm = {pairs[n] for n in robot.joint_names}
+    matched = [mj_names[pairs[n]] for n in robot.joint_names]
+    locked = [n for k, n in enumerate(mj_names) if k not in arm]
+    notes: list[str] = []
+    # what is physical: the arm's joints' own numbers, every body's mass and inertia
+    for k in arm:
+        dof = int(m0.jnt_dofadr[k])
+        for field, arr in (
+            ("armature", m0.dof_armature),
+            ("damping", m0.dof_damping),
+            ("frictionloss", m0.dof_frictionloss),
+        ):
+            v = float(arr[dof])
+            if not (math.isfinite(v) and v >= 0):
+                raise RobotLoadError(f"{path}: joint {mj_names[k]!r} has {field} {v:g}; it must be finite and >= 0")
+    for b in range(1, m0.nbody):
+        mass, inertia = float(m0.body_mass[b]), np.asarray(m0.body_inertia[b], dtype=float)
+        if not (math.isfinite(mass) and mass >= 0 and np.all(np.isfinite(inertia)) and np.all(inertia >= 0)):
+            raise RobotLoadError(
+                f"{path}: body {name(mujoco.mjtObj.mjOBJ_BODY, b)!r} has mass {mass:g} and inertia {inertia.tolist()}; "
+                "a body's mass and principal inertias must be finite and >= 0"
+            )
+    for k in arm:
+        b = int(m0.jnt_bodyid[k])
+        if not float(m0.body_subtreemass[b]) > 0:
+            raise RobotLoadError(
+                f"{path}: joint {mj_names[k]!r} moves body {name(mujoco.mjtObj.mjOBJ_BODY, b)!r}, which carries no "
+                "mass (it and every body below it weigh 0 kg): not a physical arm"
+            )
+
+    def tendon_joints(t: int) -> set[int]:
+        adr, num = int(m0.tendon_adr[t]), int(m0.tendon_num[t])
+        return {
+            int(m0.wrap_objid[i])
+            for i in range(adr, adr + num)
+            if int(m0.wrap_type[i]) == int(mujoco.mjtWrap.mjWRAP_JOINT)
+        }
+
+    # actuators: the torque each applies at its joint; those of locked joints (a gripper's) left out
+    limits: dict[str, float | None] = {n: None for n in matched}
+    driven: dict[str, str] = {}
+    for a in range(m0.nu):
+        aname = name(mujoco.mjtObj.mjOBJ_ACTUATOR, a)
+        trn, tid = int(m0.actuator_trntype[a]), int(m0.actuator_trnid[a, 0])
+        if trn in (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT)):
+            if tid not in arm:
+                notes.append(f"actuator {aname!r} of locked joint {mj_names[tid]!r} left out")
+                continue
+        elif trn == int(mujoco.mjtTrn.mjTRN_TENDON) and not (tendon_joints(tid) & arm):
+            notes.append(
+                f"actuator {aname!r} on tendon {name(mujoco.mjtObj.mjOBJ_TENDON, tid)!r} of locked joints left out"
+            )
+            continue
         else:
-            raise
-    matched = [mj_names[k] for k in picked]
-    locked = [name for k, name in enumerate(mj_names) if k not in picked]
-    ranges: dict[str, list[float] | None] = {n: None for n in matched}
+            kind = str(mujoco.mjtTrn(trn)).rsplit("_", 1)[-1].lower()
+            raise RobotLoadError(
+                f"{path}: actuator {aname!r} drives the arm through a {kind} transmission; ftsmc replaces the MJCF's "
+                "actuators by one torque motor per joint and cannot tell what this one applies: give joint actuators"
+            )
+        joint = mj_names[tid]
+        if joint in driven:
+            raise RobotLoadError(
+                f"{path}: actuators {driven[joint]!r} and {aname!r} both drive joint {joint!r}; keep one"
+            )
+        driven[joint] = aname
+        gear = float(m0.actuator_gear[a, 0])
+        if gear == 0 or not math.isfinite(gear):
+            raise RobotLoadError(f"{path}: actuator {aname!r} has gear {gear:g}; it must be finite and not 0")
+        bounds: list[float] = []
+        if bool(m0.actuator_forcelimited[a]):
+            lo, hi = (float(x) for x in m0.actuator_forcerange[a])
+            if not math.isclose(-lo, hi, rel_tol=1e-9, abs_tol=1e-12):
+                raise RobotLoadError(
+                    f"{path}: actuator {aname!r} has the asymmetric force range [{lo:g}, {hi:g}]; ftsmc's torque "
+                    "limits are symmetric: give a symmetric one"
+                )
+            bounds.append(hi * abs(gear))
+        motor = (
+            int(m0.actuator_gaintype[a]) == int(mujoco.mjtGain.mjGAIN_FIXED)
+            and int(m0.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_NONE)
+            and int(m0.actuator_dyntype[a]) == int(mujoco.mjtDyn.mjDYN_NONE)
+        )
+        if motor and bool(m0.actuator_ctrllimited[a]):  # a motor's control is its force: its range bounds it too
+            lo, hi = (float(x) * float(m0.actuator_gainprm[a, 0]) for x in m0.actuator_ctrlrange[a])
+            bounds.append(min(abs(lo), abs(hi)) * abs(gear))
+        limits[joint] = min(bounds) if bounds else None
+    for e in range(m0.neq):
+        ename = name(mujoco.mjtObj.mjOBJ_EQUALITY, e)
+        etype = int(m0.eq_type[e])
+        o1, o2 = int(m0.eq_obj1id[e]), int(m0.eq_obj2id[e])
+        if etype == int(mujoco.mjtEq.mjEQ_JOINT):
+            involved = {o1} | ({o2} if o2 >= 0 else set())
+        elif etype == int(mujoco.mjtEq.mjEQ_TENDON):
+            involved = tendon_joints(o1) | (tendon_joints(o2) if o2 >= 0 else set())
+        else:
+            involved = arm  # a connect, weld, distance or flex constraint closes a chain: not an arm's
+        if involved & arm:
+            raise RobotLoadError(
+                f"{path}: <equality> {ename!r} ({str(mujoco.mjtEq(etype)).rsplit('_', 1)[-1].lower()}) constrains the "
+                "arm's joints; ftsmc's plants have none: remove it (or lock the joints it couples)"
+            )
+        notes.append(f"<equality> {ename!r} of locked joints left out")
+    for t in range(m0.ntendon):
+        if tendon_joints(t) & arm or int(m0.tendon_num[t]) and not tendon_joints(t):
+            raise RobotLoadError(
+                f"{path}: <tendon> {name(mujoco.mjtObj.mjOBJ_TENDON, t)!r} acts on the arm's joints; ftsmc's plants "
+                "have none: remove it"
+            )
+        notes.append(f"<tendon> {name(mujoco.mjtObj.mjOBJ_TENDON, t)!r} of locked joints left out")
     for act in list(spec.actuators):
-        target = act.target
-        if target in ranges and act.forcelimited != mujoco.mjtLimited.mjLIMITED_FALSE:
-            lo, hi = float(act.forcerange[0]), float(act.forcerange[1])
-            if hi > lo:
-                ranges[target] = [lo, hi]
         spec.delete(act)
     for eq in list(spec.equalities):
         spec.delete(eq)
     for tendon in list(spec.tendons):
         spec.delete(tendon)
-    for j in joints:
+    for j in list(spec.joints):
         if j.name in locked:
             spec.delete(j)
-    return spec, matched, locked, [ranges[n] for n in matched]
+    dofs = [int(m0.jnt_dofadr[pairs[n]]) for n in robot.joint_names]
+    src = {f: f"{path} <joint {f}>" for f in ("armature", "damping", "frictionloss")}
+    dynamics = {
+        "armature": [float(m0.dof_armature[d]) for d in dofs],
+        "damping": [float(m0.dof_damping[d]) for d in dofs],
+        "friction": [float(m0.dof_frictionloss[d]) for d in dofs],
+        "friction_smoothing": [1.0] * len(dofs),  # MuJoCo's frictionloss is its soft constraint, not a tanh
+        "sources": {"armature": src["armature"], "damping": src["damping"], "friction": src["frictionloss"]},
+    }
+    if how == "order":
+        notes.insert(
+            0,
+            "joints paired by order (no joint pairs by name): "
+            + ", ".join(f"{n} ↔ {m}" for n, m in zip(robot.joint_names, matched)),
+        )
+    return MjcfPlant(spec, matched, locked, how, [limits[n] for n in matched], dynamics, notes)
 
 
 class Plant:
@@ -214,7 +345,9 @@ class Plant:
                     f"MJCF file is the plant; edit it instead ({path.name})",
                     error,
                 )
-            spec, matched, locked, force_ranges = spec_from_mjcf(path, plant.joint_names)
+            mjcf = read_mjcf(path, plant)
+            spec, matched, locked = mjcf.spec, mjcf.matched, mjcf.locked
+            force_ranges = [None if x is None else [-x, x] for x in mjcf.torque_limit]
             names = matched
             # the run's own friction option acts on the MJCF's plant too; the robot's description does not
             self.coulomb2 = self.smoothing2 = None
@@ -230,6 +363,7 @@ class Plant:
                 "joints": matched,
                 "locked": locked,
                 "force_ranges": force_ranges,
+                "pairing": mjcf.pairing,
             }
         else:
             frictionloss = None
@@ -378,27 +512,48 @@ def integrate(
         "dadr": P.dadr,
         "rk4": P.integrator == "rk4",
     }
-    try:
-        return _compiled.integrate(
-            plant,
-            controllers,
-            reference,
-            dist,
-            Q0,
-            DQ0,
-            XC0,
-            options,
-            limit,
-            loop_friction,
-            rngs,
-            log_idx,
-            progress,
-            threads,
-            on_diverged,
-            mujoco=mj,
+    if _RUN_LOCK_OWNER[0] == threading.get_ident():
+        raise FtsmcError(
+            "a MuJoCo run inside another one (a Python law or disturbance that simulates on MuJoCo): MuJoCo's "
+            'control callback is one per process; run the inner simulation on engine = "pinocchio"'
         )
-    finally:
-        del datas  # the loop is done with them (the model lives on P until here)
+    with _RUN_LOCK:  # MuJoCo's control callback is process-global: one MuJoCo run at a time in a process
+        _RUN_LOCK_OWNER[0] = threading.get_ident()
+        try:
+            return _run(plant, controllers, reference, dist, Q0, DQ0, XC0, options, limit, loop_friction, rngs,
+                        log_idx, progress, threads, on_diverged, mj)  # fmt: skip
+        finally:
+            _RUN_LOCK_OWNER[0] = None
+            del datas  # the loop is done with them (the model lives on P until here)
 
 
-__all__ = ["INTEGRATORS", "Plant", "integrate", "mujoco_module", "spec_from_mjcf", "spec_from_robot"]
+#: one MuJoCo run at a time in a process (its ``mjcb_control`` is a global): a second thread's run waits for the
+#: first, and so gives what it gives alone; the owning thread's id, to refuse a run nested in another
+_RUN_LOCK = threading.Lock()
+_RUN_LOCK_OWNER: list[int | None] = [None]
+
+
+def _run(plant, controllers, reference, dist, Q0, DQ0, XC0, options, limit, loop_friction, rngs, log_idx, progress,
+         threads, on_diverged, mj):  # fmt: skip
+    """ftsmc's compiled loop with MuJoCo's step (``mj``: the model, data, C entries and joint addresses)."""
+    return _compiled.integrate(
+        plant,
+        controllers,
+        reference,
+        dist,
+        Q0,
+        DQ0,
+        XC0,
+        options,
+        limit,
+        loop_friction,
+        rngs,
+        log_idx,
+        progress,
+        threads,
+        on_diverged,
+        mujoco=mj,
+    )
+
+
+__all__ = ["INTEGRATORS", "MjcfPlant", "Plant", "integrate", "mujoco_module", "read_mjcf", "spec_from_robot"]

@@ -237,6 +237,14 @@ def check_urdf(path: str | os.PathLike, lock_joints: Sequence[str] = ()) -> None
     for j in root.iter("joint"):
         name, jtype = j.get("name", "?"), j.get("type", "")
         _origin(path, f"joint {name!r}", j.find("origin"))
+        dyn = j.find("dynamics")
+        for attr in ("damping", "friction"):
+            if dyn is not None and dyn.get(attr) is not None:  # urdfdom refuses the whole file in its own words ("not a valid URDF")
+                v = _number(path, f"joint {name!r} <dynamics>", attr, dyn.get(attr))
+                if not 0 <= v < 1e6:
+                    raise RobotLoadError(
+                        f'URDF {path}: joint {name!r} has <dynamics {attr}="{dyn.get(attr)}"/>; it must lie in [0, 1e6)'
+                    )
         axis = j.find("axis")
         if jtype in ("revolute", "continuous", "prismatic") and axis is not None:
             xyz = (axis.get("xyz") or "1 0 0").split()  # type: ignore[assignment]

@@ -229,14 +229,9 @@ def _build_from_urdf(
                     by_joint[field][n] = f"{urdf} {tag}"
         put("armature", _transmission_armature(urdf, names), f"{urdf} <transmission> drake:rotor_inertia")
         srdf = _srdf_of(urdf, extras.get("srdf"), where("srdf") if "srdf" in extras else None)
-        rotor_joints = _rotor_params(model, srdf) if srdf is not None else []
-        if rotor_joints:
-            kept = np.asarray(model.armature, dtype=float).copy()
-            model.armature[:] = 0.0
-            pin.loadRotorParameters(model, str(srdf), False)  # armature = rotor inertia × gear ratio²
-            rotor = np.asarray(model.armature, dtype=float).copy()
-            model.armature = kept
-            put("armature", {j: float(rotor[vidx[names.index(j)]]) for j in rotor_joints}, f"{srdf} <rotor_params>")
+        rotor = _rotor_params(model, srdf) if srdf is not None else {}
+        if rotor:  # armature = rotor inertia × gear ratio², every block's joints (Pinocchio's loader keeps the first)
+            put("armature", rotor, f"{srdf} <rotor_params>")
     if "mjcf" in extras:  # named by a sidecar or arm file: read on a bare variant too, as its armature is
         file = where("mjcf")
         path = Path(extras["mjcf"])
@@ -350,8 +345,9 @@ def _srdf_of(urdf: Path, given: str | None, file: Path | None) -> Path | None:
     return None
 
 
-def _rotor_params(model: pin.Model, srdf: Path) -> list[str]:
-    """The joints ``srdf``'s ``<rotor_params>`` name (none without them); each checked (a joint of the model, a rotor
+def _rotor_params(model: pin.Model, srdf: Path) -> dict[str, float]:
+    """``{joint: rotor inertia × gear ratio²}`` [kg·m²] of every ``<rotor_params>`` block of ``srdf`` (Pinocchio's
+    rule; its ``loadRotorParameters`` reads the first block only); each checked (a joint of the model, a rotor
     inertia ``mass`` >= 0 and a ``gear_ratio`` > 0, finite), as Pinocchio's loader does not."""
     import xml.etree.ElementTree as ET
 
@@ -360,7 +356,7 @@ def _rotor_params(model: pin.Model, srdf: Path) -> list[str]:
     except (ET.ParseError, OSError) as exc:
         raise RobotLoadError(f"malformed SRDF {srdf}: {exc}") from None
     blocks = root.findall("rotor_params")
-    named: list[str] = []
+    named: dict[str, float] = {}
     names = [model.names[i] for i in range(1, model.njoints)]
     for block in blocks:
         for el in block.findall("joint"):
@@ -381,7 +377,9 @@ def _rotor_params(model: pin.Model, srdf: Path) -> list[str]:
                     value = math.nan
                 if not ok(value):
                     raise RobotLoadError(f"{srdf}: joint {joint!r}: {attr} must be {allowed}; got {raw!r}")
-            named.append(str(joint))
+            if joint in named:
+                raise RobotLoadError(f"{srdf}: <rotor_params> name joint {joint!r} twice; give each joint once")
+            named[str(joint)] = float(el.get("mass")) * float(el.get("gear_ratio")) ** 2  # type: ignore[arg-type]
     return named
 
 

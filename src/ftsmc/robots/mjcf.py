@@ -15,23 +15,70 @@ from pathlib import Path
 from ..errors import FtsmcError, RobotLoadError
 
 
-def _pair(names: list[str], mj_names: list[str], path: Path, locked: dict[str, float]) -> dict[str, int]:
-    """Each moving robot joint's MJCF joint index, by name (exact, else one unique suffix match)."""
+def pair_joints(
+    names: list[str],
+    kinds: list[str],
+    mj_names: list[str],
+    mj_kinds: list[str],
+    path: Path,
+    locked: dict[str, float] | None = None,
+    by_order: bool = False,
+) -> tuple[dict[str, int], str]:
+    """Each moving robot joint's MJCF joint index, and how they were paired: ``"name"`` (exactly, or where exactly
+    one MJCF joint's name ends with the robot's or the other way round) or, with ``by_order`` and where no joint
+    pairs by name, ``"order"`` (where the two have as many joints). A robot joint paired with
+    no MJCF joint, or with several, a pairing of some joints by name and not the rest, and a hinge where the
+    robot has a prismatic joint (or a slide where it has a revolute one) are errors naming them."""
+    locked = locked or {}
+    moving = [n for n in names if n not in locked]
     out: dict[str, int] = {}
-    for n in names:
-        if n in locked:
-            continue
+    unpaired, taken = [], set()
+    for n in moving:
         exact = [k for k, m in enumerate(mj_names) if m == n]
         suffix = [k for k, m in enumerate(mj_names) if m and (n.endswith(m) or m.endswith(n))]
         pick = exact or suffix
-        if len(pick) != 1:
-            what = "no joint" if not pick else f"{len(pick)} joints ({', '.join(mj_names[k] for k in pick)})"
+        if len(pick) > 1:
             raise RobotLoadError(
-                f"{path}: the robot's joint {n!r} matches {what} of the MJCF by name; its joints: "
-                f"{', '.join(mj_names) or 'none'} (name them as the URDF's, or one name ending with the other)"
+                f"{path}: the robot's joint {n!r} matches {len(pick)} joints of the MJCF by name "
+                f"({', '.join(mj_names[k] for k in pick)}); name them as the URDF's joints"
             )
+        if not pick or pick[0] in taken:
+            unpaired.append(n)
+            continue
         out[n] = pick[0]
-    return out
+        taken.add(pick[0])
+    how = "name"
+    if unpaired and not out and by_order:
+        if len(mj_names) != len(moving):
+            raise RobotLoadError(
+                f"{path}: its {len(mj_names)} joints ({', '.join(mj_names) or 'none'}) cannot stand for the robot's "
+                f"{len(moving)} ({', '.join(moving)}): no joint pairs by name, and there are "
+                + ("fewer" if len(mj_names) < len(moving) else "more")
+                + " of them (joints pair by order only where the counts are equal)"
+            )
+        out, how = {n: k for k, n in enumerate(moving)}, "order"
+    elif unpaired:
+        raise RobotLoadError(
+            f"{path}: the robot's joint {unpaired[0]!r} pairs with no joint of the MJCF by name "
+            + (f"(and {len(unpaired) - 1} more) " if len(unpaired) > 1 else "")
+            + f"while {len(out)} others do; its joints: {', '.join(mj_names) or 'none'} (name them as the URDF's, or "
+            "one name ending with the other)"
+        )
+    for n, k in out.items():
+        want = kinds[names.index(n)]
+        if mj_kinds[k] != want:
+            robot_kind = "revolute" if want == "hinge" else "prismatic"
+            raise RobotLoadError(
+                f"{path}: joint {mj_names[k]!r} is a {mj_kinds[k]} joint where the robot's {n!r} is {robot_kind}"
+                + (" (paired by order)" if how == "order" else "")
+                + "; give an MJCF of the same arm"
+            )
+    return out, how
+
+
+def joint_kinds(model) -> list[str]:
+    """``"slide"`` or ``"hinge"`` for each joint of a Pinocchio model (its prismatic and revolute joints)."""
+    return ["slide" if "Prismatic" in model.joints[i].shortname() else "hinge" for i in range(1, model.njoints)]
 
 
 def mjcf_joint_dynamics(
@@ -54,18 +101,11 @@ def mjcf_joint_dynamics(
     except Exception as exc:  # MuJoCo's own parse or compile error, its first line
         raise RobotLoadError(f"MuJoCo cannot read {path}: {str(exc).strip().splitlines()[0]}") from None
     mj_names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or "" for j in range(m.njnt)]
-    pairs = _pair(names, mj_names, path, locked)
+    types = {int(mujoco.mjtJoint.mjJNT_HINGE): "hinge", int(mujoco.mjtJoint.mjJNT_SLIDE): "slide"}
+    mj_kinds = [types.get(int(m.jnt_type[j]), "ball or free") for j in range(m.njnt)]
+    pairs, _ = pair_joints(names, kinds, mj_names, mj_kinds, path, locked)
     out: dict[str, dict[str, float]] = {"armature": {}, "damping": {}, "friction": {}}
     for n, j in pairs.items():
-        jtype = int(m.jnt_type[j])
-        kind = {int(mujoco.mjtJoint.mjJNT_HINGE): "hinge", int(mujoco.mjtJoint.mjJNT_SLIDE): "slide"}.get(jtype)
-        want = kinds[names.index(n)]
-        if kind != want:
-            robot_kind = "revolute" if want == "hinge" else "prismatic"
-            raise RobotLoadError(
-                f"{path}: joint {mj_names[j]!r} is a {kind or 'ball or free'} joint where the robot's {n!r} is "
-                f"{robot_kind}; give an MJCF of the same arm"
-            )
         dof = int(m.jnt_dofadr[j])
         for field, arr in (("armature", m.dof_armature), ("damping", m.dof_damping), ("friction", m.dof_frictionloss)):
             value = float(arr[dof])
@@ -75,4 +115,4 @@ def mjcf_joint_dynamics(
     return out
 
 
-__all__ = ["mjcf_joint_dynamics"]
+__all__ = ["joint_kinds", "mjcf_joint_dynamics", "pair_joints"]
