@@ -1,0 +1,192 @@
+"""Hostile round 5 (issue 43): each class a test that would have caught it. MuJoCo's engine and the user's
+MJCF (threads, gear, applied torque, constraints, joints, the record, non-physical plants), descriptions
+(SRDF blocks, URDF joint dynamics)."""
+
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ftsmc
+from ftsmc.errors import RobotLoadError
+
+pytest.importorskip("mujoco")
+
+DATA = Path(__file__).resolve().parent / "data" / "mjcf_arm"
+ARM = DATA / "arm.urdf"
+
+#: a one-joint arm: a 1 kg point at 0.3 m on a hinge about y, gravity along −z
+ONE = """<mujoco model="one"><option timestep="0.001"/><worldbody><body name="l" pos="0 0 0">
+<inertial pos="0.3 0 0" mass="1" diaginertia="0.001 0.001 0.001"/>
+<joint name="{jname}" type="{jtype}" axis="0 1 0" damping="{damping}" armature="{armature}"/></body></worldbody>
+{extra}</mujoco>"""
+ONE_URDF = """<robot name="one"><link name="base"/><link name="l"><inertial><origin xyz="0.3 0 0"/><mass value="1"/>
+<inertia ixx="0.001" iyy="0.001" izz="0.001" ixy="0" ixz="0" iyz="0"/></inertial></link>
+<joint name="j" type="revolute"><parent link="base"/><child link="l"/><axis xyz="0 1 0"/>
+<limit effort="100" velocity="10" lower="-3" upper="3"/></joint></robot>"""
+
+
+def _one(tmp_path: Path, name: str = "one.xml", jname: str = "j", jtype: str = "hinge", damping: str = "0",
+         armature: str = "0.01", extra: str = "") -> Path:  # fmt: skip
+    p = tmp_path / name
+    p.write_text(ONE.format(jname=jname, jtype=jtype, damping=damping, armature=armature, extra=extra))
+    return p
+
+
+def _one_robot(tmp_path: Path) -> ftsmc.Robot:
+    urdf = tmp_path / "one.urdf"
+    urdf.write_text(ONE_URDF)
+    return ftsmc.load_robot(urdf)
+
+
+def _run(robot, mjcf, T=0.3, q0=None, law=None, **kw):
+    ref = ftsmc.Constant(tuple((robot.home() + 0.4).tolist()))
+    return ftsmc.simulate(robot, law or ftsmc.ANFNFSMC(robot), ref, q0=robot.home() if q0 is None else q0, T=T, dt=1e-3,
+                          engine="mujoco", mujoco={"mjcf": str(mjcf), **kw})  # fmt: skip
+
+
+def test_mujoco_runs_in_threads_equal_the_same_runs_alone_bitwise(tmp_path):
+    arm = ftsmc.load_robot(ARM)
+    one = _one_robot(tmp_path)
+    mj1, mj2 = DATA / "arm.xml", _one(tmp_path)
+    alone = [_run(arm, mj1, T=0.5), _run(one, mj2, T=0.5)]
+    got: list = [None, None]
+    errors: list = []
+
+    def worker(i, robot, mjcf):
+        try:
+            got[i] = _run(robot, mjcf, T=0.5)
+        except Exception as exc:  # pragma: no cover - reported below
+            errors.append(exc)
+
+    for _ in range(2):
+        threads = [
+            threading.Thread(target=worker, args=(0, arm, mj1)),
+            threading.Thread(target=worker, args=(1, one, mj2)),
+        ]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        assert not errors
+        for a, b in zip(alone, got):
+            np.testing.assert_array_equal(a.q, b.q)
+            np.testing.assert_array_equal(a.tau, b.tau)
+
+
+def test_an_actuators_gear_scales_its_range_to_the_joint_and_the_log_holds_the_applied_torque(tmp_path):
+    robot = _one_robot(tmp_path)
+    geared = _one(tmp_path, "geared.xml", extra='<actuator><motor joint="j" gear="10" forcerange="-4 4"/></actuator>')
+    plain = _one(tmp_path, "plain.xml", extra='<actuator><motor joint="j" forcerange="-40 40"/></actuator>')
+    law = ftsmc.ComputedTorque(robot, kp=2500.0, kd=100.0)  # asks for far more than 40 N·m at first
+    a, b = _run(robot, geared, law=law), _run(robot, plain, law=law)
+    assert a.meta["torque_limit"] == [40.0] == b.meta["torque_limit"]
+    np.testing.assert_array_equal(a.q, b.q)
+    assert np.abs(a.tau).max() > 4.0  # the joint got more than the ungeared 4 N·m
+    # a force range tighter than the law asks: the log holds what the plant applied, and the run says so
+    tight = _one(tmp_path, "tight.xml", extra='<actuator><motor joint="j" forcerange="-0.001 0.001"/></actuator>')
+    c = _run(robot, tight)
+    assert np.abs(c.tau).max() <= 0.001 + 1e-15
+    assert any(w["kind"] == "torque_saturated" for w in c.warnings), [w["kind"] for w in c.warnings]
+    # a motor's control range bounds its force too (gain × ctrlrange × gear)
+    ctrl = _one(tmp_path, "ctrl.xml", extra='<actuator><motor joint="j" gear="2" ctrlrange="-3 3"/></actuator>')
+    assert _run(robot, ctrl, T=0.01).meta["torque_limit"] == [6.0]
+    skew = _one(tmp_path, "skew.xml", extra='<actuator><motor name="m" joint="j" forcerange="-4 5"/></actuator>')
+    with pytest.raises(RobotLoadError, match=r"actuator 'm' has the asymmetric force range \[-4, 5\]"):
+        _run(robot, skew, T=0.01)
+
+
+def test_constraints_on_the_arm_are_refused_by_name_and_a_grippers_are_left_out_and_said(tmp_path):
+    arm = ftsmc.load_robot(ARM)
+    text = (DATA / "arm.xml").read_text()
+    coupled = tmp_path / "coupled.xml"
+    coupled.write_text(
+        text.replace(
+            "</mujoco>", '<equality><joint name="cpl" joint1="shoulder_lift" joint2="elbow"/></equality></mujoco>'
+        )
+    )
+    with pytest.raises(RobotLoadError, match=r"<equality> 'cpl' \(joint\) constrains the arm's joints"):
+        _run(arm, coupled, T=0.01)
+    tendon = tmp_path / "tendon.xml"
+    tendon.write_text(text.replace("</mujoco>", '<tendon><fixed name="tt"><joint joint="elbow" coef="1"/>'
+                                   '<joint joint="shoulder_lift" coef="1"/></fixed></tendon></mujoco>'))  # fmt: skip
+    with pytest.raises(RobotLoadError, match=r"<tendon> 'tt' acts on the arm's joints"):
+        _run(arm, tendon, T=0.01)
+    finger = tmp_path / "finger.xml"  # a gripper's tendon, coupling and actuator: left out, and said
+    finger.write_text(text.replace("</mujoco>", '<tendon><fixed name="split"><joint joint="finger" coef="1"/></fixed>'
+                                   '</tendon></mujoco>'))  # fmt: skip
+    res = _run(arm, finger, T=0.01)
+    assert "<tendon> 'split' of locked joints left out" in res.meta["mjcf_plant"]["notes"]
+
+
+def test_joints_pair_strictly_and_a_pairing_by_order_is_said(tmp_path, capsys):
+    one = _one_robot(tmp_path)
+    with pytest.raises(RobotLoadError, match=r"joint 'j' is a slide joint where the robot's 'j' is revolute"):
+        _run(one, _one(tmp_path, "slide.xml", jtype="slide"), T=0.01)
+    two = ftsmc.load_robot("two_link")
+    with pytest.raises(
+        RobotLoadError, match=r"its 4 joints .* cannot stand for the robot's 2 .* there are more of them"
+    ):
+        _run(two, DATA / "arm.xml", T=0.01, q0=[0.1, 0.1])
+    arm = ftsmc.load_robot(ARM)
+    text = (DATA / "arm.xml").read_text()
+    no_elbow = tmp_path / "noelbow.xml"
+    no_elbow.write_text(text.replace('"elbow"', '"elbow_x"').replace('"finger"', '"wrist_passive"'))
+    with pytest.raises(RobotLoadError, match=r"the robot's joint 'arm_elbow' pairs with no joint of the MJCF by name"):
+        _run(arm, no_elbow, T=0.01)
+    ordered = _one(tmp_path, "ordered.xml", jname="hinge_a")  # Menagerie's joint1… against Drake's iiwa_joint_1…
+    res = _run(one, ordered, T=0.01)
+    assert res.meta["mjcf_plant"]["pairing"] == "order"
+    from ftsmc.cli import _plant_line
+
+    assert "joints paired by order: j ↔ hinge_a" in _plant_line(res)
+
+
+def test_the_record_holds_the_mjcfs_own_joint_dynamics(tmp_path):
+    one = _one_robot(tmp_path)
+    urdf = tmp_path / "one.urdf"
+    urdf.write_text(ONE_URDF.replace("<limit effort", '<dynamics damping="0.5"/><limit effort'))
+    described = ftsmc.load_robot(urdf)
+    assert described.damping[0] == 0.5
+    mj = _one(tmp_path, "undamped.xml", damping="0", armature="0.02")
+    res = _run(described, mj, T=0.01)
+    jd = res.meta["joint_dynamics"]
+    assert jd["damping"] == [0.0] and jd["armature"] == [0.02]
+    assert jd["sources"]["armature"] == f"{mj} <joint armature>"
+    del one
+
+
+def test_non_physical_mjcf_plants_are_refused(tmp_path):
+    one = _one_robot(tmp_path)
+    with pytest.raises(RobotLoadError, match=r"joint 'j' has armature inf; it must be finite and >= 0"):
+        _run(one, _one(tmp_path, "inf.xml", armature="inf"), T=0.01)
+    zero = tmp_path / "zero.xml"
+    zero.write_text(ONE.format(jname="j", jtype="hinge", damping="0", armature="0.01", extra="")
+                    .replace('mass="1" diaginertia="0.001 0.001 0.001"', 'mass="0" diaginertia="0 0 0"'))  # fmt: skip
+    with pytest.raises(RobotLoadError, match=r"(carries no mass|mass and inertia)"):
+        _run(one, zero, T=0.01)
+    neg = tmp_path / "neg.xml"
+    neg.write_text(
+        ONE.format(jname="j", jtype="hinge", damping="0", armature="0.01", extra="").replace('mass="1"', 'mass="-1"')
+    )
+    with pytest.raises(RobotLoadError):
+        _run(one, neg, T=0.01)
+
+
+def test_every_srdf_rotor_params_block_is_applied(tmp_path):
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(ARM.read_text())
+    urdf.with_suffix(".srdf").write_text(
+        '<robot name="arm"><rotor_params><joint name="arm_shoulder_pan" mass="0.001" gear_ratio="10"/></rotor_params>'
+        '<rotor_params><joint name="arm_elbow" mass="0.002" gear_ratio="10"/></rotor_params></robot>'
+    )
+    np.testing.assert_allclose(ftsmc.load_robot(urdf).armature, [0.1, 0.0, 0.2])
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "stiff", "-1"])
+def test_urdf_joint_dynamics_name_the_joint_and_the_attribute(tmp_path, value):
+    urdf = tmp_path / "one.urdf"
+    urdf.write_text(ONE_URDF.replace("<limit effort", f'<dynamics damping="{value}"/><limit effort'))
+    with pytest.raises(RobotLoadError, match=r"joint 'j' .*damping"):
+        ftsmc.load_robot(urdf)
