@@ -190,3 +190,21 @@ def test_urdf_joint_dynamics_name_the_joint_and_the_attribute(tmp_path, value):
     urdf.write_text(ONE_URDF.replace("<limit effort", f'<dynamics damping="{value}"/><limit effort'))
     with pytest.raises(RobotLoadError, match=r"joint 'j' .*damping"):
         ftsmc.load_robot(urdf)
+
+
+def test_a_velocity_flag_wins_over_a_params_files_estimator_and_says_so(tmp_path, capsys):
+    """Item 12 (a regression of round 4's fix): --velocity levant with a best.toml whose [sensing] is fixed_time
+    ran fixed_time without a word."""
+    from ftsmc.cli import main
+
+    best = tmp_path / "best.toml"
+    best.write_text(
+        'controller = "anfnfsmc"\n[params]\nc1 = 1.0\n[sensing]\nvelocity = "fixed_time"\nlipschitz = 300.0\n'
+    )
+    out = tmp_path / "run"
+    assert main(["simulate", "--params-file", str(best), "--velocity", "levant", "--sensing", "lipschitz=100",
+                 "--control-period", "1e-3", "--T", "0.05", "--out", str(out), "--no-progress"]) == 0  # fmt: skip
+    err = capsys.readouterr().err
+    assert "--velocity levant overrides" in err and "velocity = 'fixed_time'" in err and "lipschitz" in err
+    scn = ftsmc.Scenario.load(out / "scenario.toml")
+    assert scn.sensing["velocity"] == "levant" and scn.sensing["lipschitz"] == 100.0

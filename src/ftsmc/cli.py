@@ -919,6 +919,15 @@ def _cmd_simulate(args) -> int:
             sensing = {k: v for k, v in sensing.items() if k == "encoder_counts"}
         sensing["velocity"] = args.velocity
     tuned = _params_file_sensing(args.params_file) if args.params_file else {}
+    if tuned and args.velocity is not None and tuned.get("velocity", args.velocity) != args.velocity:
+        # the flag wins over the file, and says so: the file's estimator parameters belong to its estimator
+        print(
+            f"ftsmc: note: --velocity {args.velocity} overrides {args.params_file}'s velocity = "
+            f"{tuned['velocity']!r}; its estimator parameters "
+            f"({', '.join(k for k in tuned if k != 'velocity') or 'none'}) are not used",
+            file=sys.stderr,
+        )
+        tuned = {k: v for k, v in tuned.items() if k == "encoder_counts"}
     if tuned:  # a tune's estimator parameters (best.toml's [sensing]), for a run that estimates q̇ too
         if sensing.get("velocity", "measured") == "measured":
             print(

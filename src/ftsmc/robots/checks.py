@@ -239,7 +239,9 @@ def check_urdf(path: str | os.PathLike, lock_joints: Sequence[str] = ()) -> None
         _origin(path, f"joint {name!r}", j.find("origin"))
         dyn = j.find("dynamics")
         for attr in ("damping", "friction"):
-            if dyn is not None and dyn.get(attr) is not None:  # urdfdom refuses the whole file in its own words ("not a valid URDF")
+            if (
+                dyn is not None and dyn.get(attr) is not None
+            ):  # urdfdom refuses the whole file in its own words ("not a valid URDF")
                 v = _number(path, f"joint {name!r} <dynamics>", attr, dyn.get(attr))
                 if not 0 <= v < 1e6:
                     raise RobotLoadError(
