@@ -208,3 +208,25 @@ def test_a_velocity_flag_wins_over_a_params_files_estimator_and_says_so(tmp_path
     assert "--velocity levant overrides" in err and "velocity = 'fixed_time'" in err and "lipschitz" in err
     scn = ftsmc.Scenario.load(out / "scenario.toml")
     assert scn.sensing["velocity"] == "levant" and scn.sensing["lipschitz"] == 100.0
+
+
+def test_missing_visual_meshes_of_an_mjcf_are_left_out_and_said(tmp_path):
+    """Item 15: Menagerie's assets/*.obj not fetched refused the file with MuJoCo's relative path."""
+    one = _one_robot(tmp_path)
+    text = ONE.format(jname="j", jtype="hinge", damping="0", armature="0.01", extra="")
+    text = text.replace('<mujoco model="one">', '<mujoco model="one"><compiler meshdir="assets"/><asset>'
+                        '<mesh name="link" file="link_0.obj"/></asset>')  # fmt: skip
+    shown = tmp_path / "shown.xml"
+    shown.write_text(text.replace("</body>", '<geom type="mesh" mesh="link" contype="0" conaffinity="0"/></body>'))
+    res = _run(one, shown, T=0.01)
+    assert any(
+        "missing mesh" in n and str(tmp_path / "assets" / "link_0.obj") in n for n in res.meta["mjcf_plant"]["notes"]
+    )
+    # a body that takes its inertia from the missing mesh: refused, naming the file as it was looked for
+    implicit = tmp_path / "implicit.xml"
+    implicit.write_text(text.replace('<inertial pos="0.3 0 0" mass="1" diaginertia="0.001 0.001 0.001"/>', "")
+                        .replace("</body>", '<geom type="mesh" mesh="link"/></body>'))  # fmt: skip
+    with pytest.raises(
+        RobotLoadError, match=r"assets/link_0\.obj is not found, and body 'l' takes its inertia from it"
+    ):
+        _run(one, implicit, T=0.01)

@@ -157,6 +157,41 @@ def _kind(mujoco: Any, jtype: int) -> str:
     )
 
 
+def _drop_missing_visual_meshes(spec: Any, path: Path, notes: list[str]) -> None:
+    """Mesh geoms whose file is missing (Menagerie's ``assets/*.obj`` not fetched): removed, with a note, where they
+    are only for viewing (their body has an explicit ``<inertial>`` and the geom collides with nothing, or the run
+    has no contacts: ftsmc's default); else an error naming the file as it was looked for."""
+    mujoco = mujoco_module()
+    base = Path(spec.modelfiledir or path.parent)
+    meshdir = Path(spec.meshdir) if spec.meshdir else Path()
+    missing = {}
+    for mesh in spec.meshes:
+        if not mesh.file:
+            continue
+        f = Path(mesh.file) if Path(mesh.file).is_absolute() else base / meshdir / mesh.file
+        if not f.is_file():
+            missing[mesh.name or Path(mesh.file).stem] = f
+    if not missing:
+        return
+    for geom in list(spec.geoms):
+        if geom.type != mujoco.mjtGeom.mjGEOM_MESH or geom.meshname not in missing:
+            continue
+        body = geom.parent
+        if not getattr(body, "explicitinertial", False):
+            raise RobotLoadError(
+                f"{path}: mesh {missing[geom.meshname]} is not found, and body {body.name!r} takes its inertia from it "
+                "(no <inertial>): fetch the mesh, or give the body an <inertial>"
+            )
+        spec.delete(geom)
+    for mesh in list(spec.meshes):
+        if (mesh.name or Path(mesh.file).stem) in missing:
+            spec.delete(mesh)
+    notes.append(
+        f"{len(missing)} missing mesh file(s) (e.g. {next(iter(missing.values()))}) left out: only for viewing, their "
+        "bodies' inertia is explicit"
+    )
+
+
 def read_mjcf(path: Path, robot: Any) -> MjcfPlant:
     """The user's MJCF as ``robot``'s plant (see the module docstring), every element it cannot hold refused by
     name: joints paired with the robot's by name (or, where none pairs by name, by order, and said:
@@ -165,12 +200,25 @@ def read_mjcf(path: Path, robot: Any) -> MjcfPlant:
     (mass or inertia negative, not finite, or an arm's moving body of no mass) or joint (armature, damping,
     frictionloss negative or not finite)."""
     mujoco = mujoco_module()
+    notes: list[str] = []
+
+    def parsed() -> Any:
+        try:
+            spec = mujoco.MjSpec.from_file(str(path))
+        except Exception as exc:  # MuJoCo's own parse error, one line
+            raise RobotLoadError(f"MuJoCo cannot read {path}: {str(exc).strip().splitlines()[0]}") from None
+        _drop_missing_visual_meshes(spec, path, notes)
+        return spec
+
     try:
-        spec = mujoco.MjSpec.from_file(str(path))
-        m0 = spec.compile()
-    except Exception as exc:  # MuJoCo's own parse or compile error, one line
-        raise RobotLoadError(f"MuJoCo cannot read {path}: {str(exc).strip().splitlines()[0]}") from None
-    spec = mujoco.MjSpec.from_file(str(path))  # compile() fills defaults in; start again from the file
+        m0 = parsed().compile()
+    except RobotLoadError:
+        raise
+    except Exception as exc:  # MuJoCo's own compile error, one line
+        raise RobotLoadError(f"MuJoCo cannot compile {path}: {str(exc).strip().splitlines()[0]}") from None
+    seen = len(notes)
+    spec = parsed()  # compile() fills defaults in; start again from the file
+    del notes[seen:]
     name = lambda obj, i: mujoco.mj_id2name(m0, obj, i) or f"#{i}"  # noqa: E731
     mj_names = [name(mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m0.njnt)]
     for j in range(m0.njnt):
@@ -186,7 +234,6 @@ def read_mjcf(path: Path, robot: Any) -> MjcfPlant:
     arm = {pairs[n] for n in robot.joint_names}
     matched = [mj_names[pairs[n]] for n in robot.joint_names]
     locked = [n for k, n in enumerate(mj_names) if k not in arm]
-    notes: list[str] = []
     # what is physical: the arm's joints' own numbers, every body's mass and inertia
     for k in arm:
         dof = int(m0.jnt_dofadr[k])
@@ -346,6 +393,11 @@ class Plant:
                     error,
                 )
             mjcf = read_mjcf(path, plant)
+            if opts.get("contacts", False) and any("missing mesh" in n for n in mjcf.notes):
+                raise RobotLoadError(
+                    f"{path}: its mesh files are missing ({next(n for n in mjcf.notes if 'missing mesh' in n)}); a run "
+                    "with contacts = true needs them to collide: fetch them"
+                )
             spec, matched, locked = mjcf.spec, mjcf.matched, mjcf.locked
             force_ranges = [None if x is None else [-x, x] for x in mjcf.torque_limit]
             names = matched
