@@ -230,3 +230,21 @@ def test_missing_visual_meshes_of_an_mjcf_are_left_out_and_said(tmp_path):
         RobotLoadError, match=r"assets/link_0\.obj is not found, and body 'l' takes its inertia from it"
     ):
         _run(one, implicit, T=0.01)
+
+
+def test_a_divergence_from_a_plant_model_mismatch_names_it_before_the_step(tmp_path):
+    """Item 14: an MJCF without the rotor inertia the law's model has diverges, and was diagnosed as "a motion
+    too fast for RK4 at this step"."""
+    import re
+
+    arm_file = tmp_path / "heavy.toml"
+    arm_file.write_text(f'urdf = "{ARM}"\narmature = [1.0, 1.0, 1.0]\n')
+    nominal = ftsmc.load_robot(arm_file)
+    bare = tmp_path / "bare.xml"
+    bare.write_text(re.sub(r"<actuator>.*?</actuator>", "", (DATA / "arm.xml").read_text(), flags=re.S))
+    ref = ftsmc.Constant(tuple((nominal.home() + 0.3).tolist()))
+    with pytest.raises(ftsmc.SimulationDivergedError, match=r"the MJCF plant and the law's model differ: joint 'arm_\w+'"
+                       r"'s inertia at q = .* \(the start\)") as info:  # fmt: skip
+        ftsmc.simulate(nominal, ftsmc.ComputedTorque(nominal, kp=2500.0, kd=400.0), ref, nominal.home(), T=0.2,
+                       dt=1e-3, engine="mujoco", mujoco={"mjcf": str(bare)})  # fmt: skip
+    assert "a smaller dt does not help" in str(info.value)

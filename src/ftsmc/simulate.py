@@ -374,7 +374,7 @@ def simulate_batch(
     joint_friction = _run_friction(plant, smoothing, option_friction)
 
     def diverged(ctrl, t, y, r, big):
-        return _diverged_error(plant, ctrl, t, dt, y, r, big, max_abs_state)
+        return _diverged_error(plant, ctrl, t, dt, y, r, big, max_abs_state, mjcf_plant, Q0[0])
 
     integrate = _integrate if options.engine == "pinocchio" else mujoco_plant.integrate
     L_t, L_y, L_r, L_s, L_tau, L_v, dead = integrate(
@@ -546,21 +546,38 @@ _RUN_DEFAULTS = {
 _integrate = _compiled.integrate
 
 
-def _diverged_error(plant, ctrl, t, dt, y, r, big, max_abs_state) -> SimulationDivergedError:
+def _diverged_error(
+    plant, ctrl, t, dt, y, r, big, max_abs_state, mjcf_plant=None, q_start=None
+) -> SimulationDivergedError:
     """The error of a run whose step from ``t`` (last finite state ``y``) left the finite or bounded states."""
     reason = (
         "the state is no longer finite"
         if math.isnan(big)
         else f"a state component reached {big:.3g} > max_abs_state = {max_abs_state:g}"
     )
-    cause, remedy = _diagnose(plant, ctrl, t, y, r, dt)
+    cause, remedy = _diagnose(plant, ctrl, t, y, r, dt, mjcf_plant, q_start)
     return SimulationDivergedError(t + dt, y, f"{reason}; {cause}", remedy)
 
 
-def _diagnose(plant: Robot, ctrl: Any, t: float, y: np.ndarray, r: np.ndarray, dt: float) -> tuple[str, str]:
+#: a plant and a law's model whose joint inertias (the mass matrix's diagonal) differ by more than this factor
+#: on a joint are named as the cause of a divergence before any advice on the step
+MODEL_MISMATCH = 1.5
+
+
+def _diagnose(
+    plant: Robot,
+    ctrl: Any,
+    t: float,
+    y: np.ndarray,
+    r: np.ndarray,
+    dt: float,
+    mjcf_plant: Any = None,
+    q_start: np.ndarray | None = None,
+) -> tuple[str, str]:
     """``(cause, remedy)`` of a divergence, judged at the last finite state ``y`` at time ``t``: an
-    ill-conditioned plant or nominal mass matrix, a control law whose output is no longer finite,
-    or else a step too large for the closed loop's fastest motion."""
+    ill-conditioned plant or nominal mass matrix, a control law whose output is no longer finite, a plant
+    and a law's model whose joint inertias differ by more than :data:`MODEL_MISMATCH`, or else a step too
+    large for the closed loop's fastest motion."""
     nv = plant.nv
     q, dq = y[:nv], y[nv : 2 * nv]
     models = [("plant", plant)] + ([("nominal model", ctrl.nominal)] if isinstance(ctrl, Controller) else [])
@@ -611,6 +628,9 @@ def _diagnose(plant: Robot, ctrl: Any, t: float, y: np.ndarray, r: np.ndarray, d
                     f"error raised to a high power; largest |state| {big:.3g})",
                     "use smaller gains or exponents, set torque_limit, or start closer to the reference",
                 )
+        mismatch = _model_mismatch(plant, ctrl.nominal, q if q_start is None else q_start, mjcf_plant)
+        if mismatch:
+            return mismatch
         return (
             f"the controller asked for |τ| up to {np.max(np.abs(tau)):.3g} N·m, a motion too fast for RK4 at this step",
             f"use a smaller dt (now {dt:g} s), set torque_limit, or start closer to the reference",
@@ -618,6 +638,30 @@ def _diagnose(plant: Robot, ctrl: Any, t: float, y: np.ndarray, r: np.ndarray, d
     return (
         "the Python law's torques drove the state out of bounds",
         f"use a smaller dt (now {dt:g} s), set torque_limit, or start closer to the reference",
+    )
+
+
+def _model_mismatch(plant: Robot, nominal: Robot, q: np.ndarray, mjcf_plant: Any) -> tuple[str, str] | None:
+    """The joint whose inertia (mass matrix diagonal at ``q``) differs most between the plant (the robot, or the
+    MJCF's compiled model) and the law's nominal model, where it differs by more than :data:`MODEL_MISMATCH`."""
+    if mjcf_plant is not None:
+        Mp, where = mujoco_plant.mass_diagonal(mjcf_plant, q), "the MJCF plant"
+        arm_p = np.asarray(mjcf_plant.joint_dynamics["armature"], dtype=float)
+    else:
+        Mp, where, arm_p = np.diag(plant.mass_matrix(q)), "the plant", plant.armature
+    Mn = np.diag(nominal.mass_matrix(q))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.maximum(Mp / Mn, Mn / Mp)
+    if not np.any(ratio > MODEL_MISMATCH):
+        return None
+    j = int(np.nanargmax(ratio))
+    name = plant.joint_names[j]
+    return (
+        f"{where} and the law's model differ: joint {name!r}'s inertia at q = {np.round(q, 4).tolist()} (the start) is "
+        f"{Mp[j]:.4g} kg·m² in {where} and {Mn[j]:.4g} in the law's model (rotor inertia {arm_p[j]:.4g} and "
+        f"{nominal.armature[j]:.4g} kg·m²), a factor {ratio[j]:.3g}",
+        "give the law the plant's model (its rotor inertia and damping: ftsmc identify measures them) or the plant "
+        "the law's (an MJCF's armature), or tune gains for the mismatch; a smaller dt does not help",
     )
 
 

@@ -157,6 +157,21 @@ def _kind(mujoco: Any, jtype: int) -> str:
     )
 
 
+def mass_diagonal(mjcf: MjcfPlant, q: np.ndarray) -> np.ndarray:
+    """The MJCF plant's joint inertias at ``q`` [rad] (the diagonal of MuJoCo's mass matrix, armature included),
+    one per robot joint."""
+    mujoco = mujoco_module()
+    m = mjcf.spec.compile()
+    d = mujoco.MjData(m)
+    jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in mjcf.matched]
+    for k, j in enumerate(jid):
+        d.qpos[m.jnt_qposadr[j]] = q[k]
+    mujoco.mj_forward(m, d)
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, M)
+    return np.array([M[m.jnt_dofadr[j], m.jnt_dofadr[j]] for j in jid])
+
+
 def _drop_missing_visual_meshes(spec: Any, path: Path, notes: list[str]) -> None:
     """Mesh geoms whose file is missing (Menagerie's ``assets/*.obj`` not fetched): removed, with a note, where they
     are only for viewing (their body has an explicit ``<inertial>`` and the geom collides with nothing, or the run
@@ -608,4 +623,13 @@ def _run(plant, controllers, reference, dist, Q0, DQ0, XC0, options, limit, loop
     )
 
 
-__all__ = ["INTEGRATORS", "MjcfPlant", "Plant", "integrate", "mujoco_module", "read_mjcf", "spec_from_robot"]
+__all__ = [
+    "INTEGRATORS",
+    "MjcfPlant",
+    "Plant",
+    "integrate",
+    "mass_diagonal",
+    "mujoco_module",
+    "read_mjcf",
+    "spec_from_robot",
+]
