@@ -243,8 +243,8 @@ def test_a_divergence_from_a_plant_model_mismatch_names_it_before_the_step(tmp_p
     bare = tmp_path / "bare.xml"
     bare.write_text(re.sub(r"<actuator>.*?</actuator>", "", (DATA / "arm.xml").read_text(), flags=re.S))
     ref = ftsmc.Constant(tuple((nominal.home() + 0.3).tolist()))
-    with pytest.raises(ftsmc.SimulationDivergedError, match=r"the MJCF plant and the law's model differ: joint 'arm_\w+'"
-                       r"'s inertia at q = .* \(the start\)") as info:  # fmt: skip
+    expected = r"the MJCF plant and the law's model differ: joint 'arm_\w+''s inertia at q = .* \(the start\)"
+    with pytest.raises(ftsmc.SimulationDivergedError, match=expected) as info:
         ftsmc.simulate(nominal, ftsmc.ComputedTorque(nominal, kp=2500.0, kd=400.0), ref, nominal.home(), T=0.2,
                        dt=1e-3, engine="mujoco", mujoco={"mjcf": str(bare)})  # fmt: skip
     assert "a smaller dt does not help" in str(info.value)
