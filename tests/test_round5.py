@@ -248,3 +248,38 @@ def test_a_divergence_from_a_plant_model_mismatch_names_it_before_the_step(tmp_p
         ftsmc.simulate(nominal, ftsmc.ComputedTorque(nominal, kp=2500.0, kd=400.0), ref, nominal.home(), T=0.2,
                        dt=1e-3, engine="mujoco", mujoco={"mjcf": str(bare)})  # fmt: skip
     assert "a smaller dt does not help" in str(info.value)
+
+
+def test_export_never_overwrites_a_users_folder_and_replaces_an_earlier_export_whole(tmp_path):
+    """Item 9: --out naming a folder of the user's overwrote their model.txt and manifest.json; exporting over an
+    earlier export left stale files beside the new ones; --out '' was accepted."""
+    import os
+
+    from ftsmc.export import export
+
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "model.txt").write_text("my notes")
+    with pytest.raises(ftsmc.ParameterError, match=r"out must be a new or empty folder, or an earlier export"):
+        export("computed_torque", mine)
+    assert (mine / "model.txt").read_text() == "my notes" and sorted(os.listdir(mine)) == ["model.txt"]
+    with pytest.raises(ftsmc.ParameterError, match=r"out must name the export folder"):
+        export("computed_torque", "")
+    out = tmp_path / "law"
+    export("computed_torque", out)
+    (out / "lib" / "libftsmc_old.so").write_bytes(b"stale")
+    umask = os.umask(0o027)
+    try:
+        export("computed_torque", out, params={"kp": 30.0})
+    finally:
+        os.umask(umask)
+    assert not (out / "lib" / "libftsmc_old.so").exists()
+    assert json_of(out)["law"]["params"]["kp"] == 30.0
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".law.")]  # no staging folder left
+    assert (out / "manifest.json").stat().st_mode & 0o777 == 0o640  # the user's umask
+
+
+def json_of(folder):
+    import json
+
+    return json.loads((folder / "manifest.json").read_text())

@@ -451,10 +451,13 @@ def export(
         "period": period,
         "rate_limit": rate_limit,
     }
+    if not isinstance(out, (str, os.PathLike)) or not str(out).strip():
+        raise ParameterError("out", "name the export folder (a path)", out)
     out = Path(out)
     bad = _io.file_in_the_way(out)
     if bad is not None:
         raise ParameterError("out", "be a folder (or a path to create one at)", str(bad))
+    _check_out(out)
     with tempfile.TemporaryDirectory(prefix="ftsmc-export-") as tmp:
         work = Path(tmp)
         info = kernel_object(controller, kernel.__module__, work / "kernel.o", target, plugins)
@@ -482,15 +485,53 @@ def export(
                 f"on {checks} random states (tolerance 1e-12): nothing written"
             )
         _write_folder(build, manifest)
-        with _io.staged_folder(out) as stage:
-            for f in sorted(build.rglob("*")):
-                if f.is_file():
-                    dest = stage / f.relative_to(build)
-                    dest.parent.mkdir(parents=True, exist_ok=True)
-                    shutil.copyfile(f, dest)
-                    if os.access(f, os.X_OK):
-                        os.chmod(dest, 0o777 & ~_io._umask())
+        _replace_folder(build, out)
     return manifest
+
+
+def _check_out(out: Path) -> None:
+    """``out`` is new, empty, or an earlier export (its ``manifest.json`` says so): never a folder of the user's
+    own files, which an export would overwrite or leave mixed with its own."""
+    if not out.is_dir() or not any(out.iterdir()):
+        return
+    try:
+        fmt = json.loads((out / "manifest.json").read_text(encoding="utf-8")).get("format")
+    except (OSError, ValueError, AttributeError):
+        fmt = None
+    if fmt != "ftsmc-export":
+        raise ParameterError(
+            "out",
+            "be a new or empty folder, or an earlier export (its manifest.json says format = ftsmc-export), which is "
+            "replaced whole",
+            str(out),
+        )
+
+
+def _replace_folder(build: Path, out: Path) -> None:
+    """``out`` becomes a copy of ``build``, whole: the new export is copied beside it (files with the user's
+    umask), then swapped in by renames (Ctrl-C held off between them); an earlier export there goes as a whole,
+    no file of it left beside the new ones."""
+    out = out.absolute()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    token = _io.process_token()
+    stage = out.parent / f".{out.name}.ftsmc-export-{token}"
+    old = out.parent / f".{out.name}.ftsmc-replaced-{token}"
+    mode = 0o777 & ~_io._umask()
+    try:
+        shutil.copytree(build, stage, copy_function=shutil.copyfile)
+        for d in [stage, *(x for x in stage.rglob("*") if x.is_dir())]:
+            os.chmod(d, mode)
+        for f in stage.rglob("*"):
+            if f.is_file():
+                src = build / f.relative_to(stage)
+                os.chmod(f, mode if os.access(src, os.X_OK) else mode & 0o666)
+        with _io._signals_held():
+            if out.exists():
+                os.replace(out, old)
+            os.replace(stage, out)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+        shutil.rmtree(old, ignore_errors=True)
 
 
 def _source(arm: Any, nominal: Robot) -> str:
