@@ -283,3 +283,27 @@ def json_of(folder):
     import json
 
     return json.loads((folder / "manifest.json").read_text())
+
+
+def test_a_best_toml_records_its_arm_and_export_takes_it_or_refuses_another(tmp_path, capsys):
+    """Item 8: export --params-file best.toml without --arm exported a 2-joint law for the paper's arm from a
+    7-joint arm's gains; best.toml did not record the arm; a [tuned_for] of garbage was accepted."""
+    from ftsmc.cli import main
+    from ftsmc.compare import arm_identity
+
+    best = tmp_path / "best.toml"
+    head = 'controller = "computed_torque"\n[params]\nkp = 30.0\n[tuned_for]\nvelocity = "measured"\n'
+    head += "estimating_cases = 0\ncases = 10\n"
+    best.write_text(head + f'arm = "ur5"\narm_model = "{arm_identity("ur5")}"\nnv = 6\n')
+    out = tmp_path / "law"
+    assert main(["export", "--controller", "computed_torque", "--params-file", str(best), "--out", str(out)]) == 0
+    assert "--arm ur5 (the arm" in capsys.readouterr().err
+    assert json_of(out)["arm"]["nv"] == 6 and json_of(out)["arm"]["name"] == "ur5"
+    assert main(["export", "--controller", "computed_torque", "--params-file", str(best), "--arm", "two_link",
+                 "--out", str(tmp_path / "other")]) == 2  # fmt: skip
+    assert "holds gains tuned on ur5" in capsys.readouterr().err and not (tmp_path / "other").exists()
+    best.write_text(head + 'colour = "blue"\n')
+    with pytest.raises(ftsmc.ScenarioError, match=r"tuned_for\.colour: is not a key ftsmc tune writes"):
+        from ftsmc.tomlfiles import load_tuned_for
+
+        load_tuned_for(best)

@@ -585,8 +585,9 @@ def _parser() -> argparse.ArgumentParser:
     px.add_argument("--controller", required=True, type=str.lower, help="the law's kind (a --plugin's included)")
     px.add_argument(
         "--arm",
-        default="two_link",
-        help=f"the nominal model: {', '.join(robot_names())}, a URDF path or an arm file ARM.toml (default two_link)",
+        default=None,
+        help=f"the nominal model: {', '.join(robot_names())}, a URDF path or an arm file ARM.toml (default: the arm "
+        "a --params-file's tune was made on, else two_link)",
     )
     px.add_argument("--out", required=True, help="the export folder (an earlier export there is replaced)")
     _params_flags(px)
@@ -949,6 +950,7 @@ def _cmd_simulate(args) -> int:
     sensing.update(explicit)
     if args.params_file:
         _say_tuned_for(args.params_file, sensing.get("velocity", "measured"))
+        _say_tuned_arm(args.params_file, changes.get("robot") or scn.robot)
     if sensing != dict(scn.sensing or {}):
         changes["sensing"] = sensing
     if args.actuator:
@@ -1446,6 +1448,42 @@ def _say_tuned_for(path: str, velocity: str) -> None:
     )
 
 
+def _say_tuned_arm(params_file: str, robot: Any) -> None:
+    """A warning where ``params_file``'s gains were tuned on another model than the run's ``robot``."""
+    from .compare import arm_identity
+    from .tomlfiles import load_tuned_for
+
+    made = load_tuned_for(params_file) or {}
+    if "arm_model" in made and isinstance(robot, str) and arm_identity(robot) != made["arm_model"]:
+        print(
+            f"ftsmc: warning: {params_file} holds gains tuned on {made.get('arm')} (model {made['arm_model']}); this "
+            f"run's robot {robot} is another model: the gains' limits and robustness were judged on that one",
+            file=sys.stderr,
+        )
+
+
+def _tuned_arm(params_file: str, given: str | None, flag: str) -> str:
+    """The arm gains of ``params_file`` are for: the one its tune was made on (``[tuned_for] arm``) where ``given``
+    is ``None`` (said), else ``given``, refused where it is another model than the tune's (``arm_model``)."""
+    from .compare import arm_identity
+    from .tomlfiles import load_tuned_for
+
+    made = load_tuned_for(params_file) or {}
+    if given is None:
+        if "arm" not in made:
+            return "two_link"
+        print(f"ftsmc: note: {flag} {made['arm']} (the arm {params_file} was tuned on)", file=sys.stderr)
+        return str(made["arm"])
+    given = _robot_arg(given) or given
+    if "arm_model" in made and arm_identity(given) != made["arm_model"]:
+        raise FtsmcError(
+            f"{params_file} holds gains tuned on {made.get('arm', 'another arm')} (model {made['arm_model']}); {flag} "
+            f"{given} is another model (its rotor inertia, masses or joints differ): pass {flag} {made.get('arm')} or "
+            "tune on this arm"
+        )
+    return given
+
+
 def _params_file_sensing(path: str) -> dict[str, Any]:
     """A parameters file's ``[sensing]`` table (a tune's estimator parameters), or ``{}``."""
     from .scenarios import read_toml
@@ -1782,10 +1820,11 @@ def _cmd_export(args) -> int:
 
     t0 = time.perf_counter()
     params = dict(args.param or [])
+    arm = _tuned_arm(args.params_file, args.arm, "--arm") if args.params_file else (args.arm or "two_link")
     manifest = export(
         args.controller,
         args.out,
-        arm=args.arm,
+        arm=arm,
         params=params,
         params_file=args.params_file,
         plugins=args.plugin,

@@ -68,7 +68,25 @@ def check_tuned_for(table: Any, p: Path) -> dict[str, Any]:
             raise ScenarioError(f"{p}: tuned_for.{key}", f"expected a count >= 0, got {v!r}")
     if "estimator" in table and not isinstance(table["estimator"], str):
         raise ScenarioError(f"{p}: tuned_for.estimator", f"expected an estimator's name, got {table['estimator']!r}")
+    for key, ok, what in (
+        ("arm", lambda v: isinstance(v, str) and bool(v), "the arm's name or file"),
+        ("arm_model", lambda v: isinstance(v, str) and len(v) == 16 and all(c in "0123456789abcdef" for c in v),
+         "16 hex digits (the arm's models' hash)"),
+        ("nv", lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1, "a joint count >= 1"),
+    ):  # fmt: skip
+        if key in table and not ok(table[key]):
+            raise ScenarioError(f"{p}: tuned_for.{key}", f"expected {what}, got {table[key]!r}")
+    unknown = sorted(set(table) - set(TUNED_FOR_KEYS))
+    if unknown:
+        raise ScenarioError(
+            f"{p}: tuned_for.{unknown[0]}", f"is not a key ftsmc tune writes; keys: {', '.join(TUNED_FOR_KEYS)}"
+        )
     return dict(table)
 
 
-__all__ = ["check_tuned_for", "load_params_file", "load_tuned_for", "read_toml"]
+#: the keys of a ``best.toml``'s ``[tuned_for]``: the sensing the gains were tuned under, and the arm they were
+#: tuned on (its name or file, its models' hash :func:`ftsmc.compare.arm_identity`, its joint count)
+TUNED_FOR_KEYS = ("velocity", "estimating_cases", "cases", "estimator", "arm", "arm_model", "nv")
+
+
+__all__ = ["TUNED_FOR_KEYS", "check_tuned_for", "load_params_file", "load_tuned_for", "read_toml"]

@@ -74,7 +74,7 @@ from . import compare as cmp
 from ._io import atomic_write_text, json_ready
 from .controllers import CONTROLLERS, load_plugin
 from .errors import FtsmcError, ParameterError, UnknownNameError
-from .robots import load_robot
+from .robots import load_robot, robot_names
 from .scenarios import Scenario
 from .sensing import ESTIMATORS
 from .sweep import _warm_up, run_id, sweep
@@ -864,7 +864,12 @@ def tune(
             trial=best.number,
             search_rank=pick + 1,
             finalists=len(finalists),
-            tuned_for=tuned_for(search_base),
+            tuned_for={
+                **tuned_for(search_base),
+                "arm": arm if arm in robot_names() else str(Path(arm).resolve()),
+                "arm_model": settings["arm_model"],
+                "nv": len(settings["joint_names"]),
+            },
             model_cases=[s.name.split(" | ")[1] for s in val_base if _changes_the_model(s)],
         )
         finished = sorted((t for t in study.get_trials(deepcopy=False) if t.state == complete), key=lambda t: t.number)
