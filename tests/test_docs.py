@@ -48,3 +48,23 @@ def test_every_docs_page_is_in_the_site():
     listed = set(re.findall(r"(?m)^([a-z][a-z0-9-]*)$", index.split("{toctree}", 1)[1]))
     pages = {p.stem for p in (ROOT / "docs").glob("*.md")} - {"index"}
     assert pages <= listed, sorted(pages - listed)
+
+
+def test_the_command_line_page_names_every_flag_of_every_command():
+    """docs/cli.md's table and the parser cannot drift apart (round 5, 21): each command's rows name each of
+    its long flags."""
+    import argparse
+
+    from ftsmc.cli import _parser
+
+    sub = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))
+    page = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8").splitlines()
+    missing = []
+    for name, sp in sub.choices.items():
+        rows = " ".join(line for line in page if line.startswith(f"| `ftsmc {name}"))
+        assert rows, f"docs/cli.md has no row for ftsmc {name}"
+        for action in sp._actions:
+            for flag in action.option_strings:
+                if flag.startswith("--") and flag != "--help" and not re.search(re.escape(flag) + r"(?![\w-])", rows):
+                    missing.append(f"ftsmc {name} {flag}")
+    assert not missing, "flags docs/cli.md does not name: " + ", ".join(missing)
