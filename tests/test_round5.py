@@ -307,3 +307,19 @@ def test_a_best_toml_records_its_arm_and_export_takes_it_or_refuses_another(tmp_
         from ftsmc.tomlfiles import load_tuned_for
 
         load_tuned_for(best)
+
+
+def test_a_tune_validates_on_the_users_own_mjcf(tmp_path):
+    """Item 20: --validate-engine mujoco built MuJoCo from ftsmc's robot; the user's MJCF could not be the
+    validation's plant. Cases that keep the plant validate on it; those that scale the model stay on ftsmc's."""
+    import importlib
+
+    tn = importlib.import_module("ftsmc.tune")
+    r = tn.tune("computed_torque", str(ARM), tmp_path / "t", budget=2, T=0.3, dt=2e-3, validate_dt=1e-3,
+                cases=["nominal"], heldout=["mass +15 %, 1 kg payload"], progress=False, workers=1,
+                validate_mjcf=str(DATA / "arm.xml"))  # fmt: skip
+    assert r.settings["validate_engine"] == "mujoco" and r.settings["validate_mjcf"] == str(DATA / "arm.xml")
+    assert "(the MJCF arm.xml for the cases that keep the plant" in tn.report(r)
+    with pytest.raises(ftsmc.ParameterError, match=r"validate_mjcf must be the path of an existing MJCF file"):
+        tn.tune("computed_torque", str(ARM), tmp_path / "u", budget=2, validate_mjcf=str(tmp_path / "none.xml"),
+                progress=False)  # fmt: skip

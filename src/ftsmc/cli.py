@@ -546,6 +546,12 @@ def _parser() -> argparse.ArgumentParser:
         "pinocchio (default, the search's) or mujoco",
     )
     pt.add_argument(
+        "--validate-mjcf",
+        metavar="ARM.xml",
+        help="validate on this MuJoCo model of the arm (implies --validate-engine mujoco): every case that keeps the "
+        "plant; the cases that scale its model stay on ftsmc's robot",
+    )
+    pt.add_argument(
         "--population",
         type=_positive_int("--population"),
         default=None,
@@ -1556,8 +1562,9 @@ def _cases_file(path: str | None) -> tuple[dict[str, dict[str, Any]], list[str],
             if own:
                 raise FtsmcError(
                     f"{path}: {table}.{name}: {own[0]} is the tune's own setting (--T, --dt, --arm, --controller, "
-                    f"its gains); a case may change the plant, the disturbance, the reference, the start or the "
-                    f"sensing, not {', '.join(cmp.STUDY_FIELDS)}"
+                    "its gains; the engine and an MJCF are the validation's: --validate-engine, --validate-mjcf); "
+                    "a case may change the plant, the disturbance, the reference, the start or the sensing, "
+                    f"not {', '.join(cmp.STUDY_FIELDS)}"
                 )
             custom[name] = changes
             names[table].append(name)
@@ -1614,6 +1621,7 @@ def _cmd_tune(args) -> int:
         dt=args.dt,
         validate_dt=args.validate_dt,
         validate_engine=args.validate_engine,
+        validate_mjcf=args.validate_mjcf,
         population=args.population,
         chattering_factor=args.chattering_factor,
         allow_startup=args.allow_startup,

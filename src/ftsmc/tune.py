@@ -508,6 +508,7 @@ def tune(
     progress: bool = True,
     plugins: Sequence[str] = (),
     validate_engine: str = "pinocchio",
+    validate_mjcf: str | None = None,
 ) -> TuneResult:
     """Tune the parameters of law ``controller`` on ``arm`` (module docstring) into ``out``.
 
@@ -556,6 +557,10 @@ def tune(
         progress: a progress bar with the best value so far.
         plugins: plug-in files or modules (trusted code: they run when loaded).
         validate_engine: the plants' engine of the validation (the finalists, the reference gains and the
+        validate_mjcf: a MuJoCo model of the arm (an MJCF) the validation runs on in place of ftsmc's robot
+            (implies ``validate_engine = "mujoco"``): every case that does not change the plant; the cases that
+            scale the model (masses, payload, rotor inertia, damping, friction) stay on ftsmc's robot, whose
+            model those scales apply to, and the report says so.
             held-out cases): ``"pinocchio"`` (ftsmc's, the search's) or ``"mujoco"`` (MuJoCo's step: the
             gains checked on a plant ftsmc did not write).
     """
@@ -663,7 +668,18 @@ def tune(
     )
     if validate_engine not in ("pinocchio", "mujoco"):
         raise ParameterError("validate_engine", "be 'pinocchio' or 'mujoco'", validate_engine)
-    if validate_engine != "pinocchio":
+    if validate_mjcf is not None:
+        mjcf = Path(validate_mjcf)
+        if mjcf.suffix.lower() != ".xml" or not mjcf.is_file():
+            raise ParameterError("validate_mjcf", "be the path of an existing MJCF file (.xml)", str(validate_mjcf))
+        if validate_engine not in ("pinocchio", "mujoco"):
+            raise ParameterError("validate_engine", "be 'pinocchio' or 'mujoco'", validate_engine)
+        validate_engine = "mujoco"
+        val_base = [
+            s.replace(engine="mujoco", **({} if _changes_the_model(s) else {"mujoco": {"mjcf": str(mjcf.resolve())}}))
+            for s in val_base
+        ]
+    if validate_engine != "pinocchio" and validate_mjcf is None:
         val_base = [s.replace(engine=validate_engine) for s in val_base]
 
     out = Path(out)
@@ -691,6 +707,7 @@ def tune(
             **({"left_out": left_out} if left_out else {}),
             "plugins": list(plugins),
             **({} if validate_engine == "pinocchio" else {"validate_engine": validate_engine}),
+            **({} if validate_mjcf is None else {"validate_mjcf": str(Path(validate_mjcf).resolve())}),
         }
     )
     out.mkdir(parents=True, exist_ok=True)
@@ -1183,6 +1200,12 @@ def report(result: TuneResult, title: bool = True) -> str:
         f"{settings['population']} a generation), {len(result.cases)} search cases at dt = {settings['dt']:g} s "
         f"(best value {result.search_value:.4f}), validated at dt = {settings['validate_dt']:g} s"
         + ("" if settings.get("validate_engine", "pinocchio") == "pinocchio" else f" on {settings['validate_engine']}")
+        + (
+            f" (the MJCF {Path(settings['validate_mjcf']).name} for the cases that keep the plant, ftsmc's robot "
+            "for those that scale its model)"
+            if settings.get("validate_mjcf")
+            else ""
+        )
         + " on those and "
         f"{len(result.heldout)} held-out cases; T = {settings['T']:g} s. The search's {result.finalists} best were "
         f"run on the search cases at the validation step; the best there is the tune's (trial {result.trial}, "
