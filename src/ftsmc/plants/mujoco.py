@@ -587,8 +587,24 @@ def integrate(
     with _RUN_LOCK:  # MuJoCo's control callback is process-global: one MuJoCo run at a time in a process
         _RUN_LOCK_OWNER[0] = threading.get_ident()
         try:
-            return _run(plant, controllers, reference, dist, Q0, DQ0, XC0, options, limit, loop_friction, rngs,
-                        log_idx, progress, threads, on_diverged, mj)  # fmt: skip
+            return _compiled.integrate(
+                plant,
+                controllers,
+                reference,
+                dist,
+                Q0,
+                DQ0,
+                XC0,
+                options,
+                limit,
+                loop_friction,
+                rngs,
+                log_idx,
+                progress,
+                threads,
+                on_diverged,
+                mujoco=mj,
+            )
         finally:
             _RUN_LOCK_OWNER[0] = None
             del datas  # the loop is done with them (the model lives on P until here)
@@ -598,29 +614,6 @@ def integrate(
 #: first, and so gives what it gives alone; the owning thread's id, to refuse a run nested in another
 _RUN_LOCK = threading.Lock()
 _RUN_LOCK_OWNER: list[int | None] = [None]
-
-
-def _run(plant, controllers, reference, dist, Q0, DQ0, XC0, options, limit, loop_friction, rngs, log_idx, progress,
-         threads, on_diverged, mj):  # fmt: skip
-    """ftsmc's compiled loop with MuJoCo's step (``mj``: the model, data, C entries and joint addresses)."""
-    return _compiled.integrate(
-        plant,
-        controllers,
-        reference,
-        dist,
-        Q0,
-        DQ0,
-        XC0,
-        options,
-        limit,
-        loop_friction,
-        rngs,
-        log_idx,
-        progress,
-        threads,
-        on_diverged,
-        mujoco=mj,
-    )
 
 
 __all__ = [
