@@ -2,6 +2,7 @@
 MJCF (threads, gear, applied torque, constraints, joints, the record, non-physical plants), descriptions
 (SRDF blocks, URDF joint dynamics)."""
 
+import json
 import threading
 from pathlib import Path
 
@@ -323,3 +324,43 @@ def test_a_tune_validates_on_the_users_own_mjcf(tmp_path):
     with pytest.raises(ftsmc.ParameterError, match=r"validate_mjcf must be the path of an existing MJCF file"):
         tn.tune("computed_torque", str(ARM), tmp_path / "u", budget=2, validate_mjcf=str(tmp_path / "none.xml"),
                 progress=False)  # fmt: skip
+
+
+def test_an_export_is_a_folder_one_can_copy_to_a_machine_without_the_environment(tmp_path):
+    """Item 10: libftsmc_law.so carried an absolute RUNPATH into site-packages; copied elsewhere (or with the venv
+    gone) it no longer loaded. Now it bundles what it loads ($ORIGIN), and the copied export builds and runs with
+    the Python environment's libraries hidden (a mount namespace over the pin wheel's lib folder)."""
+    import shutil
+    import subprocess
+
+    from ftsmc.export import _pinocchio_lib, export
+
+    out = tmp_path / "law"
+    export("computed_torque", out, arm="ur5")
+    elf = subprocess.run(["readelf", "-d", str(out / "lib" / "libftsmc_law.so")], capture_output=True, text=True).stdout
+    assert "[$ORIGIN]" in elf and "site-packages" not in elf
+    robot_pc = tmp_path / "elsewhere" / "law"
+    shutil.copytree(out, robot_pc)
+    shutil.rmtree(out)
+    ldd = subprocess.run(["ldd", str(robot_pc / "lib" / "libftsmc_law.so")], capture_output=True, text=True).stdout
+    for line in ldd.splitlines():
+        if "pinocchio" in line or "boost" in line:
+            assert str(robot_pc / "lib") in line, line
+    assert "not found" not in ldd
+    assert "BSD-2-Clause" in (robot_pc / "lib" / "THIRD_PARTY.txt").read_text()
+    if shutil.which("cmake") is None or shutil.which("unshare") is None:
+        pytest.skip("no cmake or unshare to build the example with the environment hidden")
+    hidden = _pinocchio_lib()
+    script = (
+        f"mount -t tmpfs none {hidden} && cmake -S {robot_pc / 'example'} -B {tmp_path / 'b'} "
+        f"-DCMAKE_PREFIX_PATH={robot_pc} >/dev/null && cmake --build {tmp_path / 'b'} >/dev/null && "
+        f"ls {hidden} | wc -l && {tmp_path / 'b' / 'example'} {robot_pc / 'model.txt'} 100"
+    )
+    proc = subprocess.run(["unshare", "-m", "--propagation", "private", "sh", "-c", script], capture_output=True,
+                          text=True, env={"PATH": "/usr/bin:/bin"})  # fmt: skip
+    if proc.returncode != 0 and "unshare" in proc.stderr and "ermission" in proc.stderr:
+        pytest.skip(f"no mount namespace here: {proc.stderr.strip()}")
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.strip().splitlines()
+    assert lines[0].strip() == "0"  # the environment's libraries were hidden
+    assert json.loads(lines[-1])["law"]["law"]["kind"] == "computed_torque"

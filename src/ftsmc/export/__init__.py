@@ -256,12 +256,61 @@ def _link(stage: Path, work: Path, kernel_o: Path, config_c: Path) -> Path:
             cxx, "-shared", "-o", str(out), str(kernel_o), str(config_o),
             "-Wl,--whole-archive", str(_runtime_archive()), "-Wl,--no-whole-archive",
             f"-L{pin_lib}", "-lpinocchio_default", "-lboost_serialization", "-lm",
-            f"-Wl,-rpath,{pin_lib}", "-Wl,-soname,libftsmc_law.so", f"-Wl,--version-script={script}",
+            "-Wl,-rpath,$ORIGIN", "-Wl,-soname,libftsmc_law.so", f"-Wl,--version-script={script}",
             "-Wl,--no-undefined",
         ],
         "linking the law's library",
     )  # fmt: skip
+    _bundle(out, lib_dir, pin_lib)
     return out
+
+
+#: where a system's own libraries live: what an export does not bundle (the C and C++ runtimes)
+SYSTEM_LIB_DIRS = ("/lib/", "/lib64/", "/usr/lib/", "/usr/lib64/", "/usr/local/lib/")
+
+
+def _bundle(library: Path, lib_dir: Path, pin_lib: Path) -> list[str]:
+    """Copy beside ``library`` every shared library it loads from outside the system's folders (Pinocchio's and
+    Boost's from the pin wheel), so that the export is a folder one can copy (its RUNPATH is ``$ORIGIN``); their
+    licences in ``lib/THIRD_PARTY.txt``. Returns the names bundled."""
+    import importlib.metadata
+
+    env = {k: v for k, v in os.environ.items() if k != "LD_LIBRARY_PATH"}
+    env["LD_LIBRARY_PATH"] = str(pin_lib)  # resolve as the link did (the RUNPATH is $ORIGIN from now on)
+    try:
+        text = subprocess.run(["ldd", str(library)], capture_output=True, text=True, check=True, env=env).stdout
+    except (OSError, subprocess.CalledProcessError) as exc:
+        raise ExportError(f"cannot list what the law's library loads (ldd: {exc}); nothing written") from None
+    bundled = []
+    for line in text.splitlines():
+        m = re.match(r"\s*(\S+)\s+=>\s+(/\S+)", line)
+        if not m or m.group(2).startswith(SYSTEM_LIB_DIRS) or Path(m.group(2)).resolve() == library.resolve():
+            continue
+        if "not found" in line:
+            raise ExportError(f"the law's library needs {m.group(1)}, which is not found; nothing written")
+        shutil.copy2(Path(m.group(2)).resolve(), lib_dir / m.group(1))
+        bundled.append(m.group(1))
+    notes = ["Shared libraries bundled beside libftsmc_law.so (its RUNPATH is $ORIGIN), and their licences:", ""]
+    licences = {
+        "pinocchio": ("libpinocchio", "BSD-2-Clause"),
+        "boost": ("cmeel-boost", "BSL-1.0 (Boost Software License 1.0)"),
+    }
+    for name in bundled:
+        key = next((k for k in licences if k in name), None)
+        if key is None:
+            notes.append(f"- {name}")
+            continue
+        dist, spdx = licences[key]
+        notes.append(f"- {name}: {spdx}")
+        try:
+            files = importlib.metadata.distribution(dist).files or []
+            text = next((str(f.read_text()) for f in files if "LICENSE" in f.name.upper()), "")
+        except importlib.metadata.PackageNotFoundError:
+            text = ""
+        if text:
+            notes += ["", text.strip(), ""]
+    (lib_dir / "THIRD_PARTY.txt").write_text("\n".join(notes) + "\n")
+    return bundled
 
 
 # ----------------------------------------------------------------------------- the checks
