@@ -364,3 +364,30 @@ def test_an_export_is_a_folder_one_can_copy_to_a_machine_without_the_environment
     lines = proc.stdout.strip().splitlines()
     assert lines[0].strip() == "0"  # the environment's libraries were hidden
     assert json.loads(lines[-1])["law"]["law"]["kind"] == "computed_torque"
+
+
+def test_export_for_a_cpu_this_machine_lacks_and_a_plugin_that_raises_are_said(tmp_path, monkeypatch, capsys):
+    """Item 13: --target x86-64-v4 on a host without AVX-512 died with SIGILL in the load-back check; a plug-in law
+    raising during export printed a traceback."""
+    from ftsmc import export as ex
+    from ftsmc.cli import main
+
+    monkeypatch.setattr(ex, "host_flags", lambda: {"sse4_2", "avx", "avx2"})  # a machine without AVX-512
+    assert "avx512f" in ex.host_lacks("x86-64-v4") and ex.host_lacks("host") == []
+    m = ex.export("computed_torque", tmp_path / "v4", target="x86-64-v4")
+    assert m["checks"]["against_controller_step"] is None and "cannot run x86-64-v4 code" in m["checks"]["skipped"]
+    assert (tmp_path / "v4" / "lib" / "libftsmc_law.so").is_file()
+    plug = tmp_path / "badlaw.py"
+    src = (Path(__file__).resolve().parents[1] / "examples" / "slotine_li.py").read_text()
+    src = src.replace('"slotine_li"', '"slotine_bad"').replace(
+        "class SlotineLi(Controller):", "class SlotineBad(Controller):"
+    )
+    src = src.replace('__all__ = ["SlotineLi", ', '__all__ = ["SlotineBad", ')
+    broken = '\n    def state_bounds(self):\n        raise ValueError("my bounds are broken")\n'
+    src = src.replace('    model_terms = ("M", "C", "g")\n', '    model_terms = ("M", "C", "g")\n' + broken, 1)
+    plug.write_text(src)
+    assert main(["export", "--controller", "slotine_bad", "--plugin", str(plug), "--out", str(tmp_path / "p")]) == 2
+    err = capsys.readouterr().err
+    assert (
+        "the plug-in law 'slotine_bad'" in err and "ValueError: my bounds are broken" in err and "Traceback" not in err
+    )

@@ -1842,6 +1842,11 @@ def _cmd_export(args) -> int:
     )
     chk = manifest["checks"]["against_controller_step"]
     tgt = manifest["target"]
+    if chk is None:
+        print(f"exported {manifest['law']['label']} on {manifest['arm']['name']} to {args.out} (target "
+              f"{tgt['triple']}, {tgt['cpu']})")  # fmt: skip
+        print(f"ftsmc: warning: {manifest['checks']['skipped']}", file=sys.stderr)
+        return 0
     print(
         f"exported {manifest['law']['label']} on {manifest['arm']['name']} ({manifest['arm']['nv']} joints) to "
         f"{args.out} in {time.perf_counter() - t0:.1f} s: lib/libftsmc_law.so, include/ftsmc_law.h, model.txt, "

@@ -46,7 +46,7 @@ from .. import _validate as _v
 from .._version import __version__
 from ..controllers import REGISTRY, Controller
 from ..controllers.plugins import load_plugin, plugin_path
-from ..errors import ParameterError, UnknownNameError
+from ..errors import FtsmcError, ParameterError, PluginError, UnknownNameError
 from ..robots import Robot, load_robot
 from ..tomlfiles import load_params_file
 from .library import ABI_VERSION, LIBRARY, ExportedLaw
@@ -421,11 +421,21 @@ def export(
         )
     cls = REGISTRY[controller]
     nominal = load_robot(arm, nominal=True) if not isinstance(arm, Robot) else arm
-    ctrl = cls(nominal, **given)
-    kernel = getattr(cls.kernel, "py_func", cls.kernel)
-    x0 = _initial_state_table(ctrl)
-    x_lo, x_hi = ctrl.state_bounds()
-    settable = _settable(ctrl)
+    try:  # a plug-in's own code runs here: what it raises is its error, named as such (not a traceback of ours)
+        ctrl = cls(nominal, **given)
+        kernel = getattr(cls.kernel, "py_func", cls.kernel)
+        x0 = _initial_state_table(ctrl)
+        x_lo, x_hi = ctrl.state_bounds()
+        settable = _settable(ctrl)
+    except FtsmcError:
+        raise
+    except Exception as exc:
+        if cls.__module__.startswith("ftsmc."):
+            raise
+        raise PluginError(
+            f"the plug-in law {controller!r} ({cls.__module__}) raised {type(exc).__name__}: {exc} while it was "
+            "exported (building it, its initial state or its state bounds); fix the plug-in"
+        ) from None
     names = type(ctrl.params).names()
     model_text = nominal.model.saveToString()
     limits = nominal.limits()
@@ -524,6 +534,16 @@ def export(
             "needs": info["needs"],
         }
         _write_folder(build, manifest)  # the manifest again below, with the checks' figures
+        lacking = host_lacks(target)
+        if lacking:  # its code would die on an illegal instruction here: the load-back check cannot run
+            manifest["checks"] = {
+                "against_controller_step": None,
+                "skipped": f"this machine cannot run {target} code (it lacks {', '.join(lacking)}): the library was "
+                "not loaded back nor checked against Controller.step; check it on a machine of that level",
+            }
+            _write_folder(build, manifest)
+            _replace_folder(build, out)
+            return manifest
         law = ExportedLaw(build)
         found = check_against(ctrl, law, checks)
         del law
@@ -536,6 +556,41 @@ def export(
         _write_folder(build, manifest)
         _replace_folder(build, out)
     return manifest
+
+
+#: the CPU flags (as Linux's /proc/cpuinfo names them) each x86-64 level needs beyond the one below it
+LEVEL_FLAGS = {
+    "x86-64": (),
+    "x86-64-v2": ("cx16", "lahf_lm", "popcnt", "sse4_1", "sse4_2", "ssse3"),
+    "x86-64-v3": ("avx", "avx2", "bmi1", "bmi2", "f16c", "fma", "abm", "movbe", "xsave"),
+    "x86-64-v4": ("avx512f", "avx512bw", "avx512cd", "avx512dq", "avx512vl"),
+}
+
+
+def host_flags() -> set[str] | None:
+    """This machine's CPU flags (Linux's /proc/cpuinfo), or ``None`` where they cannot be read."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return None
+    for line in text.splitlines():
+        if line.startswith("flags"):
+            return set(line.split(":", 1)[1].split())
+    return None
+
+
+def host_lacks(target: str) -> list[str]:
+    """The CPU flags ``target``'s code needs that this machine lacks (none for ``host``, or where unknown)."""
+    if target == "host":
+        return []
+    if platform.machine() not in ("x86_64", "AMD64"):
+        return [f"an x86-64 CPU (this one is {platform.machine()})"]
+    flags = host_flags()
+    if flags is None:
+        return []
+    levels = list(LEVEL_FLAGS)
+    need = [f for lv in levels[: levels.index(target) + 1] for f in LEVEL_FLAGS[lv]]
+    return [f for f in need if f not in flags]
 
 
 def _check_out(out: Path) -> None:
