@@ -391,3 +391,20 @@ def test_export_for_a_cpu_this_machine_lacks_and_a_plugin_that_raises_are_said(t
     assert (
         "the plug-in law 'slotine_bad'" in err and "ValueError: my bounds are broken" in err and "Traceback" not in err
     )
+
+
+def test_a_damaged_kernel_cache_is_rebuilt_and_said(tmp_path, monkeypatch):
+    """Item 18: cache files cut to 10 bytes (a kill, a full disk) failed every later export with a JSONDecodeError
+    or UnicodeDecodeError traceback until removed by hand."""
+    from ftsmc.export import export
+
+    monkeypatch.setenv("FTSMC_CACHE_DIR", str(tmp_path / "cache"))
+    export("computed_torque", tmp_path / "a")
+    entries = list((tmp_path / "cache").rglob("kernel.json"))
+    assert entries
+    for damage in ("kernel.json", "kernel.o"):
+        for entry in (tmp_path / "cache").rglob(damage):
+            entry.write_bytes(entry.read_bytes()[:10] if damage == "kernel.json" else b"\xff" * 10)
+        with pytest.warns(UserWarning, match=r"cached 'computed_torque' kernel .* is damaged .* built again"):
+            export("computed_torque", tmp_path / "a")
+        assert json_of(tmp_path / "a")["checks"]["against_controller_step"]["max_rel_diff"] == 0.0

@@ -23,6 +23,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -100,9 +101,15 @@ def kernel_object(kind: str, kernel_module: str, out: Path, cpu: str, plugins: l
     cache = cache_dir("export")
     cached = cache / f"{kind}-{key.hexdigest()[:20]}" if (cache is not None and src) else None
     if cached is not None and (cached / "kernel.o").is_file() and (cached / "kernel.json").is_file():
-        info = json.loads((cached / "kernel.json").read_text())
-        shutil.copyfile(cached / "kernel.o", out)
-        return _checked(kind, info)
+        info = _cached_entry(cached)
+        if info is not None:
+            shutil.copyfile(cached / "kernel.o", out)
+            return _checked(kind, info)
+        warnings.warn(  # a kill or a full disk cut it: rebuilt, never a traceback on every later export
+            f"the cached {kind!r} kernel in {cached} is damaged (cut or corrupt); it is built again",
+            stacklevel=2,
+        )
+        shutil.rmtree(cached, ignore_errors=True)
     with tempfile.TemporaryDirectory(prefix="ftsmc-export-numba-") as numba_cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=numba_cache, FTSMC_CACHE_DIR=os.path.join(numba_cache, "ftsmc"))
         proc = subprocess.run(
@@ -122,11 +129,28 @@ def kernel_object(kind: str, kernel_module: str, out: Path, cpu: str, plugins: l
             cached.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(out, cached / ".kernel.o.tmp")
             os.replace(cached / ".kernel.o.tmp", cached / "kernel.o")
-            (cached / ".kernel.json.tmp").write_text(json.dumps(info))
+            digest = hashlib.sha256((cached / "kernel.o").read_bytes()).hexdigest()
+            (cached / ".kernel.json.tmp").write_text(json.dumps({**info, "object_sha256": digest}))
             os.replace(cached / ".kernel.json.tmp", cached / "kernel.json")
         except OSError:
             pass
     return info
+
+
+def _cached_entry(cached: Path) -> dict[str, Any] | None:
+    """A cache entry's description, or ``None`` where it is damaged: its JSON unreadable or without what an entry
+    holds, its object not the one it describes (its SHA-256)."""
+    try:
+        info = json.loads((cached / "kernel.json").read_text(encoding="utf-8"))
+        obj = (cached / "kernel.o").read_bytes()
+    except (OSError, ValueError):  # UnicodeDecodeError and JSONDecodeError are ValueErrors
+        return None
+    keys = ("needs", "triple", "cpu", "features", "object_sha256")
+    if not isinstance(info, dict) or any(k not in info for k in keys) or not isinstance(info["needs"], list):
+        return None
+    if hashlib.sha256(obj).hexdigest() != info["object_sha256"]:
+        return None
+    return {k: v for k, v in info.items() if k != "object_sha256"}
 
 
 def _checked(kind: str, info: dict[str, Any]) -> dict[str, Any]:
