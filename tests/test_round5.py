@@ -408,3 +408,45 @@ def test_a_damaged_kernel_cache_is_rebuilt_and_said(tmp_path, monkeypatch):
         with pytest.warns(UserWarning, match=r"cached 'computed_torque' kernel .* is damaged .* built again"):
             export("computed_torque", tmp_path / "a")
         assert json_of(tmp_path / "a")["checks"]["against_controller_step"]["max_rel_diff"] == 0.0
+
+
+def test_an_exported_law_believes_its_library_not_an_edited_manifest(tmp_path):
+    """Item 11: ExportedLaw reported what manifest.json said (kind, gains) while the library ran its own; n_states
+    edited made the library write past a buffer; a library cut to 6 kB died with SIGBUS inside dlopen; a re-export
+    into a folder this process had loaded reported the new law and ran the old one."""
+    import json
+
+    from ftsmc.export import ExportedLaw, export
+    from ftsmc.export.native import ExportError
+
+    out = tmp_path / "law"
+    export("computed_torque", out, params={"kp": 25.0})
+    first = ExportedLaw(out)
+    m = json.loads((out / "manifest.json").read_text())
+    for section, key, value in (("law", "kind", "anfnfsmc"), ("law", "n_states", 3), ("arm", "nv", 7)):
+        edited = json.loads(json.dumps(m))
+        edited[section][key] = value
+        (out / "manifest.json").write_text(json.dumps(edited))
+        with pytest.raises(ExportError, match=rf"says {section}\.{key} = .* but its library says"):
+            ExportedLaw(out)
+    edited = json.loads(json.dumps(m))
+    edited["law"]["params"]["kp"] = 99.0
+    (out / "manifest.json").write_text(json.dumps(edited))
+    with pytest.raises(ExportError, match=r"says law\.params = .* but its library says"):
+        ExportedLaw(out)
+    (out / "manifest.json").write_text(json.dumps(m))
+    lib = out / "lib" / "libftsmc_law.so"
+    whole = lib.read_bytes()
+    lib.write_bytes(whole[:6000])
+    with pytest.raises(ExportError, match=r"is not the library its manifest describes"):
+        ExportedLaw(out)
+    lib.write_bytes(whole)
+    export("computed_torque", out, params={"kp": 40.0})  # again into the folder this process loaded
+    second = ExportedLaw(out)
+    assert first.params["kp"] == 25.0 and second.params["kp"] == 40.0
+    y, r = np.zeros(2 * second.nv), np.zeros((3, second.nv))
+    r[0] += 0.1
+    t1, t2 = first.step(0.0, y, r)[: first.nv].copy(), second.step(0.0, y, r)[: second.nv].copy()
+    assert not np.allclose(t1, t2)  # the new gains run, not the old library's
+    with pytest.raises(TypeError, match=r"path must be an export folder"):
+        ExportedLaw(None)  # type: ignore[arg-type]

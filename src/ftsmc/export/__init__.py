@@ -524,6 +524,7 @@ def export(
         build = work / "out"
         build.mkdir()
         _link(build, work, work / "kernel.o", work / "law_config.c")
+        manifest["library_sha256"] = hashlib.sha256((build / LIBRARY).read_bytes()).hexdigest()
         (build / "model.txt").write_text(model_text)
         manifest["target"] = {
             "triple": info["triple"],

@@ -6,6 +6,7 @@ was simulated and compared."""
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -22,6 +23,52 @@ ABI_VERSION = 1
 LIBRARY = "lib/libftsmc_law.so"
 _f64p = ctypes.POINTER(ctypes.c_double)
 FLAGS = {1: "torque_clipped", 2: "rate_limited", 4: "state_held", 8: "safe_torque"}
+
+
+def _private_copy(lib_path: Path, digest: str) -> Path:
+    """The library at a path named by its content (its SHA-256), beside links to what it bundles: the dynamic
+    loader keeps one library per path, so a folder exported again in this process would otherwise hand back the
+    library it loaded first."""
+    import os
+    import shutil
+    import tempfile
+
+    from .._io import cache_dir
+
+    root = cache_dir("exported") or Path(tempfile.gettempdir()) / f"ftsmc-exported-{os.getuid()}"
+    folder = root / digest[:32]
+    target = folder / lib_path.name
+    if target.is_file():
+        return target
+    folder.mkdir(parents=True, exist_ok=True)
+    for dep in lib_path.parent.glob("*.so*"):  # the libraries it bundles, found through its $ORIGIN
+        if dep.name != lib_path.name and not (folder / dep.name).exists():
+            try:
+                (folder / dep.name).symlink_to(dep.resolve())
+            except FileExistsError:
+                pass
+    tmp = folder / f".{lib_path.name}.{os.getpid()}.tmp"
+    shutil.copyfile(lib_path, tmp)
+    os.replace(tmp, target)
+    return target
+
+
+def _described(lib: Any, manifest: dict[str, Any], where: Path) -> dict[str, Any]:
+    """The library's description of itself (``ftsmc_law_describe``), and the manifest checked against it: a
+    manifest that says another law, other gains, another state count or another arm is refused, naming the key."""
+    try:
+        told = json.loads(lib.ftsmc_law_describe().decode())
+    except (ValueError, UnicodeDecodeError, AttributeError) as exc:
+        raise ExportError(f"the library beside {where} does not describe itself ({exc}): export again") from None
+    for section, keys in (("law", ("kind", "params", "n_states")), ("arm", ("name", "nv", "joints", "model_sha256"))):
+        for key in keys:
+            said = (manifest.get(section) or {}).get(key)
+            if said != told[section][key]:
+                raise ExportError(
+                    f"{where} says {section}.{key} = {said!r}, but its library says {told[section][key]!r}: the "
+                    "manifest was edited or belongs to another export; export again"
+                )
+    return told
 
 
 def _ptr(a: np.ndarray) -> Any:
@@ -46,6 +93,10 @@ class ExportedLaw:
     """
 
     def __init__(self, path: str | Path) -> None:
+        import os
+
+        if not isinstance(path, (str, os.PathLike)) or not str(path):
+            raise _v.ParameterTypeError("path", "an export folder (a path, as ftsmc export --out wrote it)", path)
         self.path = Path(path).resolve()
         manifest = self.path / "manifest.json"
         if not manifest.is_file():
@@ -56,9 +107,24 @@ class ExportedLaw:
             self.manifest = json.loads(manifest.read_text())
         except (OSError, ValueError) as exc:
             raise ExportError(f"{manifest}: unreadable ({exc})") from None
+        if not isinstance(self.manifest, dict) or not isinstance(self.manifest.get("law"), dict):
+            raise ExportError(f"{manifest}: not an export's manifest (no law table)")
         lib_path = self.path / LIBRARY
         try:
-            lib = ctypes.CDLL(str(lib_path))
+            data = lib_path.read_bytes()
+        except OSError as exc:
+            raise ExportError(f"{lib_path} cannot be read: {exc.strerror or exc}") from None
+        digest = hashlib.sha256(data).hexdigest()
+        want = self.manifest.get("library_sha256")
+        if want is not None and want != digest:  # cut or replaced: never handed to dlopen (a cut ELF dies in it)
+            raise ExportError(
+                f"{lib_path} is not the library its manifest describes (SHA-256 {digest[:16]}…, the manifest's "
+                f"{str(want)[:16]}…): cut, replaced or edited; export again"
+            )
+        if data[:4] != b"\x7fELF":
+            raise ExportError(f"{lib_path} is not a shared library (no ELF header)")
+        try:  # under a path of its own content: a re-export in one folder is never the library loaded before
+            lib = ctypes.CDLL(str(_private_copy(lib_path, digest)))
         except OSError as exc:
             raise ExportError(f"{lib_path} cannot be loaded: {exc}") from None
         self._lib = lib
@@ -86,13 +152,14 @@ class ExportedLaw:
         if status != 0:
             raise ExportError(f"{self.path}: ftsmc_law_create: {self._status(status)}")
         self._h = handle
+        told = _described(lib, self.manifest, manifest)  # the library's own word, the manifest checked against it
         law = self.manifest["law"]
-        self.kind = law["kind"]
+        self.kind = told["law"]["kind"]
         self.name = law.get("label", self.kind)
         self.label = f"{self.name} (exported)"
-        self.nv = int(self.manifest["arm"]["nv"])
-        self.n_states = int(law["n_states"])
-        self.params = dict(law["params"])
+        self.nv = int(told["arm"]["nv"])
+        self.n_states = int(told["law"]["n_states"])
+        self.params = dict(told["law"]["params"])
         self._names = list(law.get("state_names", [f"x{i}" for i in range(self.n_states)]))
         n, ny = self.nv, 2 * self.nv + self.n_states
         self._out = np.empty(ny)
