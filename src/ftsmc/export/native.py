@@ -102,14 +102,15 @@ def kernel_object(kind: str, kernel_module: str, out: Path, cpu: str, plugins: l
     cached = cache / f"{kind}-{key.hexdigest()[:20]}" if (cache is not None and src) else None
     if cached is not None and (cached / "kernel.o").is_file() and (cached / "kernel.json").is_file():
         info = _cached_entry(cached)
-        if info is not None:
+        if isinstance(info, dict):
             shutil.copyfile(cached / "kernel.o", out)
             return _checked(kind, info)
-        warnings.warn(  # a kill or a full disk cut it: rebuilt, never a traceback on every later export
-            f"the cached {kind!r} kernel in {cached} is damaged (cut or corrupt); it is built again",
-            stacklevel=2,
-        )
-        shutil.rmtree(cached, ignore_errors=True)
+        if info == "damaged":
+            warnings.warn(  # a kill or a full disk cut it: rebuilt, never a traceback on every later export
+                f"the cached {kind!r} kernel in {cached} is damaged (cut or corrupt); it is built again",
+                stacklevel=2,
+            )
+        shutil.rmtree(cached, ignore_errors=True)  # damaged, or written by an earlier ftsmc: built again
     with tempfile.TemporaryDirectory(prefix="ftsmc-export-numba-") as numba_cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=numba_cache, FTSMC_CACHE_DIR=os.path.join(numba_cache, "ftsmc"))
         proc = subprocess.run(
@@ -137,19 +138,21 @@ def kernel_object(kind: str, kernel_module: str, out: Path, cpu: str, plugins: l
     return info
 
 
-def _cached_entry(cached: Path) -> dict[str, Any] | None:
-    """A cache entry's description, or ``None`` where it is damaged: its JSON unreadable or without what an entry
-    holds, its object not the one it describes (its SHA-256)."""
+def _cached_entry(cached: Path) -> dict[str, Any] | str:
+    """A cache entry's description; ``"damaged"`` where its JSON is unreadable or lacks what an entry holds, or its
+    object is not the one it describes (its SHA-256); ``"stale"`` where an earlier ftsmc wrote it (no hash)."""
     try:
         info = json.loads((cached / "kernel.json").read_text(encoding="utf-8"))
         obj = (cached / "kernel.o").read_bytes()
     except (OSError, ValueError):  # UnicodeDecodeError and JSONDecodeError are ValueErrors
-        return None
-    keys = ("needs", "triple", "cpu", "features", "object_sha256")
+        return "damaged"
+    keys = ("needs", "triple", "cpu", "features")
     if not isinstance(info, dict) or any(k not in info for k in keys) or not isinstance(info["needs"], list):
-        return None
+        return "damaged"
+    if "object_sha256" not in info:
+        return "stale"
     if hashlib.sha256(obj).hexdigest() != info["object_sha256"]:
-        return None
+        return "damaged"
     return {k: v for k, v in info.items() if k != "object_sha256"}
 
 
