@@ -450,3 +450,12 @@ def test_an_exported_law_believes_its_library_not_an_edited_manifest(tmp_path):
     assert not np.allclose(t1, t2)  # the new gains run, not the old library's
     with pytest.raises(TypeError, match=r"path must be an export folder"):
         ExportedLaw(None)  # type: ignore[arg-type]
+
+
+def test_a_horizon_too_short_for_the_default_motion_names_what_the_user_gave(capsys, tmp_path):
+    """Item 19: --T 1e-3 was refused with "duration … got 0.0005" (the default reference's T/2, never given)."""
+    from ftsmc.cli import main
+
+    assert main(["simulate", "--robot", "ur5", "--T", "1e-3", "--dt", "1e-4", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "T: is 0.001 s: the default motion (a quintic over T / 2) needs T >= 0.002 s" in err and "0.0005" not in err

@@ -607,6 +607,12 @@ def default_motion(robot: Robot, T: float, reference: dict[str, Any] | None = No
     Cartesian path — starts at the home pose). The move is shorter where a short ``T`` would make
     it more than the arm's limits take (:func:`_move_within_limits`)."""
     if reference is None:
+        if not T / 2 >= 1e-3:  # the default move's quintic lasts T / 2, and a quintic at least 1 ms
+            raise ScenarioError(
+                "T",
+                f"is {T:g} s: the default motion (a quintic over T / 2) needs T >= 0.002 s; give a longer T or a "
+                "reference of your own",
+            )
         home = robot.home()
         reference = {
             "kind": "quintic",
