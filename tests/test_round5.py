@@ -459,3 +459,14 @@ def test_a_horizon_too_short_for_the_default_motion_names_what_the_user_gave(cap
     assert main(["simulate", "--robot", "ur5", "--T", "1e-3", "--dt", "1e-4", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "T: is 0.001 s: the default motion (a quintic over T / 2) needs T >= 0.002 s" in err and "0.0005" not in err
+
+
+def test_a_tune_too_short_for_cma_es_says_what_it_did(tmp_path):
+    """Item 22: a 20-trial tune said "CMA-ES after 35 random"."""
+    import importlib
+
+    tn = importlib.import_module("ftsmc.tune")
+    r = tn.tune("computed_torque", "two_link", tmp_path / "t", budget=3, T=0.2, dt=2e-3, validate_dt=1e-3,
+                cases=["nominal"], heldout=[], progress=False, workers=1)  # fmt: skip
+    text = tn.report(r)
+    assert "all random: CMA-ES would have begun after" in text and "CMA-ES after" not in text

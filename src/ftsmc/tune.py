@@ -1196,8 +1196,13 @@ def report(result: TuneResult, title: bool = True) -> str:
     settings = result.settings
     controller, arm = settings["controller"], settings["arm"]
     lines = ([f"# ftsmc tune: {controller} on {arm}", ""] if title else []) + [
-        f"{result.trials} trials (seed {settings['seed']}, CMA-ES after {settings['startup']} random, "
-        f"{settings['population']} a generation), {len(result.cases)} search cases at dt = {settings['dt']:g} s "
+        f"{result.trials} trials (seed {settings['seed']}, "
+        + (
+            f"CMA-ES after {settings['startup']} random, {settings['population']} a generation),"
+            if result.trials > settings["startup"]
+            else f"all random: CMA-ES would have begun after {settings['startup']}),"
+        )
+        + f" {len(result.cases)} search cases at dt = {settings['dt']:g} s "
         f"(best value {result.search_value:.4f}), validated at dt = {settings['validate_dt']:g} s"
         + ("" if settings.get("validate_engine", "pinocchio") == "pinocchio" else f" on {settings['validate_engine']}")
         + (
