@@ -170,3 +170,17 @@ def test_a_reference_that_starts_elsewhere_is_reached_without_a_step_when_asked(
     k = int(round((tau + 1.0) / 1e-3))
     ref = ftsmc.reference_from_dict(sine)
     np.testing.assert_allclose(reached.qd[k], ref(reached.t[k] - tau)[0], atol=1e-12)  # then the sinusoid, delayed
+
+
+def test_ftsmc_plot_of_a_cartesian_run_adds_the_frames_error_across_the_columns(tmp_path, capsys):
+    ur5 = ftsmc.load_robot("ur5")
+    ref = Cartesian(points=[[0.02, 0, 0]], relative=True, speed=0.1)
+    res = ftsmc.simulate(ur5, ftsmc.ANFNFSMC(ur5, adaptation="torque", switching_on="s"), ref, UR5_BENT, T=0.6,
+                         dt=1e-3)  # fmt: skip
+    run = res.save(tmp_path / "run.npz")
+    assert main(["plot", str(run), "--out", str(tmp_path / "fig.png")]) == 0
+    assert (tmp_path / "fig.png").stat().st_size > 10_000
+    from ftsmc.viz.plots import plot_runs
+
+    fig = plot_runs({"run": res}, frame_errors={"run": frame_errors(res, ur5)})
+    assert len(fig.axes) == 4 * ur5.nv + 1 and "tool0 error" in fig.axes[-1].get_ylabel()

@@ -1103,7 +1103,16 @@ def _cmd_plot(args) -> int:
     labels = list(args.label) if args.label else _run_labels(args.run)
     if len(set(labels)) != len(labels):
         raise FtsmcError(f"--label names two runs alike ({', '.join(labels)}): give each its own")
-    path = plot_runs(dict(zip(labels, results)), args.out, title=args.title)
+    frame = {}
+    for label, r in zip(labels, results):  # a Cartesian path's run: its frame's error in a bottom row
+        if (r.meta.get("reference") or {}).get("kind") == "cartesian":
+            from .references import frame_errors
+            from .robots import robot_from_source
+
+            plant = r.meta.get("plant") or {}
+            frame[label] = frame_errors(r, robot_from_source(plant.get("source") or {}),
+                                        (r.meta.get("reference_plan") or {}).get("frame"))  # fmt: skip
+    path = plot_runs(dict(zip(labels, results)), args.out, title=args.title, frame_errors=frame or None)
     print(f"wrote {path}")
     return 0
 

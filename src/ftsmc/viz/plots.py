@@ -188,7 +188,12 @@ def _plain_text(label: str) -> str:
     return str(label).replace("$", r"\$")
 
 
-def plot_runs(runs: dict[str, Any], path: str | os.PathLike | None = None, title: str | None = None):
+def plot_runs(
+    runs: dict[str, Any],
+    path: str | os.PathLike | None = None,
+    title: str | None = None,
+    frame_errors: dict[str, dict[str, Any]] | None = None,
+):
     """Runs of one arm side by side, a column per joint: positions against the reference (dashed, once
     where the runs share it), errors, torques against the joint's limit (the run's ``torque_limit``, else
     its URDF effort limit; dotted) and velocities against the URDF velocity limit (dotted), each run one
@@ -197,12 +202,17 @@ def plot_runs(runs: dict[str, Any], path: str | os.PathLike | None = None, title
     Args:
         runs: label → :class:`~ftsmc.Result`, all with the same joints (``nv``).
         path: where to save the figure (``.png``, ``.svg``, ``.pdf``), or None to return it.
+        frame_errors: label → a run's frame path error (:func:`ftsmc.references.frame_errors`) for a bottom row
+            across the columns: the frame's position [m] and orientation [rad] error from where the reference
+            puts it, each run one colour (log scale).
     """
     items = [(_plain_text(k), r) for k, r in runs.items()]
     first = items[0][1]
     n = first.nv
     names = first.meta.get("joint_names") or [f"joint {j + 1}" for j in range(n)]
-    fig, axes = plt.subplots(4, n, figsize=(max(6.0, 2.7 * n), 8.6), sharex=True, squeeze=False)
+    rows = 5 if frame_errors else 4
+    fig, grid = plt.subplots(rows, n, figsize=(max(6.0, 2.7 * n), 8.6 + 2.0 * (rows - 4)), sharex=True, squeeze=False)
+    axes = grid[:4]
     same_ref = all(r.qd.shape == first.qd.shape and np.allclose(r.qd, first.qd) for _, r in items)
 
     def limit_of(r, key: str) -> np.ndarray:  # the torque's: the run's torque_limit where it clips, else the URDF's
@@ -242,6 +252,24 @@ def plot_runs(runs: dict[str, Any], path: str | os.PathLike | None = None, title
     for row, text in enumerate(("q [rad]", "e = q − q_d [rad]", "τ [N·m] (limit dotted)", "q̇ [rad/s] (limit dotted)")):
         axes[row, 0].set_ylabel(text)
     axes[0, 0].legend(loc="upper left", bbox_to_anchor=(0.0, -0.0), fontsize=7)
+    if frame_errors:  # one panel across the columns: the frame's path error of each run that has one
+        gs = grid[4, 0].get_gridspec()
+        for a in grid[4, :]:
+            a.remove()
+        ax = fig.add_subplot(gs[4, :])
+        for i, (label, r) in enumerate(runs.items()):
+            fe = frame_errors.get(label)
+            if fe is None:
+                continue
+            c = _COLORS[i % len(_COLORS)]
+            ax.semilogy(fe["t"], np.maximum(fe["position"], 1e-15), color=c, lw=1.0,
+                        label=f"{_plain_text(label)}: position [m], max {fe['position_max']:.2e}")  # fmt: skip
+            ax.semilogy(fe["t"], np.maximum(fe["orientation"], 1e-15), color=c, lw=0.8, ls="--",
+                        label=f"orientation [rad], max {fe['orientation_max']:.2e}")  # fmt: skip
+        ax.set_ylabel(f"{_plain_text(next(iter(frame_errors.values()))['frame'])} error")
+        ax.set_xlabel("Time [s]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right")
     fig.suptitle(_plain_text(title) if title is not None else f"{len(items)} run(s): " + run_title(first), fontsize=10)
     fig.tight_layout()
     if path is not None:
