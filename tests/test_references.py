@@ -184,3 +184,20 @@ def test_ftsmc_plot_of_a_cartesian_run_adds_the_frames_error_across_the_columns(
 
     fig = plot_runs({"run": res}, frame_errors={"run": frame_errors(res, ur5)})
     assert len(fig.axes) == 4 * ur5.nv + 1 and "tool0 error" in fig.axes[-1].get_ylabel()
+
+
+def test_the_replay_draws_a_cartesian_paths_desired_line_beside_the_ghost(tmp_path):
+    from ftsmc.viz.meshcat import build_scene, desired_path
+
+    ur5 = ftsmc.load_robot("ur5")
+    ref = Cartesian(points=[[0.02, 0, 0]], relative=True, speed=0.1)
+    res = ftsmc.simulate(ur5, ftsmc.ANFNFSMC(ur5, adaptation="torque", switching_on="s"), ref, UR5_BENT, T=0.6,
+                         dt=1e-3)  # fmt: skip
+    pts = desired_path(res, ur5)
+    start = _pose(ur5, UR5_BENT).translation
+    np.testing.assert_allclose(pts[0], start, atol=1e-9)
+    np.testing.assert_allclose(pts[-1], start + [0.02, 0, 0], atol=1e-6)
+    window, *_ = build_scene(res, ur5, fps=10, path_line=True)
+    assert any(b"ftsmc_desired_path" in c for c in window.commands())
+    window, *_ = build_scene(res, ur5, fps=10)
+    assert not any(b"ftsmc_desired_path" in c for c in window.commands())

@@ -293,11 +293,14 @@ def build_scene(
     labels: list[str] | None = None,
     repetitions: int = 1,
     span: tuple[float, float] | None = None,
+    path_line: bool = False,
 ):
     """``(window, duration, view, legend)``: the scene of a recording of one run, or of several
     runs of one arm drawn together (the first opaque, the others translucent and tinted),
     time-synchronised, with the animation, in a RecordingWindow. ``span = (start, end)`` [s]
-    animates that part of the run only (:func:`run_span`); the view still frames the whole motion."""
+    animates that part of the run only (:func:`run_span`); the view still frames the whole motion.
+    ``path_line``: where the first run follows a Cartesian path, draw the path its reference puts the frame
+    on as a line (:func:`desired_path`)."""
     import meshcat
     from meshcat.animation import Animation
     from pinocchio.visualize import MeshcatVisualizer
@@ -352,6 +355,16 @@ def build_scene(
         viz.loadViewerModel(rootNodeName="ftsmc" if k == 0 else f"ftsmc_run{k + 1}")
         viz.display(robot.configuration(qfs[k][0]))
         vizs.append(viz)
+    if path_line:
+        points = desired_path(results[0], robot)
+        if points is not None:
+            import meshcat.geometry as mg
+
+            viewer["/ftsmc_desired_path"].set_object(
+                mg.Line(
+                    mg.PointsGeometry(points.T.astype(np.float32)), mg.LineBasicMaterial(color=0x2E8B57, linewidth=2)
+                )
+            )
     floor = floor_height(robot, geom)
     if floor < 0.0:  # an arm on a pedestal: the floor beneath the pedestal, not at the mount
         viewer["/Grid"].set_transform(meshcat.transformations.translation_matrix([0.0, 0.0, floor]))
@@ -418,12 +431,13 @@ def recording_html(
     camera: Any = None,
     labels: list[str] | None = None,
     span: tuple[float, float] | None = None,
+    path_line: bool = False,
 ) -> str:
     """A self-contained HTML page that plays ``result`` (or several runs of one arm side by side;
     meshes inlined, no network), framed on the motion (``camera``: a view name of :data:`VIEWS`,
     default ``"iso"``, or ``{"position": [x, y, z], "target": [x, y, z]}`` in metres); ``span =
     (start, end)`` [s] plays that part of the run only."""
-    window, duration, view, legend = build_scene(result, robot, fps, camera, labels, span=span)
+    window, duration, view, legend = build_scene(result, robot, fps, camera, labels, span=span, path_line=path_line)
     t_start = run_span(list(result) if isinstance(result, (list, tuple)) else [result], span)[0]
     import gzip
     import struct
@@ -457,6 +471,28 @@ def recording_html(
             [{"path": i["path"], "color": i["color"], "opacity": _OPACITY} for i in legend if not i["opaque"]]
         ),
     )
+
+
+def desired_path(result, robot: Robot, most: int = 4000) -> np.ndarray | None:
+    """The positions [m] (world) the run's reference puts its frame at, at most ``most`` of them, where the run
+    follows a Cartesian path (``reference.kind = "cartesian"``); else ``None``."""
+    import pinocchio as pin
+
+    from ..robots.model import frame_id
+
+    if (result.meta.get("reference") or {}).get("kind") != "cartesian":
+        return None
+    frame = (result.meta.get("reference_plan") or {}).get("frame") or robot.end_effector
+    if not robot.model.existFrame(frame):
+        return None
+    fid = frame_id(robot.model, frame)
+    data = robot.model.createData()
+    step = max(1, len(result.t) // most)
+    out = []
+    for q in result.qd[::step]:
+        pin.framesForwardKinematics(robot.model, data, robot.configuration(q))
+        out.append(data.oMf[fid].translation.copy())
+    return np.array(out)
 
 
 #: the legend's name of the reference drawn as a ghost arm (:func:`with_reference`)
@@ -496,13 +532,15 @@ def record(
     reference: bool = False,
 ) -> Path:
     """Write :func:`recording_html` to ``path`` atomically. Needs no server and opens no port.
-    ``reference``: draw the first run's reference as a ghost arm (:func:`with_reference`)."""
+    ``reference``: draw the first run's reference as a ghost arm (:func:`with_reference`), and a Cartesian path's
+    desired line (:func:`desired_path`)."""
     results = _as_results(result)
     if reference:
         results, labels = with_reference(results, labels)
-    return atomic_write_text(
-        path, recording_html(results if len(results) > 1 else results[0], robot, fps, title, camera, labels, span)
+    html = recording_html(
+        results if len(results) > 1 else results[0], robot, fps, title, camera, labels, span, path_line=reference
     )
+    return atomic_write_text(path, html)
 
 
 class Replay:
@@ -520,7 +558,8 @@ class Replay:
         labels: the legend's names of the runs (default: each run's controller).
         span: ``(start, end)`` [s]: record that part of the runs only (a long run's frames are capped
             at :data:`MAX_FRAMES`); the view still frames the whole motion.
-        reference: also draw the first run's reference ``q_d(t)`` as a ghost arm (:func:`with_reference`).
+        reference: also draw the first run's reference ``q_d(t)`` as a ghost arm (:func:`with_reference`), and,
+            for a Cartesian path, the path its reference puts the frame on as a line (:func:`desired_path`).
     """
 
     def __init__(
@@ -545,6 +584,7 @@ class Replay:
             camera=camera,
             labels=labels,
             span=span,
+            path_line=reference,
         )
         self.height = int(height)
         self.t0, t1 = run_span(self.results, span)
