@@ -470,3 +470,12 @@ def test_a_tune_too_short_for_cma_es_says_what_it_did(tmp_path):
                 cases=["nominal"], heldout=[], progress=False, workers=1)  # fmt: skip
     text = tn.report(r)
     assert "all random: CMA-ES would have begun after" in text and "CMA-ES after" not in text
+
+
+def test_tune_judge_refuses_a_negative_late_rms_rather_than_call_it_perfect():
+    """Item 19: tune.judge took a negative late RMS as perfect tracking."""
+    import importlib
+
+    tn = importlib.import_module("ftsmc.tune")
+    with pytest.raises(ftsmc.ParameterError, match=r"rows must hold an RMS >= 0 as case 'nominal'"):
+        tn.judge([{"status": "ok", "rms_error_late": -1.0, "name": "nominal"}])

@@ -324,6 +324,10 @@ def judge(
     for k, r in enumerate(rows):
         ok = r.get("status") == "ok"
         rms = r.get("rms_error_late") if ok else None
+        if rms is not None and not (isinstance(rms, (int, float)) and not isinstance(rms, bool)):
+            raise ParameterError("rows", f"hold a number as case {names[k]!r}'s rms_error_late", rms)
+        if rms is not None and math.isfinite(rms) and rms < 0:  # an RMS is never negative: a corrupt row
+            raise ParameterError("rows", f"hold an RMS >= 0 as case {names[k]!r}'s rms_error_late [rad]", rms)
         rms = FAILED_RAD if rms is None or not math.isfinite(rms) else float(rms)
         logs.append(math.log10(max(rms, ERROR_FLOOR)))
         if not ok:
