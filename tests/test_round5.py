@@ -479,3 +479,9 @@ def test_tune_judge_refuses_a_negative_late_rms_rather_than_call_it_perfect():
     tn = importlib.import_module("ftsmc.tune")
     with pytest.raises(ftsmc.ParameterError, match=r"rows must hold an RMS >= 0 as case 'nominal'"):
         tn.judge([{"status": "ok", "rms_error_late": -1.0, "name": "nominal"}])
+
+
+def test_differentiate_says_when_its_estimate_diverges():
+    """Item 19: differentiate with a huge period returned NaN estimates without an error."""
+    with pytest.raises(ftsmc.ParameterError, match=r"sample_period must be short enough for the 'fixed_time'"):
+        ftsmc.differentiate(np.sin(np.linspace(0, 1, 50)), 1e6, "fixed_time", lipschitz=1.0)

@@ -355,8 +355,16 @@ def differentiate(q, sample_period: float, velocity: str, **params) -> np.ndarra
     if arr.ndim not in (1, 2) or arr.shape[0] < 1 or not np.all(np.isfinite(arr)):
         raise ParameterError("q", "be a finite array of angles, (samples,) or (samples, signals)", f"shape {arr.shape}")
     code, p = options.velocity_estimator
-    out = module().differentiate(code, p, np.ascontiguousarray(arr.reshape(arr.shape[0], -1)))
-    return np.asarray(out).reshape(arr.shape)
+    out = np.asarray(module().differentiate(code, p, np.ascontiguousarray(arr.reshape(arr.shape[0], -1))))
+    if not np.all(np.isfinite(out)):  # the differentiator's explicit step diverged: never NaNs without a word
+        k = int(np.flatnonzero(~np.all(np.isfinite(out.reshape(out.shape[0], -1)), axis=1))[0])
+        raise ParameterError(
+            "sample_period",
+            f"be short enough for the {velocity!r} estimator's explicit step to stay stable (its estimate is no "
+            f"longer finite from sample {k}); use a shorter period or smaller gains",
+            h,
+        )
+    return out.reshape(arr.shape)
 
 
 def chunk_steps(B: int, nv: int, noise: bool, hold: int) -> int:
