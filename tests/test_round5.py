@@ -485,3 +485,19 @@ def test_differentiate_says_when_its_estimate_diverges():
     """Item 19: differentiate with a huge period returned NaN estimates without an error."""
     with pytest.raises(ftsmc.ParameterError, match=r"sample_period must be short enough for the 'fixed_time'"):
         ftsmc.differentiate(np.sin(np.linspace(0, 1, 50)), 1e6, "fixed_time", lipschitz=1.0)
+
+
+def test_run_warnings_on_a_tampered_meta_names_the_entry():
+    """Item 19: verdict.run_warnings on a tampered meta raised TypeError/ValueError from deep inside."""
+    import copy
+
+    from ftsmc.errors import ResultFileError
+    from ftsmc.verdict import run_warnings
+
+    ur5 = ftsmc.load_robot("ur5")
+    res = ftsmc.simulate(ur5, ftsmc.ANFNFSMC(ur5), ftsmc.Constant((0.1,) * 6), [0.0] * 6, T=0.05, dt=1e-3)
+    bad = copy.copy(res)
+    bad.meta = {**res.meta, "torque_limit": "big"}
+    with pytest.raises(ResultFileError, match=r"meta torque_limit is 'big', expected none or 6 limits"):
+        run_warnings(bad)
+    assert run_warnings(res) == res.warnings

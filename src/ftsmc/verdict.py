@@ -50,11 +50,13 @@ again the same way (:func:`run_warnings`).
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .metrics import CHATTER_CUTOFF_HZ, chattering, late_start
+from .results import _check_meta
 
 #: the tolerance of ``not_settled`` in a result's own warnings [rad] (the metrics' default ``error_tol``)
 DEFAULT_ERROR_TOL = 1e-2
@@ -141,7 +143,11 @@ def _rate_hint(meta: dict[str, Any]) -> str:
 
 
 def run_warnings(result, error_tol: float = DEFAULT_ERROR_TOL) -> list[dict[str, Any]]:
-    """The warnings of ``result`` (see the module docstring); an empty list for a clean run."""
+    """The warnings of ``result`` (see the module docstring); an empty list for a clean run. Its ``meta`` is
+    checked first, as :meth:`ftsmc.Result.load` checks a file's: an entry of the wrong kind (a string where a
+    limit belongs) is a :class:`~ftsmc.errors.ResultFileError` naming it, not a failure deep in a check."""
+    meta = result.meta if isinstance(result.meta, dict) else {}
+    _check_meta(Path("the run"), meta, result.q.shape[1])
     return batch_warnings([result], error_tol)[0]
 
 
