@@ -501,3 +501,23 @@ def test_run_warnings_on_a_tampered_meta_names_the_entry():
     with pytest.raises(ResultFileError, match=r"meta torque_limit is 'big', expected none or 6 limits"):
         run_warnings(bad)
     assert run_warnings(res) == res.warnings
+
+
+def test_a_staging_folder_named_after_a_pid_now_another_live_process_is_removed(tmp_path):
+    """Item 19: a staging folder named after a PID (no start time: an older ftsmc's) that now belongs to a live
+    process was never removed; a live process's own is kept."""
+    import os
+
+    from ftsmc._io import staged_folder
+
+    out = tmp_path / "out"
+    out.mkdir()
+    old = out / ".ftsmc-staging-1-abc"  # PID 1 is alive, but this folder is older than it
+    old.mkdir()
+    (old / "run.npz").write_text("half")
+    os.utime(old, (1.0, 1.0))  # made in 1970: before PID 1 started, so not PID 1's
+    mine = out / f".ftsmc-staging-{os.getpid()}-xyz"
+    mine.mkdir()
+    with staged_folder(out) as stage:
+        (stage / "a.txt").write_text("new")
+    assert not old.exists() and mine.exists() and (out / "a.txt").read_text() == "new"

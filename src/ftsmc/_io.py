@@ -183,8 +183,21 @@ def process_token() -> str:
     return f"{os.getpid()}" + (f"-t{start}" if start else "")
 
 
-def _owner_alive(rest: str) -> bool:
-    """Whether the process named by ``rest`` (``PID[-tSTART]-…``) is alive: its PID is, and started then."""
+def _started_at(pid: int) -> float | None:
+    """When process ``pid`` started [s since the epoch] (its start ticks after the boot time), or None."""
+    ticks = _start_time(pid)
+    try:
+        with open("/proc/stat", "rb") as fh:
+            boot = next(int(ln.split()[1]) for ln in fh if ln.startswith(b"btime"))
+        return boot + int(ticks) / os.sysconf("SC_CLK_TCK") if ticks else None
+    except (OSError, StopIteration, ValueError):
+        return None
+
+
+def _owner_alive(rest: str, made: float | None = None) -> bool:
+    """Whether the process named by ``rest`` (``PID[-tSTART]-…``) is alive: its PID is, and started then; a name
+    without its start time (an older ftsmc's) is a live process's only if that process started before ``made``
+    (the debris' modification time [s]): a PID now held by a process started later never made it."""
     parts = rest.split("-")
     if not parts[0].isdigit():
         return True  # not debris of ours: left alone
@@ -194,7 +207,8 @@ def _owner_alive(rest: str) -> bool:
     if len(parts) > 1 and parts[1].startswith("t") and parts[1][1:].isdigit():
         now = _start_time(pid)
         return now is None or now == parts[1][1:]
-    return True
+    started = _started_at(pid)
+    return made is None or started is None or started <= made + 1.0
 
 
 def remove_stale(folder: Path, prefix: str, remove: Callable[[Path], None] | None = None) -> None:
@@ -206,7 +220,11 @@ def remove_stale(folder: Path, prefix: str, remove: Callable[[Path], None] | Non
     import shutil
 
     for d in folder.glob(glob.escape(prefix) + "*"):
-        if _owner_alive(d.name[len(prefix) :]):
+        try:
+            made = d.lstat().st_mtime
+        except OSError:
+            continue
+        if _owner_alive(d.name[len(prefix) :], made):
             continue
         if d.is_dir() and not d.is_symlink():
             if (d / COMMITTING).is_file():
