@@ -521,3 +521,26 @@ def test_a_staging_folder_named_after_a_pid_now_another_live_process_is_removed(
     with staged_folder(out) as stage:
         (stage / "a.txt").write_text("new")
     assert not old.exists() and mine.exists() and (out / "a.txt").read_text() == "new"
+
+
+def test_ftsmc_plot_of_a_run_with_huge_or_infinite_values_draws_the_rest_and_says_so(tmp_path, capsys):
+    """Item 18: ftsmc plot of a run with huge or infinite values ended in a matplotlib traceback."""
+    import warnings
+
+    from ftsmc.cli import main
+
+    ur5 = ftsmc.load_robot("ur5")
+    res = ftsmc.simulate(ur5, ftsmc.ANFNFSMC(ur5), ftsmc.Constant((0.1,) * 6), [0.0] * 6, T=0.05, dt=1e-3)
+    res.tau[5:10, 1] = np.inf
+    res.tau[20, 2] = 1e308
+    res.e[30, 0] = np.nan
+    run = res.save(tmp_path / "run.npz")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert main(["plot", str(run), "--out", str(tmp_path / "fig.png")]) == 0
+    assert (tmp_path / "fig.png").stat().st_size > 10_000
+    from ftsmc.viz.plots import plot_runs
+
+    fig = plot_runs({"run": res})
+    texts = [t.get_text() for a in fig.axes for t in a.texts]
+    assert any("5 non-finite or huge sample(s) not drawn" in t for t in texts)

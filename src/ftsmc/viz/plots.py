@@ -188,6 +188,16 @@ def _plain_text(label: str) -> str:
     return str(label).replace("$", r"\$")
 
 
+#: samples beyond this magnitude (or not finite) are left out of a curve: matplotlib cannot place them
+DRAWABLE = 1e100
+
+
+def _drawable(y: np.ndarray) -> np.ndarray:
+    """``y`` with its non-finite and huge samples (a run that blew up) as NaN, which matplotlib leaves out."""
+    y = np.asarray(y, dtype=float)
+    return np.where(np.abs(y) < DRAWABLE, y, np.nan)
+
+
 def plot_runs(
     runs: dict[str, Any],
     path: str | os.PathLike | None = None,
@@ -224,12 +234,17 @@ def plot_runs(
         col = axes[:, j]
         for i, (label, r) in enumerate(items):
             c = _COLORS[i % len(_COLORS)]
-            col[0].plot(r.t, r.q[:, j], color=c, lw=1.2, label=label)
+            col[0].plot(r.t, _drawable(r.q[:, j]), color=c, lw=1.2, label=label)
             if not same_ref:
-                col[0].plot(r.t, r.qd[:, j], color=c, ls="--", lw=0.9)
-            col[1].plot(r.t, r.e[:, j], color=c, lw=1.1)
-            col[2].plot(r.t, r.tau[:, j], color=c, lw=0.9)
-            col[3].plot(r.t, r.dq[:, j], color=c, lw=1.0)
+                col[0].plot(r.t, _drawable(r.qd[:, j]), color=c, ls="--", lw=0.9)
+            col[1].plot(r.t, _drawable(r.e[:, j]), color=c, lw=1.1)
+            col[2].plot(r.t, _drawable(r.tau[:, j]), color=c, lw=0.9)
+            col[3].plot(r.t, _drawable(r.dq[:, j]), color=c, lw=1.0)
+        for row, signal in enumerate(("q", "e", "tau", "dq")):
+            bad = sum(int(np.sum(~(np.abs(getattr(r, signal)[:, j]) < DRAWABLE))) for _, r in items)
+            if bad:  # a run that blew up: its non-finite or huge samples are left out of the curve, and said
+                col[row].text(0.02, 0.05, f"{bad} non-finite or huge sample(s) not drawn", color="tab:red",
+                              fontsize=7, transform=col[row].transAxes)  # fmt: skip
         if same_ref:
             col[0].plot(first.t, first.qd[:, j], "k--", lw=1.0, label="reference q_d")
         for row, key, signal in ((2, "effort", "tau"), (3, "velocity", "dq")):
@@ -238,7 +253,7 @@ def plot_runs(
             for v in lims:
                 for sign in (1, -1):
                     col[row].axhline(sign * v, color="k", ls=":", lw=0.9)
-            peak = max(float(np.max(np.abs(getattr(r, signal)[:, j]))) for _, r in items)
+            peak = max(float(np.nanmax(np.abs(_drawable(getattr(r, signal)[:, j])), initial=0.0)) for _, r in items)
             if lims and peak > min(lims) * (1 + 1e-9):
                 col[row].text(0.02, 0.95, f"peak {peak:.3g} > limit {min(lims):.3g}", color="tab:red", fontsize=7,
                               transform=col[row].transAxes, va="top")  # fmt: skip
