@@ -544,3 +544,17 @@ def test_ftsmc_plot_of_a_run_with_huge_or_infinite_values_draws_the_rest_and_say
     fig = plot_runs({"run": res})
     texts = [t.get_text() for a in fig.axes for t in a.texts]
     assert any("5 non-finite or huge sample(s) not drawn" in t for t in texts)
+
+
+def test_a_command_logged_to_a_file_draws_no_progress_bar(tmp_path):
+    """Item 22: a non-TTY log kept a frozen `0%| | 0/20000` bar before "wrote …"."""
+    import subprocess
+    import sys
+
+    log = tmp_path / "log.txt"
+    with open(log, "w") as fh:
+        proc = subprocess.run([sys.executable, "-m", "ftsmc.cli", "simulate", "--robot", "ur5", "--T", "0.2", "--dt",
+                               "1e-3", "--out", str(tmp_path / "o")], stdout=fh, stderr=subprocess.STDOUT)  # fmt: skip
+    assert proc.returncode == 0
+    text = log.read_text()
+    assert "wrote " in text and "%|" not in text and "it/s" not in text

@@ -82,6 +82,12 @@ def _limit_arg(text: str):
     return "urdf" if text.strip().lower() == "urdf" else _floats("--torque-limit")(text)
 
 
+def _progress(args) -> bool:
+    """Whether to draw progress bars: not with ``--no-progress``, and not where stderr is no terminal (a log
+    file would keep a frozen ``0%|`` bar line before the command's own output)."""
+    return not args.no_progress and sys.stderr.isatty()
+
+
 def _robot_arg(text: str | None) -> str | None:
     """A robot given on the command line: a name as given, a file (a URDF, an arm file) as its
     absolute path, so that the scenarios a command writes (``scenario.toml``, a sweep's log) name it
@@ -709,7 +715,7 @@ def _cmd_paper(args) -> int:
         check_markers(args.readme, "paper")
 
     report = reproduce(
-        out=args.out, only=args.only, dt=args.dt, T=args.T, workers=args.workers, progress=not args.no_progress
+        out=args.out, only=args.only, dt=args.dt, T=args.T, workers=args.workers, progress=_progress(args)
     )
     if args.readme:
         readme = Path(args.readme)
@@ -970,7 +976,7 @@ def _cmd_simulate(args) -> int:
         raise FtsmcError("--log-torque-noise needs --log-encoder-counts (the log.npz it adds noise to)")
     if args.log_torque_noise is not None and not (math.isfinite(args.log_torque_noise) and args.log_torque_noise >= 0):
         raise FtsmcError(f"--log-torque-noise must be a noise level >= 0 [N·m]; got {args.log_torque_noise!r}")
-    res = scn.run(progress=not args.no_progress)
+    res = scn.run(progress=_progress(args))
     out = Path(args.out)
     m = res.metrics()
     log = None
@@ -1195,7 +1201,7 @@ def _cmd_replay(args) -> int:
                 size=(w, h),
                 fps=args.fps,
                 speed=args.speed,
-                progress=not args.no_progress,
+                progress=_progress(args),
                 antialias=args.antialias,
                 timeout=args.render_timeout,
             )
@@ -1242,7 +1248,7 @@ def _cmd_sweep(args) -> int:
         grid = dataclasses.replace(grid, base=Scenario.from_dict({**grid.base.to_dict(), **changes}))
     out = Path(args.out) if args.out else Path("results/sweeps") / Path(args.sweep_file).stem
     kw = dict(
-        progress=not args.no_progress,
+        progress=_progress(args),
         retry_failed=args.retry_failed,
         chunk_size=args.chunk_size,
         retries=args.retries,
@@ -1356,7 +1362,7 @@ def _cmd_compare(args) -> int:
         controllers=controllers,
         T=T,
         dt=dt,
-        progress=not args.no_progress,
+        progress=_progress(args),
         plugins=args.plugin,
         engine=args.engine,
     )
@@ -1635,7 +1641,7 @@ def _cmd_tune(args) -> int:
         chattering_factor=args.chattering_factor,
         allow_startup=args.allow_startup,
         time_budget=args.seconds,
-        progress=not args.no_progress,
+        progress=_progress(args),
         plugins=args.plugin,
     )
     # a tune with a start-up allowance has its own block: its verdicts are of another judge
@@ -1715,7 +1721,7 @@ def _tune_missing(args, root: Path, arms, controllers, T: float, dt: float) -> N
                 validate_dt=dt,
                 executor=executor,
                 workers=None if executor else args.workers,
-                progress=not args.no_progress,
+                progress=_progress(args),
                 plugins=args.plugin,
             )
             if args.scheduler or args.scheduler_file:
