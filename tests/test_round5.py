@@ -558,3 +558,17 @@ def test_a_command_logged_to_a_file_draws_no_progress_bar(tmp_path):
     assert proc.returncode == 0
     text = log.read_text()
     assert "wrote " in text and "%|" not in text and "it/s" not in text
+
+
+def test_ftsmc_plot_says_which_run_broke_a_limit_and_keeps_the_legend_off_the_panels():
+    """Item 22: a limit annotation did not say which run broke it; the legend sat over the panels."""
+    from ftsmc.viz.plots import plot_runs
+
+    ur5 = ftsmc.load_robot("ur5")
+    a = ftsmc.simulate(ur5, ftsmc.ANFNFSMC(ur5), ftsmc.Constant((0.1,) * 6), [0.0] * 6, T=0.05, dt=1e-3)
+    b = ftsmc.simulate(ur5, ftsmc.ANFNFSMC(ur5), ftsmc.Constant((0.1,) * 6), [0.0] * 6, T=0.05, dt=1e-3)
+    b.dq[10, 0] = 10.0  # beyond the UR5's 3.15 rad/s
+    fig = plot_runs({"calm": a, "wild": b})
+    texts = [t.get_text() for ax in fig.axes for t in ax.texts]
+    assert any(t.startswith("wild: peak 10 > limit") for t in texts), texts
+    assert fig.legends and not any(ax.get_legend() for ax in fig.axes)

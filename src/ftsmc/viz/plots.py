@@ -253,10 +253,13 @@ def plot_runs(
             for v in lims:
                 for sign in (1, -1):
                     col[row].axhline(sign * v, color="k", ls=":", lw=0.9)
-            peak = max(float(np.nanmax(np.abs(_drawable(getattr(r, signal)[:, j])), initial=0.0)) for _, r in items)
+            peaks = [float(np.nanmax(np.abs(_drawable(getattr(r, signal)[:, j])), initial=0.0)) for _, r in items]
+            peak = max(peaks)
             if lims and peak > min(lims) * (1 + 1e-9):
-                col[row].text(0.02, 0.95, f"peak {peak:.3g} > limit {min(lims):.3g}", color="tab:red", fontsize=7,
-                              transform=col[row].transAxes, va="top")  # fmt: skip
+                who = items[int(np.argmax(peaks))][0]  # which run broke it, where several are drawn
+                text = (f"{who}: " if len(items) > 1 else "") + f"peak {peak:.3g} > limit {min(lims):.3g}"
+                col[row].text(0.02, 0.95, text, color="tab:red", fontsize=7, transform=col[row].transAxes,
+                              va="top")  # fmt: skip
             if lims:  # keep the limits in view, a spike beyond them written on the panel instead
                 span = 1.1 * min(max(max(lims), peak), 3 * max(lims))
                 col[row].set_ylim(-span, span)
@@ -266,7 +269,9 @@ def plot_runs(
         col[-1].set_xlabel("Time [s]")
     for row, text in enumerate(("q [rad]", "e = q − q_d [rad]", "τ [N·m] (limit dotted)", "q̇ [rad/s] (limit dotted)")):
         axes[row, 0].set_ylabel(text)
-    axes[0, 0].legend(loc="upper left", bbox_to_anchor=(0.0, -0.0), fontsize=7)
+    handles, names_ = axes[0, 0].get_legend_handles_labels()  # the runs' legend above the panels, not over them
+    fig.legend(handles, names_, loc="upper center", ncol=min(len(names_), 6), fontsize=8, frameon=False,
+               bbox_to_anchor=(0.5, 0.965))  # fmt: skip
     if frame_errors:  # one panel across the columns: the frame's path error of each run that has one
         gs = grid[4, 0].get_gridspec()
         for a in grid[4, :]:
@@ -286,7 +291,7 @@ def plot_runs(
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper right")
     fig.suptitle(_plain_text(title) if title is not None else f"{len(items)} run(s): " + run_title(first), fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.94), w_pad=0.4)
     if path is not None:
         return save_figure(fig, path)
     return fig
