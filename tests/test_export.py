@@ -171,6 +171,8 @@ def test_the_shipped_c_example_builds_and_runs_without_python(exported, tmp_path
     assert line["law"]["law"]["kind"] == "anfnfsmc" and line["steps"] == 2000 and line["errors"] == 0
     assert 0 < line["latency_us"]["p50"] <= line["latency_us"]["p99"] <= line["latency_us"]["max"]
     assert len(line["tau_last"]) == 6 and all(np.isfinite(line["tau_last"]))
+    # its demo state converges as a tracking arm's would: no joint ends at its effort limit (round 5, 22)
+    assert line["flags_seen"] & 1 == 0 and "decaying" in line["state"]
     # paced at 1 kHz: 200 steps take at least 0.2 s (each waits for its deadline); overruns are counted
     import time
 

@@ -3,7 +3,7 @@
  * Written by `ftsmc export` beside the library (ftsmc's tests build and run it). It creates the law from
  * the export's model.txt, then for N steps at the exported period calls ftsmc_law_step with a state and a
  * reference (here no robot: a slow sine per joint as the reference and, as the "measured" state, the reference
- * 0.01 rad off), times every call, and prints the law's description, the errors and safety flags seen, the
+ * with an error that decays from 0.01 rad in 50 ms, as a tracking arm's would), times every call, and prints the law's description, the errors and safety flags seen, the
  * last torque and the per-call latency (p50, p99, p99.9, max) in µs as one JSON line.
  *
  *   cc example.c -I ../include -L ../lib -lftsmc_law -Wl,-rpath,"$PWD/../lib" -lm -o example
@@ -86,8 +86,13 @@ int main(int argc, char** argv) {
       qd[i] = 0.2 * sin(w * t);
       dqd[i] = 0.2 * w * cos(w * t);
       ddqd[i] = -0.2 * w * w * sin(w * t);
-      q[i] = qd[i] + 0.01; /* the "measurement": a real loop reads the robot's encoders here */
-      dq[i] = dqd[i];
+      /* the "measurement": a real loop reads the robot's encoders here. With no robot the loop is open, so the
+       * state is made to converge as a tracking arm's would: 0.01 rad off the reference at first, the error
+       * decaying with a 50 ms time constant (a state held 0.01 rad off for ever would wind the law's
+       * adaptive gains up until every joint sat at its effort limit) */
+      const double e = 0.01 * exp(-t / 0.05);
+      q[i] = qd[i] + e;
+      dq[i] = dqd[i] - e / 0.05;
     }
     const double t0 = now_us();
     st = ftsmc_law_step(law, t, q, dq, qd, dqd, ddqd, tau);
@@ -97,7 +102,8 @@ int main(int argc, char** argv) {
   }
   qsort(lat, (size_t)steps, sizeof(double), cmp);
 #define PCT(p) lat[(size_t)((double)(steps - 1) * (p))]
-  printf("{\"law\": %s, \"steps\": %ld, \"paced\": %s, \"overruns\": %ld, \"errors\": %d, \"flags_seen\": %d, "
+  printf("{\"law\": %s, \"state\": \"the reference, 0.01 rad off at first, the error decaying in 50 ms (no robot)\", "
+         "\"steps\": %ld, \"paced\": %s, \"overruns\": %ld, \"errors\": %d, \"flags_seen\": %d, "
          "\"tau_last\": [",
          ftsmc_law_describe(), steps, paced ? "true" : "false", overruns, errors, flags_seen);
   for (int64_t i = 0; i < nv; ++i) printf("%s%.17g", i ? ", " : "", tau[i]);
