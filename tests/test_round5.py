@@ -572,3 +572,16 @@ def test_ftsmc_plot_says_which_run_broke_a_limit_and_keeps_the_legend_off_the_pa
     texts = [t.get_text() for ax in fig.axes for t in ax.texts]
     assert any(t.startswith("wild: peak 10 > limit") for t in texts), texts
     assert fig.legends and not any(ax.get_legend() for ax in fig.axes)
+
+
+def test_exported_law_control_names_a_bad_argument(tmp_path):
+    """Item 18: law.control('zero', …) raised a TypeError from deep inside."""
+    from ftsmc.export import ExportedLaw, export
+
+    export("computed_torque", tmp_path / "law")
+    law = ExportedLaw(tmp_path / "law")
+    z = np.zeros(law.nv)
+    with pytest.raises(TypeError, match=r"t must be a time \[s\] \(a number\); got str 'zero'"):
+        law.control("zero", z, z, z, z, z)
+    with pytest.raises(TypeError, match=r"dq must be 2 real numbers; got str 'fast'"):
+        law.control(0.0, z, "fast", z, z, z)

@@ -232,9 +232,14 @@ class ExportedLaw:
         """The library's ``ftsmc_law_step``: ``(τ to apply, status, what the safety layer did)``; its states
         live in the library (:meth:`state`, :meth:`reset`)."""
         n = self.nv
+        if isinstance(t, bool) or not isinstance(t, (int, float, np.floating, np.integer)):
+            raise _v.ParameterTypeError("t", "a time [s] (a number)", t)
         arrs = []
         for nm, a in zip(("q", "dq", "qd", "dqd", "ddqd"), (q, dq, qd, dqd, ddqd)):
-            arr = np.ascontiguousarray(a, dtype=float)
+            try:
+                arr = np.ascontiguousarray(a, dtype=float)
+            except (TypeError, ValueError):
+                raise _v.ParameterTypeError(nm, f"{n} real numbers", a) from None
             if arr.shape != (n,):  # values as given: a non-finite one is the library's to answer (status 4)
                 raise ShapeError(nm, n, arr.shape, "values")
             arrs.append(arr)
