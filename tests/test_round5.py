@@ -585,3 +585,20 @@ def test_exported_law_control_names_a_bad_argument(tmp_path):
         law.control("zero", z, z, z, z, z)
     with pytest.raises(TypeError, match=r"dq must be 2 real numbers; got str 'fast'"):
         law.control(0.0, z, "fast", z, z, z)
+
+
+def test_a_journal_of_the_same_names_over_another_range_is_refused_in_one_line(tmp_path, capsys):
+    """Item 19: deleting tune.json beside a journal of another space gave Optuna's "Cannot set different log
+    configuration" traceback."""
+    from ftsmc.cli import main
+
+    base = ["tune", "--arm", "two_link", "--controller", "computed_torque", "--budget", "2", "--T", "0.2", "--dt",
+            "2e-3", "--validate-dt", "1e-3", "--cases", "nominal", "--heldout", "none", "--workers", "1", "--out",
+            str(tmp_path / "t"), "--no-progress"]  # fmt: skip
+    assert main(base) == 0
+    (tmp_path / "t" / "tune.json").unlink()
+    capsys.readouterr()
+    assert main([*base, "--space", "kp=1:5"]) == 2
+    err = capsys.readouterr().err
+    assert "holds a study that searched kp in [1, 10000] (log), not this tune's [1, 5] (linear)" in err
+    assert "Traceback" not in err

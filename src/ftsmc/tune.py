@@ -955,6 +955,23 @@ def _repair_journal(path: Path, dims: Sequence[Dimension]) -> None:
                 f"{path}: holds a study of another search space (parameter {param!r}, not of this tune's "
                 f"{', '.join(sorted(names))}); tune into another --out"
             )
+        if isinstance(param, str) and isinstance(rec.get("distribution"), str):
+            try:  # the same name searched over another range or scale: Optuna's own error is a traceback
+                attrs = json.loads(rec["distribution"]).get("attributes", {})
+                theirs = (float(attrs["low"]), float(attrs["high"]), bool(attrs.get("log", False)))
+            except (ValueError, TypeError, KeyError, AttributeError):
+                theirs = None
+            d = next(x for x in dims if x.name == param)
+            if theirs is not None and (
+                not math.isclose(theirs[0], d.lo, rel_tol=1e-12) or not math.isclose(theirs[1], d.hi, rel_tol=1e-12)
+                or theirs[2] != d.log
+            ):  # fmt: skip
+                scale = lambda log: "log" if log else "linear"  # noqa: E731
+                raise FtsmcError(
+                    f"{path}: holds a study that searched {param} in [{theirs[0]:g}, {theirs[1]:g}] "
+                    f"({scale(theirs[2])}), not this tune's [{d.lo:g}, {d.hi:g}] ({scale(d.log)}); tune into "
+                    "another --out, or give the space it was tuned with"
+                )
     if cut:
         with open(path, "r+b") as fh:
             fh.truncate(len(data) - len(lines[-1]))
