@@ -185,7 +185,15 @@ class Chromium:
         msg: dict[str, Any] = {"id": self._id, "method": method, "params": params}
         if self.session is not None and not method.startswith("Target."):
             msg["sessionId"] = self.session
-        self._w.write(json.dumps(msg).encode() + b"\0")
+        try:
+            self._w.write(json.dumps(msg).encode() + b"\0")
+        except BrokenPipeError:  # Chromium died: its pipe's, not ftsmc's stdout (which main takes as "| head")
+            code = self.proc.poll() if self.proc is not None else None
+            raise BrowserError(
+                "Chromium exited while rendering (its DevTools pipe closed"
+                + (f", exit code {code}" if code is not None else "")
+                + ")"
+            ) from None
         deadline = time.monotonic() + self.timeout
         while True:
             reply = self._read_message(deadline)
