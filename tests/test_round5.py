@@ -602,3 +602,22 @@ def test_a_journal_of_the_same_names_over_another_range_is_refused_in_one_line(t
     err = capsys.readouterr().err
     assert "holds a study that searched kp in [1, 10000] (log), not this tune's [1, 5] (linear)" in err
     assert "Traceback" not in err
+
+
+def test_a_chromium_that_dies_is_named_and_a_still_tried_once_more(tmp_path, monkeypatch, capsys):
+    """Item 19: ftsmc replay --still exited 141 with no message when Chromium died (its pipe's BrokenPipeError was
+    taken for a closed stdout)."""
+    from ftsmc.cli import main
+
+    dying = tmp_path / "chromium"
+    count = tmp_path / "starts"
+    dying.write_text(f"#!/bin/sh\necho started >> {count}\nexit 3\n")
+    dying.chmod(0o755)
+    monkeypatch.setenv("FTSMC_CHROMIUM", str(dying))
+    ur5 = ftsmc.load_robot("ur5")
+    run = ftsmc.simulate(ur5, ftsmc.ANFNFSMC(ur5), ftsmc.Constant((0.1,) * 6), [0.0] * 6, T=0.05,
+                         dt=1e-3).save(tmp_path / "run.npz")  # fmt: skip
+    code = main(["replay", str(run), "--still", str(tmp_path / "s.png"), "--at", "0.01"])
+    err = capsys.readouterr().err
+    assert code == 2 and "Chromium exited while rendering" in err and "tried again" in err, (code, err)
+    assert count.read_text().count("started") == 2 and not (tmp_path / "s.png").exists()
