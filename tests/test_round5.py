@@ -621,3 +621,28 @@ def test_a_chromium_that_dies_is_named_and_a_still_tried_once_more(tmp_path, mon
     err = capsys.readouterr().err
     assert code == 2 and "Chromium exited while rendering" in err and "tried again" in err, (code, err)
     assert count.read_text().count("started") == 2 and not (tmp_path / "s.png").exists()
+
+
+def test_the_c_apis_destroy_called_twice_frees_nothing_twice(tmp_path):
+    """Item 13: ftsmc_law_destroy called twice aborted with a double free. Run in a child process: an abort there
+    is the failure, not this test process's."""
+    import subprocess
+    import sys
+
+    from ftsmc.export import export
+
+    export("computed_torque", tmp_path / "law")
+    code = (
+        "import ctypes\n"
+        "from ftsmc.export import ExportedLaw\n"
+        f"law = ExportedLaw({str(tmp_path / 'law')!r})\n"
+        "h = ctypes.c_void_p()\n"
+        f"assert law._lib.ftsmc_law_create({str(tmp_path / 'law' / 'model.txt')!r}.encode(), ctypes.byref(h)) == 0\n"
+        "law._lib.ftsmc_law_destroy(h)\n"
+        "law._lib.ftsmc_law_destroy(h)\n"
+        "law._lib.ftsmc_law_destroy(ctypes.c_void_p(12345))\n"
+        "law._lib.ftsmc_law_destroy(None)\n"
+        "print('ok')\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr

@@ -16,12 +16,23 @@
 #include <cstring>
 #include <fstream>
 #include <limits>
+#include <mutex>
 #include <new>
 #include <sstream>
 #include <string>
+#include <unordered_set>
 #include <vector>
 
 namespace {
+
+// The handles ftsmc_law_create made and ftsmc_law_destroy has not freed yet: a destroy of anything else (a
+// handle destroyed already, a pointer never made here) frees nothing. Create and destroy only, never the
+// real-time calls, take the lock.
+std::mutex live_mutex;
+std::unordered_set<const void*>& live() {
+  static std::unordered_set<const void*> set;
+  return set;
+}
 
 const ftsmc_law_config& C = ftsmc_law_cfg;
 
@@ -125,7 +136,12 @@ int ftsmc_law_create(const char* model_path, ftsmc_law** out) {
     pinocchio::Model mdl;
     mdl.loadFromString(text);
     if (mdl.nv != C.nv || mdl.nq != C.nq) return FTSMC_LAW_E_MODEL;
-    *out = new ftsmc_law(mdl);
+    ftsmc_law* h = new ftsmc_law(mdl);
+    {
+      std::lock_guard<std::mutex> lock(live_mutex);
+      live().insert(h);
+    }
+    *out = h;
   } catch (const std::bad_alloc&) {
     return FTSMC_LAW_E_MEMORY;
   } catch (...) {
@@ -134,7 +150,14 @@ int ftsmc_law_create(const char* model_path, ftsmc_law** out) {
   return FTSMC_LAW_OK;
 }
 
-void ftsmc_law_destroy(ftsmc_law* h) { delete h; }
+void ftsmc_law_destroy(ftsmc_law* h) {
+  if (!h) return;
+  {
+    std::lock_guard<std::mutex> lock(live_mutex);
+    if (live().erase(h) == 0) return;  // destroyed already, or not a handle of this library: nothing to free
+  }
+  delete h;
+}
 
 int ftsmc_law_sizes(const ftsmc_law* h, int64_t* nv, int64_t* n_states, int64_t* n_params) {
   if (!h) return FTSMC_LAW_E_ARGUMENT;

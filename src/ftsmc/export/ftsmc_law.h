@@ -72,7 +72,9 @@ FTSMC_LAW_API const char* ftsmc_law_status_string(int status);
  * allocated here. *out is set to the handle, or to NULL on error. */
 FTSMC_LAW_API int ftsmc_law_create(const char* model_path, ftsmc_law** out);
 
-/* Free a handle (NULL is allowed). */
+/* Free a handle. NULL, a handle destroyed already and a pointer this library never made are each a no-op
+ * (a second destroy of one handle is the common misuse: it frees nothing twice); a handle must not be used
+ * once destroyed, nor destroyed while another thread calls it. */
 FTSMC_LAW_API void ftsmc_law_destroy(ftsmc_law* h);
 
 /* Sizes: nv joints, n_states controller states (adaptive gains, integrators), n_params parameters. */
