@@ -646,3 +646,29 @@ def test_the_c_apis_destroy_called_twice_frees_nothing_twice(tmp_path):
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
+
+
+def test_errors_on_a_read_only_folder_name_the_output_not_a_temporary_file(tmp_path):
+    """Item 18: errors named temporary files (`ro/.p.png.PID-….tmp`) instead of --out / --html. A read-only
+    file system in a mount namespace of the child only (root passes a folder's permissions)."""
+    import shutil
+    import subprocess
+    import sys
+
+    if shutil.which("unshare") is None:
+        pytest.skip("no unshare")
+    ur5 = ftsmc.load_robot("ur5")
+    run = ftsmc.simulate(ur5, ftsmc.ANFNFSMC(ur5), ftsmc.Constant((0.1,) * 6), [0.0] * 6, T=0.05,
+                         dt=1e-3).save(tmp_path / "run.npz")  # fmt: skip
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    cli = f"{sys.executable} -m ftsmc.cli"
+    script = (f"mount -t tmpfs -o ro none {ro} && {cli} plot {run} --out {ro}/p.png; "
+              f"{cli} replay {run} --html {ro}/g.html; true")  # fmt: skip
+    proc = subprocess.run(["unshare", "-m", "--propagation", "private", "sh", "-c", script], capture_output=True,
+                          text=True)  # fmt: skip
+    if "mount:" in proc.stderr or "unshare:" in proc.stderr:
+        pytest.skip(f"no mount namespace here: {proc.stderr.strip()[:200]}")
+    assert f"ftsmc: error: Read-only file system: {ro}/p.png" in proc.stderr
+    assert f"ftsmc: error: Read-only file system: {ro}/g.html" in proc.stderr
+    assert ".tmp" not in proc.stderr
