@@ -672,3 +672,22 @@ def test_errors_on_a_read_only_folder_name_the_output_not_a_temporary_file(tmp_p
     assert f"ftsmc: error: Read-only file system: {ro}/p.png" in proc.stderr
     assert f"ftsmc: error: Read-only file system: {ro}/g.html" in proc.stderr
     assert ".tmp" not in proc.stderr
+
+
+@pytest.mark.parametrize(
+    "flag, key, value", [("--sensing", "lipschitz", "150"), ("--encoder-counts", "encoder_counts", "4096")]
+)
+def test_each_overridable_sensing_field_the_flag_wins_and_says_so(tmp_path, capsys, flag, key, value):
+    """Item 12, a test per overridable field: a params file's [sensing] value under a flag of the same field."""
+    from ftsmc.cli import main
+
+    best = tmp_path / "best.toml"
+    best.write_text('controller = "anfnfsmc"\n[params]\nc1 = 1.0\n[sensing]\nvelocity = "fixed_time"\n'
+                    "lipschitz = 300.0\nencoder_counts = 16384\n")  # fmt: skip
+    given = [flag, f"{key}={value}"] if flag == "--sensing" else [flag, value]
+    out = tmp_path / "run"
+    assert main(["simulate", "--params-file", str(best), "--velocity", "fixed_time", *given, "--control-period",
+                 "1e-3", "--T", "0.05", "--out", str(out), "--no-progress"]) == 0  # fmt: skip
+    err = capsys.readouterr().err
+    assert f"overrides the tuned {key}" in err
+    assert float(ftsmc.Scenario.load(out / "scenario.toml").sensing[key]) == float(value)
