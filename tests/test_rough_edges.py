@@ -297,10 +297,10 @@ def test_ftsmc_plot_draws_runs_against_their_limits(tmp_path):
     assert len(axes) == 4 * robot.nv
     texts = [t.get_text() for a in axes for t in a.texts]
     fast = [w for w in runs["stiff"].warnings if w["kind"] == "velocity_limit"]
-    assert fast and any(t.startswith("peak ") and "> limit" in t for t in texts)  # the broken limit marked
+    assert fast and any(t.startswith("stiff: peak ") and "> limit" in t for t in texts)  # marked, with its run
     dotted = [ln for ln in axes[3 * robot.nv - robot.nv].get_lines() if ln.get_linestyle() == ":"]
     assert len(dotted) == 2  # the torque panel's ±limit
-    assert axes[0].get_legend().get_texts()[0].get_text() == r"soft \$gains\$"  # shown as written
+    assert fig.legends[0].get_texts()[0].get_text() == r"soft \$gains\$"  # shown as written, above the panels
     import matplotlib.pyplot as plt
 
     plt.close(fig)

@@ -146,8 +146,12 @@ def run_warnings(result, error_tol: float = DEFAULT_ERROR_TOL) -> list[dict[str,
     """The warnings of ``result`` (see the module docstring); an empty list for a clean run. Its ``meta`` is
     checked first, as :meth:`ftsmc.Result.load` checks a file's: an entry of the wrong kind (a string where a
     limit belongs) is a :class:`~ftsmc.errors.ResultFileError` naming it, not a failure deep in a check."""
-    meta = result.meta if isinstance(result.meta, dict) else {}
-    _check_meta(Path("the run"), meta, result.q.shape[1])
+    meta = dict(result.meta) if isinstance(result.meta, dict) else {}
+    nv = result.q.shape[1]
+    lim = meta.get("torque_limit")
+    if isinstance(lim, (int, float)) and not isinstance(lim, bool):  # one limit for every joint, as judged below
+        meta["torque_limit"] = [float(lim)] * nv
+    _check_meta(Path("the run"), meta, nv)
     return batch_warnings([result], error_tol)[0]
 
 
