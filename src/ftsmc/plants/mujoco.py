@@ -207,49 +207,15 @@ def _drop_missing_visual_meshes(spec: Any, path: Path, notes: list[str]) -> None
     )
 
 
-def read_mjcf(path: Path, robot: Any) -> MjcfPlant:
-    """The user's MJCF as ``robot``'s plant (see the module docstring), every element it cannot hold refused by
-    name: joints paired with the robot's by name (or, where none pairs by name, by order, and said:
-    :func:`ftsmc.robots.mjcf.pair_joints`), a joint of another kind, an actuator on a tendon, site or body of the
-    arm, an asymmetric force range, an equality or tendon that couples the arm's joints, a non-physical body
-    (mass or inertia negative, not finite, or an arm's moving body of no mass) or joint (armature, damping,
-    frictionloss negative or not finite)."""
+def _name(m: Any, obj: Any, i: int) -> str:
+    """An MJCF element's name, or ``#i`` where it has none."""
+    return mujoco_module().mj_id2name(m, obj, i) or f"#{i}"
+
+
+def _check_physical(m0: Any, arm: set[int], mj_names: list[str], path: Path) -> None:
+    """The arm's joints' own numbers (armature, damping, frictionloss: finite and >= 0), every body's mass and
+    principal inertias (finite and >= 0), and some mass below each joint of the arm."""
     mujoco = mujoco_module()
-    notes: list[str] = []
-
-    def parsed() -> Any:
-        try:
-            spec = mujoco.MjSpec.from_file(str(path))
-        except Exception as exc:  # MuJoCo's own parse error, one line
-            raise RobotLoadError(f"MuJoCo cannot read {path}: {str(exc).strip().splitlines()[0]}") from None
-        _drop_missing_visual_meshes(spec, path, notes)
-        return spec
-
-    try:
-        m0 = parsed().compile()
-    except RobotLoadError:
-        raise
-    except Exception as exc:  # MuJoCo's own compile error, one line
-        raise RobotLoadError(f"MuJoCo cannot compile {path}: {str(exc).strip().splitlines()[0]}") from None
-    seen = len(notes)
-    spec = parsed()  # compile() fills defaults in; start again from the file
-    del notes[seen:]
-    name = lambda obj, i: mujoco.mj_id2name(m0, obj, i) or f"#{i}"  # noqa: E731
-    mj_names = [name(mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m0.njnt)]
-    for j in range(m0.njnt):
-        if _kind(mujoco, m0.jnt_type[j]) == "ball or free":
-            raise RobotLoadError(
-                f"{path}: joint {mj_names[j]!r} is a ball or free joint; ftsmc's arms have hinge and slide joints "
-                "only (a fixed base)"
-            )
-    pairs, how = pair_joints(
-        robot.joint_names, joint_kinds(robot.model), mj_names, [_kind(mujoco, t) for t in m0.jnt_type], path,
-        by_order=True,
-    )  # fmt: skip
-    arm = {pairs[n] for n in robot.joint_names}
-    matched = [mj_names[pairs[n]] for n in robot.joint_names]
-    locked = [n for k, n in enumerate(mj_names) if k not in arm]
-    # what is physical: the arm's joints' own numbers, every body's mass and inertia
     for k in arm:
         dof = int(m0.jnt_dofadr[k])
         for field, arr in (
@@ -264,38 +230,46 @@ def read_mjcf(path: Path, robot: Any) -> MjcfPlant:
         mass, inertia = float(m0.body_mass[b]), np.asarray(m0.body_inertia[b], dtype=float)
         if not (math.isfinite(mass) and mass >= 0 and np.all(np.isfinite(inertia)) and np.all(inertia >= 0)):
             raise RobotLoadError(
-                f"{path}: body {name(mujoco.mjtObj.mjOBJ_BODY, b)!r} has mass {mass:g} and inertia {inertia.tolist()}; "
+                f"{path}: body {_name(m0, mujoco.mjtObj.mjOBJ_BODY, b)!r} has mass {mass:g} and inertia "
+                f"{inertia.tolist()}; "
                 "a body's mass and principal inertias must be finite and >= 0"
             )
     for k in arm:
         b = int(m0.jnt_bodyid[k])
         if not float(m0.body_subtreemass[b]) > 0:
             raise RobotLoadError(
-                f"{path}: joint {mj_names[k]!r} moves body {name(mujoco.mjtObj.mjOBJ_BODY, b)!r}, which carries no "
-                "mass (it and every body below it weigh 0 kg): not a physical arm"
+                f"{path}: joint {mj_names[k]!r} moves body {_name(m0, mujoco.mjtObj.mjOBJ_BODY, b)!r}, which carries "
+                "no mass (it and every body below it weigh 0 kg): not a physical arm"
             )
 
-    def tendon_joints(t: int) -> set[int]:
-        adr, num = int(m0.tendon_adr[t]), int(m0.tendon_num[t])
-        return {
-            int(m0.wrap_objid[i])
-            for i in range(adr, adr + num)
-            if int(m0.wrap_type[i]) == int(mujoco.mjtWrap.mjWRAP_JOINT)
-        }
 
-    # actuators: the torque each applies at its joint; those of locked joints (a gripper's) left out
+def _tendon_joints(m0: Any, t: int) -> set[int]:
+    """The joints tendon ``t`` wraps."""
+    mujoco = mujoco_module()
+    adr, num = int(m0.tendon_adr[t]), int(m0.tendon_num[t])
+    return {
+        int(m0.wrap_objid[i]) for i in range(adr, adr + num) if int(m0.wrap_type[i]) == int(mujoco.mjtWrap.mjWRAP_JOINT)
+    }
+
+
+def _actuator_limits(
+    m0: Any, arm: set[int], mj_names: list[str], matched: list[str], path: Path, notes: list[str]
+) -> dict[str, float | None]:
+    """Per matched joint, the largest torque its actuator applies at the joint [N·m] (gear × force range, or gear ×
+    gain × control range for a motor), or ``None``; a locked joint's actuators left out (said in ``notes``)."""
+    mujoco = mujoco_module()
     limits: dict[str, float | None] = {n: None for n in matched}
     driven: dict[str, str] = {}
     for a in range(m0.nu):
-        aname = name(mujoco.mjtObj.mjOBJ_ACTUATOR, a)
+        aname = _name(m0, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
         trn, tid = int(m0.actuator_trntype[a]), int(m0.actuator_trnid[a, 0])
         if trn in (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT)):
             if tid not in arm:
                 notes.append(f"actuator {aname!r} of locked joint {mj_names[tid]!r} left out")
                 continue
-        elif trn == int(mujoco.mjtTrn.mjTRN_TENDON) and not (tendon_joints(tid) & arm):
+        elif trn == int(mujoco.mjtTrn.mjTRN_TENDON) and not (_tendon_joints(m0, tid) & arm):
             notes.append(
-                f"actuator {aname!r} on tendon {name(mujoco.mjtObj.mjOBJ_TENDON, tid)!r} of locked joints left out"
+                f"actuator {aname!r} on tendon {_name(m0, mujoco.mjtObj.mjOBJ_TENDON, tid)!r} of locked joints left out"
             )
             continue
         else:
@@ -331,14 +305,20 @@ def read_mjcf(path: Path, robot: Any) -> MjcfPlant:
             lo, hi = (float(x) * float(m0.actuator_gainprm[a, 0]) for x in m0.actuator_ctrlrange[a])
             bounds.append(min(abs(lo), abs(hi)) * abs(gear))
         limits[joint] = min(bounds) if bounds else None
+    return limits
+
+
+def _check_constraints(m0: Any, arm: set[int], path: Path, notes: list[str]) -> None:
+    """Equalities and tendons: refused where they act on the arm's joints, else left out (said in ``notes``)."""
+    mujoco = mujoco_module()
     for e in range(m0.neq):
-        ename = name(mujoco.mjtObj.mjOBJ_EQUALITY, e)
+        ename = _name(m0, mujoco.mjtObj.mjOBJ_EQUALITY, e)
         etype = int(m0.eq_type[e])
         o1, o2 = int(m0.eq_obj1id[e]), int(m0.eq_obj2id[e])
         if etype == int(mujoco.mjtEq.mjEQ_JOINT):
             involved = {o1} | ({o2} if o2 >= 0 else set())
         elif etype == int(mujoco.mjtEq.mjEQ_TENDON):
-            involved = tendon_joints(o1) | (tendon_joints(o2) if o2 >= 0 else set())
+            involved = _tendon_joints(m0, o1) | (_tendon_joints(m0, o2) if o2 >= 0 else set())
         else:
             involved = arm  # a connect, weld, distance or flex constraint closes a chain: not an arm's
         if involved & arm:
@@ -348,12 +328,49 @@ def read_mjcf(path: Path, robot: Any) -> MjcfPlant:
             )
         notes.append(f"<equality> {ename!r} of locked joints left out")
     for t in range(m0.ntendon):
-        if tendon_joints(t) & arm or int(m0.tendon_num[t]) and not tendon_joints(t):
+        if _tendon_joints(m0, t) & arm or int(m0.tendon_num[t]) and not _tendon_joints(m0, t):
             raise RobotLoadError(
-                f"{path}: <tendon> {name(mujoco.mjtObj.mjOBJ_TENDON, t)!r} acts on the arm's joints; ftsmc's plants "
-                "have none: remove it"
+                f"{path}: <tendon> {_name(m0, mujoco.mjtObj.mjOBJ_TENDON, t)!r} acts on the arm's joints; ftsmc's "
+                "plants have none: remove it"
             )
-        notes.append(f"<tendon> {name(mujoco.mjtObj.mjOBJ_TENDON, t)!r} of locked joints left out")
+        notes.append(f"<tendon> {_name(m0, mujoco.mjtObj.mjOBJ_TENDON, t)!r} of locked joints left out")
+
+
+def read_mjcf(path: Path, robot: Any) -> MjcfPlant:
+    """The user's MJCF as ``robot``'s plant (see the module docstring), every element it cannot hold refused by
+    name: joints paired with the robot's by name (or, where none pairs by name, by order, and said:
+    :func:`ftsmc.robots.mjcf.pair_joints`), a joint of another kind, an actuator on a tendon, site or body of the
+    arm, an asymmetric force range, an equality or tendon that couples the arm's joints, a non-physical body
+    (mass or inertia negative, not finite, or an arm's moving body of no mass) or joint (armature, damping,
+    frictionloss negative or not finite)."""
+    mujoco = mujoco_module()
+    notes: list[str] = []
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+    except Exception as exc:  # MuJoCo's own parse error, one line
+        raise RobotLoadError(f"MuJoCo cannot read {path}: {str(exc).strip().splitlines()[0]}") from None
+    _drop_missing_visual_meshes(spec, path, notes)
+    try:
+        m0 = spec.copy().compile()  # compiling fills a spec's defaults in: a copy is compiled, the spec kept
+    except Exception as exc:  # MuJoCo's own compile error, one line
+        raise RobotLoadError(f"MuJoCo cannot compile {path}: {str(exc).strip().splitlines()[0]}") from None
+    mj_names = [_name(m0, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m0.njnt)]
+    for j in range(m0.njnt):
+        if _kind(mujoco, m0.jnt_type[j]) == "ball or free":
+            raise RobotLoadError(
+                f"{path}: joint {mj_names[j]!r} is a ball or free joint; ftsmc's arms have hinge and slide joints "
+                "only (a fixed base)"
+            )
+    pairs, how = pair_joints(
+        robot.joint_names, joint_kinds(robot.model), mj_names, [_kind(mujoco, t) for t in m0.jnt_type], path,
+        by_order=True,
+    )  # fmt: skip
+    arm = {pairs[n] for n in robot.joint_names}
+    matched = [mj_names[pairs[n]] for n in robot.joint_names]
+    locked = [n for k, n in enumerate(mj_names) if k not in arm]
+    _check_physical(m0, arm, mj_names, path)
+    limits = _actuator_limits(m0, arm, mj_names, matched, path, notes)
+    _check_constraints(m0, arm, path, notes)
     for act in list(spec.actuators):
         spec.delete(act)
     for eq in list(spec.equalities):
