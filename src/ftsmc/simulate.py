@@ -14,6 +14,7 @@ makes the results.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import inspect
 import math
 from pathlib import Path
@@ -376,7 +377,9 @@ def simulate_batch(
     def diverged(ctrl, t, y, r, big):
         return _diverged_error(plant, ctrl, t, dt, y, r, big, max_abs_state, mjcf_plant, Q0[0])
 
-    integrate = _integrate if options.engine == "pinocchio" else mujoco_plant.integrate
+    integrate: Callable[..., Any] = _integrate if options.engine == "pinocchio" else mujoco_plant.integrate
+    if mjcf_plant is not None:  # the user's MJCF as read above, not again
+        integrate = functools.partial(integrate, mjcf=mjcf_plant)
     L_t, L_y, L_r, L_s, L_tau, L_v, dead = integrate(
         plant,
         controllers,

@@ -161,7 +161,7 @@ def mass_diagonal(mjcf: MjcfPlant, q: np.ndarray) -> np.ndarray:
     """The MJCF plant's joint inertias at ``q`` [rad] (the diagonal of MuJoCo's mass matrix, armature included),
     one per robot joint."""
     mujoco = mujoco_module()
-    m = mjcf.spec.compile()
+    m = mjcf.spec.copy().compile()
     d = mujoco.MjData(m)
     jid = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in mjcf.matched]
     for k, j in enumerate(jid):
@@ -402,7 +402,7 @@ class Plant:
     """One compiled MuJoCo model for a job: the joints' addresses, the law's state actuators (the loop makes
     an ``mjData`` per thread)."""
 
-    def __init__(self, plant: Any, options: Any, friction: Any, n_states: int) -> None:
+    def __init__(self, plant: Any, options: Any, friction: Any, n_states: int, mjcf: MjcfPlant | None = None) -> None:
         mujoco = mujoco_module()
         self.mujoco = mujoco
         opts = dict(options.mujoco or {})
@@ -424,7 +424,7 @@ class Plant:
                     f"MJCF file is the plant; edit it instead ({path.name})",
                     error,
                 )
-            mjcf = read_mjcf(path, plant)
+            mjcf = read_mjcf(path, plant) if mjcf is None else mjcf  # read once where the run read it already
             if opts.get("contacts", False) and any("missing mesh" in n for n in mjcf.notes):
                 raise RobotLoadError(
                     f"{path}: its mesh files are missing ({next(n for n in mjcf.notes if 'missing mesh' in n)}); a run "
@@ -560,15 +560,17 @@ def integrate(
     progress,
     threads,
     on_diverged,
+    mjcf: MjcfPlant | None = None,
 ):
     """The closed loop with MuJoCo as the plant: ftsmc's compiled loop (:func:`ftsmc._compiled.integrate`,
     everything but the plant's step: the law, sensing, motors, logs, divergence) with ``mj_step`` in place
-    of its RK4 over Pinocchio's ABA; what it returns."""
+    of its RK4 over Pinocchio's ABA; what it returns. ``mjcf``: the user's MJCF as :func:`read_mjcf` read it for
+    this run (its spec becomes the run's model), else read here."""
     mujoco = mujoco_module()
     _check_build()
     B, nv = Q0.shape
     nc = XC0.shape[1]
-    P = Plant(plant, options, friction, nc)
+    P = Plant(plant, options, friction, nc, mjcf)
     if P.source["kind"] == "mjcf":
         for c in controllers:
             if getattr(c, "nominal", None) is not None and c.nominal.nv != nv:
