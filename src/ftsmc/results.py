@@ -206,7 +206,7 @@ def _check_loaded(path: Path, arrays: dict[str, np.ndarray], meta: Any, warnings
             raise ResultFileError(f"{path}: array {k} holds non-finite values")
     if not isinstance(meta, dict):
         raise ResultFileError(f"{path}: meta_json is a {type(meta).__name__}, not a table")
-    _check_meta(path, meta, nv)
+    check_meta(path, meta, nv)
     if not isinstance(warnings, list) or not all(isinstance(w, dict) for w in warnings):
         raise ResultFileError(f"{path}: warnings_json is not a list of tables")
 
@@ -220,7 +220,7 @@ def _numbers(x: Any, n: int, none_ok: bool) -> bool:
     return isinstance(x, list) and len(x) == n and all(_number(v) or (none_ok and v is None) for v in x)
 
 
-def _check_meta(path: Path, meta: dict[str, Any], nv: int) -> None:
+def check_meta(path: Path, meta: dict[str, Any], nv: int) -> None:
     """The entries of ``meta`` that a run's judgement reads as numbers or names (``ftsmc.verdict``), checked
     when present: a loaded run with a string where a number belongs is a malformed file, named as such, not
     a crash in the judgement."""
@@ -265,4 +265,4 @@ def _json_default(o: Any) -> Any:
     return repr(o)
 
 
-__all__ = ["ARRAYS", "FORMAT_VERSION", "OPTIONAL_ARRAYS", "Result"]
+__all__ = ["ARRAYS", "FORMAT_VERSION", "OPTIONAL_ARRAYS", "Result", "check_meta"]

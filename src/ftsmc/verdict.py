@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from .metrics import CHATTER_CUTOFF_HZ, chattering, late_start
-from .results import _check_meta
+from .results import check_meta
 
 #: the tolerance of ``not_settled`` in a result's own warnings [rad] (the metrics' default ``error_tol``)
 DEFAULT_ERROR_TOL = 1e-2
@@ -151,7 +151,7 @@ def run_warnings(result, error_tol: float = DEFAULT_ERROR_TOL) -> list[dict[str,
     lim = meta.get("torque_limit")
     if isinstance(lim, (int, float)) and not isinstance(lim, bool):  # one limit for every joint, as judged below
         meta["torque_limit"] = [float(lim)] * nv
-    _check_meta(Path("the run"), meta, nv)
+    check_meta(Path("the run"), meta, nv)
     return batch_warnings([result], error_tol)[0]
 
 

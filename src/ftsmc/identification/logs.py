@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from .._io import atomic_path
 from ..errors import FtsmcError, ResultFileError
 from ..results import Result
 
@@ -90,8 +91,6 @@ class Log:
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write it as an ``.npz`` :func:`read_log` reads (atomically: the old file or the whole new one)."""
-        from .._io import atomic_path
-
         path = Path(path)
         arrays: dict[str, Any] = {"t": self.t, "q": self.q, "tau": self.tau, "joint_names": np.array(self.joint_names)}
         if self.v is not None:

@@ -49,6 +49,52 @@ def _per_joint(name: str, value: Any, n: int, unit: str) -> np.ndarray | None:
     return arr
 
 
+def motion_limits(
+    robot: Robot, velocity_fraction: float, max_velocity: Any, max_acceleration: Any, max_jerk: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The velocity, acceleration and jerk limits [rad/s, rad/s², rad/s³] per joint a plan keeps on ``robot``:
+    those given, else derived (see the module's docstring)."""
+    n = robot.nv
+    lim = robot.limits()
+    if max_velocity is not None:
+        vmax = np.array(max_velocity, dtype=float)
+    else:
+        missing = [robot.joint_names[j] for j, v in enumerate(lim["velocity"]) if v is None]
+        if missing:
+            raise ParameterError(
+                "max_velocity", f"be given: joint {missing[0]!r} has no velocity limit in the URDF to take a "
+                "fraction of", None,
+            )  # fmt: skip
+        vmax = velocity_fraction * np.array(lim["velocity"], dtype=float)
+    if max_acceleration is not None:
+        amax = np.array(max_acceleration, dtype=float)
+    else:
+        home = robot.home()
+        Mjj = np.diag(robot.mass_matrix(home)) + 0.0
+        G = np.abs(robot.gravity(home))
+        amax = np.full(n, DEFAULT_ACCELERATION)
+        for j, eff in enumerate(lim["effort"]):
+            if eff is not None:
+                spare = max(eff - G[j], 0.1 * eff)
+                amax[j] = min(0.3 * spare / max(Mjj[j], 1e-9), MAX_DERIVED_ACCELERATION)
+    jmax = np.array(max_jerk, dtype=float) if max_jerk is not None else JERK_PER_ACCELERATION * amax
+    return vmax, amax, jmax
+
+
+def checked_limits(
+    n: int, velocity_fraction: Any, max_velocity: Any, max_acceleration: Any, max_jerk: Any
+) -> tuple[float, Any, Any, Any]:
+    """The limit arguments of a plan of ``n`` joints, checked: a fraction in (0, 1], limits in (0, 1e6] (one, or
+    one per joint, as tuples) or ``None``."""
+    vf = _v.open_interval("velocity_fraction", velocity_fraction, 0.0, 1.0 + 1e-12)
+    out = []
+    for key, value, unit in (("max_velocity", max_velocity, "rad/s"), ("max_acceleration", max_acceleration, "rad/s²"),
+                             ("max_jerk", max_jerk, "rad/s³")):  # fmt: skip
+        got = _per_joint(key, value, n, unit)
+        out.append(None if got is None else tuple(float(x) for x in got))
+    return vf, out[0], out[1], out[2]
+
+
 @dataclass(frozen=True)
 class Waypoints:
     """Joint waypoints [rad] to pass through, in order, planned from the run's start within limits.
@@ -81,13 +127,10 @@ class Waypoints:
         if not np.all(np.isfinite(arr)) or np.any(np.abs(arr) > 1e6):
             raise ParameterError("points", "hold finite joint positions with |q| <= 1e6 [rad]", self.points)
         object.__setattr__(self, "points", tuple(tuple(float(x) for x in row) for row in arr))
-        object.__setattr__(
-            self, "velocity_fraction", _v.open_interval("velocity_fraction", self.velocity_fraction, 0.0, 1.0 + 1e-12)
-        )
-        n = arr.shape[1]
-        for key, unit in (("max_velocity", "rad/s"), ("max_acceleration", "rad/s²"), ("max_jerk", "rad/s³")):
-            got = _per_joint(key, getattr(self, key), n, unit)
-            object.__setattr__(self, key, None if got is None else tuple(float(x) for x in got))
+        checked = checked_limits(arr.shape[1], self.velocity_fraction, self.max_velocity, self.max_acceleration,
+                                 self.max_jerk)  # fmt: skip
+        for key, value in zip(("velocity_fraction", "max_velocity", "max_acceleration", "max_jerk"), checked):
+            object.__setattr__(self, key, value)
 
     @property
     def nv(self) -> int:
@@ -103,31 +146,7 @@ class Waypoints:
 
     def limits(self, robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The velocity, acceleration and jerk limits the plan keeps on ``robot`` (see the module's docstring)."""
-        n = robot.nv
-        lim = robot.limits()
-        if self.max_velocity is not None:
-            vmax = np.array(self.max_velocity, dtype=float)
-        else:
-            missing = [robot.joint_names[j] for j, v in enumerate(lim["velocity"]) if v is None]
-            if missing:
-                raise ParameterError(
-                    "max_velocity", f"be given: joint {missing[0]!r} has no velocity limit in the URDF to take a "
-                    "fraction of", None,
-                )  # fmt: skip
-            vmax = self.velocity_fraction * np.array(lim["velocity"], dtype=float)
-        if self.max_acceleration is not None:
-            amax = np.array(self.max_acceleration, dtype=float)
-        else:
-            home = robot.home()
-            Mjj = np.diag(robot.mass_matrix(home)) + 0.0
-            G = np.abs(robot.gravity(home))
-            amax = np.full(n, DEFAULT_ACCELERATION)
-            for j, eff in enumerate(lim["effort"]):
-                if eff is not None:
-                    spare = max(eff - G[j], 0.1 * eff)
-                    amax[j] = min(0.3 * spare / max(Mjj[j], 1e-9), MAX_DERIVED_ACCELERATION)
-        jmax = np.array(self.max_jerk, dtype=float) if self.max_jerk is not None else JERK_PER_ACCELERATION * amax
-        return vmax, amax, jmax
+        return motion_limits(robot, self.velocity_fraction, self.max_velocity, self.max_acceleration, self.max_jerk)
 
     def plan(self, robot: Robot, q0: Any, dq0: Any = None, t0: float = 0.0) -> "PlannedWaypoints":
         """The trajectory from ``(q0, dq0)`` [rad, rad/s] at ``t0`` [s] through every point, within the limits on
@@ -287,10 +306,10 @@ class Reaching:
                 "reference", "be a closed-form reference to reach (a table with its kind)", self.reference
             )
         object.__setattr__(self, "reference", inner)
-        limits = Waypoints(((0.0,) * inner.nv,), self.velocity_fraction, self.max_velocity, self.max_acceleration,
-                           self.max_jerk)  # fmt: skip
-        for key in ("velocity_fraction", "max_velocity", "max_acceleration", "max_jerk"):
-            object.__setattr__(self, key, getattr(limits, key))
+        checked = checked_limits(inner.nv, self.velocity_fraction, self.max_velocity, self.max_acceleration,
+                                 self.max_jerk)  # fmt: skip
+        for key, value in zip(("velocity_fraction", "max_velocity", "max_acceleration", "max_jerk"), checked):
+            object.__setattr__(self, key, value)
 
     @property
     def nv(self) -> int:
@@ -310,8 +329,8 @@ class Reaching:
         n = robot.nv
         q0 = robot.check_q(q0, "q0")
         dq0 = np.zeros(n) if dq0 is None else robot.check_q(dq0, "dq0")
-        spec = Waypoints(((0.0,) * n,), self.velocity_fraction, self.max_velocity, self.max_acceleration, self.max_jerk)
-        vmax, amax, jmax = spec.limits(robot)
+        vmax, amax, jmax = motion_limits(robot, self.velocity_fraction, self.max_velocity, self.max_acceleration,
+                                         self.max_jerk)  # fmt: skip
         qd, dqd, ddqd = (np.asarray(x, dtype=float) for x in self.reference(float(t0)))
         inp = InputParameter(n)
         inp.current_position, inp.current_velocity, inp.current_acceleration = list(q0), list(dq0), [0.0] * n
