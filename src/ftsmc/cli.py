@@ -979,17 +979,7 @@ def _cmd_simulate(args) -> int:
     res = scn.run(progress=_progress(args))
     out = Path(args.out)
     m = res.metrics()
-    log = None
-    if args.log_encoder_counts is not None:
-        from .identification import measured
-
-        log = measured(res, args.log_encoder_counts, args.log_torque_noise or 0.0, seed=scn.seed)
-    frame_error = None
-    if (res.meta.get("reference") or {}).get("kind") == "cartesian":  # the frame's path error, in metrics.json too
-        from .references import frame_errors
-
-        fe = frame_errors(res, scn.robots()[0], (res.meta.get("reference_plan") or {}).get("frame"))
-        frame_error = {k: v for k, v in fe.items() if k not in ("t", "position", "orientation")}
+    log, frame_error = _run_extras(args, res, scn)
     from ._io import atomic_write_text, json_ready, staged_folder
     from .viz.plots import plot_result, run_title
 
@@ -1015,19 +1005,7 @@ def _cmd_simulate(args) -> int:
         + (f", {out / 'log.npz'}" if log is not None else "")
     )
     print(_plant_line(res))
-    if frame_error:
-        print(
-            f"{frame_error['frame']}: path error max {frame_error['position_max']:.3g} m (RMS "
-            f"{frame_error['position_rms']:.3g}), orientation max {frame_error['orientation_max']:.3g} rad (RMS "
-            f"{frame_error['orientation_rms']:.3g})"
-        )
-    plan = res.meta.get("reference_plan") or {}
-    for note in plan.get("notes", []):
-        print(f"ftsmc: note: the reference: {note}", file=sys.stderr)
-    if plan.get("passing_times"):
-        print(
-            "the reference passes its waypoints at t = " + ", ".join(f"{x:.4g}" for x in plan["passing_times"]) + " s"
-        )
+    _say_plan(res, frame_error)
     print(_metrics_table(m, res.meta.get("joint_names")))
     from .verdict import format_warnings
 
@@ -1078,6 +1056,40 @@ def _waypoints_csv(path: str, robot: Any) -> list[list[float]]:
         except ValueError:
             raise FtsmcError(f"--waypoints: {path} row {i} holds {r!r}, not numbers [rad]") from None
     return out
+
+
+def _run_extras(args, res, scn) -> tuple[Any, dict[str, Any] | None]:
+    """What a run writes besides its own files: ``log.npz``'s log (``--log-encoder-counts``: the run as its sensors
+    would log it) and, for a Cartesian path, the frame's path error (maxima and RMS, for metrics.json)."""
+    log = None
+    if args.log_encoder_counts is not None:
+        from .identification import measured
+
+        log = measured(res, args.log_encoder_counts, args.log_torque_noise or 0.0, seed=scn.seed)
+    frame_error = None
+    if (res.meta.get("reference") or {}).get("kind") == "cartesian":
+        from .references import frame_errors
+
+        fe = frame_errors(res, scn.robots()[0], (res.meta.get("reference_plan") or {}).get("frame"))
+        frame_error = {k: v for k, v in fe.items() if k not in ("t", "position", "orientation")}
+    return log, frame_error
+
+
+def _say_plan(res, frame_error: dict[str, Any] | None) -> None:
+    """What a planned reference came to (its notes, when it passes its waypoints) and a frame's path error."""
+    if frame_error:
+        print(
+            f"{frame_error['frame']}: path error max {frame_error['position_max']:.3g} m (RMS "
+            f"{frame_error['position_rms']:.3g}), orientation max {frame_error['orientation_max']:.3g} rad (RMS "
+            f"{frame_error['orientation_rms']:.3g})"
+        )
+    plan = res.meta.get("reference_plan") or {}
+    for note in plan.get("notes", []):
+        print(f"ftsmc: note: the reference: {note}", file=sys.stderr)
+    if plan.get("passing_times"):
+        print(
+            "the reference passes its waypoints at t = " + ", ".join(f"{x:.4g}" for x in plan["passing_times"]) + " s"
+        )
 
 
 def _xyz(flag: str, text: str) -> list[float]:
