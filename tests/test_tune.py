@@ -51,6 +51,48 @@ def test_objective_is_the_mean_and_worst_log_of_the_late_errors_with_a_floor():
     )
 
 
+def test_cases_are_judged_in_order_up_to_the_first_breach_or_the_bound():
+    """Issue 46: the search judges a candidate's cases in the order of the starting gains' nearness to a limit,
+    stage by stage, and stops at the first that breaks a constraint (each case left adds 1: a candidate that gets
+    further ranks better), or after a stage where its objective can no longer beat the pruning bound; what comes
+    after the stop counts for nothing, run or not; a candidate judged on every case gets judge's verdict."""
+    ref = [row(1e-3, effort_ratio=0.2), row(1e-3, effort_ratio=0.9), row(1e-3, velocity_ratio=0.95),
+           row(0.5, effort_ratio=0.1)]  # fmt: skip
+    order = tn.case_order(ref)
+    assert order == [2, 1, 3, 0]  # velocity 0.95, effort 0.9, late RMS 0.5 of the flailing limit, effort 0.2
+    assert tn.stages(order) == [[2, 1], [3, 0]] and tn.stages(list(range(9))) == [[0, 1], [2, 3, 4, 5], [6, 7, 8]]
+    good = [row(1e-4), row(1e-5), row(1e-6), row(1e-4)]
+    v = tn.judge_in_order(good, order, ref, names=list("abcd"))
+    assert v == tn.judge(good, ref, names=list("abcd")) and v.feasible and v.cases_left == 0
+    sat = dict(effort_ratio=1.0, effort_until=0.5, warnings="torque_saturated:j1")
+    broken = [row(1e-4), row(1e-4, **sat), row(1e-6), row(9.0)]  # b breaks the effort limit, d flails
+    v = tn.judge_in_order(broken, order, ref, names=list("abcd"))
+    prefix = tn.judge([broken[2], broken[1]], [ref[2], ref[1]], names=["c", "b"])  # c passes, then b: d unseen
+    assert not v.feasible and v.cases_left == 2 and v.value == pytest.approx(prefix.value + 2)
+    assert v.violations == prefix.violations + ("stopped there: 2 cases after it not judged",)
+    not_run = [None, broken[1], broken[2], None]  # what a pruned search holds: the same verdict
+    assert tn.judge_in_order(not_run, order, ref, names=list("abcd")) == v
+    with pytest.raises(ParameterError, match="a row for every case its judging reaches"):
+        tn.judge_in_order([None, good[1], good[2], None], order, ref)  # no stop after the first stage
+    late = [row(1e-4), row(1e-4), row(1e-6), row(1e-4, **sat)]  # the breach in the last stage: further on
+    assert tn.judge_in_order(late, order, ref).value < v.value
+    # a bound: after the first stage (c, b) its objective there is ½((log c + log b) / 2 + max) = -2.25
+    poor = [None, row(1e-2), row(1e-3), None]
+    v = tn.judge_in_order(poor, order, ref, names=list("abcd"), bounds=[-2.3])
+    assert not v.feasible and v.value == v.objective == pytest.approx(-2.25) and v.cases_left == 2
+    assert v.violations[0].startswith(
+        "stopped after 2 cases: its objective on them, -2.2500, is not within the best 25"
+    )
+    with pytest.raises(ParameterError):  # within the bound: its last stage is needed
+        tn.judge_in_order(poor, order, ref, bounds=[-2.2])
+    earlier = [[-3.0 + 0.1 * k] for k in range(7)]  # seven trials reached the first stage's end: too few
+    assert tn.stage_bounds(earlier, 2) == [None]
+    assert tn.stage_bounds(earlier + [[-1.0, -2.0]], 3) == [pytest.approx(-2.9), None]  # the best quarter of 8
+    c = tn.Candidates([tn.Dimension("a", 0.1, 10.0, True)], {"a": 1.0}, seed=0, startup=25, popsize=10)
+    assert [c.generation_start(k) for k in (0, 9, 10, 24, 25, 34, 35)] == [0, 0, 10, 20, 25, 25, 35]
+    assert len(c.next([({"a": 1.0}, 0.0)] * 15, 100)) == 5  # the rest of 15's batch: its generation, resumed
+
+
 def test_a_flailing_run_is_infeasible_and_ranks_below_every_feasible_one():
     good = tn.judge([row(0.9), row(0.9)], [row(1.0)] * 2)
     flail = tn.judge([row(1e-6), row(16.6)], [row(1.0)] * 2, names=["nominal", "impact"])

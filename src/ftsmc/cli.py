@@ -578,6 +578,18 @@ def _parser() -> argparse.ArgumentParser:
         "allowed (default 0: the effort, velocity and position limits are judged over the whole run; the "
         "velocity and position limits always are)",
     )
+    pt.add_argument(
+        "--no-reach",
+        action="store_true",
+        help="the cases' references as compare runs them, a start off the reference stepping (default: each case "
+        "reaches its reference from its start within the arm's limits first; the tunes before 2026-12-25)",
+    )
+    pt.add_argument(
+        "--no-prune",
+        action="store_true",
+        help="run every case of every candidate (default: a candidate's cases in stages, stopping at the first "
+        "stage where it breaks a constraint; the same verdicts and best, in less time)",
+    )
     _plugin_flag(pt)
     _executor_flags(pt)
     pt.add_argument(
@@ -1652,6 +1664,8 @@ def _cmd_tune(args) -> int:
         population=args.population,
         chattering_factor=args.chattering_factor,
         allow_startup=args.allow_startup,
+        reach=not args.no_reach,
+        prune=not args.no_prune,
         time_budget=args.seconds,
         progress=_progress(args),
         plugins=args.plugin,

@@ -37,6 +37,7 @@ import numpy as np
 from ._io import atomic_write_text, csv_text, staged_folder
 from .controllers import CONTROLLERS
 from .errors import ParameterError
+from .references import reaching
 from .robots import load_robot
 from .scenarios import Scenario
 from .verdict import RK4_STABILITY
@@ -304,11 +305,15 @@ def scenarios(
     custom: dict[str, dict[str, Any]] | None = None,
     per_arm: dict[str, dict[str, tuple[str, dict[str, Any]]]] | None = None,
     engine: str = "pinocchio",
+    reach: bool = False,
 ) -> list[Scenario]:
     """The benchmark's scenarios, named ``"arm | case | controller"``; ``custom`` adds cases of
     one's own, ``{name: scenario changes}`` (absolute values, the same on every arm), which
     ``cases`` may then name; ``per_arm`` adds controllers to one arm only (``{arm: {label: (kind,
-    params)}}``, e.g. gains tuned for it); ``engine`` the plants' (``"pinocchio"`` or ``"mujoco"``)."""
+    params)}}``, e.g. gains tuned for it); ``engine`` the plants' (``"pinocchio"`` or ``"mujoco"``);
+    ``reach``: every case's reference reached first from the case's start (:func:`ftsmc.references.reaching`:
+    a ruckig segment within the arm's limits, then the reference delayed by it), no step at the start
+    (``ftsmc tune``'s cases; off by default: the benchmark's figures start from an error, as the paper's do)."""
     controllers = GAINS if controllers is None else controllers
     custom = dict(custom or {})
     cases = list(CASES + SENSING_CASES) if cases is None else list(cases)
@@ -366,6 +371,8 @@ def scenarios(
                 }
                 if engine != "pinocchio":
                     d["engine"] = engine
+                if reach:
+                    d["reference"] = reaching(d["reference"])
                 out.append(Scenario.from_dict(d))
     return out
 

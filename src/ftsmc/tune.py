@@ -96,7 +96,7 @@ FINALISTS = 5
 #: the largest seed (CMA-ES is seeded ``seed + 1``, which numpy takes below 2**32)
 MAX_SEED = 2**32 - 2
 #: the version of the tune folder's layout and objective (a folder of another is not resumed)
-FORMAT = 4
+FORMAT = 5
 
 
 @dataclass(frozen=True)
@@ -299,6 +299,8 @@ class Verdict:
     #: where every violation is the effort limit reached, the last time it was [s] (what ``allow_startup``
     #: would have to exceed); None where any other constraint is broken, or none
     effort_only_until: float | None = None
+    #: the cases after the first breach, which the search's judging left (:func:`judge_in_order`)
+    cases_left: int = 0
 
 
 def judge(
@@ -362,14 +364,12 @@ def judge(
                 f"starting gains' {tv_ref:.3g}"
             )
     J = 0.5 * (float(np.mean(logs)) + float(np.max(logs)))
-    extra = dict(
-        chattering=float(np.mean(chat)) if chat else float("nan"),
-        effort_ratio=float(max(effort)) if effort else float("nan"),
-    )
+    chattering = float(np.mean(chat)) if chat else float("nan")
+    effort_ratio = float(max(effort)) if effort else float("nan")
     if why:
         until = max(effort_lasts) if len(effort_lasts) == len(why) else None  # nothing but the effort limit
-        return Verdict(1.0 + max(J, 0.0) + viol, J, False, tuple(why), **extra, effort_only_until=until)
-    return Verdict(J, J, True, (), **extra)
+        return Verdict(1.0 + max(J, 0.0) + viol, J, False, tuple(why), chattering, effort_ratio, until)
+    return Verdict(J, J, True, (), chattering, effort_ratio)
 
 
 #: the limits a tune judges over the whole run: (code, the row's figure, its last time, the warnings naming
@@ -423,6 +423,156 @@ def _limits_broken(r: dict[str, Any], allow_startup: float) -> list[tuple[float,
                 )
             )
     return out
+
+
+# ----------------------------------------------------------------------------- judging in order, stopping early
+#: the search's stages: the first cases of :func:`case_order` run for every candidate, the next ones only for the
+#: candidates that broke nothing yet, then the rest (a stage's runs go out together, one batch of sweep chunks)
+STAGES = (2, 4)
+
+
+def case_order(reference: Sequence[dict[str, Any]]) -> list[int]:
+    """The order in which a search judges its cases (indices into them): the starting gains' rows
+    ``reference`` sorted from the case that came nearest a limit (the largest of ``|τ|``/effort limit,
+    ``|q̇|``/velocity limit, 1 + the position range's excess and late RMS / :data:`ftsmc.compare.FLAIL_RAD`;
+    a failed run first) to the farthest, ties in the cases' order: the cases most candidates break come first."""
+
+    def nearness(r: dict[str, Any]) -> float:
+        if r.get("status") != "ok":
+            return math.inf
+        got = [r.get("effort_ratio"), r.get("velocity_ratio"), r.get("rms_error_late")]
+        excess = r.get("position_excess")
+        ratios = [float(x) for x in got[:2] if isinstance(x, (int, float))]
+        if isinstance(got[2], (int, float)):
+            ratios.append(float(got[2]) / cmp.FLAIL_RAD)
+        if isinstance(excess, (int, float)) and excess > 0:
+            ratios.append(1.0 + float(excess))
+        return max(ratios, default=0.0) if all(math.isfinite(x) for x in ratios) else math.inf
+
+    return sorted(range(len(reference)), key=lambda k: (-nearness(reference[k]), k))
+
+
+def stages(order: Sequence[int], sizes: Sequence[int] = STAGES) -> list[list[int]]:
+    """``order`` cut into the search's stages (:data:`STAGES` cases, then the rest)."""
+    out, k = [], 0
+    for n in sizes:
+        if k < len(order):
+            out.append(list(order[k : k + n]))
+            k += n
+    return out + ([list(order[k:])] if k < len(order) else [])
+
+
+#: after a stage (not the last), a candidate goes on only if its objective on the cases judged so far is within the
+#: best this share of the earlier generations' objectives after that stage (successive halving, :func:`stage_bounds`)
+PRUNE_SHARE = 0.25
+#: ... once at least this many earlier trials reached the stage's end (before: every candidate goes on)
+PRUNE_MIN = 8
+
+
+def stage_bounds(partials: Sequence[Sequence[float]], n_stages: int, share: float = PRUNE_SHARE) -> list[float | None]:
+    """The pruning bound after each stage but the last: the best ``share`` of the earlier trials' objectives after
+    it (``partials[k]``: trial k's objective on the cases judged after each stage it finished without a breach),
+    ``None`` while fewer than :data:`PRUNE_MIN` trials reached that stage's end."""
+    out: list[float | None] = []
+    for st in range(n_stages - 1):
+        got = sorted(p[st] for p in partials if len(p) > st)
+        out.append(got[max(0, math.ceil(share * len(got)) - 1)] if len(got) >= PRUNE_MIN else None)
+    return out
+
+
+def _late_log(r: dict[str, Any]) -> float:
+    """A case's term of the objective: log10 of its late RMS error, floored (:func:`judge`'s)."""
+    rms = r.get("rms_error_late") if r.get("status") == "ok" else None
+    rms = FAILED_RAD if not isinstance(rms, (int, float)) or not math.isfinite(rms) else float(rms)
+    return math.log10(max(rms, ERROR_FLOOR))
+
+
+def _objective(rows: Sequence[dict[str, Any]]) -> float:
+    """:func:`judge`'s objective of ``rows``: ½ (mean + worst) of their terms."""
+    logs = [_late_log(r) for r in rows]
+    return 0.5 * (sum(logs) / len(logs) + max(logs))
+
+
+def _walk(
+    rows: Sequence[dict[str, Any] | None],
+    plan: Sequence[Sequence[int]],
+    bounds: Sequence[float | None],
+    reference: Sequence[dict[str, Any] | None] | None,
+    chattering_factor: float,
+    allow_startup: float,
+) -> tuple[int, str | None, list[float]]:
+    """How far the search's judging of one candidate goes: ``(cases that count, why it stops there, its objective
+    after each stage it finished)``, walking ``plan``'s stages in order: ``"breach"`` at the first case that
+    breaks a constraint, ``"bound"`` at the end of a stage (not the last) where its objective on the cases so far
+    is above that stage's bound (:func:`stage_bounds`), ``None`` where every case is judged or rows are still to
+    run."""
+    seen: list[int] = []
+    partials: list[float] = []
+    for st, cases in enumerate(plan):
+        for k in cases:
+            if rows[k] is None:
+                return len(seen), None, partials
+            seen.append(k)
+            ref = None if reference is None else [reference[k]]
+            if not judge([rows[k]], ref, chattering_factor, allow_startup=allow_startup).feasible:  # type: ignore[list-item]
+                return len(seen), "breach", partials
+        partials.append(_objective([rows[k] for k in seen]))  # type: ignore[misc]
+        bound = bounds[st] if st < len(bounds) else None
+        if st < len(plan) - 1 and bound is not None and partials[-1] > bound:
+            return len(seen), "bound", partials
+    return len(seen), None, partials
+
+
+def judge_in_order(
+    rows: Sequence[dict[str, Any] | None],
+    order: Sequence[int],
+    reference: Sequence[dict[str, Any] | None] | None = None,
+    chattering_factor: float = CHATTERING_FACTOR,
+    names: Sequence[str] | None = None,
+    allow_startup: float = 0.0,
+    bounds: Sequence[float | None] = (),
+) -> Verdict:
+    """The search's verdict on a candidate whose cases are judged in ``order``, stage by stage (:func:`stages`),
+    up to the first case that breaks a constraint, or up to the end of the first stage after which its objective
+    on the cases so far is above that stage's bound (``bounds``: :func:`stage_bounds` of the trials before its
+    generation). :func:`judge` on the cases judged; after a breach, plus 1 for each case left (a candidate that
+    gets further ranks better; every infeasible one above 1); stopped by a bound, its objective on the cases
+    judged, not feasible (not every case was). A candidate judged on every case gets :func:`judge`'s verdict. The
+    rows after the stop (run or not) count for nothing, so a search that stops there and one that runs every case
+    draw the same candidates."""
+    plan = stages(order)
+    n, why, partials = _walk(rows, plan, bounds, reference, chattering_factor, allow_startup)
+    if why is None and any(r is None for r in rows):
+        raise ParameterError("rows", "hold a row for every case its judging reaches", "a case not run")
+    seen = [k for st in plan for k in st][:n]
+    names = list(names) if names is not None else [str((rows[k] or {}).get("name", k)) for k in range(len(rows))]
+    v = judge(
+        [rows[k] for k in seen],  # type: ignore[misc]
+        None if reference is None else [reference[k] for k in seen],
+        chattering_factor,
+        [names[k] for k in seen],
+        allow_startup,
+    )
+    left = len(order) - n
+    if why == "breach" and left:
+        return dataclasses.replace(
+            v,
+            value=v.value + left,
+            violations=v.violations + (f"stopped there: {left} cases after it not judged",),
+            cases_left=left,
+        )
+    if why == "bound":
+        bound = bounds[len(partials) - 1]
+        return dataclasses.replace(
+            v,
+            feasible=False,
+            violations=(
+                f"stopped after {n} cases: its objective on them, {v.objective:.4f}, is not within the best "
+                f"{PRUNE_SHARE:.0%} of the earlier trials' there (≤ {bound:.4f}); {left} cases not judged",
+            ),
+            cases_left=left,
+        )
+    return v
 
 
 # ----------------------------------------------------------------------------- the study
@@ -481,6 +631,9 @@ class TuneResult:
     tuned_for: dict[str, Any] = dataclasses.field(default_factory=dict)
     #: how many of the search's candidates were feasible on the search cases (at the search's ``dt``)
     feasible_trials: int = 0
+    #: the candidates whose judging stopped at a breach before their last case, and the search's case runs
+    stopped: int = 0
+    case_runs: int = 0
     #: the cases (search and held out) whose plant differs from the law's model: mass, payload, rotor
     #: inertia, damping, friction of the description (``report.md``'s sensitivity table)
     model_cases: list[str] = dataclasses.field(default_factory=list)
@@ -506,6 +659,8 @@ def tune(
     startup: int | None = None,
     chattering_factor: float = CHATTERING_FACTOR,
     allow_startup: float = 0.0,
+    reach: bool = True,
+    prune: bool = True,
     time_budget: float | None = None,
     executor: Any = None,
     workers: int | None = None,
@@ -555,6 +710,13 @@ def tune(
             first ``allow_startup`` seconds of a case does not make it infeasible (default 0: every limit
             over the whole run, the start included); the velocity and position limits are judged over
             the whole run whatever it is.
+        reach: every case's reference reached first from the case's start, within the arm's limits
+            (:func:`ftsmc.references.reaching`; default), so that a case's start is a motion the arm can make and
+            the judge needs no start-up allowance; ``False``: the cases' references as compare runs them (a start
+            0.3 rad off steps), the tunes before 2026-12-25.
+        prune: run a candidate's cases in stages (:data:`STAGES`, in :func:`case_order`) and stop at the first
+            stage where it breaks a constraint (default); ``False`` runs every case of every candidate, for the same
+            verdicts (:func:`judge_in_order` judges up to the first breach either way) and the same best.
         time_budget: stop asking for new candidates after this many seconds [s] (None: no limit).
         executor: any ``concurrent.futures.Executor`` (e.g. Dask's); default a local pool of
             ``workers`` processes.
@@ -646,8 +808,11 @@ def tune(
     if isinstance(allow_startup, bool) or not isinstance(allow_startup, (int, float)) or not (0 <= allow_startup < T):
         raise ParameterError("allow_startup", f"be a time in [0, T = {T:g}) [s]", allow_startup)
     allow_startup = float(allow_startup)
+    for name, flag in (("reach", reach), ("prune", prune)):
+        if not isinstance(flag, bool):
+            raise ParameterError(name, "be True or False", flag)
     base = cmp.scenarios(
-        [arm], cases, {"tune": (controller, ref_params)}, T=T, dt=dt, plugins=plugins, custom=custom_cases
+        [arm], cases, {"tune": (controller, ref_params)}, T=T, dt=dt, plugins=plugins, custom=custom_cases, reach=reach
     )
     by_case = {s.name.split(" | ")[1]: s for s in base}
     search_base = [by_case[c] for c in cases]
@@ -669,6 +834,7 @@ def tune(
         dt=validate_dt,
         plugins=plugins,
         custom=custom_cases,
+        reach=reach,
     )
     if validate_engine not in ("pinocchio", "mujoco"):
         raise ParameterError("validate_engine", "be 'pinocchio' or 'mujoco'", validate_engine)
@@ -707,6 +873,7 @@ def tune(
             "startup": startup,
             "chattering_factor": chattering_factor,
             "allow_startup": allow_startup,
+            "reach": reach,
             "custom_cases": custom_cases or {},
             **({"left_out": left_out} if left_out else {}),
             "plugins": list(plugins),
@@ -762,29 +929,42 @@ def tune(
     try:
         ref_search = run(scenarios_of({}, search_base))
 
-        def evaluate(params_list: list[dict[str, Any]]) -> list[tuple[Verdict, list[dict[str, Any]]]]:
-            scns: list[Any] = []
-            spans: list[tuple[int, int]] = []
-            verdicts: list[Any] = []
-            for params in params_list:
+        order = case_order(ref_search)
+        plan = stages(order)
+        #: per finished trial (by index): its verdict, rows and objective after each stage (:func:`_walk`)
+        judged: list[tuple[Verdict, list[dict[str, Any] | None], list[float]]] = []
+
+        def evaluate(params_list: list[dict[str, Any]], first: int) -> list[tuple[Verdict, list[Any], list[float]]]:
+            """The verdicts (:func:`judge_in_order`) of candidates ``first`` … of the search (one generation),
+            with their rows and stage objectives; with ``prune``, their cases run stage by stage, a candidate
+            whose judging stopped running no more."""
+            bounds = [
+                stage_bounds([j[2] for j in judged[: candidates.generation_start(first + i)]], len(plan))
+                for i in range(len(params_list))
+            ]
+            out: list[Any] = [None] * len(params_list)
+            case_scns: dict[int, list[Scenario]] = {}
+            for i, params in enumerate(params_list):
                 try:
                     P(**{**ref_params, **_split(params)[0]})  # a candidate the law refuses is infeasible
-                    s = scenarios_of(params, search_base)
+                    case_scns[i] = scenarios_of(params, search_base)
                 except FtsmcError as exc:
-                    spans.append(exc)  # type: ignore[arg-type]
-                    continue
-                spans.append((len(scns), len(scns) + len(s)))
-                scns += s
-            rows = run(scns) if scns else []
-            for sp in spans:
-                if isinstance(sp, BaseException):
-                    verdicts.append(
-                        (Verdict(1.0 + 2.0 + 2.0 * len(cases), 2.0, False, (f"refused by the law: {sp}",)), [])
-                    )
-                    continue
-                rs = rows[sp[0] : sp[1]]
-                verdicts.append((judge(rs, ref_search, chattering_factor, cases, allow_startup), rs))
-            return verdicts
+                    refused = Verdict(1.0 + 2.0 + 2.0 * len(cases), 2.0, False, (f"refused by the law: {exc}",))
+                    out[i] = (refused, [], [])
+            rows: dict[int, list[dict[str, Any] | None]] = {i: [None] * len(cases) for i in case_scns}
+            alive = list(case_scns)
+            for stage in plan if prune else [order]:
+                todo = [(i, k) for i in alive for k in stage]
+                for (i, k), r in zip(todo, run([case_scns[i][k] for i, k in todo]) if todo else []):
+                    rows[i][k] = r
+                walked = {
+                    i: _walk(rows[i], plan, bounds[i], ref_search, chattering_factor, allow_startup) for i in alive
+                }
+                alive = [i for i in alive if walked[i][1] is None]
+            for i, rs in rows.items():
+                v = judge_in_order(rs, order, ref_search, chattering_factor, cases, allow_startup, bounds[i])
+                out[i] = (v, rs, _walk(rs, plan, bounds[i], ref_search, chattering_factor, allow_startup)[2])
+            return out
 
         storage = _storage(out / "study.journal")
         given = _given_sampler()  # hands Optuna the candidates the tune computes (Candidates)
@@ -808,7 +988,7 @@ def tune(
             bar = tqdm(total=budget, unit="trial", desc=f"ftsmc tune {controller} on {Path(arm).stem}")
 
         def tell(trials, verdicts):
-            for tr, (v, rs) in zip(trials, verdicts):
+            for tr, (v, *_) in zip(trials, verdicts):
                 tr_id = tr if isinstance(tr, int) else tr.number
                 study.tell(tr_id, v.value)
             if bar is not None:
@@ -821,30 +1001,40 @@ def tune(
         # (their runs are logged); one killed inside ask, before all its parameters were stored, has no
         # candidate to evaluate: it is marked failed, counts for nothing, and the next ask draws again
         complete, failed = optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.FAIL
+        candidates = Candidates(dims, start, seed, startup, popsize)
+        finished = lambda: sorted(  # noqa: E731
+            (t for t in study.get_trials(deepcopy=False) if t.state == complete), key=lambda t: t.number
+        )
+
         running = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.RUNNING]
         drawn = [t for t in running if set(t.params) >= set(dists)]
         for t in running:
             if t not in drawn:
                 study.tell(t.number, state=failed)
+        # a resumed tune judges its finished trials again, generation by generation (their runs are in the log:
+        # nothing runs), for the stage objectives that set the later generations' bounds
+        earlier = finished()
+        for k0 in sorted({candidates.generation_start(k) for k in range(len(earlier))}):
+            members = [t for k, t in enumerate(earlier) if candidates.generation_start(k) == k0]
+            judged.extend(evaluate([dict(t.params) for t in members], k0))
         if drawn:
-            tell([t.number for t in drawn], evaluate([dict(t.params) for t in drawn]))
-        done = lambda: len([t for t in study.get_trials(deepcopy=False) if t.state == complete])  # noqa: E731
+            got = evaluate([dict(t.params) for t in drawn], len(judged))
+            tell([t.number for t in drawn], got)
+            judged.extend(got)
+        done = lambda: len(finished())  # noqa: E731
         if bar is not None:
             bar.update(done())
-        candidates = Candidates(dims, start, seed, startup, popsize)
         while done() < budget:
             if time_budget is not None and time.monotonic() - t0 > time_budget:
                 break
-            history = [
-                (dict(t.params), float(t.value))
-                for t in sorted(study.get_trials(deepcopy=False), key=lambda t: t.number)
-                if t.state == complete
-            ]
+            history = [(dict(t.params), float(t.value)) for t in finished()]
             trials = []
             for params in candidates.next(history, budget - len(history)):
                 given.params = params
                 trials.append(study.ask(dists))
-            tell(trials, evaluate([dict(t.params) for t in trials]))
+            got = evaluate([dict(t.params) for t in trials], len(judged))
+            tell(trials, got)
+            judged.extend(got)
         if bar is not None:
             bar.close()
 
@@ -893,10 +1083,11 @@ def tune(
             },
             model_cases=[s.name.split(" | ")[1] for s in val_base if _changes_the_model(s)],
         )
-        finished = sorted((t for t in study.get_trials(deepcopy=False) if t.state == complete), key=lambda t: t.number)
-        judged = evaluate([dict(t.params) for t in finished])  # every run is in the log: nothing runs again
-        result.feasible_trials = sum(1 for v, _ in judged if v.feasible)
-        _write_outputs(result, finished, [v for v, _ in judged], dims)
+        trials_done = finished()
+        result.feasible_trials = sum(1 for v, *_ in judged if v.feasible)
+        result.stopped = sum(1 for v, *_ in judged if v.cases_left)
+        result.case_runs = sum(sum(r is not None for r in rs) for _, rs, _ in judged)
+        _write_outputs(result, trials_done, [v for v, *_ in judged], dims)
         return result
     finally:
         if own is not None:
@@ -1021,6 +1212,13 @@ class Candidates:
         self.lo = np.array([math.log(d.lo) if d.log else d.lo for d in self.dims])
         self.hi = np.array([math.log(d.hi) if d.log else d.hi for d in self.dims])
 
+    def generation_start(self, k: int) -> int:
+        """The index of the first candidate of candidate ``k``'s generation: the random phase in batches of
+        ``popsize`` from 0, then CMA-ES's generations of ``popsize`` from ``max(startup, 1)``."""
+        if k < self.first_cma:
+            return (k // self.popsize) * self.popsize
+        return self.first_cma + ((k - self.first_cma) // self.popsize) * self.popsize
+
     def _params(self, x: np.ndarray) -> dict[str, float]:
         x = np.clip(x, self.lo, self.hi)
         return {d.name: float(min(max(math.exp(v) if d.log else v, d.lo), d.hi)) for d, v in zip(self.dims, x)}
@@ -1042,8 +1240,8 @@ class Candidates:
         k0 = len(history)
         if room <= 0:
             return []
-        if k0 < self.first_cma:
-            n = min(room, max(1, min(self.popsize, self.startup - k0)))
+        if k0 < self.first_cma:  # the rest of k0's batch (a generation_start boundary, whatever came before)
+            n = min(room, max(1, min(self.generation_start(k0) + self.popsize, self.startup) - k0))
             return [self.random(k) for k in range(k0, k0 + n)]
         from cmaes import CMA, get_warm_start_mgd
 
@@ -1152,6 +1350,7 @@ def _trials_table(trials, verdicts: list[Verdict], dims, path: Path) -> None:
                 "chattering": v.chattering,
                 "effort_ratio": v.effort_ratio,
                 "violations": "; ".join(v.violations),
+                "cases_left": v.cases_left,  # the cases after its first breach, not judged (run only with prune off)
                 **{f"param_{d.name}": t.params.get(d.name) for d in dims},
             }
         )
@@ -1236,6 +1435,20 @@ def report(result: TuneResult, title: bool = True) -> str:
         f"{len(result.heldout)} held-out cases; T = {settings['T']:g} s. The search's {result.finalists} best were "
         f"run on the search cases at the validation step; the best there is the tune's (trial {result.trial}, "
         f"the search's {_ordinal(result.search_rank)}).",
+        "",
+        _reach_text(settings.get("reach", False)),
+        *(
+            [
+                "",
+                f"Each candidate's cases judged in order (the starting gains' nearest to a limit first) in stages of "
+                f"{', '.join(str(n) for n in STAGES)} and the rest, stopping at the first case that breaks a "
+                f"constraint or after a stage where its objective so far is not within the best {PRUNE_SHARE:.0%} of "
+                f"the earlier generations' there: {result.stopped} of {result.trials} candidates stopped early; "
+                f"{result.case_runs} of {result.trials * len(result.cases)} case runs.",
+            ]
+            if result.case_runs
+            else []
+        ),
         *(["", _allowance_text(settings["allow_startup"]) + "."] if settings.get("allow_startup") else []),
         *(
             [
@@ -1326,6 +1539,16 @@ def binding(violations: Sequence[str]) -> str:
 #: an infeasible tune whose only breaches are the effort limit, all within this share of T, is told of the
 #: start-up allowance (:func:`startup_hint`)
 STARTUP_HINT = 0.1
+
+
+def _reach_text(reach: bool) -> str:
+    """How a tune's cases start, said in its report."""
+    if reach:
+        return (
+            "Each case reaches its reference from its start first (a ruckig segment within half the URDF's velocity "
+            "limits, `ftsmc.references.reaching`), then tracks it delayed by that segment: no case starts with a step."
+        )
+    return "The cases' references as compare runs them (`--no-reach`): a start off the reference steps."
 
 
 def startup_hint(verdict: Verdict, T: float) -> str | None:

@@ -22,7 +22,7 @@ from .closed_form import (
     reference_from_dict,
     sample_reference,
 )
-from .waypoints import PlannedReaching, PlannedWaypoints, Reaching, Waypoints, is_plan, plan_reference
+from .waypoints import PlannedReaching, PlannedWaypoints, Reaching, Waypoints, is_plan, plan_reference, reaching
 
 __all__ = [
     "KINDS",
@@ -42,6 +42,7 @@ __all__ = [
     "frame_errors",
     "is_plan",
     "plan_reference",
+    "reaching",
     "reference_from_dict",
     "sample_reference",
 ]

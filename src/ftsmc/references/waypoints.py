@@ -387,12 +387,18 @@ def is_plan(reference: Any) -> bool:
     return callable(getattr(reference, "plan", None)) and not callable(reference)
 
 
+def reaching(reference: dict[str, Any]) -> dict[str, Any]:
+    """The table of ``reference`` (a scenario's, with its ``kind``) reached first from wherever the run starts
+    (:class:`Reaching`, its default limits); a plan, which starts from the run's state already, as it is."""
+    return reference if is_plan(reference_from_dict(reference)) else {"kind": "reaching", "reference": dict(reference)}
+
+
 def plan_reference(reference: Any, robot: Robot, q0: Any, dq0: Any = None, t0: float = 0.0) -> Any:
     """``reference`` planned from ``(q0, dq0)`` at ``t0`` on ``robot`` where it is a plan, else ``reference``."""
     return reference.plan(robot, q0, dq0, t0) if is_plan(reference) else reference
 
 
-__all__ = ["PlannedReaching", "PlannedWaypoints", "Reaching", "Waypoints", "is_plan", "plan_reference"]
+__all__ = ["PlannedReaching", "PlannedWaypoints", "Reaching", "Waypoints", "is_plan", "plan_reference", "reaching"]
 
 KINDS["waypoints"] = Waypoints
 KINDS["reaching"] = Reaching
