@@ -52,14 +52,15 @@ def test_objective_is_the_mean_and_worst_log_of_the_late_errors_with_a_floor():
 
 
 def test_cases_are_judged_in_order_up_to_the_first_breach_or_the_bound():
-    """Issue 46: the search judges a candidate's cases in the order of the starting gains' nearness to a limit,
-    stage by stage, and stops at the first that breaks a constraint (each case left adds 1: a candidate that gets
-    further ranks better), or after a stage where its objective can no longer beat the pruning bound; what comes
-    after the stop counts for nothing, run or not; a candidate judged on every case gets judge's verdict."""
-    ref = [row(1e-3, effort_ratio=0.2), row(1e-3, effort_ratio=0.9), row(1e-3, velocity_ratio=0.95),
-           row(0.5, effort_ratio=0.1)]  # fmt: skip
+    """Issue 46: the search judges a candidate's cases in the order of the starting gains' late errors (the hardest
+    first), stage by stage, and stops at the first that breaks a constraint (each case left adds 1: a candidate that
+    gets further ranks better), or after a stage where its objective so far is not among the best of the earlier
+    generations' there (then its value lies in [0, 1): below the infeasible, above every candidate judged in full);
+    what comes after the stop counts for nothing, run or not; a candidate judged on every case gets judge's."""
+    ref = [row(1e-4), row(2e-3), row(None, status="failed"), row(1e-3)]
     order = tn.case_order(ref)
-    assert order == [2, 1, 3, 0]  # velocity 0.95, effort 0.9, late RMS 0.5 of the flailing limit, effort 0.2
+    assert order == [2, 1, 3, 0]  # the failed run, then from the largest late RMS down
+    assert tn.case_order([row(1e-3), row(1e-3), row(2e-3)]) == [2, 0, 1]  # ties in the cases' order
     assert tn.stages(order) == [[2, 1], [3, 0]] and tn.stages(list(range(9))) == [[0, 1], [2, 3, 4, 5], [6, 7, 8]]
     good = [row(1e-4), row(1e-5), row(1e-6), row(1e-4)]
     v = tn.judge_in_order(good, order, ref, names=list("abcd"))
@@ -79,15 +80,16 @@ def test_cases_are_judged_in_order_up_to_the_first_breach_or_the_bound():
     # a bound: after the first stage (c, b) its objective there is ½((log c + log b) / 2 + max) = -2.25
     poor = [None, row(1e-2), row(1e-3), None]
     v = tn.judge_in_order(poor, order, ref, names=list("abcd"), bounds=[-2.3])
-    assert not v.feasible and v.value == v.objective == pytest.approx(-2.25) and v.cases_left == 2
+    assert not v.feasible and v.objective == pytest.approx(-2.25) and v.cases_left == 2
+    assert v.value == pytest.approx((-2.25 + 4) / 4)  # of its 2 stages, 1 finished: in [0, 1), by its objective
     assert v.violations[0].startswith(
-        "stopped after 2 cases: its objective on them, -2.2500, is not within the best 25"
+        "stopped after 2 cases: its objective on them, -2.2500, is not among the 10 best of the earlier trials' there"
     )
     with pytest.raises(ParameterError):  # within the bound: its last stage is needed
         tn.judge_in_order(poor, order, ref, bounds=[-2.2])
-    earlier = [[-3.0 + 0.1 * k] for k in range(7)]  # seven trials reached the first stage's end: too few
-    assert tn.stage_bounds(earlier, 2) == [None]
-    assert tn.stage_bounds(earlier + [[-1.0, -2.0]], 3) == [pytest.approx(-2.9), None]  # the best quarter of 8
+    earlier = [[-3.0 + 0.1 * k] for k in range(3)]  # three trials reached the first stage's end
+    assert tn.stage_bounds(earlier, 2, rank=4) == [None]  # too few for the 4th best
+    assert tn.stage_bounds(earlier + [[-1.0, -2.0]], 3, rank=2) == [pytest.approx(-2.9), None]
     c = tn.Candidates([tn.Dimension("a", 0.1, 10.0, True)], {"a": 1.0}, seed=0, startup=25, popsize=10)
     assert [c.generation_start(k) for k in (0, 9, 10, 24, 25, 34, 35)] == [0, 0, 10, 20, 25, 25, 35]
     assert len(c.next([({"a": 1.0}, 0.0)] * 15, 100)) == 5  # the rest of 15's batch: its generation, resumed
@@ -350,6 +352,28 @@ def test_an_interrupted_tune_draws_the_candidates_an_uninterrupted_one_draws(tmp
     assert a == b
     assert len({json.dumps(t, sort_keys=True) for t in a}) == 12  # no candidate drawn twice
     assert resumed.params == once.params
+
+
+def test_a_pruned_tune_draws_what_one_running_every_case_draws_and_resumes_to_it(tmp_path, monkeypatch):
+    """Issue 46: stopping a candidate's judging early (a breach, or a stage outside the best quarter of the earlier
+    generations') runs fewer cases but changes no verdict: the tune that runs every case of every candidate draws
+    the same candidates with the same values and picks the same best; a pruned tune interrupted and resumed
+    (longer budgets, as a restart does) gives the same again."""
+    monkeypatch.setattr(tn, "PRUNE_RANK", 3)  # 24 trials: the 3 best of the earlier generations go on
+    four = ["nominal", "impact 30 %, 20 ms", "paper's d(t)", "sinusoid 5 %"]
+    kw = dict(TINY, cases=four, heldout=[], population=4, startup=4, workers=1)
+    pruned = tn.tune("anfnfsmc", "two_link", tmp_path / "pruned", budget=24, **kw)
+    full = tn.tune("anfnfsmc", "two_link", tmp_path / "full", budget=24, prune=False, **kw)
+    a, b = _candidates(tmp_path / "pruned"), _candidates(tmp_path / "full")
+    assert len(a) == 24 and a == b and pruned.params == full.params and pruned.trial == full.trial
+    assert pruned.stopped == full.stopped > 0  # the same candidates stopped: the full tune ran their rest for nothing
+    assert pruned.case_runs < full.case_runs == 24 * len(four)
+    out = tmp_path / "resumed"
+    for budget in (3, 9, 14, 24):
+        resumed = tn.tune("anfnfsmc", "two_link", out, budget=budget, **kw)
+    assert _candidates(out) == a and resumed.params == pruned.params
+    report = (tmp_path / "pruned" / "report.md").read_text()
+    assert f"{pruned.stopped} of 24 candidates stopped early; {pruned.case_runs} of 96 case runs" in report
 
 
 def test_candidates_are_a_function_of_the_seed_and_the_index():

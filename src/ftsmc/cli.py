@@ -1683,8 +1683,9 @@ def _cmd_tune(args) -> int:
         res = tune(args.controller, args.arm, out, workers=args.workers, **kw)
     wall = time.perf_counter() - t0
     print((out / "report.md").read_text(encoding="utf-8"))
+    steps = ", ".join(f"{step} {t:.1f} s" for step, t in res.timings.items())
     print(
-        f"{res.trials} trials in {wall:.0f} s; wrote {out / 'best.toml'}, trials.parquet, "
+        f"{res.trials} trials in {wall:.0f} s ({steps}); wrote {out / 'best.toml'}, trials.parquet, "
         "report.md, progress.png, pareto.png"
     )
     if args.readme:

@@ -432,24 +432,16 @@ STAGES = (2, 4)
 
 
 def case_order(reference: Sequence[dict[str, Any]]) -> list[int]:
-    """The order in which a search judges its cases (indices into them): the starting gains' rows
-    ``reference`` sorted from the case that came nearest a limit (the largest of ``|τ|``/effort limit,
-    ``|q̇|``/velocity limit, 1 + the position range's excess and late RMS / :data:`ftsmc.compare.FLAIL_RAD`;
-    a failed run first) to the farthest, ties in the cases' order: the cases most candidates break come first."""
+    """The order in which a search judges its cases (indices into them): the starting gains' rows ``reference``
+    from the hardest case to track (the largest late RMS error; a failed run first) to the easiest, ties in the
+    cases' order. The hardest cases set the objective's worst term and are where candidates break, so a stage's
+    objective on them foretells the whole one."""
 
-    def nearness(r: dict[str, Any]) -> float:
-        if r.get("status") != "ok":
-            return math.inf
-        got = [r.get("effort_ratio"), r.get("velocity_ratio"), r.get("rms_error_late")]
-        excess = r.get("position_excess")
-        ratios = [float(x) for x in got[:2] if isinstance(x, (int, float))]
-        if isinstance(got[2], (int, float)):
-            ratios.append(float(got[2]) / cmp.FLAIL_RAD)
-        if isinstance(excess, (int, float)) and excess > 0:
-            ratios.append(1.0 + float(excess))
-        return max(ratios, default=0.0) if all(math.isfinite(x) for x in ratios) else math.inf
+    def error(r: dict[str, Any]) -> float:
+        rms = r.get("rms_error_late") if r.get("status") == "ok" else None
+        return float(rms) if isinstance(rms, (int, float)) and math.isfinite(rms) else math.inf
 
-    return sorted(range(len(reference)), key=lambda k: (-nearness(reference[k]), k))
+    return sorted(range(len(reference)), key=lambda k: (-error(reference[k]), k))
 
 
 def stages(order: Sequence[int], sizes: Sequence[int] = STAGES) -> list[list[int]]:
@@ -462,21 +454,20 @@ def stages(order: Sequence[int], sizes: Sequence[int] = STAGES) -> list[list[int
     return out + ([list(order[k:])] if k < len(order) else [])
 
 
-#: after a stage (not the last), a candidate goes on only if its objective on the cases judged so far is within the
-#: best this share of the earlier generations' objectives after that stage (successive halving, :func:`stage_bounds`)
-PRUNE_SHARE = 0.25
-#: ... once at least this many earlier trials reached the stage's end (before: every candidate goes on)
-PRUNE_MIN = 8
+#: after a stage (not the last), a candidate goes on only if its objective on the cases judged so far is among the
+#: best this many of the earlier generations' objectives after that stage (successive halving, :func:`stage_bounds`)
+PRUNE_RANK = 10
 
 
-def stage_bounds(partials: Sequence[Sequence[float]], n_stages: int, share: float = PRUNE_SHARE) -> list[float | None]:
-    """The pruning bound after each stage but the last: the best ``share`` of the earlier trials' objectives after
+def stage_bounds(partials: Sequence[Sequence[float]], n_stages: int, rank: int | None = None) -> list[float | None]:
+    """The pruning bound after each stage but the last: the ``rank``-th best of the earlier trials' objectives after
     it (``partials[k]``: trial k's objective on the cases judged after each stage it finished without a breach),
-    ``None`` while fewer than :data:`PRUNE_MIN` trials reached that stage's end."""
+    ``None`` while fewer than ``rank`` (default :data:`PRUNE_RANK`) trials reached that stage's end."""
+    rank = PRUNE_RANK if rank is None else rank
     out: list[float | None] = []
     for st in range(n_stages - 1):
         got = sorted(p[st] for p in partials if len(p) > st)
-        out.append(got[max(0, math.ceil(share * len(got)) - 1)] if len(got) >= PRUNE_MIN else None)
+        out.append(got[rank - 1] if len(got) >= rank else None)
     return out
 
 
@@ -536,10 +527,12 @@ def judge_in_order(
     up to the first case that breaks a constraint, or up to the end of the first stage after which its objective
     on the cases so far is above that stage's bound (``bounds``: :func:`stage_bounds` of the trials before its
     generation). :func:`judge` on the cases judged; after a breach, plus 1 for each case left (a candidate that
-    gets further ranks better; every infeasible one above 1); stopped by a bound, its objective on the cases
-    judged, not feasible (not every case was). A candidate judged on every case gets :func:`judge`'s verdict. The
-    rows after the stop (run or not) count for nothing, so a search that stops there and one that runs every case
-    draw the same candidates."""
+    gets further ranks better; every infeasible one above 1); stopped by a bound, not feasible (not every case
+    was), its ``objective`` on the cases judged and a ``value`` in [0, 1): below every infeasible candidate's, above
+    every candidate's judged on all its cases (J ≤ 0), lower the more stages it finished, then the lower its
+    objective (a search's best is always a candidate judged in full). A candidate judged on every case gets
+    :func:`judge`'s verdict. The rows after the stop (run or not) count for nothing, so a search that stops there
+    and one that runs every case draw the same candidates."""
     plan = stages(order)
     n, why, partials = _walk(rows, plan, bounds, reference, chattering_factor, allow_startup)
     if why is None and any(r is None for r in rows):
@@ -563,12 +556,15 @@ def judge_in_order(
         )
     if why == "bound":
         bound = bounds[len(partials) - 1]
+        done, n_stages = len(partials), len(plan)  # stages finished (1 … n_stages - 1) of n_stages
+        term = min(max(v.objective, math.log10(ERROR_FLOOR)), 0.0) - math.log10(ERROR_FLOOR)
         return dataclasses.replace(
             v,
+            value=((n_stages - 1 - done) + term / -math.log10(ERROR_FLOOR)) / (n_stages - 1),
             feasible=False,
             violations=(
-                f"stopped after {n} cases: its objective on them, {v.objective:.4f}, is not within the best "
-                f"{PRUNE_SHARE:.0%} of the earlier trials' there (≤ {bound:.4f}); {left} cases not judged",
+                f"stopped after {n} cases: its objective on them, {v.objective:.4f}, is not among the "
+                f"{PRUNE_RANK} best of the earlier trials' there (≤ {bound:.4f}); {left} cases not judged",
             ),
             cases_left=left,
         )
@@ -637,104 +633,414 @@ class TuneResult:
     #: the cases (search and held out) whose plant differs from the law's model: mass, payload, rotor
     #: inertia, damping, friction of the description (``report.md``'s sensitivity table)
     model_cases: list[str] = dataclasses.field(default_factory=list)
+    #: each step's wall time [s] (:class:`Tune`: check, search, validate, report)
+    timings: dict[str, float] = dataclasses.field(default_factory=dict)
 
 
-def tune(
-    controller: str,
-    arm: str,
-    out: str | os.PathLike,
-    *,
-    budget: int = 300,
-    seed: int = 0,
-    cases: Sequence[str] | None = None,
-    heldout: Sequence[str] | None = None,
-    custom_cases: dict[str, dict[str, Any]] | None = None,
-    reference: dict[str, Any] | None = None,
-    space: dict[str, tuple[float, float]] | None = None,
-    fixed: dict[str, Any] | None = None,
-    T: float = 3.0,
-    dt: float = 1e-3,
-    validate_dt: float | None = VALIDATE_DT,
-    population: int | None = None,
-    startup: int | None = None,
-    chattering_factor: float = CHATTERING_FACTOR,
-    allow_startup: float = 0.0,
-    reach: bool = True,
-    prune: bool = True,
-    time_budget: float | None = None,
-    executor: Any = None,
-    workers: int | None = None,
-    progress: bool = True,
-    plugins: Sequence[str] = (),
-    validate_engine: str = "pinocchio",
-    validate_mjcf: str | None = None,
-) -> TuneResult:
-    """Tune the parameters of law ``controller`` on ``arm`` (module docstring) into ``out``.
+class Tune:
+    """``ftsmc tune`` as named steps, each a method: **check** (the constructor: every argument, the cases as
+    scenarios, the settings; nothing runs or is written), **search** (the study, resumed from ``out``),
+    **validate** (the finalists and the reference gains at the validation step, the best on the held-out cases)
+    and **report** (``best.toml``, ``trials.parquet``, ``report.md``, figures); :meth:`run` opens the folder (its
+    lock, ``tune.json``, the pool), runs the last three and closes it, with each step's wall time in
+    :attr:`timings` and the result's. :func:`tune` is ``Tune(...).run()``."""
 
-    Args:
-        controller: a law's kind (built-in, or a plug-in's with ``plugins``).
-        arm: a robot name, a URDF path or an arm file (as :func:`ftsmc.load_robot`).
-        out: the tune's folder: ``best.toml`` (``controller`` and a ``[params]`` table, which a
-            scenario file, ``ftsmc simulate --params-file``, ``ftsmc compare --gains`` and a sweep's
-            ``[base]`` take as they are), ``trials.parquet`` (every trial), ``progress.png``,
-            ``pareto.png``, ``report.md``, ``tune.json`` (the settings), ``study.journal`` and
-            ``evals/`` (the resumable state). An existing folder of the same settings is resumed;
-            one of other settings is refused.
-        budget: candidate gain sets (trials), each run on every search case, ≥ 1.
-        seed: the sampler's seed (the same best for the same seed, budget and settings).
-        cases, heldout: the search and validation case names (defaults: :data:`ftsmc.compare.CASES` with
-            :data:`ftsmc.compare.ROBUSTNESS_CASES`, the start 0.3 rad above and below and the plant's rotor inertia and
-            damping changed; :data:`ftsmc.compare.HELDOUT_CASES` with
-            :data:`ftsmc.compare.HELDOUT_ROBUSTNESS_CASES`); no case may be in both.
-        custom_cases: cases of one's own, ``{name: scenario changes}`` (e.g. ``{"payload 5 kg":
-            {"payload": 5.0}}``), which ``cases`` and ``heldout`` may name.
-        reference: the reference gains (default :func:`reference_params`); the searched ones start
-            there, the others are held.
-        space: ``{param: (lo, hi)}`` intervals added to or replacing the law's declared ones; a
-            name ``sensing.NAME`` searches the velocity estimator's parameter NAME (``lipschitz``,
-            ``beta``, ``cutoff``, …) with the law's, in the cases that estimate q̇ (one estimator).
-        fixed: ``{param: value}`` held (not searched), on top of the reference gains (``sensing.NAME``:
-            the estimator's, in those cases). The estimator's best values go to ``best.toml``'s
-            ``[sensing]`` table (and :attr:`TuneResult.sensing`).
-        T: horizon of every run [s].
-        dt: the RK4 step of the search's runs [s] (default 1e-3: half the cost of compare's 5e-4).
-        validate_dt: the step at which the search's :data:`FINALISTS` best and the reference gains are
-            then run on every search case, the best there chosen, and it on the held-out cases, for the
-            report, ``best.toml``'s verdict and the table [s] (default compare's 5e-4; None: the
-            search's ``dt``).
-        population: candidates per CMA-ES generation (default: CMA-ES's ``4 + 3 ln n``).
-        startup: random candidates before CMA-ES (default :data:`STARTUP`; a budget up to it is all
-            random). Not part of the budget's choice, so that a longer budget resumes a tune.
-        chattering_factor: the chattering limit, times the reference gains' variation, > 0.
-        allow_startup: a start-up allowance [s], in [0, T): the effort limit reached only within the
-            first ``allow_startup`` seconds of a case does not make it infeasible (default 0: every limit
-            over the whole run, the start included); the velocity and position limits are judged over
-            the whole run whatever it is.
-        reach: every case's reference reached first from the case's start, within the arm's limits
-            (:func:`ftsmc.references.reaching`; default), so that a case's start is a motion the arm can make and
-            the judge needs no start-up allowance; ``False``: the cases' references as compare runs them (a start
-            0.3 rad off steps), the tunes before 2026-12-25.
-        prune: run a candidate's cases in stages (:data:`STAGES`, in :func:`case_order`) and stop at the first
-            stage where it breaks a constraint (default); ``False`` runs every case of every candidate, for the same
-            verdicts (:func:`judge_in_order` judges up to the first breach either way) and the same best.
-        time_budget: stop asking for new candidates after this many seconds [s] (None: no limit).
-        executor: any ``concurrent.futures.Executor`` (e.g. Dask's); default a local pool of
-            ``workers`` processes.
-        progress: a progress bar with the best value so far.
-        plugins: plug-in files or modules (trusted code: they run when loaded).
-        validate_engine: the plants' engine of the validation (the finalists, the reference gains and the
-        validate_mjcf: a MuJoCo model of the arm (an MJCF) the validation runs on in place of ftsmc's robot
-            (implies ``validate_engine = "mujoco"``): every case that does not change the plant; the cases that
-            scale the model (masses, payload, rotor inertia, damping, friction) stay on ftsmc's robot, whose
-            model those scales apply to, and the report says so.
-            held-out cases): ``"pinocchio"`` (ftsmc's, the search's) or ``"mujoco"`` (MuJoCo's step: the
-            gains checked on a plant ftsmc did not write).
-    """
-    optuna = _optuna()
-    for p in plugins:
-        load_plugin(p)
-    if controller not in CONTROLLERS:
-        raise UnknownNameError("controller", controller, sorted(CONTROLLERS))
+    def __init__(
+        self,
+        controller: str,
+        arm: str,
+        out: str | os.PathLike,
+        *,
+        budget: int = 300,
+        seed: int = 0,
+        cases: Sequence[str] | None = None,
+        heldout: Sequence[str] | None = None,
+        custom_cases: dict[str, dict[str, Any]] | None = None,
+        reference: dict[str, Any] | None = None,
+        space: dict[str, tuple[float, float]] | None = None,
+        fixed: dict[str, Any] | None = None,
+        T: float = 3.0,
+        dt: float = 1e-3,
+        validate_dt: float | None = VALIDATE_DT,
+        population: int | None = None,
+        startup: int | None = None,
+        chattering_factor: float = CHATTERING_FACTOR,
+        allow_startup: float = 0.0,
+        reach: bool = True,
+        prune: bool = True,
+        time_budget: float | None = None,
+        executor: Any = None,
+        workers: int | None = None,
+        progress: bool = True,
+        plugins: Sequence[str] = (),
+        validate_engine: str = "pinocchio",
+        validate_mjcf: str | None = None,
+    ) -> None:
+        """The check step: every argument, the cases as scenarios and the tune's settings, before anything runs
+        or is written. Tune the parameters of law ``controller`` on ``arm`` (module docstring) into ``out``.
+
+        Args:
+            controller: a law's kind (built-in, or a plug-in's with ``plugins``).
+            arm: a robot name, a URDF path or an arm file (as :func:`ftsmc.load_robot`).
+            out: the tune's folder: ``best.toml`` (``controller`` and a ``[params]`` table, which a
+                scenario file, ``ftsmc simulate --params-file``, ``ftsmc compare --gains`` and a sweep's
+                ``[base]`` take as they are), ``trials.parquet`` (every trial), ``progress.png``,
+                ``pareto.png``, ``report.md``, ``tune.json`` (the settings), ``study.journal`` and
+                ``evals/`` (the resumable state). An existing folder of the same settings is resumed;
+                one of other settings is refused.
+            budget: candidate gain sets (trials), each run on every search case, ≥ 1.
+            seed: the sampler's seed (the same best for the same seed, budget and settings).
+            cases, heldout: the search and validation case names (defaults: :data:`ftsmc.compare.CASES` with
+                :data:`ftsmc.compare.ROBUSTNESS_CASES`, the start 0.3 rad above and below and the plant's rotor
+                inertia and damping changed; :data:`ftsmc.compare.HELDOUT_CASES` with
+                :data:`ftsmc.compare.HELDOUT_ROBUSTNESS_CASES`); no case may be in both.
+            custom_cases: cases of one's own, ``{name: scenario changes}`` (e.g. ``{"payload 5 kg":
+                {"payload": 5.0}}``), which ``cases`` and ``heldout`` may name.
+            reference: the reference gains (default :func:`reference_params`); the searched ones start
+                there, the others are held.
+            space: ``{param: (lo, hi)}`` intervals added to or replacing the law's declared ones; a
+                name ``sensing.NAME`` searches the velocity estimator's parameter NAME (``lipschitz``,
+                ``beta``, ``cutoff``, …) with the law's, in the cases that estimate q̇ (one estimator).
+            fixed: ``{param: value}`` held (not searched), on top of the reference gains (``sensing.NAME``:
+                the estimator's, in those cases). The estimator's best values go to ``best.toml``'s
+                ``[sensing]`` table (and :attr:`TuneResult.sensing`).
+            T: horizon of every run [s].
+            dt: the RK4 step of the search's runs [s] (default 1e-3: half the cost of compare's 5e-4).
+            validate_dt: the step at which the search's :data:`FINALISTS` best and the reference gains are
+                then run on every search case, the best there chosen, and it on the held-out cases, for the
+                report, ``best.toml``'s verdict and the table [s] (default compare's 5e-4; None: the
+                search's ``dt``).
+            population: candidates per CMA-ES generation (default: CMA-ES's ``4 + 3 ln n``).
+            startup: random candidates before CMA-ES (default :data:`STARTUP`; a budget up to it is all
+                random). Not part of the budget's choice, so that a longer budget resumes a tune.
+            chattering_factor: the chattering limit, times the reference gains' variation, > 0.
+            allow_startup: a start-up allowance [s], in [0, T): the effort limit reached only within the
+                first ``allow_startup`` seconds of a case does not make it infeasible (default 0: every limit
+                over the whole run, the start included); the velocity and position limits are judged over
+                the whole run whatever it is.
+            reach: every case's reference reached first from the case's start, within the arm's limits
+                (:func:`ftsmc.references.reaching`; default), so that a case's start is a motion the arm can make and
+                the judge needs no start-up allowance; ``False``: the cases' references as compare runs them (a start
+                0.3 rad off steps), the tunes before 2026-12-25.
+            prune: run a candidate's cases in stages (:data:`STAGES`, in :func:`case_order`) and stop at the first
+                stage where it breaks a constraint (default); ``False`` runs every case of every candidate, for the same
+                verdicts (:func:`judge_in_order` judges up to the first breach either way) and the same best.
+            time_budget: stop asking for new candidates after this many seconds [s] (None: no limit).
+            executor: any ``concurrent.futures.Executor`` (e.g. Dask's); default a local pool of
+                ``workers`` processes.
+            progress: a progress bar with the best value so far.
+            plugins: plug-in files or modules (trusted code: they run when loaded).
+            validate_engine: the plants' engine of the validation (the finalists, the reference gains and the
+            validate_mjcf: a MuJoCo model of the arm (an MJCF) the validation runs on in place of ftsmc's robot
+                (implies ``validate_engine = "mujoco"``): every case that does not change the plant; the cases that
+                scale the model (masses, payload, rotor inertia, damping, friction) stay on ftsmc's robot, whose
+                model those scales apply to, and the report says so.
+                held-out cases): ``"pinocchio"`` (ftsmc's, the search's) or ``"mujoco"`` (MuJoCo's step: the
+                gains checked on a plant ftsmc did not write).
+        """
+        t0 = time.perf_counter()
+        for p in plugins:
+            load_plugin(p)
+        if controller not in CONTROLLERS:
+            raise UnknownNameError("controller", controller, sorted(CONTROLLERS))
+        _check_numbers(budget, seed, population, startup, workers, chattering_factor, time_budget, out, T)
+        self.cases, self.heldout, left_out = _case_lists(arm, cases, heldout, custom_cases)
+        law = _law_settings(controller, fixed, space, reference)
+        self.P, self.ref_params, self.ref_obj = law.P, law.ref_params, law.ref_obj
+        self.sens_fixed = law.sens_fixed
+        validate_dt = dt if validate_dt is None else validate_dt
+        for name, v in (("dt", dt), ("validate_dt", validate_dt)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v <= T and math.isfinite(v)):
+                raise ParameterError(name, f"be a step in (0, T = {T:g}] [s]", v)
+        if (
+            isinstance(allow_startup, bool)
+            or not isinstance(allow_startup, (int, float))
+            or not (0 <= allow_startup < T)
+        ):
+            raise ParameterError("allow_startup", f"be a time in [0, T = {T:g}) [s]", allow_startup)
+        for name, flag in (("reach", reach), ("prune", prune)):
+            if not isinstance(flag, bool):
+                raise ParameterError(name, "be True or False", flag)
+        self.controller, self.arm, self.out = controller, arm, Path(out)
+        self.budget, self.seed, self.allow_startup = int(budget), int(seed), float(allow_startup)
+        self.chattering_factor, self.prune, self.time_budget = chattering_factor, prune, time_budget
+        self.executor, self.workers, self.progress = executor, workers, progress
+        # the cases as scenarios, built once (checks the arm and the case names); a candidate is each with other
+        # params (and estimator parameters)
+        study_of = {"tune": (controller, self.ref_params)}
+        base = cmp.scenarios([arm], self.cases, study_of, T=T, dt=dt, plugins=plugins, custom=custom_cases, reach=reach)
+        by_case = {s.name.split(" | ")[1]: s for s in base}
+        self.search_base = [by_case[c] for c in self.cases]
+        self.estimator = estimator_of(self.search_base)
+        sens_dims = sensing_space(self.estimator, law.sens_space, law.sens_fixed)
+        self.dims = search_space(controller, law.space, law.fixed, allow_empty=bool(sens_dims)) + sens_dims
+        #: the estimator's parameters in the first case that uses it (the search's start)
+        self.case_sensing = next(
+            (dict(s.sensing or {}) for s in self.search_base if (s.sensing or {}).get("velocity") == self.estimator),
+            {},
+        )
+        self.startup = STARTUP if startup is None else startup
+        self.popsize = population or 4 + int(math.floor(3 * math.log(max(len(self.dims), 1))))
+        val_base = cmp.scenarios([arm], self.cases + self.heldout, study_of, T=T, dt=validate_dt, plugins=plugins,
+                                 custom=custom_cases, reach=reach)  # fmt: skip
+        self.val_base, validate_engine = _on_validation_plant(val_base, validate_engine, validate_mjcf)
+        self.settings = json_ready(
+            {
+                "format": FORMAT,
+                "controller": controller,
+                "arm": arm,
+                "arm_model": cmp.arm_identity(arm),
+                "joint_names": load_robot(arm).joint_names,
+                "cases": self.cases,
+                "heldout": self.heldout,
+                "dims": [d.to_dict() for d in self.dims],
+                "fixed": {**law.fixed, **{SENSING + k: v for k, v in law.sens_fixed.items()}},
+                "reference": self.ref_params,
+                "T": T,
+                "dt": dt,
+                "validate_dt": validate_dt,
+                "seed": self.seed,
+                "population": self.popsize,
+                "startup": self.startup,
+                "chattering_factor": chattering_factor,
+                "allow_startup": self.allow_startup,
+                "reach": reach,
+                "custom_cases": custom_cases or {},
+                **({"left_out": left_out} if left_out else {}),
+                "plugins": list(plugins),
+                **({} if validate_engine == "pinocchio" else {"validate_engine": validate_engine}),
+                **({} if validate_mjcf is None else {"validate_mjcf": str(Path(validate_mjcf).resolve())}),
+            }
+        )
+        self._fixed_named = {**self.ref_params, **{SENSING + k: v for k, v in law.sens_fixed.items()}}
+        #: per finished trial (by index): its verdict, rows and objective after each stage (:func:`_walk`)
+        self.judged: list[tuple[Verdict, list[dict[str, Any] | None], list[float]]] = []
+        #: each step's wall time [s]
+        self.timings: dict[str, float] = {"check": time.perf_counter() - t0}
+        self._pool: Any = None
+        self._own_pool: Any = None
+
+    # ------------------------------------------------------------------------- the folder
+    def run(self) -> TuneResult:
+        """Open the folder, search, validate, report, close it: the tune's result."""
+        self._open()
+        try:
+            study = self._timed("search", self.search)
+            result = self._timed("validate", lambda: self.validate(study))
+            self._timed("report", lambda: self.report(result, study))
+            result.timings = dict(self.timings)
+            return result
+        finally:
+            self._close()
+
+    def _timed(self, step: str, call: Any) -> Any:
+        t0 = time.perf_counter()
+        try:
+            return call()
+        finally:
+            self.timings[step] = time.perf_counter() - t0
+
+    def _open(self) -> None:
+        """Take the folder: its lock (one tune at a time), its ``tune.json`` (the same settings resume; others are
+        refused), its journal repaired, the pool started."""
+        out = self.out
+        out.mkdir(parents=True, exist_ok=True)
+        self._lock = _hold_folder(out)  # a lock a dead tune left is then stale
+        try:
+            _same_settings(out / "tune.json", self.settings)
+            _repair_journal(out / "study.journal", self.dims)
+            if self.executor is None and (self.workers or min(2, os.cpu_count() or 1)) > 1:
+                self._own_pool = _local_pool(self.workers, self.search_base[0])
+            self._pool = self.executor if self.executor is not None else self._own_pool
+        except BaseException:
+            self._lock.close()
+            raise
+
+    def _close(self) -> None:
+        if self._own_pool is not None:
+            self._own_pool.shutdown(wait=True, cancel_futures=True)
+        self._lock.close()
+
+    def _run(self, scns: list[Scenario]) -> list[dict[str, Any]]:
+        """Every scenario's row (the sweep log keeps each run once: a resumed tune re-reads them)."""
+        pool = self._pool
+        table = sweep(scns, self.out / "evals", executor=pool, workers=1 if pool is None else None, progress=False)
+        got = {r["run_id"]: r for r in table.rows}
+        return [got[run_id(s)] for s in scns]
+
+    def _scenarios(self, params: dict[str, Any], which: list[Scenario]) -> list[Scenario]:
+        return candidate_scenarios(which, self._fixed_named, params, self.estimator)
+
+    # ------------------------------------------------------------------------- search
+    def search(self) -> Any:
+        """The study (Optuna's journal in ``out``) with ``budget`` finished trials (or what ``time_budget``
+        allowed), each candidate judged in order and in stages (:meth:`_evaluate`); a resumed tune first judges
+        its finished trials again from the log (nothing runs) and finishes those a kill left drawn."""
+        optuna = _optuna()
+        self.ref_search = self._run(self._scenarios({}, self.search_base))
+        self.order = case_order(self.ref_search)
+        self.plan = stages(self.order)
+        given = _given_sampler()  # hands Optuna the candidates the tune computes (Candidates)
+        study = optuna.create_study(study_name="ftsmc-tune", storage=_storage(self.out / "study.journal"),
+                                    direction="minimize", load_if_exists=True, sampler=given)  # fmt: skip
+        dists = _distributions(self.dims)
+        start = _clip_to(
+            self.dims,
+            {
+                **{n: getattr(self.ref_obj, n) for n in self.P.names()},
+                **self.ref_params,
+                **{SENSING + k: v for k, v in self.case_sensing.items() if isinstance(v, (int, float))},
+            },
+        )
+        self.candidates = Candidates(self.dims, start, self.seed, self.startup, self.popsize)
+        bar = None
+        if self.progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=self.budget, unit="trial", desc=f"ftsmc tune {self.controller} on {Path(self.arm).stem}")
+        self._resume(study, dists, bar)
+        t0 = time.monotonic()
+        while len(_finished(study)) < self.budget:
+            if self.time_budget is not None and time.monotonic() - t0 > self.time_budget:
+                break
+            history = [(dict(t.params), float(t.value)) for t in _finished(study)]
+            trials = []
+            for params in self.candidates.next(history, self.budget - len(history)):
+                given.params = params
+                trials.append(study.ask(dists))
+            self._tell(study, trials, self._evaluate([dict(t.params) for t in trials], len(self.judged)), bar)
+        if bar is not None:
+            bar.close()
+        return study
+
+    def _resume(self, study: Any, dists: dict[str, Any], bar: Any) -> None:
+        """A tune killed between ask and tell left trials running: those whose candidate was drawn are finished
+        (their runs are logged); one killed inside ask, before all its parameters were stored, has no candidate:
+        it is marked failed, counts for nothing, and the next ask draws again. The finished trials are judged
+        again first, generation by generation, for the stage objectives that set the later bounds."""
+        import optuna
+
+        running = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.RUNNING]
+        drawn = [t for t in running if set(t.params) >= set(dists)]
+        for t in running:
+            if t not in drawn:
+                study.tell(t.number, state=optuna.trial.TrialState.FAIL)
+        earlier = _finished(study)
+        for k0 in sorted({self.candidates.generation_start(k) for k in range(len(earlier))}):
+            members = [t for k, t in enumerate(earlier) if self.candidates.generation_start(k) == k0]
+            self.judged.extend(self._evaluate([dict(t.params) for t in members], k0))
+        if bar is not None:
+            bar.update(len(earlier))
+        if drawn:
+            self._tell(
+                study, [t.number for t in drawn], self._evaluate([dict(t.params) for t in drawn], len(earlier)), bar
+            )
+
+    def _tell(self, study: Any, trials: list[Any], got: list[tuple[Verdict, list[Any], list[float]]], bar: Any) -> None:
+        for tr, (v, *_) in zip(trials, got):
+            study.tell(tr if isinstance(tr, int) else tr.number, v.value)
+        self.judged.extend(got)
+        if bar is not None:
+            bar.update(len(trials))
+            b = _finalists(study, 1)
+            if b:
+                bar.set_postfix_str(f"best {b[0].value:.3f}")
+
+    def _evaluate(self, params_list: list[dict[str, Any]], first: int) -> list[tuple[Verdict, list[Any], list[float]]]:
+        """The verdicts (:func:`judge_in_order`) of candidates ``first`` … of the search (one generation), with
+        their rows and stage objectives; with ``prune``, their cases run stage by stage, a candidate whose
+        judging stopped running no more."""
+        cases, plan, ref, cf, allow = self.cases, self.plan, self.ref_search, self.chattering_factor, self.allow_startup
+        earlier = [j[2] for j in self.judged]
+        bounds = [stage_bounds(earlier[: self.candidates.generation_start(first + i)], len(plan))
+                  for i in range(len(params_list))]  # fmt: skip
+        out: list[Any] = [None] * len(params_list)
+        case_scns: dict[int, list[Scenario]] = {}
+        for i, params in enumerate(params_list):
+            try:
+                self.P(**{**self.ref_params, **_split(params)[0]})  # a candidate the law refuses is infeasible
+                case_scns[i] = self._scenarios(params, self.search_base)
+            except FtsmcError as exc:
+                out[i] = (Verdict(1.0 + 2.0 + 2.0 * len(cases), 2.0, False, (f"refused by the law: {exc}",)), [], [])
+        rows: dict[int, list[dict[str, Any] | None]] = {i: [None] * len(cases) for i in case_scns}
+        alive = list(case_scns)
+        for stage in plan if self.prune else [self.order]:
+            todo = [(i, k) for i in alive for k in stage]
+            for (i, k), r in zip(todo, self._run([case_scns[i][k] for i, k in todo]) if todo else []):
+                rows[i][k] = r
+            alive = [i for i in alive if _walk(rows[i], plan, bounds[i], ref, cf, allow)[1] is None]
+        for i, rs in rows.items():
+            v = judge_in_order(rs, self.order, ref, cf, cases, allow, bounds[i])
+            out[i] = (v, rs, _walk(rs, plan, bounds[i], ref, cf, allow)[2])
+        return out
+
+    # ------------------------------------------------------------------------- validate
+    def validate(self, study: Any) -> TuneResult:
+        """The search's best few (:data:`FINALISTS`) and the reference gains on the search cases at the validation
+        step; the best of those there is the tune's (the search's step can flatter a candidate the finer step
+        does not); then it alone on the held-out cases, which choose nothing."""
+        finalists = _finalists(study, FINALISTS)
+        if not finalists:
+            raise FtsmcError("the tune finished no trial")
+        cases, heldout, k, val_base = self.cases, self.heldout, len(self.cases), self.val_base
+        cf, allow = self.chattering_factor, self.allow_startup
+        ref_val = self._run(self._scenarios({}, val_base))
+        tuned_of = [{d.name: float(t.params[d.name]) for d in self.dims} for t in finalists]
+        on_search = self._run([s for tu in tuned_of for s in self._scenarios(tu, val_base[:k])])
+        judged_val = [
+            judge(on_search[i * k : (i + 1) * k], ref_val[:k], cf, cases, allow) for i in range(len(tuned_of))
+        ]
+        pick = min(range(len(finalists)), key=lambda i: (judged_val[i].value, i))
+        best, tuned = finalists[pick], tuned_of[pick]
+        best_params = {**self.ref_params, **_split(tuned)[0]}
+        self.P(**best_params)  # re-validated by the law's own ranges
+        best_val = on_search[pick * k : (pick + 1) * k] + (
+            self._run(self._scenarios(tuned, val_base[k:])) if heldout else []
+        )
+        held = judge(best_val[k:], ref_val[k:], cf, heldout, allow) if heldout else None
+        arm, settings = self.arm, self.settings
+        return TuneResult(
+            best_params,
+            judged_val[pick],
+            held,
+            float(best.value),
+            len(_finished(study)),
+            self.out,
+            cases,
+            heldout,
+            {"best": best_val, "reference": ref_val},
+            settings,
+            {**self.sens_fixed, **_split(tuned)[1]},
+            trial=best.number,
+            search_rank=pick + 1,
+            finalists=len(finalists),
+            tuned_for={
+                **tuned_for(self.search_base),
+                "arm": arm if arm in robot_names() else str(Path(arm).resolve()),
+                "arm_model": settings["arm_model"],
+                "nv": len(settings["joint_names"]),
+            },
+            model_cases=[s.name.split(" | ")[1] for s in val_base if _changes_the_model(s)],
+        )
+
+    # ------------------------------------------------------------------------- report
+    def report(self, result: TuneResult, study: Any) -> None:
+        """The search's figures into ``result`` and every output into ``out``."""
+        judged = self.judged
+        result.feasible_trials = sum(1 for v, *_ in judged if v.feasible)
+        result.stopped = sum(1 for v, *_ in judged if v.cases_left)
+        result.case_runs = sum(sum(r is not None for r in rs) for _, rs, _ in judged)
+        _write_outputs(result, _finished(study), [v for v, *_ in judged], self.dims)
+
+
+def tune(controller: str, arm: str, out: str | os.PathLike, **options: Any) -> TuneResult:
+    """Tune the parameters of law ``controller`` on ``arm`` (module docstring) into ``out``: ``Tune(controller,
+    arm, out, **options).run()`` (:class:`Tune` names the options)."""
+    return Tune(controller, arm, out, **options).run()
+
+
+def _check_numbers(budget, seed, population, startup, workers, chattering_factor, time_budget, out, T) -> None:
+    """The tune's counts, limits, folder and horizon, each a clear error naming it."""
     for name, v, lo in (
         ("budget", budget, 1),
         ("seed", seed, 0),
@@ -746,8 +1052,7 @@ def tune(
             raise ParameterError(name, f"be an integer >= {lo}", v)
     if seed > MAX_SEED:  # CMA-ES is seeded seed + 1, a 32-bit seed
         raise ParameterError("seed", f"be an integer in [0, {MAX_SEED}]", seed)
-    budget, seed = int(budget), int(seed)
-    for name, v in (("chattering_factor", chattering_factor), ("time_budget", time_budget)):  # type: ignore[assignment]
+    for name, v in (("chattering_factor", chattering_factor), ("time_budget", time_budget)):
         if v is not None and (
             isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0 and math.isfinite(v))
         ):
@@ -756,6 +1061,13 @@ def tune(
         raise ParameterError("out", "be the tune's folder (a path)", out)
     if isinstance(T, bool) or not isinstance(T, (int, float, np.floating)) or not (T > 0 and math.isfinite(T)):
         raise ParameterError("T", "be a horizon > 0 [s]", T)
+
+
+def _case_lists(
+    arm: str, cases: Sequence[str] | None, heldout: Sequence[str] | None, custom: dict[str, Any] | None
+) -> tuple[list[str], list[str], dict[str, str]]:
+    """``(cases, heldout, left_out)``: the search's and the held-out cases (the defaults where None), without the
+    model cases that would run the arm's nominal plant (``left_out``, each with why)."""
     for name, given in (("cases", cases), ("heldout", heldout)):
         if given is not None and (
             isinstance(given, (str, bytes))
@@ -768,7 +1080,7 @@ def tune(
     if not cases:
         raise ParameterError("cases", "name at least one case", cases)
     # a model-error case that scales what the arm does not have would be its nominal case again
-    left_out = cmp.nominal_plant_cases(arm, cases + heldout, custom_cases)
+    left_out = cmp.nominal_plant_cases(arm, cases + heldout, custom)
     cases = [c for c in cases if c not in left_out]
     heldout = [c for c in heldout if c not in left_out]
     if not cases:
@@ -776,6 +1088,26 @@ def tune(
     both = sorted(set(cases) & set(heldout))
     if both:
         raise ParameterError("heldout", "name cases the search does not use (held out)", both)
+    return cases, heldout, left_out
+
+
+@dataclass(frozen=True)
+class _Law:
+    """What a tune holds and searches of its law: the law's ``Params``, the held and searched parameters (the
+    law's and the estimator's, ``sensing.`` split off), the reference gains and their object."""
+
+    P: Any
+    fixed: dict[str, Any]
+    sens_fixed: dict[str, Any]
+    space: dict[str, Any]
+    sens_space: dict[str, Any]
+    ref_params: dict[str, Any]
+    ref_obj: Any
+
+
+def _law_settings(controller: str, fixed: dict[str, Any] | None, space: dict[str, Any] | None,
+                  reference: dict[str, Any] | None) -> _Law:  # fmt: skip
+    """The tune's law: ``fixed``, ``space`` and ``reference`` checked against its parameters."""
     fixed, sens_fixed = _split(dict(fixed or {}))
     space, sens_space = _split(dict(space or {}))
     P = CONTROLLERS[controller].Params
@@ -799,300 +1131,57 @@ def tune(
             f"be a value {controller} takes ({str(exc).strip()})",
             fixed.get(bad) if bad else ref_params,
         ) from None
-    # the cases as scenarios, built once (checks the arm and the case names); a candidate is each
-    # with other params (and estimator parameters)
-    validate_dt = dt if validate_dt is None else validate_dt
-    for name, v in (("dt", dt), ("validate_dt", validate_dt)):  # type: ignore[assignment]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v <= T and math.isfinite(v)):
-            raise ParameterError(name, f"be a step in (0, T = {T:g}] [s]", v)
-    if isinstance(allow_startup, bool) or not isinstance(allow_startup, (int, float)) or not (0 <= allow_startup < T):
-        raise ParameterError("allow_startup", f"be a time in [0, T = {T:g}) [s]", allow_startup)
-    allow_startup = float(allow_startup)
-    for name, flag in (("reach", reach), ("prune", prune)):
-        if not isinstance(flag, bool):
-            raise ParameterError(name, "be True or False", flag)
-    base = cmp.scenarios(
-        [arm], cases, {"tune": (controller, ref_params)}, T=T, dt=dt, plugins=plugins, custom=custom_cases, reach=reach
-    )
-    by_case = {s.name.split(" | ")[1]: s for s in base}
-    search_base = [by_case[c] for c in cases]
-    estimator = estimator_of(search_base)
-    sens_dims = sensing_space(estimator, sens_space, sens_fixed)
-    dims = search_space(controller, space, fixed, allow_empty=bool(sens_dims)) + sens_dims
-    #: the estimator's parameters in the first case that uses it (the search's start)
-    case_sensing = next(
-        (dict(s.sensing or {}) for s in search_base if (s.sensing or {}).get("velocity") == estimator), {}
-    )
-    startup = STARTUP if startup is None else startup
-    n_dim = len(dims)
-    popsize = population or 4 + int(math.floor(3 * math.log(max(n_dim, 1))))
-    val_base = cmp.scenarios(
-        [arm],
-        cases + heldout,
-        {"tune": (controller, ref_params)},
-        T=T,
-        dt=validate_dt,
-        plugins=plugins,
-        custom=custom_cases,
-        reach=reach,
-    )
-    if validate_engine not in ("pinocchio", "mujoco"):
-        raise ParameterError("validate_engine", "be 'pinocchio' or 'mujoco'", validate_engine)
-    if validate_mjcf is not None:
-        mjcf = Path(validate_mjcf)
-        if mjcf.suffix.lower() != ".xml" or not mjcf.is_file():
-            raise ParameterError("validate_mjcf", "be the path of an existing MJCF file (.xml)", str(validate_mjcf))
-        if validate_engine not in ("pinocchio", "mujoco"):
-            raise ParameterError("validate_engine", "be 'pinocchio' or 'mujoco'", validate_engine)
-        validate_engine = "mujoco"
-        val_base = [
-            s.replace(engine="mujoco", **({} if _changes_the_model(s) else {"mujoco": {"mjcf": str(mjcf.resolve())}}))
-            for s in val_base
-        ]
-    if validate_engine != "pinocchio" and validate_mjcf is None:
-        val_base = [s.replace(engine=validate_engine) for s in val_base]
+    return _Law(P, fixed, sens_fixed, space, sens_space, ref_params, ref_obj)
 
-    out = Path(out)
-    settings = json_ready(
-        {
-            "format": FORMAT,
-            "controller": controller,
-            "arm": arm,
-            "arm_model": cmp.arm_identity(arm),
-            "joint_names": load_robot(arm).joint_names,
-            "cases": cases,
-            "heldout": heldout,
-            "dims": [d.to_dict() for d in dims],
-            "fixed": {**fixed, **{SENSING + k: v for k, v in sens_fixed.items()}},
-            "reference": ref_params,
-            "T": T,
-            "dt": dt,
-            "validate_dt": validate_dt,
-            "seed": seed,
-            "population": popsize,
-            "startup": startup,
-            "chattering_factor": chattering_factor,
-            "allow_startup": allow_startup,
-            "reach": reach,
-            "custom_cases": custom_cases or {},
-            **({"left_out": left_out} if left_out else {}),
-            "plugins": list(plugins),
-            **({} if validate_engine == "pinocchio" else {"validate_engine": validate_engine}),
-            **({} if validate_mjcf is None else {"validate_mjcf": str(Path(validate_mjcf).resolve())}),
-        }
-    )
-    out.mkdir(parents=True, exist_ok=True)
-    folder_lock = _hold_folder(out)  # one tune at a time in a folder: a lock a dead tune left is then stale
-    cfg = out / "tune.json"
-    if cfg.is_file():
-        try:
-            old = json.loads(cfg.read_text(encoding="utf-8"))
-        except (ValueError, UnicodeDecodeError):
-            old = None
-        if not isinstance(old, dict):
-            folder_lock.close()
-            raise FtsmcError(
-                f"{cfg} is unreadable (not a JSON table of a tune's settings); remove the folder's tune.json, "
-                "study.journal and evals/ to start again, or tune into another --out"
-            )
-        if old != settings:
-            folder_lock.close()
-            changed = sorted(k for k in settings if not isinstance(old, dict) or old.get(k) != settings[k])
-            raise FtsmcError(
-                f"{out} holds a tune of other settings ({', '.join(changed) or 'unreadable tune.json'} "
-                "differ); resume it with the same settings or tune into another --out"
-            )
-    else:
+
+def _on_validation_plant(val_base: list[Scenario], engine: str, mjcf: str | None) -> tuple[list[Scenario], str]:
+    """The validation's scenarios on its plant (``engine``; an MJCF for the cases that keep the plant) and the
+    engine's name."""
+    if engine not in ("pinocchio", "mujoco"):
+        raise ParameterError("validate_engine", "be 'pinocchio' or 'mujoco'", engine)
+    if mjcf is not None:
+        path = Path(mjcf)
+        if path.suffix.lower() != ".xml" or not path.is_file():
+            raise ParameterError("validate_mjcf", "be the path of an existing MJCF file (.xml)", str(mjcf))
+        keep = {"mjcf": str(path.resolve())}
+        return [
+            s.replace(engine="mujoco", **({} if _changes_the_model(s) else {"mujoco": keep})) for s in val_base
+        ], "mujoco"
+    if engine != "pinocchio":
+        return [s.replace(engine=engine) for s in val_base], engine
+    return val_base, engine
+
+
+def _same_settings(cfg: Path, settings: dict[str, Any]) -> None:
+    """``cfg`` (a folder's ``tune.json``) written with ``settings``, or, where it is there, checked to hold them:
+    a tune of other settings, or an unreadable file, is refused naming what differs."""
+    out = cfg.parent
+    if not cfg.is_file():
         atomic_write_text(cfg, json.dumps(settings, indent=2) + "\n")
-
-    sens_fixed_named = {SENSING + k: v for k, v in sens_fixed.items()}
-
-    def scenarios_of(params: dict[str, Any], which: list[Scenario]) -> list[Scenario]:
-        return candidate_scenarios(which, {**ref_params, **sens_fixed_named}, params, estimator)
-
-    evals = out / "evals"
-    pool, own = executor, None
+        return
     try:
-        _repair_journal(out / "study.journal", dims)
-        if executor is None and (workers or min(2, os.cpu_count() or 1)) > 1:
-            own = pool = _local_pool(workers, search_base[0])
-    except BaseException:
-        folder_lock.close()
-        raise
-
-    def run(scns: list[Scenario]) -> list[dict[str, Any]]:
-        """Every scenario's row (the sweep log keeps each run once: a resumed tune re-reads them)."""
-        table = sweep(scns, evals, executor=pool, workers=1 if pool is None else None, progress=False)
-        got = {r["run_id"]: r for r in table.rows}
-        return [got[run_id(s)] for s in scns]
-
-    try:
-        ref_search = run(scenarios_of({}, search_base))
-
-        order = case_order(ref_search)
-        plan = stages(order)
-        #: per finished trial (by index): its verdict, rows and objective after each stage (:func:`_walk`)
-        judged: list[tuple[Verdict, list[dict[str, Any] | None], list[float]]] = []
-
-        def evaluate(params_list: list[dict[str, Any]], first: int) -> list[tuple[Verdict, list[Any], list[float]]]:
-            """The verdicts (:func:`judge_in_order`) of candidates ``first`` … of the search (one generation),
-            with their rows and stage objectives; with ``prune``, their cases run stage by stage, a candidate
-            whose judging stopped running no more."""
-            bounds = [
-                stage_bounds([j[2] for j in judged[: candidates.generation_start(first + i)]], len(plan))
-                for i in range(len(params_list))
-            ]
-            out: list[Any] = [None] * len(params_list)
-            case_scns: dict[int, list[Scenario]] = {}
-            for i, params in enumerate(params_list):
-                try:
-                    P(**{**ref_params, **_split(params)[0]})  # a candidate the law refuses is infeasible
-                    case_scns[i] = scenarios_of(params, search_base)
-                except FtsmcError as exc:
-                    refused = Verdict(1.0 + 2.0 + 2.0 * len(cases), 2.0, False, (f"refused by the law: {exc}",))
-                    out[i] = (refused, [], [])
-            rows: dict[int, list[dict[str, Any] | None]] = {i: [None] * len(cases) for i in case_scns}
-            alive = list(case_scns)
-            for stage in plan if prune else [order]:
-                todo = [(i, k) for i in alive for k in stage]
-                for (i, k), r in zip(todo, run([case_scns[i][k] for i, k in todo]) if todo else []):
-                    rows[i][k] = r
-                walked = {
-                    i: _walk(rows[i], plan, bounds[i], ref_search, chattering_factor, allow_startup) for i in alive
-                }
-                alive = [i for i in alive if walked[i][1] is None]
-            for i, rs in rows.items():
-                v = judge_in_order(rs, order, ref_search, chattering_factor, cases, allow_startup, bounds[i])
-                out[i] = (v, rs, _walk(rs, plan, bounds[i], ref_search, chattering_factor, allow_startup)[2])
-            return out
-
-        storage = _storage(out / "study.journal")
-        given = _given_sampler()  # hands Optuna the candidates the tune computes (Candidates)
-        study = optuna.create_study(
-            study_name="ftsmc-tune", storage=storage, direction="minimize", load_if_exists=True, sampler=given
+        old = json.loads(cfg.read_text(encoding="utf-8"))
+    except (ValueError, UnicodeDecodeError):
+        old = None
+    if not isinstance(old, dict):
+        raise FtsmcError(
+            f"{cfg} is unreadable (not a JSON table of a tune's settings); remove the folder's tune.json, "
+            "study.journal and evals/ to start again, or tune into another --out"
         )
-        dists = _distributions(dims)
-        start = _clip_to(
-            dims,
-            {
-                **{n: getattr(ref_obj, n) for n in P.names()},
-                **ref_params,
-                **{SENSING + k: v for k, v in case_sensing.items() if isinstance(v, (int, float))},
-            },
-        )
-        t0 = time.monotonic()
-        bar = None
-        if progress:
-            from tqdm.auto import tqdm
-
-            bar = tqdm(total=budget, unit="trial", desc=f"ftsmc tune {controller} on {Path(arm).stem}")
-
-        def tell(trials, verdicts):
-            for tr, (v, *_) in zip(trials, verdicts):
-                tr_id = tr if isinstance(tr, int) else tr.number
-                study.tell(tr_id, v.value)
-            if bar is not None:
-                bar.update(len(trials))
-                b = _finalists(study, 1)
-                if b:
-                    bar.set_postfix_str(f"best {b[0].value:.3f}")
-
-        # a tune killed between ask and tell left trials running: finish those whose candidate was drawn
-        # (their runs are logged); one killed inside ask, before all its parameters were stored, has no
-        # candidate to evaluate: it is marked failed, counts for nothing, and the next ask draws again
-        complete, failed = optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.FAIL
-        candidates = Candidates(dims, start, seed, startup, popsize)
-        finished = lambda: sorted(  # noqa: E731
-            (t for t in study.get_trials(deepcopy=False) if t.state == complete), key=lambda t: t.number
+    if old != settings:
+        changed = sorted(k for k in settings if old.get(k) != settings[k])
+        raise FtsmcError(
+            f"{out} holds a tune of other settings ({', '.join(changed) or 'unreadable tune.json'} "
+            "differ); resume it with the same settings or tune into another --out"
         )
 
-        running = [t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.RUNNING]
-        drawn = [t for t in running if set(t.params) >= set(dists)]
-        for t in running:
-            if t not in drawn:
-                study.tell(t.number, state=failed)
-        # a resumed tune judges its finished trials again, generation by generation (their runs are in the log:
-        # nothing runs), for the stage objectives that set the later generations' bounds
-        earlier = finished()
-        for k0 in sorted({candidates.generation_start(k) for k in range(len(earlier))}):
-            members = [t for k, t in enumerate(earlier) if candidates.generation_start(k) == k0]
-            judged.extend(evaluate([dict(t.params) for t in members], k0))
-        if drawn:
-            got = evaluate([dict(t.params) for t in drawn], len(judged))
-            tell([t.number for t in drawn], got)
-            judged.extend(got)
-        done = lambda: len(finished())  # noqa: E731
-        if bar is not None:
-            bar.update(done())
-        while done() < budget:
-            if time_budget is not None and time.monotonic() - t0 > time_budget:
-                break
-            history = [(dict(t.params), float(t.value)) for t in finished()]
-            trials = []
-            for params in candidates.next(history, budget - len(history)):
-                given.params = params
-                trials.append(study.ask(dists))
-            got = evaluate([dict(t.params) for t in trials], len(judged))
-            tell(trials, got)
-            judged.extend(got)
-        if bar is not None:
-            bar.close()
 
-        finalists = _finalists(study, FINALISTS)
-        if not finalists:
-            raise FtsmcError("the tune finished no trial")
-        # validation: the search's best few and the reference gains on the search cases at validate_dt;
-        # the best of those there is the tune's (the search's step can flatter a candidate the finer step
-        # does not); then it alone on the held-out cases, which choose nothing
-        k = len(cases)
-        ref_val = run(scenarios_of({}, val_base))
-        tuned_of = [{d.name: float(t.params[d.name]) for d in dims} for t in finalists]
-        on_search = run([s for tu in tuned_of for s in scenarios_of(tu, val_base[:k])])
-        judged_val = [
-            judge(on_search[i * k : (i + 1) * k], ref_val[:k], chattering_factor, cases, allow_startup)
-            for i in range(len(finalists))
-        ]
-        pick = min(range(len(finalists)), key=lambda i: (judged_val[i].value, i))
-        best, tuned, verdict = finalists[pick], tuned_of[pick], judged_val[pick]
-        best_params = {**ref_params, **_split(tuned)[0]}
-        best_sensing = {**sens_fixed, **_split(tuned)[1]}
-        P(**best_params)  # re-validated by the law's own ranges
-        best_val = on_search[pick * k : (pick + 1) * k] + (run(scenarios_of(tuned, val_base[k:])) if heldout else [])
-        held = judge(best_val[k:], ref_val[k:], chattering_factor, heldout, allow_startup) if heldout else None
-        rows = {"best": best_val, "reference": ref_val}
-        result = TuneResult(
-            best_params,
-            verdict,
-            held,
-            float(best.value),
-            done(),
-            out,
-            cases,
-            heldout,
-            rows,
-            settings,
-            best_sensing,
-            trial=best.number,
-            search_rank=pick + 1,
-            finalists=len(finalists),
-            tuned_for={
-                **tuned_for(search_base),
-                "arm": arm if arm in robot_names() else str(Path(arm).resolve()),
-                "arm_model": settings["arm_model"],
-                "nv": len(settings["joint_names"]),
-            },
-            model_cases=[s.name.split(" | ")[1] for s in val_base if _changes_the_model(s)],
-        )
-        trials_done = finished()
-        result.feasible_trials = sum(1 for v, *_ in judged if v.feasible)
-        result.stopped = sum(1 for v, *_ in judged if v.cases_left)
-        result.case_runs = sum(sum(r is not None for r in rs) for _, rs, _ in judged)
-        _write_outputs(result, trials_done, [v for v, *_ in judged], dims)
-        return result
-    finally:
-        if own is not None:
-            own.shutdown(wait=True, cancel_futures=True)
-        folder_lock.close()
+def _finished(study: Any) -> list[Any]:
+    """The study's finished trials, by number."""
+    import optuna
+
+    complete = optuna.trial.TrialState.COMPLETE
+    return sorted((t for t in study.get_trials(deepcopy=False) if t.state == complete), key=lambda t: t.number)
 
 
 def _hold_folder(out: Path):
@@ -1440,9 +1529,9 @@ def report(result: TuneResult, title: bool = True) -> str:
         *(
             [
                 "",
-                f"Each candidate's cases judged in order (the starting gains' nearest to a limit first) in stages of "
+                f"Each candidate's cases judged in order (the starting gains' hardest first) in stages of "
                 f"{', '.join(str(n) for n in STAGES)} and the rest, stopping at the first case that breaks a "
-                f"constraint or after a stage where its objective so far is not within the best {PRUNE_SHARE:.0%} of "
+                f"constraint or after a stage where its objective so far is not among the {PRUNE_RANK} best of "
                 f"the earlier generations' there: {result.stopped} of {result.trials} candidates stopped early; "
                 f"{result.case_runs} of {result.trials * len(result.cases)} case runs.",
             ]

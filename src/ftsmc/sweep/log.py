@@ -39,6 +39,13 @@ def _well_typed(rec: dict[str, Any]) -> bool:
     return True
 
 
+#: the logs this process read last (8 at most), by path: (device and inode, bytes read, the last of them, each run's
+#: latest line, the versions): what a later read of the same log starts from (:meth:`_Log._read`)
+_READ: dict[str, tuple[tuple[int, int], int, bytes, dict[str, int], list[str]]] = {}
+#: how many of a log's last bytes read tell that it only grew since
+_TAIL = 4096
+
+
 class _Log:
     """``results.jsonl``: a header line naming the ftsmc version that wrote what follows, then one
     line per finished run, appended (and fsynced) once per chunk. Only each run's id, the byte
@@ -65,13 +72,24 @@ class _Log:
     def _read(self) -> list[str]:
         """Read the log; a last line cut by an interrupted write is removed from the file (that run
         is redone, and the next record starts on a line of its own), a damaged or ill-typed line is
-        skipped (its run is redone).
+        skipped (its run is redone). A log this process read before and that has only grown since (the same
+        file, the bytes before where the last read ended unchanged) is read from there on (:data:`_READ`):
+        a tune's many sweeps of one folder each read only the lines the last one added.
         Returns the versions its headers name."""
         versions: list[str] = []
         if not self.path.is_file():  # type: ignore[union-attr]
             return versions
         offset = 0
+        key = str(Path(self.path).resolve())  # type: ignore[arg-type]
         with open(self.path, "rb") as fh:  # type: ignore[arg-type]
+            st = os.fstat(fh.fileno())
+            seen = _READ.get(key)
+            if seen is not None and seen[0] == (st.st_dev, st.st_ino) and seen[1] <= st.st_size:
+                fh.seek(max(0, seen[1] - len(seen[2])))
+                if fh.read(len(seen[2])) == seen[2]:  # what the last read ended with is still there
+                    offset, self.latest, versions = seen[1], dict(seen[3]), list(seen[4])
+                else:
+                    fh.seek(0)
             for line in fh:
                 if not line.endswith(b"\n"):
                     break
@@ -85,10 +103,16 @@ class _Log:
                 elif isinstance(rec, dict) and "ftsmc_version" in rec:
                     versions.append(str(rec["ftsmc_version"]))
                 offset += len(line)
+            fh.seek(max(0, offset - _TAIL))
+            tail = fh.read(min(offset, _TAIL))
         if offset != self.path.stat().st_size:  # type: ignore[union-attr]
             with open(self.path, "r+b") as fh:  # type: ignore[arg-type]
                 fh.truncate(offset)
         self.size = offset
+        _READ.pop(key, None)
+        while len(_READ) >= 8:
+            _READ.pop(next(iter(_READ)))
+        _READ[key] = ((st.st_dev, st.st_ino), offset, tail, dict(self.latest), list(versions))
         return versions
 
     def done(self, rid: str, retry_failed: bool) -> bool:
