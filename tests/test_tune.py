@@ -896,7 +896,8 @@ def test_a_tune_broken_only_by_clipping_at_the_start_is_told_of_the_allowance(tm
     cases = tmp_path / "cases.toml"
     cases.write_text("[cases.weak]\ntorque_limit = 140.0\nq0 = [-0.3, -0.3]\n")  # clips reaching the reference
     args = ["tune", "--arm", "two_link", "--controller", "anfnfsmc", "--budget", "1", "--T", "4", "--dt", "2e-3",
-            "--validate-dt", "2e-3", "--cases-file", str(cases), "--heldout", "none", "--no-progress"]  # fmt: skip
+            "--validate-dt", "2e-3", "--cases-file", str(cases), "--heldout", "none", "--no-progress",
+            "--no-reach"]  # fmt: skip  # the start steps: the transient the allowance is for
     assert main([*args, "--out", str(tmp_path / "a")]) == 1
     err = capsys.readouterr().err
     assert "binding: effort limit (1 case)" in err

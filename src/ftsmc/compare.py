@@ -40,6 +40,7 @@ from .errors import ParameterError
 from .references import reaching
 from .robots import load_robot
 from .scenarios import Scenario
+from .sweep import parse_warnings, sweep
 from .verdict import RK4_STABILITY
 
 #: arms of the benchmark (names of :func:`ftsmc.load_robot`)
@@ -396,8 +397,6 @@ def compare(
     """Run the benchmark into ``out``: ``runs/`` and the sweep's files, ``compare.csv`` and
     ``compare.md`` (the table), ``heatmap_<arm>.png`` and ``worst_<arm>.png``. Returns the rows.
     ``per_arm``: controllers of one arm only (:func:`scenarios`; :func:`tuned_gains`)."""
-    from .sweep import sweep
-
     arms = list(arms)
     for a in arms:
         if not isinstance(a, str) or not a:
@@ -546,8 +545,7 @@ def limit_marks(warned: str, joints: Sequence[str] | None = None) -> str:
     does not hold it), e.g. ``!e2,v7``; empty where no limit was reached."""
     index = {j: str(k + 1) for k, j in enumerate(joints or ())}
     marks = []
-    for w in str(warned or "").split("; "):
-        kind, _, joint = w.partition(":")
+    for kind, joint in parse_warnings(warned):
         if kind == "adaptive_runaway":  # its "joint" is the state that ran away: the letter alone
             marks.append("a")
         elif kind in LIMIT_CODES:

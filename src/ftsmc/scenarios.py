@@ -236,7 +236,7 @@ class Scenario:
         fitted: dict[str, Any] = {k: None for k in self._defaulted if k not in changes}  # type: ignore[attr-defined]
         return dataclasses.replace(self, **{**fitted, **changes})
 
-    def _vary(self, d: dict[str, Any], path: str = "") -> "Scenario":
+    def vary(self, d: dict[str, Any], path: str = "") -> "Scenario":
         """``Scenario.from_dict(d, path)`` for a ``d`` that differs from this scenario's
         :meth:`to_dict` in :data:`PER_RUN_FIELDS` only (a grid point over per-run fields): the
         shared fields are this scenario's, already checked; only the per-run ones are checked."""

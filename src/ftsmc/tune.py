@@ -77,7 +77,7 @@ from .errors import FtsmcError, ParameterError, UnknownNameError
 from .robots import load_robot, robot_names
 from .scenarios import Scenario
 from .sensing import ESTIMATORS
-from .sweep import _warm_up, run_id, sweep
+from .sweep import _warm_up, parse_warnings, run_id, sweep
 
 #: below this late RMS error a case counts as tracked [rad]
 ERROR_FLOOR = 1e-4
@@ -186,7 +186,7 @@ def candidate_scenarios(
     law, sens = _split({**held, **params})
     out = []
     for s in which:
-        v = s._vary({**s.to_dict(), "params": law})  # params is a per-run field: only it is checked again
+        v = s.vary({**s.to_dict(), "params": law})  # params is a per-run field: only it is checked again
         if sens and (s.sensing or {}).get("velocity") == estimator:
             v = v.replace(sensing={**(s.sensing or {}), **sens})  # not per-run: checked as a new scenario
         out.append(v)
@@ -339,9 +339,7 @@ def judge(
         if rms > cmp.FLAIL_RAD:
             viol += 1.0 + math.log10(rms / cmp.FLAIL_RAD)
             why.append(f"{names[k]}: flails, late RMS error {rms:.3g} rad > {cmp.FLAIL_RAD:g} rad")
-        unresolved = sorted(
-            w.split(":", 1)[1] for w in str(r.get("warnings") or "").split("; ") if w.startswith("unresolved_step:")
-        )
+        unresolved = sorted(joint for kind, joint in parse_warnings(r.get("warnings")) if kind == "unresolved_step")
         if unresolved:  # its figures are the integrator's: not a measurement of the gains
             viol += 1.0
             why.append(f"{names[k]}: the step does not resolve the closed loop ({', '.join(unresolved)})")
@@ -386,7 +384,7 @@ def _limits_broken(r: dict[str, Any], allow_startup: float) -> list[tuple[float,
     row ``r`` reached or broke (the effort limit: after the run's first ``allow_startup`` seconds; module
     docstring), naming the joints (the row's warnings)."""
     out = []
-    warned = [w.split(":", 1) for w in str(r.get("warnings") or "").split("; ") if ":" in w]
+    warned = parse_warnings(r.get("warnings"))
     for _, figure, until, kinds, what in LIMITS:
         x, last = r.get(figure), r.get(until)
         startup = allow_startup if what == "effort" else 0.0  # a drive clips; a velocity or range breach trips it

@@ -20,7 +20,7 @@ from .execution import chunk_key, run_chunk, run_one
 from .grid import MAX_RUNS, Grid, load_sweep, run_id
 from .log import _lock as _lock  # for the tests
 from .runner import sweep
-from .table import LIST_METRICS, SCALAR_METRICS, SweepTable
+from .table import LIST_METRICS, SCALAR_METRICS, SweepTable, parse_warnings, warnings_text
 
 __all__ = [
     "Grid",
@@ -32,8 +32,10 @@ __all__ = [
     "SweepVersionError",
     "chunk_key",
     "load_sweep",
+    "parse_warnings",
     "run_chunk",
     "run_id",
     "run_one",
     "sweep",
+    "warnings_text",
 ]

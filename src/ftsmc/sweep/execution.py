@@ -16,7 +16,7 @@ from ..metrics import batch_metrics, late_start
 from ..metrics import rms as rms_over_time
 from ..scenarios import PER_RUN_FIELDS, Scenario
 from ..verdict import DEFAULT_ERROR_TOL, batch_warnings, joint_limits
-from .table import LIST_METRICS
+from .table import LIST_METRICS, warnings_text
 
 
 def run_one(
@@ -140,7 +140,7 @@ def _rows(results: list[Any], error_tol: float, sliding_tol: float) -> list[dict
         est = results[b].dq_est
         row["velocity_error_rms_max"] = None if est is None else float(np.max(rms_over_time(t, est - results[b].dq)))
         row.update({k: v[b] for k, v in whole.items()})
-        row["warnings"] = "; ".join(sorted({f"{w['kind']}:{w['joint']}" for w in warned[b]}))
+        row["warnings"] = warnings_text(warned[b])
         rows.append(row)
     return rows
 

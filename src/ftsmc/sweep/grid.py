@@ -147,7 +147,7 @@ class Grid:
             values = dict(zip(names, combo))
             try:
                 d = self._dict(names, combo)
-                yield values, d, (self.base._vary(d, "grid") if per_run else Scenario.from_dict(d, "grid"))
+                yield values, d, (self.base.vary(d, "grid") if per_run else Scenario.from_dict(d, "grid"))
             except ScenarioError as exc:
                 yield values, {"grid": values}, exc
 

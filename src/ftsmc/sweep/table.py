@@ -41,6 +41,20 @@ SCALAR_METRICS = (
     "position_excess",
     "position_until",
 )
+
+
+def warnings_text(warned: Iterable[dict[str, Any]]) -> str:
+    """A row's ``warnings`` column: its warnings (:func:`ftsmc.verdict.run_warnings`) as ``"kind:joint; …"``,
+    each once, sorted."""
+    return "; ".join(sorted({f"{w['kind']}:{w['joint']}" for w in warned}))
+
+
+def parse_warnings(text: Any) -> list[tuple[str, str]]:
+    """``(kind, joint)`` of each warning in a row's ``warnings`` column (:func:`warnings_text`; empty or
+    None: none)."""
+    return [(kind, joint) for kind, _, joint in (w.partition(":") for w in str(text or "").split("; ") if w)]
+
+
 #: the most rows for which ``table.csv`` is written beside ``table.parquet``
 CSV_MAX_ROWS = 10_000
 #: the largest sweep for which the client loads the compiled kernels before its local pool forks
