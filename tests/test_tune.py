@@ -51,12 +51,14 @@ def test_objective_is_the_mean_and_worst_log_of_the_late_errors_with_a_floor():
     )
 
 
-def test_cases_are_judged_in_order_up_to_the_first_breach_or_the_bound():
+def test_cases_are_judged_in_order_up_to_the_first_breach_or_the_bound(monkeypatch):
     """Issue 46: the search judges a candidate's cases in the order of the starting gains' late errors (the hardest
     first), stage by stage, and stops at the first that breaks a constraint (each case left adds 1: a candidate that
     gets further ranks better), or after a stage where its objective so far is not among the best of the earlier
     generations' there (then its value lies in [0, 1): below the infeasible, above every candidate judged in full);
     what comes after the stop counts for nothing, run or not; a candidate judged on every case gets judge's."""
+    assert tn.stages(list(range(9))) == [[0], [1, 2], [3, 4, 5, 6], [7, 8]]  # 1, 2, 4 cases, the rest
+    monkeypatch.setattr(tn, "STAGES", (2, 4))
     ref = [row(1e-4), row(2e-3), row(None, status="failed"), row(1e-3)]
     order = tn.case_order(ref)
     assert order == [2, 1, 3, 0]  # the failed run, then from the largest late RMS down
@@ -83,7 +85,7 @@ def test_cases_are_judged_in_order_up_to_the_first_breach_or_the_bound():
     assert not v.feasible and v.objective == pytest.approx(-2.25) and v.cases_left == 2
     assert v.value == pytest.approx((-2.25 + 4) / 4)  # of its 2 stages, 1 finished: in [0, 1), by its objective
     assert v.violations[0].startswith(
-        "stopped after 2 cases: its objective on them, -2.2500, is not among the 10 best of the earlier trials' there"
+        "stopped after 2 cases: its objective on them, -2.2500, is not among the 5 best of the earlier trials' there"
     )
     with pytest.raises(ParameterError):  # within the bound: its last stage is needed
         tn.judge_in_order(poor, order, ref, bounds=[-2.2])

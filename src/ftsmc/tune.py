@@ -426,7 +426,7 @@ def _limits_broken(r: dict[str, Any], allow_startup: float) -> list[tuple[float,
 # ----------------------------------------------------------------------------- judging in order, stopping early
 #: the search's stages: the first cases of :func:`case_order` run for every candidate, the next ones only for the
 #: candidates that broke nothing yet, then the rest (a stage's runs go out together, one batch of sweep chunks)
-STAGES = (2, 4)
+STAGES = (1, 2, 4)
 
 
 def case_order(reference: Sequence[dict[str, Any]]) -> list[int]:
@@ -442,9 +442,10 @@ def case_order(reference: Sequence[dict[str, Any]]) -> list[int]:
     return sorted(range(len(reference)), key=lambda k: (-error(reference[k]), k))
 
 
-def stages(order: Sequence[int], sizes: Sequence[int] = STAGES) -> list[list[int]]:
-    """``order`` cut into the search's stages (:data:`STAGES` cases, then the rest)."""
+def stages(order: Sequence[int], sizes: Sequence[int] | None = None) -> list[list[int]]:
+    """``order`` cut into the search's stages (``sizes``, default :data:`STAGES`, cases, then the rest)."""
     out, k = [], 0
+    sizes = STAGES if sizes is None else sizes
     for n in sizes:
         if k < len(order):
             out.append(list(order[k : k + n]))
@@ -454,7 +455,7 @@ def stages(order: Sequence[int], sizes: Sequence[int] = STAGES) -> list[list[int
 
 #: after a stage (not the last), a candidate goes on only if its objective on the cases judged so far is among the
 #: best this many of the earlier generations' objectives after that stage (successive halving, :func:`stage_bounds`)
-PRUNE_RANK = 10
+PRUNE_RANK = 5
 
 
 def stage_bounds(partials: Sequence[Sequence[float]], n_stages: int, rank: int | None = None) -> list[float | None]:
