@@ -89,6 +89,7 @@ def test_cases_are_judged_in_order_up_to_the_first_breach_or_the_bound(monkeypat
     )
     with pytest.raises(ParameterError):  # within the bound: its last stage is needed
         tn.judge_in_order(poor, order, ref, bounds=[-2.2])
+    assert tn.judge_in_order(poor, order, ref, bounds=[-2.25]).cases_left == 2  # a tie is never ahead: stopped
     earlier = [[-3.0 + 0.1 * k] for k in range(3)]  # three trials reached the first stage's end
     assert tn.stage_bounds(earlier, 2, rank=4) == [None]  # too few for the 4th best
     assert tn.stage_bounds(earlier + [[-1.0, -2.0]], 3, rank=2) == [pytest.approx(-2.9), None]

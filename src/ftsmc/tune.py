@@ -494,7 +494,8 @@ def _walk(
     """How far the search's judging of one candidate goes: ``(cases that count, why it stops there, its objective
     after each stage it finished)``, walking ``plan``'s stages in order: ``"breach"`` at the first case that
     breaks a constraint, ``"bound"`` at the end of a stage (not the last) where its objective on the cases so far
-    is above that stage's bound (:func:`stage_bounds`), ``None`` where every case is judged or rows are still to
+    is not below that stage's bound (:func:`stage_bounds`; a tie, e.g. every case at the error floor, is never
+    ahead of the earlier trial: the search's best of equal values is the earliest), ``None`` where every case is judged or rows are still to
     run."""
     seen: list[int] = []
     partials: list[float] = []
@@ -508,7 +509,7 @@ def _walk(
                 return len(seen), "breach", partials
         partials.append(_objective([rows[k] for k in seen]))  # type: ignore[misc]
         bound = bounds[st] if st < len(bounds) else None
-        if st < len(plan) - 1 and bound is not None and partials[-1] > bound:
+        if st < len(plan) - 1 and bound is not None and partials[-1] >= bound:  # a tie: never ahead of it
             return len(seen), "bound", partials
     return len(seen), None, partials
 
@@ -524,7 +525,7 @@ def judge_in_order(
 ) -> Verdict:
     """The search's verdict on a candidate whose cases are judged in ``order``, stage by stage (:func:`stages`),
     up to the first case that breaks a constraint, or up to the end of the first stage after which its objective
-    on the cases so far is above that stage's bound (``bounds``: :func:`stage_bounds` of the trials before its
+    on the cases so far is not below that stage's bound (``bounds``: :func:`stage_bounds` of the trials before its
     generation). :func:`judge` on the cases judged; after a breach, plus 1 for each case left (a candidate that
     gets further ranks better; every infeasible one above 1); stopped by a bound, not feasible (not every case
     was), its ``objective`` on the cases judged and a ``value`` in [0, 1): below every infeasible candidate's, above
@@ -861,9 +862,16 @@ class Tune:
         self._lock.close()
 
     def _run(self, scns: list[Scenario]) -> list[dict[str, Any]]:
-        """Every scenario's row (the sweep log keeps each run once: a resumed tune re-reads them)."""
+        """Every scenario's row (the sweep log keeps each run once: a resumed tune re-reads them). On the tune's
+        own pool each case's runs go out in as many chunks as there are workers (a stage's few runs evenly
+        shared, each chunk one batched integration)."""
         pool = self._pool
-        table = sweep(scns, self.out / "evals", executor=pool, workers=1 if pool is None else None, progress=False)
+        size = None
+        if self._own_pool is not None:
+            per_case = math.ceil(len(scns) / max(1, len({s.name for s in scns})))
+            size = max(1, math.ceil(per_case / (self.workers or min(2, os.cpu_count() or 1))))
+        table = sweep(scns, self.out / "evals", executor=pool, workers=1 if pool is None else None, progress=False,
+                      chunk_size=size)  # fmt: skip
         got = {r["run_id"]: r for r in table.rows}
         return [got[run_id(s)] for s in scns]
 
