@@ -52,18 +52,21 @@ def test_objective_is_the_mean_and_worst_log_of_the_late_errors_with_a_floor():
 
 
 def test_cases_are_judged_in_order_up_to_the_first_breach_or_the_bound(monkeypatch):
-    """Issue 46: the search judges a candidate's cases in the order of the starting gains' late errors (the hardest
-    first), stage by stage, and stops at the first that breaks a constraint (each case left adds 1: a candidate that
-    gets further ranks better), or after a stage where its objective so far is not among the best of the earlier
-    generations' there (then its value lies in [0, 1): below the infeasible, above every candidate judged in full);
-    what comes after the stop counts for nothing, run or not; a candidate judged on every case gets judge's."""
+    """Issue 46: a generation's candidates have their cases judged in one order (where the best candidate so far
+    errs most, then where most broke a constraint, then the starting gains' hardest), stage by stage, up to the
+    first case that breaks a constraint (each case left adds 1: a candidate that gets further ranks better) or the
+    end of a stage after which its least objective is not below the bound (its value then in [0, 1): below the
+    infeasible, above every candidate judged in full); what comes after the stop counts for nothing, run or not;
+    a candidate judged on every case gets judge's verdict."""
     assert tn.stages(list(range(9))) == [[0], [1, 2], [3, 4, 5, 6], [7, 8]]  # 1, 2, 4 cases, the rest
     monkeypatch.setattr(tn, "STAGES", (2, 4))
     ref = [row(1e-4), row(2e-3), row(None, status="failed"), row(1e-3)]
     order = tn.case_order(ref)
-    assert order == [2, 1, 3, 0]  # the failed run, then from the largest late RMS down
+    assert order == [2, 1, 3, 0]  # the starting gains: the failed run, then from the largest late RMS down
     assert tn.case_order([row(1e-3), row(1e-3), row(2e-3)]) == [2, 0, 1]  # ties in the cases' order
-    assert tn.stages(order) == [[2, 1], [3, 0]] and tn.stages(list(range(9))) == [[0, 1], [2, 3, 4, 5], [6, 7, 8]]
+    best = [row(1e-5), row(1e-5), row(3e-4), row(2e-3)]  # the best so far errs most in d, then c; a and b floored
+    assert tn.case_order(ref, best, breaches=[0, 4, 0, 0]) == [3, 2, 1, 0]  # then b: where most broke a limit
+    assert tn.stages(order) == [[2, 1], [3, 0]]
     good = [row(1e-4), row(1e-5), row(1e-6), row(1e-4)]
     v = tn.judge_in_order(good, order, ref, names=list("abcd"))
     assert v == tn.judge(good, ref, names=list("abcd")) and v.feasible and v.cases_left == 0
@@ -79,20 +82,18 @@ def test_cases_are_judged_in_order_up_to_the_first_breach_or_the_bound(monkeypat
         tn.judge_in_order([None, good[1], good[2], None], order, ref)  # no stop after the first stage
     late = [row(1e-4), row(1e-4), row(1e-6), row(1e-4, **sat)]  # the breach in the last stage: further on
     assert tn.judge_in_order(late, order, ref).value < v.value
-    # a bound: after the first stage (c, b) its objective there is ½((log c + log b) / 2 + max) = -2.25
+    # the bound: after the first stage (c, b) the least objective is ½((log c + log b + 2 log floor) / 4 + max)
     poor = [None, row(1e-2), row(1e-3), None]
-    v = tn.judge_in_order(poor, order, ref, names=list("abcd"), bounds=[-2.3])
-    assert not v.feasible and v.objective == pytest.approx(-2.25) and v.cases_left == 2
-    assert v.value == pytest.approx((-2.25 + 4) / 4)  # of its 2 stages, 1 finished: in [0, 1), by its objective
-    assert v.violations[0].startswith(
-        "stopped after 2 cases: its objective on them, -2.2500, is not among the 5 best of the earlier trials' there"
-    )
-    with pytest.raises(ParameterError):  # within the bound: its last stage is needed
-        tn.judge_in_order(poor, order, ref, bounds=[-2.2])
-    assert tn.judge_in_order(poor, order, ref, bounds=[-2.25]).cases_left == 2  # a tie is never ahead: stopped
-    earlier = [[-3.0 + 0.1 * k] for k in range(3)]  # three trials reached the first stage's end
-    assert tn.stage_bounds(earlier, 2, rank=4) == [None]  # too few for the 4th best
-    assert tn.stage_bounds(earlier + [[-1.0, -2.0]], 3, rank=2) == [pytest.approx(-2.9), None]
+    least = 0.5 * ((-2 - 3 - 4 - 4) / 4 - 2)
+    assert tn.least_objective([poor[2], poor[1]], 4) == pytest.approx(least)
+    v = tn.judge_in_order(poor, order, ref, names=list("abcd"), bound=least - 0.01)
+    assert not v.feasible and v.objective == pytest.approx(least) and v.cases_left == 2
+    assert v.value == pytest.approx((least + 4) / 4)  # of its 2 stages, 1 finished: in [0, 1), by its objective
+    assert v.violations[0].startswith(f"stopped after 2 cases: its objective is at least {least:.4f}, not below")
+    assert tn.judge_in_order(poor, order, ref, bound=least).cases_left == 2  # a tie is never ahead: stopped
+    with pytest.raises(ParameterError):  # a bound it can still beat: its last stage is needed
+        tn.judge_in_order(poor, order, ref, bound=least + 0.01)
+    assert tn.pruning_bound([-2.0, -3.0, -1.0], rank=2) == -2.0 and tn.pruning_bound([-1.0], rank=2) is None
     c = tn.Candidates([tn.Dimension("a", 0.1, 10.0, True)], {"a": 1.0}, seed=0, startup=25, popsize=10)
     assert [c.generation_start(k) for k in (0, 9, 10, 24, 25, 34, 35)] == [0, 0, 10, 20, 25, 25, 35]
     assert len(c.next([({"a": 1.0}, 0.0)] * 15, 100)) == 5  # the rest of 15's batch: its generation, resumed
@@ -357,12 +358,11 @@ def test_an_interrupted_tune_draws_the_candidates_an_uninterrupted_one_draws(tmp
     assert resumed.params == once.params
 
 
-def test_a_pruned_tune_draws_what_one_running_every_case_draws_and_resumes_to_it(tmp_path, monkeypatch):
+def test_a_pruned_tune_draws_what_one_running_every_case_draws_and_resumes_to_it(tmp_path):
     """Issue 46: stopping a candidate's judging early (a breach, or a stage outside the best quarter of the earlier
     generations') runs fewer cases but changes no verdict: the tune that runs every case of every candidate draws
     the same candidates with the same values and picks the same best; a pruned tune interrupted and resumed
     (longer budgets, as a restart does) gives the same again."""
-    monkeypatch.setattr(tn, "PRUNE_RANK", 3)  # 24 trials: the 3 best of the earlier generations go on
     four = ["nominal", "impact 30 %, 20 ms", "paper's d(t)", "sinusoid 5 %"]
     kw = dict(TINY, cases=four, heldout=[], population=4, startup=4, workers=1)
     pruned = tn.tune("anfnfsmc", "two_link", tmp_path / "pruned", budget=24, **kw)

@@ -425,21 +425,40 @@ def _limits_broken(r: dict[str, Any], allow_startup: float) -> list[tuple[float,
 
 # ----------------------------------------------------------------------------- judging in order, stopping early
 #: the search's stages: the first cases of :func:`case_order` run for every candidate, the next ones only for the
-#: candidates that broke nothing yet, then the rest (a stage's runs go out together, one batch of sweep chunks)
+#: candidates whose judging goes on, then the rest (a stage's runs go out together, one batch of sweep chunks)
 STAGES = (1, 2, 4)
+#: a candidate whose objective can no longer be below the this-many-th best of the earlier generations' candidates
+#: judged in full is judged no further: it can be no finalist (:data:`FINALISTS`)
+PRUNE_RANK = FINALISTS
 
 
-def case_order(reference: Sequence[dict[str, Any]]) -> list[int]:
-    """The order in which a search judges its cases (indices into them): the starting gains' rows ``reference``
-    from the hardest case to track (the largest late RMS error; a failed run first) to the easiest, ties in the
-    cases' order. The hardest cases set the objective's worst term and are where candidates break, so a stage's
-    objective on them foretells the whole one."""
+def _late_log(r: dict[str, Any]) -> float:
+    """A case's term of the objective: log10 of its late RMS error, floored (:func:`judge`'s)."""
+    rms = r.get("rms_error_late") if r.get("status") == "ok" else None
+    rms = FAILED_RAD if not isinstance(rms, (int, float)) or not math.isfinite(rms) else float(rms)
+    return math.log10(max(rms, ERROR_FLOOR))
+
+
+def case_order(
+    reference: Sequence[dict[str, Any]],
+    best: Sequence[dict[str, Any]] | None = None,
+    breaches: Sequence[int] | None = None,
+) -> list[int]:
+    """The order in which a generation's candidates have their cases judged (indices into them): the cases where
+    ``best`` (the rows of the best candidate judged in full so far, if any) has the largest term of the
+    objective first (they set its worst term: a candidate's least objective is soon known), then the cases
+    where most earlier candidates broke a constraint (``breaches``: per case), then the starting gains' hardest
+    (their rows ``reference``: the largest late RMS, a failed run first), ties in the cases' order."""
 
     def error(r: dict[str, Any]) -> float:
         rms = r.get("rms_error_late") if r.get("status") == "ok" else None
         return float(rms) if isinstance(rms, (int, float)) and math.isfinite(rms) else math.inf
 
-    return sorted(range(len(reference)), key=lambda k: (-error(reference[k]), k))
+    def key(k: int) -> tuple[float, float, float, int]:
+        first = -_late_log(best[k]) if best is not None else 0.0
+        return (first, -(breaches[k] if breaches is not None else 0), -error(reference[k]), k)
+
+    return sorted(range(len(reference)), key=key)
 
 
 def stages(order: Sequence[int], sizes: Sequence[int] | None = None) -> list[list[int]]:
@@ -453,65 +472,49 @@ def stages(order: Sequence[int], sizes: Sequence[int] | None = None) -> list[lis
     return out + ([list(order[k:])] if k < len(order) else [])
 
 
-#: after a stage (not the last), a candidate goes on only if its objective on the cases judged so far is among the
-#: best this many of the earlier generations' objectives after that stage (successive halving, :func:`stage_bounds`)
-PRUNE_RANK = 5
-
-
-def stage_bounds(partials: Sequence[Sequence[float]], n_stages: int, rank: int | None = None) -> list[float | None]:
-    """The pruning bound after each stage but the last: the ``rank``-th best of the earlier trials' objectives after
-    it (``partials[k]``: trial k's objective on the cases judged after each stage it finished without a breach),
-    ``None`` while fewer than ``rank`` (default :data:`PRUNE_RANK`) trials reached that stage's end."""
+def pruning_bound(values: Sequence[float], rank: int | None = None) -> float | None:
+    """The ``rank``-th best (default :data:`PRUNE_RANK`) of ``values``, the earlier generations' candidates judged
+    in full and feasible; ``None`` while there are fewer."""
     rank = PRUNE_RANK if rank is None else rank
-    out: list[float | None] = []
-    for st in range(n_stages - 1):
-        got = sorted(p[st] for p in partials if len(p) > st)
-        out.append(got[rank - 1] if len(got) >= rank else None)
-    return out
+    got = sorted(values)
+    return got[rank - 1] if len(got) >= rank else None
 
 
-def _late_log(r: dict[str, Any]) -> float:
-    """A case's term of the objective: log10 of its late RMS error, floored (:func:`judge`'s)."""
-    rms = r.get("rms_error_late") if r.get("status") == "ok" else None
-    rms = FAILED_RAD if not isinstance(rms, (int, float)) or not math.isfinite(rms) else float(rms)
-    return math.log10(max(rms, ERROR_FLOOR))
-
-
-def _objective(rows: Sequence[dict[str, Any]]) -> float:
-    """:func:`judge`'s objective of ``rows``: ½ (mean + worst) of their terms."""
+def least_objective(rows: Sequence[dict[str, Any]], n_cases: int) -> float:
+    """The least objective a candidate can still reach with ``rows`` judged of its ``n_cases`` (each case not judged
+    yet at the error floor's term): a lower bound of :func:`judge`'s on all of them."""
     logs = [_late_log(r) for r in rows]
-    return 0.5 * (sum(logs) / len(logs) + max(logs))
+    floor = math.log10(ERROR_FLOOR)
+    return 0.5 * ((sum(logs) + (n_cases - len(logs)) * floor) / n_cases + max(logs))
 
 
 def _walk(
     rows: Sequence[dict[str, Any] | None],
     plan: Sequence[Sequence[int]],
-    bounds: Sequence[float | None],
+    bound: float | None,
     reference: Sequence[dict[str, Any] | None] | None,
     chattering_factor: float,
     allow_startup: float,
-) -> tuple[int, str | None, list[float]]:
-    """How far the search's judging of one candidate goes: ``(cases that count, why it stops there, its objective
-    after each stage it finished)``, walking ``plan``'s stages in order: ``"breach"`` at the first case that
-    breaks a constraint, ``"bound"`` at the end of a stage (not the last) where its objective on the cases so far
-    is not below that stage's bound (:func:`stage_bounds`; a tie, e.g. every case at the error floor, is never
-    ahead of the earlier trial: the search's best of equal values is the earliest), ``None`` where every case is judged or rows are still to
-    run."""
+) -> tuple[int, str | None]:
+    """How far the search's judging of one candidate goes: ``(cases that count, why it stops there)``, walking
+    ``plan``'s stages in order: ``"breach"`` at the first case that breaks a constraint, ``"bound"`` at the end of
+    a stage (not the last) after which its least objective (:func:`least_objective`) is not below ``bound`` (a tie
+    is never ahead: of equal values the search's best is the earliest), ``None`` where every case is judged or
+    rows are still to run."""
+    n_cases = sum(len(st) for st in plan)
     seen: list[int] = []
-    partials: list[float] = []
     for st, cases in enumerate(plan):
         for k in cases:
             if rows[k] is None:
-                return len(seen), None, partials
+                return len(seen), None
             seen.append(k)
             ref = None if reference is None else [reference[k]]
             if not judge([rows[k]], ref, chattering_factor, allow_startup=allow_startup).feasible:  # type: ignore[list-item]
-                return len(seen), "breach", partials
-        partials.append(_objective([rows[k] for k in seen]))  # type: ignore[misc]
-        bound = bounds[st] if st < len(bounds) else None
-        if st < len(plan) - 1 and bound is not None and partials[-1] >= bound:  # a tie: never ahead of it
-            return len(seen), "bound", partials
-    return len(seen), None, partials
+                return len(seen), "breach"
+        if st < len(plan) - 1 and bound is not None:
+            if least_objective([rows[k] for k in seen], n_cases) >= bound:  # type: ignore[misc]
+                return len(seen), "bound"
+    return len(seen), None
 
 
 def judge_in_order(
@@ -521,20 +524,19 @@ def judge_in_order(
     chattering_factor: float = CHATTERING_FACTOR,
     names: Sequence[str] | None = None,
     allow_startup: float = 0.0,
-    bounds: Sequence[float | None] = (),
+    bound: float | None = None,
 ) -> Verdict:
     """The search's verdict on a candidate whose cases are judged in ``order``, stage by stage (:func:`stages`),
-    up to the first case that breaks a constraint, or up to the end of the first stage after which its objective
-    on the cases so far is not below that stage's bound (``bounds``: :func:`stage_bounds` of the trials before its
-    generation). :func:`judge` on the cases judged; after a breach, plus 1 for each case left (a candidate that
-    gets further ranks better; every infeasible one above 1); stopped by a bound, not feasible (not every case
-    was), its ``objective`` on the cases judged and a ``value`` in [0, 1): below every infeasible candidate's, above
-    every candidate's judged on all its cases (J ≤ 0), lower the more stages it finished, then the lower its
-    objective (a search's best is always a candidate judged in full). A candidate judged on every case gets
-    :func:`judge`'s verdict. The rows after the stop (run or not) count for nothing, so a search that stops there
-    and one that runs every case draw the same candidates."""
+    up to the first case that breaks a constraint, or up to the end of the first stage after which its least
+    objective is not below ``bound`` (:func:`pruning_bound` of the earlier generations). :func:`judge` on the cases
+    judged; after a breach, plus 1 for each case left (a candidate that gets further ranks better; every
+    infeasible one above 1); stopped by the bound, not feasible (not every case was judged), its least objective
+    as ``objective`` and a ``value`` in [0, 1): below every infeasible candidate's, above every one judged in full
+    (J ≤ 0), lower the more stages it finished, then the lower its least objective. A candidate judged on every case
+    gets :func:`judge`'s verdict. The rows after the stop (run or not) count for nothing, so a search that stops
+    there and one that runs every case draw the same candidates."""
     plan = stages(order)
-    n, why, partials = _walk(rows, plan, bounds, reference, chattering_factor, allow_startup)
+    n, why = _walk(rows, plan, bound, reference, chattering_factor, allow_startup)
     if why is None and any(r is None for r in rows):
         raise ParameterError("rows", "hold a row for every case its judging reaches", "a case not run")
     seen = [k for st in plan for k in st][:n]
@@ -555,16 +557,17 @@ def judge_in_order(
             cases_left=left,
         )
     if why == "bound":
-        bound = bounds[len(partials) - 1]
-        done, n_stages = len(partials), len(plan)  # stages finished (1 … n_stages - 1) of n_stages
-        term = min(max(v.objective, math.log10(ERROR_FLOOR)), 0.0) - math.log10(ERROR_FLOOR)
+        least = least_objective([rows[k] for k in seen], len(order))  # type: ignore[misc]
+        done = sum(1 for st in plan if set(st) <= set(seen))  # stages finished, 1 … len(plan) - 1
+        floor = -math.log10(ERROR_FLOOR)
         return dataclasses.replace(
             v,
-            value=((n_stages - 1 - done) + term / -math.log10(ERROR_FLOOR)) / (n_stages - 1),
+            value=((len(plan) - 1 - done) + (min(least, 0.0) + floor) / floor) / (len(plan) - 1),
+            objective=least,
             feasible=False,
             violations=(
-                f"stopped after {n} cases: its objective on them, {v.objective:.4f}, is not among the "
-                f"{PRUNE_RANK} best of the earlier trials' there (≤ {bound:.4f}); {left} cases not judged",
+                f"stopped after {n} cases: its objective is at least {least:.4f}, not below the {_ordinal(PRUNE_RANK)} "
+                f"best of the earlier generations' ({bound:.4f}); {left} cases not judged",
             ),
             cases_left=left,
         )
@@ -813,8 +816,8 @@ class Tune:
             }
         )
         self._fixed_named = {**self.ref_params, **{SENSING + k: v for k, v in law.sens_fixed.items()}}
-        #: per finished trial (by index): its verdict, rows and objective after each stage (:func:`_walk`)
-        self.judged: list[tuple[Verdict, list[dict[str, Any] | None], list[float]]] = []
+        #: per finished trial (by index): its verdict, rows and the case where a breach stopped its judging
+        self.judged: list[tuple[Verdict, list[dict[str, Any] | None], int | None]] = []
         #: each step's wall time [s]
         self.timings: dict[str, float] = {"check": time.perf_counter() - t0}
         self._pool: Any = None
@@ -885,8 +888,6 @@ class Tune:
         its finished trials again from the log (nothing runs) and finishes those a kill left drawn."""
         optuna = _optuna()
         self.ref_search = self._run(self._scenarios({}, self.search_base))
-        self.order = case_order(self.ref_search)
-        self.plan = stages(self.order)
         given = _given_sampler()  # hands Optuna the candidates the tune computes (Candidates)
         study = optuna.create_study(study_name="ftsmc-tune", storage=_storage(self.out / "study.journal"),
                                     direction="minimize", load_if_exists=True, sampler=given)  # fmt: skip
@@ -943,7 +944,7 @@ class Tune:
                 study, [t.number for t in drawn], self._evaluate([dict(t.params) for t in drawn], len(earlier)), bar
             )
 
-    def _tell(self, study: Any, trials: list[Any], got: list[tuple[Verdict, list[Any], list[float]]], bar: Any) -> None:
+    def _tell(self, study: Any, trials: list[Any], got: list[tuple[Verdict, list[Any], int | None]], bar: Any) -> None:
         for tr, (v, *_) in zip(trials, got):
             study.tell(tr if isinstance(tr, int) else tr.number, v.value)
         self.judged.extend(got)
@@ -953,14 +954,14 @@ class Tune:
             if b:
                 bar.set_postfix_str(f"best {b[0].value:.3f}")
 
-    def _evaluate(self, params_list: list[dict[str, Any]], first: int) -> list[tuple[Verdict, list[Any], list[float]]]:
-        """The verdicts (:func:`judge_in_order`) of candidates ``first`` … of the search (one generation), with
-        their rows and stage objectives; with ``prune``, their cases run stage by stage, a candidate whose
-        judging stopped running no more."""
-        cases, plan, ref, cf, allow = self.cases, self.plan, self.ref_search, self.chattering_factor, self.allow_startup
-        earlier = [j[2] for j in self.judged]
-        bounds = [stage_bounds(earlier[: self.candidates.generation_start(first + i)], len(plan))
-                  for i in range(len(params_list))]  # fmt: skip
+    def _evaluate(self, params_list: list[dict[str, Any]], first: int) -> list[tuple[Verdict, list[Any], int | None]]:
+        """The verdicts (:func:`judge_in_order`) of candidates ``first`` … of the search, one generation, with their
+        rows and the case where a breach stopped their judging (None: none did); their cases in the order and
+        with the bound that the earlier generations set (:meth:`_order_and_bound`); with ``prune``, run stage by
+        stage, a candidate whose judging stopped running no more."""
+        cases, ref, cf, allow = self.cases, self.ref_search, self.chattering_factor, self.allow_startup
+        order, bound = self._order_and_bound(self.candidates.generation_start(first))
+        plan = stages(order)
         out: list[Any] = [None] * len(params_list)
         case_scns: dict[int, list[Scenario]] = {}
         for i, params in enumerate(params_list):
@@ -968,18 +969,31 @@ class Tune:
                 self.P(**{**self.ref_params, **_split(params)[0]})  # a candidate the law refuses is infeasible
                 case_scns[i] = self._scenarios(params, self.search_base)
             except FtsmcError as exc:
-                out[i] = (Verdict(1.0 + 2.0 + 2.0 * len(cases), 2.0, False, (f"refused by the law: {exc}",)), [], [])
+                out[i] = (Verdict(1.0 + 2.0 + 2.0 * len(cases), 2.0, False, (f"refused by the law: {exc}",)), [], None)
         rows: dict[int, list[dict[str, Any] | None]] = {i: [None] * len(cases) for i in case_scns}
         alive = list(case_scns)
-        for stage in plan if self.prune else [self.order]:
+        for stage in plan if self.prune else [order]:
             todo = [(i, k) for i in alive for k in stage]
             for (i, k), r in zip(todo, self._run([case_scns[i][k] for i, k in todo]) if todo else []):
                 rows[i][k] = r
-            alive = [i for i in alive if _walk(rows[i], plan, bounds[i], ref, cf, allow)[1] is None]
+            alive = [i for i in alive if _walk(rows[i], plan, bound, ref, cf, allow)[1] is None]
         for i, rs in rows.items():
-            v = judge_in_order(rs, self.order, ref, cf, cases, allow, bounds[i])
-            out[i] = (v, rs, _walk(rs, plan, bounds[i], ref, cf, allow)[2])
+            n, why = _walk(rs, plan, bound, ref, cf, allow)
+            breach = [k for st in plan for k in st][n - 1] if why == "breach" else None
+            out[i] = (judge_in_order(rs, order, ref, cf, cases, allow, bound), rs, breach)
         return out
+
+    def _order_and_bound(self, k0: int) -> tuple[list[int], float | None]:
+        """The case order (:func:`case_order`) and the pruning bound (:func:`pruning_bound`) of the generation that
+        starts at candidate ``k0``: of the candidates before it (their verdicts, rows and breaches)."""
+        earlier = self.judged[:k0]
+        full = [(v.value, rs) for v, rs, _ in earlier if v.feasible and not v.cases_left]
+        best = min(full, key=lambda x: x[0])[1] if full else None
+        breaches = [0] * len(self.cases)
+        for *_, k in earlier:
+            if k is not None:
+                breaches[k] += 1
+        return case_order(self.ref_search, best, breaches), pruning_bound([v for v, _ in full])  # type: ignore[arg-type]
 
     # ------------------------------------------------------------------------- validate
     def validate(self, study: Any) -> TuneResult:
@@ -1536,10 +1550,12 @@ def report(result: TuneResult, title: bool = True) -> str:
         *(
             [
                 "",
-                f"Each candidate's cases judged in order (the starting gains' hardest first) in stages of "
-                f"{', '.join(str(n) for n in STAGES)} and the rest, stopping at the first case that breaks a "
-                f"constraint or after a stage where its objective so far is not among the {PRUNE_RANK} best of "
-                f"the earlier generations' there: {result.stopped} of {result.trials} candidates stopped early; "
+                f"Each candidate's cases judged in stages of {', '.join(str(n) for n in STAGES)} and the rest "
+                "(first where the best candidate so far errs most, then where most candidates broke a constraint), "
+                "stopping at the first case that breaks one or after a stage where its objective can no longer be "
+                "below the "
+                f"{_ordinal(PRUNE_RANK)} best of the earlier generations': {result.stopped} of {result.trials} "
+                "candidates stopped early; "
                 f"{result.case_runs} of {result.trials * len(result.cases)} case runs.",
             ]
             if result.case_runs
