@@ -567,7 +567,7 @@ def judge_in_order(
             feasible=False,
             violations=(
                 f"stopped after {n} cases: its objective is at least {least:.4f}, not below the {_ordinal(PRUNE_RANK)} "
-                f"best of the earlier generations' ({bound:.4f}); {left} cases not judged",
+                f"of the earlier generations' ({bound:.4f}); {left} cases not judged",
             ),
             cases_left=left,
         )
@@ -1554,7 +1554,7 @@ def report(result: TuneResult, title: bool = True) -> str:
                 "(first where the best candidate so far errs most, then where most candidates broke a constraint), "
                 "stopping at the first case that breaks one or after a stage where its objective can no longer be "
                 "below the "
-                f"{_ordinal(PRUNE_RANK)} best of the earlier generations': {result.stopped} of {result.trials} "
+                f"{_ordinal(PRUNE_RANK)} of the earlier generations': {result.stopped} of {result.trials} "
                 "candidates stopped early; "
                 f"{result.case_runs} of {result.trials * len(result.cases)} case runs.",
             ]
