@@ -58,7 +58,7 @@ def test_cases_are_judged_in_order_up_to_the_first_breach_or_the_bound(monkeypat
     end of a stage after which its least objective is not below the bound (its value then in [0, 1): below the
     infeasible, above every candidate judged in full); what comes after the stop counts for nothing, run or not;
     a candidate judged on every case gets judge's verdict."""
-    assert tn.stages(list(range(9))) == [[0], [1, 2], [3, 4, 5, 6], [7, 8]]  # 1, 2, 4 cases, the rest
+    assert tn.stages(list(range(12))) == [[0], [1, 2], [3, 4], [5, 6], [7, 8, 9, 10], [11]]  # 1, 2, 2, 2, 4, rest
     monkeypatch.setattr(tn, "STAGES", (2, 4))
     ref = [row(1e-4), row(2e-3), row(None, status="failed"), row(1e-3)]
     order = tn.case_order(ref)
@@ -86,13 +86,13 @@ def test_cases_are_judged_in_order_up_to_the_first_breach_or_the_bound(monkeypat
     poor = [None, row(1e-2), row(1e-3), None]
     least = 0.5 * ((-2 - 3 - 4 - 4) / 4 - 2)
     assert tn.least_objective([poor[2], poor[1]], 4) == pytest.approx(least)
-    v = tn.judge_in_order(poor, order, ref, names=list("abcd"), bound=least - 0.01)
+    v = tn.judge_in_order(poor, order, ref, names=list("abcd"), bound=least + tn.PRUNE_MARGIN - 1e-9)
     assert not v.feasible and v.objective == pytest.approx(least) and v.cases_left == 2
     assert v.value == pytest.approx((least + 4) / 4)  # of its 2 stages, 1 finished: in [0, 1), by its objective
-    assert v.violations[0].startswith(f"stopped after 2 cases: its objective is at least {least:.4f}, not below")
-    assert tn.judge_in_order(poor, order, ref, bound=least).cases_left == 2  # a tie is never ahead: stopped
-    with pytest.raises(ParameterError):  # a bound it can still beat: its last stage is needed
-        tn.judge_in_order(poor, order, ref, bound=least + 0.01)
+    assert v.violations[0].startswith(f"stopped after 2 cases: its objective is at least {least:.4f}, not 0.01 below")
+    assert tn.judge_in_order(poor, order, ref, bound=least + tn.PRUNE_MARGIN).cases_left == 2  # a tie: stopped
+    with pytest.raises(ParameterError):  # a bound it can still beat by more than the margin: its last stage is needed
+        tn.judge_in_order(poor, order, ref, bound=least + tn.PRUNE_MARGIN + 1e-6)
     assert tn.pruning_bound([-2.0, -3.0, -1.0], rank=2) == -2.0 and tn.pruning_bound([-1.0], rank=2) is None
     c = tn.Candidates([tn.Dimension("a", 0.1, 10.0, True)], {"a": 1.0}, seed=0, startup=25, popsize=10)
     assert [c.generation_start(k) for k in (0, 9, 10, 24, 25, 34, 35)] == [0, 0, 10, 20, 25, 25, 35]

@@ -426,10 +426,13 @@ def _limits_broken(r: dict[str, Any], allow_startup: float) -> list[tuple[float,
 # ----------------------------------------------------------------------------- judging in order, stopping early
 #: the search's stages: the first cases of :func:`case_order` run for every candidate, the next ones only for the
 #: candidates whose judging goes on, then the rest (a stage's runs go out together, one batch of sweep chunks)
-STAGES = (1, 2, 4)
+STAGES = (1, 2, 2, 2, 4)
 #: a candidate whose objective can no longer be below the this-many-th best of the earlier generations' candidates
 #: judged in full is judged no further: it can be no finalist (:data:`FINALISTS`)
 PRUNE_RANK = FINALISTS
+#: ... nor one that could beat it by less than this [decades of late RMS error]: 0.01, 2.3 % of the error, a
+#: difference the validation at its finer step reorders (:data:`VALIDATE_DT`)
+PRUNE_MARGIN = 0.01
 
 
 def _late_log(r: dict[str, Any]) -> float:
@@ -498,9 +501,9 @@ def _walk(
 ) -> tuple[int, str | None]:
     """How far the search's judging of one candidate goes: ``(cases that count, why it stops there)``, walking
     ``plan``'s stages in order: ``"breach"`` at the first case that breaks a constraint, ``"bound"`` at the end of
-    a stage (not the last) after which its least objective (:func:`least_objective`) is not below ``bound`` (a tie
-    is never ahead: of equal values the search's best is the earliest), ``None`` where every case is judged or
-    rows are still to run."""
+    a stage (not the last) after which its least objective (:func:`least_objective`) is not
+    :data:`PRUNE_MARGIN` below ``bound`` (a tie is never ahead: of equal values the search's best is the earliest), ``None`` where
+    every case is judged or rows are still to run."""
     n_cases = sum(len(st) for st in plan)
     seen: list[int] = []
     for st, cases in enumerate(plan):
@@ -512,7 +515,7 @@ def _walk(
             if not judge([rows[k]], ref, chattering_factor, allow_startup=allow_startup).feasible:  # type: ignore[list-item]
                 return len(seen), "breach"
         if st < len(plan) - 1 and bound is not None:
-            if least_objective([rows[k] for k in seen], n_cases) >= bound:  # type: ignore[misc]
+            if least_objective([rows[k] for k in seen], n_cases) >= bound - PRUNE_MARGIN:  # type: ignore[misc]
                 return len(seen), "bound"
     return len(seen), None
 
@@ -528,8 +531,8 @@ def judge_in_order(
 ) -> Verdict:
     """The search's verdict on a candidate whose cases are judged in ``order``, stage by stage (:func:`stages`),
     up to the first case that breaks a constraint, or up to the end of the first stage after which its least
-    objective is not below ``bound`` (:func:`pruning_bound` of the earlier generations). :func:`judge` on the cases
-    judged; after a breach, plus 1 for each case left (a candidate that gets further ranks better; every
+    objective is not :data:`PRUNE_MARGIN` below ``bound`` (:func:`pruning_bound` of the earlier generations).
+    :func:`judge` on the cases judged; after a breach, plus 1 for each case left (a candidate that gets further ranks better; every
     infeasible one above 1); stopped by the bound, not feasible (not every case was judged), its least objective
     as ``objective`` and a ``value`` in [0, 1): below every infeasible candidate's, above every one judged in full
     (J ≤ 0), lower the more stages it finished, then the lower its least objective. A candidate judged on every case
@@ -566,8 +569,8 @@ def judge_in_order(
             objective=least,
             feasible=False,
             violations=(
-                f"stopped after {n} cases: its objective is at least {least:.4f}, not below the {_ordinal(PRUNE_RANK)} "
-                f"of the earlier generations' ({bound:.4f}); {left} cases not judged",
+                f"stopped after {n} cases: its objective is at least {least:.4f}, not {PRUNE_MARGIN:g} below the "
+                f"{_ordinal(PRUNE_RANK)} of the earlier generations' ({bound:.4f}); {left} cases not judged",
             ),
             cases_left=left,
         )
@@ -1553,7 +1556,7 @@ def report(result: TuneResult, title: bool = True) -> str:
                 f"Each candidate's cases judged in stages of {', '.join(str(n) for n in STAGES)} and the rest "
                 "(first where the best candidate so far errs most, then where most candidates broke a constraint), "
                 "stopping at the first case that breaks one or after a stage where its objective can no longer be "
-                "below the "
+                f"{PRUNE_MARGIN:g} below the "
                 f"{_ordinal(PRUNE_RANK)} of the earlier generations': {result.stopped} of {result.trials} "
                 "candidates stopped early; "
                 f"{result.case_runs} of {result.trials * len(result.cases)} case runs.",
