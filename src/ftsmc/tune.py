@@ -500,10 +500,10 @@ def _walk(
     allow_startup: float,
 ) -> tuple[int, str | None]:
     """How far the search's judging of one candidate goes: ``(cases that count, why it stops there)``, walking
-    ``plan``'s stages in order: ``"breach"`` at the first case that breaks a constraint, ``"bound"`` at the end of
-    a stage (not the last) after which its least objective (:func:`least_objective`) is not
-    :data:`PRUNE_MARGIN` below ``bound`` (a tie is never ahead: of equal values the search's best is the earliest), ``None`` where
-    every case is judged or rows are still to run."""
+    ``plan``'s stages in order: ``"breach"`` at the first case that breaks a constraint, ``"bound"`` at the end
+    of a stage (not the last) after which its least objective (:func:`least_objective`) is not
+    :data:`PRUNE_MARGIN` below ``bound`` (a tie is never ahead: of equal values the search's best is the
+    earliest), ``None`` where every case is judged or rows are still to run."""
     n_cases = sum(len(st) for st in plan)
     seen: list[int] = []
     for st, cases in enumerate(plan):
@@ -532,12 +532,12 @@ def judge_in_order(
     """The search's verdict on a candidate whose cases are judged in ``order``, stage by stage (:func:`stages`),
     up to the first case that breaks a constraint, or up to the end of the first stage after which its least
     objective is not :data:`PRUNE_MARGIN` below ``bound`` (:func:`pruning_bound` of the earlier generations).
-    :func:`judge` on the cases judged; after a breach, plus 1 for each case left (a candidate that gets further ranks better; every
-    infeasible one above 1); stopped by the bound, not feasible (not every case was judged), its least objective
-    as ``objective`` and a ``value`` in [0, 1): below every infeasible candidate's, above every one judged in full
-    (J ≤ 0), lower the more stages it finished, then the lower its least objective. A candidate judged on every case
-    gets :func:`judge`'s verdict. The rows after the stop (run or not) count for nothing, so a search that stops
-    there and one that runs every case draw the same candidates."""
+    :func:`judge` on the cases judged; after a breach, plus 1 for each case left (a candidate that gets further
+    ranks better; every infeasible one above 1); stopped by the bound, not feasible (not every case was judged),
+    its least objective as ``objective`` and a ``value`` in [0, 1): below every infeasible candidate's, above
+    every one judged in full (J ≤ 0), lower the more stages it finished, then the lower its least objective. A
+    candidate judged on every case gets :func:`judge`'s verdict. The rows after the stop (run or not) count for
+    nothing, so a search that stops there and one that runs every case draw the same candidates."""
     plan = stages(order)
     n, why = _walk(rows, plan, bound, reference, chattering_factor, allow_startup)
     if why is None and any(r is None for r in rows):
