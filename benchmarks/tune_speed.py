@@ -58,8 +58,9 @@ def run(arm: str, budget: int, seed: int, env: dict[str, str], extra: list[str])
     objective = re.search(r"validated: search cases (\S+), (\*\*infeasible\*\*|feasible)[^;]*; held-out cases (\S+), "
                           r"(\*\*infeasible\*\*|feasible)", report)  # fmt: skip
     runs = re.search(r"(\d+) of (\d+) case runs", report)
+    table = report.split("| case | set | starting gains RMS")[-1].split("\n\n")[0] if report else ""  # the first
     rms = {m.group(1): float(m.group(2)) for m in re.finditer(r"^\| ([^|]+?) \| (?:search|held out) \| \S+[^|]* \| "
-                                                             r"([0-9.e+-]+)", report, re.M)}  # fmt: skip
+                                                             r"([0-9.e+-]+)", table, re.M)}  # fmt: skip
     shutil.rmtree(out, ignore_errors=True)
     return {
         "wall": wall,
