@@ -13,7 +13,8 @@ import numpy as np
 from ftsmc import _validate as _v
 from ftsmc._compiled import time_only
 from ftsmc.errors import ParameterError
-from ftsmc.plants.mujoco import Plant, mujoco_module
+from ftsmc.plants import Logged
+from ftsmc.plants.mujoco import JobModel, mujoco_module
 from ftsmc.references import sample_reference
 
 
@@ -34,25 +35,12 @@ def _refuse(options: Any) -> None:
             )
 
 
-def integrate(
-    plant,
-    controllers,
-    reference,
-    dist,
-    Q0,
-    DQ0,
-    XC0,
-    options,
-    limit,
-    friction,
-    rngs,
-    log_idx,
-    progress,
-    threads,
-    on_diverged,
-):
+def integrate(batch, progress, threads, on_diverged):
     """The closed loop with MuJoCo as the plant: what :func:`ftsmc._compiled.integrate` returns,
     ``(t, y, r, s, tau, v, dead)`` (``v`` always ``None``: velocities are measured)."""
+    plant, controllers, reference, dist = batch.robot, batch.controllers, batch.reference, batch.disturbance
+    Q0, DQ0, XC0, options = batch.Q0, batch.DQ0, batch.XC0, batch.options
+    limit, friction, log_idx = batch.torque_limit, batch.friction, batch.log_idx
     mujoco = mujoco_module()
     _refuse(options)
 
@@ -61,7 +49,7 @@ def integrate(
     n2, ny = 2 * nv, 2 * nv + nc
     n_steps, dt, t0, hold = options.n_steps, options.dt, options.t0, options.hold
     zoh = options.zero_order_hold
-    P = Plant(plant, options, friction, nc)
+    P = JobModel(plant, options, friction, nc)
     m = P.model
     d = mujoco.MjData(m)
     if P.source["kind"] == "mjcf":
@@ -224,3 +212,13 @@ def integrate(
 
 
 __all__ = ["integrate"]
+
+
+class Engine:
+    """The oracle as an engine (:class:`ftsmc.plants.Engine`)."""
+
+    def run(self, batch, progress, threads, on_diverged):
+        return Logged(*integrate(batch, progress, threads, on_diverged))
+
+
+ENGINE = Engine()

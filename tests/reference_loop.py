@@ -2,8 +2,8 @@
 Python (one run at a time, one RK4 step at a time, Pinocchio's Python calls), for the tests to check
 the compiled loop against, to the bit.
 
-It has the integrator's interface (``ftsmc.simulate._integrate``): put it there with
-``monkeypatch.setattr(ftsmc.simulate, "_integrate", reference_loop.integrate)`` and ``simulate`` /
+It is an engine (:class:`ftsmc.plants.Engine`): put it in the registry in place of Pinocchio's,
+``monkeypatch.setitem(ftsmc.options.ENGINES, "pinocchio", reference_loop.ENGINE)``, and ``simulate`` /
 ``simulate_batch`` run on it, with the same validation and the same Results.
 
 What it shares with the compiled loop is only what is sampled ahead of the loop (the reference and a
@@ -21,6 +21,7 @@ import pinocchio as pin
 
 from ftsmc import _compiled
 from ftsmc.controllers.base import Controller
+from ftsmc.plants import Logged
 from ftsmc.sensing import ESTIMATORS
 
 
@@ -162,7 +163,8 @@ class _Run:
             d = np.asarray(self.dist(t, y[:nv].copy(), v.copy()), dtype=float)
         taud = applied + (d if d is not None else 0.0)
         if self.friction is not None:
-            visc, coul, eps, coul2, eps2 = self.friction
+            f = self.friction
+            visc, coul, eps, coul2, eps2 = f.viscous, f.coulomb, f.smoothing, f.coulomb2, f.smoothing2
             taud = taud - (visc * v + coul * np.array([math.tanh(x / eps) for x in v]))
             if coul2 is not None:  # the description's Coulomb friction, smoothed per joint
                 taud = taud - coul2 * np.array([math.tanh(x / e) for x, e in zip(v, eps2)])
@@ -170,24 +172,11 @@ class _Run:
         return np.concatenate([v, acc, self.out[n2:] if ctl else np.zeros(self.ny - n2)])
 
 
-def integrate(
-    plant,
-    controllers,
-    reference,
-    dist,
-    Q0,
-    DQ0,
-    XC0,
-    options,
-    limit,
-    friction,
-    rngs,
-    log_idx,
-    progress,
-    threads,
-    on_diverged,
-):
+def integrate(batch, progress, threads, on_diverged):
     """What ``ftsmc._compiled.integrate`` returns, ``(t, y, r, s, tau, v, dead)``, computed plainly."""
+    plant, controllers, reference, dist = batch.robot, batch.controllers, batch.reference, batch.disturbance
+    Q0, DQ0, XC0, options = batch.Q0, batch.DQ0, batch.XC0, batch.options
+    limit, friction, rngs, log_idx = batch.torque_limit, batch.friction, batch.rngs, batch.log_idx
     B, nv = Q0.shape
     n2 = 2 * nv
     ny = n2 + XC0.shape[1]
@@ -305,3 +294,13 @@ def integrate(
     if callable(progress):
         progress(n_steps, n_steps)
     return L_t, L_y, L_r, L_s, L_tau, L_v, dead
+
+
+class Engine:
+    """The reference loop as an engine (:class:`ftsmc.plants.Engine`)."""
+
+    def run(self, batch, progress, threads, on_diverged):
+        return Logged(*integrate(batch, progress, threads, on_diverged))
+
+
+ENGINE = Engine()

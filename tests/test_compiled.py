@@ -18,6 +18,7 @@ import ftsmc
 from ftsmc import PaperExponential, SimulationDivergedError, _compiled, simulate, simulate_batch
 from ftsmc.controllers import Controller, Params, load_plugin
 from ftsmc.controllers._jit import JIT
+from ftsmc.options import ENGINES
 
 ROOT = Path(__file__).resolve().parents[1]
 FIELDS = ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc", "dq_est")
@@ -74,17 +75,14 @@ def _same(a, b, atol=0.0):
     assert a.warnings == b.warnings
 
 
-SIM = sys.modules["ftsmc.simulate"]
-
-
 def on_reference(f, *args, **kw):
     """``f(*args, **kw)`` (simulate or simulate_batch) run on the reference loop."""
-    old = SIM._integrate
-    SIM._integrate = reference_loop.integrate
+    old = ENGINES["pinocchio"]
+    ENGINES["pinocchio"] = reference_loop.ENGINE
     try:
         return f(*args, **kw)
     finally:
-        SIM._integrate = old
+        ENGINES["pinocchio"] = old
 
 
 def _both(*args, **kw):

@@ -3,7 +3,6 @@ file or ftsmc's motors file of a named arm), and MuJoCo as a second plant: the t
 same plant, and a user's MJCF runs with its servos replaced by torque motors."""
 
 import shutil
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -12,21 +11,21 @@ import reference_loop
 
 import ftsmc
 from ftsmc.errors import ParameterError, RobotLoadError
+from ftsmc.options import ENGINES
 from ftsmc.robots.loading import _named
 
 mujoco = pytest.importorskip("mujoco")
 
 DATA = Path(__file__).resolve().parent / "data" / "mjcf_arm"
-SIM = sys.modules["ftsmc.simulate"]
 
 
 def _on_reference(*args, **kw):
-    old = SIM._integrate
-    SIM._integrate = reference_loop.integrate
+    old = ENGINES["pinocchio"]
+    ENGINES["pinocchio"] = reference_loop.ENGINE
     try:
         return ftsmc.simulate(*args, **kw)
     finally:
-        SIM._integrate = old
+        ENGINES["pinocchio"] = old
 
 
 def _run(name, engine="pinocchio", T=1.0, dt=1e-3, **kw):
@@ -34,6 +33,23 @@ def _run(name, engine="pinocchio", T=1.0, dt=1e-3, **kw):
     ref = ftsmc.Quintic(start=plant.home(), goal=plant.within_limits(plant.home() + 0.2), duration=0.6 * T)
     ctrl = ftsmc.ANFNFSMC(nominal, adaptation_rate=10.0)
     return ftsmc.simulate(plant, ctrl, ref, q0=plant.home() + 0.05, T=T, dt=dt, engine=engine, **kw)
+
+
+# -- the seam ---------------------------------------------------------------------------------------
+def test_an_engine_registered_under_a_new_name_runs_with_no_other_change(monkeypatch):
+    """Issue 44: an engine is one object with ``run(batch, progress, threads, on_diverged)``, registered under a
+    name; registering one (here the tests' reference loop as "reference") is all it takes for a run to name it,
+    and the run on it is the compiled loop's to the bit. A name not registered is refused naming those that are."""
+    from ftsmc.options import register_engine
+
+    monkeypatch.setitem(ENGINES, "reference", None)  # the registry is restored after the test
+    assert register_engine("reference", reference_loop.ENGINE) is reference_loop.ENGINE
+    a, b = _run("ur5", engine="reference", T=0.05), _run("ur5", T=0.05)
+    for field in ("q", "dq", "tau", "xc", "s"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+    assert a.meta["engine"] == "reference"
+    with pytest.raises(ftsmc.ParameterError, match="engine must be one of 'pinocchio', 'mujoco', 'reference'"):
+        _run("ur5", engine="flexible", T=0.05)
 
 
 # -- the description acts on the plant -------------------------------------------------------------
@@ -243,12 +259,12 @@ def test_the_compiled_mujoco_step_equals_a_plain_python_loop_over_mujoco(mode):
     if mode == "sampled":
         kw["control_period"] = 2e-3
     b = _run("xarm7", engine="mujoco", T=0.3, **kw)
-    old = SIM.mujoco_plant.integrate
-    SIM.mujoco_plant.integrate = mujoco_oracle.integrate
+    old = ENGINES["mujoco"]
+    ENGINES["mujoco"] = mujoco_oracle.ENGINE
     try:
         a = _run("xarm7", engine="mujoco", T=0.3, **kw)
     finally:
-        SIM.mujoco_plant.integrate = old
+        ENGINES["mujoco"] = old
     for field in ("q", "dq", "xc", "tau", "s"):
         np.testing.assert_allclose(getattr(a, field), getattr(b, field), rtol=1e-10, atol=1e-12, err_msg=field)
 
@@ -285,11 +301,11 @@ def test_a_users_mjcf_runs_with_its_joints_matched_and_its_servos_replaced():
     joint with its servo's force range; the run on it equals the run on ftsmc's plant of arm.urdf (the same
     bodies, armature and damping) to 1e-8 rad, torque-limited as the servos' force ranges are."""
     from ftsmc.options import RunOptions
-    from ftsmc.plants.mujoco import Plant
+    from ftsmc.plants.mujoco import JobModel
 
     robot = ftsmc.load_robot(DATA / "arm.urdf")
     options = RunOptions(T=0.5, dt=1e-3, engine="mujoco", mujoco={"mjcf": str(DATA / "arm.xml")})
-    P = Plant(robot, options, None, 0)
+    P = JobModel(robot, options, None, 0)
     assert P.source["joints"] == ["shoulder_pan", "shoulder_lift", "elbow"] and P.source["locked"] == ["finger"]
     m = P.model
     assert m.nu == 3 and m.nv == 3

@@ -113,8 +113,8 @@ class RunLogs:
 
 def loop_options(options, limit, friction, nv: int) -> Any:
     """``options`` (a :class:`~ftsmc.options.RunOptions`) as the loop's typed ``Options`` for an
-    ``nv``-joint plant, with its resolved torque limits and friction (``(viscous, coulomb, smoothing,
-    coulomb2, smoothing2)``, the last two per joint or ``None``; or ``None``)."""
+    ``nv``-joint plant, with its resolved torque limits and friction (a :class:`ftsmc.plants.Friction`, or
+    ``None``)."""
     o = module().Options()
     o.n_steps, o.hold, o.delay = int(options.n_steps), int(options.hold), int(options.delay)
     o.dt, o.max_abs_state = float(options.dt), float(options.max_abs_state)
@@ -124,10 +124,11 @@ def loop_options(options, limit, friction, nv: int) -> Any:
     o.estimator, o.estimator_p = options.velocity_estimator
     o.slew_step, o.lag_half, o.lag_full = actuator_vectors(options.actuator, nv, float(options.dt))
     if friction is not None:
-        o.viscous, o.coulomb = [float(x) for x in friction[0]], [float(x) for x in friction[1]]
-        o.smoothing = float(friction[2])
-        if friction[3] is not None:
-            o.coulomb2, o.smoothing2 = [float(x) for x in friction[3]], [float(x) for x in friction[4]]
+        o.viscous, o.coulomb = [float(x) for x in friction.viscous], [float(x) for x in friction.coulomb]
+        o.smoothing = float(friction.smoothing)
+        if friction.coulomb2 is not None:
+            o.coulomb2 = [float(x) for x in friction.coulomb2]
+            o.smoothing2 = [float(x) for x in friction.smoothing2]
     return o
 
 
@@ -212,36 +213,22 @@ def dist_name(dist) -> str:
     return f"disturbance {getattr(getattr(dist, 'f', None), '__qualname__', None) or getattr(dist, 'kind', '?')!r}"
 
 
-def integrate(
-    plant,
-    controllers,
-    reference,
-    dist,
-    Q0,
-    DQ0,
-    XC0,
-    options,
-    limit,
-    friction,
-    rngs,
-    log_idx,
-    progress,
-    threads,
-    on_diverged,
-    mujoco: dict[str, Any] | None = None,
-):
-    """The closed loop over a batch of runs: ``(t, y, r, s, tau, v, dead)``, the logs as (samples, runs, ·)
-    arrays (``v`` the velocity estimate the law read, ``None`` for measured q̇) and the runs that
-    diverged (run → its error, from ``on_diverged(ctrl, t, y, r, big)``).
+def integrate(batch, progress, threads, on_diverged, mujoco: dict[str, Any] | None = None):
+    """The closed loop over a batch of runs (a :class:`ftsmc.plants.Batch`): ``(t, y, r, s, tau, v, dead)``, the
+    logs as (samples, runs, ·) arrays (``v`` the velocity estimate the law read, ``None`` for measured q̇) and the
+    runs that diverged (run → its error, from ``on_diverged(ctrl, t, y, r, big)``).
 
     A compiled law runs through its kernel's C entry (:meth:`Controller.kernel_address`); a Python law
     (:class:`~ftsmc.PythonLaw`) and a disturbance that depends on the state through callbacks. Python
     samples what the loop needs ahead of it, a chunk of steps at a time: the reference at the steps'
     starts and midpoints, a time-only disturbance there, and each run's measurement noise for the
     chunk's control instants (from the run's own generator: ``nv`` position values, then ``nv``
-    velocity values per instant). ``mujoco``: MuJoCo as the plant (:func:`ftsmc.plants.mujoco.integrate`
+    velocity values per instant). ``mujoco``: MuJoCo as the plant (:class:`ftsmc.plants.mujoco.MujocoEngine`
     makes it: its model's and data's addresses, ``mj_step``'s and ``mjcb_control``'s, the joints'
     addresses, whether its integrator is RK4), else Pinocchio's ABA."""
+    plant, controllers, reference, dist = batch.robot, batch.controllers, batch.reference, batch.disturbance
+    Q0, DQ0, XC0, options = batch.Q0, batch.DQ0, batch.XC0, batch.options
+    limit, friction, rngs, log_idx = batch.torque_limit, batch.friction, batch.rngs, batch.log_idx
     ctrl0 = controllers[0]
     B, nv = Q0.shape
     nc = XC0.shape[1]

@@ -19,6 +19,7 @@ from typing import Any, Sequence
 
 from ._io import check_markers, file_in_the_way
 from .errors import FtsmcError, MissingMeshWarning
+from .options import ENGINES, MUJOCO_INTEGRATORS
 
 
 def _positive_float(name: str):
@@ -434,7 +435,7 @@ def _parser() -> argparse.ArgumentParser:
     pc.add_argument("--cases", default=None, help="semicolon-separated case names (default: all; see --list)")
     pc.add_argument(
         "--engine",
-        choices=("pinocchio", "mujoco"),
+        choices=tuple(ENGINES),
         default="pinocchio",
         help="the plants' engine: pinocchio (ftsmc's, default) or mujoco (MuJoCo's step; ftsmc[mujoco])",
     )
@@ -546,7 +547,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     pt.add_argument(
         "--validate-engine",
-        choices=("pinocchio", "mujoco"),
+        choices=tuple(ENGINES),
         default="pinocchio",
         help="the plants' engine of the validation (the finalists, the reference gains, the held-out cases): "
         "pinocchio (default, the search's) or mujoco",
@@ -774,11 +775,9 @@ def _plugin_flag(p: argparse.ArgumentParser, then: str = "") -> None:
 
 def _engine_flags(p) -> None:
     """``--engine``, ``--integrator``, ``--mjcf``: the plant's engine (a scenario's engine and mujoco)."""
-    from .options import ENGINE_NAMES, MUJOCO_INTEGRATORS
-
     p.add_argument(
         "--engine",
-        choices=ENGINE_NAMES,
+        choices=tuple(ENGINES),
         help="the plant's engine: pinocchio (ftsmc's loop, default) or mujoco (needs ftsmc[mujoco])",
     )
     p.add_argument(

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
@@ -21,8 +21,20 @@ from . import _validate as _v
 from .errors import ParameterError
 from .sensing import actuator_table, check_sample_rate, estimator_vector, sensing_table
 
-#: the plants' engines a run can name (:mod:`ftsmc.plants`)
-ENGINE_NAMES = ("pinocchio", "mujoco")
+#: the plants' engines a run can name, by name: each registers where it is defined (:func:`register_engine`;
+#: :mod:`ftsmc.plants`), the one place its name is spelled
+ENGINES: dict[str, Any] = {}
+
+
+def register_engine(name: str, engine: Any) -> Any:
+    """Register ``engine`` (an :class:`ftsmc.plants.Engine`) under ``name``, a name ``RunOptions.engine`` then
+    takes; returns the engine."""
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ParameterError("name", "be an engine's name (an identifier)", name)
+    ENGINES[name] = engine
+    return engine
+
+
 #: MuJoCo's integrators by the names a run gives them
 MUJOCO_INTEGRATORS = ("rk4", "implicitfast", "implicit", "euler")
 #: the keys of ``RunOptions.mujoco``
@@ -148,7 +160,7 @@ class RunOptions:
     delay: int = 0
     sensing: dict[str, Any] | None = None
     actuator: dict[str, Any] | None = None
-    engine: Literal["pinocchio", "mujoco"] = "pinocchio"
+    engine: str = "pinocchio"
     mujoco: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
@@ -197,8 +209,8 @@ class RunOptions:
             check_sample_rate(self.sensing, self.sample_period)
         if self.actuator is not None:
             set_("actuator", actuator_table(self.actuator) or None)
-        if self.engine not in ENGINE_NAMES:
-            raise ParameterError("engine", f"be one of {', '.join(map(repr, ENGINE_NAMES))}", self.engine)
+        if self.engine not in ENGINES:
+            raise ParameterError("engine", f"be one of {', '.join(map(repr, ENGINES))}", self.engine)
         if self.mujoco is not None:
             if self.engine != "mujoco":
                 raise ParameterError("mujoco", 'be given only with engine = "mujoco"', self.mujoco)
@@ -275,4 +287,4 @@ class RunOptions:
         return _v.vector("torque_limit", limit, plant.nv, "limits [N·m]", broadcast=True)
 
 
-__all__ = ["ENGINE_NAMES", "MUJOCO_INTEGRATORS", "MUJOCO_KEYS", "RunOptions"]
+__all__ = ["ENGINES", "MUJOCO_INTEGRATORS", "MUJOCO_KEYS", "RunOptions", "register_engine"]

@@ -14,7 +14,6 @@ makes the results.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import inspect
 import math
 from pathlib import Path
@@ -28,7 +27,8 @@ from .controllers.base import Controller, guarded_first_call
 from .controllers.python_law import PythonLaw
 from .disturbances import as_disturbance
 from .errors import ParameterError, ShapeError, SimulationDivergedError
-from .options import RunOptions
+from .options import ENGINES, RunOptions
+from .plants import Batch, Friction
 from .plants import mujoco as mujoco_plant
 from .references import is_plan, plan_reference, sample_reference
 from .results import Result
@@ -377,26 +377,9 @@ def simulate_batch(
     def diverged(ctrl, t, y, r, big):
         return _diverged_error(plant, ctrl, t, dt, y, r, big, max_abs_state, mjcf_plant, Q0[0])
 
-    integrate: Callable[..., Any] = _integrate if options.engine == "pinocchio" else mujoco_plant.integrate
-    if mjcf_plant is not None:  # the user's MJCF as read above, not again
-        integrate = functools.partial(integrate, mjcf=mjcf_plant)
-    L_t, L_y, L_r, L_s, L_tau, L_v, dead = integrate(
-        plant,
-        controllers,
-        reference,
-        dist,
-        Q0,
-        DQ0,
-        XC0,
-        options,
-        limit,
-        joint_friction,
-        rngs,
-        log_idx,
-        progress,
-        int(threads),
-        diverged,
-    )
+    batch = Batch(plant, controllers, reference, dist, Q0, DQ0, XC0, options, limit, joint_friction, rngs, log_idx,
+                  mjcf=mjcf_plant)  # fmt: skip
+    L_t, L_y, L_r, L_s, L_tau, L_v, dead = ENGINES[options.engine].run(batch, progress, int(threads), diverged)
 
     results: list[Result | SimulationDivergedError] = []
     # what every run shares, described once (each result gets its own top-level copy)
@@ -472,11 +455,11 @@ def simulate_batch(
 
 def _run_friction(
     plant: Robot, smoothing2: np.ndarray, option: tuple[np.ndarray, np.ndarray, float] | None
-) -> tuple[np.ndarray, np.ndarray, float, np.ndarray | None, np.ndarray | None] | None:
-    """The friction the loop applies, ``(viscous, coulomb, smoothing, coulomb2, smoothing2)`` per joint, or
-    ``None``: the run option's friction (``RunOptions.friction``) plus the plant's description — its
-    joints' viscous damping added to the viscous part, its Coulomb friction as a second term smoothed per
-    joint (``smoothing2``, :meth:`Robot.friction_smoothing`)."""
+) -> Friction | None:
+    """The friction the loop applies (:class:`ftsmc.plants.Friction`), or ``None``: the run option's friction
+    (``RunOptions.friction``) plus the plant's description — its joints' viscous damping added to the viscous
+    part, its Coulomb friction as a second term smoothed per joint (``smoothing2``,
+    :meth:`Robot.friction_smoothing`)."""
     D, F = plant.damping, plant.coulomb_friction
     if option is None and not (np.any(D > 0) or np.any(F > 0)):
         return None
@@ -485,8 +468,8 @@ def _run_friction(
     coulomb = option[1] if option is not None else np.zeros(nv)
     smoothing = option[2] if option is not None else 1.0
     if np.any(F > 0):
-        return viscous, coulomb, smoothing, F, smoothing2
-    return viscous, coulomb, smoothing, None, None
+        return Friction(viscous, coulomb, smoothing, F, smoothing2)
+    return Friction(viscous, coulomb, smoothing)
 
 
 def _check_joint_damping(plant: Robot, smoothing: np.ndarray, Q0: np.ndarray, dt: float) -> None:
@@ -546,7 +529,6 @@ _RUN_DEFAULTS = {
 
 
 #: the integrator (the tests put their reference loop here to compare the two)
-_integrate = _compiled.integrate
 
 
 def _diverged_error(

@@ -74,6 +74,7 @@ from . import compare as cmp
 from ._io import atomic_write_text, json_ready
 from .controllers import CONTROLLERS, load_plugin
 from .errors import FtsmcError, ParameterError, UnknownNameError
+from .options import ENGINES
 from .robots import load_robot, robot_names
 from .scenarios import Scenario
 from .sensing import ESTIMATORS
@@ -1161,8 +1162,8 @@ def _law_settings(controller: str, fixed: dict[str, Any] | None, space: dict[str
 def _on_validation_plant(val_base: list[Scenario], engine: str, mjcf: str | None) -> tuple[list[Scenario], str]:
     """The validation's scenarios on its plant (``engine``; an MJCF for the cases that keep the plant) and the
     engine's name."""
-    if engine not in ("pinocchio", "mujoco"):
-        raise ParameterError("validate_engine", "be 'pinocchio' or 'mujoco'", engine)
+    if engine not in ENGINES:
+        raise ParameterError("validate_engine", f"be one of {', '.join(map(repr, ENGINES))}", engine)
     if mjcf is not None:
         path = Path(mjcf)
         if path.suffix.lower() != ".xml" or not path.is_file():

@@ -35,11 +35,12 @@ non-finite or huge acceleration or control, which MuJoCo would reset or zero) en
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import pinocchio as pin
@@ -47,7 +48,9 @@ import pinocchio as pin
 from .. import _compiled
 from ..errors import FtsmcError, ParameterError, RobotLoadError
 from ..options import MUJOCO_INTEGRATORS as INTEGRATORS
+from ..options import register_engine
 from ..robots.mjcf import joint_kinds, pair_joints
+from .engine import Batch, Friction, Logged
 
 #: the rotational inertia [kg·m²] per axis MuJoCo's body gets where ftsmc's has (nearly) none, e.g. the paper's
 #: point masses: MuJoCo refuses inertias without positive eigenvalues
@@ -398,20 +401,24 @@ def read_mjcf(path: Path, robot: Any) -> MjcfPlant:
     return MjcfPlant(spec, matched, locked, how, [limits[n] for n in matched], dynamics, notes)
 
 
-class Plant:
-    """One compiled MuJoCo model for a job: the joints' addresses, the law's state actuators (the loop makes
-    an ``mjData`` per thread)."""
+class JobModel:
+    """The engine's per-job model: one compiled MuJoCo model for a job of ``robot`` (the plant-side robot; or the
+    user's MJCF, ``mjcf``), the joints' addresses, the law's state actuators (the loop makes an ``mjData`` per
+    thread)."""
 
-    def __init__(self, plant: Any, options: Any, friction: Any, n_states: int, mjcf: MjcfPlant | None = None) -> None:
+    def __init__(
+        self, robot: Any, options: Any, friction: Friction | None, n_states: int, mjcf: MjcfPlant | None = None
+    ) -> None:
+        plant = robot
         mujoco = mujoco_module()
         self.mujoco = mujoco
         opts = dict(options.mujoco or {})
         nv = plant.nv
-        viscous = np.zeros(nv) if friction is None else np.asarray(friction[0], dtype=float)
-        self.coulomb = None if friction is None or not np.any(friction[1]) else np.asarray(friction[1], dtype=float)
-        self.smoothing = 1.0 if friction is None else float(friction[2])
-        self.coulomb2 = None if friction is None or friction[3] is None else np.asarray(friction[3], dtype=float)
-        self.smoothing2 = None if self.coulomb2 is None else np.asarray(friction[4], dtype=float)
+        viscous = np.zeros(nv) if friction is None else np.asarray(friction.viscous, dtype=float)
+        self.coulomb = None if friction is None or not np.any(friction.coulomb) else np.asarray(friction.coulomb)
+        self.smoothing = 1.0 if friction is None else float(friction.smoothing)
+        self.coulomb2 = None if friction is None or friction.coulomb2 is None else np.asarray(friction.coulomb2)
+        self.smoothing2 = None if friction is None or friction.smoothing2 is None else np.asarray(friction.smoothing2)
         self.source: dict[str, Any]
         force_ranges: list[list[float] | None] = [None] * nv
         if "mjcf" in opts:
@@ -435,7 +442,9 @@ class Plant:
             names = matched
             # the run's own friction option acts on the MJCF's plant too; the robot's description does not
             self.coulomb2 = self.smoothing2 = None
-            extra_viscous = np.zeros(nv) if friction is None else np.asarray(friction[0], dtype=float) - plant.damping
+            extra_viscous = (
+                np.zeros(nv) if friction is None else np.asarray(friction.viscous, dtype=float) - plant.damping
+            )
             for n, v in zip(names, extra_viscous):
                 if v:
                     damping = np.atleast_1d(np.asarray(spec.joint(n).damping, dtype=float)).copy()
@@ -544,89 +553,53 @@ def _check_build() -> None:
         )
 
 
-def integrate(
-    plant,
-    controllers,
-    reference,
-    dist,
-    Q0,
-    DQ0,
-    XC0,
-    options,
-    limit,
-    friction,
-    rngs,
-    log_idx,
-    progress,
-    threads,
-    on_diverged,
-    mjcf: MjcfPlant | None = None,
-):
-    """The closed loop with MuJoCo as the plant: ftsmc's compiled loop (:func:`ftsmc._compiled.integrate`,
-    everything but the plant's step: the law, sensing, motors, logs, divergence) with ``mj_step`` in place
-    of its RK4 over Pinocchio's ABA; what it returns. ``mjcf``: the user's MJCF as :func:`read_mjcf` read it for
-    this run (its spec becomes the run's model), else read here."""
-    mujoco = mujoco_module()
-    _check_build()
-    B, nv = Q0.shape
-    nc = XC0.shape[1]
-    P = Plant(plant, options, friction, nc, mjcf)
-    if P.source["kind"] == "mjcf":
-        for c in controllers:
-            if getattr(c, "nominal", None) is not None and c.nominal.nv != nv:
-                raise ParameterError("controller", "hold a nominal model of the MJCF's joints", c.nominal.name)
-    n_data = max(1, min(int(threads), B))
-    datas = [mujoco.MjData(P.model) for _ in range(n_data)]
-    step, control = _c_api()
-    # the friction the loop applies as generalised forces: the Coulomb parts (MuJoCo's joint damping holds
-    # the viscous part; with frictionloss, MuJoCo's own holds the description's Coulomb friction)
-    loop_friction = None
-    if P.coulomb is not None or P.coulomb2 is not None:
-        loop_friction = (
-            np.zeros(nv),
-            np.zeros(nv) if P.coulomb is None else P.coulomb,
-            P.smoothing,
-            P.coulomb2,
-            P.smoothing2,
-        )
-    mj = {
-        "model": P.model._address,
-        "data": [d._address for d in datas],
-        "step": step,
-        "control": control,
-        "qadr": P.qadr,
-        "dadr": P.dadr,
-        "rk4": P.integrator == "rk4",
-    }
-    if _RUN_LOCK_OWNER[0] == threading.get_ident():
-        raise FtsmcError(
-            "a MuJoCo run inside another one (a Python law or disturbance that simulates on MuJoCo): MuJoCo's "
-            'control callback is one per process; run the inner simulation on engine = "pinocchio"'
-        )
-    with _RUN_LOCK:  # MuJoCo's control callback is process-global: one MuJoCo run at a time in a process
-        _RUN_LOCK_OWNER[0] = threading.get_ident()
-        try:
-            return _compiled.integrate(
-                plant,
-                controllers,
-                reference,
-                dist,
-                Q0,
-                DQ0,
-                XC0,
-                options,
-                limit,
-                loop_friction,
-                rngs,
-                log_idx,
-                progress,
-                threads,
-                on_diverged,
-                mujoco=mj,
+class MujocoEngine:
+    """The engine ``"mujoco"``: ftsmc's compiled loop (:func:`ftsmc._compiled.integrate`, everything but the
+    plant's step: the law, sensing, motors, logs, divergence) with ``mj_step`` of the job's MuJoCo model
+    (:class:`JobModel`: built from the batch's robot, or the user's MJCF as :func:`read_mjcf` read it,
+    ``Batch.mjcf``) in place of its RK4 over Pinocchio's ABA."""
+
+    name = "mujoco"
+
+    def run(self, batch: Batch, progress: Any, threads: int, on_diverged: Callable[..., Any]) -> Logged:
+        mujoco = mujoco_module()
+        _check_build()
+        B, nv = batch.Q0.shape
+        model = JobModel(batch.robot, batch.options, batch.friction, batch.XC0.shape[1], batch.mjcf)
+        if model.source["kind"] == "mjcf":
+            for c in batch.controllers:
+                if getattr(c, "nominal", None) is not None and c.nominal.nv != nv:
+                    raise ParameterError("controller", "hold a nominal model of the MJCF's joints", c.nominal.name)
+        datas = [mujoco.MjData(model.model) for _ in range(max(1, min(int(threads), B)))]
+        step, control = _c_api()
+        # the friction the loop applies as generalised forces: the Coulomb parts (MuJoCo's joint damping holds
+        # the viscous part; with frictionloss, MuJoCo's own holds the description's Coulomb friction)
+        loop_friction = None
+        if model.coulomb is not None or model.coulomb2 is not None:
+            coulomb = np.zeros(nv) if model.coulomb is None else model.coulomb
+            loop_friction = Friction(np.zeros(nv), coulomb, model.smoothing, model.coulomb2, model.smoothing2)
+        mj = {
+            "model": model.model._address,
+            "data": [d._address for d in datas],
+            "step": step,
+            "control": control,
+            "qadr": model.qadr,
+            "dadr": model.dadr,
+            "rk4": model.integrator == "rk4",
+        }
+        if _RUN_LOCK_OWNER[0] == threading.get_ident():
+            raise FtsmcError(
+                "a MuJoCo run inside another one (a Python law or disturbance that simulates on MuJoCo): MuJoCo's "
+                'control callback is one per process; run the inner simulation on engine = "pinocchio"'
             )
-        finally:
-            _RUN_LOCK_OWNER[0] = None
-            del datas  # the loop is done with them (the model lives on P until here)
+        with _RUN_LOCK:  # MuJoCo's control callback is process-global: one MuJoCo run at a time in a process
+            _RUN_LOCK_OWNER[0] = threading.get_ident()
+            try:
+                loop_batch = dataclasses.replace(batch, friction=loop_friction)
+                return Logged(*_compiled.integrate(loop_batch, progress, threads, on_diverged, mujoco=mj))
+            finally:
+                _RUN_LOCK_OWNER[0] = None
+                del datas  # the loop is done with them (the model lives on ``model`` until here)
 
 
 #: one MuJoCo run at a time in a process (its ``mjcb_control`` is a global): a second thread's run waits for the
@@ -634,12 +607,15 @@ def integrate(
 _RUN_LOCK = threading.Lock()
 _RUN_LOCK_OWNER: list[int | None] = [None]
 
+ENGINE = register_engine(MujocoEngine.name, MujocoEngine())
+
 
 __all__ = [
     "INTEGRATORS",
+    "ENGINE",
+    "JobModel",
     "MjcfPlant",
-    "Plant",
-    "integrate",
+    "MujocoEngine",
     "mass_diagonal",
     "mujoco_module",
     "read_mjcf",
