@@ -371,3 +371,39 @@ def test_a_scenario_runs_an_export_folder_checked_against_its_robot(exported, tm
         ftsmc.Scenario(export=str(tmp_path / "law"), params={"alpha1": 2.0})
     with pytest.raises(ftsmc.ScenarioError, match="not an export folder"):
         ftsmc.Scenario(export=str(tmp_path))
+
+
+def _probed_settable(ctrl):
+    """The test oracle of ``Params.settable``: the fields whose change, the law rebuilt, moves only its own slot of
+    the kernel's parameter vector (what export probed before the law declared it)."""
+    import dataclasses
+
+    P = type(ctrl.params)
+    names, base, out = P.names(), ctrl._p, set()
+    for name, rng in P._ranges():
+        if isinstance(rng.lo, str) or isinstance(rng.hi, str):
+            continue
+        v = float(getattr(ctrl.params, name))
+        moved = None
+        for cand in (v * 1.001 + 1e-6, v * 0.999 - 1e-6, v * 1.1 + 0.01, v * 0.9):
+            try:
+                moved = type(ctrl)(ctrl.nominal, dataclasses.replace(ctrl.params, **{name: cand}))._p
+                break
+            except Exception:  # noqa: BLE001 - a candidate outside the range: the next
+                continue
+        own = moved is not None and moved.shape == base.shape
+        if own and list(np.flatnonzero(moved != base)) == [names.index(name)]:
+            out.add(name)
+    return out
+
+
+@pytest.mark.parametrize("kind", sorted(ftsmc.controllers.CONTROLLERS))
+def test_a_laws_settable_fields_are_the_ones_that_move_their_own_slot_only(kind):
+    """Issue 44: what an exported library may set is the law's declaration (``Params.settable``), no longer found
+    by rebuilding controllers; the probe, kept here as the oracle, finds the same fields for every built-in law
+    and ANFNFSMC's torque variant."""
+    robot = ftsmc.paper_two_link(True)
+    law = ftsmc.controllers.CONTROLLERS[kind]
+    variants = [law(robot)] + ([law(robot, adaptation="torque")] if kind == "anfnfsmc" else [])
+    for ctrl in variants:
+        assert set(type(ctrl.params).settable()) == _probed_settable(ctrl), kind

@@ -441,3 +441,19 @@ def test_one_runs_remedies_agree_and_never_offer_what_it_uses():
     (w, *_) = [w for w in slow.warnings if w["kind"] == "not_settled"]
     assert "raise adaptation_rate (now 1" in w["message"]
     assert "q̇ was estimated (difference), its RMS error up to" in w["message"] and "rad/s (joint" in w["message"]
+
+
+def test_a_laws_remedies_for_a_runaway_are_its_own_hook_less_what_the_run_uses():
+    """Issue 44: the hint an adaptive runaway carries is the law's (``Params.runaway_remedies``), never one the
+    run already uses; a law without remedies gets none."""
+    from ftsmc.controllers import CONTROLLERS
+    from ftsmc.verdict import _bounding_hint
+
+    P = CONTROLLERS["anfnfsmc"].Params
+    assert len(P.runaway_remedies({})) == 3
+    assert P.runaway_remedies({"adaptation": "torque", "velocity_term": "off", "bound_cap": 2.0}) == []
+    hint = _bounding_hint({"controller": {"kind": "anfnfsmc", "params": {"adaptation": "torque"}}})
+    assert hint.startswith(', or bound the adaptive law (the ANFNFSMC\'s variants: velocity_term = "off"; bound_cap')
+    assert "adaptation" not in hint
+    assert _bounding_hint({"controller": {"kind": "nfnfsmc", "params": {}}}) == ""
+    assert _bounding_hint({"controller": {"kind": "no such law"}}) == ""

@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -208,8 +209,28 @@ def simulate_batch(
     """
     if not isinstance(plant, Robot):
         raise _v.ParameterTypeError("plant", "an ftsmc.Robot", plant)
+    Q0, DQ0 = _starts(plant, q0s, dq0s, _single)
+    controllers = _checked_controllers(plant, controllers, Q0.shape[0])
+    given = dict(T=T, dt=dt, t0=t0, control_period=control_period, torque_limit=torque_limit, noise_std=noise_std,
+                 log_every=log_every, max_abs_state=max_abs_state, friction=friction, delay=delay, sensing=sensing,
+                 actuator=actuator, engine=engine, mujoco=mujoco)  # fmt: skip
+    options = _run_options(plant, reference, options, given)
+    batch, job = _batch(plant, controllers, reference, Q0, DQ0, options, disturbance, seeds, threads, memory_budget)
+
+    def diverged(ctrl, t, y, r, big):
+        return _diverged_error(plant, ctrl, t, options.dt, y, r, big, options.max_abs_state, batch.mjcf, Q0[0])
+
+    logged = ENGINES[options.engine].run(batch, progress, int(threads), diverged)
+    return _results(batch, logged, job, meta)
+
+
+def _starts(plant: Robot, q0s: Any, dq0s: Any, single: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The runs' starts ``(Q0, DQ0)``, (B, nv) each, checked against the plant's joints."""
     nv = plant.nv
-    if _single:
+    if not isinstance(plant, Robot):
+        raise _v.ParameterTypeError("plant", "an ftsmc.Robot", plant)
+    nv = plant.nv
+    if single:
         Q0 = plant.check_q(q0s[0], "q0")[None, :]
         DQ0 = np.zeros((1, nv)) if dq0s is None else plant.check_q(dq0s[0], "dq0")[None, :]
     else:
@@ -234,11 +255,17 @@ def simulate_batch(
                 raise ShapeError("dq0s", f"shape {Q0.shape}", f"shape {DQ0.shape}", "")
             for b in range(DQ0.shape[0]):
                 plant.check_q(DQ0[b], f"dq0s[{b}]")
-    B = Q0.shape[0]
+    return Q0, DQ0
+
+
+def _checked_controllers(plant: Robot, controllers: Any, B: int) -> list[Any]:
+    """One controller per run (one given: the same for all), of one kind on one nominal model with the plant's
+    joints; a callable law wrapped as a :class:`PythonLaw`."""
+    nv = plant.nv
     if isinstance(controllers, (Controller, PythonLaw)) or (
         callable(controllers) and not isinstance(controllers, (list, tuple))
     ):
-        controllers = [controllers] * B  # type: ignore[list-item]
+        controllers = [controllers] * B
     if isinstance(controllers, (str, bytes)) or not isinstance(controllers, Sequence):
         raise _v.ParameterTypeError(
             "controllers",
@@ -275,27 +302,18 @@ def simulate_batch(
                 "be all compiled laws of one kind, or all Python laws with the same n_states (simulate_batch)",
                 repr(c),
             )
+    return controllers
+
+
+def _run_options(plant: Robot, reference: Any, options: RunOptions | None, given: dict[str, Any]) -> RunOptions:
+    """The run's options: ``options``, or the keywords ``given`` (never both); the reference checked against the
+    plant's joints."""
+    nv = plant.nv
     ref_nv = getattr(reference, "nv", nv)
     if not callable(reference) and not is_plan(reference):
         raise _v.ParameterTypeError("reference", "callable as reference(t) -> (qd, dqd, ddqd)", reference)
     if ref_nv != nv and ref_nv is not None:
         raise ShapeError("reference", f"{nv} joints (the plant's)", f"one of {ref_nv}", "")
-    given = dict(
-        T=T,
-        dt=dt,
-        t0=t0,
-        control_period=control_period,
-        torque_limit=torque_limit,
-        noise_std=noise_std,
-        log_every=log_every,
-        max_abs_state=max_abs_state,
-        friction=friction,
-        delay=delay,
-        sensing=sensing,
-        actuator=actuator,
-        engine=engine,
-        mujoco=mujoco,
-    )
     if options is None:
         options = RunOptions(**given)
     elif not isinstance(options, RunOptions):
@@ -309,14 +327,31 @@ def simulate_batch(
                 "options=dataclasses.replace(options, ...) to change a field",
                 type(options).__name__,
             )
-    T, dt, t0, control_period = options.T, options.dt, options.t0, options.control_period
-    n_steps, log_every, max_abs_state = options.n_steps, options.log_every, options.max_abs_state
+    return options
+
+
+@dataclass(frozen=True)
+class _Job:
+    """What the results of a batch need besides it and what was logged: the seeds, the friction's step check,
+    the description's joint dynamics."""
+
+    seeds: list[int]
+    friction_step: Any
+    joint_dynamics: dict[str, Any]
+
+
+def _batch(plant, controllers, reference, Q0, DQ0, options, disturbance, seeds, threads, memory_budget):
+    """The engine's :class:`~ftsmc.plants.Batch` (the reference planned, the limits, the law's first states, the
+    friction, the noise generators, the logged steps) and the :class:`_Job` its results need, every check said
+    before anything runs."""
+    nv, B = plant.nv, Q0.shape[0]
+    dt, t0, n_steps, log_every = options.dt, options.t0, options.n_steps, options.log_every
     limit = options.torque_limits(plant)
     mjcf_plant = None
     if options.engine == "mujoco" and (options.mujoco or {}).get("mjcf"):
         # the user's MJCF is the plant: its actuators' limits are the run's (the loop clips and logs there), its
         # joints' dynamics are what the record says
-        mjcf_plant = mujoco_plant.read_mjcf(Path(options.mujoco["mjcf"]), plant)  # type: ignore[index]
+        mjcf_plant = mujoco_plant.read_mjcf(Path(options.mujoco["mjcf"]), plant)
         mj_limit = np.array([np.inf if x is None else x for x in mjcf_plant.torque_limit], dtype=float)
         if np.any(np.isfinite(mj_limit)):
             limit = mj_limit if limit is None else np.minimum(limit, mj_limit)
@@ -373,14 +408,28 @@ def simulate_batch(
     smoothing = np.asarray(joint_dynamics["friction_smoothing"])
     _check_joint_damping(plant, smoothing, Q0, dt)
     joint_friction = _run_friction(plant, smoothing, option_friction)
-
-    def diverged(ctrl, t, y, r, big):
-        return _diverged_error(plant, ctrl, t, dt, y, r, big, max_abs_state, mjcf_plant, Q0[0])
-
     batch = Batch(plant, controllers, reference, dist, Q0, DQ0, XC0, options, limit, joint_friction, rngs, log_idx,
                   mjcf=mjcf_plant)  # fmt: skip
-    L_t, L_y, L_r, L_s, L_tau, L_v, dead = ENGINES[options.engine].run(batch, progress, int(threads), diverged)
+    return batch, _Job(seeds, friction_step, joint_dynamics)
 
+
+def _results(
+    batch: Batch, logged: Any, job: _Job, meta: dict[str, Any] | None
+) -> list[Result | SimulationDivergedError]:
+    """Each run's :class:`Result` (its record in ``meta``, its warnings judged with the others'), or the error that
+    stopped it."""
+    plant, controllers, reference, dist, options = (
+        batch.robot,
+        batch.controllers,
+        batch.reference,
+        batch.disturbance,
+        batch.options,
+    )
+    Q0, DQ0, limit, mjcf_plant = batch.Q0, batch.DQ0, batch.torque_limit, batch.mjcf
+    seeds, friction_step, joint_dynamics = job.seeds, job.friction_step, job.joint_dynamics
+    L_t, L_y, L_r, L_s, L_tau, L_v, dead = logged
+    nv = plant.nv
+    T, dt, t0, control_period, log_every = options.T, options.dt, options.t0, options.control_period, options.log_every
     results: list[Result | SimulationDivergedError] = []
     # what every run shares, described once (each result gets its own top-level copy)
     joint_names, limits = plant.joint_names, plant.limits()

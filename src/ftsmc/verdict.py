@@ -55,6 +55,7 @@ from typing import Any
 
 import numpy as np
 
+from .controllers import CONTROLLERS
 from .metrics import CHATTER_CUTOFF_HZ, chattering, late_start
 from .results import check_meta
 
@@ -415,24 +416,14 @@ def _runaway(results, TAU: np.ndarray, lim: np.ndarray, out: list[list[dict[str,
 
 
 def _bounding_hint(meta: dict[str, Any]) -> str:
-    """The ANFNFSMC's variants that bound its adaptive law, less those the run already uses."""
-    ctrl = meta.get("controller") if isinstance(meta.get("controller"), dict) else {}
-    params = ctrl.get("params") if isinstance(ctrl.get("params"), dict) else {}  # type: ignore[union-attr]
-    if ctrl.get("kind") != "anfnfsmc":  # type: ignore[union-attr]
-        return ""
-    get = params.get  # type: ignore[union-attr]
-    left = [
-        text
-        for used, text in (
-            (get("adaptation") == "torque", 'adaptation = "torque", a per-joint bound in N·m capped at each motor'),
-            (get("velocity_term") == "off", 'velocity_term = "off"'),
-            (bool(get("bound_cap")), "bound_cap"),
-        )
-        if not used
-    ]
+    """What the run's law could change to bound its adaptive law (its ``Params.runaway_remedies``), if anything."""
+    ctrl: dict[str, Any] = meta["controller"] if isinstance(meta.get("controller"), dict) else {}
+    params: dict[str, Any] = ctrl["params"] if isinstance(ctrl.get("params"), dict) else {}
+    law = CONTROLLERS.get(ctrl.get("kind"))  # type: ignore[arg-type]
+    left = law.Params.runaway_remedies(params) if law is not None else []
     if not left:
         return ""
-    return f", or bound the adaptive law (the ANFNFSMC's variants: {'; '.join(left)}; docs/method.md)"
+    return f", or bound the adaptive law (the {law.__name__}'s variants: {'; '.join(left)}; docs/method.md)"  # type: ignore[union-attr]
 
 
 def _stiff_friction(results, names: list[str], out: list[list[dict[str, Any]]]) -> None:

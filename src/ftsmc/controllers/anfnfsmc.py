@@ -96,9 +96,24 @@ class ANFNFSMCParams(Params):
     #: saturation remark; docs/tune.md: 300 trials found no Panda gains within the limits with it)
     tune_defaults = {"adaptation": "torque", "switching_on": "s"}
 
+    @classmethod
+    def runaway_remedies(cls, params: dict[str, Any]) -> list[str]:
+        """The variants that bound the adaptive law (docs/method.md), less those ``params`` already use."""
+        get = params.get
+        return [
+            text
+            for used, text in (
+                (get("adaptation") == "torque", 'adaptation = "torque", a per-joint bound in N·m capped at each motor'),
+                (get("velocity_term") == "off", 'velocity_term = "off"'),
+                (bool(get("bound_cap")), "bound_cap"),
+            )
+            if not used
+        ]
+
     #: for ``η1 = r1`` and for ``η1 = φ1``, what the kernel needs of η1 alone: ``1/η1``,
     #: ``β = c1^(-1/η1)``, ``η1/β`` and ``β/η1``
     derived = ("inv_r1", "beta_r1", "k_r1", "b_r1", "inv_phi1", "beta_phi1", "k_phi1", "b_phi1")
+    derived_from = ("c1", "r1", "phi1")
 
     def vector(self) -> np.ndarray:
         """The fields (:meth:`Params.vector`), then :attr:`derived`, computed once here with the same

@@ -161,9 +161,30 @@ class Params:
     untuned: ClassVar[tuple[str, ...]] = ()
     #: names of the values :meth:`vector` appends after the fields (computed from them once)
     derived: ClassVar[tuple[str, ...]] = ()
+    #: the fields those values are computed from (an exported library cannot set one alone: :meth:`settable`)
+    derived_from: ClassVar[tuple[str, ...]] = ()
     #: what ``ftsmc tune`` holds unless told otherwise (``--fix`` or ``reference``), on top of the
     #: benchmark's reference gains: a variant of the law that a tune on a real arm needs
     tune_defaults: ClassVar[dict[str, Any]] = {}
+
+    @classmethod
+    def settable(cls) -> dict[str, tuple[float, float, bool, bool]]:
+        """The fields a caller may set alone in an exported library (``ftsmc export``), each with its range
+        ``(lo, hi, lo_open, hi_open)``: those with a numeric range of their own (not a choice, neither end naming
+        another field) from which no derived value is computed (:attr:`derived_from`), so that setting one moves
+        its own slot of :meth:`vector` only."""
+        return {
+            name: (float(r.lo), float(r.hi), bool(r.lo_open), bool(r.hi_open))
+            for name, r in cls._ranges()
+            if not isinstance(r.lo, str) and not isinstance(r.hi, str) and name not in cls.derived_from
+        }
+
+    @classmethod
+    def runaway_remedies(cls, params: dict[str, Any]) -> list[str]:
+        """What a run of this law with ``params`` (its scenario's table) could change to keep its adaptive states
+        from running away while the torque is clipped (the verdict's ``adaptive_runaway`` hint), less what the
+        run already uses; none by default."""
+        return []
 
     def __post_init__(self) -> None:
         ranges = type(self)._ranges()

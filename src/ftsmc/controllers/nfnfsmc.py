@@ -3,6 +3,7 @@ r"""NFNFSMC: the proposed law with a known, fixed uncertainty bound in place of 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from ._jit import JIT, njit, stack_empty
 from .anfnfsmc import ANFNFSMC, ANFNFSMCParams, nfnfsm_core, switching
@@ -33,6 +34,11 @@ class NFNFSMCParams(ANFNFSMCParams):
         "switching_on",
     )
     tune_defaults = {}  # no adaptive bound to choose
+
+    @classmethod
+    def runaway_remedies(cls, params: dict[str, Any]) -> list[str]:
+        """None: its bounds are fixed, nothing adapts."""
+        return []
 
     b0: float = gain(5.0, lo_open=False, search=(0.1667, 150))
     b1: float = gain(1.0, lo_open=False, search=(0.03333, 30))

@@ -24,7 +24,6 @@ child that compiles its kernel.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import math
@@ -116,34 +115,6 @@ def _initial_state_table(ctrl: Controller) -> np.ndarray:
                 "dq0, reference), so the library could not start its states as ftsmc does"
             )
     return np.column_stack([c, A]) if ns else np.zeros((0, 1 + width))
-
-
-def _settable(ctrl: Controller) -> dict[str, tuple[float, float, bool, bool]]:
-    """The fields a caller may set in the library: numeric ranges only, and no value of the kernel's
-    parameter vector derived from them (probed: a change of the field moves its own slot only)."""
-    P = type(ctrl.params)
-    names = P.names()
-    base = ctrl._p
-    out: dict[str, tuple[float, float, bool, bool]] = {}
-    for name, rng in P._ranges():
-        if isinstance(rng.lo, str) or isinstance(rng.hi, str):
-            continue
-        v = float(getattr(ctrl.params, name))
-        moved = None
-        for cand in (v * 1.001 + 1e-6, v * 0.999 - 1e-6, v * 1.1 + 0.01, v * 0.9):
-            try:
-                other = dataclasses.replace(ctrl.params, **{name: cand})
-                moved = type(ctrl)(ctrl.nominal, other)._p
-                break
-            except Exception:  # noqa: BLE001 - a candidate outside the range: try the next
-                continue
-        if moved is None or moved.shape != base.shape:
-            continue
-        i = names.index(name)
-        changed = np.flatnonzero(moved != base)
-        if list(changed) == [i]:
-            out[name] = (float(rng.lo), float(rng.hi), bool(rng.lo_open), bool(rng.hi_open))
-    return out
 
 
 def _c_double(x: float) -> str:
@@ -426,7 +397,7 @@ def export(
         kernel = getattr(cls.kernel, "py_func", cls.kernel)
         x0 = _initial_state_table(ctrl)
         x_lo, x_hi = ctrl.state_bounds()
-        settable = _settable(ctrl)
+        settable = type(ctrl.params).settable()
     except FtsmcError:
         raise
     except Exception as exc:
