@@ -48,6 +48,15 @@ the paper's gains, adaptation rate 10), or the law's defaults, with what the law
 term on ``s``, ``switching_on = "s"``; ``fixed``
 overrides it); they are the first candidate.
 
+**Cases reach their reference** (``reach``, default): each case's reference is reached first from the case's
+start (:func:`ftsmc.references.reaching`), so no case starts with a step.
+
+**Judged in order, stopped early** (``prune``, default; :func:`judge_in_order`): a generation's candidates have their
+cases judged in one order (where the best candidate so far errs most, then where most broke a constraint), in
+:data:`STAGES`, up to the first breach or a stage after which the candidate's least objective cannot beat the
+:data:`PRUNE_RANK`-th best judged in full by :data:`PRUNE_MARGIN`; the cases after the stop are not run, and the
+verdicts are the same when they are (``prune=False``).
+
 **Search**: the law's declared search intervals (``param(..., search=(lo, hi))``, on a log
 scale where ``hi/lo ≥ 10``), overridable; Optuna's CMA-ES sampler (``cmaes``) after
 ``startup`` random candidates, warm-started from them; each generation of candidates ×
