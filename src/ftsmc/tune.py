@@ -800,7 +800,24 @@ class Tune:
         val_base = cmp.scenarios([arm], self.cases + self.heldout, study_of, T=T, dt=validate_dt, plugins=plugins,
                                  custom=custom_cases, reach=reach)  # fmt: skip
         self.val_base, validate_engine = _on_validation_plant(val_base, validate_engine, validate_mjcf)
-        self.settings = json_ready(
+        self.settings = self._settings(
+            law, T, dt, validate_dt, chattering_factor, reach, custom_cases, left_out, plugins, validate_engine,
+            validate_mjcf,
+        )  # fmt: skip
+        self._fixed_named = {**self.ref_params, **{SENSING + k: v for k, v in law.sens_fixed.items()}}
+        #: per finished trial (by index): its verdict, rows and the case where a breach stopped its judging
+        self.judged: list[tuple[Verdict, list[dict[str, Any] | None], int | None]] = []
+        #: each step's wall time [s]
+        self.timings: dict[str, float] = {"check": time.perf_counter() - t0}
+        self._pool: Any = None
+        self._own_pool: Any = None
+
+    def _settings(self, law, T, dt, validate_dt, chattering_factor, reach, custom_cases, left_out, plugins,
+                  validate_engine, validate_mjcf) -> dict[str, Any]:  # fmt: skip
+        """``tune.json``: every setting that decides what the tune draws and judges (a folder resumes only with
+        the same)."""
+        controller, arm = self.controller, self.arm
+        return json_ready(
             {
                 "format": FORMAT,
                 "controller": controller,
@@ -828,13 +845,6 @@ class Tune:
                 **({} if validate_mjcf is None else {"validate_mjcf": str(Path(validate_mjcf).resolve())}),
             }
         )
-        self._fixed_named = {**self.ref_params, **{SENSING + k: v for k, v in law.sens_fixed.items()}}
-        #: per finished trial (by index): its verdict, rows and the case where a breach stopped its judging
-        self.judged: list[tuple[Verdict, list[dict[str, Any] | None], int | None]] = []
-        #: each step's wall time [s]
-        self.timings: dict[str, float] = {"check": time.perf_counter() - t0}
-        self._pool: Any = None
-        self._own_pool: Any = None
 
     # ------------------------------------------------------------------------- the folder
     def run(self) -> TuneResult:
