@@ -552,12 +552,8 @@ class Loop {
     try {
       const double* dist = c.d[s];
       if (J.py_dist) dist = python_disturbance(J, c.ts[s], y, c.b);
-      for (int64_t i = 0; i < nv; ++i) {
-        double f = dist ? dist[i] : 0.0;
-        if (J.has_friction) f = f - J.coul[i] * std::tanh(y[nv + i] / J.fric_eps);
-        if (J.coul2) f = f - J.coul2[i] * std::tanh(y[nv + i] / J.eps2[i]);
-        d->qfrc_applied[J.mj_dadr[i]] = f;
-      }
+      joint_forces<false>(J, nullptr, dist, y + nv, S.TAUD.data());
+      for (int64_t i = 0; i < nv; ++i) d->qfrc_applied[J.mj_dadr[i]] = S.TAUD[i];
       if (J.zoh) {
         for (int64_t i = 0; i < nv; ++i) d->ctrl[i] = c.held[s][i];
         for (int64_t i = 0; i < nc; ++i) d->ctrl[nv + i] = 0.0;
@@ -765,6 +761,34 @@ class Loop {
     return false;
   }
 
+  // the torque limits, in place (np.clip: nan stays nan): every law's torque, compiled or Python, goes through here
+  static void clip(const Run& J, double* tau) {
+    if (!J.has_limit) return;
+    for (int64_t i = 0; i < J.nv; ++i) {
+      const double x = tau[i], lo = -J.limit[i], hi = J.limit[i];
+      tau[i] = x < lo ? lo : (x > hi ? hi : x);
+    }
+  }
+
+  // The generalised forces a plant adds to the applied torque at velocity v, into out: the disturbance d (or
+  // none), the friction's two Coulomb terms and, with Viscous (Pinocchio's plant), its viscous part plus the
+  // applied torque `applied`; without (MuJoCo's: its joint damping is the viscous part, the torque its motors),
+  // the disturbance and Coulomb terms alone. One function for every plant, each expression as it always was.
+  template <bool Viscous>
+  static void joint_forces(const Run& J, const double* applied, const double* d, const double* v, double* out) {
+    for (int64_t i = 0; i < J.nv; ++i) {
+      double f = Viscous ? applied[i] + (d ? d[i] : 0.0) : (d ? d[i] : 0.0);
+      if (J.has_friction) {
+        if (Viscous)
+          f = f - (J.visc[i] * v[i] + J.coul[i] * std::tanh(v[i] / J.fric_eps));
+        else
+          f = f - J.coul[i] * std::tanh(v[i] / J.fric_eps);
+      }
+      if (J.coul2) f = f - J.coul2[i] * std::tanh(v[i] / J.eps2[i]);
+      out[i] = f;
+    }
+  }
+
   // a Python law: its inputs into the callback's buffers, the callback (which writes law_out), then the
   // torque, no sliding variable (nan) and the law's state derivatives; a non-finite output is an error
   // Python names (it calls the checked law again at these inputs). A Python exception propagates.
@@ -789,12 +813,7 @@ class Loop {
     }
     if (!finite) return record_error(J, b, ts, y, r);
     for (int64_t i = 0; i < nv; ++i) S.TAU[i] = S.OUT[i];
-    if (J.has_limit) {
-      for (int64_t i = 0; i < nv; ++i) {
-        const double x = S.TAU[i], lo = -J.limit[i], hi = J.limit[i];
-        S.TAU[i] = x < lo ? lo : (x > hi ? hi : x);
-      }
-    }
+    clip(J, S.TAU.data());
     return true;
   }
 
@@ -840,12 +859,7 @@ class Loop {
                  J.terms.size(), ts, Q, y, ny, r, J.P + b * J.np, J.np, S.MT.data(), J.nm, S.KY.data(), S.KR.data(),
                  S.KP.data(), S.OUT.data(), S.TAU.data()) != 0)
       return record_error(J, b, ts, y, r);
-    if (J.has_limit) {
-      for (int64_t i = 0; i < nv; ++i) {  // np.clip: nan stays nan
-        const double x = S.TAU[i], lo = -J.limit[i], hi = J.limit[i];
-        S.TAU[i] = x < lo ? lo : (x > hi ? hi : x);
-      }
-    }
+    clip(J, S.TAU.data());
     return true;
   }
 
@@ -858,12 +872,7 @@ class Loop {
     const double* applied = ctl ? S.TAU.data() : held;
     const double* v = y + nv;
     if (J.py_dist) d = python_disturbance(J, ts, y, b);
-    for (int64_t i = 0; i < nv; ++i) S.TAUD[i] = applied[i] + (d ? d[i] : 0.0);
-    if (J.has_friction)
-      for (int64_t i = 0; i < nv; ++i)
-        S.TAUD[i] = S.TAUD[i] - (J.visc[i] * v[i] + J.coul[i] * std::tanh(v[i] / J.fric_eps));
-    if (J.coul2)
-      for (int64_t i = 0; i < nv; ++i) S.TAUD[i] = S.TAUD[i] - J.coul2[i] * std::tanh(v[i] / J.eps2[i]);
+    joint_forces<true>(J, applied, d, v, S.TAUD.data());
     const double* Q = config(J, y, S.Qc);
     pinocchio::aba(plant_, S.plant, CVecMap(Q, J.nq), CVecMap(v, nv), S.TAUD, pinocchio::Convention::WORLD);
     for (int64_t i = 0; i < nv; ++i) {
