@@ -883,8 +883,84 @@ class Loop {
     return true;
   }
 
-  // run b over the chunk; returns the number of control samples taken by its end
+  // What one step of a plant does, the loop's seam: `start` at the step's start (the law there, continuous, into
+  // S.TAU and S.OUT; with ctl false the held torque `held`), `step` from Y over step j of the chunk into S.Yn
+  // (the applied torque at the step's start, midpoint and end: applied, held_h, held_1 when the torque is held).
+  struct Stepped {
+    int status;   // 0 done, 1 the law's kernel failed, 2 the plant found the step unstable
+    bool finite;  // every value of S.Yn finite
+    double big;   // the largest |q|, |q̇| of S.Yn
+  };
+
+  // Pinocchio's plant: RK4 over the plant's ABA, the law (or the held torque) in each of its four stages
+  struct AbaPlant {
+    const Loop& L;
+    bool start(const Run& J, Scratch& S, int64_t b, double t, const double* Y, const double* rk, const double* dk,
+               bool ctl, const double* held) const {
+      return L.stage(J, S, b, t, Y, rk, dk, S.K[0], ctl, held);
+    }
+    Stepped step(const Run& J, Scratch& S, int64_t b, int64_t j, const double* Y, const double*,
+                 const double* held_h, const double* held_1) const {
+      const int64_t ny = J.ny, n2 = J.n2, nv = J.nv, nn = 3 * nv;
+      const double half = 0.5 * J.dt;
+      const double c = J.dt / 6.0;
+      VecX &K0 = S.K[0], &K1 = S.K[1], &K2 = S.K[2], &K3 = S.K[3];
+      const bool ctl = !J.zoh;
+      const double* rh = J.Rh + j * nn;
+      const double* dh = J.has_dist ? J.Dh + j * nv : nullptr;
+      const double th = J.th[j];
+      for (int64_t i = 0; i < ny; ++i) S.Ys[i] = Y[i] + half * K0[i];
+      if (!L.stage(J, S, b, th, S.Ys.data(), rh, dh, K1, ctl, held_h)) return {1, true, 0.0};
+      for (int64_t i = 0; i < ny; ++i) S.Ys[i] = Y[i] + half * K1[i];
+      if (!L.stage(J, S, b, th, S.Ys.data(), rh, dh, K2, ctl, held_h)) return {1, true, 0.0};
+      for (int64_t i = 0; i < ny; ++i) S.Ys[i] = Y[i] + J.dt * K2[i];
+      if (!L.stage(J, S, b, J.tk[j + 1], S.Ys.data(), J.Rk + (j + 1) * nn, J.has_dist ? J.Dk + (j + 1) * nv : nullptr,
+                   K3, ctl, held_1))
+        return {1, true, 0.0};
+      double big = 0.0;
+      bool finite = true;
+      for (int64_t i = 0; i < ny; ++i) {
+        const double v = Y[i] + c * (K0[i] + 2.0 * K1[i] + 2.0 * K2[i] + K3[i]);
+        S.Yn[i] = v;
+        if (!std::isfinite(v))
+          finite = false;
+        else if (i < n2 && std::abs(v) > big)
+          big = std::abs(v);
+      }
+      return {0, finite, big};
+    }
+  };
+
+  // MuJoCo's plant: its mj_step (its integrator), the law or the held torque at each of its stages
+  struct MjPlant {
+    const Loop& L;
+    bool start(const Run& J, Scratch& S, int64_t b, double t, const double* Y, const double* rk, const double*,
+               bool ctl, const double*) const {
+      return !ctl || L.control(J, S, b, t, Y, rk);
+    }
+    Stepped step(const Run& J, Scratch& S, int64_t b, int64_t j, const double* Y, const double* applied,
+                 const double* held_h, const double* held_1) const {
+      const int st = L.mj_integrate(J, S, b, j, Y, applied, held_h, held_1);
+      double big = 0.0;
+      bool finite = st == 0;
+      for (int64_t i = 0; st != 1 && finite && i < J.ny; ++i) {
+        const double v = S.Yn[i];
+        if (!std::isfinite(v))
+          finite = false;
+        else if (i < J.n2 && std::abs(v) > big)
+          big = std::abs(v);
+      }
+      return {st == 1 ? 1 : 0, finite, big};
+    }
+  };
+
+  // run b over the chunk on its plant; returns the number of control samples taken by its end
   int64_t advance(const Run& J, Scratch& S, int64_t b) const {
+    return J.mj ? advance_on(MjPlant{*this}, J, S, b) : advance_on(AbaPlant{*this}, J, S, b);
+  }
+
+  template <class Plant>
+  int64_t advance_on(const Plant& P, const Run& J, Scratch& S, int64_t b) const {
     const int64_t nv = J.nv, n2 = J.n2, ny = J.ny, nc = J.nc, nn = 3 * nv;
     int64_t ns = J.n_samples0;
     if (!J.alive[b]) return count_samples(J, ns);
@@ -896,11 +972,8 @@ class Loop {
     double* NOISE_NOW = J.NOISE_NOW + b * n2;
     double* EST = J.estimator ? J.EST + b * n2 : nullptr;
     double* ACT = J.actuator ? J.ACT + b * n2 : nullptr;
-    const double half = 0.5 * J.dt;
-    const double c = J.dt / 6.0;
     int64_t li = J.log_i0, inst = 0;
     int64_t next = li < J.n_log ? J.log_idx[li] : -1;
-    VecX &K0 = S.K[0], &K1 = S.K[1], &K2 = S.K[2], &K3 = S.K[3];
     for (int64_t j = 0; j < J.n_chunk; ++j) {
       const int64_t step = J.c0 + j;
       const double t = J.tk[j];
@@ -915,8 +988,7 @@ class Loop {
       const double* applied;
       const double *held_h = HELD, *held_1 = HELD;
       if (!J.zoh) {  // the law at the step's start (MuJoCo's step uses it at its first stage)
-        if (J.mj ? !control(J, S, b, t, Y, rk) : !stage(J, S, b, t, Y, rk, dk, K0, true, HELD))
-          return fail(J, b, step, ns);
+        if (!P.start(J, S, b, t, Y, rk, dk, true, HELD)) return fail(J, b, step, ns);
         applied = S.TAU.data();
         if (step == next)
           for (int64_t i = 0; i < nv; ++i) S_NOW[i] = S.OUT[nv + i];
@@ -946,7 +1018,7 @@ class Loop {
           held_h = S.AH.data();
           held_1 = S.A1.data();
         }
-        if (!J.mj && !stage(J, S, b, t, Y, rk, dk, K0, false, applied)) return fail(J, b, step, ns);
+        if (!P.start(J, S, b, t, Y, rk, dk, false, applied)) return fail(J, b, step, ns);
       }
       if (step == next) {
         double* ly = J.L_y + (b * J.n_log + li) * ny;  // logs are run-major: (B, n_log, ·)
@@ -965,41 +1037,10 @@ class Loop {
         next = li < J.n_log ? J.log_idx[li] : -1;
       }
       if (step == J.n_steps) break;
-      double big = 0.0;
-      bool finite = true;
-      if (J.mj) {  // MuJoCo's step (its integrator), the law or the held torque at each of its stages
-        const int st = mj_integrate(J, S, b, j, Y, applied, held_h, held_1);
-        if (st == 1) return fail(J, b, step, ns);
-        finite = st == 0;
-        for (int64_t i = 0; finite && i < ny; ++i) {
-          const double v = S.Yn[i];
-          if (!std::isfinite(v))
-            finite = false;
-          else if (i < n2 && std::abs(v) > big)
-            big = std::abs(v);
-        }
-      } else {
-        const bool ctl = !J.zoh;
-        const double* rh = J.Rh + j * nn;
-        const double* dh = J.has_dist ? J.Dh + j * nv : nullptr;
-        const double th = J.th[j];
-        for (int64_t i = 0; i < ny; ++i) S.Ys[i] = Y[i] + half * K0[i];
-        if (!stage(J, S, b, th, S.Ys.data(), rh, dh, K1, ctl, held_h)) return fail(J, b, step, ns);
-        for (int64_t i = 0; i < ny; ++i) S.Ys[i] = Y[i] + half * K1[i];
-        if (!stage(J, S, b, th, S.Ys.data(), rh, dh, K2, ctl, held_h)) return fail(J, b, step, ns);
-        for (int64_t i = 0; i < ny; ++i) S.Ys[i] = Y[i] + J.dt * K2[i];
-        if (!stage(J, S, b, J.tk[j + 1], S.Ys.data(), J.Rk + (j + 1) * nn,
-                   J.has_dist ? J.Dk + (j + 1) * nv : nullptr, K3, ctl, held_1))
-          return fail(J, b, step, ns);
-        for (int64_t i = 0; i < ny; ++i) {
-          const double v = Y[i] + c * (K0[i] + 2.0 * K1[i] + 2.0 * K2[i] + K3[i]);
-          S.Yn[i] = v;
-          if (!std::isfinite(v))
-            finite = false;
-          else if (i < n2 && std::abs(v) > big)
-            big = std::abs(v);
-        }
-      }
+      const Stepped st = P.step(J, S, b, j, Y, applied, held_h, held_1);
+      if (st.status == 1) return fail(J, b, step, ns);
+      const bool finite = st.finite;
+      const double big = st.big;
       if (J.zoh && (step + 1) % J.hold == 0) {
         const double h = static_cast<double>(J.hold) * J.dt;
         for (int64_t i = 0; i < nc; ++i) S.Yn[n2 + i] = Y[n2 + i] + h * HELD_DXC[i];
