@@ -209,7 +209,7 @@ class RunOptions:
             check_sample_rate(self.sensing, self.sample_period)
         if self.actuator is not None:
             set_("actuator", actuator_table(self.actuator) or None)
-        if self.engine not in ENGINES:
+        if not isinstance(self.engine, str) or self.engine not in ENGINES:
             raise ParameterError("engine", f"be one of {', '.join(map(repr, ENGINES))}", self.engine)
         if self.mujoco is not None:
             if self.engine != "mujoco":

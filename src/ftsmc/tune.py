@@ -1181,7 +1181,7 @@ def _law_settings(controller: str, fixed: dict[str, Any] | None, space: dict[str
 def _on_validation_plant(val_base: list[Scenario], engine: str, mjcf: str | None) -> tuple[list[Scenario], str]:
     """The validation's scenarios on its plant (``engine``; an MJCF for the cases that keep the plant) and the
     engine's name."""
-    if engine not in ENGINES:
+    if not isinstance(engine, str) or engine not in ENGINES:
         raise ParameterError("validate_engine", f"be one of {', '.join(map(repr, ENGINES))}", engine)
     if mjcf is not None:
         path = Path(mjcf)

@@ -419,7 +419,8 @@ def _bounding_hint(meta: dict[str, Any]) -> str:
     """What the run's law could change to bound its adaptive law (its ``Params.runaway_remedies``), if anything."""
     ctrl: dict[str, Any] = meta["controller"] if isinstance(meta.get("controller"), dict) else {}
     params: dict[str, Any] = ctrl["params"] if isinstance(ctrl.get("params"), dict) else {}
-    law = CONTROLLERS.get(ctrl.get("kind"))  # type: ignore[arg-type]
+    kind = ctrl.get("kind")
+    law = CONTROLLERS.get(kind) if isinstance(kind, str) else None
     left = law.Params.runaway_remedies(params) if law is not None else []
     if not left:
         return ""
