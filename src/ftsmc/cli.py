@@ -163,15 +163,33 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
+    """The command line: each command's flags from its own function (the flags several share from
+    ``_plugin_flag``, ``_executor_flags``, ``_engine_flags``, …, defined once)."""
     from ._version import __version__
-    from .controllers import CONTROLLERS
-    from .paper import SECTIONS
-    from .robots import robot_names
-    from .sensing import VELOCITY_SOURCES
 
     p = _Parser(prog="ftsmc", description="Fixed-time sliding-mode control of robot manipulators.")
     p.add_argument("--version", action="version", version=f"ftsmc {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for command in (
+        _paper_command,
+        _simulate_command,
+        _replay_command,
+        _plot_command,
+        _sweep_command,
+        _compare_command,
+        _tune_command,
+        _export_command,
+        _identify_command,
+        _excite_command,
+        _bench_command,
+    ):
+        command(sub)
+    return p
+
+
+def _paper_command(sub: Any) -> None:
+    """``ftsmc paper``'s flags."""
+    from .paper import SECTIONS
 
     pp = sub.add_parser("paper", help="reproduce Section 5 of the paper: Figures 1-13, Table 1, claims")
     pp.add_argument("--out", default="results/paper", help="output folder (default: results/paper)")
@@ -193,6 +211,13 @@ def _parser() -> argparse.ArgumentParser:
         "beside it)",
     )
     pp.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _simulate_command(sub: Any) -> None:
+    """``ftsmc simulate``'s flags."""
+    from .controllers import CONTROLLERS
+    from .robots import robot_names
+    from .sensing import VELOCITY_SOURCES
 
     ps = sub.add_parser("simulate", help="run one scenario file and write run.npz, metrics and plots")
     ps.add_argument(
@@ -293,6 +318,9 @@ def _parser() -> argparse.ArgumentParser:
         help="with log.npz: Gaussian noise [N·m] on its logged torques (default 0; seeded by --seed)",
     )
 
+
+def _replay_command(sub: Any) -> None:
+    """``ftsmc replay``'s flags."""
     pr = sub.add_parser(
         "replay",
         help="replay runs in meshcat: a self-contained HTML file, a video or a still "
@@ -374,6 +402,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     _robot_flags(pr, ee=False)
 
+
+def _plot_command(sub: Any) -> None:
+    """``ftsmc plot``'s flags."""
     pl = sub.add_parser(
         "plot",
         help="plot runs side by side: positions against the reference, errors, torques and velocities "
@@ -385,6 +416,10 @@ def _parser() -> argparse.ArgumentParser:
         "--label", action="append", metavar="TEXT", help="a run's name in the legend, once per run (default: its file)"
     )
     pl.add_argument("--title", default=None, help="the figure's title")
+
+
+def _sweep_command(sub: Any) -> None:
+    """``ftsmc sweep``'s flags."""
     pw = sub.add_parser("sweep", help="run a sweep file on a local process pool or a Dask cluster")
     pw.add_argument("sweep_file", metavar="SWEEP.toml")
     pw.add_argument("--out", default=None, help="output folder (default: results/sweeps/<file stem>)")
@@ -418,6 +453,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     pw.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+
+def _compare_command(sub: Any) -> None:
+    """``ftsmc compare``'s flags."""
     pc = sub.add_parser(
         "compare", help="robustness benchmark: arms x cases x controllers, one gain rule, a table and heat maps"
     )
@@ -477,6 +515,11 @@ def _parser() -> argparse.ArgumentParser:
         "beside it)",
     )
     pc.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _tune_command(sub: Any) -> None:
+    """``ftsmc tune``'s flags."""
+    from .robots import robot_names
 
     pt = sub.add_parser(
         "tune",
@@ -602,6 +645,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     pt.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+
+def _export_command(sub: Any) -> None:
+    """``ftsmc export``'s flags."""
+    from .robots import robot_names
+
     px = sub.add_parser(
         "export",
         help="a law and its gains as a C library that runs without Python (header, shared library, "
@@ -637,6 +685,11 @@ def _parser() -> argparse.ArgumentParser:
         metavar="NM_PER_S",
         help="the safety layer's torque-rate limit per joint [N·m/s] (default 0: none; libfranka's is 1000)",
     )
+
+
+def _identify_command(sub: Any) -> None:
+    """``ftsmc identify``'s flags."""
+    from .robots import robot_names
 
     pi = sub.add_parser(
         "identify",
@@ -680,6 +733,12 @@ def _parser() -> argparse.ArgumentParser:
     pi.add_argument(
         "--frame", help="with --fit payload: the frame the payload is fixed at (default: the arm's tool frame)"
     )
+
+
+def _excite_command(sub: Any) -> None:
+    """``ftsmc excite``'s flags."""
+    from .robots import robot_names
+
     pe = sub.add_parser(
         "excite",
         help="design a Fourier excitation within the arm's limits: a scenario and a trajectory CSV for identify",
@@ -704,6 +763,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     pe.add_argument("--seed", type=int, default=0, help="the optimiser's seed (default 0)")
 
+
+def _bench_command(sub: Any) -> None:
+    """``ftsmc bench``'s flags."""
     pb = sub.add_parser("bench", help="performance figures: Pinocchio floor, controller, RK4 step, batch, memory")
     pb.add_argument("--json", default=None, metavar="FILE", help="also write the figures as JSON")
     pb.add_argument("--quick", action="store_true", help="fewer repeats and shorter runs (noisier figures)")
@@ -713,7 +775,6 @@ def _parser() -> argparse.ArgumentParser:
         metavar="PAGE.md",
         help="also regenerate the marked performance section of this page (docs/performance.md)",
     )
-    return p
 
 
 def _cmd_paper(args) -> int:
@@ -871,6 +932,46 @@ def _short_source(source: str) -> str:
     return f"{Path(path).parent.name}/{Path(path).name}" + (f" <{tag}" if tag else "")
 
 
+def _sensing_of(args, scn) -> dict[str, Any]:
+    """The run's sensing: the scenario's, then ``--velocity`` (another estimator drops the scenario's parameters), a
+    ``--params-file``'s tuned estimator parameters, ``--sensing`` / ``--encoder-counts``; each override said."""
+    sensing = dict(scn.sensing or {})
+    if args.velocity is not None:
+        if args.velocity != sensing.get("velocity", "measured"):  # another estimator: the scenario's parameters go
+            sensing = {k: v for k, v in sensing.items() if k == "encoder_counts"}
+        sensing["velocity"] = args.velocity
+    tuned = _params_file_sensing(args.params_file) if args.params_file else {}
+    if tuned and args.velocity is not None and tuned.get("velocity", args.velocity) != args.velocity:
+        # the flag wins over the file, and says so: the file's estimator parameters belong to its estimator
+        print(
+            f"ftsmc: note: --velocity {args.velocity} overrides {args.params_file}'s velocity = "
+            f"{tuned['velocity']!r}; its estimator parameters "
+            f"({', '.join(k for k in tuned if k != 'velocity') or 'none'}) are not used",
+            file=sys.stderr,
+        )
+        tuned = {k: v for k, v in tuned.items() if k == "encoder_counts"}
+    if tuned:  # a tune's estimator parameters (best.toml's [sensing]), for a run that estimates q̇ too
+        if sensing.get("velocity", "measured") == "measured":
+            print(
+                f"ftsmc: note: {args.params_file} holds estimator parameters ([sensing]) but this run "
+                "measures q̇; they are not used",
+                file=sys.stderr,
+            )
+        else:
+            sensing.update(tuned)
+    explicit = dict(args.sensing or ())
+    if args.encoder_counts is not None:
+        explicit["encoder_counts"] = args.encoder_counts
+    for key, value in explicit.items():  # a flag over a tuned value: said, never silent
+        if key in tuned and sensing.get("velocity", "measured") != "measured" and tuned[key] != value:
+            print(
+                f"ftsmc: note: --sensing {key}={value} overrides the tuned {key} = {tuned[key]} of {args.params_file}",
+                file=sys.stderr,
+            )
+    sensing.update(explicit)
+    return sensing
+
+
 def _cmd_simulate(args) -> int:
     from .controllers import load_plugin
     from .scenarios import Scenario
@@ -937,40 +1038,7 @@ def _cmd_simulate(args) -> int:
     changes.update(_engine_changes(args, scn))
     if args.disturbance is not None:
         changes["disturbance"] = _disturbance_arg(args.disturbance)
-    sensing = dict(scn.sensing or {})
-    if args.velocity is not None:
-        if args.velocity != sensing.get("velocity", "measured"):  # another estimator: the scenario's parameters go
-            sensing = {k: v for k, v in sensing.items() if k == "encoder_counts"}
-        sensing["velocity"] = args.velocity
-    tuned = _params_file_sensing(args.params_file) if args.params_file else {}
-    if tuned and args.velocity is not None and tuned.get("velocity", args.velocity) != args.velocity:
-        # the flag wins over the file, and says so: the file's estimator parameters belong to its estimator
-        print(
-            f"ftsmc: note: --velocity {args.velocity} overrides {args.params_file}'s velocity = "
-            f"{tuned['velocity']!r}; its estimator parameters "
-            f"({', '.join(k for k in tuned if k != 'velocity') or 'none'}) are not used",
-            file=sys.stderr,
-        )
-        tuned = {k: v for k, v in tuned.items() if k == "encoder_counts"}
-    if tuned:  # a tune's estimator parameters (best.toml's [sensing]), for a run that estimates q̇ too
-        if sensing.get("velocity", "measured") == "measured":
-            print(
-                f"ftsmc: note: {args.params_file} holds estimator parameters ([sensing]) but this run "
-                "measures q̇; they are not used",
-                file=sys.stderr,
-            )
-        else:
-            sensing.update(tuned)
-    explicit = dict(args.sensing or ())
-    if args.encoder_counts is not None:
-        explicit["encoder_counts"] = args.encoder_counts
-    for key, value in explicit.items():  # a flag over a tuned value: said, never silent
-        if key in tuned and sensing.get("velocity", "measured") != "measured" and tuned[key] != value:
-            print(
-                f"ftsmc: note: --sensing {key}={value} overrides the tuned {key} = {tuned[key]} of {args.params_file}",
-                file=sys.stderr,
-            )
-    sensing.update(explicit)
+    sensing = _sensing_of(args, scn)
     if args.params_file:
         _say_tuned_for(args.params_file, sensing.get("velocity", "measured"))
         _say_tuned_arm(args.params_file, changes.get("robot") or scn.robot)

@@ -407,6 +407,25 @@ def export(
             f"the plug-in law {controller!r} ({cls.__module__}) raised {type(exc).__name__}: {exc} while it was "
             "exported (building it, its initial state or its state bounds); fix the plug-in"
         ) from None
+    manifest, cfg = _manifest_and_config(
+        controller, cls, ctrl, kernel, nominal, arm, (x0, x_lo, x_hi), settable, plugins, params_file, period,
+        rate_limit,
+    )  # fmt: skip
+    if not isinstance(out, (str, os.PathLike)) or not str(out).strip():
+        raise ParameterError("out", "name the export folder (a path)", out)
+    out = Path(out)
+    bad = _io.file_in_the_way(out)
+    if bad is not None:
+        raise ParameterError("out", "be a folder (or a path to create one at)", str(bad))
+    _check_out(out)
+    return _build(controller, kernel.__module__, ctrl, manifest, cfg, out, target, plugins, checks)
+
+
+def _manifest_and_config(controller, cls, ctrl, kernel, nominal, arm, states, settable, plugins, params_file, period,
+                         rate_limit) -> tuple[dict[str, Any], dict[str, Any]]:  # fmt: skip
+    """The export's manifest (what ``manifest.json`` says of the law, the arm, the safety layer) and the
+    library's configuration (what ``law_config.c`` holds: the kernel's parameters, ranges, model, maps)."""
+    x0, x_lo, x_hi = states
     names = type(ctrl.params).names()
     model_text = nominal.model.saveToString()
     limits = nominal.limits()
@@ -481,16 +500,16 @@ def export(
         "period": period,
         "rate_limit": rate_limit,
     }
-    if not isinstance(out, (str, os.PathLike)) or not str(out).strip():
-        raise ParameterError("out", "name the export folder (a path)", out)
-    out = Path(out)
-    bad = _io.file_in_the_way(out)
-    if bad is not None:
-        raise ParameterError("out", "be a folder (or a path to create one at)", str(bad))
-    _check_out(out)
+    return manifest, cfg
+
+
+def _build(controller, module, ctrl, manifest, cfg, out: Path, target, plugins, checks) -> dict[str, Any]:
+    """Compile the kernel, link the library, load it back and check it against ``Controller.step`` (where this
+    machine can run its code), then put the folder in place of ``out`` as a whole; the manifest."""
+    model_text = cfg["model_text"]
     with tempfile.TemporaryDirectory(prefix="ftsmc-export-") as tmp:
         work = Path(tmp)
-        info = kernel_object(controller, kernel.__module__, work / "kernel.o", target, plugins)
+        info = kernel_object(controller, module, work / "kernel.o", target, plugins)
         (work / "law_config.c").write_text(_config_source(cfg))
         build = work / "out"
         build.mkdir()
