@@ -29,7 +29,7 @@ from .controllers.python_law import PythonLaw
 from .disturbances import as_disturbance
 from .errors import ParameterError, ShapeError, SimulationDivergedError
 from .options import ENGINES, RunOptions
-from .plants import Batch, Friction
+from .plants import Batch, Friction, Logged
 from .plants import mujoco as mujoco_plant
 from .references import is_plan, plan_reference, sample_reference
 from .results import Result
@@ -414,7 +414,7 @@ def _batch(plant, controllers, reference, Q0, DQ0, options, disturbance, seeds, 
 
 
 def _results(
-    batch: Batch, logged: Any, job: _Job, meta: dict[str, Any] | None
+    batch: Batch, logged: Logged, job: _Job, meta: dict[str, Any] | None
 ) -> list[Result | SimulationDivergedError]:
     """Each run's :class:`Result` (its record in ``meta``, its warnings judged with the others'), or the error that
     stopped it."""

@@ -409,11 +409,10 @@ class JobModel:
     def __init__(
         self, robot: Any, options: Any, friction: Friction | None, n_states: int, mjcf: MjcfPlant | None = None
     ) -> None:
-        plant = robot
         mujoco = mujoco_module()
         self.mujoco = mujoco
         opts = dict(options.mujoco or {})
-        nv = plant.nv
+        nv = robot.nv
         viscous = np.zeros(nv) if friction is None else np.asarray(friction.viscous, dtype=float)
         self.coulomb = None if friction is None or not np.any(friction.coulomb) else np.asarray(friction.coulomb)
         self.smoothing = 1.0 if friction is None else float(friction.smoothing)
@@ -423,7 +422,7 @@ class JobModel:
         force_ranges: list[list[float] | None] = [None] * nv
         if "mjcf" in opts:
             path = Path(opts["mjcf"])
-            error = (plant.source.get("perturbation") or {}) if isinstance(plant.source, dict) else {}
+            error = (robot.source.get("perturbation") or {}) if isinstance(robot.source, dict) else {}
             if error:  # the MJCF is the plant: a model error of ftsmc's robot would silently not act on it
                 raise ParameterError(
                     "mujoco.mjcf",
@@ -431,7 +430,7 @@ class JobModel:
                     f"MJCF file is the plant; edit it instead ({path.name})",
                     error,
                 )
-            mjcf = read_mjcf(path, plant) if mjcf is None else mjcf  # read once where the run read it already
+            mjcf = read_mjcf(path, robot) if mjcf is None else mjcf  # read once where the run read it already
             if opts.get("contacts", False) and any("missing mesh" in n for n in mjcf.notes):
                 raise RobotLoadError(
                     f"{path}: its mesh files are missing ({next(n for n in mjcf.notes if 'missing mesh' in n)}); a run "
@@ -443,7 +442,7 @@ class JobModel:
             # the run's own friction option acts on the MJCF's plant too; the robot's description does not
             self.coulomb2 = self.smoothing2 = None
             extra_viscous = (
-                np.zeros(nv) if friction is None else np.asarray(friction.viscous, dtype=float) - plant.damping
+                np.zeros(nv) if friction is None else np.asarray(friction.viscous, dtype=float) - robot.damping
             )
             for n, v in zip(names, extra_viscous):
                 if v:
@@ -462,8 +461,8 @@ class JobModel:
             frictionloss = None
             if opts.get("frictionloss") and self.coulomb2 is not None:
                 frictionloss, self.coulomb2, self.smoothing2 = self.coulomb2, None, None
-            spec = spec_from_robot(plant, viscous, frictionloss)
-            names = list(plant.joint_names)
+            spec = spec_from_robot(robot, viscous, frictionloss)
+            names = list(robot.joint_names)
             self.source = {"kind": "robot", "frictionloss": frictionloss is not None}
 
         def plain(act: Any, gain: float, dyntype: Any) -> None:  # no default class's servo left in it
