@@ -125,6 +125,12 @@ struct Job {
   std::vector<uintptr_t> mj_data;
   std::vector<int64_t> mj_qadr, mj_dadr;
   bool mj_rk4 = true;
+  // the plant (a code of Loop::advance's registry: 0 Pinocchio's ABA, 1 MuJoCo), its numbers
+  // (what the plant says they are), and its own states beyond [q, q̇, x_c]: (B, nz) and their logs (B, logged, nz),
+  // zero-size for a plant without any
+  int64_t plant = 0;
+  std::vector<double> plant_p;
+  ArrD Z, L_z;
 };
 
 // everything one call to run() shares between runs (read only), as raw pointers
@@ -145,6 +151,10 @@ struct Run {
   uintptr_t mj_model = 0, mj_step = 0;
   const int64_t *mj_qadr = nullptr, *mj_dadr = nullptr;
   bool mj = false, mj_rk4 = true;
+  // the plant's code, numbers and own states (Job.plant, plant_p, Z, L_z; nz = 0: none)
+  int64_t plant = 0, nz = 0, n_plant_p = 0;
+  const double* plant_p = nullptr;
+  double *Z = nullptr, *L_z = nullptr;
   const int64_t *vidx, *qidx, *log_idx;
   const uint8_t* cont;
   int64_t n_log, log_i0, n_samples0, n_inst, B;
@@ -211,13 +221,33 @@ struct Scratch {
   VecX Ys, Ym, YD, Yn, OUT, TAU, TAUD, MT, Qc, ACC, A0, AH, A1;
   std::vector<VecX> K;
   std::vector<double> KY, KR, KP;  // the kernel's copies of y, r, p: what it writes into them stays there
-  Scratch(const Model& pm, const Model* nm, int64_t ny, int64_t nv, int64_t nq, int64_t n_terms)
+  // a plant's own states (nz of them): a stage's, the step's end, their four RK4 slopes; and its scratch (W)
+  VecX Zs, Zn, W;
+  std::vector<VecX> KZ;
+  Scratch(const Model& pm, const Model* nm, int64_t ny, int64_t nv, int64_t nq, int64_t n_terms, int64_t nz = 0)
       : plant(pm), nominal(nm ? Data(*nm) : Data(pm)), Ys(ny), Ym(ny), YD(ny), Yn(ny), OUT(ny), TAU(nv),
-        TAUD(nv), MT(std::max<int64_t>(n_terms, 1)), Qc(nq), ACC(nv), A0(nv), AH(nv), A1(nv), K(4, VecX(ny)) {
+        TAUD(nv), MT(std::max<int64_t>(n_terms, 1)), Qc(nq), ACC(nv), A0(nv), AH(nv), A1(nv), K(4, VecX(ny)),
+        Zs(nz), Zn(nz), W(std::max<int64_t>(ny, nv)), KZ(4, VecX(nz)) {
     OUT.setZero();
     TAU.setZero();
   }
 };
+
+// What one step of a plant does, the loop's seam (Loop::advance_on calls a plant type P of Loop::advance's
+// registry): `P.measured(J, S, Y, Z)` what the law measures of the run's state [q, q̇, x_c] and the plant's own
+// states Z (nullptr without any); `P.start(J, S, b, t, Y, Z, r, d, ctl, held)` at the step's start (the law there,
+// continuous, into S.TAU and S.OUT; with ctl false the held torque `held`); `P.step(J, S, b, j, Y, Z, applied,
+// held_h, held_1)` from Y, Z over step j of the chunk into S.Yn, S.Zn (the applied torque at the step's start,
+// midpoint and end: applied, held_h, held_1 when the torque is held); `P::check(J)` whether the Job holds the
+// numbers and states the plant needs.
+struct Stepped {
+  int status;   // 0 done, 1 the law's kernel failed, 2 the plant found the step unstable
+  bool finite;  // every value of S.Yn (and S.Zn) finite
+  double big;   // the largest |q|, |q̇| of S.Yn (and the largest |z| of S.Zn)
+};
+
+// the plants' codes (Job.plant), one per plant type of Loop::advance
+enum PlantCode : int64_t { PLANT_ABA = 0, PLANT_MUJOCO = 1, N_PLANTS = 2 };
 
 // the run whose MuJoCo step is under way on this thread (MuJoCo's control callback is process-global)
 thread_local void* tl_mj_step = nullptr;
@@ -303,7 +333,7 @@ class Loop {
     };
     for (const ArrD* a : {&job.P, &job.Y, &job.HELD, &job.HELD_DXC, &job.S_NOW, &job.MEAS, &job.NOISE_NOW,
                           &job.dead_big, &job.err, &job.EST, &job.ACT, &job.L_y, &job.L_s, &job.L_tau, &job.L_v,
-                          &job.tk, &job.th, &job.Rk, &job.Rh, &job.Dk, &job.Dh, &job.NOISE})
+                          &job.tk, &job.th, &job.Rk, &job.Rh, &job.Dk, &job.Dh, &job.NOISE, &job.Z, &job.L_z})
       need(a->is_valid(), "every array of the Job must be set (zero-size where unused)");
     need(job.alive.is_valid() && job.dead_step.is_valid() && job.err_step.is_valid() && job.log_idx.is_valid(),
          "alive, dead_step, err_step, log_idx must be set");
@@ -361,6 +391,12 @@ class Loop {
     J.mj_rk4 = job.mj_rk4;
     J.mj_qadr = job.mj_qadr.data();
     J.mj_dadr = job.mj_dadr.data();
+    J.plant = job.plant;
+    J.plant_p = job.plant_p.data();
+    J.n_plant_p = static_cast<int64_t>(job.plant_p.size());
+    J.nz = job.Z.ndim() == 2 ? static_cast<int64_t>(job.Z.shape(1)) : 0;
+    J.Z = job.Z.data();
+    J.L_z = job.L_z.data();
     J.EST = job.EST.data();
     J.ACT = job.ACT.data();
     J.L_v = job.L_v.data();
@@ -411,6 +447,11 @@ class Loop {
       size(!J.mj || (job.mj_step != 0 && job.mj_control != 0 && job.mj_qadr.size() == nv && job.mj_dadr.size() == nv &&
                      static_cast<int64_t>(job.mj_data.size()) >= std::min<int64_t>(threads_, J.B)),
            "mj_step, mj_control, mj_qadr, mj_dadr, mj_data (MuJoCo: one mjData per thread)");
+      size(J.plant >= 0 && J.plant < N_PLANTS && J.mj == (J.plant == PLANT_MUJOCO), "plant (a plant's code; 1 with MuJoCo's model)");
+      size((job.Z.size() == 0 || (job.Z.ndim() == 2 && job.Z.shape(0) == B)) &&
+               job.L_z.size() == B * nl * static_cast<size_t>(J.nz),
+           "Z (runs, the plant's states), L_z (runs, logged samples, the plant's states)");
+      size(plant_checks(J), "plant_p, Z (the sizes the plant needs)");
       size(opt.zoh || !(opt.hold > 1 || opt.delay > 0 || opt.estimator != 0 || J.actuator),
            "Options.zoh (a control period, delay, estimator or actuator holds the torque)");
       size(opt.estimator >= 0 && opt.estimator <= 3 &&
@@ -453,7 +494,7 @@ class Loop {
     MjCallback guard(J.mj ? job.mj_control : 0);  // MuJoCo's control callback is ftsmc's for this call
     auto data_of = [&](int64_t w) { return J.mj ? reinterpret_cast<void*>(job.mj_data[static_cast<size_t>(w)]) : nullptr; };
     if (python_law || python_dist) {  // calls into Python: the GIL stays held, one thread
-      Scratch S(plant_, has_nominal_ ? &nominal_ : nullptr, J.ny, J.nv, J.nq, J.nm);
+      Scratch S(plant_, has_nominal_ ? &nominal_ : nullptr, J.ny, J.nv, J.nq, J.nm, J.nz);
       S.mjd = data_of(0);
       for (int64_t b = 0; b < J.B; ++b) samples = advance(J, S, b);
       return samples;
@@ -462,7 +503,7 @@ class Loop {
       nb::gil_scoped_release release;
       const int64_t n_threads = std::min<int64_t>(threads_, J.B);
       if (n_threads <= 1) {
-        Scratch S(plant_, has_nominal_ ? &nominal_ : nullptr, J.ny, J.nv, J.nq, J.nm);
+        Scratch S(plant_, has_nominal_ ? &nominal_ : nullptr, J.ny, J.nv, J.nq, J.nm, J.nz);
         S.mjd = data_of(0);
         for (int64_t b = 0; b < J.B; ++b) samples = advance(J, S, b);
       } else {
@@ -472,7 +513,7 @@ class Loop {
         for (int64_t w = 0; w < n_threads; ++w) {
           pool.emplace_back([&, w] {
             try {
-              Scratch S(plant_, has_nominal_ ? &nominal_ : nullptr, J.ny, J.nv, J.nq, J.nm);
+              Scratch S(plant_, has_nominal_ ? &nominal_ : nullptr, J.ny, J.nv, J.nq, J.nm, J.nz);
               S.mjd = data_of(w);
               for (int64_t b = w; b < J.B; b += n_threads) got[w] = advance(J, S, b);
             } catch (...) {
@@ -652,6 +693,11 @@ class Loop {
     need(static_cast<int64_t>(L_y.shape(0)) == J.B && static_cast<int64_t>(L_y.shape(1)) == J.n_log &&
              static_cast<int64_t>(L_y.shape(2)) == J.ny, "L_y shape (runs, logged samples, state)");
   }
+
+  // ---- what a plant's step calls (the plant types here and in src/cpp/plants/) ----
+ public:
+  // the model the loop advances (the plant-side robot as the engine gave it)
+  const Model& plant_model() const { return plant_; }
 
   // Pinocchio's configuration of joint angles q (cos, sin for a continuous joint)
   static const double* config(const Run& J, const double* q, VecX& Qc) {
@@ -883,23 +929,16 @@ class Loop {
     return true;
   }
 
-  // What one step of a plant does, the loop's seam: `start` at the step's start (the law there, continuous, into
-  // S.TAU and S.OUT; with ctl false the held torque `held`), `step` from Y over step j of the chunk into S.Yn
-  // (the applied torque at the step's start, midpoint and end: applied, held_h, held_1 when the torque is held).
-  struct Stepped {
-    int status;   // 0 done, 1 the law's kernel failed, 2 the plant found the step unstable
-    bool finite;  // every value of S.Yn finite
-    double big;   // the largest |q|, |q̇| of S.Yn
-  };
-
   // Pinocchio's plant: RK4 over the plant's ABA, the law (or the held torque) in each of its four stages
   struct AbaPlant {
     const Loop& L;
-    bool start(const Run& J, Scratch& S, int64_t b, double t, const double* Y, const double* rk, const double* dk,
-               bool ctl, const double* held) const {
+    static bool check(const Run& J) { return J.nz == 0 && J.n_plant_p == 0; }
+    static const double* measured(const Run&, Scratch&, const double* Y, const double*) { return Y; }
+    bool start(const Run& J, Scratch& S, int64_t b, double t, const double* Y, const double*, const double* rk,
+               const double* dk, bool ctl, const double* held) const {
       return L.stage(J, S, b, t, Y, rk, dk, S.K[0], ctl, held);
     }
-    Stepped step(const Run& J, Scratch& S, int64_t b, int64_t j, const double* Y, const double*,
+    Stepped step(const Run& J, Scratch& S, int64_t b, int64_t j, const double* Y, const double*, const double*,
                  const double* held_h, const double* held_1) const {
       const int64_t ny = J.ny, n2 = J.n2, nv = J.nv, nn = 3 * nv;
       const double half = 0.5 * J.dt;
@@ -934,12 +973,14 @@ class Loop {
   // MuJoCo's plant: its mj_step (its integrator), the law or the held torque at each of its stages
   struct MjPlant {
     const Loop& L;
-    bool start(const Run& J, Scratch& S, int64_t b, double t, const double* Y, const double* rk, const double*,
-               bool ctl, const double*) const {
+    static bool check(const Run& J) { return J.nz == 0 && J.n_plant_p == 0; }
+    static const double* measured(const Run&, Scratch&, const double* Y, const double*) { return Y; }
+    bool start(const Run& J, Scratch& S, int64_t b, double t, const double* Y, const double*, const double* rk,
+               const double*, bool ctl, const double*) const {
       return !ctl || L.control(J, S, b, t, Y, rk);
     }
-    Stepped step(const Run& J, Scratch& S, int64_t b, int64_t j, const double* Y, const double* applied,
-                 const double* held_h, const double* held_1) const {
+    Stepped step(const Run& J, Scratch& S, int64_t b, int64_t j, const double* Y, const double*,
+                 const double* applied, const double* held_h, const double* held_1) const {
       const int st = L.mj_integrate(J, S, b, j, Y, applied, held_h, held_1);
       double big = 0.0;
       bool finite = st == 0;
@@ -954,9 +995,25 @@ class Loop {
     }
   };
 
+  // ---- the plants' registry: a plant's code (Job.plant), its type, its check ----
   // run b over the chunk on its plant; returns the number of control samples taken by its end
   int64_t advance(const Run& J, Scratch& S, int64_t b) const {
-    return J.mj ? advance_on(MjPlant{*this}, J, S, b) : advance_on(AbaPlant{*this}, J, S, b);
+    switch (J.plant) {
+      case PLANT_MUJOCO:
+        return advance_on(MjPlant{*this}, J, S, b);
+      default:
+        return advance_on(AbaPlant{*this}, J, S, b);
+    }
+  }
+
+  // whether the Job holds the numbers and states its plant needs
+  static bool plant_checks(const Run& J) {
+    switch (J.plant) {
+      case PLANT_MUJOCO:
+        return MjPlant::check(J);
+      default:
+        return AbaPlant::check(J);
+    }
   }
 
   template <class Plant>
@@ -972,6 +1029,7 @@ class Loop {
     double* NOISE_NOW = J.NOISE_NOW + b * n2;
     double* EST = J.estimator ? J.EST + b * n2 : nullptr;
     double* ACT = J.actuator ? J.ACT + b * n2 : nullptr;
+    double* Z = J.nz ? J.Z + b * J.nz : nullptr;  // the plant's own states (none: nullptr)
     int64_t li = J.log_i0, inst = 0;
     int64_t next = li < J.n_log ? J.log_idx[li] : -1;
     for (int64_t j = 0; j < J.n_chunk; ++j) {
@@ -988,17 +1046,17 @@ class Loop {
       const double* applied;
       const double *held_h = HELD, *held_1 = HELD;
       if (!J.zoh) {  // the law at the step's start (MuJoCo's step uses it at its first stage)
-        if (!P.start(J, S, b, t, Y, rk, dk, true, HELD)) return fail(J, b, step, ns);
+        if (!P.start(J, S, b, t, Y, Z, rk, dk, true, HELD)) return fail(J, b, step, ns);
         applied = S.TAU.data();
         if (step == next)
           for (int64_t i = 0; i < nv; ++i) S_NOW[i] = S.OUT[nv + i];
       } else {
         if (sample) {
-          const double* measured = Y;
+          const double* measured = P.measured(J, S, Y, Z);
           if (J.delay) {
             const int64_t d1 = J.delay + 1;
             double* slot = MEAS + (ns % d1) * n2;
-            for (int64_t i = 0; i < n2; ++i) slot[i] = Y[i];
+            for (int64_t i = 0; i < n2; ++i) slot[i] = measured[i];
             const double* old = MEAS + (std::max<int64_t>(0, ns - J.delay) % d1) * n2;
             for (int64_t i = 0; i < n2; ++i) S.YD[i] = old[i];
             for (int64_t i = n2; i < ny; ++i) S.YD[i] = Y[i];
@@ -1018,7 +1076,7 @@ class Loop {
           held_h = S.AH.data();
           held_1 = S.A1.data();
         }
-        if (!P.start(J, S, b, t, Y, rk, dk, false, applied)) return fail(J, b, step, ns);
+        if (!P.start(J, S, b, t, Y, Z, rk, dk, false, applied)) return fail(J, b, step, ns);
       }
       if (step == next) {
         double* ly = J.L_y + (b * J.n_log + li) * ny;  // logs are run-major: (B, n_log, ·)
@@ -1033,11 +1091,15 @@ class Loop {
           double* lv = J.L_v + (b * J.n_log + li) * nv;
           for (int64_t i = 0; i < nv; ++i) lv[i] = EST[nv + i];
         }
+        if (Z) {
+          double* lz = J.L_z + (b * J.n_log + li) * J.nz;
+          for (int64_t i = 0; i < J.nz; ++i) lz[i] = Z[i];
+        }
         ++li;
         next = li < J.n_log ? J.log_idx[li] : -1;
       }
       if (step == J.n_steps) break;
-      const Stepped st = P.step(J, S, b, j, Y, applied, held_h, held_1);
+      const Stepped st = P.step(J, S, b, j, Y, Z, applied, held_h, held_1);
       if (st.status == 1) return fail(J, b, step, ns);
       const bool finite = st.finite;
       const double big = st.big;
@@ -1052,6 +1114,7 @@ class Loop {
         return count_samples(J, ns, step + 1);
       }
       for (int64_t i = 0; i < ny; ++i) Y[i] = S.Yn[i];
+      for (int64_t i = 0; i < J.nz; ++i) Z[i] = S.Zn[i];
       if (ACT && J.lag_full)
         for (int64_t i = 0; i < nv; ++i) ACT[nv + i] = S.A1[i];  // the motor's torque at the step's end
     }
@@ -1184,7 +1247,11 @@ NB_MODULE(_loop, m) {
       .def_rw("mj_data", &Job::mj_data)
       .def_rw("mj_qadr", &Job::mj_qadr)
       .def_rw("mj_dadr", &Job::mj_dadr)
-      .def_rw("mj_rk4", &Job::mj_rk4);
+      .def_rw("mj_rk4", &Job::mj_rk4)
+      .def_rw("plant", &Job::plant)
+      .def_rw("plant_p", &Job::plant_p)
+      .def_rw("Z", &Job::Z)
+      .def_rw("L_z", &Job::L_z);
   m.def(
       "differentiate",
       [](int64_t estimator, std::vector<double> p, ArrD q) {

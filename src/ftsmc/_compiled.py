@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import importlib
 import math
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Callable
 
 import numpy as np
 
@@ -96,13 +97,35 @@ def loop_for(plant, nominal, threads: int):
     return loop
 
 
+@dataclass(frozen=True)
+class CompiledPlant:
+    """A plant of the compiled loop, as an engine hands it to :func:`integrate`: its ``code`` (``Job.plant``: the
+    plant type of ``Loop::advance``'s registry in ``src/cpp/loop.cpp``), the ``robot`` whose model the loop
+    advances, the plant's numbers ``params`` (``Job.plant_p``), its own states at the start ``states`` (B, nz;
+    ``None``: none) and the arrays they log as (``arrays``: a Result's array name → its columns of the nz), and
+    ``configure(job)`` setting any further fields of the Job (MuJoCo's addresses)."""
+
+    code: int
+    robot: Any
+    params: tuple[float, ...] = ()
+    states: np.ndarray | None = None
+    arrays: tuple[tuple[str, slice], ...] = ()
+    configure: Callable[[Any], None] | None = None
+
+
+#: Pinocchio's ABA in the compiled loop's RK4 (``PLANT_ABA``): the plant of a batch's own robot
+ABA = 0
+
+
 class RunLogs:
     """The samples the runs keep, run-major (each run's log contiguous, as the C++ loop writes it);
     ``y``, ``s``, ``tau`` (and ``v``, the velocity estimate, with ``estimated``) are (samples, runs, ·)
     views of it."""
 
-    def __init__(self, log_idx: np.ndarray, B: int, nv: int, ny: int, estimated: bool = False) -> None:
+    def __init__(self, log_idx: np.ndarray, B: int, nv: int, ny: int, estimated: bool = False, nz: int = 0) -> None:
         n = len(log_idx)
+        self.z_rm = np.empty((B, n, nz)) if nz else np.zeros((0, 0, 0))
+        self.z = self.z_rm.transpose(1, 0, 2) if nz else None
         self.t = np.empty(n)
         self.r = np.empty((n, 3, nv))
         self.y_rm, self.s_rm, self.tau_rm = np.empty((B, n, ny)), np.empty((B, n, nv)), np.empty((B, n, nv))
@@ -213,20 +236,23 @@ def dist_name(dist) -> str:
     return f"disturbance {getattr(getattr(dist, 'f', None), '__qualname__', None) or getattr(dist, 'kind', '?')!r}"
 
 
-def integrate(batch, progress, threads, on_diverged, mujoco: dict[str, Any] | None = None):
-    """The closed loop over a batch of runs (a :class:`ftsmc.plants.Batch`): ``(t, y, r, s, tau, v, dead)``, the
-    logs as (samples, runs, ·) arrays (``v`` the velocity estimate the law read, ``None`` for measured q̇) and the
-    runs that diverged (run → its error, from ``on_diverged(ctrl, t, y, r, big)``).
+def integrate(batch, progress, threads, on_diverged, plant: CompiledPlant | None = None):
+    """The closed loop over a batch of runs (a :class:`ftsmc.plants.Batch`) on ``plant`` (``None``: Pinocchio's
+    ABA of the batch's robot): ``(t, y, r, s, tau, v, dead, plant_states)``, the logs as (samples, runs, ·) arrays
+    (``v`` the velocity estimate the law read, ``None`` for measured q̇), the runs that diverged (run → its error,
+    from ``on_diverged(ctrl, t, y, r, big)``) and the plant's own states by the names of ``plant.arrays``
+    (``None``: none).
 
     A compiled law runs through its kernel's C entry (:meth:`Controller.kernel_address`); a Python law
     (:class:`~ftsmc.PythonLaw`) and a disturbance that depends on the state through callbacks. Python
     samples what the loop needs ahead of it, a chunk of steps at a time: the reference at the steps'
     starts and midpoints, a time-only disturbance there, and each run's measurement noise for the
     chunk's control instants (from the run's own generator: ``nv`` position values, then ``nv``
-    velocity values per instant). ``mujoco``: MuJoCo as the plant (:class:`ftsmc.plants.mujoco.MujocoEngine`
-    makes it: its model's and data's addresses, ``mj_step``'s and ``mjcb_control``'s, the joints'
-    addresses, whether its integrator is RK4), else Pinocchio's ABA."""
-    plant, controllers, reference, dist = batch.robot, batch.controllers, batch.reference, batch.disturbance
+    velocity values per instant)."""
+    if plant is None:
+        plant = CompiledPlant(ABA, batch.robot)
+    spec, plant = plant, plant.robot
+    controllers, reference, dist = batch.controllers, batch.reference, batch.disturbance
     Q0, DQ0, XC0, options = batch.Q0, batch.DQ0, batch.XC0, batch.options
     limit, friction, rngs, log_idx = batch.torque_limit, batch.friction, batch.rngs, batch.log_idx
     ctrl0 = controllers[0]
@@ -254,7 +280,8 @@ def integrate(batch, progress, threads, on_diverged, mujoco: dict[str, Any] | No
     sampled = time_only(dist)
     if dist is not None and not sampled:
         _python_disturbance(job, dist, nv, name)
-    logs = RunLogs(log_idx, B, nv, ny, estimated)
+    Z = np.zeros((B, 0)) if spec.states is None else np.ascontiguousarray(spec.states, dtype=float)
+    logs = RunLogs(log_idx, B, nv, ny, estimated, Z.shape[1])
     job.Y = Y = np.ascontiguousarray(np.concatenate([Q0, DQ0, XC0], axis=1))
     job.HELD, job.HELD_DXC, job.S_NOW = np.zeros((B, nv)), np.zeros((B, nc)), np.zeros((B, nv))
     job.MEAS = np.zeros((B, delay + 1, n2))
@@ -268,12 +295,10 @@ def integrate(batch, progress, threads, on_diverged, mujoco: dict[str, Any] | No
     job.ACT = np.zeros((B, n2)) if opt.slew_step or opt.lag_half else _EMPTY
     job.log_idx = log_idx = np.ascontiguousarray(log_idx, dtype=np.int64)
     job.L_y, job.L_s, job.L_tau, job.L_v = logs.y_rm, logs.s_rm, logs.tau_rm, logs.v_rm
-    if mujoco is not None:
-        job.mj_model, job.mj_step, job.mj_control = mujoco["model"], mujoco["step"], mujoco["control"]
-        job.mj_data = list(mujoco["data"])
-        job.mj_qadr = [int(x) for x in mujoco["qadr"]]
-        job.mj_dadr = [int(x) for x in mujoco["dadr"]]
-        job.mj_rk4 = bool(mujoco["rk4"])
+    job.plant, job.plant_p = int(spec.code), [float(x) for x in spec.params]
+    job.Z, job.L_z = Z, logs.z_rm
+    if spec.configure is not None:
+        spec.configure(job)
     dead: dict[int, Any] = {}
     bar = None
     if progress is True:
@@ -325,7 +350,8 @@ def integrate(batch, progress, threads, on_diverged, mujoco: dict[str, Any] | No
     finally:
         if bar is not None:
             bar.close()
-    return logs.t, logs.y, logs.r, logs.s, logs.tau, logs.v, dead
+    states = None if logs.z is None else {name: logs.z[:, :, cols] for name, cols in spec.arrays}
+    return logs.t, logs.y, logs.r, logs.s, logs.tau, logs.v, dead, states
 
 
 def differentiate(q, sample_period: float, velocity: str, **params) -> np.ndarray:
@@ -406,7 +432,9 @@ def _raise_kernel_error(controllers, err_step, err, nv: int, ny: int) -> None:
 
 
 __all__ = [
+    "ABA",
     "CompiledLoopMissingError",
+    "CompiledPlant",
     "RunLogs",
     "available",
     "chunk_steps",

@@ -427,7 +427,8 @@ def _results(
     )
     Q0, DQ0, limit, mjcf_plant = batch.Q0, batch.DQ0, batch.torque_limit, batch.mjcf
     seeds, friction_step, joint_dynamics = job.seeds, job.friction_step, job.joint_dynamics
-    L_t, L_y, L_r, L_s, L_tau, L_v, dead = logged
+    L_t, L_y, L_r, L_s, L_tau, L_v, dead = logged.t, logged.y, logged.r, logged.s, logged.tau, logged.v, logged.dead
+    plant_states = logged.plant_states or {}
     nv = plant.nv
     T, dt, t0, control_period, log_every = options.T, options.dt, options.t0, options.control_period, options.log_every
     results: list[Result | SimulationDivergedError] = []
@@ -493,6 +494,7 @@ def _results(
             tau=L_tau[:, b].copy(),
             xc=y[:, 2 * nv :].copy(),
             dq_est=None if L_v is None else L_v[:, b].copy(),
+            **{name: arr[:, b].copy() for name, arr in plant_states.items()},
             meta=info,
         )
         results.append(res)

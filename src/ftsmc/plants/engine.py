@@ -53,7 +53,8 @@ class Batch:
 class Logged(NamedTuple):
     """What an engine returns: the logged instants ``t`` (samples,), the states ``y`` (samples, B, ny), the
     reference ``r`` (samples, 3, nv), the sliding variables ``s`` and torques ``tau`` (samples, B, nv), the velocity
-    estimate the law read ``v`` (or None: measured) and the runs that diverged, ``dead`` (run → its error)."""
+    estimate the law read ``v`` (or None: measured), the runs that diverged, ``dead`` (run → its error), and the
+    plant's own states, ``plant_states`` (a :class:`~ftsmc.Result`'s array name → (samples, B, ·); None: none)."""
 
     t: np.ndarray
     y: np.ndarray
@@ -62,6 +63,7 @@ class Logged(NamedTuple):
     tau: np.ndarray
     v: np.ndarray | None
     dead: dict[int, Any]
+    plant_states: dict[str, np.ndarray] | None = None
 
 
 class Engine(Protocol):

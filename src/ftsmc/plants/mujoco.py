@@ -552,6 +552,10 @@ def _check_build() -> None:
         )
 
 
+#: MuJoCo's plant in the compiled loop's registry (``PLANT_MUJOCO`` of ``src/cpp/loop.cpp``)
+PLANT_CODE = 1
+
+
 class MujocoEngine:
     """The engine ``"mujoco"``: ftsmc's compiled loop (:func:`ftsmc._compiled.integrate`, everything but the
     plant's step: the law, sensing, motors, logs, divergence) with ``mj_step`` of the job's MuJoCo model
@@ -577,15 +581,17 @@ class MujocoEngine:
         if model.coulomb is not None or model.coulomb2 is not None:
             coulomb = np.zeros(nv) if model.coulomb is None else model.coulomb
             loop_friction = Friction(np.zeros(nv), coulomb, model.smoothing, model.coulomb2, model.smoothing2)
-        mj = {
-            "model": model.model._address,
-            "data": [d._address for d in datas],
-            "step": step,
-            "control": control,
-            "qadr": model.qadr,
-            "dadr": model.dadr,
-            "rk4": model.integrator == "rk4",
-        }
+
+        addresses = [d._address for d in datas]
+
+        def configure(job: Any) -> None:  # the Job's MuJoCo fields: the model's, data's and C API's addresses
+            job.mj_model, job.mj_step, job.mj_control = model.model._address, step, control
+            job.mj_data = addresses
+            job.mj_qadr = [int(x) for x in model.qadr]
+            job.mj_dadr = [int(x) for x in model.dadr]
+            job.mj_rk4 = model.integrator == "rk4"
+
+        plant = _compiled.CompiledPlant(PLANT_CODE, batch.robot, configure=configure)
         if _RUN_LOCK_OWNER[0] == threading.get_ident():
             raise FtsmcError(
                 "a MuJoCo run inside another one (a Python law or disturbance that simulates on MuJoCo): MuJoCo's "
@@ -595,7 +601,7 @@ class MujocoEngine:
             _RUN_LOCK_OWNER[0] = threading.get_ident()
             try:
                 loop_batch = dataclasses.replace(batch, friction=loop_friction)
-                return Logged(*_compiled.integrate(loop_batch, progress, threads, on_diverged, mujoco=mj))
+                return Logged(*_compiled.integrate(loop_batch, progress, threads, on_diverged, plant))
             finally:
                 _RUN_LOCK_OWNER[0] = None
                 del datas  # the loop is done with them (the model lives on ``model`` until here)
