@@ -48,8 +48,10 @@ def test_an_engine_registered_under_a_new_name_runs_with_no_other_change(monkeyp
     for field in ("q", "dq", "tau", "xc", "s"):
         np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
     assert a.meta["engine"] == "reference"
-    with pytest.raises(ftsmc.ParameterError, match="engine must be one of 'pinocchio', 'mujoco', 'reference'"):
-        _run("ur5", engine="flexible", T=0.05)
+    with pytest.raises(
+        ftsmc.ParameterError, match="engine must be one of 'pinocchio', 'mujoco', 'flexible', 'reference'"
+    ):
+        _run("ur5", engine="bogus", T=0.05)
 
 
 # -- the description acts on the plant -------------------------------------------------------------

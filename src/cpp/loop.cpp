@@ -125,7 +125,7 @@ struct Job {
   std::vector<uintptr_t> mj_data;
   std::vector<int64_t> mj_qadr, mj_dadr;
   bool mj_rk4 = true;
-  // the plant (a code of Loop::advance's registry: 0 Pinocchio's ABA, 1 MuJoCo), its numbers
+  // the plant (a code of Loop::advance's registry: 0 Pinocchio's ABA, 1 MuJoCo, 2 flexible joints), its numbers
   // (what the plant says they are), and its own states beyond [q, q̇, x_c]: (B, nz) and their logs (B, logged, nz),
   // zero-size for a plant without any
   int64_t plant = 0;
@@ -247,7 +247,9 @@ struct Stepped {
 };
 
 // the plants' codes (Job.plant), one per plant type of Loop::advance
-enum PlantCode : int64_t { PLANT_ABA = 0, PLANT_MUJOCO = 1, N_PLANTS = 2 };
+enum PlantCode : int64_t { PLANT_ABA = 0, PLANT_MUJOCO = 1, PLANT_FLEXIBLE = 2, N_PLANTS = 3 };
+
+#include "plants/flexible.hpp"
 
 // the run whose MuJoCo step is under way on this thread (MuJoCo's control callback is process-global)
 thread_local void* tl_mj_step = nullptr;
@@ -1001,6 +1003,8 @@ class Loop {
     switch (J.plant) {
       case PLANT_MUJOCO:
         return advance_on(MjPlant{*this}, J, S, b);
+      case PLANT_FLEXIBLE:
+        return advance_on(FlexiblePlant<Loop>{*this}, J, S, b);
       default:
         return advance_on(AbaPlant{*this}, J, S, b);
     }
@@ -1011,6 +1015,8 @@ class Loop {
     switch (J.plant) {
       case PLANT_MUJOCO:
         return MjPlant::check(J);
+      case PLANT_FLEXIBLE:
+        return FlexiblePlant<Loop>::check(J);
       default:
         return AbaPlant::check(J);
     }

@@ -69,6 +69,53 @@ def _mujoco_options(table: Any) -> dict[str, Any]:
     return out
 
 
+#: the keys of ``RunOptions.flexible`` (the flexible-joint plant, :mod:`ftsmc.plants.flexible`)
+FLEXIBLE_KEYS = {
+    "joint_stiffness": (
+        "the transmissions' stiffness K [N·m/rad] > 0: one number, or one per joint (default: the arm file's "
+        "joint_stiffness; one of the two is needed)"
+    ),
+    "damping": "the transmissions' damping D [N·m·s/rad] >= 0: one number or one per joint (default 0)",
+    "rotor_inertia": (
+        "the motors' rotor inertia B [kg·m²] > 0 on the motor side: one number or one per joint (default: the "
+        "plant's armature; either way the link side holds none)"
+    ),
+    "motor_damping": "the motors' viscous friction D_m [N·m·s/rad] >= 0: one number or one per joint (default 0)",
+    "measure": '"link" (default: the law reads q, q̇) or "motor" (the law reads the motor side θ, θ̇)',
+}
+
+#: the largest stiffness a transmission takes [N·m/rad] (a steel shaft is below 1e8)
+MAX_STIFFNESS = 1e10
+
+
+def _flexible_options(table: Any) -> dict[str, Any]:
+    """``RunOptions.flexible`` checked: a table of :data:`FLEXIBLE_KEYS`, each joint vector a tuple of floats."""
+    if not isinstance(table, dict):
+        raise ParameterError("flexible", f"be a table of {', '.join(FLEXIBLE_KEYS)}", table)
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        if key not in FLEXIBLE_KEYS:
+            raise ParameterError(f"flexible.{key}", f"not be given (keys: {', '.join(FLEXIBLE_KEYS)})", value)
+        if key == "measure":
+            if value not in ("link", "motor"):
+                raise ParameterError("flexible.measure", 'be "link" or "motor"', value)
+            out[key] = value
+            continue
+        name, unit = f"flexible.{key}", FLEXIBLE_KEYS[key].split("[", 1)[1].split("]", 1)[0]
+        arr = np.atleast_1d(
+            _v.vector(name, value, None, f"values [{unit}]") if np.ndim(value) else _v.real(name, value)
+        )
+        positive = key in ("joint_stiffness", "rotor_inertia")
+        top = MAX_STIFFNESS if key == "joint_stiffness" else 1e6
+        if arr.size == 0 or not np.all((arr > 0) if positive else (arr >= 0)) or not np.all(arr <= top):
+            rng = f"in (0, {top:g}]" if positive else f"in [0, {top:g}]"
+            raise ParameterError(
+                name, f"contain only values {rng} [{unit}]", arr.tolist() if arr.size != 1 else float(arr[0])
+            )
+        out[key] = tuple(float(x) for x in arr)
+    return out
+
+
 def _limit_values(value: Any) -> float | tuple[float, ...] | str | None:
     if value is None or (isinstance(value, str) and value == "urdf"):
         return value
@@ -146,6 +193,10 @@ class RunOptions:
         mujoco: the MuJoCo engine's options, or ``None``: ``integrator`` (``"rk4"`` default,
             ``"implicitfast"``, ``"implicit"``, ``"euler"``), ``mjcf`` (an MJCF file as the plant),
             ``frictionloss`` (the description's Coulomb friction as MuJoCo's), ``contacts``.
+        flexible: the flexible-joint plant's options (engine ``"flexible"``, :mod:`ftsmc.plants.flexible`;
+            needed there): ``joint_stiffness`` [N·m/rad], ``damping`` [N·m·s/rad], ``rotor_inertia`` [kg·m²],
+            ``motor_damping`` [N·m·s/rad] (each one number or one per joint) and ``measure`` (``"link"`` or
+            ``"motor"``), :data:`FLEXIBLE_KEYS`.
     """
 
     T: float = 6.0
@@ -162,6 +213,7 @@ class RunOptions:
     actuator: dict[str, Any] | None = None
     engine: str = "pinocchio"
     mujoco: dict[str, Any] | None = None
+    flexible: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -215,6 +267,10 @@ class RunOptions:
             if self.engine != "mujoco":
                 raise ParameterError("mujoco", 'be given only with engine = "mujoco"', self.mujoco)
             set_("mujoco", _mujoco_options(self.mujoco) or None)
+        if self.flexible is not None:
+            if self.engine != "flexible":
+                raise ParameterError("flexible", 'be given only with engine = "flexible"', self.flexible)
+            set_("flexible", _flexible_options(self.flexible) or None)
 
     @property
     def sample_period(self) -> float:
@@ -287,4 +343,12 @@ class RunOptions:
         return _v.vector("torque_limit", limit, plant.nv, "limits [N·m]", broadcast=True)
 
 
-__all__ = ["ENGINES", "MUJOCO_INTEGRATORS", "MUJOCO_KEYS", "RunOptions", "register_engine"]
+__all__ = [
+    "ENGINES",
+    "FLEXIBLE_KEYS",
+    "MAX_STIFFNESS",
+    "MUJOCO_INTEGRATORS",
+    "MUJOCO_KEYS",
+    "RunOptions",
+    "register_engine",
+]

@@ -23,8 +23,9 @@ from .errors import ParameterError, ResultFileError
 from .metrics import Metrics, compute_metrics
 
 ARRAYS = ("t", "q", "dq", "qd", "dqd", "e", "de", "s", "tau", "xc")
-#: arrays a run holds only when it made them (a velocity estimate: ``sensing.velocity``)
-OPTIONAL_ARRAYS = ("dq_est",)
+#: arrays a run holds only when it made them (a velocity estimate: ``sensing.velocity``; the motor side of a
+#: flexible-joint plant: ``engine = "flexible"``)
+OPTIONAL_ARRAYS = ("dq_est", "motor_q", "motor_dq")
 FORMAT_VERSION = 1
 
 
@@ -43,6 +44,8 @@ class Result:
         xc: controller states (e.g. adaptive gains), (N, n_states).
         dq_est: the velocity estimate the law read [rad/s], (N, nv), with a velocity estimator
             (``sensing.velocity``; the estimate of the last control sample), else ``None``.
+        motor_q, motor_dq: the motors' angles θ [rad] and velocities θ̇ [rad/s], (N, nv), of a
+            flexible-joint plant (``engine = "flexible"``: :mod:`ftsmc.plants.flexible`), else ``None``.
         meta: the inputs that produced the run (JSON-serialisable), the plant's joint names and
             URDF limits.
         warnings: what the run says besides its arrays (:mod:`ftsmc.verdict`): joints not settled,
@@ -60,6 +63,8 @@ class Result:
     tau: np.ndarray
     xc: np.ndarray
     dq_est: np.ndarray | None = None
+    motor_q: np.ndarray | None = None
+    motor_dq: np.ndarray | None = None
     meta: dict[str, Any] = field(default_factory=dict)
     warnings: list[dict[str, Any]] = field(default_factory=list)
 
@@ -84,7 +89,7 @@ class Result:
 
             raise FtsmcError("Result.to_pandas needs pandas: pip install pandas") from None
         cols: dict[str, np.ndarray] = {}
-        for k in ("q", "dq", "qd", "dqd", "e", "de", "s", "tau", "dq_est"):
+        for k in ("q", "dq", "qd", "dqd", "e", "de", "s", "tau", "dq_est", "motor_q", "motor_dq"):
             arr = getattr(self, k)
             if arr is None:
                 continue

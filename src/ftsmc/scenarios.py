@@ -85,9 +85,13 @@ class Scenario:
             error: the law's nominal model keeps the description's); none by default.
         armature_scale, damping_scale, friction_scale: factors >= 0 (one, or one per joint) on the
             plant's rotor inertia, joint damping and Coulomb friction, unknown to the law.
-        engine: the plant's engine, ``"pinocchio"`` (default) or ``"mujoco"`` (:mod:`ftsmc.plants.mujoco`).
+        engine: the plant's engine, ``"pinocchio"`` (default), ``"mujoco"`` (:mod:`ftsmc.plants.mujoco`) or
+            ``"flexible"`` (joints with elastic transmissions, :mod:`ftsmc.plants.flexible`).
         mujoco: the MuJoCo engine's options: ``{integrator = "rk4" | "implicitfast" | …, mjcf = "arm.xml",
             frictionloss = false, contacts = false}``.
+        flexible: the flexible-joint plant's options (needed with ``engine = "flexible"``): ``{joint_stiffness =
+            N·m/rad, damping = N·m·s/rad, rotor_inertia = kg·m², motor_damping = N·m·s/rad, measure = "link" |
+            "motor"}``, each number one value or one per joint (:data:`ftsmc.options.FLEXIBLE_KEYS`).
         export: an export folder (``ftsmc export --out DIR``): the run's law is that library
             (:class:`~ftsmc.export.ExportedLaw`) with its own gains (``params`` then empty, ``controller`` its
             law's kind), on the nominal model it was exported for (checked against the scenario's robot).
@@ -126,6 +130,7 @@ class Scenario:
     friction_scale: float | tuple[float, ...] = 1.0
     engine: str = "pinocchio"
     mujoco: dict[str, Any] | None = None
+    flexible: dict[str, Any] | None = None
     export: str | None = None
 
     def __post_init__(self) -> None:

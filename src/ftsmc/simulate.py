@@ -72,6 +72,7 @@ def simulate(
     actuator: dict[str, Any] | None = None,
     engine: str = "pinocchio",
     mujoco: dict[str, Any] | None = None,
+    flexible: dict[str, Any] | None = None,
     options: RunOptions | None = None,
 ) -> Result:
     r"""Run the closed loop ``M(q)q̈ + C(q,q̇)q̇ + G(q) = τ + d`` with fixed-step RK4.
@@ -111,10 +112,13 @@ def simulate(
             ``"levant"``) feeds it a velocity estimated from those angles (:mod:`ftsmc.sensing`).
         actuator: the motors, unknown to the law: ``{"bandwidth": Hz, "slew_rate": N·m/s}``
             (:mod:`ftsmc.sensing`).
-        engine: the plant's engine, ``"pinocchio"`` (ftsmc's compiled loop) or ``"mujoco"``
-            (:mod:`ftsmc.plants.mujoco`, needs ``ftsmc[mujoco]``).
+        engine: the plant's engine, ``"pinocchio"`` (ftsmc's compiled loop), ``"mujoco"``
+            (:mod:`ftsmc.plants.mujoco`, needs ``ftsmc[mujoco]``) or ``"flexible"`` (joints with elastic
+            transmissions, :mod:`ftsmc.plants.flexible`).
         mujoco: the MuJoCo engine's options (``integrator``, ``mjcf``, ``frictionloss``, ``contacts``;
             :class:`~ftsmc.options.RunOptions`).
+        flexible: the flexible-joint plant's options (``joint_stiffness``, ``damping``, ``rotor_inertia``,
+            ``motor_damping``, ``measure``; :class:`~ftsmc.options.RunOptions`).
         options: a :class:`~ftsmc.options.RunOptions` in place of ``T, dt, t0, control_period,
             torque_limit, noise_std, log_every, max_abs_state, friction, delay`` (what a Scenario passes).
 
@@ -151,6 +155,7 @@ def simulate(
         actuator=actuator,
         engine=engine,
         mujoco=mujoco,
+        flexible=flexible,
         options=options,
         _single=True,
     )
@@ -186,6 +191,7 @@ def simulate_batch(
     actuator: dict[str, Any] | None = None,
     engine: str = "pinocchio",
     mujoco: dict[str, Any] | None = None,
+    flexible: dict[str, Any] | None = None,
     options: RunOptions | None = None,
     _single: bool = False,
 ) -> list[Result | SimulationDivergedError]:
@@ -213,7 +219,7 @@ def simulate_batch(
     controllers = _checked_controllers(plant, controllers, Q0.shape[0])
     given = dict(T=T, dt=dt, t0=t0, control_period=control_period, torque_limit=torque_limit, noise_std=noise_std,
                  log_every=log_every, max_abs_state=max_abs_state, friction=friction, delay=delay, sensing=sensing,
-                 actuator=actuator, engine=engine, mujoco=mujoco)  # fmt: skip
+                 actuator=actuator, engine=engine, mujoco=mujoco, flexible=flexible)  # fmt: skip
     options = _run_options(plant, reference, options, given)
     batch, job = _batch(plant, controllers, reference, Q0, DQ0, options, disturbance, seeds, threads, memory_budget)
 
@@ -465,6 +471,7 @@ def _results(
             "joint_dynamics": _shallow(joint_dynamics if mjcf_plant is None else mjcf_plant.joint_dynamics),
             "engine": options.engine,
             "mujoco": None if options.mujoco is None else dict(options.mujoco),
+            "flexible": None if options.flexible is None else dict(options.flexible),
             "sensing": None if options.sensing is None else dict(options.sensing),
             "actuator": None if options.actuator is None else dict(options.actuator),
             "delay": options.delay,

@@ -48,6 +48,10 @@ SIDECAR_KEYS = {
     "lock_joints": "joints to lock: a list of names or a table {joint = angle [rad]}",
     "nominal_masses": "per-body masses [kg] in (0, 1e6] a controller believes (load_robot(..., nominal=True))",
     "closed_form": "a table for the user's own use (not read by the loader)",
+    "joint_stiffness": (
+        "the joints' transmission stiffness [N·m/rad] in (0, 1e10] (the flexible-joint plant's, engine = "
+        '"flexible"): one number, one per joint, or a table {joint = stiffness}'
+    ),
 }
 
 
@@ -129,6 +133,13 @@ def _checked_extras(data: dict[str, Any], path: Path, also: tuple[str, ...] = ()
                 and all(isinstance(x, (int, float)) and not isinstance(x, bool) and 0 < x <= 1e6 for x in v)
             ),
             "closed_form": lambda v: isinstance(v, dict),
+            "joint_stiffness": lambda v: (
+                all(
+                    isinstance(x, (int, float)) and not isinstance(x, bool) and 0 < x <= 1e10
+                    for x in (v.values() if isinstance(v, dict) else v if isinstance(v, list) else [v])
+                )
+                and (not isinstance(v, (list, dict)) or len(v) > 0)
+            ),
         }[key](value)
         if not ok:
             raise RobotLoadError(f"{path}: {key} must be {SIDECAR_KEYS[key]}; got {value!r}")
@@ -271,6 +282,7 @@ def _build_from_urdf(
         }
     )
     sources = {field: text for field, text in sources.items() if text}
+    model_before_lock = model
     if locked:
         for j in locked:
             if not model.existJointName(j):
@@ -306,6 +318,16 @@ def _build_from_urdf(
     if bare:
         source["bare"] = True
     source["joint_dynamics"] = sources
+    if "joint_stiffness" in extras:  # the flexible plant's stiffness per moving joint, and its file
+        value = extras["joint_stiffness"]
+        moving = [n for n in names if n not in locked]
+        table = (
+            {j: float(value) for j in moving}
+            if not isinstance(value, (list, dict))
+            else _joint_values(model_before_lock, "joint_stiffness", value, where("joint_stiffness"), locked)
+        )
+        source["joint_stiffness"] = {j: k for j, k in table.items() if j not in locked}
+        source["joint_stiffness_file"] = str(where("joint_stiffness"))
     source["joint_dynamics_by_joint"] = {
         field: {j: src for j, src in table.items() if j not in locked} for field, table in by_joint.items()
     }

@@ -131,6 +131,18 @@ class Robot:
             out = np.where(F > 0, F * FRICTION_TIME_CONSTANT / np.maximum(Mii, 1e-300), 1.0)
         return out
 
+    @property
+    def joint_stiffness(self) -> np.ndarray | None:
+        """The joints' transmission stiffness [N·m/rad] an arm file or sidecar gives (``joint_stiffness``: the
+        flexible-joint plant's default, :mod:`ftsmc.plants.flexible`), or ``None``."""
+        table = self.source.get("joint_stiffness")
+        if not table:
+            return None
+        names = self.joint_names
+        if set(table) != set(names):
+            return None
+        return np.array([float(table[n]) for n in names])
+
     def joint_dynamics(self) -> dict[str, Any]:
         """What the joints add to the rigid bodies, as a plain table: ``armature`` [kg·m²], ``damping``
         [N·m·s/rad], ``friction`` [N·m] and ``friction_smoothing`` [rad/s] per joint, and where each
