@@ -29,7 +29,7 @@ def integrate(batch, progress, threads, on_diverged):
     if dist is not None and not _compiled.time_only(dist):
         raise NotImplementedError("the flexible oracle runs a time-only disturbance")
     numbers = transmission(plant, options.flexible or {})
-    K, D, Bm, Dm, motor = (numbers[k] for k in ("K", "D", "B", "D_m", "motor"))
+    K, D, Bm, Dm, motor = numbers
     link = plant.model.copy()
     link.armature = np.zeros(link.nv)  # the rotor inertia is the motor side's
     data = link.createData()

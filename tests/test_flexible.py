@@ -168,3 +168,22 @@ def test_an_arm_files_joint_stiffness_is_the_flexible_plants_default(tmp_path):
         ftsmc.RobotLoadError, match=r"soft.toml: joint_stiffness must be the joints' transmission stiffness"
     ):
         ftsmc.load_robot(arm)
+
+
+def test_the_cli_runs_the_flexible_plant_and_says_so(tmp_path, capsys):
+    """``--joint-stiffness`` asks for the flexible plant (``--engine flexible`` implied), ``--measure`` what the law
+    reads; the plant line says both; the flags on another engine, or a stiffness that is not a number, are refused."""
+    from ftsmc.cli import main
+
+    out = tmp_path / "run"
+    args = ["simulate", "--robot", "two_link", "--T", "0.05", "--no-progress", "--out", str(out)]
+    assert main([*args, "--joint-stiffness", "1e6,2e6", "--measure", "motor"]) == 0
+    assert "plant: flexible (stiffness 1e+06–2e+06 N·m/rad, the law reads the motor side)" in capsys.readouterr().out
+    res = ftsmc.Result.load(out / "run.npz")
+    assert res.meta["flexible"] == {"joint_stiffness": [1e6, 2e6], "measure": "motor"} and res.motor_q is not None
+    assert main([*args[:-1], str(tmp_path / "b"), "--engine", "pinocchio", "--measure", "motor"]) == 2
+    assert (
+        "--joint-stiffness, --transmission-damping and --measure apply to --engine flexible" in capsys.readouterr().err
+    )
+    assert main([*args[:-1], str(tmp_path / "c"), "--joint-stiffness", "stiff"]) == 2
+    assert "--joint-stiffness must be one number or one per joint" in capsys.readouterr().err

@@ -839,7 +839,8 @@ def _engine_flags(p) -> None:
     p.add_argument(
         "--engine",
         choices=tuple(ENGINES),
-        help="the plant's engine: pinocchio (ftsmc's loop, default) or mujoco (needs ftsmc[mujoco])",
+        help="the plant's engine: pinocchio (ftsmc's loop, default), mujoco (needs ftsmc[mujoco]) or flexible "
+        "(joints with elastic transmissions)",
     )
     p.add_argument(
         "--integrator", choices=MUJOCO_INTEGRATORS, help="with --engine mujoco: MuJoCo's integrator (default rk4)"
@@ -849,6 +850,22 @@ def _engine_flags(p) -> None:
         metavar="ARM.xml",
         help="with --engine mujoco: an MJCF file as the plant (its joints matched to the robot's; servos "
         "replaced by torque motors)",
+    )
+    p.add_argument(
+        "--joint-stiffness",
+        metavar="K[,K...]",
+        help="with --engine flexible (implied): the joints' transmission stiffness [N·m/rad], one number or one "
+        "per joint (default: the arm file's joint_stiffness)",
+    )
+    p.add_argument(
+        "--transmission-damping",
+        metavar="D[,D...]",
+        help="with --engine flexible: the transmissions' damping [N·m·s/rad], one number or one per joint (default 0)",
+    )
+    p.add_argument(
+        "--measure",
+        choices=("link", "motor"),
+        help="with --engine flexible: what the law reads, the link side (default) or the motors",
     )
 
 
@@ -866,7 +883,31 @@ def _engine_changes(args, scn) -> dict[str, Any]:
         if (args.engine or scn.engine) != "mujoco":
             raise FtsmcError("--integrator and --mjcf apply to --engine mujoco")
         changes["mujoco"] = table
+    flexible = dict(scn.flexible or {})
+    for flag, key in (("joint_stiffness", "joint_stiffness"), ("transmission_damping", "damping")):
+        text = getattr(args, flag, None)
+        if text is not None:
+            flexible[key] = _numbers(f"--{flag.replace('_', '-')}", text)
+    if getattr(args, "measure", None) is not None:
+        flexible["measure"] = args.measure
+    if flexible != dict(scn.flexible or {}):
+        if args.engine is None and "joint_stiffness" in flexible and scn.engine == "pinocchio":
+            changes["engine"] = "flexible"  # --joint-stiffness asks for the flexible plant
+        if changes.get("engine", scn.engine) != "flexible":
+            raise FtsmcError("--joint-stiffness, --transmission-damping and --measure apply to --engine flexible")
+        changes["flexible"] = flexible
     return changes
+
+
+def _numbers(flag: str, text: str) -> float | tuple[float, ...]:
+    """``A[,B...]`` as one number or a tuple of them (their range checked by the options)."""
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise FtsmcError(
+            f"{flag} must be one number or one per joint, comma-separated (e.g. 1e5); got {text!r}"
+        ) from None
+    return values[0] if len(values) == 1 else values
 
 
 def _interrupted(exc: BaseException) -> bool:
@@ -917,6 +958,15 @@ def _plant_line(res) -> str:
     if engine == "mujoco":
         mj = res.meta.get("mujoco") or {}
         engine += f" ({mj.get('integrator', 'rk4')}" + (f", {Path(mj['mjcf']).name}" if mj.get("mjcf") else "") + ")"
+    if engine == "flexible":
+        fl = res.meta.get("flexible") or {}
+        K = fl.get("joint_stiffness")
+        stiffness = (
+            "the arm file's stiffness"
+            if K is None
+            else f"stiffness {min(K):.3g}" + ("" if min(K) == max(K) else f"–{max(K):.3g}") + " N·m/rad"
+        )
+        engine += f" ({stiffness}, the law reads the {fl.get('measure', 'link')} side)"
     mj_plant = res.meta.get("mjcf_plant") or {}
     pairing = ""
     if mj_plant.get("pairing") == "order":  # never silent: the MJCF's joints stand for the robot's by position

@@ -27,12 +27,12 @@ from . import _validate as _v
 from .controllers.base import Controller, guarded_first_call
 from .controllers.python_law import PythonLaw
 from .disturbances import as_disturbance
-from .errors import ParameterError, ShapeError, SimulationDivergedError
+from .errors import FtsmcError, ParameterError, ShapeError, SimulationDivergedError
 from .options import ENGINES, RunOptions
 from .plants import Batch, Friction, Logged
 from .plants import mujoco as mujoco_plant
 from .references import is_plan, plan_reference, sample_reference
-from .results import Result
+from .results import OPTIONAL_ARRAYS, Result
 from .robots import Robot
 from .verdict import RK4_STABILITY, batch_warnings
 
@@ -501,9 +501,12 @@ def _results(
             tau=L_tau[:, b].copy(),
             xc=y[:, 2 * nv :].copy(),
             dq_est=None if L_v is None else L_v[:, b].copy(),
-            **{name: arr[:, b].copy() for name, arr in plant_states.items()},
             meta=info,
         )
+        for name, arr in plant_states.items():  # the plant's own states, as the engine names them
+            if name not in OPTIONAL_ARRAYS:
+                raise FtsmcError(f"the engine {options.engine!r} logged {name!r}, which is no array of a Result")
+            setattr(res, name, arr[:, b].copy())
         results.append(res)
     ok = [r for r in results if isinstance(r, Result)]
     for res, warned in zip(ok, batch_warnings(ok)):  # judged together: one vectorised pass per check

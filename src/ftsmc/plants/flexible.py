@@ -26,7 +26,7 @@ with the step that would. ``tests/flexible_oracle.py`` is the second implementat
 from __future__ import annotations
 
 import math
-from typing import Any, Callable
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
@@ -40,16 +40,28 @@ from .engine import Batch, Logged
 PLANT_CODE = 2
 
 
-def transmission(robot: Robot, options: dict[str, Any]) -> dict[str, np.ndarray | bool]:
+class Transmission(NamedTuple):
+    """The flexible plant's numbers per joint: stiffness ``K`` [N·m/rad], transmission damping ``D`` [N·m·s/rad],
+    rotor inertia ``B`` [kg·m²], motor friction ``D_m`` [N·m·s/rad]; ``motor``: the law reads the motor side."""
+
+    K: np.ndarray
+    D: np.ndarray
+    B: np.ndarray
+    D_m: np.ndarray
+    motor: bool
+
+
+def transmission(robot: Robot, options: dict[str, Any]) -> Transmission:
     """The plant's numbers per joint from ``RunOptions.flexible`` (checked there) on ``robot``: ``K``, ``D``,
     ``B``, ``D_m`` (nv each) and ``motor`` (the law measures the motor side); each option one value for every
     joint or one per joint; the stiffness the arm file's (:attr:`Robot.joint_stiffness`) and the rotor inertia
     the robot's armature unless given."""
     nv = robot.nv
 
-    def joints(key: str, default: np.ndarray) -> np.ndarray:
+    def joints(key: str, default: np.ndarray | None) -> np.ndarray:
         v = options.get(key)
         if v is None:
+            assert default is not None  # the stiffness: given, or the arm file's (checked above)
             return default
         if len(v) not in (1, nv):
             raise ParameterError(f"flexible.{key}", f"have 1 value or one per joint ({nv})", list(v))
@@ -72,13 +84,13 @@ def transmission(robot: Robot, options: dict[str, Any]) -> dict[str, np.ndarray 
             None,
         )
     zeros = np.zeros(nv)
-    return {
-        "K": joints("joint_stiffness", robot.joint_stiffness),
-        "D": joints("damping", zeros),
-        "B": B,
-        "D_m": joints("motor_damping", zeros),
-        "motor": options.get("measure", "link") == "motor",
-    }
+    return Transmission(
+        joints("joint_stiffness", robot.joint_stiffness),
+        joints("damping", zeros),
+        B,
+        joints("motor_damping", zeros),
+        options.get("measure", "link") == "motor",
+    )
 
 
 def link_side(robot: Robot) -> Robot:
@@ -109,13 +121,13 @@ def _rk4_stable(z: np.ndarray) -> bool:
     return bool(np.all(np.abs(R) <= 1.0 + 1e-9))
 
 
-def check_step(robot: Robot, link: Robot, numbers: dict[str, Any], Q0: np.ndarray, dt: float) -> None:
+def check_step(robot: Robot, link: Robot, numbers: Transmission, Q0: np.ndarray, dt: float) -> None:
     """Refuse a step RK4 cannot take through the transmissions: the eigenvalues ``λ`` of the plant linearised
     at each start (springs, dampers and inertias; the links' ``M(q0)``, gravity's slope left out) with
     ``|R(λ dt)| > 1`` for RK4's amplification ``R``, named with the joint of the fastest mode and the largest
     step that takes it."""
     nv = robot.nv
-    K, D, B, Dm = (np.asarray(numbers[k], dtype=float) for k in ("K", "D", "B", "D_m"))
+    K, D, B, Dm = numbers.K, numbers.D, numbers.B, numbers.D_m
     Kt = np.block([[np.diag(K), -np.diag(K)], [-np.diag(K), np.diag(K)]])
     Dt = np.block([[np.diag(D), -np.diag(D)], [-np.diag(D), np.diag(D + Dm)]])
     worst: tuple[float, np.ndarray, int] | None = None
@@ -162,12 +174,12 @@ class FlexibleEngine:
         numbers = transmission(robot, batch.options.flexible or {})
         link = link_side(robot)  # the rotor inertia is the motor side's (B), never the links'
         check_step(robot, link, numbers, batch.Q0, batch.options.dt)
-        params = (*numbers["K"], *numbers["D"], *numbers["B"], *numbers["D_m"], 1.0 if numbers["motor"] else 0.0)
+        params = (*numbers.K, *numbers.D, *numbers.B, *numbers.D_m, 1.0 if numbers.motor else 0.0)
         plant = _compiled.CompiledPlant(
             PLANT_CODE,
             link,
             tuple(float(x) for x in params),
-            motor_start(link, numbers["K"], batch.Q0, batch.DQ0),
+            motor_start(link, numbers.K, batch.Q0, batch.DQ0),
             (("motor_q", slice(0, nv)), ("motor_dq", slice(nv, 2 * nv))),
         )
         return Logged(*_compiled.integrate(batch, progress, threads, on_diverged, plant))
@@ -175,4 +187,13 @@ class FlexibleEngine:
 
 ENGINE = register_engine(FlexibleEngine.name, FlexibleEngine())
 
-__all__ = ["ENGINE", "FlexibleEngine", "PLANT_CODE", "check_step", "link_side", "motor_start", "transmission"]
+__all__ = [
+    "ENGINE",
+    "FlexibleEngine",
+    "PLANT_CODE",
+    "Transmission",
+    "check_step",
+    "link_side",
+    "motor_start",
+    "transmission",
+]
