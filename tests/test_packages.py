@@ -328,7 +328,8 @@ def test_a_robot_folder_with_its_sidecar(ros_arm):
     with pytest.raises(
         ftsmc.RobotLoadError,
         match=r"my_arm.toml: unknown key 'armatur'; valid keys: armature, "
-        r"closed_form, damping, end_effector, friction, gravity, identified, lock_joints, mjcf, nominal_masses",
+        r"closed_form, damping, end_effector, friction, gravity, identified, joint_stiffness, lock_joints, mjcf, "
+        r"nominal_masses",
     ):
         ftsmc.load_robot(ros_arm)
     side.write_text("armature = [0.1]\n")
