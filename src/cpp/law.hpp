@@ -85,24 +85,50 @@ inline void model_terms(const pinocchio::Model& model, pinocchio::Data& data, co
   }
 }
 
-// The law at one instant: out = [u, s, ẋ_c] from the kernel at y = [q, q̇, x_c] (ny values), r = [qd;
-// q̇d; q̈d] (3 nv) and p (np), its terms in m (nm, scratch); then tau = u (torque form) or tau =
-// rnea0(q, q̇, u) (acceleration form, nominal Data's tau). The kernel gets copies of y, r and p (ky, kr,
-// kp: ny, 3 nv, np doubles of scratch), so that a kernel writing into its inputs changes none of the
+// A compiled law as evaluate() calls it: its kernel (numba's C ABI), its form (an acceleration-form law's output
+// goes through the nominal RNEA), the model terms it declares, and the sizes of its parameters and of the terms
+struct LawSpec {
+  Kernel kernel;
+  bool accel;
+  const int64_t* terms;
+  size_t n_terms;
+  int64_t np, nm;
+};
+
+// where a law is evaluated: the instant t, Pinocchio's configuration Q of the angles, the state y = [q, q̇, x_c] of
+// ny values, the reference r = [qd; q̇d; q̈d] and the parameters p
+struct LawInputs {
+  double t;
+  const double* Q;
+  const double* y;
+  int64_t ny;
+  const double* r;
+  const double* p;
+};
+
+// a law's working memory: the model terms m, and the kernel's copies ky, kr, kp of y, r, p (what the kernel
+// writes into them stays there)
+struct LawScratch {
+  double *m, *ky, *kr, *kp;
+};
+
+// The law at one instant: out = [u, s, ẋ_c] from the kernel at at.y = [q, q̇, x_c] (at.ny values), at.r =
+// [qd; q̇d; q̈d] (3 nv) and at.p (law.np), its terms in w.m (law.nm, scratch); then tau = u (torque form) or tau =
+// rnea0(q, q̇, u) (acceleration form, nominal Data's tau). The kernel gets copies of y, r and p (w.ky,
+// w.kr, w.kp: ny, 3 nv, np doubles of scratch), so that a kernel writing into its inputs changes none of the
 // caller's. Returns 1 if the kernel raised (tau untouched), 0 otherwise. Q is the configuration of y's q.
-inline int32_t evaluate(Kernel kernel, bool accel, const pinocchio::Model& nominal, pinocchio::Data& data,
-                        const int64_t* terms, size_t n_terms, double t, const double* Q, const double* y, int64_t ny,
-                        const double* r, const double* p, int64_t np, double* m, int64_t nm, double* ky, double* kr,
-                        double* kp, double* out, double* tau) {
+inline int32_t evaluate(const LawSpec& law, const pinocchio::Model& nominal, pinocchio::Data& data,
+                        const LawInputs& at, const LawScratch& w, double* out, double* tau) {
   const int64_t nv = nominal.nv;
-  if (n_terms) model_terms(nominal, data, terms, n_terms, Q, y + nv, m);
-  std::memcpy(ky, y, static_cast<size_t>(ny) * sizeof(double));
-  std::memcpy(kr, r, static_cast<size_t>(3 * nv) * sizeof(double));
-  if (np) std::memcpy(kp, p, static_cast<size_t>(np) * sizeof(double));
-  if (call_kernel(kernel, t, ky, ny, kr, nv, np ? kp : kr, np, m, nm, out) != 0) return 1;
-  if (accel) {
+  if (law.n_terms) model_terms(nominal, data, law.terms, law.n_terms, at.Q, at.y + nv, w.m);
+  std::memcpy(w.ky, at.y, static_cast<size_t>(at.ny) * sizeof(double));
+  std::memcpy(w.kr, at.r, static_cast<size_t>(3 * nv) * sizeof(double));
+  if (law.np) std::memcpy(w.kp, at.p, static_cast<size_t>(law.np) * sizeof(double));
+  if (call_kernel(law.kernel, at.t, w.ky, at.ny, w.kr, nv, law.np ? w.kp : w.kr, law.np, w.m, law.nm, out) != 0)
+    return 1;
+  if (law.accel) {
     using CVecMap = Eigen::Map<const Eigen::VectorXd>;
-    pinocchio::rnea(nominal, data, CVecMap(Q, nominal.nq), CVecMap(y + nv, nv), CVecMap(out, nv));
+    pinocchio::rnea(nominal, data, CVecMap(at.Q, nominal.nq), CVecMap(at.y + nv, nv), CVecMap(out, nv));
     for (int64_t i = 0; i < nv; ++i) tau[i] = data.tau[i];
   } else {
     for (int64_t i = 0; i < nv; ++i) tau[i] = out[i];

@@ -330,6 +330,19 @@ class Loop {
   // control samples taken so far (all runs take the same ones). A Python law or disturbance runs with
   // the GIL held, on one thread; a compiled law releases it and runs on the loop's threads.
   int64_t run(const Options& opt, Job& job) {
+    const Calls calls = check_job(job);
+    Run J = bind(opt, job);
+    check_sizes(J, opt, job);
+    if (calls.any()) bind_python(J, job, calls);
+    return execute(J, job, calls.any());
+  }
+
+  // what a Job asks of Python (its laws, its disturbance), every array of it set and of the right rank
+  struct Calls {
+    bool python_law = false, direct_laws = false, python_dist = false;
+    bool any() const { return python_law || python_dist; }
+  };
+  Calls check_job(const Job& job) const {
     auto need = [](bool ok, const char* what) {
       if (!ok) throw std::invalid_argument(std::string("ftsmc._loop.run: ") + what);
     };
@@ -339,15 +352,22 @@ class Loop {
       need(a->is_valid(), "every array of the Job must be set (zero-size where unused)");
     need(job.alive.is_valid() && job.dead_step.is_valid() && job.err_step.is_valid() && job.log_idx.is_valid(),
          "alive, dead_step, err_step, log_idx must be set");
-    const bool direct_laws = job.laws.is_valid() && !job.laws.is_none();
-    const bool python_law = direct_laws || (job.law.is_valid() && !job.law.is_none());
-    const bool python_dist = job.disturbance.is_valid() && !job.disturbance.is_none();
-    need(python_law || job.kernel != 0, "a kernel address or a Python law");
+    Calls c;
+    c.direct_laws = job.laws.is_valid() && !job.laws.is_none();
+    c.python_law = c.direct_laws || (job.law.is_valid() && !job.law.is_none());
+    c.python_dist = job.disturbance.is_valid() && !job.disturbance.is_none();
+    need(c.python_law || job.kernel != 0, "a kernel address or a Python law");
     need(!(job.accel && !has_nominal_), "an acceleration-form law needs the nominal model");
     const ArrD &Y = job.Y, &P = job.P, &Rk = job.Rk, &th = job.th, &L_y = job.L_y, &NOISE = job.NOISE;
     need(Y.ndim() == 2 && P.ndim() == 2 && Rk.ndim() == 3 && th.ndim() == 1 && L_y.ndim() == 3 &&
              (NOISE.size() == 0 || NOISE.ndim() == 3),
          "Y, P (runs, .), Rk (steps, 3, nv), th (steps), L_y and NOISE 3-D");
+    return c;
+  }
+
+  // the Run of one call: the Job's law, options, chunk and buffers as the loop reads them
+  Run bind(const Options& opt, Job& job) const {
+    const ArrD &Y = job.Y, &P = job.P, &Rk = job.Rk, &th = job.th, &L_y = job.L_y, &NOISE = job.NOISE;
     Run J;
     J.set_law(job.kernel, job.accel, job.terms.data(), job.terms.size(), plant_.nv, plant_.nq,
               static_cast<int64_t>(Y.shape(1)), static_cast<int64_t>(P.shape(1)));
@@ -420,7 +440,12 @@ class Loop {
     bind_joints(J, "ftsmc._loop.run");
     J.err_step = job.err_step.data();
     J.err = job.err.data();
-    check_shapes(J, Rk, job.Dk, NOISE, L_y);
+    return J;
+  }
+
+  // every buffer the loop writes or reads per run sized for the Run's runs, every option for its joints
+  void check_sizes(const Run& J, const Options& opt, const Job& job) const {
+    check_shapes(J, job.Rk, job.Dk, job.NOISE, job.L_y);
     {  // every buffer the loop writes or reads per run, sized for B runs (a wrong one would be read out of bounds)
       const size_t B = static_cast<size_t>(J.B), nv = static_cast<size_t>(J.nv), n2 = static_cast<size_t>(J.n2);
       const size_t ny = static_cast<size_t>(J.ny), nc = static_cast<size_t>(J.nc), nl = static_cast<size_t>(J.n_log);
@@ -429,7 +454,7 @@ class Loop {
         if (!ok) throw std::invalid_argument(std::string("ftsmc._loop.run: wrong size of ") + what);
       };
       size(J.ny >= J.n2, "Y");
-      size(P.shape(0) == B, "P");
+      size(job.P.shape(0) == B, "P");
       size(job.tk.size() == nch + 1 && job.Rh.size() == nch * 3 * nv, "tk, Rh");
       size(!J.has_dist || (job.Dk.size() == (nch + 1) * nv && job.Dh.size() == nch * nv), "Dk, Dh");
       size(job.NOISE_NOW.size() == (J.noise ? B * n2 : 0), "NOISE_NOW");
@@ -464,38 +489,49 @@ class Loop {
       size((opt.slew_step.empty() || opt.slew_step.size() == nv) && opt.lag_half.size() == opt.lag_full.size() &&
                (opt.lag_half.empty() || opt.lag_half.size() == nv) && job.ACT.size() == (J.actuator ? B * n2 : 0),
            "Options.slew_step, lag_half, lag_full, ACT");
-      if (python_law) {
-        size(job.law_y.is_valid() && job.law_y.size() == ny && job.law_r.is_valid() && job.law_r.size() == 3 * nv &&
-                 job.law_out.is_valid() && job.law_out.size() == ny,
-             "law_y, law_r, law_out");
-        size(job.law_check.is_valid() && !job.law_check.is_none(), "law_check");
-        if (direct_laws) {
-          size(PyList_Check(job.laws.ptr()) && PyList_GET_SIZE(job.laws.ptr()) == static_cast<Py_ssize_t>(B) &&
-                   J.ny == J.n2,
-               "laws (a list of one law without states per run)");
-          J.py_laws = job.laws.ptr();
-        }
-        J.py_law = direct_laws ? nullptr : job.law.ptr();
-        J.py_check = job.law_check.ptr();
-        J.law_y = job.law_y.data();
-        J.law_r = job.law_r.data();
-        J.law_out = job.law_out.data();
-      }
-      if (python_dist) {
-        size(job.dist_q.is_valid() && job.dist_q.size() == nv && job.dist_v.is_valid() && job.dist_v.size() == nv &&
-                 job.dist_d.is_valid() && job.dist_d.size() == nv,
-             "dist_q, dist_v, dist_d");
-        J.py_dist = job.disturbance.ptr();
-        J.dist_q = job.dist_q.data();
-        J.dist_v = job.dist_v.data();
-        J.dist_d = job.dist_d.data();
-      }
     }
+  }
 
+  // the Python law's and disturbance's callbacks and buffers, checked
+  void bind_python(Run& J, const Job& job, const Calls& c) const {
+    const size_t B = static_cast<size_t>(J.B), nv = static_cast<size_t>(J.nv), ny = static_cast<size_t>(J.ny);
+    auto size = [](bool ok, const char* what) {
+    if (!ok) throw std::invalid_argument(std::string("ftsmc._loop.run: wrong size of ") + what);
+    };
+    if (c.python_law) {
+      size(job.law_y.is_valid() && job.law_y.size() == ny && job.law_r.is_valid() && job.law_r.size() == 3 * nv &&
+               job.law_out.is_valid() && job.law_out.size() == ny,
+           "law_y, law_r, law_out");
+      size(job.law_check.is_valid() && !job.law_check.is_none(), "law_check");
+      if (c.direct_laws) {
+        size(PyList_Check(job.laws.ptr()) && PyList_GET_SIZE(job.laws.ptr()) == static_cast<Py_ssize_t>(B) &&
+                 J.ny == J.n2,
+             "laws (a list of one law without states per run)");
+        J.py_laws = job.laws.ptr();
+      }
+      J.py_law = c.direct_laws ? nullptr : job.law.ptr();
+      J.py_check = job.law_check.ptr();
+      J.law_y = job.law_y.data();
+      J.law_r = job.law_r.data();
+      J.law_out = job.law_out.data();
+    }
+    if (c.python_dist) {
+      size(job.dist_q.is_valid() && job.dist_q.size() == nv && job.dist_v.is_valid() && job.dist_v.size() == nv &&
+               job.dist_d.is_valid() && job.dist_d.size() == nv,
+           "dist_q, dist_v, dist_d");
+      J.py_dist = job.disturbance.ptr();
+      J.dist_q = job.dist_q.data();
+      J.dist_v = job.dist_v.data();
+      J.dist_d = job.dist_d.data();
+    }
+  }
+
+  // every run of J over the chunk (on the loop's threads, or on this one with the GIL held for Python's calls)
+  int64_t execute(const Run& J, Job& job, bool python) const {
     int64_t samples = job.n_samples;
     MjCallback guard(J.mj ? job.mj_control : 0);  // MuJoCo's control callback is ftsmc's for this call
     auto data_of = [&](int64_t w) { return J.mj ? reinterpret_cast<void*>(job.mj_data[static_cast<size_t>(w)]) : nullptr; };
-    if (python_law || python_dist) {  // calls into Python: the GIL stays held, one thread
+    if (python) {  // calls into Python: the GIL stays held, one thread
       Scratch S(plant_, has_nominal_ ? &nominal_ : nullptr, J.ny, J.nv, J.nq, J.nm, J.nz);
       S.mjd = data_of(0);
       for (int64_t b = 0; b < J.B; ++b) samples = advance(J, S, b);
@@ -903,9 +939,10 @@ class Loop {
     if (static_cast<int64_t>(S.KY.size()) < ny) S.KY.resize(ny);
     if (static_cast<int64_t>(S.KR.size()) < 3 * nv) S.KR.resize(3 * nv);
     if (static_cast<int64_t>(S.KP.size()) < J.np) S.KP.resize(J.np);
-    if (evaluate(J.kernel, J.accel, has_nominal_ ? nominal_ : plant_, S.nominal, J.terms.data(),
-                 J.terms.size(), ts, Q, y, ny, r, J.P + b * J.np, J.np, S.MT.data(), J.nm, S.KY.data(), S.KR.data(),
-                 S.KP.data(), S.OUT.data(), S.TAU.data()) != 0)
+    const LawSpec law{J.kernel, J.accel, J.terms.data(), J.terms.size(), J.np, J.nm};
+    const LawInputs at{ts, Q, y, ny, r, J.P + b * J.np};
+    if (evaluate(law, has_nominal_ ? nominal_ : plant_, S.nominal, at, {S.MT.data(), S.KY.data(), S.KR.data(), S.KP.data()},
+                 S.OUT.data(), S.TAU.data()) != 0)
       return record_error(J, b, ts, y, r);
     clip(J, S.TAU.data());
     return true;

@@ -91,9 +91,10 @@ struct ftsmc_law {
   // the law at y, r into out (= [u, s, x_c']) and tau; 1 if the kernel raised
   int32_t law(double t, const double* yy, const double* rr, double* o, double* t_out) {
     const double* Q = ftsmc_law_core::configuration(nv, C.nq, C.vidx, C.qidx, C.cont, yy, Qc.data());
-    return ftsmc_law_core::evaluate(reinterpret_cast<ftsmc_law_core::Kernel>(&ftsmc_law_kernel), C.accel != 0, model,
-                                    data, C.terms, static_cast<size_t>(C.n_terms), t, Q, yy, ny, rr, p.data(), C.np,
-                                    m.data(), nm, ky.data(), kr.data(), kp.data(), o, t_out);
+    const ftsmc_law_core::LawSpec spec{reinterpret_cast<ftsmc_law_core::Kernel>(&ftsmc_law_kernel), C.accel != 0,
+                                       C.terms, static_cast<size_t>(C.n_terms), C.np, nm};
+    return ftsmc_law_core::evaluate(spec, model, data, {t, Q, yy, ny, rr, p.data()},
+                                    {m.data(), ky.data(), kr.data(), kp.data()}, o, t_out);
   }
 };
 
