@@ -400,3 +400,27 @@ def test_compares_own_cases_agree_on_both_engines(case, law):
         (s,) = cmp.scenarios([arm], [case], {law: cmp.GAINS[law]}, T=1.0, dt=5e-4)
         a, b = s.run(), s.replace(engine="mujoco").run()
         assert np.abs(a.q - b.q).max() <= 1e-8, arm
+
+
+def test_mujocos_profiler_is_off_for_a_run_and_restored_after():
+    """The mujoco package turns MuJoCo's profiler on by installing ``mjcb_time``, which MuJoCo then calls twice per
+    pipeline stage; ftsmc's run sets it to none (a Python law called in the run sees none there) and puts the
+    package's back when the run ends, as it does ``mjcb_control``."""
+    import ctypes
+
+    from ftsmc.plants.mujoco import _c_api
+
+    _, control, timer = _c_api()
+    before = ctypes.c_void_p.from_address(timer).value, ctypes.c_void_p.from_address(control).value
+    seen = []
+
+    def law(t, q, dq, ref):
+        seen.append(ctypes.c_void_p.from_address(timer).value)
+        return np.zeros(len(q))
+
+    plant = ftsmc.load_robot("ur5")
+    ftsmc.simulate(plant, law, lambda t: (plant.home(), np.zeros(6), np.zeros(6)), plant.home(), T=0.01, dt=1e-3,
+                   engine="mujoco")  # fmt: skip
+    assert seen and set(seen) == {None}
+    assert (ctypes.c_void_p.from_address(timer).value, ctypes.c_void_p.from_address(control).value) == before
+    assert before[0] is not None  # the package's timer was installed (else this test would not test the restore)

@@ -121,7 +121,7 @@ struct Job {
   // MuJoCo as the plant (ftsmc.plants.mujoco; mj_model = 0: Pinocchio's ABA): its mjModel, one mjData per
   // thread, the C API's mj_step and the address of its process-global mjcb_control (read off the mujoco
   // package's libmujoco by ctypes), each joint's qpos and dof address, whether the integrator is RK4
-  uintptr_t mj_model = 0, mj_step = 0, mj_control = 0;
+  uintptr_t mj_model = 0, mj_step = 0, mj_control = 0, mj_time = 0;
   std::vector<uintptr_t> mj_data;
   std::vector<int64_t> mj_qadr, mj_dadr;
   bool mj_rk4 = true;
@@ -529,7 +529,7 @@ class Loop {
   // every run of J over the chunk (on the loop's threads, or on this one with the GIL held for Python's calls)
   int64_t execute(const Run& J, Job& job, bool python) const {
     int64_t samples = job.n_samples;
-    MjCallback guard(J.mj ? job.mj_control : 0);  // MuJoCo's control callback is ftsmc's for this call
+    MjCallback guard(J.mj ? job.mj_control : 0, job.mj_time);  // MuJoCo's callbacks ftsmc's for this call
     auto data_of = [&](int64_t w) { return J.mj ? reinterpret_cast<void*>(job.mj_data[static_cast<size_t>(w)]) : nullptr; };
     if (python) {  // calls into Python: the GIL stays held, one thread
       Scratch S(plant_, has_nominal_ ? &nominal_ : nullptr, J.ny, J.nv, J.nq, J.nm, J.nz);
@@ -569,22 +569,31 @@ class Loop {
   }
 
  private:
-  // sets MuJoCo's process-global mjcb_control (at address `slot`, 0: none) to ftsmc's for its lifetime
+  // sets MuJoCo's process-global mjcb_control (at address `slot`, 0: none) to ftsmc's for its lifetime, and its
+  // mjcb_time (at `time_slot`, 0: left alone) to none: MuJoCo's profiler, which the mujoco package turns on by
+  // installing a timer and which calls it twice per pipeline stage, is off during ftsmc's run (mjData.timer is
+  // not what a run reads); both restored at the end
   struct MjCallback {
-    uintptr_t slot;
-    uintptr_t old = 0;
-    explicit MjCallback(uintptr_t s) : slot(s) {
+    uintptr_t slot, time_slot;
+    uintptr_t old = 0, old_time = 0;
+    MjCallback(uintptr_t s, uintptr_t ts) : slot(s), time_slot(s ? ts : 0) {
 #ifdef FTSMC_MUJOCO
       if (slot) {
         auto* p = reinterpret_cast<mjfGeneric*>(slot);
         old = reinterpret_cast<uintptr_t>(*p);
         *p = &Loop::mj_callback;
       }
+      if (time_slot) {
+        auto* p = reinterpret_cast<mjfTime*>(time_slot);
+        old_time = reinterpret_cast<uintptr_t>(*p);
+        *p = nullptr;
+      }
 #endif
     }
     ~MjCallback() {
 #ifdef FTSMC_MUJOCO
       if (slot) *reinterpret_cast<mjfGeneric*>(slot) = reinterpret_cast<mjfGeneric>(old);
+      if (time_slot) *reinterpret_cast<mjfTime*>(time_slot) = reinterpret_cast<mjfTime>(old_time);
 #endif
     }
   };
@@ -1287,6 +1296,7 @@ NB_MODULE(_loop, m) {
       .def_rw("mj_model", &Job::mj_model)
       .def_rw("mj_step", &Job::mj_step)
       .def_rw("mj_control", &Job::mj_control)
+      .def_rw("mj_time", &Job::mj_time)
       .def_rw("mj_data", &Job::mj_data)
       .def_rw("mj_qadr", &Job::mj_qadr)
       .def_rw("mj_dadr", &Job::mj_dadr)

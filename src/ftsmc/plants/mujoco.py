@@ -520,9 +520,10 @@ class JobModel:
         )
 
 
-def _c_api() -> tuple[int, int]:
-    """The addresses of ``mj_step`` and of the global ``mjcb_control`` in the libmujoco the mujoco package
-    loaded (MuJoCo's documented C API), for ftsmc's compiled loop, which calls the one and sets the other."""
+def _c_api() -> tuple[int, int, int]:
+    """The addresses of ``mj_step`` and of the globals ``mjcb_control`` and ``mjcb_time`` in the libmujoco the mujoco
+    package loaded (MuJoCo's documented C API), for ftsmc's compiled loop, which calls the one, sets the second to
+    its own callback and the third (the profiler's timer) to none for a run."""
     import ctypes
 
     mujoco = mujoco_module()
@@ -533,7 +534,8 @@ def _c_api() -> tuple[int, int]:
     lib = ctypes.CDLL(str(libs[0]))  # the library the package already loaded: the same handle
     step = ctypes.cast(lib.mj_step, ctypes.c_void_p).value
     control = ctypes.addressof(ctypes.c_void_p.in_dll(lib, "mjcb_control"))
-    return int(step or 0), int(control)
+    timer = ctypes.addressof(ctypes.c_void_p.in_dll(lib, "mjcb_time"))
+    return int(step or 0), int(control), int(timer)
 
 
 def _check_build() -> None:
@@ -574,7 +576,7 @@ class MujocoEngine:
                 if getattr(c, "nominal", None) is not None and c.nominal.nv != nv:
                     raise ParameterError("controller", "hold a nominal model of the MJCF's joints", c.nominal.name)
         datas = [mujoco.MjData(model.model) for _ in range(max(1, min(int(threads), B)))]
-        step, control = _c_api()
+        step, control, timer = _c_api()
         # the friction the loop applies as generalised forces: the Coulomb parts (MuJoCo's joint damping holds
         # the viscous part; with frictionloss, MuJoCo's own holds the description's Coulomb friction)
         loop_friction = None
@@ -585,7 +587,7 @@ class MujocoEngine:
         addresses = [d._address for d in datas]
 
         def configure(job: Any) -> None:  # the Job's MuJoCo fields: the model's, data's and C API's addresses
-            job.mj_model, job.mj_step, job.mj_control = model.model._address, step, control
+            job.mj_model, job.mj_step, job.mj_control, job.mj_time = model.model._address, step, control, timer
             job.mj_data = addresses
             job.mj_qadr = [int(x) for x in model.qadr]
             job.mj_dadr = [int(x) for x in model.dadr]
