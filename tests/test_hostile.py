@@ -878,7 +878,7 @@ def test_a_ctrl_c_inside_an_import_is_an_interrupt(monkeypatch, capsys):
         except KeyboardInterrupt:
             raise ImportError("initialization failed")  # what importlib raises when an import is interrupted
 
-    monkeypatch.setattr(cli, "_cmd_simulate", interrupted_import)
+    monkeypatch.setattr(cli.simulate, "run", interrupted_import)
     assert cli.main(["simulate"]) == 130
     assert capsys.readouterr().err.strip() == "ftsmc: interrupted"
 

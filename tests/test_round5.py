@@ -139,7 +139,7 @@ def test_joints_pair_strictly_and_a_pairing_by_order_is_said(tmp_path, capsys):
     ordered = _one(tmp_path, "ordered.xml", jname="hinge_a")  # Menagerie's joint1… against Drake's iiwa_joint_1…
     res = _run(one, ordered, T=0.01)
     assert res.meta["mjcf_plant"]["pairing"] == "order"
-    from ftsmc.cli import _plant_line
+    from ftsmc.cli.simulate import _plant_line
 
     assert "joints paired by order: j ↔ hinge_a" in _plant_line(res)
 

@@ -319,20 +319,24 @@ def _build_from_urdf(
         source["bare"] = True
     source["joint_dynamics"] = sources
     if "joint_stiffness" in extras:  # the flexible plant's stiffness per moving joint, and its file
-        value = extras["joint_stiffness"]
-        moving = [n for n in names if n not in locked]
-        table = (
-            {j: float(value) for j in moving}
-            if not isinstance(value, (list, dict))
-            else _joint_values(model_before_lock, "joint_stiffness", value, where("joint_stiffness"), locked)
-        )
-        source["joint_stiffness"] = {j: k for j, k in table.items() if j not in locked}
+        source["joint_stiffness"] = _stiffness_table(model_before_lock, extras["joint_stiffness"], where, locked)
         source["joint_stiffness_file"] = str(where("joint_stiffness"))
     source["joint_dynamics_by_joint"] = {
         field: {j: src for j, src in table.items() if j not in locked} for field, table in by_joint.items()
     }
     label = f"{name} (nominal)" if masses is not None else name
     return Robot(model, label, source, end_effector or extras.get("end_effector"))
+
+
+def _stiffness_table(model: pin.Model, value: Any, where: Any, locked: dict[str, float]) -> dict[str, float]:
+    """A sidecar's or arm file's ``joint_stiffness`` (one number, one per joint, or a table by joint; checked) as
+    ``{joint: stiffness}`` over the joints left moving."""
+    names = [model.names[i] for i in range(1, model.njoints)]
+    if not isinstance(value, (list, dict)):
+        table = {j: float(value) for j in names}
+    else:
+        table = _joint_values(model, "joint_stiffness", value, where("joint_stiffness"), locked)
+    return {j: k for j, k in table.items() if j not in locked}
 
 
 def _check_joint_dynamics(model: pin.Model, urdf: Path) -> None:

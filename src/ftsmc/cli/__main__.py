@@ -1,0 +1,7 @@
+"""``python -m ftsmc.cli``: the ``ftsmc`` command."""
+
+import sys
+
+from . import main
+
+sys.exit(main())
