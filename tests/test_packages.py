@@ -377,8 +377,8 @@ def test_an_arm_file_adds_what_a_description_it_cannot_write_beside_lacks(ros_ar
     np.testing.assert_array_equal(case.robots()[0].model.armature, [0.1] * 6)
     # what is wrong with the file, named with the file
     keys = (
-        "armature, closed_form, damping, end_effector, friction, gravity, identified, lock_joints, mjcf, "
-        "nominal_masses, srdf, urdf"
+        "armature, closed_form, damping, end_effector, friction, gravity, identified, joint_stiffness, lock_joints, "
+        "mjcf, nominal_masses, srdf, urdf"
     )
     for text, message in (
         (
