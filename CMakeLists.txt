@@ -69,19 +69,22 @@ if(MUJOCO_INCLUDE)
 else()
   message(STATUS "ftsmc: no MuJoCo headers (mujoco-core): the loop is built without the MuJoCo plant")
 endif()
-# An exported law's runtime (src/cpp/export/runtime.cpp, the C ABI of src/ftsmc/export/ftsmc_law.h): a static,
+# An exported law's runtime (src/cpp/export/runtime.cpp, the C ABI of src/cpp/export/ftsmc_law.h): a static,
 # position-independent library installed beside the package, which `ftsmc export` links with a law's kernel
 # object and its generated configuration into one shared library (a link, no compile of Pinocchio's headers)
 add_library(ftsmc_law_runtime STATIC src/cpp/export/runtime.cpp)
 set_target_properties(ftsmc_law_runtime PROPERTIES POSITION_INDEPENDENT_CODE ON CXX_VISIBILITY_PRESET hidden
   VISIBILITY_INLINES_HIDDEN ON)
 target_include_directories(ftsmc_law_runtime SYSTEM PRIVATE "${CMEEL_PREFIX}/include" "${EIGEN_DIR}")
-target_include_directories(ftsmc_law_runtime PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/src/ftsmc/export")
 target_compile_definitions(ftsmc_law_runtime PRIVATE PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION
   BOOST_MPL_LIMIT_LIST_SIZE=30 BOOST_MPL_LIMIT_VECTOR_SIZE=30 BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS
   BOOST_FUSION_INVOKE_MAX_ARITY=12)
 target_compile_options(ftsmc_law_runtime PRIVATE -ffp-contract=off -fno-fast-math)
 install(TARGETS ftsmc_law_runtime ARCHIVE DESTINATION ftsmc/export)
+# the C side of an export (the header, the configuration's header, the C example, its CMake file, the CMake package
+# template), which `ftsmc export` copies into an export folder or compiles against: installed beside the runtime
+install(FILES src/cpp/export/ftsmc_law.h src/cpp/export/law_config.h src/cpp/export/example.c
+  src/cpp/export/example_CMakeLists.txt src/cpp/export/ftsmc_lawConfig.cmake.in DESTINATION ftsmc/export/c)
 # libpinocchio_default is found where the pin wheel puts it, beside the installed ftsmc
 set_target_properties(_loop PROPERTIES INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib" BUILD_WITH_INSTALL_RPATH ON)
 install(TARGETS _loop LIBRARY DESTINATION ftsmc)

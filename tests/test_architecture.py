@@ -128,3 +128,21 @@ def test_every_relative_import_names_a_module_of_the_package():
                 if base not in mods:
                     bad.append(f"{m}:{node.lineno} imports {base}")
     assert not bad, "\n".join(bad)
+
+
+def test_the_compiled_code_includes_nothing_from_above_it():
+    """Issue 44: src/cpp (the loop, its plants, the law at one instant, the export's runtime and C side) is the
+    lowest layer: every quoted ``#include`` of a file there names a file there, found beside the including file
+    (no include path into the Python package); system headers (``<…>``) are the dependencies'."""
+    import re
+
+    cpp = SRC.parent / "cpp"
+    files = [p for p in cpp.rglob("*") if p.suffix in (".cpp", ".hpp", ".h", ".c")]
+    assert {"loop.cpp", "law.hpp", "flexible.hpp", "runtime.cpp", "ftsmc_law.h"} <= {p.name for p in files}
+    bad = []
+    for p in files:
+        for name in re.findall(r'^\s*#\s*include\s+"([^"]+)"', p.read_text(encoding="utf-8"), flags=re.M):
+            target = (p.parent / name).resolve()
+            if not target.is_file() or cpp.resolve() not in target.parents:
+                bad.append(f"{p.relative_to(cpp)} includes {name!r}")
+    assert not bad, "\n".join(bad)

@@ -4,7 +4,7 @@
 // evaluate(), the code ftsmc's closed loop runs; this file adds the handle, the states integrated at the
 // call's period, and the safety layer. Every buffer is allocated in ftsmc_law_create.
 #include "ftsmc_law.h"
-#include "law_config.h"  // src/ftsmc/export/, beside the public header
+#include "law_config.h"  // beside this file and the public header (src/cpp/export/)
 
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/serialization.hpp>

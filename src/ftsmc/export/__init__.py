@@ -56,6 +56,19 @@ HERE = Path(__file__).resolve().parent
 CHECK_STATES = 1000
 
 
+def _c_side() -> Path:
+    """The folder of the export's C side (``ftsmc_law.h``, ``law_config.h``, the C example, its CMake files):
+    installed with the compiled loop (``ftsmc/export/c``), or ``src/cpp/export`` of a source tree."""
+    loop = Path(_compiled.module().__file__).resolve().parent
+    for candidate in (loop / "export" / "c", HERE.parents[1] / "cpp" / "export"):
+        if (candidate / "ftsmc_law.h").is_file():
+            return candidate
+    raise ExportError(
+        f"the export's C side (ftsmc_law.h and its files) is not installed beside {loop}: reinstall ftsmc "
+        "(`pip install -e .` installs it with the compiled loop)"
+    )
+
+
 def _runtime_archive() -> Path:
     """The runtime static library built with ftsmc (beside the compiled loop, in the installed package)."""
     loop = Path(_compiled.module().__file__).resolve().parent
@@ -212,11 +225,11 @@ def _link(stage: Path, work: Path, kernel_o: Path, config_c: Path) -> Path:
     cxx = _compiler("CXX", ("c++", "g++", "clang++"))
     config_o = work / "law_config.o"
     _run(
-        [cc, "-std=c11", "-O2", "-fPIC", "-c", str(config_c), "-I", str(HERE), "-o", str(config_o)],
+        [cc, "-std=c11", "-O2", "-fPIC", "-c", str(config_c), "-I", str(_c_side()), "-o", str(config_o)],
         "compiling the law's table",
     )
     script = work / "exports.map"
-    api = sorted(set(re.findall(r"\b(ftsmc_law_[a-z_]+)\(", (HERE / "ftsmc_law.h").read_text())))
+    api = sorted(set(re.findall(r"\b(ftsmc_law_[a-z_]+)\(", (_c_side() / "ftsmc_law.h").read_text())))
     script.write_text("{ global: " + " ".join(f"{name};" for name in api) + " local: *; };\n")  # the header's API only
     lib_dir = stage / "lib"
     lib_dir.mkdir(parents=True, exist_ok=True)
@@ -643,14 +656,15 @@ def _term_codes(terms: Sequence[str]) -> list[int]:
 
 def _write_folder(build: Path, manifest: dict[str, Any]) -> None:
     """The header, the CMake package, the C example and the manifest beside the library in ``build``."""
+    c_side = _c_side()
     (build / "include").mkdir(exist_ok=True)
-    shutil.copyfile(HERE / "ftsmc_law.h", build / "include" / "ftsmc_law.h")
+    shutil.copyfile(c_side / "ftsmc_law.h", build / "include" / "ftsmc_law.h")
     cmake = build / "lib" / "cmake" / "ftsmc_law"
     cmake.mkdir(parents=True, exist_ok=True)
-    (cmake / "ftsmc_lawConfig.cmake").write_text((HERE / "ftsmc_lawConfig.cmake.in").read_text())
+    (cmake / "ftsmc_lawConfig.cmake").write_text((c_side / "ftsmc_lawConfig.cmake.in").read_text())
     (build / "example").mkdir(exist_ok=True)
-    shutil.copyfile(HERE / "example.c", build / "example" / "example.c")
-    shutil.copyfile(HERE / "example_CMakeLists.txt", build / "example" / "CMakeLists.txt")
+    shutil.copyfile(c_side / "example.c", build / "example" / "example.c")
+    shutil.copyfile(c_side / "example_CMakeLists.txt", build / "example" / "CMakeLists.txt")
     files = sorted(str(f.relative_to(build)) for f in build.rglob("*") if f.is_file() and f.name != "manifest.json")
     manifest["files"] = files + ["manifest.json"]
     (build / "manifest.json").write_text(json.dumps(_io.json_ready(manifest), indent=2, sort_keys=True) + "\n")
