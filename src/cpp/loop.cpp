@@ -446,50 +446,49 @@ class Loop {
   // every buffer the loop writes or reads per run sized for the Run's runs, every option for its joints
   void check_sizes(const Run& J, const Options& opt, const Job& job) const {
     check_shapes(J, job.Rk, job.Dk, job.NOISE, job.L_y);
-    {  // every buffer the loop writes or reads per run, sized for B runs (a wrong one would be read out of bounds)
-      const size_t B = static_cast<size_t>(J.B), nv = static_cast<size_t>(J.nv), n2 = static_cast<size_t>(J.n2);
-      const size_t ny = static_cast<size_t>(J.ny), nc = static_cast<size_t>(J.nc), nl = static_cast<size_t>(J.n_log);
-      const size_t nch = static_cast<size_t>(J.n_chunk);
-      auto size = [&](bool ok, const char* what) {
-        if (!ok) throw std::invalid_argument(std::string("ftsmc._loop.run: wrong size of ") + what);
-      };
-      size(J.ny >= J.n2, "Y");
-      size(job.P.shape(0) == B, "P");
-      size(job.tk.size() == nch + 1 && job.Rh.size() == nch * 3 * nv, "tk, Rh");
-      size(!J.has_dist || (job.Dk.size() == (nch + 1) * nv && job.Dh.size() == nch * nv), "Dk, Dh");
-      size(job.NOISE_NOW.size() == (J.noise ? B * n2 : 0), "NOISE_NOW");
-      size(job.HELD.size() == B * nv && job.HELD_DXC.size() == B * nc && job.S_NOW.size() == B * nv,
-           "HELD, HELD_DXC, S_NOW");
-      size(opt.delay >= 0 && job.MEAS.size() == B * static_cast<size_t>(opt.delay + 1) * n2, "MEAS");
-      size(job.alive.size() == B && job.dead_step.size() == B && job.dead_big.size() == B && job.err_step.size() == B,
-           "per-run flags");
-      size(job.err.size() == B * (1 + ny + 3 * nv), "err");
-      size(job.L_s.size() == B * nl * nv && job.L_tau.size() == B * nl * nv, "L_s, L_tau");
-      size(!J.has_limit || opt.torque_limit.size() == nv, "Options.torque_limit");
-      size(!J.has_friction || (opt.viscous.size() == nv && opt.coulomb.size() == nv), "Options.viscous, coulomb");
-      size((opt.coulomb2.empty() || (J.has_friction && opt.coulomb2.size() == nv)) &&
-               opt.smoothing2.size() == opt.coulomb2.size(),
-           "Options.coulomb2, smoothing2 (one per joint, with viscous and coulomb)");
-      size(opt.hold >= 1 && opt.n_steps >= 0 && job.c0 >= 0 && job.log_i >= 0, "hold, n_steps, c0, log_i");
-      size(!J.mj || (job.mj_step != 0 && job.mj_control != 0 && job.mj_qadr.size() == nv && job.mj_dadr.size() == nv &&
-                     static_cast<int64_t>(job.mj_data.size()) >= std::min<int64_t>(threads_, J.B)),
-           "mj_step, mj_control, mj_qadr, mj_dadr, mj_data (MuJoCo: one mjData per thread)");
-      size(J.plant >= 0 && J.plant < N_PLANTS && J.mj == (J.plant == PLANT_MUJOCO), "plant (a plant's code; 1 with MuJoCo's model)");
-      size((job.Z.size() == 0 || (job.Z.ndim() == 2 && job.Z.shape(0) == B)) &&
-               job.L_z.size() == B * nl * static_cast<size_t>(J.nz),
-           "Z (runs, the plant's states), L_z (runs, logged samples, the plant's states)");
-      size(plant_checks(J), "plant_p, Z (the sizes the plant needs)");
-      size(opt.zoh || !(opt.hold > 1 || opt.delay > 0 || opt.estimator != 0 || J.actuator),
-           "Options.zoh (a control period, delay, estimator or actuator holds the torque)");
-      size(opt.estimator >= 0 && opt.estimator <= 3 &&
-               opt.estimator_p.size() == (opt.estimator == 0 ? 0 : (opt.estimator == 1 ? 2 : 4)),
-           "Options.estimator, estimator_p");
-      size(job.EST.size() == (opt.estimator ? B * n2 : 0) && job.L_v.size() == (opt.estimator ? B * nl * nv : 0),
-           "EST, L_v");
-      size((opt.slew_step.empty() || opt.slew_step.size() == nv) && opt.lag_half.size() == opt.lag_full.size() &&
-               (opt.lag_half.empty() || opt.lag_half.size() == nv) && job.ACT.size() == (J.actuator ? B * n2 : 0),
-           "Options.slew_step, lag_half, lag_full, ACT");
-    }
+    // every buffer the loop writes or reads per run, sized for B runs (a wrong one would be read out of bounds)
+    const size_t B = static_cast<size_t>(J.B), nv = static_cast<size_t>(J.nv), n2 = static_cast<size_t>(J.n2);
+    const size_t ny = static_cast<size_t>(J.ny), nc = static_cast<size_t>(J.nc), nl = static_cast<size_t>(J.n_log);
+    const size_t nch = static_cast<size_t>(J.n_chunk);
+    auto size = [&](bool ok, const char* what) {
+      if (!ok) throw std::invalid_argument(std::string("ftsmc._loop.run: wrong size of ") + what);
+    };
+    size(J.ny >= J.n2, "Y");
+    size(job.P.shape(0) == B, "P");
+    size(job.tk.size() == nch + 1 && job.Rh.size() == nch * 3 * nv, "tk, Rh");
+    size(!J.has_dist || (job.Dk.size() == (nch + 1) * nv && job.Dh.size() == nch * nv), "Dk, Dh");
+    size(job.NOISE_NOW.size() == (J.noise ? B * n2 : 0), "NOISE_NOW");
+    size(job.HELD.size() == B * nv && job.HELD_DXC.size() == B * nc && job.S_NOW.size() == B * nv,
+         "HELD, HELD_DXC, S_NOW");
+    size(opt.delay >= 0 && job.MEAS.size() == B * static_cast<size_t>(opt.delay + 1) * n2, "MEAS");
+    size(job.alive.size() == B && job.dead_step.size() == B && job.dead_big.size() == B && job.err_step.size() == B,
+         "per-run flags");
+    size(job.err.size() == B * (1 + ny + 3 * nv), "err");
+    size(job.L_s.size() == B * nl * nv && job.L_tau.size() == B * nl * nv, "L_s, L_tau");
+    size(!J.has_limit || opt.torque_limit.size() == nv, "Options.torque_limit");
+    size(!J.has_friction || (opt.viscous.size() == nv && opt.coulomb.size() == nv), "Options.viscous, coulomb");
+    size((opt.coulomb2.empty() || (J.has_friction && opt.coulomb2.size() == nv)) &&
+             opt.smoothing2.size() == opt.coulomb2.size(),
+         "Options.coulomb2, smoothing2 (one per joint, with viscous and coulomb)");
+    size(opt.hold >= 1 && opt.n_steps >= 0 && job.c0 >= 0 && job.log_i >= 0, "hold, n_steps, c0, log_i");
+    size(!J.mj || (job.mj_step != 0 && job.mj_control != 0 && job.mj_qadr.size() == nv && job.mj_dadr.size() == nv &&
+                   static_cast<int64_t>(job.mj_data.size()) >= std::min<int64_t>(threads_, J.B)),
+         "mj_step, mj_control, mj_qadr, mj_dadr, mj_data (MuJoCo: one mjData per thread)");
+    size(J.plant >= 0 && J.plant < N_PLANTS && J.mj == (J.plant == PLANT_MUJOCO), "plant (a plant's code; 1 with MuJoCo's model)");
+    size((job.Z.size() == 0 || (job.Z.ndim() == 2 && job.Z.shape(0) == B)) &&
+             job.L_z.size() == B * nl * static_cast<size_t>(J.nz),
+         "Z (runs, the plant's states), L_z (runs, logged samples, the plant's states)");
+    size(plant_checks(J), "plant_p, Z (the sizes the plant needs)");
+    size(opt.zoh || !(opt.hold > 1 || opt.delay > 0 || opt.estimator != 0 || J.actuator),
+         "Options.zoh (a control period, delay, estimator or actuator holds the torque)");
+    size(opt.estimator >= 0 && opt.estimator <= 3 &&
+             opt.estimator_p.size() == (opt.estimator == 0 ? 0 : (opt.estimator == 1 ? 2 : 4)),
+         "Options.estimator, estimator_p");
+    size(job.EST.size() == (opt.estimator ? B * n2 : 0) && job.L_v.size() == (opt.estimator ? B * nl * nv : 0),
+         "EST, L_v");
+    size((opt.slew_step.empty() || opt.slew_step.size() == nv) && opt.lag_half.size() == opt.lag_full.size() &&
+             (opt.lag_half.empty() || opt.lag_half.size() == nv) && job.ACT.size() == (J.actuator ? B * n2 : 0),
+         "Options.slew_step, lag_half, lag_full, ACT");
   }
 
   // the Python law's and disturbance's callbacks and buffers, checked
@@ -1223,6 +1222,10 @@ class Loop {
 NB_MODULE(_loop, m) {
   m.doc() = "ftsmc's closed loop (RK4 over Pinocchio's C++; a law's numba cfunc by address, or a Python callback)";
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+  // the plants' codes (Job.plant) of Loop::advance's registry, for the engines that set them
+  m.attr("PLANT_ABA") = static_cast<int64_t>(PLANT_ABA);
+  m.attr("PLANT_MUJOCO") = static_cast<int64_t>(PLANT_MUJOCO);
+  m.attr("PLANT_FLEXIBLE") = static_cast<int64_t>(PLANT_FLEXIBLE);
 #ifdef FTSMC_MUJOCO
   m.attr("MUJOCO_VERSION") = mjVERSION_HEADER;  // the headers' (mj_version() of the library must equal it)
 #else

@@ -100,7 +100,8 @@ def loop_for(plant, nominal, threads: int):
 @dataclass(frozen=True)
 class CompiledPlant:
     """A plant of the compiled loop, as an engine hands it to :func:`integrate`: its ``code`` (``Job.plant``: the
-    plant type of ``Loop::advance``'s registry in ``src/cpp/loop.cpp``), the ``robot`` whose model the loop
+    plant type of ``Loop::advance``'s registry in ``src/cpp/loop.cpp``, as the module names it: ``PLANT_ABA``,
+    ``PLANT_MUJOCO``, ``PLANT_FLEXIBLE``), the ``robot`` whose model the loop
     advances, the plant's numbers ``params`` (``Job.plant_p``), its own states at the start ``states`` (B, nz;
     ``None``: none) and the arrays they log as (``arrays``: a Result's array name → its columns of the nz), and
     ``configure(job)`` setting any further fields of the Job (MuJoCo's addresses)."""
@@ -111,10 +112,6 @@ class CompiledPlant:
     states: np.ndarray | None = None
     arrays: tuple[tuple[str, slice], ...] = ()
     configure: Callable[[Any], None] | None = None
-
-
-#: Pinocchio's ABA in the compiled loop's RK4 (``PLANT_ABA``): the plant of a batch's own robot
-ABA = 0
 
 
 class RunLogs:
@@ -250,7 +247,7 @@ def integrate(batch, progress, threads, on_diverged, plant: CompiledPlant | None
     chunk's control instants (from the run's own generator: ``nv`` position values, then ``nv``
     velocity values per instant)."""
     if plant is None:
-        plant = CompiledPlant(ABA, batch.robot)
+        plant = CompiledPlant(module().PLANT_ABA, batch.robot)  # the codes are the loop's (its PLANT_*)
     spec, plant = plant, plant.robot
     controllers, reference, dist = batch.controllers, batch.reference, batch.disturbance
     Q0, DQ0, XC0, options = batch.Q0, batch.DQ0, batch.XC0, batch.options
@@ -432,7 +429,6 @@ def _raise_kernel_error(controllers, err_step, err, nv: int, ny: int) -> None:
 
 
 __all__ = [
-    "ABA",
     "CompiledLoopMissingError",
     "CompiledPlant",
     "RunLogs",

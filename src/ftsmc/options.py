@@ -46,16 +46,22 @@ MUJOCO_KEYS = {
 }
 
 
+def _engine_table(name: str, table: Any, keys: dict[str, str]) -> list[tuple[str, Any]]:
+    """An engine's options ``table`` (``RunOptions.<name>``) as its items, each key one of ``keys``."""
+    if not isinstance(table, dict):
+        raise ParameterError(name, f"be a table of {', '.join(keys)}", table)
+    for key, value in table.items():
+        if key not in keys:
+            raise ParameterError(f"{name}.{key}", f"not be given (keys: {', '.join(keys)})", value)
+    return list(table.items())
+
+
 def _mujoco_options(table: Any) -> dict[str, Any]:
     """``RunOptions.mujoco`` checked: a table of :data:`MUJOCO_KEYS`."""
     if table is None:
         return {}
-    if not isinstance(table, dict):
-        raise ParameterError("mujoco", f"be a table of {', '.join(MUJOCO_KEYS)}", table)
     out: dict[str, Any] = {}
-    for key, value in table.items():
-        if key not in MUJOCO_KEYS:
-            raise ParameterError(f"mujoco.{key}", f"not be given (keys: {', '.join(MUJOCO_KEYS)})", value)
+    for key, value in _engine_table("mujoco", table, MUJOCO_KEYS):
         if key == "integrator":
             if value not in MUJOCO_INTEGRATORS:
                 raise ParameterError("mujoco.integrator", f"be one of {', '.join(MUJOCO_INTEGRATORS)}", value)
@@ -86,27 +92,29 @@ FLEXIBLE_KEYS = {
 
 #: the largest stiffness a transmission takes [N·m/rad] (a steel shaft is below 1e8)
 MAX_STIFFNESS = 1e10
+#: the flexible plant's numbers: their unit, whether 0 is allowed, their largest value
+_FLEXIBLE_RANGES = {
+    "joint_stiffness": ("N·m/rad", False, MAX_STIFFNESS),
+    "damping": ("N·m·s/rad", True, 1e6),
+    "rotor_inertia": ("kg·m²", False, 1e6),
+    "motor_damping": ("N·m·s/rad", True, 1e6),
+}
 
 
 def _flexible_options(table: Any) -> dict[str, Any]:
     """``RunOptions.flexible`` checked: a table of :data:`FLEXIBLE_KEYS`, each joint vector a tuple of floats."""
-    if not isinstance(table, dict):
-        raise ParameterError("flexible", f"be a table of {', '.join(FLEXIBLE_KEYS)}", table)
     out: dict[str, Any] = {}
-    for key, value in table.items():
-        if key not in FLEXIBLE_KEYS:
-            raise ParameterError(f"flexible.{key}", f"not be given (keys: {', '.join(FLEXIBLE_KEYS)})", value)
+    for key, value in _engine_table("flexible", table, FLEXIBLE_KEYS):
         if key == "measure":
             if value not in ("link", "motor"):
                 raise ParameterError("flexible.measure", 'be "link" or "motor"', value)
             out[key] = value
             continue
-        name, unit = f"flexible.{key}", FLEXIBLE_KEYS[key].split("[", 1)[1].split("]", 1)[0]
+        name, (unit, zero, top) = f"flexible.{key}", _FLEXIBLE_RANGES[key]
         arr = np.atleast_1d(
             _v.vector(name, value, None, f"values [{unit}]") if np.ndim(value) else _v.real(name, value)
         )
-        positive = key in ("joint_stiffness", "rotor_inertia")
-        top = MAX_STIFFNESS if key == "joint_stiffness" else 1e6
+        positive = not zero
         if arr.size == 0 or not np.all((arr > 0) if positive else (arr >= 0)) or not np.all(arr <= top):
             rng = f"in (0, {top:g}]" if positive else f"in [0, {top:g}]"
             raise ParameterError(

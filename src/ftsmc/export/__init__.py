@@ -56,29 +56,29 @@ HERE = Path(__file__).resolve().parent
 CHECK_STATES = 1000
 
 
+def _installed(what: str, name: str, fallback: Path, built: str) -> Path:
+    """``export/<name>`` beside the compiled loop (where ftsmc's install puts what CMake built or copied), else
+    ``fallback`` (a source tree's), naming ``what`` is missing and how it is ``built`` otherwise."""
+    loop = Path(_compiled.module().__file__).resolve().parent
+    for candidate in (loop / "export" / name, fallback):
+        if candidate.exists():
+            return candidate
+    raise ExportError(
+        f"{what} is not installed beside {loop}: reinstall ftsmc (`pip install -e .` {built} with the compiled loop)"
+    )
+
+
 def _c_side() -> Path:
     """The folder of the export's C side (``ftsmc_law.h``, ``law_config.h``, the C example, its CMake files):
     installed with the compiled loop (``ftsmc/export/c``), or ``src/cpp/export`` of a source tree."""
-    loop = Path(_compiled.module().__file__).resolve().parent
-    for candidate in (loop / "export" / "c", HERE.parents[1] / "cpp" / "export"):
-        if (candidate / "ftsmc_law.h").is_file():
-            return candidate
-    raise ExportError(
-        f"the export's C side (ftsmc_law.h and its files) is not installed beside {loop}: reinstall ftsmc "
-        "(`pip install -e .` installs it with the compiled loop)"
-    )
+    return _installed("the export's C side (ftsmc_law.h and its files)", "c", HERE.parents[1] / "cpp" / "export",
+                      "installs it")  # fmt: skip
 
 
 def _runtime_archive() -> Path:
     """The runtime static library built with ftsmc (beside the compiled loop, in the installed package)."""
-    loop = Path(_compiled.module().__file__).resolve().parent
-    for candidate in (loop / "export" / "libftsmc_law_runtime.a", HERE / "libftsmc_law_runtime.a"):
-        if candidate.is_file():
-            return candidate
-    raise ExportError(
-        f"the export runtime (libftsmc_law_runtime.a) is not installed beside {loop}: reinstall ftsmc "
-        "(`pip install -e .` builds it with the compiled loop)"
-    )
+    return _installed("the export runtime (libftsmc_law_runtime.a)", "libftsmc_law_runtime.a",
+                      HERE / "libftsmc_law_runtime.a", "builds it")  # fmt: skip
 
 
 def _pinocchio_lib() -> Path:

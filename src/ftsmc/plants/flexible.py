@@ -36,9 +36,6 @@ from ..options import register_engine
 from ..robots import Robot
 from .engine import Batch, Logged
 
-#: the flexible plant in the compiled loop's registry (``PLANT_FLEXIBLE`` of ``src/cpp/loop.cpp``)
-PLANT_CODE = 2
-
 
 class Transmission(NamedTuple):
     """The flexible plant's numbers per joint: stiffness ``K`` [N·m/rad], transmission damping ``D`` [N·m·s/rad],
@@ -176,7 +173,7 @@ class FlexibleEngine:
         check_step(robot, link, numbers, batch.Q0, batch.options.dt)
         params = (*numbers.K, *numbers.D, *numbers.B, *numbers.D_m, 1.0 if numbers.motor else 0.0)
         plant = _compiled.CompiledPlant(
-            PLANT_CODE,
+            _compiled.module().PLANT_FLEXIBLE,
             link,
             tuple(float(x) for x in params),
             motor_start(link, numbers.K, batch.Q0, batch.DQ0),
@@ -190,7 +187,6 @@ ENGINE = register_engine(FlexibleEngine.name, FlexibleEngine())
 __all__ = [
     "ENGINE",
     "FlexibleEngine",
-    "PLANT_CODE",
     "Transmission",
     "check_step",
     "link_side",

@@ -554,10 +554,6 @@ def _check_build() -> None:
         )
 
 
-#: MuJoCo's plant in the compiled loop's registry (``PLANT_MUJOCO`` of ``src/cpp/loop.cpp``)
-PLANT_CODE = 1
-
-
 class MujocoEngine:
     """The engine ``"mujoco"``: ftsmc's compiled loop (:func:`ftsmc._compiled.integrate`, everything but the
     plant's step: the law, sensing, motors, logs, divergence) with ``mj_step`` of the job's MuJoCo model
@@ -593,7 +589,7 @@ class MujocoEngine:
             job.mj_dadr = [int(x) for x in model.dadr]
             job.mj_rk4 = model.integrator == "rk4"
 
-        plant = _compiled.CompiledPlant(PLANT_CODE, batch.robot, configure=configure)
+        plant = _compiled.CompiledPlant(_compiled.module().PLANT_MUJOCO, batch.robot, configure=configure)
         if _RUN_LOCK_OWNER[0] == threading.get_ident():
             raise FtsmcError(
                 "a MuJoCo run inside another one (a Python law or disturbance that simulates on MuJoCo): MuJoCo's "

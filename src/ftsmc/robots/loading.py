@@ -15,6 +15,7 @@ import pinocchio as pin
 
 from .. import _validate as _v
 from ..errors import RobotLoadError, UnknownNameError
+from ..options import MAX_STIFFNESS
 from .checks import check_urdf
 from .mjcf import mjcf_joint_dynamics
 from .model import Robot, _locked_dict, _reference_config, frame_id
@@ -49,8 +50,8 @@ SIDECAR_KEYS = {
     "nominal_masses": "per-body masses [kg] in (0, 1e6] a controller believes (load_robot(..., nominal=True))",
     "closed_form": "a table for the user's own use (not read by the loader)",
     "joint_stiffness": (
-        "the joints' transmission stiffness [N·m/rad] in (0, 1e10] (the flexible-joint plant's, engine = "
-        '"flexible"): one number, one per joint, or a table {joint = stiffness}'
+        f"the joints' transmission stiffness [N·m/rad] in (0, {MAX_STIFFNESS:g}] (the flexible-joint plant's, engine "
+        '= "flexible"): one number, one per joint, or a table {joint = stiffness}'
     ),
 }
 
@@ -135,7 +136,7 @@ def _checked_extras(data: dict[str, Any], path: Path, also: tuple[str, ...] = ()
             "closed_form": lambda v: isinstance(v, dict),
             "joint_stiffness": lambda v: (
                 all(
-                    isinstance(x, (int, float)) and not isinstance(x, bool) and 0 < x <= 1e10
+                    isinstance(x, (int, float)) and not isinstance(x, bool) and 0 < x <= MAX_STIFFNESS
                     for x in (v.values() if isinstance(v, dict) else v if isinstance(v, list) else [v])
                 )
                 and (not isinstance(v, (list, dict)) or len(v) > 0)
