@@ -64,9 +64,11 @@ def _interrupted(cmd: list[str], env: dict[str, str]) -> tuple[int, str, int]:
     pid)``."""
     p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 60
-        while not _ours(p.pid) and time.monotonic() < deadline:
+        deadline = time.monotonic() + 120
+        while not _ours(p.pid) and p.poll() is None and time.monotonic() < deadline:
             time.sleep(0.05)
+        if p.poll() is not None:  # it ended before its Chromium was seen: its own words say why
+            raise AssertionError(f"the render ended (exit code {p.returncode}) first: {p.communicate()[1]}")
         assert _ours(p.pid), "chromium never started"
         time.sleep(1.0)
         p.send_signal(signal.SIGINT)
@@ -337,3 +339,27 @@ def test_a_part_of_a_run_recorded_alone_shows_the_same_instant(runs, tmp_path):
     assert np.abs(whole.astype(int) - other.astype(int)).max() > 50  # another instant looks different
     with pytest.raises(ftsmc.ParameterError, match=r"span must be \(start, end\) with 0 <= start < end <= 2 s"):
         mc.Replay(runs[0], span=(1.0, 3.0))
+
+
+@needs_browser
+def test_a_chromium_that_dies_at_its_first_start_is_started_again_for_a_video_and_a_still(runs, tmp_path):
+    """Debian's Chromium exits at start-up now and then; a still was started once more, a video failed ("Chromium
+    exited while rendering"): both now start it again, once."""
+    count = tmp_path / "starts"
+    flaky = tmp_path / "chromium"
+    flaky.write_text(
+        f'#!/bin/sh\necho started >> {count}\n[ "$(wc -l < {count})" -eq 1 ] && exit 3\nexec {chromium_path()} "$@"\n'
+    )
+    flaky.chmod(0o755)
+    path = runs[0].save(tmp_path / "run.npz")
+    env = {**ENV, "FTSMC_CHROMIUM": str(flaky)}
+    cmd = [sys.executable, "-m", "ftsmc.cli", "replay", str(path), "--no-progress", "--size", "160x120"]
+    done = subprocess.run([*cmd, "--video", str(tmp_path / "v.mp4")], env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert count.read_text().count("started") == 2
+    meta, frames = _frames(tmp_path / "v.mp4")
+    assert len(frames) == 60
+    count.unlink()
+    done = subprocess.run([*cmd, "--still", str(tmp_path / "s.png")], env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert count.read_text().count("started") == 2 and (tmp_path / "s.png").stat().st_size > 0

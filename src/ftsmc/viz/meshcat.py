@@ -645,22 +645,10 @@ class Replay:
         check_still(path, at, self.t0, self.t0 + self.duration)
         render.check_size(size)
         _check_rate("timeout", timeout, 1, 86400, "s")
-        from ..errors import BrowserError
-
-        for attempt in (1, 2):  # Chromium dies now and then at start-up (about 1 still in 5 seen): once more
-            try:
-                png = next(
-                    iter(
-                        render.render_pngs(
-                            self.html, [float(at)], size, self._camera(camera), antialias=antialias, timeout=timeout
-                        )
-                    )
-                )
-                break
-            except BrowserError as exc:
-                if attempt == 2 or "exited while rendering" not in str(exc):
-                    raise BrowserError(f"{exc}" + (" (twice: it was tried again)" if attempt == 2 else "")) from None
-        return atomic_write_bytes(path, png)
+        frames = render.render_pngs(
+            self.html, [float(at)], size, self._camera(camera), antialias=antialias, timeout=timeout
+        )
+        return atomic_write_bytes(path, next(iter(frames)))
 
     def _camera(self, camera: Any) -> dict[str, Any] | None:
         if camera is None:

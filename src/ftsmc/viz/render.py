@@ -286,6 +286,35 @@ def frame_times(t0: float, duration: float, fps: float, speed: float) -> list[fl
 _READY = "window.ftsmc && window.ftsmc.ready === true"
 
 
+def _open_page(url: str, size: tuple[int, int], camera: dict[str, Any] | None, timeout: float) -> Chromium:
+    """A Chromium showing the recording page ``url``, its controls hidden, at ``camera``'s view."""
+    browser = Chromium(size, timeout=timeout)
+    try:
+        browser.open(url, _READY)
+        browser.eval("document.querySelectorAll('.dg').forEach(function (e) { e.style.display = 'none'; })")
+        if camera is not None:
+            browser.eval(f"window.ftsmc.setView({json.dumps(camera)})")
+    except BaseException:
+        browser.close()
+        raise
+    return browser
+
+
+def _ready_browser(url: str, size: tuple[int, int], camera: dict[str, Any] | None, timeout: float) -> Chromium:
+    """:func:`_open_page`, started once more if Chromium dies before the page is up: Debian's Chromium exits at
+    start-up now and then (about 1 start in 5 seen on a loaded machine), for a still and a video alike. A second
+    death, or any other failure, is the caller's, and says it was tried again."""
+    try:
+        return _open_page(url, size, camera, timeout)
+    except BrowserError as exc:
+        if "exited while rendering" not in str(exc):
+            raise
+    try:
+        return _open_page(url, size, camera, timeout)
+    except BrowserError as exc:
+        raise BrowserError(f"{exc} (twice: it was tried again)") from None
+
+
 def render_pngs(
     html: str,
     times: Sequence[float],
@@ -317,11 +346,7 @@ def render_pngs(
 
         def work(k: int) -> None:
             try:
-                with Chromium(size, timeout=timeout) as browser:
-                    browser.open(url, _READY)
-                    browser.eval("document.querySelectorAll('.dg').forEach(function (e) { e.style.display = 'none'; })")
-                    if camera is not None:
-                        browser.eval(f"window.ftsmc.setView({json.dumps(camera)})")
+                with _ready_browser(url, size, camera, timeout) as browser:
                     for i in range(k, len(times), browsers):
                         if stop.is_set():
                             return
