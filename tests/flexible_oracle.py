@@ -18,7 +18,7 @@ import reference_loop as rl
 
 from ftsmc import _compiled
 from ftsmc.plants import Logged
-from ftsmc.plants.flexible import transmission
+from ftsmc.plants.flexible import FlexibleEngine, transmission
 
 
 def integrate(batch, progress, threads, on_diverged):
@@ -108,8 +108,9 @@ def integrate(batch, progress, threads, on_diverged):
     return L_t, L_y, L_r, L_s, L_tau, None, dead, states
 
 
-class Engine:
-    """The oracle as an engine (:class:`ftsmc.plants.Engine`)."""
+class Engine(FlexibleEngine):
+    """The oracle as an engine (:class:`ftsmc.plants.Engine`): the engine it stands in for, its name and options'
+    checks, with its own ``run``."""
 
     def run(self, batch, progress, threads, on_diverged):
         return Logged(*integrate(batch, progress, threads, on_diverged))

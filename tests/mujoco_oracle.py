@@ -14,7 +14,7 @@ from ftsmc import _validate as _v
 from ftsmc._compiled import time_only
 from ftsmc.errors import ParameterError
 from ftsmc.plants import Logged
-from ftsmc.plants.mujoco import JobModel, mujoco_module
+from ftsmc.plants.mujoco import JobModel, MujocoEngine, mujoco_module
 from ftsmc.references import sample_reference
 
 
@@ -214,8 +214,9 @@ def integrate(batch, progress, threads, on_diverged):
 __all__ = ["integrate"]
 
 
-class Engine:
-    """The oracle as an engine (:class:`ftsmc.plants.Engine`)."""
+class Engine(MujocoEngine):
+    """The oracle as an engine (:class:`ftsmc.plants.Engine`): the engine it stands in for, its name and options'
+    checks, with its own ``run``."""
 
     def run(self, batch, progress, threads, on_diverged):
         return Logged(*integrate(batch, progress, threads, on_diverged))

@@ -22,6 +22,7 @@ import pinocchio as pin
 from ftsmc import _compiled
 from ftsmc.controllers.base import Controller
 from ftsmc.plants import Logged
+from ftsmc.plants.pinocchio import PinocchioEngine
 from ftsmc.sensing import ESTIMATORS
 
 
@@ -296,8 +297,9 @@ def integrate(batch, progress, threads, on_diverged):
     return L_t, L_y, L_r, L_s, L_tau, L_v, dead
 
 
-class Engine:
-    """The reference loop as an engine (:class:`ftsmc.plants.Engine`)."""
+class Engine(PinocchioEngine):
+    """The reference loop as an engine (:class:`ftsmc.plants.Engine`): the engine it stands in for, its name and
+    options' checks, with its own ``run``."""
 
     def run(self, batch, progress, threads, on_diverged):
         return Logged(*integrate(batch, progress, threads, on_diverged))

@@ -11,7 +11,7 @@ import reference_loop
 
 import ftsmc
 from ftsmc.errors import ParameterError, RobotLoadError
-from ftsmc.options import ENGINES
+from ftsmc.options import ENGINES, RunOptions
 from ftsmc.robots.loading import _named
 
 mujoco = pytest.importorskip("mujoco")
@@ -52,6 +52,34 @@ def test_an_engine_registered_under_a_new_name_runs_with_no_other_change(monkeyp
         ftsmc.ParameterError, match="engine must be one of 'pinocchio', 'mujoco', 'flexible', 'reference'"
     ):
         _run("ur5", engine="bogus", T=0.05)
+
+
+def test_an_engines_options_are_checked_by_the_engine_registered_under_its_name(monkeypatch, tmp_path, capsys):
+    """Issue 44: options.py spells no engine's name: ``RunOptions.<name>`` is checked by the engine registered
+    under ``name`` (its ``check_options``), given only with that engine, and the plant line's words after the
+    engine's name are the engine's ``describe``."""
+    from ftsmc.cli import main
+    from ftsmc.plants.flexible import FlexibleEngine
+
+    seen = []
+
+    class Strict(FlexibleEngine):
+        @staticmethod
+        def check_options(table):
+            seen.append(dict(table))
+            raise ParameterError("flexible.joint_stiffness", "be what this engine accepts", table["joint_stiffness"])
+
+    monkeypatch.setitem(ENGINES, "flexible", Strict())
+    with pytest.raises(ParameterError, match=r"flexible.joint_stiffness must be what this engine accepts; got 5"):
+        RunOptions(engine="flexible", flexible={"joint_stiffness": 5})
+    assert seen == [{"joint_stiffness": 5}]
+    with pytest.raises(ParameterError, match=r'flexible must be given only with engine = "flexible"'):
+        RunOptions(engine="pinocchio", flexible={"joint_stiffness": 5})
+    assert len(seen) == 1  # refused before the engine's check
+    monkeypatch.undo()
+    args = ["simulate", "--robot", "ur5", "--T", "0.02", "--no-progress", "--out", str(tmp_path / "run")]
+    assert main([*args, "--engine", "mujoco", "--integrator", "implicitfast"]) == 0
+    assert "plant: mujoco (implicitfast)" in capsys.readouterr().out
 
 
 # -- the description acts on the plant -------------------------------------------------------------

@@ -21,6 +21,7 @@ import pinocchio as pin
 from . import _compiled
 from .controllers import ANFNFSMC, make_controller
 from .errors import FtsmcError
+from .options import DEFAULT_ENGINE
 from .references import PaperExponential, Sinusoid
 from .robots import Robot, load_robot, paper_two_link
 from .simulate import simulate, simulate_batch
@@ -233,7 +234,7 @@ def rk4_step(
     log_every: int = 1,
     kind: str = "anfnfsmc",
     loop_spent: list[float] | None = None,
-    engine: str = "pinocchio",
+    engine: str = DEFAULT_ENGINE,
 ) -> float:
     """µs per closed-loop RK4 step (ANFNFSMC, or the law ``kind``, on the robot, plant = nominal + 10 %
     mass, the paper's disturbance, every ``log_every``-th step logged); ``kind = "python"`` is a Python

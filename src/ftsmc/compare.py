@@ -37,6 +37,7 @@ import numpy as np
 from ._io import atomic_write_text, csv_text, staged_folder
 from .controllers import CONTROLLERS
 from .errors import ParameterError
+from .options import DEFAULT_ENGINE
 from .references import reaching
 from .robots import load_robot
 from .scenarios import Scenario
@@ -305,7 +306,7 @@ def scenarios(
     plugins: Sequence[str] = (),
     custom: dict[str, dict[str, Any]] | None = None,
     per_arm: dict[str, dict[str, tuple[str, dict[str, Any]]]] | None = None,
-    engine: str = "pinocchio",
+    engine: str = DEFAULT_ENGINE,
     reach: bool = False,
 ) -> list[Scenario]:
     """The benchmark's scenarios, named ``"arm | case | controller"``; ``custom`` adds cases of
@@ -370,7 +371,7 @@ def scenarios(
                     "params": dict(params),
                     "name": f"{arm_label(arm)} | {case} | {label}",
                 }
-                if engine != "pinocchio":
+                if engine != DEFAULT_ENGINE:
                     d["engine"] = engine
                 if reach:
                     d["reference"] = reaching(d["reference"])
@@ -392,7 +393,7 @@ def compare(
     plugins: Sequence[str] = (),
     figures: bool = True,
     per_arm: dict[str, dict[str, tuple[str, dict[str, Any]]]] | None = None,
-    engine: str = "pinocchio",
+    engine: str = DEFAULT_ENGINE,
 ):
     """Run the benchmark into ``out``: ``runs/`` and the sweep's files, ``compare.csv`` and
     ``compare.md`` (the table), ``heatmap_<arm>.png`` and ``worst_<arm>.png``. Returns the rows.

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -24,104 +23,18 @@ from .sensing import actuator_table, check_sample_rate, estimator_vector, sensin
 #: the plants' engines a run can name, by name: each registers where it is defined (:func:`register_engine`;
 #: :mod:`ftsmc.plants`), the one place its name is spelled
 ENGINES: dict[str, Any] = {}
+#: the engine a run takes unless it names one (Pinocchio's, :mod:`ftsmc.plants.pinocchio`)
+DEFAULT_ENGINE = "pinocchio"
 
 
 def register_engine(name: str, engine: Any) -> Any:
     """Register ``engine`` (an :class:`ftsmc.plants.Engine`) under ``name``, a name ``RunOptions.engine`` then
-    takes; returns the engine."""
+    takes; returns the engine. Its ``check_options``, where it has one, checks the options table of its name
+    (``RunOptions.mujoco`` for ``"mujoco"``)."""
     if not isinstance(name, str) or not name.isidentifier():
         raise ParameterError("name", "be an engine's name (an identifier)", name)
     ENGINES[name] = engine
     return engine
-
-
-#: MuJoCo's integrators by the names a run gives them
-MUJOCO_INTEGRATORS = ("rk4", "implicitfast", "implicit", "euler")
-#: the keys of ``RunOptions.mujoco``
-MUJOCO_KEYS = {
-    "integrator": f"one of {', '.join(MUJOCO_INTEGRATORS)} (default rk4)",
-    "mjcf": "an MJCF file to use as the plant in place of the robot's own model",
-    "frictionloss": "true: the description's Coulomb friction as MuJoCo's frictionloss (default false)",
-    "contacts": "true: MuJoCo's contacts on (default false)",
-}
-
-
-def _engine_table(name: str, table: Any, keys: dict[str, str]) -> list[tuple[str, Any]]:
-    """An engine's options ``table`` (``RunOptions.<name>``) as its items, each key one of ``keys``."""
-    if not isinstance(table, dict):
-        raise ParameterError(name, f"be a table of {', '.join(keys)}", table)
-    for key, value in table.items():
-        if key not in keys:
-            raise ParameterError(f"{name}.{key}", f"not be given (keys: {', '.join(keys)})", value)
-    return list(table.items())
-
-
-def _mujoco_options(table: Any) -> dict[str, Any]:
-    """``RunOptions.mujoco`` checked: a table of :data:`MUJOCO_KEYS`."""
-    if table is None:
-        return {}
-    out: dict[str, Any] = {}
-    for key, value in _engine_table("mujoco", table, MUJOCO_KEYS):
-        if key == "integrator":
-            if value not in MUJOCO_INTEGRATORS:
-                raise ParameterError("mujoco.integrator", f"be one of {', '.join(MUJOCO_INTEGRATORS)}", value)
-        elif key == "mjcf":
-            if not isinstance(value, str) or not value.lower().endswith(".xml") or not Path(value).is_file():
-                raise ParameterError("mujoco.mjcf", "be the path of an existing MJCF file (.xml)", value)
-            value = str(Path(value).resolve())
-        elif not isinstance(value, bool):
-            raise ParameterError(f"mujoco.{key}", "be true or false", value)
-        out[key] = value
-    return out
-
-
-#: the keys of ``RunOptions.flexible`` (the flexible-joint plant, :mod:`ftsmc.plants.flexible`)
-FLEXIBLE_KEYS = {
-    "joint_stiffness": (
-        "the transmissions' stiffness K [N·m/rad] > 0: one number, or one per joint (default: the arm file's "
-        "joint_stiffness; one of the two is needed)"
-    ),
-    "damping": "the transmissions' damping D [N·m·s/rad] >= 0: one number or one per joint (default 0)",
-    "rotor_inertia": (
-        "the motors' rotor inertia B [kg·m²] > 0 on the motor side: one number or one per joint (default: the "
-        "plant's armature; either way the link side holds none)"
-    ),
-    "motor_damping": "the motors' viscous friction D_m [N·m·s/rad] >= 0: one number or one per joint (default 0)",
-    "measure": '"link" (default: the law reads q, q̇) or "motor" (the law reads the motor side θ, θ̇)',
-}
-
-#: the largest stiffness a transmission takes [N·m/rad] (a steel shaft is below 1e8)
-MAX_STIFFNESS = 1e10
-#: the flexible plant's numbers: their unit, whether 0 is allowed, their largest value
-_FLEXIBLE_RANGES = {
-    "joint_stiffness": ("N·m/rad", False, MAX_STIFFNESS),
-    "damping": ("N·m·s/rad", True, 1e6),
-    "rotor_inertia": ("kg·m²", False, 1e6),
-    "motor_damping": ("N·m·s/rad", True, 1e6),
-}
-
-
-def _flexible_options(table: Any) -> dict[str, Any]:
-    """``RunOptions.flexible`` checked: a table of :data:`FLEXIBLE_KEYS`, each joint vector a tuple of floats."""
-    out: dict[str, Any] = {}
-    for key, value in _engine_table("flexible", table, FLEXIBLE_KEYS):
-        if key == "measure":
-            if value not in ("link", "motor"):
-                raise ParameterError("flexible.measure", 'be "link" or "motor"', value)
-            out[key] = value
-            continue
-        name, (unit, zero, top) = f"flexible.{key}", _FLEXIBLE_RANGES[key]
-        arr = np.atleast_1d(
-            _v.vector(name, value, None, f"values [{unit}]") if np.ndim(value) else _v.real(name, value)
-        )
-        positive = not zero
-        if arr.size == 0 or not np.all((arr > 0) if positive else (arr >= 0)) or not np.all(arr <= top):
-            rng = f"in (0, {top:g}]" if positive else f"in [0, {top:g}]"
-            raise ParameterError(
-                name, f"contain only values {rng} [{unit}]", arr.tolist() if arr.size != 1 else float(arr[0])
-            )
-        out[key] = tuple(float(x) for x in arr)
-    return out
 
 
 def _limit_values(value: Any) -> float | tuple[float, ...] | str | None:
@@ -196,15 +109,17 @@ class RunOptions:
         actuator: the motors, unknown to the law, or ``None`` (the torque applied as commanded):
             ``bandwidth`` [Hz] of a first-order torque lag and ``slew_rate`` [N·m/s], one value or
             one per joint (:mod:`ftsmc.sensing`).
-        engine: the plant's engine: ``"pinocchio"`` (ftsmc's compiled loop over Pinocchio's ABA) or
-            ``"mujoco"`` (MuJoCo's ``mj_step``, :mod:`ftsmc.plants.mujoco`; the extra ``ftsmc[mujoco]``).
+        engine: the plant's engine, one of :data:`ENGINES`: ``"pinocchio"`` (ftsmc's compiled loop over Pinocchio's
+            ABA, the default), ``"mujoco"`` (MuJoCo's ``mj_step``, :mod:`ftsmc.plants.mujoco`; the extra
+            ``ftsmc[mujoco]``) or ``"flexible"`` (:mod:`ftsmc.plants.flexible`). An engine with options of its own
+            reads them from the field of its name, checked by the engine (its ``check_options``).
         mujoco: the MuJoCo engine's options, or ``None``: ``integrator`` (``"rk4"`` default,
             ``"implicitfast"``, ``"implicit"``, ``"euler"``), ``mjcf`` (an MJCF file as the plant),
             ``frictionloss`` (the description's Coulomb friction as MuJoCo's), ``contacts``.
         flexible: the flexible-joint plant's options (engine ``"flexible"``, :mod:`ftsmc.plants.flexible`;
             needed there): ``joint_stiffness`` [N·m/rad], ``damping`` [N·m·s/rad], ``rotor_inertia`` [kg·m²],
             ``motor_damping`` [N·m·s/rad] (each one number or one per joint) and ``measure`` (``"link"`` or
-            ``"motor"``), :data:`FLEXIBLE_KEYS`.
+            ``"motor"``), :data:`ftsmc.plants.flexible.KEYS`.
     """
 
     T: float = 6.0
@@ -219,7 +134,7 @@ class RunOptions:
     delay: int = 0
     sensing: dict[str, Any] | None = None
     actuator: dict[str, Any] | None = None
-    engine: str = "pinocchio"
+    engine: str = DEFAULT_ENGINE
     mujoco: dict[str, Any] | None = None
     flexible: dict[str, Any] | None = None
 
@@ -271,14 +186,12 @@ class RunOptions:
             set_("actuator", actuator_table(self.actuator) or None)
         if not isinstance(self.engine, str) or self.engine not in ENGINES:
             raise ParameterError("engine", f"be one of {', '.join(map(repr, ENGINES))}", self.engine)
-        if self.mujoco is not None:
-            if self.engine != "mujoco":
-                raise ParameterError("mujoco", 'be given only with engine = "mujoco"', self.mujoco)
-            set_("mujoco", _mujoco_options(self.mujoco) or None)
-        if self.flexible is not None:
-            if self.engine != "flexible":
-                raise ParameterError("flexible", 'be given only with engine = "flexible"', self.flexible)
-            set_("flexible", _flexible_options(self.flexible) or None)
+        for name, engine in ENGINES.items():  # an engine's own table (RunOptions.<its name>), checked by it
+            table = getattr(self, name, None) if hasattr(engine, "check_options") else None
+            if table is not None:
+                if self.engine != name:
+                    raise ParameterError(name, f'be given only with engine = "{name}"', table)
+                set_(name, engine.check_options(table) or None)
 
     @property
     def sample_period(self) -> float:
@@ -352,11 +265,8 @@ class RunOptions:
 
 
 __all__ = [
+    "DEFAULT_ENGINE",
     "ENGINES",
-    "FLEXIBLE_KEYS",
-    "MAX_STIFFNESS",
-    "MUJOCO_INTEGRATORS",
-    "MUJOCO_KEYS",
     "RunOptions",
     "register_engine",
 ]

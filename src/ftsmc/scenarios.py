@@ -33,7 +33,7 @@ from .controllers.plugins import plugin_path
 from .disturbances import as_disturbance
 from .errors import FtsmcError, ParameterError, ParameterTypeError, ScenarioError, ShapeError, UnknownNameError
 from .export.library import ExportedLaw
-from .options import RunOptions
+from .options import DEFAULT_ENGINE, RunOptions
 from .references import Quintic, is_plan, reference_from_dict
 from .robots import TWO_LINK, Robot, load_robot
 from .tomlfiles import check_tuned_for, load_params_file, read_toml
@@ -91,7 +91,7 @@ class Scenario:
             frictionloss = false, contacts = false}``.
         flexible: the flexible-joint plant's options (needed with ``engine = "flexible"``): ``{joint_stiffness =
             N·m/rad, damping = N·m·s/rad, rotor_inertia = kg·m², motor_damping = N·m·s/rad, measure = "link" |
-            "motor"}``, each number one value or one per joint (:data:`ftsmc.options.FLEXIBLE_KEYS`).
+            "motor"}``, each number one value or one per joint (:data:`ftsmc.plants.flexible.KEYS`).
         export: an export folder (``ftsmc export --out DIR``): the run's law is that library
             (:class:`~ftsmc.export.ExportedLaw`) with its own gains (``params`` then empty, ``controller`` its
             law's kind), on the nominal model it was exported for (checked against the scenario's robot).
@@ -128,7 +128,7 @@ class Scenario:
     armature_scale: float | tuple[float, ...] = 1.0
     damping_scale: float | tuple[float, ...] = 1.0
     friction_scale: float | tuple[float, ...] = 1.0
-    engine: str = "pinocchio"
+    engine: str = DEFAULT_ENGINE
     mujoco: dict[str, Any] | None = None
     flexible: dict[str, Any] | None = None
     export: str | None = None

@@ -28,7 +28,7 @@ from .controllers.base import Controller, guarded_first_call
 from .controllers.python_law import PythonLaw
 from .disturbances import as_disturbance
 from .errors import FtsmcError, ParameterError, ShapeError, SimulationDivergedError
-from .options import ENGINES, RunOptions
+from .options import DEFAULT_ENGINE, ENGINES, RunOptions
 from .plants import Batch, Friction, Logged
 from .plants import mujoco as mujoco_plant
 from .references import is_plan, plan_reference, sample_reference
@@ -70,7 +70,7 @@ def simulate(
     delay: int = 0,
     sensing: dict[str, Any] | None = None,
     actuator: dict[str, Any] | None = None,
-    engine: str = "pinocchio",
+    engine: str = DEFAULT_ENGINE,
     mujoco: dict[str, Any] | None = None,
     flexible: dict[str, Any] | None = None,
     options: RunOptions | None = None,
@@ -189,7 +189,7 @@ def simulate_batch(
     delay: int = 0,
     sensing: dict[str, Any] | None = None,
     actuator: dict[str, Any] | None = None,
-    engine: str = "pinocchio",
+    engine: str = DEFAULT_ENGINE,
     mujoco: dict[str, Any] | None = None,
     flexible: dict[str, Any] | None = None,
     options: RunOptions | None = None,
@@ -354,7 +354,7 @@ def _batch(plant, controllers, reference, Q0, DQ0, options, disturbance, seeds, 
     dt, t0, n_steps, log_every = options.dt, options.t0, options.n_steps, options.log_every
     limit = options.torque_limits(plant)
     mjcf_plant = None
-    if options.engine == "mujoco" and (options.mujoco or {}).get("mjcf"):
+    if options.engine == mujoco_plant.MujocoEngine.name and (options.mujoco or {}).get("mjcf"):
         # the user's MJCF is the plant: its actuators' limits are the run's (the loop clips and logs there), its
         # joints' dynamics are what the record says
         mjcf_plant = mujoco_plant.read_mjcf(Path(options.mujoco["mjcf"]), plant)

@@ -83,7 +83,8 @@ from . import compare as cmp
 from ._io import atomic_write_text, json_ready
 from .controllers import CONTROLLERS, load_plugin
 from .errors import FtsmcError, ParameterError, UnknownNameError
-from .options import ENGINES
+from .options import DEFAULT_ENGINE, ENGINES
+from .plants.mujoco import MujocoEngine
 from .robots import load_robot, robot_names
 from .scenarios import Scenario
 from .sensing import ESTIMATORS
@@ -689,7 +690,7 @@ class Tune:
         workers: int | None = None,
         progress: bool = True,
         plugins: Sequence[str] = (),
-        validate_engine: str = "pinocchio",
+        validate_engine: str = DEFAULT_ENGINE,
         validate_mjcf: str | None = None,
     ) -> None:
         """The check step: every argument, the cases as scenarios and the tune's settings, before anything runs
@@ -841,7 +842,7 @@ class Tune:
                 "custom_cases": custom_cases or {},
                 **({"left_out": left_out} if left_out else {}),
                 "plugins": list(plugins),
-                **({} if validate_engine == "pinocchio" else {"validate_engine": validate_engine}),
+                **({} if validate_engine == DEFAULT_ENGINE else {"validate_engine": validate_engine}),
                 **({} if validate_mjcf is None else {"validate_mjcf": str(Path(validate_mjcf).resolve())}),
             }
         )
@@ -1189,9 +1190,9 @@ def _on_validation_plant(val_base: list[Scenario], engine: str, mjcf: str | None
             raise ParameterError("validate_mjcf", "be the path of an existing MJCF file (.xml)", str(mjcf))
         keep = {"mjcf": str(path.resolve())}
         return [
-            s.replace(engine="mujoco", **({} if _changes_the_model(s) else {"mujoco": keep})) for s in val_base
-        ], "mujoco"
-    if engine != "pinocchio":
+            s.replace(engine=MujocoEngine.name, **({} if _changes_the_model(s) else {"mujoco": keep})) for s in val_base
+        ], MujocoEngine.name
+    if engine != DEFAULT_ENGINE:
         return [s.replace(engine=engine) for s in val_base], engine
     return val_base, engine
 
@@ -1557,7 +1558,11 @@ def report(result: TuneResult, title: bool = True) -> str:
         )
         + f" {len(result.cases)} search cases at dt = {settings['dt']:g} s "
         f"(best value {result.search_value:.4f}), validated at dt = {settings['validate_dt']:g} s"
-        + ("" if settings.get("validate_engine", "pinocchio") == "pinocchio" else f" on {settings['validate_engine']}")
+        + (
+            ""
+            if settings.get("validate_engine", DEFAULT_ENGINE) == DEFAULT_ENGINE
+            else f" on {settings['validate_engine']}"
+        )
         + (
             f" (the MJCF {Path(settings['validate_mjcf']).name} for the cases that keep the plant, ftsmc's robot "
             "for those that scale its model)"

@@ -9,7 +9,7 @@ from typing import Any
 
 from .._io import check_markers
 from ..errors import FtsmcError
-from ..options import ENGINES
+from ..options import DEFAULT_ENGINE, ENGINES
 from ._common import _executor_flags, _on_dask, _plugin_flag, _positive_float, _positive_int, _progress, _robot_arg
 
 
@@ -33,7 +33,7 @@ def add(sub: Any) -> None:
     pc.add_argument(
         "--engine",
         choices=tuple(ENGINES),
-        default="pinocchio",
+        default=DEFAULT_ENGINE,
         help="the plants' engine: pinocchio (ftsmc's, default) or mujoco (MuJoCo's step; ftsmc[mujoco])",
     )
     pc.add_argument(

@@ -9,7 +9,9 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import FtsmcError
-from ..options import ENGINES, MUJOCO_INTEGRATORS
+from ..options import DEFAULT_ENGINE, ENGINES
+from ..plants.flexible import FlexibleEngine
+from ..plants.mujoco import INTEGRATORS, MujocoEngine
 from ._common import (
     _assignment,
     _floats,
@@ -142,9 +144,7 @@ def _engine_flags(p) -> None:
         help="the plant's engine: pinocchio (ftsmc's loop, default), mujoco (needs ftsmc[mujoco]) or flexible "
         "(joints with elastic transmissions)",
     )
-    p.add_argument(
-        "--integrator", choices=MUJOCO_INTEGRATORS, help="with --engine mujoco: MuJoCo's integrator (default rk4)"
-    )
+    p.add_argument("--integrator", choices=INTEGRATORS, help="with --engine mujoco: MuJoCo's integrator (default rk4)")
     p.add_argument(
         "--mjcf",
         metavar="ARM.xml",
@@ -180,7 +180,7 @@ def _engine_changes(args, scn) -> dict[str, Any]:
     if args.mjcf is not None:
         table["mjcf"] = str(Path(args.mjcf).resolve())
     if table != dict(scn.mujoco or {}):
-        if (args.engine or scn.engine) != "mujoco":
+        if (args.engine or scn.engine) != MujocoEngine.name:
             raise FtsmcError("--integrator and --mjcf apply to --engine mujoco")
         changes["mujoco"] = table
     flexible = dict(scn.flexible or {})
@@ -191,9 +191,9 @@ def _engine_changes(args, scn) -> dict[str, Any]:
     if getattr(args, "measure", None) is not None:
         flexible["measure"] = args.measure
     if flexible != dict(scn.flexible or {}):
-        if args.engine is None and "joint_stiffness" in flexible and scn.engine == "pinocchio":
-            changes["engine"] = "flexible"  # --joint-stiffness asks for the flexible plant
-        if changes.get("engine", scn.engine) != "flexible":
+        if args.engine is None and "joint_stiffness" in flexible and scn.engine == DEFAULT_ENGINE:
+            changes["engine"] = FlexibleEngine.name  # --joint-stiffness asks for the flexible plant
+        if changes.get("engine", scn.engine) != FlexibleEngine.name:
             raise FtsmcError("--joint-stiffness, --transmission-damping and --measure apply to --engine flexible")
         changes["flexible"] = flexible
     return changes
@@ -239,19 +239,9 @@ def _plant_line(res) -> str:
             parts.append(
                 f"{key} {lo:.3g}" + ("" if lo == hi else f"–{hi:.3g}") + f" {unit}" + (f" ({where})" if where else "")
             )
-    engine = res.meta.get("engine", "pinocchio")
-    if engine == "mujoco":
-        mj = res.meta.get("mujoco") or {}
-        engine += f" ({mj.get('integrator', 'rk4')}" + (f", {Path(mj['mjcf']).name}" if mj.get("mjcf") else "") + ")"
-    if engine == "flexible":
-        fl = res.meta.get("flexible") or {}
-        K = fl.get("joint_stiffness")
-        stiffness = (
-            "the arm file's stiffness"
-            if K is None
-            else f"stiffness {min(K):.3g}" + ("" if min(K) == max(K) else f"–{max(K):.3g}") + " N·m/rad"
-        )
-        engine += f" ({stiffness}, the law reads the {fl.get('measure', 'link')} side)"
+    engine = str(res.meta.get("engine", DEFAULT_ENGINE))
+    describe = getattr(ENGINES.get(engine), "describe", None)  # (a run of an engine not registered here: its name)
+    engine += "" if describe is None else f" {describe(res.meta)}"
     mj_plant = res.meta.get("mjcf_plant") or {}
     pairing = ""
     if mj_plant.get("pairing") == "order":  # never silent: the MJCF's joints stand for the robot's by position

@@ -9,7 +9,7 @@ from typing import Any
 
 from .._io import check_markers
 from ..errors import FtsmcError
-from ..options import ENGINES
+from ..options import DEFAULT_ENGINE, ENGINES
 from ._common import (
     _assignment,
     _executor_flags,
@@ -96,7 +96,7 @@ def add(sub: Any) -> None:
     pt.add_argument(
         "--validate-engine",
         choices=tuple(ENGINES),
-        default="pinocchio",
+        default=DEFAULT_ENGINE,
         help="the plants' engine of the validation (the finalists, the reference gains, the held-out cases): "
         "pinocchio (default, the search's) or mujoco",
     )

@@ -9,6 +9,7 @@ from typing import Any, Callable, NamedTuple, Protocol, Sequence
 
 import numpy as np
 
+from ..errors import ParameterError
 from ..options import RunOptions
 
 
@@ -66,12 +67,32 @@ class Logged(NamedTuple):
     plant_states: dict[str, np.ndarray] | None = None
 
 
+def engine_table(name: str, table: Any, keys: dict[str, str]) -> list[tuple[str, Any]]:
+    """An engine's options ``table`` (``RunOptions.<name>``) as its items, each key one of ``keys``."""
+    if not isinstance(table, dict):
+        raise ParameterError(name, f"be a table of {', '.join(keys)}", table)
+    for key, value in table.items():
+        if key not in keys:
+            raise ParameterError(f"{name}.{key}", f"not be given (keys: {', '.join(keys)})", value)
+    return list(table.items())
+
+
 class Engine(Protocol):
     """A plant's engine: ``run(batch, progress, threads, on_diverged)`` advances every run of ``batch`` over
     ``batch.options``' steps and returns what was logged; ``on_diverged(controller, t, y, r, big)`` makes a run's
-    divergence error; ``progress`` is ``True`` (a bar), a callable ``(done, total)`` or falsy."""
+    divergence error; ``progress`` is ``True`` (a bar), a callable ``(done, total)`` or falsy.
+
+    ``name`` is the name it registers under (:func:`ftsmc.options.register_engine`), spelled there only: other
+    code that means this engine reads it off the engine. Two members are optional: an engine with options of its
+    own (a table ``RunOptions.<name>``, a scenario's ``[<name>]``) has ``check_options(table) -> dict`` (the
+    table checked, its values normalised; run once, when the options are), and ``describe(meta) -> str`` says
+    what follows the engine's name where a run's plant is named in one line (from ``Result.meta``: its options),
+    e.g. ``(rk4, arm.xml)`` on ``ftsmc simulate``'s screen.
+    """
+
+    name: str
 
     def run(self, batch: Batch, progress: Any, threads: int, on_diverged: Callable[..., Any]) -> Logged: ...
 
 
-__all__ = ["Batch", "Engine", "Friction", "Logged"]
+__all__ = ["Batch", "Engine", "Friction", "Logged", "engine_table"]

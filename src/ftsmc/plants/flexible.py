@@ -31,10 +31,56 @@ from typing import Any, Callable, NamedTuple
 import numpy as np
 
 from .. import _compiled
+from .. import _validate as _v
 from ..errors import ParameterError
 from ..options import register_engine
-from ..robots import Robot
-from .engine import Batch, Logged
+from ..robots import MAX_STIFFNESS, Robot
+from .engine import Batch, Logged, engine_table
+
+#: the keys of ``RunOptions.flexible`` (the flexible-joint plant, :mod:`ftsmc.plants.flexible`)
+KEYS = {
+    "joint_stiffness": (
+        "the transmissions' stiffness K [N·m/rad] > 0: one number, or one per joint (default: the arm file's "
+        "joint_stiffness; one of the two is needed)"
+    ),
+    "damping": "the transmissions' damping D [N·m·s/rad] >= 0: one number or one per joint (default 0)",
+    "rotor_inertia": (
+        "the motors' rotor inertia B [kg·m²] > 0 on the motor side: one number or one per joint (default: the "
+        "plant's armature; either way the link side holds none)"
+    ),
+    "motor_damping": "the motors' viscous friction D_m [N·m·s/rad] >= 0: one number or one per joint (default 0)",
+    "measure": '"link" (default: the law reads q, q̇) or "motor" (the law reads the motor side θ, θ̇)',
+}
+#: the flexible plant's numbers: their unit, whether 0 is allowed, their largest value
+RANGES = {
+    "joint_stiffness": ("N·m/rad", False, MAX_STIFFNESS),
+    "damping": ("N·m·s/rad", True, 1e6),
+    "rotor_inertia": ("kg·m²", False, 1e6),
+    "motor_damping": ("N·m·s/rad", True, 1e6),
+}
+
+
+def check_options(table: Any) -> dict[str, Any]:
+    """``RunOptions.flexible`` checked: a table of :data:`KEYS`, each joint vector a tuple of floats."""
+    out: dict[str, Any] = {}
+    for key, value in engine_table(FlexibleEngine.name, table, KEYS):
+        if key == "measure":
+            if value not in ("link", "motor"):
+                raise ParameterError("flexible.measure", 'be "link" or "motor"', value)
+            out[key] = value
+            continue
+        name, (unit, zero, top) = f"flexible.{key}", RANGES[key]
+        arr = np.atleast_1d(
+            _v.vector(name, value, None, f"values [{unit}]") if np.ndim(value) else _v.real(name, value)
+        )
+        positive = not zero
+        if arr.size == 0 or not np.all((arr > 0) if positive else (arr >= 0)) or not np.all(arr <= top):
+            rng = f"in (0, {top:g}]" if positive else f"in [0, {top:g}]"
+            raise ParameterError(
+                name, f"contain only values {rng} [{unit}]", arr.tolist() if arr.size != 1 else float(arr[0])
+            )
+        out[key] = tuple(float(x) for x in arr)
+    return out
 
 
 class Transmission(NamedTuple):
@@ -165,6 +211,22 @@ class FlexibleEngine:
     link side by Pinocchio's ABA of the plant's links."""
 
     name = "flexible"
+
+    @staticmethod
+    def check_options(table: Any) -> dict[str, Any]:
+        return check_options(table)
+
+    @staticmethod
+    def describe(meta: dict[str, Any]) -> str:
+        """``(stiffness 1e+04 N·m/rad, the law reads the link side)``."""
+        fl = meta.get("flexible") or {}
+        K = fl.get("joint_stiffness")
+        stiffness = (
+            "the arm file's stiffness"
+            if K is None
+            else f"stiffness {min(K):.3g}" + ("" if min(K) == max(K) else f"–{max(K):.3g}") + " N·m/rad"
+        )
+        return f"({stiffness}, the law reads the {fl.get('measure', 'link')} side)"
 
     def run(self, batch: Batch, progress: Any, threads: int, on_diverged: Callable[..., Any]) -> Logged:
         robot, nv = batch.robot, batch.robot.nv

@@ -47,10 +47,39 @@ import pinocchio as pin
 
 from .. import _compiled
 from ..errors import FtsmcError, ParameterError, RobotLoadError
-from ..options import MUJOCO_INTEGRATORS as INTEGRATORS
 from ..options import register_engine
 from ..robots.mjcf import joint_kinds, pair_joints
-from .engine import Batch, Friction, Logged
+from .engine import Batch, Friction, Logged, engine_table
+
+#: MuJoCo's integrators by the names a run gives them
+INTEGRATORS = ("rk4", "implicitfast", "implicit", "euler")
+#: the keys of ``RunOptions.mujoco``
+KEYS = {
+    "integrator": f"one of {', '.join(INTEGRATORS)} (default rk4)",
+    "mjcf": "an MJCF file to use as the plant in place of the robot's own model",
+    "frictionloss": "true: the description's Coulomb friction as MuJoCo's frictionloss (default false)",
+    "contacts": "true: MuJoCo's contacts on (default false)",
+}
+
+
+def check_options(table: Any) -> dict[str, Any]:
+    """``RunOptions.mujoco`` checked: a table of :data:`KEYS`."""
+    if table is None:
+        return {}
+    out: dict[str, Any] = {}
+    for key, value in engine_table(MujocoEngine.name, table, KEYS):
+        if key == "integrator":
+            if value not in INTEGRATORS:
+                raise ParameterError("mujoco.integrator", f"be one of {', '.join(INTEGRATORS)}", value)
+        elif key == "mjcf":
+            if not isinstance(value, str) or not value.lower().endswith(".xml") or not Path(value).is_file():
+                raise ParameterError("mujoco.mjcf", "be the path of an existing MJCF file (.xml)", value)
+            value = str(Path(value).resolve())
+        elif not isinstance(value, bool):
+            raise ParameterError(f"mujoco.{key}", "be true or false", value)
+        out[key] = value
+    return out
+
 
 #: the rotational inertia [kg·m²] per axis MuJoCo's body gets where ftsmc's has (nearly) none, e.g. the paper's
 #: point masses: MuJoCo refuses inertias without positive eigenvalues
@@ -561,6 +590,16 @@ class MujocoEngine:
     ``Batch.mjcf``) in place of its RK4 over Pinocchio's ABA."""
 
     name = "mujoco"
+
+    @staticmethod
+    def check_options(table: Any) -> dict[str, Any]:
+        return check_options(table)
+
+    @staticmethod
+    def describe(meta: dict[str, Any]) -> str:
+        """``(rk4, arm.xml)``: the integrator, and the user's MJCF where it was the plant."""
+        mj = meta.get("mujoco") or {}
+        return f"({mj.get('integrator', 'rk4')}" + (f", {Path(mj['mjcf']).name}" if mj.get("mjcf") else "") + ")"
 
     def run(self, batch: Batch, progress: Any, threads: int, on_diverged: Callable[..., Any]) -> Logged:
         mujoco = mujoco_module()

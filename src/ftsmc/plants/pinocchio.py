@@ -7,14 +7,14 @@ from __future__ import annotations
 from typing import Any, Callable
 
 from .. import _compiled
-from ..options import register_engine
+from ..options import DEFAULT_ENGINE, register_engine
 from .engine import Batch, Logged
 
 
 class PinocchioEngine:
     """The engine ``"pinocchio"``: RK4 over ``aba(robot, q, q̇, τ − friction + d)`` in the compiled loop."""
 
-    name = "pinocchio"
+    name = DEFAULT_ENGINE
 
     def run(self, batch: Batch, progress: Any, threads: int, on_diverged: Callable[..., Any]) -> Logged:
         return Logged(*_compiled.integrate(batch, progress, threads, on_diverged))

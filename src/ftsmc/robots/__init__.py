@@ -14,7 +14,7 @@ URDF path, or from the paper's two-link arm in ``robots/two_link/``.
 from __future__ import annotations
 
 from .checks import MAX_LINK_INERTIA, MAX_LINK_MASS, check_inertia, check_urdf, missing_meshes
-from .loading import SIDECAR_KEYS, load_robot, read_arm_file, read_sidecar, robot_from_source
+from .loading import MAX_STIFFNESS, SIDECAR_KEYS, load_robot, read_arm_file, read_sidecar, robot_from_source
 from .model import Robot, default_end_effector, frame_id
 from .packages import _ERD_ROBOTS as _ERD_ROBOTS  # what other modules and tests reach for
 from .packages import MAX_CRAWL, TWO_LINK, find_package, resolve_mesh, robot_names
@@ -23,6 +23,7 @@ from .packages import _two_link_dir as _two_link_dir
 from .two_link import TwoLinkParameters, paper_two_link, two_link_parameters
 
 __all__ = [
+    "MAX_STIFFNESS",
     "MAX_CRAWL",
     "MAX_LINK_INERTIA",
     "MAX_LINK_MASS",

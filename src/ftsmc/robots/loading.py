@@ -15,11 +15,13 @@ import pinocchio as pin
 
 from .. import _validate as _v
 from ..errors import RobotLoadError, UnknownNameError
-from ..options import MAX_STIFFNESS
 from .checks import check_urdf
 from .mjcf import mjcf_joint_dynamics
 from .model import Robot, _locked_dict, _reference_config, frame_id
 from .packages import _ERD_ROBOTS, BARE, TWO_LINK, _erd_share, _motor_robots, _robots_dir, _two_link_dir, robot_names
+
+#: the largest stiffness a transmission takes [N·m/rad] (a steel shaft is below 1e8)
+MAX_STIFFNESS = 1e10
 
 SIDECAR_KEYS = {
     "armature": (
