@@ -125,7 +125,7 @@ struct Job {
   std::vector<uintptr_t> mj_data;
   std::vector<int64_t> mj_qadr, mj_dadr;
   bool mj_rk4 = true;
-  // the plant (a code of Loop::advance's registry: 0 Pinocchio's ABA, 1 MuJoCo, 2 flexible joints), its numbers
+  // the plant (a code of Loop::execute's registry: 0 Pinocchio's ABA, 1 MuJoCo, 2 flexible joints), its numbers
   // (what the plant says they are), and its own states beyond [q, q̇, x_c]: (B, nz) and their logs (B, logged, nz),
   // zero-size for a plant without any
   int64_t plant = 0;
@@ -147,10 +147,6 @@ struct Run {
   bool actuator = false;
   const double *tk, *th, *Rk, *Rh, *Dk, *Dh, *NOISE, *P, *limit, *visc, *coul;
   const double *coul2 = nullptr, *eps2 = nullptr;
-  // MuJoCo as the plant: its model and mj_step (0: Pinocchio), the joints' addresses in its qpos and qvel
-  uintptr_t mj_model = 0, mj_step = 0;
-  const int64_t *mj_qadr = nullptr, *mj_dadr = nullptr;
-  bool mj = false, mj_rk4 = true;
   // the plant's code, numbers and own states (Job.plant, plant_p, Z, L_z; nz = 0: none)
   int64_t plant = 0, nz = 0, n_plant_p = 0;
   const double* plant_p = nullptr;
@@ -233,26 +229,25 @@ struct Scratch {
   }
 };
 
-// What one step of a plant does, the loop's seam (Loop::advance_on calls a plant type P of Loop::advance's
-// registry): `P.measured(J, S, Y, Z)` what the law measures of the run's state [q, q̇, x_c] and the plant's own
+// What one step of a plant does, the loop's seam (Loop::advance_on calls a plant type P of Loop::execute's
+// registry, bound once per Loop::run): `P.measured(J, S, Y, Z)` what the law measures of the run's state [q, q̇, x_c] and the plant's own
 // states Z (nullptr without any); `P.start(J, S, b, t, Y, Z, r, d, ctl, held)` at the step's start (the law there,
 // continuous, into S.TAU and S.OUT; with ctl false the held torque `held`); `P.step(J, S, b, j, Y, Z, applied,
 // held_h, held_1)` from Y, Z over step j of the chunk into S.Yn, S.Zn (the applied torque at the step's start,
 // midpoint and end: applied, held_h, held_1 when the torque is held); `P::check(J)` whether the Job holds the
-// numbers and states the plant needs.
+// numbers and states the plant needs; `P.attach(S, w)` gives thread w's scratch what the plant keeps per thread.
 struct Stepped {
   int status;   // 0 done, 1 the law's kernel failed, 2 the plant found the step unstable
   bool finite;  // every value of S.Yn (and S.Zn) finite
   double big;   // the largest |q|, |q̇| of S.Yn (and the largest |z| of S.Zn)
 };
 
-// the plants' codes (Job.plant), one per plant type of Loop::advance
+// the plants' codes (Job.plant), one per plant type of Loop::execute
 enum PlantCode : int64_t { PLANT_ABA = 0, PLANT_MUJOCO = 1, PLANT_FLEXIBLE = 2, N_PLANTS = 3 };
 
 #include "plants/flexible.hpp"
+#include "plants/mujoco.hpp"
 
-// the run whose MuJoCo step is under way on this thread (MuJoCo's control callback is process-global)
-thread_local void* tl_mj_step = nullptr;
 
 class Loop {
  public:
@@ -407,12 +402,6 @@ class Loop {
     J.slew = opt.slew_step.empty() ? nullptr : opt.slew_step.data();
     J.lag_half = opt.lag_half.empty() ? nullptr : opt.lag_half.data();
     J.lag_full = opt.lag_full.empty() ? nullptr : opt.lag_full.data();
-    J.mj = job.mj_model != 0;
-    J.mj_model = job.mj_model;
-    J.mj_step = job.mj_step;
-    J.mj_rk4 = job.mj_rk4;
-    J.mj_qadr = job.mj_qadr.data();
-    J.mj_dadr = job.mj_dadr.data();
     J.plant = job.plant;
     J.plant_p = job.plant_p.data();
     J.n_plant_p = static_cast<int64_t>(job.plant_p.size());
@@ -471,10 +460,8 @@ class Loop {
              opt.smoothing2.size() == opt.coulomb2.size(),
          "Options.coulomb2, smoothing2 (one per joint, with viscous and coulomb)");
     size(opt.hold >= 1 && opt.n_steps >= 0 && job.c0 >= 0 && job.log_i >= 0, "hold, n_steps, c0, log_i");
-    size(!J.mj || (job.mj_step != 0 && job.mj_control != 0 && job.mj_qadr.size() == nv && job.mj_dadr.size() == nv &&
-                   static_cast<int64_t>(job.mj_data.size()) >= std::min<int64_t>(threads_, J.B)),
-         "mj_step, mj_control, mj_qadr, mj_dadr, mj_data (MuJoCo: one mjData per thread)");
-    size(J.plant >= 0 && J.plant < N_PLANTS && J.mj == (J.plant == PLANT_MUJOCO), "plant (a plant's code; 1 with MuJoCo's model)");
+    size(J.plant >= 0 && J.plant < N_PLANTS && (job.mj_model != 0) == (J.plant == PLANT_MUJOCO),
+         "plant (a plant's code; 1 with MuJoCo's model)");
     size((job.Z.size() == 0 || (job.Z.ndim() == 2 && job.Z.shape(0) == B)) &&
              job.L_z.size() == B * nl * static_cast<size_t>(J.nz),
          "Z (runs, the plant's states), L_z (runs, logged samples, the plant's states)");
@@ -525,15 +512,40 @@ class Loop {
     }
   }
 
-  // every run of J over the chunk (on the loop's threads, or on this one with the GIL held for Python's calls)
+  // every run of J over the chunk on its plant, bound for this call: the plants' registry (Job.plant's code, its
+  // plant type)
   int64_t execute(const Run& J, Job& job, bool python) const {
+    switch (J.plant) {
+      case PLANT_MUJOCO:
+        return execute_on(MjPlant<Loop>(*this, J, job, threads_), J, job, python);
+      case PLANT_FLEXIBLE:
+        return execute_on(FlexiblePlant<Loop>{*this}, J, job, python);
+      default:
+        return execute_on(AbaPlant{*this}, J, job, python);
+    }
+  }
+
+  // whether the Job holds the numbers and states its plant needs
+  static bool plant_checks(const Run& J) {
+    switch (J.plant) {
+      case PLANT_MUJOCO:
+        return MjPlant<Loop>::check(J);
+      case PLANT_FLEXIBLE:
+        return FlexiblePlant<Loop>::check(J);
+      default:
+        return AbaPlant::check(J);
+    }
+  }
+
+  // every run of J over the chunk on the plant P (on the loop's threads, or on this one with the GIL held for
+  // Python's calls)
+  template <class Plant>
+  int64_t execute_on(const Plant& P, const Run& J, Job& job, bool python) const {
     int64_t samples = job.n_samples;
-    MjCallback guard(J.mj ? job.mj_control : 0, job.mj_time);  // MuJoCo's callbacks ftsmc's for this call
-    auto data_of = [&](int64_t w) { return J.mj ? reinterpret_cast<void*>(job.mj_data[static_cast<size_t>(w)]) : nullptr; };
     if (python) {  // calls into Python: the GIL stays held, one thread
       Scratch S(plant_, has_nominal_ ? &nominal_ : nullptr, J.ny, J.nv, J.nq, J.nm, J.nz);
-      S.mjd = data_of(0);
-      for (int64_t b = 0; b < J.B; ++b) samples = advance(J, S, b);
+      P.attach(S, 0);
+      for (int64_t b = 0; b < J.B; ++b) samples = advance_on(P, J, S, b);
       return samples;
     }
     {
@@ -541,8 +553,8 @@ class Loop {
       const int64_t n_threads = std::min<int64_t>(threads_, J.B);
       if (n_threads <= 1) {
         Scratch S(plant_, has_nominal_ ? &nominal_ : nullptr, J.ny, J.nv, J.nq, J.nm, J.nz);
-        S.mjd = data_of(0);
-        for (int64_t b = 0; b < J.B; ++b) samples = advance(J, S, b);
+        P.attach(S, 0);
+        for (int64_t b = 0; b < J.B; ++b) samples = advance_on(P, J, S, b);
       } else {
         std::vector<std::thread> pool;
         std::vector<int64_t> got(n_threads, job.n_samples);
@@ -551,8 +563,8 @@ class Loop {
           pool.emplace_back([&, w] {
             try {
               Scratch S(plant_, has_nominal_ ? &nominal_ : nullptr, J.ny, J.nv, J.nq, J.nm, J.nz);
-              S.mjd = data_of(w);
-              for (int64_t b = w; b < J.B; b += n_threads) got[w] = advance(J, S, b);
+              P.attach(S, w);
+              for (int64_t b = w; b < J.B; b += n_threads) got[w] = advance_on(P, J, S, b);
             } catch (...) {
               errors[w] = std::current_exception();
             }
@@ -568,147 +580,6 @@ class Loop {
   }
 
  private:
-  // sets MuJoCo's process-global mjcb_control (at address `slot`, 0: none) to ftsmc's for its lifetime, and its
-  // mjcb_time (at `time_slot`, 0: left alone) to none: MuJoCo's profiler, which the mujoco package turns on by
-  // installing a timer and which calls it twice per pipeline stage, is off during ftsmc's run (mjData.timer is
-  // not what a run reads); both restored at the end
-  struct MjCallback {
-    uintptr_t slot, time_slot;
-    uintptr_t old = 0, old_time = 0;
-    MjCallback(uintptr_t s, uintptr_t ts) : slot(s), time_slot(s ? ts : 0) {
-#ifdef FTSMC_MUJOCO
-      if (slot) {
-        auto* p = reinterpret_cast<mjfGeneric*>(slot);
-        old = reinterpret_cast<uintptr_t>(*p);
-        *p = &Loop::mj_callback;
-      }
-      if (time_slot) {
-        auto* p = reinterpret_cast<mjfTime*>(time_slot);
-        old_time = reinterpret_cast<uintptr_t>(*p);
-        *p = nullptr;
-      }
-#endif
-    }
-    ~MjCallback() {
-#ifdef FTSMC_MUJOCO
-      if (slot) *reinterpret_cast<mjfGeneric*>(slot) = reinterpret_cast<mjfGeneric>(old);
-      if (time_slot) *reinterpret_cast<mjfTime*>(time_slot) = reinterpret_cast<mjfTime>(old_time);
-#endif
-    }
-  };
-
-  // one MuJoCo step of run b under way: the stages' instants, references, time-only disturbances and held
-  // torques (stage 0 at the step's start, 1 and 2 at its midpoint, 3 at its end: MuJoCo's RK4 calls the
-  // control callback once per stage; its other integrators once, at stage 0)
-  struct MjStep {
-    const Loop* loop;
-    const Run* J;
-    Scratch* S;
-    int64_t b;
-    int stage;
-    double ts[4];
-    const double* r[4];
-    const double* d[4];
-    const double* held[4];
-    bool failed;
-    std::exception_ptr err;
-  };
-
-#ifdef FTSMC_MUJOCO
-  static void mj_callback(const mjModel*, mjData* d) {
-    auto* c = static_cast<MjStep*>(tl_mj_step);
-    if (c) c->loop->mj_stage(*c, d);  // nullptr: another MuJoCo user's step on this thread; nothing of ftsmc's
-  }
-
-  // a stage of MuJoCo's step: the generalised forces (the disturbance, the Coulomb friction: the viscous part
-  // is MuJoCo's own joint damping) into qfrc_applied; the torque into the motors' ctrl (held, or the law at
-  // this stage: at stage 0 the one computed before the step, at the same state), the law's state derivatives
-  // into the state actuators' ctrl (MuJoCo integrates them as activations). Nothing thrown into MuJoCo.
-  void mj_stage(MjStep& c, mjData* d) const {
-    const Run& J = *c.J;
-    Scratch& S = *c.S;
-    const int64_t nv = J.nv, n2 = J.n2, nc = J.nc;
-    const int s = std::min(c.stage, 3);
-    c.stage = J.mj_rk4 ? c.stage + 1 : 0;
-    double* y = S.Ys.data();
-    for (int64_t i = 0; i < nv; ++i) {
-      y[i] = d->qpos[J.mj_qadr[i]];
-      y[nv + i] = d->qvel[J.mj_dadr[i]];
-    }
-    for (int64_t i = 0; i < nc; ++i) y[n2 + i] = d->act[i];
-    try {
-      const double* dist = c.d[s];
-      if (J.py_dist) dist = python_disturbance(J, c.ts[s], y, c.b);
-      joint_forces<false>(J, nullptr, dist, y + nv, S.TAUD.data());
-      for (int64_t i = 0; i < nv; ++i) d->qfrc_applied[J.mj_dadr[i]] = S.TAUD[i];
-      if (J.zoh) {
-        for (int64_t i = 0; i < nv; ++i) d->ctrl[i] = c.held[s][i];
-        for (int64_t i = 0; i < nc; ++i) d->ctrl[nv + i] = 0.0;
-        return;
-      }
-      if (s > 0 && !control(J, S, c.b, c.ts[s], y, c.r[s])) {
-        c.failed = true;
-        for (int64_t i = 0; i < nv + nc; ++i) d->ctrl[i] = 0.0;
-        return;
-      }
-      for (int64_t i = 0; i < nv; ++i) d->ctrl[i] = S.TAU[i];
-      for (int64_t i = 0; i < nc; ++i) d->ctrl[nv + i] = S.OUT[n2 + i];
-    } catch (...) {
-      if (!c.err) c.err = std::current_exception();
-      for (int64_t i = 0; i < nv + nc; ++i) d->ctrl[i] = 0.0;
-    }
-  }
-#endif
-
-  // MuJoCo's step of run b from state Y over step j of the chunk into S.Yn: 0, or 1 (the law's kernel
-  // failed), or 2 (MuJoCo found the step unstable: a non-finite or huge acceleration or control, which it
-  // would have reset or zeroed)
-  int mj_integrate(const Run& J, Scratch& S, int64_t b, int64_t j, const double* Y, const double* held0,
-                   const double* heldh, const double* held1) const {
-#ifdef FTSMC_MUJOCO
-    const int64_t nv = J.nv, n2 = J.n2, nc = J.nc, nn = 3 * nv;
-    const mjModel* m = reinterpret_cast<const mjModel*>(J.mj_model);
-    mjData* d = static_cast<mjData*>(S.mjd);
-    for (int64_t i = 0; i < nv; ++i) {
-      d->qpos[J.mj_qadr[i]] = Y[i];
-      d->qvel[J.mj_dadr[i]] = Y[nv + i];
-    }
-    for (int64_t i = 0; i < nc; ++i) d->act[i] = Y[n2 + i];
-    d->time = J.tk[j];
-    const double* dk = J.has_dist ? J.Dk + j * nv : nullptr;
-    const double* dh = J.has_dist ? J.Dh + j * nv : nullptr;
-    const double* dk1 = J.has_dist ? J.Dk + (j + 1) * nv : nullptr;
-    const double* rh = J.Rh + j * nn;
-    MjStep c{this,
-             &J,
-             &S,
-             b,
-             0,
-             {J.tk[j], J.th[j], J.th[j], J.tk[j + 1]},
-             {J.Rk + j * nn, rh, rh, J.Rk + (j + 1) * nn},
-             {dk, dh, dh, dk1},
-             {held0, heldh, heldh, held1},
-             false,
-             nullptr};
-    const int bad_acc = d->warning[mjWARN_BADQACC].number, bad_ctrl = d->warning[mjWARN_BADCTRL].number;
-    tl_mj_step = &c;
-    reinterpret_cast<void (*)(const mjModel*, mjData*)>(J.mj_step)(m, d);
-    tl_mj_step = nullptr;
-    if (c.err) std::rethrow_exception(c.err);
-    if (c.failed) return 1;
-    if (d->warning[mjWARN_BADQACC].number != bad_acc || d->warning[mjWARN_BADCTRL].number != bad_ctrl) return 2;
-    for (int64_t i = 0; i < nv; ++i) {
-      S.Yn[i] = d->qpos[J.mj_qadr[i]];
-      S.Yn[nv + i] = d->qvel[J.mj_dadr[i]];
-    }
-    for (int64_t i = 0; i < nc; ++i) S.Yn[n2 + i] = d->act[i];
-    return 0;
-#else
-    (void)J, (void)S, (void)b, (void)j, (void)Y, (void)held0, (void)heldh, (void)held1;
-    throw std::invalid_argument("ftsmc._loop was built without MuJoCo's headers (mujoco-core at build time)");
-#endif
-  }
-
   Model plant_, nominal_;
   bool has_nominal_;
   int threads_;
@@ -980,6 +851,7 @@ class Loop {
   struct AbaPlant {
     const Loop& L;
     static bool check(const Run& J) { return J.nz == 0 && J.n_plant_p == 0; }
+    static void attach(Scratch&, int64_t) {}
     static const double* measured(const Run&, Scratch&, const double* Y, const double*) { return Y; }
     bool start(const Run& J, Scratch& S, int64_t b, double t, const double* Y, const double*, const double* rk,
                const double* dk, bool ctl, const double* held) const {
@@ -1017,56 +889,7 @@ class Loop {
     }
   };
 
-  // MuJoCo's plant: its mj_step (its integrator), the law or the held torque at each of its stages
-  struct MjPlant {
-    const Loop& L;
-    static bool check(const Run& J) { return J.nz == 0 && J.n_plant_p == 0; }
-    static const double* measured(const Run&, Scratch&, const double* Y, const double*) { return Y; }
-    bool start(const Run& J, Scratch& S, int64_t b, double t, const double* Y, const double*, const double* rk,
-               const double*, bool ctl, const double*) const {
-      return !ctl || L.control(J, S, b, t, Y, rk);
-    }
-    Stepped step(const Run& J, Scratch& S, int64_t b, int64_t j, const double* Y, const double*,
-                 const double* applied, const double* held_h, const double* held_1) const {
-      const int st = L.mj_integrate(J, S, b, j, Y, applied, held_h, held_1);
-      double big = 0.0;
-      bool finite = st == 0;
-      for (int64_t i = 0; st != 1 && finite && i < J.ny; ++i) {
-        const double v = S.Yn[i];
-        if (!std::isfinite(v))
-          finite = false;
-        else if (i < J.n2 && std::abs(v) > big)
-          big = std::abs(v);
-      }
-      return {st == 1 ? 1 : 0, finite, big};
-    }
-  };
-
-  // ---- the plants' registry: a plant's code (Job.plant), its type, its check ----
-  // run b over the chunk on its plant; returns the number of control samples taken by its end
-  int64_t advance(const Run& J, Scratch& S, int64_t b) const {
-    switch (J.plant) {
-      case PLANT_MUJOCO:
-        return advance_on(MjPlant{*this}, J, S, b);
-      case PLANT_FLEXIBLE:
-        return advance_on(FlexiblePlant<Loop>{*this}, J, S, b);
-      default:
-        return advance_on(AbaPlant{*this}, J, S, b);
-    }
-  }
-
-  // whether the Job holds the numbers and states its plant needs
-  static bool plant_checks(const Run& J) {
-    switch (J.plant) {
-      case PLANT_MUJOCO:
-        return MjPlant::check(J);
-      case PLANT_FLEXIBLE:
-        return FlexiblePlant<Loop>::check(J);
-      default:
-        return AbaPlant::check(J);
-    }
-  }
-
+  // run b over the chunk on the plant P; returns the number of control samples taken by its end
   template <class Plant>
   int64_t advance_on(const Plant& P, const Run& J, Scratch& S, int64_t b) const {
     const int64_t nv = J.nv, n2 = J.n2, ny = J.ny, nc = J.nc, nn = 3 * nv;
@@ -1222,7 +1045,7 @@ class Loop {
 NB_MODULE(_loop, m) {
   m.doc() = "ftsmc's closed loop (RK4 over Pinocchio's C++; a law's numba cfunc by address, or a Python callback)";
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
-  // the plants' codes (Job.plant) of Loop::advance's registry, for the engines that set them
+  // the plants' codes (Job.plant) of Loop::execute's registry, for the engines that set them
   m.attr("PLANT_ABA") = static_cast<int64_t>(PLANT_ABA);
   m.attr("PLANT_MUJOCO") = static_cast<int64_t>(PLANT_MUJOCO);
   m.attr("PLANT_FLEXIBLE") = static_cast<int64_t>(PLANT_FLEXIBLE);

@@ -100,7 +100,7 @@ def loop_for(plant, nominal, threads: int):
 @dataclass(frozen=True)
 class CompiledPlant:
     """A plant of the compiled loop, as an engine hands it to :func:`integrate`: its ``code`` (``Job.plant``: the
-    plant type of ``Loop::advance``'s registry in ``src/cpp/loop.cpp``, as the module names it: ``PLANT_ABA``,
+    plant type of ``Loop::execute``'s registry in ``src/cpp/loop.cpp``, as the module names it: ``PLANT_ABA``,
     ``PLANT_MUJOCO``, ``PLANT_FLEXIBLE``), the ``robot`` whose model the loop
     advances, the plant's numbers ``params`` (``Job.plant_p``), its own states at the start ``states`` (B, nz;
     ``None``: none) and the arrays they log as (``arrays``: a Result's array name → its columns of the nz), and

@@ -29,6 +29,8 @@ struct FlexiblePlant {
     return true;
   }
 
+  static void attach(Scratch&, int64_t) {}  // nothing of its own per thread
+
   // the law's measurement: the link side y itself, or [θ, θ̇, x_c] (into S.W)
   static const double* measured(const Run& J, Scratch& S, const double* y, const double* z) {
     if (J.plant_p[4 * J.nv] == 0.0) return y;
