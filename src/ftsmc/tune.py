@@ -549,6 +549,19 @@ def judge_in_order(
     every one judged in full (J ≤ 0), lower the more stages it finished, then the lower its least objective. A
     candidate judged on every case gets :func:`judge`'s verdict. The rows after the stop (run or not) count for
     nothing, so a search that stops there and one that runs every case draw the same candidates."""
+    return _judged_in_order(rows, order, reference, chattering_factor, names, allow_startup, bound)[0]
+
+
+def _judged_in_order(
+    rows: Sequence[dict[str, Any] | None],
+    order: Sequence[int],
+    reference: Sequence[dict[str, Any] | None] | None,
+    chattering_factor: float,
+    names: Sequence[str] | None,
+    allow_startup: float,
+    bound: float | None,
+) -> tuple[Verdict, int | None]:
+    """:func:`judge_in_order`'s verdict and the case whose breach stopped the judging (None: none did)."""
     plan = stages(order)
     n, why = _walk(rows, plan, bound, reference, chattering_factor, allow_startup)
     if why is None and any(r is None for r in rows):
@@ -563,13 +576,14 @@ def judge_in_order(
         allow_startup,
     )
     left = len(order) - n
+    breach = seen[-1] if why == "breach" else None
     if why == "breach" and left:
         return dataclasses.replace(
             v,
             value=v.value + left,
             violations=v.violations + (f"stopped there: {left} cases after it not judged",),
             cases_left=left,
-        )
+        ), breach
     if why == "bound":
         least = least_objective([rows[k] for k in seen], len(order))  # type: ignore[misc]
         done = sum(1 for st in plan if set(st) <= set(seen))  # stages finished, 1 … len(plan) - 1
@@ -584,8 +598,8 @@ def judge_in_order(
                 f"{_ordinal(PRUNE_RANK)} of the earlier generations' ({bound:.4f}); {left} cases not judged",
             ),
             cases_left=left,
-        )
-    return v
+        ), None
+    return v, breach
 
 
 # ----------------------------------------------------------------------------- the study
@@ -1002,9 +1016,8 @@ class Tune:
                 rows[i][k] = r
             alive = [i for i in alive if _walk(rows[i], plan, bound, ref, cf, allow)[1] is None]
         for i, rs in rows.items():
-            n, why = _walk(rs, plan, bound, ref, cf, allow)
-            breach = [k for st in plan for k in st][n - 1] if why == "breach" else None
-            out[i] = (judge_in_order(rs, order, ref, cf, cases, allow, bound), rs, breach)
+            verdict, breach = _judged_in_order(rs, order, ref, cf, cases, allow, bound)
+            out[i] = (verdict, rs, breach)
         return out
 
     def _order_and_bound(self, k0: int) -> tuple[list[int], float | None]:
