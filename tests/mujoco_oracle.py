@@ -72,9 +72,9 @@ def integrate(batch, progress, threads, on_diverged):
         Dk, Dh = dist.sample(tk_all, nv), dist.sample(th_all, nv) if n_steps else np.zeros((0, nv))
     L_t[:] = tk_all[log_idx]
     L_r[:] = Rk[log_idx]
-    coul, eps, coul2, eps2 = P.coulomb, P.smoothing, P.coulomb2, P.smoothing2
     qadr, dadr = P.qadr, P.dadr
     contiguous = np.array_equal(qadr, np.arange(nv)) and np.array_equal(dadr, np.arange(nv)) and m.nv == nv
+    applied = _Forces(nv, dist, sampled_dist, Dk, Dh, tk_all, th_all, P, contiguous)
     bad_acc = mujoco.mjtWarning.mjWARN_BADQACC
 
     for b, ctrl in enumerate(controllers):
@@ -107,36 +107,10 @@ def integrate(batch, progress, threads, on_diverged):
             return y
 
         def law(t: float, yy: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            if compiled:
-                out = params.step(t, yy, r)
-                tau, s, dxc = out[:nv].copy(), out[nv:n2].copy(), out[n2:].copy()
-            else:
-                tau, dxc = params(
-                    t, yy[:nv].copy(), yy[nv:n2].copy(), (r[0].copy(), r[1].copy(), r[2].copy()), yy[n2:].copy()
-                )
-                s = np.zeros(nv)
-            if lim is not None:
-                tau = np.clip(tau, -lim, lim)
-            return tau, s, dxc
+            return _law(params, compiled, lim, nv, t, yy, r)
 
         def forces(dd, stage: int, j: int, yy: np.ndarray) -> None:
-            v = yy[nv:n2]
-            f = np.zeros(nv)
-            if dist is not None:
-                if sampled_dist:
-                    f += Dk[j] if stage == 0 else (Dh[j] if stage < 3 else Dk[j + 1])
-                else:
-                    ts = tk_all[j] if stage == 0 else (th_all[j] if stage < 3 else tk_all[j + 1])
-                    f += _v.returned("disturbance", "d", dist(ts, yy[:nv].copy(), v.copy()), nv, ts)
-            if coul is not None:
-                f -= coul * np.tanh(v / eps)
-            if coul2 is not None:
-                f -= coul2 * np.tanh(v / eps2)
-            if contiguous:
-                dd.qfrc_applied[:] = f
-            else:
-                dd.qfrc_applied[:] = 0.0
-                dd.qfrc_applied[dadr] = f
+            applied.write(dd, stage, j, yy)
 
         def callback(mm, dd) -> None:
             stage, j = state["stage"], state["j"]
@@ -209,6 +183,51 @@ def integrate(batch, progress, threads, on_diverged):
         if callable(progress):
             progress(b + 1, B)
     return L_t, L_y, L_r, L_s, L_tau, None, dead
+
+
+def _law(ctrl, compiled, lim, nv, t, yy, r):
+    """The law at ``(t, y, r)``: ``(τ clipped to lim, s, ẋ_c)``, a compiled law through its ``step``, a Python one
+    called as a user's is."""
+    n2 = 2 * nv
+    if compiled:
+        out = ctrl.step(t, yy, r)
+        tau, s, dxc = out[:nv].copy(), out[nv:n2].copy(), out[n2:].copy()
+    else:
+        tau, dxc = ctrl(t, yy[:nv].copy(), yy[nv:n2].copy(), (r[0].copy(), r[1].copy(), r[2].copy()), yy[n2:].copy())
+        s = np.zeros(nv)
+    if lim is not None:
+        tau = np.clip(tau, -lim, lim)
+    return tau, s, dxc
+
+
+class _Forces:
+    """The generalised forces a MuJoCo stage applies (``qfrc_applied``): the disturbance and the loop's Coulomb
+    friction (MuJoCo's joint damping holds the viscous part)."""
+
+    def __init__(self, nv, dist, sampled, Dk, Dh, tk, th, model, contiguous):
+        self.nv, self.dist, self.sampled, self.Dk, self.Dh, self.tk, self.th = nv, dist, sampled, Dk, Dh, tk, th
+        self.coul, self.eps, self.coul2, self.eps2 = model.coulomb, model.smoothing, model.coulomb2, model.smoothing2
+        self.contiguous, self.dadr = contiguous, model.dadr
+
+    def write(self, dd, stage: int, j: int, yy: np.ndarray) -> None:
+        nv = self.nv
+        v = yy[nv : 2 * nv]
+        f = np.zeros(nv)
+        if self.dist is not None:
+            if self.sampled:
+                f += self.Dk[j] if stage == 0 else (self.Dh[j] if stage < 3 else self.Dk[j + 1])
+            else:
+                ts = self.tk[j] if stage == 0 else (self.th[j] if stage < 3 else self.tk[j + 1])
+                f += _v.returned("disturbance", "d", self.dist(ts, yy[:nv].copy(), v.copy()), nv, ts)
+        if self.coul is not None:
+            f -= self.coul * np.tanh(v / self.eps)
+        if self.coul2 is not None:
+            f -= self.coul2 * np.tanh(v / self.eps2)
+        if self.contiguous:
+            dd.qfrc_applied[:] = f
+        else:
+            dd.qfrc_applied[:] = 0.0
+            dd.qfrc_applied[self.dadr] = f
 
 
 __all__ = ["integrate"]
