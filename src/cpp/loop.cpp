@@ -230,12 +230,13 @@ struct Scratch {
 };
 
 // What one step of a plant does, the loop's seam (Loop::advance_on calls a plant type P of Loop::execute's
-// registry, bound once per Loop::run): `P.measured(J, S, Y, Z)` what the law measures of the run's state [q, q̇, x_c] and the plant's own
-// states Z (nullptr without any); `P.start(J, S, b, t, Y, Z, r, d, ctl, held)` at the step's start (the law there,
-// continuous, into S.TAU and S.OUT; with ctl false the held torque `held`); `P.step(J, S, b, j, Y, Z, applied,
-// held_h, held_1)` from Y, Z over step j of the chunk into S.Yn, S.Zn (the applied torque at the step's start,
-// midpoint and end: applied, held_h, held_1 when the torque is held); `P::check(J)` whether the Job holds the
-// numbers and states the plant needs; `P.attach(S, w)` gives thread w's scratch what the plant keeps per thread.
+// registry, bound once per Loop::run): `P.measured(J, S, Y, Z)` what the law measures of the run's state
+// [q, q̇, x_c] and the plant's own states Z (nullptr without any); `P.start(J, S, b, t, Y, Z, r, d, ctl, held)` at
+// the step's start (the law there, continuous, into S.TAU and S.OUT; with ctl false the held torque `held`);
+// `P.step(J, S, b, j, Y, Z, applied, held_h, held_1)` from Y, Z over step j of the chunk into S.Yn, S.Zn (the
+// applied torque at the step's start, midpoint and end: applied, held_h, held_1 when the torque is held);
+// `P::check(J)` whether the Job holds the numbers and states the plant needs; `P.attach(S, w)` gives thread w's
+// scratch what the plant keeps per thread.
 struct Stepped {
   int status;   // 0 done, 1 the law's kernel failed, 2 the plant found the step unstable
   bool finite;  // every value of S.Yn (and S.Zn) finite
@@ -247,7 +248,6 @@ enum PlantCode : int64_t { PLANT_ABA = 0, PLANT_MUJOCO = 1, PLANT_FLEXIBLE = 2, 
 
 #include "plants/flexible.hpp"
 #include "plants/mujoco.hpp"
-
 
 class Loop {
  public:
