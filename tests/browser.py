@@ -41,7 +41,28 @@ def chromium_path() -> str | None:
 
 
 class Browser:
+    """A headless Chromium showing ``url``, driven over its DevTools websocket. Debian's Chromium exits at start-up
+    now and then (ftsmc's own renders start it once more, :mod:`ftsmc.viz.render`); so does this driver, once."""
+
     def __init__(self, url: str, timeout: float = 30.0) -> None:
+        self.ws = None
+        self._id = 0
+        for attempt in (1, 2):
+            self._start(url)
+            try:
+                port = self._port(timeout)
+                if port is None and attempt == 1:  # it exited before it opened its port: once more
+                    self.close()
+                    continue
+                if port is None:
+                    raise RuntimeError(f"chromium exited at start-up twice (exit code {self.proc.returncode})")
+                self._connect(port, timeout)
+                return
+            except BaseException:
+                self.close()
+                raise
+
+    def _start(self, url: str) -> None:
         self.profile = tempfile.mkdtemp(prefix="ftsmc-chromium-")
         self.proc = subprocess.Popen(
             [
@@ -56,30 +77,30 @@ class Browser:
             stderr=subprocess.DEVNULL,
             start_new_session=True,
         )
-        self.ws = None
-        self._id = 0
-        try:
-            port_file = os.path.join(self.profile, "DevToolsActivePort")
-            deadline = time.monotonic() + timeout
-            while not (os.path.exists(port_file) and open(port_file).read().strip()):
-                if time.monotonic() > deadline:
-                    raise TimeoutError("chromium did not open its DevTools port")
-                time.sleep(0.05)
-            port = int(open(port_file).read().split()[0])
-            while True:
-                targets = json.load(urllib.request.urlopen(f"http://127.0.0.1:{port}/json", timeout=5))
-                pages = [t for t in targets if t.get("type") == "page"]
-                if pages:
-                    break
-                if time.monotonic() > deadline:
-                    raise TimeoutError("no page target")
-                time.sleep(0.05)
-            self.ws = websocket.create_connection(
-                pages[0]["webSocketDebuggerUrl"], timeout=timeout, suppress_origin=True
-            )
-        except BaseException:
-            self.close()
-            raise
+
+    def _port(self, timeout: float) -> int | None:
+        """The DevTools port Chromium opened, or None if it exited first."""
+        port_file = os.path.join(self.profile, "DevToolsActivePort")
+        deadline = time.monotonic() + timeout
+        while not (os.path.exists(port_file) and open(port_file).read().strip()):
+            if self.proc.poll() is not None:
+                return None
+            if time.monotonic() > deadline:
+                raise TimeoutError("chromium did not open its DevTools port")
+            time.sleep(0.05)
+        return int(open(port_file).read().split()[0])
+
+    def _connect(self, port: int, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while True:
+            targets = json.load(urllib.request.urlopen(f"http://127.0.0.1:{port}/json", timeout=5))
+            pages = [t for t in targets if t.get("type") == "page"]
+            if pages:
+                break
+            if time.monotonic() > deadline:
+                raise TimeoutError("no page target")
+            time.sleep(0.05)
+        self.ws = websocket.create_connection(pages[0]["webSocketDebuggerUrl"], timeout=timeout, suppress_origin=True)
 
     def call(self, method: str, **params):
         self._id += 1
