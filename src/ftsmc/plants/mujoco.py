@@ -64,8 +64,6 @@ KEYS = {
 
 def check_options(table: Any) -> dict[str, Any]:
     """``RunOptions.mujoco`` checked: a table of :data:`KEYS`."""
-    if table is None:
-        return {}
     out: dict[str, Any] = {}
     for key, value in engine_table(MujocoEngine.name, table, KEYS):
         if key == "integrator":
